@@ -1,0 +1,7 @@
+"""``python -m spikecert``."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,64 @@
+"""Explicit bounds of THEORY sections 2 and 4.
+
+* :func:`seed_constants`: gamma_z, c_z, gamma_s and the seed bound on |x_fe|.
+* :func:`spike_error_bound`: the tight componentwise bound on y_hat_e = C_f x_fe
+  from the box E(t) lives in.
+* :func:`box_response`: the bound of a kernel response int H(s) E(t - s) ds against
+  that box (used for y_hat_e and, in the LTI case, directly for x_p).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Encoder, LoweredLoop
+from .kernels import exp_bound, l1_parts, l1_spectral
+
+__all__ = ["seed_constants", "box_response", "spike_error_bound", "direct_box"]
+
+
+def direct_box(D: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """sup over E in [lo, hi] of |(D E)_i| (lo <= 0 <= hi)."""
+    Dp, Dn = np.maximum(D, 0), np.maximum(-D, 0)
+    up = Dp @ hi + Dn @ (-lo)
+    down = Dp @ (-lo) + Dn @ hi
+    return np.maximum(up, down)
+
+
+def box_response(pos: np.ndarray, neg: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """sup |int_0^t H_i(s) E(t - s) ds| with int H^+ = pos, int H^- = neg, E in [lo, hi]."""
+    up = pos @ hi + neg @ (-lo)
+    down = pos @ (-lo) + neg @ hi
+    return np.maximum(up, down)
+
+
+def seed_constants(low: LoweredLoop, encoder: Encoder) -> dict:
+    """THEORY section 2, seed constants.
+
+    gamma_z = ||B_f|| + int_0^inf ||A_f exp(A_f s) B_f|| ds;
+    c_z >= sup_t ||exp(A_f t) B_f + B_f|| via ||exp(A_f t)|| <= kappa;
+    |x_fe(t)| <= (2 gamma_z sqrt(n_y) + c_z)|alpha|, gamma_s = 2 (c_z + 2 gamma_z sqrt(n_y)).
+    """
+    A, B = low.A_f, low.B_f
+    n_y = B.shape[1]
+    integral = l1_spectral(A, B, A)  # int ||A_f exp(A_f s) B_f|| ds
+    bn = float(np.linalg.norm(B, 2))
+    gamma_z = bn + integral
+    kappa = exp_bound(A).kappa
+    c_z = bn * (1 + kappa)
+    alpha = float(np.linalg.norm(encoder.thresholds))  # |alpha| with the gain kappa in B_f
+    xfe = (2 * gamma_z * np.sqrt(n_y) + c_z) * alpha
+    return dict(gamma_z=gamma_z, c_z=c_z, gamma_s=2 * (c_z + 2 * gamma_z * np.sqrt(n_y)),
+                x_fe_bound=xfe, y_hat_e_bound=float(np.linalg.norm(low.C_f, 2)) * xfe, alpha_norm=alpha)
+
+
+def spike_error_bound(low: LoweredLoop, encoder: Encoder) -> np.ndarray:
+    """Componentwise sup_t |y_hat_e,i(t)| (THEORY section 2, tight bound).
+
+    y_hat_e(t) = C_f B_f E(t) + int_0^t C_f A_f exp(A_f s) B_f E(t - s) ds, with
+    E(t) in the box of :meth:`Encoder.error_box` (threshold units; the encoder gain
+    is in the lowered B_f).
+    """
+    lo, hi = encoder.error_box()
+    pos, neg = l1_parts(low.A_f, low.B_f, low.C_f @ low.A_f)
+    return direct_box(low.C_f @ low.B_f, lo, hi) + box_response(pos, neg, lo, hi)

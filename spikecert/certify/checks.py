@@ -1,0 +1,185 @@
+"""Structural checks of THEORY section 3 (conditions 0-6): one function per check,
+each returning a :class:`CheckResult`."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..linalg import pbh_modes, spectral_abscissa
+from ..model import LoweredLoop
+from ..tolerances import Tolerances
+from .result import CheckResult
+
+__all__ = [
+    "check_equilibrium",
+    "check_decoder_hurwitz",
+    "check_amplitude_threshold",
+    "check_decoder_input_rank",
+    "check_decoder_zeros",
+    "check_pbh",
+    "invariant_zeros",
+]
+
+
+def _fmt(z: complex) -> str:
+    z = complex(z)
+    return f"{z.real:.4g}" if abs(z.imag) < 1e-12 else f"{z.real:.4g}{z.imag:+.4g}j"
+
+
+def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+    """Check 0: x_p = 0 with filter and controller at rest is an equilibrium."""
+    res = {k: float(np.max(np.abs(v))) if v.size else 0.0 for k, v in low.residuals.items()}
+    scale = 1.0 + max(float(np.max(np.abs(low.y0), initial=0)), float(np.max(np.abs(low.u_eq), initial=0)),
+                      float(np.max(np.abs(low.x_f_eq), initial=0)), float(np.max(np.abs(low.x_c_eq), initial=0)))
+    worst = max(res.values())
+    limit = tol.equilibrium_rel * scale * 10
+    ok = worst <= limit
+    detail = (f"residuals |x_p'| = {res['plant']:.2e}, |x_f'| = {res['decoder']:.2e}, "
+              f"|x_c'| = {res['controller']:.2e} at x_p = 0 (limit {limit:.1e}); u* = "
+              + ", ".join(f"{u:.6g}" for u in low.u_eq))
+    if not ok:
+        bad = max(res, key=res.get)
+        detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there "
+                  f"(limit {limit:.1e}); check the offsets y0/u0/psi(0). " + detail)
+    return CheckResult(
+        id="equilibrium", title="Target is an equilibrium", status="pass" if ok else "fail",
+        margin=float(limit - worst), detail=detail,
+        condition="THEORY 3.0: with x_p = 0, filter and controller at their steady states and u = u_0, "
+                  "every derivative is zero",
+        data=dict(residuals=res, u_eq=low.u_eq, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq))
+
+
+def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+    """Check 1: A_f Hurwitz."""
+    eig = np.linalg.eigvals(low.A_f)
+    margin = -spectral_abscissa(low.A_f)
+    ok = margin > tol.eig_real
+    return CheckResult(
+        id="decoder_hurwitz", title="Decoder A_f is Hurwitz", status="pass" if ok else "fail",
+        margin=float(margin),
+        detail=f"eig(A_f) = {{{', '.join(_fmt(z) for z in eig)}}}; margin -max Re = {margin:.4g}",
+        condition="THEORY 3.1: every eigenvalue of A_f has Re < 0", data=dict(eigenvalues=eig))
+
+
+def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+    """Check 2: alpha = Delta, or an equal ratio per channel (a gain kappa)."""
+    enc = low.loop.encoder
+    ratios = enc.ratios
+    spread = np.abs(ratios[:, 0] - ratios[:, 1]) / np.max(ratios, axis=1)
+    worst = float(np.max(spread))
+    if worst > tol.ratio_rel:
+        i = int(np.argmax(spread))
+        return CheckResult(
+            id="amplitude_threshold", title="Spike amplitude equals threshold", status="fail",
+            margin=-worst,
+            detail=(f"channel {i}: alpha/Delta = {ratios[i, 0]:.6g} (positive neuron) and {ratios[i, 1]:.6g} "
+                    "(negative neuron) differ: the encoder is not a gain on that channel (design error)"),
+            condition="THEORY 3.2: alpha = Delta per neuron, or alpha/Delta equal for both neurons of a channel",
+            data=dict(ratios=ratios))
+    kappa = ratios[:, 0]
+    unit = bool(np.all(np.abs(kappa - 1) <= tol.ratio_rel))
+    return CheckResult(
+        id="amplitude_threshold", title="Spike amplitude equals threshold",
+        status="pass" if unit else "warn", margin=float(tol.ratio_rel - worst),
+        detail=("alpha = Delta for every neuron" if unit else
+                "alpha/Delta equal per channel: encoder gain kappa = "
+                + ", ".join(f"{k:.6g}" for k in kappa) + " absorbed into B_f"),
+        condition="THEORY 3.2: alpha = Delta per neuron, or alpha/Delta equal for both neurons of a channel",
+        data=dict(kappa=kappa))
+
+
+def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+    """Check 3: B_f full column rank."""
+    B = low.B_f
+    s = np.linalg.svd(B, compute_uv=False)
+    smin = float(s[-1]) if B.shape[0] >= B.shape[1] else 0.0
+    thr = tol.rank_rel * max(1.0, float(s[0]))
+    ok = smin > thr
+    return CheckResult(
+        id="decoder_input_rank", title="B_f has full column rank", status="pass" if ok else "fail",
+        margin=float(smin - thr),
+        detail=(f"smallest singular value of B_f ({B.shape[0]}x{B.shape[1]}) = {smin:.4g} "
+                f"(rank threshold {thr:.1e})"),
+        condition="THEORY 3.3: B_f full column rank", data=dict(singular_values=s))
+
+
+def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
+    """Finite invariant zeros of (A, B, C, D).
+
+    Square systems: finite generalised eigenvalues of the Rosenbrock pencil.  Tall
+    systems (more outputs than inputs): zeros common to two random square-downs
+    (R C, R D), confirmed by the rank of the pencil.
+    """
+    n, m = B.shape
+    p = C.shape[0]
+    D = np.zeros((p, m)) if D is None else D
+
+    def square_zeros(Cs: np.ndarray, Ds: np.ndarray) -> np.ndarray:
+        M = np.block([[A, B], [Cs, Ds]])
+        N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+        w = scipy.linalg.eigvals(M, N)
+        return w[np.isfinite(w) & (np.abs(w) < 1e12)]
+
+    if p == m:
+        return square_zeros(C, D)
+    if p < m:
+        raise ValueError("wide system")
+    rng = np.random.default_rng(0)
+    R1, R2 = rng.standard_normal((m, p)), rng.standard_normal((m, p))
+    z1, z2 = square_zeros(R1 @ C, R1 @ D), square_zeros(R2 @ C, R2 @ D)
+    out = []
+    for z in z1:
+        if z2.size and np.min(np.abs(z2 - z)) <= 1e-6 * max(1.0, abs(z)):
+            P = np.block([[A - z * np.eye(n), B], [C, D]])
+            s = np.linalg.svd(P, compute_uv=False)
+            if s[-1] <= 1e-8 * max(1.0, s[0]):
+                out.append(z)
+    return np.array(out, dtype=complex)
+
+
+def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+    """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0."""
+    A, B, C = low.A_f, low.B_f, low.C_f
+    cond = ("THEORY 3.4: [[A_f - lambda I, B_f], [C_f, 0]] has full column rank for all Re(lambda) >= 0 "
+            "(no invariant zeros in the closed right half-plane)")
+    n, m = B.shape
+    if C.shape[0] < m:
+        return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
+                           margin=None, condition=cond,
+                           detail=(f"the pencil is {n + C.shape[0]}x{n + m}: fewer rows than columns, so it never "
+                                   "has full column rank (C_f needs at least as many rows as B_f has columns)"))
+    zeros = invariant_zeros(A, B, C)
+    bad = [z for z in zeros if z.real >= -tol.eig_real]
+    margin = float(-max(z.real for z in zeros)) if zeros.size else None
+    listing = "{" + ", ".join(_fmt(z) for z in zeros) + "}" if zeros.size else "none"
+    if bad:
+        return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
+                           margin=margin, condition=cond, data=dict(zeros=zeros),
+                           detail=f"invariant zero(s) in the closed right half-plane: {{{', '.join(_fmt(z) for z in bad)}}}; "
+                                  f"all zeros: {listing}")
+    return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="pass",
+                       margin=margin, condition=cond, data=dict(zeros=zeros),
+                       detail=f"invariant zeros of (A_f, B_f, C_f): {listing}")
+
+
+def check_pbh(check_id: str, title: str, A: np.ndarray, M: np.ndarray, *, dual: bool, condition: str,
+              tol: Tolerances) -> CheckResult:
+    """Checks 5 and 6: PBH stabilizability (dual=False) or detectability (dual=True)."""
+    modes = pbh_modes(A, M, dual=dual, only_unstable=True, tol=tol)
+    what = "detectable" if dual else "stabilizable"
+    if not modes:
+        return CheckResult(id=check_id, title=title, status="pass", margin=float(-spectral_abscissa(A)),
+                           condition=condition,
+                           detail=f"no eigenvalue with Re >= 0 (A is Hurwitz, margin {-spectral_abscissa(A):.4g}): "
+                                  f"trivially {what}")
+    bad = [m for m in modes if m.deficient]
+    listing = "; ".join(f"lambda = {_fmt(m.eigenvalue)}: sigma_min = {m.sigma_min:.3g}" for m in modes)
+    margin = float(min(m.sigma_min - m.threshold for m in modes))
+    data = dict(modes=[dict(eigenvalue=m.eigenvalue, sigma_min=m.sigma_min, threshold=m.threshold) for m in modes])
+    if bad:
+        return CheckResult(id=check_id, title=title, status="fail", margin=margin, condition=condition, data=data,
+                           detail=(f"not {what}: mode(s) " + ", ".join(_fmt(m.eigenvalue) for m in bad)
+                                   + f" fail the PBH rank test (threshold {bad[0].threshold:.1e}). {listing}"))
+    return CheckResult(id=check_id, title=title, status="pass", margin=margin, condition=condition, data=data,
+                       detail=f"PBH rank full at every eigenvalue with Re >= 0 (threshold {modes[0].threshold:.1e}): {listing}")

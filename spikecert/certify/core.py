@@ -1,0 +1,475 @@
+"""``certify``: every condition of THEORY section 3 and the bounds per threshold."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+
+from .. import __version__
+from ..linalg import spectral_abscissa
+from ..model import ClosedLoop, Encoder, LoweredLoop, Study
+from ..tolerances import DEFAULT_TOLERANCES, Tolerances
+from .bounds import box_response, seed_constants, spike_error_bound
+from .checks import (
+    check_amplitude_threshold,
+    check_decoder_hurwitz,
+    check_decoder_input_rank,
+    check_decoder_zeros,
+    check_equilibrium,
+    check_pbh,
+)
+from .kernels import l1_parts, l1_spectral
+from .lmi import LMIProblem, LMISearch, search_decay_rate
+from .nonlinear import verify_lipschitz
+from .result import BoundEntry, Certificate, CheckResult
+from .signals import ChannelSignal, analyse_signal, response_bounds
+
+__all__ = ["certify", "CHECK_IDS"]
+
+CHECK_IDS = (
+    "equilibrium", "decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "decoder_zeros",
+    "plant_stabilizable", "plant_detectable", "augmented_stabilizable", "augmented_detectable",
+    "nonlinearity_lipschitz", "signal_bounds", "iss_lmi", "small_gain", "zeno_dwell_time",
+)
+
+
+@dataclass
+class _Analysis:
+    """What the per-threshold bounds need from the Delta-independent part."""
+
+    low: LoweredLoop
+    noise: list[ChannelSignal]
+    dist: list[ChannelSignal]
+    lmi_problem: LMIProblem | None = None  # nonlinear route
+    v_search: LMISearch | None = None  # its decay-rate search when v is the only input
+    lti: bool = False
+
+
+def certify(
+    study: Study | ClosedLoop,
+    *,
+    deltas: list[float] | None = None,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    progress: Callable[[str], None] | None = None,
+) -> Certificate:
+    """Certify a closed loop for each threshold of ``study``.
+
+    Parameters
+    ----------
+    study
+        A loaded spec, or a single :class:`ClosedLoop` (its encoder's thresholds).
+    deltas
+        Restrict/override the thresholds (all neurons equal) to analyse.
+    tol
+        Named tolerances (printed in the certificate).
+    progress
+        Called with a short description before each long step.
+
+    Returns
+    -------
+    Certificate
+        ``certified`` is true only when no check fails.
+
+    Notes
+    -----
+    Checks follow THEORY section 3 (ids in :data:`CHECK_IDS`); bounds follow
+    sections 2 and 4.  Loops without a plant nonlinearity are bounded exactly by the
+    integrated-error (E-box) route of section 4; others by the ISS Lyapunov LMI.
+    """
+    t0 = time.perf_counter()
+    say = progress or (lambda _msg: None)
+    if isinstance(study, ClosedLoop):
+        loop = study
+        th = loop.encoder.thresholds
+        study = Study(name=loop.name, deltas=(float(th.flat[0]) if np.all(th == th.flat[0]) else None,),
+                      loops=(loop,), simulation=None)
+    loops = list(study.loops)
+    labels = list(study.deltas)
+    if deltas is not None:
+        base = loops[0]
+        loops, labels = [], []
+        for d in deltas:
+            th = np.full_like(base.encoder.thresholds, float(d))
+            enc = Encoder(thresholds=th, amplitudes=th * base.encoder.ratios,
+                          initial_potential=th * base.encoder.initial_potential / base.encoder.thresholds)
+            loops.append(ClosedLoop(plant=base.plant, encoder=enc, decoder=base.decoder,
+                                    controller=base.controller, noise=base.noise,
+                                    disturbance=base.disturbance, name=base.name))
+            labels.append(float(d))
+    low = loops[0].lower()
+    say("structural checks")
+    checks: list[CheckResult] = [
+        check_equilibrium(low, tol),
+        check_decoder_hurwitz(low, tol),
+        _worst([check_amplitude_threshold(lp.lower(), tol) for lp in loops]),
+        check_decoder_input_rank(low, tol),
+        check_decoder_zeros(low, tol),
+    ]
+    A_cont, B_cont, C_cont = _augmented(low)
+    checks += [
+        check_pbh("plant_stabilizable", "(A_p, B_p) stabilizable", low.A_p, low.B_p, dual=False, tol=tol,
+                  condition="THEORY 3.5: rank [A_p - lambda I, B_p] = n_p for every eigenvalue with Re >= 0"),
+        check_pbh("plant_detectable", "(A_p, C_p) detectable", low.A_p, low.C_p, dual=True, tol=tol,
+                  condition="THEORY 3.5: rank [A_p - lambda I; C_p] = n_p for every eigenvalue with Re >= 0"),
+        check_pbh("augmented_stabilizable", "(A_cont, B_cont) stabilizable", A_cont, B_cont, dual=False, tol=tol,
+                  condition="THEORY 3.6: the augmented pair (A_cont, B_cont) is stabilizable (PBH)"),
+        check_pbh("augmented_detectable", "(A_cont, C_cont) detectable", A_cont, C_cont, dual=True, tol=tol,
+                  condition="THEORY 3.6: the augmented pair (A_cont, C_cont) is detectable (PBH)"),
+    ]
+    say("nonlinearity and signals")
+    checks.append(_check_lipschitz(low))
+    noise = analyse_signal(low.loop.noise, "noise")
+    dist = analyse_signal(low.loop.disturbance, "disturbance")
+    checks.append(_check_signals(noise, dist))
+    say("ISS Lyapunov LMI")
+    ana = _Analysis(low=low, noise=noise, dist=dist, lti=low.nonlinearity is None)
+    iss = _check_iss(ana, tol)
+    checks.append(iss)
+    say("small-gain test")
+    checks.append(_check_small_gain(low, tol, iss_ok=iss.status == "pass"))
+    bounds: list[BoundEntry] = []
+    can_bound = iss.status == "pass" and checks[1].status == "pass"
+    sim = study.simulation
+    r0 = _max_initial_deviation(low, sim) if sim is not None else None
+    for k, (lp, label) in enumerate([(None, None)] + list(zip(loops, labels))):
+        say(f"bounds for Delta = {label if label is not None else 'continuous'}")
+        if can_bound:
+            bounds.append(_bounds(ana, lp, label, r0, tol))
+        else:
+            bounds.append(BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
+                                     max_spike_rate=None, method="none",
+                                     details=dict(reason="no ISS certificate: bounds not computed")))
+    checks.append(_check_zeno(checks, bounds))
+    certified = all(c.status != "fail" for c in checks)
+    return Certificate(
+        name=study.name, certified=certified, checks=tuple(checks), bounds=tuple(bounds),
+        tolerances=tol.as_dict(),
+        solver=dict(sdp="cvxpy + Clarabel", lmi_margin=tol.lmi_margin,
+                    decay_rate_search="log grid (8) + golden section (6)"),
+        versions=_versions(), spec_sha256=study.sha256, spec_path=study.source,
+        wall_time_s=time.perf_counter() - t0,
+        info=dict(dims=low.dims, route="LTI (E-box)" if ana.lti else "ISS LMI (S-procedure)",
+                  initial_deviation_max=r0, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq, u_eq=low.u_eq,
+                  controller_design=getattr(low.loop.controller, "design", {})),
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _versions() -> dict:
+    out = {"spikecert": __version__, "python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "cvxpy", "clarabel", "control"):
+        try:
+            out[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _worst(results: list[CheckResult]) -> CheckResult:
+    order = {"fail": 0, "warn": 1, "pass": 2, "skip": 3}
+    return min(results, key=lambda c: (order[c.status], c.margin if c.margin is not None else np.inf))
+
+
+def _augmented(low: LoweredLoop):
+    n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
+    A = np.block([[low.A_p, np.zeros((n_p, n_f))], [low.B_f @ low.C_p, low.A_f]])
+    B = np.vstack([low.B_p, np.zeros((n_f, low.B_p.shape[1]))])
+    C = np.hstack([np.zeros((low.C_f.shape[0], n_p)), low.C_f])
+    return A, B, C
+
+
+def _max_initial_deviation(low: LoweredLoop, sim) -> float:
+    devs = [np.linalg.norm(low.deviation(x0, sim.x_f0, sim.x_c0)) for x0 in sim.initial_conditions]
+    if sim.figure_initial_condition is not None:
+        devs.append(np.linalg.norm(low.deviation(sim.figure_initial_condition, sim.x_f0, sim.x_c0)))
+    return float(max(devs))
+
+
+def _check_lipschitz(low: LoweredLoop) -> CheckResult:
+    cond = ("THEORY 4: the declared Lipschitz constant L_j of phi_j holds (sup |phi_j'| <= L_j proven by "
+            "interval arithmetic on the symbolic derivative; samples can only refute)")
+    nl = low.nonlinearity
+    if nl is None:
+        return CheckResult(id="nonlinearity_lipschitz", title="Declared nonlinearity bound holds", status="skip",
+                           margin=None, detail="the plant has no nonlinearity psi (LTI case)", condition=cond)
+    verdicts = verify_lipschitz(nl)
+    parts, status = [], "pass"
+    for v in verdicts:
+        if v.status == "refuted":
+            status = "fail"
+            parts.append(f"phi[{v.component}]: declared L = {v.declared:g} is refuted: |phi'({v.counterexample:.6g})| "
+                         f"exceeds it (phi' = {v.derivative})")
+        elif v.status == "unproven":
+            status = "fail"
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} could not be proven (interval bound "
+                         f"{v.proven_bound:.4g}); declare a region = [[lo, hi]] or a larger constant")
+        elif v.status == "proven_on_region":
+            status = "warn" if status == "pass" else status
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on z in [{v.region[0]:g}, {v.region[1]:g}] only "
+                         f"(bound {v.proven_bound:.6g}): the certificate is local to that region")
+        else:
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on the whole line "
+                         f"(sup |phi'| <= {v.proven_bound:.6g}, phi' = {v.derivative})")
+    margin = float(min(v.declared - v.proven_bound for v in verdicts))
+    return CheckResult(id="nonlinearity_lipschitz", title="Declared nonlinearity bound holds", status=status,
+                       margin=margin, detail="; ".join(parts), condition=cond,
+                       data=dict(verdicts=[v.__dict__ for v in verdicts]))
+
+
+def _check_signals(noise: list[ChannelSignal], dist: list[ChannelSignal]) -> CheckResult:
+    notes = [c.note for c in noise + dist if c.note]
+    desc = []
+    for name, chans in (("w", noise), ("d", dist)):
+        for i, c in enumerate(chans):
+            if c.sup:
+                kind = f"{len(c.sinusoids)} sinusoid(s)" if c.sinusoids else c.source
+                desc.append(f"sup|{name}_{i}| <= {c.sup:.4g} ({kind})")
+    return CheckResult(
+        id="signal_bounds", title="Noise and disturbance bounds", status="warn" if notes else "pass",
+        margin=None, detail="; ".join(notes + desc) or "no noise, no disturbance",
+        condition="THEORY 4: sup-norm bounds of known signals are proven by interval arithmetic; declared "
+                  "bounds are used only where proven",
+        data=dict(noise_sup=[c.sup for c in noise], disturbance_sup=[c.sup for c in dist]))
+
+
+def _channels(low: LoweredLoop):
+    return [(c["G"], c["H"], c["L"]) for c in low.nonlinear_channels()]
+
+
+def _check_iss(ana: _Analysis, tol: Tolerances) -> CheckResult:
+    """Check 7: Sigma_cont ISS w.r.t. (d, w, y_hat_e), with explicit linear gains."""
+    low = ana.low
+    blk = low.linear_blocks()
+    A = blk["A"]
+    alpha = -spectral_abscissa(A)
+    cond = ("THEORY 3.7 / 4: Sigma_cont = (x_p, x_fn, x_c) is ISS w.r.t. (d, w, y_hat_e): V = x'Px with "
+            "V' <= -lambda V + sum mu_g |v_g|^2 (S-procedure LMI, cvxpy + Clarabel, re-verified)")
+    groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), ("y_hat_e", -blk["B_v"]))
+              if B.size and np.any(B)]
+    if ana.lti and alpha <= tol.eig_real:
+        return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=float(alpha), condition=cond,
+                           detail=f"the closed-loop matrix is not Hurwitz (max Re eig = {-alpha:.4g})")
+    if alpha <= tol.eig_real:
+        return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=float(alpha), condition=cond,
+                           detail=f"the linear part of the closed loop is not Hurwitz (max Re eig = {-alpha:.4g}); "
+                                  "no quadratic ISS Lyapunov function exists")
+    problem = LMIProblem(A, _channels(low), [B for _, B in groups], blk["C_xp"], tol=tol)
+    search = search_decay_rate(problem, 2 * alpha)
+    if not search.verified:
+        return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=None, condition=cond,
+                           detail=("no verified ISS Lyapunov certificate over lambda in (0, "
+                                   f"{2 * alpha:.4g}): {search.failure_message()}. Try a less aggressive design, "
+                                   "smaller Lipschitz constants or a nonlinearity copy in the controller"),
+                           data=dict(tried=len(search.tried)))
+    best = search.best
+    gains = {name: float(np.sqrt(best.output_gain * best.mu[k] / best.lam)) for k, (name, _) in enumerate(groups)}
+    ana.lmi_problem = None if ana.lti else LMIProblem(
+        A, _channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
+    kind = "LTI: closed loop Hurwitz" if ana.lti else f"{len(problem.Gs)} sector/incremental term(s)"
+    detail = (f"{kind}; max Re eig of the linear part = {-alpha:.4g}; verified at lambda = {best.lam:.4g} "
+              f"({best.message}); linear ISS gains on |x_p|: "
+              + ", ".join(f"gamma_{k} = {v:.4g}" for k, v in gains.items())
+              + f"; tau = {np.array2string(best.tau, precision=4)}; solves tried: {len(search.tried)}")
+    return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="pass", margin=float(best.lam), detail=detail,
+                       condition=cond,
+                       data=dict(decay_rate=best.lam, gains=gains, tau=best.tau, max_eig=best.max_eig,
+                                 slack=best.slack, hurwitz_margin=alpha, solves=len(search.tried)))
+
+
+def _bound_inputs(low: LoweredLoop) -> list[np.ndarray]:
+    """Input groups of the prefiltered realization: v = C_f x_fw - y_hat_e (filtered
+    noise minus spike error, both at the controller's y_hat input) and d.
+
+    One group for v is as tight as separate groups for its two parts: inputs that
+    enter through the same matrix combine as 1/mu = 1/mu_1 + 1/mu_2, and
+    min mu_1 S_1^2 + mu_2 S_2^2 over that constraint is mu (S_1 + S_2)^2.
+    """
+    blk = low.linear_blocks()
+    out = [blk["B_v"]]
+    if blk["B_d"].size and np.any(blk["B_d"]):
+        out.append(blk["B_d"])
+    return out
+
+
+def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, tol: Tolerances) -> BoundEntry:
+    """Bounds for one threshold (``loop`` None: the continuous baseline)."""
+    low = ana.low
+    n_yhat = low.C_f.shape[0]
+    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder)
+    seed = {} if loop is None else seed_constants(low, loop.encoder)
+    d_sup = np.array([c.sup for c in ana.dist])
+    if ana.lti:
+        entry = _lti_bounds(ana, loop, label, tol)
+    else:
+        nf_lim, nf_all = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise)
+        S_all = [np.linalg.norm(spike + nf_all)]
+        S_lim = [np.linalg.norm(spike + nf_lim)]
+        if len(ana.lmi_problem.Bs) == 2:
+            S_all.append(np.linalg.norm(d_sup))
+            S_lim.append(np.linalg.norm(d_sup))
+        w_all = np.array(S_all) ** 2
+        if len(S_all) == 1:
+            # One input group: the minimiser does not depend on its size; solve once.
+            if ana.v_search is None:
+                alpha = -spectral_abscissa(ana.lmi_problem.A)
+                ana.v_search = search_decay_rate(ana.lmi_problem, 2 * alpha, weights=np.ones(1))
+            search = ana.v_search
+        else:
+            alpha = -spectral_abscissa(ana.lmi_problem.A)
+            search = search_decay_rate(ana.lmi_problem, 2 * alpha, weights=w_all)
+        if not search.verified:
+            return BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
+                              max_spike_rate=None, method="ISS LMI", seed=seed,
+                              details=dict(reason=search.failure_message()))
+        s = search.best
+        b = float(np.sqrt(s.bound_sq(w_all)))
+        ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
+        envelope = dict(c=float(np.sqrt(s.output_gain * s.p_max)), sigma=s.lam / 2, b=b)
+        entry = dict(ult=ult, envelope=envelope, per_component=None,
+                     tight=dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
+                                filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all),
+                     details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
+                                  lmi=s.message, solves=len(search.tried)),
+                     method="ISS LMI (S-procedure), prefiltered noise")
+    isi, rate = _dwell(low, loop, ana, entry, r0)
+    return BoundEntry(delta=label, ultimate_bound_xp=entry["ult"], envelope=entry["envelope"],
+                      min_interspike_time=isi, max_spike_rate=rate, seed=seed,
+                      tight=entry["tight"], method=entry["method"], details=entry["details"])
+
+
+def _lti_bounds(ana: _Analysis, loop: ClosedLoop | None, label, tol: Tolerances) -> dict:
+    """THEORY section 4, LTI case: x_p = transient + int H(s) E(t-s) ds + noise/disturbance responses,
+    H(s) = C_xp A exp(A s) B_e, with the spike error entering where the noise does (B_e = B_w)."""
+    low = ana.low
+    blk = low.linear_blocks()
+    A, C = blk["A"], blk["C_xp"]
+    n_p = C.shape[0]
+    if loop is None:
+        spike = np.zeros(n_p)
+    else:
+        lo, hi = loop.encoder.error_box()
+        pos, neg = l1_parts(A, blk["B_w"], C @ A, tol=tol)
+        spike = box_response(pos, neg, lo, hi)
+    n_lim, n_all = response_bounds(A, blk["B_w"], C, ana.noise)
+    d_lim, d_all = response_bounds(A, blk["B_d"], C, ana.dist) if blk["B_d"].size else (np.zeros(n_p),) * 2
+    ult_c = spike + n_lim + d_lim
+    all_c = spike + n_all + d_all
+    c, sigma = _lti_envelope(A, C)
+    return dict(ult=float(np.linalg.norm(ult_c)), envelope=dict(c=c, sigma=sigma, b=float(np.linalg.norm(all_c))),
+                per_component=ult_c,
+                tight=dict(x_p_spike_part=spike, x_p_noise_limsup=n_lim, x_p_noise_sup=n_all,
+                           x_p_disturbance_sup=d_all, x_p_componentwise_limsup=ult_c),
+                details=dict(), method="LTI integrated-error (E-box) bound")
+
+
+def _lti_envelope(A: np.ndarray, C: np.ndarray) -> tuple[float, float]:
+    """|C exp(At) x0| <= c exp(-sigma t)|x0| with sigma = alpha/2 via a shifted Lyapunov equation."""
+    alpha = -spectral_abscissa(A)
+    sigma = alpha / 2
+    As = A + sigma * np.eye(A.shape[0])
+    P = solve_continuous_lyapunov(As.T, -np.eye(A.shape[0]))
+    P = (P + P.T) / 2
+    resid = As.T @ P + P @ As
+    if np.linalg.eigvalsh(resid)[-1] >= 0 or np.linalg.eigvalsh(P)[0] <= 0:
+        raise ArithmeticError("shifted Lyapunov equation did not verify")
+    gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
+    return float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10)), float(sigma)
+
+
+def _dwell(low: LoweredLoop, loop: ClosedLoop | None, ana: _Analysis, entry: dict, r0: float | None):
+    """Check 9 figures: min inter-spike time Delta_il / sup y_i^{+-} per neuron, from the
+    ultimate bound (steady state); None for the baseline."""
+    if loop is None:
+        return None, None
+    w_sup = np.array([c.sup for c in ana.noise])
+    xb = entry["ult"]
+    rows = np.linalg.norm(low.C_p, axis=1)
+    reach = rows * xb + w_sup
+    if entry.get("per_component") is not None:
+        reach = np.minimum(reach, np.abs(low.C_p) @ entry["per_component"] + w_sup)
+    pos = np.maximum(0.0, low.y0 + reach)
+    neg = np.maximum(0.0, -low.y0 + reach)
+    th = loop.encoder.thresholds
+    with np.errstate(divide="ignore"):
+        isi = np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
+    return isi.tolist(), (1.0 / isi).tolist()
+
+
+def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResult:
+    """Check 8 (seed Prop. 3 / Lemma 2): 2 theta_x gamma_w < 1."""
+    cond = ("THEORY 3.8: for y = C_p x_p + w, n_f = n_y, C_f = I, B_f = -A_f: plant+controller ISS w.r.t. "
+            "the measurement with gain gamma_w, filter mismatch y~ = C_p x_p - y_hat_n with gain theta_x from "
+            "(x_p, x_c); small-gain 2 theta_x gamma_w < 1")
+    n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
+    reasons = []
+    if np.any(low.y0 != 0):
+        reasons.append("y has an offset y_0 != 0")
+    if n_f != low.C_p.shape[0]:
+        reasons.append(f"n_f = {n_f} != n_y = {low.C_p.shape[0]}")
+    elif not np.allclose(low.C_f, np.eye(n_f), rtol=0, atol=1e-14):
+        reasons.append("C_f != I")
+    elif not np.allclose(low.B_f, -low.A_f, rtol=1e-12, atol=1e-14):
+        reasons.append("B_f != -A_f")
+    if np.any(low.D_c != 0):
+        reasons.append("the controller has a direct term D_c")
+    if reasons:
+        return CheckResult(id="small_gain", title="Small-gain test", status="skip", margin=None, condition=cond,
+                           detail="does not apply (" + "; ".join(reasons) + "); ISS rests on iss_lmi")
+    # Plant + controller fed y_hat = C_p x_p + v (filter removed).
+    keep = np.r_[0:n_p, n_p + n_f:n_p + n_f + low.A_c.shape[0]]
+    A = np.block([[low.A_p, low.B_p @ low.C_c], [low.B_c @ low.C_p, low.A_c]])
+    B_v = np.vstack([low.B_p @ low.D_c, low.B_c])
+    chans = [(g[keep], h[keep], L) for g, h, L in _channels(low)]
+    alpha = -spectral_abscissa(A)
+    gamma = np.inf
+    if alpha > tol.eig_real:
+        search = search_decay_rate(LMIProblem(A, chans, [B_v], np.eye(A.shape[0]), tol=tol), 2 * alpha)
+        if search.verified:
+            gamma = float(np.sqrt(search.best.bound_sq(np.ones(1))))
+    nl = low.nonlinearity
+    lip = 0.0 if nl is None else float(np.linalg.norm(low.C_p @ nl.G, 2) * np.linalg.norm(nl.lipschitz[:, None] * nl.H, 2))
+    drive = float(np.linalg.norm(low.C_p @ np.hstack([low.A_p, low.B_p @ low.C_c]), 2)) + lip
+    theta = l1_spectral(low.A_f, np.eye(n_f), np.eye(n_f)) * drive
+    product = 2 * theta * gamma
+    data = dict(gamma_w=gamma, theta_x=theta, product=product)
+    if product < 1:
+        return CheckResult(id="small_gain", title="Small-gain test", status="pass", margin=float(1 - product),
+                           condition=cond, data=data,
+                           detail=f"gamma_w = {gamma:.4g}, theta_x = {theta:.4g}: 2 theta_x gamma_w = {product:.4g} < 1")
+    status = "warn" if iss_ok else "fail"
+    tail = "ISS is established by iss_lmi instead" if iss_ok else "and iss_lmi failed too"
+    gtxt = "inf (plant + controller without the filter is not certified ISS)" if not np.isfinite(gamma) else f"{gamma:.4g}"
+    return CheckResult(id="small_gain", title="Small-gain test", status=status,
+                       margin=float(1 - product) if np.isfinite(product) else None, condition=cond, data=data,
+                       detail=f"inconclusive: gamma_w = {gtxt}, theta_x = {theta:.4g}, 2 theta_x gamma_w = "
+                              f"{product:.4g} >= 1; {tail}")
+
+
+def _check_zeno(checks: list[CheckResult], bounds: list[BoundEntry]) -> CheckResult:
+    """Check 9: Zeno-freeness and dwell time."""
+    cond = ("THEORY 3.9: with alpha = Delta no Zeno behaviour; the inter-spike time of neuron (i,l) is at "
+            "least Delta_il / sup|y_i| (sup from the predicted ultimate bound)")
+    by_id = {c.id: c for c in checks}
+    if by_id["amplitude_threshold"].status == "fail" or by_id["decoder_hurwitz"].status == "fail":
+        return CheckResult(id="zeno_dwell_time", title="Zeno-free with a dwell time", status="fail", margin=None,
+                           condition=cond, detail="alpha = Delta (or A_f Hurwitz) fails: Zeno-freeness is not implied")
+    rows = [b for b in bounds if b.delta is not None and b.min_interspike_time is not None]
+    if not rows:
+        return CheckResult(id="zeno_dwell_time", title="Zeno-free with a dwell time", status="warn", margin=None,
+                           condition=cond, detail="alpha = Delta holds, but no bound on y: dwell time not computed")
+    parts, worst = [], np.inf
+    for b in rows:
+        isi = np.array(b.min_interspike_time, dtype=float)
+        m = float(np.min(isi))
+        worst = min(worst, m)
+        parts.append(f"Delta = {b.delta}: min inter-spike time {m:.4g} s (max rate {1 / m:.4g}/s per neuron)")
+    return CheckResult(id="zeno_dwell_time", title="Zeno-free with a dwell time", status="pass", margin=worst,
+                       condition=cond, detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts))

@@ -1,0 +1,104 @@
+"""Known and bounded exogenous signals (noise, disturbance) and their responses.
+
+A channel's signal is either a known expression of t (a recognised sum of
+sinusoids gets exact frequency-response treatment), a declared sup-norm bound, or
+both.  Sup bounds of expressions come from interval arithmetic over t in
+[0, inf): sound, never sampled.  A declared bound is only used where interval
+arithmetic proves it; otherwise the proven bound is used and the check warns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import Signal
+from ..spec.expr import interval_sup_abs
+from .kernels import exp_bound, peak_bound
+
+__all__ = ["ChannelSignal", "analyse_signal", "response_bounds"]
+
+
+@dataclass(frozen=True)
+class ChannelSignal:
+    """What is known of one channel: ``sinusoids`` (a, omega, phase) meaning
+    sum a cos(omega t + phase) exactly, or None; ``sup`` a sound bound on
+    sup_t>=0 |s(t)|; ``note`` a warning when a declared bound could not be used."""
+
+    sinusoids: tuple[tuple[float, float, float], ...] | None
+    sup: float
+    source: str
+    note: str = ""
+
+
+def analyse_signal(signal: Signal, name: str) -> list[ChannelSignal]:
+    """Classify each channel of ``signal`` and bound it soundly."""
+    out = []
+    for i, (expr, declared) in enumerate(zip(signal.expressions, signal.bounds)):
+        if expr is None:
+            sup = 0.0 if declared is None else float(declared)
+            out.append(ChannelSignal(sinusoids=None if sup else (), sup=sup,
+                                     source="zero" if sup == 0 else "declared"))
+            continue
+        sins = expr.sinusoids("t")
+        proven = interval_sup_abs(expr, {"t": (0.0, math.inf)})
+        if sins is not None:
+            proven = min(proven, float(sum(abs(a) for a, _, _ in sins)))
+        note = ""
+        sup = proven
+        if declared is not None:
+            if proven <= declared:
+                sup = proven  # the proven one is at least as tight
+            else:
+                note = (f"{name}[{i}]: declared bound {declared:g} not proven (interval arithmetic gives "
+                        f"{proven:g}); the proven bound is used")
+                ts = np.linspace(0.0, 100.0, 200_001)
+                vals = np.array([abs(expr.evaluate({"t": float(t)})) for t in ts[::100]])
+                if vals.max() > declared:
+                    note = (f"{name}[{i}]: declared bound {declared:g} is refuted: |s({ts[::100][vals.argmax()]:g})| = "
+                            f"{vals.max():g}; the proven bound {proven:g} is used")
+        out.append(ChannelSignal(sinusoids=tuple(sins) if sins is not None else None, sup=sup,
+                                 source="sinusoids" if sins is not None else "interval", note=note))
+    return out
+
+
+def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                    channels: list[ChannelSignal]) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on each component of C x for x' = A x + B s(t), x(0) = 0.
+
+    Returns ``(limsup, alltime)``: ``limsup[i]`` bounds limsup_t |(C x)_i(t)|
+    (exact steady-state amplitudes for sinusoids, peak-to-peak gains otherwise);
+    ``alltime[i]`` bounds sup_t>=0 |(C x)_i(t)|: for sinusoids the smaller of the
+    peak-to-peak bound and the steady state plus its decaying transient
+    |C_i exp(At) x_ss(0)| <= |C_i| kappa |x_ss(0)|.
+    """
+    n_out = C.shape[0]
+    limsup = np.zeros(n_out)
+    alltime = np.zeros(n_out)
+    if not channels or all(ch.sup == 0 for ch in channels):
+        return limsup, alltime
+    peak = peak_bound(A, B, C)
+    eb = exp_bound(A)
+    n = A.shape[0]
+    for j, ch in enumerate(channels):
+        if ch.sup == 0:
+            continue
+        p2p = peak[:, j] * ch.sup
+        if ch.sinusoids is None:
+            limsup += p2p
+            alltime += p2p
+            continue
+        amp = np.zeros(n_out)
+        x0 = np.zeros(n)
+        for a, w, ph in ch.sinusoids:
+            # x_ss(t) = Re[(jw I - A)^-1 B_j a e^{j ph} e^{jwt}]
+            phasor = np.linalg.solve(1j * w * np.eye(n) - A, B[:, j]) * a * np.exp(1j * ph)
+            amp += np.abs(C @ phasor)
+            x0 += phasor.real
+        amp *= 1 + 1e-12
+        trans = np.linalg.norm(C, axis=1) * eb.kappa * np.linalg.norm(x0) * (1 + 1e-12)
+        limsup += np.minimum(amp, p2p)
+        alltime += np.minimum(amp + trans, p2p)
+    return limsup, alltime

@@ -1,0 +1,51 @@
+"""The ``spikecert`` command line: one module per command, each thin."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import SpikecertError
+from . import certify as certify_cmd
+
+__all__ = ["main"]
+
+COMMANDS = {"certify": certify_cmd}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="spikecert",
+        description="Certify, simulate and report feedback loops with spiking sensor links.",
+    )
+    parser.add_argument("--version", action="version", version=f"spikecert {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module in COMMANDS.items():
+        module.add_parser(sub)
+    return parser
+
+
+class _Parser(argparse.ArgumentParser):
+    pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 1 not certified / unsound, 2 bad input)."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: usage errors exit 2, --help/--version exit 0
+        return int(exc.code or 0)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.run(args))
+    except SpikecertError as exc:
+        print(f"spikecert {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("spikecert: interrupted", file=sys.stderr)
+        return 130

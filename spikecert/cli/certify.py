@@ -1,0 +1,78 @@
+"""``spikecert certify SPEC``: run every check, print the table, write the JSON."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..certify import Certificate, certify
+from ..spec import load_spec
+from ._common import progress_reporter, write_json
+
+__all__ = ["add_parser", "run", "render"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("certify", help="check every assumption and compute the bounds",
+                       description="Certify a spec: checks of THEORY section 3 and bounds per threshold.")
+    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("--delta", type=float, action="append", metavar="D",
+                   help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
+    p.add_argument("--json", metavar="PATH", help="write the certificate JSON to PATH ('-' = stdout)")
+    p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.delta is not None and any(d <= 0 for d in args.delta):
+        from ..errors import SpecError
+
+        raise SpecError("must be positive", path="--delta", found=args.delta, expected="thresholds > 0")
+    study = load_spec(args.spec)
+    with progress_reporter(args.quiet, "certifying") as (_advance, describe):
+        cert = certify(study, deltas=args.delta, progress=describe)
+    write_json(args.json, cert.to_dict())
+    if not args.quiet and args.json != "-":
+        render(cert)
+    return 0 if cert.certified else 1
+
+
+def _num(x) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return str(x)
+
+
+def render(cert: Certificate, file=None) -> None:
+    """Print the certificate as tables (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout, width=150)
+    style = {"pass": "green", "fail": "bold red", "warn": "yellow", "skip": "dim"}
+    table = Table(title=f"spikecert certificate: {cert.name}", show_lines=False)
+    for col in ("check", "status", "margin", "detail"):
+        table.add_column(col, overflow="fold")
+    for c in cert.checks:
+        table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
+    console.print(table)
+    bt = Table(title="Bounds per threshold (|x_p(t)| <= c exp(-sigma t)|x(0)| + b)")
+    for col in ("Delta", "ultimate |x_p|", "c", "sigma", "b", "min inter-spike [s]", "max rate [1/s]",
+                "|y_hat_e| tight", "|y_hat_e| seed"):
+        bt.add_column(col, justify="right")
+    for b in cert.bounds:
+        env = b.envelope or {}
+        isi = min(min(r) for r in b.min_interspike_time) if b.min_interspike_time else None
+        tight = b.tight.get("y_hat_e_norm")
+        if tight is None and b.tight.get("x_p_spike_part") is not None:
+            tight = None
+        bt.add_row("continuous" if b.delta is None else _num(b.delta), _num(b.ultimate_bound_xp),
+                   _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b")), _num(isi),
+                   _num(1 / isi if isi else None), _num(tight), _num(b.seed.get("y_hat_e_bound")))
+    console.print(bt)
+    verdict = "[bold green]CERTIFIED[/]" if cert.certified else "[bold red]NOT CERTIFIED[/]"
+    failed = ", ".join(c.id for c in cert.failed())
+    console.print(f"{verdict}" + (f"  failed: {failed}" if failed else "")
+                  + f"   ({cert.wall_time_s:.2f} s, sha256 {(cert.spec_sha256 or '')[:12]})")

@@ -1,0 +1,528 @@
+"""The closed loop as data: plant, spike encoder, decoder, controller, signals.
+
+All objects are immutable.  They can be built from a spec file
+(:func:`spikecert.spec.load_spec`) or directly from Python; an LTI plant may be
+given as a :class:`control.StateSpace` via :meth:`Plant.from_statespace`.
+
+The one place where the parts are put together is :meth:`ClosedLoop.lower`,
+which returns the numeric form (:class:`LoweredLoop`) that both ``certify`` and
+``simulate`` work from (THEORY section 1):
+
+    x_p' = A_p x_p + B_p u + F_p d + psi(x_p)        y = C_p x_p + y_0 + w
+    x_f' = A_f x_f + B_f y_s                          y_hat = C_f x_f
+    x_c' = A_c x_c + B_c y_hat + c_0 + G_c (phi(H_c x_c) - phi(0))
+    u    = C_c x_c + D_c y_hat + u_0
+
+with psi(x) = psi_0 + G (phi(H x) - phi(0)), phi acting componentwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ._matrix import as_matrix, as_vector, frozen
+from .errors import SpecError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .spec.expr import Expr
+
+__all__ = [
+    "Nonlinearity",
+    "Plant",
+    "Encoder",
+    "Decoder",
+    "LTIController",
+    "ObserverController",
+    "Signal",
+    "ClosedLoop",
+    "LoweredLoop",
+    "SimulationSettings",
+    "Study",
+]
+
+
+@dataclass(frozen=True)
+class Nonlinearity:
+    """psi(x) = psi_0 + G (phi(H x) - phi(0)), phi_j a scalar function of z_j = (H x)_j.
+
+    Parameters
+    ----------
+    offset
+        psi_0 = psi(0), length n_p.
+    G, H
+        Structure matrices, n_p x m and m x n_p.
+    phi
+        m expressions of the scalar variable ``z``.
+    lipschitz
+        Declared Lipschitz constant L_j of each phi_j (verified by ``certify``).
+    region
+        Optional (lo, hi) per component where the declared bound is claimed when it
+        does not hold on the whole real line; ``None`` = the whole line.
+    """
+
+    offset: np.ndarray
+    G: np.ndarray
+    H: np.ndarray
+    phi: tuple["Expr", ...]
+    lipschitz: np.ndarray
+    region: tuple[tuple[float, float], ...] | None = None
+
+    def __post_init__(self) -> None:
+        n = self.offset.shape[0]
+        m = len(self.phi)
+        object.__setattr__(self, "offset", as_vector(self.offset, size=n, name="plant.nonlinearity.offset"))
+        object.__setattr__(self, "G", as_matrix(self.G, shape=(n, m), name="plant.nonlinearity.G"))
+        object.__setattr__(self, "H", as_matrix(self.H, shape=(m, n), name="plant.nonlinearity.H"))
+        object.__setattr__(self, "lipschitz", as_vector(self.lipschitz, size=m, name="plant.nonlinearity.lipschitz"))
+        if np.any(self.lipschitz < 0):
+            raise SpecError("has a negative entry", path="plant.nonlinearity.lipschitz",
+                            expected="Lipschitz constants >= 0")
+        for j, expr in enumerate(self.phi):
+            extra = expr.free_names() - {"z"}
+            if extra:
+                raise SpecError(f"uses {sorted(extra)}", path=f"plant.nonlinearity.phi[{j}]",
+                                expected="an expression of the scalar z only")
+
+    @property
+    def m(self) -> int:
+        return len(self.phi)
+
+    def phi_values(self, z: np.ndarray) -> np.ndarray:
+        """phi(z) componentwise."""
+        return np.array([e.evaluate({"z": float(zj)}) for e, zj in zip(self.phi, z)])
+
+    def phi0(self) -> np.ndarray:
+        return self.phi_values(np.zeros(self.m))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.offset + self.G @ (self.phi_values(self.H @ x) - self.phi0())
+
+
+@dataclass(frozen=True)
+class Plant:
+    """x_p' = A x_p + B u + F d + psi(x_p),  y = C x_p + y0 + w."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    F: np.ndarray | None = None
+    y0: np.ndarray | None = None
+    nonlinearity: Nonlinearity | None = None
+    state_names: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        A = as_matrix(self.A, square=True, name="plant.A")
+        n = A.shape[0]
+        B = as_matrix(self.B, shape=(n, None), name="plant.B")
+        C = as_matrix(self.C, shape=(None, n), name="plant.C")
+        F = np.zeros((n, 0)) if self.F is None else self.F
+        F = as_matrix(F, shape=(n, None), name="plant.F") if np.size(F) else frozen(np.zeros((n, 0)))
+        y0 = np.zeros(C.shape[0]) if self.y0 is None else self.y0
+        y0 = as_vector(y0, size=C.shape[0], name="plant.y0")
+        for key, val in dict(A=A, B=B, C=C, F=F, y0=y0).items():
+            object.__setattr__(self, key, val)
+        if self.nonlinearity is not None and self.nonlinearity.offset.shape[0] != n:
+            raise SpecError(f"has length {self.nonlinearity.offset.shape[0]}",
+                            path="plant.nonlinearity.offset", expected=f"length n_p = {n}")
+        if self.state_names is not None and len(self.state_names) != n:
+            raise SpecError(f"has {len(self.state_names)} names", path="plant.states",
+                            expected=f"{n} names")
+
+    @classmethod
+    def from_statespace(cls, sys: object, **kwargs: object) -> "Plant":
+        """Build an LTI plant from a :class:`control.StateSpace` (D must be zero)."""
+        D = np.asarray(getattr(sys, "D"))
+        if np.any(D != 0):
+            raise SpecError("has a nonzero feedthrough D", path="plant",
+                            expected="a strictly proper plant (D = 0)")
+        return cls(A=np.asarray(sys.A), B=np.asarray(sys.B), C=np.asarray(sys.C), **kwargs)
+
+    @property
+    def n_p(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_u(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_y(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def n_d(self) -> int:
+        return self.F.shape[1]
+
+    def psi0(self) -> np.ndarray:
+        return np.zeros(self.n_p) if self.nonlinearity is None else self.nonlinearity.offset.copy()
+
+
+@dataclass(frozen=True)
+class Encoder:
+    """Two integrate-and-fire neurons per output channel (THEORY section 1).
+
+    Arrays are n_y x 2: column 0 is the positive neuron (i,1), column 1 the
+    negative neuron (i,2).  ``initial_potential`` is in absolute units, in [0, Delta].
+    """
+
+    thresholds: np.ndarray
+    amplitudes: np.ndarray | None = None
+    initial_potential: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        th = np.atleast_2d(np.array(self.thresholds, dtype=float))
+        if th.ndim != 2 or th.shape[1] != 2:
+            raise SpecError(f"has shape {th.shape}", path="encoder.thresholds",
+                            expected="n_y x 2 (positive, negative neuron per channel)")
+        if np.any(~np.isfinite(th)) or np.any(th <= 0):
+            raise SpecError("has a threshold <= 0", path="encoder.thresholds",
+                            expected="positive thresholds")
+        amp = th if self.amplitudes is None else np.array(self.amplitudes, dtype=float)
+        if amp.shape != th.shape or np.any(~np.isfinite(amp)) or np.any(amp <= 0):
+            raise SpecError("must be positive with the shape of the thresholds",
+                            path="encoder.amplitudes", found=amp.tolist())
+        xi0 = np.zeros_like(th) if self.initial_potential is None else np.array(self.initial_potential, dtype=float)
+        if xi0.shape != th.shape:
+            raise SpecError(f"has shape {xi0.shape}", path="encoder.initial_potential",
+                            expected=f"shape {th.shape}")
+        if np.any(xi0 < 0) or np.any(xi0 > th):
+            raise SpecError("is outside [0, threshold]", path="encoder.initial_potential",
+                            found=xi0.tolist(), expected="0 <= xi(0) <= Delta")
+        object.__setattr__(self, "thresholds", frozen(th))
+        object.__setattr__(self, "amplitudes", frozen(amp))
+        object.__setattr__(self, "initial_potential", frozen(xi0))
+
+    @property
+    def n_y(self) -> int:
+        return self.thresholds.shape[0]
+
+    @property
+    def ratios(self) -> np.ndarray:
+        """alpha / Delta per neuron."""
+        return self.amplitudes / self.thresholds
+
+    def error_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box [lo, hi] that E_i(t) = int_0^t (y_i - y_s,i) lives in, for all t >= 0.
+
+        E_i(t) = (xi_i1(t) - xi_i1(0)) - (xi_i2(t) - xi_i2(0)) with xi in [0, Delta]
+        (THEORY section 2), in threshold units (amplitude = threshold).
+        """
+        xi0 = self.initial_potential
+        d1, d2 = self.thresholds[:, 0], self.thresholds[:, 1]
+        lo = -xi0[:, 0] - (d2 - xi0[:, 1])
+        hi = (d1 - xi0[:, 0]) + xi0[:, 1]
+        return lo, hi
+
+
+@dataclass(frozen=True)
+class Decoder:
+    """x_f' = A_f x_f + B_f y_s,  y_hat = C_f x_f."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+
+    def __post_init__(self) -> None:
+        A = as_matrix(self.A, square=True, name="decoder.A")
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", as_matrix(self.B, shape=(A.shape[0], None), name="decoder.B"))
+        object.__setattr__(self, "C", as_matrix(self.C, shape=(None, A.shape[0]), name="decoder.C"))
+
+    @property
+    def n_f(self) -> int:
+        return self.A.shape[0]
+
+
+@dataclass(frozen=True)
+class LTIController:
+    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    u0: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        A = as_matrix(self.A, square=True, name="controller.A") if np.size(self.A) else frozen(np.zeros((0, 0)))
+        n = A.shape[0]
+        D = as_matrix(self.D, name="controller.D")
+        B = as_matrix(self.B, shape=(n, D.shape[1]), name="controller.B") if n else frozen(np.zeros((0, D.shape[1])))
+        C = as_matrix(self.C, shape=(D.shape[0], n), name="controller.C") if n else frozen(np.zeros((D.shape[0], 0)))
+        u0 = np.zeros(D.shape[0]) if self.u0 is None else self.u0
+        for key, val in dict(A=A, B=B, C=C, D=D, u0=as_vector(u0, size=D.shape[0], name="controller.u0")).items():
+            object.__setattr__(self, key, val)
+
+
+@dataclass(frozen=True)
+class ObserverController:
+    """The observer-based controller of THEORY section 5/6 on the augmented model.
+
+    x_c' = A_cont x_c + B_cont u + Psi(x_c) + L (y_hat - C_cont x_c),  u = K x_c + u0,
+    Psi(x_c) = (psi(x_c[:n_p]) if ``copy_nonlinearity`` else psi(0), B_f y0).
+
+    ``K`` is n_u x (n_p + n_f); ``L`` is (n_p + n_f) x n_yhat.  ``design`` records how
+    they were obtained (pole lists, algorithm, achieved poles), for the report.
+    """
+
+    K: np.ndarray
+    L: np.ndarray
+    u0: np.ndarray | None = None
+    copy_nonlinearity: bool = True
+    design: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        K = as_matrix(self.K, name="controller.K")
+        L = as_matrix(self.L, shape=(K.shape[1], None), name="controller.L")
+        u0 = np.zeros(K.shape[0]) if self.u0 is None else self.u0
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "L", L)
+        object.__setattr__(self, "u0", as_vector(u0, size=K.shape[0], name="controller.u0"))
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A known signal per channel (expression of t, or None = zero) and/or a
+    declared bound on sup|s_i| (None = derive it from the expression)."""
+
+    expressions: tuple["Expr | None", ...]
+    bounds: tuple[float | None, ...]
+
+    @classmethod
+    def zero(cls, n: int) -> "Signal":
+        return cls(expressions=(None,) * n, bounds=(0.0,) * n)
+
+    @property
+    def n(self) -> int:
+        return len(self.expressions)
+
+    def is_zero(self) -> bool:
+        return all(e is None for e in self.expressions) and all(b == 0.0 for b in self.bounds)
+
+    def values(self, t: float) -> np.ndarray:
+        return np.array([0.0 if e is None else e.evaluate({"t": float(t)}) for e in self.expressions])
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Plant, encoder, decoder, controller and the exogenous signals."""
+
+    plant: Plant
+    encoder: Encoder
+    decoder: Decoder
+    controller: LTIController | ObserverController
+    noise: Signal
+    disturbance: Signal
+    name: str = "closed loop"
+
+    def __post_init__(self) -> None:
+        p, f = self.plant, self.decoder
+        if self.encoder.n_y != p.n_y:
+            raise SpecError(f"describes {self.encoder.n_y} channels", path="encoder",
+                            expected=f"one pair of neurons per plant output (n_y = {p.n_y})")
+        if f.B.shape[1] != p.n_y:
+            raise SpecError(f"has {f.B.shape[1]} columns", path="decoder.B",
+                            expected=f"n_y = {p.n_y} columns (one per encoded channel)")
+        if self.noise.n != p.n_y:
+            raise SpecError(f"has {self.noise.n} channels", path="noise", expected=f"n_y = {p.n_y}")
+        if self.disturbance.n != p.n_d:
+            raise SpecError(f"has {self.disturbance.n} channels", path="disturbance",
+                            expected=f"n_d = {p.n_d} (columns of plant.F)")
+        c = self.controller
+        n_yhat = f.C.shape[0]
+        if isinstance(c, LTIController):
+            if c.D.shape != (p.n_u, n_yhat):
+                raise SpecError(f"is {c.D.shape[0]}x{c.D.shape[1]}", path="controller.D",
+                                expected=f"n_u x n_yhat = {p.n_u}x{n_yhat}")
+        else:
+            if c.K.shape != (p.n_u, p.n_p + f.n_f):
+                raise SpecError(f"is {c.K.shape[0]}x{c.K.shape[1]}", path="controller.K",
+                                expected=f"n_u x (n_p + n_f) = {p.n_u}x{p.n_p + f.n_f}")
+            if c.L.shape[1] != n_yhat:
+                raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
+                                expected=f"n_yhat = {n_yhat}")
+
+    def lower(self) -> "LoweredLoop":
+        """The numeric closed loop: generic controller form, gain-absorbed decoder,
+        and the target equilibrium (THEORY sections 1 and 3, check 0)."""
+        return LoweredLoop.build(self)
+
+
+@dataclass(frozen=True)
+class LoweredLoop:
+    """The closed loop in the generic numeric form of the module docstring.
+
+    ``B_f`` is the decoder input matrix with the encoder gain kappa absorbed
+    (B_f diag(kappa) when alpha/Delta = kappa per channel; THEORY section 1), so the
+    encoder can be treated as amplitude = threshold everywhere downstream.
+    ``G_c``/``H_c`` are ``None`` when the controller has no nonlinearity.
+    ``x_f_eq``, ``x_c_eq``, ``u_eq`` is the target equilibrium (x_p = 0) and
+    ``residuals`` the derivatives there (all zero for a consistent spec).
+    """
+
+    loop: ClosedLoop
+    A_p: np.ndarray
+    B_p: np.ndarray
+    F_p: np.ndarray
+    C_p: np.ndarray
+    y0: np.ndarray
+    A_f: np.ndarray
+    B_f: np.ndarray
+    C_f: np.ndarray
+    A_c: np.ndarray
+    B_c: np.ndarray
+    C_c: np.ndarray
+    D_c: np.ndarray
+    u0: np.ndarray
+    c0: np.ndarray
+    G_c: np.ndarray | None
+    H_c: np.ndarray | None
+    kappa: np.ndarray
+    x_f_eq: np.ndarray
+    x_c_eq: np.ndarray
+    u_eq: np.ndarray
+    residuals: dict
+
+    @property
+    def nonlinearity(self) -> Nonlinearity | None:
+        return self.loop.plant.nonlinearity
+
+    @property
+    def dims(self) -> dict[str, int]:
+        return dict(n_p=self.A_p.shape[0], n_f=self.A_f.shape[0], n_c=self.A_c.shape[0],
+                    n_y=self.C_p.shape[0], n_u=self.B_p.shape[1], n_d=self.F_p.shape[1],
+                    n_yhat=self.C_f.shape[0])
+
+    @classmethod
+    def build(cls, loop: ClosedLoop) -> "LoweredLoop":
+        p, f, c, enc = loop.plant, loop.decoder, loop.controller, loop.encoder
+        ratios = enc.ratios
+        kappa = ratios.mean(axis=1)  # exact when the ratios are equal per channel (checked by certify)
+        B_f = f.B * kappa[None, :]
+        n_p, n_f = p.n_p, f.n_f
+        G_c = H_c = None
+        if isinstance(c, LTIController):
+            A_c, B_c, C_c, D_c, u0 = c.A, c.B, c.C, c.D, c.u0
+            c0 = np.zeros(A_c.shape[0])
+        else:
+            A_cont = np.block([[p.A, np.zeros((n_p, n_f))], [B_f @ p.C, f.A]])
+            B_cont = np.vstack([p.B, np.zeros((n_f, p.n_u))])
+            C_cont = np.hstack([np.zeros((f.C.shape[0], n_p)), f.C])
+            A_c = A_cont + B_cont @ c.K - c.L @ C_cont
+            B_c, C_c, D_c, u0 = c.L, c.K, np.zeros((p.n_u, f.C.shape[0])), c.u0
+            c0 = B_cont @ u0 + np.concatenate([p.psi0(), B_f @ p.y0])
+            nl = p.nonlinearity
+            if nl is not None and c.copy_nonlinearity:
+                G_c = np.vstack([nl.G, np.zeros((n_f, nl.m))])
+                H_c = np.hstack([nl.H, np.zeros((nl.m, n_f))])
+        # Target equilibrium: x_p = 0, filter and controller at rest (check 0).
+        x_f_eq = -np.linalg.lstsq(f.A, B_f @ p.y0, rcond=None)[0]
+        yhat_eq = f.C @ x_f_eq
+        if isinstance(c, ObserverController):
+            x_c_eq = np.concatenate([np.zeros(n_p), x_f_eq])
+        elif A_c.shape[0]:
+            x_c_eq = -np.linalg.lstsq(A_c, B_c @ yhat_eq + c0, rcond=None)[0]
+        else:
+            x_c_eq = np.zeros(0)
+        u_eq = C_c @ x_c_eq + D_c @ yhat_eq + u0
+        r_c = A_c @ x_c_eq + B_c @ yhat_eq + c0
+        if G_c is not None:
+            nl = p.nonlinearity
+            r_c = r_c + G_c @ (nl.phi_values(H_c @ x_c_eq) - nl.phi0())
+        residuals = {
+            "plant": p.B @ u_eq + p.psi0(),
+            "decoder": f.A @ x_f_eq + B_f @ p.y0,
+            "controller": r_c,
+        }
+        return cls(
+            loop=loop, A_p=p.A, B_p=p.B, F_p=p.F, C_p=p.C, y0=p.y0, A_f=f.A, B_f=frozen(B_f),
+            C_f=f.C, A_c=frozen(A_c), B_c=frozen(B_c), C_c=frozen(C_c), D_c=frozen(D_c),
+            u0=frozen(u0), c0=frozen(c0),
+            G_c=None if G_c is None else frozen(G_c), H_c=None if H_c is None else frozen(H_c),
+            kappa=frozen(kappa), x_f_eq=frozen(x_f_eq), x_c_eq=frozen(x_c_eq),
+            u_eq=frozen(u_eq), residuals={k: frozen(v) for k, v in residuals.items()},
+        )
+
+    def linear_blocks(self) -> dict[str, np.ndarray]:
+        """Linear part of Sigma_cont = (x_p, x_fn, x_c) about the equilibrium
+        (THEORY section 2), with its input matrices.
+
+        Returns ``A`` (closed loop), ``B_d`` (disturbance), ``B_w`` (noise, enters
+        the filter), ``B_v`` (a perturbation v added to y_hat at the controller:
+        y_hat = C_f x_fn + v; the spike error is v = -y_hat_e and the filtered noise
+        v = C_f x_fw), ``C_xp`` (selects x_p).
+        """
+        n_p, n_f, n_c = self.A_p.shape[0], self.A_f.shape[0], self.A_c.shape[0]
+        Z = np.zeros
+        A = np.block([
+            [self.A_p, self.B_p @ self.D_c @ self.C_f, self.B_p @ self.C_c],
+            [self.B_f @ self.C_p, self.A_f, Z((n_f, n_c))],
+            [Z((n_c, n_p)), self.B_c @ self.C_f, self.A_c],
+        ])
+        B_d = np.vstack([self.F_p, Z((n_f + n_c, self.F_p.shape[1]))])
+        B_w = np.vstack([Z((n_p, self.B_f.shape[1])), self.B_f, Z((n_c, self.B_f.shape[1]))])
+        B_v = np.vstack([self.B_p @ self.D_c, Z((n_f, self.D_c.shape[1])), self.B_c])
+        C_xp = np.hstack([np.eye(n_p), Z((n_p, n_f + n_c))])
+        return dict(A=A, B_d=B_d, B_w=B_w, B_v=B_v, C_xp=C_xp)
+
+    def nonlinear_channels(self) -> list[dict]:
+        """Sector/incremental terms of Sigma_cont for the S-procedure (THEORY section 4).
+
+        Each entry: ``G`` (column into the full state), ``H`` (row of the full state),
+        ``L`` (bound |term| <= L |H x|), ``kind`` ('sector' or 'incremental').
+        psi(x_p) - psi(0) = G phi~(H x_p) appears in the plant and, when the controller
+        carries a copy, again in the controller together with the increment
+        phi~(H_c x_c) - phi~(H x_p), bounded by L |H_c x_c - H x_p|.
+        """
+        nl = self.nonlinearity
+        if nl is None:
+            return []
+        n_p, n_f, n_c = self.A_p.shape[0], self.A_f.shape[0], self.A_c.shape[0]
+        out = []
+        for j in range(nl.m):
+            g_plant = np.concatenate([nl.G[:, j], np.zeros(n_f + n_c)])
+            h_plant = np.concatenate([nl.H[j], np.zeros(n_f + n_c)])
+            if self.G_c is None:
+                out.append(dict(G=g_plant, H=h_plant, L=float(nl.lipschitz[j]), kind="sector"))
+                continue
+            g_ctrl = np.concatenate([np.zeros(n_p + n_f), self.G_c[:, j]])
+            out.append(dict(G=g_plant + g_ctrl, H=h_plant, L=float(nl.lipschitz[j]), kind="sector"))
+            h_inc = np.concatenate([-nl.H[j], np.zeros(n_f), self.H_c[j]])
+            out.append(dict(G=g_ctrl, H=h_inc, L=float(nl.lipschitz[j]), kind="incremental"))
+        return out
+
+    def deviation(self, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray) -> np.ndarray:
+        """The full Sigma_cont state's deviation from the target at t = 0."""
+        return np.concatenate([x_p0, x_f0 - self.x_f_eq, x_c0 - self.x_c_eq])
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """What ``simulate`` runs: horizon, metric window, initial conditions."""
+
+    horizon: float
+    window: tuple[float, float]
+    initial_conditions: np.ndarray  # (n_ic, n_p)
+    x_f0: np.ndarray
+    x_c0: np.ndarray
+    figure_initial_condition: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Study:
+    """A spec as loaded: the closed loop for each threshold to analyse, and settings.
+
+    ``loops[k]`` is the loop with encoder thresholds ``deltas[k]`` (scalar = all
+    neurons equal); ``deltas`` keeps the user's values for tables.
+    """
+
+    name: str
+    deltas: tuple[float | tuple, ...]
+    loops: tuple[ClosedLoop, ...]
+    simulation: SimulationSettings | None
+    source: str | None = None
+    sha256: str | None = None
+    resolved: dict = field(default_factory=dict)

@@ -1,0 +1,177 @@
+"""Turn a :class:`~spikecert.model.LoweredLoop` into the arrays of the kernel.
+
+The smooth state is s = (x_p, x_f, x_c) (THEORY section 1, generic lowered form):
+
+    x_p' = A_p x_p + B_p (C_c x_c + D_c C_f x_f + u0) + F_p d + psi_0 + G (phi(H x_p) - phi(0))
+    x_f' = A_f x_f                        (spiking: jumps x_f+ = x_f + B_f,raw Gamma)
+    x_f' = A_f x_f + B_f (C_p x_p + y0 + w)                   (continuous baseline)
+    x_c' = A_c x_c + B_c C_f x_f + c0 + G_c (phi(H_c x_c) - phi(0))
+
+In spiking mode the decoder uses the raw ``loop.decoder.B`` and the true amplitudes
+``loop.encoder.amplitudes`` (the jump), while the continuous baseline uses the lowered
+``B_f`` (encoder gain kappa absorbed).  Exogenous signals are split into sums of
+sinusoids (:meth:`~spikecert.spec.expr.Expr.sinusoids`, evaluated in closed form, with
+exact antiderivatives for the membrane potentials) and any other formula, compiled by
+:meth:`~spikecert.spec.expr.Expr.to_program` and run by the packed interpreter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import LoweredLoop
+from ._kernels import KernelModel
+from .program import pack_programs, run_packed
+
+__all__ = ["Assembled", "assemble"]
+
+
+@dataclass(frozen=True)
+class Assembled:
+    """Kernel arrays of one loop in one mode, and the step limits they imply.
+
+    Attributes
+    ----------
+    model
+        The :class:`~spikecert.simulate._kernels.KernelModel`.
+    n_p, n_f, n_c, n_y
+        Dimensions; s = (x_p, x_f, x_c) has n_p + n_f + n_c components.
+    h_max
+        Largest integrator step: ``max_step``, and in the ODE right-hand side every
+        sinusoid of frequency f resolved by h <= 1/(8 f) and every other formula by
+        h <= 2 ``signal_dt``; in spiking mode with a non-sinusoidal noise formula also
+        h <= ``piece_capacity / 4`` ``signal_dt`` (so one step's pieces fit).
+    stack_size
+        Interpreter stack length.
+    """
+
+    model: KernelModel
+    n_p: int
+    n_f: int
+    n_c: int
+    n_y: int
+    h_max: float
+    stack_size: int
+
+
+def _signal_table(exprs, programs: list, signal_dt: float):
+    """CSR sinusoid table and program indices of a list of t-expressions (None = 0).
+
+    Returns ``(ptr, amplitude, omega, phase, gen, leaf, h_limit)`` where ``leaf`` is
+    the per-channel longest unsplit piece for root isolation and ``h_limit`` the step
+    that resolves every channel when the signal enters the ODE right-hand side.
+    """
+    ptr, amp, omega, phase, gen, leaf = [0], [], [], [], [], []
+    h_limit = math.inf
+    for expr in exprs:
+        waves = None if expr is None else expr.sinusoids("t")
+        if expr is not None and waves is None:
+            gen.append(len(programs))
+            programs.append(expr.to_program({"t": 0}))
+            leaf.append(signal_dt)
+            h_limit = min(h_limit, 2.0 * signal_dt)
+        else:
+            gen.append(-1)
+            f_max = 0.0
+            for a, w, p in waves or ():
+                amp.append(a)
+                omega.append(w)
+                phase.append(p)
+                f_max = max(f_max, w / (2.0 * math.pi))
+            leaf.append(1.0 / (32.0 * f_max) if f_max > 0 else math.inf)
+            if f_max > 0:
+                h_limit = min(h_limit, 1.0 / (8.0 * f_max))
+        ptr.append(len(amp))
+    return (np.array(ptr, np.int64), np.array(amp, float), np.array(omega, float),
+            np.array(phase, float), np.array(gen, np.int64), np.array(leaf, float), h_limit)
+
+
+def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_dt: float,
+             piece_capacity: int) -> Assembled:
+    """Kernel arrays for the spiking loop (``continuous=False``) or its baseline.
+
+    Parameters
+    ----------
+    lowered
+        ``loop.lower()``.
+    continuous
+        Feed y to the decoder continuously (THEORY section 1, continuous baseline).
+    max_step, signal_dt, piece_capacity
+        See :class:`~spikecert.simulate.simulator.SimulationOptions`.
+    """
+    loop = lowered.loop
+    d = lowered.dims
+    n_p, n_f, n_c, n_y = d["n_p"], d["n_f"], d["n_c"], d["n_y"]
+    n = n_p + n_f + n_c
+    P, F, C = slice(0, n_p), slice(n_p, n_p + n_f), slice(n_p + n_f, n)
+    lw = lowered
+    M = np.zeros((n, n))
+    M[P, P] = lw.A_p
+    M[P, F] = lw.B_p @ lw.D_c @ lw.C_f
+    M[P, C] = lw.B_p @ lw.C_c
+    M[F, F] = lw.A_f
+    M[C, F] = lw.B_c @ lw.C_f
+    M[C, C] = lw.A_c
+    kvec = np.zeros(n)
+    kvec[P] = lw.B_p @ lw.u0 + loop.plant.psi0()
+    kvec[C] = lw.c0
+    if continuous:
+        M[F, P] = lw.B_f @ lw.C_p
+        kvec[F] = lw.B_f @ lw.y0
+
+    programs: list = []
+    nl = lowered.nonlinearity
+    rows, cols, progs = [], [], []
+    if nl is not None:
+        for j in range(nl.m):
+            k = len(programs)
+            programs.append(nl.phi[j].to_program({"z": 0}))
+            h_row, g_col = np.zeros(n), np.zeros(n)
+            h_row[P], g_col[P] = nl.H[j], nl.G[:, j]
+            rows.append(h_row), cols.append(g_col), progs.append(k)
+            if lw.G_c is not None:
+                h_row, g_col = np.zeros(n), np.zeros(n)
+                h_row[C], g_col[C] = lw.H_c[j], lw.G_c[:, j]
+                rows.append(h_row), cols.append(g_col), progs.append(k)
+    H_nl = np.array(rows, float).reshape(len(rows), n)
+    E_nl = np.array(cols, float).reshape(len(cols), n).T.copy()
+
+    ext_exprs = list(loop.disturbance.expressions)
+    E_ext = [np.vstack([lw.F_p, np.zeros((n_f + n_c, lw.F_p.shape[1]))])]
+    if continuous:
+        ext_exprs += list(loop.noise.expressions)
+        E_ext.append(np.vstack([np.zeros((n_p, n_y)), lw.B_f, np.zeros((n_c, n_y))]))
+    E_ext = np.hstack(E_ext) if ext_exprs else np.zeros((n, 0))
+    ext = _signal_table(ext_exprs, programs, signal_dt)
+    noise = _signal_table(() if continuous else loop.noise.expressions, programs, signal_dt)
+    if continuous:  # the encoder is unused: empty tables of the right length
+        noise = (np.zeros(n_y + 1, np.int64), *noise[1:4], np.full(n_y, -1, np.int64),
+                 np.full(n_y, math.inf), math.inf)
+
+    h_max = min(max_step, ext[6])
+    if not continuous and np.any(noise[4] >= 0):
+        h_max = min(h_max, piece_capacity / 4 * signal_dt)
+
+    C_y = np.zeros((n_y, n))
+    C_y[:, P] = lw.C_p
+    J = np.zeros((n, n_y))
+    J[F, :] = loop.decoder.B  # raw decoder input: the spikes carry the true amplitudes
+
+    code_all, code_off, consts_all, const_off, depth = pack_programs(programs)
+    stack = np.zeros(max(depth, 1))
+    phi0 = np.array([run_packed(k, code_all, code_off, consts_all, const_off, np.zeros(1), stack)
+                     for k in progs], float)
+    model = KernelModel(
+        M=M, kvec=kvec, E_nl=E_nl, H_nl=H_nl, phi0=phi0, phi_prog=np.array(progs, np.int64),
+        E_ext=np.ascontiguousarray(E_ext, float),
+        ext_ptr=ext[0], ext_a=ext[1], ext_w=ext[2], ext_ph=ext[3], ext_gen=ext[4],
+        C_y=C_y, y0=np.array(lw.y0, float),
+        w_ptr=noise[0], w_a=noise[1], w_w=noise[2], w_ph=noise[3], w_gen=noise[4], w_leaf=noise[5],
+        thr=np.array(loop.encoder.thresholds, float), amp=np.array(loop.encoder.amplitudes, float),
+        J=J, code_all=code_all, code_off=code_off, consts_all=consts_all, const_off=const_off,
+    )
+    return Assembled(model=model, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
+                     stack_size=max(depth, 1))

@@ -1,0 +1,504 @@
+"""Load and validate a spec file (TOML or JSON) into a :class:`~spikecert.model.Study`.
+
+Every error names the file, the path inside the spec (``plant.A[1][2]``), what was
+found and what was expected.  Expressions are parsed by :mod:`spikecert.spec.expr`
+(an ``ast`` whitelist); nothing in a spec is ever evaluated as code.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..design import design_observer_controller
+from ..errors import DesignError, SpecError
+from ..model import (
+    ClosedLoop,
+    Decoder,
+    Encoder,
+    LTIController,
+    Nonlinearity,
+    Plant,
+    Signal,
+    SimulationSettings,
+    Study,
+)
+from .expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
+from .schema import SUPPORTED_VERSIONS, check_keys
+
+__all__ = ["load_spec", "load_spec_data"]
+
+MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
+RESERVED = frozenset({"t", "z"}) | frozenset(MATRIX_FUNCTIONS) | FUNCTIONS | frozenset(CONSTANTS)
+
+
+def load_spec(path: str | Path) -> Study:
+    """Read, validate and build the spec at ``path``.
+
+    Raises
+    ------
+    SpecError
+        For any problem with the file, located in the file and the spec.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"cannot be read: {exc.strerror}", file=str(path)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SpecError("is not UTF-8 text", file=str(path)) from None
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
+                            file=str(path)) from None
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"is not valid TOML: {exc}", file=str(path)) from None
+    try:
+        study = load_spec_data(data, name_hint=path.stem)
+    except SpecError as exc:
+        raise exc.with_context(file=str(path)) from None
+    object.__setattr__(study, "source", str(path))
+    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
+    return study
+
+
+def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study:
+    """Build a :class:`Study` from an already parsed spec mapping."""
+    if not isinstance(data, Mapping):
+        raise SpecError("top level is not a table", expected="a table of sections")
+    check_keys(data, "")
+    version = data.get("version")
+    if version is None:
+        raise SpecError("is missing", path="version", expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
+    if version not in SUPPORTED_VERSIONS or isinstance(version, bool):
+        raise SpecError("is not a supported spec version", path="version", found=version,
+                        expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
+    ctx = _Context(_resolve_parameters(data.get("parameters", {})))
+    plant = _plant(ctx, _table(data, "plant", required=True))
+    decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
+    enc_t = _table(data, "encoder", required=True)
+    n_y = plant.n_y
+    ratio = _neuron_array(ctx, enc_t.get("amplitude_ratio", 1.0), n_y, "encoder.amplitude_ratio")
+    xi_frac = _neuron_array(ctx, enc_t.get("initial_potential", 0.0), n_y, "encoder.initial_potential")
+    if np.any(ratio <= 0):
+        raise SpecError("has an entry <= 0", path="encoder.amplitude_ratio", expected="positive ratios")
+    if np.any(xi_frac < 0) or np.any(xi_frac > 1):
+        raise SpecError("is outside [0, 1]", path="encoder.initial_potential",
+                        expected="the initial potential as a fraction of the threshold, in [0, 1]")
+    deltas_raw = _table(data, "analysis").get("thresholds")
+    if deltas_raw is None:
+        if "threshold" not in enc_t:
+            raise SpecError("no threshold given", path="analysis.thresholds",
+                            expected="analysis.thresholds = [...] or encoder.threshold")
+        deltas_raw = [enc_t["threshold"]]
+        where = ["encoder.threshold"]
+    else:
+        if not isinstance(deltas_raw, list) or not deltas_raw:
+            raise SpecError("is not a non-empty list", path="analysis.thresholds", found=deltas_raw,
+                            expected="a list of thresholds (scalars or n_y x 2 arrays)")
+        where = [f"analysis.thresholds[{k}]" for k in range(len(deltas_raw))]
+    noise = _signal(ctx, _table(data, "noise"), n_y, "noise")
+    disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
+    kappa = ratio.mean(axis=1)
+    controller = _controller(ctx, _table(data, "controller", required=True), plant, decoder, kappa)
+    name = str(data.get("name", name_hint))
+    deltas, loops = [], []
+    for raw, path in zip(deltas_raw, where):
+        th = _neuron_array(ctx, raw, n_y, path)
+        if np.any(th <= 0):
+            raise SpecError("has a threshold <= 0", path=path, found=raw, expected="positive thresholds")
+        encoder = Encoder(thresholds=th, amplitudes=th * ratio, initial_potential=th * xi_frac)
+        loops.append(ClosedLoop(plant=plant, encoder=encoder, decoder=decoder, controller=controller,
+                                noise=noise, disturbance=disturbance, name=name))
+        deltas.append(float(th.flat[0]) if np.all(th == th.flat[0]) else tuple(map(tuple, th.tolist())))
+    simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
+    resolved = dict(parameters=dict(ctx.params))
+    return Study(name=name, deltas=tuple(deltas), loops=tuple(loops), simulation=simulation,
+                 resolved=resolved)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+class _Context:
+    """Resolved parameters and the expression/matrix readers that use them."""
+
+    def __init__(self, params: dict[str, float]) -> None:
+        self.params = params
+
+    def expr(self, value: Any, path: str, *, variables: frozenset[str] = frozenset()) -> Expr:
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise SpecError("is not a number or an expression", path=path, found=value,
+                            expected="a number or an expression string")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SpecError("is not finite", path=path, found=value, expected="a finite number")
+        names = set(self.params) | set(variables)
+        expr = parse_expr(value, names=names, path=path)
+        return expr.substitute(self.params)
+
+    def number(self, value: Any, path: str) -> float:
+        expr = self.expr(value, path)
+        out = expr.value()
+        if not math.isfinite(out):
+            raise SpecError("evaluates to a non-finite number", path=path, found=value,
+                            expected="a finite value")
+        return float(out)
+
+    def matrix(self, value: Any, path: str) -> np.ndarray:
+        """A matrix: nested lists of numbers/expressions, or a string using
+        eye(n), zeros(n, m), ones(n, m), diag(...), +, -, and scalar *."""
+        if isinstance(value, str):
+            return self._matrix_text(value, path)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return np.array([[self.number(value, path)]])
+        if not isinstance(value, list):
+            raise SpecError("is not a matrix", path=path, found=value,
+                            expected="a list of rows, or eye(n)/diag(...)/zeros(n,m)")
+        if all(not isinstance(r, list) for r in value):
+            raise SpecError("is a flat list", path=path, found=value,
+                            expected="a list of rows (use [[...], [...]]; a column is [[1], [2]])")
+        rows = []
+        for i, row in enumerate(value):
+            if not isinstance(row, list):
+                raise SpecError("is not a row", path=f"{path}[{i}]", found=row, expected="a list")
+            rows.append([self.number(v, f"{path}[{i}][{j}]") for j, v in enumerate(row)])
+        widths = {len(r) for r in rows}
+        if len(widths) > 1:
+            raise SpecError(f"has rows of lengths {sorted(widths)}", path=path,
+                            expected="rows of equal length")
+        return np.array(rows, dtype=float).reshape(len(rows), widths.pop() if widths else 0)
+
+    def vector(self, value: Any, path: str, size: int | None = None) -> np.ndarray:
+        """A list of numbers/expressions, or one number broadcast to ``size``."""
+        if isinstance(value, list):
+            vec = np.array([self.number(v, f"{path}[{i}]") for i, v in enumerate(value)])
+        else:
+            vec = np.full(1 if size is None else size, self.number(value, path))
+        if size is not None and vec.size != size:
+            raise SpecError(f"has length {vec.size}", path=path, expected=f"length {size}")
+        return vec
+
+    def _matrix_text(self, text: str, path: str) -> np.ndarray:
+        if len(text) > 2000:
+            raise SpecError("is too long", path=path, expected="at most 2000 characters")
+        try:
+            tree = ast.parse(text, mode="eval")
+        except SyntaxError as exc:
+            raise SpecError(f"is not a valid matrix expression: {exc.msg}", path=path, found=text,
+                            expected="e.g. eye(4), -diag(1, 2), 2*zeros(2, 3)") from None
+        return np.atleast_2d(self._matrix_node(tree.body, text, path))
+
+    def _matrix_node(self, node: ast.AST, text: str, path: str) -> np.ndarray | float:
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in MATRIX_FUNCTIONS:
+            if node.keywords:
+                raise SpecError(f"{node.func.id}() takes no keyword arguments", path=path, found=text)
+            args = [self._matrix_node(a, text, path) for a in node.args]
+            return _matrix_function(node.func.id, args, text, path)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            val = self._matrix_node(node.operand, text, path)
+            return -val if isinstance(node.op, ast.USub) else val
+        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult)):
+            left = self._matrix_node(node.left, text, path)
+            right = self._matrix_node(node.right, text, path)
+            if isinstance(node.op, ast.Mult):
+                if np.ndim(left) and np.ndim(right):
+                    return np.asarray(left) @ np.asarray(right)
+                return left * right
+            if np.shape(left) != np.shape(right):
+                raise SpecError(f"adds shapes {np.shape(left)} and {np.shape(right)}", path=path,
+                                found=text, expected="operands of equal shape")
+            return left + right if isinstance(node.op, ast.Add) else left - right
+        if isinstance(node, (ast.List, ast.Tuple)):
+            return np.array([self._matrix_node(e, text, path) for e in node.elts], dtype=float)
+        # Any other node must be a scalar expression; parse_expr applies the whitelist.
+        return self.number(ast.unparse(node), path)
+
+
+def _matrix_function(name: str, args: list, text: str, path: str) -> np.ndarray:
+    def count(v: object) -> int:
+        if np.ndim(v) or float(v) != int(v) or int(v) < 0 or int(v) > 10_000:
+            raise SpecError(f"{name}() needs whole-number sizes", path=path, found=text,
+                            expected="e.g. eye(4), zeros(2, 3)")
+        return int(v)
+
+    if name == "diag":
+        if len(args) == 1 and np.ndim(args[0]) == 1:
+            return np.diag(np.asarray(args[0], dtype=float))
+        if not args or any(np.ndim(a) for a in args):
+            raise SpecError("diag() needs numbers or one list", path=path, found=text,
+                            expected="diag(1, 2, 3) or diag([1, 2, 3])")
+        return np.diag(np.array(args, dtype=float))
+    if name == "eye":
+        if len(args) != 1:
+            raise SpecError("eye() takes one size", path=path, found=text, expected="eye(n)")
+        return np.eye(count(args[0]))
+    if len(args) not in (1, 2):
+        raise SpecError(f"{name}() takes one or two sizes", path=path, found=text,
+                        expected=f"{name}(n) or {name}(n, m)")
+    shape = (count(args[0]), count(args[-1]))
+    return np.zeros(shape) if name == "zeros" else np.ones(shape)
+
+
+def _resolve_parameters(table: Any) -> dict[str, float]:
+    """Parameters: numbers or expressions of other parameters, in any order."""
+    if not isinstance(table, Mapping):
+        raise SpecError("is not a table", path="parameters", found=table, expected="name = value pairs")
+    exprs: dict[str, Expr] = {}
+    for name, value in table.items():
+        path = f"parameters.{name}"
+        if not name.isidentifier() or name.startswith("_"):
+            raise SpecError("is not a valid parameter name", path=path, found=name,
+                            expected="a Python identifier not starting with _")
+        if name in RESERVED:
+            raise SpecError("is a reserved name", path=path, found=name,
+                            expected=f"a name other than {sorted(RESERVED)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise SpecError("is not a number or an expression", path=path, found=value,
+                            expected="a number or an expression string")
+        exprs[name] = parse_expr(value, names=set(table), path=path)
+    resolved: dict[str, float] = {}
+    pending = dict(exprs)
+    while pending:
+        ready = [n for n, e in pending.items() if e.free_names() <= set(resolved)]
+        if not ready:
+            cycle = sorted(pending)
+            raise SpecError("parameters depend on each other in a cycle", path=f"parameters.{cycle[0]}",
+                            found=cycle, expected="definitions that can be evaluated in some order")
+        for name in ready:
+            value = pending.pop(name).substitute(resolved).value()
+            if not math.isfinite(value):
+                raise SpecError("evaluates to a non-finite number", path=f"parameters.{name}",
+                                found=table[name], expected="a finite value")
+            resolved[name] = float(value)
+    return resolved
+
+
+def _table(data: Mapping[str, Any], key: str, *, required: bool = False) -> Mapping[str, Any]:
+    value = data.get(key)
+    if value is None:
+        if required:
+            raise SpecError("is missing", path=key, expected=f"a [{key}] table")
+        return {}
+    if not isinstance(value, Mapping):
+        raise SpecError("is not a table", path=key, found=value, expected=f"a [{key}] table")
+    return value
+
+
+def _required(table: Mapping[str, Any], key: str, prefix: str) -> Any:
+    if key not in table:
+        raise SpecError("is missing", path=f"{prefix}.{key}")
+    return table[key]
+
+
+def _neuron_array(ctx: _Context, value: Any, n_y: int, path: str) -> np.ndarray:
+    """A scalar (all neurons), a length-n_y list (both neurons of a channel), or n_y x 2."""
+    if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
+        arr = ctx.matrix(value, path)
+        if arr.shape != (n_y, 2):
+            raise SpecError(f"is {arr.shape[0]}x{arr.shape[1]}", path=path,
+                            expected=f"{n_y}x2 (positive, negative neuron per channel)")
+        return arr
+    if isinstance(value, list):
+        vec = ctx.vector(value, path, size=n_y)
+        return np.repeat(vec[:, None], 2, axis=1)
+    return np.full((n_y, 2), ctx.number(value, path))
+
+
+def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
+    check_keys(t, "plant")
+    A = ctx.matrix(_required(t, "A", "plant"), "plant.A")
+    n = A.shape[0]
+    B = ctx.matrix(_required(t, "B", "plant"), "plant.B")
+    C = ctx.matrix(_required(t, "C", "plant"), "plant.C")
+    F = ctx.matrix(t["F"], "plant.F") if "F" in t else None
+    y0 = ctx.vector(t["y0"], "plant.y0", size=C.shape[0]) if "y0" in t else None
+    states = t.get("states")
+    if states is not None and (not isinstance(states, list) or not all(isinstance(s, str) for s in states)):
+        raise SpecError("is not a list of names", path="plant.states", found=states)
+    nl = None
+    if "nonlinearity" in t:
+        nt = _table(t, "nonlinearity")
+        check_keys(nt, "plant.nonlinearity")
+        phi_raw = _required(nt, "phi", "plant.nonlinearity")
+        if not isinstance(phi_raw, list) or not phi_raw:
+            raise SpecError("is not a non-empty list", path="plant.nonlinearity.phi", found=phi_raw,
+                            expected="a list of expressions of z, one per component")
+        phi = tuple(ctx.expr(p, f"plant.nonlinearity.phi[{j}]", variables=frozenset({"z"}))
+                    for j, p in enumerate(phi_raw))
+        m = len(phi)
+        lip = ctx.vector(_required(nt, "lipschitz", "plant.nonlinearity"), "plant.nonlinearity.lipschitz", size=m)
+        region = None
+        if "region" in nt:
+            reg = ctx.matrix(nt["region"], "plant.nonlinearity.region")
+            if reg.shape != (m, 2) or np.any(reg[:, 0] >= reg[:, 1]):
+                raise SpecError(f"is {reg.shape}", path="plant.nonlinearity.region",
+                                expected=f"{m} rows [lo, hi] with lo < hi")
+            region = tuple((float(a), float(b)) for a, b in reg)
+        nl = Nonlinearity(
+            offset=ctx.vector(nt.get("offset", 0.0), "plant.nonlinearity.offset", size=n),
+            G=_shaped(ctx.matrix(_required(nt, "G", "plant.nonlinearity"), "plant.nonlinearity.G"),
+                      (n, m), "plant.nonlinearity.G"),
+            H=_shaped(ctx.matrix(_required(nt, "H", "plant.nonlinearity"), "plant.nonlinearity.H"),
+                      (m, n), "plant.nonlinearity.H"),
+            phi=phi, lipschitz=lip, region=region,
+        )
+    return Plant(A=A, B=B, C=C, F=F, y0=y0, nonlinearity=nl,
+                 state_names=tuple(states) if states else None)
+
+
+def _shaped(M: np.ndarray, shape: tuple[int, int], path: str) -> np.ndarray:
+    if M.shape != shape:
+        raise SpecError(f"is {M.shape[0]}x{M.shape[1]}", path=path, expected=f"{shape[0]}x{shape[1]}")
+    return M
+
+
+def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
+    check_keys(t, "decoder")
+    A = ctx.matrix(_required(t, "A", "decoder"), "decoder.A")
+    B = ctx.matrix(_required(t, "B", "decoder"), "decoder.B")
+    C = ctx.matrix(t.get("C", f"eye({A.shape[0]})"), "decoder.C")
+    if B.shape[1] != plant.n_y:
+        raise SpecError(f"is {B.shape[0]}x{B.shape[1]}", path="decoder.B",
+                        expected=f"{A.shape[0]}x{plant.n_y} (n_f x n_y)")
+    return Decoder(A=A, B=B, C=C)
+
+
+def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder, kappa):
+    check_keys(t, "controller")
+    kind = t.get("type")
+    n_u = plant.n_u
+    u0 = ctx.vector(t["u0"], "controller.u0", size=n_u) if "u0" in t else None
+    if kind == "lti":
+        for key in ("state_poles", "observer_poles", "copy_nonlinearity"):
+            if key in t:
+                raise SpecError("does not apply to an LTI controller", path=f"controller.{key}",
+                                expected="A, B, C, D, u0")
+        D = ctx.matrix(_required(t, "D", "controller"), "controller.D")
+        if "A" in t:
+            A = ctx.matrix(t["A"], "controller.A")
+            B = ctx.matrix(_required(t, "B", "controller"), "controller.B")
+            C = ctx.matrix(_required(t, "C", "controller"), "controller.C")
+        else:
+            A, B, C = np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0))
+        return LTIController(A=A, B=B, C=C, D=D, u0=u0)
+    if kind == "observer":
+        for key in ("A", "B", "C", "D"):
+            if key in t:
+                raise SpecError("does not apply to an observer controller", path=f"controller.{key}",
+                                expected="state_poles, observer_poles, u0, copy_nonlinearity")
+        sp = ctx.vector(_required(t, "state_poles", "controller"), "controller.state_poles")
+        op = ctx.vector(_required(t, "observer_poles", "controller"), "controller.observer_poles")
+        copy = t.get("copy_nonlinearity", plant.nonlinearity is not None)
+        if not isinstance(copy, bool):
+            raise SpecError("is not true/false", path="controller.copy_nonlinearity", found=copy)
+        try:
+            return design_observer_controller(plant, decoder, sp, op, u0=u0, copy_nonlinearity=copy,
+                                              kappa=kappa)
+        except DesignError as exc:
+            raise SpecError(str(exc), path="controller") from None
+    raise SpecError("is not a known controller type", path="controller.type", found=kind,
+                    expected='"lti" or "observer"')
+
+
+def _signal(ctx: _Context, t: Mapping[str, Any], n: int, prefix: str) -> Signal:
+    check_keys(t, prefix)
+    if not t:
+        return Signal.zero(n)
+    exprs: list[Expr | None] = [None] * n
+    bounds: list[float | None] = [None] * n
+    if "signals" in t:
+        raw = t["signals"]
+        if not isinstance(raw, list) or len(raw) != n:
+            raise SpecError(f"has {len(raw) if isinstance(raw, list) else 'no'} entries",
+                            path=f"{prefix}.signals", expected=f"a list of {n} expressions of t (one per channel)")
+        for i, s in enumerate(raw):
+            e = ctx.expr(s, f"{prefix}.signals[{i}]", variables=frozenset({"t"}))
+            exprs[i] = None if e.is_constant() and e.value() == 0.0 else e
+    if "bounds" in t:
+        raw = t["bounds"]
+        if not isinstance(raw, list) or len(raw) != n:
+            raise SpecError(f"has {len(raw) if isinstance(raw, list) else 'no'} entries",
+                            path=f"{prefix}.bounds", expected=f"a list of {n} bounds (number or \"none\")")
+        for i, b in enumerate(raw):
+            if b == "none":
+                continue
+            val = ctx.number(b, f"{prefix}.bounds[{i}]")
+            if val < 0:
+                raise SpecError("is negative", path=f"{prefix}.bounds[{i}]", expected="a bound >= 0")
+            bounds[i] = val
+    for i in range(n):
+        if exprs[i] is None and bounds[i] is None:
+            bounds[i] = 0.0
+    return Signal(expressions=tuple(exprs), bounds=tuple(bounds))
+
+
+def _grid_axis(ctx: _Context, value: Any, path: str) -> np.ndarray:
+    if isinstance(value, Mapping):
+        check_keys(value, "simulation.grid.axis", label=path)
+        start = ctx.number(_required(value, "start", path), f"{path}.start")
+        stop = ctx.number(_required(value, "stop", path), f"{path}.stop")
+        num = value.get("num", 10)
+        if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= 100_000:
+            raise SpecError("is not a whole number in [1, 100000]", path=f"{path}.num", found=num)
+        endpoint = value.get("endpoint", False)
+        if not isinstance(endpoint, bool):
+            raise SpecError("is not true/false", path=f"{path}.endpoint", found=endpoint)
+        return np.linspace(start, stop, num, endpoint=endpoint)
+    if isinstance(value, list):
+        return ctx.vector(value, path)
+    return np.array([ctx.number(value, path)])
+
+
+def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder,
+                loop: ClosedLoop) -> SimulationSettings | None:
+    check_keys(t, "simulation")
+    if not t:
+        return None
+    horizon = ctx.number(t.get("horizon", 10.0), "simulation.horizon")
+    if horizon <= 0:
+        raise SpecError("is not positive", path="simulation.horizon", found=horizon, expected="a horizon > 0")
+    win = ctx.vector(t.get("window", [0.9 * horizon, horizon]), "simulation.window", size=2)
+    if not 0 <= win[0] < win[1] <= horizon:
+        raise SpecError("is not inside [0, horizon]", path="simulation.window", found=win.tolist(),
+                        expected=f"[t0, t1] with 0 <= t0 < t1 <= {horizon:g}")
+    n_p = plant.n_p
+    if "initial_conditions" in t and "grid" in t:
+        raise SpecError("both given", path="simulation.grid",
+                        expected="either simulation.grid or simulation.initial_conditions")
+    if "grid" in t:
+        axes_raw = t["grid"]
+        if not isinstance(axes_raw, list) or len(axes_raw) != n_p:
+            raise SpecError("is not one entry per plant state", path="simulation.grid", found=axes_raw,
+                            expected=f"a list of {n_p} values or {{start, stop, num, endpoint}} ranges")
+        axes = [_grid_axis(ctx, a, f"simulation.grid[{i}]") for i, a in enumerate(axes_raw)]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        ics = np.stack([m.ravel() for m in mesh], axis=1)
+    elif "initial_conditions" in t:
+        ics = ctx.matrix(t["initial_conditions"], "simulation.initial_conditions")
+        if ics.shape[1] != n_p:
+            raise SpecError(f"has rows of length {ics.shape[1]}", path="simulation.initial_conditions",
+                            expected=f"rows of n_p = {n_p} plant states")
+    else:
+        ics = np.zeros((1, n_p))
+    n_c = loop.lower().A_c.shape[0]
+    x_f0 = ctx.vector(t.get("x_f0", 0.0), "simulation.x_f0", size=decoder.n_f)
+    x_c0 = ctx.vector(t.get("x_c0", 0.0), "simulation.x_c0", size=n_c) if n_c else np.zeros(0)
+    fig = ctx.vector(t["figure_x0"], "simulation.figure_x0", size=n_p) if "figure_x0" in t else None
+    return SimulationSettings(horizon=horizon, window=(float(win[0]), float(win[1])),
+                              initial_conditions=ics, x_f0=x_f0, x_c0=x_c0,
+                              figure_initial_condition=fig)
