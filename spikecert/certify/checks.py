@@ -138,6 +138,27 @@ def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray |
     return np.array(out, dtype=complex)
 
 
+def _pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: Tolerances) -> float | None:
+    """sigma_min of the Rosenbrock pencil at generic points when it is column-rank deficient at all of
+    them (a singular pencil: every lambda is a zero); None when it has full normal column rank.
+
+    A singular square pencil has no well-defined generalised eigenvalues (LAPACK returns 0/0),
+    so this must be tested before :func:`invariant_zeros` is trusted.
+    """
+    n, m = B.shape
+    scale = max(1.0, float(np.linalg.norm(np.block([[A, B], [C, np.zeros((C.shape[0], m))]]), 2)))
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(3):
+        lam = scale * complex(rng.standard_normal(), rng.standard_normal())
+        P = np.block([[A - lam * np.eye(n), B], [C, np.zeros((C.shape[0], m))]])
+        s = float(np.linalg.svd(P, compute_uv=False)[-1])
+        if s > tol.rank_rel * max(scale, abs(lam)):
+            return None
+        worst = max(worst, s)
+    return worst
+
+
 def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0."""
     A, B, C = low.A_f, low.B_f, low.C_f
@@ -149,6 +170,13 @@ def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
                            margin=None, condition=cond,
                            detail=(f"the pencil is {n + C.shape[0]}x{n + m}: fewer rows than columns, so it never "
                                    "has full column rank (C_f needs at least as many rows as B_f has columns)"))
+    deficient_at = _pencil_normal_rank_deficient(A, B, C, tol)
+    if deficient_at is not None:
+        return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
+                           margin=None, condition=cond,
+                           detail=(f"the pencil [[A_f - lambda I, B_f], [C_f, 0]] loses column rank at every lambda "
+                                   f"(sigma_min = {deficient_at:.3g} at generic points): every lambda, including "
+                                   "Re(lambda) >= 0, is an invariant zero (e.g. B_f is not of full column rank)"))
     zeros = invariant_zeros(A, B, C)
     bad = [z for z in zeros if z.real >= -tol.eig_real]
     margin = float(-max(z.real for z in zeros)) if zeros.size else None

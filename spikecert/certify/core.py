@@ -24,7 +24,7 @@ from .checks import (
     check_equilibrium,
     check_pbh,
 )
-from .kernels import l1_parts, l1_spectral
+from .kernels import l1_parts, l1_spectral, peak_bound
 from .lmi import LMIProblem, LMISearch, search_decay_rate
 from .nonlinear import verify_lipschitz
 from .result import BoundEntry, Certificate, CheckResult
@@ -48,6 +48,7 @@ class _Analysis:
     dist: list[ChannelSignal]
     lmi_problem: LMIProblem | None = None  # nonlinear route
     v_search: LMISearch | None = None  # its decay-rate search when v is the only input
+    peak: dict | None = None  # Delta-independent kernels of the peak-to-peak route
     lti: bool = False
 
 
@@ -251,12 +252,24 @@ def _check_iss(ana: _Analysis, tol: Tolerances) -> CheckResult:
     A = blk["A"]
     alpha = -spectral_abscissa(A)
     cond = ("THEORY 3.7 / 4: Sigma_cont = (x_p, x_fn, x_c) is ISS w.r.t. (d, w, y_hat_e): V = x'Px with "
-            "V' <= -lambda V + sum mu_g |v_g|^2 (S-procedure LMI, cvxpy + Clarabel, re-verified)")
+            "V' <= -lambda V + sum mu_g |v_g|^2 (S-procedure LMI, cvxpy + Clarabel, re-verified); "
+            "LTI case: the closed-loop matrix is Hurwitz, gains computed")
     groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), ("y_hat_e", -blk["B_v"]))
               if B.size and np.any(B)]
-    if ana.lti and alpha <= tol.eig_real:
-        return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=float(alpha), condition=cond,
-                           detail=f"the closed-loop matrix is not Hurwitz (max Re eig = {-alpha:.4g})")
+    if ana.lti:
+        if alpha <= tol.eig_real:
+            return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=float(alpha),
+                               condition=cond, detail=f"LTI: the closed-loop matrix is not Hurwitz "
+                                                      f"(max Re eig = {-alpha:.4g})")
+        # LTI: Hurwitz is the condition; the gains are the exact peak-to-peak (L1) gains
+        # |x_p| <= ||P_g||_2 sup|v_g| from each input group.
+        gains = {name: float(np.linalg.norm(peak_bound(A, B, blk["C_xp"], tol=tol), 2)) for name, B in groups}
+        return CheckResult(
+            id="iss_lmi", title="Sigma_cont is ISS", status="pass", margin=float(alpha), condition=cond,
+            detail=(f"LTI: closed loop Hurwitz, max Re eig = {-alpha:.4g}; peak-to-peak ISS gains on |x_p|: "
+                    + ", ".join(f"gamma_{k} = {v:.4g}" for k, v in gains.items())),
+            data=dict(hurwitz_margin=alpha, gains=gains,
+                      eigenvalues=np.linalg.eigvals(A)))
     if alpha <= tol.eig_real:
         return CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=float(alpha), condition=cond,
                            detail=f"the linear part of the closed loop is not Hurwitz (max Re eig = {-alpha:.4g}); "
@@ -271,9 +284,8 @@ def _check_iss(ana: _Analysis, tol: Tolerances) -> CheckResult:
                            data=dict(tried=len(search.tried)))
     best = search.best
     gains = {name: float(np.sqrt(best.output_gain * best.mu[k] / best.lam)) for k, (name, _) in enumerate(groups)}
-    ana.lmi_problem = None if ana.lti else LMIProblem(
-        A, _channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
-    kind = "LTI: closed loop Hurwitz" if ana.lti else f"{len(problem.Gs)} sector/incremental term(s)"
+    ana.lmi_problem = LMIProblem(A, _channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
+    kind = f"{len(problem.Gs)} sector/incremental term(s)"
     detail = (f"{kind}; max Re eig of the linear part = {-alpha:.4g}; verified at lambda = {best.lam:.4g} "
               f"({best.message}); linear ISS gains on |x_p|: "
               + ", ".join(f"gamma_{k} = {v:.4g}" for k, v in gains.items())
@@ -300,74 +312,140 @@ def _bound_inputs(low: LoweredLoop) -> list[np.ndarray]:
 
 
 def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, tol: Tolerances) -> BoundEntry:
-    """Bounds for one threshold (``loop`` None: the continuous baseline)."""
+    """Bounds for one threshold (``loop`` None: the continuous baseline).
+
+    Two sound routes; the smaller ultimate bound is reported, both are kept:
+    the peak-to-peak (E-box) route of THEORY section 4 (exact for LTI loops; with a
+    nonlinearity, its sector terms are bounded inputs closed by a small-gain
+    fixed point), and, for nonlinear loops, the ISS LMI, which also gives the
+    exponential envelope.
+    """
     low = ana.low
-    n_yhat = low.C_f.shape[0]
-    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder)
     seed = {} if loop is None else seed_constants(low, loop.encoder)
-    d_sup = np.array([c.sup for c in ana.dist])
+    peak = _peak_bounds(ana, loop, tol)
     if ana.lti:
-        entry = _lti_bounds(ana, loop, label, tol)
+        c, sigma = _lti_envelope(peak["A"], peak["C"])
+        entry = dict(ult=peak["ult"], envelope=dict(c=c, sigma=sigma, b=peak["all"]),
+                     per_component=peak["ult_vec"], tight=peak["tight"],
+                     details=dict(peak_route=peak["summary"]), method="LTI integrated-error (E-box) bound")
     else:
-        nf_lim, nf_all = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise)
-        S_all = [np.linalg.norm(spike + nf_all)]
-        S_lim = [np.linalg.norm(spike + nf_lim)]
-        if len(ana.lmi_problem.Bs) == 2:
-            S_all.append(np.linalg.norm(d_sup))
-            S_lim.append(np.linalg.norm(d_sup))
-        w_all = np.array(S_all) ** 2
-        if len(S_all) == 1:
-            # One input group: the minimiser does not depend on its size; solve once.
-            if ana.v_search is None:
-                alpha = -spectral_abscissa(ana.lmi_problem.A)
-                ana.v_search = search_decay_rate(ana.lmi_problem, 2 * alpha, weights=np.ones(1))
-            search = ana.v_search
-        else:
-            alpha = -spectral_abscissa(ana.lmi_problem.A)
-            search = search_decay_rate(ana.lmi_problem, 2 * alpha, weights=w_all)
-        if not search.verified:
+        entry = _lmi_bounds(ana, loop, tol)
+        if entry is None:
             return BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
                               max_spike_rate=None, method="ISS LMI", seed=seed,
-                              details=dict(reason=search.failure_message()))
-        s = search.best
-        b = float(np.sqrt(s.bound_sq(w_all)))
-        ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
-        envelope = dict(c=float(np.sqrt(s.output_gain * s.p_max)), sigma=s.lam / 2, b=b)
-        entry = dict(ult=ult, envelope=envelope, per_component=None,
-                     tight=dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
-                                filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all),
-                     details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
-                                  lmi=s.message, solves=len(search.tried)),
-                     method="ISS LMI (S-procedure), prefiltered noise")
+                              details=dict(reason=ana.v_search.failure_message() if ana.v_search else "LMI failed"))
+        entry["tight"].update(peak["tight"])
+        entry["details"]["peak_route"] = peak["summary"]
+        entry["details"]["lmi_ultimate_bound"] = entry["ult"]
+        if peak["ult"] is not None and peak["ult"] < entry["ult"]:
+            entry["ult"] = peak["ult"]
+            entry["per_component"] = peak["ult_vec"]
+            entry["method"] = ("ultimate bound: peak-to-peak E-box route with small-gain closure; "
+                               "envelope: ISS LMI")
     isi, rate = _dwell(low, loop, ana, entry, r0)
     return BoundEntry(delta=label, ultimate_bound_xp=entry["ult"], envelope=entry["envelope"],
                       min_interspike_time=isi, max_spike_rate=rate, seed=seed,
                       tight=entry["tight"], method=entry["method"], details=entry["details"])
 
 
-def _lti_bounds(ana: _Analysis, loop: ClosedLoop | None, label, tol: Tolerances) -> dict:
-    """THEORY section 4, LTI case: x_p = transient + int H(s) E(t-s) ds + noise/disturbance responses,
-    H(s) = C_xp A exp(A s) B_e, with the spike error entering where the noise does (B_e = B_w)."""
+def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dict | None:
+    """ISS-LMI bounds of the prefiltered realization (v = C_f x_fw - y_hat_e, d)."""
     low = ana.low
-    blk = low.linear_blocks()
-    A, C = blk["A"], blk["C_xp"]
-    n_p = C.shape[0]
+    n_yhat = low.C_f.shape[0]
+    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder)
+    d_sup = np.array([c.sup for c in ana.dist])
+    nf_lim, nf_all = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise)
+    S_all = [np.linalg.norm(spike + nf_all)]
+    S_lim = [np.linalg.norm(spike + nf_lim)]
+    if len(ana.lmi_problem.Bs) == 2:
+        S_all.append(np.linalg.norm(d_sup))
+        S_lim.append(np.linalg.norm(d_sup))
+    w_all = np.array(S_all) ** 2
+    alpha = -spectral_abscissa(ana.lmi_problem.A)
+    if len(S_all) == 1:
+        # One input group: the minimiser does not depend on its size; solve once.
+        if ana.v_search is None:
+            ana.v_search = search_decay_rate(ana.lmi_problem, 2 * alpha, weights=np.ones(1))
+        search = ana.v_search
+    else:
+        search = ana.v_search = search_decay_rate(ana.lmi_problem, 2 * alpha, weights=w_all)
+    if not search.verified:
+        return None
+    s = search.best
+    return dict(ult=float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2))),
+                envelope=dict(c=float(np.sqrt(s.output_gain * s.p_max)), sigma=s.lam / 2,
+                              b=float(np.sqrt(s.bound_sq(w_all)))),
+                per_component=None,
+                tight=dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
+                           filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all),
+                details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
+                             lmi=s.message, solves=len(search.tried)),
+                method="ISS LMI (S-procedure), prefiltered noise")
+
+
+def _peak_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dict:
+    """THEORY section 4, LTI case, extended to sector terms.
+
+    With X = (x_p, x_f, x_c) about the target, X' = A X + B_w (w - e) + B_d d + G q,
+    |q_j| <= L_j |z_j|, z = H X.  The spike error e = y - y_s enters where the noise
+    does, so each output's response to it is int K(s) E(t - s) ds with
+    K(s) = C A exp(A s) B_w (integration by parts; C B_w = 0 for x_p and z), bounded
+    against the box E lives in.  For outputs r = (x_p, z):
+        limsup |r_i| <= spike_i + noise_i + dist_i + sum_k P_ik L_k limsup |z_k|,
+    with P the peak-to-peak gains from q.  The z rows give zeta <= M zeta + r_z,
+    M = P_zq diag(L) >= 0; when rho(M) < 1, zeta <= (I - M)^-1 r_z (the limsup is
+    finite: Sigma_cont is ISS by iss_lmi).  LTI loops have no q: the bound is the
+    E-box bound itself, and it holds for all t (``all``), not only in the limit.
+    """
+    if ana.peak is None:
+        low = ana.low
+        blk = low.linear_blocks()
+        chans = low.nonlinear_channels()
+        A, C = blk["A"], blk["C_xp"]
+        n_p = C.shape[0]
+        Hq = np.array([c["H"] for c in chans]).reshape(len(chans), A.shape[0])
+        Gq = np.array([c["G"] for c in chans]).reshape(len(chans), A.shape[0]).T
+        Lq = np.array([c["L"] for c in chans])
+        R = np.vstack([C, Hq])
+        pos, neg = l1_parts(A, blk["B_w"], R @ A, tol=tol)
+        n_lim, n_all = response_bounds(A, blk["B_w"], R, ana.noise)
+        if blk["B_d"].size and np.any(blk["B_d"]):
+            d_lim, d_all = response_bounds(A, blk["B_d"], R, ana.dist)
+        else:
+            d_lim = d_all = np.zeros(R.shape[0])
+        Pq = peak_bound(A, Gq, R, tol=tol) * Lq[None, :] if chans else np.zeros((R.shape[0], 0))
+        ana.peak = dict(A=A, C=C, n_p=n_p, pos=pos, neg=neg, n_lim=n_lim, n_all=n_all, d_lim=d_lim, d_all=d_all,
+                        Pq=Pq)
+    pk = ana.peak
+    n_p = pk["n_p"]
     if loop is None:
-        spike = np.zeros(n_p)
+        spike = np.zeros(pk["pos"].shape[0])
     else:
         lo, hi = loop.encoder.error_box()
-        pos, neg = l1_parts(A, blk["B_w"], C @ A, tol=tol)
-        spike = box_response(pos, neg, lo, hi)
-    n_lim, n_all = response_bounds(A, blk["B_w"], C, ana.noise)
-    d_lim, d_all = response_bounds(A, blk["B_d"], C, ana.dist) if blk["B_d"].size else (np.zeros(n_p),) * 2
-    ult_c = spike + n_lim + d_lim
-    all_c = spike + n_all + d_all
-    c, sigma = _lti_envelope(A, C)
-    return dict(ult=float(np.linalg.norm(ult_c)), envelope=dict(c=c, sigma=sigma, b=float(np.linalg.norm(all_c))),
-                per_component=ult_c,
-                tight=dict(x_p_spike_part=spike, x_p_noise_limsup=n_lim, x_p_noise_sup=n_all,
-                           x_p_disturbance_sup=d_all, x_p_componentwise_limsup=ult_c),
-                details=dict(), method="LTI integrated-error (E-box) bound")
+        spike = box_response(pk["pos"], pk["neg"], lo, hi)
+    r_lim = spike + pk["n_lim"] + pk["d_lim"]
+    r_all = spike + pk["n_all"] + pk["d_all"]
+    tight = dict(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk["n_lim"][:n_p],
+                 x_p_noise_sup=pk["n_all"][:n_p], x_p_disturbance_sup=pk["d_all"][:n_p])
+    Pq = pk["Pq"]
+    if Pq.shape[1] == 0:
+        tight["x_p_componentwise_limsup"] = r_lim
+        return dict(A=pk["A"], C=pk["C"], ult=float(np.linalg.norm(r_lim)), ult_vec=r_lim,
+                    all=float(np.linalg.norm(r_all)), tight=tight, summary="exact LTI E-box bound")
+    M = Pq[n_p:]
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    if rho >= 1:
+        return dict(A=pk["A"], C=pk["C"], ult=None, ult_vec=None, all=None, tight=tight,
+                    summary=f"small-gain closure fails: spectral radius {rho:.4g} >= 1 (LMI bound used)")
+    zeta = np.linalg.solve(np.eye(M.shape[0]) - M, r_lim[n_p:])
+    if np.any(zeta < 0):
+        raise ArithmeticError("negative small-gain fixed point")
+    x_lim = r_lim[:n_p] + Pq[:n_p] @ zeta
+    tight["x_p_componentwise_limsup"] = x_lim
+    tight["sector_terms_limsup"] = zeta
+    return dict(A=pk["A"], C=pk["C"], ult=float(np.linalg.norm(x_lim)), ult_vec=x_lim, all=None, tight=tight,
+                summary=f"E-box route with small-gain closure over {M.shape[0]} sector term(s), "
+                        f"spectral radius {rho:.4g}")
 
 
 def _lti_envelope(A: np.ndarray, C: np.ndarray) -> tuple[float, float]:

@@ -57,6 +57,8 @@ def verify_lipschitz(nl: Nonlinearity, *, depth: int = 14, n_samples: int = 2000
         span_hi = hi if math.isfinite(hi) else 100.0
         zs = np.linspace(span_lo, span_hi, n_samples)
         vals = np.abs([d.evaluate({"z": float(z)}) for z in zs])
+        # phi' is undefined at isolated points (e.g. z/|z| at 0): NaN samples refute nothing.
+        vals = np.where(np.isnan(vals), -np.inf, vals)
         k = int(np.argmax(vals))
         if vals[k] > target:
             status, cex = "refuted", float(zs[k])

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import SpikecertError
-from . import certify as certify_cmd
 
 __all__ = ["main"]
 
-COMMANDS = {"certify": certify_cmd}
+# One module per command, each with add_parser(subparsers) setting ``run``.
+COMMANDS = ("certify", "simulate", "report", "check")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -22,13 +23,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"spikecert {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module in COMMANDS.items():
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:  # command not built yet
+            if exc.name != f"{__name__}.{name}":
+                raise
+            continue
         module.add_parser(sub)
     return parser
-
-
-class _Parser(argparse.ArgumentParser):
-    pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:

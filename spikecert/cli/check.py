@@ -1,0 +1,158 @@
+"""``spikecert check SPEC_OR_DIR...``: the CI gate over many specs (see docs/ci.md).
+
+Prints one line per spec (PASS / FAIL / ERROR, name, path, time, what failed) and a
+summary; writes JUnit XML, a JSON report and baselines on request.  Exit code: 2 if
+any spec could not be checked, else 1 if any spec is not certified, regressed or
+failed validation, else 0 (:func:`spikecert.ci.runner.exit_code`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from ..errors import SpecError
+from ._common import progress_reporter, write_atomic, write_json
+
+__all__ = ["add_parser", "run", "format_line"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    from ..ci.baseline import DEFAULT_MAX_REGRESSION
+    from ..ci.validation import DEFAULT_VALIDATE_HORIZON, DEFAULT_VALIDATE_INITIAL
+
+    p = sub.add_parser(
+        "check", help="certify many specs for CI: one line per spec, JUnit XML, baselines",
+        description="Certify every spec (directories are searched recursively for *.toml, hidden "
+                    "directories skipped). Exit 0: all certified; 1: some spec not certified, regressed "
+                    "or not validated; 2: some spec could not be checked (bad input) - 2 wins over 1.")
+    p.add_argument("specs", nargs="+", metavar="SPEC_OR_DIR", help="spec files and/or directories")
+    p.add_argument("--junit", metavar="PATH", help="write JUnit XML (one testsuite per spec, one testcase per check)")
+    p.add_argument("--json", metavar="PATH", help="write a JSON report with every certificate ('-' = stdout)")
+    p.add_argument("--validate", action="store_true",
+                   help="also simulate a few initial conditions per threshold; fail on any envelope violation")
+    p.add_argument("--validate-horizon", type=float, default=DEFAULT_VALIDATE_HORIZON, metavar="T",
+                   help=f"horizon of --validate in seconds (default {DEFAULT_VALIDATE_HORIZON:g}, "
+                        "or the spec's if shorter)")
+    p.add_argument("--validate-initial", type=int, default=DEFAULT_VALIDATE_INITIAL, metavar="N",
+                   help=f"initial conditions per threshold for --validate (default {DEFAULT_VALIDATE_INITIAL})")
+    p.add_argument("--baseline", metavar="DIR",
+                   help="compare each certificate with its baseline in DIR (a missing file is a note)")
+    p.add_argument("--max-regression", type=float, default=DEFAULT_MAX_REGRESSION, metavar="FRAC",
+                   help="relative worsening of a margin or bound that fails --baseline "
+                        f"(default {DEFAULT_MAX_REGRESSION:g} = {100 * DEFAULT_MAX_REGRESSION:g}%%)")
+    p.add_argument("--write-baseline", metavar="DIR",
+                   help="save each certificate's figures as the baseline in DIR (created if missing)")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary: only specs that did not pass")
+    p.set_defaults(run=run)
+
+
+def _preflight(args: argparse.Namespace) -> None:
+    """Reject bad options before spending minutes certifying."""
+    if not (math.isfinite(args.max_regression) and args.max_regression >= 0):
+        raise SpecError("must be a finite number >= 0", path="--max-regression", found=args.max_regression,
+                        expected="a relative allowance such as 0.1 (= 10 %)")
+    if not (math.isfinite(args.validate_horizon) and args.validate_horizon > 0):
+        raise SpecError("must be positive", path="--validate-horizon", found=args.validate_horizon)
+    if args.validate_initial < 1:
+        raise SpecError("must be >= 1", path="--validate-initial", found=args.validate_initial)
+    if args.baseline is not None and not Path(args.baseline).is_dir():
+        raise SpecError("is not a directory", path="--baseline", found=args.baseline,
+                        expected="a directory written by spikecert check --write-baseline DIR")
+    if args.write_baseline is not None and Path(args.write_baseline).exists() \
+            and not Path(args.write_baseline).is_dir():
+        raise SpecError("exists and is not a directory", path="--write-baseline", found=args.write_baseline)
+    for option, target in (("--junit", args.junit), ("--json", args.json)):
+        if target is not None and target != "-":
+            parent = Path(target).parent
+            if not parent.is_dir():
+                raise SpecError("directory does not exist", path=option, found=target,
+                                expected="a file in an existing directory")
+
+
+def format_line(outcome, name_width: int = 0) -> str:
+    """``PASS  name  (path)  1.23 s  [reasons]`` for one :class:`~spikecert.ci.runner.SpecOutcome`."""
+    label = {"pass": "PASS", "fail": "FAIL", "error": "ERROR"}[outcome.status]
+    line = f"{label:<5}  {outcome.name:<{name_width}}  ({outcome.path.as_posix()})  {outcome.wall_time_s:.2f} s"
+    if outcome.reasons:
+        line += "  " + "; ".join(outcome.reasons)
+    if outcome.certificate is not None and outcome.status != "error":
+        warned = [c.id for c in outcome.certificate.checks if c.status == "warn"]
+        if warned:
+            line += "  (warn: " + ", ".join(warned) + ")"
+    return line
+
+
+def _detail_lines(outcome) -> list[str]:
+    from ..ci.baseline import format_comparison
+
+    lines = []
+    if outcome.comparison is not None:
+        lines += format_comparison(outcome.comparison)
+    if outcome.validation is not None:
+        v = outcome.validation
+        lines.append(f"validation {v.status} ({v.horizon:g} s, {v.wall_time_s:.2f} s):")
+        lines += [f"  {e.status.upper():<4}  {e.delta}: {e.detail}" for e in v.entries]
+    return ["       " + line for line in lines]
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..ci.baseline import baseline_file, baseline_payload
+    from ..ci.junit import junit_xml
+    from ..ci.runner import check_spec, discover_specs, exit_code, summarize
+
+    _preflight(args)
+    specs = discover_specs(args.specs)
+    # Human output goes to stdout, or to stderr when stdout carries the JSON report.  The
+    # stream is taken before the progress bar starts (rich redirects sys.stdout while live).
+    out = sys.stderr if args.json == "-" else sys.stdout
+    outcomes = []
+    width = 30  # names are known only after loading: a fixed column
+    with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):
+        stream = sys.stdout if (out is sys.stdout and out.isatty()) else out  # live-aware on a terminal
+        for path in specs:
+            outcome = check_spec(path, baseline_dir=args.baseline, max_regression=args.max_regression,
+                                 run_validation=args.validate, validate_horizon=args.validate_horizon,
+                                 validate_initial=args.validate_initial, progress=describe)
+            outcomes.append(outcome)
+            advance()
+            if not args.quiet or outcome.status != "pass":
+                print(format_line(outcome, width), file=stream, flush=True)
+                for line in _detail_lines(outcome):
+                    print(line, file=stream, flush=True)
+    code = exit_code(outcomes)
+    if args.junit is not None:
+        write_atomic(args.junit, junit_xml(outcomes))
+    if args.json is not None:
+        write_json(args.json, {"format": "spikecert-check", "version": 1, "summary": summarize(outcomes),
+                               "specs": [o.to_dict() for o in outcomes]})
+    written = []
+    if args.write_baseline is not None:
+        for o in outcomes:
+            if o.certificate is None:
+                continue
+            target = baseline_file(args.write_baseline, o.path)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(target, json.dumps(baseline_payload(o.certificate, o.path), indent=2,
+                                            allow_nan=False) + "\n")
+            written.append(target)
+    if not args.quiet:
+        s = summarize(outcomes)
+        parts = [f"{s['passed']} passed", f"{s['failed']} failed", f"{s['errors']} error" +
+                 ("s" if s["errors"] != 1 else "")]
+        if args.baseline is not None:
+            missing = sum(o.comparison is not None and o.comparison.missing for o in outcomes)
+            improved = sum(o.comparison is not None and o.comparison.improved for o in outcomes)
+            regressed = sum(o.comparison is not None and o.comparison.regressed for o in outcomes)
+            parts.append(f"baseline: {regressed} regressed, {improved} improved"
+                         + (f", {missing} without baseline" if missing else ""))
+        print(f"spikecert check: {s['specs']} spec{'s' if s['specs'] != 1 else ''}: " + ", ".join(parts)
+              + f" in {s['wall_time_s']:.1f} s (exit {code})", file=out)
+        if args.junit is not None:
+            print(f"JUnit XML: {args.junit}", file=out)
+        if written:
+            print(f"baseline: wrote {len(written)} file(s) below {args.write_baseline}", file=out)
+    return code

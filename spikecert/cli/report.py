@@ -1,0 +1,178 @@
+"""``spikecert report SPEC -o report.html``: certify, simulate, write one HTML file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from ..errors import SpecError
+from ._common import progress_reporter, write_atomic
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "report", help="certify and simulate a spec, write a self-contained HTML report",
+        description="Certify and simulate SPEC (or read saved JSON) and write one self-contained HTML file: "
+                    "verdict, certificate table, bounds, plots, validation, reproducibility. Exit 0 when "
+                    "certified and sound, 1 otherwise, 2 on bad input.")
+    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("-o", "--output", required=True, metavar="HTML", help="the report file to write")
+    p.add_argument("--from-json", nargs="+", metavar=("CERT.json", "SIM.json"),
+                   help="build from saved `certify --json` (and `simulate --json`) output; nothing is recomputed")
+    p.add_argument("--delta", type=float, action="append", metavar="D",
+                   help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
+    p.add_argument("--workers", type=int, metavar="N", help="simulation threads (default: all CPUs)")
+    p.add_argument("--max-ics", type=int, metavar="N",
+                   help="simulate only the first N initial conditions (a quick look; the report says so)")
+    p.add_argument("--no-simulate", action="store_true", help="certify only (no plots, no validation)")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
+    p.set_defaults(run=run)
+
+
+def _run_study():
+    """The simulation layer's study runner (imported late: it pulls in numba)."""
+    try:
+        from ..simulate.study import run_study
+    except ImportError as exc:  # pragma: no cover - only while the simulation layer is incomplete
+        from ..errors import SimulationError
+
+        raise SimulationError(f"the simulation study runner is not available ({exc}); "
+                              "use --no-simulate or --from-json") from None
+    return run_study
+
+
+def _load_json(path: str, what: str) -> dict:
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SpecError(f"cannot be read: {exc.strerror}", file=path, expected=f"the {what} JSON") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", file=path) from None
+    if not isinstance(data, dict):
+        raise SpecError("top level is not an object", file=path, expected=f"the {what} JSON object")
+    return data
+
+
+def _validate_cert_json(cert: dict, path: str) -> None:
+    for key in ("certified", "checks", "bounds"):
+        if key not in cert:
+            raise SpecError(f"has no '{key}'", file=path,
+                            expected="the output of `spikecert certify --json` (Certificate.to_dict())")
+
+
+def _validate_sim_json(sim: dict, path: str) -> None:
+    if not isinstance(sim.get("runs"), list):
+        raise SpecError("has no 'runs' list", file=path,
+                        expected="the output of `spikecert simulate --json` (StudyRun.to_dict())")
+
+
+def _validate_args(args: argparse.Namespace) -> None:
+    if args.delta is not None and any(d <= 0 for d in args.delta):
+        raise SpecError("must be positive", path="--delta", found=args.delta, expected="thresholds > 0")
+    if args.workers is not None and args.workers < 1:
+        raise SpecError("must be >= 1", path="--workers", found=args.workers)
+    if args.max_ics is not None and args.max_ics < 1:
+        raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
+    if args.from_json is not None:
+        if len(args.from_json) > 2:
+            raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)
+        if args.delta is not None:
+            raise SpecError("cannot be combined with --from-json", path="--delta",
+                            expected="the thresholds of the saved JSON (re-run certify to change them)")
+    out = Path(args.output)
+    if out.is_dir():
+        raise SpecError("is a directory", path="--output", found=str(out), expected="an HTML file path")
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise SpecError("directory does not exist", path="--output", found=str(out),
+                        expected="a file in an existing directory")
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The exact command line: ``sys.argv`` when it is this invocation, else rebuilt from ``args``."""
+    argv = list(sys.argv)
+    if "report" in argv[1:] and args.spec in argv:
+        prog = Path(argv[0]).name or "spikecert"
+        if prog in ("__main__.py", "-c"):
+            prog = "python -m spikecert"
+        return shlex.join([prog] + argv[1:]) if prog != "python -m spikecert" else prog + " " + shlex.join(argv[1:])
+    parts = ["spikecert", "report", args.spec, "-o", args.output]
+    if args.from_json:
+        parts += ["--from-json", *args.from_json]
+    for d in args.delta or []:
+        parts += ["--delta", repr(d)]
+    if args.workers is not None:
+        parts += ["--workers", str(args.workers)]
+    if args.max_ics is not None:
+        parts += ["--max-ics", str(args.max_ics)]
+    parts += [flag for flag, on in (("--no-simulate", args.no_simulate), ("--quiet", args.quiet)) if on]
+    return shlex.join(parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    t_start = time.perf_counter()
+    _validate_args(args)
+    from ..reports import ReportData, render_report
+    from ..spec import load_spec
+
+    command = _command(args)
+    study = load_spec(args.spec)
+    timings: dict[str, float] = {}
+    if args.from_json:
+        cert_path = args.from_json[0]
+        cert = _load_json(cert_path, "certificate")
+        _validate_cert_json(cert, cert_path)
+        sim = None
+        sources = {"certificate": cert_path}
+        if len(args.from_json) == 2 and not args.no_simulate:
+            sim_path = args.from_json[1]
+            sim = _load_json(sim_path, "simulation")
+            _validate_sim_json(sim, sim_path)
+            sources["simulation"] = sim_path
+        if cert.get("spec_sha256") and study.sha256 and cert["spec_sha256"] != study.sha256:
+            raise SpecError("was made from another version of the spec (sha256 differs)", file=cert_path,
+                            found=cert["spec_sha256"][:16], expected=f"sha256 {study.sha256[:16]}... of {args.spec}")
+        data = ReportData.from_json(cert, sim, study=study, command=command, timings=timings, sources=sources)
+    else:
+        from ..certify import certify
+
+        t0 = time.perf_counter()
+        with progress_reporter(args.quiet, "certifying") as (_advance, describe):
+            cert = certify(study, deltas=args.delta, progress=describe)
+        timings["certify_s"] = time.perf_counter() - t0
+        study_run = None
+        if not args.no_simulate:
+            if study.simulation is None:
+                raise SpecError("has no [simulation] table", file=args.spec, path="simulation",
+                                expected="a [simulation] table (horizon, window, grid), or --no-simulate")
+            run_study = _run_study()
+            t0 = time.perf_counter()
+            kw = dict(deltas=args.delta, workers=args.workers)
+            if args.max_ics is not None:
+                kw["max_ics"] = args.max_ics
+            with progress_reporter(args.quiet, "simulating") as (_advance, describe):
+                def progress(*parts):
+                    describe("simulating " + " ".join(str(x) for x in parts))
+
+                study_run = run_study(study, cert, progress=progress, **kw)
+            timings["simulate_s"] = time.perf_counter() - t0
+        data = ReportData.from_results(cert, study_run, study=study, command=command, timings=timings)
+        if args.max_ics is not None and data.simulation is not None:
+            data.simulation.setdefault("max_ics", args.max_ics)
+    text = render_report(data)
+    write_atomic(args.output, text)
+    if not args.quiet:
+        verdict = "certified" if data.certified else "NOT certified"
+        if data.sound is not None:
+            verdict += ", sound" if data.sound else ", UNSOUND (envelope violated)"
+        print(f"spikecert report: {verdict}; wrote {args.output} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
+              f"{time.perf_counter() - t_start:.1f} s)")
+    return 0 if data.ok else 1
+
