@@ -1,0 +1,107 @@
+"""``spikecert simulate SPEC``: simulate every threshold and the baseline, validate
+every trajectory against the certified envelope."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..certify import certify
+from ..errors import SpecError
+from ..simulate import StudyRun, run_study
+from ..spec import load_spec
+from ._common import progress_reporter, write_json
+
+__all__ = ["add_parser", "run", "render"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate the hybrid loop and validate the certified bounds",
+                       description="Simulate every threshold (and the continuous baseline) from the spec's "
+                                   "initial conditions; check each trajectory against the certified envelope.")
+    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("--delta", type=float, action="append", metavar="D",
+                   help="threshold to simulate (all neurons equal); repeatable; default: the spec's")
+    p.add_argument("--continuous", dest="continuous", action="store_true", default=True,
+                   help="also run the continuous baseline (default)")
+    p.add_argument("--no-continuous", dest="continuous", action="store_false", help="skip the baseline")
+    p.add_argument("--json", metavar="PATH", help="write the results JSON to PATH ('-' = stdout)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
+    p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon")
+    p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    p.set_defaults(run=run)
+
+
+def validate_args(args: argparse.Namespace) -> None:
+    if args.delta is not None and any(d <= 0 for d in args.delta):
+        raise SpecError("must be positive", path="--delta", found=args.delta, expected="thresholds > 0")
+    if args.workers is not None and args.workers < 1:
+        raise SpecError("must be >= 1", path="--workers", found=args.workers)
+    if args.horizon is not None and args.horizon <= 0:
+        raise SpecError("must be positive", path="--horizon", found=args.horizon)
+    if args.max_ics is not None and args.max_ics < 1:
+        raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
+
+
+def simulate_spec(args: argparse.Namespace):
+    """Load, certify and simulate; shared by ``simulate`` and ``report``."""
+    validate_args(args)
+    study = load_spec(args.spec)
+    if study.simulation is None:
+        raise SpecError("is missing", path="simulation", file=args.spec,
+                        expected="a [simulation] table (horizon, window, grid)")
+    n_ics = len(study.simulation.initial_conditions)
+    if args.max_ics is not None:
+        n_ics = min(n_ics, args.max_ics)
+    n_cases = (len(args.delta) if args.delta else len(study.deltas)) + (1 if args.continuous else 0)
+    with progress_reporter(args.quiet, "certifying") as (_adv, describe):
+        cert = certify(study, deltas=args.delta, progress=describe)
+    with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
+        result = run_study(study, cert, deltas=args.delta, continuous=args.continuous, workers=args.workers,
+                           progress=advance, horizon=args.horizon, max_ics=args.max_ics)
+    return study, cert, result
+
+
+def run(args: argparse.Namespace) -> int:
+    _study, _cert, result = simulate_spec(args)
+    write_json(args.json, result.to_dict())
+    if not args.quiet and args.json != "-":
+        render(result)
+    if not result.sound:
+        for r in result.runs:
+            for v in r.violations:
+                print(f"spikecert simulate: envelope violated: Delta = {r.delta}, initial condition "
+                      f"#{v['initial_condition']} x_p(0) = {v['x_p0']}, at t = {v['t']:.6g} by {v['excess']:.3g}",
+                      file=sys.stderr)
+    return 0 if result.sound else 1
+
+
+def _num(x, fmt: str = ".4g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def render(result: StudyRun, file=None) -> None:
+    """Print the reference table (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout, width=150)
+    w0, w1 = result.window
+    table = Table(title=f"spikecert simulate: {result.name}  (horizon {result.horizon:g} s, "
+                        f"window [{w0:g}, {w1:g}])")
+    for col in ("Delta", "ICs", "mean spike rate [1/s]", f"mean max|x_p| [{w0:g},{w1:g}]",
+                "worst max|x_p|", "predicted ultimate", "conservatism", "envelope violations",
+                "worst margin", "wall [s]"):
+        table.add_column(col, justify="right")
+    for r in result.runs:
+        b = r.batch
+        table.add_row("continuous" if r.delta is None else f"{r.delta:g}", str(len(b.trajectories)),
+                      "-" if b.continuous else f"{b.mean_spike_rate:.1f}", _num(b.mean_window_max_norm),
+                      _num(b.worst_window_max_norm),
+                      _num(None if r.bound is None else r.bound.ultimate_bound_xp), _num(r.conservatism, ".3g"),
+                      str(b.envelope_violations), _num(b.worst_margin, ".3g"), f"{b.wall_time_s:.2f}")
+    console.print(table)
+    verdict = "[bold green]SOUND[/]: no trajectory left the certified envelope" if result.sound else \
+        "[bold red]UNSOUND[/]: a trajectory left the certified envelope"
+    console.print(f"{verdict}  ({result.wall_time_s:.2f} s)")
