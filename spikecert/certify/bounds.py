@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ..model import Encoder, LoweredLoop
@@ -32,6 +34,22 @@ def box_response(pos: np.ndarray, neg: np.ndarray, lo: np.ndarray, hi: np.ndarra
     return np.maximum(up, down)
 
 
+@lru_cache(maxsize=32)
+def _decoder_kernels(A: bytes, B: bytes, C: bytes, n_f: int, n_y: int, n_yhat: int):
+    """Delta-independent integrals of the decoder kernels (cached per decoder)."""
+    A_f = np.frombuffer(A).reshape(n_f, n_f)
+    B_f = np.frombuffer(B).reshape(n_f, n_y)
+    C_f = np.frombuffer(C).reshape(n_yhat, n_f)
+    spectral = l1_spectral(A_f, B_f, A_f)  # int ||A_f exp(A_f s) B_f|| ds
+    pos, neg = l1_parts(A_f, B_f, C_f @ A_f)
+    return spectral, pos, neg
+
+
+def _kernels(low: LoweredLoop):
+    A, B, C = (np.ascontiguousarray(M, dtype=float) for M in (low.A_f, low.B_f, low.C_f))
+    return _decoder_kernels(A.tobytes(), B.tobytes(), C.tobytes(), A.shape[0], B.shape[1], C.shape[0])
+
+
 def seed_constants(low: LoweredLoop, encoder: Encoder) -> dict:
     """THEORY section 2, seed constants.
 
@@ -41,7 +59,7 @@ def seed_constants(low: LoweredLoop, encoder: Encoder) -> dict:
     """
     A, B = low.A_f, low.B_f
     n_y = B.shape[1]
-    integral = l1_spectral(A, B, A)  # int ||A_f exp(A_f s) B_f|| ds
+    integral = _kernels(low)[0]
     bn = float(np.linalg.norm(B, 2))
     gamma_z = bn + integral
     kappa = exp_bound(A).kappa
@@ -60,5 +78,5 @@ def spike_error_bound(low: LoweredLoop, encoder: Encoder) -> np.ndarray:
     is in the lowered B_f).
     """
     lo, hi = encoder.error_box()
-    pos, neg = l1_parts(low.A_f, low.B_f, low.C_f @ low.A_f)
+    _, pos, neg = _kernels(low)
     return direct_box(low.C_f @ low.B_f, lo, hi) + box_response(pos, neg, lo, hi)

@@ -49,6 +49,7 @@ class _Analysis:
     lmi_problem: LMIProblem | None = None  # nonlinear route
     v_search: LMISearch | None = None  # its decay-rate search when v is the only input
     peak: dict | None = None  # Delta-independent kernels of the peak-to-peak route
+    filtered_noise: tuple | None = None  # (limsup, sup) of C_f x_fw per component
     lti: bool = False
 
 
@@ -152,7 +153,7 @@ def certify(
         name=study.name, certified=certified, checks=tuple(checks), bounds=tuple(bounds),
         tolerances=tol.as_dict(),
         solver=dict(sdp="cvxpy + Clarabel", lmi_margin=tol.lmi_margin,
-                    decay_rate_search="log grid (8) + golden section (6)"),
+                    decay_rate_search="log grid (8) + golden section (5)"),
         versions=_versions(), spec_sha256=study.sha256, spec_path=study.source,
         wall_time_s=time.perf_counter() - t0,
         info=dict(dims=low.dims, route="LTI (E-box)" if ana.lti else "ISS LMI (S-procedure)",
@@ -354,7 +355,9 @@ def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dic
     n_yhat = low.C_f.shape[0]
     spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder)
     d_sup = np.array([c.sup for c in ana.dist])
-    nf_lim, nf_all = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise)
+    if ana.filtered_noise is None:
+        ana.filtered_noise = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise)
+    nf_lim, nf_all = ana.filtered_noise
     S_all = [np.linalg.norm(spike + nf_all)]
     S_lim = [np.linalg.norm(spike + nf_lim)]
     if len(ana.lmi_problem.Bs) == 2:

@@ -202,8 +202,15 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
         clear = np.abs(Fs[:-1]) > h * d1
         pos += np.sum(np.where(clear & (Fs[:-1] > 0), np.abs(exact), 0.0), axis=0)
         neg += np.sum(np.where(clear & (Fs[:-1] < 0), np.abs(exact), 0.0), axis=0)
-        for k, i, j in zip(*np.nonzero(~clear)):
-            refine(Xs[k][:, j], 0, i, j)
+        unclear = ~clear
+        if np.any(unclear):
+            # Ambiguous intervals whose |K| integral is already negligible are bounded
+            # here; only the others are bisected.
+            small = h * (np.abs(Fs[:-1]) + np.abs(Fs[1:])) / 2 + h * h * d1 / 2
+            settle = unclear & (small <= h * negligible)
+            extra += np.sum(np.where(settle, small, 0.0), axis=0)
+            for k, i, j in zip(*np.nonzero(unclear & ~settle)):
+                refine(Xs[k][:, j], 0, i, j)
         X = Xs[-1]
         scale = max(scale, float(np.max(pos + neg)))
         tail = r_norm * eb.kappa * float(np.linalg.norm(X, 2)) / eb.sigma

@@ -221,7 +221,7 @@ class LMISearch:
 
 
 def search_decay_rate(problem: LMIProblem, lam_max: float, *, weights=None, n_grid: int = 8,
-                      n_refine: int = 6) -> LMISearch:
+                      n_refine: int = 5) -> LMISearch:
     """Minimise ``solution.bound_sq(weights)`` over lambda in (0, lam_max).
 
     A log-spaced grid followed by golden-section refinement around the best
