@@ -8,7 +8,9 @@ A_cont - L C_cont.  Placement is :func:`scipy.signal.place_poles` (method
 ``"YT"``, Tits and Yang 1996; for a single input it reduces to the unique
 Ackermann solution).  Before placing, every mode is PBH-tested: an uncontrollable
 or unobservable mode raises :class:`DesignError` instead of returning the huge
-gains a placement routine produces for a nearly uncontrollable pair.
+gains a placement routine produces for a nearly uncontrollable pair; a pair that
+passes the rank test but needs ||B K|| > :data:`GAIN_RATIO_MAX` (||A|| + max|pole|)
+is refused the same way.
 """
 
 from __future__ import annotations
@@ -21,7 +23,11 @@ from .linalg import pbh_modes
 from .model import Decoder, ObserverController, Plant
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["augmented_pair", "place", "design_observer_controller"]
+__all__ = ["augmented_pair", "place", "design_observer_controller", "GAIN_RATIO_MAX"]
+
+GAIN_RATIO_MAX = 1e3
+"""Largest accepted ||B K|| / (||A|| + max|pole|) of a placement: above it the pair is
+nearly uncontrollable and the gains are refused (the bundled examples need about 5)."""
 
 
 def augmented_pair(plant: Plant, decoder: Decoder, kappa: np.ndarray | None = None):
@@ -67,6 +73,12 @@ def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = D
     except ValueError as exc:
         raise DesignError(f"{what}: pole placement failed: {exc}") from None
     K = np.asarray(res.gain_matrix, dtype=float)
+    size = float(np.linalg.norm(A, 2)) + float(np.max(np.abs(poles)))
+    ratio = float(np.linalg.norm(B @ K, 2)) / max(size, np.finfo(float).tiny)
+    if not np.isfinite(ratio) or ratio > GAIN_RATIO_MAX:
+        raise DesignError(f"{what}: the placement needs ||B K|| = {ratio:.3g} x (||A|| + max|pole|) > "
+                          f"{GAIN_RATIO_MAX:.0e}: a mode is nearly uncontrollable (e.g. nearly equal decoder "
+                          "eigenvalues per input); change the decoder/plant or the poles, or give an LTI controller")
     achieved = np.sort_complex(np.linalg.eigvals(A - B @ K))
     wanted = np.sort_complex(poles)
     err = np.max(np.abs(achieved - wanted) / np.maximum(1.0, np.abs(wanted)))
@@ -93,7 +105,11 @@ def design_observer_controller(
     ``state_poles``, and A_cont - L C_cont at ``observer_poles``.
     """
     n_p, n_f = plant.n_p, decoder.n_f
-    A_cont, B_cont, C_cont = augmented_pair(plant, decoder, kappa)
+    with np.errstate(over="ignore", invalid="ignore"):
+        A_cont, B_cont, C_cont = augmented_pair(plant, decoder, kappa)
+    if not (np.all(np.isfinite(A_cont)) and np.all(np.isfinite(C_cont))):
+        raise DesignError("the augmented matrices A_cont = [[A_p, 0], [B_f C_p, A_f]], C_cont overflow float64; "
+                          "rescale the plant/decoder (entries near 1e308)")
     state_poles = list(state_poles)
     if len(state_poles) == n_p:
         K = -place(plant.A, plant.B, state_poles, what="state feedback (A_p, B_p)", tol=tol)

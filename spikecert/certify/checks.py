@@ -33,7 +33,7 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     scale = 1.0 + max(float(np.max(np.abs(low.y0), initial=0)), float(np.max(np.abs(low.u_eq), initial=0)),
                       float(np.max(np.abs(low.x_f_eq), initial=0)), float(np.max(np.abs(low.x_c_eq), initial=0)))
     worst = max(res.values())
-    limit = tol.equilibrium_rel * scale * 10
+    limit = tol.equilibrium_rel * scale  # Tolerances.equilibrium_rel: residual <= rel * (1 + scale)
     ok = worst <= limit
     detail = (f"residuals |x_p'| = {res['plant']:.2e}, |x_f'| = {res['decoder']:.2e}, "
               f"|x_c'| = {res['controller']:.2e} at x_p = 0 (limit {limit:.1e}); u* = "
@@ -146,16 +146,18 @@ def _pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, t
     so this must be tested before :func:`invariant_zeros` is trusted.
     """
     n, m = B.shape
-    scale = max(1.0, float(np.linalg.norm(np.block([[A, B], [C, np.zeros((C.shape[0], m))]]), 2)))
+    # Generic points on the scale of A's spectrum (far larger |lambda| would shrink sigma_min of a
+    # regular pencil like |C_f (lambda I - A_f)^-1 B_f|, i.e. with the relative degree).
+    radius = max(1.0, float(np.max(np.abs(np.linalg.eigvals(A)), initial=0.0)))
     rng = np.random.default_rng(1)
     worst = 0.0
     for _ in range(3):
-        lam = scale * complex(rng.standard_normal(), rng.standard_normal())
+        lam = radius * complex(rng.standard_normal(), rng.standard_normal())
         P = np.block([[A - lam * np.eye(n), B], [C, np.zeros((C.shape[0], m))]])
-        s = float(np.linalg.svd(P, compute_uv=False)[-1])
-        if s > tol.rank_rel * max(scale, abs(lam)):
+        s = np.linalg.svd(P, compute_uv=False)
+        if s[-1] > tol.rank_rel * max(1.0, float(s[0])):
             return None
-        worst = max(worst, s)
+        worst = max(worst, float(s[-1]))
     return worst
 
 

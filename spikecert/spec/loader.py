@@ -13,6 +13,7 @@ import json
 import math
 import tomllib
 from collections.abc import Mapping
+from keyword import iskeyword
 from pathlib import Path
 from typing import Any
 
@@ -85,7 +86,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
     version = data.get("version")
     if version is None:
         raise SpecError("is missing", path="version", expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
-    if version not in SUPPORTED_VERSIONS or isinstance(version, bool):
+    if isinstance(version, bool) or not isinstance(version, (int, float)) or version not in SUPPORTED_VERSIONS:
         raise SpecError("is not a supported spec version", path="version", found=version,
                         expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
     ctx = _Context(_resolve_parameters(data.get("parameters", {})))
@@ -201,7 +202,12 @@ class _Context:
         except SyntaxError as exc:
             raise SpecError(f"is not a valid matrix expression: {exc.msg}", path=path, found=text,
                             expected="e.g. eye(4), -diag(1, 2), 2*zeros(2, 3)") from None
-        return np.atleast_2d(self._matrix_node(tree.body, text, path))
+        try:
+            value = self._matrix_node(tree.body, text, path)
+        except RecursionError:
+            raise SpecError("is nested too deeply", path=path, found=text,
+                            expected="e.g. eye(4), -diag(1, 2), 2*zeros(2, 3)") from None
+        return np.atleast_2d(value)
 
     def _matrix_node(self, node: ast.AST, text: str, path: str) -> np.ndarray | float:
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in MATRIX_FUNCTIONS:
@@ -217,6 +223,9 @@ class _Context:
             right = self._matrix_node(node.right, text, path)
             if isinstance(node.op, ast.Mult):
                 if np.ndim(left) and np.ndim(right):
+                    if np.shape(left)[-1] != np.shape(right)[0]:
+                        raise SpecError(f"multiplies shapes {np.shape(left)} and {np.shape(right)}", path=path,
+                                        found=text, expected="inner dimensions that agree (matrix product)")
                     return np.asarray(left) @ np.asarray(right)
                 return left * right
             if np.shape(left) != np.shape(right):
@@ -224,7 +233,11 @@ class _Context:
                                 found=text, expected="operands of equal shape")
             return left + right if isinstance(node.op, ast.Add) else left - right
         if isinstance(node, (ast.List, ast.Tuple)):
-            return np.array([self._matrix_node(e, text, path) for e in node.elts], dtype=float)
+            elts = [self._matrix_node(e, text, path) for e in node.elts]
+            if len({np.shape(e) for e in elts}) > 1:
+                raise SpecError("has rows of different lengths", path=path, found=text,
+                                expected="rows of equal length, e.g. [[1, 2], [3, 4]]")
+            return np.array(elts, dtype=float)
         # Any other node must be a scalar expression; parse_expr applies the whitelist.
         return self.number(ast.unparse(node), path)
 
@@ -261,9 +274,9 @@ def _resolve_parameters(table: Any) -> dict[str, float]:
     exprs: dict[str, Expr] = {}
     for name, value in table.items():
         path = f"parameters.{name}"
-        if not name.isidentifier() or name.startswith("_"):
+        if not name.isidentifier() or iskeyword(name) or name.startswith("_"):
             raise SpecError("is not a valid parameter name", path=path, found=name,
-                            expected="a Python identifier not starting with _")
+                            expected="a Python identifier (not a keyword) not starting with _")
         if name in RESERVED:
             raise SpecError("is a reserved name", path=path, found=name,
                             expected=f"a name other than {sorted(RESERVED)}")
@@ -288,14 +301,15 @@ def _resolve_parameters(table: Any) -> dict[str, float]:
     return resolved
 
 
-def _table(data: Mapping[str, Any], key: str, *, required: bool = False) -> Mapping[str, Any]:
+def _table(data: Mapping[str, Any], key: str, *, required: bool = False, prefix: str = "") -> Mapping[str, Any]:
     value = data.get(key)
+    where = f"{prefix}.{key}" if prefix else key
     if value is None:
         if required:
-            raise SpecError("is missing", path=key, expected=f"a [{key}] table")
+            raise SpecError("is missing", path=where, expected=f"a [{where}] table")
         return {}
     if not isinstance(value, Mapping):
-        raise SpecError("is not a table", path=key, found=value, expected=f"a [{key}] table")
+        raise SpecError("is not a table", path=where, found=value, expected=f"a [{where}] table")
     return value
 
 
@@ -332,7 +346,7 @@ def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
         raise SpecError("is not a list of names", path="plant.states", found=states)
     nl = None
     if "nonlinearity" in t:
-        nt = _table(t, "nonlinearity")
+        nt = _table(t, "nonlinearity", prefix="plant")
         check_keys(nt, "plant.nonlinearity")
         phi_raw = _required(nt, "phi", "plant.nonlinearity")
         if not isinstance(phi_raw, list) or not phi_raw:

@@ -1,0 +1,126 @@
+"""Shared fixtures: example paths, the loaded reference study, a CLI runner, and a
+builder for small closed loops from the Python API."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+REFERENCE_SPEC = EXAMPLES / "single_link_manipulator.toml"
+CART_SPEC = EXAMPLES / "cart_pendulum.toml"
+FAILING_SPECS = sorted((EXAMPLES / "failing").glob("*.toml"))
+BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
+
+
+@pytest.fixture(scope="session")
+def examples_dir() -> Path:
+    return EXAMPLES
+
+
+@pytest.fixture(scope="session")
+def reference_spec() -> Path:
+    return REFERENCE_SPEC
+
+
+@pytest.fixture(scope="session")
+def cart_spec() -> Path:
+    return CART_SPEC
+
+
+@pytest.fixture(scope="session")
+def failing_specs() -> list[Path]:
+    return FAILING_SPECS
+
+
+@pytest.fixture(scope="session")
+def broken_specs() -> list[Path]:
+    return BROKEN_SPECS
+
+
+@pytest.fixture(scope="session")
+def reference_study():
+    """The paper example (THEORY section 6), loaded once."""
+    from spikecert.spec import load_spec
+
+    return load_spec(REFERENCE_SPEC)
+
+
+@dataclass
+class CLIResult:
+    code: int
+    out: str
+    err: str
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run ``spikecert.cli.main([...])``; returns exit code, stdout and stderr."""
+    from spikecert.cli import main
+
+    def run(*args: str) -> CLIResult:
+        capsys.readouterr()  # drop anything printed before
+        code = main([str(a) for a in args])
+        captured = capsys.readouterr()
+        return CLIResult(code=code, out=captured.out, err=captured.err)
+
+    return run
+
+
+@pytest.fixture
+def make_loop():
+    """Build a :class:`ClosedLoop` from small matrices (LTI controller by default).
+
+    ``make_loop(A_p, B_p, C_p, A_f, B_f, C_f, D_c=..., threshold=0.01, ...)``.
+    """
+    from spikecert.model import ClosedLoop, Decoder, Encoder, LTIController, Plant, Signal
+
+    def build(A_p, B_p, C_p, A_f, B_f, C_f, *, D_c=None, A_c=None, B_c=None, C_c=None, u0=None,
+              threshold=0.01, amplitudes=None, y0=None, nonlinearity=None, noise=None):
+        plant = Plant(A=np.atleast_2d(A_p), B=np.atleast_2d(B_p), C=np.atleast_2d(C_p), y0=y0,
+                      nonlinearity=nonlinearity)
+        decoder = Decoder(A=np.atleast_2d(A_f), B=np.atleast_2d(B_f), C=np.atleast_2d(C_f))
+        n_y, n_u, n_yhat = plant.n_y, plant.n_u, decoder.C.shape[0]
+        th = np.full((n_y, 2), float(threshold))
+        enc = Encoder(thresholds=th, amplitudes=None if amplitudes is None else np.asarray(amplitudes, float))
+        D = np.zeros((n_u, n_yhat)) if D_c is None else np.atleast_2d(D_c)
+        if A_c is None:
+            ctrl = LTIController(A=np.zeros((0, 0)), B=np.zeros((0, n_yhat)), C=np.zeros((n_u, 0)), D=D, u0=u0)
+        else:
+            ctrl = LTIController(A=np.atleast_2d(A_c), B=np.atleast_2d(B_c), C=np.atleast_2d(C_c), D=D, u0=u0)
+        return ClosedLoop(plant=plant, encoder=enc, decoder=decoder, controller=ctrl,
+                          noise=noise if noise is not None else Signal.zero(n_y),
+                          disturbance=Signal.zero(plant.n_d), name="test loop")
+
+    return build
+
+
+class Timeout(Exception):
+    """Raised by :func:`time_limit` when the guarded block runs too long."""
+
+
+@pytest.fixture
+def time_limit():
+    """``with time_limit(seconds): ...`` raises :class:`Timeout` instead of hanging
+    (SIGALRM; main thread only).  Used where a known bug makes a computation hang."""
+    import contextlib
+    import signal
+
+    @contextlib.contextmanager
+    def limit(seconds: float):
+        def handler(signum, frame):
+            raise Timeout(f"still running after {seconds:g} s")
+
+        old = signal.signal(signal.SIGALRM, handler)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+
+    return limit
