@@ -32,6 +32,9 @@ class Tolerances:
     quad_rel
         Relative accuracy of L1-norm integrals; the quadrature's error estimate and a
         tail bound are added to every integral, so bounds stay upper bounds.
+    lipschitz_rel
+        A declared Lipschitz constant L is proven when the interval enclosure of
+        sup |phi'| is <= L (1 + lipschitz_rel) (covers outward rounding only).
     """
 
     eig_real: float = 1e-9
@@ -42,6 +45,7 @@ class Tolerances:
     lmi_verify: float = 1e-12
     placement_rel: float = 1e-6
     quad_rel: float = 1e-9
+    lipschitz_rel: float = 1e-12
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)

@@ -16,15 +16,7 @@ import numpy as np
 from ..model import Encoder, LoweredLoop
 from .kernels import exp_bound, l1_parts, l1_spectral
 
-__all__ = ["seed_constants", "box_response", "spike_error_bound", "direct_box"]
-
-
-def direct_box(D: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """sup over E in [lo, hi] of |(D E)_i| (lo <= 0 <= hi)."""
-    Dp, Dn = np.maximum(D, 0), np.maximum(-D, 0)
-    up = Dp @ hi + Dn @ (-lo)
-    down = Dp @ (-lo) + Dn @ hi
-    return np.maximum(up, down)
+__all__ = ["seed_constants", "box_response", "spike_error_bound"]
 
 
 def box_response(pos: np.ndarray, neg: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -79,4 +71,7 @@ def spike_error_bound(low: LoweredLoop, encoder: Encoder) -> np.ndarray:
     """
     lo, hi = encoder.error_box()
     _, pos, neg = _kernels(low)
-    return direct_box(low.C_f @ low.B_f, lo, hi) + box_response(pos, neg, lo, hi)
+    # The direct term is the kernel's atom at s = 0: E(t) is one of the E(t - s), so
+    # it joins the same linear functional (maximising it separately is sound but loose).
+    D = low.C_f @ low.B_f
+    return box_response(pos + np.maximum(D, 0), neg + np.maximum(-D, 0), lo, hi)

@@ -220,7 +220,9 @@ def _check_lipschitz(low: LoweredLoop) -> CheckResult:
         else:
             parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on the whole line "
                          f"(sup |phi'| <= {v.proven_bound:.6g}, phi' = {v.derivative})")
-    margin = float(min(v.declared - v.proven_bound for v in verdicts))
+    # Accepted when proven <= L (1 + lipschitz_rel): the outward rounding of interval
+    # arithmetic would otherwise fail an exact constant such as sup|a cos| = a.
+    margin = float(min(v.declared * (1 + DEFAULT_TOLERANCES.lipschitz_rel) - v.proven_bound for v in verdicts))
     return CheckResult(id="nonlinearity_lipschitz", title="Declared nonlinearity bound holds", status=status,
                        margin=margin, detail="; ".join(parts), condition=cond,
                        data=dict(verdicts=[v.__dict__ for v in verdicts]))
@@ -511,7 +513,10 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
     chans = [(g[keep], h[keep], L) for g, h, L in _channels(low)]
     alpha = -spectral_abscissa(A)
     gamma = np.inf
-    if alpha > tol.eig_real:
+    if alpha > tol.eig_real and not chans:
+        # LTI: the exact peak-to-peak gain from v to |(x_p, x_c)| is an ISS gain.
+        gamma = float(np.linalg.norm(peak_bound(A, B_v, np.eye(A.shape[0]), tol=tol), 2))
+    elif alpha > tol.eig_real:
         search = search_decay_rate(LMIProblem(A, chans, [B_v], np.eye(A.shape[0]), tol=tol), 2 * alpha)
         if search.verified:
             gamma = float(np.sqrt(search.best.bound_sq(np.ones(1))))
@@ -527,7 +532,9 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
                            detail=f"gamma_w = {gamma:.4g}, theta_x = {theta:.4g}: 2 theta_x gamma_w = {product:.4g} < 1")
     status = "warn" if iss_ok else "fail"
     tail = "ISS is established by iss_lmi instead" if iss_ok else "and iss_lmi failed too"
-    gtxt = "inf (plant + controller without the filter is not certified ISS)" if not np.isfinite(gamma) else f"{gamma:.4g}"
+    gtxt = (f"{gamma:.4g}" if np.isfinite(gamma) else
+            "inf (plant + controller without the filter is not Hurwitz)" if alpha <= tol.eig_real else
+            "inf (no verified ISS certificate for plant + controller without the filter)")
     return CheckResult(id="small_gain", title="Small-gain test", status=status,
                        margin=float(1 - product) if np.isfinite(product) else None, condition=cond, data=data,
                        detail=f"inconclusive: gamma_w = {gtxt}, theta_x = {theta:.4g}, 2 theta_x gamma_w = "

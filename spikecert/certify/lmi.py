@@ -78,6 +78,8 @@ class LMIProblem:
     def __init__(self, A, channels, inputs, C, *, tol: Tolerances = DEFAULT_TOLERANCES) -> None:
         A = np.asarray(A, dtype=float)
         n = A.shape[0]
+        # A channel with L = 0 is identically zero; keeping it would leave tau unbounded.
+        channels = [c for c in channels if float(c[2]) > 0]
         self.n = n
         self.tol = tol
         # Exact diagonal scaling x = D x~ (powers of two).

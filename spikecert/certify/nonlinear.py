@@ -16,6 +16,7 @@ import numpy as np
 
 from ..model import Nonlinearity
 from ..spec.expr import Expr, interval_sup_abs
+from ..tolerances import DEFAULT_TOLERANCES
 
 __all__ = ["LipschitzVerdict", "verify_lipschitz"]
 
@@ -49,7 +50,7 @@ def verify_lipschitz(nl: Nonlinearity, *, depth: int = 14, n_samples: int = 2000
         L = float(nl.lipschitz[j])
         region = nl.region[j] if nl.region is not None else (-math.inf, math.inf)
         d = phi.derivative("z")
-        target = L * (1 + 1e-12)
+        target = L * (1 + DEFAULT_TOLERANCES.lipschitz_rel)
         whole = interval_sup_abs(d, {"z": (-math.inf, math.inf)})
         lo, hi = region
         proven = whole if whole <= target else _enclose(d, lo, hi, target, depth)

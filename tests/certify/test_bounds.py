@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from spikecert.certify.bounds import box_response, direct_box, seed_constants, spike_error_bound
+from spikecert.certify.bounds import box_response, seed_constants, spike_error_bound
 from spikecert.certify.kernels import exp_bound, l1_parts, l1_spectral, peak_bound
 from spikecert.certify.signals import ChannelSignal, analyse_signal, response_bounds
 from spikecert.model import Signal
@@ -18,11 +18,8 @@ from spikecert.spec.expr import parse_expr
 # --------------------------------------------------------------------------- box helpers
 
 
-def test_direct_box_and_box_response_by_hand():
+def test_box_response_by_hand():
     lo, hi = np.array([-1.0, -2.0]), np.array([3.0, 0.5])
-    D = np.array([[1.0, -1.0]])
-    # up: 1*3 + 1*2 = 5; down: 1*1 + 1*0.5 = 1.5
-    np.testing.assert_array_equal(direct_box(D, lo, hi), [5.0])
     pos, neg = np.array([[2.0, 0.0]]), np.array([[0.0, 1.0]])
     # up: 2*3 + 1*2 = 8; down: 2*1 + 1*0.5 = 2.5
     np.testing.assert_array_equal(box_response(pos, neg, lo, hi), [8.0])
@@ -90,10 +87,6 @@ def test_spike_error_bound_covers_a_simulated_spike_train(make_loop):
     assert worst >= 0.5 * bound  # and the bound is not wildly conservative here
 
 
-@pytest.mark.xfail(reason="bounds.py: spike_error_bound maximises the direct term C_f B_f E(t) and the integral "
-                          "term separately (direct_box + box_response); for a box that is not symmetric about 0 "
-                          "(xi(0) = (Delta, 0): E in [-2 Delta, 0]) this gives 4 l Delta, twice the sup 2 l Delta "
-                          "(sound but not tight; treating C_f B_f as an atom of the kernel fixes it)", strict=True)
 def test_tight_spike_error_bound_asymmetric_box(make_loop):
     l, delta = 3.0, 0.01
     loop = _scalar_loop(make_loop, l, delta)

@@ -450,11 +450,6 @@ def test_true_lipschitz_bound_is_never_refuted():
     assert v.status in ("proven", "unproven") and v.counterexample is None
 
 
-@pytest.mark.xfail(reason="core.py: _check_lipschitz reports margin = declared - proven_bound, where the proven "
-                          "bound carries the outward rounding of interval arithmetic (0.1 + 1.4e-17 for the "
-                          "reference phi), so a passing check shows a negative margin (-1.4e-17), contrary to "
-                          "'margin positive = satisfied'; the pass itself uses declared * (1 + 1e-12)",
-                   strict=True)
 def test_passing_lipschitz_check_has_a_nonnegative_margin(reference_study):
     from spikecert.certify.core import _check_lipschitz
 

@@ -232,9 +232,6 @@ def test_hurwitz_system_with_large_gain_is_certified():
     assert search.verified
 
 
-@pytest.mark.xfail(reason="lmi.py: a sector channel with L = 0 leaves tau unbounded; the solver returns a huge "
-                          "tau, and the re-verification slack (proportional to ||M||_F) then exceeds the strict "
-                          "margin, so a trivially stable system fails re-verification", strict=True)
 def test_zero_lipschitz_channel_is_certified():
     prob = LMIProblem(-np.eye(1), [(np.ones(1), np.ones(1), 0.0)], [np.eye(1)], np.eye(1))
     search = search_decay_rate(prob, 2.0)
