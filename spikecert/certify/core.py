@@ -50,6 +50,8 @@ class _Analysis:
     v_search: LMISearch | None = None  # its decay-rate search when v is the only input
     peak: dict | None = None  # Delta-independent kernels of the peak-to-peak route
     filtered_noise: tuple | None = None  # (limsup, sup) of C_f x_fw per component
+    t_ref: float = 0.0  # where the envelope should be tight (start of the metric window)
+    r0: float | None = None  # largest initial deviation |X0| of the spec's initial conditions
     lti: bool = False
 
 
@@ -130,15 +132,16 @@ def certify(
     dist = analyse_signal(low.loop.disturbance, "disturbance")
     checks.append(_check_signals(noise, dist))
     say("ISS Lyapunov LMI")
-    ana = _Analysis(low=low, noise=noise, dist=dist, lti=low.nonlinearity is None)
+    sim = study.simulation
+    r0 = _max_initial_deviation(low, sim) if sim is not None else None
+    ana = _Analysis(low=low, noise=noise, dist=dist, lti=low.nonlinearity is None,
+                    t_ref=sim.window[0] if sim is not None else 0.0, r0=r0)
     iss = _check_iss(ana, tol)
     checks.append(iss)
     say("small-gain test")
     checks.append(_check_small_gain(low, tol, iss_ok=iss.status == "pass"))
     bounds: list[BoundEntry] = []
     can_bound = iss.status == "pass" and checks[1].status == "pass"
-    sim = study.simulation
-    r0 = _max_initial_deviation(low, sim) if sim is not None else None
     for k, (lp, label) in enumerate([(None, None)] + list(zip(loops, labels))):
         say(f"bounds for Delta = {label if label is not None else 'continuous'}")
         if can_bound:
@@ -327,7 +330,7 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
     seed = {} if loop is None else seed_constants(low, loop.encoder)
     peak = _peak_bounds(ana, loop, tol)
     if ana.lti:
-        c, sigma = _lti_envelope(peak["A"], peak["C"])
+        c, sigma = _lti_envelope(peak["A"], peak["C"], ana.t_ref)
         entry = dict(ult=peak["ult"], envelope=dict(c=c, sigma=sigma, b=peak["all"]),
                      per_component=peak["ult_vec"], tight=peak["tight"],
                      details=dict(peak_route=peak["summary"]), method="LTI integrated-error (E-box) bound")
@@ -345,6 +348,9 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
             entry["per_component"] = peak["ult_vec"]
             entry["method"] = ("ultimate bound: peak-to-peak E-box route with small-gain closure; "
                                "envelope: ISS LMI")
+    if loop is not None and "y_hat_e_bound" not in entry["tight"]:
+        spike = spike_error_bound(low, loop.encoder)
+        entry["tight"].update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
     isi, rate = _dwell(low, loop, ana, entry, r0)
     return BoundEntry(delta=label, ultimate_bound_xp=entry["ult"], envelope=entry["envelope"],
                       min_interspike_time=isi, max_spike_rate=rate, seed=seed,
@@ -377,15 +383,31 @@ def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dic
     if not search.verified:
         return None
     s = search.best
+    env = _tightest_envelope(search, w_all, ana)
     return dict(ult=float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2))),
-                envelope=dict(c=float(np.sqrt(s.output_gain * s.p_max)), sigma=s.lam / 2,
-                              b=float(np.sqrt(s.bound_sq(w_all)))),
+                envelope=env,
                 per_component=None,
                 tight=dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
                            filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all),
                 details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
                              lmi=s.message, solves=len(search.tried)),
                 method="ISS LMI (S-procedure), prefiltered noise")
+
+
+def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: _Analysis) -> dict:
+    """Among the verified solutions of the decay-rate search, the envelope
+    c exp(-sigma t)|X0| + b (c = sqrt(||C P^-1 C'|| lambda_max P), sigma = lambda / 2,
+    b = sqrt(bound_sq)) smallest at t = t_ref for the largest initial deviation."""
+    r0 = ana.r0 if ana.r0 is not None else 1.0
+
+    def env(sol) -> dict:
+        return dict(c=float(np.sqrt(sol.output_gain * sol.p_max)), sigma=sol.lam / 2,
+                    b=float(np.sqrt(sol.bound_sq(w_all))))
+
+    def value(e: dict) -> float:
+        return e["c"] * np.exp(-e["sigma"] * ana.t_ref) * r0 + e["b"]
+
+    return min((env(sol) for sol in search.tried if sol.verified), key=value)
 
 
 def _peak_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dict:
@@ -453,18 +475,31 @@ def _peak_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> di
                         f"spectral radius {rho:.4g}")
 
 
-def _lti_envelope(A: np.ndarray, C: np.ndarray) -> tuple[float, float]:
-    """|C exp(At) x0| <= c exp(-sigma t)|x0| with sigma = alpha/2 via a shifted Lyapunov equation."""
+def _lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, float]:
+    """|C exp(At) x0| <= c exp(-sigma t)|x0| via shifted Lyapunov equations.
+
+    For sigma = f alpha (f in a few fractions of the decay margin alpha), solve
+    (A + sigma I)'P + P(A + sigma I) = -I, verify it, and take
+    c = sqrt(||C P^-1 C'|| lambda_max(P)); keep the pair with the smallest
+    c exp(-sigma t_ref) (the envelope is tightest where simulations are compared).
+    """
     alpha = -spectral_abscissa(A)
-    sigma = alpha / 2
-    As = A + sigma * np.eye(A.shape[0])
-    P = solve_continuous_lyapunov(As.T, -np.eye(A.shape[0]))
-    P = (P + P.T) / 2
-    resid = As.T @ P + P @ As
-    if np.linalg.eigvalsh(resid)[-1] >= 0 or np.linalg.eigvalsh(P)[0] <= 0:
-        raise ArithmeticError("shifted Lyapunov equation did not verify")
-    gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
-    return float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10)), float(sigma)
+    n = A.shape[0]
+    best = None
+    for frac in (0.2, 0.35, 0.5, 0.65, 0.8, 0.9):
+        sigma = frac * alpha
+        As = A + sigma * np.eye(n)
+        P = solve_continuous_lyapunov(As.T, -np.eye(n))
+        P = (P + P.T) / 2
+        if np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0 or np.linalg.eigvalsh(P)[0] <= 0:
+            continue
+        gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
+        c = float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10))
+        if best is None or c * np.exp(-sigma * t_ref) < best[0] * np.exp(-best[1] * t_ref):
+            best = (c, float(sigma))
+    if best is None:
+        raise ArithmeticError("no shifted Lyapunov equation verified")
+    return best
 
 
 def _dwell(low: LoweredLoop, loop: ClosedLoop | None, ana: _Analysis, entry: dict, r0: float | None):
