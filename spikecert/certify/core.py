@@ -351,7 +351,8 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
     if loop is not None and "y_hat_e_bound" not in entry["tight"]:
         spike = spike_error_bound(low, loop.encoder)
         entry["tight"].update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
-    isi, rate = _dwell(low, loop, ana, entry, r0)
+    isi, rate, isi_all = _dwell(low, loop, ana, entry, r0)
+    entry["details"]["min_interspike_time_from_t0"] = isi_all
     return BoundEntry(delta=label, ultimate_bound_xp=entry["ult"], envelope=entry["envelope"],
                       min_interspike_time=isi, max_spike_rate=rate, seed=seed,
                       tight=entry["tight"], method=entry["method"], details=entry["details"])
@@ -503,22 +504,34 @@ def _lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, fl
 
 
 def _dwell(low: LoweredLoop, loop: ClosedLoop | None, ana: _Analysis, entry: dict, r0: float | None):
-    """Check 9 figures: min inter-spike time Delta_il / sup y_i^{+-} per neuron, from the
-    ultimate bound (steady state); None for the baseline."""
+    """Check 9 figures: min inter-spike time Delta_il / sup y_i^{+-} per neuron.
+
+    Returns ``(isi, rate, isi_all_t)``: from the ultimate bound (once the transient
+    has decayed), its reciprocal, and, when the spec has initial conditions, a
+    bound valid from t = 0 using the envelope at t = 0 (c |X0|max + b); None for the
+    baseline.
+    """
     if loop is None:
-        return None, None
+        return None, None, None
     w_sup = np.array([c.sup for c in ana.noise])
-    xb = entry["ult"]
     rows = np.linalg.norm(low.C_p, axis=1)
-    reach = rows * xb + w_sup
+    th = loop.encoder.thresholds
+
+    def isi_for(reach: np.ndarray) -> np.ndarray:
+        pos = np.maximum(0.0, low.y0 + reach)
+        neg = np.maximum(0.0, -low.y0 + reach)
+        with np.errstate(divide="ignore"):
+            return np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
+
+    reach = rows * entry["ult"] + w_sup
     if entry.get("per_component") is not None:
         reach = np.minimum(reach, np.abs(low.C_p) @ entry["per_component"] + w_sup)
-    pos = np.maximum(0.0, low.y0 + reach)
-    neg = np.maximum(0.0, -low.y0 + reach)
-    th = loop.encoder.thresholds
-    with np.errstate(divide="ignore"):
-        isi = np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
-    return isi.tolist(), (1.0 / isi).tolist()
+    isi = isi_for(reach)
+    isi_all = None
+    env = entry.get("envelope")
+    if env is not None and r0 is not None:
+        isi_all = isi_for(rows * (env["c"] * r0 + env["b"]) + w_sup).tolist()
+    return isi.tolist(), (1.0 / isi).tolist(), isi_all
 
 
 def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResult:
