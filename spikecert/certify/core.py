@@ -551,6 +551,8 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
         reasons.append("B_f != -A_f")
     if np.any(low.D_c != 0):
         reasons.append("the controller has a direct term D_c")
+    if spectral_abscissa(low.A_f) >= -tol.eig_real:
+        reasons.append("A_f is not Hurwitz (decoder_hurwitz fails)")
     if reasons:
         return CheckResult(id="small_gain", title="Small-gain test", status="skip", margin=None, condition=cond,
                            detail="does not apply (" + "; ".join(reasons) + "); ISS rests on iss_lmi")

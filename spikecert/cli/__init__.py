@@ -52,3 +52,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("spikecert: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `spikecert check ... | head`
+        sys.stderr.close()
+        return 1

@@ -106,13 +106,16 @@ def run(args: argparse.Namespace) -> int:
 
     _preflight(args)
     specs = discover_specs(args.specs)
-    # Human output goes to stdout, or to stderr when stdout carries the JSON report.  The
-    # stream is taken before the progress bar starts (rich redirects sys.stdout while live).
-    out = sys.stderr if args.json == "-" else sys.stdout
+    # Human output goes to stdout, or to stderr when stdout carries the JSON report.  While
+    # the progress bar is live, rich replaces sys.stdout/sys.stderr by proxies that print
+    # above the bar: use them on a terminal, and the original stream when redirected.
+    to_stdout = args.json != "-"
+    out = sys.stdout if to_stdout else sys.stderr
+    on_terminal = out.isatty()
     outcomes = []
     width = 30  # names are known only after loading: a fixed column
     with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):
-        stream = sys.stdout if (out is sys.stdout and out.isatty()) else out  # live-aware on a terminal
+        stream = (sys.stdout if to_stdout else sys.stderr) if on_terminal else out
         for path in specs:
             outcome = check_spec(path, baseline_dir=args.baseline, max_regression=args.max_regression,
                                  run_validation=args.validate, validate_horizon=args.validate_horizon,

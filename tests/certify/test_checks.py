@@ -456,3 +456,17 @@ def test_passing_lipschitz_check_has_a_nonnegative_margin(reference_study):
     res = _check_lipschitz(reference_study.loops[0].lower())
     assert res.status == "pass"
     assert res.margin >= 0
+
+
+def test_unstable_decoder_with_small_gain_structure_fails_cleanly(make_loop):
+    """B_f = -A_f, C_f = I with A_f unstable: certify reports decoder_hurwitz instead of
+    crashing in the small-gain kernels (regression)."""
+    from spikecert.certify import certify
+
+    loop = make_loop([[1.0]], [[1.0]], [[1.0]], [[5.0]], [[-5.0]], [[1.0]], D_c=[[0.0]],
+                     A_c=[[-1.0]], B_c=[[1.0]], C_c=[[-3.0]])
+    cert = certify(loop)
+    assert not cert.certified
+    assert cert.check("decoder_hurwitz").status == "fail"
+    assert cert.check("small_gain").status == "skip"
+    assert "A_f is not Hurwitz" in cert.check("small_gain").detail

@@ -1,0 +1,224 @@
+"""Certify many specs for a CI gate: discovery, one outcome per spec, the exit code.
+
+Exit codes (:func:`exit_code`), in order of precedence:
+
+* 2: some spec could not be checked (bad input: unreadable or invalid spec, or an
+  error while certifying), whatever the other specs did;
+* 1: every spec was checked, and some spec is not certified, regressed against its
+  baseline, or failed ``--validate``;
+* 0: every spec is certified (and, where asked, has no regression and validates).
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from ..certify import Certificate, certify
+from ..errors import SpecError, SpikecertError
+from ..spec import load_spec
+from .baseline import DEFAULT_MAX_REGRESSION, BaselineComparison, baseline_file, compare, read_baseline
+from .validation import DEFAULT_VALIDATE_HORIZON, DEFAULT_VALIDATE_INITIAL, Validation, validate
+
+__all__ = ["Outcome", "SpecOutcome", "discover_specs", "check_spec", "exit_code", "summarize"]
+
+Outcome = Literal["pass", "fail", "error"]
+
+
+@dataclass(frozen=True)
+class SpecOutcome:
+    """What ``spikecert check`` found for one spec file.
+
+    Attributes
+    ----------
+    path
+        The spec file as given or found.
+    name
+        The spec's ``name`` (the file name when it could not be loaded).
+    status
+        ``pass``: certified (no regression, validated where asked); ``fail``: checked and
+        not certified, regressed or not validated; ``error``: could not be checked.
+    certificate
+        The certificate, unless ``status`` is ``error`` before certifying.
+    error, error_type
+        For ``error``: the message, and the exception class (``SpecError``, ...;
+        an exception that is not a :class:`~spikecert.errors.SpikecertError` is a bug
+        in spikecert and says so).
+    comparison
+        Against the baseline, when one was asked for.
+    validation
+        The short simulations, with ``--validate``.
+    wall_time_s
+        Time spent on this spec.
+    """
+
+    path: Path
+    name: str
+    status: Outcome
+    certificate: Certificate | None = None
+    error: str | None = None
+    error_type: str | None = None
+    comparison: BaselineComparison | None = None
+    validation: Validation | None = None
+    wall_time_s: float = 0.0
+    reasons: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def failed_checks(self) -> list[str]:
+        return [c.id for c in self.certificate.failed()] if self.certificate is not None else []
+
+    def to_dict(self) -> dict:
+        return {
+            "spec": self.path.as_posix(),
+            "name": self.name,
+            "status": self.status,
+            "reasons": list(self.reasons),
+            "failed_checks": self.failed_checks,
+            "error": None if self.error is None else {"type": self.error_type, "message": self.error},
+            "wall_time_s": self.wall_time_s,
+            "baseline": None if self.comparison is None else self.comparison.to_dict(),
+            "validation": None if self.validation is None else self.validation.to_dict(),
+            "certificate": None if self.certificate is None else self.certificate.to_dict(),
+        }
+
+
+def _hidden(path: Path, root: Path) -> bool:
+    return any(part.startswith(".") for part in path.relative_to(root).parts[:-1])
+
+
+def discover_specs(paths: Iterable[str | Path]) -> list[Path]:
+    """The spec files named by ``paths``, in order, without duplicates.
+
+    A file is taken as it is (whatever its suffix); a directory contributes every
+    ``*.toml`` below it, recursively and sorted, skipping hidden directories
+    (``.git``, ``.venv``, ...).
+
+    Raises
+    ------
+    SpecError
+        When a path does not exist, or nothing at all is found.
+    """
+    found: list[Path] = []
+    seen: set[Path] = set()
+    for raw in paths:
+        path = Path(raw)
+        if path.is_dir():
+            files = sorted(p for p in path.rglob("*.toml") if p.is_file() and not _hidden(p, path))
+        elif path.exists():
+            files = [path]
+        else:
+            raise SpecError("does not exist", file=str(path), expected="a spec file or a directory of *.toml specs")
+        for f in files:
+            key = f.resolve()
+            if key not in seen:
+                seen.add(key)
+                found.append(f)
+    if not found:
+        raise SpecError("no *.toml spec found", path=" ".join(str(p) for p in paths) or "SPEC_OR_DIR",
+                        expected="spec files, or directories containing *.toml specs")
+    return found
+
+
+def check_spec(
+    path: str | Path,
+    *,
+    baseline_dir: str | Path | None = None,
+    max_regression: float = DEFAULT_MAX_REGRESSION,
+    run_validation: bool = False,
+    validate_horizon: float = DEFAULT_VALIDATE_HORIZON,
+    validate_initial: int = DEFAULT_VALIDATE_INITIAL,
+    progress: Callable[[str], None] | None = None,
+) -> SpecOutcome:
+    """Load, certify and (optionally) compare and validate one spec; never raises for it.
+
+    Parameters
+    ----------
+    path
+        The spec file.
+    baseline_dir
+        Compare with the baseline saved below this directory
+        (:func:`~spikecert.ci.baseline.baseline_file`); a missing file is a note.
+    max_regression
+        Allowed relative worsening of a baseline figure.
+    run_validation
+        Also run :func:`~spikecert.ci.validation.validate`.
+    validate_horizon, validate_initial
+        Its horizon and number of initial conditions per threshold.
+    progress
+        Called with a short description before each long step.
+
+    Returns
+    -------
+    SpecOutcome
+        Errors of the spec (and bugs) become an ``error`` outcome.
+    """
+    path = Path(path)
+    say = progress or (lambda _msg: None)
+    t0 = time.perf_counter()
+    name = path.name
+    cert = None
+    try:
+        say(f"{path}: loading")
+        study = load_spec(path)
+        name = study.name
+        cert = certify(study, progress=lambda msg: say(f"{name}: {msg}"))
+        comparison = None
+        if baseline_dir is not None:
+            target = baseline_file(baseline_dir, path)
+            if target.is_file():
+                comparison = compare(cert, read_baseline(target), max_regression=max_regression, source=target)
+            else:
+                comparison = BaselineComparison(baseline=target, max_regression=max_regression, missing=True)
+        validation = None
+        if run_validation:
+            say(f"{name}: validating by simulation")
+            validation = validate(study, cert, n_initial=validate_initial, horizon=validate_horizon)
+    except SpikecertError as exc:
+        return SpecOutcome(path=path, name=name, status="error", certificate=cert, error=str(exc),
+                           error_type=type(exc).__name__, wall_time_s=time.perf_counter() - t0,
+                           reasons=(str(exc),))
+    except Exception as exc:  # a bug: report it for this spec, keep checking the others
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        message = (f"internal error {type(exc).__name__}: {exc} (at {Path(where.filename).name}:{where.lineno}; "
+                   "this is a bug in spikecert, please report it with the spec)")
+        return SpecOutcome(path=path, name=name, status="error", certificate=cert, error=message,
+                           error_type=type(exc).__name__, wall_time_s=time.perf_counter() - t0,
+                           reasons=(message,))
+    reasons = []
+    if not cert.certified:
+        reasons.append("not certified: " + ", ".join(c.id for c in cert.failed()))
+    if comparison is not None and comparison.regressed:
+        keys = [c.key for c in comparison.by_verdict("regressed")]
+        more = f" and {len(keys) - 3} more" if len(keys) > 3 else ""
+        reasons.append("regressed: " + ", ".join(keys[:3]) + more)
+    if validation is not None and validation.status == "fail":
+        reasons.append("validation failed: " + ", ".join(e.delta for e in validation.entries if e.status == "fail"))
+    return SpecOutcome(path=path, name=name, status="fail" if reasons else "pass", certificate=cert,
+                       comparison=comparison, validation=validation, wall_time_s=time.perf_counter() - t0,
+                       reasons=tuple(reasons))
+
+
+def exit_code(outcomes: Sequence[SpecOutcome]) -> int:
+    """2 if any spec errored, else 1 if any failed, else 0 (see the module notes)."""
+    statuses = {o.status for o in outcomes}
+    if "error" in statuses:
+        return 2
+    if "fail" in statuses:
+        return 1
+    return 0
+
+
+def summarize(outcomes: Sequence[SpecOutcome]) -> dict:
+    """Counts per status and the exit code."""
+    return {
+        "specs": len(outcomes),
+        "passed": sum(o.status == "pass" for o in outcomes),
+        "failed": sum(o.status == "fail" for o in outcomes),
+        "errors": sum(o.status == "error" for o in outcomes),
+        "exit_code": exit_code(outcomes),
+        "wall_time_s": sum(o.wall_time_s for o in outcomes),
+    }

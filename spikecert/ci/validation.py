@@ -1,0 +1,174 @@
+"""Short simulations that test a certificate's envelopes (``spikecert check --validate``).
+
+For every threshold whose certificate has an envelope |x_p(t)| <= c exp(-sigma t)|X0| + b
+(THEORY section 4), a few initial conditions of the spec's ``[simulation]`` table are
+simulated over a short horizon by :func:`spikecert.simulate.simulate_batch`, which
+evaluates the envelope margin along every trajectory (step ends, spikes and a dense
+grid).  Any trajectory leaving the envelope fails the validation: the certificate would
+then be wrong, so this is a guard on spikecert itself as much as on the design.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from ..errors import SimulationError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..certify import Certificate
+    from ..model import Study
+
+__all__ = ["DEFAULT_VALIDATE_HORIZON", "DEFAULT_VALIDATE_INITIAL", "ThresholdValidation", "Validation",
+           "validate"]
+
+#: Default simulated horizon (s) of ``--validate``; the spec's own horizon if shorter.
+DEFAULT_VALIDATE_HORIZON = 2.0
+#: Default number of initial conditions per threshold.
+DEFAULT_VALIDATE_INITIAL = 3
+
+VStatus = Literal["pass", "fail", "skip"]
+
+
+@dataclass(frozen=True)
+class ThresholdValidation:
+    """The envelope of one threshold tested by simulation.
+
+    Attributes
+    ----------
+    delta
+        The threshold label (``continuous`` for the baseline without spikes).
+    status
+        ``pass``, ``fail`` (a violation, or the simulator stopped) or ``skip`` (no
+        finite envelope to test).
+    n_initial
+        Trajectories simulated.
+    violations
+        Trajectories leaving the envelope.
+    worst_margin
+        Smallest c exp(-sigma t)|X0| + b - |x_p(t)| seen (negative = violation).
+    detail
+        What was found, in words.
+    """
+
+    delta: str
+    status: VStatus
+    n_initial: int
+    violations: int
+    worst_margin: float | None
+    detail: str
+
+    def to_dict(self) -> dict:
+        return {"delta": self.delta, "status": self.status, "n_initial": self.n_initial,
+                "violations": self.violations, "worst_margin": self.worst_margin, "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class Validation:
+    """All thresholds of one spec; ``status`` is ``fail`` when any threshold failed."""
+
+    status: VStatus
+    horizon: float
+    entries: tuple[ThresholdValidation, ...]
+    wall_time_s: float
+
+    @property
+    def detail(self) -> str:
+        return "; ".join(f"{e.delta}: {e.detail}" for e in self.entries) or "nothing to validate"
+
+    def to_dict(self) -> dict:
+        return {"status": self.status, "horizon": self.horizon, "wall_time_s": self.wall_time_s,
+                "entries": [e.to_dict() for e in self.entries]}
+
+
+def _pick_initial(study: Study, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Up to ``n`` initial plant states spread over the spec's grid (largest |x_p0| kept)."""
+    n_p = study.loops[0].plant.n_p
+    sim = study.simulation
+    if sim is None or sim.initial_conditions is None or len(sim.initial_conditions) == 0:
+        return np.zeros((1, n_p)), np.zeros(0), np.zeros(0)
+    ics = np.asarray(sim.initial_conditions, dtype=float)
+    order = np.argsort(np.linalg.norm(ics, axis=1), kind="stable")
+    if len(order) > n:
+        order = order[np.unique(np.round(np.linspace(0, len(order) - 1, n)).astype(int))]
+    return ics[order], np.asarray(sim.x_f0, float), np.asarray(sim.x_c0, float)
+
+
+def _label(delta) -> str:
+    if delta is None:
+        return "continuous"
+    if isinstance(delta, (int, float)):
+        return f"Delta = {float(delta):.6g}"
+    return f"Delta = {delta}"
+
+
+def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDATE_INITIAL,
+             horizon: float = DEFAULT_VALIDATE_HORIZON) -> Validation:
+    """Simulate a few initial conditions per threshold and test the certified envelopes.
+
+    Parameters
+    ----------
+    study
+        The loaded spec (loops per threshold, ``[simulation]`` settings).
+    cert
+        Its certificate (from :func:`spikecert.certify.certify` on the same study).
+    n_initial
+        Initial conditions per threshold (spread over the spec's list, sorted by |x_p0|).
+    horizon
+        Simulated time; the spec's horizon when that is shorter.
+
+    Returns
+    -------
+    Validation
+
+    Notes
+    -----
+    A :class:`~spikecert.errors.SimulationError` (Zeno guard, non-finite state) fails the
+    threshold it occurred at, with the simulator's message.
+    """
+    from ..simulate import simulate_batch
+
+    t0 = time.perf_counter()
+    if study.simulation is not None:
+        horizon = min(horizon, float(study.simulation.horizon))
+    ics, x_f0, x_c0 = _pick_initial(study, max(1, int(n_initial)))
+    cases = [(None, study.loops[0], True)] + [(d, loop, False) for d, loop in zip(study.deltas, study.loops)]
+    entries = []
+    for delta, loop, continuous in cases:
+        label = _label(delta)
+        try:
+            bound = cert.bound(delta)
+        except KeyError:
+            entries.append(ThresholdValidation(label, "skip", 0, 0, None, "not in the certificate"))
+            continue
+        env = bound.envelope or {}
+        values = [env.get(k) for k in ("c", "sigma", "b")]
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            entries.append(ThresholdValidation(label, "skip", 0, 0, None, "no finite envelope certified"))
+            continue
+        kwargs = {}
+        if x_f0.size:
+            kwargs = {"x_f0": x_f0, "x_c0": x_c0}
+        try:
+            res = simulate_batch(loop, ics, horizon=horizon, window=(0.0, horizon), continuous=continuous,
+                                 envelope=tuple(values), n_record=2, **kwargs)
+        except SimulationError as exc:
+            entries.append(ThresholdValidation(label, "fail", len(ics), 0, None, f"simulation stopped: {exc}"))
+            continue
+        worst = res.worst_margin
+        if res.envelope_violations:
+            detail = (f"{res.envelope_violations} of {len(ics)} trajectories leave the envelope "
+                      f"(worst margin {worst:.4g}) within {horizon:g} s")
+            status: VStatus = "fail"
+        else:
+            detail = f"{len(ics)} trajectories inside the envelope over {horizon:g} s (worst margin {worst:.4g})"
+            status = "pass"
+        entries.append(ThresholdValidation(label, status, len(ics), int(res.envelope_violations), worst, detail))
+    statuses = {e.status for e in entries}
+    overall: VStatus = "fail" if "fail" in statuses else ("pass" if "pass" in statuses else "skip")
+    return Validation(status=overall, horizon=float(horizon), entries=tuple(entries),
+                      wall_time_s=time.perf_counter() - t0)

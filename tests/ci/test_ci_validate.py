@@ -1,0 +1,77 @@
+"""``--validate``: short simulations inside the certified envelopes, failures on violations."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from ci_support import PASSING
+
+from spikecert.certify import certify
+from spikecert.ci.validation import validate
+from spikecert.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def study_and_cert():
+    study = load_spec(PASSING)
+    return study, certify(study)
+
+
+def _shrunk(cert, factor):
+    """The certificate with every envelope scaled down by ``factor`` (a wrong certificate)."""
+    bounds = tuple(dataclasses.replace(b, envelope={k: (v * factor if k in ("c", "b") else v)
+                                                    for k, v in b.envelope.items()})
+                   for b in cert.bounds)
+    return dataclasses.replace(cert, bounds=bounds)
+
+
+@pytest.mark.slow
+def test_certified_envelopes_hold_in_simulation(study_and_cert):
+    study, cert = study_and_cert
+    v = validate(study, cert, n_initial=2, horizon=1.0)
+    assert v.status == "pass"
+    assert [e.delta for e in v.entries] == ["continuous", "Delta = 0.01", "Delta = 0.1"]
+    assert all(e.status == "pass" and e.n_initial == 2 and e.violations == 0 and e.worst_margin > 0
+               for e in v.entries)
+    assert v.horizon == 1.0
+
+
+@pytest.mark.slow
+def test_violated_envelope_fails(study_and_cert):
+    study, cert = study_and_cert
+    v = validate(study, _shrunk(cert, 1e-3), n_initial=3, horizon=1.0)
+    assert v.status == "fail"
+    assert all(e.status == "fail" and e.violations == 3 and e.worst_margin < 0 for e in v.entries)
+    assert "3 of 3 trajectories leave the envelope" in v.entries[1].detail
+
+
+@pytest.mark.slow
+def test_horizon_is_capped_by_the_spec(study_and_cert):
+    study, cert = study_and_cert
+    assert validate(study, cert, n_initial=1, horizon=60.0).horizon == study.simulation.horizon
+
+
+def test_missing_envelope_is_skipped(study_and_cert):
+    study, cert = study_and_cert
+    bounds = tuple(dataclasses.replace(b, envelope=None) for b in cert.bounds)
+    v = validate(study, dataclasses.replace(cert, bounds=bounds))
+    assert v.status == "skip" and all(e.detail == "no finite envelope certified" for e in v.entries)
+
+
+@pytest.mark.slow
+def test_cli_validate_pass_and_fail(cli, passing_spec, monkeypatch, study_and_cert):
+    r = cli("check", passing_spec, "--validate", "--validate-horizon", "1", "--validate-initial", "2")
+    assert r.code == 0
+    assert "validation pass (1 s" in r.out
+    assert r.out.count("trajectories inside the envelope") == 3
+
+    import spikecert.ci.runner as runner
+
+    real = runner.certify
+    monkeypatch.setattr(runner, "certify", lambda study, **kw: _shrunk(real(study, **kw), 1e-3))
+    r = cli("check", passing_spec, "--validate", "--validate-horizon", "1")
+    assert r.code == 1
+    line = next(ln for ln in r.out.splitlines() if ln.startswith("FAIL"))
+    assert "validation failed: continuous, Delta = 0.01, Delta = 0.1" in line
