@@ -1,0 +1,34 @@
+"""Hybrid event-driven simulation of spiking closed loops (THEORY sections 1, 2, 6).
+
+:func:`simulate_batch` runs many initial conditions in parallel threads;
+:func:`simulate_one` gives one trajectory with a dense record for figures;
+:func:`warmup` compiles the numba kernels (cached across processes).
+"""
+
+from .results import BatchResult as BatchResult
+from .results import Envelope as Envelope
+from .results import EnvelopeCheck as EnvelopeCheck
+from .results import SpikeEvents as SpikeEvents
+from .results import Trajectory as Trajectory
+from .simulator import SimulationOptions as SimulationOptions
+from .simulator import simulate_batch as simulate_batch
+from .simulator import simulate_one as simulate_one
+from .simulator import warmup as warmup
+from .study import RunSummary as RunSummary
+from .study import StudyRun as StudyRun
+from .study import run_study as run_study
+
+__all__ = [
+    "BatchResult",
+    "Envelope",
+    "EnvelopeCheck",
+    "SimulationOptions",
+    "SpikeEvents",
+    "Trajectory",
+    "simulate_batch",
+    "simulate_one",
+    "warmup",
+    "RunSummary",
+    "StudyRun",
+    "run_study",
+]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import LoweredLoop
-from ._kernels import KernelModel
+from ._kernels import EncoderModel, OdeModel, Programs
 from .program import pack_programs, run_packed
 
 __all__ = ["Assembled", "assemble"]
@@ -35,8 +35,9 @@ class Assembled:
 
     Attributes
     ----------
-    model
-        The :class:`~spikecert.simulate._kernels.KernelModel`.
+    ode, encoder
+        The :class:`~spikecert.simulate._kernels.OdeModel` and
+        :class:`~spikecert.simulate._kernels.EncoderModel`.
     n_p, n_f, n_c, n_y
         Dimensions; s = (x_p, x_f, x_c) has n_p + n_f + n_c components.
     h_max
@@ -48,7 +49,8 @@ class Assembled:
         Interpreter stack length.
     """
 
-    model: KernelModel
+    ode: OdeModel
+    encoder: EncoderModel
     n_p: int
     n_f: int
     n_c: int
@@ -164,14 +166,20 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     stack = np.zeros(max(depth, 1))
     phi0 = np.array([run_packed(k, code_all, code_off, consts_all, const_off, np.zeros(1), stack)
                      for k in progs], float)
-    model = KernelModel(
+    ode = OdeModel(
         M=M, kvec=kvec, E_nl=E_nl, H_nl=H_nl, phi0=phi0, phi_prog=np.array(progs, np.int64),
         E_ext=np.ascontiguousarray(E_ext, float),
         ext_ptr=ext[0], ext_a=ext[1], ext_w=ext[2], ext_ph=ext[3], ext_gen=ext[4],
+        code_all=code_all, code_off=code_off, consts_all=consts_all, const_off=const_off,
+    )
+    generic_noise = bool(np.any(noise[4] >= 0))
+    encoder = EncoderModel(
         C_y=C_y, y0=np.array(lw.y0, float),
         w_ptr=noise[0], w_a=noise[1], w_w=noise[2], w_ph=noise[3], w_gen=noise[4], w_leaf=noise[5],
         thr=np.array(loop.encoder.thresholds, float), amp=np.array(loop.encoder.amplitudes, float),
-        J=J, code_all=code_all, code_off=code_off, consts_all=consts_all, const_off=const_off,
+        J=J,
+        progs=Programs(code_all, code_off, consts_all, const_off, np.zeros(1), stack.copy())
+        if generic_noise else None,
     )
-    return Assembled(model=model, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
+    return Assembled(ode=ode, encoder=encoder, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
                      stack_size=max(depth, 1))

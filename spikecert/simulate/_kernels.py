@@ -35,53 +35,65 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .program import run_packed
 
 __all__ = [
-    "KernelModel",
+    "OdeModel",
+    "EncoderModel",
+    "Programs",
     "KernelState",
     "KernelWork",
     "KernelOutput",
     "run_kernel",
-    "eval_program",
 ]
 
 # ---------------------------------------------------------------------------------------
 # Data layout (namedtuples of arrays; the kernel mutates the arrays in place).
 
-KernelModel = namedtuple(
-    "KernelModel",
-    [
-        "M", "kvec",                       # linear part and constant term of s'
-        "E_nl", "H_nl", "phi0", "phi_prog",  # componentwise nonlinearities phi_j((H_nl s)_j)
-        "E_ext",                           # input matrix of the exogenous signals v(t)
-        "ext_ptr", "ext_a", "ext_w", "ext_ph", "ext_gen",   # v(t): sinusoid table + programs
-        "C_y", "y0",                       # encoder input y = C_y s + y0 + w
-        "w_ptr", "w_a", "w_w", "w_ph", "w_gen", "w_leaf",   # w(t) per channel
-        "thr", "amp", "J",                 # thresholds, amplitudes (n_y x 2), jump matrix
-        "code_all", "code_off", "consts_all", "const_off",  # packed expression programs
-    ],
+OdeModel = namedtuple(
+    "OdeModel",
+    ["M", "kvec",                          # linear part and constant term of s'
+     "E_nl", "H_nl", "phi0", "phi_prog",   # componentwise nonlinearities phi_j((H_nl s)_j)
+     "E_ext",                              # input matrix of the exogenous signals v(t)
+     "ext_ptr", "ext_a", "ext_w", "ext_ph", "ext_gen",  # v(t): sinusoid table + programs
+     "code_all", "code_off", "consts_all", "const_off"],  # packed expression programs
 )
-"""The compiled closed loop.  A signal table (``*_ptr`` CSR over channels, amplitude,
-omega, phase) holds every sum of sinusoids; ``*_gen[i] >= 0`` names the packed program
-of a channel that is not one.  ``w_leaf[i]`` is the longest piece the root isolation
-of channel i may leave unsplit (``inf`` when the channel has no noise)."""
+"""The smooth right-hand side.  A signal table (``*_ptr`` CSR over channels, then
+amplitude, omega, phase) holds every sum of sinusoids; ``*_gen[i] >= 0`` names the
+packed program of a channel that is not one."""
 
-KernelState = namedtuple("KernelState", ["s", "f", "xi", "counts", "I", "st", "ist"])
-"""Resumable state: smooth state, its derivative, membrane potentials (n_y x 2), spike
-counts, int_0^t y_i, and the float/int scalars indexed by ``S_*``/``J_*``."""
+EncoderModel = namedtuple(
+    "EncoderModel",
+    ["C_y", "y0",                          # encoder input y = C_y s + y0 + w
+     "w_ptr", "w_a", "w_w", "w_ph", "w_gen", "w_leaf",  # noise w(t) per channel
+     "thr", "amp", "J",                    # thresholds, amplitudes (n_y x 2), jump matrix
+     "progs"],                             # Programs for non-sinusoidal noise, or None
+)
+"""The encoder and the spike jump.  ``w_leaf[i]`` is the longest piece the root
+isolation of channel i may leave unsplit (``inf`` when the channel has no noise).
+``progs`` is None when every noise channel is a sum of sinusoids: the kernel is then
+compiled without any interpreter call on the encoder side."""
+
+Programs = namedtuple("Programs", ["code_all", "code_off", "consts_all", "const_off", "vbuf", "stack"])
+"""A packed program bundle with its value slot and stack (see ``program.run_packed``)."""
+
+KernelState = namedtuple("KernelState", ["s", "xi", "counts", "I", "st", "ist"])
+"""Resumable state: smooth state, membrane potentials (n_y x 2), spike counts,
+int_0^t y_i, and the float/int scalars indexed by ``S_*``/``J_*``."""
 
 KernelWork = namedtuple(
     "KernelWork",
     ["K", "s_new", "s_tmp", "ext_buf", "vbuf", "stack", "Q", "cy",
      "pa", "pb", "pj", "ps", "npc", "t_cross", "l_cross", "dfs", "gamma", "acc"],
 )
-"""Scratch arrays: RK stages (7 x n), dense-output matrix Q (n x 4), output quartics
-(n_y x 5), per-channel sign-constant pieces (start, end, integral, sign; n_y x P),
-their count, crossing time and neuron per channel (0, 1, or 2 = both), the bisection
-stack, Gamma, and the two running piece integrals of a channel scan."""
+"""Scratch arrays: RK stages (7 x n; row 0 is s'(t) when ``J_NEED_F`` is 0), dense-output
+matrix Q (n x 4), output quartics (n_y x 5), per-channel sign-constant pieces (start,
+end, integral, sign; n_y x P), their count, crossing time and neuron per channel
+(0, 1, or 2 = both), the bisection stack, Gamma, the running piece integrals of a
+channel scan."""
 
 KernelOutput = namedtuple(
     "KernelOutput",
@@ -144,224 +156,127 @@ GL_W = 0.5 * _gl_w
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 EPS = np.finfo(np.float64).eps
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+# Performance notes.  The kernels never allocate and only borrow arrays that the
+# Python caller owns for the whole call, so they are compiled with numba's
+# ``_nrt=False`` (no reference counting): otherwise every inlined helper call increfs
+# and decrefs each array it touches with atomic operations, which made the encoder
+# scan 10-30x slower.  Small helpers are inlined at the numba IR level; the
+# right-hand side is written once, inside the step loop of run_kernel, on arrays
+# unpacked once per call.
+_JIT = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
+_INLINE = dict(_JIT, inline="always")
+
 
 
 # ---------------------------------------------------------------------------------------
-# Signals and the right-hand side.
+# Dense output.
 
-@njit(**_JIT)
-def eval_program(k, mdl, value, wk):
-    """Program ``k`` of the model's bundle at the scalar ``value`` (slot 0)."""
-    wk.vbuf[0] = value
-    return run_packed(k, mdl.code_all, mdl.code_off, mdl.consts_all, mdl.const_off, wk.vbuf, wk.stack)
-
-
-@njit(**_JIT)
-def _signal(i, t, ptr, a, w, ph, gen, mdl, wk):
-    """Channel i of a signal table at time t."""
-    v = 0.0
-    for k in range(ptr[i], ptr[i + 1]):
-        v += a[k] * math.cos(w[k] * t + ph[k])
-    if gen[i] >= 0:
-        v += eval_program(gen[i], mdl, t, wk)
-    return v
-
-
-@njit(**_JIT)
-def _rhs(t, s, out, mdl, wk):
-    """out = s'(t, s) (module docstring)."""
-    n = s.shape[0]
-    for i in range(n):
-        acc = mdl.kvec[i]
-        for j in range(n):
-            acc += mdl.M[i, j] * s[j]
-        out[i] = acc
-    for j in range(mdl.H_nl.shape[0]):
-        z = 0.0
-        for q in range(n):
-            z += mdl.H_nl[j, q] * s[q]
-        val = eval_program(mdl.phi_prog[j], mdl, z, wk) - mdl.phi0[j]
-        for i in range(n):
-            out[i] += mdl.E_nl[i, j] * val
-    n_ext = mdl.E_ext.shape[1]
-    if n_ext:
-        for k in range(n_ext):
-            wk.ext_buf[k] = _signal(k, t, mdl.ext_ptr, mdl.ext_a, mdl.ext_w, mdl.ext_ph, mdl.ext_gen, mdl, wk)
-        for i in range(n):
-            acc = 0.0
-            for k in range(n_ext):
-                acc += mdl.E_ext[i, k] * wk.ext_buf[k]
-            out[i] += acc
-
-
-@njit(**_JIT)
-def _rk_step(t, s, f, h, rtol, atol, mdl, wk):
-    """One Dormand-Prince step of size h from (t, s) with s'(t) = f.
-
-    Fills the stages ``wk.K`` (row 6 = s'(t + h, s_new), first-same-as-last) and
-    ``wk.s_new``; returns the RMS error norm (<= 1 accepts).
-    """
-    n = s.shape[0]
-    K = wk.K
-    for i in range(n):
-        K[0, i] = f[i]
-    for stage in range(1, 6):
-        for i in range(n):
-            acc = 0.0
-            for j in range(stage):
-                acc += DP_A[stage, j] * K[j, i]
-            wk.s_tmp[i] = s[i] + h * acc
-        _rhs(t + DP_C[stage] * h, wk.s_tmp, K[stage], mdl, wk)
-    for i in range(n):
-        acc = 0.0
-        for j in range(6):
-            acc += DP_B[j] * K[j, i]
-        wk.s_new[i] = s[i] + h * acc
-    _rhs(t + h, wk.s_new, K[6], mdl, wk)
-    err = 0.0
-    for i in range(n):
-        acc = 0.0
-        for j in range(7):
-            acc += DP_E[j] * K[j, i]
-        scale = atol + rtol * max(abs(s[i]), abs(wk.s_new[i]))
-        e = h * acc / scale
-        err += e * e
-    return math.sqrt(err / n)
-
-
-@njit(**_JIT)
-def _initial_step(t, s, f, rtol, atol, h_max, mdl, wk):
-    """Starting step (Hairer, Norsett and Wanner, Solving ODEs I, II.4)."""
-    n = s.shape[0]
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        scale = atol + rtol * abs(s[i])
-        d0 += (s[i] / scale) ** 2
-        d1 += (f[i] / scale) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    h0 = min(h0, h_max)
-    for i in range(n):
-        wk.s_tmp[i] = s[i] + h0 * f[i]
-    _rhs(t + h0, wk.s_tmp, wk.K[1], mdl, wk)
-    d2 = 0.0
-    for i in range(n):
-        scale = atol + rtol * abs(s[i])
-        d2 += ((wk.K[1, i] - f[i]) / scale) ** 2
-    d2 = math.sqrt(d2 / n) / h0
-    if max(d1, d2) <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
-    return min(100.0 * h0, h1, h_max)
-
-
-@njit(**_JIT)
-def _dense_matrix(h, wk):
-    """Q = K' P: s(t + theta h) = s + h sum_k Q[:, k] theta^(k+1)."""
-    n = wk.Q.shape[0]
-    for i in range(n):
-        for k in range(4):
-            acc = 0.0
-            for j in range(7):
-                acc += wk.K[j, i] * DP_P[j, k]
-            wk.Q[i, k] = acc
-
-
-@njit(**_JIT)
-def _dense_state(s_old, h, theta, out, m, wk):
-    """First m components of the dense output at theta into out."""
+@njit(**_INLINE)
+def _dense_state(s_old, Q, h, theta, out, m):
+    """First m components of s(t0 + theta h) = s_old + h sum_k Q[:, k] theta^(k+1)."""
     for i in range(m):
-        q = wk.Q[i]
-        out[i] = s_old[i] + h * theta * (q[0] + theta * (q[1] + theta * (q[2] + theta * q[3])))
+        out[i] = s_old[i] + h * theta * (Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
 
 
-@njit(**_JIT)
-def _dense_norm(s_old, h, theta, m, wk):
+@njit(**_INLINE)
+def _dense_norm(s_old, Q, h, theta, m):
     """Euclidean norm of the first m components of the dense output at theta."""
     acc = 0.0
     for i in range(m):
-        q = wk.Q[i]
-        v = s_old[i] + h * theta * (q[0] + theta * (q[1] + theta * (q[2] + theta * q[3])))
+        v = s_old[i] + h * theta * (Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
         acc += v * v
+    return math.sqrt(acc)
+
+
+@njit(**_INLINE)
+def _state_norm(s, m):
+    acc = 0.0
+    for i in range(m):
+        acc += s[i] * s[i]
     return math.sqrt(acc)
 
 
 # ---------------------------------------------------------------------------------------
 # Encoder outputs over one step: y_i(t) = quartic(theta) + w_i(t), theta = (t - t0)/h.
 
-@njit(**_JIT)
-def _output_quartics(s, h, mdl, wk):
-    """Coefficients (in theta) of C_y s(theta) + y0 for every channel."""
-    n = s.shape[0]
-    for c in range(mdl.C_y.shape[0]):
-        acc = mdl.y0[c]
-        for i in range(n):
-            acc += mdl.C_y[c, i] * s[i]
-        wk.cy[c, 0] = acc
-        for k in range(4):
-            acc = 0.0
-            for i in range(n):
-                acc += mdl.C_y[c, i] * wk.Q[i, k]
-            wk.cy[c, k + 1] = h * acc
+def _generic_noise(progs, k, t):  # pragma: no cover - typed by the overload below
+    raise NotImplementedError
 
 
-@njit(**_JIT)
-def _y(c, t, t0, h, mdl, wk):
+@overload(_generic_noise, jit_options=dict(nogil=True, error_model="numpy"), inline="always")
+def _generic_noise_impl(progs, k, t):
+    """Program k at t; compiled to the constant 0.0 when there are no programs."""
+    if isinstance(progs, types.NoneType):
+        return lambda progs, k, t: 0.0
+
+    def impl(progs, k, t):
+        progs.vbuf[0] = t
+        return run_packed(k, progs.code_all, progs.code_off, progs.consts_all, progs.const_off,
+                          progs.vbuf, progs.stack)
+
+    return impl
+
+
+@njit(**_INLINE)
+def _y(c, t, t0, h, enc, cy):
     """y_c(t) inside the current step."""
     th = (t - t0) / h
-    p = wk.cy[c]
-    return (((p[4] * th + p[3]) * th + p[2]) * th + p[1]) * th + p[0] + _signal(
-        c, t, mdl.w_ptr, mdl.w_a, mdl.w_w, mdl.w_ph, mdl.w_gen, mdl, wk)
+    v = (((cy[c, 4] * th + cy[c, 3]) * th + cy[c, 2]) * th + cy[c, 1]) * th + cy[c, 0]
+    for k in range(enc.w_ptr[c], enc.w_ptr[c + 1]):
+        v += enc.w_a[k] * math.cos(enc.w_w[k] * t + enc.w_ph[k])
+    if enc.w_gen[c] >= 0:
+        v += _generic_noise(enc.progs, enc.w_gen[c], t)
+    return v
 
 
-@njit(**_JIT)
-def _y_integral(c, a, b, t0, h, mdl, wk):
+@njit(**_INLINE)
+def _y_integral(c, a, b, t0, h, enc, cy):
     """int_a^b y_c: exact for a sum of sinusoids, 8-point Gauss-Legendre otherwise."""
-    if mdl.w_gen[c] >= 0:
+    if enc.w_gen[c] >= 0:
         width = b - a
         acc = 0.0
         for k in range(8):
-            acc += GL_W[k] * _y(c, a + GL_X[k] * width, t0, h, mdl, wk)
+            acc += GL_W[k] * _y(c, a + GL_X[k] * width, t0, h, enc, cy)
         return acc * width
-    p = wk.cy[c]
     ta = (a - t0) / h
     tb = (b - t0) / h
-    pa = ta * (p[0] + ta * (p[1] / 2 + ta * (p[2] / 3 + ta * (p[3] / 4 + ta * p[4] / 5))))
-    pb = tb * (p[0] + tb * (p[1] / 2 + tb * (p[2] / 3 + tb * (p[3] / 4 + tb * p[4] / 5))))
+    p0, p1, p2, p3, p4 = cy[c, 0], cy[c, 1] / 2, cy[c, 2] / 3, cy[c, 3] / 4, cy[c, 4] / 5
+    pa = ta * (p0 + ta * (p1 + ta * (p2 + ta * (p3 + ta * p4))))
+    pb = tb * (p0 + tb * (p1 + tb * (p2 + tb * (p3 + tb * p4))))
     acc = h * (pb - pa)
-    for k in range(mdl.w_ptr[c], mdl.w_ptr[c + 1]):
-        om = mdl.w_w[k]
+    for k in range(enc.w_ptr[c], enc.w_ptr[c + 1]):
+        om = enc.w_w[k]
         if om == 0.0:
-            acc += mdl.w_a[k] * math.cos(mdl.w_ph[k]) * (b - a)
+            acc += enc.w_a[k] * math.cos(enc.w_ph[k]) * (b - a)
         else:  # sin(om b + ph) - sin(om a + ph), in the cancellation-free product form
-            acc += (2.0 * mdl.w_a[k] / om) * math.cos(0.5 * om * (a + b) + mdl.w_ph[k]) * math.sin(0.5 * om * (b - a))
+            acc += (2.0 * enc.w_a[k] / om) * math.cos(0.5 * om * (a + b) + enc.w_ph[k]) \
+                * math.sin(0.5 * om * (b - a))
     return acc
 
 
-@njit(**_JIT)
-def _y_variation(c, m, r, t0, h, mdl, wk):
-    """Upper bound of |y_c(t) - y_c(m)| for |t - m| <= r (inf for a generic formula)."""
-    if mdl.w_gen[c] >= 0:
+@njit(**_INLINE)
+def _y_variation(c, m, r, t0, h, enc, cy):
+    """Upper bound of |y_c(t) - y_c(m)| for |t - m| <= r (inf for a generic formula).
+
+    Quartic: sum_j |p^(j)(theta_m)/j!| rho^j (Taylor at the midpoint, exact bound);
+    sinusoid a cos(omega t + phase): |a| min(2, omega r).
+    """
+    if enc.w_gen[c] >= 0:
         return np.inf
-    p = wk.cy[c]
     th = (m - t0) / h
     rho = r / h
-    d4 = p[4]
-    d3 = p[3] + 4.0 * p[4] * th
-    d2 = p[2] + th * (3.0 * p[3] + 6.0 * p[4] * th)
-    d1 = p[1] + th * (2.0 * p[2] + th * (3.0 * p[3] + 4.0 * p[4] * th))
-    bound = rho * (abs(d1) + rho * (abs(d2) + rho * (abs(d3) + rho * abs(d4))))
-    for k in range(mdl.w_ptr[c], mdl.w_ptr[c + 1]):
-        bound += abs(mdl.w_a[k]) * min(2.0, mdl.w_w[k] * r)
+    c1, c2, c3, c4 = cy[c, 1], cy[c, 2], cy[c, 3], cy[c, 4]
+    d3 = c3 + 4.0 * c4 * th
+    d2 = c2 + th * (3.0 * c3 + 6.0 * c4 * th)
+    d1 = c1 + th * (2.0 * c2 + th * (3.0 * c3 + 4.0 * c4 * th))
+    bound = rho * (abs(d1) + rho * (abs(d2) + rho * (abs(d3) + rho * abs(c4))))
+    for k in range(enc.w_ptr[c], enc.w_ptr[c + 1]):
+        bound += abs(enc.w_a[k]) * min(2.0, enc.w_w[k] * r)
     return bound
 
 
-@njit(**_JIT)
-def _root(c, a, b, fa, fb, t0, h, mdl, wk):
+@njit(**_INLINE)
+def _root(c, a, b, fa, fb, t0, h, enc, cy):
     """The sign change of y_c in [a, b] (fa fb < 0), Illinois regula falsi."""
     side = 0
     x = 0.5 * (a + b)
@@ -369,7 +284,7 @@ def _root(c, a, b, fa, fb, t0, h, mdl, wk):
         x = (a * fb - b * fa) / (fb - fa)
         if not (a < x < b):
             x = 0.5 * (a + b)
-        fx = _y(c, x, t0, h, mdl, wk)
+        fx = _y(c, x, t0, h, enc, cy)
         if fx == 0.0:
             return x
         if (fx > 0.0) == (fb > 0.0):
@@ -389,8 +304,8 @@ def _root(c, a, b, fa, fb, t0, h, mdl, wk):
     return x
 
 
-@njit(**_JIT)
-def _locate_crossing(c, pa, pb, sg, R, J, t0, h, mdl, wk):
+@njit(**_INLINE)
+def _locate_crossing(c, pa, pb, sg, R, J, t0, h, enc, cy):
     """The tau in [pa, pb] with sg int_pa^tau y_c = R (0 < R <= J = sg int_pa^pb y_c).
 
     The left side is nondecreasing with derivative sg y_c >= 0 on a sign-constant
@@ -398,17 +313,16 @@ def _locate_crossing(c, pa, pb, sg, R, J, t0, h, mdl, wk):
     """
     lo = pa
     hi = pb
-    tau = pa + (pb - pa) * (R / J)
-    tau = min(max(tau, lo), hi)
+    tau = min(max(pa + (pb - pa) * (R / J), lo), hi)
     for _ in range(100):
-        g = sg * _y_integral(c, pa, tau, t0, h, mdl, wk) - R
+        g = sg * _y_integral(c, pa, tau, t0, h, enc, cy) - R
         if g == 0.0:
             return tau
         if g < 0.0:
             lo = tau
         else:
             hi = tau
-        d = sg * _y(c, tau, t0, h, mdl, wk)
+        d = sg * _y(c, tau, t0, h, enc, cy)
         nxt = tau - g / d if d > 0.0 else 0.5 * (lo + hi)
         if not (lo <= nxt <= hi):
             nxt = 0.5 * (lo + hi)
@@ -418,14 +332,14 @@ def _locate_crossing(c, pa, pb, sg, R, J, t0, h, mdl, wk):
     return hi
 
 
-@njit(**_JIT)
-def _add_piece(c, a, b, sg, t0, h, xi, acc, mdl, wk):
+@njit(**_INLINE)
+def _add_piece(c, a, b, sg, t0, h, xi, enc, wk):
     """Store a sign-constant piece of channel c; return True when a neuron crosses in it.
 
-    ``acc[l]`` accumulates the integrals of the pieces before it for neuron l.
+    ``wk.acc[l]`` accumulates the integrals of the earlier pieces for neuron l.
     """
     n = wk.npc[c]
-    J = 0.0 if sg == 0 else sg * _y_integral(c, a, b, t0, h, mdl, wk)
+    J = 0.0 if sg == 0 else sg * _y_integral(c, a, b, t0, h, enc, wk.cy)
     wk.pa[c, n] = a
     wk.pb[c, n] = b
     wk.pj[c, n] = J
@@ -434,34 +348,38 @@ def _add_piece(c, a, b, sg, t0, h, xi, acc, mdl, wk):
     if sg == 0:
         return False
     lo = 0 if sg > 0 else 1
-    R = mdl.thr[c, lo] - xi[c, lo] - acc[lo]
+    R = enc.thr[c, lo] - xi[c, lo] - wk.acc[lo]
     if J >= R:
-        wk.t_cross[c] = _locate_crossing(c, a, b, sg, R, J, t0, h, mdl, wk)
+        wk.t_cross[c] = _locate_crossing(c, a, b, sg, R, J, t0, h, enc, wk.cy)
         wk.l_cross[c] = lo
         return True
-    acc[lo] += J
+    wk.acc[lo] += J
     return False
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _sign(x):
     return 1 if x > 0.0 else (-1 if x < 0.0 else 0)
 
 
 @njit(**_JIT)
-def _scan_channel(c, ta, tb, t0, h, xi, acc, mdl, wk):
+def _scan_channel(c, ta, tb, t0, h, xi, enc, wk):
     """Split [ta, tb] into sign-constant pieces of y_c, left to right, until the first
     threshold crossing of either neuron of channel c.
+
+    An interval is one piece when |y_c(mid)| exceeds the variation bound; otherwise
+    it is halved down to the leaf width, where an end-point sign change is located.
 
     Returns the end of the scanned part: the crossing time (also in ``wk.t_cross[c]``),
     tb, or an earlier time when the piece buffer is full.
     """
+    cy = wk.cy
     cap = wk.pa.shape[1]
     wk.npc[c] = 0
     wk.t_cross[c] = np.inf
-    acc[0] = 0.0
-    acc[1] = 0.0
-    leaf = mdl.w_leaf[c] if mdl.w_gen[c] >= 0 else min(mdl.w_leaf[c], h / 64.0)
+    wk.acc[0] = 0.0
+    wk.acc[1] = 0.0
+    leaf = enc.w_leaf[c] if enc.w_gen[c] >= 0 else min(enc.w_leaf[c], h / 64.0)
     wk.dfs[0, 0] = ta
     wk.dfs[0, 1] = tb
     sp = 1
@@ -472,9 +390,9 @@ def _scan_channel(c, ta, tb, t0, h, xi, acc, mdl, wk):
         a = wk.dfs[sp, 0]
         b = wk.dfs[sp, 1]
         m = 0.5 * (a + b)
-        ym = _y(c, m, t0, h, mdl, wk)
-        if abs(ym) > _y_variation(c, m, 0.5 * (b - a), t0, h, mdl, wk):
-            if _add_piece(c, a, b, _sign(ym), t0, h, xi, acc, mdl, wk):
+        ym = _y(c, m, t0, h, enc, cy)
+        if abs(ym) > _y_variation(c, m, 0.5 * (b - a), t0, h, enc, cy):
+            if _add_piece(c, a, b, _sign(ym), t0, h, xi, enc, wk):
                 return wk.t_cross[c]
             continue
         if b - a > leaf and sp + 2 <= DFS_CAP and a < m < b:
@@ -484,23 +402,24 @@ def _scan_channel(c, ta, tb, t0, h, xi, acc, mdl, wk):
             wk.dfs[sp + 1, 1] = m
             sp += 2
             continue
-        ya = _y(c, a, t0, h, mdl, wk)
-        yb = _y(c, b, t0, h, mdl, wk)
+        ya = _y(c, a, t0, h, enc, cy)
+        yb = _y(c, b, t0, h, enc, cy)
         if (ya > 0.0 and yb < 0.0) or (ya < 0.0 and yb > 0.0):
-            r = _root(c, a, b, ya, yb, t0, h, mdl, wk)
-            if _add_piece(c, a, r, _sign(ya), t0, h, xi, acc, mdl, wk):
+            r = _root(c, a, b, ya, yb, t0, h, enc, cy)
+            if _add_piece(c, a, r, _sign(ya), t0, h, xi, enc, wk):
                 return wk.t_cross[c]
-            if _add_piece(c, r, b, _sign(yb), t0, h, xi, acc, mdl, wk):
+            if _add_piece(c, r, b, _sign(yb), t0, h, xi, enc, wk):
                 return wk.t_cross[c]
-        else:  # no sign change at the ends of a short piece: sign of its integral
-            if _add_piece(c, a, b, _sign(_y_integral(c, a, b, t0, h, mdl, wk)), t0, h, xi, acc, mdl, wk):
-                return wk.t_cross[c]
+        elif _add_piece(c, a, b, _sign(_y_integral(c, a, b, t0, h, enc, cy)), t0, h, xi, enc, wk):
+            return wk.t_cross[c]  # no end-point sign change on a leaf: sign of its integral
     return tb
 
 
 @njit(**_JIT)
-def _advance_channel(c, ta, t_end, t0, h, xi, I, mdl, wk):
+def _advance_channel(c, ta, t_end, t0, h, xi, I, enc, wk):
     """Add the integrals of the stored pieces over [ta, t_end] to xi[c] and I[c]."""
+    cy = wk.cy
+    generic = enc.w_gen[c] >= 0
     for p in range(wk.npc[c]):
         a = wk.pa[c, p]
         if a >= t_end:
@@ -508,71 +427,67 @@ def _advance_channel(c, ta, t_end, t0, h, xi, I, mdl, wk):
         sg = wk.ps[c, p]
         if sg == 0:
             continue
-        J = wk.pj[c, p] if wk.pb[c, p] <= t_end else sg * _y_integral(c, a, t_end, t0, h, mdl, wk)
+        J = wk.pj[c, p] if wk.pb[c, p] <= t_end else sg * _y_integral(c, a, t_end, t0, h, enc, cy)
         xi[c, 0 if sg > 0 else 1] += J
-        if mdl.w_gen[c] >= 0:
+        if generic:
             I[c] += sg * J
-    if mdl.w_gen[c] < 0:  # the running integral, in one piece (independent of the split)
-        I[c] += _y_integral(c, ta, t_end, t0, h, mdl, wk)
+    if not generic:  # the running integral in one piece, independent of the split
+        I[c] += _y_integral(c, ta, t_end, t0, h, enc, cy)
 
 
 # ---------------------------------------------------------------------------------------
-# Metrics and records.
+# Metrics, records, spikes.
 
-@njit(**_JIT)
-def _observe(t, norm, cfg, icfg, sv):
+@njit(**_INLINE)
+def _observe(t, norm, cfg, icfg, st):
     """Window max of |x_p| and envelope margin c exp(-sigma t)|X0| + b - |x_p(t)|."""
-    if cfg[C_WIN_LO] <= t <= cfg[C_WIN_HI] and norm > sv.st[S_WMAX]:
-        sv.st[S_WMAX] = norm
+    if cfg[C_WIN_LO] <= t <= cfg[C_WIN_HI] and norm > st[S_WMAX]:
+        st[S_WMAX] = norm
     if icfg[I_ENVELOPE]:
         margin = cfg[C_ENV_C] * math.exp(-cfg[C_ENV_SIGMA] * t) * cfg[C_ENV_X0] + cfg[C_ENV_B] - norm
-        if margin < sv.st[S_MARGIN]:
-            sv.st[S_MARGIN] = margin
-            sv.st[S_MARGIN_T] = t
+        if margin < st[S_MARGIN]:
+            st[S_MARGIN] = margin
+            st[S_MARGIN_T] = t
 
 
 @njit(**_JIT)
-def _observe_segment(ta, tb, s_old, t0, h, cfg, icfg, sv, wk, out):
+def _observe_segment(ta, tb, s_old, t0, h, cfg, icfg, sv, Q, out):
     """Metric grid points, extra instants and record times in (ta, tb] (dense output)."""
     n_p = icfg[I_NP]
+    st = sv.st
     dt = out.grid_dt[0]
     k = sv.ist[J_GRID]
     while k * dt <= tb:
         tg = k * dt
         if tg > ta:
-            _observe(tg, _dense_norm(s_old, h, (tg - t0) / h, n_p, wk), cfg, icfg, sv)
+            _observe(tg, _dense_norm(s_old, Q, h, (tg - t0) / h, n_p), cfg, icfg, st)
         k += 1
     sv.ist[J_GRID] = k
     k = sv.ist[J_EXTRA]
     while k < out.extra_t.shape[0] and out.extra_t[k] <= tb:
         te = out.extra_t[k]
         if te > ta:
-            _observe(te, _dense_norm(s_old, h, (te - t0) / h, n_p, wk), cfg, icfg, sv)
+            _observe(te, _dense_norm(s_old, Q, h, (te - t0) / h, n_p), cfg, icfg, st)
         k += 1
     sv.ist[J_EXTRA] = k
     k = sv.ist[J_REC]
     while k < out.rec_t.shape[0] and out.rec_t[k] <= tb:
-        _dense_state(s_old, h, (out.rec_t[k] - t0) / h, out.rec_x[k], n_p, wk)
+        theta = (out.rec_t[k] - t0) / h
+        for i in range(n_p):
+            out.rec_x[k, i] = s_old[i] + h * theta * (
+                Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
         k += 1
     sv.ist[J_REC] = k
 
 
 @njit(**_JIT)
-def _state_norm(s, m):
-    acc = 0.0
-    for i in range(m):
-        acc += s[i] * s[i]
-    return math.sqrt(acc)
-
-
-@njit(**_JIT)
-def _fire(t, t_best, merge_tol, cfg, icfg, mdl, sv, wk, out):
+def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
     """Fire the neurons marked in wk.t_cross/l_cross within merge_tol of t_best, at t.
 
     Resets (xi -= Delta, floored at 0), records the spikes, applies the jump
     s += J Gamma and checks the Zeno guard.  Returns a status.
     """
-    n_y = mdl.C_y.shape[0]
+    n_y = enc.C_y.shape[0]
     status = STATUS_DONE
     for c in range(n_y):
         wk.gamma[c] = 0.0
@@ -581,11 +496,11 @@ def _fire(t, t_best, merge_tol, cfg, icfg, mdl, sv, wk, out):
         for lo in range(2):
             if wk.l_cross[c] != lo and wk.l_cross[c] != 2:
                 continue
-            sv.xi[c, lo] = max(sv.xi[c, lo] - mdl.thr[c, lo], 0.0)
+            sv.xi[c, lo] = max(sv.xi[c, lo] - enc.thr[c, lo], 0.0)
             k = sv.counts[c, lo]
             out.spikes[c, lo, k] = t
             sv.counts[c, lo] = k + 1
-            wk.gamma[c] += mdl.amp[c, 0] if lo == 0 else -mdl.amp[c, 1]
+            wk.gamma[c] += enc.amp[c, 0] if lo == 0 else -enc.amp[c, 1]
             if k + 1 > cfg[C_MAX_RATE] * t + cfg[C_ZENO_BURST]:
                 status = STATUS_ZENO
                 sv.ist[J_FAIL] = 2 * c + lo
@@ -593,7 +508,7 @@ def _fire(t, t_best, merge_tol, cfg, icfg, mdl, sv, wk, out):
     for i in range(n):
         acc = 0.0
         for c in range(n_y):
-            acc += mdl.J[i, c] * wk.gamma[c]
+            acc += enc.J[i, c] * wk.gamma[c]
         sv.s[i] += acc
     sv.ist[J_NEED_F] = 1
     if icfg[I_EVENTS]:
@@ -618,22 +533,54 @@ def _buffers_full(icfg, sv, out):
     return False
 
 
+@njit(**_JIT)
+def _start(cfg, icfg, enc, sv, wk, out):
+    """The instant t = 0: metrics, first record, and the firing of every potential
+    initialised at its threshold (both neurons of a channel at once if both are)."""
+    n_p = icfg[I_NP]
+    _observe(0.0, _state_norm(sv.s, n_p), cfg, icfg, sv.st)
+    sv.ist[J_GRID] = 1
+    while sv.ist[J_EXTRA] < out.extra_t.shape[0] and out.extra_t[sv.ist[J_EXTRA]] <= 0.0:
+        sv.ist[J_EXTRA] += 1
+    while sv.ist[J_REC] < out.rec_t.shape[0] and out.rec_t[sv.ist[J_REC]] <= 0.0:
+        for i in range(n_p):
+            out.rec_x[sv.ist[J_REC], i] = sv.s[i]
+        sv.ist[J_REC] += 1
+    sv.ist[J_STARTED] = 1
+    sv.ist[J_NEED_F] = 1
+    if icfg[I_SPIKING] != 1:
+        return STATUS_DONE
+    any_fire = False
+    for c in range(enc.C_y.shape[0]):
+        wk.t_cross[c] = np.inf
+        f0 = sv.xi[c, 0] >= enc.thr[c, 0]
+        f1 = sv.xi[c, 1] >= enc.thr[c, 1]
+        if f0 or f1:
+            any_fire = True
+            wk.t_cross[c] = 0.0
+            wk.l_cross[c] = 2 if (f0 and f1) else (0 if f0 else 1)
+    if any_fire:
+        return _fire(0.0, 0.0, 0.0, cfg, icfg, enc, sv, wk, out)
+    return STATUS_DONE
+
+
 # ---------------------------------------------------------------------------------------
 # The trajectory kernel.
 
 @njit(**_JIT)
-def run_kernel(mdl, cfg, icfg, sv, wk, out):
+def run_kernel(ode, enc, cfg, icfg, sv, wk, out):
     """Advance one trajectory to ``cfg[C_T_END]``; resumable.
 
     Parameters
     ----------
-    mdl : KernelModel
+    ode : OdeModel
+    enc : EncoderModel
     cfg, icfg : ndarray
         Float and int settings, indexed by the ``C_*`` and ``I_*`` constants.
     sv : KernelState
         Updated in place; a later call continues from it.
     wk : KernelWork
-        Scratch space.
+        Scratch space (row 0 of ``wk.K`` carries s'(t) between calls).
     out : KernelOutput
         Spike, event and record buffers, filled in place.
 
@@ -644,83 +591,174 @@ def run_kernel(mdl, cfg, icfg, sv, wk, out):
         ``STATUS_ZENO`` (neuron ``2 i + l`` in ``sv.ist[J_FAIL]``),
         ``STATUS_NONFINITE`` or ``STATUS_STEP_UNDERFLOW`` (time in ``sv.st[S_T]``).
     """
+    if sv.ist[J_STARTED] == 0:
+        status = _start(cfg, icfg, enc, sv, wk, out)
+        if status != STATUS_DONE:
+            return status
     spiking = icfg[I_SPIKING] == 1
     n_p = icfg[I_NP]
-    n = sv.s.shape[0]
-    n_y = mdl.C_y.shape[0]
     t_final = cfg[C_T_END]
     rtol = cfg[C_RTOL]
     atol = cfg[C_ATOL]
     h_max = cfg[C_HMAX]
     merge_tol = cfg[C_MERGE_TOL]
+    # Arrays unpacked once (see the performance note at the top).
     s = sv.s
-    if sv.ist[J_STARTED] == 0:
-        _observe(0.0, _state_norm(s, n_p), cfg, icfg, sv)
-        sv.ist[J_GRID] = 1
-        while sv.ist[J_EXTRA] < out.extra_t.shape[0] and out.extra_t[sv.ist[J_EXTRA]] <= 0.0:
-            sv.ist[J_EXTRA] += 1
-        while sv.ist[J_REC] < out.rec_t.shape[0] and out.rec_t[sv.ist[J_REC]] <= 0.0:
-            for i in range(n_p):
-                out.rec_x[sv.ist[J_REC], i] = s[i]
-            sv.ist[J_REC] += 1
-        sv.ist[J_STARTED] = 1
-        sv.ist[J_NEED_F] = 1
-        if spiking:  # a potential initialised at its threshold fires at t = 0
-            any_fire = False
-            for c in range(n_y):
-                wk.t_cross[c] = np.inf
-                f0 = sv.xi[c, 0] >= mdl.thr[c, 0]
-                f1 = sv.xi[c, 1] >= mdl.thr[c, 1]
-                if f0 or f1:
-                    any_fire = True
-                    wk.t_cross[c] = 0.0
-                    wk.l_cross[c] = 2 if (f0 and f1) else (0 if f0 else 1)
-            if any_fire:
-                status = _fire(0.0, 0.0, 0.0, cfg, icfg, mdl, sv, wk, out)
-                if status != STATUS_DONE:
-                    return status
-    t = sv.st[S_T]
+    st = sv.st
+    ist = sv.ist
+    Kst = wk.K
+    s_new = wk.s_new
+    s_tmp = wk.s_tmp
+    Q = wk.Q
+    vbuf = wk.vbuf
+    stack = wk.stack
+    ext_buf = wk.ext_buf
+    M = ode.M
+    kvec = ode.kvec
+    E_nl = ode.E_nl
+    H_nl = ode.H_nl
+    phi0 = ode.phi0
+    phi_prog = ode.phi_prog
+    E_ext = ode.E_ext
+    ext_ptr = ode.ext_ptr
+    ext_a = ode.ext_a
+    ext_w = ode.ext_w
+    ext_ph = ode.ext_ph
+    ext_gen = ode.ext_gen
+    code_all = ode.code_all
+    code_off = ode.code_off
+    consts_all = ode.consts_all
+    const_off = ode.const_off
+    n = s.shape[0]
+    n_y = enc.C_y.shape[0]
+    n_nl = H_nl.shape[0]
+    n_ext = E_ext.shape[1]
+
+    t = st[S_T]
     while t < t_final:
         if spiking and _buffers_full(icfg, sv, out):
             return STATUS_BUFFER_FULL
-        if sv.ist[J_NEED_F]:
-            _rhs(t, s, sv.f, mdl, wk)
-            sv.ist[J_NEED_F] = 0
-        if sv.st[S_H] <= 0.0:
-            sv.st[S_H] = _initial_step(t, s, sv.f, rtol, atol, min(h_max, t_final - t), mdl, wk)
-        h = min(sv.st[S_H], h_max)
+        h = min(st[S_H], h_max)
         last = False
-        if t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final):
-            h = t_final - t
-            last = True
         rejected = False
-        while True:
-            err = _rk_step(t, s, sv.f, h, rtol, atol, mdl, wk)
+        first = 0 if ist[J_NEED_F] else 1
+        while True:  # attempts at one Dormand-Prince step
+            if h > 0.0 and (t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final)):
+                h = t_final - t
+                last = True
+            for stage in range(first, 7):
+                # The stage point x_s (in s_tmp, or s_new for the last stage) and time.
+                if stage == 0:
+                    te = t
+                    for i in range(n):
+                        s_tmp[i] = s[i]
+                elif stage < 6:
+                    te = t + DP_C[stage] * h
+                    for i in range(n):
+                        acc = 0.0
+                        for j in range(stage):
+                            acc += DP_A[stage, j] * Kst[j, i]
+                        s_tmp[i] = s[i] + h * acc
+                else:
+                    te = t_final if last else t + h
+                    for i in range(n):
+                        acc = 0.0
+                        for j in range(6):
+                            acc += DP_B[j] * Kst[j, i]
+                        s_new[i] = s[i] + h * acc
+                        s_tmp[i] = s_new[i]
+                # Right-hand side: K[stage] = M x_s + k + E_nl (phi(H_nl x_s) - phi0) + E_ext v(te).
+                for i in range(n):
+                    acc = kvec[i]
+                    for j in range(n):
+                        acc += M[i, j] * s_tmp[j]
+                    Kst[stage, i] = acc
+                for j in range(n_nl):
+                    z = 0.0
+                    for q in range(n):
+                        z += H_nl[j, q] * s_tmp[q]
+                    vbuf[0] = z
+                    val = run_packed(phi_prog[j], code_all, code_off, consts_all, const_off, vbuf, stack) - phi0[j]
+                    for i in range(n):
+                        Kst[stage, i] += E_nl[i, j] * val
+                if n_ext:
+                    for k in range(n_ext):
+                        v = 0.0
+                        for q in range(ext_ptr[k], ext_ptr[k + 1]):
+                            v += ext_a[q] * math.cos(ext_w[q] * te + ext_ph[q])
+                        if ext_gen[k] >= 0:
+                            vbuf[0] = te
+                            v += run_packed(ext_gen[k], code_all, code_off, consts_all, const_off, vbuf, stack)
+                        ext_buf[k] = v
+                    for i in range(n):
+                        acc = 0.0
+                        for k in range(n_ext):
+                            acc += E_ext[i, k] * ext_buf[k]
+                        Kst[stage, i] += acc
+                if stage == 0 and h <= 0.0:
+                    # Starting step (Hairer, Norsett and Wanner, Solving ODEs I, II.4, first guess).
+                    d0 = 0.0
+                    d1 = 0.0
+                    for i in range(n):
+                        scale = atol + rtol * abs(s[i])
+                        d0 += (s[i] / scale) ** 2
+                        d1 += (Kst[0, i] / scale) ** 2
+                    d0 = math.sqrt(d0 / n)
+                    d1 = math.sqrt(d1 / n)
+                    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+                    h = min(h, h_max)
+                    if t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final):
+                        h = t_final - t
+                        last = True
+            first = 1
+            ist[J_NEED_F] = 0
+            err = 0.0
+            for i in range(n):
+                acc = 0.0
+                for j in range(7):
+                    acc += DP_E[j] * Kst[j, i]
+                e = h * acc / (atol + rtol * max(abs(s[i]), abs(s_new[i])))
+                err += e * e
+            err = math.sqrt(err / n)
             if err <= 1.0:
                 break
             rejected = True
             last = False
-            sv.ist[J_REJECTED] += 1
+            ist[J_REJECTED] += 1
             h *= max(MIN_FACTOR, SAFETY * err ** -0.2) if math.isfinite(err) else MIN_FACTOR
             if h <= 8.0 * EPS * max(abs(t), 1e-3):
-                sv.st[S_T] = t
                 return STATUS_STEP_UNDERFLOW if math.isfinite(err) else STATUS_NONFINITE
-        sv.ist[J_STEPS] += 1
+        ist[J_STEPS] += 1
         t_new = t_final if last else t + h
         factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** -0.2)
         if rejected:
             factor = min(1.0, factor)
         h_next = h * factor
-        _dense_matrix(h, wk)
+        for i in range(n):  # dense output matrix Q = K' P
+            for k in range(4):
+                acc = 0.0
+                for j in range(7):
+                    acc += Kst[j, i] * DP_P[j, k]
+                Q[i, k] = acc
         t_end = t_new
         fired = False
         t_best = np.inf
         if spiking:
-            _output_quartics(s, h, mdl, wk)
+            cy = wk.cy
+            for c in range(n_y):  # output quartics C_y s(theta) + y0
+                acc = enc.y0[c]
+                for i in range(n):
+                    acc += enc.C_y[c, i] * s[i]
+                cy[c, 0] = acc
+                for k in range(4):
+                    acc = 0.0
+                    for i in range(n):
+                        acc += enc.C_y[c, i] * Q[i, k]
+                    cy[c, k + 1] = h * acc
             lim = t_new
             for c in range(n_y):
                 upper = min(lim, t_best + merge_tol)
-                reached = _scan_channel(c, t, upper, t, h, sv.xi, wk.acc, mdl, wk)
+                reached = _scan_channel(c, t, upper, t, h, sv.xi, enc, wk)
                 if wk.t_cross[c] < np.inf:
                     t_best = min(t_best, wk.t_cross[c])
                 elif reached < upper:
@@ -728,27 +766,27 @@ def run_kernel(mdl, cfg, icfg, sv, wk, out):
             fired = t_best <= lim
             t_end = t_best if fired else lim
             for c in range(n_y):
-                _advance_channel(c, t, t_end, t, h, sv.xi, sv.I, mdl, wk)
-        _observe_segment(t, t_end, s, t, h, cfg, icfg, sv, wk, out)
+                _advance_channel(c, t, t_end, t, h, sv.xi, sv.I, enc, wk)
+        _observe_segment(t, t_end, s, t, h, cfg, icfg, sv, Q, out)
         if t_end == t_new:
             for i in range(n):
-                s[i] = wk.s_new[i]
-                sv.f[i] = wk.K[6, i]
+                s[i] = s_new[i]
+                Kst[0, i] = Kst[6, i]  # first same as last
         else:
-            _dense_state(s, h, (t_end - t) / h, wk.s_tmp, n, wk)
+            _dense_state(s, Q, h, (t_end - t) / h, s_tmp, n)
             for i in range(n):
-                s[i] = wk.s_tmp[i]
-            sv.ist[J_NEED_F] = 1
+                s[i] = s_tmp[i]
+            ist[J_NEED_F] = 1
         for i in range(n):
             if not math.isfinite(s[i]):
-                sv.st[S_T] = t_end
+                st[S_T] = t_end
                 return STATUS_NONFINITE
-        _observe(t_end, _state_norm(s, n_p), cfg, icfg, sv)
+        _observe(t_end, _state_norm(s, n_p), cfg, icfg, st)
         t = t_end
-        sv.st[S_T] = t
-        sv.st[S_H] = h_next
+        st[S_T] = t
+        st[S_H] = h_next
         if fired:
-            status = _fire(t, t_best, merge_tol, cfg, icfg, mdl, sv, wk, out)
+            status = _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out)
             if status != STATUS_DONE:
                 return status
     return STATUS_DONE

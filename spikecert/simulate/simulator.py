@@ -1,0 +1,419 @@
+"""Exact hybrid simulation of a spiking closed loop and of its continuous baseline.
+
+The Python layer validates inputs, assembles the kernel arrays once per loop, and runs
+initial conditions in parallel threads over the nogil kernel
+(:func:`spikecert.simulate._kernels.run_kernel`).  Results are deterministic: each
+trajectory is computed by one thread from its own arrays, in the same operations
+whatever the number of workers.
+
+References: THEORY section 1 (the loop, the encoder semantics, the baseline), section
+2 (the invariant recorded in :class:`~spikecert.simulate.results.SpikeEvents`),
+section 6 (the experiment: mean spike rate, window max norm).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..errors import SimulationError, SpecError
+from ..model import ClosedLoop, LoweredLoop
+from . import _kernels as K
+from ._assemble import Assembled, assemble
+from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
+
+__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup"]
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """Numerical settings of the simulator.
+
+    Attributes
+    ----------
+    rtol, atol
+        Dormand-Prince 5(4) local error tolerances on s = (x_p, x_f, x_c).
+    max_step
+        Largest integrator step (s); see :class:`~spikecert.simulate._assemble.Assembled`
+        for the limits the signals add.
+    grid_dt
+        Spacing bound of the dense-output grid on which the window max and the
+        envelope margin are evaluated (in addition to step ends and spikes).
+    signal_dt
+        Resolution of a noise/disturbance formula that is not a sum of sinusoids
+        (sums of sinusoids are handled exactly): longest piece sampled for sign
+        changes and integrated by 8-point Gauss-Legendre.
+    merge_tol
+        Neurons crossing within this time of the earliest crossing fire with it, as
+        one jump.
+    max_spike_rate, zeno_burst
+        Zeno guard: neuron k may have fired at most ``max_spike_rate * t +
+        zeno_burst`` times by time t.
+    piece_capacity
+        Sign-constant pieces stored per channel per step (a step is cut short when
+        more would be needed).
+    """
+
+    rtol: float = 1e-9
+    atol: float = 1e-11
+    max_step: float = 0.1
+    grid_dt: float = 1e-3
+    signal_dt: float = 2e-4
+    merge_tol: float = 1e-12
+    max_spike_rate: float = 1e6
+    zeno_burst: float = 10.0
+    piece_capacity: int = 2048
+
+    def __post_init__(self) -> None:
+        for name in ("rtol", "atol", "max_step", "grid_dt", "signal_dt", "max_spike_rate"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise SpecError("must be a positive finite number", path=f"simulation.{name}",
+                                found=value)
+        if not (math.isfinite(self.merge_tol) and self.merge_tol >= 0):
+            raise SpecError("must be >= 0", path="simulation.merge_tol", found=self.merge_tol)
+        if not (math.isfinite(self.zeno_burst) and self.zeno_burst >= 1):
+            raise SpecError("must be >= 1", path="simulation.zeno_burst", found=self.zeno_burst)
+        if int(self.piece_capacity) < 16:
+            raise SpecError("must be >= 16", path="simulation.piece_capacity", found=self.piece_capacity)
+
+
+_STATUS_TEXT = {
+    K.STATUS_NONFINITE: "the state became non-finite",
+    K.STATUS_STEP_UNDERFLOW: "the step size underflowed (the loop may be stiff or singular)",
+}
+
+
+def _check_horizon(horizon: float, window: tuple[float, float]) -> tuple[float, tuple[float, float]]:
+    try:
+        horizon = float(horizon)
+        lo, hi = (float(v) for v in window)
+    except (TypeError, ValueError):
+        raise SpecError("horizon must be a number and window a pair (t0, t1)",
+                        path="simulation", found=(horizon, window)) from None
+    if not (math.isfinite(horizon) and horizon > 0):
+        raise SpecError("must be positive and finite", path="simulation.horizon", found=horizon)
+    if not (0 <= lo <= hi <= horizon):
+        raise SpecError("is outside the horizon", path="simulation.window", found=(lo, hi),
+                        expected=f"0 <= t0 <= t1 <= horizon = {horizon:g}")
+    return horizon, (lo, hi)
+
+
+def _check_state(value, size: int, name: str) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+        raise SpecError(f"has shape {arr.shape}" if arr.shape != (size,) else "has non-finite entries",
+                        path=f"simulation.{name}", expected=f"{size} finite numbers (or one scalar)")
+    return arr
+
+
+def _check_ics(initial_conditions, n_p: int) -> np.ndarray:
+    ics = np.array(initial_conditions, dtype=float)
+    if ics.ndim == 1:
+        ics = ics[None, :]
+    if ics.ndim != 2 or ics.shape[1] != n_p or ics.shape[0] == 0:
+        raise SpecError(f"has shape {ics.shape}", path="simulation.initial_conditions",
+                        expected=f"n_ic x n_p = (*, {n_p}) with n_ic >= 1")
+    if not np.all(np.isfinite(ics)):
+        raise SpecError("has non-finite entries", path="simulation.initial_conditions")
+    return ics
+
+
+@dataclass(frozen=True)
+class _Setup:
+    lowered: LoweredLoop
+    asm: Assembled
+    cfg: np.ndarray
+    icfg: np.ndarray
+    horizon: float
+    window: tuple[float, float]
+    grid_dt: float
+    envelope: Envelope | None
+    options: SimulationOptions
+
+
+def _setup(loop: ClosedLoop, horizon, window, continuous: bool, envelope, options: SimulationOptions,
+           record_events: bool) -> _Setup:
+    if not isinstance(loop, ClosedLoop):
+        raise SpecError("is not a ClosedLoop", path="loop", found=type(loop).__name__)
+    horizon, window = _check_horizon(horizon, window)
+    if envelope is not None:
+        try:
+            envelope = Envelope(*(float(v) for v in envelope))
+        except (TypeError, ValueError):
+            raise SpecError("must be (c, sigma, b)", path="envelope", found=envelope) from None
+        if not all(math.isfinite(v) for v in envelope) or envelope.c < 0 or envelope.b < 0:
+            raise SpecError("must be finite with c >= 0 and b >= 0", path="envelope", found=envelope)
+    lowered = loop.lower()
+    asm = assemble(lowered, continuous=continuous, max_step=options.max_step,
+                   signal_dt=options.signal_dt, piece_capacity=int(options.piece_capacity))
+    cfg = np.zeros(K.N_CFG)
+    cfg[K.C_T_END] = horizon
+    cfg[K.C_RTOL] = options.rtol
+    cfg[K.C_ATOL] = options.atol
+    cfg[K.C_HMAX] = asm.h_max
+    cfg[K.C_WIN_LO], cfg[K.C_WIN_HI] = window
+    if envelope is not None:
+        cfg[K.C_ENV_C], cfg[K.C_ENV_SIGMA], cfg[K.C_ENV_B] = envelope
+    cfg[K.C_MERGE_TOL] = options.merge_tol
+    cfg[K.C_MAX_RATE] = options.max_spike_rate
+    cfg[K.C_ZENO_BURST] = options.zeno_burst
+    icfg = np.zeros(K.N_ICFG, np.int64)
+    icfg[K.I_SPIKING] = 0 if continuous else 1
+    icfg[K.I_ENVELOPE] = envelope is not None
+    icfg[K.I_EVENTS] = record_events and not continuous
+    icfg[K.I_NP] = asm.n_p
+    grid_dt = horizon / math.ceil(horizon / options.grid_dt)
+    return _Setup(lowered=lowered, asm=asm, cfg=cfg, icfg=icfg, horizon=horizon, window=window,
+                  grid_dt=grid_dt, envelope=envelope, options=options)
+
+
+def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
+    n = asm.n_p + asm.n_f + asm.n_c
+    n_y = asm.n_y
+    return K.KernelWork(
+        K=np.zeros((7, n)), s_new=np.zeros(n), s_tmp=np.zeros(n),
+        ext_buf=np.zeros(asm.ode.E_ext.shape[1]), vbuf=np.zeros(1), stack=np.zeros(asm.stack_size),
+        Q=np.zeros((n, 4)), cy=np.zeros((n_y, 5)),
+        pa=np.zeros((n_y, piece_capacity)), pb=np.zeros((n_y, piece_capacity)),
+        pj=np.zeros((n_y, piece_capacity)), ps=np.zeros((n_y, piece_capacity), np.int64),
+        npc=np.zeros(n_y, np.int64), t_cross=np.full(n_y, np.inf), l_cross=np.zeros(n_y, np.int64),
+        dfs=np.zeros((K.DFS_CAP, 2)), gamma=np.zeros(n_y), acc=np.zeros(2),
+    )
+
+
+def _grown(out: K.KernelOutput, spike_cap: int, event_cap: int) -> K.KernelOutput:
+    spikes = np.zeros(out.spikes.shape[:2] + (spike_cap,))
+    spikes[:, :, : out.spikes.shape[2]] = out.spikes
+    n_e = out.ev_t.shape[0]
+    ev_t = np.zeros(event_cap)
+    ev_t[:n_e] = out.ev_t
+    ev_I = np.zeros((event_cap,) + out.ev_I.shape[1:])
+    ev_I[:n_e] = out.ev_I
+    ev_xi = np.zeros((event_cap,) + out.ev_xi.shape[1:])
+    ev_xi[:n_e] = out.ev_xi
+    return out._replace(spikes=spikes, ev_t=ev_t, ev_I=ev_I, ev_xi=ev_xi)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
+             n_record: int, record_events: bool) -> Trajectory:
+    """Simulate one initial condition (runs in a worker thread)."""
+    asm, cfg = setup.asm, setup.cfg.copy()
+    n_y = asm.n_y
+    s0 = np.concatenate([x_p0, x_f0, x_c0])
+    if setup.envelope is not None:
+        cfg[K.C_ENV_X0] = float(np.linalg.norm(setup.lowered.deviation(x_p0, x_f0, x_c0)))
+    sv = K.KernelState(
+        s=s0.copy(),
+        xi=np.array(setup.lowered.loop.encoder.initial_potential, float),
+        counts=np.zeros((n_y, 2), np.int64), I=np.zeros(n_y),
+        st=np.zeros(K.N_ST), ist=np.zeros(K.N_IST, np.int64),
+    )
+    sv.st[K.S_WMAX] = -np.inf  # max over the window instants (the window ends are among them)
+    sv.st[K.S_MARGIN] = np.inf
+    sv.st[K.S_MARGIN_T] = np.nan
+    spike_cap = 256 if setup.icfg[K.I_SPIKING] else 1
+    event_cap = 256 if setup.icfg[K.I_EVENTS] else 0
+    rec_t = np.linspace(0.0, setup.horizon, n_record)
+    out = K.KernelOutput(
+        spikes=np.zeros((n_y, 2, spike_cap)), ev_t=np.zeros(event_cap), ev_I=np.zeros((event_cap, n_y)),
+        ev_xi=np.zeros((event_cap, n_y, 2)), grid_dt=np.array([setup.grid_dt]), rec_t=rec_t,
+        rec_x=np.zeros((n_record, asm.n_p)), extra_t=np.array(sorted(set(setup.window))),
+    )
+    wk = _work(asm, int(setup.options.piece_capacity))
+    while True:
+        status = K.run_kernel(asm.ode, asm.encoder, cfg, setup.icfg, sv, wk, out)
+        if status != K.STATUS_BUFFER_FULL:
+            break
+        full = sv.counts.max() >= out.spikes.shape[2]
+        out = _grown(out, 2 * spike_cap if full else spike_cap,
+                     2 * event_cap if event_cap and sv.ist[K.J_NEV] >= event_cap else event_cap)
+        spike_cap, event_cap = out.spikes.shape[2], out.ev_t.shape[0]
+    t_stop = float(sv.st[K.S_T])
+    where = f"initial condition #{index} (x_p0 = {np.array2string(x_p0, precision=4)})"
+    if status == K.STATUS_ZENO:
+        k = int(sv.ist[K.J_FAIL])
+        i, lo = divmod(k, 2)
+        raise SimulationError(
+            f"Zeno guard tripped at {where}: neuron ({i + 1},{lo + 1}) fired {int(sv.counts[i, lo])} "
+            f"times by t = {t_stop:.9g} s, above max_spike_rate = {setup.options.max_spike_rate:g} "
+            "spikes/s per neuron. Either the loop is (near) Zeno (check alpha = Delta and that A_f "
+            "is Hurwitz) or raise SimulationOptions.max_spike_rate.")
+    if status != K.STATUS_DONE:
+        raise SimulationError(f"simulation stopped at {where}, t = {t_stop:.9g} s: {_STATUS_TEXT[status]}.")
+    counts = sv.counts.copy()
+    spike_times = tuple(tuple(_frozen(out.spikes[i, lo, : counts[i, lo]]) for lo in range(2))
+                        for i in range(n_y))
+    events = None
+    if setup.icfg[K.I_EVENTS]:
+        n_e = int(sv.ist[K.J_NEV])
+        events = SpikeEvents(t=_frozen(out.ev_t[:n_e]), I=_frozen(out.ev_I[:n_e]),
+                             xi=_frozen(out.ev_xi[:n_e]))
+    env = None
+    if setup.envelope is not None:
+        env = EnvelopeCheck(envelope=setup.envelope, x0_norm=float(cfg[K.C_ENV_X0]),
+                            min_margin=float(sv.st[K.S_MARGIN]), t_worst=float(sv.st[K.S_MARGIN_T]))
+    x_rec = out.rec_x
+    return Trajectory(
+        x_p0=_frozen(x_p0), spiking=bool(setup.icfg[K.I_SPIKING]), spike_times=spike_times,
+        spike_counts=_frozen(counts), window_max_norm=float(sv.st[K.S_WMAX]),
+        times=_frozen(rec_t), x_p=_frozen(x_rec), x_p_norm=_frozen(np.linalg.norm(x_rec, axis=1)),
+        xi_final=_frozen(sv.xi), state_final=_frozen(sv.s), integral_y_final=_frozen(sv.I),
+        envelope=env, events=events, n_steps=int(sv.ist[K.J_STEPS]),
+        n_rejected=int(sv.ist[K.J_REJECTED]),
+    )
+
+
+def simulate_batch(
+    loop: ClosedLoop,
+    initial_conditions,
+    x_f0=0.0,
+    x_c0=0.0,
+    horizon: float = 10.0,
+    window: tuple[float, float] = (9.0, 10.0),
+    *,
+    continuous: bool = False,
+    envelope: Envelope | tuple[float, float, float] | None = None,
+    workers: int | None = None,
+    options: SimulationOptions | None = None,
+    n_record: int = 2000,
+    record_events: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> BatchResult:
+    """Simulate the loop from many initial plant states (THEORY sections 1 and 6).
+
+    Parameters
+    ----------
+    loop
+        The closed loop; its encoder gives thresholds, amplitudes and xi(0).
+    initial_conditions
+        n_ic x n_p initial plant states (one row = one trajectory).
+    x_f0, x_c0
+        Initial decoder and controller states (shared; a scalar is broadcast).
+    horizon, window
+        Simulated time [0, T] and the metric window [t0, t1] inside it.
+    continuous
+        Simulate the continuous baseline (no encoder; y fed to the decoder).
+    envelope
+        (c, sigma, b) to validate |x_p(t)| <= c exp(-sigma t)|X0| + b along every
+        trajectory.
+    workers
+        Threads (default ``os.cpu_count()``).
+    options
+        Numerical settings (:class:`SimulationOptions`).
+    n_record
+        Points of each decimated record (uniform in [0, T]).
+    record_events
+        Keep per-jump records (time, int y, xi) for the invariant of THEORY section 2.
+    progress
+        Called as ``progress(done, total)`` once per finished initial condition.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    SpecError
+        For malformed inputs (shapes, horizon, window, envelope, options).
+    SimulationError
+        When a trajectory trips the Zeno guard or becomes non-finite.
+    """
+    options = SimulationOptions() if options is None else options
+    t_start = time.perf_counter()
+    setup = _setup(loop, horizon, window, continuous, envelope, options, record_events)
+    d = setup.lowered.dims
+    ics = _check_ics(initial_conditions, d["n_p"])
+    x_f0 = _check_state(x_f0, d["n_f"], "x_f0")
+    x_c0 = _check_state(x_c0, d["n_c"], "x_c0")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if not isinstance(workers, int) or workers < 1:
+        raise SpecError("must be a positive integer", path="workers", found=workers)
+    if int(n_record) < 2:
+        raise SpecError("must be >= 2", path="n_record", found=n_record)
+    results: list[Trajectory | None] = [None] * len(ics)
+    with ThreadPoolExecutor(max_workers=min(workers, len(ics))) as pool:
+        futures = {pool.submit(_run_one, setup, k, ics[k], x_f0, x_c0, int(n_record), record_events): k
+                   for k in range(len(ics))}
+        for done, fut in enumerate(as_completed(futures), start=1):
+            results[futures[fut]] = fut.result()
+            if progress is not None:
+                progress(done, len(ics))
+    trajs = tuple(results)
+    rates = np.array([tr.n_spikes / setup.horizon for tr in trajs])
+    wmax = np.array([tr.window_max_norm for tr in trajs])
+    margins = [tr.envelope.min_margin for tr in trajs if tr.envelope is not None]
+    return BatchResult(
+        trajectories=trajs, horizon=setup.horizon, window=setup.window, continuous=continuous,
+        mean_spike_rate=float(rates.mean()), mean_window_max_norm=float(wmax.mean()),
+        worst_window_max_norm=float(wmax.max()),
+        envelope_violations=sum(m < 0 for m in margins),
+        worst_margin=float(min(margins)) if margins else None,
+        wall_time_s=time.perf_counter() - t_start, options=asdict(options),
+    )
+
+
+def simulate_one(
+    loop: ClosedLoop,
+    x_p0,
+    x_f0=0.0,
+    x_c0=0.0,
+    horizon: float = 10.0,
+    window: tuple[float, float] = (9.0, 10.0),
+    *,
+    continuous: bool = False,
+    envelope: Envelope | tuple[float, float, float] | None = None,
+    options: SimulationOptions | None = None,
+    n_record: int = 20001,
+    record_events: bool = True,
+) -> Trajectory:
+    """One trajectory with a dense record for figures (see :func:`simulate_batch`)."""
+    options = SimulationOptions() if options is None else options
+    setup = _setup(loop, horizon, window, continuous, envelope, options, record_events)
+    d = setup.lowered.dims
+    x_p0 = _check_ics(x_p0, d["n_p"])
+    if x_p0.shape[0] != 1:
+        raise SpecError(f"has shape {x_p0.shape}", path="simulation.x_p0", expected=f"{d['n_p']} numbers")
+    if int(n_record) < 2:
+        raise SpecError("must be >= 2", path="n_record", found=n_record)
+    return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
+                    _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), record_events)
+
+
+def warmup() -> float:
+    """Compile (or load from the numba cache) the kernels; returns the seconds taken.
+
+    This covers every loop whose noise channels are zero or sums of sinusoids; a
+    loop with another noise formula compiles one more kernel variant on first use
+    (the encoder then calls the expression interpreter).
+    """
+    from ..model import Decoder, Encoder, LTIController, Plant, Signal
+    from ..spec.expr import parse_expr
+
+    t0 = time.perf_counter()
+    plant = Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[1.0])
+    loop = ClosedLoop(
+        plant=plant, encoder=Encoder(thresholds=[[0.5, 0.5]]),
+        decoder=Decoder(A=[[-1.0]], B=[[1.0]], C=[[1.0]]),
+        controller=LTIController(A=np.zeros((0, 0)), B=np.zeros((0, 1)), C=np.zeros((1, 0)), D=[[-0.1]]),
+        noise=Signal(expressions=(parse_expr("0.1*sin(3*t)"),), bounds=(None,)),
+        disturbance=Signal.zero(0),
+    )
+    simulate_one(loop, [0.0], horizon=0.5, window=(0.0, 0.5), n_record=2)
+    simulate_one(loop, [0.0], horizon=0.5, window=(0.0, 0.5), n_record=2, continuous=True)
+    return time.perf_counter() - t0
