@@ -1,4 +1,4 @@
-# make demo: certify the bundled paper example.  make test: the whole test suite.
+# make demo: certify, simulate and report the bundled paper example.  make test: the whole test suite.
 # Both create/refresh the local virtual environment .venv first.
 PYTHON ?= python3
 VENV := .venv
@@ -15,8 +15,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+DEMO_SPEC := examples/single_link_manipulator.toml
+DEMO := build/demo
 demo: $(STAMP)
-	$(BIN)/spikecert certify examples/single_link_manipulator.toml
+	mkdir -p $(DEMO)
+	$(BIN)/spikecert certify $(DEMO_SPEC) --json $(DEMO)/certificate.json
+	$(BIN)/spikecert simulate $(DEMO_SPEC) --json $(DEMO)/simulation.json
+	$(BIN)/spikecert report $(DEMO_SPEC) -o $(DEMO)/report.html --from-json $(DEMO)/certificate.json $(DEMO)/simulation.json
+	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

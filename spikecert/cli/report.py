@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 import time
@@ -28,23 +29,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--workers", type=int, metavar="N", help="simulation threads (default: all CPUs)")
+    p.add_argument("--horizon", type=float, metavar="T", help="override the spec's horizon (a quick look)")
     p.add_argument("--max-ics", type=int, metavar="N",
-                   help="simulate only the first N initial conditions (a quick look; the report says so)")
+                   help="simulate at most N initial conditions, evenly subsampled (a quick look; the report says so)")
     p.add_argument("--no-simulate", action="store_true", help="certify only (no plots, no validation)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(run=run)
-
-
-def _run_study():
-    """The simulation layer's study runner (imported late: it pulls in numba)."""
-    try:
-        from ..simulate.study import run_study
-    except ImportError as exc:  # pragma: no cover - only while the simulation layer is incomplete
-        from ..errors import SimulationError
-
-        raise SimulationError(f"the simulation study runner is not available ({exc}); "
-                              "use --no-simulate or --from-json") from None
-    return run_study
 
 
 def _load_json(path: str, what: str) -> dict:
@@ -81,18 +71,30 @@ def _validate_args(args: argparse.Namespace) -> None:
         raise SpecError("must be >= 1", path="--workers", found=args.workers)
     if args.max_ics is not None and args.max_ics < 1:
         raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
+    if args.horizon is not None and not args.horizon > 0:
+        raise SpecError("must be positive", path="--horizon", found=args.horizon)
     if args.from_json is not None:
         if len(args.from_json) > 2:
             raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)
-        if args.delta is not None:
-            raise SpecError("cannot be combined with --from-json", path="--delta",
-                            expected="the thresholds of the saved JSON (re-run certify to change them)")
+        for flag, value in (("--delta", args.delta), ("--workers", args.workers), ("--horizon", args.horizon),
+                            ("--max-ics", args.max_ics)):
+            if value is not None:
+                raise SpecError("cannot be combined with --from-json", path=flag,
+                                expected="the settings of the saved JSON (re-run certify/simulate to change them)")
     out = Path(args.output)
     if out.is_dir():
         raise SpecError("is a directory", path="--output", found=str(out), expected="an HTML file path")
     if not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise SpecError("directory does not exist", path="--output", found=str(out),
                         expected="a file in an existing directory")
+
+
+def _readable(path: str) -> None:
+    """A report is meant to be shared: give it the umask's permissions (the atomic
+    write's temporary file is private, 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -110,10 +112,32 @@ def _command(args: argparse.Namespace) -> str:
         parts += ["--delta", repr(d)]
     if args.workers is not None:
         parts += ["--workers", str(args.workers)]
+    if args.horizon is not None:
+        parts += ["--horizon", repr(args.horizon)]
     if args.max_ics is not None:
         parts += ["--max-ics", str(args.max_ics)]
     parts += [flag for flag, on in (("--no-simulate", args.no_simulate), ("--quiet", args.quiet)) if on]
     return shlex.join(parts)
+
+
+def _simulate(study, cert, args: argparse.Namespace):
+    """Run the study; a simulation that stops (Zeno guard, non-finite state) is reported
+    in the page instead of aborting it (a loop that fails its certificate may diverge)."""
+    from ..errors import SimulationError
+    from ..simulate import run_study
+
+    n_ics = len(study.simulation.initial_conditions)
+    if args.max_ics is not None:
+        n_ics = min(n_ics, args.max_ics)
+    n_cases = (len(args.delta) if args.delta else len(study.deltas)) + 1
+    try:
+        with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
+            return run_study(study, cert, deltas=args.delta, continuous=True, workers=args.workers,
+                             progress=advance, horizon=args.horizon, max_ics=args.max_ics), None
+    except SimulationError as exc:
+        if not args.quiet:
+            print(f"spikecert report: simulation stopped: {exc}", file=sys.stderr)
+        return None, str(exc)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,7 +148,6 @@ def run(args: argparse.Namespace) -> int:
 
     command = _command(args)
     study = load_spec(args.spec)
-    timings: dict[str, float] = {}
     if args.from_json:
         cert_path = args.from_json[0]
         cert = _load_json(cert_path, "certificate")
@@ -139,35 +162,22 @@ def run(args: argparse.Namespace) -> int:
         if cert.get("spec_sha256") and study.sha256 and cert["spec_sha256"] != study.sha256:
             raise SpecError("was made from another version of the spec (sha256 differs)", file=cert_path,
                             found=cert["spec_sha256"][:16], expected=f"sha256 {study.sha256[:16]}... of {args.spec}")
-        data = ReportData.from_json(cert, sim, study=study, command=command, timings=timings, sources=sources)
+        data = ReportData.from_json(cert, sim, study=study, command=command, sources=sources)
     else:
         from ..certify import certify
 
-        t0 = time.perf_counter()
+        if not args.no_simulate and study.simulation is None:
+            raise SpecError("is missing", path="simulation", file=args.spec,
+                            expected="a [simulation] table (horizon, window, grid), or --no-simulate")
         with progress_reporter(args.quiet, "certifying") as (_advance, describe):
             cert = certify(study, deltas=args.delta, progress=describe)
-        timings["certify_s"] = time.perf_counter() - t0
-        study_run = None
+        study_run, sim_error = None, None
         if not args.no_simulate:
-            if study.simulation is None:
-                raise SpecError("has no [simulation] table", file=args.spec, path="simulation",
-                                expected="a [simulation] table (horizon, window, grid), or --no-simulate")
-            run_study = _run_study()
-            t0 = time.perf_counter()
-            kw = dict(deltas=args.delta, workers=args.workers)
-            if args.max_ics is not None:
-                kw["max_ics"] = args.max_ics
-            with progress_reporter(args.quiet, "simulating") as (_advance, describe):
-                def progress(*parts):
-                    describe("simulating " + " ".join(str(x) for x in parts))
-
-                study_run = run_study(study, cert, progress=progress, **kw)
-            timings["simulate_s"] = time.perf_counter() - t0
-        data = ReportData.from_results(cert, study_run, study=study, command=command, timings=timings)
-        if args.max_ics is not None and data.simulation is not None:
-            data.simulation.setdefault("max_ics", args.max_ics)
+            study_run, sim_error = _simulate(study, cert, args)
+        data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)
     text = render_report(data)
     write_atomic(args.output, text)
+    _readable(args.output)
     if not args.quiet:
         verdict = "certified" if data.certified else "NOT certified"
         if data.sound is not None:

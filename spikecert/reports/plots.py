@@ -1,0 +1,523 @@
+"""Report figures as inline SVG: small functions of the certify/simulate dicts.
+
+Every function takes the JSON forms (``Certificate.to_dict()`` and
+``StudyRun.to_dict()``), never live objects, so a report rebuilt ``--from-json`` draws
+exactly the same figures.  Each returns an SVG string ready to be inlined in HTML, or
+``None`` when the data it needs is absent (the report then says what is missing).
+
+Figures are drawn with :class:`matplotlib.figure.Figure` (no pyplot, no global state).
+Series differ in colour *and* line style *and* marker, and the colours have distinct
+luminance, so they stay distinguishable in greyscale and in print.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "SeriesStyle",
+    "series_styles",
+    "delta_label",
+    "delta_key",
+    "figure_records",
+    "per_ic_norms",
+    "decimate_minmax",
+    "pick_raster_delta",
+    "norm_plot",
+    "raster_plot",
+    "tradeoff_plot",
+    "distribution_plot",
+    "MAX_PLOT_POINTS",
+    "RASTER_SPIKE_BUDGET",
+]
+
+#: Points kept per curve after min/max decimation (each bucket keeps its min and max).
+MAX_PLOT_POINTS = 1600
+#: The raster shows the smallest threshold whose figure run has at most this many spikes.
+RASTER_SPIKE_BUDGET = 3000
+
+# Okabe-Ito colours ordered by luminance (greyscale levels ~0, 87, 119, 162, 110, 150).
+_COLOURS = ("#0072B2", "#D55E00", "#E69F00", "#009E73", "#CC79A7", "#56B4E9")
+_LINESTYLES = ("--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)), (0, (8, 2)), (0, (1, 3)))
+_MARKERS = ("s", "^", "D", "v", "P", "X")
+_BOUND_COLOUR = "#8B0000"  # dark red, drawn dotted; envelope black dashed
+
+
+@dataclass(frozen=True)
+class SeriesStyle:
+    """How one series (baseline or one threshold) is drawn everywhere."""
+
+    label: str
+    colour: str
+    linestyle: Any
+    marker: str
+
+
+def delta_key(delta: Any) -> str:
+    """A hashable key for a threshold as it appears in JSON (None = baseline)."""
+    if delta is None:
+        return "continuous"
+    if isinstance(delta, (int, float)):
+        return repr(float(delta))
+    return repr(_as_tuple(delta))
+
+
+def _as_tuple(value: Any) -> Any:
+    if isinstance(value, (list, tuple)):
+        return tuple(_as_tuple(v) for v in value)
+    return float(value)
+
+
+def delta_label(delta: Any) -> str:
+    """``continuous``, ``Δ = 0.1`` or ``Δ per neuron`` for a threshold."""
+    if delta is None:
+        return "continuous"
+    if isinstance(delta, (int, float)):
+        return f"Δ = {float(delta):g}"
+    flat = np.asarray(_as_tuple(delta), dtype=float).ravel()
+    if flat.size and np.all(flat == flat[0]):
+        return f"Δ = {flat[0]:g}"
+    return "Δ = [" + ", ".join(f"{v:g}" for v in flat) + "]"
+
+
+def _delta_sort(delta: Any) -> float:
+    if delta is None:
+        return -math.inf
+    return float(np.max(np.asarray(_as_tuple(delta), dtype=float))) if not isinstance(delta, (int, float)) \
+        else float(delta)
+
+
+def series_styles(deltas: Sequence[Any]) -> dict[str, SeriesStyle]:
+    """One style per threshold, ordered by threshold; the baseline is black and solid."""
+    out = {delta_key(None): SeriesStyle("continuous baseline", "#000000", "-", "o")}
+    ordered = sorted({delta_key(d): d for d in deltas if d is not None}.values(), key=_delta_sort)
+    for k, d in enumerate(ordered):
+        j = k % len(_COLOURS)
+        out[delta_key(d)] = SeriesStyle(delta_label(d), _COLOURS[j], _LINESTYLES[j], _MARKERS[j])
+    return out
+
+
+# --------------------------------------------------------------------------- data access
+
+
+def _num(value: Any) -> float | None:
+    """A float from JSON (accepts "inf"/"nan" strings); None when absent or not finite."""
+    if value is None or isinstance(value, bool):
+        return None
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def figure_records(sim: dict | None) -> list[tuple[Any, dict]]:
+    """The figure runs of a simulate dict as ``(delta, record)`` pairs.
+
+    Accepts ``[{"delta": d, ...record}]``, ``[{"delta": d, "trajectory": {...}}]`` and
+    ``[[d, {...}]]``.  A record holds ``times``, ``x_p_norm`` and optionally
+    ``spike_times`` (n_y x 2 lists), ``spike_counts``, ``spikes_truncated_at`` (or
+    ``spike_cap``), and ``envelope`` {c, sigma, b, x0_norm} (or ``x0_norm``).
+    """
+    if not sim:
+        return []
+    raw = sim.get("figure") or []
+    if isinstance(raw, dict):
+        raw = list(raw.values())
+    out = []
+    for item in raw:
+        if isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], dict):
+            delta, rec = item
+        elif isinstance(item, dict):
+            delta = item.get("delta")
+            rec = item.get("trajectory") if isinstance(item.get("trajectory"), dict) else item
+        else:
+            continue
+        if _series(rec, "times", "t") is None or _series(rec, "x_p_norm") is None:
+            continue
+        out.append((delta, rec))
+    return out
+
+
+def _series(rec: dict, *keys: str) -> np.ndarray | None:
+    for key in keys:
+        if rec.get(key) is not None:
+            arr = np.asarray(rec[key], dtype=float).ravel()
+            return arr if arr.size else None
+    return None
+
+
+def per_ic_norms(run: dict) -> np.ndarray | None:
+    """Per-initial-condition window max norms of one run (``window_max_norms``)."""
+    for key in ("window_max_norms", "window_max_norm", "per_ic_window_max_norm"):
+        val = run.get(key)
+        if isinstance(val, (list, tuple)) and val:
+            arr = np.array([_num(v) if _num(v) is not None else np.nan for v in val], dtype=float)
+            return arr[np.isfinite(arr)] if np.isfinite(arr).any() else None
+    return None
+
+
+def _bounds_by_key(cert: dict | None) -> dict[str, dict]:
+    return {delta_key(b.get("delta")): b for b in (cert or {}).get("bounds", [])}
+
+
+def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Keep the min and the max of ``y`` in each of ``n_points // 2`` time buckets.
+
+    The drawn band of a fast oscillation is preserved (a plain stride would alias it),
+    and the first and last samples are kept.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size <= n_points:
+        return t, y
+    n_b = max(1, n_points // 2)
+    edges = np.linspace(0, t.size, n_b + 1).astype(int)
+    idx = [0]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi <= lo:
+            continue
+        seg = y[lo:hi]
+        a, b = lo + int(np.nanargmin(seg)), lo + int(np.nanargmax(seg))
+        idx.extend(sorted((a, b)))
+    idx.append(t.size - 1)
+    idx = np.unique(np.array(idx))
+    return t[idx], y[idx]
+
+
+def _spike_rows(rec: dict) -> list[tuple[str, int, np.ndarray, int]] | None:
+    """Raster rows ``(label, sign, times, total count)``: neuron (i,1) then (i,2) per channel."""
+    spikes = rec.get("spike_times")
+    if not isinstance(spikes, (list, tuple)) or not spikes:
+        return None
+    counts = rec.get("spike_counts")
+    rows = []
+    for i, chan in enumerate(spikes):
+        for l, sign in ((0, +1), (1, -1)):
+            times = np.asarray(chan[l] if len(chan) > l else [], dtype=float).ravel()
+            total = times.size
+            if isinstance(counts, (list, tuple)) and len(counts) > i and len(counts[i]) > l:
+                total = int(counts[i][l])
+            rows.append((f"y{i + 1} {'+' if sign > 0 else '−'}", sign, times, total))
+    return rows
+
+
+def pick_raster_delta(sim: dict | None) -> Any:
+    """The threshold whose raster is shown: the smallest with at most
+    :data:`RASTER_SPIKE_BUDGET` spikes in its figure run, else the one with the fewest."""
+    cands = []
+    for delta, rec in figure_records(sim):
+        rows = _spike_rows(rec)
+        if delta is None or rows is None:
+            continue
+        cands.append((_delta_sort(delta), sum(r[3] for r in rows), delta))
+    if not cands:
+        return None
+    fits = [c for c in cands if c[1] <= RASTER_SPIKE_BUDGET and c[1] > 0]
+    if fits:
+        return min(fits, key=lambda c: c[0])[2]
+    return min(cands, key=lambda c: (c[1] == 0, c[1]))[2]
+
+
+# --------------------------------------------------------------------------- SVG output
+
+
+def _figure(width: float, height: float):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    return fig
+
+
+_RC = {
+    "svg.fonttype": "none",  # text stays text: small, selectable, printed crisply
+    "font.size": 9.5,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9.5,
+    "legend.fontsize": 8.5,
+    "font.family": "sans-serif",
+    "font.sans-serif": ["DejaVu Sans"],  # bundled with matplotlib: identical layout on every machine
+    "axes.grid": True,
+    "grid.color": "#d0d0d0",
+    "grid.linewidth": 0.5,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "path.simplify": True,
+}
+
+
+def _svg(fig, name: str, title: str) -> str:
+    """Serialise ``fig`` as an inline-ready <svg> whose ids are unique to ``name``."""
+    import matplotlib
+
+    buf = io.StringIO()
+    with matplotlib.rc_context({**_RC, "svg.hashsalt": f"spikecert-{name}"}):
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None, "Format": None,
+                                                 "Type": None})
+    text = buf.getvalue()
+    text = text[text.index("<svg"):]
+    text = re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)
+    prefix = f"{name}-"
+    text = re.sub(r'\bid="([^"]+)"', lambda m: f'id="{prefix}{m.group(1)}"', text)
+    text = re.sub(r'url\(#([^)]+)\)', lambda m: f"url(#{prefix}{m.group(1)})", text)
+    text = re.sub(r'href="#([^"]+)"', lambda m: f'href="#{prefix}{m.group(1)}"', text)
+    # every text gets a fallback: DejaVu Sans where installed, else the metrically closest Verdana
+    text = re.sub(r"font-family: ?'DejaVu Sans'(?!,)", "font-family: 'DejaVu Sans', Verdana, sans-serif", text)
+    text = text.replace("'DejaVu Sans', sans-serif", "'DejaVu Sans', Verdana, sans-serif")
+    safe_title = title.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    text = text.replace("<svg ", f'<svg role="img" aria-label="{safe_title}" class="plot" ', 1)
+    return text.strip()
+
+
+def _log_floor(values: list[float]) -> float:
+    pos = [v for v in values if v is not None and v > 0 and math.isfinite(v)]
+    return min(pos) if pos else 1e-6
+
+
+# --------------------------------------------------------------------------- the figures
+
+
+def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
+    """|x_p(t)| of the figure run per threshold and baseline, with the certified
+    envelope c exp(-sigma t)|X0| + b and the ultimate bound drawn over it (log scale)."""
+    import matplotlib
+
+    recs = figure_records(sim)
+    if not recs:
+        return None
+    recs.sort(key=lambda r: _delta_sort(r[0]))
+    styles = series_styles([d for d, _ in recs])
+    bounds = _bounds_by_key(cert)
+    window = (sim or {}).get("window")
+    n = len(recs)
+    ncols = 1 if n == 1 else 2
+    nrows = math.ceil(n / ncols)
+    with matplotlib.rc_context(_RC):
+        fig = _figure(9.6, 2.55 * nrows + 0.45)
+        axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)).ravel()
+        lows, highs = [], []
+        for ax, (delta, rec) in zip(axes, recs):
+            st = styles[delta_key(delta)]
+            t = _series(rec, "times", "t")
+            y = _series(rec, "x_p_norm")
+            m = min(t.size, y.size)
+            t, y = decimate_minmax(t[:m], y[:m])
+            ypos = np.where(y > 0, y, np.nan)
+            if window and len(window) == 2:
+                ax.axvspan(float(window[0]), float(window[1]), color="#eeeeee", zorder=0, lw=0)
+            ax.plot(t, ypos, color=st.colour, lw=1.0, ls="-", label="measured |x_p(t)|", zorder=2)
+            lows.append(np.nanmin(ypos) if np.isfinite(ypos).any() else None)
+            highs.append(np.nanmax(ypos) if np.isfinite(ypos).any() else None)
+            b = bounds.get(delta_key(delta), {})
+            tested = rec.get("envelope") if isinstance(rec.get("envelope"), dict) else {}
+            env = tested if tested.get("c") is not None else (b.get("envelope") or {})
+            x0 = _num(rec.get("x0_norm", tested.get("x0_norm")))
+            c, sigma, bb = _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b"))
+            if None not in (c, sigma, bb, x0):
+                tt = np.linspace(float(t[0]), float(t[-1]), 200)
+                e = c * np.exp(-sigma * tt) * x0 + bb
+                ax.plot(tt, e, color="#000000", ls="--", lw=1.2, label="certified envelope", zorder=3)
+                highs.append(float(e.max()))
+            ult = _num(b.get("ultimate_bound_xp"))
+            if ult is not None and ult > 0:
+                ax.axhline(ult, color=_BOUND_COLOUR, ls=":", lw=1.6, label="ultimate bound", zorder=3)
+                lows.append(ult)
+            ax.set_title(st.label if delta is not None else "continuous baseline", loc="left")
+            ax.set_yscale("log")
+        for ax in axes[len(recs):]:
+            ax.set_visible(False)
+        horizon = _num((sim or {}).get("horizon"))
+        t_end = horizon or max(float(_series(rec, "times", "t")[-1]) for _, rec in recs)
+        axes[0].set_xlim(0, t_end)
+        lo, hi = _log_floor(lows), max([h for h in highs if h] or [1.0])
+        axes[0].set_ylim(lo / 3, hi * 3)
+        for k, ax in enumerate(axes[:len(recs)]):
+            if k % ncols == 0:
+                ax.set_ylabel("|x_p(t)|")
+            if k >= len(recs) - ncols:
+                ax.set_xlabel("t [s]")
+                ax.tick_params(labelbottom=True)
+        handles, labels = [], []
+        for ax in axes[:len(recs)]:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                if lab not in labels:
+                    handles.append(h)
+                    labels.append(lab)
+        if window and len(window) == 2:
+            from matplotlib.patches import Patch
+
+            handles.append(Patch(color="#eeeeee"))
+            labels.append(f"metric window [{float(window[0]):g}, {float(window[1]):g}]")
+        fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), frameon=False)
+        return _svg(fig, "norms", "|x_p(t)| per threshold with certified envelope and ultimate bound")
+
+
+def raster_plot(sim: dict | None, delta: Any = "auto") -> str | None:
+    """Spike raster of the figure run for one threshold: one row per neuron, positive
+    neurons solid ticks, negative neurons dotted ticks in another colour."""
+    import matplotlib
+
+    if delta == "auto":
+        delta = pick_raster_delta(sim)
+    rec = next((r for d, r in figure_records(sim) if delta is not None and delta_key(d) == delta_key(delta)), None)
+    rows = _spike_rows(rec) if rec is not None else None
+    if rows is None:
+        return None
+    t = _series(rec, "times", "t")
+    t_end = float(t[-1]) if t is not None else max((float(r[2].max()) for r in rows if r[2].size), default=1.0)
+    truncated = any(r[2].size < r[3] for r in rows)
+    cap = rec.get("spike_cap", rec.get("spikes_truncated_at"))
+    with matplotlib.rc_context(_RC):
+        fig = _figure(9.6, 0.42 * len(rows) + 1.3)
+        ax = fig.subplots()
+        ax.grid(False)
+        n = len(rows)
+        for k, (label, sign, times, total) in enumerate(rows):
+            y = n - 1 - k
+            if times.size:
+                xs = np.repeat(times, 3)
+                ys = np.tile(np.array([y - 0.38, y + 0.38, np.nan]), times.size)
+                xs[2::3] = np.nan
+                if sign > 0:
+                    ax.plot(xs, ys, color="#0072B2", lw=0.8, ls="-", solid_capstyle="butt")
+                else:
+                    ax.plot(xs, ys, color="#D55E00", lw=1.1, ls=(0, (1.2, 0.8)))
+            shown = f"{times.size} of {total}" if times.size < total else f"{total}"
+            ax.annotate(f"{shown} spikes", (1.005, y), xycoords=("axes fraction", "data"), va="center",
+                        fontsize=8, annotation_clip=False)
+        ax.set_yticks(range(n), [r[0] for r in reversed(rows)])
+        ax.set_ylim(-0.7, n - 0.3)
+        ax.set_xlim(0, t_end)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("neuron (channel, sign)")
+        note = ""
+        if truncated:
+            note = f" (first {cap} spikes per neuron embedded)" if cap else " (spikes embedded are truncated)"
+        if note:
+            ax.set_title(note.strip(" ()"), loc="left", fontsize=8.5)
+        from matplotlib.lines import Line2D
+
+        fig.legend([Line2D([], [], color="#0072B2", lw=1.5), Line2D([], [], color="#D55E00", lw=1.5, ls=":")],
+                   ["positive neuron (i,1): +α", "negative neuron (i,2): −α"], loc="outside lower center",
+                   ncols=2, frameon=False)
+        return _svg(fig, "raster", f"spike raster for {delta_label(delta)}")
+
+
+def tradeoff_plot(sim: dict | None, cert: dict | None) -> str | None:
+    """Log-log trade-off, one point per threshold: mean spiking rate against the
+    measured window norm (range over ICs as a bar) and against the predicted bound."""
+    import matplotlib
+
+    runs = [r for r in (sim or {}).get("runs", []) if isinstance(r, dict)]
+    bounds = _bounds_by_key(cert)
+    pts = []
+    base = None
+    for r in runs:
+        rate = _num(r.get("mean_spike_rate"))
+        meas = _num(r.get("mean_window_max_norm"))
+        pred = _num(r.get("predicted_ultimate_bound"))
+        if pred is None:
+            pred = _num(bounds.get(delta_key(r.get("delta")), {}).get("ultimate_bound_xp"))
+        if r.get("delta") is None:
+            base = (meas, pred)
+            continue
+        if rate is None or rate <= 0 or meas is None or meas <= 0:
+            continue
+        norms = per_ic_norms(r)
+        lo = float(norms.min()) if norms is not None else None
+        hi = _num(r.get("worst_window_max_norm"))
+        pts.append((rate, meas, pred, r.get("delta"), lo, hi))
+    if not pts:
+        return None
+    pts.sort(key=lambda p: p[0])
+    styles = series_styles([p[3] for p in pts])
+    with matplotlib.rc_context(_RC):
+        fig = _figure(5.4, 4.2)
+        ax = fig.subplots()
+        rates = [p[0] for p in pts]
+        ax.plot(rates, [p[1] for p in pts], color="#333333", lw=1.0, ls="-", zorder=1)
+        preds = [(p[0], p[2]) for p in pts if p[2] is not None and p[2] > 0]
+        if preds:
+            ax.plot(*zip(*preds), color=_BOUND_COLOUR, lw=1.0, ls="--", zorder=1)
+        for rate, meas, pred, delta, lo, hi in pts:
+            st = styles[delta_key(delta)]
+            if lo is not None and hi is not None and hi >= lo:
+                ax.vlines(rate, lo, hi, color=st.colour, lw=2.5, alpha=0.45, zorder=1)
+            ax.plot([rate], [meas], marker="o", color=st.colour, mec="black", ms=7, ls="none", zorder=3)
+            if pred is not None and pred > 0:
+                ax.plot([rate], [pred], marker="s", mfc="white", mec=st.colour, mew=1.8, ms=7, ls="none", zorder=3)
+            ax.annotate(st.label, (rate, meas), textcoords="offset points", xytext=(-8, 8), ha="right", fontsize=8.5,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+        if base and base[0] is not None and base[0] > 0:
+            ax.axhline(base[0], color="#000000", ls="-.", lw=1.0, zorder=0)
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color="#333333", marker="o", mec="black", mfc="#999999", ls="-"),
+                   Line2D([], [], color=_BOUND_COLOUR, marker="s", mfc="white", mec=_BOUND_COLOUR, ls="--"),
+                   Line2D([], [], color="#999999", lw=2.5, alpha=0.6)]
+        labels = ["measured mean window norm", "predicted ultimate bound", "range over initial conditions"]
+        if base and base[0] is not None and base[0] > 0:
+            handles.append(Line2D([], [], color="#000000", ls="-."))
+            labels.append("continuous baseline (measured)")
+        ax.legend(handles, labels, loc="best", frameon=True, framealpha=0.9)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("mean spiking rate, all neurons [spikes/s]")
+        ax.set_ylabel("max |x_p| over the metric window")
+        xs = np.array(rates)
+        ax.set_xlim(xs.min() / 2.5, xs.max() * 2.5)
+        return _svg(fig, "tradeoff", "spiking rate against measured window norm and predicted bound")
+
+
+def distribution_plot(sim: dict | None, cert: dict | None) -> str | None:
+    """Distribution over initial conditions of the window max norm per threshold
+    (box plot plus every point), with the predicted ultimate bound marked."""
+    import matplotlib
+
+    runs = [r for r in (sim or {}).get("runs", []) if isinstance(r, dict)]
+    data = [(r.get("delta"), per_ic_norms(r), r) for r in runs]
+    data = [(d, v, r) for d, v, r in data if v is not None and v.size]
+    if not data:
+        return None
+    data.sort(key=lambda x: _delta_sort(x[0]))
+    styles = series_styles([d for d, _, _ in data])
+    bounds = _bounds_by_key(cert)
+    with matplotlib.rc_context(_RC):
+        fig = _figure(5.4, 4.2)
+        ax = fig.subplots()
+        pos = np.arange(len(data))
+        vals = [np.where(v > 0, v, np.nan) for _, v, _ in data]
+        vals = [v[np.isfinite(v)] for v in vals]
+        bp = ax.boxplot([v if v.size else [np.nan] for v in vals], positions=pos, widths=0.55, whis=(0, 100),
+                        showfliers=False, patch_artist=True, medianprops=dict(color="black", lw=1.8),
+                        zorder=4, whiskerprops=dict(zorder=4), capprops=dict(zorder=4))
+        for box, (d, _, _) in zip(bp["boxes"], data):
+            box.set_facecolor("none")
+            box.set_edgecolor(styles[delta_key(d)].colour)
+            box.set_linewidth(1.4)
+        rng = np.random.default_rng(0)  # deterministic jitter
+        for k, ((d, _, _), v) in enumerate(zip(data, vals)):
+            st = styles[delta_key(d)]
+            ax.plot(k + rng.uniform(-0.2, 0.2, v.size), v, ls="none", marker=st.marker, ms=3.0,
+                    mfc=st.colour, mec="none", alpha=0.45, zorder=3)
+            ult = _num(bounds.get(delta_key(d), {}).get("ultimate_bound_xp"))
+            if ult is not None and ult > 0:
+                ax.hlines(ult, k - 0.33, k + 0.33, color=_BOUND_COLOUR, ls=":", lw=2.0, zorder=4)
+        from matplotlib.lines import Line2D
+
+        ax.legend([Line2D([], [], color=_BOUND_COLOUR, ls=":", lw=2.0)], ["predicted ultimate bound"],
+                  loc="upper left", frameon=True, framealpha=0.9)
+        n_ic = max(v.size for v in vals)
+        ax.set_xticks(pos, [("continuous" if d is None else styles[delta_key(d)].label) for d, _, _ in data])
+        ax.set_yscale("log")
+        ax.set_ylabel("max |x_p| over the metric window")
+        ax.set_xlabel(f"{n_ic} initial conditions per run")
+        ax.grid(axis="x", visible=False)
+        return _svg(fig, "distribution", "distribution over initial conditions of the window norm")

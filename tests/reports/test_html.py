@@ -1,0 +1,244 @@
+"""Structure of the HTML report: sections, self-containment, plots, verdicts."""
+
+from __future__ import annotations
+
+import json
+import re
+from html.parser import HTMLParser
+
+import pytest
+from conftest import PAPER, synthetic_study_run
+
+from spikecert.reports import ReportData, render_report
+
+SECTIONS = ("verdict", "certificate", "bounds", "plots", "validation", "reproducibility")
+PLOTS = ("norms", "raster", "tradeoff", "distribution")
+
+
+class _Tree(HTMLParser):
+    """Collects what the tests look at: ids, attributes, open tags, svg contents."""
+
+    VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.ids: list[str] = []
+        self.attrs: list[tuple[str, str, str]] = []  # (tag, name, value)
+        self.stack: list[str] = []
+        self.errors: list[str] = []
+        self.svg_children: dict[str, int] = {}  # figure id -> number of drawing elements in its svg
+        self._figure: str | None = None
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for name, value in attrs:
+            self.attrs.append((tag, name, value or ""))
+            if name == "id":
+                self.ids.append(value)
+        if tag == "figure":
+            self._figure = dict(attrs).get("id")
+        if self._figure and tag in ("path", "use", "text", "line", "rect", "polyline") and "svg" in self.stack:
+            self.svg_children[self._figure] = self.svg_children.get(self._figure, 0) + 1
+        if self._figure and tag == "svg":
+            self.svg_children.setdefault(self._figure, 0)
+        if tag not in self.VOID:
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):
+        self.handle_starttag(tag, attrs)
+        if tag not in self.VOID:
+            self.stack.pop()
+
+    def handle_endtag(self, tag):
+        if tag in self.VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"</{tag}> closes <{self.stack[-1] if self.stack else None}>")
+            if tag in self.stack:
+                while self.stack and self.stack.pop() != tag:
+                    pass
+            return
+        self.stack.pop()
+        if tag == "figure":
+            self._figure = None
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def parse(html: str) -> _Tree:
+    tree = _Tree()
+    tree.feed(html)
+    tree.close()
+    return tree
+
+
+@pytest.fixture(scope="module")
+def paper_html(paper_cert, paper_study):
+    run = synthetic_study_run(paper_cert)
+    data = ReportData.from_results(paper_cert, run, study=paper_study, command="spikecert report spec -o r.html")
+    return render_report(data)
+
+
+def test_report_parses_and_holds_every_section(paper_html):
+    tree = parse(paper_html)
+    assert tree.errors == []
+    assert tree.stack == []
+    for section in SECTIONS:
+        assert section in tree.ids
+    for plot in PLOTS:
+        assert f"plot-{plot}" in tree.ids
+    assert len(tree.ids) == len(set(tree.ids)), "duplicate ids (inline SVGs must not collide)"
+
+
+def test_report_references_no_external_url(paper_html):
+    tree = parse(paper_html)
+    for tag, name, value in tree.attrs:
+        if name in ("src", "href", "xlink:href", "action", "data", "poster"):
+            assert not re.match(r"\s*(https?:)?//", value), (tag, name, value)
+    # nothing else may point outside either: only the SVG namespace declarations name a URL
+    urls = {m.group(0) for m in re.finditer(r"https?://[^\s\"'<>)]+", paper_html)}
+    assert urls <= {"http://www.w3.org/2000/svg", "http://www.w3.org/1999/xlink"}, urls
+    assert "<link" not in paper_html and "@import" not in paper_html
+
+
+def test_each_plot_is_a_non_empty_svg(paper_html):
+    tree = parse(paper_html)
+    for plot in PLOTS:
+        assert tree.svg_children.get(f"plot-{plot}", 0) > 20, plot
+
+
+def test_banner_of_a_certified_sound_study(paper_html, paper_cert):
+    banner = paper_html[paper_html.index('id="verdict"'):paper_html.index("</header>")]
+    assert "CERTIFIED" in banner and "NOT CERTIFIED" not in banner
+    assert paper_cert.spec_sha256 in banner
+    assert "single-link manipulator" in banner
+    assert "0.1.0" in banner
+    assert re.search(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", banner)
+
+
+def test_certificate_table_lists_every_check(paper_html, paper_cert):
+    table = paper_html[paper_html.index('id="checks-table"'):paper_html.index('id="bounds"')]
+    for check in paper_cert.checks:
+        assert f"<code>{check.id}</code>" in table
+    assert table.count('<tr class="') == len(paper_cert.checks)
+
+
+def test_bounds_table_has_seed_and_tight_per_threshold(paper_html, paper_cert):
+    part = paper_html[paper_html.index('id="bounds"'):paper_html.index('id="plots"')]
+    assert "|ŷ_e| seed" in part and "|ŷ_e| tight" in part
+    for b in paper_cert.bounds:
+        label = "continuous" if b.delta is None else f"Δ = {b.delta:g}"
+        assert label in part
+    tight = paper_cert.bounds[1].tight["y_hat_e_norm"]
+    seed = paper_cert.bounds[1].seed["y_hat_e_bound"]
+    assert f"{tight:.4g}" in part and f"{seed:.4g}" in part
+
+
+def test_validation_section_reports_counts(paper_html):
+    part = paper_html[paper_html.index('id="validation"'):paper_html.index('id="reproducibility"')]
+    assert "every one of the 48 trajectories" in part  # 4 runs x 12 synthetic ICs
+    assert "conservatism" in part
+
+
+def test_reproducibility_has_resolved_parameters_command_and_spec(paper_html, paper_study):
+    part = paper_html[paper_html.index('id="reproducibility"'):]
+    assert "spikecert report spec -o r.html" in part
+    assert "x3s" in part and "4.61238898" in part  # x3* = x1* + (a/b) sin(x1*), resolved
+    assert "figure_x0_norm" in part
+    assert "Clarabel" in part and "eig_real" in part
+    assert "[plant.nonlinearity]" in part  # the spec file itself
+
+
+def test_long_tables_are_collapsible(paper_html):
+    tree = parse(paper_html)
+    assert sum(1 for tag, name, _ in tree.attrs if tag == "details" and name == "id") >= 1
+    assert paper_html.count("<details") >= 5
+    assert "Window norm per initial condition (12 rows)" in paper_html
+
+
+def test_report_stays_small(paper_html):
+    assert len(paper_html.encode()) < 1_500_000
+
+
+def test_failing_certificate_banner_and_failed_first(failing_cert, failing_spec):
+    from spikecert.spec import load_spec
+
+    assert not failing_cert.certified
+    html = render_report(ReportData.from_results(failing_cert, None, study=load_spec(failing_spec)))
+    assert parse(html).errors == []
+    banner = html[html.index('id="verdict"'):html.index("</header>")]
+    assert "NOT CERTIFIED" in banner
+    assert "decoder_hurwitz" in banner
+    assert "not stable" in banner  # the plain-words reason
+    rows = re.findall(r'<tr class="(pass|fail|warn|skip)">', html)
+    n_fail = sum(r == "fail" for r in rows)
+    assert n_fail == len(failing_cert.failed()) >= 1
+    assert rows[:n_fail] == ["fail"] * n_fail
+    assert "No plot: not simulated" in html
+
+
+def test_failing_from_hand_made_dict_orders_fail_then_warn():
+    cert = dict(name="hand made", certified=False, spec_sha256="ab" * 32, bounds=[dict(delta=None), dict(delta=0.5)],
+                checks=[dict(id="equilibrium", title="Target is an equilibrium", status="pass", margin=1.0,
+                             detail="ok", condition="THEORY 3.0"),
+                        dict(id="small_gain", title="Small-gain test", status="warn", margin=None, detail="meh",
+                             condition="THEORY 3.8"),
+                        dict(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=None,
+                             detail="no verified certificate", condition="THEORY 3.7")])
+    html = render_report(ReportData.from_json(cert, None))
+    order = re.findall(r"<code>(equilibrium|small_gain|iss_lmi)</code>", html)
+    assert order[:4] == ["iss_lmi", "iss_lmi", "small_gain", "equilibrium"]  # banner list, then the table
+    assert "NOT CERTIFIED" in html and "Lyapunov" in html
+
+
+def test_unsound_simulation_is_flagged(paper_cert, paper_study):
+    run = synthetic_study_run(paper_cert, violate=0.1)
+    assert not run.sound
+    data = ReportData.from_results(paper_cert, run, study=paper_study)
+    assert not data.ok
+    html = render_report(data)
+    banner = html[html.index('id="verdict"'):html.index("</header>")]
+    assert "SIMULATION VIOLATES" in banner
+    assert "Envelope violations" in html
+    assert "Unsound:" in html
+
+
+def test_from_json_equals_from_objects(paper_cert, paper_study):
+    run = synthetic_study_run(paper_cert)
+    a = ReportData.from_results(paper_cert, run, study=paper_study, command="c")
+    cert_json = json.loads(json.dumps(paper_cert.to_dict()))
+    sim_json = json.loads(json.dumps(run.to_dict()))
+    b = ReportData.from_json(cert_json, sim_json, study=paper_study, command="c")
+    ha, hb = render_report(a), render_report(b)
+    strip = lambda h: re.sub(r"\d{4}-\d\d-\d\dT[\d:]+Z|plots</td><td class=\"num\">[^<]*", "", h)  # noqa: E731
+    strip2 = lambda h: re.sub(r"Data: .*?</p>", "", strip(h), flags=re.S)  # noqa: E731
+    assert strip2(ha) == strip2(hb)
+
+
+def test_missing_simulation_fields_degrade_to_notes(paper_cert):
+    sim = dict(runs=[dict(delta=0.1, n_initial_conditions=3, mean_spike_rate=10.0, mean_window_max_norm=1.0,
+                          worst_window_max_norm=1.5, envelope_violations=0)],
+               validation=dict(sound=True, worst_margin=0.5))
+    html = render_report(ReportData.from_json(paper_cert.to_dict(), sim))
+    assert parse(html).errors == []
+    assert html.count("the simulation data needed for this plot is not in the input") == 3  # all but trade-off
+    assert 'id="plot-tradeoff"' in html
+
+
+def test_text_from_the_spec_is_escaped(paper_cert):
+    cert = paper_cert.to_dict()
+    cert["name"] = "<script>alert(1)</script>"
+    cert["checks"][0]["detail"] = "<img src=x onerror=alert(1)>"
+    html = render_report(ReportData.from_json(cert, None))
+    assert "<script>alert" not in html and "<img src=x" not in html
+    assert "&lt;script&gt;" in html
+
+
+def test_spec_file_and_loaded_matrices_are_shown(paper_cert, paper_study):
+    from markupsafe import escape
+
+    html = render_report(ReportData.from_results(paper_cert, None, study=paper_study))
+    assert str(escape(PAPER.read_text(encoding="utf-8"))) in html
+    part = html[html.index("The loop as loaded"):]
+    assert "<code>A_f</code>" in part and "<code>A_c</code>" in part and "psi(x)" in part

@@ -1,0 +1,131 @@
+"""``spikecert report``: exit codes, atomic output, --from-json, --no-simulate."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from conftest import PAPER
+
+from spikecert.cli import main
+
+
+def run_cli(capsys, *args) -> tuple[int, str, str]:
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _validation_rows(html: str) -> list[str]:
+    part = html[html.index('id="validation"'):html.index('id="reproducibility"')]
+    return re.findall(r"<tr[^>]*>\s*<td>(?:continuous|Δ = [^<]+)</td>.*?</tr>", part, flags=re.S)
+
+
+def test_report_of_a_certified_sound_spec_exits_0(tmp_path, tiny_spec, capsys):
+    out = tmp_path / "r.html"
+    code, stdout, err = run_cli(capsys, "report", tiny_spec, "-o", out, "--workers", "1")
+    assert code == 0, err
+    html = out.read_text(encoding="utf-8")
+    assert "✔</span>CERTIFIED" in html
+    assert f"wrote {out}" in stdout
+    assert len(_validation_rows(html)) == 3  # baseline + 2 thresholds
+    assert "every one of the 15 trajectories" in html
+    assert f"spikecert report {tiny_spec} -o {out} --workers 1" in html  # the command line
+
+
+def test_from_json_rebuilds_the_same_tables(tmp_path, tiny_spec, capsys):
+    cert, sim = tmp_path / "c.json", tmp_path / "s.json"
+    assert run_cli(capsys, "certify", tiny_spec, "--json", cert, "--quiet")[0] == 0
+    assert run_cli(capsys, "simulate", tiny_spec, "--json", sim, "--quiet")[0] == 0
+    a, b = tmp_path / "a.html", tmp_path / "b.html"
+    assert run_cli(capsys, "report", tiny_spec, "-o", a, "--from-json", cert, sim, "--quiet")[0] == 0
+    html_a = a.read_text(encoding="utf-8")
+    assert "rebuilt from saved JSON (nothing recomputed)" in html_a
+    assert str(sim) in html_a
+    # the tables show exactly the numbers of the JSON
+    sim_d = json.loads(sim.read_text())
+    rows = _validation_rows(html_a)
+    for row, run in zip(rows, sim_d["runs"]):
+        assert f"{run['mean_window_max_norm']:.4g}" in row
+    for plot in ("norms", "raster", "tradeoff", "distribution"):
+        assert f'id="plot-{plot}"' in html_a
+    assert html_a.count("<svg ") == 4
+    # certificate-only JSON: no plots, still a report
+    assert run_cli(capsys, "report", tiny_spec, "-o", b, "--from-json", cert, "--quiet")[0] == 0
+    assert "No plot: not simulated" in b.read_text(encoding="utf-8")
+
+
+def test_failing_spec_exits_1_with_a_not_certified_report(tmp_path, failing_spec, capsys):
+    out = tmp_path / "fail.html"
+    code, stdout, _ = run_cli(capsys, "report", failing_spec, "-o", out, "--workers", "1")
+    assert code == 1
+    assert "NOT certified" in stdout
+    html = out.read_text(encoding="utf-8")
+    banner = html[:html.index("</header>")]
+    assert "✖</span>NOT CERTIFIED" in banner and "decoder_hurwitz" in banner
+    first_row = re.search(r'<tr class="(\w+)">\s*<td><strong>[^<]*</strong><br><code>(\w+)</code>', html)
+    assert first_row.groups() == ("fail", "decoder_hurwitz")
+
+
+def test_no_simulate_writes_a_certificate_only_report(tmp_path, failing_spec, capsys):
+    out = tmp_path / "cert_only.html"
+    code, _, _ = run_cli(capsys, "report", failing_spec, "-o", out, "--no-simulate", "--quiet")
+    assert code == 1
+    html = out.read_text(encoding="utf-8")
+    assert "Not simulated (<code>--no-simulate</code>)" in html
+    assert "<svg " not in html
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--from-json", "missing.json"], "cannot be read"),
+    (["--from-json", "BAD", "--delta", "0.1"], "--delta: cannot be combined with --from-json"),
+    (["--delta", "-1"], "--delta: must be positive"),
+    (["--workers", "0"], "--workers: must be >= 1"),
+    (["--from-json", "a", "b", "c"], "--from-json: takes CERT.json"),
+])
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, tiny_spec, capsys, extra, message):
+    out = tmp_path / "r.html"
+    extra = [str(tmp_path / e) if e in ("missing.json", "BAD") else e for e in extra]
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", out, *extra)
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_malformed_and_foreign_json_exit_2(tmp_path, tiny_spec, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json", encoding="utf-8")
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", bad)
+    assert code == 2 and "is not valid JSON" in err
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"certified": True, "checks": [], "bounds": [], "spec_sha256": "0" * 64}))
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", other)
+    assert code == 2 and "another version of the spec" in err
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps({"runs": []}))
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", wrong)
+    assert code == 2 and "has no 'certified'" in err
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_missing_output_directory_and_missing_spec_exit_2(tmp_path, tiny_spec, capsys):
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "nope" / "r.html")
+    assert code == 2 and "directory does not exist" in err
+    code, _, err = run_cli(capsys, "report", tmp_path / "absent.toml", "-o", tmp_path / "r.html")
+    assert code == 2 and "cannot be read" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_paper_example_report_end_to_end(paper_report):
+    path, code, seconds = paper_report
+    html = path.read_text(encoding="utf-8")
+    assert code == 0
+    assert "✔</span>CERTIFIED" in html
+    assert html.count("<svg ") == 4
+    assert "Only 4 of the 100 initial conditions of the spec were simulated" in html
+    assert len(html.encode()) < 1_500_000
+    assert str(PAPER.name) in html
