@@ -108,7 +108,6 @@ class LMIProblem:
         for j in range(m):
             hh = np.outer(self.Hs[j], self.Hs[j]) * self.Ls[j] ** 2
             top = top + self.tauv[j] * hh
-        rows = [[top]]
         cols = []
         for j in range(m):
             cols.append(P @ self.Gs[j].reshape(-1, 1))

@@ -224,7 +224,7 @@ def spec_summary(study: Any) -> dict:
                 mats[key] = np.asarray(val, dtype=float).tolist()
         nl = low.nonlinearity
         if nl is not None:
-            mats["psi"] = (f"psi(x) = psi_0 + G (phi(H x) - phi(0)), phi = "
+            mats["psi"] = ("psi(x) = psi_0 + G (phi(H x) - phi(0)), phi = "
                            + ", ".join(str(e) for e in nl.phi)
                            + f", Lipschitz {np.asarray(nl.lipschitz).tolist()}")
         out["matrices"] = mats
@@ -245,7 +245,7 @@ def _jsonable(value: Any) -> Any:
 # --------------------------------------------------------------------------- formatting
 
 
-def fmt(x: Any, digits: int = 4) -> "Markup":
+def fmt(x: Any, digits: int = 4) -> "markupsafe.Markup":  # noqa: F821
     """A number for a table cell, as safe HTML: 4 significant digits, '—' for none,
     ∞ for inf, a power of ten as ×10<sup>k</sup>; strings are escaped."""
     from markupsafe import Markup, escape

@@ -88,7 +88,7 @@ class StudyRun:
         figures = []
         for delta, tr in self.figure:
             spikes = [[np.asarray(st[l])[:MAX_RASTER_SPIKES].tolist() for l in range(2)] for st in tr.spike_times]
-            figures.append(dict(delta=delta, x_p0=tr.x_p0, times=tr.times, x_p_norm=tr.x_p_norm, x_p=tr.x_p,
+            figures.append(dict(delta=delta, x_p0=tr.x_p0, times=tr.times, x_p_norm=tr.x_p_norm,
                                 spike_times=spikes, spike_counts=tr.spike_counts,
                                 spikes_truncated_at=MAX_RASTER_SPIKES,
                                 envelope=None if tr.envelope is None else dict(

@@ -102,10 +102,9 @@ def test_unobservable_unstable_mode_fails_detectability(seed, n_rest, lam, p):
     rng = np.random.default_rng(seed)
     A = _blockdiag(np.array([[lam]]), rng.standard_normal((n_rest, n_rest)))
     C = np.hstack([np.zeros((p, 1)), rng.standard_normal((p, n_rest))])
-    B = rng.standard_normal((n_rest + 1, 1))
     T = _well_conditioned(rng, n_rest + 1)
     Ti = np.linalg.inv(T)
-    A2, B2, C2 = T @ A @ Ti, T @ B, C @ Ti
+    A2, C2 = T @ A @ Ti, C @ Ti
     det = check_pbh("plant_detectable", "t", A2, C2, dual=True, condition="c", tol=TOL)
     assert det.status == "fail", det.detail
     bad = [m for m in det.data["modes"] if m["sigma_min"] <= m["threshold"]]

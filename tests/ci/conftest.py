@@ -8,7 +8,6 @@ restores ``sys.modules`` after each inner run, and modules first imported inside
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
@@ -29,22 +28,6 @@ def pytest_configure(config: pytest.Config) -> None:
     # the whole suite runs (it loads late); registering the plugin here works in both cases.
     if not config.pluginmanager.has_plugin("pytester"):
         config.pluginmanager.import_plugin("pytester")
-
-
-_THIS_MODULE = sys.modules[__name__]
-
-
-def pytest_plugin_registered(plugin, manager) -> None:
-    # Tests elsewhere do ``from conftest import ...`` meaning tests/conftest.py, and pytest
-    # imports every conftest.py as the one module ``conftest``: once this file is
-    # registered, give the name back to tests/conftest.py (the same registered module).
-    if plugin is not _THIS_MODULE:
-        return
-    root = Path(__file__).resolve().parents[1] / "conftest.py"
-    for candidate in manager.get_plugins():
-        if Path(getattr(candidate, "__file__", None) or "/").resolve() == root:
-            sys.modules["conftest"] = candidate
-            return
 
 
 @pytest.fixture

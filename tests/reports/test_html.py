@@ -7,7 +7,7 @@ import re
 from html.parser import HTMLParser
 
 import pytest
-from conftest import PAPER, synthetic_study_run
+from report_support import PAPER, synthetic_study_run
 
 from spikecert.reports import ReportData, render_report
 

@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import synthetic_study_run
+from report_support import synthetic_study_run
 
 from spikecert.reports import plots as P
 

@@ -6,7 +6,7 @@ import json
 import re
 
 import pytest
-from conftest import PAPER
+from report_support import PAPER
 
 from spikecert.cli import main
 
