@@ -23,8 +23,11 @@ __all__ = [
 
 
 def _fmt(z: complex) -> str:
+    """Eigenvalue/zero for display: parts below 1e-12 |z| (rounding) shown as 0."""
     z = complex(z)
-    return f"{z.real:.4g}" if abs(z.imag) < 1e-12 else f"{z.real:.4g}{z.imag:+.4g}j"
+    tiny = 1e-12 * max(1.0, abs(z))
+    re = 0.0 if abs(z.real) < tiny else z.real
+    return f"{re:.4g}" if abs(z.imag) < tiny else f"{re:.4g}{z.imag:+.4g}j"
 
 
 def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
