@@ -141,7 +141,9 @@ def certify(
     say("small-gain test")
     checks.append(_check_small_gain(low, tol, iss_ok=iss.status == "pass"))
     bounds: list[BoundEntry] = []
-    can_bound = iss.status == "pass" and checks[1].status == "pass"
+    # Bounds mean something only when every assumption holds (e.g. a target that is
+    # not an equilibrium makes any bound about it meaningless).
+    can_bound = all(c.status != "fail" for c in checks if c.id != "small_gain") and iss.status == "pass"
     for k, (lp, label) in enumerate([(None, None)] + list(zip(loops, labels))):
         say(f"bounds for Delta = {label if label is not None else 'continuous'}")
         if can_bound:
@@ -149,7 +151,8 @@ def certify(
         else:
             bounds.append(BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
                                      max_spike_rate=None, method="none",
-                                     details=dict(reason="no ISS certificate: bounds not computed")))
+                                     details=dict(reason="not computed: failed check(s) "
+                                                  + ", ".join(c.id for c in checks if c.status == "fail"))))
     checks.append(_check_zeno(checks, bounds))
     certified = all(c.status != "fail" for c in checks)
     return Certificate(

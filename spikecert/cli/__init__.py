@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from ..errors import SpikecertError
+from ..errors import SimulationError, SpikecertError
 
 __all__ = ["main"]
 
@@ -46,6 +46,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.run(args))
+    except SimulationError as exc:  # the run failed (e.g. a diverging loop), not the input
+        print(f"spikecert {args.command}: simulation stopped: {exc}", file=sys.stderr)
+        return 1
     except SpikecertError as exc:
         print(f"spikecert {args.command}: error: {exc}", file=sys.stderr)
         return 2

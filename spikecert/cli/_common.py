@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import tempfile
@@ -11,15 +12,40 @@ from pathlib import Path
 
 from ..errors import SpecError
 
-__all__ = ["write_atomic", "write_json", "progress_reporter", "show_progress"]
+__all__ = ["check_deltas", "check_output", "write_atomic", "write_json", "progress_reporter", "show_progress"]
+
+
+def check_deltas(deltas: list[float] | None) -> None:
+    """``--delta`` values must be finite and positive."""
+    if deltas is not None and any(not math.isfinite(d) or d <= 0 for d in deltas):
+        raise SpecError("must be finite and positive", path="--delta", found=deltas,
+                        expected="thresholds 0 < D < inf")
+
+
+def check_output(target: str | Path | None, option: str) -> None:
+    """Fail early (before any computation) when ``target`` cannot be written as a file.
+
+    ``None`` and ``'-'`` (stdout) are always fine.
+    """
+    if target is None or str(target) == "-":
+        return
+    path = Path(target)
+    directory = path.parent if str(path.parent) else Path(".")
+    if path.is_dir() or path.name in ("", ".", ".."):
+        raise SpecError("is a directory", path=option, found=str(target), expected="a file path to write")
+    if not directory.is_dir():
+        raise SpecError("is in a directory that does not exist", path=option, found=str(target),
+                        expected="a file in an existing directory")
+    if not os.access(directory, os.W_OK):
+        raise SpecError("is in a directory that is not writable", path=option, found=str(target),
+                        expected="a file in a writable directory")
 
 
 def write_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` via a temporary file and rename: never half-written."""
+    check_output(path, str(path))
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise SpecError("directory does not exist", path=str(path), expected="an existing output directory")
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
@@ -28,6 +54,9 @@ def write_atomic(path: str | Path, text: str) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise SpecError(f"cannot be written: {exc.strerror}", path=str(path)) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -7,7 +7,7 @@ import sys
 
 from ..certify import Certificate, certify
 from ..spec import load_spec
-from ._common import progress_reporter, write_json
+from ._common import check_deltas, check_output, progress_reporter, write_json
 
 __all__ = ["add_parser", "run", "render"]
 
@@ -24,10 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.delta is not None and any(d <= 0 for d in args.delta):
-        from ..errors import SpecError
-
-        raise SpecError("must be positive", path="--delta", found=args.delta, expected="thresholds > 0")
+    check_deltas(args.delta)
+    check_output(args.json, "--json")
     study = load_spec(args.spec)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):
         cert = certify(study, deltas=args.delta, progress=describe)

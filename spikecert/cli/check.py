@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from ..errors import SpecError
-from ._common import progress_reporter, write_atomic, write_json
+from ._common import check_output, progress_reporter, write_atomic, write_json
 
 __all__ = ["add_parser", "run", "format_line"]
 
@@ -66,11 +66,7 @@ def _preflight(args: argparse.Namespace) -> None:
             and not Path(args.write_baseline).is_dir():
         raise SpecError("exists and is not a directory", path="--write-baseline", found=args.write_baseline)
     for option, target in (("--junit", args.junit), ("--json", args.json)):
-        if target is not None and target != "-":
-            parent = Path(target).parent
-            if not parent.is_dir():
-                raise SpecError("directory does not exist", path=option, found=target,
-                                expected="a file in an existing directory")
+        check_output(target, option)
 
 
 def format_line(outcome, name_width: int = 0) -> str:

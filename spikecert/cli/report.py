@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import sys
 import time
 from pathlib import Path
 
 from ..errors import SpecError
-from ._common import progress_reporter, write_atomic
+from ._common import check_deltas, check_output, progress_reporter, write_atomic
 
 __all__ = ["add_parser", "run"]
 
@@ -65,8 +64,7 @@ def _validate_sim_json(sim: dict, path: str) -> None:
 
 
 def _validate_args(args: argparse.Namespace) -> None:
-    if args.delta is not None and any(d <= 0 for d in args.delta):
-        raise SpecError("must be positive", path="--delta", found=args.delta, expected="thresholds > 0")
+    check_deltas(args.delta)
     if args.workers is not None and args.workers < 1:
         raise SpecError("must be >= 1", path="--workers", found=args.workers)
     if args.max_ics is not None and args.max_ics < 1:
@@ -81,20 +79,7 @@ def _validate_args(args: argparse.Namespace) -> None:
             if value is not None:
                 raise SpecError("cannot be combined with --from-json", path=flag,
                                 expected="the settings of the saved JSON (re-run certify/simulate to change them)")
-    out = Path(args.output)
-    if out.is_dir():
-        raise SpecError("is a directory", path="--output", found=str(out), expected="an HTML file path")
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise SpecError("directory does not exist", path="--output", found=str(out),
-                        expected="a file in an existing directory")
-
-
-def _readable(path: str) -> None:
-    """A report is meant to be shared: give it the umask's permissions (the atomic
-    write's temporary file is private, 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
+    check_output(args.output, "--output")
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -177,7 +162,6 @@ def run(args: argparse.Namespace) -> int:
         data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)
     text = render_report(data)
     write_atomic(args.output, text)
-    _readable(args.output)
     if not args.quiet:
         verdict = "certified" if data.certified else "NOT certified"
         if data.sound is not None:

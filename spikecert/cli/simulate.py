@@ -10,7 +10,7 @@ from ..certify import certify
 from ..errors import SpecError
 from ..simulate import StudyRun, run_study
 from ..spec import load_spec
-from ._common import progress_reporter, write_json
+from ._common import check_deltas, check_output, progress_reporter, write_json
 
 __all__ = ["add_parser", "run", "render"]
 
@@ -34,8 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def validate_args(args: argparse.Namespace) -> None:
-    if args.delta is not None and any(d <= 0 for d in args.delta):
-        raise SpecError("must be positive", path="--delta", found=args.delta, expected="thresholds > 0")
+    check_deltas(args.delta)
+    check_output(getattr(args, "json", None), "--json")
     if args.workers is not None and args.workers < 1:
         raise SpecError("must be >= 1", path="--workers", found=args.workers)
     if args.horizon is not None and args.horizon <= 0:

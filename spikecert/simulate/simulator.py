@@ -251,8 +251,9 @@ def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0
         raise SimulationError(
             f"Zeno guard tripped at {where}: neuron ({i + 1},{lo + 1}) fired {int(sv.counts[i, lo])} "
             f"times by t = {t_stop:.9g} s, above max_spike_rate = {setup.options.max_spike_rate:g} "
-            "spikes/s per neuron. Either the loop is (near) Zeno (check alpha = Delta and that A_f "
-            "is Hurwitz) or raise SimulationOptions.max_spike_rate.")
+            "spikes/s per neuron. Either the loop diverges (is it certified?), or it is (near) Zeno "
+            "(check alpha = Delta and that A_f is Hurwitz), or the rate is genuine: then raise "
+            "SimulationOptions.max_spike_rate (Python API).")
     if status != K.STATUS_DONE:
         raise SimulationError(f"simulation stopped at {where}, t = {t_stop:.9g} s: {_STATUS_TEXT[status]}.")
     counts = sv.counts.copy()

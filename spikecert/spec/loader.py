@@ -38,6 +38,7 @@ from .schema import SUPPORTED_VERSIONS, check_keys
 __all__ = ["load_spec", "load_spec_data"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
+MAX_INITIAL_CONDITIONS = 100_000
 RESERVED = frozenset({"t", "z"}) | frozenset(MATRIX_FUNCTIONS) | FUNCTIONS | frozenset(CONSTANTS)
 
 
@@ -500,6 +501,10 @@ def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
             raise SpecError("is not one entry per plant state", path="simulation.grid", found=axes_raw,
                             expected=f"a list of {n_p} values or {{start, stop, num, endpoint}} ranges")
         axes = [_grid_axis(ctx, a, f"simulation.grid[{i}]") for i, a in enumerate(axes_raw)]
+        total = math.prod(len(a) for a in axes)
+        if total > MAX_INITIAL_CONDITIONS:
+            raise SpecError(f"has {total} initial conditions", path="simulation.grid",
+                            expected=f"at most {MAX_INITIAL_CONDITIONS} (the product of the axis sizes)")
         mesh = np.meshgrid(*axes, indexing="ij")
         ics = np.stack([m.ravel() for m in mesh], axis=1)
     elif "initial_conditions" in t:

@@ -279,7 +279,7 @@ def test_invalid_spec_content_exits_2(cli, tmp_path):
     (["certify", "--bogus", "x.toml"], "unrecognized arguments"),
     (["certify"], "the following arguments are required"),
     (["certify", str(REFERENCE_SPEC), "--delta", "abc"], "invalid float value"),
-    (["certify", str(REFERENCE_SPEC), "--delta", "-1"], "--delta: must be positive"),
+    (["certify", str(REFERENCE_SPEC), "--delta", "-1"], "--delta: must be finite and positive"),
     (["frobnicate"], "invalid choice"),
     ([], ""),
 ])
@@ -293,10 +293,27 @@ def test_usage_errors_exit_2(cli, args, needle):
 def test_json_into_a_missing_directory_exits_2(cli, tmp_path):
     spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
     res = cli("certify", spec, "--json", tmp_path / "no" / "c.json")
-    assert res.code == 2 and "directory does not exist" in res.err
+    assert res.code == 2 and "directory that does not exist" in res.err
 
 
 def test_quiet_prints_nothing(cli, tmp_path):
     spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
     res = cli("certify", spec, "--quiet")
     assert res.code == 1 and res.out == ""
+
+
+@pytest.mark.parametrize("command, option", [
+    ("certify", "--json"), ("simulate", "--json"), ("check", "--junit"), ("report", "-o"),
+])
+def test_output_path_that_is_a_directory_exits_2_before_work(cli, tmp_path, command, option):
+    spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
+    res = cli(command, spec, option, tmp_path)
+    assert res.code == 2
+    assert "is a directory" in res.err and "Traceback" not in res.err
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-1", "0"])
+def test_non_finite_or_non_positive_delta_exits_2(cli, value):
+    spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
+    res = cli("certify", spec, f"--delta={value}")
+    assert res.code == 2 and "--delta" in res.err and "finite and positive" in res.err

@@ -81,7 +81,7 @@ def test_no_simulate_writes_a_certificate_only_report(tmp_path, failing_spec, ca
 @pytest.mark.parametrize("extra, message", [
     (["--from-json", "missing.json"], "cannot be read"),
     (["--from-json", "BAD", "--delta", "0.1"], "--delta: cannot be combined with --from-json"),
-    (["--delta", "-1"], "--delta: must be positive"),
+    (["--delta", "-1"], "--delta: must be finite and positive"),
     (["--workers", "0"], "--workers: must be >= 1"),
     (["--from-json", "a", "b", "c"], "--from-json: takes CERT.json"),
 ])
@@ -113,7 +113,7 @@ def test_malformed_and_foreign_json_exit_2(tmp_path, tiny_spec, capsys):
 
 def test_missing_output_directory_and_missing_spec_exit_2(tmp_path, tiny_spec, capsys):
     code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "nope" / "r.html")
-    assert code == 2 and "directory does not exist" in err
+    assert code == 2 and "directory that does not exist" in err
     code, _, err = run_cli(capsys, "report", tmp_path / "absent.toml", "-o", tmp_path / "r.html")
     assert code == 2 and "cannot be read" in err
     assert list(tmp_path.iterdir()) == []

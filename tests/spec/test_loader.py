@@ -720,3 +720,14 @@ def test_every_error_names_file_and_path_for_example_mutations(tmp_path, cart_sp
         d = copy.deepcopy(data)
         d[section][key] = value
         raises_at(tmp_path, d, path, ".")
+
+
+def test_grid_with_too_many_initial_conditions_is_rejected(tmp_path):
+    from spikecert.spec.loader import MAX_INITIAL_CONDITIONS
+
+    text = (Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml").read_text()
+    text = text.replace("num = 3", "num = 1000")
+    spec = tmp_path / "huge.toml"
+    spec.write_text(text)
+    with pytest.raises(SpecError, match=rf"simulation.grid: has 1000000 initial conditions.*at most {MAX_INITIAL_CONDITIONS}"):
+        load_spec(spec)
