@@ -611,6 +611,9 @@ def _check_zeno(checks: list[CheckResult], bounds: list[BoundEntry]) -> CheckRes
         isi = np.array(b.min_interspike_time, dtype=float)
         m = float(np.min(isi))
         worst = min(worst, m)
-        parts.append(f"Delta = {b.delta}: min inter-spike time {m:.4g} s (max rate {1 / m:.4g}/s per neuron)")
+        t0 = b.details.get("min_interspike_time_from_t0")
+        t0_txt = f", from t = 0: {float(np.min(t0)):.3g} s" if t0 else ""
+        parts.append(f"Delta = {b.delta}: min inter-spike time once the transient has decayed {m:.4g} s "
+                     f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
     return CheckResult(id="zeno_dwell_time", title="Zeno-free with a dwell time", status="pass", margin=worst,
                        condition=cond, detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts))

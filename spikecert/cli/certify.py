@@ -56,19 +56,20 @@ def render(cert: Certificate, file=None) -> None:
     for c in cert.checks:
         table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
     console.print(table)
-    bt = Table(title="Bounds per threshold (|x_p(t)| <= c exp(-sigma t)|x(0)| + b)")
-    for col in ("Delta", "ultimate |x_p|", "c", "sigma", "b", "min inter-spike [s]", "max rate [1/s]",
-                "|y_hat_e| tight", "|y_hat_e| seed"):
+    bt = Table(title="Bounds per threshold: |x_p(t)| <= c exp(-sigma t)|X0| + b for all t (X0: deviation of "
+                     "(x_p, x_f, x_c) from the target); ultimate = bound on limsup |x_p|")
+    for col in ("Delta", "ultimate |x_p|", "c", "sigma", "b", "min ISI steady state [s]",
+                "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight", "|y_hat_e| seed"):
         bt.add_column(col, justify="right")
     for b in cert.bounds:
         env = b.envelope or {}
         isi = min(min(r) for r in b.min_interspike_time) if b.min_interspike_time else None
         tight = b.tight.get("y_hat_e_norm")
-        if tight is None and b.tight.get("x_p_spike_part") is not None:
-            tight = None
+        isi0 = b.details.get("min_interspike_time_from_t0")
+        isi0 = min(min(r) for r in isi0) if isi0 else None
         bt.add_row("continuous" if b.delta is None else _num(b.delta), _num(b.ultimate_bound_xp),
                    _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b")), _num(isi),
-                   _num(1 / isi if isi else None), _num(tight), _num(b.seed.get("y_hat_e_bound")))
+                   _num(1 / isi if isi else None), _num(isi0), _num(tight), _num(b.seed.get("y_hat_e_bound")))
     console.print(bt)
     verdict = "[bold green]CERTIFIED[/]" if cert.certified else "[bold red]NOT CERTIFIED[/]"
     failed = ", ".join(c.id for c in cert.failed())

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 from ..certify import certify
 from ..errors import SpecError
 from ..simulate import StudyRun, run_study
@@ -68,17 +70,35 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.json, result.to_dict())
     if not args.quiet and args.json != "-":
         render(result)
-    if not result.sound:
-        for r in result.runs:
-            for v in r.violations:
-                print(f"spikecert simulate: envelope violated: Delta = {r.delta}, initial condition "
-                      f"#{v['initial_condition']} x_p(0) = {v['x_p0']}, at t = {v['t']:.6g} by {v['excess']:.3g}",
-                      file=sys.stderr)
+    if not result.certificate.certified:
+        print("spikecert simulate: the spec is not certified (failed: "
+              + ", ".join(c.id for c in result.certificate.failed()) + "): there is no envelope to validate",
+              file=sys.stderr)
+        return 1
+    for r in result.runs:
+        label = "continuous" if r.delta is None else f"Delta = {r.delta:g}"
+        for v in r.violations:
+            print(f"spikecert simulate: envelope violated: {label}, initial condition "
+                  f"#{v['initial_condition']} x_p(0) = {v['x_p0']}, at t = {v['t']:.6g} by {v['excess']:.3g}",
+                  file=sys.stderr)
+        for v in r.dwell_violations:
+            print(f"spikecert simulate: dwell time violated: {label}, neuron {tuple(v['neuron'])}: measured "
+                  f"inter-spike time {v['measured']:.6g} s < certified {v['bound']:.6g} s", file=sys.stderr)
     return 0 if result.sound else 1
 
 
 def _num(x, fmt: str = ".4g") -> str:
     return "-" if x is None else format(x, fmt)
+
+
+def _isi(run) -> str:
+    measured = run.min_interspike_measured
+    bound = None if run.bound is None else run.bound.details.get("min_interspike_time_from_t0")
+    if measured is None:
+        return "-"
+    m = float(np.min(measured))
+    b = "-" if bound is None else f"{float(np.min(bound)):.3g}"
+    return f"{m:.3g} / {b}"
 
 
 def render(result: StudyRun, file=None) -> None:
@@ -90,9 +110,9 @@ def render(result: StudyRun, file=None) -> None:
     w0, w1 = result.window
     table = Table(title=f"spikecert simulate: {result.name}  (horizon {result.horizon:g} s, "
                         f"window [{w0:g}, {w1:g}])")
-    for col in ("Delta", "ICs", "mean spike rate [1/s]", f"mean max|x_p| [{w0:g},{w1:g}]",
+    for col in ("Delta", "ICs", "mean total spike rate [1/s]", f"mean max|x_p| [{w0:g},{w1:g}]",
                 "worst max|x_p|", "predicted ultimate", "conservatism", "envelope violations",
-                "worst margin", "wall [s]"):
+                "worst margin", "min ISI measured / certified [s]", "wall [s]"):
         table.add_column(col, justify="right")
     for r in result.runs:
         b = r.batch
@@ -100,8 +120,24 @@ def render(result: StudyRun, file=None) -> None:
                       "-" if b.continuous else f"{b.mean_spike_rate:.1f}", _num(b.mean_window_max_norm),
                       _num(b.worst_window_max_norm),
                       _num(None if r.bound is None else r.bound.ultimate_bound_xp), _num(r.conservatism, ".3g"),
-                      str(b.envelope_violations), _num(b.worst_margin, ".3g"), f"{b.wall_time_s:.2f}")
+                      str(b.envelope_violations), _num(b.worst_margin, ".3g"), _isi(r),
+                      f"{b.wall_time_s:.2f}")
     console.print(table)
-    verdict = "[bold green]SOUND[/]: no trajectory left the certified envelope" if result.sound else \
-        "[bold red]UNSOUND[/]: a trajectory left the certified envelope"
+    console.print("mean total spike rate: spikes of all neurons / horizon, averaged over initial conditions; "
+                  "conservatism: predicted ultimate bound / mean window max; worst margin: smallest "
+                  "c exp(-sigma t)|X0| + b - |x_p(t)| over all recorded instants; min ISI: the smallest "
+                  "measured inter-spike time against the certified one valid from t = 0.")
+    low = [r for r in result.runs if r.conservatism is not None and r.conservatism < 1]
+    if low:
+        names = ", ".join("continuous" if r.delta is None else f"{r.delta:g}" for r in low)
+        console.print(f"[yellow]note[/]: conservatism < 1 for {names}: the window max exceeds the ultimate "
+                      "bound, which bounds limsup |x_p| only; the transient has not decayed by the window "
+                      "(the envelope, which holds for all t, was not violated). Use a longer horizon to "
+                      "compare with the limit.")
+    if not result.certificate.certified:
+        verdict = "[bold red]NOT CERTIFIED[/]: nothing to validate"
+    elif result.sound:
+        verdict = "[bold green]SOUND[/]: no trajectory left the certified envelope or beat the dwell time"
+    else:
+        verdict = "[bold red]UNSOUND[/]: a trajectory left the certified envelope or beat the dwell time"
     console.print(f"{verdict}  ({result.wall_time_s:.2f} s)")

@@ -4,6 +4,8 @@ the certificate (THEORY sections 4 and 6).
 For every trajectory the certified envelope |x_p(t)| <= c exp(-sigma t)|X0| + b is
 checked at every recorded instant (the simulator does it in the kernel); a
 violation is reported with the initial condition, the time and the amount.  The
+measured inter-spike times are checked against the dwell-time bound valid from
+t = 0 (THEORY 3.9).  The
 conservatism of the ultimate bound is reported as predicted / measured window max.
 """
 
@@ -39,6 +41,34 @@ class RunSummary:
     conservatism: float | None  # predicted ultimate bound / mean measured window max
 
     @property
+    def min_interspike_measured(self) -> np.ndarray | None:
+        """Smallest gap between consecutive spikes of each neuron over all trajectories
+        (n_y x 2; inf where a neuron fired fewer than twice); None for the baseline."""
+        if self.batch.continuous or not self.batch.trajectories:
+            return None
+        n_y = len(self.batch.trajectories[0].spike_times)
+        out = np.full((n_y, 2), np.inf)
+        for tr in self.batch.trajectories:
+            for i in range(n_y):
+                for l in range(2):
+                    st = np.asarray(tr.spike_times[i][l])
+                    if st.size > 1:
+                        out[i, l] = min(out[i, l], float(np.min(np.diff(st))))
+        return out
+
+    @property
+    def dwell_violations(self) -> list[dict]:
+        """Neurons whose measured inter-spike time is below the certified bound valid from
+        t = 0 (THEORY 3.9; a violation is a bug, like an envelope violation)."""
+        bound = None if self.bound is None else self.bound.details.get("min_interspike_time_from_t0")
+        measured = self.min_interspike_measured
+        if bound is None or measured is None:
+            return []
+        bound = np.asarray(bound, dtype=float)
+        return [dict(neuron=[i + 1, l + 1], measured=float(measured[i, l]), bound=float(bound[i, l]))
+                for i in range(bound.shape[0]) for l in range(2) if measured[i, l] < bound[i, l]]
+
+    @property
     def violations(self) -> list[dict]:
         """Every trajectory that left the envelope: which, where, by how much."""
         out = []
@@ -65,6 +95,10 @@ class RunSummary:
             window_max_norms=[t.window_max_norm for t in b.trajectories],
             spike_rates=[t.n_spikes / b.horizon for t in b.trajectories],
             violations=self.violations,
+            min_interspike_measured=self.min_interspike_measured,
+            min_interspike_bound_from_t0=None if self.bound is None else self.bound.details.get(
+                "min_interspike_time_from_t0"),
+            dwell_violations=self.dwell_violations,
         ))
 
 
@@ -187,7 +221,7 @@ def run_study(
         x_fig = sim.figure_initial_condition if sim.figure_initial_condition is not None else ics[0]
         figure.append((delta, simulate_one(loop, x_fig, sim.x_f0, sim.x_c0, T, window, continuous=delta is None,
                                            envelope=env, options=options, n_record=4001, record_events=False)))
-    sound = all(r.batch.envelope_violations == 0 for r in runs) and all(
+    sound = all(r.batch.envelope_violations == 0 and not r.dwell_violations for r in runs) and all(
         tr.envelope is None or not tr.envelope.violated for _, tr in figure)
     return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure), sound=sound,
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),
