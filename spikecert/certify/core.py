@@ -582,7 +582,8 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
     if product < 1:
         return CheckResult(id="small_gain", title="Small-gain test", status="pass", margin=float(1 - product),
                            condition=cond, data=data,
-                           detail=f"gamma_w = {gamma:.4g}, theta_x = {theta:.4g}: 2 theta_x gamma_w = {product:.4g} < 1")
+                           detail=f"gamma_w = {gamma:.4g} (measurement -> (x_p, x_c), filter removed), "
+                                  f"theta_x = {theta:.4g}: 2 theta_x gamma_w = {product:.4g} < 1")
     status = "warn" if iss_ok else "fail"
     tail = "ISS is established by iss_lmi instead" if iss_ok else "and iss_lmi failed too"
     gtxt = (f"{gamma:.4g}" if np.isfinite(gamma) else
@@ -590,7 +591,8 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
             "inf (no verified ISS certificate for plant + controller without the filter)")
     return CheckResult(id="small_gain", title="Small-gain test", status=status,
                        margin=float(1 - product) if np.isfinite(product) else None, condition=cond, data=data,
-                       detail=f"inconclusive: gamma_w = {gtxt}, theta_x = {theta:.4g}, 2 theta_x gamma_w = "
+                       detail=f"inconclusive: gamma_w = {gtxt} (measurement -> (x_p, x_c), filter removed), "
+                              f"theta_x = {theta:.4g}, 2 theta_x gamma_w = "
                               f"{product:.4g} >= 1; {tail}")
 
 

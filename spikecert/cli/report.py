@@ -143,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
             sim_path = args.from_json[1]
             sim = _load_json(sim_path, "simulation")
             _validate_sim_json(sim, sim_path)
+            if sim.get("spec_sha256") not in (None, cert.get("spec_sha256")):
+                raise SpecError("was made from another spec than the certificate (sha256 differs)",
+                                file=sim_path, expected="the simulate JSON of the same spec")
             sources["simulation"] = sim_path
         if cert.get("spec_sha256") and study.sha256 and cert["spec_sha256"] != study.sha256:
             raise SpecError("was made from another version of the spec (sha256 differs)", file=cert_path,

@@ -130,7 +130,8 @@ class StudyRun:
                                     b=tr.envelope.envelope.b, x0_norm=tr.envelope.x0_norm,
                                     min_margin=tr.envelope.min_margin)))
         return jsonable(dict(
-            name=self.name, horizon=self.horizon, window=self.window, command=self.command,
+            name=self.name, spec_sha256=self.certificate.spec_sha256, spec_path=self.certificate.spec_path,
+            horizon=self.horizon, window=self.window, command=self.command,
             wall_time_s=self.wall_time_s, options=self.options,
             runs=[r.to_dict() for r in self.runs],
             validation=dict(sound=self.sound, worst_margin=min(margins) if margins else None,

@@ -825,7 +825,7 @@ def _emit(node: Expr, slots: Mapping[str, int], code: list[int], consts: list[fl
 # -- parsing ------------------------------------------------------------------------
 
 _CONSTRUCTS: dict[type, str] = {
-    ast.Attribute: "attribute access",
+    ast.Attribute: "attributes (x.y)",
     ast.Subscript: "subscripts",
     ast.Lambda: "lambda",
     ast.IfExp: "conditional expressions",

@@ -37,7 +37,8 @@ def check_keys(table: Mapping[str, Any], section: str, *, label: str | None = No
         if key not in allowed:
             where = label or section
             path = f"{where}.{key}" if where else str(key)
-            hint = get_close_matches(str(key), allowed, n=1)
+            lowered = {a.lower(): a for a in allowed}
+            hint = [lowered[m] for m in get_close_matches(str(key).lower(), lowered, n=1)]
             extra = f" (did you mean {hint[0]!r}?)" if hint else ""
             raise SpecError(f"is not a known key{extra}", path=path,
                             expected=f"one of {sorted(allowed)}")

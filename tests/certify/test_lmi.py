@@ -222,9 +222,7 @@ def test_search_ignores_unverified_points(monkeypatch):
                           "the SDP infeasible at every decay rate of the search (conditioning: P needs an eigenvalue "
                           "spread of about gain^2 and the diagonal balancing cannot equilibrate a triangular A), so "
                           "no certificate is found although one exists; at gain 5e3 several solves are 'optimal' "
-                          "but fail re-verification. The same failure makes small_gain report gamma_w = inf on "
-                          "examples/cart_pendulum.toml (plant + controller without the filter is Hurwitz, "
-                          "max Re eig -0.54, but every solve is inaccurate or fails re-verification)",
+                          "but fail re-verification (LTI loops use the exact peak-to-peak route instead)",
                    strict=True)
 def test_hurwitz_system_with_large_gain_is_certified():
     A = np.array([[-1.0, 1e5], [0.0, -2.0]])

@@ -180,8 +180,8 @@ def test_source_round_trip(expr: Expr, env: dict[str, float]) -> None:
 REJECTED = [
     ("__import__('os')", "call of '__import__' is not allowed"),
     ("eval('1')", "call of 'eval' is not allowed"),
-    ("().__class__", "attribute access are not allowed"),
-    ("x.y", r"attribute access are not allowed \(column 1\)"),
+    ("().__class__", r"attributes \(x.y\) are not allowed"),
+    ("x.y", r"attributes \(x.y\) are not allowed \(column 1\)"),
     ("a[0]", "subscripts"),
     ("lambda: 1", "lambda"),
     ('"s"', "str literals"),

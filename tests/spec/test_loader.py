@@ -322,8 +322,8 @@ def test_unknown_name_lists_the_allowed_ones(tmp_path):
     ("__import__('os').system('x')", "calls of anything but a function name are not allowed"),
     ("__import__('os')", "call of '__import__' is not allowed"),
     ("exec('1')", "call of 'exec' is not allowed"),
-    ("k.real", "attribute access are not allowed"),
-    ("k.__class__", "attribute access are not allowed"),
+    ("k.real", r"attributes \(x.y\) are not allowed"),
+    ("k.__class__", r"attributes \(x.y\) are not allowed"),
     ("[1][0]", "subscripts are not allowed"),
     ("(lambda: 1)()", "calls of anything but a function name"),
     ("k if k else 1", "conditional expressions are not allowed"),
@@ -340,7 +340,7 @@ def test_unsafe_or_unsupported_expressions(tmp_path, text, match):
 
 @pytest.mark.parametrize("text, match", [
     ("__import__('os').system('x')", "calls of anything but a function name are not allowed"),
-    ("eye(2).T", "attribute access are not allowed"),
+    ("eye(2).T", r"attributes \(x.y\) are not allowed"),
     ("eye(2)[0]", "subscripts are not allowed"),
     ("open('x')", "call of 'open' is not allowed"),
 ])
