@@ -345,6 +345,16 @@ class ClosedLoop:
                 raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
                                 expected=f"n_yhat = {n_yhat}")
 
+    def with_threshold(self, delta: float) -> "ClosedLoop":
+        """The same loop with every threshold set to ``delta``, keeping the amplitude
+        ratios and the initial potentials as fractions of the threshold."""
+        enc = self.encoder
+        th = np.full_like(enc.thresholds, float(delta))
+        encoder = Encoder(thresholds=th, amplitudes=th * enc.ratios,
+                          initial_potential=th * enc.initial_potential / enc.thresholds)
+        return ClosedLoop(plant=self.plant, encoder=encoder, decoder=self.decoder, controller=self.controller,
+                          noise=self.noise, disturbance=self.disturbance, name=self.name)
+
     def lower(self) -> "LoweredLoop":
         """The numeric closed loop: generic controller form, gain-absorbed decoder,
         and the target equilibrium (THEORY sections 1 and 3, check 0)."""

@@ -13,7 +13,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from .. import __version__
 from ..linalg import spectral_abscissa
-from ..model import ClosedLoop, Encoder, LoweredLoop, Study
+from ..model import ClosedLoop, LoweredLoop, Study
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .bounds import box_response, seed_constants, spike_error_bound
 from .checks import (
@@ -96,16 +96,8 @@ def certify(
     loops = list(study.loops)
     labels = list(study.deltas)
     if deltas is not None:
-        base = loops[0]
-        loops, labels = [], []
-        for d in deltas:
-            th = np.full_like(base.encoder.thresholds, float(d))
-            enc = Encoder(thresholds=th, amplitudes=th * base.encoder.ratios,
-                          initial_potential=th * base.encoder.initial_potential / base.encoder.thresholds)
-            loops.append(ClosedLoop(plant=base.plant, encoder=enc, decoder=base.decoder,
-                                    controller=base.controller, noise=base.noise,
-                                    disturbance=base.disturbance, name=base.name))
-            labels.append(float(d))
+        loops = [loops[0].with_threshold(d) for d in deltas]
+        labels = [float(d) for d in deltas]
     low = loops[0].lower()
     say("structural checks")
     checks: list[CheckResult] = [

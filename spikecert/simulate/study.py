@@ -22,7 +22,7 @@ import numpy as np
 from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
 from ..errors import SpecError
-from ..model import ClosedLoop, Encoder, Study
+from ..model import Study
 from .results import BatchResult, Envelope, Trajectory
 from .simulator import SimulationOptions, simulate_batch, simulate_one
 
@@ -141,16 +141,6 @@ class StudyRun:
         ))
 
 
-def _loop_for(study: Study, delta: float) -> ClosedLoop:
-    base = study.loops[0]
-    enc = base.encoder
-    th = np.full_like(enc.thresholds, float(delta))
-    return ClosedLoop(plant=base.plant, encoder=Encoder(thresholds=th, amplitudes=th * enc.ratios,
-                                                        initial_potential=th * enc.initial_potential / enc.thresholds),
-                      decoder=base.decoder, controller=base.controller, noise=base.noise,
-                      disturbance=base.disturbance, name=base.name)
-
-
 def run_study(
     study: Study,
     certificate: Certificate,
@@ -200,7 +190,7 @@ def run_study(
     if deltas is None:
         cases = list(zip(study.deltas, study.loops))
     else:
-        cases = [(float(d), _loop_for(study, d)) for d in deltas]
+        cases = [(float(d), study.loops[0].with_threshold(d)) for d in deltas]
     if continuous:
         cases = [(None, study.loops[0])] + cases
     options = options or SimulationOptions()
