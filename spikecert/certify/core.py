@@ -91,7 +91,8 @@ def certify(
     if isinstance(study, ClosedLoop):
         loop = study
         th = loop.encoder.thresholds
-        study = Study(name=loop.name, deltas=(float(th.flat[0]) if np.all(th == th.flat[0]) else None,),
+        label = float(th.flat[0]) if np.all(th == th.flat[0]) else tuple(map(tuple, th.tolist()))
+        study = Study(name=loop.name, deltas=(label,),
                       loops=(loop,), simulation=None)
     loops = list(study.loops)
     labels = list(study.deltas)

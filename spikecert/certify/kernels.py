@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_lyapunov
+from scipy.linalg import expm, matrix_balance, solve_continuous_lyapunov
 
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
@@ -29,23 +29,36 @@ class ExpBound:
 def exp_bound(A: np.ndarray) -> ExpBound:
     """A Lyapunov bound on ||exp(A t)|| for Hurwitz A.
 
-    With A'P + PA = -I: V = x'Px decays as V' <= -V / lambda_max(P), so
-    ||exp(At)|| <= sqrt(cond(P)) exp(-t / (2 lambda_max(P))).  For a normal A
-    (e.g. diagonal) the exact ||exp(At)|| = exp(alpha t) is used instead.
+    For a normal A (e.g. diagonal) the exact ||exp(At)|| = exp(alpha t) is used.
+    Otherwise, for a few rates sigma = f alpha (alpha = -max Re eig), solve
+    (A + sigma I)'P + P(A + sigma I) = -I: then x'Px decays at least as exp(-2 sigma t)
+    and ||exp(At)|| <= sqrt(cond P) exp(-sigma t).  The pair with the smallest
+    kappa / sigma (the bound's integral) is returned.  Shifting keeps sigma near the
+    true decay for strongly non-normal A, where the unshifted equation gives a
+    useless sigma = 1 / (2 lambda_max(P)).
     """
     n = A.shape[0]
     eig = np.linalg.eigvals(A)
-    alpha = float(np.max(eig.real))
-    if alpha >= 0:
+    alpha = -float(np.max(eig.real))
+    if alpha <= 0:
         raise ValueError("exp_bound needs a Hurwitz matrix")
     if np.linalg.norm(A @ A.T - A.T @ A) <= 1e-13 * max(1.0, np.linalg.norm(A)) ** 2:
-        return ExpBound(kappa=1.0 + 1e-12, sigma=-alpha * (1 - 1e-12))
-    P = solve_continuous_lyapunov(A.T, -np.eye(n))
-    P = (P + P.T) / 2
-    w = np.linalg.eigvalsh(P)
-    if w[0] <= 0:
-        raise ValueError("Lyapunov solution not positive definite")
-    return ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + 1e-10), sigma=float(1 / (2 * w[-1])) * (1 - 1e-10))
+        return ExpBound(kappa=1.0 + 1e-12, sigma=alpha * (1 - 1e-12))
+    best = None
+    for frac in (0.25, 0.5, 0.75):
+        sigma = frac * alpha
+        As = A + sigma * np.eye(n)
+        P = solve_continuous_lyapunov(As.T, -np.eye(n))
+        P = (P + P.T) / 2
+        w = np.linalg.eigvalsh(P)
+        if w[0] <= 0 or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0:
+            continue
+        cand = ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + 1e-10), sigma=sigma * (1 - 1e-10))
+        if best is None or cand.kappa / cand.sigma < best.kappa / best.sigma:
+            best = cand
+    if best is None:
+        raise ArithmeticError("no shifted Lyapunov equation verified for exp_bound")
+    return best
 
 
 def _grid(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, block: int = 512):
@@ -190,7 +203,10 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     # refined further (its bound is added instead): relative 1e-10 of the kernel's peak,
     # so the total added stays ~1e-10 of the integral per unit time.  Without it,
     # entries that vanish to high order at s = 0 would be bisected exponentially.
-    negligible = 1e-10 * max(float(np.max(np.abs(R @ (powers @ X)))), 1e-300)
+    # The scale is the kernel's peak on the first block, or 1e-3 ||R|| ||B|| when the
+    # kernel vanishes there (possibly identically, e.g. a controller ignoring y_hat).
+    negligible = 1e-10 * max(float(np.max(np.abs(R @ (powers @ X)))),
+                             1e-3 * float(np.linalg.norm(R, 2) * np.linalg.norm(B, 2)), 1e-300)
     for _ in range(100_000):
         Xs = powers @ X  # (block + 1, n, n_in): grid points k .. k + block
         Fs = R @ Xs
@@ -221,6 +237,14 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     return pos + extra + tail, neg + extra + tail
 
 
+def _balanced(A: np.ndarray, B: np.ndarray, C: np.ndarray):
+    """The same kernel C exp(As) B in exactly (power-of-two) diagonally balanced
+    coordinates: a strongly non-normal A of huge norm otherwise forces a tiny grid step."""
+    A = np.asarray(A, dtype=float)
+    _, (d, _perm) = matrix_balance(A, permute=False, separate=True)
+    return A * d[None, :] / d[:, None], np.asarray(B, float) / d[:, None], np.asarray(C, float) * d[None, :]
+
+
 def l1_parts(
     A: np.ndarray,
     B: np.ndarray,
@@ -237,14 +261,15 @@ def l1_parts(
     if n_out == 0 or n_in == 0 or not np.any(C) or not np.any(B):
         z = np.zeros((n_out, n_in))
         return z, z.copy()
-    return _parts_exact(A, np.asarray(B, float), np.asarray(C, float), tol)
+    A, B, C = _balanced(A, B, C)
+    return _parts_exact(A, B, C, tol)
 
 
 def l1_spectral(A: np.ndarray, B: np.ndarray, C: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> float:
     """Upper bound on int_0^inf ||C exp(A s) B||_2 ds."""
     if not np.any(C) or not np.any(B):
         return 0.0
-    return float(_integrate(A, B, C, tol, spectral=True))
+    return float(_integrate(*_balanced(A, B, C), tol, spectral=True))
 
 
 def peak_bound(A: np.ndarray, B: np.ndarray, C: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:

@@ -33,17 +33,23 @@ class EnvelopeCheck:
         min over the recorded instants of c exp(-sigma t)|X0| + b - |x_p(t)|.
     t_worst
         Where ``min_margin`` occurs.
+    resolution
+        The simulator's absolute tolerance: the smallest excess counted as a violation.
     """
 
     envelope: Envelope
     x0_norm: float
     min_margin: float
     t_worst: float
+    resolution: float = 0.0
 
     @property
     def violated(self) -> bool:
-        """True when the trajectory leaves the envelope somewhere."""
-        return self.min_margin < 0.0
+        """True when the trajectory leaves the envelope by more than the simulator's
+        absolute accuracy ``resolution`` (its atol): an excess below what the
+        integrator resolves cannot be told from round-off (e.g. |x_p| ~ 1e-17 at an
+        exact equilibrium against an envelope that decays to b = 0)."""
+        return self.min_margin < -self.resolution
 
 
 @dataclass(frozen=True)

@@ -267,7 +267,8 @@ def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0
     env = None
     if setup.envelope is not None:
         env = EnvelopeCheck(envelope=setup.envelope, x0_norm=float(cfg[K.C_ENV_X0]),
-                            min_margin=float(sv.st[K.S_MARGIN]), t_worst=float(sv.st[K.S_MARGIN_T]))
+                            min_margin=float(sv.st[K.S_MARGIN]), t_worst=float(sv.st[K.S_MARGIN_T]),
+                            resolution=float(setup.options.atol))
     x_rec = out.rec_x
     return Trajectory(
         x_p0=_frozen(x_p0), spiking=bool(setup.icfg[K.I_SPIKING]), spike_times=spike_times,
@@ -363,7 +364,7 @@ def simulate_batch(
         trajectories=trajs, horizon=setup.horizon, window=setup.window, continuous=continuous,
         mean_spike_rate=float(rates.mean()), mean_window_max_norm=float(wmax.mean()),
         worst_window_max_norm=float(wmax.max()),
-        envelope_violations=sum(m < 0 for m in margins),
+        envelope_violations=sum(t.envelope.violated for t in trajs if t.envelope is not None),
         worst_margin=float(min(margins)) if margins else None,
         wall_time_s=time.perf_counter() - t_start, options=asdict(options),
     )
