@@ -382,6 +382,22 @@ def test_edge_case_spikes_at_t0_really_happen():
         assert fired[0] and (fired[1] or name.startswith("positive"))
 
 
+def test_high_gain_observer_never_beats_its_certificate():
+    """A strongly non-normal loop (observer gain ||L|| ~ 7e3 from design_observer_controller,
+    spectral abscissa -0.51): certify used to crash on it with 'kernel integral did not
+    converge' (see test_l1_parts_non_normal_kernel_converges); its bounds must be sound too."""
+    plant = Plant(A=[[1.3051062290160764, -0.47320343767125167], [0.20884167879142426, -0.12157855863681985]],
+                  B=[[0.46768852636339536], [0.38907080162161517]], C=[[-1.3730172320613987, 0.480061265047871]])
+    decoder = Decoder(A=[[-9.535185979152438]], B=[[1.183607796348421]], C=[[1.0]])
+    ctrl = design_observer_controller(plant, decoder, [-1.3457757773392232, -1.7328778697027671],
+                                      [-1.4551371887913827, -0.5103185517070015, -1.668552655969672])
+    assert np.linalg.norm(ctrl.L) > 7e3
+    loop = ClosedLoop(plant=plant, encoder=Encoder(thresholds=[[0.05, 0.05]], initial_potential=[[0.0147, 0.0343]]),
+                      decoder=decoder, controller=ctrl, noise=_signal("0.03*sin(2*t)"), disturbance=Signal.zero(0),
+                      name="high-gain observer")
+    _validate(loop, [[0.0, 0.0], [0.05, -0.02], [0.5, 0.3]], 0.0, 0.0, "high-gain observer")
+
+
 # --------------------------------------------------------------------------- y_hat_e = C_f x_fe
 
 
