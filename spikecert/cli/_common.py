@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..errors import SpecError
 
-__all__ = ["check_deltas", "check_output", "write_atomic", "write_json", "progress_reporter", "show_progress"]
+__all__ = ["check_deltas", "check_output", "check_run_options", "write_atomic", "write_json", "progress_reporter", "show_progress"]
 
 
 def check_deltas(deltas: list[float] | None) -> None:
@@ -20,6 +20,18 @@ def check_deltas(deltas: list[float] | None) -> None:
     if deltas is not None and any(not math.isfinite(d) or d <= 0 for d in deltas):
         raise SpecError("must be finite and positive", path="--delta", found=deltas,
                         expected="thresholds 0 < D < inf")
+
+
+def check_run_options(args) -> None:
+    """The simulation options shared by ``simulate`` and ``report``: --delta,
+    --workers, --horizon, --max-ics."""
+    check_deltas(args.delta)
+    if args.workers is not None and args.workers < 1:
+        raise SpecError("must be >= 1", path="--workers", found=args.workers)
+    if args.horizon is not None and not args.horizon > 0:
+        raise SpecError("must be positive", path="--horizon", found=args.horizon)
+    if args.max_ics is not None and args.max_ics < 1:
+        raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
 
 
 def check_output(target: str | Path | None, option: str) -> None:

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from ..errors import SpecError
-from ._common import check_deltas, check_output, progress_reporter, write_atomic
+from ._common import check_output, check_run_options, progress_reporter, write_atomic
 
 __all__ = ["add_parser", "run"]
 
@@ -64,13 +64,7 @@ def _validate_sim_json(sim: dict, path: str) -> None:
 
 
 def _validate_args(args: argparse.Namespace) -> None:
-    check_deltas(args.delta)
-    if args.workers is not None and args.workers < 1:
-        raise SpecError("must be >= 1", path="--workers", found=args.workers)
-    if args.max_ics is not None and args.max_ics < 1:
-        raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
-    if args.horizon is not None and not args.horizon > 0:
-        raise SpecError("must be positive", path="--horizon", found=args.horizon)
+    check_run_options(args)
     if args.from_json is not None:
         if len(args.from_json) > 2:
             raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)

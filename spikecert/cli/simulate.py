@@ -12,7 +12,7 @@ from ..certify import certify
 from ..errors import SpecError
 from ..simulate import StudyRun, run_study
 from ..spec import load_spec
-from ._common import check_deltas, check_output, progress_reporter, write_json
+from ._common import check_output, check_run_options, progress_reporter, write_json
 
 __all__ = ["add_parser", "run", "render"]
 
@@ -36,14 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def validate_args(args: argparse.Namespace) -> None:
-    check_deltas(args.delta)
+    check_run_options(args)
     check_output(getattr(args, "json", None), "--json")
-    if args.workers is not None and args.workers < 1:
-        raise SpecError("must be >= 1", path="--workers", found=args.workers)
-    if args.horizon is not None and args.horizon <= 0:
-        raise SpecError("must be positive", path="--horizon", found=args.horizon)
-    if args.max_ics is not None and args.max_ics < 1:
-        raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
 
 
 def simulate_spec(args: argparse.Namespace):
