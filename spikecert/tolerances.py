@@ -17,8 +17,9 @@ class Tolerances:
         An eigenvalue with Re >= -eig_real counts as in the closed right half-plane.
     rank_rel
         A matrix M is rank deficient when sigma_min(M) <= rank_rel * max(1, ||M||).
-    equilibrium_rel
-        Equilibrium residuals must be <= equilibrium_rel * (1 + scale of the terms).
+    equilibrium_rounding
+        Equilibrium residuals must be at rounding level: <= equilibrium_rounding * n * eps
+        * (1 + sum of the magnitudes of the terms of that row), n the loop's size.
     ratio_rel
         Amplitude/threshold ratios are equal when they agree to this relative tolerance.
     lmi_margin
@@ -39,7 +40,7 @@ class Tolerances:
 
     eig_real: float = 1e-9
     rank_rel: float = 1e-8
-    equilibrium_rel: float = 1e-9
+    equilibrium_rounding: float = 64.0
     ratio_rel: float = 1e-12
     lmi_margin: float = 1e-6
     lmi_verify: float = 1e-12

@@ -30,27 +30,60 @@ def _fmt(z: complex) -> str:
     return f"{re:.4g}" if abs(z.imag) < tiny else f"{re:.4g}{z.imag:+.4g}j"
 
 
+def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
+    """Per row of each residual, the sum of the magnitudes of the terms whose
+    floating-point sum produced it (a rounding-error analysis of check 0): the
+    residual of an exact equilibrium computed in float64 is at most a small multiple
+    of eps times this."""
+    a = np.abs
+    yhat = low.C_f @ low.x_f_eq
+    u_mag = a(low.C_c) @ a(low.x_c_eq) + a(low.D_c) @ a(yhat) + a(low.u0)
+    ctrl = a(low.A_c) @ a(low.x_c_eq) + a(low.B_c) @ a(yhat) + a(low.c0)
+    if low.G_c is not None:
+        nl = low.nonlinearity
+        ctrl = ctrl + a(low.G_c) @ (a(nl.phi_values(low.H_c @ low.x_c_eq)) + a(nl.phi0()))
+    return {
+        "plant": a(low.B_p) @ u_mag + a(low.loop.plant.psi0()),
+        "decoder": a(low.A_f) @ a(low.x_f_eq) + a(low.B_f) @ a(low.y0),
+        "controller": ctrl,
+    }
+
+
 def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
-    """Check 0: x_p = 0 with filter and controller at rest is an equilibrium."""
+    """Check 0: x_p = 0 with filter and controller at rest is an equilibrium.
+
+    A residual is accepted only at rounding level of the computation that produced it:
+    |r_i| <= equilibrium_rounding * n * eps * (1 + m_i), m_i the magnitudes of the terms
+    summed in row i (:func:`equilibrium_rounding_scale`), n the size of the loop.  A
+    real constant force is never accepted because the offsets are large: with u_0 = 1e8
+    and psi(0) = -1e8 + 0.05 the limit is about 1e-5, far below the residual 0.05.
+    """
     res = {k: float(np.max(np.abs(v))) if v.size else 0.0 for k, v in low.residuals.items()}
-    scale = 1.0 + max(float(np.max(np.abs(low.y0), initial=0)), float(np.max(np.abs(low.u_eq), initial=0)),
-                      float(np.max(np.abs(low.x_f_eq), initial=0)), float(np.max(np.abs(low.x_c_eq), initial=0)))
-    worst = max(res.values())
-    limit = tol.equilibrium_rel * scale  # Tolerances.equilibrium_rel: residual <= rel * (1 + scale)
-    ok = worst <= limit
+    scale = equilibrium_rounding_scale(low)
+    n = sum(v.size for v in low.residuals.values())
+    eps = np.finfo(float).eps
+    ratio, limits = {}, {}
+    for k, r in low.residuals.items():
+        lim = tol.equilibrium_rounding * n * eps * (1.0 + scale[k])
+        limits[k] = float(np.max(lim)) if lim.size else 0.0
+        ratio[k] = float(np.max(np.abs(r) / lim)) if r.size else 0.0
+    bad = max(ratio, key=ratio.get)
+    ok = ratio[bad] <= 1.0
+    limit = limits[bad]
     detail = (f"residuals |x_p'| = {res['plant']:.2e}, |x_f'| = {res['decoder']:.2e}, "
-              f"|x_c'| = {res['controller']:.2e} at x_p = 0 (limit {limit:.1e}); u* = "
+              f"|x_c'| = {res['controller']:.2e} at x_p = 0 (rounding-level limits "
+              + ", ".join(f"{limits[k]:.1e}" for k in ("plant", "decoder", "controller")) + "); u* = "
               + ", ".join(f"{u:.6g}" for u in low.u_eq))
     if not ok:
-        bad = max(res, key=res.get)
-        detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there "
-                  f"(limit {limit:.1e}); check the offsets y0/u0/psi(0). " + detail)
+        detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above "
+                  f"rounding level ({limit:.1e} for terms of size up to {float(np.max(scale[bad])):.3g}): a "
+                  "constant force acts at the target; check the offsets y0/u0/psi(0). " + detail)
     return CheckResult(
         id="equilibrium", title="Target is an equilibrium", status="pass" if ok else "fail",
-        margin=float(limit - worst), detail=detail,
+        margin=float(1.0 - ratio[bad]), detail=detail,
         condition="THEORY 3.0: with x_p = 0, filter and controller at their steady states and u = u_0, "
-                  "every derivative is zero",
-        data=dict(residuals=res, u_eq=low.u_eq, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq))
+                  "every derivative is zero (residuals at rounding level of their computation)",
+        data=dict(residuals=res, limits=limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq))
 
 
 def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances) -> CheckResult:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.metadata
+import math
 import platform
 import time
 from collections.abc import Callable
@@ -25,18 +26,24 @@ from .checks import (
     check_pbh,
 )
 from .kernels import l1_parts, l1_spectral, peak_bound
-from .lmi import LMIProblem, LMISearch, search_decay_rate
+from .lmi import SOLVER_DESCRIPTION, LMIProblem, LMISearch, search_decay_rate
 from .nonlinear import verify_lipschitz
 from .result import BoundEntry, Certificate, CheckResult
 from .signals import ChannelSignal, analyse_signal, response_bounds
 
-__all__ = ["certify", "CHECK_IDS"]
+__all__ = ["certify", "CHECK_IDS", "QUANTITATIVE_CHECKS"]
 
 CHECK_IDS = (
     "equilibrium", "decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "decoder_zeros",
     "plant_stabilizable", "plant_detectable", "augmented_stabilizable", "augmented_detectable",
-    "nonlinearity_lipschitz", "signal_bounds", "iss_lmi", "small_gain", "zeno_dwell_time",
+    "nonlinearity_lipschitz", "signal_bounds", "iss_lmi", "small_gain", "region_invariance", "zeno_dwell_time",
+    "bounds",
 )
+# Checks about the quantitative bounds: a failure there leaves the loop certified
+# (stable, practically ISS) but without a quantitative bound (verdict
+# ``stable_no_bounds``); every other failing check means not certified.
+QUANTITATIVE_CHECKS = frozenset({"bounds"})
+INVARIANCE_REL = 1e-9  # relative margin by which level sets must lie strictly inside a region
 
 
 @dataclass
@@ -52,7 +59,11 @@ class _Analysis:
     filtered_noise: tuple | None = None  # (limsup, sup) of C_f x_fw per component
     t_ref: float = 0.0  # where the envelope should be tight (start of the metric window)
     r0: float | None = None  # largest initial deviation |X0| of the spec's initial conditions
+    x0s: np.ndarray | None = None  # the spec's initial deviations X0 (rows), figure run included
     lti: bool = False
+    # phi_j whose Lipschitz constant is proven on a region only: j -> (lo, hi).  Every
+    # bound then holds only for trajectories that stay in it (THEORY 4; region_invariance).
+    local_regions: dict | None = None
 
 
 def certify(
@@ -120,15 +131,20 @@ def certify(
                   condition="THEORY 3.6: the augmented pair (A_cont, C_cont) is detectable (PBH)"),
     ]
     say("nonlinearity and signals")
-    checks.append(_check_lipschitz(low))
+    lipschitz = _check_lipschitz(low)
+    checks.append(lipschitz)
     noise = analyse_signal(low.loop.noise, "noise")
     dist = analyse_signal(low.loop.disturbance, "disturbance")
     checks.append(_check_signals(noise, dist))
     say("ISS Lyapunov LMI")
     sim = study.simulation
-    r0 = _max_initial_deviation(low, sim) if sim is not None else None
+    x0s = _initial_deviations(low, sim) if sim is not None else None
+    r0 = float(np.max(np.linalg.norm(x0s, axis=1))) if x0s is not None else None
+    local = {v["component"]: v["region"] for v in lipschitz.data.get("verdicts", [])
+             if v["status"] == "proven_on_region"}
     ana = _Analysis(low=low, noise=noise, dist=dist, lti=low.nonlinearity is None,
-                    t_ref=sim.window[0] if sim is not None else 0.0, r0=r0)
+                    t_ref=sim.window[0] if sim is not None else 0.0, r0=r0, x0s=x0s,
+                    local_regions=local or None)
     iss = _check_iss(ana, tol)
     checks.append(iss)
     say("small-gain test")
@@ -146,12 +162,15 @@ def certify(
                                      max_spike_rate=None, method="none",
                                      details=dict(reason="not computed: failed check(s) "
                                                   + ", ".join(c.id for c in checks if c.status == "fail"))))
+    checks.append(_check_region_invariance(ana, bounds, can_bound))
     checks.append(_check_zeno(checks, bounds))
-    certified = all(c.status != "fail" for c in checks)
+    checks.append(_check_bounds(bounds, checks))
+    certified = all(c.status != "fail" for c in checks if c.id not in QUANTITATIVE_CHECKS)
+    bounds_certified = certified and all(c.status != "fail" for c in checks if c.id in QUANTITATIVE_CHECKS)
     return Certificate(
-        name=study.name, certified=certified, checks=tuple(checks), bounds=tuple(bounds),
-        tolerances=tol.as_dict(),
-        solver=dict(sdp="cvxpy + Clarabel", lmi_margin=tol.lmi_margin,
+        name=study.name, certified=certified, bounds_certified=bounds_certified, checks=tuple(checks),
+        bounds=tuple(bounds), tolerances=tol.as_dict(),
+        solver=dict(sdp=SOLVER_DESCRIPTION, lmi_margin=tol.lmi_margin,
                     decay_rate_search="log grid (8) + golden section (5)"),
         versions=_versions(), spec_sha256=study.sha256, spec_path=study.source,
         wall_time_s=time.perf_counter() - t0,
@@ -187,11 +206,12 @@ def _augmented(low: LoweredLoop):
     return A, B, C
 
 
-def _max_initial_deviation(low: LoweredLoop, sim) -> float:
-    devs = [np.linalg.norm(low.deviation(x0, sim.x_f0, sim.x_c0)) for x0 in sim.initial_conditions]
+def _initial_deviations(low: LoweredLoop, sim) -> np.ndarray:
+    """The deviation X0 from the target of every initial condition of the spec (rows)."""
+    x0s = list(sim.initial_conditions)
     if sim.figure_initial_condition is not None:
-        devs.append(np.linalg.norm(low.deviation(sim.figure_initial_condition, sim.x_f0, sim.x_c0)))
-    return float(max(devs))
+        x0s.append(sim.figure_initial_condition)
+    return np.array([low.deviation(x0, sim.x_f0, sim.x_c0) for x0 in x0s])
 
 
 def _check_lipschitz(low: LoweredLoop) -> CheckResult:
@@ -235,6 +255,18 @@ def _check_signals(noise: list[ChannelSignal], dist: list[ChannelSignal]) -> Che
             if c.sup:
                 kind = f"{len(c.sinusoids)} sinusoid(s)" if c.sinusoids else c.source
                 desc.append(f"sup|{name}_{i}| <= {c.sup:.4g} ({kind})")
+    bad = [f"{name}_{i}" for name, chans in (("w", noise), ("d", dist)) for i, c in enumerate(chans)
+           if not math.isfinite(c.sup)]
+    if bad:
+        return CheckResult(
+            id="signal_bounds", title="Noise and disturbance bounds", status="fail", margin=None,
+            detail=(f"no finite bound on sup|s(t)| over t >= 0 for {', '.join(bad)}: the signal is unbounded, "
+                    "undefined (NaN) somewhere, or its bound could not be proven; the method needs bounded noise "
+                    "and disturbance. Declare a proven bounded signal (e.g. a sum of sinusoids) or a finite "
+                    "sup-norm bound. " + "; ".join(notes + desc)),
+            condition="THEORY 4: sup-norm bounds of known signals are proven by interval arithmetic; declared "
+                      "bounds are used only where proven",
+            data=dict(noise_sup=[c.sup for c in noise], disturbance_sup=[c.sup for c in dist]))
     return CheckResult(
         id="signal_bounds", title="Noise and disturbance bounds", status="warn" if notes else "pass",
         margin=None, detail="; ".join(notes + desc) or "no noise, no disturbance",
@@ -332,18 +364,39 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
                      details=dict(peak_route=peak["summary"]), method="LTI integrated-error (E-box) bound")
     else:
         entry = _lmi_bounds(ana, loop, tol)
-        if entry is None:
+        if entry is not None and "region_failure" in entry:
+            inv = entry["region_failure"]
             return BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
-                              max_spike_rate=None, method="ISS LMI", seed=seed,
-                              details=dict(reason=ana.v_search.failure_message() if ana.v_search else "LMI failed"))
-        entry["tight"].update(peak["tight"])
-        entry["details"]["peak_route"] = peak["summary"]
-        entry["details"]["lmi_ultimate_bound"] = entry["ult"]
-        if peak["ult"] is not None and peak["ult"] < entry["ult"]:
-            entry["ult"] = peak["ult"]
-            entry["per_component"] = peak["ult_vec"]
-            entry["method"] = ("ultimate bound: peak-to-peak E-box route with small-gain closure; "
-                               "envelope: ISS LMI")
+                              max_spike_rate=None, method="none", seed=seed, tight=peak["tight"],
+                              details=dict(reason=inv["detail"], region_invariance=inv))
+        if entry is None and ana.local_regions:
+            why = ana.v_search.failure_message() if ana.v_search else "the bound LMI could not be solved"
+            inv = dict(proven=False, detail="the Lipschitz bound holds on a region only, and without a verified "
+                                            f"bound LMI ({why}) nothing proves that trajectories stay in it")
+            return BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
+                              max_spike_rate=None, method="none", seed=seed, tight=peak["tight"],
+                              details=dict(reason=inv["detail"], region_invariance=inv))
+        if entry is None:
+            why = ana.v_search.failure_message() if ana.v_search else "the bound LMI could not be solved"
+            reason = (f"no envelope: the ISS bound LMI has no verified solution ({why})")
+            if peak["ult"] is None:
+                return BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
+                                  max_spike_rate=None, method="none", seed=seed, tight=peak["tight"],
+                                  details=dict(reason=reason + f"; no ultimate bound: {peak['summary']}",
+                                               peak_route=peak["summary"]))
+            # Keep the sound E-box ultimate bound (it needs ISS, which iss_lmi proved).
+            entry = dict(ult=peak["ult"], envelope=None, per_component=peak["ult_vec"], tight=peak["tight"],
+                         details=dict(peak_route=peak["summary"], reason=reason),
+                         method="ultimate bound: peak-to-peak E-box route with small-gain closure; no envelope")
+        else:
+            entry["tight"].update(peak["tight"])
+            entry["details"]["peak_route"] = peak["summary"]
+            entry["details"]["lmi_ultimate_bound"] = entry["ult"]
+            if peak["ult"] is not None and peak["ult"] < entry["ult"]:
+                entry["ult"] = peak["ult"]
+                entry["per_component"] = peak["ult_vec"]
+                entry["method"] = ("ultimate bound: peak-to-peak E-box route with small-gain closure; "
+                                   "envelope: ISS LMI")
     if loop is not None and "y_hat_e_bound" not in entry["tight"]:
         spike = spike_error_bound(low, loop.encoder)
         entry["tight"].update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
@@ -380,6 +433,11 @@ def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dic
     if not search.verified:
         return None
     s = search.best
+    invariance = None
+    if ana.local_regions:
+        invariance = _region_invariance(ana, search, np.array(S_all) ** 2)
+        if not invariance["proven"]:
+            return dict(region_failure=invariance)
     env = _tightest_envelope(search, w_all, ana)
     return dict(ult=float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2))),
                 envelope=env,
@@ -387,7 +445,7 @@ def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dic
                 tight=dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
                            filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all),
                 details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
-                             lmi=s.message, solves=len(search.tried)),
+                             lmi=s.message, solves=len(search.tried), region_invariance=invariance),
                 method="ISS LMI (S-procedure), prefiltered noise")
 
 
@@ -604,11 +662,185 @@ def _check_zeno(checks: list[CheckResult], bounds: list[BoundEntry]) -> CheckRes
     parts, worst = [], np.inf
     for b in rows:
         isi = np.array(b.min_interspike_time, dtype=float)
+        if np.any(np.isnan(isi)) or np.any(isi <= 0):
+            return CheckResult(id="zeno_dwell_time", title="Zeno-free with a dwell time", status="fail", margin=None,
+                               condition=cond,
+                               detail=f"Delta = {_label(b.delta)}: no positive minimum inter-spike time (the bound "
+                                      "on y is not finite): Zeno behaviour is not excluded")
         m = float(np.min(isi))
         worst = min(worst, m)
         t0 = b.details.get("min_interspike_time_from_t0")
         t0_txt = f", from t = 0: {float(np.min(t0)):.3g} s" if t0 else ""
-        parts.append(f"Delta = {b.delta}: min inter-spike time once the transient has decayed {m:.4g} s "
+        parts.append(f"Delta = {_label(b.delta)}: min inter-spike time once the transient has decayed {m:.4g} s "
                      f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
     return CheckResult(id="zeno_dwell_time", title="Zeno-free with a dwell time", status="pass", margin=worst,
                        condition=cond, detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts))
+
+
+def _check_bounds(bounds: list[BoundEntry], checks: list[CheckResult]) -> CheckResult:
+    """Every requested case has finite sound bounds: ultimate bound, envelope and, for a
+    threshold, a dwell time.  Its failure leaves the loop certified stable without a
+    quantitative bound (verdict ``stable_no_bounds``) when the assumptions hold."""
+    cond = ("THEORY 4: for every threshold and the continuous baseline, a finite predicted ultimate bound on "
+            "|x_p|, a finite envelope c exp(-sigma t)|X0| + b valid for all t and, per neuron, a positive "
+            "minimum inter-spike time")
+    failed = [c.id for c in checks if c.status == "fail" and c.id not in QUANTITATIVE_CHECKS]
+    if failed:
+        return CheckResult(id="bounds", title="Quantitative bounds", status="skip", margin=None, condition=cond,
+                           detail="not computed: the loop is not certified (failed: " + ", ".join(failed) + ")")
+    problems, worst = [], np.inf
+    for b in bounds:
+        name = "continuous baseline" if b.delta is None else f"Delta = {_label(b.delta)}"
+        missing = []
+        if b.ultimate_bound_xp is None:
+            missing.append("no ultimate bound")
+        elif not math.isfinite(b.ultimate_bound_xp):
+            missing.append(f"the ultimate bound is not finite ({b.ultimate_bound_xp})")
+        if b.envelope is None:
+            missing.append("no envelope")
+        elif not all(math.isfinite(float(b.envelope[k])) for k in ("c", "sigma", "b")) or b.envelope["sigma"] <= 0:
+            missing.append("the envelope is not finite: c = {c}, sigma = {sigma}, b = {b}".format(**b.envelope))
+        if b.delta is not None:
+            isi = np.asarray(b.min_interspike_time if b.min_interspike_time is not None else [], dtype=float)
+            if isi.size == 0:
+                missing.append("no dwell time")
+            elif not np.all(isi > 0) or np.any(np.isnan(isi)):
+                missing.append("no positive dwell time (a bound on y is not finite)")
+            else:
+                worst = min(worst, float(np.min(isi)))
+        if missing:
+            reason = b.details.get("reason")
+            problems.append(f"{name}: " + ", ".join(missing) + (f" ({reason})" if reason else ""))
+    if problems:
+        return CheckResult(
+            id="bounds", title="Quantitative bounds", status="fail", margin=None, condition=cond,
+            detail=("stable, but without a quantitative bound: " + "; ".join(problems)
+                    + ". What to try: smaller thresholds or noise (overflowing bounds), a Lipschitz region "
+                      "that covers the motion, a less aggressive design (better conditioned LMI), rescaling the "
+                      "states of the spec to comparable magnitudes"),
+            data=dict(problems=problems))
+    return CheckResult(id="bounds", title="Quantitative bounds", status="pass", margin=None, condition=cond,
+                       detail=f"finite ultimate bound, envelope and dwell time for every case ({len(bounds)})")
+
+
+def _label(delta) -> str:
+    if isinstance(delta, (int, float)):
+        return f"{delta:g}"
+    return str(delta)
+
+
+def _region_functionals(ana: _Analysis) -> list[tuple[str, np.ndarray, float, tuple[float, float]]]:
+    """The arguments of phi_j that must stay in phi_j's region: (name, row l, offset o,
+    (lo, hi)) with argument o + l X in the deviation coordinates X of Sigma_cont.
+
+    The sector term needs phi_j Lipschitz on the segment [0, H_j x_p]; with a copy in
+    the controller, the increment needs it between H_j x_p and H_c,j x_c as well.  An
+    interval region holds both segments when it holds their ends and 0."""
+    low = ana.low
+    n_p, n_f, n_c = low.A_p.shape[0], low.A_f.shape[0], low.A_c.shape[0]
+    out = []
+    for j, reg in sorted(ana.local_regions.items()):
+        row = np.concatenate([low.nonlinearity.H[j], np.zeros(n_f + n_c)])
+        out.append((f"z_{j} = (H x_p)_{j}", row, 0.0, tuple(reg)))
+        if low.H_c is not None:
+            row_c = np.concatenate([np.zeros(n_p + n_f), low.H_c[j]])
+            out.append((f"(H_c x_c)_{j} (controller copy)", row_c, float(low.H_c[j] @ low.x_c_eq), tuple(reg)))
+    return out
+
+
+def _region_invariance(ana: _Analysis, search: LMISearch, s_sq: np.ndarray) -> dict:
+    """Prove that trajectories from the certified initial set never leave the regions.
+
+    For a verified solution (P, lambda, mu) of the bound LMI, along any solution that
+    stays where the sector bounds hold, V = X'PX obeys
+    V(t) <= exp(-lambda t) V(0) + (1 - exp(-lambda t)) b_V <= max(V(0), b_V) with
+    b_V = sum_g mu_g S_g^2 / lambda.  On the ellipsoid {V <= c} an argument o + l X
+    ranges over o +- sqrt(c l P^-1 l').  Let c_max be the largest level whose
+    ellipsoid lies strictly inside every region (a level set inside the region set).
+    If b_V < c_max, a solution starting with V(0) < c_max cannot reach the boundary
+    of the region set (it would have to cross {V = c_max} first, where V can only
+    decrease), so the sector bounds, hence every bound of the certificate, hold for
+    all t.  The certified initial set is {X0 : X0'P X0 < c_max}; the spec's initial
+    conditions are checked against it.  Among the verified solutions of the search,
+    the one with the most room is used.
+    """
+    funcs = _region_functionals(ana)
+    rel = INVARIANCE_REL  # strict containment (covers rounding in the quadratic forms)
+    best = None
+    for sol in (t for t in search.tried if t.verified):
+        P = (sol.P + sol.P.T) / 2
+        Pinv = np.linalg.inv(P)
+        levels = []
+        for name, row, off, (lo, hi) in funcs:
+            room = min(off - lo, hi - off)
+            if room <= 0:
+                levels.append((0.0, name))
+                continue
+            levels.append((room ** 2 / float(row @ Pinv @ row) * (1 - rel), name))
+        c_max, limiting = min(levels, key=lambda x: x[0])
+        b_v = float(np.dot(sol.mu, s_sq) / sol.lam) * (1 + rel)
+        v0 = 0.0 if ana.x0s is None else float(np.max(np.einsum("ki,ij,kj->k", ana.x0s, P, ana.x0s)))
+        need = max(b_v, v0)
+        room_ratio = need / c_max if c_max > 0 else np.inf
+        if best is None or room_ratio < best[0]:
+            best = (room_ratio, sol, c_max, b_v, v0, limiting, P)
+    if best is None:
+        return dict(proven=False, detail="no verified bound LMI solution to prove region invariance with")
+    ratio, sol, c_max, b_v, v0, limiting, P = best
+    radius = float(np.sqrt(c_max / np.linalg.eigvalsh(P)[-1])) if c_max > 0 else 0.0
+    regions = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, _, _, (lo, hi) in funcs)
+    info = dict(level=c_max, ultimate_level=b_v, initial_level_max=v0, limiting=limiting,
+                initial_ball_radius=radius, decay_rate=sol.lam, P=P, regions=regions)
+    if c_max <= 0:
+        return dict(info, proven=False,
+                    detail=f"the region of {limiting} does not contain the target value: the sector bound "
+                           "cannot hold near the target")
+    if b_v >= c_max:
+        return dict(info, proven=False,
+                    detail=(f"the ultimate set of the Lyapunov function (V <= {b_v:.4g}) leaves the region "
+                            f"where the Lipschitz bound is proven ({limiting}: largest level inside {c_max:.4g}): "
+                            "the bounds would rely on a constant that does not hold there. Declare a larger region "
+                            "(with its constant) or reduce the thresholds and noise"))
+    if v0 >= c_max:
+        k = int(np.argmax(np.einsum("ki,ij,kj->k", ana.x0s, P, ana.x0s)))
+        return dict(info, proven=False,
+                    detail=(f"initial condition #{k} (deviation |X0| = {np.linalg.norm(ana.x0s[k]):.4g}) lies "
+                            f"outside the certified initial set X0'P X0 < {c_max:.4g} (its V(0) = {v0:.4g}): from "
+                            f"there the trajectory may leave the region ({limiting}) where the Lipschitz bound "
+                            "holds. Shrink the initial-condition grid, or declare a larger region"))
+    return dict(info, proven=True,
+                detail=(f"V = X'PX (lambda = {sol.lam:.4g}) keeps every trajectory from the certified initial set "
+                        f"X0'P X0 < {c_max:.4g} (it contains the ball |X0| < {radius:.4g}"
+                        + ("" if ana.x0s is None else f" and all {len(ana.x0s)} initial conditions of the spec, "
+                           f"max V(0) = {v0:.4g}")
+                        + f") inside {regions}; the ultimate set V <= {b_v:.4g} is inside too"))
+
+
+def _check_region_invariance(ana: _Analysis, bounds: list[BoundEntry], can_bound: bool) -> CheckResult:
+    """A Lipschitz constant proven on a region only: every bound must come with a proof
+    that the trajectories it covers stay in the region (see _region_invariance)."""
+    cond = ("THEORY 4: a Lipschitz constant proven on a region only is used only for trajectories proven to stay "
+            "in it: a sublevel set of the ISS Lyapunov function inside the region contains the ultimate set and "
+            "the initial conditions")
+    title = "Trajectories stay where the nonlinearity bound holds"
+    if not ana.local_regions:
+        return CheckResult(id="region_invariance", title=title, status="skip", margin=None, condition=cond,
+                           detail="no Lipschitz constant is local to a region (it holds on the whole line, or "
+                                  "there is no nonlinearity)")
+    if not can_bound:
+        return CheckResult(id="region_invariance", title=title, status="skip", margin=None, condition=cond,
+                           detail="not computed: the loop is not certified (an assumption fails), so no bound "
+                                  "relies on the region")
+    parts, ok, room = [], True, np.inf
+    for b in bounds:
+        inv = b.details.get("region_invariance") or dict(proven=False, detail=b.details.get("reason", "not proven"))
+        name = "continuous" if b.delta is None else f"Delta = {_label(b.delta)}"
+        ok = ok and bool(inv["proven"])
+        if inv.get("level"):
+            room = min(room, 1 - max(inv["ultimate_level"], inv["initial_level_max"]) / inv["level"])
+        parts.append(f"{name}: {inv['detail']}")
+    return CheckResult(id="region_invariance", title=title, status="pass" if ok else "fail",
+                       margin=float(room) if np.isfinite(room) else None, condition=cond,
+                       detail="; ".join(parts),
+                       data=dict(cases=[{k: v for k, v in (b.details.get("region_invariance") or {}).items()
+                                         if k != "P"} for b in bounds]))

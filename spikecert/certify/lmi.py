@@ -22,7 +22,7 @@ original.  A solve whose status is not ``optimal`` is never a pass.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cvxpy as cp
 import numpy as np
@@ -30,10 +30,23 @@ from scipy.linalg import matrix_balance
 
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["LMIProblem", "LMISolution", "LMISearch", "search_decay_rate"]
+__all__ = ["LMIProblem", "LMISolution", "LMISearch", "search_decay_rate", "SOLVER_ATTEMPTS", "SOLVER_DESCRIPTION"]
 
 EPS = np.finfo(float).eps
 REGULARISATION = 1e-4
+
+# Solver attempts, in order (cvxpy's advice on a failed solve: other settings, another
+# solver); a decay-rate search moves to the next attempt only when none of its points
+# verified.  Clarabel with its defaults; Clarabel with tighter tolerances, more
+# iterations and stronger static regularisation; SCS (first order, re-verified like
+# the others, so a loose point is refused, never accepted).
+SOLVER_ATTEMPTS: tuple[tuple[str, str, dict], ...] = (
+    ("Clarabel", cp.CLARABEL, {}),
+    ("Clarabel (tight tolerances, max_iter 400)", cp.CLARABEL,
+     dict(max_iter=400, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, static_regularization_constant=1e-7)),
+    ("SCS (eps 1e-9)", cp.SCS, dict(eps_abs=1e-9, eps_rel=1e-9, max_iters=50_000)),
+)
+SOLVER_DESCRIPTION = "cvxpy: " + ", then ".join(name for name, _, _ in SOLVER_ATTEMPTS) + " (each point re-verified)"
 
 
 @dataclass(frozen=True)
@@ -51,6 +64,7 @@ class LMISolution:
     slack: float | None = None  # rounding slack it had to beat
     output_gain: float | None = None  # ||C P^-1 C'|| (|Cx|^2 <= output_gain * V)
     p_max: float | None = None  # lambda_max(P)
+    solver: str = ""  # which attempt of SOLVER_ATTEMPTS produced it
 
     def bound_sq(self, weights) -> float:
         """output_gain * sum_g mu_g S_g^2 / lam with ``weights`` = S_g^2: the squared
@@ -158,32 +172,42 @@ class LMIProblem:
             at += w
         return (M + M.T) / 2
 
-    def solve(self, lam: float, weights=None) -> LMISolution:
-        """Solve at decay rate ``lam`` and re-verify the returned point.
+    def solve(self, lam: float, weights=None, *, attempt: int = 0) -> LMISolution:
+        """Solve at decay rate ``lam`` with solver attempt ``attempt`` of
+        :data:`SOLVER_ATTEMPTS` and re-verify the returned point.
 
         ``weights`` (one per kept input group, >= 0) weight the objective; they are
-        normalised to max 1 for conditioning (the minimiser does not change).
+        normalised to max 1 for conditioning (the minimiser does not change).  Every
+        point is re-verified the same way, whichever solver produced it.
         """
         self.lam.value = float(lam)
         if self.weights is not None:
             w = np.ones(len(self.Bs)) if weights is None else np.asarray(weights, float)
             self.weights.value = w / w.max() if w.max() > 0 else np.ones_like(w)
+        name, solver, options = SOLVER_ATTEMPTS[attempt]
+        return self._attempt(lam, name, solver, options)
+
+    def _attempt(self, lam: float, name: str, solver: str, options: dict) -> LMISolution:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the status is inspected below
-                self.problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
+                self.problem.solve(solver=solver, **options)
+        except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
             return LMISolution(lam=lam, verified=False, solver_status="solver_error",
-                               message=f"Clarabel failed: {exc}")
+                               message=f"{name} failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+                               solver=name)
         status = self.problem.status
-        if status != cp.OPTIMAL:
+        if status != cp.OPTIMAL or self.Pv.value is None:
             hint = ("the LMI is infeasible at this decay rate" if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
                     else "inaccurate solve: not accepted as a certificate")
             return LMISolution(lam=lam, verified=False, solver_status=str(status),
-                               message=f"Clarabel returned {status}: {hint}")
+                               message=f"{name} returned {status}: {hint}", solver=name)
         Ps = (self.Pv.value + self.Pv.value.T) / 2
         tau = np.maximum(self.tauv.value, 0.0) if self.tauv is not None else np.zeros(0)
         mu = np.maximum(self.muv.value, 0.0) if self.muv is not None else np.zeros(0)
+        if not (np.all(np.isfinite(Ps)) and np.all(np.isfinite(tau)) and np.all(np.isfinite(mu))):
+            return LMISolution(lam=lam, verified=False, solver_status="non_finite",
+                               message=f"{name} returned a non-finite point", solver=name)
         M = self.matrix(Ps, tau, mu, lam)
         max_eig = float(np.linalg.eigvalsh(M)[-1])
         nrm = float(np.linalg.norm(M, "fro")) + float(np.linalg.norm(self.As, "fro") * np.linalg.norm(Ps, "fro"))
@@ -196,11 +220,11 @@ class LMIProblem:
         Pinv_s = np.linalg.inv(Ps)
         out_gain = float(np.linalg.eigvalsh(self.Cs @ Pinv_s @ self.Cs.T)[-1]) * (1 + 1e-10) if self.C.size else 0.0
         p_max = float(np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10)
-        msg = ("verified: max eig of the LMI matrix %.3e <= -%.1e" % (max_eig, slack) if ok
-               else "re-verification failed: max eig of the LMI matrix %.3e > -%.1e (or P not positive definite); "
-                    "the solver's point is not a certificate" % (max_eig, slack))
+        msg = (f"verified ({name}): max eig of the LMI matrix {max_eig:.3e} <= -{slack:.1e}" if ok
+               else f"re-verification failed ({name}): max eig of the LMI matrix {max_eig:.3e} > -{slack:.1e} "
+                    "(or P not positive definite); the solver's point is not a certificate")
         return LMISolution(lam=lam, verified=bool(ok), solver_status=str(status), message=msg, P=P, tau=tau,
-                           mu=mu, max_eig=max_eig, slack=slack, output_gain=out_gain, p_max=p_max)
+                           mu=mu, max_eig=max_eig, slack=slack, output_gain=out_gain, p_max=p_max, solver=name)
 
 
 @dataclass(frozen=True)
@@ -217,8 +241,12 @@ class LMISearch:
     def failure_message(self) -> str:
         if not self.tried:
             return "no decay rate could be tried (linear part not Hurwitz)"
-        seen = sorted({s.message for s in self.tried})
-        return "; ".join(seen[:3])
+        per_solver: dict[str, list[str]] = {}
+        for s in self.tried:
+            msgs = per_solver.setdefault(s.solver, [])
+            if s.message not in msgs:
+                msgs.append(s.message)
+        return "; ".join("; ".join(sorted(m)[:2]) for m in per_solver.values())
 
 
 def search_decay_rate(problem: LMIProblem, lam_max: float, *, weights=None, n_grid: int = 8,
@@ -226,8 +254,24 @@ def search_decay_rate(problem: LMIProblem, lam_max: float, *, weights=None, n_gr
     """Minimise ``solution.bound_sq(weights)`` over lambda in (0, lam_max).
 
     A log-spaced grid followed by golden-section refinement around the best
-    verified point.  Only verified solutions count.
+    verified point.  Only verified solutions count.  When no point of the search
+    verifies, the whole search is run again with the next solver attempt of
+    :data:`SOLVER_ATTEMPTS` (other Clarabel settings, then SCS); what every attempt
+    returned is kept in ``tried``.
     """
+    tried: list[LMISolution] = []
+    for attempt in range(len(SOLVER_ATTEMPTS)):
+        search = _search_once(problem, lam_max, weights, n_grid, n_refine, attempt)
+        tried.extend(search.tried)
+        if search.verified or not search.tried:
+            return LMISearch(best=search.best, tried=tuple(tried))
+        if all(s.solver_status in ("infeasible",) for s in search.tried):
+            break  # every decay rate reported infeasible: another solver will not change that
+    return LMISearch(best=None, tried=tuple(tried))
+
+
+def _search_once(problem: LMIProblem, lam_max: float, weights, n_grid: int, n_refine: int,
+                 attempt: int) -> LMISearch:
     w = np.ones(len(problem.Bs)) if weights is None else np.asarray(weights, float)
     score = (lambda s: s.bound_sq(w)) if len(problem.Bs) else (lambda s: s.output_gain * s.p_max)
     tried: list[LMISolution] = []
@@ -236,7 +280,7 @@ def search_decay_rate(problem: LMIProblem, lam_max: float, *, weights=None, n_gr
     grid = lam_max * np.geomspace(0.01, 0.97, n_grid)
 
     def run(lam: float) -> float:
-        sol = problem.solve(lam, w)
+        sol = problem.solve(lam, w, attempt=attempt)
         tried.append(sol)
         return score(sol) if sol.verified else np.inf
 

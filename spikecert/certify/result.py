@@ -6,7 +6,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
-__all__ = ["Status", "CheckResult", "BoundEntry", "Certificate", "jsonable"]
+__all__ = ["Status", "Verdict", "VERDICT_TEXT", "CheckResult", "BoundEntry", "Certificate", "jsonable"]
 
 Status = Literal["pass", "fail", "warn", "skip"]
 
@@ -91,9 +91,30 @@ class BoundEntry:
         return jsonable(asdict(self))
 
 
+Verdict = Literal["certified", "stable_no_bounds", "not_certified"]
+
+VERDICT_TEXT: dict[str, str] = {
+    "certified": "CERTIFIED",
+    "stable_no_bounds": "STABLE, NO QUANTITATIVE BOUND",
+    "not_certified": "NOT CERTIFIED",
+}
+
+
 @dataclass(frozen=True)
 class Certificate:
-    """All checks and bounds for one spec."""
+    """All checks and bounds for one spec.
+
+    Attributes
+    ----------
+    certified
+        Every assumption of the design method holds (every check but ``bounds``
+        passes or warns): the loop is practically ISS.
+    bounds_certified
+        Every requested case (each threshold and the continuous baseline) has a
+        finite, sound ultimate bound, envelope and (for thresholds) dwell time:
+        the ``bounds`` check passes.  A certificate is a pass (:attr:`passed`) only
+        with both.
+    """
 
     name: str
     certified: bool
@@ -106,6 +127,23 @@ class Certificate:
     spec_path: str | None
     wall_time_s: float
     info: dict = field(default_factory=dict)
+    bounds_certified: bool = False
+
+    @property
+    def passed(self) -> bool:
+        """Certified with quantitative bounds: the only state that is a pass."""
+        return self.certified and self.bounds_certified
+
+    @property
+    def verdict(self) -> Verdict:
+        """``certified`` (with bounds), ``stable_no_bounds`` or ``not_certified``."""
+        if not self.certified:
+            return "not_certified"
+        return "certified" if self.bounds_certified else "stable_no_bounds"
+
+    @property
+    def verdict_text(self) -> str:
+        return VERDICT_TEXT[self.verdict]
 
     def check(self, check_id: str) -> CheckResult:
         for c in self.checks:
@@ -126,6 +164,8 @@ class Certificate:
         return jsonable({
             "name": self.name,
             "certified": self.certified,
+            "bounds_certified": self.bounds_certified,
+            "verdict": self.verdict,
             "checks": [c.to_dict() for c in self.checks],
             "bounds": [b.to_dict() for b in self.bounds],
             "tolerances": self.tolerances,

@@ -7,6 +7,7 @@ import sys
 
 from ..certify import Certificate, certify
 from ..spec import load_spec
+from . import EXIT_FAIL, EXIT_OK
 from ._common import check_deltas, check_output, progress_reporter, write_json
 
 __all__ = ["add_parser", "run", "render"]
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.json, cert.to_dict())
     if not args.quiet and args.json != "-":
         render(cert)
-    return 0 if cert.certified else 1
+    return EXIT_OK if cert.passed else EXIT_FAIL
 
 
 def _num(x) -> str:
@@ -71,7 +72,10 @@ def render(cert: Certificate, file=None) -> None:
                    _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b")), _num(isi),
                    _num(1 / isi if isi else None), _num(isi0), _num(tight), _num(b.seed.get("y_hat_e_bound")))
     console.print(bt)
-    verdict = "[bold green]CERTIFIED[/]" if cert.certified else "[bold red]NOT CERTIFIED[/]"
+    colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]
     failed = ", ".join(c.id for c in cert.failed())
-    console.print(f"{verdict}" + (f"  failed: {failed}" if failed else "")
+    console.print(f"[{colour}]{cert.verdict_text}[/]" + (f"  failed: {failed}" if failed else "")
                   + f"   ({cert.wall_time_s:.2f} s, sha256 {(cert.spec_sha256 or '')[:12]})")
+    if cert.verdict == "stable_no_bounds":
+        console.print("The loop is practically ISS (every assumption holds), but no quantitative bound could be "
+                      "certified: " + cert.check("bounds").detail, markup=False)

@@ -50,12 +50,15 @@ def test_equilibrium_pass_for_consistent_offsets(make_loop):
     assert res.status == "pass"
     np.testing.assert_allclose(low.x_f_eq, [2.0], rtol=1e-14)
     np.testing.assert_allclose(low.u_eq, [0.0], atol=1e-14)
-    limit = TOL.equilibrium_rel * (1 + 2.0)
-    assert res.margin == pytest.approx(limit, rel=1e-6)
+    # Rounding-level limit: 64 * n * eps * (1 + |D_c||y_hat*| + |u0|) with n = 2 states.
+    limit = TOL.equilibrium_rounding * 2 * np.finfo(float).eps * (1 + 2.0 + 2.0)
+    assert res.data["limits"]["plant"] == pytest.approx(limit, rel=1e-12)
+    assert res.margin == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("du, status", [(0.0, "pass"), (1e-9, "pass"), (2.9e-9, "pass"), (3.1e-9, "fail"),
-                                         (1e-7, "fail"), (0.5, "fail")])
+# The limit here is 64 * 2 * eps * 5 = 1.42e-13: a residual of 1e-9 is a real constant force.
+@pytest.mark.parametrize("du, status", [(0.0, "pass"), (1e-14, "pass"), (1.3e-13, "pass"), (1.6e-13, "fail"),
+                                         (1e-9, "fail"), (1e-7, "fail"), (0.5, "fail")])
 def test_equilibrium_near_tolerance(make_loop, du, status):
     low = make_loop([[-1.0]], [[1.0]], [[1.0]], [[-10.0]], [[10.0]], [[1.0]], D_c=[[-1.0]], u0=[2.0 + du],
                     y0=[2.0]).lower()

@@ -205,7 +205,7 @@ def test_search_ignores_unverified_points(monkeypatch):
 
     def tamper(lmi):
         calls["n"] += 1
-        if calls["n"] % 2:  # every other solve is corrupted
+        if calls["n"] % 2 and lmi.muv.value is not None:  # every other solve is corrupted
             lmi.muv.value = 0.1 * lmi.muv.value
 
     monkeypatch.setattr(prob, "problem", _Tampered(prob, tamper))
