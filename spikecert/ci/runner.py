@@ -191,12 +191,17 @@ def check_spec(
     reasons = []
     if not cert.certified:
         reasons.append("not certified: " + ", ".join(c.id for c in cert.failed()))
+    elif not cert.bounds_certified:
+        reasons.append("stable, but no quantitative bound (bounds: see its detail)")
     if comparison is not None and comparison.regressed:
         keys = [c.key for c in comparison.by_verdict("regressed")]
         more = f" and {len(keys) - 3} more" if len(keys) > 3 else ""
         reasons.append("regressed: " + ", ".join(keys[:3]) + more)
     if validation is not None and validation.status == "fail":
         reasons.append("validation failed: " + ", ".join(e.delta for e in validation.entries if e.status == "fail"))
+    elif validation is not None and validation.status == "skip" and cert.passed:
+        reasons.append("not validated: " + ", ".join(f"{e.delta} ({e.detail})" for e in validation.entries
+                                                     if e.status == "skip"))
     return SpecOutcome(path=path, name=name, status="fail" if reasons else "pass", certificate=cert,
                        comparison=comparison, validation=validation, wall_time_s=time.perf_counter() - t0,
                        reasons=tuple(reasons))

@@ -169,6 +169,8 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
             status = "pass"
         entries.append(ThresholdValidation(label, status, len(ics), int(res.envelope_violations), worst, detail))
     statuses = {e.status for e in entries}
-    overall: VStatus = "fail" if "fail" in statuses else ("pass" if "pass" in statuses else "skip")
+    # A case that could not be simulated against an envelope leaves the spec unvalidated:
+    # "pass" only when every case was checked against its envelope.
+    overall: VStatus = "fail" if "fail" in statuses else ("skip" if "skip" in statuses or not entries else "pass")
     return Validation(status=overall, horizon=float(horizon), entries=tuple(entries),
                       wall_time_s=time.perf_counter() - t0)

@@ -160,9 +160,12 @@ def run(args: argparse.Namespace) -> int:
     text = render_report(data)
     write_atomic(args.output, text)
     if not args.quiet:
-        verdict = "certified" if data.certified else "NOT certified"
-        if data.sound is not None:
-            verdict += ", sound" if data.sound else ", UNSOUND (envelope violated)"
+        verdict = ("NOT certified" if not data.certified else
+                   "stable, NO quantitative bound" if not data.bounds_certified else "certified")
+        status = data.validation_status
+        if status is not None and data.bounds_certified:
+            verdict += {"sound": ", sound", "unvalidated": ", NOT validated (no envelope for some case)"}.get(
+                status, ", UNSOUND (envelope violated)")
         print(f"spikecert report: {verdict}; wrote {args.output} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
               f"{time.perf_counter() - t_start:.1f} s)")
     return 0 if data.ok else 1

@@ -148,21 +148,51 @@ class ReportData:
         return bool(self.certificate.get("certified"))
 
     @property
-    def sound(self) -> bool | None:
-        """True/False from the simulation's validation, None when not simulated."""
+    def bounds_certified(self) -> bool:
+        """Every case has a finite ultimate bound and envelope (the certificate's field;
+        derived from its bound entries for older JSON)."""
+        if "bounds_certified" in self.certificate:
+            return bool(self.certificate["bounds_certified"])
+        bounds = self.certificate.get("bounds") or []
+        return self.certified and bool(bounds) and all(
+            b.get("envelope") and b.get("ultimate_bound_xp") is not None for b in bounds)
+
+    @property
+    def unenveloped(self) -> list[str]:
+        """Labels of the cases that have no certified envelope."""
+        return [P.delta_label(b.get("delta")) for b in self.certificate.get("bounds") or [] if not b.get("envelope")]
+
+    @property
+    def validation_status(self) -> str | None:
+        """'sound', 'unsound' or 'unvalidated' from the simulation; None when not simulated.
+        'sound' needs an envelope for every simulated case: no envelope, no verdict."""
         if self.simulation is None:
             return None
         val = self.simulation.get("validation") or {}
-        sound = val.get("sound", self.simulation.get("sound"))
-        if sound is None:
+        status = val.get("status")
+        if status is None:
             runs = self.simulation.get("runs") or []
-            sound = all(int(r.get("envelope_violations") or 0) == 0 for r in runs)
-        return bool(sound)
+            if any(int(r.get("envelope_violations") or 0) for r in runs) or val.get("sound") is False and any(
+                    r.get("envelope") for r in runs):
+                status = "unsound"
+            elif any(not r.get("envelope") for r in runs) or self.unenveloped:
+                status = "unvalidated"
+            else:
+                status = "sound" if val.get("sound", self.simulation.get("sound", True)) else "unsound"
+        return str(status)
+
+    @property
+    def sound(self) -> bool | None:
+        """True only when every simulated case was checked against its envelope and none
+        was left; None when not simulated."""
+        status = self.validation_status
+        return None if status is None else status == "sound"
 
     @property
     def ok(self) -> bool:
-        """Certified, and sound wherever it was simulated (the CLI's exit 0)."""
-        return self.certified and self.sound is not False and self.simulation_error is None
+        """Certified with bounds, and sound wherever it was simulated (the CLI's exit 0)."""
+        return (self.certified and self.bounds_certified and self.validation_status in (None, "sound")
+                and self.simulation_error is None)
 
 
 def _enrich(sim: dict, study_run: Any) -> dict:
@@ -404,9 +434,13 @@ def _validation(sim: dict | None, cert: dict, spec: dict) -> dict | None:
     if series:
         n_max = max(v.size for _, v in series)
         per_ic = [[k] + [fmt(v[k]) if k < v.size else "—" for _, v in series] for k in range(n_max)]
-    sound = val.get("sound", sim.get("sound"))
+    status = val.get("status")
+    sound = val.get("sound", sim.get("sound")) if status is None else status == "sound"
     if sound is None:
-        sound = viol == 0
+        sound = viol == 0 and all(r.get("envelope") for r in sim.get("runs", []))
+    no_env = [P.delta_label(r.get("delta")) for r in sim.get("runs", []) if not r.get("envelope")]
+    if status is None:
+        status = "sound" if sound else ("unvalidated" if viol == 0 and no_env else "unsound")
     spec_sim = spec.get("simulation") or {}
     n_spec, n_run = spec_sim.get("n_initial_conditions"), max((r["n"] for r in rows), default=0)
     notes = []
@@ -416,6 +450,7 @@ def _validation(sim: dict | None, cert: dict, spec: dict) -> dict | None:
     if h_spec and h_run and abs(h_spec - h_run) > 1e-12 * h_spec:
         notes.append(f"Horizon {h_run:g} s instead of {h_spec:g} s as in the spec (--horizon).")
     return dict(rows=rows, total=total, violations=viol, worst_margin=fmt(worst_margin), sound=bool(sound),
+                status=status, no_envelope=no_env,
                 per_ic_header=[lab for lab, _ in series], per_ic=per_ic, violation_rows=violations[:200],
                 n_violation_rows=len(violations), wall=fmt(sim.get("wall_time_s"), 3), horizon=sim.get("horizon"),
                 window=sim.get("window"), notes=notes)
@@ -428,7 +463,9 @@ def _plots(data: ReportData) -> list[dict]:
         ("norms", "|x_p(t)| against the certified envelope",
          "One run from the spec's figure initial condition per threshold, and the continuous baseline. "
          "Solid: measured |x_p(t)|; dashed: certified envelope c·exp(−σt)|X0| + b; dotted: predicted ultimate "
-         "bound. Log scale; the measured curve must stay below the dashed one.",
+         "bound. Log scale; the measured curve must stay below the dashed one."
+         + (f" No envelope is drawn for {', '.join(data.unenveloped)}: none was certified." if data.unenveloped
+            else ""),
          lambda: P.norm_plot(sim, cert)),
         ("raster", "Spike raster" + (f", {P.delta_label(raster_delta)}, figure initial condition"
                                      if raster_delta is not None else ""),
@@ -483,13 +520,20 @@ def _context(data: ReportData) -> dict:
     if not data.certified:
         verdict_class, verdict = "bad", "NOT CERTIFIED"
         sub = f"{len(failed)} check(s) failed (listed below and first in the certificate table)"
+    elif not data.bounds_certified:
+        verdict_class, verdict = "bad", "STABLE, NO QUANTITATIVE BOUND"
+        sub = ("every assumption holds, but no envelope or ultimate bound was certified for "
+               + (", ".join(data.unenveloped) or "some case") + ": nothing to validate a simulation against")
     elif data.simulation_error:
         verdict_class, verdict = "bad", "CERTIFIED, BUT THE SIMULATION STOPPED"
         sub = data.simulation_error
     elif data.sound is None:
         verdict_class, verdict, sub = "ok", "CERTIFIED", "not validated by simulation (--no-simulate)"
-    elif data.certified and data.sound:
+    elif data.validation_status == "sound":
         verdict_class, verdict, sub = "ok", "CERTIFIED", "and the simulation agrees: no envelope violation"
+    elif data.validation_status == "unvalidated":
+        verdict_class, verdict = "bad", "CERTIFIED, NOT VALIDATED"
+        sub = "some simulated case has no certified envelope to check against"
     else:
         verdict_class, verdict = "bad", "CERTIFIED, BUT THE SIMULATION VIOLATES IT"
         sub = f"{validation['violations']} trajectory(ies) leave the certified envelope: the bound is unsound"

@@ -235,3 +235,35 @@ def test_zero_lipschitz_channel_is_certified():
     search = search_decay_rate(prob, 2.0)
     assert search.verified
     assert np.sqrt(search.best.bound_sq(np.ones(1))) == pytest.approx(1.0, rel=1e-3)
+
+
+def test_failed_search_is_retried_with_other_solver_settings(monkeypatch):
+    """Clarabel's 'Solver failed' on every point: the search is run again with the next
+    attempt of SOLVER_ATTEMPTS, whose points are re-verified like any other."""
+    prob = _stable_problem()
+    real = prob.problem
+
+    class FirstAttemptFails:
+        def solve(self, **kwargs):
+            if not kwargs:  # the default Clarabel attempt passes no options
+                raise cp.error.SolverError("Solver 'CLARABEL' failed. Try another solver")
+            return real.solve(**kwargs)
+
+        @property
+        def status(self):
+            return real.status
+
+    monkeypatch.setattr(prob, "problem", FirstAttemptFails())
+    search = search_decay_rate(prob, 2.0)
+    assert search.verified
+    assert search.best.solver.startswith("Clarabel (tight")
+    assert any(s.solver_status == "solver_error" and s.solver == "Clarabel" for s in search.tried)
+
+
+def test_every_attempt_failing_is_not_a_certificate(monkeypatch):
+    prob = _stable_problem()
+    monkeypatch.setattr(prob, "problem", _Tampered(prob, lambda lmi: None, error=True))
+    search = search_decay_rate(prob, 2.0)
+    assert not search.verified
+    msg = search.failure_message()
+    assert "Clarabel failed" in msg and "SCS" in msg

@@ -71,8 +71,8 @@ def test_passing_design(pytester):
     write_spec(pytester.path / "designs" / "loop.spikecert.toml")
     pytester.makeconftest(COUNTING_CONFTEST)
     result = pytester.runpytest("designs", "-rs")
-    # 14 checks: 1 skip (no nonlinearity), the rest pass (small_gain passes with a warning)
-    result.assert_outcomes(passed=len(CHECK_IDS) - 1, skipped=1, warnings=1)
+    # 2 skips (no nonlinearity, hence no region to stay in), the rest pass (small_gain with a warning)
+    result.assert_outcomes(passed=len(CHECK_IDS) - 2, skipped=2, warnings=1)
     result.stdout.fnmatch_lines([
         "*SpikecertCheckWarning: small_gain: inconclusive*",
         "*- spikecert -*",
