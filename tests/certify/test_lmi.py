@@ -245,7 +245,7 @@ def test_failed_search_is_retried_with_other_solver_settings(monkeypatch):
 
     class FirstAttemptFails:
         def solve(self, **kwargs):
-            if not kwargs:  # the default Clarabel attempt passes no options
+            if set(kwargs) == {"solver"}:  # the default Clarabel attempt passes no options
                 raise cp.error.SolverError("Solver 'CLARABEL' failed. Try another solver")
             return real.solve(**kwargs)
 
