@@ -2,6 +2,7 @@
 
 Exit codes (:func:`exit_code`), in order of precedence:
 
+* 4: spikecert itself failed on some spec (an internal error: a bug to report);
 * 2: some spec could not be checked (bad input: unreadable or invalid spec, or an
   error while certifying), whatever the other specs did;
 * 1: every spec was checked, and some spec is not certified, regressed against its
@@ -66,6 +67,7 @@ class SpecOutcome:
     validation: Validation | None = None
     wall_time_s: float = 0.0
     reasons: tuple[str, ...] = field(default_factory=tuple)
+    internal: bool = False  # the error is a bug in spikecert, not in the input (exit 4)
 
     @property
     def failed_checks(self) -> list[str]:
@@ -187,7 +189,7 @@ def check_spec(
                    "this is a bug in spikecert, please report it with the spec)")
         return SpecOutcome(path=path, name=name, status="error", certificate=cert, error=message,
                            error_type=type(exc).__name__, wall_time_s=time.perf_counter() - t0,
-                           reasons=(message,))
+                           reasons=(message,), internal=True)
     reasons = []
     if not cert.certified:
         reasons.append("not certified: " + ", ".join(c.id for c in cert.failed()))
@@ -208,7 +210,10 @@ def check_spec(
 
 
 def exit_code(outcomes: Sequence[SpecOutcome]) -> int:
-    """2 if any spec errored, else 1 if any failed, else 0 (see the module notes)."""
+    """4 if spikecert itself failed on a spec (a bug), else 2 if any spec errored, else 1
+    if any failed, else 0 (see the module notes)."""
+    if any(o.internal for o in outcomes):
+        return 4
     statuses = {o.status for o in outcomes}
     if "error" in statuses:
         return 2

@@ -98,7 +98,7 @@ def test_internal_error_is_reported_per_spec(cli, failing_spec, broken_spec, mon
 
     monkeypatch.setattr(runner, "certify", boom)
     r = cli("check", failing_spec)
-    assert r.code == 2
+    assert r.code == 4  # a bug in spikecert has its own exit code, above bad input (2)
     line = _line(r.out, "ERROR", "unstable_poles")
     assert "internal error ZeroDivisionError: synthetic" in line and "bug in spikecert" in line
 

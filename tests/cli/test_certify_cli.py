@@ -317,3 +317,19 @@ def test_non_finite_or_non_positive_delta_exits_2(cli, value):
     spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
     res = cli("certify", spec, f"--delta={value}")
     assert res.code == 2 and "--delta" in res.err and "finite and positive" in res.err
+
+
+def test_internal_error_is_one_line_and_exit_4(cli, cart_spec, monkeypatch):
+    """A bug (an exception that is not a SpikecertError) never shows a traceback."""
+    import spikecert.cli.certify as cmd
+
+    def boom(*args, **kwargs):
+        raise ArithmeticError("synthetic failure")
+
+    monkeypatch.setattr(cmd, "certify", boom)
+    monkeypatch.delenv("SPIKECERT_TRACEBACK", raising=False)
+    res = cli("certify", cart_spec)
+    assert res.code == 4
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1 and "internal error (ArithmeticError: synthetic failure)" in lines[0]
+    assert "bug in spikecert" in lines[0] and str(cart_spec) in lines[0] and "Traceback" not in res.err
