@@ -762,28 +762,26 @@ def _region_invariance(ana: _Analysis, search: LMISearch, s_sq: np.ndarray) -> d
     decrease), so the sector bounds, hence every bound of the certificate, hold for
     all t.  The certified initial set is {X0 : X0'P X0 < c_max}; the spec's initial
     conditions are checked against it.  Among the verified solutions of the search,
-    the one with the most room is used.
+    the one with the most room is used; when none has room enough, the same
+    dissipation LMI is solved for room instead (:meth:`LMIProblem.invariance`) at up to
+    six decay rates the search verified.
     """
     funcs = _region_functionals(ana)
     rel = INVARIANCE_REL  # strict containment (covers rounding in the quadratic forms)
-    best = None
-    for sol in (t for t in search.tried if t.verified):
-        P = (sol.P + sol.P.T) / 2
-        Pinv = np.linalg.inv(P)
-        levels = []
-        for name, row, off, (lo, hi) in funcs:
-            room = min(off - lo, hi - off)
-            if room <= 0:
-                levels.append((0.0, name))
-                continue
-            levels.append((room ** 2 / float(row @ Pinv @ row) * (1 - rel), name))
-        c_max, limiting = min(levels, key=lambda x: x[0])
-        b_v = float(np.dot(sol.mu, s_sq) / sol.lam) * (1 + rel)
-        v0 = 0.0 if ana.x0s is None else float(np.max(np.einsum("ki,ij,kj->k", ana.x0s, P, ana.x0s)))
-        need = max(b_v, v0)
-        room_ratio = need / c_max if c_max > 0 else np.inf
-        if best is None or room_ratio < best[0]:
-            best = (room_ratio, sol, c_max, b_v, v0, limiting, P)
+    candidates = [t for t in search.tried if t.verified]
+    best = _best_invariance(candidates, funcs, s_sq, ana.x0s, rel)
+    if best is not None and best[0] >= 1:
+        # The solutions chosen for tight bounds do not show it: solve the same dissipation
+        # LMI for the largest room instead, at the decay rates the search verified.
+        rooms = [min(off - lo, hi - off) * (1 - rel) for _, _, off, (lo, hi) in funcs]
+        if min(rooms) > 0:
+            problem = ana.lmi_problem
+            lams = sorted({float(t.lam) for t in candidates})
+            picks = [lams[int(k)] for k in np.unique(np.linspace(0, len(lams) - 1, min(6, len(lams))).round())]
+            extra = [problem.invariance(lam, s_sq, ana.x0s, [f[1] for f in funcs], rooms) for lam in picks]
+            found = _best_invariance([e for e in extra if e.verified], funcs, s_sq, ana.x0s, rel)
+            if found is not None and found[0] < best[0]:
+                best = found
     if best is None:
         return dict(proven=False, detail="no verified bound LMI solution to prove region invariance with")
     ratio, sol, c_max, b_v, v0, limiting, P = best
@@ -814,6 +812,27 @@ def _region_invariance(ana: _Analysis, search: LMISearch, s_sq: np.ndarray) -> d
                         + ("" if ana.x0s is None else f" and all {len(ana.x0s)} initial conditions of the spec, "
                            f"max V(0) = {v0:.4g}")
                         + f") inside {regions}; the ultimate set V <= {b_v:.4g} is inside too"))
+
+
+def _best_invariance(solutions, funcs, s_sq: np.ndarray, x0s: np.ndarray | None, rel: float):
+    """Among verified solutions, the one whose largest level set inside the regions
+    has the most room for the ultimate set and the initial states (see
+    _region_invariance); ``(need / c_max, sol, c_max, b_V, max V(0), limiting, P)``."""
+    best = None
+    for sol in solutions:
+        P = (sol.P + sol.P.T) / 2
+        Pinv = np.linalg.inv(P)
+        levels = []
+        for name, row, off, (lo, hi) in funcs:
+            room = min(off - lo, hi - off)
+            levels.append((0.0 if room <= 0 else room ** 2 / float(row @ Pinv @ row) * (1 - rel), name))
+        c_max, limiting = min(levels, key=lambda x: x[0])
+        b_v = float(np.dot(sol.mu, s_sq) / sol.lam) * (1 + rel)
+        v0 = 0.0 if x0s is None else float(np.max(np.einsum("ki,ij,kj->k", x0s, P, x0s))) * (1 + rel)
+        ratio = max(b_v, v0) / c_max if c_max > 0 else np.inf
+        if best is None or ratio < best[0]:
+            best = (ratio, sol, c_max, b_v, v0, limiting, P)
+    return best
 
 
 def _check_region_invariance(ana: _Analysis, bounds: list[BoundEntry], can_bound: bool) -> CheckResult:

@@ -143,7 +143,8 @@ class LMIProblem:
         self.dim = M.shape[0]
         Ms = (M + M.T) / 2
         self.tv = cp.Variable(nonneg=True)
-        cons = [Ms << -self.tol.lmi_margin * np.eye(self.dim),
+        self._dissipation = Ms << -self.tol.lmi_margin * np.eye(self.dim)
+        cons = [self._dissipation,
                 P >> self.Cs.T @ self.Cs + self.tol.lmi_margin * np.eye(n),
                 P << self.tv * np.eye(n)]
         # A small weight on lambda_max(P) keeps the optimal set bounded (directions of P
@@ -187,16 +188,46 @@ class LMIProblem:
         name, solver, options = SOLVER_ATTEMPTS[attempt]
         return self._attempt(lam, name, solver, options)
 
-    def _attempt(self, lam: float, name: str, solver: str, options: dict) -> LMISolution:
+    def invariance(self, lam: float, s_sq, x0s, rows, rooms, *, attempt: int = 0) -> LMISolution:
+        """A solution of the same dissipation LMI chosen for region invariance.
+
+        With Q = P / c (the LMI is homogeneous in (P, tau, mu)), the level set
+        {X'QX <= 1} holds every initial state and the ultimate set, and lies in every
+        region, when X0'Q X0 <= s, sum_g mu_g S_g^2 / lambda <= s (s < 1) and
+        l Q^-1 l' <= room^2, i.e. [[Q, l'], [l, room^2]] >= 0 (Schur complement), for
+        each argument l X of a phi_j with room the distance from its value at the
+        target to the nearer end of the region.  s is minimised.  The returned point
+        is re-verified like any other; callers re-check the containment in float64.
+        """
+        d = self.scale
+        n = self.n
+        Q = self.Pv
+        sv = cp.Variable()
+        cons = [self._dissipation, Q >> self.tol.lmi_margin * np.eye(n)]
+        for x0 in np.atleast_2d(np.asarray(x0s, float)) if x0s is not None else []:
+            xs = x0 / d
+            cons.append(xs @ Q @ xs <= sv)
+        if self.muv is not None:
+            cons.append(self.muv @ (np.asarray(s_sq, float) / lam) <= sv)
+        for row, room in zip(rows, rooms):
+            ls = (np.asarray(row, float) * d).reshape(1, -1)
+            cons.append(cp.bmat([[Q, ls.T], [ls, np.array([[room ** 2]])]]) >> 0)
+        problem = cp.Problem(cp.Minimize(sv), cons)
+        self.lam.value = float(lam)
+        name, solver, options = SOLVER_ATTEMPTS[attempt]
+        return self._attempt(lam, name, solver, options, problem=problem)
+
+    def _attempt(self, lam: float, name: str, solver: str, options: dict, problem=None) -> LMISolution:
+        problem = self.problem if problem is None else problem
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the status is inspected below
-                self.problem.solve(solver=solver, **options)
+                problem.solve(solver=solver, **options)
         except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
             return LMISolution(lam=lam, verified=False, solver_status="solver_error",
                                message=f"{name} failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
                                solver=name)
-        status = self.problem.status
+        status = problem.status
         if status != cp.OPTIMAL or self.Pv.value is None:
             hint = ("the LMI is infeasible at this decay rate" if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
                     else "inaccurate solve: not accepted as a certificate")

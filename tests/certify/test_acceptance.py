@@ -137,8 +137,9 @@ def test_cubic_from_its_refused_initial_condition_really_escapes(tmp_path):
         assert not np.all(np.isfinite(tr.x_p_norm)) or tr.x_p_norm.max() > 1e6
 
 
-def test_local_lipschitz_certified_set_is_stated_and_holds_from_its_worst_state(tmp_path):
-    study = load_spec(_pendulum(tmp_path))
+@pytest.mark.parametrize("half_width", [0.25, 0.5])  # 0.5 needs the LMI solved for room (LMIProblem.invariance)
+def test_local_lipschitz_certified_set_is_stated_and_holds_from_its_worst_state(tmp_path, half_width):
+    study = load_spec(_pendulum(tmp_path, lo=-half_width, hi=half_width))
     cert = certify(study)
     assert cert.passed, [c.detail for c in cert.failed()]
     check = cert.check("region_invariance")
