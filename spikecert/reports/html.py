@@ -59,6 +59,12 @@ PLAIN_REASONS = {
     "small_gain": "The small-gain test fails: the loop gain through the filter mismatch is at least 1.",
     "zeno_dwell_time": "No lower bound on the time between spikes could be established (Zeno behaviour, "
                        "infinitely many spikes in finite time, is not excluded).",
+    "region_invariance": "The nonlinearity's bound is proven only on a region, and it could not be shown that "
+                         "the trajectories stay in it (from the spec's initial conditions, or in steady state): "
+                         "outside the region the bound, and every number built on it, may be false.",
+    "bounds": "The loop is stable, but no quantitative bound could be certified for some case (no envelope, "
+              "or a bound that is not finite): there is nothing to size thresholds with or to check a "
+              "simulation against.",
 }
 
 _SPEC_TEXT_LIMIT = 200_000
