@@ -139,7 +139,8 @@ def certify(
     say("ISS Lyapunov LMI")
     sim = study.simulation
     x0s = _initial_deviations(low, sim) if sim is not None else None
-    r0 = float(np.max(np.linalg.norm(x0s, axis=1))) if x0s is not None else None
+    # One norm per vector, exactly as the simulator computes |X0| (a row-wise norm can differ by an ulp).
+    r0 = float(max(np.linalg.norm(x) for x in x0s)) if x0s is not None else None
     local = {v["component"]: v["region"] for v in lipschitz.data.get("verdicts", [])
              if v["status"] == "proven_on_region"}
     ana = _Analysis(low=low, noise=noise, dist=dist, lti=low.nonlinearity is None,
