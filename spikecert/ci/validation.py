@@ -98,14 +98,6 @@ def _pick_initial(study: Study, n: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     return ics[order], np.asarray(sim.x_f0, float), np.asarray(sim.x_c0, float)
 
 
-def _label(delta) -> str:
-    if delta is None:
-        return "continuous"
-    if isinstance(delta, (int, float)):
-        return f"Delta = {float(delta):.6g}"
-    return f"Delta = {delta}"
-
-
 def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDATE_INITIAL,
              horizon: float = DEFAULT_VALIDATE_HORIZON) -> Validation:
     """Simulate a few initial conditions per threshold and test the certified envelopes.
@@ -130,7 +122,10 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     A :class:`~spikecert.errors.SimulationError` (Zeno guard, non-finite state) fails the
     threshold it occurred at, with the simulator's message.
     """
-    from ..simulate import simulate_batch
+    from dataclasses import replace
+
+    from ..simulate import SimulationOptions, simulate_batch
+    from ..simulate.cases import MissingBoundError, case_label, certified_dwell_time, find_bound, guard_rate
 
     t0 = time.perf_counter()
     if study.simulation is not None:
@@ -139,10 +134,10 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     cases = [(None, study.loops[0], True)] + [(d, loop, False) for d, loop in zip(study.deltas, study.loops)]
     entries = []
     for delta, loop, continuous in cases:
-        label = _label(delta)
+        label = case_label(delta)
         try:
-            bound = cert.bound(delta)
-        except KeyError:
+            bound = find_bound(cert, delta, None if continuous else loop.encoder.thresholds)
+        except MissingBoundError:
             entries.append(ThresholdValidation(label, "skip", 0, 0, None, "not in the certificate"))
             continue
         env = bound.envelope or {}
@@ -153,9 +148,14 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
         kwargs = {}
         if x_f0.size:
             kwargs = {"x_f0": x_f0, "x_c0": x_c0}
+        # The Zeno guard never below the certified rate (a certified loop cannot trip it).
+        options = SimulationOptions()
+        if not continuous and certified_dwell_time(bound) is not None:
+            options = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound))
         try:
             res = simulate_batch(loop, ics, horizon=horizon, window=(0.0, horizon), continuous=continuous,
-                                 envelope=tuple(values), n_record=2, **kwargs)
+                                 envelope=tuple(values), n_record=2, keep=None, options=options, case=label,
+                                 **kwargs)
         except SimulationError as exc:
             entries.append(ThresholdValidation(label, "fail", len(ics), 0, None, f"simulation stopped: {exc}"))
             continue

@@ -4,6 +4,7 @@ every trajectory against the certified envelope."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import numpy as np
@@ -11,6 +12,8 @@ import numpy as np
 from ..certify import certify
 from ..errors import SpecError
 from ..simulate import StudyRun, run_study
+from ..simulate.cases import delta_text
+from . import EXIT_FAIL, EXIT_OK
 from ..spec import load_spec
 from ._common import check_output, check_run_options, progress_reporter, write_json
 
@@ -68,26 +71,33 @@ def run(args: argparse.Namespace) -> int:
         print("spikecert simulate: the spec is not certified (failed: "
               + ", ".join(c.id for c in result.certificate.failed()) + "): there is no envelope to validate",
               file=sys.stderr)
-        return 1
+        return EXIT_FAIL
     for r in result.runs:
-        label = "continuous" if r.delta is None else f"Delta = {r.delta:g}"
         for v in r.violations:
-            print(f"spikecert simulate: envelope violated: {label}, initial condition "
+            print(f"spikecert simulate: envelope violated: {r.label}, initial condition "
                   f"#{v['initial_condition']} x_p(0) = {v['x_p0']}, at t = {v['t']:.6g} by {v['excess']:.3g}",
                   file=sys.stderr)
         for v in r.dwell_violations:
-            print(f"spikecert simulate: dwell time violated: {label}, neuron {tuple(v['neuron'])}: measured "
+            print(f"spikecert simulate: dwell time violated: {r.label}, neuron {tuple(v['neuron'])}: measured "
                   f"inter-spike time {v['measured']:.6g} s < certified {v['bound']:.6g} s", file=sys.stderr)
-    return 0 if result.sound else 1
+        for _k, message in r.batch.stops:
+            print(f"spikecert simulate: dwell time violated (spiking faster than certified): {message}",
+                  file=sys.stderr)
+        if r.status == "unvalidated":
+            print(f"spikecert simulate: not validated: {r.label}: {r.reason}", file=sys.stderr)
+    for label in result.figure_violations:
+        print(f"spikecert simulate: the figure run of {label} left its envelope or beat its dwell time",
+              file=sys.stderr)
+    return EXIT_OK if result.sound else EXIT_FAIL
 
 
 def _num(x, fmt: str = ".4g") -> str:
-    return "-" if x is None else format(x, fmt)
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
 
 
 def _isi(run) -> str:
     measured = run.min_interspike_measured
-    bound = None if run.bound is None else run.bound.details.get("min_interspike_time_from_t0")
+    bound = run.dwell_bound
     if measured is None:
         return "-"
     m = float(np.min(measured))
@@ -96,8 +106,9 @@ def _isi(run) -> str:
 
 
 def render(result: StudyRun, file=None) -> None:
-    """Print the reference table (rich)."""
+    """Print the reference table (rich) and the validation verdict."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     console = Console(file=file or sys.stdout, width=150)
@@ -106,16 +117,16 @@ def render(result: StudyRun, file=None) -> None:
                         f"window [{w0:g}, {w1:g}])")
     for col in ("Delta", "ICs", "mean total spike rate [1/s]", f"mean max|x_p| [{w0:g},{w1:g}]",
                 "worst max|x_p|", "predicted ultimate", "conservatism", "envelope violations",
-                "worst margin", "min ISI measured / certified [s]", "wall [s]"):
+                "worst margin", "min ISI measured / certified [s]", "validation", "wall [s]"):
         table.add_column(col, justify="right")
     for r in result.runs:
         b = r.batch
-        table.add_row("continuous" if r.delta is None else f"{r.delta:g}", str(len(b.trajectories)),
-                      "-" if b.continuous else f"{b.mean_spike_rate:.1f}", _num(b.mean_window_max_norm),
+        table.add_row(escape(delta_text(r.delta)), str(b.n_initial_conditions),
+                      "-" if b.continuous else _num(b.mean_spike_rate, ".1f"), _num(b.mean_window_max_norm),
                       _num(b.worst_window_max_norm),
                       _num(None if r.bound is None else r.bound.ultimate_bound_xp), _num(r.conservatism, ".3g"),
-                      str(b.envelope_violations), _num(b.worst_margin, ".3g"), _isi(r),
-                      f"{b.wall_time_s:.2f}")
+                      "-" if b.envelope is None else str(b.envelope_violations), _num(b.worst_margin, ".3g"),
+                      _isi(r), r.status, f"{b.wall_time_s:.2f}")
     console.print(table)
     console.print("mean total spike rate: spikes of all neurons / horizon, averaged over initial conditions; "
                   "conservatism: predicted ultimate bound / mean window max; worst margin: smallest "
@@ -123,15 +134,19 @@ def render(result: StudyRun, file=None) -> None:
                   "measured inter-spike time against the certified one valid from t = 0.")
     low = [r for r in result.runs if r.conservatism is not None and r.conservatism < 1]
     if low:
-        names = ", ".join("continuous" if r.delta is None else f"{r.delta:g}" for r in low)
+        names = escape(", ".join(delta_text(r.delta) for r in low))
         console.print(f"[yellow]note[/]: conservatism < 1 for {names}: the window max exceeds the ultimate "
                       "bound, which bounds limsup |x_p| only; the transient has not decayed by the window "
                       "(the envelope, which holds for all t, was not violated). Use a longer horizon to "
                       "compare with the limit.")
+    status = result.status
     if not result.certificate.certified:
         verdict = "[bold red]NOT CERTIFIED[/]: nothing to validate"
-    elif result.sound:
+    elif status == "sound":
         verdict = "[bold green]SOUND[/]: no trajectory left the certified envelope or beat the dwell time"
-    else:
+    elif status == "unsound":
         verdict = "[bold red]UNSOUND[/]: a trajectory left the certified envelope or beat the dwell time"
+    else:
+        missing = escape("; ".join(f"{u['case']}: {u['reason']}" for u in result.unvalidated))
+        verdict = f"[bold yellow]UNVALIDATED[/]: nothing to check the simulation against for {missing}"
     console.print(f"{verdict}  ({result.wall_time_s:.2f} s)")

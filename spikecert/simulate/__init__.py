@@ -5,6 +5,8 @@
 :func:`warmup` compiles the numba kernels (cached across processes).
 """
 
+from .cases import MissingBoundError as MissingBoundError
+from .cases import case_label as case_label
 from .results import BatchResult as BatchResult
 from .results import Envelope as Envelope
 from .results import EnvelopeCheck as EnvelopeCheck
@@ -20,6 +22,8 @@ from .study import run_study as run_study
 
 __all__ = [
     "BatchResult",
+    "MissingBoundError",
+    "case_label",
     "Envelope",
     "EnvelopeCheck",
     "SimulationOptions",

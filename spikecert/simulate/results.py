@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -103,6 +104,11 @@ class Trajectory:
         Jump records, when requested.
     n_steps, n_rejected
         Accepted (including steps cut at a spike) and rejected integrator steps.
+    stopped
+        None when the trajectory reached the horizon; else why it stopped early (the
+        Zeno guard, when the caller asked to record such stops instead of raising).
+    t_end
+        The time reached (the horizon unless ``stopped``).
     """
 
     x_p0: np.ndarray
@@ -120,6 +126,14 @@ class Trajectory:
     events: SpikeEvents | None
     n_steps: int
     n_rejected: int
+    stopped: str | None = None
+    t_end: float | None = None
+
+    @property
+    def min_interspike(self) -> np.ndarray:
+        """Smallest gap between consecutive spikes per neuron (n_y x 2; inf below two spikes)."""
+        return np.array([[float(np.min(np.diff(st))) if len(st) > 1 else np.inf for st in chan]
+                         for chan in self.spike_times]).reshape(len(self.spike_times), 2)
 
     @property
     def n_spikes(self) -> int:
@@ -129,39 +143,155 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Many initial conditions of one loop.
+    """Many initial conditions of one loop: per-initial-condition summaries in arrays
+    (memory a few hundred bytes per initial condition, whatever the horizon), and full
+    :class:`Trajectory` objects only for the ones asked to be kept.
 
     Attributes
     ----------
-    trajectories
-        One :class:`Trajectory` per initial condition, in input order.
     horizon, window
         The simulated horizon and metric window.
     continuous
         True for the continuous baseline.
-    mean_spike_rate
-        Total spikes of all neurons / horizon, averaged over initial conditions
-        (THEORY section 6).
-    mean_window_max_norm, worst_window_max_norm
-        Average and max over initial conditions of ``window_max_norm``.
-    envelope_violations
-        Number of trajectories leaving the envelope (0 when none was given).
-    worst_margin
-        Smallest envelope margin over all trajectories (None without envelope).
+    x_p0
+        Initial plant states (n_ic x n_p), in input order.
+    spike_counts
+        Spikes per neuron (n_ic x n_y x 2; zeros for the baseline).
+    window_max_norms
+        max |x_p(t)| over the metric window per initial condition (-inf for a trajectory
+        stopped before the window).
+    min_interspike
+        Smallest gap between consecutive spikes per neuron (n_ic x n_y x 2; inf below
+        two spikes).
+    final_states
+        (x_p, x_f, x_c) where each trajectory ended (n_ic x n).
+    t_end
+        Where each trajectory ended: the horizon, or the time a recorded Zeno-guard stop
+        happened.
+    stops
+        ``(index, message)`` of every trajectory stopped by the Zeno guard (only when
+        the batch was asked to record such stops instead of raising).
+    envelope
+        The envelope tested, or None.
+    x0_norms, envelope_margins, envelope_t_worst
+        Per initial condition |X0|, min over recorded instants of c exp(-sigma t)|X0| + b
+        - |x_p(t)|, and where it occurs (None without envelope).
+    resolution
+        Smallest excess counted as a violation (the simulator's atol).
+    kept_indices, kept
+        The initial conditions whose full trajectories are kept, and those trajectories.
     wall_time_s
         Wall-clock time of the batch.
     options
         The :class:`~spikecert.simulate.simulator.SimulationOptions` used, as a dict.
     """
 
-    trajectories: tuple[Trajectory, ...]
     horizon: float
     window: tuple[float, float]
     continuous: bool
-    mean_spike_rate: float
-    mean_window_max_norm: float
-    worst_window_max_norm: float
-    envelope_violations: int
-    worst_margin: float | None
+    x_p0: np.ndarray
+    spike_counts: np.ndarray
+    window_max_norms: np.ndarray
+    min_interspike: np.ndarray
+    final_states: np.ndarray
+    t_end: np.ndarray
+    stops: tuple[tuple[int, str], ...]
+    envelope: Envelope | None
+    x0_norms: np.ndarray | None
+    envelope_margins: np.ndarray | None
+    envelope_t_worst: np.ndarray | None
+    resolution: float
+    kept_indices: tuple[int, ...]
+    kept: tuple[Trajectory, ...]
     wall_time_s: float
     options: dict
+
+    @classmethod
+    def from_trajectories(cls, trajectories, *, horizon: float, window: tuple[float, float], continuous: bool,
+                          wall_time_s: float = 0.0, options: dict | None = None) -> BatchResult:
+        """A batch holding every one of ``trajectories`` (e.g. made-up ones in tests)."""
+        trajs = tuple(trajectories)
+        envs = [tr.envelope for tr in trajs]
+        has_env = bool(trajs) and all(e is not None for e in envs)
+        return cls(
+            horizon=float(horizon), window=tuple(window), continuous=continuous,
+            x_p0=np.array([tr.x_p0 for tr in trajs], dtype=float),
+            spike_counts=np.array([tr.spike_counts for tr in trajs], dtype=np.int64),
+            window_max_norms=np.array([tr.window_max_norm for tr in trajs], dtype=float),
+            min_interspike=np.array([tr.min_interspike for tr in trajs], dtype=float),
+            final_states=np.array([tr.state_final for tr in trajs], dtype=float),
+            t_end=np.array([horizon if tr.t_end is None else tr.t_end for tr in trajs], dtype=float),
+            stops=tuple((k, tr.stopped) for k, tr in enumerate(trajs) if tr.stopped),
+            envelope=envs[0].envelope if has_env else None,
+            x0_norms=np.array([e.x0_norm for e in envs]) if has_env else None,
+            envelope_margins=np.array([e.min_margin for e in envs]) if has_env else None,
+            envelope_t_worst=np.array([e.t_worst for e in envs]) if has_env else None,
+            resolution=float(envs[0].resolution) if has_env else 0.0,
+            kept_indices=tuple(range(len(trajs))), kept=trajs, wall_time_s=float(wall_time_s),
+            options=dict(options or {}))
+
+    @property
+    def n_initial_conditions(self) -> int:
+        return int(self.x_p0.shape[0])
+
+    @property
+    def trajectories(self) -> tuple[Trajectory, ...]:
+        """Every trajectory, in input order, when all were kept (``keep="all"``)."""
+        if len(self.kept) != self.n_initial_conditions:
+            raise ValueError(f"only {len(self.kept)} of {self.n_initial_conditions} trajectories were kept "
+                             "(simulate_batch keep=...); use the per-initial-condition arrays "
+                             "(window_max_norms, spike_counts, envelope_margins, ...) or .kept")
+        return self.kept
+
+    @property
+    def completed(self) -> np.ndarray:
+        """True where the trajectory reached the horizon."""
+        done = np.ones(self.n_initial_conditions, dtype=bool)
+        done[[k for k, _ in self.stops]] = False
+        return done
+
+    @property
+    def spike_rates(self) -> np.ndarray:
+        """Total spikes of all neurons / horizon, per initial condition."""
+        return self.spike_counts.reshape(self.n_initial_conditions, -1).sum(axis=1) / self.horizon
+
+    @property
+    def mean_spike_rate(self) -> float:
+        """Total spikes of all neurons / horizon, averaged over the initial conditions that
+        reached the horizon (THEORY section 6)."""
+        r = self.spike_rates[self.completed]
+        return float(r.mean()) if r.size else math.nan
+
+    @property
+    def mean_window_max_norm(self) -> float:
+        """Average over completed initial conditions of the window max norm."""
+        w = self.window_max_norms[self.completed]
+        return float(w.mean()) if w.size else math.nan
+
+    @property
+    def worst_window_max_norm(self) -> float:
+        w = self.window_max_norms[self.completed]
+        return float(w.max()) if w.size else math.nan
+
+    @property
+    def envelope_violated(self) -> np.ndarray:
+        """Per initial condition: left the envelope by more than ``resolution``."""
+        if self.envelope_margins is None:
+            return np.zeros(self.n_initial_conditions, dtype=bool)
+        return self.envelope_margins < -self.resolution
+
+    @property
+    def envelope_violations(self) -> int:
+        """Number of trajectories leaving the envelope (0 when none was given)."""
+        return int(self.envelope_violated.sum())
+
+    @property
+    def worst_margin(self) -> float | None:
+        """Smallest envelope margin over all trajectories (None without envelope)."""
+        m = self.envelope_margins
+        return None if m is None or m.size == 0 else float(m.min())
+
+    @property
+    def min_interspike_measured(self) -> np.ndarray:
+        """Smallest inter-spike time of each neuron over all trajectories (n_y x 2)."""
+        return self.min_interspike.min(axis=0)

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import math
 import os
+import queue
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ from . import _kernels as K
 from ._assemble import Assembled, assemble
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
-__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup"]
+__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "MEMORY_BUDGET_BYTES"]
 
 
 @dataclass(frozen=True)
@@ -209,9 +210,8 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
-             n_record: int, record_events: bool) -> Trajectory:
-    """Simulate one initial condition (runs in a worker thread)."""
+def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int):
+    """Run the kernel on one initial condition; returns (status, cfg, sv, out)."""
     asm, cfg = setup.asm, setup.cfg.copy()
     n_y = asm.n_y
     s0 = np.concatenate([x_p0, x_f0, x_c0])
@@ -243,19 +243,53 @@ def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0
         out = _grown(out, 2 * spike_cap if full else spike_cap,
                      2 * event_cap if event_cap and sv.ist[K.J_NEV] >= event_cap else event_cap)
         spike_cap, event_cap = out.spikes.shape[2], out.ev_t.shape[0]
+    return status, cfg, sv, out
+
+
+def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, case: str | None) -> str:
+    """Why a trajectory stopped: the case, the initial condition, and for the Zeno guard
+    the neuron, the time, its spike count and rate against the guard."""
     t_stop = float(sv.st[K.S_T])
-    where = f"initial condition #{index} (x_p0 = {np.array2string(x_p0, precision=4)})"
+    where = (f"{case}, " if case else "") + \
+        f"initial condition #{index} (x_p0 = {np.array2string(x_p0, precision=4)})"
     if status == K.STATUS_ZENO:
-        k = int(sv.ist[K.J_FAIL])
-        i, lo = divmod(k, 2)
-        raise SimulationError(
-            f"Zeno guard tripped at {where}: neuron ({i + 1},{lo + 1}) fired {int(sv.counts[i, lo])} "
-            f"times by t = {t_stop:.9g} s, above max_spike_rate = {setup.options.max_spike_rate:g} "
-            "spikes/s per neuron. Either the loop diverges (is it certified?), or it is (near) Zeno "
-            "(check alpha = Delta and that A_f is Hurwitz), or the rate is genuine: then raise "
-            "SimulationOptions.max_spike_rate (Python API).")
-    if status != K.STATUS_DONE:
-        raise SimulationError(f"simulation stopped at {where}, t = {t_stop:.9g} s: {_STATUS_TEXT[status]}.")
+        i, lo = divmod(int(sv.ist[K.J_FAIL]), 2)
+        count = int(sv.counts[i, lo])
+        rate = count / t_stop if t_stop > 0 else math.inf
+        return (f"Zeno guard tripped at {where}: neuron ({i + 1},{lo + 1}) fired {count} times by "
+                f"t = {t_stop:.9g} s (mean rate {rate:.4g} spikes/s), above the guard of "
+                f"{float(setup.cfg[K.C_MAX_RATE]):.4g} spikes/s per neuron (+ {setup.options.zeno_burst:g} "
+                "spikes). Either the loop diverges (is it certified?), or it is (near) Zeno "
+                "(check alpha = Delta and that A_f is Hurwitz), or the rate is genuine: then raise "
+                "SimulationOptions.max_spike_rate (Python API).")
+    return f"simulation stopped at {where}, t = {t_stop:.9g} s: {_STATUS_TEXT[status]}."
+
+
+def _min_isi(out: K.KernelOutput, counts: np.ndarray) -> np.ndarray:
+    n_y = counts.shape[0]
+    res = np.full((n_y, 2), np.inf)
+    for i in range(n_y):
+        for lo in range(2):
+            c = int(counts[i, lo])
+            if c > 1:
+                res[i, lo] = float(np.min(np.diff(out.spikes[i, lo, :c])))
+    return res
+
+
+def _check_stop(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, case: str | None,
+                on_zeno: str) -> str | None:
+    """None when the trajectory reached the horizon; the message of a recorded Zeno stop;
+    raises :class:`SimulationError` otherwise."""
+    if status == K.STATUS_DONE:
+        return None
+    message = _stop_message(setup, status, index, x_p0, sv, case)
+    if status == K.STATUS_ZENO and on_zeno == "record":
+        return message
+    raise SimulationError(message)
+
+
+def _trajectory(setup: _Setup, x_p0, cfg, sv, out, rec_t, stopped: str | None) -> Trajectory:
+    n_y = setup.asm.n_y
     counts = sv.counts.copy()
     spike_times = tuple(tuple(_frozen(out.spikes[i, lo, : counts[i, lo]]) for lo in range(2))
                         for i in range(n_y))
@@ -276,8 +310,73 @@ def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0
         times=_frozen(rec_t), x_p=_frozen(x_rec), x_p_norm=_frozen(np.linalg.norm(x_rec, axis=1)),
         xi_final=_frozen(sv.xi), state_final=_frozen(sv.s), integral_y_final=_frozen(sv.I),
         envelope=env, events=events, n_steps=int(sv.ist[K.J_STEPS]),
-        n_rejected=int(sv.ist[K.J_REJECTED]),
+        n_rejected=int(sv.ist[K.J_REJECTED]), stopped=stopped, t_end=float(sv.st[K.S_T]),
     )
+
+
+def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
+             n_record: int, record_events: bool, case: str | None = None, on_zeno: str = "raise") -> Trajectory:
+    """Simulate one initial condition into a full :class:`Trajectory`."""
+    status, cfg, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record)
+    stopped = _check_stop(setup, status, index, x_p0, sv, case, on_zeno)
+    return _trajectory(setup, x_p0, cfg, sv, out, out.rec_t, stopped)
+
+
+#: Memory a batch may plan for (bytes): the per-initial-condition summary arrays plus
+#: the kept trajectories' records.  Checked before a batch starts.
+MEMORY_BUDGET_BYTES = 4 * 2**30
+
+
+def _memory_limit() -> int:
+    """:data:`MEMORY_BUDGET_BYTES`, or half the machine's memory when that is less."""
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        physical = 0
+    return int(min(MEMORY_BUDGET_BYTES, physical // 2)) if physical > 0 else int(MEMORY_BUDGET_BYTES)
+
+
+def _mb(n_bytes: float) -> str:
+    mb = n_bytes / 2**20
+    return f"{mb:.0f}" if mb >= 10 else f"{mb:.3g}"
+
+
+def _check_memory(n_ic: int, n_keep: int, n_record: int, dims: dict) -> None:
+    """Refuse, before starting, a batch whose summaries and kept records exceed the
+    memory limit (spike lists of kept trajectories come on top of the estimate)."""
+    n_p, n_y = dims["n_p"], dims["n_y"]
+    n = n_p + dims["n_f"] + dims["n_c"]
+    per_ic = 8 * (2 * n_p + n + 4 * n_y + 6)
+    per_kept = 8 * n_record * (n_p + 2) + 8 * (3 * n + 4 * n_y) + 1024
+    need = n_ic * per_ic + n_keep * per_kept
+    limit = _memory_limit()
+    if need > limit:
+        if n_keep == n_ic:
+            most = limit // (per_ic + per_kept)
+            hint = f"at most {most} initial conditions with every trajectory kept (keep='all'), or keep fewer"
+        else:
+            most = max(0, (limit - n_keep * per_kept) // per_ic)
+            hint = f"at most {most} initial conditions"
+        raise SpecError(f"{n_ic} initial conditions need about {_mb(need)} MB of results, above the "
+                        f"limit of {_mb(limit)} MB", path="simulation.initial_conditions",
+                        found=n_ic, expected=hint + " (a coarser grid, or --max-ics)")
+
+
+def _keep_indices(keep, n_ic: int) -> tuple[int, ...]:
+    if keep is None:
+        return ()
+    if isinstance(keep, str):
+        if keep != "all":
+            raise SpecError("must be 'all', None or a sequence of indices", path="keep", found=keep)
+        return tuple(range(n_ic))
+    try:
+        idx = sorted({int(k) for k in keep})
+    except (TypeError, ValueError):
+        raise SpecError("must be 'all', None or a sequence of indices", path="keep", found=keep) from None
+    if idx and not 0 <= idx[0] <= idx[-1] < n_ic:
+        raise SpecError("has an index outside the initial conditions", path="keep", found=idx,
+                        expected=f"indices in [0, {n_ic - 1}]")
+    return tuple(idx)
 
 
 def simulate_batch(
@@ -295,6 +394,9 @@ def simulate_batch(
     n_record: int = 2000,
     record_events: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    keep="all",
+    on_zeno: str = "raise",
+    case: str | None = None,
 ) -> BatchResult:
     """Simulate the loop from many initial plant states (THEORY sections 1 and 6).
 
@@ -318,11 +420,20 @@ def simulate_batch(
     options
         Numerical settings (:class:`SimulationOptions`).
     n_record
-        Points of each decimated record (uniform in [0, T]).
+        Points of each decimated record (uniform in [0, T]) of a kept trajectory.
     record_events
         Keep per-jump records (time, int y, xi) for the invariant of THEORY section 2.
     progress
         Called as ``progress(done, total)`` once per finished initial condition.
+    keep
+        Which full trajectories to keep: ``"all"`` (default), None (summaries only:
+        memory independent of the horizon) or a sequence of indices.
+    on_zeno
+        ``"raise"`` (default): a Zeno-guard stop raises :class:`SimulationError`;
+        ``"record"``: it is recorded in ``BatchResult.stops`` (with what the
+        trajectory did until then) and the batch goes on.
+    case
+        The case's label, named in stop messages.
 
     Returns
     -------
@@ -331,12 +442,16 @@ def simulate_batch(
     Raises
     ------
     SpecError
-        For malformed inputs (shapes, horizon, window, envelope, options).
+        For malformed inputs (shapes, horizon, window, envelope, options), and a batch
+        whose results would exceed the memory limit (checked before starting).
     SimulationError
-        When a trajectory trips the Zeno guard or becomes non-finite.
+        When a trajectory trips the Zeno guard (``on_zeno="raise"``) or becomes
+        non-finite.
     """
     options = SimulationOptions() if options is None else options
     t_start = time.perf_counter()
+    if on_zeno not in ("raise", "record"):
+        raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
     setup = _setup(loop, horizon, window, continuous, envelope, options, record_events)
     d = setup.lowered.dims
     ics = _check_ics(initial_conditions, d["n_p"])
@@ -348,24 +463,83 @@ def simulate_batch(
         raise SpecError("must be a positive integer", path="workers", found=workers)
     if int(n_record) < 2:
         raise SpecError("must be >= 2", path="n_record", found=n_record)
-    results: list[Trajectory | None] = [None] * len(ics)
-    with ThreadPoolExecutor(max_workers=min(workers, len(ics))) as pool:
-        futures = {pool.submit(_run_one, setup, k, ics[k], x_f0, x_c0, int(n_record), record_events): k
-                   for k in range(len(ics))}
-        for done, fut in enumerate(as_completed(futures), start=1):
-            results[futures[fut]] = fut.result()
+    n_ic = len(ics)
+    kept_idx = _keep_indices(keep, n_ic)
+    _check_memory(n_ic, len(kept_idx), int(n_record), d)
+    keep_set = set(kept_idx)
+    n_y, n = setup.asm.n_y, setup.asm.n_p + setup.asm.n_f + setup.asm.n_c
+    counts = np.zeros((n_ic, n_y, 2), np.int64)
+    wmax = np.full(n_ic, -np.inf)
+    isi = np.full((n_ic, n_y, 2), np.inf)
+    finals = np.zeros((n_ic, n))
+    t_end = np.full(n_ic, setup.horizon)
+    has_env = setup.envelope is not None
+    x0n = np.zeros(n_ic) if has_env else None
+    margins = np.full(n_ic, np.inf) if has_env else None
+    t_worst = np.full(n_ic, np.nan) if has_env else None
+    kept: dict[int, Trajectory] = {}
+    stops: dict[int, str] = {}
+    errors: list[tuple[int, BaseException]] = []
+    lock = threading.Lock()
+    next_index = iter(range(n_ic))
+    halt = threading.Event()
+    finished: queue.SimpleQueue = queue.SimpleQueue()
+
+    def worker() -> None:
+        while not halt.is_set():
+            with lock:
+                k = next(next_index, None)
+            if k is None:
+                return
+            try:
+                n_rec = int(n_record) if k in keep_set else 2
+                status, cfg, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec)
+                stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
+                counts[k] = sv.counts
+                wmax[k] = sv.st[K.S_WMAX]
+                isi[k] = _min_isi(out, sv.counts)
+                finals[k] = sv.s
+                t_end[k] = sv.st[K.S_T]
+                if has_env:
+                    x0n[k] = cfg[K.C_ENV_X0]
+                    margins[k] = sv.st[K.S_MARGIN]
+                    t_worst[k] = sv.st[K.S_MARGIN_T]
+                if stopped is not None:
+                    with lock:
+                        stops[k] = stopped
+                if k in keep_set:
+                    kept[k] = _trajectory(setup, ics[k], cfg, sv, out, out.rec_t, stopped)
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
+                with lock:
+                    errors.append((k, exc))
+                halt.set()
+                finished.put(None)
+                return
+            finished.put(k)
+
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(workers, n_ic))]
+    for th in threads:
+        th.start()
+    try:
+        for done in range(1, n_ic + 1):
+            if finished.get() is None:
+                break
             if progress is not None:
-                progress(done, len(ics))
-    trajs = tuple(results)
-    rates = np.array([tr.n_spikes / setup.horizon for tr in trajs])
-    wmax = np.array([tr.window_max_norm for tr in trajs])
-    margins = [tr.envelope.min_margin for tr in trajs if tr.envelope is not None]
+                progress(done, n_ic)
+    finally:
+        halt.set()
+        for th in threads:
+            th.join()
+    if errors:
+        raise min(errors, key=lambda e: e[0])[1]
     return BatchResult(
-        trajectories=trajs, horizon=setup.horizon, window=setup.window, continuous=continuous,
-        mean_spike_rate=float(rates.mean()), mean_window_max_norm=float(wmax.mean()),
-        worst_window_max_norm=float(wmax.max()),
-        envelope_violations=sum(t.envelope.violated for t in trajs if t.envelope is not None),
-        worst_margin=float(min(margins)) if margins else None,
+        horizon=setup.horizon, window=setup.window, continuous=continuous, x_p0=_frozen(ics),
+        spike_counts=_frozen(counts), window_max_norms=_frozen(wmax), min_interspike=_frozen(isi),
+        final_states=_frozen(finals), t_end=_frozen(t_end), stops=tuple(sorted(stops.items())),
+        envelope=setup.envelope, x0_norms=None if x0n is None else _frozen(x0n),
+        envelope_margins=None if margins is None else _frozen(margins),
+        envelope_t_worst=None if t_worst is None else _frozen(t_worst), resolution=float(options.atol),
+        kept_indices=kept_idx, kept=tuple(kept[k] for k in kept_idx),
         wall_time_s=time.perf_counter() - t_start, options=asdict(options),
     )
 
@@ -383,8 +557,11 @@ def simulate_one(
     options: SimulationOptions | None = None,
     n_record: int = 20001,
     record_events: bool = True,
+    on_zeno: str = "raise",
+    case: str | None = None,
 ) -> Trajectory:
-    """One trajectory with a dense record for figures (see :func:`simulate_batch`)."""
+    """One trajectory with a dense record for figures (see :func:`simulate_batch`; a
+    recorded Zeno stop is in ``Trajectory.stopped``)."""
     options = SimulationOptions() if options is None else options
     setup = _setup(loop, horizon, window, continuous, envelope, options, record_events)
     d = setup.lowered.dims
@@ -393,8 +570,11 @@ def simulate_one(
         raise SpecError(f"has shape {x_p0.shape}", path="simulation.x_p0", expected=f"{d['n_p']} numbers")
     if int(n_record) < 2:
         raise SpecError("must be >= 2", path="n_record", found=n_record)
+    if on_zeno not in ("raise", "record"):
+        raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
-                    _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), record_events)
+                    _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), record_events, case=case,
+                    on_zeno=on_zeno)
 
 
 def warmup() -> float:

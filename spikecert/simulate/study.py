@@ -11,11 +11,13 @@ conservatism of the ultimate bound is reported as predicted / measured window ma
 
 from __future__ import annotations
 
+import math
 import shlex
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from typing import Literal
 
 import numpy as np
 
@@ -23,78 +25,110 @@ from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
 from ..errors import SpecError
 from ..model import Study
+from .cases import MissingBoundError, case_label, certified_dwell_time, find_bound, guard_rate
 from .results import BatchResult, Envelope, Trajectory
 from .simulator import SimulationOptions, simulate_batch, simulate_one
 
-__all__ = ["RunSummary", "StudyRun", "run_study", "MAX_RASTER_SPIKES"]
+__all__ = ["RunSummary", "StudyRun", "run_study", "MAX_RASTER_SPIKES", "MissingBoundError", "ValidationStatus"]
 
 MAX_RASTER_SPIKES = 2000  # spikes per neuron kept in the JSON/report of a figure run
 
 
+ValidationStatus = Literal["sound", "unvalidated", "unsound"]
+
+
 @dataclass(frozen=True)
 class RunSummary:
-    """One threshold (``delta`` None = continuous baseline) over all initial conditions."""
+    """One threshold (``delta`` None = continuous baseline) over all initial conditions.
 
-    delta: float | None
+    ``status`` is ``sound`` only when the case had a certified envelope (and, when it
+    spikes, a certified dwell time) and no trajectory beat either; ``unvalidated`` when
+    there was nothing to validate against (``reason`` says why); ``unsound`` when a
+    certified bound was beaten.
+    """
+
+    delta: float | tuple | None
     batch: BatchResult
     bound: BoundEntry | None
     conservatism: float | None  # predicted ultimate bound / mean measured window max
 
     @property
+    def label(self) -> str:
+        return case_label(self.delta)
+
+    @property
     def min_interspike_measured(self) -> np.ndarray | None:
         """Smallest gap between consecutive spikes of each neuron over all trajectories
         (n_y x 2; inf where a neuron fired fewer than twice); None for the baseline."""
-        if self.batch.continuous or not self.batch.trajectories:
+        if self.batch.continuous or self.batch.n_initial_conditions == 0:
             return None
-        n_y = len(self.batch.trajectories[0].spike_times)
-        out = np.full((n_y, 2), np.inf)
-        for tr in self.batch.trajectories:
-            for i in range(n_y):
-                for l in range(2):
-                    st = np.asarray(tr.spike_times[i][l])
-                    if st.size > 1:
-                        out[i, l] = min(out[i, l], float(np.min(np.diff(st))))
-        return out
+        return self.batch.min_interspike_measured
+
+    @property
+    def dwell_bound(self) -> np.ndarray | None:
+        """The certified inter-spike time valid from t = 0 (n_y x 2), None if none."""
+        return None if self.batch.continuous else certified_dwell_time(self.bound)
 
     @property
     def dwell_violations(self) -> list[dict]:
         """Neurons whose measured inter-spike time is below the certified bound valid from
-        t = 0 (THEORY 3.9; a violation is a bug, like an envelope violation)."""
-        bound = None if self.bound is None else self.bound.details.get("min_interspike_time_from_t0")
+        t = 0 (THEORY 3.9; a violation is a bug, like an envelope violation).  A trajectory
+        stopped by the Zeno guard (sized above the certified rate) is always one."""
+        bound = self.dwell_bound
         measured = self.min_interspike_measured
         if bound is None or measured is None:
             return []
-        bound = np.asarray(bound, dtype=float)
+        bound = np.broadcast_to(bound, measured.shape)
         return [dict(neuron=[i + 1, l + 1], measured=float(measured[i, l]), bound=float(bound[i, l]))
                 for i in range(bound.shape[0]) for l in range(2) if measured[i, l] < bound[i, l]]
 
     @property
     def violations(self) -> list[dict]:
         """Every trajectory that left the envelope: which, where, by how much."""
-        out = []
-        for k, tr in enumerate(self.batch.trajectories):
-            if tr.envelope is not None and tr.envelope.violated:
-                out.append(dict(initial_condition=k, x_p0=tr.x_p0.tolist(), t=tr.envelope.t_worst,
-                                excess=-tr.envelope.min_margin))
-        return out
+        b = self.batch
+        return [dict(initial_condition=int(k), x_p0=b.x_p0[k].tolist(), t=float(b.envelope_t_worst[k]),
+                     excess=-float(b.envelope_margins[k])) for k in np.flatnonzero(b.envelope_violated)]
+
+    @property
+    def status(self) -> ValidationStatus:
+        if self.violations or self.dwell_violations or self.batch.stops:
+            return "unsound"
+        return "unvalidated" if self.reason else "sound"
+
+    @property
+    def reason(self) -> str | None:
+        """Why the case is not validated (None when it is): no envelope, no dwell time."""
+        details = {} if self.bound is None else self.bound.details
+        if self.bound is None or self.bound.envelope is None:
+            why = details.get("reason") or "the certificate has no envelope for this case"
+            return f"no certified envelope ({why})"
+        if not self.batch.continuous and self.dwell_bound is None:
+            why = details.get("reason") or "the certificate has no dwell time valid from t = 0"
+            return f"no certified dwell time ({why})"
+        return None
 
     def to_dict(self) -> dict:
         b = self.batch
         return jsonable(dict(
             delta=self.delta,
-            n_initial_conditions=len(b.trajectories),
+            case=self.label,
+            status=self.status,
+            reason=self.reason,
+            n_initial_conditions=b.n_initial_conditions,
             mean_spike_rate=None if b.continuous else b.mean_spike_rate,
             mean_window_max_norm=b.mean_window_max_norm,
             worst_window_max_norm=b.worst_window_max_norm,
             predicted_ultimate_bound=None if self.bound is None else self.bound.ultimate_bound_xp,
             envelope=None if self.bound is None else self.bound.envelope,
-            envelope_violations=b.envelope_violations,
+            envelope_violations=b.envelope_violations if b.envelope is not None else None,
             worst_margin=b.worst_margin,
             conservatism=self.conservatism,
             wall_time_s=b.wall_time_s,
-            window_max_norms=[t.window_max_norm for t in b.trajectories],
-            spike_rates=[t.n_spikes / b.horizon for t in b.trajectories],
+            window_max_norms=b.window_max_norms,
+            spike_rates=b.spike_rates,
             violations=self.violations,
+            stopped_by_zeno_guard=[dict(initial_condition=k, message=m) for k, m in b.stops],
+            zeno_guard_rate=b.options.get("max_spike_rate"),
             min_interspike_measured=self.min_interspike_measured,
             min_interspike_bound_from_t0=None if self.bound is None else self.bound.details.get(
                 "min_interspike_time_from_t0"),
@@ -104,27 +138,52 @@ class RunSummary:
 
 @dataclass(frozen=True)
 class StudyRun:
-    """Simulation of a study and its validation against the certificate."""
+    """Simulation of a study and its validation against the certificate.
+
+    ``status``: ``sound`` when every case is sound, ``unsound`` when any certified
+    bound was beaten (a case, or the figure run), else ``unvalidated``.
+    """
 
     name: str
     certificate: Certificate
     runs: tuple[RunSummary, ...]
     figure: tuple[tuple[float | None, Trajectory], ...]
-    sound: bool
     wall_time_s: float
     command: str
     horizon: float
     window: tuple[float, float]
     options: dict
 
+    @property
+    def figure_violations(self) -> list[str]:
+        """Cases whose figure trajectory left its envelope or was stopped by the guard."""
+        return [case_label(d) for d, tr in self.figure
+                if (tr.envelope is not None and tr.envelope.violated) or tr.stopped]
+
+    @property
+    def status(self) -> ValidationStatus:
+        statuses = {r.status for r in self.runs}
+        if "unsound" in statuses or self.figure_violations:
+            return "unsound"
+        return "unvalidated" if "unvalidated" in statuses or not self.runs else "sound"
+
+    @property
+    def sound(self) -> bool:
+        """True only when ``status`` is ``sound``."""
+        return self.status == "sound"
+
+    @property
+    def unvalidated(self) -> list[dict]:
+        return [dict(case=r.label, reason=r.reason) for r in self.runs if r.status == "unvalidated"]
+
     def to_dict(self) -> dict:
         margins = [r.batch.worst_margin for r in self.runs if r.batch.worst_margin is not None]
         figures = []
         for delta, tr in self.figure:
             spikes = [[np.asarray(st[l])[:MAX_RASTER_SPIKES].tolist() for l in range(2)] for st in tr.spike_times]
-            figures.append(dict(delta=delta, x_p0=tr.x_p0, times=tr.times, x_p_norm=tr.x_p_norm,
-                                spike_times=spikes, spike_counts=tr.spike_counts,
-                                spikes_truncated_at=MAX_RASTER_SPIKES,
+            figures.append(dict(delta=delta, case=case_label(delta), x_p0=tr.x_p0, times=tr.times,
+                                x_p_norm=tr.x_p_norm, spike_times=spikes, spike_counts=tr.spike_counts,
+                                spikes_truncated_at=MAX_RASTER_SPIKES, stopped=tr.stopped,
                                 envelope=None if tr.envelope is None else dict(
                                     c=tr.envelope.envelope.c, sigma=tr.envelope.envelope.sigma,
                                     b=tr.envelope.envelope.b, x0_norm=tr.envelope.x0_norm,
@@ -134,9 +193,10 @@ class StudyRun:
             horizon=self.horizon, window=self.window, command=self.command,
             wall_time_s=self.wall_time_s, options=self.options,
             runs=[r.to_dict() for r in self.runs],
-            validation=dict(sound=self.sound, worst_margin=min(margins) if margins else None,
+            validation=dict(status=self.status, sound=self.sound, unvalidated=self.unvalidated,
+                            worst_margin=min(margins) if margins else None,
                             envelope_violations=sum(r.batch.envelope_violations for r in self.runs),
-                            trajectories=sum(len(r.batch.trajectories) for r in self.runs)),
+                            trajectories=sum(r.batch.n_initial_conditions for r in self.runs)),
             figure=figures,
         ))
 
@@ -175,7 +235,13 @@ def run_study(
     Raises
     ------
     SpecError
-        When the spec has no [simulation] table.
+        When the spec has no [simulation] table, or the results would not fit the memory
+        limit (checked before starting).
+    MissingBoundError
+        When a case (a threshold or the baseline) has no bound entry in the certificate.
+    SimulationError
+        When a trajectory stops (non-finite state; the Zeno guard in a case without a
+        certified dwell time).
     """
     t0 = time.perf_counter()
     sim = study.simulation
@@ -194,26 +260,33 @@ def run_study(
     if continuous:
         cases = [(None, study.loops[0])] + cases
     options = options or SimulationOptions()
+    # Every case's bound first: a case the certificate has no bound for is an error, before
+    # any simulation (never "sound" without an envelope).
+    bounds = [find_bound(certificate, delta, None if delta is None else loop.encoder.thresholds)
+              for delta, loop in cases]
+    x_fig = sim.figure_initial_condition if sim.figure_initial_condition is not None else ics[0]
     runs, figure = [], []
-    for delta, loop in cases:
-        try:
-            bound = certificate.bound(delta)
-        except KeyError:
-            bound = None
+    for (delta, loop), bound in zip(cases, bounds):
+        label = case_label(delta)
         env = None
-        if bound is not None and bound.envelope is not None:
+        if bound.envelope is not None:
             env = Envelope(c=bound.envelope["c"], sigma=bound.envelope["sigma"], b=bound.envelope["b"])
+        # The Zeno guard never trips below a rate the certificate allows; beyond it, a
+        # certified case records the stop (a dwell violation) instead of aborting.
+        dwell = None if delta is None else certified_dwell_time(bound)
+        opts = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound)) if dwell is not None \
+            else options
+        on_zeno = "raise" if dwell is None else "record"
         batch = simulate_batch(loop, ics, sim.x_f0, sim.x_c0, T, window, continuous=delta is None, envelope=env,
-                               workers=workers, options=options,
+                               workers=workers, options=opts, keep=None, on_zeno=on_zeno, case=label,
                                progress=(lambda done, total: progress(1)) if progress else None)
-        ult = None if bound is None else bound.ultimate_bound_xp
-        cons = ult / batch.mean_window_max_norm if ult is not None and batch.mean_window_max_norm > 0 else None
+        ult = bound.ultimate_bound_xp
+        mean = batch.mean_window_max_norm
+        cons = ult / mean if ult is not None and math.isfinite(mean) and mean > 0 else None
         runs.append(RunSummary(delta=delta, batch=batch, bound=bound, conservatism=cons))
-        x_fig = sim.figure_initial_condition if sim.figure_initial_condition is not None else ics[0]
         figure.append((delta, simulate_one(loop, x_fig, sim.x_f0, sim.x_c0, T, window, continuous=delta is None,
-                                           envelope=env, options=options, n_record=4001, record_events=False)))
-    sound = all(r.batch.envelope_violations == 0 and not r.dwell_violations for r in runs) and all(
-        tr.envelope is None or not tr.envelope.violated for _, tr in figure)
-    return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure), sound=sound,
+                                           envelope=env, options=opts, n_record=4001, record_events=False,
+                                           on_zeno=on_zeno, case=label)))
+    return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),
                     horizon=T, window=window, options=asdict(options))

@@ -57,18 +57,11 @@ def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, s
                 check = EnvelopeCheck(envelope=env, x0_norm=x0, min_margin=margin, t_worst=float(t[-1]))
             wmax = float(norm[t >= window[0]].max())
             trajs.append(_traj(t, norm, spikes, check, wmax, spiking=b.delta is not None))
-        wm = np.array([tr.window_max_norm for tr in trajs])
-        margins = [tr.envelope.min_margin for tr in trajs if tr.envelope]
-        batch = BatchResult(trajectories=tuple(trajs), horizon=horizon, window=window, continuous=b.delta is None,
-                            mean_spike_rate=float(np.mean([tr.n_spikes / horizon for tr in trajs])),
-                            mean_window_max_norm=float(wm.mean()), worst_window_max_norm=float(wm.max()),
-                            envelope_violations=int(sum(m < 0 for m in margins)),
-                            worst_margin=min(margins) if margins else None, wall_time_s=0.01,
-                            options=dict(rtol=1e-9, atol=1e-11))
+        batch = BatchResult.from_trajectories(trajs, horizon=horizon, window=window, continuous=b.delta is None,
+                                              wall_time_s=0.01, options=dict(rtol=1e-9, atol=1e-11))
         runs.append(RunSummary(delta=b.delta, batch=batch, bound=b,
                                conservatism=(ult / batch.mean_window_max_norm) if b.ultimate_bound_xp else None))
         figure.append((b.delta, trajs[0]))
-    sound = all(r.batch.envelope_violations == 0 for r in runs)
-    return StudyRun(name=cert.name, certificate=cert, runs=tuple(runs), figure=tuple(figure), sound=sound,
+    return StudyRun(name=cert.name, certificate=cert, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=0.05, command="spikecert simulate (synthetic)", horizon=horizon, window=window,
                     options=dict(rtol=1e-9, atol=1e-11))

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from spikecert.certify import certify
-from spikecert.simulate import run_study
+from spikecert.errors import SpecError
+from spikecert.simulate import MissingBoundError, run_study, simulate_batch
 from spikecert.spec import load_spec
 
 CART = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
@@ -52,3 +54,98 @@ def test_a_dwell_bound_above_the_measured_gaps_is_flagged_unsound(cart):
     assert not run.sound
     v = run.runs[0].dwell_violations
     assert v and all(x["measured"] < x["bound"] == 1.0 for x in v)
+
+
+def test_a_threshold_without_a_bound_is_an_error_not_sound(cart):
+    study, cert = cart
+    with pytest.raises(MissingBoundError, match=r"Delta = 0\.05 has no bound in the certificate \(it has: "
+                                                r"continuous, Delta = 0\.0001, Delta = 0\.001, Delta = 0\.01\)"):
+        run_study(study, cert, deltas=[0.05], max_ics=1, horizon=0.1, workers=1)
+
+
+def test_bounds_are_found_by_their_threshold_array(cart):
+    study, cert = cart
+    # The JSON form of a label (nested lists) and a per-neuron label with equal entries
+    # name the same thresholds as the float the loop was built from.
+    bounds = tuple(b if b.delta is None else dataclasses.replace(
+        b, delta=[[b.delta, b.delta], [b.delta, b.delta]] if b.delta == 1e-3 else ((b.delta,) * 2,) * 2)
+        for b in cert.bounds)
+    relabelled = dataclasses.replace(cert, bounds=bounds)
+    run = run_study(study, relabelled, deltas=[1e-3, 1e-2], continuous=False, max_ics=1, horizon=0.2, workers=1)
+    assert [r.bound for r in run.runs] == [bounds[2], bounds[3]]
+    assert run.status == "sound"
+
+
+def test_a_case_without_envelope_is_unvalidated_with_its_reason(cart):
+    study, cert = cart
+    reason = "bounds LMI: Clarabel failed"
+    bounds = tuple(b if b.delta != 1e-3 else dataclasses.replace(b, envelope=None, details=dict(b.details,
+                                                                                                reason=reason))
+                   for b in cert.bounds)
+    run = run_study(study, dataclasses.replace(cert, bounds=bounds), deltas=[1e-3, 1e-2], max_ics=2, horizon=0.2,
+                    workers=1)
+    assert [r.status for r in run.runs] == ["sound", "unvalidated", "sound"]
+    assert run.runs[1].reason == f"no certified envelope ({reason})"
+    assert run.runs[1].batch.envelope is None and run.runs[1].batch.worst_margin is None
+    assert run.status == "unvalidated" and run.sound is False
+    d = run.to_dict()["validation"]
+    assert d["status"] == "unvalidated" and d["sound"] is False
+    assert d["unvalidated"] == [dict(case="Delta = 0.001", reason=f"no certified envelope ({reason})")]
+
+
+def test_a_spiking_case_without_dwell_time_is_unvalidated(cart):
+    study, cert = cart
+    bounds = tuple(b if b.delta is None else dataclasses.replace(
+        b, details={k: v for k, v in b.details.items() if k != "min_interspike_time_from_t0"}) for b in cert.bounds)
+    run = run_study(study, dataclasses.replace(cert, bounds=bounds), deltas=[1e-2], continuous=False, max_ics=1,
+                    horizon=0.2, workers=1)
+    assert run.status == "unvalidated"
+    assert run.runs[0].reason.startswith("no certified dwell time")
+
+
+def test_study_memory_does_not_grow_with_the_records_of_each_initial_condition(cart):
+    study, cert = cart
+    sim = dataclasses.replace(study.simulation, initial_conditions=np.tile(study.simulation.initial_conditions,
+                                                                             (34, 1))[:300])
+    many = dataclasses.replace(study, simulation=sim)
+    run_study(many, cert, deltas=[1e-2], continuous=False, max_ics=2, horizon=0.05, workers=1)  # warm caches
+    tracemalloc.start()
+    try:
+        run = run_study(many, cert, deltas=[1e-2], continuous=False, horizon=0.05, workers=2)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    batch = run.runs[0].batch
+    assert batch.n_initial_conditions == 300 and batch.kept == ()
+    # 0.1.0 kept 300 full trajectories (>= 96 kB each: 2000-point records): ~29 MB.
+    assert peak < 4e6, peak
+    assert batch.window_max_norms.shape == (300,) and batch.min_interspike.shape == (300, 2, 2)
+
+
+def test_summaries_equal_the_full_trajectories():
+    study = load_spec(CART)
+    loop = study.loops[1]
+    ics = study.simulation.initial_conditions[:4]
+    full = simulate_batch(loop, ics, horizon=0.3, window=(0.2, 0.3), envelope=(10.0, 1.0, 0.1), workers=2)
+    lean = simulate_batch(loop, ics, horizon=0.3, window=(0.2, 0.3), envelope=(10.0, 1.0, 0.1), workers=1,
+                          keep=[2])
+    assert len(full.trajectories) == 4 and lean.kept_indices == (2,)
+    with pytest.raises(ValueError, match="only 1 of 4 trajectories were kept"):
+        lean.trajectories
+    for k, tr in enumerate(full.trajectories):
+        assert lean.window_max_norms[k] == tr.window_max_norm
+        assert np.array_equal(lean.spike_counts[k], tr.spike_counts)
+        assert np.array_equal(lean.min_interspike[k], tr.min_interspike)
+        assert lean.envelope_margins[k] == tr.envelope.min_margin
+        assert np.array_equal(lean.final_states[k], tr.state_final)
+    assert np.array_equal(lean.kept[0].spike_times[0][0], full.trajectories[2].spike_times[0][0])
+    assert lean.mean_spike_rate == full.mean_spike_rate > 0
+
+
+def test_keeping_every_trajectory_of_a_huge_grid_is_refused_before_starting():
+    study = load_spec(CART)
+    ics = np.zeros((90_000, 4))
+    with pytest.raises(SpecError, match=r"90000 initial conditions need about [0-9.]+ MB of results, above the "
+                                        r"limit of [0-9.]+ MB.*at most \d+ initial conditions with every "
+                                        r"trajectory kept"):
+        simulate_batch(study.loops[0], ics, horizon=0.1, window=(0.0, 0.1), keep="all")

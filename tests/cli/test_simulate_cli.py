@@ -1,0 +1,146 @@
+"""``spikecert simulate``: per-neuron thresholds, cases without a bound or an envelope,
+the Zeno guard (exit 3 only when the certificate allows no such rate), memory limit."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+import spikecert.cli.simulate as cli_simulate
+import spikecert.simulate.simulator as simulator
+from spikecert.cli import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_STOPPED, main
+
+CART_SPEC = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
+PER_NEURON = "[[0.001, 0.002], [0.001, 0.0015]]"
+
+
+def cart_variant(tmp_path: Path, name: str, thresholds: str, grid: str | None = None) -> Path:
+    """The cart-pendulum example with other thresholds (and grid), horizon 1 s."""
+    text = CART_SPEC.read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^thresholds = .*$", f"thresholds = {thresholds}", text)
+    text = re.sub(r"(?m)^horizon = 10$", "horizon = 1", text).replace("window = [9, 10]", "window = [0.9, 1]")
+    if grid is not None:
+        text = re.sub(r"(?ms)^grid = .*?\]\n", f"grid = {grid}\n", text)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+# One initial condition, Delta = 1e-7: the loop spikes at about 1e6-3e6 spikes/s per neuron
+# (above the default guard of 1e6), which its certificate allows (dwell ~1e-10 s).
+FAST_GRID = "[-0.2, 0, 0.1, 0]"
+
+
+@pytest.fixture(scope="module")
+def specs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("specs")
+    return dict(per_neuron=cart_variant(tmp, "per_neuron", f"[{PER_NEURON}, 1e-3]"),
+                fast=cart_variant(tmp, "fast", "[1e-7]", grid=FAST_GRID))
+
+
+def _tamper(monkeypatch, change):
+    """Make ``spikecert simulate`` use a certificate edited by ``change(cert) -> cert``."""
+    real = cli_simulate.certify
+    monkeypatch.setattr(cli_simulate, "certify", lambda *a, **k: change(real(*a, **k)))
+
+
+def _bounds(cert, fn):
+    return dataclasses.replace(cert, bounds=tuple(fn(b) for b in cert.bounds))
+
+
+def test_per_neuron_thresholds_simulate_with_a_table_row(specs, capsys):
+    code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "2", "--horizon", "0.5", "--no-continuous"])
+    out, err = capsys.readouterr()
+    assert code == EXIT_OK, err
+    rows = [ln for ln in out.splitlines() if "0.0015]]" in ln or "[[0.001," in ln]
+    assert rows, out
+    assert re.search(r"│\s+0\.001 │\s+2 │", out)  # the scalar case's row
+    assert "SOUND" in out and "Traceback" not in err
+
+
+def test_per_neuron_json_names_the_case(specs, tmp_path):
+    target = tmp_path / "sim.json"
+    code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "1", "--horizon", "0.2", "--no-continuous",
+                 "--quiet", "--json", str(target)])
+    assert code == EXIT_OK
+    data = json.loads(target.read_text())
+    assert [r["case"] for r in data["runs"]] == [f"Delta = {PER_NEURON}", "Delta = 0.001"]
+    assert data["validation"]["status"] == "sound" and data["validation"]["sound"] is True
+
+
+def test_a_case_the_certificate_has_no_bound_for_exits_2(specs, monkeypatch, capsys):
+    _tamper(monkeypatch, lambda c: dataclasses.replace(c, bounds=tuple(b for b in c.bounds if b.delta is None)))
+    code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "1", "--horizon", "0.2", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT
+    assert f"Delta = {PER_NEURON} has no bound in the certificate (it has: continuous)" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_no_envelope_is_unvalidated_never_sound(specs, monkeypatch, capsys, tmp_path):
+    reason = "the bounds LMI failed (Clarabel: solver failed)"
+    _tamper(monkeypatch, lambda c: _bounds(c, lambda b: dataclasses.replace(
+        b, envelope=None, details=dict(b.details, reason=reason))))
+    target = tmp_path / "sim.json"
+    code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "1", "--horizon", "0.2",
+                 "--json", str(target)])
+    out, err = capsys.readouterr()
+    assert code == EXIT_FAIL
+    assert "SOUND:" not in out.replace("UNVALIDATED", "")
+    assert "UNVALIDATED" in out and reason in out
+    assert f"not validated: Delta = {PER_NEURON}: no certified envelope ({reason})" in err
+    data = json.loads(target.read_text())
+    assert data["validation"]["status"] == "unvalidated" and data["validation"]["sound"] is False
+    assert {u["case"] for u in data["validation"]["unvalidated"]} == {"continuous", f"Delta = {PER_NEURON}",
+                                                                       "Delta = 0.001"}
+    assert all(r["envelope_violations"] is None for r in data["runs"])
+
+
+def test_certified_rate_above_the_default_guard_does_not_trip_it(specs, capsys, tmp_path):
+    target = tmp_path / "fast.json"
+    code = main(["simulate", str(specs["fast"]), "--horizon", "1e-4", "--no-continuous", "--quiet",
+                 "--json", str(target)])
+    err = capsys.readouterr().err
+    assert code == EXIT_OK, err
+    run = json.loads(target.read_text())["runs"][0]
+    assert run["spike_rates"][0] > 1e6  # total rate; one neuron fires above 1e6 spikes/s
+    assert min(v for row in run["min_interspike_measured"] for v in row if v != "inf") < 1e-6
+    assert run["zeno_guard_rate"] >= 4 / max(max(r) for r in run["min_interspike_bound_from_t0"])
+    assert run["status"] == "sound" and run["stopped_by_zeno_guard"] == []
+
+
+def test_uncertified_rate_trips_the_guard_and_exits_3(specs, monkeypatch, capsys):
+    _tamper(monkeypatch, lambda c: _bounds(c, lambda b: dataclasses.replace(
+        b, details={k: v for k, v in b.details.items() if k != "min_interspike_time_from_t0"})))
+    code = main(["simulate", str(specs["fast"]), "--horizon", "1e-4", "--no-continuous", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == EXIT_STOPPED
+    assert re.search(r"simulation stopped: Zeno guard tripped at Delta = 1e-07, initial condition #0 "
+                     r"\(x_p0 = \[-0\.2 +0\. +0\.1 +0\. *\]\): neuron \([12],[12]\) fired \d+ times by "
+                     r"t = [0-9.e-]+ s \(mean rate [0-9.e+]+ spikes/s\), above the guard of 1e\+06", err), err
+    assert "Traceback" not in err
+
+
+def test_spiking_faster_than_the_certified_dwell_time_is_a_violation_not_a_stop(specs, monkeypatch, capsys):
+    # A certificate claiming 0.1 s between spikes: the guard stays at its default, and
+    # its trip is recorded as the dwell violation it is (exit 1), not a stop (exit 3).
+    _tamper(monkeypatch, lambda c: _bounds(c, lambda b: dataclasses.replace(
+        b, details=dict(b.details, min_interspike_time_from_t0=[[0.1, 0.1], [0.1, 0.1]]))))
+    code = main(["simulate", str(specs["fast"]), "--horizon", "1e-4", "--no-continuous"])
+    out, err = capsys.readouterr()
+    assert code == EXIT_FAIL
+    assert "UNSOUND" in out
+    assert "dwell time violated (spiking faster than certified): Zeno guard tripped at Delta = 1e-07" in err
+
+
+def test_a_grid_beyond_the_memory_limit_is_refused_before_starting(specs, monkeypatch, capsys):
+    monkeypatch.setattr(simulator, "MEMORY_BUDGET_BYTES", 1000)
+    code = main(["simulate", str(specs["per_neuron"]), "--horizon", "0.2", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT
+    assert re.search(r"simulation\.initial_conditions: 9 initial conditions need about [0-9.]+ MB of results, above "
+                     r"the limit of 0\.000954 MB \(found 9\); expected at most \d+ initial conditions", err), err
