@@ -28,6 +28,11 @@ def _traj(t, norm, spikes, env, wmax, spiking=True) -> Trajectory:
                       envelope=env, events=None, n_steps=10, n_rejected=0)
 
 
+def _even(rng, horizon: float, n: int) -> np.ndarray:
+    gap = horizon / max(n, 1)
+    return rng.uniform(0, gap) + gap * np.arange(n)
+
+
 def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, seed: int = 1) -> StudyRun:
     """A real :class:`StudyRun` holding made-up trajectories for every bound of ``cert``.
 
@@ -49,7 +54,8 @@ def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, s
                 level = 1.5 * (env.c * np.exp(-env.sigma * horizon) * x0 + env.b)  # leaves the envelope at the end
             norm = x0 * np.exp(-0.8 * t) + level * (1 + 0.2 * np.sin(50 * t + k)) * (1 + 0.05 * k)
             rate = 0 if b.delta is None else 8.0 / b.delta
-            spikes = [tuple(np.sort(rng.uniform(0, horizon, int(rate * w))) for w in (0.4, 0.05))
+            # Evenly spaced (random phase): the synthetic run keeps the certified dwell time.
+            spikes = [tuple(_even(rng, horizon, int(rate * w)) for w in (0.4, 0.05))
                       for _ in range(4)] if b.delta is not None else [(np.array([]), np.array([]))] * 4
             check = None
             if env is not None:
