@@ -13,8 +13,8 @@ from ..certify import certify
 from ..errors import SpecError
 from ..simulate import StudyRun, run_study
 from ..simulate.cases import delta_text
-from . import EXIT_FAIL, EXIT_OK
 from ..spec import load_spec
+from . import EXIT_FAIL, EXIT_OK
 from ._common import check_output, check_run_options, progress_reporter, write_json
 
 __all__ = ["add_parser", "run", "render"]

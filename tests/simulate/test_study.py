@@ -131,7 +131,7 @@ def test_summaries_equal_the_full_trajectories():
                           keep=[2])
     assert len(full.trajectories) == 4 and lean.kept_indices == (2,)
     with pytest.raises(ValueError, match="only 1 of 4 trajectories were kept"):
-        lean.trajectories
+        _ = lean.trajectories
     for k, tr in enumerate(full.trajectories):
         assert lean.window_max_norms[k] == tr.window_max_norm
         assert np.array_equal(lean.spike_counts[k], tr.spike_counts)
