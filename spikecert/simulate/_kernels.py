@@ -80,9 +80,10 @@ compiled without any interpreter call on the encoder side."""
 Programs = namedtuple("Programs", ["code_all", "code_off", "consts_all", "const_off", "vbuf", "stack"])
 """A packed program bundle with its value slot and stack (see ``program.run_packed``)."""
 
-KernelState = namedtuple("KernelState", ["s", "xi", "counts", "I", "st", "ist"])
+KernelState = namedtuple("KernelState", ["s", "xi", "counts", "I", "st", "ist", "isi"])
 """Resumable state: smooth state, membrane potentials (n_y x 2), spike counts,
-int_0^t y_i, and the float/int scalars indexed by ``S_*``/``J_*``."""
+int_0^t y_i, the float/int scalars indexed by ``S_*``/``J_*``, and per neuron
+(n_y x 2 x 2) the last spike time and the smallest inter-spike time so far (inf)."""
 
 KernelWork = namedtuple(
     "KernelWork",
@@ -108,8 +109,8 @@ C_T_END, C_RTOL, C_ATOL, C_HMAX, C_WIN_LO, C_WIN_HI = 0, 1, 2, 3, 4, 5
 C_ENV_C, C_ENV_SIGMA, C_ENV_X0, C_ENV_B, C_MERGE_TOL, C_MAX_RATE, C_ZENO_BURST = 6, 7, 8, 9, 10, 11, 12
 N_CFG = 13
 # Config (int64) indices.
-I_SPIKING, I_ENVELOPE, I_EVENTS, I_NP = 0, 1, 2, 3
-N_ICFG = 4
+I_SPIKING, I_ENVELOPE, I_EVENTS, I_NP, I_STORE = 0, 1, 2, 3, 4  # I_STORE: keep spike times in out.spikes
+N_ICFG = 5
 # Float state indices.
 S_T, S_H, S_WMAX, S_MARGIN, S_MARGIN_T = 0, 1, 2, 3, 4
 N_ST = 5
@@ -498,7 +499,11 @@ def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
                 continue
             sv.xi[c, lo] = max(sv.xi[c, lo] - enc.thr[c, lo], 0.0)
             k = sv.counts[c, lo]
-            out.spikes[c, lo, k] = t
+            if icfg[I_STORE]:
+                out.spikes[c, lo, k] = t
+            if k > 0 and t - sv.isi[c, lo, 0] < sv.isi[c, lo, 1]:
+                sv.isi[c, lo, 1] = t - sv.isi[c, lo, 0]
+            sv.isi[c, lo, 0] = t
             sv.counts[c, lo] = k + 1
             wk.gamma[c] += enc.amp[c, 0] if lo == 0 else -enc.amp[c, 1]
             if k + 1 > cfg[C_MAX_RATE] * t + cfg[C_ZENO_BURST]:
@@ -526,6 +531,8 @@ def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
 def _buffers_full(icfg, sv, out):
     if icfg[I_EVENTS] and sv.ist[J_NEV] >= out.ev_t.shape[0]:
         return True
+    if not icfg[I_STORE]:
+        return False
     cap = out.spikes.shape[2]
     for c in range(sv.counts.shape[0]):
         if sv.counts[c, 0] >= cap or sv.counts[c, 1] >= cap:

@@ -172,6 +172,7 @@ def _setup(loop: ClosedLoop, horizon, window, continuous: bool, envelope, option
     icfg[K.I_ENVELOPE] = envelope is not None
     icfg[K.I_EVENTS] = record_events and not continuous
     icfg[K.I_NP] = asm.n_p
+    icfg[K.I_STORE] = 1
     grid_dt = horizon / math.ceil(horizon / options.grid_dt)
     return _Setup(lowered=lowered, asm=asm, cfg=cfg, icfg=icfg, horizon=horizon, window=window,
                   grid_dt=grid_dt, envelope=envelope, options=options)
@@ -210,9 +211,13 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int):
-    """Run the kernel on one initial condition; returns (status, cfg, sv, out)."""
-    asm, cfg = setup.asm, setup.cfg.copy()
+def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
+             store_spikes: bool = True):
+    """Run the kernel on one initial condition; returns (status, cfg, sv, out).  Without
+    ``store_spikes`` the spike times are not kept (counts and the smallest inter-spike
+    time per neuron are, in ``sv``): memory independent of the number of spikes."""
+    asm, cfg, icfg = setup.asm, setup.cfg.copy(), setup.icfg.copy()
+    icfg[K.I_STORE] = int(store_spikes)
     n_y = asm.n_y
     s0 = np.concatenate([x_p0, x_f0, x_c0])
     if setup.envelope is not None:
@@ -221,12 +226,13 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
         s=s0.copy(),
         xi=np.array(setup.lowered.loop.encoder.initial_potential, float),
         counts=np.zeros((n_y, 2), np.int64), I=np.zeros(n_y),
-        st=np.zeros(K.N_ST), ist=np.zeros(K.N_IST, np.int64),
+        st=np.zeros(K.N_ST), ist=np.zeros(K.N_IST, np.int64), isi=np.zeros((n_y, 2, 2)),
     )
+    sv.isi[:, :, 1] = np.inf
     sv.st[K.S_WMAX] = -np.inf  # max over the window instants (the window ends are among them)
     sv.st[K.S_MARGIN] = np.inf
     sv.st[K.S_MARGIN_T] = np.nan
-    spike_cap = 256 if setup.icfg[K.I_SPIKING] else 1
+    spike_cap = 256 if icfg[K.I_SPIKING] and store_spikes else 1
     event_cap = 256 if setup.icfg[K.I_EVENTS] else 0
     rec_t = np.linspace(0.0, setup.horizon, n_record)
     out = K.KernelOutput(
@@ -236,7 +242,7 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     )
     wk = _work(asm, int(setup.options.piece_capacity))
     while True:
-        status = K.run_kernel(asm.ode, asm.encoder, cfg, setup.icfg, sv, wk, out)
+        status = K.run_kernel(asm.ode, asm.encoder, cfg, icfg, sv, wk, out)
         if status != K.STATUS_BUFFER_FULL:
             break
         full = sv.counts.max() >= out.spikes.shape[2]
@@ -263,17 +269,6 @@ def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, 
                 "(check alpha = Delta and that A_f is Hurwitz), or the rate is genuine: then raise "
                 "SimulationOptions.max_spike_rate (Python API).")
     return f"simulation stopped at {where}, t = {t_stop:.9g} s: {_STATUS_TEXT[status]}."
-
-
-def _min_isi(out: K.KernelOutput, counts: np.ndarray) -> np.ndarray:
-    n_y = counts.shape[0]
-    res = np.full((n_y, 2), np.inf)
-    for i in range(n_y):
-        for lo in range(2):
-            c = int(counts[i, lo])
-            if c > 1:
-                res[i, lo] = float(np.min(np.diff(out.spikes[i, lo, :c])))
-    return res
 
 
 def _check_stop(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, case: str | None,
@@ -493,11 +488,11 @@ def simulate_batch(
                 return
             try:
                 n_rec = int(n_record) if k in keep_set else 2
-                status, cfg, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec)
+                status, cfg, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
                 stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
                 counts[k] = sv.counts
                 wmax[k] = sv.st[K.S_WMAX]
-                isi[k] = _min_isi(out, sv.counts)
+                isi[k] = sv.isi[:, :, 1]
                 finals[k] = sv.s
                 t_end[k] = sv.st[K.S_T]
                 if has_env:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import tracemalloc
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pytest
 
 from spikecert.certify import certify
 from spikecert.errors import SpecError
-from spikecert.simulate import MissingBoundError, run_study, simulate_batch
+from spikecert.simulate import MissingBoundError, SimulationOptions, run_study, simulate_batch
 from spikecert.spec import load_spec
 
 CART = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
@@ -149,3 +150,29 @@ def test_keeping_every_trajectory_of_a_huge_grid_is_refused_before_starting():
                                         r"limit of [0-9.]+ MB.*at most \d+ initial conditions with every "
                                         r"trajectory kept"):
         simulate_batch(study.loops[0], ics, horizon=0.1, window=(0.0, 0.1), keep="all")
+
+
+def test_a_summary_batch_does_not_store_spike_times(tmp_path):
+    # Delta = 1e-7 from x_p(0) = (-0.2, 0, 0.1, 0): ~1e6-3e6 spikes/s per neuron.
+    text = re.sub(r"(?m)^thresholds = .*$", "thresholds = [1e-7]", CART.read_text(encoding="utf-8"))
+    spec = tmp_path / "fast.toml"
+    spec.write_text(text, encoding="utf-8")
+    loop = load_spec(spec).loops[0]
+    ic = [[-0.2, 0.0, 0.1, 0.0]]
+    opts = SimulationOptions(max_spike_rate=1e8)
+    simulate_batch(loop, ic, horizon=1e-4, window=(0.0, 1e-4), workers=1, options=opts, keep=None)  # compiled
+    peaks = {}
+    for keep in (None, "all"):
+        tracemalloc.start()
+        try:
+            res = simulate_batch(loop, ic, horizon=0.05, window=(0.04, 0.05), workers=1, options=opts, keep=keep)
+            _, peaks[keep] = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        assert res.spike_counts.sum() > 1e5
+        if keep == "all":
+            tr = res.trajectories[0]
+            assert np.array_equal(tr.min_interspike, lean.min_interspike[0])
+            assert np.array_equal(tr.spike_counts, lean.spike_counts[0])
+        lean = res
+    assert peaks["all"] > 4e6 > 1e6 > peaks[None], peaks
