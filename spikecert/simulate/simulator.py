@@ -55,7 +55,9 @@ class SimulationOptions:
         one jump.
     max_spike_rate, zeno_burst
         Zeno guard: neuron k may have fired at most ``max_spike_rate * t +
-        zeno_burst`` times by time t.
+        zeno_burst`` times by time t.  :func:`~spikecert.simulate.run_study` and
+        ``check --validate`` raise the rate to ``ZENO_GUARD_SAFETY`` times the certified
+        maximal rate of the case when that is higher (:func:`~spikecert.simulate.cases.guard_rate`).
     piece_capacity
         Sign-constant pieces stored per channel per step (a step is cut short when
         more would be needed).

@@ -7,6 +7,13 @@ violation is reported with the initial condition, the time and the amount.  The
 measured inter-spike times are checked against the dwell-time bound valid from
 t = 0 (THEORY 3.9).  The
 conservatism of the ultimate bound is reported as predicted / measured window max.
+
+Each case, and the study, has a validation status: ``sound`` (an envelope, and for a
+spiking case a dwell time, were certified and nothing beat them), ``unvalidated`` (the
+certificate has nothing to check this case against; the reason is kept) or ``unsound``.
+A case the certificate has no bound entry for is an error (:class:`MissingBoundError`).
+Per initial condition only summaries are kept (:class:`BatchResult` arrays); full
+trajectories are the figure runs.
 """
 
 from __future__ import annotations

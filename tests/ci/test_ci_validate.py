@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import re
+from pathlib import Path
 
 import pytest
 
@@ -11,6 +13,8 @@ from ci_support import PASSING
 from spikecert.certify import certify
 from spikecert.ci.validation import validate
 from spikecert.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -75,3 +79,16 @@ def test_cli_validate_pass_and_fail(cli, passing_spec, monkeypatch, study_and_ce
     assert r.code == 1
     line = next(ln for ln in r.out.splitlines() if ln.startswith("FAIL"))
     assert "validation failed: continuous, Delta = 0.01, Delta = 0.1" in line
+
+
+def test_a_certified_rate_above_the_default_zeno_guard_validates(tmp_path):
+    # Cart-pendulum at Delta = 1e-7 from x_p(0) = (-0.2, 0, 0.1, 0): one neuron fires above
+    # 1e6 spikes/s (the default guard), which its certified dwell time (~1e-10 s) allows.
+    text = (ROOT / "examples" / "cart_pendulum.toml").read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^thresholds = .*$", "thresholds = [1e-7]", text)
+    text = re.sub(r"(?ms)^grid = .*?\]\n", "grid = [-0.2, 0, 0.1, 0]\n", text)
+    spec = tmp_path / "fast.toml"
+    spec.write_text(text, encoding="utf-8")
+    study = load_spec(spec)
+    v = validate(study, certify(study), n_initial=1, horizon=1e-4)
+    assert [(e.delta, e.status) for e in v.entries] == [("continuous", "pass"), ("Delta = 1e-07", "pass")], v.detail
