@@ -134,14 +134,15 @@ def test_json_to_stdout_moves_lines_to_stderr(cli, failing_spec):
 
 
 def test_exit_code_precedence_function():
-    class O:  # a stand-in with the one attribute exit_code reads
-        def __init__(self, status):
-            self.status = status
+    class O:  # a stand-in with the two attributes exit_code reads
+        def __init__(self, status, internal=False):
+            self.status, self.internal = status, internal
 
     assert exit_code([O("pass"), O("pass")]) == 0
     assert exit_code([O("pass"), O("fail")]) == 1
     assert exit_code([O("fail"), O("error"), O("pass")]) == 2
     assert exit_code([O("error")]) == 2
+    assert exit_code([O("error"), O("error", internal=True), O("fail")]) == 4
 
 
 @pytest.mark.slow
