@@ -157,7 +157,8 @@ def certify(
     for k, (lp, label) in enumerate([(None, None)] + list(zip(loops, labels))):
         say(f"bounds for Delta = {label if label is not None else 'continuous'}")
         if can_bound:
-            bounds.append(_bounds(ana, lp, label, r0, tol))
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # non-finite results are caught
+                bounds.append(_bounds(ana, lp, label, r0, tol))
         else:
             bounds.append(BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
                                      max_spike_rate=None, method="none",
@@ -403,9 +404,29 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
         entry["tight"].update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
     isi, rate, isi_all = _dwell(low, loop, ana, entry, r0)
     entry["details"]["min_interspike_time_from_t0"] = isi_all
+    _drop_non_finite(entry)
     return BoundEntry(delta=label, ultimate_bound_xp=entry["ult"], envelope=entry["envelope"],
                       min_interspike_time=isi, max_spike_rate=rate, seed=seed,
                       tight=entry["tight"], method=entry["method"], details=entry["details"])
+
+
+def _drop_non_finite(entry: dict) -> None:
+    """A bound that overflowed is no bound: the ultimate bound or envelope becomes None,
+    with the reason (the ``bounds`` check then fails and names it; nothing downstream is
+    handed an infinite envelope)."""
+    why = []
+    ult = entry.get("ult")
+    if ult is not None and not math.isfinite(ult):
+        why.append(f"the ultimate bound is not finite ({ult})")
+        entry["ult"] = None
+    env = entry.get("envelope")
+    if env is not None and not all(math.isfinite(float(env[k])) for k in ("c", "sigma", "b")):
+        why.append("the envelope is not finite (c = {c:.4g}, sigma = {sigma:.4g}, b = {b:.4g})".format(**env))
+        entry["envelope"] = None
+    if why:
+        old = entry["details"].get("reason")
+        entry["details"]["reason"] = "; ".join(why + ([old] if old else [])) + (
+            ": the thresholds or signals are too large for a finite bound in floating point")
 
 
 def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dict | None:

@@ -246,6 +246,10 @@ def test_overflowing_threshold_is_not_a_pass(cli, cart_spec):
     cert = certify(load_spec(cart_spec), deltas=[1e300])
     assert cert.certified and not cert.bounds_certified and cert.verdict == "stable_no_bounds"
     assert "not finite" in cert.check("bounds").detail
+    assert all(b.envelope is None for b in cert.bounds if b.delta is not None)  # never an infinite envelope
+    # simulate agrees with certify on what an infinite bound means (it used to exit 2)
+    sim = cli("simulate", cart_spec, "--delta", "1e300", "--max-ics", "2", "--horizon", "1")
+    assert sim.code == 1 and "UNVALIDATED" in sim.out and "not finite" in sim.err
 
 
 # --------------------------------------------------------------------------- defects 4 and 12: bound LMI fails
