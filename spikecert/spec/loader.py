@@ -33,7 +33,7 @@ from ..model import (
     Study,
 )
 from .expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
-from .schema import SUPPORTED_VERSIONS, check_keys
+from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
 __all__ = ["load_spec", "load_spec_data"]
 
@@ -83,7 +83,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
     """Build a :class:`Study` from an already parsed spec mapping."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
-    check_keys(data, "")
+    check_spec_keys(data)  # every table, once, before anything is built
     version = data.get("version")
     if version is None:
         raise SpecError("is missing", path="version", expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
@@ -335,7 +335,6 @@ def _neuron_array(ctx: _Context, value: Any, n_y: int, path: str) -> np.ndarray:
 
 
 def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
-    check_keys(t, "plant")
     A = ctx.matrix(_required(t, "A", "plant"), "plant.A")
     n = A.shape[0]
     B = ctx.matrix(_required(t, "B", "plant"), "plant.B")
@@ -348,7 +347,6 @@ def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
     nl = None
     if "nonlinearity" in t:
         nt = _table(t, "nonlinearity", prefix="plant")
-        check_keys(nt, "plant.nonlinearity")
         phi_raw = _required(nt, "phi", "plant.nonlinearity")
         if not isinstance(phi_raw, list) or not phi_raw:
             raise SpecError("is not a non-empty list", path="plant.nonlinearity.phi", found=phi_raw,
@@ -383,7 +381,6 @@ def _shaped(M: np.ndarray, shape: tuple[int, int], path: str) -> np.ndarray:
 
 
 def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
-    check_keys(t, "decoder")
     A = ctx.matrix(_required(t, "A", "decoder"), "decoder.A")
     B = ctx.matrix(_required(t, "B", "decoder"), "decoder.B")
     C = ctx.matrix(t.get("C", f"eye({A.shape[0]})"), "decoder.C")
@@ -394,7 +391,6 @@ def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
 
 
 def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder, kappa):
-    check_keys(t, "controller")
     kind = t.get("type")
     n_u = plant.n_u
     u0 = ctx.vector(t["u0"], "controller.u0", size=n_u) if "u0" in t else None
@@ -431,7 +427,6 @@ def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
 
 
 def _signal(ctx: _Context, t: Mapping[str, Any], n: int, prefix: str) -> Signal:
-    check_keys(t, prefix)
     if not t:
         return Signal.zero(n)
     exprs: list[Expr | None] = [None] * n
@@ -464,7 +459,6 @@ def _signal(ctx: _Context, t: Mapping[str, Any], n: int, prefix: str) -> Signal:
 
 def _grid_axis(ctx: _Context, value: Any, path: str) -> np.ndarray:
     if isinstance(value, Mapping):
-        check_keys(value, "simulation.grid.axis", label=path)
         start = ctx.number(_required(value, "start", path), f"{path}.start")
         stop = ctx.number(_required(value, "stop", path), f"{path}.stop")
         num = value.get("num", 10)
@@ -481,7 +475,6 @@ def _grid_axis(ctx: _Context, value: Any, path: str) -> np.ndarray:
 
 def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder,
                 loop: ClosedLoop) -> SimulationSettings | None:
-    check_keys(t, "simulation")
     if not t:
         return None
     horizon = ctx.number(t.get("horizon", 10.0), "simulation.horizon")

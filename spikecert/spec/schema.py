@@ -1,4 +1,10 @@
-"""The spec's allowed keys per table (unknown keys are errors, pyhf-style)."""
+"""The spec's allowed keys per table (unknown keys are errors, pyhf-style).
+
+:data:`KEYS` is the one declaration of the spec's tables; :func:`check_spec_keys` walks
+a parsed spec against it once, before anything is built, so no table can be forgotten.
+Section names: ``""`` is the top level, ``"a.b"`` the table ``b`` inside ``a``, and
+``"a.b[]"`` every table entry of the array ``a.b`` (a grid axis ``{start, stop, ...}``).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +14,7 @@ from typing import Any
 
 from ..errors import SpecError
 
-__all__ = ["SUPPORTED_VERSIONS", "KEYS", "check_keys"]
+__all__ = ["FREE_TABLES", "KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_spec_keys"]
 
 SUPPORTED_VERSIONS = frozenset({1})
 
@@ -26,8 +32,11 @@ KEYS: dict[str, frozenset[str]] = {
     "analysis": frozenset({"thresholds"}),
     "simulation": frozenset({"horizon", "window", "grid", "initial_conditions", "x_f0", "x_c0",
                              "figure_x0"}),
-    "simulation.grid.axis": frozenset({"start", "stop", "num", "endpoint"}),
+    "simulation.grid[]": frozenset({"start", "stop", "num", "endpoint"}),
 }
+
+# Tables whose keys are the user's names (checked where they are read, not here).
+FREE_TABLES = frozenset({"parameters"})
 
 
 def check_keys(table: Mapping[str, Any], section: str, *, label: str | None = None) -> None:
@@ -42,3 +51,26 @@ def check_keys(table: Mapping[str, Any], section: str, *, label: str | None = No
             extra = f" (did you mean {hint[0]!r}?)" if hint else ""
             raise SpecError(f"is not a known key{extra}", path=path,
                             expected=f"one of {sorted(allowed)}")
+
+
+def check_spec_keys(data: Mapping[str, Any]) -> None:
+    """Walk a parsed spec against :data:`KEYS`; raise :class:`SpecError` at the first
+    unknown key of any table (nested tables and table entries of arrays included).
+
+    Values of the wrong type (a number where a table belongs, ...) are left to the
+    readers of the loader, which know what is expected there.
+    """
+    _walk(data, "", "")
+
+
+def _walk(table: Mapping[str, Any], section: str, path: str) -> None:
+    check_keys(table, section, label=path)
+    for key, value in table.items():
+        sub = f"{section}.{key}" if section else str(key)
+        where = f"{path}.{key}" if path else str(key)
+        if isinstance(value, Mapping) and sub in KEYS:
+            _walk(value, sub, where)
+        elif isinstance(value, list) and f"{sub}[]" in KEYS:
+            for i, item in enumerate(value):
+                if isinstance(item, Mapping):
+                    _walk(item, f"{sub}[]", f"{where}[{i}]")

@@ -1,0 +1,130 @@
+"""The key check is one mechanism driven by the schema (spikecert.spec.schema.KEYS):
+a typo'd key in any table of the schema is refused, with the file, the path and a hint.
+
+The cases are generated from KEYS, so a table added to the schema is covered (or this
+test fails until FULL below contains it)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from spikecert.cli import main
+from spikecert.errors import SpecError
+from spikecert.spec import load_spec
+from spikecert.spec.schema import FREE_TABLES, KEYS
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+REFERENCE_SPEC = EXAMPLES / "single_link_manipulator.toml"
+CART_SPEC = EXAMPLES / "cart_pendulum.toml"
+FAILING_SPECS = sorted((EXAMPLES / "failing").glob("*.toml"))
+BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
+
+
+def full_spec() -> dict:
+    """A valid spec that contains every table of the schema (the reference example plus
+    a disturbance input and declared noise bounds)."""
+    data = tomllib.loads(REFERENCE_SPEC.read_text(encoding="utf-8"))
+    data["plant"]["F"] = [[0], [0], [0], [1]]
+    data["disturbance"] = {"signals": ["0.01*sin(t)"], "bounds": [0.01]}
+    data["noise"]["bounds"] = ["none", "none", 0.7, 0.1]
+    data["encoder"]["threshold"] = 0.5
+    return data
+
+
+FULL = full_spec()
+
+
+def table_at(data: dict, section: str) -> tuple[dict, str]:
+    """The table of ``section`` inside ``data`` and its path in error messages."""
+    table, path = data, ""
+    for part in section.split(".") if section else []:
+        if part.endswith("[]"):
+            key = part[:-2]
+            items = table[key]
+            index = next(i for i, item in enumerate(items) if isinstance(item, dict))
+            table, path = items[index], f"{path}.{key}[{index}]" if path else f"{key}[{index}]"
+        else:
+            table, path = table[part], f"{path}.{part}" if path else part
+    return table, path
+
+
+CASES = [(section, key) for section in sorted(KEYS) for key in sorted(KEYS[section])]
+
+
+def test_full_spec_is_valid_and_has_every_table(tmp_path):
+    file = tmp_path / "full.json"
+    file.write_text(json.dumps(FULL), encoding="utf-8")
+    load_spec(file)
+    for section in KEYS:
+        table, _ = table_at(FULL, section)
+        assert isinstance(table, dict), section
+    assert set(FULL) <= KEYS[""]
+
+
+@pytest.mark.parametrize(("section", "key"), CASES, ids=[f"{s or 'top'}:{k}" for s, k in CASES])
+def test_typo_in_every_table_is_refused_with_path_and_hint(tmp_path, section, key):
+    data = copy.deepcopy(FULL)
+    table, where = table_at(data, section)
+    typo = key + key[-1]
+    assert typo not in KEYS[section]
+    if key in table:
+        table[typo] = table.pop(key)  # the value moves to the misspelt key
+    else:
+        table[typo] = 1
+    file = tmp_path / "typo.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    path = f"{where}.{typo}" if where else typo
+    with pytest.raises(SpecError) as info:
+        load_spec(file)
+    err = info.value
+    assert (err.file, err.path) == (str(file), path), str(err)
+    assert str(err).startswith(f"{file}: {path}: is not a known key (did you mean {key!r}?)"), str(err)
+
+
+def test_free_tables_take_any_name():
+    data = copy.deepcopy(FULL)
+    for section in FREE_TABLES:
+        table, _ = table_at(data, section)
+        table["thresholdz"] = 1
+    from spikecert.spec import load_spec_data
+
+    load_spec_data(data)
+
+
+@pytest.mark.parametrize(("toml_edit", "path", "hint"), [
+    (("[analysis]\nthresholds = [0.01, 0.1, 1]", "[analysis]\nthreshold = [0.5, 1.0]"),
+     "analysis.threshold", "thresholds"),
+    (("amplitude_ratio = 1 ", "amplitude_ration = 2 "), "encoder.amplitude_ration", "amplitude_ratio"),
+    (("initial_potential = 0 ", "initial_potental = 0 "), "encoder.initial_potental", "initial_potential"),
+])
+def test_issue_8_defect_3_typos_exit_2_naming_the_key(tmp_path, capsys, toml_edit, path, hint):
+    old, new = toml_edit
+    text = REFERENCE_SPEC.read_text(encoding="utf-8")
+    assert old in text
+    file = tmp_path / "typo.toml"
+    file.write_text(text.replace(old, new), encoding="utf-8")
+    capsys.readouterr()
+    code = main(["certify", str(file), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert f"{file}: {path}: is not a known key (did you mean {hint!r}?)" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("spec", [REFERENCE_SPEC, CART_SPEC, *FAILING_SPECS],
+                         ids=lambda p: Path(p).stem)
+def test_bundled_examples_still_load(spec):
+    study = load_spec(spec)
+    assert study.loops
+
+
+@pytest.mark.parametrize("spec", BROKEN_SPECS, ids=lambda p: Path(p).stem)
+def test_broken_examples_fail_for_their_reason_not_for_keys(spec):
+    with pytest.raises(SpecError) as info:
+        load_spec(spec)
+    assert "is not a known key" not in str(info.value)
