@@ -133,8 +133,38 @@ class Plant:
 
     @classmethod
     def from_statespace(cls, sys: object, **kwargs: object) -> "Plant":
-        """Build an LTI plant from a :class:`control.StateSpace` (D must be zero)."""
-        D = np.asarray(getattr(sys, "D"))
+        """Build an LTI plant from a continuous-time python-control system.
+
+        Parameters
+        ----------
+        sys
+            A :class:`control.StateSpace`, or a :class:`control.TransferFunction`
+            (realized with :func:`control.tf2ss`; the realization is checked to give the
+            same transfer function).  Continuous time: ``dt = 0`` or ``None``
+            (python-control's "unspecified").  The plant must be strictly proper (D = 0).
+        **kwargs
+            Passed on to :class:`Plant` (``F``, ``y0``, ``nonlinearity``, ``state_names``).
+
+        Raises
+        ------
+        SpecError
+            For a discrete-time system (``dt > 0`` or ``True``), a non-proper transfer
+            function, a nonzero feedthrough, or any other type of object.
+        """
+        import control
+
+        accepted = "a control.StateSpace or control.TransferFunction in continuous time"
+        if not isinstance(sys, (control.StateSpace, control.TransferFunction)):
+            raise SpecError(f"is a {type(sys).__name__}", path="plant", expected=accepted)
+        dt = sys.dt
+        if dt is not None and (dt is True or dt != 0):
+            raise SpecError(f"is a discrete-time system (dt = {dt!r})", path="plant",
+                            expected="a continuous-time system (dt = 0, or None: unspecified); "
+                                     "spikecert certifies continuous-time loops: give the "
+                                     "continuous-time model the sampled one was derived from")
+        if isinstance(sys, control.TransferFunction):
+            sys = _realize(control, sys)
+        D = np.asarray(sys.D)
         if np.any(D != 0):
             raise SpecError("has a nonzero feedthrough D", path="plant",
                             expected="a strictly proper plant (D = 0)")
@@ -158,6 +188,34 @@ class Plant:
 
     def psi0(self) -> np.ndarray:
         return np.zeros(self.n_p) if self.nonlinearity is None else self.nonlinearity.offset.copy()
+
+
+def _realize(control, tf) -> object:
+    """A state-space realization of ``tf`` (control.tf2ss), checked against ``tf``."""
+    for i in range(tf.noutputs):
+        for j in range(tf.ninputs):
+            num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[i][j], dtype=float)), "f")
+            den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[i][j], dtype=float)), "f")
+            if num.size > den.size:
+                raise SpecError(f"is a non-proper transfer function (entry [{i}][{j}]: numerator "
+                                f"degree {num.size - 1} > denominator degree {den.size - 1})",
+                                path="plant", expected="a strictly proper transfer function")
+    try:
+        ss = control.tf2ss(tf)
+    except control.ControlMIMONotImplemented:
+        raise SpecError(f"is a {tf.noutputs}x{tf.ninputs} transfer function, which python-control "
+                        "converts only with slycot", path="plant",
+                        expected="a control.StateSpace (or install slycot)") from None
+    # The realization must reproduce the transfer function (at points off the imaginary axis).
+    for s in (0.31 + 1.13j, -0.57 + 2.29j, 1.7 - 0.4j):
+        want = np.asarray(tf(s, squeeze=False), dtype=complex).reshape(tf.noutputs, tf.ninputs)
+        n = ss.A.shape[0]
+        got = ss.C @ np.linalg.solve(s * np.eye(n) - ss.A, ss.B) + ss.D
+        if not np.allclose(got, want, rtol=1e-8, atol=1e-12 * (1 + np.abs(want).max())):
+            raise SpecError("has no accurate state-space realization (control.tf2ss reproduces it "
+                            f"only to {np.abs(got - want).max():.3g} at s = {s})", path="plant",
+                            expected="a control.StateSpace of the plant")
+    return ss
 
 
 @dataclass(frozen=True)
