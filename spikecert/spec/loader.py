@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 import tomllib
+import warnings
 from collections.abc import Mapping
 from keyword import iskeyword
 from pathlib import Path
@@ -59,17 +60,20 @@ def load_spec(path: str | Path) -> Study:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise SpecError("is not UTF-8 text", file=str(path)) from None
-    if path.suffix.lower() == ".json":
-        try:
+    kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
+    try:
+        if kind == "JSON":
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
-                            file=str(path)) from None
-    else:
-        try:
+        else:
             data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SpecError(f"is not valid TOML: {exc}", file=str(path)) from None
+    except json.JSONDecodeError as exc:
+        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
+                        file=str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"is not valid TOML: {exc}", file=str(path)) from None
+    except RecursionError:  # both parsers recurse per level of [ or {
+        raise SpecError(f"is nested too deeply to be read as {kind}", file=str(path),
+                        expected="arrays and tables nested a few levels deep") from None
     try:
         study = load_spec_data(data, name_hint=path.stem)
     except SpecError as exc:
@@ -418,10 +422,15 @@ def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
         if not isinstance(copy, bool):
             raise SpecError("is not true/false", path="controller.copy_nonlinearity", found=copy)
         try:
-            return design_observer_controller(plant, decoder, sp, op, u0=u0, copy_nonlinearity=copy,
-                                              kappa=kappa)
-        except DesignError as exc:
-            raise SpecError(str(exc), path="controller") from None
+            with warnings.catch_warnings():
+                # scipy's place_poles warns on non-convergence and numpy on overflow for extreme
+                # poles: the design checks the achieved poles itself and refuses with a reason.
+                warnings.simplefilter("ignore", UserWarning)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return design_observer_controller(plant, decoder, sp, op, u0=u0, copy_nonlinearity=copy,
+                                                  kappa=kappa)
+        except DesignError as exc:  # one line: the message may carry a printed array
+            raise SpecError(" ".join(str(exc).split()), path="controller") from None
     raise SpecError("is not a known controller type", path="controller.type", found=kind,
                     expected='"lti" or "observer"')
 

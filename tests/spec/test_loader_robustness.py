@@ -1,0 +1,65 @@
+"""Inputs found by the spec fuzzer (tests/fuzz, benchmarks/fuzz_spec.py) that made the
+loader raise something other than a SpecError; each is a regression test."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from spikecert.errors import SpecError
+from spikecert.spec import load_spec
+
+BASE = Path(__file__).resolve().parents[2] / "tests" / "fuzz" / "corpus" / "lti_static.toml"
+
+
+def base() -> dict:
+    return tomllib.loads(BASE.read_text(encoding="utf-8"))
+
+
+def load_raises(path: Path, match: str) -> SpecError:
+    with pytest.raises(SpecError, match=match) as info:
+        load_spec(path)
+    assert info.value.file == str(path)
+    assert "\n" not in str(info.value)
+    return info.value
+
+
+@pytest.mark.parametrize("depth", [2_000, 100_000])
+def test_deeply_nested_json_is_a_spec_error(tmp_path, depth):
+    file = tmp_path / "deep.json"
+    text = json.dumps(base())[:-1] + ', "extra": ' + "[" * depth + "]" * depth + "}"
+    file.write_text(text, encoding="utf-8")
+    load_raises(file, "is nested too deeply to be read as JSON")
+
+
+def test_deeply_nested_toml_is_a_spec_error(tmp_path):
+    file = tmp_path / "deep.toml"
+    text = BASE.read_text(encoding="utf-8") + "\n[analysis]\nthresholds = " + "[" * 5000 + "]" * 5000 + "\n"
+    file.write_text(text, encoding="utf-8")
+    load_raises(file, "is nested too deeply to be read as TOML")
+
+
+CART = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
+
+
+@pytest.mark.parametrize(("key", "pole"), [("state_poles", -1e12), ("observer_poles", -1e12)])
+def test_failed_pole_placement_is_a_one_line_spec_error(tmp_path, key, pole):
+    data = tomllib.loads(CART.read_text(encoding="utf-8"))
+    data["controller"][key][0] = pole
+    file = tmp_path / "poles.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = load_raises(file, "achieved poles .* miss the requested ones")
+    assert err.path == "controller"
+
+
+@pytest.mark.parametrize("key", ["state_poles", "observer_poles"])
+def test_extreme_poles_give_no_warning_on_stderr(tmp_path, key, recwarn):
+    data = tomllib.loads(CART.read_text(encoding="utf-8"))
+    data["controller"][key][0] = -1e300
+    file = tmp_path / "poles.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    load_raises(file, "controller")
+    assert [str(w.message) for w in recwarn] == []
