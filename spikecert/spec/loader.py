@@ -40,6 +40,7 @@ __all__ = ["load_spec", "load_spec_data"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
 MAX_INITIAL_CONDITIONS = 100_000
+MAX_MATRIX_ENTRIES = 1_000_000  # eye/zeros/ones: at most 1000 x 1000 (8 MB), far above what certify can treat
 RESERVED = frozenset({"t", "z"}) | frozenset(MATRIX_FUNCTIONS) | FUNCTIONS | frozenset(CONSTANTS)
 
 
@@ -264,11 +265,17 @@ def _matrix_function(name: str, args: list, text: str, path: str) -> np.ndarray:
     if name == "eye":
         if len(args) != 1:
             raise SpecError("eye() takes one size", path=path, found=text, expected="eye(n)")
-        return np.eye(count(args[0]))
-    if len(args) not in (1, 2):
-        raise SpecError(f"{name}() takes one or two sizes", path=path, found=text,
-                        expected=f"{name}(n) or {name}(n, m)")
-    shape = (count(args[0]), count(args[-1]))
+        shape = (count(args[0]),) * 2
+    else:
+        if len(args) not in (1, 2):
+            raise SpecError(f"{name}() takes one or two sizes", path=path, found=text,
+                            expected=f"{name}(n) or {name}(n, m)")
+        shape = (count(args[0]), count(args[-1]))
+    if shape[0] * shape[1] > MAX_MATRIX_ENTRIES:
+        raise SpecError(f"{name}() of size {shape[0]}x{shape[1]} has {shape[0] * shape[1]} entries", path=path,
+                        found=text, expected=f"at most {MAX_MATRIX_ENTRIES} entries (e.g. 1000 x 1000)")
+    if name == "eye":
+        return np.eye(shape[0])
     return np.zeros(shape) if name == "zeros" else np.ones(shape)
 
 

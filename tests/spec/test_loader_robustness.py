@@ -63,3 +63,25 @@ def test_extreme_poles_give_no_warning_on_stderr(tmp_path, key, recwarn):
     file.write_text(json.dumps(data), encoding="utf-8")
     load_raises(file, "controller")
     assert [str(w.message) for w in recwarn] == []
+
+
+@pytest.mark.parametrize(("text", "size"), [("eye(10000)", "10000x10000"),
+                                            ("ones(10000, 10000) + ones(10000, 10000)", "10000x10000"),
+                                            ("zeros(2000, 501)", "2000x501")])
+def test_helper_matrices_are_capped_before_allocation(tmp_path, text, size):
+    # 0.1.0 allocated them (2.4 GB and 38 s for the sum) before the shape check of plant.B.
+    data = base()
+    data["plant"]["A"] = text
+    file = tmp_path / "huge.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = load_raises(file, f"of size {size} has .* entries .*; expected at most 1000000 entries")
+    assert err.path == "plant.A"
+
+
+def test_helper_matrix_at_the_cap_is_built(tmp_path):
+    data = base()
+    data["plant"]["A"] = "eye(1000)"
+    file = tmp_path / "big.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = load_raises(file, "plant.B")  # built, then refused for the shape of B (1x1)
+    assert err.path == "plant.B"
