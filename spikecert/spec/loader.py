@@ -119,6 +119,11 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
             raise SpecError("is not a non-empty list", path="analysis.thresholds", found=deltas_raw,
                             expected="a list of thresholds (scalars or n_y x 2 arrays)")
         where = [f"analysis.thresholds[{k}]" for k in range(len(deltas_raw))]
+        if "threshold" in enc_t:  # unused then (docs/spec.md), but a value in the spec is never unchecked
+            th = _neuron_array(ctx, enc_t["threshold"], n_y, "encoder.threshold")
+            if np.any(th <= 0):
+                raise SpecError("has a threshold <= 0", path="encoder.threshold", found=enc_t["threshold"],
+                                expected="positive thresholds")
     noise = _signal(ctx, _table(data, "noise"), n_y, "noise")
     disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
     kappa = ratio.mean(axis=1)

@@ -85,3 +85,23 @@ def test_helper_matrix_at_the_cap_is_built(tmp_path):
     file.write_text(json.dumps(data), encoding="utf-8")
     err = load_raises(file, "plant.B")  # built, then refused for the shape of B (1x1)
     assert err.path == "plant.B"
+
+
+@pytest.mark.parametrize(("value", "match"), [("no_such_name", "unknown name"), (-1, "has a threshold <= 0"),
+                                              ([0.1, 0.2], "has length 2"), ({"a": 1}, "not a number")])
+def test_encoder_threshold_is_checked_even_when_analysis_gives_thresholds(tmp_path, value, match):
+    data = base()
+    data["analysis"] = {"thresholds": [0.01, 0.1]}
+    data["encoder"]["threshold"] = value
+    file = tmp_path / "both.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = load_raises(file, match)
+    assert err.path == "encoder.threshold"
+
+
+def test_analysis_thresholds_win_over_a_valid_encoder_threshold(tmp_path):
+    data = base()
+    data["analysis"] = {"thresholds": [0.02, 0.1]}
+    file = tmp_path / "both.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    assert load_spec(file).deltas == (0.02, 0.1)
