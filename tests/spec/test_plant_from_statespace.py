@@ -79,3 +79,14 @@ def test_other_types_are_refused_naming_type_and_accepted_types(sys, name):
     text = str(info.value)
     assert "control.StateSpace" in text and "control.TransferFunction" in text
     assert info.value.path == "plant"
+
+
+def test_mimo_transfer_function_is_realized_or_refused_with_what_to_do():
+    tf = control.tf([[[1.0], [2.0]]], [[[1.0, 1.0], [1.0, 3.0]]])  # 1 output, 2 inputs
+    try:
+        plant = Plant.from_statespace(tf)
+    except SpecError as exc:  # python-control converts MIMO transfer functions only with slycot
+        assert "slycot" in str(exc) and "control.StateSpace" in str(exc)
+        return
+    s = 0.3 + 1.1j
+    np.testing.assert_allclose(transfer_at(plant, s), [[1 / (s + 1), 2 / (s + 3)]], rtol=1e-10)
