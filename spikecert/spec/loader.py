@@ -126,7 +126,13 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
                                 expected="positive thresholds")
     noise = _signal(ctx, _table(data, "noise"), n_y, "noise")
     disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
-    kappa = ratio.mean(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        kappa = ratio.mean(axis=1)  # the gain absorbed into the decoder (ClosedLoop.lower)
+        absorbed = decoder.B * kappa[None, :]
+    if not np.all(np.isfinite(kappa)) or not np.all(np.isfinite(absorbed)):
+        raise SpecError("is too large: the gain it puts into the decoder (decoder.B times the mean ratio "
+                        "per channel) is not a finite number", path="encoder.amplitude_ratio",
+                        found=enc_t.get("amplitude_ratio"), expected="ratios near the design rule 1")
     controller = _controller(ctx, _table(data, "controller", required=True), plant, decoder, kappa)
     name = str(data.get("name", name_hint))
     deltas, loops = [], []

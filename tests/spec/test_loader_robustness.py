@@ -105,3 +105,16 @@ def test_analysis_thresholds_win_over_a_valid_encoder_threshold(tmp_path):
     file = tmp_path / "both.json"
     file.write_text(json.dumps(data), encoding="utf-8")
     assert load_spec(file).deltas == (0.02, 0.1)
+
+
+@pytest.mark.parametrize("ratio", [1e308, [[1e308, 1e308]], [[1e300, 1.0]]])
+def test_amplitude_ratio_whose_decoder_gain_overflows_is_refused(tmp_path, recwarn, ratio):
+    # 0.1.0 loaded it (with a numpy overflow warning) and certify ended in an internal error (exit 4).
+    data = base()
+    data["encoder"]["amplitude_ratio"] = ratio
+    data["decoder"]["B"] = [[1e10]]
+    file = tmp_path / "ratio.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = load_raises(file, "is too large: the gain it puts into the decoder")
+    assert err.path == "encoder.amplitude_ratio"
+    assert [str(w.message) for w in recwarn] == []
