@@ -268,6 +268,9 @@ def edit_number(rnd, data: dict) -> None:
     path = rnd.choice(leaves)
     factor = rnd.choice([-1, 0, 0.5, 2, 10, 1e-3, 1e3, 1e6, 1e-6, 1e-12, 1e12])
     old = _get(data, path)
+    if isinstance(old, int) and abs(old) > 2**53:  # a huge int from an earlier edit: float(old) overflows
+        _set(data, path, -old if factor < 0 else old)
+        return
     new = old * factor if math.isfinite(old) else old
     _set(data, path, int(new) if isinstance(old, int) and abs(new) < 2**53 and new == int(new) else new)
 
