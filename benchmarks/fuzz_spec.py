@@ -59,7 +59,11 @@ def run_chunk(args: tuple) -> tuple[collections.Counter, list[dict], collections
     failures = []
     with tempfile.TemporaryDirectory(prefix="spikecert-fuzz-") as tmp:
         for i in range(start, stop):
-            s, suffix, text, certify, delta = make_input(seed, i, fraction)
+            try:
+                s, suffix, text, certify, delta = make_input(seed, i, fraction)
+            except Exception:  # noqa: BLE001 - a bug of the fuzzer, not of spikecert: counted, never fatal
+                counts[("mutate", None, "fuzzer error (input not generated)")] += 1
+                continue
             path = Path(tmp) / f"input{i}{suffix}"
             path.write_text(text, encoding="utf-8", errors="surrogatepass")
             try:
@@ -75,6 +79,17 @@ def run_chunk(args: tuple) -> tuple[collections.Counter, list[dict], collections
                                  "problem": o.problem, "detail": o.detail[-4000:], "stderr": o.stderr[-2000:]})
             path.unlink(missing_ok=True)
     return counts, failures, noise
+
+
+def _save(out: Path, failures: list[dict], limit: int | None) -> None:
+    """Each failing input and its traceback under OUT/failures/<hash of its cause>/."""
+    for f in failures[:limit]:
+        folder = out / "failures" / hashlib.sha1(f["signature"].encode()).hexdigest()[:10]
+        folder.mkdir(exist_ok=True)
+        (folder / "SIGNATURE.txt").write_text(f["signature"] + "\n", encoding="utf-8")
+        (folder / f"input{f['index']}{f['suffix']}").write_text(f["text"], encoding="utf-8", errors="surrogatepass")
+        (folder / f"input{f['index']}.txt").write_text(json.dumps({k: v for k, v in f.items() if k != "text"},
+                                                                  indent=1), encoding="utf-8")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,30 +124,22 @@ def main(argv: list[str] | None = None) -> int:
     noise: collections.Counter = collections.Counter()
     failures: list[dict] = []
     ctx = mp.get_context("fork")
+    out = args.out
+    (out / "failures").mkdir(parents=True, exist_ok=True)
     with ctx.Pool(args.workers, initializer=_init, initargs=(args.memory_gb,), maxtasksperchild=4) as pool:
         for done, (c, f, nz) in enumerate(pool.imap_unordered(run_chunk, chunks), 1):
             counts.update(c)
             noise.update(nz)
             failures.extend(f)
+            _save(out, f, limit=None)  # as they come: a crash of the driver loses nothing
             print(f"\r{min(done * args.chunk, args.n)}/{args.n} inputs, {len(failures)} failures, "
                   f"{time.perf_counter() - t0:.0f} s", end="", file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0
     print(file=sys.stderr)
 
-    out = args.out
-    (out / "failures").mkdir(parents=True, exist_ok=True)
     by_sig: dict[str, list[dict]] = collections.defaultdict(list)
     for f in failures:
         by_sig[f["signature"]].append(f)
-    for sig, items in by_sig.items():
-        folder = out / "failures" / hashlib.sha1(sig.encode()).hexdigest()[:10]
-        folder.mkdir(exist_ok=True)
-        (folder / "SIGNATURE.txt").write_text(sig + "\n", encoding="utf-8")
-        for f in sorted(items, key=lambda f: len(f["text"]))[:20]:  # the shortest inputs first
-            (folder / f"input{f['index']}{f['suffix']}").write_text(f["text"], encoding="utf-8",
-                                                                    errors="surrogatepass")
-            (folder / f"input{f['index']}.txt").write_text(json.dumps({k: v for k, v in f.items() if k != "text"},
-                                                                      indent=1), encoding="utf-8")
     by_code: collections.Counter = collections.Counter()
     for (stage, code, problem), n in counts.items():
         by_code["load ok (not certified)" if stage == "load" and code == 0 and problem is None
