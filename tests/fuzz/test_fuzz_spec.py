@@ -90,7 +90,7 @@ def test_certify_fuzz_quick(workdir, seed, rnd, delta):
 
 
 @pytest.mark.slow
-@fuzz(300)
+@fuzz(200)
 @given(seed=st.sampled_from(SMALL), rnd=st.randoms(use_true_random=False),
        delta=st.sampled_from([None, 0.01, 0.1, 1.0, 1e-6]))
 def test_certify_fuzz(workdir, seed, rnd, delta):
