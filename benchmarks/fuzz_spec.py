@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     by_code: collections.Counter = collections.Counter()
     for (stage, code, problem), n in counts.items():
         by_code["load ok (not certified)" if stage == "load" and code == 0 and problem is None
-                else f"exit {code}" if code is not None else "loader exception/timeout"] += n
+                else f"exit {code}" if code is not None else f"{stage}: {problem}"] += n
     summary = {"n": args.n, "seed": args.seed, "seeds": [x.name for x in _SEEDS], "workers": args.workers,
                "certify_fraction": args.certify_fraction, "wall_time_s": round(wall, 1),
                "cli_runs": sum(n for (stage, _, _), n in counts.items() if stage == "certify"),

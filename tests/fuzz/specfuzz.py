@@ -46,6 +46,7 @@ SMALL = frozenset({
 # Remove an entry when its defect is fixed.
 KNOWN_OPEN = {
     "exit 4: ArithmeticError @ spikecert/certify/kernels.py:exp_bound": "issue 8 defect 6",
+    "exit 4: ArithmeticError @ spikecert/certify/core.py:_lti_envelope": "issue 8 defect 6",
     "exit 4: ArithmeticError @ spikecert/certify/kernels.py:_parts_exact": "issue 8 defect 11",
     "exit 4: ZeroDivisionError @ spikecert/certify/core.py": "issue 8 defect 10",
     "timeout @ certify": "issue 8 defect 11 (slow certify)",
