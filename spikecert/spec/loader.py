@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 import tomllib
+import warnings
 from collections.abc import Mapping
 from keyword import iskeyword
 from pathlib import Path
@@ -33,12 +34,13 @@ from ..model import (
     Study,
 )
 from .expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
-from .schema import SUPPORTED_VERSIONS, check_keys
+from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
 __all__ = ["load_spec", "load_spec_data"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
 MAX_INITIAL_CONDITIONS = 100_000
+MAX_MATRIX_ENTRIES = 1_000_000  # eye/zeros/ones: at most 1000 x 1000 (8 MB), far above what certify can treat
 RESERVED = frozenset({"t", "z"}) | frozenset(MATRIX_FUNCTIONS) | FUNCTIONS | frozenset(CONSTANTS)
 
 
@@ -59,17 +61,20 @@ def load_spec(path: str | Path) -> Study:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise SpecError("is not UTF-8 text", file=str(path)) from None
-    if path.suffix.lower() == ".json":
-        try:
+    kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
+    try:
+        if kind == "JSON":
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
-                            file=str(path)) from None
-    else:
-        try:
+        else:
             data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SpecError(f"is not valid TOML: {exc}", file=str(path)) from None
+    except json.JSONDecodeError as exc:
+        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
+                        file=str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"is not valid TOML: {exc}", file=str(path)) from None
+    except RecursionError:  # both parsers recurse per level of [ or {
+        raise SpecError(f"is nested too deeply to be read as {kind}", file=str(path),
+                        expected="arrays and tables nested a few levels deep") from None
     try:
         study = load_spec_data(data, name_hint=path.stem)
     except SpecError as exc:
@@ -83,7 +88,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
     """Build a :class:`Study` from an already parsed spec mapping."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
-    check_keys(data, "")
+    check_spec_keys(data)  # every table, once, before anything is built
     version = data.get("version")
     if version is None:
         raise SpecError("is missing", path="version", expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
@@ -114,9 +119,20 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
             raise SpecError("is not a non-empty list", path="analysis.thresholds", found=deltas_raw,
                             expected="a list of thresholds (scalars or n_y x 2 arrays)")
         where = [f"analysis.thresholds[{k}]" for k in range(len(deltas_raw))]
+        if "threshold" in enc_t:  # unused then (docs/spec.md), but a value in the spec is never unchecked
+            th = _neuron_array(ctx, enc_t["threshold"], n_y, "encoder.threshold")
+            if np.any(th <= 0):
+                raise SpecError("has a threshold <= 0", path="encoder.threshold", found=enc_t["threshold"],
+                                expected="positive thresholds")
     noise = _signal(ctx, _table(data, "noise"), n_y, "noise")
     disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
-    kappa = ratio.mean(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        kappa = ratio.mean(axis=1)  # the gain absorbed into the decoder (ClosedLoop.lower)
+        absorbed = decoder.B * kappa[None, :]
+    if not np.all(np.isfinite(kappa)) or not np.all(np.isfinite(absorbed)):
+        raise SpecError("is too large: the gain it puts into the decoder (decoder.B times the mean ratio "
+                        "per channel) is not a finite number", path="encoder.amplitude_ratio",
+                        found=enc_t.get("amplitude_ratio"), expected="ratios near the design rule 1")
     controller = _controller(ctx, _table(data, "controller", required=True), plant, decoder, kappa)
     name = str(data.get("name", name_hint))
     deltas, loops = [], []
@@ -260,11 +276,17 @@ def _matrix_function(name: str, args: list, text: str, path: str) -> np.ndarray:
     if name == "eye":
         if len(args) != 1:
             raise SpecError("eye() takes one size", path=path, found=text, expected="eye(n)")
-        return np.eye(count(args[0]))
-    if len(args) not in (1, 2):
-        raise SpecError(f"{name}() takes one or two sizes", path=path, found=text,
-                        expected=f"{name}(n) or {name}(n, m)")
-    shape = (count(args[0]), count(args[-1]))
+        shape = (count(args[0]),) * 2
+    else:
+        if len(args) not in (1, 2):
+            raise SpecError(f"{name}() takes one or two sizes", path=path, found=text,
+                            expected=f"{name}(n) or {name}(n, m)")
+        shape = (count(args[0]), count(args[-1]))
+    if shape[0] * shape[1] > MAX_MATRIX_ENTRIES:
+        raise SpecError(f"{name}() of size {shape[0]}x{shape[1]} has {shape[0] * shape[1]} entries", path=path,
+                        found=text, expected=f"at most {MAX_MATRIX_ENTRIES} entries (e.g. 1000 x 1000)")
+    if name == "eye":
+        return np.eye(shape[0])
     return np.zeros(shape) if name == "zeros" else np.ones(shape)
 
 
@@ -335,7 +357,6 @@ def _neuron_array(ctx: _Context, value: Any, n_y: int, path: str) -> np.ndarray:
 
 
 def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
-    check_keys(t, "plant")
     A = ctx.matrix(_required(t, "A", "plant"), "plant.A")
     n = A.shape[0]
     B = ctx.matrix(_required(t, "B", "plant"), "plant.B")
@@ -348,7 +369,6 @@ def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
     nl = None
     if "nonlinearity" in t:
         nt = _table(t, "nonlinearity", prefix="plant")
-        check_keys(nt, "plant.nonlinearity")
         phi_raw = _required(nt, "phi", "plant.nonlinearity")
         if not isinstance(phi_raw, list) or not phi_raw:
             raise SpecError("is not a non-empty list", path="plant.nonlinearity.phi", found=phi_raw,
@@ -383,7 +403,6 @@ def _shaped(M: np.ndarray, shape: tuple[int, int], path: str) -> np.ndarray:
 
 
 def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
-    check_keys(t, "decoder")
     A = ctx.matrix(_required(t, "A", "decoder"), "decoder.A")
     B = ctx.matrix(_required(t, "B", "decoder"), "decoder.B")
     C = ctx.matrix(t.get("C", f"eye({A.shape[0]})"), "decoder.C")
@@ -394,7 +413,6 @@ def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
 
 
 def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder, kappa):
-    check_keys(t, "controller")
     kind = t.get("type")
     n_u = plant.n_u
     u0 = ctx.vector(t["u0"], "controller.u0", size=n_u) if "u0" in t else None
@@ -422,16 +440,20 @@ def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
         if not isinstance(copy, bool):
             raise SpecError("is not true/false", path="controller.copy_nonlinearity", found=copy)
         try:
-            return design_observer_controller(plant, decoder, sp, op, u0=u0, copy_nonlinearity=copy,
-                                              kappa=kappa)
-        except DesignError as exc:
-            raise SpecError(str(exc), path="controller") from None
+            with warnings.catch_warnings():
+                # scipy's place_poles warns on non-convergence and numpy on overflow for extreme
+                # poles: the design checks the achieved poles itself and refuses with a reason.
+                warnings.simplefilter("ignore", UserWarning)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return design_observer_controller(plant, decoder, sp, op, u0=u0, copy_nonlinearity=copy,
+                                                  kappa=kappa)
+        except DesignError as exc:  # one line: the message may carry a printed array
+            raise SpecError(" ".join(str(exc).split()), path="controller") from None
     raise SpecError("is not a known controller type", path="controller.type", found=kind,
                     expected='"lti" or "observer"')
 
 
 def _signal(ctx: _Context, t: Mapping[str, Any], n: int, prefix: str) -> Signal:
-    check_keys(t, prefix)
     if not t:
         return Signal.zero(n)
     exprs: list[Expr | None] = [None] * n
@@ -464,7 +486,6 @@ def _signal(ctx: _Context, t: Mapping[str, Any], n: int, prefix: str) -> Signal:
 
 def _grid_axis(ctx: _Context, value: Any, path: str) -> np.ndarray:
     if isinstance(value, Mapping):
-        check_keys(value, "simulation.grid.axis", label=path)
         start = ctx.number(_required(value, "start", path), f"{path}.start")
         stop = ctx.number(_required(value, "stop", path), f"{path}.stop")
         num = value.get("num", 10)
@@ -481,7 +502,6 @@ def _grid_axis(ctx: _Context, value: Any, path: str) -> np.ndarray:
 
 def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder,
                 loop: ClosedLoop) -> SimulationSettings | None:
-    check_keys(t, "simulation")
     if not t:
         return None
     horizon = ctx.number(t.get("horizon", 10.0), "simulation.horizon")
