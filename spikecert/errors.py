@@ -11,6 +11,7 @@ __all__ = [
     "SpecError",
     "DesignError",
     "SolverError",
+    "NumericalError",
     "SimulationError",
 ]
 
@@ -91,6 +92,19 @@ class DesignError(SpikecertError, ValueError):
 
 class SolverError(SpikecertError, RuntimeError):
     """A numerical solve failed in a way that is not a certificate failure."""
+
+
+class NumericalError(SolverError):
+    """A bound could not be computed soundly (ill-conditioned or near-marginal
+    matrix, integral that does not converge).
+
+    The message says which stage failed, why, and what to try; ``stage`` names the
+    computation (e.g. ``"exp_bound"``, ``"kernel L1 norm"``).
+    """
+
+    def __init__(self, message: str, *, stage: str) -> None:
+        self.stage = stage
+        super().__init__(f"{stage}: {message}")
 
 
 class SimulationError(SpikecertError, RuntimeError):

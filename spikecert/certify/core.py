@@ -24,7 +24,7 @@ from .checks import (
     check_equilibrium,
     check_pbh,
 )
-from .kernels import l1_parts, l1_spectral, peak_bound
+from .kernels import exp_bound, l1_parts, l1_spectral, peak_bound, semigroup_bounds
 from .lmi import LMIProblem, LMISearch, search_decay_rate
 from .nonlinear import verify_lipschitz
 from .result import BoundEntry, Certificate, CheckResult
@@ -479,6 +479,12 @@ def _lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, fl
     (A + sigma I)'P + P(A + sigma I) = -I, verify it, and take
     c = sqrt(||C P^-1 C'|| lambda_max(P)); keep the pair with the smallest
     c exp(-sigma t_ref) (the envelope is tightest where simulations are compared).
+
+    When no shifted equation verifies (strongly non-normal A: cond P ~ 1e16, the
+    residual's rounding exceeds the margin), the pointwise semigroup bounds
+    ||C exp(At)|| <= c exp(-sigma t) of :func:`kernels.semigroup_bounds` are used, and
+    failing those c = ||C|| kappa from :func:`kernels.exp_bound`; each is a rigorous
+    bound for all t >= 0.  Raises :class:`NumericalError` when nothing can be verified.
     """
     alpha = -spectral_abscissa(A)
     n = A.shape[0]
@@ -488,14 +494,20 @@ def _lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, fl
         As = A + sigma * np.eye(n)
         P = solve_continuous_lyapunov(As.T, -np.eye(n))
         P = (P + P.T) / 2
-        if np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0 or np.linalg.eigvalsh(P)[0] <= 0:
+        if (not np.all(np.isfinite(P)) or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0
+                or np.linalg.eigvalsh(P)[0] <= 0):
             continue
         gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
         c = float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10))
         if best is None or c * np.exp(-sigma * t_ref) < best[0] * np.exp(-best[1] * t_ref):
             best = (c, float(sigma))
     if best is None:
-        raise ArithmeticError("no shifted Lyapunov equation verified")
+        cands = semigroup_bounds(A, C, alpha=alpha)
+        if cands:
+            best = min(cands, key=lambda cs: cs[0] * np.exp(-cs[1] * t_ref))
+        else:
+            eb = exp_bound(A)  # raises NumericalError when nothing verifies
+            best = (float(np.linalg.norm(C, 2) * eb.kappa * (1 + 1e-12)), eb.sigma)
     return best
 
 

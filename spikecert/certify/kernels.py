@@ -11,11 +11,13 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.linalg import expm, matrix_balance, solve_continuous_lyapunov
+from scipy.linalg import expm, matrix_balance, schur, solve_continuous_lyapunov, solve_sylvester
+
+from ..errors import NumericalError
 
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound"]
+__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "semigroup_bounds"]
 
 
 @dataclass(frozen=True)
@@ -26,39 +28,210 @@ class ExpBound:
     sigma: float
 
 
-def exp_bound(A: np.ndarray) -> ExpBound:
-    """A Lyapunov bound on ||exp(A t)|| for Hurwitz A.
+#: ||A|| / alpha above which a kernel is split on its spectrum (slow and fast modes
+#: integrated apart): the grid step follows ||A|| and the horizon 1 / alpha.
+STIFF_RATIO = 2000.0
+#: Largest number of grid steps one kernel integral may take before it is refused.
+MAX_STEPS = 20_000_000
+#: Two eigenvalue groups are split when their decay rates differ by this factor.
+SPLIT_GAP = 4.0
+#: A spectral split whose transformation is worse conditioned is not used.
+SPLIT_COND = 1e8
 
-    For a normal A (e.g. diagonal) the exact ||exp(At)|| = exp(alpha t) is used.
-    Otherwise, for a few rates sigma = f alpha (alpha = -max Re eig), solve
-    (A + sigma I)'P + P(A + sigma I) = -I: then x'Px decays at least as exp(-2 sigma t)
-    and ||exp(At)|| <= sqrt(cond P) exp(-sigma t).  The pair with the smallest
-    kappa / sigma (the bound's integral) is returned.  Shifting keeps sigma near the
-    true decay for strongly non-normal A, where the unshifted equation gives a
-    useless sigma = 1 / (2 lambda_max(P)).
-    """
+
+def _alpha(A: np.ndarray, stage: str) -> float:
+    alpha = -float(np.max(np.linalg.eigvals(A).real)) if A.size else math.inf
+    if not alpha > 0:
+        raise NumericalError(f"needs a Hurwitz matrix (max Re eig = {-alpha:.4g})", stage=stage)
+    return alpha
+
+
+def _lyapunov_bounds(A: np.ndarray, alpha: float) -> list[ExpBound]:
+    """Shifted Lyapunov bounds: for sigma = f alpha solve (A + sigma I)'P + P(A + sigma I)
+    = -I; when verified, x'Px decays as exp(-2 sigma t) and ||exp(At)|| <= sqrt(cond P)
+    exp(-sigma t).  For strongly non-normal A, cond P reaches 1e16 and the rounding
+    error of the residual (~ eps ||A|| ||P||) exceeds 1: nothing verifies."""
     n = A.shape[0]
-    eig = np.linalg.eigvals(A)
-    alpha = -float(np.max(eig.real))
-    if alpha <= 0:
-        raise ValueError("exp_bound needs a Hurwitz matrix")
-    if np.linalg.norm(A @ A.T - A.T @ A) <= 1e-13 * max(1.0, np.linalg.norm(A)) ** 2:
-        return ExpBound(kappa=1.0 + 1e-12, sigma=alpha * (1 - 1e-12))
-    best = None
+    out = []
     for frac in (0.25, 0.5, 0.75):
         sigma = frac * alpha
         As = A + sigma * np.eye(n)
         P = solve_continuous_lyapunov(As.T, -np.eye(n))
         P = (P + P.T) / 2
         w = np.linalg.eigvalsh(P)
-        if w[0] <= 0 or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0:
+        if not np.all(np.isfinite(w)) or w[0] <= 0 or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0:
             continue
-        cand = ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + 1e-10), sigma=sigma * (1 - 1e-10))
-        if best is None or cand.kappa / cand.sigma < best.kappa / best.sigma:
-            best = cand
-    if best is None:
-        raise ArithmeticError("no shifted Lyapunov equation verified for exp_bound")
-    return best
+        out.append(ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + 1e-10), sigma=sigma * (1 - 1e-10)))
+    return out
+
+
+def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float | None = None,
+                     horizon: float = 40.0, max_points: int = 20_000) -> list[tuple[float, float]]:
+    """Pointwise bounds ||C exp(At)|| <= c exp(-sigma t), t >= 0, from the semigroup.
+
+    On a grid s_k = k h of [0, horizon / alpha], Phi_k = exp(A h)^k.  For s in
+    [s_k, s_k + h], ||C exp(As)|| <= ||C Phi_k|| exp(mu h), mu = max(0, mu_2(A)) the
+    logarithmic norm (||exp(Ar)|| <= exp(mu_2(A) r)).  So m_k = exp(mu h) max_{k' < k}
+    ||C Phi_k'|| bounds ||C exp(Ar)|| on [0, tau), tau = s_k; with q = ||Phi_k|| < 1 and
+    t = j tau + r, C exp(At) = C exp(Ar) exp(A tau)^j gives ||C exp(At)|| <= m_k q^j
+    <= (m_k / q) exp(-(ln(1/q) / tau) t).  Every k with q < 1 gives a candidate
+    (c, sigma) = (m_k / q, ln(1/q) / tau).  No Lyapunov equation is solved, so the bound
+    does not degrade with non-normality (it is the true transient peak, up to
+    exp(mu h) and rounding); the norms are inflated by 1e-9 relative for rounding in
+    the products.  Returns [] when no grid point has q < 1 (e.g. a step too coarse for
+    a near-marginal stiff matrix).
+    """
+    n = A.shape[0]
+    C = np.eye(n) if C is None else np.asarray(C, float)
+    alpha = _alpha(A, "semigroup bound") if alpha is None else alpha
+    mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0)
+    T = horizon / alpha
+    h = T / 1000 if mu == 0 else max(min(0.05 / mu, T / 1000), T / max_points)
+    growth = math.exp(mu * h) * (1 + 1e-9)
+    if not math.isfinite(growth):
+        return []
+    E = expm(A * h)
+    block = 256
+    powers = np.empty((block, n, n))
+    powers[0] = np.eye(n)
+    for j in range(1, block):
+        powers[j] = powers[j - 1] @ E
+    step = powers[-1] @ E
+    X = np.eye(n)
+    out = []
+    run = 0.0
+    k0 = 0
+    while k0 * h < T:
+        Phis = powers @ X  # Phi_{k0} .. Phi_{k0 + block - 1}
+        q = np.linalg.norm(Phis, 2, axis=(1, 2)) * (1 + 1e-9)
+        cn = np.linalg.norm(C @ Phis, 2, axis=(1, 2)) * (1 + 1e-9)
+        prev = np.maximum.accumulate(np.concatenate([[run], cn[:-1]]))  # max over k' < k
+        run = max(run, float(cn.max()))
+        ks = k0 + np.arange(block)
+        ok = (q < 1) & (ks > 0)
+        for k in np.nonzero(ok)[0][:: max(1, int(ok.sum()) // 16)]:
+            tau = ks[k] * h
+            out.append((float(growth * prev[k] / q[k]), float(-math.log(q[k]) / tau)))
+        X = step @ X
+        k0 += block
+    return out
+
+
+def _best(cands, key):
+    return min(cands, key=key) if cands else None
+
+
+def exp_bound(A: np.ndarray) -> ExpBound:
+    """A rigorous bound ||exp(A t)|| <= kappa exp(-sigma t) for Hurwitz A.
+
+    For a normal A (e.g. diagonal) the exact ||exp(At)|| = exp(-alpha t) is used.
+    Otherwise the shifted Lyapunov bounds of :func:`_lyapunov_bounds`; when none
+    verifies (strongly non-normal A), the pointwise semigroup bound of
+    :func:`semigroup_bounds`; when that has no candidate either (near-marginal and
+    stiff A), the bound assembled from a spectral split (:func:`_split_exp_bound`).
+    Among the candidates the smallest kappa / sigma (the bound's integral) is returned.
+
+    Raises
+    ------
+    NumericalError
+        A is not Hurwitz, or no bound could be verified.
+    """
+    A = np.asarray(A, dtype=float)
+    alpha = _alpha(A, "exp_bound")
+    if np.linalg.norm(A @ A.T - A.T @ A) <= 1e-13 * max(1.0, np.linalg.norm(A)) ** 2:
+        return ExpBound(kappa=1.0 + 1e-12, sigma=alpha * (1 - 1e-12))
+    best = _best(_lyapunov_bounds(A, alpha), key=lambda e: e.kappa / e.sigma)
+    if best is not None:
+        return best
+    c = _best(semigroup_bounds(A, alpha=alpha), key=lambda e: e[0] / e[1])
+    if c is not None:
+        return ExpBound(kappa=c[0], sigma=c[1])
+    split = _spectral_split(A)
+    if split is not None:
+        return _split_exp_bound(split)
+    raise NumericalError(
+        f"no bound on ||exp(At)|| could be verified (max Re eig = {-alpha:.4g}, ||A|| = "
+        f"{np.linalg.norm(A, 2):.4g}): neither a shifted Lyapunov equation, nor the semigroup "
+        "bound, nor a spectral split. Try a better-conditioned design (smaller gains, "
+        "poles further from the imaginary axis)", stage="exp_bound")
+
+
+@dataclass(frozen=True)
+class _Split:
+    """A = sum_i V_i A_i W_i + F: a block diagonalisation (W_i V_j = delta_ij I) with
+    ||F|| <= ``residual`` (the computed decomposition is exact for A - F)."""
+
+    pieces: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]
+    residual: float
+
+
+def _spectral_split(A: np.ndarray) -> _Split | None:
+    """Split the spectrum of A at the largest gap of the decay rates -Re(lambda).
+
+    Real Schur form A = Z T Z' ordered slow block first, T = [[T11, T12], [0, T22]], and
+    the Sylvester equation T11 Y - Y T22 = -T12 decouple the blocks:
+    V = Z [[I, Y], [0, I]], V^-1 = [[I, -Y], [0, I]] Z'.  Pieces are split again while a
+    gap remains and they are stiff.  The residual ||A - sum V_i A_i W_i|| is computed
+    and inflated by the rounding of that computation.  None when there is no gap of
+    SPLIT_GAP or the transformation is worse conditioned than SPLIT_COND.
+    """
+    n = A.shape[0]
+    if n < 2:
+        return None
+    rates = np.sort(-np.linalg.eigvals(A).real)
+    if rates[0] <= 0:
+        return None
+    ratios = rates[1:] / rates[:-1]
+    g = int(np.argmax(ratios))
+    if ratios[g] < SPLIT_GAP:
+        return None
+    thr = math.sqrt(rates[g] * rates[g + 1])
+    T, Z, k = schur(A, output="real", sort=lambda re, im: -re < thr)
+    if not 0 < k < n:
+        return None
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    Y = solve_sylvester(T11, -T22, -T12)
+    V = Z @ np.block([[np.eye(k), Y], [np.zeros((n - k, k)), np.eye(n - k)]])
+    W = np.block([[np.eye(k), -Y], [np.zeros((n - k, k)), np.eye(n - k)]]) @ Z.T
+    if not np.all(np.isfinite(V)) or np.linalg.norm(V, 2) * np.linalg.norm(W, 2) > SPLIT_COND:
+        return None
+    pieces = []
+    for sl, Ai in ((slice(0, k), T11), (slice(k, n), T22)):
+        Vi, Wi = V[:, sl], W[sl]
+        sub = None
+        if Ai.shape[0] > 1 and np.linalg.norm(Ai, 2) > STIFF_RATIO * _alpha(Ai, "spectral split"):
+            sub = _spectral_split(Ai)
+        if sub is None:
+            pieces.append((Vi, Ai, Wi))
+        else:
+            pieces.extend((Vi @ v, a, w @ Wi) for v, a, w in sub.pieces)
+    recon = sum(v @ a @ w for v, a, w in pieces)
+    size = sum(np.linalg.norm(v, 2) * np.linalg.norm(a, 2) * np.linalg.norm(w, 2) for v, a, w in pieces)
+    residual = float(np.linalg.norm(A - recon, 2)) * (1 + 1e-6) + 8 * n * np.finfo(float).eps * (
+        size + float(np.linalg.norm(A, 2)))
+    return _Split(pieces=tuple(pieces), residual=residual)
+
+
+def _split_exp_bound(split: _Split) -> ExpBound:
+    """||exp(At)|| from a split A = A' + F, A' = sum V_i A_i W_i.
+
+    exp(A't) = sum_i V_i exp(A_i t) W_i, so ||exp(A't)|| <= kappa' exp(-sigma' t) with
+    kappa' = sum ||V_i|| ||W_i|| kappa_i, sigma' = min sigma_i.  With
+    ||F|| <= r, Gronwall on exp(At) = exp(A't) + int exp(A'(t-u)) F exp(Au) du gives
+    ||exp(At)|| <= kappa' exp(-(sigma' - kappa' r) t).
+    """
+    kap, sig = 0.0, math.inf
+    for V, Ai, W in split.pieces:
+        eb = exp_bound(Ai)
+        kap += float(np.linalg.norm(V, 2) * np.linalg.norm(W, 2)) * eb.kappa
+        sig = min(sig, eb.sigma)
+    kap *= 1 + 1e-9
+    sigma = sig - kap * split.residual
+    if not sigma > 0:
+        raise NumericalError(
+            f"the spectral split is too inaccurate for the decay rate (residual {split.residual:.3g}, "
+            f"kappa {kap:.3g}, rate {sig:.3g})", stage="exp_bound")
+    return ExpBound(kappa=kap, sigma=sigma)
 
 
 def _grid(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, block: int = 512):
@@ -109,7 +282,7 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
     prev_F = None
     prev_X = None
     scale = 0.0
-    for _ in range(200_000):
+    for _ in range(MAX_STEPS // 512 + 1):
         Xs = powers @ X  # (block, n, n_in)
         Fs = R @ Xs  # (block, n_out, n_in)
         if prev_F is not None:
@@ -135,8 +308,8 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
         tail = r_norm * eb.kappa * float(np.linalg.norm(prev_X, 2)) / eb.sigma
         if tail <= tol.quad_rel * 1e-3 * max(scale, 1e-300) or tail == 0.0:
             break
-    else:  # pragma: no cover - only for pathologically slow decay
-        raise ArithmeticError("kernel integral did not converge")
+    else:  # pragma: no cover - l1_spectral refuses such kernels before integrating
+        raise NumericalError(f"did not converge in {MAX_STEPS} steps (tail {tail:.3g})", stage="kernel L1 norm")
     if spectral:
         return spec + err_s + tail
     return pos + err + tail, neg + err + tail
@@ -207,7 +380,7 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     # kernel vanishes there (possibly identically, e.g. a controller ignoring y_hat).
     negligible = 1e-10 * max(float(np.max(np.abs(R @ (powers @ X)))),
                              1e-3 * float(np.linalg.norm(R, 2) * np.linalg.norm(B, 2)), 1e-300)
-    for _ in range(100_000):
+    for _ in range(MAX_STEPS // block + 1):
         Xs = powers @ X  # (block + 1, n, n_in): grid points k .. k + block
         Fs = R @ Xs
         G = RAinv @ Xs
@@ -232,8 +405,8 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
         tail = r_norm * eb.kappa * float(np.linalg.norm(X, 2)) / eb.sigma
         if tail <= tol.quad_rel * 1e-3 * max(scale, 1e-300) or tail == 0.0:
             break
-    else:  # pragma: no cover
-        raise ArithmeticError("kernel integral did not converge")
+    else:  # pragma: no cover - l1_parts refuses such kernels before integrating
+        raise NumericalError(f"did not converge in {MAX_STEPS} steps (tail {tail:.3g})", stage="kernel L1 norm")
     return pos + extra + tail, neg + extra + tail
 
 
@@ -243,6 +416,98 @@ def _balanced(A: np.ndarray, B: np.ndarray, C: np.ndarray):
     A = np.asarray(A, dtype=float)
     _, (d, _perm) = matrix_balance(A, permute=False, separate=True)
     return A * d[None, :] / d[:, None], np.asarray(B, float) / d[:, None], np.asarray(C, float) * d[None, :]
+
+
+def _stiffness(A: np.ndarray, stage: str) -> tuple[float, float]:
+    """(alpha, ||A|| / alpha): the grid of the integrators has ~800 ||A|| / alpha steps."""
+    alpha = _alpha(A, stage)
+    return alpha, float(np.linalg.norm(A, 2)) / alpha
+
+
+def _refuse_stiff(A: np.ndarray, alpha: float, ratio: float, stage: str) -> None:
+    if 800 * ratio > MAX_STEPS:
+        raise NumericalError(
+            f"the kernel is too slow for its bandwidth to integrate: decay margin alpha = {alpha:.3g} "
+            f"(max Re eig {-alpha:.3g}) against ||A|| = {ratio * alpha:.3g}, and its spectrum has no gap "
+            f"of {SPLIT_GAP:g}x that splits slow from fast modes. Move the slowest closed-loop poles "
+            "away from the imaginary axis", stage=stage)
+
+
+def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Bound on int_0^inf |(R (exp(As) - sum_i V_i exp(A_i s) W_i) B)_kj| ds, entrywise.
+
+    With V = [V_1 ...], W = [W_1; ...] (W V = I up to delta = ||I - W V||), the exact
+    block coordinates y = V^-1 x obey y_i' = A_i y_i + sum_l G_il y_l with
+    G = V^-1 A V - blkdiag(A_i); ||G_il|| <= g_il = ||W_i A V_l - delta_il A_i|| plus the
+    rounding of that product and eps_W ||A|| ||V_l||, eps_W = ||W|| delta / (1 - delta)
+    >= ||V^-1 - W||.  Let y0 solve the decoupled system (G = 0) from y(0) = V^-1 b_j and
+    e_i = |y_i - y0_i|.  Variation of constants, ||exp(A_i t)|| <= kappa_i exp(-sigma_i t)
+    and L_i = kappa_i / sigma_i give, integrating over t in [0, inf),
+    int e_i <= L_i sum_l g_il (int |y0_l| + int e_l), int |y0_l| <= L_l (|W_l b_j| + eps_W |b_j|):
+    a linear inequality E <= M (m + E), M = diag(L) g >= 0, so E <= (I - M)^-1 M m when
+    rho(M) < 1.  The kernel error of row k is then <= sum_i |R_k V_i| (E_i + L_i eps_W |b_j|),
+    the last term for projecting with W_i instead of (V^-1)_i in the decoupled kernel.
+    Coupling into a slow block thus costs only in proportion to how strongly that
+    block is driven and observed (a crude ||R|| ||B|| ||F|| L_A L_A' grows as 1/alpha^2).
+
+    Raises
+    ------
+    NumericalError
+        rho(M) >= 1: the split is too inaccurate for the slow rates.
+    """
+    pieces = split.pieces
+    V = np.hstack([p[0] for p in pieces])
+    W = np.vstack([p[2] for p in pieces])
+    n = A.shape[0]
+    # Products are formed in extended precision (x87 long double where available):
+    # their float64 rounding (~eps ||W|| ||A|| ||V||) would otherwise dominate for slow blocks.
+    ext = np.longdouble
+    eps_x = float(np.finfo(ext).eps)
+    res = np.eye(n, dtype=ext) - W.astype(ext) @ V.astype(ext)
+    delta = float(np.linalg.norm(res.astype(float), 2)) * (1 + 1e-6) + 4 * n * eps_x * float(
+        np.linalg.norm(W, 2) * np.linalg.norm(V, 2))
+    if delta >= 0.5:
+        raise NumericalError(f"the spectral split is not invertible to working accuracy (delta = {delta:.3g})",
+                             stage="kernel L1 norm")
+    eps_W = float(np.linalg.norm(W, 2)) * delta / (1 - delta)
+    a_norm = float(np.linalg.norm(A, 2))
+    k = len(pieces)
+    L = np.empty(k)
+    g = np.empty((k, k))
+    A_x = A.astype(ext)
+    for i, (Vi, Ai, Wi) in enumerate(pieces):
+        eb = exp_bound(Ai) if Ai.shape[0] > 1 else ExpBound(kappa=1.0, sigma=-float(Ai[0, 0]))
+        L[i] = eb.kappa / eb.sigma
+        WA = Wi.astype(ext) @ A_x
+        for l_, (Vl, _, _) in enumerate(pieces):
+            blk = WA @ Vl.astype(ext) - (Ai.astype(ext) if i == l_ else 0.0)
+            g[i, l_] = (float(np.linalg.norm(blk.astype(float), 2)) * (1 + 1e-6)
+                        + 4 * n * eps_x * float(np.linalg.norm(Wi, 2) * a_norm * np.linalg.norm(Vl, 2))
+                        + eps_W * a_norm * float(np.linalg.norm(Vl, 2)))
+    M = L[:, None] * g
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    if not rho < 1:
+        raise NumericalError(
+            f"the spectral split is too inaccurate for the slow rates (coupling gain {rho:.3g} >= 1; "
+            f"slowest rate {min(1 / x for x in L):.3g}). Move the slowest closed-loop poles away from the "
+            "imaginary axis", stage="kernel L1 norm")
+    inv = np.linalg.inv(np.eye(k) - M)
+    out = np.zeros((R.shape[0], B.shape[1]))
+    RV = [np.linalg.norm(R @ p[0], axis=1) for p in pieces]  # |R_k V_i| per row k
+    for j in range(B.shape[1]):
+        b = B[:, j]
+        nb = float(np.linalg.norm(b))
+        m = np.array([L[i] * (float(np.linalg.norm(p[2] @ b)) + eps_W * nb) for i, p in enumerate(pieces)])
+        E = np.maximum(inv @ (M @ m), 0.0)
+        out[:, j] = sum(RV[i] * (E[i] + L[i] * eps_W * nb) for i in range(k))
+    return out * (1 + 1e-9)
+
+
+def _parts_scalar(lam: float, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K(s) = R B e^{lam s} (1 x 1 mode): int max(+-K, 0) = max(+-R B, 0) / |lam| exactly."""
+    c = R @ B
+    inflate = (1 + 1e-12) / -lam
+    return np.maximum(c, 0) * inflate, np.maximum(-c, 0) * inflate
 
 
 def l1_parts(
@@ -256,20 +521,66 @@ def l1_parts(
 
     Returns ``(pos, neg)``, each ``C.shape[0] x B.shape[1]``.  ``A`` must be Hurwitz.
     See :func:`_parts_exact` for the method.
+
+    Slow kernels (||A|| / alpha > STIFF_RATIO, e.g. a closed-loop pole near the
+    imaginary axis) are split on their spectrum (:func:`_spectral_split`):
+    K = sum_i K_i + (K - sum_i K_i) with K_i(s) = C V_i exp(A_i s) W_i B.  Since
+    max(a + b, 0) <= max(a, 0) + max(b, 0), pos(K) <= sum_i pos(K_i) + int |K - sum K_i|
+    (and the same for neg): each piece is integrated with a step and a horizon of its
+    own (a 1 x 1 piece exactly, :func:`_parts_scalar`), and the remainder is bounded
+    by :func:`_split_correction`.  The bounds stay upper bounds; they may be looser
+    than the unsplit integral by the cancellation between pieces.
+
+    Raises
+    ------
+    NumericalError
+        A is not Hurwitz, or the kernel is too slow to integrate and cannot be split.
     """
     n_out, n_in = C.shape[0], B.shape[1]
     if n_out == 0 or n_in == 0 or not np.any(C) or not np.any(B):
         z = np.zeros((n_out, n_in))
         return z, z.copy()
     A, B, C = _balanced(A, B, C)
+    alpha, ratio = _stiffness(A, "kernel L1 norm")
+    if ratio > STIFF_RATIO:
+        split = _spectral_split(A)
+        if split is not None:
+            pos = np.zeros((n_out, n_in))
+            neg = np.zeros((n_out, n_in))
+            for V, Ai, W in split.pieces:
+                if Ai.shape[0] == 1:
+                    p, q = _parts_scalar(float(Ai[0, 0]), C @ V, W @ B)
+                else:
+                    p, q = l1_parts(Ai, W @ B, C @ V, tol=tol)
+                pos += p
+                neg += q
+            corr = _split_correction(split, A, C, B)
+            return pos + corr, neg + corr
+        _refuse_stiff(A, alpha, ratio, "kernel L1 norm")
     return _parts_exact(A, B, C, tol)
 
 
 def l1_spectral(A: np.ndarray, B: np.ndarray, C: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> float:
-    """Upper bound on int_0^inf ||C exp(A s) B||_2 ds."""
+    """Upper bound on int_0^inf ||C exp(A s) B||_2 ds.
+
+    Slow kernels are split as in :func:`l1_parts` (the norm is subadditive)."""
     if not np.any(C) or not np.any(B):
         return 0.0
-    return float(_integrate(*_balanced(A, B, C), tol, spectral=True))
+    A, B, C = _balanced(A, B, C)
+    alpha, ratio = _stiffness(A, "kernel L1 norm")
+    # the trapezoid grid of _integrate: step min(1e-3, 1e-3 / ||A||) over ~40 / alpha
+    steps = 40 / alpha / min(1e-3, 1e-3 / max(ratio * alpha, 1e-12))
+    if steps > MAX_STEPS / 20:
+        split = _spectral_split(A)
+        if split is not None:
+            total = sum(float(np.linalg.norm(C @ V @ W @ B, 2)) * (1 + 1e-12) / -float(Ai[0, 0])
+                        if Ai.shape[0] == 1 else l1_spectral(Ai, W @ B, C @ V, tol=tol)
+                        for V, Ai, W in split.pieces)
+            # ||D(s)||_2 <= sum_kj |D_kj(s)|: the entrywise bounds sum to a bound of the norm
+            return float(total + _split_correction(split, A, C, B).sum())
+        if steps > MAX_STEPS:
+            _refuse_stiff(A, alpha, steps / 800, "kernel L1 norm")
+    return float(_integrate(A, B, C, tol, spectral=True))
 
 
 def peak_bound(A: np.ndarray, B: np.ndarray, C: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
