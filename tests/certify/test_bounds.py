@@ -11,6 +11,7 @@ from scipy.linalg import expm
 
 from spikecert.certify.bounds import box_response, seed_constants, spike_error_bound
 from spikecert.certify.kernels import exp_bound, l1_parts, l1_spectral, peak_bound
+from spikecert.errors import NumericalError
 from spikecert.certify.signals import ChannelSignal, analyse_signal, response_bounds
 from spikecert.model import Signal
 from spikecert.spec.expr import parse_expr
@@ -188,7 +189,7 @@ def test_exp_bound_normal_and_non_normal():
     assert 0 < eb.sigma < 1.0
     for t in np.linspace(0, 30, 61):
         assert np.linalg.norm(expm(A * t), 2) <= eb.kappa * math.exp(-eb.sigma * t) * (1 + 1e-12)
-    with pytest.raises(ValueError, match="Hurwitz"):
+    with pytest.raises(NumericalError, match="Hurwitz"):
         exp_bound(np.array([[0.0]]))
 
 

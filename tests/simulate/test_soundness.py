@@ -556,3 +556,37 @@ def test_noise_free_baseline_with_offset_is_sound():
     assert cert.certified and cert.bounds[0].envelope["b"] == 0.0
     run = run_study(study, cert, workers=1)
     assert run.sound, [r.violations for r in run.runs]
+
+
+# --------------------------------------------------------------------------- issue 8, defects 6 and 11
+
+
+def _spec_corners(study) -> np.ndarray:
+    """The corners of the spec's initial-condition box: the largest |X0| of its set."""
+    ics = np.asarray(study.simulation.initial_conditions, float)
+    lo, hi = ics.min(axis=0), ics.max(axis=0)
+    n = ics.shape[1]
+    return np.array([[hi[k] if (m >> k) & 1 else lo[k] for k in range(n)] for m in range(2 ** n)])
+
+
+def test_non_normal_observer_spec_never_beats_its_certificate():
+    """Defect 6: certify used to raise ArithmeticError; now certified (c ~ 1.6e6), and no
+    trajectory from the worst corner of the spec's set leaves the envelope."""
+    from pathlib import Path
+
+    study = load_spec(Path(__file__).parents[1] / "certify" / "specs" / "nonnormal_observer.toml")
+    loop = study.loops[0]
+    _validate(loop, _spec_corners(study), 0.0, 0.0, "non-normal observer (defect 6)", horizon=12.0)
+
+
+def test_near_marginal_loop_never_beats_its_certificate():
+    """Defect 11: a closed-loop pole at -1e-3 used to crash certify; the split kernels
+    must still give bounds that hold from the worst initial condition."""
+    plant = Plant(A=[[0.0, 1.0], [0.0, 0.0]], B=[[0.0], [1.0]], C=[[1.0, 0.0]])
+    decoder = Decoder(A=[[-10.0]], B=[[10.0]], C=[[1.0]])
+    ctrl = design_observer_controller(plant, decoder, [-1e-3, -2.0, -3.0], [-4.0, -5.0, -6.0])
+    loop = ClosedLoop(plant=plant, encoder=Encoder(thresholds=[[0.01, 0.01]], initial_potential=[[0.0, 0.0]]),
+                      decoder=decoder, controller=ctrl, noise=_signal("0.01*sin(3*t)"),
+                      disturbance=Signal.zero(0), name="near-marginal")
+    ics = [[0.0, 0.0]] + [[s1 * 0.1, s2 * 0.1] for s1 in (-1, 1) for s2 in (-1, 1)]  # X0 = 0 tests b
+    _validate(loop, ics, 0.0, 0.0, "near-marginal (defect 11)", horizon=30.0)

@@ -1,0 +1,191 @@
+"""Kernels of hard loops (issue 8, defects 6 and 11): strongly non-normal and
+near-marginal closed loops.  Every L1 norm is compared with an independent
+integration (scipy.integrate.quad on the modal form of the kernel, plus an analytic tail)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.linalg import expm
+
+from spikecert.certify import certify
+from spikecert.certify import kernels
+from spikecert.certify.kernels import exp_bound, l1_parts, l1_spectral
+from spikecert.errors import NumericalError, SpikecertError
+from spikecert.spec import load_spec
+
+SPECS = Path(__file__).parent / "specs"
+NON_NORMAL = SPECS / "nonnormal_observer.toml"
+
+MARGINAL = """
+version = 1
+name = "near-marginal observer loop (state pole at -{eps})"
+[plant]
+A = [[0, 1], [0, 0]]
+B = [[0], [1]]
+C = [[1, 0]]
+[encoder]
+amplitude_ratio = 1
+initial_potential = 0
+[decoder]
+A = [[-10]]
+B = [[10]]
+C = [[1]]
+[controller]
+type = "observer"
+state_poles = [-{eps}, -2, -3]
+observer_poles = [-4, -5, -6]
+[noise]
+signals = ["0.01*sin(3*t)"]
+[analysis]
+thresholds = [0.01]
+[simulation]
+horizon = 10
+window = [9, 10]
+grid = [{{ start = -0.1, stop = 0.1, num = 2, endpoint = true }}, {{ start = -0.1, stop = 0.1, num = 2, endpoint = true }}]
+"""
+
+
+def marginal_spec(tmp_path: Path, eps: float) -> Path:
+    path = tmp_path / f"marginal_{eps:g}.toml"
+    path.write_text(MARGINAL.format(eps=eps))
+    return path
+
+
+def _blocks(path: Path):
+    blk = load_spec(path).loops[0].lower().linear_blocks()
+    return blk["A"], blk["B_w"], blk["C_xp"]
+
+
+def _reference_parts(A, B, R, horizon: float):
+    """int_0^horizon max(+-K_ij, 0) by quad on K(s) = R V exp(Lambda s) V^-1 B (modal form,
+    independent of the library's balanced grid propagation) over geometric sub-intervals,
+    and the analytic tail sum_k |c_k| e^{Re(l_k) T} / |Re l_k| beyond the horizon.
+    (Evaluating expm(A s) directly is no more accurate: for the non-normal loop its
+    rounding gives |int K| ~ 1e-5 relative although int K = -R A^-1 B = 0 exactly.)"""
+    w, V = np.linalg.eig(A)
+    Vi = np.linalg.inv(V)
+    pts = np.concatenate([[0.0], np.geomspace(1e-4, horizon, 200)])
+    pos = np.zeros((R.shape[0], B.shape[1]))
+    neg = np.zeros_like(pos)
+    tail = np.zeros_like(pos)
+    for i in range(R.shape[0]):
+        for j in range(B.shape[1]):
+            c = (R[i] @ V) * (Vi @ B[:, j])
+
+            def f(s, c=c):
+                return float(np.sum(c * np.exp(w * s)).real)
+            for a, b in zip(pts[:-1], pts[1:]):
+                pos[i, j] += quad(lambda s: max(f(s), 0.0), a, b, limit=100, epsabs=1e-14, epsrel=1e-10)[0]
+                neg[i, j] += quad(lambda s: max(-f(s), 0.0), a, b, limit=100, epsabs=1e-14, epsrel=1e-10)[0]
+            tail[i, j] = float(np.sum(np.abs(c) * np.exp(w.real * horizon) / -w.real))
+    return pos, neg, tail
+
+
+# --------------------------------------------------------------------------- defect 6
+
+
+def test_non_normal_observer_loop_certifies():
+    """certify used to raise ArithmeticError('no shifted Lyapunov equation verified for
+    exp_bound') on this Hurwitz loop (gains ~1e4, eigenvector condition ~1e10)."""
+    cert = certify(load_spec(NON_NORMAL))
+    assert cert.certified
+    assert cert.info["route"] == "LTI (E-box)"
+    for b in cert.bounds:
+        env = b.envelope
+        assert math.isfinite(env["c"]) and env["sigma"] > 0 and math.isfinite(env["b"])
+        assert math.isfinite(b.ultimate_bound_xp)
+    spiking = [b for b in cert.bounds if b.delta is not None]
+    assert spiking and all(0 < b.ultimate_bound_xp < 1e6 for b in spiking)
+
+
+def test_exp_bound_of_non_normal_loop_is_rigorous():
+    A, _, _ = _blocks(NON_NORMAL)
+    eb = exp_bound(A)  # raised ArithmeticError before
+    assert 0 < eb.sigma < 2.0 and math.isfinite(eb.kappa)
+    peak = 0.0
+    for t in np.linspace(0.0, 25.0, 1001):
+        nrm = np.linalg.norm(expm(A * t), 2)
+        peak = max(peak, nrm)
+        assert nrm <= eb.kappa * math.exp(-eb.sigma * t)
+    assert peak > 1e4  # the transient peak is real: a bound of order 1 would be wrong
+
+
+def test_l1_parts_of_non_normal_loop_matches_quad():
+    A, B, C = _blocks(NON_NORMAL)
+    pos, neg = l1_parts(A, B, C @ A)
+    rpos, rneg, tail = _reference_parts(A, B, C @ A, 25.0)
+    assert np.all(tail < 1e-12 * rpos)
+    # int K = C A A^-1 (0 - B) = -C B = 0: the two parts are equal (a check of rounding)
+    np.testing.assert_allclose(pos, neg, rtol=1e-12)
+    # an upper bound, and tight; the reference's own accuracy is ~1e-7 here (eigenvector
+    # condition ~1e10), hence the tolerance of the lower check
+    assert np.all(pos >= (rpos + tail) * (1 - 1e-6)) and np.all(neg >= (rneg + tail) * (1 - 1e-6))
+    np.testing.assert_allclose(pos, rpos, rtol=1e-6)
+    np.testing.assert_allclose(neg, rneg, rtol=1e-6)
+
+
+def test_exp_bound_failures_are_spikecert_errors(monkeypatch):
+    with pytest.raises(NumericalError, match="Hurwitz"):
+        exp_bound(np.array([[0.0, 1.0], [0.0, 0.0]]))
+    assert issubclass(NumericalError, SpikecertError)
+    monkeypatch.setattr(kernels, "_lyapunov_bounds", lambda A, alpha: [])
+    monkeypatch.setattr(kernels, "semigroup_bounds", lambda A, **kw: [])
+    monkeypatch.setattr(kernels, "_spectral_split", lambda A: None)
+    with pytest.raises(NumericalError, match=r"exp_bound: no bound on \|\|exp\(At\)\|\|.*Try"):
+        exp_bound(np.array([[-1.0, 100.0], [0.0, -2.0]]))
+
+
+# --------------------------------------------------------------------------- defect 11
+
+
+def test_l1_parts_slow_mode_closed_form():
+    """K(s) = e^{-1e-5 s} - e^{-50 s} >= 0: pos = 1e5 - 1/50, neg = 0.  The integrator used
+    to walk 1e9 grid steps and raise ArithmeticError('kernel integral did not converge').
+    The split integrates the two modes apart: pos = 1e5, neg = 1/50 (sound, and the
+    signed integral pos - neg is exact)."""
+    A = np.diag([-1e-5, -50.0])
+    pos, neg = l1_parts(A, np.ones((2, 1)), np.array([[1.0, -1.0]]))
+    exact = 1e5 - 1 / 50
+    assert exact <= pos[0, 0] <= 1e5 * (1 + 1e-9)
+    assert 0 <= neg[0, 0] <= 1 / 50 + 1e-5  # + the split's coupling bound (~1e-6 here)
+    assert pos[0, 0] - neg[0, 0] == pytest.approx(exact, rel=1e-10)
+
+
+def test_l1_spectral_slow_mode_closed_form():
+    v = l1_spectral(np.diag([-1e-4, -100.0]), np.eye(2), np.eye(2))  # ||exp(As)|| = e^{-1e-4 s}
+    assert 1e4 <= v <= (1e4 + 1 / 100) * (1 + 1e-9)  # the modes are integrated apart
+
+
+def test_stiff_kernel_without_spectral_gap_is_refused():
+    """A lightly damped pair (rate 1e-6, frequency 100) cannot be split: a NumericalError
+    naming the margin, never a hang or an ArithmeticError."""
+    A = np.array([[-1e-6, 100.0], [-100.0, -1e-6]])
+    with pytest.raises(NumericalError, match="decay margin alpha = 1e-06"):
+        l1_parts(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
+
+
+@pytest.mark.parametrize("eps", [1e-2, 1e-3, 1e-5])
+def test_near_marginal_loop_certifies(tmp_path, time_limit, eps):
+    """A closed-loop pole at -eps: at 1e-3 and 1e-5 certify used to crash ('kernel integral
+    did not converge'); at 1e-2 it took 17-34 s.  Now a finite bound in seconds."""
+    with time_limit(60):
+        cert = certify(load_spec(marginal_spec(tmp_path, eps)))
+    assert cert.certified
+    b = [x for x in cert.bounds if x.delta is not None][0]
+    # the spike part does not grow as the pole approaches the axis (R = C A cancels 1/eps)
+    assert 0.15 < b.ultimate_bound_xp < 0.2
+    assert 0 < b.envelope["sigma"] < eps
+
+
+def test_l1_parts_near_marginal_matches_quad(tmp_path):
+    A, B, C = _blocks(marginal_spec(tmp_path, 1e-3))
+    pos, neg = l1_parts(A, B, C @ A)
+    rpos, rneg, tail = _reference_parts(A, B, C @ A, 3e4)
+    assert np.all(pos >= (rpos + tail) * (1 - 1e-8)) and np.all(neg >= (rneg + tail) * (1 - 1e-8))
+    np.testing.assert_allclose(pos, rpos, rtol=5e-3)  # the split costs < 0.5 %
+    np.testing.assert_allclose(neg, rneg, rtol=5e-3)
