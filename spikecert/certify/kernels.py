@@ -33,6 +33,8 @@ class ExpBound:
 STIFF_RATIO = 2000.0
 #: Largest number of grid steps one kernel integral may take before it is refused.
 MAX_STEPS = 20_000_000
+#: Grid steps of the unsplit head [0, S] of a split kernel (S = 30 / the second slowest rate).
+HEAD_STEPS = 200_000
 #: Two eigenvalue groups are split when their decay rates differ by this factor.
 SPLIT_GAP = 4.0
 #: A spectral split whose transformation is worse conditioned is not used.
@@ -315,7 +317,8 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
     return pos + err + tail, neg + err + tail
 
 
-def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, max_depth: int = 40):
+def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, max_depth: int = 40,
+                 horizon: float | None = None):
     """Sound int_0^inf max(+-K_ij, 0) for K(s) = R exp(A s) B, exact between sign changes.
 
     On a grid s_k = k h, an interval where an entry cannot vanish
@@ -326,9 +329,12 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     interval's |K| integral is bounded by h' (|K_a| + |K_b|) / 2 + h'^2 D1 / 2 and
     added to both parts.
     Beyond the grid the tail <= ||R|| kappa |X_N| / sigma is added to both parts.
+
+    With ``horizon``, the integrals cover [0, S], S >= horizon the first block end
+    beyond it, no tail is added, and ``(pos, neg, X_S)`` is returned (X_S = exp(A S) B).
     """
     n = A.shape[0]
-    eb = exp_bound(A)
+    eb = exp_bound(A) if horizon is None else None
     a_norm = max(float(np.linalg.norm(A, 2)), 1e-12)
     h = 0.05 / a_norm
     block = 256
@@ -380,7 +386,8 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     # kernel vanishes there (possibly identically, e.g. a controller ignoring y_hat).
     negligible = 1e-10 * max(float(np.max(np.abs(R @ (powers @ X)))),
                              1e-3 * float(np.linalg.norm(R, 2) * np.linalg.norm(B, 2)), 1e-300)
-    for _ in range(MAX_STEPS // block + 1):
+    tail = math.inf
+    for it in range(MAX_STEPS // block + 1):
         Xs = powers @ X  # (block + 1, n, n_in): grid points k .. k + block
         Fs = R @ Xs
         G = RAinv @ Xs
@@ -401,6 +408,11 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
             for k, i, j in zip(*np.nonzero(unclear & ~settle)):
                 refine(Xs[k][:, j], 0, i, j)
         X = Xs[-1]
+        if horizon is not None:
+            s_end = (it + 1) * block * h
+            if s_end >= horizon:
+                return pos + extra, neg + extra, X
+            continue
         scale = max(scale, float(np.max(pos + neg)))
         tail = r_norm * eb.kappa * float(np.linalg.norm(X, 2)) / eb.sigma
         if tail <= tol.quad_rel * 1e-3 * max(scale, 1e-300) or tail == 0.0:
@@ -510,6 +522,60 @@ def _parts_scalar(lam: float, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarray,
     return np.maximum(c, 0) * inflate, np.maximum(-c, 0) * inflate
 
 
+def _parts_pair(Ai: np.ndarray, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Exact parts for a 2 x 2 block with eigenvalues -a +- i w, w >= a > 0 (lightly damped).
+
+    K(s) = R exp(Ai s) B = 2 Re(c e^{lambda s}) = rho e^{-a s} cos(w s + psi) entrywise
+    (c from the eigendecomposition, rho = 2|c|, psi = arg c).  With theta = w s + psi and
+    beta = a / w, int max(+-K, 0) ds = (rho / w) int_psi^inf e^{-beta (theta - psi)}
+    max(+-cos theta, 0) dtheta, and e^{-beta theta} cos theta has the antiderivative
+    G = e^{-beta theta}(sin theta - beta cos theta) / (1 + beta^2).  The lobe of cos of
+    sign (-1)^k, [k pi - pi/2, k pi + pi/2], contributes e^{-beta k pi} 2 cosh(beta pi / 2)
+    / (1 + beta^2) (times e^{beta psi}), a geometric series of ratio e^{-2 beta pi} per
+    sign: the first (partial) lobe from psi plus two series, summed in closed form.
+    Exact up to rounding (inflated by 1e-9 relative).  None when the block is not such a
+    pair (then it is integrated numerically).
+    """
+    lam, X = np.linalg.eig(Ai)
+    k = int(np.argmax(lam.imag))
+    a, w = -float(lam[k].real), float(lam[k].imag)
+    if not (a > 0 and w >= a):
+        return None
+    c = np.outer(R @ X[:, k], np.linalg.solve(X, B)[k])
+    rho = 2 * np.abs(c)
+    psi = np.angle(c)
+    beta = a / w
+    k0 = np.floor((psi + np.pi / 2) / np.pi)
+    z0 = k0 * np.pi + np.pi / 2
+    den = 1 + beta * beta
+
+    def g(theta):  # e^{beta psi} G(theta)
+        return np.exp(-beta * (theta - psi)) * (np.sin(theta) - beta * np.cos(theta)) / den
+
+    first = np.abs(g(z0) - g(psi))
+    lobe = 2 * np.cosh(beta * np.pi / 2) / den
+    series = -1 / np.expm1(-2 * beta * np.pi)
+    same = np.exp(beta * (psi - (k0 + 2) * np.pi)) * lobe * series
+    opp = np.exp(beta * (psi - (k0 + 1) * np.pi)) * lobe * series
+    even = np.mod(k0, 2) == 0  # the first lobe is positive
+    scale = rho / w * (1 + 1e-9)
+    pos = np.where(even, first + same, opp) * scale
+    neg = np.where(even, opp, first + same) * scale
+    return pos, neg
+
+
+def _parts_piece(Ai: np.ndarray, R: np.ndarray, B: np.ndarray, tol: Tolerances):
+    """Parts of one piece R exp(Ai s) B of a split: exact for 1 x 1 and lightly damped
+    2 x 2 blocks, otherwise :func:`l1_parts` (which may split again)."""
+    if Ai.shape[0] == 1:
+        return _parts_scalar(float(Ai[0, 0]), R, B)
+    if Ai.shape[0] == 2:
+        pair = _parts_pair(Ai, R, B)
+        if pair is not None:
+            return pair
+    return l1_parts(Ai, B, R, tol=tol)
+
+
 def l1_parts(
     A: np.ndarray,
     B: np.ndarray,
@@ -524,10 +590,14 @@ def l1_parts(
 
     Slow kernels (||A|| / alpha > STIFF_RATIO, e.g. a closed-loop pole near the
     imaginary axis) are split on their spectrum (:func:`_spectral_split`):
-    K = sum_i K_i + (K - sum_i K_i) with K_i(s) = C V_i exp(A_i s) W_i B.  Since
+    on [0, S] the whole kernel is integrated as usual (S = 30 / the rate of the second
+    slowest piece, capped at HEAD_STEPS grid steps); beyond S, K(S + s) = C exp(A s) X_S,
+    X_S = exp(A S) B, is split as
+    K = sum_i K_i + (K - sum_i K_i) with K_i(s) = C V_i exp(A_i s) W_i X_S.  Since
     max(a + b, 0) <= max(a, 0) + max(b, 0), pos(K) <= sum_i pos(K_i) + int |K - sum K_i|
     (and the same for neg): each piece is integrated with a step and a horizon of its
-    own (a 1 x 1 piece exactly, :func:`_parts_scalar`), and the remainder is bounded
+    own (1 x 1 and lightly damped 2 x 2 pieces exactly, :func:`_parts_scalar`,
+    :func:`_parts_pair`), and the remainder is bounded
     by :func:`_split_correction`.  The bounds stay upper bounds; they may be looser
     than the unsplit integral by the cancellation between pieces.
 
@@ -542,19 +612,23 @@ def l1_parts(
         return z, z.copy()
     A, B, C = _balanced(A, B, C)
     alpha, ratio = _stiffness(A, "kernel L1 norm")
+    if ratio > STIFF_RATIO and A.shape[0] == 2:
+        pair = _parts_pair(A, C, B)
+        if pair is not None:
+            return pair
     if ratio > STIFF_RATIO:
         split = _spectral_split(A)
         if split is not None:
-            pos = np.zeros((n_out, n_in))
-            neg = np.zeros((n_out, n_in))
+            # Head [0, S] integrated whole, where the fast pieces live (no loss there);
+            # the tail from X_S = exp(A S) B split, where the fast pieces are negligible.
+            fast = sorted(-float(np.max(np.linalg.eigvals(Ai).real)) for _, Ai, _ in split.pieces)[1]
+            S = min(30.0 / fast, HEAD_STEPS * 0.05 / float(np.linalg.norm(A, 2)))
+            pos, neg, X = _parts_exact(A, B, C, tol, horizon=S)
             for V, Ai, W in split.pieces:
-                if Ai.shape[0] == 1:
-                    p, q = _parts_scalar(float(Ai[0, 0]), C @ V, W @ B)
-                else:
-                    p, q = l1_parts(Ai, W @ B, C @ V, tol=tol)
+                p, q = _parts_piece(Ai, C @ V, W @ X, tol)
                 pos += p
                 neg += q
-            corr = _split_correction(split, A, C, B)
+            corr = _split_correction(split, A, C, X)
             return pos + corr, neg + corr
         _refuse_stiff(A, alpha, ratio, "kernel L1 norm")
     return _parts_exact(A, B, C, tol)

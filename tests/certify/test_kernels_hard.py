@@ -61,15 +61,19 @@ def _blocks(path: Path):
     return blk["A"], blk["B_w"], blk["C_xp"]
 
 
-def _reference_parts(A, B, R, horizon: float):
+def _reference_parts(A, B, R, horizon: float, width: float | None = None):
     """int_0^horizon max(+-K_ij, 0) by quad on K(s) = R V exp(Lambda s) V^-1 B (modal form,
     independent of the library's balanced grid propagation) over geometric sub-intervals,
-    and the analytic tail sum_k |c_k| e^{Re(l_k) T} / |Re l_k| beyond the horizon.
+    (or, with ``width``, geometric up to s = 10 and of that width after, for oscillating
+    kernels) and the analytic tail sum_k |c_k| e^{Re(l_k) T} / |Re l_k| beyond the horizon.
     (Evaluating expm(A s) directly is no more accurate: for the non-normal loop its
     rounding gives |int K| ~ 1e-5 relative although int K = -R A^-1 B = 0 exactly.)"""
     w, V = np.linalg.eig(A)
     Vi = np.linalg.inv(V)
-    pts = np.concatenate([[0.0], np.geomspace(1e-4, horizon, 200)])
+    if width is None:
+        pts = np.concatenate([[0.0], np.geomspace(1e-4, horizon, 200)])
+    else:
+        pts = np.concatenate([[0.0], np.geomspace(1e-4, 10.0, 60), np.arange(10.0, horizon, width)[1:], [horizon]])
     pos = np.zeros((R.shape[0], B.shape[1]))
     neg = np.zeros_like(pos)
     tail = np.zeros_like(pos)
@@ -146,14 +150,12 @@ def test_exp_bound_failures_are_spikecert_errors(monkeypatch):
 def test_l1_parts_slow_mode_closed_form():
     """K(s) = e^{-1e-5 s} - e^{-50 s} >= 0: pos = 1e5 - 1/50, neg = 0.  The integrator used
     to walk 1e9 grid steps and raise ArithmeticError('kernel integral did not converge').
-    The split integrates the two modes apart: pos = 1e5, neg = 1/50 (sound, and the
-    signed integral pos - neg is exact)."""
+    The head [0, 30 / 50] is integrated whole, the slow tail exactly."""
     A = np.diag([-1e-5, -50.0])
     pos, neg = l1_parts(A, np.ones((2, 1)), np.array([[1.0, -1.0]]))
     exact = 1e5 - 1 / 50
-    assert exact <= pos[0, 0] <= 1e5 * (1 + 1e-9)
-    assert 0 <= neg[0, 0] <= 1 / 50 + 1e-5  # + the split's coupling bound (~1e-6 here)
-    assert pos[0, 0] - neg[0, 0] == pytest.approx(exact, rel=1e-10)
+    assert exact <= pos[0, 0] <= exact * (1 + 1e-9)
+    assert 0 <= neg[0, 0] <= 1e-5  # the split's coupling bound (~1e-6 here) and rounding
 
 
 def test_l1_spectral_slow_mode_closed_form():
@@ -161,12 +163,52 @@ def test_l1_spectral_slow_mode_closed_form():
     assert 1e4 <= v <= (1e4 + 1 / 100) * (1 + 1e-9)  # the modes are integrated apart
 
 
+@pytest.mark.parametrize("a, w", [(1e-4, 1.0), (1e-6, 100.0)])
+def test_l1_parts_lightly_damped_slow_pair_closed_form(time_limit, a, w):
+    """K(s) = e^{-a s} sin(w s) with a << w: q = e^{-a pi / w},
+    I0 = int_0^{pi/w} e^{-as} sin(ws) ds = w (1 + q) / (a^2 + w^2), pos = I0 / (1 - q^2),
+    neg = q I0 / (1 - q^2).  Used to take minutes (a sign change every half period over
+    ~40 / a) or to give up; now exact by the lobe series."""
+    A = np.array([[-a, w], [-w, -a]])
+    with time_limit(10):
+        pos, neg = l1_parts(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
+    q = math.exp(-a * math.pi / w)
+    i0 = w * (1 + q) / (a * a + w * w)
+    assert i0 / (1 - q * q) <= pos[0, 0] <= i0 / (1 - q * q) * (1 + 1e-8)
+    assert q * i0 / (1 - q * q) <= neg[0, 0] <= q * i0 / (1 - q * q) * (1 + 1e-8)
+
+
+def test_l1_parts_slow_pair_inside_a_fast_loop(time_limit):
+    """A pair at -1e-2 +- 1i next to modes at -2 and -50, in random coordinates: split,
+    the pair integrated exactly after the head; matches quad on the modal form."""
+    rng = np.random.default_rng(0)
+    D = np.zeros((4, 4))
+    D[:2, :2] = [[-1e-2, 1.0], [-1.0, -1e-2]]
+    D[2, 2], D[3, 3] = -2.0, -50.0
+    T = rng.normal(size=(4, 4))
+    A = T @ D @ np.linalg.inv(T)
+    B, C = rng.normal(size=(4, 1)), rng.normal(size=(1, 4))
+    with time_limit(20):
+        pos, neg = l1_parts(A, B, C)
+    assert np.linalg.norm(A, 2) > 2000 * 1e-2  # the split is exercised
+    rpos, rneg, tail = _reference_parts(A, B, C, 2e3, width=2.0)
+    assert np.all(tail < 1e-6 * rpos)
+    assert np.all(pos >= (rpos + tail) * (1 - 1e-8)) and np.all(neg >= (rneg + tail) * (1 - 1e-8))
+    np.testing.assert_allclose(pos, rpos, rtol=1e-6)
+    np.testing.assert_allclose(neg, rneg, rtol=1e-6)
+
+
 def test_stiff_kernel_without_spectral_gap_is_refused():
-    """A lightly damped pair (rate 1e-6, frequency 100) cannot be split: a NumericalError
-    naming the margin, never a hang or an ArithmeticError."""
-    A = np.array([[-1e-6, 100.0], [-100.0, -1e-6]])
+    """Two lightly damped pairs with the same rate 1e-6 (frequencies 100 and 50): no gap to
+    split at, too slow to integrate: a NumericalError naming the margin, never a hang or an
+    ArithmeticError."""
+    A = np.zeros((4, 4))
+    A[:2, :2] = [[-1e-6, 100.0], [-100.0, -1e-6]]
+    A[2:, 2:] = [[-1e-6, 50.0], [-50.0, -1e-6]]
+    T = np.eye(4) + 0.3 * np.ones((4, 4))
+    A = T @ A @ np.linalg.inv(T)
     with pytest.raises(NumericalError, match="decay margin alpha = 1e-06"):
-        l1_parts(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))
+        l1_parts(A, np.ones((4, 1)), np.array([[1.0, 0.0, 0.0, 0.0]]))
 
 
 @pytest.mark.parametrize("eps", [1e-2, 1e-3, 1e-5])
