@@ -107,9 +107,14 @@ def test_non_normal_observer_loop_certifies():
     assert spiking and all(0 < b.ultimate_bound_xp < 1e6 for b in spiking)
 
 
-def test_exp_bound_of_non_normal_loop_is_rigorous():
-    A, _, _ = _blocks(NON_NORMAL)
-    eb = exp_bound(A)  # raised ArithmeticError before
+@pytest.mark.parametrize("balanced", [False, True])
+def test_exp_bound_of_non_normal_loop_is_rigorous(balanced):
+    """In the balanced coordinates l1_parts integrates in, no shifted Lyapunov equation
+    verifies (cond P ~ 1e16): exp_bound raised ArithmeticError there."""
+    A, B, C = _blocks(NON_NORMAL)
+    if balanced:
+        A = kernels._balanced(A, B, C)[0]
+    eb = exp_bound(A)
     assert 0 < eb.sigma < 2.0 and math.isfinite(eb.kappa)
     peak = 0.0
     for t in np.linspace(0.0, 25.0, 1001):
@@ -147,19 +152,21 @@ def test_exp_bound_failures_are_spikecert_errors(monkeypatch):
 # --------------------------------------------------------------------------- defect 11
 
 
-def test_l1_parts_slow_mode_closed_form():
+def test_l1_parts_slow_mode_closed_form(time_limit):
     """K(s) = e^{-1e-5 s} - e^{-50 s} >= 0: pos = 1e5 - 1/50, neg = 0.  The integrator used
     to walk 1e9 grid steps and raise ArithmeticError('kernel integral did not converge').
     The head [0, 30 / 50] is integrated whole, the slow tail exactly."""
     A = np.diag([-1e-5, -50.0])
-    pos, neg = l1_parts(A, np.ones((2, 1)), np.array([[1.0, -1.0]]))
+    with time_limit(30):
+        pos, neg = l1_parts(A, np.ones((2, 1)), np.array([[1.0, -1.0]]))
     exact = 1e5 - 1 / 50
     assert exact <= pos[0, 0] <= exact * (1 + 1e-9)
     assert 0 <= neg[0, 0] <= 1e-5  # the split's coupling bound (~1e-6 here) and rounding
 
 
-def test_l1_spectral_slow_mode_closed_form():
-    v = l1_spectral(np.diag([-1e-4, -100.0]), np.eye(2), np.eye(2))  # ||exp(As)|| = e^{-1e-4 s}
+def test_l1_spectral_slow_mode_closed_form(time_limit):
+    with time_limit(30):
+        v = l1_spectral(np.diag([-1e-4, -100.0]), np.eye(2), np.eye(2))  # ||exp(As)|| = e^{-1e-4 s}
     assert 1e4 <= v <= (1e4 + 1 / 100) * (1 + 1e-9)  # the modes are integrated apart
 
 
@@ -198,7 +205,7 @@ def test_l1_parts_slow_pair_inside_a_fast_loop(time_limit):
     np.testing.assert_allclose(neg, rneg, rtol=1e-6)
 
 
-def test_stiff_kernel_without_spectral_gap_is_refused():
+def test_stiff_kernel_without_spectral_gap_is_refused(time_limit):
     """Two lightly damped pairs with the same rate 1e-6 (frequencies 100 and 50): no gap to
     split at, too slow to integrate: a NumericalError naming the margin, never a hang or an
     ArithmeticError."""
@@ -207,7 +214,7 @@ def test_stiff_kernel_without_spectral_gap_is_refused():
     A[2:, 2:] = [[-1e-6, 50.0], [-50.0, -1e-6]]
     T = np.eye(4) + 0.3 * np.ones((4, 4))
     A = T @ A @ np.linalg.inv(T)
-    with pytest.raises(NumericalError, match="decay margin alpha = 1e-06"):
+    with time_limit(30), pytest.raises(NumericalError, match="decay margin alpha = 1e-06"):
         l1_parts(A, np.ones((4, 1)), np.array([[1.0, 0.0, 0.0, 0.0]]))
 
 
@@ -224,9 +231,10 @@ def test_near_marginal_loop_certifies(tmp_path, time_limit, eps):
     assert 0 < b.envelope["sigma"] < eps
 
 
-def test_l1_parts_near_marginal_matches_quad(tmp_path):
+def test_l1_parts_near_marginal_matches_quad(tmp_path, time_limit):
     A, B, C = _blocks(marginal_spec(tmp_path, 1e-3))
-    pos, neg = l1_parts(A, B, C @ A)
+    with time_limit(30):
+        pos, neg = l1_parts(A, B, C @ A)
     rpos, rneg, tail = _reference_parts(A, B, C @ A, 3e4)
     assert np.all(pos >= (rpos + tail) * (1 - 1e-8)) and np.all(neg >= (rneg + tail) * (1 - 1e-8))
     np.testing.assert_allclose(pos, rpos, rtol=5e-3)  # the split costs < 0.5 %
