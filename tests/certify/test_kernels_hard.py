@@ -5,6 +5,7 @@ integration (scipy.integrate.quad on the modal form of the kernel, plus an analy
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -12,8 +13,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.linalg import expm
 
-from spikecert.certify import certify
-from spikecert.certify import kernels
+from spikecert.certify import certify, kernels
 from spikecert.certify.kernels import exp_bound, l1_parts, l1_spectral
 from spikecert.errors import NumericalError, SpikecertError
 from spikecert.spec import load_spec
@@ -46,7 +46,8 @@ thresholds = [0.01]
 [simulation]
 horizon = 10
 window = [9, 10]
-grid = [{{ start = -0.1, stop = 0.1, num = 2, endpoint = true }}, {{ start = -0.1, stop = 0.1, num = 2, endpoint = true }}]
+grid = [{{ start = -0.1, stop = 0.1, num = 2, endpoint = true }},
+        {{ start = -0.1, stop = 0.1, num = 2, endpoint = true }}]
 """
 
 
@@ -83,7 +84,7 @@ def _reference_parts(A, B, R, horizon: float, width: float | None = None):
 
             def f(s, c=c):
                 return float(np.sum(c * np.exp(w * s)).real)
-            for a, b in zip(pts[:-1], pts[1:]):
+            for a, b in pairwise(pts):
                 pos[i, j] += quad(lambda s: max(f(s), 0.0), a, b, limit=100, epsabs=1e-14, epsrel=1e-10)[0]
                 neg[i, j] += quad(lambda s: max(-f(s), 0.0), a, b, limit=100, epsabs=1e-14, epsrel=1e-10)[0]
             tail[i, j] = float(np.sum(np.abs(c) * np.exp(w.real * horizon) / -w.real))
@@ -225,7 +226,7 @@ def test_near_marginal_loop_certifies(tmp_path, time_limit, eps):
     with time_limit(60):
         cert = certify(load_spec(marginal_spec(tmp_path, eps)))
     assert cert.certified
-    b = [x for x in cert.bounds if x.delta is not None][0]
+    b = next(x for x in cert.bounds if x.delta is not None)
     # the spike part does not grow as the pole approaches the axis (R = C A cancels 1/eps)
     assert 0.15 < b.ultimate_bound_xp < 0.2
     assert 0 < b.envelope["sigma"] < eps
