@@ -13,6 +13,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from .. import __version__
+from ..errors import NumericalError
 from ..linalg import spectral_abscissa
 from ..model import ClosedLoop, LoweredLoop, Study
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -149,7 +150,13 @@ def certify(
     iss = _check_iss(ana, tol)
     checks.append(iss)
     say("small-gain test")
-    checks.append(_check_small_gain(low, tol, iss_ok=iss.status == "pass"))
+    try:
+        checks.append(_check_small_gain(low, tol, iss_ok=iss.status == "pass"))
+    except NumericalError as exc:
+        checks.append(CheckResult(id="small_gain", title="Small-gain test",
+                                  status="warn" if iss.status == "pass" else "fail", margin=None,
+                                  condition="THEORY 3.8: small-gain 2 theta_x gamma_w < 1",
+                                  detail=f"inconclusive: a gain could not be computed soundly ({exc})"))
     bounds: list[BoundEntry] = []
     # Bounds mean something only when every assumption holds (e.g. a target that is
     # not an equilibrium makes any bound about it meaningless).
@@ -157,8 +164,13 @@ def certify(
     for k, (lp, label) in enumerate([(None, None)] + list(zip(loops, labels))):
         say(f"bounds for Delta = {label if label is not None else 'continuous'}")
         if can_bound:
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # non-finite results are caught
-                bounds.append(_bounds(ana, lp, label, r0, tol))
+            try:
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # non-finite results are caught
+                    bounds.append(_bounds(ana, lp, label, r0, tol))
+            except NumericalError as exc:  # no sound number: no bound, with the reason and what to try
+                bounds.append(BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None,
+                                         min_interspike_time=None, max_spike_rate=None, method="none",
+                                         details=dict(reason=f"the bound could not be computed soundly: {exc}")))
         else:
             bounds.append(BoundEntry(delta=label, ultimate_bound_xp=None, envelope=None, min_interspike_time=None,
                                      max_spike_rate=None, method="none",
@@ -299,7 +311,14 @@ def _check_iss(ana: _Analysis, tol: Tolerances) -> CheckResult:
                                                       f"(max Re eig = {-alpha:.4g})")
         # LTI: Hurwitz is the condition; the gains are the exact peak-to-peak (L1) gains
         # |x_p| <= ||P_g||_2 sup|v_g| from each input group.
-        gains = {name: float(np.linalg.norm(peak_bound(A, B, blk["C_xp"], tol=tol), 2)) for name, B in groups}
+        try:
+            gains = {name: float(np.linalg.norm(peak_bound(A, B, blk["C_xp"], tol=tol), 2)) for name, B in groups}
+        except NumericalError as exc:  # Hurwitz is the condition; only the gains are lost
+            return CheckResult(
+                id="iss_lmi", title="Sigma_cont is ISS", status="pass", margin=float(alpha), condition=cond,
+                detail=(f"LTI: closed loop Hurwitz, max Re eig = {-alpha:.4g}; the peak-to-peak ISS gains could "
+                        f"not be computed soundly ({exc})"),
+                data=dict(hurwitz_margin=alpha, gains=None, eigenvalues=np.linalg.eigvals(A)))
         return CheckResult(
             id="iss_lmi", title="Sigma_cont is ISS", status="pass", margin=float(alpha), condition=cond,
             detail=(f"LTI: closed loop Hurwitz, max Re eig = {-alpha:.4g}; peak-to-peak ISS gains on |x_p|: "
@@ -542,8 +561,10 @@ def _peak_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> di
         return dict(A=pk["A"], C=pk["C"], ult=None, ult_vec=None, all=None, tight=tight,
                     summary=f"small-gain closure fails: spectral radius {rho:.4g} >= 1 (LMI bound used)")
     zeta = np.linalg.solve(np.eye(M.shape[0]) - M, r_lim[n_p:])
-    if np.any(zeta < 0):
-        raise ArithmeticError("negative small-gain fixed point")
+    if np.any(zeta < 0) or not np.all(np.isfinite(zeta)):  # (I - M)^-1 >= 0 in exact arithmetic: rounding
+        return dict(A=pk["A"], C=pk["C"], ult=None, ult_vec=None, all=None, tight=tight,
+                    summary="small-gain closure not computed: its fixed point came out negative or not finite "
+                            "(ill-conditioned I - M; LMI bound used)")
     x_lim = r_lim[:n_p] + Pq[:n_p] @ zeta
     tight["x_p_componentwise_limsup"] = x_lim
     tight["sector_terms_limsup"] = zeta
@@ -653,7 +674,10 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
     gamma = np.inf
     if alpha > tol.eig_real and not chans:
         # LTI: the exact peak-to-peak gain from v to |(x_p, x_c)| is an ISS gain.
-        gamma = float(np.linalg.norm(peak_bound(A, B_v, np.eye(A.shape[0]), tol=tol), 2))
+        try:
+            gamma = float(np.linalg.norm(peak_bound(A, B_v, np.eye(A.shape[0]), tol=tol), 2))
+        except NumericalError:
+            gamma = np.inf  # the test is then inconclusive, never a pass
     elif alpha > tol.eig_real:
         search = search_decay_rate(LMIProblem(A, chans, [B_v], np.eye(A.shape[0]), tol=tol), 2 * alpha)
         if search.verified:

@@ -89,9 +89,9 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0)
     T = horizon / alpha
     h = T / 1000 if mu == 0 else max(min(0.05 / mu, T / 1000), T / max_points)
-    growth = math.exp(mu * h) * (1 + 1e-9)
-    if not math.isfinite(growth):
+    if not mu * h < 700:  # exp would overflow: the bound would be useless anyway
         return []
+    growth = math.exp(mu * h) * (1 + 1e-9)
     E = expm(A * h)
     block = 256
     powers = np.empty((block, n, n))
@@ -357,6 +357,10 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     grow = float(np.exp(a_norm * h))
     shape = (R.shape[0], B.shape[1])
     pos, neg, extra = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    if not (all(np.all(np.isfinite(M)) for M in RAk + sub) and np.all(np.isfinite(rem_n))
+            and np.all(np.isfinite(RAinv)) and math.isfinite(grow)):
+        raise NumericalError(f"the matrix is too large for floating point (||A|| = {a_norm:.3g}: powers of A "
+                             "overflow); rescale the states or time of the spec", stage="kernel L1 norm")
 
     def refine(Xa: np.ndarray, depth: int, i: int, j: int) -> None:
         """Integrate entry (i, j) over [a, a + h / 2^depth] starting at state Xa (column j)."""

@@ -6,6 +6,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 
 from .. import __version__
@@ -54,7 +55,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return int(args.run(args))
+        with warnings.catch_warnings():
+            # Floating-point warnings of numpy/scipy are not messages for the user: every
+            # result they could concern is checked (finite, verified) where it is used.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.filterwarnings("ignore", module=r"scipy\..*")
+            return int(args.run(args))
     except SimulationError as exc:  # the run failed (e.g. a diverging loop), not the input
         print(f"spikecert {args.command}: simulation stopped: {exc}", file=sys.stderr)
         return EXIT_STOPPED

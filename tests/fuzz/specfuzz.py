@@ -44,13 +44,7 @@ SMALL = frozenset({
 # signature() starts with one of these is counted, not failed, by the suite's certify fuzz,
 # and each has a minimal spec in tests/fuzz/corpus/ marked "# fuzz-xfail: <defect>".
 # Remove an entry when its defect is fixed.
-KNOWN_OPEN = {
-    "exit 4: ArithmeticError @ spikecert/certify/kernels.py:exp_bound": "issue 8 defect 6",
-    "exit 4: ArithmeticError @ spikecert/certify/core.py:_lti_envelope": "issue 8 defect 6",
-    "exit 4: ArithmeticError @ spikecert/certify/kernels.py:_parts_exact": "issue 8 defect 11",
-    "exit 4: ZeroDivisionError @ spikecert/certify/core.py": "issue 8 defect 10",
-    "timeout @ certify": "issue 8 defect 11 (slow certify)",
-}
+KNOWN_OPEN: dict[str, str] = {}  # every defect that was listed here is fixed (issue 8)
 
 
 @dataclass(frozen=True)
