@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
@@ -44,6 +45,7 @@ __all__ = [
     "OdeModel",
     "EncoderModel",
     "Programs",
+    "KernelSettings",
     "KernelState",
     "KernelWork",
     "KernelOutput",
@@ -104,13 +106,47 @@ KernelOutput = namedtuple(
 jump), the metric grid spacing (1-array), decimated record times/states, and extra
 metric instants (the window ends)."""
 
-# Config (float64) indices.
-C_T_END, C_RTOL, C_ATOL, C_HMAX, C_WIN_LO, C_WIN_HI = 0, 1, 2, 3, 4, 5
-C_ENV_C, C_ENV_SIGMA, C_ENV_X0, C_ENV_B, C_MERGE_TOL, C_MAX_RATE, C_ZENO_BURST = 6, 7, 8, 9, 10, 11, 12
-N_CFG = 13
-# Config (int64) indices.
-I_SPIKING, I_ENVELOPE, I_EVENTS, I_NP, I_STORE = 0, 1, 2, 3, 4  # I_STORE: keep spike times in out.spikes
-N_ICFG = 5
+
+
+class KernelSettings(NamedTuple):
+    """The settings of one trajectory, read-only in the kernel (one typed record).
+
+    numba passes it by value as a struct of scalars: a field read is a register or
+    stack load, as cheap as the float/int settings arrays it replaces, and the field
+    types are fixed by :meth:`make` (float64, int64, boolean) so that one compiled
+    kernel serves every call.
+    """
+
+    t_end: float = 0.0          # horizon T
+    rtol: float = 0.0           # Dormand-Prince local error tolerances
+    atol: float = 0.0
+    h_max: float = 0.0          # largest step
+    win_lo: float = 0.0         # metric window [win_lo, win_hi]
+    win_hi: float = 0.0
+    env_c: float = 0.0          # envelope c exp(-sigma t)|X0| + b (used when ``envelope``)
+    env_sigma: float = 0.0
+    env_x0: float = 0.0
+    env_b: float = 0.0
+    merge_tol: float = 0.0      # crossings within merge_tol of the earliest fire with it
+    max_rate: float = 0.0       # Zeno guard: count <= max_rate t + zeno_burst
+    zeno_burst: float = 0.0
+    spiking: bool = False       # False: continuous baseline (no encoder)
+    envelope: bool = False      # track the envelope margin
+    events: bool = False        # record every jump in out.ev_*
+    store_spikes: bool = False  # keep the spike times in out.spikes (else counts/ISI only)
+    n_p: int = 0                # the first n_p components of s are x_p
+
+    @classmethod
+    def make(cls, **values) -> KernelSettings:
+        """The record with every field coerced to the type of its default (float64,
+        boolean or int64 in numba); a field not given keeps its default."""
+        unknown = set(values) - set(cls._fields)
+        if unknown:
+            raise TypeError(f"unknown kernel settings: {sorted(unknown)}")
+        return cls(**{name: type(default)(values.get(name, default))
+                      for name, default in cls._field_defaults.items()})
+
+
 # Float state indices.
 S_T, S_H, S_WMAX, S_MARGIN, S_MARGIN_T = 0, 1, 2, 3, 4
 N_ST = 5
@@ -161,12 +197,176 @@ EPS = np.finfo(np.float64).eps
 # Python caller owns for the whole call, so they are compiled with numba's
 # ``_nrt=False`` (no reference counting): otherwise every inlined helper call increfs
 # and decrefs each array it touches with atomic operations, which made the encoder
-# scan 10-30x slower.  Small helpers are inlined at the numba IR level; the
-# right-hand side is written once, inside the step loop of run_kernel, on arrays
-# unpacked once per call.
+# scan 10-30x slower.  The helpers of the step loop are inlined at the numba IR level
+# (``inline="always"``), so the split into small functions costs nothing at run time;
+# the two scan routines, the metrics of a step and the firing are ordinary compiled
+# calls (each runs over a whole step or jump).
 _JIT = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 _INLINE = dict(_JIT, inline="always")
 
+
+
+# ---------------------------------------------------------------------------------------
+# The smooth right-hand side and one Dormand-Prince step.
+
+@njit(**_INLINE)
+def _rhs(ode, te, x, wk, row):
+    """wk.K[row] = M x + k + E_nl (phi(H_nl x) - phi0) + E_ext v(te).
+
+    Uses ``wk.vbuf``, ``wk.stack`` (interpreter) and ``wk.ext_buf`` (v(te)) as scratch.
+    """
+    Kst = wk.K
+    n = x.shape[0]
+    M = ode.M
+    for i in range(n):
+        acc = ode.kvec[i]
+        for j in range(n):
+            acc += M[i, j] * x[j]
+        Kst[row, i] = acc
+    H_nl = ode.H_nl
+    E_nl = ode.E_nl
+    for j in range(H_nl.shape[0]):
+        z = 0.0
+        for q in range(n):
+            z += H_nl[j, q] * x[q]
+        wk.vbuf[0] = z
+        val = run_packed(ode.phi_prog[j], ode.code_all, ode.code_off, ode.consts_all, ode.const_off,
+                         wk.vbuf, wk.stack) - ode.phi0[j]
+        for i in range(n):
+            Kst[row, i] += E_nl[i, j] * val
+    E_ext = ode.E_ext
+    n_ext = E_ext.shape[1]
+    if n_ext:
+        ext_buf = wk.ext_buf
+        for k in range(n_ext):
+            v = 0.0
+            for q in range(ode.ext_ptr[k], ode.ext_ptr[k + 1]):
+                v += ode.ext_a[q] * math.cos(ode.ext_w[q] * te + ode.ext_ph[q])
+            if ode.ext_gen[k] >= 0:
+                wk.vbuf[0] = te
+                v += run_packed(ode.ext_gen[k], ode.code_all, ode.code_off, ode.consts_all, ode.const_off,
+                                wk.vbuf, wk.stack)
+            ext_buf[k] = v
+        for i in range(n):
+            acc = 0.0
+            for k in range(n_ext):
+                acc += E_ext[i, k] * ext_buf[k]
+            Kst[row, i] += acc
+
+
+@njit(**_INLINE)
+def _initial_step(s, f0, rtol, atol, h_max):
+    """First step guess (Hairer, Norsett and Wanner, Solving ODEs I, II.4) from s and
+    f0 = s'(t): 0.01 |s| / |f0| in the weighted RMS norm, 1e-6 when either is tiny,
+    at most h_max."""
+    n = s.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        scale = atol + rtol * abs(s[i])
+        d0 += (s[i] / scale) ** 2
+        d1 += (f0[i] / scale) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    return min(h, h_max)
+
+
+@njit(**_INLINE)
+def _dp_step(ode, t, h, t_h, s, rtol, atol, wk):
+    """One Dormand-Prince 5(4) step of size h from (t, s); returns its error norm.
+
+    Requires ``wk.K[0] = s'(t)``.  Fills the stages ``wk.K[1:7]`` and the 5th-order
+    solution ``wk.s_new`` = s(t + h), with ``wk.K[6]`` = s'(t_h, s_new) (first same as
+    last; ``t_h`` is t + h, or the horizon itself on the last step).  Returns the RMS
+    of h (e . K) / (atol + rtol max(|s|, |s_new|)) over the components (<= 1: accept;
+    inf or nan when the stages are not finite).  Allocates nothing, never raises.
+    """
+    Kst = wk.K
+    s_tmp = wk.s_tmp
+    s_new = wk.s_new
+    n = s.shape[0]
+    for stage in range(1, 6):
+        for i in range(n):
+            acc = 0.0
+            for j in range(stage):
+                acc += DP_A[stage, j] * Kst[j, i]
+            s_tmp[i] = s[i] + h * acc
+        _rhs(ode, t + DP_C[stage] * h, s_tmp, wk, stage)
+    for i in range(n):
+        acc = 0.0
+        for j in range(6):
+            acc += DP_B[j] * Kst[j, i]
+        s_new[i] = s[i] + h * acc
+    _rhs(ode, t_h, s_new, wk, 6)
+    err = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(7):
+            acc += DP_E[j] * Kst[j, i]
+        e = h * acc / (atol + rtol * max(abs(s[i]), abs(s_new[i])))
+        err += e * e
+    return math.sqrt(err / n)
+
+
+@njit(**_INLINE)
+def _shrink_factor(err):
+    """Step factor after a rejected attempt (err > 1): in [MIN_FACTOR, SAFETY)."""
+    return max(MIN_FACTOR, SAFETY * err ** -0.2) if math.isfinite(err) else MIN_FACTOR
+
+
+@njit(**_INLINE)
+def _grow_factor(err, rejected):
+    """Factor of the next step after an accepted one (err <= 1): at most MAX_FACTOR,
+    and at most 1 when this step needed a rejection first."""
+    factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** -0.2)
+    if rejected:
+        factor = min(1.0, factor)
+    return factor
+
+
+@njit(**_INLINE)
+def _clip_to_horizon(t, h, t_final):
+    """(h, last): the step ends on the horizon when it would reach it or stop within
+    1e-12 max(1, T) of it."""
+    if t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final):
+        return t_final - t, True
+    return h, False
+
+
+@njit(**_INLINE)
+def _accepted_step(ode, t, h, t_final, s, rtol, atol, ist, wk):
+    """Attempt steps from (t, s) with wk.K[0] = s'(t), shrinking h until one is
+    accepted.
+
+    Returns ``(status, h, err, last, rejected)``: ``STATUS_DONE`` and the accepted h
+    (its stages in wk.K, its solution in wk.s_new), its error norm, whether it ends on
+    the horizon and whether an attempt was rejected first; or ``STATUS_STEP_UNDERFLOW``
+    / ``STATUS_NONFINITE`` when h fell below 8 eps max(|t|, 1e-3).  Counts rejections
+    in ``ist[J_REJECTED]``.
+    """
+    rejected = False
+    while True:
+        h, last = _clip_to_horizon(t, h, t_final)
+        err = _dp_step(ode, t, h, t_final if last else t + h, s, rtol, atol, wk)
+        if err <= 1.0:
+            return STATUS_DONE, h, err, last, rejected
+        rejected = True
+        ist[J_REJECTED] += 1
+        h *= _shrink_factor(err)
+        if h <= 8.0 * EPS * max(abs(t), 1e-3):
+            return (STATUS_STEP_UNDERFLOW if math.isfinite(err) else STATUS_NONFINITE), h, err, False, True
+
+
+@njit(**_INLINE)
+def _dense_matrix(Kst, Q):
+    """Shampine's dense-output matrix Q = K' P (n x 4) of the accepted step."""
+    for i in range(Q.shape[0]):
+        for k in range(4):
+            acc = 0.0
+            for j in range(7):
+                acc += Kst[j, i] * DP_P[j, k]
+            Q[i, k] = acc
 
 
 # ---------------------------------------------------------------------------------------
@@ -436,39 +636,82 @@ def _advance_channel(c, ta, t_end, t0, h, xi, I, enc, wk):
         I[c] += _y_integral(c, ta, t_end, t0, h, enc, cy)
 
 
+@njit(**_INLINE)
+def _output_quartics(enc, s, Q, h, cy):
+    """cy[c] = coefficients (in theta = (t - t0)/h, ascending) of the quartic
+    C_y,c s(t0 + theta h) + y0_c of the dense output (the noise is added by ``_y``)."""
+    n = s.shape[0]
+    for c in range(enc.C_y.shape[0]):
+        acc = enc.y0[c]
+        for i in range(n):
+            acc += enc.C_y[c, i] * s[i]
+        cy[c, 0] = acc
+        for k in range(4):
+            acc = 0.0
+            for i in range(n):
+                acc += enc.C_y[c, i] * Q[i, k]
+            cy[c, k + 1] = h * acc
+
+
+@njit(**_INLINE)
+def _scan_step(t0, t1, h, merge_tol, xi, enc, wk):
+    """The earliest threshold crossing of all neurons in the step [t0, t1].
+
+    Requires the output quartics in ``wk.cy`` (:func:`_output_quartics`).  Scans the
+    channels in order; once a crossing at t_best is known, later channels are scanned
+    only up to t_best + merge_tol, so every crossing recorded with
+    ``wk.t_cross[c] <= t_best + merge_tol`` (neuron ``wk.l_cross[c]``: 0, 1 or 2 =
+    both) is one of the same jump, in time order of the potentials (each monotone).
+
+    Returns ``(t_best, lim)``: the earliest crossing time (inf for none) and the end
+    of the scanned part (t1, or earlier when a channel's piece buffer filled).  A
+    jump happens in this step iff t_best <= lim; xi is not changed.
+    """
+    lim = t1
+    t_best = np.inf
+    for c in range(enc.C_y.shape[0]):
+        upper = min(lim, t_best + merge_tol)
+        reached = _scan_channel(c, t0, upper, t0, h, xi, enc, wk)
+        if wk.t_cross[c] < np.inf:
+            t_best = min(t_best, wk.t_cross[c])
+        elif reached < upper:
+            lim = reached
+    return t_best, lim
+
+
 # ---------------------------------------------------------------------------------------
 # Metrics, records, spikes.
 
 @njit(**_INLINE)
-def _observe(t, norm, cfg, icfg, st):
+def _observe(t, norm, cf, st):
     """Window max of |x_p| and envelope margin c exp(-sigma t)|X0| + b - |x_p(t)|."""
-    if cfg[C_WIN_LO] <= t <= cfg[C_WIN_HI] and norm > st[S_WMAX]:
+    if cf.win_lo <= t <= cf.win_hi and norm > st[S_WMAX]:
         st[S_WMAX] = norm
-    if icfg[I_ENVELOPE]:
-        margin = cfg[C_ENV_C] * math.exp(-cfg[C_ENV_SIGMA] * t) * cfg[C_ENV_X0] + cfg[C_ENV_B] - norm
+    if cf.envelope:
+        margin = cf.env_c * math.exp(-cf.env_sigma * t) * cf.env_x0 + cf.env_b - norm
         if margin < st[S_MARGIN]:
             st[S_MARGIN] = margin
             st[S_MARGIN_T] = t
 
 
 @njit(**_JIT)
-def _observe_segment(ta, tb, s_old, t0, h, cfg, icfg, sv, Q, out):
+def _observe_segment(ta, tb, s_old, t0, h, cf, sv, Q, out):
     """Metric grid points, extra instants and record times in (ta, tb] (dense output)."""
-    n_p = icfg[I_NP]
+    n_p = cf.n_p
     st = sv.st
     dt = out.grid_dt[0]
     k = sv.ist[J_GRID]
     while k * dt <= tb:
         tg = k * dt
         if tg > ta:
-            _observe(tg, _dense_norm(s_old, Q, h, (tg - t0) / h, n_p), cfg, icfg, st)
+            _observe(tg, _dense_norm(s_old, Q, h, (tg - t0) / h, n_p), cf, st)
         k += 1
     sv.ist[J_GRID] = k
     k = sv.ist[J_EXTRA]
     while k < out.extra_t.shape[0] and out.extra_t[k] <= tb:
         te = out.extra_t[k]
         if te > ta:
-            _observe(te, _dense_norm(s_old, Q, h, (te - t0) / h, n_p), cfg, icfg, st)
+            _observe(te, _dense_norm(s_old, Q, h, (te - t0) / h, n_p), cf, st)
         k += 1
     sv.ist[J_EXTRA] = k
     k = sv.ist[J_REC]
@@ -482,11 +725,14 @@ def _observe_segment(ta, tb, s_old, t0, h, cfg, icfg, sv, Q, out):
 
 
 @njit(**_JIT)
-def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
+def _fire(t, t_best, merge_tol, cf, enc, sv, wk, out):
     """Fire the neurons marked in wk.t_cross/l_cross within merge_tol of t_best, at t.
 
-    Resets (xi -= Delta, floored at 0), records the spikes, applies the jump
-    s += J Gamma and checks the Zeno guard.  Returns a status.
+    One jump: resets (xi -= Delta, floored at 0), counts and smallest inter-spike
+    times, the spike times when ``cf.store_spikes``, the jump s += J Gamma, the event
+    record when ``cf.events``, and the Zeno guard.  Returns ``STATUS_ZENO`` (neuron
+    ``2 c + l`` in ``sv.ist[J_FAIL]``) when a count exceeds max_rate t + zeno_burst,
+    else ``STATUS_DONE``; the jump is applied in both cases.
     """
     n_y = enc.C_y.shape[0]
     status = STATUS_DONE
@@ -499,14 +745,14 @@ def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
                 continue
             sv.xi[c, lo] = max(sv.xi[c, lo] - enc.thr[c, lo], 0.0)
             k = sv.counts[c, lo]
-            if icfg[I_STORE]:
+            if cf.store_spikes:
                 out.spikes[c, lo, k] = t
             if k > 0 and t - sv.isi[c, lo, 0] < sv.isi[c, lo, 1]:
                 sv.isi[c, lo, 1] = t - sv.isi[c, lo, 0]
             sv.isi[c, lo, 0] = t
             sv.counts[c, lo] = k + 1
             wk.gamma[c] += enc.amp[c, 0] if lo == 0 else -enc.amp[c, 1]
-            if k + 1 > cfg[C_MAX_RATE] * t + cfg[C_ZENO_BURST]:
+            if k + 1 > cf.max_rate * t + cf.zeno_burst:
                 status = STATUS_ZENO
                 sv.ist[J_FAIL] = 2 * c + lo
     n = sv.s.shape[0]
@@ -516,7 +762,7 @@ def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
             acc += enc.J[i, c] * wk.gamma[c]
         sv.s[i] += acc
     sv.ist[J_NEED_F] = 1
-    if icfg[I_EVENTS]:
+    if cf.events:
         e = sv.ist[J_NEV]
         out.ev_t[e] = t
         for c in range(n_y):
@@ -528,10 +774,11 @@ def _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out):
 
 
 @njit(**_JIT)
-def _buffers_full(icfg, sv, out):
-    if icfg[I_EVENTS] and sv.ist[J_NEV] >= out.ev_t.shape[0]:
+def _buffers_full(cf, sv, out):
+    """True when the next jump might not fit in the event or spike-time buffers."""
+    if cf.events and sv.ist[J_NEV] >= out.ev_t.shape[0]:
         return True
-    if not icfg[I_STORE]:
+    if not cf.store_spikes:
         return False
     cap = out.spikes.shape[2]
     for c in range(sv.counts.shape[0]):
@@ -541,11 +788,11 @@ def _buffers_full(icfg, sv, out):
 
 
 @njit(**_JIT)
-def _start(cfg, icfg, enc, sv, wk, out):
+def _start(cf, enc, sv, wk, out):
     """The instant t = 0: metrics, first record, and the firing of every potential
     initialised at its threshold (both neurons of a channel at once if both are)."""
-    n_p = icfg[I_NP]
-    _observe(0.0, _state_norm(sv.s, n_p), cfg, icfg, sv.st)
+    n_p = cf.n_p
+    _observe(0.0, _state_norm(sv.s, n_p), cf, sv.st)
     sv.ist[J_GRID] = 1
     while sv.ist[J_EXTRA] < out.extra_t.shape[0] and out.extra_t[sv.ist[J_EXTRA]] <= 0.0:
         sv.ist[J_EXTRA] += 1
@@ -555,7 +802,7 @@ def _start(cfg, icfg, enc, sv, wk, out):
         sv.ist[J_REC] += 1
     sv.ist[J_STARTED] = 1
     sv.ist[J_NEED_F] = 1
-    if icfg[I_SPIKING] != 1:
+    if not cf.spiking:
         return STATUS_DONE
     any_fire = False
     for c in range(enc.C_y.shape[0]):
@@ -567,23 +814,55 @@ def _start(cfg, icfg, enc, sv, wk, out):
             wk.t_cross[c] = 0.0
             wk.l_cross[c] = 2 if (f0 and f1) else (0 if f0 else 1)
     if any_fire:
-        return _fire(0.0, 0.0, 0.0, cfg, icfg, enc, sv, wk, out)
+        return _fire(0.0, 0.0, 0.0, cf, enc, sv, wk, out)
     return STATUS_DONE
+
+
+@njit(**_INLINE)
+def _move_to(t, t_end, t_new, h, s, Q, wk):
+    """s := s(t_end) after the accepted step (t, t_new] of size h.
+
+    t_end = t_new: the step's solution wk.s_new, and its FSAL derivative moves to
+    wk.K[0]; else (the step was cut at a jump or at the scanned limit) the dense output
+    at t_end.  Returns ``(need_f, finite)``: whether s'(t_end) must be evaluated afresh
+    (the cut case), and whether every component of s is finite.
+    """
+    n = s.shape[0]
+    need_f = t_end != t_new
+    if not need_f:
+        for i in range(n):
+            s[i] = wk.s_new[i]
+            wk.K[0, i] = wk.K[6, i]  # first same as last
+    else:
+        _dense_state(s, Q, h, (t_end - t) / h, wk.s_tmp, n)
+        for i in range(n):
+            s[i] = wk.s_tmp[i]
+    finite = True
+    for i in range(n):
+        if not math.isfinite(s[i]):
+            finite = False
+    return need_f, finite
 
 
 # ---------------------------------------------------------------------------------------
 # The trajectory kernel.
 
 @njit(**_JIT)
-def run_kernel(ode, enc, cfg, icfg, sv, wk, out):
-    """Advance one trajectory to ``cfg[C_T_END]``; resumable.
+def run_kernel(ode, enc, cf, sv, wk, out):
+    """Advance one trajectory to ``cf.t_end``; resumable.
+
+    Each pass of the loop: one accepted Dormand-Prince step (:func:`_accepted_step`),
+    its dense output (:func:`_dense_matrix`), in spiking mode the crossing scan
+    (:func:`_scan_step`) that may cut the step at the earliest crossing and the
+    potentials advanced to the cut (:func:`_advance_channel`), the metrics on the
+    step (:func:`_observe_segment`), the state moved to the cut (:func:`_move_to`)
+    and the jump (:func:`_fire`).
 
     Parameters
     ----------
     ode : OdeModel
     enc : EncoderModel
-    cfg, icfg : ndarray
-        Float and int settings, indexed by the ``C_*`` and ``I_*`` constants.
+    cf : KernelSettings
     sv : KernelState
         Updated in place; a later call continues from it.
     wk : KernelWork
@@ -599,201 +878,53 @@ def run_kernel(ode, enc, cfg, icfg, sv, wk, out):
         ``STATUS_NONFINITE`` or ``STATUS_STEP_UNDERFLOW`` (time in ``sv.st[S_T]``).
     """
     if sv.ist[J_STARTED] == 0:
-        status = _start(cfg, icfg, enc, sv, wk, out)
+        status = _start(cf, enc, sv, wk, out)
         if status != STATUS_DONE:
             return status
-    spiking = icfg[I_SPIKING] == 1
-    n_p = icfg[I_NP]
-    t_final = cfg[C_T_END]
-    rtol = cfg[C_RTOL]
-    atol = cfg[C_ATOL]
-    h_max = cfg[C_HMAX]
-    merge_tol = cfg[C_MERGE_TOL]
-    # Arrays unpacked once (see the performance note at the top).
+    t_final = cf.t_end
     s = sv.s
     st = sv.st
     ist = sv.ist
-    Kst = wk.K
-    s_new = wk.s_new
-    s_tmp = wk.s_tmp
-    Q = wk.Q
-    vbuf = wk.vbuf
-    stack = wk.stack
-    ext_buf = wk.ext_buf
-    M = ode.M
-    kvec = ode.kvec
-    E_nl = ode.E_nl
-    H_nl = ode.H_nl
-    phi0 = ode.phi0
-    phi_prog = ode.phi_prog
-    E_ext = ode.E_ext
-    ext_ptr = ode.ext_ptr
-    ext_a = ode.ext_a
-    ext_w = ode.ext_w
-    ext_ph = ode.ext_ph
-    ext_gen = ode.ext_gen
-    code_all = ode.code_all
-    code_off = ode.code_off
-    consts_all = ode.consts_all
-    const_off = ode.const_off
-    n = s.shape[0]
-    n_y = enc.C_y.shape[0]
-    n_nl = H_nl.shape[0]
-    n_ext = E_ext.shape[1]
-
     t = st[S_T]
     while t < t_final:
-        if spiking and _buffers_full(icfg, sv, out):
+        if cf.spiking and _buffers_full(cf, sv, out):
             return STATUS_BUFFER_FULL
-        h = min(st[S_H], h_max)
-        last = False
-        rejected = False
-        first = 0 if ist[J_NEED_F] else 1
-        while True:  # attempts at one Dormand-Prince step
-            if h > 0.0 and (t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final)):
-                h = t_final - t
-                last = True
-            for stage in range(first, 7):
-                # The stage point x_s (in s_tmp, or s_new for the last stage) and time.
-                if stage == 0:
-                    te = t
-                    for i in range(n):
-                        s_tmp[i] = s[i]
-                elif stage < 6:
-                    te = t + DP_C[stage] * h
-                    for i in range(n):
-                        acc = 0.0
-                        for j in range(stage):
-                            acc += DP_A[stage, j] * Kst[j, i]
-                        s_tmp[i] = s[i] + h * acc
-                else:
-                    te = t_final if last else t + h
-                    for i in range(n):
-                        acc = 0.0
-                        for j in range(6):
-                            acc += DP_B[j] * Kst[j, i]
-                        s_new[i] = s[i] + h * acc
-                        s_tmp[i] = s_new[i]
-                # Right-hand side: K[stage] = M x_s + k + E_nl (phi(H_nl x_s) - phi0) + E_ext v(te).
-                for i in range(n):
-                    acc = kvec[i]
-                    for j in range(n):
-                        acc += M[i, j] * s_tmp[j]
-                    Kst[stage, i] = acc
-                for j in range(n_nl):
-                    z = 0.0
-                    for q in range(n):
-                        z += H_nl[j, q] * s_tmp[q]
-                    vbuf[0] = z
-                    val = run_packed(phi_prog[j], code_all, code_off, consts_all, const_off, vbuf, stack) - phi0[j]
-                    for i in range(n):
-                        Kst[stage, i] += E_nl[i, j] * val
-                if n_ext:
-                    for k in range(n_ext):
-                        v = 0.0
-                        for q in range(ext_ptr[k], ext_ptr[k + 1]):
-                            v += ext_a[q] * math.cos(ext_w[q] * te + ext_ph[q])
-                        if ext_gen[k] >= 0:
-                            vbuf[0] = te
-                            v += run_packed(ext_gen[k], code_all, code_off, consts_all, const_off, vbuf, stack)
-                        ext_buf[k] = v
-                    for i in range(n):
-                        acc = 0.0
-                        for k in range(n_ext):
-                            acc += E_ext[i, k] * ext_buf[k]
-                        Kst[stage, i] += acc
-                if stage == 0 and h <= 0.0:
-                    # Starting step (Hairer, Norsett and Wanner, Solving ODEs I, II.4, first guess).
-                    d0 = 0.0
-                    d1 = 0.0
-                    for i in range(n):
-                        scale = atol + rtol * abs(s[i])
-                        d0 += (s[i] / scale) ** 2
-                        d1 += (Kst[0, i] / scale) ** 2
-                    d0 = math.sqrt(d0 / n)
-                    d1 = math.sqrt(d1 / n)
-                    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-                    h = min(h, h_max)
-                    if t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final):
-                        h = t_final - t
-                        last = True
-            first = 1
+        if ist[J_NEED_F]:
+            _rhs(ode, t, s, wk, 0)
             ist[J_NEED_F] = 0
-            err = 0.0
-            for i in range(n):
-                acc = 0.0
-                for j in range(7):
-                    acc += DP_E[j] * Kst[j, i]
-                e = h * acc / (atol + rtol * max(abs(s[i]), abs(s_new[i])))
-                err += e * e
-            err = math.sqrt(err / n)
-            if err <= 1.0:
-                break
-            rejected = True
-            last = False
-            ist[J_REJECTED] += 1
-            h *= max(MIN_FACTOR, SAFETY * err ** -0.2) if math.isfinite(err) else MIN_FACTOR
-            if h <= 8.0 * EPS * max(abs(t), 1e-3):
-                return STATUS_STEP_UNDERFLOW if math.isfinite(err) else STATUS_NONFINITE
+        h = min(st[S_H], cf.h_max)
+        if h <= 0.0:
+            h = _initial_step(s, wk.K[0], cf.rtol, cf.atol, cf.h_max)
+        status, h, err, last, rejected = _accepted_step(ode, t, h, t_final, s, cf.rtol, cf.atol, ist, wk)
+        if status != STATUS_DONE:
+            return status
         ist[J_STEPS] += 1
         t_new = t_final if last else t + h
-        factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** -0.2)
-        if rejected:
-            factor = min(1.0, factor)
-        h_next = h * factor
-        for i in range(n):  # dense output matrix Q = K' P
-            for k in range(4):
-                acc = 0.0
-                for j in range(7):
-                    acc += Kst[j, i] * DP_P[j, k]
-                Q[i, k] = acc
+        h_next = h * _grow_factor(err, rejected)
+        _dense_matrix(wk.K, wk.Q)
         t_end = t_new
         fired = False
         t_best = np.inf
-        if spiking:
-            cy = wk.cy
-            for c in range(n_y):  # output quartics C_y s(theta) + y0
-                acc = enc.y0[c]
-                for i in range(n):
-                    acc += enc.C_y[c, i] * s[i]
-                cy[c, 0] = acc
-                for k in range(4):
-                    acc = 0.0
-                    for i in range(n):
-                        acc += enc.C_y[c, i] * Q[i, k]
-                    cy[c, k + 1] = h * acc
-            lim = t_new
-            for c in range(n_y):
-                upper = min(lim, t_best + merge_tol)
-                reached = _scan_channel(c, t, upper, t, h, sv.xi, enc, wk)
-                if wk.t_cross[c] < np.inf:
-                    t_best = min(t_best, wk.t_cross[c])
-                elif reached < upper:
-                    lim = reached
+        if cf.spiking:
+            _output_quartics(enc, s, wk.Q, h, wk.cy)
+            t_best, lim = _scan_step(t, t_new, h, cf.merge_tol, sv.xi, enc, wk)
             fired = t_best <= lim
             t_end = t_best if fired else lim
-            for c in range(n_y):
+            for c in range(enc.C_y.shape[0]):
                 _advance_channel(c, t, t_end, t, h, sv.xi, sv.I, enc, wk)
-        _observe_segment(t, t_end, s, t, h, cfg, icfg, sv, Q, out)
-        if t_end == t_new:
-            for i in range(n):
-                s[i] = s_new[i]
-                Kst[0, i] = Kst[6, i]  # first same as last
-        else:
-            _dense_state(s, Q, h, (t_end - t) / h, s_tmp, n)
-            for i in range(n):
-                s[i] = s_tmp[i]
+        _observe_segment(t, t_end, s, t, h, cf, sv, wk.Q, out)
+        need_f, finite = _move_to(t, t_end, t_new, h, s, wk.Q, wk)
+        if need_f:
             ist[J_NEED_F] = 1
-        for i in range(n):
-            if not math.isfinite(s[i]):
-                st[S_T] = t_end
-                return STATUS_NONFINITE
-        _observe(t_end, _state_norm(s, n_p), cfg, icfg, st)
+        if not finite:
+            st[S_T] = t_end
+            return STATUS_NONFINITE
+        _observe(t_end, _state_norm(s, cf.n_p), cf, st)
         t = t_end
         st[S_T] = t
         st[S_H] = h_next
         if fired:
-            status = _fire(t, t_best, merge_tol, cfg, icfg, enc, sv, wk, out)
+            status = _fire(t, t_best, cf.merge_tol, cf, enc, sv, wk, out)
             if status != STATUS_DONE:
                 return status
     return STATUS_DONE

@@ -134,8 +134,7 @@ def _check_ics(initial_conditions, n_p: int) -> np.ndarray:
 class _Setup:
     lowered: LoweredLoop
     asm: Assembled
-    cfg: np.ndarray
-    icfg: np.ndarray
+    settings: K.KernelSettings
     horizon: float
     window: tuple[float, float]
     grid_dt: float
@@ -158,25 +157,15 @@ def _setup(loop: ClosedLoop, horizon, window, continuous: bool, envelope, option
     lowered = loop.lower()
     asm = assemble(lowered, continuous=continuous, max_step=options.max_step,
                    signal_dt=options.signal_dt, piece_capacity=int(options.piece_capacity))
-    cfg = np.zeros(K.N_CFG)
-    cfg[K.C_T_END] = horizon
-    cfg[K.C_RTOL] = options.rtol
-    cfg[K.C_ATOL] = options.atol
-    cfg[K.C_HMAX] = asm.h_max
-    cfg[K.C_WIN_LO], cfg[K.C_WIN_HI] = window
-    if envelope is not None:
-        cfg[K.C_ENV_C], cfg[K.C_ENV_SIGMA], cfg[K.C_ENV_B] = envelope
-    cfg[K.C_MERGE_TOL] = options.merge_tol
-    cfg[K.C_MAX_RATE] = options.max_spike_rate
-    cfg[K.C_ZENO_BURST] = options.zeno_burst
-    icfg = np.zeros(K.N_ICFG, np.int64)
-    icfg[K.I_SPIKING] = 0 if continuous else 1
-    icfg[K.I_ENVELOPE] = envelope is not None
-    icfg[K.I_EVENTS] = record_events and not continuous
-    icfg[K.I_NP] = asm.n_p
-    icfg[K.I_STORE] = 1
+    env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope
+    settings = K.KernelSettings.make(
+        t_end=horizon, rtol=options.rtol, atol=options.atol, h_max=asm.h_max,
+        win_lo=window[0], win_hi=window[1], env_c=env_c, env_sigma=env_sigma, env_x0=0.0, env_b=env_b,
+        merge_tol=options.merge_tol, max_rate=options.max_spike_rate, zeno_burst=options.zeno_burst,
+        spiking=not continuous, envelope=envelope is not None, events=record_events and not continuous,
+        store_spikes=True, n_p=asm.n_p)
     grid_dt = horizon / math.ceil(horizon / options.grid_dt)
-    return _Setup(lowered=lowered, asm=asm, cfg=cfg, icfg=icfg, horizon=horizon, window=window,
+    return _Setup(lowered=lowered, asm=asm, settings=settings, horizon=horizon, window=window,
                   grid_dt=grid_dt, envelope=envelope, options=options)
 
 
@@ -215,15 +204,17 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
              store_spikes: bool = True):
-    """Run the kernel on one initial condition; returns (status, cfg, sv, out).  Without
-    ``store_spikes`` the spike times are not kept (counts and the smallest inter-spike
-    time per neuron are, in ``sv``): memory independent of the number of spikes."""
-    asm, cfg, icfg = setup.asm, setup.cfg.copy(), setup.icfg.copy()
-    icfg[K.I_STORE] = int(store_spikes)
+    """Run the kernel on one initial condition; returns (status, settings, sv, out).
+    Without ``store_spikes`` the spike times are not kept (counts and the smallest
+    inter-spike time per neuron are, in ``sv``): memory independent of the number of
+    spikes."""
+    asm = setup.asm
+    x0_norm = 0.0
+    if setup.envelope is not None:
+        x0_norm = float(np.linalg.norm(setup.lowered.deviation(x_p0, x_f0, x_c0)))
+    cf = setup.settings._replace(store_spikes=bool(store_spikes), env_x0=x0_norm)
     n_y = asm.n_y
     s0 = np.concatenate([x_p0, x_f0, x_c0])
-    if setup.envelope is not None:
-        cfg[K.C_ENV_X0] = float(np.linalg.norm(setup.lowered.deviation(x_p0, x_f0, x_c0)))
     sv = K.KernelState(
         s=s0.copy(),
         xi=np.array(setup.lowered.loop.encoder.initial_potential, float),
@@ -234,8 +225,8 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     sv.st[K.S_WMAX] = -np.inf  # max over the window instants (the window ends are among them)
     sv.st[K.S_MARGIN] = np.inf
     sv.st[K.S_MARGIN_T] = np.nan
-    spike_cap = 256 if icfg[K.I_SPIKING] and store_spikes else 1
-    event_cap = 256 if setup.icfg[K.I_EVENTS] else 0
+    spike_cap = 256 if cf.spiking and store_spikes else 1
+    event_cap = 256 if cf.events else 0
     rec_t = np.linspace(0.0, setup.horizon, n_record)
     out = K.KernelOutput(
         spikes=np.zeros((n_y, 2, spike_cap)), ev_t=np.zeros(event_cap), ev_I=np.zeros((event_cap, n_y)),
@@ -244,14 +235,14 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     )
     wk = _work(asm, int(setup.options.piece_capacity))
     while True:
-        status = K.run_kernel(asm.ode, asm.encoder, cfg, icfg, sv, wk, out)
+        status = K.run_kernel(asm.ode, asm.encoder, cf, sv, wk, out)
         if status != K.STATUS_BUFFER_FULL:
             break
         full = sv.counts.max() >= out.spikes.shape[2]
         out = _grown(out, 2 * spike_cap if full else spike_cap,
                      2 * event_cap if event_cap and sv.ist[K.J_NEV] >= event_cap else event_cap)
         spike_cap, event_cap = out.spikes.shape[2], out.ev_t.shape[0]
-    return status, cfg, sv, out
+    return status, cf, sv, out
 
 
 def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, case: str | None) -> str:
@@ -266,7 +257,7 @@ def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, 
         rate = count / t_stop if t_stop > 0 else math.inf
         return (f"Zeno guard tripped at {where}: neuron ({i + 1},{lo + 1}) fired {count} times by "
                 f"t = {t_stop:.9g} s (mean rate {rate:.4g} spikes/s), above the guard of "
-                f"{float(setup.cfg[K.C_MAX_RATE]):.4g} spikes/s per neuron (+ {setup.options.zeno_burst:g} "
+                f"{setup.settings.max_rate:.4g} spikes/s per neuron (+ {setup.options.zeno_burst:g} "
                 "spikes). Either the loop diverges (is it certified?), or it is (near) Zeno "
                 "(check alpha = Delta and that A_f is Hurwitz), or the rate is genuine: then raise "
                 "SimulationOptions.max_spike_rate (Python API).")
@@ -285,24 +276,24 @@ def _check_stop(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, ca
     raise SimulationError(message)
 
 
-def _trajectory(setup: _Setup, x_p0, cfg, sv, out, rec_t, stopped: str | None) -> Trajectory:
+def _trajectory(setup: _Setup, x_p0, cf: K.KernelSettings, sv, out, rec_t, stopped: str | None) -> Trajectory:
     n_y = setup.asm.n_y
     counts = sv.counts.copy()
     spike_times = tuple(tuple(_frozen(out.spikes[i, lo, : counts[i, lo]]) for lo in range(2))
                         for i in range(n_y))
     events = None
-    if setup.icfg[K.I_EVENTS]:
+    if cf.events:
         n_e = int(sv.ist[K.J_NEV])
         events = SpikeEvents(t=_frozen(out.ev_t[:n_e]), I=_frozen(out.ev_I[:n_e]),
                              xi=_frozen(out.ev_xi[:n_e]))
     env = None
     if setup.envelope is not None:
-        env = EnvelopeCheck(envelope=setup.envelope, x0_norm=float(cfg[K.C_ENV_X0]),
+        env = EnvelopeCheck(envelope=setup.envelope, x0_norm=cf.env_x0,
                             min_margin=float(sv.st[K.S_MARGIN]), t_worst=float(sv.st[K.S_MARGIN_T]),
                             resolution=float(setup.options.atol))
     x_rec = out.rec_x
     return Trajectory(
-        x_p0=_frozen(x_p0), spiking=bool(setup.icfg[K.I_SPIKING]), spike_times=spike_times,
+        x_p0=_frozen(x_p0), spiking=cf.spiking, spike_times=spike_times,
         spike_counts=_frozen(counts), window_max_norm=float(sv.st[K.S_WMAX]),
         times=_frozen(rec_t), x_p=_frozen(x_rec), x_p_norm=_frozen(np.linalg.norm(x_rec, axis=1)),
         xi_final=_frozen(sv.xi), state_final=_frozen(sv.s), integral_y_final=_frozen(sv.I),
@@ -314,9 +305,9 @@ def _trajectory(setup: _Setup, x_p0, cfg, sv, out, rec_t, stopped: str | None) -
 def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
              n_record: int, record_events: bool, case: str | None = None, on_zeno: str = "raise") -> Trajectory:
     """Simulate one initial condition into a full :class:`Trajectory`."""
-    status, cfg, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record)
+    status, cf, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record)
     stopped = _check_stop(setup, status, index, x_p0, sv, case, on_zeno)
-    return _trajectory(setup, x_p0, cfg, sv, out, out.rec_t, stopped)
+    return _trajectory(setup, x_p0, cf, sv, out, out.rec_t, stopped)
 
 
 #: Memory a batch may plan for (bytes): the per-initial-condition summary arrays plus
@@ -490,7 +481,7 @@ def simulate_batch(
                 return
             try:
                 n_rec = int(n_record) if k in keep_set else 2
-                status, cfg, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
+                status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
                 stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
                 counts[k] = sv.counts
                 wmax[k] = sv.st[K.S_WMAX]
@@ -498,14 +489,14 @@ def simulate_batch(
                 finals[k] = sv.s
                 t_end[k] = sv.st[K.S_T]
                 if has_env:
-                    x0n[k] = cfg[K.C_ENV_X0]
+                    x0n[k] = cf.env_x0
                     margins[k] = sv.st[K.S_MARGIN]
                     t_worst[k] = sv.st[K.S_MARGIN_T]
                 if stopped is not None:
                     with lock:
                         stops[k] = stopped
                 if k in keep_set:
-                    kept[k] = _trajectory(setup, ics[k], cfg, sv, out, out.rec_t, stopped)
+                    kept[k] = _trajectory(setup, ics[k], cf, sv, out, out.rec_t, stopped)
             except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
                 with lock:
                     errors.append((k, exc))
