@@ -286,19 +286,23 @@ def _dp_step(ode, t, h, t_h, s, rtol, atol, wk):
     s_tmp = wk.s_tmp
     s_new = wk.s_new
     n = s.shape[0]
-    for stage in range(1, 6):
-        for i in range(n):
-            acc = 0.0
-            for j in range(stage):
-                acc += DP_A[stage, j] * Kst[j, i]
-            s_tmp[i] = s[i] + h * acc
-        _rhs(ode, t + DP_C[stage] * h, s_tmp, wk, stage)
-    for i in range(n):
-        acc = 0.0
-        for j in range(6):
-            acc += DP_B[j] * Kst[j, i]
-        s_new[i] = s[i] + h * acc
-    _rhs(ode, t_h, s_new, wk, 6)
+    for stage in range(1, 7):  # one inlined copy of the right-hand side for all stages
+        if stage < 6:
+            te = t + DP_C[stage] * h
+            for i in range(n):
+                acc = 0.0
+                for j in range(stage):
+                    acc += DP_A[stage, j] * Kst[j, i]
+                s_tmp[i] = s[i] + h * acc
+        else:
+            te = t_h
+            for i in range(n):
+                acc = 0.0
+                for j in range(6):
+                    acc += DP_B[j] * Kst[j, i]
+                s_new[i] = s[i] + h * acc
+                s_tmp[i] = s_new[i]
+        _rhs(ode, te, s_tmp, wk, stage)
     err = 0.0
     for i in range(n):
         acc = 0.0
