@@ -280,7 +280,11 @@ def _dp_step(ode, t, h, t_h, s, rtol, atol, wk):
     solution ``wk.s_new`` = s(t + h), with ``wk.K[6]`` = s'(t_h, s_new) (first same as
     last; ``t_h`` is t + h, or the horizon itself on the last step).  Returns the RMS
     of h (e . K) / (atol + rtol max(|s|, |s_new|)) over the components (<= 1: accept;
-    inf or nan when the stages are not finite).  Allocates nothing, never raises.
+    inf or nan when the stages are not finite).  ``wk.s_tmp`` is scratch (it ends
+    equal to s_new).  Allocates nothing, never raises.
+
+    The right-hand side is inlined once, in the stage loop: a second copy for the last
+    stage made the integrator-bound baseline 10-13 % slower.
     """
     Kst = wk.K
     s_tmp = wk.s_tmp
