@@ -19,6 +19,7 @@ import numpy as np
 from scipy.signal import place_poles
 
 from .errors import DesignError
+from .linalg import augmented_pair as linalg_augmented_pair
 from .linalg import pbh_modes
 from .model import Decoder, ObserverController, Plant
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -32,12 +33,8 @@ nearly uncontrollable and the gains are refused (the bundled examples need about
 
 def augmented_pair(plant: Plant, decoder: Decoder, kappa: np.ndarray | None = None):
     """(A_cont, B_cont, C_cont) of THEORY section 3, check 6."""
-    n_p, n_f = plant.n_p, decoder.n_f
     B_f = decoder.B if kappa is None else decoder.B * np.asarray(kappa)[None, :]
-    A_cont = np.block([[plant.A, np.zeros((n_p, n_f))], [B_f @ plant.C, decoder.A]])
-    B_cont = np.vstack([plant.B, np.zeros((n_f, plant.n_u))])
-    C_cont = np.hstack([np.zeros((decoder.C.shape[0], n_p)), decoder.C])
-    return A_cont, B_cont, C_cont
+    return linalg_augmented_pair(plant.A, plant.B, plant.C, decoder.A, B_f, decoder.C)
 
 
 def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:

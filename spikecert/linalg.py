@@ -68,3 +68,17 @@ def pbh_modes(
         s = np.linalg.svd(P, compute_uv=False)
         modes.append(PBHMode(eigenvalue=complex(lam), sigma_min=float(s[-1]), threshold=thr))
     return modes
+
+
+def augmented_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_f: np.ndarray, B_f: np.ndarray,
+                   C_f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A_cont, B_cont, C_cont) of THEORY section 3, check 6: the plant in series with the
+    decoder filter, A_cont = [[A_p, 0], [B_f C_p, A_f]], B_cont = [B_p; 0],
+    C_cont = [0, C_f] (B_f with the encoder gain kappa absorbed, where there is one).
+    The one implementation: the observer design, the lowered loop and certify use it."""
+    n_p, n_f = A_p.shape[0], A_f.shape[0]
+    A = np.block([[A_p, np.zeros((n_p, n_f))], [B_f @ C_p, A_f]])
+    B = np.vstack([B_p, np.zeros((n_f, B_p.shape[1]))])
+    C = np.hstack([np.zeros((C_f.shape[0], n_p)), C_f])
+    return A, B, C
+

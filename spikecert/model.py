@@ -25,6 +25,7 @@ import numpy as np
 
 from ._matrix import as_matrix, as_vector, frozen
 from .errors import SpecError
+from .linalg import augmented_pair
 
 if TYPE_CHECKING:  # pragma: no cover
     from .spec.expr import Expr
@@ -476,9 +477,7 @@ class LoweredLoop:
             A_c, B_c, C_c, D_c, u0 = c.A, c.B, c.C, c.D, c.u0
             c0 = np.zeros(A_c.shape[0])
         else:
-            A_cont = np.block([[p.A, np.zeros((n_p, n_f))], [B_f @ p.C, f.A]])
-            B_cont = np.vstack([p.B, np.zeros((n_f, p.n_u))])
-            C_cont = np.hstack([np.zeros((f.C.shape[0], n_p)), f.C])
+            A_cont, B_cont, C_cont = augmented_pair(p.A, p.B, p.C, f.A, B_f, f.C)
             A_c = A_cont + B_cont @ c.K - c.L @ C_cont
             B_c, C_c, D_c, u0 = c.L, c.K, np.zeros((p.n_u, f.C.shape[0])), c.u0
             c0 = B_cont @ u0 + np.concatenate([p.psi0(), B_f @ p.y0])
@@ -561,6 +560,10 @@ class LoweredLoop:
             h_inc = np.concatenate([-nl.H[j], np.zeros(n_f), self.H_c[j]])
             out.append(dict(G=g_ctrl, H=h_inc, L=float(nl.lipschitz[j]), kind="incremental"))
         return out
+
+    def augmented_pair(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A_cont, B_cont, C_cont) of THEORY section 3, check 6 (:func:`spikecert.linalg.augmented_pair`)."""
+        return augmented_pair(self.A_p, self.B_p, self.C_p, self.A_f, self.B_f, self.C_f)
 
     def deviation(self, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray) -> np.ndarray:
         """The full Sigma_cont state's deviation from the target at t = 0."""

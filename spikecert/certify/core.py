@@ -120,7 +120,7 @@ def certify(
         check_decoder_input_rank(low, tol),
         check_decoder_zeros(low, tol),
     ]
-    A_cont, B_cont, C_cont = _augmented(low)
+    A_cont, B_cont, C_cont = low.augmented_pair()
     checks += [
         check_pbh("plant_stabilizable", "(A_p, B_p) stabilizable", low.A_p, low.B_p, dual=False, tol=tol,
                   condition="THEORY 3.5: rank [A_p - lambda I, B_p] = n_p for every eigenvalue with Re >= 0"),
@@ -210,14 +210,6 @@ def _versions() -> dict:
 def _worst(results: list[CheckResult]) -> CheckResult:
     order = {"fail": 0, "warn": 1, "pass": 2, "skip": 3}
     return min(results, key=lambda c: (order[c.status], c.margin if c.margin is not None else np.inf))
-
-
-def _augmented(low: LoweredLoop):
-    n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
-    A = np.block([[low.A_p, np.zeros((n_p, n_f))], [low.B_f @ low.C_p, low.A_f]])
-    B = np.vstack([low.B_p, np.zeros((n_f, low.B_p.shape[1]))])
-    C = np.hstack([np.zeros((low.C_f.shape[0], n_p)), low.C_f])
-    return A, B, C
 
 
 def _initial_deviations(low: LoweredLoop, sim) -> np.ndarray:

@@ -6,7 +6,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
-__all__ = ["Status", "Verdict", "VERDICT_TEXT", "CheckResult", "BoundEntry", "Certificate", "jsonable"]
+__all__ = ["CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult", "BoundEntry", "Certificate", "jsonable"]
 
 Status = Literal["pass", "fail", "warn", "skip"]
 
@@ -91,6 +91,10 @@ class BoundEntry:
         return jsonable(asdict(self))
 
 
+#: The certificate JSON document: its name and version (bumped on any incompatible change).
+CERTIFICATE_FORMAT = "spikecert.certificate"
+CERTIFICATE_VERSION = 1
+
 Verdict = Literal["certified", "stable_no_bounds", "not_certified"]
 
 VERDICT_TEXT: dict[str, str] = {
@@ -162,6 +166,8 @@ class Certificate:
 
     def to_dict(self) -> dict:
         return jsonable({
+            "format": CERTIFICATE_FORMAT,
+            "version": CERTIFICATE_VERSION,
             "name": self.name,
             "certified": self.certified,
             "bounds_certified": self.bounds_certified,

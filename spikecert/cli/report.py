@@ -50,7 +50,18 @@ def _load_json(path: str, what: str) -> dict:
     return data
 
 
+def _check_format(doc: dict, path: str, expected: str, command: str) -> None:
+    """A document that names its format must be the expected one in a version we read."""
+    fmt, version = doc.get("format"), doc.get("version")
+    if fmt is not None and fmt != expected:
+        raise SpecError(f"is a {fmt!r} document", file=path, expected=f"a {expected!r} document ({command})")
+    if fmt is not None and version != 1:
+        raise SpecError(f"has format version {version!r}", file=path,
+                        expected=f"version 1 of {expected!r}: rerun {command} with this spikecert")
+
+
 def _validate_cert_json(cert: dict, path: str) -> None:
+    _check_format(cert, path, "spikecert.certificate", "`spikecert certify --json`")
     for key in ("certified", "checks", "bounds"):
         if key not in cert:
             raise SpecError(f"has no '{key}'", file=path,
@@ -58,6 +69,7 @@ def _validate_cert_json(cert: dict, path: str) -> None:
 
 
 def _validate_sim_json(sim: dict, path: str) -> None:
+    _check_format(sim, path, "spikecert.simulation", "`spikecert simulate --json`")
     if not isinstance(sim.get("runs"), list):
         raise SpecError("has no 'runs' list", file=path,
                         expected="the output of `spikecert simulate --json` (StudyRun.to_dict())")

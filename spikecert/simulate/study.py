@@ -38,6 +38,10 @@ from .simulator import SimulationOptions, simulate_batch, simulate_one
 
 __all__ = ["RunSummary", "StudyRun", "run_study", "MAX_RASTER_SPIKES", "MissingBoundError", "ValidationStatus"]
 
+#: The simulation JSON document: its name and version (bumped on any incompatible change).
+SIMULATION_FORMAT = "spikecert.simulation"
+SIMULATION_VERSION = 1
+
 MAX_RASTER_SPIKES = 2000  # spikes per neuron kept in the JSON/report of a figure run
 
 
@@ -196,6 +200,7 @@ class StudyRun:
                                     b=tr.envelope.envelope.b, x0_norm=tr.envelope.x0_norm,
                                     min_margin=tr.envelope.min_margin)))
         return jsonable(dict(
+            format=SIMULATION_FORMAT, version=SIMULATION_VERSION,
             name=self.name, spec_sha256=self.certificate.spec_sha256, spec_path=self.certificate.spec_path,
             horizon=self.horizon, window=self.window, command=self.command,
             wall_time_s=self.wall_time_s, options=self.options,

@@ -129,3 +129,15 @@ def test_paper_example_report_end_to_end(paper_report):
     assert "Only 4 of the 100 initial conditions of the spec were simulated" in html
     assert len(html.encode()) < 1_500_000
     assert str(PAPER.name) in html
+
+
+def test_outputs_name_their_format_and_a_swapped_pair_is_refused(cli, tmp_path, cart_spec):
+    """Outputs are versioned documents: the report refuses a certificate given as the simulation."""
+    CART_SPEC = cart_spec
+    cert = tmp_path / "cert.json"
+    assert cli("certify", CART_SPEC, "--delta", "0.01", "--json", cert, "--quiet").code == 0
+    doc = json.loads(cert.read_text())
+    assert (doc["format"], doc["version"]) == ("spikecert.certificate", 1)
+    res = cli("report", CART_SPEC, "-o", tmp_path / "r.html", "--from-json", cert, cert, "--quiet")
+    assert res.code == 2 and "is a 'spikecert.certificate' document" in res.err
+    assert not (tmp_path / "r.html").exists()
