@@ -528,8 +528,12 @@ def _context(data: ReportData) -> dict:
         sub = f"{len(failed)} check(s) failed (listed below and first in the certificate table)"
     elif not data.bounds_certified:
         verdict_class, verdict = "bad", "STABLE, NO QUANTITATIVE BOUND"
-        sub = ("every assumption holds, but no envelope or ultimate bound was certified for "
-               + (", ".join(data.unenveloped) or "some case") + ": nothing to validate a simulation against")
+        no_ult = [P.delta_label(b.get("delta")) for b in cert.get("bounds") or []
+                  if b.get("ultimate_bound_xp") is None]
+        parts = ([f"no envelope for {', '.join(data.unenveloped)}"] if data.unenveloped else []) + (
+            [f"no ultimate bound for {', '.join(no_ult)}"] if no_ult else [])
+        sub = ("every assumption holds, but " + ("; ".join(parts) or "some bound is missing")
+               + " was certified: nothing to validate a simulation against")
     elif data.simulation_error:
         verdict_class, verdict = "bad", "CERTIFIED, BUT THE SIMULATION STOPPED"
         sub = data.simulation_error
