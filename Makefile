@@ -1,4 +1,4 @@
-# make demo: certify, simulate and report the bundled paper example.  make test: the whole test suite.
+# make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff), then the whole test suite.
 # Both create/refresh the local virtual environment .venv first.
 PYTHON ?= python3
 VENV := .venv
@@ -25,6 +25,7 @@ demo: $(STAMP)
 	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
 test: $(STAMP)
+	$(BIN)/ruff check spikecert tests benchmarks
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

@@ -129,13 +129,14 @@ def main() -> None:
     out("| case | mean spike rate (1/s) | mean window max norm | worst window max norm | wall (s) | CPU (s) |")
     out("|---|---:|---:|---:|---:|---:|")
     for r in rows:
-        out(f"| {r['name']} | {r['rate']:.2f} | {r['mean']:.5f} | {r['worst']:.5f} | {r['wall']:.2f} | {r['cpu']:.2f} |")
+        out(f"| {r['name']} | {r['rate']:.2f} | {r['mean']:.5f} | {r['worst']:.5f} | {r['wall']:.2f} "
+            f"| {r['cpu']:.2f} |")
     out()
     out(f"**Whole workload: {wall:.2f} s wall, {cpu:.2f} s CPU** (target <= 10 s wall on 2 cores; "
         f"CPU / {args.workers} = {cpu / args.workers:.2f} s is the wall time of an unloaded machine)")
     out()
 
-    out(f"## scipy solve_ivp reference (DOP853, rtol = atol = 1e-12, restarted terminal events)")
+    out("## scipy solve_ivp reference (DOP853, rtol = atol = 1e-12, restarted terminal events)")
     out()
     T = args.scipy_horizon
     ics = study.simulation.initial_conditions[[37, 73]]

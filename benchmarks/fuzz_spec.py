@@ -29,7 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "fuzz"))
 
-import specfuzz
+import specfuzz  # noqa: E402 (found through the sys.path entry above: the engine lives with the tests)
 
 _SEEDS: list[specfuzz.Seed] = []
 
@@ -152,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
                "failures": {sig: len(items) for sig, items in by_sig.items()},
                "stderr_noise": dict(noise.most_common(20))}
     (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
-    print(f"{args.n} inputs from {len(_SEEDS)} seed specs, seed {args.seed}, {args.workers} workers: {wall:.1f} s wall, "
+    print(f"{args.n} inputs from {len(_SEEDS)} seed specs, seed {args.seed}, {args.workers} workers: "
+          f"{wall:.1f} s wall, "
           f"{summary['cli_runs']} CLI runs (certify, or the CLI on a refused spec)")
     for k, n in by_code.most_common():
         print(f"  {n:7d}  {k}")

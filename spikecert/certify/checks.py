@@ -222,7 +222,8 @@ def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     if bad:
         return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
                            margin=margin, condition=cond, data=dict(zeros=zeros),
-                           detail=f"invariant zero(s) in the closed right half-plane: {{{', '.join(_fmt(z) for z in bad)}}}; "
+                           detail="invariant zero(s) in the closed right half-plane: "
+                                  f"{{{', '.join(_fmt(z) for z in bad)}}}; "
                                   f"all zeros: {listing}")
     return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="pass",
                        margin=margin, condition=cond, data=dict(zeros=zeros),
@@ -248,4 +249,5 @@ def check_pbh(check_id: str, title: str, A: np.ndarray, M: np.ndarray, *, dual: 
                            detail=(f"not {what}: mode(s) " + ", ".join(_fmt(m.eigenvalue) for m in bad)
                                    + f" fail the PBH rank test (threshold {bad[0].threshold:.1e}). {listing}"))
     return CheckResult(id=check_id, title=title, status="pass", margin=margin, condition=condition, data=data,
-                       detail=f"PBH rank full at every eigenvalue with Re >= 0 (threshold {modes[0].threshold:.1e}): {listing}")
+                       detail=f"PBH rank full at every eigenvalue with Re >= 0 (threshold {modes[0].threshold:.1e}): "
+                              f"{listing}")

@@ -240,7 +240,8 @@ def _check_lipschitz(low: LoweredLoop) -> CheckResult:
                          f"{v.proven_bound:.4g}); declare a region = [[lo, hi]] or a larger constant")
         elif v.status == "proven_on_region":
             status = "warn" if status == "pass" else status
-            parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on z in [{v.region[0]:g}, {v.region[1]:g}] only "
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on z in [{v.region[0]:g}, "
+                         f"{v.region[1]:g}] only "
                          f"(bound {v.proven_bound:.6g}): the certificate is local to that region")
         else:
             parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on the whole line "
@@ -675,7 +676,8 @@ def _check_small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> Che
         if search.verified:
             gamma = float(np.sqrt(search.best.bound_sq(np.ones(1))))
     nl = low.nonlinearity
-    lip = 0.0 if nl is None else float(np.linalg.norm(low.C_p @ nl.G, 2) * np.linalg.norm(nl.lipschitz[:, None] * nl.H, 2))
+    lip = 0.0 if nl is None else float(np.linalg.norm(low.C_p @ nl.G, 2)
+                                       * np.linalg.norm(nl.lipschitz[:, None] * nl.H, 2))
     drive = float(np.linalg.norm(low.C_p @ np.hstack([low.A_p, low.B_p @ low.C_c]), 2)) + lip
     theta = l1_spectral(low.A_f, np.eye(n_f), np.eye(n_f)) * drive
     product = 2 * theta * gamma

@@ -6,15 +6,13 @@ local error terms and an explicit tail bound beyond the grid.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm, matrix_balance, schur, solve_continuous_lyapunov, solve_sylvester
 
 from ..errors import NumericalError
-
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "semigroup_bounds"]

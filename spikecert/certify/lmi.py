@@ -22,7 +22,7 @@ original.  A solve whose status is not ``optimal`` is never a pass.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np

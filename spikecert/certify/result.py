@@ -6,7 +6,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
-__all__ = ["CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult", "BoundEntry", "Certificate", "jsonable"]
+__all__ = ["CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult",
+           "BoundEntry", "Certificate", "jsonable"]
 
 Status = Literal["pass", "fail", "warn", "skip"]
 

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from ..errors import SpecError
 
-__all__ = ["check_deltas", "check_output", "check_run_options", "write_atomic", "write_json", "progress_reporter", "show_progress"]
+__all__ = ["check_deltas", "check_output", "check_run_options", "write_atomic", "write_json", "progress_reporter",
+           "show_progress"]
 
 
 def check_deltas(deltas: list[float] | None) -> None:

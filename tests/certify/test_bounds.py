@@ -11,8 +11,8 @@ from scipy.linalg import expm
 
 from spikecert.certify.bounds import box_response, seed_constants, spike_error_bound
 from spikecert.certify.kernels import exp_bound, l1_parts, l1_spectral, peak_bound
-from spikecert.errors import NumericalError
 from spikecert.certify.signals import ChannelSignal, analyse_signal, response_bounds
+from spikecert.errors import NumericalError
 from spikecert.model import Signal
 from spikecert.spec.expr import parse_expr
 

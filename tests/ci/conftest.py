@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from ci_support import BROKEN_TEXT, FAILING, write_spec
 
 import spikecert.certify  # noqa: F401  (see the module docstring)
 import spikecert.ci.baseline  # noqa: F401
@@ -20,7 +21,6 @@ import spikecert.ci.runner  # noqa: F401
 import spikecert.ci.validation  # noqa: F401
 import spikecert.cli  # noqa: F401
 import spikecert.simulate  # noqa: F401
-from ci_support import BROKEN_TEXT, FAILING, write_spec
 
 
 def pytest_configure(config: pytest.Config) -> None:

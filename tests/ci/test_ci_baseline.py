@@ -7,7 +7,6 @@ import math
 import re
 
 import pytest
-
 from ci_support import write_spec
 
 from spikecert.certify import BoundEntry, Certificate, CheckResult

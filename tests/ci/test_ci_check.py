@@ -7,7 +7,6 @@ import re
 import shutil
 
 import pytest
-
 from ci_support import BROKEN_TEXT, FAILING, PASSING, declared_failure, write_spec
 
 from spikecert.ci.runner import check_spec, discover_specs, exit_code

@@ -18,7 +18,6 @@ from pathlib import Path
 import pytest
 import xmlschema
 import yaml
-
 from ci_support import XSD, write_spec
 
 from spikecert.cli import main

@@ -10,7 +10,6 @@ import xml.etree.ElementTree as ET
 
 import pytest
 import xmlschema
-
 from ci_support import BROKEN_TEXT, FAILING, XSD, write_spec
 
 from spikecert.certify import CHECK_IDS

@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import pytest
-
 from ci_support import BROKEN_TEXT, FAILING, write_spec
 
 from spikecert.certify import CHECK_IDS

@@ -7,7 +7,6 @@ import re
 from pathlib import Path
 
 import pytest
-
 from ci_support import PASSING
 
 from spikecert.certify import certify

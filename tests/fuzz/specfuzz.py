@@ -189,7 +189,8 @@ def edit_value(rnd, data: dict) -> None:
     if kind == 0:
         new = copy.deepcopy(rnd.choice(HOSTILE_VALUES))
     elif kind == 1 and isinstance(old, (int, float)) and not isinstance(old, bool):
-        new = rnd.choice([str(old), -old, old * 1e300, old * 1e-300, [old], [[old]], int(old) if math.isfinite(old) else 0])
+        new = rnd.choice([str(old), -old, old * 1e300, old * 1e-300, [old], [[old]],
+                          int(old) if math.isfinite(old) else 0])
     elif kind == 2 and isinstance(old, str):
         new = rnd.choice([old + "*" + old, f"({old})**1000", f"-({old})", old[: len(old) // 2], old + "+"])
     elif kind == 3:  # nest

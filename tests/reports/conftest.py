@@ -12,11 +12,10 @@ import time
 from pathlib import Path
 
 import pytest
+from report_support import PAPER, ROOT, synthetic_study_run  # noqa: F401
 
 from spikecert.certify import certify
 from spikecert.spec import load_spec
-
-from report_support import PAPER, ROOT, synthetic_study_run  # noqa: F401
 
 
 @pytest.fixture(scope="session")

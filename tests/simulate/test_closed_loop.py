@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-from simloops import manipulator_ics, manipulator_loop, open_loop
 from scipy.integrate import solve_ivp
+from simloops import manipulator_ics, manipulator_loop, open_loop
 
 from spikecert.errors import SimulationError, SpecError
 from spikecert.model import ClosedLoop, Decoder, Encoder, LTIController, Plant, Signal

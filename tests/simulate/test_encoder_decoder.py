@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from simloops import open_loop
 from scipy.linalg import expm
 from scipy.optimize import brentq
+from simloops import open_loop
 
 from spikecert.simulate import SimulationOptions, simulate_one
 

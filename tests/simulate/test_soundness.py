@@ -512,7 +512,7 @@ def test_reference_example_long_horizon(reference_spec):
                         _note("inter-spike asymptotic (reference)", isi[i, l] / gaps.min(), what)
 
 
-# --------------------------------------------------------------------------- regressions (bugs found by this file, fixed)
+# ------------------------------------------------------------------ regressions (bugs found by this file, fixed)
 
 
 def test_certify_closed_loop_with_unequal_thresholds_keeps_its_label():

@@ -162,6 +162,7 @@ def test_a_summary_batch_does_not_store_spike_times(tmp_path):
     opts = SimulationOptions(max_spike_rate=1e8)
     simulate_batch(loop, ic, horizon=1e-4, window=(0.0, 1e-4), workers=1, options=opts, keep=None)  # compiled
     peaks = {}
+    lean = None  # the summary-only batch, compared with the one that keeps every trajectory
     for keep in (None, "all"):
         tracemalloc.start()
         try:
@@ -171,6 +172,7 @@ def test_a_summary_batch_does_not_store_spike_times(tmp_path):
             tracemalloc.stop()
         assert res.spike_counts.sum() > 1e5
         if keep == "all":
+            assert lean is not None
             tr = res.trajectories[0]
             assert np.array_equal(tr.min_interspike, lean.min_interspike[0])
             assert np.array_equal(tr.spike_counts, lean.spike_counts[0])

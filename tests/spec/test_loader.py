@@ -729,5 +729,6 @@ def test_grid_with_too_many_initial_conditions_is_rejected(tmp_path):
     text = text.replace("num = 3", "num = 1000")
     spec = tmp_path / "huge.toml"
     spec.write_text(text)
-    with pytest.raises(SpecError, match=rf"simulation.grid: has 1000000 initial conditions.*at most {MAX_INITIAL_CONDITIONS}"):
+    with pytest.raises(SpecError,
+                       match=rf"simulation.grid: has 1000000 initial conditions.*at most {MAX_INITIAL_CONDITIONS}"):
         load_spec(spec)
