@@ -14,6 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..model import Encoder, LoweredLoop
+from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .kernels import exp_bound, l1_parts, l1_spectral
 
 __all__ = ["seed_constants", "box_response", "spike_error_bound"]
@@ -27,22 +28,22 @@ def box_response(pos: np.ndarray, neg: np.ndarray, lo: np.ndarray, hi: np.ndarra
 
 
 @lru_cache(maxsize=32)
-def _decoder_kernels(A: bytes, B: bytes, C: bytes, n_f: int, n_y: int, n_yhat: int):
-    """Delta-independent integrals of the decoder kernels (cached per decoder)."""
+def _decoder_kernels(A: bytes, B: bytes, C: bytes, n_f: int, n_y: int, n_yhat: int, tol: Tolerances):
+    """Delta-independent integrals of the decoder kernels (cached per decoder and tolerances)."""
     A_f = np.frombuffer(A).reshape(n_f, n_f)
     B_f = np.frombuffer(B).reshape(n_f, n_y)
     C_f = np.frombuffer(C).reshape(n_yhat, n_f)
-    spectral = l1_spectral(A_f, B_f, A_f)  # int ||A_f exp(A_f s) B_f|| ds
-    pos, neg = l1_parts(A_f, B_f, C_f @ A_f)
+    spectral = l1_spectral(A_f, B_f, A_f, tol=tol)  # int ||A_f exp(A_f s) B_f|| ds
+    pos, neg = l1_parts(A_f, B_f, C_f @ A_f, tol=tol)
     return spectral, pos, neg
 
 
-def _kernels(low: LoweredLoop):
+def _kernels(low: LoweredLoop, tol: Tolerances):
     A, B, C = (np.ascontiguousarray(M, dtype=float) for M in (low.A_f, low.B_f, low.C_f))
-    return _decoder_kernels(A.tobytes(), B.tobytes(), C.tobytes(), A.shape[0], B.shape[1], C.shape[0])
+    return _decoder_kernels(A.tobytes(), B.tobytes(), C.tobytes(), A.shape[0], B.shape[1], C.shape[0], tol)
 
 
-def seed_constants(low: LoweredLoop, encoder: Encoder) -> dict:
+def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES) -> dict:
     """THEORY section 2, seed constants.
 
     gamma_z = ||B_f|| + int_0^inf ||A_f exp(A_f s) B_f|| ds;
@@ -51,7 +52,7 @@ def seed_constants(low: LoweredLoop, encoder: Encoder) -> dict:
     """
     A, B = low.A_f, low.B_f
     n_y = B.shape[1]
-    integral = _kernels(low)[0]
+    integral = _kernels(low, tol)[0]
     bn = float(np.linalg.norm(B, 2))
     gamma_z = bn + integral
     kappa = exp_bound(A).kappa
@@ -62,7 +63,7 @@ def seed_constants(low: LoweredLoop, encoder: Encoder) -> dict:
                 x_fe_bound=xfe, y_hat_e_bound=float(np.linalg.norm(low.C_f, 2)) * xfe, alpha_norm=alpha)
 
 
-def spike_error_bound(low: LoweredLoop, encoder: Encoder) -> np.ndarray:
+def spike_error_bound(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
     """Componentwise sup_t |y_hat_e,i(t)| (THEORY section 2, tight bound).
 
     y_hat_e(t) = C_f B_f E(t) + int_0^t C_f A_f exp(A_f s) B_f E(t - s) ds, with
@@ -70,7 +71,7 @@ def spike_error_bound(low: LoweredLoop, encoder: Encoder) -> np.ndarray:
     is in the lowered B_f).
     """
     lo, hi = encoder.error_box()
-    _, pos, neg = _kernels(low)
+    _, pos, neg = _kernels(low, tol)
     # The direct term is the kernel's atom at s = 0: E(t) is one of the E(t - s), so
     # it joins the same linear functional (maximising it separately is sound but loose).
     D = low.C_f @ low.B_f

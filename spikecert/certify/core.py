@@ -132,7 +132,7 @@ def certify(
                   condition="THEORY 3.6: the augmented pair (A_cont, C_cont) is detectable (PBH)"),
     ]
     say("nonlinearity and signals")
-    lipschitz = _check_lipschitz(low)
+    lipschitz = _check_lipschitz(low, tol)
     checks.append(lipschitz)
     noise = analyse_signal(low.loop.noise, "noise")
     dist = analyse_signal(low.loop.disturbance, "disturbance")
@@ -220,14 +220,14 @@ def _initial_deviations(low: LoweredLoop, sim) -> np.ndarray:
     return np.array([low.deviation(x0, sim.x_f0, sim.x_c0) for x0 in x0s])
 
 
-def _check_lipschitz(low: LoweredLoop) -> CheckResult:
+def _check_lipschitz(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     cond = ("THEORY 4: the declared Lipschitz constant L_j of phi_j holds (sup |phi_j'| <= L_j proven by "
             "interval arithmetic on the symbolic derivative; samples can only refute)")
     nl = low.nonlinearity
     if nl is None:
         return CheckResult(id="nonlinearity_lipschitz", title="Declared nonlinearity bound holds", status="skip",
                            margin=None, detail="the plant has no nonlinearity psi (LTI case)", condition=cond)
-    verdicts = verify_lipschitz(nl)
+    verdicts = verify_lipschitz(nl, tol=tol)
     parts, status = [], "pass"
     for v in verdicts:
         if v.status == "refuted":
@@ -248,7 +248,7 @@ def _check_lipschitz(low: LoweredLoop) -> CheckResult:
                          f"(sup |phi'| <= {v.proven_bound:.6g}, phi' = {v.derivative})")
     # Accepted when proven <= L (1 + lipschitz_rel): the outward rounding of interval
     # arithmetic would otherwise fail an exact constant such as sup|a cos| = a.
-    margin = float(min(v.declared * (1 + DEFAULT_TOLERANCES.lipschitz_rel) - v.proven_bound for v in verdicts))
+    margin = float(min(v.declared * (1 + tol.lipschitz_rel) - v.proven_bound for v in verdicts))
     return CheckResult(id="nonlinearity_lipschitz", title="Declared nonlinearity bound holds", status=status,
                        margin=margin, detail="; ".join(parts), condition=cond,
                        data=dict(verdicts=[v.__dict__ for v in verdicts]))
@@ -369,7 +369,7 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
     exponential envelope.
     """
     low = ana.low
-    seed = {} if loop is None else seed_constants(low, loop.encoder)
+    seed = {} if loop is None else seed_constants(low, loop.encoder, tol=tol)
     peak = _peak_bounds(ana, loop, tol)
     if ana.lti:
         c, sigma = _lti_envelope(peak["A"], peak["C"], ana.t_ref)
@@ -412,7 +412,7 @@ def _bounds(ana: _Analysis, loop: ClosedLoop | None, label, r0: float | None, to
                 entry["method"] = ("ultimate bound: peak-to-peak E-box route with small-gain closure; "
                                    "envelope: ISS LMI")
     if loop is not None and "y_hat_e_bound" not in entry["tight"]:
-        spike = spike_error_bound(low, loop.encoder)
+        spike = spike_error_bound(low, loop.encoder, tol=tol)
         entry["tight"].update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
     isi, rate, isi_all = _dwell(low, loop, ana, entry, r0)
     entry["details"]["min_interspike_time_from_t0"] = isi_all
@@ -445,10 +445,10 @@ def _lmi_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> dic
     """ISS-LMI bounds of the prefiltered realization (v = C_f x_fw - y_hat_e, d)."""
     low = ana.low
     n_yhat = low.C_f.shape[0]
-    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder)
+    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder, tol=tol)
     d_sup = np.array([c.sup for c in ana.dist])
     if ana.filtered_noise is None:
-        ana.filtered_noise = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise)
+        ana.filtered_noise = response_bounds(low.A_f, low.B_f, low.C_f, ana.noise, tol=tol)
     nf_lim, nf_all = ana.filtered_noise
     S_all = [np.linalg.norm(spike + nf_all)]
     S_lim = [np.linalg.norm(spike + nf_lim)]
@@ -524,9 +524,9 @@ def _peak_bounds(ana: _Analysis, loop: ClosedLoop | None, tol: Tolerances) -> di
         Lq = np.array([c["L"] for c in chans])
         R = np.vstack([C, Hq])
         pos, neg = l1_parts(A, blk["B_w"], R @ A, tol=tol)
-        n_lim, n_all = response_bounds(A, blk["B_w"], R, ana.noise)
+        n_lim, n_all = response_bounds(A, blk["B_w"], R, ana.noise, tol=tol)
         if blk["B_d"].size and np.any(blk["B_d"]):
-            d_lim, d_all = response_bounds(A, blk["B_d"], R, ana.dist)
+            d_lim, d_all = response_bounds(A, blk["B_d"], R, ana.dist, tol=tol)
         else:
             d_lim = d_all = np.zeros(R.shape[0])
         Pq = peak_bound(A, Gq, R, tol=tol) * Lq[None, :] if chans else np.zeros((R.shape[0], 0))

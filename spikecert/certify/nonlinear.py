@@ -16,7 +16,7 @@ import numpy as np
 
 from ..model import Nonlinearity
 from ..spec.expr import Expr, interval_sup_abs
-from ..tolerances import DEFAULT_TOLERANCES
+from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["LipschitzVerdict", "verify_lipschitz"]
 
@@ -43,14 +43,15 @@ def _enclose(d: Expr, lo: float, hi: float, target: float, depth: int) -> float:
     return max(_enclose(d, lo, mid, target, depth - 1), _enclose(d, mid, hi, target, depth - 1))
 
 
-def verify_lipschitz(nl: Nonlinearity, *, depth: int = 14, n_samples: int = 20001) -> list[LipschitzVerdict]:
+def verify_lipschitz(nl: Nonlinearity, *, depth: int = 14, n_samples: int = 20001,
+                     tol: Tolerances = DEFAULT_TOLERANCES) -> list[LipschitzVerdict]:
     """Check every declared L_j; see the module docstring for the method."""
     out = []
     for j, phi in enumerate(nl.phi):
         L = float(nl.lipschitz[j])
         region = nl.region[j] if nl.region is not None else (-math.inf, math.inf)
         d = phi.derivative("z")
-        target = L * (1 + DEFAULT_TOLERANCES.lipschitz_rel)
+        target = L * (1 + tol.lipschitz_rel)
         whole = interval_sup_abs(d, {"z": (-math.inf, math.inf)})
         lo, hi = region
         proven = whole if whole <= target else _enclose(d, lo, hi, target, depth)

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..model import Signal
 from ..spec.expr import interval_sup_abs
+from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .kernels import exp_bound, peak_bound
 
 __all__ = ["ChannelSignal", "analyse_signal", "response_bounds"]
@@ -64,8 +65,8 @@ def analyse_signal(signal: Signal, name: str) -> list[ChannelSignal]:
     return out
 
 
-def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray,
-                    channels: list[ChannelSignal]) -> tuple[np.ndarray, np.ndarray]:
+def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray, channels: list[ChannelSignal], *,
+                    tol: Tolerances = DEFAULT_TOLERANCES) -> tuple[np.ndarray, np.ndarray]:
     """Bounds on each component of C x for x' = A x + B s(t), x(0) = 0.
 
     Returns ``(limsup, alltime)``: ``limsup[i]`` bounds limsup_t |(C x)_i(t)|
@@ -79,7 +80,7 @@ def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray,
     alltime = np.zeros(n_out)
     if not channels or all(ch.sup == 0 for ch in channels):
         return limsup, alltime
-    peak = peak_bound(A, B, C)
+    peak = peak_bound(A, B, C, tol=tol)
     eb = exp_bound(A)
     n = A.shape[0]
     for j, ch in enumerate(channels):

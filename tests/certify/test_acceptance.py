@@ -313,3 +313,32 @@ def test_check_validate_without_envelope_is_not_a_pass(monkeypatch, reference_sp
 def test_certificate_json_carries_both_fields(reference_study):
     d = certify(reference_study, deltas=[0.01]).to_dict()
     assert d["certified"] is True and d["bounds_certified"] is True and d["verdict"] == "certified"
+
+
+# --------------------------------------------------------------------------- tolerances reach every computation
+
+
+def test_tolerances_given_to_certify_reach_the_lipschitz_proof_and_the_kernels(tmp_path, monkeypatch):
+    """certify(tol=...) prints tol; the Lipschitz proof and the decoder kernels must use it too
+    (they used the defaults)."""
+    from spikecert.certify import bounds
+    from spikecert.tolerances import Tolerances
+
+    # sup |phi'| = 0.96 against a declared 0.92: refuted with the default lipschitz_rel (1e-12),
+    # accepted when the caller asks for a 5 % allowance (which the certificate then prints).
+    path = _write(tmp_path, PENDULUM.format(thresholds="[0.01]", lo=-0.1, hi=0.1, noise="")
+                  .replace('phi = ["z - sin(z)"]', 'phi = ["0.96*sin(z)"]').replace("lipschitz = [0.46]",
+                                                                                   "lipschitz = [0.92]")
+                  .replace("region = [[-1, 1]]\n", ""))
+    study = load_spec(path)
+    strict = certify(study).check("nonlinearity_lipschitz")
+    assert strict.status == "fail" and "refuted" in strict.detail
+    loose_tol = Tolerances(lipschitz_rel=0.05)
+    seen = []
+    real = bounds.l1_parts
+    monkeypatch.setattr(bounds, "l1_parts", lambda *a, tol, **k: (seen.append(tol), real(*a, tol=tol, **k))[1])
+    bounds._decoder_kernels.cache_clear()
+    cert = certify(study, tol=loose_tol)
+    assert cert.check("nonlinearity_lipschitz").status == "pass"
+    assert cert.tolerances["lipschitz_rel"] == 0.05
+    assert seen and all(t is loose_tol for t in seen)  # the decoder kernels were integrated with it

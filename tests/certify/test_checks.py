@@ -456,7 +456,7 @@ def test_true_lipschitz_bound_is_never_refuted():
 def test_passing_lipschitz_check_has_a_nonnegative_margin(reference_study):
     from spikecert.certify.core import _check_lipschitz
 
-    res = _check_lipschitz(reference_study.loops[0].lower())
+    res = _check_lipschitz(reference_study.loops[0].lower(), TOL)
     assert res.status == "pass"
     assert res.margin >= 0
 
