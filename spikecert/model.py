@@ -18,12 +18,13 @@ with psi(x) = psi_0 + G (phi(H x) - phi(0)), phi acting componentwise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._matrix import as_matrix, as_vector, frozen
+from .cases import Case, Threshold
 from .errors import SpecError
 from .linalg import augmented_pair
 
@@ -586,14 +587,57 @@ class SimulationSettings:
 class Study:
     """A spec as loaded: the closed loop for each threshold to analyse, and settings.
 
-    ``loops[k]`` is the loop with encoder thresholds ``deltas[k]`` (scalar = all
-    neurons equal); ``deltas`` keeps the user's values for tables.
+    ``loops[k]`` is the loop at the k-th threshold of the spec.  :attr:`cases` is the
+    list every stage works through: the continuous baseline, then one
+    :class:`~spikecert.cases.Case` per loop, built once here.
     """
 
     name: str
-    deltas: tuple[float | tuple, ...]
     loops: tuple[ClosedLoop, ...]
     simulation: SimulationSettings | None
     source: str | None = None
     sha256: str | None = None
     resolved: dict = field(default_factory=dict)
+    cases: tuple[Case, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.loops:
+            raise SpecError("has no loop", path="analysis.thresholds", file=self.source,
+                            expected="at least one threshold to analyse")
+        spiking = [Case.spiking(loop) for loop in self.loops]
+        seen: dict = {}
+        for k, case in enumerate(spiking):
+            if case.key in seen:
+                raise SpecError(f"lists {case.label} twice (entries {seen[case.key]} and {k})",
+                                path="analysis.thresholds", file=self.source,
+                                expected="each threshold once")
+            seen[case.key] = k
+        object.__setattr__(self, "cases", (Case.continuous_of(self.loops[0]), *spiking))
+
+    @classmethod
+    def from_loop(cls, loop: ClosedLoop, simulation: SimulationSettings | None = None) -> "Study":
+        """The study of one loop built in Python: its own thresholds and the baseline."""
+        return cls(name=loop.name, loops=(loop,), simulation=simulation)
+
+    @property
+    def thresholds(self) -> tuple[Threshold, ...]:
+        """The thresholds of the spiking cases, in the spec's order."""
+        return tuple(c.threshold for c in self.cases if c.threshold is not None)
+
+    @property
+    def deltas(self) -> tuple:
+        """The thresholds in the user's form: a number when all neurons are equal, else
+        the per-neuron n_y x 2 tuple (for tables and comparisons in tests)."""
+        return tuple(t.key if t.uniform is None else t.uniform for t in self.thresholds)
+
+    @property
+    def spiking_cases(self) -> tuple[Case, ...]:
+        return self.cases[1:]
+
+    def with_thresholds(self, deltas: "list[float] | None") -> "Study":
+        """The same study at other thresholds (all neurons equal, e.g. ``--delta``); the
+        amplitude ratios and initial potentials keep their fractions of the threshold.
+        ``None`` returns the study itself."""
+        if deltas is None:
+            return self
+        return replace(self, loops=tuple(self.loops[0].with_threshold(d) for d in deltas))

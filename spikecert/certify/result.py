@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
+from ..cases import Case, CaseKey, Envelope, MissingBoundError, Threshold, case_key, case_label
+
 __all__ = ["CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult",
            "BoundEntry", "Certificate", "jsonable"]
 
@@ -73,28 +75,111 @@ class CheckResult:
     def to_dict(self) -> dict:
         return jsonable(asdict(self))
 
+    @classmethod
+    def from_dict(cls, data: dict) -> CheckResult:
+        return cls(id=data["id"], title=data["title"], status=data["status"], margin=_number(data.get("margin")),
+                   detail=data.get("detail", ""), condition=data.get("condition", ""), data=data.get("data") or {})
+
 
 @dataclass(frozen=True)
 class BoundEntry:
-    """Bounds for one threshold (``delta`` None = continuous baseline)."""
+    """The certified bounds of one case (``threshold`` None = continuous baseline).
 
-    delta: float | tuple | None
+    Attributes
+    ----------
+    threshold
+        The case's thresholds; None for the continuous baseline.
+    ultimate_bound_xp
+        limsup |x_p(t)| <= this, or None when no sound bound was found (``details``
+        ``reason`` says why).
+    envelope
+        |x_p(t)| <= c exp(-sigma t)|X0| + b for all t >= 0, or None.
+    min_interspike_time, max_spike_rate
+        Per neuron (n_y x 2), once the transient has decayed; None for the baseline.
+    dwell_time_from_t0
+        Per neuron, the minimum inter-spike time valid from t = 0 for the spec's
+        initial conditions (THEORY 3.9); None when there is none.
+    seed, tight, method, details
+        The seed's constants, the tight constants used, the route in words, and the
+        route's numbers.
+    """
+
+    threshold: Threshold | None
     ultimate_bound_xp: float | None
-    envelope: dict | None  # {"c", "sigma", "b"}: |x_p(t)| <= c exp(-sigma t)|x(0)| + b
-    min_interspike_time: list | None
-    max_spike_rate: list | None
+    envelope: Envelope | None
+    min_interspike_time: list | None = None
+    max_spike_rate: list | None = None
+    dwell_time_from_t0: list | None = None
     seed: dict = field(default_factory=dict)
     tight: dict = field(default_factory=dict)
     method: str = ""
     details: dict = field(default_factory=dict)
 
+    @property
+    def key(self) -> CaseKey:
+        return case_key(self.threshold)
+
+    @property
+    def label(self) -> str:
+        return case_label(self.threshold)
+
+    @property
+    def continuous(self) -> bool:
+        return self.threshold is None
+
+    @property
+    def delta(self) -> float | list | None:
+        """The threshold in the user's form (None for the baseline)."""
+        return None if self.threshold is None else self.threshold.to_json()
+
     def to_dict(self) -> dict:
-        return jsonable(asdict(self))
+        return jsonable({
+            "case": self.label,
+            "delta": self.delta,
+            "thresholds": None if self.threshold is None else self.threshold.array,
+            "ultimate_bound_xp": self.ultimate_bound_xp,
+            "envelope": None if self.envelope is None else self.envelope.to_dict(),
+            "min_interspike_time": self.min_interspike_time,
+            "max_spike_rate": self.max_spike_rate,
+            "dwell_time_from_t0": self.dwell_time_from_t0,
+            "seed": self.seed,
+            "tight": self.tight,
+            "method": self.method,
+            "details": self.details,
+        })
+
+    @classmethod
+    def from_dict(cls, data: dict) -> BoundEntry:
+        """The entry of a certificate JSON document (:meth:`to_dict`'s inverse for every
+        typed field; free-form dicts are kept as read)."""
+        th = data.get("thresholds")
+        env = data.get("envelope")
+        return cls(threshold=None if th is None else Threshold.of(th),
+                   ultimate_bound_xp=_number(data.get("ultimate_bound_xp")),
+                   envelope=None if env is None else Envelope.from_dict({k: _number(env[k]) for k in env}),
+                   min_interspike_time=_numbers(data.get("min_interspike_time")),
+                   max_spike_rate=_numbers(data.get("max_spike_rate")),
+                   dwell_time_from_t0=_numbers(data.get("dwell_time_from_t0")),
+                   seed=data.get("seed") or {}, tight=data.get("tight") or {}, method=data.get("method", ""),
+                   details=data.get("details") or {})
+
+
+def _number(value: Any) -> Any:
+    """A JSON number back from :func:`jsonable`'s strings for non-finite values."""
+    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+        return float(value)
+    return value
+
+
+def _numbers(value: Any) -> Any:
+    if isinstance(value, list):
+        return [_numbers(v) for v in value]
+    return _number(value)
 
 
 #: The certificate JSON document: its name and version (bumped on any incompatible change).
 CERTIFICATE_FORMAT = "spikecert.certificate"
-CERTIFICATE_VERSION = 1
+CERTIFICATE_VERSION = 2
 
 Verdict = Literal["certified", "stable_no_bounds", "not_certified"]
 
@@ -156,11 +241,25 @@ class Certificate:
                 return c
         raise KeyError(check_id)
 
-    def bound(self, delta: float | None) -> BoundEntry:
+    def bound(self, case: Case | Threshold | None) -> BoundEntry:
+        """The bound entry of a case (a :class:`~spikecert.cases.Case`, its threshold, or
+        None for the baseline), matched by its exact key.
+
+        Raises
+        ------
+        MissingBoundError
+            When the certificate has no entry for it: naming the case and the cases it has.
+        """
+        key = case_key(case)
         for b in self.bounds:
-            if b.delta == delta:
+            if b.key == key:
                 return b
-        raise KeyError(delta)
+        has = ", ".join(b.label for b in self.bounds) or "none"
+        raise MissingBoundError(
+            f"{case_label(case)} has no bound in the certificate (it has: {has})",
+            file=self.spec_path, path="cases",
+            expected="thresholds that were certified: certify with the same thresholds as are simulated "
+                     "(e.g. the same --delta values)")
 
     def failed(self) -> list[CheckResult]:
         return [c for c in self.checks if c.status == "fail"]
@@ -183,3 +282,26 @@ class Certificate:
             "wall_time_s": self.wall_time_s,
             "info": self.info,
         })
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Certificate:
+        """A certificate read back from its JSON document (:meth:`to_dict`).
+
+        Raises
+        ------
+        ValueError
+            When ``data`` is not a certificate document of this version (``format`` and
+            ``version`` say what it is).
+        """
+        fmt, ver = data.get("format"), data.get("version")
+        if fmt != CERTIFICATE_FORMAT or ver != CERTIFICATE_VERSION:
+            raise ValueError(f"is a {fmt!r} document version {ver!r}, not {CERTIFICATE_FORMAT!r} "
+                             f"version {CERTIFICATE_VERSION}")
+        return cls(name=data["name"], certified=bool(data["certified"]),
+                   bounds_certified=bool(data.get("bounds_certified", False)),
+                   checks=tuple(CheckResult.from_dict(c) for c in data["checks"]),
+                   bounds=tuple(BoundEntry.from_dict(b) for b in data["bounds"]),
+                   tolerances=data.get("tolerances") or {}, solver=data.get("solver") or {},
+                   versions=data.get("versions") or {}, spec_sha256=data.get("spec_sha256"),
+                   spec_path=data.get("spec_path"), wall_time_s=float(data.get("wall_time_s") or 0.0),
+                   info=data.get("info") or {})

@@ -12,10 +12,11 @@ the design can make better or worse:
 * ``min_interspike_time@<Delta>``: the smallest guaranteed inter-spike time over all
   neurons (larger is better; THEORY 3.9).
 
-``<Delta>`` is ``continuous`` for the baseline without spikes, else the threshold as the
-spec gives it.  :func:`compare` reports a figure as *regressed* when it got worse by more
-than ``max_regression`` relative to the saved value (default 10 %), *worse* when it got
-worse by less, *improved* when it got better; changes below :data:`NOISE_RTOL` /
+``<Delta>`` is ``continuous`` for the baseline without spikes, else the threshold's text
+(:meth:`spikecert.cases.Threshold.text`: exact digits, per-neuron as nested lists).
+:func:`compare` reports a figure as *regressed* when it got worse by more than
+``max_regression`` relative to the saved value (default 10 %), *worse* when it got worse
+by less, *improved* when it got better; changes below :data:`NOISE_RTOL` /
 :data:`NOISE_ATOL` are numerical noise and count as unchanged.
 """
 
@@ -83,23 +84,6 @@ class Figure:
     better: Better
 
 
-def _delta_label(delta) -> str:
-    if delta is None:
-        return "continuous"
-    if isinstance(delta, (int, float)):
-        return format(float(delta), ".12g")
-    return json.dumps(_plain(delta), separators=(",", ":"))
-
-
-def _plain(value):
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return str(value)
-
-
 def _number(value) -> float | None:
     """A float from a certificate or baseline value (``"inf"`` strings included)."""
     if value is None or isinstance(value, bool):
@@ -119,8 +103,8 @@ def _number(value) -> float | None:
 def _min_isi(isi) -> float | None:
     if isi is None:
         return None
-    values = [_number(v) for row in isi for v in (row if isinstance(row, (list, tuple)) else [row])]
-    values = [v for v in values if v is not None]
+    numbers = [_number(v) for row in isi for v in (row if isinstance(row, (list, tuple)) else [row])]
+    values = [v for v in numbers if v is not None]
     return min(values) if values else None
 
 
@@ -130,12 +114,12 @@ def figures(cert: Certificate) -> dict[str, Figure]:
     for c in cert.checks:
         out[f"margin:{c.id}"] = Figure(f"margin:{c.id}", _number(c.margin), "higher")
     for b in cert.bounds:
-        label = _delta_label(b.delta)
-        env = b.envelope or {}
+        label = "continuous" if b.threshold is None else b.threshold.text()
         out[f"ultimate_bound_xp@{label}"] = Figure(f"ultimate_bound_xp@{label}", _number(b.ultimate_bound_xp),
                                                    "lower")
-        out[f"envelope_b@{label}"] = Figure(f"envelope_b@{label}", _number(env.get("b")), "lower")
-        if b.delta is not None:
+        out[f"envelope_b@{label}"] = Figure(f"envelope_b@{label}", None if b.envelope is None else b.envelope.b,
+                                                  "lower")
+        if not b.continuous:
             out[f"min_interspike_time@{label}"] = Figure(f"min_interspike_time@{label}",
                                                          _min_isi(b.min_interspike_time), "higher")
     return out

@@ -10,18 +10,19 @@ then be wrong, so this is a guard on spikecert itself as much as on the design.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from ..cases import MissingBoundError
 from ..errors import SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..certify import Certificate
     from ..model import Study
+    from ..simulate.study import RunSummary
 
 __all__ = ["DEFAULT_VALIDATE_HORIZON", "DEFAULT_VALIDATE_INITIAL", "ThresholdValidation", "Validation",
            "validate"]
@@ -41,7 +42,7 @@ class ThresholdValidation:
     Attributes
     ----------
     delta
-        The threshold label (``continuous`` for the baseline without spikes).
+        The case label (:func:`spikecert.cases.case_label`).
     status
         ``pass``, ``fail`` (a violation, or the simulator stopped) or ``skip`` (no
         finite envelope to test).
@@ -90,12 +91,35 @@ def _pick_initial(study: Study, n: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     n_p = study.loops[0].plant.n_p
     sim = study.simulation
     if sim is None or sim.initial_conditions is None or len(sim.initial_conditions) == 0:
-        return np.zeros((1, n_p)), np.zeros(0), np.zeros(0)
+        return np.zeros((1, n_p)), np.asarray(0.0), np.asarray(0.0)
     ics = np.asarray(sim.initial_conditions, dtype=float)
     order = np.argsort(np.linalg.norm(ics, axis=1), kind="stable")
     if len(order) > n:
         order = order[np.unique(np.round(np.linspace(0, len(order) - 1, n)).astype(int))]
     return ics[order], np.asarray(sim.x_f0, float), np.asarray(sim.x_c0, float)
+
+
+def _entry(run: RunSummary, horizon: float) -> ThresholdValidation:
+    """One case's verdict from its run: the envelope, the dwell time and the Zeno guard,
+    exactly as ``simulate`` judges them (:attr:`RunSummary.status`)."""
+    n = run.batch.n_initial_conditions
+    worst = run.batch.worst_margin
+    problems = []
+    if run.violations:
+        problems.append(f"{len(run.violations)} of {n} trajectories leave the envelope (worst margin {worst:.4g})")
+    for v in run.dwell_violations:
+        problems.append(f"neuron {tuple(v['neuron'])} fires {v['measured']:.4g} s apart, below the certified "
+                        f"dwell time {v['bound']:.4g} s")
+    for k, message in run.batch.stops:
+        problems.append(f"trajectory {k} stopped: {message}")
+    if problems:
+        return ThresholdValidation(run.label, "fail", n, len(run.violations), worst,
+                                   "; ".join(problems) + f" within {horizon:g} s")
+    if run.status == "unvalidated":
+        return ThresholdValidation(run.label, "skip", n, 0, worst, run.reason or "not validated")
+    return ThresholdValidation(run.label, "pass", n, 0, worst,
+                               f"{n} trajectories inside the envelope over {horizon:g} s (worst margin {worst:.4g})"
+                               + ("" if run.case.continuous else ", inter-spike times above the certified dwell time"))
 
 
 def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDATE_INITIAL,
@@ -122,52 +146,30 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     A :class:`~spikecert.errors.SimulationError` (Zeno guard, non-finite state) fails the
     threshold it occurred at, with the simulator's message.
     """
-    from dataclasses import replace
-
-    from ..simulate import SimulationOptions, simulate_batch
-    from ..simulate.cases import MissingBoundError, case_label, certified_dwell_time, find_bound, guard_rate
+    from ..simulate import SimulationOptions
+    from ..simulate.study import run_case
 
     t0 = time.perf_counter()
     if study.simulation is not None:
         horizon = min(horizon, float(study.simulation.horizon))
     ics, x_f0, x_c0 = _pick_initial(study, max(1, int(n_initial)))
-    cases = [(None, study.loops[0], True)] + [(d, loop, False) for d, loop in zip(study.deltas, study.loops)]
     entries = []
-    for delta, loop, continuous in cases:
-        label = case_label(delta)
+    for case in study.cases:
         try:
-            bound = find_bound(cert, delta, None if continuous else loop.encoder.thresholds)
+            bound = cert.bound(case)
         except MissingBoundError:
-            entries.append(ThresholdValidation(label, "skip", 0, 0, None, "not in the certificate"))
+            entries.append(ThresholdValidation(case.label, "skip", 0, 0, None, "not in the certificate"))
             continue
-        env = bound.envelope or {}
-        values = [env.get(k) for k in ("c", "sigma", "b")]
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
-            entries.append(ThresholdValidation(label, "skip", 0, 0, None, "no finite envelope certified"))
+        if bound.envelope is None:
+            entries.append(ThresholdValidation(case.label, "skip", 0, 0, None, "no finite envelope certified"))
             continue
-        kwargs = {}
-        if x_f0.size:
-            kwargs = {"x_f0": x_f0, "x_c0": x_c0}
-        # The Zeno guard never below the certified rate (a certified loop cannot trip it).
-        options = SimulationOptions()
-        if not continuous and certified_dwell_time(bound) is not None:
-            options = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound))
         try:
-            res = simulate_batch(loop, ics, horizon=horizon, window=(0.0, horizon), continuous=continuous,
-                                 envelope=tuple(values), n_record=2, keep=None, options=options, case=label,
-                                 **kwargs)
+            run, _, _ = run_case(case, bound, ics, x_f0, x_c0, horizon, (0.0, horizon),
+                                 options=SimulationOptions(), n_record=2)
         except SimulationError as exc:
-            entries.append(ThresholdValidation(label, "fail", len(ics), 0, None, f"simulation stopped: {exc}"))
+            entries.append(ThresholdValidation(case.label, "fail", len(ics), 0, None, f"simulation stopped: {exc}"))
             continue
-        worst = res.worst_margin
-        if res.envelope_violations:
-            detail = (f"{res.envelope_violations} of {len(ics)} trajectories leave the envelope "
-                      f"(worst margin {worst:.4g}) within {horizon:g} s")
-            status: VStatus = "fail"
-        else:
-            detail = f"{len(ics)} trajectories inside the envelope over {horizon:g} s (worst margin {worst:.4g})"
-            status = "pass"
-        entries.append(ThresholdValidation(label, status, len(ics), int(res.envelope_violations), worst, detail))
+        entries.append(_entry(run, horizon))
     statuses = {e.status for e in entries}
     # A case that could not be simulated against an envelope leaves the spec unvalidated:
     # "pass" only when every case was checked against its envelope.

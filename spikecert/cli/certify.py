@@ -47,6 +47,7 @@ def _num(x) -> str:
 def render(cert: Certificate, file=None) -> None:
     """Print the certificate as tables (rich)."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     console = Console(file=file or sys.stdout, width=150)
@@ -63,13 +64,13 @@ def render(cert: Certificate, file=None) -> None:
                 "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight", "|y_hat_e| seed"):
         bt.add_column(col, justify="right")
     for b in cert.bounds:
-        env = b.envelope or {}
+        env = b.envelope
         isi = min(min(r) for r in b.min_interspike_time) if b.min_interspike_time else None
         tight = b.tight.get("y_hat_e_norm")
-        isi0 = b.details.get("min_interspike_time_from_t0")
-        isi0 = min(min(r) for r in isi0) if isi0 else None
-        bt.add_row("continuous" if b.delta is None else _num(b.delta), _num(b.ultimate_bound_xp),
-                   _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b")), _num(isi),
+        isi0 = min(min(r) for r in b.dwell_time_from_t0) if b.dwell_time_from_t0 else None
+        env_c, env_sigma, env_b = ("-",) * 3 if env is None else (_num(env.c), _num(env.sigma), _num(env.b))
+        bt.add_row(escape("continuous" if b.threshold is None else b.threshold.text()), _num(b.ultimate_bound_xp),
+                   env_c, env_sigma, env_b, _num(isi),
                    _num(1 / isi if isi else None), _num(isi0), _num(tight), _num(b.seed.get("y_hat_e_bound")))
     console.print(bt)
     colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]

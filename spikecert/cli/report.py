@@ -50,18 +50,20 @@ def _load_json(path: str, what: str) -> dict:
     return data
 
 
-def _check_format(doc: dict, path: str, expected: str, command: str) -> None:
-    """A document that names its format must be the expected one in a version we read."""
+def _check_format(doc: dict, path: str, expected: str, want: int, command: str) -> None:
+    """A document that names its format must be the expected one in the version we read."""
     fmt, version = doc.get("format"), doc.get("version")
     if fmt is not None and fmt != expected:
         raise SpecError(f"is a {fmt!r} document", file=path, expected=f"a {expected!r} document ({command})")
-    if fmt is not None and version != 1:
+    if fmt is not None and version != want:
         raise SpecError(f"has format version {version!r}", file=path,
-                        expected=f"version 1 of {expected!r}: rerun {command} with this spikecert")
+                        expected=f"version {want} of {expected!r}: rerun {command} with this spikecert")
 
 
 def _validate_cert_json(cert: dict, path: str) -> None:
-    _check_format(cert, path, "spikecert.certificate", "`spikecert certify --json`")
+    from ..certify.result import CERTIFICATE_FORMAT, CERTIFICATE_VERSION
+
+    _check_format(cert, path, CERTIFICATE_FORMAT, CERTIFICATE_VERSION, "`spikecert certify --json`")
     for key in ("certified", "checks", "bounds"):
         if key not in cert:
             raise SpecError(f"has no '{key}'", file=path,
@@ -69,7 +71,9 @@ def _validate_cert_json(cert: dict, path: str) -> None:
 
 
 def _validate_sim_json(sim: dict, path: str) -> None:
-    _check_format(sim, path, "spikecert.simulation", "`spikecert simulate --json`")
+    from ..simulate.study import SIMULATION_FORMAT, SIMULATION_VERSION
+
+    _check_format(sim, path, SIMULATION_FORMAT, SIMULATION_VERSION, "`spikecert simulate --json`")
     if not isinstance(sim.get("runs"), list):
         raise SpecError("has no 'runs' list", file=path,
                         expected="the output of `spikecert simulate --json` (StudyRun.to_dict())")
@@ -120,10 +124,10 @@ def _simulate(study, cert, args: argparse.Namespace):
     n_ics = len(study.simulation.initial_conditions)
     if args.max_ics is not None:
         n_ics = min(n_ics, args.max_ics)
-    n_cases = (len(args.delta) if args.delta else len(study.deltas)) + 1
+    n_cases = len(study.cases)
     try:
         with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
-            return run_study(study, cert, deltas=args.delta, continuous=True, workers=args.workers,
+            return run_study(study, cert, continuous=True, workers=args.workers,
                              progress=advance, horizon=args.horizon, max_ics=args.max_ics), None
     except SimulationError as exc:
         if not args.quiet:
@@ -138,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     from ..spec import load_spec
 
     command = _command(args)
-    study = load_spec(args.spec)
+    study = load_spec(args.spec).with_thresholds(args.delta)
     if args.from_json:
         cert_path = args.from_json[0]
         cert = _load_json(cert_path, "certificate")
@@ -164,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
             raise SpecError("is missing", path="simulation", file=args.spec,
                             expected="a [simulation] table (horizon, window, grid), or --no-simulate")
         with progress_reporter(args.quiet, "certifying") as (_advance, describe):
-            cert = certify(study, deltas=args.delta, progress=describe)
+            cert = certify(study, progress=describe)
         study_run, sim_error = None, None
         if not args.no_simulate:
             study_run, sim_error = _simulate(study, cert, args)

@@ -12,7 +12,6 @@ import numpy as np
 from ..certify import certify
 from ..errors import SpecError
 from ..simulate import StudyRun, run_study
-from ..simulate.cases import delta_text
 from ..spec import load_spec
 from . import EXIT_FAIL, EXIT_OK
 from ._common import check_output, check_run_options, progress_reporter, write_json
@@ -46,18 +45,18 @@ def validate_args(args: argparse.Namespace) -> None:
 def simulate_spec(args: argparse.Namespace):
     """Load, certify and simulate; shared by ``simulate`` and ``report``."""
     validate_args(args)
-    study = load_spec(args.spec)
+    study = load_spec(args.spec).with_thresholds(args.delta)
     if study.simulation is None:
         raise SpecError("is missing", path="simulation", file=args.spec,
                         expected="a [simulation] table (horizon, window, grid)")
     n_ics = len(study.simulation.initial_conditions)
     if args.max_ics is not None:
         n_ics = min(n_ics, args.max_ics)
-    n_cases = (len(args.delta) if args.delta else len(study.deltas)) + (1 if args.continuous else 0)
+    n_cases = len(study.cases) - (0 if args.continuous else 1)
     with progress_reporter(args.quiet, "certifying") as (_adv, describe):
-        cert = certify(study, deltas=args.delta, progress=describe)
+        cert = certify(study, progress=describe)
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
-        result = run_study(study, cert, deltas=args.delta, continuous=args.continuous, workers=args.workers,
+        result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
                            progress=advance, horizon=args.horizon, max_ics=args.max_ics)
     return study, cert, result
 
@@ -121,7 +120,7 @@ def render(result: StudyRun, file=None) -> None:
         table.add_column(col, justify="right")
     for r in result.runs:
         b = r.batch
-        table.add_row(escape(delta_text(r.delta)), str(b.n_initial_conditions),
+        table.add_row(escape(r.case.text()), str(b.n_initial_conditions),
                       "-" if b.continuous else _num(b.mean_spike_rate, ".1f"), _num(b.mean_window_max_norm),
                       _num(b.worst_window_max_norm),
                       _num(None if r.bound is None else r.bound.ultimate_bound_xp), _num(r.conservatism, ".3g"),
@@ -134,7 +133,7 @@ def render(result: StudyRun, file=None) -> None:
                   "measured inter-spike time against the certified one valid from t = 0.")
     low = [r for r in result.runs if r.conservatism is not None and r.conservatism < 1]
     if low:
-        names = escape(", ".join(delta_text(r.delta) for r in low))
+        names = escape(", ".join(r.case.text() for r in low))
         console.print(f"[yellow]note[/]: conservatism < 1 for {names}: the window max exceeds the ultimate "
                       "bound, which bounds limsup |x_p| only; the transient has not decayed by the window "
                       "(the envelope, which holds for all t, was not violated). Use a longer horizon to "

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..certify.registry import CHECKS
 from . import plots as P
 
 __all__ = ["ReportData", "spec_summary", "figure_record", "render_report", "fmt", "PLAIN_REASONS", "STATUS_ORDER"]
@@ -30,42 +31,9 @@ __all__ = ["ReportData", "spec_summary", "figure_record", "render_report", "fmt"
 #: Failed checks first, then warnings; the rest keep THEORY order.
 STATUS_ORDER = {"fail": 0, "warn": 1}
 
-#: What a failed check means, in plain words (shown above the technical detail).
-PLAIN_REASONS = {
-    "equilibrium": "The target is not a resting point of the closed loop: with the plant at the target and "
-                   "the filter and controller at their steady states, something still moves. Check the set-point "
-                   "constants (x*, u*) and the output offset y0.",
-    "decoder_hurwitz": "The spike decoder filter is not stable (A_f has an eigenvalue with non-negative real "
-                       "part), so the error introduced by spiking is not forgotten and can grow without bound.",
-    "amplitude_threshold": "The spike amplitudes do not match the thresholds (alpha = Delta, or one common ratio "
-                           "per channel). With mismatched ratios the encoder is not a gain and the bounds do not "
-                           "apply.",
-    "decoder_input_rank": "The decoder input matrix B_f loses rank: some measured channel never reaches the "
-                          "filter state, so the controller cannot see it.",
-    "decoder_zeros": "The decoder filter has a zero in the closed right half plane, so some signals are blocked "
-                     "or inverted-unstably on their way to the controller.",
-    "plant_stabilizable": "The plant has an unstable or marginal mode the input cannot influence: no controller "
-                          "can stabilise it.",
-    "plant_detectable": "The plant has an unstable or marginal mode the outputs do not show: no controller can "
-                        "observe it.",
-    "augmented_stabilizable": "The plant together with the decoder filter has a mode the input cannot reach.",
-    "augmented_detectable": "The plant together with the decoder filter has a mode the decoded signal does not "
-                            "show.",
-    "nonlinearity_lipschitz": "The declared bound (Lipschitz constant) of the plant nonlinearity is not proven: "
-                              "the certificate would rest on an unverified assumption.",
-    "signal_bounds": "A bound on the noise or disturbance could not be established.",
-    "iss_lmi": "No proof was found that the continuous part of the loop is input-to-state stable: the "
-               "Lyapunov inequality (LMI) has no verified solution, so no bound on x_p holds.",
-    "small_gain": "The small-gain test fails: the loop gain through the filter mismatch is at least 1.",
-    "zeno_dwell_time": "No lower bound on the time between spikes could be established (Zeno behaviour, "
-                       "infinitely many spikes in finite time, is not excluded).",
-    "region_invariance": "The nonlinearity's bound is proven only on a region, and it could not be shown that "
-                         "the trajectories stay in it (from the spec's initial conditions, or in steady state): "
-                         "outside the region the bound, and every number built on it, may be false.",
-    "bounds": "The loop is stable, but no quantitative bound could be certified for some case (no envelope, "
-              "or a bound that is not finite): there is nothing to size thresholds with or to check a "
-              "simulation against.",
-}
+#: What a failed check means, in plain words (shown above the technical detail): from
+#: each check's declaration.
+PLAIN_REASONS = {c.id: c.plain for c in CHECKS}
 
 _SPEC_TEXT_LIMIT = 200_000
 

@@ -5,10 +5,10 @@
 :func:`warmup` compiles the numba kernels (cached across processes).
 """
 
-from .cases import MissingBoundError as MissingBoundError
-from .cases import case_label as case_label
+from ..cases import Envelope as Envelope
+from ..cases import MissingBoundError as MissingBoundError
+from ..cases import case_label as case_label
 from .results import BatchResult as BatchResult
-from .results import Envelope as Envelope
 from .results import EnvelopeCheck as EnvelopeCheck
 from .results import SpikeEvents as SpikeEvents
 from .results import Trajectory as Trajectory

@@ -4,19 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
+from ..cases import Envelope
+
 __all__ = ["Envelope", "EnvelopeCheck", "SpikeEvents", "Trajectory", "BatchResult"]
-
-
-class Envelope(NamedTuple):
-    """A predicted envelope |x_p(t)| <= c exp(-sigma t) |X0| + b (THEORY section 4)."""
-
-    c: float
-    sigma: float
-    b: float
 
 
 @dataclass(frozen=True)
@@ -214,7 +207,7 @@ class BatchResult:
         envs = [tr.envelope for tr in trajs]
         has_env = bool(trajs) and all(e is not None for e in envs)
         return cls(
-            horizon=float(horizon), window=tuple(window), continuous=continuous,
+            horizon=float(horizon), window=(float(window[0]), float(window[1])), continuous=continuous,
             x_p0=np.array([tr.x_p0 for tr in trajs], dtype=float),
             spike_counts=np.array([tr.spike_counts for tr in trajs], dtype=np.int64),
             window_max_norms=np.array([tr.window_max_norm for tr in trajs], dtype=float),

@@ -147,17 +147,17 @@ def _setup(loop: ClosedLoop, horizon, window, continuous: bool, envelope, option
     if not isinstance(loop, ClosedLoop):
         raise SpecError("is not a ClosedLoop", path="loop", found=type(loop).__name__)
     horizon, window = _check_horizon(horizon, window)
-    if envelope is not None:
+    if envelope is not None and not isinstance(envelope, Envelope):
         try:
-            envelope = Envelope(*(float(v) for v in envelope))
+            c, sigma, b = (float(v) for v in envelope)
+            envelope = Envelope(c, sigma, b)
         except (TypeError, ValueError):
-            raise SpecError("must be (c, sigma, b)", path="envelope", found=envelope) from None
-        if not all(math.isfinite(v) for v in envelope) or envelope.c < 0 or envelope.b < 0:
-            raise SpecError("must be finite with c >= 0 and b >= 0", path="envelope", found=envelope)
+            raise SpecError("is not an envelope", path="envelope", found=envelope,
+                            expected="(c, sigma, b), finite, with c >= 0 and b >= 0") from None
     lowered = loop.lower()
     asm = assemble(lowered, continuous=continuous, max_step=options.max_step,
                    signal_dt=options.signal_dt, piece_capacity=int(options.piece_capacity))
-    env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope
+    env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(
         t_end=horizon, rtol=options.rtol, atol=options.atol, h_max=asm.h_max,
         win_lo=window[0], win_hi=window[1], env_c=env_c, env_sigma=env_sigma, env_x0=0.0, env_b=env_b,

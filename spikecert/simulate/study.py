@@ -28,15 +28,17 @@ from typing import Literal
 
 import numpy as np
 
+from ..cases import Case, MissingBoundError
 from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
 from ..errors import SpecError
 from ..model import Study
-from .cases import MissingBoundError, case_label, certified_dwell_time, find_bound, guard_rate
-from .results import BatchResult, Envelope, Trajectory
+from .cases import certified_dwell_time, guard_rate
+from .results import BatchResult, Trajectory
 from .simulator import SimulationOptions, simulate_batch, simulate_one
 
-__all__ = ["RunSummary", "StudyRun", "run_study", "MAX_RASTER_SPIKES", "MissingBoundError", "ValidationStatus"]
+__all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "MAX_RASTER_SPIKES", "MissingBoundError",
+           "ValidationStatus"]
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
 SIMULATION_FORMAT = "spikecert.simulation"
@@ -50,7 +52,7 @@ ValidationStatus = Literal["sound", "unvalidated", "unsound"]
 
 @dataclass(frozen=True)
 class RunSummary:
-    """One threshold (``delta`` None = continuous baseline) over all initial conditions.
+    """One case (a threshold, or the continuous baseline) over all initial conditions.
 
     ``status`` is ``sound`` only when the case had a certified envelope (and, when it
     spikes, a certified dwell time) and no trajectory beat either; ``unvalidated`` when
@@ -58,14 +60,19 @@ class RunSummary:
     certified bound was beaten.
     """
 
-    delta: float | tuple | None
+    case: Case
     batch: BatchResult
     bound: BoundEntry | None
     conservatism: float | None  # predicted ultimate bound / mean measured window max
 
     @property
     def label(self) -> str:
-        return case_label(self.delta)
+        return self.case.label
+
+    @property
+    def delta(self) -> float | list | None:
+        """The threshold in the user's form (None for the baseline)."""
+        return None if self.case.threshold is None else self.case.threshold.to_json()
 
     @property
     def min_interspike_measured(self) -> np.ndarray | None:
@@ -97,8 +104,11 @@ class RunSummary:
     def violations(self) -> list[dict]:
         """Every trajectory that left the envelope: which, where, by how much."""
         b = self.batch
-        return [dict(initial_condition=int(k), x_p0=b.x_p0[k].tolist(), t=float(b.envelope_t_worst[k]),
-                     excess=-float(b.envelope_margins[k])) for k in np.flatnonzero(b.envelope_violated)]
+        if b.envelope_margins is None or b.envelope_t_worst is None:
+            return []
+        t_worst, margins = b.envelope_t_worst, b.envelope_margins
+        return [dict(initial_condition=int(k), x_p0=b.x_p0[k].tolist(), t=float(t_worst[k]), excess=-float(margins[k]))
+                for k in np.flatnonzero(b.envelope_violated)]
 
     @property
     def status(self) -> ValidationStatus:
@@ -123,6 +133,7 @@ class RunSummary:
         return jsonable(dict(
             delta=self.delta,
             case=self.label,
+            thresholds=None if self.case.threshold is None else self.case.threshold.array,
             status=self.status,
             reason=self.reason,
             n_initial_conditions=b.n_initial_conditions,
@@ -130,7 +141,7 @@ class RunSummary:
             mean_window_max_norm=b.mean_window_max_norm,
             worst_window_max_norm=b.worst_window_max_norm,
             predicted_ultimate_bound=None if self.bound is None else self.bound.ultimate_bound_xp,
-            envelope=None if self.bound is None else self.bound.envelope,
+            envelope=None if self.bound is None or self.bound.envelope is None else self.bound.envelope.to_dict(),
             envelope_violations=b.envelope_violations if b.envelope is not None else None,
             worst_margin=b.worst_margin,
             conservatism=self.conservatism,
@@ -141,8 +152,7 @@ class RunSummary:
             stopped_by_zeno_guard=[dict(initial_condition=k, message=m) for k, m in b.stops],
             zeno_guard_rate=b.options.get("max_spike_rate"),
             min_interspike_measured=self.min_interspike_measured,
-            min_interspike_bound_from_t0=None if self.bound is None else self.bound.details.get(
-                "min_interspike_time_from_t0"),
+            min_interspike_bound_from_t0=None if self.bound is None else self.bound.dwell_time_from_t0,
             dwell_violations=self.dwell_violations,
         ))
 
@@ -158,7 +168,7 @@ class StudyRun:
     name: str
     certificate: Certificate
     runs: tuple[RunSummary, ...]
-    figure: tuple[tuple[float | None, Trajectory], ...]
+    figure: tuple[tuple[Case, Trajectory], ...]
     wall_time_s: float
     command: str
     horizon: float
@@ -168,7 +178,7 @@ class StudyRun:
     @property
     def figure_violations(self) -> list[str]:
         """Cases whose figure trajectory left its envelope or was stopped by the guard."""
-        return [case_label(d) for d, tr in self.figure
+        return [case.label for case, tr in self.figure
                 if (tr.envelope is not None and tr.envelope.violated) or tr.stopped]
 
     @property
@@ -190,9 +200,10 @@ class StudyRun:
     def to_dict(self) -> dict:
         margins = [r.batch.worst_margin for r in self.runs if r.batch.worst_margin is not None]
         figures = []
-        for delta, tr in self.figure:
+        for case, tr in self.figure:
             spikes = [[np.asarray(st[l])[:MAX_RASTER_SPIKES].tolist() for l in range(2)] for st in tr.spike_times]
-            figures.append(dict(delta=delta, case=case_label(delta), x_p0=tr.x_p0, times=tr.times,
+            figures.append(dict(delta=None if case.threshold is None else case.threshold.to_json(),
+                                case=case.label, x_p0=tr.x_p0, times=tr.times,
                                 x_p_norm=tr.x_p_norm, spike_times=spikes, spike_counts=tr.spike_counts,
                                 spikes_truncated_at=MAX_RASTER_SPIKES, stopped=tr.stopped,
                                 envelope=None if tr.envelope is None else dict(
@@ -211,6 +222,35 @@ class StudyRun:
                             trajectories=sum(r.batch.n_initial_conditions for r in self.runs)),
             figure=figures,
         ))
+
+
+def run_case(case: Case, bound: BoundEntry, ics: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, horizon: float,
+             window: tuple[float, float], *, options: SimulationOptions, workers: int | None = None,
+             progress: Callable[[int], None] | None = None, n_record: int = 2000,
+             ) -> tuple[RunSummary, SimulationOptions, str]:
+    """Simulate one case from ``ics`` against its certified bound; the one runner of
+    ``simulate`` and ``check --validate``.
+
+    The Zeno guard never trips below a rate the certificate allows; beyond it, a
+    certified case records the stop (a dwell violation) instead of aborting.
+
+    Returns
+    -------
+    (RunSummary, options used, on_zeno policy)
+        The options and policy, for a figure run of the same case.
+    """
+    dwell = None if case.continuous else certified_dwell_time(bound)
+    opts = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound)) if dwell is not None \
+        else options
+    on_zeno = "raise" if dwell is None else "record"
+    batch = simulate_batch(case.loop, ics, x_f0, x_c0, horizon, window, continuous=case.continuous,
+                           envelope=bound.envelope, workers=workers, options=opts, keep=None, on_zeno=on_zeno,
+                           case=case.label, n_record=n_record,
+                           progress=(lambda done, total: progress(1)) if progress else None)
+    ult = bound.ultimate_bound_xp
+    mean = batch.mean_window_max_norm
+    cons = ult / mean if ult is not None and math.isfinite(mean) and mean > 0 else None
+    return RunSummary(case=case, batch=batch, bound=bound, conservatism=cons), opts, on_zeno
 
 
 def run_study(
@@ -265,40 +305,20 @@ def run_study(
     ics = sim.initial_conditions
     if max_ics is not None and len(ics) > max_ics:
         ics = ics[np.linspace(0, len(ics) - 1, max_ics).round().astype(int)]
-    if deltas is None:
-        cases = list(zip(study.deltas, study.loops))
-    else:
-        cases = [(float(d), study.loops[0].with_threshold(d)) for d in deltas]
-    if continuous:
-        cases = [(None, study.loops[0])] + cases
+    cases = [c for c in study.with_thresholds(deltas).cases if continuous or not c.continuous]
     options = options or SimulationOptions()
     # Every case's bound first: a case the certificate has no bound for is an error, before
     # any simulation (never "sound" without an envelope).
-    bounds = [find_bound(certificate, delta, None if delta is None else loop.encoder.thresholds)
-              for delta, loop in cases]
+    bounds = [certificate.bound(case) for case in cases]
     x_fig = sim.figure_initial_condition if sim.figure_initial_condition is not None else ics[0]
     runs, figure = [], []
-    for (delta, loop), bound in zip(cases, bounds):
-        label = case_label(delta)
-        env = None
-        if bound.envelope is not None:
-            env = Envelope(c=bound.envelope["c"], sigma=bound.envelope["sigma"], b=bound.envelope["b"])
-        # The Zeno guard never trips below a rate the certificate allows; beyond it, a
-        # certified case records the stop (a dwell violation) instead of aborting.
-        dwell = None if delta is None else certified_dwell_time(bound)
-        opts = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound)) if dwell is not None \
-            else options
-        on_zeno = "raise" if dwell is None else "record"
-        batch = simulate_batch(loop, ics, sim.x_f0, sim.x_c0, T, window, continuous=delta is None, envelope=env,
-                               workers=workers, options=opts, keep=None, on_zeno=on_zeno, case=label,
-                               progress=(lambda done, total: progress(1)) if progress else None)
-        ult = bound.ultimate_bound_xp
-        mean = batch.mean_window_max_norm
-        cons = ult / mean if ult is not None and math.isfinite(mean) and mean > 0 else None
-        runs.append(RunSummary(delta=delta, batch=batch, bound=bound, conservatism=cons))
-        figure.append((delta, simulate_one(loop, x_fig, sim.x_f0, sim.x_c0, T, window, continuous=delta is None,
-                                           envelope=env, options=opts, n_record=4001, record_events=False,
-                                           on_zeno=on_zeno, case=label)))
+    for case, bound in zip(cases, bounds):
+        run, opts, on_zeno = run_case(case, bound, ics, sim.x_f0, sim.x_c0, T, window, options=options,
+                                      workers=workers, progress=progress)
+        runs.append(run)
+        figure.append((case, simulate_one(case.loop, x_fig, sim.x_f0, sim.x_c0, T, window,
+                                          continuous=case.continuous, envelope=bound.envelope, options=opts,
+                                          n_record=4001, record_events=False, on_zeno=on_zeno, case=case.label)))
     return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),
                     horizon=T, window=window, options=asdict(options))

@@ -135,7 +135,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
                         found=enc_t.get("amplitude_ratio"), expected="ratios near the design rule 1")
     controller = _controller(ctx, _table(data, "controller", required=True), plant, decoder, kappa)
     name = str(data.get("name", name_hint))
-    deltas, loops = [], []
+    loops = []
     for raw, path in zip(deltas_raw, where):
         th = _neuron_array(ctx, raw, n_y, path)
         if np.any(th <= 0):
@@ -143,11 +143,9 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
         encoder = Encoder(thresholds=th, amplitudes=th * ratio, initial_potential=th * xi_frac)
         loops.append(ClosedLoop(plant=plant, encoder=encoder, decoder=decoder, controller=controller,
                                 noise=noise, disturbance=disturbance, name=name))
-        deltas.append(float(th.flat[0]) if np.all(th == th.flat[0]) else tuple(map(tuple, th.tolist())))
     simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
     resolved = dict(parameters=dict(ctx.params))
-    return Study(name=name, deltas=tuple(deltas), loops=tuple(loops), simulation=simulation,
-                 resolved=resolved)
+    return Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved)
 
 
 # --------------------------------------------------------------------------- helpers

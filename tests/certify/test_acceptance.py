@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-import spikecert.certify.core as core
+import spikecert.certify.routes as routes
 from spikecert.certify import certify
 from spikecert.certify.lmi import LMISearch, LMISolution
 from spikecert.simulate.simulator import simulate_one
@@ -160,7 +160,7 @@ def test_local_lipschitz_certified_set_is_stated_and_holds_from_its_worst_state(
         env = b.envelope
         tr = simulate_one(study.loops[0] if b.delta is None else study.loops[0].with_threshold(b.delta),
                           X0[:n_p], X0[n_p:n_p + n_f] + low.x_f_eq, X0[n_p + n_f:] + low.x_c_eq, 20.0,
-                          (19.0, 20.0), continuous=b.delta is None, envelope=(env["c"], env["sigma"], env["b"]),
+                          (19.0, 20.0), continuous=b.delta is None, envelope=env,
                           n_record=4001, record_events=False)
         assert np.max(np.abs(tr.x_p[:, 0])) <= 1.0  # stays in the region where L holds
         assert not tr.envelope.violated
@@ -256,9 +256,9 @@ def test_overflowing_threshold_is_not_a_pass(cli, cart_spec):
 
 
 def _failing_bound_lmi(monkeypatch):
-    """The ISS LMI (no weights) solves; every bound LMI search (weights given) fails as
-    Clarabel's 'Solver failed' did."""
-    real = core.search_decay_rate
+    """The ISS LMI (no weights) solves; every bound LMI search (the bound routes give
+    weights) fails as Clarabel's 'Solver failed' did."""
+    real = routes.search_decay_rate
 
     def search(problem, lam_max, *, weights=None, **kw):
         if weights is None:
@@ -267,7 +267,7 @@ def _failing_bound_lmi(monkeypatch):
                           message="Clarabel failed: Solver 'CLARABEL' failed. Try another solver")
         return LMISearch(best=None, tried=(sol,))
 
-    monkeypatch.setattr(core, "search_decay_rate", search)
+    monkeypatch.setattr(routes, "search_decay_rate", search)
 
 
 def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(monkeypatch, reference_study, cli,

@@ -454,9 +454,12 @@ def test_true_lipschitz_bound_is_never_refuted():
 
 
 def test_passing_lipschitz_check_has_a_nonnegative_margin(reference_study):
-    from spikecert.certify.core import _check_lipschitz
+    from spikecert.certify.context import CheckContext
+    from spikecert.certify.registry import definition
 
-    res = _check_lipschitz(reference_study.loops[0].lower(), TOL)
+    ctx = CheckContext(study=reference_study, low=reference_study.loops[0].lower(), lowered=(), tol=TOL, noise=(),
+                       dist=())
+    res = definition("nonlinearity_lipschitz")(ctx)
     assert res.status == "pass"
     assert res.margin >= 0
 

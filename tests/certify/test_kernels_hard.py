@@ -102,7 +102,7 @@ def test_non_normal_observer_loop_certifies():
     assert cert.info["route"] == "LTI (E-box)"
     for b in cert.bounds:
         env = b.envelope
-        assert math.isfinite(env["c"]) and env["sigma"] > 0 and math.isfinite(env["b"])
+        assert math.isfinite(env.c) and env.sigma > 0 and math.isfinite(env.b)
         assert math.isfinite(b.ultimate_bound_xp)
     spiking = [b for b in cert.bounds if b.delta is not None]
     assert spiking and all(0 < b.ultimate_bound_xp < 1e6 for b in spiking)
@@ -229,7 +229,7 @@ def test_near_marginal_loop_certifies(tmp_path, time_limit, eps):
     b = next(x for x in cert.bounds if x.delta is not None)
     # the spike part does not grow as the pole approaches the axis (R = C A cancels 1/eps)
     assert 0.15 < b.ultimate_bound_xp < 0.2
-    assert 0 < b.envelope["sigma"] < eps
+    assert 0 < b.envelope.sigma < eps
 
 
 def test_l1_parts_near_marginal_matches_quad(tmp_path, time_limit):

@@ -9,6 +9,7 @@ import re
 import pytest
 from ci_support import write_spec
 
+from spikecert.cases import Envelope, Threshold
 from spikecert.certify import BoundEntry, Certificate, CheckResult
 from spikecert.ci.baseline import (
     baseline_file,
@@ -26,8 +27,8 @@ def _cert(margin=1.0, ult=0.5, b=0.6, isi=0.02, lip=None, status="pass", deltas=
         CheckResult("iss_lmi", "ISS", status, margin, "d", "c"),
         CheckResult("nonlinearity_lipschitz", "L", "skip", lip, "d", "c"),
     )
-    bounds = [BoundEntry(None, ult / 10, {"c": 2.0, "sigma": 1.0, "b": b / 10}, None, None)]
-    bounds += [BoundEntry(d, ult, {"c": 2.0, "sigma": 1.0, "b": b}, [[isi, math.inf], [2 * isi, 3 * isi]], None)
+    bounds = [BoundEntry(None, ult / 10, Envelope(2.0, 1.0, b / 10))]
+    bounds += [BoundEntry(Threshold.of(d, 2), ult, Envelope(2.0, 1.0, b), [[isi, math.inf], [2 * isi, 3 * isi]])
                for d in deltas]
     return Certificate(name="synthetic", certified=status != "fail", checks=checks, bounds=tuple(bounds),
                        tolerances={}, solver={}, versions={"spikecert": "0"}, spec_sha256="ab" * 32,

@@ -24,8 +24,8 @@ def study_and_cert():
 
 def _shrunk(cert, factor):
     """The certificate with every envelope scaled down by ``factor`` (a wrong certificate)."""
-    bounds = tuple(dataclasses.replace(b, envelope={k: (v * factor if k in ("c", "b") else v)
-                                                    for k, v in b.envelope.items()})
+    bounds = tuple(dataclasses.replace(b, envelope=dataclasses.replace(b.envelope, c=b.envelope.c * factor,
+                                                                      b=b.envelope.b * factor))
                    for b in cert.bounds)
     return dataclasses.replace(cert, bounds=bounds)
 
@@ -91,3 +91,27 @@ def test_a_certified_rate_above_the_default_zeno_guard_validates(tmp_path):
     study = load_spec(spec)
     v = validate(study, certify(study), n_initial=1, horizon=1e-4)
     assert [(e.delta, e.status) for e in v.entries] == [("continuous", "pass"), ("Delta = 1e-07", "pass")], v.detail
+
+
+@pytest.mark.slow
+def test_a_dwell_time_beaten_in_simulation_fails_validation(study_and_cert):
+    """validate judges a case as simulate does: a measured inter-spike time below the
+    certified dwell time fails it, even inside the envelope (it used to pass)."""
+    study, cert = study_and_cert
+    bounds = tuple(b if b.continuous else dataclasses.replace(b, dwell_time_from_t0=[[10.0, 10.0]] * b.threshold.n_y)
+                   for b in cert.bounds)
+    v = validate(study, dataclasses.replace(cert, bounds=bounds), n_initial=2, horizon=1.0)
+    assert v.status == "fail"
+    assert v.entries[0].status == "pass"  # the baseline has no dwell time
+    for e in v.entries[1:]:
+        assert e.status == "fail" and e.violations == 0, e.detail  # inside the envelope, yet beaten
+        assert "below the certified dwell time 10 s" in e.detail
+
+
+def test_a_spiking_case_without_dwell_time_is_not_validated(study_and_cert):
+    study, cert = study_and_cert
+    bounds = tuple(dataclasses.replace(b, dwell_time_from_t0=None) for b in cert.bounds)
+    v = validate(study, dataclasses.replace(cert, bounds=bounds), n_initial=1, horizon=0.2)
+    assert v.status == "skip"
+    assert [e.status for e in v.entries] == ["pass", "skip", "skip"]
+    assert v.entries[1].detail.startswith("no certified dwell time")

@@ -115,7 +115,7 @@ def test_certified_rate_above_the_default_guard_does_not_trip_it(specs, capsys, 
 
 def test_uncertified_rate_trips_the_guard_and_exits_3(specs, monkeypatch, capsys):
     _tamper(monkeypatch, lambda c: _bounds(c, lambda b: dataclasses.replace(
-        b, details={k: v for k, v in b.details.items() if k != "min_interspike_time_from_t0"})))
+        b, dwell_time_from_t0=None)))
     code = main(["simulate", str(specs["fast"]), "--horizon", "1e-4", "--no-continuous", "--quiet"])
     err = capsys.readouterr().err
     assert code == EXIT_STOPPED
@@ -129,7 +129,7 @@ def test_spiking_faster_than_the_certified_dwell_time_is_a_violation_not_a_stop(
     # A certificate claiming 0.1 s between spikes: the guard stays at its default, and
     # its trip is recorded as the dwell violation it is (exit 1), not a stop (exit 3).
     _tamper(monkeypatch, lambda c: _bounds(c, lambda b: dataclasses.replace(
-        b, details=dict(b.details, min_interspike_time_from_t0=[[0.1, 0.1], [0.1, 0.1]]))))
+        b, dwell_time_from_t0=[[0.1, 0.1], [0.1, 0.1]])))
     code = main(["simulate", str(specs["fast"]), "--horizon", "1e-4", "--no-continuous"])
     out, err = capsys.readouterr()
     assert code == EXIT_FAIL

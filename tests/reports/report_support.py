@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from spikecert.cases import Case
 from spikecert.simulate import RunSummary, StudyRun
-from spikecert.simulate.results import BatchResult, Envelope, EnvelopeCheck, Trajectory
+from spikecert.simulate.results import BatchResult, EnvelopeCheck, Trajectory
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "examples" / "single_link_manipulator.toml"
@@ -45,7 +46,7 @@ def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, s
     runs, figure = [], []
     for b in cert.bounds:
         ult = b.ultimate_bound_xp or 1.0
-        env = Envelope(**b.envelope) if b.envelope else None
+        env = b.envelope
         trajs = []
         for k in range(n_ic):
             x0 = 2.0 + k * 0.5
@@ -65,9 +66,10 @@ def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, s
             trajs.append(_traj(t, norm, spikes, check, wmax, spiking=b.delta is not None))
         batch = BatchResult.from_trajectories(trajs, horizon=horizon, window=window, continuous=b.delta is None,
                                               wall_time_s=0.01, options=dict(rtol=1e-9, atol=1e-11))
-        runs.append(RunSummary(delta=b.delta, batch=batch, bound=b,
+        case = Case(b.threshold, loop=None)  # type: ignore[arg-type]  # made-up runs have no loop
+        runs.append(RunSummary(case=case, batch=batch, bound=b,
                                conservatism=(ult / batch.mean_window_max_norm) if b.ultimate_bound_xp else None))
-        figure.append((b.delta, trajs[0]))
+        figure.append((case, trajs[0]))
     return StudyRun(name=cert.name, certificate=cert, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=0.05, command="spikecert simulate (synthetic)", horizon=horizon, window=window,
                     options=dict(rtol=1e-9, atol=1e-11))

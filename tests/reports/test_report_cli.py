@@ -8,6 +8,7 @@ import re
 import pytest
 from report_support import PAPER
 
+from spikecert.certify.result import CERTIFICATE_VERSION
 from spikecert.cli import main
 
 
@@ -137,7 +138,7 @@ def test_outputs_name_their_format_and_a_swapped_pair_is_refused(cli, tmp_path, 
     cert = tmp_path / "cert.json"
     assert cli("certify", CART_SPEC, "--delta", "0.01", "--json", cert, "--quiet").code == 0
     doc = json.loads(cert.read_text())
-    assert (doc["format"], doc["version"]) == ("spikecert.certificate", 1)
+    assert (doc["format"], doc["version"]) == ("spikecert.certificate", CERTIFICATE_VERSION)
     res = cli("report", CART_SPEC, "-o", tmp_path / "r.html", "--from-json", cert, cert, "--quiet")
     assert res.code == 2 and "is a 'spikecert.certificate' document" in res.err
     assert not (tmp_path / "r.html").exists()

@@ -13,6 +13,16 @@ the kernel before its split into helpers::
 and ``test_kernel_regression`` asserts that the current kernel reproduces every array
 exactly (``np.array_equal``, NaN equal to NaN; the jump records, which are large,
 through a SHA-256 digest of their bytes).
+
+Exact equality holds only on the platform that wrote the fixture: numpy's and numba's
+sin, cos and exp are correctly rounded on none, and their last bit differs between CPUs
+(numpy dispatches SIMD kernels by CPU features).  One ulp in a noise sample moves an
+accepted step, hence the state after 0.6 s, by ~1e-9 relative.  The fixture therefore
+records :func:`fingerprint` (those functions on a fixed probe); on another platform the
+test compares integer arrays exactly and floats to the integrator's accuracy.  Bit-for-bit
+equality of the split kernel with the pre-split one was established on the machine of
+2026-12-15; the fixture was re-recorded with the same kernel on 2026-12-17, on a machine
+whose sin/cos differ in the last bit.
 """
 
 from __future__ import annotations
@@ -56,6 +66,28 @@ def _store(out: dict, key: str, tr) -> None:
         out[f"{key}/margin"] = np.array([tr.envelope.min_margin, tr.envelope.t_worst, tr.envelope.x0_norm])
     if tr.events is not None:  # jump records (t, int y, xi): as a digest, they are large
         out[f"{key}/events_sha256"] = _digest(tr.events.t, tr.events.I, tr.events.xi)
+
+
+FINGERPRINT_KEY = "platform/fingerprint"
+
+
+def fingerprint() -> np.ndarray:
+    """SHA-256 of numpy's and numba's sin, cos and exp on a fixed probe, as 32 uint8:
+    equal fingerprints mean the elementary functions round alike."""
+    import numba
+
+    probe = np.linspace(-50.0, 50.0, 2001)
+
+    @numba.njit(cache=False)
+    def elementary(x):  # pragma: no cover - compiled
+        out = np.empty((3, x.size))
+        for i in range(x.size):
+            out[0, i] = np.sin(x[i])
+            out[1, i] = np.cos(x[i])
+            out[2, i] = np.exp(x[i] / 10)
+        return out
+
+    return _digest(np.sin(probe), np.cos(probe), np.exp(probe / 10), elementary(probe))
 
 
 def compute() -> dict[str, np.ndarray]:
@@ -102,5 +134,6 @@ def compute() -> dict[str, np.ndarray]:
 if __name__ == "__main__":
     FIXTURE.parent.mkdir(exist_ok=True)
     arrays = compute()
+    arrays[FINGERPRINT_KEY] = fingerprint()
     np.savez_compressed(FIXTURE, **arrays)
     print(f"{FIXTURE}: {len(arrays)} arrays, {FIXTURE.stat().st_size / 1024:.1f} kB")

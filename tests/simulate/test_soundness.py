@@ -40,6 +40,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
+from spikecert.cases import Threshold
 from spikecert.certify import certify
 from spikecert.certify.bounds import spike_error_bound
 from spikecert.certify.kernels import l1_parts
@@ -210,11 +211,6 @@ def _hand_loop(encoder: Encoder, *, noise: Signal | None = None, y0: float = 0.0
 # --------------------------------------------------------------------------- validation
 
 
-def _label(th: np.ndarray):
-    """The threshold label the spec loader gives (scalar when all neurons are equal)."""
-    return float(th.flat[0]) if np.all(th == th.flat[0]) else tuple(map(tuple, th.tolist()))
-
-
 def _steady_state_x0(loop: ClosedLoop) -> float:
     """|x_ss(0)|: the steady-state response to the sinusoidal noise and disturbance at t = 0."""
     blk = loop.lower().linear_blocks()
@@ -251,7 +247,7 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
     t_late = 0.75 * T
     window = (t_late, T)
     th = loop.encoder.thresholds
-    study = Study(name=loop.name, deltas=(_label(th),), loops=(loop,),
+    study = Study(name=loop.name, loops=(loop,),
                   simulation=SimulationSettings(horizon=T, window=window, initial_conditions=ics, x_f0=x_f0,
                                                 x_c0=x_c0))
     cert = certify(study)
@@ -260,12 +256,12 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
     X0 = np.array([np.linalg.norm(low.deviation(x, x_f0, x_c0)) for x in ics])
     x_ss0 = _steady_state_x0(loop)
     runs = [(False, cert.bounds[1])] + ([(True, cert.bounds[0])] if baseline else [])
-    assert cert.bounds[0].delta is None and cert.bounds[1].delta == _label(th)
+    assert cert.bounds[0].continuous and cert.bounds[1].threshold == Threshold.of(th)
     for continuous, bound in runs:
         what = "baseline" if continuous else "spiking"
         env = bound.envelope
         batch = simulate_batch(loop, ics, x_f0, x_c0, T, window, continuous=continuous,
-                               envelope=(env["c"], env["sigma"], env["b"]), n_record=4001)
+                               envelope=env, n_record=4001)
         # (a) the envelope holds at every recorded instant of every trajectory (in the kernel):
         # no violation as the library counts them (excess > the simulator's atol), and not
         # even an excess above round-off (a noise-free baseline has b = 0, and its envelope
@@ -277,11 +273,11 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
         assert batch.worst_margin >= -round_off, (
             f"{label} ({what}): envelope {env} exceeded by {-batch.worst_margin:.3g}")
         for tr, x0 in zip(batch.trajectories, X0):
-            allowed = env["c"] * np.exp(-env["sigma"] * tr.times) * x0 + env["b"]
+            allowed = env.at(tr.times, x0)
             resolved = allowed > 1e-9 * allowed[0]  # not where only round-off is left (b = 0)
             _note(f"envelope ({what})", float(np.max(tr.x_p_norm[resolved] / allowed[resolved])), label)
         # (b) the late window max against the ultimate bound plus the transient allowance.
-        allowance = env["c"] * math.exp(-env["sigma"] * t_late) * (X0.max() + x_ss0)
+        allowance = env.c * math.exp(-env.sigma * t_late) * (X0.max() + x_ss0)
         ult = bound.ultimate_bound_xp
         late = batch.worst_window_max_norm
         assert late <= (ult + allowance) * (1 + SIM_REL), (
@@ -293,7 +289,7 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
         if continuous:
             continue
         # (c) inter-spike gaps: from t = 0, and on the late window.
-        isi0 = np.asarray(bound.details["min_interspike_time_from_t0"], float)
+        isi0 = np.asarray(bound.dwell_time_from_t0, float)
         isi = np.asarray(bound.min_interspike_time, float)
         rows = np.linalg.norm(low.C_p, axis=1)
         for tr in batch.trajectories:
@@ -481,23 +477,23 @@ def test_reference_example_long_horizon(reference_spec):
     T, window = 40.0, (39.0, 40.0)
     X0 = [np.linalg.norm(study.loops[0].lower().deviation(x, sim.x_f0, sim.x_c0)) for x in ics]
     assert max(X0) <= cert.info["initial_deviation_max"]  # the from-t0 dwell bound covers them
-    for delta, loop in [(None, study.loops[0])] + list(zip(study.deltas, study.loops)):
-        b = cert.bound(delta)
-        what = "baseline" if delta is None else f"Delta = {delta:g}"
+    for case in study.cases:
+        b, loop = cert.bound(case), case.loop
+        what = case.label
         env = b.envelope
-        batch = simulate_batch(loop, ics, sim.x_f0, sim.x_c0, T, window, continuous=delta is None,
-                               envelope=(env["c"], env["sigma"], env["b"]), n_record=4001)
+        batch = simulate_batch(loop, ics, sim.x_f0, sim.x_c0, T, window, continuous=case.continuous,
+                               envelope=env, n_record=4001)
         assert batch.envelope_violations == 0, f"{what}: worst envelope margin {batch.worst_margin:.3g}"
         for tr, x0 in zip(batch.trajectories, X0):
-            allowed = env["c"] * np.exp(-env["sigma"] * tr.times) * x0 + env["b"]
+            allowed = env.at(tr.times, x0)
             _note("envelope (reference example)", float(np.max(tr.x_p_norm / allowed)), what)
         late = batch.worst_window_max_norm
         assert late <= b.ultimate_bound_xp * (1 + SIM_REL), (
             f"{what}: max |x_p| on [39, 40] = {late:.6g} > ultimate bound {b.ultimate_bound_xp:.6g}")
         _note("ultimate bound (reference example)", late / b.ultimate_bound_xp, what)
-        if delta is None:
+        if case.continuous:
             continue
-        isi0 = np.asarray(b.details["min_interspike_time_from_t0"], float)
+        isi0 = np.asarray(b.dwell_time_from_t0, float)
         isi = np.asarray(b.min_interspike_time, float)
         for tr in batch.trajectories:
             for i in range(4):
@@ -548,12 +544,12 @@ def test_noise_free_baseline_with_offset_is_sound():
         plant=Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[0.5]), encoder=Encoder(thresholds=[[0.01, 0.01]]),
         decoder=Decoder(A=[[-5.0]], B=[[5.0]], C=[[1.0]]), controller=_static(-1.0),
         noise=Signal.zero(1), disturbance=Signal.zero(0)))
-    study = Study(name="offset, no noise", deltas=(0.01,), loops=(loop,),
+    study = Study(name="offset, no noise", loops=(loop,),
                   simulation=SimulationSettings(horizon=40.0, window=(39.0, 40.0),
                                                 initial_conditions=np.array([[0.0], [1.0]]),
                                                 x_f0=np.zeros(1), x_c0=np.zeros(0)))
     cert = certify(study)
-    assert cert.certified and cert.bounds[0].envelope["b"] == 0.0
+    assert cert.certified and cert.bounds[0].envelope.b == 0.0
     run = run_study(study, cert, workers=1)
     assert run.sound, [r.violations for r in run.runs]
 

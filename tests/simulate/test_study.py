@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from spikecert.cases import Threshold
 from spikecert.certify import certify
 from spikecert.errors import SpecError
 from spikecert.simulate import MissingBoundError, SimulationOptions, run_study, simulate_batch
@@ -32,7 +33,7 @@ def test_cart_short_run_is_sound_and_dwell_time_holds(cart):
     assert len(spiking) == 3 and run.runs[0].delta is None
     for r in spiking:
         measured = r.min_interspike_measured
-        bound = np.asarray(r.bound.details["min_interspike_time_from_t0"])
+        bound = np.asarray(r.bound.dwell_time_from_t0)
         assert measured.shape == bound.shape == (2, 2)
         assert np.all(measured >= bound)
         assert r.dwell_violations == []
@@ -47,8 +48,7 @@ def test_a_dwell_bound_above_the_measured_gaps_is_flagged_unsound(cart):
     bounds = []
     for b in cert.bounds:
         if b.delta is not None:
-            details = dict(b.details, min_interspike_time_from_t0=[[1.0, 1.0], [1.0, 1.0]])
-            b = dataclasses.replace(b, details=details)
+            b = dataclasses.replace(b, dwell_time_from_t0=[[1.0, 1.0], [1.0, 1.0]])
         bounds.append(b)
     bad = dataclasses.replace(cert, bounds=tuple(bounds))
     run = run_study(study, bad, deltas=[1e-3], continuous=False, max_ics=2, horizon=1.0, workers=1)
@@ -64,17 +64,23 @@ def test_a_threshold_without_a_bound_is_an_error_not_sound(cart):
         run_study(study, cert, deltas=[0.05], max_ics=1, horizon=0.1, workers=1)
 
 
-def test_bounds_are_found_by_their_threshold_array(cart):
+def test_bounds_are_found_by_the_exact_thresholds_of_the_case(cart):
     study, cert = cart
-    # The JSON form of a label (nested lists) and a per-neuron label with equal entries
-    # name the same thresholds as the float the loop was built from.
-    bounds = tuple(b if b.delta is None else dataclasses.replace(
-        b, delta=[[b.delta, b.delta], [b.delta, b.delta]] if b.delta == 1e-3 else ((b.delta,) * 2,) * 2)
-        for b in cert.bounds)
-    relabelled = dataclasses.replace(cert, bounds=bounds)
-    run = run_study(study, relabelled, deltas=[1e-3, 1e-2], continuous=False, max_ics=1, horizon=0.2, workers=1)
-    assert [r.bound for r in run.runs] == [bounds[2], bounds[3]]
+    # A per-neuron threshold with equal entries is the same case as the number; one ulp
+    # away is another case, which the certificate does not cover.
+    th = Threshold.of([[1e-3, 1e-3], [1e-3, 1e-3]])
+    assert cert.bound(th) is cert.bounds[2] and cert.bound(Threshold.of(1e-3, 2)) is cert.bounds[2]
+    off = Threshold.of(np.nextafter(1e-3, 1.0), 2)
+    with pytest.raises(MissingBoundError, match=r"Delta = 0\.0010000000000000002 has no bound"):
+        cert.bound(off)
+    run = run_study(study, cert, deltas=[1e-3, 1e-2], continuous=False, max_ics=1, horizon=0.2, workers=1)
+    assert [r.bound for r in run.runs] == [cert.bounds[2], cert.bounds[3]]
     assert run.status == "sound"
+    # A certificate whose entry was computed for other thresholds is not used for this case.
+    moved = dataclasses.replace(cert, bounds=tuple(dataclasses.replace(b, threshold=off) if b.delta == 1e-3 else b
+                                                  for b in cert.bounds))
+    with pytest.raises(MissingBoundError, match=r"Delta = 0\.001 has no bound"):
+        run_study(study, moved, deltas=[1e-3], continuous=False, max_ics=1, horizon=0.2, workers=1)
 
 
 def test_a_case_without_envelope_is_unvalidated_with_its_reason(cart):
@@ -97,7 +103,7 @@ def test_a_case_without_envelope_is_unvalidated_with_its_reason(cart):
 def test_a_spiking_case_without_dwell_time_is_unvalidated(cart):
     study, cert = cart
     bounds = tuple(b if b.delta is None else dataclasses.replace(
-        b, details={k: v for k, v in b.details.items() if k != "min_interspike_time_from_t0"}) for b in cert.bounds)
+        b, dwell_time_from_t0=None) for b in cert.bounds)
     run = run_study(study, dataclasses.replace(cert, bounds=bounds), deltas=[1e-2], continuous=False, max_ics=1,
                     horizon=0.2, workers=1)
     assert run.status == "unvalidated"

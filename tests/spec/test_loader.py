@@ -511,12 +511,19 @@ def _two_channel() -> dict:
 
 def test_thresholds_scalar_list():
     data = _two_channel()
-    data["analysis"] = {"thresholds": [0.01, 0.1, "1/l"]}
+    data["analysis"] = {"thresholds": [0.01, 0.1, "2/l"]}
     study = load_spec_data(data)
-    assert study.deltas == (0.01, 0.1, 0.1)
+    assert study.deltas == (0.01, 0.1, 0.2)
     for d, loop in zip(study.deltas, study.loops):
         np.testing.assert_array_equal(loop.encoder.thresholds, np.full((2, 2), d))
         np.testing.assert_array_equal(loop.encoder.amplitudes, loop.encoder.thresholds)
+
+
+def test_a_threshold_given_twice_is_refused():
+    data = _two_channel()
+    data["analysis"] = {"thresholds": [0.01, 0.1, "1/l"]}  # l = 10: 0.1 twice, one case
+    with pytest.raises(SpecError, match=r"analysis\.thresholds: lists Delta = 0\.1 twice \(entries 1 and 2\)"):
+        load_spec_data(data)
 
 
 def test_threshold_from_encoder_when_no_analysis():

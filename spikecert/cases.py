@@ -1,0 +1,220 @@
+"""The cases of a study, as every stage sees them.
+
+A *case* is one loop that is certified, simulated, validated and reported: the
+continuous baseline (no spikes) or the spiking loop at one set of encoder thresholds.
+The types here are the hand-off between the stages:
+
+- :class:`Threshold`: the per-neuron thresholds (n_y x 2), with a stable, hashable
+  :attr:`~Threshold.key` (the exact float values) and the one function that turns them
+  into text (:meth:`Threshold.text`);
+- :class:`Case`: a threshold or the baseline, with its loop; :func:`case_label` is the
+  case in words everywhere (tables, messages, JSON ``case`` fields);
+- :class:`Envelope`: a certified |x_p(t)| <= c exp(-sigma t) |X0| + b.
+
+Cases are built once, from the study (:meth:`spikecert.model.Study.cases`) or from a
+loop built in Python; ``certify`` keys its bounds by :attr:`Case.key`, and
+``simulate``, ``check --validate``, baselines and the report look the bounds up by the
+same key (:meth:`spikecert.certify.Certificate.bound`).  A case with no bound is an
+error (:class:`MissingBoundError`), never a silent pass.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Union
+
+import numpy as np
+
+from .errors import SpecError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import ClosedLoop
+
+__all__ = ["Threshold", "Case", "CaseKey", "Envelope", "MissingBoundError", "case_label", "CONTINUOUS"]
+
+#: The key and label of the continuous baseline.
+CONTINUOUS = "continuous"
+
+ThresholdKey = tuple[tuple[float, float], ...]
+#: A case's key: ``"continuous"`` or the exact per-neuron thresholds.
+CaseKey = Union[str, ThresholdKey]
+
+
+class MissingBoundError(SpecError):
+    """A case asked for has no bound entry in the certificate."""
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """Encoder thresholds Delta_il, one per neuron (n_y x 2: positive, negative neuron).
+
+    Two thresholds are equal exactly when every neuron's value is (no tolerance: a
+    certificate's bound holds for the thresholds it was computed for).  Build one with
+    :meth:`of`, which accepts a number (all neurons), an n_y x 2 nested list or array,
+    or a Threshold.
+    """
+
+    key: ThresholdKey
+
+    def __post_init__(self) -> None:
+        arr = np.asarray(self.key, dtype=float)
+        if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+            raise SpecError(f"has shape {arr.shape}", path="thresholds",
+                            expected="n_y x 2 thresholds (positive, negative neuron per channel)")
+        if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise SpecError("has a threshold that is not a positive number", path="thresholds",
+                            found=arr.tolist(), expected="positive, finite thresholds")
+
+    @classmethod
+    def of(cls, value: Any, n_y: int | None = None) -> Threshold:
+        """A threshold from a number (broadcast to ``n_y`` channels), an n_y x 2 array or
+        nested list, or a Threshold (returned as is when its shape fits)."""
+        if isinstance(value, Threshold):
+            if n_y is not None and value.n_y != n_y:
+                raise SpecError(f"describes {value.n_y} channels", path="thresholds",
+                                expected=f"n_y = {n_y} channels")
+            return value
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise SpecError(f"is not a number or an array of numbers: {value!r}", path="thresholds",
+                            expected="a positive number or n_y x 2 positive numbers") from None
+        if arr.ndim == 0:
+            if n_y is None:
+                raise SpecError("is a single number but the number of channels is not known", path="thresholds",
+                                expected="n_y x 2 thresholds")
+            arr = np.full((n_y, 2), float(arr))
+        elif arr.ndim != 2 or arr.shape[1] != 2 or (n_y is not None and arr.shape[0] != n_y):
+            raise SpecError(f"has shape {arr.shape}", path="thresholds",
+                            expected=f"{'n_y' if n_y is None else n_y} x 2 (positive, negative neuron per channel)")
+        return cls(tuple((float(a), float(b)) for a, b in arr))
+
+    @property
+    def n_y(self) -> int:
+        return len(self.key)
+
+    @property
+    def array(self) -> np.ndarray:
+        """The thresholds as a read-only n_y x 2 float array."""
+        arr = np.array(self.key, dtype=float)
+        arr.setflags(write=False)
+        return arr
+
+    @property
+    def uniform(self) -> float | None:
+        """The common value when every neuron has the same threshold, else None."""
+        first = self.key[0][0]
+        return first if all(v == first for row in self.key for v in row) else None
+
+    def text(self) -> str:
+        """The thresholds as a table cell: ``0.01`` (all neurons equal) or the per-neuron
+        list ``[[0.001, 0.002], [0.01, 0.01]]``.  The only place a threshold becomes text;
+        exact (shortest round-trip digits), so two thresholds have the same text only when
+        they are equal."""
+        u = self.uniform
+        if u is not None:
+            return _number_text(u)
+        return "[" + ", ".join("[" + ", ".join(_number_text(v) for v in row) + "]" for row in self.key) + "]"
+
+    def to_json(self) -> float | list[list[float]]:
+        """The user's form: one number when all neurons are equal, else n_y x 2 lists."""
+        u = self.uniform
+        return u if u is not None else [list(row) for row in self.key]
+
+    def __str__(self) -> str:
+        return self.text()
+
+
+def _number_text(value: float) -> str:
+    """Shortest text that reads back as exactly ``value`` (``0.01``, ``1``, ``1e-05``)."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def case_label(case: Case | Threshold | None) -> str:
+    """The case in words: ``continuous`` or ``Delta = <Threshold.text>``.  Every table
+    row, message and JSON ``case`` field of spikecert comes from here."""
+    if isinstance(case, Case):
+        case = case.threshold
+    return CONTINUOUS if case is None else f"Delta = {case.text()}"
+
+
+def case_key(case: Case | Threshold | None) -> CaseKey:
+    """The key a certificate's bounds are stored under."""
+    if isinstance(case, Case):
+        return case.key
+    return CONTINUOUS if case is None else case.key
+
+
+@dataclass(frozen=True)
+class Case:
+    """One loop of a study: the continuous baseline (``threshold`` None: the same loop
+    with the encoder and its spike error removed) or the spiking loop at ``threshold``.
+
+    ``loop`` is the loop with these thresholds (for the baseline: the study's first
+    loop, whose thresholds do not enter).
+    """
+
+    threshold: Threshold | None
+    loop: ClosedLoop = field(compare=False, repr=False)
+
+    @classmethod
+    def continuous_of(cls, loop: ClosedLoop) -> Case:
+        return cls(None, loop)
+
+    @classmethod
+    def spiking(cls, loop: ClosedLoop) -> Case:
+        """The case of ``loop`` at its own encoder thresholds."""
+        return cls(Threshold.of(loop.encoder.thresholds), loop)
+
+    @property
+    def continuous(self) -> bool:
+        return self.threshold is None
+
+    @property
+    def key(self) -> CaseKey:
+        return case_key(self.threshold)
+
+    @property
+    def label(self) -> str:
+        return case_label(self.threshold)
+
+    def text(self) -> str:
+        """The table cell: ``continuous`` or the threshold's text."""
+        return CONTINUOUS if self.threshold is None else self.threshold.text()
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A certified envelope |x_p(t)| <= c exp(-sigma t) |X0| + b for all t >= 0
+    (THEORY section 4), X0 the initial deviation from the target.  All three are finite
+    and c, b >= 0 (a bound that overflowed is no envelope: certify drops it)."""
+
+    c: float
+    sigma: float
+    b: float
+
+    def __post_init__(self) -> None:
+        for name in ("c", "sigma", "b"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
+                raise ValueError(f"envelope {name} = {v!r} is not a finite number")
+            object.__setattr__(self, name, float(v))
+        if self.c < 0 or self.b < 0:
+            raise ValueError(f"envelope c = {self.c}, b = {self.b}: both must be >= 0")
+
+    def at(self, t: float | np.ndarray, x0_norm: float) -> float | np.ndarray:
+        """The bound on |x_p(t)| from an initial deviation of norm ``x0_norm``."""
+        return self.c * np.exp(-self.sigma * np.asarray(t)) * x0_norm + self.b
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.c, self.sigma, self.b)
+
+    def to_dict(self) -> dict[str, float]:
+        return {"c": self.c, "sigma": self.sigma, "b": self.b}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Envelope:
+        return cls(c=data["c"], sigma=data["sigma"], b=data["b"])

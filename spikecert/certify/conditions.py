@@ -1,0 +1,354 @@
+"""The conditions of THEORY section 3 beyond the structural rank and spectrum tests of
+:mod:`.checks`: the nonlinearity and signal bounds, ISS, the small-gain test, and the
+checks that judge the per-case bounds (region invariance, dwell time, bounds).
+
+Each ``check_*`` function takes a :class:`~.context.CheckContext` and returns the result
+of its declaration in :mod:`.registry` (which names and states it)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import NumericalError
+from ..linalg import spectral_abscissa
+from ..model import LoweredLoop
+from ..tolerances import Tolerances
+from . import checks as structural
+from .context import CheckContext
+from .kernels import l1_spectral, peak_bound
+from .lmi import LMIProblem, search_decay_rate
+from .nonlinear import verify_lipschitz
+from .result import CheckResult, Status
+
+__all__ = ["check_amplitude_threshold", "check_plant_stabilizable", "check_plant_detectable",
+           "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
+           "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds", "channels"]
+
+
+def _result(check_id: str, *, status: Status, detail: str, margin: float | None = None,
+            data: dict | None = None) -> CheckResult:
+    """The result of a declared check (its title and condition come from the registry)."""
+    return definition(check_id).result(status, detail, margin, data)
+
+
+def definition(check_id: str):  # noqa: ANN201 - the registry imports this module
+    from .registry import definition as _definition
+
+    return _definition(check_id)
+
+
+def check_amplitude_threshold(ctx: CheckContext) -> CheckResult:
+    """Check 2 for every threshold of the study: the worst case is reported."""
+    return _worst([structural.check_amplitude_threshold(low, ctx.tol) for low in ctx.lowered])
+
+
+def _pbh(ctx: CheckContext, check_id: str, A: np.ndarray, M: np.ndarray, dual: bool) -> CheckResult:
+    d = definition(check_id)
+    return structural.check_pbh(check_id, d.title, A, M, dual=dual, tol=ctx.tol, condition=d.stated_condition)
+
+
+def check_plant_stabilizable(ctx: CheckContext) -> CheckResult:
+    return _pbh(ctx, "plant_stabilizable", ctx.low.A_p, ctx.low.B_p, dual=False)
+
+
+def check_plant_detectable(ctx: CheckContext) -> CheckResult:
+    return _pbh(ctx, "plant_detectable", ctx.low.A_p, ctx.low.C_p, dual=True)
+
+
+def check_augmented_stabilizable(ctx: CheckContext) -> CheckResult:
+    A, B, _ = ctx.low.augmented_pair()
+    return _pbh(ctx, "augmented_stabilizable", A, B, dual=False)
+
+
+def check_augmented_detectable(ctx: CheckContext) -> CheckResult:
+    A, _, C = ctx.low.augmented_pair()
+    return _pbh(ctx, "augmented_detectable", A, C, dual=True)
+
+
+def check_small_gain(ctx: CheckContext) -> CheckResult:
+    """Check 8; inconclusive (warn after a passing iss_lmi, else fail) when a gain
+    cannot be computed soundly."""
+    iss_ok = ctx.status("iss_lmi") == "pass"
+    try:
+        return _small_gain(ctx.low, ctx.tol, iss_ok=iss_ok)
+    except NumericalError as exc:
+        return _result("small_gain", status="warn" if iss_ok else "fail",
+                       detail=f"inconclusive: a gain could not be computed soundly ({exc})")
+
+
+def _worst(results: list[CheckResult]) -> CheckResult:
+    order = {"fail": 0, "warn": 1, "pass": 2, "skip": 3}
+    return min(results, key=lambda c: (order[c.status], c.margin if c.margin is not None else np.inf))
+
+
+def check_lipschitz(ctx: CheckContext) -> CheckResult:
+    low, tol = ctx.low, ctx.tol
+    nl = low.nonlinearity
+    if nl is None:
+        return _result("nonlinearity_lipschitz", status="skip",
+                           margin=None, detail="the plant has no nonlinearity psi (LTI case)")
+    verdicts = verify_lipschitz(nl, tol=tol)
+    parts: list[str] = []
+    status: Status = "pass"
+    for v in verdicts:
+        if v.status == "refuted":
+            status = "fail"
+            parts.append(f"phi[{v.component}]: declared L = {v.declared:g} is refuted: |phi'({v.counterexample:.6g})| "
+                         f"exceeds it (phi' = {v.derivative})")
+        elif v.status == "unproven":
+            status = "fail"
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} could not be proven (interval bound "
+                         f"{v.proven_bound:.4g}); declare a region = [[lo, hi]] or a larger constant")
+        elif v.status == "proven_on_region":
+            status = "warn" if status == "pass" else status
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on z in [{v.region[0]:g}, "
+                         f"{v.region[1]:g}] only "
+                         f"(bound {v.proven_bound:.6g}): the certificate is local to that region")
+        else:
+            parts.append(f"phi[{v.component}]: L = {v.declared:g} proven on the whole line "
+                         f"(sup |phi'| <= {v.proven_bound:.6g}, phi' = {v.derivative})")
+    # Accepted when proven <= L (1 + lipschitz_rel): the outward rounding of interval
+    # arithmetic would otherwise fail an exact constant such as sup|a cos| = a.
+    margin = float(min(v.declared * (1 + tol.lipschitz_rel) - v.proven_bound for v in verdicts))
+    return _result("nonlinearity_lipschitz", status=status, margin=margin, detail="; ".join(parts),
+                   data=dict(verdicts=[v.__dict__ for v in verdicts]))
+
+
+def check_signals(ctx: CheckContext) -> CheckResult:
+    noise, dist = list(ctx.noise), list(ctx.dist)
+    notes = [c.note for c in noise + dist if c.note]
+    desc = []
+    for name, chans in (("w", noise), ("d", dist)):
+        for i, c in enumerate(chans):
+            if c.sup:
+                kind = f"{len(c.sinusoids)} sinusoid(s)" if c.sinusoids else c.source
+                desc.append(f"sup|{name}_{i}| <= {c.sup:.4g} ({kind})")
+    bad = [f"{name}_{i}" for name, chans in (("w", noise), ("d", dist)) for i, c in enumerate(chans)
+           if not math.isfinite(c.sup)]
+    if bad:
+        return _result(
+            "signal_bounds", status="fail",
+            detail=(f"no finite bound on sup|s(t)| over t >= 0 for {', '.join(bad)}: the signal is unbounded, "
+                    "undefined (NaN) somewhere, or its bound could not be proven; the method needs bounded noise "
+                    "and disturbance. Declare a proven bounded signal (e.g. a sum of sinusoids) or a finite "
+                    "sup-norm bound. " + "; ".join(notes + desc)),
+            data=dict(noise_sup=[c.sup for c in noise], disturbance_sup=[c.sup for c in dist]))
+    return _result(
+        "signal_bounds", status="warn" if notes else "pass",
+        detail="; ".join(notes + desc) or "no noise, no disturbance",
+        data=dict(noise_sup=[c.sup for c in noise], disturbance_sup=[c.sup for c in dist]))
+
+
+def channels(low: LoweredLoop) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The sector/incremental terms (G_j, H_j, L_j) of the LMI problems."""
+    return [(c["G"], c["H"], c["L"]) for c in low.nonlinear_channels()]
+
+
+def check_iss(ctx: CheckContext) -> CheckResult:
+    """Check 7: Sigma_cont ISS w.r.t. (d, w, y_hat_e), with explicit linear gains."""
+    low, tol = ctx.low, ctx.tol
+    blk = low.linear_blocks()
+    A = blk["A"]
+    alpha = -spectral_abscissa(A)
+    groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), ("y_hat_e", -blk["B_v"]))
+              if B.size and np.any(B)]
+    if low.nonlinearity is None:
+        if alpha <= tol.eig_real:
+            return _result("iss_lmi", status="fail", margin=float(alpha),
+                           detail=f"LTI: the closed-loop matrix is not Hurwitz (max Re eig = {-alpha:.4g})")
+        # LTI: Hurwitz is the condition; the gains are the exact peak-to-peak (L1) gains
+        # |x_p| <= ||P_g||_2 sup|v_g| from each input group.
+        try:
+            gains = {name: float(np.linalg.norm(peak_bound(A, B, blk["C_xp"], tol=tol), 2)) for name, B in groups}
+        except NumericalError as exc:  # Hurwitz is the condition; only the gains are lost
+            return _result("iss_lmi", status="pass", margin=float(alpha),
+                detail=(f"LTI: closed loop Hurwitz, max Re eig = {-alpha:.4g}; the peak-to-peak ISS gains could "
+                        f"not be computed soundly ({exc})"),
+                data=dict(hurwitz_margin=alpha, gains=None, eigenvalues=np.linalg.eigvals(A)))
+        return _result("iss_lmi", status="pass", margin=float(alpha),
+            detail=(f"LTI: closed loop Hurwitz, max Re eig = {-alpha:.4g}; peak-to-peak ISS gains on |x_p|: "
+                    + ", ".join(f"gamma_{k} = {v:.4g}" for k, v in gains.items())),
+            data=dict(hurwitz_margin=alpha, gains=gains,
+                      eigenvalues=np.linalg.eigvals(A)))
+    if alpha <= tol.eig_real:
+        return _result("iss_lmi", status="fail", margin=float(alpha),
+                           detail=f"the linear part of the closed loop is not Hurwitz (max Re eig = {-alpha:.4g}); "
+                                  "no quadratic ISS Lyapunov function exists")
+    problem = LMIProblem(A, channels(low), [B for _, B in groups], blk["C_xp"], tol=tol)
+    search = search_decay_rate(problem, 2 * alpha)
+    if not search.verified:
+        return _result("iss_lmi", status="fail", margin=None,
+                           detail=("no verified ISS Lyapunov certificate over lambda in (0, "
+                                   f"{2 * alpha:.4g}): {search.failure_message()}. Try a less aggressive design, "
+                                   "smaller Lipschitz constants or a nonlinearity copy in the controller"),
+                           data=dict(tried=len(search.tried)))
+    best = search.best
+    assert best is not None and best.mu is not None and best.tau is not None  # a verified solution has them
+    mu, tau = best.mu, best.tau
+    gains = {name: float(np.sqrt(best.output_gain * mu[k] / best.lam)) for k, (name, _) in enumerate(groups)}
+    kind = f"{len(problem.Gs)} sector/incremental term(s)"
+    detail = (f"{kind}; max Re eig of the linear part = {-alpha:.4g}; verified at lambda = {best.lam:.4g} "
+              f"({best.message}); linear ISS gains on |x_p|: "
+              + ", ".join(f"gamma_{k} = {v:.4g}" for k, v in gains.items())
+              + f"; tau = {np.array2string(tau, precision=4)}; solves tried: {len(search.tried)}")
+    return _result("iss_lmi", status="pass", margin=float(best.lam), detail=detail,
+                       data=dict(decay_rate=best.lam, gains=gains, tau=tau, max_eig=best.max_eig,
+                                 slack=best.slack, hurwitz_margin=alpha, solves=len(search.tried)))
+
+
+def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResult:
+    """Check 8 (seed Prop. 3 / Lemma 2): 2 theta_x gamma_w < 1."""
+    n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
+    reasons = []
+    if np.any(low.y0 != 0):
+        reasons.append("y has an offset y_0 != 0")
+    if n_f != low.C_p.shape[0]:
+        reasons.append(f"n_f = {n_f} != n_y = {low.C_p.shape[0]}")
+    elif not np.allclose(low.C_f, np.eye(n_f), rtol=0, atol=1e-14):
+        reasons.append("C_f != I")
+    elif not np.allclose(low.B_f, -low.A_f, rtol=1e-12, atol=1e-14):
+        reasons.append("B_f != -A_f")
+    if np.any(low.D_c != 0):
+        reasons.append("the controller has a direct term D_c")
+    if spectral_abscissa(low.A_f) >= -tol.eig_real:
+        reasons.append("A_f is not Hurwitz (decoder_hurwitz fails)")
+    if reasons:
+        return _result("small_gain", status="skip", margin=None,
+                           detail="does not apply (" + "; ".join(reasons) + "); ISS rests on iss_lmi")
+    # Plant + controller fed y_hat = C_p x_p + v (filter removed).
+    keep = np.r_[0:n_p, n_p + n_f:n_p + n_f + low.A_c.shape[0]]
+    A = np.block([[low.A_p, low.B_p @ low.C_c], [low.B_c @ low.C_p, low.A_c]])
+    B_v = np.vstack([low.B_p @ low.D_c, low.B_c])
+    chans = [(g[keep], h[keep], L) for g, h, L in channels(low)]
+    alpha = -spectral_abscissa(A)
+    gamma = np.inf
+    if alpha > tol.eig_real and not chans:
+        # LTI: the exact peak-to-peak gain from v to |(x_p, x_c)| is an ISS gain.
+        try:
+            gamma = float(np.linalg.norm(peak_bound(A, B_v, np.eye(A.shape[0]), tol=tol), 2))
+        except NumericalError:
+            gamma = np.inf  # the test is then inconclusive, never a pass
+    elif alpha > tol.eig_real:
+        search = search_decay_rate(LMIProblem(A, chans, [B_v], np.eye(A.shape[0]), tol=tol), 2 * alpha)
+        if search.verified and search.best is not None:
+            gamma = float(np.sqrt(search.best.bound_sq(np.ones(1))))
+    nl = low.nonlinearity
+    lip = 0.0 if nl is None else float(np.linalg.norm(low.C_p @ nl.G, 2)
+                                       * np.linalg.norm(nl.lipschitz[:, None] * nl.H, 2))
+    drive = float(np.linalg.norm(low.C_p @ np.hstack([low.A_p, low.B_p @ low.C_c]), 2)) + lip
+    theta = l1_spectral(low.A_f, np.eye(n_f), np.eye(n_f)) * drive
+    product = 2 * theta * gamma
+    data = dict(gamma_w=gamma, theta_x=theta, product=product)
+    if product < 1:
+        return _result("small_gain", status="pass", margin=float(1 - product), data=data,
+                           detail=f"gamma_w = {gamma:.4g} (measurement -> (x_p, x_c), filter removed), "
+                                  f"theta_x = {theta:.4g}: 2 theta_x gamma_w = {product:.4g} < 1")
+    status: Status = "warn" if iss_ok else "fail"
+    tail = "ISS is established by iss_lmi instead" if iss_ok else "and iss_lmi failed too"
+    gtxt = (f"{gamma:.4g}" if np.isfinite(gamma) else
+            "inf (plant + controller without the filter is not Hurwitz)" if alpha <= tol.eig_real else
+            "inf (no verified ISS certificate for plant + controller without the filter)")
+    return _result("small_gain", status=status,
+                       margin=float(1 - product) if np.isfinite(product) else None, data=data,
+                       detail=f"inconclusive: gamma_w = {gtxt} (measurement -> (x_p, x_c), filter removed), "
+                              f"theta_x = {theta:.4g}, 2 theta_x gamma_w = "
+                              f"{product:.4g} >= 1; {tail}")
+
+
+def check_region_invariance(ctx: CheckContext) -> CheckResult:
+    """A Lipschitz constant proven on a region only: every bound must come with a proof
+    that the trajectories it covers stay in the region (see _region_invariance)."""
+    bounds = ctx.bounds or ()
+    if not ctx.local_regions:
+        return _result("region_invariance", status="skip", margin=None,
+                           detail="no Lipschitz constant is local to a region (it holds on the whole line, or "
+                                  "there is no nonlinearity)")
+    if not ctx.can_bound:
+        return _result("region_invariance", status="skip", margin=None,
+                           detail="not computed: the loop is not certified (an assumption fails), so no bound "
+                                  "relies on the region")
+    parts, ok, room = [], True, np.inf
+    for b in bounds:
+        inv = b.details.get("region_invariance") or dict(proven=False, detail=b.details.get("reason", "not proven"))
+        name = b.label
+        ok = ok and bool(inv["proven"])
+        if inv.get("level"):
+            room = min(room, 1 - max(inv["ultimate_level"], inv["initial_level_max"]) / inv["level"])
+        parts.append(f"{name}: {inv['detail']}")
+    return _result("region_invariance", status="pass" if ok else "fail",
+                       margin=float(room) if np.isfinite(room) else None,
+                       detail="; ".join(parts),
+                       data=dict(cases=[{k: v for k, v in (b.details.get("region_invariance") or {}).items()
+                                         if k != "P"} for b in bounds]))
+
+
+def check_zeno(ctx: CheckContext) -> CheckResult:
+    """Check 9: Zeno-freeness and dwell time."""
+    bounds = ctx.bounds or ()
+    if ctx.status("amplitude_threshold") == "fail" or ctx.status("decoder_hurwitz") == "fail":
+        return _result("zeno_dwell_time", status="fail",
+                       detail="alpha = Delta (or A_f Hurwitz) fails: Zeno-freeness is not implied")
+    rows = [b for b in bounds if not b.continuous and b.min_interspike_time is not None]
+    if not rows:
+        return _result("zeno_dwell_time", status="warn",
+                       detail="alpha = Delta holds, but no bound on y: dwell time not computed")
+    parts, worst = [], np.inf
+    for b in rows:
+        isi = np.array(b.min_interspike_time, dtype=float)
+        if np.any(np.isnan(isi)) or np.any(isi <= 0):
+            return _result("zeno_dwell_time", status="fail", margin=None,
+                               detail=f"{b.label}: no positive minimum inter-spike time (the bound "
+                                      "on y is not finite): Zeno behaviour is not excluded")
+        m = float(np.min(isi))
+        worst = min(worst, m)
+        t0 = b.dwell_time_from_t0
+        t0_txt = f", from t = 0: {float(np.min(t0)):.3g} s" if t0 else ""
+        parts.append(f"{b.label}: min inter-spike time once the transient has decayed {m:.4g} s "
+                     f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
+    return _result("zeno_dwell_time", status="pass", margin=worst,
+                   detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts))
+
+
+def check_bounds(ctx: CheckContext) -> CheckResult:
+    """Every requested case has finite sound bounds: ultimate bound, envelope and, for a
+    threshold, a dwell time.  Its failure leaves the loop certified stable without a
+    quantitative bound (verdict ``stable_no_bounds``) when the assumptions hold."""
+    bounds = ctx.bounds or ()
+    failed = [c for c in ctx.failed if not definition(c).quantitative]
+    if failed:
+        return _result("bounds", status="skip", margin=None,
+                           detail="not computed: the loop is not certified (failed: " + ", ".join(failed) + ")")
+    problems, worst = [], np.inf
+    for b in bounds:
+        name = "continuous baseline" if b.continuous else b.label
+        missing = []
+        if b.ultimate_bound_xp is None:
+            missing.append("no ultimate bound")
+        elif not math.isfinite(b.ultimate_bound_xp):
+            missing.append(f"the ultimate bound is not finite ({b.ultimate_bound_xp})")
+        if b.envelope is None:
+            missing.append("no envelope")
+        elif b.envelope.sigma <= 0:
+            missing.append(f"the envelope does not decay: sigma = {b.envelope.sigma}")
+        if not b.continuous:
+            isi = np.asarray(b.min_interspike_time if b.min_interspike_time is not None else [], dtype=float)
+            if isi.size == 0:
+                missing.append("no dwell time")
+            elif not np.all(isi > 0) or np.any(np.isnan(isi)):
+                missing.append("no positive dwell time (a bound on y is not finite)")
+            else:
+                worst = min(worst, float(np.min(isi)))
+        if missing:
+            reason = b.details.get("reason")
+            problems.append(f"{name}: " + ", ".join(missing) + (f" ({reason})" if reason else ""))
+    if problems:
+        return _result("bounds", status="fail", margin=None,
+            detail=("stable, but without a quantitative bound: " + "; ".join(problems)
+                    + ". What to try: smaller thresholds or noise (overflowing bounds), a Lipschitz region "
+                      "that covers the motion, a less aggressive design (better conditioned LMI), rescaling the "
+                      "states of the spec to comparable magnitudes"),
+            data=dict(problems=problems))
+    return _result("bounds", status="pass", margin=None,
+                       detail=f"finite ultimate bound, envelope and dwell time for every case ({len(bounds)})")

@@ -1,0 +1,235 @@
+"""Every check of a certificate, declared once.
+
+A :class:`CheckDef` names a check (``id``, ``title``), states its condition with its
+THEORY reference, says what a failure means in plain words (the report shows it) and
+gives the function that decides it.  :data:`CHECKS` is the list ``certify`` works
+through, in order; :data:`CHECK_IDS`, the README's table of checks, the report's plain
+reasons and the JUnit/pytest test ids all come from it.
+
+Adding a check: one :class:`CheckDef` here (its function takes a
+:class:`~spikecert.certify.context.CheckContext` and returns ``definition.result(...)``),
+a test, and a failing example in ``examples/failing/``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+from . import checks as structural
+from . import conditions
+from .result import CheckResult, Status
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .context import CheckContext
+
+__all__ = ["CheckDef", "CHECKS", "CHECK_IDS", "QUANTITATIVE_CHECKS", "definition", "markdown_table"]
+
+
+@dataclass(frozen=True)
+class CheckDef:
+    """One check.
+
+    Attributes
+    ----------
+    id
+        Stable identifier (JSON, JUnit test names, baselines, ``-k`` selection).
+    title
+        Short human-readable name.
+    theory
+        The section of THEORY.md that states the condition, e.g. ``THEORY 3.1``.
+    condition
+        The condition implemented, precisely.
+    summary
+        One line for the README's table of checks.
+    plain
+        What a failure means, in plain words, for a reader who is not a control theorist.
+    run
+        Decides the check: CheckContext -> CheckResult.
+    after_bounds
+        Run after the per-case bounds (it judges them); the others run before.
+    quantitative
+        A failure leaves the loop certified (stable) but without quantitative bounds
+        (verdict ``stable_no_bounds``); any other failing check means not certified.
+    """
+
+    id: str
+    title: str
+    theory: str
+    condition: str
+    summary: str
+    plain: str
+    run: Callable[[CheckContext], CheckResult]
+    after_bounds: bool = False
+    quantitative: bool = False
+
+    @property
+    def stated_condition(self) -> str:
+        """The condition with its THEORY reference, as the certificate prints it."""
+        return f"{self.theory}: {self.condition}"
+
+    def result(self, status: Status, detail: str, margin: float | None = None,
+               data: dict[str, Any] | None = None) -> CheckResult:
+        """This check's result: id, title and condition from the declaration."""
+        return CheckResult(id=self.id, title=self.title, status=status,
+                           margin=None if margin is None else float(margin), detail=detail,
+                           condition=self.stated_condition, data=dict(data or {}))
+
+    def __call__(self, ctx: CheckContext) -> CheckResult:
+        res = self.run(ctx)
+        if res.id != self.id:  # a function wired to the wrong declaration is a bug, not a result
+            raise RuntimeError(f"check {self.id!r} returned a result for {res.id!r}")
+        # The declaration names and states the check, whatever the function wrote.
+        return replace(res, title=self.title, condition=self.stated_condition)
+
+
+def _structural(fn: Callable[..., CheckResult]) -> Callable[[CheckContext], CheckResult]:
+    return lambda ctx: fn(ctx.low, ctx.tol)
+
+
+CHECKS: tuple[CheckDef, ...] = (
+    CheckDef(
+        "equilibrium", "Target is an equilibrium", "THEORY 3.0",
+        "with x_p = 0, filter and controller at their steady states and u = u_0, every derivative is zero "
+        "(residuals at rounding level of their computation)",
+        "x_p = 0 with filter and controller at rest is an equilibrium (residuals at rounding level)",
+        "The target is not a resting point of the closed loop: with the plant at the target and the filter and "
+        "controller at their steady states, something still moves. Check the set-point constants (x*, u*) and "
+        "the output offset y0.",
+        _structural(structural.check_equilibrium)),
+    CheckDef(
+        "decoder_hurwitz", "Decoder A_f is Hurwitz", "THEORY 3.1", "every eigenvalue of A_f has Re < 0",
+        "A_f Hurwitz (margin -max Re eig)",
+        "The spike decoder filter is not stable (A_f has an eigenvalue with non-negative real part), so the error "
+        "introduced by spiking is not forgotten and can grow without bound.",
+        _structural(structural.check_decoder_hurwitz)),
+    CheckDef(
+        "amplitude_threshold", "Spike amplitude equals threshold", "THEORY 3.2",
+        "alpha = Delta per neuron, or alpha/Delta equal for both neurons of a channel",
+        "alpha = Delta, or equal ratio per channel (gain kappa absorbed into B_f), for every threshold",
+        "The spike amplitudes do not match the thresholds (alpha = Delta, or one common ratio per channel). With "
+        "mismatched ratios the encoder is not a gain and the bounds do not apply.",
+        conditions.check_amplitude_threshold),
+    CheckDef(
+        "decoder_input_rank", "B_f has full column rank", "THEORY 3.3", "B_f full column rank",
+        "B_f full column rank (smallest singular value)",
+        "The decoder input matrix B_f loses rank: some measured channel never reaches the filter state, so the "
+        "controller cannot see it.",
+        _structural(structural.check_decoder_input_rank)),
+    CheckDef(
+        "decoder_zeros", "Decoder has no zeros in the closed RHP", "THEORY 3.4",
+        "[[A_f - lambda I, B_f], [C_f, 0]] has full column rank for all Re(lambda) >= 0 (no invariant zeros in "
+        "the closed right half-plane)",
+        "no invariant zero of (A_f, B_f, C_f) with Re >= 0 (zeros listed)",
+        "The decoder filter has a zero in the closed right half plane, so some signals are blocked or "
+        "inverted-unstably on their way to the controller.",
+        _structural(structural.check_decoder_zeros)),
+    CheckDef(
+        "plant_stabilizable", "(A_p, B_p) stabilizable", "THEORY 3.5",
+        "rank [A_p - lambda I, B_p] = n_p for every eigenvalue with Re >= 0",
+        "PBH at every eigenvalue of A_p with Re >= 0, singular-value rank test",
+        "The plant has an unstable or marginal mode the input cannot influence: no controller can stabilise it.",
+        conditions.check_plant_stabilizable),
+    CheckDef(
+        "plant_detectable", "(A_p, C_p) detectable", "THEORY 3.5",
+        "rank [A_p - lambda I; C_p] = n_p for every eigenvalue with Re >= 0",
+        "PBH (dual) at every eigenvalue of A_p with Re >= 0, singular-value rank test",
+        "The plant has an unstable or marginal mode the outputs do not show: no controller can observe it.",
+        conditions.check_plant_detectable),
+    CheckDef(
+        "augmented_stabilizable", "(A_cont, B_cont) stabilizable", "THEORY 3.6",
+        "the augmented pair (A_cont, B_cont) is stabilizable (PBH)",
+        "PBH for the plant with the decoder filter (A_cont, B_cont)",
+        "The plant together with the decoder filter has a mode the input cannot reach.",
+        conditions.check_augmented_stabilizable),
+    CheckDef(
+        "augmented_detectable", "(A_cont, C_cont) detectable", "THEORY 3.6",
+        "the augmented pair (A_cont, C_cont) is detectable (PBH)",
+        "PBH (dual) for the plant with the decoder filter (A_cont, C_cont)",
+        "The plant together with the decoder filter has a mode the decoded signal does not show.",
+        conditions.check_augmented_detectable),
+    CheckDef(
+        "nonlinearity_lipschitz", "Declared nonlinearity bound holds", "THEORY 4",
+        "the declared Lipschitz constant L_j of phi_j holds (sup |phi_j'| <= L_j proven by interval arithmetic "
+        "on the symbolic derivative; samples can only refute)",
+        "the declared Lipschitz constant of phi, proven by interval arithmetic on the symbolic derivative; a "
+        "refuting sample is a counterexample",
+        "The declared bound (Lipschitz constant) of the plant nonlinearity is not proven: the certificate would "
+        "rest on an unverified assumption.",
+        conditions.check_lipschitz),
+    CheckDef(
+        "signal_bounds", "Noise and disturbance bounds", "THEORY 4",
+        "sup-norm bounds of known signals are proven by interval arithmetic; declared bounds are used only where "
+        "proven",
+        "sup-norm bounds of noise/disturbance, proven by interval arithmetic (sinusoid sums recognised); fails "
+        "when a signal has no finite proven bound",
+        "A bound on the noise or disturbance could not be established.",
+        conditions.check_signals),
+    CheckDef(
+        "iss_lmi", "Sigma_cont is ISS", "THEORY 3.7 / 4",
+        "Sigma_cont = (x_p, x_fn, x_c) is ISS w.r.t. (d, w, y_hat_e): V = x'Px with V' <= -lambda V + sum mu_g "
+        "|v_g|^2 (S-procedure LMI, cvxpy + Clarabel, re-verified); LTI case: the closed-loop matrix is Hurwitz, "
+        "gains computed",
+        "Sigma_cont ISS: S-procedure LMI (cvxpy + Clarabel), decay-rate search, re-verified eigenvalues; LTI: "
+        "Hurwitz + exact peak-to-peak gains",
+        "No proof was found that the continuous part of the loop is input-to-state stable: the Lyapunov "
+        "inequality (LMI) has no verified solution, so no bound on x_p holds.",
+        conditions.check_iss),
+    CheckDef(
+        "small_gain", "Small-gain test", "THEORY 3.8",
+        "for y = C_p x_p + w, n_f = n_y, C_f = I, B_f = -A_f: plant+controller ISS w.r.t. the measurement with "
+        "gain gamma_w, filter mismatch y~ = C_p x_p - y_hat_n with gain theta_x from (x_p, x_c); small-gain "
+        "2 theta_x gamma_w < 1",
+        "seed Prop. 3 / Lemma 2 test 2 theta_x gamma_w < 1 where it applies (skip with the reason otherwise)",
+        "The small-gain test fails: the loop gain through the filter mismatch is at least 1.",
+        conditions.check_small_gain),
+    CheckDef(
+        "region_invariance", "Trajectories stay where the nonlinearity bound holds", "THEORY 4",
+        "a Lipschitz constant proven on a region only is used only for trajectories proven to stay in it: a "
+        "sublevel set of the ISS Lyapunov function inside the region contains the ultimate set and the initial "
+        "conditions",
+        "a Lipschitz constant proven on a region only: a sublevel set of the ISS Lyapunov function inside the "
+        "region holds the ultimate set and every initial condition of the spec (the certified initial set is "
+        "stated), or the check fails",
+        "The nonlinearity's bound is proven only on a region, and it could not be shown that the trajectories "
+        "stay in it (from the spec's initial conditions, or in steady state): outside the region the bound, and "
+        "every number built on it, may be false.",
+        conditions.check_region_invariance, after_bounds=True),
+    CheckDef(
+        "zeno_dwell_time", "Zeno-free with a dwell time", "THEORY 3.9",
+        "with alpha = Delta no Zeno behaviour; the inter-spike time of neuron (i,l) is at least Delta_il / "
+        "sup|y_i| (sup from the predicted ultimate bound)",
+        "alpha = Delta rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails when the bound on "
+        "y is not finite)",
+        "No lower bound on the time between spikes could be established (Zeno behaviour, infinitely many spikes "
+        "in finite time, is not excluded).",
+        conditions.check_zeno, after_bounds=True),
+    CheckDef(
+        "bounds", "Quantitative bounds", "THEORY 4",
+        "for every threshold and the continuous baseline, a finite predicted ultimate bound on |x_p|, a finite "
+        "envelope c exp(-sigma t)|X0| + b valid for all t and, per neuron, a positive minimum inter-spike time",
+        "every case (threshold, continuous baseline) has a finite ultimate bound, envelope and dwell time; when "
+        "only this fails the verdict is **STABLE, NO QUANTITATIVE BOUND** (`certified` true, `bounds_certified` "
+        "false, exit 1), with the reason and what to try",
+        "The loop is stable, but no quantitative bound could be certified for some case (no envelope, or a bound "
+        "that is not finite): there is nothing to size thresholds with or to check a simulation against.",
+        conditions.check_bounds, after_bounds=True, quantitative=True),
+)
+
+CHECK_IDS: tuple[str, ...] = tuple(c.id for c in CHECKS)
+QUANTITATIVE_CHECKS: frozenset[str] = frozenset(c.id for c in CHECKS if c.quantitative)
+_BY_ID = {c.id: c for c in CHECKS}
+
+
+def markdown_table() -> str:
+    """The README's table of checks (``id``, reference, what is checked), one row per
+    declaration; ``tests/certify/test_registry.py`` holds the README to it."""
+    rows = ["| id | THEORY | condition |", "|---|---|---|"]
+    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS]
+    return "\n".join(rows) + "\n"
+
+
+def definition(check_id: str) -> CheckDef:
+    """The declaration of a check by id (KeyError for an unknown id)."""
+    return _BY_ID[check_id]

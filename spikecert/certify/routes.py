@@ -1,0 +1,575 @@
+"""The bounds of one case, behind one seam (THEORY sections 2 and 4).
+
+:func:`analyse` computes, once per study, everything that does not depend on the
+thresholds (an immutable :class:`Analysis`).  Each *route* is a function
+``(Analysis, loop) -> RouteBound``:
+
+- :func:`ebox_route`: the peak-to-peak (integrated-error, E-box) route, exact for LTI
+  loops (with the Lyapunov envelope of :func:`lti_envelope`); with a nonlinearity its
+  sector terms are bounded inputs closed by a small-gain fixed point (ultimate bound
+  only);
+- :func:`lmi_route`: the ISS LMI of the prefiltered realization (nonlinear loops), with
+  the exponential envelope and, for a Lipschitz constant proven on a region only, the
+  proof that trajectories stay in it.
+
+:func:`bound_case` runs the routes that apply and takes the best sound one: the smallest
+ultimate bound, the envelope of the route that has one, and the dwell time from both.
+A route that finds the region assumption unproven voids every route of the case.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+
+from ..cases import Case, Envelope
+from ..errors import NumericalError
+from ..linalg import spectral_abscissa
+from ..model import ClosedLoop, LoweredLoop
+from ..tolerances import Tolerances
+from .bounds import box_response, seed_constants, spike_error_bound
+from .conditions import channels
+from .context import CheckContext
+from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds
+from .lmi import LMIProblem, LMISearch, search_decay_rate
+from .result import BoundEntry
+from .signals import ChannelSignal, response_bounds
+
+__all__ = ["Analysis", "PeakKernels", "RouteBound", "analyse", "ebox_route", "lmi_route", "bound_case",
+           "bound_cases", "lti_envelope", "INVARIANCE_REL"]
+
+INVARIANCE_REL = 1e-9  # relative margin by which level sets must lie strictly inside a region
+
+
+@dataclass(frozen=True)
+class PeakKernels:
+    """The threshold-independent part of the E-box route: the closed loop (A, C = rows
+    of x_p), the positive and negative parts of the spike-error kernels, the noise and
+    disturbance responses (limsup, sup) and the peak-to-peak gains from the sector
+    terms (``Pq``, scaled by their Lipschitz constants)."""
+
+    A: np.ndarray
+    C: np.ndarray
+    n_p: int
+    pos: np.ndarray
+    neg: np.ndarray
+    n_lim: np.ndarray
+    n_all: np.ndarray
+    d_lim: np.ndarray
+    d_all: np.ndarray
+    Pq: np.ndarray
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """What the per-case bounds need from the threshold-independent part; built once by
+    :func:`analyse`, never modified.
+
+    Attributes
+    ----------
+    low, noise, dist, tol
+        The lowered loop, its analysed signals, the tolerances.
+    t_ref
+        Where the envelope should be tight (start of the metric window).
+    r0, x0s
+        Largest initial deviation |X0| of the spec's initial conditions, and all of them
+        (rows); None without a [simulation] table.
+    local_regions
+        phi_j whose Lipschitz constant is proven on a region only: j -> (lo, hi).
+    peak
+        The E-box route's kernels.
+    lmi_problem, filtered_noise, v_search
+        Nonlinear loops: the bound LMI of the prefiltered realization, the filtered
+        noise (limsup, sup) at the controller's input, and the decay-rate search when
+        v is its only input group (the minimiser then does not depend on the case).
+    """
+
+    low: LoweredLoop
+    noise: tuple[ChannelSignal, ...]
+    dist: tuple[ChannelSignal, ...]
+    tol: Tolerances
+    t_ref: float
+    r0: float | None
+    x0s: np.ndarray | None
+    local_regions: dict[int, tuple[float, float]]
+    peak: PeakKernels
+    lmi_problem: LMIProblem | None = None
+    filtered_noise: tuple[np.ndarray, np.ndarray] | None = None
+    v_search: LMISearch | None = None
+
+    @property
+    def lti(self) -> bool:
+        return self.low.nonlinearity is None
+
+
+@dataclass(frozen=True)
+class RouteBound:
+    """What one route found for one case.
+
+    ``ultimate`` (limsup |x_p|) and ``envelope`` are None where the route gives none
+    (``failure`` says why); ``voids_case``: the route proved that no route's bound holds
+    (e.g. trajectories may leave the region where the Lipschitz constant is proven).
+    """
+
+    route: str
+    ultimate: float | None
+    per_component: np.ndarray | None
+    envelope: dict | None
+    tight: dict
+    details: dict = field(default_factory=dict)
+    failure: str | None = None
+    voids_case: bool = False
+
+
+def _bound_inputs(low: LoweredLoop) -> list[np.ndarray]:
+    """Input groups of the prefiltered realization: v = C_f x_fw - y_hat_e (filtered
+    noise minus spike error, both at the controller's y_hat input) and d.
+
+    One group for v is as tight as separate groups for its two parts: inputs that
+    enter through the same matrix combine as 1/mu = 1/mu_1 + 1/mu_2, and
+    min mu_1 S_1^2 + mu_2 S_2^2 over that constraint is mu (S_1 + S_2)^2.
+    """
+    blk = low.linear_blocks()
+    out = [blk["B_v"]]
+    if blk["B_d"].size and np.any(blk["B_d"]):
+        out.append(blk["B_d"])
+    return out
+
+
+def _peak_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> PeakKernels:
+    blk = low.linear_blocks()
+    chans = low.nonlinear_channels()
+    A, C = blk["A"], blk["C_xp"]
+    Hq = np.array([c["H"] for c in chans]).reshape(len(chans), A.shape[0])
+    Gq = np.array([c["G"] for c in chans]).reshape(len(chans), A.shape[0]).T
+    Lq = np.array([c["L"] for c in chans])
+    R = np.vstack([C, Hq])
+    pos, neg = l1_parts(A, blk["B_w"], R @ A, tol=tol)
+    n_lim, n_all = response_bounds(A, blk["B_w"], R, list(noise), tol=tol)
+    if blk["B_d"].size and np.any(blk["B_d"]):
+        d_lim, d_all = response_bounds(A, blk["B_d"], R, list(dist), tol=tol)
+    else:
+        d_lim = d_all = np.zeros(R.shape[0])
+    Pq = peak_bound(A, Gq, R, tol=tol) * Lq[None, :] if chans else np.zeros((R.shape[0], 0))
+    return PeakKernels(A=A, C=C, n_p=C.shape[0], pos=pos, neg=neg, n_lim=n_lim, n_all=n_all, d_lim=d_lim,
+                       d_all=d_all, Pq=Pq)
+
+
+def analyse(ctx: CheckContext) -> Analysis:
+    """The threshold-independent part of every case's bounds (raises
+    :class:`NumericalError` when a kernel cannot be bounded soundly)."""
+    low, tol = ctx.low, ctx.tol
+    x0s = ctx.initial_deviations
+    # One norm per vector, exactly as the simulator computes |X0| (a row-wise norm can differ by an ulp).
+    r0 = float(max(np.linalg.norm(x) for x in x0s)) if x0s is not None else None
+    peak = _peak_kernels(low, ctx.noise, ctx.dist, tol)
+    an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
+                  local_regions=ctx.local_regions, peak=peak)
+    if an.lti:
+        return an
+    blk = low.linear_blocks()
+    problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
+    filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
+    v_search = None
+    if len(problem.Bs) == 1:
+        # One input group: the minimiser does not depend on its size; solve once.
+        v_search = search_decay_rate(problem, 2 * -spectral_abscissa(problem.A), weights=np.ones(1))
+    return Analysis(**{**an.__dict__, "lmi_problem": problem, "filtered_noise": filtered, "v_search": v_search})
+
+
+def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
+    """THEORY section 4, LTI case, extended to sector terms.
+
+    With X = (x_p, x_f, x_c) about the target, X' = A X + B_w (w - e) + B_d d + G q,
+    |q_j| <= L_j |z_j|, z = H X.  The spike error e = y - y_s enters where the noise
+    does, so each output's response to it is int K(s) E(t - s) ds with
+    K(s) = C A exp(A s) B_w (integration by parts; C B_w = 0 for x_p and z), bounded
+    against the box E lives in.  For outputs r = (x_p, z):
+        limsup |r_i| <= spike_i + noise_i + dist_i + sum_k P_ik L_k limsup |z_k|,
+    with P the peak-to-peak gains from q.  The z rows give zeta <= M zeta + r_z,
+    M = P_zq diag(L) >= 0; when rho(M) < 1, zeta <= (I - M)^-1 r_z (the limsup is
+    finite: Sigma_cont is ISS by iss_lmi).  LTI loops have no q: the bound is the
+    E-box bound itself, it holds for all t (``all``), and the envelope's decay comes
+    from :func:`lti_envelope`.
+    """
+    pk = an.peak
+    n_p = pk.n_p
+    if loop is None:
+        spike = np.zeros(pk.pos.shape[0])
+    else:
+        lo, hi = loop.encoder.error_box()
+        spike = box_response(pk.pos, pk.neg, lo, hi)
+    r_lim = spike + pk.n_lim + pk.d_lim
+    r_all = spike + pk.n_all + pk.d_all
+    tight = dict(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p],
+                 x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_sup=pk.d_all[:n_p])
+    if pk.Pq.shape[1] == 0:
+        tight["x_p_componentwise_limsup"] = r_lim
+        c, sigma = lti_envelope(pk.A, pk.C, an.t_ref)
+        return RouteBound("ebox", ultimate=float(np.linalg.norm(r_lim)), per_component=r_lim,
+                          envelope=dict(c=c, sigma=sigma, b=float(np.linalg.norm(r_all))), tight=tight,
+                          details=dict(peak_route="exact LTI E-box bound"))
+    M = pk.Pq[n_p:]
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    if rho >= 1:
+        why = f"small-gain closure fails: spectral radius {rho:.4g} >= 1 (LMI bound used)"
+        return RouteBound("ebox", None, None, None, tight, details=dict(peak_route=why), failure=why)
+    zeta = np.linalg.solve(np.eye(M.shape[0]) - M, r_lim[n_p:])
+    if np.any(zeta < 0) or not np.all(np.isfinite(zeta)):  # (I - M)^-1 >= 0 in exact arithmetic: rounding
+        why = ("small-gain closure not computed: its fixed point came out negative or not finite "
+               "(ill-conditioned I - M; LMI bound used)")
+        return RouteBound("ebox", None, None, None, tight, details=dict(peak_route=why), failure=why)
+    x_lim = r_lim[:n_p] + pk.Pq[:n_p] @ zeta
+    tight["x_p_componentwise_limsup"] = x_lim
+    tight["sector_terms_limsup"] = zeta
+    summary = f"E-box route with small-gain closure over {M.shape[0]} sector term(s), spectral radius {rho:.4g}"
+    return RouteBound("ebox", ultimate=float(np.linalg.norm(x_lim)), per_component=x_lim, envelope=None,
+                      tight=tight, details=dict(peak_route=summary))
+
+
+def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
+    """ISS-LMI bounds of the prefiltered realization (v = C_f x_fw - y_hat_e, d):
+    ultimate bound and envelope from the verified solutions of the decay-rate search."""
+    low, tol, problem = an.low, an.tol, an.lmi_problem
+    assert problem is not None and an.filtered_noise is not None  # nonlinear loops only (analyse)
+    n_yhat = low.C_f.shape[0]
+    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder, tol=tol)
+    d_sup = np.array([c.sup for c in an.dist])
+    nf_lim, nf_all = an.filtered_noise
+    S_all = [np.linalg.norm(spike + nf_all)]
+    S_lim = [np.linalg.norm(spike + nf_lim)]
+    if len(problem.Bs) == 2:
+        S_all.append(np.linalg.norm(d_sup))
+        S_lim.append(np.linalg.norm(d_sup))
+    w_all = np.array(S_all) ** 2
+    tight = dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
+                 filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all)
+    search = an.v_search if an.v_search is not None else search_decay_rate(
+        problem, 2 * -spectral_abscissa(problem.A), weights=w_all)
+    if not search.verified:
+        why = search.failure_message()
+        if an.local_regions:
+            detail = ("the Lipschitz bound holds on a region only, and without a verified "
+                      f"bound LMI ({why}) nothing proves that trajectories stay in it")
+            return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=dict(
+                proven=False, detail=detail)), failure=detail, voids_case=True)
+        return RouteBound("lmi", None, None, None, tight,
+                          failure=f"no envelope: the ISS bound LMI has no verified solution ({why})")
+    s = search.best
+    assert s is not None  # a verified search has a best solution
+    invariance = None
+    if an.local_regions:
+        invariance = _region_invariance(an, search, w_all)
+        if not invariance["proven"]:
+            return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=invariance),
+                              failure=invariance["detail"], voids_case=True)
+    ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
+    return RouteBound("lmi", ultimate=ult, per_component=None, envelope=_tightest_envelope(search, w_all, an),
+                      tight=tight,
+                      details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
+                                   lmi=s.message, solves=len(search.tried), region_invariance=invariance,
+                                   lmi_ultimate_bound=ult))
+
+
+_METHOD = {
+    ("ebox", "ebox"): "LTI integrated-error (E-box) bound",
+    ("lmi", "lmi"): "ISS LMI (S-procedure), prefiltered noise",
+    ("ebox", "lmi"): "ultimate bound: peak-to-peak E-box route with small-gain closure; envelope: ISS LMI",
+    ("ebox", None): "ultimate bound: peak-to-peak E-box route with small-gain closure; no envelope",
+    ("lmi", None): "ultimate bound: ISS LMI (S-procedure); no envelope",
+}
+
+
+def _no_bound(case: Case, reason: str, *, seed: dict, tight: dict, details: dict | None = None) -> BoundEntry:
+    return BoundEntry(threshold=case.threshold, ultimate_bound_xp=None, envelope=None, method="none", seed=seed,
+                      tight=tight, details=dict(details or {}, reason=reason))
+
+
+def bound_case(an: Analysis, case: Case) -> BoundEntry:
+    """The bounds of one case: every route that applies, the best sound one taken.
+
+    Two sound routes for nonlinear loops (E-box with small-gain closure, ISS LMI): the
+    smaller ultimate bound is reported, the envelope comes from the LMI; LTI loops use
+    the exact E-box route.  ``details["routes"]`` lists what each route found.
+    """
+    loop = None if case.continuous else case.loop
+    low, tol = an.low, an.tol
+    seed = {} if loop is None else seed_constants(low, loop.encoder, tol=tol)
+    routes = [ebox_route(an, loop)] + ([] if an.lti else [lmi_route(an, loop)])
+    tight: dict = {}
+    for r in reversed(routes):  # the E-box route's constants win where both have one
+        tight.update(r.tight)
+    details: dict = {}
+    for r in routes:
+        details.update(r.details)
+    details["routes"] = [dict(route=r.route, ultimate_bound_xp=r.ultimate, has_envelope=r.envelope is not None,
+                              failure=r.failure) for r in routes]
+    void = next((r for r in routes if r.voids_case), None)
+    if void is not None:
+        return _no_bound(case, void.failure or "the region assumption is not proven", seed=seed, tight=tight,
+                         details=details)
+    with_ult = [r for r in routes if r.ultimate is not None]
+    if not with_ult:
+        reason = "; ".join(f"{r.route}: {r.failure}" for r in routes if r.failure)
+        return _no_bound(case, reason or "no route gives a bound", seed=seed, tight=tight, details=details)
+    best = min(with_ult, key=lambda r: (r.ultimate, r.route != "lmi"))  # the LMI wins ties
+    enveloped = next((r for r in routes if r.envelope is not None), None)
+    entry: dict[str, Any] = dict(ult=best.ultimate, per_component=best.per_component,
+                                 envelope=None if enveloped is None else enveloped.envelope)
+    failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
+    if enveloped is None and failures:
+        details["reason"] = "; ".join(failures)
+    if loop is not None and "y_hat_e_bound" not in tight:
+        spike = spike_error_bound(low, loop.encoder, tol=tol)
+        tight.update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
+    isi, rate, isi_all = _dwell(an, loop, entry)
+    _drop_non_finite(entry, details)
+    env = entry["envelope"]
+    return BoundEntry(threshold=case.threshold, ultimate_bound_xp=entry["ult"],
+                      envelope=None if env is None else Envelope.from_dict(env),
+                      min_interspike_time=isi, max_spike_rate=rate, dwell_time_from_t0=isi_all, seed=seed,
+                      tight=tight, method=_METHOD[(best.route, None if enveloped is None else enveloped.route)],
+                      details=details)
+
+
+def bound_cases(ctx: CheckContext, cases: tuple[Case, ...]) -> tuple[BoundEntry, ...]:
+    """Every case's bounds; a case gets no bound (with the reason) when an assumption
+    failed or a number could not be computed soundly."""
+    if not ctx.can_bound:
+        # Bounds mean something only when every assumption holds (e.g. a target that is
+        # not an equilibrium makes any bound about it meaningless).
+        reason = "not computed: failed check(s) " + ", ".join(ctx.failed)
+        return tuple(_no_bound(c, reason, seed={}, tight={}) for c in cases)
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # non-finite results are caught
+            an = analyse(ctx)
+    except NumericalError as exc:
+        return tuple(_no_bound(c, f"the bound could not be computed soundly: {exc}", seed={}, tight={})
+                     for c in cases)
+    out = []
+    for case in cases:
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                out.append(bound_case(an, case))
+        except NumericalError as exc:  # no sound number: no bound, with the reason and what to try
+            out.append(_no_bound(case, f"the bound could not be computed soundly: {exc}", seed={}, tight={}))
+    return tuple(out)
+
+
+def _drop_non_finite(entry: dict, details: dict) -> None:
+    """A bound that overflowed is no bound: the ultimate bound or envelope becomes None,
+    with the reason (the ``bounds`` check then fails and names it; nothing downstream is
+    handed an infinite envelope)."""
+    why = []
+    ult = entry.get("ult")
+    if ult is not None and not math.isfinite(ult):
+        why.append(f"the ultimate bound is not finite ({ult})")
+        entry["ult"] = None
+    env = entry.get("envelope")
+    if env is not None and not all(math.isfinite(float(env[k])) for k in ("c", "sigma", "b")):
+        why.append("the envelope is not finite (c = {c:.4g}, sigma = {sigma:.4g}, b = {b:.4g})".format(**env))
+        entry["envelope"] = None
+    if why:
+        old = details.get("reason")
+        details["reason"] = "; ".join(why + ([old] if old else [])) + (
+            ": the thresholds or signals are too large for a finite bound in floating point")
+
+
+def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis) -> dict:
+    """Among the verified solutions of the decay-rate search, the envelope
+    c exp(-sigma t)|X0| + b (c = sqrt(||C P^-1 C'|| lambda_max P), sigma = lambda / 2,
+    b = sqrt(bound_sq)) smallest at t = t_ref for the largest initial deviation."""
+    r0 = ana.r0 if ana.r0 is not None else 1.0
+
+    def env(sol) -> dict:
+        return dict(c=float(np.sqrt(sol.output_gain * sol.p_max)), sigma=sol.lam / 2,
+                    b=float(np.sqrt(sol.bound_sq(w_all))))
+
+    def value(e: dict) -> float:
+        return e["c"] * np.exp(-e["sigma"] * ana.t_ref) * r0 + e["b"]
+
+    return min((env(sol) for sol in search.tried if sol.verified), key=value)
+
+
+def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, float]:
+    """|C exp(At) x0| <= c exp(-sigma t)|x0| via shifted Lyapunov equations.
+
+    For sigma = f alpha (f in a few fractions of the decay margin alpha), solve
+    (A + sigma I)'P + P(A + sigma I) = -I, verify it, and take
+    c = sqrt(||C P^-1 C'|| lambda_max(P)); keep the pair with the smallest
+    c exp(-sigma t_ref) (the envelope is tightest where simulations are compared).
+
+    When no shifted equation verifies (strongly non-normal A: cond P ~ 1e16, the
+    residual's rounding exceeds the margin), the pointwise semigroup bounds
+    ||C exp(At)|| <= c exp(-sigma t) of :func:`kernels.semigroup_bounds` are used, and
+    failing those c = ||C|| kappa from :func:`kernels.exp_bound`; each is a rigorous
+    bound for all t >= 0.  Raises :class:`NumericalError` when nothing can be verified.
+    """
+    alpha = -spectral_abscissa(A)
+    n = A.shape[0]
+    best = None
+    for frac in (0.2, 0.35, 0.5, 0.65, 0.8, 0.9):
+        sigma = frac * alpha
+        As = A + sigma * np.eye(n)
+        P = solve_continuous_lyapunov(As.T, -np.eye(n))
+        P = (P + P.T) / 2
+        if (not np.all(np.isfinite(P)) or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0
+                or np.linalg.eigvalsh(P)[0] <= 0):
+            continue
+        gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
+        c = float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10))
+        if best is None or c * np.exp(-sigma * t_ref) < best[0] * np.exp(-best[1] * t_ref):
+            best = (c, float(sigma))
+    if best is None:
+        cands = semigroup_bounds(A, C, alpha=alpha)
+        if cands:
+            best = min(cands, key=lambda cs: cs[0] * np.exp(-cs[1] * t_ref))
+        else:
+            eb = exp_bound(A)  # raises NumericalError when nothing verifies
+            best = (float(np.linalg.norm(C, 2) * eb.kappa * (1 + 1e-12)), eb.sigma)
+    return best
+
+
+def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
+    """Check 9 figures: min inter-spike time Delta_il / sup y_i^{+-} per neuron.
+
+    Returns ``(isi, rate, isi_all_t)``: from the ultimate bound (once the transient
+    has decayed), its reciprocal, and, when the spec has initial conditions, a
+    bound valid from t = 0 using the envelope at t = 0 (c |X0|max + b); None for the
+    baseline.
+    """
+    if loop is None:
+        return None, None, None
+    low, r0 = ana.low, ana.r0
+    w_sup = np.array([c.sup for c in ana.noise])
+    rows = np.linalg.norm(low.C_p, axis=1)
+    th = loop.encoder.thresholds
+
+    def isi_for(reach: np.ndarray) -> np.ndarray:
+        pos = np.maximum(0.0, low.y0 + reach)
+        neg = np.maximum(0.0, -low.y0 + reach)
+        with np.errstate(divide="ignore"):
+            return np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
+
+    reach = rows * entry["ult"] + w_sup
+    if entry.get("per_component") is not None:
+        reach = np.minimum(reach, np.abs(low.C_p) @ entry["per_component"] + w_sup)
+    isi = isi_for(reach)
+    isi_all = None
+    env = entry.get("envelope")
+    if env is not None and r0 is not None:
+        isi_all = isi_for(rows * (env["c"] * r0 + env["b"]) + w_sup).tolist()
+    return isi.tolist(), (1.0 / isi).tolist(), isi_all
+
+
+def _region_functionals(ana: Analysis) -> list[tuple[str, np.ndarray, float, tuple[float, float]]]:
+    """The arguments of phi_j that must stay in phi_j's region: (name, row l, offset o,
+    (lo, hi)) with argument o + l X in the deviation coordinates X of Sigma_cont.
+
+    The sector term needs phi_j Lipschitz on the segment [0, H_j x_p]; with a copy in
+    the controller, the increment needs it between H_j x_p and H_c,j x_c as well.  An
+    interval region holds both segments when it holds their ends and 0."""
+    low, nl = ana.low, ana.low.nonlinearity
+    assert nl is not None  # local regions exist only for a nonlinearity
+    n_p, n_f, n_c = low.A_p.shape[0], low.A_f.shape[0], low.A_c.shape[0]
+    out = []
+    for j, (lo, hi) in sorted(ana.local_regions.items()):
+        row = np.concatenate([nl.H[j], np.zeros(n_f + n_c)])
+        out.append((f"z_{j} = (H x_p)_{j}", row, 0.0, (lo, hi)))
+        if low.H_c is not None:
+            row_c = np.concatenate([np.zeros(n_p + n_f), low.H_c[j]])
+            out.append((f"(H_c x_c)_{j} (controller copy)", row_c, float(low.H_c[j] @ low.x_c_eq), (lo, hi)))
+    return out
+
+
+def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> dict:
+    """Prove that trajectories from the certified initial set never leave the regions.
+
+    For a verified solution (P, lambda, mu) of the bound LMI, along any solution that
+    stays where the sector bounds hold, V = X'PX obeys
+    V(t) <= exp(-lambda t) V(0) + (1 - exp(-lambda t)) b_V <= max(V(0), b_V) with
+    b_V = sum_g mu_g S_g^2 / lambda.  On the ellipsoid {V <= c} an argument o + l X
+    ranges over o +- sqrt(c l P^-1 l').  Let c_max be the largest level whose
+    ellipsoid lies strictly inside every region (a level set inside the region set).
+    If b_V < c_max, a solution starting with V(0) < c_max cannot reach the boundary
+    of the region set (it would have to cross {V = c_max} first, where V can only
+    decrease), so the sector bounds, hence every bound of the certificate, hold for
+    all t.  The certified initial set is {X0 : X0'P X0 < c_max}; the spec's initial
+    conditions are checked against it.  Among the verified solutions of the search,
+    the one with the most room is used; when none has room enough, the same
+    dissipation LMI is solved for room instead (:meth:`LMIProblem.invariance`) at up to
+    six decay rates the search verified.
+    """
+    funcs = _region_functionals(ana)
+    rel = INVARIANCE_REL  # strict containment (covers rounding in the quadratic forms)
+    candidates = [t for t in search.tried if t.verified]
+    best = _best_invariance(candidates, funcs, s_sq, ana.x0s, rel)
+    if best is not None and best[0] >= 1:
+        # The solutions chosen for tight bounds do not show it: solve the same dissipation
+        # LMI for the largest room instead, at the decay rates the search verified.
+        rooms = [min(off - lo, hi - off) * (1 - rel) for _, _, off, (lo, hi) in funcs]
+        if min(rooms) > 0:
+            problem = ana.lmi_problem
+            assert problem is not None  # local regions exist only for a nonlinear loop
+            lams = sorted({float(t.lam) for t in candidates})
+            picks = [lams[int(k)] for k in np.unique(np.linspace(0, len(lams) - 1, min(6, len(lams))).round())]
+            extra = [problem.invariance(lam, s_sq, ana.x0s, [f[1] for f in funcs], rooms) for lam in picks]
+            found = _best_invariance([e for e in extra if e.verified], funcs, s_sq, ana.x0s, rel)
+            if found is not None and found[0] < best[0]:
+                best = found
+    if best is None:
+        return dict(proven=False, detail="no verified bound LMI solution to prove region invariance with")
+    ratio, sol, c_max, b_v, v0, limiting, P = best
+    radius = float(np.sqrt(c_max / np.linalg.eigvalsh(P)[-1])) if c_max > 0 else 0.0
+    regions = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, _, _, (lo, hi) in funcs)
+    info = dict(level=c_max, ultimate_level=b_v, initial_level_max=v0, limiting=limiting,
+                initial_ball_radius=radius, decay_rate=sol.lam, P=P, regions=regions)
+    if c_max <= 0:
+        return dict(info, proven=False,
+                    detail=f"the region of {limiting} does not contain the target value: the sector bound "
+                           "cannot hold near the target")
+    if b_v >= c_max:
+        return dict(info, proven=False,
+                    detail=(f"the ultimate set of the Lyapunov function (V <= {b_v:.4g}) leaves the region "
+                            f"where the Lipschitz bound is proven ({limiting}: largest level inside {c_max:.4g}): "
+                            "the bounds would rely on a constant that does not hold there. Declare a larger region "
+                            "(with its constant) or reduce the thresholds and noise"))
+    if v0 >= c_max and ana.x0s is not None:  # v0 = 0 without initial conditions
+        x0s = ana.x0s
+        k = int(np.argmax(np.einsum("ki,ij,kj->k", x0s, P, x0s)))
+        return dict(info, proven=False,
+                    detail=(f"initial condition #{k} (deviation |X0| = {np.linalg.norm(x0s[k]):.4g}) lies "
+                            f"outside the certified initial set X0'P X0 < {c_max:.4g} (its V(0) = {v0:.4g}): from "
+                            f"there the trajectory may leave the region ({limiting}) where the Lipschitz bound "
+                            "holds. Shrink the initial-condition grid, or declare a larger region"))
+    return dict(info, proven=True,
+                detail=(f"V = X'PX (lambda = {sol.lam:.4g}) keeps every trajectory from the certified initial set "
+                        f"X0'P X0 < {c_max:.4g} (it contains the ball |X0| < {radius:.4g}"
+                        + ("" if ana.x0s is None else f" and all {len(ana.x0s)} initial conditions of the spec, "
+                           f"max V(0) = {v0:.4g}")
+                        + f") inside {regions}; the ultimate set V <= {b_v:.4g} is inside too"))
+
+
+def _best_invariance(solutions, funcs, s_sq: np.ndarray, x0s: np.ndarray | None, rel: float):
+    """Among verified solutions, the one whose largest level set inside the regions
+    has the most room for the ultimate set and the initial states (see
+    _region_invariance); ``(need / c_max, sol, c_max, b_V, max V(0), limiting, P)``."""
+    best = None
+    for sol in solutions:
+        P = (sol.P + sol.P.T) / 2
+        Pinv = np.linalg.inv(P)
+        levels = []
+        for name, row, off, (lo, hi) in funcs:
+            room = min(off - lo, hi - off)
+            levels.append((0.0 if room <= 0 else room ** 2 / float(row @ Pinv @ row) * (1 - rel), name))
+        c_max, limiting = min(levels, key=lambda x: x[0])
+        b_v = float(np.dot(sol.mu, s_sq) / sol.lam) * (1 + rel)
+        v0 = 0.0 if x0s is None else float(np.max(np.einsum("ki,ij,kj->k", x0s, P, x0s))) * (1 + rel)
+        ratio = max(b_v, v0) / c_max if c_max > 0 else np.inf
+        if best is None or ratio < best[0]:
+            best = (ratio, sol, c_max, b_v, v0, limiting, P)
+    return best

@@ -1,0 +1,82 @@
+"""The check registry: one declaration per check, and everything derived from it."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+
+import pytest
+
+import spikecert.certify.core as core
+from spikecert.certify import CHECK_IDS, certify
+from spikecert.certify.registry import CHECKS, QUANTITATIVE_CHECKS, CheckDef, definition, markdown_table
+from spikecert.reports.html import PLAIN_REASONS
+from spikecert.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_ids_are_unique_and_derived_from_the_declarations():
+    assert CHECK_IDS == tuple(c.id for c in CHECKS)
+    assert len(set(CHECK_IDS)) == len(CHECK_IDS)
+    assert QUANTITATIVE_CHECKS == {"bounds"}
+    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS}
+
+
+def test_every_declaration_is_complete_and_cites_a_theory_section():
+    theory = (ROOT / "docs" / "THEORY.md").read_text(encoding="utf-8")
+    for c in CHECKS:
+        assert c.title and c.condition and c.summary and len(c.plain) > 40, c.id
+        assert re.fullmatch(r"THEORY \d(\.\d)?( / \d(\.\d)?)?", c.theory), c.theory
+        for ref in re.findall(r"\d(?:\.\d)?", c.theory.removeprefix("THEORY ")):
+            section, _, item = ref.partition(".")
+            assert f"## {section}." in theory, (c.id, ref)
+            if item:  # the items of section 3 are numbered "0." .. "9."
+                assert re.search(rf"^{item}\. ", theory, re.M), (c.id, ref)
+
+
+def test_the_readme_table_is_the_registry():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert markdown_table() in readme
+
+
+def test_a_certificate_names_and_states_each_check_as_declared(cart_spec):
+    cert = certify(load_spec(cart_spec))
+    assert tuple(c.id for c in cert.checks) == CHECK_IDS
+    for c in cert.checks:
+        d = definition(c.id)
+        assert (c.title, c.condition) == (d.title, f"{d.theory}: {d.condition}")
+
+
+def test_a_function_wired_to_the_wrong_declaration_is_an_error(cart_spec):
+    wrong = dataclasses.replace(definition("decoder_hurwitz"), id="decoder_zeros")
+    with pytest.raises(RuntimeError, match="returned a result for 'decoder_hurwitz'"):
+        certify_with(load_spec(cart_spec), CHECKS + (wrong,))
+
+
+def certify_with(study, checks):
+    mp = pytest.MonkeyPatch()
+    try:
+        mp.setattr(core, "CHECKS", checks)
+        return certify(study)
+    finally:
+        mp.undo()
+
+
+def test_adding_a_check_is_one_declaration(cart_spec):
+    """A new declaration is run, reported in order and decides the verdict, with no other
+    change: here a check that fails when the decoder is faster than 5 rad/s."""
+    def slow_decoder(ctx):
+        fast = float(max(abs(ctx.low.A_f.diagonal())))
+        d = definition_of_new
+        return d.result("fail" if fast > 5 else "pass", f"fastest decoder pole {fast:g} rad/s", margin=5 - fast)
+
+    definition_of_new = CheckDef("decoder_slow", "Decoder slower than 5 rad/s", "THEORY 3.1",
+                                 "every eigenvalue of A_f has |Re| <= 5", "a made-up example check",
+                                 "The decoder is faster than this made-up example allows, so it fails.",
+                                 slow_decoder)
+    cert = certify_with(load_spec(cart_spec), CHECKS + (definition_of_new,))
+    assert cert.checks[-1].id == "decoder_slow" and cert.checks[-1].status == "fail"
+    assert cert.checks[-1].condition == "THEORY 3.1: every eigenvalue of A_f has |Re| <= 5"
+    assert cert.verdict == "not_certified"  # an assumption that fails is not a quantitative check

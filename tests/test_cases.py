@@ -1,0 +1,110 @@
+"""The case types every stage shares: Threshold, Case, Envelope (spikecert/cases.py)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from spikecert.cases import CONTINUOUS, Case, Envelope, MissingBoundError, Threshold, case_key, case_label
+from spikecert.certify import certify
+from spikecert.certify.result import Certificate
+from spikecert.errors import SpecError
+from spikecert.spec import load_spec
+
+
+def test_a_number_broadcasts_and_equals_its_per_neuron_form():
+    a = Threshold.of(0.01, 2)
+    b = Threshold.of([[0.01, 0.01], [0.01, 0.01]])
+    assert a == b and hash(a) == hash(b) and a.key == ((0.01, 0.01), (0.01, 0.01))
+    assert a.uniform == 0.01 and a.text() == "0.01" and a.to_json() == 0.01
+    assert a.array.shape == (2, 2) and not a.array.flags.writeable
+
+
+def test_thresholds_one_ulp_apart_are_different_cases_with_different_labels():
+    a = Threshold.of(0.01, 1)
+    b = Threshold.of(np.nextafter(0.01, 1.0), 1)
+    assert a != b and a.key != b.key
+    assert case_label(a) != case_label(b)  # exact digits: a label never merges two cases
+    assert b.text() == repr(float(np.nextafter(0.01, 1.0)))
+
+
+def test_per_neuron_text_and_json_round_trip():
+    th = Threshold.of([[0.001, 0.002], [1.0, 1e-05]])
+    assert th.uniform is None
+    assert th.text() == "[[0.001, 0.002], [1, 1e-05]]"
+    assert case_label(th) == "Delta = [[0.001, 0.002], [1, 1e-05]]"
+    assert Threshold.of(json.loads(json.dumps(th.to_json()))) == th
+
+
+@pytest.mark.parametrize("bad, n_y, match", [
+    (0.0, 1, "not a positive number"), (-1.0, 2, "not a positive number"), (float("nan"), 1, "not a positive"),
+    (float("inf"), 1, "not a positive"), ([[0.1, 0.1]], 2, "shape"), ([0.1, 0.2, 0.3], None, "shape"),
+    ("abc", 1, "not a number"), (0.1, None, "number of channels is not known"),
+])
+def test_bad_thresholds_are_spec_errors(bad, n_y, match):
+    with pytest.raises(SpecError, match=match):
+        Threshold.of(bad, n_y)
+
+
+def test_case_keys_and_labels():
+    assert case_key(None) == CONTINUOUS and case_label(None) == "continuous"
+    th = Threshold.of(0.1, 1)
+    case = Case(th, loop=None)  # type: ignore[arg-type]  # the loop does not enter keys or labels
+    assert case.key == th.key == case_key(th) == case_key(case)
+    assert case.label == "Delta = 0.1" and case.text() == "0.1" and not case.continuous
+    assert Case(None, loop=None).continuous  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("c, sigma, b", [(float("inf"), 1.0, 0.0), (1.0, float("nan"), 0.0), (-1.0, 1.0, 0.0),
+                                         (1.0, 1.0, -0.5), ("1", 1.0, 0.0)])
+def test_an_envelope_is_finite_with_nonnegative_c_and_b(c, sigma, b):
+    with pytest.raises(ValueError):
+        Envelope(c, sigma, b)
+
+
+def test_envelope_value_and_round_trip():
+    env = Envelope(2.0, 0.5, 0.1)
+    assert env.at(0.0, 3.0) == pytest.approx(6.1)
+    assert env.at(2.0, 1.0) == pytest.approx(2.0 * np.exp(-1.0) + 0.1)
+    assert Envelope.from_dict(env.to_dict()) == env and env.as_tuple() == (2.0, 0.5, 0.1)
+
+
+def test_study_cases_are_built_once_baseline_first(cart_spec):
+    study = load_spec(cart_spec)
+    assert study.cases[0].continuous and [c.threshold for c in study.cases[1:]] == list(study.thresholds)
+    assert [c.label for c in study.cases] == ["continuous", "Delta = 0.0001", "Delta = 0.001", "Delta = 0.01"]
+    assert all(c.loop is loop for c, loop in zip(study.cases[1:], study.loops))
+    other = study.with_thresholds([0.5])
+    assert [c.label for c in other.cases] == ["continuous", "Delta = 0.5"]
+    assert study.with_thresholds(None) is study
+
+
+def test_a_threshold_listed_twice_is_refused(tmp_path, cart_spec):
+    text = cart_spec.read_text().replace("thresholds = [1e-4, 1e-3, 1e-2]", "thresholds = [1e-3, 0.001]")
+    assert text != cart_spec.read_text()
+    path = tmp_path / "twice.toml"
+    path.write_text(text)
+    with pytest.raises(SpecError, match=r"analysis\.thresholds.*Delta = 0\.001 twice"):
+        load_spec(path)
+
+
+def test_certificate_bounds_are_keyed_by_case_and_survive_json(cart_spec):
+    study = load_spec(cart_spec)
+    cert = certify(study)
+    assert [b.key for b in cert.bounds] == [c.key for c in study.cases]
+    for case in study.cases:
+        assert cert.bound(case).label == case.label
+    back = Certificate.from_dict(json.loads(json.dumps(cert.to_dict())))
+    typed = ("key", "ultimate_bound_xp", "envelope", "min_interspike_time", "max_spike_rate", "dwell_time_from_t0",
+             "method")
+    for x, y in zip(back.bounds, cert.bounds, strict=True):
+        assert [getattr(x, f) for f in typed] == [getattr(y, f) for f in typed]
+    assert back.verdict == cert.verdict and [c.status for c in back.checks] == [c.status for c in cert.checks]
+    with pytest.raises(MissingBoundError, match=r"Delta = 0\.5 has no bound in the certificate"):
+        cert.bound(Threshold.of(0.5, 2))
+    with pytest.raises(ValueError, match="not 'spikecert.certificate'"):
+        Certificate.from_dict(dict(cert.to_dict(), format="spikecert.simulation"))
+    with pytest.raises(ValueError, match="version"):
+        Certificate.from_dict(dict(cert.to_dict(), version=1))
