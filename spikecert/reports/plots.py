@@ -17,9 +17,13 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - matplotlib is imported where a figure is drawn
+    from matplotlib.figure import Figure
+    from matplotlib.typing import RcKeyType
 
 __all__ = [
     "SeriesStyle",
@@ -188,8 +192,15 @@ def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINT
         a, b = lo + int(np.nanargmin(seg)), lo + int(np.nanargmax(seg))
         idx.extend(sorted((a, b)))
     idx.append(t.size - 1)
-    idx = np.unique(np.array(idx))
-    return t[idx], y[idx]
+    keep = np.unique(np.array(idx))
+    return t[keep], y[keep]
+
+
+def _record_times(rec: dict) -> np.ndarray:
+    """The times of a record kept by :func:`figure_records` (which requires them)."""
+    t = _series(rec, "times", "t")
+    assert t is not None, "figure_records keeps only records with times"
+    return t
 
 
 def _spike_rows(rec: dict) -> list[tuple[str, int, np.ndarray, int]] | None:
@@ -229,14 +240,14 @@ def pick_raster_delta(sim: dict | None) -> Any:
 # --------------------------------------------------------------------------- SVG output
 
 
-def _figure(width: float, height: float):
+def _figure(width: float, height: float) -> Figure:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), layout="constrained")
     return fig
 
 
-_RC = {
+_RC: dict[RcKeyType, Any] = {
     "svg.fonttype": "none",  # text stays text: small, selectable, printed crisply
     "font.size": 9.5,
     "axes.titlesize": 10,
@@ -253,7 +264,7 @@ _RC = {
 }
 
 
-def _svg(fig, name: str, title: str) -> str:
+def _svg(fig: Figure, name: str, title: str) -> str:
     """Serialise ``fig`` as an inline-ready <svg> whose ids are unique to ``name``."""
     import matplotlib
 
@@ -276,7 +287,7 @@ def _svg(fig, name: str, title: str) -> str:
     return text.strip()
 
 
-def _log_floor(values: list[float]) -> float:
+def _log_floor(values: Sequence[float | None]) -> float:
     pos = [v for v in values if v is not None and v > 0 and math.isfinite(v)]
     return min(pos) if pos else 1e-6
 
@@ -302,11 +313,13 @@ def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
     with matplotlib.rc_context(_RC):
         fig = _figure(9.6, 2.55 * nrows + 0.45)
         axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)).ravel()
-        lows, highs = [], []
+        lows: list[float | None] = []
+        highs: list[float | None] = []
         for ax, (delta, rec) in zip(axes, recs):
             st = styles[delta_key(delta)]
-            t = _series(rec, "times", "t")
+            t = _record_times(rec)
             y = _series(rec, "x_p_norm")
+            assert y is not None, "figure_records keeps only records with x_p_norm"
             m = min(t.size, y.size)
             t, y = decimate_minmax(t[:m], y[:m])
             ypos = np.where(y > 0, y, np.nan)
@@ -316,11 +329,12 @@ def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
             lows.append(np.nanmin(ypos) if np.isfinite(ypos).any() else None)
             highs.append(np.nanmax(ypos) if np.isfinite(ypos).any() else None)
             b = bounds.get(delta_key(delta), {})
-            tested = rec.get("envelope") if isinstance(rec.get("envelope"), dict) else {}
+            recorded = rec.get("envelope")
+            tested = recorded if isinstance(recorded, dict) else {}
             env = tested if tested.get("c") is not None else (b.get("envelope") or {})
             x0 = _num(rec.get("x0_norm", tested.get("x0_norm")))
             c, sigma, bb = _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b"))
-            if None not in (c, sigma, bb, x0):
+            if c is not None and sigma is not None and bb is not None and x0 is not None:
                 tt = np.linspace(float(t[0]), float(t[-1]), 200)
                 e = c * np.exp(-sigma * tt) * x0 + bb
                 ax.plot(tt, e, color="#000000", ls="--", lw=1.2, label="certified envelope", zorder=3)
@@ -334,7 +348,7 @@ def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
         for ax in axes[len(recs):]:
             ax.set_visible(False)
         horizon = _num((sim or {}).get("horizon"))
-        t_end = horizon or max(float(_series(rec, "times", "t")[-1]) for _, rec in recs)
+        t_end = horizon or max(float(_record_times(rec)[-1]) for _, rec in recs)
         axes[0].set_xlim(0, t_end)
         lo, hi = _log_floor(lows), max([h for h in highs if h] or [1.0])
         axes[0].set_ylim(lo / 3, hi * 3)
@@ -367,7 +381,9 @@ def raster_plot(sim: dict | None, delta: Any = "auto") -> str | None:
     if delta == "auto":
         delta = pick_raster_delta(sim)
     rec = next((r for d, r in figure_records(sim) if delta is not None and delta_key(d) == delta_key(delta)), None)
-    rows = _spike_rows(rec) if rec is not None else None
+    if rec is None:
+        return None
+    rows = _spike_rows(rec)
     if rows is None:
         return None
     t = _series(rec, "times", "t")
@@ -482,8 +498,11 @@ def distribution_plot(sim: dict | None, cert: dict | None) -> str | None:
     import matplotlib
 
     runs = [r for r in (sim or {}).get("runs", []) if isinstance(r, dict)]
-    data = [(r.get("delta"), per_ic_norms(r), r) for r in runs]
-    data = [(d, v, r) for d, v, r in data if v is not None and v.size]
+    data: list[tuple[Any, np.ndarray, dict]] = []
+    for r in runs:
+        norms = per_ic_norms(r)
+        if norms is not None and norms.size:
+            data.append((r.get("delta"), norms, r))
     if not data:
         return None
     data.sort(key=lambda x: _delta_sort(x[0]))
