@@ -19,15 +19,18 @@ with psi(x) = psi_0 + G (phi(H x) - phi(0)), phi acting componentwise.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypedDict, Unpack
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._matrix import as_matrix, as_vector, frozen
 from .errors import SpecError
 from .linalg import augmented_pair
 
 if TYPE_CHECKING:  # pragma: no cover
+    import control
+
     from .spec.expr import Expr
 
 __all__ = [
@@ -102,38 +105,54 @@ class Nonlinearity:
         return self.offset + self.G @ (self.phi_values(self.H @ x) - self.phi0())
 
 
-@dataclass(frozen=True)
+class _PlantOptions(TypedDict, total=False):
+    """The keyword arguments of :class:`Plant` besides A, B, C."""
+
+    F: ArrayLike | None
+    y0: ArrayLike | None
+    nonlinearity: Nonlinearity | None
+    state_names: tuple[str, ...] | None
+
+
+@dataclass(frozen=True, init=False)
 class Plant:
-    """x_p' = A x_p + B u + F d + psi(x_p),  y = C x_p + y0 + w."""
+    """x_p' = A x_p + B u + F d + psi(x_p),  y = C x_p + y0 + w.
+
+    The matrices may be given as any array-like; they are stored as read-only float
+    arrays.  ``F`` defaults to no disturbance input (n_p x 0), ``y0`` to zero.
+    """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
-    F: np.ndarray | None = None
-    y0: np.ndarray | None = None
-    nonlinearity: Nonlinearity | None = None
-    state_names: tuple[str, ...] | None = None
+    F: np.ndarray
+    y0: np.ndarray
+    nonlinearity: Nonlinearity | None
+    state_names: tuple[str, ...] | None
 
-    def __post_init__(self) -> None:
-        A = as_matrix(self.A, square=True, name="plant.A")
-        n = A.shape[0]
-        B = as_matrix(self.B, shape=(n, None), name="plant.B")
-        C = as_matrix(self.C, shape=(None, n), name="plant.C")
-        F = np.zeros((n, 0)) if self.F is None else self.F
-        F = as_matrix(F, shape=(n, None), name="plant.F") if np.size(F) else frozen(np.zeros((n, 0)))
-        y0 = np.zeros(C.shape[0]) if self.y0 is None else self.y0
-        y0 = as_vector(y0, size=C.shape[0], name="plant.y0")
-        for key, val in dict(A=A, B=B, C=C, F=F, y0=y0).items():
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, F: ArrayLike | None = None,
+                 y0: ArrayLike | None = None, nonlinearity: Nonlinearity | None = None,
+                 state_names: tuple[str, ...] | None = None) -> None:
+        A_ = as_matrix(A, square=True, name="plant.A")
+        n = A_.shape[0]
+        B_ = as_matrix(B, shape=(n, None), name="plant.B")
+        C_ = as_matrix(C, shape=(None, n), name="plant.C")
+        F_ = np.zeros((n, 0)) if F is None else F
+        F_ = as_matrix(F_, shape=(n, None), name="plant.F") if np.size(F_) else frozen(np.zeros((n, 0)))
+        y0_ = np.zeros(C_.shape[0]) if y0 is None else y0
+        y0_ = as_vector(y0_, size=C_.shape[0], name="plant.y0")
+        for key, val in dict(A=A_, B=B_, C=C_, F=F_, y0=y0_, nonlinearity=nonlinearity,
+                             state_names=state_names).items():
             object.__setattr__(self, key, val)
-        if self.nonlinearity is not None and self.nonlinearity.offset.shape[0] != n:
-            raise SpecError(f"has length {self.nonlinearity.offset.shape[0]}",
+        if nonlinearity is not None and nonlinearity.offset.shape[0] != n:
+            raise SpecError(f"has length {nonlinearity.offset.shape[0]}",
                             path="plant.nonlinearity.offset", expected=f"length n_p = {n}")
-        if self.state_names is not None and len(self.state_names) != n:
-            raise SpecError(f"has {len(self.state_names)} names", path="plant.states",
+        if state_names is not None and len(state_names) != n:
+            raise SpecError(f"has {len(state_names)} names", path="plant.states",
                             expected=f"{n} names")
 
     @classmethod
-    def from_statespace(cls, sys: object, **kwargs: object) -> "Plant":
+    def from_statespace(cls, sys: object, **kwargs: Unpack[_PlantOptions]) -> "Plant":
         """Build an LTI plant from a continuous-time python-control system.
 
         Parameters
@@ -163,13 +182,12 @@ class Plant:
                             expected="a continuous-time system (dt = 0, or None: unspecified); "
                                      "spikecert certifies continuous-time loops: give the "
                                      "continuous-time model the sampled one was derived from")
-        if isinstance(sys, control.TransferFunction):
-            sys = _realize(control, sys)
-        D = np.asarray(sys.D)
+        ss = _realize(sys) if isinstance(sys, control.TransferFunction) else sys
+        D = np.asarray(ss.D)
         if np.any(D != 0):
             raise SpecError("has a nonzero feedthrough D", path="plant",
                             expected="a strictly proper plant (D = 0)")
-        return cls(A=np.asarray(sys.A), B=np.asarray(sys.B), C=np.asarray(sys.C), **kwargs)
+        return cls(A=np.asarray(ss.A), B=np.asarray(ss.B), C=np.asarray(ss.C), **kwargs)
 
     @property
     def n_p(self) -> int:
@@ -191,8 +209,10 @@ class Plant:
         return np.zeros(self.n_p) if self.nonlinearity is None else self.nonlinearity.offset.copy()
 
 
-def _realize(control, tf) -> object:
+def _realize(tf: control.TransferFunction) -> control.StateSpace:
     """A state-space realization of ``tf`` (control.tf2ss), checked against ``tf``."""
+    import control
+
     for i in range(tf.noutputs):
         for j in range(tf.ninputs):
             num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[i][j], dtype=float)), "f")
@@ -219,31 +239,33 @@ def _realize(control, tf) -> object:
     return ss
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Encoder:
     """Two integrate-and-fire neurons per output channel (THEORY section 1).
 
     Arrays are n_y x 2: column 0 is the positive neuron (i,1), column 1 the
     negative neuron (i,2).  ``initial_potential`` is in absolute units, in [0, Delta].
+    The amplitudes default to the thresholds, the initial potentials to zero.
     """
 
     thresholds: np.ndarray
-    amplitudes: np.ndarray | None = None
-    initial_potential: np.ndarray | None = None
+    amplitudes: np.ndarray
+    initial_potential: np.ndarray
 
-    def __post_init__(self) -> None:
-        th = np.atleast_2d(np.array(self.thresholds, dtype=float))
+    def __init__(self, thresholds: ArrayLike, amplitudes: ArrayLike | None = None,
+                 initial_potential: ArrayLike | None = None) -> None:
+        th = np.atleast_2d(np.array(thresholds, dtype=float))
         if th.ndim != 2 or th.shape[1] != 2:
             raise SpecError(f"has shape {th.shape}", path="encoder.thresholds",
                             expected="n_y x 2 (positive, negative neuron per channel)")
         if np.any(~np.isfinite(th)) or np.any(th <= 0):
             raise SpecError("has a threshold <= 0", path="encoder.thresholds",
                             expected="positive thresholds")
-        amp = th if self.amplitudes is None else np.array(self.amplitudes, dtype=float)
+        amp = th if amplitudes is None else np.array(amplitudes, dtype=float)
         if amp.shape != th.shape or np.any(~np.isfinite(amp)) or np.any(amp <= 0):
             raise SpecError("must be positive with the shape of the thresholds",
                             path="encoder.amplitudes", found=amp.tolist())
-        xi0 = np.zeros_like(th) if self.initial_potential is None else np.array(self.initial_potential, dtype=float)
+        xi0 = np.zeros_like(th) if initial_potential is None else np.array(initial_potential, dtype=float)
         if xi0.shape != th.shape:
             raise SpecError(f"has shape {xi0.shape}", path="encoder.initial_potential",
                             expected=f"shape {th.shape}")
@@ -276,47 +298,47 @@ class Encoder:
         return lo, hi
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Decoder:
-    """x_f' = A_f x_f + B_f y_s,  y_hat = C_f x_f."""
+    """x_f' = A_f x_f + B_f y_s,  y_hat = C_f x_f (matrices given as any array-like)."""
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
 
-    def __post_init__(self) -> None:
-        A = as_matrix(self.A, square=True, name="decoder.A")
-        object.__setattr__(self, "A", A)
-        object.__setattr__(self, "B", as_matrix(self.B, shape=(A.shape[0], None), name="decoder.B"))
-        object.__setattr__(self, "C", as_matrix(self.C, shape=(None, A.shape[0]), name="decoder.C"))
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike) -> None:
+        A_ = as_matrix(A, square=True, name="decoder.A")
+        object.__setattr__(self, "A", A_)
+        object.__setattr__(self, "B", as_matrix(B, shape=(A_.shape[0], None), name="decoder.B"))
+        object.__setattr__(self, "C", as_matrix(C, shape=(None, A_.shape[0]), name="decoder.C"))
 
     @property
     def n_f(self) -> int:
         return self.A.shape[0]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class LTIController:
-    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0."""
+    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0 (``u0`` defaults to zero)."""
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
-    u0: np.ndarray | None = None
+    u0: np.ndarray
 
-    def __post_init__(self) -> None:
-        A = as_matrix(self.A, square=True, name="controller.A") if np.size(self.A) else frozen(np.zeros((0, 0)))
-        n = A.shape[0]
-        D = as_matrix(self.D, name="controller.D")
-        B = as_matrix(self.B, shape=(n, D.shape[1]), name="controller.B") if n else frozen(np.zeros((0, D.shape[1])))
-        C = as_matrix(self.C, shape=(D.shape[0], n), name="controller.C") if n else frozen(np.zeros((D.shape[0], 0)))
-        u0 = np.zeros(D.shape[0]) if self.u0 is None else self.u0
-        for key, val in dict(A=A, B=B, C=C, D=D, u0=as_vector(u0, size=D.shape[0], name="controller.u0")).items():
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, u0: ArrayLike | None = None) -> None:
+        A_ = as_matrix(A, square=True, name="controller.A") if np.size(A) else frozen(np.zeros((0, 0)))
+        n = A_.shape[0]
+        D_ = as_matrix(D, name="controller.D")
+        B_ = as_matrix(B, shape=(n, D_.shape[1]), name="controller.B") if n else frozen(np.zeros((0, D_.shape[1])))
+        C_ = as_matrix(C, shape=(D_.shape[0], n), name="controller.C") if n else frozen(np.zeros((D_.shape[0], 0)))
+        u0_ = np.zeros(D_.shape[0]) if u0 is None else u0
+        for key, val in dict(A=A_, B=B_, C=C_, D=D_, u0=as_vector(u0_, size=D_.shape[0], name="controller.u0")).items():
             object.__setattr__(self, key, val)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class ObserverController:
     """The observer-based controller of THEORY section 5/6 on the augmented model.
 
@@ -324,22 +346,26 @@ class ObserverController:
     Psi(x_c) = (psi(x_c[:n_p]) if ``copy_nonlinearity`` else psi(0), B_f y0).
 
     ``K`` is n_u x (n_p + n_f); ``L`` is (n_p + n_f) x n_yhat.  ``design`` records how
-    they were obtained (pole lists, algorithm, achieved poles), for the report.
+    they were obtained (pole lists, algorithm, achieved poles), for the report (default
+    empty).
     """
 
     K: np.ndarray
     L: np.ndarray
-    u0: np.ndarray | None = None
-    copy_nonlinearity: bool = True
-    design: dict = field(default_factory=dict)
+    u0: np.ndarray
+    copy_nonlinearity: bool
+    design: dict
 
-    def __post_init__(self) -> None:
-        K = as_matrix(self.K, name="controller.K")
-        L = as_matrix(self.L, shape=(K.shape[1], None), name="controller.L")
-        u0 = np.zeros(K.shape[0]) if self.u0 is None else self.u0
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "L", L)
-        object.__setattr__(self, "u0", as_vector(u0, size=K.shape[0], name="controller.u0"))
+    def __init__(self, K: ArrayLike, L: ArrayLike, u0: ArrayLike | None = None, copy_nonlinearity: bool = True,
+                 design: dict | None = None) -> None:
+        K_ = as_matrix(K, name="controller.K")
+        L_ = as_matrix(L, shape=(K_.shape[1], None), name="controller.L")
+        u0_ = np.zeros(K_.shape[0]) if u0 is None else u0
+        object.__setattr__(self, "K", K_)
+        object.__setattr__(self, "L", L_)
+        object.__setattr__(self, "u0", as_vector(u0_, size=K_.shape[0], name="controller.u0"))
+        object.__setattr__(self, "copy_nonlinearity", copy_nonlinearity)
+        object.__setattr__(self, "design", {} if design is None else design)
 
 
 @dataclass(frozen=True)
@@ -472,7 +498,8 @@ class LoweredLoop:
         kappa = ratios.mean(axis=1)  # exact when the ratios are equal per channel (checked by certify)
         B_f = f.B * kappa[None, :]
         n_p, n_f = p.n_p, f.n_f
-        G_c = H_c = None
+        G_c: np.ndarray | None = None
+        H_c: np.ndarray | None = None
         if isinstance(c, LTIController):
             A_c, B_c, C_c, D_c, u0 = c.A, c.B, c.C, c.D, c.u0
             c0 = np.zeros(A_c.shape[0])
@@ -496,8 +523,8 @@ class LoweredLoop:
             x_c_eq = np.zeros(0)
         u_eq = C_c @ x_c_eq + D_c @ yhat_eq + u0
         r_c = A_c @ x_c_eq + B_c @ yhat_eq + c0
-        if G_c is not None:
-            nl = p.nonlinearity
+        nl = p.nonlinearity
+        if G_c is not None and H_c is not None and nl is not None:  # the controller's copy of psi
             r_c = r_c + G_c @ (nl.phi_values(H_c @ x_c_eq) - nl.phi0())
         residuals = {
             "plant": p.B @ u_eq + p.psi0(),
@@ -552,7 +579,7 @@ class LoweredLoop:
         for j in range(nl.m):
             g_plant = np.concatenate([nl.G[:, j], np.zeros(n_f + n_c)])
             h_plant = np.concatenate([nl.H[j], np.zeros(n_f + n_c)])
-            if self.G_c is None:
+            if self.G_c is None or self.H_c is None:
                 out.append(dict(G=g_plant, H=h_plant, L=float(nl.lipschitz[j]), kind="sector"))
                 continue
             g_ctrl = np.concatenate([np.zeros(n_p + n_f), self.G_c[:, j]])
