@@ -32,14 +32,18 @@ kernel returns a status code instead of raising, and can be resumed after a
 from __future__ import annotations
 
 import math
-from collections import namedtuple
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
 from numba import njit, types
 from numba.extending import overload
+from numpy.typing import NDArray
 
 from .program import run_packed
+
+if TYPE_CHECKING:  # pragma: no cover - numba's Dispatcher is not subscriptable at run time
+    from numba.core.dispatcher import Dispatcher
 
 __all__ = [
     "OdeModel",
@@ -52,60 +56,121 @@ __all__ = [
     "run_kernel",
 ]
 
+FloatArray: TypeAlias = NDArray[np.float64]
+IntArray: TypeAlias = NDArray[np.int64]
+
 # ---------------------------------------------------------------------------------------
-# Data layout (namedtuples of arrays; the kernel mutates the arrays in place).
+# Data layout (named tuples of arrays; the kernel mutates the arrays in place).
 
-OdeModel = namedtuple(
-    "OdeModel",
-    ["M", "kvec",                          # linear part and constant term of s'
-     "E_nl", "H_nl", "phi0", "phi_prog",   # componentwise nonlinearities phi_j((H_nl s)_j)
-     "E_ext",                              # input matrix of the exogenous signals v(t)
-     "ext_ptr", "ext_a", "ext_w", "ext_ph", "ext_gen",  # v(t): sinusoid table + programs
-     "code_all", "code_off", "consts_all", "const_off"],  # packed expression programs
-)
-"""The smooth right-hand side.  A signal table (``*_ptr`` CSR over channels, then
-amplitude, omega, phase) holds every sum of sinusoids; ``*_gen[i] >= 0`` names the
-packed program of a channel that is not one."""
 
-EncoderModel = namedtuple(
-    "EncoderModel",
-    ["C_y", "y0",                          # encoder input y = C_y s + y0 + w
-     "w_ptr", "w_a", "w_w", "w_ph", "w_gen", "w_leaf",  # noise w(t) per channel
-     "thr", "amp", "J",                    # thresholds, amplitudes (n_y x 2), jump matrix
-     "progs"],                             # Programs for non-sinusoidal noise, or None
-)
-"""The encoder and the spike jump.  ``w_leaf[i]`` is the longest piece the root
-isolation of channel i may leave unsplit (``inf`` when the channel has no noise).
-``progs`` is None when every noise channel is a sum of sinusoids: the kernel is then
-compiled without any interpreter call on the encoder side."""
+class OdeModel(NamedTuple):
+    """The smooth right-hand side.  A signal table (``*_ptr`` CSR over channels, then
+    amplitude, omega, phase) holds every sum of sinusoids; ``*_gen[i] >= 0`` names the
+    packed program of a channel that is not one."""
 
-Programs = namedtuple("Programs", ["code_all", "code_off", "consts_all", "const_off", "vbuf", "stack"])
-"""A packed program bundle with its value slot and stack (see ``program.run_packed``)."""
+    M: FloatArray               # linear part and constant term of s'
+    kvec: FloatArray
+    E_nl: FloatArray            # componentwise nonlinearities phi_j((H_nl s)_j)
+    H_nl: FloatArray
+    phi0: FloatArray
+    phi_prog: IntArray
+    E_ext: FloatArray           # input matrix of the exogenous signals v(t)
+    ext_ptr: IntArray           # v(t): sinusoid table + programs
+    ext_a: FloatArray
+    ext_w: FloatArray
+    ext_ph: FloatArray
+    ext_gen: IntArray
+    code_all: IntArray          # packed expression programs
+    code_off: IntArray
+    consts_all: FloatArray
+    const_off: IntArray
 
-KernelState = namedtuple("KernelState", ["s", "xi", "counts", "I", "st", "ist", "isi"])
-"""Resumable state: smooth state, membrane potentials (n_y x 2), spike counts,
-int_0^t y_i, the float/int scalars indexed by ``S_*``/``J_*``, and per neuron
-(n_y x 2 x 2) the last spike time and the smallest inter-spike time so far (inf)."""
 
-KernelWork = namedtuple(
-    "KernelWork",
-    ["K", "s_new", "s_tmp", "ext_buf", "vbuf", "stack", "Q", "cy",
-     "pa", "pb", "pj", "ps", "npc", "t_cross", "l_cross", "dfs", "gamma", "acc"],
-)
-"""Scratch arrays: RK stages (7 x n; row 0 is s'(t) when ``J_NEED_F`` is 0), dense-output
-matrix Q (n x 4), output quartics (n_y x 5), per-channel sign-constant pieces (start,
-end, integral, sign; n_y x P), their count, crossing time and neuron per channel
-(0, 1, or 2 = both), the bisection stack, Gamma, the running piece integrals of a
-channel scan."""
+class Programs(NamedTuple):
+    """A packed program bundle with its value slot and stack (see ``program.run_packed``)."""
 
-KernelOutput = namedtuple(
-    "KernelOutput",
-    ["spikes", "ev_t", "ev_I", "ev_xi", "grid_dt", "rec_t", "rec_x", "extra_t"],
-)
-"""Spike times (n_y x 2 x capacity), optional jump records (time, int y, xi after the
-jump), the metric grid spacing (1-array), decimated record times/states, and extra
-metric instants (the window ends)."""
+    code_all: IntArray
+    code_off: IntArray
+    consts_all: FloatArray
+    const_off: IntArray
+    vbuf: FloatArray
+    stack: FloatArray
 
+
+class EncoderModel(NamedTuple):
+    """The encoder and the spike jump.  ``w_leaf[i]`` is the longest piece the root
+    isolation of channel i may leave unsplit (``inf`` when the channel has no noise).
+    ``progs`` is None when every noise channel is a sum of sinusoids: the kernel is then
+    compiled without any interpreter call on the encoder side."""
+
+    C_y: FloatArray             # encoder input y = C_y s + y0 + w
+    y0: FloatArray
+    w_ptr: IntArray             # noise w(t) per channel
+    w_a: FloatArray
+    w_w: FloatArray
+    w_ph: FloatArray
+    w_gen: IntArray
+    w_leaf: FloatArray
+    thr: FloatArray             # thresholds, amplitudes (n_y x 2), jump matrix
+    amp: FloatArray
+    J: FloatArray
+    progs: Programs | None      # Programs for non-sinusoidal noise, or None
+
+
+class KernelState(NamedTuple):
+    """Resumable state: smooth state, membrane potentials (n_y x 2), spike counts,
+    int_0^t y_i, the float/int scalars indexed by ``S_*``/``J_*``, and per neuron
+    (n_y x 2 x 2) the last spike time and the smallest inter-spike time so far (inf)."""
+
+    s: FloatArray
+    xi: FloatArray
+    counts: IntArray
+    I: FloatArray
+    st: FloatArray
+    ist: IntArray
+    isi: FloatArray
+
+
+class KernelWork(NamedTuple):
+    """Scratch arrays: RK stages (7 x n; row 0 is s'(t) when ``J_NEED_F`` is 0), dense-output
+    matrix Q (n x 4), output quartics (n_y x 5), per-channel sign-constant pieces (start,
+    end, integral, sign; n_y x P), their count, crossing time and neuron per channel
+    (0, 1, or 2 = both), the bisection stack, Gamma, the running piece integrals of a
+    channel scan."""
+
+    K: FloatArray
+    s_new: FloatArray
+    s_tmp: FloatArray
+    ext_buf: FloatArray
+    vbuf: FloatArray
+    stack: FloatArray
+    Q: FloatArray
+    cy: FloatArray
+    pa: FloatArray
+    pb: FloatArray
+    pj: FloatArray
+    ps: IntArray
+    npc: IntArray
+    t_cross: FloatArray
+    l_cross: IntArray
+    dfs: FloatArray
+    gamma: FloatArray
+    acc: FloatArray
+
+
+class KernelOutput(NamedTuple):
+    """Spike times (n_y x 2 x capacity), optional jump records (time, int y, xi after the
+    jump), the metric grid spacing (1-array), decimated record times/states, and extra
+    metric instants (the window ends)."""
+
+    spikes: FloatArray
+    ev_t: FloatArray
+    ev_I: FloatArray
+    ev_xi: FloatArray
+    grid_dt: FloatArray
+    rec_t: FloatArray
+    rec_x: FloatArray
+    extra_t: FloatArray
 
 
 class KernelSettings(NamedTuple):
@@ -204,13 +269,24 @@ EPS = np.finfo(np.float64).eps
 _JIT = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 _INLINE = dict(_JIT, inline="always")
 
+_F = TypeVar("_F", bound=Callable[..., object])
+
+
+def _jit(fn: _F) -> Dispatcher[_F]:
+    """``njit`` with the kernel options: a compiled call of its own."""
+    return njit(**_JIT)(fn)  # type: ignore[call-overload]  # _nrt is private: numba's stubs omit it
+
+
+def _inline(fn: _F) -> Dispatcher[_F]:
+    """``njit`` with the kernel options, inlined into its callers at the numba IR level."""
+    return njit(**_INLINE)(fn)  # type: ignore[call-overload]  # _nrt is private: numba's stubs omit it
 
 
 # ---------------------------------------------------------------------------------------
 # The smooth right-hand side and one Dormand-Prince step.
 
-@njit(**_INLINE)
-def _rhs(ode, te, x, wk, row):
+@_inline
+def _rhs(ode: OdeModel, te: float, x: FloatArray, wk: KernelWork, row: int) -> None:
     """wk.K[row] = M x + k + E_nl (phi(H_nl x) - phi0) + E_ext v(te).
 
     Uses ``wk.vbuf``, ``wk.stack`` (interpreter) and ``wk.ext_buf`` (v(te)) as scratch.
@@ -254,8 +330,8 @@ def _rhs(ode, te, x, wk, row):
             Kst[row, i] += acc
 
 
-@njit(**_INLINE)
-def _initial_step(s, f0, rtol, atol, h_max):
+@_inline
+def _initial_step(s: FloatArray, f0: FloatArray, rtol: float, atol: float, h_max: float) -> float:
     """First step guess (Hairer, Norsett and Wanner, Solving ODEs I, II.4) from s and
     f0 = s'(t): 0.01 |s| / |f0| in the weighted RMS norm, 1e-6 when either is tiny,
     at most h_max."""
@@ -272,8 +348,9 @@ def _initial_step(s, f0, rtol, atol, h_max):
     return min(h, h_max)
 
 
-@njit(**_INLINE)
-def _dp_step(ode, t, h, t_h, s, rtol, atol, wk):
+@_inline
+def _dp_step(ode: OdeModel, t: float, h: float, t_h: float, s: FloatArray, rtol: float, atol: float,
+             wk: KernelWork) -> float:
     """One Dormand-Prince 5(4) step of size h from (t, s); returns its error norm.
 
     Requires ``wk.K[0] = s'(t)``.  Fills the stages ``wk.K[1:7]`` and the 5th-order
@@ -317,14 +394,14 @@ def _dp_step(ode, t, h, t_h, s, rtol, atol, wk):
     return math.sqrt(err / n)
 
 
-@njit(**_INLINE)
-def _shrink_factor(err):
+@_inline
+def _shrink_factor(err: float) -> float:
     """Step factor after a rejected attempt (err > 1): in [MIN_FACTOR, SAFETY)."""
     return max(MIN_FACTOR, SAFETY * err ** -0.2) if math.isfinite(err) else MIN_FACTOR
 
 
-@njit(**_INLINE)
-def _grow_factor(err, rejected):
+@_inline
+def _grow_factor(err: float, rejected: bool) -> float:
     """Factor of the next step after an accepted one (err <= 1): at most MAX_FACTOR,
     and at most 1 when this step needed a rejection first."""
     factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** -0.2)
@@ -333,8 +410,8 @@ def _grow_factor(err, rejected):
     return factor
 
 
-@njit(**_INLINE)
-def _clip_to_horizon(t, h, t_final):
+@_inline
+def _clip_to_horizon(t: float, h: float, t_final: float) -> tuple[float, bool]:
     """(h, last): the step ends on the horizon when it would reach it or stop within
     1e-12 max(1, T) of it."""
     if t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final):
@@ -342,8 +419,9 @@ def _clip_to_horizon(t, h, t_final):
     return h, False
 
 
-@njit(**_INLINE)
-def _accepted_step(ode, t, h, t_final, s, rtol, atol, ist, wk):
+@_inline
+def _accepted_step(ode: OdeModel, t: float, h: float, t_final: float, s: FloatArray, rtol: float, atol: float,
+                   ist: IntArray, wk: KernelWork) -> tuple[int, float, float, bool, bool]:
     """Attempt steps from (t, s) with wk.K[0] = s'(t), shrinking h until one is
     accepted.
 
@@ -366,8 +444,8 @@ def _accepted_step(ode, t, h, t_final, s, rtol, atol, ist, wk):
             return (STATUS_STEP_UNDERFLOW if math.isfinite(err) else STATUS_NONFINITE), h, err, False, True
 
 
-@njit(**_INLINE)
-def _dense_matrix(Kst, Q):
+@_inline
+def _dense_matrix(Kst: FloatArray, Q: FloatArray) -> None:
     """Shampine's dense-output matrix Q = K' P (n x 4) of the accepted step."""
     for i in range(Q.shape[0]):
         for k in range(4):
@@ -380,15 +458,15 @@ def _dense_matrix(Kst, Q):
 # ---------------------------------------------------------------------------------------
 # Dense output.
 
-@njit(**_INLINE)
-def _dense_state(s_old, Q, h, theta, out, m):
+@_inline
+def _dense_state(s_old: FloatArray, Q: FloatArray, h: float, theta: float, out: FloatArray, m: int) -> None:
     """First m components of s(t0 + theta h) = s_old + h sum_k Q[:, k] theta^(k+1)."""
     for i in range(m):
         out[i] = s_old[i] + h * theta * (Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
 
 
-@njit(**_INLINE)
-def _dense_norm(s_old, Q, h, theta, m):
+@_inline
+def _dense_norm(s_old: FloatArray, Q: FloatArray, h: float, theta: float, m: int) -> float:
     """Euclidean norm of the first m components of the dense output at theta."""
     acc = 0.0
     for i in range(m):
@@ -397,8 +475,8 @@ def _dense_norm(s_old, Q, h, theta, m):
     return math.sqrt(acc)
 
 
-@njit(**_INLINE)
-def _state_norm(s, m):
+@_inline
+def _state_norm(s: FloatArray, m: int) -> float:
     acc = 0.0
     for i in range(m):
         acc += s[i] * s[i]
@@ -408,10 +486,12 @@ def _state_norm(s, m):
 # ---------------------------------------------------------------------------------------
 # Encoder outputs over one step: y_i(t) = quartic(theta) + w_i(t), theta = (t - t0)/h.
 
-def _generic_noise(progs, k, t):  # pragma: no cover - typed by the overload below
+def _generic_noise(progs: Programs | None, k: int, t: float) -> float:  # pragma: no cover - typed by the overload below
     raise NotImplementedError
 
 
+# Unannotated on purpose: numba requires the typing function and the implementations it
+# returns to have identical signatures, annotations included (mypy still checks the body).
 @overload(_generic_noise, jit_options=dict(nogil=True, error_model="numpy"), inline="always")
 def _generic_noise_impl(progs, k, t):
     """Program k at t; compiled to the constant 0.0 when there are no programs."""
@@ -426,8 +506,8 @@ def _generic_noise_impl(progs, k, t):
     return impl
 
 
-@njit(**_INLINE)
-def _y(c, t, t0, h, enc, cy):
+@_inline
+def _y(c: int, t: float, t0: float, h: float, enc: EncoderModel, cy: FloatArray) -> float:
     """y_c(t) inside the current step."""
     th = (t - t0) / h
     v = (((cy[c, 4] * th + cy[c, 3]) * th + cy[c, 2]) * th + cy[c, 1]) * th + cy[c, 0]
@@ -438,8 +518,8 @@ def _y(c, t, t0, h, enc, cy):
     return v
 
 
-@njit(**_INLINE)
-def _y_integral(c, a, b, t0, h, enc, cy):
+@_inline
+def _y_integral(c: int, a: float, b: float, t0: float, h: float, enc: EncoderModel, cy: FloatArray) -> float:
     """int_a^b y_c: exact for a sum of sinusoids, 8-point Gauss-Legendre otherwise."""
     if enc.w_gen[c] >= 0:
         width = b - a
@@ -463,8 +543,8 @@ def _y_integral(c, a, b, t0, h, enc, cy):
     return acc
 
 
-@njit(**_INLINE)
-def _y_variation(c, m, r, t0, h, enc, cy):
+@_inline
+def _y_variation(c: int, m: float, r: float, t0: float, h: float, enc: EncoderModel, cy: FloatArray) -> float:
     """Upper bound of |y_c(t) - y_c(m)| for |t - m| <= r (inf for a generic formula).
 
     Quartic: sum_j |p^(j)(theta_m)/j!| rho^j (Taylor at the midpoint, exact bound);
@@ -484,8 +564,9 @@ def _y_variation(c, m, r, t0, h, enc, cy):
     return bound
 
 
-@njit(**_INLINE)
-def _root(c, a, b, fa, fb, t0, h, enc, cy):
+@_inline
+def _root(c: int, a: float, b: float, fa: float, fb: float, t0: float, h: float, enc: EncoderModel,
+          cy: FloatArray) -> float:
     """The sign change of y_c in [a, b] (fa fb < 0), Illinois regula falsi."""
     side = 0
     x = 0.5 * (a + b)
@@ -513,8 +594,9 @@ def _root(c, a, b, fa, fb, t0, h, enc, cy):
     return x
 
 
-@njit(**_INLINE)
-def _locate_crossing(c, pa, pb, sg, R, J, t0, h, enc, cy):
+@_inline
+def _locate_crossing(c: int, pa: float, pb: float, sg: int, R: float, J: float, t0: float, h: float,
+                     enc: EncoderModel, cy: FloatArray) -> float:
     """The tau in [pa, pb] with sg int_pa^tau y_c = R (0 < R <= J = sg int_pa^pb y_c).
 
     The left side is nondecreasing with derivative sg y_c >= 0 on a sign-constant
@@ -541,8 +623,9 @@ def _locate_crossing(c, pa, pb, sg, R, J, t0, h, enc, cy):
     return hi
 
 
-@njit(**_INLINE)
-def _add_piece(c, a, b, sg, t0, h, xi, enc, wk):
+@_inline
+def _add_piece(c: int, a: float, b: float, sg: int, t0: float, h: float, xi: FloatArray, enc: EncoderModel,
+               wk: KernelWork) -> bool:
     """Store a sign-constant piece of channel c; return True when a neuron crosses in it.
 
     ``wk.acc[l]`` accumulates the integrals of the earlier pieces for neuron l.
@@ -566,13 +649,14 @@ def _add_piece(c, a, b, sg, t0, h, xi, enc, wk):
     return False
 
 
-@njit(**_INLINE)
-def _sign(x):
+@_inline
+def _sign(x: float) -> int:
     return 1 if x > 0.0 else (-1 if x < 0.0 else 0)
 
 
-@njit(**_JIT)
-def _scan_channel(c, ta, tb, t0, h, xi, enc, wk):
+@_jit
+def _scan_channel(c: int, ta: float, tb: float, t0: float, h: float, xi: FloatArray, enc: EncoderModel,
+                  wk: KernelWork) -> float:
     """Split [ta, tb] into sign-constant pieces of y_c, left to right, until the first
     threshold crossing of either neuron of channel c.
 
@@ -624,8 +708,9 @@ def _scan_channel(c, ta, tb, t0, h, xi, enc, wk):
     return tb
 
 
-@njit(**_JIT)
-def _advance_channel(c, ta, t_end, t0, h, xi, I, enc, wk):
+@_jit
+def _advance_channel(c: int, ta: float, t_end: float, t0: float, h: float, xi: FloatArray, I: FloatArray,
+                     enc: EncoderModel, wk: KernelWork) -> None:
     """Add the integrals of the stored pieces over [ta, t_end] to xi[c] and I[c]."""
     cy = wk.cy
     generic = enc.w_gen[c] >= 0
@@ -644,8 +729,8 @@ def _advance_channel(c, ta, t_end, t0, h, xi, I, enc, wk):
         I[c] += _y_integral(c, ta, t_end, t0, h, enc, cy)
 
 
-@njit(**_INLINE)
-def _output_quartics(enc, s, Q, h, cy):
+@_inline
+def _output_quartics(enc: EncoderModel, s: FloatArray, Q: FloatArray, h: float, cy: FloatArray) -> None:
     """cy[c] = coefficients (in theta = (t - t0)/h, ascending) of the quartic
     C_y,c s(t0 + theta h) + y0_c of the dense output (the noise is added by ``_y``)."""
     n = s.shape[0]
@@ -661,8 +746,9 @@ def _output_quartics(enc, s, Q, h, cy):
             cy[c, k + 1] = h * acc
 
 
-@njit(**_INLINE)
-def _scan_step(t0, t1, h, merge_tol, xi, enc, wk):
+@_inline
+def _scan_step(t0: float, t1: float, h: float, merge_tol: float, xi: FloatArray, enc: EncoderModel,
+               wk: KernelWork) -> tuple[float, float]:
     """The earliest threshold crossing of all neurons in the step [t0, t1].
 
     Requires the output quartics in ``wk.cy`` (:func:`_output_quartics`).  Scans the
@@ -690,8 +776,8 @@ def _scan_step(t0, t1, h, merge_tol, xi, enc, wk):
 # ---------------------------------------------------------------------------------------
 # Metrics, records, spikes.
 
-@njit(**_INLINE)
-def _observe(t, norm, cf, st):
+@_inline
+def _observe(t: float, norm: float, cf: KernelSettings, st: FloatArray) -> None:
     """Window max of |x_p| and envelope margin c exp(-sigma t)|X0| + b - |x_p(t)|."""
     if cf.win_lo <= t <= cf.win_hi and norm > st[S_WMAX]:
         st[S_WMAX] = norm
@@ -702,8 +788,9 @@ def _observe(t, norm, cf, st):
             st[S_MARGIN_T] = t
 
 
-@njit(**_JIT)
-def _observe_segment(ta, tb, s_old, t0, h, cf, sv, Q, out):
+@_jit
+def _observe_segment(ta: float, tb: float, s_old: FloatArray, t0: float, h: float, cf: KernelSettings,
+                     sv: KernelState, Q: FloatArray, out: KernelOutput) -> None:
     """Metric grid points, extra instants and record times in (ta, tb] (dense output)."""
     n_p = cf.n_p
     st = sv.st
@@ -732,8 +819,9 @@ def _observe_segment(ta, tb, s_old, t0, h, cf, sv, Q, out):
     sv.ist[J_REC] = k
 
 
-@njit(**_JIT)
-def _fire(t, t_best, merge_tol, cf, enc, sv, wk, out):
+@_jit
+def _fire(t: float, t_best: float, merge_tol: float, cf: KernelSettings, enc: EncoderModel, sv: KernelState,
+          wk: KernelWork, out: KernelOutput) -> int:
     """Fire the neurons marked in wk.t_cross/l_cross within merge_tol of t_best, at t.
 
     One jump: resets (xi -= Delta, floored at 0), counts and smallest inter-spike
@@ -781,8 +869,8 @@ def _fire(t, t_best, merge_tol, cf, enc, sv, wk, out):
     return status
 
 
-@njit(**_JIT)
-def _buffers_full(cf, sv, out):
+@_jit
+def _buffers_full(cf: KernelSettings, sv: KernelState, out: KernelOutput) -> bool:
     """True when the next jump might not fit in the event or spike-time buffers."""
     if cf.events and sv.ist[J_NEV] >= out.ev_t.shape[0]:
         return True
@@ -795,8 +883,8 @@ def _buffers_full(cf, sv, out):
     return False
 
 
-@njit(**_JIT)
-def _start(cf, enc, sv, wk, out):
+@_jit
+def _start(cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWork, out: KernelOutput) -> int:
     """The instant t = 0: metrics, first record, and the firing of every potential
     initialised at its threshold (both neurons of a channel at once if both are)."""
     n_p = cf.n_p
@@ -826,8 +914,9 @@ def _start(cf, enc, sv, wk, out):
     return STATUS_DONE
 
 
-@njit(**_INLINE)
-def _move_to(t, t_end, t_new, h, s, Q, wk):
+@_inline
+def _move_to(t: float, t_end: float, t_new: float, h: float, s: FloatArray, Q: FloatArray,
+             wk: KernelWork) -> tuple[bool, bool]:
     """s := s(t_end) after the accepted step (t, t_new] of size h.
 
     t_end = t_new: the step's solution wk.s_new, and its FSAL derivative moves to
@@ -855,8 +944,9 @@ def _move_to(t, t_end, t_new, h, s, Q, wk):
 # ---------------------------------------------------------------------------------------
 # The trajectory kernel.
 
-@njit(**_JIT)
-def run_kernel(ode, enc, cf, sv, wk, out):
+@_jit
+def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelState, wk: KernelWork,
+               out: KernelOutput) -> int:
     """Advance one trajectory to ``cf.t_end``; resumable.
 
     Each pass of the loop: one accepted Dormand-Prince step (:func:`_accepted_step`),
