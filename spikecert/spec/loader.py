@@ -28,6 +28,7 @@ from ..model import (
     Encoder,
     LTIController,
     Nonlinearity,
+    ObserverController,
     Plant,
     Signal,
     SimulationSettings,
@@ -259,8 +260,8 @@ class _Context:
         return self.number(ast.unparse(node), path)
 
 
-def _matrix_function(name: str, args: list, text: str, path: str) -> np.ndarray:
-    def count(v: object) -> int:
+def _matrix_function(name: str, args: list[np.ndarray | float], text: str, path: str) -> np.ndarray:
+    def count(v: np.ndarray | float) -> int:
         if np.ndim(v) or float(v) != int(v) or int(v) < 0 or int(v) > 10_000:
             raise SpecError(f"{name}() needs whole-number sizes", path=path, found=text,
                             expected="e.g. eye(4), zeros(2, 3)")
@@ -412,7 +413,8 @@ def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
     return Decoder(A=A, B=B, C=C)
 
 
-def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder, kappa):
+def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder,
+                kappa: np.ndarray) -> LTIController | ObserverController:
     kind = t.get("type")
     n_u = plant.n_u
     u0 = ctx.vector(t["u0"], "controller.u0", size=n_u) if "u0" in t else None
