@@ -18,13 +18,18 @@ exact antiderivatives for the membrane potentials) and any other formula, compil
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from ..model import LoweredLoop
-from ._kernels import EncoderModel, OdeModel, Programs
+from ._kernels import EncoderModel, FloatArray, IntArray, OdeModel, Programs
 from .program import pack_programs, run_packed
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..spec.expr import Expr
 
 __all__ = ["Assembled", "assemble"]
 
@@ -59,14 +64,31 @@ class Assembled:
     stack_size: int
 
 
-def _signal_table(exprs, programs: list, signal_dt: float):
+class _SignalTable(NamedTuple):
+    """The kernel's form of a list of t-expressions (see :func:`_signal_table`)."""
+
+    ptr: IntArray
+    amplitude: FloatArray
+    omega: FloatArray
+    phase: FloatArray
+    gen: IntArray
+    leaf: FloatArray
+    h_limit: float
+
+
+def _signal_table(exprs: Iterable[Expr | None], programs: list[tuple[np.ndarray, np.ndarray]],
+                  signal_dt: float) -> _SignalTable:
     """CSR sinusoid table and program indices of a list of t-expressions (None = 0).
 
     Returns ``(ptr, amplitude, omega, phase, gen, leaf, h_limit)`` where ``leaf`` is
     the per-channel longest unsplit piece for root isolation and ``h_limit`` the step
     that resolves every channel when the signal enters the ODE right-hand side.
     """
-    ptr, amp, omega, phase, gen, leaf = [0], [], [], [], [], []
+    ptr, gen = [0], []
+    amp: list[float] = []
+    omega: list[float] = []
+    phase: list[float] = []
+    leaf: list[float] = []
     h_limit = math.inf
     for expr in exprs:
         waves = None if expr is None else expr.sinusoids("t")
@@ -87,8 +109,8 @@ def _signal_table(exprs, programs: list, signal_dt: float):
             if f_max > 0:
                 h_limit = min(h_limit, 1.0 / (8.0 * f_max))
         ptr.append(len(amp))
-    return (np.array(ptr, np.int64), np.array(amp, float), np.array(omega, float),
-            np.array(phase, float), np.array(gen, np.int64), np.array(leaf, float), h_limit)
+    return _SignalTable(np.array(ptr, np.int64), np.array(amp, float), np.array(omega, float),
+                        np.array(phase, float), np.array(gen, np.int64), np.array(leaf, float), h_limit)
 
 
 def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_dt: float,
@@ -124,37 +146,43 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
         M[F, P] = lw.B_f @ lw.C_p
         kvec[F] = lw.B_f @ lw.y0
 
-    programs: list = []
+    programs: list[tuple[np.ndarray, np.ndarray]] = []
     nl = lowered.nonlinearity
-    rows, cols, progs = [], [], []
+    rows: list[FloatArray] = []
+    cols: list[FloatArray] = []
+    progs: list[int] = []
     if nl is not None:
         for j in range(nl.m):
             k = len(programs)
             programs.append(nl.phi[j].to_program({"z": 0}))
             h_row, g_col = np.zeros(n), np.zeros(n)
             h_row[P], g_col[P] = nl.H[j], nl.G[:, j]
-            rows.append(h_row), cols.append(g_col), progs.append(k)
-            if lw.G_c is not None:
+            rows.append(h_row)
+            cols.append(g_col)
+            progs.append(k)
+            if lw.G_c is not None and lw.H_c is not None:
                 h_row, g_col = np.zeros(n), np.zeros(n)
                 h_row[C], g_col[C] = lw.H_c[j], lw.G_c[:, j]
-                rows.append(h_row), cols.append(g_col), progs.append(k)
+                rows.append(h_row)
+                cols.append(g_col)
+                progs.append(k)
     H_nl = np.array(rows, float).reshape(len(rows), n)
     E_nl = np.array(cols, float).reshape(len(cols), n).T.copy()
 
     ext_exprs = list(loop.disturbance.expressions)
-    E_ext = [np.vstack([lw.F_p, np.zeros((n_f + n_c, lw.F_p.shape[1]))])]
+    ext_blocks = [np.vstack([lw.F_p, np.zeros((n_f + n_c, lw.F_p.shape[1]))])]
     if continuous:
         ext_exprs += list(loop.noise.expressions)
-        E_ext.append(np.vstack([np.zeros((n_p, n_y)), lw.B_f, np.zeros((n_c, n_y))]))
-    E_ext = np.hstack(E_ext) if ext_exprs else np.zeros((n, 0))
+        ext_blocks.append(np.vstack([np.zeros((n_p, n_y)), lw.B_f, np.zeros((n_c, n_y))]))
+    E_ext = np.hstack(ext_blocks) if ext_exprs else np.zeros((n, 0))
     ext = _signal_table(ext_exprs, programs, signal_dt)
     noise = _signal_table(() if continuous else loop.noise.expressions, programs, signal_dt)
     if continuous:  # the encoder is unused: empty tables of the right length
-        noise = (np.zeros(n_y + 1, np.int64), *noise[1:4], np.full(n_y, -1, np.int64),
-                 np.full(n_y, math.inf), math.inf)
+        noise = noise._replace(ptr=np.zeros(n_y + 1, np.int64), gen=np.full(n_y, -1, np.int64),
+                               leaf=np.full(n_y, math.inf), h_limit=math.inf)
 
-    h_max = min(max_step, ext[6])
-    if not continuous and np.any(noise[4] >= 0):
+    h_max = min(max_step, ext.h_limit)
+    if not continuous and np.any(noise.gen >= 0):
         h_max = min(h_max, piece_capacity / 4 * signal_dt)
 
     C_y = np.zeros((n_y, n))
@@ -169,13 +197,14 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     ode = OdeModel(
         M=M, kvec=kvec, E_nl=E_nl, H_nl=H_nl, phi0=phi0, phi_prog=np.array(progs, np.int64),
         E_ext=np.ascontiguousarray(E_ext, float),
-        ext_ptr=ext[0], ext_a=ext[1], ext_w=ext[2], ext_ph=ext[3], ext_gen=ext[4],
+        ext_ptr=ext.ptr, ext_a=ext.amplitude, ext_w=ext.omega, ext_ph=ext.phase, ext_gen=ext.gen,
         code_all=code_all, code_off=code_off, consts_all=consts_all, const_off=const_off,
     )
-    generic_noise = bool(np.any(noise[4] >= 0))
+    generic_noise = bool(np.any(noise.gen >= 0))
     encoder = EncoderModel(
         C_y=C_y, y0=np.array(lw.y0, float),
-        w_ptr=noise[0], w_a=noise[1], w_w=noise[2], w_ph=noise[3], w_gen=noise[4], w_leaf=noise[5],
+        w_ptr=noise.ptr, w_a=noise.amplitude, w_w=noise.omega, w_ph=noise.phase, w_gen=noise.gen,
+        w_leaf=noise.leaf,
         thr=np.array(loop.encoder.thresholds, float), amp=np.array(loop.encoder.amplitudes, float),
         J=J,
         progs=Programs(code_all, code_off, consts_all, const_off, np.zeros(1), stack.copy())
