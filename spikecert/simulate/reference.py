@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
 from ..errors import SimulationError
@@ -33,8 +34,22 @@ class ReferenceResult:
     n_restarts: int
 
 
-def reference_simulate(loop: ClosedLoop, x_p0, x_f0, x_c0, horizon: float, *, rtol: float = 1e-12,
-                       atol: float = 1e-12, method: str = "DOP853",
+@dataclass(frozen=True)
+class _ThresholdEvent:
+    """The terminal event z[index] - threshold of :func:`scipy.integrate.solve_ivp`,
+    located when it crosses upwards (a membrane potential reaching its threshold)."""
+
+    index: int
+    threshold: float
+    terminal: bool = True
+    direction: float = 1.0
+
+    def __call__(self, t: float, z: np.ndarray) -> float:
+        return z[self.index] - self.threshold
+
+
+def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0: ArrayLike, horizon: float, *,
+                       rtol: float = 1e-12, atol: float = 1e-12, method: str = "DOP853",
                        simultaneous_tol: float = 1e-9) -> ReferenceResult:
     """Simulate the spiking loop with restarted terminal events.
 
@@ -56,7 +71,10 @@ def reference_simulate(loop: ClosedLoop, x_p0, x_f0, x_c0, horizon: float, *, rt
     thr = np.asarray(loop.encoder.thresholds, float).ravel()  # neuron k = 2 i + l
     amp = np.asarray(loop.encoder.amplitudes, float)
     B_raw = np.asarray(loop.decoder.B, float)
-    phi0 = None if nl is None else nl.phi0()
+    # The controller's copy G_c (phi(H_c x_c) - phi(0)) of the plant nonlinearity, if it has one.
+    ctrl_copy = None
+    if lw.G_c is not None and lw.H_c is not None and nl is not None:
+        ctrl_copy = (lw.G_c, lw.H_c, nl, nl.phi0())
 
     def rhs(t: float, z: np.ndarray) -> np.ndarray:
         xp, xf, xc = z[:n_p], z[n_p:n_p + n_f], z[n_p + n_f:n_p + n_f + n_c]
@@ -65,20 +83,14 @@ def reference_simulate(loop: ClosedLoop, x_p0, x_f0, x_c0, horizon: float, *, rt
         psi = loop.plant.psi0() if nl is None else nl(xp)
         dxp = lw.A_p @ xp + lw.B_p @ u + lw.F_p @ loop.disturbance.values(t) + psi
         dxc = lw.A_c @ xc + lw.B_c @ yhat + lw.c0
-        if lw.G_c is not None:
-            dxc = dxc + lw.G_c @ (nl.phi_values(lw.H_c @ xc) - phi0)
+        if ctrl_copy is not None:
+            G_c, H_c, phi, phi0 = ctrl_copy
+            dxc = dxc + G_c @ (phi.phi_values(H_c @ xc) - phi0)
         y = lw.C_p @ xp + lw.y0 + loop.noise.values(t)
         dxi = np.column_stack([np.maximum(0.0, y), np.maximum(0.0, -y)]).ravel()
         return np.concatenate([dxp, lw.A_f @ xf, dxc, dxi])
 
-    def event(k: int):
-        def ev(t: float, z: np.ndarray) -> float:
-            return z[n_p + n_f + n_c + k] - thr[k]
-        ev.terminal = True
-        ev.direction = 1.0
-        return ev
-
-    events = [event(k) for k in range(2 * n_y)]
+    events = [_ThresholdEvent(n_p + n_f + n_c + k, thr[k]) for k in range(2 * n_y)]
     z = np.concatenate([np.asarray(x_p0, float), np.broadcast_to(np.asarray(x_f0, float), n_f),
                         np.broadcast_to(np.asarray(x_c0, float), n_c),
                         np.asarray(loop.encoder.initial_potential, float).ravel()])
@@ -114,6 +126,6 @@ def reference_simulate(loop: ClosedLoop, x_p0, x_f0, x_c0, horizon: float, *, rt
         z = fire(t_ev, z)
         t = t_ev
         restarts += 1
-    spike_times = tuple(tuple(np.array(spikes[2 * i + lo]) for lo in range(2)) for i in range(n_y))
+    spike_times = tuple((np.array(spikes[2 * i]), np.array(spikes[2 * i + 1])) for i in range(n_y))
     return ReferenceResult(spike_times=spike_times, state_final=z[:off].copy(),
                            xi_final=z[off:].reshape(n_y, 2).copy(), n_restarts=restarts)
