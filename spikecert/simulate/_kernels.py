@@ -202,7 +202,7 @@ class KernelSettings(NamedTuple):
     n_p: int = 0                # the first n_p components of s are x_p
 
     @classmethod
-    def make(cls, **values) -> KernelSettings:
+    def make(cls, **values: float) -> KernelSettings:
         """The record with every field coerced to the type of its default (float64,
         boolean or int64 in numba); a field not given keeps its default."""
         unknown = set(values) - set(cls._fields)

@@ -18,10 +18,11 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import SimulationError, SpecError
 from ..model import ClosedLoop, LoweredLoop
@@ -108,7 +109,7 @@ def _check_horizon(horizon: float, window: tuple[float, float]) -> tuple[float, 
     return horizon, (lo, hi)
 
 
-def _check_state(value, size: int, name: str) -> np.ndarray:
+def _check_state(value: ArrayLike, size: int, name: str) -> np.ndarray:
     arr = np.array(value, dtype=float)
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
@@ -118,7 +119,7 @@ def _check_state(value, size: int, name: str) -> np.ndarray:
     return arr
 
 
-def _check_ics(initial_conditions, n_p: int) -> np.ndarray:
+def _check_ics(initial_conditions: ArrayLike, n_p: int) -> np.ndarray:
     ics = np.array(initial_conditions, dtype=float)
     if ics.ndim == 1:
         ics = ics[None, :]
@@ -142,7 +143,8 @@ class _Setup:
     options: SimulationOptions
 
 
-def _setup(loop: ClosedLoop, horizon, window, continuous: bool, envelope, options: SimulationOptions,
+def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], continuous: bool,
+           envelope: Envelope | tuple[float, float, float] | None, options: SimulationOptions,
            record_events: bool) -> _Setup:
     if not isinstance(loop, ClosedLoop):
         raise SpecError("is not a ClosedLoop", path="loop", found=type(loop).__name__)
@@ -203,7 +205,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
-             store_spikes: bool = True):
+             store_spikes: bool = True) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
     """Run the kernel on one initial condition; returns (status, settings, sv, out).
     Without ``store_spikes`` the spike times are not kept (counts and the smallest
     inter-spike time per neuron are, in ``sv``): memory independent of the number of
@@ -245,7 +247,8 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     return status, cf, sv, out
 
 
-def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, case: str | None) -> str:
+def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv: K.KernelState,
+                  case: str | None) -> str:
     """Why a trajectory stopped: the case, the initial condition, and for the Zeno guard
     the neuron, the time, its spike count and rate against the guard."""
     t_stop = float(sv.st[K.S_T])
@@ -264,7 +267,7 @@ def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, 
     return f"simulation stopped at {where}, t = {t_stop:.9g} s: {_STATUS_TEXT[status]}."
 
 
-def _check_stop(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, case: str | None,
+def _check_stop(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv: K.KernelState, case: str | None,
                 on_zeno: str) -> str | None:
     """None when the trajectory reached the horizon; the message of a recorded Zeno stop;
     raises :class:`SimulationError` otherwise."""
@@ -276,10 +279,11 @@ def _check_stop(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv, ca
     raise SimulationError(message)
 
 
-def _trajectory(setup: _Setup, x_p0, cf: K.KernelSettings, sv, out, rec_t, stopped: str | None) -> Trajectory:
+def _trajectory(setup: _Setup, x_p0: np.ndarray, cf: K.KernelSettings, sv: K.KernelState, out: K.KernelOutput,
+                rec_t: np.ndarray, stopped: str | None) -> Trajectory:
     n_y = setup.asm.n_y
     counts = sv.counts.copy()
-    spike_times = tuple(tuple(_frozen(out.spikes[i, lo, : counts[i, lo]]) for lo in range(2))
+    spike_times = tuple((_frozen(out.spikes[i, 0, : counts[i, 0]]), _frozen(out.spikes[i, 1, : counts[i, 1]]))
                         for i in range(n_y))
     events = None
     if cf.events:
@@ -329,7 +333,7 @@ def _mb(n_bytes: float) -> str:
     return f"{mb:.0f}" if mb >= 10 else f"{mb:.3g}"
 
 
-def _check_memory(n_ic: int, n_keep: int, n_record: int, dims: dict) -> None:
+def _check_memory(n_ic: int, n_keep: int, n_record: int, dims: dict[str, int]) -> None:
     """Refuse, before starting, a batch whose summaries and kept records exceed the
     memory limit (spike lists of kept trajectories come on top of the estimate)."""
     n_p, n_y = dims["n_p"], dims["n_y"]
@@ -350,7 +354,7 @@ def _check_memory(n_ic: int, n_keep: int, n_record: int, dims: dict) -> None:
                         found=n_ic, expected=hint + " (a coarser grid, or --max-ics)")
 
 
-def _keep_indices(keep, n_ic: int) -> tuple[int, ...]:
+def _keep_indices(keep: str | Iterable[int] | None, n_ic: int) -> tuple[int, ...]:
     if keep is None:
         return ()
     if isinstance(keep, str):
@@ -369,9 +373,9 @@ def _keep_indices(keep, n_ic: int) -> tuple[int, ...]:
 
 def simulate_batch(
     loop: ClosedLoop,
-    initial_conditions,
-    x_f0=0.0,
-    x_c0=0.0,
+    initial_conditions: ArrayLike,
+    x_f0: ArrayLike = 0.0,
+    x_c0: ArrayLike = 0.0,
     horizon: float = 10.0,
     window: tuple[float, float] = (9.0, 10.0),
     *,
@@ -382,7 +386,7 @@ def simulate_batch(
     n_record: int = 2000,
     record_events: bool = False,
     progress: Callable[[int, int], None] | None = None,
-    keep="all",
+    keep: str | Iterable[int] | None = "all",
     on_zeno: str = "raise",
     case: str | None = None,
 ) -> BatchResult:
@@ -471,7 +475,7 @@ def simulate_batch(
     lock = threading.Lock()
     next_index = iter(range(n_ic))
     halt = threading.Event()
-    finished: queue.SimpleQueue = queue.SimpleQueue()
+    finished: queue.SimpleQueue[int | None] = queue.SimpleQueue()
 
     def worker() -> None:
         while not halt.is_set():
@@ -488,7 +492,7 @@ def simulate_batch(
                 isi[k] = sv.isi[:, :, 1]
                 finals[k] = sv.s
                 t_end[k] = sv.st[K.S_T]
-                if has_env:
+                if x0n is not None and margins is not None and t_worst is not None:  # has_env
                     x0n[k] = cf.env_x0
                     margins[k] = sv.st[K.S_MARGIN]
                     t_worst[k] = sv.st[K.S_MARGIN_T]
@@ -534,9 +538,9 @@ def simulate_batch(
 
 def simulate_one(
     loop: ClosedLoop,
-    x_p0,
-    x_f0=0.0,
-    x_c0=0.0,
+    x_p0: ArrayLike,
+    x_f0: ArrayLike = 0.0,
+    x_c0: ArrayLike = 0.0,
     horizon: float = 10.0,
     window: tuple[float, float] = (9.0, 10.0),
     *,
