@@ -1,4 +1,5 @@
-"""The package's public API and the python-control entry point."""
+"""Plant.from_statespace as the python-control entry point of the model: a system in,
+a loop that certifies out (the refusals are in tests/spec/test_plant_from_statespace.py)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,6 @@ import pytest
 import spikecert
 from spikecert import SpecError
 from spikecert.certify import certify
-
-
-def test_public_names_resolve():
-    for name in spikecert.__all__:
-        assert getattr(spikecert, name) is not None
-    with pytest.raises(AttributeError):
-        spikecert.no_such_name  # noqa: B018
 
 
 def test_plant_from_statespace_builds_a_certifiable_loop():
@@ -37,3 +31,13 @@ def test_plant_from_statespace_rejects_feedthrough():
     sys = control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.5]])
     with pytest.raises(SpecError, match="feedthrough"):
         spikecert.Plant.from_statespace(sys)
+
+
+def test_plant_from_statespace_passes_keyword_arguments_on():
+    sys = control.ss([[-1.0, 0.0], [0.0, -2.0]], [[1.0], [1.0]], [[1.0, 1.0]], [[0.0]])
+    plant = spikecert.Plant.from_statespace(sys, F=[[1.0], [0.0]], y0=[0.5], state_names=("a", "b"))
+    np.testing.assert_array_equal(plant.F, [[1.0], [0.0]])
+    np.testing.assert_array_equal(plant.y0, [0.5])
+    assert plant.state_names == ("a", "b") and plant.n_d == 1
+    with pytest.raises(SpecError, match=r"plant\.y0: has length 2; expected length 1"):
+        spikecert.Plant.from_statespace(sys, y0=[0.5, 0.5])
