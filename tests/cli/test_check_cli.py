@@ -1,0 +1,235 @@
+"""``spikecert check`` as a command: what tests/ci (test_ci_check.py and friends) does not cover.
+Its help; option errors that exit 2 before anything is certified or written; an empty
+selection; exit 0 with ``--quiet`` silent; a simulation that stops inside ``--validate``
+is a validation failure (exit 1; check never exits 3); an internal error outside the
+per-spec loop and its precedence over bad input (exit 4)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import spikecert.ci.runner as runner
+from spikecert.errors import SimulationError
+
+PASSING = """\
+version = 1
+name = "first-order loop"
+
+[plant]
+A = [[1]]
+B = [[1]]
+C = [[1]]
+
+[encoder]
+amplitude_ratio = 1
+initial_potential = 0
+
+[decoder]
+A = [[-20]]
+B = [[20]]
+C = [[1]]
+
+[controller]
+type = "observer"
+state_poles = [-3, -4]
+observer_poles = [-6, -7]
+
+[noise]
+signals = ["0.01*sin(2*pi*5*t)"]
+
+[analysis]
+thresholds = [0.01]
+
+[simulation]
+horizon = 1
+window = [0.9, 1]
+initial_conditions = [[0.1], [-0.1]]
+"""
+# The same loop with a state pole at +4: not certified (iss_lmi, small_gain), found in milliseconds.
+FAILING = PASSING.replace('name = "first-order loop"', 'name = "unstable design"').replace("[-3, -4]", "[-3, 4]")
+BROKEN = 'version = 1\nname = "broken"\n[plant]\nA = [[1, 2]]\n'  # plant.B missing
+
+_CERTIFICATES: dict = {}
+
+
+def write(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def specs(tmp_path) -> dict[str, Path]:
+    return {name: write(tmp_path / "specs" / f"{name}.toml", text)
+            for name, text in (("passing", PASSING), ("failing", FAILING), ("broken", BROKEN))}
+
+
+@pytest.fixture
+def cached_certify(monkeypatch):
+    """The runner's certify, computed once per spec content for this module (the passing spec takes
+    seconds; these tests are about the command around it)."""
+    real = runner.certify
+
+    def certify(study, **kwargs):
+        if study.sha256 not in _CERTIFICATES:
+            _CERTIFICATES[study.sha256] = real(study, **kwargs)
+        return _CERTIFICATES[study.sha256]
+
+    monkeypatch.setattr(runner, "certify", certify)
+
+
+# --------------------------------------------------------------------------- help
+
+
+def test_help_describes_the_selection_and_the_exit_codes(cli):
+    res = cli("check", "--help")
+    assert res.code == 0
+    text = " ".join(res.out.split())
+    assert "directories are searched recursively for *.toml, hidden directories skipped" in text
+    assert "Exit 0: all certified; 1: some spec not certified, regressed or not validated; 2: some spec " \
+           "could not be checked (bad input) - 2 wins over 1." in text
+    assert "(default 2, or the spec's if shorter)" in text  # the --validate horizon
+    assert "(default 3)" in text and "(default 0.1 = 10%)" in text
+
+
+@pytest.mark.xfail(strict=True, reason="check --help documents exit codes 0, 1 and 2 only: exit 4 (an internal "
+                                       "error, docs/ci.md) and its precedence over 2 are missing")
+def test_help_documents_exit_4(cli):
+    text = " ".join(cli("check", "--help").out.split())
+    assert "4:" in text or "exit 4" in text.lower()
+
+
+# --------------------------------------------------------------------------- exit 2 before any work
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["--validate-horizon", "0"], "spikecert check: error: --validate-horizon: must be positive (found 0.0)"),
+    (["--validate-horizon", "-1"], "spikecert check: error: --validate-horizon: must be positive (found -1.0)"),
+    (["--validate-horizon", "nan"], "spikecert check: error: --validate-horizon: must be positive (found nan)"),
+    (["--validate-horizon", "inf"], "spikecert check: error: --validate-horizon: must be positive (found inf)"),
+    (["--validate-initial", "0"], "spikecert check: error: --validate-initial: must be >= 1 (found 0)"),
+    (["--max-regression", "inf"], "spikecert check: error: --max-regression: must be a finite number >= 0 "
+                                  "(found inf); expected a relative allowance such as 0.1 (= 10 %)"),
+    (["--max-regression", "nan"], "spikecert check: error: --max-regression: must be a finite number >= 0 "
+                                  "(found nan); expected a relative allowance such as 0.1 (= 10 %)"),
+])
+def test_bad_option_values_exit_2_before_anything_is_written(cli, specs, tmp_path, monkeypatch, options, message):
+    monkeypatch.setattr(runner, "certify", lambda *a, **k: pytest.fail("certified despite a bad option"))
+    junit, report = tmp_path / "j.xml", tmp_path / "r.json"
+    res = cli("check", specs["failing"], "--junit", junit, "--json", report, *options)
+    assert res.code == 2
+    assert res.err == message + "\n" and res.out == ""
+    assert not junit.exists() and not report.exists()
+
+
+@pytest.mark.parametrize("option", ["--validate-initial", "--validate-horizon", "--max-regression"])
+def test_non_numeric_option_values_are_usage_errors(cli, specs, option):
+    res = cli("check", specs["failing"], option, "abc")
+    assert res.code == 2
+    assert f"argument {option}: invalid" in res.err and "'abc'" in res.err
+
+
+def test_write_baseline_onto_a_file_exits_2(cli, specs, tmp_path):
+    target = write(tmp_path / "baseline", "a file, not a directory")
+    res = cli("check", specs["failing"], "--write-baseline", target)
+    assert res.code == 2
+    assert res.err == f"spikecert check: error: --write-baseline: exists and is not a directory (found '{target}')\n"
+    assert target.read_text(encoding="utf-8") == "a file, not a directory"
+
+
+@pytest.mark.parametrize("option", ["--json", "--junit"])
+def test_report_into_a_missing_directory_exits_2(cli, specs, tmp_path, option):
+    res = cli("check", specs["failing"], option, tmp_path / "no" / "such" / "out")
+    assert res.code == 2
+    assert f"{option}: is in a directory that does not exist" in res.err
+
+
+def test_a_directory_without_specs_exits_2(cli, tmp_path):
+    empty = tmp_path / "designs"
+    write(empty / ".hidden" / "skipped.toml", PASSING)  # hidden directories are not searched
+    write(empty / "notes.txt", "not a spec")
+    res = cli("check", empty)
+    assert res.code == 2 and res.out == ""
+    assert res.err == (f"spikecert check: error: {empty}: no *.toml spec found; "
+                       "expected spec files, or directories containing *.toml specs\n")
+
+
+# --------------------------------------------------------------------------- exit 0 and 1
+
+
+def test_passing_spec_exits_0_and_quiet_prints_nothing(cli, specs, tmp_path, cached_certify):
+    report = tmp_path / "report.json"
+    res = cli("check", specs["passing"], "--quiet", "--json", report)
+    assert res.code == 0
+    assert res.out == "" and res.err == ""
+    summary = json.loads(report.read_text())["summary"]
+    assert {k: summary[k] for k in ("specs", "passed", "failed", "errors", "exit_code")} == \
+        dict(specs=1, passed=1, failed=0, errors=0, exit_code=0)
+
+
+def test_the_same_spec_named_twice_is_checked_once(cli, tmp_path):
+    spec = write(tmp_path / "only" / "failing.toml", FAILING)
+    res = cli("check", spec, spec, spec.parent, tmp_path / "only" / ".." / "only" / "failing.toml")
+    assert res.code == 1
+    assert [ln.split()[0] for ln in res.out.splitlines()[:-1]] == ["FAIL"]
+    assert res.out.splitlines()[-1].startswith("spikecert check: 1 spec: 0 passed, 1 failed, 0 errors in ")
+
+
+def test_a_simulation_that_stops_during_validate_is_exit_1_not_3(cli, specs, monkeypatch, cached_certify):
+    """Exit 3 (simulation stopped) is `simulate`'s; for check a stop is a failed validation
+    of that threshold (spikecert/ci/validation.py), so the gate says "fail", exit 1."""
+    import spikecert.simulate as simulate
+
+    def stop(*args, **kwargs):
+        raise SimulationError("Zeno guard: neuron (0, 1) fired 2000001 times in 1 s")
+
+    monkeypatch.setattr(simulate, "simulate_batch", stop)
+    res = cli("check", specs["passing"], "--validate", "--validate-horizon", "0.5")
+    assert res.code == 1
+    line = next(ln for ln in res.out.splitlines() if ln.startswith("FAIL"))
+    assert "validation failed: continuous, Delta = 0.01" in line
+    assert "simulation stopped: Zeno guard: neuron (0, 1) fired 2000001 times in 1 s" in res.out
+    assert "(exit 1)" in res.out.splitlines()[-1]
+
+
+# --------------------------------------------------------------------------- exit 4
+
+
+def test_an_internal_error_after_checking_exits_4_and_writes_no_report(cli, specs, tmp_path, monkeypatch):
+    import spikecert.ci.junit as junit
+
+    def boom(outcomes):
+        raise KeyError("testsuite")
+
+    monkeypatch.setattr(junit, "junit_xml", boom)
+    monkeypatch.delenv("SPIKECERT_TRACEBACK", raising=False)
+    target = tmp_path / "junit.xml"
+    res = cli("check", specs["failing"], "--junit", target)
+    assert res.code == 4
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("spikecert check: internal error (KeyError: 'testsuite') while "
+                                                   "processing [")
+    assert "bug in spikecert" in lines[0] and "Traceback" not in res.err
+    assert not target.exists() and not list(tmp_path.glob(".junit.xml.*"))
+
+
+def test_an_internal_error_on_one_spec_wins_over_bad_input_on_another(cli, specs, monkeypatch):
+    real = runner.certify
+
+    def certify(study, **kwargs):
+        if study.name == "unstable design":
+            raise ZeroDivisionError("synthetic")
+        return real(study, **kwargs)
+
+    monkeypatch.setattr(runner, "certify", certify)
+    res = cli("check", specs["failing"], specs["broken"])
+    assert res.code == 4  # 4 over 2 (docs/ci.md)
+    errors = [ln for ln in res.out.splitlines() if ln.startswith("ERROR")]
+    assert len(errors) == 2
+    assert any("internal error ZeroDivisionError: synthetic" in ln for ln in errors)
+    assert any("plant.B: is missing" in ln for ln in errors)
+    assert res.out.splitlines()[-1].endswith("(exit 4)")
+

@@ -1,0 +1,230 @@
+"""The ``spikecert`` command itself (spikecert/cli/__init__.py, spikecert/__main__.py): --version,
+--help of the program and of every command, ``python -m spikecert``, the mapping of what a
+command raises to the documented exit codes, and the rule that every command has its tests."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import io
+import re
+import subprocess
+import sys
+import tomllib
+import warnings
+from pathlib import Path
+
+import pytest
+
+import spikecert
+import spikecert.cli as cli_main
+from spikecert.errors import DesignError, NumericalError, SimulationError, SpecError
+
+ROOT = Path(__file__).resolve().parents[2]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+
+# Where a command is tested when it is not in tests/cli/test_<command>_cli.py.
+TESTED_ELSEWHERE = {
+    # next to the report fixtures (tests/reports/conftest.py); a tests/cli/test_report_cli.py
+    # could not exist besides it anyway: test modules are imported by basename (no __init__.py)
+    "report": "tests/reports/test_report_cli.py",
+}
+
+
+def registered_commands() -> dict[str, argparse.ArgumentParser]:
+    """The subcommands as the CLI's own parser registers them."""
+    parser = cli_main._parser()
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert len(subs) == 1
+    return dict(subs[0].choices)
+
+
+def readme_options() -> dict[str, set[str]]:
+    """The options of each command in README's "Commands" block."""
+    block = README.split("## Commands", 1)[1].split("\n\n", 2)[1]
+    usage: dict[str, str] = {}
+    current = None
+    for line in block.splitlines():
+        m = re.match(r"\s+spikecert (\w+)\s", line)
+        if m:
+            current = m.group(1)
+            usage[current] = line
+        elif current is not None:
+            usage[current] += line
+    return {cmd: set(re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", text)) for cmd, text in usage.items()}
+
+
+def option_strings(parser: argparse.ArgumentParser) -> set[str]:
+    return {s for a in parser._actions for s in a.option_strings if s not in ("-h", "--help")}
+
+
+# --------------------------------------------------------------------------- --version, --help
+
+
+def test_version_is_the_package_version(cli):
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    version = pyproject["project"]["version"]
+    assert spikecert.__version__ == version == importlib.metadata.version("spikecert")
+    res = cli("--version")
+    assert res.code == 0
+    assert res.out == f"spikecert {version}\n" and res.err == ""
+
+
+def test_top_level_help_lists_every_command(cli):
+    res = cli("--help")
+    assert res.code == 0 and res.err == ""
+    assert res.out.startswith("usage: spikecert [-h] [--version] COMMAND ...")
+    for name in registered_commands():
+        assert re.search(rf"^\s+{name}\s+\S", res.out, flags=re.M), f"{name} missing from --help:\n{res.out}"
+    assert "--version" in res.out
+
+
+def test_no_command_is_a_usage_error_with_the_help_on_stderr(cli):
+    res = cli()
+    assert res.code == 2
+    assert res.out == "" and res.err.startswith("usage: spikecert")
+    assert all(name in res.err for name in registered_commands())
+
+
+@pytest.mark.parametrize("command", sorted(registered_commands()))
+def test_command_help(cli, command):
+    res = cli(command, "--help")
+    assert res.code == 0 and res.err == ""
+    assert res.out.startswith(f"usage: spikecert {command} ")
+    for option in option_strings(registered_commands()[command]):
+        assert option in res.out, f"{command} --help does not show {option}"
+
+
+@pytest.mark.parametrize("command", sorted(registered_commands()))
+def test_readme_shows_exactly_the_options_of_each_command(command):
+    """Each option of the parser appears in README's usage line (under one of its names, e.g.
+    ``-o`` for ``-o/--output``) and README shows no option the parser does not have."""
+    documented = readme_options()
+    assert command in documented, f"README 'Commands' has no usage line for {command}"
+    actions = [set(a.option_strings) for a in registered_commands()[command]._actions
+               if a.option_strings and "--help" not in a.option_strings]
+    missing = [sorted(names) for names in actions if not names & documented[command]]
+    assert not missing, f"README does not show {missing} of spikecert {command}"
+    unknown = documented[command] - set().union(*actions)
+    assert not unknown, f"README shows {sorted(unknown)}, which spikecert {command} does not have"
+
+
+def test_every_command_module_is_registered():
+    """A command module that fails to import is skipped by the parser ("not built yet"): all
+    of COMMANDS must actually be there."""
+    assert set(registered_commands()) == set(cli_main.COMMANDS)
+    assert set(readme_options()) == set(cli_main.COMMANDS)
+
+
+def test_every_command_has_its_cli_tests():
+    """tests/cli/test_<command>_cli.py, or an entry of TESTED_ELSEWHERE whose file runs that command."""
+    for command in registered_commands():
+        own = ROOT / "tests" / "cli" / f"test_{command}_cli.py"
+        if command in TESTED_ELSEWHERE:
+            assert not own.exists(), f"{command}: both {own} and TESTED_ELSEWHERE; drop the entry"
+            other = ROOT / TESTED_ELSEWHERE[command]
+            assert other.is_file(), f"{command}: {other} does not exist"
+            assert re.search(rf"""["']{command}["']""", other.read_text(encoding="utf-8")), \
+                f"{other} never runs `spikecert {command}`"
+        else:
+            assert own.is_file(), f"no tests/cli/test_{command}_cli.py for `spikecert {command}`"
+    assert set(TESTED_ELSEWHERE) <= set(registered_commands()), "TESTED_ELSEWHERE names an unknown command"
+
+
+# --------------------------------------------------------------------------- exit codes
+
+
+def test_exit_codes_are_the_documented_ones():
+    codes = dict(OK=0, FAIL=1, INPUT=2, STOPPED=3, INTERNAL=4)
+    for name, code in codes.items():
+        assert getattr(cli_main, f"EXIT_{name}") == code
+    table = README.split("Exit codes (one meaning each", 1)[1].split("\n\n", 2)[1]
+    assert re.findall(r"^\| (\d) \|", table, flags=re.M) == ["0", "1", "2", "3", "4"]
+
+
+def _raise(exc: BaseException):
+    def run(args):
+        raise exc
+    return run
+
+
+@pytest.mark.parametrize(("exc", "code", "err"), [
+    (SimulationError("Zeno guard tripped at t = 0.5"), 3,
+     "spikecert certify: simulation stopped: Zeno guard tripped at t = 0.5\n"),
+    (SpecError("is bad", file="x.toml", path="plant.A"), 2, "spikecert certify: error: x.toml: plant.A: is bad\n"),
+    (DesignError("state feedback: no"), 2, "spikecert certify: error: state feedback: no\n"),
+    (NumericalError("does not converge", stage="kernel L1 norm"), 2,
+     "spikecert certify: error: kernel L1 norm: does not converge\n"),
+    (KeyboardInterrupt(), 130, "spikecert: interrupted\n"),
+])
+def test_what_a_command_raises_becomes_its_exit_code(cli, monkeypatch, exc, code, err):
+    monkeypatch.setattr("spikecert.cli.certify.run", _raise(exc))
+    res = cli("certify", "spec.toml")
+    assert (res.code, res.err, res.out) == (code, err, "")
+
+
+def test_a_bug_is_one_line_exit_4_and_a_traceback_only_on_request(cli, monkeypatch):
+    monkeypatch.setattr("spikecert.cli.certify.run", _raise(ZeroDivisionError("division by zero")))
+    monkeypatch.delenv("SPIKECERT_TRACEBACK", raising=False)
+    res = cli("certify", "spec.toml")
+    assert res.code == 4
+    assert res.err == ("spikecert certify: internal error (ZeroDivisionError: division by zero) while processing "
+                       "spec.toml; this is a bug in spikecert: please report it with the spec and the command "
+                       "(set SPIKECERT_TRACEBACK=1 to see the traceback)\n")
+    monkeypatch.setenv("SPIKECERT_TRACEBACK", "1")
+    with pytest.raises(ZeroDivisionError, match="division by zero"):
+        cli_main.main(["certify", "spec.toml"])
+
+
+def test_a_closed_pipe_is_exit_1_without_a_message(monkeypatch):
+    monkeypatch.setattr("spikecert.cli.check.run", _raise(BrokenPipeError()))
+    stderr = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", stderr)
+    assert cli_main.main(["check", "specs"]) == 1
+    assert stderr.closed  # nothing more is written to a pipe that is gone
+
+
+@pytest.mark.parametrize("code", [0, 1, 3])
+def test_the_command_decides_its_exit_code(cli, monkeypatch, code):
+    monkeypatch.setattr("spikecert.cli.simulate.run", lambda args: code)
+    assert cli("simulate", "spec.toml").code == code
+
+
+def test_floating_point_warnings_are_not_shown_to_the_user(monkeypatch):
+    def run(args):
+        warnings.warn("overflow encountered in exp", RuntimeWarning)
+        warnings.warn("a message for the user", UserWarning)
+        return 0
+
+    monkeypatch.setattr("spikecert.cli.certify.run", run)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        assert cli_main.main(["certify", "spec.toml"]) == 0
+    assert [w.category for w in seen] == [UserWarning]
+
+
+# --------------------------------------------------------------------------- python -m spikecert, the script
+
+
+def test_python_dash_m_spikecert_runs_main_and_passes_its_exit_code_on():
+    res = subprocess.run([sys.executable, "-m", "spikecert"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.startswith("usage: spikecert [-h] [--version] COMMAND ...")
+
+
+def test_console_script_is_installed():
+    scripts = {ep.name: ep.value for ep in importlib.metadata.entry_points(group="console_scripts")}
+    assert scripts.get("spikecert") == "spikecert.cli:main"
+    script = Path(sys.executable).parent / "spikecert"
+    assert script.is_file(), f"{script}: the console script is not installed (pip install -e .)"
+
+
+@pytest.mark.xfail(strict=True, reason="spikecert/__init__.py keeps `import spikecert` light 'for the CLI's --help', "
+                                       "but the parser imports every command module, and they import certify, "
+                                       "simulate and the ci runner at module level: --help and --version load "
+                                       "numpy, scipy, cvxpy and numba (seconds before any output)")
+def test_help_does_not_load_the_numerical_stack():
+    code = ("import sys; from spikecert.cli import main; code = main(['--help']); "
+            "print(sorted(m for m in ('scipy', 'cvxpy', 'numba') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and res.stdout.strip().splitlines()[-1] == "[]"
