@@ -1,0 +1,140 @@
+"""The test tree mirrors the package (STYLE.md "Tests mirror the package"; issue 9): every
+top-level module and subpackage of spikecert/ has tests/<name>/ (with test files) or
+tests/test_<name>.py, or is listed below with the file that tests it; and every folder of
+tests/ is named after a part of the package or is listed as cross-cutting."""
+
+from __future__ import annotations
+
+import pkgutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "spikecert"
+TESTS = ROOT / "tests"
+
+# Parts of spikecert/ tested somewhere else than tests/<name>/ or tests/test_<name>.py:
+# name -> (the test file, a text that file must contain to show it really tests that part).
+TESTED_ELSEWHERE = {
+    # ``python -m spikecert``: an entry point of the CLI, run with the other top-level CLI tests
+    "__main__": ("tests/cli/test_main_cli.py", '"-m", "spikecert"'),
+    # private coercion helper: its public face is every model constructor; tested beside linalg
+    "_matrix": ("tests/linalg/test_linalg_matrix.py", "from spikecert._matrix import"),
+    # the exception hierarchy is public API (re-exported by spikecert/__init__.py)
+    "errors": ("tests/test_api.py", "from spikecert.errors import"),
+    # named tolerances, a frozen dataclass: tested where the checks read their thresholds
+    "tolerances": ("tests/certify/test_checks.py", "from spikecert.tolerances import"),
+}
+
+# Folders of tests/ that test across the package rather than one part of it.
+CROSS_CUTTING = {
+    "fuzz": "random spec files through the loader, certify and the CLI",
+}
+
+# Issue 9 moves spikecert/spec/expr.py to its own subpackage spikecert/expr/ (tests in
+# tests/expr/, written with the move); until the move lands it is tested in tests/spec/.
+EXPR_BEFORE_THE_MOVE = ("spikecert/spec/expr.py", "tests/spec/test_expr.py")
+
+
+def package_parts(package: Path) -> dict[str, bool]:
+    """Top-level modules and subpackages of ``package``: name -> is a subpackage."""
+    return {m.name: m.ispkg for m in pkgutil.iter_modules([str(package)])}
+
+
+def has_tests(tests: Path, name: str) -> bool:
+    return any((tests / name).glob("test_*.py")) or (tests / f"test_{name}.py").is_file()
+
+
+def unmirrored(package: Path, tests: Path, elsewhere) -> list[str]:
+    """The parts of ``package`` with neither their own tests nor an entry in ``elsewhere``."""
+    return sorted(name for name in package_parts(package) if name not in elsewhere and not has_tests(tests, name))
+
+
+def orphan_test_folders(package: Path, tests: Path, cross_cutting) -> list[str]:
+    """Folders of ``tests`` named after no part of ``package`` (and not cross-cutting)."""
+    parts = package_parts(package)
+    folders = [p.name for p in tests.iterdir() if p.is_dir() and not p.name.startswith(("_", "."))]
+    return sorted(f for f in folders if f not in parts and f not in cross_cutting)
+
+
+# --------------------------------------------------------------------------- the rule, on the real tree
+
+
+def test_every_part_of_the_package_has_tests():
+    missing = unmirrored(PACKAGE, TESTS, TESTED_ELSEWHERE)
+    assert not missing, (f"no tests/<name>/test_*.py or tests/test_<name>.py for {missing}: add them, or list "
+                         "the part in TESTED_ELSEWHERE with the file that tests it")
+
+
+def test_every_test_folder_mirrors_a_part_of_the_package():
+    orphans = orphan_test_folders(PACKAGE, TESTS, CROSS_CUTTING)
+    assert not orphans, f"tests/{orphans} match no module or subpackage of spikecert/ (renamed? cross-cutting?)"
+
+
+def test_the_walk_finds_the_package():
+    """Not vacuous: the walk sees the parts STYLE.md names, subpackages as subpackages."""
+    parts = package_parts(PACKAGE)
+    for name in ("certify", "ci", "cli", "reports", "simulate", "spec"):
+        assert parts.get(name) is True, name
+    for name in ("model", "design", "linalg", "errors", "tolerances", "_matrix", "__main__"):
+        assert parts.get(name) is False, name
+
+
+@pytest.mark.parametrize("name", sorted(TESTED_ELSEWHERE))
+def test_each_entry_of_tested_elsewhere_is_real_and_tested_there(name):
+    path, needle = TESTED_ELSEWHERE[name]
+    assert name in package_parts(PACKAGE), f"TESTED_ELSEWHERE lists {name}, which spikecert/ does not have"
+    assert not has_tests(TESTS, name), f"{name} now has its own tests: drop it from TESTED_ELSEWHERE"
+    target = ROOT / path
+    assert target.is_file(), f"{name}: {path} does not exist"
+    assert needle in target.read_text(encoding="utf-8"), f"{path} does not test {name} ({needle!r} not found)"
+
+
+def test_cross_cutting_folders_exist_and_are_not_package_parts():
+    for name in CROSS_CUTTING:
+        assert any((TESTS / name).glob("test_*.py")), f"tests/{name} has no test files"
+        assert name not in package_parts(PACKAGE), f"tests/{name} mirrors spikecert/{name}: not cross-cutting"
+
+
+def test_expr_is_mirrored_before_and_after_its_move():
+    assert "expr" not in TESTED_ELSEWHERE and "expr" not in CROSS_CUTTING  # no way around tests/expr/
+    if (PACKAGE / "expr").is_dir():
+        assert package_parts(PACKAGE).get("expr") is True, "spikecert/expr/ has no __init__.py"
+        assert any((TESTS / "expr").glob("test_*.py")), "spikecert/expr/ is not mirrored by tests/expr/test_*.py"
+    else:
+        module, tests = EXPR_BEFORE_THE_MOVE
+        assert (ROOT / module).is_file() and (ROOT / tests).is_file(), "expr is neither moved nor where it was"
+
+
+# --------------------------------------------------------------------------- the rule can fail
+
+
+@pytest.fixture
+def tree(tmp_path):
+    """A package ``pkg`` (a.py, sub/, _private.py, __main__.py) and a partial ``tests`` tree."""
+    pkg, tests = tmp_path / "pkg", tmp_path / "tests"
+    for rel in ("__init__.py", "a.py", "_private.py", "__main__.py", "sub/__init__.py", "sub/inner.py"):
+        (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / rel).write_text("", encoding="utf-8")
+    for rel in ("a/test_a.py", "test_sub.py", "empty/notes.txt", "stale/test_stale.py", "__pycache__/x.pyc"):
+        (tests / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tests / rel).write_text("", encoding="utf-8")
+    return pkg, tests
+
+
+def test_unmirrored_names_what_lacks_tests(tree):
+    pkg, tests = tree
+    assert package_parts(pkg) == {"__main__": False, "_private": False, "a": False, "sub": True}
+    assert unmirrored(pkg, tests, {}) == ["__main__", "_private"]
+    assert unmirrored(pkg, tests, {"__main__": None}) == ["_private"]
+    (tests / "_private").mkdir()
+    assert unmirrored(pkg, tests, {"__main__": None}) == ["_private"]  # a folder without test files is no test
+    (tests / "_private" / "test_private.py").write_text("", encoding="utf-8")
+    assert unmirrored(pkg, tests, {"__main__": None}) == []
+
+
+def test_orphan_folders_are_found(tree):
+    pkg, tests = tree
+    assert orphan_test_folders(pkg, tests, {}) == ["empty", "stale"]
+    assert orphan_test_folders(pkg, tests, {"stale": "why"}) == ["empty"]
