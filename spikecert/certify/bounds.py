@@ -55,7 +55,7 @@ def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFA
     integral = _kernels(low, tol)[0]
     bn = float(np.linalg.norm(B, 2))
     gamma_z = bn + integral
-    kappa = exp_bound(A).kappa
+    kappa = exp_bound(A, tol=tol).kappa
     c_z = bn * (1 + kappa)
     alpha = float(np.linalg.norm(encoder.thresholds))  # |alpha| with the gain kappa in B_f
     xfe = (2 * gamma_z * np.sqrt(n_y) + c_z) * alpha

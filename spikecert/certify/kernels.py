@@ -1,7 +1,9 @@
 """Sound L1 norms and exponential bounds of LTI kernels C exp(A s) B.
 
 Every integral is an upper bound: a composite rule on a fine grid plus rigorous
-local error terms and an explicit tail bound beyond the grid.
+local error terms and an explicit tail bound beyond the grid.  Grid steps, block
+sizes, split thresholds and rounding allowances are fields of
+:class:`~spikecert.tolerances.Tolerances` (``tol``), documented there.
 """
 
 from __future__ import annotations
@@ -26,17 +28,11 @@ class ExpBound:
     sigma: float
 
 
-#: ||A|| / alpha above which a kernel is split on its spectrum (slow and fast modes
-#: integrated apart): the grid step follows ||A|| and the horizon 1 / alpha.
-STIFF_RATIO = 2000.0
-#: Largest number of grid steps one kernel integral may take before it is refused.
-MAX_STEPS = 20_000_000
-#: Grid steps of the unsplit head [0, S] of a split kernel (S = 30 / the second slowest rate).
-HEAD_STEPS = 200_000
-#: Two eigenvalue groups are split when their decay rates differ by this factor.
-SPLIT_GAP = 4.0
-#: A spectral split whose transformation is worse conditioned is not used.
-SPLIT_COND = 1e8
+#: A positive floor for the scale of a stopping test (arithmetic: keeps ``0 <= 0`` from
+#: stopping an integral whose scale is still zero).
+_TINY = 1e-300
+#: math.exp overflows above about 709.78: a growth factor exp(x) with x >= this is useless.
+_EXP_MAX = 700.0
 
 
 def _alpha(A: np.ndarray, stage: str) -> float:
@@ -46,14 +42,15 @@ def _alpha(A: np.ndarray, stage: str) -> float:
     return alpha
 
 
-def _lyapunov_bounds(A: np.ndarray, alpha: float) -> list[ExpBound]:
-    """Shifted Lyapunov bounds: for sigma = f alpha solve (A + sigma I)'P + P(A + sigma I)
+def _lyapunov_bounds(A: np.ndarray, alpha: float, tol: Tolerances) -> list[ExpBound]:
+    """Shifted Lyapunov bounds: for sigma = f alpha (f in tol.lyapunov_fractions) solve (A + sigma I)'P + P(A + sigma I)
     = -I; when verified, x'Px decays as exp(-2 sigma t) and ||exp(At)|| <= sqrt(cond P)
-    exp(-sigma t).  For strongly non-normal A, cond P reaches 1e16 and the rounding
-    error of the residual (~ eps ||A|| ||P||) exceeds 1: nothing verifies."""
+    exp(-sigma t) (inflated by tol.inflate_eig).  For strongly non-normal A, cond P
+    reaches 1e16 and the rounding error of the residual (~ eps ||A|| ||P||) exceeds 1:
+    nothing verifies."""
     n = A.shape[0]
     out = []
-    for frac in (0.25, 0.5, 0.75):
+    for frac in tol.lyapunov_fractions:
         sigma = frac * alpha
         As = A + sigma * np.eye(n)
         P = solve_continuous_lyapunov(As.T, -np.eye(n))
@@ -61,15 +58,19 @@ def _lyapunov_bounds(A: np.ndarray, alpha: float) -> list[ExpBound]:
         w = np.linalg.eigvalsh(P)
         if not np.all(np.isfinite(w)) or w[0] <= 0 or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0:
             continue
-        out.append(ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + 1e-10), sigma=sigma * (1 - 1e-10)))
+        out.append(ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + tol.inflate_eig),
+                            sigma=sigma * (1 - tol.inflate_eig)))
     return out
 
 
 def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float | None = None,
-                     horizon: float = 40.0, max_points: int = 20_000) -> list[tuple[float, float]]:
+                     tol: Tolerances = DEFAULT_TOLERANCES) -> list[tuple[float, float]]:
     """Pointwise bounds ||C exp(At)|| <= c exp(-sigma t), t >= 0, from the semigroup.
 
-    On a grid s_k = k h of [0, horizon / alpha], Phi_k = exp(A h)^k.  For s in
+    On a grid s_k = k h of [0, T], T = tol.semigroup_horizon / alpha, with
+    h = min(tol.semigroup_step_lognorm / mu, T / tol.semigroup_min_points) but at least
+    T / tol.semigroup_max_points (h = T / semigroup_min_points when mu = 0),
+    Phi_k = exp(A h)^k.  For s in
     [s_k, s_k + h], ||C exp(As)|| <= ||C Phi_k|| exp(mu h), mu = max(0, mu_2(A)) the
     logarithmic norm (||exp(Ar)|| <= exp(mu_2(A) r)).  So m_k = exp(mu h) max_{k' < k}
     ||C Phi_k'|| bounds ||C exp(Ar)|| on [0, tau), tau = s_k; with q = ||Phi_k|| < 1 and
@@ -77,21 +78,24 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     <= (m_k / q) exp(-(ln(1/q) / tau) t).  Every k with q < 1 gives a candidate
     (c, sigma) = (m_k / q, ln(1/q) / tau).  No Lyapunov equation is solved, so the bound
     does not degrade with non-normality (it is the true transient peak, up to
-    exp(mu h) and rounding); the norms are inflated by 1e-9 relative for rounding in
-    the products.  Returns [] when no grid point has q < 1 (e.g. a step too coarse for
-    a near-marginal stiff matrix).
+    exp(mu h) and rounding); the norms are inflated by tol.inflate_accumulated relative
+    for rounding in the products.  The powers are formed tol.semigroup_block at a time
+    and about tol.semigroup_candidates candidates are kept per block.  Returns [] when
+    no grid point has q < 1 (e.g. a step too coarse for a near-marginal stiff matrix).
     """
     n = A.shape[0]
     C = np.eye(n) if C is None else np.asarray(C, float)
     alpha = _alpha(A, "semigroup bound") if alpha is None else alpha
     mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0)
-    T = horizon / alpha
-    h = T / 1000 if mu == 0 else max(min(0.05 / mu, T / 1000), T / max_points)
-    if not mu * h < 700:  # exp would overflow: the bound would be useless anyway
+    T = tol.semigroup_horizon / alpha
+    coarse = T / tol.semigroup_min_points
+    h = coarse if mu == 0 else max(min(tol.semigroup_step_lognorm / mu, coarse), T / tol.semigroup_max_points)
+    if not mu * h < _EXP_MAX:  # exp would overflow: the bound would be useless anyway
         return []
-    growth = math.exp(mu * h) * (1 + 1e-9)
+    inflate = 1 + tol.inflate_accumulated
+    growth = math.exp(mu * h) * inflate
     E = expm(A * h)
-    block = 256
+    block = tol.semigroup_block
     powers = np.empty((block, n, n))
     powers[0] = np.eye(n)
     for j in range(1, block):
@@ -103,13 +107,13 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     k0 = 0
     while k0 * h < T:
         Phis = powers @ X  # Phi_{k0} .. Phi_{k0 + block - 1}
-        q = np.linalg.norm(Phis, 2, axis=(1, 2)) * (1 + 1e-9)
-        cn = np.linalg.norm(C @ Phis, 2, axis=(1, 2)) * (1 + 1e-9)
+        q = np.linalg.norm(Phis, 2, axis=(1, 2)) * inflate
+        cn = np.linalg.norm(C @ Phis, 2, axis=(1, 2)) * inflate
         prev = np.maximum.accumulate(np.concatenate([[run], cn[:-1]]))  # max over k' < k
         run = max(run, float(cn.max()))
         ks = k0 + np.arange(block)
         ok = (q < 1) & (ks > 0)
-        for k in np.nonzero(ok)[0][:: max(1, int(ok.sum()) // 16)]:
+        for k in np.nonzero(ok)[0][:: max(1, int(ok.sum()) // tol.semigroup_candidates)]:
             tau = ks[k] * h
             out.append((float(growth * prev[k] / q[k]), float(-math.log(q[k]) / tau)))
         X = step @ X
@@ -121,10 +125,11 @@ def _best(cands, key):
     return min(cands, key=key) if cands else None
 
 
-def exp_bound(A: np.ndarray) -> ExpBound:
+def exp_bound(A: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> ExpBound:
     """A rigorous bound ||exp(A t)|| <= kappa exp(-sigma t) for Hurwitz A.
 
-    For a normal A (e.g. diagonal) the exact ||exp(At)|| = exp(-alpha t) is used.
+    For a normal A (e.g. diagonal; ||AA' - A'A|| <= tol.normal_rel max(1, ||A||)^2) the
+    exact ||exp(At)|| = exp(-alpha t) is used (inflated by tol.inflate_closed_form).
     Otherwise the shifted Lyapunov bounds of :func:`_lyapunov_bounds`; when none
     verifies (strongly non-normal A), the pointwise semigroup bound of
     :func:`semigroup_bounds`; when that has no candidate either (near-marginal and
@@ -138,17 +143,17 @@ def exp_bound(A: np.ndarray) -> ExpBound:
     """
     A = np.asarray(A, dtype=float)
     alpha = _alpha(A, "exp_bound")
-    if np.linalg.norm(A @ A.T - A.T @ A) <= 1e-13 * max(1.0, np.linalg.norm(A)) ** 2:
-        return ExpBound(kappa=1.0 + 1e-12, sigma=alpha * (1 - 1e-12))
-    best = _best(_lyapunov_bounds(A, alpha), key=lambda e: e.kappa / e.sigma)
+    if np.linalg.norm(A @ A.T - A.T @ A) <= tol.normal_rel * max(1.0, float(np.linalg.norm(A))) ** 2:
+        return ExpBound(kappa=1.0 + tol.inflate_closed_form, sigma=alpha * (1 - tol.inflate_closed_form))
+    best = _best(_lyapunov_bounds(A, alpha, tol), key=lambda e: e.kappa / e.sigma)
     if best is not None:
         return best
-    c = _best(semigroup_bounds(A, alpha=alpha), key=lambda e: e[0] / e[1])
+    c = _best(semigroup_bounds(A, alpha=alpha, tol=tol), key=lambda e: e[0] / e[1])
     if c is not None:
         return ExpBound(kappa=c[0], sigma=c[1])
-    split = _spectral_split(A)
+    split = _spectral_split(A, tol)
     if split is not None:
-        return _split_exp_bound(split)
+        return _split_exp_bound(split, tol)
     raise NumericalError(
         f"no bound on ||exp(At)|| could be verified (max Re eig = {-alpha:.4g}, ||A|| = "
         f"{np.linalg.norm(A, 2):.4g}): neither a shifted Lyapunov equation, nor the semigroup "
@@ -165,15 +170,16 @@ class _Split:
     residual: float
 
 
-def _spectral_split(A: np.ndarray) -> _Split | None:
+def _spectral_split(A: np.ndarray, tol: Tolerances) -> _Split | None:
     """Split the spectrum of A at the largest gap of the decay rates -Re(lambda).
 
     Real Schur form A = Z T Z' ordered slow block first, T = [[T11, T12], [0, T22]], and
     the Sylvester equation T11 Y - Y T22 = -T12 decouple the blocks:
     V = Z [[I, Y], [0, I]], V^-1 = [[I, -Y], [0, I]] Z'.  Pieces are split again while a
     gap remains and they are stiff.  The residual ||A - sum V_i A_i W_i|| is computed
-    and inflated by the rounding of that computation.  None when there is no gap of
-    SPLIT_GAP or the transformation is worse conditioned than SPLIT_COND.
+    and inflated by the rounding of that computation (tol.inflate_split and 8 n eps).
+    None when there is no gap of tol.kernel_split_gap or the transformation is worse
+    conditioned than tol.kernel_split_cond.
     """
     n = A.shape[0]
     if n < 2:
@@ -183,7 +189,7 @@ def _spectral_split(A: np.ndarray) -> _Split | None:
         return None
     ratios = rates[1:] / rates[:-1]
     g = int(np.argmax(ratios))
-    if ratios[g] < SPLIT_GAP:
+    if ratios[g] < tol.kernel_split_gap:
         return None
     thr = math.sqrt(rates[g] * rates[g + 1])
     T, Z, k = schur(A, output="real", sort=lambda re, im: -re < thr)
@@ -193,39 +199,40 @@ def _spectral_split(A: np.ndarray) -> _Split | None:
     Y = solve_sylvester(T11, -T22, -T12)
     V = Z @ np.block([[np.eye(k), Y], [np.zeros((n - k, k)), np.eye(n - k)]])
     W = np.block([[np.eye(k), -Y], [np.zeros((n - k, k)), np.eye(n - k)]]) @ Z.T
-    if not np.all(np.isfinite(V)) or np.linalg.norm(V, 2) * np.linalg.norm(W, 2) > SPLIT_COND:
+    if not np.all(np.isfinite(V)) or np.linalg.norm(V, 2) * np.linalg.norm(W, 2) > tol.kernel_split_cond:
         return None
     pieces = []
     for sl, Ai in ((slice(0, k), T11), (slice(k, n), T22)):
         Vi, Wi = V[:, sl], W[sl]
         sub = None
-        if Ai.shape[0] > 1 and np.linalg.norm(Ai, 2) > STIFF_RATIO * _alpha(Ai, "spectral split"):
-            sub = _spectral_split(Ai)
+        if Ai.shape[0] > 1 and np.linalg.norm(Ai, 2) > tol.kernel_stiff_ratio * _alpha(Ai, "spectral split"):
+            sub = _spectral_split(Ai, tol)
         if sub is None:
             pieces.append((Vi, Ai, Wi))
         else:
             pieces.extend((Vi @ v, a, w @ Wi) for v, a, w in sub.pieces)
     recon = sum(v @ a @ w for v, a, w in pieces)
     size = sum(np.linalg.norm(v, 2) * np.linalg.norm(a, 2) * np.linalg.norm(w, 2) for v, a, w in pieces)
-    residual = float(np.linalg.norm(A - recon, 2)) * (1 + 1e-6) + 8 * n * np.finfo(float).eps * (
+    residual = float(np.linalg.norm(A - recon, 2)) * (1 + tol.inflate_split) + 8 * n * np.finfo(float).eps * (
         size + float(np.linalg.norm(A, 2)))
     return _Split(pieces=tuple(pieces), residual=residual)
 
 
-def _split_exp_bound(split: _Split) -> ExpBound:
+def _split_exp_bound(split: _Split, tol: Tolerances) -> ExpBound:
     """||exp(At)|| from a split A = A' + F, A' = sum V_i A_i W_i.
 
     exp(A't) = sum_i V_i exp(A_i t) W_i, so ||exp(A't)|| <= kappa' exp(-sigma' t) with
     kappa' = sum ||V_i|| ||W_i|| kappa_i, sigma' = min sigma_i.  With
     ||F|| <= r, Gronwall on exp(At) = exp(A't) + int exp(A'(t-u)) F exp(Au) du gives
-    ||exp(At)|| <= kappa' exp(-(sigma' - kappa' r) t).
+    ||exp(At)|| <= kappa' exp(-(sigma' - kappa' r) t); kappa' is inflated by
+    tol.inflate_accumulated.
     """
     kap, sig = 0.0, math.inf
     for V, Ai, W in split.pieces:
-        eb = exp_bound(Ai)
+        eb = exp_bound(Ai, tol=tol)
         kap += float(np.linalg.norm(V, 2) * np.linalg.norm(W, 2)) * eb.kappa
         sig = min(sig, eb.sigma)
-    kap *= 1 + 1e-9
+    kap *= 1 + tol.inflate_accumulated
     sigma = sig - kap * split.residual
     if not sigma > 0:
         raise NumericalError(
@@ -234,16 +241,21 @@ def _split_exp_bound(split: _Split) -> ExpBound:
     return ExpBound(kappa=kap, sigma=sigma)
 
 
-def _grid(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, block: int = 512):
-    """Yield (h, F, X) blocks: F[k] = R exp(A s_k) B and X[k] = exp(A s_k) B on a uniform
-    grid s_k = k h, block by block, until the tail beyond the grid is negligible.
+def _trapezoid_step(a_norm: float, tol: Tolerances) -> float:
+    """The step of the trapezoid grid of :func:`_integrate` for a matrix of norm ``a_norm``."""
+    return min(tol.quad_step, tol.quad_step / max(a_norm, tol.norm_floor))
 
-    Returns the step, and lets the caller bound what happens between grid points
-    with local derivative bounds (no global constant needed).
+
+def _grid(A: np.ndarray, B: np.ndarray, tol: Tolerances):
+    """The uniform grid s_k = k h of :func:`_integrate`, h = :func:`_trapezoid_step`:
+    ``(h, powers, step_block, X0)`` with powers[j] = exp(A h)^j for j < tol.quad_block,
+    step_block = exp(A h)^quad_block and X0 = B; the caller advances X_k = exp(A s_k) B
+    block by block and bounds what happens between grid points with local derivative
+    bounds (no global constant needed).
     """
     n = A.shape[0]
-    a_norm = max(float(np.linalg.norm(A, 2)), 1e-12)
-    h = min(1e-3, 1e-3 / a_norm)
+    block = tol.quad_block
+    h = _trapezoid_step(float(np.linalg.norm(A, 2)), tol)
     E = expm(A * h)
     powers = np.empty((block, n, n))
     powers[0] = np.eye(n)
@@ -264,10 +276,12 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
     gets error <= 2 D1 h^2 (both the integral and the rule are that small there);
     otherwise the entry is smooth and single-signed and the error is <= h^3 D2 / 12.
     The norm is only Lipschitz: error <= h^2 D1 / 4.  Beyond the grid, the tail is
-    <= ||R|| kappa |X_N| / sigma with ||exp(At)|| <= kappa exp(-sigma t).
+    <= ||R|| kappa |X_N| / sigma with ||exp(At)|| <= kappa exp(-sigma t); the grid ends
+    at the first block end where the tail is <= tol.quad_rel * tol.quad_tail times the
+    integral so far.
     """
-    eb = exp_bound(A)
-    h, powers, step_block, X = _grid(A, B, R, tol)
+    eb = exp_bound(A, tol=tol)
+    h, powers, step_block, X = _grid(A, B, tol)
     grow = float(np.exp(np.linalg.norm(A, 2) * h))
     RA = np.linalg.norm(R @ A, axis=1)  # ||R_i A||
     RA2 = np.linalg.norm(R @ A @ A, axis=1)
@@ -279,15 +293,15 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
     spec = 0.0
     err = np.zeros(shape)
     err_s = 0.0
-    prev_F = None
-    prev_X = None
+    prev: tuple[np.ndarray, np.ndarray] | None = None  # (F, X) at the last grid point of the previous block
     scale = 0.0
-    for _ in range(MAX_STEPS // 512 + 1):
+    tail = math.inf
+    for _ in range(tol.kernel_max_steps // tol.quad_block + 1):
         Xs = powers @ X  # (block, n, n_in)
         Fs = R @ Xs  # (block, n_out, n_in)
-        if prev_F is not None:
-            Fs = np.concatenate([prev_F[None], Fs])
-            Xs = np.concatenate([prev_X[None], Xs])
+        if prev is not None:
+            Fs = np.concatenate([prev[0][None], Fs])
+            Xs = np.concatenate([prev[1][None], Xs])
         a, b = Fs[:-1], Fs[1:]
         xcol = np.linalg.norm(Xs[:-1], axis=1)  # (m, n_in): |X_k,j|
         d1 = RA[None, :, None] * xcol[:, None, :] * grow
@@ -302,40 +316,43 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
             d2 = RA2[None, :, None] * xcol[:, None, :] * grow
             kink = np.abs(a) <= h * d1
             err += np.sum(np.where(kink, 2 * d1 * h * h, d2 * h ** 3 / 12), axis=0)
-        prev_F, prev_X = Fs[-1], Xs[-1]
+        prev = (Fs[-1], Xs[-1])
         X = step_block @ X
         scale = max(scale, float(np.abs(pos).max() + np.abs(neg).max()) if not spectral else spec)
-        tail = r_norm * eb.kappa * float(np.linalg.norm(prev_X, 2)) / eb.sigma
-        if tail <= tol.quad_rel * 1e-3 * max(scale, 1e-300) or tail == 0.0:
+        tail = r_norm * eb.kappa * float(np.linalg.norm(prev[1], 2)) / eb.sigma
+        if tail <= tol.quad_rel * tol.quad_tail * max(scale, _TINY) or tail == 0.0:
             break
     else:  # pragma: no cover - l1_spectral refuses such kernels before integrating
-        raise NumericalError(f"did not converge in {MAX_STEPS} steps (tail {tail:.3g})", stage="kernel L1 norm")
+        raise NumericalError(f"did not converge in {tol.kernel_max_steps} steps (tail {tail:.3g})",
+                             stage="kernel L1 norm")
     if spectral:
         return spec + err_s + tail
     return pos + err + tail, neg + err + tail
 
 
-def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, max_depth: int = 40,
-                 horizon: float | None = None):
+def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, horizon: float | None = None):
     """Sound int_0^inf max(+-K_ij, 0) for K(s) = R exp(A s) B, exact between sign changes.
 
-    On a grid s_k = k h, an interval where an entry cannot vanish
-    (|K_k| > h D1, D1 >= sup |K'| there from a 6th-order Taylor bound around s_k with
-    X_k = exp(A s_k) B) is integrated exactly with the antiderivative
-    R A^-1 exp(A s) B.  Intervals that may hold a zero are bisected (exact
-    propagation exp(A h / 2^d)); at the depth limit, or once it is negligible, the
-    interval's |K| integral is bounded by h' (|K_a| + |K_b|) / 2 + h'^2 D1 / 2 and
-    added to both parts.
-    Beyond the grid the tail <= ||R|| kappa |X_N| / sigma is added to both parts.
+    On a grid s_k = k h, h = tol.exact_step / ||A||, an interval where an entry cannot
+    vanish (|K_k| > h D1, D1 >= sup |K'| there from a Taylor bound of order
+    tol.exact_taylor_order around s_k with X_k = exp(A s_k) B) is integrated exactly
+    with the antiderivative R A^-1 exp(A s) B.  Intervals that may hold a zero are
+    bisected (exact propagation exp(A h / 2^d)); at the depth limit
+    tol.exact_max_depth, or once it is negligible, the interval's |K| integral is
+    bounded by h' (|K_a| + |K_b|) / 2 + h'^2 D1 / 2 and added to both parts.
+    Beyond the grid the tail <= ||R|| kappa |X_N| / sigma is added to both parts; the
+    grid (tol.exact_block steps at a time) ends once the tail is <= tol.quad_rel *
+    tol.quad_tail times the integral so far.
 
     With ``horizon``, the integrals cover [0, S], S >= horizon the first block end
     beyond it, no tail is added, and ``(pos, neg, X_S)`` is returned (X_S = exp(A S) B).
     """
     n = A.shape[0]
-    eb = exp_bound(A) if horizon is None else None
-    a_norm = max(float(np.linalg.norm(A, 2)), 1e-12)
-    h = 0.05 / a_norm
-    block = 256
+    eb = exp_bound(A, tol=tol) if horizon is None else None
+    a_norm = max(float(np.linalg.norm(A, 2)), tol.norm_floor)
+    h = tol.exact_step / a_norm
+    block = tol.exact_block
+    max_depth = tol.exact_max_depth
     E = expm(A * h)
     powers = np.empty((block + 1, n, n))
     powers[0] = np.eye(n)
@@ -344,9 +361,10 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     Ainv = np.linalg.inv(A)
     RAinv = R @ Ainv
     # Taylor bound of |K'| on [a, a + w]: sum_r w^r / r! |R A^(r+1) X_a| + remainder
-    # w^m / m! ||R A^(m+1)|| e^{||A|| w} |X_a|.  Order m = 6 makes the remainder
-    # ~(0.05)^6 / 720 of the scale, so only genuine zeros are ambiguous.
-    order = 6
+    # w^m / m! ||R A^(m+1)|| e^{||A|| w} |X_a|.  The default order m = 6 with the step
+    # 0.05 / ||A|| makes the remainder ~(0.05)^6 / 720 of the scale, so only genuine
+    # zeros are ambiguous.
+    order = tol.exact_taylor_order
     RAk = [R @ np.linalg.matrix_power(A, r + 1) for r in range(order)]
     rem_n = np.linalg.norm(R @ np.linalg.matrix_power(A, order + 1), axis=1)
     fact = [math.factorial(r) for r in range(order + 1)]
@@ -381,15 +399,17 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
     X = np.array(B, dtype=float)
     scale = 0.0
     # An interval whose |K| integral is provably below width * negligible is not
-    # refined further (its bound is added instead): relative 1e-10 of the kernel's peak,
-    # so the total added stays ~1e-10 of the integral per unit time.  Without it,
-    # entries that vanish to high order at s = 0 would be bisected exponentially.
-    # The scale is the kernel's peak on the first block, or 1e-3 ||R|| ||B|| when the
-    # kernel vanishes there (possibly identically, e.g. a controller ignoring y_hat).
-    negligible = 1e-10 * max(float(np.max(np.abs(R @ (powers @ X)))),
-                             1e-3 * float(np.linalg.norm(R, 2) * np.linalg.norm(B, 2)), 1e-300)
+    # refined further (its bound is added instead): relative tol.exact_negligible_rel of
+    # the kernel's peak, so the total added stays ~that fraction of the integral per
+    # unit time.  Without it, entries that vanish to high order at s = 0 would be
+    # bisected exponentially.  The scale is the kernel's peak on the first block, or
+    # tol.exact_negligible_floor ||R|| ||B|| when the kernel vanishes there (possibly
+    # identically, e.g. a controller ignoring y_hat).
+    negligible = tol.exact_negligible_rel * max(
+        float(np.max(np.abs(R @ (powers @ X)))),
+        tol.exact_negligible_floor * float(np.linalg.norm(R, 2) * np.linalg.norm(B, 2)), _TINY)
     tail = math.inf
-    for it in range(MAX_STEPS // block + 1):
+    for it in range(tol.kernel_max_steps // block + 1):
         Xs = powers @ X  # (block + 1, n, n_in): grid points k .. k + block
         Fs = R @ Xs
         G = RAinv @ Xs
@@ -415,12 +435,14 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, m
             if s_end >= horizon:
                 return pos + extra, neg + extra, X
             continue
+        assert eb is not None  # computed whenever there is no horizon
         scale = max(scale, float(np.max(pos + neg)))
         tail = r_norm * eb.kappa * float(np.linalg.norm(X, 2)) / eb.sigma
-        if tail <= tol.quad_rel * 1e-3 * max(scale, 1e-300) or tail == 0.0:
+        if tail <= tol.quad_rel * tol.quad_tail * max(scale, _TINY) or tail == 0.0:
             break
     else:  # pragma: no cover - l1_parts refuses such kernels before integrating
-        raise NumericalError(f"did not converge in {MAX_STEPS} steps (tail {tail:.3g})", stage="kernel L1 norm")
+        raise NumericalError(f"did not converge in {tol.kernel_max_steps} steps (tail {tail:.3g})",
+                             stage="kernel L1 norm")
     return pos + extra + tail, neg + extra + tail
 
 
@@ -433,21 +455,29 @@ def _balanced(A: np.ndarray, B: np.ndarray, C: np.ndarray):
 
 
 def _stiffness(A: np.ndarray, stage: str) -> tuple[float, float]:
-    """(alpha, ||A|| / alpha): the grid of the integrators has ~800 ||A|| / alpha steps."""
+    """(alpha, ||A|| / alpha): the grid of :func:`_parts_exact` has about
+    (tol.kernel_horizon / tol.exact_step) ||A|| / alpha steps (:func:`_exact_steps`)."""
     alpha = _alpha(A, stage)
     return alpha, float(np.linalg.norm(A, 2)) / alpha
 
 
-def _refuse_stiff(A: np.ndarray, alpha: float, ratio: float, stage: str) -> None:
-    if 800 * ratio > MAX_STEPS:
+def _exact_steps(ratio: float, tol: Tolerances) -> float:
+    """Predicted grid steps of :func:`_parts_exact` for a kernel with ||A|| / alpha = ``ratio``:
+    a horizon of tol.kernel_horizon / alpha at the step tol.exact_step / ||A||."""
+    return tol.kernel_horizon / tol.exact_step * ratio
+
+
+def _refuse_stiff(A: np.ndarray, alpha: float, steps: float, stage: str, tol: Tolerances) -> None:
+    """Refuse a kernel whose integral would need more than tol.kernel_max_steps grid steps."""
+    if steps > tol.kernel_max_steps:
         raise NumericalError(
             f"the kernel is too slow for its bandwidth to integrate: decay margin alpha = {alpha:.3g} "
-            f"(max Re eig {-alpha:.3g}) against ||A|| = {ratio * alpha:.3g}, and its spectrum has no gap "
-            f"of {SPLIT_GAP:g}x that splits slow from fast modes. Move the slowest closed-loop poles "
-            "away from the imaginary axis", stage=stage)
+            f"(max Re eig {-alpha:.3g}) against ||A|| = {float(np.linalg.norm(A, 2)):.3g}, and its spectrum "
+            f"has no gap of {tol.kernel_split_gap:g}x that splits slow from fast modes. Move the slowest "
+            "closed-loop poles away from the imaginary axis", stage=stage)
 
 
-def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray) -> np.ndarray:
+def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray, tol: Tolerances) -> np.ndarray:
     """Bound on int_0^inf |(R (exp(As) - sum_i V_i exp(A_i s) W_i) B)_kj| ds, entrywise.
 
     With V = [V_1 ...], W = [W_1; ...] (W V = I up to delta = ||I - W V||), the exact
@@ -463,11 +493,14 @@ def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray
     the last term for projecting with W_i instead of (V^-1)_i in the decoupled kernel.
     Coupling into a slow block thus costs only in proportion to how strongly that
     block is driven and observed (a crude ||R|| ||B|| ||F|| L_A L_A' grows as 1/alpha^2).
+    Computed norms are inflated by tol.inflate_split (and the result by
+    tol.inflate_accumulated); delta must be below tol.kernel_split_delta_max.
 
     Raises
     ------
     NumericalError
-        rho(M) >= 1: the split is too inaccurate for the slow rates.
+        delta >= tol.kernel_split_delta_max, or rho(M) >= 1: the split is too inaccurate
+        for the slow rates.
     """
     pieces = split.pieces
     V = np.hstack([p[0] for p in pieces])
@@ -478,9 +511,9 @@ def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray
     ext = np.longdouble
     eps_x = float(np.finfo(ext).eps)
     res = np.eye(n, dtype=ext) - W.astype(ext) @ V.astype(ext)
-    delta = float(np.linalg.norm(res.astype(float), 2)) * (1 + 1e-6) + 4 * n * eps_x * float(
+    delta = float(np.linalg.norm(res.astype(float), 2)) * (1 + tol.inflate_split) + 4 * n * eps_x * float(
         np.linalg.norm(W, 2) * np.linalg.norm(V, 2))
-    if delta >= 0.5:
+    if delta >= tol.kernel_split_delta_max:
         raise NumericalError(f"the spectral split is not invertible to working accuracy (delta = {delta:.3g})",
                              stage="kernel L1 norm")
     eps_W = float(np.linalg.norm(W, 2)) * delta / (1 - delta)
@@ -490,12 +523,12 @@ def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray
     g = np.empty((k, k))
     A_x = A.astype(ext)
     for i, (Vi, Ai, Wi) in enumerate(pieces):
-        eb = exp_bound(Ai) if Ai.shape[0] > 1 else ExpBound(kappa=1.0, sigma=-float(Ai[0, 0]))
+        eb = exp_bound(Ai, tol=tol) if Ai.shape[0] > 1 else ExpBound(kappa=1.0, sigma=-float(Ai[0, 0]))
         L[i] = eb.kappa / eb.sigma
         WA = Wi.astype(ext) @ A_x
         for l_, (Vl, _, _) in enumerate(pieces):
             blk = WA @ Vl.astype(ext) - (Ai.astype(ext) if i == l_ else 0.0)
-            g[i, l_] = (float(np.linalg.norm(blk.astype(float), 2)) * (1 + 1e-6)
+            g[i, l_] = (float(np.linalg.norm(blk.astype(float), 2)) * (1 + tol.inflate_split)
                         + 4 * n * eps_x * float(np.linalg.norm(Wi, 2) * a_norm * np.linalg.norm(Vl, 2))
                         + eps_W * a_norm * float(np.linalg.norm(Vl, 2)))
     M = L[:, None] * g
@@ -514,17 +547,19 @@ def _split_correction(split: _Split, A: np.ndarray, R: np.ndarray, B: np.ndarray
         m = np.array([L[i] * (float(np.linalg.norm(p[2] @ b)) + eps_W * nb) for i, p in enumerate(pieces)])
         E = np.maximum(inv @ (M @ m), 0.0)
         out[:, j] = sum(RV[i] * (E[i] + L[i] * eps_W * nb) for i in range(k))
-    return out * (1 + 1e-9)
+    return out * (1 + tol.inflate_accumulated)
 
 
-def _parts_scalar(lam: float, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """K(s) = R B e^{lam s} (1 x 1 mode): int max(+-K, 0) = max(+-R B, 0) / |lam| exactly."""
+def _parts_scalar(lam: float, R: np.ndarray, B: np.ndarray, tol: Tolerances) -> tuple[np.ndarray, np.ndarray]:
+    """K(s) = R B e^{lam s} (1 x 1 mode): int max(+-K, 0) = max(+-R B, 0) / |lam| exactly
+    (inflated by tol.inflate_closed_form)."""
     c = R @ B
-    inflate = (1 + 1e-12) / -lam
+    inflate = (1 + tol.inflate_closed_form) / -lam
     return np.maximum(c, 0) * inflate, np.maximum(-c, 0) * inflate
 
 
-def _parts_pair(Ai: np.ndarray, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+def _parts_pair(Ai: np.ndarray, R: np.ndarray, B: np.ndarray,
+                tol: Tolerances) -> tuple[np.ndarray, np.ndarray] | None:
     """Exact parts for a 2 x 2 block with eigenvalues -a +- i w, w >= a > 0 (lightly damped).
 
     K(s) = R exp(Ai s) B = 2 Re(c e^{lambda s}) = rho e^{-a s} cos(w s + psi) entrywise
@@ -535,7 +570,7 @@ def _parts_pair(Ai: np.ndarray, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarra
     sign (-1)^k, [k pi - pi/2, k pi + pi/2], contributes e^{-beta k pi} 2 cosh(beta pi / 2)
     / (1 + beta^2) (times e^{beta psi}), a geometric series of ratio e^{-2 beta pi} per
     sign: the first (partial) lobe from psi plus two series, summed in closed form.
-    Exact up to rounding (inflated by 1e-9 relative).  None when the block is not such a
+    Exact up to rounding (inflated by tol.inflate_accumulated).  None when the block is not such a
     pair (then it is integrated numerically).
     """
     lam, X = np.linalg.eig(Ai)
@@ -560,7 +595,7 @@ def _parts_pair(Ai: np.ndarray, R: np.ndarray, B: np.ndarray) -> tuple[np.ndarra
     same = np.exp(beta * (psi - (k0 + 2) * np.pi)) * lobe * series
     opp = np.exp(beta * (psi - (k0 + 1) * np.pi)) * lobe * series
     even = np.mod(k0, 2) == 0  # the first lobe is positive
-    scale = rho / w * (1 + 1e-9)
+    scale = rho / w * (1 + tol.inflate_accumulated)
     pos = np.where(even, first + same, opp) * scale
     neg = np.where(even, opp, first + same) * scale
     return pos, neg
@@ -570,9 +605,9 @@ def _parts_piece(Ai: np.ndarray, R: np.ndarray, B: np.ndarray, tol: Tolerances):
     """Parts of one piece R exp(Ai s) B of a split: exact for 1 x 1 and lightly damped
     2 x 2 blocks, otherwise :func:`l1_parts` (which may split again)."""
     if Ai.shape[0] == 1:
-        return _parts_scalar(float(Ai[0, 0]), R, B)
+        return _parts_scalar(float(Ai[0, 0]), R, B, tol)
     if Ai.shape[0] == 2:
-        pair = _parts_pair(Ai, R, B)
+        pair = _parts_pair(Ai, R, B, tol)
         if pair is not None:
             return pair
     return l1_parts(Ai, B, R, tol=tol)
@@ -590,10 +625,10 @@ def l1_parts(
     Returns ``(pos, neg)``, each ``C.shape[0] x B.shape[1]``.  ``A`` must be Hurwitz.
     See :func:`_parts_exact` for the method.
 
-    Slow kernels (||A|| / alpha > STIFF_RATIO, e.g. a closed-loop pole near the
-    imaginary axis) are split on their spectrum (:func:`_spectral_split`):
-    on [0, S] the whole kernel is integrated as usual (S = 30 / the rate of the second
-    slowest piece, capped at HEAD_STEPS grid steps); beyond S, K(S + s) = C exp(A s) X_S,
+    Slow kernels (||A|| / alpha > tol.kernel_stiff_ratio, e.g. a closed-loop pole near
+    the imaginary axis) are split on their spectrum (:func:`_spectral_split`):
+    on [0, S] the whole kernel is integrated as usual (S = tol.kernel_head_rates / the
+    rate of the second slowest piece, capped at tol.kernel_head_steps grid steps); beyond S, K(S + s) = C exp(A s) X_S,
     X_S = exp(A S) B, is split as
     K = sum_i K_i + (K - sum_i K_i) with K_i(s) = C V_i exp(A_i s) W_i X_S.  Since
     max(a + b, 0) <= max(a, 0) + max(b, 0), pos(K) <= sum_i pos(K_i) + int |K - sum K_i|
@@ -614,48 +649,49 @@ def l1_parts(
         return z, z.copy()
     A, B, C = _balanced(A, B, C)
     alpha, ratio = _stiffness(A, "kernel L1 norm")
-    if ratio > STIFF_RATIO and A.shape[0] == 2:
-        pair = _parts_pair(A, C, B)
+    if ratio > tol.kernel_stiff_ratio and A.shape[0] == 2:
+        pair = _parts_pair(A, C, B, tol)
         if pair is not None:
             return pair
-    if ratio > STIFF_RATIO:
-        split = _spectral_split(A)
+    if ratio > tol.kernel_stiff_ratio:
+        split = _spectral_split(A, tol)
         if split is not None:
             # Head [0, S] integrated whole, where the fast pieces live (no loss there);
             # the tail from X_S = exp(A S) B split, where the fast pieces are negligible.
             fast = sorted(-float(np.max(np.linalg.eigvals(Ai).real)) for _, Ai, _ in split.pieces)[1]
-            S = min(30.0 / fast, HEAD_STEPS * 0.05 / float(np.linalg.norm(A, 2)))
+            S = min(tol.kernel_head_rates / fast, tol.kernel_head_steps * tol.exact_step / float(np.linalg.norm(A, 2)))
             pos, neg, X = _parts_exact(A, B, C, tol, horizon=S)
             for V, Ai, W in split.pieces:
                 p, q = _parts_piece(Ai, C @ V, W @ X, tol)
                 pos += p
                 neg += q
-            corr = _split_correction(split, A, C, X)
+            corr = _split_correction(split, A, C, X, tol)
             return pos + corr, neg + corr
-        _refuse_stiff(A, alpha, ratio, "kernel L1 norm")
+        _refuse_stiff(A, alpha, _exact_steps(ratio, tol), "kernel L1 norm", tol)
     return _parts_exact(A, B, C, tol)
 
 
 def l1_spectral(A: np.ndarray, B: np.ndarray, C: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> float:
     """Upper bound on int_0^inf ||C exp(A s) B||_2 ds.
 
-    Slow kernels are split as in :func:`l1_parts` (the norm is subadditive)."""
+    Slow kernels (a trapezoid grid of more than tol.kernel_max_steps /
+    tol.kernel_spectral_split_div steps) are split as in :func:`l1_parts` (the norm is
+    subadditive)."""
     if not np.any(C) or not np.any(B):
         return 0.0
     A, B, C = _balanced(A, B, C)
     alpha, ratio = _stiffness(A, "kernel L1 norm")
-    # the trapezoid grid of _integrate: step min(1e-3, 1e-3 / ||A||) over ~40 / alpha
-    steps = 40 / alpha / min(1e-3, 1e-3 / max(ratio * alpha, 1e-12))
-    if steps > MAX_STEPS / 20:
-        split = _spectral_split(A)
+    # the trapezoid grid of _integrate over ~tol.kernel_horizon / alpha
+    steps = tol.kernel_horizon / alpha / _trapezoid_step(ratio * alpha, tol)
+    if steps > tol.kernel_max_steps / tol.kernel_spectral_split_div:
+        split = _spectral_split(A, tol)
         if split is not None:
-            total = sum(float(np.linalg.norm(C @ V @ W @ B, 2)) * (1 + 1e-12) / -float(Ai[0, 0])
+            total = sum(float(np.linalg.norm(C @ V @ W @ B, 2)) * (1 + tol.inflate_closed_form) / -float(Ai[0, 0])
                         if Ai.shape[0] == 1 else l1_spectral(Ai, W @ B, C @ V, tol=tol)
                         for V, Ai, W in split.pieces)
             # ||D(s)||_2 <= sum_kj |D_kj(s)|: the entrywise bounds sum to a bound of the norm
-            return float(total + _split_correction(split, A, C, B).sum())
-        if steps > MAX_STEPS:
-            _refuse_stiff(A, alpha, steps / 800, "kernel L1 norm")
+            return float(total + _split_correction(split, A, C, B, tol).sum())
+        _refuse_stiff(A, alpha, steps, "kernel L1 norm", tol)
     return float(_integrate(A, B, C, tol, spectral=True))
 
 

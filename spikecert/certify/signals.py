@@ -34,8 +34,12 @@ class ChannelSignal:
     note: str = ""
 
 
-def analyse_signal(signal: Signal, name: str) -> list[ChannelSignal]:
-    """Classify each channel of ``signal`` and bound it soundly."""
+def analyse_signal(signal: Signal, name: str, *, tol: Tolerances = DEFAULT_TOLERANCES) -> list[ChannelSignal]:
+    """Classify each channel of ``signal`` and bound it soundly.
+
+    A declared bound that interval arithmetic cannot prove is sampled at
+    tol.signal_refute_samples points of [0, tol.signal_refute_horizon]; a sample above
+    it turns the warning into a refutation (the proven bound is used either way)."""
     out = []
     for i, (expr, declared) in enumerate(zip(signal.expressions, signal.bounds)):
         if expr is None:
@@ -55,10 +59,10 @@ def analyse_signal(signal: Signal, name: str) -> list[ChannelSignal]:
             else:
                 note = (f"{name}[{i}]: declared bound {declared:g} not proven (interval arithmetic gives "
                         f"{proven:g}); the proven bound is used")
-                ts = np.linspace(0.0, 100.0, 200_001)
-                vals = np.array([abs(expr.evaluate({"t": float(t)})) for t in ts[::100]])
+                ts = np.linspace(0.0, tol.signal_refute_horizon, tol.signal_refute_samples)
+                vals = np.array([abs(expr.evaluate({"t": float(t)})) for t in ts])
                 if vals.max() > declared:
-                    note = (f"{name}[{i}]: declared bound {declared:g} is refuted: |s({ts[::100][vals.argmax()]:g})| = "
+                    note = (f"{name}[{i}]: declared bound {declared:g} is refuted: |s({ts[vals.argmax()]:g})| = "
                             f"{vals.max():g}; the proven bound {proven:g} is used")
         out.append(ChannelSignal(sinusoids=tuple(sins) if sins is not None else None, sup=sup,
                                  source="sinusoids" if sins is not None else "interval", note=note))
@@ -73,7 +77,8 @@ def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray, channels: list[
     (exact steady-state amplitudes for sinusoids, peak-to-peak gains otherwise);
     ``alltime[i]`` bounds sup_t>=0 |(C x)_i(t)|: for sinusoids the smaller of the
     peak-to-peak bound and the steady state plus its decaying transient
-    |C_i exp(At) x_ss(0)| <= |C_i| kappa |x_ss(0)|.
+    |C_i exp(At) x_ss(0)| <= |C_i| kappa |x_ss(0)|.  Steady-state amplitudes and the
+    transient are inflated by tol.inflate_closed_form for rounding.
     """
     n_out = C.shape[0]
     limsup = np.zeros(n_out)
@@ -81,7 +86,7 @@ def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray, channels: list[
     if not channels or all(ch.sup == 0 for ch in channels):
         return limsup, alltime
     peak = peak_bound(A, B, C, tol=tol)
-    eb = exp_bound(A)
+    eb = exp_bound(A, tol=tol)
     n = A.shape[0]
     for j, ch in enumerate(channels):
         if ch.sup == 0:
@@ -98,8 +103,8 @@ def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray, channels: list[
             phasor = np.linalg.solve(1j * w * np.eye(n) - A, B[:, j]) * a * np.exp(1j * ph)
             amp += np.abs(C @ phasor)
             x0 += phasor.real
-        amp *= 1 + 1e-12
-        trans = np.linalg.norm(C, axis=1) * eb.kappa * np.linalg.norm(x0) * (1 + 1e-12)
+        amp *= 1 + tol.inflate_closed_form
+        trans = np.linalg.norm(C, axis=1) * eb.kappa * np.linalg.norm(x0) * (1 + tol.inflate_closed_form)
         limsup += np.minimum(amp, p2p)
         alltime += np.minimum(amp + trans, p2p)
     return limsup, alltime

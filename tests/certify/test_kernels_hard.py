@@ -143,9 +143,9 @@ def test_exp_bound_failures_are_spikecert_errors(monkeypatch):
     with pytest.raises(NumericalError, match="Hurwitz"):
         exp_bound(np.array([[0.0, 1.0], [0.0, 0.0]]))
     assert issubclass(NumericalError, SpikecertError)
-    monkeypatch.setattr(kernels, "_lyapunov_bounds", lambda A, alpha: [])
+    monkeypatch.setattr(kernels, "_lyapunov_bounds", lambda A, alpha, tol: [])
     monkeypatch.setattr(kernels, "semigroup_bounds", lambda A, **kw: [])
-    monkeypatch.setattr(kernels, "_spectral_split", lambda A: None)
+    monkeypatch.setattr(kernels, "_spectral_split", lambda A, tol: None)
     with pytest.raises(NumericalError, match=r"exp_bound: no bound on \|\|exp\(At\)\|\|.*Try"):
         exp_bound(np.array([[-1.0, 100.0], [0.0, -2.0]]))
 
