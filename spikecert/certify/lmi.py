@@ -17,12 +17,18 @@ float64 at the returned point and its largest eigenvalue must be below minus a
 rounding slack; P must be positive definite.  Negative definiteness is invariant
 under the exact diagonal congruence, so verifying the scaled matrix proves the
 original.  A solve whose status is not ``optimal`` is never a pass.
+
+Every setting (margins, the regularisation weight, the decay-rate grid, the solver
+attempts) comes from the problem's :class:`~spikecert.tolerances.Tolerances`;
+:func:`search_description` describes them for the certificate.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cvxpy as cp
 import numpy as np
@@ -30,23 +36,87 @@ from scipy.linalg import matrix_balance
 
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["LMIProblem", "LMISolution", "LMISearch", "search_decay_rate", "SOLVER_ATTEMPTS", "SOLVER_DESCRIPTION"]
+__all__ = ["LMIProblem", "LMISolution", "LMISearch", "SolverAttempt", "search_decay_rate", "search_description",
+           "solver_attempts", "SOLVER_ATTEMPTS", "SOLVER_DESCRIPTION"]
 
 EPS = np.finfo(float).eps
-REGULARISATION = 1e-4
+#: Golden-section ratio (sqrt 5 - 1) / 2 of the decay-rate refinement (a constant, not a setting).
+GOLDEN = (np.sqrt(5) - 1) / 2
+#: Multiples of n eps in the rounding slacks of the re-verification (rounding-error analysis).
+ROUNDING_ULPS = 8
 
-# Solver attempts, in order (cvxpy's advice on a failed solve: other settings, another
-# solver); a decay-rate search moves to the next attempt only when none of its points
-# verified.  Clarabel with its defaults; Clarabel with tighter tolerances, more
-# iterations and stronger static regularisation; SCS (first order, re-verified like
-# the others, so a loose point is refused, never accepted).
-SOLVER_ATTEMPTS: tuple[tuple[str, str, dict], ...] = (
-    ("Clarabel", cp.CLARABEL, {}),
-    ("Clarabel (tight tolerances, max_iter 400)", cp.CLARABEL,
-     dict(max_iter=400, tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, static_regularization_constant=1e-7)),
-    ("SCS (eps 1e-9)", cp.SCS, dict(eps_abs=1e-9, eps_rel=1e-9, max_iters=50_000)),
-)
-SOLVER_DESCRIPTION = "cvxpy: " + ", then ".join(name for name, _, _ in SOLVER_ATTEMPTS) + " (each point re-verified)"
+
+class SolverAttempt(NamedTuple):
+    """One way of solving the SDP: a display name, the cvxpy solver and its options."""
+
+    name: str
+    solver: str
+    options: dict[str, float | int]
+
+
+def _sci(x: float) -> str:
+    """A setting for a name: 1e-10, 5e-7, 0.25 (shortest exact-looking form)."""
+    if x != 0 and not 1e-3 <= abs(x) < 1e4:
+        mant, exp = f"{x:.12e}".split("e")
+        return f"{mant.rstrip('0').rstrip('.')}e{int(exp)}"
+    return f"{x:g}"
+
+
+def solver_attempts(tol: Tolerances = DEFAULT_TOLERANCES) -> tuple[SolverAttempt, ...]:
+    """The solver attempts, in order, built from ``tol`` (cvxpy's advice on a failed
+    solve: other settings, another solver).  A decay-rate search moves to the next
+    attempt only when none of its points verified.  Clarabel with its defaults;
+    Clarabel with tighter tolerances (tol.lmi_tight_tol), more iterations
+    (tol.lmi_tight_max_iter) and stronger static regularisation
+    (tol.lmi_tight_static_reg); SCS (first order, eps tol.lmi_scs_eps, up to
+    tol.lmi_scs_max_iters iterations; re-verified like the others, so a loose point is
+    refused, never accepted)."""
+    tight = tol.lmi_tight_tol
+    return (
+        SolverAttempt("Clarabel", cp.CLARABEL, {}),
+        SolverAttempt(f"Clarabel (tight tolerances, max_iter {tol.lmi_tight_max_iter})", cp.CLARABEL,
+                      dict(max_iter=tol.lmi_tight_max_iter, tol_gap_abs=tight, tol_gap_rel=tight, tol_feas=tight,
+                           static_regularization_constant=tol.lmi_tight_static_reg)),
+        SolverAttempt(f"SCS (eps {_sci(tol.lmi_scs_eps)})", cp.SCS,
+                      dict(eps_abs=tol.lmi_scs_eps, eps_rel=tol.lmi_scs_eps, max_iters=tol.lmi_scs_max_iters)),
+    )
+
+
+def _sdp_description(attempts: tuple[SolverAttempt, ...]) -> str:
+    return "cvxpy: " + ", then ".join(a.name for a in attempts) + " (each point re-verified)"
+
+
+#: The attempts and their one-line description with the default tolerances.
+SOLVER_ATTEMPTS: tuple[SolverAttempt, ...] = solver_attempts(DEFAULT_TOLERANCES)
+SOLVER_DESCRIPTION = _sdp_description(SOLVER_ATTEMPTS)
+
+
+def search_description(tol: Tolerances = DEFAULT_TOLERANCES, *, n_grid: int | None = None,
+                       n_refine: int | None = None) -> dict[str, str | float | int]:
+    """What the certificate says about the SDP and the decay-rate search run with ``tol``.
+
+    Generated from the settings actually used: the solver attempts and their options,
+    the margins, the regularisation weight, the grid (size and span) and the number of
+    golden-section steps (``n_grid`` / ``n_refine`` when a search overrides them).
+    Flat (strings and numbers) so that every report can print it as a table.
+    """
+    attempts = solver_attempts(tol)
+    n_grid = tol.lmi_search_grid if n_grid is None else n_grid
+    n_refine = tol.lmi_search_refine if n_refine is None else n_refine
+    options = "; ".join(
+        f"{a.name}: " + (", ".join(f"{k}={_sci(v) if isinstance(v, float) else v}" for k, v in a.options.items())
+                         or "solver defaults") for a in attempts)
+    return dict(
+        sdp=_sdp_description(attempts),
+        solver_options=options,
+        lmi_margin=tol.lmi_margin,
+        lmi_verify=tol.lmi_verify,
+        regularisation=tol.lmi_regularisation,
+        decay_rate_search=f"log grid ({n_grid}) + golden section ({n_refine})",
+        decay_rate_grid=(f"{n_grid} log-spaced points over [{_sci(tol.lmi_search_lo)}, {_sci(tol.lmi_search_hi)}]"
+                         f" x lambda_max, then {n_refine} golden-section steps around the best verified point"
+                         f"; the next solver attempt only when no point verified"),
+    )
 
 
 @dataclass(frozen=True)
@@ -64,12 +134,12 @@ class LMISolution:
     slack: float | None = None  # rounding slack it had to beat
     output_gain: float | None = None  # ||C P^-1 C'|| (|Cx|^2 <= output_gain * V)
     p_max: float | None = None  # lambda_max(P)
-    solver: str = ""  # which attempt of SOLVER_ATTEMPTS produced it
+    solver: str = ""  # which solver attempt (:func:`solver_attempts`) produced it
 
     def bound_sq(self, weights) -> float:
         """output_gain * sum_g mu_g S_g^2 / lam with ``weights`` = S_g^2: the squared
         bound on |C x| once V has settled (THEORY section 4)."""
-        if not self.verified:
+        if not self.verified or self.mu is None or self.output_gain is None:
             return np.inf
         return float(self.output_gain * np.dot(self.mu, weights) / self.lam) if self.mu.size else 0.0
 
@@ -87,6 +157,9 @@ class LMIProblem:
         Input groups: list of nonempty n x k_g matrices.
     C
         Output matrix of the bounded quantity (normalisation P >= C'C).
+    tol
+        Margins, regularisation, solver attempts and the decay-rate search of
+        :func:`search_decay_rate` (all from this one object).
     """
 
     def __init__(self, A, channels, inputs, C, *, tol: Tolerances = DEFAULT_TOLERANCES) -> None:
@@ -96,6 +169,7 @@ class LMIProblem:
         channels = [c for c in channels if float(c[2]) > 0]
         self.n = n
         self.tol = tol
+        self.attempts = solver_attempts(tol)
         # Exact diagonal scaling x = D x~ (powers of two).
         _, (scale, _perm) = matrix_balance(A, permute=False, separate=True)
         self.scale = scale
@@ -117,11 +191,13 @@ class LMIProblem:
         self.Pv = cp.Variable((n, n), symmetric=True)
         self.tauv = cp.Variable(m, nonneg=True) if m else None
         self.muv = cp.Variable(k, nonneg=True) if k else None
+        tau = [self.tauv[j] for j in range(m)] if self.tauv is not None else []
+        mu = [self.muv[g] for g in range(k)] if self.muv is not None else []
         P, A = self.Pv, self.As
         top = A.T @ P + P @ A + self.lam * P
         for j in range(m):
             hh = np.outer(self.Hs[j], self.Hs[j]) * self.Ls[j] ** 2
-            top = top + self.tauv[j] * hh
+            top = top + tau[j] * hh
         cols = []
         for j in range(m):
             cols.append(P @ self.Gs[j].reshape(-1, 1))
@@ -135,9 +211,9 @@ class LMIProblem:
                 if a != b:
                     row.append(np.zeros((wa, wb)))
                 elif a < m:
-                    row.append(-self.tauv[a] * np.eye(1))
+                    row.append(-tau[a] * np.eye(1))
                 else:
-                    row.append(-self.muv[a - m] * np.eye(wa))
+                    row.append(-mu[a - m] * np.eye(wa))
             blocks.append(row)
         M = cp.bmat(blocks)
         self.dim = M.shape[0]
@@ -150,7 +226,8 @@ class LMIProblem:
         # A small weight on lambda_max(P) keeps the optimal set bounded (directions of P
         # the objective does not see would otherwise make the solve inaccurate) and
         # tightens the envelope constant c = sqrt(||C P^-1 C'|| lambda_max(P)).
-        objective = (self.weights @ self.muv if k else 0) + REGULARISATION * self.tv
+        fit = self.weights @ self.muv if self.weights is not None and self.muv is not None else 0
+        objective = fit + self.tol.lmi_regularisation * self.tv
         self.problem = cp.Problem(cp.Minimize(objective), cons)
 
     def matrix(self, P, tau, mu, lam) -> np.ndarray:
@@ -175,7 +252,8 @@ class LMIProblem:
 
     def solve(self, lam: float, weights=None, *, attempt: int = 0) -> LMISolution:
         """Solve at decay rate ``lam`` with solver attempt ``attempt`` of
-        :data:`SOLVER_ATTEMPTS` and re-verify the returned point.
+        ``self.attempts`` (:func:`solver_attempts` of the problem's tolerances) and
+        re-verify the returned point.
 
         ``weights`` (one per kept input group, >= 0) weight the objective; they are
         normalised to max 1 for conditioning (the minimiser does not change).  Every
@@ -185,8 +263,7 @@ class LMIProblem:
         if self.weights is not None:
             w = np.ones(len(self.Bs)) if weights is None else np.asarray(weights, float)
             self.weights.value = w / w.max() if w.max() > 0 else np.ones_like(w)
-        name, solver, options = SOLVER_ATTEMPTS[attempt]
-        return self._attempt(lam, name, solver, options)
+        return self._attempt(lam, self.attempts[attempt])
 
     def invariance(self, lam: float, s_sq, x0s, rows, rooms, *, attempt: int = 0) -> LMISolution:
         """A solution of the same dissipation LMI chosen for region invariance.
@@ -214,15 +291,15 @@ class LMIProblem:
             cons.append(cp.bmat([[Q, ls.T], [ls, np.array([[room ** 2]])]]) >> 0)
         problem = cp.Problem(cp.Minimize(sv), cons)
         self.lam.value = float(lam)
-        name, solver, options = SOLVER_ATTEMPTS[attempt]
-        return self._attempt(lam, name, solver, options, problem=problem)
+        return self._attempt(lam, self.attempts[attempt], problem=problem)
 
-    def _attempt(self, lam: float, name: str, solver: str, options: dict, problem=None) -> LMISolution:
+    def _attempt(self, lam: float, attempt: SolverAttempt, problem=None) -> LMISolution:
+        name = attempt.name
         problem = self.problem if problem is None else problem
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the status is inspected below
-                problem.solve(solver=solver, **options)
+                problem.solve(solver=attempt.solver, **attempt.options)
         except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
             return LMISolution(lam=lam, verified=False, solver_status="solver_error",
                                message=f"{name} failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
@@ -234,23 +311,26 @@ class LMIProblem:
             return LMISolution(lam=lam, verified=False, solver_status=str(status),
                                message=f"{name} returned {status}: {hint}", solver=name)
         Ps = (self.Pv.value + self.Pv.value.T) / 2
-        tau = np.maximum(self.tauv.value, 0.0) if self.tauv is not None else np.zeros(0)
-        mu = np.maximum(self.muv.value, 0.0) if self.muv is not None else np.zeros(0)
+        tau_v = self.tauv.value if self.tauv is not None else np.zeros(0)
+        mu_v = self.muv.value if self.muv is not None else np.zeros(0)
+        tau = np.maximum(tau_v, 0.0) if tau_v is not None else np.full(len(self.Gs), np.nan)
+        mu = np.maximum(mu_v, 0.0) if mu_v is not None else np.full(len(self.Bs), np.nan)
         if not (np.all(np.isfinite(Ps)) and np.all(np.isfinite(tau)) and np.all(np.isfinite(mu))):
             return LMISolution(lam=lam, verified=False, solver_status="non_finite",
                                message=f"{name} returned a non-finite point", solver=name)
         M = self.matrix(Ps, tau, mu, lam)
         max_eig = float(np.linalg.eigvalsh(M)[-1])
         nrm = float(np.linalg.norm(M, "fro")) + float(np.linalg.norm(self.As, "fro") * np.linalg.norm(Ps, "fro"))
-        slack = max(8 * M.shape[0] * EPS * nrm, self.tol.lmi_verify * float(np.linalg.norm(M, "fro")))
+        slack = max(ROUNDING_ULPS * M.shape[0] * EPS * nrm, self.tol.lmi_verify * float(np.linalg.norm(M, "fro")))
         p_eigs = np.linalg.eigvalsh(Ps)
-        ok = max_eig <= -slack and p_eigs[0] > 8 * self.n * EPS * p_eigs[-1]
+        ok = max_eig <= -slack and p_eigs[0] > ROUNDING_ULPS * self.n * EPS * p_eigs[-1]
         # Back to original coordinates: P = D^-1 Ps D^-1.
         dinv = 1.0 / self.scale
         P = dinv[:, None] * Ps * dinv[None, :]
         Pinv_s = np.linalg.inv(Ps)
-        out_gain = float(np.linalg.eigvalsh(self.Cs @ Pinv_s @ self.Cs.T)[-1]) * (1 + 1e-10) if self.C.size else 0.0
-        p_max = float(np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10)
+        inflate = 1 + self.tol.inflate_eig
+        out_gain = float(np.linalg.eigvalsh(self.Cs @ Pinv_s @ self.Cs.T)[-1]) * inflate if self.C.size else 0.0
+        p_max = float(np.linalg.eigvalsh(P)[-1]) * inflate
         msg = (f"verified ({name}): max eig of the LMI matrix {max_eig:.3e} <= -{slack:.1e}" if ok
                else f"re-verification failed ({name}): max eig of the LMI matrix {max_eig:.3e} > -{slack:.1e} "
                     "(or P not positive definite); the solver's point is not a certificate")
@@ -260,10 +340,13 @@ class LMIProblem:
 
 @dataclass(frozen=True)
 class LMISearch:
-    """The best verified solution over the decay-rate search, and what was tried."""
+    """The best verified solution over the decay-rate search, what was tried, and the
+    settings it ran with (``description``: :func:`search_description` of the problem's
+    tolerances and the grid actually used)."""
 
     best: LMISolution | None
     tried: tuple[LMISolution, ...] = field(default_factory=tuple)
+    description: dict[str, str | float | int] = field(default_factory=dict)
 
     @property
     def verified(self) -> bool:
@@ -280,35 +363,55 @@ class LMISearch:
         return "; ".join("; ".join(sorted(m)[:2]) for m in per_solver.values())
 
 
-def search_decay_rate(problem: LMIProblem, lam_max: float, *, weights=None, n_grid: int = 8,
-                      n_refine: int = 5) -> LMISearch:
+def search_decay_rate(problem: LMIProblem, lam_max: float, *, weights=None, n_grid: int | None = None,
+                      n_refine: int | None = None) -> LMISearch:
     """Minimise ``solution.bound_sq(weights)`` over lambda in (0, lam_max).
 
-    A log-spaced grid followed by golden-section refinement around the best
-    verified point.  Only verified solutions count.  When no point of the search
+    A log-spaced grid of ``n_grid`` points over [tol.lmi_search_lo, tol.lmi_search_hi]
+    * lam_max followed by ``n_refine`` golden-section steps around the best verified
+    point (defaults tol.lmi_search_grid and tol.lmi_search_refine, tol =
+    ``problem.tol``).  Only verified solutions count.  When no point of the search
     verifies, the whole search is run again with the next solver attempt of
-    :data:`SOLVER_ATTEMPTS` (other Clarabel settings, then SCS); what every attempt
-    returned is kept in ``tried``.
+    ``problem.attempts`` (other Clarabel settings, then SCS); what every attempt
+    returned is kept in ``tried``, the settings in ``description``.
     """
+    tol = problem.tol
+    n_grid = tol.lmi_search_grid if n_grid is None else n_grid
+    n_refine = tol.lmi_search_refine if n_refine is None else n_refine
+    description = search_description(tol, n_grid=n_grid, n_refine=n_refine)
     tried: list[LMISolution] = []
-    for attempt in range(len(SOLVER_ATTEMPTS)):
+    for attempt in range(len(problem.attempts)):
         search = _search_once(problem, lam_max, weights, n_grid, n_refine, attempt)
         tried.extend(search.tried)
         if search.verified or not search.tried:
-            return LMISearch(best=search.best, tried=tuple(tried))
+            return LMISearch(best=search.best, tried=tuple(tried), description=description)
         if all(s.solver_status in ("infeasible",) for s in search.tried):
             break  # every decay rate reported infeasible: another solver will not change that
-    return LMISearch(best=None, tried=tuple(tried))
+    return LMISearch(best=None, tried=tuple(tried), description=description)
+
+
+def _scorer(problem: LMIProblem, w: np.ndarray) -> Callable[[LMISolution], float]:
+    """What the search minimises: the squared bound, or with no input ||C P^-1 C'|| lambda_max(P)."""
+    if len(problem.Bs):
+        return lambda s: s.bound_sq(w)
+
+    def envelope(s: LMISolution) -> float:
+        if s.output_gain is None or s.p_max is None:
+            return np.inf
+        return s.output_gain * s.p_max
+
+    return envelope
 
 
 def _search_once(problem: LMIProblem, lam_max: float, weights, n_grid: int, n_refine: int,
                  attempt: int) -> LMISearch:
+    tol = problem.tol
     w = np.ones(len(problem.Bs)) if weights is None else np.asarray(weights, float)
-    score = (lambda s: s.bound_sq(w)) if len(problem.Bs) else (lambda s: s.output_gain * s.p_max)
+    score = _scorer(problem, w)
     tried: list[LMISolution] = []
     if not np.isfinite(lam_max) or lam_max <= 0:
         return LMISearch(best=None, tried=())
-    grid = lam_max * np.geomspace(0.01, 0.97, n_grid)
+    grid = lam_max * np.geomspace(tol.lmi_search_lo, tol.lmi_search_hi, n_grid)
 
     def run(lam: float) -> float:
         sol = problem.solve(lam, w, attempt=attempt)
@@ -318,9 +421,9 @@ def _search_once(problem: LMIProblem, lam_max: float, weights, n_grid: int, n_re
     values = [run(l) for l in grid]
     k = int(np.argmin(values))
     if np.isfinite(values[k]):
-        lo = grid[k - 1] if k > 0 else grid[k] / 2
-        hi = grid[k + 1] if k + 1 < len(grid) else min(lam_max * 0.995, grid[k] * 1.02)
-        g = (np.sqrt(5) - 1) / 2
+        lo = grid[k - 1] if k > 0 else grid[k] * tol.lmi_search_below
+        hi = grid[k + 1] if k + 1 < len(grid) else min(lam_max * tol.lmi_search_cap, grid[k] * tol.lmi_search_above)
+        g = GOLDEN
         a, b = np.log(lo), np.log(hi)
         c1, c2 = b - g * (b - a), a + g * (b - a)
         f1, f2 = run(np.exp(c1)), run(np.exp(c2))
