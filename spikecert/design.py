@@ -9,7 +9,7 @@ A_cont - L C_cont.  Placement is :func:`scipy.signal.place_poles` (method
 Ackermann solution).  Before placing, every mode is PBH-tested: an uncontrollable
 or unobservable mode raises :class:`DesignError` instead of returning the huge
 gains a placement routine produces for a nearly uncontrollable pair; a pair that
-passes the rank test but needs ||B K|| > :data:`GAIN_RATIO_MAX` (||A|| + max|pole|)
+passes the rank test but needs ||B K|| > ``tol.gain_ratio_max`` (||A|| + max|pole|)
 is refused the same way.
 """
 
@@ -26,9 +26,10 @@ from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["augmented_pair", "place", "design_observer_controller", "GAIN_RATIO_MAX"]
 
-GAIN_RATIO_MAX = 1e3
-"""Largest accepted ||B K|| / (||A|| + max|pole|) of a placement: above it the pair is
-nearly uncontrollable and the gains are refused (the bundled examples need about 5)."""
+GAIN_RATIO_MAX = DEFAULT_TOLERANCES.gain_ratio_max
+"""Largest accepted ||B K|| / (||A|| + max|pole|) of a placement with the default
+tolerances (``Tolerances.gain_ratio_max``): above it the pair is nearly uncontrollable
+and the gains are refused (the bundled examples need about 5)."""
 
 
 def augmented_pair(plant: Plant, decoder: Decoder, kappa: np.ndarray | None = None):
@@ -39,6 +40,10 @@ def augmented_pair(plant: Plant, decoder: Decoder, kappa: np.ndarray | None = No
 
 def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
     """Gain K with eig(A - B K) = poles, after a full PBH controllability test.
+
+    ``tol``: the PBH rank test (rank_rel, eig_same_rel), the multiplicity count (poles
+    rounded to pole_round_decimals), the gain limit gain_ratio_max and the accuracy
+    placement_rel of the achieved poles.
 
     Raises
     ------
@@ -60,7 +65,7 @@ def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = D
                 "reachable (e.g. distinct decoder eigenvalues per input) or give an LTI controller."
             )
     rank_b = np.linalg.matrix_rank(B)
-    _, counts = np.unique(np.round(poles, 12), return_counts=True)
+    _, counts = np.unique(np.round(poles, tol.pole_round_decimals), return_counts=True)
     if counts.max() > rank_b:
         raise DesignError(f"{what}: a pole is repeated {counts.max()} times but the pair has "
                           f"only {rank_b} independent inputs; use distinct poles")
@@ -72,9 +77,9 @@ def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = D
     K = np.asarray(res.gain_matrix, dtype=float)
     size = float(np.linalg.norm(A, 2)) + float(np.max(np.abs(poles)))
     ratio = float(np.linalg.norm(B @ K, 2)) / max(size, np.finfo(float).tiny)
-    if not np.isfinite(ratio) or ratio > GAIN_RATIO_MAX:
+    if not np.isfinite(ratio) or ratio > tol.gain_ratio_max:
         raise DesignError(f"{what}: the placement needs ||B K|| = {ratio:.3g} x (||A|| + max|pole|) > "
-                          f"{GAIN_RATIO_MAX:.0e}: a mode is nearly uncontrollable (e.g. nearly equal decoder "
+                          f"{tol.gain_ratio_max:.0e}: a mode is nearly uncontrollable (e.g. nearly equal decoder "
                           "eigenvalues per input); change the decoder/plant or the poles, or give an LTI controller")
     achieved = np.sort_complex(np.linalg.eigvals(A - B @ K))
     wanted = np.sort_complex(poles)

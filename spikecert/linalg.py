@@ -46,7 +46,8 @@ def pbh_modes(
     With ``only_unstable`` only eigenvalues with Re >= -tol.eig_real are tested
     (stabilizability/detectability, THEORY section 3 check 5).
 
-    Returns one :class:`PBHMode` per tested eigenvalue (conjugate pairs once).
+    Returns one :class:`PBHMode` per tested eigenvalue (conjugate pairs once; eigenvalues
+    within ``tol.eig_same_rel * max(1, ||[A, M]||)`` of a tested one are the same mode).
     The rank threshold is ``tol.rank_rel * max(1, ||[A, M]||)``.
     """
     n = A.shape[0]
@@ -62,7 +63,7 @@ def pbh_modes(
             continue
         if lam.imag < -tol.eig_real:  # its conjugate is tested
             continue
-        if any(abs(lam - m.eigenvalue) <= 1e-12 * scale for m in modes):
+        if any(abs(lam - m.eigenvalue) <= tol.eig_same_rel * scale for m in modes):
             continue
         P = stack(A - lam * np.eye(n))
         s = np.linalg.svd(P, compute_uv=False)

@@ -8,7 +8,7 @@ import scipy.linalg
 
 from ..linalg import pbh_modes, spectral_abscissa
 from ..model import LoweredLoop
-from ..tolerances import Tolerances
+from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .result import CheckResult
 
 __all__ = [
@@ -22,10 +22,11 @@ __all__ = [
 ]
 
 
-def _fmt(z: complex) -> str:
-    """Eigenvalue/zero for display: parts below 1e-12 |z| (rounding) shown as 0."""
+def _fmt(z: complex, tol: Tolerances) -> str:
+    """Eigenvalue/zero for display: parts below tol.display_zero_rel max(1, |z|) (rounding)
+    shown as 0."""
     z = complex(z)
-    tiny = 1e-12 * max(1.0, abs(z))
+    tiny = tol.display_zero_rel * max(1.0, abs(z))
     re = 0.0 if abs(z.real) < tiny else z.real
     return f"{re:.4g}" if abs(z.imag) < tiny else f"{re:.4g}{z.imag:+.4g}j"
 
@@ -39,8 +40,8 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
     yhat = low.C_f @ low.x_f_eq
     u_mag = a(low.C_c) @ a(low.x_c_eq) + a(low.D_c) @ a(yhat) + a(low.u0)
     ctrl = a(low.A_c) @ a(low.x_c_eq) + a(low.B_c) @ a(yhat) + a(low.c0)
-    if low.G_c is not None:
-        nl = low.nonlinearity
+    nl = low.nonlinearity
+    if low.G_c is not None and nl is not None:  # a controller copy of the nonlinearity
         ctrl = ctrl + a(low.G_c) @ (a(nl.phi_values(low.H_c @ low.x_c_eq)) + a(nl.phi0()))
     return {
         "plant": a(low.B_p) @ u_mag + a(low.loop.plant.psi0()),
@@ -67,7 +68,7 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
         lim = tol.equilibrium_rounding * n * eps * (1.0 + scale[k])
         limits[k] = float(np.max(lim)) if lim.size else 0.0
         ratio[k] = float(np.max(np.abs(r) / lim)) if r.size else 0.0
-    bad = max(ratio, key=ratio.get)
+    bad = max(ratio, key=lambda k: ratio[k])
     ok = ratio[bad] <= 1.0
     limit = limits[bad]
     detail = (f"residuals |x_p'| = {res['plant']:.2e}, |x_f'| = {res['decoder']:.2e}, "
@@ -94,7 +95,7 @@ def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     return CheckResult(
         id="decoder_hurwitz", title="Decoder A_f is Hurwitz", status="pass" if ok else "fail",
         margin=float(margin),
-        detail=f"eig(A_f) = {{{', '.join(_fmt(z) for z in eig)}}}; margin -max Re = {margin:.4g}",
+        detail=f"eig(A_f) = {{{', '.join(_fmt(z, tol) for z in eig)}}}; margin -max Re = {margin:.4g}",
         condition="THEORY 3.1: every eigenvalue of A_f has Re < 0", data=dict(eigenvalues=eig))
 
 
@@ -140,12 +141,14 @@ def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances) -> CheckResult:
         condition="THEORY 3.3: B_f full column rank", data=dict(singular_values=s))
 
 
-def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
+def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None, *,
+                    tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
     """Finite invariant zeros of (A, B, C, D).
 
-    Square systems: finite generalised eigenvalues of the Rosenbrock pencil.  Tall
-    systems (more outputs than inputs): zeros common to two random square-downs
-    (R C, R D), confirmed by the rank of the pencil.
+    Square systems: finite generalised eigenvalues of the Rosenbrock pencil (modulus
+    below tol.zero_finite_max).  Tall systems (more outputs than inputs): zeros common
+    to two random square-downs (R C, R D), within tol.zero_match_rel, confirmed by the
+    rank of the pencil (tol.rank_rel).
     """
     n, m = B.shape
     p = C.shape[0]
@@ -155,7 +158,7 @@ def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray |
         M = np.block([[A, B], [Cs, Ds]])
         N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
         w = scipy.linalg.eigvals(M, N)
-        return w[np.isfinite(w) & (np.abs(w) < 1e12)]
+        return w[np.isfinite(w) & (np.abs(w) < tol.zero_finite_max)]
 
     if p == m:
         return square_zeros(C, D)
@@ -166,10 +169,10 @@ def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray |
     z1, z2 = square_zeros(R1 @ C, R1 @ D), square_zeros(R2 @ C, R2 @ D)
     out = []
     for z in z1:
-        if z2.size and np.min(np.abs(z2 - z)) <= 1e-6 * max(1.0, abs(z)):
+        if z2.size and np.min(np.abs(z2 - z)) <= tol.zero_match_rel * max(1.0, abs(z)):
             P = np.block([[A - z * np.eye(n), B], [C, D]])
             s = np.linalg.svd(P, compute_uv=False)
-            if s[-1] <= 1e-8 * max(1.0, s[0]):
+            if s[-1] <= tol.rank_rel * max(1.0, s[0]):
                 out.append(z)
     return np.array(out, dtype=complex)
 
@@ -179,7 +182,8 @@ def _pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, t
     them (a singular pencil: every lambda is a zero); None when it has full normal column rank.
 
     A singular square pencil has no well-defined generalised eigenvalues (LAPACK returns 0/0),
-    so this must be tested before :func:`invariant_zeros` is trusted.
+    so this must be tested before :func:`invariant_zeros` is trusted.  Tested at
+    tol.pencil_generic_points points, with the rank threshold of tol.rank_rel.
     """
     n, m = B.shape
     # Generic points on the scale of A's spectrum (far larger |lambda| would shrink sigma_min of a
@@ -187,7 +191,7 @@ def _pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, t
     radius = max(1.0, float(np.max(np.abs(np.linalg.eigvals(A)), initial=0.0)))
     rng = np.random.default_rng(1)
     worst = 0.0
-    for _ in range(3):
+    for _ in range(tol.pencil_generic_points):
         lam = radius * complex(rng.standard_normal(), rng.standard_normal())
         P = np.block([[A - lam * np.eye(n), B], [C, np.zeros((C.shape[0], m))]])
         s = np.linalg.svd(P, compute_uv=False)
@@ -215,15 +219,15 @@ def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
                            detail=(f"the pencil [[A_f - lambda I, B_f], [C_f, 0]] loses column rank at every lambda "
                                    f"(sigma_min = {deficient_at:.3g} at generic points): every lambda, including "
                                    "Re(lambda) >= 0, is an invariant zero (e.g. B_f is not of full column rank)"))
-    zeros = invariant_zeros(A, B, C)
+    zeros = invariant_zeros(A, B, C, tol=tol)
     bad = [z for z in zeros if z.real >= -tol.eig_real]
     margin = float(-max(z.real for z in zeros)) if zeros.size else None
-    listing = "{" + ", ".join(_fmt(z) for z in zeros) + "}" if zeros.size else "none"
+    listing = "{" + ", ".join(_fmt(z, tol) for z in zeros) + "}" if zeros.size else "none"
     if bad:
         return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
                            margin=margin, condition=cond, data=dict(zeros=zeros),
                            detail="invariant zero(s) in the closed right half-plane: "
-                                  f"{{{', '.join(_fmt(z) for z in bad)}}}; "
+                                  f"{{{', '.join(_fmt(z, tol) for z in bad)}}}; "
                                   f"all zeros: {listing}")
     return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="pass",
                        margin=margin, condition=cond, data=dict(zeros=zeros),
@@ -241,12 +245,12 @@ def check_pbh(check_id: str, title: str, A: np.ndarray, M: np.ndarray, *, dual: 
                            detail=f"no eigenvalue with Re >= 0 (A is Hurwitz, margin {-spectral_abscissa(A):.4g}): "
                                   f"trivially {what}")
     bad = [m for m in modes if m.deficient]
-    listing = "; ".join(f"lambda = {_fmt(m.eigenvalue)}: sigma_min = {m.sigma_min:.3g}" for m in modes)
+    listing = "; ".join(f"lambda = {_fmt(m.eigenvalue, tol)}: sigma_min = {m.sigma_min:.3g}" for m in modes)
     margin = float(min(m.sigma_min - m.threshold for m in modes))
     data = dict(modes=[dict(eigenvalue=m.eigenvalue, sigma_min=m.sigma_min, threshold=m.threshold) for m in modes])
     if bad:
         return CheckResult(id=check_id, title=title, status="fail", margin=margin, condition=condition, data=data,
-                           detail=(f"not {what}: mode(s) " + ", ".join(_fmt(m.eigenvalue) for m in bad)
+                           detail=(f"not {what}: mode(s) " + ", ".join(_fmt(m.eigenvalue, tol) for m in bad)
                                    + f" fail the PBH rank test (threshold {bad[0].threshold:.1e}). {listing}"))
     return CheckResult(id=check_id, title=title, status="pass", margin=margin, condition=condition, data=data,
                        detail=f"PBH rank full at every eigenvalue with Re >= 0 (threshold {modes[0].threshold:.1e}): "

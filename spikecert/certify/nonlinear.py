@@ -3,8 +3,10 @@
 phi_j is Lipschitz with constant L_j on an interval I iff sup_{z in I} |phi_j'(z)| <= L_j
 (phi_j is smooth: built from whitelisted smooth functions).  The derivative is
 taken symbolically and bounded by interval arithmetic, on the whole line or on
-the declared region, bisecting a finite region when the first enclosure is too
-wide.  Samples can only refute: a sample with |phi'(z)| > L_j is a counterexample.
+the declared region, bisecting a finite region (up to tol.lipschitz_depth levels)
+when the first enclosure is too wide.  Samples can only refute: a sample (one of
+tol.lipschitz_samples on the region, an infinite end replaced by
+-+tol.lipschitz_sample_span) with |phi'(z)| > L_j is a counterexample.
 """
 
 from __future__ import annotations
@@ -43,8 +45,7 @@ def _enclose(d: Expr, lo: float, hi: float, target: float, depth: int) -> float:
     return max(_enclose(d, lo, mid, target, depth - 1), _enclose(d, mid, hi, target, depth - 1))
 
 
-def verify_lipschitz(nl: Nonlinearity, *, depth: int = 14, n_samples: int = 20001,
-                     tol: Tolerances = DEFAULT_TOLERANCES) -> list[LipschitzVerdict]:
+def verify_lipschitz(nl: Nonlinearity, *, tol: Tolerances = DEFAULT_TOLERANCES) -> list[LipschitzVerdict]:
     """Check every declared L_j; see the module docstring for the method."""
     out = []
     for j, phi in enumerate(nl.phi):
@@ -54,10 +55,10 @@ def verify_lipschitz(nl: Nonlinearity, *, depth: int = 14, n_samples: int = 2000
         target = L * (1 + tol.lipschitz_rel)
         whole = interval_sup_abs(d, {"z": (-math.inf, math.inf)})
         lo, hi = region
-        proven = whole if whole <= target else _enclose(d, lo, hi, target, depth)
-        span_lo = lo if math.isfinite(lo) else -100.0
-        span_hi = hi if math.isfinite(hi) else 100.0
-        zs = np.linspace(span_lo, span_hi, n_samples)
+        proven = whole if whole <= target else _enclose(d, lo, hi, target, tol.lipschitz_depth)
+        span_lo = lo if math.isfinite(lo) else -tol.lipschitz_sample_span
+        span_hi = hi if math.isfinite(hi) else tol.lipschitz_sample_span
+        zs = np.linspace(span_lo, span_hi, tol.lipschitz_samples)
         vals = np.abs([d.evaluate({"z": float(z)}) for z in zs])
         # phi' is undefined at isolated points (e.g. z/|z| at 0): NaN samples refute nothing.
         vals = np.where(np.isnan(vals), -np.inf, vals)
