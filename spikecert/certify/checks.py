@@ -9,6 +9,7 @@ import scipy.linalg
 from ..linalg import pbh_modes, spectral_abscissa
 from ..model import LoweredLoop
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
+from .context import declared_result as _result
 from .result import CheckResult
 
 __all__ = [
@@ -79,11 +80,8 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
         detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above "
                   f"rounding level ({limit:.1e} for terms of size up to {float(np.max(scale[bad])):.3g}): a "
                   "constant force acts at the target; check the offsets y0/u0/psi(0). " + detail)
-    return CheckResult(
-        id="equilibrium", title="Target is an equilibrium", status="pass" if ok else "fail",
+    return _result("equilibrium", status="pass" if ok else "fail",
         margin=float(1.0 - ratio[bad]), detail=detail,
-        condition="THEORY 3.0: with x_p = 0, filter and controller at their steady states and u = u_0, "
-                  "every derivative is zero (residuals at rounding level of their computation)",
         data=dict(residuals=res, limits=limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq))
 
 
@@ -92,11 +90,10 @@ def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     eig = np.linalg.eigvals(low.A_f)
     margin = -spectral_abscissa(low.A_f)
     ok = margin > tol.eig_real
-    return CheckResult(
-        id="decoder_hurwitz", title="Decoder A_f is Hurwitz", status="pass" if ok else "fail",
+    return _result("decoder_hurwitz", status="pass" if ok else "fail",
         margin=float(margin),
         detail=f"eig(A_f) = {{{', '.join(_fmt(z, tol) for z in eig)}}}; margin -max Re = {margin:.4g}",
-        condition="THEORY 3.1: every eigenvalue of A_f has Re < 0", data=dict(eigenvalues=eig))
+        data=dict(eigenvalues=eig))
 
 
 def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances) -> CheckResult:
@@ -107,22 +104,17 @@ def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     worst = float(np.max(spread))
     if worst > tol.ratio_rel:
         i = int(np.argmax(spread))
-        return CheckResult(
-            id="amplitude_threshold", title="Spike amplitude equals threshold", status="fail",
+        return _result("amplitude_threshold", status="fail",
             margin=-worst,
             detail=(f"channel {i}: alpha/Delta = {ratios[i, 0]:.6g} (positive neuron) and {ratios[i, 1]:.6g} "
                     "(negative neuron) differ: the encoder is not a gain on that channel (design error)"),
-            condition="THEORY 3.2: alpha = Delta per neuron, or alpha/Delta equal for both neurons of a channel",
             data=dict(ratios=ratios))
     kappa = ratios[:, 0]
     unit = bool(np.all(np.abs(kappa - 1) <= tol.ratio_rel))
-    return CheckResult(
-        id="amplitude_threshold", title="Spike amplitude equals threshold",
-        status="pass" if unit else "warn", margin=float(tol.ratio_rel - worst),
+    return _result("amplitude_threshold", status="pass" if unit else "warn", margin=float(tol.ratio_rel - worst),
         detail=("alpha = Delta for every neuron" if unit else
                 "alpha/Delta equal per channel: encoder gain kappa = "
                 + ", ".join(f"{k:.6g}" for k in kappa) + " absorbed into B_f"),
-        condition="THEORY 3.2: alpha = Delta per neuron, or alpha/Delta equal for both neurons of a channel",
         data=dict(kappa=kappa))
 
 
@@ -133,12 +125,10 @@ def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     smin = float(s[-1]) if B.shape[0] >= B.shape[1] else 0.0
     thr = tol.rank_rel * max(1.0, float(s[0]))
     ok = smin > thr
-    return CheckResult(
-        id="decoder_input_rank", title="B_f has full column rank", status="pass" if ok else "fail",
+    return _result("decoder_input_rank", status="pass" if ok else "fail",
         margin=float(smin - thr),
         detail=(f"smallest singular value of B_f ({B.shape[0]}x{B.shape[1]}) = {smin:.4g} "
-                f"(rank threshold {thr:.1e})"),
-        condition="THEORY 3.3: B_f full column rank", data=dict(singular_values=s))
+                f"(rank threshold {thr:.1e})"), data=dict(singular_values=s))
 
 
 def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None, *,
@@ -204,18 +194,16 @@ def _pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, t
 def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0."""
     A, B, C = low.A_f, low.B_f, low.C_f
-    cond = ("THEORY 3.4: [[A_f - lambda I, B_f], [C_f, 0]] has full column rank for all Re(lambda) >= 0 "
-            "(no invariant zeros in the closed right half-plane)")
     n, m = B.shape
     if C.shape[0] < m:
-        return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
-                           margin=None, condition=cond,
+        return _result("decoder_zeros", status="fail",
+                           margin=None,
                            detail=(f"the pencil is {n + C.shape[0]}x{n + m}: fewer rows than columns, so it never "
                                    "has full column rank (C_f needs at least as many rows as B_f has columns)"))
     deficient_at = _pencil_normal_rank_deficient(A, B, C, tol)
     if deficient_at is not None:
-        return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
-                           margin=None, condition=cond,
+        return _result("decoder_zeros", status="fail",
+                           margin=None,
                            detail=(f"the pencil [[A_f - lambda I, B_f], [C_f, 0]] loses column rank at every lambda "
                                    f"(sigma_min = {deficient_at:.3g} at generic points): every lambda, including "
                                    "Re(lambda) >= 0, is an invariant zero (e.g. B_f is not of full column rank)"))
@@ -224,24 +212,23 @@ def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     margin = float(-max(z.real for z in zeros)) if zeros.size else None
     listing = "{" + ", ".join(_fmt(z, tol) for z in zeros) + "}" if zeros.size else "none"
     if bad:
-        return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="fail",
-                           margin=margin, condition=cond, data=dict(zeros=zeros),
+        return _result("decoder_zeros", status="fail",
+                           margin=margin, data=dict(zeros=zeros),
                            detail="invariant zero(s) in the closed right half-plane: "
                                   f"{{{', '.join(_fmt(z, tol) for z in bad)}}}; "
                                   f"all zeros: {listing}")
-    return CheckResult(id="decoder_zeros", title="Decoder has no zeros in the closed RHP", status="pass",
-                       margin=margin, condition=cond, data=dict(zeros=zeros),
+    return _result("decoder_zeros", status="pass",
+                       margin=margin, data=dict(zeros=zeros),
                        detail=f"invariant zeros of (A_f, B_f, C_f): {listing}")
 
 
-def check_pbh(check_id: str, title: str, A: np.ndarray, M: np.ndarray, *, dual: bool, condition: str,
+def check_pbh(check_id: str, A: np.ndarray, M: np.ndarray, *, dual: bool,
               tol: Tolerances) -> CheckResult:
     """Checks 5 and 6: PBH stabilizability (dual=False) or detectability (dual=True)."""
     modes = pbh_modes(A, M, dual=dual, only_unstable=True, tol=tol)
     what = "detectable" if dual else "stabilizable"
     if not modes:
-        return CheckResult(id=check_id, title=title, status="pass", margin=float(-spectral_abscissa(A)),
-                           condition=condition,
+        return _result(check_id, status="pass", margin=float(-spectral_abscissa(A)),
                            detail=f"no eigenvalue with Re >= 0 (A is Hurwitz, margin {-spectral_abscissa(A):.4g}): "
                                   f"trivially {what}")
     bad = [m for m in modes if m.deficient]
@@ -249,9 +236,9 @@ def check_pbh(check_id: str, title: str, A: np.ndarray, M: np.ndarray, *, dual: 
     margin = float(min(m.sigma_min - m.threshold for m in modes))
     data = dict(modes=[dict(eigenvalue=m.eigenvalue, sigma_min=m.sigma_min, threshold=m.threshold) for m in modes])
     if bad:
-        return CheckResult(id=check_id, title=title, status="fail", margin=margin, condition=condition, data=data,
+        return _result(check_id, status="fail", margin=margin, data=data,
                            detail=(f"not {what}: mode(s) " + ", ".join(_fmt(m.eigenvalue, tol) for m in bad)
                                    + f" fail the PBH rank test (threshold {bad[0].threshold:.1e}). {listing}"))
-    return CheckResult(id=check_id, title=title, status="pass", margin=margin, condition=condition, data=data,
+    return _result(check_id, status="pass", margin=margin, data=data,
                        detail=f"PBH rank full at every eigenvalue with Re >= 0 (threshold {modes[0].threshold:.1e}): "
                               f"{listing}")

@@ -8,6 +8,7 @@ of its declaration in :mod:`.registry` (which names and states it)."""
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,25 +17,25 @@ from ..linalg import spectral_abscissa
 from ..model import LoweredLoop
 from ..tolerances import Tolerances
 from . import checks as structural
-from .context import CheckContext
+from .context import CheckContext, declared_result
 from .kernels import l1_spectral, peak_bound
 from .lmi import LMIProblem, search_decay_rate
 from .nonlinear import verify_lipschitz
 from .result import CheckResult, Status
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .registry import CheckDef
 
 __all__ = ["check_amplitude_threshold", "check_plant_stabilizable", "check_plant_detectable",
            "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
            "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds", "channels"]
 
 
-def _result(check_id: str, *, status: Status, detail: str, margin: float | None = None,
-            data: dict | None = None) -> CheckResult:
-    """The result of a declared check (its title and condition come from the registry)."""
-    return definition(check_id).result(status, detail, margin, data)
+_result = declared_result
 
 
-def definition(check_id: str):  # noqa: ANN201 - the registry imports this module
-    from .registry import definition as _definition
+def definition(check_id: str) -> CheckDef:
+    from .registry import definition as _definition  # the registry imports this module
 
     return _definition(check_id)
 
@@ -45,8 +46,7 @@ def check_amplitude_threshold(ctx: CheckContext) -> CheckResult:
 
 
 def _pbh(ctx: CheckContext, check_id: str, A: np.ndarray, M: np.ndarray, dual: bool) -> CheckResult:
-    d = definition(check_id)
-    return structural.check_pbh(check_id, d.title, A, M, dual=dual, tol=ctx.tol, condition=d.stated_condition)
+    return structural.check_pbh(check_id, A, M, dual=dual, tol=ctx.tol)
 
 
 def check_plant_stabilizable(ctx: CheckContext) -> CheckResult:
@@ -206,9 +206,9 @@ def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResu
         reasons.append("y has an offset y_0 != 0")
     if n_f != low.C_p.shape[0]:
         reasons.append(f"n_f = {n_f} != n_y = {low.C_p.shape[0]}")
-    elif not np.allclose(low.C_f, np.eye(n_f), rtol=0, atol=1e-14):
+    elif not np.allclose(low.C_f, np.eye(n_f), rtol=0, atol=tol.structure_atol):
         reasons.append("C_f != I")
-    elif not np.allclose(low.B_f, -low.A_f, rtol=1e-12, atol=1e-14):
+    elif not np.allclose(low.B_f, -low.A_f, rtol=tol.structure_rtol, atol=tol.structure_atol):
         reasons.append("B_f != -A_f")
     if np.any(low.D_c != 0):
         reasons.append("the controller has a direct term D_c")
@@ -238,7 +238,7 @@ def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResu
     lip = 0.0 if nl is None else float(np.linalg.norm(low.C_p @ nl.G, 2)
                                        * np.linalg.norm(nl.lipschitz[:, None] * nl.H, 2))
     drive = float(np.linalg.norm(low.C_p @ np.hstack([low.A_p, low.B_p @ low.C_c]), 2)) + lip
-    theta = l1_spectral(low.A_f, np.eye(n_f), np.eye(n_f)) * drive
+    theta = l1_spectral(low.A_f, np.eye(n_f), np.eye(n_f), tol=tol) * drive
     product = 2 * theta * gamma
     data = dict(gamma_w=gamma, theta_x=theta, product=product)
     if product < 1:

@@ -13,10 +13,19 @@ import numpy as np
 
 from ..model import LoweredLoop, Study
 from ..tolerances import Tolerances
-from .result import BoundEntry, CheckResult
+from .result import BoundEntry, CheckResult, Status
 from .signals import ChannelSignal
 
-__all__ = ["CheckContext"]
+__all__ = ["CheckContext", "declared_result"]
+
+
+def declared_result(check_id: str, *, status: Status, detail: str, margin: float | None = None,
+                    data: dict | None = None) -> CheckResult:
+    """The result of the declared check ``check_id``: its title and condition come from
+    its declaration in :mod:`.registry` (never written twice)."""
+    from .registry import definition  # the registry imports the check functions
+
+    return definition(check_id).result(status, detail, margin, data)
 
 
 @dataclass(frozen=True)

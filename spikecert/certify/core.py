@@ -13,7 +13,7 @@ from .. import __version__
 from ..model import ClosedLoop, Study
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .context import CheckContext
-from .lmi import SOLVER_DESCRIPTION
+from .lmi import search_description
 from .registry import CHECK_IDS, CHECKS, QUANTITATIVE_CHECKS
 from .result import Certificate
 from .routes import bound_cases
@@ -63,8 +63,8 @@ def certify(
     study = study.with_thresholds(deltas)
     low = study.loops[0].lower()
     ctx = CheckContext(study=study, low=low, lowered=tuple(c.loop.lower() for c in study.spiking_cases), tol=tol,
-                       noise=tuple(analyse_signal(low.loop.noise, "noise")),
-                       dist=tuple(analyse_signal(low.loop.disturbance, "disturbance")))
+                       noise=tuple(analyse_signal(low.loop.noise, "noise", tol=tol)),
+                       dist=tuple(analyse_signal(low.loop.disturbance, "disturbance", tol=tol)))
     for check in CHECKS:
         if check.after_bounds and ctx.bounds is None:
             say("bounds per case")
@@ -79,8 +79,7 @@ def certify(
     return Certificate(
         name=study.name, certified=certified, bounds_certified=bounds_certified, checks=checks,
         bounds=bounds, tolerances=tol.as_dict(),
-        solver=dict(sdp=SOLVER_DESCRIPTION, lmi_margin=tol.lmi_margin,
-                    decay_rate_search="log grid (8) + golden section (5)"),
+        solver=search_description(tol),
         versions=_versions(), spec_sha256=study.sha256, spec_path=study.source,
         wall_time_s=time.perf_counter() - t0,
         info=dict(dims=low.dims, route="LTI (E-box)" if low.nonlinearity is None else "ISS LMI (S-procedure)",

@@ -40,9 +40,7 @@ from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
 
 __all__ = ["Analysis", "PeakKernels", "RouteBound", "analyse", "ebox_route", "lmi_route", "bound_case",
-           "bound_cases", "lti_envelope", "INVARIANCE_REL"]
-
-INVARIANCE_REL = 1e-9  # relative margin by which level sets must lie strictly inside a region
+           "bound_cases", "lti_envelope"]
 
 
 @dataclass(frozen=True)
@@ -209,7 +207,7 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                  x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_sup=pk.d_all[:n_p])
     if pk.Pq.shape[1] == 0:
         tight["x_p_componentwise_limsup"] = r_lim
-        c, sigma = lti_envelope(pk.A, pk.C, an.t_ref)
+        c, sigma = lti_envelope(pk.A, pk.C, an.t_ref, an.tol)
         return RouteBound("ebox", ultimate=float(np.linalg.norm(r_lim)), per_component=r_lim,
                           envelope=dict(c=c, sigma=sigma, b=float(np.linalg.norm(r_all))), tight=tight,
                           details=dict(peak_route="exact LTI E-box bound"))
@@ -395,7 +393,7 @@ def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis) -> d
     return min((env(sol) for sol in search.tried if sol.verified), key=value)
 
 
-def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, float]:
+def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float, tol: Tolerances) -> tuple[float, float]:
     """|C exp(At) x0| <= c exp(-sigma t)|x0| via shifted Lyapunov equations.
 
     For sigma = f alpha (f in a few fractions of the decay margin alpha), solve
@@ -412,7 +410,7 @@ def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, flo
     alpha = -spectral_abscissa(A)
     n = A.shape[0]
     best = None
-    for frac in (0.2, 0.35, 0.5, 0.65, 0.8, 0.9):
+    for frac in tol.envelope_fractions:
         sigma = frac * alpha
         As = A + sigma * np.eye(n)
         P = solve_continuous_lyapunov(As.T, -np.eye(n))
@@ -421,16 +419,16 @@ def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float) -> tuple[float, flo
                 or np.linalg.eigvalsh(P)[0] <= 0):
             continue
         gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
-        c = float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + 1e-10))
+        c = float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + tol.inflate_eig))
         if best is None or c * np.exp(-sigma * t_ref) < best[0] * np.exp(-best[1] * t_ref):
             best = (c, float(sigma))
     if best is None:
-        cands = semigroup_bounds(A, C, alpha=alpha)
+        cands = semigroup_bounds(A, C, alpha=alpha, tol=tol)
         if cands:
             best = min(cands, key=lambda cs: cs[0] * np.exp(-cs[1] * t_ref))
         else:
-            eb = exp_bound(A)  # raises NumericalError when nothing verifies
-            best = (float(np.linalg.norm(C, 2) * eb.kappa * (1 + 1e-12)), eb.sigma)
+            eb = exp_bound(A, tol=tol)  # raises NumericalError when nothing verifies
+            best = (float(np.linalg.norm(C, 2) * eb.kappa * (1 + tol.inflate_closed_form)), eb.sigma)
     return best
 
 
@@ -505,7 +503,7 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
     six decay rates the search verified.
     """
     funcs = _region_functionals(ana)
-    rel = INVARIANCE_REL  # strict containment (covers rounding in the quadratic forms)
+    rel = ana.tol.invariance_rel  # strict containment (covers rounding in the quadratic forms)
     candidates = [t for t in search.tried if t.verified]
     best = _best_invariance(candidates, funcs, s_sq, ana.x0s, rel)
     if best is not None and best[0] >= 1:
@@ -516,7 +514,8 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
             problem = ana.lmi_problem
             assert problem is not None  # local regions exist only for a nonlinear loop
             lams = sorted({float(t.lam) for t in candidates})
-            picks = [lams[int(k)] for k in np.unique(np.linspace(0, len(lams) - 1, min(6, len(lams))).round())]
+            n_picks = min(ana.tol.invariance_solves, len(lams))
+            picks = [lams[int(k)] for k in np.unique(np.linspace(0, len(lams) - 1, n_picks).round())]
             extra = [problem.invariance(lam, s_sq, ana.x0s, [f[1] for f in funcs], rooms) for lam in picks]
             found = _best_invariance([e for e in extra if e.verified], funcs, s_sq, ana.x0s, rel)
             if found is not None and found[0] < best[0]:

@@ -280,7 +280,7 @@ def test_decoder_zeros_fewer_outputs_than_inputs(make_loop):
 def test_pbh_marginal_sigma_min(eps, status):
     """[A - 1, B] = [0, eps]: sigma_min = eps against the threshold 1e-8 * max(1, ||[A, B]||) = 1e-8."""
     A, B = np.array([[1.0]]), np.array([[eps]])
-    res = check_pbh("plant_stabilizable", "t", A, B, dual=False, condition="c", tol=TOL)
+    res = check_pbh("plant_stabilizable", A, B, dual=False, tol=TOL)
     assert res.status == status
     (mode,) = res.data["modes"]
     assert mode["sigma_min"] == pytest.approx(eps, rel=1e-12, abs=1e-300)
@@ -293,21 +293,18 @@ def test_pbh_detectability_hand_computed():
     # A = diag(1, -1), C = (c, 1): at lambda = 1, [[0, 0], [0, -2], [c, 1]] has
     # sigma_min^2 = (c^2 + 5 - sqrt((c^2 - 5)^2 + 4 c^2)) / 2.
     c = 0.3
-    res = check_pbh("plant_detectable", "t", np.diag([1.0, -1.0]), np.array([[c, 1.0]]), dual=True,
-                    condition="c", tol=TOL)
+    res = check_pbh("plant_detectable", np.diag([1.0, -1.0]), np.array([[c, 1.0]]), dual=True, tol=TOL)
     expected = np.sqrt((c**2 + 5 - np.sqrt((c**2 - 5) ** 2 + 4 * c**2)) / 2)
     assert res.status == "pass"
     (mode,) = res.data["modes"]
     assert mode["eigenvalue"] == pytest.approx(1.0, rel=1e-15)
     assert mode["sigma_min"] == pytest.approx(expected, rel=1e-12)
-    res0 = check_pbh("plant_detectable", "t", np.diag([1.0, -1.0]), np.array([[0.0, 1.0]]), dual=True,
-                     condition="c", tol=TOL)
+    res0 = check_pbh("plant_detectable", np.diag([1.0, -1.0]), np.array([[0.0, 1.0]]), dual=True, tol=TOL)
     assert res0.status == "fail" and "not detectable" in res0.detail
 
 
 def test_pbh_hurwitz_is_trivially_stabilizable():
-    res = check_pbh("plant_stabilizable", "t", -np.diag([2.0, 3.0]), np.zeros((2, 1)), dual=False,
-                    condition="c", tol=TOL)
+    res = check_pbh("plant_stabilizable", -np.diag([2.0, 3.0]), np.zeros((2, 1)), dual=False, tol=TOL)
     assert res.status == "pass" and res.margin == pytest.approx(2.0) and "trivially" in res.detail
 
 
@@ -316,17 +313,15 @@ def test_pbh_imaginary_axis_modes_are_tested_once_per_pair():
     modes = pbh_modes(A, np.array([[0.0], [1.0]]))
     assert len(modes) == 1 and modes[0].eigenvalue.imag > 0
     assert not modes[0].deficient
-    bad = check_pbh("plant_stabilizable", "t", A, np.zeros((2, 1)), dual=False, condition="c", tol=TOL)
+    bad = check_pbh("plant_stabilizable", A, np.zeros((2, 1)), dual=False, tol=TOL)
     assert bad.status == "fail"
 
 
 def test_pbh_barely_stable_mode_counts_as_unstable():
     # Re = -1e-10 is inside the eig_real tolerance: it must be tested (and is uncontrollable here).
-    res = check_pbh("plant_stabilizable", "t", np.diag([-1e-10, -1.0]), np.array([[0.0], [1.0]]), dual=False,
-                    condition="c", tol=TOL)
+    res = check_pbh("plant_stabilizable", np.diag([-1e-10, -1.0]), np.array([[0.0], [1.0]]), dual=False, tol=TOL)
     assert res.status == "fail"
-    res2 = check_pbh("plant_stabilizable", "t", np.diag([-1e-6, -1.0]), np.array([[0.0], [1.0]]), dual=False,
-                     condition="c", tol=TOL)
+    res2 = check_pbh("plant_stabilizable", np.diag([-1e-6, -1.0]), np.array([[0.0], [1.0]]), dual=False, tol=TOL)
     assert res2.status == "pass"
 
 

@@ -86,8 +86,8 @@ def test_random_stabilizable_and_detectable_systems_pass(seed, n_u, n_s, m):
     C = np.hstack([_reach_columns(rng, A_u.T, m).T, rng.standard_normal((m, n_s))])
     Q = _orthogonal(rng, n_u + n_s)
     A, B, C = Q @ A @ Q.T, Q @ B, C @ Q.T  # PBH singular values are invariant
-    stab = check_pbh("plant_stabilizable", "t", A, B, dual=False, condition="c", tol=TOL)
-    det = check_pbh("plant_detectable", "t", A, C, dual=True, condition="c", tol=TOL)
+    stab = check_pbh("plant_stabilizable", A, B, dual=False, tol=TOL)
+    det = check_pbh("plant_detectable", A, C, dual=True, tol=TOL)
     assert stab.status == "pass", stab.detail
     assert det.status == "pass", det.detail
     assert stab.margin > 0 and det.margin > 0
@@ -105,12 +105,12 @@ def test_unobservable_unstable_mode_fails_detectability(seed, n_rest, lam, p):
     T = _well_conditioned(rng, n_rest + 1)
     Ti = np.linalg.inv(T)
     A2, C2 = T @ A @ Ti, C @ Ti
-    det = check_pbh("plant_detectable", "t", A2, C2, dual=True, condition="c", tol=TOL)
+    det = check_pbh("plant_detectable", A2, C2, dual=True, tol=TOL)
     assert det.status == "fail", det.detail
     bad = [m for m in det.data["modes"] if m["sigma_min"] <= m["threshold"]]
     assert any(abs(m["eigenvalue"] - lam) < 1e-6 * max(1.0, np.abs(A2).max()) for m in bad)
     # the dual statement: an unreachable unstable mode fails stabilizability
-    stab = check_pbh("plant_stabilizable", "t", A2.T, C2.T, dual=False, condition="c", tol=TOL)
+    stab = check_pbh("plant_stabilizable", A2.T, C2.T, dual=False, tol=TOL)
     assert stab.status == "fail"
 
 
