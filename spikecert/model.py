@@ -28,7 +28,7 @@ from .errors import SpecError
 from .linalg import augmented_pair
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .spec.expr import Expr
+    from .expr import Expr
 
 __all__ = [
     "Nonlinearity",

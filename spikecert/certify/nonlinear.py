@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..expr import Expr, interval_sup_abs
 from ..model import Nonlinearity
-from ..spec.expr import Expr, interval_sup_abs
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["LipschitzVerdict", "verify_lipschitz"]

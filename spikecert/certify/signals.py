@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..expr import interval_sup_abs
 from ..model import Signal
-from ..spec.expr import interval_sup_abs
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .kernels import exp_bound, peak_bound
 

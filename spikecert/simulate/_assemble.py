@@ -10,9 +10,9 @@ The smooth state is s = (x_p, x_f, x_c) (THEORY section 1, generic lowered form)
 In spiking mode the decoder uses the raw ``loop.decoder.B`` and the true amplitudes
 ``loop.encoder.amplitudes`` (the jump), while the continuous baseline uses the lowered
 ``B_f`` (encoder gain kappa absorbed).  Exogenous signals are split into sums of
-sinusoids (:meth:`~spikecert.spec.expr.Expr.sinusoids`, evaluated in closed form, with
+sinusoids (:meth:`~spikecert.expr.Expr.sinusoids`, evaluated in closed form, with
 exact antiderivatives for the membrane potentials) and any other formula, compiled by
-:meth:`~spikecert.spec.expr.Expr.to_program` and run by the packed interpreter.
+:meth:`~spikecert.expr.Expr.to_program` and run by the packed interpreter.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..expr.interpreter import pack_programs, run_packed
 from ..model import LoweredLoop
 from ._kernels import EncoderModel, OdeModel, Programs
-from .program import pack_programs, run_packed
 
 __all__ = ["Assembled", "assemble"]
 

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .program import run_packed
+from ..expr.interpreter import run_packed
 
 __all__ = [
     "OdeModel",

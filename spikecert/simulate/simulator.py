@@ -572,8 +572,8 @@ def warmup() -> float:
     loop with another noise formula compiles one more kernel variant on first use
     (the encoder then calls the expression interpreter).
     """
+    from ..expr import parse_expr
     from ..model import Decoder, Encoder, LTIController, Plant, Signal
-    from ..spec.expr import parse_expr
 
     t0 = time.perf_counter()
     plant = Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[1.0])

@@ -1,7 +1,7 @@
 """Load and validate a spec file (TOML or JSON) into a :class:`~spikecert.model.Study`.
 
 Every error names the file, the path inside the spec (``plant.A[1][2]``), what was
-found and what was expected.  Expressions are parsed by :mod:`spikecert.spec.expr`
+found and what was expected.  Expressions are parsed by :mod:`spikecert.expr`
 (an ``ast`` whitelist); nothing in a spec is ever evaluated as code.
 """
 
@@ -22,6 +22,7 @@ import numpy as np
 
 from ..design import design_observer_controller
 from ..errors import DesignError, SpecError
+from ..expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
 from ..model import (
     ClosedLoop,
     Decoder,
@@ -33,7 +34,6 @@ from ..model import (
     SimulationSettings,
     Study,
 )
-from .expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
 __all__ = ["load_spec", "load_spec_data"]

@@ -13,8 +13,8 @@ from spikecert.certify.bounds import box_response, seed_constants, spike_error_b
 from spikecert.certify.kernels import exp_bound, l1_parts, l1_spectral, peak_bound
 from spikecert.certify.signals import ChannelSignal, analyse_signal, response_bounds
 from spikecert.errors import NumericalError
+from spikecert.expr import parse_expr
 from spikecert.model import Signal
-from spikecert.spec.expr import parse_expr
 
 # --------------------------------------------------------------------------- box helpers
 

@@ -408,8 +408,8 @@ def test_design_overflowing_augmented_matrices_is_a_design_error():
 
 def _verdict(text: str, L: float, region=None):
     from spikecert.certify.nonlinear import verify_lipschitz
+    from spikecert.expr import parse_expr
     from spikecert.model import Nonlinearity
-    from spikecert.spec.expr import parse_expr
 
     nl = Nonlinearity(offset=np.zeros(1), G=np.ones((1, 1)), H=np.ones((1, 1)),
                       phi=(parse_expr(text, names={"z"}),), lipschitz=np.array([L]), region=region)
@@ -428,7 +428,7 @@ def test_lipschitz_proven_on_the_whole_line(text, L):
 @pytest.mark.parametrize("text, L, true_L", [("0.5*sin(2*z)", 0.5, 1.0), ("sin(z)", 0.99, 1.0),
                                              ("2*abs(z)", 1.0, 2.0), ("z**3", 10.0, np.inf)])
 def test_lipschitz_refuted_with_a_counterexample(text, L, true_L):
-    from spikecert.spec.expr import parse_expr
+    from spikecert.expr import parse_expr
 
     v = _verdict(text, L)
     assert v.status == "refuted"

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from spikecert.design import design_observer_controller
+from spikecert.expr import parse_expr
 from spikecert.model import (
     ClosedLoop,
     Decoder,
@@ -18,7 +19,6 @@ from spikecert.model import (
     Plant,
     Signal,
 )
-from spikecert.spec.expr import parse_expr
 
 A, B, C = 0.1, 1.0, 1.0
 X1S = 3 * math.pi / 2

@@ -45,6 +45,7 @@ from spikecert.certify.bounds import spike_error_bound
 from spikecert.certify.kernels import l1_parts
 from spikecert.design import design_observer_controller
 from spikecert.errors import DesignError
+from spikecert.expr import parse_expr
 from spikecert.linalg import spectral_abscissa
 from spikecert.model import (
     ClosedLoop,
@@ -59,7 +60,6 @@ from spikecert.model import (
 )
 from spikecert.simulate import simulate_batch, simulate_one
 from spikecert.spec import load_spec
-from spikecert.spec.expr import parse_expr
 
 SIM_REL = 1e-7
 N_RANDOM = 30

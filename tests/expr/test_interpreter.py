@@ -1,4 +1,4 @@
-"""Tests of the numba expression interpreter (spikecert.simulate.program)."""
+"""Tests of the numba expression interpreter (spikecert.expr.interpreter)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from spikecert.errors import SpecError
-from spikecert.simulate.program import (
+from spikecert.expr import FUNCTIONS, OPCODES, parse_expr
+from spikecert.expr.interpreter import (
     pack_programs,
     program_stack_depth,
     run_packed,
     run_program,
 )
-from spikecert.spec.expr import FUNCTIONS, OPCODES, parse_expr
 
 SLOTS = {"x": 0, "y": 1, "z": 2}
 

@@ -1,4 +1,4 @@
-"""Tests of the safe expression language (spikecert.spec.expr)."""
+"""Tests of the safe expression language (spikecert.expr)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from spikecert.errors import SpecError
-from spikecert.spec.expr import (
+from spikecert.expr import (
     CONSTANTS,
     FUNCTIONS,
     MAX_DEPTH,
