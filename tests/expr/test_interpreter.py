@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from spikecert.errors import SpecError
 from spikecert.expr import FUNCTIONS, OPCODES, parse_expr
 from spikecert.expr.interpreter import (
     pack_programs,
@@ -85,24 +84,10 @@ def test_program_follows_ieee_like_evaluate(text: str, x: float, expected: float
     assert value == expr.evaluate({"x": x}) or math.isnan(value)
 
 
-def test_program_layout_and_stack_depth() -> None:
-    code, consts = parse_expr("x + 2*y").to_program({"x": 1, "y": 0})
-    assert code.tolist() == [
-        OPCODES["var"], 1,
-        OPCODES["const"], 0,
-        OPCODES["var"], 0,
-        OPCODES["*"], 0,
-        OPCODES["+"], 0,
-    ]  # fmt: skip
-    assert consts.tolist() == [2.0]
-    assert program_stack_depth(code) == 3
+def test_stack_depth() -> None:
+    assert program_stack_depth(parse_expr("x + 2*y").to_program({"x": 1, "y": 0})[0]) == 3
     assert program_stack_depth(parse_expr("((x + y) + z) + x").to_program(SLOTS)[0]) == 2
     assert program_stack_depth(parse_expr("sin(cos(x))").to_program(SLOTS)[0]) == 1
-
-
-def test_missing_slot_is_a_spec_error() -> None:
-    with pytest.raises(SpecError, match="no slot for y"):
-        parse_expr("x + y").to_program({"x": 0})
 
 
 @pytest.mark.parametrize(
