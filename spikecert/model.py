@@ -32,7 +32,7 @@ from .linalg import augmented_pair
 if TYPE_CHECKING:  # pragma: no cover
     import control
 
-    from .spec.expr import Expr
+    from .expr import Expr
 
 __all__ = [
     "Nonlinearity",

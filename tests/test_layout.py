@@ -32,9 +32,6 @@ CROSS_CUTTING = {
     "fuzz": "random spec files through the loader, certify and the CLI",
 }
 
-# Issue 9 moves spikecert/spec/expr.py to its own subpackage spikecert/expr/ (tests in
-# tests/expr/, written with the move); until the move lands it is tested in tests/spec/.
-EXPR_BEFORE_THE_MOVE = ("spikecert/spec/expr.py", "tests/spec/test_expr.py")
 
 
 def package_parts(package: Path) -> dict[str, bool]:
@@ -97,14 +94,11 @@ def test_cross_cutting_folders_exist_and_are_not_package_parts():
         assert name not in package_parts(PACKAGE), f"tests/{name} mirrors spikecert/{name}: not cross-cutting"
 
 
-def test_expr_is_mirrored_before_and_after_its_move():
+def test_the_expression_language_is_a_package_mirrored_by_tests_expr():
     assert "expr" not in TESTED_ELSEWHERE and "expr" not in CROSS_CUTTING  # no way around tests/expr/
-    if (PACKAGE / "expr").is_dir():
-        assert package_parts(PACKAGE).get("expr") is True, "spikecert/expr/ has no __init__.py"
-        assert any((TESTS / "expr").glob("test_*.py")), "spikecert/expr/ is not mirrored by tests/expr/test_*.py"
-    else:
-        module, tests = EXPR_BEFORE_THE_MOVE
-        assert (ROOT / module).is_file() and (ROOT / tests).is_file(), "expr is neither moved nor where it was"
+    assert not (PACKAGE / "spec" / "expr.py").exists() and not (PACKAGE / "simulate" / "program.py").exists()
+    assert package_parts(PACKAGE).get("expr") is True, "spikecert/expr/ has no __init__.py"
+    assert any((TESTS / "expr").glob("test_*.py")), "spikecert/expr/ is not mirrored by tests/expr/test_*.py"
 
 
 # --------------------------------------------------------------------------- the rule can fail

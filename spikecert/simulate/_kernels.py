@@ -40,7 +40,7 @@ from numba import njit, types
 from numba.extending import overload
 from numpy.typing import NDArray
 
-from .program import run_packed
+from ..expr.interpreter import run_packed
 
 if TYPE_CHECKING:  # pragma: no cover - numba's Dispatcher is not subscriptable at run time
     from numba.core.dispatcher import Dispatcher
@@ -87,7 +87,7 @@ class OdeModel(NamedTuple):
 
 
 class Programs(NamedTuple):
-    """A packed program bundle with its value slot and stack (see ``program.run_packed``)."""
+    """A packed program bundle with its value slot and stack (see :func:`spikecert.expr.interpreter.run_packed`)."""
 
     code_all: IntArray
     code_off: IntArray

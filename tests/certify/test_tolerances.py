@@ -23,9 +23,9 @@ from spikecert.certify.nonlinear import verify_lipschitz
 from spikecert.certify.signals import analyse_signal
 from spikecert.design import place
 from spikecert.errors import DesignError, NumericalError
+from spikecert.expr import parse_expr
 from spikecert.linalg import pbh_modes
 from spikecert.model import ClosedLoop, Decoder, Encoder, LTIController, Nonlinearity, Plant, Signal
-from spikecert.spec.expr import parse_expr
 from spikecert.tolerances import DEFAULT_TOLERANCES, Tolerances
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -1,11 +1,16 @@
 """A numba interpreter for compiled expression programs.
 
-:meth:`spikecert.spec.expr.Expr.to_program` compiles an expression to postfix code:
-int64 pairs ``(opcode, argument)`` (opcodes in :data:`spikecert.spec.expr.OPCODES`)
-plus a float64 constant table.  The interpreter here evaluates such a program on a
-value vector without allocating, so simulation kernels can evaluate spec formulas
-(inputs, nonlinearities) in compiled loops.  Arithmetic follows IEEE (``1/0`` is
-``inf``), like :meth:`~spikecert.spec.expr.Expr.evaluate`.
+:meth:`Expr.to_program <spikecert.expr.Expr.to_program>` compiles an expression to
+postfix code: int64 pairs ``(opcode, argument)`` (opcodes in
+:data:`spikecert.expr.OPCODES`) plus a float64 constant table.  The interpreter here
+evaluates such a program on a value vector without allocating, so simulation kernels
+can evaluate spec formulas (inputs, nonlinearities) in compiled loops.  Arithmetic
+follows IEEE (``1/0`` is ``inf``), like :meth:`Expr.evaluate
+<spikecert.expr.Expr.evaluate>`.
+
+This is the one module of :mod:`spikecert.expr` that imports numba; the package does
+not import it, so loading a spec stays free of numba.  The kernels are compiled with
+``cache=True`` (cached next to this file, or under ``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from spikecert.spec.expr import OPCODES
+from .bytecode import OPCODES
 
 __all__ = ["run_program", "run_packed", "program_stack_depth", "pack_programs"]
 
@@ -107,7 +112,7 @@ def run_program(code, consts, v, stack):
     Parameters
     ----------
     code : ndarray of int64
-        Instructions from :meth:`~spikecert.spec.expr.Expr.to_program`; assumed
+        Instructions from :meth:`~spikecert.expr.Expr.to_program`; assumed
         valid (check once with :func:`program_stack_depth`).
     consts : ndarray of float64
         The program's constants.
