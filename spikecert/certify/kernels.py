@@ -433,7 +433,7 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
         if horizon is not None:
             s_end = (it + 1) * block * h
             if s_end >= horizon:
-                return pos + extra, neg + extra, X
+                return _summed_up(pos + extra, tol), _summed_up(neg + extra, tol), X
             continue
         assert eb is not None  # computed whenever there is no horizon
         scale = max(scale, float(np.max(pos + neg)))
@@ -443,7 +443,15 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
     else:  # pragma: no cover - l1_parts refuses such kernels before integrating
         raise NumericalError(f"did not converge in {tol.kernel_max_steps} steps (tail {tail:.3g})",
                              stage="kernel L1 norm")
-    return pos + extra + tail, neg + extra + tail
+    return _summed_up(pos + extra, tol) + tail, _summed_up(neg + extra, tol) + tail
+
+
+def _summed_up(total: np.ndarray, tol: Tolerances) -> np.ndarray:
+    """A sum of exactly integrated pieces, rounded up: each piece and each addition
+    rounds to nearest, so the float sum can fall below the exact one (by 1 ulp for
+    int_0^inf exp(-s) ds); tol.inflate_accumulated covers the rounding of up to ~1e6
+    terms."""
+    return total * (1 + tol.inflate_accumulated)
 
 
 def _balanced(A: np.ndarray, B: np.ndarray, C: np.ndarray):

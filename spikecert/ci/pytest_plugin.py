@@ -105,7 +105,8 @@ class SpecFile(pytest.File):
 
         if isinstance(excinfo.value, SpikecertError):
             return f"spikecert: {excinfo.value}"
-        return super().repr_failure(excinfo, style=style)
+        # pytest.Collector.repr_failure takes no style (passing one was a TypeError).
+        return super().repr_failure(excinfo)
 
 
 _OUTCOMES = pytest.StashKey[list]()
