@@ -116,10 +116,15 @@ def _library(func: str, lo: float, hi: float) -> Interval:
     return _widen(apply_function(func, lo), apply_function(func, hi), TRANSCENDENTAL_ULPS)
 
 
+#: Relative slack of the test whether an interval may contain a critical point of sin/cos
+#: (errs to "may": a wider enclosure, never a wrong one).
+PERIOD_SLACK = 1e-9
+
+
 def _may_contain(lo: float, hi: float, offset: float, period: float) -> bool:
     """Whether [lo, hi] may contain ``offset + k*period`` for an integer k (errs to True)."""
     a, b = (lo - offset) / period, (hi - offset) / period
-    slack = 1e-9 * (1.0 + abs(a) + abs(b))
+    slack = PERIOD_SLACK * (1.0 + abs(a) + abs(b))
     return math.floor(b + slack) >= math.ceil(a - slack)
 
 

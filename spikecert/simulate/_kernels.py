@@ -227,6 +227,18 @@ STATUS_STEP_UNDERFLOW = 4
 
 DFS_CAP = 96  # bisection stack of the root isolation (depth <= 94 halvings)
 
+# The integrator's fixed numbers (compile-time constants of the kernels; the tunable
+# tolerances are SimulationOptions').  First step (Hairer, Norsett and Wanner, Solving
+# ODEs I, II.4): FIRST_STEP_FRACTION |s| / |s'| in the weighted RMS norm, or
+# FIRST_STEP_FALLBACK when either norm is below FIRST_STEP_TINY.
+FIRST_STEP_FRACTION = 0.01
+FIRST_STEP_FALLBACK = 1e-6
+FIRST_STEP_TINY = 1e-5
+#: A step that would stop within HORIZON_SNAP_REL max(1, T) of the horizon ends on it.
+HORIZON_SNAP_REL = 1e-12
+#: A positive floor for the stopping tests of root refinement at 0 (not a tolerance).
+ROOT_FLOOR = 1e-300
+
 # ---------------------------------------------------------------------------------------
 # Dormand-Prince 5(4) (Dormand and Prince 1980) with the dense output of
 # Shampine (1986), coefficients as in scipy.integrate.RK45.
@@ -333,8 +345,7 @@ def _rhs(ode: OdeModel, te: float, x: FloatArray, wk: KernelWork, row: int) -> N
 @_inline
 def _initial_step(s: FloatArray, f0: FloatArray, rtol: float, atol: float, h_max: float) -> float:
     """First step guess (Hairer, Norsett and Wanner, Solving ODEs I, II.4) from s and
-    f0 = s'(t): 0.01 |s| / |f0| in the weighted RMS norm, 1e-6 when either is tiny,
-    at most h_max."""
+    f0 = s'(t) (see FIRST_STEP_FRACTION), at most h_max."""
     n = s.shape[0]
     d0 = 0.0
     d1 = 0.0
@@ -344,7 +355,7 @@ def _initial_step(s: FloatArray, f0: FloatArray, rtol: float, atol: float, h_max
         d1 += (f0[i] / scale) ** 2
     d0 = math.sqrt(d0 / n)
     d1 = math.sqrt(d1 / n)
-    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h = FIRST_STEP_FALLBACK if (d0 < FIRST_STEP_TINY or d1 < FIRST_STEP_TINY) else FIRST_STEP_FRACTION * d0 / d1
     return min(h, h_max)
 
 
@@ -413,8 +424,8 @@ def _grow_factor(err: float, rejected: bool) -> float:
 @_inline
 def _clip_to_horizon(t: float, h: float, t_final: float) -> tuple[float, bool]:
     """(h, last): the step ends on the horizon when it would reach it or stop within
-    1e-12 max(1, T) of it."""
-    if t + h >= t_final or t_final - (t + h) <= 1e-12 * max(1.0, t_final):
+    HORIZON_SNAP_REL max(1, T) of it."""
+    if t + h >= t_final or t_final - (t + h) <= HORIZON_SNAP_REL * max(1.0, t_final):
         return t_final - t, True
     return h, False
 
@@ -589,7 +600,7 @@ def _root(c: int, a: float, b: float, fa: float, fb: float, t0: float, h: float,
             if side == 1:
                 fb *= 0.5
             side = 1
-        if b - a <= 4.0 * EPS * max(abs(a), abs(b)) + 1e-300:
+        if b - a <= 4.0 * EPS * max(abs(a), abs(b)) + ROOT_FLOOR:
             break
     return x
 
@@ -617,7 +628,7 @@ def _locate_crossing(c: int, pa: float, pb: float, sg: int, R: float, J: float, 
         nxt = tau - g / d if d > 0.0 else 0.5 * (lo + hi)
         if not (lo <= nxt <= hi):
             nxt = 0.5 * (lo + hi)
-        if abs(nxt - tau) <= 2.0 * EPS * abs(tau) + 1e-300 or hi - lo <= 2.0 * EPS * abs(hi) + 1e-300:
+        if abs(nxt - tau) <= 2.0 * EPS * abs(tau) + ROOT_FLOOR or hi - lo <= 2.0 * EPS * abs(hi) + ROOT_FLOOR:
             return nxt
         tau = nxt
     return hi
