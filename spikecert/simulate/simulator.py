@@ -459,23 +459,81 @@ def simulate_batch(
     kept_idx = _keep_indices(keep, n_ic)
     _check_memory(n_ic, len(kept_idx), int(n_record), d)
     keep_set = set(kept_idx)
-    n_y, n = setup.asm.n_y, setup.asm.n_p + setup.asm.n_f + setup.asm.n_c
-    counts = np.zeros((n_ic, n_y, 2), np.int64)
-    wmax = np.full(n_ic, -np.inf)
-    isi = np.full((n_ic, n_y, 2), np.inf)
-    finals = np.zeros((n_ic, n))
-    t_end = np.full(n_ic, setup.horizon)
-    has_env = setup.envelope is not None
-    x0n = np.zeros(n_ic) if has_env else None
-    margins = np.full(n_ic, np.inf) if has_env else None
-    t_worst = np.full(n_ic, np.nan) if has_env else None
+    summary = _Summaries.empty(setup, n_ic)
     kept: dict[int, Trajectory] = {}
     stops: dict[int, str] = {}
-    errors: list[tuple[int, BaseException]] = []
     lock = threading.Lock()
-    next_index = iter(range(n_ic))
+
+    def run(k: int) -> None:
+        n_rec = int(n_record) if k in keep_set else 2
+        status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
+        stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
+        summary.record(k, cf, sv)
+        if stopped is not None:
+            with lock:
+                stops[k] = stopped
+        if k in keep_set:
+            kept[k] = _trajectory(setup, ics[k], cf, sv, out, out.rec_t, stopped)
+
+    _run_parallel(run, n_ic, workers, progress)
+    return BatchResult(
+        horizon=setup.horizon, window=setup.window, continuous=continuous, x_p0=_frozen(ics),
+        spike_counts=_frozen(summary.counts), window_max_norms=_frozen(summary.wmax),
+        min_interspike=_frozen(summary.isi), final_states=_frozen(summary.finals), t_end=_frozen(summary.t_end),
+        stops=tuple(sorted(stops.items())), envelope=setup.envelope,
+        x0_norms=None if summary.x0n is None else _frozen(summary.x0n),
+        envelope_margins=None if summary.margins is None else _frozen(summary.margins),
+        envelope_t_worst=None if summary.t_worst is None else _frozen(summary.t_worst),
+        resolution=float(options.atol), kept_indices=kept_idx, kept=tuple(kept[k] for k in kept_idx),
+        wall_time_s=time.perf_counter() - t_start, options=asdict(options),
+    )
+
+
+@dataclass
+class _Summaries:
+    """The per-initial-condition results of a batch, filled in by the worker threads
+    (each writes its own row)."""
+
+    counts: np.ndarray
+    wmax: np.ndarray
+    isi: np.ndarray
+    finals: np.ndarray
+    t_end: np.ndarray
+    x0n: np.ndarray | None
+    margins: np.ndarray | None
+    t_worst: np.ndarray | None
+
+    @classmethod
+    def empty(cls, setup: _Setup, n_ic: int) -> _Summaries:
+        n_y, n = setup.asm.n_y, setup.asm.n_p + setup.asm.n_f + setup.asm.n_c
+        env = setup.envelope is not None
+        return cls(counts=np.zeros((n_ic, n_y, 2), np.int64), wmax=np.full(n_ic, -np.inf),
+                   isi=np.full((n_ic, n_y, 2), np.inf), finals=np.zeros((n_ic, n)),
+                   t_end=np.full(n_ic, setup.horizon), x0n=np.zeros(n_ic) if env else None,
+                   margins=np.full(n_ic, np.inf) if env else None, t_worst=np.full(n_ic, np.nan) if env else None)
+
+    def record(self, k: int, cf: K.KernelSettings, sv: K.KernelState) -> None:
+        self.counts[k] = sv.counts
+        self.wmax[k] = sv.st[K.S_WMAX]
+        self.isi[k] = sv.isi[:, :, 1]
+        self.finals[k] = sv.s
+        self.t_end[k] = sv.st[K.S_T]
+        if self.x0n is not None and self.margins is not None and self.t_worst is not None:
+            self.x0n[k] = cf.env_x0
+            self.margins[k] = sv.st[K.S_MARGIN]
+            self.t_worst[k] = sv.st[K.S_MARGIN_T]
+
+
+def _run_parallel(run: Callable[[int], None], n: int, workers: int,
+                  progress: Callable[[int, int], None] | None) -> None:
+    """``run(k)`` for k = 0..n-1 on up to ``workers`` threads (the kernels release the
+    GIL); ``progress(done, n)`` after each.  The first failure (by index) is re-raised
+    here after every thread has stopped; no new index starts once one failed."""
+    lock = threading.Lock()
+    next_index = iter(range(n))
     halt = threading.Event()
     finished: queue.SimpleQueue[int | None] = queue.SimpleQueue()
+    errors: list[tuple[int, BaseException]] = []
 
     def worker() -> None:
         while not halt.is_set():
@@ -484,23 +542,7 @@ def simulate_batch(
             if k is None:
                 return
             try:
-                n_rec = int(n_record) if k in keep_set else 2
-                status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
-                stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
-                counts[k] = sv.counts
-                wmax[k] = sv.st[K.S_WMAX]
-                isi[k] = sv.isi[:, :, 1]
-                finals[k] = sv.s
-                t_end[k] = sv.st[K.S_T]
-                if x0n is not None and margins is not None and t_worst is not None:  # has_env
-                    x0n[k] = cf.env_x0
-                    margins[k] = sv.st[K.S_MARGIN]
-                    t_worst[k] = sv.st[K.S_MARGIN_T]
-                if stopped is not None:
-                    with lock:
-                        stops[k] = stopped
-                if k in keep_set:
-                    kept[k] = _trajectory(setup, ics[k], cf, sv, out, out.rec_t, stopped)
+                run(k)
             except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
                 with lock:
                     errors.append((k, exc))
@@ -509,31 +551,21 @@ def simulate_batch(
                 return
             finished.put(k)
 
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(workers, n_ic))]
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(workers, n))]
     for th in threads:
         th.start()
     try:
-        for done in range(1, n_ic + 1):
+        for done in range(1, n + 1):
             if finished.get() is None:
                 break
             if progress is not None:
-                progress(done, n_ic)
+                progress(done, n)
     finally:
         halt.set()
         for th in threads:
             th.join()
     if errors:
         raise min(errors, key=lambda e: e[0])[1]
-    return BatchResult(
-        horizon=setup.horizon, window=setup.window, continuous=continuous, x_p0=_frozen(ics),
-        spike_counts=_frozen(counts), window_max_norms=_frozen(wmax), min_interspike=_frozen(isi),
-        final_states=_frozen(finals), t_end=_frozen(t_end), stops=tuple(sorted(stops.items())),
-        envelope=setup.envelope, x0_norms=None if x0n is None else _frozen(x0n),
-        envelope_margins=None if margins is None else _frozen(margins),
-        envelope_t_worst=None if t_worst is None else _frozen(t_worst), resolution=float(options.atol),
-        kept_indices=kept_idx, kept=tuple(kept[k] for k in kept_idx),
-        wall_time_s=time.perf_counter() - t_start, options=asdict(options),
-    )
 
 
 def simulate_one(
