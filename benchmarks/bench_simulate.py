@@ -73,8 +73,7 @@ def run_workload(study, options: SimulationOptions, workers: int):
     sim = study.simulation
     rows = []
     wall = cpu = 0.0
-    cases = [(f"Delta = {d:g}", loop, False) for d, loop in zip(study.deltas, study.loops)]
-    cases.append(("continuous baseline", study.loops[0], True))
+    cases = [(c.label, c.loop, c.continuous) for c in study.spiking_cases + study.cases[:1]]
     for name, loop, continuous in cases:
         c0 = time.process_time()
         res = simulate_batch(loop, sim.initial_conditions, sim.x_f0, sim.x_c0, sim.horizon, sim.window,
@@ -145,7 +144,8 @@ def main() -> None:
     out("| Delta | scipy (s) | compiled (s) | speed-up | spikes (both) | scipy extrapolated to 100 ICs x 10 s (s) |")
     out("|---|---:|---:|---:|---:|---:|")
     scipy_total = ours_total = extrap_total = 0.0
-    for d, loop in zip(study.deltas, study.loops):
+    for case in study.spiking_cases:
+        d, loop = case.text(), case.loop
         t0 = time.perf_counter()
         refs = [reference_simulate(loop, x0, study.simulation.x_f0, study.simulation.x_c0, T) for x0 in ics]
         t_scipy = time.perf_counter() - t0
@@ -160,7 +160,7 @@ def main() -> None:
         scipy_total += t_scipy
         ours_total += t_ours
         extrap_total += extrap
-        out(f"| {d:g} | {t_scipy:.2f} | {t_ours:.4f} | {t_scipy / t_ours:.0f}x | {spikes}"
+        out(f"| {d} | {t_scipy:.2f} | {t_ours:.4f} | {t_scipy / t_ours:.0f}x | {spikes}"
             f"{'' if same else ' (counts differ!)'} | {extrap:.0f} |")
     spiking_wall = sum(r["wall"] for r in rows[:3])
     out()
