@@ -104,6 +104,9 @@ def test_certificate_bounds_are_keyed_by_case_and_survive_json(cart_spec):
     assert back.verdict == cert.verdict and [c.status for c in back.checks] == [c.status for c in cert.checks]
     with pytest.raises(MissingBoundError, match=r"Delta = 0\.5 has no bound in the certificate"):
         cert.bound(Threshold.of(0.5, 2))
+    assert cert.bound(0.001) is cert.bound(study.cases[2]) is cert.bound([[0.001, 0.001], [0.001, 0.001]])
+    with pytest.raises(SpecError, match="shape"):
+        cert.bound([[0.001, 0.001]])  # one channel of two
     with pytest.raises(ValueError, match="not 'spikecert.certificate'"):
         Certificate.from_dict(dict(cert.to_dict(), format="spikecert.simulation"))
     with pytest.raises(ValueError, match="version"):

@@ -241,15 +241,18 @@ class Certificate:
                 return c
         raise KeyError(check_id)
 
-    def bound(self, case: Case | Threshold | None) -> BoundEntry:
-        """The bound entry of a case (a :class:`~spikecert.cases.Case`, its threshold, or
-        None for the baseline), matched by its exact key.
+    def bound(self, case: Case | Threshold | float | list | None) -> BoundEntry:
+        """The bound entry of a case (a :class:`~spikecert.cases.Case`, its threshold, a
+        number or n_y x 2 thresholds, or None for the baseline), matched by its exact key.
 
         Raises
         ------
         MissingBoundError
             When the certificate has no entry for it: naming the case and the cases it has.
         """
+        if not (case is None or isinstance(case, (Case, Threshold))):  # a number or an n_y x 2 array
+            n_y = (self.info.get("dims") or {}).get("n_y")
+            case = Threshold.of(case, None if n_y is None else int(n_y))
         key = case_key(case)
         for b in self.bounds:
             if b.key == key:
