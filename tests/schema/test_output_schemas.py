@@ -1,0 +1,180 @@
+"""docs/schema/certificate.schema.json and simulation.schema.json against live output.
+
+Every document is made by today's producers (``certify`` / ``run_study`` and the CLI) on
+small runs: certified, stable without bounds (with "inf" in it) and not certified. A
+field deleted or renamed anywhere outside the free-form dicts makes validation fail.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import pytest
+from schema_support import ROOT, errors, load_schema, strict_json
+
+from spikecert.certify import CHECK_IDS, certify
+from spikecert.spec import load_spec
+
+FAILING = sorted((ROOT / "examples" / "failing").glob("*.toml"))
+
+# Dicts whose keys are free-form (the schemas check their type only).
+FREE_FORM = frozenset({"data", "details", "controller_design", "seed", "tight"})
+
+
+@pytest.mark.parametrize("fixture", ["cart_run", "no_bounds_run", "not_certified_run"])
+def test_live_outputs_validate(request, validators, fixture):
+    cert, sim = request.getfixturevalue(fixture)
+    assert cert["format"] == "spikecert.certificate" and sim["format"] == "spikecert.simulation"
+    assert errors(validators["certificate"], cert) == []
+    assert errors(validators["simulation"], sim) == []
+
+
+def test_the_outputs_cover_every_verdict_and_validation_status(cart_run, no_bounds_run, not_certified_run):
+    runs = (cart_run, no_bounds_run, not_certified_run)
+    assert [c["verdict"] for c, _ in runs] == ["certified", "stable_no_bounds", "not_certified"]
+    assert [s["validation"]["status"] for _, s in runs] == ["sound", "unvalidated", "unvalidated"]
+
+
+def _strings(node):
+    if isinstance(node, dict):
+        for v in node.values():
+            yield from _strings(v)
+    elif isinstance(node, list):
+        for v in node:
+            yield from _strings(v)
+    elif isinstance(node, str):
+        yield node
+
+
+def test_non_finite_numbers_and_per_neuron_thresholds_validate(no_bounds_run, validators):
+    cert, sim = no_bounds_run
+    assert "inf" in set(_strings(cert["bounds"])) and "inf" in set(_strings(sim["runs"]))
+    per_neuron = [[1e-3, 1e-3], [2e-3, 2e-3]]
+    assert [b["delta"] for b in cert["bounds"]] == [None, per_neuron, 1e300]
+    assert [r["delta"] for r in sim["runs"]] == [None, per_neuron, 1e300]
+    assert errors(validators["certificate"], cert) == [] and errors(validators["simulation"], sim) == []
+
+
+@pytest.mark.parametrize("path", FAILING, ids=lambda p: p.stem)
+def test_not_certified_certificates_validate(path, validators):
+    cert = strict_json(certify(load_spec(path)).to_dict())
+    assert cert["verdict"] == "not_certified"
+    assert errors(validators["certificate"], cert) == []
+
+
+@pytest.mark.slow
+def test_reference_example_certificate_validates(reference_study, validators):
+    """The nonlinear route (ISS LMI, region data, an "inf" dwell time) of THEORY section 6."""
+    cert = strict_json(certify(reference_study).to_dict())
+    assert cert["verdict"] == "certified" and cert["info"]["route"] == "ISS LMI (S-procedure)"
+    assert errors(validators["certificate"], cert) == []
+
+
+# --------------------------------------------------------------------------- mutations
+
+
+def _shrunk(node):
+    """``node`` with every list of numbers (time series, per-IC arrays) cut to 3 entries:
+    the same shape for the schema, a fraction of the validation time."""
+    if isinstance(node, dict):
+        return {k: _shrunk(v) for k, v in node.items()}
+    if isinstance(node, list):
+        if any(isinstance(v, dict) for v in node):
+            return [_shrunk(v) for v in node]
+        return [_shrunk(v) for v in node[:3]]
+    return node
+
+
+def _fields(node, path=()):
+    """(path, key) of every field outside the free-form dicts, once per place in the
+    schema (list indices collapsed: the first element of a list stands for all)."""
+    seen = set()
+
+    def walk(node, path, general):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                g = general + (key,)
+                if g not in seen:
+                    seen.add(g)
+                    yield path, key
+                if key not in FREE_FORM:
+                    yield from walk(value, path + (key,), g)
+        elif isinstance(node, list):
+            for i, value in enumerate(node):
+                yield from walk(value, path + (i,), general + ("[]",))
+
+    yield from walk(node, path, ())
+
+
+def _parent(doc, path):
+    for p in path:
+        doc = doc[p]
+    return doc
+
+
+@pytest.mark.parametrize("name, index", [("certificate", 0), ("simulation", 1)])
+def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, name, index):
+    """The other outputs have the same fields (their differences are values: null, "inf",
+    a per-neuron delta), so the certified run stands for all."""
+    validator = validators[name]
+    doc = _shrunk(cart_run[index])
+    assert errors(validator, doc) == []
+    fields = list(_fields(doc))
+    assert len(fields) > 60
+    missed = []
+    for path, key in fields:
+        for how in ("delete", "rename"):
+            mutant = copy.deepcopy(doc)
+            parent = _parent(mutant, path)
+            value = parent.pop(key)
+            if how == "rename":
+                parent[f"{key}_renamed"] = value
+            if validator.is_valid(mutant):
+                missed.append(f"{how} {'/'.join(map(str, path + (key,)))}")
+    assert missed == []
+
+
+def test_inconsistent_verdicts_fail_validation(cart_run, validators):
+    cert = cart_run[0]
+    for edit in ({"verdict": "stable_no_bounds"}, {"certified": False}, {"bounds_certified": False},
+                 {"verdict": "not_certified", "bounds_certified": False}):
+        assert not validators["certificate"].is_valid(dict(cert, **edit)), edit
+
+
+def test_unknown_check_ids_and_missing_checks_fail_validation(cart_run, validators):
+    cert = cart_run[0]
+    renamed = copy.deepcopy(cert)
+    renamed["checks"][0]["id"] = "equilibrium_v2"
+    assert not validators["certificate"].is_valid(renamed)
+    assert not validators["certificate"].is_valid(dict(cert, checks=cert["checks"][1:]))
+    assert not validators["certificate"].is_valid(dict(cert, checks=cert["checks"] + cert["checks"][:1]))
+
+
+def test_free_form_dicts_take_any_keys(cart_run, validators):
+    cert = copy.deepcopy(cart_run[0])
+    cert["checks"][0]["data"]["anything"] = {"nested": [1, "two"]}
+    cert["bounds"][0]["details"]["new_route_note"] = "text"
+    cert["info"]["controller_design"]["note"] = None
+    assert errors(validators["certificate"], cert) == []
+
+
+# --------------------------------------------------------------------------- one declaration each
+
+
+def test_check_ids_are_those_of_certify():
+    schema = load_schema("certificate")
+    assert schema["$defs"]["check"]["properties"]["id"]["enum"] == list(CHECK_IDS)
+    required = [c["contains"]["properties"]["id"]["const"] for c in schema["properties"]["checks"]["allOf"]]
+    assert required == list(CHECK_IDS)
+
+
+def test_tolerances_and_options_are_those_of_the_dataclasses():
+    from spikecert.simulate.simulator import SimulationOptions
+    from spikecert.tolerances import Tolerances
+
+    tolerances = load_schema("certificate")["properties"]["tolerances"]["required"]
+    options = load_schema("simulation")["properties"]["options"]["required"]
+    assert tolerances == [f.name for f in dataclasses.fields(Tolerances)]
+    assert options == [f.name for f in dataclasses.fields(SimulationOptions)]
+
