@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import tomllib
-from pathlib import Path
 
 import pytest
 from jsonschema import Draft202012Validator
@@ -53,7 +52,7 @@ def test_taplo_associates_the_examples_with_the_spec_schema():
     matched = {p for pattern in rule["include"] for p in ROOT.glob(pattern)}
     examples = set((ROOT / "examples").rglob("*.toml"))
     assert examples and examples <= matched
-    assert ROOT / "pyproject.toml" not in matched and Path(ROOT / ".taplo.toml") not in matched
+    assert ROOT / "pyproject.toml" not in matched and ROOT / ".taplo.toml" not in matched
 
 
 def test_spec_reference_points_editors_at_the_schema():
