@@ -65,9 +65,11 @@ def test_not_certified_certificates_validate(path, validators):
 
 @pytest.mark.slow
 def test_reference_example_certificate_validates(reference_study, validators):
-    """The nonlinear route (ISS LMI, region data, an "inf" dwell time) of THEORY section 6."""
+    """The nonlinear loop of THEORY section 6: the ISS LMI route, and "inf" among the
+    certified inter-spike times (a neuron that never fires)."""
     cert = strict_json(certify(reference_study).to_dict())
     assert cert["verdict"] == "certified" and cert["info"]["route"] == "ISS LMI (S-procedure)"
+    assert "inf" in set(_strings([b["min_interspike_time"] for b in cert["bounds"]]))
     assert errors(validators["certificate"], cert) == []
 
 
