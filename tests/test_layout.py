@@ -30,6 +30,7 @@ TESTED_ELSEWHERE = {
 # Folders of tests/ that test across the package rather than one part of it.
 CROSS_CUTTING = {
     "fuzz": "random spec files through the loader, certify and the CLI",
+    "schema": "the JSON Schemas of docs/schema/ against every spec, example and output",
 }
 
 

@@ -16,12 +16,20 @@ def test_schema_is_a_valid_draft_2020_12_schema(name):
     Draft202012Validator.check_schema(schema)
 
 
-@pytest.mark.parametrize("name, fmt", [("certificate", "spikecert.certificate"),
-                                       ("simulation", "spikecert.simulation")])
-def test_output_schema_pins_format_and_version(name, fmt):
+def _producers():
+    from spikecert.certify.result import CERTIFICATE_FORMAT, CERTIFICATE_VERSION
+    from spikecert.simulate.study import SIMULATION_FORMAT, SIMULATION_VERSION
+
+    return {"certificate": (CERTIFICATE_FORMAT, CERTIFICATE_VERSION),
+            "simulation": (SIMULATION_FORMAT, SIMULATION_VERSION)}
+
+
+@pytest.mark.parametrize("name", ["certificate", "simulation"])
+def test_output_schema_pins_the_producers_format_and_version(name):
+    fmt, version = _producers()[name]
     schema = load_schema(name)
     assert schema["properties"]["format"] == {"const": fmt}
-    assert schema["properties"]["version"] == {"const": 1}
+    assert schema["properties"]["version"]["const"] == version
     assert {"format", "version"} <= set(schema["required"])
     assert schema["additionalProperties"] is False
 

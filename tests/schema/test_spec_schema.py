@@ -286,7 +286,7 @@ def test_parameter_names_follow_the_loader():
 
 
 def test_expression_length_is_the_parsers():
-    from spikecert.spec.expr import MAX_LENGTH
+    from spikecert.expr import MAX_LENGTH
 
     assert load_schema("spec")["$defs"]["expression"]["maxLength"] == MAX_LENGTH
 
