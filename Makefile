@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test venv clean bench
+.PHONY: demo test venv clean bench sync-docs
 
 venv: $(STAMP)
 
@@ -27,6 +27,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check spikecert tests benchmarks
 	$(BIN)/python -m pytest -q
+
+# After adding a check to spikecert/certify/registry.py: the README's table of checks and
+# the certificate schema's list of check ids are generated from the registry.
+sync-docs: $(STAMP)
+	$(BIN)/python -c "import pathlib, spikecert.certify.registry as r; print(r.sync_docs(pathlib.Path('.'), write=True) or 'up to date')"
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -8,13 +8,17 @@ reasons and the JUnit/pytest test ids all come from it.
 
 Adding a check: one :class:`CheckDef` here (its function takes a
 :class:`~spikecert.certify.context.CheckContext` and returns ``definition.result(...)``),
-a test, and a failing example in ``examples/failing/``.
+a test, and a failing example in ``examples/failing/``; then ``make sync-docs``
+regenerates the README's table and the certificate schema's list of ids (a test fails
+while they are stale).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import checks as structural
@@ -24,7 +28,7 @@ from .result import CheckResult, Status
 if TYPE_CHECKING:  # pragma: no cover
     from .context import CheckContext
 
-__all__ = ["CheckDef", "CHECKS", "CHECK_IDS", "QUANTITATIVE_CHECKS", "definition", "markdown_table"]
+__all__ = ["CheckDef", "CHECKS", "CHECK_IDS", "QUANTITATIVE_CHECKS", "definition", "markdown_table", "sync_docs"]
 
 
 @dataclass(frozen=True)
@@ -233,3 +237,33 @@ def markdown_table() -> str:
 def definition(check_id: str) -> CheckDef:
     """The declaration of a check by id (KeyError for an unknown id)."""
     return _BY_ID[check_id]
+
+
+def sync_docs(root: Path, *, write: bool = False) -> list[str]:
+    """The documents derived from :data:`CHECKS`: the README's table of checks and the
+    certificate schema's list of check ids.  Returns the files that are out of date;
+    with ``write``, rewrites them first (``make sync-docs`` after adding a check)."""
+    stale = []
+    readme = root / "README.md"
+    text = readme.read_text(encoding="utf-8")
+    start = text.index("| id | THEORY | condition |")
+    end = text.index("\n\n", start) + 1
+    new_text = text[:start] + markdown_table() + text[end:]
+    if new_text != text:
+        stale.append(str(readme))
+        if write:
+            readme.write_text(new_text, encoding="utf-8")
+    schema_path = root / "docs" / "schema" / "certificate.schema.json"
+    schema = json.loads(schema_path.read_text(encoding="utf-8"))
+    checks = schema["properties"]["checks"]
+    want_enum = list(CHECK_IDS)
+    want_all = [{"contains": {"properties": {"id": {"const": c}}}, "minContains": 1, "maxContains": 1}
+                for c in CHECK_IDS]
+    if schema["$defs"]["check"]["properties"]["id"]["enum"] != want_enum or checks.get("allOf") != want_all:
+        stale.append(str(schema_path))
+        if write:
+            schema["$defs"]["check"]["properties"]["id"]["enum"] = want_enum
+            checks["allOf"] = want_all
+            schema_path.write_text(json.dumps(schema, indent=2) + "\n", encoding="utf-8")
+    return stale
+

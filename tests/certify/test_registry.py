@@ -10,7 +10,7 @@ import pytest
 
 import spikecert.certify.core as core
 from spikecert.certify import CHECK_IDS, certify
-from spikecert.certify.registry import CHECKS, QUANTITATIVE_CHECKS, CheckDef, definition, markdown_table
+from spikecert.certify.registry import CHECKS, QUANTITATIVE_CHECKS, CheckDef, definition, markdown_table, sync_docs
 from spikecert.reports.html import PLAIN_REASONS
 from spikecert.spec import load_spec
 
@@ -36,9 +36,22 @@ def test_every_declaration_is_complete_and_cites_a_theory_section():
                 assert re.search(rf"^{item}\. ", theory, re.M), (c.id, ref)
 
 
-def test_the_readme_table_is_the_registry():
+def test_the_readme_table_and_the_schema_ids_are_the_registry():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert markdown_table() in readme
+    assert sync_docs(ROOT) == []  # `make sync-docs` regenerates both from the registry
+
+
+def test_sync_docs_finds_and_fixes_a_stale_table(tmp_path):
+    (tmp_path / "docs" / "schema").mkdir(parents=True)
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    (tmp_path / "README.md").write_text(readme.replace("| `bounds` |", "| `bounds_old` |"), encoding="utf-8")
+    schema = (ROOT / "docs" / "schema" / "certificate.schema.json").read_text(encoding="utf-8")
+    (tmp_path / "docs" / "schema" / "certificate.schema.json").write_text(schema.replace('"small_gain"', '"x"'),
+                                                                          encoding="utf-8")
+    assert len(sync_docs(tmp_path)) == 2
+    assert len(sync_docs(tmp_path, write=True)) == 2 and sync_docs(tmp_path) == []
+    assert (tmp_path / "README.md").read_text(encoding="utf-8") == readme
 
 
 def test_a_certificate_names_and_states_each_check_as_declared(cart_spec):
