@@ -181,12 +181,12 @@ def test_the_same_spec_named_twice_is_checked_once(cli, tmp_path):
 def test_a_simulation_that_stops_during_validate_is_exit_1_not_3(cli, specs, monkeypatch, cached_certify):
     """Exit 3 (simulation stopped) is `simulate`'s; for check a stop is a failed validation
     of that threshold (spikecert/ci/validation.py), so the gate says "fail", exit 1."""
-    import spikecert.simulate as simulate
+    import spikecert.simulate.study as study  # validate runs each case through study.run_case
 
     def stop(*args, **kwargs):
         raise SimulationError("Zeno guard: neuron (0, 1) fired 2000001 times in 1 s")
 
-    monkeypatch.setattr(simulate, "simulate_batch", stop)
+    monkeypatch.setattr(study, "simulate_batch", stop)
     res = cli("check", specs["passing"], "--validate", "--validate-horizon", "0.5")
     assert res.code == 1
     line = next(ln for ln in res.out.splitlines() if ln.startswith("FAIL"))
