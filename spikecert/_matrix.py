@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import SpecError
 
-__all__ = ["as_matrix", "as_vector", "frozen"]
+__all__ = ["as_float_array", "as_matrix", "as_vector", "frozen"]
 
 
 def frozen(array: np.ndarray) -> np.ndarray:
@@ -16,6 +16,42 @@ def frozen(array: np.ndarray) -> np.ndarray:
     out = np.array(array, dtype=float, copy=True)
     out.setflags(write=False)
     return out
+
+
+def as_float_array(value: object, *, name: str, what: str = "array",
+                   expected: str = "numbers") -> np.ndarray:
+    """Convert ``value`` to a float64 array of any shape, refusing what is not real numbers.
+
+    Only the conversion: no shape or finiteness check (:func:`as_matrix` and
+    :func:`as_vector` add those).  ``what`` ("matrix", "vector", ...) and ``expected``
+    word the message.
+
+    Raises
+    ------
+    SpecError
+        For ``None`` (a missing value) or an entry that is ``None``; for complex values,
+        a complex array included (``np.array(..., dtype=float)`` would drop the
+        imaginary part with only a warning); for an integer too large for a float; for
+        anything else that is not a (nested) sequence of real numbers.
+    """
+    if value is None:
+        raise SpecError(f"is not a numeric {what} but None (a missing value)", path=name, expected=expected)
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # e.g. ragged nested lists
+        raw = None
+    if raw is not None and raw.dtype.kind == "O" and any(x is None for x in raw.flat):
+        raise SpecError(f"is not a numeric {what}: an entry is None (a missing value)", path=name,
+                        found=value, expected=expected)
+    if raw is None or raw.dtype.kind == "c":
+        raise SpecError(f"is not a numeric {what}", path=name, found=value, expected=expected)
+    try:
+        return np.array(raw, dtype=float)
+    except OverflowError:
+        raise SpecError(f"has an entry too large for a float (|x| > {np.finfo(float).max:.4g})", path=name,
+                        found=value, expected="finite numbers") from None
+    except (TypeError, ValueError):
+        raise SpecError(f"is not a numeric {what}", path=name, found=value, expected=expected) from None
 
 
 def as_matrix(
@@ -41,13 +77,10 @@ def as_matrix(
     Raises
     ------
     SpecError
-        When the value is not numeric, not 2-D, not finite, or has the wrong shape.
+        When the value is not numeric (see :func:`as_float_array`), not 2-D, not finite,
+        or has the wrong shape.
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SpecError("is not a numeric matrix", path=name, found=value,
-                        expected="a nested list of numbers") from None
+    arr = as_float_array(value, name=name, what="matrix", expected="a nested list of numbers")
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     if arr.ndim == 1 and arr.size == 0:
@@ -70,11 +103,7 @@ def as_matrix(
 
 def as_vector(value: object, *, size: int | None = None, name: str) -> np.ndarray:
     """Coerce ``value`` to a finite, read-only 1-D float array of length ``size``."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SpecError("is not a numeric vector", path=name, found=value,
-                        expected="a list of numbers") from None
+    arr = as_float_array(value, name=name, what="vector", expected="a list of numbers")
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim == 2 and 1 in arr.shape:

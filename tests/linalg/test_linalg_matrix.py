@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -88,26 +89,31 @@ def test_as_matrix_checks_square_before_shape():
         as_matrix([[1, 2]], name="M", square=True, shape=(1, 2))
 
 
-@pytest.mark.filterwarnings("ignore:Casting complex values to real")
-@pytest.mark.xfail(strict=True, reason="a complex ndarray is cast to float with a ComplexWarning and its "
-                                       "imaginary part dropped (a list of complex numbers is refused)")
 def test_as_matrix_refuses_a_complex_array():
-    with pytest.raises(SpecError, match="^M: is not a numeric matrix"):
-        as_matrix(np.array([[1.0 + 2.0j]]), name="M")
+    """Like a list of complex numbers, and without the ComplexWarning of a cast that
+    would drop the imaginary part."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with spec_error("M: is not a numeric matrix (found array([[1.+2.j]])); expected a nested list of numbers"):
+            as_matrix(np.array([[1.0 + 2.0j]]), name="M")
+        with spec_error("M: is not a numeric matrix (found array([[1.+0.j]])); expected a nested list of numbers"):
+            as_matrix(np.array([[1.0 + 0.0j]]), name="M")  # refused whatever the imaginary part
 
 
-@pytest.mark.xfail(strict=True, reason="an int too large for float64 raises OverflowError from np.array, which "
-                                       "as_matrix does not catch (only TypeError and ValueError)")
 def test_as_matrix_refuses_a_huge_integer_with_a_spec_error():
-    with pytest.raises(SpecError, match="^M: "):
-        as_matrix([[10**400]], name="M")
+    with pytest.raises(SpecError, match=r"^M: has an entry too large for a float \(\|x\| > 1\.798e\+308\) "
+                                        r"\(found \[\[10+\.\.\.\); expected finite numbers$") as info:
+        as_matrix([[10**400]], name="M")  # the found value is cut to 80 characters
+    assert info.value.path == "M"
+    np.testing.assert_array_equal(as_matrix([[10**300]], name="M"), [[1e300]])  # large but a float
 
 
-@pytest.mark.xfail(strict=True, reason="None becomes NaN in np.array(None, dtype=float): a missing matrix is "
-                                       "reported as 'has non-finite entries' instead of 'is not a numeric matrix'")
 def test_as_matrix_none_is_not_a_numeric_matrix():
-    with pytest.raises(SpecError, match="^M: is not a numeric matrix"):
+    with spec_error("M: is not a numeric matrix but None (a missing value); expected a nested list of numbers"):
         as_matrix(None, name="M")
+    with spec_error("M: is not a numeric matrix: an entry is None (a missing value) (found [[1.0, None]]); "
+                    "expected a nested list of numbers"):
+        as_matrix([[1.0, None]], name="M")
 
 
 # --------------------------------------------------------------------------- as_vector
@@ -140,8 +146,26 @@ def test_as_vector_errors_name_the_vector_and_the_expected_form(value, kwargs, m
     assert info.value.path == "v"
 
 
-@pytest.mark.filterwarnings("ignore:Casting complex values to real")
-@pytest.mark.xfail(strict=True, reason="as_vector, like as_matrix, drops the imaginary part of a complex ndarray")
 def test_as_vector_refuses_a_complex_array():
-    with pytest.raises(SpecError, match="^v: is not a numeric vector"):
-        as_vector(np.array([1.0 + 1.0j]), name="v")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with spec_error("v: is not a numeric vector (found array([1.+1.j])); expected a list of numbers"):
+            as_vector(np.array([1.0 + 1.0j]), name="v")
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    (None, "v: is not a numeric vector but None (a missing value); expected a list of numbers"),
+    ([1.0, None], "v: is not a numeric vector: an entry is None (a missing value) (found [1.0, None]); "
+                  "expected a list of numbers"),
+])
+def test_as_vector_refuses_none_naming_it(value, message):
+    with spec_error(message) as info:
+        as_vector(value, name="v")
+    assert info.value.path == "v"
+
+
+def test_as_vector_refuses_an_integer_too_large_for_a_float():
+    with pytest.raises(SpecError, match=r"^v: has an entry too large for a float \(\|x\| > 1\.798e\+308\) "
+                                        r"\(found \[0, -17976931348623159\d+\.\.\.\); expected finite numbers$"):
+        as_vector([0, -(2**1024)], name="v")  # 2**1024 is the first integer above the largest float
+    np.testing.assert_array_equal(as_vector([2**1023], name="v"), [2.0**1023])
