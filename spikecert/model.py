@@ -76,9 +76,11 @@ class Nonlinearity:
     region: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
-        n = self.offset.shape[0]
+        # Like every other part, the arrays may be given as any array-like.
+        offset = as_vector(self.offset, name="plant.nonlinearity.offset")
+        n = offset.shape[0]
         m = len(self.phi)
-        object.__setattr__(self, "offset", as_vector(self.offset, size=n, name="plant.nonlinearity.offset"))
+        object.__setattr__(self, "offset", offset)
         object.__setattr__(self, "G", as_matrix(self.G, shape=(n, m), name="plant.nonlinearity.G"))
         object.__setattr__(self, "H", as_matrix(self.H, shape=(m, n), name="plant.nonlinearity.H"))
         object.__setattr__(self, "lipschitz", as_vector(self.lipschitz, size=m, name="plant.nonlinearity.lipschitz"))

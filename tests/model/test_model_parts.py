@@ -144,11 +144,21 @@ def test_nonlinearity_phi_must_be_a_function_of_z_only(parse):
                      phi=(parse("sin(z)"), parse("z*t + y")), lipschitz=[1.0, 1.0])
 
 
-@pytest.mark.xfail(strict=True, reason="Nonlinearity reads offset.shape before coercing: a list offset is an "
-                                       "AttributeError, where every other part of the model accepts nested lists")
 def test_nonlinearity_accepts_a_list_offset_like_every_other_field(parse):
-    nl = Nonlinearity(offset=[0.0], G=[[1.0]], H=[[1.0]], phi=(parse("sin(z)"),), lipschitz=[1.0])
-    np.testing.assert_array_equal(nl.offset, [0.0])
+    nl = Nonlinearity(offset=[0.5, -1.0], G=[[1.0], [0.0]], H=[[1.0, 0.0]], phi=(parse("sin(z)"),), lipschitz=[1.0])
+    np.testing.assert_array_equal(nl.offset, [0.5, -1.0])
+    assert nl.offset.dtype == np.float64 and not nl.offset.flags.writeable
+    np.testing.assert_allclose(nl(np.array([math.pi / 2, 0.0])), [1.5, -1.0], rtol=1e-15)
+
+
+@pytest.mark.parametrize(("offset", "message"), [
+    ("abc", "plant.nonlinearity.offset: is not a numeric vector (found 'abc'); expected a list of numbers"),
+    ([[0.0, 1.0], [2.0, 3.0]], "plant.nonlinearity.offset: has 2 dimensions; expected a vector"),
+    ([math.inf, 0.0], "plant.nonlinearity.offset: has non-finite entries; expected finite numbers"),
+])
+def test_nonlinearity_rejects_a_bad_offset_naming_it(parse, offset, message):
+    with raises_spec(message, "plant.nonlinearity.offset"):
+        Nonlinearity(offset=offset, G=[[1.0], [0.0]], H=[[1.0, 0.0]], phi=(parse("sin(z)"),), lipschitz=[1.0])
 
 
 # --------------------------------------------------------------------------- Encoder
