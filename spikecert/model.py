@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, TypedDict, Unpack
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._matrix import as_matrix, as_vector, frozen
+from ._matrix import as_float_array, as_matrix, as_vector, frozen
 from .cases import Case, Threshold
 from .errors import SpecError
 from .linalg import augmented_pair
@@ -257,21 +257,29 @@ class Encoder:
 
     def __init__(self, thresholds: ArrayLike, amplitudes: ArrayLike | None = None,
                  initial_potential: ArrayLike | None = None) -> None:
-        th = np.atleast_2d(np.array(thresholds, dtype=float))
+        pairs = "n_y x 2 numbers (positive, negative neuron per channel)"
+        th = np.atleast_2d(as_float_array(thresholds, name="encoder.thresholds", expected=pairs))
         if th.ndim != 2 or th.shape[1] != 2:
             raise SpecError(f"has shape {th.shape}", path="encoder.thresholds",
                             expected="n_y x 2 (positive, negative neuron per channel)")
-        if np.any(~np.isfinite(th)) or np.any(th <= 0):
+        if not np.all(np.isfinite(th)):
+            raise SpecError("has a threshold that is not finite", path="encoder.thresholds",
+                            found=th.tolist(), expected="positive thresholds")
+        if np.any(th <= 0):
             raise SpecError("has a threshold <= 0", path="encoder.thresholds",
                             expected="positive thresholds")
-        amp = th if amplitudes is None else np.array(amplitudes, dtype=float)
+        amp = th if amplitudes is None else as_float_array(amplitudes, name="encoder.amplitudes", expected=pairs)
         if amp.shape != th.shape or np.any(~np.isfinite(amp)) or np.any(amp <= 0):
             raise SpecError("must be positive with the shape of the thresholds",
                             path="encoder.amplitudes", found=amp.tolist())
-        xi0 = np.zeros_like(th) if initial_potential is None else np.array(initial_potential, dtype=float)
+        xi0 = np.zeros_like(th) if initial_potential is None else \
+            as_float_array(initial_potential, name="encoder.initial_potential", expected=pairs)
         if xi0.shape != th.shape:
             raise SpecError(f"has shape {xi0.shape}", path="encoder.initial_potential",
                             expected=f"shape {th.shape}")
+        if not np.all(np.isfinite(xi0)):  # NaN passes both comparisons below
+            raise SpecError("has a potential that is not finite", path="encoder.initial_potential",
+                            found=xi0.tolist(), expected="0 <= xi(0) <= Delta")
         if np.any(xi0 < 0) or np.any(xi0 > th):
             raise SpecError("is outside [0, threshold]", path="encoder.initial_potential",
                             found=xi0.tolist(), expected="0 <= xi(0) <= Delta")

@@ -240,28 +240,35 @@ def test_encoder_rejects_a_nan_threshold():
         Encoder(thresholds=[[math.nan, 0.1]])
 
 
-@pytest.mark.xfail(strict=True, reason="Encoder coerces with np.array(..., dtype=float), not as_matrix: a "
-                                       "non-numeric value is a bare ValueError that does not name the field")
-@pytest.mark.parametrize("field", ["thresholds", "amplitudes", "initial_potential"])
-def test_encoder_non_numeric_input_is_a_spec_error_naming_the_field(field):
-    kwargs = dict(thresholds=[[0.1, 0.1]])
-    kwargs[field] = [["a", 0.1]]
-    with pytest.raises(SpecError, match=rf"^encoder\.{field}: "):
+NON_NUMERIC = [([["a", 0.1]], "is not a numeric array (found [['a', 0.1]])"),
+               ([[0.1, 0.1j]], "is not a numeric array (found [[0.1, 0.1j]])")]
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    *[(field, value, message) for field in ("thresholds", "amplitudes", "initial_potential")
+      for value, message in NON_NUMERIC],
+    ("thresholds", None, "is not a numeric array but None (a missing value)"),  # None is the others' default
+])
+def test_encoder_non_numeric_input_is_a_spec_error_naming_the_field(field, value, message):
+    kwargs: dict = dict(thresholds=[[0.1, 0.1]])
+    kwargs[field] = value
+    with raises_spec(f"encoder.{field}: {message}; expected n_y x 2 numbers (positive, negative neuron per channel)",
+                     f"encoder.{field}"):
         Encoder(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason="a NaN initial potential passes both comparisons of the [0, Delta] test: "
-                                       "the encoder is accepted and its error box is NaN")
-def test_encoder_rejects_a_nan_initial_potential():
-    with pytest.raises(SpecError, match=r"^encoder\.initial_potential: "):
-        Encoder(thresholds=[[0.1, 0.1]], initial_potential=[[math.nan, 0.0]])
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_encoder_rejects_a_non_finite_initial_potential(value):
+    with raises_spec(f"encoder.initial_potential: has a potential that is not finite (found [[{value}, 0.0]]); "
+                     "expected 0 <= xi(0) <= Delta", "encoder.initial_potential"):
+        Encoder(thresholds=[[0.1, 0.1]], initial_potential=[[value, 0.0]])
 
 
-@pytest.mark.xfail(strict=True, reason="an infinite threshold is refused as 'has a threshold <= 0', which "
-                                       "misnames the problem (the message should say it is not finite)")
-def test_encoder_infinite_threshold_message_says_not_finite():
-    with pytest.raises(SpecError, match="finite"):
-        Encoder(thresholds=[[math.inf, 0.1]])
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan])
+def test_encoder_non_finite_threshold_message_says_not_finite(value):
+    with raises_spec(f"encoder.thresholds: has a threshold that is not finite (found [[{value}, 0.1]]); "
+                     "expected positive thresholds", "encoder.thresholds"):
+        Encoder(thresholds=[[value, 0.1]])
 
 
 # --------------------------------------------------------------------------- Decoder
