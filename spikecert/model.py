@@ -330,7 +330,11 @@ class Decoder:
 
 @dataclass(frozen=True, init=False)
 class LTIController:
-    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0 (``u0`` defaults to zero)."""
+    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0 (``u0`` defaults to zero).
+
+    A static controller (u = D y_hat + u0) has an empty ``A``; its ``B`` and ``C`` must
+    then be empty too (``[]``, or arrays with a zero dimension).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -339,11 +343,22 @@ class LTIController:
     u0: np.ndarray
 
     def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, u0: ArrayLike | None = None) -> None:
-        A_ = as_matrix(A, square=True, name="controller.A") if np.size(A) else frozen(np.zeros((0, 0)))
+        A_ = as_matrix(A, name="controller.A")
+        A_ = as_matrix(A_, square=True, name="controller.A") if A_.size else frozen(np.zeros((0, 0)))
         n = A_.shape[0]
         D_ = as_matrix(D, name="controller.D")
-        B_ = as_matrix(B, shape=(n, D_.shape[1]), name="controller.B") if n else frozen(np.zeros((0, D_.shape[1])))
-        C_ = as_matrix(C, shape=(D_.shape[0], n), name="controller.C") if n else frozen(np.zeros((D_.shape[0], 0)))
+        if n:
+            B_ = as_matrix(B, shape=(n, D_.shape[1]), name="controller.B")
+            C_ = as_matrix(C, shape=(D_.shape[0], n), name="controller.C")
+        else:  # static: B and C have no state to act on or read, so they must be empty
+            for key, given in (("B", B), ("C", C)):
+                M = as_matrix(given, name=f"controller.{key}")
+                if M.size:
+                    raise SpecError(f"is {M.shape[0]}x{M.shape[1]} but controller.A is empty (a static controller "
+                                    "u = D y_hat + u0)", path=f"controller.{key}",
+                                    expected=f"an empty {key} ([]), or a nonempty A for a dynamic controller")
+            B_ = frozen(np.zeros((0, D_.shape[1])))
+            C_ = frozen(np.zeros((D_.shape[0], 0)))
         u0_ = np.zeros(D_.shape[0]) if u0 is None else u0
         for key, val in dict(A=A_, B=B_, C=C_, D=D_, u0=as_vector(u0_, size=D_.shape[0], name="controller.u0")).items():
             object.__setattr__(self, key, val)

@@ -324,11 +324,27 @@ def test_lti_controller_rejects_inconsistent_matrices(kwargs, message, path):
         LTIController(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason="with an empty A the given B and C are replaced by empty matrices "
-                                       "without a word: a nonempty B (or C) is dropped instead of refused")
-def test_static_lti_controller_refuses_a_nonempty_b():
-    with pytest.raises(SpecError, match=r"^controller\.B: "):
-        LTIController(A=[], B=[[5.0]], C=[], D=[[1.0]])
+@pytest.mark.parametrize(("kwargs", "message", "path"), [
+    (dict(A=[], B=[[5.0]], C=[], D=[[1.0]]),
+     "controller.B: is 1x1 but controller.A is empty (a static controller u = D y_hat + u0); expected an empty B "
+     "([]), or a nonempty A for a dynamic controller", "controller.B"),
+    (dict(A=np.zeros((0, 0)), B=np.zeros((0, 2)), C=[[1.0], [2.0]], D=[[1.0, 0.0], [0.0, 1.0]]),
+     "controller.C: is 2x1 but controller.A is empty (a static controller u = D y_hat + u0); expected an empty C "
+     "([]), or a nonempty A for a dynamic controller", "controller.C"),
+    (dict(A=[], B="abc", C=[], D=[[1.0]]),
+     "controller.B: is not a numeric matrix (found 'abc'); expected a nested list of numbers", "controller.B"),
+    (dict(A=[[1.0, 2.0], [3.0]], B=[], C=[], D=[[1.0]]),
+     "controller.A: is not a numeric matrix (found [[1.0, 2.0], [3.0]]); expected a nested list of numbers",
+     "controller.A"),
+])
+def test_static_lti_controller_refuses_a_nonempty_b_or_c(kwargs, message, path):
+    with raises_spec(message, path):
+        LTIController(**kwargs)
+
+
+def test_static_lti_controller_accepts_empty_b_and_c_of_any_empty_shape():
+    ctrl = LTIController(A=np.zeros((0, 0)), B=np.zeros((0, 2)), C=np.zeros((3, 0)), D=np.ones((3, 2)))
+    assert ctrl.A.shape == (0, 0) and ctrl.B.shape == (0, 2) and ctrl.C.shape == (3, 0)
 
 
 def test_observer_controller_defaults():
