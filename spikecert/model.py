@@ -430,6 +430,7 @@ class ClosedLoop:
     name: str = "closed loop"
 
     def __post_init__(self) -> None:
+        self._check_part_types()
         p, f = self.plant, self.decoder
         if self.encoder.n_y != p.n_y:
             raise SpecError(f"describes {self.encoder.n_y} channels", path="encoder",
@@ -456,6 +457,26 @@ class ClosedLoop:
                 raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
                                 expected=f"n_yhat = {n_yhat}")
 
+    def _check_part_types(self) -> None:
+        """Each part must be the model's own type: anything else would fail later as an
+        AttributeError far from the mistake."""
+        parts: tuple[tuple[str, type | tuple[type, ...], str], ...] = (
+            ("plant", Plant, "a spikecert.model.Plant"),
+            ("encoder", Encoder, "a spikecert.model.Encoder"),
+            ("decoder", Decoder, "a spikecert.model.Decoder"),
+            ("controller", (LTIController, ObserverController),
+             "a spikecert.model.LTIController or ObserverController (or design_observer_controller(...))"),
+            ("noise", Signal, "a spikecert.model.Signal (Signal.zero(n_y) for none)"),
+            ("disturbance", Signal, "a spikecert.model.Signal (Signal.zero(n_d) for none)"),
+        )
+        for key, kind, expected in parts:
+            value = getattr(self, key)
+            if isinstance(value, kind):
+                continue
+            raise SpecError(_type_found(value), path=key, expected=expected + _convert_hint(key, value))
+        if not isinstance(self.name, str):
+            raise SpecError(_type_found(self.name), path="name", expected="a string")
+
     def with_threshold(self, delta: float) -> "ClosedLoop":
         """The same loop with every threshold set to ``delta``, keeping the amplitude
         ratios and the initial potentials as fractions of the threshold."""
@@ -470,6 +491,27 @@ class ClosedLoop:
         """The numeric closed loop: generic controller form, gain-absorbed decoder,
         and the target equilibrium (THEORY sections 1 and 3, check 0)."""
         return LoweredLoop.build(self)
+
+
+def _type_found(value: object) -> str:
+    """``is None`` / ``is of type control.StateSpace``, for a part of the wrong type."""
+    if value is None:
+        return "is None"
+    cls = type(value)
+    package = cls.__module__.split(".")[0]
+    name = cls.__name__ if package in ("builtins", "__main__", "spikecert") else f"{package}.{cls.__name__}"
+    return f"is of type {name}"
+
+
+def _convert_hint(key: str, value: object) -> str:
+    """How to turn a python-control system into the plant or the decoder."""
+    if type(value).__module__.split(".")[0] != "control":
+        return ""
+    if key == "plant":
+        return ": convert a control.StateSpace or TransferFunction with Plant.from_statespace(sys)"
+    if key == "decoder":
+        return ": build Decoder(A=sys.A, B=sys.B, C=sys.C) from a control.StateSpace"
+    return ""
 
 
 @dataclass(frozen=True)

@@ -87,19 +87,36 @@ def test_closed_loop_rejects_parts_that_do_not_fit_together(change, message, pat
         lti_loop(**change)
 
 
-@pytest.mark.xfail(strict=True, reason="ClosedLoop does not check the types of its parts: a control.StateSpace "
-                                       "given as the plant is an AttributeError ('StateSpace' object has no "
-                                       "attribute 'n_y'), not a SpecError saying to use Plant.from_statespace")
-def test_closed_loop_refuses_a_statespace_as_plant():
-    with pytest.raises(SpecError, match="plant"):
+def test_closed_loop_refuses_a_statespace_as_plant_pointing_to_from_statespace():
+    with raises_spec("plant: is of type control.StateSpace; expected a spikecert.model.Plant: convert a "
+                     "control.StateSpace or TransferFunction with Plant.from_statespace(sys)", "plant"):
         lti_loop(plant=control.ss([[1.0]], [[1.0]], [[1.0]], [[0.0]]))
+    with raises_spec("plant: is of type control.TransferFunction; expected a spikecert.model.Plant: convert a "
+                     "control.StateSpace or TransferFunction with Plant.from_statespace(sys)", "plant"):
+        lti_loop(plant=control.tf([1.0], [1.0, -1.0]))
+    sys = control.ss([[1.0]], [[1.0]], [[1.0]], [[0.0]])  # the advice works: the same loop
+    assert lti_loop(plant=Plant.from_statespace(sys, F=[[0.3]], y0=[0.5])).plant.n_p == 1
 
 
-@pytest.mark.xfail(strict=True, reason="ClosedLoop does not check the types of its parts: any controller that is "
-                                       "not an LTIController is read as an ObserverController (AttributeError 'K')")
-def test_closed_loop_refuses_a_controller_of_another_type():
-    with pytest.raises(SpecError, match="controller"):
-        lti_loop(controller={"A": [], "B": [], "C": [], "D": [[1.0]]})
+@pytest.mark.parametrize(("change", "message", "path"), [
+    (dict(controller={"A": [], "B": [], "C": [], "D": [[1.0]]}),
+     "controller: is of type dict; expected a spikecert.model.LTIController or ObserverController "
+     "(or design_observer_controller(...))", "controller"),
+    (dict(encoder=[[0.1, 0.1]]), "encoder: is of type list; expected a spikecert.model.Encoder", "encoder"),
+    (dict(decoder=control.ss([[-4.0]], [[4.0]], [[1.0]], [[0.0]])),
+     "decoder: is of type control.StateSpace; expected a spikecert.model.Decoder: build Decoder(A=sys.A, "
+     "B=sys.B, C=sys.C) from a control.StateSpace", "decoder"),
+    (dict(noise=None), "noise: is None; expected a spikecert.model.Signal (Signal.zero(n_y) for none)", "noise"),
+    (dict(disturbance=np.zeros(1)),
+     "disturbance: is of type numpy.ndarray; expected a spikecert.model.Signal (Signal.zero(n_d) for none)",
+     "disturbance"),
+    (dict(plant=Decoder(A=[[-4.0]], B=[[4.0]], C=[[1.0]])),
+     "plant: is of type Decoder; expected a spikecert.model.Plant", "plant"),
+    (dict(name=3), "name: is of type int; expected a string", "name"),
+])
+def test_closed_loop_refuses_a_part_of_another_type(change, message, path):
+    with raises_spec(message, path):
+        lti_loop(**change)
 
 
 # --------------------------------------------------------------------------- with_threshold
