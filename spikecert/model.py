@@ -18,6 +18,8 @@ with psi(x) = psi_0 + G (phi(H x) - phi(0)), phi acting componentwise.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, TypedDict, Unpack
 
@@ -27,12 +29,11 @@ from numpy.typing import ArrayLike
 from ._matrix import as_float_array, as_matrix, as_vector, frozen
 from .cases import Case, Threshold
 from .errors import SpecError
+from .expr import Expr
 from .linalg import augmented_pair
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
-
-    from .expr import Expr
 
 __all__ = [
     "Nonlinearity",
@@ -88,10 +89,7 @@ class Nonlinearity:
             raise SpecError("has a negative entry", path="plant.nonlinearity.lipschitz",
                             expected="Lipschitz constants >= 0")
         for j, expr in enumerate(self.phi):
-            extra = expr.free_names() - {"z"}
-            if extra:
-                raise SpecError(f"uses {sorted(extra)}", path=f"plant.nonlinearity.phi[{j}]",
-                                expected="an expression of the scalar z only")
+            _check_expr(expr, {"z"}, f"plant.nonlinearity.phi[{j}]", "an expression of the scalar z only")
 
     @property
     def m(self) -> int:
@@ -397,10 +395,35 @@ class ObserverController:
 @dataclass(frozen=True)
 class Signal:
     """A known signal per channel (expression of t, or None = zero) and/or a
-    declared bound on sup|s_i| (None = derive it from the expression)."""
+    declared bound on sup|s_i| (None = derive it from the expression).
+
+    ``expressions`` and ``bounds`` have one entry per channel.  An expression is a
+    parsed :class:`~spikecert.expr.Expr` of ``t`` only (:func:`spikecert.expr.parse_expr`);
+    a bound is a finite number >= 0.  Both are stored as tuples, the bounds as floats.
+
+    Raises
+    ------
+    SpecError
+        For lengths that differ, an expression that is not parsed or uses another name
+        than ``t``, and a bound that is not a finite number >= 0 (a negative bound on
+        sup|s_i| would be taken for a tighter bound than any true one).
+    """
 
     expressions: tuple["Expr | None", ...]
     bounds: tuple[float | None, ...]
+
+    def __post_init__(self) -> None:
+        exprs = _channel_tuple(self.expressions, "signal.expressions")
+        bounds = _channel_tuple(self.bounds, "signal.bounds")
+        if len(bounds) != len(exprs):
+            raise SpecError(f"has {len(bounds)} entries", path="signal.bounds",
+                            expected=f"one per channel of signal.expressions ({len(exprs)}): a bound or None")
+        for i, expr in enumerate(exprs):
+            if expr is not None:
+                _check_expr(expr, {"t"}, f"signal.expressions[{i}]", "an expression of t, or None for a zero channel")
+        object.__setattr__(self, "expressions", exprs)
+        object.__setattr__(self, "bounds", tuple(_declared_bound(b, f"signal.bounds[{i}]")
+                                                 for i, b in enumerate(bounds)))
 
     @classmethod
     def zero(cls, n: int) -> "Signal":
@@ -415,6 +438,40 @@ class Signal:
 
     def values(self, t: float) -> np.ndarray:
         return np.array([0.0 if e is None else e.evaluate({"t": float(t)}) for e in self.expressions])
+
+
+_BOUND = "a finite bound >= 0 on sup|s(t)|, or None to derive it from the expression"
+
+
+def _channel_tuple(value: object, path: str) -> tuple:
+    """One entry per channel: a tuple or list (not a string), returned as a tuple."""
+    if isinstance(value, (tuple, list)):
+        return tuple(value)
+    raise SpecError(_type_found(value), path=path, expected="a tuple with one entry per channel")
+
+
+def _check_expr(expr: object, names: set[str], path: str, expected: str) -> None:
+    """``expr`` must be a parsed expression using no other variable than ``names``."""
+    if not isinstance(expr, Expr):
+        raise SpecError(_type_found(expr), path=path, found=expr,
+                        expected=f"a parsed expression (spikecert.expr.parse_expr): {expected}")
+    extra = expr.free_names() - names
+    if extra:
+        raise SpecError(f"uses {sorted(extra)}", path=path, expected=expected)
+
+
+def _declared_bound(value: object, path: str) -> float | None:
+    """A declared bound on sup|s|: None, or a finite float >= 0."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise SpecError(_type_found(value), path=path, found=value, expected=_BOUND)
+    bound = float(value)
+    if not math.isfinite(bound):
+        raise SpecError("is not finite", path=path, found=value, expected=_BOUND)
+    if bound < 0:
+        raise SpecError("is negative", path=path, found=value, expected=_BOUND)
+    return bound
 
 
 @dataclass(frozen=True)

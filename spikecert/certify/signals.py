@@ -5,15 +5,20 @@ sinusoids gets exact frequency-response treatment), a declared sup-norm bound, o
 both.  Sup bounds of expressions come from interval arithmetic over t in
 [0, inf): sound, never sampled.  A declared bound is only used where interval
 arithmetic proves it; otherwise the proven bound is used and the check warns.
+A declared "bound" that is not a number >= 0 (negative, NaN: :class:`~spikecert.model.Signal`
+refuses them, but a signal can be altered after construction) is never used: the
+channel gets no finite bound, which fails ``signal_bounds``.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import SpecError
 from ..expr import interval_sup_abs
 from ..model import Signal
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
@@ -40,8 +45,16 @@ def analyse_signal(signal: Signal, name: str, *, tol: Tolerances = DEFAULT_TOLER
     A declared bound that interval arithmetic cannot prove is sampled at
     tol.signal_refute_samples points of [0, tol.signal_refute_horizon]; a sample above
     it turns the warning into a refutation (the proven bound is used either way)."""
+    if len(signal.bounds) != len(signal.expressions):  # Signal refuses it; never truncate to the shorter
+        raise SpecError(f"has {len(signal.bounds)} bounds for {len(signal.expressions)} channels",
+                        path=f"{name}.bounds", expected="one bound (or None) per channel")
     out = []
     for i, (expr, declared) in enumerate(zip(signal.expressions, signal.bounds)):
+        if declared is not None and not _is_bound(declared):
+            out.append(ChannelSignal(sinusoids=None, sup=math.inf, source="invalid declared bound",
+                                     note=f"{name}[{i}]: declared bound {declared!r} is not a bound on sup|s(t)| "
+                                          "(a number >= 0); it is not used and the channel has no bound"))
+            continue
         if expr is None:
             sup = 0.0 if declared is None else float(declared)
             out.append(ChannelSignal(sinusoids=None if sup else (), sup=sup,
@@ -67,6 +80,11 @@ def analyse_signal(signal: Signal, name: str, *, tol: Tolerances = DEFAULT_TOLER
         out.append(ChannelSignal(sinusoids=tuple(sins) if sins is not None else None, sup=sup,
                                  source="sinusoids" if sins is not None else "interval", note=note))
     return out
+
+
+def _is_bound(value: object) -> bool:
+    """A usable declared bound: a real number >= 0 (False for NaN, negatives, non-numbers)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value) >= 0
 
 
 def response_bounds(A: np.ndarray, B: np.ndarray, C: np.ndarray, channels: list[ChannelSignal], *,

@@ -471,3 +471,76 @@ def test_unstable_decoder_with_small_gain_structure_fails_cleanly(make_loop):
     assert cert.check("decoder_hurwitz").status == "fail"
     assert cert.check("small_gain").status == "skip"
     assert "A_f is not Hurwitz" in cert.check("small_gain").detail
+
+
+# --------------------------------------------------------------------------- declared signal bounds
+
+
+def _noise_loop(make_loop, bound):
+    """x' = x + u, u = -3 y_hat with noise of declared sup|w_0| <= ``bound`` (no expression)."""
+    from spikecert.model import Signal
+
+    return make_loop([[1.0]], [[1.0]], [[1.0]], [[-10.0]], [[10.0]], [[1.0]], D_c=[[-3.0]],
+                     noise=Signal(expressions=(None,), bounds=(bound,)))
+
+
+def _forced_bound(make_loop, bound):
+    """The loop with a declared bound that Signal refuses, written past its validation."""
+    loop = _noise_loop(make_loop, 1.0)
+    object.__setattr__(loop.noise, "bounds", (bound,))
+    return loop
+
+
+@pytest.mark.parametrize("bound", [-1.0, float("nan")])
+def test_a_negative_or_nan_declared_bound_is_refused_by_the_python_api(make_loop, bound):
+    from spikecert.errors import SpecError
+
+    with pytest.raises(SpecError, match=r"^signal\.bounds\[0\]: is (negative|not finite) "):
+        _noise_loop(make_loop, bound)
+
+
+@pytest.mark.parametrize("bound", [-1.0, float("nan"), -0.5])
+def test_a_negative_or_nan_declared_bound_fails_signal_bounds_never_passes(make_loop, bound):
+    """Soundness: with sup|w_0| <= -1 taken as a bound, certify passed signal_bounds and
+    certified a smaller bound than with +1.  A bound that is not >= 0 is never used."""
+    from spikecert.certify import certify
+
+    good = certify(_noise_loop(make_loop, 1.0))
+    assert good.check("signal_bounds").status == "pass"
+    assert good.check("signal_bounds").detail == "sup|w_0| <= 1 (declared)"
+    cert = certify(_forced_bound(make_loop, bound))
+    res = cert.check("signal_bounds")
+    assert res.status == "fail" and not cert.certified
+    assert f"noise[0]: declared bound {bound!r} is not a bound on sup|s(t)| (a number >= 0); it is not used" \
+        in res.detail
+    assert "no finite bound on sup|s(t)| over t >= 0 for w_0" in res.detail
+    assert res.data["noise_sup"] == [float("inf")]
+    assert [(e.ultimate_bound_xp, e.envelope) for e in cert.bounds] == [(None, None)] * 2  # nothing certified
+    assert all(e.ultimate_bound_xp > 1.4 for e in good.bounds)  # (with -1, 1.45 was certified at Delta = 0.01)
+
+
+def test_a_negative_declared_bound_beside_an_expression_fails_signal_bounds(make_loop):
+    """With an expression the proven bound used to replace the negative one (a warning):
+    the declaration is still wrong, and it fails."""
+    from spikecert.certify import certify
+    from spikecert.certify.signals import analyse_signal
+    from spikecert.expr import parse_expr
+
+    loop = _noise_loop(make_loop, 1.0)
+    object.__setattr__(loop.noise, "expressions", (parse_expr("0.5*sin(t)", names={"t"}),))
+    assert analyse_signal(loop.noise, "noise")[0].sup == pytest.approx(0.5, rel=1e-12)
+    object.__setattr__(loop.noise, "bounds", (-1.0,))
+    (channel,) = analyse_signal(loop.noise, "noise")
+    assert channel.sup == float("inf") and channel.sinusoids is None
+    assert certify(loop).check("signal_bounds").status == "fail"
+
+
+def test_a_signal_with_fewer_bounds_than_channels_is_an_error_not_truncated(make_loop):
+    from spikecert.certify.signals import analyse_signal
+    from spikecert.errors import SpecError
+    from spikecert.model import Signal
+
+    sig = Signal(expressions=(None, None), bounds=(0.1, 0.2))
+    object.__setattr__(sig, "bounds", (0.1,))
+    with pytest.raises(SpecError, match=r"^noise\.bounds: has 1 bounds for 2 channels; expected one bound"):
+        analyse_signal(sig, "noise")

@@ -388,23 +388,57 @@ def test_a_declared_nonzero_bound_is_not_a_zero_signal():
     assert not Signal(expressions=(None,), bounds=(None,)).is_zero()
 
 
-@pytest.mark.xfail(strict=True, reason="Signal has no validation: bounds of another length than the expressions "
-                                       "are accepted (the spec loader checks this, the Python API does not)")
-def test_signal_rejects_bounds_of_another_length():
-    with pytest.raises(SpecError, match="bounds"):
-        Signal(expressions=(None,), bounds=(0.0, 1.0))
+BOUND = "expected a finite bound >= 0 on sup|s(t)|, or None to derive it from the expression"
 
 
-@pytest.mark.xfail(strict=True, reason="Signal has no validation: a negative declared bound on sup|s| is "
-                                       "accepted (the spec loader refuses it, the Python API does not), and "
-                                       "certify then passes signal_bounds with 'sup|w_0| <= -1 (declared)'")
-def test_signal_rejects_a_negative_bound():
-    with pytest.raises(SpecError, match="bound"):
-        Signal(expressions=(None,), bounds=(-1.0,))
+def test_signal_stores_tuples_and_float_bounds(parse):
+    sig = Signal(expressions=[None, parse("sin(t)")], bounds=[np.float32(0.5), None])
+    assert sig.expressions == (None, parse("sin(t)")) and sig.bounds == (0.5, None)
+    assert type(sig.bounds[0]) is float
 
 
-@pytest.mark.xfail(strict=True, reason="Signal has no validation: a string instead of a parsed expression is "
-                                       "accepted and fails later as AttributeError in values()")
-def test_signal_rejects_an_expression_that_is_not_parsed():
-    with pytest.raises(SpecError, match="expression"):
+@pytest.mark.parametrize(("kwargs", "message", "path"), [
+    (dict(expressions=(None,), bounds=(0.0, 1.0)),
+     "signal.bounds: has 2 entries; expected one per channel of signal.expressions (1): a bound or None",
+     "signal.bounds"),
+    (dict(expressions=(None, None), bounds=()),
+     "signal.bounds: has 0 entries; expected one per channel of signal.expressions (2): a bound or None",
+     "signal.bounds"),
+    (dict(expressions=(None,), bounds=0.1),
+     "signal.bounds: is of type float; expected a tuple with one entry per channel", "signal.bounds"),
+    (dict(expressions="sin(t)", bounds=(None,)),
+     "signal.expressions: is of type str; expected a tuple with one entry per channel", "signal.expressions"),
+])
+def test_signal_rejects_bounds_of_another_length(kwargs, message, path):
+    with raises_spec(message, path):
+        Signal(**kwargs)
+
+
+@pytest.mark.parametrize(("bound", "message"), [
+    (-1.0, f"is negative (found -1.0); {BOUND}"),
+    (-1e-300, f"is negative (found -1e-300); {BOUND}"),
+    (math.nan, f"is not finite (found nan); {BOUND}"),
+    (math.inf, f"is not finite (found inf); {BOUND}"),
+    ("0.1", f"is of type str (found '0.1'); {BOUND}"),
+    (True, f"is of type bool (found True); {BOUND}"),
+])
+def test_signal_rejects_a_negative_bound(bound, message):
+    """A negative declared bound on sup|s| would be taken for a bound tighter than any true one."""
+    with raises_spec(f"signal.bounds[1]: {message}", "signal.bounds[1]"):
+        Signal(expressions=(None, None), bounds=(0.0, bound))
+
+
+def test_signal_rejects_an_expression_that_is_not_parsed(parse):
+    with raises_spec("signal.expressions[0]: is of type str (found 'sin(t)'); expected a parsed expression "
+                     "(spikecert.expr.parse_expr): an expression of t, or None for a zero channel",
+                     "signal.expressions[0]"):
         Signal(expressions=("sin(t)",), bounds=(None,))
+    with raises_spec("signal.expressions[1]: uses ['x', 'z']; expected an expression of t, or None for a zero "
+                     "channel", "signal.expressions[1]"):
+        Signal(expressions=(None, parse("sin(t) + x*z")), bounds=(None, None))
+
+
+def test_nonlinearity_phi_must_be_a_parsed_expression():
+    with raises_spec("plant.nonlinearity.phi[0]: is of type str (found 'sin(z)'); expected a parsed expression "
+                     "(spikecert.expr.parse_expr): an expression of the scalar z only", "plant.nonlinearity.phi[0]"):
+        Nonlinearity(offset=[0.0], G=[[1.0]], H=[[1.0]], phi=("sin(z)",), lipschitz=[1.0])
