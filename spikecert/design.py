@@ -3,17 +3,19 @@
 The augmented pair is A_cont = [[A_p, 0], [B_f C_p, A_f]], B_cont = [B_p; 0],
 C_cont = [0, C_f].  State feedback is placed either on the plant alone
 (``len(state_poles) == n_p``, K_cont = [K, 0]) or on the augmented pair
-(``len(state_poles) == n_p + n_f``); the observer gain places
-A_cont - L C_cont.  Placement is :func:`scipy.signal.place_poles` (method
-``"YT"``, Tits and Yang 1996; for a single input it reduces to the unique
-Ackermann solution).  Before placing, every mode is PBH-tested: an uncontrollable
-or unobservable mode raises :class:`DesignError` instead of returning the huge
-gains a placement routine produces for a nearly uncontrollable pair; a pair that
-passes the rank test but needs ||B K|| > ``tol.gain_ratio_max`` (||A|| + max|pole|)
-is refused the same way.
+(``len(state_poles) == n_p + n_f``); the observer gain places A_cont - L C_cont
+(:func:`place_observer`, through the dual pair).  Placement is
+:func:`scipy.signal.place_poles` (method ``"YT"``, Tits and Yang 1996; for a single
+input it reduces to the unique Ackermann solution).  Before placing, every mode is
+PBH-tested: an uncontrollable (state feedback) or unobservable (observer) mode raises
+:class:`DesignError` instead of returning the huge gains a placement routine produces
+for a nearly uncontrollable pair; a pair that passes the rank test but needs
+||B K|| (or ||L C||) > ``tol.gain_ratio_max`` (||A|| + max|pole|) is refused the same way.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import place_poles
@@ -24,7 +26,7 @@ from .linalg import pbh_modes
 from .model import Decoder, ObserverController, Plant
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["augmented_pair", "place", "design_observer_controller", "GAIN_RATIO_MAX"]
+__all__ = ["augmented_pair", "place", "place_observer", "design_observer_controller", "GAIN_RATIO_MAX"]
 
 GAIN_RATIO_MAX = DEFAULT_TOLERANCES.gain_ratio_max
 """Largest accepted ||B K|| / (||A|| + max|pole|) of a placement with the default
@@ -36,6 +38,29 @@ def augmented_pair(plant: Plant, decoder: Decoder, kappa: np.ndarray | None = No
     """(A_cont, B_cont, C_cont) of THEORY section 3, check 6."""
     B_f = decoder.B if kappa is None else decoder.B * np.asarray(kappa)[None, :]
     return linalg_augmented_pair(plant.A, plant.B, plant.C, decoder.A, B_f, decoder.C)
+
+
+@dataclass(frozen=True)
+class _Pair:
+    """The words of the messages for a controllability pair (A, B) or, placed through its
+    dual (A', C'), an observability pair (A, C)."""
+
+    deficient: str  # what a PBH-deficient mode is
+    fix: str  # how to make it placeable, or what to do instead
+    gain: str  # the gain norm tested against tol.gain_ratio_max
+    channel: str  # what a column of B is
+
+
+_CONTROLLABILITY = _Pair(
+    deficient="uncontrollable", gain="||B K||", channel="input",
+    fix="change the decoder/plant so that the mode is reachable (e.g. distinct decoder eigenvalues per input) "
+        "or give an LTI controller")
+_OBSERVABILITY = _Pair(
+    deficient="unobservable", gain="||L C||", channel="output",
+    fix="change the decoder/plant so that the mode is observable from y_hat (e.g. distinct decoder eigenvalues "
+        "per output, or a plant output that sees it) or, if the mode is stable (the pair is then still detectable), "
+        "give an LTI controller; an unstable unobservable mode makes the pair undetectable, which no controller "
+        "driven by y_hat can stabilize")
 
 
 def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
@@ -52,6 +77,28 @@ def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = D
         length or multiplicities the input count cannot achieve, or the achieved
         poles miss the requested ones.
     """
+    return _place(A, B, poles, what=what, tol=tol, pair=_CONTROLLABILITY)
+
+
+def place_observer(A: np.ndarray, C: np.ndarray, poles, *, what: str,
+                   tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
+    """Gain L with eig(A - L C) = poles, after a full PBH observability test.
+
+    Placement on the dual pair (A', C') (L' = place(A', C')); the refusals are those of
+    :func:`place`, worded for observability (an unobservable mode, ||L C||, outputs).
+
+    Raises
+    ------
+    DesignError
+        When a mode of (A, C) is unobservable, the pole list has the wrong length or
+        multiplicities the output count cannot achieve, or the achieved poles miss
+        the requested ones.
+    """
+    return _place(A.T, C.T, poles, what=what, tol=tol, pair=_OBSERVABILITY).T
+
+
+def _place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances, pair: _Pair) -> np.ndarray:
+    """:func:`place` for (A, B), with the messages of ``pair``."""
     poles = np.asarray(poles, dtype=complex)
     n = A.shape[0]
     if poles.size != n:
@@ -59,16 +106,15 @@ def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = D
     for mode in pbh_modes(A, B, only_unstable=False, tol=tol):
         if mode.deficient:
             raise DesignError(
-                f"{what}: mode lambda = {mode.eigenvalue:.6g} is uncontrollable "
+                f"{what}: mode lambda = {mode.eigenvalue:.6g} is {pair.deficient} "
                 f"(PBH smallest singular value {mode.sigma_min:.3g} <= {mode.threshold:.3g}); "
-                "poles cannot be placed. Either change the decoder/plant so that the mode is "
-                "reachable (e.g. distinct decoder eigenvalues per input) or give an LTI controller."
+                f"poles cannot be placed. Either {pair.fix}."
             )
     rank_b = np.linalg.matrix_rank(B)
     _, counts = np.unique(np.round(poles, tol.pole_round_decimals), return_counts=True)
     if counts.max() > rank_b:
         raise DesignError(f"{what}: a pole is repeated {counts.max()} times but the pair has "
-                          f"only {rank_b} independent inputs; use distinct poles")
+                          f"only {rank_b} independent {pair.channel}s; use distinct poles")
     real_poles = poles.real if np.all(poles.imag == 0) else poles
     try:
         res = place_poles(A, B, real_poles, method="YT")
@@ -78,15 +124,16 @@ def place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances = D
     size = float(np.linalg.norm(A, 2)) + float(np.max(np.abs(poles)))
     ratio = float(np.linalg.norm(B @ K, 2)) / max(size, np.finfo(float).tiny)
     if not np.isfinite(ratio) or ratio > tol.gain_ratio_max:
-        raise DesignError(f"{what}: the placement needs ||B K|| = {ratio:.3g} x (||A|| + max|pole|) > "
-                          f"{tol.gain_ratio_max:.0e}: a mode is nearly uncontrollable (e.g. nearly equal decoder "
-                          "eigenvalues per input); change the decoder/plant or the poles, or give an LTI controller")
+        raise DesignError(f"{what}: the placement needs {pair.gain} = {ratio:.3g} x (||A|| + max|pole|) > "
+                          f"{tol.gain_ratio_max:.0e}: a mode is nearly {pair.deficient} (e.g. nearly equal decoder "
+                          f"eigenvalues per {pair.channel}); change the decoder/plant or the poles, or give an "
+                          "LTI controller")
     achieved = np.sort_complex(np.linalg.eigvals(A - B @ K))
     wanted = np.sort_complex(poles)
     err = np.max(np.abs(achieved - wanted) / np.maximum(1.0, np.abs(wanted)))
     if err > tol.placement_rel:
         raise DesignError(f"{what}: achieved poles {np.round(achieved, 6)} miss the requested "
-                          f"ones by {err:.2e} (relative); the pair is close to uncontrollable")
+                          f"ones by {err:.2e} (relative); the pair is close to {pair.deficient}")
     return K
 
 
@@ -123,7 +170,7 @@ def design_observer_controller(
     else:
         raise DesignError(f"state feedback: {len(state_poles)} poles given; give n_p = {n_p} "
                           f"(plant only) or n_p + n_f = {n_p + n_f} (augmented pair)")
-    L = place(A_cont.T, C_cont.T, observer_poles, what="observer (A_cont, C_cont)", tol=tol).T
+    L = place_observer(A_cont, C_cont, observer_poles, what="observer (A_cont, C_cont)", tol=tol)
     design = dict(
         algorithm="scipy.signal.place_poles, method YT (Tits-Yang); single input: Ackermann",
         state_feedback_on=on,

@@ -362,7 +362,7 @@ def test_design_repeated_decoder_eigenvalue_single_output_is_unobservable():
     # Plant-only state feedback works; the observer sees y_hat = x_f1 + x_f2 only, and the
     # decoder mode x_f1 - x_f2 at -5 is invisible.
     dec = Decoder(A=-np.diag([5.0, 5.0]), B=np.diag([5.0, 5.0]), C=np.array([[1.0, 1.0]]))
-    with pytest.raises(DesignError, match=r"observer \(A_cont, C_cont\): mode lambda = -5.* is uncontrollable"):
+    with pytest.raises(DesignError, match=r"observer \(A_cont, C_cont\): mode lambda = -5.* is unobservable"):
         design_observer_controller(_double_integrator(), dec, [-1, -2], [-6, -7, -8, -9])
 
 

@@ -222,13 +222,53 @@ def test_design_refuses_an_unobservable_mode_naming_it():
         design_observer_controller(UNOBSERVABLE, DECODER, [-1, -2], [-3, -4, -6])
 
 
-@pytest.mark.xfail(strict=True, reason="place() is called on the dual pair (A_cont', C_cont') for the observer and "
-                                       "its message says 'uncontrollable' and 'reachable': an unobservable mode "
-                                       "is reported under the wrong name")
 def test_observer_refusal_says_unobservable():
-    with pytest.raises(DesignError, match="unobservable") as info:
+    """The observer is placed through the dual pair, but its refusal is about (A_cont, C_cont):
+    unobservable, observable from y_hat, detectable; never 'uncontrollable' or 'reachable'."""
+    with pytest.raises(DesignError) as info:
         design_observer_controller(UNOBSERVABLE, DECODER, [-1, -2], [-3, -4, -6])
-    assert "uncontrollable" not in str(info.value)
+    text = str(info.value)
+    assert text.startswith("observer (A_cont, C_cont): mode lambda = 2+0j is unobservable (PBH smallest singular "
+                           "value 0 <= ")
+    assert text.endswith("poles cannot be placed. Either change the decoder/plant so that the mode is observable "
+                         "from y_hat (e.g. distinct decoder eigenvalues per output, or a plant output that sees it) "
+                         "or, if the mode is stable (the pair is then still detectable), give an LTI controller; an "
+                         "unstable unobservable mode makes the pair undetectable, which no controller driven by "
+                         "y_hat can stabilize.")
+    assert "uncontrollable" not in text and "reachable" not in text
+
+
+def test_place_observer_is_place_on_the_dual_pair():
+    A, _, C = augmented_pair(DOUBLE_INTEGRATOR, DECODER)
+    L = design.place_observer(A, C, [-3, -4, -6], what="x")
+    np.testing.assert_allclose(L, place(A.T, C.T, [-3, -4, -6], what="x").T, rtol=1e-12)
+    np.testing.assert_allclose(sorted_eigs(A - L @ C).real, [-6, -4, -3], rtol=1e-9)
+
+
+@pytest.mark.parametrize(("A", "C", "poles", "message"), [
+    (np.diag([-1.0, 2.0]), np.array([[1.0, 1.0]]), [-1.0, -1.0],
+     "x: a pole is repeated 2 times but the pair has only 1 independent outputs; use distinct poles"),
+])
+def test_place_observer_words_its_refusals_for_outputs(A, C, poles, message):
+    with pytest.raises(DesignError, match="^" + re.escape(message) + "$"):
+        design.place_observer(A, C, poles, what="x")
+
+
+def test_place_observer_refuses_the_huge_gains_of_a_nearly_unobservable_pair():
+    """C = (1, 1e-6): observable (sigma_min ~ 1e-6) but ||L C|| is about 1e6 (||A|| + max|pole|)."""
+    A, C = np.diag([-1.0, 2.0]), np.array([[1.0, 1e-6]])
+    with pytest.raises(DesignError, match=r"^x: the placement needs \|\|L C\|\| = 1e\+06 x \(\|\|A\|\| \+ "
+                                          r"max\|pole\|\) > 1e\+03: a mode is nearly unobservable \(e\.g\. nearly "
+                                          r"equal decoder eigenvalues per output\)"):
+        design.place_observer(A, C, [-1.0, -2.0], what="x")
+
+
+def test_place_observer_checks_the_achieved_poles(monkeypatch):
+    A, C = DOUBLE_INTEGRATOR.A, np.array([[1.0, 0.0]])
+    monkeypatch.setattr(design, "place_poles", lambda *a, **k: SimpleNamespace(gain_matrix=np.array([[3.01, 2.0]])))
+    with pytest.raises(DesignError, match=r"^x: achieved poles \[.*\] miss the requested ones by [0-9.e+-]+ "
+                                          r"\(relative\); the pair is close to unobservable$"):
+        design.place_observer(A, C, [-1.0, -2.0], what="x")
 
 
 def test_design_refuses_an_overflowing_augmented_pair():
