@@ -1,4 +1,10 @@
-"""The ``spikecert`` command line: one module per command, each thin."""
+"""The ``spikecert`` command line: one module per command, each thin.
+
+Building the parser imports every command module, so they import the numerical stack
+(scipy, cvxpy, numba, the spec loader, certify, simulate) inside ``run``, never at module
+level: ``--help`` and ``--version`` answer at once (tests/cli/test_main_cli.py checks it;
+numpy alone is imported, by ``check``'s defaults in spikecert/ci/validation.py).
+"""
 
 from __future__ import annotations
 

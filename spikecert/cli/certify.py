@@ -1,14 +1,20 @@
-"""``spikecert certify SPEC``: run every check, print the table, write the JSON."""
+"""``spikecert certify SPEC``: run every check, print the table, write the JSON.
+
+The numerical stack (spec loader, certify: numpy, scipy, cvxpy) is imported when the
+command runs, not when the parser is built, so ``spikecert --help`` stays fast.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
-from ..certify import Certificate, certify
-from ..spec import load_spec
 from . import EXIT_FAIL, EXIT_OK
 from ._common import check_deltas, check_output, progress_reporter, write_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..certify import Certificate
 
 __all__ = ["add_parser", "run", "render"]
 
@@ -25,6 +31,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..certify import certify
+    from ..spec import load_spec
+
     check_deltas(args.delta)
     check_output(args.json, "--json")
     study = load_spec(args.spec)

@@ -1,20 +1,23 @@
 """``spikecert simulate SPEC``: simulate every threshold and the baseline, validate
-every trajectory against the certified envelope."""
+every trajectory against the certified envelope.
+
+The numerical stack (spec loader, certify, simulator: numpy, scipy, cvxpy, numba) is
+imported when the command runs, not when the parser is built.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..certify import certify
 from ..errors import SpecError
-from ..simulate import StudyRun, run_study
-from ..spec import load_spec
 from . import EXIT_FAIL, EXIT_OK
 from ._common import check_output, check_run_options, progress_reporter, write_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..simulate import StudyRun
 
 __all__ = ["add_parser", "run", "render"]
 
@@ -44,6 +47,10 @@ def validate_args(args: argparse.Namespace) -> None:
 
 def simulate_spec(args: argparse.Namespace):
     """Load, certify and simulate; shared by ``simulate`` and ``report``."""
+    from ..certify import certify
+    from ..simulate import run_study
+    from ..spec import load_spec
+
     validate_args(args)
     study = load_spec(args.spec).with_thresholds(args.delta)
     if study.simulation is None:
@@ -95,6 +102,8 @@ def _num(x, fmt: str = ".4g") -> str:
 
 
 def _isi(run) -> str:
+    import numpy as np
+
     measured = run.min_interspike_measured
     bound = run.dwell_bound
     if measured is None:

@@ -321,12 +321,12 @@ def test_non_finite_or_non_positive_delta_exits_2(cli, value):
 
 def test_internal_error_is_one_line_and_exit_4(cli, cart_spec, monkeypatch):
     """A bug (an exception that is not a SpikecertError) never shows a traceback."""
-    import spikecert.cli.certify as cmd
+    import spikecert.certify as certify_package  # the command imports certify from it when it runs
 
     def boom(*args, **kwargs):
         raise ArithmeticError("synthetic failure")
 
-    monkeypatch.setattr(cmd, "certify", boom)
+    monkeypatch.setattr(certify_package, "certify", boom)
     monkeypatch.delenv("SPIKECERT_TRACEBACK", raising=False)
     res = cli("certify", cart_spec)
     assert res.code == 4

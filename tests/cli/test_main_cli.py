@@ -219,12 +219,51 @@ def test_console_script_is_installed():
     assert script.is_file(), f"{script}: the console script is not installed (pip install -e .)"
 
 
-@pytest.mark.xfail(strict=True, reason="spikecert/__init__.py keeps `import spikecert` light 'for the CLI's --help', "
-                                       "but the parser imports every command module, and they import certify, "
-                                       "simulate and the ci runner at module level: --help and --version load "
-                                       "numpy, scipy, cvxpy and numba (seconds before any output)")
+# The numerical stack: seconds to import (numba, cvxpy), none of it needed to print help.
+HEAVY = ("scipy", "cvxpy", "numba", "control", "matplotlib", "jinja2")
+LOADED = ("import contextlib, io, json, sys\n"
+          "from spikecert.cli import main\n"
+          "out = []\n"
+          "for argv in json.loads(sys.argv[1]):\n"
+          "    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
+          "        code = main(argv)\n"
+          "    out.append([code, sorted({m.split('.')[0] for m in sys.modules} & set(json.loads(sys.argv[2])))])\n"
+          "print(json.dumps(out))\n")
+
+
+def heavy_modules_after(*argvs: list[str]) -> list[list]:
+    """[exit code, heavy packages imported so far] after each of ``argvs``, run in order in
+    one fresh interpreter."""
+    import json
+
+    res = subprocess.run([sys.executable, "-c", LOADED, json.dumps(argvs), json.dumps(HEAVY)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout)
+
+
 def test_help_does_not_load_the_numerical_stack():
-    code = ("import sys; from spikecert.cli import main; code = main(['--help']); "
-            "print(sorted(m for m in ('scipy', 'cvxpy', 'numba') if m in sys.modules))")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0 and res.stdout.strip().splitlines()[-1] == "[]"
+    """spikecert/__init__.py keeps `import spikecert` light for the CLI's --help: --version and
+    --help of the program and of every command import none of the numerical stack."""
+    argvs = [["--version"], ["--help"], *([name, "--help"] for name in registered_commands())]
+    assert heavy_modules_after(*argvs) == [[0, []]] * len(argvs)
+
+
+def test_a_command_that_runs_loads_the_numerical_stack(tmp_path):
+    """The check above can fail: running a command (here on a spec that does not exist) imports it."""
+    missing = str(tmp_path / "missing.toml")
+    help_, (code, loaded) = heavy_modules_after(["certify", "--help"], ["certify", missing])
+    assert help_ == [0, []]
+    assert code == 2 and {"scipy", "cvxpy"} <= set(loaded)
+
+
+def test_the_console_script_version_imports_no_numerical_package():
+    """`spikecert --version` through the installed script, with the interpreter's own import
+    log (-X importtime): nothing of the numerical stack is imported."""
+    script = Path(sys.executable).parent / "spikecert"
+    res = subprocess.run([sys.executable, "-X", "importtime", str(script), "--version"], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0 and res.stdout.strip() == f"spikecert {spikecert.__version__}"
+    imported = {line.split("|")[-1].strip().split(".")[0] for line in res.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert "spikecert" in imported and not imported & set(HEAVY)

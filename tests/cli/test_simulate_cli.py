@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-import spikecert.cli.simulate as cli_simulate
+import spikecert.certify as certify_package
 import spikecert.simulate.simulator as simulator
 from spikecert.cli import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_STOPPED, main
 
@@ -43,9 +43,10 @@ def specs(tmp_path_factory):
 
 
 def _tamper(monkeypatch, change):
-    """Make ``spikecert simulate`` use a certificate edited by ``change(cert) -> cert``."""
-    real = cli_simulate.certify
-    monkeypatch.setattr(cli_simulate, "certify", lambda *a, **k: change(real(*a, **k)))
+    """Make ``spikecert simulate`` use a certificate edited by ``change(cert) -> cert`` (the
+    command imports ``certify`` from spikecert.certify when it runs)."""
+    real = certify_package.certify
+    monkeypatch.setattr(certify_package, "certify", lambda *a, **k: change(real(*a, **k)))
 
 
 def _bounds(cert, fn):
