@@ -18,7 +18,8 @@ from collections.abc import Sequence
 from .. import __version__
 from ..errors import SimulationError, SpikecertError
 
-__all__ = ["main", "EXIT_OK", "EXIT_FAIL", "EXIT_INPUT", "EXIT_STOPPED", "EXIT_INTERNAL"]
+__all__ = ["main", "EXIT_OK", "EXIT_FAIL", "EXIT_INPUT", "EXIT_STOPPED", "EXIT_INTERNAL", "EXIT_CODES",
+           "exit_codes_help"]
 
 # Exit codes (README "Exit codes"; docs/ci.md).  One meaning each.
 EXIT_OK = 0  # certified with bounds / simulation validated against an envelope
@@ -30,11 +31,71 @@ EXIT_INTERNAL = 4  # an internal error (a bug in spikecert): one line, and a req
 # One module per command, each with add_parser(subparsers) setting ``run``.
 COMMANDS = ("certify", "simulate", "report", "check")
 
+_INPUT = "bad input or usage (one line naming the file and the place in it; nothing half-written)"
+_INTERNAL = "internal error, a bug in spikecert (one line asking for a bug report)"
+
+# The exit codes each command can return, with their meaning for it: the one list that
+# the --help of every command prints (exit_codes_help).  main() maps a SimulationError to
+# 3, any other SpikecertError to 2 and any other exception to 4; certify, report (which
+# reports a stopped simulation in the page) and check (a failed validation) never see a
+# SimulationError, so only simulate returns 3.
+EXIT_CODES: dict[str | None, dict[int, str]] = {
+    None: {  # the program itself (spikecert --help)
+        EXIT_OK: "certified with quantitative bounds (simulate: and no trajectory left its certified envelope)",
+        EXIT_FAIL: "not certified, certified stable without a quantitative bound, or a certified bound beaten "
+                   "in simulation",
+        EXIT_INPUT: _INPUT,
+        EXIT_STOPPED: "the simulation stopped (Zeno guard, non-finite state; simulate only)",
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "certify": {
+        EXIT_OK: "certified with quantitative bounds",
+        EXIT_FAIL: "not certified, or certified stable without a quantitative bound",
+        EXIT_INPUT: _INPUT,
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "simulate": {
+        EXIT_OK: "certified, and every trajectory stayed in its certified envelope and kept the certified "
+                 "dwell time",
+        EXIT_FAIL: "not certified, no envelope to validate a case against, or an envelope or dwell time beaten",
+        EXIT_INPUT: _INPUT,
+        EXIT_STOPPED: "the simulation stopped (Zeno guard, non-finite state): the loop could not be simulated",
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "report": {
+        EXIT_OK: "certified with quantitative bounds and, when simulated, sound",
+        EXIT_FAIL: "otherwise (not certified, no quantitative bound, unsound or not validated; a stopped "
+                   "simulation is reported in the page)",
+        EXIT_INPUT: _INPUT,
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "check": {
+        EXIT_OK: "all certified (no regression with --baseline, validated with --validate)",
+        EXIT_FAIL: "some spec not certified, regressed or not validated",
+        EXIT_INPUT: "some spec could not be checked (bad input), or a bad option",
+        EXIT_INTERNAL: "spikecert failed on some spec (an internal error: a bug to report)",
+    },
+}
+# What the list alone does not say (several codes could apply).
+_EXIT_NOTES: dict[str | None, str] = {
+    None: "Each command's --help lists the codes it returns.",
+    "check": "4 wins over 2, 2 over 1; every spec is still checked and reported.",
+}
+
+
+def exit_codes_help(command: str | None) -> str:
+    """The exit-code paragraph of ``command``'s --help (``None``: the program's), from
+    :data:`EXIT_CODES`."""
+    codes = EXIT_CODES[command]
+    text = "Exit codes: " + "; ".join(f"{code}: {meaning}" for code, meaning in sorted(codes.items())) + "."
+    return f"{text} {_EXIT_NOTES[command]}" if command in _EXIT_NOTES else text
+
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="spikecert",
         description="Certify, simulate and report feedback loops with spiking sensor links.",
+        epilog=exit_codes_help(None),
     )
     parser.add_argument("--version", action="version", version=f"spikecert {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -46,6 +107,7 @@ def _parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.add_parser(sub)
+        sub.choices[name].epilog = exit_codes_help(name)
     return parser
 
 

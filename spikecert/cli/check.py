@@ -1,9 +1,10 @@
 """``spikecert check SPEC_OR_DIR...``: the CI gate over many specs (see docs/ci.md).
 
 Prints one line per spec (PASS / FAIL / ERROR, name, path, time, what failed) and a
-summary; writes JUnit XML, a JSON report and baselines on request.  Exit code: 2 if
-any spec could not be checked, else 1 if any spec is not certified, regressed or
-failed validation, else 0 (:func:`spikecert.ci.runner.exit_code`).
+summary; writes JUnit XML, a JSON report and baselines on request.  Exit code: 4 if
+spikecert itself failed on a spec (a bug), else 2 if any spec could not be checked, else
+1 if any spec is not certified, regressed or failed validation, else 0
+(:func:`spikecert.ci.runner.exit_code`; the --help text: ``spikecert.cli.EXIT_CODES``).
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "check", help="certify many specs for CI: one line per spec, JUnit XML, baselines",
         description="Certify every spec (directories are searched recursively for *.toml, hidden "
-                    "directories skipped). Exit 0: all certified; 1: some spec not certified, regressed "
-                    "or not validated; 2: some spec could not be checked (bad input) - 2 wins over 1.")
+                    "directories skipped).")
     p.add_argument("specs", nargs="+", metavar="SPEC_OR_DIR", help="spec files and/or directories")
     p.add_argument("--junit", metavar="PATH", help="write JUnit XML (one testsuite per spec, one testcase per check)")
     p.add_argument("--json", metavar="PATH", help="write a JSON report with every certificate ('-' = stdout)")

@@ -7,6 +7,7 @@ per-spec loop and its precedence over bad input (exit 4)."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -89,17 +90,22 @@ def test_help_describes_the_selection_and_the_exit_codes(cli):
     assert res.code == 0
     text = " ".join(res.out.split())
     assert "directories are searched recursively for *.toml, hidden directories skipped" in text
-    assert "Exit 0: all certified; 1: some spec not certified, regressed or not validated; 2: some spec " \
-           "could not be checked (bad input) - 2 wins over 1." in text
+    assert "Exit codes: 0: all certified (no regression with --baseline, validated with --validate); 1: some " \
+           "spec not certified, regressed or not validated; 2: some spec could not be checked (bad input), or a " \
+           "bad option; 4: spikecert failed on some spec (an internal error: a bug to report). 4 wins over 2, 2 " \
+           "over 1; every spec is still checked and reported." in text
     assert "(default 2, or the spec's if shorter)" in text  # the --validate horizon
     assert "(default 3)" in text and "(default 0.1 = 10%)" in text
 
 
-@pytest.mark.xfail(strict=True, reason="check --help documents exit codes 0, 1 and 2 only: exit 4 (an internal "
-                                       "error, docs/ci.md) and its precedence over 2 are missing")
 def test_help_documents_exit_4(cli):
+    """Exit 4 (an internal error, docs/ci.md) and its precedence over 2; never 3 (a stopped
+    simulation fails the validation: exit 1, test_a_simulation_that_stops_during_validate...)."""
     text = " ".join(cli("check", "--help").out.split())
-    assert "4:" in text or "exit 4" in text.lower()
+    exits = text.split("Exit codes: ", 1)[1]
+    assert "4: spikecert failed on some spec (an internal error: a bug to report)" in exits
+    assert "4 wins over 2, 2 over 1" in exits
+    assert re.findall(r"(?:^|; )(\d): ", exits) == ["0", "1", "2", "4"]
 
 
 # --------------------------------------------------------------------------- exit 2 before any work

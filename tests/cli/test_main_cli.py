@@ -95,6 +95,33 @@ def test_command_help(cli, command):
         assert option in res.out, f"{command} --help does not show {option}"
 
 
+def documented_exit_codes(help_text: str) -> dict[int, str]:
+    """{code: meaning} of the "Exit codes: 0: ...; 1: ..." paragraph of a --help text."""
+    text = " ".join(help_text.split()).split("Exit codes: ", 1)[1]
+    parts = re.split(r"(?:^|; )(\d): ", text)[1:]
+    return {int(code): meaning.rstrip(".") for code, meaning in zip(parts[::2], parts[1::2])}
+
+
+@pytest.mark.parametrize("command", [None, *sorted(registered_commands())])
+def test_help_lists_the_exit_codes_each_command_can_return(cli, command):
+    """Every --help ends with the exit codes of that command (spikecert.cli.EXIT_CODES): 0, 1,
+    2 and 4 (main maps any SpikecertError to 2, any other exception to 4), and 3 only where a
+    SimulationError can reach main: simulate (report shows a stopped simulation in the page,
+    check --validate counts it as a failed validation)."""
+    res = cli(*([] if command is None else [command]), "--help")
+    assert res.code == 0
+    text = " ".join(res.out.split())
+    assert text.endswith(" ".join(cli_main.exit_codes_help(command).split()))  # the paragraph closes the help
+    codes = documented_exit_codes(res.out)
+    assert set(codes) == ({0, 1, 2, 3, 4} if command in (None, "simulate") else {0, 1, 2, 4})
+    assert set(codes) == set(cli_main.EXIT_CODES[command])
+    assert "internal error" in codes[4] and "bad input" in codes[2]
+
+
+def test_every_command_has_its_exit_codes():
+    assert set(cli_main.EXIT_CODES) == {None, *registered_commands()}
+
+
 @pytest.mark.parametrize("command", sorted(registered_commands()))
 def test_readme_shows_exactly_the_options_of_each_command(command):
     """Each option of the parser appears in README's usage line (under one of its names, e.g.
