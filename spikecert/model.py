@@ -18,21 +18,22 @@ with psi(x) = psi_0 + G (phi(H x) - phi(0)), phi acting componentwise.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, TypedDict, Unpack
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._matrix import as_matrix, as_vector, frozen
+from ._matrix import as_float_array, as_matrix, as_vector, frozen
 from .cases import Case, Threshold
 from .errors import SpecError
+from .expr import Expr
 from .linalg import augmented_pair
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
-
-    from .expr import Expr
 
 __all__ = [
     "Nonlinearity",
@@ -76,9 +77,11 @@ class Nonlinearity:
     region: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
-        n = self.offset.shape[0]
+        # Like every other part, the arrays may be given as any array-like.
+        offset = as_vector(self.offset, name="plant.nonlinearity.offset")
+        n = offset.shape[0]
         m = len(self.phi)
-        object.__setattr__(self, "offset", as_vector(self.offset, size=n, name="plant.nonlinearity.offset"))
+        object.__setattr__(self, "offset", offset)
         object.__setattr__(self, "G", as_matrix(self.G, shape=(n, m), name="plant.nonlinearity.G"))
         object.__setattr__(self, "H", as_matrix(self.H, shape=(m, n), name="plant.nonlinearity.H"))
         object.__setattr__(self, "lipschitz", as_vector(self.lipschitz, size=m, name="plant.nonlinearity.lipschitz"))
@@ -86,10 +89,7 @@ class Nonlinearity:
             raise SpecError("has a negative entry", path="plant.nonlinearity.lipschitz",
                             expected="Lipschitz constants >= 0")
         for j, expr in enumerate(self.phi):
-            extra = expr.free_names() - {"z"}
-            if extra:
-                raise SpecError(f"uses {sorted(extra)}", path=f"plant.nonlinearity.phi[{j}]",
-                                expected="an expression of the scalar z only")
+            _check_expr(expr, {"z"}, f"plant.nonlinearity.phi[{j}]", "an expression of the scalar z only")
 
     @property
     def m(self) -> int:
@@ -255,21 +255,29 @@ class Encoder:
 
     def __init__(self, thresholds: ArrayLike, amplitudes: ArrayLike | None = None,
                  initial_potential: ArrayLike | None = None) -> None:
-        th = np.atleast_2d(np.array(thresholds, dtype=float))
+        pairs = "n_y x 2 numbers (positive, negative neuron per channel)"
+        th = np.atleast_2d(as_float_array(thresholds, name="encoder.thresholds", expected=pairs))
         if th.ndim != 2 or th.shape[1] != 2:
             raise SpecError(f"has shape {th.shape}", path="encoder.thresholds",
                             expected="n_y x 2 (positive, negative neuron per channel)")
-        if np.any(~np.isfinite(th)) or np.any(th <= 0):
+        if not np.all(np.isfinite(th)):
+            raise SpecError("has a threshold that is not finite", path="encoder.thresholds",
+                            found=th.tolist(), expected="positive thresholds")
+        if np.any(th <= 0):
             raise SpecError("has a threshold <= 0", path="encoder.thresholds",
                             expected="positive thresholds")
-        amp = th if amplitudes is None else np.array(amplitudes, dtype=float)
+        amp = th if amplitudes is None else as_float_array(amplitudes, name="encoder.amplitudes", expected=pairs)
         if amp.shape != th.shape or np.any(~np.isfinite(amp)) or np.any(amp <= 0):
             raise SpecError("must be positive with the shape of the thresholds",
                             path="encoder.amplitudes", found=amp.tolist())
-        xi0 = np.zeros_like(th) if initial_potential is None else np.array(initial_potential, dtype=float)
+        xi0 = np.zeros_like(th) if initial_potential is None else \
+            as_float_array(initial_potential, name="encoder.initial_potential", expected=pairs)
         if xi0.shape != th.shape:
             raise SpecError(f"has shape {xi0.shape}", path="encoder.initial_potential",
                             expected=f"shape {th.shape}")
+        if not np.all(np.isfinite(xi0)):  # NaN passes both comparisons below
+            raise SpecError("has a potential that is not finite", path="encoder.initial_potential",
+                            found=xi0.tolist(), expected="0 <= xi(0) <= Delta")
         if np.any(xi0 < 0) or np.any(xi0 > th):
             raise SpecError("is outside [0, threshold]", path="encoder.initial_potential",
                             found=xi0.tolist(), expected="0 <= xi(0) <= Delta")
@@ -320,7 +328,11 @@ class Decoder:
 
 @dataclass(frozen=True, init=False)
 class LTIController:
-    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0 (``u0`` defaults to zero)."""
+    """x_c' = A x_c + B y_hat,  u = C x_c + D y_hat + u0 (``u0`` defaults to zero).
+
+    A static controller (u = D y_hat + u0) has an empty ``A``; its ``B`` and ``C`` must
+    then be empty too (``[]``, or arrays with a zero dimension).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -329,11 +341,22 @@ class LTIController:
     u0: np.ndarray
 
     def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, u0: ArrayLike | None = None) -> None:
-        A_ = as_matrix(A, square=True, name="controller.A") if np.size(A) else frozen(np.zeros((0, 0)))
+        A_ = as_matrix(A, name="controller.A")
+        A_ = as_matrix(A_, square=True, name="controller.A") if A_.size else frozen(np.zeros((0, 0)))
         n = A_.shape[0]
         D_ = as_matrix(D, name="controller.D")
-        B_ = as_matrix(B, shape=(n, D_.shape[1]), name="controller.B") if n else frozen(np.zeros((0, D_.shape[1])))
-        C_ = as_matrix(C, shape=(D_.shape[0], n), name="controller.C") if n else frozen(np.zeros((D_.shape[0], 0)))
+        if n:
+            B_ = as_matrix(B, shape=(n, D_.shape[1]), name="controller.B")
+            C_ = as_matrix(C, shape=(D_.shape[0], n), name="controller.C")
+        else:  # static: B and C have no state to act on or read, so they must be empty
+            for key, given in (("B", B), ("C", C)):
+                M = as_matrix(given, name=f"controller.{key}")
+                if M.size:
+                    raise SpecError(f"is {M.shape[0]}x{M.shape[1]} but controller.A is empty (a static controller "
+                                    "u = D y_hat + u0)", path=f"controller.{key}",
+                                    expected=f"an empty {key} ([]), or a nonempty A for a dynamic controller")
+            B_ = frozen(np.zeros((0, D_.shape[1])))
+            C_ = frozen(np.zeros((D_.shape[0], 0)))
         u0_ = np.zeros(D_.shape[0]) if u0 is None else u0
         for key, val in dict(A=A_, B=B_, C=C_, D=D_, u0=as_vector(u0_, size=D_.shape[0], name="controller.u0")).items():
             object.__setattr__(self, key, val)
@@ -372,10 +395,35 @@ class ObserverController:
 @dataclass(frozen=True)
 class Signal:
     """A known signal per channel (expression of t, or None = zero) and/or a
-    declared bound on sup|s_i| (None = derive it from the expression)."""
+    declared bound on sup|s_i| (None = derive it from the expression).
+
+    ``expressions`` and ``bounds`` have one entry per channel.  An expression is a
+    parsed :class:`~spikecert.expr.Expr` of ``t`` only (:func:`spikecert.expr.parse_expr`);
+    a bound is a finite number >= 0.  Both are stored as tuples, the bounds as floats.
+
+    Raises
+    ------
+    SpecError
+        For lengths that differ, an expression that is not parsed or uses another name
+        than ``t``, and a bound that is not a finite number >= 0 (a negative bound on
+        sup|s_i| would be taken for a tighter bound than any true one).
+    """
 
     expressions: tuple["Expr | None", ...]
     bounds: tuple[float | None, ...]
+
+    def __post_init__(self) -> None:
+        exprs = _channel_tuple(self.expressions, "signal.expressions")
+        bounds = _channel_tuple(self.bounds, "signal.bounds")
+        if len(bounds) != len(exprs):
+            raise SpecError(f"has {len(bounds)} entries", path="signal.bounds",
+                            expected=f"one per channel of signal.expressions ({len(exprs)}): a bound or None")
+        for i, expr in enumerate(exprs):
+            if expr is not None:
+                _check_expr(expr, {"t"}, f"signal.expressions[{i}]", "an expression of t, or None for a zero channel")
+        object.__setattr__(self, "expressions", exprs)
+        object.__setattr__(self, "bounds", tuple(_declared_bound(b, f"signal.bounds[{i}]")
+                                                 for i, b in enumerate(bounds)))
 
     @classmethod
     def zero(cls, n: int) -> "Signal":
@@ -392,6 +440,40 @@ class Signal:
         return np.array([0.0 if e is None else e.evaluate({"t": float(t)}) for e in self.expressions])
 
 
+_BOUND = "a finite bound >= 0 on sup|s(t)|, or None to derive it from the expression"
+
+
+def _channel_tuple(value: object, path: str) -> tuple:
+    """One entry per channel: a tuple or list (not a string), returned as a tuple."""
+    if isinstance(value, (tuple, list)):
+        return tuple(value)
+    raise SpecError(_type_found(value), path=path, expected="a tuple with one entry per channel")
+
+
+def _check_expr(expr: object, names: set[str], path: str, expected: str) -> None:
+    """``expr`` must be a parsed expression using no other variable than ``names``."""
+    if not isinstance(expr, Expr):
+        raise SpecError(_type_found(expr), path=path, found=expr,
+                        expected=f"a parsed expression (spikecert.expr.parse_expr): {expected}")
+    extra = expr.free_names() - names
+    if extra:
+        raise SpecError(f"uses {sorted(extra)}", path=path, expected=expected)
+
+
+def _declared_bound(value: object, path: str) -> float | None:
+    """A declared bound on sup|s|: None, or a finite float >= 0."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise SpecError(_type_found(value), path=path, found=value, expected=_BOUND)
+    bound = float(value)
+    if not math.isfinite(bound):
+        raise SpecError("is not finite", path=path, found=value, expected=_BOUND)
+    if bound < 0:
+        raise SpecError("is negative", path=path, found=value, expected=_BOUND)
+    return bound
+
+
 @dataclass(frozen=True)
 class ClosedLoop:
     """Plant, encoder, decoder, controller and the exogenous signals."""
@@ -405,6 +487,7 @@ class ClosedLoop:
     name: str = "closed loop"
 
     def __post_init__(self) -> None:
+        self._check_part_types()
         p, f = self.plant, self.decoder
         if self.encoder.n_y != p.n_y:
             raise SpecError(f"describes {self.encoder.n_y} channels", path="encoder",
@@ -431,6 +514,26 @@ class ClosedLoop:
                 raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
                                 expected=f"n_yhat = {n_yhat}")
 
+    def _check_part_types(self) -> None:
+        """Each part must be the model's own type: anything else would fail later as an
+        AttributeError far from the mistake."""
+        parts: tuple[tuple[str, type | tuple[type, ...], str], ...] = (
+            ("plant", Plant, "a spikecert.model.Plant"),
+            ("encoder", Encoder, "a spikecert.model.Encoder"),
+            ("decoder", Decoder, "a spikecert.model.Decoder"),
+            ("controller", (LTIController, ObserverController),
+             "a spikecert.model.LTIController or ObserverController (or design_observer_controller(...))"),
+            ("noise", Signal, "a spikecert.model.Signal (Signal.zero(n_y) for none)"),
+            ("disturbance", Signal, "a spikecert.model.Signal (Signal.zero(n_d) for none)"),
+        )
+        for key, kind, expected in parts:
+            value = getattr(self, key)
+            if isinstance(value, kind):
+                continue
+            raise SpecError(_type_found(value), path=key, expected=expected + _convert_hint(key, value))
+        if not isinstance(self.name, str):
+            raise SpecError(_type_found(self.name), path="name", expected="a string")
+
     def with_threshold(self, delta: float) -> "ClosedLoop":
         """The same loop with every threshold set to ``delta``, keeping the amplitude
         ratios and the initial potentials as fractions of the threshold."""
@@ -445,6 +548,27 @@ class ClosedLoop:
         """The numeric closed loop: generic controller form, gain-absorbed decoder,
         and the target equilibrium (THEORY sections 1 and 3, check 0)."""
         return LoweredLoop.build(self)
+
+
+def _type_found(value: object) -> str:
+    """``is None`` / ``is of type control.StateSpace``, for a part of the wrong type."""
+    if value is None:
+        return "is None"
+    cls = type(value)
+    package = cls.__module__.split(".")[0]
+    name = cls.__name__ if package in ("builtins", "__main__", "spikecert") else f"{package}.{cls.__name__}"
+    return f"is of type {name}"
+
+
+def _convert_hint(key: str, value: object) -> str:
+    """How to turn a python-control system into the plant or the decoder."""
+    if type(value).__module__.split(".")[0] != "control":
+        return ""
+    if key == "plant":
+        return ": convert a control.StateSpace or TransferFunction with Plant.from_statespace(sys)"
+    if key == "decoder":
+        return ": build Decoder(A=sys.A, B=sys.B, C=sys.C) from a control.StateSpace"
+    return ""
 
 
 @dataclass(frozen=True)

@@ -144,11 +144,21 @@ def test_nonlinearity_phi_must_be_a_function_of_z_only(parse):
                      phi=(parse("sin(z)"), parse("z*t + y")), lipschitz=[1.0, 1.0])
 
 
-@pytest.mark.xfail(strict=True, reason="Nonlinearity reads offset.shape before coercing: a list offset is an "
-                                       "AttributeError, where every other part of the model accepts nested lists")
 def test_nonlinearity_accepts_a_list_offset_like_every_other_field(parse):
-    nl = Nonlinearity(offset=[0.0], G=[[1.0]], H=[[1.0]], phi=(parse("sin(z)"),), lipschitz=[1.0])
-    np.testing.assert_array_equal(nl.offset, [0.0])
+    nl = Nonlinearity(offset=[0.5, -1.0], G=[[1.0], [0.0]], H=[[1.0, 0.0]], phi=(parse("sin(z)"),), lipschitz=[1.0])
+    np.testing.assert_array_equal(nl.offset, [0.5, -1.0])
+    assert nl.offset.dtype == np.float64 and not nl.offset.flags.writeable
+    np.testing.assert_allclose(nl(np.array([math.pi / 2, 0.0])), [1.5, -1.0], rtol=1e-15)
+
+
+@pytest.mark.parametrize(("offset", "message"), [
+    ("abc", "plant.nonlinearity.offset: is not a numeric vector (found 'abc'); expected a list of numbers"),
+    ([[0.0, 1.0], [2.0, 3.0]], "plant.nonlinearity.offset: has 2 dimensions; expected a vector"),
+    ([math.inf, 0.0], "plant.nonlinearity.offset: has non-finite entries; expected finite numbers"),
+])
+def test_nonlinearity_rejects_a_bad_offset_naming_it(parse, offset, message):
+    with raises_spec(message, "plant.nonlinearity.offset"):
+        Nonlinearity(offset=offset, G=[[1.0], [0.0]], H=[[1.0, 0.0]], phi=(parse("sin(z)"),), lipschitz=[1.0])
 
 
 # --------------------------------------------------------------------------- Encoder
@@ -230,28 +240,35 @@ def test_encoder_rejects_a_nan_threshold():
         Encoder(thresholds=[[math.nan, 0.1]])
 
 
-@pytest.mark.xfail(strict=True, reason="Encoder coerces with np.array(..., dtype=float), not as_matrix: a "
-                                       "non-numeric value is a bare ValueError that does not name the field")
-@pytest.mark.parametrize("field", ["thresholds", "amplitudes", "initial_potential"])
-def test_encoder_non_numeric_input_is_a_spec_error_naming_the_field(field):
-    kwargs = dict(thresholds=[[0.1, 0.1]])
-    kwargs[field] = [["a", 0.1]]
-    with pytest.raises(SpecError, match=rf"^encoder\.{field}: "):
+NON_NUMERIC = [([["a", 0.1]], "is not a numeric array (found [['a', 0.1]])"),
+               ([[0.1, 0.1j]], "is not a numeric array (found [[0.1, 0.1j]])")]
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    *[(field, value, message) for field in ("thresholds", "amplitudes", "initial_potential")
+      for value, message in NON_NUMERIC],
+    ("thresholds", None, "is not a numeric array but None (a missing value)"),  # None is the others' default
+])
+def test_encoder_non_numeric_input_is_a_spec_error_naming_the_field(field, value, message):
+    kwargs: dict = dict(thresholds=[[0.1, 0.1]])
+    kwargs[field] = value
+    with raises_spec(f"encoder.{field}: {message}; expected n_y x 2 numbers (positive, negative neuron per channel)",
+                     f"encoder.{field}"):
         Encoder(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason="a NaN initial potential passes both comparisons of the [0, Delta] test: "
-                                       "the encoder is accepted and its error box is NaN")
-def test_encoder_rejects_a_nan_initial_potential():
-    with pytest.raises(SpecError, match=r"^encoder\.initial_potential: "):
-        Encoder(thresholds=[[0.1, 0.1]], initial_potential=[[math.nan, 0.0]])
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_encoder_rejects_a_non_finite_initial_potential(value):
+    with raises_spec(f"encoder.initial_potential: has a potential that is not finite (found [[{value}, 0.0]]); "
+                     "expected 0 <= xi(0) <= Delta", "encoder.initial_potential"):
+        Encoder(thresholds=[[0.1, 0.1]], initial_potential=[[value, 0.0]])
 
 
-@pytest.mark.xfail(strict=True, reason="an infinite threshold is refused as 'has a threshold <= 0', which "
-                                       "misnames the problem (the message should say it is not finite)")
-def test_encoder_infinite_threshold_message_says_not_finite():
-    with pytest.raises(SpecError, match="finite"):
-        Encoder(thresholds=[[math.inf, 0.1]])
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan])
+def test_encoder_non_finite_threshold_message_says_not_finite(value):
+    with raises_spec(f"encoder.thresholds: has a threshold that is not finite (found [[{value}, 0.1]]); "
+                     "expected positive thresholds", "encoder.thresholds"):
+        Encoder(thresholds=[[value, 0.1]])
 
 
 # --------------------------------------------------------------------------- Decoder
@@ -307,11 +324,27 @@ def test_lti_controller_rejects_inconsistent_matrices(kwargs, message, path):
         LTIController(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason="with an empty A the given B and C are replaced by empty matrices "
-                                       "without a word: a nonempty B (or C) is dropped instead of refused")
-def test_static_lti_controller_refuses_a_nonempty_b():
-    with pytest.raises(SpecError, match=r"^controller\.B: "):
-        LTIController(A=[], B=[[5.0]], C=[], D=[[1.0]])
+@pytest.mark.parametrize(("kwargs", "message", "path"), [
+    (dict(A=[], B=[[5.0]], C=[], D=[[1.0]]),
+     "controller.B: is 1x1 but controller.A is empty (a static controller u = D y_hat + u0); expected an empty B "
+     "([]), or a nonempty A for a dynamic controller", "controller.B"),
+    (dict(A=np.zeros((0, 0)), B=np.zeros((0, 2)), C=[[1.0], [2.0]], D=[[1.0, 0.0], [0.0, 1.0]]),
+     "controller.C: is 2x1 but controller.A is empty (a static controller u = D y_hat + u0); expected an empty C "
+     "([]), or a nonempty A for a dynamic controller", "controller.C"),
+    (dict(A=[], B="abc", C=[], D=[[1.0]]),
+     "controller.B: is not a numeric matrix (found 'abc'); expected a nested list of numbers", "controller.B"),
+    (dict(A=[[1.0, 2.0], [3.0]], B=[], C=[], D=[[1.0]]),
+     "controller.A: is not a numeric matrix (found [[1.0, 2.0], [3.0]]); expected a nested list of numbers",
+     "controller.A"),
+])
+def test_static_lti_controller_refuses_a_nonempty_b_or_c(kwargs, message, path):
+    with raises_spec(message, path):
+        LTIController(**kwargs)
+
+
+def test_static_lti_controller_accepts_empty_b_and_c_of_any_empty_shape():
+    ctrl = LTIController(A=np.zeros((0, 0)), B=np.zeros((0, 2)), C=np.zeros((3, 0)), D=np.ones((3, 2)))
+    assert ctrl.A.shape == (0, 0) and ctrl.B.shape == (0, 2) and ctrl.C.shape == (3, 0)
 
 
 def test_observer_controller_defaults():
@@ -355,23 +388,57 @@ def test_a_declared_nonzero_bound_is_not_a_zero_signal():
     assert not Signal(expressions=(None,), bounds=(None,)).is_zero()
 
 
-@pytest.mark.xfail(strict=True, reason="Signal has no validation: bounds of another length than the expressions "
-                                       "are accepted (the spec loader checks this, the Python API does not)")
-def test_signal_rejects_bounds_of_another_length():
-    with pytest.raises(SpecError, match="bounds"):
-        Signal(expressions=(None,), bounds=(0.0, 1.0))
+BOUND = "expected a finite bound >= 0 on sup|s(t)|, or None to derive it from the expression"
 
 
-@pytest.mark.xfail(strict=True, reason="Signal has no validation: a negative declared bound on sup|s| is "
-                                       "accepted (the spec loader refuses it, the Python API does not), and "
-                                       "certify then passes signal_bounds with 'sup|w_0| <= -1 (declared)'")
-def test_signal_rejects_a_negative_bound():
-    with pytest.raises(SpecError, match="bound"):
-        Signal(expressions=(None,), bounds=(-1.0,))
+def test_signal_stores_tuples_and_float_bounds(parse):
+    sig = Signal(expressions=[None, parse("sin(t)")], bounds=[np.float32(0.5), None])
+    assert sig.expressions == (None, parse("sin(t)")) and sig.bounds == (0.5, None)
+    assert type(sig.bounds[0]) is float
 
 
-@pytest.mark.xfail(strict=True, reason="Signal has no validation: a string instead of a parsed expression is "
-                                       "accepted and fails later as AttributeError in values()")
-def test_signal_rejects_an_expression_that_is_not_parsed():
-    with pytest.raises(SpecError, match="expression"):
+@pytest.mark.parametrize(("kwargs", "message", "path"), [
+    (dict(expressions=(None,), bounds=(0.0, 1.0)),
+     "signal.bounds: has 2 entries; expected one per channel of signal.expressions (1): a bound or None",
+     "signal.bounds"),
+    (dict(expressions=(None, None), bounds=()),
+     "signal.bounds: has 0 entries; expected one per channel of signal.expressions (2): a bound or None",
+     "signal.bounds"),
+    (dict(expressions=(None,), bounds=0.1),
+     "signal.bounds: is of type float; expected a tuple with one entry per channel", "signal.bounds"),
+    (dict(expressions="sin(t)", bounds=(None,)),
+     "signal.expressions: is of type str; expected a tuple with one entry per channel", "signal.expressions"),
+])
+def test_signal_rejects_bounds_of_another_length(kwargs, message, path):
+    with raises_spec(message, path):
+        Signal(**kwargs)
+
+
+@pytest.mark.parametrize(("bound", "message"), [
+    (-1.0, f"is negative (found -1.0); {BOUND}"),
+    (-1e-300, f"is negative (found -1e-300); {BOUND}"),
+    (math.nan, f"is not finite (found nan); {BOUND}"),
+    (math.inf, f"is not finite (found inf); {BOUND}"),
+    ("0.1", f"is of type str (found '0.1'); {BOUND}"),
+    (True, f"is of type bool (found True); {BOUND}"),
+])
+def test_signal_rejects_a_negative_bound(bound, message):
+    """A negative declared bound on sup|s| would be taken for a bound tighter than any true one."""
+    with raises_spec(f"signal.bounds[1]: {message}", "signal.bounds[1]"):
+        Signal(expressions=(None, None), bounds=(0.0, bound))
+
+
+def test_signal_rejects_an_expression_that_is_not_parsed(parse):
+    with raises_spec("signal.expressions[0]: is of type str (found 'sin(t)'); expected a parsed expression "
+                     "(spikecert.expr.parse_expr): an expression of t, or None for a zero channel",
+                     "signal.expressions[0]"):
         Signal(expressions=("sin(t)",), bounds=(None,))
+    with raises_spec("signal.expressions[1]: uses ['x', 'z']; expected an expression of t, or None for a zero "
+                     "channel", "signal.expressions[1]"):
+        Signal(expressions=(None, parse("sin(t) + x*z")), bounds=(None, None))
+
+
+def test_nonlinearity_phi_must_be_a_parsed_expression():
+    with raises_spec("plant.nonlinearity.phi[0]: is of type str (found 'sin(z)'); expected a parsed expression "
+                     "(spikecert.expr.parse_expr): an expression of the scalar z only", "plant.nonlinearity.phi[0]"):
+        Nonlinearity(offset=[0.0], G=[[1.0]], H=[[1.0]], phi=("sin(z)",), lipschitz=[1.0])
