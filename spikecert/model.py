@@ -210,6 +210,12 @@ class Plant:
         return np.zeros(self.n_p) if self.nonlinearity is None else self.nonlinearity.offset.copy()
 
 
+#: A realization of a transfer function must reproduce it at test points off the
+#: imaginary axis to this relative accuracy (and absolute REALIZATION_ATOL times its size).
+REALIZATION_RTOL = 1e-8
+REALIZATION_ATOL = 1e-12
+
+
 def _realize(tf: control.TransferFunction) -> control.StateSpace:
     """A state-space realization of ``tf`` (control.tf2ss), checked against ``tf``."""
     import control
@@ -233,7 +239,7 @@ def _realize(tf: control.TransferFunction) -> control.StateSpace:
         want = np.asarray(tf(s, squeeze=False), dtype=complex).reshape(tf.noutputs, tf.ninputs)
         n = ss.A.shape[0]
         got = ss.C @ np.linalg.solve(s * np.eye(n) - ss.A, ss.B) + ss.D
-        if not np.allclose(got, want, rtol=1e-8, atol=1e-12 * (1 + np.abs(want).max())):
+        if not np.allclose(got, want, rtol=REALIZATION_RTOL, atol=REALIZATION_ATOL * (1 + np.abs(want).max())):
             raise SpecError("has no accurate state-space realization (control.tf2ss reproduces it "
                             f"only to {np.abs(got - want).max():.3g} at s = {s})", path="plant",
                             expected="a control.StateSpace of the plant")
