@@ -15,6 +15,7 @@ from spikecert.certify.signals import ChannelSignal, analyse_signal, response_bo
 from spikecert.errors import NumericalError
 from spikecert.expr import parse_expr
 from spikecert.model import Signal
+from spikecert.tolerances import DEFAULT_TOLERANCES
 
 # --------------------------------------------------------------------------- box helpers
 
@@ -212,7 +213,8 @@ def test_response_bounds_first_order_amplitude(w):
     G = 1 / (1j * w + 1)
     x = np.real(a * np.exp(1j * ph) * G * (np.exp(1j * w * t) - np.exp(-t)))
     assert np.max(np.abs(x)) <= all_t[0]
-    assert all_t[0] <= a  # never worse than the peak-to-peak gain (int e^{-s} = 1)
+    # never worse than the peak-to-peak gain (int e^{-s} = 1, rounded up by the sum's allowance)
+    assert all_t[0] <= a * (1 + DEFAULT_TOLERANCES.inflate_accumulated)
 
 
 def test_response_bounds_resonance_against_frequency_response():
