@@ -203,7 +203,8 @@ class StudyRun:
         for case, tr in self.figure:
             spikes = [[np.asarray(st[l])[:MAX_RASTER_SPIKES].tolist() for l in range(2)] for st in tr.spike_times]
             figures.append(dict(delta=None if case.threshold is None else case.threshold.to_json(),
-                                case=case.label, x_p0=tr.x_p0, times=tr.times,
+                                case=case.label, thresholds=None if case.threshold is None else case.threshold.array,
+                                x_p0=tr.x_p0, times=tr.times,
                                 x_p_norm=tr.x_p_norm, spike_times=spikes, spike_counts=tr.spike_counts,
                                 spikes_truncated_at=MAX_RASTER_SPIKES, stopped=tr.stopped,
                                 envelope=None if tr.envelope is None else dict(
