@@ -7,12 +7,17 @@ import json
 import shlex
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
+from .. import __version__
 from ..errors import SpecError
 from ._common import check_output, check_run_options, progress_reporter, write_atomic
 
 __all__ = ["add_parser", "run"]
+
+T = TypeVar("T")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -50,33 +55,19 @@ def _load_json(path: str, what: str) -> dict:
     return data
 
 
-def _check_format(doc: dict, path: str, expected: str, want: int, command: str) -> None:
-    """A document that names its format must be the expected one in the version we read."""
-    fmt, version = doc.get("format"), doc.get("version")
-    if fmt is not None and fmt != expected:
-        raise SpecError(f"is a {fmt!r} document", file=path, expected=f"a {expected!r} document ({command})")
-    if fmt is not None and version != want:
-        raise SpecError(f"has format version {version!r}", file=path,
-                        expected=f"version {want} of {expected!r}: rerun {command} with this spikecert")
-
-
-def _validate_cert_json(cert: dict, path: str) -> None:
-    from ..certify.result import CERTIFICATE_FORMAT, CERTIFICATE_VERSION
-
-    _check_format(cert, path, CERTIFICATE_FORMAT, CERTIFICATE_VERSION, "`spikecert certify --json`")
-    for key in ("certified", "checks", "bounds"):
-        if key not in cert:
-            raise SpecError(f"has no '{key}'", file=path,
-                            expected="the output of `spikecert certify --json` (Certificate.to_dict())")
-
-
-def _validate_sim_json(sim: dict, path: str) -> None:
-    from ..simulate.study import SIMULATION_FORMAT, SIMULATION_VERSION
-
-    _check_format(sim, path, SIMULATION_FORMAT, SIMULATION_VERSION, "`spikecert simulate --json`")
-    if not isinstance(sim.get("runs"), list):
-        raise SpecError("has no 'runs' list", file=path,
-                        expected="the output of `spikecert simulate --json` (StudyRun.to_dict())")
+def _read_document(path: str, what: str, read: Callable[[dict], T], command: str) -> T:
+    """The typed document of a JSON file (``Certificate.from_dict``,
+    ``SimulationDocument.from_dict``): another format or version, or a missing or
+    malformed field, is a SpecError naming the file."""
+    data = _load_json(path, what)
+    try:
+        return read(data)
+    except KeyError as exc:
+        problem = f"has no {exc.args[0]!r}"
+    except (ValueError, TypeError) as exc:
+        problem = str(exc)
+    raise SpecError(problem, file=path,
+                    expected=f"the {what} JSON written by `{command}` (rerun it with this spikecert, {__version__})")
 
 
 def _validate_args(args: argparse.Namespace) -> None:
@@ -144,23 +135,25 @@ def run(args: argparse.Namespace) -> int:
     command = _command(args)
     study = load_spec(args.spec).with_thresholds(args.delta)
     if args.from_json:
+        from ..certify import Certificate
+        from ..simulate.document import SimulationDocument
+
         cert_path = args.from_json[0]
-        cert = _load_json(cert_path, "certificate")
-        _validate_cert_json(cert, cert_path)
+        cert = _read_document(cert_path, "certificate", Certificate.from_dict, "spikecert certify --json")
         sim = None
         sources = {"certificate": cert_path}
         if len(args.from_json) == 2 and not args.no_simulate:
             sim_path = args.from_json[1]
-            sim = _load_json(sim_path, "simulation")
-            _validate_sim_json(sim, sim_path)
-            if sim.get("spec_sha256") not in (None, cert.get("spec_sha256")):
+            sim = _read_document(sim_path, "simulation", SimulationDocument.from_dict, "spikecert simulate --json")
+            if sim.spec_sha256 not in (None, cert.spec_sha256):
                 raise SpecError("was made from another spec than the certificate (sha256 differs)",
                                 file=sim_path, expected="the simulate JSON of the same spec")
             sources["simulation"] = sim_path
-        if cert.get("spec_sha256") and study.sha256 and cert["spec_sha256"] != study.sha256:
+        if cert.spec_sha256 and study.sha256 and cert.spec_sha256 != study.sha256:
             raise SpecError("was made from another version of the spec (sha256 differs)", file=cert_path,
-                            found=cert["spec_sha256"][:16], expected=f"sha256 {study.sha256[:16]}... of {args.spec}")
-        data = ReportData.from_json(cert, sim, study=study, command=command, sources=sources)
+                            found=cert.spec_sha256[:16], expected=f"sha256 {study.sha256[:16]}... of {args.spec}")
+        data = ReportData.from_documents(cert, sim, study=study, command=command,
+                                         sources=dict(kind="json", **sources))
     else:
         from ..certify import certify
 

@@ -1,9 +1,12 @@
-"""Report figures as inline SVG: small functions of the certify/simulate dicts.
+"""Report figures as inline SVG: small functions of the typed certificate and simulation.
 
-Every function takes the JSON forms (``Certificate.to_dict()`` and
-``StudyRun.to_dict()``), never live objects, so a report rebuilt ``--from-json`` draws
-exactly the same figures.  Each returns an SVG string ready to be inlined in HTML, or
-``None`` when the data it needs is absent (the report then says what is missing).
+Every function takes the documents the report reads (a
+:class:`~spikecert.certify.Certificate` and a
+:class:`~spikecert.simulate.document.SimulationDocument`, both read back from their JSON
+form), never live results, so a report rebuilt ``--from-json`` draws exactly the same
+figures.  Each returns an SVG string ready to be inlined in HTML, or ``None`` when the
+data it needs is absent (the report then says what is missing).  A series is named by
+its case label (:func:`spikecert.cases.case_label`, the documents' ``case``).
 
 Figures are drawn with :class:`matplotlib.figure.Figure` (no pyplot, no global state).
 Series differ in colour *and* line style *and* marker, and the colours have distinct
@@ -21,19 +24,22 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..cases import CaseKey, Threshold, case_key, case_label
+
 if TYPE_CHECKING:  # pragma: no cover - matplotlib is imported where a figure is drawn
     from matplotlib.figure import Figure
     from matplotlib.typing import RcKeyType
 
+    from ..certify import BoundEntry, Certificate
+    from ..simulate.document import FigureRecord, SimulationDocument
+
 __all__ = [
     "SeriesStyle",
     "series_styles",
-    "delta_label",
-    "delta_key",
-    "figure_records",
-    "per_ic_norms",
+    "finite",
+    "finite_values",
     "decimate_minmax",
-    "pick_raster_delta",
+    "pick_raster_record",
     "norm_plot",
     "raster_plot",
     "tradeoff_plot",
@@ -56,7 +62,8 @@ _BOUND_COLOUR = "#8B0000"  # dark red, drawn dotted; envelope black dashed
 
 @dataclass(frozen=True)
 class SeriesStyle:
-    """How one series (baseline or one threshold) is drawn everywhere."""
+    """How one series (baseline or one threshold) is drawn everywhere; ``label`` is the
+    case's :func:`~spikecert.cases.case_label`."""
 
     label: str
     colour: str
@@ -64,112 +71,44 @@ class SeriesStyle:
     marker: str
 
 
-def delta_key(delta: Any) -> str:
-    """A hashable key for a threshold as it appears in JSON (None = baseline)."""
-    if delta is None:
-        return "continuous"
-    if isinstance(delta, (int, float)):
-        return repr(float(delta))
-    return repr(_as_tuple(delta))
+def _order(threshold: Threshold | None) -> float:
+    """Series order: the baseline first, then by the largest neuron threshold."""
+    return -math.inf if threshold is None else max(v for row in threshold.key for v in row)
 
 
-def _as_tuple(value: Any) -> Any:
-    if isinstance(value, (list, tuple)):
-        return tuple(_as_tuple(v) for v in value)
-    return float(value)
-
-
-def delta_label(delta: Any) -> str:
-    """``continuous``, ``Δ = 0.1`` or ``Δ per neuron`` for a threshold."""
-    if delta is None:
-        return "continuous"
-    if isinstance(delta, (int, float)):
-        return f"Δ = {float(delta):g}"
-    flat = np.asarray(_as_tuple(delta), dtype=float).ravel()
-    if flat.size and np.all(flat == flat[0]):
-        return f"Δ = {flat[0]:g}"
-    return "Δ = [" + ", ".join(f"{v:g}" for v in flat) + "]"
-
-
-def _delta_sort(delta: Any) -> float:
-    if delta is None:
-        return -math.inf
-    return float(np.max(np.asarray(_as_tuple(delta), dtype=float))) if not isinstance(delta, (int, float)) \
-        else float(delta)
-
-
-def series_styles(deltas: Sequence[Any]) -> dict[str, SeriesStyle]:
-    """One style per threshold, ordered by threshold; the baseline is black and solid."""
-    out = {delta_key(None): SeriesStyle("continuous baseline", "#000000", "-", "o")}
-    ordered = sorted({delta_key(d): d for d in deltas if d is not None}.values(), key=_delta_sort)
-    for k, d in enumerate(ordered):
+def series_styles(thresholds: Sequence[Threshold | None]) -> dict[CaseKey, SeriesStyle]:
+    """One style per case key, ordered by threshold; the baseline is black and solid."""
+    out = {case_key(None): SeriesStyle(case_label(None), "#000000", "-", "o")}
+    ordered = sorted({t.key: t for t in thresholds if t is not None}.values(), key=_order)
+    for k, t in enumerate(ordered):
         j = k % len(_COLOURS)
-        out[delta_key(d)] = SeriesStyle(delta_label(d), _COLOURS[j], _LINESTYLES[j], _MARKERS[j])
+        out[case_key(t)] = SeriesStyle(case_label(t), _COLOURS[j], _LINESTYLES[j], _MARKERS[j])
     return out
 
 
 # --------------------------------------------------------------------------- data access
 
 
-def _num(value: Any) -> float | None:
-    """A float from JSON (accepts "inf"/"nan" strings); None when absent or not finite."""
-    if value is None or isinstance(value, bool):
-        return None
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
+def finite(value: float | None) -> float | None:
+    """``value`` when it is a finite number, else None (what a plot or a cell can show)."""
+    return value if value is not None and math.isfinite(value) else None
 
 
-def figure_records(sim: dict | None) -> list[tuple[Any, dict]]:
-    """The figure runs of a simulate dict as ``(delta, record)`` pairs.
-
-    Accepts ``[{"delta": d, ...record}]``, ``[{"delta": d, "trajectory": {...}}]`` and
-    ``[[d, {...}]]``.  A record holds ``times``, ``x_p_norm`` and optionally
-    ``spike_times`` (n_y x 2 lists), ``spike_counts``, ``spikes_truncated_at`` (or
-    ``spike_cap``), and ``envelope`` {c, sigma, b, x0_norm} (or ``x0_norm``).
-    """
-    if not sim:
-        return []
-    raw = sim.get("figure") or []
-    if isinstance(raw, dict):
-        raw = list(raw.values())
-    out = []
-    for item in raw:
-        if isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], dict):
-            delta, rec = item
-        elif isinstance(item, dict):
-            delta = item.get("delta")
-            rec = item.get("trajectory") if isinstance(item.get("trajectory"), dict) else item
-        else:
-            continue
-        if _series(rec, "times", "t") is None or _series(rec, "x_p_norm") is None:
-            continue
-        out.append((delta, rec))
-    return out
+def finite_values(values: np.ndarray) -> np.ndarray:
+    """The finite entries of ``values`` (a window norm is -inf for a trajectory stopped
+    before the window)."""
+    return values[np.isfinite(values)]
 
 
-def _series(rec: dict, *keys: str) -> np.ndarray | None:
-    for key in keys:
-        if rec.get(key) is not None:
-            arr = np.asarray(rec[key], dtype=float).ravel()
-            return arr if arr.size else None
-    return None
+def _bounds_by_key(cert: Certificate | None) -> dict[CaseKey, BoundEntry]:
+    """The certificate's bound entries by case key (a simulated case may have none when the
+    certificate was made for other thresholds: then no bound is drawn for it)."""
+    return {} if cert is None else {b.key: b for b in cert.bounds}
 
 
-def per_ic_norms(run: dict) -> np.ndarray | None:
-    """Per-initial-condition window max norms of one run (``window_max_norms``)."""
-    for key in ("window_max_norms", "window_max_norm", "per_ic_window_max_norm"):
-        val = run.get(key)
-        if isinstance(val, (list, tuple)) and val:
-            arr = np.array([_num(v) if _num(v) is not None else np.nan for v in val], dtype=float)
-            return arr[np.isfinite(arr)] if np.isfinite(arr).any() else None
-    return None
-
-
-def _bounds_by_key(cert: dict | None) -> dict[str, dict]:
-    return {delta_key(b.get("delta")): b for b in (cert or {}).get("bounds", [])}
+def _ultimate(bounds: dict[CaseKey, BoundEntry], key: CaseKey) -> float | None:
+    b = bounds.get(key)
+    return None if b is None else finite(b.ultimate_bound_xp)
 
 
 def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -196,42 +135,23 @@ def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINT
     return t[keep], y[keep]
 
 
-def _record_times(rec: dict) -> np.ndarray:
-    """The times of a record kept by :func:`figure_records` (which requires them)."""
-    t = _series(rec, "times", "t")
-    assert t is not None, "figure_records keeps only records with times"
-    return t
-
-
-def _spike_rows(rec: dict) -> list[tuple[str, int, np.ndarray, int]] | None:
+def _spike_rows(rec: FigureRecord) -> list[tuple[str, int, np.ndarray, int]]:
     """Raster rows ``(label, sign, times, total count)``: neuron (i,1) then (i,2) per channel."""
-    spikes = rec.get("spike_times")
-    if not isinstance(spikes, (list, tuple)) or not spikes:
-        return None
-    counts = rec.get("spike_counts")
     rows = []
-    for i, chan in enumerate(spikes):
+    for i, chan in enumerate(rec.spike_times):
         for l, sign in ((0, +1), (1, -1)):
-            times = np.asarray(chan[l] if len(chan) > l else [], dtype=float).ravel()
-            total = times.size
-            if isinstance(counts, (list, tuple)) and len(counts) > i and len(counts[i]) > l:
-                total = int(counts[i][l])
-            rows.append((f"y{i + 1} {'+' if sign > 0 else '−'}", sign, times, total))
+            rows.append((f"y{i + 1} {'+' if sign > 0 else '−'}", sign, chan[l], int(rec.spike_counts[i, l])))
     return rows
 
 
-def pick_raster_delta(sim: dict | None) -> Any:
-    """The threshold whose raster is shown: the smallest with at most
-    :data:`RASTER_SPIKE_BUDGET` spikes in its figure run, else the one with the fewest."""
-    cands = []
-    for delta, rec in figure_records(sim):
-        rows = _spike_rows(rec)
-        if delta is None or rows is None:
-            continue
-        cands.append((_delta_sort(delta), sum(r[3] for r in rows), delta))
+def pick_raster_record(sim: SimulationDocument | None) -> FigureRecord | None:
+    """The figure run whose raster is shown: the smallest threshold with at most
+    :data:`RASTER_SPIKE_BUDGET` spikes, else the one with the fewest (None: no spiking run)."""
+    cands = [(_order(rec.threshold), rec.n_spikes, rec) for rec in (sim.figure if sim is not None else ())
+             if rec.threshold is not None and rec.spike_times]
     if not cands:
         return None
-    fits = [c for c in cands if c[1] <= RASTER_SPIKE_BUDGET and c[1] > 0]
+    fits = [c for c in cands if 0 < c[1] <= RASTER_SPIKE_BUDGET]
     if fits:
         return min(fits, key=lambda c: c[0])[2]
     return min(cands, key=lambda c: (c[1] == 0, c[1]))[2]
@@ -295,18 +215,20 @@ def _log_floor(values: Sequence[float | None]) -> float:
 # --------------------------------------------------------------------------- the figures
 
 
-def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
+def norm_plot(sim: SimulationDocument | None, cert: Certificate | None) -> str | None:
     """|x_p(t)| of the figure run per threshold and baseline, with the certified
-    envelope c exp(-sigma t)|X0| + b and the ultimate bound drawn over it (log scale)."""
+    envelope c exp(-sigma t)|X0| + b tested along it and the ultimate bound drawn over it
+    (log scale)."""
     import matplotlib
 
-    recs = figure_records(sim)
+    if sim is None:
+        return None
+    recs = sorted((r for r in sim.figure if r.times.size), key=lambda r: _order(r.threshold))
     if not recs:
         return None
-    recs.sort(key=lambda r: _delta_sort(r[0]))
-    styles = series_styles([d for d, _ in recs])
+    styles = series_styles([r.threshold for r in recs])
     bounds = _bounds_by_key(cert)
-    window = (sim or {}).get("window")
+    window = sim.window
     n = len(recs)
     ncols = 1 if n == 1 else 2
     nrows = math.ceil(n / ncols)
@@ -315,41 +237,29 @@ def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
         axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)).ravel()
         lows: list[float | None] = []
         highs: list[float | None] = []
-        for ax, (delta, rec) in zip(axes, recs):
-            st = styles[delta_key(delta)]
-            t = _record_times(rec)
-            y = _series(rec, "x_p_norm")
-            assert y is not None, "figure_records keeps only records with x_p_norm"
-            m = min(t.size, y.size)
-            t, y = decimate_minmax(t[:m], y[:m])
+        for ax, rec in zip(axes, recs):
+            st = styles[rec.key]
+            t, y = decimate_minmax(rec.times, rec.x_p_norm)
             ypos = np.where(y > 0, y, np.nan)
-            if window and len(window) == 2:
-                ax.axvspan(float(window[0]), float(window[1]), color="#eeeeee", zorder=0, lw=0)
+            ax.axvspan(window[0], window[1], color="#eeeeee", zorder=0, lw=0)
             ax.plot(t, ypos, color=st.colour, lw=1.0, ls="-", label="measured |x_p(t)|", zorder=2)
             lows.append(np.nanmin(ypos) if np.isfinite(ypos).any() else None)
             highs.append(np.nanmax(ypos) if np.isfinite(ypos).any() else None)
-            b = bounds.get(delta_key(delta), {})
-            recorded = rec.get("envelope")
-            tested = recorded if isinstance(recorded, dict) else {}
-            env = tested if tested.get("c") is not None else (b.get("envelope") or {})
-            x0 = _num(rec.get("x0_norm", tested.get("x0_norm")))
-            c, sigma, bb = _num(env.get("c")), _num(env.get("sigma")), _num(env.get("b"))
-            if c is not None and sigma is not None and bb is not None and x0 is not None:
+            tested = rec.envelope
+            if tested is not None and math.isfinite(tested.x0_norm):
                 tt = np.linspace(float(t[0]), float(t[-1]), 200)
-                e = c * np.exp(-sigma * tt) * x0 + bb
+                e = np.asarray(tested.at(tt))
                 ax.plot(tt, e, color="#000000", ls="--", lw=1.2, label="certified envelope", zorder=3)
                 highs.append(float(e.max()))
-            ult = _num(b.get("ultimate_bound_xp"))
+            ult = _ultimate(bounds, rec.key)
             if ult is not None and ult > 0:
                 ax.axhline(ult, color=_BOUND_COLOUR, ls=":", lw=1.6, label="ultimate bound", zorder=3)
                 lows.append(ult)
-            ax.set_title(st.label if delta is not None else "continuous baseline", loc="left")
+            ax.set_title(rec.label, loc="left")
             ax.set_yscale("log")
         for ax in axes[len(recs):]:
             ax.set_visible(False)
-        horizon = _num((sim or {}).get("horizon"))
-        t_end = horizon or max(float(_record_times(rec)[-1]) for _, rec in recs)
-        axes[0].set_xlim(0, t_end)
+        axes[0].set_xlim(0, sim.horizon)
         lo, hi = _log_floor(lows), max([h for h in highs if h] or [1.0])
         axes[0].set_ylim(lo / 3, hi * 3)
         for k, ax in enumerate(axes[:len(recs)]):
@@ -364,32 +274,26 @@ def norm_plot(sim: dict | None, cert: dict | None) -> str | None:
                 if lab not in labels:
                     handles.append(h)
                     labels.append(lab)
-        if window and len(window) == 2:
-            from matplotlib.patches import Patch
+        from matplotlib.patches import Patch
 
-            handles.append(Patch(color="#eeeeee"))
-            labels.append(f"metric window [{float(window[0]):g}, {float(window[1]):g}]")
+        handles.append(Patch(color="#eeeeee"))
+        labels.append(f"metric window [{window[0]:g}, {window[1]:g}]")
         fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), frameon=False)
         return _svg(fig, "norms", "|x_p(t)| per threshold with certified envelope and ultimate bound")
 
 
-def raster_plot(sim: dict | None, delta: Any = "auto") -> str | None:
-    """Spike raster of the figure run for one threshold: one row per neuron, positive
-    neurons solid ticks, negative neurons dotted ticks in another colour."""
+def raster_plot(rec: FigureRecord | None) -> str | None:
+    """Spike raster of one figure run (:func:`pick_raster_record`): one row per neuron,
+    positive neurons solid ticks, negative neurons dotted ticks in another colour."""
     import matplotlib
 
-    if delta == "auto":
-        delta = pick_raster_delta(sim)
-    rec = next((r for d, r in figure_records(sim) if delta is not None and delta_key(d) == delta_key(delta)), None)
-    if rec is None:
+    if rec is None or rec.continuous or not rec.spike_times:
         return None
     rows = _spike_rows(rec)
-    if rows is None:
-        return None
-    t = _series(rec, "times", "t")
-    t_end = float(t[-1]) if t is not None else max((float(r[2].max()) for r in rows if r[2].size), default=1.0)
+    t_end = float(rec.times[-1]) if rec.times.size else max((float(r[2].max()) for r in rows if r[2].size),
+                                                             default=1.0)
     truncated = any(r[2].size < r[3] for r in rows)
-    cap = rec.get("spike_cap", rec.get("spikes_truncated_at"))
+    cap = rec.spikes_truncated_at
     with matplotlib.rc_context(_RC):
         fig = _figure(9.6, 0.42 * len(rows) + 1.3)
         ax = fig.subplots()
@@ -423,33 +327,30 @@ def raster_plot(sim: dict | None, delta: Any = "auto") -> str | None:
         fig.legend([Line2D([], [], color="#0072B2", lw=1.5), Line2D([], [], color="#D55E00", lw=1.5, ls=":")],
                    ["positive neuron (i,1): +α", "negative neuron (i,2): −α"], loc="outside lower center",
                    ncols=2, frameon=False)
-        return _svg(fig, "raster", f"spike raster for {delta_label(delta)}")
+        return _svg(fig, "raster", f"spike raster for {rec.label}")
 
 
-def tradeoff_plot(sim: dict | None, cert: dict | None) -> str | None:
+def tradeoff_plot(sim: SimulationDocument | None) -> str | None:
     """Log-log trade-off, one point per threshold: mean spiking rate against the
     measured window norm (range over ICs as a bar) and against the predicted bound."""
     import matplotlib
 
-    runs = [r for r in (sim or {}).get("runs", []) if isinstance(r, dict)]
-    bounds = _bounds_by_key(cert)
-    pts = []
+    if sim is None:
+        return None
+    pts: list[tuple[float, float, float | None, Threshold, float | None, float | None]] = []
     base = None
-    for r in runs:
-        rate = _num(r.get("mean_spike_rate"))
-        meas = _num(r.get("mean_window_max_norm"))
-        pred = _num(r.get("predicted_ultimate_bound"))
-        if pred is None:
-            pred = _num(bounds.get(delta_key(r.get("delta")), {}).get("ultimate_bound_xp"))
-        if r.get("delta") is None:
-            base = (meas, pred)
+    for r in sim.runs:
+        meas = finite(r.mean_window_max_norm)
+        if r.threshold is None:
+            base = meas
             continue
+        rate = finite(r.mean_spike_rate)
         if rate is None or rate <= 0 or meas is None or meas <= 0:
             continue
-        norms = per_ic_norms(r)
-        lo = float(norms.min()) if norms is not None else None
-        hi = _num(r.get("worst_window_max_norm"))
-        pts.append((rate, meas, pred, r.get("delta"), lo, hi))
+        norms = finite_values(r.window_max_norms)
+        lo = float(norms.min()) if norms.size else None
+        pts.append((rate, meas, finite(r.predicted_ultimate_bound), r.threshold, lo,
+                    finite(r.worst_window_max_norm)))
     if not pts:
         return None
     pts.sort(key=lambda p: p[0])
@@ -462,8 +363,8 @@ def tradeoff_plot(sim: dict | None, cert: dict | None) -> str | None:
         preds = [(p[0], p[2]) for p in pts if p[2] is not None and p[2] > 0]
         if preds:
             ax.plot(*zip(*preds), color=_BOUND_COLOUR, lw=1.0, ls="--", zorder=1)
-        for rate, meas, pred, delta, lo, hi in pts:
-            st = styles[delta_key(delta)]
+        for rate, meas, pred, threshold, lo, hi in pts:
+            st = styles[case_key(threshold)]
             if lo is not None and hi is not None and hi >= lo:
                 ax.vlines(rate, lo, hi, color=st.colour, lw=2.5, alpha=0.45, zorder=1)
             ax.plot([rate], [meas], marker="o", color=st.colour, mec="black", ms=7, ls="none", zorder=3)
@@ -471,15 +372,15 @@ def tradeoff_plot(sim: dict | None, cert: dict | None) -> str | None:
                 ax.plot([rate], [pred], marker="s", mfc="white", mec=st.colour, mew=1.8, ms=7, ls="none", zorder=3)
             ax.annotate(st.label, (rate, meas), textcoords="offset points", xytext=(-8, 8), ha="right", fontsize=8.5,
                         bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
-        if base and base[0] is not None and base[0] > 0:
-            ax.axhline(base[0], color="#000000", ls="-.", lw=1.0, zorder=0)
+        if base is not None and base > 0:
+            ax.axhline(base, color="#000000", ls="-.", lw=1.0, zorder=0)
         from matplotlib.lines import Line2D
 
         handles = [Line2D([], [], color="#333333", marker="o", mec="black", mfc="#999999", ls="-"),
                    Line2D([], [], color=_BOUND_COLOUR, marker="s", mfc="white", mec=_BOUND_COLOUR, ls="--"),
                    Line2D([], [], color="#999999", lw=2.5, alpha=0.6)]
         labels = ["measured mean window norm", "predicted ultimate bound", "range over initial conditions"]
-        if base and base[0] is not None and base[0] > 0:
+        if base is not None and base > 0:
             handles.append(Line2D([], [], color="#000000", ls="-."))
             labels.append("continuous baseline (measured)")
         ax.legend(handles, labels, loc="best", frameon=True, framealpha=0.9)
@@ -492,41 +393,38 @@ def tradeoff_plot(sim: dict | None, cert: dict | None) -> str | None:
         return _svg(fig, "tradeoff", "spiking rate against measured window norm and predicted bound")
 
 
-def distribution_plot(sim: dict | None, cert: dict | None) -> str | None:
+def distribution_plot(sim: SimulationDocument | None, cert: Certificate | None) -> str | None:
     """Distribution over initial conditions of the window max norm per threshold
     (box plot plus every point), with the predicted ultimate bound marked."""
     import matplotlib
 
-    runs = [r for r in (sim or {}).get("runs", []) if isinstance(r, dict)]
-    data: list[tuple[Any, np.ndarray, dict]] = []
-    for r in runs:
-        norms = per_ic_norms(r)
-        if norms is not None and norms.size:
-            data.append((r.get("delta"), norms, r))
+    if sim is None:
+        return None
+    data = [(r, v) for r in sim.runs if (v := finite_values(r.window_max_norms)).size]
+    data.sort(key=lambda x: _order(x[0].threshold))
     if not data:
         return None
-    data.sort(key=lambda x: _delta_sort(x[0]))
-    styles = series_styles([d for d, _, _ in data])
+    styles = series_styles([r.threshold for r, _ in data])
     bounds = _bounds_by_key(cert)
     with matplotlib.rc_context(_RC):
         fig = _figure(5.4, 4.2)
         ax = fig.subplots()
         pos = np.arange(len(data))
-        vals = [np.where(v > 0, v, np.nan) for _, v, _ in data]
+        vals = [np.where(v > 0, v, np.nan) for _, v in data]
         vals = [v[np.isfinite(v)] for v in vals]
         bp = ax.boxplot([v if v.size else [np.nan] for v in vals], positions=pos, widths=0.55, whis=(0, 100),
                         showfliers=False, patch_artist=True, medianprops=dict(color="black", lw=1.8),
                         zorder=4, whiskerprops=dict(zorder=4), capprops=dict(zorder=4))
-        for box, (d, _, _) in zip(bp["boxes"], data):
+        for box, (r, _) in zip(bp["boxes"], data):
             box.set_facecolor("none")
-            box.set_edgecolor(styles[delta_key(d)].colour)
+            box.set_edgecolor(styles[r.key].colour)
             box.set_linewidth(1.4)
         rng = np.random.default_rng(0)  # deterministic jitter
-        for k, ((d, _, _), v) in enumerate(zip(data, vals)):
-            st = styles[delta_key(d)]
+        for k, ((r, _), v) in enumerate(zip(data, vals)):
+            st = styles[r.key]
             ax.plot(k + rng.uniform(-0.2, 0.2, v.size), v, ls="none", marker=st.marker, ms=3.0,
                     mfc=st.colour, mec="none", alpha=0.45, zorder=3)
-            ult = _num(bounds.get(delta_key(d), {}).get("ultimate_bound_xp"))
+            ult = _ultimate(bounds, r.key)
             if ult is not None and ult > 0:
                 ax.hlines(ult, k - 0.33, k + 0.33, color=_BOUND_COLOUR, ls=":", lw=2.0, zorder=4)
         from matplotlib.lines import Line2D
@@ -534,7 +432,7 @@ def distribution_plot(sim: dict | None, cert: dict | None) -> str | None:
         ax.legend([Line2D([], [], color=_BOUND_COLOUR, ls=":", lw=2.0)], ["predicted ultimate bound"],
                   loc="upper left", frameon=True, framealpha=0.9)
         n_ic = max(v.size for v in vals)
-        ax.set_xticks(pos, [("continuous" if d is None else styles[delta_key(d)].label) for d, _, _ in data])
+        ax.set_xticks(pos, [r.label for r, _ in data])
         ax.set_yscale("log")
         ax.set_ylabel("max |x_p| over the metric window")
         ax.set_xlabel(f"{n_ic} initial conditions per run")

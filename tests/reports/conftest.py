@@ -1,8 +1,10 @@
 """Fixtures of the report tests: certificates and simulation results.
 
-The report consumes ``Certificate.to_dict()`` and ``StudyRun.to_dict()``.
-:func:`synthetic_study_run` builds a real ``StudyRun`` around made-up trajectories
-(fast, with numbers the tests can assert, and an envelope violation on demand).
+The report reads the typed documents ``Certificate.from_dict(cert.to_dict())`` and
+``SimulationDocument.from_dict(run.to_dict())``.  :func:`synthetic_study_run` builds a
+real ``StudyRun`` around made-up trajectories (fast, with numbers the tests can assert,
+and an envelope violation on demand), so the synthetic runs go through the same
+producer and reader as real ones.
 """
 
 from __future__ import annotations

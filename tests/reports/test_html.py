@@ -9,7 +9,9 @@ from html.parser import HTMLParser
 import pytest
 from report_support import PAPER, synthetic_study_run
 
-from spikecert.reports import ReportData, render_report
+from spikecert.cases import Threshold
+from spikecert.certify import BoundEntry, Certificate, CheckResult
+from spikecert.reports import PLAIN_REASONS, ReportData, render_report
 
 SECTIONS = ("verdict", "certificate", "bounds", "plots", "validation", "reproducibility")
 PLOTS = ("norms", "raster", "tradeoff", "distribution")
@@ -127,9 +129,8 @@ def test_certificate_table_lists_every_check(paper_html, paper_cert):
 def test_bounds_table_has_seed_and_tight_per_threshold(paper_html, paper_cert):
     part = paper_html[paper_html.index('id="bounds"'):paper_html.index('id="plots"')]
     assert "|ŷ_e| seed" in part and "|ŷ_e| tight" in part
-    for b in paper_cert.bounds:
-        label = "continuous" if b.delta is None else f"Δ = {b.delta:g}"
-        assert label in part
+    labels = re.findall(r'<td class="label">(?:<span class="swatch"[^>]*></span>)?([^<]*)</td>', part)
+    assert labels == [b.label for b in paper_cert.bounds] == ["continuous", "Delta = 0.01", "Delta = 0.1", "Delta = 1"]
     tight = paper_cert.bounds[1].tight["y_hat_e_norm"]
     seed = paper_cert.bounds[1].seed["y_hat_e_bound"]
     assert f"{tight:.4g}" in part and f"{seed:.4g}" in part
@@ -178,18 +179,20 @@ def test_failing_certificate_banner_and_failed_first(failing_cert, failing_spec)
     assert "No plot: not simulated" in html
 
 
-def test_failing_from_hand_made_dict_orders_fail_then_warn():
-    cert = dict(name="hand made", certified=False, spec_sha256="ab" * 32, bounds=[dict(delta=None), dict(delta=0.5)],
-                checks=[dict(id="equilibrium", title="Target is an equilibrium", status="pass", margin=1.0,
-                             detail="ok", condition="THEORY 3.0"),
-                        dict(id="small_gain", title="Small-gain test", status="warn", margin=None, detail="meh",
-                             condition="THEORY 3.8"),
-                        dict(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=None,
-                             detail="no verified certificate", condition="THEORY 3.7")])
-    html = render_report(ReportData.from_json(cert, None))
+def test_failing_hand_made_certificate_orders_fail_then_warn():
+    checks = (CheckResult(id="equilibrium", title="Target is an equilibrium", status="pass", margin=1.0, detail="ok",
+                          condition="THEORY 3.0"),
+              CheckResult(id="small_gain", title="Small-gain test", status="warn", margin=None, detail="meh",
+                          condition="THEORY 3.8"),
+              CheckResult(id="iss_lmi", title="Sigma_cont is ISS", status="fail", margin=None,
+                          detail="no verified certificate", condition="THEORY 3.7"))
+    cert = Certificate(name="hand made", certified=False, checks=checks,
+                       bounds=(BoundEntry(None, None, None), BoundEntry(Threshold.of(0.5, 1), None, None)),
+                       tolerances={}, solver={}, versions={}, spec_sha256="ab" * 32, spec_path=None, wall_time_s=0.0)
+    html = render_report(ReportData.from_results(cert, None))
     order = re.findall(r"<code>(equilibrium|small_gain|iss_lmi)</code>", html)
     assert order[:4] == ["iss_lmi", "iss_lmi", "small_gain", "equilibrium"]  # banner list, then the table
-    assert "NOT CERTIFIED" in html and "Lyapunov" in html
+    assert "NOT CERTIFIED" in html and PLAIN_REASONS["iss_lmi"] in html and "Lyapunov" in html
 
 
 def test_unsound_simulation_is_flagged(paper_cert, paper_study):
@@ -216,14 +219,23 @@ def test_from_json_equals_from_objects(paper_cert, paper_study):
     assert strip2(ha) == strip2(hb)
 
 
-def test_missing_simulation_fields_degrade_to_notes(paper_cert):
-    sim = dict(runs=[dict(delta=0.1, n_initial_conditions=3, mean_spike_rate=10.0, mean_window_max_norm=1.0,
-                          worst_window_max_norm=1.5, envelope_violations=0)],
-               validation=dict(sound=True, worst_margin=0.5))
+def test_a_simulation_without_figure_runs_or_window_norms_degrades_to_notes(paper_cert):
+    sim = json.loads(json.dumps(synthetic_study_run(paper_cert, n_ic=3).to_dict()))
+    sim["figure"] = []
+    for run in sim["runs"]:
+        run["window_max_norms"] = []
     html = render_report(ReportData.from_json(paper_cert.to_dict(), sim))
     assert parse(html).errors == []
     assert html.count("the simulation data needed for this plot is not in the input") == 3  # all but trade-off
-    assert 'id="plot-tradeoff"' in html
+    assert html.count("<svg ") == 1 and 'id="plot-tradeoff"' in html
+    assert "Window norm per initial condition" not in html
+
+
+def test_a_hand_made_or_older_simulation_dict_is_refused(paper_cert):
+    sim = dict(runs=[dict(delta=0.1, n_initial_conditions=3, mean_window_max_norm=1.0)],
+               validation=dict(sound=True, worst_margin=0.5))
+    with pytest.raises(ValueError, match="is a None document version None, not 'spikecert.simulation'"):
+        ReportData.from_json(paper_cert.to_dict(), sim)
 
 
 def test_text_from_the_spec_is_escaped(paper_cert):

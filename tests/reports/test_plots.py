@@ -1,20 +1,25 @@
-"""Plot functions: they read the JSON dicts, degrade to None, and emit clean inline SVG."""
+"""Plot functions: they read the typed documents, degrade to None, and emit clean inline SVG."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
 import pytest
 from report_support import synthetic_study_run
 
+from spikecert.cases import CONTINUOUS, Threshold
+from spikecert.certify import Certificate
 from spikecert.reports import plots as P
+from spikecert.simulate.document import SimulationDocument
 
 
 @pytest.fixture(scope="module")
-def dicts(paper_cert):
+def docs(paper_cert):
+    """The paper certificate and a synthetic simulation, read back from their JSON forms."""
     run = synthetic_study_run(paper_cert, n_ic=6)
-    return paper_cert.to_dict(), run.to_dict()
+    return Certificate.from_dict(paper_cert.to_dict()), SimulationDocument.from_dict(run.to_dict())
 
 
 def test_decimate_minmax_keeps_extremes_and_ends():
@@ -44,8 +49,10 @@ def _grey(hex_colour: str) -> float:
 
 
 def test_series_styles_differ_in_grey_level_line_style_and_marker():
-    styles = P.series_styles([None, 1.0, 0.01, 0.1])
-    assert list(styles) == ["continuous", repr(0.01), repr(0.1), repr(1.0)]  # ordered by threshold
+    th = {d: Threshold.of(d, 2) for d in (1.0, 0.01, 0.1)}
+    styles = P.series_styles([None, th[1.0], th[0.01], th[0.1], th[0.1]])
+    assert list(styles) == [CONTINUOUS, th[0.01].key, th[0.1].key, th[1.0].key]  # ordered by threshold
+    assert [s.label for s in styles.values()] == ["continuous", "Delta = 0.01", "Delta = 0.1", "Delta = 1"]
     values = list(styles.values())
     for attr in ("colour", "linestyle", "marker"):
         assert len({repr(getattr(s, attr)) for s in values}) == len(values), attr
@@ -53,33 +60,35 @@ def test_series_styles_differ_in_grey_level_line_style_and_marker():
     assert min(np.diff(greys)) > 25  # distinguishable when printed in greyscale
 
 
-def test_delta_labels_and_keys():
-    assert P.delta_label(None) == "continuous"
-    assert P.delta_label(0.1) == "Δ = 0.1"
-    assert P.delta_label([[0.1, 0.1], [0.1, 0.1]]) == "Δ = 0.1"
-    assert P.delta_label([[0.1, 0.2]]) == "Δ = [0.1, 0.2]"
-    assert P.delta_key(1) == P.delta_key(1.0)
-    assert P.delta_key([[0.1, 0.2]]) == P.delta_key(((0.1, 0.2),))
+def test_per_neuron_thresholds_are_ordered_by_their_largest_value_and_named_by_case_label():
+    per_neuron = Threshold.of([[0.001, 0.05], [0.01, 0.01]])
+    styles = P.series_styles([Threshold.of(0.02, 2), per_neuron])
+    assert list(styles)[1:] == [Threshold.of(0.02, 2).key, per_neuron.key]
+    assert styles[per_neuron.key].label == "Delta = [[0.001, 0.05], [0.01, 0.01]]"
 
 
-@pytest.mark.parametrize("name", ["norm_plot", "tradeoff_plot", "distribution_plot"])
-def test_plots_are_none_without_simulation(name, paper_cert):
+@pytest.mark.parametrize("name", ["norm_plot", "distribution_plot"])
+def test_plots_are_none_without_simulation(name, docs):
+    cert, sim = docs
     fn = getattr(P, name)
-    assert fn(None, paper_cert.to_dict()) is None
-    assert fn({"runs": []}, paper_cert.to_dict()) is None
+    assert fn(None, cert) is None
+    assert fn(dataclasses.replace(sim, runs=(), figure=()), cert) is None
+    assert P.tradeoff_plot(None) is None and P.tradeoff_plot(dataclasses.replace(sim, runs=())) is None
 
 
-def test_raster_is_none_without_spikes():
+def test_raster_is_none_without_a_spiking_figure_run(docs):
+    _cert, sim = docs
     assert P.raster_plot(None) is None
-    sim = {"figure": [{"delta": 0.1, "times": [0, 1], "x_p_norm": [1, 1]}]}
-    assert P.raster_plot(sim) is None
+    baseline_only = dataclasses.replace(sim, figure=tuple(f for f in sim.figure if f.continuous))
+    assert P.pick_raster_record(baseline_only) is None
+    assert P.raster_plot(baseline_only.figure[0]) is None
 
 
-def test_svgs_are_inline_ready_with_unique_prefixed_ids(dicts):
-    cert, sim = dicts
+def test_svgs_are_inline_ready_with_unique_prefixed_ids(docs):
+    cert, sim = docs
     svgs = {name: fn() for name, fn in {
-        "norms": lambda: P.norm_plot(sim, cert), "raster": lambda: P.raster_plot(sim),
-        "tradeoff": lambda: P.tradeoff_plot(sim, cert), "distribution": lambda: P.distribution_plot(sim, cert)}.items()}
+        "norms": lambda: P.norm_plot(sim, cert), "raster": lambda: P.raster_plot(P.pick_raster_record(sim)),
+        "tradeoff": lambda: P.tradeoff_plot(sim), "distribution": lambda: P.distribution_plot(sim, cert)}.items()}
     all_ids = []
     for name, svg in svgs.items():
         assert svg is not None and svg.startswith("<svg ")
@@ -94,39 +103,51 @@ def test_svgs_are_inline_ready_with_unique_prefixed_ids(dicts):
     assert len(all_ids) == len(set(all_ids))
 
 
-def test_norm_plot_draws_the_envelope_only_when_x0_is_known(dicts):
-    cert, sim = dicts
+def test_norm_plot_draws_the_envelope_only_when_one_was_tested(docs):
+    cert, sim = docs
     with_env = P.norm_plot(sim, cert)
-    bare = {**sim, "figure": [{k: v for k, v in rec.items() if k != "envelope"} for rec in sim["figure"]]}
+    bare = dataclasses.replace(sim, figure=tuple(dataclasses.replace(f, envelope=None) for f in sim.figure))
     without = P.norm_plot(bare, cert)
     assert ">certified envelope<" in with_env  # the legend entry
     assert ">certified envelope<" not in without
     assert ">ultimate bound<" in without  # needs no x0
+    assert all(f">{f.label}<" in with_env for f in sim.figure)  # panel titles: the case labels
 
 
-def test_raster_picks_smallest_threshold_within_budget_and_marks_truncation(dicts):
-    cert, sim = dicts
-    counts = {P.delta_key(r["delta"]): int(np.sum(r["spike_counts"])) for r in sim["figure"]}
-    within = [d for d in (0.01, 0.1, 1.0) if 0 < counts[P.delta_key(d)] <= P.RASTER_SPIKE_BUDGET]
-    assert P.pick_raster_delta(sim) == min(within)
-    assert "embedded" not in P.raster_plot(sim)
-    cut = {**sim, "figure": [dict(rec, spike_times=[[s[:3] for s in ch] for ch in rec["spike_times"]])
-                             if rec["delta"] == 0.1 else rec for rec in sim["figure"]]}
-    svg = P.raster_plot(cut, 0.1)
+def test_raster_picks_smallest_threshold_within_budget_and_marks_truncation(docs):
+    _cert, sim = docs
+    counts = {f.threshold.uniform: f.n_spikes for f in sim.figure if f.threshold is not None}
+    within = [d for d in (0.01, 0.1, 1.0) if 0 < counts[d] <= P.RASTER_SPIKE_BUDGET]
+    picked = P.pick_raster_record(sim)
+    assert picked is not None and picked.threshold.uniform == min(within)
+    assert "embedded" not in P.raster_plot(picked)
+    rec = next(f for f in sim.figure if f.threshold is not None and f.threshold.uniform == 0.1)
+    cut = dataclasses.replace(rec, spike_times=tuple((pos[:3], neg[:3]) for pos, neg in rec.spike_times))
+    svg = P.raster_plot(cut)
     assert "first 2000 spikes per neuron embedded" in svg
     assert re.search(r"3 of \d+ spikes", svg)
+    assert 'aria-label="spike raster for Delta = 0.1"' in svg
 
 
-def test_tradeoff_skips_the_baseline_point_and_draws_it_as_a_line(dicts):
-    cert, sim = dicts
-    svg = P.tradeoff_plot(sim, cert)
+def test_tradeoff_skips_the_baseline_point_and_draws_it_as_a_line(docs):
+    _cert, sim = docs
+    svg = P.tradeoff_plot(sim)
     assert "continuous baseline (measured)" in svg
-    for label in ("Δ = 0.01", "Δ = 0.1", "Δ = 1"):
-        assert label in svg
+    for label in ("Delta = 0.01", "Delta = 0.1", "Delta = 1"):
+        assert f">{label}<" in svg
 
 
-def test_distribution_counts_initial_conditions(dicts):
-    cert, sim = dicts
+def test_distribution_counts_initial_conditions(docs):
+    cert, sim = docs
     svg = P.distribution_plot(sim, cert)
     assert "6 initial conditions per run" in svg
     assert "predicted ultimate bound" in svg
+    assert all(f">{r.label}<" in svg for r in sim.runs)  # the tick labels
+
+
+def test_distribution_leaves_out_a_run_stopped_before_the_window(docs):
+    cert, sim = docs
+    stopped = dataclasses.replace(sim.runs[1], window_max_norms=np.full(6, -np.inf))  # -inf: stopped early
+    svg = P.distribution_plot(dataclasses.replace(sim, runs=(sim.runs[0], stopped, *sim.runs[2:])), cert)
+    assert f">{sim.runs[1].label}<" not in svg
+    assert all(f">{r.label}<" in svg for r in (sim.runs[0], *sim.runs[2:]))

@@ -10,6 +10,7 @@ from report_support import PAPER
 
 from spikecert.certify.result import CERTIFICATE_VERSION
 from spikecert.cli import main
+from spikecert.simulate.study import SIMULATION_VERSION
 
 
 def run_cli(capsys, *args) -> tuple[int, str, str]:
@@ -21,7 +22,7 @@ def run_cli(capsys, *args) -> tuple[int, str, str]:
 
 def _validation_rows(html: str) -> list[str]:
     part = html[html.index('id="validation"'):html.index('id="reproducibility"')]
-    return re.findall(r"<tr[^>]*>\s*<td>(?:continuous|Δ = [^<]+)</td>.*?</tr>", part, flags=re.S)
+    return re.findall(r"<tr[^>]*>\s*<td>(?:continuous|Delta = [^<]+)</td>.*?</tr>", part, flags=re.S)
 
 
 def test_report_of_a_certified_sound_spec_exits_0(tmp_path, tiny_spec, capsys):
@@ -101,15 +102,39 @@ def test_malformed_and_foreign_json_exit_2(tmp_path, tiny_spec, capsys):
     bad.write_text("{not json", encoding="utf-8")
     code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", bad)
     assert code == 2 and "is not valid JSON" in err
+    cert = tmp_path / "cert.json"
+    assert run_cli(capsys, "certify", tiny_spec, "--json", cert, "--quiet")[0] == 0
     other = tmp_path / "other.json"
-    other.write_text(json.dumps({"certified": True, "checks": [], "bounds": [], "spec_sha256": "0" * 64}))
+    other.write_text(json.dumps({**json.loads(cert.read_text()), "spec_sha256": "0" * 64}))
     code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", other)
-    assert code == 2 and "another version of the spec" in err
+    assert code == 2 and f"{other}: was made from another version of the spec" in err
     wrong = tmp_path / "wrong.json"
     wrong.write_text(json.dumps({"runs": []}))
     code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", wrong)
-    assert code == 2 and "has no 'certified'" in err
+    assert code == 2
+    assert f"{wrong}: is a None document version None, not 'spikecert.certificate' version {CERTIFICATE_VERSION}" in err
+    assert "`spikecert certify --json`" in err and "Traceback" not in err
     assert not (tmp_path / "r.html").exists()
+
+
+def test_a_simulation_of_another_version_or_with_a_missing_field_exits_2(tmp_path, tiny_spec, capsys):
+    cert, sim = tmp_path / "c.json", tmp_path / "s.json"
+    assert run_cli(capsys, "certify", tiny_spec, "--json", cert, "--quiet")[0] == 0
+    assert run_cli(capsys, "simulate", tiny_spec, "--json", sim, "--max-ics", "2", "--quiet")[0] == 0
+    doc = json.loads(sim.read_text())
+    older = tmp_path / "older.json"
+    older.write_text(json.dumps({**doc, "version": SIMULATION_VERSION - 1}))
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", cert, older)
+    assert code == 2
+    assert (f"{older}: is a 'spikecert.simulation' document version {SIMULATION_VERSION - 1}, not "
+            f"'spikecert.simulation' version {SIMULATION_VERSION}") in err
+    assert "`spikecert simulate --json`" in err and "rerun it" in err
+    del doc["runs"][1]["window_max_norms"]
+    partial = tmp_path / "partial.json"
+    partial.write_text(json.dumps(doc))
+    code, _, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", "--from-json", cert, partial)
+    assert code == 2 and f"{partial}: has no 'runs[1].window_max_norms'" in err
+    assert "Traceback" not in err and not (tmp_path / "r.html").exists()
 
 
 def test_missing_output_directory_and_missing_spec_exit_2(tmp_path, tiny_spec, capsys):

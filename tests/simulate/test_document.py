@@ -159,3 +159,29 @@ def test_non_finite_values_read_back_as_floats(saved):
     assert isinstance(rec.mean_spike_rate, float) and math.isnan(rec.mean_spike_rate)
     assert rec.min_interspike_measured is not None and rec.min_interspike_measured[0, 1] == math.inf
     assert SimulationDocument.from_dict(d).options["max_spike_rate"] == math.inf
+
+
+def test_the_report_labels_every_case_with_case_label(cart_run):
+    from spikecert.reports import ReportData, render_report
+    from spikecert.reports import plots as P
+
+    study, cert, run = cart_run
+    labels = [case_label(c) for c in study.cases]
+    assert labels == ["continuous", f"Delta = {PER_NEURON}", "Delta = 0.001"]
+    data = ReportData.from_results(cert, run, study=study)
+    assert [r.label for r in data.simulation.runs] == [f.label for f in data.simulation.figure] == labels
+    styles = P.series_styles([c.threshold for c in study.cases])  # ordered by the largest neuron threshold
+    assert [s.label for s in styles.values()] == [labels[0], labels[2], labels[1]]
+    html = render_report(data)
+    bounds = html[html.index('id="bounds"'):html.index('id="plots"')]
+    assert re.findall(r'<td class="label">(?:<span class="swatch"[^>]*></span>)?([^<]*)</td>', bounds) == labels
+    validation = html[html.index('id="validation"'):html.index('id="reproducibility"')]
+    rows = re.findall(r"<tr(?: class=\"\w*\")?>\s*<td>([^<]*)</td><td class=\"num\">2</td>", validation)
+    assert rows == labels
+    header = re.search(r'<th class="num">IC</th>(.*?)</tr>', validation, flags=re.S).group(1)
+    assert re.findall(r'<th class="num">([^<]*)</th>', header) == labels
+    plots = html[html.index('id="plots"'):html.index('id="validation"')]
+    assert "Spike raster, Delta = " in plots
+    for label in labels[1:]:
+        assert f">{label}<" in plots  # the panel titles and the point labels of the trade-off plot
+    assert "Δ =" not in html  # no second label function (it wrote "Δ = 0.001")
