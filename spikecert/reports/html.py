@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
+from ..cases import CaseKey
 from ..certify import Certificate
 from ..certify.registry import CHECKS
 from ..simulate.document import SimulationDocument
@@ -309,7 +310,7 @@ def _checks(cert: Certificate) -> list[dict[str, Any]]:
     return rows
 
 
-def _bounds(cert: Certificate, styles: Mapping[Any, P.SeriesStyle]) -> list[dict[str, Any]]:
+def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for b in cert.bounds:
         env = b.envelope

@@ -109,7 +109,7 @@ class _Fields:
         except ValueError as exc:
             raise ValueError(f"{env.path}: {exc}") from None
 
-    def threshold(self) -> tuple[Threshold | None, str]:
+    def case(self) -> tuple[Threshold | None, str]:
         """The case of a run or figure record: its thresholds (None: the baseline) and its
         label, which must be :func:`case_label` of them."""
         value = self.raw("thresholds")
@@ -248,7 +248,7 @@ class RunRecord:
 
     @classmethod
     def _read(cls, f: _Fields) -> RunRecord:
-        threshold, label = f.threshold()
+        threshold, label = f.case()
         return cls(
             threshold=threshold, label=label, status=_status(f, "status"), reason=f.text_or_none("reason"),
             n_initial_conditions=f.integer("n_initial_conditions"),
@@ -322,7 +322,7 @@ class FigureRecord:
 
     @classmethod
     def _read(cls, f: _Fields) -> FigureRecord:
-        threshold, label = f.threshold()
+        threshold, label = f.case()
         times, norm = f.array("times", 1), f.array("x_p_norm", 1)
         if times.shape != norm.shape:
             raise ValueError(f"{f.where('x_p_norm')} has {norm.size} values for {times.size} times")
