@@ -1,4 +1,5 @@
-# make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff), then the whole test suite.
+# make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff), types (mypy),
+# then the whole test suite.
 # Both create/refresh the local virtual environment .venv first.
 PYTHON ?= python3
 VENV := .venv
@@ -26,6 +27,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check spikecert tests benchmarks
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
 
 # After adding a check to spikecert/certify/registry.py: the README's table of checks and

@@ -23,8 +23,6 @@ TESTED_ELSEWHERE = {
     "_matrix": ("tests/linalg/test_linalg_matrix.py", "from spikecert._matrix import"),
     # the exception hierarchy is public API (re-exported by spikecert/__init__.py)
     "errors": ("tests/test_api.py", "from spikecert.errors import"),
-    # named tolerances, a frozen dataclass: tested where the checks read their thresholds
-    "tolerances": ("tests/certify/test_checks.py", "from spikecert.tolerances import"),
 }
 
 # Folders of tests/ that test across the package rather than one part of it.

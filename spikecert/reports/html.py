@@ -48,6 +48,10 @@ STATUS_ORDER = {"fail": 0, "warn": 1}
 #: each check's declaration.
 PLAIN_REASONS = {c.id: c.plain for c in CHECKS}
 
+#: The run's horizon is the spec's when they agree to this relative accuracy (else the
+#: page says the run was shortened).
+SAME_HORIZON_REL = 1e-12
+
 _SPEC_TEXT_LIMIT = 200_000
 
 
@@ -369,7 +373,7 @@ def _validation(sim: SimulationDocument | None, spec: dict) -> dict[str, Any] | 
     if n_spec and n_run and n_run < n_spec:
         notes.append(f"Only {n_run} of the {n_spec} initial conditions of the spec were simulated (--max-ics).")
     h_spec, h_run = _num(spec_sim.get("horizon")), sim.horizon
-    if h_spec and abs(h_spec - h_run) > 1e-12 * h_spec:
+    if h_spec and abs(h_spec - h_run) > SAME_HORIZON_REL * h_spec:
         notes.append(f"Horizon {h_run:g} s instead of {h_spec:g} s as in the spec (--horizon).")
     return dict(rows=rows, total=sum(r["n"] for r in rows), violations=sum(r["viol"] for r in rows),
                 worst_margin=fmt(P.finite(val.worst_margin)), sound=val.status == "sound", status=val.status,

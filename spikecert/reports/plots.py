@@ -207,9 +207,13 @@ def _svg(fig: Figure, name: str, title: str) -> str:
     return text.strip()
 
 
+#: The lower end of a log axis with no positive value to show.
+LOG_AXIS_FLOOR = 1e-6
+
+
 def _log_floor(values: Sequence[float | None]) -> float:
     pos = [v for v in values if v is not None and v > 0 and math.isfinite(v)]
-    return min(pos) if pos else 1e-6
+    return min(pos) if pos else LOG_AXIS_FLOOR
 
 
 # --------------------------------------------------------------------------- the figures

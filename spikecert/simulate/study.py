@@ -42,7 +42,7 @@ __all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "MAX_RASTER_SPIKES
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
 SIMULATION_FORMAT = "spikecert.simulation"
-SIMULATION_VERSION = 1
+SIMULATION_VERSION = 2
 
 MAX_RASTER_SPIKES = 2000  # spikes per neuron kept in the JSON/report of a figure run
 
