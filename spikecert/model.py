@@ -246,6 +246,13 @@ def _realize(tf: control.TransferFunction) -> control.StateSpace:
     return ss
 
 
+def absorbed_gain(ratios: np.ndarray) -> np.ndarray:
+    """kappa_i, the gain of channel i's encoder that the decoder absorbs (B_f diag(kappa),
+    THEORY section 1): the mean of the channel's two amplitude/threshold ratios, exact when
+    they are equal (check amplitude_threshold).  The one place kappa is computed."""
+    return np.asarray(ratios, dtype=float).mean(axis=1)
+
+
 @dataclass(frozen=True, init=False)
 class Encoder:
     """Two integrate-and-fire neurons per output channel (THEORY section 1).
@@ -299,6 +306,11 @@ class Encoder:
     def ratios(self) -> np.ndarray:
         """alpha / Delta per neuron."""
         return self.amplitudes / self.thresholds
+
+    @property
+    def gain(self) -> np.ndarray:
+        """kappa per channel: the gain the decoder absorbs (:func:`absorbed_gain`)."""
+        return absorbed_gain(self.ratios)
 
     def error_box(self) -> tuple[np.ndarray, np.ndarray]:
         """The box [lo, hi] that E_i(t) = int_0^t (y_i - y_s,i) lives in, for all t >= 0.
@@ -625,8 +637,7 @@ class LoweredLoop:
     @classmethod
     def build(cls, loop: ClosedLoop) -> "LoweredLoop":
         p, f, c, enc = loop.plant, loop.decoder, loop.controller, loop.encoder
-        ratios = enc.ratios
-        kappa = ratios.mean(axis=1)  # exact when the ratios are equal per channel (checked by certify)
+        kappa = enc.gain
         B_f = f.B * kappa[None, :]
         n_p, n_f = p.n_p, f.n_f
         G_c: np.ndarray | None = None

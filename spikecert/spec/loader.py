@@ -34,6 +34,7 @@ from ..model import (
     Signal,
     SimulationSettings,
     Study,
+    absorbed_gain,
 )
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
@@ -128,7 +129,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
     noise = _signal(ctx, _table(data, "noise"), n_y, "noise")
     disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
     with np.errstate(over="ignore", invalid="ignore"):
-        kappa = ratio.mean(axis=1)  # the gain absorbed into the decoder (ClosedLoop.lower)
+        kappa = absorbed_gain(ratio)  # the gain absorbed into the decoder (ClosedLoop.lower)
         absorbed = decoder.B * kappa[None, :]
     if not np.all(np.isfinite(kappa)) or not np.all(np.isfinite(absorbed)):
         raise SpecError("is too large: the gain it puts into the decoder (decoder.B times the mean ratio "
