@@ -7,7 +7,7 @@ safety factor or a budget written where it is used: it belongs in
 algorithm, e.g. the integrator's first-step rule).  Module-level constants, dataclass
 field defaults and keyword defaults are named, so they pass.  The finer per-file scan of
 the certify layer (any 1e+-N, N >= 6, outside tolerances.py) is
-``tests/certify/test_tolerances.py``.
+``tests/certify/test_tolerance_plumbing.py``.
 """
 
 from __future__ import annotations
