@@ -131,3 +131,10 @@ def test_orphan_folders_are_found(tree):
     pkg, tests = tree
     assert orphan_test_folders(pkg, tests, {}) == ["empty", "stale"]
     assert orphan_test_folders(pkg, tests, {"stale": "why"}) == ["empty"]
+
+
+def test_test_module_names_are_unique():
+    """pytest imports test modules by their basename (rootdir, no packages): two test files
+    of the same name in different folders stop the whole run at collection."""
+    names = [p.name for p in TESTS.rglob("test_*.py")]
+    assert len(names) == len(set(names)), sorted({n for n in names if names.count(n) > 1})
