@@ -8,10 +8,15 @@ from typing import Any, Literal
 
 from ..cases import Case, CaseKey, Envelope, MissingBoundError, Threshold, case_key, case_label
 
-__all__ = ["CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult",
+__all__ = ["NON_FINITE_TEXT", "from_jsonable",
+           "CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult",
            "BoundEntry", "Certificate", "jsonable"]
 
 Status = Literal["pass", "fail", "warn", "skip"]
+
+
+#: How :func:`jsonable` writes non-finite floats (JSON has no inf or NaN).
+NON_FINITE_TEXT = ("inf", "-inf", "nan")
 
 
 def jsonable(value: Any) -> Any:
@@ -77,7 +82,7 @@ class CheckResult:
 
     @classmethod
     def from_dict(cls, data: dict) -> CheckResult:
-        return cls(id=data["id"], title=data["title"], status=data["status"], margin=_number(data.get("margin")),
+        return cls(id=data["id"], title=data["title"], status=data["status"], margin=from_jsonable(data.get("margin")),
                    detail=data.get("detail", ""), condition=data.get("condition", ""), data=data.get("data") or {})
 
 
@@ -155,26 +160,23 @@ class BoundEntry:
         th = data.get("thresholds")
         env = data.get("envelope")
         return cls(threshold=None if th is None else Threshold.of(th),
-                   ultimate_bound_xp=_number(data.get("ultimate_bound_xp")),
-                   envelope=None if env is None else Envelope.from_dict({k: _number(env[k]) for k in env}),
-                   min_interspike_time=_numbers(data.get("min_interspike_time")),
-                   max_spike_rate=_numbers(data.get("max_spike_rate")),
-                   dwell_time_from_t0=_numbers(data.get("dwell_time_from_t0")),
+                   ultimate_bound_xp=from_jsonable(data.get("ultimate_bound_xp")),
+                   envelope=None if env is None else Envelope.from_dict({k: from_jsonable(env[k]) for k in env}),
+                   min_interspike_time=from_jsonable(data.get("min_interspike_time")),
+                   max_spike_rate=from_jsonable(data.get("max_spike_rate")),
+                   dwell_time_from_t0=from_jsonable(data.get("dwell_time_from_t0")),
                    seed=data.get("seed") or {}, tight=data.get("tight") or {}, method=data.get("method", ""),
                    details=data.get("details") or {})
 
 
-def _number(value: Any) -> Any:
-    """A JSON number back from :func:`jsonable`'s strings for non-finite values."""
-    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+def from_jsonable(value: Any) -> Any:
+    """:func:`jsonable`'s inverse for numbers: the strings it writes for non-finite
+    floats ("inf", "-inf", "nan") back to floats, in nested lists too; anything else as is."""
+    if isinstance(value, list):
+        return [from_jsonable(v) for v in value]
+    if isinstance(value, str) and value in NON_FINITE_TEXT:
         return float(value)
     return value
-
-
-def _numbers(value: Any) -> Any:
-    if isinstance(value, list):
-        return [_numbers(v) for v in value]
-    return _number(value)
 
 
 #: The certificate JSON document: its name and version (bumped on any incompatible change).

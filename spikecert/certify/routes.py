@@ -20,7 +20,7 @@ A route that finds the region assumption unproven voids every route of the case.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -176,7 +176,7 @@ def analyse(ctx: CheckContext) -> Analysis:
     if len(problem.Bs) == 1:
         # One input group: the minimiser does not depend on its size; solve once.
         v_search = search_decay_rate(problem, 2 * -spectral_abscissa(problem.A), weights=np.ones(1))
-    return Analysis(**{**an.__dict__, "lmi_problem": problem, "filtered_noise": filtered, "v_search": v_search})
+    return replace(an, lmi_problem=problem, filtered_noise=filtered, v_search=v_search)
 
 
 def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:

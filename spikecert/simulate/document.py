@@ -24,12 +24,11 @@ from typing import Any, cast, get_args
 import numpy as np
 
 from ..cases import CaseKey, Envelope, Threshold, case_key, case_label
+from ..certify.result import NON_FINITE_TEXT, from_jsonable
 from .study import SIMULATION_FORMAT, SIMULATION_VERSION, ValidationStatus
 
 __all__ = ["SimulationDocument", "RunRecord", "FigureRecord", "ValidationRecord", "FigureEnvelope",
            "EnvelopeViolation", "DwellViolation", "ZenoStop"]
-
-_NON_FINITE = ("inf", "-inf", "nan")
 
 
 # --------------------------------------------------------------------------- reading JSON values
@@ -129,25 +128,17 @@ def _found(value: Any) -> str:
 
 
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, str) and value in _NON_FINITE:
+    if isinstance(value, str) and value in NON_FINITE_TEXT:
         return float(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{where} is {_found(value)}, not a number")
     return float(value)
 
 
-def _numbers(value: Any) -> Any:
-    """Nested lists with the non-finite strings turned back into floats."""
-    if isinstance(value, list):
-        return [_numbers(v) for v in value]
-    if isinstance(value, str) and value in _NON_FINITE:
-        return float(value)
-    return value
-
 
 def _array(value: Any, where: str, ndim: int | None) -> np.ndarray:
     try:
-        arr = np.array(_numbers(value), dtype=float)
+        arr = np.array(from_jsonable(value), dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{where} is {_found(value)}, not an array of numbers") from None
     if ndim is not None and arr.ndim != ndim:
@@ -159,7 +150,7 @@ def _array(value: Any, where: str, ndim: int | None) -> np.ndarray:
 def _options(value: Any, where: str) -> dict[str, Any]:
     if not isinstance(value, Mapping):
         raise ValueError(f"{where} is {_found(value)}, not an object")
-    return {str(k): _numbers(v) for k, v in value.items()}
+    return {str(k): from_jsonable(v) for k, v in value.items()}
 
 
 # --------------------------------------------------------------------------- the records
