@@ -87,6 +87,43 @@ class CheckResult:
 
 
 @dataclass(frozen=True)
+class Attained:
+    """What a falsify run attained for one case: the lower ends of its two-sided
+    certificate (issue 10; :mod:`spikecert.falsify`).
+
+    ``ultimate_bound``: a window max of |x_p| late in a long run (the truth limsup lies in
+    [this, the certified bound]); ``envelope_ratio``: the largest |x_p(t)| / envelope(t)
+    found after the falsification's ``envelope_after`` (in [this, 1]);
+    ``dwell_time``: the smallest measured inter-spike time of the neuron closest to its
+    certified dwell time, with that certified value (the truth lies in [certified, this]).
+    None where the run measured nothing.  ``source``: the falsification document.
+    ``ultimate_allowance``: the transient the certified envelope still allowed at the
+    start of the window where ``ultimate_bound`` was measured (a finite-time value above
+    the limsup bound by less than this is no counterexample).
+    """
+
+    ultimate_bound: float | None
+    envelope_ratio: float | None
+    dwell_time: float | None
+    dwell_certified: float | None
+    source: str
+    ultimate_allowance: float = 0.0
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(ultimate_bound=self.ultimate_bound, envelope_ratio=self.envelope_ratio,
+                             dwell_time=self.dwell_time, dwell_certified=self.dwell_certified, source=self.source,
+                             ultimate_allowance=self.ultimate_allowance))
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Attained:
+        return cls(ultimate_bound=from_jsonable(data.get("ultimate_bound")),
+                   envelope_ratio=from_jsonable(data.get("envelope_ratio")),
+                   dwell_time=from_jsonable(data.get("dwell_time")),
+                   dwell_certified=from_jsonable(data.get("dwell_certified")), source=str(data.get("source", "")),
+                   ultimate_allowance=float(from_jsonable(data.get("ultimate_allowance", 0.0))))
+
+
+@dataclass(frozen=True)
 class BoundEntry:
     """The certified bounds of one case (``threshold`` None = continuous baseline).
 
@@ -107,6 +144,9 @@ class BoundEntry:
     seed, tight, method, details
         The seed's constants, the tight constants used, the route in words, and the
         route's numbers.
+    attained
+        What a falsify run attained (:class:`Attained`), when one was attached
+        (``spikecert certify --attained``).
     """
 
     threshold: Threshold | None
@@ -119,6 +159,7 @@ class BoundEntry:
     tight: dict = field(default_factory=dict)
     method: str = ""
     details: dict = field(default_factory=dict)
+    attained: Attained | None = None
 
     @property
     def key(self) -> CaseKey:
@@ -151,7 +192,7 @@ class BoundEntry:
             "tight": self.tight,
             "method": self.method,
             "details": self.details,
-        })
+        } | ({} if self.attained is None else {"attained": self.attained.to_dict()}))
 
     @classmethod
     def from_dict(cls, data: dict) -> BoundEntry:
@@ -166,7 +207,8 @@ class BoundEntry:
                    max_spike_rate=from_jsonable(data.get("max_spike_rate")),
                    dwell_time_from_t0=from_jsonable(data.get("dwell_time_from_t0")),
                    seed=data.get("seed") or {}, tight=data.get("tight") or {}, method=data.get("method", ""),
-                   details=data.get("details") or {})
+                   details=data.get("details") or {},
+                   attained=None if data.get("attained") is None else Attained.from_dict(data["attained"]))
 
 
 def from_jsonable(value: Any) -> Any:

@@ -13,7 +13,7 @@ from pathlib import Path
 from ..errors import SpecError
 
 __all__ = ["check_deltas", "check_output", "check_run_options", "write_atomic", "write_json", "progress_reporter",
-           "show_progress"]
+           "show_progress", "read_falsification"]
 
 
 def check_deltas(deltas: list[float] | None) -> None:
@@ -106,3 +106,21 @@ def progress_reporter(quiet: bool, description: str, total: int | None = None):
     with Progress(*columns, console=Console(stderr=True), transient=True) as prog:
         task = prog.add_task(description, total=total)
         yield (lambda n=1: prog.advance(task, n)), (lambda text: prog.update(task, description=text))
+
+
+def read_falsification(path: str, study):
+    """The falsification document at ``path``, checked to be of ``study``'s spec."""
+    from ..falsify import Falsification
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except OSError as exc:
+        raise SpecError(f"cannot be read: {exc.strerror}", path=path) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SpecError(f"is not JSON ({exc})", path=path) from None
+    doc = Falsification.from_dict(data, path)
+    if doc.spec_sha256 and study.sha256 and doc.spec_sha256 != study.sha256:
+        raise SpecError(f"was written for another spec (sha256 {doc.spec_sha256[:12]}, this one {study.sha256[:12]})",
+                        path=path, expected=f"a falsification of {study.source}")
+    return doc

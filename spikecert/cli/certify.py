@@ -11,7 +11,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_deltas, check_output, progress_reporter, write_json
+from ._common import check_deltas, check_output, progress_reporter, read_falsification, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..certify import Certificate
@@ -26,6 +26,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--json", metavar="PATH", help="write the certificate JSON to PATH ('-' = stdout)")
+    p.add_argument("--attained", metavar="FALSIFY.json",
+                   help="attach what a falsify run of this spec attained: every bound is shown as the interval "
+                        "[attained, certified] (and written to the JSON); a beaten bound fails")
     p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
     p.set_defaults(run=run)
 
@@ -37,12 +40,23 @@ def run(args: argparse.Namespace) -> int:
     check_deltas(args.delta)
     check_output(args.json, "--json")
     study = load_spec(args.spec)
+    doc = None if args.attained is None else read_falsification(args.attained, study)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):
         cert = certify(study, deltas=args.delta, progress=describe)
+    beaten = []
+    if doc is not None:
+        from ..falsify import attach
+
+        cert = attach(cert, doc, args.attained)
+        beaten = doc.beaten
     write_json(args.json, cert.to_dict())
     if not args.quiet and args.json != "-":
         render(cert)
-    return EXIT_OK if cert.passed else EXIT_FAIL
+    for case, claim in beaten:
+        print(f"spikecert certify: {args.attained}: a witness beats the certified {claim.claim} of {case.label} "
+              f"({claim.attained:.6g} against {claim.certified:.6g}): a soundness bug, please report it",
+              file=sys.stderr)
+    return EXIT_OK if cert.passed and not beaten else EXIT_FAIL
 
 
 def _num(x) -> str:
@@ -67,10 +81,18 @@ def render(cert: Certificate, file=None) -> None:
     for c in cert.checks:
         table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
     console.print(table)
-    bt = Table(title="Bounds per threshold: |x_p(t)| <= c exp(-sigma t)|X0| + b for all t (X0: deviation of "
-                     "(x_p, x_f, x_c) from the target); ultimate = bound on limsup |x_p|")
-    for col in ("Delta", "ultimate |x_p|", "c", "sigma", "b", "min ISI steady state [s]",
-                "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight", "|y_hat_e| seed"):
+    attained = any(b.attained is not None for b in cert.bounds)
+    title = ("Bounds per threshold: |x_p(t)| <= c exp(-sigma t)|X0| + b for all t (X0: deviation of "
+             "(x_p, x_f, x_c) from the target); ultimate = bound on limsup |x_p|")
+    if attained:
+        title += ("; [attained, certified]: the worst case falsify found, and the bound (dwell time: "
+                  "[certified, attained]); envelope reached: largest |x_p(t)| / envelope(t) found; (transient): "
+                  "measured in a run too short for the transient its envelope allows to have decayed")
+    bt = Table(title=escape(title))
+    cols = ["Delta", "ultimate |x_p|", "c", "sigma", "b"] + (["envelope reached"] if attained else []) + \
+        ["min ISI steady state [s]", "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight",
+         "|y_hat_e| seed"]
+    for col in cols:
         bt.add_column(col, justify="right")
     for b in cert.bounds:
         env = b.envelope
@@ -78,9 +100,20 @@ def render(cert: Certificate, file=None) -> None:
         tight = b.tight.get("y_hat_e_norm")
         isi0 = min(min(r) for r in b.dwell_time_from_t0) if b.dwell_time_from_t0 else None
         env_c, env_sigma, env_b = ("-",) * 3 if env is None else (_num(env.c), _num(env.sigma), _num(env.b))
-        bt.add_row(escape("continuous" if b.threshold is None else b.threshold.text()), _num(b.ultimate_bound_xp),
-                   env_c, env_sigma, env_b, _num(isi),
-                   _num(1 / isi if isi else None), _num(isi0), _num(tight), _num(b.seed.get("y_hat_e_bound")))
+        a = b.attained
+        ult, isi0_text = _num(b.ultimate_bound_xp), _num(isi0)
+        reached = []
+        if attained:
+            if a is not None and a.ultimate_bound is not None and b.ultimate_bound_xp is not None:
+                ult = escape(f"[{_num(a.ultimate_bound)}, {ult}]")
+                if a.ultimate_bound > b.ultimate_bound_xp:  # within the allowance, else the command fails
+                    ult += " (transient)"
+            if a is not None and a.dwell_time is not None and a.dwell_certified is not None:
+                isi0_text = escape(f"[{_num(a.dwell_certified)}, {_num(a.dwell_time)}]")
+            reached = [_num(None if a is None else a.envelope_ratio)]
+        bt.add_row(escape("continuous" if b.threshold is None else b.threshold.text()), ult,
+                   env_c, env_sigma, env_b, *reached, _num(isi),
+                   _num(1 / isi if isi else None), isi0_text, _num(tight), _num(b.seed.get("y_hat_e_bound")))
     console.print(bt)
     colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]
     failed = ", ".join(c.id for c in cert.failed())

@@ -13,7 +13,7 @@ from typing import TypeVar
 
 from .. import __version__
 from ..errors import SpecError
-from ._common import check_output, check_run_options, progress_reporter, write_atomic
+from ._common import check_output, check_run_options, progress_reporter, read_falsification, write_atomic
 
 __all__ = ["add_parser", "run"]
 
@@ -36,6 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=float, metavar="T", help="override the spec's horizon (a quick look)")
     p.add_argument("--max-ics", type=int, metavar="N",
                    help="simulate at most N initial conditions, evenly subsampled (a quick look; the report says so)")
+    p.add_argument("--attained", metavar="FALSIFY.json",
+                   help="show what a falsify run of this spec attained: each bound as [attained, certified]")
     p.add_argument("--no-simulate", action="store_true", help="certify only (no plots, no validation)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(run=run)
@@ -94,6 +96,8 @@ def _command(args: argparse.Namespace) -> str:
     parts = ["spikecert", "report", args.spec, "-o", args.output]
     if args.from_json:
         parts += ["--from-json", *args.from_json]
+    if args.attained:
+        parts += ["--attained", args.attained]
     for d in args.delta or []:
         parts += ["--delta", repr(d)]
     if args.workers is not None:
@@ -134,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
 
     command = _command(args)
     study = load_spec(args.spec).with_thresholds(args.delta)
+    falsification = None if args.attained is None else read_falsification(args.attained, study)
     if args.from_json:
         from ..certify import Certificate
         from ..simulate.document import SimulationDocument
@@ -152,6 +157,10 @@ def run(args: argparse.Namespace) -> int:
         if cert.spec_sha256 and study.sha256 and cert.spec_sha256 != study.sha256:
             raise SpecError("was made from another version of the spec (sha256 differs)", file=cert_path,
                             found=cert.spec_sha256[:16], expected=f"sha256 {study.sha256[:16]}... of {args.spec}")
+        if falsification is not None:
+            from ..falsify import attach
+
+            cert = attach(cert, falsification, args.attained)
         data = ReportData.from_documents(cert, sim, study=study, command=command,
                                          sources=dict(kind="json", **sources))
     else:
@@ -162,6 +171,10 @@ def run(args: argparse.Namespace) -> int:
                             expected="a [simulation] table (horizon, window, grid), or --no-simulate")
         with progress_reporter(args.quiet, "certifying") as (_advance, describe):
             cert = certify(study, progress=describe)
+        if falsification is not None:
+            from ..falsify import attach
+
+            cert = attach(cert, falsification, args.attained)
         study_run, sim_error = None, None
         if not args.no_simulate:
             study_run, sim_error = _simulate(study, cert, args)
@@ -177,5 +190,9 @@ def run(args: argparse.Namespace) -> int:
                 status, ", UNSOUND (envelope violated)")
         print(f"spikecert report: {verdict}; wrote {args.output} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
               f"{time.perf_counter() - t_start:.1f} s)")
-    return 0 if data.ok else 1
+    beaten = [] if falsification is None else falsification.beaten
+    for case, claim in beaten:
+        print(f"spikecert report: {args.attained}: a witness beats the certified {claim.claim} of {case.label}: "
+              "a soundness bug, please report it", file=sys.stderr)
+    return 0 if data.ok and not beaten else 1
 

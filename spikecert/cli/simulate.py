@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_output, check_run_options, progress_reporter, write_json
+from ._common import check_output, check_run_options, progress_reporter, read_falsification, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import StudyRun
@@ -36,6 +36,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
     p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon")
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
+    p.add_argument("--replay", metavar="FALSIFY.json",
+                   help="instead of the spec's initial conditions, run every witness of a falsification "
+                        "(spikecert falsify --json) again and measure its claim against the certificate")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(run=run)
 
@@ -68,7 +71,53 @@ def simulate_spec(args: argparse.Namespace):
     return study, cert, result
 
 
+def replay_witnesses(args: argparse.Namespace) -> int:
+    """``simulate --replay``: every witness run again, measured against a fresh certificate."""
+    from ..certify import certify
+    from ..falsify import replay
+    from ..spec import load_spec
+
+    validate_args(args)
+    study = load_spec(args.spec)
+    doc = read_falsification(args.replay, study)
+    spiking = [c.threshold for c in doc.cases if c.threshold is not None]
+    if args.delta is None and spiking and all(t.uniform is not None for t in spiking) and \
+            {t.key for t in spiking} - {c.key for c in study.spiking_cases}:
+        study = study.with_thresholds([float(t.uniform) for t in spiking if t.uniform is not None])
+    else:
+        study = study.with_thresholds(args.delta)
+    with progress_reporter(args.quiet, "certifying") as (_adv, describe):
+        cert = certify(study, progress=describe)
+    replayed = replay(study, cert, doc)
+    write_json(args.json, dict(format="spikecert.replay", version=1, falsification=args.replay,
+                               claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed,
+                                            certified=r.certified, reproduced=r.reproduced, beaten=r.result.beaten)
+                                       for r in replayed]))
+    if not args.quiet and args.json != "-":
+        from rich.console import Console
+        from rich.markup import escape
+        from rich.table import Table
+
+        table = Table(title=f"spikecert simulate --replay {escape(args.replay)}")
+        for col in ("case", "claim", "stored", "replayed", "certified", "reproduced", "beaten"):
+            table.add_column(col)
+        for r in replayed:
+            table.add_row(escape(r.case), r.claim, _num(r.stored, ".10g"), _num(r.replayed, ".10g"),
+                          _num(r.certified, ".6g"), "yes" if r.reproduced else "[yellow]no[/]",
+                          "[bold red]yes[/]" if r.result.beaten else "no")
+        Console(width=150).print(table)
+    for r in replayed:
+        if r.result.beaten:
+            print(f"spikecert simulate: SOUNDNESS BUG: {r.case}: the witness of {r.claim} attains {r.replayed:.6g}, "
+                  f"beyond the certified {r.certified:.6g}", file=sys.stderr)
+    if not cert.certified:
+        print("spikecert simulate: the spec is not certified: nothing to replay against", file=sys.stderr)
+    return EXIT_OK if cert.certified and not any(r.result.beaten for r in replayed) else EXIT_FAIL
+
+
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "replay", None):
+        return replay_witnesses(args)
     _study, _cert, result = simulate_spec(args)
     write_json(args.json, result.to_dict())
     if not args.quiet and args.json != "-":

@@ -345,6 +345,33 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
     return rows
 
 
+def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
+    """Per case with an attached falsify result (``certify --attained``): each bound as
+    the interval [attained, certified] (dwell time [certified, attained]) and the gap."""
+    from markupsafe import Markup
+
+    rows: list[dict[str, Any]] = []
+    for b in cert.bounds:
+        a = b.attained
+        if a is None:
+            continue
+        ult = b.ultimate_bound_xp
+        gap_ult = ult / a.ultimate_bound if ult is not None and a.ultimate_bound else None
+        gap_dwell = a.dwell_time / a.dwell_certified if a.dwell_time is not None and a.dwell_certified else None
+        rows.append(dict(
+            label=b.label, baseline=b.continuous, style=None,
+            ultimate=Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]"),
+            gap_ultimate=fmt(gap_ult, 3),
+            beaten_ultimate=ult is not None and a.ultimate_bound is not None
+            and a.ultimate_bound > ult + a.ultimate_allowance,
+            envelope=fmt(a.envelope_ratio, 3), gap_envelope=fmt(1 / a.envelope_ratio if a.envelope_ratio else None, 3),
+            beaten_envelope=a.envelope_ratio is not None and a.envelope_ratio > 1,
+            dwell="—" if a.dwell_time is None else Markup("[") + fmt(a.dwell_certified) + Markup(", ")
+            + fmt(a.dwell_time) + Markup("]"),
+            gap_dwell=fmt(gap_dwell, 3), beaten_dwell=gap_dwell is not None and gap_dwell < 1, source=a.source))
+    return rows
+
+
 def _validation(sim: SimulationDocument | None, spec: dict) -> dict[str, Any] | None:
     if sim is None:
         return None
@@ -461,7 +488,8 @@ def _context(data: ReportData) -> dict[str, Any]:
         sub = f"{validation['violations']} trajectory(ies) leave the certified envelope: the bound is unsound"
     return dict(
         data=data, spec=spec, checks=checks, failed=failed, warned=warned, plots=plots,
-        bounds=_bounds(cert, styles), validation=validation, versions=dict(cert.versions), sha=sha,
+        bounds=_bounds(cert, styles), two_sided=_two_sided(cert), validation=validation,
+        versions=dict(cert.versions), sha=sha,
         sha_mismatch=bool(spec.get("sha256") and cert.spec_sha256 and spec["sha256"] != cert.spec_sha256),
         name=cert.name or spec.get("name") or "spec", verdict=verdict, verdict_class=verdict_class,
         verdict_sub=sub, version=__version__,

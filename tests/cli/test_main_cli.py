@@ -113,7 +113,7 @@ def test_help_lists_the_exit_codes_each_command_can_return(cli, command):
     text = " ".join(res.out.split())
     assert text.endswith(" ".join(cli_main.exit_codes_help(command).split()))  # the paragraph closes the help
     codes = documented_exit_codes(res.out)
-    assert set(codes) == ({0, 1, 2, 3, 4} if command in (None, "simulate") else {0, 1, 2, 4})
+    assert set(codes) == ({0, 1, 2, 3, 4} if command in (None, "simulate", "falsify") else {0, 1, 2, 4})
     assert set(codes) == set(cli_main.EXIT_CODES[command])
     assert "internal error" in codes[4] and "bad input" in codes[2]
 

@@ -1,0 +1,156 @@
+"""``spikecert falsify SPEC``: search the worst case of every certified claim, print
+[attained, certified] per case, write the falsification JSON (issue 10).
+
+The numerical stack is imported when the command runs, not when the parser is built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import TYPE_CHECKING
+
+from ..errors import SpecError
+from . import EXIT_FAIL, EXIT_OK
+from ._common import check_deltas, check_output, progress_reporter, write_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..falsify import Falsification
+
+__all__ = ["add_parser", "run", "render", "parse_box"]
+
+
+# The defaults of spikecert.falsify.core, repeated here so that building the parser imports
+# no numerical package (tests/cli/test_falsify_cli.py checks they agree).
+DEFAULT_BUDGET = 60
+ENVELOPE_AFTER = 1.0
+LONG_HORIZON_FACTOR = 3.0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("falsify", help="search the worst case of every certified bound (two-sided certificate)",
+                       description="For each case, search initial states in the spec's initial set (and bang-bang "
+                                   "signals on channels declared only by a bound) for the trajectories that come "
+                                   "closest to the certified ultimate bound, envelope and dwell time; print "
+                                   "[attained, certified]. A witness beyond a certified value is a soundness bug.")
+    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("--delta", type=float, action="append", metavar="D",
+                   help="threshold to falsify (all neurons equal); repeatable; default: the spec's")
+    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET, metavar="N",
+                   help=f"simulations per claim and case (default {DEFAULT_BUDGET})")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="optimiser seed (default 0)")
+    p.add_argument("--horizon", type=float, default=None, metavar="T",
+                   help="search horizon (default: the spec's); the ultimate bound's witnesses run "
+                        f"{LONG_HORIZON_FACTOR:g} times longer")
+    p.add_argument("--envelope-after", type=float, default=ENVELOPE_AFTER, metavar="T",
+                   help=f"measure the envelope ratio for t >= T (default {ENVELOPE_AFTER:g} s)")
+    p.add_argument("--box", metavar="LO:HI,...",
+                   help="search x_p(0) in this box (one LO:HI per plant state) instead of the bounding box "
+                        "of the spec's initial conditions")
+    p.add_argument("--no-continuous", dest="continuous", action="store_false", default=True,
+                   help="skip the continuous baseline")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
+    p.add_argument("--json", metavar="PATH", help="write the falsification JSON to PATH ('-' = stdout)")
+    p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
+    p.set_defaults(run=run)
+
+
+def parse_box(text: str | None):
+    """``--box "lo:hi,lo:hi,..."`` as an n x 2 array (None when not given)."""
+    if text is None:
+        return None
+    import numpy as np
+
+    rows = []
+    for k, part in enumerate(text.split(",")):
+        lo, sep, hi = part.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            rows.append((float(lo), float(hi)))
+        except ValueError:
+            raise SpecError(f"entry {k + 1} is {part.strip()!r}", path="--box",
+                            expected="LO:HI pairs of numbers separated by commas, one per plant state") from None
+    return np.array(rows)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..certify import certify
+    from ..falsify import falsify
+    from ..spec import load_spec
+
+    check_deltas(args.delta)
+    check_output(args.json, "--json")
+    if args.budget < 1:
+        raise SpecError("must be >= 1", path="--budget", found=args.budget)
+    if args.workers is not None and args.workers < 1:
+        raise SpecError("must be >= 1", path="--workers", found=args.workers)
+    if args.horizon is not None and not args.horizon > 0:
+        raise SpecError("must be positive", path="--horizon", found=args.horizon)
+    if not args.envelope_after >= 0:
+        raise SpecError("must be >= 0", path="--envelope-after", found=args.envelope_after)
+    box = parse_box(args.box)
+    study = load_spec(args.spec).with_thresholds(args.delta)
+    with progress_reporter(args.quiet, "certifying") as (_adv, describe):
+        cert = certify(study, progress=describe)
+    if not cert.certified:
+        print("spikecert falsify: the spec is not certified (failed: " + ", ".join(c.id for c in cert.failed())
+              + "): there is no claim to falsify", file=sys.stderr)
+        return EXIT_FAIL
+    n_cases = len(study.cases) - (0 if args.continuous else 1)
+    with progress_reporter(args.quiet, "falsifying", total=3 * args.budget * n_cases) as (advance, describe):
+        result = falsify(study, cert, budget=args.budget, seed=args.seed, horizon=args.horizon,
+                         t_after=args.envelope_after, box=box, continuous=args.continuous, workers=args.workers,
+                         progress=advance, describe=describe)
+    write_json(args.json, result.to_dict())
+    if not args.quiet and args.json != "-":
+        render(result)
+    for case, claim in result.beaten:
+        w = claim.witness
+        where = "" if w is None else f" from x_p(0) = {w.x_p0.tolist()}"
+        print(f"spikecert falsify: SOUNDNESS BUG: {case.label}: {claim.claim} attained {claim.attained:.6g} beyond "
+              f"the certified {claim.certified:.6g}{where} (replay: spikecert simulate {args.spec} --replay "
+              f"{args.json or 'FALSIFY.json'}); please report it with the spec", file=sys.stderr)
+    return EXIT_FAIL if result.beaten else EXIT_OK
+
+
+def _num(x) -> str:
+    return "-" if x is None else f"{x:.4g}"
+
+
+def render(result: Falsification, file=None) -> None:
+    """Print [attained, certified] per case and claim (rich)."""
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout, width=150)
+    table = Table(title=f"spikecert falsify: {result.name}  (budget {result.budget} per claim, seed {result.seed}, "
+                        f"horizon {result.horizon:g} s, long runs {result.long_horizon:g} s)")
+    for col in ("case", "claim", escape("interval"), "gap", "witness x_p(0)", "at", "simulations"):
+        table.add_column(col, justify="right" if col not in ("case", "claim") else "left", overflow="fold")
+    for case in result.cases:
+        for cl in case.claims:
+            w = cl.witness
+            iv = cl.interval
+            gap = cl.gap
+            at = "-" if w is None else f"window [{w.window[0]:g}, {w.window[1]:g}]"
+            if w is not None and w.t is not None:
+                at = f"t = {w.t:.4g}"
+            elif w is not None and w.neuron:
+                at = f"neuron {w.neuron}"
+            pair = "-" if iv is None else escape(f"[{_num(iv[0])}, {_num(iv[1])}]")
+            table.add_row(escape(case.label), cl.claim, pair,
+                          "-" if gap is None else (f"[bold red]{gap:.3g}[/]" if cl.beaten else f"{gap:.3g}"),
+                          "-" if w is None else escape("[" + ", ".join(f"{v:.3g}" for v in w.x_p0) + "]"), at,
+                          str(case.evaluations))
+    console.print(table)
+    console.print(escape("interval: where the true worst case lies, [attained, certified] for the ultimate bound and "
+                         "the envelope (|x_p| at the worst time found), [certified, attained] for the dwell time; "
+                         "gap: the factor between the two (1 = tight; below 1 a witness refutes the certificate)."))
+    if result.beaten:
+        console.print(f"[bold red]COUNTEREXAMPLE[/]: {len(result.beaten)} certified claim(s) beaten "
+                      f"({result.wall_time_s:.1f} s)")
+    else:
+        console.print(f"[bold green]NO COUNTEREXAMPLE[/]: every certified claim held against the search "
+                      f"({result.wall_time_s:.1f} s)")

@@ -1,0 +1,271 @@
+"""``falsify``: for each case, the trajectory that comes closest to each certified claim;
+``replay``: run a falsification's witnesses again (issue 10).
+
+The search space is what the certificate quantifies over (:mod:`spikecert.falsify.space`),
+the oracle the exact simulator, the optimiser scipy's differential evolution, seeded
+(:mod:`spikecert.falsify.search`).  The ultimate bound bounds limsup |x_p|: the best
+candidates of the search are run again over ``long_horizon`` and the window max over its
+last window (as long as the spec's window) is what is attained.
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..cases import Case
+from ..certify import BoundEntry, Certificate
+from ..errors import SpecError
+from ..model import Study
+from ..simulate import SimulationOptions
+from ..simulate.cases import certified_dwell_time
+from .document import CaseFalsification, ClaimResult, Falsification, Witness
+from .search import CLAIMS, Evaluator, Measure, search_claim
+from .space import Candidate, SearchSpace
+from .worst import kernel_sign_candidates
+
+__all__ = ["attach", "falsify", "replay", "ReplayedClaim", "DEFAULT_BUDGET", "LONG_HORIZON_FACTOR", "ENVELOPE_AFTER"]
+
+#: Simulations per claim and case.
+DEFAULT_BUDGET = 60
+#: The ultimate bound's witnesses are run again over this many times the search horizon.
+LONG_HORIZON_FACTOR = 3.0
+#: The best candidates (by window max) run again over the long horizon.
+LONG_RERUNS = 4
+#: The envelope ratio is measured after this time (s): where the envelope's transient
+#: constant, not its value at t = 0, decides the gap.
+ENVELOPE_AFTER = 1.0
+
+
+def transient_allowance(bound: BoundEntry, x0_norm: float, t0: float) -> float:
+    """What the certified envelope still allows an initial deviation of norm ``x0_norm``
+    at time ``t0``: c exp(-sigma t0)|X0| (0 without an envelope)."""
+    env = bound.envelope
+    return 0.0 if env is None else float(env.at(t0, x0_norm)) - env.b
+
+
+def _applicable(claim: str, case: Case, bound: BoundEntry) -> str | None:
+    """None when ``bound`` certifies ``claim`` for ``case``; else why not."""
+    if claim == "ultimate_bound" and bound.ultimate_bound_xp is None:
+        return "no certified ultimate bound"
+    if claim == "envelope" and bound.envelope is None:
+        return "no certified envelope"
+    if claim == "dwell_time":
+        if case.continuous:
+            return "the continuous baseline does not spike"
+        if certified_dwell_time(bound) is None:
+            return "no certified dwell time from t = 0"
+    return None
+
+
+def _witness(ev: Evaluator, cand: Candidate, horizon: float, window: tuple[float, float], *,
+             t: float | None = None, neuron: tuple[int, int] | None = None) -> Witness:
+    signals = tuple((ch.name, text) for ch, text in zip(ev.space.channels, cand.signals) if text is not None)
+    return Witness(threshold=ev.case.threshold, x_p0=np.array(cand.x_p0, float), x_f0=ev.space.x_f0,
+                   x_c0=ev.space.x_c0, signals=signals, horizon=horizon, window=window, t=t, neuron=neuron)
+
+
+def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) -> ClaimResult:
+    bound = ev.bound
+    best = ev.best(claim)
+    assert best is not None  # the search ran at least one candidate
+    cand, m = best
+    if claim == "ultimate_bound":
+        ranked = sorted(ev.archive, key=lambda cm: -cm[1].window_max)
+        seen: list[Candidate] = []
+        for c, _ in ranked:
+            if len(seen) == LONG_RERUNS:
+                break
+            if not any(np.array_equal(c.x_p0, s.x_p0) and c.signals == s.signals for s in seen):
+                seen.append(c)
+        long_window = (long_horizon - window_len, long_horizon)
+        # The kernel-sign signals peak at the end of the run they were built for: build
+        # them again for the long horizon.
+        seen += kernel_sign_candidates(ev.case.loop, ev.space.channels, seen[0].x_p0, long_horizon)
+        reruns = [(c, ev.simulate(c, long_horizon, long_window)) for c in seen]
+        cand, tr = max(reruns, key=lambda ct: ct[1].window_max_norm)
+        allowance = transient_allowance(bound, ev.x0_norm(cand), long_window[0])
+        return ClaimResult("ultimate_bound", attained=float(tr.window_max_norm), certified=bound.ultimate_bound_xp,
+                           witness=_witness(ev, cand, long_horizon, long_window), allowance=allowance,
+                           details=dict(search_window_max=m.window_max, reruns=len(reruns)))
+    if claim == "envelope":
+        return ClaimResult("envelope", attained=m.env_attained, certified=m.env_certified,
+                           witness=_witness(ev, cand, ev.horizon, ev.window, t=m.env_t), allowance=ev.options.atol,
+                           details=dict(ratio=m.env_ratio, x0_norm=m.x0_norm,
+                                        envelope=None if bound.envelope is None else bound.envelope.to_dict()))
+    if m.dwell_attained is None:
+        return ClaimResult("dwell_time", attained=None, certified=None, witness=None,
+                           details=dict(reason="no neuron fired twice in any candidate within the dwell radius"))
+    return ClaimResult("dwell_time", attained=m.dwell_attained, certified=m.dwell_certified,
+                       witness=_witness(ev, cand, ev.horizon, ev.window, neuron=m.dwell_neuron),
+                       details=dict(neuron=list(m.dwell_neuron or ()), x0_norm=m.x0_norm))
+
+
+def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUDGET, seed: int = 0,
+            horizon: float | None = None, long_factor: float = LONG_HORIZON_FACTOR, t_after: float = ENVELOPE_AFTER,
+            box: np.ndarray | None = None, continuous: bool = True, workers: int | None = None,
+            options: SimulationOptions | None = None, progress: Callable[[int], None] | None = None,
+            describe: Callable[[str], None] | None = None) -> Falsification:
+    """Search, for every case of ``study`` (the baseline unless ``continuous`` is False),
+    the trajectories that come closest to each claim of ``certificate``.
+
+    Parameters
+    ----------
+    budget
+        Simulations per claim and case (the search's own; the long reruns come on top).
+    seed
+        Seeds the optimiser: the same seed gives the same document.
+    horizon, long_factor
+        The search simulates [0, horizon] (default: the spec's) with the spec's window
+        moved to its end; the ultimate bound's best candidates run over
+        ``long_factor * horizon``.
+    t_after
+        The envelope ratio is measured for t >= t_after.
+    box
+        n_p x 2 box of x_p(0) to search instead of the spec's initial conditions' box.
+
+    Raises
+    ------
+    SpecError
+        For a spec without [simulation], a bad budget, horizon or box.
+    MissingBoundError
+        For a case the certificate has no bound for.
+    """
+    t0 = time.perf_counter()
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+        raise SpecError("must be a whole number >= 1", path="--budget", found=budget)
+    if not (math.isfinite(long_factor) and long_factor >= 1):
+        raise SpecError("must be >= 1", path="long_factor", found=long_factor)
+    space = SearchSpace.of(study, box)
+    sim = study.simulation
+    assert sim is not None  # SearchSpace.of refuses a spec without one
+    T = float(sim.horizon if horizon is None else horizon)
+    if not (math.isfinite(T) and T > 0):
+        raise SpecError("must be positive and finite", path="--horizon", found=horizon)
+    w = min(sim.window[1] - sim.window[0], T)
+    window = (T - w, T)
+    long_T = long_factor * T
+    options = options or SimulationOptions()
+    rng = np.random.default_rng(seed)
+    cases = [c for c in study.cases if continuous or not c.continuous]
+    bounds = [certificate.bound(c) for c in cases]
+    out = []
+    for case, bound in zip(cases, bounds):
+        tc = time.perf_counter()
+        if describe:
+            describe(f"falsifying {case.label}")
+        ev = Evaluator(case, bound, space, horizon=T, window=window, options=options, workers=workers,
+                       t_after=t_after, progress=progress)
+        claims = [c for c in CLAIMS if _applicable(c, case, bound) is None]
+        ev.run(kernel_sign_candidates(case.loop, space.channels, (space.lo + space.hi) / 2, T))
+        for claim in claims:
+            search_claim(ev, claim, budget, rng)
+        results = [_claim(ev, claim, long_T, w) if claim in claims else
+                   ClaimResult(claim, attained=None, certified=None, witness=None,  # type: ignore[arg-type]
+                               details=dict(reason=_applicable(claim, case, bound)))
+                   for claim in CLAIMS]
+        out.append(CaseFalsification(threshold=case.threshold, claims=tuple(results), evaluations=len(ev.archive),
+                                     wall_time_s=time.perf_counter() - tc))
+    return Falsification(name=study.name, spec_sha256=study.sha256, spec_path=study.source,
+                         command=" ".join(shlex.quote(a) for a in sys.argv), seed=seed, budget=budget, horizon=T,
+                         long_horizon=long_T, window=window, t_after=t_after, space=space.describe(),
+                         cases=tuple(out), wall_time_s=time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class ReplayedClaim:
+    """A witness run again: the value stored in the document, the value now, the
+    certified value now."""
+
+    case: str
+    claim: str
+    stored: float | None
+    replayed: float | None
+    certified: float | None
+    result: ClaimResult
+
+    @property
+    def reproduced(self) -> bool:
+        a, b = self.stored, self.replayed
+        return a is not None and b is not None and math.isclose(a, b, rel_tol=1e-9, abs_tol=0.0)
+
+
+def replay(study: Study, certificate: Certificate, document: Falsification, *,
+           options: SimulationOptions | None = None) -> list[ReplayedClaim]:
+    """Run every witness of ``document`` again on ``study`` and measure its claim against
+    ``certificate`` (which must have a bound for each of the document's cases)."""
+    space = SearchSpace.of(study)
+    options = options or SimulationOptions()
+    cases = {c.key: c for c in study.cases}
+    names = [ch.name for ch in space.channels]
+    out = []
+    for cf in document.cases:
+        case = cases.get(cf.key)
+        if case is None:
+            raise SpecError(f"has the case {cf.label}, which the spec does not", path="--replay",
+                            expected="a falsification of this spec (the same thresholds; or pass them with --delta)")
+        bound = certificate.bound(case)
+        for res in cf.claims:
+            w = res.witness
+            if w is None:
+                continue
+            unknown = [c for c, _ in w.signals if c not in names]
+            if unknown:
+                raise SpecError(f"drives {', '.join(unknown)}, not a bounded channel of the spec", path="--replay")
+            texts = tuple(dict(w.signals).get(n) for n in names)
+            ev = Evaluator(case, bound, replace(space, x_f0=w.x_f0, x_c0=w.x_c0), horizon=w.horizon,
+                           window=w.window, options=options, workers=1, t_after=document.t_after)
+            cand = Candidate(x_p0=w.x_p0, signals=texts)
+            tr = ev.simulate(cand, w.horizon, w.window)
+            m: Measure = ev.measure(cand, tr)
+            value, cert = {"ultimate_bound": (tr.window_max_norm, bound.ultimate_bound_xp),
+                           "envelope": (m.env_attained, m.env_certified),
+                           "dwell_time": (m.dwell_attained, m.dwell_certified)}[res.claim]
+            allowance = {"ultimate_bound": transient_allowance(bound, m.x0_norm, w.window[0]),
+                         "envelope": options.atol, "dwell_time": 0.0}[res.claim]
+            now = ClaimResult(res.claim, attained=value, certified=cert, witness=w, allowance=allowance)
+            out.append(ReplayedClaim(case=cf.label, claim=res.claim, stored=res.attained, replayed=value,
+                                     certified=cert, result=now))
+    return out
+
+
+def attach(certificate: Certificate, document: Falsification, source: str) -> Certificate:
+    """``certificate`` with each case's :class:`~spikecert.certify.result.Attained` from
+    ``document`` (matched by case; cases the document lacks keep none).
+
+    Raises
+    ------
+    SpecError
+        When the document is of another spec (sha256), or a claim's certified value
+        differs from the certificate's (it falsified another certificate).
+    """
+    from ..certify.result import Attained
+
+    if document.spec_sha256 and certificate.spec_sha256 and document.spec_sha256 != certificate.spec_sha256:
+        raise SpecError(f"was written for another spec (sha256 {document.spec_sha256[:12]}, the certificate's "
+                        f"{certificate.spec_sha256[:12]})", path=source, expected="a falsification of this spec")
+    entries = []
+    for b in certificate.bounds:
+        cf = document.case(b.key)
+        if cf is None:
+            entries.append(b)
+            continue
+        ult, env, dwell = (cf.claim(n) for n in ("ultimate_bound", "envelope", "dwell_time"))
+        if ult is not None and ult.certified is not None and b.ultimate_bound_xp is not None and \
+                not math.isclose(ult.certified, b.ultimate_bound_xp, rel_tol=1e-9):
+            raise SpecError(f"falsified another certificate: {b.label} has ultimate bound {ult.certified:.9g} there, "
+                            f"{b.ultimate_bound_xp:.9g} here", path=source,
+                            expected="a falsification made by this version of spikecert, with the same tolerances")
+        ratio = None if env is None or env.attained is None or not env.certified else env.attained / env.certified
+        entries.append(replace(b, attained=Attained(
+            ultimate_bound=None if ult is None else ult.attained, envelope_ratio=ratio,
+            dwell_time=None if dwell is None else dwell.attained,
+            dwell_certified=None if dwell is None else dwell.certified, source=source,
+            ultimate_allowance=0.0 if ult is None else ult.allowance)))
+    return replace(certificate, bounds=tuple(entries))

@@ -1,0 +1,230 @@
+"""The falsification document: per case, each claim's attained and certified values and
+its witness, a reproducible input that ``spikecert simulate --replay`` runs again
+(issue 10).  JSON format ``spikecert.falsification``, version :data:`FALSIFY_VERSION`;
+schema: docs/schema/falsification.schema.json.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from ..cases import Threshold, case_key, case_label
+from ..certify.result import from_jsonable, jsonable
+from ..errors import SpecError
+
+__all__ = ["FALSIFY_FORMAT", "FALSIFY_VERSION", "ClaimResult", "CaseFalsification", "Falsification", "Witness"]
+
+FALSIFY_FORMAT = "spikecert.falsification"
+FALSIFY_VERSION = 1
+
+ClaimName = Literal["ultimate_bound", "envelope", "dwell_time"]
+
+#: What each claim's two numbers are, for tables and the report.
+CLAIM_TEXT = {
+    "ultimate_bound": "limsup |x_p|: window max late in a long run <= certified ultimate bound",
+    "envelope": "|x_p(t)| <= c exp(-sigma t)|X0| + b: |x_p(t*)| against the envelope at t*, the worst time",
+    "dwell_time": "inter-spike time >= certified dwell time from t = 0: the smallest measured against it",
+}
+
+
+@dataclass(frozen=True)
+class Witness:
+    """A reproducible input: the case, the initial state, the signals of the bounded
+    channels (expressions in the spec's syntax, by channel name), the horizon and window
+    simulated, and where the claim came closest (``t``, ``neuron``)."""
+
+    threshold: Threshold | None
+    x_p0: np.ndarray
+    x_f0: np.ndarray
+    x_c0: np.ndarray
+    signals: tuple[tuple[str, str], ...]
+    horizon: float
+    window: tuple[float, float]
+    t: float | None = None
+    neuron: tuple[int, int] | None = None
+
+    @property
+    def label(self) -> str:
+        return case_label(self.threshold)
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(case=self.label, thresholds=None if self.threshold is None else self.threshold.array,
+                             x_p0=self.x_p0, x_f0=self.x_f0, x_c0=self.x_c0,
+                             signals=[dict(channel=c, expression=e) for c, e in self.signals],
+                             horizon=self.horizon, window=list(self.window), t=self.t,
+                             neuron=None if self.neuron is None else list(self.neuron)))
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str) -> Witness:
+        try:
+            th = data.get("thresholds")
+            return cls(threshold=None if th is None else Threshold.of(th),
+                       x_p0=np.asarray(data["x_p0"], float), x_f0=np.asarray(data["x_f0"], float),
+                       x_c0=np.asarray(data["x_c0"], float),
+                       signals=tuple((str(s["channel"]), str(s["expression"])) for s in data.get("signals", [])),
+                       horizon=float(data["horizon"]), window=(float(data["window"][0]), float(data["window"][1])),
+                       t=from_jsonable(data.get("t")),
+                       neuron=None if data.get("neuron") is None else (int(data["neuron"][0]), int(data["neuron"][1])))
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise SpecError(f"is not a witness ({type(exc).__name__}: {exc})", path=where) from None
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    """One claim of one case: ``attained`` by the witness and ``certified``.
+
+    For the upper bounds (``ultimate_bound``, ``envelope``) the truth lies in
+    [attained, certified]; for ``dwell_time`` in [certified, attained].  ``gap`` is the
+    remaining factor between the two (>= 1 while the claim holds); ``beaten`` says the
+    witness refutes the certificate (a soundness bug): it exceeds ``certified`` by more
+    than ``allowance``.  The allowance of ``ultimate_bound``, a bound on limsup measured
+    at a finite time, is what the certified envelope still allows the initial state at
+    the start of the measuring window (c exp(-sigma t0)|X0|: a transient the certificate
+    itself permits is not a counterexample); that of ``envelope`` is the simulator's
+    absolute tolerance (as for ``simulate``'s violations); the dwell time has none."""
+
+    claim: ClaimName
+    attained: float | None
+    certified: float | None
+    witness: Witness | None
+    details: dict = field(default_factory=dict)
+    allowance: float = 0.0
+
+    @property
+    def gap(self) -> float | None:
+        a, c = self.attained, self.certified
+        if a is None or c is None:
+            return None
+        num, den = (a, c) if self.claim == "dwell_time" else (c, a)
+        if den == 0:
+            return math.inf if num > 0 else 1.0
+        return num / den
+
+    @property
+    def beaten(self) -> bool:
+        a, c = self.attained, self.certified
+        if a is None or c is None:
+            return False
+        return a < c if self.claim == "dwell_time" else a > c + self.allowance
+
+    @property
+    def interval(self) -> tuple[float, float] | None:
+        """[lower, upper] bracket of the true worst case."""
+        a, c = self.attained, self.certified
+        if a is None or c is None:
+            return None
+        return (c, a) if self.claim == "dwell_time" else (a, c)
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(claim=self.claim, attained=self.attained, certified=self.certified, gap=self.gap,
+                             allowance=self.allowance, beaten=self.beaten,
+                             witness=None if self.witness is None else self.witness.to_dict(), details=self.details))
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str) -> ClaimResult:
+        if data.get("claim") not in CLAIM_TEXT:
+            raise SpecError("is not a known claim", path=f"{where}.claim", found=data.get("claim"),
+                            expected=" | ".join(CLAIM_TEXT))
+        w = data.get("witness")
+        return cls(claim=data["claim"], attained=from_jsonable(data.get("attained")),
+                   certified=from_jsonable(data.get("certified")),
+                   witness=None if w is None else Witness.from_dict(w, f"{where}.witness"),
+                   details=data.get("details") or {}, allowance=float(from_jsonable(data.get("allowance", 0.0))))
+
+
+@dataclass(frozen=True)
+class CaseFalsification:
+    """Every claim of one case, and the search that produced them."""
+
+    threshold: Threshold | None
+    claims: tuple[ClaimResult, ...]
+    evaluations: int
+    wall_time_s: float
+
+    @property
+    def label(self) -> str:
+        return case_label(self.threshold)
+
+    @property
+    def key(self):
+        return case_key(self.threshold)
+
+    def claim(self, name: str) -> ClaimResult | None:
+        return next((c for c in self.claims if c.claim == name), None)
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(case=self.label, delta=None if self.threshold is None else self.threshold.to_json(),
+                             thresholds=None if self.threshold is None else self.threshold.array,
+                             claims=[c.to_dict() for c in self.claims], evaluations=self.evaluations,
+                             wall_time_s=self.wall_time_s))
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str) -> CaseFalsification:
+        th = data.get("thresholds")
+        return cls(threshold=None if th is None else Threshold.of(th),
+                   claims=tuple(ClaimResult.from_dict(c, f"{where}.claims[{k}]")
+                                for k, c in enumerate(data.get("claims", []))),
+                   evaluations=int(data.get("evaluations", 0)), wall_time_s=float(data.get("wall_time_s", 0.0)))
+
+
+@dataclass(frozen=True)
+class Falsification:
+    """A falsify run of one spec: settings, search space and per-case claims."""
+
+    name: str
+    spec_sha256: str | None
+    spec_path: str | None
+    command: str
+    seed: int
+    budget: int
+    horizon: float
+    long_horizon: float
+    window: tuple[float, float]
+    t_after: float
+    space: dict
+    cases: tuple[CaseFalsification, ...]
+    wall_time_s: float
+
+    @property
+    def beaten(self) -> list[tuple[CaseFalsification, ClaimResult]]:
+        """Every (case, claim) a witness refutes."""
+        return [(c, cl) for c in self.cases for cl in c.claims if cl.beaten]
+
+    @property
+    def status(self) -> str:
+        return "counterexample" if self.beaten else "no_counterexample"
+
+    def case(self, key) -> CaseFalsification | None:
+        return next((c for c in self.cases if c.key == key), None)
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(format=FALSIFY_FORMAT, version=FALSIFY_VERSION, name=self.name,
+                             spec_sha256=self.spec_sha256, spec_path=self.spec_path, command=self.command,
+                             seed=self.seed, budget=self.budget, horizon=self.horizon, long_horizon=self.long_horizon,
+                             window=list(self.window), envelope_after=self.t_after, search_space=self.space,
+                             claims_measured=CLAIM_TEXT, status=self.status,
+                             cases=[c.to_dict() for c in self.cases], wall_time_s=self.wall_time_s))
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "falsification") -> Falsification:
+        if not isinstance(data, dict) or data.get("format") != FALSIFY_FORMAT:
+            raise SpecError("is not a falsification document", path=source,
+                            expected=f'a JSON object with "format": "{FALSIFY_FORMAT}" (spikecert falsify --json)')
+        if data.get("version") != FALSIFY_VERSION:
+            raise SpecError(f"has version {data.get('version')!r}", path=source,
+                            expected=f"version {FALSIFY_VERSION} (written by this spikecert's falsify)")
+        try:
+            return cls(name=str(data["name"]), spec_sha256=data.get("spec_sha256"), spec_path=data.get("spec_path"),
+                       command=str(data.get("command", "")), seed=int(data["seed"]), budget=int(data["budget"]),
+                       horizon=float(data["horizon"]), long_horizon=float(data["long_horizon"]),
+                       window=(float(data["window"][0]), float(data["window"][1])),
+                       t_after=float(data["envelope_after"]), space=data.get("search_space") or {},
+                       cases=tuple(CaseFalsification.from_dict(c, f"{source}: cases[{k}]")
+                                   for k, c in enumerate(data["cases"])),
+                       wall_time_s=float(data.get("wall_time_s", 0.0)))
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise SpecError(f"is not a falsification document ({type(exc).__name__}: {exc})", path=source) from None

@@ -1,0 +1,219 @@
+"""The falsifier's oracle and optimiser: simulate candidates, measure how close each comes
+to a certified claim, search with differential evolution (issue 10).
+
+Three claims per case (THEORY sections 3.9 and 4), each measured on one trajectory:
+
+- ``ultimate_bound``: limsup |x_p| <= U.  Measured: the window max of |x_p| (the
+  simulator's exact max over the metric window at the end of the run).
+- ``envelope``: |x_p(t)| <= c exp(-sigma t)|X0| + b for all t.  Measured: the largest
+  ratio |x_p(t)| / envelope(t) over the recorded instants with t >= ``t_after`` (and any
+  violation the simulator's kernel saw at any instant).
+- ``dwell_time``: every inter-spike time of neuron k is >= d_k (from t = 0, for |X0| up
+  to the spec's largest).  Measured: the largest d_k / (smallest measured inter-spike
+  time of k) over the neurons.
+
+Every simulated candidate is kept (an archive); each claim's search is seeded with the
+best candidates found so far and its result is the best over the whole archive.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import differential_evolution
+from scipy.stats import qmc
+
+from ..cases import Case
+from ..certify import BoundEntry
+from ..simulate import SimulationOptions, Trajectory, simulate_batch, simulate_one
+from ..simulate.cases import certified_dwell_time, guard_rate
+from .space import Candidate, SearchSpace
+
+__all__ = ["CLAIMS", "Evaluator", "Measure", "measure", "search_claim"]
+
+CLAIMS = ("ultimate_bound", "envelope", "dwell_time")
+
+#: Recorded instants per trajectory on which the envelope ratio is measured.
+RECORD_POINTS = 4000
+#: A candidate's |X0| may exceed the dwell radius by this relative amount (round-off of
+#: the deviation's norm) and still be compared with the dwell time from t = 0.
+RADIUS_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Measure:
+    """How close one trajectory came to each claim of its case.
+
+    ``*_score`` is what the search maximises (0 when the claim does not apply): the
+    window max, the envelope ratio, the dwell ratio certified / measured.  A score above
+    1 for ``envelope`` or ``dwell_time`` (above U for ``ultimate_bound``) beats the claim.
+    """
+
+    window_max: float
+    env_ratio: float
+    env_t: float | None
+    env_attained: float | None
+    env_certified: float | None
+    dwell_ratio: float
+    dwell_attained: float | None
+    dwell_certified: float | None
+    dwell_neuron: tuple[int, int] | None
+    x0_norm: float
+    stopped: str | None
+
+    def score(self, claim: str) -> float:
+        return {"ultimate_bound": self.window_max, "envelope": self.env_ratio, "dwell_time": self.dwell_ratio}[claim]
+
+
+def measure(tr: Trajectory, bound: BoundEntry, x0_norm: float, *, t_after: float, radius: float) -> Measure:
+    """Measure trajectory ``tr`` against ``bound`` (see the module docstring)."""
+    env_ratio, env_t, env_att, env_cert = 0.0, None, None, None
+    if bound.envelope is not None:
+        ts, norms = np.asarray(tr.times), np.asarray(tr.x_p_norm)
+        keep = (ts >= t_after) & (ts <= tr.t_end)
+        if np.any(keep):
+            env = np.asarray(bound.envelope.at(ts[keep], x0_norm))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(env > 0, norms[keep] / env, np.where(norms[keep] > 0, np.inf, 0.0))
+            k = int(np.argmax(ratio))
+            env_ratio, env_t = float(ratio[k]), float(ts[keep][k])
+            env_att, env_cert = float(norms[keep][k]), float(env[k])
+        check = tr.envelope
+        if check is not None and check.violated:  # the kernel saw |x_p| above the envelope somewhere
+            cert = float(bound.envelope.at(check.t_worst, x0_norm))
+            att = cert - check.min_margin
+            r = att / cert if cert > 0 else math.inf
+            if r > env_ratio:
+                env_ratio, env_t, env_att, env_cert = r, float(check.t_worst), att, cert
+    dwell_ratio, d_att, d_cert, d_neuron = 0.0, None, None, None
+    d = None if bound.continuous else certified_dwell_time(bound)
+    if d is not None and x0_norm <= radius * (1 + RADIUS_RTOL):
+        d = np.broadcast_to(d, (len(tr.spike_times), 2))
+        for i, pair in enumerate(tr.spike_times):
+            for lo in range(2):
+                st = np.asarray(pair[lo])
+                if st.size < 2 or not math.isfinite(d[i, lo]):
+                    continue
+                gap = float(np.min(np.diff(st)))
+                r = d[i, lo] / gap if gap > 0 else math.inf
+                if r > dwell_ratio:
+                    dwell_ratio, d_att, d_cert, d_neuron = r, gap, float(d[i, lo]), (i + 1, lo + 1)
+    return Measure(window_max=float(tr.window_max_norm), env_ratio=env_ratio, env_t=env_t, env_attained=env_att,
+                   env_certified=env_cert, dwell_ratio=dwell_ratio, dwell_attained=d_att, dwell_certified=d_cert,
+                   dwell_neuron=d_neuron, x0_norm=x0_norm, stopped=tr.stopped)
+
+
+class Evaluator:
+    """Simulates candidates of one case and keeps every (candidate, measure) pair.
+
+    Candidates that share the case's own signals run as one batch (threads over the
+    nogil kernel); candidates with their own bounded-channel signals each need their
+    own loop and run one per thread.
+    """
+
+    def __init__(self, case: Case, bound: BoundEntry, space: SearchSpace, *, horizon: float,
+                 window: tuple[float, float], options: SimulationOptions, workers: int | None,
+                 t_after: float, progress: Callable[[int], None] | None = None) -> None:
+        self.case, self.bound, self.space = case, bound, space
+        self.horizon, self.window, self.t_after = horizon, window, t_after
+        self.workers = workers
+        dwell = None if case.continuous else certified_dwell_time(bound)
+        self.options = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound)) \
+            if dwell is not None else options
+        self.on_zeno = "raise" if dwell is None else "record"
+        self.progress = progress
+        self.archive: list[tuple[Candidate, Measure]] = []
+        self._low = case.loop.lower()
+
+    def x0_norm(self, cand: Candidate) -> float:
+        return float(np.linalg.norm(self._low.deviation(cand.x_p0, self.space.x_f0, self.space.x_c0)))
+
+    def simulate(self, cand: Candidate, horizon: float, window: tuple[float, float]) -> Trajectory:
+        """One trajectory of ``cand`` (for witnesses and their replay)."""
+        return simulate_one(cand.loop(self.case.loop, self.space.channels), cand.x_p0, self.space.x_f0,
+                            self.space.x_c0, horizon, window, continuous=self.case.continuous,
+                            envelope=self.bound.envelope, options=self.options, n_record=RECORD_POINTS,
+                            on_zeno=self.on_zeno, case=self.case.label)
+
+    def measure(self, cand: Candidate, tr: Trajectory) -> Measure:
+        return measure(tr, self.bound, self.x0_norm(cand), t_after=self.t_after, radius=self.space.radius)
+
+    def run(self, cands: list[Candidate]) -> list[Measure]:
+        """Simulate and measure ``cands`` (archived), in order."""
+        progress = self.progress
+        plain = [k for k, c in enumerate(cands) if not any(c.signals)]
+        driven = [k for k, c in enumerate(cands) if any(c.signals)]
+        out: list[Measure | None] = [None] * len(cands)
+        if plain:
+            batch = simulate_batch(self.case.loop, np.array([cands[k].x_p0 for k in plain]), self.space.x_f0,
+                                   self.space.x_c0, self.horizon, self.window, continuous=self.case.continuous,
+                                   envelope=self.bound.envelope, workers=self.workers, options=self.options,
+                                   n_record=RECORD_POINTS, keep="all", on_zeno=self.on_zeno, case=self.case.label,
+                                   progress=None if progress is None else (lambda done, total: progress(1)))
+            for k, tr in zip(plain, batch.kept):
+                out[k] = self.measure(cands[k], tr)
+        if driven:
+            def one(k: int) -> Measure:
+                m = self.measure(cands[k], self.simulate(cands[k], self.horizon, self.window))
+                if progress is not None:
+                    progress(1)
+                return m
+            with ThreadPoolExecutor(max_workers=self.workers) as pool:
+                for k, m in zip(driven, pool.map(one, driven)):
+                    out[k] = m
+        measures = [m for m in out if m is not None]
+        self.archive.extend(zip(cands, measures))
+        return measures
+
+    def best(self, claim: str) -> tuple[Candidate, Measure] | None:
+        """The archived candidate with the highest score for ``claim`` (first on ties)."""
+        if not self.archive:
+            return None
+        k = max(range(len(self.archive)), key=lambda j: (self.archive[j][1].score(claim), -j))
+        return self.archive[k]
+
+
+def _encode(space: SearchSpace, cand: Candidate) -> np.ndarray | None:
+    """The optimiser coordinates of an archived plain candidate (None for driven ones)."""
+    if any(cand.signals) or space.channels:
+        return None
+    return np.asarray(cand.x_p0, float)[space.free]
+
+
+def _initial_population(space: SearchSpace, size: int, seeds: list[np.ndarray | None],
+                        rng: np.random.Generator) -> np.ndarray:
+    bounds = np.array(space.bounds(), float)
+    rows: list[np.ndarray] = [s for s in seeds if s is not None and s.shape == (space.dim,)]
+    rows += list(space.corners(max(0, size // 2 - len(rows))))
+    rows = rows[:size]
+    n_rest = size - len(rows)
+    if n_rest > 0:
+        sample = qmc.LatinHypercube(d=space.dim, rng=rng).random(n_rest)
+        rows += list(qmc.scale(sample, bounds[:, 0], bounds[:, 1]))
+    return np.clip(np.array(rows, float), bounds[:, 0], bounds[:, 1])
+
+
+def search_claim(ev: Evaluator, claim: str, budget: int, rng: np.random.Generator) -> None:
+    """Spend at most ``budget`` simulations maximising ``claim`` with differential
+    evolution (scipy), seeded by ``rng``; the results land in ``ev.archive``."""
+    space = ev.space
+    if space.dim == 0:
+        if not ev.archive:
+            ev.run([space.decode(np.zeros(0))])
+        return
+    size = int(min(max(5, 4 * space.dim), max(5, budget // 3)))
+    if budget < size:
+        return
+    ranked = sorted(ev.archive, key=lambda cm: -cm[1].score(claim))[: max(1, size // 4)]
+    pop = _initial_population(space, size, [_encode(space, c) for c, _ in ranked], rng)
+
+    def objective(X: np.ndarray) -> np.ndarray:
+        cands = [space.decode(X[:, j]) for j in range(X.shape[1])]
+        return -np.array([m.score(claim) for m in ev.run(cands)])
+
+    differential_evolution(objective, space.bounds(), init=pop, maxiter=max(0, budget // size - 1), polish=False,
+                           vectorized=True, updating="deferred", rng=rng, tol=0.0, atol=0.0)

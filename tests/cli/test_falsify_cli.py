@@ -1,0 +1,168 @@
+"""``spikecert falsify``, ``simulate --replay``, ``certify --attained`` and ``report --attained``:
+exit codes, the falsification JSON, the intervals shown, and a certificate made wrong on
+purpose, which falsify must catch (exit 1, "SOUNDNESS BUG")."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+import spikecert.certify
+import spikecert.falsify
+from spikecert.cli import falsify as falsify_cli
+from spikecert.cli import main
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+CART = EXAMPLES / "cart_pendulum.toml"
+FAILING = EXAMPLES / "failing" / "decoder_hurwitz.toml"
+QUICK = ["--delta", "0.01", "--budget", "6", "--horizon", "3", "--workers", "2"]
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def falsified(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("falsify") / "falsify.json"
+    code, out, err = run("falsify", str(CART), *QUICK, "--json", str(path))
+    assert code == 0, err
+    assert "NO COUNTEREXAMPLE" in out
+    return path
+
+
+def test_the_cli_defaults_are_the_library_defaults():
+    assert falsify_cli.DEFAULT_BUDGET == spikecert.falsify.DEFAULT_BUDGET
+    assert falsify_cli.ENVELOPE_AFTER == spikecert.falsify.ENVELOPE_AFTER
+    assert falsify_cli.LONG_HORIZON_FACTOR == spikecert.falsify.LONG_HORIZON_FACTOR
+
+
+def test_falsify_writes_every_claim_of_every_case(falsified):
+    doc = json.loads(falsified.read_text())
+    assert doc["format"] == "spikecert.falsification" and doc["version"] == 1
+    assert doc["status"] == "no_counterexample"
+    assert [c["case"] for c in doc["cases"]] == ["continuous", "Delta = 0.01"]
+    spiking = doc["cases"][1]
+    assert [c["claim"] for c in spiking["claims"]] == ["ultimate_bound", "envelope", "dwell_time"]
+    for claim in spiking["claims"]:
+        assert 0 < claim["attained"] and 0 < claim["certified"]
+        assert claim["gap"] >= 1 and claim["beaten"] is False
+        assert claim["witness"]["case"] == "Delta = 0.01"
+    # The baseline does not spike: no dwell claim, and the reason says so.
+    dwell = doc["cases"][0]["claims"][2]
+    assert dwell["attained"] is None and "does not spike" in dwell["details"]["reason"]
+
+
+def test_replay_reproduces_every_witness(falsified):
+    code, out, err = run("simulate", str(CART), "--replay", str(falsified), "--json", "-")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["format"] == "spikecert.replay" and len(doc["claims"]) == 5
+    assert all(c["reproduced"] and not c["beaten"] for c in doc["claims"])
+    assert all(c["stored"] == c["replayed"] for c in doc["claims"])  # same machine: bit for bit
+
+
+def test_certify_attained_shows_the_intervals(falsified, tmp_path):
+    cert_path = tmp_path / "cert.json"
+    code, out, err = run("certify", str(CART), "--delta", "0.01", "--attained", str(falsified),
+                         "--json", str(cert_path))
+    assert code == 0, err
+    assert "attained" in out and "envelope" in out
+    cert = json.loads(cert_path.read_text())
+    doc = json.loads(falsified.read_text())
+    for bound, case in zip(cert["bounds"], doc["cases"]):
+        assert bound["attained"]["ultimate_bound"] == case["claims"][0]["attained"]
+        # A short run: the baseline's transient may still show; never beyond the allowance.
+        attained = bound["attained"]
+        assert attained["ultimate_bound"] <= bound["ultimate_bound_xp"] + attained["ultimate_allowance"]
+    code, out, err = run("report", str(CART), "-o", str(tmp_path / "r.html"), "--from-json", str(cert_path))
+    assert code == 0, err
+    html = (tmp_path / "r.html").read_text()
+    assert "Two-sided certificate" in html
+    code, _, err = run("report", str(CART), "--delta", "0.01", "-o", str(tmp_path / "r2.html"), "--attained",
+                       str(falsified), "--no-simulate")
+    assert code == 0, err
+    assert "Two-sided certificate" in (tmp_path / "r2.html").read_text()
+
+
+def test_a_falsification_of_another_spec_is_refused(falsified, tmp_path):
+    other = tmp_path / "cart.toml"
+    other.write_text(CART.read_text() + "\n# changed\n")
+    for argv in (["certify", str(other), "--attained", str(falsified)],
+                 ["simulate", str(other), "--replay", str(falsified)]):
+        code, _, err = run(*argv)
+        assert code == 2 and "another spec" in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--budget", "0"], "--budget"),
+    (["--box", "0:1"], "--box"),
+    (["--box", "a:b,0:1,0:1,0:1"], "--box"),
+    (["--box", "1:0,0:0,0:0,0:0"], "not a box"),
+    (["--horizon", "-1"], "--horizon"),
+    (["--envelope-after", "-1"], "--envelope-after"),
+    (["--workers", "0"], "--workers"),
+])
+def test_bad_options_exit_2_and_name_the_option(argv, message, tmp_path):
+    out = tmp_path / "f.json"
+    code, _, err = run("falsify", str(CART), "--delta", "0.01", *argv, "--json", str(out))
+    assert code == 2 and message in err
+    assert not out.exists()
+
+
+def test_a_replay_file_that_is_not_a_falsification_exits_2(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "spikecert.certificate", "version": 2}))
+    code, _, err = run("simulate", str(CART), "--replay", str(bad))
+    assert code == 2 and "not a falsification document" in err
+    bad.write_text("{")
+    assert run("simulate", str(CART), "--replay", str(bad))[0] == 2
+
+
+def test_a_spec_that_is_not_certified_has_nothing_to_falsify():
+    code, _, err = run("falsify", str(FAILING), "--budget", "2", "--quiet")
+    assert code == 1 and "not certified" in err
+
+
+@pytest.mark.parametrize("claim", ["ultimate_bound", "envelope", "dwell_time"])
+def test_a_certificate_made_wrong_on_purpose_is_caught(claim, monkeypatch, tmp_path):
+    """The branch that says "no counterexample" must be able to say the opposite: each claim
+    of the certificate is tightened far below what the loop does, and falsify must find it,
+    exit 1 and call it a soundness bug."""
+    real = spikecert.certify.certify
+
+    def wrong(study, *args, **kwargs):
+        cert = real(study, *args, **kwargs)
+        bounds = []
+        for b in cert.bounds:
+            if b.threshold is not None:
+                if claim == "ultimate_bound":
+                    b = replace(b, ultimate_bound_xp=b.ultimate_bound_xp / 1e4)
+                elif claim == "envelope":
+                    b = replace(b, envelope=replace(b.envelope, c=b.envelope.c / 1e4, b=b.envelope.b / 1e4))
+                else:
+                    b = replace(b, dwell_time_from_t0=[[1.0, 1.0], [1.0, 1.0]])
+            bounds.append(b)
+        return replace(cert, bounds=tuple(bounds))
+
+    monkeypatch.setattr(spikecert.certify, "certify", wrong)
+    path = tmp_path / "f.json"
+    code, out, err = run("falsify", str(CART), *QUICK, "--no-continuous", "--json", str(path))
+    assert code == 1
+    assert "SOUNDNESS BUG" in err and claim in err
+    assert "COUNTEREXAMPLE" in out
+    doc = json.loads(path.read_text())
+    assert doc["status"] == "counterexample"
+    beaten = [c for c in doc["cases"][0]["claims"] if c["beaten"]]
+    assert claim in [c["claim"] for c in beaten]
+    # The witness replays to the same refutation, and certify --attained fails on it.
+    code, _, err = run("simulate", str(CART), "--replay", str(path), "--quiet")
+    assert code == 1 and "SOUNDNESS BUG" in err
