@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..certify.result import jsonable
 from ..errors import SpecError
 from ..expr import parse_expr
 from ..model import ClosedLoop, Signal, Study
@@ -192,9 +193,10 @@ class SearchSpace:
         return pts[order]
 
     def describe(self) -> dict:
-        return dict(x_p0_lo=self.lo, x_p0_hi=self.hi, x_f0=self.x_f0, x_c0=self.x_c0, source=self.source,
+        """The space in the falsification document's words (JSON-ready)."""
+        return jsonable(dict(x_p0_lo=self.lo, x_p0_hi=self.hi, x_f0=self.x_f0, x_c0=self.x_c0, source=self.source,
                     dwell_radius=self.radius,
                     initial_potentials="the spec's (the certified error box is computed from them)",
                     bounded_channels=[dict(channel=ch.name, bound=ch.bound, omega_max=ch.omega_max,
                                            family="W tanh(K sin(omega t + phase)) and the time-reversed kernel sign",
-                                           K=BANG_SHARPNESS) for ch in self.channels])
+                                           K=BANG_SHARPNESS) for ch in self.channels]))

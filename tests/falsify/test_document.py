@@ -1,0 +1,75 @@
+"""The falsification document's types: gaps and verdicts per claim, and readers that name
+what is wrong with a file."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from spikecert.cases import Threshold
+from spikecert.errors import SpecError
+from spikecert.falsify.document import FALSIFY_FORMAT, FALSIFY_VERSION, ClaimResult, Falsification, Witness
+
+
+def _witness() -> Witness:
+    return Witness(threshold=Threshold.of(0.01, 2), x_p0=np.array([0.1, 0.0]), x_f0=np.zeros(2), x_c0=np.zeros(3),
+                   signals=(("noise[0]", "0.1*tanh(40.0*sin(2.0*t + 0.0))"),), horizon=3.0, window=(2.0, 3.0),
+                   t=1.5, neuron=(1, 2))
+
+
+@pytest.mark.parametrize("claim, attained, certified, allowance, gap, beaten", [
+    ("ultimate_bound", 0.5, 1.0, 0.0, 2.0, False),
+    ("ultimate_bound", 1.0, 1.0, 0.0, 1.0, False),
+    ("ultimate_bound", 1.1, 1.0, 0.0, 1 / 1.1, True),
+    ("ultimate_bound", 1.1, 1.0, 0.2, 1 / 1.1, False),  # within the transient the envelope allows
+    ("envelope", 2.0, 1.0, 1e-11, 0.5, True),
+    ("dwell_time", 2.0, 1.0, 0.0, 2.0, False),  # measured gaps longer than certified: fine
+    ("dwell_time", 0.5, 1.0, 0.0, 0.5, True),
+    ("ultimate_bound", 0.0, 1.0, 0.0, math.inf, False),
+])
+def test_gap_and_beaten(claim, attained, certified, allowance, gap, beaten):
+    r = ClaimResult(claim, attained=attained, certified=certified, witness=None, allowance=allowance)
+    assert r.gap == pytest.approx(gap) and r.beaten is beaten
+    lo, hi = r.interval
+    assert (lo, hi) == ((certified, attained) if claim == "dwell_time" else (attained, certified))
+
+
+def test_a_claim_without_values_is_never_beaten():
+    r = ClaimResult("dwell_time", attained=None, certified=None, witness=None)
+    assert r.gap is None and r.interval is None and not r.beaten
+
+
+def test_witness_round_trips():
+    w = _witness()
+    back = Witness.from_dict(w.to_dict(), "w")
+    assert back.to_dict() == w.to_dict() and back.neuron == (1, 2) and back.label == "Delta = 0.01"
+
+
+def _doc() -> dict:
+    claim = ClaimResult("ultimate_bound", attained=0.5, certified=1.0, witness=_witness()).to_dict()
+    return dict(format=FALSIFY_FORMAT, version=FALSIFY_VERSION, name="x", spec_sha256=None, spec_path=None,
+                command="", seed=0, budget=1, horizon=3.0, long_horizon=9.0, window=[2.0, 3.0], envelope_after=1.0,
+                search_space={}, cases=[dict(case="Delta = 0.01", thresholds=[[0.01, 0.01], [0.01, 0.01]],
+                                             claims=[claim], evaluations=1, wall_time_s=0.0)], wall_time_s=0.0)
+
+
+def test_a_minimal_document_reads():
+    doc = Falsification.from_dict(_doc(), "f.json")
+    assert doc.cases[0].claim("ultimate_bound").gap == 2.0 and doc.status == "no_counterexample"
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.update(format="spikecert.certificate"), "not a falsification document"),
+    (lambda d: d.update(version=99), "version 99"),
+    (lambda d: d.pop("seed"), "not a falsification document"),
+    (lambda d: d["cases"][0]["claims"][0].update(claim="speed"), "not a known claim"),
+    (lambda d: d["cases"][0]["claims"][0]["witness"].pop("x_p0"), "not a witness"),
+])
+def test_a_bad_document_is_refused_with_its_place(change, message):
+    d = _doc()
+    change(d)
+    with pytest.raises(SpecError, match=message) as info:
+        Falsification.from_dict(d, "f.json")
+    assert "f.json" in str(info.value)

@@ -1,0 +1,54 @@
+"""The closed-form worst-case signals: the time-reversed kernel sign attains the
+peak-to-peak gain of the linear part, and nothing admissible exceeds it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.linalg import expm
+
+from spikecert.expr import parse_expr
+from spikecert.falsify.space import SearchSpace
+from spikecert.falsify.worst import _switches, kernel_sign_candidates, sign_pattern_text
+from spikecert.simulate import simulate_one
+
+
+def test_sign_pattern_switches_where_asked():
+    text = sign_pattern_text(2.0, -1.0, np.array([1.0, 3.0]))
+    expr = parse_expr(text, names=("t",))
+    values = [expr.evaluate({"t": t}) for t in (0.5, 2.0, 4.0)]
+    assert values == pytest.approx([-2.0, 2.0, -2.0], rel=1e-6)
+
+
+def test_switches_are_the_sign_changes():
+    ts = np.linspace(0, 10, 10001)
+    sign0, cross = _switches(np.cos(ts), ts)
+    assert sign0 == 1.0
+    assert cross == pytest.approx(np.pi / 2 + np.pi * np.arange(3), abs=1e-6)
+
+
+@pytest.mark.parametrize("horizon", [4.0, 8.0])
+def test_the_kernel_sign_witness_attains_the_peak_to_peak_gain(bounded, horizon):
+    study, _ = bounded
+    loop = study.loops[0]
+    space = SearchSpace.of(study)
+    blocks = loop.lower().linear_blocks()
+    A, C = blocks["A"], blocks["C_xp"]
+    B = np.column_stack([blocks["B_w"][:, 0], blocks["B_d"][:, 0]])
+    W = np.array([ch.bound for ch in space.channels])
+    # sup over admissible signals of x_p,1(T) from rest: sum_j W_j int_0^T |h_1j|.
+    gain = sum(W[j] * quad(lambda s, j=j: abs((C[0] @ expm(A * s) @ B[:, j])), 0, horizon, limit=400)[0]
+               for j in range(2))
+    cands = kernel_sign_candidates(loop, space.channels, np.zeros(2), horizon)
+    assert len(cands) == 2 * C.shape[0]
+    cand = cands[0]  # component 1, positive sign
+    tr = simulate_one(cand.loop(loop, space.channels), cand.x_p0, 0.0, 0.0, horizon, (0.0, horizon),
+                      continuous=True, n_record=3)
+    x_T = float(tr.state_final[0])
+    assert x_T <= gain * (1 + 1e-6)  # nothing admissible exceeds the peak-to-peak gain
+    assert x_T >= 0.97 * gain  # the witness attains it (up to the tanh smoothing of the switches)
+    neg = cands[1]
+    tr = simulate_one(neg.loop(loop, space.channels), neg.x_p0, 0.0, 0.0, horizon, (0.0, horizon),
+                      continuous=True, n_record=3)
+    assert float(tr.state_final[0]) == pytest.approx(-x_T, rel=1e-6)
