@@ -38,6 +38,9 @@ DEFAULT_BUDGET = 60
 LONG_HORIZON_FACTOR = 3.0
 #: The best candidates (by window max) run again over the long horizon.
 LONG_RERUNS = 4
+#: Relative accuracy of a measured |x_p| (Dormand-Prince rtol 1e-9 accumulated over a run;
+#: the value tests/simulate/test_soundness.py compares bounds with).
+SIMULATION_REL = 1e-7
 #: The envelope ratio is measured after this time (s): where the envelope's transient
 #: constant, not its value at t = 0, decides the gap.
 ENVELOPE_AFTER = 1.0
@@ -48,6 +51,13 @@ def transient_allowance(bound: BoundEntry, x0_norm: float, t0: float) -> float:
     at time ``t0``: c exp(-sigma t0)|X0| (0 without an envelope)."""
     env = bound.envelope
     return 0.0 if env is None else float(env.at(t0, x0_norm)) - env.b
+
+
+def accuracy(options: SimulationOptions, value: float | None) -> float:
+    """How far a measured |x_p| may be off the true one: the simulator's atol plus
+    :data:`SIMULATION_REL` of the value compared with (a bound the loop attains exactly,
+    such as the peak-to-peak gain against a kernel-sign witness, is met to ~1e-9)."""
+    return options.atol + SIMULATION_REL * abs(value or 0.0)
 
 
 def _applicable(claim: str, case: Case, bound: BoundEntry) -> str | None:
@@ -90,13 +100,15 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
         seen += kernel_sign_candidates(ev.case.loop, ev.space.channels, seen[0].x_p0, long_horizon)
         reruns = [(c, ev.simulate(c, long_horizon, long_window)) for c in seen]
         cand, tr = max(reruns, key=lambda ct: ct[1].window_max_norm)
-        allowance = transient_allowance(bound, ev.x0_norm(cand), long_window[0])
+        allowance = transient_allowance(bound, ev.x0_norm(cand), long_window[0]) + \
+            accuracy(ev.options, bound.ultimate_bound_xp)
         return ClaimResult("ultimate_bound", attained=float(tr.window_max_norm), certified=bound.ultimate_bound_xp,
                            witness=_witness(ev, cand, long_horizon, long_window), allowance=allowance,
                            details=dict(search_window_max=m.window_max, reruns=len(reruns)))
     if claim == "envelope":
         return ClaimResult("envelope", attained=m.env_attained, certified=m.env_certified,
-                           witness=_witness(ev, cand, ev.horizon, ev.window, t=m.env_t), allowance=ev.options.atol,
+                           witness=_witness(ev, cand, ev.horizon, ev.window, t=m.env_t),
+                           allowance=accuracy(ev.options, m.env_certified),
                            details=dict(ratio=m.env_ratio, x0_norm=m.x0_norm,
                                         envelope=None if bound.envelope is None else bound.envelope.to_dict()))
     if m.dwell_attained is None:
@@ -227,8 +239,8 @@ def replay(study: Study, certificate: Certificate, document: Falsification, *,
             value, cert = {"ultimate_bound": (tr.window_max_norm, bound.ultimate_bound_xp),
                            "envelope": (m.env_attained, m.env_certified),
                            "dwell_time": (m.dwell_attained, m.dwell_certified)}[res.claim]
-            allowance = {"ultimate_bound": transient_allowance(bound, m.x0_norm, w.window[0]),
-                         "envelope": options.atol, "dwell_time": 0.0}[res.claim]
+            allowance = {"ultimate_bound": transient_allowance(bound, m.x0_norm, w.window[0]) + accuracy(options, cert),
+                         "envelope": accuracy(options, cert), "dwell_time": 0.0}[res.claim]
             now = ClaimResult(res.claim, attained=value, certified=cert, witness=w, allowance=allowance)
             out.append(ReplayedClaim(case=cf.label, claim=res.claim, stored=res.attained, replayed=value,
                                      certified=cert, result=now))

@@ -84,8 +84,10 @@ class ClaimResult:
     than ``allowance``.  The allowance of ``ultimate_bound``, a bound on limsup measured
     at a finite time, is what the certified envelope still allows the initial state at
     the start of the measuring window (c exp(-sigma t0)|X0|: a transient the certificate
-    itself permits is not a counterexample); that of ``envelope`` is the simulator's
-    absolute tolerance (as for ``simulate``'s violations); the dwell time has none."""
+    itself permits is not a counterexample), plus the simulator's accuracy; that of
+    ``envelope`` is the simulator's accuracy (its atol plus 1e-7 of the value,
+    :func:`spikecert.falsify.core.accuracy`); the dwell time has none (spike times are
+    located to rounding, and ``simulate`` compares them exactly too)."""
 
     claim: ClaimName
     attained: float | None

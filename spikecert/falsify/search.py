@@ -206,9 +206,11 @@ def search_claim(ev: Evaluator, claim: str, budget: int, rng: np.random.Generato
             ev.run([space.decode(np.zeros(0))])
         return
     size = int(min(max(5, 4 * space.dim), max(5, budget // 3)))
-    if budget < size:
-        return
     ranked = sorted(ev.archive, key=lambda cm: -cm[1].score(claim))[: max(1, size // 4)]
+    if budget < size:  # too few for a population: the far corners and a Latin hypercube sample
+        pop = _initial_population(space, budget, [], rng)
+        ev.run([space.decode(z) for z in pop])
+        return
     pop = _initial_population(space, size, [_encode(space, c) for c, _ in ranked], rng)
 
     def objective(X: np.ndarray) -> np.ndarray:

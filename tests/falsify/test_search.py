@@ -73,3 +73,12 @@ def test_search_spends_at_most_its_budget_and_is_deterministic(cart, claim):
     assert [c.x_p0.tolist() for c, _ in a.archive] == [c.x_p0.tolist() for c, _ in b.archive]
     best = a.best(claim)
     assert best is not None and best[1].score(claim) == max(m.score(claim) for _, m in a.archive)
+
+
+def test_a_budget_below_a_population_still_spends_exactly_the_budget(cart):
+    study, cert = cart
+    case = study.spiking_cases[0]
+    ev = Evaluator(case, cert.bound(case), SearchSpace.of(study), horizon=1.0, window=(0.5, 1.0),
+                   options=SimulationOptions(), workers=2, t_after=0.5)
+    search_claim(ev, "envelope", 3, np.random.default_rng(0))
+    assert len(ev.archive) == 3

@@ -1,0 +1,120 @@
+"""Offline soundness campaign of issue 10: falsify thousands of random certified LTI loops
+and record the worst attained / certified ratio of every claim (it must stay below 1).
+
+Run from the repository root::
+
+    .venv/bin/python benchmarks/falsify_soundness.py --loops 2000            # print the summary
+    .venv/bin/python benchmarks/falsify_soundness.py --loops 2000 --write    # and write FALSIFY_SOUNDNESS.md
+
+Loops come from :func:`spikecert.falsify.randomized.random_study` (seeds 0 .. loops - 1:
+1-3 plant states, 1-2 encoded outputs, observer-based controllers, noise zero / known
+sinusoid / known only by a bound, disturbance known only by a bound).  Each is certified;
+the certified ones are falsified (``--budget`` simulations per claim and case, horizon
+``--horizon``, long runs three times as long).  Ratios, per claim:
+
+- ultimate bound: attained / (certified + allowance), the allowance being the transient the
+  certified envelope still permits at the start of the measuring window;
+- envelope: max |x_p(t)| / envelope(t) found;
+- dwell time: certified / smallest measured inter-spike time.
+
+A ratio above 1 is a soundness bug: the loop's seed is printed (reproduce it with
+``random_study(seed)``).  The machine is shared: wall time and the load average are printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from spikecert.certify import certify  # noqa: E402
+from spikecert.falsify import falsify  # noqa: E402
+from spikecert.falsify.randomized import random_study  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "FALSIFY_SOUNDNESS.md"
+
+
+def ratio(claim) -> float | None:
+    a, c = claim.attained, claim.certified
+    if a is None or c is None:
+        return None
+    if claim.claim == "dwell_time":
+        return c / a if a > 0 else float("inf")
+    den = c + claim.allowance
+    return a / den if den > 0 else (0.0 if a == 0 else float("inf"))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--loops", type=int, default=200)
+    parser.add_argument("--first", type=int, default=0, help="first seed")
+    parser.add_argument("--budget", type=int, default=6)
+    parser.add_argument("--horizon", type=float, default=8.0)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--write", action="store_true")
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    load0 = os.getloadavg()
+    worst: dict[str, tuple[float, int, str]] = {}
+    counts = dict(loops=0, certified=0, claims=0, beaten=0)
+    beaten: list[str] = []
+    for seed in range(args.first, args.first + args.loops):
+        study, desc = random_study(seed)
+        counts["loops"] += 1
+        cert = certify(study)
+        if not cert.passed:
+            continue
+        counts["certified"] += 1
+        doc = falsify(study, cert, budget=args.budget, horizon=args.horizon, workers=args.workers, seed=seed)
+        for case in doc.cases:
+            for claim in case.claims:
+                r = ratio(claim)
+                if r is None:
+                    continue
+                counts["claims"] += 1
+                key = f"{claim.claim} ({'baseline' if case.threshold is None else 'spiking'})"
+                if key not in worst or r > worst[key][0]:
+                    worst[key] = (r, seed, desc)
+                if claim.beaten:
+                    counts["beaten"] += 1
+                    beaten.append(f"seed {seed}: {case.label} {claim.claim} attained {claim.attained:.6g} "
+                                  f"certified {claim.certified:.6g} ({desc})")
+        if seed % 50 == 49:
+            print(f"{seed + 1 - args.first} loops, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    wall = time.perf_counter() - t0
+    lines = [
+        "# Falsification soundness campaign (benchmarks/falsify_soundness.py)",
+        "",
+        f"- date: {dt.datetime.now().isoformat(timespec='seconds')}",
+        f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, "
+        f"python {platform.python_version()}; load average at start {load0[0]:.2f}, at end {os.getloadavg()[0]:.2f} "
+        "(shared machine)",
+        f"- command: `{' '.join(sys.argv)}`",
+        f"- loops drawn: {counts['loops']} (seeds {args.first}..{args.first + args.loops - 1}), certified with "
+        f"bounds: {counts['certified']}; claims measured: {counts['claims']}; budget {args.budget} per claim and "
+        f"case, horizon {args.horizon:g} s (long runs {3 * args.horizon:g} s); wall {wall:.0f} s",
+        f"- claims beaten (soundness bugs): **{counts['beaten']}**",
+        "",
+        "| claim | worst attained / certified | loop |",
+        "|---|---:|---|",
+    ]
+    for key in sorted(worst):
+        r, seed, desc = worst[key]
+        lines.append(f"| {key} | {r:.4f} | {desc} |")
+    lines += [""] + [f"- {b}" for b in beaten]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.write:
+        OUT.write_text(text, encoding="utf-8")
+    return 1 if counts["beaten"] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

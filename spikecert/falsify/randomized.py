@@ -1,0 +1,83 @@
+"""Random certified LTI loops for soundness campaigns: falsify many loops and record the
+worst attained / certified ratio of every claim (issue 10, part 3).
+
+:func:`random_study` draws, from one integer seed, a loop in the class spikecert
+certifies: 1-3 plant states, 1-2 encoded outputs, one first-order synaptic filter per
+channel, the observer-based controller of THEORY section 5 with random poles, and per
+channel either no noise, a known sinusoid or a noise known only by a bound (so both the
+exact and the worst-case signal routes are exercised), sometimes a disturbance known
+only by a bound.  It is used by tests/falsify (a few loops) and by
+benchmarks/falsify_soundness.py (thousands).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..design import design_observer_controller
+from ..errors import DesignError
+from ..expr import parse_expr
+from ..linalg import spectral_abscissa
+from ..model import ClosedLoop, Decoder, Encoder, Plant, Signal, SimulationSettings, Study
+
+__all__ = ["random_study"]
+
+#: Redraws of the plant before giving up (the generator is deterministic per seed).
+MAX_DRAWS = 2000
+#: Closed-loop decay margin every drawn loop has at least (1/s).
+MIN_MARGIN = 0.3
+
+
+def _noise(rng: np.random.Generator, n_y: int) -> tuple[Signal, list[str]]:
+    exprs, bounds, words = [], [], []
+    for _ in range(n_y):
+        r = rng.random()
+        if r < 0.3:
+            exprs.append(None), bounds.append(None), words.append("0")
+        elif r < 0.65:
+            text = f"{rng.uniform(0.005, 0.05):.4f}*sin({rng.uniform(0.5, 15):.4f}*t + {rng.uniform(0, 6):.3f})"
+            exprs.append(parse_expr(text, names=("t",))), bounds.append(None), words.append(text)
+        else:
+            w = float(round(rng.uniform(0.002, 0.03), 4))
+            exprs.append(None), bounds.append(w), words.append(f"|w| <= {w:g}")
+    return Signal(expressions=tuple(exprs), bounds=tuple(bounds)), words
+
+
+def random_study(seed: int) -> tuple[Study, str]:
+    """A random certified-class LTI loop and its simulation settings, with a description."""
+    rng = np.random.default_rng([20261217, seed])
+    n_p = int(rng.integers(1, 4))
+    n_y = int(rng.integers(1, min(n_p, 2) + 1))
+    a_f = -rng.uniform(1, 20, size=n_y)
+    b_f = np.where(rng.random(n_y) < 0.5, -a_f, rng.choice([-1, 1], size=n_y) * rng.uniform(0.5, 5, size=n_y))
+    decoder = Decoder(A=np.diag(a_f), B=np.diag(b_f), C=np.eye(n_y))
+    delta = float(np.exp(rng.uniform(np.log(1e-3), np.log(1e-1))))
+    encoder = Encoder(thresholds=np.full((n_y, 2), delta),
+                      initial_potential=(rng.random((n_y, 2)) < 0.5) * rng.uniform(0, 1, (n_y, 2)) * delta)
+    noise, noise_words = _noise(rng, n_y)
+    has_d = rng.random() < 0.4
+    d_bound = float(round(rng.uniform(0.01, 0.2), 3)) if has_d else 0.0
+    disturbance = Signal(expressions=(None,), bounds=(d_bound,)) if has_d else Signal.zero(0)
+    for _ in range(MAX_DRAWS):
+        plant = Plant(A=rng.normal(size=(n_p, n_p)), B=rng.normal(size=(n_p, 1)), C=rng.normal(size=(n_y, n_p)),
+                      F=rng.normal(size=(n_p, 1)) if has_d else None)
+        try:
+            ctrl = design_observer_controller(plant, decoder, list(-rng.uniform(0.5, 4, size=n_p)),
+                                              list(-rng.uniform(0.5, 8, size=n_p + n_y)))
+        except DesignError:  # a nearly uncontrollable or unobservable draw
+            continue
+        if np.linalg.norm(ctrl.L) > 1e3 or np.linalg.norm(ctrl.K) > 1e2:
+            continue  # badly conditioned designs: certified rates beyond the Zeno guard
+        loop = ClosedLoop(plant=plant, encoder=encoder, decoder=decoder, controller=ctrl, noise=noise,
+                          disturbance=disturbance, name=f"random #{seed}")
+        if -spectral_abscissa(loop.lower().linear_blocks()["A"]) > MIN_MARGIN:
+            break
+    else:  # pragma: no cover - deterministic per seed; a generator bug
+        raise RuntimeError(f"random loop #{seed}: no stable design drawn")
+    n_c = loop.lower().dims["n_c"]
+    ics = rng.uniform(-1, 1, size=(3, n_p))
+    sim = SimulationSettings(horizon=6.0, window=(5.0, 6.0), initial_conditions=ics, x_f0=np.zeros(n_y),
+                             x_c0=np.zeros(n_c))
+    desc = (f"random #{seed}: n_p={n_p} n_y={n_y} Delta={delta:.3g} noise=[{'; '.join(noise_words)}]"
+            + (f" |d| <= {d_bound:g}" if has_d else ""))
+    return Study.from_loop(loop, sim), desc
