@@ -16,7 +16,7 @@ import numpy as np
 
 from ..design import design_observer_controller
 from ..errors import DesignError
-from ..expr import parse_expr
+from ..expr import Expr, parse_expr
 from ..linalg import spectral_abscissa
 from ..model import ClosedLoop, Decoder, Encoder, Plant, Signal, SimulationSettings, Study
 
@@ -29,17 +29,24 @@ MIN_MARGIN = 0.3
 
 
 def _noise(rng: np.random.Generator, n_y: int) -> tuple[Signal, list[str]]:
-    exprs, bounds, words = [], [], []
+    exprs: list[Expr | None] = []
+    bounds: list[float | None] = []
+    words: list[str] = []
     for _ in range(n_y):
         r = rng.random()
+        expr: Expr | None = None
+        bound: float | None = None
         if r < 0.3:
-            exprs.append(None), bounds.append(None), words.append("0")
+            words.append("0")
         elif r < 0.65:
             text = f"{rng.uniform(0.005, 0.05):.4f}*sin({rng.uniform(0.5, 15):.4f}*t + {rng.uniform(0, 6):.3f})"
-            exprs.append(parse_expr(text, names=("t",))), bounds.append(None), words.append(text)
+            expr = parse_expr(text, names=("t",))
+            words.append(text)
         else:
-            w = float(round(rng.uniform(0.002, 0.03), 4))
-            exprs.append(None), bounds.append(w), words.append(f"|w| <= {w:g}")
+            bound = float(round(rng.uniform(0.002, 0.03), 4))
+            words.append(f"|w| <= {bound:g}")
+        exprs.append(expr)
+        bounds.append(bound)
     return Signal(expressions=tuple(exprs), bounds=tuple(bounds)), words
 
 
