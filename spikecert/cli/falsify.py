@@ -97,8 +97,11 @@ def run(args: argparse.Namespace) -> int:
         print("spikecert falsify: the spec is not certified (failed: " + ", ".join(c.id for c in cert.failed())
               + "): there is no claim to falsify", file=sys.stderr)
         return EXIT_FAIL
-    n_cases = len(study.cases) - (0 if args.continuous else 1)
-    with progress_reporter(args.quiet, "falsifying", total=3 * args.budget * n_cases) as (advance, describe):
+    from ..falsify.core import applicable_claims
+
+    total = args.budget * sum(len(applicable_claims(c, cert.bound(c))) for c in study.cases
+                              if args.continuous or not c.continuous)
+    with progress_reporter(args.quiet, "falsifying", total=total) as (advance, describe):
         result = falsify(study, cert, budget=args.budget, seed=args.seed, horizon=args.horizon,
                          t_after=args.envelope_after, box=box, continuous=args.continuous, workers=args.workers,
                          progress=advance, describe=describe)

@@ -30,7 +30,8 @@ from .search import CLAIMS, Evaluator, Measure, search_claim
 from .space import Candidate, SearchSpace
 from .worst import kernel_sign_candidates
 
-__all__ = ["attach", "falsify", "replay", "ReplayedClaim", "DEFAULT_BUDGET", "LONG_HORIZON_FACTOR", "ENVELOPE_AFTER"]
+__all__ = ["applicable_claims", "attach", "falsify", "replay", "ReplayedClaim", "DEFAULT_BUDGET", "LONG_HORIZON_FACTOR",
+           "ENVELOPE_AFTER"]
 
 #: Simulations per claim and case.
 DEFAULT_BUDGET = 60
@@ -58,6 +59,11 @@ def accuracy(options: SimulationOptions, value: float | None) -> float:
     :data:`SIMULATION_REL` of the value compared with (a bound the loop attains exactly,
     such as the peak-to-peak gain against a kernel-sign witness, is met to ~1e-9)."""
     return options.atol + SIMULATION_REL * abs(value or 0.0)
+
+
+def applicable_claims(case: Case, bound: BoundEntry) -> list[str]:
+    """The claims of :data:`CLAIMS` that ``bound`` certifies for ``case``."""
+    return [c for c in CLAIMS if _applicable(c, case, bound) is None]
 
 
 def _applicable(claim: str, case: Case, bound: BoundEntry) -> str | None:
@@ -174,7 +180,7 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
             describe(f"falsifying {case.label}")
         ev = Evaluator(case, bound, space, horizon=T, window=window, options=options, workers=workers,
                        t_after=t_after, progress=progress)
-        claims = [c for c in CLAIMS if _applicable(c, case, bound) is None]
+        claims = applicable_claims(case, bound)
         ev.run(kernel_sign_candidates(case.loop, space.channels, (space.lo + space.hi) / 2, T))
         for claim in claims:
             search_claim(ev, claim, budget, rng)
