@@ -90,10 +90,12 @@ def _witness(ev: Evaluator, cand: Candidate, horizon: float, window: tuple[float
 def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) -> ClaimResult:
     bound = ev.bound
     best = ev.best(claim)
-    assert best is not None  # the search ran at least one candidate
+    if best is None:
+        return ClaimResult(claim, attained=None, certified=None, witness=None,  # type: ignore[arg-type]
+                           details=dict(reason="no candidate in the certified initial set"))
     cand, m = best
     if claim == "ultimate_bound":
-        ranked = sorted(ev.archive, key=lambda cm: -cm[1].window_max)
+        ranked = sorted((cm for cm in ev.archive if not cm[1].outside), key=lambda cm: -cm[1].window_max)
         seen: list[Candidate] = []
         for c, _ in ranked:
             if len(seen) == LONG_RERUNS:

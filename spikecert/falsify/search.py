@@ -64,6 +64,14 @@ class Measure:
     dwell_neuron: tuple[int, int] | None
     x0_norm: float
     stopped: str | None
+    outside: bool = False
+
+    @classmethod
+    def outside_set(cls, x0_norm: float) -> Measure:
+        """A candidate outside the certified initial set: not simulated, scores 0."""
+        return cls(window_max=0.0, env_ratio=0.0, env_t=None, env_attained=None, env_certified=None,
+                   dwell_ratio=0.0, dwell_attained=None, dwell_certified=None, dwell_neuron=None, x0_norm=x0_norm,
+                   stopped=None, outside=True)
 
     def score(self, claim: str) -> float:
         return {"ultimate_bound": self.window_max, "envelope": self.env_ratio, "dwell_time": self.dwell_ratio}[claim]
@@ -139,15 +147,29 @@ class Evaluator:
                             envelope=self.bound.envelope, options=self.options, n_record=RECORD_POINTS,
                             on_zeno=self.on_zeno, case=self.case.label)
 
+    def covered(self, cand: Candidate) -> bool:
+        """Whether the certificate covers ``cand``'s initial state: always, unless its
+        bounds hold only on a proven invariant region, whose certified initial set is
+        {X0 : X0' P X0 < level} (``details['region_invariance']``, THEORY 4)."""
+        inv = self.bound.details.get("region_invariance") or {}
+        P, level = inv.get("P"), inv.get("level")
+        if P is None or level is None:
+            return True
+        X0 = self._low.deviation(cand.x_p0, self.space.x_f0, self.space.x_c0)
+        return float(X0 @ np.asarray(P, float) @ X0) < float(level)
+
     def measure(self, cand: Candidate, tr: Trajectory) -> Measure:
         return measure(tr, self.bound, self.x0_norm(cand), t_after=self.t_after, radius=self.space.radius)
 
     def run(self, cands: list[Candidate]) -> list[Measure]:
         """Simulate and measure ``cands`` (archived), in order."""
         progress = self.progress
-        plain = [k for k, c in enumerate(cands) if not any(c.signals)]
-        driven = [k for k, c in enumerate(cands) if any(c.signals)]
         out: list[Measure | None] = [None] * len(cands)
+        for k, c in enumerate(cands):  # nothing is claimed for it: not simulated (it may diverge)
+            if not self.covered(c):
+                out[k] = Measure.outside_set(self.x0_norm(c))
+        plain = [k for k, c in enumerate(cands) if out[k] is None and not any(c.signals)]
+        driven = [k for k, c in enumerate(cands) if out[k] is None and any(c.signals)]
         if plain:
             batch = simulate_batch(self.case.loop, np.array([cands[k].x_p0 for k in plain]), self.space.x_f0,
                                    self.space.x_c0, self.horizon, self.window, continuous=self.case.continuous,
@@ -170,10 +192,12 @@ class Evaluator:
         return measures
 
     def best(self, claim: str) -> tuple[Candidate, Measure] | None:
-        """The archived candidate with the highest score for ``claim`` (first on ties)."""
-        if not self.archive:
+        """The archived candidate the certificate covers with the highest score for
+        ``claim`` (first on ties); None when there is none."""
+        inside = [j for j, (_, m) in enumerate(self.archive) if not m.outside]
+        if not inside:
             return None
-        k = max(range(len(self.archive)), key=lambda j: (self.archive[j][1].score(claim), -j))
+        k = max(inside, key=lambda j: (self.archive[j][1].score(claim), -j))
         return self.archive[k]
 
 

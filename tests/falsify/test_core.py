@@ -134,3 +134,32 @@ def test_the_search_space_is_what_the_document_says(cart, cart_falsified):
     space = SearchSpace.of(cart[0])
     assert cart_falsified.space["x_p0_lo"] == space.lo.tolist()
     assert "spec's" in cart_falsified.space["initial_potentials"]
+
+
+def test_only_the_certified_initial_set_is_compared_on_a_local_certificate():
+    """The pendulum's bounds hold on {X0' P X0 < level} only; searched over a box reaching
+    far outside it, falsify must neither attain nor beat anything from outside (from
+    x_p1(0) = 3 the loop leaves the region where phi is Lipschitz)."""
+    from pathlib import Path
+
+    from spikecert.certify import certify
+    from spikecert.falsify.search import Evaluator
+    from spikecert.falsify.space import Candidate
+    from spikecert.simulate import SimulationOptions
+    from spikecert.spec import load_spec
+
+    study = load_spec(Path(__file__).parent / "data" / "local_region.toml")
+    cert = certify(study)
+    assert cert.passed
+    box = np.array([[-3.0, 3.0], [-3.0, 3.0]])
+    doc = falsify(study, cert, budget=10, horizon=3.0, workers=2, box=box, seed=0)
+    assert not doc.beaten
+    case = study.spiking_cases[0]
+    bound = cert.bound(case)
+    ev = Evaluator(case, bound, SearchSpace.of(study, box), horizon=3.0, window=(2.0, 3.0),
+                   options=SimulationOptions(), workers=1, t_after=1.0)
+    inside, outside = Candidate(x_p0=np.array([0.1, 0.0])), Candidate(x_p0=np.array([3.0, 3.0]))
+    assert ev.covered(inside) and not ev.covered(outside)
+    for claim in doc.cases[1].claims:
+        if claim.witness is not None:
+            assert ev.covered(Candidate(x_p0=claim.witness.x_p0))
