@@ -51,6 +51,30 @@ def ratio(claim) -> float | None:
     return a / den if den > 0 else (0.0 if a == 0 else float("inf"))
 
 
+def summary(args, counts: dict, worst: dict, beaten: list[str], wall: float, load0) -> str:
+    lines = [
+        "# Falsification soundness campaign (benchmarks/falsify_soundness.py)",
+        "",
+        f"- date: {dt.datetime.now().isoformat(timespec='seconds')}",
+        f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, "
+        f"python {platform.python_version()}; load average at start {load0[0]:.2f}, now {os.getloadavg()[0]:.2f} "
+        "(shared machine)",
+        f"- command: `{' '.join(sys.argv)}`",
+        f"- loops drawn: {counts['loops']} (seeds {args.first}..{args.first + counts['loops'] - 1}), certified with "
+        f"bounds: {counts['certified']}; claims measured: {counts['claims']}; budget {args.budget} per claim and "
+        f"case, horizon {args.horizon:g} s (long runs {3 * args.horizon:g} s); wall {wall:.0f} s",
+        f"- claims beaten (soundness bugs): **{counts['beaten']}**",
+        "",
+        "| claim | worst attained / certified | loop |",
+        "|---|---:|---|",
+    ]
+    for key in sorted(worst):
+        r, seed, desc = worst[key]
+        lines.append(f"| {key} | {r:.6f} | {desc} |")
+    lines += [""] + [f"- {b}" for b in beaten]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--loops", type=int, default=200)
@@ -58,22 +82,25 @@ def main() -> int:
     parser.add_argument("--budget", type=int, default=6)
     parser.add_argument("--horizon", type=float, default=8.0)
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--write", action="store_true")
+    parser.add_argument("--write", action="store_true", help="write the summary to --out (every 50 loops)")
+    parser.add_argument("--out", default=str(OUT))
     args = parser.parse_args()
     t0 = time.perf_counter()
     load0 = os.getloadavg()
     worst: dict[str, tuple[float, int, str]] = {}
     counts = dict(loops=0, certified=0, claims=0, beaten=0)
     beaten: list[str] = []
+    text = ""
     for seed in range(args.first, args.first + args.loops):
         study, desc = random_study(seed)
         counts["loops"] += 1
         cert = certify(study)
-        if not cert.passed:
-            continue
-        counts["certified"] += 1
-        doc = falsify(study, cert, budget=args.budget, horizon=args.horizon, workers=args.workers, seed=seed)
-        for case in doc.cases:
+        cases = []
+        if cert.passed:
+            counts["certified"] += 1
+            doc = falsify(study, cert, budget=args.budget, horizon=args.horizon, workers=args.workers, seed=seed)
+            cases = list(doc.cases)
+        for case in cases:
             for claim in case.claims:
                 r = ratio(claim)
                 if r is None:
@@ -86,33 +113,12 @@ def main() -> int:
                     counts["beaten"] += 1
                     beaten.append(f"seed {seed}: {case.label} {claim.claim} attained {claim.attained:.6g} "
                                   f"certified {claim.certified:.6g} ({desc})")
-        if seed % 50 == 49:
+        if seed % 50 == 49 or seed == args.first + args.loops - 1:
+            text = summary(args, counts, worst, beaten, time.perf_counter() - t0, load0)
             print(f"{seed + 1 - args.first} loops, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-    wall = time.perf_counter() - t0
-    lines = [
-        "# Falsification soundness campaign (benchmarks/falsify_soundness.py)",
-        "",
-        f"- date: {dt.datetime.now().isoformat(timespec='seconds')}",
-        f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, "
-        f"python {platform.python_version()}; load average at start {load0[0]:.2f}, at end {os.getloadavg()[0]:.2f} "
-        "(shared machine)",
-        f"- command: `{' '.join(sys.argv)}`",
-        f"- loops drawn: {counts['loops']} (seeds {args.first}..{args.first + args.loops - 1}), certified with "
-        f"bounds: {counts['certified']}; claims measured: {counts['claims']}; budget {args.budget} per claim and "
-        f"case, horizon {args.horizon:g} s (long runs {3 * args.horizon:g} s); wall {wall:.0f} s",
-        f"- claims beaten (soundness bugs): **{counts['beaten']}**",
-        "",
-        "| claim | worst attained / certified | loop |",
-        "|---|---:|---|",
-    ]
-    for key in sorted(worst):
-        r, seed, desc = worst[key]
-        lines.append(f"| {key} | {r:.4f} | {desc} |")
-    lines += [""] + [f"- {b}" for b in beaten]
-    text = "\n".join(lines) + "\n"
+            if args.write:  # the summary so far: a long campaign can be stopped at any time
+                Path(args.out).write_text(text, encoding="utf-8")
     print(text)
-    if args.write:
-        OUT.write_text(text, encoding="utf-8")
     return 1 if counts["beaten"] else 0
 
 
