@@ -150,7 +150,9 @@ def render(result: Falsification, file=None) -> None:
     console.print(table)
     console.print(escape("interval: where the true worst case lies, [attained, certified] for the ultimate bound and "
                          "the envelope (|x_p| at the worst time found), [certified, attained] for the dwell time; "
-                         "gap: the factor between the two (1 = tight; below 1 a witness refutes the certificate)."))
+                         "gap: the factor between the two (1 = tight; a witness refutes the certificate only beyond "
+                         "the simulator's accuracy and, for the ultimate bound, beyond the transient the envelope "
+                         "still allows when it was measured)."))
     if result.beaten:
         console.print(f"[bold red]COUNTEREXAMPLE[/]: {len(result.beaten)} certified claim(s) beaten "
                       f"({result.wall_time_s:.1f} s)")

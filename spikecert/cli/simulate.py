@@ -74,7 +74,9 @@ def simulate_spec(args: argparse.Namespace):
 def replay_witnesses(args: argparse.Namespace) -> int:
     """``simulate --replay``: every witness run again, measured against a fresh certificate."""
     from ..certify import certify
+    from ..certify.result import jsonable
     from ..falsify import replay
+    from ..falsify.document import REPLAY_FORMAT, REPLAY_VERSION
     from ..spec import load_spec
 
     validate_args(args)
@@ -89,10 +91,10 @@ def replay_witnesses(args: argparse.Namespace) -> int:
     with progress_reporter(args.quiet, "certifying") as (_adv, describe):
         cert = certify(study, progress=describe)
     replayed = replay(study, cert, doc)
-    write_json(args.json, dict(format="spikecert.replay", version=1, falsification=args.replay,
-                               claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed,
-                                            certified=r.certified, reproduced=r.reproduced, beaten=r.result.beaten)
-                                       for r in replayed]))
+    write_json(args.json, jsonable(dict(
+        format=REPLAY_FORMAT, version=REPLAY_VERSION, falsification=args.replay,
+        claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed, certified=r.certified,
+                     reproduced=r.reproduced, beaten=r.result.beaten) for r in replayed])))
     if not args.quiet and args.json != "-":
         from rich.console import Console
         from rich.markup import escape

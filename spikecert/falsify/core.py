@@ -114,6 +114,9 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
                            witness=_witness(ev, cand, long_horizon, long_window), allowance=allowance,
                            details=dict(search_window_max=m.window_max, reruns=len(reruns)))
     if claim == "envelope":
+        if m.env_attained is None:
+            return ClaimResult("envelope", attained=None, certified=None, witness=None,
+                               details=dict(reason=f"no recorded instant after t = {ev.t_after:g} s"))
         return ClaimResult("envelope", attained=m.env_attained, certified=m.env_certified,
                            witness=_witness(ev, cand, ev.horizon, ev.window, t=m.env_t),
                            allowance=accuracy(ev.options, m.env_certified),
@@ -168,6 +171,9 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     T = float(sim.horizon if horizon is None else horizon)
     if not (math.isfinite(T) and T > 0):
         raise SpecError("must be positive and finite", path="--horizon", found=horizon)
+    if not (math.isfinite(t_after) and 0 <= t_after < T):
+        raise SpecError("is not inside the search horizon", path="--envelope-after", found=t_after,
+                        expected=f"0 <= T < the horizon {T:g} s (the envelope ratio is measured for t >= T)")
     w = min(sim.window[1] - sim.window[0], T)
     window = (T - w, T)
     long_T = long_factor * T

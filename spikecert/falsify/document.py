@@ -16,10 +16,14 @@ from ..cases import Threshold, case_key, case_label
 from ..certify.result import from_jsonable, jsonable
 from ..errors import SpecError
 
-__all__ = ["FALSIFY_FORMAT", "FALSIFY_VERSION", "ClaimResult", "CaseFalsification", "Falsification", "Witness"]
+__all__ = ["FALSIFY_FORMAT", "FALSIFY_VERSION", "REPLAY_FORMAT", "REPLAY_VERSION", "ClaimResult", "CaseFalsification",
+           "Falsification", "Witness"]
 
 FALSIFY_FORMAT = "spikecert.falsification"
 FALSIFY_VERSION = 1
+#: The document ``spikecert simulate --replay --json`` writes (docs/schema/replay.schema.json).
+REPLAY_FORMAT = "spikecert.replay"
+REPLAY_VERSION = 1
 
 ClaimName = Literal["ultimate_bound", "envelope", "dwell_time"]
 
@@ -79,7 +83,9 @@ class ClaimResult:
 
     For the upper bounds (``ultimate_bound``, ``envelope``) the truth lies in
     [attained, certified]; for ``dwell_time`` in [certified, attained].  ``gap`` is the
-    remaining factor between the two (>= 1 while the claim holds); ``beaten`` says the
+    remaining factor between the two (>= 1 when the witness stays within the certified
+    value; an ultimate bound measured too early, while the transient the certificate
+    allows has not decayed, can have a gap below 1 without being beaten); ``beaten`` says the
     witness refutes the certificate (a soundness bug): it exceeds ``certified`` by more
     than ``allowance``.  The allowance of ``ultimate_bound``, a bound on limsup measured
     at a finite time, is what the certified envelope still allows the initial state at

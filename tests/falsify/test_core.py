@@ -163,3 +163,9 @@ def test_only_the_certified_initial_set_is_compared_on_a_local_certificate():
     for claim in doc.cases[1].claims:
         if claim.witness is not None:
             assert ev.covered(Candidate(x_p0=claim.witness.x_p0))
+
+
+def test_an_envelope_window_past_the_horizon_is_refused(cart):
+    study, cert = cart
+    with pytest.raises(SpecError, match="--envelope-after"):
+        falsify(study, cert, budget=1, horizon=0.5, t_after=1.0)
