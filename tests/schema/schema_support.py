@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -29,3 +30,58 @@ def errors(validator: Draft202012Validator, doc) -> list[str]:
     """Every validation error, one line each with its place in the document."""
     return [f"{'/'.join(map(str, e.absolute_path)) or '(top)'}: {e.message[:200]}"
             for e in sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))]
+
+
+# --------------------------------------------------------------------------- mutations
+
+
+def shrunk(node):
+    """``node`` with every list of numbers (time series, per-IC arrays) cut to 3 entries:
+    the same shape for the schema, a fraction of the validation time."""
+    if isinstance(node, dict):
+        return {k: shrunk(v) for k, v in node.items()}
+    if isinstance(node, list):
+        if any(isinstance(v, dict) for v in node):
+            return [shrunk(v) for v in node]
+        return [shrunk(v) for v in node[:3]]
+    return node
+
+
+def fields(node, free_form: frozenset[str], path=()):
+    """(path, key) of every field outside the ``free_form`` dicts, once per place in the
+    schema (list indices collapsed: the first element of a list stands for all)."""
+    seen = set()
+
+    def walk(node, path, general):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                g = general + (key,)
+                if g not in seen:
+                    seen.add(g)
+                    yield path, key
+                if key not in free_form:
+                    yield from walk(value, path + (key,), g)
+        elif isinstance(node, list):
+            for i, value in enumerate(node):
+                yield from walk(value, path + (i,), general + ("[]",))
+
+    yield from walk(node, path, ())
+
+
+def mutants(doc, free_form: frozenset[str], hows=("delete", "rename")):
+    """(what, mutant) of ``doc`` for every field outside the ``free_form`` dicts (see
+    :func:`fields`) and each of ``hows``: ``delete`` the field, ``rename`` it, or ``add``
+    an unknown field beside it."""
+    for path, key in fields(doc, free_form):
+        for how in hows:
+            mutant = copy.deepcopy(doc)
+            node = mutant
+            for p in path:
+                node = node[p]
+            if how == "add":
+                node[f"{key}_unknown"] = node[key]
+            else:
+                value = node.pop(key)
+                if how == "rename":
+                    node[f"{key}_renamed"] = value
+            yield f"{how} {'/'.join(map(str, path + (key,)))}", mutant

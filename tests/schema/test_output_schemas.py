@@ -11,7 +11,7 @@ import copy
 import dataclasses
 
 import pytest
-from schema_support import ROOT, errors, load_schema, strict_json
+from schema_support import ROOT, errors, fields, load_schema, mutants, shrunk, strict_json
 
 from spikecert.certify import CHECK_IDS, certify
 from spikecert.spec import load_spec
@@ -76,64 +76,15 @@ def test_reference_example_certificate_validates(reference_study, validators):
 # --------------------------------------------------------------------------- mutations
 
 
-def _shrunk(node):
-    """``node`` with every list of numbers (time series, per-IC arrays) cut to 3 entries:
-    the same shape for the schema, a fraction of the validation time."""
-    if isinstance(node, dict):
-        return {k: _shrunk(v) for k, v in node.items()}
-    if isinstance(node, list):
-        if any(isinstance(v, dict) for v in node):
-            return [_shrunk(v) for v in node]
-        return [_shrunk(v) for v in node[:3]]
-    return node
-
-
-def _fields(node, path=()):
-    """(path, key) of every field outside the free-form dicts, once per place in the
-    schema (list indices collapsed: the first element of a list stands for all)."""
-    seen = set()
-
-    def walk(node, path, general):
-        if isinstance(node, dict):
-            for key, value in node.items():
-                g = general + (key,)
-                if g not in seen:
-                    seen.add(g)
-                    yield path, key
-                if key not in FREE_FORM:
-                    yield from walk(value, path + (key,), g)
-        elif isinstance(node, list):
-            for i, value in enumerate(node):
-                yield from walk(value, path + (i,), general + ("[]",))
-
-    yield from walk(node, path, ())
-
-
-def _parent(doc, path):
-    for p in path:
-        doc = doc[p]
-    return doc
-
-
 @pytest.mark.parametrize("name, index", [("certificate", 0), ("simulation", 1)])
 def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, name, index):
     """The other outputs have the same fields (their differences are values: null, "inf",
     a per-neuron delta), so the certified run stands for all."""
     validator = validators[name]
-    doc = _shrunk(cart_run[index])
+    doc = shrunk(cart_run[index])
     assert errors(validator, doc) == []
-    fields = list(_fields(doc))
-    assert len(fields) > 60
-    missed = []
-    for path, key in fields:
-        for how in ("delete", "rename"):
-            mutant = copy.deepcopy(doc)
-            parent = _parent(mutant, path)
-            value = parent.pop(key)
-            if how == "rename":
-                parent[f"{key}_renamed"] = value
-            if validator.is_valid(mutant):
-                missed.append(f"{how} {'/'.join(map(str, path + (key,)))}")
+    assert len(list(fields(doc, FREE_FORM))) > 60
+    missed = [what for what, mutant in mutants(doc, FREE_FORM) if validator.is_valid(mutant)]
     assert missed == []
 
 
