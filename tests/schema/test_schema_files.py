@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 from jsonschema import Draft202012Validator
-from schema_support import ROOT, SCHEMA_FILES, load_schema
+from schema_support import OUTPUT_SCHEMAS, ROOT, SCHEMA_FILES, load_schema
 
 
 @pytest.mark.parametrize("name", sorted(SCHEMA_FILES))
@@ -18,13 +18,18 @@ def test_schema_is_a_valid_draft_2020_12_schema(name):
 
 def _producers():
     from spikecert.certify.result import CERTIFICATE_FORMAT, CERTIFICATE_VERSION
+    from spikecert.falsify import FALSIFY_FORMAT, FALSIFY_VERSION
     from spikecert.simulate.study import SIMULATION_FORMAT, SIMULATION_VERSION
 
+    # The replay document's format and version are literals of its producer
+    # (spikecert.cli.simulate.replay_witnesses): test_falsify_output_schemas.py pins the
+    # schema to a live document instead.
     return {"certificate": (CERTIFICATE_FORMAT, CERTIFICATE_VERSION),
-            "simulation": (SIMULATION_FORMAT, SIMULATION_VERSION)}
+            "simulation": (SIMULATION_FORMAT, SIMULATION_VERSION),
+            "falsification": (FALSIFY_FORMAT, FALSIFY_VERSION)}
 
 
-@pytest.mark.parametrize("name", ["certificate", "simulation"])
+@pytest.mark.parametrize("name", ["certificate", "simulation", "falsification"])
 def test_output_schema_pins_the_producers_format_and_version(name):
     fmt, version = _producers()[name]
     schema = load_schema(name)
@@ -41,13 +46,42 @@ def test_spec_schema_pins_the_supported_versions():
     assert SUPPORTED_VERSIONS == {1} and version["const"] == 1  # a second version needs an enum here
 
 
-@pytest.mark.parametrize("name", ["certificate", "simulation"])
+@pytest.mark.parametrize("name", OUTPUT_SCHEMAS)
 def test_number_admits_the_strings_written_for_non_finite_floats(name):
     number = Draft202012Validator({"$ref": "#/$defs/number", "$defs": load_schema(name)["$defs"]})
     for ok in (0, -1.5, 1e300, "inf", "-inf", "nan"):
         assert number.is_valid(ok), ok
     for bad in ("Infinity", "NaN", "1e400", None, True, [1.0]):
         assert not number.is_valid(bad), bad
+
+
+@pytest.mark.parametrize("name", OUTPUT_SCHEMAS)
+def test_every_output_schema_is_closed_at_the_top_and_titled_with_its_version(name):
+    schema = load_schema(name)
+    assert schema["title"] == f"spikecert {name} (version {schema['properties']['version']['const']})"
+    assert schema["additionalProperties"] is False and set(schema["required"]) == set(schema["properties"])
+
+
+@pytest.mark.parametrize("name", ["falsification", "replay"])
+def test_the_shared_defs_are_the_certificates(name):
+    """The falsification and replay schemas repeat the certificate's $defs they use
+    (a schema file stands alone): the copies must not drift."""
+    certificate, schema = load_schema("certificate")["$defs"], load_schema(name)["$defs"]
+    shared = {"number", "numbers", "perNeuron", "delta", "sha256", "thresholds"} & set(schema)
+    assert "number" in shared
+    assert {k: schema[k] for k in shared} == {k: certificate[k] for k in shared}
+
+
+def test_falsification_claims_are_those_of_falsify():
+    from spikecert.falsify import CLAIM_TEXT, CLAIMS
+
+    falsification, replay = load_schema("falsification"), load_schema("replay")
+    assert falsification["$defs"]["claim"]["properties"]["claim"]["enum"] == list(CLAIMS)
+    assert replay["$defs"]["replayed"]["properties"]["claim"]["enum"] == list(CLAIMS)
+    ordered = falsification["$defs"]["case"]["properties"]["claims"]["prefixItems"]
+    assert [c["allOf"][1]["properties"]["claim"]["const"] for c in ordered] == list(CLAIMS)
+    measured = falsification["properties"]["claims_measured"]
+    assert measured["required"] == list(CLAIM_TEXT) == list(CLAIMS)
 
 
 def test_taplo_associates_the_examples_with_the_spec_schema():
