@@ -84,6 +84,17 @@ def test_falsification_claims_are_those_of_falsify():
     assert measured["required"] == list(CLAIM_TEXT) == list(CLAIMS)
 
 
+def test_attained_is_that_of_the_certificate():
+    """The bound entry's optional ``attained`` has exactly the keys Attained.to_dict writes."""
+    from spikecert.certify.result import Attained
+
+    bound = load_schema("certificate")["$defs"]["bound"]
+    attained = bound["properties"]["attained"]
+    written = list(Attained(None, None, None, None, source="f.json").to_dict())
+    assert list(attained["properties"]) == attained["required"] == written
+    assert attained["additionalProperties"] is False and "attained" not in bound["required"]
+
+
 def test_taplo_associates_the_examples_with_the_spec_schema():
     config = tomllib.loads((ROOT / ".taplo.toml").read_text(encoding="utf-8"))
     rules = [r for r in config["rule"] if "schema" in r]
