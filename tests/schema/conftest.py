@@ -1,9 +1,9 @@
-"""Fixtures of the schema tests: the three JSON Schemas of docs/schema/ and real outputs.
+"""Fixtures of the schema tests: the JSON Schemas of docs/schema/ and real outputs.
 
 The outputs are made by the producers of today (``Certificate.to_dict``,
-``StudyRun.to_dict``) on small runs, and serialised exactly as the CLI writes them
-(strict JSON, ``allow_nan=False``), so the schemas are checked against live documents,
-never against a copy that could go stale.
+``StudyRun.to_dict``, ``Falsification.to_dict``, ``simulate --replay``) on small runs, and
+serialised exactly as the CLI writes them (strict JSON, ``allow_nan=False``), so the
+schemas are checked against live documents, never against a copy that could go stale.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import tomllib
 
 import pytest
 from jsonschema import Draft202012Validator
-from schema_support import CART, SCHEMA_FILES, SHORT, SMALL_GAIN, load_schema, strict_json
+from schema_support import BOUNDED_NOISE, CART, FALSIFY_QUICK, SCHEMA_FILES, SHORT, SMALL_GAIN, load_schema, strict_json
 
 
 @pytest.fixture(scope="session")
@@ -72,3 +72,51 @@ def not_certified_run(tmp_path_factory):
     sim = json.loads((out / "sim.json").read_text(encoding="utf-8"))
     assert cert["verdict"] == "not_certified"
     return cert, sim
+
+
+@pytest.fixture(scope="session")
+def falsified():
+    """examples/cart_pendulum.toml at Delta = 0.01 falsified briefly by the library, and its
+    certificate with the attained values attached: (falsification, certificate)."""
+    from spikecert.certify import certify
+    from spikecert.falsify import attach, falsify
+    from spikecert.spec import load_spec
+
+    study = load_spec(CART).with_thresholds([0.01])
+    cert = certify(study)
+    doc = falsify(study, cert, **FALSIFY_QUICK)
+    return strict_json(doc.to_dict()), strict_json(attach(cert, doc, "f.json").to_dict())
+
+
+@pytest.fixture(scope="session")
+def falsified_bounded():
+    """tests/falsify/data/bounded_noise.toml at a per-neuron threshold, falsified briefly:
+    witnesses with bang-bang and kernel-sign signals on the bounded channels."""
+    from spikecert.certify import certify
+    from spikecert.falsify import falsify
+    from spikecert.spec import load_spec_data
+
+    data = tomllib.loads(BOUNDED_NOISE.read_text(encoding="utf-8"))
+    data["analysis"]["thresholds"] = [[[0.01, 0.02]]]
+    study = load_spec_data(data, name_hint="bounded_noise_per_neuron")
+    cert = certify(study)
+    assert cert.verdict == "certified", cert.verdict
+    return strict_json(falsify(study, cert, **FALSIFY_QUICK).to_dict())
+
+
+@pytest.fixture(scope="session")
+def falsified_cli(tmp_path_factory):
+    """The cart-pendulum through the CLI: ``falsify --json``, then ``simulate --replay
+    --json`` and ``certify --attained --json`` on that document (each exits 0):
+    (falsification, replay, certificate)."""
+    from spikecert.cli import main
+
+    out = tmp_path_factory.mktemp("falsified_cli")
+    doc, replay, cert = out / "falsify.json", out / "replay.json", out / "cert.json"
+    quick = ["--budget", str(FALSIFY_QUICK["budget"]), "--horizon", str(FALSIFY_QUICK["horizon"]),
+             "--workers", str(FALSIFY_QUICK["workers"])]
+    assert main(["falsify", str(CART), "--delta", "0.01", *quick, "--json", str(doc), "--quiet"]) == 0
+    assert main(["simulate", str(CART), "--replay", str(doc), "--json", str(replay), "--quiet"]) == 0
+    assert main(["certify", str(CART), "--delta", "0.01", "--attained", str(doc), "--json", str(cert),
+                 "--quiet"]) == 0
+    return tuple(json.loads(p.read_text(encoding="utf-8")) for p in (doc, replay, cert))
