@@ -19,9 +19,8 @@ SMALL_GAIN = ROOT / "examples" / "failing" / "small_gain.toml"  # not certified;
 SHORT = dict(horizon=0.5, max_ics=2, workers=1)  # a simulation of a few seconds
 # Two states and bounded noise and disturbance: witnesses with signals (tests/falsify/data).
 BOUNDED_NOISE = ROOT / "tests" / "falsify" / "data" / "bounded_noise.toml"
-# A falsification of about a second per case. 5 is the smallest population the search is
-# given: below it search_claim simulates nothing, and on a spec without bounded channels
-# falsify then fails its assertion that the search ran a candidate.
+# A falsification of about a second per case (5: the smallest population the search runs
+# as differential evolution).
 FALSIFY_QUICK = dict(budget=5, horizon=1.0, workers=1)
 
 
