@@ -171,9 +171,9 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     T = float(sim.horizon if horizon is None else horizon)
     if not (math.isfinite(T) and T > 0):
         raise SpecError("must be positive and finite", path="--horizon", found=horizon)
-    if not (math.isfinite(t_after) and 0 <= t_after < T):
+    if not (math.isfinite(t_after) and 0 <= t_after <= T):
         raise SpecError("is not inside the search horizon", path="--envelope-after", found=t_after,
-                        expected=f"0 <= T < the horizon {T:g} s (the envelope ratio is measured for t >= T)")
+                        expected=f"0 <= T <= the horizon {T:g} s (the envelope ratio is measured for t >= T)")
     w = min(sim.window[1] - sim.window[0], T)
     window = (T - w, T)
     long_T = long_factor * T

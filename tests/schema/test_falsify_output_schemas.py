@@ -68,12 +68,14 @@ def test_live_replay_validates(falsified_cli, validators):
 
 
 def test_replay_schema_pins_the_live_format_and_version(falsified_cli):
-    """The replay document's format and version are literals of its producer
-    (spikecert.cli.simulate.replay_witnesses): the live document is the reference."""
+    """The replay document's format and version are its producer's constants
+    (spikecert.falsify.document), and the live document carries them."""
+    from spikecert.falsify.document import REPLAY_FORMAT, REPLAY_VERSION
+
     replay = falsified_cli[1]
     schema = load_schema("replay")
-    assert schema["properties"]["format"] == {"const": replay["format"]} == {"const": "spikecert.replay"}
-    assert schema["properties"]["version"]["const"] == replay["version"]
+    assert schema["properties"]["format"] == {"const": replay["format"]} == {"const": REPLAY_FORMAT}
+    assert schema["properties"]["version"]["const"] == replay["version"] == REPLAY_VERSION
 
 
 # --------------------------------------------------------------------------- mutations
