@@ -267,3 +267,30 @@ def test_every_attempt_failing_is_not_a_certificate(monkeypatch):
     assert not search.verified
     msg = search.failure_message()
     assert "Clarabel failed" in msg and "SCS" in msg
+
+
+def test_the_transient_metric_has_a_smaller_constant_and_is_verified():
+    """solve_transient (issue 10): the same dissipation LMI, solved for the smallest
+    lambda_max(P) under P >= C'C, gives a verified solution whose envelope constant
+    c = sqrt(||C P^-1 C'|| lambda_max P) is below the bound-optimal one's, at the price of
+    larger input gains."""
+    from pathlib import Path
+
+    from spikecert.certify.conditions import channels
+    from spikecert.certify.lmi import LMIProblem
+    from spikecert.certify.routes import _bound_inputs
+    from spikecert.spec import load_spec
+
+    study = load_spec(Path(__file__).resolve().parents[2] / "examples" / "single_link_manipulator.toml")
+    low = study.loops[0].lower()
+    blk = low.linear_blocks()
+    problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"])
+    bound, transient = problem.solve(0.3), problem.solve_transient(0.3)
+    assert bound.verified and transient.verified
+    c_bound = np.sqrt(bound.output_gain * bound.p_max)
+    c_transient = np.sqrt(transient.output_gain * transient.p_max)
+    assert c_transient < 0.5 * c_bound
+    assert transient.mu[0] > bound.mu[0]
+    # Re-verified in float64 like any solution: the LMI matrix is negative definite.
+    M = problem.matrix(problem.scale[:, None] * transient.P * problem.scale[None, :], transient.tau, transient.mu, 0.3)
+    assert np.linalg.eigvalsh(M)[-1] < 0
