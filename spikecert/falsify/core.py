@@ -39,6 +39,10 @@ DEFAULT_BUDGET = 60
 LONG_HORIZON_FACTOR = 3.0
 #: The best candidates (by window max) run again over the long horizon.
 LONG_RERUNS = 4
+#: A replayed value "reproduces" the stored one within this relative difference (bit for
+#: bit on the machine that made it; another platform's libm may differ in the last digits),
+#: and a certified value read from a falsification must match the certificate's as closely.
+REPRODUCED_REL = 1e-9
 #: Relative accuracy of a measured |x_p| (Dormand-Prince rtol 1e-9 accumulated over a run;
 #: the value tests/simulate/test_soundness.py compares bounds with).
 SIMULATION_REL = 1e-7
@@ -219,7 +223,7 @@ class ReplayedClaim:
     @property
     def reproduced(self) -> bool:
         a, b = self.stored, self.replayed
-        return a is not None and b is not None and math.isclose(a, b, rel_tol=1e-9, abs_tol=0.0)
+        return a is not None and b is not None and math.isclose(a, b, rel_tol=REPRODUCED_REL, abs_tol=0.0)
 
 
 def replay(study: Study, certificate: Certificate, document: Falsification, *,
@@ -284,7 +288,7 @@ def attach(certificate: Certificate, document: Falsification, source: str) -> Ce
             continue
         ult, env, dwell = (cf.claim(n) for n in ("ultimate_bound", "envelope", "dwell_time"))
         if ult is not None and ult.certified is not None and b.ultimate_bound_xp is not None and \
-                not math.isclose(ult.certified, b.ultimate_bound_xp, rel_tol=1e-9):
+                not math.isclose(ult.certified, b.ultimate_bound_xp, rel_tol=REPRODUCED_REL):
             raise SpecError(f"falsified another certificate: {b.label} has ultimate bound {ult.certified:.9g} there, "
                             f"{b.ultimate_bound_xp:.9g} here", path=source,
                             expected="a falsification made by this version of spikecert, with the same tolerances")
