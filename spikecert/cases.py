@@ -9,7 +9,8 @@ The types here are the hand-off between the stages:
   into text (:meth:`Threshold.text`);
 - :class:`Case`: a threshold or the baseline, with its loop; :func:`case_label` is the
   case in words everywhere (tables, messages, JSON ``case`` fields);
-- :class:`Envelope`: a certified |x_p(t)| <= c exp(-sigma t) |X0| + b.
+- :class:`Envelope`: a certified |x_p(t)| <= min_k c_k exp(-sigma_k t) |X0| + b_k (a
+  primary term and optional further ones).
 
 Cases are built once, from the study (:meth:`spikecert.model.Study.cases`) or from a
 loop built in Python; ``certify`` keys its bounds by :attr:`Case.key`, and
@@ -186,35 +187,87 @@ class Case:
         return CONTINUOUS if self.threshold is None else self.threshold.text()
 
 
+EnvelopeTerm = tuple[float, float, float]
+
+
+def _term(value: Any, where: str) -> EnvelopeTerm:
+    """One term (c, sigma, b) as floats, checked: finite, c >= 0 and b >= 0."""
+    try:
+        c, sigma, b = value
+    except (TypeError, ValueError):
+        raise ValueError(f"envelope {where} = {value!r} is not a (c, sigma, b) triple") from None
+    out = []
+    for name, v in (("c", c), ("sigma", sigma), ("b", b)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(float(v)):
+            raise ValueError(f"envelope {where} {name} = {v!r} is not a finite number")
+        out.append(float(v))
+    if out[0] < 0 or out[2] < 0:
+        raise ValueError(f"envelope {where} c = {out[0]}, b = {out[2]}: both must be >= 0")
+    return out[0], out[1], out[2]
+
+
 @dataclass(frozen=True)
 class Envelope:
-    """A certified envelope |x_p(t)| <= c exp(-sigma t) |X0| + b for all t >= 0
-    (THEORY section 4), X0 the initial deviation from the target.  All three are finite
-    and c, b >= 0 (a bound that overflowed is no envelope: certify drops it)."""
+    """A certified envelope of |x_p(t)| for all t >= 0 (THEORY section 4.1), X0 the
+    initial deviation from the target: a finite family of terms, each by itself a
+    certified envelope c_k exp(-sigma_k t)|X0| + b_k, and the bound is their minimum
+    (:meth:`at`).
+
+    ``c``, ``sigma``, ``b`` are the *primary* term (certify's choice: the term tightest
+    where simulations are compared); ``terms`` holds the further terms, possibly none.
+    A reader that uses only the primary term stays sound (it is a certified envelope on
+    its own), only less tight.  Every number is finite and every c_k, b_k >= 0 (a
+    bound that overflowed is no envelope: certify drops it).
+    """
 
     c: float
     sigma: float
     b: float
+    terms: tuple[EnvelopeTerm, ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("c", "sigma", "b"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
-                raise ValueError(f"envelope {name} = {v!r} is not a finite number")
-            object.__setattr__(self, name, float(v))
-        if self.c < 0 or self.b < 0:
-            raise ValueError(f"envelope c = {self.c}, b = {self.b}: both must be >= 0")
+        c, sigma, b = _term((self.c, self.sigma, self.b), "term")
+        object.__setattr__(self, "c", c)
+        object.__setattr__(self, "sigma", sigma)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "terms", tuple(_term(t, f"terms[{k}]") for k, t in enumerate(self.terms)))
+
+    @property
+    def family(self) -> tuple[EnvelopeTerm, ...]:
+        """Every term, the primary first."""
+        return ((self.c, self.sigma, self.b),) + self.terms
 
     def at(self, t: float | np.ndarray, x0_norm: float) -> float | np.ndarray:
-        """The bound on |x_p(t)| from an initial deviation of norm ``x0_norm``."""
-        return self.c * np.exp(-self.sigma * np.asarray(t)) * x0_norm + self.b
+        """The bound on |x_p(t)| from an initial deviation of norm ``x0_norm``: the
+        minimum over the terms (the minimum of valid bounds is a valid bound).  With no
+        further terms exactly c exp(-sigma t) x0_norm + b."""
+        t = np.asarray(t)
+        value = self.c * np.exp(-self.sigma * t) * x0_norm + self.b
+        for c, sigma, b in self.terms:
+            value = np.minimum(value, c * np.exp(-sigma * t) * x0_norm + b)
+        return value
 
     def as_tuple(self) -> tuple[float, float, float]:
+        """The primary term (c, sigma, b)."""
         return (self.c, self.sigma, self.b)
 
-    def to_dict(self) -> dict[str, float]:
-        return {"c": self.c, "sigma": self.sigma, "b": self.b}
+    def to_dict(self) -> dict[str, Any]:
+        """{"c", "sigma", "b"} of the primary term, and "terms" (a list of such objects)
+        only when there are further terms."""
+        out: dict[str, Any] = {"c": self.c, "sigma": self.sigma, "b": self.b}
+        if self.terms:
+            out["terms"] = [{"c": c, "sigma": sigma, "b": b} for c, sigma, b in self.terms]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Envelope:
-        return cls(c=data["c"], sigma=data["sigma"], b=data["b"])
+        """:meth:`to_dict`'s inverse (the "terms" list is optional)."""
+        terms = data.get("terms") or ()
+        if not isinstance(terms, (list, tuple)) or not all(isinstance(t, Mapping) for t in terms):
+            raise ValueError(f"envelope terms = {terms!r} is not a list of {{c, sigma, b}} objects")
+        try:
+            return cls(c=data["c"], sigma=data["sigma"], b=data["b"],
+                       terms=tuple((t["c"], t["sigma"], t["b"]) for t in terms))
+        except KeyError as exc:
+            raise ValueError(f"envelope has no {exc.args[0]!r}") from None

@@ -71,6 +71,51 @@ def test_envelope_value_and_round_trip():
     assert Envelope.from_dict(env.to_dict()) == env and env.as_tuple() == (2.0, 0.5, 0.1)
 
 
+def test_single_term_envelope_json_is_unchanged():
+    """A one-term envelope writes exactly the three numbers of before (no "terms" key)."""
+    assert Envelope(2.0, 0.5, 0.1).to_dict() == {"c": 2.0, "sigma": 0.5, "b": 0.1}
+    assert Envelope(2.0, 0.5, 0.1).family == ((2.0, 0.5, 0.1),)
+
+
+def test_envelope_family_is_the_minimum_of_its_terms():
+    env = Envelope(100.0, 1.8, 0.5, terms=((15.0, 0.1, 0.5), (40.0, 1.0, 0.2)))
+    t = np.array([0.0, 1.0, 3.0, 9.0, 40.0])
+    x0 = 0.25
+    each = np.array([c * np.exp(-s * t) * x0 + b for c, s, b in env.family])
+    np.testing.assert_array_equal(env.at(t, x0), each.min(axis=0))
+    assert env.at(0.0, x0) == pytest.approx(15.0 * x0 + 0.5)  # the small-c term at t = 0
+    assert env.at(40.0, x0) == pytest.approx(0.2 + 40.0 * np.exp(-40.0) * x0)  # the small-b term late
+    assert env.as_tuple() == (100.0, 1.8, 0.5)  # the primary term
+    single = Envelope(*env.as_tuple())
+    assert np.all(env.at(t, x0) <= single.at(t, x0))  # only tighter than the primary alone
+
+
+@pytest.mark.parametrize("terms", [
+    ((1.0, 0.5, 0.1), (2.0, 1.0, 0.0)),
+    (),
+])
+def test_envelope_round_trips_through_json(terms):
+    env = Envelope(3.0, 0.25, 0.5, terms=terms)
+    data = json.loads(json.dumps(env.to_dict()))
+    assert ("terms" in data) == bool(terms)
+    back = Envelope.from_dict(data)
+    assert back == env and back.terms == tuple(terms)
+
+
+@pytest.mark.parametrize("terms", [((float("inf"), 1.0, 0.0),), ((1.0, 1.0, -1e-3),), ((1.0, 1.0),),
+                                   ((-2.0, 1.0, 0.0),)])
+def test_every_envelope_term_is_checked(terms):
+    with pytest.raises(ValueError, match="terms"):
+        Envelope(1.0, 1.0, 0.0, terms=terms)
+
+
+def test_envelope_reader_names_a_malformed_terms_list():
+    with pytest.raises(ValueError, match="terms"):
+        Envelope.from_dict({"c": 1.0, "sigma": 1.0, "b": 0.0, "terms": [1.0, 2.0]})
+    with pytest.raises(ValueError, match="'b'"):
+        Envelope.from_dict({"c": 1.0, "sigma": 1.0, "b": 0.0, "terms": [{"c": 1.0, "sigma": 1.0}]})
+
+
 def test_study_cases_are_built_once_baseline_first(cart_spec):
     study = load_spec(cart_spec)
     assert study.cases[0].continuous and [c.threshold for c in study.cases[1:]] == list(study.thresholds)

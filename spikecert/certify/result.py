@@ -135,7 +135,8 @@ class BoundEntry:
         limsup |x_p(t)| <= this, or None when no sound bound was found (``details``
         ``reason`` says why).
     envelope
-        |x_p(t)| <= c exp(-sigma t)|X0| + b for all t >= 0, or None.
+        |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t >= 0 (a primary term
+        and optional further ones, :class:`~spikecert.cases.Envelope`), or None.
     min_interspike_time, max_spike_rate
         Per neuron (n_y x 2), once the transient has decayed; None for the baseline.
     dwell_time_from_t0
@@ -202,13 +203,23 @@ class BoundEntry:
         env = data.get("envelope")
         return cls(threshold=None if th is None else Threshold.of(th),
                    ultimate_bound_xp=from_jsonable(data.get("ultimate_bound_xp")),
-                   envelope=None if env is None else Envelope.from_dict({k: from_jsonable(env[k]) for k in env}),
+                   envelope=None if env is None else _envelope(env),
                    min_interspike_time=from_jsonable(data.get("min_interspike_time")),
                    max_spike_rate=from_jsonable(data.get("max_spike_rate")),
                    dwell_time_from_t0=from_jsonable(data.get("dwell_time_from_t0")),
                    seed=data.get("seed") or {}, tight=data.get("tight") or {}, method=data.get("method", ""),
                    details=data.get("details") or {},
                    attained=None if data.get("attained") is None else Attained.from_dict(data["attained"]))
+
+
+def _envelope(data: dict) -> Envelope:
+    """The envelope of a bound entry: the primary term and the optional "terms" list,
+    numbers through :func:`from_jsonable`."""
+    env = {k: from_jsonable(v) for k, v in data.items() if k != "terms"}
+    terms = data.get("terms")
+    if isinstance(terms, list):
+        env["terms"] = [{k: from_jsonable(v) for k, v in t.items()} if isinstance(t, dict) else t for t in terms]
+    return Envelope.from_dict(env)
 
 
 def from_jsonable(value: Any) -> Any:

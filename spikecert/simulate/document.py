@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, cast, get_args
 
 import numpy as np
@@ -103,8 +103,11 @@ class _Fields:
         env = self.child(key)
         if env is None:
             return None
+        terms = []
+        if env.data.get("terms") is not None:  # optional: the further terms of the family
+            terms = [(t.number("c"), t.number("sigma"), t.number("b")) for t in env.items("terms")]
         try:
-            return Envelope(c=env.number("c"), sigma=env.number("sigma"), b=env.number("b"))
+            return Envelope(c=env.number("c"), sigma=env.number("sigma"), b=env.number("b"), terms=tuple(terms))
         except ValueError as exc:
             raise ValueError(f"{env.path}: {exc}") from None
 
@@ -419,10 +422,26 @@ class SimulationDocument:
         horizon = f.number("horizon")
         if not math.isfinite(horizon) or horizon <= 0:
             raise ValueError(f"horizon is {horizon}, not a positive number")
+        runs = tuple(RunRecord._read(r) for r in f.items("runs"))
         return cls(name=f.text("name"), spec_sha256=f.text_or_none("spec_sha256"),
                    spec_path=f.text_or_none("spec_path"), horizon=horizon,
                    window=(float(window[0]), float(window[1])), command=f.text("command"),
                    wall_time_s=f.number("wall_time_s"), options=_options(f.raw("options"), "options"),
-                   runs=tuple(RunRecord._read(r) for r in f.items("runs")),
-                   validation=ValidationRecord._read(validation),
-                   figure=tuple(FigureRecord._read(r) for r in f.items("figure")))
+                   runs=runs, validation=ValidationRecord._read(validation),
+                   figure=tuple(_with_family(FigureRecord._read(r), runs) for r in f.items("figure")))
+
+
+def _with_family(rec: FigureRecord, runs: tuple[RunRecord, ...]) -> FigureRecord:
+    """The figure record with its case's whole envelope family.
+
+    A figure record stores the primary term (c, sigma, b) of the envelope it was tested
+    against; the simulation tested the case's envelope, which its run record holds in
+    full.  When the run's primary term is the figure's, the figure gets the run's family;
+    otherwise it keeps the primary term alone (sound, only less tight)."""
+    tested = rec.envelope
+    if tested is None:
+        return rec
+    for run in runs:
+        if run.key == rec.key and run.envelope is not None and run.envelope.as_tuple() == tested.envelope.as_tuple():
+            return replace(rec, envelope=replace(tested, envelope=run.envelope))
+    return rec
