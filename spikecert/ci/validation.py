@@ -1,6 +1,6 @@
 """Short simulations that test a certificate's envelopes (``spikecert check --validate``).
 
-For every threshold whose certificate has an envelope |x_p(t)| <= c exp(-sigma t)|X0| + b
+For every threshold whose certificate has an envelope |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k
 (THEORY section 4), a few initial conditions of the spec's ``[simulation]`` table are
 simulated over a short horizon by :func:`spikecert.simulate.simulate_batch`, which
 evaluates the envelope margin along every trajectory (step ends, spikes and a dense
@@ -51,7 +51,7 @@ class ThresholdValidation:
     violations
         Trajectories leaving the envelope.
     worst_margin
-        Smallest c exp(-sigma t)|X0| + b - |x_p(t)| seen (negative = violation).
+        Smallest envelope bound minus |x_p(t)| seen (negative = violation).
     detail
         What was found, in words.
     """

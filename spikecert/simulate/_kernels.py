@@ -160,8 +160,10 @@ class KernelWork(NamedTuple):
 
 class KernelOutput(NamedTuple):
     """Spike times (n_y x 2 x capacity), optional jump records (time, int y, xi after the
-    jump), the metric grid spacing (1-array), decimated record times/states, and extra
-    metric instants (the window ends)."""
+    jump), the metric grid spacing (1-array), decimated record times/states, extra
+    metric instants (the window ends), and the further terms of the envelope family
+    (k x 3 rows c_k, sigma_k, b_k; k = 0 for a one-term envelope, whose primary term is
+    in the settings)."""
 
     spikes: FloatArray
     ev_t: FloatArray
@@ -171,6 +173,7 @@ class KernelOutput(NamedTuple):
     rec_t: FloatArray
     rec_x: FloatArray
     extra_t: FloatArray
+    env_terms: FloatArray
 
 
 class KernelSettings(NamedTuple):
@@ -188,7 +191,7 @@ class KernelSettings(NamedTuple):
     h_max: float = 0.0          # largest step
     win_lo: float = 0.0         # metric window [win_lo, win_hi]
     win_hi: float = 0.0
-    env_c: float = 0.0          # envelope c exp(-sigma t)|X0| + b (used when ``envelope``)
+    env_c: float = 0.0          # primary envelope term c exp(-sigma t)|X0| + b (used when ``envelope``)
     env_sigma: float = 0.0
     env_x0: float = 0.0
     env_b: float = 0.0
@@ -788,12 +791,25 @@ def _scan_step(t0: float, t1: float, h: float, merge_tol: float, xi: FloatArray,
 # Metrics, records, spikes.
 
 @_inline
-def _observe(t: float, norm: float, cf: KernelSettings, st: FloatArray) -> None:
-    """Window max of |x_p| and envelope margin c exp(-sigma t)|X0| + b - |x_p(t)|."""
+def _envelope_bound(t: float, cf: KernelSettings, terms: FloatArray) -> float:
+    """The envelope family at t: min over the primary term c exp(-sigma t)|X0| + b and
+    the further terms (rows c_k, sigma_k, b_k of ``terms``; none for one term, and then
+    the value is the primary term's, bit for bit)."""
+    bound = cf.env_c * math.exp(-cf.env_sigma * t) * cf.env_x0 + cf.env_b
+    for k in range(terms.shape[0]):
+        other = terms[k, 0] * math.exp(-terms[k, 1] * t) * cf.env_x0 + terms[k, 2]
+        if other < bound:
+            bound = other
+    return bound
+
+
+@_inline
+def _observe(t: float, norm: float, cf: KernelSettings, st: FloatArray, terms: FloatArray) -> None:
+    """Window max of |x_p| and envelope margin (:func:`_envelope_bound` - |x_p(t)|)."""
     if cf.win_lo <= t <= cf.win_hi and norm > st[S_WMAX]:
         st[S_WMAX] = norm
     if cf.envelope:
-        margin = cf.env_c * math.exp(-cf.env_sigma * t) * cf.env_x0 + cf.env_b - norm
+        margin = _envelope_bound(t, cf, terms) - norm
         if margin < st[S_MARGIN]:
             st[S_MARGIN] = margin
             st[S_MARGIN_T] = t
@@ -810,14 +826,14 @@ def _observe_segment(ta: float, tb: float, s_old: FloatArray, t0: float, h: floa
     while k * dt <= tb:
         tg = k * dt
         if tg > ta:
-            _observe(tg, _dense_norm(s_old, Q, h, (tg - t0) / h, n_p), cf, st)
+            _observe(tg, _dense_norm(s_old, Q, h, (tg - t0) / h, n_p), cf, st, out.env_terms)
         k += 1
     sv.ist[J_GRID] = k
     k = sv.ist[J_EXTRA]
     while k < out.extra_t.shape[0] and out.extra_t[k] <= tb:
         te = out.extra_t[k]
         if te > ta:
-            _observe(te, _dense_norm(s_old, Q, h, (te - t0) / h, n_p), cf, st)
+            _observe(te, _dense_norm(s_old, Q, h, (te - t0) / h, n_p), cf, st, out.env_terms)
         k += 1
     sv.ist[J_EXTRA] = k
     k = sv.ist[J_REC]
@@ -899,7 +915,7 @@ def _start(cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWor
     """The instant t = 0: metrics, first record, and the firing of every potential
     initialised at its threshold (both neurons of a channel at once if both are)."""
     n_p = cf.n_p
-    _observe(0.0, _state_norm(sv.s, n_p), cf, sv.st)
+    _observe(0.0, _state_norm(sv.s, n_p), cf, sv.st, out.env_terms)
     sv.ist[J_GRID] = 1
     while sv.ist[J_EXTRA] < out.extra_t.shape[0] and out.extra_t[sv.ist[J_EXTRA]] <= 0.0:
         sv.ist[J_EXTRA] += 1
@@ -1028,7 +1044,7 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         if not finite:
             st[S_T] = t_end
             return STATUS_NONFINITE
-        _observe(t_end, _state_norm(s, cf.n_p), cf, st)
+        _observe(t_end, _state_norm(s, cf.n_p), cf, st, out.env_terms)
         t = t_end
         st[S_T] = t
         st[S_H] = h_next

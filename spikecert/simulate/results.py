@@ -19,12 +19,13 @@ class EnvelopeCheck:
     Attributes
     ----------
     envelope
-        The (c, sigma, b) tested.
+        The envelope (family) tested.
     x0_norm
         |X0|: deviation of the initial (x_p, x_f, x_c) from the target
         (:meth:`~spikecert.model.LoweredLoop.deviation`).
     min_margin
-        min over the recorded instants of c exp(-sigma t)|X0| + b - |x_p(t)|.
+        min over the checked instants (step ends, spikes, grid points, window ends)
+        of the family's bound :meth:`Envelope.at` minus |x_p(t)|.
     t_worst
         Where ``min_margin`` occurs.
     resolution
@@ -167,8 +168,9 @@ class BatchResult:
     envelope
         The envelope tested, or None.
     x0_norms, envelope_margins, envelope_t_worst
-        Per initial condition |X0|, min over recorded instants of c exp(-sigma t)|X0| + b
-        - |x_p(t)|, and where it occurs (None without envelope).
+        Per initial condition |X0|, min over the checked instants of the envelope
+        family's bound (min_k c_k exp(-sigma_k t)|X0| + b_k) minus |x_p(t)|, and where it
+        occurs (None without envelope).
     resolution
         Smallest excess counted as a violation (the simulator's atol).
     kept_indices, kept

@@ -141,6 +141,7 @@ class _Setup:
     grid_dt: float
     envelope: Envelope | None
     options: SimulationOptions
+    env_terms: np.ndarray  # the envelope's further terms, k x 3 (c, sigma, b); 0 x 3 for one term
 
 
 def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], continuous: bool,
@@ -167,8 +168,9 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
         spiking=not continuous, envelope=envelope is not None, events=record_events and not continuous,
         store_spikes=True, n_p=asm.n_p)
     grid_dt = horizon / math.ceil(horizon / options.grid_dt)
+    terms = np.zeros((0, 3)) if envelope is None else np.array(envelope.terms, float).reshape(-1, 3)
     return _Setup(lowered=lowered, asm=asm, settings=settings, horizon=horizon, window=window,
-                  grid_dt=grid_dt, envelope=envelope, options=options)
+                  grid_dt=grid_dt, envelope=envelope, options=options, env_terms=terms)
 
 
 def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
@@ -234,6 +236,7 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
         spikes=np.zeros((n_y, 2, spike_cap)), ev_t=np.zeros(event_cap), ev_I=np.zeros((event_cap, n_y)),
         ev_xi=np.zeros((event_cap, n_y, 2)), grid_dt=np.array([setup.grid_dt]), rec_t=rec_t,
         rec_x=np.zeros((n_record, asm.n_p)), extra_t=np.array(sorted(set(setup.window))),
+        env_terms=setup.env_terms,
     )
     wk = _work(asm, int(setup.options.piece_capacity))
     while True:
@@ -405,8 +408,9 @@ def simulate_batch(
     continuous
         Simulate the continuous baseline (no encoder; y fed to the decoder).
     envelope
-        (c, sigma, b) to validate |x_p(t)| <= c exp(-sigma t)|X0| + b along every
-        trajectory.
+        An :class:`Envelope` (or one term (c, sigma, b)) to validate
+        |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k along every trajectory, at every
+        checked instant (step ends, spikes, the grid of ``grid_dt``, the window ends).
     workers
         Threads (default ``os.cpu_count()``).
     options

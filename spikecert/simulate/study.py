@@ -1,7 +1,7 @@
 """Run a whole study: every threshold and the continuous baseline, validated against
 the certificate (THEORY sections 4 and 6).
 
-For every trajectory the certified envelope |x_p(t)| <= c exp(-sigma t)|X0| + b is
+For every trajectory the certified envelope |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k is
 checked at every recorded instant (the simulator does it in the kernel); a
 violation is reported with the initial condition, the time and the amount.  The
 measured inter-spike times are checked against the dwell-time bound valid from
