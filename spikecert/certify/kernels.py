@@ -9,6 +9,7 @@ sizes, split thresholds and rounding allowances are fields of
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,7 +65,8 @@ def _lyapunov_bounds(A: np.ndarray, alpha: float, tol: Tolerances) -> list[ExpBo
 
 
 def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float | None = None,
-                     tol: Tolerances = DEFAULT_TOLERANCES) -> list[tuple[float, float]]:
+                     tol: Tolerances = DEFAULT_TOLERANCES,
+                     rates: Sequence[float] = ()) -> list[tuple[float, float]]:
     """Pointwise bounds ||C exp(At)|| <= c exp(-sigma t), t >= 0, from the semigroup.
 
     On a grid s_k = k h of [0, T], T = tol.semigroup_horizon / alpha, with
@@ -80,8 +82,24 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     does not degrade with non-normality (it is the true transient peak, up to
     exp(mu h) and rounding); the norms are inflated by tol.inflate_accumulated relative
     for rounding in the products.  The powers are formed tol.semigroup_block at a time
-    and about tol.semigroup_candidates candidates are kept per block.  Returns [] when
-    no grid point has q < 1 (e.g. a step too coarse for a near-marginal stiff matrix).
+    and about tol.semigroup_candidates candidates are kept per block.
+
+    ``rates``: further candidates at prescribed decay rates sigma > 0, tight at later
+    times.  The same decomposition t = j tau + r, r in [0, tau), gives
+    ||C exp(At)|| <= ||C exp(Ar)|| q^j, and q exp(sigma tau) <= 1 turns q^j into
+    exp(-sigma (t - r)), so ||C exp(At)|| <= c exp(-sigma t) with
+    c = sup_{r in [0, tau)} ||C exp(Ar)|| exp(sigma r)
+      <= exp(mu h) max_{k' < k} ||C Phi_k'|| exp(sigma s_{k'+1})
+    (on [s_k', s_k' + h], exp(sigma r) <= exp(sigma s_{k'+1})).  For each sigma the
+    first grid point tau = s_k > 0 with q exp(sigma tau) <= 1 is used (c grows with
+    tau); the product is inflated once more by tol.inflate_accumulated for the rounding
+    of exp and of the products.  With sigma = ln(1/q) / tau this c is at most the
+    m_k / q above: the bound weighs ||C exp(Ar)|| at each r by its own exp(sigma r)
+    instead of the worst one.  A rate for which no grid point qualifies gives no
+    candidate.  The rate candidates follow the others in the list.
+
+    Returns [] when no grid point has q < 1 (e.g. a step too coarse for a near-marginal
+    stiff matrix).
     """
     n = A.shape[0]
     C = np.eye(n) if C is None else np.asarray(C, float)
@@ -105,10 +123,13 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     out = []
     run = 0.0
     k0 = 0
+    qs, cns = [], []  # every grid point's ||Phi_k|| and ||C Phi_k|| (inflated), for the rates
     while k0 * h < T:
         Phis = powers @ X  # Phi_{k0} .. Phi_{k0 + block - 1}
         q = np.linalg.norm(Phis, 2, axis=(1, 2)) * inflate
         cn = np.linalg.norm(C @ Phis, 2, axis=(1, 2)) * inflate
+        qs.append(q)
+        cns.append(cn)
         prev = np.maximum.accumulate(np.concatenate([[run], cn[:-1]]))  # max over k' < k
         run = max(run, float(cn.max()))
         ks = k0 + np.arange(block)
@@ -118,6 +139,18 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
             out.append((float(growth * prev[k] / q[k]), float(-math.log(q[k]) / tau)))
         X = step @ X
         k0 += block
+    if len(rates):
+        q_all, cn_all = np.concatenate(qs), np.concatenate(cns)
+        s_next = h * np.arange(1, q_all.size + 1)  # s_{k'+1}: the right end of interval k'
+        for sigma in rates:
+            if not sigma > 0 or not sigma * s_next[-1] < _EXP_MAX:
+                continue
+            fits = np.nonzero(q_all[1:] * np.exp(sigma * s_next[:-1]) <= 1)[0]
+            if fits.size == 0:
+                continue
+            k = int(fits[0]) + 1  # tau = s_k, k >= 1: intervals k' = 0 .. k - 1 cover [0, tau)
+            c = growth * float(np.max(cn_all[:k] * np.exp(sigma * s_next[:k]))) * inflate
+            out.append((c, float(sigma)))
     return out
 
 

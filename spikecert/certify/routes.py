@@ -40,7 +40,7 @@ from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
 
 __all__ = ["Analysis", "PeakKernels", "RouteBound", "analyse", "ebox_route", "lmi_route", "bound_case",
-           "bound_cases", "lti_envelope"]
+           "bound_cases", "lti_envelope", "lti_envelope_family"]
 
 
 @dataclass(frozen=True)
@@ -84,6 +84,9 @@ class Analysis:
         Nonlinear loops: the bound LMI of the prefiltered realization, the filtered
         noise (limsup, sup) at the controller's input, and the decay-rate search when
         v is its only input group (the minimiser then does not depend on the case).
+    lti_family
+        LTI loops: the envelope family's bounds on ||C_xp exp(A t)|| (primary pair,
+        further pairs) of :func:`lti_envelope_family`, shared by every case.
     """
 
     low: LoweredLoop
@@ -98,6 +101,7 @@ class Analysis:
     lmi_problem: LMIProblem | None = None
     filtered_noise: tuple[np.ndarray, np.ndarray] | None = None
     v_search: LMISearch | None = None
+    lti_family: tuple[tuple[float, float], tuple[tuple[float, float], ...]] | None = None
 
     @property
     def lti(self) -> bool:
@@ -168,7 +172,7 @@ def analyse(ctx: CheckContext) -> Analysis:
     an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
                   local_regions=ctx.local_regions, peak=peak)
     if an.lti:
-        return an
+        return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol))
     blk = low.linear_blocks()
     problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
     filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
@@ -191,8 +195,8 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     with P the peak-to-peak gains from q.  The z rows give zeta <= M zeta + r_z,
     M = P_zq diag(L) >= 0; when rho(M) < 1, zeta <= (I - M)^-1 r_z (the limsup is
     finite: Sigma_cont is ISS by iss_lmi).  LTI loops have no q: the bound is the
-    E-box bound itself, it holds for all t (``all``), and the envelope's decay comes
-    from :func:`lti_envelope`.
+    E-box bound itself, it holds for all t (``all``), and the envelope family's decay
+    comes from :func:`lti_envelope_family` (every term shares that b).
     """
     pk = an.peak
     n_p = pk.n_p
@@ -207,10 +211,12 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                  x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_sup=pk.d_all[:n_p])
     if pk.Pq.shape[1] == 0:
         tight["x_p_componentwise_limsup"] = r_lim
-        c, sigma = lti_envelope(pk.A, pk.C, an.t_ref, an.tol)
+        fam = an.lti_family if an.lti_family is not None else lti_envelope_family(pk.A, pk.C, an.t_ref, an.tol)
+        (c, sigma), further = fam
+        b = float(np.linalg.norm(r_all))
         return RouteBound("ebox", ultimate=float(np.linalg.norm(r_lim)), per_component=r_lim,
-                          envelope=dict(c=c, sigma=sigma, b=float(np.linalg.norm(r_all))), tight=tight,
-                          details=dict(peak_route="exact LTI E-box bound"))
+                          envelope=dict(c=c, sigma=sigma, b=b, terms=[(ck, sk, b) for ck, sk in further]),
+                          tight=tight, details=dict(peak_route="exact LTI E-box bound"))
     M = pk.Pq[n_p:]
     rho = float(np.max(np.abs(np.linalg.eigvals(M))))
     if rho >= 1:
@@ -327,11 +333,28 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     isi, rate, isi_all = _dwell(an, loop, entry)
     _drop_non_finite(entry, details)
     env = entry["envelope"]
-    return BoundEntry(threshold=case.threshold, ultimate_bound_xp=entry["ult"],
-                      envelope=None if env is None else Envelope.from_dict(env),
+    envelope = None if env is None else Envelope(env["c"], env["sigma"], env["b"], terms=tuple(env.get("terms", ())))
+    if envelope is not None:
+        details["envelope_family"] = _family_summary(envelope, an)
+    return BoundEntry(threshold=case.threshold, ultimate_bound_xp=entry["ult"], envelope=envelope,
                       min_interspike_time=isi, max_spike_rate=rate, dwell_time_from_t0=isi_all, seed=seed,
                       tight=tight, method=_METHOD[(best.route, None if enveloped is None else enveloped.route)],
                       details=details)
+
+
+#: Times (s) at which details["envelope_family"] gives the family's and the primary
+#: term's value (besides t_ref).
+FAMILY_REPORT_TIMES = (0.0, 1.0, 3.0, 9.0)
+
+
+def _family_summary(env: Envelope, an: Analysis) -> dict:
+    """The family's value and the primary term's at a few times for the largest initial
+    deviation |X0|max (1 without initial conditions), and the number of terms."""
+    r0 = an.r0 if an.r0 is not None else 1.0
+    times = sorted(set(FAMILY_REPORT_TIMES) | {an.t_ref})
+    return dict(terms=len(env.family), x0_norm=r0, times=times,
+                family=[float(env.at(t, r0)) for t in times],
+                primary=[float(Envelope(*env.as_tuple()).at(t, r0)) for t in times])
 
 
 def bound_cases(ctx: CheckContext, cases: tuple[Case, ...]) -> tuple[BoundEntry, ...]:
@@ -371,6 +394,8 @@ def _drop_non_finite(entry: dict, details: dict) -> None:
     if env is not None and not all(math.isfinite(float(env[k])) for k in ("c", "sigma", "b")):
         why.append("the envelope is not finite (c = {c:.4g}, sigma = {sigma:.4g}, b = {b:.4g})".format(**env))
         entry["envelope"] = None
+    elif env is not None:  # a further term that overflowed is dropped (the family holds without it)
+        env["terms"] = [t for t in env.get("terms", ()) if all(math.isfinite(float(v)) for v in t)]
     if why:
         old = details.get("reason")
         details["reason"] = "; ".join(why + ([old] if old else [])) + (
@@ -378,19 +403,47 @@ def _drop_non_finite(entry: dict, details: dict) -> None:
 
 
 def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis) -> dict:
-    """Among the verified solutions of the decay-rate search, the envelope
-    c exp(-sigma t)|X0| + b (c = sqrt(||C P^-1 C'|| lambda_max P), sigma = lambda / 2,
-    b = sqrt(bound_sq)) smallest at t = t_ref for the largest initial deviation."""
+    """The envelope family of the verified solutions of the decay-rate search: one term
+    c exp(-sigma t)|X0| + b per solution (c = sqrt(||C P^-1 C'|| lambda_max P),
+    sigma = lambda / 2, b = sqrt(bound_sq)), each a certified envelope by itself.  The
+    primary term is the one smallest at t = t_ref for the largest initial deviation (as
+    when only one was kept); the further terms are the others that are not dominated
+    (a term no smaller in c and b and no faster in sigma than another can never be the
+    minimum)."""
     r0 = ana.r0 if ana.r0 is not None else 1.0
 
-    def env(sol) -> dict:
-        return dict(c=float(np.sqrt(sol.output_gain * sol.p_max)), sigma=sol.lam / 2,
-                    b=float(np.sqrt(sol.bound_sq(w_all))))
+    def env(sol) -> tuple[float, float, float]:
+        return (float(np.sqrt(sol.output_gain * sol.p_max)), sol.lam / 2, float(np.sqrt(sol.bound_sq(w_all))))
 
-    def value(e: dict) -> float:
-        return e["c"] * np.exp(-e["sigma"] * ana.t_ref) * r0 + e["b"]
+    def value(e: tuple[float, float, float]) -> float:
+        return e[0] * np.exp(-e[1] * ana.t_ref) * r0 + e[2]
 
-    return min((env(sol) for sol in search.tried if sol.verified), key=value)
+    terms = [env(sol) for sol in search.tried if sol.verified]
+    primary = min(terms, key=value)
+    kept: list[tuple[float, float, float]] = []
+    for e in sorted(set(terms) - {primary}):
+        if not any(o[0] <= e[0] and o[1] >= e[1] and o[2] <= e[2] for o in [primary, *terms] if o != e):
+            kept.append(e)
+    c, sigma, b = primary
+    return dict(c=c, sigma=sigma, b=b, terms=kept)
+
+
+def _lyapunov_envelopes(A: np.ndarray, C: np.ndarray, alpha: float, tol: Tolerances) -> list[tuple[float, float]]:
+    """The verified shifted-Lyapunov pairs (c, sigma) of :func:`lti_envelope`, one per
+    fraction of tol.envelope_fractions that verifies, in that order."""
+    n = A.shape[0]
+    out = []
+    for frac in tol.envelope_fractions:
+        sigma = frac * alpha
+        As = A + sigma * np.eye(n)
+        P = solve_continuous_lyapunov(As.T, -np.eye(n))
+        P = (P + P.T) / 2
+        if (not np.all(np.isfinite(P)) or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0
+                or np.linalg.eigvalsh(P)[0] <= 0):
+            continue
+        gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
+        out.append((float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + tol.inflate_eig)), float(sigma)))
+    return out
 
 
 def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float, tol: Tolerances) -> tuple[float, float]:
@@ -408,28 +461,65 @@ def lti_envelope(A: np.ndarray, C: np.ndarray, t_ref: float, tol: Tolerances) ->
     bound for all t >= 0.  Raises :class:`NumericalError` when nothing can be verified.
     """
     alpha = -spectral_abscissa(A)
-    n = A.shape[0]
-    best = None
-    for frac in tol.envelope_fractions:
-        sigma = frac * alpha
-        As = A + sigma * np.eye(n)
-        P = solve_continuous_lyapunov(As.T, -np.eye(n))
-        P = (P + P.T) / 2
-        if (not np.all(np.isfinite(P)) or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0
-                or np.linalg.eigvalsh(P)[0] <= 0):
-            continue
-        gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
-        c = float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + tol.inflate_eig))
-        if best is None or c * np.exp(-sigma * t_ref) < best[0] * np.exp(-best[1] * t_ref):
-            best = (c, float(sigma))
-    if best is None:
+    cands = _lyapunov_envelopes(A, C, alpha, tol)
+    if not cands:
         cands = semigroup_bounds(A, C, alpha=alpha, tol=tol)
-        if cands:
-            best = min(cands, key=lambda cs: cs[0] * np.exp(-cs[1] * t_ref))
-        else:
-            eb = exp_bound(A, tol=tol)  # raises NumericalError when nothing verifies
-            best = (float(np.linalg.norm(C, 2) * eb.kappa * (1 + tol.inflate_closed_form)), eb.sigma)
-    return best
+    if cands:
+        return min(cands, key=lambda cs: cs[0] * np.exp(-cs[1] * t_ref))
+    eb = exp_bound(A, tol=tol)  # raises NumericalError when nothing verifies
+    return (float(np.linalg.norm(C, 2) * eb.kappa * (1 + tol.inflate_closed_form)), eb.sigma)
+
+
+#: The LTI envelope family (:func:`lti_envelope_family`): semigroup candidates at the
+#: decay rates sigma = f alpha for these fractions f (fixed numbers of the selection;
+#: every candidate is rigorous whatever they are).
+FAMILY_RATE_FRACTIONS = tuple(float(f) for f in np.linspace(0.02, 0.98, 49))
+#: ... selected on a grid of FAMILY_GRID_POINTS times over [0, FAMILY_SPAN / alpha]
+#: (twenty time constants) plus t_ref,
+FAMILY_SPAN = 20.0
+FAMILY_GRID_POINTS = 81
+#: ... at most FAMILY_MAX_TERMS terms besides the primary one, added while some grid
+#: time's family value is above FAMILY_SLACK times the best candidate there.
+FAMILY_MAX_TERMS = 8
+FAMILY_SLACK = 1.02
+
+
+def lti_envelope_family(A: np.ndarray, C: np.ndarray, t_ref: float,
+                        tol: Tolerances) -> tuple[tuple[float, float], tuple[tuple[float, float], ...]]:
+    """A family of bounds ||C exp(At)|| <= c_k exp(-sigma_k t), t >= 0 (THEORY 4.1):
+    ``(primary, further)``.
+
+    The primary pair is :func:`lti_envelope`'s (the tightest at t_ref).  The candidates
+    are every verified shifted-Lyapunov pair and every pair of
+    :func:`kernels.semigroup_bounds`, with the decay rates FAMILY_RATE_FRACTIONS x alpha
+    (each one rigorous by that function's argument).  On a time grid of
+    [0, FAMILY_SPAN / alpha] (and t_ref), greedily: add the candidate that most
+    lowers the sum over the grid of log(family / best candidate) until the family is
+    within FAMILY_SLACK of the best candidate at every grid time, no candidate helps, or
+    FAMILY_MAX_TERMS further terms are taken.  The selection only chooses among bounds
+    that each hold for all t; it cannot make the family unsound.
+    """
+    primary = lti_envelope(A, C, t_ref, tol)
+    alpha = -spectral_abscissa(A)
+    rates = [f * alpha for f in FAMILY_RATE_FRACTIONS]
+    cands = _lyapunov_envelopes(A, C, alpha, tol) + semigroup_bounds(A, C, alpha=alpha, tol=tol, rates=rates)
+    cands = [cs for cs in cands if cs[0] > 0 and cs[1] > 0 and math.isfinite(cs[0])]
+    if not cands:
+        return primary, ()
+    ts = np.union1d(np.linspace(0.0, FAMILY_SPAN / alpha, FAMILY_GRID_POINTS), [t_ref])
+    logs = np.array([math.log(c) - sigma * ts for c, sigma in cands])  # log of each candidate at each time
+    best = logs.min(axis=0)
+    family = math.log(primary[0]) - primary[1] * ts if primary[0] > 0 else np.full(ts.shape, -np.inf)
+    chosen: list[int] = []
+    while len(chosen) < FAMILY_MAX_TERMS and np.any(family - best > math.log(FAMILY_SLACK)):
+        lowered = np.minimum(family[None, :], logs)
+        gain = np.sum(family - best) - np.sum(lowered - best[None, :], axis=1)
+        k = int(np.argmax(gain))
+        if not gain[k] > 0:
+            break
+        chosen.append(k)
+        family = lowered[k]
+    return primary, tuple(cands[k] for k in chosen)
 
 
 def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
@@ -437,8 +527,8 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
 
     Returns ``(isi, rate, isi_all_t)``: from the ultimate bound (once the transient
     has decayed), its reciprocal, and, when the spec has initial conditions, a
-    bound valid from t = 0 using the envelope at t = 0 (c |X0|max + b); None for the
-    baseline.
+    bound valid from t = 0 using sup over t of the envelope family at |X0|max
+    (:func:`_family_sup`); None for the baseline.
     """
     if loop is None:
         return None, None, None
@@ -460,8 +550,28 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     isi_all = None
     env = entry.get("envelope")
     if env is not None and r0 is not None:
-        isi_all = isi_for(rows * (env["c"] * r0 + env["b"]) + w_sup).tolist()
+        isi_all = isi_for(rows * _family_sup(env, r0) + w_sup).tolist()
     return isi.tolist(), (1.0 / isi).tolist(), isi_all
+
+
+def _family_terms(env: dict) -> list[tuple[float, float, float]]:
+    """Every term (c, sigma, b) of an envelope dict, the primary first."""
+    return [(env["c"], env["sigma"], env["b"]), *(tuple(t) for t in env.get("terms", ()))]
+
+
+def _family_sup(env: dict, r0: float) -> float:
+    """sup over t >= 0 of the family's bound min_k c_k exp(-sigma_k t) r0 + b_k.
+
+    The minimum is below each term at every t, so its sup is at most min_k of the
+    terms' sups.  A term with sigma_k >= 0 (every term certify builds: Lyapunov and
+    semigroup rates are positive fractions of the decay margin, LMI rates lambda / 2 > 0)
+    is nonincreasing in t, so its sup is its value at t = 0, c_k r0 + b_k; a term with
+    sigma_k < 0 grows without bound (it counts only when c_k r0 = 0).  So the sup is the
+    family's value at t = 0 when every sigma_k >= 0.
+    """
+    sups = [c * r0 + b for c, sigma, b in _family_terms(env) if sigma >= 0 or c * r0 == 0]
+    finite = [v for v in sups if math.isfinite(v)]  # an overflowed term bounds nothing
+    return min(finite) if finite else math.inf
 
 
 def _region_functionals(ana: Analysis) -> list[tuple[str, np.ndarray, float, tuple[float, float]]]:

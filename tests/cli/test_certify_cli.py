@@ -122,9 +122,10 @@ def test_certificate_json_fields(run, request):
     assert cert["bounds"][0]["delta"] is None  # the continuous baseline first
     for b in cert["bounds"]:
         assert set(b) >= {"delta", "ultimate_bound_xp", "envelope", "min_interspike_time"}
-        assert set(b["envelope"]) == {"c", "sigma", "b"}
-        assert b["envelope"]["c"] > 0 and b["envelope"]["sigma"] > 0 and b["envelope"]["b"] >= 0
-        assert b["ultimate_bound_xp"] <= b["envelope"]["b"] * (1 + 1e-12)  # limsup <= sup
+        assert set(b["envelope"]) in ({"c", "sigma", "b"}, {"c", "sigma", "b", "terms"})
+        for term in [b["envelope"]] + b["envelope"].get("terms", []):
+            assert term["c"] > 0 and term["sigma"] > 0 and term["b"] >= 0
+            assert b["ultimate_bound_xp"] <= term["b"] * (1 + 1e-12)  # limsup <= sup
         if b["delta"] is not None:
             isi = b["min_interspike_time"]
             # a neuron that can never fire has an infinite dwell time ("inf" in JSON)

@@ -2,7 +2,8 @@
 
 Every document is made by today's producers (``certify`` / ``run_study`` and the CLI) on
 small runs: certified, stable without bounds (with "inf" in it) and not certified. A
-field deleted or renamed anywhere outside the free-form dicts makes validation fail.
+field deleted or renamed anywhere outside the free-form dicts makes validation fail
+(deleting one of the OPTIONAL fields must not; renaming it must).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ FAILING = sorted((ROOT / "examples" / "failing").glob("*.toml"))
 
 # Dicts whose keys are free-form (the schemas check their type only).
 FREE_FORM = frozenset({"data", "details", "controller_design", "seed", "tight"})
+# Fields a document may omit (by design: an optional addition to version 2 that a
+# reader may ignore soundly): the further terms of an envelope family.
+OPTIONAL = frozenset({"terms"})
 
 
 @pytest.mark.parametrize("fixture", ["cart_run", "no_bounds_run", "not_certified_run"])
@@ -124,6 +128,7 @@ def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, n
     assert errors(validator, doc) == []
     fields = list(_fields(doc))
     assert len(fields) > 60
+    assert OPTIONAL <= {key for _, key in fields}  # the optional fields are exercised too
     missed = []
     for path, key in fields:
         for how in ("delete", "rename"):
@@ -132,7 +137,7 @@ def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, n
             value = parent.pop(key)
             if how == "rename":
                 parent[f"{key}_renamed"] = value
-            if validator.is_valid(mutant):
+            if validator.is_valid(mutant) != (how == "delete" and key in OPTIONAL):
                 missed.append(f"{how} {'/'.join(map(str, path + (key,)))}")
     assert missed == []
 
