@@ -3,8 +3,9 @@
 A certificate (``spikecert.certify.certify``) claims, per threshold (THEORY sections
 2-4 and check 3.9):
 
-* ``envelope`` {c, sigma, b}: |x_p(t)| <= c exp(-sigma t)|X0| + b for every t >= 0,
-  X0 = LoweredLoop.deviation(x_p0, x_f0, x_c0);
+* ``envelope`` {c, sigma, b, terms}: |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for
+  every t >= 0 (the primary term and the further terms of the family, each certified
+  on its own), X0 = LoweredLoop.deviation(x_p0, x_f0, x_c0);
 * ``ultimate_bound_xp``: a bound on limsup |x_p(t)|;
 * ``details['min_interspike_time_from_t0']``: a lower bound on every gap between two
   consecutive spikes of a neuron, valid from t = 0 for the spec's initial conditions;
@@ -18,10 +19,12 @@ Comparing a *limsup* with a finite window needs a transient allowance.  For LTI 
 is rigorous (THEORY section 4: x_p = C exp(At)(X0 - x_ss(0)) + steady sinusoid response
 + spike part, and the spike part is bounded by the E-box for every t):
 
-    |x_p(t)| <= ultimate_bound_xp + c exp(-sigma t) (|X0| + |x_ss(0)|)
+    |x_p(t)| <= ultimate_bound_xp + min_k c_k exp(-sigma_k t) (|X0| + |x_ss(0)|)
 
 with x_ss(0) the initial value of the steady-state response to the sinusoidal noise and
-disturbance.  Horizons are chosen so that it is negligible (its relative size is recorded).
+disturbance (every (c_k, sigma_k) of an LTI family bounds ||C_xp exp(At)||; the terms
+share b, so the minimum is Envelope.at(t, .) - b).  Horizons are chosen so that it is
+negligible (its relative size is recorded).
 The inter-spike bound on the late window uses the same allowance on sup|y|:
 gap >= Delta / (Delta / isi + |C_p,i| allowance).
 
@@ -40,7 +43,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from spikecert.cases import Threshold
+from spikecert.cases import Envelope, Threshold
 from spikecert.certify import certify
 from spikecert.certify.bounds import spike_error_bound
 from spikecert.certify.kernels import l1_parts
@@ -272,12 +275,20 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
         round_off = 1e-14 * (1 + X0.max() + np.linalg.norm(low.x_f_eq) + np.linalg.norm(low.x_c_eq))
         assert batch.worst_margin >= -round_off, (
             f"{label} ({what}): envelope {env} exceeded by {-batch.worst_margin:.3g}")
+        # The family (the kernel checks all its terms): an LTI family shares b, every term
+        # decays, and it is never looser than its primary term alone.
+        assert {bk for _, _, bk in env.family} == {env.b} and all(s > 0 for _, s, _ in env.family)
+        primary = Envelope(*env.as_tuple())
         for tr, x0 in zip(batch.trajectories, X0):
             allowed = env.at(tr.times, x0)
+            assert np.all(allowed <= primary.at(tr.times, x0))
             resolved = allowed > 1e-9 * allowed[0]  # not where only round-off is left (b = 0)
             _note(f"envelope ({what})", float(np.max(tr.x_p_norm[resolved] / allowed[resolved])), label)
+            only = primary.at(tr.times, x0)
+            _note(f"envelope, primary term alone ({what})", float(np.max(tr.x_p_norm[resolved] / only[resolved])),
+                  label)
         # (b) the late window max against the ultimate bound plus the transient allowance.
-        allowance = env.c * math.exp(-env.sigma * t_late) * (X0.max() + x_ss0)
+        allowance = float(env.at(t_late, X0.max() + x_ss0)) - env.b
         ult = bound.ultimate_bound_xp
         late = batch.worst_window_max_norm
         assert late <= (ult + allowance) * (1 + SIM_REL), (
@@ -506,6 +517,35 @@ def test_reference_example_long_horizon(reference_spec):
                     if gaps.size and np.isfinite(isi[i, l]):
                         assert gaps.min() >= isi[i, l] * (1 - SIM_REL), f"{what}: neuron ({i + 1},{l + 1}) late"
                         _note("inter-spike asymptotic (reference)", isi[i, l] / gaps.min(), what)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["cart_pendulum", "single_link_manipulator"])
+def test_bundled_example_never_leaves_its_envelope_family(name, examples_dir):
+    """Both bundled examples, every case, the spec's initial conditions and figure run over
+    the spec's horizon: no trajectory leaves the certified envelope family (checked at
+    every step end, spike and grid point in the kernel) and no neuron fires faster than
+    the dwell time from t = 0, which the family sets (THEORY 4.1)."""
+    from spikecert.simulate import run_study
+
+    study = load_spec(examples_dir / f"{name}.toml")
+    cert = certify(study)
+    assert cert.passed
+    run = run_study(study, cert, workers=2)
+    assert run.sound, (run.status, [(r.label, r.violations, r.dwell_violations) for r in run.runs])
+    assert run.figure_violations == []
+    for r in run.runs:
+        env = r.bound.envelope
+        assert r.batch.envelope_violations == 0 and r.batch.worst_margin >= 0, r.label
+        assert r.batch.n_initial_conditions == len(study.simulation.initial_conditions)
+        if name == "cart_pendulum":  # the LTI family has further terms, and they are what is tested
+            assert env.terms and r.batch.envelope.terms == env.terms
+        if not r.case.continuous:
+            measured = np.asarray(r.min_interspike_measured, float)
+            bound = np.asarray(r.bound.dwell_time_from_t0, float)
+            fired = np.isfinite(measured)
+            assert np.all(measured[fired] >= bound[fired] * (1 - SIM_REL))
+            _note(f"inter-spike time from t = 0 ({name})", float(np.max(bound[fired] / measured[fired])), r.label)
 
 
 # ------------------------------------------------------------------ regressions (bugs found by this file, fixed)
