@@ -416,7 +416,8 @@ def _plots(data: ReportData) -> list[dict[str, Any]]:
     specs = [
         ("norms", "|x_p(t)| against the certified envelope",
          "One run from the spec's figure initial condition per threshold, and the continuous baseline. "
-         "Solid: measured |x_p(t)|; dashed: certified envelope c·exp(−σt)|X0| + b; dotted: predicted ultimate "
+         "Solid: measured |x_p(t)|; dashed: certified envelope min_k c_k·exp(−σ_k t)|X0| + b_k (the family's "
+         "minimum); dotted: predicted ultimate "
          "bound. Log scale; the measured curve must stay below the dashed one."
          + (f" No envelope is drawn for {', '.join(data.unenveloped)}: none was certified." if data.unenveloped
             else ""),
@@ -489,6 +490,7 @@ def _context(data: ReportData) -> dict[str, Any]:
     return dict(
         data=data, spec=spec, checks=checks, failed=failed, warned=warned, plots=plots,
         bounds=_bounds(cert, styles), two_sided=_two_sided(cert), validation=validation,
+        family_terms=sum(1 for b in cert.bounds if b.envelope is not None and b.envelope.terms),
         versions=dict(cert.versions), sha=sha,
         sha_mismatch=bool(spec.get("sha256") and cert.spec_sha256 and spec["sha256"] != cert.spec_sha256),
         name=cert.name or spec.get("name") or "spec", verdict=verdict, verdict_class=verdict_class,

@@ -52,7 +52,7 @@ def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, s
             x0 = 2.0 + k * 0.5
             level = ult * 0.3
             if violate is not None and b.delta == violate and env is not None:
-                level = 1.5 * (env.c * np.exp(-env.sigma * horizon) * x0 + env.b)  # leaves the envelope at the end
+                level = 1.5 * float(env.at(horizon, x0))  # leaves the envelope at the end
             norm = x0 * np.exp(-0.8 * t) + level * (1 + 0.2 * np.sin(50 * t + k)) * (1 + 0.05 * k)
             rate = 0 if b.delta is None else 8.0 / b.delta
             # Evenly spaced (random phase): the synthetic run keeps the certified dwell time.
@@ -60,7 +60,7 @@ def synthetic_study_run(cert, *, n_ic: int = 12, violate: float | None = None, s
                       for _ in range(4)] if b.delta is not None else [(np.array([]), np.array([]))] * 4
             check = None
             if env is not None:
-                margin = float(np.min(env.c * np.exp(-env.sigma * t) * x0 + env.b - norm))
+                margin = float(np.min(env.at(t, x0) - norm))
                 check = EnvelopeCheck(envelope=env, x0_norm=x0, min_margin=margin, t_worst=float(t[-1]))
             wmax = float(norm[t >= window[0]].max())
             trajs.append(_traj(t, norm, spikes, check, wmax, spiking=b.delta is not None))

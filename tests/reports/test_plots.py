@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from report_support import synthetic_study_run
 
-from spikecert.cases import CONTINUOUS, Threshold
+from spikecert.cases import CONTINUOUS, Envelope, Threshold
 from spikecert.certify import Certificate
 from spikecert.reports import plots as P
 from spikecert.simulate.document import SimulationDocument
@@ -112,6 +112,34 @@ def test_norm_plot_draws_the_envelope_only_when_one_was_tested(docs):
     assert ">certified envelope<" not in without
     assert ">ultimate bound<" in without  # needs no x0
     assert all(f">{f.label}<" in with_env for f in sim.figure)  # panel titles: the case labels
+
+
+def test_norm_plot_draws_the_envelope_family(paper_cert, monkeypatch):
+    """A certificate whose envelopes have further terms: the simulation document gives each
+    figure record its case's whole family (the figure record stores the primary term), and
+    the plot draws Envelope.at of that family, not of the primary term alone."""
+    terms = ((5.0, 0.05, 2.0), (1.0, 0.01, 50.0))
+    bounds = tuple(dataclasses.replace(b, envelope=Envelope(*b.envelope.as_tuple(), terms=terms))
+                   for b in paper_cert.bounds)
+    cert = dataclasses.replace(paper_cert, bounds=bounds)
+    sim = SimulationDocument.from_dict(synthetic_study_run(cert, n_ic=3).to_dict())
+    assert all(f.envelope.envelope.terms == terms for f in sim.figure)
+    drawn = []
+    original = Envelope.at
+
+    def spy(self, t, x0_norm):
+        value = original(self, t, x0_norm)
+        drawn.append((self, np.asarray(t), x0_norm, np.asarray(value)))
+        return value
+
+    monkeypatch.setattr(Envelope, "at", spy)
+    svg = P.norm_plot(sim, Certificate.from_dict(cert.to_dict()))
+    assert ">certified envelope<" in svg
+    assert len(drawn) == len(sim.figure)
+    for env, t, x0, value in drawn:
+        assert env.terms == terms
+        primary = Envelope(*env.as_tuple())
+        assert np.all(value <= original(primary, t, x0)) and np.any(value < original(primary, t, x0))
 
 
 def test_raster_picks_smallest_threshold_within_budget_and_marks_truncation(docs):

@@ -80,6 +80,7 @@ def test_a_real_simulation_reads_back_typed_and_complete(cart_run, saved):
         np.testing.assert_array_equal(rec.spike_rates, summary.batch.spike_rates)
         assert rec.mean_window_max_norm == summary.batch.mean_window_max_norm
         assert rec.envelope == summary.bound.envelope and rec.envelope is not None
+        assert rec.envelope.terms  # the cart-pole's LTI envelope is a family: its terms read back too
         assert rec.predicted_ultimate_bound == summary.bound.ultimate_bound_xp
         assert rec.worst_margin == summary.batch.worst_margin and rec.envelope_violations == 0
         assert not rec.window_max_norms.flags.writeable
@@ -101,9 +102,19 @@ def test_a_real_simulation_reads_back_typed_and_complete(cart_run, saved):
             np.testing.assert_array_equal(pos, tpos[:fig.spikes_truncated_at])
             np.testing.assert_array_equal(neg, tneg[:fig.spikes_truncated_at])
         assert tr.envelope is not None and fig.envelope is not None
-        assert fig.envelope.envelope == tr.envelope.envelope
+        assert fig.envelope.envelope == tr.envelope.envelope  # the family (from the case's run record)
         assert (fig.envelope.x0_norm, fig.envelope.min_margin) == (tr.envelope.x0_norm, tr.envelope.min_margin)
     assert doc.figure[0].continuous and doc.figure[0].n_spikes == 0 and doc.figure[1].n_spikes > 0
+
+
+def test_a_figure_record_keeps_its_primary_term_when_its_run_has_another_envelope(saved):
+    """The figure record stores the primary term only; it takes its case's family from the
+    run record when the primary terms agree, and otherwise keeps its own term (sound)."""
+    doc = SimulationDocument.from_dict(saved)
+    assert doc.figure[1].envelope.envelope == doc.runs[1].envelope and doc.runs[1].envelope.terms
+    edited = _edited(saved, lambda d: d["runs"][1]["envelope"].update(c=d["runs"][1]["envelope"]["c"] * 2))
+    fig = SimulationDocument.from_dict(edited).figure[1].envelope.envelope
+    assert fig.terms == () and fig.as_tuple() == doc.runs[1].envelope.as_tuple()
 
 
 @pytest.mark.parametrize("change, message", [
@@ -136,6 +147,9 @@ def _edited(saved, edit):
     (lambda d: d["figure"][1].update(thresholds=[[0.001, -1.0]]), "figure[1].thresholds: "),
     (lambda d: d["validation"].update(status="fine"), "validation.status is 'fine', not one of sound"),
     (lambda d: d["figure"][1].update(spike_counts=[[1, 2]]), "figure[1].spike_counts has shape (1, 2), not (2, 2)"),
+    (lambda d: d["runs"][1]["envelope"]["terms"][0].pop("sigma"), "has no 'runs[1].envelope.terms[0].sigma'"),
+    (lambda d: d["runs"][1]["envelope"]["terms"][0].update(b=-1.0), "runs[1].envelope: envelope terms[0] c = "),
+    (lambda d: d["runs"][1]["envelope"].update(terms={"c": 1.0}), "runs[1].envelope.terms is {'c': 1.0}, not a list"),
 ])
 def test_a_missing_or_malformed_field_is_named_by_its_path(saved, edit, message):
     with pytest.raises(ValueError, match=re.escape(message)):
