@@ -182,6 +182,7 @@ class LMIProblem:
         self.Bs = [dinv[:, None] * np.asarray(b, float) for b in inputs]
         self.C = np.asarray(C, dtype=float)
         self.Cs = self.C * d[None, :]
+        self._transient: tuple[cp.Problem, cp.Parameter] | None = None  # built by transient() when first used
         self._build()
 
     def _build(self) -> None:
@@ -291,6 +292,33 @@ class LMIProblem:
             cons.append(cp.bmat([[Q, ls.T], [ls, np.array([[room ** 2]])]]) >> 0)
         problem = cp.Problem(cp.Minimize(sv), cons)
         self.lam.value = float(lam)
+        return self._attempt(lam, self.attempts[attempt], problem=problem)
+
+    def transient(self, lam: float, kappa: float, weights=None, *, attempt: int = 0) -> LMISolution:
+        """A solution of the same dissipation LMI chosen for a small transient constant.
+
+        The envelope of a solution is c exp(-lambda t / 2)|X0| + b with
+        c^2 = ||C P^-1 C'|| lambda_max(P) <= lambda_max(P) (P >= C'C) and
+        b^2 = ||C P^-1 C'|| sum_g mu_g S_g^2 / lambda: the search of
+        :func:`search_decay_rate` minimises the second, this minimises
+        lambda_max(P) + kappa sum_g w_g mu_g over the same constraints (lambda_max of P in
+        the original coordinates, where |X0| is measured: P_s <= t D^2 in the scaled ones),
+        so a small kappa trades a larger b for a smaller c.  ``weights`` are normalised as
+        in :meth:`solve`.  The returned point is re-verified like any other (:meth:`solve`).
+        """
+        if self._transient is None:
+            t = cp.Variable(nonneg=True)
+            kp = cp.Parameter(nonneg=True)
+            fit = self.weights @ self.muv if self.weights is not None and self.muv is not None else 0
+            cons = [self._dissipation, self.Pv >> self.Cs.T @ self.Cs + self.tol.lmi_margin * np.eye(self.n),
+                    self.Pv << t * np.diag(self.scale ** 2)]
+            self._transient = (cp.Problem(cp.Minimize(t + kp * fit), cons), kp)
+        problem, kp = self._transient
+        self.lam.value = float(lam)
+        kp.value = float(kappa)
+        if self.weights is not None:
+            w = np.ones(len(self.Bs)) if weights is None else np.asarray(weights, float)
+            self.weights.value = w / w.max() if w.max() > 0 else np.ones_like(w)
         return self._attempt(lam, self.attempts[attempt], problem=problem)
 
     def _attempt(self, lam: float, attempt: SolverAttempt, problem=None) -> LMISolution:

@@ -35,12 +35,12 @@ from .bounds import box_response, seed_constants, spike_error_bound
 from .conditions import channels
 from .context import CheckContext
 from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds
-from .lmi import LMIProblem, LMISearch, search_decay_rate
+from .lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
 
 __all__ = ["Analysis", "PeakKernels", "RouteBound", "analyse", "ebox_route", "lmi_route", "bound_case",
-           "bound_cases", "lti_envelope", "lti_envelope_family"]
+           "bound_cases", "lti_envelope", "lti_envelope_family", "transient_solutions"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,9 @@ class Analysis:
     lti_family
         LTI loops: the envelope family's bounds on ||C_xp exp(A t)|| (primary pair,
         further pairs) of :func:`lti_envelope_family`, shared by every case.
+    v_transient
+        With ``v_search``: the verified solutions of :func:`transient_solutions` (further
+        envelope terms with small transient constants), shared by every case.
     """
 
     low: LoweredLoop
@@ -102,6 +105,7 @@ class Analysis:
     filtered_noise: tuple[np.ndarray, np.ndarray] | None = None
     v_search: LMISearch | None = None
     lti_family: tuple[tuple[float, float], tuple[tuple[float, float], ...]] | None = None
+    v_transient: tuple[LMISolution, ...] = ()
 
     @property
     def lti(self) -> bool:
@@ -177,10 +181,41 @@ def analyse(ctx: CheckContext) -> Analysis:
     problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
     filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
     v_search = None
+    v_transient: tuple[LMISolution, ...] = ()
     if len(problem.Bs) == 1:
-        # One input group: the minimiser does not depend on its size; solve once.
+        # One input group: the minimiser does not depend on its size; solve once.  The
+        # transient solutions neither: each case only scales its b (mu S^2 / lambda).
         v_search = search_decay_rate(problem, 2 * -spectral_abscissa(problem.A), weights=np.ones(1))
-    return replace(an, lmi_problem=problem, filtered_noise=filtered, v_search=v_search)
+        v_transient = transient_solutions(problem, v_search, np.ones(1))
+    return replace(an, lmi_problem=problem, filtered_noise=filtered, v_search=v_search, v_transient=v_transient)
+
+
+#: Further LMI envelope terms (:func:`transient_solutions`): the dissipation LMI solved
+#: for a small transient constant at the TRANSIENT_RATES largest verified decay rates of
+#: the search, with the weights kappa = 10^j T0 / M0, j in TRANSIENT_LOG_WEIGHTS (T0, M0:
+#: lambda_max(P) and sum w mu of the search's best solution, which balance at j = 0).
+#: Fixed numbers of the selection: each solution is re-verified, whatever they are.
+TRANSIENT_RATES = 2
+TRANSIENT_LOG_WEIGHTS = (-5, -4, -3, -2, -1, 0)
+
+
+def transient_solutions(problem: LMIProblem, search: LMISearch, weights: np.ndarray) -> tuple[LMISolution, ...]:
+    """Verified solutions of the bound LMI with small transient constants
+    (:meth:`LMIProblem.transient`), each a certified envelope term with its own b
+    (THEORY 4.1): the decay-rate search minimises the ultimate bound, and its solutions'
+    c = sqrt(||C P^-1 C'|| lambda_max P) can be far above the best transient constant
+    the same LMI admits (on the reference example 71 against 8-20).  Only the first
+    solver attempt is used; a point that does not re-verify is dropped, never used."""
+    best = search.best
+    if best is None or best.p_max is None or best.mu is None:
+        return ()
+    lams = sorted({float(s.lam) for s in search.tried if s.verified})[-TRANSIENT_RATES:]
+    w = np.asarray(weights, float)
+    w = w / w.max() if w.size and w.max() > 0 else w
+    fit = float(np.dot(w, best.mu)) if best.mu.size else 0.0
+    kappas = [10.0 ** j * best.p_max / fit for j in TRANSIENT_LOG_WEIGHTS] if fit > 0 else [0.0]
+    out = [problem.transient(lam, kappa, weights) for lam in lams for kappa in kappas]
+    return tuple(s for s in out if s.verified)
 
 
 def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
@@ -254,6 +289,7 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                  filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all)
     search = an.v_search if an.v_search is not None else search_decay_rate(
         problem, 2 * -spectral_abscissa(problem.A), weights=w_all)
+    transient = an.v_transient if an.v_search is not None else None
     if not search.verified:
         why = search.failure_message()
         if an.local_regions:
@@ -272,11 +308,13 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
             return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=invariance),
                               failure=invariance["detail"], voids_case=True)
     ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
-    return RouteBound("lmi", ultimate=ult, per_component=None, envelope=_tightest_envelope(search, w_all, an),
-                      tight=tight,
+    if transient is None:
+        transient = transient_solutions(problem, search, w_all)
+    return RouteBound("lmi", ultimate=ult, per_component=None,
+                      envelope=_tightest_envelope(search, w_all, an, transient), tight=tight,
                       details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
                                    lmi=s.message, solves=len(search.tried), region_invariance=invariance,
-                                   lmi_ultimate_bound=ult))
+                                   lmi_ultimate_bound=ult, transient_solutions=len(transient)))
 
 
 _METHOD = {
@@ -402,13 +440,15 @@ def _drop_non_finite(entry: dict, details: dict) -> None:
             ": the thresholds or signals are too large for a finite bound in floating point")
 
 
-def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis) -> dict:
-    """The envelope family of the verified solutions of the decay-rate search: one term
-    c exp(-sigma t)|X0| + b per solution (c = sqrt(||C P^-1 C'|| lambda_max P),
-    sigma = lambda / 2, b = sqrt(bound_sq)), each a certified envelope by itself.  The
-    primary term is the one smallest at t = t_ref for the largest initial deviation (as
-    when only one was kept); the further terms are the others that are not dominated
-    (a term no smaller in c and b and no faster in sigma than another can never be the
+def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis,
+                       transient: tuple[LMISolution, ...] = ()) -> dict:
+    """The envelope family of the verified solutions of the decay-rate search and of
+    ``transient`` (:func:`transient_solutions`): one term c exp(-sigma t)|X0| + b per
+    solution (c = sqrt(||C P^-1 C'|| lambda_max P), sigma = lambda / 2,
+    b = sqrt(bound_sq)), each a certified envelope by itself.  The primary term is the
+    search's solution smallest at t = t_ref for the largest initial deviation (as when
+    only one was kept); the further terms are the others that are not dominated (a term
+    no smaller in c and b and no faster in sigma than another can never be the
     minimum)."""
     r0 = ana.r0 if ana.r0 is not None else 1.0
 
@@ -418,13 +458,25 @@ def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis) -> d
     def value(e: tuple[float, float, float]) -> float:
         return e[0] * np.exp(-e[1] * ana.t_ref) * r0 + e[2]
 
-    terms = [env(sol) for sol in search.tried if sol.verified]
-    primary = min(terms, key=value)
+    primary = min((env(sol) for sol in search.tried if sol.verified), key=value)
+    terms = [env(sol) for sol in (*search.tried, *transient) if sol.verified]
     kept: list[tuple[float, float, float]] = []
     for e in sorted(set(terms) - {primary}):
-        if not any(o[0] <= e[0] and o[1] >= e[1] and o[2] <= e[2] for o in [primary, *terms] if o != e):
+        if all(math.isfinite(v) for v in e) and not any(
+                o[0] <= e[0] and o[1] >= e[1] and o[2] <= e[2] for o in [primary, *terms] if o != e):
             kept.append(e)
     c, sigma, b = primary
+    if len(kept) > FAMILY_MAX_TERMS:  # keep those that make the family tight, as for LTI loops
+        span = FAMILY_SPAN / max(e[1] for e in [primary, *kept])
+        ts = np.union1d(np.linspace(0.0, span, FAMILY_GRID_POINTS), [ana.t_ref])
+        grid = [(t, x0) for x0 in (r0, r0 * FAMILY_SMALL_X0) for t in ts]
+
+        def logs(e: tuple[float, float, float]) -> np.ndarray:
+            with np.errstate(divide="ignore"):
+                return np.log([e[0] * math.exp(-e[1] * t) * x0 + e[2] for t, x0 in grid])
+
+        chosen = _greedy_terms(logs(primary), np.array([logs(e) for e in kept]))
+        kept = sorted(kept[k] for k in chosen)
     return dict(c=c, sigma=sigma, b=b, terms=kept)
 
 
@@ -482,6 +534,9 @@ FAMILY_GRID_POINTS = 81
 #: time's family value is above FAMILY_SLACK times the best candidate there.
 FAMILY_MAX_TERMS = 8
 FAMILY_SLACK = 1.02
+#: The LMI family's selection (when more than FAMILY_MAX_TERMS terms are not dominated)
+#: weighs the largest initial deviation |X0|max and FAMILY_SMALL_X0 times it.
+FAMILY_SMALL_X0 = 0.1
 
 
 def lti_envelope_family(A: np.ndarray, C: np.ndarray, t_ref: float,
@@ -508,8 +563,17 @@ def lti_envelope_family(A: np.ndarray, C: np.ndarray, t_ref: float,
         return primary, ()
     ts = np.union1d(np.linspace(0.0, FAMILY_SPAN / alpha, FAMILY_GRID_POINTS), [t_ref])
     logs = np.array([math.log(c) - sigma * ts for c, sigma in cands])  # log of each candidate at each time
-    best = logs.min(axis=0)
     family = math.log(primary[0]) - primary[1] * ts if primary[0] > 0 else np.full(ts.shape, -np.inf)
+    return primary, tuple(cands[k] for k in _greedy_terms(family, logs))
+
+
+def _greedy_terms(family: np.ndarray, logs: np.ndarray) -> list[int]:
+    """The candidates (rows of ``logs``: log of each candidate's value at each grid point)
+    added to a family whose log values are ``family``: repeatedly the one that most lowers
+    the sum over the grid of log(family / best candidate there), until the family is within
+    FAMILY_SLACK of the best everywhere, no candidate lowers it, or FAMILY_MAX_TERMS are
+    taken.  Only a choice among valid bounds (each holds for all t)."""
+    best = np.minimum(logs.min(axis=0), family)
     chosen: list[int] = []
     while len(chosen) < FAMILY_MAX_TERMS and np.any(family - best > math.log(FAMILY_SLACK)):
         lowered = np.minimum(family[None, :], logs)
@@ -519,7 +583,7 @@ def lti_envelope_family(A: np.ndarray, C: np.ndarray, t_ref: float,
             break
         chosen.append(k)
         family = lowered[k]
-    return primary, tuple(cands[k] for k in chosen)
+    return chosen
 
 
 def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):

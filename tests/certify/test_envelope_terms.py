@@ -15,7 +15,7 @@ from scipy.linalg import expm
 from spikecert.cases import Envelope
 from spikecert.certify import certify, routes
 from spikecert.certify.kernels import semigroup_bounds
-from spikecert.certify.lmi import LMISearch, LMISolution
+from spikecert.certify.lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from spikecert.certify.result import Certificate
 from spikecert.linalg import spectral_abscissa
 from spikecert.spec import load_spec
@@ -182,8 +182,41 @@ def test_lmi_family_takes_every_verified_solution_that_can_be_the_minimum():
         _solution(1.0, 1.0, 0.01, verified=False),  # would dominate everything: not verified
         _solution(0.8, 2000.0, 0.4),  # fast, large c, smallest b: smallest late
     )
+    transient = (
+        _solution(0.4, 8.0, 3.0),     # a transient solution: small c, larger b
+        _solution(0.4, 0.5, 0.01, verified=False),  # not verified: never a term
+    )
     an = type("An", (), dict(r0=12.0, t_ref=9.0))()
     env = routes._tightest_envelope(LMISearch(best=tried[0], tried=tried), np.ones(1), an)
     assert (env["c"], env["sigma"], env["b"]) == pytest.approx((70.0, 0.2, 0.5))
     got = np.array(sorted(env["terms"]))
     np.testing.assert_allclose(got, [(30.0, 0.05, 2.0), (2000.0, 0.4, 0.4)], rtol=1e-12)
+    # the transient solutions join as terms, never as the primary term (that stays the
+    # search's choice at t_ref), and only when verified
+    env = routes._tightest_envelope(LMISearch(best=tried[0], tried=tried), np.ones(1), an, transient)
+    assert (env["c"], env["sigma"], env["b"]) == pytest.approx((70.0, 0.2, 0.5))
+    got = np.array(sorted(env["terms"]))
+    np.testing.assert_allclose(got, [(8.0, 0.2, 3.0), (30.0, 0.05, 2.0), (2000.0, 0.4, 0.4)], rtol=1e-12)
+
+
+def test_transient_solutions_trade_b_for_c_and_bound_the_semigroup():
+    """x' = A x + v with a non-normal A: the decay-rate search minimises b; the transient
+    solutions of the same LMI have a smaller c (and a larger b), every one re-verified,
+    and each c exp(-lambda t / 2) is above the exact ||exp(At)|| (the v = 0 part of the
+    envelope)."""
+    A = np.array([[-1.0, 8.0], [0.0, -2.0]])
+    prob = LMIProblem(A, [], [np.eye(2)], np.eye(2))
+    search = search_decay_rate(prob, 2.0)
+    assert search.verified
+    best = search.best
+    sols = routes.transient_solutions(prob, search, np.ones(1))
+    assert len(sols) >= 6 and all(s.verified and s.max_eig <= -s.slack for s in sols)
+    c_best = math.sqrt(best.output_gain * best.p_max)
+    cs = [math.sqrt(s.output_gain * s.p_max) for s in sols]
+    bs = [math.sqrt(s.bound_sq(np.ones(1))) for s in sols]
+    assert min(cs) < 0.7 * c_best
+    assert all(b >= math.sqrt(best.bound_sq(np.ones(1))) * (1 - 1e-6) for b in bs)
+    t = np.linspace(0.0, 20.0, 2001)
+    exact = np.array([np.linalg.norm(expm(A * s), 2) for s in t])
+    for s, c in zip(sols, cs):
+        assert np.all(c * np.exp(-s.lam / 2 * t) >= exact * (1 - EXPM_REL))
