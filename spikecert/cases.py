@@ -217,7 +217,9 @@ class Envelope:
     ``c``, ``sigma``, ``b`` are the *primary* term (certify's choice: the term tightest
     where simulations are compared); ``terms`` holds the further terms, possibly none.
     A reader that uses only the primary term stays sound (it is a certified envelope on
-    its own), only less tight.  Every number is finite and every c_k, b_k >= 0 (a
+    its own), only less tight.  In the families certify builds every further term has
+    b_k >= b (LTI: all share b), so ``b`` is also the family's limit as t -> inf and
+    ``at(t, x0) - b`` the transient it still allows.  Every number is finite and every c_k, b_k >= 0 (a
     bound that overflowed is no envelope: certify drops it).
     """
 

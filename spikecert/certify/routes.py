@@ -449,7 +449,8 @@ def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis,
     search's solution smallest at t = t_ref for the largest initial deviation (as when
     only one was kept); the further terms are the others that are not dominated (a term
     no smaller in c and b and no faster in sigma than another can never be the
-    minimum)."""
+    minimum) and whose b_k is at least the primary's b (so that b remains the family's
+    offset, as in an LTI family, whose terms share it)."""
     r0 = ana.r0 if ana.r0 is not None else 1.0
 
     def env(sol) -> tuple[float, float, float]:
@@ -461,11 +462,13 @@ def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis,
     primary = min((env(sol) for sol in search.tried if sol.verified), key=value)
     terms = [env(sol) for sol in (*search.tried, *transient) if sol.verified]
     kept: list[tuple[float, float, float]] = []
+    c, sigma, b = primary
     for e in sorted(set(terms) - {primary}):
-        if all(math.isfinite(v) for v in e) and not any(
+        # b_k >= b: the primary's b stays the family's offset (its limit as t -> inf, so
+        # Envelope.at - b is the transient the family allows, as readers of .b take it)
+        if all(math.isfinite(v) for v in e) and e[2] >= b and not any(
                 o[0] <= e[0] and o[1] >= e[1] and o[2] <= e[2] for o in [primary, *terms] if o != e):
             kept.append(e)
-    c, sigma, b = primary
     if len(kept) > FAMILY_MAX_TERMS:  # keep those that make the family tight, as for LTI loops
         span = FAMILY_SPAN / max(e[1] for e in [primary, *kept])
         ts = np.union1d(np.linspace(0.0, span, FAMILY_GRID_POINTS), [ana.t_ref])

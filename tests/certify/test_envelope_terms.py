@@ -173,14 +173,16 @@ def _solution(lam: float, c: float, b: float, verified: bool = True) -> LMISolut
 
 def test_lmi_family_takes_every_verified_solution_that_can_be_the_minimum():
     """The primary term is the one smallest at t_ref (as before); further terms are the
-    other verified solutions, minus those dominated (no smaller c or b, no larger sigma);
-    an unverified solution never enters, however good it looks."""
+    other verified solutions, minus those dominated (no smaller c or b, no larger sigma)
+    and those with b below the primary's; an unverified solution never enters, however
+    good it looks."""
     tried = (
         _solution(0.4, 70.0, 0.5),    # primary at t_ref = 9 for r0 = 12
         _solution(0.1, 30.0, 2.0),    # small c: smallest early
         _solution(0.05, 80.0, 3.0),   # dominated by the primary (larger c and b, slower)
         _solution(1.0, 1.0, 0.01, verified=False),  # would dominate everything: not verified
-        _solution(0.8, 2000.0, 0.4),  # fast, large c, smallest b: smallest late
+        _solution(0.8, 2000.0, 0.6),  # fast, large c: smallest late
+        _solution(0.9, 3000.0, 0.4),  # b below the primary's: left out (b stays the family's offset)
     )
     transient = (
         _solution(0.4, 8.0, 3.0),     # a transient solution: small c, larger b
@@ -190,13 +192,13 @@ def test_lmi_family_takes_every_verified_solution_that_can_be_the_minimum():
     env = routes._tightest_envelope(LMISearch(best=tried[0], tried=tried), np.ones(1), an)
     assert (env["c"], env["sigma"], env["b"]) == pytest.approx((70.0, 0.2, 0.5))
     got = np.array(sorted(env["terms"]))
-    np.testing.assert_allclose(got, [(30.0, 0.05, 2.0), (2000.0, 0.4, 0.4)], rtol=1e-12)
+    np.testing.assert_allclose(got, [(30.0, 0.05, 2.0), (2000.0, 0.4, 0.6)], rtol=1e-12)
     # the transient solutions join as terms, never as the primary term (that stays the
     # search's choice at t_ref), and only when verified
     env = routes._tightest_envelope(LMISearch(best=tried[0], tried=tried), np.ones(1), an, transient)
     assert (env["c"], env["sigma"], env["b"]) == pytest.approx((70.0, 0.2, 0.5))
     got = np.array(sorted(env["terms"]))
-    np.testing.assert_allclose(got, [(8.0, 0.2, 3.0), (30.0, 0.05, 2.0), (2000.0, 0.4, 0.4)], rtol=1e-12)
+    np.testing.assert_allclose(got, [(8.0, 0.2, 3.0), (30.0, 0.05, 2.0), (2000.0, 0.4, 0.6)], rtol=1e-12)
 
 
 def test_transient_solutions_trade_b_for_c_and_bound_the_semigroup():

@@ -537,6 +537,7 @@ def test_bundled_example_never_leaves_its_envelope_family(name, examples_dir):
     for r in run.runs:
         env = r.bound.envelope
         assert r.batch.envelope_violations == 0 and r.batch.worst_margin >= 0, r.label
+        assert all(bk >= env.b for _, _, bk in env.family)  # b is the family's offset (falsify reads it so)
         assert r.batch.n_initial_conditions == len(study.simulation.initial_conditions)
         if name == "cart_pendulum":  # the LTI family has further terms, and they are what is tested
             assert env.terms and r.batch.envelope.terms == env.terms
