@@ -82,8 +82,12 @@ def render(cert: Certificate, file=None) -> None:
         table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
     console.print(table)
     attained = any(b.attained is not None for b in cert.bounds)
-    title = ("Bounds per threshold: |x_p(t)| <= c exp(-sigma t)|X0| + b for all t (X0: deviation of "
-             "(x_p, x_f, x_c) from the target); ultimate = bound on limsup |x_p|")
+    title = ("Bounds per threshold: |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t (X0: deviation of "
+             "(x_p, x_f, x_c) from the target; c, sigma, b: the family's primary term, the tightest at the "
+             "metric window"
+             + ("; its further terms are in the JSON" if any(b.envelope is not None and b.envelope.terms
+                                                            for b in cert.bounds) else "")
+             + "); ultimate = bound on limsup |x_p|")
     if attained:
         title += ("; [attained, certified]: the worst case falsify found, and the bound (dwell time: "
                   "[certified, attained]); envelope reached: largest |x_p(t)| / envelope(t) found; (transient): "
