@@ -2,7 +2,8 @@
 
 Every document is made by today's producers (``certify`` / ``run_study`` and the CLI) on
 small runs: certified, stable without bounds (with "inf" in it) and not certified. A
-field deleted or renamed anywhere outside the free-form dicts makes validation fail.
+field deleted or renamed anywhere outside the free-form dicts makes validation fail
+(deleting one of the OPTIONAL fields must not; renaming it must).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ FAILING = sorted((ROOT / "examples" / "failing").glob("*.toml"))
 
 # Dicts whose keys are free-form (the schemas check their type only).
 FREE_FORM = frozenset({"data", "details", "controller_design", "seed", "tight"})
+# Fields a document may omit (by design: an optional addition to version 2 that a
+# reader may ignore soundly): the further terms of an envelope family.
+OPTIONAL = frozenset({"terms"})
 
 
 @pytest.mark.parametrize("fixture", ["cart_run", "no_bounds_run", "not_certified_run"])
@@ -84,7 +88,9 @@ def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, n
     doc = shrunk(cart_run[index])
     assert errors(validator, doc) == []
     assert len(list(fields(doc, FREE_FORM))) > 60
-    missed = [what for what, mutant in mutants(doc, FREE_FORM) if validator.is_valid(mutant)]
+    assert OPTIONAL <= {key for _, key in fields(doc, FREE_FORM)}  # the optional fields are exercised too
+    missed = [what for what, mutant in mutants(doc, FREE_FORM)
+              if validator.is_valid(mutant) != (what.startswith("delete ") and what.rsplit("/", 1)[-1] in OPTIONAL)]
     assert missed == []
 
 
