@@ -230,10 +230,6 @@ class LMIProblem:
         fit = self.weights @ self.muv if self.weights is not None and self.muv is not None else 0
         objective = fit + self.tol.lmi_regularisation * self.tv
         self.problem = cp.Problem(cp.Minimize(objective), cons)
-        # The same LMI with the roles swapped: the smallest lambda_max(P) under P >= C'C,
-        # i.e. the smallest transient constant c = sqrt(||C P^-1 C'|| lambda_max P) of the
-        # envelope (a small weight on the input gains keeps the optimal set bounded).
-        self.transient_problem = cp.Problem(cp.Minimize(self.tv + self.tol.lmi_regularisation * fit), cons)
 
     def matrix(self, P, tau, mu, lam) -> np.ndarray:
         """The LMI matrix in scaled coordinates at a given point (float64)."""
@@ -269,17 +265,6 @@ class LMIProblem:
             w = np.ones(len(self.Bs)) if weights is None else np.asarray(weights, float)
             self.weights.value = w / w.max() if w.max() > 0 else np.ones_like(w)
         return self._attempt(lam, self.attempts[attempt])
-
-    def solve_transient(self, lam: float, weights=None, *, attempt: int = 0) -> LMISolution:
-        """Solve at decay rate ``lam`` for the smallest transient constant instead of the
-        smallest ultimate bound (the Lyapunov metric of THEORY 4 chosen for the envelope's
-        c, issue 10); re-verified like :meth:`solve`.  Its ultimate bound is larger: the
-        envelope keeps both solutions as terms of one family."""
-        self.lam.value = float(lam)
-        if self.weights is not None:
-            w = np.ones(len(self.Bs)) if weights is None else np.asarray(weights, float)
-            self.weights.value = w / w.max() if w.max() > 0 else np.ones_like(w)
-        return self._attempt(lam, self.attempts[attempt], problem=self.transient_problem)
 
     def invariance(self, lam: float, s_sq, x0s, rows, rooms, *, attempt: int = 0) -> LMISolution:
         """A solution of the same dissipation LMI chosen for region invariance.

@@ -270,10 +270,10 @@ def test_every_attempt_failing_is_not_a_certificate(monkeypatch):
 
 
 def test_the_transient_metric_has_a_smaller_constant_and_is_verified():
-    """solve_transient (issue 10): the same dissipation LMI, solved for the smallest
+    """LMIProblem.transient (issue 10): the same dissipation LMI, solved for a small
     lambda_max(P) under P >= C'C, gives a verified solution whose envelope constant
-    c = sqrt(||C P^-1 C'|| lambda_max P) is below the bound-optimal one's, at the price of
-    larger input gains."""
+    c = sqrt(||C P^-1 C'|| lambda_max P) is well below the bound-optimal one's, at the
+    price of larger input gains."""
     from pathlib import Path
 
     from spikecert.certify.conditions import channels
@@ -285,7 +285,8 @@ def test_the_transient_metric_has_a_smaller_constant_and_is_verified():
     low = study.loops[0].lower()
     blk = low.linear_blocks()
     problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"])
-    bound, transient = problem.solve(0.3), problem.solve_transient(0.3)
+    bound = problem.solve(0.3)
+    transient = problem.transient(0.3, 1e-6 * bound.p_max / bound.mu[0])
     assert bound.verified and transient.verified
     c_bound = np.sqrt(bound.output_gain * bound.p_max)
     c_transient = np.sqrt(transient.output_gain * transient.p_max)
