@@ -364,9 +364,11 @@ def _acceptance_problem(cert: dict) -> str | None:
             continue
         if not _finite(b.get("ultimate_bound_xp")):
             return f"exit 0 with ultimate bound {b.get('ultimate_bound_xp')!r} at delta {b.get('delta')!r}"
-        for k, v in (b.get("envelope") or {}).items():
-            if not _finite(v):
-                return f"exit 0 with envelope {k} = {v!r} at delta {b.get('delta')!r}"
+        env = b.get("envelope") or {}
+        for where, term in [("", env)] + [(f"terms[{i}].", t) for i, t in enumerate(env.get("terms", []))]:
+            for k, v in term.items():
+                if k != "terms" and not _finite(v):
+                    return f"exit 0 with envelope {where}{k} = {v!r} at delta {b.get('delta')!r}"
     return None
 
 
