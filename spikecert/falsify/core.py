@@ -53,7 +53,8 @@ ENVELOPE_AFTER = 1.0
 
 def transient_allowance(bound: BoundEntry, x0_norm: float, t0: float) -> float:
     """What the certified envelope still allows an initial deviation of norm ``x0_norm``
-    at time ``t0``: c exp(-sigma t0)|X0| (0 without an envelope)."""
+    at time ``t0`` beyond its offset b: envelope(t0, |X0|) - b (0 without an envelope;
+    >= 0, every term of a family has b_k >= b)."""
     env = bound.envelope
     return 0.0 if env is None else float(env.at(t0, x0_norm)) - env.b
 

@@ -30,7 +30,8 @@ ClaimName = Literal["ultimate_bound", "envelope", "dwell_time"]
 #: What each claim's two numbers are, for tables and the report.
 CLAIM_TEXT = {
     "ultimate_bound": "limsup |x_p|: window max late in a long run <= certified ultimate bound",
-    "envelope": "|x_p(t)| <= c exp(-sigma t)|X0| + b: |x_p(t*)| against the envelope at t*, the worst time",
+    "envelope": "|x_p(t)| <= envelope(t) (the certified family's minimum over its terms "
+                "c_k exp(-sigma_k t)|X0| + b_k): |x_p(t*)| against the envelope at t*, the worst time",
     "dwell_time": "inter-spike time >= certified dwell time from t = 0: the smallest measured against it",
 }
 
@@ -89,7 +90,7 @@ class ClaimResult:
     witness refutes the certificate (a soundness bug): it exceeds ``certified`` by more
     than ``allowance``.  The allowance of ``ultimate_bound``, a bound on limsup measured
     at a finite time, is what the certified envelope still allows the initial state at
-    the start of the measuring window (c exp(-sigma t0)|X0|: a transient the certificate
+    the start of the measuring window (envelope(t0) - b: a transient the certificate
     itself permits is not a counterexample), plus the simulator's accuracy; that of
     ``envelope`` is the simulator's accuracy (its atol plus 1e-7 of the value,
     :func:`spikecert.falsify.core.accuracy`); the dwell time has none (spike times are

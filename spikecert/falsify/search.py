@@ -5,7 +5,8 @@ Three claims per case (THEORY sections 3.9 and 4), each measured on one trajecto
 
 - ``ultimate_bound``: limsup |x_p| <= U.  Measured: the window max of |x_p| (the
   simulator's exact max over the metric window at the end of the run).
-- ``envelope``: |x_p(t)| <= c exp(-sigma t)|X0| + b for all t.  Measured: the largest
+- ``envelope``: |x_p(t)| <= envelope(t) for all t (the certified family, THEORY 4.1).
+  Measured: the largest
   ratio |x_p(t)| / envelope(t) over the recorded instants with t >= ``t_after`` (and any
   violation the simulator's kernel saw at any instant).
 - ``dwell_time``: every inter-spike time of neuron k is >= d_k (from t = 0, for |X0| up
