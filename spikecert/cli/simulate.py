@@ -189,7 +189,8 @@ def render(result: StudyRun, file=None) -> None:
     console.print(table)
     console.print("mean total spike rate: spikes of all neurons / horizon, averaged over initial conditions; "
                   "conservatism: predicted ultimate bound / mean window max; worst margin: smallest "
-                  "c exp(-sigma t)|X0| + b - |x_p(t)| over all recorded instants; min ISI: the smallest "
+                  "envelope(t) - |x_p(t)| over all recorded instants (the envelope: the certified family's minimum "
+                  "over its terms c_k exp(-sigma_k t)|X0| + b_k); min ISI: the smallest "
                   "measured inter-spike time against the certified one valid from t = 0.")
     low = [r for r in result.runs if r.conservatism is not None and r.conservatism < 1]
     if low:
