@@ -70,7 +70,7 @@ def summary(args, counts: dict, worst: dict, beaten: list[str], wall: float, loa
     ]
     for key in sorted(worst):
         r, seed, desc = worst[key]
-        lines.append(f"| {key} | {r:.6f} | {desc} |")
+        lines.append(f"| {key} | {r:.9f} | {desc} |")
     lines += [""] + [f"- {b}" for b in beaten]
     return "\n".join(lines) + "\n"
 
