@@ -18,7 +18,7 @@ from scipy.linalg import expm, matrix_balance, schur, solve_continuous_lyapunov,
 from ..errors import NumericalError
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "semigroup_bounds"]
+__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "semigroup_bounds", "shifted_lyapunov"]
 
 
 @dataclass(frozen=True)
@@ -43,22 +43,32 @@ def _alpha(A: np.ndarray, stage: str) -> float:
     return alpha
 
 
+def shifted_lyapunov(A: np.ndarray, sigma: float) -> np.ndarray | None:
+    """The solution P of (A + sigma I)'P + P(A + sigma I) = -I, symmetrised, when it is
+    finite, positive definite and its residual (A + sigma I)'P + P(A + sigma I) is
+    negative definite in float64 (then x'Px decays as exp(-2 sigma t)); else None."""
+    n = A.shape[0]
+    As = A + sigma * np.eye(n)
+    P = solve_continuous_lyapunov(As.T, -np.eye(n))
+    P = (P + P.T) / 2
+    if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P)[0] <= 0 or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0:
+        return None
+    return P
+
+
 def _lyapunov_bounds(A: np.ndarray, alpha: float, tol: Tolerances) -> list[ExpBound]:
     """Shifted Lyapunov bounds: for sigma = f alpha (f in tol.lyapunov_fractions) solve (A + sigma I)'P + P(A + sigma I)
-    = -I; when verified, x'Px decays as exp(-2 sigma t) and ||exp(At)|| <= sqrt(cond P)
+    = -I; when verified (:func:`shifted_lyapunov`), ||exp(At)|| <= sqrt(cond P)
     exp(-sigma t) (inflated by tol.inflate_eig).  For strongly non-normal A, cond P
     reaches 1e16 and the rounding error of the residual (~ eps ||A|| ||P||) exceeds 1:
     nothing verifies."""
-    n = A.shape[0]
     out = []
     for frac in tol.lyapunov_fractions:
         sigma = frac * alpha
-        As = A + sigma * np.eye(n)
-        P = solve_continuous_lyapunov(As.T, -np.eye(n))
-        P = (P + P.T) / 2
-        w = np.linalg.eigvalsh(P)
-        if not np.all(np.isfinite(w)) or w[0] <= 0 or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0:
+        P = shifted_lyapunov(A, sigma)
+        if P is None:
             continue
+        w = np.linalg.eigvalsh(P)
         out.append(ExpBound(kappa=float(np.sqrt(w[-1] / w[0])) * (1 + tol.inflate_eig),
                             sigma=sigma * (1 - tol.inflate_eig)))
     return out

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 
 from ..cases import Case, Envelope
 from ..errors import NumericalError
@@ -34,7 +33,7 @@ from ..tolerances import Tolerances
 from .bounds import box_response, seed_constants, spike_error_bound
 from .conditions import channels
 from .context import CheckContext
-from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds
+from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds, shifted_lyapunov
 from .lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
@@ -486,15 +485,11 @@ def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis,
 def _lyapunov_envelopes(A: np.ndarray, C: np.ndarray, alpha: float, tol: Tolerances) -> list[tuple[float, float]]:
     """The verified shifted-Lyapunov pairs (c, sigma) of :func:`lti_envelope`, one per
     fraction of tol.envelope_fractions that verifies, in that order."""
-    n = A.shape[0]
     out = []
     for frac in tol.envelope_fractions:
         sigma = frac * alpha
-        As = A + sigma * np.eye(n)
-        P = solve_continuous_lyapunov(As.T, -np.eye(n))
-        P = (P + P.T) / 2
-        if (not np.all(np.isfinite(P)) or np.linalg.eigvalsh(As.T @ P + P @ As)[-1] >= 0
-                or np.linalg.eigvalsh(P)[0] <= 0):
+        P = shifted_lyapunov(A, sigma)
+        if P is None:
             continue
         gain = np.linalg.eigvalsh(C @ np.linalg.solve(P, C.T))[-1]
         out.append((float(np.sqrt(gain * np.linalg.eigvalsh(P)[-1]) * (1 + tol.inflate_eig)), float(sigma)))
