@@ -34,6 +34,7 @@ from .bounds import box_response, seed_constants, spike_error_bound
 from .conditions import channels
 from .context import CheckContext
 from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds, shifted_lyapunov
+from .limsup import LimsupKernels, Refined, limsup_kernels, refine
 from .lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
@@ -89,6 +90,9 @@ class Analysis:
     v_transient
         With ``v_search``: the verified solutions of :func:`transient_solutions` (further
         envelope terms with small transient constants), shared by every case.
+    limsup, limsup_note
+        The integrals of the periodic-offset and rate-limited refinements of the ultimate
+        bound (:mod:`.limsup`, THEORY 4.2), or None and why they do not apply.
     """
 
     low: LoweredLoop
@@ -105,6 +109,8 @@ class Analysis:
     v_search: LMISearch | None = None
     lti_family: tuple[tuple[float, float], tuple[tuple[float, float], ...]] | None = None
     v_transient: tuple[LMISolution, ...] = ()
+    limsup: LimsupKernels | None = None
+    limsup_note: str = ""
 
     @property
     def lti(self) -> bool:
@@ -145,14 +151,23 @@ def _bound_inputs(low: LoweredLoop) -> list[np.ndarray]:
     return out
 
 
-def _peak_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> PeakKernels:
+def _sector_rows(low: LoweredLoop) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The E-box route's rows R = (x_p; z = H X), the sector terms' input columns G
+    and their Lipschitz constants L."""
     blk = low.linear_blocks()
     chans = low.nonlinear_channels()
     A, C = blk["A"], blk["C_xp"]
     Hq = np.array([c["H"] for c in chans]).reshape(len(chans), A.shape[0])
     Gq = np.array([c["G"] for c in chans]).reshape(len(chans), A.shape[0]).T
     Lq = np.array([c["L"] for c in chans])
-    R = np.vstack([C, Hq])
+    return np.vstack([C, Hq]), Gq, Lq
+
+
+def _peak_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> PeakKernels:
+    blk = low.linear_blocks()
+    A, C = blk["A"], blk["C_xp"]
+    R, Gq, Lq = _sector_rows(low)
+    chans = low.nonlinear_channels()
     pos, neg = l1_parts(A, blk["B_w"], R @ A, tol=tol)
     n_lim, n_all = response_bounds(A, blk["B_w"], R, list(noise), tol=tol)
     if blk["B_d"].size and np.any(blk["B_d"]):
@@ -172,8 +187,9 @@ def analyse(ctx: CheckContext) -> Analysis:
     # One norm per vector, exactly as the simulator computes |X0| (a row-wise norm can differ by an ulp).
     r0 = float(max(np.linalg.norm(x) for x in x0s)) if x0s is not None else None
     peak = _peak_kernels(low, ctx.noise, ctx.dist, tol)
+    limsup, limsup_note = limsup_kernels(low, *_sector_rows(low), ctx.noise, ctx.dist, tol)
     an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
-                  local_regions=ctx.local_regions, peak=peak)
+                  local_regions=ctx.local_regions, peak=peak, limsup=limsup, limsup_note=limsup_note)
     if an.lti:
         return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol))
     blk = low.linear_blocks()
@@ -231,6 +247,11 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     finite: Sigma_cont is ISS by iss_lmi).  LTI loops have no q: the bound is the
     E-box bound itself, it holds for all t (``all``), and the envelope family's decay
     comes from :func:`lti_envelope_family` (every term shares that b).
+
+    The ultimate bound then gets the refinements of THEORY 4.2 (:func:`.limsup.refine`):
+    channels that keep one sign once the transient has decayed (an output offset) fire
+    periodically, and every channel's spikes are rate-limited by its charge.  The
+    envelope keeps the E-box bound, which holds for all t.
     """
     pk = an.peak
     n_p = pk.n_p
@@ -239,34 +260,110 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     else:
         lo, hi = loop.encoder.error_box()
         spike = box_response(pk.pos, pk.neg, lo, hi)
-    r_lim = spike + pk.n_lim + pk.d_lim
+    other_lim = pk.n_lim + pk.d_lim
+    r_lim = spike + other_lim
     r_all = spike + pk.n_all + pk.d_all
     tight = dict(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p],
                  x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_sup=pk.d_all[:n_p])
-    if pk.Pq.shape[1] == 0:
-        tight["x_p_componentwise_limsup"] = r_lim
+    lti = pk.Pq.shape[1] == 0
+    closure = _no_closure(n_p) if lti else _closure(pk)
+    if not lti and closure(r_lim) is None:
+        why = _closure_failure(pk)
+        return RouteBound("ebox", None, None, None, tight, details=dict(peak_route=why), failure=why)
+    refined = _refined(an, loop, closure, other_lim)
+    details: dict = {}
+    if refined is not None:
+        ebox_lim = closure(r_lim)
+        assert ebox_lim is not None  # checked above
+        details["limsup_refinement"] = _refinement_summary(refined, float(np.linalg.norm(ebox_lim[0][:n_p])))
+        r_lim = refined.spike_rows + other_lim
+        tight["x_p_spike_part_refined"] = refined.spike_rows[:n_p]
+        tight["y_deviation_limsup"] = refined.y_deviation
+    elif an.limsup_note and loop is not None:
+        details["limsup_refinement"] = dict(applied=False, reason=an.limsup_note)
+    closed = closure(r_lim)
+    assert closed is not None  # the refined rows are below the E-box rows, which close
+    x_lim, zeta = closed
+    tight["x_p_componentwise_limsup"] = x_lim
+    ultimate = float(np.linalg.norm(x_lim))
+    if lti:
         fam = an.lti_family if an.lti_family is not None else lti_envelope_family(pk.A, pk.C, an.t_ref, an.tol)
         (c, sigma), further = fam
         b = float(np.linalg.norm(r_all))
-        return RouteBound("ebox", ultimate=float(np.linalg.norm(r_lim)), per_component=r_lim,
+        route = "exact LTI E-box bound" + ("" if refined is None else _refined_words(refined))
+        return RouteBound("ebox", ultimate=ultimate, per_component=x_lim,
                           envelope=dict(c=c, sigma=sigma, b=b, terms=[(ck, sk, b) for ck, sk in further]),
-                          tight=tight, details=dict(peak_route="exact LTI E-box bound"))
+                          tight=tight, details=dict(details, peak_route=route))
+    tight["sector_terms_limsup"] = zeta
     M = pk.Pq[n_p:]
     rho = float(np.max(np.abs(np.linalg.eigvals(M))))
-    if rho >= 1:
-        why = f"small-gain closure fails: spectral radius {rho:.4g} >= 1 (LMI bound used)"
-        return RouteBound("ebox", None, None, None, tight, details=dict(peak_route=why), failure=why)
-    zeta = np.linalg.solve(np.eye(M.shape[0]) - M, r_lim[n_p:])
-    if np.any(zeta < 0) or not np.all(np.isfinite(zeta)):  # (I - M)^-1 >= 0 in exact arithmetic: rounding
-        why = ("small-gain closure not computed: its fixed point came out negative or not finite "
-               "(ill-conditioned I - M; LMI bound used)")
-        return RouteBound("ebox", None, None, None, tight, details=dict(peak_route=why), failure=why)
-    x_lim = r_lim[:n_p] + pk.Pq[:n_p] @ zeta
-    tight["x_p_componentwise_limsup"] = x_lim
-    tight["sector_terms_limsup"] = zeta
     summary = f"E-box route with small-gain closure over {M.shape[0]} sector term(s), spectral radius {rho:.4g}"
-    return RouteBound("ebox", ultimate=float(np.linalg.norm(x_lim)), per_component=x_lim, envelope=None,
-                      tight=tight, details=dict(peak_route=summary))
+    if refined is not None:
+        summary += _refined_words(refined)
+    return RouteBound("ebox", ultimate=ultimate, per_component=x_lim, envelope=None,
+                      tight=tight, details=dict(details, peak_route=summary))
+
+
+def _no_closure(n_p: int):
+    """LTI rows: the x_p rows are their own limsup bound (no sector terms)."""
+    def close(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return r[:n_p], np.zeros(0)
+    return close
+
+
+def _closure(pk: PeakKernels):
+    """The small-gain closure of the sector terms: zeta = (I - M)^-1 r_z (limsup |z|)
+    and x_lim = r_x + P_xq zeta, or None when it does not close (spectral radius of
+    M >= 1, or a fixed point that rounding made negative or not finite)."""
+    n_p = pk.n_p
+    M = pk.Pq[n_p:]
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+
+    def close(r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        if rho >= 1:
+            return None
+        zeta = np.linalg.solve(np.eye(M.shape[0]) - M, r[n_p:])
+        if np.any(zeta < 0) or not np.all(np.isfinite(zeta)):  # (I - M)^-1 >= 0 in exact arithmetic
+            return None
+        return r[:n_p] + pk.Pq[:n_p] @ zeta, zeta
+    return close
+
+
+def _closure_failure(pk: PeakKernels) -> str:
+    M = pk.Pq[pk.n_p:]
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    if rho >= 1:
+        return f"small-gain closure fails: spectral radius {rho:.4g} >= 1 (LMI bound used)"
+    return ("small-gain closure not computed: its fixed point came out negative or not finite "
+            "(ill-conditioned I - M; LMI bound used)")
+
+
+def _refined(an: Analysis, loop: ClosedLoop | None, closure, other_lim: np.ndarray) -> Refined | None:
+    """The limsup refinements of the case (THEORY 4.2), or None where they do not apply
+    or improve nothing."""
+    if loop is None or an.limsup is None:
+        return None
+    pk = an.peak
+    return refine(an.limsup, y0=an.low.y0, encoder=loop.encoder, pos=pk.pos, neg=pk.neg, noise=an.noise,
+                  limsup=closure, other_rows=other_lim, tol=an.tol)
+
+
+def _refinement_summary(ref: Refined, ebox_ultimate: float) -> dict:
+    off, rate = list(ref.offset_channels), list(ref.rate_channels)
+    return dict(applied=True, offset_channels=[i + 1 for i in off],
+                lower_bound_abs_y=[float(ref.m[i]) for i in off], period_bound=[float(ref.period[i]) for i in off],
+                derivative_bound=[float(ref.derivative[i]) for i in off], rate_channels=[i + 1 for i in rate],
+                limsup_abs_y_bound=[float(ref.y_sup[i]) for i in rate], rounds=ref.rounds,
+                ebox_ultimate_bound=ebox_ultimate)
+
+
+def _refined_words(ref: Refined) -> str:
+    parts = []
+    if ref.offset_channels:
+        parts.append("periodic-offset refinement on " + ", ".join(f"y_{i + 1}" for i in ref.offset_channels))
+    if ref.rate_channels:
+        parts.append("rate-limited refinement on " + ", ".join(f"y_{i + 1}" for i in ref.rate_channels))
+    return "; " + "; ".join(parts) + f" ({ref.rounds} fixed-point rounds)"
 
 
 def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:

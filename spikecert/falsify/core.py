@@ -38,7 +38,12 @@ DEFAULT_BUDGET = 60
 #: The ultimate bound's witnesses are run again over this many times the search horizon.
 LONG_HORIZON_FACTOR = 3.0
 #: The best candidates (by window max) run again over the long horizon.
-LONG_RERUNS = 4
+LONG_RERUNS = 8
+#: The ultimate bound is measured over the late part of the long run where the envelope's
+#: remaining transient is at most this fraction of the certified bound (the start is
+#: the first of LATE_WINDOW_STARTS evenly spaced times that qualifies).
+LATE_ALLOWANCE = 0.01
+LATE_WINDOW_STARTS = 41
 #: A replayed value "reproduces" the stored one within this relative difference (bit for
 #: bit on the machine that made it; another platform's libm may differ in the last digits),
 #: and a certified value read from a falsification must match the certificate's as closely.
@@ -107,7 +112,7 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
                 break
             if not any(np.array_equal(c.x_p0, s.x_p0) and c.signals == s.signals for s in seen):
                 seen.append(c)
-        long_window = (long_horizon - window_len, long_horizon)
+        long_window = _late_window(bound, max(ev.x0_norm(c) for c in seen), ev.horizon, long_horizon, window_len)
         # The kernel-sign signals peak at the end of the run they were built for: build
         # them again for the long horizon.
         seen += kernel_sign_candidates(ev.case.loop, ev.space.channels, seen[0].x_p0, long_horizon)
@@ -133,6 +138,30 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
     return ClaimResult("dwell_time", attained=m.dwell_attained, certified=m.dwell_certified,
                        witness=_witness(ev, cand, ev.horizon, ev.window, neuron=m.dwell_neuron),
                        details=dict(neuron=list(m.dwell_neuron or ()), x0_norm=m.x0_norm))
+
+
+def _late_window(bound: BoundEntry, x0_norm: float, horizon: float, long_horizon: float,
+                 window_len: float) -> tuple[float, float]:
+    """Where the ultimate bound's reruns are measured, up to the end of the long run.
+
+    The limsup is a sup over every late time, and a late trajectory can wander (on the
+    cart-pole at Delta = 1e-3 the max over a 1 s window moves between 0.04 and 0.12), so
+    the window is as long as the transient allows: it starts at the first time in
+    [horizon, long_horizon - window_len] at which the transient the envelope still
+    allows is at most LATE_ALLOWANCE of the certified bound, and no later than halfway
+    through the extension [horizon, long_horizon] (a loose envelope must not shrink the
+    window to nothing); the last ``window_len`` when the run is not extended."""
+    last = long_horizon - window_len
+    ult = bound.ultimate_bound_xp
+    if last <= horizon:
+        return last, long_horizon
+    latest = max(horizon, min(last, (horizon + long_horizon) / 2))
+    if ult is None:
+        return latest, long_horizon
+    for t in np.linspace(horizon, latest, LATE_WINDOW_STARTS):
+        if transient_allowance(bound, x0_norm, float(t)) <= LATE_ALLOWANCE * ult:
+            return float(t), long_horizon
+    return latest, long_horizon
 
 
 def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUDGET, seed: int = 0,
