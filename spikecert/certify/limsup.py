@@ -40,8 +40,9 @@ from .bounds import box_response
 from .kernels import exp_bound, l1_parts, peak_bound
 from .signals import ChannelSignal, response_bounds
 
-__all__ = ["LazySpaced", "LimsupKernels", "Refined", "SpacedKernel", "limsup_kernels", "refine", "sawtooth_bound",
-           "oscillation_bound", "spaced_kernel", "spaced_sum", "MAX_ITERATIONS", "CONVERGED_REL"]
+__all__ = ["Firing", "LazySpaced", "LimsupKernels", "Refined", "SpacedKernel", "limsup_kernels", "refine",
+           "sawtooth_bound", "moment_bound", "oscillation_bound", "period_mean_bound", "spaced_kernel", "spaced_sum",
+           "MAX_ITERATIONS", "CONVERGED_REL"]
 
 #: The fixed point stops after MAX_ITERATIONS rounds or when no bound moved by more than
 #: CONVERGED_REL (relative).  Both only decide when to stop: every iterate is sound.
@@ -73,7 +74,7 @@ class LimsupKernels:
     H(s) = R A exp(A s) B_w (the kernel from the integrated spike error E):
 
     ``n0, n1, n2``: upper bounds on int |H|, int |H'|, int |H''| (per row and channel);
-    ``h0``: |H(0)|; ``pos, neg``: the E-box parts of the y rows (the x_p and z rows'
+    ``h0, h1``: |H(0)|, |H'(0)|; ``pos, neg``: the E-box parts of the y rows (the x_p and z rows'
     are the route's own); ``y_noise, y_dist, y_q``: the y rows' limsup responses to the
     noise, the disturbance and the sector terms (per unit of limsup |z_k|).
     ``d_*``: the same for the rows C_p x_p' (the derivative of y - w), whose E-box parts
@@ -86,6 +87,7 @@ class LimsupKernels:
     n1: np.ndarray
     n2: np.ndarray
     h0: np.ndarray
+    h1: np.ndarray
     y_pos: np.ndarray
     y_neg: np.ndarray
     y_noise: np.ndarray
@@ -327,7 +329,8 @@ def limsup_kernels(low: LoweredLoop, R: np.ndarray, Gq: np.ndarray, Lq: np.ndarr
     d_pos = d_pos + np.maximum(atom, 0)
     d_neg = d_neg + np.maximum(-atom, 0)
     h0 = np.abs(rows @ A @ B_w)
-    return LimsupKernels(n_y=n_y, n0=n0, n1=n1, n2=n2, h0=h0, y_pos=y_pos, y_neg=y_neg, y_noise=y_noise,
+    h1 = np.abs(rows @ A2 @ B_w)
+    return LimsupKernels(n_y=n_y, n0=n0, n1=n1, n2=n2, h0=h0, h1=h1, y_pos=y_pos, y_neg=y_neg, y_noise=y_noise,
                          y_dist=y_dist, y_q=y_q, d_pos=d_pos, d_neg=d_neg, d_noise=d_noise, d_dist=d_dist,
                          d_q=d_q, lazy=lazy), ""
 
@@ -351,6 +354,13 @@ def oscillation_bound(ch: ChannelSignal, period: float) -> float:
     return min(total, ch.sup * period / 3)
 
 
+def period_mean_bound(derivative: float, period: float, noise: ChannelSignal) -> float:
+    """THEORY 4.2: |mean of xi - Delta / 2 over a firing period| <= D P^2 / 12 + the noise
+    part (:func:`oscillation_bound`), for periods at most P long and |v'| <= D (v = y - w).
+    The D part is attained by a y that is linear over a period."""
+    return derivative * period ** 2 / 12 + oscillation_bound(noise, period)
+
+
 def sawtooth_bound(delta: float, period: float, g_bar: float, n0: np.ndarray, n1: np.ndarray, n2: np.ndarray,
                    h0: np.ndarray) -> np.ndarray:
     """THEORY 4.2: limsup |int H(t - s) E_i(s) ds| for a channel firing one neuron with
@@ -361,6 +371,55 @@ def sawtooth_bound(delta: float, period: float, g_bar: float, n0: np.ndarray, n1
     """
     P = period
     return (delta * P / 8) * (n1 + P * n2) + g_bar * (n0 + P * n1) + (delta / 2) * P * (h0 + n1)
+
+
+@dataclass(frozen=True)
+class Firing:
+    """What is known of an offset channel's firing once the transient has decayed:
+    every period at most ``P`` = Delta / m long, sup y at most ``Y``, |v'| at most ``D``
+    (v = y - w), and its noise."""
+
+    delta: float
+    P: float
+    m: float
+    Y: float
+    D: float
+    noise: ChannelSignal
+
+
+def _noise_constants(ch: ChannelSignal) -> tuple[float, float]:
+    """(W, Omega): sup |w| and a bound on every |int_a^b w| (inf unless w is a sum of
+    sinusoids with nonzero frequencies, 2 |a| / omega each)."""
+    if ch.sup == 0:
+        return 0.0, 0.0
+    if ch.sinusoids is None or any(omega == 0 for _, omega, _ in ch.sinusoids):
+        return ch.sup, math.inf
+    return ch.sup, float(sum(2 * abs(a) / abs(omega) for a, omega, _ in ch.sinusoids))
+
+
+def moment_bound(f: Firing, n0: np.ndarray, n1: np.ndarray, n2: np.ndarray, h0: np.ndarray,
+                 h1: np.ndarray) -> np.ndarray:
+    """THEORY 4.2, second order: the sawtooth's first moment over each period is
+    -Delta L_k^2 / 12 up to the charge's variation, and summed against H' it telescopes
+    (sum_k L_k (H(b_k) - H(a_k))), leaving only the changes of the period length:
+
+        G (|H|_1 + P |H'|_1) + (D P^3 / 24 + N1 / P)(|H'|_1 + P |H''|_1)
+        + (Delta / 12)(P |H(a_1)| + P^2 |H''|_1 + (dy Y / m^2)(|H|_1 + P |H'|_1))
+        + (Delta P^2 / 4) |H''|_1 + (Delta / 2)(P |H(0)| + (P^2 / 2)(|H'(0)| + |H''|_1)),
+
+    with G = :func:`period_mean_bound`, |H(a_1)| <= |H(0)| + P (|H'(0)| + |H''|_1),
+    N1 the noise's part of the first moment (min(Omega P^2 / 2, W P^3 / 6)) and
+    dy = D P + 2 min(W, Omega Y / Delta) the change of the mean of y between adjacent
+    periods."""
+    P, delta = f.P, f.delta
+    W, omega = _noise_constants(f.noise)
+    G = period_mean_bound(f.D, P, f.noise)
+    N1 = min(omega * P * P / 2, W * P ** 3 / 6)
+    dy = f.D * P + 2 * min(W, omega * f.Y / delta)
+    h_a1 = h0 + P * (h1 + n2)
+    return (G * (n0 + P * n1) + (f.D * P ** 3 / 24 + N1 / P) * (n1 + P * n2)
+            + (delta / 12) * (P * h_a1 + P * P * n2 + (dy * f.Y / f.m ** 2) * (n0 + P * n1))
+            + (delta * P * P / 4) * n2 + (delta / 2) * (P * h0 + (P * P / 2) * (h1 + n2)))
 
 
 @dataclass(frozen=True)
@@ -444,10 +503,14 @@ def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: Encoder, pos: np.ndarr
             if sign[i] != 0 and m[i] > 0 and math.isfinite(deriv[i]):
                 offset_ch.add(i)
                 period[i] = active[i] / m[i]
-                g_bar = deriv[i] * period[i] ** 2 / 12 + oscillation_bound(noise[i], period[i])
-                saw = sawtooth_bound(active[i], period[i], g_bar, ok.n0[:, i], ok.n1[:, i], ok.n2[:, i],
-                                     ok.h0[:, i])
-                sym[:, i] = np.minimum(sym[:, i], np.minimum(saw, active[i] / 2 * ok.n0[:, i]) * infl)
+                g_bar = period_mean_bound(float(deriv[i]), float(period[i]), noise[i])
+                col = (ok.n0[:, i], ok.n1[:, i], ok.n2[:, i], ok.h0[:, i])
+                saw = sawtooth_bound(float(active[i]), float(period[i]), g_bar, *col)
+                firing = Firing(delta=float(active[i]), P=float(period[i]), m=float(m[i]), Y=float(y_sup[i]),
+                                D=float(deriv[i]), noise=noise[i])
+                second = moment_bound(firing, *col, ok.h1[:, i])
+                best = np.minimum(np.minimum(saw, second), active[i] / 2 * ok.n0[:, i])
+                sym[:, i] = np.minimum(sym[:, i], best * infl)
         if ok.lazy is not None and ok.lazy.may_beat(th, y_sup, box[:n_r]):
             rate = _rate_bound(ok.lazy.kernel(), th, y_sup) * infl
             rate_ch.update(int(i) for i in np.nonzero(np.any(rate[:n_r] < box[:n_r], axis=0))[0])
