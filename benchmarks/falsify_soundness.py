@@ -8,9 +8,10 @@ Run from the repository root::
 
 Loops come from :func:`spikecert.falsify.randomized.random_study` (seeds 0 .. loops - 1:
 1-3 plant states, 1-2 encoded outputs, observer-based controllers, noise zero / known
-sinusoid / known only by a bound, disturbance known only by a bound).  Each is certified;
-the certified ones are falsified (``--budget`` simulations per claim and case, horizon
-``--horizon``, long runs three times as long).  Ratios, per claim:
+sinusoid / known only by a bound, disturbance known only by a bound, sensor offsets; and
+lightly damped oscillators under weak feedback).  Each is certified; the certified ones
+are falsified (``--budget`` simulations per claim and case, horizon ``--horizon`` or the
+loop's own when longer, long runs three times as long).  Ratios, per claim:
 
 - ultimate bound: attained / (certified + allowance), the allowance being the transient the
   certified envelope still permits at the start of the measuring window;
@@ -62,7 +63,7 @@ def summary(args, counts: dict, worst: dict, beaten: list[str], wall: float, loa
         f"- command: `{' '.join(sys.argv)}`",
         f"- loops drawn: {counts['loops']} (seeds {args.first}..{args.first + counts['loops'] - 1}), certified with "
         f"bounds: {counts['certified']}; claims measured: {counts['claims']}; budget {args.budget} per claim and "
-        f"case, horizon {args.horizon:g} s (long runs {3 * args.horizon:g} s); wall {wall:.0f} s",
+        f"case, horizon {args.horizon:g} s or the loop's own when longer (long runs 3x); wall {wall:.0f} s",
         f"- claims beaten (soundness bugs): **{counts['beaten']}**",
         "",
         "| claim | worst attained / certified | loop |",
@@ -98,7 +99,10 @@ def main() -> int:
         cases = []
         if cert.passed:
             counts["certified"] += 1
-            doc = falsify(study, cert, budget=args.budget, horizon=args.horizon, workers=args.workers, seed=seed)
+            # A loop whose own settings ask for a longer horizon (the slow resonant family)
+            # gets it: its ultimate bound is a limsup, measured after its transient.
+            horizon = max(args.horizon, study.simulation.horizon)
+            doc = falsify(study, cert, budget=args.budget, horizon=horizon, workers=args.workers, seed=seed)
             cases = list(doc.cases)
         for case in cases:
             for claim in case.claims:
