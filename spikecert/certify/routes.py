@@ -348,6 +348,19 @@ def _refined(an: Analysis, loop: ClosedLoop | None, closure, other_lim: np.ndarr
                   limsup=closure, other_rows=other_lim, tol=an.tol)
 
 
+def _refinement_method(route: RouteBound) -> str:
+    """The method's note on the limsup refinements the winning route used (THEORY 4.2)."""
+    ref = route.details.get("limsup_refinement") or {}
+    if not ref.get("applied"):
+        return ""
+    parts = []
+    if ref.get("offset_channels"):
+        parts.append("periodic offset " + ", ".join(f"y_{i}" for i in ref["offset_channels"]))
+    if ref.get("rate_channels"):
+        parts.append("rate-limited " + ", ".join(f"y_{i}" for i in ref["rate_channels"]))
+    return "; ultimate bound refined (" + "; ".join(parts) + ")"
+
+
 def _refinement_summary(ref: Refined, ebox_ultimate: float) -> dict:
     off, rate = list(ref.offset_channels), list(ref.rate_channels)
     return dict(applied=True, offset_channels=[i + 1 for i in off],
@@ -457,7 +470,8 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     best = min(with_ult, key=lambda r: (r.ultimate, r.route != "lmi"))  # the LMI wins ties
     enveloped = next((r for r in routes if r.envelope is not None), None)
     entry: dict[str, Any] = dict(ult=best.ultimate, per_component=best.per_component,
-                                 envelope=None if enveloped is None else enveloped.envelope)
+                                 envelope=None if enveloped is None else enveloped.envelope,
+                                 y_deviation=best.tight.get("y_deviation_limsup"))
     failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
     if enveloped is None and failures:
         details["reason"] = "; ".join(failures)
@@ -472,7 +486,8 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
         details["envelope_family"] = _family_summary(envelope, an)
     return BoundEntry(threshold=case.threshold, ultimate_bound_xp=entry["ult"], envelope=envelope,
                       min_interspike_time=isi, max_spike_rate=rate, dwell_time_from_t0=isi_all, seed=seed,
-                      tight=tight, method=_METHOD[(best.route, None if enveloped is None else enveloped.route)],
+                      tight=tight, method=_METHOD[(best.route, None if enveloped is None else enveloped.route)]
+                      + _refinement_method(best),
                       details=details)
 
 
@@ -705,6 +720,8 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     reach = rows * entry["ult"] + w_sup
     if entry.get("per_component") is not None:
         reach = np.minimum(reach, np.abs(low.C_p) @ entry["per_component"] + w_sup)
+    if entry.get("y_deviation") is not None:  # the limsup refinements' own bound on |C_p x_p|
+        reach = np.minimum(reach, np.asarray(entry["y_deviation"]) + w_sup)
     isi = isi_for(reach)
     isi_all = None
     env = entry.get("envelope")
