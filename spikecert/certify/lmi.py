@@ -294,6 +294,15 @@ class LMIProblem:
         self.lam.value = float(lam)
         return self._attempt(lam, self.attempts[attempt], problem=problem)
 
+    def row_gains(self, sol: LMISolution, rows: np.ndarray) -> np.ndarray:
+        """r P^-1 r' for each row r of ``rows`` (|r x|^2 <= that * V), computed in the
+        scaled coordinates of the solve and inflated by tol.inflate_eig, as output_gain."""
+        assert sol.P is not None
+        Ps = self.scale[:, None] * sol.P * self.scale[None, :]
+        Rs = np.asarray(rows, float) * self.scale[None, :]
+        quad = np.einsum("ij,ji->i", Rs, np.linalg.solve(Ps, Rs.T))
+        return np.maximum(quad, 0.0) * (1 + self.tol.inflate_eig)
+
     def transient(self, lam: float, kappa: float, weights=None, *, attempt: int = 0) -> LMISolution:
         """A solution of the same dissipation LMI chosen for a small transient constant.
 

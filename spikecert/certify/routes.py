@@ -63,6 +63,46 @@ class PeakKernels:
 
 
 @dataclass(frozen=True)
+class OutputEnvelope:
+    """LTI loops: what a bound on sup_t |C_p,i x_p(t)| valid from t = 0 needs, per
+    channel i (THEORY 4.1, dwell time): ``peak`` >= sup_t ||C_p,i C_xp exp(At)|| and the
+    y rows' E-box parts (``pos``, ``neg``) and sup-over-t responses to the noise
+    (``noise``) and the disturbance (``dist``)."""
+
+    peak: np.ndarray
+    pos: np.ndarray
+    neg: np.ndarray
+    noise: np.ndarray
+    dist: np.ndarray
+
+    def reach(self, r0: float, encoder) -> np.ndarray:
+        """sup_t |C_p,i x_p(t)| for |X0| <= r0: x_p(t) = C_xp exp(At) X0 + the zero-state
+        response to e, w, d, whose y rows are bounded for all t by the E-box and the
+        sup-over-t responses."""
+        lo, hi = (np.zeros(self.pos.shape[1]),) * 2 if encoder is None else encoder.error_box()
+        return self.peak * r0 + box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist
+
+
+def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances) -> OutputEnvelope | None:
+    """:class:`OutputEnvelope` of an LTI loop (None when a semigroup bound of a row
+    cannot be found; the dwell time then uses the envelope on |x_p|)."""
+    blk = low.linear_blocks()
+    A, B_w, B_d = blk["A"], blk["B_w"], blk["B_d"]
+    Cy = low.C_p @ blk["C_xp"]
+    alpha = -spectral_abscissa(A)
+    peaks = []
+    for row in Cy:
+        cands = semigroup_bounds(A, row[None, :], alpha=alpha, tol=tol)  # each c exp(-sigma t) <= c
+        if not cands:
+            return None
+        peaks.append(min(c for c, _ in cands))
+    pos, neg = l1_parts(A, B_w, Cy @ A, tol=tol)
+    n_all = response_bounds(A, B_w, Cy, list(noise), tol=tol)[1]
+    d_all = response_bounds(A, B_d, Cy, list(dist), tol=tol)[1] if B_d.size and np.any(B_d) else np.zeros(len(Cy))
+    return OutputEnvelope(peak=np.array(peaks), pos=pos, neg=neg, noise=n_all, dist=d_all)
+
+
+@dataclass(frozen=True)
 class Analysis:
     """What the per-case bounds need from the threshold-independent part; built once by
     :func:`analyse`, never modified.
@@ -93,6 +133,9 @@ class Analysis:
     limsup, limsup_note
         The integrals of the periodic-offset and rate-limited refinements of the ultimate
         bound (:mod:`.limsup`, THEORY 4.2), or None and why they do not apply.
+    outputs
+        LTI loops: the per-output envelope of the dwell time from t = 0
+        (:class:`OutputEnvelope`), when the spec has initial conditions.
     """
 
     low: LoweredLoop
@@ -111,6 +154,7 @@ class Analysis:
     v_transient: tuple[LMISolution, ...] = ()
     limsup: LimsupKernels | None = None
     limsup_note: str = ""
+    outputs: OutputEnvelope | None = None
 
     @property
     def lti(self) -> bool:
@@ -191,7 +235,8 @@ def analyse(ctx: CheckContext) -> Analysis:
     an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
                   local_regions=ctx.local_regions, peak=peak, limsup=limsup, limsup_note=limsup_note)
     if an.lti:
-        return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol))
+        outputs = output_envelope(low, ctx.noise, ctx.dist, tol) if r0 is not None else None
+        return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol), outputs=outputs)
     blk = low.linear_blocks()
     problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
     filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
@@ -291,6 +336,8 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         (c, sigma), further = fam
         b = float(np.linalg.norm(r_all))
         route = "exact LTI E-box bound" + ("" if refined is None else _refined_words(refined))
+        if an.outputs is not None and an.r0 is not None and loop is not None:
+            tight["y_reach_all"] = an.outputs.reach(an.r0, loop.encoder)
         return RouteBound("ebox", ultimate=ultimate, per_component=x_lim,
                           envelope=dict(c=c, sigma=sigma, b=b, terms=[(ck, sk, b) for ck, sk in further]),
                           tight=tight, details=dict(details, peak_route=route))
@@ -419,6 +466,8 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
     if transient is None:
         transient = transient_solutions(problem, search, w_all)
+    if an.r0 is not None:
+        tight["y_reach_all"] = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an)
     return RouteBound("lmi", ultimate=ult, per_component=None,
                       envelope=_tightest_envelope(search, w_all, an, transient), tight=tight,
                       details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
@@ -471,7 +520,8 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     enveloped = next((r for r in routes if r.envelope is not None), None)
     entry: dict[str, Any] = dict(ult=best.ultimate, per_component=best.per_component,
                                  envelope=None if enveloped is None else enveloped.envelope,
-                                 y_deviation=best.tight.get("y_deviation_limsup"))
+                                 y_deviation=best.tight.get("y_deviation_limsup"),
+                                 y_reach_all=None if enveloped is None else enveloped.tight.get("y_reach_all"))
     failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
     if enveloped is None and failures:
         details["reason"] = "; ".join(failures)
@@ -696,13 +746,30 @@ def _greedy_terms(family: np.ndarray, logs: np.ndarray) -> list[int]:
     return chosen
 
 
+def _lmi_output_reach(problem: LMIProblem, solutions, w_all: np.ndarray, an: Analysis) -> np.ndarray:
+    """sup_t |C_p,i x_p(t)| for |X0| <= r0 from the verified solutions (THEORY 4.1):
+    V(t) <= exp(-lambda t) V(0) + (1 - exp(-lambda t)) M <= max(V(0), M),
+    M = sum_g mu_g S_g^2 / lambda, V(0) <= lambda_max(P) r0^2, and |r x|^2 <= r P^-1 r' V;
+    the smallest over the solutions, per channel."""
+    rows = an.low.C_p @ problem.C  # the LMI's C selects x_p
+    best = np.full(rows.shape[0], math.inf)
+    r0 = float(an.r0 or 0.0)
+    for sol in solutions:
+        if not sol.verified or sol.P is None or sol.p_max is None or sol.mu is None or not sol.output_gain:
+            continue
+        settle = sol.bound_sq(w_all) / sol.output_gain
+        best = np.minimum(best, np.sqrt(problem.row_gains(sol, rows) * max(sol.p_max * r0 * r0, settle)))
+    return best
+
+
 def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     """Check 9 figures: min inter-spike time Delta_il / sup y_i^{+-} per neuron.
 
     Returns ``(isi, rate, isi_all_t)``: from the ultimate bound (once the transient
     has decayed), its reciprocal, and, when the spec has initial conditions, a
     bound valid from t = 0 using sup over t of the envelope family at |X0|max
-    (:func:`_family_sup`); None for the baseline.
+    (:func:`_family_sup`) or of each output's own envelope where smaller (LTI:
+    :class:`OutputEnvelope`; LMI: :func:`_lmi_output_reach`); None for the baseline.
     """
     if loop is None:
         return None, None, None
@@ -726,7 +793,10 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     isi_all = None
     env = entry.get("envelope")
     if env is not None and r0 is not None:
-        isi_all = isi_for(rows * _family_sup(env, r0) + w_sup).tolist()
+        reach_all = rows * _family_sup(env, r0)
+        if entry.get("y_reach_all") is not None:  # each output's own envelope, where smaller
+            reach_all = np.minimum(reach_all, np.asarray(entry["y_reach_all"], float))
+        isi_all = isi_for(reach_all + w_sup).tolist()
     return isi.tolist(), (1.0 / isi).tolist(), isi_all
 
 

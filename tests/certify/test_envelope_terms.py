@@ -126,7 +126,8 @@ def test_certificate_carries_the_family_and_its_dwell_time(cart):
     """Every LTI case: the family shares the case's b, its primary term is unchanged, its
     value at a few times is in details, it survives the JSON round trip, and the dwell time
     from t = 0 is Delta / sup|y| with sup over t of the family on |y| (its value at t = 0:
-    every sigma_k > 0), far above the primary term's."""
+    every sigma_k > 0) or each output's own envelope where smaller (tight["y_reach_all"]),
+    far above the primary term's."""
     study, A, C = cart
     cert = certify(study)
     assert cert.passed
@@ -149,7 +150,9 @@ def test_certificate_carries_the_family_and_its_dwell_time(cart):
         if b.continuous:
             continue
         th = np.asarray(b.threshold.array)
-        sup_y = rows * float(env.at(0.0, r0)) + w_sup
+        reach = np.minimum(rows * float(env.at(0.0, r0)), np.asarray(b.tight["y_reach_all"]))
+        assert np.all(reach < rows * float(env.at(0.0, r0)))  # the outputs' envelopes are tighter here
+        sup_y = reach + w_sup
         want = np.stack([th[:, 0] / np.maximum(0, low.y0 + sup_y), th[:, 1] / np.maximum(0, -low.y0 + sup_y)], 1)
         np.testing.assert_allclose(b.dwell_time_from_t0, want, rtol=1e-12)
         old = th[:, 0] / (rows * (env.c * r0 + env.b) + w_sup)

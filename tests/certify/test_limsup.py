@@ -272,3 +272,34 @@ def test_reference_example_uses_the_offset_refinement(reference_spec):
     assert b.ultimate_bound_xp < ref["ebox_ultimate_bound"] / 2
     # the steady-state dwell time follows the tighter bound on y
     assert b.min_interspike_time[1][0] > 0.3  # 0.176 s from the E-box bound
+
+
+def test_output_envelope_bounds_every_output_of_the_cart_pole(examples_dir):
+    """The dwell time from t = 0 uses sup_t |C_p,i x_p(t)| <= peak_i |X0| + (E-box,
+    noise, disturbance parts of row i) (THEORY 4.1): its peak is above dense samples of
+    ||C_p,i C_xp exp(At)||, and simulated outputs stay below the reach."""
+    from spikecert.certify.routes import output_envelope
+    from spikecert.certify.signals import analyse_signal
+
+    study = load_spec(examples_dir / "cart_pendulum.toml")
+    low = study.loops[0].lower()
+    out = output_envelope(low, tuple(analyse_signal(low.loop.noise, "noise")), (), DEFAULT_TOLERANCES)
+    assert out is not None
+    blk = low.linear_blocks()
+    rows = low.C_p @ blk["C_xp"]
+    E = expm(blk["A"] * 1e-3)
+    X = np.eye(blk["A"].shape[0])
+    sampled = np.zeros(rows.shape[0])
+    for _ in range(8000):
+        sampled = np.maximum(sampled, np.linalg.norm(rows @ X, axis=1))
+        X = E @ X
+    assert np.all(sampled <= out.peak) and np.all(out.peak < 1.2 * sampled)
+    cert = certify(study)
+    sim = study.simulation
+    for case, b in zip(study.spiking_cases, cert.bounds[1:]):
+        batch = simulate_batch(case.loop, sim.initial_conditions, sim.x_f0, sim.x_c0, 10.0, (9.0, 10.0),
+                               envelope=b.envelope, workers=2, n_record=4001)
+        reach = np.asarray(b.tight["y_reach_all"])
+        for tr in batch.trajectories:
+            y_dev = np.abs(tr.x_p @ low.C_p.T).max(axis=0)
+            assert np.all(y_dev <= reach * (1 + SIM_REL))
