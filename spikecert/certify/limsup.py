@@ -492,7 +492,7 @@ def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: Encoder, pos: np.ndarr
         rho = s_y + ok.y_noise + ok.y_dist + (ok.y_q @ zeta if ok.y_q.size else 0.0)
         deriv = deriv_spike + ok.d_noise + ok.d_dist + (ok.d_q @ zeta if ok.d_q.size else 0.0)
         now = np.concatenate([rows_lim, rho])
-        if last is not None and np.all(np.abs(last - now) <= CONVERGED_REL * np.maximum(np.abs(last), 1e-300)):
+        if last is not None and np.all(np.abs(last - now) <= CONVERGED_REL * np.abs(last)):
             break
         last = now
         # Deflated / inflated for rounding: m is a difference of nearly equal numbers when small.
