@@ -552,11 +552,12 @@ class ClosedLoop:
         if not isinstance(self.name, str):
             raise SpecError(_type_found(self.name), path="name", expected="a string")
 
-    def with_threshold(self, delta: float) -> "ClosedLoop":
-        """The same loop with every threshold set to ``delta``, keeping the amplitude
-        ratios and the initial potentials as fractions of the threshold."""
+    def with_threshold(self, delta: "float | ArrayLike") -> "ClosedLoop":
+        """The same loop with the thresholds set to ``delta`` (a number for every neuron,
+        or n_y x 2 per neuron), keeping the amplitude ratios and the initial potentials
+        as fractions of the threshold."""
         enc = self.encoder
-        th = np.full_like(enc.thresholds, float(delta))
+        th = np.broadcast_to(np.asarray(delta, dtype=float), enc.thresholds.shape).copy()
         encoder = Encoder(thresholds=th, amplitudes=th * enc.ratios,
                           initial_potential=th * enc.initial_potential / enc.thresholds)
         return ClosedLoop(plant=self.plant, encoder=encoder, decoder=self.decoder, controller=self.controller,

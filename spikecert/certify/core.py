@@ -19,7 +19,7 @@ from .result import Certificate
 from .routes import bound_cases
 from .signals import analyse_signal
 
-__all__ = ["certify", "CHECK_IDS", "QUANTITATIVE_CHECKS"]
+__all__ = ["certify", "assumption_checks", "check_context", "CHECK_IDS", "QUANTITATIVE_CHECKS"]
 
 
 def certify(
@@ -61,10 +61,8 @@ def certify(
     if isinstance(study, ClosedLoop):
         study = Study.from_loop(study)
     study = study.with_thresholds(deltas)
-    low = study.loops[0].lower()
-    ctx = CheckContext(study=study, low=low, lowered=tuple(c.loop.lower() for c in study.spiking_cases), tol=tol,
-                       noise=tuple(analyse_signal(low.loop.noise, "noise", tol=tol)),
-                       dist=tuple(analyse_signal(low.loop.disturbance, "disturbance", tol=tol)))
+    ctx = check_context(study, tol)
+    low = ctx.low
     for check in CHECKS:
         if check.after_bounds and ctx.bounds is None:
             say("bounds per case")
@@ -86,6 +84,30 @@ def certify(
                   initial_deviation_max=_r0(ctx), x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq, u_eq=low.u_eq,
                   controller_design=getattr(low.loop.controller, "design", {})),
     )
+
+
+def check_context(study: Study, tol: Tolerances = DEFAULT_TOLERANCES) -> CheckContext:
+    """The inputs of every check of ``study``, before any check has run."""
+    low = study.loops[0].lower()
+    return CheckContext(study=study, low=low, lowered=tuple(c.loop.lower() for c in study.spiking_cases), tol=tol,
+                        noise=tuple(analyse_signal(low.loop.noise, "noise", tol=tol)),
+                        dist=tuple(analyse_signal(low.loop.disturbance, "disturbance", tol=tol)))
+
+
+def assumption_checks(study: Study, tol: Tolerances = DEFAULT_TOLERANCES,
+                      progress: Callable[[str], None] | None = None) -> CheckContext:
+    """The context after every check that comes before the bounds (THEORY section 3):
+    what :func:`.routes.analyse` and :func:`.routes.bound_case` need, for callers that
+    bound many thresholds of one loop (``spikecert design``).  ``ctx.can_bound`` says
+    whether bounds mean anything."""
+    say = progress or (lambda _msg: None)
+    ctx = check_context(study, tol)
+    for check in CHECKS:
+        if check.after_bounds:
+            continue
+        say(check.title)
+        ctx = ctx.with_result(check(ctx))
+    return ctx
 
 
 def _r0(ctx: CheckContext) -> float | None:

@@ -29,7 +29,7 @@ EXIT_STOPPED = 3  # the simulation stopped (Zeno guard, non-finite state): the l
 EXIT_INTERNAL = 4  # an internal error (a bug in spikecert): one line, and a request for a bug report
 
 # One module per command, each with add_parser(subparsers) setting ``run``.
-COMMANDS = ("certify", "simulate", "falsify", "report", "check")
+COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check")
 
 _INPUT = "bad input or usage (one line naming the file and the place in it; nothing half-written)"
 _INTERNAL = "internal error, a bug in spikecert (one line asking for a bug report)"
@@ -38,7 +38,7 @@ _INTERNAL = "internal error, a bug in spikecert (one line asking for a bug repor
 # the --help of every command prints (exit_codes_help).  main() maps a SimulationError to
 # 3, any other SpikecertError to 2 and any other exception to 4; certify, report (which
 # reports a stopped simulation in the page) and check (a failed validation) never see a
-# SimulationError, so only simulate and falsify return 3.
+# SimulationError, so only simulate, falsify and design return 3.
 EXIT_CODES: dict[str | None, dict[int, str]] = {
     None: {  # the program itself (spikecert --help)
         EXIT_OK: "certified with quantitative bounds (simulate: and no trajectory left its certified envelope)",
@@ -67,6 +67,15 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
         EXIT_FAIL: "not certified (nothing to falsify), or a witness beat a certified bound (a soundness bug)",
         EXIT_INPUT: _INPUT,
         EXIT_STOPPED: "a simulation stopped (non-finite state): the loop could not be simulated",
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "design": {
+        EXIT_OK: "a design meeting the target was found, written and certified by certify (with --simulate: "
+                 "and no trajectory left its certified envelope)",
+        EXIT_FAIL: "the written design's certificate fails, or a simulated trajectory left its envelope "
+                   "(a soundness bug)",
+        EXIT_INPUT: _INPUT + "; also a target no allowed design reaches (the message gives the floor)",
+        EXIT_STOPPED: "a simulation stopped (non-finite state)",
         EXIT_INTERNAL: _INTERNAL,
     },
     "report": {

@@ -38,7 +38,7 @@ from ..model import (
 )
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
-__all__ = ["load_spec", "load_spec_data"]
+__all__ = ["load_spec", "load_spec_data", "read_spec_data", "SpecNumbers"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
 MAX_INITIAL_CONDITIONS = 100_000
@@ -54,6 +54,20 @@ def load_spec(path: str | Path) -> Study:
     SpecError
         For any problem with the file, located in the file and the spec.
     """
+    path = Path(path)
+    data, raw = read_spec_data(path)
+    try:
+        study = load_spec_data(data, name_hint=path.stem)
+    except SpecError as exc:
+        raise exc.with_context(file=str(path)) from None
+    object.__setattr__(study, "source", str(path))
+    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
+    return study
+
+
+def read_spec_data(path: str | Path) -> tuple[Mapping[str, Any], bytes]:
+    """The parsed spec file at ``path`` (TOML, or JSON by its suffix) and its bytes,
+    not yet validated (``spikecert design`` reads its [design] table from it)."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -77,13 +91,7 @@ def load_spec(path: str | Path) -> Study:
     except RecursionError:  # both parsers recurse per level of [ or {
         raise SpecError(f"is nested too deeply to be read as {kind}", file=str(path),
                         expected="arrays and tables nested a few levels deep") from None
-    try:
-        study = load_spec_data(data, name_hint=path.stem)
-    except SpecError as exc:
-        raise exc.with_context(file=str(path)) from None
-    object.__setattr__(study, "source", str(path))
-    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
-    return study
+    return data, raw
 
 
 def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study:
@@ -97,7 +105,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
     if isinstance(version, bool) or not isinstance(version, (int, float)) or version not in SUPPORTED_VERSIONS:
         raise SpecError("is not a supported spec version", path="version", found=version,
                         expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
-    ctx = _Context(_resolve_parameters(data.get("parameters", {})))
+    ctx = _Context.of(data)
     plant = _plant(ctx, _table(data, "plant", required=True))
     decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
     enc_t = _table(data, "encoder", required=True)
@@ -147,7 +155,12 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
                                 noise=noise, disturbance=disturbance, name=name))
     simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
     resolved = dict(parameters=dict(ctx.params))
-    return Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved)
+    study = Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved)
+    if "design" in data:  # only `spikecert design` uses it, but no value of a spec goes unchecked
+        from ..synthesis.problem import read_problem
+
+        read_problem(data, study)
+    return study
 
 
 # --------------------------------------------------------------------------- helpers
@@ -155,6 +168,11 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
 
 class _Context:
     """Resolved parameters and the expression/matrix readers that use them."""
+
+    @classmethod
+    def of(cls, data: Mapping[str, Any]) -> "_Context":
+        """The readers of a parsed spec's values (its [parameters] resolved)."""
+        return cls(_resolve_parameters(data.get("parameters", {})))
 
     def __init__(self, params: dict[str, float]) -> None:
         self.params = params
@@ -542,3 +560,8 @@ def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
     return SimulationSettings(horizon=horizon, window=(float(win[0]), float(win[1])),
                               initial_conditions=ics, x_f0=x_f0, x_c0=x_c0,
                               figure_initial_condition=fig)
+
+
+#: The spec's number, vector and matrix readers (expressions of its parameters, never
+#: evaluated as Python), for tables read outside the loader (``[design]``).
+SpecNumbers = _Context

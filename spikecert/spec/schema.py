@@ -20,7 +20,7 @@ SUPPORTED_VERSIONS = frozenset({1})
 
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder",
-                   "controller", "noise", "disturbance", "analysis", "simulation"}),
+                   "controller", "noise", "disturbance", "analysis", "simulation", "design"}),
     "plant": frozenset({"A", "B", "C", "F", "y0", "states", "nonlinearity"}),
     "plant.nonlinearity": frozenset({"offset", "G", "H", "phi", "lipschitz", "region"}),
     "encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
@@ -33,6 +33,14 @@ KEYS: dict[str, frozenset[str]] = {
     "simulation": frozenset({"horizon", "window", "grid", "initial_conditions", "x_f0", "x_c0",
                              "figure_x0"}),
     "simulation.grid[]": frozenset({"start", "stop", "num", "endpoint"}),
+    # spikecert design (spikecert/synthesis/problem.py reads the values; other commands ignore the table)
+    "design": frozenset({"objective", "weights", "budget", "front", "target", "thresholds", "decoder",
+                         "controller"}),
+    "design.target": frozenset({"ultimate_bound", "components", "outputs", "transient"}),
+    "design.target.transient": frozenset({"time", "bound"}),
+    "design.thresholds": frozenset({"share", "min", "max"}),
+    "design.decoder": frozenset({"poles"}),
+    "design.controller": frozenset({"state_pole_scale", "observer_pole_scale"}),
 }
 
 # Tables whose keys are the user's names (checked where they are read, not here).

@@ -27,12 +27,16 @@ BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
 
 def full_spec() -> dict:
     """A valid spec that contains every table of the schema (the reference example plus
-    a disturbance input and declared noise bounds)."""
+    a disturbance input, declared noise bounds and its design example's [design] table
+    with a transient target)."""
     data = tomllib.loads(REFERENCE_SPEC.read_text(encoding="utf-8"))
     data["plant"]["F"] = [[0], [0], [0], [1]]
     data["disturbance"] = {"signals": ["0.01*sin(t)"], "bounds": [0.01]}
     data["noise"]["bounds"] = ["none", "none", 0.7, 0.1]
     data["encoder"]["threshold"] = 0.5
+    design = tomllib.loads((EXAMPLES / "single_link_manipulator_design.toml").read_text(encoding="utf-8"))["design"]
+    design["target"]["transient"] = {"time": 5, "bound": 50}
+    data["design"] = design
     return data
 
 

@@ -1,0 +1,150 @@
+"""``spikecert design SPEC --out DESIGNED.toml``: thresholds, decoder and controller for
+the precision target of the spec's [design] table, with the fewest spikes (issue 11).
+
+The numerical stack is imported when the command runs, not when the parser is built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import TYPE_CHECKING
+
+from ..errors import SpecError
+from . import EXIT_FAIL, EXIT_OK
+from ._common import check_output, progress_reporter, write_atomic, write_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..synthesis.core import Design
+
+__all__ = ["add_parser", "run", "render"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("design", help="choose thresholds, decoder and controller for a precision target",
+                       description="Read the spec's [design] table (target, objective, freedom) and find the "
+                                   "thresholds (and, where free, decoder poles and controller pole scales) that "
+                                   "meet the certified target with the fewest spikes per second; write the "
+                                   "chosen design as a spec that `spikecert certify` certifies on its own, and "
+                                   "print the Pareto front (certified bound against certified and measured "
+                                   "spike rate) and the saving against the spec's own thresholds.")
+    p.add_argument("spec", help="spec file (TOML or JSON) with a [design] table")
+    p.add_argument("--out", required=True, metavar="DESIGNED.toml", help="the designed spec to write ('-' = stdout)")
+    p.add_argument("--json", metavar="PATH", help="write the design JSON (front, savings) to PATH ('-' = stdout)")
+    p.add_argument("--report", metavar="HTML", help="write the design report page to HTML")
+    p.add_argument("--simulate", action="store_true",
+                   help="simulate the chosen design, the reference and the front: measured spike rates and the "
+                        "envelope check")
+    p.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="decoder/controller candidates to score (default: design.budget, else 40)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="search seed (default 0)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="simulation threads (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..synthesis import design, designed_spec_text
+
+    outputs = [o for o in (args.out, args.json) if o == "-"]
+    if len(outputs) > 1:
+        raise SpecError("is given to both --out and --json", path="-", expected="standard output for one of them")
+    check_output(args.out, "--out")
+    check_output(args.json, "--json")
+    check_output(args.report, "--report")
+    if args.budget is not None and args.budget < 1:
+        raise SpecError("must be >= 1", path="--budget", found=args.budget)
+    if args.workers is not None and args.workers < 1:
+        raise SpecError("must be >= 1", path="--workers", found=args.workers)
+    with progress_reporter(args.quiet, "designing") as (advance, describe):
+        result = design(args.spec, budget=args.budget, seed=args.seed, simulate=args.simulate,
+                        workers=args.workers, progress=advance, describe=describe)
+    text = designed_spec_text(result)
+    doc = result.to_dict()
+    if args.report:
+        from ..reports.design import render_design_report
+
+        write_atomic(args.report, render_design_report(doc))
+    if args.out == "-":
+        sys.stdout.write(text)
+    else:
+        write_atomic(args.out, text)
+    write_json(args.json, doc)
+    if not args.quiet and "-" not in (args.out, args.json):
+        render(result, out=args.out)
+    m = result.measured.get("chosen")
+    if m is not None and m.envelope_violations:
+        print(f"spikecert design: SOUNDNESS BUG: the designed loop left its certified envelope in "
+              f"{m.envelope_violations} trajectories; please report it with the spec", file=sys.stderr)
+    return EXIT_OK if result.ok else EXIT_FAIL
+
+
+def _num(x, digits: int = 4) -> str:
+    return "-" if x is None else f"{x:.{digits}g}"
+
+
+def render(result: Design, file=None, out: str | None = None) -> None:
+    """Print the chosen design, the front and the saving (rich)."""
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout, width=150)
+    p = result.problem
+    console.print(escape(f"spikecert design: {result.name}: target {p.target.text()}, objective {p.objective}"))
+    table = Table(title="Pareto front (exact optimum per target; certified by certify's bounds)")
+    for col in ("structure", "target", "certified bound", "certified spikes/s", "measured spikes/s", "thresholds"):
+        table.add_column(col, justify="left" if col in ("structure", "thresholds") else "right")
+    for f in result.front:
+        if f.point is None:
+            table.add_row(f.structure, _num(f.target), "-", "-", "-", escape(f"unreachable: {f.reason or ''}"[:60]))
+            continue
+        table.add_row(f.structure, _num(f.target), _num(f.point.ultimate), _num(f.point.rate),
+                      "not simulated" if f.measured is None else _num(f.measured.rate),
+                      escape(_thresholds(f.point.thresholds)))
+    console.print(table)
+    ch = result.chosen
+    console.print(escape(f"chosen: thresholds {_thresholds(ch.thresholds)}; certified bound {_num(ch.ultimate)}, "
+                         f"{_num(ch.rate)} certified spikes/s"))
+    s = result.chosen_structure
+    words = [f"decoder poles {_poles([-v for v in s['decoder_A_diagonal']])}"]
+    words += [f"{name} poles {_poles(s[key])}" for name, key in (("state", "state_poles"),
+                                                                  ("observer", "observer_poles")) if s.get(key)]
+    console.print(escape("        " + ", ".join(words)))
+    if result.reference is None:
+        console.print("saving: none of the spec's thresholds meets the target, so there is no reference design")
+    else:
+        th, ref = result.reference
+        line = (f"reference (the spec's design at Delta = {th.text()}): {_num(ref.rate)} certified spikes/s; "
+                f"saving {_num(result.saving_certified, 3)}x certified")
+        mref, mnew = result.measured.get("reference"), result.measured.get("chosen")
+        if mref is not None and mnew is not None:
+            line += (f", measured {_num(mref.rate)} -> {_num(mnew.rate)} spikes/s "
+                     f"({_num(result.saving_measured, 3)}x)")
+        else:
+            line += " (measured: run with --simulate)"
+        console.print(escape(line))
+    m = result.measured.get("chosen")
+    if m is not None:
+        console.print(f"simulated: {m.initial_conditions} initial conditions, {m.envelope_violations} envelope "
+                      f"violations, window max |x_p| {_num(m.window_max)} (certified {_num(ch.ultimate)})")
+    sr = result.search
+    console.print(f"search: {sr['scored']} structures scored, {sr['in_reach']} in reach of the target, "
+                  f"{sr['exact']} given the exact stage; {result.wall_time_s:.1f} s")
+    verdict = "[bold green]DESIGNED[/]" if result.ok else "[bold red]NOT DESIGNED[/]"
+    console.print(f"{verdict}: certify: {'certified' if result.certificate.certified else 'not certified'}"
+                  + (escape(f"; written to {out}") if out else ""))
+
+
+def _poles(values) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
+
+
+def _thresholds(th) -> str:
+    """Per-neuron thresholds to 3 digits (the written spec has them exactly)."""
+    import numpy as np
+
+    arr = np.asarray(th, float).reshape(-1, 2)
+    if np.all(arr == arr.flat[0]):
+        return f"{arr.flat[0]:.3g}"
+    return "[" + ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in arr) + "]"

@@ -1,0 +1,166 @@
+"""``spikecert design``: the written spec certifies and simulates on its own, the front
+and the saving are printed and written, bad input and out-of-reach targets exit 2 with
+nothing written, and a design whose own certificate fails is never called designed."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+import spikecert.synthesis.core as design_core
+
+ROOT = Path(__file__).resolve().parents[2]
+SMALL = ROOT / "tests" / "synthesis" / "specs" / "first_order_design.toml"
+EXAMPLES = ROOT / "examples"
+
+
+@pytest.fixture(scope="module")
+def designed(tmp_path_factory):
+    """One design run of the small spec with every output, through main()."""
+    import contextlib
+    import io
+
+    from spikecert.cli import main
+
+    tmp = tmp_path_factory.mktemp("design")
+    paths = dict(out=tmp / "designed.toml", json=tmp / "design.json", report=tmp / "design.html")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["design", str(SMALL), "--out", str(paths["out"]), "--json", str(paths["json"]),
+                     "--report", str(paths["report"]), "--simulate", "--workers", "2"])
+    return code, out.getvalue(), err.getvalue(), paths
+
+
+def test_design_prints_the_chosen_design_the_front_and_the_saving(designed):
+    code, out, err, _paths = designed
+    assert code == 0, err
+    assert "Pareto front" in out and "chosen: thresholds" in out
+    assert "reference (the spec's design at Delta = 0.01)" in out and "x certified" in out
+    assert "measured" in out and "0 envelope violations" in out
+    assert "DESIGNED" in out and "NOT DESIGNED" not in out
+
+
+def test_the_written_spec_certifies_and_simulates_on_its_own(designed, cli):
+    _code, _out, _err, paths = designed
+    spec = paths["out"]
+    text = spec.read_text(encoding="utf-8")
+    assert text.startswith("# Designed by spikecert design from ")
+    data = tomllib.loads(text)
+    assert "design" not in data and len(data["analysis"]["thresholds"]) == 1
+    res = cli("certify", spec, "--json", spec.with_suffix(".cert.json"))
+    assert res.code == 0, res.err
+    cert = json.loads(spec.with_suffix(".cert.json").read_text())
+    assert cert["bounds"][1]["ultimate_bound_xp"] <= 0.05
+    res = cli("simulate", spec, "--json", spec.with_suffix(".sim.json"))
+    assert res.code == 0, res.err
+    sim = json.loads(spec.with_suffix(".sim.json").read_text())
+    assert sim["validation"]["status"] == "sound" and sim["validation"]["envelope_violations"] == 0
+
+
+def test_the_design_json_has_the_front_the_saving_and_real_measurements(designed):
+    _code, _out, _err, paths = designed
+    doc = json.loads(paths["json"].read_text())
+    assert doc["format"] == "spikecert.design" and doc["ok"] is True
+    assert doc["chosen"]["meets_target"] and doc["chosen"]["ultimate_bound"] <= 0.05
+    assert doc["certificate"]["certified"] and doc["certificate"]["ultimate_bound"] <= 0.05
+    assert doc["chosen"]["measured"]["envelope_violations"] == 0
+    assert doc["chosen"]["measured"]["initial_conditions"] == 3
+    assert doc["reference"]["label"] == "Delta = 0.01"
+    assert doc["saving"]["certified"] == pytest.approx(doc["reference"]["certified_rate"]
+                                                       / doc["chosen"]["certified_rate"])
+    assert doc["saving"]["certified"] >= 1  # the reference is a candidate of the allocation
+    assert {f["structure"] for f in doc["front"]} <= {"spec", "designed"}
+    reachable = [f for f in doc["front"] if f["reachable"]]
+    assert reachable and all(f["ultimate_bound"] <= f["target"] for f in reachable)
+    assert all(f["measured"] is not None for f in reachable)
+    assert doc["search"]["scored"] == 6
+
+
+def test_the_report_page_is_written(designed):
+    _code, _out, _err, paths = designed
+    html = paths["report"].read_text(encoding="utf-8")
+    assert "<svg" in html and "first-order loop" in html
+
+
+def test_out_dash_writes_the_spec_to_stdout(cli, tmp_path):
+    res = cli("design", SMALL, "--out", "-", "--budget", "1", "--quiet")
+    assert res.code == 0, res.err
+    data = tomllib.loads(res.out)
+    assert data["name"].endswith("[designed]")
+
+
+def test_an_out_of_reach_target_exits_2_with_the_floor_and_writes_nothing(cli, tmp_path):
+    text = SMALL.read_text(encoding="utf-8").replace("ultimate_bound = 0.05", "ultimate_bound = 1e-9")
+    spec = tmp_path / "hard.toml"
+    spec.write_text(text, encoding="utf-8")
+    out = tmp_path / "never.toml"
+    res = cli("design", spec, "--out", out, "--json", tmp_path / "never.json", "--budget", "2", "--quiet")
+    assert res.code == 2
+    assert "below what this loop certifies" in res.err and "noise and disturbance alone" in res.err
+    assert not out.exists() and not (tmp_path / "never.json").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--budget", "0"], "--budget: must be >= 1"),
+    (["--workers", "0"], "--workers: must be >= 1"),
+    (["--json", "-"], "both --out and --json"),
+])
+def test_bad_options_exit_2(cli, tmp_path, argv, words):
+    res = cli("design", SMALL, "--out", "-" if "-" in argv else tmp_path / "x.toml", *argv)
+    assert res.code == 2 and words in res.err
+
+
+def test_a_spec_without_a_design_table_exits_2_naming_it(cli, tmp_path):
+    res = cli("design", EXAMPLES / "cart_pendulum.toml", "--out", tmp_path / "x.toml")
+    assert res.code == 2 and "design: is missing" in res.err and "cart_pendulum.toml" in res.err
+
+
+def test_a_design_whose_own_certificate_fails_is_not_designed(cli, tmp_path, monkeypatch):
+    """The verdict rests on certify's certificate of the written spec: make it fail."""
+    real = design_core.certify
+
+    def failing(study, **kw):
+        return replace(real(study, **kw), certified=False)
+
+    monkeypatch.setattr(design_core, "certify", failing)
+    res = cli("design", SMALL, "--out", tmp_path / "x.toml", "--budget", "1")
+    assert res.code == 1
+    assert "NOT DESIGNED" in res.out
+
+
+def test_a_design_whose_certificate_misses_the_target_is_a_bug_not_a_design(cli, tmp_path, monkeypatch):
+    real = design_core.certify
+
+    def looser(study, **kw):
+        cert = real(study, **kw)
+        b = cert.bounds[1]
+        return replace(cert, bounds=(cert.bounds[0], replace(b, ultimate_bound_xp=b.ultimate_bound_xp * 1.01)))
+
+    monkeypatch.setattr(design_core, "certify", looser)
+    res = cli("design", SMALL, "--out", tmp_path / "x.toml", "--budget", "1")
+    assert res.code == 4 and "internal error" in res.err
+    assert not (tmp_path / "x.toml").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, budget", [("cart_pendulum_design.toml", "4"),
+                                          ("single_link_manipulator_design.toml", "1")])
+def test_the_bundled_design_examples_end_to_end(cli, tmp_path, name, budget):
+    """The issue's 'done when': design prints the chosen design, the front and the saving;
+    the written spec certifies and simulates with 0 envelope violations."""
+    out = tmp_path / "designed.toml"
+    res = cli("design", EXAMPLES / name, "--out", out, "--json", tmp_path / "d.json", "--budget", budget,
+              "--simulate")
+    assert res.code == 0, res.err
+    assert "Pareto front" in res.out and "chosen: thresholds" in res.out and "saving" in res.out
+    doc = json.loads((tmp_path / "d.json").read_text())
+    assert doc["chosen"]["measured"]["envelope_violations"] == 0
+    assert doc["saving"]["measured"] is not None and doc["saving"]["certified"] >= 1
+    assert cli("certify", out, "--quiet").code == 0
+    res = cli("simulate", out, "--json", tmp_path / "s.json", "--quiet")
+    assert res.code == 0, res.err
+    assert json.loads((tmp_path / "s.json").read_text())["validation"]["status"] == "sound"
