@@ -241,7 +241,7 @@ def definition(check_id: str) -> CheckDef:
 
 def sync_docs(root: Path, *, write: bool = False) -> list[str]:
     """The documents derived from :data:`CHECKS`: the README's table of checks and the
-    certificate schema's list of check ids.  Returns the files that are out of date;
+    certificate and design schemas' lists of check ids.  Returns the files that are out of date;
     with ``write``, rewrites them first (``make sync-docs`` after adding a check)."""
     stale = []
     readme = root / "README.md"
@@ -265,5 +265,13 @@ def sync_docs(root: Path, *, write: bool = False) -> list[str]:
             schema["$defs"]["check"]["properties"]["id"]["enum"] = want_enum
             checks["allOf"] = want_all
             schema_path.write_text(json.dumps(schema, indent=2) + "\n", encoding="utf-8")
+    design_path = root / "docs" / "schema" / "design.schema.json"
+    design = json.loads(design_path.read_text(encoding="utf-8"))
+    failed = design["properties"]["certificate"]["properties"]["failed"]["items"]
+    if failed.get("enum") != want_enum:
+        stale.append(str(design_path))
+        if write:
+            failed["enum"] = want_enum
+            design_path.write_text(json.dumps(design, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     return stale
 

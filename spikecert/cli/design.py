@@ -54,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.report, "--report")
     if args.budget is not None and args.budget < 1:
         raise SpecError("must be >= 1", path="--budget", found=args.budget)
+    if args.seed < 0:
+        raise SpecError("must be >= 0", path="--seed", found=args.seed)
     if args.workers is not None and args.workers < 1:
         raise SpecError("must be >= 1", path="--workers", found=args.workers)
     with progress_reporter(args.quiet, "designing") as (advance, describe):
@@ -127,7 +129,11 @@ def render(result: Design, file=None, out: str | None = None) -> None:
     m = result.measured.get("chosen")
     if m is not None:
         console.print(f"simulated: {m.initial_conditions} initial conditions, {m.envelope_violations} envelope "
-                      f"violations, window max |x_p| {_num(m.window_max)} (certified {_num(ch.ultimate)})")
+                      f"violations, window max |x_p| {_num(m.window_max)} (certified limsup {_num(ch.ultimate)})")
+        if ch.ultimate is not None and m.window_max > ch.ultimate:
+            console.print("[yellow]note[/]: the window max is above the certified limsup: the designed loop has "
+                          "not settled by the metric window (the envelope allows it; a transient target, "
+                          "design.target.transient, or a narrower pole range makes the design settle sooner)")
     sr = result.search
     console.print(f"search: {sr['scored']} structures scored, {sr['in_reach']} in reach of the target, "
                   f"{sr['exact']} given the exact stage; {result.wall_time_s:.1f} s")

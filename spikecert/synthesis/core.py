@@ -341,13 +341,18 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     search_summary = dict(scored=len(result.candidates), in_reach=result.feasible_count,
                           exact=len(exact) - (1 if start_alloc is not None else 0) + rejected,
                           exact_rejected=rejected, structure_free=problem.structure.free,
-                          start_score=result.start.score if math.isfinite(result.start.score) else None,
-                          best_score=min((c.score for c in result.candidates), default=None))
+                          start_score=_finite_or_none(result.start.score),
+                          best_score=_finite_or_none(min((c.score for c in result.candidates), default=math.inf)))
     return Design(name=study.name, spec_path=str(path), spec_sha256=study.sha256, problem=problem, seed=seed,
                   spec_points=tuple(spec_points), reference=reference, start_allocated=start_alloc,
                   start_reason=start_reason, chosen=chosen, chosen_structure=_structure_values(out_study),
                   chosen_data=out_data, certificate=cert, search=search_summary, front=tuple(front),
                   measured=measured, wall_time_s=time.perf_counter() - t0, timings=timings)
+
+
+def _finite_or_none(x: float) -> float | None:
+    """A score in the JSON: None where no candidate reached the target."""
+    return x if math.isfinite(x) else None
 
 
 def _simulate(ev: Evaluator, point: Point, *, workers: int | None, max_ics: int | None = None) -> Measured:

@@ -49,9 +49,13 @@ def test_sync_docs_finds_and_fixes_a_stale_table(tmp_path):
     schema = (ROOT / "docs" / "schema" / "certificate.schema.json").read_text(encoding="utf-8")
     (tmp_path / "docs" / "schema" / "certificate.schema.json").write_text(schema.replace('"small_gain"', '"x"'),
                                                                           encoding="utf-8")
-    assert len(sync_docs(tmp_path)) == 2
-    assert len(sync_docs(tmp_path, write=True)) == 2 and sync_docs(tmp_path) == []
+    design = (ROOT / "docs" / "schema" / "design.schema.json").read_text(encoding="utf-8")
+    (tmp_path / "docs" / "schema" / "design.schema.json").write_text(design.replace('"small_gain"', '"x"'),
+                                                                     encoding="utf-8")
+    assert len(sync_docs(tmp_path)) == 3
+    assert len(sync_docs(tmp_path, write=True)) == 3 and sync_docs(tmp_path) == []
     assert (tmp_path / "README.md").read_text(encoding="utf-8") == readme
+    assert (tmp_path / "docs" / "schema" / "design.schema.json").read_text(encoding="utf-8") == design
 
 
 def test_a_certificate_names_and_states_each_check_as_declared(cart_spec):

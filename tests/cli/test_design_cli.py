@@ -107,6 +107,7 @@ def test_an_out_of_reach_target_exits_2_with_the_floor_and_writes_nothing(cli, t
 @pytest.mark.parametrize("argv, words", [
     (["--budget", "0"], "--budget: must be >= 1"),
     (["--workers", "0"], "--workers: must be >= 1"),
+    (["--seed", "-1"], "--seed: must be >= 0"),
     (["--json", "-"], "both --out and --json"),
 ])
 def test_bad_options_exit_2(cli, tmp_path, argv, words):
@@ -164,3 +165,23 @@ def test_the_bundled_design_examples_end_to_end(cli, tmp_path, name, budget):
     res = cli("simulate", out, "--json", tmp_path / "s.json", "--quiet")
     assert res.code == 0, res.err
     assert json.loads((tmp_path / "s.json").read_text())["validation"]["status"] == "sound"
+
+
+def test_a_loop_that_has_not_settled_by_the_window_is_said_to_be(tmp_path):
+    """The window max above the certified limsup is no violation (the envelope allows it),
+    but the table says the design has not settled instead of leaving it to be noticed."""
+    import io
+
+    from spikecert.cli.design import render
+    from spikecert.synthesis import design
+
+    result = design(SMALL, budget=1, simulate=True, workers=2)
+    m = result.measured["chosen"]
+    out = io.StringIO()
+    render(result, file=out)
+    assert "has not settled" not in out.getvalue()
+    assert result.chosen.ultimate is not None
+    slow = replace(result, measured={**result.measured, "chosen": replace(m, window_max=result.chosen.ultimate * 2)})
+    out = io.StringIO()
+    render(slow, file=out)
+    assert "has not settled by the metric window" in " ".join(out.getvalue().split())

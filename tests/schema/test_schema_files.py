@@ -20,16 +20,18 @@ def _producers():
     from spikecert.certify.result import CERTIFICATE_FORMAT, CERTIFICATE_VERSION
     from spikecert.falsify import FALSIFY_FORMAT, FALSIFY_VERSION
     from spikecert.simulate.study import SIMULATION_FORMAT, SIMULATION_VERSION
+    from spikecert.synthesis.core import DESIGN_FORMAT, DESIGN_VERSION
 
     # The replay document's format and version are literals of its producer
     # (spikecert.cli.simulate.replay_witnesses): test_falsify_output_schemas.py pins the
     # schema to a live document instead.
     return {"certificate": (CERTIFICATE_FORMAT, CERTIFICATE_VERSION),
             "simulation": (SIMULATION_FORMAT, SIMULATION_VERSION),
-            "falsification": (FALSIFY_FORMAT, FALSIFY_VERSION)}
+            "falsification": (FALSIFY_FORMAT, FALSIFY_VERSION),
+            "design": (DESIGN_FORMAT, DESIGN_VERSION)}
 
 
-@pytest.mark.parametrize("name", ["certificate", "simulation", "falsification"])
+@pytest.mark.parametrize("name", ["certificate", "simulation", "falsification", "design"])
 def test_output_schema_pins_the_producers_format_and_version(name):
     fmt, version = _producers()[name]
     schema = load_schema(name)
@@ -62,9 +64,9 @@ def test_every_output_schema_is_closed_at_the_top_and_titled_with_its_version(na
     assert schema["additionalProperties"] is False and set(schema["required"]) == set(schema["properties"])
 
 
-@pytest.mark.parametrize("name", ["falsification", "replay"])
+@pytest.mark.parametrize("name", ["falsification", "replay", "design"])
 def test_the_shared_defs_are_the_certificates(name):
-    """The falsification and replay schemas repeat the certificate's $defs they use
+    """The falsification, replay and design schemas repeat the certificate's $defs they use
     (a schema file stands alone): the copies must not drift."""
     certificate, schema = load_schema("certificate")["$defs"], load_schema(name)["$defs"]
     shared = {"number", "numbers", "perNeuron", "delta", "sha256", "thresholds"} & set(schema)

@@ -128,3 +128,19 @@ def test_component_and_output_targets_bind_their_rows(small):
     y = model.C_abs @ model.x_lim(a.thresholds)
     assert y[0] <= 0.05 * (1 + 1e-9)
     assert y[0] >= 0.05 * (1 - 1e-4)  # the binding row
+
+
+@pytest.mark.slow
+def test_certify_is_never_above_the_model_on_the_nonlinear_reference_example():
+    """With sector terms and the limsup refinements, certify's bound and rates are at most
+    the model's (the model's optimum is a feasible start for the exact stage)."""
+    study = load_spec(ROOT / "examples" / "single_link_manipulator.toml")
+    ev = Evaluator(study, _problem(ult=2.0, n_y=4))
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        d = 10 ** rng.uniform(-3, 0, size=(4, 2))
+        p = ev.point(d)
+        assert p.ultimate is not None
+        assert p.ultimate <= ev.model.ultimate(d) * (1 + 1e-12)
+        rates = np.ravel(p.entry.max_spike_rate)
+        assert np.all(rates <= ev.model.rates(d) * (1 + 1e-12) + 1e-12)
