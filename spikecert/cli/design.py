@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import SpecError
@@ -49,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     outputs = [o for o in (args.out, args.json) if o == "-"]
     if len(outputs) > 1:
         raise SpecError("is given to both --out and --json", path="-", expected="standard output for one of them")
+    _distinct_files(args)
     check_output(args.out, "--out")
     check_output(args.json, "--json")
     check_output(args.report, "--report")
@@ -61,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     with progress_reporter(args.quiet, "designing") as (advance, describe):
         result = design(args.spec, budget=args.budget, seed=args.seed, simulate=args.simulate,
                         workers=args.workers, progress=advance, describe=describe)
-    text = designed_spec_text(result)
+    text = designed_spec_text(result, json_spec=args.out != "-" and Path(args.out).suffix.lower() == ".json")
     doc = result.to_dict()
     if args.report:
         from ..reports.design import render_design_report
@@ -81,6 +83,19 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if result.ok else EXIT_FAIL
 
 
+def _distinct_files(args: argparse.Namespace) -> None:
+    """--out, --json and --report name different files, none of them the spec."""
+    seen = {Path(args.spec).resolve(): "the spec"}
+    for option, target in (("--out", args.out), ("--json", args.json), ("--report", args.report)):
+        if target is None or target == "-":
+            continue
+        where = Path(target).resolve()
+        if where in seen:
+            raise SpecError(f"is {seen[where]} ({target})", path=option,
+                            expected="a file of its own (the spec and every output are kept apart)")
+        seen[where] = f"the file of {option}"
+
+
 def _num(x, digits: int = 4) -> str:
     return "-" if x is None else f"{x:.{digits}g}"
 
@@ -93,21 +108,33 @@ def render(result: Design, file=None, out: str | None = None) -> None:
 
     console = Console(file=file or sys.stdout, width=150)
     p = result.problem
-    console.print(escape(f"spikecert design: {result.name}: target {p.target.text()}, objective {p.objective}"))
-    table = Table(title="Pareto front (exact optimum per target; certified by certify's bounds)")
-    for col in ("structure", "target", "certified bound", "certified spikes/s", "measured spikes/s", "thresholds"):
+    weighted = "weighted " if not all(w == 1 for w in p.weights) else ""
+    console.print(escape(f"spikecert design: {result.name}: target {p.target.text()}, objective {p.objective}"
+                         + (f" (channel weights {p.weights.tolist()})" if weighted else "")))
+    table = Table(title="Pareto front: the optimum per target (convex model, then certify's own bounds)")
+    for col in ("structure", "target", "certified limsup |x_p|", "certified / target",
+                f"certified {weighted}spikes/s, steady state", f"measured {weighted}spikes/s, whole run",
+                "thresholds"):
         table.add_column(col, justify="left" if col in ("structure", "thresholds") else "right")
     for f in result.front:
         if f.point is None:
-            table.add_row(f.structure, _num(f.target), "-", "-", "-", escape(f"unreachable: {f.reason or ''}"[:60]))
+            table.add_row(f.structure, _num(f.target), "-", "-", "-", "-", "out of reach (see the JSON)")
             continue
-        table.add_row(f.structure, _num(f.target), _num(f.point.ultimate), _num(f.point.rate),
+        table.add_row(f.structure, _num(f.target), _num(f.point.ultimate), _num(f.point.use, 3), _num(f.point.rate),
                       "not simulated" if f.measured is None else _num(f.measured.rate),
                       escape(_thresholds(f.point.thresholds)))
     console.print(table)
+    console.print(escape("certified / target: the largest ratio of a certified value to the target's bound on it "
+                         "(<= 1: met). Certified spikes/s: certify's maximal rate once the transient has decayed; "
+                         "measured: spikes over the whole simulated horizon, transient included (up to 8 initial "
+                         "conditions per front point)."))
     ch = result.chosen
-    console.print(escape(f"chosen: thresholds {_thresholds(ch.thresholds)}; certified bound {_num(ch.ultimate)}, "
-                         f"{_num(ch.rate)} certified spikes/s"))
+    console.print(escape(f"chosen: thresholds {_thresholds(ch.thresholds)}; certified limsup |x_p| "
+                         f"{_num(ch.ultimate)} (certified / target {_num(ch.use, 3)}), {_num(ch.rate)} certified "
+                         f"{weighted}spikes/s"))
+    if ch.entry.max_spike_rate is not None:
+        console.print(escape("        certified steady-state rate per neuron [1/s]: "
+                             + _thresholds(ch.entry.max_spike_rate)))
     s = result.chosen_structure
     words = [f"decoder poles {_poles([-v for v in s['decoder_A_diagonal']])}"]
     words += [f"{name} poles {_poles(s[key])}" for name, key in (("state", "state_poles"),
@@ -135,11 +162,15 @@ def render(result: Design, file=None, out: str | None = None) -> None:
                           "not settled by the metric window (the envelope allows it; a transient target, "
                           "design.target.transient, or a narrower pole range makes the design settle sooner)")
     sr = result.search
-    console.print(f"search: {sr['scored']} structures scored, {sr['in_reach']} in reach of the target, "
+    console.print(f"search: {_count(sr['scored'], 'structure')} scored, {sr['in_reach']} in reach of the target, "
                   f"{sr['exact']} given the exact stage; {result.wall_time_s:.1f} s")
     verdict = "[bold green]DESIGNED[/]" if result.ok else "[bold red]NOT DESIGNED[/]"
     console.print(f"{verdict}: certify: {'certified' if result.certificate.certified else 'not certified'}"
                   + (escape(f"; written to {out}") if out else ""))
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
 
 
 def _poles(values) -> str:
@@ -147,10 +178,10 @@ def _poles(values) -> str:
 
 
 def _thresholds(th) -> str:
-    """Per-neuron thresholds to 3 digits (the written spec has them exactly)."""
+    """Per-neuron values (thresholds, rates) to 4 digits, n_y x 2."""
     import numpy as np
 
     arr = np.asarray(th, float).reshape(-1, 2)
     if np.all(arr == arr.flat[0]):
-        return f"{arr.flat[0]:.3g}"
-    return "[" + ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in arr) + "]"
+        return f"{arr.flat[0]:.4g}"
+    return "[" + ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in arr) + "]"

@@ -113,13 +113,13 @@ def design_verdict(doc: Mapping[str, Any]) -> tuple[bool, str, list[str]]:
 
 
 def _ratio_text(value: Any) -> str:
-    """A saving factor as 'N.N× fewer' (or 'N.N× more' when the design spikes more)."""
+    """A saving factor to 3 digits, "2.01× fewer" (or "1.04× more" when the design spikes more)."""
     r = _num(value)
     if r is None:
         return "∞× fewer" if value == "inf" else f"{fmt(value)}×"
     if r >= 1:
-        return f"{r:.1f}× fewer"
-    return f"{1 / r:.1f}× more" if r > 0 else f"{fmt(r)}×"
+        return f"{r:.3g}× fewer"
+    return f"{1 / r:.3g}× more" if r > 0 else f"{fmt(r)}×"
 
 
 def _no_saving_reason(doc: Mapping[str, Any], kind: str) -> str:

@@ -34,6 +34,7 @@ refinements' slack with certify's exact bounds.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,6 +138,11 @@ def rate_model(loop: ClosedLoop, low: LoweredLoop | None = None, *, transient_ti
         sector terms do not close (spectral radius >= 1).
     """
     low = loop.lower() if low is None else low
+    A = low.linear_blocks()["A"]
+    abscissa = float(np.max(np.linalg.eigvals(A).real)) if A.size else -math.inf
+    if not abscissa < 0:
+        raise NumericalError(f"the closed loop (plant, decoder, controller) is not stable: the spectral abscissa of "
+                             f"its linear part is {abscissa:.4g} >= 0", stage="E-box model")
     noise = tuple(analyse_signal(low.loop.noise, "noise", tol=tol))
     dist = tuple(analyse_signal(low.loop.disturbance, "disturbance", tol=tol))
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -303,9 +309,24 @@ def allocate(model: RateModel, target: Target, freedom: ThresholdFreedom, weight
 
 
 def _floor_text(model: RateModel, d_min: np.ndarray, target: Target, freedom: ThresholdFreedom) -> str:
+    """Why the smallest thresholds miss the target: each part of it that fails, with the
+    model's value there, and the noise's share of the bound."""
     x = model.x_lim(d_min)
-    floor = f"|x_p| >= {np.linalg.norm(x):.4g}"
+    misses = []
+    if target.ultimate_bound is not None and not np.linalg.norm(x) <= target.ultimate_bound:
+        misses.append(f"limsup |x_p| >= {np.linalg.norm(x):.4g} > {target.ultimate_bound:.4g}")
+    if target.components is not None:
+        for k in np.flatnonzero(~(x <= target.components)):
+            misses.append(f"limsup |x_p,{k + 1}| >= {x[k]:.4g} > {target.components[k]:.4g}")
+    if target.outputs is not None:
+        y = model.C_abs @ x
+        for i in np.flatnonzero(~(y <= target.outputs)):
+            misses.append(f"limsup |y_{i + 1} - y0_{i + 1}| >= {y[i]:.4g} > {target.outputs[i]:.4g}")
+    env = model.envelope_at(d_min)
+    if target.transient is not None and env is not None and not env <= target.transient[1]:
+        misses.append(f"envelope at t = {target.transient[0]:g} >= {env:.4g} > {target.transient[1]:.4g}")
     noise = float(np.linalg.norm(model.T @ model.other))
-    return (f"the target ({target.text()}) is below what this loop certifies with thresholds >= {freedom.lo:g}: "
-            f"at the smallest thresholds the E-box bound is {floor} (noise and disturbance alone {noise:.4g}); "
-            "raise the target, lower design.thresholds.min, or give the decoder/controller freedom")
+    return (f"the target is out of reach of this loop with thresholds >= {freedom.lo:g}: at the smallest "
+            f"thresholds the E-box bound gives {'; '.join(misses) or 'a miss'} (noise and disturbance alone "
+            f"limsup |x_p| {noise:.4g}); raise the target or lower design.thresholds.min, or let the decoder "
+            "and controller change (design.decoder, design.controller)")

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -47,6 +48,9 @@ DESIGN_VERSION = 1
 EXACT_CANDIDATES = 3
 #: The front's targets run from target / FRONT_SPAN to target * FRONT_SPAN (log-spaced).
 FRONT_SPAN = 10.0
+#: The threshold a design spec without thresholds is loaded at (none of the design's
+#: figures depends on it: every threshold the design reports is its own).
+PLACEHOLDER_THRESHOLD = 1e-3
 #: Initial conditions simulated per front point (evenly subsampled; the chosen design
 #: and the reference run the spec's whole grid).
 FRONT_INITIAL_CONDITIONS = 8
@@ -173,11 +177,16 @@ def designed_spec(data: Mapping[str, Any], thresholds: np.ndarray) -> dict:
     return out
 
 
-def designed_spec_text(result: Design) -> str:
+def designed_spec_text(result: Design, *, json_spec: bool = False) -> str:
     """The designed spec as TOML: a comment saying where it comes from, then the spec
     (the chosen structure and thresholds, every number exact; the source's comments are
-    not kept)."""
+    not kept).  ``json_spec``: as JSON instead (for an output file named ``*.json``)."""
+    import json
+
     from ..spec.writer import dumps
+
+    if json_spec:
+        return json.dumps(result.chosen_data, indent=2, allow_nan=False) + "\n"
 
     p = result.problem
     head = [f"# Designed by spikecert design from {result.spec_path} (seed {result.seed}, budget {p.budget}).",
@@ -218,13 +227,16 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     advance: Callable[[int], None] = progress or (lambda _n: None)
     path = Path(spec)
     data, raw = read_spec_data(path)
-    from ..spec import load_spec
-
-    study = load_spec(path)
+    own_thresholds = _has_thresholds(data)
+    if not own_thresholds:  # choosing them is the point: load the loop at a placeholder
+        data = {**data, "analysis": {**dict(data.get("analysis") or {}), "thresholds": [PLACEHOLDER_THRESHOLD]}}
     try:
+        study = load_spec_data(data, name_hint=path.stem)
         problem = read_problem(data, study).with_budget(budget)
     except SpecError as exc:
         raise exc.with_context(file=str(path)) from None
+    object.__setattr__(study, "source", str(path))
+    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
     timings: dict[str, float] = {}
 
     def lap(key: str, since: float) -> float:
@@ -244,14 +256,15 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     spec_points: list[tuple[Threshold, Point]] = []
     start_alloc = None
     if start_ev is not None:
-        for th in study.thresholds:
-            spec_points.append((th, start_ev.point(th.array)))
+        if own_thresholds:
+            spec_points = [(th, start_ev.point(th.array)) for th in study.thresholds]
         try:
             start_alloc = start_ev.optimise()
         except InfeasibleTarget as exc:
             start_reason = str(exc)
     meeting = [(th, p) for th, p in spec_points if p.meets and p.rate is not None]
-    reference = min(meeting, key=lambda tp: tp[1].rate) if meeting else None  # type: ignore[arg-type,return-value]
+    # The spec's cheapest threshold by the objective (measured: its predicted measured rate).
+    reference = min(meeting, key=lambda tp: start_ev.cost(tp[1])) if meeting and start_ev is not None else None
     t = lap("spec loop (checks, kernels, allocation)", t)
     advance(1)
 
@@ -265,7 +278,7 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     rejected = 0
     if problem.structure.free:
         say("exact bounds of the best structures")
-        for cand in result.ranked()[:EXACT_CANDIDATES]:
+        for cand in [c for c in result.ranked() if c is not result.start][:EXACT_CANDIDATES]:
             try:
                 cstudy = load_spec_data(cand.data, name_hint=path.stem)
                 ev = Evaluator(cstudy, problem, tol=tol)
@@ -275,9 +288,14 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
             advance(1)
     t = lap("exact stage", t)
     if not exact:
-        floor = next((c.reason for c in result.candidates if c.reason), None) or start_reason or ""
-        raise InfeasibleTarget(f"no design in the allowed freedom reaches the target ({problem.target.text()}): "
-                               + floor)
+        own = start_reason or result.start.reason or ""
+        if problem.structure.free:
+            raise InfeasibleTarget(
+                f"no design in the allowed freedom reaches the target ({problem.target.text()}): "
+                f"{len(result.candidates)} structures scored, {result.feasible_count} in reach, "
+                f"{rejected} refused at the exact stage; raise --budget or the target, or widen the freedom. "
+                f"The spec's own structure: {own}")
+        raise InfeasibleTarget(own or f"the target ({problem.target.text()}) is out of reach")
     measured: dict[str, Measured] = {}
     if problem.objective == "measured_rate":
         say("simulating the candidates")
@@ -319,15 +337,18 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
         advance(1)
     t = lap("Pareto front", t)
 
-    # 5. simulation
-    if simulate:
-        say("simulating the design, the reference and the front")
+    # 5. simulation: with --simulate, and for the measured objective the figures it is about
+    if simulate or problem.objective == "measured_rate":
+        say("simulating the design and the reference")
         measured["chosen"] = _simulate(chosen_ev, chosen, workers=workers)
         advance(1)
         if reference is not None and start_ev is not None:
             measured["reference"] = _simulate(start_ev, reference[1], workers=workers)
         if start_alloc is not None and start_ev is not None:
             measured["start_allocated"] = _simulate(start_ev, start_alloc, workers=workers)
+        t = lap("simulation", t)
+    if simulate:
+        say("simulating the front")
         if start_ev is not None:
             for th, pt in spec_points:
                 measured[f"spec:{th.text()}"] = _simulate(start_ev, pt, workers=workers,
@@ -348,6 +369,12 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
                   start_reason=start_reason, chosen=chosen, chosen_structure=_structure_values(out_study),
                   chosen_data=out_data, certificate=cert, search=search_summary, front=tuple(front),
                   measured=measured, wall_time_s=time.perf_counter() - t0, timings=timings)
+
+
+def _has_thresholds(data: Mapping[str, Any]) -> bool:
+    analysis, encoder = data.get("analysis"), data.get("encoder")
+    return (isinstance(analysis, Mapping) and "thresholds" in analysis) or (
+        isinstance(encoder, Mapping) and "threshold" in encoder)
 
 
 def _finite_or_none(x: float) -> float | None:

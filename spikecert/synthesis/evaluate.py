@@ -26,14 +26,29 @@ from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .allocation import InfeasibleTarget, RateModel, allocate, rate_model
 from .problem import DesignProblem, Target
 
-__all__ = ["Point", "Evaluator", "StructureRejected", "SCALE_STEPS"]
+__all__ = ["Point", "Evaluator", "StructureRejected", "SCALE_STEPS", "DIGITS"]
 
 #: Bisection steps of the common threshold scale (:meth:`Evaluator.scale_up`): the
 #: scale is found to a relative 2^-SCALE_STEPS of its bracket (in log units).
 SCALE_STEPS = 30
+#: Characters of a failed check's detail quoted when a structure is refused.
+REASON_CHARS = 160
 #: Halvings tried when the model's allocation does not meet the target with certify's
 #: bounds (a nonlinear loop's envelope, which the model does not have).
 MAX_HALVINGS = 40
+
+
+#: Significant digits of the thresholds a design writes (rounded down).
+DIGITS = 4
+
+
+def _round_down(d: np.ndarray, lo: float) -> np.ndarray:
+    """``d`` rounded down to DIGITS significant digits, never below ``lo``."""
+    d = np.asarray(d, float)
+    scale = 10.0 ** (np.floor(np.log10(d)) - (DIGITS - 1))
+    out = np.floor(d / scale) * scale
+    out = np.array([float(f"{v:.{DIGITS}g}") for v in out.reshape(-1)]).reshape(d.shape)  # shortest text
+    return np.where(out <= d, np.maximum(out, lo), d)
 
 
 class StructureRejected(SpikecertError):
@@ -45,22 +60,25 @@ class Point:
     """One threshold choice with certify's bound entry for it.
 
     ``meets``: every bound of the target holds with certify's numbers; ``rate``: the
-    objective's weighted sum of the certified per-neuron rates (None without a bound);
-    ``ultimate``: certify's limsup |x_p| bound.
+    objective's weighted sum of the certified steady-state per-neuron rates (None without
+    a bound); ``ultimate``: certify's limsup |x_p| bound; ``use``: the largest ratio of
+    a certified value to the target's bound on it (ultimate bound, components, outputs,
+    envelope at T): <= 1 exactly when the target is met (None without a bound).
     """
 
     thresholds: np.ndarray
     entry: BoundEntry
     meets: bool
     rate: float | None
+    use: float | None = None
 
     @property
     def ultimate(self) -> float | None:
         return self.entry.ultimate_bound_xp
 
     def to_dict(self) -> dict:
-        return dict(thresholds=self.thresholds.tolist(), ultimate_bound=self.ultimate, certified_rate=self.rate,
-                    meets_target=self.meets, method=self.entry.method,
+        return dict(thresholds=self.thresholds.tolist(), ultimate_bound=self.ultimate, target_use=self.use,
+                    certified_rate=self.rate, meets_target=self.meets, method=self.entry.method,
                     max_spike_rate=self.entry.max_spike_rate)
 
 
@@ -83,7 +101,9 @@ class Evaluator:
         self.problem = problem
         ctx = assumption_checks(study, tol, progress)
         if not ctx.can_bound:
-            raise StructureRejected("fails " + ", ".join(ctx.failed or ["iss_lmi"]))
+            why = [f"{c.id} ({' '.join(c.detail.split())[:REASON_CHARS]})" for c in ctx.results.values()
+                   if c.status == "fail" or (c.id == "iss_lmi" and c.status != "pass")]
+            raise StructureRejected("fails " + "; ".join(why))
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             self.analysis = routes.analyse(ctx)
         self.r0 = self.analysis.r0
@@ -114,30 +134,50 @@ class Evaluator:
             r = np.asarray(entry.max_spike_rate, float).reshape(-1)
             rate = float(self.problem.neuron_weights() @ np.where(np.isfinite(r), r, np.inf))
             rate = rate if math.isfinite(rate) else None
-        return Point(thresholds=d, entry=entry, meets=self._meets(entry, target), rate=rate)
+        use = self.use(entry, target)
+        return Point(thresholds=d, entry=entry, meets=use is not None and use <= 1, rate=rate, use=use)
 
     def _meets(self, entry: BoundEntry, target: Target) -> bool:
+        use = self.use(entry, target)
+        return use is not None and use <= 1
+
+    def use(self, entry: BoundEntry, target: Target) -> float | None:
+        """max over the target's bounds of certify's value / the bound (None when a value
+        the target needs was not certified).  Each comparison is exact: a ratio <= 1 is
+        ``value <= bound`` in floating point, which the ratio is checked against."""
         ult = entry.ultimate_bound_xp
         if ult is None:
-            return False
-        if target.ultimate_bound is not None and not ult <= target.ultimate_bound:
-            return False
+            return None
+        pairs: list[tuple[np.ndarray, np.ndarray]] = []
+        if target.ultimate_bound is not None:
+            pairs.append((np.array([ult]), np.array([target.ultimate_bound])))
         x_lim = entry.tight.get("x_p_componentwise_limsup")
         if target.components is not None:
-            if x_lim is None or not np.all(np.asarray(x_lim, float) <= target.components):
-                return False
+            if x_lim is None:
+                return None
+            pairs.append((np.asarray(x_lim, float), target.components))
         if target.outputs is not None:
             ys = [np.abs(self.analysis.low.C_p) @ np.asarray(x_lim, float)] if x_lim is not None else []
             if entry.tight.get("y_deviation_limsup") is not None:
                 ys.append(np.asarray(entry.tight["y_deviation_limsup"], float))
-            if not ys or not np.all(np.min(ys, axis=0) <= target.outputs):
-                return False
+            if not ys:
+                return None
+            pairs.append((np.min(ys, axis=0), target.outputs))
         if target.transient is not None:
             if entry.envelope is None or self.r0 is None:
-                return False
-            if not float(entry.envelope.at(target.transient[0], self.r0)) <= target.transient[1]:
-                return False
-        return True
+                return None
+            pairs.append((np.array([float(entry.envelope.at(target.transient[0], self.r0))]),
+                          np.array([target.transient[1]])))
+        ratios, met = [], True
+        for value, bound in pairs:
+            fin = ~np.isinf(bound)
+            met = met and bool(np.all(value[fin] <= bound[fin]))  # exact, and False for NaN
+            if fin.any():
+                ratios.append(float(np.max(value[fin] / bound[fin])))
+        use = max(ratios, default=0.0)
+        if not math.isfinite(use):
+            return math.inf
+        return min(use, 1.0) if met else max(use, math.nextafter(1.0, 2.0))
 
     def optimise(self, target: Target | None = None) -> Point:
         """The best thresholds for ``target`` with certify's bounds: the model's optimum
@@ -151,7 +191,11 @@ class Evaluator:
         """
         target = self.problem.target if target is None else target
         alloc = allocate(self.model, target, self.problem.thresholds, self.problem.weights, self.mass)
-        return self.scale_up(alloc.thresholds, target)
+        best = self.scale_up(alloc.thresholds, target)
+        # Thresholds to DIGITS significant digits, rounded down (the bounds shrink with them),
+        # so the written spec reads well; kept only when certify's bounds still meet the target.
+        short = self.point(_round_down(best.thresholds, self.problem.thresholds.lo), target)
+        return short if short.meets else best
 
     def scale_up(self, thresholds: np.ndarray, target: Target) -> Point:
         """The largest s with s * thresholds (within the allowed range) meeting ``target``

@@ -30,6 +30,8 @@ SHARES = ("uniform", "channel", "neuron")
 DEFAULT_BUDGET = 40
 #: Points of the Pareto front (targets from a tenth to ten times the target).
 DEFAULT_FRONT = 9
+#: Most points of a Pareto front (each is an allocation and, with --simulate, a simulation).
+MAX_FRONT = 50
 #: Default threshold range (absolute units of y).
 DEFAULT_THRESHOLD_RANGE = (1e-6, 10.0)
 
@@ -170,8 +172,8 @@ class DesignProblem:
 
 
 def _positive(nums: SpecNumbers, value: Any, path: str, *, allow_inf: bool = False) -> float:
-    if allow_inf and isinstance(value, float) and math.isinf(value) and value > 0:
-        return math.inf
+    if allow_inf and ((isinstance(value, float) and math.isinf(value) and value > 0) or value == "inf"):
+        return math.inf  # TOML's inf, or the string "inf" (JSON has no infinity)
     out = nums.number(value, path)
     if not out > 0:
         raise SpecError("must be positive", path=path, found=value,
@@ -237,7 +239,7 @@ def read_problem(data: Mapping[str, Any], study: Study) -> DesignProblem:
             raise SpecError("must be >= 0 with at least one > 0", path="design.weights", found=t["weights"],
                             expected=f"{n_y} weights, one per output channel")
     budget = _count(t, "budget", DEFAULT_BUDGET, 1)
-    front = _count(t, "front", DEFAULT_FRONT, 2)
+    front = _count(t, "front", DEFAULT_FRONT, 2, most=MAX_FRONT)
     th_t = _table(t, "thresholds", "design")
     share = th_t.get("share", "neuron")
     if share not in SHARES:
@@ -254,10 +256,11 @@ def read_problem(data: Mapping[str, Any], study: Study) -> DesignProblem:
                          budget=budget, front=front)
 
 
-def _count(t: Mapping[str, Any], key: str, default: int, least: int) -> int:
+def _count(t: Mapping[str, Any], key: str, default: int, least: int, most: int | None = None) -> int:
     value = t.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or value < least:
-        raise SpecError(f"is not an integer >= {least}", path=f"design.{key}", found=value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < least or (most is not None and value > most):
+        raise SpecError(f"is not an integer >= {least}" + ("" if most is None else f" and <= {most}"),
+                        path=f"design.{key}", found=value)
     return value
 
 

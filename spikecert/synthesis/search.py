@@ -18,6 +18,7 @@ is left.  The candidates stay ranked for the exact stage (:mod:`.core`).
 from __future__ import annotations
 
 import copy
+import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -61,10 +62,10 @@ class SearchResult:
 
     def ranked(self) -> list[Candidate]:
         """Feasible candidates, best first, distinct structures only."""
-        seen: set[bytes] = set()
+        seen: set[str] = set()
         out = []
         for c in sorted((c for c in self.candidates if c.feasible), key=lambda c: c.score):
-            key = np.round(c.x, 6).tobytes()
+            key = json.dumps([c.data.get("decoder"), c.data.get("controller")], sort_keys=True, default=str)
             if key not in seen:
                 seen.add(key)
                 out.append(c)
@@ -92,13 +93,23 @@ def start_point(data: Mapping[str, Any], study: Study, freedom: StructureFreedom
     return np.clip(np.array(x, float), b[:, 0], b[:, 1])
 
 
+#: Significant digits of the poles a candidate is written with (the written spec is the
+#: candidate scored, digit for digit).
+DIGITS = 4
+
+
+def _short(value: float) -> float:
+    return float(f"{float(value):.{DIGITS}g}")
+
+
 def apply_structure(data: Mapping[str, Any], study: Study, freedom: StructureFreedom, x: np.ndarray) -> dict:
-    """A copy of the spec data with the structure of the search point ``x``."""
+    """A copy of the spec data with the structure of the search point ``x`` (poles to
+    DIGITS significant digits)."""
     out = copy.deepcopy(dict(data))
     k = 0
     if freedom.decoder_poles is not None:
         n_f = len(freedom.decoder_poles)
-        p = np.exp(x[:n_f])
+        p = [_short(v) for v in np.exp(x[:n_f])]
         signs = _decoder_signs(data, study)
         dec = dict(out.get("decoder", {}))
         dec["A"] = [[-float(p[i]) if i == j else 0.0 for j in range(n_f)] for i in range(n_f)]
@@ -111,7 +122,7 @@ def apply_structure(data: Mapping[str, Any], study: Study, freedom: StructureFre
         if rng is None:
             continue
         poles = nums.vector(ctl[key], f"controller.{key}")
-        ctl[key] = [float(v) for v in poles * math.exp(x[k])]
+        ctl[key] = [_short(v) for v in poles * math.exp(x[k])]
         k += 1
     out["controller"] = ctl
     return out
@@ -144,15 +155,15 @@ def search(data: Mapping[str, Any], study: Study, problem: DesignProblem, *, see
     advance = progress or (lambda _n: None)
     done: list[Candidate] = []
 
-    def evaluate(x: np.ndarray) -> float:
-        d = apply_structure(data, study, freedom, x) if freedom.free else dict(data)
+    def evaluate(x: np.ndarray, own: bool = False) -> float:
+        d = apply_structure(data, study, freedom, x) if freedom.free and not own else dict(data)
         s, why = score(d, problem, tol)
         done.append(Candidate(x=np.array(x, float), data=d, score=s, reason=why))
         advance(1)
         return s
 
     x0 = start_point(data, study, freedom) if freedom.free else np.zeros(0)
-    evaluate(x0)
+    evaluate(x0, own=True)  # the spec's own structure, as written
     start = done[0]
     if not freedom.free or problem.budget <= 1:
         return SearchResult(candidates=tuple(done), start=start)

@@ -100,7 +100,7 @@ def test_an_out_of_reach_target_exits_2_with_the_floor_and_writes_nothing(cli, t
     out = tmp_path / "never.toml"
     res = cli("design", spec, "--out", out, "--json", tmp_path / "never.json", "--budget", "2", "--quiet")
     assert res.code == 2
-    assert "below what this loop certifies" in res.err and "noise and disturbance alone" in res.err
+    assert "out of reach of this loop" in res.err and "noise and disturbance alone" in res.err
     assert not out.exists() and not (tmp_path / "never.json").exists()
 
 
@@ -185,3 +185,48 @@ def test_a_loop_that_has_not_settled_by_the_window_is_said_to_be(tmp_path):
     out = io.StringIO()
     render(slow, file=out)
     assert "has not settled by the metric window" in " ".join(out.getvalue().split())
+
+
+def test_the_spec_and_every_output_are_kept_apart(cli, tmp_path):
+    spec = tmp_path / "fo.toml"
+    spec.write_text(SMALL.read_text(encoding="utf-8"), encoding="utf-8")
+    before = spec.read_text(encoding="utf-8")
+    res = cli("design", spec, "--out", spec)
+    assert res.code == 2 and "--out: is the spec" in res.err
+    res = cli("design", spec, "--out", tmp_path / "same", "--json", tmp_path / "same")
+    assert res.code == 2 and "--json: is the file of --out" in res.err
+    assert spec.read_text(encoding="utf-8") == before and not (tmp_path / "same").exists()
+
+
+def test_an_out_file_named_json_gets_a_json_spec(cli, tmp_path):
+    out = tmp_path / "designed.json"
+    res = cli("design", SMALL, "--out", out, "--budget", "1", "--quiet")
+    assert res.code == 0, res.err
+    data = json.loads(out.read_text(encoding="utf-8"))
+    assert "design" not in data
+    assert cli("certify", out, "--quiet").code == 0
+
+
+def test_a_design_spec_need_not_give_thresholds(cli, tmp_path):
+    """Choosing them is the point: without any, there is just no reference to compare to."""
+    text = SMALL.read_text(encoding="utf-8").replace("thresholds = [0.003, 0.01, 0.03]\n", "")
+    spec = tmp_path / "nothr.toml"
+    spec.write_text(text, encoding="utf-8")
+    out = tmp_path / "d.toml"
+    res = cli("design", spec, "--out", out, "--json", tmp_path / "d.json", "--budget", "1")
+    assert res.code == 0, res.err
+    doc = json.loads((tmp_path / "d.json").read_text())
+    assert doc["spec_points"] == [] and doc["reference"] is None and doc["saving"]["certified"] is None
+    assert "no reference design" in res.out
+    assert cli("certify", out, "--quiet").code == 0
+
+
+def test_an_unstable_loop_is_called_unstable(cli, tmp_path):
+    text = SMALL.read_text(encoding="utf-8").replace('type = "observer"\nstate_poles = [-2]\nobserver_poles = [-3, -4]',
+                                                      'type = "lti"\nD = [[-0.1]]')
+    text = text[:text.index("[design.controller]")]
+    spec = tmp_path / "unstable.toml"
+    spec.write_text(text, encoding="utf-8")
+    res = cli("design", spec, "--out", tmp_path / "x.toml", "--budget", "2")
+    assert res.code == 2
+    assert "iss_lmi (" in res.err and "not Hurwitz" in res.err

@@ -74,8 +74,8 @@ def test_sample_verdict_says_designed(sample, sample_html):
 
 def test_sample_headline_savings_and_reference(sample_html):
     headline = sample_html[sample_html.index('id="headline"'):sample_html.index('id="front"')]
-    assert "2.0× fewer" in headline  # 269.76 / 134.37
-    assert "2.9× fewer" in headline  # 46.84 / 16.19
+    assert "2.01× fewer" in headline  # 269.76 / 134.37
+    assert "2.89× fewer" in headline  # 46.84 / 16.19
     assert "Delta = 0.001" in headline and "269.8" in headline and "16.19" in headline
     assert NOT_SIMULATED not in sample_html
 
@@ -144,7 +144,7 @@ def test_reference_without_simulation_keeps_the_certified_saving(sample):
     doc["saving"]["measured"] = None
     html = render_design_report(doc)
     headline = html[html.index('id="headline"'):html.index('id="front"')]
-    assert "2.0× fewer" in headline and f"no saving: {NOT_SIMULATED}" in headline
+    assert "2.01× fewer" in headline and f"no saving: {NOT_SIMULATED}" in headline
 
 
 def test_unreachable_front_point_shows_its_reason(sample):

@@ -67,13 +67,15 @@ def test_allocation_matches_a_brute_force_grid_of_certify_bounds_within_one_perc
 
 
 def test_the_designed_point_sits_on_the_target_and_a_hair_more_misses_it(small):
-    """The allocation uses the target to the last digit: certify's bound at the chosen
-    thresholds meets it, and the same thresholds 0.1 % larger do not."""
+    """The allocation uses the target up to the rounding of the written thresholds (four
+    significant digits, rounded down: at most 0.1 %): certify's bound at the chosen
+    thresholds meets it, and the same thresholds 0.25 % larger do not."""
     _study, ev = small
     p = ev.optimise()
     assert p.ultimate is not None and p.ultimate <= 0.05
-    assert p.ultimate >= 0.05 * (1 - 1e-6)
-    assert not ev.point(p.thresholds * 1.001).meets
+    assert p.ultimate >= 0.05 * (1 - 1e-3)
+    assert all(float(f"{v:.4g}") == v for v in p.thresholds.flat)
+    assert not ev.point(p.thresholds * 1.0025).meets
 
 
 def test_a_bound_just_above_the_target_is_not_met(small):

@@ -50,6 +50,13 @@ def test_the_bundled_design_examples_read_and_their_loop_is_the_bundled_one(path
     assert {k: v for k, v in data.items() if k != "design"} == dict(plain)
 
 
+def test_a_free_component_is_inf_in_toml_and_the_string_inf_in_json():
+    for free in (float("inf"), "inf"):
+        data, study = _with({"target": {"components": [0.1, free, free, free]}},
+                            base=ROOT / "examples" / "cart_pendulum.toml")
+        assert read_problem(data, study).target.components.tolist() == [0.1] + [float("inf")] * 3
+
+
 def test_defaults():
     data, study = _with({"target": {"ultimate_bound": 1}})
     p = read_problem(data, study)
@@ -82,6 +89,7 @@ def test_expressions_of_the_parameters_are_read_never_evaluated_as_python():
     ({"target": {"ultimate_bound": 1}, "budget": 0}, "design.budget", "integer >= 1"),
     ({"target": {"ultimate_bound": 1}, "budget": 2.5}, "design.budget", "integer >= 1"),
     ({"target": {"ultimate_bound": 1}, "front": 1}, "design.front", "integer >= 2"),
+    ({"target": {"ultimate_bound": 1}, "front": 100000}, "design.front", "<= 50"),
     ({"target": {"ultimate_bound": 1}, "thresholds": {"share": "all"}}, "design.thresholds.share", "sharing"),
     ({"target": {"ultimate_bound": 1}, "thresholds": {"min": 1, "max": 0.5}}, "design.thresholds.max", "not above"),
     ({"target": {"ultimate_bound": 1}, "thresholds": 3}, "design.thresholds", "not a table"),
