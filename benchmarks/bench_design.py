@@ -66,8 +66,9 @@ def main() -> int:
                   f"Target {p.target.text()}, objective {p.objective}, thresholds per {p.thresholds.share}, "
                   f"{d.search['scored']} structures scored ({d.search['in_reach']} in reach), "
                   f"{d.search['exact']} exact.", "",
-                  "| design | thresholds | certified bound | certified spikes/s | measured spikes/s (mean, max) "
-                  "| envelope violations |", "|---|---|---:|---:|---:|---:|"]
+                  "| design | thresholds | certified limsup abs(x_p) | certified spikes/s, steady state "
+                  "| measured spikes/s, whole run (mean, max) | window max abs(x_p) | envelope violations |",
+                  "|---|---|---:|---:|---:|---:|---:|"]
         rows = []
         if d.reference is not None:
             th, ref = d.reference
@@ -78,7 +79,8 @@ def main() -> int:
         rows.append(("designed (structure and thresholds)", d.chosen, d.measured.get("chosen")))
         for name, pt, m in rows:
             lines.append(f"| {name} | {_th(pt.thresholds)} | {_f(pt.ultimate)} | {_f(pt.rate)} | "
-                         + ("- | -" if m is None else f"{_f(m.rate)}, {_f(m.rate_max)} | {m.envelope_violations}")
+                         + ("- | - | -" if m is None
+                            else f"{_f(m.rate)}, {_f(m.rate_max)} | {_f(m.window_max)} | {m.envelope_violations}")
                          + " |")
         s = d.chosen_structure
         lines += ["", "Designed structure: decoder poles " + _f_list([-v for v in s["decoder_A_diagonal"]])
@@ -88,7 +90,7 @@ def main() -> int:
         lines += [f"**Saving at the same certified bound: {_f(d.saving_certified, 3)}x fewer certified spikes/s, "
                   f"{_f(meas, 3)}x fewer measured spikes/s** (aim: {AIM:g}x measured: "
                   f"{'met' if meas is not None and meas >= AIM else 'missed'}).", "",
-                  "Pareto front (exact optimum per target; measured on "
+                  "Pareto front (the optimum per target: convex model, then certify's own bounds; measured on "
                   "up to 8 initial conditions):", "",
                   "| structure | target | certified bound | certified spikes/s | measured spikes/s |",
                   "|---|---:|---:|---:|---:|"]
