@@ -8,7 +8,7 @@ import numpy as np
 
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["PBHMode", "pbh_modes", "spectral_abscissa"]
+__all__ = ["PBHMode", "invariant_zeros", "pbh_modes", "pencil_normal_rank_deficient", "spectral_abscissa"]
 
 
 @dataclass(frozen=True)
@@ -83,3 +83,73 @@ def augmented_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_f: np.nd
     C = np.hstack([np.zeros((C_f.shape[0], n_p)), C_f])
     return A, B, C
 
+
+
+def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None, *,
+                    tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
+    """Finite invariant zeros of (A, B, C, D): the s where the Rosenbrock pencil
+    [[A - s I, B], [C, D]] drops below its normal rank.
+
+    Square systems: finite generalised eigenvalues of the Rosenbrock pencil (modulus
+    below tol.zero_finite_max).  Tall systems (more outputs than inputs): zeros common
+    to two random square-downs (R C, R D), within tol.zero_match_rel, confirmed by the
+    rank of the pencil (tol.rank_rel).  Wide systems (more inputs than outputs): the
+    zeros of the dual (A', C', B', D'), which is tall (its pencil is the transpose).
+
+    The pencil must have full normal rank (:func:`pencil_normal_rank_deficient` is None):
+    a singular square pencil has no well-defined generalised eigenvalues.
+    """
+    import scipy.linalg  # here: ``spikecert.linalg`` itself loads numpy only
+
+    n, m = B.shape
+    p = C.shape[0]
+    D = np.zeros((p, m)) if D is None else D
+    if p < m:
+        return invariant_zeros(A.T, C.T, B.T, D.T, tol=tol)
+
+    def square_zeros(Cs: np.ndarray, Ds: np.ndarray) -> np.ndarray:
+        M = np.block([[A, B], [Cs, Ds]])
+        N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+        w = scipy.linalg.eigvals(M, N)
+        return w[np.isfinite(w) & (np.abs(w) < tol.zero_finite_max)]
+
+    if p == m:
+        return square_zeros(C, D)
+    rng = np.random.default_rng(0)
+    R1, R2 = rng.standard_normal((m, p)), rng.standard_normal((m, p))
+    z1, z2 = square_zeros(R1 @ C, R1 @ D), square_zeros(R2 @ C, R2 @ D)
+    out = []
+    for z in z1:
+        if z2.size and np.min(np.abs(z2 - z)) <= tol.zero_match_rel * max(1.0, abs(z)):
+            P = np.block([[A - z * np.eye(n), B], [C, D]])
+            s = np.linalg.svd(P, compute_uv=False)
+            if s[-1] <= tol.rank_rel * max(1.0, s[0]):
+                out.append(z)
+    return np.array(out, dtype=complex)
+
+
+def pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None, *,
+                                 tol: Tolerances = DEFAULT_TOLERANCES) -> float | None:
+    """sigma_min of the Rosenbrock pencil [[A - lambda I, B], [C, D]] at generic points when it is rank
+    deficient (column rank for square and tall systems, row rank for wide ones) at all of them (a
+    singular pencil: every lambda is a zero); None when it has full normal rank.
+
+    A singular square pencil has no well-defined generalised eigenvalues (LAPACK returns 0/0),
+    so this must be tested before :func:`invariant_zeros` is trusted.  Tested at
+    tol.pencil_generic_points points, with the rank threshold of tol.rank_rel.
+    """
+    n, m = B.shape
+    D = np.zeros((C.shape[0], m)) if D is None else D
+    # Generic points on the scale of A's spectrum (far larger |lambda| would shrink sigma_min of a
+    # regular pencil like |C_f (lambda I - A_f)^-1 B_f|, i.e. with the relative degree).
+    radius = max(1.0, float(np.max(np.abs(np.linalg.eigvals(A)), initial=0.0)))
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(tol.pencil_generic_points):
+        lam = radius * complex(rng.standard_normal(), rng.standard_normal())
+        P = np.block([[A - lam * np.eye(n), B], [C, D]])
+        s = np.linalg.svd(P, compute_uv=False)
+        if s[-1] > tol.rank_rel * max(1.0, float(s[0])):
+            return None
+        worst = max(worst, float(s[-1]))
+    return worst

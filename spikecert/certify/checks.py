@@ -4,11 +4,11 @@ each returning a :class:`CheckResult`."""
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
-from ..linalg import pbh_modes, spectral_abscissa
+from ..linalg import invariant_zeros, pbh_modes, spectral_abscissa
+from ..linalg import pencil_normal_rank_deficient as _pencil_normal_rank_deficient
 from ..model import LoweredLoop
-from ..tolerances import DEFAULT_TOLERANCES, Tolerances
+from ..tolerances import Tolerances
 from .context import declared_result as _result
 from .result import CheckResult
 
@@ -131,66 +131,6 @@ def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances) -> CheckResult:
                 f"(rank threshold {thr:.1e})"), data=dict(singular_values=s))
 
 
-def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None, *,
-                    tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
-    """Finite invariant zeros of (A, B, C, D).
-
-    Square systems: finite generalised eigenvalues of the Rosenbrock pencil (modulus
-    below tol.zero_finite_max).  Tall systems (more outputs than inputs): zeros common
-    to two random square-downs (R C, R D), within tol.zero_match_rel, confirmed by the
-    rank of the pencil (tol.rank_rel).
-    """
-    n, m = B.shape
-    p = C.shape[0]
-    D = np.zeros((p, m)) if D is None else D
-
-    def square_zeros(Cs: np.ndarray, Ds: np.ndarray) -> np.ndarray:
-        M = np.block([[A, B], [Cs, Ds]])
-        N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
-        w = scipy.linalg.eigvals(M, N)
-        return w[np.isfinite(w) & (np.abs(w) < tol.zero_finite_max)]
-
-    if p == m:
-        return square_zeros(C, D)
-    if p < m:
-        raise ValueError("wide system")
-    rng = np.random.default_rng(0)
-    R1, R2 = rng.standard_normal((m, p)), rng.standard_normal((m, p))
-    z1, z2 = square_zeros(R1 @ C, R1 @ D), square_zeros(R2 @ C, R2 @ D)
-    out = []
-    for z in z1:
-        if z2.size and np.min(np.abs(z2 - z)) <= tol.zero_match_rel * max(1.0, abs(z)):
-            P = np.block([[A - z * np.eye(n), B], [C, D]])
-            s = np.linalg.svd(P, compute_uv=False)
-            if s[-1] <= tol.rank_rel * max(1.0, s[0]):
-                out.append(z)
-    return np.array(out, dtype=complex)
-
-
-def _pencil_normal_rank_deficient(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: Tolerances) -> float | None:
-    """sigma_min of the Rosenbrock pencil at generic points when it is column-rank deficient at all of
-    them (a singular pencil: every lambda is a zero); None when it has full normal column rank.
-
-    A singular square pencil has no well-defined generalised eigenvalues (LAPACK returns 0/0),
-    so this must be tested before :func:`invariant_zeros` is trusted.  Tested at
-    tol.pencil_generic_points points, with the rank threshold of tol.rank_rel.
-    """
-    n, m = B.shape
-    # Generic points on the scale of A's spectrum (far larger |lambda| would shrink sigma_min of a
-    # regular pencil like |C_f (lambda I - A_f)^-1 B_f|, i.e. with the relative degree).
-    radius = max(1.0, float(np.max(np.abs(np.linalg.eigvals(A)), initial=0.0)))
-    rng = np.random.default_rng(1)
-    worst = 0.0
-    for _ in range(tol.pencil_generic_points):
-        lam = radius * complex(rng.standard_normal(), rng.standard_normal())
-        P = np.block([[A - lam * np.eye(n), B], [C, np.zeros((C.shape[0], m))]])
-        s = np.linalg.svd(P, compute_uv=False)
-        if s[-1] > tol.rank_rel * max(1.0, float(s[0])):
-            return None
-        worst = max(worst, float(s[-1]))
-    return worst
-
-
 def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0."""
     A, B, C = low.A_f, low.B_f, low.C_f
@@ -200,7 +140,7 @@ def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
                            margin=None,
                            detail=(f"the pencil is {n + C.shape[0]}x{n + m}: fewer rows than columns, so it never "
                                    "has full column rank (C_f needs at least as many rows as B_f has columns)"))
-    deficient_at = _pencil_normal_rank_deficient(A, B, C, tol)
+    deficient_at = _pencil_normal_rank_deficient(A, B, C, tol=tol)
     if deficient_at is not None:
         return _result("decoder_zeros", status="fail",
                            margin=None,

@@ -220,9 +220,13 @@ def test_invariant_zeros_tall_no_common_zero():
     assert invariant_zeros(A, B, np.array([[2.0, -1.0], [1.0, 0.0]])).size == 0
 
 
-def test_invariant_zeros_wide_is_rejected():
-    with pytest.raises(ValueError, match="wide"):
-        invariant_zeros(-np.eye(1), np.ones((1, 2)), np.eye(1))
+def test_invariant_zeros_wide_are_the_zeros_of_the_dual():
+    """The old import (``spikecert.certify.checks.invariant_zeros``, now spikecert.linalg's) handles wide
+    systems through the tall dual; certify's check 4 still refuses a wide decoder before calling it."""
+    A = -np.diag([1.0, 2.0])
+    z = invariant_zeros(A, np.array([[2.0, 4.0], [-1.0, -2.0]]), np.ones((1, 2)))  # dual of the tall common zero
+    np.testing.assert_allclose(z, [-3.0], rtol=1e-10)
+    assert invariant_zeros(-np.eye(1), np.ones((1, 2)), np.eye(1)).size == 0
 
 
 @pytest.mark.parametrize("c1, zero, status", [
