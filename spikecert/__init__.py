@@ -6,6 +6,7 @@ plugin and the CLI's ``--help``)::
     from spikecert import load_spec, run_study, simulate_batch, simulate_one
     from spikecert import ClosedLoop, Plant, Encoder, Decoder, LTIController, Signal
     from spikecert.certify import certify   # (``spikecert.certify`` is the subpackage)
+    from spikecert import peak_to_peak_gain, is_stabilizable, is_detectable, invariant_zeros  # spikecert.lti
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ _EXPORTS = {
     "LTIController": "spikecert.model",
     "ObserverController": "spikecert.model",
     "Signal": "spikecert.model",
+    "peak_to_peak_gain": "spikecert.lti",
+    "PeakToPeakGain": "spikecert.lti",
+    "is_stabilizable": "spikecert.lti",
+    "is_detectable": "spikecert.lti",
+    "PBHResult": "spikecert.lti",
+    "invariant_zeros": "spikecert.lti",
     "SpikecertError": "spikecert.errors",
     "SpecError": "spikecert.errors",
     "DesignError": "spikecert.errors",
