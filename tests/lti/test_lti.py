@@ -342,13 +342,23 @@ def test_zeros_with_feedthrough_and_of_a_discrete_time_system():
     np.testing.assert_allclose(invariant_zeros(control.ss(-1, 1, 1, 1, 0.1)), [-2.0], rtol=1e-12)
 
 
+def test_wide_system_with_dependent_inputs_is_regular():
+    """A wide pencil needs full row rank only: two equal input columns do not make every s a zero."""
+    assert invariant_zeros(-np.diag([1.0, 2.0]), np.eye(2)[:, [0, 1, 1]], [[1.0, 0.0]]).size == 0
+
+
 def test_old_import_is_the_same_function():
     assert checks.invariant_zeros is spikecert.linalg.invariant_zeros
 
 
-def test_singular_pencil_is_refused():
-    """Two equal input columns in a square 2 x 2 system: the pencil loses rank at every s."""
-    A, B, C = -np.diag([1.0, 2.0]), np.array([[1.0, 1.0], [1.0, 1.0]]), np.eye(2)
+@pytest.mark.parametrize(("B", "C"), [
+    (np.array([[1.0, 1.0], [1.0, 1.0]]), np.eye(2)),  # square, two equal input columns
+    (np.array([[1.0, 1.0], [1.0, 1.0]]), np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])),  # tall, equal inputs
+    (np.eye(2)[:, [0, 1, 0]], np.array([[1.0, 0.0], [1.0, 0.0]])),  # wide, dependent output rows
+], ids=["square", "tall", "wide"])
+def test_singular_pencil_is_refused(B, C):
+    """A pencil that loses rank at every s (column rank when p >= m, row rank when p < m)."""
+    A = -np.diag([1.0, 2.0])
     with pytest.raises(SpecError, match=r"sys: has a singular Rosenbrock pencil .* every complex number is an"):
         invariant_zeros(A, B, C)
 
@@ -401,3 +411,10 @@ def test_the_readme_example_runs_and_prints_what_it_says(capsys):
     exec("\n".join(lines), {})  # noqa: S102 - the README's own example
     printed = capsys.readouterr().out.splitlines()
     assert printed == [line.split("# ")[-1].split(" >=")[0] for line in lines[3:]]
+
+
+def test_the_docstring_examples_hold():
+    import doctest
+
+    result = doctest.testmod(lti, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted >= 8 and result.failed == 0
