@@ -88,3 +88,14 @@ def test_numerical_error_names_its_stage():
     exc = NumericalError("the integral does not converge", stage="kernel L1 norm")
     assert exc.stage == "kernel L1 norm"
     assert str(exc) == "kernel L1 norm: the integral does not converge"
+
+
+def test_the_license_file_is_the_license_pyproject_declares():
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    declared = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["project"]["license"]
+    text = (root / "LICENSE").read_text(encoding="utf-8")
+    assert text.splitlines()[0] == f"{declared} License"
+    assert "Permission is hereby granted, free of charge" in text  # the MIT grant, whole
