@@ -58,6 +58,7 @@ class Threshold:
     """
 
     key: ThresholdKey
+    links: tuple[tuple[str, int], ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         arr = np.asarray(self.key, dtype=float)
@@ -69,9 +70,11 @@ class Threshold:
                             found=arr.tolist(), expected="positive, finite thresholds")
 
     @classmethod
-    def of(cls, value: Any, n_y: int | None = None) -> Threshold:
+    def of(cls, value: Any, n_y: int | None = None, *, links: tuple[tuple[str, int], ...] = ()) -> Threshold:
         """A threshold from a number (broadcast to ``n_y`` channels), an n_y x 2 array or
-        nested list, or a Threshold (returned as is when its shape fits)."""
+        nested list, or a Threshold (returned as is when its shape fits).  ``links``
+        names the spiking links the rows belong to, ((name, rows), ...) in stacking
+        order (for the text only: two thresholds with equal values are equal)."""
         if isinstance(value, Threshold):
             if n_y is not None and value.n_y != n_y:
                 raise SpecError(f"describes {value.n_y} channels", path="thresholds",
@@ -90,7 +93,7 @@ class Threshold:
         elif arr.ndim != 2 or arr.shape[1] != 2 or (n_y is not None and arr.shape[0] != n_y):
             raise SpecError(f"has shape {arr.shape}", path="thresholds",
                             expected=f"{'n_y' if n_y is None else n_y} x 2 (positive, negative neuron per channel)")
-        return cls(tuple((float(a), float(b)) for a, b in arr))
+        return cls(tuple((float(a), float(b)) for a, b in arr), links=tuple(links))
 
     @property
     def n_y(self) -> int:
@@ -113,19 +116,76 @@ class Threshold:
         """The thresholds as a table cell: ``0.01`` (all neurons equal) or the per-neuron
         list ``[[0.001, 0.002], [0.01, 0.01]]``.  The only place a threshold becomes text;
         exact (shortest round-trip digits), so two thresholds have the same text only when
-        they are equal."""
+        they are equal.  With two spiking links and unequal values, each link's part
+        is named: ``sensor 0.001, actuator 0.1``."""
         u = self.uniform
         if u is not None:
             return _number_text(u)
-        return "[" + ", ".join("[" + ", ".join(_number_text(v) for v in row) + "]" for row in self.key) + "]"
+        if len(self.links) > 1 and sum(n for _, n in self.links) == len(self.key):
+            parts, row = [], 0
+            for name, n in self.links:
+                parts.append(f"{name} {_rows_text(self.key[row:row + n])}")
+                row += n
+            return ", ".join(parts)
+        return _rows_text(self.key)
+
+    def per_link(self) -> dict[str, np.ndarray]:
+        """The thresholds of each spiking link (name -> rows x 2); one entry ``links``
+        does not name the rows (a threshold built from numbers alone): ``{"": all}``."""
+        arr = self.array
+        if not self.links or sum(n for _, n in self.links) != len(self.key):
+            return {"": arr}
+        out, row = {}, 0
+        for name, n in self.links:
+            out[name] = arr[row:row + n]
+            row += n
+        return out
 
     def to_json(self) -> float | list[list[float]]:
         """The user's form: one number when all neurons are equal, else n_y x 2 lists."""
         u = self.uniform
         return u if u is not None else [list(row) for row in self.key]
 
+    def channel_names(self) -> list[str]:
+        """A name per encoded channel: ``y1, y2, ...`` for the sensor link's (plant outputs),
+        ``u1, ...`` for the actuator link's (controller outputs); ``y`` when the rows are
+        not named by link."""
+        if not self.links or sum(n for _, n in self.links) != len(self.key):
+            return [f"y{i + 1}" for i in range(len(self.key))]
+        return [f"{'u' if name == 'actuator' else 'y'}{i + 1}" for name, n in self.links for i in range(n)]
+
+    def links_json(self) -> dict[str, Any]:
+        """``{"links": [[name, rows], ...]}`` when the rows belong to two spiking links
+        (JSON documents write it beside ``thresholds``, so :meth:`from_json_fields` can
+        name each link's part again), else ``{}``."""
+        if len(self.links) > 1:
+            return {"links": [[name, n] for name, n in self.links]}
+        return {}
+
+    @classmethod
+    def from_json_fields(cls, data: Mapping[str, Any]) -> Threshold | None:
+        """The threshold of a JSON entry's ``thresholds`` (None: the baseline) and its
+        optional ``links`` (:meth:`links_json`)."""
+        th = data.get("thresholds")
+        if th is None:
+            return None
+        links = data.get("links") or ()
+        try:
+            pairs = tuple((str(name), int(n)) for name, n in links)
+        except (TypeError, ValueError):
+            raise SpecError(f"is not a list of [name, rows] pairs: {links!r}", path="links") from None
+        return cls.of(th, links=pairs)
+
     def __str__(self) -> str:
         return self.text()
+
+
+def _rows_text(rows: ThresholdKey) -> str:
+    """One number when every neuron of ``rows`` is equal, else the n x 2 list."""
+    first = rows[0][0]
+    if all(v == first for row in rows for v in row):
+        return _number_text(first)
+    return "[" + ", ".join("[" + ", ".join(_number_text(v) for v in row) + "]" for row in rows) + "]"
 
 
 def _number_text(value: float) -> str:
@@ -168,7 +228,7 @@ class Case:
     @classmethod
     def spiking(cls, loop: ClosedLoop) -> Case:
         """The case of ``loop`` at its own encoder thresholds."""
-        return cls(Threshold.of(loop.encoder.thresholds), loop)
+        return cls(Threshold.of(loop.spike_encoder.thresholds, links=loop.link_sizes), loop)
 
     @property
     def continuous(self) -> bool:

@@ -22,7 +22,7 @@ from scipy.signal import place_poles
 
 from .errors import DesignError
 from .linalg import augmented_pair as linalg_augmented_pair
-from .linalg import pbh_modes
+from .linalg import pbh_modes, series_pair
 from .model import Decoder, ObserverController, Plant
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
@@ -34,10 +34,25 @@ tolerances (``Tolerances.gain_ratio_max``): above it the pair is nearly uncontro
 and the gains are refused (the bundled examples need about 5)."""
 
 
-def augmented_pair(plant: Plant, decoder: Decoder, kappa: np.ndarray | None = None):
-    """(A_cont, B_cont, C_cont) of THEORY section 3, check 6."""
-    B_f = decoder.B if kappa is None else decoder.B * np.asarray(kappa)[None, :]
-    return linalg_augmented_pair(plant.A, plant.B, plant.C, decoder.A, B_f, decoder.C)
+def augmented_pair(plant: Plant, decoder: Decoder | None, kappa: np.ndarray | None = None, *,
+                   actuator: Decoder | None = None, kappa_u: np.ndarray | None = None):
+    """(A_cont, B_cont, C_cont) of THEORY sections 3.6 and 7: the plant in series with
+    the actuator filter (``actuator``, None: u = u_c) and the sensor filter (``decoder``,
+    None: the controller reads y), gains kappa absorbed."""
+    n_u, n_y = plant.n_u, plant.n_y
+    if decoder is None:
+        A_f, B_f, C_f = np.zeros((0, 0)), np.zeros((0, n_y)), np.zeros((n_y, 0))
+    else:
+        A_f, C_f = decoder.A, decoder.C
+        B_f = decoder.B if kappa is None else decoder.B * np.asarray(kappa)[None, :]
+    if actuator is None:
+        A_g, B_g, C_g = np.zeros((0, 0)), np.zeros((0, n_u)), np.zeros((n_u, 0))
+    else:
+        A_g, C_g = actuator.A, actuator.C
+        B_g = actuator.B if kappa_u is None else actuator.B * np.asarray(kappa_u)[None, :]
+    if actuator is None:
+        return linalg_augmented_pair(plant.A, plant.B, plant.C, A_f, B_f, C_f)
+    return series_pair(plant.A, plant.B, plant.C, A_g, B_g, C_g, A_f, B_f, C_f)
 
 
 @dataclass(frozen=True)
@@ -139,7 +154,7 @@ def _place(A: np.ndarray, B: np.ndarray, poles, *, what: str, tol: Tolerances, p
 
 def design_observer_controller(
     plant: Plant,
-    decoder: Decoder,
+    decoder: Decoder | None,
     state_poles,
     observer_poles,
     *,
@@ -147,15 +162,20 @@ def design_observer_controller(
     copy_nonlinearity: bool = True,
     kappa: np.ndarray | None = None,
     tol: Tolerances = DEFAULT_TOLERANCES,
+    actuator: Decoder | None = None,
+    kappa_u: np.ndarray | None = None,
 ) -> ObserverController:
     """The observer-based controller of THEORY section 5 from pole lists.
 
     u = K_cont x_c + u0 with A_p + B_p K (or A_cont + B_cont K_cont) at
-    ``state_poles``, and A_cont - L C_cont at ``observer_poles``.
+    ``state_poles``, and A_cont - L C_cont at ``observer_poles``.  ``decoder`` is the
+    sensor filter (None: the controller reads y), ``actuator`` the actuator filter
+    (None: u = u_c); A_cont is their series connection with the plant (section 7).
     """
-    n_p, n_f = plant.n_p, decoder.n_f
+    n_p = plant.n_p
+    n_f = (0 if decoder is None else decoder.n_f) + (0 if actuator is None else actuator.n_f)
     with np.errstate(over="ignore", invalid="ignore"):
-        A_cont, B_cont, C_cont = augmented_pair(plant, decoder, kappa)
+        A_cont, B_cont, C_cont = augmented_pair(plant, decoder, kappa, actuator=actuator, kappa_u=kappa_u)
     if not (np.all(np.isfinite(A_cont)) and np.all(np.isfinite(C_cont))):
         raise DesignError("the augmented matrices A_cont = [[A_p, 0], [B_f C_p, A_f]], C_cont overflow float64; "
                           "rescale the plant/decoder (entries near 1e308)")
@@ -169,7 +189,8 @@ def design_observer_controller(
         on = "augmented"
     else:
         raise DesignError(f"state feedback: {len(state_poles)} poles given; give n_p = {n_p} "
-                          f"(plant only) or n_p + n_f = {n_p + n_f} (augmented pair)")
+                          f"(plant only) or {'n_p + n_g + n_f' if actuator is not None else 'n_p + n_f'} = "
+                          f"{n_p + n_f} (augmented pair)")
     L = place_observer(A_cont, C_cont, observer_poles, what="observer (A_cont, C_cont)", tol=tol)
     design = dict(
         algorithm="scipy.signal.place_poles, method YT (Tits-Yang); single input: Ackermann",

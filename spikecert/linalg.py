@@ -8,7 +8,8 @@ import numpy as np
 
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["PBHMode", "invariant_zeros", "pbh_modes", "pencil_normal_rank_deficient", "spectral_abscissa"]
+__all__ = ["PBHMode", "augmented_pair", "invariant_zeros", "pbh_modes", "pencil_normal_rank_deficient", "series_pair",
+           "spectral_abscissa"]
 
 
 @dataclass(frozen=True)
@@ -76,13 +77,37 @@ def augmented_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_f: np.nd
     """(A_cont, B_cont, C_cont) of THEORY section 3, check 6: the plant in series with the
     decoder filter, A_cont = [[A_p, 0], [B_f C_p, A_f]], B_cont = [B_p; 0],
     C_cont = [0, C_f] (B_f with the encoder gain kappa absorbed, where there is one).
-    The one implementation: the observer design, the lowered loop and certify use it."""
-    n_p, n_f = A_p.shape[0], A_f.shape[0]
-    A = np.block([[A_p, np.zeros((n_p, n_f))], [B_f @ C_p, A_f]])
-    B = np.vstack([B_p, np.zeros((n_f, B_p.shape[1]))])
-    C = np.hstack([np.zeros((C_f.shape[0], n_p)), C_f])
-    return A, B, C
+    :func:`series_pair` without an actuator filter."""
+    n_u = B_p.shape[1]
+    return series_pair(A_p, B_p, C_p, np.zeros((0, 0)), np.zeros((0, n_u)), np.zeros((n_u, 0)), A_f, B_f, C_f)
 
+
+def series_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_g: np.ndarray, B_g: np.ndarray,
+                C_g: np.ndarray, A_f: np.ndarray, B_f: np.ndarray,
+                C_f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A_cont, B_cont, C_cont) of the series connection actuator filter -> plant -> sensor
+    filter (THEORY sections 3.6 and 7), state (x_p, x_g, x_f):
+
+        A_cont = [[A_p, B_p C_g, 0], [0, A_g, 0], [B_f C_p, 0, A_f]]
+        B_cont = [B_p D_g; B_g; 0]        C_cont = [D_f C_p, 0, C_f]
+
+    A link without a filter passes its signal straight through (D_g = I when n_g = 0;
+    D_f = I when n_f = 0 and C_f is the n_y x 0 placeholder of a controller that reads
+    y); with a filter D = 0.  Without an actuator filter this is the
+    augmented pair [[A_p, 0], [B_f C_p, A_f]], [B_p; 0], [0, C_f] of section 3; without a
+    sensor filter it is section 7's [[A_p, B_p C_g], [0, A_g]], [0; B_g], [C_p, 0].
+    The one implementation: the observer design, the lowered loop and certify use it."""
+    n_p, n_g, n_f = A_p.shape[0], A_g.shape[0], A_f.shape[0]
+    n_u = B_p.shape[1]
+    Z = np.zeros
+    A = np.block([[A_p, B_p @ C_g, Z((n_p, n_f))],
+                  [Z((n_g, n_p)), A_g, Z((n_g, n_f))],
+                  [B_f @ C_p, Z((n_f, n_g)), A_f]])
+    B = np.vstack([B_p if n_g == 0 else Z((n_p, n_u)), B_g, Z((n_f, n_u))])
+    n_yhat = C_f.shape[0]
+    direct = n_f == 0 and n_yhat == C_p.shape[0]  # no sensor filter, C_f an n_y x 0 placeholder: y_hat = y
+    C = np.hstack([C_p if direct else Z((n_yhat, n_p)), Z((n_yhat, n_g)), C_f])
+    return A, B, C
 
 
 def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None, *,

@@ -38,21 +38,27 @@ def _decoder_kernels(A: bytes, B: bytes, C: bytes, n_f: int, n_y: int, n_yhat: i
     return spectral, pos, neg
 
 
-def _kernels(low: LoweredLoop, tol: Tolerances):
-    A, B, C = (np.ascontiguousarray(M, dtype=float) for M in (low.A_f, low.B_f, low.C_f))
+Filter = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _kernels(low: LoweredLoop, tol: Tolerances, filt: Filter | None = None):
+    A, B, C = (np.ascontiguousarray(M, dtype=float) for M in (filt or (low.A_f, low.B_f, low.C_f)))
     return _decoder_kernels(A.tobytes(), B.tobytes(), C.tobytes(), A.shape[0], B.shape[1], C.shape[0], tol)
 
 
-def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES) -> dict:
+def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
+                   filt: Filter | None = None) -> dict:
     """THEORY section 2, seed constants.
 
     gamma_z = ||B_f|| + int_0^inf ||A_f exp(A_f s) B_f|| ds;
     c_z >= sup_t ||exp(A_f t) B_f + B_f|| via ||exp(A_f t)|| <= kappa;
     |x_fe(t)| <= (2 gamma_z sqrt(n_y) + c_z)|alpha|, gamma_s = 2 (c_z + 2 gamma_z sqrt(n_y)).
+    ``filt`` = (A, B, C) of another link's filter (the actuator's A_g, B_g, C_g, THEORY
+    section 7); default the sensor decoder.
     """
-    A, B = low.A_f, low.B_f
+    A, B, C = filt or (low.A_f, low.B_f, low.C_f)
     n_y = B.shape[1]
-    integral = _kernels(low, tol)[0]
+    integral = _kernels(low, tol, filt)[0]
     bn = float(np.linalg.norm(B, 2))
     gamma_z = bn + integral
     kappa = exp_bound(A, tol=tol).kappa
@@ -60,10 +66,11 @@ def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFA
     alpha = float(np.linalg.norm(encoder.thresholds))  # |alpha| with the gain kappa in B_f
     xfe = (2 * gamma_z * np.sqrt(n_y) + c_z) * alpha
     return dict(gamma_z=gamma_z, c_z=c_z, gamma_s=2 * (c_z + 2 * gamma_z * np.sqrt(n_y)),
-                x_fe_bound=xfe, y_hat_e_bound=float(np.linalg.norm(low.C_f, 2)) * xfe, alpha_norm=alpha)
+                x_fe_bound=xfe, y_hat_e_bound=float(np.linalg.norm(C, 2)) * xfe, alpha_norm=alpha)
 
 
-def spike_error_bound(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
+def spike_error_bound(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
+                      filt: Filter | None = None) -> np.ndarray:
     """Componentwise sup_t |y_hat_e,i(t)| (THEORY section 2, tight bound).
 
     y_hat_e(t) = C_f B_f E(t) + int_0^t C_f A_f exp(A_f s) B_f E(t - s) ds, with
@@ -71,8 +78,9 @@ def spike_error_bound(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = D
     is in the lowered B_f).
     """
     lo, hi = encoder.error_box()
-    _, pos, neg = _kernels(low, tol)
+    _, pos, neg = _kernels(low, tol, filt)
     # The direct term is the kernel's atom at s = 0: E(t) is one of the E(t - s), so
     # it joins the same linear functional (maximising it separately is sound but loose).
-    D = low.C_f @ low.B_f
+    _, B, C = filt or (low.A_f, low.B_f, low.C_f)
+    D = C @ B
     return box_response(pos + np.maximum(D, 0), neg + np.maximum(-D, 0), lo, hi)

@@ -39,16 +39,21 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
     of eps times this."""
     a = np.abs
     yhat = low.C_f @ low.x_f_eq
-    u_mag = a(low.C_c) @ a(low.x_c_eq) + a(low.D_c) @ a(yhat) + a(low.u0)
-    ctrl = a(low.A_c) @ a(low.x_c_eq) + a(low.B_c) @ a(yhat) + a(low.c0)
+    yhat_mag = a(low.C_f) @ a(low.x_f_eq) + a(low.D_f) @ a(low.y0) if low.D_f.size else a(yhat)
+    uc_mag = a(low.C_c) @ a(low.x_c_eq) + a(low.D_c) @ yhat_mag + a(low.u0)
+    ctrl = a(low.A_c) @ a(low.x_c_eq) + a(low.B_c) @ yhat_mag + a(low.c0)
     nl = low.nonlinearity
     if low.G_c is not None and nl is not None:  # a controller copy of the nonlinearity
         ctrl = ctrl + a(low.G_c) @ (a(nl.phi_values(low.H_c @ low.x_c_eq)) + a(nl.phi0()))
-    return {
+    u_mag = a(low.C_g) @ a(low.x_g_eq) if low.A_g.shape[0] else uc_mag
+    out = {
         "plant": a(low.B_p) @ u_mag + a(low.loop.plant.psi0()),
         "decoder": a(low.A_f) @ a(low.x_f_eq) + a(low.B_f) @ a(low.y0),
         "controller": ctrl,
     }
+    if low.A_g.shape[0]:
+        out["actuator"] = a(low.A_g) @ a(low.x_g_eq) + a(low.B_g) @ uc_mag
+    return out
 
 
 def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
@@ -72,9 +77,10 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     bad = max(ratio, key=lambda k: ratio[k])
     ok = ratio[bad] <= 1.0
     limit = limits[bad]
-    detail = (f"residuals |x_p'| = {res['plant']:.2e}, |x_f'| = {res['decoder']:.2e}, "
-              f"|x_c'| = {res['controller']:.2e} at x_p = 0 (rounding-level limits "
-              + ", ".join(f"{limits[k]:.1e}" for k in ("plant", "decoder", "controller")) + "); u* = "
+    names = {"plant": "x_p'", "actuator": "x_g'", "decoder": "x_f'", "controller": "x_c'"}
+    keys = [k for k in names if k in res]
+    detail = ("residuals " + ", ".join(f"|{names[k]}| = {res[k]:.2e}" for k in keys) + " at x_p = 0 (rounding-level "
+              "limits " + ", ".join(f"{limits[k]:.1e}" for k in keys) + "); u* = "
               + ", ".join(f"{u:.6g}" for u in low.u_eq))
     if not ok:
         detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above "
@@ -85,81 +91,118 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
         data=dict(residuals=res, limits=limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq))
 
 
-def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances) -> CheckResult:
-    """Check 1: A_f Hurwitz."""
-    eig = np.linalg.eigvals(low.A_f)
-    margin = -spectral_abscissa(low.A_f)
+def _link(low: LoweredLoop, link: str) -> tuple[str, str, np.ndarray, np.ndarray, np.ndarray]:
+    """(id prefix, matrix suffix, A, B, C) of a link's decoder filter: the sensor's
+    (A_f, B_f, C_f; ids as in version 1) or the actuator's (A_g, B_g, C_g; ids
+    ``actuator.*``, THEORY section 7)."""
+    if link == "sensor":
+        return "", "f", low.A_f, low.B_f, low.C_f
+    return "actuator.", "g", low.A_g, low.B_g, low.C_g
+
+
+def _sensor_continuous(low: LoweredLoop, check_id: str) -> CheckResult | None:
+    """A sensor-link check of a loop whose sensor link does not spike: skipped."""
+    if low.sensor_spiking:
+        return None
+    return _result(check_id, status="skip", margin=None,
+                   detail="the sensor link is continuous: no spike decoder on it (the actuator link's checks are "
+                          "the actuator.* lines)")
+
+
+def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
+    """Check 1: A_f Hurwitz (A_g for the actuator link)."""
+    prefix, x, A, _, _ = _link(low, link)
+    skipped = _sensor_continuous(low, "decoder_hurwitz") if link == "sensor" else None
+    if skipped is not None:
+        return skipped
+    eig = np.linalg.eigvals(A)
+    margin = -spectral_abscissa(A)
     ok = margin > tol.eig_real
-    return _result("decoder_hurwitz", status="pass" if ok else "fail",
+    return _result(prefix + "decoder_hurwitz", status="pass" if ok else "fail",
         margin=float(margin),
-        detail=f"eig(A_f) = {{{', '.join(_fmt(z, tol) for z in eig)}}}; margin -max Re = {margin:.4g}",
+        detail=f"eig(A_{x}) = {{{', '.join(_fmt(z, tol) for z in eig)}}}; margin -max Re = {margin:.4g}",
         data=dict(eigenvalues=eig))
 
 
-def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
     """Check 2: alpha = Delta, or an equal ratio per channel (a gain kappa)."""
-    enc = low.loop.encoder
+    prefix, x, _, _, _ = _link(low, link)
+    skipped = _sensor_continuous(low, "amplitude_threshold") if link == "sensor" else None
+    if skipped is not None:
+        return skipped
+    act = low.loop.actuator
+    enc = low.loop.encoder if link == "sensor" else (None if act is None else act.encoder)
+    assert enc is not None  # the actuator checks run only for a spiking actuator link
     ratios = enc.ratios
     spread = np.abs(ratios[:, 0] - ratios[:, 1]) / np.max(ratios, axis=1)
     worst = float(np.max(spread))
     if worst > tol.ratio_rel:
         i = int(np.argmax(spread))
-        return _result("amplitude_threshold", status="fail",
+        return _result(prefix + "amplitude_threshold", status="fail",
             margin=-worst,
             detail=(f"channel {i}: alpha/Delta = {ratios[i, 0]:.6g} (positive neuron) and {ratios[i, 1]:.6g} "
                     "(negative neuron) differ: the encoder is not a gain on that channel (design error)"),
             data=dict(ratios=ratios))
     kappa = ratios[:, 0]
     unit = bool(np.all(np.abs(kappa - 1) <= tol.ratio_rel))
-    return _result("amplitude_threshold", status="pass" if unit else "warn", margin=float(tol.ratio_rel - worst),
+    return _result(prefix + "amplitude_threshold", status="pass" if unit else "warn",
+        margin=float(tol.ratio_rel - worst),
         detail=("alpha = Delta for every neuron" if unit else
                 "alpha/Delta equal per channel: encoder gain kappa = "
-                + ", ".join(f"{k:.6g}" for k in kappa) + " absorbed into B_f"),
+                + ", ".join(f"{k:.6g}" for k in kappa) + f" absorbed into B_{x}"),
         data=dict(kappa=kappa))
 
 
-def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances) -> CheckResult:
-    """Check 3: B_f full column rank."""
-    B = low.B_f
+def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
+    """Check 3: B_f full column rank (B_g for the actuator link)."""
+    prefix, x, _, B, _ = _link(low, link)
+    skipped = _sensor_continuous(low, "decoder_input_rank") if link == "sensor" else None
+    if skipped is not None:
+        return skipped
     s = np.linalg.svd(B, compute_uv=False)
     smin = float(s[-1]) if B.shape[0] >= B.shape[1] else 0.0
     thr = tol.rank_rel * max(1.0, float(s[0]))
     ok = smin > thr
-    return _result("decoder_input_rank", status="pass" if ok else "fail",
+    return _result(prefix + "decoder_input_rank", status="pass" if ok else "fail",
         margin=float(smin - thr),
-        detail=(f"smallest singular value of B_f ({B.shape[0]}x{B.shape[1]}) = {smin:.4g} "
+        detail=(f"smallest singular value of B_{x} ({B.shape[0]}x{B.shape[1]}) = {smin:.4g} "
                 f"(rank threshold {thr:.1e})"), data=dict(singular_values=s))
 
 
-def check_decoder_zeros(low: LoweredLoop, tol: Tolerances) -> CheckResult:
-    """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0."""
-    A, B, C = low.A_f, low.B_f, low.C_f
+def check_decoder_zeros(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
+    """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0 ((A_g, B_g, C_g) for
+    the actuator link)."""
+    prefix, x, A, B, C = _link(low, link)
+    skipped = _sensor_continuous(low, "decoder_zeros") if link == "sensor" else None
+    if skipped is not None:
+        return skipped
     n, m = B.shape
     if C.shape[0] < m:
-        return _result("decoder_zeros", status="fail",
+        return _result(prefix + "decoder_zeros", status="fail",
                            margin=None,
                            detail=(f"the pencil is {n + C.shape[0]}x{n + m}: fewer rows than columns, so it never "
-                                   "has full column rank (C_f needs at least as many rows as B_f has columns)"))
+                                   f"has full column rank (C_{x} needs at least as many rows as B_{x} has columns)"))
     deficient_at = _pencil_normal_rank_deficient(A, B, C, tol=tol)
     if deficient_at is not None:
-        return _result("decoder_zeros", status="fail",
+        return _result(prefix + "decoder_zeros", status="fail",
                            margin=None,
-                           detail=(f"the pencil [[A_f - lambda I, B_f], [C_f, 0]] loses column rank at every lambda "
-                                   f"(sigma_min = {deficient_at:.3g} at generic points): every lambda, including "
-                                   "Re(lambda) >= 0, is an invariant zero (e.g. B_f is not of full column rank)"))
+                           detail=(f"the pencil [[A_{x} - lambda I, B_{x}], [C_{x}, 0]] loses column rank at every "
+                                   f"lambda (sigma_min = {deficient_at:.3g} at generic points): every lambda, "
+                                   f"including Re(lambda) >= 0, is an invariant zero (e.g. B_{x} is not of full "
+                                   "column rank)"))
     zeros = invariant_zeros(A, B, C, tol=tol)
     bad = [z for z in zeros if z.real >= -tol.eig_real]
     margin = float(-max(z.real for z in zeros)) if zeros.size else None
     listing = "{" + ", ".join(_fmt(z, tol) for z in zeros) + "}" if zeros.size else "none"
     if bad:
-        return _result("decoder_zeros", status="fail",
+        return _result(prefix + "decoder_zeros", status="fail",
                            margin=margin, data=dict(zeros=zeros),
                            detail="invariant zero(s) in the closed right half-plane: "
                                   f"{{{', '.join(_fmt(z, tol) for z in bad)}}}; "
                                   f"all zeros: {listing}")
-    return _result("decoder_zeros", status="pass",
+    return _result(prefix + "decoder_zeros", status="pass",
                        margin=margin, data=dict(zeros=zeros),
-                       detail=f"invariant zeros of (A_f, B_f, C_f): {listing}")
+                       detail=f"invariant zeros of (A_{x}, B_{x}, C_{x}): {listing}")
 
 
 def check_pbh(check_id: str, A: np.ndarray, M: np.ndarray, *, dual: bool,

@@ -8,6 +8,7 @@ of its declaration in :mod:`.registry` (which names and states it)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,7 +43,7 @@ def definition(check_id: str) -> CheckDef:
 
 def check_amplitude_threshold(ctx: CheckContext) -> CheckResult:
     """Check 2 for every threshold of the study: the worst case is reported."""
-    return _worst([structural.check_amplitude_threshold(low, ctx.tol) for low in ctx.lowered])
+    return worst([structural.check_amplitude_threshold(low, ctx.tol) for low in ctx.lowered])
 
 
 def _pbh(ctx: CheckContext, check_id: str, A: np.ndarray, M: np.ndarray, dual: bool) -> CheckResult:
@@ -57,14 +58,23 @@ def check_plant_detectable(ctx: CheckContext) -> CheckResult:
     return _pbh(ctx, "plant_detectable", ctx.low.A_p, ctx.low.C_p, dual=True)
 
 
+def _series_words(low: LoweredLoop) -> str:
+    """What the augmented pair is, for a loop not of the version-1 structure (THEORY 7)."""
+    parts = (["actuator filter"] if low.A_g.shape[0] else []) + ["plant"] + (["sensor filter"] if low.A_f.shape[0]
+                                                                              else [])
+    return "series pair " + " -> ".join(parts) + " (THEORY 7): "
+
+
 def check_augmented_stabilizable(ctx: CheckContext) -> CheckResult:
     A, B, _ = ctx.low.augmented_pair()
-    return _pbh(ctx, "augmented_stabilizable", A, B, dual=False)
+    res = _pbh(ctx, "augmented_stabilizable", A, B, dual=False)
+    return res if ctx.low.v1 else replace(res, detail=_series_words(ctx.low) + res.detail)
 
 
 def check_augmented_detectable(ctx: CheckContext) -> CheckResult:
     A, _, C = ctx.low.augmented_pair()
-    return _pbh(ctx, "augmented_detectable", A, C, dual=True)
+    res = _pbh(ctx, "augmented_detectable", A, C, dual=True)
+    return res if ctx.low.v1 else replace(res, detail=_series_words(ctx.low) + res.detail)
 
 
 def check_small_gain(ctx: CheckContext) -> CheckResult:
@@ -78,7 +88,8 @@ def check_small_gain(ctx: CheckContext) -> CheckResult:
                        detail=f"inconclusive: a gain could not be computed soundly ({exc})")
 
 
-def _worst(results: list[CheckResult]) -> CheckResult:
+def worst(results: list[CheckResult]) -> CheckResult:
+    """The worst of several results of one check (fail, then warn, pass, skip; smallest margin)."""
     order = {"fail": 0, "warn": 1, "pass": 2, "skip": 3}
     return min(results, key=lambda c: (order[c.status], c.margin if c.margin is not None else np.inf))
 
@@ -152,8 +163,10 @@ def check_iss(ctx: CheckContext) -> CheckResult:
     blk = low.linear_blocks()
     A = blk["A"]
     alpha = -spectral_abscissa(A)
-    groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), ("y_hat_e", -blk["B_v"]))
-              if B.size and np.any(B)]
+    spikes = [("y_hat_e", -blk["B_v"])] if low.sensor_spiking else []
+    if low.actuator_spiking:
+        spikes.append(("u_hat_e", -blk["B_vu"]))
+    groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), *spikes) if B.size and np.any(B)]
     if low.nonlinearity is None:
         if alpha <= tol.eig_real:
             return _result("iss_lmi", status="fail", margin=float(alpha),
@@ -201,6 +214,11 @@ def check_iss(ctx: CheckContext) -> CheckResult:
 def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResult:
     """Check 8 (seed Prop. 3 / Lemma 2): 2 theta_x gamma_w < 1."""
     n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
+    if not low.v1:
+        return _result("small_gain", status="skip", margin=None,
+                       detail="does not apply (seed Prop. 3 is stated for a spiking sensor link alone, and this loop "
+                              "has a spiking actuator link, an actuator filter or no sensor filter); ISS rests on "
+                              "iss_lmi")
     reasons = []
     if np.any(low.y0 != 0):
         reasons.append("y has an offset y_0 != 0")
@@ -290,6 +308,10 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
     if ctx.status("amplitude_threshold") == "fail" or ctx.status("decoder_hurwitz") == "fail":
         return _result("zeno_dwell_time", status="fail",
                        detail="alpha = Delta (or A_f Hurwitz) fails: Zeno-freeness is not implied")
+    if ctx.status("actuator.amplitude_threshold") == "fail" or ctx.status("actuator.decoder_hurwitz") == "fail":
+        return _result("zeno_dwell_time", status="fail",
+                       detail="alpha^u = Delta^u (or A_g Hurwitz) fails on the actuator link: Zeno-freeness is not "
+                              "implied")
     rows = [b for b in bounds if not b.continuous and b.min_interspike_time is not None]
     if not rows:
         return _result("zeno_dwell_time", status="warn",

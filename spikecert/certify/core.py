@@ -14,7 +14,7 @@ from ..model import ClosedLoop, Study
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .context import CheckContext
 from .lmi import search_description
-from .registry import CHECK_IDS, CHECKS, QUANTITATIVE_CHECKS
+from .registry import CHECK_IDS, CHECKS, QUANTITATIVE_CHECKS, checks_for
 from .result import Certificate
 from .routes import bound_cases
 from .signals import analyse_signal
@@ -51,7 +51,7 @@ def certify(
 
     Notes
     -----
-    The checks are those of :data:`.registry.CHECKS`, in order (THEORY section 3); the
+    The checks are those of :func:`.registry.checks_for`, in order (THEORY section 3); the
     bounds (sections 2 and 4) come from :func:`.routes.bound_cases`: loops without a
     plant nonlinearity are bounded exactly by the integrated-error (E-box) route, others
     by the better of the E-box route with small-gain closure and the ISS Lyapunov LMI.
@@ -63,15 +63,16 @@ def certify(
     study = study.with_thresholds(deltas)
     ctx = check_context(study, tol)
     low = ctx.low
-    for check in CHECKS:
+    declared = checks_for(low.actuator_spiking, CHECKS)
+    for check in declared:
         if check.after_bounds and ctx.bounds is None:
             say("bounds per case")
             ctx = ctx.with_bounds(bound_cases(ctx, study.cases))
         say(check.title)
         ctx = ctx.with_result(check(ctx))
-    checks = tuple(ctx.results[c.id] for c in CHECKS)
+    checks = tuple(ctx.results[c.id] for c in declared)
     bounds = ctx.bounds or ()
-    quantitative = {c.id for c in CHECKS if c.quantitative}
+    quantitative = {c.id for c in declared if c.quantitative}
     certified = all(c.status != "fail" for c in checks if c.id not in quantitative)
     bounds_certified = certified and all(c.status != "fail" for c in checks if c.id in quantitative)
     return Certificate(
@@ -82,7 +83,9 @@ def certify(
         wall_time_s=time.perf_counter() - t0,
         info=dict(dims=low.dims, route="LTI (E-box)" if low.nonlinearity is None else "ISS LMI (S-procedure)",
                   initial_deviation_max=_r0(ctx), x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq, u_eq=low.u_eq,
-                  controller_design=getattr(low.loop.controller, "design", {})),
+                  controller_design=getattr(low.loop.controller, "design", {}),
+                  **({} if low.v1 else dict(links=[dict(name=n, channels=k) for n, k in low.loop.link_sizes]))
+                  | (dict(x_g_eq=low.x_g_eq) if low.A_g.shape[0] else {})),
     )
 
 
@@ -102,7 +105,7 @@ def assumption_checks(study: Study, tol: Tolerances = DEFAULT_TOLERANCES,
     whether bounds mean anything."""
     say = progress or (lambda _msg: None)
     ctx = check_context(study, tol)
-    for check in CHECKS:
+    for check in checks_for(ctx.low.actuator_spiking, CHECKS):
         if check.after_bounds:
             continue
         say(check.title)

@@ -28,7 +28,8 @@ from .result import CheckResult, Status
 if TYPE_CHECKING:  # pragma: no cover
     from .context import CheckContext
 
-__all__ = ["CheckDef", "CHECKS", "CHECK_IDS", "QUANTITATIVE_CHECKS", "definition", "markdown_table", "sync_docs"]
+__all__ = ["CheckDef", "CHECKS", "ACTUATOR_CHECKS", "CHECK_IDS", "ALL_CHECK_IDS", "QUANTITATIVE_CHECKS", "checks_for",
+           "definition", "markdown_table", "sync_docs"]
 
 
 @dataclass(frozen=True)
@@ -221,16 +222,68 @@ CHECKS: tuple[CheckDef, ...] = (
         conditions.check_bounds, after_bounds=True, quantitative=True),
 )
 
+def _actuator(fn: Callable[..., CheckResult]) -> Callable[[CheckContext], CheckResult]:
+    return lambda ctx: fn(ctx.low, ctx.tol, link="actuator")
+
+
+def _actuator_amplitude(ctx: CheckContext) -> CheckResult:
+    return conditions.worst([structural.check_amplitude_threshold(low, ctx.tol, link="actuator")
+                             for low in ctx.lowered])
+
+
+#: The checks of a spiking actuator link (THEORY section 7), run after the sensor
+#: link's decoder checks when the loop has one; ids name the link.
+ACTUATOR_CHECKS: tuple[CheckDef, ...] = (
+    CheckDef(
+        "actuator.decoder_hurwitz", "Actuator filter A_g is Hurwitz", "THEORY 7 / 3.1",
+        "every eigenvalue of A_g has Re < 0", "A_g Hurwitz (margin -max Re eig), spiking actuator link",
+        "The actuator's spike decoder filter is not stable (A_g has an eigenvalue with non-negative real part), so "
+        "the error introduced by spiking the control signal is not forgotten and can grow without bound.",
+        _actuator(structural.check_decoder_hurwitz)),
+    CheckDef(
+        "actuator.amplitude_threshold", "Actuator spike amplitude equals threshold", "THEORY 7 / 3.2",
+        "alpha^u = Delta^u per neuron, or alpha^u/Delta^u equal for both neurons of a channel",
+        "alpha^u = Delta^u, or equal ratio per channel (gain absorbed into B_g), for every threshold",
+        "The actuator link's spike amplitudes do not match its thresholds (alpha = Delta, or one common ratio per "
+        "channel). With mismatched ratios the encoder is not a gain and the bounds do not apply.",
+        _actuator_amplitude),
+    CheckDef(
+        "actuator.decoder_input_rank", "B_g has full column rank", "THEORY 7 / 3.3", "B_g full column rank",
+        "B_g full column rank (smallest singular value), spiking actuator link",
+        "The actuator filter's input matrix B_g loses rank: some control channel never reaches the actuator.",
+        _actuator(structural.check_decoder_input_rank)),
+    CheckDef(
+        "actuator.decoder_zeros", "Actuator filter has no zeros in the closed RHP", "THEORY 7 / 3.4",
+        "[[A_g - lambda I, B_g], [C_g, 0]] has full column rank for all Re(lambda) >= 0",
+        "no invariant zero of (A_g, B_g, C_g) with Re >= 0 (zeros listed), spiking actuator link",
+        "The actuator filter has a zero in the closed right half plane, so some control signals are blocked or "
+        "inverted-unstably on their way to the plant.",
+        _actuator(structural.check_decoder_zeros)),
+)
+
 CHECK_IDS: tuple[str, ...] = tuple(c.id for c in CHECKS)
+#: Every check id a certificate may hold: :data:`CHECK_IDS` and the actuator link's.
+ALL_CHECK_IDS: tuple[str, ...] = CHECK_IDS + tuple(c.id for c in ACTUATOR_CHECKS)
 QUANTITATIVE_CHECKS: frozenset[str] = frozenset(c.id for c in CHECKS if c.quantitative)
-_BY_ID = {c.id: c for c in CHECKS}
+_BY_ID = {c.id: c for c in CHECKS + ACTUATOR_CHECKS}
+
+
+def checks_for(actuator_spiking: bool, base: tuple[CheckDef, ...] = CHECKS) -> tuple[CheckDef, ...]:
+    """The checks of a loop, in order: ``base`` (:data:`CHECKS`), with
+    :data:`ACTUATOR_CHECKS` after the sensor link's decoder checks when the actuator
+    link spikes."""
+    if not actuator_spiking:
+        return base
+    ids = [c.id for c in base]
+    at = ids.index("decoder_zeros") + 1 if "decoder_zeros" in ids else len(base)
+    return base[:at] + ACTUATOR_CHECKS + base[at:]
 
 
 def markdown_table() -> str:
     """The README's table of checks (``id``, reference, what is checked), one row per
     declaration; ``tests/certify/test_registry.py`` holds the README to it."""
     rows = ["| id | THEORY | condition |", "|---|---|---|"]
-    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS]
+    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS + ACTUATOR_CHECKS]
     return "\n".join(rows) + "\n"
 
 
@@ -256,7 +309,7 @@ def sync_docs(root: Path, *, write: bool = False) -> list[str]:
     schema_path = root / "docs" / "schema" / "certificate.schema.json"
     schema = json.loads(schema_path.read_text(encoding="utf-8"))
     checks = schema["properties"]["checks"]
-    want_enum = list(CHECK_IDS)
+    want_enum = list(ALL_CHECK_IDS)
     want_all = [{"contains": {"properties": {"id": {"const": c}}}, "minContains": 1, "maxContains": 1}
                 for c in CHECK_IDS]
     if schema["$defs"]["check"]["properties"]["id"]["enum"] != want_enum or checks.get("allOf") != want_all:

@@ -184,6 +184,7 @@ class BoundEntry:
             "case": self.label,
             "delta": self.delta,
             "thresholds": None if self.threshold is None else self.threshold.array,
+            **({} if self.threshold is None else self.threshold.links_json()),
             "ultimate_bound_xp": self.ultimate_bound_xp,
             "envelope": None if self.envelope is None else self.envelope.to_dict(),
             "min_interspike_time": self.min_interspike_time,
@@ -199,9 +200,8 @@ class BoundEntry:
     def from_dict(cls, data: dict) -> BoundEntry:
         """The entry of a certificate JSON document (:meth:`to_dict`'s inverse for every
         typed field; free-form dicts are kept as read)."""
-        th = data.get("thresholds")
         env = data.get("envelope")
-        return cls(threshold=None if th is None else Threshold.of(th),
+        return cls(threshold=Threshold.from_json_fields(data),
                    ultimate_bound_xp=from_jsonable(data.get("ultimate_bound_xp")),
                    envelope=None if env is None else _envelope(env),
                    min_interspike_time=from_jsonable(data.get("min_interspike_time")),

@@ -87,8 +87,8 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances) -> OutputEnv
     """:class:`OutputEnvelope` of an LTI loop (None when a semigroup bound of a row
     cannot be found; the dwell time then uses the envelope on |x_p|)."""
     blk = low.linear_blocks()
-    A, B_w, B_d = blk["A"], blk["B_w"], blk["B_d"]
-    Cy = low.C_p @ blk["C_xp"]
+    A, B_w, B_d, B_e = blk["A"], blk["B_w"], blk["B_d"], blk["B_e"]
+    Cy = low.C_p @ blk["C_xp"] if low.v1 else np.vstack([lk.rows for lk in low.links])
     alpha = -spectral_abscissa(A)
     peaks = []
     for row in Cy:
@@ -96,10 +96,49 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances) -> OutputEnv
         if not cands:
             return None
         peaks.append(min(c for c, _ in cands))
-    pos, neg = l1_parts(A, B_w, Cy @ A, tol=tol)
+    pos, neg = l1_parts(A, B_e, Cy @ A, tol=tol)
+    if not low.v1:  # a row that reads a filter state sees the spike error directly (atom at s = 0)
+        D = Cy @ B_e
+        pos, neg = pos + np.maximum(D, 0), neg + np.maximum(-D, 0)
     n_all = response_bounds(A, B_w, Cy, list(noise), tol=tol)[1]
     d_all = response_bounds(A, B_d, Cy, list(dist), tol=tol)[1] if B_d.size and np.any(B_d) else np.zeros(len(Cy))
     return OutputEnvelope(peak=np.array(peaks), pos=pos, neg=neg, noise=n_all, dist=d_all)
+
+
+@dataclass(frozen=True)
+class EncodedKernels:
+    """LTI loops with a spiking actuator link or no sensor filter: the E-box bounds of
+    every encoded signal s = S X + N w about its value at the target (the rows of all
+    spiking links, stacked), for the dwell time once the transient has decayed:
+    limsup |s_i - s_i*| <= box(pos, neg) + noise + dist + direct, ``direct`` = |N| sup|w|
+    (the noise that reaches s without dynamics)."""
+
+    pos: np.ndarray
+    neg: np.ndarray
+    noise: np.ndarray
+    dist: np.ndarray
+    direct: np.ndarray
+    offset: np.ndarray
+
+    def reach(self, encoder) -> np.ndarray:
+        lo, hi = encoder.error_box()
+        return box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist + self.direct
+
+
+def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> EncodedKernels:
+    """:class:`EncodedKernels` of an LTI loop."""
+    blk = low.linear_blocks()
+    A, B_w, B_d, B_e = blk["A"], blk["B_w"], blk["B_d"], blk["B_e"]
+    S = np.vstack([lk.rows for lk in low.links])
+    pos, neg = l1_parts(A, B_e, S @ A, tol=tol)
+    D = S @ B_e
+    pos, neg = pos + np.maximum(D, 0), neg + np.maximum(-D, 0)
+    n_lim = response_bounds(A, B_w, S, list(noise), tol=tol)[0]
+    d_lim = response_bounds(A, B_d, S, list(dist), tol=tol)[0] if B_d.size and np.any(B_d) else np.zeros(len(S))
+    w_sup = np.array([c.sup for c in noise])
+    N = np.vstack([lk.noise for lk in low.links])
+    return EncodedKernels(pos=pos, neg=neg, noise=n_lim, dist=d_lim, direct=np.abs(N) @ w_sup,
+                          offset=np.concatenate([lk.offset for lk in low.links]))
 
 
 @dataclass(frozen=True)
@@ -155,6 +194,7 @@ class Analysis:
     limsup: LimsupKernels | None = None
     limsup_note: str = ""
     outputs: OutputEnvelope | None = None
+    encoded: EncodedKernels | None = None
 
     @property
     def lti(self) -> bool:
@@ -180,19 +220,28 @@ class RouteBound:
     voids_case: bool = False
 
 
-def _bound_inputs(low: LoweredLoop) -> list[np.ndarray]:
-    """Input groups of the prefiltered realization: v = C_f x_fw - y_hat_e (filtered
-    noise minus spike error, both at the controller's y_hat input) and d.
+def _bound_groups(low: LoweredLoop) -> list[tuple[str, np.ndarray]]:
+    """Input groups of the prefiltered realization, named: ``v`` = C_f x_fw - y_hat_e
+    (filtered noise minus the sensor spike error, both at the controller's y_hat input;
+    the noise itself when the controller reads y), ``vu`` = -u_hat_e (the actuator spike
+    error at the plant input, when that link spikes) and ``d``.
 
     One group for v is as tight as separate groups for its two parts: inputs that
     enter through the same matrix combine as 1/mu = 1/mu_1 + 1/mu_2, and
     min mu_1 S_1^2 + mu_2 S_2^2 over that constraint is mu (S_1 + S_2)^2.
     """
     blk = low.linear_blocks()
-    out = [blk["B_v"]]
+    out = [("v", blk["B_v"])]
+    if low.actuator_spiking:
+        out.append(("vu", blk["B_vu"]))
     if blk["B_d"].size and np.any(blk["B_d"]):
-        out.append(blk["B_d"])
+        out.append(("d", blk["B_d"]))
     return out
+
+
+def _bound_inputs(low: LoweredLoop) -> list[np.ndarray]:
+    """The matrices of :func:`_bound_groups`, in order."""
+    return [B for _, B in _bound_groups(low)]
 
 
 def _sector_rows(low: LoweredLoop) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -212,7 +261,7 @@ def _peak_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> PeakKernels
     A, C = blk["A"], blk["C_xp"]
     R, Gq, Lq = _sector_rows(low)
     chans = low.nonlinear_channels()
-    pos, neg = l1_parts(A, blk["B_w"], R @ A, tol=tol)
+    pos, neg = l1_parts(A, blk["B_e"], R @ A, tol=tol)
     n_lim, n_all = response_bounds(A, blk["B_w"], R, list(noise), tol=tol)
     if blk["B_d"].size and np.any(blk["B_d"]):
         d_lim, d_all = response_bounds(A, blk["B_d"], R, list(dist), tol=tol)
@@ -231,15 +280,26 @@ def analyse(ctx: CheckContext) -> Analysis:
     # One norm per vector, exactly as the simulator computes |X0| (a row-wise norm can differ by an ulp).
     r0 = float(max(np.linalg.norm(x) for x in x0s)) if x0s is not None else None
     peak = _peak_kernels(low, ctx.noise, ctx.dist, tol)
-    limsup, limsup_note = limsup_kernels(low, *_sector_rows(low), ctx.noise, ctx.dist, tol)
+    if low.v1:
+        limsup, limsup_note = limsup_kernels(low, *_sector_rows(low), ctx.noise, ctx.dist, tol)
+    else:
+        limsup, limsup_note = None, ("the periodic-offset and rate-limited refinements are implemented for a spiking "
+                                     "sensor link alone (this loop has a spiking actuator link, an actuator filter "
+                                     "or no sensor filter): the E-box bound is used as it is")
     an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
                   local_regions=ctx.local_regions, peak=peak, limsup=limsup, limsup_note=limsup_note)
     if an.lti:
         outputs = output_envelope(low, ctx.noise, ctx.dist, tol) if r0 is not None else None
-        return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol), outputs=outputs)
+        encoded = None if low.v1 else encoded_kernels(low, ctx.noise, ctx.dist, tol)
+        return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol), outputs=outputs,
+                       encoded=encoded)
     blk = low.linear_blocks()
     problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
-    filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
+    if low.A_f.shape[0] or low.D_f.size == 0:
+        filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
+    else:  # the controller reads y: the noise itself is at its input
+        w_sup = np.array([c.sup for c in ctx.noise])
+        filtered = (w_sup, w_sup)
     v_search = None
     v_transient: tuple[LMISolution, ...] = ()
     if len(problem.Bs) == 1:
@@ -303,7 +363,7 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     if loop is None:
         spike = np.zeros(pk.pos.shape[0])
     else:
-        lo, hi = loop.encoder.error_box()
+        lo, hi = loop.spike_encoder.error_box()
         spike = box_response(pk.pos, pk.neg, lo, hi)
     other_lim = pk.n_lim + pk.d_lim
     r_lim = spike + other_lim
@@ -337,7 +397,7 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         b = float(np.linalg.norm(r_all))
         route = "exact LTI E-box bound" + ("" if refined is None else _refined_words(refined))
         if an.outputs is not None and an.r0 is not None and loop is not None:
-            tight["y_reach_all"] = an.outputs.reach(an.r0, loop.encoder)
+            tight["y_reach_all"] = an.outputs.reach(an.r0, loop.spike_encoder)
         return RouteBound("ebox", ultimate=ultimate, per_component=x_lim,
                           envelope=dict(c=c, sigma=sigma, b=b, terms=[(ck, sk, b) for ck, sk in further]),
                           tight=tight, details=dict(details, peak_route=route))
@@ -391,7 +451,7 @@ def _refined(an: Analysis, loop: ClosedLoop | None, closure, other_lim: np.ndarr
     if loop is None or an.limsup is None:
         return None
     pk = an.peak
-    return refine(an.limsup, y0=an.low.y0, encoder=loop.encoder, pos=pk.pos, neg=pk.neg, noise=an.noise,
+    return refine(an.limsup, y0=an.low.y0, encoder=loop.spike_encoder, pos=pk.pos, neg=pk.neg, noise=an.noise,
                   limsup=closure, other_rows=other_lim, tol=an.tol)
 
 
@@ -426,25 +486,49 @@ def _refined_words(ref: Refined) -> str:
     return "; " + "; ".join(parts) + f" ({ref.rounds} fixed-point rounds)"
 
 
+#: Smallest objective weight of an LMI input group relative to the largest, for loops
+#: with a spiking actuator link (:func:`lmi_route`): a group weighted near zero lets its
+#: mu grow without bound, and Clarabel then ends "optimal_inaccurate" at every decay rate
+#: (on the manipulator with a spiking actuator link at weights (0.03, 1); 0.1 solves).
+LMI_WEIGHT_FLOOR = 0.1
+
+
 def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     """ISS-LMI bounds of the prefiltered realization (v = C_f x_fw - y_hat_e, d):
     ultimate bound and envelope from the verified solutions of the decay-rate search."""
     low, tol, problem = an.low, an.tol, an.lmi_problem
     assert problem is not None and an.filtered_noise is not None  # nonlinear loops only (analyse)
     n_yhat = low.C_f.shape[0]
-    spike = np.zeros(n_yhat) if loop is None else spike_error_bound(low, loop.encoder, tol=tol)
+    spike = np.zeros(n_yhat) if loop is None or loop.encoder is None else spike_error_bound(low, loop.encoder,
+                                                                                             tol=tol)
+    act = None if loop is None else loop.actuator
+    spike_u = np.zeros(low.B_p.shape[1])
+    if act is not None and act.encoder is not None:
+        spike_u = spike_error_bound(low, act.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
     d_sup = np.array([c.sup for c in an.dist])
     nf_lim, nf_all = an.filtered_noise
-    S_all = [np.linalg.norm(spike + nf_all)]
-    S_lim = [np.linalg.norm(spike + nf_lim)]
-    if len(problem.Bs) == 2:
-        S_all.append(np.linalg.norm(d_sup))
-        S_lim.append(np.linalg.norm(d_sup))
+    S_all, S_lim = [], []
+    for name, _ in _bound_groups(low):
+        if name == "v":
+            S_all.append(np.linalg.norm(spike + nf_all))
+            S_lim.append(np.linalg.norm(spike + nf_lim))
+        elif name == "vu":
+            S_all.append(np.linalg.norm(spike_u))
+            S_lim.append(np.linalg.norm(spike_u))
+        else:
+            S_all.append(np.linalg.norm(d_sup))
+            S_lim.append(np.linalg.norm(d_sup))
     w_all = np.array(S_all) ** 2
+    # The search's objective weights: S_g^2, each at least LMI_WEIGHT_FLOOR of the largest
+    # when the actuator link adds a group (any weights give a sound bound, evaluated with
+    # the true S_g; they steer which solution is found).
+    w_obj = w_all if low.v1 or not w_all.size else np.maximum(w_all, LMI_WEIGHT_FLOOR * w_all.max())
     tight = dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
                  filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all)
+    if low.actuator_spiking:
+        tight.update(u_hat_e_bound=spike_u, u_hat_e_norm=float(np.linalg.norm(spike_u)))
     search = an.v_search if an.v_search is not None else search_decay_rate(
-        problem, 2 * -spectral_abscissa(problem.A), weights=w_all)
+        problem, 2 * -spectral_abscissa(problem.A), weights=w_obj)
     transient = an.v_transient if an.v_search is not None else None
     if not search.verified:
         why = search.failure_message()
@@ -465,9 +549,20 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                               failure=invariance["detail"], voids_case=True)
     ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
     if transient is None:
-        transient = transient_solutions(problem, search, w_all)
+        transient = transient_solutions(problem, search, w_obj)
+    direct = None
+    if not low.v1:  # the encoded rows of every spiking link; u_c also reads v through D_c
+        rows = np.vstack([lk.rows for lk in low.links])
+        direct = np.concatenate([np.zeros(lk.n) if lk.name == "sensor" else np.abs(low.D_c) @ (spike + nf_all)
+                                 for lk in low.links])
+        settle_lim = s.bound_sq(np.array(S_lim) ** 2) / s.output_gain if s.output_gain else math.inf
+        tight["s_reach_lim"] = np.sqrt(problem.row_gains(s, rows) * settle_lim) + np.concatenate(
+            [np.zeros(lk.n) if lk.name == "sensor" else np.abs(low.D_c) @ (spike + nf_lim) for lk in low.links])
     if an.r0 is not None:
-        tight["y_reach_all"] = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an)
+        tight["y_reach_all"] = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an,
+                                                 rows=None if low.v1 else np.vstack([lk.rows for lk in low.links]))
+        if direct is not None:
+            tight["y_reach_all"] = tight["y_reach_all"] + direct
     return RouteBound("lmi", ultimate=ult, per_component=None,
                       envelope=_tightest_envelope(search, w_all, an, transient), tight=tight,
                       details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
@@ -498,7 +593,7 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     """
     loop = None if case.continuous else case.loop
     low, tol = an.low, an.tol
-    seed = {} if loop is None else seed_constants(low, loop.encoder, tol=tol)
+    seed = {} if loop is None else _seeds(low, loop, tol)
     routes = [ebox_route(an, loop)] + ([] if an.lti else [lmi_route(an, loop)])
     tight: dict = {}
     for r in reversed(routes):  # the E-box route's constants win where both have one
@@ -521,13 +616,17 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     entry: dict[str, Any] = dict(ult=best.ultimate, per_component=best.per_component,
                                  envelope=None if enveloped is None else enveloped.envelope,
                                  y_deviation=best.tight.get("y_deviation_limsup"),
+                                 s_reach_lim=tight.get("s_reach_lim"),
                                  y_reach_all=None if enveloped is None else enveloped.tight.get("y_reach_all"))
     failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
     if enveloped is None and failures:
         details["reason"] = "; ".join(failures)
-    if loop is not None and "y_hat_e_bound" not in tight:
+    if loop is not None and "y_hat_e_bound" not in tight and loop.encoder is not None:
         spike = spike_error_bound(low, loop.encoder, tol=tol)
         tight.update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
+    if loop is not None and loop.actuator is not None and loop.actuator.encoder is not None:
+        spike = spike_error_bound(low, loop.actuator.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
+        tight.update(u_hat_e_bound=spike, u_hat_e_norm=float(np.linalg.norm(spike)))
     isi, rate, isi_all = _dwell(an, loop, entry)
     _drop_non_finite(entry, details)
     env = entry["envelope"]
@@ -746,12 +845,14 @@ def _greedy_terms(family: np.ndarray, logs: np.ndarray) -> list[int]:
     return chosen
 
 
-def _lmi_output_reach(problem: LMIProblem, solutions, w_all: np.ndarray, an: Analysis) -> np.ndarray:
+def _lmi_output_reach(problem: LMIProblem, solutions, w_all: np.ndarray, an: Analysis,
+                      rows: np.ndarray | None = None) -> np.ndarray:
     """sup_t |C_p,i x_p(t)| for |X0| <= r0 from the verified solutions (THEORY 4.1):
     V(t) <= exp(-lambda t) V(0) + (1 - exp(-lambda t)) M <= max(V(0), M),
     M = sum_g mu_g S_g^2 / lambda, V(0) <= lambda_max(P) r0^2, and |r x|^2 <= r P^-1 r' V;
     the smallest over the solutions, per channel."""
-    rows = an.low.C_p @ problem.C  # the LMI's C selects x_p
+    if rows is None:
+        rows = an.low.C_p @ problem.C  # the LMI's C selects x_p
     best = np.full(rows.shape[0], math.inf)
     r0 = float(an.r0 or 0.0)
     for sol in solutions:
@@ -776,28 +877,65 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     low, r0 = ana.low, ana.r0
     w_sup = np.array([c.sup for c in ana.noise])
     rows = np.linalg.norm(low.C_p, axis=1)
-    th = loop.encoder.thresholds
+    th = loop.spike_encoder.thresholds
+    offset = low.y0 if low.v1 else np.concatenate([lk.offset for lk in low.links])
 
     def isi_for(reach: np.ndarray) -> np.ndarray:
-        pos = np.maximum(0.0, low.y0 + reach)
-        neg = np.maximum(0.0, -low.y0 + reach)
+        pos = np.maximum(0.0, offset + reach)
+        neg = np.maximum(0.0, -offset + reach)
         with np.errstate(divide="ignore"):
             return np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
 
-    reach = rows * entry["ult"] + w_sup
-    if entry.get("per_component") is not None:
-        reach = np.minimum(reach, np.abs(low.C_p) @ entry["per_component"] + w_sup)
-    if entry.get("y_deviation") is not None:  # the limsup refinements' own bound on |C_p x_p|
-        reach = np.minimum(reach, np.asarray(entry["y_deviation"]) + w_sup)
+    def sensor_reach() -> np.ndarray:
+        reach = rows * entry["ult"] + w_sup
+        if entry.get("per_component") is not None:
+            reach = np.minimum(reach, np.abs(low.C_p) @ entry["per_component"] + w_sup)
+        if entry.get("y_deviation") is not None:  # the limsup refinements' own bound on |C_p x_p|
+            reach = np.minimum(reach, np.asarray(entry["y_deviation"]) + w_sup)
+        return reach
+
+    direct_lim = w_sup if low.v1 else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.links])
+    if low.v1:
+        reach = sensor_reach()
+    else:
+        # Each link's signal: the sensor's from the bound on x_p, and (LTI) every row's
+        # own E-box bound; an actuator signal has no bound without the latter.
+        parts = []
+        for lk in low.links:
+            parts.append(sensor_reach() if lk.name == "sensor" else np.full(lk.n, math.inf))
+        reach = np.concatenate(parts)
+        if ana.encoded is not None:
+            reach = np.minimum(reach, ana.encoded.reach(loop.spike_encoder))
+        if entry.get("s_reach_lim") is not None:  # the LMI's bound on each encoded row
+            reach = np.minimum(reach, np.asarray(entry["s_reach_lim"], float) + direct_lim)
     isi = isi_for(reach)
     isi_all = None
     env = entry.get("envelope")
     if env is not None and r0 is not None:
-        reach_all = rows * _family_sup(env, r0)
+        if low.v1:
+            reach_all = rows * _family_sup(env, r0)
+        else:
+            reach_all = np.concatenate([rows * _family_sup(env, r0) if lk.name == "sensor" else
+                                        np.full(lk.n, math.inf) for lk in low.links])
         if entry.get("y_reach_all") is not None:  # each output's own envelope, where smaller
             reach_all = np.minimum(reach_all, np.asarray(entry["y_reach_all"], float))
-        isi_all = isi_for(reach_all + w_sup).tolist()
+        direct = w_sup if low.v1 else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.links])
+        isi_all = isi_for(reach_all + direct).tolist()
     return isi.tolist(), (1.0 / isi).tolist(), isi_all
+
+
+def _seeds(low: LoweredLoop, loop: ClosedLoop, tol: Tolerances) -> dict:
+    """THEORY section 2's seed constants of each spiking link: the sensor link's under
+    their own names (as in version 1), the actuator link's (filter A_g, B_g, C_g) with
+    the prefix ``actuator_`` (its ``actuator_y_hat_e_bound`` bounds u_hat_e)."""
+    out: dict = {}
+    if loop.encoder is not None:
+        out = seed_constants(low, loop.encoder, tol=tol)
+    act = loop.actuator
+    if act is not None and act.encoder is not None:
+        seed = seed_constants(low, act.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
+        out.update({f"actuator_{k}": v for k, v in seed.items()})
+    return out
 
 
 def _family_terms(env: dict) -> list[tuple[float, float, float]]:
@@ -829,13 +967,15 @@ def _region_functionals(ana: Analysis) -> list[tuple[str, np.ndarray, float, tup
     interval region holds both segments when it holds their ends and 0."""
     low, nl = ana.low, ana.low.nonlinearity
     assert nl is not None  # local regions exist only for a nonlinearity
-    n_p, n_f, n_c = low.A_p.shape[0], low.A_f.shape[0], low.A_c.shape[0]
+    sl = low.slices()
     out = []
     for j, (lo, hi) in sorted(ana.local_regions.items()):
-        row = np.concatenate([nl.H[j], np.zeros(n_f + n_c)])
+        row = np.zeros(low.n)
+        row[sl["p"]] = nl.H[j]
         out.append((f"z_{j} = (H x_p)_{j}", row, 0.0, (lo, hi)))
         if low.H_c is not None:
-            row_c = np.concatenate([np.zeros(n_p + n_f), low.H_c[j]])
+            row_c = np.zeros(low.n)
+            row_c[sl["c"]] = low.H_c[j]
             out.append((f"(H_c x_c)_{j} (controller copy)", row_c, float(low.H_c[j] @ low.x_c_eq), (lo, hi)))
     return out
 

@@ -82,8 +82,10 @@ def render(cert: Certificate, file=None) -> None:
         table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
     console.print(table)
     attained = any(b.attained is not None for b in cert.bounds)
+    state = "(x_p, x_g, x_f, x_c)" if cert.info.get("dims", {}).get("n_g") else "(x_p, x_f, x_c)"
+    actuator = any("u_hat_e_norm" in b.tight for b in cert.bounds)
     title = ("Bounds per threshold: |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t (X0: deviation of "
-             "(x_p, x_f, x_c) from the target; c, sigma, b: the family's primary term, the tightest at the "
+             f"{state} from the target; c, sigma, b: the family's primary term, the tightest at the "
              "metric window"
              + ("; its further terms are in the JSON" if any(b.envelope is not None and b.envelope.terms
                                                             for b in cert.bounds) else "")
@@ -95,7 +97,7 @@ def render(cert: Certificate, file=None) -> None:
     bt = Table(title=escape(title))
     cols = ["Delta", "ultimate |x_p|", "c", "sigma", "b"] + (["envelope reached"] if attained else []) + \
         ["min ISI steady state [s]", "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight",
-         "|y_hat_e| seed"]
+         "|y_hat_e| seed"] + (["|u_hat_e| tight", "|u_hat_e| seed"] if actuator else [])
     for col in cols:
         bt.add_column(col, justify="right")
     for b in cert.bounds:
@@ -117,7 +119,9 @@ def render(cert: Certificate, file=None) -> None:
             reached = [_num(None if a is None else a.envelope_ratio)]
         bt.add_row(escape("continuous" if b.threshold is None else b.threshold.text()), ult,
                    env_c, env_sigma, env_b, *reached, _num(isi),
-                   _num(1 / isi if isi else None), isi0_text, _num(tight), _num(b.seed.get("y_hat_e_bound")))
+                   _num(1 / isi if isi else None), isi0_text, _num(tight), _num(b.seed.get("y_hat_e_bound")),
+                   *([_num(b.tight.get("u_hat_e_norm")), _num(b.seed.get("actuator_y_hat_e_bound"))]
+                     if actuator else []))
     console.print(bt)
     colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]
     failed = ", ".join(c.id for c in cert.failed())

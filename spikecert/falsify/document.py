@@ -58,6 +58,7 @@ class Witness:
 
     def to_dict(self) -> dict:
         return jsonable(dict(case=self.label, thresholds=None if self.threshold is None else self.threshold.array,
+                             **({} if self.threshold is None else self.threshold.links_json()),
                              x_p0=self.x_p0, x_f0=self.x_f0, x_c0=self.x_c0,
                              signals=[dict(channel=c, expression=e) for c, e in self.signals],
                              horizon=self.horizon, window=list(self.window), t=self.t,
@@ -66,8 +67,7 @@ class Witness:
     @classmethod
     def from_dict(cls, data: dict, where: str) -> Witness:
         try:
-            th = data.get("thresholds")
-            return cls(threshold=None if th is None else Threshold.of(th),
+            return cls(threshold=Threshold.from_json_fields(data),
                        x_p0=np.asarray(data["x_p0"], float), x_f0=np.asarray(data["x_f0"], float),
                        x_c0=np.asarray(data["x_c0"], float),
                        signals=tuple((str(s["channel"]), str(s["expression"])) for s in data.get("signals", [])),
@@ -168,13 +168,13 @@ class CaseFalsification:
     def to_dict(self) -> dict:
         return jsonable(dict(case=self.label, delta=None if self.threshold is None else self.threshold.to_json(),
                              thresholds=None if self.threshold is None else self.threshold.array,
+                             **({} if self.threshold is None else self.threshold.links_json()),
                              claims=[c.to_dict() for c in self.claims], evaluations=self.evaluations,
                              wall_time_s=self.wall_time_s))
 
     @classmethod
     def from_dict(cls, data: dict, where: str) -> CaseFalsification:
-        th = data.get("thresholds")
-        return cls(threshold=None if th is None else Threshold.of(th),
+        return cls(threshold=Threshold.from_json_fields(data),
                    claims=tuple(ClaimResult.from_dict(c, f"{where}.claims[{k}]")
                                 for k, c in enumerate(data.get("claims", []))),
                    evaluations=int(data.get("evaluations", 0)), wall_time_s=float(data.get("wall_time_s", 0.0)))

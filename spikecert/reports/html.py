@@ -28,7 +28,7 @@ import numpy as np
 from .. import __version__
 from ..cases import CaseKey
 from ..certify import Certificate
-from ..certify.registry import CHECKS
+from ..certify.registry import ACTUATOR_CHECKS, CHECKS
 from ..simulate.document import SimulationDocument
 from . import plots as P
 
@@ -46,7 +46,7 @@ STATUS_ORDER = {"fail": 0, "warn": 1}
 
 #: What a failed check means, in plain words (shown above the technical detail): from
 #: each check's declaration.
-PLAIN_REASONS = {c.id: c.plain for c in CHECKS}
+PLAIN_REASONS = {c.id: c.plain for c in CHECKS + ACTUATOR_CHECKS}
 
 #: The run's horizon is the spec's when they agree to this relative accuracy (else the
 #: page says the run was shortened).
@@ -324,11 +324,13 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
         xp_spike = float(np.linalg.norm([_num(v) or 0.0 for v in _flatten(xp_spike)])) if xp_spike is not None else None
         tight_y = _num(b.tight.get("y_hat_e_norm"))
         neurons = []
+        names = b.threshold.channel_names() if b.threshold is not None else []
         if isinstance(isi, list):
             for i, row in enumerate(isi):
                 for l, val in enumerate(row if isinstance(row, list) else [row]):
                     r = rate[i][l] if isinstance(rate, list) and i < len(rate) and l < len(rate[i]) else None
-                    neurons.append(dict(neuron=f"({i + 1},{l + 1}) {'+' if l == 0 else '−'}", isi=fmt(val),
+                    where = f" {names[i]}" if len(names) > i and names[i].startswith("u") else ""
+                    neurons.append(dict(neuron=f"({i + 1},{l + 1}){where} {'+' if l == 0 else '−'}", isi=fmt(val),
                                         rate=fmt(r)))
         rows.append(dict(
             label=b.label, baseline=b.continuous,

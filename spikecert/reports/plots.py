@@ -136,11 +136,14 @@ def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINT
 
 
 def _spike_rows(rec: FigureRecord) -> list[tuple[str, int, np.ndarray, int]]:
-    """Raster rows ``(label, sign, times, total count)``: neuron (i,1) then (i,2) per channel."""
+    """Raster rows ``(label, sign, times, total count)``: neuron (i,1) then (i,2) per channel,
+    named by link (``y1 +`` a sensor neuron, ``u1 −`` an actuator neuron)."""
+    names = rec.threshold.channel_names() if rec.threshold is not None else []
     rows = []
     for i, chan in enumerate(rec.spike_times):
+        name = names[i] if i < len(names) else f"y{i + 1}"
         for l, sign in ((0, +1), (1, -1)):
-            rows.append((f"y{i + 1} {'+' if sign > 0 else '−'}", sign, chan[l], int(rec.spike_counts[i, l])))
+            rows.append((f"{name} {'+' if sign > 0 else '−'}", sign, chan[l], int(rec.spike_counts[i, l])))
     return rows
 
 
@@ -321,6 +324,16 @@ def raster_plot(rec: FigureRecord | None) -> str | None:
         ax.set_xlim(0, t_end)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("neuron (channel, sign)")
+        links = rec.threshold.links if rec.threshold is not None else ()
+        if len(links) > 1:  # a rule between the links' neurons, each block named
+            top = n
+            for name, count in links:
+                ax.annotate(f"{name} link", (0.0, top - 0.45), xycoords=("axes fraction", "data"), fontsize=8,
+                            va="top", ha="left", color="#555555",
+                            bbox=dict(facecolor="white", edgecolor="none", pad=1.0))
+                top -= 2 * count
+                if top > 0:
+                    ax.axhline(top - 0.5, color="#999999", lw=0.8)
         note = ""
         if truncated:
             note = f" (first {cap} spikes per neuron embedded)" if cap else " (spikes embedded are truncated)"

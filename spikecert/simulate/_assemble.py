@@ -1,15 +1,15 @@
 """Turn a :class:`~spikecert.model.LoweredLoop` into the arrays of the kernel.
 
-The smooth state is s = (x_p, x_f, x_c) (THEORY section 1, generic lowered form):
-
-    x_p' = A_p x_p + B_p (C_c x_c + D_c C_f x_f + u0) + F_p d + psi_0 + G (phi(H x_p) - phi(0))
-    x_f' = A_f x_f                        (spiking: jumps x_f+ = x_f + B_f,raw Gamma)
-    x_f' = A_f x_f + B_f (C_p x_p + y0 + w)                   (continuous baseline)
-    x_c' = A_c x_c + B_c C_f x_f + c0 + G_c (phi(H_c x_c) - phi(0))
-
-In spiking mode the decoder uses the raw ``loop.decoder.B`` and the true amplitudes
-``loop.encoder.amplitudes`` (the jump), while the continuous baseline uses the lowered
-``B_f`` (encoder gain kappa absorbed).  Exogenous signals are split into sums of
+The smooth state is s = (x_p, x_g, x_f, x_c) (THEORY sections 1 and 7, the generic
+lowered form of :meth:`~spikecert.model.LoweredLoop.baseline_form`): plant, actuator
+filter, sensor filter, controller.  In the continuous baseline every link feeds its
+filter continuously; in spiking mode the filter of each spiking link flows with its own
+A only and jumps by B_raw Gamma at that link's spikes, and the encoder watches every
+spiking link's signal (the sensor's y = C_p x_p + y0 + w, the actuator's
+u_c = C_c x_c + D_c y_hat + u0), stacked sensor channels first, so spikes of both
+links interleave and crossings of both at one instant are one jump.  The jumps use the
+raw decoder inputs and the true amplitudes, while the baseline uses the lowered ones
+(encoder gain kappa absorbed).  Exogenous signals are split into sums of
 sinusoids (:meth:`~spikecert.expr.Expr.sinusoids`, evaluated in closed form, with
 exact antiderivatives for the membrane potentials) and any other formula, compiled by
 :meth:`~spikecert.expr.Expr.to_program` and run by the packed interpreter.
@@ -43,8 +43,9 @@ class Assembled:
     ode, encoder
         The :class:`~spikecert.simulate._kernels.OdeModel` and
         :class:`~spikecert.simulate._kernels.EncoderModel`.
-    n_p, n_f, n_c, n_y
-        Dimensions; s = (x_p, x_f, x_c) has n_p + n_f + n_c components.
+    n_p, n_f, n_c, n_y, n_g
+        Dimensions; s = (x_p, x_g, x_f, x_c) has n_p + n_g + n_f + n_c components, and
+        n_y is the number of encoded channels (every spiking link's, stacked).
     h_max
         Largest integrator step: ``max_step``, and in the ODE right-hand side every
         sinusoid of frequency f resolved by h <= 1/(8 f) and every other formula by
@@ -62,6 +63,12 @@ class Assembled:
     n_y: int
     h_max: float
     stack_size: int
+    n_g: int = 0
+
+    @property
+    def n(self) -> int:
+        """The size of s = (x_p, x_g, x_f, x_c)."""
+        return self.n_p + self.n_g + self.n_f + self.n_c
 
 
 class _SignalTable(NamedTuple):
@@ -128,23 +135,22 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     """
     loop = lowered.loop
     d = lowered.dims
-    n_p, n_f, n_c, n_y = d["n_p"], d["n_f"], d["n_c"], d["n_y"]
-    n = n_p + n_f + n_c
-    P, F, C = slice(0, n_p), slice(n_p, n_p + n_f), slice(n_p + n_f, n)
+    n_p, n_f, n_c = d["n_p"], d["n_f"], d["n_c"]
+    n = lowered.n
+    sl = lowered.slices()
+    P, C = sl["p"], sl["c"]
     lw = lowered
-    M = np.zeros((n, n))
-    M[P, P] = lw.A_p
-    M[P, F] = lw.B_p @ lw.D_c @ lw.C_f
-    M[P, C] = lw.B_p @ lw.C_c
-    M[F, F] = lw.A_f
-    M[C, F] = lw.B_c @ lw.C_f
-    M[C, C] = lw.A_c
-    kvec = np.zeros(n)
-    kvec[P] = lw.B_p @ lw.u0 + loop.plant.psi0()
-    kvec[C] = lw.c0
-    if continuous:
-        M[F, P] = lw.B_f @ lw.C_p
-        kvec[F] = lw.B_f @ lw.y0
+    form = lowered.baseline_form()
+    M, kvec, B_w = form["M"].copy(), form["k"].copy(), form["B_w"].copy()
+    links = lowered.links
+    if not continuous:  # each spiking link's filter gets spikes instead of its signal
+        for lk in links:
+            block = sl["f"] if lk.name == "sensor" else sl["g"]
+            M[block, :] = 0.0
+            M[block, block] = lk.filter[0]
+            kvec[block] = 0.0
+            B_w[block] = 0.0
+    n_y = sum(lk.n for lk in links)  # encoded channels (stacked over the spiking links)
 
     programs: list[tuple[np.ndarray, np.ndarray]] = []
     nl = lowered.nonlinearity
@@ -170,13 +176,14 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     E_nl = np.array(cols, float).reshape(len(cols), n).T.copy()
 
     ext_exprs = list(loop.disturbance.expressions)
-    ext_blocks = [np.vstack([lw.F_p, np.zeros((n_f + n_c, lw.F_p.shape[1]))])]
-    if continuous:
+    ext_blocks = [form["B_d"]]
+    if np.any(B_w):  # noise that reaches the smooth state (always in the baseline)
         ext_exprs += list(loop.noise.expressions)
-        ext_blocks.append(np.vstack([np.zeros((n_p, n_y)), lw.B_f, np.zeros((n_c, n_y))]))
+        ext_blocks.append(B_w)
     E_ext = np.hstack(ext_blocks) if ext_exprs else np.zeros((n, 0))
     ext = _signal_table(ext_exprs, programs, signal_dt)
-    noise = _signal_table(() if continuous else loop.noise.expressions, programs, signal_dt)
+    enc_noise = [] if continuous else [_combined(loop.noise.expressions, row) for lk in links for row in lk.noise]
+    noise = _signal_table(enc_noise, programs, signal_dt)
     if continuous:  # the encoder is unused: empty tables of the right length
         noise = noise._replace(ptr=np.zeros(n_y + 1, np.int64), gen=np.full(n_y, -1, np.int64),
                                leaf=np.full(n_y, math.inf), h_limit=math.inf)
@@ -185,10 +192,12 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     if not continuous and np.any(noise.gen >= 0):
         h_max = min(h_max, piece_capacity / 4 * signal_dt)
 
-    C_y = np.zeros((n_y, n))
-    C_y[:, P] = lw.C_p
-    J = np.zeros((n, n_y))
-    J[F, :] = loop.decoder.B  # raw decoder input: the spikes carry the true amplitudes
+    # The encoded signals s = C_y X + y0 + noise, and the spike jumps with the raw
+    # decoder inputs: the spikes carry the true amplitudes.
+    C_y = np.vstack([lk.rows for lk in links]).reshape(n_y, n)
+    y_const = np.concatenate([lk.constant for lk in links])
+    J = np.hstack([lk.raw_entry for lk in links]).reshape(n, n_y)
+    enc = lowered.spike_encoder
 
     code_all, code_off, consts_all, const_off, depth = pack_programs(programs)
     stack = np.zeros(max(depth, 1))
@@ -202,13 +211,28 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     )
     generic_noise = bool(np.any(noise.gen >= 0))
     encoder = EncoderModel(
-        C_y=C_y, y0=np.array(lw.y0, float),
+        C_y=np.ascontiguousarray(C_y, float), y0=np.array(y_const, float),
         w_ptr=noise.ptr, w_a=noise.amplitude, w_w=noise.omega, w_ph=noise.phase, w_gen=noise.gen,
         w_leaf=noise.leaf,
-        thr=np.array(loop.encoder.thresholds, float), amp=np.array(loop.encoder.amplitudes, float),
-        J=J,
+        thr=np.array(enc.thresholds, float), amp=np.array(enc.amplitudes, float),
+        J=np.ascontiguousarray(J, float),
         progs=Programs(code_all, code_off, consts_all, const_off, np.zeros(1), stack.copy())
         if generic_noise else None,
     )
     return Assembled(ode=ode, encoder=encoder, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
-                     stack_size=max(depth, 1))
+                     stack_size=max(depth, 1), n_g=n - n_p - n_f - n_c)
+
+
+def _combined(exprs: tuple[Expr | None, ...], row: np.ndarray) -> Expr | None:
+    """The noise sum_j row_j w_j of one encoded channel as one expression (None = 0);
+    a unit row is the channel's own expression, unchanged."""
+    from ..expr.nodes import Const, binop
+
+    terms = [(float(c), e) for c, e in zip(row, exprs) if c != 0 and e is not None]
+    if not terms:
+        return None
+    out: Expr | None = None
+    for c, e in terms:
+        term = e if c == 1.0 else binop("*", Const(c), e)
+        out = term if out is None else binop("+", out, term)
+    return out

@@ -114,9 +114,9 @@ class _Fields:
     def case(self) -> tuple[Threshold | None, str]:
         """The case of a run or figure record: its thresholds (None: the baseline) and its
         label, which must be :func:`case_label` of them."""
-        value = self.raw("thresholds")
+        value = self.raw("thresholds")  # required (null for the baseline)
         try:
-            threshold = None if value is None else Threshold.of(value)
+            threshold = None if value is None else Threshold.from_json_fields(self.data)
         except ValueError as exc:
             raise ValueError(f"{self.where('thresholds')}: {exc}") from None
         label = self.text("case")

@@ -174,7 +174,7 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
 
 
 def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
-    n = asm.n_p + asm.n_f + asm.n_c
+    n = asm.n
     n_y = asm.n_y
     return K.KernelWork(
         K=np.zeros((7, n)), s_new=np.zeros(n), s_tmp=np.zeros(n),
@@ -218,10 +218,10 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
         x0_norm = float(np.linalg.norm(setup.lowered.deviation(x_p0, x_f0, x_c0)))
     cf = setup.settings._replace(store_spikes=bool(store_spikes), env_x0=x0_norm)
     n_y = asm.n_y
-    s0 = np.concatenate([x_p0, x_f0, x_c0])
+    s0 = setup.lowered.initial_state(x_p0, x_f0, x_c0)
     sv = K.KernelState(
         s=s0.copy(),
-        xi=np.array(setup.lowered.loop.encoder.initial_potential, float),
+        xi=np.array(setup.lowered.spike_encoder.initial_potential, float),
         counts=np.zeros((n_y, 2), np.int64), I=np.zeros(n_y),
         st=np.zeros(K.N_ST), ist=np.zeros(K.N_IST, np.int64), isi=np.zeros((n_y, 2, 2)),
     )
@@ -340,7 +340,7 @@ def _check_memory(n_ic: int, n_keep: int, n_record: int, dims: dict[str, int]) -
     """Refuse, before starting, a batch whose summaries and kept records exceed the
     memory limit (spike lists of kept trajectories come on top of the estimate)."""
     n_p, n_y = dims["n_p"], dims["n_y"]
-    n = n_p + dims["n_f"] + dims["n_c"]
+    n = n_p + dims.get("n_g", 0) + dims["n_f"] + dims["n_c"]
     per_ic = 8 * (2 * n_p + n + 4 * n_y + 6)
     per_kept = 8 * n_record * (n_p + 2) + 8 * (3 * n + 4 * n_y) + 1024
     need = n_ic * per_ic + n_keep * per_kept
@@ -509,7 +509,7 @@ class _Summaries:
 
     @classmethod
     def empty(cls, setup: _Setup, n_ic: int) -> _Summaries:
-        n_y, n = setup.asm.n_y, setup.asm.n_p + setup.asm.n_f + setup.asm.n_c
+        n_y, n = setup.asm.n_y, setup.asm.n
         env = setup.envelope is not None
         return cls(counts=np.zeros((n_ic, n_y, 2), np.int64), wmax=np.full(n_ic, -np.inf),
                    isi=np.full((n_ic, n_y, 2), np.inf), finals=np.zeros((n_ic, n)),

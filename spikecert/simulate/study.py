@@ -134,6 +134,7 @@ class RunSummary:
             delta=self.delta,
             case=self.label,
             thresholds=None if self.case.threshold is None else self.case.threshold.array,
+            **({} if self.case.threshold is None else self.case.threshold.links_json()),
             status=self.status,
             reason=self.reason,
             n_initial_conditions=b.n_initial_conditions,
@@ -204,6 +205,7 @@ class StudyRun:
             spikes = [[np.asarray(st[l])[:MAX_RASTER_SPIKES].tolist() for l in range(2)] for st in tr.spike_times]
             figures.append(dict(delta=None if case.threshold is None else case.threshold.to_json(),
                                 case=case.label, thresholds=None if case.threshold is None else case.threshold.array,
+                                **({} if case.threshold is None else case.threshold.links_json()),
                                 x_p0=tr.x_p0, times=tr.times,
                                 x_p_norm=tr.x_p_norm, spike_times=spikes, spike_counts=tr.spike_counts,
                                 spikes_truncated_at=MAX_RASTER_SPIKES, stopped=tr.stopped,

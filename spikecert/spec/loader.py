@@ -14,6 +14,7 @@ import math
 import tomllib
 import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass
 from keyword import iskeyword
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ from ..design import design_observer_controller
 from ..errors import DesignError, SpecError
 from ..expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
 from ..model import (
+    ActuatorLink,
     ClosedLoop,
     Decoder,
     Encoder,
@@ -107,52 +109,55 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
                         expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
     ctx = _Context.of(data)
     plant = _plant(ctx, _table(data, "plant", required=True))
-    decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
-    enc_t = _table(data, "encoder", required=True)
-    n_y = plant.n_y
-    ratio = _neuron_array(ctx, enc_t.get("amplitude_ratio", 1.0), n_y, "encoder.amplitude_ratio")
-    xi_frac = _neuron_array(ctx, enc_t.get("initial_potential", 0.0), n_y, "encoder.initial_potential")
-    if np.any(ratio <= 0):
-        raise SpecError("has an entry <= 0", path="encoder.amplitude_ratio", expected="positive ratios")
-    if np.any(xi_frac < 0) or np.any(xi_frac > 1):
-        raise SpecError("is outside [0, 1]", path="encoder.initial_potential",
-                        expected="the initial potential as a fraction of the threshold, in [0, 1]")
+    if version == 1:
+        if "links" in data:
+            raise SpecError("is a version-2 table", path="links",
+                            expected="version = 2 for a links table (version 1: [encoder] and [decoder])")
+        sensor = _link_v1(ctx, data, plant)
+        actuator = _Link("actuator", None, None, None, None)
+    else:
+        for key in ("encoder", "decoder"):
+            if key in data:
+                raise SpecError("is a version-1 table", path=key,
+                                expected=f"links.sensor.{key} in a version-2 spec (the [links] table holds each "
+                                         "link's encoder and decoder)")
+        links_t = _table(data, "links", required=True)
+        sensor = _link(ctx, _table(links_t, "sensor", prefix="links"), plant, "sensor")
+        actuator = _link(ctx, _table(links_t, "actuator", prefix="links"), plant, "actuator")
+        if not sensor.spiking and not actuator.spiking:
+            raise SpecError("has no spiking link", path="links",
+                            expected='kind = "spiking" for links.sensor, links.actuator or both: spikecert '
+                                     "certifies loops with spikes in them")
+    spiking = [lk for lk in (sensor, actuator) if lk.spiking]
     deltas_raw = _table(data, "analysis").get("thresholds")
     if deltas_raw is None:
-        if "threshold" not in enc_t:
+        missing = [lk for lk in spiking if lk.default is None]
+        if missing:
+            where0 = "encoder.threshold" if version == 1 else f"links.{missing[0].name}.encoder.threshold"
             raise SpecError("no threshold given", path="analysis.thresholds",
-                            expected="analysis.thresholds = [...] or encoder.threshold")
-        deltas_raw = [enc_t["threshold"]]
-        where = ["encoder.threshold"]
+                            expected=f"analysis.thresholds = [...] or {where0}")
+        deltas_raw = [None]
+        where = ["encoder.threshold" if version == 1 else "links.*.encoder.threshold"]
     else:
         if not isinstance(deltas_raw, list) or not deltas_raw:
             raise SpecError("is not a non-empty list", path="analysis.thresholds", found=deltas_raw,
                             expected="a list of thresholds (scalars or n_y x 2 arrays)")
         where = [f"analysis.thresholds[{k}]" for k in range(len(deltas_raw))]
-        if "threshold" in enc_t:  # unused then (docs/spec.md), but a value in the spec is never unchecked
-            th = _neuron_array(ctx, enc_t["threshold"], n_y, "encoder.threshold")
-            if np.any(th <= 0):
-                raise SpecError("has a threshold <= 0", path="encoder.threshold", found=enc_t["threshold"],
-                                expected="positive thresholds")
-    noise = _signal(ctx, _table(data, "noise"), n_y, "noise")
+    noise = _signal(ctx, _table(data, "noise"), plant.n_y, "noise")
     disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
-    with np.errstate(over="ignore", invalid="ignore"):
-        kappa = absorbed_gain(ratio)  # the gain absorbed into the decoder (ClosedLoop.lower)
-        absorbed = decoder.B * kappa[None, :]
-    if not np.all(np.isfinite(kappa)) or not np.all(np.isfinite(absorbed)):
-        raise SpecError("is too large: the gain it puts into the decoder (decoder.B times the mean ratio "
-                        "per channel) is not a finite number", path="encoder.amplitude_ratio",
-                        found=enc_t.get("amplitude_ratio"), expected="ratios near the design rule 1")
-    controller = _controller(ctx, _table(data, "controller", required=True), plant, decoder, kappa)
+    controller = _controller(ctx, _table(data, "controller", required=True), plant, sensor.decoder,
+                             sensor.kappa(), actuator=actuator.decoder, kappa_u=actuator.kappa())
     name = str(data.get("name", name_hint))
     loops = []
     for raw, path in zip(deltas_raw, where):
-        th = _neuron_array(ctx, raw, n_y, path)
-        if np.any(th <= 0):
-            raise SpecError("has a threshold <= 0", path=path, found=raw, expected="positive thresholds")
-        encoder = Encoder(thresholds=th, amplitudes=th * ratio, initial_potential=th * xi_frac)
-        loops.append(ClosedLoop(plant=plant, encoder=encoder, decoder=decoder, controller=controller,
-                                noise=noise, disturbance=disturbance, name=name))
+        per_link = _case_thresholds(ctx, raw, path, spiking, int(version))
+        act = None
+        if actuator.decoder is not None or actuator.spiking:
+            act = ActuatorLink(encoder=actuator.encoder(per_link.get("actuator")), decoder=actuator.decoder)
+        loops.append(ClosedLoop(plant=plant, encoder=sensor.encoder(per_link.get("sensor")), decoder=sensor.decoder,
+                                controller=controller, noise=noise, disturbance=disturbance, name=name,
+                                actuator=act))
+    decoder = sensor.decoder
     simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
     resolved = dict(parameters=dict(ctx.params))
     study = Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved)
@@ -161,6 +166,121 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
 
         read_problem(data, study)
     return study
+
+
+@dataclass(frozen=True)
+class _Link:
+    """One link as read from the spec: its encoder's ratios and initial potentials
+    (None for a continuous link), its decoder (None: direct), and the default threshold
+    (``encoder.threshold``, None when not given)."""
+
+    name: str
+    ratio: np.ndarray | None
+    xi_frac: np.ndarray | None
+    decoder: Decoder | None
+    default: np.ndarray | None
+
+    @property
+    def spiking(self) -> bool:
+        return self.ratio is not None
+
+    def kappa(self) -> np.ndarray | None:
+        return None if self.ratio is None else absorbed_gain(self.ratio)
+
+    def encoder(self, th: np.ndarray | None) -> Encoder | None:
+        if self.ratio is None or self.xi_frac is None:
+            return None
+        th = self.default if th is None else th
+        assert th is not None  # the loader asks for a threshold where none is given
+        return Encoder(thresholds=th, amplitudes=th * self.ratio, initial_potential=th * self.xi_frac)
+
+
+def _encoder_table(ctx: _Context, enc_t: Mapping[str, Any], n: int, prefix: str,
+                   decoder: Decoder) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(amplitude ratios, initial potentials as fractions, default threshold) of an
+    encoder table, checked, with the gain it puts into ``decoder``."""
+    ratio = _neuron_array(ctx, enc_t.get("amplitude_ratio", 1.0), n, f"{prefix}.amplitude_ratio")
+    xi_frac = _neuron_array(ctx, enc_t.get("initial_potential", 0.0), n, f"{prefix}.initial_potential")
+    if np.any(ratio <= 0):
+        raise SpecError("has an entry <= 0", path=f"{prefix}.amplitude_ratio", expected="positive ratios")
+    if np.any(xi_frac < 0) or np.any(xi_frac > 1):
+        raise SpecError("is outside [0, 1]", path=f"{prefix}.initial_potential",
+                        expected="the initial potential as a fraction of the threshold, in [0, 1]")
+    default = None
+    if "threshold" in enc_t:  # the threshold when analysis.thresholds is not given; checked either way
+        default = _neuron_array(ctx, enc_t["threshold"], n, f"{prefix}.threshold")
+        if np.any(default <= 0):
+            raise SpecError("has a threshold <= 0", path=f"{prefix}.threshold", found=enc_t["threshold"],
+                            expected="positive thresholds")
+    with np.errstate(over="ignore", invalid="ignore"):
+        kappa = absorbed_gain(ratio)  # the gain absorbed into the decoder (ClosedLoop.lower)
+        absorbed = decoder.B * kappa[None, :]
+    if not np.all(np.isfinite(kappa)) or not np.all(np.isfinite(absorbed)):
+        raise SpecError("is too large: the gain it puts into the decoder (decoder.B times the mean ratio "
+                        "per channel) is not a finite number", path=f"{prefix}.amplitude_ratio",
+                        found=enc_t.get("amplitude_ratio"), expected="ratios near the design rule 1")
+    return ratio, xi_frac, default
+
+
+def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
+    """A version-1 spec's [encoder] and [decoder]: a spiking sensor link."""
+    decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
+    ratio, xi_frac, default = _encoder_table(ctx, _table(data, "encoder", required=True), plant.n_y, "encoder",
+                                             decoder)
+    return _Link("sensor", ratio, xi_frac, decoder, default)
+
+
+def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link:
+    """links.sensor or links.actuator of a version-2 spec (an absent link is continuous
+    and direct)."""
+    prefix = f"links.{name}"
+    kind = t.get("kind", "continuous")
+    if kind not in ("spiking", "continuous"):
+        raise SpecError("is not a known link kind", path=f"{prefix}.kind", found=kind,
+                        expected='"spiking" or "continuous"')
+    n = plant.n_y if name == "sensor" else plant.n_u
+    decoder = None
+    if "decoder" in t:
+        decoder = _decoder(ctx, _table(t, "decoder", prefix=prefix), plant, name=name)
+    if kind == "continuous":
+        if "encoder" in t:
+            raise SpecError("is given for a continuous link", path=f"{prefix}.encoder",
+                            expected=f'kind = "spiking" for {prefix}, or no encoder table')
+        return _Link(name, None, None, decoder, None)
+    if decoder is None:
+        raise SpecError("is missing", path=f"{prefix}.decoder",
+                        expected=f"the filter (A, B, C) that decodes the spikes of the {name} link")
+    ratio, xi_frac, default = _encoder_table(ctx, _table(t, "encoder", prefix=prefix), n, f"{prefix}.encoder",
+                                             decoder)
+    return _Link(name, ratio, xi_frac, decoder, default)
+
+
+def _case_thresholds(ctx: _Context, raw: Any, path: str, spiking: list[_Link], version: int) -> dict[str, np.ndarray]:
+    """One entry of analysis.thresholds as each spiking link's n x 2 thresholds: a number
+    (every neuron of every spiking link), an n x 2 array (the only spiking link), or a
+    table ``{sensor = ..., actuator = ...}`` naming every spiking link (version 2)."""
+    if raw is None:  # the links' own encoder.threshold
+        return {}
+    n_of = {lk.name: (lk.ratio.shape[0] if lk.ratio is not None else 0) for lk in spiking}
+    if isinstance(raw, Mapping):
+        if version == 1:
+            raise SpecError("is a table", path=path, found=dict(raw),
+                            expected="a threshold (a number or n_y x 2 numbers); per-link tables need version 2")
+        names = {lk.name for lk in spiking}
+        extra = set(raw) - names
+        if extra or set(raw) != names:
+            raise SpecError(f"names {sorted(raw)}", path=path,
+                            expected=f"one entry per spiking link: {sorted(names)}")
+        values = {k: _neuron_array(ctx, v, n_of[k], f"{path}.{k}") for k, v in raw.items()}
+    elif len(spiking) > 1 and isinstance(raw, list):
+        raise SpecError("is a list but two links spike", path=path, found=raw,
+                        expected="a number (every neuron of both links) or {sensor = ..., actuator = ...}")
+    else:
+        values = {lk.name: _neuron_array(ctx, raw, n_of[lk.name], path) for lk in spiking}
+    for k, th in values.items():
+        if np.any(th <= 0):
+            raise SpecError("has a threshold <= 0", path=path, found=raw, expected="positive thresholds")
+    return values
 
 
 # --------------------------------------------------------------------------- helpers
@@ -420,18 +540,26 @@ def _shaped(M: np.ndarray, shape: tuple[int, int], path: str) -> np.ndarray:
     return M
 
 
-def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant) -> Decoder:
-    A = ctx.matrix(_required(t, "A", "decoder"), "decoder.A")
-    B = ctx.matrix(_required(t, "B", "decoder"), "decoder.B")
-    C = ctx.matrix(t.get("C", f"eye({A.shape[0]})"), "decoder.C")
-    if B.shape[1] != plant.n_y:
-        raise SpecError(f"is {B.shape[0]}x{B.shape[1]}", path="decoder.B",
-                        expected=f"{A.shape[0]}x{plant.n_y} (n_f x n_y)")
-    return Decoder(A=A, B=B, C=C)
+def _decoder(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str | None = None) -> Decoder:
+    """The sensor decoder ([decoder] in version 1, links.sensor.decoder in version 2), or
+    the actuator filter (links.actuator.decoder: n_g x n_u input, n_u outputs)."""
+    where = "decoder" if name is None else f"links.{name}.decoder"
+    A = ctx.matrix(_required(t, "A", where), f"{where}.A")
+    B = ctx.matrix(_required(t, "B", where), f"{where}.B")
+    C = ctx.matrix(t.get("C", f"eye({A.shape[0]})"), f"{where}.C")
+    n_in, what = (plant.n_u, "n_g x n_u") if name == "actuator" else (plant.n_y, "n_f x n_y")
+    if B.shape[1] != n_in:
+        raise SpecError(f"is {B.shape[0]}x{B.shape[1]}", path=f"{where}.B",
+                        expected=f"{A.shape[0]}x{n_in} ({what})")
+    if name == "actuator" and C.shape[0] != plant.n_u:
+        raise SpecError(f"is {C.shape[0]}x{C.shape[1]}", path=f"{where}.C",
+                        expected=f"{plant.n_u}x{A.shape[0]} (n_u x n_g: the plant inputs)")
+    return Decoder(A=A, B=B, C=C, name=where)
 
 
-def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder,
-                kappa: np.ndarray) -> LTIController | ObserverController:
+def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder | None,
+                kappa: np.ndarray | None, *, actuator: Decoder | None = None,
+                kappa_u: np.ndarray | None = None) -> LTIController | ObserverController:
     kind = t.get("type")
     n_u = plant.n_u
     u0 = ctx.vector(t["u0"], "controller.u0", size=n_u) if "u0" in t else None
@@ -465,7 +593,7 @@ def _controller(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
                 warnings.simplefilter("ignore", UserWarning)
                 warnings.simplefilter("ignore", RuntimeWarning)
                 return design_observer_controller(plant, decoder, sp, op, u0=u0, copy_nonlinearity=copy,
-                                                  kappa=kappa)
+                                                  kappa=kappa, actuator=actuator, kappa_u=kappa_u)
         except DesignError as exc:  # one line: the message may carry a printed array
             raise SpecError(" ".join(str(exc).split()), path="controller") from None
     raise SpecError("is not a known controller type", path="controller.type", found=kind,
@@ -519,7 +647,7 @@ def _grid_axis(ctx: _Context, value: Any, path: str) -> np.ndarray:
     return np.array([ctx.number(value, path)])
 
 
-def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder,
+def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Decoder | None,
                 loop: ClosedLoop) -> SimulationSettings | None:
     if not t:
         return None
@@ -554,7 +682,8 @@ def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
     else:
         ics = np.zeros((1, n_p))
     n_c = loop.lower().A_c.shape[0]
-    x_f0 = ctx.vector(t.get("x_f0", 0.0), "simulation.x_f0", size=decoder.n_f)
+    n_f = 0 if decoder is None else decoder.n_f
+    x_f0 = ctx.vector(t.get("x_f0", 0.0), "simulation.x_f0", size=n_f) if n_f else np.zeros(0)
     x_c0 = ctx.vector(t.get("x_c0", 0.0), "simulation.x_c0", size=n_c) if n_c else np.zeros(0)
     fig = ctx.vector(t["figure_x0"], "simulation.figure_x0", size=n_p) if "figure_x0" in t else None
     return SimulationSettings(horizon=horizon, window=(float(win[0]), float(win[1])),

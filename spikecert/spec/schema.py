@@ -16,15 +16,23 @@ from ..errors import SpecError
 
 __all__ = ["FREE_TABLES", "KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_spec_keys"]
 
-SUPPORTED_VERSIONS = frozenset({1})
+SUPPORTED_VERSIONS = frozenset({1, 2})
 
 KEYS: dict[str, frozenset[str]] = {
-    "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder",
+    "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",
                    "controller", "noise", "disturbance", "analysis", "simulation", "design"}),
     "plant": frozenset({"A", "B", "C", "F", "y0", "states", "nonlinearity"}),
     "plant.nonlinearity": frozenset({"offset", "G", "H", "phi", "lipschitz", "region"}),
     "encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
     "decoder": frozenset({"A", "B", "C"}),
+    # version 2: each link continuous or spiking, with its encoder and decoder (THEORY section 7)
+    "links": frozenset({"sensor", "actuator"}),
+    "links.sensor": frozenset({"kind", "encoder", "decoder"}),
+    "links.sensor.encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
+    "links.sensor.decoder": frozenset({"A", "B", "C"}),
+    "links.actuator": frozenset({"kind", "encoder", "decoder"}),
+    "links.actuator.encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
+    "links.actuator.decoder": frozenset({"A", "B", "C"}),
     "controller": frozenset({"type", "A", "B", "C", "D", "u0", "state_poles", "observer_poles",
                              "copy_nonlinearity"}),
     "noise": frozenset({"signals", "bounds"}),

@@ -44,7 +44,7 @@ from ..certify.signals import analyse_signal
 from ..errors import NumericalError, SpikecertError
 from ..model import ClosedLoop, LoweredLoop
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
-from .problem import Target, ThresholdFreedom
+from .problem import Target, ThresholdFreedom, sensor_encoder
 
 __all__ = ["RateModel", "rate_model", "Allocation", "allocate", "InfeasibleTarget"]
 
@@ -148,7 +148,7 @@ def rate_model(loop: ClosedLoop, low: LoweredLoop | None = None, *, transient_ti
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         pk = routes._peak_kernels(low, noise, dist, tol)
     n_p = pk.n_p
-    enc = loop.encoder
+    enc = sensor_encoder(loop)
     f = enc.initial_potential / enc.thresholds  # fractions of the threshold, n_y x 2
     f1, f2 = f[:, 0], f[:, 1]
     # hi_j = (1 - f1) d_j+ + f2 d_j-,  -lo_j = f1 d_j+ + (1 - f2) d_j-  (Encoder.error_box)

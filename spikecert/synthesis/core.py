@@ -36,7 +36,7 @@ from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .allocation import InfeasibleTarget
 from .evaluate import Evaluator, Point, StructureRejected
 from .measure import Measured, measure
-from .problem import DesignProblem, read_problem
+from .problem import DesignProblem, read_problem, sensor_decoder
 from .search import SearchResult, search
 
 __all__ = ["Design", "FrontPoint", "design", "designed_spec", "designed_spec_text", "EXACT_CANDIDATES", "FRONT_SPAN",
@@ -205,7 +205,7 @@ def _structure_values(study: Study) -> dict:
         vals = design.get(key)
         return None if vals is None else [complex(v).real if complex(v).imag == 0 else complex(v) for v in vals]
 
-    return dict(decoder_A_diagonal=np.diag(loop.decoder.A).tolist(), state_poles=poles("state_poles"),
+    return dict(decoder_A_diagonal=np.diag(sensor_decoder(loop).A).tolist(), state_poles=poles("state_poles"),
                 observer_poles=poles("observer_poles"))
 
 

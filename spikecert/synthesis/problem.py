@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import SpecError
-from ..model import Study
+from ..model import ClosedLoop, Decoder, Encoder, Study
 from ..spec.loader import SpecNumbers
 
 __all__ = ["Target", "ThresholdFreedom", "StructureFreedom", "DesignProblem", "read_problem",
@@ -207,6 +207,19 @@ def _per(nums: SpecNumbers, value: Any, path: str, size: int, what: str) -> np.n
     return vec
 
 
+def sensor_decoder(loop: ClosedLoop) -> Decoder:
+    """The sensor decoder of a loop ``spikecert design`` works on (a spiking sensor link
+    alone; :func:`read_problem` refuses any other)."""
+    assert loop.decoder is not None  # read_problem refuses a loop without one
+    return loop.decoder
+
+
+def sensor_encoder(loop: ClosedLoop) -> Encoder:
+    """The sensor encoder of a loop ``spikecert design`` works on."""
+    assert loop.encoder is not None  # read_problem refuses a loop without one
+    return loop.encoder
+
+
 def read_problem(data: Mapping[str, Any], study: Study) -> DesignProblem:
     """The design problem of the parsed spec ``data`` (already loaded as ``study``).
 
@@ -216,6 +229,12 @@ def read_problem(data: Mapping[str, Any], study: Study) -> DesignProblem:
         With the place in the ``[design]`` table and what was expected.
     """
     t = data.get("design")
+    loop0 = study.loops[0]
+    if loop0.encoder is None or loop0.decoder is None or loop0.actuator is not None:
+        raise SpecError("is given for a loop with a spiking actuator link, an actuator filter or no sensor filter",
+                        path="design",
+                        expected="a loop with a spiking sensor link alone (the version-1 structure): spikecert design "
+                                 "does not design actuator links yet")
     if t is None:
         raise SpecError("is missing", path="design",
                         expected="a [design] table with a [design.target] (see docs/design.md)")
@@ -297,7 +316,8 @@ def _structure(nums: SpecNumbers, t: Mapping[str, Any], data: Mapping[str, Any],
     poles = None
     if "poles" in dec_t:
         loop = study.loops[0]
-        A_f, B_f, n_f = loop.decoder.A, loop.decoder.B, loop.decoder.n_f
+        dec = sensor_decoder(loop)
+        A_f, B_f, n_f = dec.A, dec.B, dec.n_f
         raw = dec_t["poles"]
         if not isinstance(raw, list) or len(raw) != n_f:
             raise SpecError(f"is not a list of {n_f} ranges", path="design.decoder.poles", found=raw,
@@ -305,7 +325,7 @@ def _structure(nums: SpecNumbers, t: Mapping[str, Any], data: Mapping[str, Any],
         poles = np.array([_range(nums, r, f"design.decoder.poles[{k}]") for k, r in enumerate(raw)])
         diagonal = np.allclose(A_f, np.diag(np.diag(A_f)), rtol=0, atol=0) and n_f == loop.plant.n_y \
             and np.allclose(np.abs(B_f), np.abs(np.diag(np.diag(A_f))), rtol=0, atol=0) \
-            and np.allclose(loop.decoder.C, np.eye(n_f), rtol=0, atol=0)
+            and np.allclose(dec.C, np.eye(n_f), rtol=0, atol=0)
         if not diagonal:
             raise SpecError("applies to a diagonal decoder only", path="design.decoder.poles",
                             expected="decoder A = -diag(p), B = +-diag(p), C = eye(n_y) in the spec")

@@ -31,7 +31,7 @@ from ..model import Study
 from ..spec.loader import SpecNumbers, load_spec_data
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .allocation import allocate, rate_model
-from .problem import DesignProblem, StructureFreedom
+from .problem import DesignProblem, StructureFreedom, sensor_decoder
 
 __all__ = ["Candidate", "SearchResult", "apply_structure", "start_point", "search"]
 
@@ -77,14 +77,14 @@ class SearchResult:
 
 
 def _decoder_signs(data: Mapping[str, Any], study: Study) -> np.ndarray:
-    return np.sign(np.diag(study.loops[0].decoder.B))
+    return np.sign(np.diag(sensor_decoder(study.loops[0]).B))
 
 
 def start_point(data: Mapping[str, Any], study: Study, freedom: StructureFreedom) -> np.ndarray:
     """The spec's own structure as a search point (clipped into the box)."""
     x = []
     if freedom.decoder_poles is not None:
-        x += list(np.log(np.abs(np.diag(study.loops[0].decoder.A))))
+        x += list(np.log(np.abs(np.diag(sensor_decoder(study.loops[0]).A))))
     if freedom.state_scale is not None:
         x.append(0.0)
     if freedom.observer_scale is not None:

@@ -10,7 +10,16 @@ import pytest
 
 import spikecert.certify.core as core
 from spikecert.certify import CHECK_IDS, certify
-from spikecert.certify.registry import CHECKS, QUANTITATIVE_CHECKS, CheckDef, definition, markdown_table, sync_docs
+from spikecert.certify.registry import (
+    ACTUATOR_CHECKS,
+    ALL_CHECK_IDS,
+    CHECKS,
+    QUANTITATIVE_CHECKS,
+    CheckDef,
+    definition,
+    markdown_table,
+    sync_docs,
+)
 from spikecert.reports.html import PLAIN_REASONS
 from spikecert.spec import load_spec
 
@@ -21,12 +30,14 @@ def test_ids_are_unique_and_derived_from_the_declarations():
     assert CHECK_IDS == tuple(c.id for c in CHECKS)
     assert len(set(CHECK_IDS)) == len(CHECK_IDS)
     assert QUANTITATIVE_CHECKS == {"bounds"}
-    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS}
+    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS + ACTUATOR_CHECKS}
+    assert set(ALL_CHECK_IDS) == set(CHECK_IDS) | {c.id for c in ACTUATOR_CHECKS}
+    assert all(c.id.startswith("actuator.") for c in ACTUATOR_CHECKS)
 
 
 def test_every_declaration_is_complete_and_cites_a_theory_section():
     theory = (ROOT / "docs" / "THEORY.md").read_text(encoding="utf-8")
-    for c in CHECKS:
+    for c in CHECKS + ACTUATOR_CHECKS:
         assert c.title and c.condition and c.summary and len(c.plain) > 40, c.id
         assert re.fullmatch(r"THEORY \d(\.\d)?( / \d(\.\d)?)?", c.theory), c.theory
         for ref in re.findall(r"\d(?:\.\d)?", c.theory.removeprefix("THEORY ")):

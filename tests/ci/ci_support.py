@@ -23,7 +23,7 @@ def write_spec(path: Path, source: Path = PASSING, **parameters: float) -> Path:
     return path
 
 
-_FAILS = re.compile(r"^#\s*fails:\s*(\w+)\s*$")
+_FAILS = re.compile(r"^#\s*fails:\s*([\w.]+)\s*$")
 
 
 def declared_failure(path: Path) -> str | None:

@@ -21,8 +21,8 @@ CART_SPEC = EXAMPLES / "cart_pendulum.toml"
 FAILING_SPECS = sorted((EXAMPLES / "failing").glob("*.toml"))
 BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
 
-_FAILS = re.compile(r"^#\s*fails:\s*(\w+)\s*$")
-_ALSO = re.compile(r"^#\s*also fails:\s*([\w ,]+?)\s*$")
+_FAILS = re.compile(r"^#\s*fails:\s*([\w.]+)\s*$")
+_ALSO = re.compile(r"^#\s*also fails:\s*([\w., ]+?)\s*$")
 
 
 def spec_failure_ids(path: Path) -> tuple[str, frozenset[str]]:

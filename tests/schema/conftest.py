@@ -36,6 +36,21 @@ def cart_run():
 
 
 @pytest.fixture(scope="session")
+def both_links_run():
+    """examples/cart_pendulum_both.toml (sensor and actuator links spiking, THEORY
+    section 7) certified and simulated briefly: per-link cases, links, n_g."""
+    from spikecert.certify import certify
+    from spikecert.simulate import run_study
+    from spikecert.spec import load_spec
+
+    study = load_spec(CART.parent / "cart_pendulum_both.toml")
+    cert = certify(study)
+    assert cert.verdict == "certified", cert.verdict
+    run = run_study(study, cert, **SHORT)
+    return strict_json(cert.to_dict()), strict_json(run.to_dict())
+
+
+@pytest.fixture(scope="session")
 def no_bounds_run():
     """The cart-pendulum at a per-neuron threshold and at Delta = 1e300: stable, but the
     bound of 1e300 overflows (verdict stable_no_bounds, "inf" in the output, the case

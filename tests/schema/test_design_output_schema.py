@@ -197,14 +197,14 @@ def test_every_field_is_described():
 
 
 def test_the_enums_are_those_of_the_producer():
-    from spikecert.certify import CHECK_IDS
+    from spikecert.certify.registry import ALL_CHECK_IDS
     from spikecert.synthesis.problem import OBJECTIVES, SHARES
 
     schema = load_schema("design")
     top = schema["properties"]
     assert top["objective"]["enum"] == list(OBJECTIVES)
     assert top["freedom"]["properties"]["thresholds"]["properties"]["share"]["enum"] == list(SHARES)
-    assert top["certificate"]["properties"]["failed"]["items"]["enum"] == list(CHECK_IDS)
+    assert top["certificate"]["properties"]["failed"]["items"]["enum"] == list(ALL_CHECK_IDS)
 
 
 def test_the_written_fields_are_those_of_the_producer(designs):

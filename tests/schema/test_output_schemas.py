@@ -15,6 +15,7 @@ import pytest
 from schema_support import ROOT, errors, fields, load_schema, mutants, shrunk, strict_json
 
 from spikecert.certify import CHECK_IDS, certify
+from spikecert.certify.registry import ALL_CHECK_IDS
 from spikecert.spec import load_spec
 
 FAILING = sorted((ROOT / "examples" / "failing").glob("*.toml"))
@@ -26,12 +27,25 @@ FREE_FORM = frozenset({"data", "details", "controller_design", "seed", "tight"})
 OPTIONAL = frozenset({"terms"})
 
 
-@pytest.mark.parametrize("fixture", ["cart_run", "no_bounds_run", "not_certified_run"])
+@pytest.mark.parametrize("fixture", ["cart_run", "no_bounds_run", "not_certified_run", "both_links_run"])
 def test_live_outputs_validate(request, validators, fixture):
     cert, sim = request.getfixturevalue(fixture)
     assert cert["format"] == "spikecert.certificate" and sim["format"] == "spikecert.simulation"
     assert errors(validators["certificate"], cert) == []
     assert errors(validators["simulation"], sim) == []
+
+
+def test_two_link_documents_name_their_links_and_read_back(both_links_run):
+    from spikecert.certify import Certificate
+    from spikecert.simulate.document import SimulationDocument
+
+    cert, sim = both_links_run
+    assert cert["bounds"][1]["links"] == [["sensor", 2], ["actuator", 1]]
+    assert sim["runs"][1]["links"] == [["sensor", 2], ["actuator", 1]] and "links" not in sim["runs"][0]
+    back = Certificate.from_dict(cert)
+    assert back.bounds[1].label == cert["bounds"][1]["case"] == "Delta = sensor 0.0001, actuator 0.01"
+    doc = SimulationDocument.from_dict(sim)
+    assert [r.label for r in doc.runs] == [r["case"] for r in sim["runs"]]
 
 
 def test_the_outputs_cover_every_verdict_and_validation_status(cart_run, no_bounds_run, not_certified_run):
@@ -123,7 +137,7 @@ def test_free_form_dicts_take_any_keys(cart_run, validators):
 
 def test_check_ids_are_those_of_certify():
     schema = load_schema("certificate")
-    assert schema["$defs"]["check"]["properties"]["id"]["enum"] == list(CHECK_IDS)
+    assert schema["$defs"]["check"]["properties"]["id"]["enum"] == list(ALL_CHECK_IDS)
     required = [c["contains"]["properties"]["id"]["const"] for c in schema["properties"]["checks"]["allOf"]]
     assert required == list(CHECK_IDS)
 

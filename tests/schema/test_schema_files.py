@@ -45,7 +45,7 @@ def test_spec_schema_pins_the_supported_versions():
     from spikecert.spec.schema import SUPPORTED_VERSIONS
 
     version = load_schema("spec")["properties"]["version"]
-    assert SUPPORTED_VERSIONS == {1} and version["const"] == 1  # a second version needs an enum here
+    assert SUPPORTED_VERSIONS == {1, 2} and version["enum"] == [1, 2]
 
 
 @pytest.mark.parametrize("name", OUTPUT_SCHEMAS)

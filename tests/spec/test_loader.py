@@ -136,10 +136,10 @@ def test_json_top_level_must_be_a_table(tmp_path):
 def test_missing_version(tmp_path):
     data = base()
     del data["version"]
-    raises_at(tmp_path, data, "version", r"is missing; expected one of \[1\]")
+    raises_at(tmp_path, data, "version", r"is missing; expected one of \[1, 2\]")
 
 
-@pytest.mark.parametrize("version", [2, 0, 1.5, "1", True, [1], {"v": 1}])
+@pytest.mark.parametrize("version", [3, 0, 1.5, "1", True, [1], {"v": 1}])
 def test_unsupported_version(tmp_path, version):
     data = base()
     data["version"] = version

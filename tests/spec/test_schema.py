@@ -43,6 +43,23 @@ def full_spec() -> dict:
 FULL = full_spec()
 
 
+def full_spec_v2() -> dict:
+    """A valid version-2 spec with every table of [links] (both links spiking, each with
+    its encoder threshold)."""
+    data = tomllib.loads((EXAMPLES / "cart_pendulum_both.toml").read_text(encoding="utf-8"))
+    data["links"]["sensor"]["encoder"]["threshold"] = 1e-3
+    data["links"]["actuator"]["encoder"]["threshold"] = 0.1
+    return data
+
+
+FULL_V2 = full_spec_v2()
+
+
+def full_for(section: str) -> dict:
+    """The full spec that holds ``section``: version 2 for [links], else version 1."""
+    return FULL_V2 if section.startswith("links") else FULL
+
+
 def table_at(data: dict, section: str) -> tuple[dict, str]:
     """The table of ``section`` inside ``data`` and its path in error messages."""
     table, path = data, ""
@@ -61,18 +78,19 @@ CASES = [(section, key) for section in sorted(KEYS) for key in sorted(KEYS[secti
 
 
 def test_full_spec_is_valid_and_has_every_table(tmp_path):
-    file = tmp_path / "full.json"
-    file.write_text(json.dumps(FULL), encoding="utf-8")
-    load_spec(file)
+    for full in (FULL, FULL_V2):
+        file = tmp_path / "full.json"
+        file.write_text(json.dumps(full), encoding="utf-8")
+        load_spec(file)
+        assert set(full) <= KEYS[""]
     for section in KEYS:
-        table, _ = table_at(FULL, section)
+        table, _ = table_at(full_for(section), section)
         assert isinstance(table, dict), section
-    assert set(FULL) <= KEYS[""]
 
 
 @pytest.mark.parametrize(("section", "key"), CASES, ids=[f"{s or 'top'}:{k}" for s, k in CASES])
 def test_typo_in_every_table_is_refused_with_path_and_hint(tmp_path, section, key):
-    data = copy.deepcopy(FULL)
+    data = copy.deepcopy(full_for(section))
     table, where = table_at(data, section)
     typo = key + key[-1]
     assert typo not in KEYS[section]

@@ -54,3 +54,10 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
 @given(st.dictionaries(keys, values, max_size=5))
 def test_random_data_round_trips(data):
     assert tomllib.loads(dumps(data)) == data
+
+
+def test_a_key_ending_in_a_newline_is_quoted():
+    """Found by hypothesis: a regular expression's "$" also matches before a final "\\n",
+    so "0\\n" was written as a bare key (invalid TOML)."""
+    for data in ({"0\n": {}}, {"0": False, "0\n": {}}, {"0\n": []}, {"a": {"b\n": 1}}):
+        assert tomllib.loads(dumps(data)) == data
