@@ -196,7 +196,8 @@ def spec_summary(study: Study) -> dict[str, Any]:
         out["simulation"] = s
     if low is not None:
         mats = {}
-        for key in ("A_p", "B_p", "F_p", "C_p", "y0", "A_f", "B_f", "C_f", "A_c", "B_c", "C_c", "D_c", "u0", "c0"):
+        for key in ("A_p", "B_p", "F_p", "C_p", "y0", "A_g", "B_g", "C_g", "A_f", "B_f", "C_f", "A_c", "B_c", "C_c",
+                    "D_c", "u0", "c0"):
             val = getattr(low, key, None)
             if val is not None and np.size(val):
                 mats[key] = np.asarray(val, dtype=float).tolist()
@@ -314,6 +315,12 @@ def _checks(cert: Certificate) -> list[dict[str, Any]]:
     return rows
 
 
+def _links_of(cert: Certificate) -> tuple[tuple[str, int], ...]:
+    """The spiking links of the certified loop, (name, channels) in stacking order; empty
+    for a loop of the version-1 structure (a spiking sensor link alone: nothing to name)."""
+    return tuple((str(lk["name"]), int(lk["channels"])) for lk in cert.info.get("links") or ())
+
+
 def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for b in cert.bounds:
@@ -323,6 +330,7 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
         xp_spike = b.tight.get("x_p_spike_part")
         xp_spike = float(np.linalg.norm([_num(v) or 0.0 for v in _flatten(xp_spike)])) if xp_spike is not None else None
         tight_y = _num(b.tight.get("y_hat_e_norm"))
+        seed_u, tight_u = _num(b.seed.get("actuator_y_hat_e_bound")), _num(b.tight.get("u_hat_e_norm"))
         neurons = []
         names = b.threshold.channel_names() if b.threshold is not None else []
         if isinstance(isi, list):
@@ -337,7 +345,8 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
             ultimate=fmt(b.ultimate_bound_xp), c=fmt(None if env is None else env.c),
             sigma=fmt(None if env is None else env.sigma), b=fmt(None if env is None else env.b),
             isi=fmt(_nested_min(isi)), rate=fmt(_nested_max(rate)),
-            seed_y=fmt(seed_y), tight_y=fmt(tight_y), xp_spike=fmt(xp_spike),
+            seed_y=fmt(seed_y), tight_y=fmt(tight_y), xp_spike=fmt(xp_spike), seed_u=fmt(seed_u),
+            tight_u=fmt(tight_u),
             ratio=fmt(seed_y / tight_y) if seed_y and tight_y else "—",
             gamma_z=fmt(b.seed.get("gamma_z")), c_z=fmt(b.seed.get("c_z")), gamma_s=fmt(b.seed.get("gamma_s")),
             alpha_norm=fmt(b.seed.get("alpha_norm")), method=b.method,
@@ -493,6 +502,9 @@ def _context(data: ReportData) -> dict[str, Any]:
         data=data, spec=spec, checks=checks, failed=failed, warned=warned, plots=plots,
         bounds=_bounds(cert, styles), two_sided=_two_sided(cert), validation=validation,
         family_terms=sum(1 for b in cert.bounds if b.envelope is not None and b.envelope.terms),
+        actuator_link=any("u_hat_e_norm" in b.tight for b in cert.bounds),
+        links=", ".join(f"{name} ({n} channel{'s' if n > 1 else ''}, {2 * n} neurons)"
+                        for name, n in _links_of(cert)),
         versions=dict(cert.versions), sha=sha,
         sha_mismatch=bool(spec.get("sha256") and cert.spec_sha256 and spec["sha256"] != cert.spec_sha256),
         name=cert.name or spec.get("name") or "spec", verdict=verdict, verdict_class=verdict_class,

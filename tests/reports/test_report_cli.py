@@ -167,3 +167,19 @@ def test_outputs_name_their_format_and_a_swapped_pair_is_refused(cli, tmp_path, 
     res = cli("report", CART_SPEC, "-o", tmp_path / "r.html", "--from-json", cert, cert, "--quiet")
     assert res.code == 2 and "is a 'spikecert.certificate' document" in res.err
     assert not (tmp_path / "r.html").exists()
+
+
+def test_two_link_report_from_json_names_each_link(cli, tmp_path, examples_dir):
+    """A loop with both links spiking (THEORY 7): certify and simulate JSON read back into a
+    report whose raster names the actuator neurons and whose bounds table has the
+    actuator link's u_hat_e columns."""
+    spec = examples_dir / "cart_pendulum_both.toml"
+    cert, sim, out = tmp_path / "c.json", tmp_path / "s.json", tmp_path / "r.html"
+    assert cli("certify", spec, "--json", cert, "--quiet").code == 0
+    assert cli("simulate", spec, "--json", sim, "--max-ics", "2", "--quiet").code == 0
+    res = cli("report", spec, "-o", out, "--from-json", cert, sim, "--quiet")
+    assert res.code == 0, res.err
+    html = out.read_text(encoding="utf-8")
+    assert "Spiking links (THEORY 7): sensor (2 channels, 4 neurons), actuator (1 channel, 2 neurons)" in html
+    assert "|û_e| tight" in html and "Delta = sensor 0.001, actuator 0.1" in html
+    assert "u1 +" in html and "actuator link" in html  # the raster's rows and blocks
