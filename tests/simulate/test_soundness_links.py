@@ -267,3 +267,45 @@ def test_interleaved_spikes_of_both_links_fire_as_one_jump_when_simultaneous():
                       window=(0.5, 1.0))
     assert tr.spike_times[0][0][0] == 0.0 and tr.spike_times[1][0][0] == 0.0
     _agree(loop, ics[1], 1.0)
+
+
+# --------------------------------------------------------------------------- the edges of the actuator checks
+
+
+def _edge_loop(a_g: float, ratio: tuple[float, float] = (1.0, 1.0)) -> ClosedLoop:
+    """A lightly damped oscillator driven through the actuator filter x_g' = a_g x_g + u_s
+    (DC gain -1/a_g), by an observer on the series pair (poles placed for this a_g)."""
+    plant = Plant(A=[[0.0, 1.0], [-2.0, -0.5]], B=[[0.0], [1.0]], C=[[1.0, 0.0]])
+    g = Decoder(A=[[a_g]], B=[[1.0]], C=[[1.0]])
+    ctrl = design_observer_controller(plant, None, [-1.0, -1.5, -2.0], [-3.0, -4.0, -5.0], actuator=g)
+    d = 0.01
+    enc = Encoder(thresholds=[[d, d]], amplitudes=[[d * ratio[0], d * ratio[1]]])
+    return ClosedLoop(plant=plant, encoder=None, decoder=None, controller=ctrl, noise=Signal.zero(1),
+                      disturbance=Signal.zero(0), actuator=ActuatorLink(enc, g), name=f"edge a_g = {a_g:g}")
+
+
+def _status(loop: ClosedLoop, check_id: str) -> str:
+    cert = certify(loop)
+    return next(c.status for c in cert.checks if c.id == check_id)
+
+
+def test_actuator_filter_at_the_hurwitz_edge():
+    """A_g = 0 (an integrator) and A_g = -eig_real/2 are not Hurwitz; -10 eig_real is."""
+    assert _status(_edge_loop(0.0), "actuator.decoder_hurwitz") == "fail"
+    assert _status(_edge_loop(-0.5e-9), "actuator.decoder_hurwitz") == "fail"
+    assert _status(_edge_loop(-1e-8), "actuator.decoder_hurwitz") == "pass"
+
+
+def test_actuator_amplitudes_at_the_ratio_edge():
+    """Ratios 1 and 1 + 1e-9 are unequal (a design error); equal ratios 2 are a gain (warn)."""
+    assert _status(_edge_loop(-5.0, (1.0, 1.0 + 1e-9)), "actuator.amplitude_threshold") == "fail"
+    assert _status(_edge_loop(-5.0, (2.0, 2.0)), "actuator.amplitude_threshold") == "warn"
+
+
+@pytest.mark.parametrize("a_g", [-0.2, -5.0])
+def test_a_slow_actuator_filter_never_beats_its_certificate(a_g):
+    """A slow actuator filter (its pole near the imaginary axis, the spike error forgotten
+    slowly) and a fast one, from the edges of a box of initial states."""
+    loop = _edge_loop(a_g)
+    ics = np.array([[1.0, 1.0], [-1.0, 1.0], [1.0, -1.0], [0.0, 0.0]])
+    validate(loop, ics, loop.name)
