@@ -37,11 +37,9 @@ module (closest to 1 = tightest).
 
 from __future__ import annotations
 
-import math
-from collections import defaultdict
-
 import numpy as np
 import pytest
+from worst_ratios import WorstRatios
 
 from spikecert.cases import Envelope, Threshold
 from spikecert.certify import certify
@@ -69,31 +67,14 @@ SIM_REL = 1e-7
 N_RANDOM = 30
 
 # kind -> (worst measured / bound, case label); printed by the module fixture below.
-WORST: dict[str, tuple[float, str]] = {}
-COUNTS: dict[str, int] = defaultdict(int)
-
-
-def _note(kind: str, ratio: float, label: str) -> None:
-    COUNTS[kind] += 1
-    if not math.isfinite(ratio):
-        return
-    if kind not in WORST or ratio > WORST[kind][0]:
-        WORST[kind] = (float(ratio), label)
+RATIOS = WorstRatios("soundness: worst measured / certified bound (1 = tight, > 1 = violation)")
+_note = RATIOS.note
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _print_worst_ratios(request):
     yield
-    tr = request.config.pluginmanager.get_plugin("terminalreporter")
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if tr is None or capture is None or not WORST:
-        return
-    with capture.global_and_fixture_disabled():
-        tr.write_line("")
-        tr.write_line("soundness: worst measured / certified bound (1 = tight, > 1 = violation)")
-        for kind in sorted(WORST):
-            ratio, label = WORST[kind]
-            tr.write_line(f"  {kind:<38} checks {COUNTS[kind]:>5}  worst {ratio:.6f}  ({label})")
+    RATIOS.print_to(request)
 
 
 # --------------------------------------------------------------------------- loops

@@ -18,13 +18,12 @@ SPIKECERT_SOUNDNESS_LINKS for more.
 
 from __future__ import annotations
 
-import math
 import os
-from collections import defaultdict
 
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from worst_ratios import WorstRatios
 
 from spikecert.certify import certify
 from spikecert.design import design_observer_controller
@@ -52,29 +51,15 @@ SIM_REL = 1e-7
 N_RANDOM = int(os.environ.get("SPIKECERT_SOUNDNESS_LINKS", "24"))
 #: Largest transient growth max_t ||exp(A t)|| of a random closed loop (see random_loop).
 GROWTH_MAX = 150.0
-WORST: dict[str, tuple[float, str]] = {}
-COUNTS: dict[str, int] = defaultdict(int)
-
-
-def _note(kind: str, ratio: float, label: str) -> None:
-    COUNTS[kind] += 1
-    if math.isfinite(ratio) and (kind not in WORST or ratio > WORST[kind][0]):
-        WORST[kind] = (ratio, label)
+# kind -> (worst measured / bound, case label); printed by the module fixture below.
+RATIOS = WorstRatios("soundness (actuator / both links): worst measured / certified bound (1 = tight)")
+_note = RATIOS.note
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _print_worst_ratios(request):
     yield
-    tr = request.config.pluginmanager.get_plugin("terminalreporter")
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if tr is None or capture is None or not WORST:
-        return
-    with capture.global_and_fixture_disabled():
-        tr.write_line("")
-        tr.write_line("soundness (actuator / both links): worst measured / certified bound (1 = tight)")
-        for kind in sorted(WORST):
-            ratio, label = WORST[kind]
-            tr.write_line(f"  {kind:<38} checks {COUNTS[kind]:>5}  worst {ratio:.6f}  ({label})")
+    RATIOS.print_to(request)
 
 
 def _sinusoid(rng: np.random.Generator) -> tuple[Signal, str]:
