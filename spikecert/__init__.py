@@ -1,12 +1,21 @@
-"""spikecert: certify and simulate feedback loops with spiking sensor links.
+"""spikecert: certify and simulate feedback loops with spiking sensor and actuator links.
 
-The public API (imported lazily, so ``import spikecert`` stays cheap for the pytest
-plugin and the CLI's ``--help``)::
+The Python API mirrors the CLI (everything is imported lazily, so ``import spikecert``
+stays cheap for the pytest plugin and the CLI's ``--help``)::
 
-    from spikecert import load_spec, run_study, simulate_batch, simulate_one
-    from spikecert import ClosedLoop, Plant, Encoder, Decoder, LTIController, Signal
-    from spikecert.certify import certify   # (``spikecert.certify`` is the subpackage)
-    from spikecert import peak_to_peak_gain, is_stabilizable, is_detectable, invariant_zeros  # spikecert.lti
+    import control, spikecert
+    loop = spikecert.ClosedLoop.from_control(plant_ss, decoder_ss, controller_ss, thresholds=0.01)
+    cert = spikecert.certify(loop)                 # or a spec file's path
+    run = spikecert.simulate(loop, cert, initial_conditions=[[0.1, 0, 0, 0]])
+    spikecert.report(cert, run, "report.html")
+
+``spikecert.certify`` and ``spikecert.simulate`` are the subpackages of those stages and
+can be called (:mod:`spikecert._callable`); their functions are also
+``spikecert.certify.certify`` and ``spikecert.simulate.simulate``.  Also exported:
+``load_spec``, ``run_study``, ``simulate_batch``, ``simulate_one``, the model classes
+(``ClosedLoop``, ``Plant``, ``Encoder``, ``Decoder``, ``LTIController``, ``Signal``, ...)
+and the verified LTI utilities of :mod:`spikecert.lti` (``peak_to_peak_gain``,
+``is_stabilizable``, ``is_detectable``, ``invariant_zeros``).
 """
 
 from __future__ import annotations
@@ -16,7 +25,15 @@ from typing import Any
 
 __version__ = "0.1.0"
 
+#: The stages that are also verbs: ``spikecert.certify(loop)`` calls the subpackage.
+_CALLABLE_SUBPACKAGES = ("certify", "simulate")
+
 _EXPORTS = {
+    "report": "spikecert.reports",
+    "ActuatorLink": "spikecert.model",
+    "Study": "spikecert.model",
+    "StudyRun": "spikecert.simulate",
+    "LinearLoop": "spikecert.control_io",
     "load_spec": "spikecert.spec",
     "load_spec_data": "spikecert.spec",
     "Certificate": "spikecert.certify",
@@ -44,10 +61,12 @@ _EXPORTS = {
     "SimulationError": "spikecert.errors",
 }
 
-__all__ = ["__version__", *_EXPORTS]
+__all__ = ["__version__", *_CALLABLE_SUBPACKAGES, *_EXPORTS]
 
 
 def __getattr__(name: str) -> Any:
+    if name in _CALLABLE_SUBPACKAGES:
+        return importlib.import_module(f"spikecert.{name}")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'spikecert' has no attribute {name!r}")

@@ -22,7 +22,7 @@ error (:class:`MissingBoundError`), never a silent pass.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Union
 
@@ -146,13 +146,21 @@ class Threshold:
         u = self.uniform
         return u if u is not None else [list(row) for row in self.key]
 
-    def channel_names(self) -> list[str]:
+    def channel_names(self, names: Mapping[str, Sequence[str]] | None = None) -> list[str]:
         """A name per encoded channel: ``y1, y2, ...`` for the sensor link's (plant outputs),
         ``u1, ...`` for the actuator link's (controller outputs); ``y`` when the rows are
-        not named by link."""
-        if not self.links or sum(n for _, n in self.links) != len(self.key):
-            return [f"y{i + 1}" for i in range(len(self.key))]
-        return [f"{'u' if name == 'actuator' else 'y'}{i + 1}" for name, n in self.links for i in range(n)]
+        not named by link.  ``names`` (``outputs`` / ``inputs`` lists, as
+        :meth:`~spikecert.model.Plant.names` and a certificate's ``info.names`` give them)
+        replaces the defaults where it has a name for the channel."""
+        links = self.links if self.links and sum(n for _, n in self.links) == len(self.key) else \
+            (("sensor", len(self.key)),)
+        given = names or {}
+        out = []
+        for name, n in links:
+            kind, prefix = ("inputs", "u") if name == "actuator" else ("outputs", "y")
+            listed = list(given.get(kind) or ())
+            out += [listed[i] if i < len(listed) else f"{prefix}{i + 1}" for i in range(n)]
+        return out
 
     def links_json(self) -> dict[str, Any]:
         """``{"links": [[name, rows], ...]}`` when the rows belong to two spiking links

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, TypedDict, Unpack
+from typing import TYPE_CHECKING, Any, TypedDict, Unpack
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -34,6 +35,8 @@ from .linalg import series_pair
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
+
+    from .control_io import LinearLoop
 
 __all__ = [
     "Nonlinearity",
@@ -49,6 +52,7 @@ __all__ = [
     "LoweredLoop",
     "SimulationSettings",
     "Study",
+    "loop_fingerprint",
 ]
 
 
@@ -115,6 +119,8 @@ class _PlantOptions(TypedDict, total=False):
     y0: ArrayLike | None
     nonlinearity: Nonlinearity | None
     state_names: tuple[str, ...] | None
+    input_names: tuple[str, ...] | None
+    output_names: tuple[str, ...] | None
 
 
 @dataclass(frozen=True, init=False)
@@ -123,6 +129,8 @@ class Plant:
 
     The matrices may be given as any array-like; they are stored as read-only float
     arrays.  ``F`` defaults to no disturbance input (n_p x 0), ``y0`` to zero.
+    ``state_names``, ``input_names`` and ``output_names`` (one string each, or None)
+    name x_p, u and y in certificates, tables and reports.
     """
 
     A: np.ndarray
@@ -132,10 +140,13 @@ class Plant:
     y0: np.ndarray
     nonlinearity: Nonlinearity | None
     state_names: tuple[str, ...] | None
+    input_names: tuple[str, ...] | None
+    output_names: tuple[str, ...] | None
 
     def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, F: ArrayLike | None = None,
                  y0: ArrayLike | None = None, nonlinearity: Nonlinearity | None = None,
-                 state_names: tuple[str, ...] | None = None) -> None:
+                 state_names: tuple[str, ...] | None = None, input_names: tuple[str, ...] | None = None,
+                 output_names: tuple[str, ...] | None = None) -> None:
         A_ = as_matrix(A, square=True, name="plant.A")
         n = A_.shape[0]
         B_ = as_matrix(B, shape=(n, None), name="plant.B")
@@ -144,15 +155,14 @@ class Plant:
         F_ = as_matrix(F_, shape=(n, None), name="plant.F") if np.size(F_) else frozen(np.zeros((n, 0)))
         y0_ = np.zeros(C_.shape[0]) if y0 is None else y0
         y0_ = as_vector(y0_, size=C_.shape[0], name="plant.y0")
-        for key, val in dict(A=A_, B=B_, C=C_, F=F_, y0=y0_, nonlinearity=nonlinearity,
-                             state_names=state_names).items():
+        names = dict(state_names=_names(state_names, n, "plant.states"),
+                     input_names=_names(input_names, B_.shape[1], "plant.inputs"),
+                     output_names=_names(output_names, C_.shape[0], "plant.outputs"))
+        for key, val in dict(A=A_, B=B_, C=C_, F=F_, y0=y0_, nonlinearity=nonlinearity, **names).items():
             object.__setattr__(self, key, val)
         if nonlinearity is not None and nonlinearity.offset.shape[0] != n:
             raise SpecError(f"has length {nonlinearity.offset.shape[0]}",
                             path="plant.nonlinearity.offset", expected=f"length n_p = {n}")
-        if state_names is not None and len(state_names) != n:
-            raise SpecError(f"has {len(state_names)} names", path="plant.states",
-                            expected=f"{n} names")
 
     @classmethod
     def from_statespace(cls, sys: object, **kwargs: Unpack[_PlantOptions]) -> "Plant":
@@ -166,7 +176,9 @@ class Plant:
             same transfer function).  Continuous time: ``dt = 0`` or ``None``
             (python-control's "unspecified").  The plant must be strictly proper (D = 0).
         **kwargs
-            Passed on to :class:`Plant` (``F``, ``y0``, ``nonlinearity``, ``state_names``).
+            Passed on to :class:`Plant` (``F``, ``y0``, ``nonlinearity``, ``state_names``,
+            ``input_names``, ``output_names``; the names default to the system's labels
+            when they are not python-control's ``x[i]``, ``u[i]``, ``y[i]``).
 
         Raises
         ------
@@ -190,6 +202,14 @@ class Plant:
         if np.any(D != 0):
             raise SpecError("has a nonzero feedthrough D", path="plant",
                             expected="a strictly proper plant (D = 0)")
+        from .control_io import system_names
+
+        given = system_names(sys)
+        if isinstance(sys, control.TransferFunction):
+            given["states"] = None  # a realization's states are not the user's
+        for key, names in (("state_names", given["states"]), ("input_names", given["inputs"]),
+                           ("output_names", given["outputs"])):
+            kwargs.setdefault(key, names)  # type: ignore[misc]
         return cls(A=np.asarray(ss.A), B=np.asarray(ss.B), C=np.asarray(ss.C), **kwargs)
 
     @property
@@ -211,6 +231,44 @@ class Plant:
     def psi0(self) -> np.ndarray:
         return np.zeros(self.n_p) if self.nonlinearity is None else self.nonlinearity.offset.copy()
 
+    def names(self) -> dict[str, list[str]]:
+        """The names of x_p, u and y (``x1``, ``u1``, ``y1``, ... where none were given)."""
+        return dict(states=list(self.state_names or (f"x{i + 1}" for i in range(self.n_p))),
+                    inputs=list(self.input_names or (f"u{i + 1}" for i in range(self.n_u))),
+                    outputs=list(self.output_names or (f"y{i + 1}" for i in range(self.n_y))))
+
+    @property
+    def named(self) -> bool:
+        """Whether any of x_p, u, y was given names."""
+        return any(v is not None for v in (self.state_names, self.input_names, self.output_names))
+
+    def to_control(self) -> "control.StateSpace":
+        """The plant as a python-control system (x_p' = A x_p + B u, y = C x_p), named.
+
+        Raises
+        ------
+        SpecError
+            When the plant has a nonlinearity psi (a StateSpace cannot hold it).
+        """
+        from .control_io import plant_to_control
+
+        return plant_to_control(self)
+
+
+def _names(value: object, n: int, path: str) -> tuple[str, ...] | None:
+    """``value`` as a tuple of ``n`` distinct non-empty names, or None."""
+    if value is None:
+        return None
+    if isinstance(value, str) or not isinstance(value, (tuple, list)) or \
+            not all(isinstance(v, str) and v.strip() for v in value):
+        raise SpecError(_type_found(value) if not isinstance(value, (tuple, list)) else "is not a list of names",
+                        path=path, found=value, expected=f"a list of {n} non-empty names")
+    if len(value) != n:
+        raise SpecError(f"has {len(value)} names", path=path, expected=f"{n} names")
+    if len(set(value)) != n:
+        raise SpecError("has a name twice", path=path, found=list(value), expected=f"{n} distinct names")
+    return tuple(value)
+
 
 #: A realization of a transfer function must reproduce it at test points off the
 #: imaginary axis to this relative accuracy (and absolute REALIZATION_ATOL times its size).
@@ -218,7 +276,7 @@ REALIZATION_RTOL = 1e-8
 REALIZATION_ATOL = 1e-12
 
 
-def _realize(tf: control.TransferFunction) -> control.StateSpace:
+def _realize(tf: control.TransferFunction, path: str = "plant") -> control.StateSpace:
     """A state-space realization of ``tf`` (control.tf2ss), checked against ``tf``."""
     import control
 
@@ -229,12 +287,12 @@ def _realize(tf: control.TransferFunction) -> control.StateSpace:
             if num.size > den.size:
                 raise SpecError(f"is a non-proper transfer function (entry [{i}][{j}]: numerator "
                                 f"degree {num.size - 1} > denominator degree {den.size - 1})",
-                                path="plant", expected="a strictly proper transfer function")
+                                path=path, expected="a strictly proper transfer function")
     try:
         ss = control.tf2ss(tf)
     except control.ControlMIMONotImplemented:
         raise SpecError(f"is a {tf.noutputs}x{tf.ninputs} transfer function, which python-control "
-                        "converts only with slycot", path="plant",
+                        "converts only with slycot", path=path,
                         expected="a control.StateSpace (or install slycot)") from None
     # The realization must reproduce the transfer function (at points off the imaginary axis).
     for s in (0.31 + 1.13j, -0.57 + 2.29j, 1.7 - 0.4j):
@@ -243,7 +301,7 @@ def _realize(tf: control.TransferFunction) -> control.StateSpace:
         got = ss.C @ np.linalg.solve(s * np.eye(n) - ss.A, ss.B) + ss.D
         if not np.allclose(got, want, rtol=REALIZATION_RTOL, atol=REALIZATION_ATOL * (1 + np.abs(want).max())):
             raise SpecError("has no accurate state-space realization (control.tf2ss reproduces it "
-                            f"only to {np.abs(got - want).max():.3g} at s = {s})", path="plant",
+                            f"only to {np.abs(got - want).max():.3g} at s = {s})", path=path,
                             expected="a control.StateSpace of the plant")
     return ss
 
@@ -262,16 +320,30 @@ class Encoder:
     Arrays are n_y x 2: column 0 is the positive neuron (i,1), column 1 the
     negative neuron (i,2).  ``initial_potential`` is in absolute units, in [0, Delta].
     The amplitudes default to the thresholds, the initial potentials to zero.
+
+    A single number for ``thresholds`` (``Encoder(thresholds=0.01)``) means every neuron
+    of the link: the encoder is ``broadcast`` and :class:`ClosedLoop` gives it one pair of
+    neurons per channel of its link (amplitudes and initial potentials, when given, must
+    then be numbers too).
     """
 
     thresholds: np.ndarray
     amplitudes: np.ndarray
     initial_potential: np.ndarray
+    broadcast: bool
 
     def __init__(self, thresholds: ArrayLike, amplitudes: ArrayLike | None = None,
                  initial_potential: ArrayLike | None = None, *, name: str = "encoder") -> None:
         pairs = "n_y x 2 numbers (positive, negative neuron per channel)"
+        scalar = np.ndim(thresholds) == 0
+        if scalar:
+            for key, given in (("amplitudes", amplitudes), ("initial_potential", initial_potential)):
+                if given is not None and np.ndim(given) != 0:
+                    raise SpecError(f"has shape {np.shape(given)}", path=f"{name}.{key}",
+                                    expected="one number, like the thresholds (or n_y x 2 arrays for both)")
         th = np.atleast_2d(as_float_array(thresholds, name=f"{name}.thresholds", expected=pairs))
+        if scalar:
+            th = np.full((1, 2), float(th.flat[0]))
         if th.ndim != 2 or th.shape[1] != 2:
             raise SpecError(f"has shape {th.shape}", path=f"{name}.thresholds",
                             expected="n_y x 2 (positive, negative neuron per channel)")
@@ -282,11 +354,15 @@ class Encoder:
             raise SpecError("has a threshold <= 0", path=f"{name}.thresholds",
                             expected="positive thresholds")
         amp = th if amplitudes is None else as_float_array(amplitudes, name=f"{name}.amplitudes", expected=pairs)
+        if scalar and amplitudes is not None:
+            amp = np.full((1, 2), float(amp.flat[0]))
         if amp.shape != th.shape or np.any(~np.isfinite(amp)) or np.any(amp <= 0):
             raise SpecError("must be positive with the shape of the thresholds",
                             path=f"{name}.amplitudes", found=amp.tolist())
         xi0 = np.zeros_like(th) if initial_potential is None else \
             as_float_array(initial_potential, name=f"{name}.initial_potential", expected=pairs)
+        if scalar and initial_potential is not None:
+            xi0 = np.full((1, 2), float(xi0.flat[0]))
         if xi0.shape != th.shape:
             raise SpecError(f"has shape {xi0.shape}", path=f"{name}.initial_potential",
                             expected=f"shape {th.shape}")
@@ -299,6 +375,17 @@ class Encoder:
         object.__setattr__(self, "thresholds", frozen(th))
         object.__setattr__(self, "amplitudes", frozen(amp))
         object.__setattr__(self, "initial_potential", frozen(xi0))
+        object.__setattr__(self, "broadcast", scalar)
+
+    def for_channels(self, n: int) -> "Encoder":
+        """A broadcast encoder with one pair of neurons per channel of ``n`` (itself when it
+        is not broadcast)."""
+        if not self.broadcast:
+            return self
+        rows = (n, 2)
+        return Encoder(thresholds=np.broadcast_to(self.thresholds, rows),
+                       amplitudes=np.broadcast_to(self.amplitudes, rows),
+                       initial_potential=np.broadcast_to(self.initial_potential, rows))
 
     @property
     def n_y(self) -> int:
@@ -345,6 +432,12 @@ class Decoder:
     def n_f(self) -> int:
         return self.A.shape[0]
 
+    def to_control(self) -> "control.StateSpace":
+        """The filter as a python-control system x' = A x + B s, out = C x."""
+        from .control_io import decoder_to_control
+
+        return decoder_to_control(self)
+
 
 @dataclass(frozen=True, init=False)
 class LTIController:
@@ -380,6 +473,13 @@ class LTIController:
         u0_ = np.zeros(D_.shape[0]) if u0 is None else u0
         for key, val in dict(A=A_, B=B_, C=C_, D=D_, u0=as_vector(u0_, size=D_.shape[0], name="controller.u0")).items():
             object.__setattr__(self, key, val)
+
+    def to_control(self) -> "control.StateSpace":
+        """The controller as a python-control system x_c' = A x_c + B y_hat,
+        u = C x_c + D y_hat (the constant u0 is not part of it)."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D)
 
 
 @dataclass(frozen=True, init=False)
@@ -449,6 +549,29 @@ class Signal:
     def zero(cls, n: int) -> "Signal":
         return cls(expressions=(None,) * n, bounds=(0.0,) * n)
 
+    @classmethod
+    def of(cls, signals: "Sequence[str | float | Expr | None]", bounds: "Sequence[float | None] | None" = None,
+           *, name: str = "signal") -> "Signal":
+        """A signal from one expression of ``t`` per channel, as a spec file writes it
+        (``Signal.of(["0.01*sin(100*t)"])``), parsed by the safe expression parser (never
+        evaluated as Python); a number is a constant channel, None a zero one.  ``bounds``
+        (one per channel, None = derive from the expression) as in the spec's ``bounds``.
+        """
+        from .expr import parse_expr
+
+        items = _channel_tuple(signals, f"{name}.signals")
+        exprs: list[Expr | None] = []
+        for i, item in enumerate(items):
+            if item is None or isinstance(item, Expr):
+                exprs.append(item)
+                continue
+            e = parse_expr(item, names=("t",), path=f"{name}.signals[{i}]")
+            exprs.append(None if e.is_constant() and e.value() == 0.0 else e)
+        given = (None,) * len(exprs) if bounds is None else _channel_tuple(bounds, f"{name}.bounds")
+        return cls(expressions=tuple(exprs),
+                   bounds=tuple(0.0 if e is None and b is None else b for e, b in zip(exprs, given))
+                   if len(given) == len(exprs) else given)
+
     @property
     def n(self) -> int:
         return len(self.expressions)
@@ -492,6 +615,11 @@ def _declared_bound(value: object, path: str) -> float | None:
     if bound < 0:
         raise SpecError("is negative", path=path, found=value, expected=_BOUND)
     return bound
+
+
+#: The default of ``ClosedLoop.noise`` / ``disturbance``: no signal (replaced by
+#: ``Signal.zero(n)`` of the right size when the loop is built).
+NO_SIGNAL = Signal(expressions=(), bounds=())
 
 
 @dataclass(frozen=True)
@@ -552,12 +680,13 @@ class ClosedLoop:
     encoder: Encoder | None
     decoder: Decoder | None
     controller: LTIController | ObserverController
-    noise: Signal
-    disturbance: Signal
+    noise: Signal = NO_SIGNAL
+    disturbance: Signal = NO_SIGNAL
     name: str = "closed loop"
     actuator: ActuatorLink | None = None
 
     def __post_init__(self) -> None:
+        self._fill_defaults()
         self._check_part_types()
         p, f, a = self.plant, self.decoder, self.actuator
         if self.encoder is None and (a is None or not a.spiking):
@@ -607,6 +736,44 @@ class ClosedLoop:
             if c.L.shape[1] != n_yhat:
                 raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
                                 expected=f"n_yhat = {n_yhat}")
+
+    def _fill_defaults(self) -> None:
+        """No noise / no disturbance when not given (or None); broadcast encoders sized to
+        their link (:meth:`Encoder.for_channels`)."""
+        p = self.plant
+        if not isinstance(p, Plant):
+            return  # _check_part_types says what is wrong
+        for key, n in (("noise", p.n_y), ("disturbance", p.n_d)):
+            if getattr(self, key) is None or getattr(self, key) is NO_SIGNAL:
+                object.__setattr__(self, key, Signal.zero(n))
+        if isinstance(self.encoder, Encoder):
+            object.__setattr__(self, "encoder", self.encoder.for_channels(p.n_y))
+        a = self.actuator
+        if isinstance(a, ActuatorLink) and isinstance(a.encoder, Encoder) and a.encoder.broadcast:
+            object.__setattr__(self, "actuator", replace(a, encoder=a.encoder.for_channels(p.n_u)))
+
+    @classmethod
+    def from_control(cls, plant: object, decoder: object, controller: object, *,
+                     thresholds: "ArrayLike | None", **options: Any) -> "ClosedLoop":
+        """Build a loop from python-control systems: :func:`spikecert.control_io.loop_from_control`,
+        which documents every option."""
+        from .control_io import loop_from_control
+
+        return loop_from_control(plant, decoder, controller, thresholds=thresholds, **options)
+
+    def continuous_baseline(self) -> "LinearLoop":
+        """The continuous baseline (every link fed continuously) about the target, as a
+        linear system with inputs (w, d) and output x_p (:meth:`LinearLoop.to_control`)."""
+        from .control_io import linear_loop
+
+        return linear_loop(self, spike_error=False)
+
+    def error_system(self) -> "LinearLoop":
+        """The lowered closed loop with the spike errors of every spiking link as inputs
+        (e, w, d) and output x_p, about the target (THEORY sections 2 and 7)."""
+        from .control_io import linear_loop
+
+        return linear_loop(self, spike_error=True)
 
     def _check_part_types(self) -> None:
         """Each part must be the model's own type: anything else would fail later as an
@@ -1068,6 +1235,12 @@ class LoweredLoop:
         return np.concatenate([x_p0, x_g0 - self.x_g_eq, x_f0 - self.x_f_eq, x_c0 - self.x_c_eq])
 
 
+#: A spec's [simulation] table without ``horizon`` runs this long (s) ...
+DEFAULT_HORIZON = 10.0
+#: ... and without ``window`` measures over [DEFAULT_WINDOW_START * horizon, horizon].
+DEFAULT_WINDOW_START = 0.9
+
+
 @dataclass(frozen=True)
 class SimulationSettings:
     """What ``simulate`` runs: horizon, metric window, initial conditions."""
@@ -1113,8 +1286,11 @@ class Study:
 
     @classmethod
     def from_loop(cls, loop: ClosedLoop, simulation: SimulationSettings | None = None) -> "Study":
-        """The study of one loop built in Python: its own thresholds and the baseline."""
-        return cls(name=loop.name, loops=(loop,), simulation=simulation)
+        """The study of one loop built in Python: its own thresholds and the baseline.
+
+        Its ``sha256`` is :func:`loop_fingerprint` of the loop (a loop has no file), so a
+        certificate of one loop is told apart from another's."""
+        return cls(name=loop.name, loops=(loop,), simulation=simulation, sha256=loop_fingerprint(loop))
 
     @property
     def thresholds(self) -> tuple[Threshold, ...]:
@@ -1131,6 +1307,81 @@ class Study:
     def spiking_cases(self) -> tuple[Case, ...]:
         return self.cases[1:]
 
+    def with_simulation(self, *, initial_conditions: ArrayLike | None = None, horizon: float | None = None,
+                        window: "tuple[float, float] | None" = None, x_f0: ArrayLike | None = None,
+                        x_c0: ArrayLike | None = None) -> "Study":
+        """The same study with these simulation settings in place of the spec's (the
+        Python API's ``certify`` / ``simulate`` keywords).  What is not given keeps the
+        spec's value, else the default of a spec's ``[simulation]`` table without it:
+        horizon 10 s, the window its last tenth (also when the spec's window no longer
+        fits the horizon), x_p(0) = 0, x_f(0) = 0, x_c(0) = 0.  With nothing given, the
+        study itself.
+
+        Raises
+        ------
+        SpecError
+            For a horizon that is not positive, a window outside [0, horizon], initial
+            conditions that are not rows of n_p numbers, x_f0 / x_c0 of the wrong size.
+        """
+        given = (initial_conditions, horizon, window, x_f0, x_c0)
+        if all(v is None for v in given):
+            return self
+        base = self.simulation
+        low = self.loops[0].lower()
+        n_p, n_f, n_c = low.A_p.shape[0], low.A_f.shape[0], low.A_c.shape[0]
+        T = float(horizon) if horizon is not None else base.horizon if base is not None else DEFAULT_HORIZON
+        if not (math.isfinite(T) and T > 0):
+            raise SpecError("must be finite and positive", path="horizon", found=horizon)
+        if window is not None:
+            win = as_vector(window, size=2, name="window")
+            if not 0 <= win[0] < win[1] <= T:
+                raise SpecError("is not inside [0, horizon]", path="window", found=win.tolist(),
+                                expected=f"[t0, t1] with 0 <= t0 < t1 <= {T:g}")
+            w = (float(win[0]), float(win[1]))
+        elif base is not None and base.window[1] <= T:
+            w = base.window
+        else:
+            w = (DEFAULT_WINDOW_START * T, T)
+        fig = None if base is None else base.figure_initial_condition
+        if initial_conditions is not None:
+            ics = as_matrix(np.atleast_2d(np.asarray(initial_conditions, dtype=float)), shape=(None, n_p),
+                            name="initial_conditions")
+            if not np.all(np.isfinite(ics)):
+                raise SpecError("has a value that is not finite", path="initial_conditions",
+                                expected="finite initial plant states")
+            fig = None
+        else:
+            ics = base.initial_conditions if base is not None else np.zeros((1, n_p))
+
+        def start(value: ArrayLike | None, n: int, name: str, kept: np.ndarray | None) -> np.ndarray:
+            if value is None:
+                return kept if kept is not None else np.zeros(n)
+            full = np.full(n, np.asarray(value, dtype=float)) if np.ndim(value) == 0 else value
+            return as_vector(full, size=n, name=name)
+
+        sim = SimulationSettings(horizon=T, window=w, initial_conditions=ics,
+                                 x_f0=start(x_f0, n_f, "x_f0", None if base is None else base.x_f0),
+                                 x_c0=start(x_c0, n_c, "x_c0", None if base is None else base.x_c0),
+                                 figure_initial_condition=fig)
+        return replace(self, simulation=sim)
+
+    def initial_deviations(self) -> np.ndarray | None:
+        """The deviation X0 from the target of every initial condition of the study, the
+        figure run included (rows); None without simulation settings."""
+        sim = self.simulation
+        if sim is None:
+            return None
+        low = self.loops[0].lower()
+        x0s = list(sim.initial_conditions)
+        if sim.figure_initial_condition is not None:
+            x0s.append(sim.figure_initial_condition)
+        return np.array([low.deviation(x0, sim.x_f0, sim.x_c0) for x0 in x0s])
+
+    def initial_deviation_max(self) -> float | None:
+        """max |X0| over :meth:`initial_deviations` (a certificate's ``initial_deviation_max``)."""
+        x0s = self.initial_deviations()
+        return None if x0s is None else float(max(float(np.linalg.norm(x)) for x in x0s))
+
     def with_thresholds(self, deltas: "list[float] | None") -> "Study":
         """The same study at other thresholds (all neurons equal, e.g. ``--delta``); the
         amplitude ratios and initial potentials keep their fractions of the threshold.
@@ -1138,3 +1389,38 @@ class Study:
         if deltas is None:
             return self
         return replace(self, loops=tuple(self.loops[0].with_threshold(d) for d in deltas))
+
+
+def loop_fingerprint(loop: ClosedLoop) -> str:
+    """sha256 of every number, expression and name that defines ``loop``: two loops with
+    the same fingerprint certify and simulate alike (the ``spec_sha256`` of a loop built in
+    Python)."""
+    import hashlib
+
+    h = hashlib.sha256()
+
+    def feed(value: object) -> None:
+        if isinstance(value, np.ndarray):
+            arr = np.ascontiguousarray(value, dtype=float)
+            h.update(f"array{arr.shape}".encode())
+            h.update(arr.tobytes())
+        elif isinstance(value, Expr):
+            h.update(f"expr({value.to_source()})".encode())
+        elif isinstance(value, dict):
+            h.update(b"dict")
+            for key in sorted(value, key=str):
+                feed(str(key))
+                feed(value[key])
+        elif isinstance(value, (tuple, list)):
+            h.update(f"seq{len(value)}".encode())
+            for item in value:
+                feed(item)
+        elif hasattr(value, "__dataclass_fields__"):
+            h.update(type(value).__name__.encode())
+            for name in value.__dataclass_fields__:
+                feed(getattr(value, name))
+        else:
+            h.update(f"{type(value).__name__}:{value!r}".encode())
+
+    feed(loop)
+    return h.hexdigest()

@@ -23,6 +23,8 @@ TESTED_ELSEWHERE = {
     "_matrix": ("tests/linalg/test_linalg_matrix.py", "from spikecert._matrix import"),
     # the exception hierarchy is public API (re-exported by spikecert/__init__.py)
     "errors": ("tests/test_api.py", "from spikecert.errors import"),
+    # what makes spikecert.certify / spikecert.simulate callable: part of the public API
+    "_callable": ("tests/test_api.py", "spikecert/_callable.py"),
 }
 
 # Folders of tests/ that test across the package rather than one part of it.

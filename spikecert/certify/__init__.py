@@ -7,3 +7,7 @@ from .result import Certificate as Certificate
 from .result import CheckResult as CheckResult
 
 __all__ = ["CHECK_IDS", "certify", "BoundEntry", "Certificate", "CheckResult"]
+
+from .._callable import make_callable  # noqa: E402  (spikecert.certify(loop) calls certify(loop))
+
+make_callable(__name__)

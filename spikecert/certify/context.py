@@ -93,13 +93,7 @@ class CheckContext:
     def initial_deviations(self) -> np.ndarray | None:
         """The deviation X0 from the target of every initial condition of the spec, the
         figure run included (rows); None without a [simulation] table."""
-        sim = self.study.simulation
-        if sim is None:
-            return None
-        x0s = list(sim.initial_conditions)
-        if sim.figure_initial_condition is not None:
-            x0s.append(sim.figure_initial_condition)
-        return np.array([self.low.deviation(x0, sim.x_f0, sim.x_c0) for x0 in x0s])
+        return self.study.initial_deviations()
 
     @property
     def t_ref(self) -> float:

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import platform
 import time
 from collections.abc import Callable
+from pathlib import Path
 
-import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import __version__
+from ..errors import SpecError
 from ..model import ClosedLoop, Study
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .context import CheckContext
@@ -19,22 +22,29 @@ from .result import Certificate
 from .routes import bound_cases
 from .signals import analyse_signal
 
-__all__ = ["certify", "assumption_checks", "check_context", "CHECK_IDS", "QUANTITATIVE_CHECKS"]
+__all__ = ["certify", "as_study", "assumption_checks", "check_context", "CHECK_IDS", "QUANTITATIVE_CHECKS"]
 
 
 def certify(
-    study: Study | ClosedLoop,
+    study: Study | ClosedLoop | str | os.PathLike,
     *,
     deltas: list[float] | None = None,
     tol: Tolerances = DEFAULT_TOLERANCES,
     progress: Callable[[str], None] | None = None,
+    initial_conditions: ArrayLike | None = None,
+    horizon: float | None = None,
+    window: tuple[float, float] | None = None,
+    x_f0: ArrayLike | None = None,
+    x_c0: ArrayLike | None = None,
 ) -> Certificate:
     """Certify a closed loop for every case of ``study``.
 
     Parameters
     ----------
     study
-        A loaded spec, or a single :class:`ClosedLoop` (its encoder's thresholds).
+        A spec file's path, a loaded spec (:func:`spikecert.load_spec`), or a single
+        :class:`ClosedLoop` (its encoder's thresholds), e.g. from
+        :meth:`ClosedLoop.from_control`.
     deltas
         Restrict/override the thresholds (all neurons equal) to analyse
         (:meth:`Study.with_thresholds`).
@@ -42,6 +52,12 @@ def certify(
         Named tolerances, used by every computation and printed in the certificate.
     progress
         Called with a short description before each long step.
+    initial_conditions, horizon, window, x_f0, x_c0
+        The simulation settings the certificate is for, in place of the spec's
+        (:meth:`Study.with_simulation`): the initial conditions bound the dwell time
+        valid from t = 0 (and a nonlinear loop's region invariance), the window is where
+        the envelopes are made tight.  A loop built in Python has none unless given here:
+        give the ones :func:`spikecert.simulate` will run.
 
     Returns
     -------
@@ -58,9 +74,8 @@ def certify(
     """
     t0 = time.perf_counter()
     say = progress or (lambda _msg: None)
-    if isinstance(study, ClosedLoop):
-        study = Study.from_loop(study)
-    study = study.with_thresholds(deltas)
+    study = as_study(study).with_thresholds(deltas).with_simulation(
+        initial_conditions=initial_conditions, horizon=horizon, window=window, x_f0=x_f0, x_c0=x_c0)
     ctx = check_context(study, tol)
     low = ctx.low
     declared = checks_for(low.actuator_spiking, CHECKS)
@@ -85,8 +100,30 @@ def certify(
                   initial_deviation_max=_r0(ctx), x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq, u_eq=low.u_eq,
                   controller_design=getattr(low.loop.controller, "design", {}),
                   **({} if low.v1 else dict(links=[dict(name=n, channels=k) for n, k in low.loop.link_sizes]))
-                  | (dict(x_g_eq=low.x_g_eq) if low.A_g.shape[0] else {})),
+                  | (dict(x_g_eq=low.x_g_eq) if low.A_g.shape[0] else {})
+                  | (dict(names=low.loop.plant.names()) if low.loop.plant.named else {})),
     )
+
+
+def as_study(source: Study | ClosedLoop | str | os.PathLike) -> Study:
+    """The study of a spec file's path, a loaded spec, or one loop built in Python.
+
+    Raises
+    ------
+    SpecError
+        For anything else, and for a spec file that does not load.
+    """
+    if isinstance(source, Study):
+        return source
+    if isinstance(source, ClosedLoop):
+        return Study.from_loop(source)
+    if isinstance(source, (str, os.PathLike)):
+        from ..spec import load_spec
+
+        return load_spec(Path(source))
+    raise SpecError(f"is of type {type(source).__name__}", path="spec",
+                    expected="a spec file's path, a Study (spikecert.load_spec) or a ClosedLoop "
+                             "(ClosedLoop.from_control)")
 
 
 def check_context(study: Study, tol: Tolerances = DEFAULT_TOLERANCES) -> CheckContext:
@@ -114,8 +151,7 @@ def assumption_checks(study: Study, tol: Tolerances = DEFAULT_TOLERANCES,
 
 
 def _r0(ctx: CheckContext) -> float | None:
-    x0s = ctx.initial_deviations
-    return None if x0s is None else float(max(float(np.linalg.norm(x)) for x in x0s))
+    return ctx.study.initial_deviation_max()
 
 
 def _versions() -> dict:

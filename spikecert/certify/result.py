@@ -290,6 +290,19 @@ class Certificate:
     def verdict_text(self) -> str:
         return VERDICT_TEXT[self.verdict]
 
+    def to_frame(self, table: str = "bounds") -> Any:
+        """A pandas DataFrame of the ``bounds`` (one row per case) or the ``checks``,
+        with real floats (:mod:`spikecert.frames`; needs ``spikecert[data]``)."""
+        from ..frames import certificate_frame
+
+        return certificate_frame(self, table)
+
+    def _repr_html_(self) -> str:
+        """The notebook display: verdict, checks, bounds (:mod:`spikecert.reports.notebook`)."""
+        from ..reports.notebook import certificate_html
+
+        return certificate_html(self)
+
     def check(self, check_id: str) -> CheckResult:
         for c in self.checks:
             if c.id == check_id:

@@ -11,6 +11,7 @@ it into one HTML page with inline CSS and inline SVG plots
 from .html import PLAIN_REASONS as PLAIN_REASONS
 from .html import ReportData as ReportData
 from .html import render_report as render_report
+from .html import report as report
 from .html import spec_summary as spec_summary
 
-__all__ = ["PLAIN_REASONS", "ReportData", "render_report", "spec_summary"]
+__all__ = ["PLAIN_REASONS", "ReportData", "render_report", "report", "spec_summary"]

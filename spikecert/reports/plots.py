@@ -18,7 +18,7 @@ from __future__ import annotations
 import io
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -135,10 +135,12 @@ def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINT
     return t[keep], y[keep]
 
 
-def _spike_rows(rec: FigureRecord) -> list[tuple[str, int, np.ndarray, int]]:
+def _spike_rows(rec: FigureRecord, signal_names: Mapping[str, Sequence[str]] | None = None,
+                ) -> list[tuple[str, int, np.ndarray, int]]:
     """Raster rows ``(label, sign, times, total count)``: neuron (i,1) then (i,2) per channel,
-    named by link (``y1 +`` a sensor neuron, ``u1 −`` an actuator neuron)."""
-    names = rec.threshold.channel_names() if rec.threshold is not None else []
+    named by link (``y1 +`` a sensor neuron, ``u1 −`` an actuator neuron), or by the
+    plant's output / input names (``signal_names``, a certificate's ``info.names``)."""
+    names = rec.threshold.channel_names(signal_names) if rec.threshold is not None else []
     rows = []
     for i, chan in enumerate(rec.spike_times):
         name = names[i] if i < len(names) else f"y{i + 1}"
@@ -289,14 +291,14 @@ def norm_plot(sim: SimulationDocument | None, cert: Certificate | None) -> str |
         return _svg(fig, "norms", "|x_p(t)| per threshold with certified envelope and ultimate bound")
 
 
-def raster_plot(rec: FigureRecord | None) -> str | None:
+def raster_plot(rec: FigureRecord | None, signal_names: Mapping[str, Sequence[str]] | None = None) -> str | None:
     """Spike raster of one figure run (:func:`pick_raster_record`): one row per neuron,
     positive neurons solid ticks, negative neurons dotted ticks in another colour."""
     import matplotlib
 
     if rec is None or rec.continuous or not rec.spike_times:
         return None
-    rows = _spike_rows(rec)
+    rows = _spike_rows(rec, signal_names)
     t_end = float(rec.times[-1]) if rec.times.size else max((float(r[2].max()) for r in rows if r[2].size),
                                                              default=1.0)
     truncated = any(r[2].size < r[3] for r in rows)

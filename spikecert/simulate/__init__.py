@@ -19,6 +19,7 @@ from .simulator import warmup as warmup
 from .study import RunSummary as RunSummary
 from .study import StudyRun as StudyRun
 from .study import run_study as run_study
+from .study import simulate as simulate
 
 __all__ = [
     "BatchResult",
@@ -35,4 +36,9 @@ __all__ = [
     "RunSummary",
     "StudyRun",
     "run_study",
+    "simulate",
 ]
+
+from .._callable import make_callable  # noqa: E402  (spikecert.simulate(loop) calls simulate(loop))
+
+make_callable(__name__)

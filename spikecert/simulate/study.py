@@ -19,25 +19,27 @@ trajectories are the figure runs.
 from __future__ import annotations
 
 import math
+import os
 import shlex
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
-from typing import Literal
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..cases import Case, MissingBoundError
 from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
 from ..errors import SpecError
-from ..model import Study
+from ..model import DEFAULT_WINDOW_START, ClosedLoop, Study
 from .cases import certified_dwell_time, guard_rate
 from .results import BatchResult, Trajectory
 from .simulator import SimulationOptions, simulate_batch, simulate_one
 
-__all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "MAX_RASTER_SPIKES", "MissingBoundError",
+__all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "simulate", "MAX_RASTER_SPIKES", "MissingBoundError",
            "ValidationStatus"]
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
@@ -175,6 +177,8 @@ class StudyRun:
     horizon: float
     window: tuple[float, float]
     options: dict
+    study: Study | None = field(default=None, repr=False, compare=False)
+    initial_conditions: np.ndarray | None = field(default=None, repr=False, compare=False)  # x_p(0) of the runs
 
     @property
     def figure_violations(self) -> list[str]:
@@ -193,6 +197,28 @@ class StudyRun:
     def sound(self) -> bool:
         """True only when ``status`` is ``sound``."""
         return self.status == "sound"
+
+    def to_frame(self, table: str = "cases") -> Any:
+        """A pandas DataFrame: ``cases`` (one row per case, measured beside certified) or
+        ``initial_conditions`` (one row per case and initial condition), real floats
+        (:mod:`spikecert.frames`; needs ``spikecert[data]``)."""
+        from ..frames import run_frame
+
+        return run_frame(self, table)
+
+    def to_xarray(self) -> Any:
+        """The per-(case, initial condition) results as an xarray Dataset
+        (:func:`spikecert.frames.run_xarray`; needs ``spikecert[data]``)."""
+        from ..frames import run_xarray
+
+        return run_xarray(self)
+
+    def _repr_html_(self) -> str:
+        """The notebook display: status, per-case table, |x_p(t)| against the envelope
+        (:mod:`spikecert.reports.notebook`)."""
+        from ..reports.notebook import run_html
+
+        return run_html(self)
 
     @property
     def unvalidated(self) -> list[dict]:
@@ -304,7 +330,7 @@ def run_study(
         raise SpecError("is missing", path="simulation", file=study.source,
                         expected="a [simulation] table (horizon, window, grid) to simulate")
     T = sim.horizon if horizon is None else float(horizon)
-    window = sim.window if sim.window[1] <= T else (0.9 * T, T)
+    window = sim.window if sim.window[1] <= T else (DEFAULT_WINDOW_START * T, T)
     ics = sim.initial_conditions
     if max_ics is not None and len(ics) > max_ics:
         ics = ics[np.linspace(0, len(ics) - 1, max_ics).round().astype(int)]
@@ -324,4 +350,88 @@ def run_study(
                                           n_record=4001, record_events=False, on_zeno=on_zeno, case=case.label)))
     return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),
-                    horizon=T, window=window, options=asdict(options))
+                    horizon=T, window=window, options=asdict(options), study=study, initial_conditions=ics)
+
+
+def simulate(
+    source: Study | ClosedLoop | str | os.PathLike,
+    certificate: Certificate | None = None,
+    *,
+    deltas: list | None = None,
+    initial_conditions: ArrayLike | None = None,
+    horizon: float | None = None,
+    window: tuple[float, float] | None = None,
+    x_f0: ArrayLike | None = None,
+    x_c0: ArrayLike | None = None,
+    continuous: bool = True,
+    workers: int | None = None,
+    max_ics: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    options: SimulationOptions | None = None,
+) -> StudyRun:
+    """Simulate a spec file, a loaded spec or a loop built in Python, and validate every
+    trajectory against its certificate (``spikecert.simulate(...)``, the CLI's ``simulate``).
+
+    Parameters
+    ----------
+    source
+        A spec file's path, a :class:`~spikecert.model.Study` or a
+        :class:`~spikecert.model.ClosedLoop` (e.g. :meth:`ClosedLoop.from_control`).
+    certificate
+        Its certificate (:func:`spikecert.certify`); certified here when not given.  A
+        certificate of another spec is refused (its sha256 differs), one without a bound
+        for a simulated case raises :class:`MissingBoundError`.
+    deltas
+        Thresholds to run instead of the source's (a number for every neuron, or the
+        stacked n x 2 per neuron), as in ``certify``.
+    initial_conditions
+        x_p(0), one row per initial condition (n_ic x n_p, or one vector).  Default: the
+        spec's ``[simulation]`` ones; for a loop built in Python, x_p(0) = 0 (as in a spec
+        without a grid).
+    horizon, window
+        Default: the spec's, else 10 s and its last tenth.  A window that no longer fits
+        the horizon becomes its last tenth.
+    x_f0, x_c0
+        Initial decoder and controller states (a number or a vector); default: the
+        spec's, else 0.
+    continuous, workers, max_ics, progress, options
+        As for :func:`run_study`.
+
+    Returns
+    -------
+    StudyRun
+        ``status`` / ``sound``, one :class:`RunSummary` per case, the figure runs.
+
+    Raises
+    ------
+    SpecError
+        For a source of another type, initial conditions of the wrong shape, a
+        certificate of another spec.
+    """
+    from ..certify.core import as_study, certify
+
+    study = as_study(source).with_thresholds(deltas).with_simulation(
+        initial_conditions=initial_conditions, horizon=horizon, window=window, x_f0=x_f0, x_c0=x_c0)
+    if certificate is None:
+        certificate = certify(study)
+    else:
+        _check_certificate_covers(certificate, study)
+    return run_study(study, certificate, continuous=continuous, workers=workers, progress=progress,
+                     max_ics=max_ics, options=options)
+
+
+def _check_certificate_covers(certificate: Certificate, study: Study) -> None:
+    """A certificate given to :func:`simulate` must be of this spec or loop, and made for
+    initial conditions at least as far from the target as these: its dwell time from
+    t = 0 (and, for a nonlinear loop, its region invariance) holds only up to there."""
+    if certificate.spec_sha256 and study.sha256 and certificate.spec_sha256 != study.sha256:
+        what = study.source or "this loop"
+        raise SpecError("was made from another spec or loop (sha256 differs)", path="certificate",
+                        found=certificate.spec_sha256[:16], expected=f"the certificate of {what}")
+    reach = study.initial_deviation_max()
+    covered = certificate.info.get("initial_deviation_max")
+    if reach is not None and (covered is None or reach > float(covered)):
+        made = "no initial conditions" if covered is None else f"initial deviations up to |X(0)| = {float(covered):.6g}"
+        raise SpecError(f"was made for {made}; these initial conditions reach |X(0)| = {reach:.6g}", path="certificate",
+                        expected="a certificate made for these initial conditions: spikecert.certify(loop, "
+                                 "initial_conditions=...) with the same ones, or certificate=None to certify here")

@@ -25,6 +25,8 @@ from ..design import design_observer_controller
 from ..errors import DesignError, SpecError
 from ..expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
 from ..model import (
+    DEFAULT_HORIZON,
+    DEFAULT_WINDOW_START,
     ActuatorLink,
     ClosedLoop,
     Decoder,
@@ -501,9 +503,12 @@ def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
     C = ctx.matrix(_required(t, "C", "plant"), "plant.C")
     F = ctx.matrix(t["F"], "plant.F") if "F" in t else None
     y0 = ctx.vector(t["y0"], "plant.y0", size=C.shape[0]) if "y0" in t else None
-    states = t.get("states")
-    if states is not None and (not isinstance(states, list) or not all(isinstance(s, str) for s in states)):
-        raise SpecError("is not a list of names", path="plant.states", found=states)
+    names = {}
+    for key in ("states", "inputs", "outputs"):
+        value = t.get(key)
+        if value is not None and (not isinstance(value, list) or not all(isinstance(s, str) for s in value)):
+            raise SpecError("is not a list of names", path=f"plant.{key}", found=value)
+        names[key] = tuple(value) if value else None
     nl = None
     if "nonlinearity" in t:
         nt = _table(t, "nonlinearity", prefix="plant")
@@ -530,8 +535,8 @@ def _plant(ctx: _Context, t: Mapping[str, Any]) -> Plant:
                       (m, n), "plant.nonlinearity.H"),
             phi=phi, lipschitz=lip, region=region,
         )
-    return Plant(A=A, B=B, C=C, F=F, y0=y0, nonlinearity=nl,
-                 state_names=tuple(states) if states else None)
+    return Plant(A=A, B=B, C=C, F=F, y0=y0, nonlinearity=nl, state_names=names["states"],
+                 input_names=names["inputs"], output_names=names["outputs"])
 
 
 def _shaped(M: np.ndarray, shape: tuple[int, int], path: str) -> np.ndarray:
@@ -651,10 +656,10 @@ def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
                 loop: ClosedLoop) -> SimulationSettings | None:
     if not t:
         return None
-    horizon = ctx.number(t.get("horizon", 10.0), "simulation.horizon")
+    horizon = ctx.number(t.get("horizon", DEFAULT_HORIZON), "simulation.horizon")
     if horizon <= 0:
         raise SpecError("is not positive", path="simulation.horizon", found=horizon, expected="a horizon > 0")
-    win = ctx.vector(t.get("window", [0.9 * horizon, horizon]), "simulation.window", size=2)
+    win = ctx.vector(t.get("window", [DEFAULT_WINDOW_START * horizon, horizon]), "simulation.window", size=2)
     if not 0 <= win[0] < win[1] <= horizon:
         raise SpecError("is not inside [0, horizon]", path="simulation.window", found=win.tolist(),
                         expected=f"[t0, t1] with 0 <= t0 < t1 <= {horizon:g}")

@@ -21,7 +21,7 @@ SUPPORTED_VERSIONS = frozenset({1, 2})
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",
                    "controller", "noise", "disturbance", "analysis", "simulation", "design"}),
-    "plant": frozenset({"A", "B", "C", "F", "y0", "states", "nonlinearity"}),
+    "plant": frozenset({"A", "B", "C", "F", "y0", "states", "inputs", "outputs", "nonlinearity"}),
     "plant.nonlinearity": frozenset({"offset", "G", "H", "phi", "lipschitz", "region"}),
     "encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
     "decoder": frozenset({"A", "B", "C"}),

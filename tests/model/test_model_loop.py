@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import math
 import re
+from dataclasses import replace
 
 import control
 import numpy as np
@@ -106,7 +107,8 @@ def test_closed_loop_refuses_a_statespace_as_plant_pointing_to_from_statespace()
     (dict(decoder=control.ss([[-4.0]], [[4.0]], [[1.0]], [[0.0]])),
      "decoder: is of type control.StateSpace; expected a spikecert.model.Decoder: build Decoder(A=sys.A, "
      "B=sys.B, C=sys.C) from a control.StateSpace", "decoder"),
-    (dict(noise=None), "noise: is None; expected a spikecert.model.Signal (Signal.zero(n_y) for none)", "noise"),
+    (dict(noise="0.1*sin(t)"), "noise: is of type str; expected a spikecert.model.Signal (Signal.zero(n_y) for none)",
+     "noise"),
     (dict(disturbance=np.zeros(1)),
      "disturbance: is of type numpy.ndarray; expected a spikecert.model.Signal (Signal.zero(n_d) for none)",
      "disturbance"),
@@ -117,6 +119,29 @@ def test_closed_loop_refuses_a_statespace_as_plant_pointing_to_from_statespace()
 def test_closed_loop_refuses_a_part_of_another_type(change, message, path):
     with raises_spec(message, path):
         lti_loop(**change)
+
+
+def test_no_noise_and_no_disturbance_are_the_defaults():
+    """``noise`` / ``disturbance`` left out (or None) are zero signals of the plant's sizes."""
+    base = lti_loop()
+    for loop in (ClosedLoop(plant=base.plant, encoder=base.encoder, decoder=base.decoder, controller=base.controller),
+                 replace(base, noise=None, disturbance=None)):
+        assert loop.noise == Signal.zero(base.plant.n_y)
+        assert loop.disturbance == Signal.zero(base.plant.n_d)
+
+
+def test_a_scalar_threshold_is_every_neuron_of_its_link():
+    """Encoder(thresholds=0.01) gets one pair of neurons per channel of the link it is put in."""
+    base = lti_loop()
+    enc = Encoder(thresholds=0.01)
+    assert enc.broadcast and enc.thresholds.shape == (1, 2)
+    loop = replace(base, encoder=enc)
+    assert loop.encoder.thresholds.shape == (base.plant.n_y, 2) and not loop.encoder.broadcast
+    np.testing.assert_array_equal(loop.encoder.thresholds, 0.01)
+    np.testing.assert_array_equal(loop.encoder.amplitudes, 0.01)
+    with raises_spec("encoder.amplitudes: has shape (2,); expected one number, like the thresholds (or n_y x 2 "
+                     "arrays for both)", "encoder.amplitudes"):
+        Encoder(thresholds=0.01, amplitudes=[0.01, 0.02])
 
 
 # --------------------------------------------------------------------------- with_threshold

@@ -24,7 +24,7 @@ FAILING = sorted((ROOT / "examples" / "failing").glob("*.toml"))
 FREE_FORM = frozenset({"data", "details", "controller_design", "seed", "tight"})
 # Fields a document may omit (by design: an optional addition to version 2 that a
 # reader may ignore soundly): the further terms of an envelope family.
-OPTIONAL = frozenset({"terms"})
+OPTIONAL = frozenset({"terms", "names"})  # names: only when the plant was given names
 
 
 @pytest.mark.parametrize("fixture", ["cart_run", "no_bounds_run", "not_certified_run", "both_links_run"])
