@@ -57,6 +57,7 @@ class Threshold:
     or a Threshold.
     """
 
+    #: The thresholds as exact floats, ((Delta_i1, Delta_i2), ...): hashable, and the identity of the case.
     key: ThresholdKey
     links: tuple[tuple[str, int], ...] = field(default=(), compare=False)
 
@@ -236,6 +237,7 @@ class Case:
 
     @property
     def key(self) -> CaseKey:
+        """The case's identity: ``"continuous"`` or the threshold's :attr:`Threshold.key`."""
         return case_key(self.threshold)
 
     @property

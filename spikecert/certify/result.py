@@ -180,6 +180,7 @@ class BoundEntry:
         return None if self.threshold is None else self.threshold.to_json()
 
     def to_dict(self) -> dict:
+        """The entry as one element of the certificate JSON document's ``bounds`` list."""
         return jsonable({
             "case": self.label,
             "delta": self.delta,
@@ -323,6 +324,7 @@ class Certificate:
         return [c for c in self.checks if c.status == "fail"]
 
     def to_dict(self) -> dict:
+        """The certificate JSON document (``docs/schema/certificate.schema.json``)."""
         return jsonable({
             "format": CERTIFICATE_FORMAT,
             "version": CERTIFICATE_VERSION,
