@@ -1,12 +1,12 @@
 # make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff), types (mypy),
-# then the whole test suite.
+# the API reference (make docs), then the whole test suite.
 # Both create/refresh the local virtual environment .venv first.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test venv clean bench sync-docs
+.PHONY: demo test docs venv clean bench sync-docs
 
 venv: $(STAMP)
 
@@ -26,9 +26,18 @@ demo: $(STAMP)
 	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
 test: $(STAMP)
-	$(BIN)/ruff check spikecert tests benchmarks
+	$(BIN)/ruff check spikecert tests benchmarks docs/api
 	$(BIN)/mypy
+	$(MAKE) docs
 	$(BIN)/python -m pytest -q
+
+# The API reference (docs/api, Sphinx + numpydoc) in build/docs/index.html.  Every warning is an
+# error, unresolved cross-references included (-n); -E rebuilds from scratch, because Sphinx does
+# not re-report the warnings of pages it does not re-read.
+DOCS := build/docs
+docs: $(STAMP)
+	$(BIN)/sphinx-build -E -W --keep-going -n -q -b html docs/api $(DOCS)
+	@echo "API reference: $(CURDIR)/$(DOCS)/index.html"
 
 # After adding a check to spikecert/certify/registry.py: the README's table of checks and
 # the certificate schema's list of check ids are generated from the registry.
