@@ -160,7 +160,9 @@ class KernelWork(NamedTuple):
 
 class KernelOutput(NamedTuple):
     """Spike times (n_y x 2 x capacity), optional jump records (time, int y, xi after the
-    jump), the metric grid spacing (1-array), decimated record times/states, extra
+    jump, and the smooth state s just before and just after it: ``ev_x[e, 0]``,
+    ``ev_x[e, 1]``), the metric grid spacing (1-array), decimated record times and
+    states (the first ``rec_x.shape[1]`` components of s: x_p, or all of s), extra
     metric instants (the window ends), and the further terms of the envelope family
     (k x 3 rows c_k, sigma_k, b_k; k = 0 for a one-term envelope, whose primary term is
     in the settings)."""
@@ -169,6 +171,7 @@ class KernelOutput(NamedTuple):
     ev_t: FloatArray
     ev_I: FloatArray
     ev_xi: FloatArray
+    ev_x: FloatArray
     grid_dt: FloatArray
     rec_t: FloatArray
     rec_x: FloatArray
@@ -839,7 +842,7 @@ def _observe_segment(ta: float, tb: float, s_old: FloatArray, t0: float, h: floa
     k = sv.ist[J_REC]
     while k < out.rec_t.shape[0] and out.rec_t[k] <= tb:
         theta = (out.rec_t[k] - t0) / h
-        for i in range(n_p):
+        for i in range(out.rec_x.shape[1]):
             out.rec_x[k, i] = s_old[i] + h * theta * (
                 Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
         k += 1
@@ -853,7 +856,8 @@ def _fire(t: float, t_best: float, merge_tol: float, cf: KernelSettings, enc: En
 
     One jump: resets (xi -= Delta, floored at 0), counts and smallest inter-spike
     times, the spike times when ``cf.store_spikes``, the jump s += J Gamma, the event
-    record when ``cf.events``, and the Zeno guard.  Returns ``STATUS_ZENO`` (neuron
+    record when ``cf.events`` (with s just before and just after the jump), and the
+    Zeno guard.  Returns ``STATUS_ZENO`` (neuron
     ``2 c + l`` in ``sv.ist[J_FAIL]``) when a count exceeds max_rate t + zeno_burst,
     else ``STATUS_DONE``; the jump is applied in both cases.
     """
@@ -879,6 +883,10 @@ def _fire(t: float, t_best: float, merge_tol: float, cf: KernelSettings, enc: En
                 status = STATUS_ZENO
                 sv.ist[J_FAIL] = 2 * c + lo
     n = sv.s.shape[0]
+    e = sv.ist[J_NEV]
+    if cf.events:
+        for i in range(n):
+            out.ev_x[e, 0, i] = sv.s[i]
     for i in range(n):
         acc = 0.0
         for c in range(n_y):
@@ -886,7 +894,8 @@ def _fire(t: float, t_best: float, merge_tol: float, cf: KernelSettings, enc: En
         sv.s[i] += acc
     sv.ist[J_NEED_F] = 1
     if cf.events:
-        e = sv.ist[J_NEV]
+        for i in range(n):
+            out.ev_x[e, 1, i] = sv.s[i]
         out.ev_t[e] = t
         for c in range(n_y):
             out.ev_I[e, c] = sv.I[c]
@@ -920,7 +929,7 @@ def _start(cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWor
     while sv.ist[J_EXTRA] < out.extra_t.shape[0] and out.extra_t[sv.ist[J_EXTRA]] <= 0.0:
         sv.ist[J_EXTRA] += 1
     while sv.ist[J_REC] < out.rec_t.shape[0] and out.rec_t[sv.ist[J_REC]] <= 0.0:
-        for i in range(n_p):
+        for i in range(out.rec_x.shape[1]):
             out.rec_x[sv.ist[J_REC], i] = sv.s[i]
         sv.ist[J_REC] += 1
     sv.ist[J_STARTED] = 1

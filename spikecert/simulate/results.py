@@ -59,11 +59,19 @@ class SpikeEvents:
         int_0^t y_i per channel at each jump (shape n_events x n_y).
     xi
         Membrane potentials just after each jump (n_events x n_y x 2).
+    x_minus, x_plus
+        The smooth state X = (x_p, x_g, x_f, x_c) just before and just after each jump
+        (n_events x n), as the simulator held it: ``x_plus = x_minus + J Gamma`` with J
+        the links' jump matrix (the columns ``raw_entry`` of
+        :attr:`~spikecert.model.LoweredLoop.links`) and Gamma the signed amplitudes of
+        the neurons that fired.
     """
 
     t: np.ndarray
     I: np.ndarray
     xi: np.ndarray
+    x_minus: np.ndarray
+    x_plus: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -103,6 +111,13 @@ class Trajectory:
         Zeno guard, when the caller asked to record such stops instead of raising).
     t_end
         The time reached (the horizon unless ``stopped``).
+    states
+        The whole smooth state X = (x_p, x_g, x_f, x_c) at ``times`` (len(times) x n),
+        when it was recorded (``simulate_one(record_state=True)``), else None.  Rows
+        after ``t_end`` of a stopped trajectory were never reached (zeros).
+    blocks
+        ``(name, start, stop)`` of the blocks p, g, f, c of X
+        (:meth:`~spikecert.model.LoweredLoop.slices`); empty for a made-up trajectory.
     """
 
     x_p0: np.ndarray
@@ -122,6 +137,8 @@ class Trajectory:
     n_rejected: int
     stopped: str | None = None
     t_end: float | None = None
+    states: np.ndarray | None = None
+    blocks: tuple[tuple[str, int, int], ...] = ()
 
     @property
     def min_interspike(self) -> np.ndarray:

@@ -197,7 +197,9 @@ def _grown(out: K.KernelOutput, spike_cap: int, event_cap: int) -> K.KernelOutpu
     ev_I[:n_e] = out.ev_I
     ev_xi = np.zeros((event_cap,) + out.ev_xi.shape[1:])
     ev_xi[:n_e] = out.ev_xi
-    return out._replace(spikes=spikes, ev_t=ev_t, ev_I=ev_I, ev_xi=ev_xi)
+    ev_x = np.zeros((event_cap,) + out.ev_x.shape[1:])
+    ev_x[:n_e] = out.ev_x
+    return out._replace(spikes=spikes, ev_t=ev_t, ev_I=ev_I, ev_xi=ev_xi, ev_x=ev_x)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -207,11 +209,13 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
-             store_spikes: bool = True) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
+             store_spikes: bool = True, record_state: bool = False,
+             ) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
     """Run the kernel on one initial condition; returns (status, settings, sv, out).
     Without ``store_spikes`` the spike times are not kept (counts and the smallest
     inter-spike time per neuron are, in ``sv``): memory independent of the number of
-    spikes."""
+    spikes.  With ``record_state`` the decimated record holds the whole smooth state
+    X, else x_p only."""
     asm = setup.asm
     x0_norm = 0.0
     if setup.envelope is not None:
@@ -234,8 +238,9 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     rec_t = np.linspace(0.0, setup.horizon, n_record)
     out = K.KernelOutput(
         spikes=np.zeros((n_y, 2, spike_cap)), ev_t=np.zeros(event_cap), ev_I=np.zeros((event_cap, n_y)),
-        ev_xi=np.zeros((event_cap, n_y, 2)), grid_dt=np.array([setup.grid_dt]), rec_t=rec_t,
-        rec_x=np.zeros((n_record, asm.n_p)), extra_t=np.array(sorted(set(setup.window))),
+        ev_xi=np.zeros((event_cap, n_y, 2)), ev_x=np.zeros((event_cap, 2, asm.n)),
+        grid_dt=np.array([setup.grid_dt]), rec_t=rec_t,
+        rec_x=np.zeros((n_record, asm.n if record_state else asm.n_p)), extra_t=np.array(sorted(set(setup.window))),
         env_terms=setup.env_terms,
     )
     wk = _work(asm, int(setup.options.piece_capacity))
@@ -292,13 +297,16 @@ def _trajectory(setup: _Setup, x_p0: np.ndarray, cf: K.KernelSettings, sv: K.Ker
     if cf.events:
         n_e = int(sv.ist[K.J_NEV])
         events = SpikeEvents(t=_frozen(out.ev_t[:n_e]), I=_frozen(out.ev_I[:n_e]),
-                             xi=_frozen(out.ev_xi[:n_e]))
+                             xi=_frozen(out.ev_xi[:n_e]), x_minus=_frozen(out.ev_x[:n_e, 0]),
+                             x_plus=_frozen(out.ev_x[:n_e, 1]))
     env = None
     if setup.envelope is not None:
         env = EnvelopeCheck(envelope=setup.envelope, x0_norm=cf.env_x0,
                             min_margin=float(sv.st[K.S_MARGIN]), t_worst=float(sv.st[K.S_MARGIN_T]),
                             resolution=float(setup.options.atol))
-    x_rec = out.rec_x
+    x_rec = out.rec_x[:, : cf.n_p]
+    full = out.rec_x.shape[1] == setup.asm.n
+    blocks = tuple((name, sl.start, sl.stop) for name, sl in setup.lowered.slices().items())
     return Trajectory(
         x_p0=_frozen(x_p0), spiking=cf.spiking, spike_times=spike_times,
         spike_counts=_frozen(counts), window_max_norm=float(sv.st[K.S_WMAX]),
@@ -306,13 +314,15 @@ def _trajectory(setup: _Setup, x_p0: np.ndarray, cf: K.KernelSettings, sv: K.Ker
         xi_final=_frozen(sv.xi), state_final=_frozen(sv.s), integral_y_final=_frozen(sv.I),
         envelope=env, events=events, n_steps=int(sv.ist[K.J_STEPS]),
         n_rejected=int(sv.ist[K.J_REJECTED]), stopped=stopped, t_end=float(sv.st[K.S_T]),
+        states=_frozen(out.rec_x) if full else None, blocks=blocks,
     )
 
 
 def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
-             n_record: int, record_events: bool, case: str | None = None, on_zeno: str = "raise") -> Trajectory:
+             n_record: int, case: str | None = None, on_zeno: str = "raise",
+             record_state: bool = False) -> Trajectory:
     """Simulate one initial condition into a full :class:`Trajectory`."""
-    status, cf, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record)
+    status, cf, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record, record_state=record_state)
     stopped = _check_stop(setup, status, index, x_p0, sv, case, on_zeno)
     return _trajectory(setup, x_p0, cf, sv, out, out.rec_t, stopped)
 
@@ -587,9 +597,15 @@ def simulate_one(
     record_events: bool = True,
     on_zeno: str = "raise",
     case: str | None = None,
+    record_state: bool = False,
 ) -> Trajectory:
     """One trajectory with a dense record for figures (see :func:`simulate_batch`; a
-    recorded Zeno stop is in ``Trajectory.stopped``)."""
+    recorded Zeno stop is in ``Trajectory.stopped``).
+
+    With ``record_state`` the record holds the whole smooth state X = (x_p, x_g, x_f,
+    x_c) (``Trajectory.states``), not only x_p; with ``record_events`` as well, the
+    trajectory is a complete hybrid arc (:func:`~spikecert.simulate.arc.hybrid_arc`):
+    every jump's state just before and just after it is in ``Trajectory.events``."""
     options = SimulationOptions() if options is None else options
     setup = _setup(loop, horizon, window, continuous, envelope, options, record_events)
     d = setup.lowered.dims
@@ -601,8 +617,8 @@ def simulate_one(
     if on_zeno not in ("raise", "record"):
         raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
-                    _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), record_events, case=case,
-                    on_zeno=on_zeno)
+                    _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), case=case,
+                    on_zeno=on_zeno, record_state=bool(record_state))
 
 
 def warmup() -> float:

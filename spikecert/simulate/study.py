@@ -13,7 +13,8 @@ spiking case a dwell time, were certified and nothing beat them), ``unvalidated`
 certificate has nothing to check this case against; the reason is kept) or ``unsound``.
 A case the certificate has no bound entry for is an error (:class:`MissingBoundError`).
 Per initial condition only summaries are kept (:class:`BatchResult` arrays); full
-trajectories are the figure runs.
+trajectories are the figure runs (the whole state and every jump recorded: a hybrid arc,
+:func:`~spikecert.simulate.arc.hybrid_arc`).
 """
 
 from __future__ import annotations
@@ -321,7 +322,8 @@ def run_study(
         runs.append(run)
         figure.append((case, simulate_one(case.loop, x_fig, sim.x_f0, sim.x_c0, T, window,
                                           continuous=case.continuous, envelope=bound.envelope, options=opts,
-                                          n_record=4001, record_events=False, on_zeno=on_zeno, case=case.label)))
+                                          n_record=4001, record_events=True, record_state=True,
+                                          on_zeno=on_zeno, case=case.label)))
     return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),
                     horizon=T, window=window, options=asdict(options))
