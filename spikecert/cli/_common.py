@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
-import tempfile
 from contextlib import contextmanager
-from pathlib import Path
 
 from ..errors import SpecError
+from ..export import check_output as check_output
+from ..export import write_atomic as write_atomic
+from ..export import write_output as write_output
 
 __all__ = ["check_deltas", "check_output", "check_run_options", "write_atomic", "write_json", "progress_reporter",
-           "show_progress", "read_falsification"]
+           "show_progress", "read_falsification", "write_output", "check_stdout"]
 
 
 def check_deltas(deltas: list[float] | None) -> None:
@@ -35,44 +35,12 @@ def check_run_options(args) -> None:
         raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
 
 
-def check_output(target: str | Path | None, option: str) -> None:
-    """Fail early (before any computation) when ``target`` cannot be written as a file.
-
-    ``None`` and ``'-'`` (stdout) are always fine.
-    """
-    if target is None or str(target) == "-":
-        return
-    path = Path(target)
-    directory = path.parent if str(path.parent) else Path(".")
-    if path.is_dir() or path.name in ("", ".", ".."):
-        raise SpecError("is a directory", path=option, found=str(target), expected="a file path to write")
-    if not directory.is_dir():
-        raise SpecError("is in a directory that does not exist", path=option, found=str(target),
-                        expected="a file in an existing directory")
-    if not os.access(directory, os.W_OK):
-        raise SpecError("is in a directory that is not writable", path=option, found=str(target),
-                        expected="a file in a writable directory")
-
-
-def write_atomic(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and rename: never half-written."""
-    check_output(path, str(path))
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise SpecError(f"cannot be written: {exc.strerror}", path=str(path)) from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def check_stdout(*targets: tuple[str | None, str]) -> None:
+    """At most one of the outputs ``(target, option)`` may go to stdout ('-')."""
+    to_stdout = [option for target, option in targets if target == "-"]
+    if len(to_stdout) > 1:
+        raise SpecError("both write to stdout ('-')", path=" and ".join(to_stdout),
+                        expected="at most one output to stdout; give the others a file path")
 
 
 def write_json(target: str | None, payload: dict) -> None:

@@ -11,7 +11,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_deltas, check_output, progress_reporter, read_falsification, write_json
+from ._common import check_deltas, check_output, check_stdout, progress_reporter, read_falsification, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..certify import Certificate
@@ -26,6 +26,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--json", metavar="PATH", help="write the certificate JSON to PATH ('-' = stdout)")
+    p.add_argument("--mat", metavar="PATH",
+                   help="write the certificate as a MATLAB .mat file (struct 'certificate') to PATH "
+                        "('-' = binary to stdout)")
     p.add_argument("--attained", metavar="FALSIFY.json",
                    help="attach what a falsify run of this spec attained: every bound is shown as the interval "
                         "[attained, certified] (and written to the JSON); a beaten bound fails")
@@ -39,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_deltas(args.delta)
     check_output(args.json, "--json")
+    check_output(args.mat, "--mat")
+    check_stdout((args.json, "--json"), (args.mat, "--mat"))
     study = load_spec(args.spec)
     doc = None if args.attained is None else read_falsification(args.attained, study)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):
@@ -50,7 +55,11 @@ def run(args: argparse.Namespace) -> int:
         cert = attach(cert, doc, args.attained)
         beaten = doc.beaten
     write_json(args.json, cert.to_dict())
-    if not args.quiet and args.json != "-":
+    if args.mat is not None:
+        from ..export import certificate_to_mat
+
+        certificate_to_mat(cert, args.mat)
+    if not args.quiet and "-" not in (args.json, args.mat):
         render(cert)
     for case, claim in beaten:
         print(f"spikecert certify: {args.attained}: a witness beats the certified {claim.claim} of {case.label} "

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_output, check_run_options, progress_reporter, read_falsification, write_json
+from ._common import check_output, check_run_options, check_stdout, progress_reporter, read_falsification, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import StudyRun
@@ -33,6 +33,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="also run the continuous baseline (default)")
     p.add_argument("--no-continuous", dest="continuous", action="store_false", help="skip the baseline")
     p.add_argument("--json", metavar="PATH", help="write the results JSON to PATH ('-' = stdout)")
+    p.add_argument("--mat", metavar="PATH",
+                   help="write the results as a MATLAB .mat file to PATH ('-' = binary to stdout): struct "
+                        "'simulation' (the JSON's fields, per-initial-condition arrays in runs(k).per_ic, each "
+                        "figure run as a hybrid arc t, j, x in figure(k).arc) and struct 'certificate'")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
     p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon")
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
@@ -46,9 +50,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def validate_args(args: argparse.Namespace) -> None:
     check_run_options(args)
     check_output(getattr(args, "json", None), "--json")
+    check_output(getattr(args, "mat", None), "--mat")
+    check_stdout((getattr(args, "json", None), "--json"), (getattr(args, "mat", None), "--mat"))
 
 
-def simulate_spec(args: argparse.Namespace):
+def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
     """Load, certify and simulate; shared by ``simulate`` and ``report``."""
     from ..certify import certify
     from ..simulate import run_study
@@ -67,7 +73,7 @@ def simulate_spec(args: argparse.Namespace):
         cert = certify(study, progress=describe)
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
         result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
-                           progress=advance, horizon=args.horizon, max_ics=args.max_ics)
+                           progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs)
     return study, cert, result
 
 
@@ -119,10 +125,16 @@ def replay_witnesses(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     if getattr(args, "replay", None):
+        if args.mat is not None:
+            raise SpecError("does not apply to --replay", path="--mat", expected="--mat without --replay")
         return replay_witnesses(args)
-    _study, _cert, result = simulate_spec(args)
+    _study, _cert, result = simulate_spec(args, record_arcs=args.mat is not None)
     write_json(args.json, result.to_dict())
-    if not args.quiet and args.json != "-":
+    if args.mat is not None:
+        from ..export import simulation_to_mat
+
+        simulation_to_mat(result, args.mat)
+    if not args.quiet and "-" not in (args.json, args.mat):
         render(result)
     if not result.certificate.certified:
         print("spikecert simulate: the spec is not certified (failed: "

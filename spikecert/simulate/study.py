@@ -13,8 +13,8 @@ spiking case a dwell time, were certified and nothing beat them), ``unvalidated`
 certificate has nothing to check this case against; the reason is kept) or ``unsound``.
 A case the certificate has no bound entry for is an error (:class:`MissingBoundError`).
 Per initial condition only summaries are kept (:class:`BatchResult` arrays); full
-trajectories are the figure runs (the whole state and every jump recorded: a hybrid arc,
-:func:`~spikecert.simulate.arc.hybrid_arc`).
+trajectories are the figure runs (with ``record_arcs``, the whole state and every jump
+recorded: a hybrid arc, :func:`~spikecert.simulate.arc.hybrid_arc`).
 """
 
 from __future__ import annotations
@@ -268,6 +268,7 @@ def run_study(
     horizon: float | None = None,
     max_ics: int | None = None,
     options: SimulationOptions | None = None,
+    record_arcs: bool = False,
 ) -> StudyRun:
     """Simulate every threshold (and the baseline) from the spec's initial conditions.
 
@@ -287,6 +288,11 @@ def run_study(
         Shorten the run (e.g. for CI): horizon override (the window is clipped to
         its last tenth when it no longer fits) and the first ``max_ics`` initial
         conditions (evenly subsampled).
+    record_arcs
+        Record the figure runs as hybrid arcs: the whole state X, and the state before
+        and after every jump (for :func:`~spikecert.simulate.arc.hybrid_arc` and
+        :func:`spikecert.export.simulation_to_mat`).  Off by default: the jump records
+        grow with the number of spikes (about 25 numbers a jump).
 
     Raises
     ------
@@ -322,7 +328,7 @@ def run_study(
         runs.append(run)
         figure.append((case, simulate_one(case.loop, x_fig, sim.x_f0, sim.x_c0, T, window,
                                           continuous=case.continuous, envelope=bound.envelope, options=opts,
-                                          n_record=4001, record_events=True, record_state=True,
+                                          n_record=4001, record_events=record_arcs, record_state=record_arcs,
                                           on_zeno=on_zeno, case=case.label)))
     return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),

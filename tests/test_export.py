@@ -1,0 +1,198 @@
+"""spikecert.export: MATLAB .mat files of certificates and simulations (read back with
+scipy.io.loadmat), MATLAB names, the conversion rules, atomic output."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.io import loadmat
+
+from spikecert.certify import certify
+from spikecert.errors import SpecError
+from spikecert.export import (
+    MAT_NAME_MAX,
+    certificate_to_mat,
+    mat_name,
+    save_mat,
+    simulation_to_mat,
+    to_mat,
+    write_atomic,
+    write_output,
+)
+from spikecert.simulate import run_study
+from spikecert.simulate.arc import hybrid_arc
+from spikecert.spec import load_spec
+
+CART = Path(__file__).resolve().parent.parent / "examples" / "cart_pendulum.toml"
+
+
+def _load(path: Path) -> dict:
+    return loadmat(path, simplify_cells=True)
+
+
+def _empty(value) -> bool:
+    return isinstance(value, np.ndarray) and value.size == 0
+
+
+@pytest.fixture(scope="module")
+def cart():
+    study = load_spec(CART)
+    cert = certify(study)
+    return study, cert, run_study(study, cert, max_ics=3, horizon=0.5, workers=1, record_arcs=True)
+
+
+# --------------------------------------------------------------------------- names and conversion
+
+
+@pytest.mark.parametrize("key, name", [
+    ("iss_lmi", "iss_lmi"), ("zeno.dwell_time", "zeno_dwell_time"), ("2nd", "x2nd"), ("_private", "x_private"),
+    ("a b-c", "a_b_c"), ("", "x"),
+])
+def test_names_are_valid_matlab_identifiers(key, name):
+    assert mat_name(key) == name
+
+
+def test_long_and_colliding_names_stay_distinct_and_short():
+    taken: set[str] = set()
+    names = [mat_name(k, taken) for k in ("a.b", "a_b", "a-b", "y" * 80, "y" * 81)]
+    assert names[:3] == ["a_b", "a_b_2", "a_b_3"]
+    assert len(set(names)) == 5 and all(len(n) <= MAT_NAME_MAX for n in names)
+
+
+def test_conversion_rules():
+    assert _empty(to_mat(None))
+    assert to_mat("inf") == math.inf and to_mat("-inf") == -math.inf and math.isnan(to_mat("nan"))
+    assert to_mat("pass") == "pass" and to_mat(3) == 3.0 and to_mat(True) is np.True_
+    assert to_mat({"re": 1.0, "im": -2.0}) == complex(1.0, -2.0)
+    np.testing.assert_array_equal(to_mat([[1, "inf"], [2, 3]]), [[1.0, math.inf], [2.0, 3.0]])
+    ragged = to_mat([[1.0], [1.0, 2.0]])
+    assert ragged.dtype == object and ragged.shape == (2,)
+    structs = to_mat([{"id": "a", "margin": 1.0}, {"id": "b", "x.y": None}])
+    assert structs.shape == (1, 2) and structs.dtype.names == ("id", "margin", "x_y")
+    assert _empty(structs[0, 1]["margin"]) and _empty(structs[0, 0]["x_y"])
+    with pytest.raises(TypeError, match="cannot write a object"):
+        to_mat(object())
+
+
+# --------------------------------------------------------------------------- certificate
+
+
+def test_certificate_round_trip(cart, tmp_path):
+    _study, cert, _run = cart
+    path = tmp_path / "cert.mat"
+    certificate_to_mat(cert, path)
+    c = _load(path)["certificate"]
+    assert c["format"] == "spikecert.certificate" and c["name"] == cert.name
+    assert c["verdict"] == cert.verdict and bool(c["certified"]) is cert.certified
+    checks = c["checks"]
+    assert [k["id"] for k in checks] == [k.id for k in cert.checks]
+    assert [k["status"] for k in checks] == [k.status for k in cert.checks]
+    for mat, check in zip(checks, cert.checks):
+        assert mat["detail"] == check.detail
+        if check.margin is None:
+            assert _empty(mat["margin"])
+        else:
+            assert mat["margin"] == check.margin  # inf stays inf
+    assert len(c["bounds"]) == len(cert.bounds)
+    for mat, bound in zip(c["bounds"], cert.bounds):
+        assert mat["case"] == bound.label
+        assert mat["ultimate_bound_xp"] == bound.ultimate_bound_xp
+        assert (mat["envelope"]["c"], mat["envelope"]["sigma"], mat["envelope"]["b"]) == bound.envelope.as_tuple()
+        if bound.dwell_time_from_t0 is not None:
+            np.testing.assert_array_equal(mat["dwell_time_from_t0"], bound.dwell_time_from_t0)
+    assert _empty(c["bounds"][0]["min_interspike_time"])  # the baseline's None
+
+
+def test_an_infinite_margin_is_an_infinite_double(cart, tmp_path):
+    _study, cert, _run = cart
+    checks = list(cert.checks)
+    checks[0] = type(checks[0])(**{**checks[0].__dict__, "margin": math.inf})
+    certificate_to_mat(type(cert)(**{**cert.__dict__, "checks": tuple(checks)}), tmp_path / "c.mat")
+    margin = loadmat(tmp_path / "c.mat")["certificate"]["checks"][0, 0]["margin"][0, 0]
+    assert margin.dtype == np.float64 and margin[0, 0] == math.inf
+
+
+# --------------------------------------------------------------------------- simulation
+
+
+def test_simulation_round_trip(cart, tmp_path):
+    _study, cert, run = cart
+    path = tmp_path / "sim.mat"
+    simulation_to_mat(run, path)
+    data = _load(path)
+    s = data["simulation"]
+    assert s["format"] == "spikecert.simulation" and s["validation"]["status"] == run.status
+    assert data["certificate"]["verdict"] == cert.verdict
+    assert len(s["runs"]) == len(run.runs)
+    for mat, summary in zip(s["runs"], run.runs):
+        b = summary.batch
+        per_ic = mat["per_ic"]
+        assert mat["case"] == summary.label
+        np.testing.assert_array_equal(per_ic["x_p0"], b.x_p0)
+        np.testing.assert_array_equal(per_ic["spike_counts"], b.spike_counts)
+        np.testing.assert_array_equal(per_ic["window_max_norms"], b.window_max_norms)
+        np.testing.assert_array_equal(per_ic["min_interspike"], b.min_interspike)
+        np.testing.assert_array_equal(per_ic["final_states"], b.final_states)
+        np.testing.assert_array_equal(per_ic["envelope_margins"], b.envelope_margins)
+        assert mat["mean_window_max_norm"] == b.mean_window_max_norm
+
+
+def test_a_run_without_arcs_is_refused(cart, tmp_path):
+    study, cert, _run = cart
+    run = run_study(study, cert, max_ics=1, horizon=0.1, workers=1, continuous=False)
+    with pytest.raises(SpecError, match="record_arcs=True"):
+        simulation_to_mat(run, tmp_path / "s.mat")
+    assert not list(tmp_path.iterdir())
+
+
+def test_figure_runs_are_hybrid_arcs(cart, tmp_path):
+    _study, _cert, run = cart
+    path = tmp_path / "sim.mat"
+    simulation_to_mat(run, path)
+    raw = loadmat(path)["simulation"]["figure"][0, 0]
+    figures = _load(path)["simulation"]["figure"]
+    assert len(figures) == len(run.figure)
+    jumps = 0
+    for k, (mat, (case, tr)) in enumerate(zip(figures, run.figure)):
+        arc = hybrid_arc(tr)
+        assert mat["case"] == case.label
+        t, j = raw[0, k]["arc"][0, 0]["t"], raw[0, k]["arc"][0, 0]["j"]
+        assert t.shape == j.shape == (arc.t.size, 1)  # columns, as HyEQ's t and j
+        np.testing.assert_array_equal(mat["arc"]["t"], arc.t)
+        np.testing.assert_array_equal(mat["arc"]["j"], arc.j)
+        np.testing.assert_array_equal(mat["arc"]["x"], arc.x)
+        assert list(mat["arc"]["names"]) == list(arc.names)
+        np.testing.assert_array_equal(mat["arc"]["x"][:, mat["arc"]["blocks"]["x_p"].astype(int) - 1], arc.block("x_p"))
+        jumps += arc.n_jumps
+    assert jumps > 0  # the spiking figure runs jump: the arcs are not vacuous
+
+
+# --------------------------------------------------------------------------- output
+
+
+def test_write_atomic_writes_bytes_and_leaves_no_temporary_file(tmp_path):
+    path = tmp_path / "out.bin"
+    write_atomic(path, b"\x00\x01binary")
+    write_atomic(tmp_path / "out.txt", "text")
+    assert path.read_bytes() == b"\x00\x01binary" and (tmp_path / "out.txt").read_text() == "text"
+    assert sorted(os.listdir(tmp_path)) == ["out.bin", "out.txt"]
+
+
+def test_a_failed_export_leaves_the_old_file(tmp_path):
+    path = tmp_path / "x.mat"
+    save_mat(path, {"a": [1.0, 2.0]})
+    before = path.read_bytes()
+    with pytest.raises(TypeError):
+        save_mat(path, {"a": object()})
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ["x.mat"]
+    with pytest.raises(SpecError, match="does not exist"):
+        save_mat(tmp_path / "missing" / "x.mat", {"a": 1.0})
+
+
+def test_dash_writes_the_bytes_to_stdout(capsysbinary):
+    write_output("-", b"MATLAB 5.0")
+    assert capsysbinary.readouterr().out == b"MATLAB 5.0"
