@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .simulate import StudyRun
     from .simulate.arc import HybridArc
 
-__all__ = ["MAT_NAME_MAX", "certificate_to_mat", "check_output", "mat_bytes", "mat_name", "save_mat",
+__all__ = ["MAT_NAME_MAX", "certificate_to_mat", "simulation_document", "check_output", "mat_bytes", "mat_name", "save_mat",
            "simulation_to_mat", "to_mat", "write_atomic", "write_output"]
 
 #: MATLAB's ``namelengthmax``: the longest variable or field name.
@@ -195,7 +195,7 @@ def _sequence(values: list):
 
 
 def to_mat(value: Any) -> Any:
-    """A document value (as :func:`~spikecert.certify.result.jsonable` gives, or with
+    """A document value (as ``spikecert.certify.result.jsonable`` gives, or with
     numpy arrays in it) in the form :func:`scipy.io.savemat` writes as MATLAB data: see
     the module docstring for the rules."""
     import numpy as np

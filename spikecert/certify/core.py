@@ -42,7 +42,7 @@ def certify(
     Parameters
     ----------
     study
-        A spec file's path, a loaded spec (:func:`spikecert.load_spec`), or a single
+        A spec file's path, a loaded spec (:func:`spikecert.spec.load_spec`), or a single
         :class:`ClosedLoop` (its encoder's thresholds), e.g. from
         :meth:`ClosedLoop.from_control`.
     deltas

@@ -590,7 +590,7 @@ def report(certificate: Certificate, simulation: StudyRun | None = None, path: s
     text = render_report(data)
     if path is None:
         return text
-    from ..cli._common import write_atomic
+    from ..export import write_atomic
 
     write_atomic(Path(path), text)
     return Path(path)

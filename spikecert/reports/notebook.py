@@ -2,7 +2,7 @@
 :class:`~spikecert.simulate.StudyRun`.
 
 A compact view (verdict, the checks, one row per case, one plot as inline SVG), not the
-report page: the full page is :func:`spikecert.report`.  The CSS is scoped to one
+report page: the full page is :func:`spikecert.reports.report` (``spikecert.report``).  The CSS is scoped to one
 element id per display (every rule starts with ``#<id>``), so nothing leaks into the
 notebook's own styles, and the SVG ids are prefixed the same way.
 """

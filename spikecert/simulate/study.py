@@ -226,6 +226,8 @@ class StudyRun:
         return [dict(case=r.label, reason=r.reason) for r in self.runs if r.status == "unvalidated"]
 
     def to_dict(self) -> dict:
+        """The simulation JSON document (``spikecert simulate --json``; format
+        ``spikecert.simulation``, docs/schema/simulation.schema.json)."""
         margins = [r.batch.worst_margin for r in self.runs if r.batch.worst_margin is not None]
         figures = []
         for case, tr in self.figure:
