@@ -11,6 +11,7 @@ import ast
 import hashlib
 import json
 import math
+import sys
 import tomllib
 import warnings
 from collections.abc import Mapping
@@ -40,7 +41,8 @@ from ..model import (
 )
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
-__all__ = ["load_spec", "load_spec_data", "read_spec_data", "SpecNumbers"]
+__all__ = ["load_spec", "load_spec_data", "read_spec_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
+           "STDIN_NAME", "SpecNumbers"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
 MAX_INITIAL_CONDITIONS = 100_000
@@ -48,38 +50,85 @@ MAX_MATRIX_ENTRIES = 1_000_000  # eye/zeros/ones: at most 1000 x 1000 (8 MB), fa
 RESERVED = frozenset({"t", "z"}) | frozenset(MATRIX_FUNCTIONS) | FUNCTIONS | frozenset(CONSTANTS)
 
 
+STDIN = "-"  # the spec argument that reads the spec from standard input
+STDIN_NAME = "<stdin>"  # how errors, certificates and reports name a spec read from it
+
+
+def is_stdin(path: str | Path | None) -> bool:
+    """Whether ``path`` is ``'-'``: the spec is read from standard input."""
+    return path is not None and str(path) == STDIN
+
+
+def spec_source(path: str | Path) -> str:
+    """The name of the spec at ``path`` in errors and documents (``<stdin>`` for ``'-'``)."""
+    return STDIN_NAME if is_stdin(path) else str(path)
+
+
+def spec_name_hint(path: str | Path) -> str:
+    """The spec's name when it gives none: the file's stem (``stdin`` for ``'-'``)."""
+    return "stdin" if is_stdin(path) else Path(path).stem
+
+
 def load_spec(path: str | Path) -> Study:
-    """Read, validate and build the spec at ``path``.
+    """Read, validate and build the spec at ``path`` (``'-'``: from standard input,
+    see :func:`read_spec_data`).
 
     Raises
     ------
     SpecError
         For any problem with the file, located in the file and the spec.
     """
-    path = Path(path)
     data, raw = read_spec_data(path)
+    source = spec_source(path)
     try:
-        study = load_spec_data(data, name_hint=path.stem)
+        study = load_spec_data(data, name_hint=spec_name_hint(path))
     except SpecError as exc:
-        raise exc.with_context(file=str(path)) from None
-    object.__setattr__(study, "source", str(path))
+        raise exc.with_context(file=source) from None
+    object.__setattr__(study, "source", source)
     object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
     return study
 
 
+def _read_stdin() -> bytes:
+    stream = sys.stdin
+    if stream is None:
+        raise SpecError("cannot be read: there is no standard input", file=STDIN_NAME)
+    if stream.isatty():
+        raise SpecError("is a terminal", file=STDIN_NAME,
+                        expected="a spec piped or redirected in (spikecert certify - < spec.toml)")
+    try:
+        return stream.buffer.read()
+    except OSError as exc:
+        raise SpecError(f"cannot be read: {exc.strerror}", file=STDIN_NAME) from None
+
+
 def read_spec_data(path: str | Path) -> tuple[Mapping[str, Any], bytes]:
     """The parsed spec file at ``path`` (TOML, or JSON by its suffix) and its bytes,
-    not yet validated (``spikecert design`` reads its [design] table from it)."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise SpecError(f"cannot be read: {exc.strerror}", file=str(path)) from None
+    not yet validated (``spikecert design`` reads its [design] table from it).
+
+    ``path = '-'`` reads the bytes of standard input, named ``<stdin>`` in errors: JSON
+    when the first non-blank character is ``{``, TOML otherwise (a TOML document cannot
+    begin with ``{``).
+    """
+    if is_stdin(path):
+        name = STDIN_NAME
+        raw = _read_stdin()
+        if not raw.strip():
+            raise SpecError("is empty", file=name, expected="a spec piped in (TOML, or JSON beginning with '{')")
+    else:
+        name = str(path)
+        try:
+            raw = Path(path).read_bytes()
+        except OSError as exc:
+            raise SpecError(f"cannot be read: {exc.strerror}", file=name) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise SpecError("is not UTF-8 text", file=str(path)) from None
-    kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
+        raise SpecError("is not UTF-8 text", file=name) from None
+    if is_stdin(path):
+        kind = "JSON" if text.lstrip().startswith("{") else "TOML"
+    else:
+        kind = "JSON" if Path(path).suffix.lower() == ".json" else "TOML"
     try:
         if kind == "JSON":
             data = json.loads(text)
@@ -87,11 +136,11 @@ def read_spec_data(path: str | Path) -> tuple[Mapping[str, Any], bytes]:
             data = tomllib.loads(text)
     except json.JSONDecodeError as exc:
         raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
-                        file=str(path)) from None
+                        file=name) from None
     except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"is not valid TOML: {exc}", file=str(path)) from None
+        raise SpecError(f"is not valid TOML: {exc}", file=name) from None
     except RecursionError:  # both parsers recurse per level of [ or {
-        raise SpecError(f"is nested too deeply to be read as {kind}", file=str(path),
+        raise SpecError(f"is nested too deeply to be read as {kind}", file=name,
                         expected="arrays and tables nested a few levels deep") from None
     return data, raw
 

@@ -31,7 +31,7 @@ from ..cases import Threshold, case_label
 from ..certify import Certificate, certify
 from ..errors import NumericalError, SpecError
 from ..model import Study
-from ..spec.loader import load_spec_data, read_spec_data
+from ..spec.loader import load_spec_data, read_spec_data, spec_name_hint, spec_source
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .allocation import InfeasibleTarget
 from .evaluate import Evaluator, Point, StructureRejected
@@ -212,7 +212,7 @@ def _structure_values(study: Study) -> dict:
 def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simulate: bool = False,
            workers: int | None = None, tol: Tolerances = DEFAULT_TOLERANCES,
            progress: Callable[[int], None] | None = None, describe: Callable[[str], None] | None = None) -> Design:
-    """Design the loop of the spec file ``spec`` for its ``[design]`` table (module
+    """Design the loop of the spec file ``spec`` (``'-'``: standard input) for its ``[design]`` table (module
     docstring).
 
     Raises
@@ -225,17 +225,17 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     t0 = time.perf_counter()
     say: Callable[[str], None] = describe or (lambda _t: None)
     advance: Callable[[int], None] = progress or (lambda _n: None)
-    path = Path(spec)
-    data, raw = read_spec_data(path)
+    source = spec_source(spec)
+    data, raw = read_spec_data(spec)
     own_thresholds = _has_thresholds(data)
     if not own_thresholds:  # choosing them is the point: load the loop at a placeholder
         data = {**data, "analysis": {**dict(data.get("analysis") or {}), "thresholds": [PLACEHOLDER_THRESHOLD]}}
     try:
-        study = load_spec_data(data, name_hint=path.stem)
+        study = load_spec_data(data, name_hint=spec_name_hint(spec))
         problem = read_problem(data, study).with_budget(budget)
     except SpecError as exc:
-        raise exc.with_context(file=str(path)) from None
-    object.__setattr__(study, "source", str(path))
+        raise exc.with_context(file=source) from None
+    object.__setattr__(study, "source", source)
     object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
     timings: dict[str, float] = {}
 
@@ -280,7 +280,7 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
         say("exact bounds of the best structures")
         for cand in [c for c in result.ranked() if c is not result.start][:EXACT_CANDIDATES]:
             try:
-                cstudy = load_spec_data(cand.data, name_hint=path.stem)
+                cstudy = load_spec_data(cand.data, name_hint=spec_name_hint(spec))
                 ev = Evaluator(cstudy, problem, tol=tol)
                 exact.append((ev.optimise(), ev, dict(cand.data)))
             except (StructureRejected, NumericalError, InfeasibleTarget):
@@ -310,7 +310,7 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     # 3. the written spec, certified as a user would certify it
     say("certifying the design")
     out_data = designed_spec(chosen_data, chosen.thresholds)
-    out_study = load_spec_data(out_data, name_hint=path.stem)
+    out_study = load_spec_data(out_data, name_hint=spec_name_hint(spec))
     cert = certify(out_study, tol=tol)
     bound = cert.bounds[1] if len(cert.bounds) > 1 else None
     if bound is None or not chosen_ev._meets(bound, problem.target):
@@ -364,7 +364,7 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
                           exact_rejected=rejected, structure_free=problem.structure.free,
                           start_score=_finite_or_none(result.start.score),
                           best_score=_finite_or_none(min((c.score for c in result.candidates), default=math.inf)))
-    return Design(name=study.name, spec_path=str(path), spec_sha256=study.sha256, problem=problem, seed=seed,
+    return Design(name=study.name, spec_path=source, spec_sha256=study.sha256, problem=problem, seed=seed,
                   spec_points=tuple(spec_points), reference=reference, start_allocated=start_alloc,
                   start_reason=start_reason, chosen=chosen, chosen_structure=_structure_values(out_study),
                   chosen_data=out_data, certificate=cert, search=search_summary, front=tuple(front),
