@@ -22,6 +22,7 @@ from typing import Literal
 from ..certify import Certificate, certify
 from ..errors import SpecError, SpikecertError
 from ..spec import load_spec
+from ..spec.loader import STDIN, STDIN_NAME
 from .baseline import DEFAULT_MAX_REGRESSION, BaselineComparison, baseline_file, compare, read_baseline
 from .validation import DEFAULT_VALIDATE_HORIZON, DEFAULT_VALIDATE_INITIAL, Validation, validate
 
@@ -97,7 +98,7 @@ def discover_specs(paths: Iterable[str | Path]) -> list[Path]:
 
     A file is taken as it is (whatever its suffix); a directory contributes every
     ``*.toml`` below it, recursively and sorted, skipping hidden directories
-    (``.git``, ``.venv``, ...).
+    (``.git``, ``.venv``, ...); ``'-'`` stands for the spec on standard input.
 
     Raises
     ------
@@ -108,6 +109,11 @@ def discover_specs(paths: Iterable[str | Path]) -> list[Path]:
     seen: set[Path] = set()
     for raw in paths:
         path = Path(raw)
+        if str(raw) == STDIN:  # the spec on standard input, read by check_spec
+            if path not in seen:
+                seen.add(path)
+                found.append(path)
+            continue
         if path.is_dir():
             files = sorted(p for p in path.rglob("*.toml") if p.is_file() and not _hidden(p, path))
         elif path.exists():
@@ -161,7 +167,7 @@ def check_spec(
     path = Path(path)
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
-    name = path.name
+    name = STDIN_NAME if str(path) == STDIN else path.name
     cert = None
     try:
         say(f"{path}: loading")

@@ -1,4 +1,4 @@
-"""Shared CLI plumbing: atomic output files, progress on stderr, JSON."""
+"""Shared CLI plumbing: atomic output files, ``-`` for stdout and stdin, progress on stderr, JSON."""
 
 from __future__ import annotations
 
@@ -12,8 +12,14 @@ from pathlib import Path
 
 from ..errors import SpecError
 
-__all__ = ["check_deltas", "check_output", "check_run_options", "write_atomic", "write_json", "progress_reporter",
-           "show_progress", "read_falsification"]
+__all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
+           "read_input", "write_atomic", "write_json", "write_text", "progress_reporter", "show_progress",
+           "read_falsification"]
+
+# ``-`` as an output option: standard output; as the spec or an input file: standard input.
+STDIO = "-"
+# The help of every command's spec argument.
+SPEC_HELP = "spec file (TOML or JSON); '-' = stdin (read as JSON when it begins with '{', else as TOML)"
 
 
 def check_deltas(deltas: list[float] | None) -> None:
@@ -54,6 +60,69 @@ def check_output(target: str | Path | None, option: str) -> None:
                         expected="a file in a writable directory")
 
 
+def check_stdio(*options: tuple[str, object], stream: str = "stdout") -> None:
+    """At most one of ``options`` (``(name, value)`` pairs) is ``'-'``: standard output
+    (``stream='stdin'``: standard input) carries one document only.
+
+    A value may be a list (``check``'s specs, ``report --from-json``); each ``'-'`` in it counts.
+    """
+    named = []
+    for option, value in options:
+        values = value if isinstance(value, (list, tuple)) else [value]
+        named += [option] * sum(str(v) == STDIO for v in values if v is not None)
+    if len(named) > 1:
+        distinct = list(dict.fromkeys(named))
+        if len(distinct) == 1:
+            both = f"{named[0]} more than once"
+        elif len(distinct) == 2:
+            both = f"both {distinct[0]} and {distinct[1]}"
+        else:
+            both = ", ".join(distinct[:-1]) + f" and {distinct[-1]}"
+        what, others = ("output", "write the others to files") if stream == "stdout" else \
+            ("input", "read the others from files")
+        raise SpecError(f"is given to {both}", path=STDIO,
+                        expected=f"standard {what} ('-') for one of them only ({others})")
+
+
+def human_stream(*targets: object):
+    """Where a command prints its tables and summary lines: stdout, or stderr when one of
+    its outputs ``targets`` is ``'-'`` (stdout then carries only that document)."""
+    return sys.stderr if any(str(t) == STDIO for t in targets if t is not None) else sys.stdout
+
+
+def write_text(target: str | Path | None, text: str) -> None:
+    """Write ``text`` to ``target``: ``'-'`` = stdout, ``None`` = nowhere, else a file
+    written atomically (:func:`write_atomic`)."""
+    if target is None:
+        return
+    if str(target) == STDIO:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        write_atomic(target, text)
+
+
+def read_input(path: str) -> str:
+    """The text of the input file ``path`` (``'-'``: standard input, named ``<stdin>``)."""
+    from ..spec.loader import STDIN_NAME
+
+    name = STDIN_NAME if path == STDIO else path
+    try:
+        if path == STDIO:
+            if sys.stdin is None or sys.stdin.isatty():
+                raise SpecError("is a terminal or closed", file=name, expected="a document piped or redirected in")
+            raw = sys.stdin.buffer.read()
+        else:
+            with open(path, "rb") as fh:
+                raw = fh.read()
+    except OSError as exc:
+        raise SpecError(f"cannot be read: {exc.strerror}", file=name) from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SpecError("is not UTF-8 text", file=name) from None
+
+
 def write_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` via a temporary file and rename: never half-written."""
     check_output(path, str(path))
@@ -77,13 +146,8 @@ def write_atomic(path: str | Path, text: str) -> None:
 
 def write_json(target: str | None, payload: dict) -> None:
     """Write ``payload`` to ``target`` ('-' = stdout, None = nowhere)."""
-    if target is None:
-        return
-    text = json.dumps(payload, indent=2, allow_nan=False) + "\n"
-    if target == "-":
-        sys.stdout.write(text)
-    else:
-        write_atomic(target, text)
+    if target is not None:
+        write_text(target, json.dumps(payload, indent=2, allow_nan=False) + "\n")
 
 
 def show_progress(quiet: bool) -> bool:
@@ -111,16 +175,16 @@ def progress_reporter(quiet: bool, description: str, total: int | None = None):
 def read_falsification(path: str, study):
     """The falsification document at ``path``, checked to be of ``study``'s spec."""
     from ..falsify import Falsification
+    from ..spec.loader import STDIN_NAME
 
+    text = read_input(path)  # '-': standard input
+    name = STDIN_NAME if path == STDIO else path
     try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except OSError as exc:
-        raise SpecError(f"cannot be read: {exc.strerror}", path=path) from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise SpecError(f"is not JSON ({exc})", path=path) from None
-    doc = Falsification.from_dict(data, path)
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SpecError(f"is not JSON ({exc})", path=name) from None
+    doc = Falsification.from_dict(data, name)
     if doc.spec_sha256 and study.sha256 and doc.spec_sha256 != study.sha256:
         raise SpecError(f"was written for another spec (sha256 {doc.spec_sha256[:12]}, this one {study.sha256[:12]})",
-                        path=path, expected=f"a falsification of {study.source}")
+                        path=name, expected=f"a falsification of {study.source}")
     return doc

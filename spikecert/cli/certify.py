@@ -11,7 +11,15 @@ import sys
 from typing import TYPE_CHECKING
 
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_deltas, check_output, progress_reporter, read_falsification, write_json
+from ._common import (
+    SPEC_HELP,
+    check_deltas,
+    check_output,
+    check_stdio,
+    progress_reporter,
+    read_falsification,
+    write_json,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..certify import Certificate
@@ -22,13 +30,13 @@ __all__ = ["add_parser", "run", "render"]
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("certify", help="check every assumption and compute the bounds",
                        description="Certify a spec: checks of THEORY section 3 and bounds per threshold.")
-    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--json", metavar="PATH", help="write the certificate JSON to PATH ('-' = stdout)")
     p.add_argument("--attained", metavar="FALSIFY.json",
                    help="attach what a falsify run of this spec attained: every bound is shown as the interval "
-                        "[attained, certified] (and written to the JSON); a beaten bound fails")
+                        "[attained, certified] (and written to the JSON); a beaten bound fails ('-' = stdin)")
     p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
     p.set_defaults(run=run)
 
@@ -39,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_deltas(args.delta)
     check_output(args.json, "--json")
+    check_stdio(("SPEC", args.spec), ("--attained", args.attained), stream="stdin")
     study = load_spec(args.spec)
     doc = None if args.attained is None else read_falsification(args.attained, study)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):

@@ -16,7 +16,16 @@ import sys
 from pathlib import Path
 
 from ..errors import SpecError
-from ._common import check_output, progress_reporter, write_atomic, write_json
+from ._common import (
+    STDIO,
+    check_output,
+    check_stdio,
+    human_stream,
+    progress_reporter,
+    write_atomic,
+    write_json,
+    write_text,
+)
 
 __all__ = ["add_parser", "run", "format_line"]
 
@@ -29,8 +38,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "check", help="certify many specs for CI: one line per spec, JUnit XML, baselines",
         description="Certify every spec (directories are searched recursively for *.toml, hidden "
                     "directories skipped).")
-    p.add_argument("specs", nargs="+", metavar="SPEC_OR_DIR", help="spec files and/or directories")
-    p.add_argument("--junit", metavar="PATH", help="write JUnit XML (one testsuite per spec, one testcase per check)")
+    p.add_argument("specs", nargs="+", metavar="SPEC_OR_DIR",
+                   help="spec files and/or directories; '-' = one spec from stdin (read as JSON when it begins "
+                        "with '{', else as TOML)")
+    p.add_argument("--junit", metavar="PATH",
+                   help="write JUnit XML (one testsuite per spec, one testcase per check) ('-' = stdout)")
     p.add_argument("--json", metavar="PATH", help="write a JSON report with every certificate ('-' = stdout)")
     p.add_argument("--validate", action="store_true",
                    help="also simulate a few initial conditions per threshold; fail on any envelope violation")
@@ -40,13 +52,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--validate-initial", type=int, default=DEFAULT_VALIDATE_INITIAL, metavar="N",
                    help=f"initial conditions per threshold for --validate (default {DEFAULT_VALIDATE_INITIAL})")
     p.add_argument("--baseline", metavar="DIR",
-                   help="compare each certificate with its baseline in DIR (a missing file is a note)")
+                   help="compare each certificate with its baseline in DIR (a missing file is a note); a "
+                        "directory: '-' is not accepted, nor a spec from stdin")
     p.add_argument("--max-regression", type=float, default=DEFAULT_MAX_REGRESSION, metavar="FRAC",
                    help="relative worsening of a margin or bound that fails --baseline "
                         f"(default {DEFAULT_MAX_REGRESSION:g} = {100 * DEFAULT_MAX_REGRESSION:g}%%)")
     p.add_argument("--write-baseline", metavar="DIR",
-                   help="save each certificate's figures as the baseline in DIR (created if missing)")
-    p.add_argument("--quiet", action="store_true", help="no progress, no summary: only specs that did not pass")
+                   help="save each certificate's figures as the baseline in DIR (created if missing); a "
+                        "directory: '-' is not accepted, nor a spec from stdin")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary: only specs that did not pass "
+                   "(these lines go to stderr when --junit or --json is '-')")
     p.set_defaults(run=run)
 
 
@@ -59,6 +74,15 @@ def _preflight(args: argparse.Namespace) -> None:
         raise SpecError("must be positive", path="--validate-horizon", found=args.validate_horizon)
     if args.validate_initial < 1:
         raise SpecError("must be >= 1", path="--validate-initial", found=args.validate_initial)
+    check_stdio(("SPEC_OR_DIR", args.specs), stream="stdin")
+    check_stdio(("--junit", args.junit), ("--json", args.json))
+    for option, directory in (("--baseline", args.baseline), ("--write-baseline", args.write_baseline)):
+        if directory == STDIO:
+            raise SpecError("takes a directory, not standard output or input", path=option, found=directory,
+                            expected="a directory of baseline files")
+        if directory is not None and STDIO in args.specs:
+            raise SpecError("cannot key the baseline of a spec read from standard input", path=option,
+                            expected="the spec as a file (its path names its baseline)")
     if args.baseline is not None and not Path(args.baseline).is_dir():
         raise SpecError("is not a directory", path="--baseline", found=args.baseline,
                         expected="a directory written by spikecert check --write-baseline DIR")
@@ -102,11 +126,12 @@ def run(args: argparse.Namespace) -> int:
 
     _preflight(args)
     specs = discover_specs(args.specs)
-    # Human output goes to stdout, or to stderr when stdout carries the JSON report.  While
+    # Human output goes to stdout, or to stderr when stdout carries the JSON report or the
+    # JUnit XML.  While
     # the progress bar is live, rich replaces sys.stdout/sys.stderr by proxies that print
     # above the bar: use them on a terminal, and the original stream when redirected.
-    to_stdout = args.json != "-"
-    out = sys.stdout if to_stdout else sys.stderr
+    out = human_stream(args.junit, args.json)
+    to_stdout = out is sys.stdout
     on_terminal = out.isatty()
     outcomes = []
     width = 30  # names are known only after loading: a fixed column
@@ -124,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
                     print(line, file=stream, flush=True)
     code = exit_code(outcomes)
     if args.junit is not None:
-        write_atomic(args.junit, junit_xml(outcomes))
+        write_text(args.junit, junit_xml(outcomes))
     if args.json is not None:
         write_json(args.json, {"format": "spikecert-check", "version": 1, "summary": summarize(outcomes),
                                "specs": [o.to_dict() for o in outcomes]})
@@ -150,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
                          + (f", {missing} without baseline" if missing else ""))
         print(f"spikecert check: {s['specs']} spec{'s' if s['specs'] != 1 else ''}: " + ", ".join(parts)
               + f" in {s['wall_time_s']:.1f} s (exit {code})", file=out)
-        if args.junit is not None:
+        if args.junit is not None and args.junit != STDIO:
             print(f"JUnit XML: {args.junit}", file=out)
         if written:
             print(f"baseline: wrote {len(written)} file(s) below {args.write_baseline}", file=out)

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_output, progress_reporter, write_atomic, write_json
+from ._common import SPEC_HELP, STDIO, check_output, check_stdio, progress_reporter, write_json, write_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..synthesis.core import Design
@@ -29,10 +29,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "chosen design as a spec that `spikecert certify` certifies on its own, and "
                                    "print the Pareto front (certified bound against certified and measured "
                                    "spike rate) and the saving against the spec's own thresholds.")
-    p.add_argument("spec", help="spec file (TOML or JSON) with a [design] table")
+    p.add_argument("spec", help=SPEC_HELP + ", with a [design] table")
     p.add_argument("--out", required=True, metavar="DESIGNED.toml", help="the designed spec to write ('-' = stdout)")
     p.add_argument("--json", metavar="PATH", help="write the design JSON (front, savings) to PATH ('-' = stdout)")
-    p.add_argument("--report", metavar="HTML", help="write the design report page to HTML")
+    p.add_argument("--report", metavar="HTML", help="write the design report page to HTML ('-' = stdout)")
     p.add_argument("--simulate", action="store_true",
                    help="simulate the chosen design, the reference and the front: measured spike rates and the "
                         "envelope check")
@@ -40,16 +40,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="decoder/controller candidates to score (default: design.budget, else 40)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="search seed (default 0)")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="simulation threads (default: all cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress, no table (exit code only); no table either when an output is '-'")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..synthesis import design, designed_spec_text
 
-    outputs = [o for o in (args.out, args.json) if o == "-"]
-    if len(outputs) > 1:
-        raise SpecError("is given to both --out and --json", path="-", expected="standard output for one of them")
+    check_stdio(("--out", args.out), ("--json", args.json), ("--report", args.report))
     _distinct_files(args)
     check_output(args.out, "--out")
     check_output(args.json, "--json")
@@ -63,18 +62,15 @@ def run(args: argparse.Namespace) -> int:
     with progress_reporter(args.quiet, "designing") as (advance, describe):
         result = design(args.spec, budget=args.budget, seed=args.seed, simulate=args.simulate,
                         workers=args.workers, progress=advance, describe=describe)
-    text = designed_spec_text(result, json_spec=args.out != "-" and Path(args.out).suffix.lower() == ".json")
+    text = designed_spec_text(result, json_spec=args.out != STDIO and Path(args.out).suffix.lower() == ".json")
     doc = result.to_dict()
     if args.report:
         from ..reports.design import render_design_report
 
-        write_atomic(args.report, render_design_report(doc))
-    if args.out == "-":
-        sys.stdout.write(text)
-    else:
-        write_atomic(args.out, text)
+        write_text(args.report, render_design_report(doc))
+    write_text(args.out, text)
     write_json(args.json, doc)
-    if not args.quiet and "-" not in (args.out, args.json):
+    if not args.quiet and STDIO not in (args.out, args.json, args.report):  # stdout carries only the document
         render(result, out=args.out)
     m = result.measured.get("chosen")
     if m is not None and m.envelope_violations:
@@ -85,9 +81,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _distinct_files(args: argparse.Namespace) -> None:
     """--out, --json and --report name different files, none of them the spec."""
-    seen = {Path(args.spec).resolve(): "the spec"}
+    seen: dict[Path, str] = {} if args.spec == STDIO else {Path(args.spec).resolve(): "the spec"}
     for option, target in (("--out", args.out), ("--json", args.json), ("--report", args.report)):
-        if target is None or target == "-":
+        if target is None or target == STDIO:
             continue
         where = Path(target).resolve()
         if where in seen:

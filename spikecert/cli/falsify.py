@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_deltas, check_output, progress_reporter, write_json
+from ._common import SPEC_HELP, check_deltas, check_output, progress_reporter, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..falsify import Falsification
@@ -33,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "signals on channels declared only by a bound) for the trajectories that come "
                                    "closest to the certified ultimate bound, envelope and dwell time; print "
                                    "[attained, certified]. A witness beyond a certified value is a soundness bug.")
-    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to falsify (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--budget", type=int, default=DEFAULT_BUDGET, metavar="N",

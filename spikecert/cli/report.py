@@ -13,7 +13,18 @@ from typing import TypeVar
 
 from .. import __version__
 from ..errors import SpecError
-from ._common import check_output, check_run_options, progress_reporter, read_falsification, write_atomic
+from ._common import (
+    SPEC_HELP,
+    STDIO,
+    check_output,
+    check_run_options,
+    check_stdio,
+    human_stream,
+    progress_reporter,
+    read_falsification,
+    read_input,
+    write_text,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -26,10 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Certify and simulate SPEC (or read saved JSON) and write one self-contained HTML file: "
                     "verdict, certificate table, bounds, plots, validation, reproducibility. Exit 0 when "
                     "certified and sound, 1 otherwise, 2 on bad input.")
-    p.add_argument("spec", help="spec file (TOML or JSON)")
-    p.add_argument("-o", "--output", required=True, metavar="HTML", help="the report file to write")
+    p.add_argument("spec", help=SPEC_HELP)
+    p.add_argument("-o", "--output", required=True, metavar="HTML", help="the report file to write ('-' = stdout)")
     p.add_argument("--from-json", nargs="+", metavar=("CERT.json", "SIM.json"),
-                   help="build from saved `certify --json` (and `simulate --json`) output; nothing is recomputed")
+                   help="build from saved `certify --json` (and `simulate --json`) output; nothing is recomputed "
+                        "('-' = stdin, for one of them)")
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--workers", type=int, metavar="N", help="simulation threads (default: all CPUs)")
@@ -37,24 +49,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-ics", type=int, metavar="N",
                    help="simulate at most N initial conditions, evenly subsampled (a quick look; the report says so)")
     p.add_argument("--attained", metavar="FALSIFY.json",
-                   help="show what a falsify run of this spec attained: each bound as [attained, certified]")
+                   help="show what a falsify run of this spec attained: each bound as [attained, certified] "
+                        "('-' = stdin)")
     p.add_argument("--no-simulate", action="store_true", help="certify only (no plots, no validation)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(run=run)
 
 
 def _load_json(path: str, what: str) -> dict:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SpecError(f"cannot be read: {exc.strerror}", file=path, expected=f"the {what} JSON") from None
+    text = read_input(path)  # '-': standard input
+    name = _name(path)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", file=path) from None
+        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", file=name) from None
     if not isinstance(data, dict):
-        raise SpecError("top level is not an object", file=path, expected=f"the {what} JSON object")
+        raise SpecError("top level is not an object", file=name, expected=f"the {what} JSON object")
     return data
+
+
+def _name(path: str) -> str:
+    """An input file as errors name it (``<stdin>`` for ``'-'``)."""
+    from ..spec.loader import spec_source
+
+    return spec_source(path)
 
 
 def _read_document(path: str, what: str, read: Callable[[dict], T], command: str) -> T:
@@ -68,7 +86,7 @@ def _read_document(path: str, what: str, read: Callable[[dict], T], command: str
         problem = f"has no {exc.args[0]!r}"
     except (ValueError, TypeError) as exc:
         problem = str(exc)
-    raise SpecError(problem, file=path,
+    raise SpecError(problem, file=_name(path),
                     expected=f"the {what} JSON written by `{command}` (rerun it with this spikecert, {__version__})")
 
 
@@ -83,6 +101,7 @@ def _validate_args(args: argparse.Namespace) -> None:
                 raise SpecError("cannot be combined with --from-json", path=flag,
                                 expected="the settings of the saved JSON (re-run certify/simulate to change them)")
     check_output(args.output, "--output")
+    check_stdio(("SPEC", args.spec), ("--from-json", args.from_json), ("--attained", args.attained), stream="stdin")
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -152,11 +171,11 @@ def run(args: argparse.Namespace) -> int:
             sim = _read_document(sim_path, "simulation", SimulationDocument.from_dict, "spikecert simulate --json")
             if sim.spec_sha256 not in (None, cert.spec_sha256):
                 raise SpecError("was made from another spec than the certificate (sha256 differs)",
-                                file=sim_path, expected="the simulate JSON of the same spec")
+                                file=_name(sim_path), expected="the simulate JSON of the same spec")
             sources["simulation"] = sim_path
         if cert.spec_sha256 and study.sha256 and cert.spec_sha256 != study.sha256:
-            raise SpecError("was made from another version of the spec (sha256 differs)", file=cert_path,
-                            found=cert.spec_sha256[:16], expected=f"sha256 {study.sha256[:16]}... of {args.spec}")
+            raise SpecError("was made from another version of the spec (sha256 differs)", file=_name(cert_path),
+                            found=cert.spec_sha256[:16], expected=f"sha256 {study.sha256[:16]}... of {study.source}")
         if falsification is not None:
             from ..falsify import attach
 
@@ -167,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         from ..certify import certify
 
         if not args.no_simulate and study.simulation is None:
-            raise SpecError("is missing", path="simulation", file=args.spec,
+            raise SpecError("is missing", path="simulation", file=study.source,
                             expected="a [simulation] table (horizon, window, grid), or --no-simulate")
         with progress_reporter(args.quiet, "certifying") as (_advance, describe):
             cert = certify(study, progress=describe)
@@ -180,16 +199,17 @@ def run(args: argparse.Namespace) -> int:
             study_run, sim_error = _simulate(study, cert, args)
         data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)
     text = render_report(data)
-    write_atomic(args.output, text)
-    if not args.quiet:
+    write_text(args.output, text)
+    if not args.quiet:  # on stderr when the page goes to stdout
         verdict = ("NOT certified" if not data.certified else
                    "stable, NO quantitative bound" if not data.bounds_certified else "certified")
         status = data.validation_status
         if status is not None and data.bounds_certified:
             verdict += {"sound": ", sound", "unvalidated": ", NOT validated (no envelope for some case)"}.get(
                 status, ", UNSOUND (envelope violated)")
-        print(f"spikecert report: {verdict}; wrote {args.output} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
-              f"{time.perf_counter() - t_start:.1f} s)")
+        where = "standard output" if args.output == STDIO else args.output
+        print(f"spikecert report: {verdict}; wrote {where} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
+              f"{time.perf_counter() - t_start:.1f} s)", file=human_stream(args.output))
     beaten = [] if falsification is None else falsification.beaten
     for case, claim in beaten:
         print(f"spikecert report: {args.attained}: a witness beats the certified {claim.claim} of {case.label}: "

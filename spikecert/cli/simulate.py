@@ -14,7 +14,15 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import check_output, check_run_options, progress_reporter, read_falsification, write_json
+from ._common import (
+    SPEC_HELP,
+    check_output,
+    check_run_options,
+    check_stdio,
+    progress_reporter,
+    read_falsification,
+    write_json,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import StudyRun
@@ -26,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate the hybrid loop and validate the certified bounds",
                        description="Simulate every threshold (and the continuous baseline) from the spec's "
                                    "initial conditions; check each trajectory against the certified envelope.")
-    p.add_argument("spec", help="spec file (TOML or JSON)")
+    p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to simulate (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--continuous", dest="continuous", action="store_true", default=True,
@@ -38,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
     p.add_argument("--replay", metavar="FALSIFY.json",
                    help="instead of the spec's initial conditions, run every witness of a falsification "
-                        "(spikecert falsify --json) again and measure its claim against the certificate")
+                        "(spikecert falsify --json) again and measure its claim against the certificate ('-' = stdin)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(run=run)
 
@@ -46,6 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def validate_args(args: argparse.Namespace) -> None:
     check_run_options(args)
     check_output(getattr(args, "json", None), "--json")
+    check_stdio(("SPEC", args.spec), ("--replay", getattr(args, "replay", None)), stream="stdin")
 
 
 def simulate_spec(args: argparse.Namespace):
@@ -57,7 +66,7 @@ def simulate_spec(args: argparse.Namespace):
     validate_args(args)
     study = load_spec(args.spec).with_thresholds(args.delta)
     if study.simulation is None:
-        raise SpecError("is missing", path="simulation", file=args.spec,
+        raise SpecError("is missing", path="simulation", file=study.source,
                         expected="a [simulation] table (horizon, window, grid)")
     n_ics = len(study.simulation.initial_conditions)
     if args.max_ics is not None:

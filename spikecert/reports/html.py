@@ -177,7 +177,7 @@ def spec_summary(study: Study) -> dict[str, Any]:
     out: dict[str, Any] = dict(name=study.name, path=study.source, sha256=study.sha256,
                                parameters=dict((study.resolved or {}).get("parameters", {})),
                                deltas=[_jsonable(d) for d in study.deltas])
-    if study.source and Path(study.source).is_file():
+    if study.source and study.source != "<stdin>" and Path(study.source).is_file():  # a spec piped in: not kept
         raw = Path(study.source).read_bytes()
         out["sha256_file"] = hashlib.sha256(raw).hexdigest()
         text = raw.decode("utf-8", errors="replace")
