@@ -19,7 +19,7 @@ __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_opti
 # ``-`` as an output option: standard output; as the spec or an input file: standard input.
 STDIO = "-"
 # The help of every command's spec argument.
-SPEC_HELP = "spec file (TOML or JSON); '-' = stdin (read as JSON when it begins with '{', else as TOML)"
+SPEC_HELP = "spec file, TOML or JSON ('-' = stdin, read as JSON when it begins with '{', else as TOML)"
 
 
 def check_deltas(deltas: list[float] | None) -> None:

@@ -39,8 +39,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Certify every spec (directories are searched recursively for *.toml, hidden "
                     "directories skipped).")
     p.add_argument("specs", nargs="+", metavar="SPEC_OR_DIR",
-                   help="spec files and/or directories; '-' = one spec from stdin (read as JSON when it begins "
-                        "with '{', else as TOML)")
+                   help="spec files and/or directories; one '-' at most ('-' = stdin, read as JSON when it "
+                        "begins with '{', else as TOML)")
     p.add_argument("--junit", metavar="PATH",
                    help="write JUnit XML (one testsuite per spec, one testcase per check) ('-' = stdout)")
     p.add_argument("--json", metavar="PATH", help="write a JSON report with every certificate ('-' = stdout)")
@@ -127,9 +127,9 @@ def run(args: argparse.Namespace) -> int:
     _preflight(args)
     specs = discover_specs(args.specs)
     # Human output goes to stdout, or to stderr when stdout carries the JSON report or the
-    # JUnit XML.  While
-    # the progress bar is live, rich replaces sys.stdout/sys.stderr by proxies that print
-    # above the bar: use them on a terminal, and the original stream when redirected.
+    # JUnit XML.  While the progress bar is live, rich replaces sys.stdout/sys.stderr by
+    # proxies that print above the bar: use them on a terminal, and the original stream
+    # when redirected.
     out = human_stream(args.junit, args.json)
     to_stdout = out is sys.stdout
     on_terminal = out.isatty()

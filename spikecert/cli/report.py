@@ -41,7 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="HTML", help="the report file to write ('-' = stdout)")
     p.add_argument("--from-json", nargs="+", metavar=("CERT.json", "SIM.json"),
                    help="build from saved `certify --json` (and `simulate --json`) output; nothing is recomputed "
-                        "('-' = stdin, for one of them)")
+                        "('-' = stdin) for one of them")
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--workers", type=int, metavar="N", help="simulation threads (default: all CPUs)")
