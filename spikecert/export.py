@@ -37,8 +37,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .simulate import StudyRun
     from .simulate.arc import HybridArc
 
-__all__ = ["MAT_NAME_MAX", "certificate_to_mat", "simulation_document", "check_output", "mat_bytes", "mat_name", "save_mat",
-           "simulation_to_mat", "to_mat", "write_atomic", "write_output"]
+__all__ = ["MAT_NAME_MAX", "certificate_to_mat", "simulation_document", "check_output", "mat_bytes", "mat_name",
+           "save_mat", "simulation_to_mat", "to_mat", "write_atomic", "write_output"]
 
 #: MATLAB's ``namelengthmax``: the longest variable or field name.
 MAT_NAME_MAX = 63
