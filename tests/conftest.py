@@ -124,3 +124,42 @@ def time_limit():
             signal.signal(signal.SIGALRM, old)
 
     return limit
+
+
+# --------------------------------------------------------------------------- a loop from python-control
+
+#: Initial conditions of the python-control pendulum below (x_p(0): angle, rate).
+PENDULUM_ICS = [[0.1, 0.0], [0.0, 0.1], [-0.1, 0.05]]
+
+
+def pendulum_loop(thresholds=0.01):
+    """An unstable pendulum (poles 1, -2) with a first-order synaptic filter and a lead
+    controller, from three python-control systems (the tutorial's loop)."""
+    import control
+
+    from spikecert import ClosedLoop
+
+    plant = control.ss([[0.0, 1.0], [2.0, -1.0]], [[0.0], [1.0]], [[1.0, 0.0]], 0, states=["angle", "rate"],
+                       inputs=["torque"], outputs=["angle_meas"], name="pendulum")
+    decoder = control.ss([[-50.0]], [[50.0]], [[1.0]], 0)
+    controller = control.ss([[-20.0]], [[1.0]], [[-10.0]], [[-30.0]])
+    return ClosedLoop.from_control(plant, decoder, controller, thresholds=thresholds)
+
+
+@pytest.fixture(scope="session")
+def pendulum():
+    """The builder of the python-control pendulum loop (a threshold -> ClosedLoop) and its
+    initial conditions."""
+    return pendulum_loop, PENDULUM_ICS
+
+
+@pytest.fixture(scope="session")
+def pendulum_results():
+    """(loop, certificate, StudyRun) of the pendulum at thresholds 0.01 and 0.03, horizon 5,
+    through the Python API."""
+    import spikecert
+
+    loop = pendulum_loop()
+    cert = spikecert.certify(loop, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
+    run = spikecert.simulate(loop, cert, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
+    return loop, cert, run

@@ -10,6 +10,7 @@ notebook's own styles, and the SVG ids are prefixed the same way.
 from __future__ import annotations
 
 import math
+import re
 import uuid
 from html import escape
 from typing import TYPE_CHECKING, Any
@@ -63,9 +64,19 @@ def _status(text: str) -> str:
     return f'<span class="sc-status" style="color:{colour}">{escape(text)}</span>'
 
 
+def _scope_css(css: str, ident: str) -> str:
+    """Every selector of ``css`` put under ``#ident`` (an inline SVG's own ``<style>``, e.g.
+    matplotlib's ``*{stroke-linejoin: round}``, would otherwise apply to the whole page)."""
+    return re.sub(r"([^{}]+)\{", lambda m: ", ".join(f"#{ident} {sel.strip()}" for sel in m.group(1).split(",")
+                                                      if sel.strip()) + " {", css)
+
+
 def _wrap(body: str) -> str:
     ident = f"spikecert-{uuid.uuid4().hex[:12]}"
-    return f'<div id="{ident}"><style>{_CSS.format(id=ident)}</style>{body.replace("sc-svg-", ident + "-")}</div>'
+    body = body.replace("sc-svg-", ident + "-")
+    body = re.sub(r"(<style[^>]*>)(.*?)(</style>)", lambda m: m.group(1) + _scope_css(m.group(2), ident) + m.group(3),
+                  body, flags=re.S)
+    return f'<div id="{ident}"><style>{_CSS.format(id=ident)}</style>{body}</div>'
 
 
 def _extreme(value: Any, pick: Any) -> float | None:

@@ -102,7 +102,8 @@ def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, n
     doc = shrunk(cart_run[index])
     assert errors(validator, doc) == []
     assert len(list(fields(doc, FREE_FORM))) > 60
-    assert OPTIONAL <= {key for _, key in fields(doc, FREE_FORM)}  # the optional fields are exercised too
+    exercised = OPTIONAL if name == "certificate" else OPTIONAL - {"names"}  # names: a certificate's only
+    assert exercised <= {key for _, key in fields(doc, FREE_FORM)}  # the optional fields are exercised too
     missed = [what for what, mutant in mutants(doc, FREE_FORM)
               if validator.is_valid(mutant) != (what.startswith("delete ") and what.rsplit("/", 1)[-1] in OPTIONAL)]
     assert missed == []
