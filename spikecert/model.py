@@ -53,6 +53,7 @@ __all__ = [
     "SimulationSettings",
     "Study",
     "loop_fingerprint",
+    "window_for",
 ]
 
 
@@ -1241,6 +1242,22 @@ DEFAULT_HORIZON = 10.0
 DEFAULT_WINDOW_START = 0.9
 
 
+def window_for(window: tuple[float, float], horizon: float, new_horizon: float) -> tuple[float, float]:
+    """The metric window of a run of ``new_horizon`` instead of ``horizon``.
+
+    A window that ends at the end of the run (the spec's "last part of the run", the
+    default [0.9 T, T]) moves with it, keeping its place as a fraction of the run
+    ([9, 10] of 10 s is [90, 100] of 100 s); a window inside the run stays where it is while
+    it fits, else it becomes the last tenth."""
+    w0, w1 = float(window[0]), float(window[1])
+    T = float(new_horizon)
+    if T == float(horizon):
+        return (w0, w1)
+    if w1 == float(horizon):
+        return (w0 / float(horizon) * T, T)
+    return (w0, w1) if w1 <= T else (DEFAULT_WINDOW_START * T, T)
+
+
 @dataclass(frozen=True)
 class SimulationSettings:
     """What ``simulate`` runs: horizon, metric window, initial conditions."""
@@ -1338,8 +1355,8 @@ class Study:
                 raise SpecError("is not inside [0, horizon]", path="window", found=win.tolist(),
                                 expected=f"[t0, t1] with 0 <= t0 < t1 <= {T:g}")
             w = (float(win[0]), float(win[1]))
-        elif base is not None and base.window[1] <= T:
-            w = base.window
+        elif base is not None:
+            w = window_for(base.window, base.horizon, T)
         else:
             w = (DEFAULT_WINDOW_START * T, T)
         fig = None if base is None else base.figure_initial_condition

@@ -163,3 +163,10 @@ def pendulum_results():
     cert = spikecert.certify(loop, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
     run = spikecert.simulate(loop, cert, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
     return loop, cert, run
+
+
+@pytest.fixture(autouse=True)
+def _own_certificate_cache(tmp_path_factory, monkeypatch):
+    """Every test its own empty certificate cache (spikecert/certify/cache.py): a
+    certificate one test stored (perhaps tampered with) is never found by another."""
+    monkeypatch.setenv("SPIKECERT_CACHE_DIR", str(tmp_path_factory.mktemp("certificate-cache")))

@@ -5,9 +5,12 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TypeVar
 
+from .. import __version__
 from ..errors import SpecError
 from ..export import check_output as check_output
 from ..export import write_atomic as write_atomic
@@ -15,7 +18,10 @@ from ..export import write_output as write_output
 
 __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
            "read_input", "write_atomic", "write_json", "write_output", "write_text", "progress_reporter",
-           "show_progress", "read_falsification"]
+           "show_progress", "read_falsification", "load_json", "input_name", "read_document", "certificate_for",
+           "store_certificate", "add_certificate_options"]
+
+T = TypeVar("T")
 
 # ``-`` as an output option: standard output; as the spec or an input file: standard input.
 STDIO = "-"
@@ -147,3 +153,94 @@ def read_falsification(path: str, study):
         raise SpecError(f"was written for another spec (sha256 {doc.spec_sha256[:12]}, this one {study.sha256[:12]})",
                         path=name, expected=f"a falsification of {study.source}")
     return doc
+
+
+def load_json(path: str, what: str) -> dict:
+    text = read_input(path)  # '-': standard input
+    name = input_name(path)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", file=name) from None
+    if not isinstance(data, dict):
+        raise SpecError("top level is not an object", file=name, expected=f"the {what} JSON object")
+    return data
+
+
+def input_name(path: str) -> str:
+    """An input file as errors name it (``<stdin>`` for ``'-'``)."""
+    from ..spec.loader import spec_source
+
+    return spec_source(path)
+
+
+def read_document(path: str, what: str, read: Callable[[dict], T], command: str) -> T:
+    """The typed document of a JSON file (``Certificate.from_dict``,
+    ``SimulationDocument.from_dict``): another format or version, or a missing or
+    malformed field, is a SpecError naming the file."""
+    data = load_json(path, what)
+    try:
+        return read(data)
+    except KeyError as exc:
+        problem = f"has no {exc.args[0]!r}"
+    except (ValueError, TypeError) as exc:
+        problem = str(exc)
+    raise SpecError(problem, file=input_name(path),
+                    expected=f"the {what} JSON written by `{command}` (rerun it with this spikecert, {__version__})")
+
+
+def certificate_for(study, args, *, command: str, tol=None):
+    """The certificate ``simulate`` / ``report`` validate against: ``--certificate
+    CERT.json`` when given (of this spec, this spikecert, made for initial conditions that
+    cover the ones simulated), else the cache (:mod:`spikecert.certify.cache`; not with
+    ``--no-cache``), else certified here and stored in the cache."""
+    from ..certify import cache as C
+    from ..certify import certify
+    from ..certify.result import Certificate
+
+    given = getattr(args, "certificate", None)
+    if given is not None:
+        cert = read_document(given, "certificate", Certificate.from_dict, "spikecert certify --json")
+        if cert.versions.get("spikecert") != __version__:
+            raise SpecError(f"was made by spikecert {cert.versions.get('spikecert')}", file=input_name(given),
+                            expected=f"a certificate of this spikecert ({__version__}): certify again")
+        from ..simulate.study import check_certificate_covers
+
+        try:
+            check_certificate_covers(cert, study)
+        except SpecError as exc:
+            raise exc.with_context(file=input_name(given)) from None
+        return cert
+    use_cache = not getattr(args, "no_cache", False)
+    cached = C.load_cached(study) if use_cache else None
+    if cached is not None:
+        if not args.quiet:
+            print(f"{command}: the certificate of this spec was reused from the cache ({C.cache_path(study)}; "
+                  "--no-cache to certify again)", file=sys.stderr)
+        return cached
+    with progress_reporter(args.quiet, "certifying") as (_adv, describe):
+        cert = certify(study, progress=describe)
+    if use_cache:
+        store_certificate(study, cert, command=command, quiet=args.quiet)
+    return cert
+
+
+def store_certificate(study, cert, *, command: str, quiet: bool) -> None:
+    """Keep ``cert`` in the cache; a cache that cannot be written is said, not an error."""
+    from ..certify import cache as C
+
+    try:
+        C.store(study, cert)
+    except (OSError, SpecError) as exc:
+        if not quiet:
+            print(f"{command}: the certificate was not cached ({exc})", file=sys.stderr)
+
+
+def add_certificate_options(p) -> None:
+    """``--certificate CERT.json`` and ``--no-cache`` of ``simulate`` and ``report``."""
+    p.add_argument("--certificate", metavar="CERT.json",
+                   help="validate against this certificate (`spikecert certify --json`) instead of certifying "
+                        "again; it must be of this spec and made for its initial conditions ('-' = stdin)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="certify again even when the certificate cache has this spec's certificate, "
+                        "and do not store it")

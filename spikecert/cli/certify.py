@@ -18,6 +18,7 @@ from ._common import (
     check_stdio,
     progress_reporter,
     read_falsification,
+    store_certificate,
     write_json,
 )
 
@@ -40,6 +41,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--attained", metavar="FALSIFY.json",
                    help="attach what a falsify run of this spec attained: every bound is shown as the interval "
                         "[attained, certified] (and written to the JSON); a beaten bound fails ('-' = stdin)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not keep the certificate in the cache that simulate and report reuse")
     p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
     p.set_defaults(run=run)
 
@@ -57,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     doc = None if args.attained is None else read_falsification(args.attained, study)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):
         cert = certify(study, deltas=args.delta, progress=describe)
+    if not args.no_cache:
+        store_certificate(study.with_thresholds(args.delta), cert, command="spikecert certify", quiet=args.quiet)
     beaten = []
     if doc is not None:
         from ..falsify import attach

@@ -3,32 +3,30 @@
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
 
-from .. import __version__
 from ..errors import SpecError
 from ._common import (
     SPEC_HELP,
     STDIO,
+    add_certificate_options,
+    certificate_for,
     check_output,
     check_run_options,
     check_stdio,
     human_stream,
+    input_name,
     progress_reporter,
+    read_document,
     read_falsification,
-    read_input,
     write_text,
 )
 
 __all__ = ["add_parser", "run"]
 
-T = TypeVar("T")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -52,42 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="show what a falsify run of this spec attained: each bound as [attained, certified] "
                         "('-' = stdin)")
     p.add_argument("--no-simulate", action="store_true", help="certify only (no plots, no validation)")
+    add_certificate_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(run=run)
-
-
-def _load_json(path: str, what: str) -> dict:
-    text = read_input(path)  # '-': standard input
-    name = _name(path)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SpecError(f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", file=name) from None
-    if not isinstance(data, dict):
-        raise SpecError("top level is not an object", file=name, expected=f"the {what} JSON object")
-    return data
-
-
-def _name(path: str) -> str:
-    """An input file as errors name it (``<stdin>`` for ``'-'``)."""
-    from ..spec.loader import spec_source
-
-    return spec_source(path)
-
-
-def _read_document(path: str, what: str, read: Callable[[dict], T], command: str) -> T:
-    """The typed document of a JSON file (``Certificate.from_dict``,
-    ``SimulationDocument.from_dict``): another format or version, or a missing or
-    malformed field, is a SpecError naming the file."""
-    data = _load_json(path, what)
-    try:
-        return read(data)
-    except KeyError as exc:
-        problem = f"has no {exc.args[0]!r}"
-    except (ValueError, TypeError) as exc:
-        problem = str(exc)
-    raise SpecError(problem, file=_name(path),
-                    expected=f"the {what} JSON written by `{command}` (rerun it with this spikecert, {__version__})")
 
 
 def _validate_args(args: argparse.Namespace) -> None:
@@ -96,12 +61,13 @@ def _validate_args(args: argparse.Namespace) -> None:
         if len(args.from_json) > 2:
             raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)
         for flag, value in (("--delta", args.delta), ("--workers", args.workers), ("--horizon", args.horizon),
-                            ("--max-ics", args.max_ics)):
+                            ("--max-ics", args.max_ics), ("--certificate", args.certificate)):
             if value is not None:
                 raise SpecError("cannot be combined with --from-json", path=flag,
                                 expected="the settings of the saved JSON (re-run certify/simulate to change them)")
     check_output(args.output, "--output")
-    check_stdio(("SPEC", args.spec), ("--from-json", args.from_json), ("--attained", args.attained), stream="stdin")
+    check_stdio(("SPEC", args.spec), ("--from-json", args.from_json), ("--attained", args.attained),
+                ("--certificate", args.certificate), stream="stdin")
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -125,7 +91,10 @@ def _command(args: argparse.Namespace) -> str:
         parts += ["--horizon", repr(args.horizon)]
     if args.max_ics is not None:
         parts += ["--max-ics", str(args.max_ics)]
-    parts += [flag for flag, on in (("--no-simulate", args.no_simulate), ("--quiet", args.quiet)) if on]
+    if args.certificate:
+        parts += ["--certificate", args.certificate]
+    parts += [flag for flag, on in (("--no-simulate", args.no_simulate), ("--no-cache", args.no_cache),
+                                    ("--quiet", args.quiet)) if on]
     return shlex.join(parts)
 
 
@@ -163,18 +132,18 @@ def run(args: argparse.Namespace) -> int:
         from ..simulate.document import SimulationDocument
 
         cert_path = args.from_json[0]
-        cert = _read_document(cert_path, "certificate", Certificate.from_dict, "spikecert certify --json")
+        cert = read_document(cert_path, "certificate", Certificate.from_dict, "spikecert certify --json")
         sim = None
         sources = {"certificate": cert_path}
         if len(args.from_json) == 2 and not args.no_simulate:
             sim_path = args.from_json[1]
-            sim = _read_document(sim_path, "simulation", SimulationDocument.from_dict, "spikecert simulate --json")
+            sim = read_document(sim_path, "simulation", SimulationDocument.from_dict, "spikecert simulate --json")
             if sim.spec_sha256 not in (None, cert.spec_sha256):
                 raise SpecError("was made from another spec than the certificate (sha256 differs)",
-                                file=_name(sim_path), expected="the simulate JSON of the same spec")
+                                file=input_name(sim_path), expected="the simulate JSON of the same spec")
             sources["simulation"] = sim_path
         if cert.spec_sha256 and study.sha256 and cert.spec_sha256 != study.sha256:
-            raise SpecError("was made from another version of the spec (sha256 differs)", file=_name(cert_path),
+            raise SpecError("was made from another version of the spec (sha256 differs)", file=input_name(cert_path),
                             found=cert.spec_sha256[:16], expected=f"sha256 {study.sha256[:16]}... of {study.source}")
         if falsification is not None:
             from ..falsify import attach
@@ -183,13 +152,10 @@ def run(args: argparse.Namespace) -> int:
         data = ReportData.from_documents(cert, sim, study=study, command=command,
                                          sources=dict(kind="json", **sources))
     else:
-        from ..certify import certify
-
         if not args.no_simulate and study.simulation is None:
             raise SpecError("is missing", path="simulation", file=study.source,
                             expected="a [simulation] table (horizon, window, grid), or --no-simulate")
-        with progress_reporter(args.quiet, "certifying") as (_advance, describe):
-            cert = certify(study, progress=describe)
+        cert = certificate_for(study, args, command="spikecert report")
         if falsification is not None:
             from ..falsify import attach
 

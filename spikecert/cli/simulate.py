@@ -16,6 +16,8 @@ from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
 from ._common import (
     SPEC_HELP,
+    add_certificate_options,
+    certificate_for,
     check_output,
     check_run_options,
     check_stdio,
@@ -51,6 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--replay", metavar="FALSIFY.json",
                    help="instead of the spec's initial conditions, run every witness of a falsification "
                         "(spikecert falsify --json) again and measure its claim against the certificate ('-' = stdin)")
+    add_certificate_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(run=run)
 
@@ -59,13 +62,16 @@ def validate_args(args: argparse.Namespace) -> None:
     check_run_options(args)
     check_output(getattr(args, "json", None), "--json")
     check_output(getattr(args, "mat", None), "--mat")
-    check_stdio(("SPEC", args.spec), ("--replay", getattr(args, "replay", None)), stream="stdin")
+    check_stdio(("SPEC", args.spec), ("--replay", getattr(args, "replay", None)),
+                ("--certificate", getattr(args, "certificate", None)), stream="stdin")
+    if getattr(args, "replay", None) and getattr(args, "certificate", None):
+        raise SpecError("cannot be combined with --replay", path="--certificate",
+                        expected="--replay alone: witnesses are measured against a certificate made here")
     check_stdio(("--json", getattr(args, "json", None)), ("--mat", getattr(args, "mat", None)))
 
 
 def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
-    """Load, certify and simulate; shared by ``simulate`` and ``report``."""
-    from ..certify import certify
+    """Load, certify (or reuse a certificate: :func:`certificate_for`) and simulate."""
     from ..simulate import run_study
     from ..spec import load_spec
 
@@ -78,8 +84,7 @@ def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
     if args.max_ics is not None:
         n_ics = min(n_ics, args.max_ics)
     n_cases = len(study.cases) - (0 if args.continuous else 1)
-    with progress_reporter(args.quiet, "certifying") as (_adv, describe):
-        cert = certify(study, progress=describe)
+    cert = certificate_for(study, args, command="spikecert simulate")
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
         result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
                            progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs)

@@ -35,12 +35,13 @@ from ..cases import Case, MissingBoundError
 from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
 from ..errors import SpecError
-from ..model import DEFAULT_WINDOW_START, ClosedLoop, Study
+from ..model import ClosedLoop, Study, window_for
 from .cases import certified_dwell_time, guard_rate
 from .results import BatchResult, Trajectory
 from .simulator import SimulationOptions, simulate_batch, simulate_one
 
-__all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "simulate", "MAX_RASTER_SPIKES", "MissingBoundError",
+__all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "simulate", "check_certificate_covers",
+           "MAX_RASTER_SPIKES", "MissingBoundError",
            "ValidationStatus"]
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
@@ -313,8 +314,9 @@ def run_study(
     progress
         Called with 1 after each finished trajectory.
     horizon, max_ics
-        Shorten the run (e.g. for CI): horizon override (the window is clipped to
-        its last tenth when it no longer fits) and the first ``max_ics`` initial
+        Shorten or lengthen the run: horizon override (a window at the end of the run
+        moves with it, one inside it stays while it fits: :func:`spikecert.model.window_for`)
+        and the first ``max_ics`` initial
         conditions (evenly subsampled).
     record_arcs
         Record the figure runs as hybrid arcs: the whole state X, and the state before
@@ -339,7 +341,7 @@ def run_study(
         raise SpecError("is missing", path="simulation", file=study.source,
                         expected="a [simulation] table (horizon, window, grid) to simulate")
     T = sim.horizon if horizon is None else float(horizon)
-    window = sim.window if sim.window[1] <= T else (DEFAULT_WINDOW_START * T, T)
+    window = window_for(sim.window, sim.horizon, T)
     ics = sim.initial_conditions
     if max_ics is not None and len(ics) > max_ics:
         ics = ics[np.linspace(0, len(ics) - 1, max_ics).round().astype(int)]
@@ -399,8 +401,9 @@ def simulate(
         spec's ``[simulation]`` ones; for a loop built in Python, x_p(0) = 0 (as in a spec
         without a grid).
     horizon, window
-        Default: the spec's, else 10 s and its last tenth.  A window that no longer fits
-        the horizon becomes its last tenth.
+        Default: the spec's, else 10 s and its last tenth.  With another horizon than the
+        spec's, a window at the end of the run moves with it
+        (:func:`spikecert.model.window_for`).
     x_f0, x_c0
         Initial decoder and controller states (a number or a vector); default: the
         spec's, else 0.
@@ -425,12 +428,12 @@ def simulate(
     if certificate is None:
         certificate = certify(study)
     else:
-        _check_certificate_covers(certificate, study)
+        check_certificate_covers(certificate, study)
     return run_study(study, certificate, continuous=continuous, workers=workers, progress=progress,
                      max_ics=max_ics, options=options)
 
 
-def _check_certificate_covers(certificate: Certificate, study: Study) -> None:
+def check_certificate_covers(certificate: Certificate, study: Study) -> None:
     """A certificate given to :func:`simulate` must be of this spec or loop, and made for
     initial conditions at least as far from the target as these: its dwell time from
     t = 0 (and, for a nonlinear loop, its region invariance) holds only up to there."""

@@ -382,3 +382,17 @@ def test_deviation_of_the_observer_loop(parse):
     low = observer_loop(parse).lower()  # x_f_eq = 0.5, x_c_eq = (0, 0.5)
     dev = low.deviation(np.array([-0.1]), np.array([0.5]), np.array([0.0, 0.0]))
     np.testing.assert_allclose(dev, [-0.1, 0.0, 0.0, -0.5], atol=1e-15)
+
+
+@pytest.mark.parametrize("window, horizon, new, expected", [
+    ((9.0, 10.0), 10.0, 100.0, (90.0, 100.0)),   # the last part of the run moves with it
+    ((9.0, 10.0), 10.0, 2.0, (1.8, 2.0)),
+    ((8.0, 10.0), 10.0, 5.0, (4.0, 5.0)),
+    ((5.0, 6.0), 10.0, 100.0, (5.0, 6.0)),       # a window inside the run stays while it fits
+    ((5.0, 6.0), 10.0, 5.5, (0.9 * 5.5, 5.5)),   # else the last tenth
+    ((5.0, 6.0), 10.0, 10.0, (5.0, 6.0)),
+])
+def test_the_metric_window_follows_the_horizon(window, horizon, new, expected):
+    from spikecert.model import window_for
+
+    assert window_for(window, horizon, new) == pytest.approx(expected, rel=0, abs=0)
