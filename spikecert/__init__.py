@@ -26,7 +26,7 @@ from typing import Any
 __version__ = "0.1.0"
 
 #: The stages that are also verbs: ``spikecert.certify(loop)`` calls the subpackage.
-_CALLABLE_SUBPACKAGES = ("certify", "simulate")
+_CALLABLE_SUBPACKAGES = ("certify", "simulate", "sweep")
 
 _EXPORTS = {
     "report": "spikecert.reports",

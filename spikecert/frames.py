@@ -34,22 +34,23 @@ if TYPE_CHECKING:  # pragma: no cover
     from .certify.result import Certificate
     from .simulate.study import StudyRun
 
-__all__ = ["require", "certificate_frame", "run_frame", "run_xarray", "CERTIFICATE_TABLES", "RUN_TABLES"]
+__all__ = ["require", "real", "extreme", "delta_of", "certificate_frame", "run_frame", "run_xarray", "CERTIFICATE_TABLES", "RUN_TABLES"]
 
 CERTIFICATE_TABLES = ("bounds", "checks")
 RUN_TABLES = ("cases", "initial_conditions")
 
 
-def require(name: str) -> ModuleType:
-    """Import the optional dependency ``name`` or say how to install it."""
+def require(name: str, extra: str = "data") -> ModuleType:
+    """Import the optional dependency ``name`` or say how to install it (the extra
+    ``extra`` of spikecert has it)."""
     try:
         return importlib.import_module(name)
     except ImportError:
         raise ImportError(f"{name} is needed for this (an optional dependency of spikecert): "
-                          "pip install 'spikecert[data]'") from None
+                          f"pip install 'spikecert[{extra}]'") from None
 
 
-def _float(value: Any) -> float:
+def real(value: Any) -> float:
     """A real float: None -> nan, the JSON strings 'inf' / '-inf' / 'nan' -> their floats."""
     if value is None:
         return math.nan
@@ -58,15 +59,15 @@ def _float(value: Any) -> float:
     return float(value)
 
 
-def _extreme(value: Any, pick: Any) -> float:
+def extreme(value: Any, pick: Any) -> float:
     """min or max over a nested list of numbers (nan for None or an empty list)."""
     if value is None:
         return math.nan
-    flat = np.asarray([_float(v) for v in np.ravel(np.asarray(value, dtype=object))], dtype=float)
+    flat = np.asarray([real(v) for v in np.ravel(np.asarray(value, dtype=object))], dtype=float)
     return float(pick(flat)) if flat.size else math.nan
 
 
-def _delta(threshold: Any) -> float:
+def delta_of(threshold: Any) -> float:
     """The uniform threshold as a float (nan for the baseline or a per-neuron threshold)."""
     if threshold is None or threshold.uniform is None:
         return math.nan
@@ -83,19 +84,19 @@ def certificate_frame(cert: Certificate, table: str = "bounds") -> Any:
     pd = require("pandas")
     _table(table, CERTIFICATE_TABLES)
     if table == "checks":
-        return pd.DataFrame([dict(id=c.id, status=c.status, margin=_float(c.margin), title=c.title, detail=c.detail,
+        return pd.DataFrame([dict(id=c.id, status=c.status, margin=real(c.margin), title=c.title, detail=c.detail,
                                   condition=c.condition) for c in cert.checks])
     rows = []
     for b in cert.bounds:
         env = b.envelope
         rows.append(dict(
-            case=b.label, continuous=b.continuous, delta=_delta(b.threshold),
-            ultimate_bound_xp=_float(b.ultimate_bound_xp),
-            envelope_c=_float(None if env is None else env.c),
-            envelope_sigma=_float(None if env is None else env.sigma),
-            envelope_b=_float(None if env is None else env.b),
-            min_interspike_time=_extreme(b.min_interspike_time, np.min),
-            max_spike_rate=_extreme(b.max_spike_rate, np.max), method=b.method))
+            case=b.label, continuous=b.continuous, delta=delta_of(b.threshold),
+            ultimate_bound_xp=real(b.ultimate_bound_xp),
+            envelope_c=real(None if env is None else env.c),
+            envelope_sigma=real(None if env is None else env.sigma),
+            envelope_b=real(None if env is None else env.b),
+            min_interspike_time=extreme(b.min_interspike_time, np.min),
+            max_spike_rate=extreme(b.max_spike_rate, np.max), method=b.method))
     return pd.DataFrame(rows)
 
 
@@ -111,13 +112,13 @@ def run_frame(run: StudyRun, table: str = "cases") -> Any:
             isi = r.min_interspike_measured
             dwell = r.dwell_bound
             rows.append(dict(
-                case=r.label, continuous=b.continuous, delta=_delta(r.case.threshold), status=r.status,
+                case=r.label, continuous=b.continuous, delta=delta_of(r.case.threshold), status=r.status,
                 initial_conditions=b.n_initial_conditions,
-                mean_spike_rate=math.nan if b.continuous else _float(b.mean_spike_rate),
-                mean_window_max=_float(b.mean_window_max_norm), worst_window_max=_float(b.worst_window_max_norm),
-                predicted_ultimate=_float(None if r.bound is None else r.bound.ultimate_bound_xp),
-                conservatism=_float(r.conservatism), envelope_violations=int(b.envelope_violations),
-                worst_margin=_float(b.worst_margin),
+                mean_spike_rate=math.nan if b.continuous else real(b.mean_spike_rate),
+                mean_window_max=real(b.mean_window_max_norm), worst_window_max=real(b.worst_window_max_norm),
+                predicted_ultimate=real(None if r.bound is None else r.bound.ultimate_bound_xp),
+                conservatism=real(r.conservatism), envelope_violations=int(b.envelope_violations),
+                worst_margin=real(b.worst_margin),
                 min_isi_measured=math.nan if isi is None else float(np.min(isi)),
                 min_isi_certified=math.nan if dwell is None else float(np.min(dwell)),
                 wall_time_s=float(b.wall_time_s)))
