@@ -34,7 +34,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .certify.result import Certificate
     from .simulate.study import StudyRun
 
-__all__ = ["require", "real", "extreme", "delta_of", "certificate_frame", "run_frame", "run_xarray", "CERTIFICATE_TABLES", "RUN_TABLES"]
+__all__ = ["require", "real", "extreme", "delta_of",
+           "certificate_frame", "run_frame", "run_xarray", "CERTIFICATE_TABLES", "RUN_TABLES"]
 
 CERTIFICATE_TABLES = ("bounds", "checks")
 RUN_TABLES = ("cases", "initial_conditions")

@@ -29,7 +29,7 @@ EXIT_STOPPED = 3  # the simulation stopped (Zeno guard, non-finite state): the l
 EXIT_INTERNAL = 4  # an internal error (a bug in spikecert): one line, and a request for a bug report
 
 # One module per command, each with add_parser(subparsers) setting ``run``.
-COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check")
+COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check", "sweep")
 
 _INPUT = "bad input or usage (one line naming the file and the place in it; nothing half-written)"
 _INTERNAL = "internal error, a bug in spikecert (one line asking for a bug report)"
@@ -90,6 +90,12 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
         EXIT_FAIL: "some spec not certified, regressed or not validated",
         EXIT_INPUT: "some spec could not be checked (bad input), or a bad option",
         EXIT_INTERNAL: "spikecert failed on some spec (an internal error: a bug to report)",
+    },
+    "sweep": {
+        EXIT_OK: "every point ran (certified or not: the table says which)",
+        EXIT_FAIL: "some point failed (its row has the error)",
+        EXIT_INPUT: _INPUT + "; also an axis that is not a parameter of the spec (the message lists them)",
+        EXIT_INTERNAL: _INTERNAL,
     },
 }
 # What the list alone does not say (several codes could apply).

@@ -138,7 +138,7 @@ def assemble(p: SweepPlan, results: Sequence[TaskResult]) -> Any:
     for k, values in enumerate(p.points):
         parts = sorted(by_point.get(k, []), key=lambda r: r.chunk)
         errors = [r.error for r in parts if r.error]
-        head = dict(point=k, **values)
+        head: dict[str, Any] = dict(point=k, **values)
         if errors or not parts:
             rows.append(dict(head, error=errors[0] if errors else "the point was not run"))
             continue

@@ -19,6 +19,7 @@ import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ..errors import SpecError, SpikecertError
@@ -159,9 +160,9 @@ def run_task(task: Task) -> TaskResult:
 
 
 def _run(task: Task) -> TaskResult:
-    from ..certify import certify
     import numpy as np
 
+    from ..certify import certify
     from ..frames import delta_of, extreme, real
 
     study = _load(task)
@@ -244,10 +245,13 @@ def plan(source: Any, grid: Mapping[str, Any] | Iterable[str] | Sequence[Axis], 
         if n is not None and (int(n) != n or n < 1):
             raise SpecError("must be a positive integer", path=name, found=n)
     data = None
+    where: str | None
+    sha: str | None
     if isinstance(source, (str, os.PathLike)):
-        data, raw = read_spec_data(source)
-        study = as_study(source)
-        name_hint, where, sha = spec_name_hint(source), spec_source(source), hashlib.sha256(raw).hexdigest()
+        path = Path(source)
+        data, raw = read_spec_data(path)
+        study = as_study(path)
+        name_hint, where, sha = spec_name_hint(path), spec_source(path), hashlib.sha256(raw).hexdigest()
     else:
         study = as_study(source)
         name_hint, where, sha = study.name, study.source, study.sha256
