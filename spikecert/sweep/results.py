@@ -149,7 +149,7 @@ def assemble(p: SweepPlan, results: Sequence[TaskResult]) -> Any:
                 sim = _simulated([r.chunks[j] for r in parts])
                 ult = row["ultimate_bound"]
                 mean = sim["mean_window_max"]
-                sim["conservatism"] = ult / mean if math.isfinite(ult) and math.isfinite(mean) and mean > 0 \
+                sim["conservatism"] = ult / mean if not math.isnan(ult) and math.isfinite(mean) and mean > 0 \
                     else math.nan
                 sim["n_ics"] = parts[0].n_ics
                 row.update(sim)
