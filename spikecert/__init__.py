@@ -11,7 +11,9 @@ stays cheap for the pytest plugin and the CLI's ``--help``)::
 
 ``spikecert.certify`` and ``spikecert.simulate`` are the subpackages of those stages and
 can be called (:mod:`spikecert._callable`); their functions are also
-``spikecert.certify.certify`` and ``spikecert.simulate.simulate``.  Also exported:
+``spikecert.certify.certify`` and ``spikecert.simulate.simulate``.  So is
+``spikecert.sweep(spec, {"delta": [...]})`` (:func:`spikecert.sweep.sweep`: a table,
+one row per grid point and case).  Also exported:
 ``load_spec``, ``run_study``, ``simulate_batch``, ``simulate_one``, the model classes
 (``ClosedLoop``, ``Plant``, ``Encoder``, ``Decoder``, ``LTIController``, ``Signal``, ...)
 and the verified LTI utilities of :mod:`spikecert.lti` (``peak_to_peak_gain``,

@@ -3,10 +3,8 @@ thresholds and initial-condition counts; one table row per (point, case).
 
 ``spikecert.sweep(spec, {"wf": [5, 10, 20], "delta": "logspace(-4, -2, 3)"})`` is
 :func:`~spikecert.sweep.run.sweep` (the subpackage is callable, like
-``spikecert.certify``); ``spikecert sweep SPEC --grid NAME=VALUES ...`` is the command.
+``spikecert.certify``); ``spikecert sweep SPEC --grid NAME=VALUES ...`` is the command.  Its modules:
 
-Modules
--------
 :mod:`~spikecert.sweep.grid`
     The axes: ``NAME=VALUES`` parsed safely and checked against the spec.
 :mod:`~spikecert.sweep.run`
