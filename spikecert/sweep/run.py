@@ -152,9 +152,16 @@ def run_task(task: Task) -> TaskResult:
     """Load, certify and (for a chunk) simulate one task; a deliberate error of
     spikecert (a point that does not load, a solver or simulation failure) is the
     result's ``error``, never raised."""
+    import warnings
+
     try:
-        warm_worker(task.simulate)
-        return _run(task)
+        with warnings.catch_warnings():
+            # As the CLI does (spikecert.cli.main): floating-point warnings of numpy/scipy
+            # are not messages for the user; every result they could concern is checked.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.filterwarnings("ignore", module=r"scipy\..*")
+            warm_worker(task.simulate)
+            return _run(task)
     except SpikecertError as exc:
         return TaskResult(point=task.point, chunk=task.chunk, error=f"{type(exc).__name__}: {exc}")
 
