@@ -76,9 +76,16 @@ def _link_threshold(data: Mapping[str, Any], link: str) -> Any:
 def point_data(data: Mapping[str, Any], axes: Sequence[Axis], values: Mapping[str, float],
                spiking: Sequence[str]) -> dict[str, Any]:
     """The parsed spec of one point: each parameter axis's value in ``[parameters]``,
-    the threshold axes as the one entry of ``analysis.thresholds`` (a number for
-    ``delta``; ``{sensor = ..., actuator = ...}`` for per-link axes of a loop where both
-    spike, the other link keeping its ``encoder.threshold``)."""
+    the threshold axes in ``analysis.thresholds``: one entry, a number, for ``delta``;
+    for per-link axes of a loop where both links spike, ``{sensor = ..., actuator = ...}``
+    with the other link's threshold taken from each of the spec's entries in turn (one
+    case per distinct entry), else from its ``encoder.threshold``.
+
+    Raises
+    ------
+    SpecError
+        When a link is swept alone and the spec gives the other link no threshold.
+    """
     out = copy.deepcopy(dict(data))
     links: dict[str, Any] = {}
     for axis in axes:
@@ -89,18 +96,32 @@ def point_data(data: Mapping[str, Any], axes: Sequence[Axis], values: Mapping[st
             links = {DELTA: value}
         elif axis.kind == "delta":
             links[str(axis.link)] = value
-    if links:
-        if DELTA in links or len(spiking) == 1:
-            entry: Any = next(iter(links.values()))
-        else:
-            entry = {}
-            for link in spiking:
-                entry[link] = links[link] if link in links else _link_threshold(data, link)
-                if entry[link] is None:
-                    raise SpecError(f"sweeps delta.{next(iter(links))} but the {link} link has no threshold",
-                                    path="--grid", expected=f"a delta.{link} axis too, or links.{link}.encoder."
-                                                            "threshold in the spec")
-        out["analysis"] = {**(out.get("analysis") or {}), "thresholds": [entry]}
+    if not links:
+        return out
+    if DELTA in links or len(spiking) == 1:
+        entries: list[Any] = [next(iter(links.values()))]
+    else:
+        swept = next(iter(links))
+        others = [link for link in spiking if link not in links]
+        raw = (data.get("analysis") or {}).get("thresholds") if isinstance(data.get("analysis"), Mapping) else None
+        given = raw if isinstance(raw, list) and raw else [None]
+        entries = []
+        for entry in given:
+            table = dict(links)
+            for link in others:
+                if isinstance(entry, Mapping) and link in entry:
+                    table[link] = entry[link]
+                elif entry is not None and not isinstance(entry, (Mapping, list)):
+                    table[link] = entry  # a number: every neuron of both links
+                else:
+                    table[link] = _link_threshold(data, link)
+                if table[link] is None:
+                    raise SpecError(f"sweeps delta.{swept} but the spec gives the {link} link no threshold",
+                                    path="--grid", expected=f"a delta.{link} axis too, or analysis.thresholds "
+                                                            f"or links.{link}.encoder.threshold in the spec")
+            if table not in entries:
+                entries.append({link: table[link] for link in spiking})
+    out["analysis"] = {**(out.get("analysis") or {}), "thresholds": entries}
     return out
 
 
@@ -268,6 +289,8 @@ def plan(source: Any, grid: Mapping[str, Any] | Iterable[str] | Sequence[Axis], 
         raise SpecError("is missing", path="simulation", file=where,
                         expected="a [simulation] table (horizon, window, grid) to simulate")
     grid_points = points(axes)
+    if data is not None:  # the threshold axes fit the spec (before any task runs)
+        point_data(data, axes, grid_points[0], spiking)
     tasks = []
     for k, values in enumerate(grid_points):
         base = Task(point=k, values=tuple(values.items()), axes=axes, data=data,

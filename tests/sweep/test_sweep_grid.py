@@ -90,11 +90,32 @@ def test_a_point_replaces_parameters_and_thresholds_in_the_parsed_spec():
     assert data["parameters"]["wf"] == 10  # the spec's mapping is left alone
     both = ["sensor", "actuator"]
     sensor = axes_from_grid(["delta.sensor=0.02"])
+    # the other link's threshold: from each of the spec's entries (a number: every neuron) ...
     assert point_data(data, sensor, {"delta.sensor": 0.02}, both)["analysis"]["thresholds"] == \
+        [{"sensor": 0.02, "actuator": 1e-4}, {"sensor": 0.02, "actuator": 1e-3}]
+    tables = dict(data, analysis={"thresholds": [{"sensor": 1e-4, "actuator": 0.1},
+                                                 {"sensor": 1e-3, "actuator": 0.1}]})
+    assert point_data(tables, sensor, {"delta.sensor": 0.02}, both)["analysis"]["thresholds"] == \
+        [{"sensor": 0.02, "actuator": 0.1}]  # one case per distinct entry
+    # ... else from its encoder.threshold
+    bare = {k: v for k, v in data.items() if k != "analysis"}
+    assert point_data(bare, sensor, {"delta.sensor": 0.02}, both)["analysis"]["thresholds"] == \
         [{"sensor": 0.02, "actuator": 0.5}]
     actuator = axes_from_grid(["delta.actuator=0.3"])
-    with pytest.raises(SpecError, match="the sensor link has no threshold"):
-        point_data(data, actuator, {"delta.actuator": 0.3}, both)
+    with pytest.raises(SpecError, match="the spec gives the sensor link no threshold"):
+        point_data(bare, actuator, {"delta.actuator": 0.3}, both)
     two = axes_from_grid(["delta.sensor=0.02", "delta.actuator=0.3"])
     assert point_data(data, two, {"delta.sensor": 0.02, "delta.actuator": 0.3}, both)["analysis"] == \
         {"thresholds": [{"sensor": 0.02, "actuator": 0.3}]}
+
+
+def test_per_link_axes_of_a_two_link_spec_are_its_cases(examples_dir):
+    from spikecert.sweep.run import _load, plan
+
+    spec = examples_dir / "cart_pendulum_both.toml"
+    p = plan(spec, ["delta.actuator=0.05"])
+    assert [c.label for c in _load(p.tasks[0]).cases] == [
+        "continuous", "Delta = sensor 0.0001, actuator 0.05", "Delta = sensor 0.001, actuator 0.05",
+        "Delta = sensor 0.01, actuator 0.05"]
+    with pytest.raises(SpecError, match=r"names the sensor link, which does not spike.*spiking link: actuator"):
+        plan(examples_dir / "cart_pendulum_actuator.toml", ["delta.sensor=0.1"])
