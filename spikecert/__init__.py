@@ -11,7 +11,9 @@ stays cheap for the pytest plugin and the CLI's ``--help``)::
 
 ``spikecert.certify`` and ``spikecert.simulate`` are the subpackages of those stages and
 can be called (:mod:`spikecert._callable`); their functions are also
-``spikecert.certify.certify`` and ``spikecert.simulate.simulate``.  Also exported:
+``spikecert.certify.certify`` and ``spikecert.simulate.simulate``.  So is
+``spikecert.sweep(spec, {"delta": [...]})`` (:func:`spikecert.sweep.sweep`: a table,
+one row per grid point and case).  Also exported:
 ``load_spec``, ``run_study``, ``simulate_batch``, ``simulate_one``, the model classes
 (``ClosedLoop``, ``Plant``, ``Encoder``, ``Decoder``, ``LTIController``, ``Signal``, ...)
 and the verified LTI utilities of :mod:`spikecert.lti` (``peak_to_peak_gain``,
@@ -26,7 +28,7 @@ from typing import Any
 __version__ = "0.1.0"
 
 #: The stages that are also verbs: ``spikecert.certify(loop)`` calls the subpackage.
-_CALLABLE_SUBPACKAGES = ("certify", "simulate")
+_CALLABLE_SUBPACKAGES = ("certify", "simulate", "sweep")
 
 _EXPORTS = {
     "report": "spikecert.reports",
