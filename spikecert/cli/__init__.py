@@ -96,6 +96,7 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
 _EXIT_NOTES: dict[str | None, str] = {
     None: "Each command's --help lists the codes it returns.",
     "check": "4 wins over 2, 2 over 1; every spec is still checked and reported.",
+    "report": "With --from-sweep: 0 once the page is written (the verdicts are in it), 2 for a bad table.",
 }
 
 

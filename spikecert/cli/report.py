@@ -1,4 +1,5 @@
-"""``spikecert report SPEC -o report.html``: certify, simulate, write one HTML file."""
+"""``spikecert report SPEC -o report.html``: certify, simulate, write one HTML file;
+``spikecert report --from-sweep results.parquet -o sweep.html``: the page of a sweep table."""
 
 from __future__ import annotations
 
@@ -36,12 +37,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "report", help="certify and simulate a spec, write a self-contained HTML report",
         description="Certify and simulate SPEC (or read saved JSON) and write one self-contained HTML file: "
                     "verdict, certificate table, bounds, plots, validation, reproducibility. Exit 0 when "
-                    "certified and sound, 1 otherwise, 2 on bad input.")
-    p.add_argument("spec", help=SPEC_HELP)
+                    "certified and sound, 1 otherwise, 2 on bad input. With --from-sweep TABLE it writes the page "
+                    "of a `spikecert sweep` table instead (trade-off, heat maps, Pareto front, every row); SPEC is "
+                    "then optional: given, it must be the sweep's spec (same sha256).")
+    p.add_argument("spec", nargs="?", metavar="SPEC",
+                   help=SPEC_HELP + "; required unless --from-sweep (then optional, checked against the sweep's)")
     p.add_argument("-o", "--output", required=True, metavar="HTML", help="the report file to write ('-' = stdout)")
     p.add_argument("--from-json", nargs="+", metavar=("CERT.json", "SIM.json"),
                    help="build from saved `certify --json` (and `simulate --json`) output; nothing is recomputed "
                         "('-' = stdin) for one of them")
+    p.add_argument("--from-sweep", metavar="TABLE",
+                   help="write the page of a `spikecert sweep` table (Parquet or CSV, '-' = stdin); nothing is "
+                        "recomputed; not with --from-json or the simulation options; exit 0 when written")
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
     p.add_argument("--workers", type=int, metavar="N", help="simulation threads (default: all CPUs)")
@@ -92,6 +99,15 @@ def _read_document(path: str, what: str, read: Callable[[dict], T], command: str
 
 def _validate_args(args: argparse.Namespace) -> None:
     check_run_options(args)
+    if args.from_sweep is not None:
+        for flag, value in (("--from-json", args.from_json), ("--delta", args.delta), ("--workers", args.workers),
+                            ("--horizon", args.horizon), ("--max-ics", args.max_ics),
+                            ("--attained", args.attained), ("--no-simulate", args.no_simulate or None)):
+            if value is not None:
+                raise SpecError("cannot be combined with --from-sweep", path=flag,
+                                expected="the settings of the sweep (re-run `spikecert sweep` to change them)")
+    elif args.spec is None:
+        raise SpecError("is required", path="SPEC", expected="a spec file ('-' = stdin), or --from-sweep TABLE")
     if args.from_json is not None:
         if len(args.from_json) > 2:
             raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)
@@ -101,7 +117,8 @@ def _validate_args(args: argparse.Namespace) -> None:
                 raise SpecError("cannot be combined with --from-json", path=flag,
                                 expected="the settings of the saved JSON (re-run certify/simulate to change them)")
     check_output(args.output, "--output")
-    check_stdio(("SPEC", args.spec), ("--from-json", args.from_json), ("--attained", args.attained), stream="stdin")
+    check_stdio(("SPEC", args.spec), ("--from-json", args.from_json), ("--attained", args.attained),
+                ("--from-sweep", args.from_sweep), stream="stdin")
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -149,9 +166,44 @@ def _simulate(study, cert, args: argparse.Namespace):
         return None, str(exc)
 
 
+def _run_sweep(args: argparse.Namespace, t_start: float) -> int:
+    """``--from-sweep TABLE``: read and check the table, write its page; exit 0 once written."""
+    import dataclasses
+
+    from ..reports.sweep import read_sweep_bytes, read_sweep_table, render_sweep_report
+
+    if args.from_sweep == STDIO:
+        if sys.stdin is None or sys.stdin.isatty():
+            raise SpecError("is a terminal or closed", file=_name(STDIO), expected="a sweep table piped in")
+        df, meta = read_sweep_bytes(sys.stdin.buffer.read(), _name(STDIO))
+    else:
+        df, meta = read_sweep_table(args.from_sweep)
+    if args.spec is not None:
+        from ..spec import load_spec
+
+        study = load_spec(args.spec)
+        if meta.spec_sha256 and study.sha256 and meta.spec_sha256 != study.sha256:
+            raise SpecError("was made from another spec, or another version of it (sha256 differs)",
+                            file=meta.source, found=meta.spec_sha256[:16],
+                            expected=f"sha256 {study.sha256[:16]}... of {study.source}")
+        if not meta.spec_sha256:  # a CSV: the page names the spec given
+            meta = dataclasses.replace(meta, spec=study.source, spec_sha256=study.sha256)
+    text = render_sweep_report(df, meta)
+    write_text(args.output, text)
+    if not args.quiet:
+        n_points, n_failed = df["point"].nunique(), df.loc[df["error"] != "", "point"].nunique()
+        where = "standard output" if args.output == STDIO else args.output
+        print(f"spikecert report: sweep of {n_points} point(s), {n_failed} failed; wrote {where} "
+              f"({len(text.encode('utf-8')) / 1024:.0f} kB, {time.perf_counter() - t_start:.1f} s)",
+              file=human_stream(args.output))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     _validate_args(args)
+    if args.from_sweep is not None:
+        return _run_sweep(args, t_start)
     from ..reports import ReportData, render_report
     from ..spec import load_spec
 

@@ -219,7 +219,8 @@ def _read_csv(raw: bytes, name: str) -> DataFrame:
         return pd.read_csv(io.StringIO(text), keep_default_na=True, na_values=[""],
                            dtype={"error": str, "failed_checks": str, "case": str})
     except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
-        raise SpecError(f"is not a readable CSV table ({exc})", file=name) from None
+        raise SpecError(f"is neither Parquet nor a readable CSV table ({' '.join(str(exc).split())})", file=name,
+                        expected="the table written by `spikecert sweep` (.parquet or .csv)") from None
 
 
 def _infer_meta(df: DataFrame, name: str) -> SweepMeta:
