@@ -341,7 +341,7 @@ def pareto_front(bound: Sequence[float] | np.ndarray, rate: Sequence[float] | np
     if not idx.size:
         return mask
     order = idx[np.lexsort((r[idx], b[idx]))]  # by bound, then rate
-    best_before = math.inf  # the least rate among strictly smaller bounds
+    best_before: float | None = None  # the least rate among strictly smaller bounds (None: none yet)
     k = 0
     while k < order.size:
         j = k
@@ -349,9 +349,9 @@ def pareto_front(bound: Sequence[float] | np.ndarray, rate: Sequence[float] | np
             j += 1
         group = order[k:j]
         r_min = r[group[0]]  # sorted by rate within equal bounds
-        if not best_before <= r_min:  # nothing with a smaller bound is as cheap (inf <= inf counts)
+        if best_before is None or best_before > r_min:  # nothing with a smaller bound is as cheap
             mask[group[r[group] == r_min]] = True
-        best_before = min(best_before, r_min)
+        best_before = r_min if best_before is None else min(best_before, r_min)
         k = j
     return mask
 
