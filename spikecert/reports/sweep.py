@@ -5,7 +5,7 @@ column per swept axis, the case (``case``, ``continuous``, ``delta``), the certi
 verdict and bounds and, when the sweep simulated, the measured metrics; ``error`` is the
 message of a point that did not run (empty otherwise).  Parquet files carry the sweep's
 description (spec, axes, whether it simulated) in the file metadata under
-:data:`METADATA_KEY`; a CSV file has none, and its axes are the columns between
+``METADATA_KEY`` (``"spikecert.sweep"``); a CSV file has none, and its axes are the columns between
 ``point`` and ``case``.
 
 :func:`read_sweep_table` reads and validates a table, :func:`render_sweep_report`
@@ -97,7 +97,7 @@ class SweepMeta:
     axes
         ``(name, values)`` per swept axis, in grid order.
     simulate
-        Whether the sweep simulated (the table then has :data:`SIMULATED_COLUMNS`).
+        Whether the sweep simulated (the table then has the ``SIMULATED_COLUMNS``).
     spec, spec_sha256, spikecert
         The spec file, its sha256 and the spikecert version of the sweep (None for a CSV).
     from_metadata
@@ -119,7 +119,7 @@ class SweepMeta:
 
     @classmethod
     def from_dict(cls, meta: Mapping[str, Any], source: str = "<memory>") -> SweepMeta:
-        """From the JSON of :data:`METADATA_KEY` (format and version checked)."""
+        """From the JSON of ``METADATA_KEY`` (``"spikecert.sweep"``) (format and version checked)."""
         where = f"metadata {METADATA_KEY!r}"
         if meta.get("format") != SWEEP_FORMAT:
             raise SpecError("is not a spikecert sweep", file=source, path=f"{where}.format", found=meta.get("format"),
