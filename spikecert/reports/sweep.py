@@ -626,6 +626,14 @@ def _columns(meta: SweepMeta) -> list[tuple[str, str]]:
     return cols + [("failed_checks", "failed checks"), ("error", "error")]
 
 
+_TEXT_COLUMNS = ("case", "verdict", "validation", "failed_checks", "error")
+
+
+def _cell_class(column: str) -> str:
+    """The CSS class of a column's cells: numbers right-aligned, the case label unwrapped."""
+    return "label" if column == "case" else "" if column in _TEXT_COLUMNS else "num"
+
+
 def _row_cells(row: Mapping[str, Any], cols: list[tuple[str, str]]) -> list[Any]:
     return [_cell(row[c]) for c, _ in cols]
 
@@ -695,7 +703,8 @@ def _context(df: DataFrame, meta: SweepMeta, max_rows: int) -> dict[str, Any]:
         n_points=int(df["point"].nunique()), n_rows=len(df), n_cases=int(df["case"].nunique()),
         n_failed=len(failed), failed=failed, verdicts=verdicts,
         plots=plots, heat=heat, heat_note=heat_note, two_d=len(meta.axes) == 2,
-        front_header=[h for _, h in front_cols], front=[_row_cells(r, front_cols) for _, r in front_rows.iterrows()],
+        front_header=[h for _, h in front_cols], front_num=[_cell_class(c) for c, _ in front_cols],
+        row_num=[_cell_class(c) for c, _ in cols], front=[_row_cells(r, front_cols) for _, r in front_rows.iterrows()],
         header=[h for _, h in cols], rows=[dict(cells=_row_cells(r, cols), failed=bool(r["error"]),
                                                baseline=bool(r["continuous"]),
                                                front=(int(r["point"]), r["case"]) in on_front)

@@ -348,3 +348,22 @@ def test_cli_checks_a_spec_given_against_the_sweep(tables, tmp_path, tiny_spec, 
     assert run_cli(capsys, "report", tiny_spec, "--from-sweep", ok, "-o", out, "--quiet")[0] == 0
     code, _, _ = run_cli(capsys, "report", tiny_spec, "--from-sweep", tables[1], "-o", out, "--quiet")  # CSV
     assert code == 0 and sha in out.read_text(encoding="utf-8")  # the page names the spec given
+
+
+def test_a_grid_without_delta_gets_one_heat_map_per_spiking_case(tmp_path):
+    """Axes omega_f x gain with the spec's two thresholds at every point: one heat map per
+    threshold and quantity, and one trade-off panel per axis."""
+    df, meta = sweep_frame()
+    rows = []
+    for point, (w, g) in enumerate([(w, g) for w in (1.0, 2.0) for g in (0.5, 4.0)]):
+        for k, r in enumerate(df[df["point"].isin([0, 1])].to_dict("records")[1::2]):
+            rows.append({**r, "point": point, "omega_f": w, "gain": g, "ultimate_bound": r["ultimate_bound"] * g,
+                         "case": f"Delta = {DELTAS[k]:g}", "delta": DELTAS[k]})
+        rows.append({**df.iloc[0].to_dict(), "point": point, "omega_f": w, "gain": g})
+    frame = pd.DataFrame(rows)[["point", "omega_f", "gain", *[c for c in df.columns if c not in ("point", "omega_f")]]]
+    meta = {**meta, "axes": [dict(name="omega_f", values=[1.0, 2.0]), dict(name="gain", values=[0.5, 4.0])]}
+    page = render_sweep_report(*read_sweep_table(write_parquet(frame, meta, tmp_path / "gain.parquet")))
+    assert re.findall(r'id="plot-(heat-[\w-]+)"', page) == [
+        "heat-ultimate_bound-0", "heat-ultimate_bound-1", "heat-mean_spike_rate-0", "heat-mean_spike_rate-1"]
+    assert "certified ultimate bound |x_p|, Delta = 0.001" in page and "coloured by gain" in page
+    assert "coloured by omega_f" in page and page.count("<svg ") == 5
