@@ -418,7 +418,7 @@ def _usable(df: DataFrame, meta: SweepMeta) -> np.ndarray:
     return ok
 
 
-def _colour_axes(meta: SweepMeta, df: DataFrame) -> list[str]:
+def _colour_axes(meta: SweepMeta) -> list[str]:
     """The colourings of the trade-off plot: one per axis other than delta; the delta
     axes when only delta is swept; the case's ``delta`` when nothing else varies."""
     others = [a for a in meta.axis_names if not _is_delta_axis(a)]
@@ -450,11 +450,11 @@ def tradeoff_figure(df: DataFrame, meta: SweepMeta, front: np.ndarray) -> str | 
 
     if not len(df):
         return None
-    colourings = _colour_axes(meta, df)
+    colourings = _colour_axes(meta)
     x_col = "mean_spike_rate" if meta.simulate else "delta"
     x = df[x_col].to_numpy(float)
     bound = df["ultimate_bound"].to_numpy(float)
-    ok = np.isfinite(x) & (x > 0) & np.isfinite(bound) & (bound > 0)
+    ok = np.isfinite(x) & (x > 0) & np.isfinite(bound) & (bound > 0) & df["bounds_certified"].to_numpy(bool)
     if not ok.any():
         return None
     meas = df["mean_window_max"].to_numpy(float) if meta.simulate else None
@@ -664,7 +664,7 @@ def _context(df: DataFrame, meta: SweepMeta, max_rows: int) -> dict[str, Any]:
     else:
         cap = ("Not simulated: the sweep measured no spike rate, so the certified ultimate bound is drawn against "
                "the case's threshold Δ instead (larger Δ, fewer spikes), and there is no Pareto front. ")
-    colourings = _colour_axes(meta, spk)
+    colourings = _colour_axes(meta)
     cap += ("One panel per swept parameter other than Δ, coloured by it." if any(not _is_delta_axis(a)
                                                                                  for a in meta.axis_names)
             else f"Coloured by {colourings[0]} (only Δ is swept).")
