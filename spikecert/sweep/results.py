@@ -35,13 +35,13 @@ if TYPE_CHECKING:  # pragma: no cover
     from .grid import Axis
     from .run import SweepPlan
 
-__all__ = ["SWEEP_FORMAT", "SWEEP_VERSION", "METADATA_KEY", "COLUMNS", "SIMULATION_COLUMNS", "CaseChunk",
+__all__ = ["SWEEP_FORMAT", "SWEEP_VERSION", "METADATA_KEY", "CSV_PREFIX", "COLUMNS", "SIMULATION_COLUMNS", "CaseChunk",
            "TaskResult", "assemble", "metadata_of", "write_sweep", "read_sweep", "sweep_bytes"]
 
 SWEEP_FORMAT = "spikecert.sweep"
 SWEEP_VERSION = 1
 METADATA_KEY = "spikecert.sweep"
-_CSV_PREFIX = "# spikecert.sweep "
+CSV_PREFIX = "# spikecert.sweep "
 
 # The columns after point and the axes, with their dtypes (pandas names).
 CERTIFICATE_COLUMNS: dict[str, str] = {
@@ -200,7 +200,7 @@ def sweep_bytes(df: Any, kind: str, metadata: dict[str, Any] | None = None) -> b
         pq.write_table(table, buf)
         return buf.getvalue()
     out = io.StringIO()
-    out.write(_CSV_PREFIX + text + "\n")
+    out.write(CSV_PREFIX + text + "\n")
     df.to_csv(out, index=False, na_rep="nan", lineterminator="\n")
     return out.getvalue().encode()
 
@@ -255,10 +255,10 @@ def read_sweep(path: str | Path) -> tuple[Any, dict[str, Any]]:
     else:
         text_all = raw.decode("utf-8", errors="replace")
         first, _, body = text_all.partition("\n")
-        if not first.startswith(_CSV_PREFIX):
-            raise SpecError(f"does not begin with {_CSV_PREFIX.strip()!r}", file=str(path),
+        if not first.startswith(CSV_PREFIX):
+            raise SpecError(f"does not begin with {CSV_PREFIX.strip()!r}", file=str(path),
                             expected="a table written by spikecert sweep --out")
-        metadata = json.loads(first[len(_CSV_PREFIX):])
+        metadata = json.loads(first[len(CSV_PREFIX):])
         df = pd.read_csv(io.StringIO(body), keep_default_na=False, na_values=["nan"], dtype=str)
     if metadata.get("format") != SWEEP_FORMAT:
         raise SpecError("is not a sweep table", file=str(path), found=metadata.get("format"),
