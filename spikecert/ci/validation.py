@@ -14,12 +14,11 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-import numpy as np
-
-from ..cases import MissingBoundError
 from ..errors import SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
     from ..certify import Certificate
     from ..model import Study
     from ..simulate.study import RunSummary
@@ -88,6 +87,8 @@ class Validation:
 
 def _pick_initial(study: Study, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Up to ``n`` initial plant states spread over the spec's grid (largest |x_p0| kept)."""
+    import numpy as np
+
     n_p = study.loops[0].plant.n_p
     sim = study.simulation
     if sim is None or sim.initial_conditions is None or len(sim.initial_conditions) == 0:
@@ -146,6 +147,7 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     A :class:`~spikecert.errors.SimulationError` (Zeno guard, non-finite state) fails the
     threshold it occurred at, with the simulator's message.
     """
+    from ..cases import MissingBoundError
     from ..simulate import SimulationOptions
     from ..simulate.study import run_case
 

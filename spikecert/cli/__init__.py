@@ -2,8 +2,8 @@
 
 Building the parser imports every command module, so they import the numerical stack
 (scipy, cvxpy, numba, the spec loader, certify, simulate) inside ``run``, never at module
-level: ``--help`` and ``--version`` answer at once (tests/cli/test_main_cli.py checks it;
-numpy alone is imported, by ``check``'s defaults in spikecert/ci/validation.py).
+level: ``--help`` and ``--version`` answer at once, importing no third-party package, not
+even numpy (tests/cli/test_main_cli.py checks it; benchmarks/bench_cli.py times it).
 """
 
 from __future__ import annotations

@@ -246,8 +246,9 @@ def test_console_script_is_installed():
     assert script.is_file(), f"{script}: the console script is not installed (pip install -e .)"
 
 
-# The numerical stack: seconds to import (numba, cvxpy), none of it needed to print help.
-HEAVY = ("scipy", "cvxpy", "numba", "control", "matplotlib", "jinja2")
+# The numerical stack: seconds to import (numba, cvxpy), none of it needed to print help
+# (issue 13: `spikecert --help` answers in well under 0.3 s; benchmarks/bench_cli.py).
+HEAVY = ("numpy", "scipy", "cvxpy", "numba", "control", "pandas", "matplotlib", "jinja2")
 LOADED = ("import contextlib, io, json, sys\n"
           "from spikecert.cli import main\n"
           "out = []\n"
@@ -284,13 +285,20 @@ def test_a_command_that_runs_loads_the_numerical_stack(tmp_path):
     assert code == 2 and {"scipy", "cvxpy"} <= set(loaded)
 
 
-def test_the_console_script_version_imports_no_numerical_package():
-    """`spikecert --version` through the installed script, with the interpreter's own import
-    log (-X importtime): nothing of the numerical stack is imported."""
+@pytest.mark.parametrize("argv", [["--version"], ["--help"], *([name, "--help"] for name in registered_commands())],
+                         ids=" ".join)
+def test_the_console_script_help_imports_no_numerical_package(argv):
+    """`spikecert --version`, `spikecert --help` and `spikecert <command> --help` through the
+    installed script, with the interpreter's own import log (-X importtime): nothing of the
+    numerical stack is imported (not even numpy)."""
     script = Path(sys.executable).parent / "spikecert"
-    res = subprocess.run([sys.executable, "-X", "importtime", str(script), "--version"], capture_output=True,
+    res = subprocess.run([sys.executable, "-X", "importtime", str(script), *argv], capture_output=True,
                          text=True, timeout=300)
-    assert res.returncode == 0 and res.stdout.strip() == f"spikecert {spikecert.__version__}"
+    assert res.returncode == 0
+    if argv == ["--version"]:
+        assert res.stdout.strip() == f"spikecert {spikecert.__version__}"
+    else:
+        assert res.stdout.startswith("usage: spikecert")
     imported = {line.split("|")[-1].strip().split(".")[0] for line in res.stderr.splitlines()
                 if line.startswith("import time:")}
     assert "spikecert" in imported and not imported & set(HEAVY)
