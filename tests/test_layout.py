@@ -25,6 +25,8 @@ TESTED_ELSEWHERE = {
     "errors": ("tests/test_api.py", "from spikecert.errors import"),
     # what makes spikecert.certify / spikecert.simulate callable: part of the public API
     "_callable": ("tests/test_api.py", "spikecert/_callable.py"),
+    # numba's cache directory and warm markers of the kernels: tested beside the simulator
+    "_jit": ("tests/simulate/test_kernel_cache.py", "from spikecert._jit import"),
 }
 
 # Folders of tests/ that test across the package rather than one part of it.

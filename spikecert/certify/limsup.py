@@ -178,7 +178,7 @@ def _spaced_sum(f: np.ndarray, gap: int) -> np.ndarray:
 
 @functools.cache
 def _compiled_spaced_sum():
-    from numba import njit  # only loops that try the rate-limited bound pay for numba
+    from .._jit import njit  # only loops that try the rate-limited bound pay for numba
 
     return njit(cache=True, nogil=True)(_spaced_sum)
 

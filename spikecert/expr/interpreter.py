@@ -10,7 +10,8 @@ follows IEEE (``1/0`` is ``inf``), like :meth:`Expr.evaluate
 
 This is the one module of :mod:`spikecert.expr` that imports numba; the package does
 not import it, so loading a spec stays free of numba.  The kernels are compiled with
-``cache=True`` (cached next to this file, or under ``NUMBA_CACHE_DIR``).
+``cache=True``, in the user cache directory of :func:`spikecert._jit.cache_dir` (or the
+user's ``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numba
 import numpy as np
 
+from .._jit import njit
 from .bytecode import OPCODES
 
 __all__ = ["run_program", "run_packed", "program_stack_depth", "pack_programs"]
@@ -48,7 +49,7 @@ _BINARY = frozenset((_ADD, _SUB, _MUL, _DIV, _POW))
 _MAX_OPCODE = max(OPCODES.values())
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _execute(code, start, stop, consts, const_base, v, stack):
     sp = 0
     for pc in range(start, stop, 2):
@@ -105,7 +106,7 @@ def _execute(code, start, stop, consts, const_base, v, stack):
     return stack[0]
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def run_program(code, consts, v, stack):
     """Evaluate one program.
 
@@ -129,7 +130,7 @@ def run_program(code, consts, v, stack):
     return _execute(code, 0, code.shape[0], consts, 0, v, stack)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def run_packed(k, code_all, code_off, consts_all, const_off, v, stack):
     """Evaluate program `k` of a :func:`pack_programs` bundle (see :func:`run_program`)."""
     return _execute(code_all, code_off[k], code_off[k + 1], consts_all, const_off[k], v, stack)

@@ -36,10 +36,11 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.extending import overload
 from numpy.typing import NDArray
 
+from .._jit import njit
 from ..expr.interpreter import run_packed
 
 if TYPE_CHECKING:  # pragma: no cover - numba's Dispatcher is not subscriptable at run time
@@ -292,12 +293,12 @@ _F = TypeVar("_F", bound=Callable[..., object])
 
 def _jit(fn: _F) -> Dispatcher[_F]:
     """``njit`` with the kernel options: a compiled call of its own."""
-    return njit(**_JIT)(fn)  # type: ignore[call-overload]  # _nrt is private: numba's stubs omit it
+    return njit(**_JIT)(fn)
 
 
 def _inline(fn: _F) -> Dispatcher[_F]:
     """``njit`` with the kernel options, inlined into its callers at the numba IR level."""
-    return njit(**_INLINE)(fn)  # type: ignore[call-overload]  # _nrt is private: numba's stubs omit it
+    return njit(**_INLINE)(fn)
 
 
 # ---------------------------------------------------------------------------------------

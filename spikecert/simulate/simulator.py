@@ -627,10 +627,16 @@ def warmup() -> float:
     This covers every loop whose noise channels are zero or sums of sinusoids; a
     loop with another noise formula compiles one more kernel variant on first use
     (the encoder then calls the expression interpreter).
+
+    Afterwards the warm marker of the kernels is written in their cache directory
+    (:mod:`spikecert._jit`), with the seconds taken when the cache was cold: the
+    estimate the CLI announces the next time the kernels must compile.
     """
+    from .._jit import is_warm, record_warm
     from ..expr import parse_expr
     from ..model import Decoder, Encoder, LTIController, Plant, Signal
 
+    cold = not is_warm()
     t0 = time.perf_counter()
     plant = Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[1.0])
     loop = ClosedLoop(
@@ -642,4 +648,6 @@ def warmup() -> float:
     )
     simulate_one(loop, [0.0], horizon=0.5, window=(0.0, 0.5), n_record=2)
     simulate_one(loop, [0.0], horizon=0.5, window=(0.0, 0.5), n_record=2, continuous=True)
-    return time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    record_warm(seconds, compiled=cold)
+    return seconds

@@ -1,0 +1,118 @@
+"""Where the compiled kernels cache and whether the cache is warm (spikecert/_jit.py, issue 13)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import pytest
+from numba.core import config as numba_config
+
+import spikecert._jit as jit
+import spikecert.simulate.simulator as simulator
+from spikecert._jit import DEFAULT_COMPILE_SECONDS, cache_dir, compile_estimate, is_warm, njit, record_warm
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def user_cache(tmp_path, monkeypatch):
+    """A fresh $XDG_CACHE_HOME, no NUMBA_CACHE_DIR: the kernels' cache is tmp/spikecert/numba."""
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(numba_config, "CACHE_DIR", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    return tmp_path / "spikecert" / "numba"
+
+
+def test_the_cache_is_in_the_user_cache_directory(user_cache, monkeypatch, tmp_path):
+    assert cache_dir() == user_cache
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/dir")  # not absolute: ignored, as XDG says
+    assert cache_dir() == Path.home() / ".cache" / "spikecert" / "numba"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cache_dir() == Path.home() / ".cache" / "spikecert" / "numba"
+
+
+def test_a_numba_cache_dir_set_by_the_user_wins(user_cache, monkeypatch, tmp_path):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
+    assert cache_dir() == tmp_path / "mine"
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    monkeypatch.setattr(numba_config, "CACHE_DIR", str(tmp_path / "from-config-file"))
+    assert cache_dir() == tmp_path / "from-config-file"
+
+
+def _twice(x):
+    return 2 * x
+
+
+def test_njit_caches_there_and_leaves_numba_config_alone(user_cache):
+    """numba picks the cache directory when the function is decorated: the kernels' is
+    the user cache directory, and numba's setting is restored afterwards (the user's own
+    functions keep numba's default)."""
+    disp = njit(cache=True)(_twice)
+    assert numba_config.CACHE_DIR == ""
+    assert Path(disp._cache._cache_path).is_relative_to(user_cache)  # numba's locator, private
+    assert disp(3) == 6
+    assert list(user_cache.rglob("*.nbi"))  # the index numba wrote
+    plain = numba.njit(cache=True)(_twice)
+    assert not Path(plain._cache._cache_path).is_relative_to(user_cache)
+
+
+def test_the_kernels_are_decorated_through_njit():
+    """Every cache=True function of the package goes through spikecert._jit.njit."""
+    for path in (ROOT / "spikecert").rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if path.name != "_jit.py" and "cache=True" in text:
+            assert "from .._jit import njit" in text or "from ._jit import njit" in text, path
+            assert "numba.njit(" not in text and "from numba import njit" not in text, path
+
+
+def test_the_warm_marker(user_cache, tmp_path):
+    assert not is_warm()
+    assert compile_estimate() == (DEFAULT_COMPILE_SECONDS, False)
+    record_warm(12.5, compiled=True)
+    assert is_warm() and compile_estimate() == (12.5, True)
+    record_warm(0.2, compiled=False)  # a load from the cache is no compile-time estimate
+    assert compile_estimate() == (12.5, True)
+    payload = json.loads(jit.marker_path().read_text())
+    assert payload["numba"] == numba.__version__
+
+
+def test_the_marker_is_per_kernel_version(user_cache, monkeypatch):
+    record_warm(9.0, compiled=True)
+    key = jit.kernels_key()
+    monkeypatch.setattr(jit.importlib.metadata, "version", lambda name: "0.0.1")  # another numba
+    assert jit.kernels_key() != key and not is_warm()
+    assert compile_estimate() == (9.0, True)  # the estimate of the last compile still holds
+
+
+def test_an_unwritable_cache_directory_is_not_an_error(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocker / "below-a-file"))
+    record_warm(1.0, compiled=True)
+    assert not is_warm()
+
+
+def test_warmup_writes_the_marker(user_cache, monkeypatch):
+    calls = []
+    monkeypatch.setattr(simulator, "simulate_one", lambda *a, **k: calls.append(k))
+    seconds = simulator.warmup()
+    assert len(calls) == 2 and is_warm()
+    assert compile_estimate() == (pytest.approx(round(seconds, 3)), True)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="chmod")
+def test_the_user_cache_is_used_by_a_fresh_interpreter(tmp_path):
+    """The decoration-time setting in a fresh process (numba imported by the kernels'
+    module itself): the interpreter's cache is in $XDG_CACHE_HOME/spikecert/numba."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(tmp_path / "cache"), PYTHONPATH=str(ROOT))
+    code = ("from spikecert.expr.interpreter import _execute\n"
+            "print(_execute._cache._cache_path)\n")
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert Path(res.stdout.strip()).is_relative_to(tmp_path / "cache" / "spikecert" / "numba")
