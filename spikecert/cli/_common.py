@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from ..export import write_output as write_output
 
 __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
            "read_input", "write_atomic", "write_json", "write_output", "write_text", "progress_reporter",
-           "show_progress", "read_falsification"]
+           "show_progress", "read_falsification", "warm_kernels"]
 
 # ``-`` as an output option: standard output; as the spec or an input file: standard input.
 STDIO = "-"
@@ -112,6 +113,45 @@ def write_json(target: str | None, payload: dict) -> None:
 def show_progress(quiet: bool) -> bool:
     """Progress is shown on stderr only when it is a terminal and not --quiet."""
     return not quiet and sys.stderr.isatty()
+
+
+def warm_kernels(quiet: bool, command: str, *, background: bool) -> Callable[[], None]:
+    """Compile the simulation kernels now when their on-disk cache is cold (issue 13);
+    returns ``wait()``, to call before simulating.
+
+    Cold (no warm marker, :mod:`spikecert._jit`): "compiling simulation kernels, once,
+    about N s" on stderr when progress is shown (:func:`show_progress`), N the compile time
+    recorded here last (or :data:`spikecert._jit.DEFAULT_COMPILE_SECONDS`), then
+    :func:`spikecert.simulate.warmup`, in a thread when ``background`` (the caller
+    certifies meanwhile) and ``wait()`` joins it.  Warm: nothing (the first simulation
+    loads the kernels from the cache, in a fraction of a second).  A warmup that fails is
+    left to the simulation, which compiles on first use and reports the error there.
+    """
+    import threading
+
+    from .._jit import cache_dir, compile_estimate, is_warm
+
+    if is_warm():
+        return lambda: None
+    if show_progress(quiet):
+        seconds, measured = compile_estimate()
+        print(f"spikecert {command}: compiling simulation kernels, once, about {seconds:.0f} s"
+              f"{'' if measured else ' (not measured here yet)'}; cached in {cache_dir()}", file=sys.stderr)
+
+    def compile_kernels() -> None:
+        from ..simulate import warmup
+
+        try:
+            warmup()
+        except Exception:  # noqa: BLE001 - the simulation compiles again and reports it
+            pass
+
+    if not background:
+        compile_kernels()
+        return lambda: None
+    thread = threading.Thread(target=compile_kernels, name="spikecert-warmup", daemon=True)
+    thread.start()
+    return thread.join
 
 
 @contextmanager

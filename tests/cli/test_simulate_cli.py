@@ -145,3 +145,46 @@ def test_a_grid_beyond_the_memory_limit_is_refused_before_starting(specs, monkey
     assert code == EXIT_INPUT
     assert re.search(r"simulation\.initial_conditions: 9 initial conditions need about [0-9.]+ MB of results, above "
                      r"the limit of 0\.000954 MB \(found 9\); expected at most \d+ initial conditions", err), err
+
+
+# ----------------------------------------------------------------- a cold kernel cache (issue 13)
+
+@pytest.fixture
+def cold_kernels(monkeypatch):
+    """The kernels' cache reported cold, progress shown, warmup replaced by a recorder of
+    the thread it ran in (the real kernels then load or compile on first use as usual)."""
+    import threading
+
+    import spikecert._jit as jit
+    import spikecert.cli._common as common
+    import spikecert.simulate as simulate_package
+
+    ran: list[str] = []
+    monkeypatch.setattr(jit, "is_warm", lambda: False)
+    monkeypatch.setattr(jit, "compile_estimate", lambda: (7.0, True))
+    monkeypatch.setattr(common, "show_progress", lambda quiet: not quiet)
+    monkeypatch.setattr(simulate_package, "warmup", lambda: ran.append(threading.current_thread().name) or 0.0)
+    return ran
+
+
+def test_a_cold_kernel_cache_is_announced_and_compiled_while_certify_runs(specs, cold_kernels, capsys):
+    code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "1", "--horizon", "0.2", "--no-continuous"])
+    err = capsys.readouterr().err
+    assert code == EXIT_OK, err
+    assert "spikecert simulate: compiling simulation kernels, once, about 7 s; cached in " in err
+    assert cold_kernels == ["spikecert-warmup"]  # in the background thread
+
+
+def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeypatch, capsys):
+    import spikecert._jit as jit
+    from spikecert.cli._common import warm_kernels
+
+    warm_kernels(True, "simulate", background=False)()  # --quiet: compiled, not announced
+    assert capsys.readouterr().err == "" and cold_kernels == ["MainThread"]
+    monkeypatch.setattr(jit, "compile_estimate", lambda: (jit.DEFAULT_COMPILE_SECONDS, False))
+    warm_kernels(False, "report", background=False)()
+    assert "spikecert report: compiling simulation kernels, once, about 20 s (not measured here yet)" \
+        in capsys.readouterr().err
+    monkeypatch.setattr(jit, "is_warm", lambda: True)  # warm: nothing said, nothing compiled
+    warm_kernels(False, "simulate", background=True)()
+    assert capsys.readouterr().err == "" and len(cold_kernels) == 2
