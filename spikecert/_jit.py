@@ -37,6 +37,7 @@ import importlib.metadata
 import json
 import os
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -54,6 +55,10 @@ _PACKAGE = Path(__file__).resolve().parent
 _MARKER_PREFIX = "spikecert-kernels-"
 
 _F = TypeVar("_F", bound=Callable[..., Any])
+# Decorations may run in two threads at once (the CLI's warmup thread imports the kernels
+# while certify may decorate its own): one at a time, or one could restore numba's
+# setting while the other decorates.
+_DECORATING = threading.RLock()
 
 
 def _numba_config() -> Any:
@@ -86,12 +91,13 @@ def _cache_dir_set() -> Iterator[None]:
     """``numba.config.CACHE_DIR`` pointed at :func:`cache_dir` inside the block (the user's
     choice when there is one: also a ``NUMBA_CACHE_DIR`` set after numba was imported)."""
     config = _numba_config()
-    saved = config.CACHE_DIR
-    config.CACHE_DIR = str(cache_dir())
-    try:
-        yield
-    finally:
-        config.CACHE_DIR = saved
+    with _DECORATING:
+        saved = config.CACHE_DIR
+        config.CACHE_DIR = str(cache_dir())
+        try:
+            yield
+        finally:
+            config.CACHE_DIR = saved
 
 
 def njit(**options: Any) -> Callable[[_F], Any]:
