@@ -112,6 +112,14 @@ def njit(**options: Any) -> Callable[[_F], Any]:
     return decorate
 
 
+def _numba_version() -> str:
+    """numba's version, without importing numba when its metadata is installed."""
+    try:
+        return importlib.metadata.version("numba")
+    except importlib.metadata.PackageNotFoundError:  # e.g. a vendored numba
+        return str(importlib.import_module("numba").__version__)
+
+
 def kernels_key() -> str:
     """Hash of the kernel sources (content and path), the numba version and the Python version."""
     digest = hashlib.sha256()
@@ -119,7 +127,7 @@ def kernels_key() -> str:
         path = _PACKAGE / name
         digest.update(str(path).encode())
         digest.update(path.read_bytes())
-    digest.update(importlib.metadata.version("numba").encode())
+    digest.update(_numba_version().encode())
     digest.update(sys.version.encode())
     return digest.hexdigest()[:16]
 
@@ -153,7 +161,7 @@ def record_warm(seconds: float, *, compiled: bool) -> None:
     ``seconds``; ``compiled``: it was a compilation (else a load, whose time is not an
     estimate of a compilation: the previous estimate is kept).  Never raises."""
     estimate = seconds if compiled else compile_estimate()[0]
-    payload = {"compile_seconds": round(estimate, 3), "numba": importlib.metadata.version("numba"),
+    payload = {"compile_seconds": round(estimate, 3), "numba": _numba_version(),
                "python": sys.version.split()[0], "sources": list(KERNEL_SOURCES)}
     target = marker_path()
     try:
