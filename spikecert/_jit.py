@@ -55,9 +55,9 @@ _PACKAGE = Path(__file__).resolve().parent
 _MARKER_PREFIX = "spikecert-kernels-"
 
 _F = TypeVar("_F", bound=Callable[..., Any])
-# Decorations may run in two threads at once (the CLI's warmup thread imports the kernels
-# while certify may decorate its own): one at a time, or one could restore numba's
-# setting while the other decorates.
+# Decorations may run in two threads at once (a caller's threads importing the kernels, or
+# certify decorating its own lazily): one at a time, or one could restore numba's setting
+# while the other decorates.
 _DECORATING = threading.RLock()
 
 

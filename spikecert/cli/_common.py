@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -115,43 +114,33 @@ def show_progress(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
 
-def warm_kernels(quiet: bool, command: str, *, background: bool) -> Callable[[], None]:
-    """Compile the simulation kernels now when their on-disk cache is cold (issue 13);
-    returns ``wait()``, to call before simulating.
+def warm_kernels(quiet: bool, command: str) -> None:
+    """Compile the simulation kernels now when their on-disk cache is cold (issue 13).
 
     Cold (no warm marker, :mod:`spikecert._jit`): "compiling simulation kernels, once,
     about N s" on stderr when progress is shown (:func:`show_progress`), N the compile time
     recorded here last (or :data:`spikecert._jit.DEFAULT_COMPILE_SECONDS`), then
-    :func:`spikecert.simulate.warmup`, in a thread when ``background`` (the caller
-    certifies meanwhile) and ``wait()`` joins it.  Warm: nothing (the first simulation
-    loads the kernels from the cache, in a fraction of a second).  A warmup that fails is
-    left to the simulation, which compiles on first use and reports the error there.
-    """
-    import threading
+    :func:`spikecert.simulate.warmup`.  Warm: nothing (the first simulation loads the
+    kernels from the cache, in a fraction of a second).  A warmup that fails is left to the
+    simulation, which compiles on first use and reports the error there.
 
+    Not overlapped with certify: on 2 cores, a warmup thread made the pair slower (numba's
+    compiler and certify contend for the GIL; README "Benchmarks").
+    """
     from .._jit import cache_dir, compile_estimate, is_warm
 
     if is_warm():
-        return lambda: None
+        return
     if show_progress(quiet):
         seconds, measured = compile_estimate()
         print(f"spikecert {command}: compiling simulation kernels, once, about {seconds:.0f} s"
               f"{'' if measured else ' (not measured here yet)'}; cached in {cache_dir()}", file=sys.stderr)
+    from ..simulate import warmup
 
-    def compile_kernels() -> None:
-        from ..simulate import warmup
-
-        try:
-            warmup()
-        except Exception:  # noqa: BLE001 - the simulation compiles again and reports it
-            pass
-
-    if not background:
-        compile_kernels()
-        return lambda: None
-    thread = threading.Thread(target=compile_kernels, name="spikecert-warmup", daemon=True)
-    thread.start()
-    return thread.join
+    try:
+        warmup()
+    except Exception:  # noqa: BLE001 - the simulation compiles again and reports it
+        pass
 
 
 @contextmanager

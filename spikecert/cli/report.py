@@ -189,8 +189,6 @@ def run(args: argparse.Namespace) -> int:
         if not args.no_simulate and study.simulation is None:
             raise SpecError("is missing", path="simulation", file=study.source,
                             expected="a [simulation] table (horizon, window, grid), or --no-simulate")
-        # compiles the kernels (if their cache is cold) while certify runs
-        wait = (lambda: None) if args.no_simulate else warm_kernels(args.quiet, "report", background=True)
         with progress_reporter(args.quiet, "certifying") as (_advance, describe):
             cert = certify(study, progress=describe)
         if falsification is not None:
@@ -199,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
             cert = attach(cert, falsification, args.attained)
         study_run, sim_error = None, None
         if not args.no_simulate:
-            wait()
+            warm_kernels(args.quiet, "report")  # compiles, announced, when the kernels' cache is cold
             study_run, sim_error = _simulate(study, cert, args)
         data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)
     text = render_report(data)

@@ -79,10 +79,9 @@ def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
     if args.max_ics is not None:
         n_ics = min(n_ics, args.max_ics)
     n_cases = len(study.cases) - (0 if args.continuous else 1)
-    wait = warm_kernels(args.quiet, "simulate", background=True)  # compiles (if cold) while certify runs
     with progress_reporter(args.quiet, "certifying") as (_adv, describe):
         cert = certify(study, progress=describe)
-    wait()
+    warm_kernels(args.quiet, "simulate")  # compiles, announced, when the kernels' cache is cold
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
         result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
                            progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs)

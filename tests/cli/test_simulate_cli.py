@@ -167,24 +167,24 @@ def cold_kernels(monkeypatch):
     return ran
 
 
-def test_a_cold_kernel_cache_is_announced_and_compiled_while_certify_runs(specs, cold_kernels, capsys):
+def test_a_cold_kernel_cache_is_announced_and_compiled(specs, cold_kernels, capsys):
     code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "1", "--horizon", "0.2", "--no-continuous"])
     err = capsys.readouterr().err
     assert code == EXIT_OK, err
     assert "spikecert simulate: compiling simulation kernels, once, about 7 s; cached in " in err
-    assert cold_kernels == ["spikecert-warmup"]  # in the background thread
+    assert cold_kernels == ["MainThread"]  # not overlapped with certify (README "Benchmarks")
 
 
 def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeypatch, capsys):
     import spikecert._jit as jit
     from spikecert.cli._common import warm_kernels
 
-    warm_kernels(True, "simulate", background=False)()  # --quiet: compiled, not announced
+    warm_kernels(True, "simulate")  # --quiet: compiled, not announced
     assert capsys.readouterr().err == "" and cold_kernels == ["MainThread"]
     monkeypatch.setattr(jit, "compile_estimate", lambda: (jit.DEFAULT_COMPILE_SECONDS, False))
-    warm_kernels(False, "report", background=False)()
+    warm_kernels(False, "report")
     assert "spikecert report: compiling simulation kernels, once, about 20 s (not measured here yet)" \
         in capsys.readouterr().err
     monkeypatch.setattr(jit, "is_warm", lambda: True)  # warm: nothing said, nothing compiled
-    warm_kernels(False, "simulate", background=True)()
+    warm_kernels(False, "simulate")
     assert capsys.readouterr().err == "" and len(cold_kernels) == 2
