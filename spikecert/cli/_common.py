@@ -19,7 +19,7 @@ from ..export import write_output as write_output
 __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
            "read_input", "write_atomic", "write_json", "write_output", "write_text", "progress_reporter",
            "show_progress", "read_falsification", "load_json", "input_name", "read_document", "certificate_for",
-           "store_certificate", "add_certificate_options"]
+           "store_certificate", "add_certificate_options", "warm_kernels"]
 
 T = TypeVar("T")
 
@@ -118,6 +118,35 @@ def write_json(target: str | None, payload: dict) -> None:
 def show_progress(quiet: bool) -> bool:
     """Progress is shown on stderr only when it is a terminal and not --quiet."""
     return not quiet and sys.stderr.isatty()
+
+
+def warm_kernels(quiet: bool, command: str) -> None:
+    """Compile the simulation kernels now when their on-disk cache is cold (issue 13).
+
+    Cold (no warm marker, :mod:`spikecert._jit`): "compiling simulation kernels, once,
+    about N s" on stderr when progress is shown (:func:`show_progress`), N the compile time
+    recorded here last (or :data:`spikecert._jit.DEFAULT_COMPILE_SECONDS`), then
+    :func:`spikecert.simulate.warmup`.  Warm: nothing (the first simulation loads the
+    kernels from the cache, in a fraction of a second).  A warmup that fails is left to the
+    simulation, which compiles on first use and reports the error there.
+
+    Not overlapped with certify: on 2 cores, a warmup thread made the pair slower (numba's
+    compiler and certify contend for the GIL; README "Benchmarks").
+    """
+    from .._jit import cache_dir, compile_estimate, is_warm
+
+    if is_warm():
+        return
+    if show_progress(quiet):
+        seconds, measured = compile_estimate()
+        print(f"spikecert {command}: compiling simulation kernels, once, about {seconds:.0f} s"
+              f"{'' if measured else ' (not measured here yet)'}; cached in {cache_dir()}", file=sys.stderr)
+    from ..simulate import warmup
+
+    try:
+        warmup()
+    except Exception:  # noqa: BLE001 - the simulation compiles again and reports it
+        pass
 
 
 @contextmanager

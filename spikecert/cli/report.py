@@ -23,6 +23,7 @@ from ._common import (
     progress_reporter,
     read_document,
     read_falsification,
+    warm_kernels,
     write_text,
 )
 
@@ -213,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
             cert = attach(cert, falsification, args.attained)
         study_run, sim_error = None, None
         if not args.no_simulate:
+            warm_kernels(args.quiet, "report")  # compiles, announced, when the kernels' cache is cold
             study_run, sim_error = _simulate(study, cert, args)
         data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)
     text = render_report(data)

@@ -23,6 +23,7 @@ from ._common import (
     check_stdio,
     progress_reporter,
     read_falsification,
+    warm_kernels,
     write_json,
 )
 
@@ -85,6 +86,7 @@ def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
         n_ics = min(n_ics, args.max_ics)
     n_cases = len(study.cases) - (0 if args.continuous else 1)
     cert = certificate_for(study, args, command="spikecert simulate")
+    warm_kernels(args.quiet, "simulate")  # compiles, announced, when the kernels' cache is cold
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
         result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
                            progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs)

@@ -36,10 +36,11 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.extending import overload
 from numpy.typing import NDArray
 
+from .._jit import njit
 from ..expr.interpreter import run_packed
 
 if TYPE_CHECKING:  # pragma: no cover - numba's Dispatcher is not subscriptable at run time
@@ -280,7 +281,9 @@ EPS = np.finfo(np.float64).eps
 # Python caller owns for the whole call, so they are compiled with numba's
 # ``_nrt=False`` (no reference counting): otherwise every inlined helper call increfs
 # and decrefs each array it touches with atomic operations, which made the encoder
-# scan 10-30x slower.  The helpers of the step loop are inlined at the numba IR level
+# scan 10-30x slower (the whole cart-pendulum simulation about 2x: README "Benchmarks").
+# ``_nrt`` is private to numba: tests/simulate/test_kernel_flags.py pins what it does and
+# pyproject.toml bounds numba's version for it.  The helpers of the step loop are inlined at the numba IR level
 # (``inline="always"``), so the split into small functions costs nothing at run time;
 # the two scan routines, the metrics of a step and the firing are ordinary compiled
 # calls (each runs over a whole step or jump).
@@ -292,12 +295,12 @@ _F = TypeVar("_F", bound=Callable[..., object])
 
 def _jit(fn: _F) -> Dispatcher[_F]:
     """``njit`` with the kernel options: a compiled call of its own."""
-    return njit(**_JIT)(fn)  # type: ignore[call-overload]  # _nrt is private: numba's stubs omit it
+    return njit(**_JIT)(fn)
 
 
 def _inline(fn: _F) -> Dispatcher[_F]:
     """``njit`` with the kernel options, inlined into its callers at the numba IR level."""
-    return njit(**_INLINE)(fn)  # type: ignore[call-overload]  # _nrt is private: numba's stubs omit it
+    return njit(**_INLINE)(fn)
 
 
 # ---------------------------------------------------------------------------------------
