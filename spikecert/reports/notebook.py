@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..frames import extreme
+
 if TYPE_CHECKING:  # pragma: no cover
     from ..certify.result import Certificate
     from ..simulate.study import StudyRun
@@ -79,13 +81,6 @@ def _wrap(body: str) -> str:
     return f'<div id="{ident}"><style>{_CSS.format(id=ident)}</style>{body}</div>'
 
 
-def _extreme(value: Any, pick: Any) -> float | None:
-    if value is None:
-        return None
-    flat = [float(v) for v in np.ravel(np.asarray(value, dtype=object)) if v is not None]
-    return float(pick(flat)) if flat else None
-
-
 def _bounds_rows(cert: Certificate) -> str:
     rows = []
     for b in cert.bounds:
@@ -94,8 +89,8 @@ def _bounds_rows(cert: Certificate) -> str:
                     f"<td>{_num(None if env is None else env.c)}</td>"
                     f"<td>{_num(None if env is None else env.sigma)}</td>"
                     f"<td>{_num(None if env is None else env.b)}</td>"
-                    f"<td>{_num(_extreme(b.min_interspike_time, min))}</td>"
-                    f'<td>{_num(_extreme(b.max_spike_rate, max))}</td><td class="sc-l">{escape(b.method)}</td></tr>')
+                    f"<td>{_num(extreme(b.min_interspike_time, np.min))}</td>"
+                    f'<td>{_num(extreme(b.max_spike_rate, np.max))}</td><td class="sc-l">{escape(b.method)}</td></tr>')
     return ('<table><tr><th class="sc-l">case</th><th>limsup |x_p| ≤</th><th>c</th><th>σ</th><th>b</th>'
             '<th>min ISI [s]</th><th>max rate [1/s]</th><th class="sc-l">method</th></tr>' + "".join(rows)
             + "</table>")
