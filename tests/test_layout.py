@@ -27,6 +27,8 @@ TESTED_ELSEWHERE = {
     "_callable": ("tests/test_api.py", "spikecert/_callable.py"),
     # numba's cache directory and warm markers of the kernels: tested beside the simulator
     "_jit": ("tests/simulate/test_kernel_cache.py", "from spikecert._jit import"),
+    # the process pools of sweep --jobs and check --jobs: tested beside the sweep
+    "_workers": ("tests/sweep/test_sweep_workers.py", "from spikecert._workers import"),
 }
 
 # Folders of tests/ that test across the package rather than one part of it.

@@ -14,19 +14,19 @@ from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
 from ..certify import Certificate, certify
-from ..errors import SpecError, SpikecertError
+from ..errors import SpecError, SpikecertError, quiet_float_warnings
 from ..spec import load_spec
 from ..spec.loader import STDIN, STDIN_NAME
 from .baseline import DEFAULT_MAX_REGRESSION, BaselineComparison, baseline_file, compare, read_baseline
 from .validation import DEFAULT_VALIDATE_HORIZON, DEFAULT_VALIDATE_INITIAL, Validation, validate
 
-__all__ = ["Outcome", "SpecOutcome", "discover_specs", "check_spec", "exit_code", "summarize"]
+__all__ = ["Outcome", "SpecOutcome", "discover_specs", "check_spec", "check_specs", "exit_code", "summarize"]
 
 Outcome = Literal["pass", "fail", "error"]
 
@@ -215,6 +215,86 @@ def check_spec(
     return SpecOutcome(path=path, name=name, status="fail" if reasons else "pass", certificate=cert,
                        comparison=comparison, validation=validation, wall_time_s=time.perf_counter() - t0,
                        reasons=tuple(reasons))
+
+
+def _check_in_worker(path: Path, options: dict) -> SpecOutcome:
+    """:func:`check_spec` in a worker process of :func:`check_specs` (which does not
+    inherit the parent's warning filters)."""
+    with quiet_float_warnings():
+        return check_spec(path, **options)
+
+
+def _worker_failed(path: Path, exc: BaseException) -> SpecOutcome:
+    """The outcome of a spec whose worker process died or could not return its result
+    (a crash, the memory killer, an unpicklable result): a bug in spikecert, exit 4."""
+    message = (f"internal error: the worker process checking this spec failed ({type(exc).__name__}: {exc}; "
+               "this is a bug in spikecert, please report it with the spec)")
+    return SpecOutcome(path=path, name=path.name, status="error", error=message, error_type=type(exc).__name__,
+                       reasons=(message,), internal=True)
+
+
+def check_specs(
+    paths: Sequence[str | Path],
+    *,
+    jobs: int = 1,
+    progress: Callable[[str], None] | None = None,
+    **options,
+) -> Iterator[SpecOutcome]:
+    """:func:`check_spec` of every path, yielded in the order of ``paths`` whatever
+    ``jobs`` is.
+
+    Parameters
+    ----------
+    paths
+        Spec files (``'-'``: the spec on standard input), e.g. from
+        :func:`discover_specs`.
+    jobs
+        Specs checked at the same time, each in its own process (``spawn``: certify
+        holds the GIL, so threads would not help).  ``1`` checks them one after the other
+        in this process.  The outcomes are the same for every ``jobs`` but for their
+        ``wall_time_s``; a spec on standard input is always checked in this process.
+    progress
+        Called with a short description before each long step (with ``jobs > 1``: only
+        which spec is awaited).
+    **options
+        Passed to :func:`check_spec` (``baseline_dir``, ``max_regression``,
+        ``run_validation``, ``validate_horizon``, ``validate_initial``).
+
+    Yields
+    ------
+    SpecOutcome
+        One per path, in order, as soon as it and every earlier one are done.
+
+    Raises
+    ------
+    SpecError
+        When ``jobs`` is not a positive integer.
+    """
+    if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
+        raise SpecError("must be a positive integer", path="--jobs", found=jobs)
+    paths = [Path(p) for p in paths]
+    here = [str(p) == STDIN for p in paths]  # the parent's standard input: read here
+    if jobs == 1 or len(paths) - sum(here) <= 1:
+        for path in paths:
+            yield check_spec(path, progress=progress, **options)
+        return
+    from .._workers import worker_pool
+
+    say = progress or (lambda _msg: None)
+    workers = min(int(jobs), len(paths) - sum(here))
+    with worker_pool(workers) as pool:
+        futures = {k: pool.submit(_check_in_worker, path, options)
+                   for k, (path, local) in enumerate(zip(paths, here, strict=True)) if not local}
+        for k, path in enumerate(paths):
+            if k not in futures:
+                yield check_spec(path, progress=progress, **options)
+                continue
+            say(f"{path}: checking ({len(futures)} specs on {workers} processes)")
+            try:
+                outcome = futures[k].result()
+            except Exception as exc:  # noqa: BLE001 - a dead worker is this spec's internal error
+                outcome = _worker_failed(path, exc)
+            yield outcome
 
 
 def exit_code(outcomes: Sequence[SpecOutcome]) -> int:

@@ -12,11 +12,10 @@ import argparse
 import importlib
 import os
 import sys
-import warnings
 from collections.abc import Sequence
 
 from .. import __version__
-from ..errors import SimulationError, SpikecertError
+from ..errors import SimulationError, SpikecertError, quiet_float_warnings
 
 __all__ = ["main", "EXIT_OK", "EXIT_FAIL", "EXIT_INPUT", "EXIT_STOPPED", "EXIT_INTERNAL", "EXIT_CODES",
            "exit_codes_help"]
@@ -146,11 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        with warnings.catch_warnings():
-            # Floating-point warnings of numpy/scipy are not messages for the user: every
-            # result they could concern is checked (finite, verified) where it is used.
-            warnings.simplefilter("ignore", RuntimeWarning)
-            warnings.filterwarnings("ignore", module=r"scipy\..*")
+        with quiet_float_warnings():
             return int(args.run(args))
     except SimulationError as exc:  # the run failed (e.g. a diverging loop), not the input
         print(f"spikecert {args.command}: simulation stopped: {exc}", file=sys.stderr)

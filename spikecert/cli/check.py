@@ -13,6 +13,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 from ..errors import SpecError
@@ -60,6 +61,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--write-baseline", metavar="DIR",
                    help="save each certificate's figures as the baseline in DIR (created if missing); a "
                         "directory: '-' is not accepted, nor a spec from stdin")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="check N specs at a time, each in its own process (default 1; the lines, reports and "
+                        "exit code are the same for every N, in the order the specs were found)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary: only specs that did not pass "
                    "(these lines go to stderr when --junit or --json is '-')")
     p.set_defaults(run=run)
@@ -74,6 +78,8 @@ def _preflight(args: argparse.Namespace) -> None:
         raise SpecError("must be positive", path="--validate-horizon", found=args.validate_horizon)
     if args.validate_initial < 1:
         raise SpecError("must be >= 1", path="--validate-initial", found=args.validate_initial)
+    if args.jobs < 1:
+        raise SpecError("must be >= 1", path="--jobs", found=args.jobs, expected="a number of processes")
     check_stdio(("SPEC_OR_DIR", args.specs), stream="stdin")
     check_stdio(("--junit", args.junit), ("--json", args.json))
     for option, directory in (("--baseline", args.baseline), ("--write-baseline", args.write_baseline)):
@@ -122,9 +128,10 @@ def _detail_lines(outcome) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from ..ci.baseline import baseline_file, baseline_payload
     from ..ci.junit import junit_xml
-    from ..ci.runner import check_spec, discover_specs, exit_code, summarize
+    from ..ci.runner import check_specs, discover_specs, exit_code, summarize
 
     _preflight(args)
+    started = time.perf_counter()
     specs = discover_specs(args.specs)
     # Human output goes to stdout, or to stderr when stdout carries the JSON report or the
     # JUnit XML.  While the progress bar is live, rich replaces sys.stdout/sys.stderr by
@@ -137,10 +144,9 @@ def run(args: argparse.Namespace) -> int:
     width = 30  # names are known only after loading: a fixed column
     with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):
         stream = (sys.stdout if to_stdout else sys.stderr) if on_terminal else out
-        for path in specs:
-            outcome = check_spec(path, baseline_dir=args.baseline, max_regression=args.max_regression,
-                                 run_validation=args.validate, validate_horizon=args.validate_horizon,
-                                 validate_initial=args.validate_initial, progress=describe)
+        for outcome in check_specs(specs, jobs=args.jobs, progress=describe, baseline_dir=args.baseline,
+                                   max_regression=args.max_regression, run_validation=args.validate,
+                                   validate_horizon=args.validate_horizon, validate_initial=args.validate_initial):
             outcomes.append(outcome)
             advance()
             if not args.quiet or outcome.status != "pass":
@@ -174,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
             parts.append(f"baseline: {regressed} regressed, {improved} improved"
                          + (f", {missing} without baseline" if missing else ""))
         print(f"spikecert check: {s['specs']} spec{'s' if s['specs'] != 1 else ''}: " + ", ".join(parts)
-              + f" in {s['wall_time_s']:.1f} s (exit {code})", file=out)
+              + f" in {time.perf_counter() - started:.1f} s (exit {code})", file=out)
         if args.junit is not None and args.junit != STDIO:
             print(f"JUnit XML: {args.junit}", file=out)
         if written:

@@ -12,17 +12,18 @@ Dask cluster give the same floats bit for bit.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import json
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import SpecError, SpikecertError
+from ..errors import SpecError, SpikecertError, quiet_float_warnings
 from .grid import DELTA, ICS, Axis, axes_from_grid, check_axes, points
 from .results import CaseChunk, TaskResult, assemble, metadata_of
 
@@ -173,14 +174,8 @@ def run_task(task: Task) -> TaskResult:
     """Load, certify and (for a chunk) simulate one task; a deliberate error of
     spikecert (a point that does not load, a solver or simulation failure) is the
     result's ``error``, never raised."""
-    import warnings
-
     try:
-        with warnings.catch_warnings():
-            # As the CLI does (spikecert.cli.main): floating-point warnings of numpy/scipy
-            # are not messages for the user; every result they could concern is checked.
-            warnings.simplefilter("ignore", RuntimeWarning)
-            warnings.filterwarnings("ignore", module=r"scipy\..*")
+        with quiet_float_warnings():  # as the CLI does (spikecert.cli.main)
             warm_worker(task.simulate)
             return _run(task)
     except SpikecertError as exc:
@@ -321,23 +316,16 @@ def run_plan(p: SweepPlan, *, jobs: int | None = None, executor: Executor | None
             if progress:
                 progress(1)
     else:
-        import multiprocessing
+        from .._workers import worker_pool
 
-        own = executor is None
-        pool: Executor = executor if executor is not None else ProcessPoolExecutor(
-            max_workers=min(jobs or os.cpu_count() or 1, len(p.tasks)),
-            mp_context=multiprocessing.get_context("spawn"), initializer=warm_worker, initargs=(simulate,))
-        try:
+        with contextlib.ExitStack() as stack:
+            pool: Executor = executor if executor is not None else stack.enter_context(worker_pool(
+                min(jobs or os.cpu_count() or 1, len(p.tasks)), initializer=warm_worker, initargs=(simulate,)))
             futures: list[Future] = [pool.submit(run_task, task) for task in p.tasks]
-            from concurrent.futures import as_completed
-
             for future in as_completed(futures):
                 results.append(future.result())
                 if progress:
                     progress(1)
-        finally:
-            if own:
-                pool.shutdown(cancel_futures=True)
     return assemble(p, results)
 
 

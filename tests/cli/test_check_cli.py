@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -239,3 +240,95 @@ def test_an_internal_error_on_one_spec_wins_over_bad_input_on_another(cli, specs
     assert any("plant.B: is missing" in ln for ln in errors)
     assert res.out.splitlines()[-1].endswith("(exit 4)")
 
+
+
+# --------------------------------------------------------------------------- --jobs N
+
+
+def _without_times(value):
+    """A check JSON report with every wall time removed (the one field --jobs may change)."""
+    if isinstance(value, dict):
+        return {k: _without_times(v) for k, v in value.items() if k != "wall_time_s"}
+    if isinstance(value, list):
+        return [_without_times(v) for v in value]
+    return value
+
+
+def _timeless(text: str) -> str:
+    """Lines or JUnit XML with every duration and timestamp replaced by T."""
+    text = re.sub(r'(time|timestamp)="[^"]*"', r'\1="T"', text)
+    return re.sub(r"\d+\.\d+ s\b", "T s", text)
+
+
+def test_jobs_2_gives_the_lines_reports_baselines_and_exit_code_of_jobs_1(cli, specs, tmp_path):
+    """Four specs (certified, not certified twice, not loadable) on two processes: the same
+    lines in the same (discovery) order, the same JSON report and JUnit XML but for the times,
+    the same baselines and exit code, as checking them one after the other here."""
+    write(tmp_path / "specs" / "another_failing.toml", FAILING.replace("unstable design", "unstable too"))
+    runs = {}
+    out = tmp_path / "out"  # the same paths for both runs: they are in the lines
+    for jobs in (1, 2):
+        out.mkdir()
+        res = cli("check", specs["passing"].parent, "--jobs", jobs, "--json", out / "r.json",
+                  "--junit", out / "j.xml", "--write-baseline", out / "baseline")
+        baselines = {p.relative_to(out / "baseline").as_posix(): p.read_text()
+                     for p in sorted((out / "baseline").rglob("*.json"))}
+        runs[jobs] = (res.code, _timeless(res.out), _without_times(json.loads((out / "r.json").read_text())),
+                      _timeless((out / "j.xml").read_text()), baselines)
+        shutil.rmtree(out)
+    assert runs[2] == runs[1]
+    code, lines, report, _junit, baselines = runs[1]
+    assert code == 2 and len(baselines) == 3  # the broken spec has no certificate
+    assert [ln.split()[0] for ln in lines.splitlines()[:4]] == ["FAIL", "ERROR", "FAIL", "PASS"]  # sorted paths
+    assert [s["status"] for s in report["specs"]] == ["fail", "error", "fail", "pass"]
+
+
+def test_jobs_with_a_spec_on_stdin_checks_it_here_in_its_place(cli, specs, monkeypatch):
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(FAILING.encode())))
+    res = cli("check", specs["broken"], "-", specs["failing"], "--jobs", "2")
+    assert res.code == 2
+    names = [ln.split()[0:2] for ln in res.out.splitlines()[:3]]
+    assert names == [["ERROR", "broken.toml"], ["FAIL", "unstable"], ["FAIL", "unstable"]]
+    assert "  (-)  " in res.out.splitlines()[1]  # the spec read from standard input
+
+
+@pytest.mark.parametrize("value", ["0", "-2"])
+def test_jobs_below_1_exits_2_before_anything_is_certified(cli, specs, monkeypatch, value):
+    monkeypatch.setattr(runner, "certify", lambda *a, **k: pytest.fail("certified despite a bad --jobs"))
+    res = cli("check", specs["failing"], "--jobs", value)
+    assert res.code == 2 and res.out == ""
+    assert res.err == f"spikecert check: error: --jobs: must be >= 1 (found {value}); expected a number of processes\n"
+
+
+def test_a_worker_that_dies_is_an_internal_error_of_its_spec_only(cli, specs, monkeypatch):
+    """A worker killed under a spec (a crash, the memory killer) is that spec's ERROR, a bug
+    (exit 4); the other specs are still checked and reported."""
+    import concurrent.futures as cf
+    from concurrent.futures.process import BrokenProcessPool
+
+    class Pool:  # runs the tasks here, and "loses" the worker of the failing spec
+        def __init__(self, max_workers, mp_context, initializer, initargs):
+            self.max_workers = max_workers
+
+        def submit(self, fn, path, options):
+            future: cf.Future = cf.Future()
+            if path.name == "failing.toml":
+                future.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
+            else:
+                future.set_result(fn(path, options))
+            return future
+
+        def shutdown(self, wait, cancel_futures):
+            pass
+
+    monkeypatch.setattr("spikecert._workers.ProcessPoolExecutor", Pool)
+    res = cli("check", specs["failing"], specs["broken"], "--jobs", "2")
+    assert res.code == 4
+    lines = res.out.splitlines()
+    assert lines[0].startswith("ERROR  failing.toml")
+    assert "internal error: the worker process checking this spec failed (BrokenProcessPool: A process in the " \
+        "process pool was terminated abruptly; this is a bug" in lines[0]
+    assert lines[1].startswith("ERROR  broken") and "plant.B: is missing" in lines[1]
+    assert lines[-1].endswith("(exit 4)")
