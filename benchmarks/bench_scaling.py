@@ -45,6 +45,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from bench_simulate import cpu_model  # noqa: E402  (benchmarks/ is this script's directory)
+
 SPEC = ROOT / "examples" / "single_link_manipulator.toml"
 CHUNKS = 8  # tasks of the LocalCluster run
 
@@ -158,7 +160,7 @@ def main() -> None:
     load0 = os.getloadavg()
     print("# Scaling of the simulation (benchmarks/bench_scaling.py)\n")
     print(f"- date: {dt.datetime.now().isoformat(timespec='seconds')}")
-    print(f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, "
+    print(f"- machine: {cpu_model()}, {os.cpu_count()} logical cores, "
           f"{platform.system()} {platform.release()}; python {platform.python_version()}")
     print(f"- load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
     print(f"- case: Delta = {args.delta:g} of {SPEC.relative_to(ROOT)}, checked against its certified envelope\n",
