@@ -11,7 +11,6 @@ import warnings
 from collections.abc import Iterator
 
 __all__ = [
-    "quiet_float_warnings",
     "SpikecertError",
     "SpecError",
     "DesignError",
@@ -118,7 +117,8 @@ class SimulationError(SpikecertError, RuntimeError):
 
 @contextlib.contextmanager
 def quiet_float_warnings() -> Iterator[None]:
-    """Silence numpy's and scipy's floating-point warnings inside the block.
+    """Silence numpy's and scipy's floating-point warnings inside the block (internal:
+    not part of the exception hierarchy, so not in ``__all__``).
 
     They are not messages for the user: every result they could concern is checked
     (finite, verified) where it is used.  The CLI runs every command inside this, and
