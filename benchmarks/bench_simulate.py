@@ -192,7 +192,22 @@ def main() -> None:
     out()
     out(f"Load average at the end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     if args.write:
-        (ROOT / "benchmarks" / "RESULTS.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        write_results(lines)
+
+
+#: RESULTS.md holds this script's report, then this line, then the other benchmarks' records
+#: (scaling, spec fuzzing), which --write keeps.
+END_MARKER = "<!-- end of benchmarks/bench_simulate.py --write; the sections below are kept -->"
+
+
+def write_results(lines: list[str]) -> None:
+    """Replace this script's part of benchmarks/RESULTS.md by ``lines``, keeping what
+    follows :data:`END_MARKER` (nothing is kept from a file without the marker)."""
+    path = ROOT / "benchmarks" / "RESULTS.md"
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    _, found, rest = old.partition(END_MARKER)
+    tail = rest if found else ""
+    path.write_text("\n".join(lines) + "\n\n" + END_MARKER + tail, encoding="utf-8")
 
 
 if __name__ == "__main__":
