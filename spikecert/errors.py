@@ -6,10 +6,6 @@ these into a one-line message and exit code 2; anything else is a bug.
 
 from __future__ import annotations
 
-import contextlib
-import warnings
-from collections.abc import Iterator
-
 __all__ = [
     "SpikecertError",
     "SpecError",
@@ -113,19 +109,3 @@ class NumericalError(SolverError):
 
 class SimulationError(SpikecertError, RuntimeError):
     """The simulator stopped: Zeno guard tripped, non-finite state, bad input."""
-
-
-@contextlib.contextmanager
-def quiet_float_warnings() -> Iterator[None]:
-    """Silence numpy's and scipy's floating-point warnings inside the block (internal:
-    not part of the exception hierarchy, so not in ``__all__``).
-
-    They are not messages for the user: every result they could concern is checked
-    (finite, verified) where it is used.  The CLI runs every command inside this, and
-    so does every worker process (sweep tasks, ``check --jobs``), which does not
-    inherit the parent's filters.
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        warnings.filterwarnings("ignore", module=r"scipy\..*")
-        yield

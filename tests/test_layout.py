@@ -29,6 +29,8 @@ TESTED_ELSEWHERE = {
     "_jit": ("tests/simulate/test_kernel_cache.py", "from spikecert._jit import"),
     # the process pools of sweep --jobs and check --jobs: tested beside the sweep
     "_workers": ("tests/sweep/test_sweep_workers.py", "from spikecert._workers import"),
+    # the warning filters of the CLI and of every worker process: tested with the CLI's main
+    "_warnings": ("tests/cli/test_main_cli.py", "from spikecert._warnings import"),
 }
 
 # Folders of tests/ that test across the package rather than one part of it.

@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from .._warnings import quiet_float_warnings
 from ..certify import Certificate, certify
-from ..errors import SpecError, SpikecertError, quiet_float_warnings
+from ..errors import SpecError, SpikecertError
 from ..spec import load_spec
 from ..spec.loader import STDIN, STDIN_NAME
 from .baseline import DEFAULT_MAX_REGRESSION, BaselineComparison, baseline_file, compare, read_baseline
@@ -225,12 +226,29 @@ def _check_in_worker(path: Path, options: dict) -> SpecOutcome:
 
 
 def _worker_failed(path: Path, exc: BaseException) -> SpecOutcome:
-    """The outcome of a spec whose worker process died or could not return its result
-    (a crash, the memory killer, an unpicklable result): a bug in spikecert, exit 4."""
+    """The outcome of a spec whose worker process died under it, alone (a crash, the
+    memory killer), or could not return its result: a bug in spikecert, exit 4."""
     message = (f"internal error: the worker process checking this spec failed ({type(exc).__name__}: {exc}; "
                "this is a bug in spikecert, please report it with the spec)")
     return SpecOutcome(path=path, name=path.name, status="error", error=message, error_type=type(exc).__name__,
                        reasons=(message,), internal=True)
+
+
+def _check_alone(path: Path, options: dict) -> SpecOutcome:
+    """:func:`check_spec` of one spec in a process of its own: after a worker died, this
+    tells the spec that kills its process from the specs that were only in the broken
+    pool with it."""
+    from concurrent.futures import BrokenExecutor
+
+    from .._workers import spawning, worker_pool
+
+    try:
+        with worker_pool(1) as pool:
+            with spawning():
+                future = pool.submit(_check_in_worker, path, options)
+            return future.result()
+    except BrokenExecutor as exc:
+        return _worker_failed(path, exc)
 
 
 def check_specs(
@@ -249,10 +267,12 @@ def check_specs(
         Spec files (``'-'``: the spec on standard input), e.g. from
         :func:`discover_specs`.
     jobs
-        Specs checked at the same time, each in its own process (``spawn``: certify
-        holds the GIL, so threads would not help).  ``1`` checks them one after the other
-        in this process.  The outcomes are the same for every ``jobs`` but for their
-        ``wall_time_s``; a spec on standard input is always checked in this process.
+        Specs checked at the same time, each in its own process (``spawn``; much of
+        certify is Python under the GIL, so threads would not help).  ``1`` checks them
+        one after the other in this process.  The outcomes are the same for every
+        ``jobs`` but for their ``wall_time_s``; a spec on standard input is always
+        checked in this process.  Each worker imports numpy, scipy and cvxpy first (a few
+        seconds), so many fast specs can take longer with ``jobs > 1``.
     progress
         Called with a short description before each long step (with ``jobs > 1``: only
         which spec is awaited).
@@ -260,31 +280,41 @@ def check_specs(
         Passed to :func:`check_spec` (``baseline_dir``, ``max_regression``,
         ``run_validation``, ``validate_horizon``, ``validate_initial``).
 
-    Yields
-    ------
-    SpecOutcome
-        One per path, in order, as soon as it and every earlier one are done.
+    Returns
+    -------
+    Iterator[SpecOutcome]
+        One outcome per path, in order, each as soon as it and every earlier one are
+        done.  When a worker process dies, the pool stops: every spec it had not
+        finished is checked again in a process of its own, so only a spec that kills
+        its process is an internal error (exit 4).
 
     Raises
     ------
     SpecError
-        When ``jobs`` is not a positive integer.
+        When ``jobs`` is not a positive integer (at the call, before anything runs).
     """
     if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
         raise SpecError("must be a positive integer", path="--jobs", found=jobs)
-    paths = [Path(p) for p in paths]
+    return _check_specs([Path(p) for p in paths], int(jobs), progress, options)
+
+
+def _check_specs(paths: list[Path], jobs: int, progress: Callable[[str], None] | None,
+                 options: dict) -> Iterator[SpecOutcome]:
     here = [str(p) == STDIN for p in paths]  # the parent's standard input: read here
     if jobs == 1 or len(paths) - sum(here) <= 1:
         for path in paths:
             yield check_spec(path, progress=progress, **options)
         return
-    from .._workers import worker_pool
+    from concurrent.futures import BrokenExecutor
+
+    from .._workers import spawning, worker_pool
 
     say = progress or (lambda _msg: None)
-    workers = min(int(jobs), len(paths) - sum(here))
+    workers = min(jobs, len(paths) - sum(here))
     with worker_pool(workers) as pool:
-        futures = {k: pool.submit(_check_in_worker, path, options)
-                   for k, (path, local) in enumerate(zip(paths, here, strict=True)) if not local}
+        with spawning():
+            futures = {k: pool.submit(_check_in_worker, path, options)
+                       for k, (path, local) in enumerate(zip(paths, here, strict=True)) if not local}
         for k, path in enumerate(paths):
             if k not in futures:
                 yield check_spec(path, progress=progress, **options)
@@ -292,7 +322,10 @@ def check_specs(
             say(f"{path}: checking ({len(futures)} specs on {workers} processes)")
             try:
                 outcome = futures[k].result()
-            except Exception as exc:  # noqa: BLE001 - a dead worker is this spec's internal error
+            except BrokenExecutor:  # some worker died: this spec may only have shared its pool
+                say(f"{path}: checking again in a process of its own (a worker process died)")
+                outcome = _check_alone(path, options)
+            except Exception as exc:  # noqa: BLE001 - e.g. a result that could not be sent back
                 outcome = _worker_failed(path, exc)
             yield outcome
 

@@ -9,13 +9,17 @@ even numpy (tests/cli/test_main_cli.py checks it; benchmarks/bench_cli.py times 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 
 from .. import __version__
-from ..errors import SimulationError, SpikecertError, quiet_float_warnings
+from .._warnings import quiet_float_warnings
+from ..errors import SimulationError, SpikecertError
 
 __all__ = ["main", "EXIT_OK", "EXIT_FAIL", "EXIT_INPUT", "EXIT_STOPPED", "EXIT_INTERNAL", "EXIT_CODES",
            "exit_codes_help"]
@@ -133,6 +137,25 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _sigterm_exits() -> Iterator[None]:
+    """SIGTERM (a CI job's timeout, ``docker stop``) raises SystemExit(143) in the main
+    thread, so that the command's cleanup runs: half-written outputs removed, worker
+    processes terminated (spikecert/_workers.py).  The previous handler is restored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminated(signum: int, _frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (see ``EXIT_*``: 0 ok, 1 not certified / unsound,
     2 bad input, 3 simulation stopped, 4 internal error)."""
@@ -145,7 +168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        with quiet_float_warnings():
+        with quiet_float_warnings(), _sigterm_exits():
             return int(args.run(args))
     except SimulationError as exc:  # the run failed (e.g. a diverging loop), not the input
         print(f"spikecert {args.command}: simulation stopped: {exc}", file=sys.stderr)

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import SpecError, SpikecertError, quiet_float_warnings
+from .._warnings import quiet_float_warnings
+from ..errors import SpecError, SpikecertError
 from .grid import DELTA, ICS, Axis, axes_from_grid, check_axes, points
 from .results import CaseChunk, TaskResult, assemble, metadata_of
 
@@ -316,12 +317,13 @@ def run_plan(p: SweepPlan, *, jobs: int | None = None, executor: Executor | None
             if progress:
                 progress(1)
     else:
-        from .._workers import worker_pool
+        from .._workers import spawning, worker_pool
 
         with contextlib.ExitStack() as stack:
             pool: Executor = executor if executor is not None else stack.enter_context(worker_pool(
                 min(jobs or os.cpu_count() or 1, len(p.tasks)), initializer=warm_worker, initargs=(simulate,)))
-            futures: list[Future] = [pool.submit(run_task, task) for task in p.tasks]
+            with spawning() if executor is None else contextlib.nullcontext():
+                futures: list[Future] = [pool.submit(run_task, task) for task in p.tasks]
             for future in as_completed(futures):
                 results.append(future.result())
                 if progress:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import spikecert.ci.runner as runner
-from spikecert.errors import SimulationError
+from spikecert.errors import SimulationError, SpecError
 
 PASSING = """\
 version = 1
@@ -260,10 +260,20 @@ def _timeless(text: str) -> str:
     return re.sub(r"\d+\.\d+ s\b", "T s", text)
 
 
-def test_jobs_2_gives_the_lines_reports_baselines_and_exit_code_of_jobs_1(cli, specs, tmp_path):
+def test_jobs_2_gives_the_lines_reports_baselines_and_exit_code_of_jobs_1(cli, specs, tmp_path, monkeypatch):
     """Four specs (certified, not certified twice, not loadable) on two processes: the same
     lines in the same (discovery) order, the same JSON report and JUnit XML but for the times,
     the same baselines and exit code, as checking them one after the other here."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    pools = []
+
+    class Spy(ProcessPoolExecutor):  # the real pool, counted: --jobs 2 really runs in processes
+        def __init__(self, max_workers, **kwargs):
+            pools.append(max_workers)
+            super().__init__(max_workers, **kwargs)
+
+    monkeypatch.setattr("spikecert._workers.ProcessPoolExecutor", Spy)
     write(tmp_path / "specs" / "another_failing.toml", FAILING.replace("unstable design", "unstable too"))
     runs = {}
     out = tmp_path / "out"  # the same paths for both runs: they are in the lines
@@ -277,6 +287,7 @@ def test_jobs_2_gives_the_lines_reports_baselines_and_exit_code_of_jobs_1(cli, s
                       _timeless((out / "j.xml").read_text()), baselines)
         shutil.rmtree(out)
     assert runs[2] == runs[1]
+    assert pools == [2]  # --jobs 1 checked here; --jobs 2 on one pool of two processes
     code, lines, report, _junit, baselines = runs[1]
     assert code == 2 and len(baselines) == 3  # the broken spec has no certificate
     assert [ln.split()[0] for ln in lines.splitlines()[:4]] == ["FAIL", "ERROR", "FAIL", "PASS"]  # sorted paths
@@ -294,6 +305,11 @@ def test_jobs_with_a_spec_on_stdin_checks_it_here_in_its_place(cli, specs, monke
     assert "  (-)  " in res.out.splitlines()[1]  # the spec read from standard input
 
 
+def test_check_specs_refuses_a_bad_jobs_at_the_call():
+    with pytest.raises(SpecError, match="--jobs: must be a positive integer"):
+        runner.check_specs(["a.toml"], jobs=0)  # not only once iterated
+
+
 @pytest.mark.parametrize("value", ["0", "-2"])
 def test_jobs_below_1_exits_2_before_anything_is_certified(cli, specs, monkeypatch, value):
     monkeypatch.setattr(runner, "certify", lambda *a, **k: pytest.fail("certified despite a bad --jobs"))
@@ -302,33 +318,52 @@ def test_jobs_below_1_exits_2_before_anything_is_certified(cli, specs, monkeypat
     assert res.err == f"spikecert check: error: --jobs: must be >= 1 (found {value}); expected a number of processes\n"
 
 
-def test_a_worker_that_dies_is_an_internal_error_of_its_spec_only(cli, specs, monkeypatch):
-    """A worker killed under a spec (a crash, the memory killer) is that spec's ERROR, a bug
-    (exit 4); the other specs are still checked and reported."""
+def test_a_worker_that_dies_is_an_internal_error_of_its_spec_only(cli, specs, tmp_path, monkeypatch):
+    """A worker killed under a spec (a crash, the memory killer) breaks the whole pool, as
+    concurrent.futures does: every unfinished spec fails with BrokenProcessPool.  Each is then
+    checked again in a process of its own, so only the spec that kills its process is an
+    ERROR, a bug (exit 4); the others get their real lines."""
     import concurrent.futures as cf
     from concurrent.futures.process import BrokenProcessPool
 
-    class Pool:  # runs the tasks here, and "loses" the worker of the failing spec
+    culprit = write(tmp_path / "specs" / "culprit.toml", FAILING.replace("unstable design", "kills its worker"))
+    pools = []
+
+    class Pool:  # runs tasks here; a pool running the culprit breaks, failing all it has not finished
         def __init__(self, max_workers, mp_context, initializer, initargs):
-            self.max_workers = max_workers
+            self.max_workers, self.futures = max_workers, []
+            pools.append(self)
 
         def submit(self, fn, path, options):
             future: cf.Future = cf.Future()
-            if path.name == "failing.toml":
-                future.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
-            else:
-                future.set_result(fn(path, options))
+            self.futures.append((future, fn, path, options))
+            if path == culprit or any(p == culprit for _, _, p, _ in self.futures):
+                for f, *_ in self.futures:
+                    if not f.done():
+                        f.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
             return future
 
-        def shutdown(self, wait, cancel_futures):
-            pass
+        def shutdown(self, wait, cancel_futures=False):
+            for f, fn, path, options in self.futures:
+                if not f.done():
+                    f.set_result(fn(path, options))
+
+    def result(future, timeout=None, _real=cf.Future.result):  # an unfinished task runs when awaited
+        for pool in pools:
+            for f, fn, path, options in pool.futures:
+                if f is future and not f.done():
+                    f.set_result(fn(path, options))
+        return _real(future, timeout)
 
     monkeypatch.setattr("spikecert._workers.ProcessPoolExecutor", Pool)
-    res = cli("check", specs["failing"], specs["broken"], "--jobs", "2")
+    monkeypatch.setattr(cf.Future, "result", result)
+    res = cli("check", specs["failing"], culprit, specs["broken"], "--jobs", "2")
     assert res.code == 4
     lines = res.out.splitlines()
-    assert lines[0].startswith("ERROR  failing.toml")
+    assert lines[0].startswith("FAIL   unstable design") and "not certified: iss_lmi" in lines[0]
+    assert lines[1].startswith("ERROR  culprit.toml")
     assert "internal error: the worker process checking this spec failed (BrokenProcessPool: A process in the " \
-        "process pool was terminated abruptly; this is a bug" in lines[0]
-    assert lines[1].startswith("ERROR  broken") and "plant.B: is missing" in lines[1]
-    assert lines[-1].endswith("(exit 4)")
+        "process pool was terminated abruptly; this is a bug" in lines[1]
+    assert lines[2].startswith("ERROR  broken") and "plant.B: is missing" in lines[2]
+    assert "3 specs: 0 passed, 1 failed, 2 errors" in lines[-1] and lines[-1].endswith("(exit 4)")
+    assert [p.max_workers for p in pools] == [2, 1, 1, 1]  # the broken pool, then each unfinished spec alone

@@ -302,3 +302,21 @@ def test_the_console_script_help_imports_no_numerical_package(argv):
     imported = {line.split("|")[-1].strip().split(".")[0] for line in res.stderr.splitlines()
                 if line.startswith("import time:")}
     assert "spikecert" in imported and not imported & set(HEAVY)
+
+
+def test_quiet_float_warnings_silences_numpy_inside_and_nothing_after():
+    """The filters of every command and of every worker process (spikecert/_warnings.py)."""
+    import warnings
+
+    import numpy as np
+
+    from spikecert._warnings import quiet_float_warnings
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with np.errstate(divide="warn"), quiet_float_warnings():
+            np.log(np.zeros(1))
+        assert seen == []
+        with np.errstate(divide="warn"):
+            np.log(np.zeros(1))
+        assert [w.category for w in seen] == [RuntimeWarning]
