@@ -16,6 +16,7 @@ from ..errors import SpecError
 from ..model import ClosedLoop, Study
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .context import CheckContext
+from .kernels import reuse
 from .lmi import search_description
 from .registry import CHECK_IDS, CHECKS, QUANTITATIVE_CHECKS, checks_for
 from .result import Certificate
@@ -79,12 +80,13 @@ def certify(
     ctx = check_context(study, tol)
     low = ctx.low
     declared = checks_for(low.actuator_spiking, CHECKS)
-    for check in declared:
-        if check.after_bounds and ctx.bounds is None:
-            say("bounds per case")
-            ctx = ctx.with_bounds(bound_cases(ctx, study.cases))
-        say(check.title)
-        ctx = ctx.with_result(check(ctx))
+    with reuse():  # the checks and the routes ask for some of the same kernel bounds
+        for check in declared:
+            if check.after_bounds and ctx.bounds is None:
+                say("bounds per case")
+                ctx = ctx.with_bounds(bound_cases(ctx, study.cases))
+            say(check.title)
+            ctx = ctx.with_result(check(ctx))
     checks = tuple(ctx.results[c.id] for c in declared)
     bounds = ctx.bounds or ()
     quantitative = {c.id for c in declared if c.quantitative}

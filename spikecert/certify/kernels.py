@@ -8,8 +8,10 @@ sizes, split thresholds and rounding allowances are fields of
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +20,8 @@ from scipy.linalg import expm, matrix_balance, schur, solve_continuous_lyapunov,
 from ..errors import NumericalError
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "semigroup_bounds", "shifted_lyapunov"]
+__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "reuse", "semigroup_bounds",
+           "shifted_lyapunov"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,35 @@ class ExpBound:
 _TINY = 1e-300
 #: math.exp overflows above about 709.78: a growth factor exp(x) with x >= this is useless.
 _EXP_MAX = 700.0
+
+#: Inside :func:`reuse`: the results of :func:`exp_bound` and :func:`l1_parts` so far,
+#: keyed by the exact bytes of their arguments and the tolerances (None outside).
+_MEMO: contextvars.ContextVar[dict | None] = contextvars.ContextVar("spikecert_kernel_memo", default=None)
+
+
+@contextlib.contextmanager
+def reuse() -> Iterator[None]:
+    """Within the block, :func:`exp_bound` and :func:`l1_parts` compute each bound once
+    and return it again for the same arguments (equal bytes, shapes and tolerances): one
+    certify run asks for the same closed-loop kernels from several checks and routes
+    (the same exp_bound of the closed-loop matrix from every integral).  Both are
+    deterministic functions of their arguments, so a reused result is exactly the one
+    a new computation would return.  Scoped to a block, not the process: a long-lived
+    process keeps nothing, and what a test patches in this module takes effect.  Nested
+    blocks share the outermost one's results."""
+    if _MEMO.get() is not None:
+        yield
+        return
+    token = _MEMO.set({})
+    try:
+        yield
+    finally:
+        _MEMO.reset(token)
+
+
+def _memo_key(name: str, tol: Tolerances, *arrays: np.ndarray) -> tuple:
+    # The strides too: the same values in another memory layout may take other BLAS paths.
+    return (name, tol, *((a.shape, a.strides, a.dtype.str, a.tobytes()) for a in arrays))
 
 
 def _alpha(A: np.ndarray, stage: str) -> float:
@@ -134,9 +166,14 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     run = 0.0
     k0 = 0
     qs, cns = [], []  # every grid point's ||Phi_k|| and ||C Phi_k|| (inflated), for the rates
+    # The norms ||Phi_k|| (a batched SVD per block, most of the work) depend on A and the
+    # grid only, not on C: within kernels.reuse() they are computed once per matrix.
+    memo = _MEMO.get()
+    key = None if memo is None else (*_memo_key("semigroup_norms", tol, A), alpha)
+    known = None if memo is None else memo.get(key)
     while k0 * h < T:
         Phis = powers @ X  # Phi_{k0} .. Phi_{k0 + block - 1}
-        q = np.linalg.norm(Phis, 2, axis=(1, 2)) * inflate
+        q = known[len(qs)] if known is not None else np.linalg.norm(Phis, 2, axis=(1, 2)) * inflate
         cn = np.linalg.norm(C @ Phis, 2, axis=(1, 2)) * inflate
         qs.append(q)
         cns.append(cn)
@@ -149,6 +186,8 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
             out.append((float(growth * prev[k] / q[k]), float(-math.log(q[k]) / tau)))
         X = step @ X
         k0 += block
+    if memo is not None and known is None:
+        memo[key] = qs
     if len(rates):
         q_all, cn_all = np.concatenate(qs), np.concatenate(cns)
         s_next = h * np.arange(1, q_all.size + 1)  # s_{k'+1}: the right end of interval k'
@@ -185,6 +224,16 @@ def exp_bound(A: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> ExpBoun
         A is not Hurwitz, or no bound could be verified.
     """
     A = np.asarray(A, dtype=float)
+    memo = _MEMO.get()
+    if memo is None:
+        return _exp_bound(A, tol)
+    key = _memo_key("exp_bound", tol, A)
+    if key not in memo:
+        memo[key] = _exp_bound(A, tol)  # an ExpBound is immutable: shared as it is
+    return memo[key]
+
+
+def _exp_bound(A: np.ndarray, tol: Tolerances) -> ExpBound:
     alpha = _alpha(A, "exp_bound")
     if np.linalg.norm(A @ A.T - A.T @ A) <= tol.normal_rel * max(1.0, float(np.linalg.norm(A))) ** 2:
         return ExpBound(kappa=1.0 + tol.inflate_closed_form, sigma=alpha * (1 - tol.inflate_closed_form))
@@ -412,32 +461,68 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
     rem_n = np.linalg.norm(R @ np.linalg.matrix_power(A, order + 1), axis=1)
     fact = [math.factorial(r) for r in range(order + 1)]
     r_norm = float(np.linalg.norm(R, 2))
-    sub = [expm(A * (h / 2 ** d)) for d in range(max_depth + 1)]
+    # exp(A h / 2^d) of the bisection depths d, each formed when an interval first needs
+    # it (sub[0] = exp(A h) = E): most kernels never bisect deeply, and forming all
+    # tol.exact_max_depth + 1 of them up front was most of the integral's time.  Each is
+    # checked finite as E is (||A h / 2^d|| <= tol.exact_step: none overflows unless A
+    # holds non-finite numbers, which E shows already).
+    sub = [E]
+
+    def sub_at(depth: int) -> np.ndarray:
+        while len(sub) <= depth:
+            M = expm(A * (h / 2 ** len(sub)))
+            if not np.all(np.isfinite(M)):
+                raise _too_large(a_norm)
+            sub.append(M)
+        return sub[depth]
+
     grow = float(np.exp(a_norm * h))
     shape = (R.shape[0], B.shape[1])
     pos, neg, extra = np.zeros(shape), np.zeros(shape), np.zeros(shape)
     if not (all(np.all(np.isfinite(M)) for M in RAk + sub) and np.all(np.isfinite(rem_n))
             and np.all(np.isfinite(RAinv)) and math.isfinite(grow)):
-        raise NumericalError(f"the matrix is too large for floating point (||A|| = {a_norm:.3g}: powers of A "
-                             "overflow); rescale the states or time of the spec", stage="kernel L1 norm")
+        raise _too_large(a_norm)
 
-    def refine(Xa: np.ndarray, depth: int, i: int, j: int) -> None:
-        """Integrate entry (i, j) over [a, a + h / 2^depth] starting at state Xa (column j)."""
-        width = h / 2 ** depth
-        Xb = sub[depth] @ Xa
-        fa, fb = float(R[i] @ Xa), float(R[i] @ Xb)
-        d1 = sum(width ** r / fact[r] * abs(float(RAk[r][i] @ Xa)) for r in range(order))
-        d1 += width ** order / fact[order] * rem_n[i] * float(np.sqrt(Xa @ Xa)) * np.exp(a_norm * width)
-        if abs(fa) > width * d1:
-            val = float(RAinv[i] @ (Xb - Xa))
-            (pos if fa > 0 else neg)[i, j] += abs(val)
-            return
-        bound = width * (abs(fa) + abs(fb)) / 2 + width * width * d1 / 2
-        if depth == max_depth or bound <= width * negligible:
-            extra[i, j] += bound
-            return
-        refine(Xa, depth + 1, i, j)
-        refine(sub[depth + 1] @ Xa, depth + 1, i, j)
+    # The bisection of the ambiguous intervals runs breadth first: every interval of one
+    # depth at once, vectorised (a recursion per interval and entry was the hot spot of
+    # certify, tens of thousands of calls).  The same tests and bounds per interval as
+    # interval by interval; only the order in which the parts are summed differs.  The
+    # per-depth constants are formed exactly as the scalar expressions were.
+    RAk_all = np.stack(RAk)  # (order, n_out, n)
+    widths = [h / 2 ** d for d in range(max_depth + 1)]
+    taylor = [[w ** r / fact[r] for r in range(order)] for w in widths]
+    rem_coef = [w ** order / fact[order] for w in widths]
+    rem_grow = [float(np.exp(a_norm * w)) for w in widths]
+
+    def refine(Xa: np.ndarray, i: np.ndarray, j: np.ndarray) -> None:
+        """Integrate entries (i[m], j[m]) over [a_m, a_m + h] starting at states Xa[m]
+        (rows: the column j[m] of X at a_m), bisecting where the sign is unclear."""
+        for depth, width in enumerate(widths):
+            if not i.size:
+                return
+            Xb = Xa @ sub_at(depth).T
+            Ri = R[i]
+            fa = np.einsum("mk,mk->m", Ri, Xa)
+            fb = np.einsum("mk,mk->m", Ri, Xb)
+            terms = np.abs(np.einsum("rmk,mk->rm", RAk_all[:, i, :], Xa))
+            d1 = sum(taylor[depth][r] * terms[r] for r in range(order))
+            d1 = d1 + rem_coef[depth] * rem_n[i] * np.sqrt(np.einsum("mk,mk->m", Xa, Xa)) * rem_grow[depth]
+            clear = np.abs(fa) > width * d1
+            if np.any(clear):
+                val = np.abs(np.einsum("mk,mk->m", RAinv[i[clear]], Xb[clear] - Xa[clear]))
+                up = fa[clear] > 0
+                np.add.at(pos, (i[clear][up], j[clear][up]), val[up])
+                np.add.at(neg, (i[clear][~up], j[clear][~up]), val[~up])
+            bound = width * (np.abs(fa) + np.abs(fb)) / 2 + width * width * d1 / 2
+            stop = ~clear & ((depth == max_depth) | (bound <= width * negligible))
+            np.add.at(extra, (i[stop], j[stop]), bound[stop])
+            go = ~clear & ~stop
+            if depth == max_depth or not np.any(go):
+                return
+            Xg = Xa[go]
+            Xa = np.concatenate([Xg, Xg @ sub_at(depth + 1).T])
+            i = np.concatenate([i[go], i[go]])
+            j = np.concatenate([j[go], j[go]])
 
     X = np.array(B, dtype=float)
     scale = 0.0
@@ -452,14 +537,20 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
         float(np.max(np.abs(R @ (powers @ X)))),
         tol.exact_negligible_floor * float(np.linalg.norm(R, 2) * np.linalg.norm(B, 2)), _TINY)
     tail = math.inf
+    # The kernel, its antiderivative and the Taylor terms of every grid point of a block
+    # come from one product with the stacked rows (R; R A^-1; R A; ...; R A^order).
+    n_out = R.shape[0]
+    stacked = np.vstack([R, RAinv, *RAk])
     for it in range(tol.kernel_max_steps // block + 1):
         Xs = powers @ X  # (block + 1, n, n_in): grid points k .. k + block
-        Fs = R @ Xs
-        G = RAinv @ Xs
+        Ys = stacked @ Xs
+        Fs = Ys[:, :n_out]
+        G = Ys[:, n_out:2 * n_out]
         exact = G[1:] - G[:-1]  # integral over each interval
         Xa = Xs[:-1]
-        d1 = sum(h ** r / fact[r] * np.abs(RAk[r] @ Xa) for r in range(order))
-        d1 += h ** order / fact[order] * rem_n[None, :, None] * np.linalg.norm(Xa, axis=1)[:, None, :] * grow
+        terms = np.abs(Ys[:-1, 2 * n_out:]).reshape(block, order, n_out, -1)  # |R A^(r+1) X_k|
+        d1 = sum(taylor[0][r] * terms[:, r] for r in range(order))  # taylor[0][r] = h^r / r!
+        d1 += rem_coef[0] * rem_n[None, :, None] * np.linalg.norm(Xa, axis=1)[:, None, :] * grow
         clear = np.abs(Fs[:-1]) > h * d1
         pos += np.sum(np.where(clear & (Fs[:-1] > 0), np.abs(exact), 0.0), axis=0)
         neg += np.sum(np.where(clear & (Fs[:-1] < 0), np.abs(exact), 0.0), axis=0)
@@ -470,8 +561,8 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
             small = h * (np.abs(Fs[:-1]) + np.abs(Fs[1:])) / 2 + h * h * d1 / 2
             settle = unclear & (small <= h * negligible)
             extra += np.sum(np.where(settle, small, 0.0), axis=0)
-            for k, i, j in zip(*np.nonzero(unclear & ~settle)):
-                refine(Xs[k][:, j], 0, i, j)
+            ks, iis, js = np.nonzero(unclear & ~settle)
+            refine(Xs[ks, :, js], iis, js)
         X = Xs[-1]
         if horizon is not None:
             s_end = (it + 1) * block * h
@@ -487,6 +578,11 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
         raise NumericalError(f"did not converge in {tol.kernel_max_steps} steps (tail {tail:.3g})",
                              stage="kernel L1 norm")
     return _summed_up(pos + extra, tol) + tail, _summed_up(neg + extra, tol) + tail
+
+
+def _too_large(a_norm: float) -> NumericalError:
+    return NumericalError(f"the matrix is too large for floating point (||A|| = {a_norm:.3g}: powers of A "
+                          "overflow); rescale the states or time of the spec", stage="kernel L1 norm")
 
 
 def _summed_up(total: np.ndarray, tol: Tolerances) -> np.ndarray:
@@ -694,6 +790,17 @@ def l1_parts(
     NumericalError
         A is not Hurwitz, or the kernel is too slow to integrate and cannot be split.
     """
+    memo = _MEMO.get()
+    if memo is None:
+        return _l1_parts(A, B, C, tol)
+    key = _memo_key("l1_parts", tol, *(np.asarray(M, dtype=float) for M in (A, B, C)))
+    if key not in memo:
+        memo[key] = _l1_parts(A, B, C, tol)
+    pos, neg = memo[key]
+    return pos.copy(), neg.copy()  # callers may update their arrays in place
+
+
+def _l1_parts(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: Tolerances) -> tuple[np.ndarray, np.ndarray]:
     n_out, n_in = C.shape[0], B.shape[1]
     if n_out == 0 or n_in == 0 or not np.any(C) or not np.any(B):
         z = np.zeros((n_out, n_in))

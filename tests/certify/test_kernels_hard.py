@@ -240,3 +240,21 @@ def test_l1_parts_near_marginal_matches_quad(tmp_path, time_limit):
     assert np.all(pos >= (rpos + tail) * (1 - 1e-8)) and np.all(neg >= (rneg + tail) * (1 - 1e-8))
     np.testing.assert_allclose(pos, rpos, rtol=5e-3)  # the split costs < 0.5 %
     np.testing.assert_allclose(neg, rneg, rtol=5e-3)
+
+
+def test_reuse_returns_what_a_new_computation_returns():
+    """kernels.reuse(): a bound asked for twice is computed once and is the same numbers;
+    the arrays handed out are the caller's own; outside the block nothing is kept."""
+    A, B, C = _blocks(NON_NORMAL)
+    fresh_eb, fresh = exp_bound(A), l1_parts(A, B, C @ A)
+    fresh_sg = kernels.semigroup_bounds(A, C, rates=(0.5,))
+    with kernels.reuse():
+        first = l1_parts(A, B, C @ A)
+        first[0][:] = -1.0  # a caller's update in place must not reach the stored result
+        with kernels.reuse():  # nested: the outer block's results
+            again = l1_parts(A, B, C @ A)
+        assert exp_bound(A) == exp_bound(A) == fresh_eb
+        assert kernels.semigroup_bounds(A, C, rates=(0.5,)) == kernels.semigroup_bounds(A, C, rates=(0.5,)) == fresh_sg
+    for got, want in zip(again, fresh):
+        np.testing.assert_array_equal(got, want)
+    assert kernels._MEMO.get() is None
