@@ -28,13 +28,15 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
-import cvxpy as cp
 import numpy as np
 from scipy.linalg import matrix_balance
 
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
+
+if TYPE_CHECKING:  # pragma: no cover
+    import cvxpy as cp
 
 __all__ = ["LMIProblem", "LMISolution", "LMISearch", "SolverAttempt", "search_decay_rate", "search_description",
            "solver_attempts", "SOLVER_ATTEMPTS", "SOLVER_DESCRIPTION"]
@@ -44,6 +46,12 @@ EPS = np.finfo(float).eps
 GOLDEN = (np.sqrt(5) - 1) / 2
 #: Multiples of n eps in the rounding slacks of the re-verification (rounding-error analysis).
 ROUNDING_ULPS = 8
+#: cvxpy's names of the solvers (its constants cp.CLARABEL and cp.SCS, pinned by a test):
+#: spelled here so that describing the attempts does not import cvxpy.  cvxpy is imported
+#: where a problem is built or solved: an LTI loop solves no LMI and does not load it
+#: (about 0.6 s of certify's start-up).
+CLARABEL = "CLARABEL"
+SCS = "SCS"
 
 
 class SolverAttempt(NamedTuple):
@@ -73,11 +81,11 @@ def solver_attempts(tol: Tolerances = DEFAULT_TOLERANCES) -> tuple[SolverAttempt
     refused, never accepted)."""
     tight = tol.lmi_tight_tol
     return (
-        SolverAttempt("Clarabel", cp.CLARABEL, {}),
-        SolverAttempt(f"Clarabel (tight tolerances, max_iter {tol.lmi_tight_max_iter})", cp.CLARABEL,
+        SolverAttempt("Clarabel", CLARABEL, {}),
+        SolverAttempt(f"Clarabel (tight tolerances, max_iter {tol.lmi_tight_max_iter})", CLARABEL,
                       dict(max_iter=tol.lmi_tight_max_iter, tol_gap_abs=tight, tol_gap_rel=tight, tol_feas=tight,
                            static_regularization_constant=tol.lmi_tight_static_reg)),
-        SolverAttempt(f"SCS (eps {_sci(tol.lmi_scs_eps)})", cp.SCS,
+        SolverAttempt(f"SCS (eps {_sci(tol.lmi_scs_eps)})", SCS,
                       dict(eps_abs=tol.lmi_scs_eps, eps_rel=tol.lmi_scs_eps, max_iters=tol.lmi_scs_max_iters)),
     )
 
@@ -186,6 +194,8 @@ class LMIProblem:
         self._build()
 
     def _build(self) -> None:
+        import cvxpy as cp
+
         n, m, k = self.n, len(self.Gs), len(self.Bs)
         self.lam = cp.Parameter(nonneg=True)
         self.weights = cp.Parameter(k, nonneg=True) if k else None
@@ -277,6 +287,8 @@ class LMIProblem:
         target to the nearer end of the region.  s is minimised.  The returned point
         is re-verified like any other; callers re-check the containment in float64.
         """
+        import cvxpy as cp
+
         d = self.scale
         n = self.n
         Q = self.Pv
@@ -316,6 +328,8 @@ class LMIProblem:
         in :meth:`solve`.  The returned point is re-verified like any other (:meth:`solve`).
         """
         if self._transient is None:
+            import cvxpy as cp
+
             t = cp.Variable(nonneg=True)
             kp = cp.Parameter(nonneg=True)
             fit = self.weights @ self.muv if self.weights is not None and self.muv is not None else 0
@@ -331,6 +345,8 @@ class LMIProblem:
         return self._attempt(lam, self.attempts[attempt], problem=problem)
 
     def _attempt(self, lam: float, attempt: SolverAttempt, problem=None) -> LMISolution:
+        import cvxpy as cp
+
         name = attempt.name
         problem = self.problem if problem is None else problem
         try:

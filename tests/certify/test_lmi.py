@@ -295,3 +295,12 @@ def test_the_transient_metric_has_a_smaller_constant_and_is_verified():
     # Re-verified in float64 like any solution: the LMI matrix is negative definite.
     M = problem.matrix(problem.scale[:, None] * transient.P * problem.scale[None, :], transient.tau, transient.mu, 0.3)
     assert np.linalg.eigvalsh(M)[-1] < 0
+
+
+def test_solver_names_are_cvxpy_constants():
+    """The attempts name their solvers without importing cvxpy (an LTI certify never
+    loads it): the spelled names must stay cvxpy's own."""
+    from spikecert.certify import lmi
+
+    assert (lmi.CLARABEL, lmi.SCS) == (cp.CLARABEL, cp.SCS)
+    assert [a.solver for a in lmi.SOLVER_ATTEMPTS] == [cp.CLARABEL, cp.CLARABEL, cp.SCS]
