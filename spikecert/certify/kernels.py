@@ -465,8 +465,10 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
     # it (sub[0] = exp(A h) = E): most kernels never bisect deeply, and forming all
     # tol.exact_max_depth + 1 of them up front was most of the integral's time.  Each is
     # checked finite as E is (||A h / 2^d|| <= tol.exact_step: none overflows unless A
-    # holds non-finite numbers, which E shows already).
-    sub = [E]
+    # holds non-finite numbers, which E shows already).  They depend on A and h only:
+    # within reuse() the kernels of one closed loop share them.
+    memo = _MEMO.get()
+    sub = [E] if memo is None else memo.setdefault((*_memo_key("exact_substeps", tol, A), h), [E])
 
     def sub_at(depth: int) -> np.ndarray:
         while len(sub) <= depth:
