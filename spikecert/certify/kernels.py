@@ -165,7 +165,9 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     out = []
     run = 0.0
     k0 = 0
-    qs, cns = [], []  # every grid point's ||Phi_k|| and ||C Phi_k|| (inflated), for the rates
+    # every grid point's ||Phi_k|| and ||C Phi_k|| (inflated), for the rates
+    qs: list[np.ndarray] = []
+    cns: list[np.ndarray] = []
     # The norms ||Phi_k|| (a batched SVD per block, most of the work) depend on A and the
     # grid only, not on C: within kernels.reuse() they are computed once per matrix.
     memo = _MEMO.get()
@@ -490,9 +492,10 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
     # certify, tens of thousands of calls).  The same tests and bounds per interval as
     # interval by interval; only the order in which the parts are summed differs.  The
     # per-depth constants are formed exactly as the scalar expressions were.
-    RAk_all = np.stack(RAk)  # (order, n_out, n)
+    rows_taylor = np.stack([R, *RAk])  # (1 + order, n_out, n): K and its Taylor terms in one product
     widths = [h / 2 ** d for d in range(max_depth + 1)]
     taylor = [[w ** r / fact[r] for r in range(order)] for w in widths]
+    taylor_v = [np.array(c) for c in taylor]
     rem_coef = [w ** order / fact[order] for w in widths]
     rem_grow = [float(np.exp(a_norm * w)) for w in widths]
 
@@ -503,11 +506,10 @@ def _parts_exact(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, h
             if not i.size:
                 return
             Xb = Xa @ sub_at(depth).T
-            Ri = R[i]
-            fa = np.einsum("mk,mk->m", Ri, Xa)
-            fb = np.einsum("mk,mk->m", Ri, Xb)
-            terms = np.abs(np.einsum("rmk,mk->rm", RAk_all[:, i, :], Xa))
-            d1 = sum(taylor[depth][r] * terms[r] for r in range(order))
+            vals = np.einsum("rmk,mk->rm", rows_taylor[:, i, :], Xa)
+            fa = vals[0]
+            fb = np.einsum("mk,mk->m", R[i], Xb)
+            d1 = taylor_v[depth] @ np.abs(vals[1:])
             d1 = d1 + rem_coef[depth] * rem_n[i] * np.sqrt(np.einsum("mk,mk->m", Xa, Xa)) * rem_grow[depth]
             clear = np.abs(fa) > width * d1
             if np.any(clear):
