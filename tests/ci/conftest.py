@@ -10,6 +10,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import cvxpy  # noqa: F401  (see the module docstring; spikecert.certify imports it only to solve an LMI)
 import pytest
 from ci_support import BROKEN_TEXT, FAILING, write_spec
 

@@ -282,7 +282,8 @@ def test_a_command_that_runs_loads_the_numerical_stack(tmp_path):
     missing = str(tmp_path / "missing.toml")
     help_, (code, loaded) = heavy_modules_after(["certify", "--help"], ["certify", missing])
     assert help_ == [0, []]
-    assert code == 2 and {"scipy", "cvxpy"} <= set(loaded)
+    # (cvxpy is not among them: certify/lmi.py imports it where an LMI is built or solved)
+    assert code == 2 and {"numpy", "scipy"} <= set(loaded)
 
 
 @pytest.mark.parametrize("argv", [["--version"], ["--help"], *([name, "--help"] for name in registered_commands())],
