@@ -42,7 +42,7 @@ from .signals import ChannelSignal, response_bounds
 
 __all__ = ["Firing", "LazySpaced", "LimsupKernels", "Refined", "SpacedKernel", "limsup_kernels", "refine",
            "sawtooth_bound", "moment_bound", "oscillation_bound", "period_mean_bound", "spaced_kernel", "spaced_sum",
-           "MAX_ITERATIONS", "CONVERGED_REL"]
+           "spaced_sum_blocks", "MAX_ITERATIONS", "CONVERGED_REL"]
 
 #: The fixed point stops after MAX_ITERATIONS rounds or when no bound moved by more than
 #: CONVERGED_REL (relative).  Both only decide when to stop: every iterate is sound.
@@ -128,7 +128,7 @@ class LazySpaced:
                 tau = th[i, l] / y_sup[i] if y_sup[i] > 0 else math.inf
                 gap = self.coarse.shape[0] + 1 if not math.isfinite(tau) else \
                     min(int(math.ceil(tau / self.step)), self.coarse.shape[0] + 1)
-                low[:, i] += th[i, l] * spaced_sum(self.coarse[:, :n_rows, i], gap)
+                low[:, i] += th[i, l] * spaced_sum_blocks(self.coarse[:, :n_rows, i], gap)
         return bool(np.any(low < box))
 
 
@@ -188,6 +188,30 @@ def spaced_sum(f: np.ndarray, gap: int) -> np.ndarray:
     (f >= 0, n x P: one maximum per column), by dynamic programming:
     V[j] = max(V[j - 1], f[j] + V[j - gap]) (compiled with numba)."""
     return _compiled_spaced_sum()(np.ascontiguousarray(f, dtype=float), max(int(gap), 1))
+
+
+def spaced_sum_blocks(f: np.ndarray, gap: int) -> np.ndarray:
+    """:func:`spaced_sum` in numpy, ``gap`` indices at a time, with the same numbers.
+
+    Within a run of ``gap`` indices j = s .. s + gap - 1 every V[j + 1 - gap] is already
+    known (it lies at or before V[s]), so V[j + 1] = max(V[j], f[j] + V[j + 1 - gap]) is
+    a running maximum: the same additions and the same (exact) maxima as the loop, in
+    about n / gap vectorised steps (gap 1: V = the running sum, f >= 0).  The coarse look
+    of :class:`LazySpaced` uses it: on its few thousand samples it is faster than loading
+    the compiled loop, which only the rigorous :class:`SpacedKernel` then needs."""
+    f = np.ascontiguousarray(f, dtype=float)
+    n, P = f.shape
+    gap = max(int(gap), 1)
+    if gap == 1:
+        return np.add.accumulate(np.vstack([np.zeros((1, P)), f]), axis=0)[n].copy()
+    V = np.zeros((n + 1, P))
+    for s in range(0, n, gap):
+        e = min(s + gap, n)
+        prev = V[max(s + 1 - gap, 0):max(e + 1 - gap, 0)]  # V[j + 1 - gap] for the last len(prev) j
+        c = f[s:e].copy()
+        c[c.shape[0] - prev.shape[0]:] += prev  # the others have no earlier point: + 0
+        V[s + 1:e + 1] = np.maximum.accumulate(np.vstack([V[s:s + 1], c]), axis=0)[1:]
+    return V[n].copy()
 
 
 def _coarse_look(A: np.ndarray, B: np.ndarray, rows: np.ndarray, alpha: float) -> tuple[np.ndarray, float]:

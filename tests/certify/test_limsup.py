@@ -27,6 +27,7 @@ from spikecert.certify.limsup import (
     sawtooth_bound,
     spaced_kernel,
     spaced_sum,
+    spaced_sum_blocks,
 )
 from spikecert.certify.signals import ChannelSignal
 from spikecert.design import design_observer_controller
@@ -55,6 +56,18 @@ def test_spaced_sum_is_the_best_sum_over_spaced_points(values, gap):
             if all(b - a >= gap for a, b in zip(idx, idx[1:])):
                 best = max(best, sum(values[i] for i in idx))
     assert spaced_sum(f, gap)[0] == pytest.approx(best, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("gap", [1, 2, 3, 5, 7, 64, 999, 1000, 1001, 5000])
+def test_spaced_sum_blocks_gives_the_compiled_loop_s_numbers(gap):
+    """The numpy form of the coarse look: bit for bit the numbers of the compiled loop
+    (the same additions and maxima), zeros and ties included."""
+    rng = np.random.default_rng(gap)
+    f = np.abs(rng.standard_normal((1000, 3)))
+    f[rng.random(f.shape) < 0.2] = 0.0
+    f[::7, 1] = f[::7, 0]
+    np.testing.assert_array_equal(spaced_sum_blocks(f, gap), spaced_sum(f, gap))
+    np.testing.assert_array_equal(spaced_sum_blocks(f[:1], gap), spaced_sum(f[:1], gap))
 
 
 def _kernel_system(seed: int):
