@@ -400,8 +400,8 @@ def _integrate(A: np.ndarray, B: np.ndarray, R: np.ndarray, tol: Tolerances, *, 
         xcol = np.linalg.norm(Xs[:-1], axis=1)  # (m, n_in): |X_k,j|
         d1 = RA[None, :, None] * xcol[:, None, :] * grow
         if spectral:
-            na = np.linalg.norm(a, ord=2, axis=(1, 2))
-            nb = np.linalg.norm(b, ord=2, axis=(1, 2))
+            nF = np.linalg.norm(Fs, ord=2, axis=(1, 2))  # every grid point's norm once (a and b overlap)
+            na, nb = nF[:-1], nF[1:]
             spec += float(np.sum(na + nb) * h / 2)
             err_s += float(np.sum(RAs * np.linalg.norm(Xs[:-1], ord=2, axis=(1, 2)) * grow) * h * h / 4)
         else:
