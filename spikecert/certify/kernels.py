@@ -38,8 +38,10 @@ _TINY = 1e-300
 #: math.exp overflows above about 709.78: a growth factor exp(x) with x >= this is useless.
 _EXP_MAX = 700.0
 
-#: Inside :func:`reuse`: the results of :func:`exp_bound` and :func:`l1_parts` so far,
-#: keyed by the exact bytes of their arguments and the tolerances (None outside).
+#: Inside :func:`reuse`: the results of :func:`exp_bound` and :func:`l1_parts` so far, the
+#: norms ||Phi_k|| of :func:`semigroup_bounds` and the bisection steps of
+#: :func:`_parts_exact`, keyed by the exact bytes of their arguments and the tolerances
+#: (None outside).
 _MEMO: contextvars.ContextVar[dict | None] = contextvars.ContextVar("spikecert_kernel_memo", default=None)
 
 
@@ -48,9 +50,11 @@ def reuse() -> Iterator[None]:
     """Within the block, :func:`exp_bound` and :func:`l1_parts` compute each bound once
     and return it again for the same arguments (equal bytes, shapes and tolerances): one
     certify run asks for the same closed-loop kernels from several checks and routes
-    (the same exp_bound of the closed-loop matrix from every integral).  Both are
-    deterministic functions of their arguments, so a reused result is exactly the one
-    a new computation would return.  Scoped to a block, not the process: a long-lived
+    (the same exp_bound of the closed-loop matrix from every integral).  Likewise the
+    parts of a computation that depend on the matrix alone: the norms ||exp(A h)^k|| of
+    :func:`semigroup_bounds` and the steps exp(A h / 2^d) of :func:`_parts_exact`.  All
+    are deterministic functions of their arguments, so a reused result is exactly the
+    one a new computation would return.  Scoped to a block, not the process: a long-lived
     process keeps nothing, and what a test patches in this module takes effect.  Nested
     blocks share the outermost one's results."""
     if _MEMO.get() is not None:
