@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numba
@@ -99,7 +100,12 @@ def test_an_unwritable_cache_directory_is_not_an_error(monkeypatch, tmp_path):
 
 def test_warmup_writes_the_marker(user_cache, monkeypatch):
     calls = []
-    monkeypatch.setattr(simulator, "simulate_one", lambda *a, **k: calls.append(k))
+
+    def simulate_one(*args, **kwargs):  # a stand-in that takes measurable time (a 0-s warmup
+        calls.append(kwargs)            # records 0, which compile_estimate rightly ignores)
+        time.sleep(0.01)
+
+    monkeypatch.setattr(simulator, "simulate_one", simulate_one)
     seconds = simulator.warmup()
     assert len(calls) == 2 and is_warm()
     assert compile_estimate() == (pytest.approx(round(seconds, 3)), True)
