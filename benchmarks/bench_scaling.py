@@ -79,16 +79,16 @@ def _window(study, horizon: float) -> tuple[float, float]:
     return window_for(tuple(study.simulation.window), study.simulation.horizon, horizon)
 
 
-def _chunk(case, bound, ics, x_f0, x_c0, horizon, window) -> dict:
-    """One LocalCluster task: a chunk of initial conditions, summarised."""
+def _simulate(case, bound, ics, x_f0, x_c0, horizon, window, workers: int = 1) -> dict:
+    """Simulate ``ics`` against the certified bound as ``spikecert simulate`` does; the
+    figures kept (also one LocalCluster task's result: small to send back)."""
     from spikecert.simulate import SimulationOptions
     from spikecert.simulate.study import run_case
 
     run, _opts, _zeno = run_case(case, bound, ics, x_f0, x_c0, horizon, window, options=SimulationOptions(),
-                                 workers=1)
+                                 workers=workers)
     b = run.batch
-    return dict(n=len(ics), spikes=float(sum(b.spike_rates)) * horizon, worst=float(max(b.window_max_norms)),
-                violations=int(sum(m < 0 for m in b.envelope_margins)))
+    return dict(worst=float(max(b.window_max_norms)), violations=int(sum(m < 0 for m in b.envelope_margins)))
 
 
 def _peak_mb() -> float:
@@ -97,8 +97,7 @@ def _peak_mb() -> float:
 
 def one(config: dict) -> dict:
     """A measurement, in this (fresh) process."""
-    from spikecert.simulate import SimulationOptions, warmup
-    from spikecert.simulate.study import run_case
+    from spikecert.simulate import warmup
 
     warmup()
     study, case, bound = _setup(config["delta"])
@@ -108,12 +107,9 @@ def one(config: dict) -> dict:
     window = _window(study, T)
     if config["executor"] == "threads":
         c0, t0 = time.process_time(), time.perf_counter()
-        run, _opts, _zeno = run_case(case, bound, ics, sim.x_f0, sim.x_c0, T, window, options=SimulationOptions(),
-                                     workers=config["workers"])
+        figures = _simulate(case, bound, ics, sim.x_f0, sim.x_c0, T, window, workers=config["workers"])
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        b = run.batch
-        return dict(config, wall=wall, cpu=cpu, peak_mb=_peak_mb(), start=0.0, worst=float(max(b.window_max_norms)),
-                    violations=int(sum(m < 0 for m in b.envelope_margins)))
+        return dict(config, wall=wall, cpu=cpu, peak_mb=_peak_mb(), start=0.0, **figures)
     import numpy as np
     from dask.distributed import Client, LocalCluster
 
@@ -124,7 +120,7 @@ def one(config: dict) -> dict:
         start = time.perf_counter() - t0
         cpu0 = sum(client.run(time.process_time).values())
         t0 = time.perf_counter()
-        futures = [client.submit(_chunk, case, bound, part, sim.x_f0, sim.x_c0, T, window, pure=False)
+        futures = [client.submit(_simulate, case, bound, part, sim.x_f0, sim.x_c0, T, window, pure=False)
                    for part in np.array_split(ics, CHUNKS)]
         parts = client.gather(futures)
         wall = time.perf_counter() - t0
