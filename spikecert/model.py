@@ -970,9 +970,11 @@ class LoweredLoop:
     def n(self) -> int:
         return self.A_p.shape[0] + self.A_g.shape[0] + self.A_f.shape[0] + self.A_c.shape[0]
 
-    def initial_state(self, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray) -> np.ndarray:
-        """X(0) in absolute coordinates, the actuator filter at rest (x_g(0) = 0)."""
-        return np.concatenate([x_p0, np.zeros(self.A_g.shape[0]), x_f0, x_c0])
+    def initial_state(self, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
+                      x_g0: np.ndarray | None = None) -> np.ndarray:
+        """X(0) in absolute coordinates (the actuator filter at ``x_g0``, default 0: at rest)."""
+        x_g0 = np.zeros(self.A_g.shape[0]) if x_g0 is None else x_g0
+        return np.concatenate([x_p0, x_g0, x_f0, x_c0])
 
     def slices(self) -> dict[str, slice]:
         """The blocks of X = (x_p, x_g, x_f, x_c)."""

@@ -209,23 +209,24 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
-             store_spikes: bool = True, record_state: bool = False,
-             ) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
+             store_spikes: bool = True, record_state: bool = False, x_g0: np.ndarray | None = None,
+             xi0: np.ndarray | None = None) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
     """Run the kernel on one initial condition; returns (status, settings, sv, out).
     Without ``store_spikes`` the spike times are not kept (counts and the smallest
     inter-spike time per neuron are, in ``sv``): memory independent of the number of
     spikes.  With ``record_state`` the decimated record holds the whole smooth state
-    X, else x_p only."""
+    X, else x_p only.  ``x_g0`` (default: at rest) and ``xi0`` (default: the encoder's)
+    complete the initial hybrid state."""
     asm = setup.asm
     x0_norm = 0.0
     if setup.envelope is not None:
-        x0_norm = float(np.linalg.norm(setup.lowered.deviation(x_p0, x_f0, x_c0)))
+        x0_norm = float(np.linalg.norm(setup.lowered.deviation(x_p0, x_f0, x_c0, x_g0)))
     cf = setup.settings._replace(store_spikes=bool(store_spikes), env_x0=x0_norm)
     n_y = asm.n_y
-    s0 = setup.lowered.initial_state(x_p0, x_f0, x_c0)
+    s0 = setup.lowered.initial_state(x_p0, x_f0, x_c0, x_g0)
     sv = K.KernelState(
         s=s0.copy(),
-        xi=np.array(setup.lowered.spike_encoder.initial_potential, float),
+        xi=np.array(setup.lowered.spike_encoder.initial_potential if xi0 is None else xi0, float),
         counts=np.zeros((n_y, 2), np.int64), I=np.zeros(n_y),
         st=np.zeros(K.N_ST), ist=np.zeros(K.N_IST, np.int64), isi=np.zeros((n_y, 2, 2)),
     )
@@ -320,9 +321,11 @@ def _trajectory(setup: _Setup, x_p0: np.ndarray, cf: K.KernelSettings, sv: K.Ker
 
 def _run_one(setup: _Setup, index: int, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray,
              n_record: int, case: str | None = None, on_zeno: str = "raise",
-             record_state: bool = False) -> Trajectory:
+             record_state: bool = False, x_g0: np.ndarray | None = None,
+             xi0: np.ndarray | None = None) -> Trajectory:
     """Simulate one initial condition into a full :class:`Trajectory`."""
-    status, cf, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record, record_state=record_state)
+    status, cf, sv, out = _run_raw(setup, x_p0, x_f0, x_c0, n_record, record_state=record_state, x_g0=x_g0,
+                                   xi0=xi0)
     stopped = _check_stop(setup, status, index, x_p0, sv, case, on_zeno)
     return _trajectory(setup, x_p0, cf, sv, out, out.rec_t, stopped)
 
@@ -598,9 +601,16 @@ def simulate_one(
     on_zeno: str = "raise",
     case: str | None = None,
     record_state: bool = False,
+    x_g0: ArrayLike | None = None,
+    xi0: ArrayLike | None = None,
 ) -> Trajectory:
     """One trajectory with a dense record for figures (see :func:`simulate_batch`; a
     recorded Zeno stop is in ``Trajectory.stopped``).
+
+    ``x_g0`` (the actuator filter's state, default at rest) and ``xi0`` (the membrane
+    potentials, n x 2 for the stacked neurons of every spiking link, each in [0, its
+    threshold]; default the encoder's) complete the initial hybrid state: with them any
+    state the certificate covers can be simulated (``spikecert falsify``).
 
     With ``record_state`` the record holds the whole smooth state X = (x_p, x_g, x_f,
     x_c) (``Trajectory.states``), not only x_p; with ``record_events`` as well, the
@@ -616,9 +626,25 @@ def simulate_one(
         raise SpecError("must be >= 2", path="n_record", found=n_record)
     if on_zeno not in ("raise", "record"):
         raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
+    n_g = setup.lowered.A_g.shape[0]
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
                     _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), case=case,
-                    on_zeno=on_zeno, record_state=bool(record_state))
+                    on_zeno=on_zeno, record_state=bool(record_state),
+                    x_g0=None if x_g0 is None else _check_state(x_g0, n_g, "x_g0"),
+                    xi0=None if xi0 is None else _check_potentials(xi0, setup.lowered.spike_encoder.thresholds))
+
+
+def _check_potentials(value: ArrayLike, thresholds: np.ndarray) -> np.ndarray:
+    """Initial membrane potentials: one per neuron, each in [0, its threshold]."""
+    try:
+        xi = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SpecError("is not an array of numbers", path="simulation.xi0", found=value) from None
+    if xi.shape != thresholds.shape or not np.all(np.isfinite(xi)) or np.any(xi < 0) or np.any(xi > thresholds):
+        raise SpecError(f"has shape {xi.shape}" if xi.shape != thresholds.shape else "is outside [0, threshold]",
+                        path="simulation.xi0", expected=f"{thresholds.shape[0]} x 2 potentials, each in [0, its "
+                                                        "neuron's threshold]")
+    return xi
 
 
 def warmup() -> float:
