@@ -97,9 +97,13 @@ class Attained:
     ``dwell_time``: the smallest measured inter-spike time of the neuron closest to its
     certified dwell time, with that certified value (the truth lies in [certified, this]).
     None where the run measured nothing.  ``source``: the falsification document.
-    ``ultimate_allowance``: the transient the certified envelope still allowed at the
-    start of the window where ``ultimate_bound`` was measured (a finite-time value above
-    the limsup bound by less than this is no counterexample).
+    ``ultimate_allowance``: how far ``ultimate_bound`` may exceed what it is compared
+    with and be no counterexample (the simulator's accuracy, and in a settled window the
+    transient the certified envelope still allowed at its start).
+    ``ultimate_settled``: whether that window was settled (the envelope's remaining
+    transient at most 10% of the bound); when it was not, the window lies inside the
+    transient, cannot test the limsup, and ``ultimate_bound`` is compared with
+    ``ultimate_window_envelope``, the certified envelope over the window (THEORY 8).
     """
 
     ultimate_bound: float | None
@@ -108,11 +112,19 @@ class Attained:
     dwell_certified: float | None
     source: str
     ultimate_allowance: float = 0.0
+    ultimate_settled: bool = True
+    ultimate_window_envelope: float | None = None
+
+    def ultimate_reference(self, certified: float | None) -> float | None:
+        """What ``ultimate_bound`` is compared with: the certified bound ``certified`` in a
+        settled window, else the envelope over the window."""
+        return certified if self.ultimate_settled else self.ultimate_window_envelope
 
     def to_dict(self) -> dict:
         return jsonable(dict(ultimate_bound=self.ultimate_bound, envelope_ratio=self.envelope_ratio,
                              dwell_time=self.dwell_time, dwell_certified=self.dwell_certified, source=self.source,
-                             ultimate_allowance=self.ultimate_allowance))
+                             ultimate_allowance=self.ultimate_allowance, ultimate_settled=self.ultimate_settled,
+                             ultimate_window_envelope=self.ultimate_window_envelope))
 
     @classmethod
     def from_dict(cls, data: dict) -> Attained:
@@ -120,7 +132,9 @@ class Attained:
                    envelope_ratio=from_jsonable(data.get("envelope_ratio")),
                    dwell_time=from_jsonable(data.get("dwell_time")),
                    dwell_certified=from_jsonable(data.get("dwell_certified")), source=str(data.get("source", "")),
-                   ultimate_allowance=float(from_jsonable(data.get("ultimate_allowance", 0.0))))
+                   ultimate_allowance=float(from_jsonable(data.get("ultimate_allowance", 0.0))),
+                   ultimate_settled=bool(data.get("ultimate_settled", True)),
+                   ultimate_window_envelope=from_jsonable(data.get("ultimate_window_envelope")))
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         render(cert)
     for case, claim in beaten:
         print(f"spikecert certify: {args.attained}: a witness beats the certified {claim.claim} of {case.label} "
-              f"({claim.attained:.6g} against {claim.certified:.6g}): a soundness bug, please report it",
+              f"({claim.attained:.6g} against {claim.reference:.6g}): a soundness bug, please report it",
               file=sys.stderr)
     return EXIT_OK if cert.passed and not beaten else EXIT_FAIL
 
@@ -116,7 +116,9 @@ def render(cert: Certificate, file=None) -> None:
     if attained:
         title += ("; [attained, certified]: the worst case falsify found, and the bound (dwell time: "
                   "[certified, attained]); envelope reached: largest |x_p(t)| / envelope(t) found; (transient): "
-                  "measured in a run too short for the transient its envelope allows to have decayed")
+                  "measured in a run too short for the transient its envelope allows to have decayed; not settled: "
+                  "falsify's window lies inside the envelope's transient, so it cannot test the limsup and its "
+                  "window max is checked against the envelope over the window instead")
     bt = Table(title=escape(title))
     cols = ["Delta", "ultimate |x_p|", "c", "sigma", "b"] + (["envelope reached"] if attained else []) + \
         ["min ISI steady state [s]", "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight",
@@ -134,9 +136,13 @@ def render(cert: Certificate, file=None) -> None:
         reached = []
         if attained:
             if a is not None and a.ultimate_bound is not None and b.ultimate_bound_xp is not None:
-                ult = escape(f"[{_num(a.ultimate_bound)}, {ult}]")
-                if a.ultimate_bound > b.ultimate_bound_xp:  # within the allowance, else the command fails
-                    ult += " (transient)"
+                if not a.ultimate_settled:
+                    ult = escape(f"{ult} (not settled: window inside the transient; {_num(a.ultimate_bound)} <= "
+                                 f"{_num(a.ultimate_window_envelope)} there)")
+                else:
+                    ult = escape(f"[{_num(a.ultimate_bound)}, {ult}]")
+                    if a.ultimate_bound > b.ultimate_bound_xp:  # within the allowance, else the command fails
+                        ult += " (transient)"
             if a is not None and a.dwell_time is not None and a.dwell_certified is not None:
                 isi0_text = escape(f"[{_num(a.dwell_certified)}, {_num(a.dwell_time)}]")
             reached = [_num(None if a is None else a.envelope_ratio)]

@@ -25,14 +25,19 @@ __all__ = ["add_parser", "run", "render", "parse_box"]
 DEFAULT_BUDGET = 60
 ENVELOPE_AFTER = 1.0
 LONG_HORIZON_FACTOR = 3.0
+SETTLED_TRANSIENT = 0.1
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("falsify", help="search the worst case of every certified bound (two-sided certificate)",
-                       description="For each case, search initial states in the spec's initial set (and bang-bang "
-                                   "signals on channels declared only by a bound) for the trajectories that come "
-                                   "closest to the certified ultimate bound, envelope and dwell time; print "
-                                   "[attained, certified]. A witness beyond a certified value is a soundness bug.")
+                       description="For each case, search what the certificate covers -- every full initial "
+                                   "state (x_p, x_g, x_f, x_c) within the spec's largest initial deviation |X0| and "
+                                   "every membrane potential in [0, threshold], and bang-bang signals on channels "
+                                   "declared only by a bound -- for the trajectories that come closest to the "
+                                   "certified ultimate bound, envelope and dwell time; print [attained, certified]. "
+                                   "An ultimate bound measured in a window still inside the envelope's transient is "
+                                   "marked 'not settled' and compared with the envelope over the window. A witness "
+                                   "beyond a certified value is a soundness bug.")
     p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to falsify (all neurons equal); repeatable; default: the spec's")
@@ -45,8 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--envelope-after", type=float, default=ENVELOPE_AFTER, metavar="T",
                    help=f"measure the envelope ratio for t >= T (default {ENVELOPE_AFTER:g} s)")
     p.add_argument("--box", metavar="LO:HI,...",
-                   help="search x_p(0) in this box (one LO:HI per plant state) instead of the bounding box "
-                        "of the spec's initial conditions")
+                   help="search only x_p(0), in this box (one LO:HI per plant state), with the rest of the "
+                        "initial state (x_f, x_c, potentials) as the spec declares, instead of every full state "
+                        "within the spec's largest initial deviation")
     p.add_argument("--no-continuous", dest="continuous", action="store_false", default=True,
                    help="skip the continuous baseline")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
@@ -110,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
         render(result)
     for case, claim in result.beaten:
         w = claim.witness
-        where = "" if w is None else f" from x_p(0) = {w.x_p0.tolist()}"
+        where = "" if w is None else f" from x_p(0) = {w.x_p0.tolist()} (the full initial state is in the JSON)"
         print(f"spikecert falsify: SOUNDNESS BUG: {case.label}: {claim.claim} attained {claim.attained:.6g} beyond "
-              f"the certified {claim.certified:.6g}{where} (replay: spikecert simulate {args.spec} --replay "
+              f"the certified {claim.reference:.6g}{where} (replay: spikecert simulate {args.spec} --replay "
               f"{args.json or 'FALSIFY.json'}); please report it with the spec", file=sys.stderr)
     return EXIT_FAIL if result.beaten else EXIT_OK
 
@@ -130,8 +136,9 @@ def render(result: Falsification, file=None) -> None:
     console = Console(file=file or sys.stdout, width=150)
     table = Table(title=f"spikecert falsify: {result.name}  (budget {result.budget} per claim, seed {result.seed}, "
                         f"horizon {result.horizon:g} s, long runs {result.long_horizon:g} s)")
-    for col in ("case", "claim", escape("interval"), "gap", "witness x_p(0)", "at", "simulations"):
-        table.add_column(col, justify="right" if col not in ("case", "claim") else "left", overflow="fold")
+    for col in ("case", "claim", escape("interval"), "gap", "witness x_p(0)", "|X0|", "at", "simulations"):
+        table.add_column(col, justify="right" if col not in ("case", "claim", "at") else "left", overflow="fold")
+    unsettled = False
     for case in result.cases:
         for cl in case.claims:
             w = cl.witness
@@ -142,17 +149,28 @@ def render(result: Falsification, file=None) -> None:
                 at = f"t = {w.t:.4g}"
             elif w is not None and w.neuron:
                 at = f"neuron {w.neuron}"
+            if not cl.settled and cl.attained is not None:
+                unsettled = True
+                at += f"; not settled: window inside the transient (limsup <= {_num(cl.certified)} not tested)"
             pair = "-" if iv is None else escape(f"[{_num(iv[0])}, {_num(iv[1])}]")
+            x0 = cl.details.get("x0_norm")
             table.add_row(escape(case.label), cl.claim, pair,
                           "-" if gap is None else (f"[bold red]{gap:.3g}[/]" if cl.beaten else f"{gap:.3g}"),
-                          "-" if w is None else escape("[" + ", ".join(f"{v:.3g}" for v in w.x_p0) + "]"), at,
-                          str(case.evaluations))
+                          "-" if w is None else escape("[" + ", ".join(f"{v:.3g}" for v in w.x_p0) + "]"),
+                          "-" if x0 is None else f"{x0:.3g}", escape(at), str(case.evaluations))
     console.print(table)
     console.print(escape("interval: where the true worst case lies, [attained, certified] for the ultimate bound and "
                          "the envelope (|x_p| at the worst time found), [certified, attained] for the dwell time; "
                          "gap: the factor between the two (1 = tight; a witness refutes the certificate only beyond "
                          "the simulator's accuracy and, for the ultimate bound, beyond the transient the envelope "
-                         "still allows when it was measured)."))
+                         "still allows when it was measured); |X0|: the witness's initial deviation of the full "
+                         "state (x_p, x_g, x_f, x_c), whose whole initial state (potentials included) is in the JSON."))
+    if unsettled:
+        console.print(escape("not settled: window inside the transient. The ultimate bound bounds limsup |x_p|, "
+                             "but its window lies inside the transient the certified envelope allows "
+                             f"(envelope(t0, |X0|) - b above {SETTLED_TRANSIENT:.0%} of the bound): there the "
+                             "certificate bounds |x_p| by the envelope over the window, and the interval is "
+                             "[attained, envelope over the window]. A longer --horizon settles it."))
     if result.beaten:
         console.print(f"[bold red]COUNTEREXAMPLE[/]: {len(result.beaten)} certified claim(s) beaten "
                       f"({result.wall_time_s:.1f} s)")

@@ -13,6 +13,7 @@ from .document import (
                        CLAIM_TEXT,
                        FALSIFY_FORMAT,
                        FALSIFY_VERSION,
+                       SETTLED_TRANSIENT,
                        CaseFalsification,
                        ClaimResult,
                        Falsification,
@@ -22,5 +23,6 @@ from .search import CLAIMS, Measure, measure
 from .space import BoundedChannel, Candidate, SearchSpace
 
 __all__ = ["CLAIMS", "CLAIM_TEXT", "DEFAULT_BUDGET", "ENVELOPE_AFTER", "FALSIFY_FORMAT", "FALSIFY_VERSION",
-           "LONG_HORIZON_FACTOR", "BoundedChannel", "Candidate", "CaseFalsification", "ClaimResult", "Falsification",
-           "Measure", "ReplayedClaim", "SearchSpace", "Witness", "attach", "falsify", "measure", "replay"]
+           "LONG_HORIZON_FACTOR", "SETTLED_TRANSIENT", "BoundedChannel", "Candidate", "CaseFalsification",
+           "ClaimResult", "Falsification", "Measure", "ReplayedClaim", "SearchSpace", "Witness", "attach", "falsify",
+           "measure", "replay"]

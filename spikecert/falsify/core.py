@@ -25,10 +25,10 @@ from ..errors import SpecError
 from ..model import Study
 from ..simulate import SimulationOptions
 from ..simulate.cases import certified_dwell_time
-from .document import CaseFalsification, ClaimResult, Falsification, Witness
+from .document import SETTLED_TRANSIENT, CaseFalsification, ClaimResult, Falsification, Witness
 from .search import CLAIMS, Evaluator, Measure, search_claim
 from .space import Candidate, SearchSpace
-from .worst import kernel_sign_candidates
+from .worst import kernel_sign_candidates, peak_seeds
 
 __all__ = ["applicable_claims", "attach", "falsify", "replay", "ReplayedClaim", "DEFAULT_BUDGET", "LONG_HORIZON_FACTOR",
            "ENVELOPE_AFTER"]
@@ -51,6 +51,9 @@ REPRODUCED_REL = 1e-9
 #: Relative accuracy of a measured |x_p| (Dormand-Prince rtol 1e-9 accumulated over a run;
 #: the value tests/simulate/test_soundness.py compares bounds with).
 SIMULATION_REL = 1e-7
+#: Samples of the measuring window on which the envelope over it is taken (its maximum:
+#: the value at the window's start, the family being nonincreasing).
+WINDOW_ENVELOPE_SAMPLES = 101
 #: The envelope ratio is measured after this time (s): where the envelope's transient
 #: constant, not its value at t = 0, decides the gap.
 ENVELOPE_AFTER = 1.0
@@ -92,9 +95,28 @@ def _applicable(claim: str, case: Case, bound: BoundEntry) -> str | None:
 
 def _witness(ev: Evaluator, cand: Candidate, horizon: float, window: tuple[float, float], *,
              t: float | None = None, neuron: tuple[int, int] | None = None) -> Witness:
-    signals = tuple((ch.name, text) for ch, text in zip(ev.space.channels, cand.signals) if text is not None)
-    return Witness(threshold=ev.case.threshold, x_p0=np.array(cand.x_p0, float), x_f0=ev.space.x_f0,
-                   x_c0=ev.space.x_c0, signals=signals, horizon=horizon, window=window, t=t, neuron=neuron)
+    c = ev.space.complete(cand)
+    signals = tuple((ch.name, text) for ch, text in zip(ev.space.channels, c.signals) if text is not None)
+    return Witness(threshold=ev.case.threshold, x_p0=np.array(c.x_p0, float), x_f0=np.array(c.x_f0, float),
+                   x_c0=np.array(c.x_c0, float), x_g0=np.array(c.x_g0, float),
+                   xi0=None if c.xi0 is None else np.array(c.xi0, float), signals=signals, horizon=horizon,
+                   window=window, t=t, neuron=neuron)
+
+
+def ultimate_result(bound: BoundEntry, attained: float, x0_norm: float, window: tuple[float, float],
+                    options: SimulationOptions, witness: Witness | None, details: dict | None = None) -> ClaimResult:
+    """The ultimate bound's claim for a window max ``attained`` over ``window`` from an
+    initial state of norm ``x0_norm``: settled or not, and what it is compared with
+    (:class:`~spikecert.falsify.document.ClaimResult`)."""
+    ult, env = bound.ultimate_bound_xp, bound.envelope
+    window_env = None if env is None else \
+        float(np.max(env.at(np.linspace(window[0], window[1], WINDOW_ENVELOPE_SAMPLES), x0_norm)))
+    transient = transient_allowance(bound, x0_norm, window[0])
+    settled = env is not None and ult is not None and transient <= SETTLED_TRANSIENT * ult
+    allowance = transient + accuracy(options, ult) if settled else accuracy(options, window_env)
+    return ClaimResult("ultimate_bound", attained=attained, certified=ult, witness=witness, allowance=allowance,
+                       settled=settled, window_envelope=window_env,
+                       details=dict(details or {}, x0_norm=x0_norm, transient=transient))
 
 
 def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) -> ClaimResult:
@@ -110,19 +132,20 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
         for c, _ in ranked:
             if len(seen) == LONG_RERUNS:
                 break
-            if not any(np.array_equal(c.x_p0, s.x_p0) and c.signals == s.signals for s in seen):
+            if not any(c.same_as(s) for s in seen):
                 seen.append(c)
         long_window = _late_window(bound, max(ev.x0_norm(c) for c in seen), ev.horizon, long_horizon, window_len)
         # The kernel-sign signals peak at the end of the run they were built for: build
         # them again for the long horizon.
-        seen += kernel_sign_candidates(ev.case.loop, ev.space.channels, seen[0].x_p0, long_horizon)
-        reruns = [(c, ev.simulate(c, long_horizon, long_window)) for c in seen]
-        cand, tr = max(reruns, key=lambda ct: ct[1].window_max_norm)
-        allowance = transient_allowance(bound, ev.x0_norm(cand), long_window[0]) + \
-            accuracy(ev.options, bound.ultimate_bound_xp)
-        return ClaimResult("ultimate_bound", attained=float(tr.window_max_norm), certified=bound.ultimate_bound_xp,
-                           witness=_witness(ev, cand, long_horizon, long_window), allowance=allowance,
-                           details=dict(search_window_max=m.window_max, reruns=len(reruns)))
+        seen += kernel_sign_candidates(ev.case.loop, ev.space.channels, ev.space.center(), long_horizon)
+        results = []
+        for c in seen:
+            tr = ev.simulate(c, long_horizon, long_window)
+            results.append(ultimate_result(bound, float(tr.window_max_norm), ev.x0_norm(c), long_window, ev.options,
+                                           _witness(ev, c, long_horizon, long_window),
+                                           dict(search_window_max=m.window_max, reruns=len(seen))))
+        # A settled window tests the limsup; among the rest, the one closest to its reference.
+        return max(results, key=lambda r: (r.settled, (r.attained or 0.0) / r.reference if r.reference else 0.0))
     if claim == "envelope":
         if m.env_attained is None:
             return ClaimResult("envelope", attained=None, certified=None, witness=None,
@@ -199,7 +222,7 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
         raise SpecError("must be a whole number >= 1", path="--budget", found=budget)
     if not (math.isfinite(long_factor) and long_factor >= 1):
         raise SpecError("must be >= 1", path="long_factor", found=long_factor)
-    space = SearchSpace.of(study, box)
+    SearchSpace.of(study, box)  # refuses a spec without [simulation] and a bad box before anything runs
     sim = study.simulation
     assert sim is not None  # SearchSpace.of refuses a spec without one
     T = float(sim.horizon if horizon is None else horizon)
@@ -216,16 +239,19 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     cases = [c for c in study.cases if continuous or not c.continuous]
     bounds = [certificate.bound(c) for c in cases]
     out = []
+    described: dict = {}
     for case, bound in zip(cases, bounds):
         tc = time.perf_counter()
         if describe:
             describe(f"falsifying {case.label}")
+        space = SearchSpace.of(study, box, case)
+        described = space.describe()
         ev = Evaluator(case, bound, space, horizon=T, window=window, options=options, workers=workers,
                        t_after=t_after, progress=progress)
         claims = applicable_claims(case, bound)
-        ev.run(kernel_sign_candidates(case.loop, space.channels, (space.lo + space.hi) / 2, T))
+        ev.run(kernel_sign_candidates(case.loop, space.channels, space.center(), T))
         for claim in claims:
-            search_claim(ev, claim, budget, rng)
+            search_claim(ev, claim, budget, rng, peak_seeds(space, case.loop, claim, bound.envelope, t_after, T))
         results = [_claim(ev, claim, long_T, w) if claim in claims else
                    ClaimResult(claim, attained=None, certified=None, witness=None,  # type: ignore[arg-type]
                                details=dict(reason=_applicable(claim, case, bound)))
@@ -234,7 +260,7 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
                                      wall_time_s=time.perf_counter() - tc))
     return Falsification(name=study.name, spec_sha256=study.sha256, spec_path=study.source,
                          command=" ".join(shlex.quote(a) for a in sys.argv), seed=seed, budget=budget, horizon=T,
-                         long_horizon=long_T, window=window, t_after=t_after, space=space.describe(),
+                         long_horizon=long_T, window=window, t_after=t_after, space=described,
                          cases=tuple(out), wall_time_s=time.perf_counter() - t0)
 
 
@@ -260,10 +286,8 @@ def replay(study: Study, certificate: Certificate, document: Falsification, *,
            options: SimulationOptions | None = None) -> list[ReplayedClaim]:
     """Run every witness of ``document`` again on ``study`` and measure its claim against
     ``certificate`` (which must have a bound for each of the document's cases)."""
-    space = SearchSpace.of(study)
     options = options or SimulationOptions()
     cases = {c.key: c for c in study.cases}
-    names = [ch.name for ch in space.channels]
     out = []
     for cf in document.cases:
         case = cases.get(cf.key)
@@ -271,6 +295,8 @@ def replay(study: Study, certificate: Certificate, document: Falsification, *,
             raise SpecError(f"has the case {cf.label}, which the spec does not", path="--replay",
                             expected="a falsification of this spec (the same thresholds; or pass them with --delta)")
         bound = certificate.bound(case)
+        space = SearchSpace.of(study, case=case)
+        names = [ch.name for ch in space.channels]
         for res in cf.claims:
             w = res.witness
             if w is None:
@@ -279,20 +305,36 @@ def replay(study: Study, certificate: Certificate, document: Falsification, *,
             if unknown:
                 raise SpecError(f"drives {', '.join(unknown)}, not a bounded channel of the spec", path="--replay")
             texts = tuple(dict(w.signals).get(n) for n in names)
-            ev = Evaluator(case, bound, replace(space, x_f0=w.x_f0, x_c0=w.x_c0), horizon=w.horizon,
-                           window=w.window, options=options, workers=1, t_after=document.t_after)
-            cand = Candidate(x_p0=w.x_p0, signals=texts)
+            ev = Evaluator(case, bound, space, horizon=w.horizon, window=w.window, options=options, workers=1,
+                           t_after=document.t_after)
+            cand = Candidate(x_p0=w.x_p0, signals=texts, x_g0=w.x_g0, x_f0=w.x_f0, x_c0=w.x_c0, xi0=w.xi0)
+            _check_witness_state(space, cand, f"--replay: {cf.label}: {res.claim}")
             tr = ev.simulate(cand, w.horizon, w.window)
             m: Measure = ev.measure(cand, tr)
-            value, cert = {"ultimate_bound": (tr.window_max_norm, bound.ultimate_bound_xp),
-                           "envelope": (m.env_attained, m.env_certified),
-                           "dwell_time": (m.dwell_attained, m.dwell_certified)}[res.claim]
-            allowance = {"ultimate_bound": transient_allowance(bound, m.x0_norm, w.window[0]) + accuracy(options, cert),
-                         "envelope": accuracy(options, cert), "dwell_time": 0.0}[res.claim]
-            now = ClaimResult(res.claim, attained=value, certified=cert, witness=w, allowance=allowance)
-            out.append(ReplayedClaim(case=cf.label, claim=res.claim, stored=res.attained, replayed=value,
-                                     certified=cert, result=now))
+            if res.claim == "ultimate_bound":
+                now = ultimate_result(bound, float(tr.window_max_norm), m.x0_norm, w.window, options, w)
+            else:
+                value, cert = {"envelope": (m.env_attained, m.env_certified),
+                               "dwell_time": (m.dwell_attained, m.dwell_certified)}[res.claim]
+                now = ClaimResult(res.claim, attained=value, certified=cert, witness=w,
+                                  allowance=accuracy(options, cert) if res.claim == "envelope" else 0.0)
+            out.append(ReplayedClaim(case=cf.label, claim=res.claim, stored=res.attained, replayed=now.attained,
+                                     certified=now.reference, result=now))
     return out
+
+
+def _check_witness_state(space: SearchSpace, cand: Candidate, where: str) -> None:
+    """A witness's initial state has the spec's block sizes (a document of another spec
+    is refused before anything runs)."""
+    n_p, n_g, n_f, n_c = space.sizes
+    for name, value, size in (("x_p0", cand.x_p0, n_p), ("x_g0", cand.x_g0, n_g), ("x_f0", cand.x_f0, n_f),
+                              ("x_c0", cand.x_c0, n_c)):
+        if value is not None and np.shape(value) != (size,):
+            raise SpecError(f"has {name} of shape {np.shape(value)}", path=where, expected=f"{size} numbers")
+    if cand.xi0 is not None and (space.thresholds is None or np.shape(cand.xi0) != space.thresholds.shape):
+        raise SpecError(f"has xi0 of shape {np.shape(cand.xi0)}", path=where,
+                        expected="no potentials for the baseline" if space.thresholds is None else
+                        f"{space.thresholds.shape[0]} x 2 potentials")
 
 
 def attach(certificate: Certificate, document: Falsification, source: str) -> Certificate:
@@ -327,5 +369,7 @@ def attach(certificate: Certificate, document: Falsification, source: str) -> Ce
             ultimate_bound=None if ult is None else ult.attained, envelope_ratio=ratio,
             dwell_time=None if dwell is None else dwell.attained,
             dwell_certified=None if dwell is None else dwell.certified, source=source,
-            ultimate_allowance=0.0 if ult is None else ult.allowance)))
+            ultimate_allowance=0.0 if ult is None else ult.allowance,
+            ultimate_settled=True if ult is None else ult.settled,
+            ultimate_window_envelope=None if ult is None else ult.window_envelope)))
     return replace(certificate, bounds=tuple(entries))

@@ -16,20 +16,28 @@ from ..cases import Threshold, case_key, case_label
 from ..certify.result import from_jsonable, jsonable
 from ..errors import SpecError
 
-__all__ = ["FALSIFY_FORMAT", "FALSIFY_VERSION", "REPLAY_FORMAT", "REPLAY_VERSION", "ClaimResult", "CaseFalsification",
-           "Falsification", "Witness"]
+__all__ = ["FALSIFY_FORMAT", "FALSIFY_VERSION", "REPLAY_FORMAT", "REPLAY_VERSION", "SETTLED_TRANSIENT", "ClaimResult",
+           "CaseFalsification", "Falsification", "Witness"]
 
 FALSIFY_FORMAT = "spikecert.falsification"
-FALSIFY_VERSION = 1
+#: Version 2 (issue 24): witnesses carry the full initial state (x_g0, xi0 added), and the
+#: ultimate bound says whether its window settled.  Version 1 is refused with a message.
+FALSIFY_VERSION = 2
 #: The document ``spikecert simulate --replay --json`` writes (docs/schema/replay.schema.json).
 REPLAY_FORMAT = "spikecert.replay"
 REPLAY_VERSION = 1
 
 ClaimName = Literal["ultimate_bound", "envelope", "dwell_time"]
 
+#: An ultimate bound's window is settled when the transient the certified envelope still
+#: allows at its start is at most this fraction of the bound (:class:`ClaimResult`).
+SETTLED_TRANSIENT = 0.1
+
 #: What each claim's two numbers are, for tables and the report.
 CLAIM_TEXT = {
-    "ultimate_bound": "limsup |x_p|: window max late in a long run <= certified ultimate bound",
+    "ultimate_bound": "limsup |x_p|: window max late in a long run <= certified ultimate bound when the window is "
+                      "settled (the transient the envelope still allows there is at most 10% of the bound); in a "
+                      "window inside the transient, <= the envelope over the window (envelope(t0, |X0|))",
     "envelope": "|x_p(t)| <= envelope(t) (the certified family's minimum over its terms "
                 "c_k exp(-sigma_k t)|X0| + b_k): |x_p(t*)| against the envelope at t*, the worst time",
     "dwell_time": "inter-spike time >= certified dwell time from t = 0: the smallest measured against it",
@@ -38,9 +46,11 @@ CLAIM_TEXT = {
 
 @dataclass(frozen=True)
 class Witness:
-    """A reproducible input: the case, the initial state, the signals of the bounded
-    channels (expressions in the spec's syntax, by channel name), the horizon and window
-    simulated, and where the claim came closest (``t``, ``neuron``)."""
+    """A reproducible input: the case, the full initial hybrid state (x_p, x_g, x_f, x_c
+    and the membrane potentials xi, n x 2 in absolute units; None for the baseline), the
+    signals of the bounded channels (expressions in the spec's syntax, by channel name),
+    the horizon and window simulated, and where the claim came closest (``t``,
+    ``neuron``)."""
 
     threshold: Threshold | None
     x_p0: np.ndarray
@@ -51,6 +61,8 @@ class Witness:
     window: tuple[float, float]
     t: float | None = None
     neuron: tuple[int, int] | None = None
+    x_g0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    xi0: np.ndarray | None = None
 
     @property
     def label(self) -> str:
@@ -59,7 +71,7 @@ class Witness:
     def to_dict(self) -> dict:
         return jsonable(dict(case=self.label, thresholds=None if self.threshold is None else self.threshold.array,
                              **({} if self.threshold is None else self.threshold.links_json()),
-                             x_p0=self.x_p0, x_f0=self.x_f0, x_c0=self.x_c0,
+                             x_p0=self.x_p0, x_g0=self.x_g0, x_f0=self.x_f0, x_c0=self.x_c0, xi0=self.xi0,
                              signals=[dict(channel=c, expression=e) for c, e in self.signals],
                              horizon=self.horizon, window=list(self.window), t=self.t,
                              neuron=None if self.neuron is None else list(self.neuron)))
@@ -69,7 +81,8 @@ class Witness:
         try:
             return cls(threshold=Threshold.from_json_fields(data),
                        x_p0=np.asarray(data["x_p0"], float), x_f0=np.asarray(data["x_f0"], float),
-                       x_c0=np.asarray(data["x_c0"], float),
+                       x_c0=np.asarray(data["x_c0"], float), x_g0=np.asarray(data["x_g0"], float),
+                       xi0=None if data["xi0"] is None else np.asarray(data["xi0"], float),
                        signals=tuple((str(s["channel"]), str(s["expression"])) for s in data.get("signals", [])),
                        horizon=float(data["horizon"]), window=(float(data["window"][0]), float(data["window"][1])),
                        t=from_jsonable(data.get("t")),
@@ -83,18 +96,27 @@ class ClaimResult:
     """One claim of one case: ``attained`` by the witness and ``certified``.
 
     For the upper bounds (``ultimate_bound``, ``envelope``) the truth lies in
-    [attained, certified]; for ``dwell_time`` in [certified, attained].  ``gap`` is the
-    remaining factor between the two (>= 1 when the witness stays within the certified
-    value; an ultimate bound measured too early, while the transient the certificate
-    allows has not decayed, can have a gap below 1 without being beaten); ``beaten`` says the
-    witness refutes the certificate (a soundness bug): it exceeds ``certified`` by more
-    than ``allowance``.  The allowance of ``ultimate_bound``, a bound on limsup measured
-    at a finite time, is what the certified envelope still allows the initial state at
-    the start of the measuring window (envelope(t0) - b: a transient the certificate
-    itself permits is not a counterexample), plus the simulator's accuracy; that of
-    ``envelope`` is the simulator's accuracy (its atol plus 1e-7 of the value,
-    :func:`spikecert.falsify.core.accuracy`); the dwell time has none (spike times are
-    located to rounding, and ``simulate`` compares them exactly too)."""
+    [attained, certified]; for ``dwell_time`` in [certified, attained].
+
+    The ultimate bound bounds limsup |x_p|; it is measured over a finite window [t0, t1]
+    of a long run, where what is certified is the envelope over the window,
+    ``window_envelope`` = envelope(t0, |X0|) (the family is nonincreasing in t).  The
+    window is ``settled`` when the transient the envelope still allows there,
+    envelope(t0, |X0|) - b, is at most :data:`SETTLED_TRANSIENT` of the ultimate bound:
+    the attained value is then compared with the ultimate bound (``reference`` =
+    ``certified``), with that transient in the ``allowance`` (a transient the certificate
+    itself permits is not a counterexample).  A window inside the transient (or without
+    a certified envelope) cannot test a limsup: its attained value is compared with the
+    envelope over the window instead (``reference`` = ``window_envelope``; None without an
+    envelope: nothing to compare).  The envelope and the dwell time hold at every t:
+    always settled.
+
+    ``gap`` is the factor between ``attained`` and ``reference`` (>= 1 when the witness
+    stays within it); ``beaten`` says the witness refutes the certificate (a soundness
+    bug): it goes beyond ``reference`` by more than ``allowance``.  Apart from the
+    transient above, the allowance is the simulator's accuracy (its atol plus 1e-7 of the
+    value, :func:`spikecert.falsify.core.accuracy`); the dwell time has none (spike times
+    are located to rounding, and ``simulate`` compares them exactly too)."""
 
     claim: ClaimName
     attained: float | None
@@ -102,10 +124,18 @@ class ClaimResult:
     witness: Witness | None
     details: dict = field(default_factory=dict)
     allowance: float = 0.0
+    settled: bool = True
+    window_envelope: float | None = None
+
+    @property
+    def reference(self) -> float | None:
+        """What ``attained`` is compared with: ``certified``, or for an ultimate bound
+        measured inside the transient the envelope over its window."""
+        return self.certified if self.settled else self.window_envelope
 
     @property
     def gap(self) -> float | None:
-        a, c = self.attained, self.certified
+        a, c = self.attained, self.reference
         if a is None or c is None:
             return None
         num, den = (a, c) if self.claim == "dwell_time" else (c, a)
@@ -115,22 +145,24 @@ class ClaimResult:
 
     @property
     def beaten(self) -> bool:
-        a, c = self.attained, self.certified
+        a, c = self.attained, self.reference
         if a is None or c is None:
             return False
         return a < c if self.claim == "dwell_time" else a > c + self.allowance
 
     @property
     def interval(self) -> tuple[float, float] | None:
-        """[lower, upper] bracket of the true worst case."""
-        a, c = self.attained, self.certified
+        """[lower, upper] bracket of the true worst case (of the window, for an ultimate
+        bound whose window is not settled)."""
+        a, c = self.attained, self.reference
         if a is None or c is None:
             return None
         return (c, a) if self.claim == "dwell_time" else (a, c)
 
     def to_dict(self) -> dict:
-        return jsonable(dict(claim=self.claim, attained=self.attained, certified=self.certified, gap=self.gap,
-                             allowance=self.allowance, beaten=self.beaten,
+        return jsonable(dict(claim=self.claim, attained=self.attained, certified=self.certified,
+                             settled=self.settled, window_envelope=self.window_envelope, compared_with=self.reference,
+                             gap=self.gap, allowance=self.allowance, beaten=self.beaten,
                              witness=None if self.witness is None else self.witness.to_dict(), details=self.details))
 
     @classmethod
@@ -142,7 +174,9 @@ class ClaimResult:
         return cls(claim=data["claim"], attained=from_jsonable(data.get("attained")),
                    certified=from_jsonable(data.get("certified")),
                    witness=None if w is None else Witness.from_dict(w, f"{where}.witness"),
-                   details=data.get("details") or {}, allowance=float(from_jsonable(data.get("allowance", 0.0))))
+                   details=data.get("details") or {}, allowance=float(from_jsonable(data.get("allowance", 0.0))),
+                   settled=bool(data.get("settled", True)),
+                   window_envelope=from_jsonable(data.get("window_envelope")))
 
 
 @dataclass(frozen=True)
@@ -223,6 +257,10 @@ class Falsification:
         if not isinstance(data, dict) or data.get("format") != FALSIFY_FORMAT:
             raise SpecError("is not a falsification document", path=source,
                             expected=f'a JSON object with "format": "{FALSIFY_FORMAT}" (spikecert falsify --json)')
+        if data.get("version") == 1:
+            raise SpecError("has version 1 (spikecert 0.2): its witnesses lack the full initial state (the "
+                            "potentials, the actuator filter) and its ultimate bounds do not say whether their window "
+                            "settled", path=source, expected=f"version {FALSIFY_VERSION}: run spikecert falsify again")
         if data.get("version") != FALSIFY_VERSION:
             raise SpecError(f"has version {data.get('version')!r}", path=source,
                             expected=f"version {FALSIFY_VERSION} (written by this spikecert's falsify)")

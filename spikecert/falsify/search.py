@@ -30,7 +30,7 @@ from scipy.stats import qmc
 
 from ..cases import Case
 from ..certify import BoundEntry
-from ..simulate import SimulationOptions, Trajectory, simulate_batch, simulate_one
+from ..simulate import SimulationOptions, Trajectory, simulate_one
 from ..simulate.cases import certified_dwell_time, guard_rate
 from .space import Candidate, SearchSpace
 
@@ -119,9 +119,8 @@ def measure(tr: Trajectory, bound: BoundEntry, x0_norm: float, *, t_after: float
 class Evaluator:
     """Simulates candidates of one case and keeps every (candidate, measure) pair.
 
-    Candidates that share the case's own signals run as one batch (threads over the
-    nogil kernel); candidates with their own bounded-channel signals each need their
-    own loop and run one per thread.
+    Each candidate has its own initial hybrid state (and, with bounded channels, its own
+    signals): they run one per thread (the compiled kernel releases the GIL).
     """
 
     def __init__(self, case: Case, bound: BoundEntry, space: SearchSpace, *, horizon: float,
@@ -136,17 +135,20 @@ class Evaluator:
         self.on_zeno = "raise" if dwell is None else "record"
         self.progress = progress
         self.archive: list[tuple[Candidate, Measure]] = []
-        self._low = case.loop.lower()
 
     def x0_norm(self, cand: Candidate) -> float:
-        return float(np.linalg.norm(self._low.deviation(cand.x_p0, self.space.x_f0, self.space.x_c0)))
+        """|X0|: the norm of ``cand``'s deviation of (x_p, x_g, x_f, x_c) from the target."""
+        return float(np.linalg.norm(self.space.deviation(cand)))
 
-    def simulate(self, cand: Candidate, horizon: float, window: tuple[float, float]) -> Trajectory:
-        """One trajectory of ``cand`` (for witnesses and their replay)."""
-        return simulate_one(cand.loop(self.case.loop, self.space.channels), cand.x_p0, self.space.x_f0,
-                            self.space.x_c0, horizon, window, continuous=self.case.continuous,
-                            envelope=self.bound.envelope, options=self.options, n_record=RECORD_POINTS,
-                            on_zeno=self.on_zeno, case=self.case.label)
+    def simulate(self, cand: Candidate, horizon: float, window: tuple[float, float], *,
+                 record_events: bool = True) -> Trajectory:
+        """One trajectory of ``cand`` (the search's, the witnesses' and their replay's)."""
+        c = self.space.complete(cand)
+        assert c.x_f0 is not None and c.x_c0 is not None  # complete() fills them
+        return simulate_one(c.loop(self.case.loop, self.space.channels), c.x_p0, c.x_f0, c.x_c0, horizon, window,
+                            continuous=self.case.continuous, envelope=self.bound.envelope, options=self.options,
+                            n_record=RECORD_POINTS, record_events=record_events, on_zeno=self.on_zeno,
+                            case=self.case.label, x_g0=c.x_g0, xi0=c.xi0)
 
     def covered(self, cand: Candidate) -> bool:
         """Whether the certificate covers ``cand``'s initial state: always, unless its
@@ -156,7 +158,7 @@ class Evaluator:
         P, level = inv.get("P"), inv.get("level")
         if P is None or level is None:
             return True
-        X0 = self._low.deviation(cand.x_p0, self.space.x_f0, self.space.x_c0)
+        X0 = self.space.deviation(cand)
         return float(X0 @ np.asarray(P, float) @ X0) < float(level)
 
     def measure(self, cand: Candidate, tr: Trajectory) -> Measure:
@@ -169,24 +171,17 @@ class Evaluator:
         for k, c in enumerate(cands):  # nothing is claimed for it: not simulated (it may diverge)
             if not self.covered(c):
                 out[k] = Measure.outside_set(self.x0_norm(c))
-        plain = [k for k, c in enumerate(cands) if out[k] is None and not any(c.signals)]
-        driven = [k for k, c in enumerate(cands) if out[k] is None and any(c.signals)]
-        if plain:
-            batch = simulate_batch(self.case.loop, np.array([cands[k].x_p0 for k in plain]), self.space.x_f0,
-                                   self.space.x_c0, self.horizon, self.window, continuous=self.case.continuous,
-                                   envelope=self.bound.envelope, workers=self.workers, options=self.options,
-                                   n_record=RECORD_POINTS, keep="all", on_zeno=self.on_zeno, case=self.case.label,
-                                   progress=None if progress is None else (lambda done, total: progress(1)))
-            for k, tr in zip(plain, batch.kept):
-                out[k] = self.measure(cands[k], tr)
-        if driven:
-            def one(k: int) -> Measure:
-                m = self.measure(cands[k], self.simulate(cands[k], self.horizon, self.window))
-                if progress is not None:
-                    progress(1)
-                return m
+        todo = [k for k in range(len(cands)) if out[k] is None]
+
+        def one(k: int) -> Measure:
+            m = self.measure(cands[k], self.simulate(cands[k], self.horizon, self.window, record_events=False))
+            if progress is not None:
+                progress(1)
+            return m
+
+        if todo:
             with ThreadPoolExecutor(max_workers=self.workers) as pool:
-                for k, m in zip(driven, pool.map(one, driven)):
+                for k, m in zip(todo, pool.map(one, todo)):
                     out[k] = m
         measures = [m for m in out if m is not None]
         self.archive.extend(zip(cands, measures))
@@ -202,17 +197,10 @@ class Evaluator:
         return self.archive[k]
 
 
-def _encode(space: SearchSpace, cand: Candidate) -> np.ndarray | None:
-    """The optimiser coordinates of an archived plain candidate (None for driven ones)."""
-    if any(cand.signals) or space.channels:
-        return None
-    return np.asarray(cand.x_p0, float)[space.free]
-
-
 def _initial_population(space: SearchSpace, size: int, seeds: list[np.ndarray | None],
                         rng: np.random.Generator) -> np.ndarray:
     bounds = np.array(space.bounds(), float)
-    rows: list[np.ndarray] = [s for s in seeds if s is not None and s.shape == (space.dim,)]
+    rows: list[np.ndarray] = [s for s in seeds if s is not None and s.shape == (space.dim,)][:size]
     rows += list(space.corners(max(0, size // 2 - len(rows))))
     rows = rows[:size]
     n_rest = size - len(rows)
@@ -222,21 +210,26 @@ def _initial_population(space: SearchSpace, size: int, seeds: list[np.ndarray | 
     return np.clip(np.array(rows, float), bounds[:, 0], bounds[:, 1])
 
 
-def search_claim(ev: Evaluator, claim: str, budget: int, rng: np.random.Generator) -> None:
+def search_claim(ev: Evaluator, claim: str, budget: int, rng: np.random.Generator,
+                 seeds: tuple[np.ndarray, ...] | list[np.ndarray] = ()) -> None:
     """Spend at most ``budget`` simulations maximising ``claim`` with differential
-    evolution (scipy), seeded by ``rng``; the results land in ``ev.archive``."""
+    evolution (scipy), seeded by ``rng``; the results land in ``ev.archive``.  The first
+    population holds the best archived candidates so far, then ``seeds`` (optimiser
+    points, e.g. :func:`~spikecert.falsify.worst.peak_seeds`), the spec's initial
+    conditions (or the box's far corners), then a Latin hypercube sample."""
     space = ev.space
     if space.dim == 0:
         if not ev.archive:
             ev.run([space.decode(np.zeros(0))])
         return
     size = int(min(max(5, 4 * space.dim), max(5, budget // 3)))
-    ranked = sorted(ev.archive, key=lambda cm: -cm[1].score(claim))[: max(1, size // 4)]
-    if budget < size:  # too few for a population: the far corners and a Latin hypercube sample
-        pop = _initial_population(space, budget, [], rng)
+    ranked = sorted((cm for cm in ev.archive if cm[0].z is not None), key=lambda cm: -cm[1].score(claim))
+    best = [c.z for c, _ in ranked[: max(1, size // 4)]]
+    if budget < size:  # too few for a population: the seeds, the spec's states and a Latin hypercube sample
+        pop = _initial_population(space, budget, list(seeds), rng)
         ev.run([space.decode(z) for z in pop])
         return
-    pop = _initial_population(space, size, [_encode(space, c) for c, _ in ranked], rng)
+    pop = _initial_population(space, size, best + list(seeds), rng)
 
     def objective(X: np.ndarray) -> np.ndarray:
         cands = [space.decode(X[:, j]) for j in range(X.shape[1])]

@@ -12,17 +12,24 @@ nonlinearity act on top, which is why these are candidates to simulate, not valu
 A sign pattern with switching times t_1 < ... < t_m is written as the expression
 s0 W prod_k tanh(K (t - t_k)) (|s| < W; within 1 % of +-W outside 2.6 / K of each switch,
 K = :data:`~spikecert.falsify.space.BANG_SHARPNESS`).
+
+The same closed form gives the worst initial states of the linear part: the X0 on the
+sphere |X0| = R that maximises |C exp(A t) X0| is R times the leading right singular
+vector of C exp(A t) (:func:`peak_seeds`: seeds of the full-state search).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from scipy.linalg import expm
 
+from ..cases import Envelope
 from ..model import ClosedLoop
-from .space import BANG_SHARPNESS, BoundedChannel, Candidate
+from .space import BANG_SHARPNESS, BoundedChannel, Candidate, SearchSpace
 
-__all__ = ["kernel_sign_candidates", "sign_pattern_text"]
+__all__ = ["kernel_sign_candidates", "peak_directions", "peak_seeds", "sign_pattern_text"]
 
 #: Samples of each kernel on [0, T] to locate its sign changes.
 KERNEL_SAMPLES = 4000
@@ -51,10 +58,11 @@ def _switches(values: np.ndarray, ts: np.ndarray) -> tuple[float, np.ndarray]:
     return float(s[0]), cross
 
 
-def kernel_sign_candidates(loop: ClosedLoop, channels: tuple[BoundedChannel, ...], x_p0: np.ndarray,
+def kernel_sign_candidates(loop: ClosedLoop, channels: tuple[BoundedChannel, ...], base: Candidate,
                            horizon: float) -> list[Candidate]:
-    """For each x_p component and sign, the candidate whose bounded channels follow the
-    time-reversed sign of their kernel to that component at t = ``horizon``."""
+    """For each x_p component and sign, ``base`` (its initial state) with the bounded
+    channels following the time-reversed sign of their kernel to that component at
+    t = ``horizon``."""
     if not channels:
         return []
     blocks = loop.lower().linear_blocks()
@@ -79,5 +87,71 @@ def kernel_sign_candidates(loop: ClosedLoop, channels: tuple[BoundedChannel, ...
                 if cross.size and cross.size == MAX_SWITCHES:
                     s0 = float(np.sign(sign * h[::-1, p, j][np.searchsorted(ts, cross[0]) - 1]) or 1.0)
                 texts.append(sign_pattern_text(ch.bound, s0, cross))
-            out.append(Candidate(x_p0=np.array(x_p0, float), signals=tuple(texts)))
+            out.append(replace(base, signals=tuple(texts), z=None))
     return out
+
+
+def _propagated(A: np.ndarray, C: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """C exp(A t_k) for evenly spaced ``times`` (k x rows x n)."""
+    step = expm(A * (times[1] - times[0])) if len(times) > 1 else np.eye(len(A))
+    out = np.empty((len(times),) + C.shape)
+    out[0] = C @ expm(A * times[0])
+    for k in range(1, len(times)):
+        out[k] = out[k - 1] @ step
+    return out
+
+
+def peak_directions(A: np.ndarray, C: np.ndarray, times: np.ndarray, weight: np.ndarray | None = None,
+                    count: int = 1) -> list[np.ndarray]:
+    """Unit initial states X0 of x' = A x that maximise |C x(t)| at the ``count`` times of
+    ``times`` where sigma_max(C exp(A t)) * weight(t) is largest (largest first): the
+    leading right singular vectors there, both signs.  For the envelope claim (C = C_xp,
+    weight 1 / envelope(t, R)) and the dwell time (C a row of y: its peak over t) these are
+    the linear part's worst initial states, the seeds of the search."""
+    M = _propagated(A, C, times)
+    svals = np.array([np.linalg.norm(m, 2) for m in M])
+    score = svals * (1.0 if weight is None else weight)
+    out: list[np.ndarray] = []
+    used: list[int] = []
+    for k in np.argsort(-score, kind="stable"):
+        if len(used) == count:
+            break
+        if any(abs(int(k) - j) < max(1, len(times) // (4 * count)) for j in used):
+            continue  # another time of the same peak
+        used.append(int(k))
+        v = np.linalg.svd(M[k])[2][0]
+        out += [v, -v]
+    return out
+
+
+#: Times sampled on [t_after, horizon] (envelope) and [0, horizon] (dwell) for the seeds.
+SEED_TIMES = 200
+#: Envelope seeds: this many distinct times (each with both signs).
+ENVELOPE_SEED_TIMES = 3
+
+
+def peak_seeds(space: SearchSpace, loop: ClosedLoop, claim: str, envelope: Envelope | None, t_after: float,
+               horizon: float) -> list[np.ndarray]:
+    """Optimiser points (:meth:`SearchSpace.encode`, on the sphere |X0| = R, the spec's
+    potentials) of the linear part's worst initial states for ``claim``: for the envelope,
+    the states maximising |x_p(t)| / envelope(t, R) at its largest peaks on [t_after,
+    horizon]; for the dwell time, the states maximising each output's peak |y_i(t)| on
+    [0, horizon].  Empty with ``--box`` (no full state is searched) and for the ultimate
+    bound (a limsup does not depend on X0)."""
+    if space.box is not None or space.radius <= 0 or claim == "ultimate_bound":
+        return []
+    low = loop.lower()
+    blocks = low.linear_blocks()
+    A, C_xp = blocks["A"], blocks["C_xp"]
+    if claim == "envelope":
+        if envelope is None:
+            return []
+        ts = np.linspace(t_after, horizon, SEED_TIMES)
+        dirs = peak_directions(A, C_xp, ts, 1.0 / np.maximum(envelope.at(ts, space.radius), 1e-300),
+                               ENVELOPE_SEED_TIMES)
+    else:
+        rows = low.C_p @ C_xp if low.v1 else np.vstack([lk.rows for lk in low.links])
+        ts = np.linspace(0.0, horizon, SEED_TIMES)
+        dirs = [d for r in rows for d in peak_directions(A, r[None, :], ts)]
+    seeds = [space.encode(space.radius * d) for d in dirs]
+    return [z for z in seeds if z is not None]

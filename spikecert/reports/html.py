@@ -369,12 +369,16 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
         a = b.attained
         if a is None:
             continue
-        ult = b.ultimate_bound_xp
+        ult = a.ultimate_reference(b.ultimate_bound_xp)
         gap_ult = ult / a.ultimate_bound if ult is not None and a.ultimate_bound else None
         gap_dwell = a.dwell_time / a.dwell_certified if a.dwell_time is not None and a.dwell_certified else None
+        ultimate = Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]")
+        if not a.ultimate_settled:
+            ultimate += Markup(" <small>not settled: window inside the transient, against the envelope over the "
+                               "window (limsup bound ") + fmt(b.ultimate_bound_xp) + Markup(" not tested)</small>")
         rows.append(dict(
             label=b.label, baseline=b.continuous, style=None,
-            ultimate=Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]"),
+            ultimate=ultimate,
             gap_ultimate=fmt(gap_ult, 3),
             beaten_ultimate=ult is not None and a.ultimate_bound is not None
             and a.ultimate_bound > ult + a.ultimate_allowance,

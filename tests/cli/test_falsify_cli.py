@@ -43,11 +43,12 @@ def test_the_cli_defaults_are_the_library_defaults():
     assert falsify_cli.DEFAULT_BUDGET == spikecert.falsify.DEFAULT_BUDGET
     assert falsify_cli.ENVELOPE_AFTER == spikecert.falsify.ENVELOPE_AFTER
     assert falsify_cli.LONG_HORIZON_FACTOR == spikecert.falsify.LONG_HORIZON_FACTOR
+    assert falsify_cli.SETTLED_TRANSIENT == spikecert.falsify.SETTLED_TRANSIENT
 
 
 def test_falsify_writes_every_claim_of_every_case(falsified):
     doc = json.loads(falsified.read_text())
-    assert doc["format"] == "spikecert.falsification" and doc["version"] == 1
+    assert doc["format"] == "spikecert.falsification" and doc["version"] == 2
     assert doc["status"] == "no_counterexample"
     assert [c["case"] for c in doc["cases"]] == ["continuous", "Delta = 0.01"]
     spiking = doc["cases"][1]
@@ -80,9 +81,12 @@ def test_certify_attained_shows_the_intervals(falsified, tmp_path):
     doc = json.loads(falsified.read_text())
     for bound, case in zip(cert["bounds"], doc["cases"]):
         assert bound["attained"]["ultimate_bound"] == case["claims"][0]["attained"]
-        # A short run: the baseline's transient may still show; never beyond the allowance.
+        # A short run: the baseline's window may lie inside the envelope's transient; then it is
+        # compared with the envelope over the window, never beyond the allowance.
         attained = bound["attained"]
-        assert attained["ultimate_bound"] <= bound["ultimate_bound_xp"] + attained["ultimate_allowance"]
+        ref = bound["ultimate_bound_xp"] if attained["ultimate_settled"] else attained["ultimate_window_envelope"]
+        assert attained["ultimate_settled"] == case["claims"][0]["settled"]
+        assert attained["ultimate_bound"] <= ref + attained["ultimate_allowance"]
     code, out, err = run("report", str(CART), "-o", str(tmp_path / "r.html"), "--from-json", str(cert_path))
     assert code == 0, err
     html = (tmp_path / "r.html").read_text()
@@ -155,7 +159,10 @@ def test_a_certificate_made_wrong_on_purpose_is_caught(claim, monkeypatch, tmp_p
 
     monkeypatch.setattr(spikecert.certify, "certify", wrong)
     path = tmp_path / "f.json"
-    code, out, err = run("falsify", str(CART), *QUICK, "--no-continuous", "--json", str(path))
+    # A limsup is tested only in a settled window: the run is long enough for the envelope's
+    # transient to fall below a tenth of the (wrong) ultimate bound.
+    longer = ["--horizon", "5"] if claim == "ultimate_bound" else []
+    code, out, err = run("falsify", str(CART), *QUICK, *longer, "--no-continuous", "--json", str(path))
     assert code == 1
     assert "SOUNDNESS BUG" in err and claim in err
     assert "COUNTEREXAMPLE" in out
@@ -166,3 +173,35 @@ def test_a_certificate_made_wrong_on_purpose_is_caught(claim, monkeypatch, tmp_p
     # The witness replays to the same refutation, and certify --attained fails on it.
     code, _, err = run("simulate", str(CART), "--replay", str(path), "--quiet")
     assert code == 1 and "SOUNDNESS BUG" in err
+
+
+def test_a_window_inside_the_transient_is_shown_not_settled_everywhere(tmp_path):
+    """Issue 24.9: a 1.5 s run of the cart-pole leaves the baseline's window inside its
+    envelope's transient: falsify's table, certify --attained and report --attained say
+    "not settled" and show the window against the envelope over it, not an interval
+    [0.08, 3.5e-06] that looks beaten beside "NO COUNTEREXAMPLE"."""
+    path = tmp_path / "f.json"
+    code, out, err = run("falsify", str(CART), "--delta", "0.01", "--budget", "2", "--horizon", "1.5",
+                         "--envelope-after", "0.5", "--workers", "2", "--json", str(path))
+    assert code == 0, err
+    text = " ".join(out.split())  # the table folds long cells
+    assert "not settled: window inside the transient" in text and "NO COUNTEREXAMPLE" in text
+    claim = json.loads(path.read_text())["cases"][0]["claims"][0]
+    assert claim["claim"] == "ultimate_bound" and claim["settled"] is False
+    assert claim["attained"] > claim["certified"] and claim["compared_with"] == claim["window_envelope"]
+    assert claim["attained"] <= claim["window_envelope"] and claim["gap"] >= 1
+    assert f"[{claim['attained']:.4g}, {claim['certified']:.4g}]" not in text
+    assert f"[{claim['attained']:.4g}, {claim['window_envelope']:.4g}]" in text
+    cert_path = tmp_path / "c.json"
+    code, out, err = run("certify", str(CART), "--delta", "0.01", "--attained", str(path), "--no-cache",
+                         "--json", str(cert_path))
+    assert code == 0, err
+    squeezed = "".join(c for c in out if not c.isspace() and c not in "│┃")  # the table folds long cells
+    assert "(notsettled:windowinsidethetransient;" in squeezed
+    attained = json.loads(cert_path.read_text())["bounds"][0]["attained"]
+    assert attained["ultimate_settled"] is False and attained["ultimate_window_envelope"] == claim["window_envelope"]
+    html_path = tmp_path / "r.html"
+    code, _, err = run("report", str(CART), "--delta", "0.01", "-o", str(html_path), "--attained", str(path),
+                       "--no-simulate")
+    assert code == 0, err
+    assert "not settled: window inside the transient" in html_path.read_text()

@@ -4,6 +4,7 @@ reference, and a certificate attached with what was attained."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -132,8 +133,11 @@ def test_attach_matches_cases_and_refuses_another_certificate(cart, cart_falsifi
 
 def test_the_search_space_is_what_the_document_says(cart, cart_falsified):
     space = SearchSpace.of(cart[0])
-    assert cart_falsified.space["x_p0_lo"] == space.lo.tolist()
-    assert "spec's" in cart_falsified.space["initial_potentials"]
+    d = cart_falsified.space
+    assert d["mode"] == "full_state" and d["radius"] == space.radius and d["x_p0_lo"] is None
+    assert d["blocks"] == dict(x_p=4, x_g=0, x_f=2, x_c=6) and "[0, Delta]" in d["initial_potentials"]
+    boxed = falsify(cart[0], cart[1], budget=1, horizon=1.0, workers=1, box=np.array([[-0.1, 0.1]] + [[0, 0]] * 3))
+    assert boxed.space["mode"] == "box" and boxed.space["x_p0_lo"] == [-0.1, 0, 0, 0]
 
 
 def test_only_the_certified_initial_set_is_compared_on_a_local_certificate():
@@ -169,3 +173,65 @@ def test_an_envelope_window_past_the_horizon_is_refused(cart):
     study, cert = cart
     with pytest.raises(SpecError, match="--envelope-after"):
         falsify(study, cert, budget=1, horizon=0.5, t_after=1.0)
+
+
+def test_a_window_inside_the_envelope_transient_is_marked_not_settled(cart):
+    """Issue 24.9: on a run too short for the envelope's transient to decay, the baseline's
+    window max (0.08 from the spec's states) is far above its limsup bound (3.5e-6), which
+    it cannot test: the claim is marked not settled and compared with what the window is
+    certified against, the envelope over the window."""
+    study, cert = cart
+    doc = falsify(study, cert, budget=2, horizon=1.5, t_after=0.5, workers=2, seed=0)
+    assert not doc.beaten
+    ult = doc.cases[0].claim("ultimate_bound")
+    bound = cert.bound(doc.cases[0].threshold)
+    assert ult.certified == bound.ultimate_bound_xp and ult.attained > 100 * ult.certified
+    assert ult.settled is False
+    t0, t1 = ult.witness.window
+    x0 = ult.details["x0_norm"]
+    assert ult.window_envelope == pytest.approx(float(bound.envelope.at(t0, x0)), rel=1e-12)
+    assert ult.details["transient"] > 0.1 * ult.certified
+    assert ult.reference == ult.window_envelope and ult.interval == (ult.attained, ult.window_envelope)
+    assert ult.attained <= ult.window_envelope and ult.gap >= 1
+    stored = Falsification.from_dict(doc.to_dict()).cases[0].claim("ultimate_bound")
+    assert stored.settled is False and stored.window_envelope == ult.window_envelope
+    # ...and the same run three times longer settles, compared with the limsup bound again.
+    settled = falsify(study, cert, budget=2, horizon=6.0, t_after=0.5, workers=2, seed=0, continuous=False)
+    ult = settled.cases[0].claim("ultimate_bound")
+    assert ult.settled is True and ult.reference == ult.certified and ult.details["transient"] <= 0.1 * ult.certified
+
+
+def _driven_by_its_decoder():
+    """x_p' = -x_p + u, u = -20 x_f, x_f' = -10 x_f + 10 y_s: a decoder state moves x_p far
+    more than a plant state of the same norm, and the spec's initial conditions vary x_p only."""
+    from spikecert.model import ClosedLoop, Decoder, Encoder, LTIController, Plant, Signal, SimulationSettings, Study
+
+    loop = ClosedLoop(plant=Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]]), encoder=Encoder(thresholds=[[0.01, 0.01]]),
+                      decoder=Decoder(A=[[-10.0]], B=[[10.0]], C=[[1.0]]),
+                      controller=LTIController(A=np.zeros((0, 0)), B=np.zeros((0, 1)), C=np.zeros((1, 0)),
+                                               D=[[-20.0]]),
+                      noise=Signal.zero(1), disturbance=Signal.zero(0), name="driven by its decoder")
+    sim = SimulationSettings(horizon=4.0, window=(3.0, 4.0), initial_conditions=np.array([[-1.0], [1.0]]),
+                             x_f0=np.zeros(1), x_c0=np.zeros(0))
+    return Study.from_loop(loop, sim)
+
+
+def test_the_worst_envelope_case_needs_a_decoder_state_and_its_witness_replays_bit_for_bit():
+    """Issue 24.10: the envelope covers every full state; searching x_p(0) alone reaches
+    half of it on this loop, the full state (x_f(0) included) 0.8, and the full-state
+    witness replays exactly, from the JSON too."""
+    from spikecert.certify import certify
+
+    study = _driven_by_its_decoder()
+    cert = certify(study)
+    kw = dict(budget=6, horizon=4.0, workers=2, seed=0, continuous=False, t_after=0.1)
+    full = falsify(study, cert, **kw)
+    x_p_only = falsify(study, cert, box=np.array([[-1.0, 1.0]]), **kw)
+    env_full, env_xp = full.cases[0].claim("envelope"), x_p_only.cases[0].claim("envelope")
+    assert env_xp.gap > 1.8 and env_full.gap < 1.4 and not full.beaten
+    w = env_full.witness
+    assert abs(w.x_f0[0]) > 0.5 and w.xi0.shape == (1, 2)  # the decoder state, not the spec's 0
+    assert full.space["mode"] == "full_state" and x_p_only.space["mode"] == "box"
+    again = Falsification.from_dict(json.loads(json.dumps(full.to_dict())))
+    out = replay(study, cert, again)
+    assert len(out) == 3 and all(r.stored == r.replayed and not r.result.beaten for r in out)

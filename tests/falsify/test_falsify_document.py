@@ -14,7 +14,8 @@ from spikecert.falsify.document import FALSIFY_FORMAT, FALSIFY_VERSION, ClaimRes
 
 
 def _witness() -> Witness:
-    return Witness(threshold=Threshold.of(0.01, 2), x_p0=np.array([0.1, 0.0]), x_f0=np.zeros(2), x_c0=np.zeros(3),
+    return Witness(threshold=Threshold.of(0.01, 2), x_p0=np.array([0.1, 0.0]), x_f0=np.array([0.3, -0.2]),
+                   x_c0=np.zeros(3), x_g0=np.zeros(0), xi0=np.array([[0.004, 0.0], [0.01, 0.0025]]),
                    signals=(("noise[0]", "0.1*tanh(40.0*sin(2.0*t + 0.0))"),), horizon=3.0, window=(2.0, 3.0),
                    t=1.5, neuron=(1, 2))
 
@@ -36,6 +37,24 @@ def test_gap_and_beaten(claim, attained, certified, allowance, gap, beaten):
     assert (lo, hi) == ((certified, attained) if claim == "dwell_time" else (attained, certified))
 
 
+@pytest.mark.parametrize("attained, window_envelope, allowance, gap, beaten", [
+    (0.067, 0.5, 0.0, 0.5 / 0.067, False),  # above the limsup bound 0.001, inside the window's envelope
+    (0.6, 0.5, 1e-9, 0.5 / 0.6, True),  # beyond the envelope over the window: the certificate is refuted
+    (0.067, None, 0.0, None, False),  # no envelope: nothing certified over a finite window
+])
+def test_an_unsettled_window_is_compared_with_the_envelope_over_it(attained, window_envelope, allowance, gap,
+                                                                   beaten):
+    r = ClaimResult("ultimate_bound", attained=attained, certified=0.001, witness=None, allowance=allowance,
+                    settled=False, window_envelope=window_envelope)
+    assert r.reference == window_envelope and r.beaten is beaten
+    assert r.gap == (None if gap is None else pytest.approx(gap))
+    assert r.interval == (None if window_envelope is None else (attained, window_envelope))
+    d = r.to_dict()
+    assert d["settled"] is False and d["window_envelope"] == window_envelope and d["compared_with"] == window_envelope
+    back = ClaimResult.from_dict(d, "c")
+    assert back.settled is False and back.window_envelope == window_envelope and back.beaten is beaten
+
+
 def test_a_claim_without_values_is_never_beaten():
     r = ClaimResult("dwell_time", attained=None, certified=None, witness=None)
     assert r.gap is None and r.interval is None and not r.beaten
@@ -45,6 +64,9 @@ def test_witness_round_trips():
     w = _witness()
     back = Witness.from_dict(w.to_dict(), "w")
     assert back.to_dict() == w.to_dict() and back.neuron == (1, 2) and back.label == "Delta = 0.01"
+    assert np.array_equal(back.xi0, w.xi0) and np.array_equal(back.x_f0, [0.3, -0.2]) and back.x_g0.shape == (0,)
+    baseline = Witness.from_dict(dict(w.to_dict(), xi0=None, thresholds=None), "w")
+    assert baseline.xi0 is None
 
 
 def _doc() -> dict:
@@ -63,6 +85,8 @@ def test_a_minimal_document_reads():
 @pytest.mark.parametrize("change, message", [
     (lambda d: d.update(format="spikecert.certificate"), "not a falsification document"),
     (lambda d: d.update(version=99), "version 99"),
+    (lambda d: d.update(version=1), "version 1 .*full initial state.*run spikecert falsify again"),
+    (lambda d: d["cases"][0]["claims"][0]["witness"].pop("xi0"), "not a witness"),
     (lambda d: d.pop("seed"), "not a falsification document"),
     (lambda d: d["cases"][0]["claims"][0].update(claim="speed"), "not a known claim"),
     (lambda d: d["cases"][0]["claims"][0]["witness"].pop("x_p0"), "not a witness"),

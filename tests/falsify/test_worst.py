@@ -9,7 +9,7 @@ from scipy.integrate import quad
 from scipy.linalg import expm
 
 from spikecert.expr import parse_expr
-from spikecert.falsify.space import SearchSpace
+from spikecert.falsify.space import Candidate, SearchSpace
 from spikecert.falsify.worst import _switches, kernel_sign_candidates, sign_pattern_text
 from spikecert.simulate import simulate_one
 
@@ -40,7 +40,7 @@ def test_the_kernel_sign_witness_attains_the_peak_to_peak_gain(bounded, horizon)
     # sup over admissible signals of x_p,1(T) from rest: sum_j W_j int_0^T |h_1j|.
     gain = sum(W[j] * quad(lambda s, j=j: abs((C[0] @ expm(A * s) @ B[:, j])), 0, horizon, limit=400)[0]
                for j in range(2))
-    cands = kernel_sign_candidates(loop, space.channels, np.zeros(2), horizon)
+    cands = kernel_sign_candidates(loop, space.channels, Candidate(x_p0=np.zeros(2)), horizon)
     assert len(cands) == 2 * C.shape[0]
     cand = cands[0]  # component 1, positive sign
     tr = simulate_one(cand.loop(loop, space.channels), cand.x_p0, 0.0, 0.0, horizon, (0.0, horizon),

@@ -106,7 +106,7 @@ def test_deleting_renaming_or_adding_an_attained_field_fails_validation(falsifie
     for what, mutant in mutants(attained, frozenset(), ("delete", "rename", "add")):
         if validator.is_valid(dict(cert, bounds=[cert["bounds"][0], dict(cert["bounds"][1], attained=mutant)])):
             missed.append(what)
-    assert len(list(fields(attained, frozenset()))) == 6 and missed == []
+    assert len(list(fields(attained, frozenset()))) == 8 and missed == []
     # ``attained`` itself is optional: a certificate without a falsification has none
     del cert["bounds"][1]["attained"]
     assert errors(validator, cert) == []
@@ -121,7 +121,7 @@ def test_free_form_dicts_take_any_keys(falsified_bounded, validators):
 
 @pytest.mark.parametrize("edit, where", [
     (lambda d: d.update(format="spikecert.certificate"), "format"),
-    (lambda d: d.update(version=2), "version"),
+    (lambda d: d.update(version=1), "version"),
     (lambda d: d.update(status="counterexample"), "status: counterexample without a beaten claim"),
     (lambda d: d["cases"][1]["claims"][1].update(beaten=True), "beaten with status no_counterexample"),
     (lambda d: d["cases"][0]["claims"][2].update(beaten=True), "beaten without a gap"),
