@@ -4,6 +4,7 @@ the continuous baseline, the batch API, guards and input errors."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -42,6 +43,27 @@ def test_invariant_E_equals_potential_difference(delta):
         assert np.all(E <= delta + 1e-9) and np.all(E >= -delta - 1e-9)  # the E box of section 2
     E_end = tr.integral_y_final - delta * (tr.spike_counts[:, 0] - tr.spike_counts[:, 1])
     np.testing.assert_allclose(E_end, tr.xi_final[:, 0] - tr.xi_final[:, 1], rtol=0, atol=1e-9)
+
+
+def test_a_run_starts_from_the_given_potentials_the_same_as_an_encoder_declaring_them():
+    """simulate_one(xi0=...) is the loop whose encoder declares those potentials, bit for
+    bit (falsify searches and replays potentials this way); potentials outside [0, Delta]
+    or of the wrong shape are refused."""
+    delta = 0.1
+    loop = manipulator_loop(delta)
+    xi0 = np.tile([[0.07, 0.02]], (4, 1))
+    given = simulate_one(loop, X0, horizon=1.0, window=(0.5, 1.0), n_record=50, xi0=xi0)
+    declared = replace(loop, encoder=Encoder(thresholds=loop.encoder.thresholds, amplitudes=loop.encoder.amplitudes,
+                                             initial_potential=xi0))
+    ref = simulate_one(declared, X0, horizon=1.0, window=(0.5, 1.0), n_record=50)
+    assert np.array_equal(given.state_final, ref.state_final) and np.array_equal(given.xi_final, ref.xi_final)
+    assert not np.array_equal(given.state_final, simulate_one(loop, X0, horizon=1.0, window=(0.5, 1.0),
+                                                              n_record=50).state_final)
+    for bad in (np.full((4, 2), 0.2), np.zeros((3, 2)), -xi0):
+        with pytest.raises(SpecError, match="xi0"):
+            simulate_one(loop, X0, horizon=1.0, window=(0.5, 1.0), xi0=bad)
+    with pytest.raises(SpecError, match="x_g0"):  # no actuator filter: x_g is empty
+        simulate_one(loop, X0, horizon=1.0, window=(0.5, 1.0), x_g0=[1.0])
 
 
 @pytest.mark.slow
