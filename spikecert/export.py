@@ -14,19 +14,25 @@ doubles again.  1-d arrays are columns, as the MATLAB Hybrid Equations Toolbox w
 arrays of every case (``runs(k).per_ic``) and every figure run as a hybrid arc
 (``figure(k).arc.t``, ``.j``, ``.x``; :func:`~spikecert.simulate.arc.hybrid_arc`).
 
-Every file is written through a temporary file renamed into place
-(:func:`write_atomic`): a reader never sees half a file.  This module imports only the
+Every output is written the way coreutils writes one (:func:`write_atomic`): a regular
+file through a temporary file renamed into place, so a reader never sees half a file; a
+symbolic link's target; a FIFO or a device directly, never replaced.  :func:`check_output`
+says before any computation when a path cannot be written.  This module imports only the
 standard library at import time (the CLI imports it to build its parser); numpy and
 scipy are imported by the functions that need them.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import io
 import os
 import re
+import stat
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -37,8 +43,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .simulate import StudyRun
     from .simulate.arc import HybridArc
 
-__all__ = ["MAT_NAME_MAX", "certificate_to_mat", "simulation_document", "check_output", "mat_bytes", "mat_name",
-           "save_mat", "simulation_to_mat", "to_mat", "write_atomic", "write_output"]
+__all__ = ["MAT_NAME_MAX", "certificate_to_mat", "simulation_document", "check_output", "check_output_directory",
+           "make_directories", "mat_bytes", "mat_name", "save_mat", "simulation_to_mat", "to_mat", "write_atomic",
+           "write_output"]
 
 #: MATLAB's ``namelengthmax``: the longest variable or field name.
 MAT_NAME_MAX = 63
@@ -47,57 +54,198 @@ _IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _NOT_IDENTIFIER_CHAR = re.compile(r"[^A-Za-z0-9_]")
 
 
-# --------------------------------------------------------------------------- atomic output
+# --------------------------------------------------------------------------- file output
+
+
+@dataclass(frozen=True)
+class _Output:
+    """Where an output path is written, decided once for the check and the write.
+
+    ``path`` is the file written: the output path with every symbolic link resolved (a
+    dangling link's target too).  ``in_place``: a FIFO, a device or another non-regular
+    file, opened and written directly.  ``existing``: the ``os.stat`` of what is there
+    (None: a new file)."""
+
+    path: Path
+    in_place: bool
+    existing: os.stat_result | None
+
+
+def _refused(message: str, target: object, option: str | None, expected: str | None = None) -> SpecError:
+    """The error of an output that cannot be written: named by its option and path
+    (``option`` None: by its path alone)."""
+    if option is None:
+        return SpecError(message, path=str(target), expected=expected)
+    return SpecError(message, path=option, found=str(target), expected=expected)
+
+
+def _reason(exc: OSError) -> str:
+    return f"cannot be written: {exc.strerror or type(exc).__name__}"
+
+
+def _may(path: Path, mode: int) -> bool:
+    """``os.access`` for the ids a write would use (the effective ones, where the
+    platform can check them)."""
+    return os.access(path, mode, effective_ids=os.access in os.supports_effective_ids)
+
+
+def _output(target: str | Path, option: str | None) -> _Output:
+    """How ``target`` is written (see :func:`write_atomic`), or a SpecError naming
+    ``option`` when it cannot be: a directory, a socket, a path through a regular file, a
+    file that is not writable, a new file in a directory that does not exist."""
+    path = Path(target)
+    if path.name in ("", ".", ".."):
+        raise _refused("is a directory", target, option, "a file path to write")
+    try:
+        existing: os.stat_result | None = os.stat(path)  # follows symbolic links
+    except FileNotFoundError:
+        existing = None
+    except OSError as exc:  # e.g. ENOTDIR (file.txt/x), ELOOP, EACCES
+        raise _refused(_reason(exc), target, option) from None
+    if existing is not None:
+        mode = existing.st_mode
+        if stat.S_ISDIR(mode):
+            raise _refused("is a directory", target, option, "a file path to write")
+        if stat.S_ISSOCK(mode):
+            raise _refused("is a socket", target, option, "a file, a FIFO or a device to write")
+        if not _may(path, os.W_OK):
+            raise _refused(f"cannot be written: {os.strerror(errno.EACCES)}", target, option)
+        if not stat.S_ISREG(mode):
+            return _Output(path, in_place=True, existing=existing)
+    real = Path(os.path.realpath(path))
+    if not real.parent.is_dir():
+        link = f"is a symbolic link to {real}, " if os.path.islink(path) else "is "
+        raise _refused(f"{link}in a directory that does not exist", target, option, "a file in an existing directory")
+    if not _may(real.parent, os.W_OK | os.X_OK):
+        raise _refused("is in a directory that is not writable", target, option, "a file in a writable directory")
+    return _Output(real, in_place=False, existing=existing)
+
+
+def _probe(directory: Path) -> None:
+    """Raise the OSError that making a file in ``directory`` would raise, making none
+    that anyone sees: an unnamed file (``O_TMPFILE``) where the file system has them,
+    else the temporary file of :func:`write_atomic`, removed at once."""
+    tmpfile = getattr(os, "O_TMPFILE", 0)
+    if tmpfile:
+        try:
+            os.close(os.open(directory, os.O_WRONLY | tmpfile, 0o600))
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL):
+                raise
+    fd, name = tempfile.mkstemp(dir=directory, prefix=".spikecert-probe.", suffix=".tmp")
+    os.close(fd)
+    os.unlink(name)
 
 
 def check_output(target: str | Path | None, option: str) -> None:
-    """Fail early (before any computation) when ``target`` cannot be written as a file.
+    """Fail early (before any computation) when ``target`` cannot be written: a
+    SpecError naming ``option``, the path and the reason.
 
-    ``None`` and ``'-'`` (stdout) are always fine.
+    ``None`` and ``'-'`` (stdout) are always fine.  Nothing is created or changed: an
+    existing file is only looked at (``os.stat``, ``os.access``), and a new or replaced
+    regular file's directory is probed by :func:`_probe`, which catches what permission
+    bits do not say (``/proc``, a full or read-only file system).
     """
     if target is None or str(target) == "-":
         return
+    out = _output(target, option)
+    if out.in_place:
+        return
+    try:
+        _probe(out.path.parent)
+    except OSError as exc:
+        raise _refused(f"cannot be written: no file can be made in {out.path.parent} "
+                       f"({exc.strerror or type(exc).__name__})", target, option,
+                       "a directory that takes new files (the output is written to a temporary file beside it, "
+                       "then renamed)") from None
+
+
+def check_output_directory(target: str | Path | None, option: str) -> None:
+    """Fail early when the output directory ``target`` (made, with its parents, when
+    missing) cannot take new files: a SpecError naming ``option``.  Nothing is created:
+    the directory, or its nearest existing ancestor, is probed by :func:`_probe`."""
+    if target is None:
+        return
     path = Path(target)
-    directory = path.parent if str(path.parent) else Path(".")
-    if path.is_dir() or path.name in ("", ".", ".."):
-        raise SpecError("is a directory", path=option, found=str(target), expected="a file path to write")
-    if not directory.is_dir():
-        raise SpecError("is in a directory that does not exist", path=option, found=str(target),
-                        expected="a file in an existing directory")
-    if not os.access(directory, os.W_OK):
-        raise SpecError("is in a directory that is not writable", path=option, found=str(target),
-                        expected="a file in a writable directory")
+    existing = path
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    try:
+        if not existing.is_dir():  # follows a link
+            if existing == path:
+                raise _refused("exists and is not a directory", target, option)
+            raise _refused(f"is below {existing}, which is not a directory", target, option,
+                           "a directory (made when missing)")
+        _probe(existing)
+    except OSError as exc:
+        raise _refused(f"cannot be written: no file can be made in {existing} "
+                       f"({exc.strerror or type(exc).__name__})", target, option) from None
+
+
+def make_directories(target: str | Path) -> None:
+    """``mkdir -p target``; a SpecError naming it when that fails."""
+    try:
+        Path(target).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _refused(f"cannot be made: {exc.strerror or type(exc).__name__}", target, None) from None
+
+
+def _new_mode() -> int:
+    """The mode ``open()`` gives a new file: 0666 less the umask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> None:
-    """Write ``data`` (text as UTF-8, or bytes) to ``path`` via a temporary file and
-    rename: never half-written.
+    """Write ``data`` (text as UTF-8, or bytes) to ``path`` the way coreutils writes an
+    output file.
+
+    * A regular file, or a new one, is written through a temporary file in its
+      directory renamed into place: a reader never sees half a file, and a failed
+      write leaves the old file.  A replaced file keeps its permission bits (and, where
+      this process may set them, its owner and group), as ``sed -i`` does; a new file
+      gets ``0666`` less the umask.  A hard link to the old file keeps the old content.
+    * A symbolic link stays a link: its target is written (a dangling link's target is
+      made, when its directory exists).
+    * A FIFO, a character or block device (``/dev/null``, ``/dev/stdout``) or another
+      non-regular file is opened and written directly, never replaced (a FIFO blocks
+      until a reader opens it).  A socket or a directory is refused.
 
     Raises
     ------
     SpecError
         When the file cannot be written (naming it and why); nothing is left behind.
     """
-    check_output(path, str(path))
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
+    out = _output(path, None)
+    payload = data if isinstance(data, bytes) else data.encode("utf-8")
+    if out.in_place:
+        try:
+            fd = os.open(out.path, os.O_WRONLY | os.O_NOCTTY)  # no O_CREAT, no O_TRUNC
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(payload)
+        except OSError as exc:
+            raise _refused(_reason(exc), path, None) from None
+        return
+    tmp = None
     try:
-        if isinstance(data, bytes):
-            with os.fdopen(fd, "wb") as fb:
-                fb.write(data)
-        else:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
+        fd, tmp = tempfile.mkstemp(dir=out.path.parent, prefix=f".{out.path.name}.", suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(payload)
+            old = out.existing
+            os.fchmod(fh.fileno(), _new_mode() if old is None else stat.S_IMODE(old.st_mode) & 0o777)
+            if old is not None and (old.st_uid, old.st_gid) != (os.geteuid(), os.getegid()):
+                with contextlib.suppress(OSError):  # only root (or the owner, for the group) may
+                    os.fchown(fh.fileno(), old.st_uid, old.st_gid)
+        os.replace(tmp, out.path)
     except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise SpecError(f"cannot be written: {exc.strerror}", path=str(path)) from None
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        raise _refused(_reason(exc), path, None) from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         raise
 
 

@@ -170,3 +170,81 @@ def _own_certificate_cache(tmp_path_factory, monkeypatch):
     """Every test its own empty certificate cache (spikecert/certify/cache.py): a
     certificate one test stored (perhaps tampered with) is never found by another."""
     monkeypatch.setenv("SPIKECERT_CACHE_DIR", str(tmp_path_factory.mktemp("certificate-cache")))
+
+
+# --------------------------------------------------------------------------- special output files (issue 24)
+
+
+class FifoReader:
+    """A FIFO and a thread reading it to the end (a write to a FIFO blocks until a
+    reader opens it).  :meth:`result` is what was read, None when nothing could be (the
+    FIFO was never written, or was replaced by a regular file)."""
+
+    def __init__(self, path: Path) -> None:
+        import os
+        import threading
+
+        os.mkfifo(path)
+        self.path = path
+        self._data: bytes | None = None
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        with open(self.path, "rb") as fh:
+            self._data = fh.read()
+
+    def result(self) -> bytes | None:
+        import os
+
+        self._thread.join(5)
+        if self._thread.is_alive():  # still waiting for a writer: give it an empty one
+            try:
+                os.close(os.open(self.path, os.O_WRONLY | os.O_NONBLOCK))
+            except OSError:
+                pass
+            self._thread.join(5)
+        return self._data
+
+
+@pytest.fixture
+def fifo_reader():
+    """``fifo_reader(path)``: make a FIFO at ``path`` with a reader (:class:`FifoReader`)."""
+    return FifoReader
+
+
+@pytest.fixture
+def char_device(tmp_path, monkeypatch):
+    """``char_device("null")`` / ``char_device("full")``: a character device that discards
+    what is written (full: refuses it, ENOSPC).  A private one (mknod) in ``tmp_path``
+    where this process may make one, else ``/dev/null`` or ``/dev/full``.  Root may replace
+    /dev/null: then os.replace and os.rename refuse to replace anything but a regular file,
+    so a regression fails the test instead of destroying the machine's /dev/null."""
+    import os
+    import stat
+
+    minors = {"null": 3, "full": 7}
+
+    def guarded(original):
+        def replace(src, dst, *args, **kwargs):
+            if os.path.lexists(dst) and not stat.S_ISREG(os.lstat(dst).st_mode):
+                raise AssertionError(f"{dst} is not a regular file and would have been replaced")
+            return original(src, dst, *args, **kwargs)
+
+        return replace
+
+    def make(name: str) -> Path:
+        path = tmp_path / f"dev-{name}"
+        try:
+            os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(1, minors[name]))
+            os.close(os.open(path, os.O_WRONLY))  # a nodev file system refuses to open it
+            return path
+        except (OSError, AttributeError):
+            if os.path.lexists(path):
+                path.unlink()
+        if os.geteuid() == 0:
+            monkeypatch.setattr(os, "replace", guarded(os.replace))
+            monkeypatch.setattr(os, "rename", guarded(os.rename))
+        return Path("/dev") / name
+
+    return make

@@ -1,10 +1,14 @@
 """spikecert.export: MATLAB .mat files of certificates and simulations (read back with
-scipy.io.loadmat), MATLAB names, the conversion rules, atomic output."""
+scipy.io.loadmat), MATLAB names, the conversion rules, output files (atomic for regular
+files; FIFOs, devices and symbolic links' targets written in place; unwritable paths
+refused early)."""
 
 from __future__ import annotations
 
 import math
 import os
+import socket
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +20,8 @@ from spikecert.errors import SpecError
 from spikecert.export import (
     MAT_NAME_MAX,
     certificate_to_mat,
+    check_output,
+    check_output_directory,
     mat_name,
     save_mat,
     simulation_to_mat,
@@ -196,3 +202,147 @@ def test_a_failed_export_leaves_the_old_file(tmp_path):
 def test_dash_writes_the_bytes_to_stdout(capsysbinary):
     write_output("-", b"MATLAB 5.0")
     assert capsysbinary.readouterr().out == b"MATLAB 5.0"
+
+
+# --------------------------------------------------------------------------- special files (issue 24.1)
+
+
+def test_a_fifo_is_written_in_place_and_stays_a_fifo(tmp_path, fifo_reader):
+    reader = fifo_reader(tmp_path / "out.fifo")
+    check_output(reader.path, "--json")  # looks, never opens it (that would block, or be read as the document)
+    write_atomic(reader.path, "document\n")
+    assert reader.result() == b"document\n"
+    assert stat.S_ISFIFO(os.lstat(reader.path).st_mode)
+    assert os.listdir(tmp_path) == ["out.fifo"]
+
+
+def test_a_character_device_is_written_in_place(char_device):
+    null = char_device("null")
+    before = os.lstat(null)
+    check_output(null, "--json")
+    write_atomic(null, b"discarded")
+    after = os.lstat(null)
+    assert stat.S_ISCHR(after.st_mode) and (after.st_ino, after.st_rdev) == (before.st_ino, before.st_rdev)
+
+
+def test_a_device_that_refuses_the_write_is_a_spec_error_naming_it(char_device):
+    full = char_device("full")
+    with pytest.raises(SpecError, match=rf"^{full}: cannot be written: No space left on device$"):
+        write_atomic(full, "x" * 100_000)
+    assert stat.S_ISCHR(os.lstat(full).st_mode)
+
+
+def test_a_symbolic_link_stays_a_link_and_its_target_is_written(tmp_path):
+    target = tmp_path / "real" / "cert.json"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    write_atomic(link, "new")
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_text() == "new" and os.listdir(target.parent) == ["cert.json"]
+
+
+def test_a_dangling_link_makes_its_target_only_in_an_existing_directory(tmp_path):
+    link = tmp_path / "link.json"
+    link.symlink_to("made.json")
+    write_atomic(link, "x")
+    assert link.is_symlink() and (tmp_path / "made.json").read_text() == "x"
+    bad = tmp_path / "bad.json"
+    bad.symlink_to(tmp_path / "missing" / "t.json")
+    message = r"is a symbolic link to .*missing/t\.json, in a directory that does not exist"
+    with pytest.raises(SpecError, match=rf"^--json: {message} \(found '{bad}'\)"):
+        check_output(bad, "--json")
+    with pytest.raises(SpecError, match=rf"^{bad}: {message}"):
+        write_atomic(bad, "x")
+    assert bad.is_symlink() and not (tmp_path / "missing").exists()
+
+
+def test_a_replaced_file_keeps_its_mode_and_a_new_one_gets_the_umask(tmp_path):
+    path = tmp_path / "c.json"
+    path.write_text("old")
+    path.chmod(0o640)
+    write_atomic(path, "new")
+    assert path.read_text() == "new" and stat.S_IMODE(path.stat().st_mode) == 0o640
+    umask = os.umask(0o077)
+    try:
+        write_atomic(tmp_path / "fresh.json", "x")
+    finally:
+        os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "fresh.json").stat().st_mode) == 0o600
+
+
+def test_a_socket_is_refused(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a short path: a socket's name is at most ~100 bytes
+    with socket.socket(socket.AF_UNIX) as server:
+        server.bind("s.sock")
+        with pytest.raises(SpecError, match=r"^--json: is a socket \(found 's\.sock'\)"):
+            check_output("s.sock", "--json")
+        with pytest.raises(SpecError, match=r"^s\.sock: is a socket"):
+            write_atomic("s.sock", "x")
+        assert stat.S_ISSOCK(os.lstat("s.sock").st_mode)
+
+
+# --------------------------------------------------------------------------- unwritable paths (issue 24.2)
+
+
+@pytest.mark.parametrize("target, message", [
+    ("/proc/version", r"cannot be written: no file can be made in /proc \(No such file or directory\)"),
+    ("/proc/new.json", r"cannot be written: no file can be made in /proc"),
+    ("{tmp}/file.txt/x.json", r"cannot be written: Not a directory"),
+    ("{tmp}", r"is a directory"),
+    ("{tmp}/missing/x.json", r"is in a directory that does not exist"),
+])
+def test_an_unwritable_output_is_refused_naming_the_option_and_the_reason(tmp_path, target, message):
+    if target.startswith("/proc") and not Path("/proc/version").is_file():
+        pytest.skip("no /proc (not Linux)")
+    (tmp_path / "file.txt").write_text("a file, not a directory")
+    target = target.replace("{tmp}", str(tmp_path))
+    with pytest.raises(SpecError, match=rf"^--json: {message}.* \(found '{target}'\)"):
+        check_output(target, "--json")
+    with pytest.raises(SpecError, match=rf"^{target}: "):
+        write_atomic(target, "x")
+    assert sorted(os.listdir(tmp_path)) == ["file.txt"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a 0500 directory and a 0400 file (the /proc cases "
+                                              "stand for an unwritable place)")
+def test_a_read_only_directory_or_file_is_refused(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    (ro / "old.json").write_text("kept")
+    (ro / "old.json").chmod(0o400)
+    ro.chmod(0o500)
+    try:
+        with pytest.raises(SpecError, match=r"^--json: is in a directory that is not writable"):
+            check_output(ro / "new.json", "--json")
+        with pytest.raises(SpecError, match=r"^--json: cannot be written: Permission denied"):
+            check_output(ro / "old.json", "--json")
+        with pytest.raises(SpecError, match=r"^--write-baseline: cannot be written: no file can be made in"):
+            check_output_directory(ro / "baseline", "--write-baseline")
+    finally:
+        ro.chmod(0o700)
+    assert (ro / "old.json").read_text() == "kept"
+
+
+def test_check_output_creates_and_changes_nothing(tmp_path):
+    old = tmp_path / "old.json"
+    old.write_text("kept")
+    before = old.stat()
+    for target in (tmp_path / "new.json", old, tmp_path / "sub" / "dir"):
+        (check_output_directory if target.name == "dir" else check_output)(target, "--json")
+    assert sorted(os.listdir(tmp_path)) == ["old.json"] and old.read_text() == "kept"
+    assert old.stat().st_mtime_ns == before.st_mtime_ns
+
+
+@pytest.mark.parametrize("target, message", [
+    ("{tmp}/file.txt", r"exists and is not a directory"),
+    ("{tmp}/file.txt/sub", r"is below .*file\.txt, which is not a directory"),
+    ("/proc/baseline", r"cannot be written: no file can be made in /proc"),
+])
+def test_an_output_directory_that_cannot_be_made_is_refused(tmp_path, target, message):
+    if target.startswith("/proc") and not Path("/proc/version").is_file():
+        pytest.skip("no /proc (not Linux)")
+    (tmp_path / "file.txt").write_text("a file")
+    with pytest.raises(SpecError, match=rf"^--write-baseline: {message}"):
+        check_output_directory(target.replace("{tmp}", str(tmp_path)), "--write-baseline")

@@ -13,13 +13,16 @@ from typing import TypeVar
 from .. import __version__
 from ..errors import SpecError
 from ..export import check_output as check_output
+from ..export import check_output_directory as check_output_directory
+from ..export import make_directories as make_directories
 from ..export import write_atomic as write_atomic
 from ..export import write_output as write_output
 
-__all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
-           "read_input", "write_atomic", "write_json", "write_output", "write_text", "progress_reporter",
-           "show_progress", "read_falsification", "load_json", "input_name", "read_document", "certificate_for",
-           "store_certificate", "add_certificate_options", "warm_kernels"]
+__all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_output_directory", "check_run_options",
+           "check_stdio", "human_stream", "make_directories", "read_input", "write_atomic", "write_json",
+           "write_output", "write_text", "progress_reporter", "show_progress", "read_falsification", "load_json",
+           "input_name", "read_document", "certificate_for", "store_certificate", "add_certificate_options",
+           "warm_kernels"]
 
 T = TypeVar("T")
 
