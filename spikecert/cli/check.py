@@ -20,8 +20,10 @@ from ..errors import SpecError
 from ._common import (
     STDIO,
     check_output,
+    check_output_directory,
     check_stdio,
     human_stream,
+    make_directories,
     progress_reporter,
     write_atomic,
     write_json,
@@ -92,9 +94,7 @@ def _preflight(args: argparse.Namespace) -> None:
     if args.baseline is not None and not Path(args.baseline).is_dir():
         raise SpecError("is not a directory", path="--baseline", found=args.baseline,
                         expected="a directory written by spikecert check --write-baseline DIR")
-    if args.write_baseline is not None and Path(args.write_baseline).exists() \
-            and not Path(args.write_baseline).is_dir():
-        raise SpecError("exists and is not a directory", path="--write-baseline", found=args.write_baseline)
+    check_output_directory(args.write_baseline, "--write-baseline")
     for option, target in (("--junit", args.junit), ("--json", args.json)):
         check_output(target, option)
 
@@ -165,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
             if o.certificate is None:
                 continue
             target = baseline_file(args.write_baseline, o.path)
-            target.parent.mkdir(parents=True, exist_ok=True)
+            make_directories(target.parent)
             write_atomic(target, json.dumps(baseline_payload(o.certificate, o.path), indent=2,
                                             allow_nan=False) + "\n")
             written.append(target)
