@@ -250,15 +250,24 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
 
 
 def write_output(target: str | Path, data: str | bytes) -> None:
-    """:func:`write_atomic`, or to stdout for ``'-'`` (bytes to its binary buffer)."""
+    """:func:`write_atomic`, or to stdout for ``'-'`` (bytes to its binary buffer),
+    flushed: a stdout that cannot take it (``> /dev/full``) is a SpecError too (a closed
+    pipe stays a BrokenPipeError, which the CLI answers quietly)."""
     if str(target) != "-":
         write_atomic(target, data)
-    elif isinstance(data, bytes):
+        return
+    try:
         sys.stdout.flush()
-        sys.stdout.buffer.write(data)
-        sys.stdout.buffer.flush()
-    else:
-        sys.stdout.write(data)
+        if isinstance(data, bytes):
+            sys.stdout.buffer.write(data)
+            sys.stdout.buffer.flush()
+        else:
+            sys.stdout.write(data)
+            sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise SpecError(_reason(exc), path="standard output") from None
 
 
 # --------------------------------------------------------------------------- conversion

@@ -87,8 +87,6 @@ def write_text(target: str | Path | None, text: str) -> None:
     if target is None:
         return
     write_output(target, text)
-    if str(target) == STDIO:
-        sys.stdout.flush()
 
 
 def read_input(path: str) -> str:

@@ -198,6 +198,20 @@ def test_a_spec_piped_to_the_real_program():
     assert json.loads(res.stdout)["spec_path"] == "<stdin>"
 
 
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full (not Linux)")
+@pytest.mark.parametrize("option", ["--json", "--mat"])
+def test_a_document_to_a_full_stdout_is_exit_2_not_a_bug(option):
+    """``--json - > /dev/full``: the user's output fails (issue 24.2); a real process, so
+    that the interpreter's last flush is part of what is tested (its exit code too)."""
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    with open("/dev/full", "wb") as full:
+        res = subprocess.run([sys.executable, "-m", "spikecert", "certify", str(SPEC), option, "-"], stdout=full,
+                             stderr=subprocess.PIPE, env=env, timeout=300, check=False)
+    assert res.returncode == 2
+    assert res.stderr.decode() == "spikecert certify: error: standard output: cannot be written: " \
+                                  "No space left on device\n"
+
+
 # --------------------------------------------------------------------------- refused
 
 
