@@ -3,7 +3,8 @@
 ``Certificate.to_frame()`` and ``StudyRun.to_frame()`` / ``to_xarray()`` call these.
 Every number is a float (``inf`` is ``float("inf")``, a missing value ``nan``), never the
 strings the JSON documents write for non-finite values, so columns are numeric.  pandas
-and xarray are optional (``pip install 'spikecert[data]'``): a clear ImportError says so.
+and xarray are optional (``pip install 'spikecert[data]'``): without them a
+:class:`~spikecert._optional.MissingDependency` (an ImportError) says so.
 
 Tables
 ------
@@ -23,32 +24,22 @@ run ``initial_conditions``
 
 from __future__ import annotations
 
-import importlib
 import math
-from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from ._optional import require
 
 if TYPE_CHECKING:  # pragma: no cover
     from .certify.result import Certificate
     from .simulate.study import StudyRun
 
-__all__ = ["require", "real", "extreme", "delta_of",
+__all__ = ["real", "extreme", "delta_of",
            "certificate_frame", "run_frame", "run_xarray", "CERTIFICATE_TABLES", "RUN_TABLES"]
 
 CERTIFICATE_TABLES = ("bounds", "checks")
 RUN_TABLES = ("cases", "initial_conditions")
-
-
-def require(name: str, extra: str = "data") -> ModuleType:
-    """Import the optional dependency ``name`` or say how to install it (the extra
-    ``extra`` of spikecert has it)."""
-    try:
-        return importlib.import_module(name)
-    except ImportError:
-        raise ImportError(f"{name} is needed for this (an optional dependency of spikecert): "
-                          f"pip install 'spikecert[{extra}]'") from None
 
 
 def real(value: Any) -> float:
@@ -82,7 +73,7 @@ def _table(name: str, allowed: tuple[str, ...]) -> None:
 
 def certificate_frame(cert: Certificate, table: str = "bounds") -> Any:
     """The certificate as a DataFrame: ``bounds`` (one row per case) or ``checks``."""
-    pd = require("pandas")
+    pd = require("pandas", "data", "Certificate.to_frame()")
     _table(table, CERTIFICATE_TABLES)
     if table == "checks":
         return pd.DataFrame([dict(id=c.id, status=c.status, margin=real(c.margin), title=c.title, detail=c.detail,
@@ -104,7 +95,7 @@ def certificate_frame(cert: Certificate, table: str = "bounds") -> Any:
 def run_frame(run: StudyRun, table: str = "cases") -> Any:
     """The simulation as a DataFrame: ``cases`` (one row per case) or
     ``initial_conditions`` (one row per case and initial condition)."""
-    pd = require("pandas")
+    pd = require("pandas", "data", "StudyRun.to_frame()")
     _table(table, RUN_TABLES)
     if table == "cases":
         rows = []
@@ -165,7 +156,7 @@ def run_xarray_data(run: StudyRun) -> dict[str, Any]:
 def run_xarray(run: StudyRun) -> Any:
     """The per-(case, initial condition) results as an xarray Dataset (dims ``case``,
     ``initial_condition``; coordinate ``x_p0`` over ``initial_condition`` x ``state``)."""
-    xr = require("xarray")
+    xr = require("xarray", "data", "StudyRun.to_xarray()")
     d = run_xarray_data(run)
     dims = ("case", "initial_condition")
     return xr.Dataset(

@@ -5,12 +5,14 @@ objects' own numbers, named by the plant's state names."""
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from spikecert.frames import certificate_frame, require, run_frame
+from spikecert.errors import SpikecertError
+from spikecert.frames import certificate_frame, run_frame
 from spikecert.spec import load_spec
 
 
@@ -82,16 +84,14 @@ def test_unknown_tables_and_a_missing_extra_say_what_to_do(pendulum_results, mon
         certificate_frame(cert, "bound")
     with pytest.raises(ValueError, match="unknown table 'ics': expected one of cases, initial_conditions"):
         run_frame(run, "ics")
-    import importlib
-
-    real = importlib.import_module
-
-    def no_pandas(name, *a, **k):
-        if name == "pandas":
-            raise ImportError("No module named 'pandas'")
-        return real(name, *a, **k)
-
-    monkeypatch.setattr(importlib, "import_module", no_pandas)
-    with pytest.raises(ImportError, match=r"pandas is needed .*pip install 'spikecert\[data\]'"):
-        require("pandas")
+    monkeypatch.setitem(sys.modules, "pandas", None)  # `import pandas` fails as when it is not installed
+    monkeypatch.setitem(sys.modules, "xarray", None)
+    for call, what, package in ((lambda: cert.to_frame(), r"Certificate\.to_frame\(\)", "pandas"),
+                                (lambda: run.to_frame(), r"StudyRun\.to_frame\(\)", "pandas"),
+                                (lambda: run.to_xarray(), r"StudyRun\.to_xarray\(\)", "xarray")):
+        with pytest.raises(ImportError, match=rf"^{what} needs {package}, an optional dependency .*: "
+                                              r"pip install 'spikecert\[data\]'$") as info:
+            call()
+        assert isinstance(info.value, SpikecertError)  # the CLI's exit 2
+    monkeypatch.undo()
     assert isinstance(pd.DataFrame(), pd.DataFrame)

@@ -65,6 +65,19 @@ def _check(args: argparse.Namespace) -> None:
     if args.out is not None and args.out != "-" and not args.out.lower().endswith((".parquet", ".csv")):
         raise SpecError("has an unknown suffix", path="--out", found=args.out,
                         expected="a .parquet or .csv file, or '-' (CSV to stdout)")
+    _require_extras(args)
+
+
+def _require_extras(args: argparse.Namespace) -> None:
+    """Every optional package this sweep will need, imported now, before any point runs
+    (a MissingDependency, exit 2, with the pip line; issue 24.3)."""
+    from .._optional import require
+
+    require("pandas", "sweep", "spikecert sweep (its table)")
+    if args.out is not None and args.out.lower().endswith(".parquet"):
+        require("pyarrow.parquet", "sweep", f"--out {args.out}")
+    if args.dask_scheduler is not None or args.dask_local:
+        require("distributed", "sweep", "--dask-scheduler" if args.dask_scheduler is not None else "--dask-local")
 
 
 def _dask_executor(args: argparse.Namespace, stack: Any) -> Any:
@@ -72,9 +85,9 @@ def _dask_executor(args: argparse.Namespace, stack: Any) -> Any:
     and cluster closed by ``stack``; every worker warms the kernels first."""
     if not (args.dask_scheduler or args.dask_local):
         return None
-    from ..frames import require
+    from .._optional import require
 
-    distributed = require("distributed", "sweep")
+    distributed = require("distributed", "sweep", "a Dask cluster")
     from ..sweep.run import warm_worker
 
     if args.dask_local:

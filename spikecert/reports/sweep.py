@@ -16,7 +16,6 @@ bound against spike rate, every row) and :func:`pareto_front` is the front itsel
 from __future__ import annotations
 
 import csv
-import importlib
 import io
 import json
 import math
@@ -29,12 +28,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
+from .._optional import require
 from ..errors import SpecError
 from . import plots as P
 
 if TYPE_CHECKING:  # pragma: no cover
-    from types import ModuleType
-
     from matplotlib.colors import Normalize
 
 #: A pandas DataFrame (pandas is optional and has no type information here).
@@ -72,15 +70,6 @@ _ANNOTATE_CELLS = 12
 _MAX_HEATMAPS = 6
 
 _PARQUET_MAGIC = b"PAR1"
-
-
-def _require(name: str, extra: str, why: str) -> ModuleType:
-    """Import the optional dependency ``name`` or say how to install it."""
-    try:
-        return importlib.import_module(name)
-    except ImportError as exc:
-        raise ImportError(f"{why} needs {name.split('.')[0]} (an optional dependency of spikecert): "
-                          f"pip install 'spikecert[{extra}]'") from exc
 
 
 # --------------------------------------------------------------------------- reading
@@ -161,8 +150,9 @@ def read_sweep_table(path: str | os.PathLike) -> tuple[DataFrame, SweepMeta]:
     SpecError
         When the file cannot be read, its metadata is of another format or version, or
         a column is missing or malformed; the message names the file and the column.
-    ImportError
-        For a Parquet file when pyarrow is not installed (``pip install 'spikecert[sweep]'``).
+    MissingDependency
+        For a Parquet file when pyarrow is not installed (an ImportError naming
+        ``pip install 'spikecert[sweep]'``; :mod:`spikecert._optional`).
     """
     name = os.fspath(path)
     try:
@@ -193,8 +183,8 @@ def read_sweep_bytes(raw: bytes, name: str) -> tuple[DataFrame, SweepMeta]:
 
 
 def _read_parquet(raw: bytes, name: str) -> tuple[DataFrame, bytes | None]:
-    pq = _require("pyarrow.parquet", "sweep", f"{name}: reading a Parquet sweep table")
-    pa = _require("pyarrow", "sweep", f"{name}: reading a Parquet sweep table")
+    pq = require("pyarrow.parquet", "sweep", f"{name}: reading a Parquet sweep table")
+    pa = require("pyarrow", "sweep", f"{name}: reading a Parquet sweep table")
 
     try:
         table = pq.read_table(pa.BufferReader(raw))
@@ -218,7 +208,7 @@ def _csv_metadata(raw: bytes) -> tuple[bytes, bytes | None]:
 
 
 def _read_csv(raw: bytes, name: str) -> DataFrame:
-    pd = _require("pandas", "data", "a sweep table")
+    pd = require("pandas", "data", "a sweep table")
 
     try:
         text = raw.decode("utf-8")
@@ -265,7 +255,7 @@ def _axis_values(df: DataFrame, axis: str) -> list[Any]:
 
 
 def _validate(df: DataFrame, meta: SweepMeta) -> DataFrame:
-    pd = _require("pandas", "data", "a sweep table")
+    pd = require("pandas", "data", "a sweep table")
 
     name = meta.source
     need = list(REQUIRED_COLUMNS) + [a for a in meta.axis_names if a not in REQUIRED_COLUMNS]

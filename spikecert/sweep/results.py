@@ -126,9 +126,9 @@ def _simulated(chunks: Sequence[CaseChunk]) -> dict[str, Any]:
 def assemble(p: SweepPlan, results: Sequence[TaskResult]) -> Any:
     """The table of a sweep from its tasks' results (any order): sorted by point, then
     case; a point any of whose tasks failed is one row with the first error."""
-    from ..frames import require
+    from .._optional import require
 
-    pd = require("pandas", "sweep")
+    pd = require("pandas", "sweep", "a sweep's table")
     by_point: dict[int, list[TaskResult]] = {}
     for r in results:
         by_point.setdefault(r.point, []).append(r)
@@ -190,10 +190,10 @@ def sweep_bytes(df: Any, kind: str, metadata: dict[str, Any] | None = None) -> b
     meta = dict(metadata if metadata is not None else df.attrs.get(METADATA_KEY, {}))
     text = json.dumps(meta, allow_nan=False, sort_keys=True)
     if kind == "parquet":
-        from ..frames import require
+        from .._optional import require
 
-        pa = require("pyarrow", "sweep")
-        pq = require("pyarrow.parquet", "sweep")
+        pa = require("pyarrow", "sweep", "a Parquet sweep table")
+        pq = require("pyarrow.parquet", "sweep", "a Parquet sweep table")
         table = pa.Table.from_pandas(df, preserve_index=False)
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY.encode(): text.encode()})
         buf = io.BytesIO()
@@ -232,16 +232,16 @@ def read_sweep(path: str | Path) -> tuple[Any, dict[str, Any]]:
     SpecError
         When the file cannot be read or is not a sweep table.
     """
-    from ..frames import require
+    from .._optional import require
 
-    pd = require("pandas", "sweep")
+    pd = require("pandas", "sweep", "reading a sweep table")
     kind = _kind(path)
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:
         raise SpecError(f"cannot be read: {exc.strerror}", file=str(path)) from None
     if kind == "parquet":
-        pq = require("pyarrow.parquet", "sweep")
+        pq = require("pyarrow.parquet", "sweep", f"{path}: reading a Parquet sweep table")
         try:
             table = pq.read_table(io.BytesIO(raw))
         except Exception as exc:  # pyarrow's errors (ArrowInvalid, OSError) of a corrupt file

@@ -309,6 +309,9 @@ def run_plan(p: SweepPlan, *, jobs: int | None = None, executor: Executor | None
     :class:`concurrent.futures.Executor`, e.g. a Dask ``Client.get_executor()``), else
     in this process for ``jobs=1``, else on a process pool of ``jobs`` workers (default:
     every core).  Returns the table (:func:`~spikecert.sweep.results.assemble`)."""
+    from .._optional import require
+
+    require("pandas", "sweep", "a sweep's table")  # before the tasks run, not after (issue 24.3)
     simulate = any(t.simulate for t in p.tasks)
     results: list[TaskResult] = []
     if executor is None and (jobs == 1 or len(p.tasks) <= 1):
@@ -377,6 +380,9 @@ def sweep(spec: Any, grid: Mapping[str, Any] | Iterable[str], *, simulate: bool 
     SpecError
         For a spec that does not load, an axis that is not a parameter of it (the
         message lists them), bad values or options.
+    MissingDependency
+        Before any point runs, when pandas is not installed (an ImportError naming
+        ``pip install 'spikecert[sweep]'``).
     """
     p = plan(spec, grid, simulate=simulate, horizon=horizon, max_ics=max_ics, ics_per_task=ics_per_task)
     return run_plan(p, jobs=jobs, executor=executor, progress=progress)

@@ -63,3 +63,39 @@ def test_help_imports_no_numerical_stack_nor_dask():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "--grid NAME=VALUES" in res.stdout
     assert res.stderr.strip().splitlines()[-1] in ("[]", "['numpy']")  # numpy: check's defaults (cli/__init__)
+
+
+# --------------------------------------------------------------------------- optional packages (issue 24.3)
+
+
+def _no_work(*_args, **_kwargs):
+    raise AssertionError("the sweep started before its optional packages were checked")
+
+
+@pytest.mark.parametrize(("missing", "args", "needs"), [
+    ("pandas", ["--out", "{tmp}/s.csv"], "spikecert sweep (its table) needs pandas"),
+    ("pandas", [], "spikecert sweep (its table) needs pandas"),
+    ("pyarrow.parquet", ["--out", "{tmp}/s.parquet"], "--out {tmp}/s.parquet needs pyarrow"),
+    ("distributed", ["--dask-local", "1"], "--dask-local needs distributed"),
+    ("distributed", ["--dask-scheduler", "tcp://127.0.0.1:8786"], "--dask-scheduler needs distributed"),
+])
+def test_a_missing_optional_package_is_exit_2_with_the_pip_line_before_any_point(cli, tmp_path, monkeypatch,
+                                                                                 missing, args, needs):
+    monkeypatch.setitem(sys.modules, missing, None)  # `import` fails as when the package is not installed
+    monkeypatch.setattr("spikecert.sweep.run.plan", _no_work)
+    res = cli("sweep", SMALL, "--grid", "wf=10", *(a.replace("{tmp}", str(tmp_path)) for a in args), "--quiet")
+    assert res.code == 2, res.err
+    assert res.err.startswith(f"spikecert sweep: error: {needs.replace('{tmp}', str(tmp_path))}, an optional")
+    assert res.err.endswith("pip install 'spikecert[sweep]'\n") and res.err.count("\n") == 1
+    assert res.out == "" and not list(tmp_path.iterdir())
+
+
+def test_the_api_says_pandas_is_missing_before_any_point_runs(monkeypatch):
+    import spikecert
+    from spikecert._optional import MissingDependency
+
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    monkeypatch.setattr("spikecert.sweep.run.run_task", _no_work)
+    with pytest.raises(ImportError, match=r"needs pandas.*pip install 'spikecert\[sweep\]'") as info:
+        spikecert.sweep(str(SMALL), {"wf": [10]}, jobs=1)
+    assert isinstance(info.value, MissingDependency)

@@ -339,6 +339,15 @@ def test_cli_bad_table_is_exit_2_naming_the_file(tmp_path, capsys):
     assert code == 2 and "SPEC: is required" in err
 
 
+def test_cli_parquet_without_pyarrow_is_exit_2_with_the_pip_line(tables, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(__import__("sys").modules, "pyarrow.parquet", None)
+    out = tmp_path / "no.html"
+    code, _, err = run_cli(capsys, "report", "--from-sweep", tables[0], "-o", out)
+    assert code == 2 and not out.exists()
+    assert err.startswith(f"spikecert report: error: {tables[0]}: reading a Parquet sweep table needs pyarrow")
+    assert err.endswith("pip install 'spikecert[sweep]'\n") and err.count("\n") == 1
+
+
 def test_cli_checks_a_spec_given_against_the_sweep(tables, tmp_path, tiny_spec, capsys):
     out = tmp_path / "sweep.html"
     code, _, err = run_cli(capsys, "report", tiny_spec, "--from-sweep", tables[0], "-o", out)
