@@ -6,9 +6,10 @@ pandas, pyarrow, xarray and Dask's ``distributed`` are extras of spikecert (pypr
 one calls :func:`require`; a command calls it for everything it will need before it
 computes anything, so a missing package costs a second, not the run (issue 24.3).
 
-:class:`MissingDependency` is both a :class:`~spikecert.errors.SpikecertError` (the CLI:
-exit 2, one line with the ``pip install`` line) and an :class:`ImportError` (what Python
-code catches for a missing package).  This module imports only the standard library.
+:class:`~spikecert.errors.MissingDependency` is both a
+:class:`~spikecert.errors.SpikecertError` (the CLI: exit 2, one line with the ``pip
+install`` line) and an :class:`ImportError` (what Python code catches for a missing
+package).  This module imports only the standard library.
 """
 
 from __future__ import annotations
@@ -16,20 +17,15 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-from .errors import SpikecertError
+from .errors import MissingDependency
 
-__all__ = ["MissingDependency", "require"]
-
-
-class MissingDependency(SpikecertError, ImportError):
-    """An optional dependency is not installed (or does not import); the message names
-    what needed it and the ``pip install 'spikecert[EXTRA]'`` line."""
+__all__ = ["require"]
 
 
 def require(name: str, extra: str, purpose: str) -> ModuleType:
     """Import the optional module ``name`` (e.g. ``"pyarrow.parquet"``), or raise
-    :class:`MissingDependency`: ``"PURPOSE needs pyarrow (not installed: ...): pip install
-    'spikecert[EXTRA]'"``.
+    :class:`~spikecert.errors.MissingDependency`: ``"PURPOSE needs pyarrow, an optional
+    dependency of spikecert, which does not import (WHY): pip install 'spikecert[EXTRA]'"``.
 
     Parameters
     ----------

@@ -13,6 +13,7 @@ __all__ = [
     "SolverError",
     "NumericalError",
     "SimulationError",
+    "MissingDependency",
 ]
 
 
@@ -109,3 +110,9 @@ class NumericalError(SolverError):
 
 class SimulationError(SpikecertError, RuntimeError):
     """The simulator stopped: Zeno guard tripped, non-finite state, bad input."""
+
+
+class MissingDependency(SpikecertError, ImportError):
+    """An optional dependency (pandas, pyarrow, xarray, Dask) is not installed or does
+    not import; the message names what needed it and the ``pip install
+    'spikecert[EXTRA]'`` line.  An ImportError for Python code, exit 2 for the CLI."""

@@ -144,8 +144,9 @@ def check_output(target: str | Path | None, option: str) -> None:
 
     ``None`` and ``'-'`` (stdout) are always fine.  Nothing is created or changed: an
     existing file is only looked at (``os.stat``, ``os.access``), and a new or replaced
-    regular file's directory is probed by :func:`_probe`, which catches what permission
-    bits do not say (``/proc``, a full or read-only file system).
+    regular file's directory is probed for a new file (an unnamed ``O_TMPFILE``, or a
+    temporary file removed at once), which catches what permission bits do not say
+    (``/proc``, a read-only file system).
     """
     if target is None or str(target) == "-":
         return
@@ -164,7 +165,8 @@ def check_output(target: str | Path | None, option: str) -> None:
 def check_output_directory(target: str | Path | None, option: str) -> None:
     """Fail early when the output directory ``target`` (made, with its parents, when
     missing) cannot take new files: a SpecError naming ``option``.  Nothing is created:
-    the directory, or its nearest existing ancestor, is probed by :func:`_probe`."""
+    the directory, or its nearest existing ancestor, is probed as by
+    :func:`check_output`."""
     if target is None:
         return
     path = Path(target)

@@ -4,7 +4,7 @@
 Every number is a float (``inf`` is ``float("inf")``, a missing value ``nan``), never the
 strings the JSON documents write for non-finite values, so columns are numeric.  pandas
 and xarray are optional (``pip install 'spikecert[data]'``): without them a
-:class:`~spikecert._optional.MissingDependency` (an ImportError) says so.
+:class:`~spikecert.errors.MissingDependency` (an ImportError) says so.
 
 Tables
 ------

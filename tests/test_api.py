@@ -11,7 +11,15 @@ import pytest
 
 import spikecert
 from spikecert import errors
-from spikecert.errors import DesignError, NumericalError, SimulationError, SolverError, SpecError, SpikecertError
+from spikecert.errors import (
+    DesignError,
+    MissingDependency,
+    NumericalError,
+    SimulationError,
+    SolverError,
+    SpecError,
+    SpikecertError,
+)
 
 
 def test_public_names_resolve():
@@ -73,6 +81,7 @@ def test_import_is_lazy():
     (SolverError, (SpikecertError, RuntimeError)),
     (NumericalError, (SolverError, SpikecertError, RuntimeError)),
     (SimulationError, (SpikecertError, RuntimeError)),
+    (MissingDependency, (SpikecertError, ImportError)),
 ])
 def test_exception_hierarchy(cls, bases):
     for base in bases:

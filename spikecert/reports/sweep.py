@@ -150,9 +150,9 @@ def read_sweep_table(path: str | os.PathLike) -> tuple[DataFrame, SweepMeta]:
     SpecError
         When the file cannot be read, its metadata is of another format or version, or
         a column is missing or malformed; the message names the file and the column.
-    MissingDependency
+    ~spikecert.errors.MissingDependency
         For a Parquet file when pyarrow is not installed (an ImportError naming
-        ``pip install 'spikecert[sweep]'``; :mod:`spikecert._optional`).
+        ``pip install 'spikecert[sweep]'``).
     """
     name = os.fspath(path)
     try:

@@ -380,7 +380,7 @@ def sweep(spec: Any, grid: Mapping[str, Any] | Iterable[str], *, simulate: bool 
     SpecError
         For a spec that does not load, an axis that is not a parameter of it (the
         message lists them), bad values or options.
-    MissingDependency
+    ~spikecert.errors.MissingDependency
         Before any point runs, when pandas is not installed (an ImportError naming
         ``pip install 'spikecert[sweep]'``).
     """

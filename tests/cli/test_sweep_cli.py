@@ -92,7 +92,7 @@ def test_a_missing_optional_package_is_exit_2_with_the_pip_line_before_any_point
 
 def test_the_api_says_pandas_is_missing_before_any_point_runs(monkeypatch):
     import spikecert
-    from spikecert._optional import MissingDependency
+    from spikecert.errors import MissingDependency
 
     monkeypatch.setitem(sys.modules, "pandas", None)
     monkeypatch.setattr("spikecert.sweep.run.run_task", _no_work)
