@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
@@ -19,10 +19,10 @@ from ..export import write_atomic as write_atomic
 from ..export import write_output as write_output
 
 __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_output_directory", "check_run_options",
-           "check_stdio", "human_stream", "make_directories", "read_input", "write_atomic", "write_json",
-           "write_output", "write_text", "progress_reporter", "show_progress", "read_falsification", "load_json",
-           "input_name", "read_document", "certificate_for", "store_certificate", "add_certificate_options",
-           "warm_kernels"]
+           "check_stdio", "human_stream", "make_directories", "read_input", "refuse_options",
+           "check_certificate_options", "write_atomic", "write_json", "write_output", "write_text",
+           "progress_reporter", "show_progress", "read_falsification", "load_json", "input_name", "read_document",
+           "certificate_for", "store_certificate", "add_certificate_options", "warm_kernels"]
 
 T = TypeVar("T")
 
@@ -49,6 +49,15 @@ def check_run_options(args) -> None:
         raise SpecError("must be positive", path="--horizon", found=args.horizon)
     if args.max_ics is not None and args.max_ics < 1:
         raise SpecError("must be >= 1", path="--max-ics", found=args.max_ics)
+
+
+def refuse_options(options: Sequence[tuple[str, object]], message: str, expected: str) -> None:
+    """Refuse the first of ``options`` (``(flag, value)`` pairs) that was given (a value
+    other than None and False): an option the command would silently ignore in this
+    combination is a usage error (exit 2), not a surprise (issue 24.5)."""
+    for flag, value in options:
+        if value is not None and value is not False:
+            raise SpecError(message, path=flag, expected=expected)
 
 
 def check_stdio(*options: tuple[str, object], stream: str = "stdout") -> None:
@@ -266,6 +275,14 @@ def store_certificate(study, cert, *, command: str, quiet: bool) -> None:
             print(f"{command}: the certificate was not cached ({exc})", file=sys.stderr)
 
 
+def check_certificate_options(args) -> None:
+    """``--no-cache`` does nothing beside ``--certificate`` (nothing is certified or
+    stored): refused."""
+    if getattr(args, "certificate", None) is not None:
+        refuse_options([("--no-cache", getattr(args, "no_cache", False))], "cannot be combined with --certificate",
+                       "one of the two (--certificate: validate against that file; --no-cache: certify again)")
+
+
 def add_certificate_options(p) -> None:
     """``--certificate CERT.json`` and ``--no-cache`` of ``simulate`` and ``report``."""
     p.add_argument("--certificate", metavar="CERT.json",
@@ -273,4 +290,4 @@ def add_certificate_options(p) -> None:
                         "again; it must be of this spec and made for its initial conditions ('-' = stdin)")
     p.add_argument("--no-cache", action="store_true",
                    help="certify again even when the certificate cache has this spec's certificate, "
-                        "and do not store it")
+                        "and do not store it (not with --certificate)")

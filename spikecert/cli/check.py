@@ -15,6 +15,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TypeVar
 
 from ..errors import SpecError
 from ._common import (
@@ -25,12 +26,15 @@ from ._common import (
     human_stream,
     make_directories,
     progress_reporter,
+    refuse_options,
     write_atomic,
     write_json,
     write_text,
 )
 
 __all__ = ["add_parser", "run", "format_line"]
+
+T = TypeVar("T")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -49,17 +53,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", metavar="PATH", help="write a JSON report with every certificate ('-' = stdout)")
     p.add_argument("--validate", action="store_true",
                    help="also simulate a few initial conditions per threshold; fail on any envelope violation")
-    p.add_argument("--validate-horizon", type=float, default=DEFAULT_VALIDATE_HORIZON, metavar="T",
+    p.add_argument("--validate-horizon", type=float, default=None, metavar="T",
                    help=f"horizon of --validate in seconds (default {DEFAULT_VALIDATE_HORIZON:g}, "
-                        "or the spec's if shorter)")
-    p.add_argument("--validate-initial", type=int, default=DEFAULT_VALIDATE_INITIAL, metavar="N",
-                   help=f"initial conditions per threshold for --validate (default {DEFAULT_VALIDATE_INITIAL})")
+                        "or the spec's if shorter); only with --validate")
+    p.add_argument("--validate-initial", type=int, default=None, metavar="N",
+                   help=f"initial conditions per threshold for --validate (default {DEFAULT_VALIDATE_INITIAL}); "
+                        "only with --validate")
     p.add_argument("--baseline", metavar="DIR",
                    help="compare each certificate with its baseline in DIR (a missing file is a note); a "
                         "directory: '-' is not accepted, nor a spec from stdin")
-    p.add_argument("--max-regression", type=float, default=DEFAULT_MAX_REGRESSION, metavar="FRAC",
+    p.add_argument("--max-regression", type=float, default=None, metavar="FRAC",
                    help="relative worsening of a margin or bound that fails --baseline "
-                        f"(default {DEFAULT_MAX_REGRESSION:g} = {100 * DEFAULT_MAX_REGRESSION:g}%%)")
+                        f"(default {DEFAULT_MAX_REGRESSION:g} = {100 * DEFAULT_MAX_REGRESSION:g}%%); only with "
+                        "--baseline")
     p.add_argument("--write-baseline", metavar="DIR",
                    help="save each certificate's figures as the baseline in DIR (created if missing); a "
                         "directory: '-' is not accepted, nor a spec from stdin")
@@ -73,13 +79,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _preflight(args: argparse.Namespace) -> None:
     """Reject bad options before spending minutes certifying."""
-    if not (math.isfinite(args.max_regression) and args.max_regression >= 0):
+    if args.max_regression is not None and not (math.isfinite(args.max_regression) and args.max_regression >= 0):
         raise SpecError("must be a finite number >= 0", path="--max-regression", found=args.max_regression,
                         expected="a relative allowance such as 0.1 (= 10 %)")
-    if not (math.isfinite(args.validate_horizon) and args.validate_horizon > 0):
+    if args.validate_horizon is not None and not (math.isfinite(args.validate_horizon) and args.validate_horizon > 0):
         raise SpecError("must be positive", path="--validate-horizon", found=args.validate_horizon)
-    if args.validate_initial < 1:
+    if args.validate_initial is not None and args.validate_initial < 1:
         raise SpecError("must be >= 1", path="--validate-initial", found=args.validate_initial)
+    if args.baseline is None:
+        refuse_options([("--max-regression", args.max_regression)], "applies only with --baseline",
+                       "--baseline DIR to compare against, or no --max-regression")
+    if not args.validate:
+        refuse_options([("--validate-horizon", args.validate_horizon), ("--validate-initial", args.validate_initial)],
+                       "applies only with --validate", "--validate to simulate, or neither option")
     if args.jobs < 1:
         raise SpecError("must be >= 1", path="--jobs", found=args.jobs, expected="a number of processes")
     check_stdio(("SPEC_OR_DIR", args.specs), stream="stdin")
@@ -97,6 +109,11 @@ def _preflight(args: argparse.Namespace) -> None:
     check_output_directory(args.write_baseline, "--write-baseline")
     for option, target in (("--junit", args.junit), ("--json", args.json)):
         check_output(target, option)
+
+
+def _given(value: T | None, default: T) -> T:
+    """An option's value, or its default when it was not given."""
+    return default if value is None else value
 
 
 def format_line(outcome, name_width: int = 0) -> str:
@@ -126,9 +143,10 @@ def _detail_lines(outcome) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..ci.baseline import baseline_file, baseline_payload
+    from ..ci.baseline import DEFAULT_MAX_REGRESSION, baseline_file, baseline_payload
     from ..ci.junit import junit_xml
     from ..ci.runner import check_specs, discover_specs, exit_code, summarize
+    from ..ci.validation import DEFAULT_VALIDATE_HORIZON, DEFAULT_VALIDATE_INITIAL
 
     _preflight(args)
     started = time.perf_counter()
@@ -145,8 +163,10 @@ def run(args: argparse.Namespace) -> int:
     with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):
         stream = (sys.stdout if to_stdout else sys.stderr) if on_terminal else out
         for outcome in check_specs(specs, jobs=args.jobs, progress=describe, baseline_dir=args.baseline,
-                                   max_regression=args.max_regression, run_validation=args.validate,
-                                   validate_horizon=args.validate_horizon, validate_initial=args.validate_initial):
+                                   max_regression=_given(args.max_regression, DEFAULT_MAX_REGRESSION),
+                                   run_validation=args.validate,
+                                   validate_horizon=_given(args.validate_horizon, DEFAULT_VALIDATE_HORIZON),
+                                   validate_initial=_given(args.validate_initial, DEFAULT_VALIDATE_INITIAL)):
             outcomes.append(outcome)
             advance()
             if not args.quiet or outcome.status != "pass":

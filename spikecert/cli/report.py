@@ -15,6 +15,7 @@ from ._common import (
     STDIO,
     add_certificate_options,
     certificate_for,
+    check_certificate_options,
     check_output,
     check_run_options,
     check_stdio,
@@ -23,6 +24,7 @@ from ._common import (
     progress_reporter,
     read_document,
     read_falsification,
+    refuse_options,
     warm_kernels,
     write_text,
 )
@@ -57,7 +59,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--attained", metavar="FALSIFY.json",
                    help="show what a falsify run of this spec attained: each bound as [attained, certified] "
                         "('-' = stdin)")
-    p.add_argument("--no-simulate", action="store_true", help="certify only (no plots, no validation)")
+    p.add_argument("--no-simulate", action="store_true",
+                   help="certify only (no plots, no validation); not with --workers, --horizon, --max-ics, nor a "
+                        "SIM.json in --from-json")
     add_certificate_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(run=run)
@@ -66,22 +70,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _validate_args(args: argparse.Namespace) -> None:
     check_run_options(args)
     if args.from_sweep is not None:
-        for flag, value in (("--from-json", args.from_json), ("--delta", args.delta), ("--workers", args.workers),
-                            ("--horizon", args.horizon), ("--max-ics", args.max_ics),
-                            ("--attained", args.attained), ("--no-simulate", args.no_simulate or None)):
-            if value is not None:
-                raise SpecError("cannot be combined with --from-sweep", path=flag,
-                                expected="the settings of the sweep (re-run `spikecert sweep` to change them)")
+        refuse_options([("--from-json", args.from_json), ("--delta", args.delta), ("--workers", args.workers),
+                        ("--horizon", args.horizon), ("--max-ics", args.max_ics), ("--attained", args.attained),
+                        ("--no-simulate", args.no_simulate), ("--certificate", args.certificate),
+                        ("--no-cache", args.no_cache)], "cannot be combined with --from-sweep",
+                       "the settings of the sweep (re-run `spikecert sweep` to change them)")
     elif args.spec is None:
         raise SpecError("is required", path="SPEC", expected="a spec file ('-' = stdin), or --from-sweep TABLE")
     if args.from_json is not None:
         if len(args.from_json) > 2:
             raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)
-        for flag, value in (("--delta", args.delta), ("--workers", args.workers), ("--horizon", args.horizon),
-                            ("--max-ics", args.max_ics), ("--certificate", args.certificate)):
-            if value is not None:
-                raise SpecError("cannot be combined with --from-json", path=flag,
-                                expected="the settings of the saved JSON (re-run certify/simulate to change them)")
+        refuse_options([("--delta", args.delta), ("--workers", args.workers), ("--horizon", args.horizon),
+                        ("--max-ics", args.max_ics), ("--certificate", args.certificate),
+                        ("--no-cache", args.no_cache)],
+                       "cannot be combined with --from-json",
+                       "the settings of the saved JSON (re-run certify/simulate to change them)")
+        if args.no_simulate and len(args.from_json) == 2:
+            raise SpecError("cannot be combined with a SIM.json in --from-json", path="--no-simulate",
+                            expected="--from-json CERT.json alone for a page without the simulation")
+    if args.no_simulate:
+        refuse_options([("--workers", args.workers), ("--horizon", args.horizon), ("--max-ics", args.max_ics)],
+                       "cannot be combined with --no-simulate", "simulation options only when the report simulates")
+    check_certificate_options(args)
     check_output(args.output, "--output")
     check_stdio(("SPEC", args.spec), ("--from-json", args.from_json), ("--attained", args.attained),
                 ("--certificate", args.certificate), ("--from-sweep", args.from_sweep), stream="stdin")

@@ -18,11 +18,13 @@ from ._common import (
     SPEC_HELP,
     add_certificate_options,
     certificate_for,
+    check_certificate_options,
     check_output,
     check_run_options,
     check_stdio,
     progress_reporter,
     read_falsification,
+    refuse_options,
     warm_kernels,
     write_json,
 )
@@ -40,9 +42,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to simulate (all neurons equal); repeatable; default: the spec's")
-    p.add_argument("--continuous", dest="continuous", action="store_true", default=True,
-                   help="also run the continuous baseline (default)")
-    p.add_argument("--no-continuous", dest="continuous", action="store_false", help="skip the baseline")
+    baseline = p.add_mutually_exclusive_group()
+    baseline.add_argument("--continuous", dest="continuous", action="store_true", default=None,
+                          help="also run the continuous baseline (default)")
+    baseline.add_argument("--no-continuous", dest="continuous", action="store_false", default=None,
+                          help="skip the baseline")
     p.add_argument("--json", metavar="PATH", help="write the results JSON to PATH ('-' = stdout)")
     p.add_argument("--mat", metavar="PATH",
                    help="write the results as a MATLAB .mat file to PATH ('-' = binary to stdout): struct "
@@ -53,7 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
     p.add_argument("--replay", metavar="FALSIFY.json",
                    help="instead of the spec's initial conditions, run every witness of a falsification "
-                        "(spikecert falsify --json) again and measure its claim against the certificate ('-' = stdin)")
+                        "(spikecert falsify --json) again and measure its claim against the certificate ('-' = stdin); "
+                        "with --delta, --json and --quiet only")
     add_certificate_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(run=run)
@@ -65,9 +70,14 @@ def validate_args(args: argparse.Namespace) -> None:
     check_output(getattr(args, "mat", None), "--mat")
     check_stdio(("SPEC", args.spec), ("--replay", getattr(args, "replay", None)),
                 ("--certificate", getattr(args, "certificate", None)), stream="stdin")
-    if getattr(args, "replay", None) and getattr(args, "certificate", None):
-        raise SpecError("cannot be combined with --replay", path="--certificate",
-                        expected="--replay alone: witnesses are measured against a certificate made here")
+    if getattr(args, "replay", None):
+        refuse_options([("--certificate", args.certificate), ("--mat", args.mat), ("--horizon", args.horizon),
+                        ("--max-ics", args.max_ics), ("--workers", args.workers), ("--no-cache", args.no_cache),
+                        ("--continuous" if args.continuous else "--no-continuous", args.continuous is not None)],
+                       "cannot be combined with --replay",
+                       "--replay with --delta, --json, --quiet only: every witness runs as it was found, against a "
+                       "certificate made here")
+    check_certificate_options(args)
     check_stdio(("--json", getattr(args, "json", None)), ("--mat", getattr(args, "mat", None)))
 
 
@@ -84,11 +94,12 @@ def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
     n_ics = len(study.simulation.initial_conditions)
     if args.max_ics is not None:
         n_ics = min(n_ics, args.max_ics)
-    n_cases = len(study.cases) - (0 if args.continuous else 1)
+    continuous = args.continuous is not False  # the baseline runs unless --no-continuous
+    n_cases = len(study.cases) - (0 if continuous else 1)
     cert = certificate_for(study, args, command="spikecert simulate")
     warm_kernels(args.quiet, "simulate")  # compiles, announced, when the kernels' cache is cold
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
-        result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
+        result = run_study(study, cert, continuous=continuous, workers=args.workers,
                            progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs)
     return study, cert, result
 
@@ -141,8 +152,6 @@ def replay_witnesses(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     if getattr(args, "replay", None):
-        if args.mat is not None:
-            raise SpecError("does not apply to --replay", path="--mat", expected="--mat without --replay")
         return replay_witnesses(args)
     _study, _cert, result = simulate_spec(args, record_arcs=args.mat is not None)
     write_json(args.json, result.to_dict())

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, check_output, check_stdio, human_stream, progress_reporter
+from ._common import SPEC_HELP, check_output, check_stdio, human_stream, progress_reporter, refuse_options
 
 __all__ = ["add_parser", "run", "render", "MAX_TABLE_ROWS"]
 
@@ -33,16 +33,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "threshold), delta.sensor, delta.actuator, or ics (the first N initial conditions); "
                         "VALUES a list 0.1,0.2,0.5, linspace(a, b, n) or logspace(a, b, n)")
     p.add_argument("--simulate", action="store_true", help="also simulate every point against its certificate")
-    p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon (with --simulate)")
-    p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
+    p.add_argument("--horizon", type=float, default=None,
+                   help="override the spec's horizon (only with --simulate)")
+    p.add_argument("--max-ics", type=int, default=None, metavar="N",
+                   help="simulate at most N initial conditions (only with --simulate)")
     p.add_argument("--ics-per-task", type=int, default=None, metavar="N",
-                   help="split a point's initial conditions into tasks of N (default: one task per point)")
+                   help="split a point's initial conditions into tasks of N (default: one task per point; only "
+                        "with --simulate)")
     p.add_argument("--out", metavar="PATH", help="write the table: .parquet, .csv, or '-' (CSV to stdout)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="worker processes (default: all cores; 1: serially in this process)")
-    p.add_argument("--dask-scheduler", metavar="ADDRESS", help="run the points on the Dask cluster at ADDRESS")
-    p.add_argument("--dask-local", type=int, default=None, metavar="N",
-                   help="run the points on a local Dask cluster of N worker processes")
+    dask = p.add_mutually_exclusive_group()
+    dask.add_argument("--dask-scheduler", metavar="ADDRESS", help="run the points on the Dask cluster at ADDRESS")
+    dask.add_argument("--dask-local", type=int, default=None, metavar="N",
+                      help="run the points on a local Dask cluster of N worker processes")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(run=run)
 
@@ -56,8 +60,10 @@ def _check(args: argparse.Namespace) -> None:
             raise SpecError("must be >= 1", path="--" + option.replace("_", "-"), found=value)
     if args.horizon is not None and not (math.isfinite(args.horizon) and args.horizon > 0):
         raise SpecError("must be positive", path="--horizon", found=args.horizon)
-    if args.dask_scheduler and args.dask_local:
-        raise SpecError("is given with --dask-local", path="--dask-scheduler", expected="one of the two")
+    if not args.simulate:  # certifying a point does not read them
+        refuse_options([("--horizon", args.horizon), ("--max-ics", args.max_ics),
+                        ("--ics-per-task", args.ics_per_task)],
+                       "applies only with --simulate", "--simulate, or none of --horizon, --max-ics, --ics-per-task")
     if (args.dask_scheduler or args.dask_local) and args.jobs is not None:
         raise SpecError("is given with a Dask cluster", path="--jobs", expected="--jobs for local runs only")
     check_output(args.out, "--out")

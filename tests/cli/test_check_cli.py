@@ -367,3 +367,21 @@ def test_a_worker_that_dies_is_an_internal_error_of_its_spec_only(cli, specs, tm
     assert lines[2].startswith("ERROR  broken") and "plant.B: is missing" in lines[2]
     assert "3 specs: 0 passed, 1 failed, 2 errors" in lines[-1] and lines[-1].endswith("(exit 4)")
     assert [p.max_workers for p in pools] == [2, 1, 1, 1]  # the broken pool, then each unfinished spec alone
+
+
+# --------------------------------------------------------------------------- refused combinations (issue 24.5)
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--validate-horizon", "2"], "--validate-horizon: applies only with --validate"),
+    (["--validate-initial", "2"], "--validate-initial: applies only with --validate"),
+    (["--max-regression", "0.2"], "--max-regression: applies only with --baseline"),
+])
+def test_an_option_of_a_mode_not_asked_for_is_refused(cli, specs, monkeypatch, extra, message):
+    def no_work(*_args, **_kwargs):
+        raise AssertionError("the specs were searched before the options were checked")
+
+    monkeypatch.setattr("spikecert.ci.runner.discover_specs", no_work)
+    res = cli("check", specs["failing"], *extra)
+    assert res.code == 2 and res.out == "" and res.err.count("\n") == 1
+    assert res.err.startswith(f"spikecert check: error: {message}; expected ")

@@ -188,3 +188,40 @@ def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeyp
     monkeypatch.setattr(jit, "is_warm", lambda: True)  # warm: nothing said, nothing compiled
     warm_kernels(False, "simulate")
     assert capsys.readouterr().err == "" and len(cold_kernels) == 2
+
+
+# --------------------------------------------------------------------------- refused combinations (issue 24.5)
+
+SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.toml"
+
+
+def _no_work(*_args, **_kwargs):
+    raise AssertionError("the work started before the options were checked")
+
+
+def test_continuous_and_no_continuous_together_are_a_usage_error(cli, monkeypatch):
+    monkeypatch.setattr("spikecert.spec.load_spec", _no_work)
+    res = cli("simulate", SMALL, "--continuous", "--no-continuous")
+    assert res.code == EXIT_INPUT and res.out == ""
+    assert res.err.startswith("usage: spikecert simulate")
+    assert "argument --no-continuous: not allowed with argument --continuous" in res.err
+
+
+@pytest.mark.parametrize("extra", [["--certificate", "c.json"], ["--mat", "s.mat"], ["--horizon", "1"],
+                                   ["--max-ics", "1"], ["--workers", "1"], ["--no-cache"], ["--no-continuous"],
+                                   ["--continuous"]])
+def test_replay_refuses_the_options_it_would_ignore(cli, monkeypatch, tmp_path, extra):
+    monkeypatch.setattr("spikecert.spec.load_spec", _no_work)
+    monkeypatch.chdir(tmp_path)
+    res = cli("simulate", SMALL, "--replay", "f.json", *extra)
+    assert res.code == EXIT_INPUT and res.err.count("\n") == 1, res.err
+    assert res.err.startswith(f"spikecert simulate: error: {extra[0]}: cannot be combined with --replay; expected "
+                              "--replay with --delta, --json, --quiet only")
+    assert not list(tmp_path.iterdir())
+
+
+def test_certificate_and_no_cache_together_are_refused(cli, monkeypatch):
+    monkeypatch.setattr("spikecert.spec.load_spec", _no_work)
+    res = cli("simulate", SMALL, "--certificate", "c.json", "--no-cache")
+    assert res.code == EXIT_INPUT
+    assert res.err.startswith("spikecert simulate: error: --no-cache: cannot be combined with --certificate")

@@ -21,7 +21,11 @@ SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.tom
     (["--grid", "wf=os.system(1)"], r"--grid: has a value that is not a number"),
     (["--grid", "wf=1", "--out", "x.json"], r"--out: has an unknown suffix"),
     (["--grid", "wf=1", "--jobs", "0"], r"--jobs: must be >= 1"),
-    (["--grid", "wf=1", "--dask-local", "2", "--dask-scheduler", "tcp://x:1"], r"--dask-scheduler: is given"),
+    (["--grid", "wf=1", "--dask-local", "2", "--dask-scheduler", "tcp://x:1"],
+     r"argument --dask-scheduler: not allowed with argument --dask-local"),
+    (["--grid", "wf=1", "--horizon", "1"], r"--horizon: applies only with --simulate"),
+    (["--grid", "wf=1", "--max-ics", "1"], r"--max-ics: applies only with --simulate"),
+    (["--grid", "wf=1", "--ics-per-task", "1"], r"--ics-per-task: applies only with --simulate"),
 ])
 def test_bad_input_is_exit_2_naming_the_option(cli, args, match, tmp_path, monkeypatch):
     import re

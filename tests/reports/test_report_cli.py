@@ -183,3 +183,30 @@ def test_two_link_report_from_json_names_each_link(cli, tmp_path, examples_dir):
     assert "Spiking links (THEORY 7): sensor (2 channels, 4 neurons), actuator (1 channel, 2 neurons)" in html
     assert "|û_e| tight" in html and "Delta = sensor 0.001, actuator 0.1" in html
     assert "u1 +" in html and "actuator link" in html  # the raster's rows and blocks
+
+
+# --------------------------------------------------------------------------- refused combinations (issue 24.5)
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--no-simulate", "--workers", "1"], "--workers: cannot be combined with --no-simulate"),
+    (["--no-simulate", "--horizon", "1"], "--horizon: cannot be combined with --no-simulate"),
+    (["--no-simulate", "--max-ics", "1"], "--max-ics: cannot be combined with --no-simulate"),
+    (["--from-json", "c.json", "s.json", "--no-simulate"],
+     "--no-simulate: cannot be combined with a SIM.json in --from-json"),
+    (["--from-json", "c.json", "--no-cache"], "--no-cache: cannot be combined with --from-json"),
+    (["--certificate", "c.json", "--no-cache"], "--no-cache: cannot be combined with --certificate"),
+    (["--from-sweep", "t.csv", "--certificate", "c.json"], "--certificate: cannot be combined with --from-sweep"),
+    (["--from-sweep", "t.csv", "--no-cache"], "--no-cache: cannot be combined with --from-sweep"),
+])
+def test_an_option_the_combination_would_ignore_is_refused_before_the_work(tmp_path, tiny_spec, capsys,
+                                                                           monkeypatch, extra, message):
+    def no_work(*_args, **_kwargs):
+        raise AssertionError("the work started before the options were checked")
+
+    monkeypatch.setattr("spikecert.spec.load_spec", no_work)
+    monkeypatch.setattr("spikecert.reports.sweep.read_sweep_table", no_work)
+    code, out, err = run_cli(capsys, "report", tiny_spec, "-o", tmp_path / "r.html", *extra)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert err.startswith(f"spikecert report: error: {message}")
+    assert list(tmp_path.iterdir()) == []
