@@ -97,7 +97,9 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
     "sweep": {
         EXIT_OK: "every point ran (certified or not: the table says which)",
         EXIT_FAIL: "some point failed (its row has the error)",
-        EXIT_INPUT: _INPUT + "; also an axis that is not a parameter of the spec (the message lists them)",
+        EXIT_INPUT: _INPUT + "; also an axis that is not a parameter of the spec (the message lists them), a "
+                             "missing optional package (the pip line), and a Dask scheduler that does not answer or "
+                             "a cluster without a worker for --dask-timeout seconds (nothing is written)",
         EXIT_INTERNAL: _INTERNAL,
     },
 }

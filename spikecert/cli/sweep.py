@@ -15,6 +15,7 @@ import sys
 from typing import Any
 
 from ..errors import SpecError
+from ..sweep.cluster import DEFAULT_TIMEOUT  # the standard library only: the parser imports no Dask
 from . import EXIT_FAIL, EXIT_OK
 from ._common import SPEC_HELP, check_output, check_stdio, human_stream, progress_reporter, refuse_options
 
@@ -47,6 +48,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     dask.add_argument("--dask-scheduler", metavar="ADDRESS", help="run the points on the Dask cluster at ADDRESS")
     dask.add_argument("--dask-local", type=int, default=None, metavar="N",
                       help="run the points on a local Dask cluster of N worker processes")
+    p.add_argument("--dask-timeout", type=float, default=None, metavar="S",
+                   help=f"give up (exit 2) when the Dask scheduler does not answer, or the cluster has no worker, "
+                        f"for S seconds (default {DEFAULT_TIMEOUT:g}); only with --dask-scheduler or --dask-local")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(run=run)
 
@@ -64,8 +68,14 @@ def _check(args: argparse.Namespace) -> None:
         refuse_options([("--horizon", args.horizon), ("--max-ics", args.max_ics),
                         ("--ics-per-task", args.ics_per_task)],
                        "applies only with --simulate", "--simulate, or none of --horizon, --max-ics, --ics-per-task")
-    if (args.dask_scheduler or args.dask_local) and args.jobs is not None:
+    dask = args.dask_scheduler is not None or args.dask_local is not None
+    if dask and args.jobs is not None:
         raise SpecError("is given with a Dask cluster", path="--jobs", expected="--jobs for local runs only")
+    if args.dask_timeout is not None and not (math.isfinite(args.dask_timeout) and args.dask_timeout > 0):
+        raise SpecError("must be positive", path="--dask-timeout", found=args.dask_timeout, expected="seconds")
+    if not dask:
+        refuse_options([("--dask-timeout", args.dask_timeout)], "applies only with a Dask cluster",
+                       "--dask-scheduler ADDRESS or --dask-local N")
     check_output(args.out, "--out")
     check_stdio(("--out", args.out))
     if args.out is not None and args.out != "-" and not args.out.lower().endswith((".parquet", ".csv")):
@@ -84,34 +94,27 @@ def _require_extras(args: argparse.Namespace) -> None:
         require("pyarrow.parquet", "sweep", f"--out {args.out}")
     if args.dask_scheduler is not None or args.dask_local:
         require("distributed", "sweep", "--dask-scheduler" if args.dask_scheduler is not None else "--dask-local")
+    if args.dask_scheduler is not None:
+        from ..sweep.cluster import check_address
+
+        check_address(args.dask_scheduler)
 
 
-def _dask_executor(args: argparse.Namespace, stack: Any) -> Any:
-    """The executor of ``--dask-scheduler`` / ``--dask-local`` (None: local), its client
-    and cluster closed by ``stack``; every worker warms the kernels first."""
-    if not (args.dask_scheduler or args.dask_local):
-        return None
-    from .._optional import require
-
-    distributed = require("distributed", "sweep", "a Dask cluster")
+def _dask_executor(args: argparse.Namespace, stack: Any) -> tuple[Any, Any]:
+    """The executor of ``--dask-scheduler`` / ``--dask-local`` and its watchdog (both
+    None: local), the client and cluster closed by ``stack``; every worker warms the
+    kernels first."""
+    if args.dask_scheduler is None and args.dask_local is None:
+        return None, None
+    from ..sweep.cluster import WorkerWatch, connect
     from ..sweep.run import warm_worker
 
-    if args.dask_local:
-        import logging
-
-        cluster = stack.enter_context(distributed.LocalCluster(
-            n_workers=args.dask_local, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=logging.ERROR))
-        client = stack.enter_context(distributed.Client(cluster))
-    else:
-        try:
-            client = stack.enter_context(distributed.Client(args.dask_scheduler))
-        except OSError as exc:
-            raise SpecError(f"cannot be reached ({exc})", path="--dask-scheduler", found=args.dask_scheduler) \
-                from None
+    timeout = DEFAULT_TIMEOUT if args.dask_timeout is None else args.dask_timeout
+    client = connect(stack, address=args.dask_scheduler, local_workers=args.dask_local, timeout=timeout)
     if args.simulate:
         client.run(warm_worker, True)
-    return client.get_executor()
+    option = "--dask-scheduler" if args.dask_scheduler is not None else "--dask-local"
+    return client.get_executor(), WorkerWatch(client, timeout, option=option)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,10 +127,10 @@ def run(args: argparse.Namespace) -> int:
     p = plan(args.spec, args.grid, simulate=args.simulate, horizon=args.horizon, max_ics=args.max_ics,
              ics_per_task=args.ics_per_task)
     with ExitStack() as stack:
-        executor = _dask_executor(args, stack)
+        executor, watchdog = _dask_executor(args, stack)
         with progress_reporter(args.quiet, f"sweeping {len(p.points)} points", total=len(p.tasks)) as (advance, _d):
             df = run_plan(p, jobs=args.jobs if args.jobs is not None else os.cpu_count(), executor=executor,
-                          progress=advance)
+                          progress=advance, watchdog=watchdog)
     if args.out is not None:
         write_sweep(df, args.out)
     failed = sorted(set(df.loc[df["error"] != "", "point"].tolist()))

@@ -12,6 +12,8 @@ thresholds and initial-condition counts; one table row per (point, case).
     a process pool or any :class:`concurrent.futures.Executor` (e.g. Dask's).
 :mod:`~spikecert.sweep.results`
     The table's columns, rows and files (Parquet, CSV; :func:`read_sweep`).
+:mod:`~spikecert.sweep.cluster`
+    Dask clusters: the scheduler address checked, a cluster without workers given up on.
 """
 
 from .grid import Axis as Axis

@@ -18,7 +18,7 @@ import hashlib
 import json
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -303,12 +303,20 @@ def plan(source: Any, grid: Mapping[str, Any] | Iterable[str] | Sequence[Axis], 
     return SweepPlan(axes=axes, points=tuple(grid_points), tasks=tuple(tasks), metadata=meta)
 
 
+#: Seconds between two calls of :func:`run_plan`'s watchdog while tasks are pending.
+WATCH_INTERVAL = 1.0
+
+
 def run_plan(p: SweepPlan, *, jobs: int | None = None, executor: Executor | None = None,
-             progress: Callable[[int], None] | None = None) -> Any:
+             progress: Callable[[int], None] | None = None, watchdog: Callable[[], None] | None = None) -> Any:
     """Run the tasks of ``p``: on ``executor`` when given (any
     :class:`concurrent.futures.Executor`, e.g. a Dask ``Client.get_executor()``), else
     in this process for ``jobs=1``, else on a process pool of ``jobs`` workers (default:
-    every core).  Returns the table (:func:`~spikecert.sweep.results.assemble`)."""
+    every core).  Returns the table (:func:`~spikecert.sweep.results.assemble`).
+
+    ``watchdog`` is called every ``WATCH_INTERVAL`` (1) seconds while tasks are pending
+    on a pool or an executor; what it raises stops the sweep (e.g.
+    :class:`~spikecert.sweep.cluster.WorkerWatch`: a Dask cluster without workers)."""
     from .._optional import require
 
     require("pandas", "sweep", "a sweep's table")  # before the tasks run, not after (issue 24.3)
@@ -326,11 +334,15 @@ def run_plan(p: SweepPlan, *, jobs: int | None = None, executor: Executor | None
             pool: Executor = executor if executor is not None else stack.enter_context(worker_pool(
                 min(jobs or os.cpu_count() or 1, len(p.tasks)), initializer=warm_worker, initargs=(simulate,)))
             with spawning() if executor is None else contextlib.nullcontext():
-                futures: list[Future] = [pool.submit(run_task, task) for task in p.tasks]
-            for future in as_completed(futures):
-                results.append(future.result())
-                if progress:
-                    progress(1)
+                pending: set[Future] = {pool.submit(run_task, task) for task in p.tasks}
+            while pending:
+                done, pending = wait(pending, timeout=WATCH_INTERVAL, return_when=FIRST_COMPLETED)
+                for future in done:
+                    results.append(future.result())
+                    if progress:
+                        progress(1)
+                if pending and watchdog is not None:
+                    watchdog()
     return assemble(p, results)
 
 

@@ -1,10 +1,13 @@
 """``spikecert sweep``: exit codes (0 every point ran, 1 some point failed, 2 bad input),
-the table written to --out, the summary."""
+the table written to --out, the summary; optional packages checked first; Dask addresses
+and clusters without workers (a real LocalCluster in this process)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -103,3 +106,85 @@ def test_the_api_says_pandas_is_missing_before_any_point_runs(monkeypatch):
     with pytest.raises(ImportError, match=r"needs pandas.*pip install 'spikecert\[sweep\]'") as info:
         spikecert.sweep(str(SMALL), {"wf": [10]}, jobs=1)
     assert isinstance(info.value, MissingDependency)
+
+
+# --------------------------------------------------------------------------- Dask clusters (issue 24.8)
+
+_RELEASE = threading.Event()  # lets the blocked task of the test below finish
+_STARTED = threading.Event()
+
+
+def _blocked_task(task):
+    """A task that runs until the test releases it (its worker is taken away meanwhile)."""
+    _STARTED.set()
+    _RELEASE.wait(60)
+    raise RuntimeError("released")
+
+
+@pytest.mark.parametrize(("address", "message"), [
+    ("nonsense://foo", "--dask-scheduler: has the unknown protocol 'nonsense'"),
+    ("tcp://127.0.0.1:abc", "--dask-scheduler: has the port 'abc', not a number 1-65535"),
+    ("", "--dask-scheduler: is empty; expected a scheduler address PROTOCOL://HOST:PORT"),
+])
+def test_a_bad_scheduler_address_is_exit_2_before_any_work(cli, monkeypatch, address, message):
+    monkeypatch.setattr("spikecert.sweep.run.plan", _no_work)
+    monkeypatch.setattr("spikecert.sweep.run.run_task", _no_work)  # "" ran on the local pool
+    res = cli("sweep", SMALL, "--grid", "wf=10", "--dask-scheduler", address, "--quiet")
+    assert res.code == 2 and res.err.startswith(f"spikecert sweep: error: {message}") and res.err.count("\n") == 1
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--dask-timeout", "5"], "--dask-timeout: applies only with a Dask cluster"),
+    (["--dask-local", "1", "--dask-timeout", "0"], "--dask-timeout: must be positive"),
+])
+def test_the_dask_timeout_is_checked(cli, monkeypatch, args, message):
+    monkeypatch.setattr("spikecert.sweep.run.plan", _no_work)
+    res = cli("sweep", SMALL, "--grid", "wf=10", *args, "--quiet")
+    assert res.code == 2 and res.err.startswith(f"spikecert sweep: error: {message}")
+
+
+@pytest.fixture
+def cluster():
+    """A real Dask LocalCluster in this process (threads, tcp), closed afterwards."""
+    import logging
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=None,
+                                  silence_logs=logging.CRITICAL) as lc:
+        yield lc
+
+
+def test_a_cluster_without_workers_is_exit_2_after_the_timeout(cli, cluster, time_limit):
+    started = time.monotonic()
+    with time_limit(30):
+        res = cli("sweep", SMALL, "--grid", "wf=10", "--dask-scheduler", cluster.scheduler_address,
+                  "--dask-timeout", "1", "--quiet")
+    assert res.code == 2, res.err
+    assert res.err.startswith("spikecert sweep: error: --dask-scheduler: has no worker after 1 s")
+    assert time.monotonic() - started < 15
+
+
+def test_a_cluster_that_loses_every_worker_mid_sweep_is_exit_2_not_a_hang(cli, cluster, monkeypatch, time_limit):
+    cluster.scale(1)
+    cluster.wait_for_workers(1, timeout=30)
+    monkeypatch.setattr("spikecert.sweep.run.run_task", _blocked_task)
+    monkeypatch.setattr("spikecert.sweep.run.WATCH_INTERVAL", 0.1)
+    _STARTED.clear()
+    _RELEASE.clear()
+
+    def take_the_workers_away():
+        if _STARTED.wait(30):
+            cluster.scale(0)
+
+    thief = threading.Thread(target=take_the_workers_away, daemon=True)
+    thief.start()
+    try:
+        with time_limit(30):
+            res = cli("sweep", SMALL, "--grid", "wf=10,20", "--dask-scheduler", cluster.scheduler_address,
+                      "--dask-timeout", "1", "--quiet")
+    finally:
+        _RELEASE.set()
+        thief.join(5)
+    assert res.code == 2, res.err
+    assert res.err.startswith("spikecert sweep: error: --dask-scheduler: has had no worker for 1 s with tasks of "
+                              "the sweep still pending")
