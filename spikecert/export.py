@@ -64,11 +64,26 @@ class _Output:
     ``path`` is the file written: the output path with every symbolic link resolved (a
     dangling link's target too).  ``in_place``: a FIFO, a device or another non-regular
     file, opened and written directly.  ``existing``: the ``os.stat`` of what is there
-    (None: a new file)."""
+    (None: a new file).  ``descriptor``: the file descriptor of this process the path
+    names (``/dev/stdout``), written through."""
 
     path: Path
     in_place: bool
     existing: os.stat_result | None
+    descriptor: int | None = None
+
+
+def _descriptor(path: Path) -> int | None:
+    """The file descriptor of this process that ``path`` names (``/dev/stdout``,
+    ``/dev/stderr``, ``/dev/fd/N``, ``/proc/self/fd/N``), or None.  Such a path is
+    written through the descriptor, as the shell redirection it stands for (its offset,
+    its ``O_APPEND``): opening the file it points to afresh, or replacing it, would not."""
+    text = os.path.abspath(path)
+    named = {"/dev/stdout": 1, "/dev/stderr": 2}
+    if text in named:
+        return named[text]
+    match = re.fullmatch(rf"/(?:dev|proc/(?:self|{os.getpid()}))/fd/(\d+)", text)
+    return int(match.group(1)) if match else None
 
 
 def _refused(message: str, target: object, option: str | None, expected: str | None = None) -> SpecError:
@@ -96,6 +111,12 @@ def _output(target: str | Path, option: str | None) -> _Output:
     path = Path(target)
     if path.name in ("", ".", ".."):
         raise _refused("is a directory", target, option, "a file path to write")
+    descriptor = _descriptor(path)
+    if descriptor is not None:
+        try:
+            return _Output(path, in_place=True, existing=os.fstat(descriptor), descriptor=descriptor)
+        except OSError as exc:  # EBADF: not open
+            raise _refused(_reason(exc), target, option) from None
     try:
         existing: os.stat_result | None = os.stat(path)  # follows symbolic links
     except FileNotFoundError:
@@ -211,9 +232,12 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
       gets ``0666`` less the umask.  A hard link to the old file keeps the old content.
     * A symbolic link stays a link: its target is written (a dangling link's target is
       made, when its directory exists).
-    * A FIFO, a character or block device (``/dev/null``, ``/dev/stdout``) or another
+    * A FIFO, a character or block device (``/dev/null``, ``/dev/tty``) or another
       non-regular file is opened and written directly, never replaced (a FIFO blocks
       until a reader opens it).  A socket or a directory is refused.
+    * A path naming a file descriptor of this process (``/dev/stdout``, ``/dev/fd/3``,
+      ``/proc/self/fd/3``) is written through that descriptor, whatever it is open on:
+      ``--json /dev/stdout >> log`` appends to ``log``.
 
     Raises
     ------
@@ -222,6 +246,12 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
     """
     out = _output(path, None)
     payload = data if isinstance(data, bytes) else data.encode("utf-8")
+    if out.descriptor is not None:
+        try:
+            _write_descriptor(out.descriptor, payload)
+        except OSError as exc:
+            raise _refused(_reason(exc), path, None) from None
+        return
     if out.in_place:
         try:
             fd = os.open(out.path, os.O_WRONLY | os.O_NOCTTY)  # no O_CREAT, no O_TRUNC
@@ -249,6 +279,18 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _write_descriptor(fd: int, payload: bytes) -> None:
+    """``payload`` written to the open file descriptor ``fd``, after what Python's
+    standard streams on it hold."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(AttributeError, ValueError, OSError):  # a replaced or closed stream
+            if stream.fileno() == fd:
+                stream.flush()
+    view = memoryview(payload)
+    while view:
+        view = view[os.write(fd, view):]
 
 
 def write_output(target: str | Path, data: str | bytes) -> None:

@@ -232,6 +232,22 @@ def test_a_device_that_refuses_the_write_is_a_spec_error_naming_it(char_device):
     assert stat.S_ISCHR(os.lstat(full).st_mode)
 
 
+@pytest.mark.parametrize("name", ["/dev/fd/{fd}", "/proc/self/fd/{fd}"])
+def test_a_path_naming_a_file_descriptor_is_written_through_it(name):
+    if not Path(name.format(fd=0)).exists():
+        pytest.skip(f"no {name.format(fd='N')} here")
+    read, write = os.pipe()
+    try:
+        check_output(name.format(fd=write), "--json")
+        write_atomic(name.format(fd=write), "through the descriptor")
+        assert os.read(read, 100) == b"through the descriptor"
+    finally:
+        os.close(read)
+        os.close(write)
+    with pytest.raises(SpecError, match=r"^--json: cannot be written: Bad file descriptor"):
+        check_output(name.format(fd=write), "--json")
+
+
 def test_a_symbolic_link_stays_a_link_and_its_target_is_written(tmp_path):
     target = tmp_path / "real" / "cert.json"
     target.parent.mkdir()
@@ -270,6 +286,17 @@ def test_a_replaced_file_keeps_its_mode_and_a_new_one_gets_the_umask(tmp_path):
     finally:
         os.umask(umask)
     assert stat.S_IMODE((tmp_path / "fresh.json").stat().st_mode) == 0o600
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="only root may give a new file to another owner")
+def test_root_replacing_another_users_file_keeps_its_owner_and_mode(tmp_path):
+    path = tmp_path / "theirs.json"
+    path.write_text("old")
+    os.chown(path, 65534, 65534)
+    path.chmod(0o664)
+    write_atomic(path, "new")
+    st = path.stat()
+    assert path.read_text() == "new" and (st.st_uid, st.st_gid, stat.S_IMODE(st.st_mode)) == (65534, 65534, 0o664)
 
 
 def test_a_socket_is_refused(tmp_path, monkeypatch):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import subprocess
 import sys
 import tomllib
@@ -210,6 +211,24 @@ def test_a_document_to_a_full_stdout_is_exit_2_not_a_bug(option):
     assert res.returncode == 2
     assert res.stderr.decode() == "spikecert certify: error: standard output: cannot be written: " \
                                   "No space left on device\n"
+
+
+@pytest.mark.skipif(not Path("/dev/stdout").exists(), reason="no /dev/stdout")
+def test_json_to_dev_stdout_appended_to_a_file_is_written_through_the_descriptor(tmp_path):
+    """``--json /dev/stdout >> log``: the document is appended to the log the shell opened,
+    which stays the same file (replacing it would lose what is written to it after)."""
+    log = tmp_path / "log"
+    log.write_text("before\n")
+    inode = log.stat().st_ino
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    with open(log, "ab") as out:
+        res = subprocess.run([sys.executable, "-m", "spikecert", "certify", str(SPEC), "--json", "/dev/stdout"],
+                             stdout=out, stderr=subprocess.PIPE, env=env, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr.decode()
+    assert log.stat().st_ino == inode and os.listdir(tmp_path) == ["log"]
+    first, rest = log.read_text().split("\n", 1)
+    assert first == "before" and rest.startswith("{")
+    assert json.loads(rest[:rest.index("\n}\n") + 3])["format"] == "spikecert.certificate"
 
 
 # --------------------------------------------------------------------------- refused
