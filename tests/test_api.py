@@ -88,6 +88,19 @@ def test_exception_hierarchy(cls, bases):
         assert issubclass(cls, base), f"{cls.__name__} is not a {base.__name__}"
 
 
+def test_an_optional_package_is_imported_or_named_with_its_pip_line(monkeypatch):
+    import json
+
+    from spikecert._optional import require
+
+    assert require("json", "data", "a test") is json
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    with pytest.raises(MissingDependency, match=r"^--out x\.parquet needs pyarrow, an optional dependency of "
+                                                r"spikecert, which does not import \(.*\): "
+                                                r"pip install 'spikecert\[sweep\]'$"):
+        require("pyarrow.parquet", "sweep", "--out x.parquet")
+
+
 def test_every_public_exception_derives_from_spikecert_error():
     for name in errors.__all__:
         assert issubclass(getattr(errors, name), SpikecertError), name

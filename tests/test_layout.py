@@ -31,6 +31,8 @@ TESTED_ELSEWHERE = {
     "_workers": ("tests/sweep/test_sweep_workers.py", "from spikecert._workers import"),
     # the warning filters of the CLI and of every worker process: tested with the CLI's main
     "_warnings": ("tests/cli/test_main_cli.py", "from spikecert._warnings import"),
+    # the importer of optional packages: its error is public API (errors.MissingDependency)
+    "_optional": ("tests/test_api.py", "from spikecert._optional import require"),
 }
 
 # Folders of tests/ that test across the package rather than one part of it.
