@@ -11,7 +11,15 @@ import pytest
 
 import spikecert
 from spikecert import errors
-from spikecert.errors import DesignError, NumericalError, SimulationError, SolverError, SpecError, SpikecertError
+from spikecert.errors import (
+    DesignError,
+    MissingDependency,
+    NumericalError,
+    SimulationError,
+    SolverError,
+    SpecError,
+    SpikecertError,
+)
 
 
 def test_public_names_resolve():
@@ -73,10 +81,24 @@ def test_import_is_lazy():
     (SolverError, (SpikecertError, RuntimeError)),
     (NumericalError, (SolverError, SpikecertError, RuntimeError)),
     (SimulationError, (SpikecertError, RuntimeError)),
+    (MissingDependency, (SpikecertError, ImportError)),
 ])
 def test_exception_hierarchy(cls, bases):
     for base in bases:
         assert issubclass(cls, base), f"{cls.__name__} is not a {base.__name__}"
+
+
+def test_an_optional_package_is_imported_or_named_with_its_pip_line(monkeypatch):
+    import json
+
+    from spikecert._optional import require
+
+    assert require("json", "data", "a test") is json
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    with pytest.raises(MissingDependency, match=r"^--out x\.parquet needs pyarrow, an optional dependency of "
+                                                r"spikecert, which does not import \(.*\): "
+                                                r"pip install 'spikecert\[sweep\]'$"):
+        require("pyarrow.parquet", "sweep", "--out x.parquet")
 
 
 def test_every_public_exception_derives_from_spikecert_error():

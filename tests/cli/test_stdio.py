@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import subprocess
 import sys
 import tomllib
@@ -196,6 +197,38 @@ def test_a_spec_piped_to_the_real_program():
                          capture_output=True, env=env, timeout=300, check=False)
     assert res.returncode == 0, res.stderr.decode()
     assert json.loads(res.stdout)["spec_path"] == "<stdin>"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full (not Linux)")
+@pytest.mark.parametrize("option", ["--json", "--mat"])
+def test_a_document_to_a_full_stdout_is_exit_2_not_a_bug(option):
+    """``--json - > /dev/full``: the user's output fails (issue 24.2); a real process, so
+    that the interpreter's last flush is part of what is tested (its exit code too)."""
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    with open("/dev/full", "wb") as full:
+        res = subprocess.run([sys.executable, "-m", "spikecert", "certify", str(SPEC), option, "-"], stdout=full,
+                             stderr=subprocess.PIPE, env=env, timeout=300, check=False)
+    assert res.returncode == 2
+    assert res.stderr.decode() == "spikecert certify: error: standard output: cannot be written: " \
+                                  "No space left on device\n"
+
+
+@pytest.mark.skipif(not Path("/dev/stdout").exists(), reason="no /dev/stdout")
+def test_json_to_dev_stdout_appended_to_a_file_is_written_through_the_descriptor(tmp_path):
+    """``--json /dev/stdout >> log``: the document is appended to the log the shell opened,
+    which stays the same file (replacing it would lose what is written to it after)."""
+    log = tmp_path / "log"
+    log.write_text("before\n")
+    inode = log.stat().st_ino
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    with open(log, "ab") as out:
+        res = subprocess.run([sys.executable, "-m", "spikecert", "certify", str(SPEC), "--json", "/dev/stdout"],
+                             stdout=out, stderr=subprocess.PIPE, env=env, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr.decode()
+    assert log.stat().st_ino == inode and os.listdir(tmp_path) == ["log"]
+    first, rest = log.read_text().split("\n", 1)
+    assert first == "before" and rest.startswith("{")
+    assert json.loads(rest[:rest.index("\n}\n") + 3])["format"] == "spikecert.certificate"
 
 
 # --------------------------------------------------------------------------- refused
