@@ -25,7 +25,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__version__ = "0.1.0"
+__version__ = "0.3.0"
 
 #: The stages that are also verbs: ``spikecert.certify(loop)`` calls the subpackage.
 _CALLABLE_SUBPACKAGES = ("certify", "simulate", "sweep")

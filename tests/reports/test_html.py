@@ -9,6 +9,7 @@ from html.parser import HTMLParser
 import pytest
 from report_support import PAPER, synthetic_study_run
 
+import spikecert
 from spikecert.cases import Threshold
 from spikecert.certify import BoundEntry, Certificate, CheckResult
 from spikecert.reports import PLAIN_REASONS, ReportData, render_report
@@ -115,7 +116,7 @@ def test_banner_of_a_certified_sound_study(paper_html, paper_cert):
     assert "CERTIFIED" in banner and "NOT CERTIFIED" not in banner
     assert paper_cert.spec_sha256 in banner
     assert "single-link manipulator" in banner
-    assert "0.1.0" in banner
+    assert spikecert.__version__ in banner
     assert re.search(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", banner)
 
 

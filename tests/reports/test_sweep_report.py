@@ -19,6 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from spikecert import __version__
 from spikecert.cli import main
 from spikecert.errors import SpecError
 from spikecert.reports.html import fmt
@@ -81,7 +82,7 @@ def sweep_frame(*, simulate: bool = True, two_d: bool = True) -> tuple[pd.DataFr
             rows.append(r)
     axes = ([dict(name="omega_f", values=OMEGAS)] if two_d else []) + [dict(name="delta", values=DELTAS)]
     meta = dict(format="spikecert.sweep", version=1, spec="examples/cart_pendulum.toml", spec_sha256="5e" * 32,
-                axes=axes, simulate=simulate, spikecert="0.1.0")
+                axes=axes, simulate=simulate, spikecert=__version__)
     return pd.DataFrame(rows), meta
 
 
