@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from .. import __version__
 from ..errors import SpecError
 from ._common import (
     STDIO,
@@ -157,7 +158,8 @@ def run(args: argparse.Namespace) -> int:
     if args.junit is not None:
         write_text(args.junit, junit_xml(outcomes))
     if args.json is not None:
-        write_json(args.json, {"format": "spikecert-check", "version": 1, "summary": summarize(outcomes),
+        write_json(args.json, {"format": "spikecert-check", "version": 1, "spikecert": __version__,
+                               "summary": summarize(outcomes),
                                "specs": [o.to_dict() for o in outcomes]})
     written = []
     if args.write_baseline is not None:

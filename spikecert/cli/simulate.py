@@ -12,6 +12,7 @@ import math
 import sys
 from typing import TYPE_CHECKING
 
+from .. import __version__
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
 from ._common import (
@@ -114,7 +115,7 @@ def replay_witnesses(args: argparse.Namespace) -> int:
         cert = certify(study, progress=describe)
     replayed = replay(study, cert, doc)
     write_json(args.json, jsonable(dict(
-        format=REPLAY_FORMAT, version=REPLAY_VERSION, falsification=args.replay,
+        format=REPLAY_FORMAT, version=REPLAY_VERSION, spikecert=__version__, falsification=args.replay,
         claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed, certified=r.certified,
                      reproduced=r.reproduced, beaten=r.result.beaten) for r in replayed])))
     if not args.quiet and args.json != "-":

@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .. import __version__
 from ..cases import Threshold, case_key, case_label
 from ..certify.result import from_jsonable, jsonable
 from ..errors import SpecError
@@ -211,7 +212,7 @@ class Falsification:
         return next((c for c in self.cases if c.key == key), None)
 
     def to_dict(self) -> dict:
-        return jsonable(dict(format=FALSIFY_FORMAT, version=FALSIFY_VERSION, name=self.name,
+        return jsonable(dict(format=FALSIFY_FORMAT, version=FALSIFY_VERSION, spikecert=__version__, name=self.name,
                              spec_sha256=self.spec_sha256, spec_path=self.spec_path, command=self.command,
                              seed=self.seed, budget=self.budget, horizon=self.horizon, long_horizon=self.long_horizon,
                              window=list(self.window), envelope_after=self.t_after, search_space=self.space,

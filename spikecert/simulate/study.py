@@ -31,6 +31,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import __version__
 from ..cases import Case, MissingBoundError
 from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
@@ -244,7 +245,7 @@ class StudyRun:
                                     b=tr.envelope.envelope.b, x0_norm=tr.envelope.x0_norm,
                                     min_margin=tr.envelope.min_margin)))
         return jsonable(dict(
-            format=SIMULATION_FORMAT, version=SIMULATION_VERSION,
+            format=SIMULATION_FORMAT, version=SIMULATION_VERSION, spikecert=__version__,
             name=self.name, spec_sha256=self.certificate.spec_sha256, spec_path=self.certificate.spec_path,
             horizon=self.horizon, window=self.window, command=self.command,
             wall_time_s=self.wall_time_s, options=self.options,

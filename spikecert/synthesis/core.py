@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import __version__
 from ..cases import Threshold, case_label
 from ..certify import Certificate, certify
 from ..errors import NumericalError, SpecError
@@ -131,7 +132,7 @@ class Design:
                        measured=_m(self.measured.get("reference")))
         bound = self.certificate.bounds[1] if len(self.certificate.bounds) > 1 else None
         return jsonable(dict(
-            format=DESIGN_FORMAT, version=DESIGN_VERSION, name=self.name, spec=self.spec_path,
+            format=DESIGN_FORMAT, version=DESIGN_VERSION, spikecert=__version__, name=self.name, spec=self.spec_path,
             spec_sha256=self.spec_sha256, target=p.target.to_dict(), target_text=p.target.text(),
             objective=p.objective, weights=p.weights.tolist(),
             freedom=dict(thresholds=dict(share=p.thresholds.share, min=p.thresholds.lo, max=p.thresholds.hi),

@@ -9,6 +9,7 @@ import shutil
 import pytest
 from ci_support import BROKEN_TEXT, FAILING, PASSING, declared_failure, write_spec
 
+from spikecert import __version__
 from spikecert.ci.runner import check_spec, discover_specs, exit_code
 from spikecert.errors import SpecError
 
@@ -114,7 +115,7 @@ def test_json_report(cli, tmp_path, failing_spec, broken_spec):
     r = cli("check", failing_spec, broken_spec, "--json", target)
     assert r.code == 2
     doc = json.loads(target.read_text())
-    assert doc["format"] == "spikecert-check"
+    assert doc["format"] == "spikecert-check" and doc["spikecert"] == __version__
     assert doc["summary"] == {**doc["summary"], "specs": 2, "passed": 0, "failed": 1, "errors": 1, "exit_code": 2}
     by_name = {s["spec"].rsplit("/", 1)[-1]: s for s in doc["specs"]}
     bad = by_name["unstable_poles.toml"]

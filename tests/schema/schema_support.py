@@ -24,6 +24,17 @@ BOUNDED_NOISE = ROOT / "tests" / "falsify" / "data" / "bounded_noise.toml"
 FALSIFY_QUICK = dict(budget=5, horizon=1.0, workers=1)
 
 
+# Top-level fields an output document may omit: the version of spikecert that wrote it,
+# added in 0.3.0 to documents whose format version did not change (old documents have none;
+# a reader needs nothing from it).  The certificate's is versions.spikecert, required.
+OPTIONAL_TOP = frozenset({"spikecert"})
+
+
+def optional_deletion(what: str) -> bool:
+    """Whether the mutation ``what`` (of :func:`mutants`) deletes a field of OPTIONAL_TOP."""
+    return what in {f"delete {key}" for key in OPTIONAL_TOP}
+
+
 def load_schema(name: str) -> dict:
     return json.loads(SCHEMA_FILES[name].read_text(encoding="utf-8"))
 

@@ -16,7 +16,9 @@ import json
 import tomllib
 
 import pytest
-from schema_support import ROOT, errors, fields, load_schema, mutants, shrunk
+from schema_support import ROOT, errors, fields, load_schema, mutants, optional_deletion, shrunk
+
+from spikecert import __version__
 
 DESIGN_SPEC = ROOT / "tests" / "synthesis" / "specs" / "first_order_design.toml"
 # Dicts whose keys are free-form (the schema checks their type only).
@@ -54,7 +56,7 @@ def _measured(doc) -> list:
 
 def test_live_designs_validate(designs, validators):
     for name, doc in designs.items():
-        assert doc["format"] == "spikecert.design", name
+        assert doc["format"] == "spikecert.design" and doc["spikecert"] == __version__, name
         assert errors(validators["design"], doc) == [], name
 
 
@@ -82,7 +84,7 @@ def _missed(validator, doc, minimum):
     assert errors(validator, doc) == []
     assert len(list(fields(doc, FREE_FORM))) >= minimum
     return [what for what, mutant in mutants(doc, FREE_FORM, ("delete", "rename", "add"))
-            if validator.is_valid(mutant)]
+            if validator.is_valid(mutant) != optional_deletion(what)]
 
 
 def test_deleting_renaming_or_adding_any_field_fails_validation(designs, validators):

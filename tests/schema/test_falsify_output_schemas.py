@@ -14,7 +14,9 @@ from __future__ import annotations
 import copy
 
 import pytest
-from schema_support import errors, fields, load_schema, mutants, shrunk
+from schema_support import errors, fields, load_schema, mutants, optional_deletion, shrunk
+
+from spikecert import __version__
 
 # Dicts whose keys are free-form (the schema checks their type only).
 FREE_FORM = frozenset({"details", "search_space"})
@@ -26,7 +28,7 @@ def _claims(doc):
 
 def test_live_falsifications_validate(falsified, falsified_bounded, falsified_cli, validators):
     for doc in (falsified[0], falsified_bounded, falsified_cli[0]):
-        assert doc["format"] == "spikecert.falsification"
+        assert doc["format"] == "spikecert.falsification" and doc["spikecert"] == __version__
         assert errors(validators["falsification"], doc) == []
 
 
@@ -62,6 +64,7 @@ def test_certificates_with_attained_validate(falsified, falsified_cli, validator
 def test_live_replay_validates(falsified_cli, validators):
     doc, replay, _cert = falsified_cli
     assert errors(validators["replay"], replay) == []
+    assert replay["spikecert"] == __version__
     with_witness = [(case["case"], cl["claim"]) for case, cl in _claims(doc) if cl["witness"] is not None]
     assert [(r["case"], r["claim"]) for r in replay["claims"]] == with_witness
     assert all(r["reproduced"] and not r["beaten"] for r in replay["claims"])
@@ -85,7 +88,7 @@ def _missed(validator, doc, free_form=FREE_FORM, minimum=0):
     assert errors(validator, doc) == []
     assert len(list(fields(doc, free_form))) >= minimum
     return [what for what, mutant in mutants(doc, free_form, ("delete", "rename", "add"))
-            if validator.is_valid(mutant)]
+            if validator.is_valid(mutant) != optional_deletion(what)]
 
 
 def test_deleting_renaming_or_adding_any_falsification_field_fails_validation(falsified_bounded, validators):

@@ -12,8 +12,9 @@ import copy
 import dataclasses
 
 import pytest
-from schema_support import ROOT, errors, fields, load_schema, mutants, shrunk, strict_json
+from schema_support import ROOT, errors, fields, load_schema, mutants, optional_deletion, shrunk, strict_json
 
+from spikecert import __version__
 from spikecert.certify import CHECK_IDS, certify
 from spikecert.certify.registry import ALL_CHECK_IDS
 from spikecert.spec import load_spec
@@ -31,6 +32,7 @@ OPTIONAL = frozenset({"terms", "names"})  # names: only when the plant was given
 def test_live_outputs_validate(request, validators, fixture):
     cert, sim = request.getfixturevalue(fixture)
     assert cert["format"] == "spikecert.certificate" and sim["format"] == "spikecert.simulation"
+    assert cert["versions"]["spikecert"] == sim["spikecert"] == __version__
     assert errors(validators["certificate"], cert) == []
     assert errors(validators["simulation"], sim) == []
 
@@ -105,7 +107,8 @@ def test_deleting_or_renaming_any_field_fails_validation(cart_run, validators, n
     exercised = OPTIONAL if name == "certificate" else OPTIONAL - {"names"}  # names: a certificate's only
     assert exercised <= {key for _, key in fields(doc, FREE_FORM)}  # the optional fields are exercised too
     missed = [what for what, mutant in mutants(doc, FREE_FORM)
-              if validator.is_valid(mutant) != (what.startswith("delete ") and what.rsplit("/", 1)[-1] in OPTIONAL)]
+              if validator.is_valid(mutant) != (what.startswith("delete ") and what.rsplit("/", 1)[-1] in OPTIONAL
+                                                or optional_deletion(what))]
     assert missed == []
 
 

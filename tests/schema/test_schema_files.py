@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 from jsonschema import Draft202012Validator
-from schema_support import OUTPUT_SCHEMAS, ROOT, SCHEMA_FILES, load_schema
+from schema_support import OPTIONAL_TOP, OUTPUT_SCHEMAS, ROOT, SCHEMA_FILES, load_schema
 
 
 @pytest.mark.parametrize("name", sorted(SCHEMA_FILES))
@@ -61,7 +61,10 @@ def test_number_admits_the_strings_written_for_non_finite_floats(name):
 def test_every_output_schema_is_closed_at_the_top_and_titled_with_its_version(name):
     schema = load_schema(name)
     assert schema["title"] == f"spikecert {name} (version {schema['properties']['version']['const']})"
-    assert schema["additionalProperties"] is False and set(schema["required"]) == set(schema["properties"])
+    assert schema["additionalProperties"] is False
+    assert set(schema["required"]) == set(schema["properties"]) - OPTIONAL_TOP
+    # the version of spikecert that wrote it: the certificate's is in versions (required)
+    assert ("spikecert" in schema["properties"]) == (name != "certificate")
 
 
 @pytest.mark.parametrize("name", ["falsification", "replay", "design"])
