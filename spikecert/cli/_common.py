@@ -19,7 +19,7 @@ from ..export import write_output as write_output
 __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
            "read_input", "write_atomic", "write_json", "write_output", "write_text", "progress_reporter",
            "show_progress", "read_falsification", "load_json", "input_name", "read_document", "certificate_for",
-           "store_certificate", "add_certificate_options", "warm_kernels"]
+           "store_certificate", "add_certificate_options", "warm_kernels", "banner"]
 
 T = TypeVar("T")
 
@@ -194,6 +194,13 @@ def load_json(path: str, what: str) -> dict:
     if not isinstance(data, dict):
         raise SpecError("top level is not an object", file=name, expected=f"the {what} JSON object")
     return data
+
+
+def banner(command: str, *specs: str) -> str:
+    """The first line of a command's terminal output, ``spikecert 0.3.0 certify
+    examples/arm.toml``: the version, the command and its spec(s) (``<stdin>`` for ``-``),
+    so that an output pasted into an issue or kept in a CI log says what made it."""
+    return " ".join(["spikecert", __version__, command, *(input_name(s) for s in specs)])
 
 
 def input_name(path: str) -> str:

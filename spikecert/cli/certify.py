@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from . import EXIT_FAIL, EXIT_OK
 from ._common import (
     SPEC_HELP,
+    banner,
     check_deltas,
     check_output,
     check_stdio,
@@ -74,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
 
         certificate_to_mat(cert, args.mat)
     if not args.quiet and "-" not in (args.json, args.mat):
+        print(banner("certify", args.spec))
         render(cert)
     for case, claim in beaten:
         print(f"spikecert certify: {args.attained}: a witness beats the certified {claim.claim} of {case.label} "

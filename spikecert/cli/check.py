@@ -20,6 +20,7 @@ from .. import __version__
 from ..errors import SpecError
 from ._common import (
     STDIO,
+    banner,
     check_output,
     check_stdio,
     human_stream,
@@ -141,6 +142,8 @@ def run(args: argparse.Namespace) -> int:
     out = human_stream(args.junit, args.json)
     to_stdout = out is sys.stdout
     on_terminal = out.isatty()
+    if not args.quiet:
+        print(banner("check", *args.specs), file=out, flush=True)
     outcomes = []
     width = 30  # names are known only after loading: a fixed column
     with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):

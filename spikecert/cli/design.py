@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, STDIO, check_output, check_stdio, progress_reporter, write_json, write_text
+from ._common import SPEC_HELP, STDIO, banner, check_output, check_stdio, progress_reporter, write_json, write_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..synthesis.core import Design
@@ -71,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     write_text(args.out, text)
     write_json(args.json, doc)
     if not args.quiet and STDIO not in (args.out, args.json, args.report):  # stdout carries only the document
+        print(banner("design", args.spec))
         render(result, out=args.out)
     m = result.measured.get("chosen")
     if m is not None and m.envelope_violations:

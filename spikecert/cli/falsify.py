@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, check_deltas, check_output, progress_reporter, write_json
+from ._common import SPEC_HELP, banner, check_deltas, check_output, progress_reporter, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..falsify import Falsification
@@ -107,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
                          progress=advance, describe=describe)
     write_json(args.json, result.to_dict())
     if not args.quiet and args.json != "-":
+        print(banner("falsify", args.spec))
         render(result)
     for case, claim in result.beaten:
         w = claim.witness

@@ -18,6 +18,7 @@ from . import EXIT_FAIL, EXIT_OK
 from ._common import (
     SPEC_HELP,
     add_certificate_options,
+    banner,
     certificate_for,
     check_output,
     check_run_options,
@@ -119,6 +120,7 @@ def replay_witnesses(args: argparse.Namespace) -> int:
         claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed, certified=r.certified,
                      reproduced=r.reproduced, beaten=r.result.beaten) for r in replayed])))
     if not args.quiet and args.json != "-":
+        print(banner("simulate", args.spec))
         from rich.console import Console
         from rich.markup import escape
         from rich.table import Table
@@ -152,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
 
         simulation_to_mat(result, args.mat)
     if not args.quiet and "-" not in (args.json, args.mat):
+        print(banner("simulate", args.spec))
         render(result)
     if not result.certificate.certified:
         print("spikecert simulate: the spec is not certified (failed: "

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, check_output, check_stdio, human_stream, progress_reporter
+from ._common import SPEC_HELP, banner, check_output, check_stdio, human_stream, progress_reporter
 
 __all__ = ["add_parser", "run", "render", "MAX_TABLE_ROWS"]
 
@@ -113,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         write_sweep(df, args.out)
     failed = sorted(set(df.loc[df["error"] != "", "point"].tolist()))
     if not args.quiet:
+        print(banner("sweep", args.spec), file=human_stream(args.out))
         render(df, p.metadata, file=human_stream(args.out))
     for k in failed:
         message = df.loc[df["point"] == k, "error"].iloc[0]

@@ -163,7 +163,8 @@ def test_examples_broken_exit_2(cli, examples_dir):
         pytest.skip("examples/broken is empty")
     r = cli("check", broken)
     assert r.code == 2
-    assert all(ln.startswith("ERROR") for ln in r.out.splitlines()[:-1])
+    assert r.out.splitlines()[0] == f"spikecert {__version__} check {broken}"
+    assert all(ln.startswith("ERROR") for ln in r.out.splitlines()[1:-1])
 
 
 def test_passing_data_spec_is_what_the_tests_assume():

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from spikecert import __version__
 from spikecert.certify import CHECK_IDS
 from spikecert.cli import main
 
@@ -295,6 +296,14 @@ def test_json_into_a_missing_directory_exits_2(cli, tmp_path):
     spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
     res = cli("certify", spec, "--json", tmp_path / "no" / "c.json")
     assert res.code == 2 and "directory that does not exist" in res.err
+
+
+def test_the_first_line_names_the_version_the_command_and_the_spec(cli):
+    spec = next(p for p in FAILING_SPECS if p.stem == "iss_lmi")
+    res = cli("certify", spec)
+    assert res.code == 1
+    assert res.out.splitlines()[0] == f"spikecert {__version__} certify {spec}"
+    assert "spikecert certificate: " in res.out.splitlines()[1]  # then the tables
 
 
 def test_quiet_prints_nothing(cli, tmp_path):

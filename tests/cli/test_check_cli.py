@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 import spikecert.ci.runner as runner
+from spikecert import __version__
 from spikecert.errors import SimulationError, SpecError
 
 PASSING = """\
@@ -181,7 +182,11 @@ def test_the_same_spec_named_twice_is_checked_once(cli, tmp_path):
     spec = write(tmp_path / "only" / "failing.toml", FAILING)
     res = cli("check", spec, spec, spec.parent, tmp_path / "only" / ".." / "only" / "failing.toml")
     assert res.code == 1
-    assert [ln.split()[0] for ln in res.out.splitlines()[:-1]] == ["FAIL"]
+    # the first line names the version and the specs as given
+    assert res.out.splitlines()[0] == " ".join(["spikecert", __version__, "check", str(spec), str(spec),
+                                                 str(spec.parent), str(tmp_path / "only" / ".." / "only" /
+                                                                       "failing.toml")])
+    assert [ln.split()[0] for ln in res.out.splitlines()[1:-1]] == ["FAIL"]
     assert res.out.splitlines()[-1].startswith("spikecert check: 1 spec: 0 passed, 1 failed, 0 errors in ")
 
 
@@ -290,7 +295,7 @@ def test_jobs_2_gives_the_lines_reports_baselines_and_exit_code_of_jobs_1(cli, s
     assert pools == [2]  # --jobs 1 checked here; --jobs 2 on one pool of two processes
     code, lines, report, _junit, baselines = runs[1]
     assert code == 2 and len(baselines) == 3  # the broken spec has no certificate
-    assert [ln.split()[0] for ln in lines.splitlines()[:4]] == ["FAIL", "ERROR", "FAIL", "PASS"]  # sorted paths
+    assert [ln.split()[0] for ln in lines.splitlines()[1:5]] == ["FAIL", "ERROR", "FAIL", "PASS"]  # sorted paths
     assert [s["status"] for s in report["specs"]] == ["fail", "error", "fail", "pass"]
 
 
@@ -300,9 +305,10 @@ def test_jobs_with_a_spec_on_stdin_checks_it_here_in_its_place(cli, specs, monke
     monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(FAILING.encode())))
     res = cli("check", specs["broken"], "-", specs["failing"], "--jobs", "2")
     assert res.code == 2
-    names = [ln.split()[0:2] for ln in res.out.splitlines()[:3]]
+    assert res.out.splitlines()[0] == f"spikecert {__version__} check {specs['broken']} <stdin> {specs['failing']}"
+    names = [ln.split()[0:2] for ln in res.out.splitlines()[1:4]]
     assert names == [["ERROR", "broken.toml"], ["FAIL", "unstable"], ["FAIL", "unstable"]]
-    assert "  (-)  " in res.out.splitlines()[1]  # the spec read from standard input
+    assert "  (-)  " in res.out.splitlines()[2]  # the spec read from standard input
 
 
 def test_check_specs_refuses_a_bad_jobs_at_the_call():
@@ -359,7 +365,7 @@ def test_a_worker_that_dies_is_an_internal_error_of_its_spec_only(cli, specs, tm
     monkeypatch.setattr(cf.Future, "result", result)
     res = cli("check", specs["failing"], culprit, specs["broken"], "--jobs", "2")
     assert res.code == 4
-    lines = res.out.splitlines()
+    lines = res.out.splitlines()[1:]  # after the version line
     assert lines[0].startswith("FAIL   unstable design") and "not certified: iss_lmi" in lines[0]
     assert lines[1].startswith("ERROR  culprit.toml")
     assert "internal error: the worker process checking this spec failed (BrokenProcessPool: A process in the " \

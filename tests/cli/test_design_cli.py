@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 import spikecert.synthesis.core as design_core
+from spikecert import __version__
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ROOT / "tests" / "synthesis" / "specs" / "first_order_design.toml"
@@ -131,6 +132,7 @@ def test_a_design_whose_own_certificate_fails_is_not_designed(cli, tmp_path, mon
     res = cli("design", SMALL, "--out", tmp_path / "x.toml", "--budget", "1")
     assert res.code == 1
     assert "NOT DESIGNED" in res.out
+    assert res.out.splitlines()[0] == f"spikecert {__version__} design {SMALL}"
 
 
 def test_a_design_whose_certificate_misses_the_target_is_a_bug_not_a_design(cli, tmp_path, monkeypatch):

@@ -14,6 +14,7 @@ import pytest
 
 import spikecert.certify
 import spikecert.falsify
+from spikecert import __version__
 from spikecert.cli import falsify as falsify_cli
 from spikecert.cli import main
 
@@ -36,6 +37,7 @@ def falsified(tmp_path_factory) -> Path:
     code, out, err = run("falsify", str(CART), *QUICK, "--json", str(path))
     assert code == 0, err
     assert "NO COUNTEREXAMPLE" in out
+    assert out.splitlines()[0] == f"spikecert {__version__} falsify {CART}"
     return path
 
 

@@ -12,6 +12,7 @@ import pytest
 
 import spikecert.certify as certify_package
 import spikecert.simulate.simulator as simulator
+from spikecert import __version__
 from spikecert.cli import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_STOPPED, main
 
 CART_SPEC = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
@@ -57,6 +58,7 @@ def test_per_neuron_thresholds_simulate_with_a_table_row(specs, capsys):
     code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "2", "--horizon", "0.5", "--no-continuous"])
     out, err = capsys.readouterr()
     assert code == EXIT_OK, err
+    assert out.splitlines()[0] == f"spikecert {__version__} simulate {specs['per_neuron']}"
     rows = [ln for ln in out.splitlines() if "0.0015]]" in ln or "[[0.001," in ln]
     assert rows, out
     assert re.search(r"│\s+0\.001 │\s+2 │", out)  # the scalar case's row

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from spikecert import __version__
 from spikecert.sweep import read_sweep
 
 SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.toml"
@@ -39,6 +40,7 @@ def test_a_failed_point_is_exit_1_and_its_row(cli, tmp_path):
     assert res.code == 1, res.err
     assert "spikecert sweep: point 0 failed:" in res.err
     assert "1 points: 0 certified with bounds, 1 failed" in res.out
+    assert res.out.splitlines()[0] == f"spikecert {__version__} sweep {SMALL}"
     df, meta = read_sweep(out)
     assert df["point"].tolist() == [0] and df["m"].tolist() == [0.0] and df["error"].iloc[0] != ""
     assert meta["spec"] == str(SMALL) and meta["axes"] == [dict(name="m", values=[0.0])]
@@ -53,6 +55,7 @@ def test_every_point_ran_is_exit_0_and_the_table_to_stdout(cli):
     assert rows[0].startswith("0,0.02,continuous,True,certified,True,True,,")
     assert rows[1].startswith("0,0.02,Delta = 0.02,False,certified,True,True,,")
     assert "1 points: 1 certified with bounds, 0 failed" in res.err  # the summary leaves stdout to the table
+    assert res.err.startswith(f"spikecert {__version__} sweep {SMALL}\n")
 
 
 def test_help_imports_no_numerical_stack_nor_dask():
