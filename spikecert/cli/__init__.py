@@ -32,7 +32,7 @@ EXIT_STOPPED = 3  # the simulation stopped (Zeno guard, non-finite state): the l
 EXIT_INTERNAL = 4  # an internal error (a bug in spikecert): one line, and a request for a bug report
 
 # One module per command, each with add_parser(subparsers) setting ``run``.
-COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check", "sweep")
+COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check", "sweep", "examples")
 
 _INPUT = "bad input or usage (one line naming the file and the place in it; nothing half-written)"
 _INTERNAL = "internal error, a bug in spikecert (one line asking for a bug report)"
@@ -98,6 +98,12 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
         EXIT_OK: "every point ran (certified or not: the table says which)",
         EXIT_FAIL: "some point failed (its row has the error)",
         EXIT_INPUT: _INPUT + "; also an axis that is not a parameter of the spec (the message lists them)",
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "examples": {
+        EXIT_OK: "the examples were written",
+        EXIT_INPUT: "bad input or usage: DIR is not a directory or cannot be written, or already has example "
+                    "files (without --force); one line, and nothing written",
         EXIT_INTERNAL: _INTERNAL,
     },
 }

@@ -107,13 +107,14 @@ def test_help_lists_the_exit_codes_each_command_can_return(cli, command):
     """Every --help ends with the exit codes of that command (spikecert.cli.EXIT_CODES): 0, 1,
     2 and 4 (main maps any SpikecertError to 2, any other exception to 4), and 3 only where a
     SimulationError can reach main: simulate, falsify, design (report shows a stopped simulation in the page,
-    check --validate counts it as a failed validation)."""
+    check --validate counts it as a failed validation); examples computes nothing, so it has no 1."""
     res = cli(*([] if command is None else [command]), "--help")
     assert res.code == 0
     text = " ".join(res.out.split())
     assert text.endswith(" ".join(cli_main.exit_codes_help(command).split()))  # the paragraph closes the help
     codes = documented_exit_codes(res.out)
-    assert set(codes) == ({0, 1, 2, 3, 4} if command in (None, "simulate", "falsify", "design") else {0, 1, 2, 4})
+    assert set(codes) == ({0, 1, 2, 3, 4} if command in (None, "simulate", "falsify", "design") else
+                          {0, 2, 4} if command == "examples" else {0, 1, 2, 4})
     assert set(codes) == set(cli_main.EXIT_CODES[command])
     assert "internal error" in codes[4] and "bad input" in codes[2]
 
