@@ -1,31 +1,41 @@
 # make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff), types (mypy),
 # the API reference (make docs), then the whole test suite.
-# Both create/refresh the local virtual environment .venv first.
+# Both create/refresh the local virtual environment .venv first, each with what it needs: the demo
+# spikecert alone (pip install -e .), the tests also the test, docs, data, notebook and sweep extras
+# (-e '.[test]'); make venv is the latter, the development environment.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+DEMO_STAMP := $(VENV)/.installed-demo
+TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: demo test docs venv clean bench sync-docs
 
-venv: $(STAMP)
+venv: $(TEST_STAMP)
 
-$(STAMP): pyproject.toml
+$(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(DEMO_STAMP): pyproject.toml setup.py | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(DEMO_STAMP)
+
+# The test environment holds the demo's too.
+$(TEST_STAMP): pyproject.toml setup.py | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	touch $(TEST_STAMP) $(DEMO_STAMP)
 
 DEMO_SPEC := examples/single_link_manipulator.toml
 DEMO := build/demo
-demo: $(STAMP)
+demo: $(DEMO_STAMP)
 	mkdir -p $(DEMO)
 	$(BIN)/spikecert certify $(DEMO_SPEC) --json $(DEMO)/certificate.json
 	$(BIN)/spikecert simulate $(DEMO_SPEC) --json $(DEMO)/simulation.json
 	$(BIN)/spikecert report $(DEMO_SPEC) -o $(DEMO)/report.html --from-json $(DEMO)/certificate.json $(DEMO)/simulation.json
 	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
-test: $(STAMP)
+test: $(TEST_STAMP)
 	$(BIN)/ruff check spikecert tests benchmarks docs/api
 	$(BIN)/mypy
 	$(MAKE) docs
@@ -35,16 +45,16 @@ test: $(STAMP)
 # error, unresolved cross-references included (-n); -E rebuilds from scratch, because Sphinx does
 # not re-report the warnings of pages it does not re-read.
 DOCS := build/docs
-docs: $(STAMP)
+docs: $(TEST_STAMP)
 	$(BIN)/sphinx-build -E -W --keep-going -n -q -b html docs/api $(DOCS)
 	@echo "API reference: $(CURDIR)/$(DOCS)/index.html"
 
 # After adding a check to spikecert/certify/registry.py: the README's table of checks and
 # the certificate schema's list of check ids are generated from the registry.
-sync-docs: $(STAMP)
+sync-docs: $(TEST_STAMP)
 	$(BIN)/python -c "import pathlib, spikecert.certify.registry as r; print(r.sync_docs(pathlib.Path('.'), write=True) or 'up to date')"
 
-bench: $(STAMP)
+bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
 
 clean:

@@ -103,7 +103,7 @@ def test_the_examples_are_the_checkout_s_or_the_installed_package_s(tmp_path, mo
     module.parent.mkdir(parents=True)
     (site / "examples").mkdir()  # another distribution's top-level folder: not ours (no pyproject.toml)
     monkeypatch.setattr(examples_cli, "__file__", str(module))
-    with pytest.raises(FileNotFoundError, match="bundled examples are in neither .*incomplete .reinstall it from its wheel."):
+    with pytest.raises(FileNotFoundError, match=r"bundled examples are in neither .*incomplete \(reinstall it from"):
         examples_cli.bundled_examples()
     (site / "spikecert" / "examples").mkdir()
     assert examples_cli.bundled_examples() == site / "spikecert" / "examples"
