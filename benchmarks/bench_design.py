@@ -6,7 +6,7 @@ structure, then decoder and controller), and the wall time of each stage.
 Run from the repository root::
 
     .venv/bin/python benchmarks/bench_design.py            # print the tables
-    .venv/bin/python benchmarks/bench_design.py --write    # also write benchmarks/DESIGN.md
+    .venv/bin/python benchmarks/bench_design.py --write    # also its block of benchmarks/DESIGN.md
 
 Each example's [design] table is used as written (its target is the bound the bundled
 design certifies at its middle threshold), with ``--simulate``: the measured rates are
@@ -28,11 +28,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _markers import write_block  # noqa: E402  (benchmarks/ is this script's directory)
+
 from spikecert.simulate import warmup  # noqa: E402
 from spikecert.synthesis import design  # noqa: E402
 
 EXAMPLES = [ROOT / "examples" / "cart_pendulum_design.toml", ROOT / "examples" / "single_link_manipulator_design.toml"]
-OUT = ROOT / "benchmarks" / "DESIGN.md"
 AIM = 3.0  # the issue's aim: at least 3x fewer measured spikes per second
 
 
@@ -48,21 +49,30 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--budget", type=int, default=None, help="override the examples' design.budget")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--write", action="store_true")
+    parser.add_argument("--write", action="store_true",
+                        help="replace this script's block of benchmarks/DESIGN.md (benchmarks/_markers.py)")
     args = parser.parse_args()
     warmup()
-    lines = ["# `spikecert design` on the bundled design examples (benchmarks/bench_design.py)", "",
-             f"- date: {dt.datetime.now().isoformat(timespec='seconds')}",
-             f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, python "
-             f"{platform.python_version()}; load average at start {os.getloadavg()[0]:.2f} (shared machine)",
-             f"- seed {args.seed}, budget {'as in each example' if args.budget is None else args.budget}, "
-             "--simulate", ""]
+    head = ["## `spikecert design` on the bundled design examples (benchmarks/bench_design.py)", "",
+            f"- date: {dt.datetime.now().isoformat(timespec='seconds')}",
+            f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, python "
+            f"{platform.python_version()}; load average at start {os.getloadavg()[0]:.2f} (shared machine)",
+            f"- seed {args.seed}, budget {'as in each example' if args.budget is None else args.budget}, "
+            "--simulate", ""]
+    summary = ["| example | bundled (Delta) | certified spikes/s | measured spikes/s | designed: certified | measured "
+               "| saving (certified, measured) | wall |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+    alone = []
+    details = []
     for spec in EXAMPLES:
         t0, c0 = time.perf_counter(), time.process_time()
         d = design(spec, budget=args.budget, seed=args.seed, simulate=True)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         p = d.problem
-        lines += [f"## {spec.name}: {wall:.0f} s wall, {cpu:.0f} s CPU", "",
+        summary.append(_summary_row(spec.name, d, wall))
+        if d.reference is not None and d.start_allocated is not None:
+            alone.append(_allocation_alone(spec.name, d))
+        lines = details  # this example's section, appended in place
+        lines += [f"### {spec.name}: {wall:.0f} s wall, {cpu:.0f} s CPU", "",
                   f"Target {p.target.text()}, objective {p.objective}, thresholds per {p.thresholds.share}, "
                   f"{d.search['scored']} structures scored ({d.search['in_reach']} in reach), "
                   f"{d.search['exact']} exact.", "",
@@ -101,11 +111,35 @@ def main() -> int:
                 lines.append(f"| {f.structure} | {_f(f.target)} | {_f(f.point.ultimate)} | {_f(f.point.rate)} | "
                              f"{'-' if f.measured is None else _f(f.measured.rate)} |")
         lines += ["", "Wall time per stage (s): " + ", ".join(f"{k} {v:.1f}" for k, v in d.timings.items()), ""]
-    text = "\n".join(lines) + "\n"
+    text = "\n".join([*head, *summary, "", "Threshold allocation alone (the bundled decoder and controller): "
+                      + ("; ".join(alone) or "-") + ".", "", *details])
     print(text)
     if args.write:
-        OUT.write_text(text, encoding="utf-8")
+        write_block("bench_design", text)
     return 0
+
+
+def _summary_row(name: str, d, wall: float) -> str:
+    """One line of the summary table: the bundled design against the designed one."""
+    target = d.problem.target.text().replace("|", "\\|")
+    mnew = d.measured.get("chosen")
+    if d.reference is None:
+        bundled = ["-", "-", "-"]
+    else:
+        th, ref = d.reference
+        mref = d.measured.get("reference")
+        bundled = [th.text(), _f(ref.rate), "-" if mref is None else _f(mref.rate)]
+    return (f"| {name}, {target} | " + " | ".join(bundled) + f" | {_f(d.chosen.rate)} | "
+            f"{'-' if mnew is None else _f(mnew.rate)} | {_f(d.saving_certified, 3)}x, {_f(d.saving_measured, 3)}x "
+            f"| {wall:.0f} s |")
+
+
+def _allocation_alone(name: str, d) -> str:
+    """The saving of the allocated thresholds on the bundled structure (certified, measured)."""
+    _th, ref = d.reference
+    alloc, mref, malloc = d.start_allocated, d.measured.get("reference"), d.measured.get("start_allocated")
+    measured = "-" if mref is None or malloc is None else f"{mref.rate / malloc.rate:.3g}x"
+    return f"{ref.rate / alloc.rate:.3g}x / {measured} ({name})"
 
 
 def _f_list(values) -> str:

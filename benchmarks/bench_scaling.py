@@ -4,6 +4,7 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/bench_scaling.py            # print the tables
     .venv/bin/python benchmarks/bench_scaling.py --quick    # a smaller set, to try the script
+    .venv/bin/python benchmarks/bench_scaling.py --write    # also its block of RESULTS.md
 
 It simulates one case of ``examples/single_link_manipulator.toml`` (the reference
 example, THEORY section 6; ``--delta``, default the middle threshold 0.1) against its
@@ -45,7 +46,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench_simulate import cpu_model  # noqa: E402  (benchmarks/ is this script's directory)
+from _markers import Report, write_block  # noqa: E402  (benchmarks/ is this script's directory)
+from bench_simulate import cpu_model  # noqa: E402
 
 SPEC = ROOT / "examples" / "single_link_manipulator.toml"
 CHUNKS = 8  # tasks of the LocalCluster run
@@ -143,6 +145,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--delta", type=float, default=0.1, help="the threshold simulated (default 0.1)")
     parser.add_argument("--quick", action="store_true", help="10 and 100 initial conditions, horizons 10 and 20")
+    parser.add_argument("--write", action="store_true",
+                        help="replace this script's block of benchmarks/RESULTS.md (benchmarks/_markers.py)")
     parser.add_argument("--one", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -154,13 +158,13 @@ def main() -> None:
     from spikecert.spec import load_spec
 
     load0 = os.getloadavg()
-    print("# Scaling of the simulation (benchmarks/bench_scaling.py)\n")
-    print(f"- date: {dt.datetime.now().isoformat(timespec='seconds')}")
-    print(f"- machine: {cpu_model()}, {os.cpu_count()} logical cores, "
-          f"{platform.system()} {platform.release()}; python {platform.python_version()}")
-    print(f"- load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
-    print(f"- case: Delta = {args.delta:g} of {SPEC.relative_to(ROOT)}, checked against its certified envelope\n",
-          flush=True)
+    out = Report()
+    out("## Scaling of the simulation (benchmarks/bench_scaling.py)\n")
+    out(f"- date: {dt.datetime.now().isoformat(timespec='seconds')}")
+    out(f"- machine: {cpu_model()}, {os.cpu_count()} logical cores, "
+        f"{platform.system()} {platform.release()}; python {platform.python_version()}")
+    out(f"- load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
+    out(f"- case: Delta = {args.delta:g} of {SPEC.relative_to(ROOT)}, checked against its certified envelope\n")
     sizes = (10, 100) if args.quick else (10, 100, 1000, 10000)
     horizons = (10.0, 20.0) if args.quick else (10.0, 30.0, 100.0)
     n_workers = 100 if args.quick else 1000
@@ -180,19 +184,21 @@ def main() -> None:
               dict(base, n_ics=n_workers, workers=2, executor="dask", label="LocalCluster, 2 processes")]),
         ]
         for title, head, key, configs in tables:
-            print(f"## Against {title}\n")
-            print(f"| {head} | wall (s) | CPU (s) | wall per IC (ms) | peak RSS (MB) | worst window norm "
-                  "| envelope violations |")
-            print("|---|---:|---:|---:|---:|---:|---:|")
+            out(f"### Against {title}\n")
+            out(f"| {head} | wall (s) | CPU (s) | wall per IC (ms) | peak RSS (MB) | worst window norm "
+                "| envelope violations |")
+            out("|---|---:|---:|---:|---:|---:|---:|")
             for config in configs:
                 r = measure(config, cache)
                 label = r[key] if key != "horizon" else f"{r['horizon']:g}"
                 start = f" (+{r['start']:.1f} s cluster start)" if r["executor"] == "dask" else ""
-                print(f"| {label} | {r['wall']:.2f}{start} | {r['cpu']:.2f} | {1000 * r['wall'] / r['n_ics']:.2f} "
-                      f"| {r['peak_mb']:.0f} | {r['worst']:.5f} | {r['violations']} |", flush=True)
-            print()
+                out(f"| {label} | {r['wall']:.2f}{start} | {r['cpu']:.2f} | {1000 * r['wall'] / r['n_ics']:.2f} "
+                    f"| {r['peak_mb']:.0f} | {r['worst']:.5f} | {r['violations']} |")
+            out()
     load1 = os.getloadavg()
-    print(f"Load average at the end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    out(f"Load average at the end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    if args.write:
+        write_block("bench_scaling", out.text())
 
 
 if __name__ == "__main__":

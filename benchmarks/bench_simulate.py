@@ -3,7 +3,7 @@
 Run from the repository root::
 
     .venv/bin/python benchmarks/bench_simulate.py            # print the report
-    .venv/bin/python benchmarks/bench_simulate.py --write    # also rewrite RESULTS.md
+    .venv/bin/python benchmarks/bench_simulate.py --write    # also its block of RESULTS.md
 
 It measures, on ``examples/single_link_manipulator.toml``:
 
@@ -40,6 +40,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from _markers import write_block  # noqa: E402
 
 from spikecert.simulate import SimulationOptions, simulate_batch, simulate_one, warmup  # noqa: E402
 from spikecert.simulate.reference import reference_simulate  # noqa: E402
@@ -88,7 +90,8 @@ def run_workload(study, options: SimulationOptions, workers: int):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--write", action="store_true", help="rewrite benchmarks/RESULTS.md")
+    parser.add_argument("--write", action="store_true",
+                        help="replace this script's block of benchmarks/RESULTS.md (benchmarks/_markers.py)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--scipy-horizon", type=float, default=0.5)
     parser.add_argument("--skip-cold", action="store_true", help="skip the cold-compile subprocess")
@@ -101,7 +104,7 @@ def main() -> None:
         lines.append(text)
 
     load0 = os.getloadavg()
-    out("# Simulator benchmark (benchmarks/bench_simulate.py)")
+    out("## Simulator benchmark (benchmarks/bench_simulate.py)")
     out()
     out(f"- date: {dt.datetime.now().isoformat(timespec='seconds')}")
     out(f"- machine: {cpu_model()}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}")
@@ -109,7 +112,7 @@ def main() -> None:
     out(f"- load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} (shared machine)")
     out()
 
-    out("## Compile time")
+    out("### Compile time")
     out()
     if not args.skip_cold:
         out(f"- cold (empty numba cache, fresh process): {cold_compile_seconds():.1f} s")
@@ -118,7 +121,7 @@ def main() -> None:
 
     study = load_spec(SPEC)
     options = SimulationOptions()
-    out(f"## Reference workload: 100 ICs x (3 thresholds + baseline), horizon "
+    out(f"### Reference workload: 100 ICs x (3 thresholds + baseline), horizon "
         f"{study.simulation.horizon:g}, window {tuple(study.simulation.window)}, {args.workers} workers")
     out()
     out(f"Options: rtol = {options.rtol:g}, atol = {options.atol:g}, max_step = {options.max_step:g}, "
@@ -135,7 +138,7 @@ def main() -> None:
         f"CPU / {args.workers} = {cpu / args.workers:.2f} s is the wall time of an unloaded machine)")
     out()
 
-    out("## scipy solve_ivp reference (DOP853, rtol = atol = 1e-12, restarted terminal events)")
+    out("### scipy solve_ivp reference (DOP853, rtol = atol = 1e-12, restarted terminal events)")
     out()
     T = args.scipy_horizon
     ics = study.simulation.initial_conditions[[37, 73]]
@@ -171,7 +174,7 @@ def main() -> None:
         f"**{extrap_total / spiking_wall:.0f}x**.")
     out()
 
-    out("## Convergence: rtol, atol tightened 10x")
+    out("### Convergence: rtol, atol tightened 10x")
     out()
     tight = SimulationOptions(rtol=options.rtol / 10, atol=options.atol / 10)
     rows_t, wall_t, _ = run_workload(study, tight, args.workers)
@@ -192,22 +195,7 @@ def main() -> None:
     out()
     out(f"Load average at the end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     if args.write:
-        write_results(lines)
-
-
-#: RESULTS.md holds this script's report, then this line, then the other benchmarks' records
-#: (scaling, spec fuzzing), which --write keeps.
-END_MARKER = "<!-- end of benchmarks/bench_simulate.py --write; the sections below are kept -->"
-
-
-def write_results(lines: list[str]) -> None:
-    """Replace this script's part of benchmarks/RESULTS.md by ``lines``, keeping what
-    follows :data:`END_MARKER` (nothing is kept from a file without the marker)."""
-    path = ROOT / "benchmarks" / "RESULTS.md"
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
-    _, found, rest = old.partition(END_MARKER)
-    tail = rest if found else ""
-    path.write_text("\n".join(lines) + "\n\n" + END_MARKER + tail, encoding="utf-8")
+        write_block("bench_simulate", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@ and record the worst attained / certified ratio of every claim (it must stay bel
 Run from the repository root::
 
     .venv/bin/python benchmarks/falsify_soundness.py --loops 2000            # print the summary
-    .venv/bin/python benchmarks/falsify_soundness.py --loops 2000 --write    # and write FALSIFY_SOUNDNESS.md
+    .venv/bin/python benchmarks/falsify_soundness.py --loops 2000 --write    # and its block of FALSIFY_SOUNDNESS.md
+    .venv/bin/python benchmarks/falsify_soundness.py --first 3000 --out /tmp/part.md   # a campaign in parts
 
 Loops come from :func:`spikecert.falsify.randomized.random_study` (seeds 0 .. loops - 1:
 1-3 plant states, 1-2 encoded outputs, observer-based controllers, noise zero / known
@@ -35,11 +36,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _markers import write_block  # noqa: E402  (benchmarks/ is this script's directory)
+
 from spikecert.certify import certify  # noqa: E402
 from spikecert.falsify import falsify  # noqa: E402
 from spikecert.falsify.randomized import random_study  # noqa: E402
-
-OUT = ROOT / "benchmarks" / "FALSIFY_SOUNDNESS.md"
 
 
 def ratio(claim) -> float | None:
@@ -54,7 +55,7 @@ def ratio(claim) -> float | None:
 
 def summary(args, counts: dict, worst: dict, beaten: list[str], wall: float, load0) -> str:
     lines = [
-        "# Falsification soundness campaign (benchmarks/falsify_soundness.py)",
+        "## Falsification soundness campaign (benchmarks/falsify_soundness.py)",
         "",
         f"- date: {dt.datetime.now().isoformat(timespec='seconds')}",
         f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical cores, "
@@ -83,8 +84,11 @@ def main() -> int:
     parser.add_argument("--budget", type=int, default=6)
     parser.add_argument("--horizon", type=float, default=8.0)
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--write", action="store_true", help="write the summary to --out (every 50 loops)")
-    parser.add_argument("--out", default=str(OUT))
+    parser.add_argument("--write", action="store_true",
+                        help="replace this script's block of benchmarks/FALSIFY_SOUNDNESS.md with the summary "
+                             "(every 50 loops; benchmarks/_markers.py)")
+    parser.add_argument("--out", help="write the summary to this file instead (every 50 loops), e.g. one part of "
+                                      "a campaign run in several processes")
     args = parser.parse_args()
     t0 = time.perf_counter()
     load0 = os.getloadavg()
@@ -120,8 +124,11 @@ def main() -> int:
         if seed % 50 == 49 or seed == args.first + args.loops - 1:
             text = summary(args, counts, worst, beaten, time.perf_counter() - t0, load0)
             print(f"{seed + 1 - args.first} loops, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-            if args.write:  # the summary so far: a long campaign can be stopped at any time
+            # the summary so far: a long campaign can be stopped at any time
+            if args.out:
                 Path(args.out).write_text(text, encoding="utf-8")
+            elif args.write:
+                write_block("falsify_soundness", text)
     print(text)
     return 1 if counts["beaten"] else 0
 

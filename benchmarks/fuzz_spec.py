@@ -2,6 +2,7 @@
 sampled fraction of the inputs from small seeds, ``spikecert certify --quiet`` in-process.
 
     .venv/bin/python benchmarks/fuzz_spec.py --n 100000 --seed 1 --workers 2 --out build/fuzz
+    .venv/bin/python benchmarks/fuzz_spec.py --n 100000 --seed 1 --write   # also its block of RESULTS.md
 
 Prints counts per outcome (stage, exit code, problem) and the wall time, and saves every
 input that broke the contract (an exception other than SpecError from the loader, exit 4
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import datetime as dt
 import hashlib
 import json
 import multiprocessing as mp
@@ -30,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "fuzz"))
 
 import specfuzz  # noqa: E402 (found through the sys.path entry above: the engine lives with the tests)
+from _markers import Report, write_block  # noqa: E402 (benchmarks/ is this script's directory)
 
 _SEEDS: list[specfuzz.Seed] = []
 
@@ -104,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--chunk", type=int, default=500)
     ap.add_argument("--out", type=Path, default=ROOT / "build" / "fuzz")
     ap.add_argument("--replay", type=int, metavar="I", help="regenerate and judge input I only")
+    ap.add_argument("--write", action="store_true",
+                    help="replace this script's block of benchmarks/RESULTS.md (benchmarks/_markers.py)")
     args = ap.parse_args(argv)
     _SEEDS[:] = specfuzz.corpus()
 
@@ -152,21 +157,28 @@ def main(argv: list[str] | None = None) -> int:
                "failures": {sig: len(items) for sig, items in by_sig.items()},
                "stderr_noise": dict(noise.most_common(20))}
     (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
-    print(f"{args.n} inputs from {len(_SEEDS)} seed specs, seed {args.seed}, {args.workers} workers: "
-          f"{wall:.1f} s wall, "
-          f"{summary['cli_runs']} CLI runs (certify, or the CLI on a refused spec)")
+    report = Report()
+    report(f"{args.n} inputs from {len(_SEEDS)} seed specs, seed {args.seed}, {args.workers} workers: "
+           f"{wall:.1f} s wall, "
+           f"{summary['cli_runs']} CLI runs (certify, or the CLI on a refused spec)")
     for k, n in by_code.most_common():
-        print(f"  {n:7d}  {k}")
-    print("outcomes (stage, exit code, problem):")
+        report(f"  {n:7d}  {k}")
+    report("outcomes (stage, exit code, problem):")
     for (s, c, p), n in counts.most_common():
-        print(f"  {n:7d}  {s:8s} {c!s:5s} {p or 'ok'}")
-    print(f"contract broken by {len(failures)} inputs, {len(by_sig)} causes (saved in {out / 'failures'}):")
+        report(f"  {n:7d}  {s:8s} {c!s:5s} {p or 'ok'}")
+    report(f"contract broken by {len(failures)} inputs, {len(by_sig)} causes (saved in {out / 'failures'}):")
     for sig, items in sorted(by_sig.items(), key=lambda kv: -len(kv[1])):
-        print(f"  {len(items):6d}  {sig}")
+        report(f"  {len(items):6d}  {sig}")
     if noise:
-        print("stderr noise on exit 0/1 (not a contract failure):")
+        report("stderr noise on exit 0/1 (not a contract failure):")
         for line, n in noise.most_common(10):
-            print(f"  {n:6d}  {line}")
+            report(f"  {n:6d}  {line}")
+    if args.write:
+        write_block("fuzz_spec", "\n".join([
+            "## Spec fuzzing (benchmarks/fuzz_spec.py)", "",
+            f"`.venv/bin/python {' '.join(sys.argv)}`, {dt.datetime.now().isoformat(timespec='seconds')}, "
+            f"{os.cpu_count()} logical cores, load average {os.getloadavg()[0]:.2f} at the end:", "",
+            "```text", report.text(), "```"]))
     return 0 if not failures else 1
 
 
