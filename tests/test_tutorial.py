@@ -1,9 +1,12 @@
 """The tutorial notebook (docs/tutorial/tutorial.ipynb, issue 14) runs from top to bottom in
 a fresh kernel: python-control systems -> certificate (its HTML display) -> simulation ->
-DataFrames -> report, and its first cell does all of it in at most ten lines."""
+DataFrames -> report, and its first cell does all of it in at most ten lines.  Its loop
+shows the tool at its best (issue 24): well damped, a tight certified bound, a clear
+trade-off of threshold against spikes and bound."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import nbformat
@@ -29,6 +32,32 @@ def _result(nb, source: str, *, exact: bool = False):
     assert len(cells) == 1, source
     [out] = [o for o in cells[0].outputs if o.output_type == "execute_result"]
     return out
+
+
+def _stdout(nb, source: str) -> str:
+    """What the one code cell starting with ``source`` printed."""
+    cells = [c for c in nb.cells if c.cell_type == "code" and c.source.startswith(source)]
+    assert len(cells) == 1, source
+    return "".join(o.text for o in cells[0].outputs if o.output_type == "stream" and o.name == "stdout")
+
+
+def test_the_loop_is_well_damped_with_a_tight_bound_and_a_clear_trade_off(executed):
+    """Damping at least 0.5 (the first tutorial loop had 0.035); the certified bound on limsup
+    |x_p| at the smallest threshold at most a fifth of the initial deviation (0.1; it was
+    1.75 rad) and within a factor 10 of the window maximum simulated; a larger threshold
+    spikes less and is certified to a bound larger in proportion."""
+    nb, _ = executed
+    damping = float(re.search(r"smallest damping ratio: ([\d.]+)", _stdout(nb, "err = loop.error_system()"))[1])
+    assert damping >= 0.5
+    rows = [tuple(float(x) for x in m.groups()) for m in re.finditer(
+        r"^Delta = (\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)$", _stdout(nb, "trade = run.to_frame()"), re.M)]
+    assert [r[0] for r in rows] == [0.001, 0.003, 0.01]
+    deltas, rates, window_max, bounds, conservatism = zip(*rows)
+    assert bounds[0] <= 0.1 / 5
+    assert all(1 <= c <= 10 for c in conservatism), conservatism  # the bound holds, and not by far
+    assert list(rates) == sorted(rates, reverse=True) and rates[0] > 2 * rates[-1]
+    for d, b in zip(deltas, bounds):
+        assert b / d == pytest.approx(bounds[0] / deltas[0], rel=1e-6)  # the E-box bound: linear in Delta
 
 
 def test_the_first_cell_certifies_simulates_and_reports_in_ten_lines(executed):
