@@ -47,7 +47,7 @@ __all__ = ["DEFAULT_COMPILE_SECONDS", "KERNEL_SOURCES", "cache_dir", "compile_es
            "kernels_key", "marker_path", "njit", "record_warm"]
 
 #: The announced compile time when none was ever measured here: the cold warmup of the
-#: reference machine (README "Benchmarks": 18.9 s on 2 cores), rounded up.
+#: reference machine (benchmarks/RESULTS.md: 18.9 s on 2 cores), rounded up.
 DEFAULT_COMPILE_SECONDS = 20.0
 #: The sources of the kernels that :func:`spikecert.simulate.warmup` compiles.
 KERNEL_SOURCES = ("simulate/_kernels.py", "expr/interpreter.py")

@@ -3,13 +3,13 @@
 A :class:`CheckDef` names a check (``id``, ``title``), states its condition with its
 THEORY reference, says what a failure means in plain words (the report shows it) and
 gives the function that decides it.  :data:`CHECKS` is the list ``certify`` works
-through, in order; :data:`CHECK_IDS`, the README's table of checks, the report's plain
+through, in order; :data:`CHECK_IDS`, the table of checks of docs/cli.md, the report's plain
 reasons and the JUnit/pytest test ids all come from it.
 
 Adding a check: one :class:`CheckDef` here (its function takes a
 :class:`~spikecert.certify.context.CheckContext` and returns ``definition.result(...)``),
 a test, and a failing example in ``examples/failing/``; then ``make sync-docs``
-regenerates the README's table and the certificate schema's list of ids (a test fails
+regenerates docs/cli.md's table and the certificate schema's list of ids (a test fails
 while they are stale).
 """
 
@@ -47,7 +47,7 @@ class CheckDef:
     condition
         The condition implemented, precisely.
     summary
-        One line for the README's table of checks.
+        One line for the table of checks of docs/cli.md.
     plain
         What a failure means, in plain words, for a reader who is not a control theorist.
     run
@@ -280,8 +280,8 @@ def checks_for(actuator_spiking: bool, base: tuple[CheckDef, ...] = CHECKS) -> t
 
 
 def markdown_table() -> str:
-    """The README's table of checks (``id``, reference, what is checked), one row per
-    declaration; ``tests/certify/test_registry.py`` holds the README to it."""
+    """The table of checks of docs/cli.md (``id``, reference, what is checked), one row per
+    declaration; ``tests/certify/test_registry.py`` holds docs/cli.md to it."""
     rows = ["| id | THEORY | condition |", "|---|---|---|"]
     rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS + ACTUATOR_CHECKS]
     return "\n".join(rows) + "\n"
@@ -293,11 +293,11 @@ def definition(check_id: str) -> CheckDef:
 
 
 def sync_docs(root: Path, *, write: bool = False) -> list[str]:
-    """The documents derived from :data:`CHECKS`: the README's table of checks and the
+    """The documents derived from :data:`CHECKS`: the table of checks of docs/cli.md and the
     certificate and design schemas' lists of check ids.  Returns the files that are out of date;
     with ``write``, rewrites them first (``make sync-docs`` after adding a check)."""
     stale = []
-    readme = root / "README.md"
+    readme = root / "docs" / "cli.md"
     text = readme.read_text(encoding="utf-8")
     start = text.index("| id | THEORY | condition |")
     end = text.index("\n\n", start) + 1

@@ -24,7 +24,7 @@ from ..errors import SimulationError, SpikecertError
 __all__ = ["main", "EXIT_OK", "EXIT_FAIL", "EXIT_INPUT", "EXIT_STOPPED", "EXIT_INTERNAL", "EXIT_CODES",
            "exit_codes_help"]
 
-# Exit codes (README "Exit codes"; docs/ci.md).  One meaning each.
+# Exit codes (README's table; docs/ci.md).  One meaning each.
 EXIT_OK = 0  # certified with bounds / simulation validated against an envelope
 EXIT_FAIL = 1  # not certified, no quantitative bound, or a certified bound beaten in simulation
 EXIT_INPUT = 2  # bad input or usage: one line naming the file and the place in it

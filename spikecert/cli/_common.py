@@ -131,7 +131,7 @@ def warm_kernels(quiet: bool, command: str) -> None:
     simulation, which compiles on first use and reports the error there.
 
     Not overlapped with certify: on 2 cores, a warmup thread made the pair slower (numba's
-    compiler and certify contend for the GIL; README "Benchmarks").
+    compiler and certify contend for the GIL; benchmarks/RESULTS.md, "First run").
     """
     from .._jit import cache_dir, compile_estimate, is_warm
 

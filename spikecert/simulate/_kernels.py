@@ -281,7 +281,7 @@ EPS = np.finfo(np.float64).eps
 # Python caller owns for the whole call, so they are compiled with numba's
 # ``_nrt=False`` (no reference counting): otherwise every inlined helper call increfs
 # and decrefs each array it touches with atomic operations, which made the encoder
-# scan 10-30x slower (the whole cart-pendulum simulation about 2x: README "Benchmarks").
+# scan 10-30x slower (the whole cart-pendulum simulation about 2x: CONTRIBUTING.md, "Performance notes").
 # ``_nrt`` is private to numba: tests/simulate/test_kernel_flags.py pins what it does and
 # pyproject.toml bounds numba's version for it.  The helpers of the step loop are inlined at the numba IR level
 # (``inline="always"``), so the split into small functions costs nothing at run time;

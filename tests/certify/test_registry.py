@@ -47,16 +47,16 @@ def test_every_declaration_is_complete_and_cites_a_theory_section():
                 assert re.search(rf"^{item}\. ", theory, re.M), (c.id, ref)
 
 
-def test_the_readme_table_and_the_schema_ids_are_the_registry():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert markdown_table() in readme
+def test_the_docs_table_and_the_schema_ids_are_the_registry():
+    reference = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    assert markdown_table() in reference
     assert sync_docs(ROOT) == []  # `make sync-docs` regenerates both from the registry
 
 
 def test_sync_docs_finds_and_fixes_a_stale_table(tmp_path):
     (tmp_path / "docs" / "schema").mkdir(parents=True)
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    (tmp_path / "README.md").write_text(readme.replace("| `bounds` |", "| `bounds_old` |"), encoding="utf-8")
+    reference = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    (tmp_path / "docs" / "cli.md").write_text(reference.replace("| `bounds` |", "| `bounds_old` |"), encoding="utf-8")
     schema = (ROOT / "docs" / "schema" / "certificate.schema.json").read_text(encoding="utf-8")
     (tmp_path / "docs" / "schema" / "certificate.schema.json").write_text(schema.replace('"small_gain"', '"x"'),
                                                                           encoding="utf-8")
@@ -65,7 +65,7 @@ def test_sync_docs_finds_and_fixes_a_stale_table(tmp_path):
                                                                      encoding="utf-8")
     assert len(sync_docs(tmp_path)) == 3
     assert len(sync_docs(tmp_path, write=True)) == 3 and sync_docs(tmp_path) == []
-    assert (tmp_path / "README.md").read_text(encoding="utf-8") == readme
+    assert (tmp_path / "docs" / "cli.md").read_text(encoding="utf-8") == reference
     assert (tmp_path / "docs" / "schema" / "design.schema.json").read_text(encoding="utf-8") == design
 
 

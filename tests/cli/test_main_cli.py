@@ -22,6 +22,8 @@ from spikecert.errors import DesignError, NumericalError, SimulationError, SpecE
 
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
+# The command reference: its "Commands" block shows every option of every command.
+REFERENCE = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
 
 # Where a command is tested when it is not in tests/cli/test_<command>_cli.py.
 TESTED_ELSEWHERE = {
@@ -39,9 +41,9 @@ def registered_commands() -> dict[str, argparse.ArgumentParser]:
     return dict(subs[0].choices)
 
 
-def readme_options() -> dict[str, set[str]]:
-    """The options of each command in README's "Commands" block."""
-    block = README.split("## Commands", 1)[1].split("\n\n", 2)[1]
+def documented_options() -> dict[str, set[str]]:
+    """The options of each command in the "Commands" block of docs/cli.md."""
+    block = REFERENCE.split("## Commands", 1)[1].split("\n\n", 2)[1]
     usage: dict[str, str] = {}
     current = None
     for line in block.splitlines():
@@ -124,24 +126,24 @@ def test_every_command_has_its_exit_codes():
 
 
 @pytest.mark.parametrize("command", sorted(registered_commands()))
-def test_readme_shows_exactly_the_options_of_each_command(command):
-    """Each option of the parser appears in README's usage line (under one of its names, e.g.
-    ``-o`` for ``-o/--output``) and README shows no option the parser does not have."""
-    documented = readme_options()
-    assert command in documented, f"README 'Commands' has no usage line for {command}"
+def test_the_reference_shows_exactly_the_options_of_each_command(command):
+    """Each option of the parser appears in the usage line of docs/cli.md (under one of its
+    names, e.g. ``-o`` for ``-o/--output``), which shows no option the parser does not have."""
+    documented = documented_options()
+    assert command in documented, f"docs/cli.md 'Commands' has no usage line for {command}"
     actions = [set(a.option_strings) for a in registered_commands()[command]._actions
                if a.option_strings and "--help" not in a.option_strings]
     missing = [sorted(names) for names in actions if not names & documented[command]]
-    assert not missing, f"README does not show {missing} of spikecert {command}"
+    assert not missing, f"docs/cli.md does not show {missing} of spikecert {command}"
     unknown = documented[command] - set().union(*actions)
-    assert not unknown, f"README shows {sorted(unknown)}, which spikecert {command} does not have"
+    assert not unknown, f"docs/cli.md shows {sorted(unknown)}, which spikecert {command} does not have"
 
 
 def test_every_command_module_is_registered():
     """A command module that fails to import is skipped by the parser ("not built yet"): all
     of COMMANDS must actually be there."""
     assert set(registered_commands()) == set(cli_main.COMMANDS)
-    assert set(readme_options()) == set(cli_main.COMMANDS)
+    assert set(documented_options()) == set(cli_main.COMMANDS)
 
 
 def test_every_command_has_its_cli_tests():

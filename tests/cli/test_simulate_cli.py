@@ -174,7 +174,7 @@ def test_a_cold_kernel_cache_is_announced_and_compiled(specs, cold_kernels, caps
     err = capsys.readouterr().err
     assert code == EXIT_OK, err
     assert "spikecert simulate: compiling simulation kernels, once, about 7 s; cached in " in err
-    assert cold_kernels == ["MainThread"]  # not overlapped with certify (README "Benchmarks")
+    assert cold_kernels == ["MainThread"]  # not overlapped with certify (benchmarks/RESULTS.md, "First run")
 
 
 def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeypatch, capsys):

@@ -401,14 +401,14 @@ def test_importing_the_module_loads_neither_control_nor_the_lmi_stack():
     assert out.strip() == "[]"
 
 
-def test_the_readme_example_runs_and_prints_what_it_says(capsys):
+def test_the_documented_example_runs_and_prints_what_it_says(capsys):
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
-    section = readme.split("## Verified LTI utilities (Python API)", 1)[1].split("\n## ", 1)[0]
+    page = (Path(__file__).resolve().parents[2] / "docs" / "python.md").read_text(encoding="utf-8")
+    section = page.split("## Verified LTI utilities (Python API)", 1)[1].split("\n## ", 1)[0]
     lines = [line[4:] for line in section.splitlines() if line.startswith("    ")]
     assert len(lines) == 5
-    exec("\n".join(lines), {})  # noqa: S102 - the README's own example
+    exec("\n".join(lines), {})  # noqa: S102 - the page's own example
     printed = capsys.readouterr().out.splitlines()
     assert printed == [line.split("# ")[-1].split(" >=")[0] for line in lines[3:]]
 

@@ -2,7 +2,7 @@
 
 The kernels are compiled with numba's private ``_nrt=False`` (no reference counting of
 the arrays they borrow): measured on numba 0.68.1, the cart-pendulum simulation takes about
-twice the CPU time without it (README "Benchmarks").  The flag is not public API, so these tests pin
+twice the CPU time without it (CONTRIBUTING.md, "Performance notes").  The flag is not public API, so these tests pin
 what it does on the installed numba, and pyproject.toml bounds numba below the next
 minor release: a numba that drops or changes the flag fails here, not in a user's run.
 """
