@@ -49,7 +49,7 @@ docs: $(TEST_STAMP)
 	$(BIN)/sphinx-build -E -W --keep-going -n -q -b html docs/api $(DOCS)
 	@echo "API reference: $(CURDIR)/$(DOCS)/index.html"
 
-# After adding a check to spikecert/certify/registry.py: the README's table of checks and
+# After adding a check to spikecert/certify/registry.py: the table of checks of docs/cli.md and
 # the certificate schema's list of check ids are generated from the registry.
 sync-docs: $(TEST_STAMP)
 	$(BIN)/python -c "import pathlib, spikecert.certify.registry as r; print(r.sync_docs(pathlib.Path('.'), write=True) or 'up to date')"
