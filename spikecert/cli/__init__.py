@@ -24,7 +24,7 @@ from ..errors import SimulationError, SpikecertError
 __all__ = ["main", "EXIT_OK", "EXIT_FAIL", "EXIT_INPUT", "EXIT_STOPPED", "EXIT_INTERNAL", "EXIT_CODES",
            "exit_codes_help"]
 
-# Exit codes (README "Exit codes"; docs/ci.md).  One meaning each.
+# Exit codes (README's table; docs/ci.md).  One meaning each.
 EXIT_OK = 0  # certified with bounds / simulation validated against an envelope
 EXIT_FAIL = 1  # not certified, no quantitative bound, or a certified bound beaten in simulation
 EXIT_INPUT = 2  # bad input or usage: one line naming the file and the place in it
@@ -32,7 +32,7 @@ EXIT_STOPPED = 3  # the simulation stopped (Zeno guard, non-finite state): the l
 EXIT_INTERNAL = 4  # an internal error (a bug in spikecert): one line, and a request for a bug report
 
 # One module per command, each with add_parser(subparsers) setting ``run``.
-COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check", "sweep")
+COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check", "sweep", "examples")
 
 _INPUT = "bad input or usage (one line naming the file and the place in it; nothing half-written)"
 _INTERNAL = "internal error, a bug in spikecert (one line asking for a bug report)"
@@ -100,6 +100,12 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
         EXIT_INPUT: _INPUT + "; also an axis that is not a parameter of the spec (the message lists them), a "
                              "missing optional package (the pip line), and a Dask scheduler that does not answer or "
                              "a cluster without a worker for --dask-timeout seconds (nothing is written)",
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "examples": {
+        EXIT_OK: "the examples were written",
+        EXIT_INPUT: "bad input or usage: DIR is not a directory or cannot be written, or already has example "
+                    "files (without --force); one line, and nothing written",
         EXIT_INTERNAL: _INTERNAL,
     },
 }

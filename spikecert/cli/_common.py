@@ -22,7 +22,7 @@ __all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_output_d
            "check_stdio", "human_stream", "make_directories", "read_input", "refuse_options",
            "check_certificate_options", "write_atomic", "write_json", "write_output", "write_text",
            "progress_reporter", "show_progress", "read_falsification", "load_json", "input_name", "read_document",
-           "certificate_for", "store_certificate", "add_certificate_options", "warm_kernels"]
+           "certificate_for", "store_certificate", "add_certificate_options", "warm_kernels", "banner"]
 
 T = TypeVar("T")
 
@@ -141,7 +141,7 @@ def warm_kernels(quiet: bool, command: str) -> None:
     simulation, which compiles on first use and reports the error there.
 
     Not overlapped with certify: on 2 cores, a warmup thread made the pair slower (numba's
-    compiler and certify contend for the GIL; README "Benchmarks").
+    compiler and certify contend for the GIL; benchmarks/RESULTS.md, "First run").
     """
     from .._jit import cache_dir, compile_estimate, is_warm
 
@@ -204,6 +204,13 @@ def load_json(path: str, what: str) -> dict:
     if not isinstance(data, dict):
         raise SpecError("top level is not an object", file=name, expected=f"the {what} JSON object")
     return data
+
+
+def banner(command: str, *specs: str) -> str:
+    """The first line of a command's terminal output, ``spikecert 0.3.0 certify
+    examples/arm.toml``: the version, the command and its spec(s) (``<stdin>`` for ``-``),
+    so that an output pasted into an issue or kept in a CI log says what made it."""
+    return " ".join(["spikecert", __version__, command, *(input_name(s) for s in specs)])
 
 
 def input_name(path: str) -> str:

@@ -17,9 +17,11 @@ import time
 from pathlib import Path
 from typing import TypeVar
 
+from .. import __version__
 from ..errors import SpecError
 from ._common import (
     STDIO,
+    banner,
     check_output,
     check_output_directory,
     check_stdio,
@@ -158,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
     out = human_stream(args.junit, args.json)
     to_stdout = out is sys.stdout
     on_terminal = out.isatty()
+    if not args.quiet:
+        print(banner("check", *args.specs), file=out, flush=True)
     outcomes = []
     width = 30  # names are known only after loading: a fixed column
     with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):
@@ -177,7 +181,8 @@ def run(args: argparse.Namespace) -> int:
     if args.junit is not None:
         write_text(args.junit, junit_xml(outcomes))
     if args.json is not None:
-        write_json(args.json, {"format": "spikecert-check", "version": 1, "summary": summarize(outcomes),
+        write_json(args.json, {"format": "spikecert-check", "version": 1, "spikecert": __version__,
+                               "summary": summarize(outcomes),
                                "specs": [o.to_dict() for o in outcomes]})
     written = []
     if args.write_baseline is not None:

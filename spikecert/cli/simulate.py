@@ -12,11 +12,13 @@ import math
 import sys
 from typing import TYPE_CHECKING
 
+from .. import __version__
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
 from ._common import (
     SPEC_HELP,
     add_certificate_options,
+    banner,
     certificate_for,
     check_certificate_options,
     check_output,
@@ -125,10 +127,11 @@ def replay_witnesses(args: argparse.Namespace) -> int:
         cert = certify(study, progress=describe)
     replayed = replay(study, cert, doc)
     write_json(args.json, jsonable(dict(
-        format=REPLAY_FORMAT, version=REPLAY_VERSION, falsification=args.replay,
+        format=REPLAY_FORMAT, version=REPLAY_VERSION, spikecert=__version__, falsification=args.replay,
         claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed, certified=r.certified,
                      reproduced=r.reproduced, beaten=r.result.beaten) for r in replayed])))
     if not args.quiet and args.json != "-":
+        print(banner("simulate", args.spec))
         from rich.console import Console
         from rich.markup import escape
         from rich.table import Table
@@ -160,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
 
         simulation_to_mat(result, args.mat)
     if not args.quiet and "-" not in (args.json, args.mat):
+        print(banner("simulate", args.spec))
         render(result)
     if not result.certificate.certified:
         print("spikecert simulate: the spec is not certified (failed: "

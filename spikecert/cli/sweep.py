@@ -17,7 +17,7 @@ from typing import Any
 from ..errors import SpecError
 from ..sweep.cluster import DEFAULT_TIMEOUT  # the standard library only: the parser imports no Dask
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, check_output, check_stdio, human_stream, progress_reporter, refuse_options
+from ._common import SPEC_HELP, banner, check_output, check_stdio, human_stream, progress_reporter, refuse_options
 
 __all__ = ["add_parser", "run", "render", "MAX_TABLE_ROWS"]
 
@@ -135,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         write_sweep(df, args.out)
     failed = sorted(set(df.loc[df["error"] != "", "point"].tolist()))
     if not args.quiet:
+        print(banner("sweep", args.spec), file=human_stream(args.out))
         render(df, p.metadata, file=human_stream(args.out))
     for k in failed:
         message = df.loc[df["point"] == k, "error"].iloc[0]

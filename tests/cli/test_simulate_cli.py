@@ -12,6 +12,7 @@ import pytest
 
 import spikecert.certify as certify_package
 import spikecert.simulate.simulator as simulator
+from spikecert import __version__
 from spikecert.cli import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_STOPPED, main
 
 CART_SPEC = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
@@ -57,6 +58,7 @@ def test_per_neuron_thresholds_simulate_with_a_table_row(specs, capsys):
     code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "2", "--horizon", "0.5", "--no-continuous"])
     out, err = capsys.readouterr()
     assert code == EXIT_OK, err
+    assert out.splitlines()[0] == f"spikecert {__version__} simulate {specs['per_neuron']}"
     rows = [ln for ln in out.splitlines() if "0.0015]]" in ln or "[[0.001," in ln]
     assert rows, out
     assert re.search(r"│\s+0\.001 │\s+2 │", out)  # the scalar case's row
@@ -172,7 +174,7 @@ def test_a_cold_kernel_cache_is_announced_and_compiled(specs, cold_kernels, caps
     err = capsys.readouterr().err
     assert code == EXIT_OK, err
     assert "spikecert simulate: compiling simulation kernels, once, about 7 s; cached in " in err
-    assert cold_kernels == ["MainThread"]  # not overlapped with certify (README "Benchmarks")
+    assert cold_kernels == ["MainThread"]  # not overlapped with certify (benchmarks/RESULTS.md, "First run")
 
 
 def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeypatch, capsys):
