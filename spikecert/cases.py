@@ -22,7 +22,7 @@ error (:class:`MissingBoundError`), never a silent pass.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Union
 
@@ -33,7 +33,8 @@ from .errors import SpecError
 if TYPE_CHECKING:  # pragma: no cover
     from .model import ClosedLoop
 
-__all__ = ["Threshold", "Case", "CaseKey", "Envelope", "MissingBoundError", "case_label", "CONTINUOUS"]
+__all__ = ["Threshold", "Case", "CaseKey", "Envelope", "MissingBoundError", "case_label", "by_case", "cases_text",
+           "CONTINUOUS"]
 
 #: The key and label of the continuous baseline.
 CONTINUOUS = "continuous"
@@ -209,6 +210,34 @@ def case_label(case: Case | Threshold | None) -> str:
     if isinstance(case, Case):
         case = case.threshold
     return CONTINUOUS if case is None else f"Delta = {case.text()}"
+
+
+def by_case(said: Iterable[tuple[str, str]]) -> list[tuple[tuple[str, ...], str]]:
+    """What is said of each case, grouped: every distinct text once, with the labels of
+    all the cases it is said of, in first-seen order.
+
+    Parameters
+    ----------
+    said
+        ``(case label, text)`` pairs, e.g. one reason or one piece of advice per case.
+
+    Returns
+    -------
+    list of (labels, text)
+        One entry per distinct text.  A text that holds for every case (a solver's
+        failure, an analysis-wide error, the same advice) is said once, naming them.
+    """
+    groups: dict[str, list[str]] = {}
+    for label, text in said:
+        labels = groups.setdefault(text, [])
+        if label not in labels:
+            labels.append(label)
+    return [(tuple(labels), text) for text, labels in groups.items()]
+
+
+def cases_text(said: Iterable[tuple[str, str]], *, sep: str = "; ") -> str:
+    """:func:`by_case` as one line: ``label, label: text; label: other text``."""
+    return sep.join(f"{', '.join(labels)}: {text}" for labels, text in by_case(said))
 
 
 def case_key(case: Case | Threshold | None) -> CaseKey:

@@ -71,6 +71,86 @@ def cli(capsys):
     return run
 
 
+#: A damped pendulum, phi = (z - sin z) / 2 with Lipschitz constant 1 on the whole line
+#: (certified in about a second); ``{region}`` may make the constant local.
+SMALL_PENDULUM = """
+version = 1
+name = "damped pendulum, phi = (z - sin z) / 2"
+
+[plant]
+A = [[0, 1], [-1, -1]]
+B = [[0], [1]]
+C = "eye(2)"
+
+[plant.nonlinearity]
+G = [[0], [1]]
+H = [[1, 0]]
+phi = ["{phi}"]
+lipschitz = [{lipschitz}]
+{region}
+
+[encoder]
+threshold = 0.01
+
+[decoder]
+A = "-10*eye(2)"
+B = "10*eye(2)"
+C = "eye(2)"
+
+[controller]
+type = "lti"
+D = [[-1, -1]]
+
+[analysis]
+thresholds = {thresholds}
+
+[simulation]
+horizon = 10
+window = [9, 10]
+initial_conditions = {ics}
+x_f0 = 0
+x_c0 = 0
+"""
+
+
+@pytest.fixture
+def small_pendulum(tmp_path):
+    """Writes :data:`SMALL_PENDULUM` with the given parts to a spec file and returns its path."""
+    def write(*, thresholds="[0.001, 0.01, 0.1]", region="", phi="0.5*(z - sin(z))", lipschitz=1,
+              ics="[[0.3, 0], [-0.2, 0.1]]") -> Path:
+        path = tmp_path / "pendulum.toml"
+        path.write_text(SMALL_PENDULUM.format(thresholds=thresholds, region=region, phi=phi, lipschitz=lipschitz,
+                                              ics=ics), encoding="utf-8")
+        return path
+
+    return write
+
+
+@pytest.fixture
+def failing_bound_lmi(monkeypatch):
+    """Every bound LMI search fails as Clarabel's 'Solver failed' did, while the ISS LMI
+    (searched without weights) still solves: certify's verdict is then "stable, no
+    quantitative bound" for a nonlinear loop (for one with a local Lipschitz region:
+    not certified, its invariance unproven).  The solver's message is ``SOLVER_FAILED``."""
+    import spikecert.certify.routes as routes
+    from spikecert.certify.lmi import LMISearch, LMISolution
+
+    real = routes.search_decay_rate
+
+    def search(problem, lam_max, *, weights=None, **kw):
+        if weights is None:
+            return real(problem, lam_max, **kw)
+        sol = LMISolution(lam=0.1, verified=False, solver_status="solver_error", solver="Clarabel",
+                          message=f"Clarabel failed: {SOLVER_FAILED}")
+        return LMISearch(best=None, tried=(sol,))
+
+    monkeypatch.setattr(routes, "search_decay_rate", search)
+
+
+#: The message of :func:`failing_bound_lmi`'s solver (cvxpy's, for Clarabel).
+SOLVER_FAILED = "Solver 'CLARABEL' failed. Try another solver"
+
+
 @pytest.fixture
 def make_loop():
     """Build a :class:`ClosedLoop` from small matrices (LTI controller by default).

@@ -7,7 +7,17 @@ import json
 import numpy as np
 import pytest
 
-from spikecert.cases import CONTINUOUS, Case, Envelope, MissingBoundError, Threshold, case_key, case_label
+from spikecert.cases import (
+    CONTINUOUS,
+    Case,
+    Envelope,
+    MissingBoundError,
+    Threshold,
+    by_case,
+    case_key,
+    case_label,
+    cases_text,
+)
 from spikecert.certify import certify
 from spikecert.certify.result import Certificate
 from spikecert.errors import SpecError
@@ -156,3 +166,17 @@ def test_certificate_bounds_are_keyed_by_case_and_survive_json(cart_spec):
         Certificate.from_dict(dict(cert.to_dict(), format="spikecert.simulation"))
     with pytest.raises(ValueError, match="version"):
         Certificate.from_dict(dict(cert.to_dict(), version=1))
+
+
+def test_what_is_said_of_several_cases_is_said_once_naming_them():
+    """A reason or an advice that holds for several cases is one entry with every case
+    named (in first-seen order); different texts stay apart."""
+    said = [("continuous", "no envelope (solver failed)"), ("Delta = 0.1", "no envelope (solver failed)"),
+            ("Delta = 1", "the ultimate set leaves the region"), ("Delta = 10", "no envelope (solver failed)"),
+            ("Delta = 0.1", "no envelope (solver failed)")]
+    assert by_case(said) == [(("continuous", "Delta = 0.1", "Delta = 10"), "no envelope (solver failed)"),
+                             (("Delta = 1",), "the ultimate set leaves the region")]
+    text = cases_text(said)
+    assert text == ("continuous, Delta = 0.1, Delta = 10: no envelope (solver failed); "
+                    "Delta = 1: the ultimate set leaves the region")
+    assert text.count("solver failed") == 1 and cases_text([]) == ""

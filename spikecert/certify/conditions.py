@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..cases import by_case, cases_text
 from ..errors import NumericalError
 from ..linalg import spectral_abscissa
 from ..model import LoweredLoop
@@ -287,17 +288,19 @@ def check_region_invariance(ctx: CheckContext) -> CheckResult:
         return _result("region_invariance", status="skip", margin=None,
                            detail="not computed: the loop is not certified (an assumption fails), so no bound "
                                   "relies on the region")
-    parts, ok, room = [], True, np.inf
+    parts, advice, ok, room = [], [], True, np.inf
     for b in bounds:
         inv = b.details.get("region_invariance") or dict(proven=False, detail=b.details.get("reason", "not proven"))
-        name = b.label
         ok = ok and bool(inv["proven"])
         if inv.get("level"):
             room = min(room, 1 - max(inv["ultimate_level"], inv["initial_level_max"]) / inv["level"])
-        parts.append(f"{name}: {inv['detail']}")
+        parts.append((b.label, inv["detail"]))
+        if inv.get("advice"):
+            advice.append((b.label, inv["advice"]))
     return _result("region_invariance", status="pass" if ok else "fail",
                        margin=float(room) if np.isfinite(room) else None,
-                       detail="; ".join(parts),
+                       detail=cases_text(parts) + "".join(f". What to try for {', '.join(labels)}: {text}"
+                                                         for labels, text in by_case(advice)),
                        data=dict(cases=[{k: v for k, v in (b.details.get("region_invariance") or {}).items()
                                          if k != "P"} for b in bounds]))
 
@@ -364,13 +367,14 @@ def check_bounds(ctx: CheckContext) -> CheckResult:
                 worst = min(worst, float(np.min(isi)))
         if missing:
             reason = b.details.get("reason")
-            problems.append(f"{name}: " + ", ".join(missing) + (f" ({reason})" if reason else ""))
+            problems.append((name, ", ".join(missing) + (f" ({reason})" if reason else "")))
     if problems:
         return _result("bounds", status="fail", margin=None,
-            detail=("stable, but without a quantitative bound: " + "; ".join(problems)
+            detail=("stable, but without a quantitative bound: " + cases_text(problems)
                     + ". What to try: smaller thresholds or noise (overflowing bounds), a Lipschitz region "
                       "that covers the motion, a less aggressive design (better conditioned LMI), rescaling the "
                       "states of the spec to comparable magnitudes"),
-            data=dict(problems=problems))
+            data=dict(problems=[f"{name}: {text}" for name, text in problems],
+                      by_case=[dict(cases=list(labels), problem=text) for labels, text in by_case(problems)]))
     return _result("bounds", status="pass", margin=None,
                        detail=f"finite ultimate bound, envelope and dwell time for every case ({len(bounds)})")

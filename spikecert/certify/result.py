@@ -291,6 +291,23 @@ class Certificate:
     def verdict_text(self) -> str:
         return VERDICT_TEXT[self.verdict]
 
+    @property
+    def no_bound_reason(self) -> str | None:
+        """Why a certificate of verdict ``stable_no_bounds`` has no quantitative bound
+        (None for the other verdicts): what each case lacks and which route refused it,
+        each distinct reason once with the cases it applies to, from the ``bounds``
+        check.  Shown beside the verdict, where a passing ``iss_lmi`` (stability, a
+        qualitative result) would otherwise read as a contradiction."""
+        if self.verdict != "stable_no_bounds":
+            return None
+        bounds = self.check("bounds")
+        groups = bounds.data.get("by_case")
+        said = ("; ".join(f"{', '.join(g['cases'])}: {g['problem']}" for g in groups) if groups
+                else bounds.detail)  # a certificate of spikecert 0.2 has no "by_case"
+        iss = any(c.id == "iss_lmi" and c.status == "pass" for c in self.checks)
+        return ("every assumption holds" + (" (iss_lmi passes: the loop is ISS, a qualitative result)" if iss else "")
+                + f", but a quantitative bound is missing: {said}")
+
     def to_frame(self, table: str = "bounds") -> Any:
         """A pandas DataFrame of the ``bounds`` (one row per case) or the ``checks``,
         with real floats (:mod:`spikecert.frames`; needs ``spikecert[data]``)."""

@@ -538,7 +538,7 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
             return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=dict(
                 proven=False, detail=detail)), failure=detail, voids_case=True)
         return RouteBound("lmi", None, None, None, tight,
-                          failure=f"no envelope: the ISS bound LMI has no verified solution ({why})")
+                          failure=f"ISS-LMI route: the bound LMI has no verified solution ({why})")
     s = search.best
     assert s is not None  # a verified search has a best solution
     invariance = None
@@ -1031,8 +1031,8 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
         return dict(info, proven=False,
                     detail=(f"the ultimate set of the Lyapunov function (V <= {b_v:.4g}) leaves the region "
                             f"where the Lipschitz bound is proven ({limiting}: largest level inside {c_max:.4g}): "
-                            "the bounds would rely on a constant that does not hold there. Declare a larger region "
-                            "(with its constant) or reduce the thresholds and noise"))
+                            "the bounds would rely on a constant that does not hold there"),
+                    advice="declare a larger region (with its constant) or reduce the thresholds and noise")
     if v0 >= c_max and ana.x0s is not None:  # v0 = 0 without initial conditions
         x0s = ana.x0s
         k = int(np.argmax(np.einsum("ki,ij,kj->k", x0s, P, x0s)))
@@ -1040,7 +1040,8 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
                     detail=(f"initial condition #{k} (deviation |X0| = {np.linalg.norm(x0s[k]):.4g}) lies "
                             f"outside the certified initial set X0'P X0 < {c_max:.4g} (its V(0) = {v0:.4g}): from "
                             f"there the trajectory may leave the region ({limiting}) where the Lipschitz bound "
-                            "holds. Shrink the initial-condition grid, or declare a larger region"))
+                            "holds"),
+                    advice="shrink the initial-condition grid, or declare a larger region")
     return dict(info, proven=True,
                 detail=(f"V = X'PX (lambda = {sol.lam:.4g}) keeps every trajectory from the certified initial set "
                         f"X0'P X0 < {c_max:.4g} (it contains the ball |X0| < {radius:.4g}"

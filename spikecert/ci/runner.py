@@ -201,9 +201,11 @@ def check_spec(
     if not cert.certified:
         reasons.append("not certified: " + ", ".join(c.id for c in cert.failed()))
     elif not cert.bounds_certified:
-        problems = cert.check("bounds").data.get("problems") or ["see the bounds check"]
-        more = f" and {len(problems) - 1} more case(s)" if len(problems) > 1 else ""
-        reasons.append(f"stable, but no quantitative bound: {problems[0]}{more}")
+        data = cert.check("bounds").data
+        groups = [f"{', '.join(g['cases'])}: {g['problem']}" for g in data.get("by_case") or ()] \
+            or data.get("problems") or ["see the bounds check"]  # a certificate of 0.2 has no "by_case"
+        more = f" and {len(groups) - 1} more" if len(groups) > 1 else ""
+        reasons.append(f"stable, but no quantitative bound: {groups[0]}{more}")
     if comparison is not None and comparison.regressed:
         keys = [c.key for c in comparison.by_verdict("regressed")]
         more = f" and {len(keys) - 3} more" if len(keys) > 3 else ""

@@ -150,6 +150,5 @@ def render(cert: Certificate, file=None) -> None:
     failed = ", ".join(c.id for c in cert.failed())
     console.print(f"[{colour}]{cert.verdict_text}[/]" + (f"  failed: {failed}" if failed else "")
                   + f"   ({cert.wall_time_s:.2f} s, sha256 {(cert.spec_sha256 or '')[:12]})")
-    if cert.verdict == "stable_no_bounds":
-        console.print("The loop is practically ISS (every assumption holds), but no quantitative bound could be "
-                      "certified: " + cert.check("bounds").detail, markup=False)
+    if cert.no_bound_reason is not None:
+        console.print(f"why: {cert.no_bound_reason} (what to try: the bounds check above)", markup=False)

@@ -229,6 +229,8 @@ def run(args: argparse.Namespace) -> int:
         where = "standard output" if args.output == STDIO else args.output
         print(f"spikecert report: {verdict}; wrote {where} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
               f"{time.perf_counter() - t_start:.1f} s)", file=human_stream(args.output))
+        if data.certificate.no_bound_reason is not None:
+            print(f"spikecert report: why no bound: {data.certificate.no_bound_reason}", file=human_stream(args.output))
     beaten = [] if falsification is None else falsification.beaten
     for case, claim in beaten:
         print(f"spikecert report: {args.attained}: a witness beats the certified {claim.claim} of {case.label}: "

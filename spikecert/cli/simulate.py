@@ -168,8 +168,10 @@ def run(args: argparse.Namespace) -> int:
         for _k, message in r.batch.stops:
             print(f"spikecert simulate: dwell time violated (spiking faster than certified): {message}",
                   file=sys.stderr)
-        if r.status == "unvalidated":
-            print(f"spikecert simulate: not validated: {r.label}: {r.reason}", file=sys.stderr)
+    from ..cases import by_case
+
+    for labels, reason in by_case((r.label, r.reason or "") for r in result.runs if r.status == "unvalidated"):
+        print(f"spikecert simulate: not validated: {', '.join(labels)}: {reason}", file=sys.stderr)
     for label in result.figure_violations:
         print(f"spikecert simulate: the figure run of {label} left its envelope or beat its dwell time",
               file=sys.stderr)
@@ -197,6 +199,9 @@ def render(result: StudyRun, file=None) -> None:
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
+
+    from ..cases import cases_text
+    from ..simulate.study import LOOSE_CONSERVATISM
 
     console = Console(file=file or sys.stdout, width=150)
     w0, w1 = result.window
@@ -227,6 +232,14 @@ def render(result: StudyRun, file=None) -> None:
                       "bound, which bounds limsup |x_p| only; the transient has not decayed by the window "
                       "(the envelope, which holds for all t, was not violated). Use a longer horizon to "
                       "compare with the limit.")
+    high = [r for r in result.runs if r.conservatism is not None and r.conservatism > LOOSE_CONSERVATISM]
+    if high:
+        names = escape(", ".join(f"{r.case.text()} ({r.conservatism:.3g})" for r in high))
+        console.print(f"[yellow]note[/]: conservatism > {LOOSE_CONSERVATISM:g} for {names}: the ultimate bound "
+                      "is that many times the measured window max. It bounds the worst case over every noise, "
+                      "disturbance and spike timing the spec allows; these runs met a small part of it, or "
+                      "barely left the target (a window max near 0, e.g. from the target itself). The bound "
+                      "holds but says little about these runs: `spikecert falsify` searches for the worst case.")
     status = result.status
     if not result.certificate.certified:
         verdict = "[bold red]NOT CERTIFIED[/]: nothing to validate"
@@ -235,6 +248,6 @@ def render(result: StudyRun, file=None) -> None:
     elif status == "unsound":
         verdict = "[bold red]UNSOUND[/]: a trajectory left the certified envelope or beat the dwell time"
     else:
-        missing = escape("; ".join(f"{u['case']}: {u['reason']}" for u in result.unvalidated))
+        missing = escape(cases_text((u["case"], u["reason"]) for u in result.unvalidated))
         verdict = f"[bold yellow]UNVALIDATED[/]: nothing to check the simulation against for {missing}"
     console.print(f"{verdict}  ({result.wall_time_s:.2f} s)")

@@ -41,7 +41,7 @@ from .results import BatchResult, Trajectory
 from .simulator import SimulationOptions, simulate_batch, simulate_one
 
 __all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "simulate", "check_certificate_covers",
-           "MAX_RASTER_SPIKES", "MissingBoundError",
+           "MAX_RASTER_SPIKES", "LOOSE_CONSERVATISM", "MissingBoundError",
            "ValidationStatus"]
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
@@ -49,6 +49,9 @@ SIMULATION_FORMAT = "spikecert.simulation"
 SIMULATION_VERSION = 2
 
 MAX_RASTER_SPIKES = 2000  # spikes per neuron kept in the JSON/report of a figure run
+#: A conservatism (predicted ultimate bound / mean window max) above this gets a note in
+#: the tables, as one below 1 does: the runs reached a small part of the certified worst case.
+LOOSE_CONSERVATISM = 1e3
 
 
 ValidationStatus = Literal["sound", "unvalidated", "unsound"]

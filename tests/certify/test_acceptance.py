@@ -9,9 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-import spikecert.certify.routes as routes
 from spikecert.certify import certify
-from spikecert.certify.lmi import LMISearch, LMISolution
 from spikecert.simulate.simulator import simulate_one
 from spikecert.spec import load_spec
 
@@ -255,25 +253,10 @@ def test_overflowing_threshold_is_not_a_pass(cli, cart_spec):
 # --------------------------------------------------------------------------- defects 4 and 12: bound LMI fails
 
 
-def _failing_bound_lmi(monkeypatch):
-    """The ISS LMI (no weights) solves; every bound LMI search (the bound routes give
-    weights) fails as Clarabel's 'Solver failed' did."""
-    real = routes.search_decay_rate
-
-    def search(problem, lam_max, *, weights=None, **kw):
-        if weights is None:
-            return real(problem, lam_max, **kw)
-        sol = LMISolution(lam=0.1, verified=False, solver_status="solver_error", solver="Clarabel",
-                          message="Clarabel failed: Solver 'CLARABEL' failed. Try another solver")
-        return LMISearch(best=None, tried=(sol,))
-
-    monkeypatch.setattr(routes, "search_decay_rate", search)
-
-
-def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(monkeypatch, reference_study, cli,
+def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(request, reference_study, cli,
                                                                              reference_spec):
     good = certify(reference_study, deltas=[0.1])
-    _failing_bound_lmi(monkeypatch)
+    request.getfixturevalue("failing_bound_lmi")  # from here on
     cert = certify(reference_study, deltas=[0.1])
     assert cert.certified and not cert.bounds_certified and not cert.passed
     assert cert.verdict == "stable_no_bounds" and cert.to_dict()["verdict"] == "stable_no_bounds"
@@ -289,10 +272,9 @@ def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(monk
     assert "STABLE, NO QUANTITATIVE BOUND" in res.out and "CERTIFIED " not in res.out.replace("NOT CERTIFIED", "")
 
 
-def test_report_of_a_certificate_without_envelope_claims_no_agreement(monkeypatch, reference_study):
+def test_report_of_a_certificate_without_envelope_claims_no_agreement(failing_bound_lmi, reference_study):
     from spikecert.reports import ReportData, render_report
 
-    _failing_bound_lmi(monkeypatch)
     cert = certify(reference_study, deltas=[0.1])
     data = ReportData.from_results(cert, None, study=reference_study, command="test")
     html = render_report(data)
@@ -300,10 +282,9 @@ def test_report_of_a_certificate_without_envelope_claims_no_agreement(monkeypatc
     assert "agrees" not in html and not data.ok
 
 
-def test_check_validate_without_envelope_is_not_a_pass(monkeypatch, reference_spec):
+def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, reference_spec):
     from spikecert.ci.runner import check_spec
 
-    _failing_bound_lmi(monkeypatch)
     outcome = check_spec(reference_spec, run_validation=True, validate_initial=1, validate_horizon=0.2)
     assert outcome.status == "fail"
     assert outcome.validation is not None and outcome.validation.status == "skip"

@@ -334,3 +334,45 @@ def test_internal_error_is_one_line_and_exit_4(cli, cart_spec, monkeypatch):
     lines = res.err.strip().splitlines()
     assert len(lines) == 1 and "internal error (ArithmeticError: synthetic failure)" in lines[0]
     assert "bug in spikecert" in lines[0] and str(cart_spec) in lines[0] and "Traceback" not in res.err
+
+
+# --------------------------------------------------------------------------- advice once, with its cases
+
+
+def _flat(text: str) -> str:
+    """The terminal text without the table's borders and line breaks (a sentence may wrap)."""
+    return " ".join(re.sub(r"[│┃|]", " ", text).split())
+
+
+def test_a_reason_shared_by_every_case_is_printed_once_and_beside_the_verdict(cli, small_pendulum,
+                                                                              failing_bound_lmi):
+    """Every bound LMI fails the same way for the baseline and the three thresholds: the
+    solver's paragraph was printed 8 times (once per case in the bounds check, and again
+    per case under the verdict); now once in the check, naming the four cases, and once
+    beside the verdict with the route that refused, although iss_lmi passes."""
+    res = cli("certify", small_pendulum(), "--no-cache")
+    assert res.code == 1
+    text = _flat(res.out)
+    assert text.count("Try another solver") == 2, text
+    assert text.count("What to try") == 1
+    assert ("continuous baseline, Delta = 0.001, Delta = 0.01, Delta = 0.1: no envelope (ISS-LMI route: the bound "
+            "LMI has no verified solution (Clarabel failed:") in text
+    verdict = text[text.index("STABLE, NO QUANTITATIVE BOUND"):]
+    assert verdict.startswith("STABLE, NO QUANTITATIVE BOUND failed: bounds")
+    assert "why: every assumption holds (iss_lmi passes: the loop is ISS, a qualitative result), but a " \
+           "quantitative bound is missing: continuous baseline, Delta = 0.001, Delta = 0.01, Delta = 0.1: no " \
+           "envelope (ISS-LMI route:" in verdict
+
+
+def test_advice_shared_by_several_cases_is_given_once_naming_them(cli, small_pendulum):
+    """A Lipschitz constant proven on [-1, 1] only, and thresholds whose ultimate sets leave
+    that region: each case's finding (its own level) is kept, the advice they share is
+    given once for both (it was repeated after each case)."""
+    spec = small_pendulum(thresholds="[0.1, 1]", region="region = [[-1, 1]]", phi="z - sin(z)", lipschitz=0.46)
+    res = cli("certify", spec, "--no-cache")
+    assert res.code == 1
+    text = _flat(res.out)
+    assert text.lower().count("declare a larger region (with its constant) or reduce the thresholds and noise") == 1
+    assert ("What to try for Delta = 0.1, Delta = 1: declare a larger region (with its constant) or reduce the "
+            "thresholds and noise") in text
+    assert text.count("the ultimate set of the Lyapunov function") == 2  # one finding per case, each its level

@@ -188,3 +188,34 @@ def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeyp
     monkeypatch.setattr(jit, "is_warm", lambda: True)  # warm: nothing said, nothing compiled
     warm_kernels(False, "simulate")
     assert capsys.readouterr().err == "" and len(cold_kernels) == 2
+
+
+# --------------------------------------------------------------------------- messages: once, with their cases
+
+
+def test_a_reason_shared_by_every_case_is_said_once(cli, small_pendulum, failing_bound_lmi):
+    """No envelope for any case, for the same reason: one 'not validated' line naming the
+    cases (it was one line per case), and the reason once in the verdict."""
+    res = cli("simulate", small_pendulum(), "--no-cache", "--horizon", "0.5", "--max-ics", "1", "--workers", "1")
+    assert res.code == EXIT_FAIL
+    lines = [line for line in res.err.splitlines() if "not validated" in line]
+    assert len(lines) == 1, res.err
+    assert "not validated: continuous, Delta = 0.001, Delta = 0.01, Delta = 0.1: no certified envelope (ISS-LMI " \
+           "route:" in lines[0]
+    verdict = " ".join(res.out[res.out.index("UNVALIDATED"):].split())
+    assert verdict.count("Try another solver") == 1
+    assert "for continuous, Delta = 0.001, Delta = 0.01, Delta = 0.1: no certified envelope" in verdict
+
+
+def test_a_huge_conservatism_gets_its_note(cli, small_pendulum):
+    """Initial conditions 1e-7 from the target never make a neuron fire: the window max is
+    about 1e-9 against a certified limsup of about 5e-3, a conservatism near 1e6, which
+    now gets a note (as one below 1 does) instead of standing unexplained."""
+    spec = small_pendulum(thresholds="[0.001]", ics="[[1e-7, 0], [0, 1e-7]]")
+    res = cli("simulate", spec, "--no-continuous", "--workers", "1")
+    assert res.code == EXIT_OK, res.err
+    text = " ".join(res.out.split())
+    assert "note: conservatism > 1000 for 0.001 (" in text  # spikecert.simulate.study.LOOSE_CONSERVATISM
+    cons = float(re.search(r"for 0\.001 \(([^)]+)\)", text).group(1))
+    assert cons > 1e5
+    assert "the ultimate bound is that many times the measured window max" in text
