@@ -132,7 +132,7 @@ def render(result: Design, file=None, out: str | None = None) -> None:
         console.print(escape("        certified steady-state rate per neuron [1/s]: "
                              + _thresholds(ch.entry.max_spike_rate)))
     s = result.chosen_structure
-    words = [f"decoder poles {_poles([-v for v in s['decoder_A_diagonal']])}"]
+    words = [f"decoder poles {_poles(s['decoder_poles'])}"]
     words += [f"{name} poles {_poles(s[key])}" for name, key in (("state", "state_poles"),
                                                                   ("observer", "observer_poles")) if s.get(key)]
     console.print(escape("        " + ", ".join(words)))
@@ -149,6 +149,7 @@ def render(result: Design, file=None, out: str | None = None) -> None:
         else:
             line += " (measured: run with --simulate)"
         console.print(escape(line))
+    _render_tradeoff(console, result)
     m = result.measured.get("chosen")
     if m is not None:
         console.print(f"simulated: {m.initial_conditions} initial conditions, {m.envelope_violations} envelope "
@@ -165,12 +166,45 @@ def render(result: Design, file=None, out: str | None = None) -> None:
                   + (escape(f"; written to {out}") if out else ""))
 
 
+def _render_tradeoff(console, result: Design) -> None:
+    """The trade-off table: the spec's design against the designed loop, quantity by
+    quantity, with which is better, and one line naming what the design gave up."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    trade = result.tradeoff
+    if trade is None:
+        console.print("trade-off: the spec's own loop has no design meeting the target to compare with")
+        return
+    table = Table(title=escape(f"trade-off: {trade.label} against the designed loop"))
+    for col in ("quantity", "spec's design", "designed", "better"):
+        table.add_column(col, justify="left" if col in ("quantity", "better") else "right")
+    missing = {"measured_rate": "not simulated", "window_max": "not simulated"}
+    for r in trade.rows:
+        absent = missing.get(r.quantity, "-")
+        table.add_row(escape(r.name), absent if r.spec is None else _num(r.spec),
+                      absent if r.designed is None else _num(r.designed),
+                      {"designed": "designed", "spec": "spec's design", "equal": "equal"}.get(r.better or "", "-"))
+    console.print(table)
+    worse = [r.name for r in trade.rows if r.better == "spec"]
+    better = [r.name for r in trade.rows if r.better == "designed"]
+    console.print(escape("the designed loop is better on: " + (", ".join(better) or "nothing") + "; worse on: "
+                         + (", ".join(worse) or "nothing")
+                         + ("" if result.measured.get("chosen") is not None else
+                            " (measured figures: run with --simulate)")))
+
+
 def _count(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
 def _poles(values) -> str:
-    return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
+    """Poles with their signs, a complex one as re +- im j: ``[-12.3, -40.1]``."""
+    def one(v) -> str:
+        z = complex(v["re"], v["im"]) if isinstance(v, dict) else complex(v)
+        return f"{z.real:.4g}" if z.imag == 0 else f"{z.real:.4g}{'+' if z.imag > 0 else '-'}{abs(z.imag):.4g}j"
+
+    return "[" + ", ".join(one(v) for v in values) + "]"
 
 
 def _thresholds(th) -> str:

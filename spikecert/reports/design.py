@@ -191,23 +191,40 @@ def _neurons(point: Mapping[str, Any]) -> list[dict[str, Any]]:
             for i, row in enumerate(thresholds)]
 
 
-def _negate(value: Any) -> Any:
-    """``-value`` for a number (or its 'inf'/'nan' string form); anything else unchanged."""
-    if isinstance(value, str):
-        return {"inf": "-inf", "-inf": "inf"}.get(value, value)
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return -value
-    return value
-
-
 def _structure(doc: Mapping[str, Any]) -> list[tuple[str, Markup, Markup]]:
     """The chosen structure, each with the freedom the problem allowed: (name, value, allowed)."""
+    from markupsafe import Markup
+
     s, free = _map(_map(doc.get("chosen")).get("structure")), _map(doc.get("freedom"))
-    diag = s.get("decoder_A_diagonal")
-    rates = [_negate(v) for v in diag] if isinstance(diag, list) else None
-    return [("decoder pole rates a_i (decoder A = diag(−a_i))", fmt(rates), fmt(free.get("decoder_poles"))),
+    poles = s.get("decoder_poles")
+    if not isinstance(poles, list):  # a document of spikecert 0.2: the diagonal of a diagonal decoder's A
+        poles = s.get("decoder_A_diagonal")
+    return [("decoder poles (eigenvalues of the decoder's A)", fmt(poles),
+             Markup("|pole| in ") + fmt(free.get("decoder_poles")) if free.get("decoder_poles") else fmt(None)),
             ("state-feedback poles", fmt(s.get("state_poles")), fmt(free.get("state_pole_scale"))),
             ("observer poles", fmt(s.get("observer_poles")), fmt(free.get("observer_pole_scale")))]
+
+
+_BETTER = {"designed": "designed", "spec": "spec's design", "equal": "equal"}
+
+
+def _tradeoff(doc: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The trade-off table: the spec's design against the designed loop, quantity by
+    quantity (None when the document has none); a measured figure without a simulation
+    says so."""
+    trade = doc.get("tradeoff")
+    if not isinstance(trade, Mapping):
+        return None
+    rows = []
+    for r in _points(trade.get("rows")):
+        measured = str(r.get("quantity", "")).startswith(("measured", "window"))
+        rows.append(dict(name=r.get("name"), better=_BETTER.get(str(r.get("better")), "—"),
+                         worse=r.get("better") == "spec",
+                         spec=NOT_SIMULATED if r.get("spec") is None and measured else fmt(r.get("spec")),
+                         designed=NOT_SIMULATED if r.get("designed") is None and measured else fmt(r.get("designed"))))
+    return dict(label=trade.get("label") or "the spec's design", rows=rows,
+                gains=[r["name"] for r in rows if r["better"] == "designed"],
+                costs=[r["name"] for r in rows if r["worse"]])
 
 
 def _front_rows(doc: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -396,6 +413,7 @@ def _context(doc: Mapping[str, Any]) -> dict[str, Any]:
         chosen_method=chosen.get("method"), certificate_bound=fmt(_map(doc.get("certificate")).get("ultimate_bound")),
         reference=isinstance(doc.get("reference"), Mapping), reference_label=_map(doc.get("reference")).get("label"),
         start_reason=doc.get("start_reason"), comparison=_comparison(doc), neurons=_neurons(chosen),
+        tradeoff=_tradeoff(doc),
         structure=_structure(doc), svg=None if svg is None else Markup(svg), front=front,
         unreachable=sum(1 for r in front if not r["reachable"]), no_reference=NO_REFERENCE,
         front_measured=any(_simulated(p) for p in _points(doc.get("front"))), spec_points=_spec_rows(doc),

@@ -248,8 +248,9 @@ def fmt(x: Any, digits: int = 4) -> Markup:
             return Markup("∞" if f > 0 else "−∞")
         if f == 0:
             return Markup("0")
-        if 1e-3 <= abs(f) < 1e5:
-            return Markup(f"{f:.{digits}g}".replace("-", "−"))
+        text = f"{f:.{digits}g}"
+        if 1e-3 <= abs(f) < 1e5 and "e" not in text:  # 70420 at 4 digits is 7.042e+04: written below
+            return Markup(text.replace("-", "−"))
         mant, exp = f"{f:.{digits - 1}e}".split("e")
         mant = mant.rstrip("0").rstrip(".") if "." in mant else mant
         return Markup(f"{mant.replace('-', '−')}×10<sup>{int(exp)}</sup>")

@@ -39,8 +39,9 @@ from .measure import Measured, measure
 from .problem import DesignProblem, read_problem, sensor_decoder
 from .search import SearchResult, search
 
-__all__ = ["Design", "FrontPoint", "design", "designed_spec", "designed_spec_text", "EXACT_CANDIDATES", "FRONT_SPAN",
-           "FRONT_INITIAL_CONDITIONS", "DESIGN_FORMAT", "DESIGN_VERSION"]
+__all__ = ["Design", "FrontPoint", "TradeOff", "TradeOffRow", "design", "designed_spec", "designed_spec_text",
+           "EXACT_CANDIDATES", "FRONT_SPAN", "FRONT_INITIAL_CONDITIONS", "DESIGN_FORMAT", "DESIGN_VERSION",
+           "TRADEOFF_QUANTITIES"]
 
 DESIGN_FORMAT = "spikecert.design"
 DESIGN_VERSION = 1
@@ -73,6 +74,69 @@ class FrontPoint:
             out.update(self.point.to_dict())
         out["measured"] = None if self.measured is None else self.measured.to_dict()
         return out
+
+
+#: The rows of the trade-off table (:class:`TradeOff`): (key, what it is, whether a
+#: larger value is the better one).  Certified numbers from certify's bound entry of each
+#: design (the envelope's primary term), measured ones from the simulation (--simulate).
+TRADEOFF_QUANTITIES = (
+    ("envelope_c", "certified envelope constant c", False),
+    ("envelope_sigma", "certified decay rate sigma [1/s]", True),
+    ("ultimate_bound", "certified limsup |x_p|", False),
+    ("certified_rate", "certified spike rate [spikes/s]", False),
+    ("measured_rate", "measured spike rate [spikes/s]", False),
+    ("window_max", "measured worst window max |x_p|", False),
+)
+
+
+@dataclass(frozen=True)
+class TradeOffRow:
+    """One quantity of the spec's design and of the designed loop; ``better`` is which
+    has the better value ("spec", "designed" or "equal"), None when either is missing."""
+
+    quantity: str
+    name: str
+    spec: float | None
+    designed: float | None
+    higher_is_better: bool
+
+    @property
+    def better(self) -> str | None:
+        if self.spec is None or self.designed is None or not (math.isfinite(self.spec)
+                                                               and math.isfinite(self.designed)):
+            return None
+        if self.spec == self.designed:
+            return "equal"
+        return "designed" if (self.designed > self.spec) == self.higher_is_better else "spec"
+
+    def to_dict(self) -> dict:
+        return dict(quantity=self.quantity, name=self.name, spec=self.spec, designed=self.designed,
+                    better=self.better)
+
+
+@dataclass(frozen=True)
+class TradeOff:
+    """What the design traded: the spec's own design (``against``: the reference, its
+    cheapest threshold meeting the target, else its structure with allocated
+    thresholds) against the designed loop, quantity by quantity (TRADEOFF_QUANTITIES)."""
+
+    against: str
+    label: str
+    rows: tuple[TradeOffRow, ...]
+
+    def row(self, quantity: str) -> TradeOffRow:
+        return next(r for r in self.rows if r.quantity == quantity)
+
+    def to_dict(self) -> dict:
+        return dict(against=self.against, label=self.label, rows=[r.to_dict() for r in self.rows])
+
+
+def _tradeoff_values(point: Point, measured: Measured | None) -> dict[str, float | None]:
+    env = point.entry.envelope
+    return dict(envelope_c=None if env is None else env.c, envelope_sigma=None if env is None else env.sigma,
+                ultimate_bound=point.ultimate, certified_rate=point.rate,
+                measured_rate=None if measured is None else measured.rate,
+                window_max=None if measured is None else measured.window_max)
 
 
 @dataclass(frozen=True)
@@ -113,6 +177,24 @@ class Design:
         return ref.rate / new.rate
 
     @property
+    def tradeoff(self) -> TradeOff | None:
+        """The spec's design against the designed loop (None when the spec's own loop
+        has neither a threshold meeting the target nor an allocation)."""
+        if self.reference is not None:
+            th, spec = self.reference
+            against, label, m_spec = "reference", f"the spec's design at {case_label(th)}", self.measured.get(
+                "reference")
+        elif self.start_allocated is not None:
+            spec, against, label = self.start_allocated, "start_allocated", "the spec's structure, thresholds allocated"
+            m_spec = self.measured.get("start_allocated")
+        else:
+            return None
+        a, b = _tradeoff_values(spec, m_spec), _tradeoff_values(self.chosen, self.measured.get("chosen"))
+        return TradeOff(against=against, label=label,
+                        rows=tuple(TradeOffRow(key, name, a[key], b[key], higher) for key, name, higher
+                                   in TRADEOFF_QUANTITIES))
+
+    @property
     def ok(self) -> bool:
         """The written design is certified, meets the target and, where simulated, no
         trajectory left its envelope."""
@@ -150,6 +232,7 @@ class Design:
                         measured=_m(self.measured.get("chosen"))),
             front=[f.to_dict() for f in self.front],
             saving=dict(certified=self.saving_certified, measured=self.saving_measured),
+            tradeoff=None if self.tradeoff is None else self.tradeoff.to_dict(),
             certificate=dict(certified=self.certificate.certified,
                              bounds_certified=self.certificate.bounds_certified,
                              ultimate_bound=None if bound is None else bound.ultimate_bound_xp,
@@ -205,7 +288,10 @@ def _structure_values(study: Study) -> dict:
         vals = design.get(key)
         return None if vals is None else [complex(v).real if complex(v).imag == 0 else complex(v) for v in vals]
 
-    return dict(decoder_A_diagonal=np.diag(sensor_decoder(loop).A).tolist(), state_poles=poles("state_poles"),
+    A_f = sensor_decoder(loop).A
+    decoder = sorted(np.linalg.eigvals(A_f).tolist(), key=lambda z: (z.real, z.imag))
+    return dict(decoder_A_diagonal=np.diag(A_f).tolist(),
+                decoder_poles=[z.real if z.imag == 0 else z for z in decoder], state_poles=poles("state_poles"),
                 observer_poles=poles("observer_poles"))
 
 

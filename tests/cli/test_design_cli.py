@@ -80,6 +80,62 @@ def test_the_design_json_has_the_front_the_saving_and_real_measurements(designed
     assert doc["search"]["scored"] == 6
 
 
+def test_the_tradeoff_is_printed_and_written_from_certify_and_the_simulation(designed):
+    """The spec's design (the reference) against the designed loop: each number is the one
+    the document has elsewhere (bounds, rates, measurements) or certify's envelope of the
+    written spec, with which is better, in the terminal, the JSON and the page."""
+    from spikecert.certify import certify
+    from spikecert.spec import load_spec
+
+    _code, out, _err, paths = designed
+    doc = json.loads(paths["json"].read_text())
+    trade = doc["tradeoff"]
+    assert trade["against"] == "reference" and trade["label"] == "the spec's design at Delta = 0.01"
+    rows = {r["quantity"]: r for r in trade["rows"]}
+    assert list(rows) == [key for key, _name, _higher in design_core.TRADEOFF_QUANTITIES]
+    ref, chosen = doc["reference"], doc["chosen"]
+    assert (rows["ultimate_bound"]["spec"], rows["ultimate_bound"]["designed"]) == (ref["ultimate_bound"],
+                                                                                    chosen["ultimate_bound"])
+    assert (rows["certified_rate"]["spec"], rows["certified_rate"]["designed"]) == (ref["certified_rate"],
+                                                                                    chosen["certified_rate"])
+    assert (rows["measured_rate"]["spec"], rows["measured_rate"]["designed"]) == (ref["measured"]["rate"],
+                                                                                  chosen["measured"]["rate"])
+    assert (rows["window_max"]["spec"], rows["window_max"]["designed"]) == (ref["measured"]["window_max"],
+                                                                            chosen["measured"]["window_max"])
+    env = certify(load_spec(paths["out"])).bounds[1].envelope  # the written spec, certified on its own
+    assert rows["envelope_c"]["designed"] == pytest.approx(env.c, rel=1e-9)
+    assert rows["envelope_sigma"]["designed"] == pytest.approx(env.sigma, rel=1e-9)
+    for key, r in rows.items():
+        higher = key == "envelope_sigma"
+        a, b = r["spec"], r["designed"]
+        assert r["better"] == ("equal" if a == b else "designed" if (b > a) == higher else "spec"), key
+    text = " ".join(out.split())
+    assert "trade-off: the spec's design at Delta = 0.01 against the designed loop" in text
+    assert "the designed loop is better on: " in text and "worse on: " in text
+    table = out[out.index("trade-off:"):]
+    line = next(ln for ln in table.splitlines() if "certified limsup |x_p|" in ln)
+    assert f"{ref['ultimate_bound']:.4g}" in line and f"{chosen['ultimate_bound']:.4g}" in line
+    page = paths["report"].read_text(encoding="utf-8")
+    assert page.count("<tr", page.index('id="tradeoff-table"'), page.index("</table>", page.index(
+        'id="tradeoff-table"'))) == 1 + len(rows)
+
+
+def test_decoder_poles_are_printed_with_their_signs(designed):
+    """The chosen decoder's poles are the eigenvalues of its A (negative: it is Hurwitz);
+    they were printed as positive magnitudes."""
+    import numpy as np
+
+    from spikecert.spec import load_spec
+    from spikecert.synthesis.problem import sensor_decoder
+
+    _code, out, _err, paths = designed
+    doc = json.loads(paths["json"].read_text())
+    poles = np.linalg.eigvals(sensor_decoder(load_spec(paths["out"]).loops[0]).A)
+    assert doc["chosen"]["structure"]["decoder_poles"] == pytest.approx(sorted(poles.real))
+    assert all(p < 0 for p in doc["chosen"]["structure"]["decoder_poles"])
+    assert "decoder poles [" + ", ".join(f"{p:.4g}" for p in sorted(poles.real)) + "]" in out
+
+
 def test_the_report_page_is_written(designed):
     _code, _out, _err, paths = designed
     html = paths["report"].read_text(encoding="utf-8")

@@ -87,8 +87,68 @@ def test_sample_chosen_thresholds_and_poles(sample_html):
     assert "0.006345" in neurons and "9.465×10<sup>-4</sup>" in neurons
     structure = sample_html[sample_html.index('id="structure"'):]
     structure = structure[:structure.index("</table>")]
-    assert "29.05" in structure and "53.81" in structure  # decoder pole rates = -diag(A)
+    assert "−29.05" in structure and "−53.81" in structure  # the poles with their signs: diag(A)
+    assert "|pole| in [[1, 100], [1, 100]]" in structure
     assert "−0.971" in structure and "−46.69" in structure  # state and observer poles
+
+
+def test_decoder_poles_are_the_documents_with_their_signs(sample):
+    """A document with ``decoder_poles`` (the eigenvalues of the decoder's A) shows them,
+    complex ones as re ± im j, never as positive magnitudes."""
+    doc = _doc(sample)
+    doc["chosen"]["structure"]["decoder_poles"] = [{"re": -12.5, "im": 3.0}, {"re": -12.5, "im": -3.0}]
+    page = render_design_report(doc)
+    structure = page[page.index('id="structure"'):]
+    structure = structure[:structure.index("</table>")]
+    assert "−12.5 + 3j" in structure and "−12.5 − 3j" in structure and "29.05" not in structure
+
+
+def _with_tradeoff(sample: dict, *, simulated: bool = True) -> dict:
+    """The sample with a trade-off block as ``spikecert design`` writes it (values of the
+    cart-pendulum run of issue 24: the designed loop spikes less, its envelope decays
+    more slowly and its window max is larger)."""
+    doc = _doc(sample)
+    rows = [("envelope_c", "certified envelope constant c", 3660.0, 70420.0, "spec"),
+            ("envelope_sigma", "certified decay rate sigma [1/s]", 1.8, 0.9576, "spec"),
+            ("ultimate_bound", "certified limsup |x_p|", 0.4681, 0.4679, "designed"),
+            ("certified_rate", "certified spike rate [spikes/s]", 269.8, 125.5, "designed"),
+            ("measured_rate", "measured spike rate [spikes/s]", 46.84, 12.94, "designed"),
+            ("window_max", "measured worst window max |x_p|", 0.06816, 0.09835, "spec")]
+    doc["tradeoff"] = dict(against="reference", label="the spec's design at Delta = 0.001", rows=[
+        dict(quantity=q, name=n, spec=a if simulated or not q.startswith(("measured", "window")) else None,
+             designed=b if simulated or not q.startswith(("measured", "window")) else None,
+             better=w if simulated or not q.startswith(("measured", "window")) else None)
+        for q, n, a, b, w in rows])
+    return doc
+
+
+def test_the_tradeoff_table_says_what_the_design_gave_up(sample):
+    page = render_design_report(_with_tradeoff(sample))
+    assert '<a href="#tradeoff">' in page
+    assert "Trade-off: the spec&#39;s design at Delta = 0.001 against the designed loop" in page
+    table = page[page.index('id="tradeoff-table"'):]
+    table = table[:table.index("</table>")]
+    rows = re.findall(r"<tr( class=\"worse\")?><td>(.*?)</td><td class=\"num\">(.*?)</td><td class=\"num\">(.*?)</td>"
+                      r"<td>(.*?)</td></tr>", table)
+    assert [(bool(w), n, a, b, better) for w, n, a, b, better in rows] == [
+        (True, "certified envelope constant c", "3660", "7.042×10<sup>4</sup>", "spec&#39;s design"),
+        (True, "certified decay rate sigma [1/s]", "1.8", "0.9576", "spec&#39;s design"),
+        (False, "certified limsup |x_p|", "0.4681", "0.4679", "designed"),
+        (False, "certified spike rate [spikes/s]", "269.8", "125.5", "designed"),
+        (False, "measured spike rate [spikes/s]", "46.84", "12.94", "designed"),
+        (True, "measured worst window max |x_p|", "0.06816", "0.09835", "spec&#39;s design")]
+    assert ("better on: certified limsup |x_p|, certified spike rate [spikes/s], measured spike rate [spikes/s]; "
+            "worse on: certified envelope constant c, certified decay rate sigma [1/s], measured worst window max "
+            "|x_p|") in page
+
+
+def test_the_tradeoff_without_simulation_says_not_simulated_and_a_doc_without_one_says_so(sample):
+    page = render_design_report(_with_tradeoff(sample, simulated=False))
+    table = page[page.index('id="tradeoff-table"'):]
+    table = table[:table.index("</table>")]
+    assert table.count(NOT_SIMULATED) == 4  # measured rate and window max, both designs
+    page = render_design_report(_doc(sample))  # a document of spikecert 0.2: no trade-off written
+    assert 'id="tradeoff-table"' not in page and "No trade-off" in page
 
 
 def test_sample_front_plot_has_its_series_and_labelled_markers(sample, sample_html):

@@ -112,6 +112,9 @@ def test_complex_poles_and_a_designed_structure_validate(designs, validators):
     doc["chosen"]["structure"].update(state_poles=None, observer_poles=None)
     doc["target"].update(ultimate_bound=None, components=[0.05, "inf"])
     assert errors(validators["design"], doc) == []
+    doc["tradeoff"] = None  # the spec's own loop has no design meeting the target
+    doc["chosen"]["structure"]["decoder_poles"] = [{"re": -3.0, "im": 1.0}, {"re": -3.0, "im": -1.0}]
+    assert errors(validators["design"], doc) == []
 
 
 def _front(index, **edit):
@@ -141,6 +144,9 @@ def _front(index, **edit):
     (_front(0, reachable=False, reason="why"), "an unreachable point with an optimum"),
     (_front(0, reason="why"), "a reason for a reachable point"),
     (lambda d: d.update(front=d["front"][:1]), "a front of one point"),
+    (lambda d: d["tradeoff"]["rows"][0].update(better="spec's design"), "an unknown better"),
+    (lambda d: d["tradeoff"].update(rows=d["tradeoff"]["rows"][:2]), "a trade-off missing quantities"),
+    (lambda d: d["tradeoff"].update(against="the spec"), "an unknown design compared"),
 ])
 def test_invalid_values_fail_validation(designs, validators, edit, where):
     doc = copy.deepcopy(designs["plain"])
@@ -220,3 +226,10 @@ def test_the_written_fields_are_those_of_the_producer(designs):
     assert defs["point"]["required"] == list(defs["point"]["properties"]) == point
     search = load_schema("design")["properties"]["search"]
     assert search["required"] == list(search["properties"]) == list(doc["search"])
+    row = defs["tradeoffRow"]
+    assert row["required"] == list(row["properties"]) == list(doc["tradeoff"]["rows"][0])
+    from spikecert.synthesis.core import TRADEOFF_QUANTITIES
+
+    assert row["properties"]["quantity"]["enum"] == [q for q, _name, _higher in TRADEOFF_QUANTITIES] == \
+        [r["quantity"] for r in doc["tradeoff"]["rows"]]
+    assert defs["structure"]["required"] == list(defs["structure"]["properties"]) == list(doc["chosen"]["structure"])
