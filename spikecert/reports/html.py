@@ -32,6 +32,7 @@ from ..certify import Certificate
 from ..certify.registry import ACTUATOR_CHECKS, CHECKS
 from ..errors import SpecError
 from ..simulate.document import SimulationDocument
+from ..simulate.study import LOOSE_CONSERVATISM
 from . import plots as P
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -387,6 +388,15 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
     return rows
 
 
+def _falsification(two_sided: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """What the banner says of an attached falsification (None without one): its file,
+    the cases it covers and those where a witness beat a certified bound."""
+    if not two_sided:
+        return None
+    beaten = [r["label"] for r in two_sided if r["beaten_ultimate"] or r["beaten_envelope"] or r["beaten_dwell"]]
+    return dict(sources=list(dict.fromkeys(r["source"] for r in two_sided)), cases=len(two_sided), beaten=beaten)
+
+
 def _validation(sim: SimulationDocument | None, spec: dict) -> dict[str, Any] | None:
     if sim is None:
         return None
@@ -401,6 +411,7 @@ def _validation(sim: SimulationDocument | None, spec: dict) -> dict[str, Any] | 
         rows.append(dict(
             label=r.label, n=r.n_initial_conditions, rate=fmt(r.mean_spike_rate), mean=fmt(meas),
             worst=fmt(worst), pred=fmt(pred), cons=fmt(cons, 3), cons_low=cons is not None and cons < 1,
+            cons_high=cons is not None and cons > LOOSE_CONSERVATISM,
             above=(pred is not None and worst is not None and worst > pred),
             viol=r.envelope_violations or 0, margin=fmt(wm), wall=fmt(r.wall_time_s, 3)))
     series = [(r.label, r.window_max_norms) for r in sim.runs if r.window_max_norms.size]
@@ -418,6 +429,7 @@ def _validation(sim: SimulationDocument | None, spec: dict) -> dict[str, Any] | 
     if h_spec and abs(h_spec - h_run) > SAME_HORIZON_REL * h_spec:
         notes.append(f"Horizon {h_run:g} s instead of {h_spec:g} s as in the spec (--horizon).")
     return dict(rows=rows, total=sum(r["n"] for r in rows), violations=sum(r["viol"] for r in rows),
+                loose=[r["label"] for r in rows if r["cons_high"]], loose_above=fmt(LOOSE_CONSERVATISM),
                 worst_margin=fmt(P.finite(val.worst_margin)), sound=val.status == "sound", status=val.status,
                 no_envelope=[r.label for r in sim.runs if r.envelope is None],
                 per_ic_header=[label for label, _ in series], per_ic=per_ic, violation_rows=violations[:200],
@@ -447,8 +459,14 @@ def _plots(data: ReportData) -> list[dict[str, Any]]:
          "the initial conditions (bar: range over them); squares: predicted ultimate bound.",
          lambda: P.tradeoff_plot(sim)),
         ("distribution", "Window norm over initial conditions",
-         "Max |x_p| over the metric window for every initial condition (box: quartiles, whiskers: min/max), with "
-         "the predicted ultimate bound dotted.",
+         "Max |x_p| over the metric window for every initial condition (box: quartiles, whiskers: min/max of the "
+         "positive values; a window max of 0, a trajectory that never left the target, is a hollow triangle on the "
+         "axis). Dashed: what each of them is certified against, the envelope's largest value over the window "
+         "for the largest initial deviation the certificate covers"
+         + (f" (|X0| ≤ {x0_max:.4g})" if (x0_max := P.finite(_num(cert.info.get("initial_deviation_max"))))
+            is not None else "")
+         + "; dotted: the predicted ultimate bound, which bounds only limsup |x_p| (t → ∞), so a point above it "
+           "is no violation while the window lies inside the envelope's transient.",
          lambda: P.distribution_plot(sim, cert)),
     ]
     out = []
@@ -488,7 +506,7 @@ def _context(data: ReportData) -> dict[str, Any]:
         parts = ([f"no envelope for {', '.join(data.unenveloped)}"] if data.unenveloped else []) + (
             [f"no ultimate bound for {', '.join(no_ult)}"] if no_ult else [])
         sub = ("every assumption holds, but " + ("; ".join(parts) or "some bound is missing")
-               + " was certified: nothing to validate a simulation against")
+               + " was certified: nothing to validate a simulation against. Why: " + (cert.no_bound_reason or ""))
     elif data.simulation_error:
         verdict_class, verdict = "bad", "CERTIFIED, BUT THE SIMULATION STOPPED"
         sub = data.simulation_error
@@ -502,9 +520,11 @@ def _context(data: ReportData) -> dict[str, Any]:
     else:
         verdict_class, verdict = "bad", "CERTIFIED, BUT THE SIMULATION VIOLATES IT"
         sub = f"{validation['violations']} trajectory(ies) leave the certified envelope: the bound is unsound"
+    two_sided = _two_sided(cert)
     return dict(
         data=data, spec=spec, checks=checks, failed=failed, warned=warned, plots=plots,
-        bounds=_bounds(cert, styles), two_sided=_two_sided(cert), validation=validation,
+        bounds=_bounds(cert, styles), two_sided=two_sided, falsification=_falsification(two_sided),
+        validation=validation,
         family_terms=sum(1 for b in cert.bounds if b.envelope is not None and b.envelope.terms),
         actuator_link=any("u_hat_e_norm" in b.tight for b in cert.bounds),
         links=", ".join(f"{name} ({n} channel{'s' if n > 1 else ''}, {2 * n} neurons)"

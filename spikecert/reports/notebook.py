@@ -44,6 +44,7 @@ _CSS = """
 #{id} details {{ margin: .2em 0; }}
 #{id} summary {{ cursor: pointer; color: #0969da; }}
 #{id} svg {{ max-width: 100%; height: auto; }}
+#{id} .sc-scroll {{ overflow-x: auto; max-width: 100%; }}
 """
 
 
@@ -81,6 +82,12 @@ def _wrap(body: str) -> str:
     return f'<div id="{ident}"><style>{_CSS.format(id=ident)}</style>{body}</div>'
 
 
+def _scroll(table: str) -> str:
+    """A table in its own wrapper that scrolls sideways when it is wider than the cell
+    (a notebook's output area clips what is wider than it)."""
+    return f'<div class="sc-scroll">{table}</div>'
+
+
 def _bounds_rows(cert: Certificate) -> str:
     rows = []
     for b in cert.bounds:
@@ -91,9 +98,9 @@ def _bounds_rows(cert: Certificate) -> str:
                     f"<td>{_num(None if env is None else env.b)}</td>"
                     f"<td>{_num(extreme(b.min_interspike_time, np.min))}</td>"
                     f'<td>{_num(extreme(b.max_spike_rate, np.max))}</td><td class="sc-l">{escape(b.method)}</td></tr>')
-    return ('<table><tr><th class="sc-l">case</th><th>limsup |x_p| ≤</th><th>c</th><th>σ</th><th>b</th>'
-            '<th>min ISI [s]</th><th>max rate [1/s]</th><th class="sc-l">method</th></tr>' + "".join(rows)
-            + "</table>")
+    return _scroll('<table><tr><th class="sc-l">case</th><th>limsup |x_p| ≤</th><th>c</th><th>σ</th><th>b</th>'
+                   '<th>min ISI [s]</th><th>max rate [1/s]</th><th class="sc-l">method</th></tr>' + "".join(rows)
+                   + "</table>")
 
 
 def _checks_rows(cert: Certificate) -> str:
@@ -102,8 +109,8 @@ def _checks_rows(cert: Certificate) -> str:
         detail = c.detail if len(c.detail) <= _DETAIL_CHARS else c.detail[:_DETAIL_CHARS] + "…"
         rows.append(f'<tr><td class="sc-l">{escape(c.id)}</td><td class="sc-l">{_status(c.status)}</td>'
                     f'<td>{_num(c.margin)}</td><td class="sc-l">{escape(detail)}</td></tr>')
-    return ('<table><tr><th class="sc-l">check</th><th class="sc-l">status</th><th>margin</th>'
-            '<th class="sc-l">detail</th></tr>' + "".join(rows) + "</table>")
+    return _scroll('<table><tr><th class="sc-l">check</th><th class="sc-l">status</th><th>margin</th>'
+                   '<th class="sc-l">detail</th></tr>' + "".join(rows) + "</table>")
 
 
 def certificate_html(cert: Certificate) -> str:
@@ -119,7 +126,8 @@ def certificate_html(cert: Certificate) -> str:
     body = (f'<div class="sc-head"><span class="sc-badge" style="background:{colour}">{escape(cert.verdict_text)}'
             f"</span><b>{escape(cert.name)}</b><span>checks: {escape(summary)}; certify "
             f"{cert.wall_time_s:.2f} s</span></div>"
-            f"{_bounds_rows(cert)}"
+            + (f"<p>why: {escape(cert.no_bound_reason)}</p>" if cert.no_bound_reason else "")
+            + f"{_bounds_rows(cert)}"
             f'<details{" open" if failed else ""}><summary>the {len(cert.checks)} checks</summary>'
             f"{_checks_rows(cert)}</details>"
             + (f"<details><summary>certified envelopes for |X(0)| = 1</summary>{plot}</details>" if plot else ""))
@@ -173,10 +181,10 @@ def run_html(run: StudyRun) -> str:
                     f"<td>{_num(b.worst_margin, 3)}</td>"
                     f"<td>{_num(None if isi is None else float(np.min(isi)), 3)} / "
                     f"{_num(None if dwell is None else float(np.min(dwell)), 3)}</td></tr>")
-    table = ('<table><tr><th class="sc-l">case</th><th class="sc-l">validation</th><th>ICs</th>'
-             "<th>mean spike rate [1/s]</th><th>mean window max|x_p|</th><th>worst window max|x_p|</th>"
-             "<th>certified limsup</th><th>conservatism</th><th>envelope violations</th><th>worst margin</th>"
-             "<th>min ISI measured / certified [s]</th></tr>" + "".join(rows) + "</table>")
+    table = _scroll('<table><tr><th class="sc-l">case</th><th class="sc-l">validation</th><th>ICs</th>'
+                    "<th>mean spike rate [1/s]</th><th>mean window max|x_p|</th><th>worst window max|x_p|</th>"
+                    "<th>certified limsup</th><th>conservatism</th><th>envelope violations</th><th>worst margin</th>"
+                    "<th>min ISI measured / certified [s]</th></tr>" + "".join(rows) + "</table>")
     reasons = "".join(f"<li>{escape(u['case'])}: {escape(str(u['reason']))}</li>" for u in run.unvalidated)
     doc = SimulationDocument.from_dict(run.to_dict())
     plot = norm_plot(doc, run.certificate)

@@ -44,6 +44,7 @@ __all__ = [
     "raster_plot",
     "tradeoff_plot",
     "distribution_plot",
+    "window_envelope",
     "MAX_PLOT_POINTS",
     "RASTER_SPIKE_BUDGET",
 ]
@@ -412,9 +413,26 @@ def tradeoff_plot(sim: SimulationDocument | None) -> str | None:
         return _svg(fig, "tradeoff", "spiking rate against measured window norm and predicted bound")
 
 
+def window_envelope(bound: BoundEntry | None, window: tuple[float, float], x0_norm: float | None) -> float | None:
+    """The largest value over the metric window of the certified envelope
+    min_k c_k exp(-sigma_k t)|X0| + b_k for |X0| = ``x0_norm`` (the certificate's
+    ``initial_deviation_max``: every simulated initial condition is at most that far
+    from the target): what a window max of |x_p| is certified against, while the
+    ultimate bound bounds only limsup |x_p|.  None without an envelope or |X0|."""
+    if bound is None or bound.envelope is None or x0_norm is None or not math.isfinite(x0_norm):
+        return None
+    values = [float(bound.envelope.at(t, x0_norm)) for t in window]
+    return finite(max(values))
+
+
 def distribution_plot(sim: SimulationDocument | None, cert: Certificate | None) -> str | None:
     """Distribution over initial conditions of the window max norm per threshold
-    (box plot plus every point), with the predicted ultimate bound marked."""
+    (box plot plus every point), with the certified envelope over the window
+    (:func:`window_envelope`) dashed and the predicted ultimate bound dotted beside it.
+
+    A window max of 0 (a trajectory that never left the target, e.g. from the target
+    itself) has no place on the log axis: it is drawn as a hollow triangle on the axis
+    and counted in the legend; the box and whiskers are those of the positive values."""
     import matplotlib
 
     if sim is None:
@@ -425,12 +443,13 @@ def distribution_plot(sim: SimulationDocument | None, cert: Certificate | None) 
         return None
     styles = series_styles([r.threshold for r, _ in data])
     bounds = _bounds_by_key(cert)
+    x0_max = None if cert is None else finite(_float_or_none(cert.info.get("initial_deviation_max")))
     with matplotlib.rc_context(_RC):
         fig = _figure(5.4, 4.2)
         ax = fig.subplots()
         pos = np.arange(len(data))
-        vals = [np.where(v > 0, v, np.nan) for _, v in data]
-        vals = [v[np.isfinite(v)] for v in vals]
+        vals = [v[v > 0] for _, v in data]
+        zeros = [int(np.count_nonzero(v == 0)) for _, v in data]
         bp = ax.boxplot([v if v.size else [np.nan] for v in vals], positions=pos, widths=0.55, whis=(0, 100),
                         showfliers=False, patch_artist=True, medianprops=dict(color="black", lw=1.8),
                         zorder=4, whiskerprops=dict(zorder=4), capprops=dict(zorder=4))
@@ -439,6 +458,7 @@ def distribution_plot(sim: SimulationDocument | None, cert: Certificate | None) 
             box.set_edgecolor(styles[r.key].colour)
             box.set_linewidth(1.4)
         rng = np.random.default_rng(0)  # deterministic jitter
+        envelopes = []
         for k, ((r, _), v) in enumerate(zip(data, vals)):
             st = styles[r.key]
             ax.plot(k + rng.uniform(-0.2, 0.2, v.size), v, ls="none", marker=st.marker, ms=3.0,
@@ -446,14 +466,42 @@ def distribution_plot(sim: SimulationDocument | None, cert: Certificate | None) 
             ult = _ultimate(bounds, r.key)
             if ult is not None and ult > 0:
                 ax.hlines(ult, k - 0.33, k + 0.33, color=_BOUND_COLOUR, ls=":", lw=2.0, zorder=4)
+            env = window_envelope(bounds.get(r.key), sim.window, x0_max)
+            if env is not None and env > 0:
+                ax.hlines(env, k - 0.33, k + 0.33, color="#000000", ls="--", lw=1.4, zorder=4,
+                          gid=f"window-envelope-{k}")
+                envelopes.append(env)
+        ax.set_yscale("log")
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, max([hi, *(e * 2 for e in envelopes)]))
         from matplotlib.lines import Line2D
 
-        ax.legend([Line2D([], [], color=_BOUND_COLOUR, ls=":", lw=2.0)], ["predicted ultimate bound"],
-                  loc="upper left", frameon=True, framealpha=0.9)
-        n_ic = max(v.size for v in vals)
+        handles = [Line2D([], [], color="#000000", ls="--", lw=1.4)] if envelopes else []
+        labels = [f"certified envelope over the window, |X0| ≤ {x0_max:.3g}"] if envelopes else []
+        handles.append(Line2D([], [], color=_BOUND_COLOUR, ls=":", lw=2.0))
+        labels.append("predicted ultimate bound (limsup only)")
+        if any(zeros):
+            for k, ((r, _), n_zero) in enumerate(zip(data, zeros)):
+                if n_zero:  # at the bottom of the axis (axes coordinates), drawn over it
+                    ax.plot([k], [0.0], transform=ax.get_xaxis_transform(), ls="none", marker="^", ms=7,
+                            mfc="white", mec=styles[r.key].colour, mew=1.4, clip_on=False, zorder=6,
+                            gid=f"window-zero-{k}")
+                    ax.annotate(f"{n_zero} at 0", (k, 0.0), xycoords=("data", "axes fraction"),
+                                textcoords="offset points", xytext=(6, 3), fontsize=7.5, annotation_clip=False)
+            handles.append(Line2D([], [], ls="none", marker="^", ms=7, mfc="white", mec="#333333", mew=1.4))
+            labels.append(f"window max 0 ({sum(zeros)} initial condition(s)): drawn on the axis")
+        fig.legend(handles, labels, loc="outside lower center", ncols=1, frameon=False, fontsize=8)
+        n_ic = max(v.size for _, v in data)
         ax.set_xticks(pos, [r.label for r, _ in data])
-        ax.set_yscale("log")
         ax.set_ylabel("max |x_p| over the metric window")
         ax.set_xlabel(f"{n_ic} initial conditions per run")
         ax.grid(axis="x", visible=False)
         return _svg(fig, "distribution", "distribution over initial conditions of the window norm")
+
+
+def _float_or_none(value: Any) -> float | None:
+    """A number of the certificate's free-form ``info`` (JSON: inf and nan are strings), or None."""
+    try:
+        return None if value is None or isinstance(value, bool) else float(value)
+    except (TypeError, ValueError):
+        return None

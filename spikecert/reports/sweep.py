@@ -70,6 +70,14 @@ MAX_TABLE_ROWS = 500
 _ANNOTATE_CELLS = 12
 #: At most this many heat maps per quantity (one per spiking case label).
 _MAX_HEATMAPS = 6
+#: Heat-map cell text size (points); above this many columns one point smaller, with 2 digits instead of 3.
+_CELL_FONT = 7.5
+_CELL_FONT_COLUMNS = 8
+#: A tick label is written plainly unless that is this many characters longer than with an exponent.
+_TICK_SLACK = 2
+#: Characters of tick text the heat map's x axis holds side by side, and the most y ticks.
+_X_TICK_CHARS = 60
+_Y_TICKS = 14
 
 _PARQUET_MAGIC = b"PAR1"
 
@@ -389,6 +397,36 @@ def _plain(x: Any) -> str:
     return str(x)
 
 
+def _short(x: Any, digits: int = 3, slack: int = 0) -> str:
+    """A number in few characters for a tick label or a heat-map cell: ``digits``
+    significant digits, plain or with an exponent without its padding, whichever is
+    shorter (``1.23e-5``, not ``1.234e-05``; ``8.9e-4``, not ``0.00089``); plain when it
+    is at most ``slack`` characters longer (``0.001`` rather than ``1e-3`` on an axis)."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        return str(x)
+    f = float(x)
+    if not math.isfinite(f):
+        return {math.inf: "∞", -math.inf: "−∞"}.get(f, "—")
+    plain = f"{f:.{digits}g}"
+    mant, exp = f"{f:.{digits - 1}e}".split("e")
+    if "." in mant:
+        mant = mant.rstrip("0").rstrip(".")
+    short = f"{mant}e{int(exp)}"
+    return plain if "e" not in plain and len(plain) <= len(short) + slack else short
+
+
+def _axis_title(name: str) -> str:
+    """A swept axis as a plot's axis label: its name, and what a threshold axis is."""
+    return f"{name} (threshold Δ)" if _is_delta_axis(name) else name
+
+
+def _tick_step(labels: Sequence[str], room_chars: float) -> int:
+    """Every how many ticks a label is drawn so that none overlaps the next: the labels'
+    width in characters against the room ``room_chars`` (characters the axis holds)."""
+    widest = max((len(t) for t in labels), default=1) + 1
+    return max(1, math.ceil(len(labels) * widest / max(room_chars, 1.0)))
+
+
 def _is_delta_axis(name: str) -> bool:
     return name == "delta" or name.startswith("delta.")
 
@@ -589,17 +627,21 @@ def heatmap_figure(df: DataFrame, meta: SweepMeta, value: str, title: str, name:
                                            lw=0.5))
                 elif max(vals.shape) <= _ANNOTATE_CELLS and norm is not None:
                     light = norm(vals[i, j]) < 0.6
-                    ax.text(j + 0.5, i + 0.5, f"{vals[i, j]:.3g}", ha="center", va="center", fontsize=7.5,
-                            color="white" if light else "black")
+                    narrow = len(v1) > _CELL_FONT_COLUMNS  # fewer digits, smaller text
+                    ax.text(j + 0.5, i + 0.5, _short(vals[i, j], 2 if narrow else 3), ha="center", va="center",
+                            fontsize=_CELL_FONT - 1 if narrow else _CELL_FONT, color="white" if light else "black")
         ax.set_xlim(0, len(v1))
         ax.set_ylim(0, len(v2))
-        step1 = max(1, math.ceil(len(v1) / 14))
-        step2 = max(1, math.ceil(len(v2) / 14))
-        ax.set_xticks(np.arange(len(v1))[::step1] + 0.5, [_plain(v) for v in v1][::step1],
-                      rotation=45 if len(v1) > 6 else 0)
-        ax.set_yticks(np.arange(len(v2))[::step2] + 0.5, [_plain(v) for v in v2][::step2])
-        ax.set_xlabel(a1)
-        ax.set_ylabel(a2)
+        x_labels, y_labels = [_short(v, slack=_TICK_SLACK) for v in v1], [_short(v, slack=_TICK_SLACK) for v in v2]
+        # the x labels turn 45 degrees (a label then takes about 0.7 of its length across)
+        turn = len(v1) * (max(map(len, x_labels), default=1) + 1) > _X_TICK_CHARS
+        step1 = _tick_step(x_labels, _X_TICK_CHARS / (0.7 if turn else 1.0))
+        step2 = max(1, math.ceil(len(v2) / _Y_TICKS))
+        ax.set_xticks(np.arange(len(v1))[::step1] + 0.5, x_labels[::step1], rotation=45 if turn else 0,
+                      ha="right" if turn else "center", rotation_mode="anchor" if turn else "default")
+        ax.set_yticks(np.arange(len(v2))[::step2] + 0.5, y_labels[::step2])
+        ax.set_xlabel(_axis_title(a1))
+        ax.set_ylabel(_axis_title(a2))
         if case is not None:
             ax.set_title(case, loc="left")
         handles, labels = [], []
@@ -650,6 +692,38 @@ def _cell_class(column: str) -> str:
 
 def _row_cells(row: Mapping[str, Any], cols: list[tuple[str, str]]) -> list[Any]:
     return [_cell(row[c]) for c, _ in cols]
+
+
+#: A point's verdict is the worst of its cases' (a point is certified only when every case is).
+_POINT_VERDICTS = ("failed", "not_certified", "stable_no_bounds", "certified")
+
+
+def _banner(df: DataFrame, meta: SweepMeta) -> dict[str, Any]:
+    """The verdict banner: how many grid points are certified (every case of the point
+    certified with bounds), stable without a bound, not certified or failed to run, and,
+    when the sweep simulated, how many have a case that left its envelope."""
+    counts = dict.fromkeys(_POINT_VERDICTS, 0)
+    unsound = 0
+    for _point, rows in df.groupby("point", sort=True):
+        if (rows["error"] != "").any() or not rows["verdict"].isin(_VERDICTS).all():  # a row without a verdict
+            verdict = "failed"  # did not run
+        else:
+            verdict = min(rows["verdict"], key=_POINT_VERDICTS.index)
+        counts[verdict] += 1
+        if meta.simulate and (rows["validation"] == "unsound").any():
+            unsound += 1
+    n = sum(counts.values())
+    ok = counts["certified"] == n and not unsound
+    if ok:
+        title = f"ALL {n} POINTS CERTIFIED" if n != 1 else "THE POINT IS CERTIFIED"
+    else:
+        title = f"{counts['certified']} OF {n} POINTS CERTIFIED"
+    parts = [f"{counts['certified']} certified", f"{counts['stable_no_bounds']} stable without a quantitative bound",
+             f"{counts['not_certified']} not certified", f"{counts['failed']} failed to run"]
+    if meta.simulate:
+        parts.append(f"{unsound} unsound (a simulated trajectory left its certified envelope)" if unsound
+                     else "no simulated trajectory left its certified envelope")
+    return dict(ok=ok, title=title, counts=counts, unsound=unsound, points=n, sub="; ".join(parts))
 
 
 def _context(df: DataFrame, meta: SweepMeta, max_rows: int) -> dict[str, Any]:
@@ -715,7 +789,7 @@ def _context(df: DataFrame, meta: SweepMeta, max_rows: int) -> dict[str, Any]:
         meta=meta, version=__version__, title=Path(meta.spec).name if meta.spec else Path(meta.source).name,
         axes=[(a, [_cell(v) for v in vals]) for a, vals in meta.axes],
         n_points=int(df["point"].nunique()), n_rows=len(df), n_cases=int(df["case"].nunique()),
-        n_failed=len(failed), failed=failed, verdicts=verdicts,
+        n_failed=len(failed), failed=failed, verdicts=verdicts, banner=_banner(df, meta),
         plots=plots, heat=heat, heat_note=heat_note, two_d=len(meta.axes) == 2,
         front_header=[h for _, h in front_cols], front_num=[_cell_class(c) for c, _ in front_cols],
         row_num=[_cell_class(c) for c, _ in cols], front=[_row_cells(r, front_cols) for _, r in front_rows.iterrows()],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import html as html_lib
 import json
 import re
 from html.parser import HTMLParser
@@ -254,3 +256,108 @@ def test_spec_file_and_loaded_matrices_are_shown(paper_cert, paper_study):
     assert str(escape(PAPER.read_text(encoding="utf-8"))) in html
     part = html[html.index("The loop as loaded"):]
     assert "<code>A_f</code>" in part and "<code>A_c</code>" in part and "psi(x)" in part
+
+
+# --------------------------------------------------------------------------- a newcomer's first hour (issue 24)
+
+
+class _Ancestry(HTMLParser):
+    """For every <table>: the (tag, class, id, open) of each element it sits in."""
+
+    VOID = _Tree.VOID
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.stack: list[tuple[str, str, str, bool]] = []
+        self.tables: list[tuple[tuple[str, str, str, bool], ...]] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "table":
+            self.tables.append(tuple(self.stack))
+        if tag not in self.VOID:
+            self.stack.append((tag, a.get("class") or "", a.get("id") or "", "open" in a))
+
+    def handle_endtag(self, tag):
+        if tag in self.VOID:
+            return
+        while self.stack and self.stack.pop()[0] != tag:
+            pass
+
+
+def _tables(html: str) -> list[tuple[tuple[str, str, str, bool], ...]]:
+    tree = _Ancestry()
+    tree.feed(html)
+    return tree.tables
+
+
+def test_every_table_scrolls_sideways_in_its_own_wrapper(paper_html):
+    """A wide table (the per-IC listing has a column per case, the checks' details are long)
+    scrolls in a wrapper instead of being clipped; grid items may shrink so that it can."""
+    tables = _tables(paper_html)
+    assert len(tables) >= 15
+    unwrapped = [k for k, up in enumerate(tables)
+                 if not any(tag == "div" and "scroll" in cls.split() for tag, cls, _id, _open in up)]
+    assert unwrapped == []
+    assert ".scroll { overflow-x: auto; }" in paper_html and ".grid2 > *, .pair > * { min-width: 0; }" in paper_html
+
+
+def test_the_tolerance_table_is_folded(paper_html, paper_cert):
+    part = paper_html[paper_html.index('<details id="tolerances">'):]
+    part = part[:part.index("</details>")]
+    assert all(f"<code>{k}</code>" in part for k in paper_cert.tolerances)
+    folded = [up for up in _tables(paper_html) if ("details", "", "tolerances", False) in up]
+    assert len(folded) == 1  # in a <details> that is not open
+
+
+def test_the_banner_names_an_attached_falsification_and_links_to_it(paper_cert, paper_study):
+    from spikecert.certify.result import Attained
+
+    bounds = tuple(dataclasses.replace(b, attained=Attained(
+        ultimate_bound=0.5 * b.ultimate_bound_xp, envelope_ratio=0.25, dwell_time=None, dwell_certified=None,
+        source="falsify.json")) for b in paper_cert.bounds)
+    cert = dataclasses.replace(paper_cert, bounds=bounds)
+    html = render_report(ReportData.from_results(cert, None, study=paper_study, command="test"))
+    banner = html[html.index('id="verdict"'):html.index("</header>")]
+    assert '<dt>falsification</dt><dd><a href="#falsification">two-sided certificate</a>: what ' \
+           '<code>falsify.json</code> attained, 4 case(s); no certified bound beaten</dd>' in banner
+    assert '<h3 id="falsification">' in html and '<a href="#falsification">Falsification</a>' in banner
+    plain = render_report(ReportData.from_results(paper_cert, None, study=paper_study, command="test"))
+    assert "falsification" not in plain[plain.index('id="verdict"'):plain.index("</header>")].lower()
+
+
+def test_the_banner_of_a_certificate_without_bounds_says_why(small_pendulum, failing_bound_lmi):
+    from spikecert.certify import certify
+    from spikecert.spec import load_spec
+
+    study = load_spec(small_pendulum())
+    cert = certify(study)
+    assert cert.verdict == "stable_no_bounds"
+    html = render_report(ReportData.from_results(cert, None, study=study, command="test"))
+    banner = " ".join(html[html.index('id="verdict"'):html.index("</header>")].split())
+    assert "STABLE, NO QUANTITATIVE BOUND" in banner
+    assert ("Why: every assumption holds (iss_lmi passes: the loop is ISS, a qualitative result), but a quantitative "
+            "bound is missing: continuous baseline, Delta = 0.001, Delta = 0.01, Delta = 0.1: no envelope (ISS-LMI "
+            "route: the bound LMI has no verified solution") in banner
+
+
+def test_a_huge_conservatism_gets_the_note_a_small_one_gets(paper_cert, paper_study):
+    run = synthetic_study_run(paper_cert, n_ic=3)
+    runs = list(run.runs)
+    runs[1] = dataclasses.replace(runs[1], conservatism=4.7e8)
+    html = render_report(ReportData.from_results(paper_cert, dataclasses.replace(run, runs=tuple(runs)),
+                                                 study=paper_study, command="test"))
+    part = html[html.index('id="validation"'):html.index('id="reproducibility"')]
+    assert "4.7×10<sup>8</sup> ⚠" in part
+    assert f"Above 1000 (⚠, here {runs[1].label}) the certified bound is that many times what the runs measured" \
+        in " ".join(part.split())
+
+
+def test_the_box_plot_caption_says_what_the_window_is_certified_against(paper_html, paper_cert):
+    figure = paper_html[paper_html.index('id="plot-distribution"'):]
+    caption = html_lib.unescape(" ".join(figure[figure.index("<figcaption>"):figure.index("</figcaption>")].split()))
+    r0 = float(paper_cert.info["initial_deviation_max"])
+    assert ("Dashed: what each of them is certified against, the envelope's largest value over the window for the "
+            f"largest initial deviation the certificate covers (|X0| ≤ {r0:.4g})") in caption
+    assert "which bounds only limsup |x_p| (t → ∞), so a point above it is no violation" in caption
+    assert "a window max of 0, a trajectory that never left the target, is a hollow triangle on the axis" in caption

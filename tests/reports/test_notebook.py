@@ -82,3 +82,43 @@ def test_a_failing_certificate_opens_its_checks_and_escapes_text(examples_dir):
     assert "<details open>" in html  # a failed check is not folded away
     assert ">fail<" in html
     assert "<script" not in html
+
+
+def _tables_outside_a_scroll_wrapper(html: str) -> tuple[int, int]:
+    """(tables, tables not inside a <div class="sc-scroll">) of a display."""
+    class Walk(HTMLParser):
+        def __init__(self) -> None:
+            super().__init__()
+            self.stack: list[str] = []
+            self.tables = self.bare = 0
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "table":
+                self.tables += 1
+                self.bare += "sc-scroll" not in self.stack
+            self.stack.append(dict(attrs).get("class") or tag)
+
+        def handle_endtag(self, tag):
+            if self.stack:
+                self.stack.pop()
+
+    walk = Walk()
+    walk.feed(html)
+    return walk.tables, walk.bare
+
+
+def test_wide_tables_of_the_displays_scroll_in_their_own_wrapper(pendulum_results):
+    """A notebook's output area clips what is wider than it: every table sits in a
+    wrapper that scrolls sideways (the checks' details and the simulation's 11 columns)."""
+    _loop, cert, run = pendulum_results
+    for html in (cert._repr_html_(), run._repr_html_()):
+        tables, bare = _tables_outside_a_scroll_wrapper(html)
+        assert tables >= 1 and bare == 0
+        assert re.search(r"#spikecert-\w+ \.sc-scroll \{ overflow-x: auto; max-width: 100%; \}", html)
+
+
+def test_a_certificate_without_bounds_says_why_under_its_verdict(small_pendulum, failing_bound_lmi):
+    html = certify(load_spec(small_pendulum()))._repr_html_()
+    head = html[html.index('class="sc-head"'):html.index("<table")]
+    assert "STABLE, NO QUANTITATIVE BOUND" in head
+    assert "why: every assumption holds (iss_lmi passes" in head and "ISS-LMI route" in head

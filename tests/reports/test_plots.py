@@ -179,3 +179,64 @@ def test_distribution_leaves_out_a_run_stopped_before_the_window(docs):
     svg = P.distribution_plot(dataclasses.replace(sim, runs=(sim.runs[0], stopped, *sim.runs[2:])), cert)
     assert f">{sim.runs[1].label}<" not in svg
     assert all(f">{r.label}<" in svg for r in (sim.runs[0], *sim.runs[2:]))
+
+
+def _figure_of(monkeypatch, draw):
+    """The matplotlib Figure a plot function serialises (its SVG is returned too)."""
+    seen = []
+    real = P._svg
+
+    def keep(fig, name, title):
+        seen.append(fig)
+        return real(fig, name, title)
+
+    monkeypatch.setattr(P, "_svg", keep)
+    svg = draw()
+    assert len(seen) == 1
+    return seen[0], svg
+
+
+def test_distribution_draws_the_envelope_each_window_is_certified_against(docs, monkeypatch):
+    """The window [9, 10] lies inside the envelope's transient: what a window max is certified
+    against is the envelope over the window for the largest initial deviation of the
+    certificate, far above the limsup bound (the only bound drawn before, which every
+    early window max seemed to violate)."""
+    cert, sim = docs
+    fig, svg = _figure_of(monkeypatch, lambda: P.distribution_plot(sim, cert))
+    ax = fig.axes[0]
+    r0 = float(cert.info["initial_deviation_max"])
+    order = [r.label for r in sorted(sim.runs, key=lambda r: P._order(r.threshold))]
+    drawn = {c.get_gid(): c for c in ax.collections if (c.get_gid() or "").startswith("window-envelope-")}
+    assert len(drawn) == len(order)
+    for k, label in enumerate(order):
+        b = next(b for b in cert.bounds if b.label == label)
+        want = max(float(b.envelope.at(t, r0)) for t in sim.window)
+        assert want == P.window_envelope(b, sim.window, r0)
+        segment = drawn[f"window-envelope-{k}"].get_segments()[0]
+        assert segment[:, 1] == pytest.approx([want, want], rel=1e-12)
+        assert want > b.ultimate_bound_xp  # the transient the window still lies in
+    assert f"certified envelope over the window, |X0| ≤ {r0:.3g}" in svg
+    assert "predicted ultimate bound (limsup only)" in svg
+
+
+def test_a_zero_window_max_is_a_marker_on_the_axis(docs, monkeypatch):
+    """A trajectory that never leaves the target (from the target itself) has window max 0,
+    which a log axis cannot show: it used to vanish while the caption promised the min; it
+    is a marker at the bottom of the axis, counted in the legend."""
+    cert, sim = docs
+    k_run = 1
+    norms = np.array(sim.runs[k_run].window_max_norms)
+    norms[[0, 3]] = 0.0
+    norms.setflags(write=False)
+    runs = list(sim.runs)
+    runs[k_run] = dataclasses.replace(runs[k_run], window_max_norms=norms)
+    fig, svg = _figure_of(monkeypatch, lambda: P.distribution_plot(dataclasses.replace(sim, runs=tuple(runs)), cert))
+    ax = fig.axes[0]
+    position = [r.label for r in sorted(sim.runs, key=lambda r: P._order(r.threshold))].index(sim.runs[k_run].label)
+    markers = [line for line in ax.lines if (line.get_gid() or "").startswith("window-zero-")]
+    assert [m.get_gid() for m in markers] == [f"window-zero-{position}"]
+    marker = markers[0]
+    assert list(marker.get_xdata()) == [position] and list(marker.get_ydata()) == [0.0]
+    # y in axes coordinates: at the axis, whatever its limits, and drawn outside the clip box
+    assert marker.get_transform() == ax.get_xaxis_transform() and not marker.get_clip_on()
+    assert "window max 0 (2 initial condition(s)): drawn on the axis" in svg and ">2 at 0<" in svg

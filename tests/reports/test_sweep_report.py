@@ -388,3 +388,74 @@ def test_the_page_of_a_real_sweep(tmp_path, suffix):
     assert main(["report", "--from-sweep", str(table), "-o", str(page), "--quiet"]) == 0
     html = page.read_text()
     assert html.lower().startswith("<!doctype html>") and html.count("<svg") >= 2 and "Pareto" in html
+
+
+# --------------------------------------------------------------------------- banner and heat-map labels (issue 24)
+
+
+def test_the_page_opens_with_a_verdict_banner_counting_points(tables):
+    """10 of the 12 points certified, one not certified, one failed to run: said first, in
+    the banner, per point (a point is certified when all its cases are)."""
+    parquet, _csv, _df, _meta = tables
+    page = render_sweep_report(*read_sweep_table(parquet))
+    banner = page[page.index('<div class="banner'):]
+    banner = " ".join(banner[:banner.index("</div>")].split())
+    assert banner.startswith('<div class="banner bad" role="status" id="verdict">')
+    assert "10 OF 12 POINTS CERTIFIED" in banner
+    assert ("10 certified; 0 stable without a quantitative bound; 1 not certified; 1 failed to run; no simulated "
+            "trajectory left its certified envelope") in banner
+    assert page.index('class="banner') < page.index('<dl class="meta">')
+
+
+def test_an_all_certified_sweep_says_so_and_an_unsound_point_is_counted(tmp_path):
+    df, meta = sweep_frame()
+    ok = df[~df["point"].isin([2, 7, 11])].copy()  # drop the failed and the uncertified points
+    page = render_sweep_report(*read_sweep_table(write_parquet(ok, meta, tmp_path / "ok.parquet")))
+    assert '<div class="banner ok"' in page and "ALL 9 POINTS CERTIFIED" in page
+    ok.loc[ok.index[3], "validation"] = "unsound"
+    page = render_sweep_report(*read_sweep_table(write_parquet(ok, meta, tmp_path / "bad.parquet")))
+    assert '<div class="banner bad"' in page and "9 OF 9 POINTS CERTIFIED" in page
+    assert "1 unsound (a simulated trajectory left its certified envelope)" in page
+
+
+def _heat_figure(monkeypatch, df, meta):
+    from spikecert.reports import plots as P
+    from spikecert.reports import sweep as S
+
+    seen = []
+    real = P._svg
+    monkeypatch.setattr(P, "_svg", lambda fig, name, title: seen.append(fig) or real(fig, name, title))
+    S.heatmap_figure(df, S.SweepMeta.from_dict(meta), "ultimate_bound", "certified ultimate bound |x_p|", "h")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = seen[0]
+    canvas = FigureCanvasAgg(fig)  # the page's figure, laid out as it was for the SVG
+    canvas.draw()
+    return fig, fig.axes[0], canvas.get_renderer()
+
+
+def test_heat_map_labels_do_not_overlap_and_cell_values_fit_their_cells(monkeypatch, tmp_path):
+    """12 x 3 cells of small values on an axis of small values: the tick labels were
+    9-character values turned 45 degrees (overlapping), the cell texts like 9.36e-05 wider
+    than their cells; the axes are named (a threshold axis says so)."""
+    omegas = [float(v) for v in np.geomspace(1.234e-5, 0.5, 12)]
+    rows = []
+    for point, (w, d) in enumerate((w, d) for w in omegas for d in DELTAS):
+        base = dict(point=point, omega_f=w, error="", verdict="certified", certified=True, bounds_certified=True,
+                    failed_checks="", envelope_c=2.5, envelope_sigma=0.4, envelope_b=0.01, dwell_time=d / 7)
+        rows.append(dict(base, delta=math.nan, case="continuous", continuous=True, ultimate_bound=0.002))
+        rows.append(dict(base, delta=d, case=f"Delta = {d:g}", continuous=False, ultimate_bound=d * 9.36e-3 / w))
+    meta = dict(format="spikecert.sweep", version=1, spec="x.toml", spec_sha256="5e" * 32, simulate=False,
+                axes=[dict(name="omega_f", values=omegas), dict(name="delta", values=DELTAS)])
+    df, sm = read_sweep_table(write_parquet(pd.DataFrame(rows), meta, tmp_path / "small.parquet"))
+    fig, ax, renderer = _heat_figure(monkeypatch, df, meta)
+    for ticks in (ax.get_xticklabels(), ax.get_yticklabels()):
+        boxes = [t.get_window_extent(renderer) for t in ticks if t.get_visible() and t.get_text()]
+        assert len(boxes) >= 3
+        assert not any(a.overlaps(b) for k, a in enumerate(boxes) for b in boxes[k + 1:])
+    assert all(len(t.get_text()) <= 8 for t in ax.get_xticklabels())  # "1.23e-5", not "1.234e-05"
+    cell = ax.transData.transform([[1, 0]])[0, 0] - ax.transData.transform([[0, 0]])[0, 0]
+    texts = [t for t in ax.texts if t.get_text()]
+    assert len(texts) == 36
+    assert max(t.get_window_extent(renderer).width for t in texts) < cell
+    assert ax.get_xlabel() == "omega_f" and ax.get_ylabel() == "delta (threshold Δ)"
