@@ -93,7 +93,9 @@ def test_no_envelope_is_unvalidated_never_sound(specs, monkeypatch, capsys, tmp_
     assert code == EXIT_FAIL
     assert "SOUND:" not in out.replace("UNVALIDATED", "")
     assert "UNVALIDATED" in out and reason in out
-    assert f"not validated: Delta = {PER_NEURON}: no certified envelope ({reason})" in err
+    # one line for the cases sharing the reason, naming each of them
+    assert f"not validated: continuous, Delta = {PER_NEURON}, Delta = 0.001: no certified envelope ({reason})" in err
+    assert err.count("not validated") == 1
     data = json.loads(target.read_text())
     assert data["validation"]["status"] == "unvalidated" and data["validation"]["sound"] is False
     assert {u["case"] for u in data["validation"]["unvalidated"]} == {"continuous", f"Delta = {PER_NEURON}",
