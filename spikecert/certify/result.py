@@ -300,10 +300,12 @@ class Certificate:
         qualitative result) would otherwise read as a contradiction."""
         if self.verdict != "stable_no_bounds":
             return None
-        bounds = self.check("bounds")
-        groups = bounds.data.get("by_case")
-        said = ("; ".join(f"{', '.join(g['cases'])}: {g['problem']}" for g in groups) if groups
-                else bounds.detail)  # a certificate of spikecert 0.2 has no "by_case"
+        bounds = next((c for c in self.checks if c.id == "bounds"), None)
+        groups = None if bounds is None else bounds.data.get("by_case")
+        if groups:
+            said = "; ".join(f"{', '.join(g['cases'])}: {g['problem']}" for g in groups)
+        else:  # a certificate of spikecert 0.2 has no "by_case"; a hand-made one perhaps no bounds check
+            said = "see the bounds check" if bounds is None else bounds.detail
         iss = any(c.id == "iss_lmi" and c.status == "pass" for c in self.checks)
         return ("every assumption holds" + (" (iss_lmi passes: the loop is ISS, a qualitative result)" if iss else "")
                 + f", but a quantitative bound is missing: {said}")

@@ -390,13 +390,6 @@ def _cell(x: Any, digits: int = 4) -> Any:
     return fmt(x, digits)
 
 
-def _plain(x: Any) -> str:
-    """An axis value as plain text (tick labels, colour bars)."""
-    if isinstance(x, (float, np.floating)):
-        return "—" if math.isnan(x) else f"{float(x):.4g}"
-    return str(x)
-
-
 def _short(x: Any, digits: int = 3, slack: int = 0) -> str:
     """A number in few characters for a tick label or a heat-map cell: ``digits``
     significant digits, plain or with an exponent without its padding, whichever is
