@@ -95,7 +95,9 @@ def test_no_envelope_is_unvalidated_never_sound(specs, monkeypatch, capsys, tmp_
     assert code == EXIT_FAIL
     assert "SOUND:" not in out.replace("UNVALIDATED", "")
     assert "UNVALIDATED" in out and reason in out
-    assert f"not validated: Delta = {PER_NEURON}: no certified envelope ({reason})" in err
+    # one line for the cases sharing the reason, naming each of them
+    assert f"not validated: continuous, Delta = {PER_NEURON}, Delta = 0.001: no certified envelope ({reason})" in err
+    assert err.count("not validated") == 1
     data = json.loads(target.read_text())
     assert data["validation"]["status"] == "unvalidated" and data["validation"]["sound"] is False
     assert {u["case"] for u in data["validation"]["unvalidated"]} == {"continuous", f"Delta = {PER_NEURON}",
@@ -227,3 +229,34 @@ def test_certificate_and_no_cache_together_are_refused(cli, monkeypatch):
     res = cli("simulate", SMALL, "--certificate", "c.json", "--no-cache")
     assert res.code == EXIT_INPUT
     assert res.err.startswith("spikecert simulate: error: --no-cache: cannot be combined with --certificate")
+
+
+# --------------------------------------------------------------------------- messages: once, with their cases
+
+
+def test_a_reason_shared_by_every_case_is_said_once(cli, small_pendulum, failing_bound_lmi):
+    """No envelope for any case, for the same reason: one 'not validated' line naming the
+    cases (it was one line per case), and the reason once in the verdict."""
+    res = cli("simulate", small_pendulum(), "--no-cache", "--horizon", "0.5", "--max-ics", "1", "--workers", "1")
+    assert res.code == EXIT_FAIL
+    lines = [line for line in res.err.splitlines() if "not validated" in line]
+    assert len(lines) == 1, res.err
+    assert "not validated: continuous, Delta = 0.001, Delta = 0.01, Delta = 0.1: no certified envelope (ISS-LMI " \
+           "route:" in lines[0]
+    verdict = " ".join(res.out[res.out.index("UNVALIDATED"):].split())
+    assert verdict.count("Try another solver") == 1
+    assert "for continuous, Delta = 0.001, Delta = 0.01, Delta = 0.1: no certified envelope" in verdict
+
+
+def test_a_huge_conservatism_gets_its_note(cli, small_pendulum):
+    """Initial conditions 1e-7 from the target never make a neuron fire: the window max is
+    about 1e-9 against a certified limsup of about 5e-3, a conservatism near 1e6, which
+    now gets a note (as one below 1 does) instead of standing unexplained."""
+    spec = small_pendulum(thresholds="[0.001]", ics="[[1e-7, 0], [0, 1e-7]]")
+    res = cli("simulate", spec, "--no-continuous", "--workers", "1")
+    assert res.code == EXIT_OK, res.err
+    text = " ".join(res.out.split())
+    assert "note: conservatism > 1000 for 0.001 (" in text  # spikecert.simulate.study.LOOSE_CONSERVATISM
+    cons = float(re.search(r"for 0\.001 \(([^)]+)\)", text).group(1))
+    assert cons > 1e5
+    assert "the ultimate bound is that many times the measured window max" in text
