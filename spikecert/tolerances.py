@@ -141,6 +141,12 @@ class Tolerances:
     semigroup_block, semigroup_candidates
         Powers are propagated semigroup_block at a time; about semigroup_candidates
         (c, sigma) candidates are kept per block (256, 16).
+    semigroup_fine_points, semigroup_local_points
+        When the step is capped (mu_2(A) h > semigroup_step_lognorm, a strongly
+        non-normal A), the rows C exp(A s) are also evaluated at up to
+        semigroup_fine_points points in all (sub-steps of each grid interval), and
+        sup_{0 <= s <= h'} ||exp(A s)|| over one sub-step h' is bounded on a grid of at
+        most semigroup_local_points points (THEORY 4.3) (262144, 4096).
     kernel_stiff_ratio
         A kernel with ||A|| / alpha above this is split on its spectrum (2000).
     kernel_max_steps
@@ -247,6 +253,8 @@ class Tolerances:
     semigroup_step_lognorm: float = 0.05
     semigroup_block: int = 256
     semigroup_candidates: int = 16
+    semigroup_fine_points: int = 262_144
+    semigroup_local_points: int = 4096
     kernel_stiff_ratio: float = 2000.0
     kernel_max_steps: int = 20_000_000
     kernel_horizon: float = 40.0

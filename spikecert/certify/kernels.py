@@ -20,8 +20,8 @@ from scipy.linalg import expm, matrix_balance, schur, solve_continuous_lyapunov,
 from ..errors import NumericalError
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 
-__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "peak_bound", "reuse", "semigroup_bounds",
-           "shifted_lyapunov"]
+__all__ = ["ExpBound", "exp_bound", "l1_parts", "l1_spectral", "local_growth", "peak_bound", "reuse",
+           "semigroup_bounds", "shifted_lyapunov"]
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,63 @@ def _lyapunov_bounds(A: np.ndarray, alpha: float, tol: Tolerances) -> list[ExpBo
     return out
 
 
+def local_growth(A: np.ndarray, width: float, *, tol: Tolerances = DEFAULT_TOLERANCES,
+                 mu: float | None = None) -> float:
+    """A rigorous bound on sup_{0 <= s <= width} ||exp(A s)|| (THEORY 4.3).
+
+    The smallest of three bounds: exp(mu width), mu = max(0, mu_2(A)) the logarithmic
+    norm; kappa_D exp(mu_D width) for the exactly (power-of-two) balanced D^-1 A D
+    (exp(As) = D exp(D^-1 A D s) D^-1, kappa_D = ||D|| ||D^-1||, mu_D its logarithmic
+    norm); and, when mu width > tol.semigroup_step_lognorm, a grid of m points
+    (m = ceil(mu width / tol.semigroup_step_lognorm), at most tol.semigroup_local_points)
+    of step w = width / m: s = j w + r with j < m and r in [0, w] gives
+    exp(As) = exp(A w)^j exp(A r), so ||exp(As)|| <= max_{j < m} ||exp(A w)^j|| times
+    the smaller of the first two bounds at w.  The grid norms are inflated by
+    tol.inflate_accumulated for the rounding of the products.  A strongly non-normal A
+    has mu_2(A) far above its decay rates (an observer with gains 1e4: mu_2 = 3.9e4
+    while every eigenvalue is in [-12, -1]), and exp(mu width) loses what the grid keeps
+    (exp(78) = 5e33 against a grid bound of 175 on [0, 0.002]).
+    """
+    A = np.asarray(A, dtype=float)
+    if mu is None:
+        mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0) if A.size else 0.0
+    plain = math.exp(mu * width) if mu * width < _EXP_MAX else math.inf
+    if not mu * width > tol.semigroup_step_lognorm:
+        return plain  # one step of the logarithmic norm is already tight
+    memo = _MEMO.get()
+    key = None if memo is None else (*_memo_key("local_growth", tol, A), width)
+    if memo is not None and key in memo:
+        return memo[key]
+    _, (d, _perm) = matrix_balance(A, permute=False, separate=True)
+    Ab = A * d[None, :] / d[:, None]
+    mu_b = max(float(np.linalg.eigvalsh((Ab + Ab.T) / 2)[-1]), 0.0)
+    kappa_d = float(np.max(d) / np.min(d))
+
+    def step_bound(w: float) -> float:
+        return min(math.exp(mu * w) if mu * w < _EXP_MAX else math.inf,
+                   kappa_d * math.exp(mu_b * w) if mu_b * w < _EXP_MAX else math.inf)
+
+    m = int(min(math.ceil(mu * width / tol.semigroup_step_lognorm), tol.semigroup_local_points))
+    w = width / m
+    E = expm(A * w)
+    top, X = 1.0, np.eye(A.shape[0])
+    for j0 in range(0, m, tol.semigroup_block):  # ||E^j|| for j < m, a block of powers at a time
+        cnt = min(tol.semigroup_block, m - j0)
+        Xs = np.empty((cnt, *X.shape))
+        Xs[0] = X
+        for j in range(1, cnt):
+            Xs[j] = Xs[j - 1] @ E
+        top = max(top, float(np.max(np.linalg.norm(Xs, 2, axis=(1, 2)))))
+        X = Xs[-1] @ E
+    gridded = top * (1 + tol.inflate_accumulated) * step_bound(w)
+    out = min(plain, step_bound(width), gridded)
+    if not math.isfinite(out):
+        out = math.inf
+    if memo is not None:
+        memo[key] = out
+    return out
+
+
 def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float | None = None,
                      tol: Tolerances = DEFAULT_TOLERANCES,
                      rates: Sequence[float] = ()) -> list[tuple[float, float]]:
@@ -118,24 +175,29 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     On a grid s_k = k h of [0, T], T = tol.semigroup_horizon / alpha, with
     h = min(tol.semigroup_step_lognorm / mu, T / tol.semigroup_min_points) but at least
     T / tol.semigroup_max_points (h = T / semigroup_min_points when mu = 0),
-    Phi_k = exp(A h)^k.  For s in
-    [s_k, s_k + h], ||C exp(As)|| <= ||C Phi_k|| exp(mu h), mu = max(0, mu_2(A)) the
-    logarithmic norm (||exp(Ar)|| <= exp(mu_2(A) r)).  So m_k = exp(mu h) max_{k' < k}
-    ||C Phi_k'|| bounds ||C exp(Ar)|| on [0, tau), tau = s_k; with q = ||Phi_k|| < 1 and
-    t = j tau + r, C exp(At) = C exp(Ar) exp(A tau)^j gives ||C exp(At)|| <= m_k q^j
+    Phi_k = exp(A h)^k, mu = max(0, mu_2(A)) the logarithmic norm.  Each interval
+    [s_k, s_k + h] is cut into p sub-steps of width h / p (p = 1 unless the step is
+    capped, mu h > tol.semigroup_step_lognorm; then p = ceil(mu h /
+    tol.semigroup_step_lognorm), with at most tol.semigroup_fine_points sub-steps in
+    all), and for s = s_k + i h / p + r, r in [0, h / p]:
+    ||C exp(As)|| <= ||C Phi_k exp(A h / p)^i|| G, G >= sup_{r <= h / p} ||exp(Ar)||
+    from :func:`local_growth` (exp(mu h / p) when that is tight; for a strongly
+    non-normal A a grid of the sub-step, THEORY 4.3).  So b_k = G max_i ||C Phi_k
+    exp(A h / p)^i|| bounds ||C exp(As)|| on interval k, and m_k = max_{k' < k} b_k'
+    bounds it on [0, tau), tau = s_k; with q = ||Phi_k|| < 1 and t = j tau + r,
+    C exp(At) = C exp(Ar) exp(A tau)^j gives ||C exp(At)|| <= m_k q^j
     <= (m_k / q) exp(-(ln(1/q) / tau) t).  Every k with q < 1 gives a candidate
     (c, sigma) = (m_k / q, ln(1/q) / tau).  No Lyapunov equation is solved, so the bound
-    does not degrade with non-normality (it is the true transient peak, up to
-    exp(mu h) and rounding); the norms are inflated by tol.inflate_accumulated relative
-    for rounding in the products.  The powers are formed tol.semigroup_block at a time
-    and about tol.semigroup_candidates candidates are kept per block.
+    does not degrade with non-normality (it is the true transient peak, up to G and
+    rounding); the norms are inflated by tol.inflate_accumulated relative for rounding
+    in the products.  The powers are formed tol.semigroup_block at a time and about
+    tol.semigroup_candidates candidates are kept per block.
 
     ``rates``: further candidates at prescribed decay rates sigma > 0, tight at later
     times.  The same decomposition t = j tau + r, r in [0, tau), gives
     ||C exp(At)|| <= ||C exp(Ar)|| q^j, and q exp(sigma tau) <= 1 turns q^j into
     exp(-sigma (t - r)), so ||C exp(At)|| <= c exp(-sigma t) with
-    c = sup_{r in [0, tau)} ||C exp(Ar)|| exp(sigma r)
-      <= exp(mu h) max_{k' < k} ||C Phi_k'|| exp(sigma s_{k'+1})
+    c = sup_{r in [0, tau)} ||C exp(Ar)|| exp(sigma r) <= max_{k' < k} b_k' exp(sigma s_{k'+1})
     (on [s_k', s_k' + h], exp(sigma r) <= exp(sigma s_{k'+1})).  For each sigma the
     first grid point tau = s_k > 0 with q exp(sigma tau) <= 1 is used (c grows with
     tau); the product is inflated once more by tol.inflate_accumulated for the rounding
@@ -145,7 +207,7 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     candidate.  The rate candidates follow the others in the list.
 
     Returns [] when no grid point has q < 1 (e.g. a step too coarse for a near-marginal
-    stiff matrix).
+    stiff matrix), or when G overflows.
     """
     n = A.shape[0]
     C = np.eye(n) if C is None else np.asarray(C, float)
@@ -154,22 +216,35 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     T = tol.semigroup_horizon / alpha
     coarse = T / tol.semigroup_min_points
     h = coarse if mu == 0 else max(min(tol.semigroup_step_lognorm / mu, coarse), T / tol.semigroup_max_points)
-    if not mu * h < _EXP_MAX:  # exp would overflow: the bound would be useless anyway
-        return []
-    inflate = 1 + tol.inflate_accumulated
-    growth = math.exp(mu * h) * inflate
-    E = expm(A * h)
     block = tol.semigroup_block
+    n_points = block * math.ceil(T / h / block)  # the grid points the loop below visits
+    sub = 1
+    if mu * h > tol.semigroup_step_lognorm:  # a capped step: C exp(As) between the grid points too
+        sub = int(max(1, min(math.ceil(mu * h / tol.semigroup_step_lognorm), tol.semigroup_fine_points // n_points)))
+    inflate = 1 + tol.inflate_accumulated
+    spread = local_growth(A, h / sub, tol=tol, mu=mu)
+    if not math.isfinite(spread):  # exp would overflow: the bound would be useless anyway
+        return []
+    growth = spread * inflate
+    E = expm(A * h)
     powers = np.empty((block, n, n))
     powers[0] = np.eye(n)
     for j in range(1, block):
         powers[j] = powers[j - 1] @ E
     step = powers[-1] @ E
+    fine = None  # exp(A h / sub)^i, i < sub
+    if sub > 1:
+        E_sub = expm(A * (h / sub))
+        fine = np.empty((sub, n, n))
+        fine[0] = np.eye(n)
+        for j in range(1, sub):
+            fine[j] = fine[j - 1] @ E_sub
     X = np.eye(n)
     out = []
     run = 0.0
     k0 = 0
-    # every grid point's ||Phi_k|| and ||C Phi_k|| (inflated), for the rates
+    # every grid interval's max_i ||C Phi_k exp(A h / sub)^i|| (inflated), and every grid
+    # point's ||Phi_k||, for the rates
     qs: list[np.ndarray] = []
     cns: list[np.ndarray] = []
     # The norms ||Phi_k|| (a batched SVD per block, most of the work) depend on A and the
@@ -180,7 +255,11 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     while k0 * h < T:
         Phis = powers @ X  # Phi_{k0} .. Phi_{k0 + block - 1}
         q = known[len(qs)] if known is not None else np.linalg.norm(Phis, 2, axis=(1, 2)) * inflate
-        cn = np.linalg.norm(C @ Phis, 2, axis=(1, 2)) * inflate
+        CPhis = C @ Phis
+        if fine is None:
+            cn = np.linalg.norm(CPhis, 2, axis=(1, 2)) * inflate
+        else:
+            cn = np.max(np.linalg.norm(CPhis[:, None] @ fine[None], 2, axis=(2, 3)), axis=1) * inflate
         qs.append(q)
         cns.append(cn)
         prev = np.maximum.accumulate(np.concatenate([[run], cn[:-1]]))  # max over k' < k

@@ -232,6 +232,11 @@ CHANGES: list[tuple[dict[str, Any], Callable[[Tolerances], object]]] = [
     (dict(normal_rel=1.0), lambda tol: kernels.exp_bound(np.array([[-1.0, 0.1], [0.0, -1.0]]), tol=tol).kappa),
     (dict(semigroup_horizon=10.0), lambda tol: len(kernels.semigroup_bounds(_non_normal(), tol=tol))),
     (dict(semigroup_candidates=4), lambda tol: len(kernels.semigroup_bounds(_non_normal(), tol=tol))),
+    # a stiff Jordan block: the sub-steps of a capped grid step and the local growth grid
+    (dict(semigroup_fine_points=20_000),
+     lambda tol: kernels.semigroup_bounds(np.array([[-1.0, 1e4], [0.0, -1.0]]), tol=tol)[0][0]),
+    (dict(semigroup_local_points=8),
+     lambda tol: kernels.local_growth(np.array([[-1.0, 1e4], [0.0, -1.0]]), 1e-2, tol=tol)),
     # L1 integrals: the sign-exact step, the tail bound, negligible intervals, the trapezoid step
     (dict(exact_step=0.2), lambda tol: kernels.l1_parts(_non_normal(), np.eye(2), np.eye(2), tol=tol)[0].sum()),
     (dict(lyapunov_fractions=(0.25,)),  # the tail bound uses exp_bound with the same tolerances
