@@ -189,6 +189,27 @@ class Tolerances:
         exact_negligible_rel * its width * the kernel's scale, the peak on the first block
         or exact_negligible_floor * ||C|| ||B|| (1e-10, 1e-3).
 
+    Bound quality (the ``bound_quality`` check, THEORY 4.4): a sound bound is marked
+    vacuous when it is far beyond anything a user could act on.
+
+    vacuous_envelope_gain
+        The envelope family's smallest transient constant min_k c_k (|x_p(t)| <=
+        c_k exp(-sigma_k t)|X0| + b_k) above this (1e6).
+    vacuous_ultimate_ratio
+        The ultimate bound above this multiple of the largest initial deviation
+        |X0|max of the spec (1e3).
+    vacuous_spike_rate
+        A certified maximum spike rate per neuron above this, in spikes per second (1e6).
+    vacuous_dwell_time
+        A certified dwell time from t = 0 below this, in seconds (1e-9).
+    vacuous_loose_ratio
+        Naming the cause: an envelope constant above this multiple of the largest
+        ||C_xp exp(At)|| measured on a grid is the bound method's loss, not the loop's
+        own transient (10).
+    quality_peak_points, quality_peak_span
+        That grid: quality_peak_points times over [0, quality_peak_span / alpha]
+        (2000, 20).
+
     Signals and nonlinearities.
 
     signal_refute_horizon, signal_refute_samples
@@ -274,6 +295,14 @@ class Tolerances:
     exact_max_depth: int = 40
     exact_negligible_rel: float = 1e-10
     exact_negligible_floor: float = 1e-3
+    # bound quality
+    vacuous_envelope_gain: float = 1e6
+    vacuous_ultimate_ratio: float = 1e3
+    vacuous_spike_rate: float = 1e6
+    vacuous_dwell_time: float = 1e-9
+    vacuous_loose_ratio: float = 10.0
+    quality_peak_points: int = 2000
+    quality_peak_span: float = 20.0
     # signals and nonlinearities
     signal_refute_horizon: float = 100.0
     signal_refute_samples: int = 2001

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import checks as structural
-from . import conditions
+from . import conditions, quality
 from .result import CheckResult, Status
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -220,6 +220,18 @@ CHECKS: tuple[CheckDef, ...] = (
         "The loop is stable, but no quantitative bound could be certified for some case (no envelope, or a bound "
         "that is not finite): there is nothing to size thresholds with or to check a simulation against.",
         conditions.check_bounds, after_bounds=True, quantitative=True),
+    CheckDef(
+        "bound_quality", "Bounds are not vacuous", "THEORY 4.4",
+        "every computed bound is within the vacuity criteria (tolerances vacuous_*): the envelope family's "
+        "smallest constant, the ultimate bound over the largest initial deviation, the spike rate and the dwell "
+        "time from t = 0; a bound beyond them is sound but vacuous (warn, with the cause and what to try)",
+        "a sound bound far beyond anything usable (envelope constant > 1e6, ultimate bound > 1e3 times the largest "
+        "initial deviation, spike rate > 1e6/s, dwell time < 1e-9 s) is marked **vacuous** (warn) with its cause; "
+        "`check` fails it unless `--allow-vacuous`",
+        "A certified bound is sound but vacuous: far beyond anything a user could act on (an envelope constant of "
+        "millions, a dwell time of nanoseconds). The detail names the cause (often the conditioning of the "
+        "loop) and what to try.",
+        quality.check_bound_quality, after_bounds=True),
 )
 
 def _actuator(fn: Callable[..., CheckResult]) -> Callable[[CheckContext], CheckResult]:

@@ -95,6 +95,8 @@ def _spec_suite(root: ET.Element, outcome: SpecOutcome, timestamp: str, hostname
         margin = "-" if c.margin is None else f"{c.margin:.6g}"
         text = f"{c.title}\ncondition: {c.condition}\nmargin: {margin}\n{c.status}: {c.detail}"
         kind = {"fail": "failure", "skip": "skipped", "warn": "warn", "pass": "pass"}[c.status]
+        if c.id == "bound_quality" and outcome.vacuous:  # the warning that failed the spec (no --allow-vacuous)
+            kind = "failure"
         cases.append((c.id, kind, c.detail, text))
     if outcome.comparison is not None:
         comp = outcome.comparison

@@ -49,6 +49,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="relative worsening allowed by --spikecert-baseline (default 0.1)")
     group.addoption("--spikecert-validate", action="store_true", default=False,
                     help="add a simulation_envelope item per spec (short simulations against the bounds)")
+    group.addoption("--spikecert-allow-vacuous", action="store_true", default=False,
+                    help="pass the bound_quality item of a spec whose bounds are vacuous (it fails by default)")
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -73,6 +75,7 @@ class SpecFile(pytest.File):
             "baseline_dir": cfg.getoption("spikecert_baseline", None),
             "max_regression": DEFAULT_MAX_REGRESSION if frac is None else frac,
             "run_validation": bool(cfg.getoption("spikecert_validate", False)),
+            "allow_vacuous": bool(cfg.getoption("spikecert_allow_vacuous", False)),
         }
 
     def collect(self):
@@ -144,7 +147,8 @@ class CheckItem(_SpecItem):
     """One check of THEORY section 3 for one spec."""
 
     def runtest(self) -> None:
-        cert = self._outcome(certificate_only=True).certificate
+        outcome = self._outcome(certificate_only=True)
+        cert = outcome.certificate
         try:
             c = cert.check(self.check_id)
         except KeyError:
@@ -155,6 +159,8 @@ class CheckItem(_SpecItem):
         if c.status == "fail":
             margin = "" if c.margin is None else f" (margin {c.margin:.6g})"
             raise SpecCheckFailed(f"{c.id} failed{margin}: {c.detail}\n  {c.title}\n  condition: {c.condition}")
+        if c.id == "bound_quality" and outcome.vacuous:
+            raise SpecCheckFailed(f"{c.id}: {c.detail}\n  (--spikecert-allow-vacuous accepts vacuous bounds)")
         if c.status == "skip":
             pytest.skip(f"{c.id}: {c.detail}")
         if c.status == "warn":

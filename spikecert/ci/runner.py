@@ -70,6 +70,7 @@ class SpecOutcome:
     wall_time_s: float = 0.0
     reasons: tuple[str, ...] = field(default_factory=tuple)
     internal: bool = False  # the error is a bug in spikecert, not in the input (exit 4)
+    vacuous: bool = False  # failed because a bound is vacuous (bound_quality warns; no --allow-vacuous)
 
     @property
     def failed_checks(self) -> list[str]:
@@ -140,6 +141,7 @@ def check_spec(
     run_validation: bool = False,
     validate_horizon: float = DEFAULT_VALIDATE_HORIZON,
     validate_initial: int = DEFAULT_VALIDATE_INITIAL,
+    allow_vacuous: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> SpecOutcome:
     """Load, certify and (optionally) compare and validate one spec; never raises for it.
@@ -157,6 +159,9 @@ def check_spec(
         Also run :func:`~spikecert.ci.validation.validate`.
     validate_horizon, validate_initial
         Its horizon and number of initial conditions per threshold.
+    allow_vacuous
+        Pass a certificate whose bounds are vacuous (the ``bound_quality`` check warns,
+        THEORY 4.4); by default it fails.
     progress
         Called with a short description before each long step.
 
@@ -204,6 +209,14 @@ def check_spec(
         problems = cert.check("bounds").data.get("problems") or ["see the bounds check"]
         more = f" and {len(problems) - 1} more case(s)" if len(problems) > 1 else ""
         reasons.append(f"stable, but no quantitative bound: {problems[0]}{more}")
+    vacuous = False
+    if cert.passed and not allow_vacuous:
+        quality = next((c for c in cert.checks if c.id == "bound_quality"), None)
+        findings = [] if quality is None or not quality.data.get("vacuous") else quality.data.get("findings") or []
+        if findings:
+            vacuous = True
+            more = f" and {len(findings) - 1} more case(s)" if len(findings) > 1 else ""
+            reasons.append(f"vacuous bounds: {findings[0]}{more} (bound_quality; --allow-vacuous accepts them)")
     if comparison is not None and comparison.regressed:
         keys = [c.key for c in comparison.by_verdict("regressed")]
         more = f" and {len(keys) - 3} more" if len(keys) > 3 else ""
@@ -215,7 +228,7 @@ def check_spec(
                                                      if e.status == "skip"))
     return SpecOutcome(path=path, name=name, status="fail" if reasons else "pass", certificate=cert,
                        comparison=comparison, validation=validation, wall_time_s=time.perf_counter() - t0,
-                       reasons=tuple(reasons))
+                       reasons=tuple(reasons), vacuous=vacuous)
 
 
 def _check_in_worker(path: Path, options: dict) -> SpecOutcome:
@@ -278,7 +291,7 @@ def check_specs(
         which spec is awaited).
     **options
         Passed to :func:`check_spec` (``baseline_dir``, ``max_regression``,
-        ``run_validation``, ``validate_horizon``, ``validate_initial``).
+        ``run_validation``, ``validate_horizon``, ``validate_initial``, ``allow_vacuous``).
 
     Returns
     -------

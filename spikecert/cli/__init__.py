@@ -90,7 +90,7 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
     },
     "check": {
         EXIT_OK: "all certified (no regression with --baseline, validated with --validate)",
-        EXIT_FAIL: "some spec not certified, regressed or not validated",
+        EXIT_FAIL: "some spec not certified, with vacuous bounds, regressed or not validated",
         EXIT_INPUT: "some spec could not be checked (bad input), or a bad option",
         EXIT_INTERNAL: "spikecert failed on some spec (an internal error: a bug to report)",
     },

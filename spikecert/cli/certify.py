@@ -150,6 +150,10 @@ def render(cert: Certificate, file=None) -> None:
     failed = ", ".join(c.id for c in cert.failed())
     console.print(f"[{colour}]{cert.verdict_text}[/]" + (f"  failed: {failed}" if failed else "")
                   + f"   ({cert.wall_time_s:.2f} s, sha256 {(cert.spec_sha256 or '')[:12]})")
+    quality = next((c for c in cert.checks if c.id == "bound_quality"), None)
+    if quality is not None and quality.data.get("vacuous"):
+        console.print("[bold yellow]VACUOUS BOUNDS[/]  sound, but far beyond anything usable (bound_quality): "
+                      + escape("; ".join(quality.data.get("findings") or [])))
     if cert.verdict == "stable_no_bounds":
         console.print("The loop is practically ISS (every assumption holds), but no quantitative bound could be "
                       "certified: " + cert.check("bounds").detail, markup=False)

@@ -3,7 +3,8 @@
 Prints one line per spec (PASS / FAIL / ERROR, name, path, time, what failed) and a
 summary; writes JUnit XML, a JSON report and baselines on request.  Exit code: 4 if
 spikecert itself failed on a spec (a bug), else 2 if any spec could not be checked, else
-1 if any spec is not certified, regressed or failed validation, else 0
+1 if any spec is not certified, has vacuous bounds (unless --allow-vacuous), regressed or failed
+validation, else 0
 (:func:`spikecert.ci.runner.exit_code`; the --help text: ``spikecert.cli.EXIT_CODES``).
 """
 
@@ -61,6 +62,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--write-baseline", metavar="DIR",
                    help="save each certificate's figures as the baseline in DIR (created if missing); a "
                         "directory: '-' is not accepted, nor a spec from stdin")
+    p.add_argument("--allow-vacuous", action="store_true",
+                   help="pass a certified spec whose bounds are vacuous (the bound_quality check warns: an envelope "
+                        "constant, ultimate bound, spike rate or dwell time far beyond anything usable; criteria: "
+                        "the vacuous_* tolerances); by default such a spec fails")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="check N specs at a time, each in its own process (default 1; the lines, reports and "
                         "exit code are the same for every N, in the order the specs were found)")
@@ -146,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
         stream = (sys.stdout if to_stdout else sys.stderr) if on_terminal else out
         for outcome in check_specs(specs, jobs=args.jobs, progress=describe, baseline_dir=args.baseline,
                                    max_regression=args.max_regression, run_validation=args.validate,
-                                   validate_horizon=args.validate_horizon, validate_initial=args.validate_initial):
+                                   validate_horizon=args.validate_horizon, validate_initial=args.validate_initial,
+                                   allow_vacuous=args.allow_vacuous):
             outcomes.append(outcome)
             advance()
             if not args.quiet or outcome.status != "pass":

@@ -501,6 +501,11 @@ def _context(data: ReportData) -> dict[str, Any]:
     else:
         verdict_class, verdict = "bad", "CERTIFIED, BUT THE SIMULATION VIOLATES IT"
         sub = f"{validation['violations']} trajectory(ies) leave the certified envelope: the bound is unsound"
+    quality = next((c for c in cert.checks if c.id == "bound_quality"), None)
+    if verdict_class == "ok" and quality is not None and quality.data.get("vacuous"):
+        verdict_class, verdict = "bad", "CERTIFIED, BUT VACUOUS"
+        sub = ("sound, but far beyond anything usable (bound_quality, below): "
+               + "; ".join(quality.data.get("findings") or []) + "; " + sub)
     return dict(
         data=data, spec=spec, checks=checks, failed=failed, warned=warned, plots=plots,
         bounds=_bounds(cert, styles), two_sided=_two_sided(cert), validation=validation,

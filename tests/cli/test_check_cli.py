@@ -92,9 +92,9 @@ def test_help_describes_the_selection_and_the_exit_codes(cli):
     text = " ".join(res.out.split())
     assert "directories are searched recursively for *.toml, hidden directories skipped" in text
     assert "Exit codes: 0: all certified (no regression with --baseline, validated with --validate); 1: some " \
-           "spec not certified, regressed or not validated; 2: some spec could not be checked (bad input), or a " \
-           "bad option; 4: spikecert failed on some spec (an internal error: a bug to report). 4 wins over 2, 2 " \
-           "over 1; every spec is still checked and reported." in text
+           "spec not certified, with vacuous bounds, regressed or not validated; 2: some " \
+           "spec could not be checked (bad input), or a bad option; 4: spikecert failed on some spec (an internal " \
+           "error: a bug to report). 4 wins over 2, 2 over 1; every spec is still checked and reported." in text
     assert "(default 2, or the spec's if shorter)" in text  # the --validate horizon
     assert "(default 3)" in text and "(default 0.1 = 10%)" in text
 
@@ -367,3 +367,28 @@ def test_a_worker_that_dies_is_an_internal_error_of_its_spec_only(cli, specs, tm
     assert lines[2].startswith("ERROR  broken") and "plant.B: is missing" in lines[2]
     assert "3 specs: 0 passed, 1 failed, 2 errors" in lines[-1] and lines[-1].endswith("(exit 4)")
     assert [p.max_workers for p in pools] == [2, 1, 1, 1]  # the broken pool, then each unfinished spec alone
+
+
+# --------------------------------------------------------------------------- vacuous bounds (issue 24, 7b)
+
+HIGH_GAIN = Path(__file__).parents[1] / "certify" / "specs" / "high_gain_observer.toml"
+
+
+def test_a_vacuous_certificate_fails_unless_allowed(cli, tmp_path, cached_certify):
+    """The high-gain observer loop is certified (sound) with an envelope constant of 5.9e6:
+    check exits 1 with the reason, JUnit marks bound_quality a failure; --allow-vacuous
+    passes it (the warning still named)."""
+    spec = shutil.copy(HIGH_GAIN, tmp_path / "high_gain.toml")
+    junit = tmp_path / "j.xml"
+    res = cli("check", spec, "--junit", junit)
+    assert res.code == 1
+    assert "FAIL" in res.out and "vacuous bounds: continuous: envelope constant min_k c_k = 5.86e+06 > 1e+06" in res.out
+    assert "--allow-vacuous accepts them" in res.out
+    xml = junit.read_text()
+    case = xml[xml.index('name="bound_quality"'):]
+    assert case.index("<failure") < case.index("</testcase>")
+    allowed = cli("check", spec, "--allow-vacuous", "--junit", junit)
+    assert allowed.code == 0 and "PASS" in allowed.out and "bound_quality" in allowed.out
+    xml = junit.read_text()
+    case = xml[xml.index('name="bound_quality"'):]
+    assert "<failure" not in case[:case.index("</testcase>")]
