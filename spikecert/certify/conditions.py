@@ -312,25 +312,39 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
         return _result("zeno_dwell_time", status="fail",
                        detail="alpha^u = Delta^u (or A_g Hurwitz) fails on the actuator link: Zeno-freeness is not "
                               "implied")
-    rows = [b for b in bounds if not b.continuous and b.min_interspike_time is not None]
+    spiking = [b for b in bounds if not b.continuous]
+    rows = [b for b in spiking if b.min_interspike_time is not None]
+    # alpha = Delta with A_f Hurwitz and Sigma_cont ISS excludes Zeno behaviour whatever the
+    # numbers (THEORY 2, the seed's theorem): a case without a dwell time is a missing
+    # figure (the bounds check fails on it), never a Zeno verdict.
+    missing = [f"{b.label}: dwell time not computed ({_why_no_dwell(b)})" for b in spiking
+               if b.min_interspike_time is None]
     if not rows:
         return _result("zeno_dwell_time", status="warn",
-                       detail="alpha = Delta holds, but no bound on y: dwell time not computed")
+                       detail="alpha = Delta holds: no Zeno behaviour; " + ("; ".join(missing) if missing else
+                                                                          "no bound on y: dwell time not computed"))
     parts, worst = [], np.inf
     for b in rows:
         isi = np.array(b.min_interspike_time, dtype=float)
-        if np.any(np.isnan(isi)) or np.any(isi <= 0):
-            return _result("zeno_dwell_time", status="fail", margin=None,
-                               detail=f"{b.label}: no positive minimum inter-spike time (the bound "
-                                      "on y is not finite): Zeno behaviour is not excluded")
+        if np.any(np.isnan(isi)) or np.any(isi <= 0):  # not computed soundly (routes gives None instead)
+            missing.append(f"{b.label}: dwell time not computed (no positive minimum inter-spike time)")
+            continue
         m = float(np.min(isi))
         worst = min(worst, m)
         t0 = b.dwell_time_from_t0
         t0_txt = f", from t = 0: {float(np.min(t0)):.3g} s" if t0 else ""
         parts.append(f"{b.label}: min inter-spike time once the transient has decayed {m:.4g} s "
                      f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
-    return _result("zeno_dwell_time", status="pass", margin=worst,
-                   detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts))
+    return _result("zeno_dwell_time", status="warn" if missing else "pass",
+                   margin=worst if math.isfinite(worst) else None,
+                   detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts + missing))
+
+
+def _why_no_dwell(b) -> str:
+    """Why a case has no dwell time, in words: the overflow or the bound's reason."""
+    if b.details.get("overflow"):
+        return "the bound on y overflows floating point at these thresholds: see the bounds check"
+    return "no bound on y: see the bounds check"
 
 
 def check_bounds(ctx: CheckContext) -> CheckResult:

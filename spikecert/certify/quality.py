@@ -200,6 +200,9 @@ def check_bound_quality(ctx: CheckContext) -> CheckResult:
                 conditioning=cond.to_dict())
     margin = worst if math.isfinite(worst) else None
     scale = "" if r0 else " (no initial conditions: the ultimate bound is not judged)"
+    unjudged = [b.label for b, _ in figs if all(b is not j for j, _ in judged)]
+    if unjudged:  # never called vacuous, nor usable: no bound was computed for them
+        scale += "; not judged (no bound computed): " + ", ".join(unjudged)
     if not flagged:
         return declared_result(
             "bound_quality", status="pass", margin=margin, data=data,
@@ -212,4 +215,4 @@ def check_bound_quality(ctx: CheckContext) -> CheckResult:
         "bound_quality", status="warn", margin=margin, data=data,
         detail=("VACUOUS (sound, but far beyond anything usable): " + "; ".join(parts)
                 + (". Cause: " + "; ".join(causes) if causes else "")
-                + (". Try: " + "; ".join(tries) if tries else "") + "."))
+                + (". Try: " + "; ".join(tries) if tries else "") + "." + scale))

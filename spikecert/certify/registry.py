@@ -205,10 +205,10 @@ CHECKS: tuple[CheckDef, ...] = (
         "zeno_dwell_time", "Zeno-free with a dwell time", "THEORY 3.9",
         "with alpha = Delta no Zeno behaviour; the inter-spike time of neuron (i,l) is at least Delta_il / "
         "sup|y_i| (sup from the predicted ultimate bound)",
-        "alpha = Delta rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails when the bound on "
-        "y is not finite)",
-        "No lower bound on the time between spikes could be established (Zeno behaviour, infinitely many spikes "
-        "in finite time, is not excluded).",
+        "alpha = Delta rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails only when alpha = "
+        "Delta or a Hurwitz decoder fails; warns, naming the case, when a bound on y was not computed or overflows)",
+        "Zeno behaviour (infinitely many spikes in finite time) is not excluded: the spike amplitudes do not match "
+        "the thresholds, or a decoder filter is not stable.",
         conditions.check_zeno, after_bounds=True),
     CheckDef(
         "bounds", "Quantitative bounds", "THEORY 4",

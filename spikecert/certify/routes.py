@@ -628,7 +628,7 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
         spike = spike_error_bound(low, loop.actuator.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
         tight.update(u_hat_e_bound=spike, u_hat_e_norm=float(np.linalg.norm(spike)))
     isi, rate, isi_all = _dwell(an, loop, entry)
-    _drop_non_finite(entry, details)
+    _drop_non_finite(entry, details, _threshold_overflow(an, loop))
     env = entry["envelope"]
     envelope = None if env is None else Envelope(env["c"], env["sigma"], env["b"], terms=tuple(env.get("terms", ())))
     if envelope is not None:
@@ -679,10 +679,33 @@ def bound_cases(ctx: CheckContext, cases: tuple[Case, ...]) -> tuple[BoundEntry,
     return tuple(out)
 
 
-def _drop_non_finite(entry: dict, details: dict) -> None:
+def _threshold_overflow(an: Analysis, loop: ClosedLoop | None) -> str | None:
+    """Why a case's bounds overflow when its thresholds do it, else None.
+
+    The spike-error part of the E-box bound on x_p is linear in the thresholds: at
+    thresholds s T (s the largest threshold) it is s times its value at T, computed
+    without overflow.  When that product is beyond the floating-point range, no route's
+    bound can be finite: a threshold so large that the neuron fires only after its
+    potential reaches it."""
+    if loop is None:
+        return None
+    th = loop.spike_encoder.thresholds
+    scale = float(np.max(th))
+    lo, hi = loop.spike_encoder.error_box()
+    pk = an.peak
+    unit = float(np.linalg.norm(box_response(pk.pos, pk.neg, lo / scale, hi / scale)[:pk.n_p]))
+    if not (math.isfinite(scale) and math.isfinite(unit)) or math.isfinite(unit * scale):
+        return None
+    return (f"the thresholds overflow floating point: the spike-error part of the bound on |x_p| is {unit:.4g} x "
+            f"Delta, beyond the largest float ({np.finfo(float).max:.4g}) at Delta = {scale:.4g} (a neuron fires only "
+            f"once its potential has charged Delta); smaller thresholds give finite bounds")
+
+
+def _drop_non_finite(entry: dict, details: dict, cause: str | None = None) -> None:
     """A bound that overflowed is no bound: the ultimate bound or envelope becomes None,
     with the reason (the ``bounds`` check then fails and names it; nothing downstream is
-    handed an infinite envelope)."""
+    handed an infinite envelope).  ``cause``: why, when it is known (thresholds that
+    overflow, :func:`_threshold_overflow`)."""
     why = []
     ult = entry.get("ult")
     if ult is not None and not math.isfinite(ult):
@@ -697,7 +720,9 @@ def _drop_non_finite(entry: dict, details: dict) -> None:
     if why:
         old = details.get("reason")
         details["reason"] = "; ".join(why + ([old] if old else [])) + (
-            ": the thresholds or signals are too large for a finite bound in floating point")
+            f": {cause}" if cause else ": the thresholds or signals are too large for a finite bound in floating point")
+        if cause:
+            details["overflow"] = cause
 
 
 def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis,
@@ -880,7 +905,11 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     th = loop.spike_encoder.thresholds
     offset = low.y0 if low.v1 else np.concatenate([lk.offset for lk in low.links])
 
-    def isi_for(reach: np.ndarray) -> np.ndarray:
+    def isi_for(reach: np.ndarray) -> np.ndarray | None:
+        """Delta_il / sup y_i^+- per neuron; None when a bound on y is not finite (it
+        overflowed: no dwell time was computed; inf stays for a neuron that never fires)."""
+        if not np.all(np.isfinite(reach)):
+            return None
         pos = np.maximum(0.0, offset + reach)
         neg = np.maximum(0.0, -offset + reach)
         with np.errstate(divide="ignore"):
@@ -909,7 +938,7 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
         if entry.get("s_reach_lim") is not None:  # the LMI's bound on each encoded row
             reach = np.minimum(reach, np.asarray(entry["s_reach_lim"], float) + direct_lim)
     isi = isi_for(reach)
-    isi_all = None
+    isi_all: list | None = None
     env = entry.get("envelope")
     if env is not None and r0 is not None:
         if low.v1:
@@ -920,7 +949,10 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
         if entry.get("y_reach_all") is not None:  # each output's own envelope, where smaller
             reach_all = np.minimum(reach_all, np.asarray(entry["y_reach_all"], float))
         direct = w_sup if low.v1 else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.links])
-        isi_all = isi_for(reach_all + direct).tolist()
+        all_t = isi_for(reach_all + direct)
+        isi_all = None if all_t is None else all_t.tolist()
+    if isi is None:
+        return None, None, isi_all
     return isi.tolist(), (1.0 / isi).tolist(), isi_all
 
 

@@ -7,6 +7,7 @@ command runs, not when the parser is built, so ``spikecert --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from typing import TYPE_CHECKING
 
@@ -90,6 +91,13 @@ def _num(x) -> str:
     return str(x)
 
 
+def _bound_num(x) -> str:
+    """A bound's constant: a non-finite one overflowed (it is no number)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return "overflow"
+    return _num(x)
+
+
 def render(cert: Certificate, file=None) -> None:
     """Print the certificate as tables (rich)."""
     from rich.console import Console
@@ -142,8 +150,9 @@ def render(cert: Certificate, file=None) -> None:
             reached = [_num(None if a is None else a.envelope_ratio)]
         bt.add_row(escape("continuous" if b.threshold is None else b.threshold.text()), ult,
                    env_c, env_sigma, env_b, *reached, _num(isi),
-                   _num(1 / isi if isi else None), isi0_text, _num(tight), _num(b.seed.get("y_hat_e_bound")),
-                   *([_num(b.tight.get("u_hat_e_norm")), _num(b.seed.get("actuator_y_hat_e_bound"))]
+                   _num(1 / isi if isi else None), isi0_text, _bound_num(tight),
+                   _bound_num(b.seed.get("y_hat_e_bound")),
+                   *([_bound_num(b.tight.get("u_hat_e_norm")), _bound_num(b.seed.get("actuator_y_hat_e_bound"))]
                      if actuator else []))
     console.print(bt)
     colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]
