@@ -193,6 +193,7 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
         if not isinstance(deltas_raw, list) or not deltas_raw:
             raise SpecError("is not a non-empty list", path="analysis.thresholds", found=deltas_raw,
                             expected="a list of thresholds (scalars or n_y x 2 arrays)")
+        _refuse_two_threshold_places(data, spiking, int(version))
         where = [f"analysis.thresholds[{k}]" for k in range(len(deltas_raw))]
     noise = _signal(ctx, _table(data, "noise"), plant.n_y, "noise")
     disturbance = _signal(ctx, _table(data, "disturbance"), plant.n_d, "disturbance")
@@ -304,6 +305,21 @@ def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link
     ratio, xi_frac, default = _encoder_table(ctx, _table(t, "encoder", prefix=prefix), n, f"{prefix}.encoder",
                                              decoder)
     return _Link(name, ratio, xi_frac, decoder, default)
+
+
+def _refuse_two_threshold_places(data: Mapping[str, Any], spiking: list[_Link], version: int) -> None:
+    """analysis.thresholds and an encoder's own threshold: one of them would be ignored
+    without a word, so neither is chosen (the spec must say which it means)."""
+    for lk in spiking:
+        if lk.default is None:
+            continue
+        where = "encoder" if version == 1 else f"links.{lk.name}.encoder"
+        table = data.get("encoder") if version == 1 else data["links"][lk.name]["encoder"]
+        raise SpecError("and analysis.thresholds both given: one of them would be ignored", path=f"{where}.threshold",
+                        found=table.get("threshold"),
+                        expected=f"the thresholds in one place: analysis.thresholds = [...] (every case to certify; "
+                                 f"remove {where}.threshold) or {where}.threshold alone (one case; remove "
+                                 "analysis.thresholds)")
 
 
 def _case_thresholds(ctx: _Context, raw: Any, path: str, spiking: list[_Link], version: int) -> dict[str, np.ndarray]:

@@ -78,7 +78,8 @@ def _link_threshold(data: Mapping[str, Any], link: str) -> Any:
 def point_data(data: Mapping[str, Any], axes: Sequence[Axis], values: Mapping[str, float],
                spiking: Sequence[str]) -> dict[str, Any]:
     """The parsed spec of one point: each parameter axis's value in ``[parameters]``,
-    the threshold axes in ``analysis.thresholds``: one entry, a number, for ``delta``;
+    the threshold axes in ``analysis.thresholds`` (and no ``encoder.threshold`` left, which
+    would be a second place): one entry, a number, for ``delta``;
     for per-link axes of a loop where both links spike, ``{sensor = ..., actuator = ...}``
     with the other link's threshold taken from each of the spec's entries in turn (one
     case per distinct entry), else from its ``encoder.threshold``.
@@ -124,7 +125,20 @@ def point_data(data: Mapping[str, Any], axes: Sequence[Axis], values: Mapping[st
             if table not in entries:
                 entries.append({link: table[link] for link in spiking})
     out["analysis"] = {**(out.get("analysis") or {}), "thresholds": entries}
+    _drop_encoder_thresholds(out)  # the point's thresholds are all in analysis.thresholds now
     return out
+
+
+def _drop_encoder_thresholds(data: dict[str, Any]) -> None:
+    """Remove ``encoder.threshold`` and every ``links.*.encoder.threshold`` from the (copied)
+    spec data: the loader refuses a threshold given there and in analysis.thresholds."""
+    tables = [data.get("encoder")]
+    links = data.get("links")
+    if isinstance(links, Mapping):
+        tables += [lk.get("encoder") for lk in links.values() if isinstance(lk, Mapping)]
+    for table in tables:
+        if isinstance(table, dict):
+            table.pop("threshold", None)
 
 
 def _load(task: Task) -> Any:

@@ -32,7 +32,7 @@ lipschitz = [0.46]
 region = [[-1, 1]]
 
 [encoder]
-threshold = 0.01
+amplitude_ratio = 1
 
 [decoder]
 A = "-10*eye(2)"
@@ -71,7 +71,7 @@ lipschitz = [3]
 region = [[-1, 1]]
 
 [encoder]
-threshold = 0.01
+amplitude_ratio = 1
 
 [decoder]
 A = "-10*eye(2)"

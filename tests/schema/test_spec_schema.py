@@ -31,6 +31,7 @@ from spikecert.spec.schema import FREE_TABLES, KEYS
 EXAMPLES = ROOT / "examples"
 REFERENCE = EXAMPLES / "single_link_manipulator.toml"
 LTI = EXAMPLES / "failing" / "small_gain.toml"  # an lti controller with A, B, C, D
+BOTH_LINKS = EXAMPLES / "cart_pendulum_both.toml"  # version 2, both links spiking
 
 # Every spec file the suite reads: the examples users copy, the failing examples (valid
 # format, failing certification) and the specs of the tests' own data directories.
@@ -202,6 +203,9 @@ BROKEN_EDITS = [
     ("grid num fraction", REFERENCE, [("simulation.grid.0.num", 2.5)]),
     ("grid endpoint text", REFERENCE, [("simulation.grid.0.endpoint", "no")]),
     ("grid and initial conditions", REFERENCE, [("simulation.initial_conditions", [[0, 0, 0, 0]])]),
+    ("threshold in both places", REFERENCE, [("encoder.threshold", 0.5)]),
+    ("link threshold and analysis", BOTH_LINKS, [("links.actuator.encoder.threshold", 0.2)]),
+    ("sensor threshold and analysis", BOTH_LINKS, [("links.sensor.encoder.threshold", 1e-3)]),
     ("x_f0 table", REFERENCE, [("simulation.x_f0", {"start": 0})]),
     ("parameters not a table", LTI, [("parameters", [1, 2])]),
     ("parameter reserved", REFERENCE, [("parameters.t", 1)]),
@@ -223,7 +227,7 @@ def test_structural_errors_are_refused_by_loader_and_schema(base, edits, spec_va
 
 def test_the_edited_bases_are_valid(spec_validator):
     """The refusals above come from the edits, not from the bases."""
-    for base in (REFERENCE, LTI):
+    for base in (REFERENCE, LTI, BOTH_LINKS):
         assert _loader_refusal(_read(base)) is None and errors(spec_validator, _read(base)) == []
 
 

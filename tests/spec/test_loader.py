@@ -17,6 +17,8 @@ from spikecert.model import LTIController, ObserverController
 from spikecert.spec import load_spec, load_spec_data
 
 # A small valid spec: x' = x + u, y = x (+ a second, plain sensor when needed).
+EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"
+
 BASE = """\
 version = 1
 name = "base"
@@ -509,9 +511,15 @@ def _two_channel() -> dict:
     return data
 
 
+def _analysis(data: dict, thresholds) -> None:
+    """analysis.thresholds, and no encoder.threshold (a threshold in both places is refused)."""
+    data["analysis"] = {"thresholds": thresholds}
+    data["encoder"].pop("threshold", None)
+
+
 def test_thresholds_scalar_list():
     data = _two_channel()
-    data["analysis"] = {"thresholds": [0.01, 0.1, "2/l"]}
+    _analysis(data, [0.01, 0.1, "2/l"])
     study = load_spec_data(data)
     assert study.deltas == (0.01, 0.1, 0.2)
     for d, loop in zip(study.deltas, study.loops):
@@ -521,9 +529,43 @@ def test_thresholds_scalar_list():
 
 def test_a_threshold_given_twice_is_refused():
     data = _two_channel()
-    data["analysis"] = {"thresholds": [0.01, 0.1, "1/l"]}  # l = 10: 0.1 twice, one case
+    _analysis(data, [0.01, 0.1, "1/l"])  # l = 10: 0.1 twice, one case
     with pytest.raises(SpecError, match=r"analysis\.thresholds: lists Delta = 0\.1 twice \(entries 1 and 2\)"):
         load_spec_data(data)
+
+
+def _refused(path: Path, match: str) -> SpecError:
+    with pytest.raises(SpecError, match=match) as info:
+        load_spec(path)
+    assert info.value.file == str(path) and "\n" not in str(info.value)
+    return info.value
+
+
+def test_a_threshold_in_both_places_is_refused_naming_both(tmp_path):
+    """encoder.threshold was silently ignored when analysis.thresholds was given (issue 24,
+    defect 6): the spec must say which it means."""
+    data = base()
+    data["analysis"] = {"thresholds": [0.02, 0.1]}
+    file = tmp_path / "both.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = _refused(file, "both given")
+    assert err.path == "encoder.threshold" and err.found == data["encoder"]["threshold"]
+    assert str(err) == (f"{file}: encoder.threshold: and analysis.thresholds both given: one of them would be "
+                        f"ignored (found {data['encoder']['threshold']!r}); expected the thresholds in one place: "
+                        "analysis.thresholds = [...] (every case to certify; remove encoder.threshold) or "
+                        "encoder.threshold alone (one case; remove analysis.thresholds)")
+    del data["encoder"]["threshold"]  # either place alone loads
+    file.write_text(json.dumps(data), encoding="utf-8")
+    assert load_spec(file).deltas == (0.02, 0.1)
+
+
+def test_a_link_threshold_and_analysis_thresholds_are_refused(tmp_path):
+    data = tomllib.loads((EXAMPLES_DIR / "cart_pendulum_both.toml").read_text(encoding="utf-8"))
+    data["links"]["actuator"]["encoder"]["threshold"] = 0.2
+    file = tmp_path / "both.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    err = _refused(file, "both given")
+    assert err.path == "links.actuator.encoder.threshold" and "remove links.actuator.encoder.threshold" in str(err)
 
 
 def test_threshold_from_encoder_when_no_analysis():
@@ -533,7 +575,7 @@ def test_threshold_from_encoder_when_no_analysis():
 
 def test_thresholds_per_neuron():
     data = _two_channel()
-    data["analysis"] = {"thresholds": [[[0.1, 0.2], [0.3, 0.4]], [0.5, 0.6]]}
+    _analysis(data, [[[0.1, 0.2], [0.3, 0.4]], [0.5, 0.6]])
     study = load_spec_data(data)
     np.testing.assert_array_equal(study.loops[0].encoder.thresholds, [[0.1, 0.2], [0.3, 0.4]])
     np.testing.assert_array_equal(study.loops[1].encoder.thresholds, [[0.5, 0.5], [0.6, 0.6]])
@@ -550,7 +592,7 @@ def test_thresholds_per_neuron():
 ])
 def test_threshold_errors(tmp_path, thresholds, path, match):
     data = _two_channel()
-    data["analysis"] = {"thresholds": thresholds}
+    _analysis(data, thresholds)
     raises_at(tmp_path, data, path, match)
 
 

@@ -99,14 +99,6 @@ def test_encoder_threshold_is_checked_even_when_analysis_gives_thresholds(tmp_pa
     assert err.path == "encoder.threshold"
 
 
-def test_analysis_thresholds_win_over_a_valid_encoder_threshold(tmp_path):
-    data = base()
-    data["analysis"] = {"thresholds": [0.02, 0.1]}
-    file = tmp_path / "both.json"
-    file.write_text(json.dumps(data), encoding="utf-8")
-    assert load_spec(file).deltas == (0.02, 0.1)
-
-
 @pytest.mark.parametrize("ratio", [1e308, [[1e308, 1e308]], [[1e300, 1.0]]])
 def test_amplitude_ratio_whose_decoder_gain_overflows_is_refused(tmp_path, recwarn, ratio):
     # 0.1.0 loaded it (with a numpy overflow warning) and certify ended in an internal error (exit 4).

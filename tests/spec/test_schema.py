@@ -33,7 +33,6 @@ def full_spec() -> dict:
     data["plant"]["F"] = [[0], [0], [0], [1]]
     data["disturbance"] = {"signals": ["0.01*sin(t)"], "bounds": [0.01]}
     data["noise"]["bounds"] = ["none", "none", 0.7, 0.1]
-    data["encoder"]["threshold"] = 0.5
     design = tomllib.loads((EXAMPLES / "single_link_manipulator_design.toml").read_text(encoding="utf-8"))["design"]
     design["target"]["transient"] = {"time": 5, "bound": 50}
     data["design"] = design
@@ -45,8 +44,9 @@ FULL = full_spec()
 
 def full_spec_v2() -> dict:
     """A valid version-2 spec with every table of [links] (both links spiking, each with
-    its encoder threshold)."""
+    its encoder threshold, so no analysis.thresholds: a threshold in both places is refused)."""
     data = tomllib.loads((EXAMPLES / "cart_pendulum_both.toml").read_text(encoding="utf-8"))
+    del data["analysis"]
     data["links"]["sensor"]["encoder"]["threshold"] = 1e-3
     data["links"]["actuator"]["encoder"]["threshold"] = 0.1
     return data

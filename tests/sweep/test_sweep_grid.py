@@ -109,6 +109,24 @@ def test_a_point_replaces_parameters_and_thresholds_in_the_parsed_spec():
         {"thresholds": [{"sensor": 0.02, "actuator": 0.3}]}
 
 
+def test_a_point_keeps_no_encoder_threshold_beside_its_analysis_thresholds(examples_dir):
+    """The loader refuses a threshold in two places (issue 24, defect 6): a point of a spec
+    that gives encoder.threshold has its thresholds in analysis.thresholds only, and loads."""
+    import tomllib
+
+    from spikecert.spec import load_spec_data
+
+    data = tomllib.loads((examples_dir / "failing" / "small_gain.toml").read_text(encoding="utf-8"))
+    assert data["encoder"]["threshold"] == 0.01 and "analysis" not in data
+    out = point_data(data, axes_from_grid(["delta=0.02"]), {"delta": 0.02}, ["sensor"])
+    assert "threshold" not in out["encoder"] and data["encoder"]["threshold"] == 0.01  # the spec's is left alone
+    assert load_spec_data(out).deltas == (0.02,)
+    links = {"analysis": {"thresholds": [1e-4]}, "links": {"sensor": {"encoder": {"threshold": 1e-3}},
+                                                         "actuator": {"encoder": {"threshold": 0.5}}}}
+    out = point_data(links, axes_from_grid(["delta.sensor=0.02"]), {"delta.sensor": 0.02}, ["sensor", "actuator"])
+    assert all("threshold" not in lk["encoder"] for lk in out["links"].values())
+
+
 def test_per_link_axes_of_a_two_link_spec_are_its_cases(examples_dir):
     from spikecert.sweep.run import _load, plan
 
