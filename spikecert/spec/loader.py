@@ -314,9 +314,9 @@ def _refuse_two_threshold_places(data: Mapping[str, Any], spiking: list[_Link], 
         if lk.default is None:
             continue
         where = "encoder" if version == 1 else f"links.{lk.name}.encoder"
-        table = data.get("encoder") if version == 1 else data["links"][lk.name]["encoder"]
+        table = data["encoder"] if version == 1 else data["links"][lk.name]["encoder"]
         raise SpecError("and analysis.thresholds both given: one of them would be ignored", path=f"{where}.threshold",
-                        found=table.get("threshold"),
+                        found=table["threshold"],
                         expected=f"the thresholds in one place: analysis.thresholds = [...] (every case to certify; "
                                  f"remove {where}.threshold) or {where}.threshold alone (one case; remove "
                                  "analysis.thresholds)")
