@@ -31,8 +31,16 @@ class Tolerances:
         A matrix M is rank deficient when sigma_min(M) <= rank_rel * max(1, ||M||) (1e-8);
         also the rank test confirming an invariant zero of a tall system.
     equilibrium_rounding
-        Equilibrium residuals must be at rounding level: <= equilibrium_rounding * n * eps
-        * (1 + sum of the magnitudes of the terms of that row), n the loop's size (64).
+        An equilibrium residual at rounding level, <= equilibrium_rounding * n * eps
+        * (1 + sum of the magnitudes of the terms of that row), n the loop's size, is no
+        force (64).
+    equilibrium_offset_rel
+        A residual above that but <= equilibrium_offset_rel * (1 + the same magnitudes) is
+        the rounding of set points computed in double precision: accepted, and carried by
+        every bound as a constant disturbance; a larger one fails the check (1e-10).
+    equilibrium_offset_rate
+        ... carried by the ISS LMI's solutions at the decay rate (1 - this) lambda, the
+        offset r adding lambda_max(P) |r|^2 / (this lambda) to the dissipation (1e-6).
     ratio_rel
         Amplitude/threshold ratios are equal when they agree to this relative tolerance (1e-12).
     lmi_margin
@@ -227,6 +235,8 @@ class Tolerances:
     eig_real: float = 1e-9
     rank_rel: float = 1e-8
     equilibrium_rounding: float = 64.0
+    equilibrium_offset_rel: float = 1e-10
+    equilibrium_offset_rate: float = 1e-6
     ratio_rel: float = 1e-12
     lmi_margin: float = 1e-6
     lmi_verify: float = 1e-12

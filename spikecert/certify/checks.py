@@ -14,6 +14,8 @@ from .result import CheckResult
 
 __all__ = [
     "check_equilibrium",
+    "equilibrium_limits",
+    "equilibrium_offset",
     "check_decoder_hurwitz",
     "check_amplitude_threshold",
     "check_decoder_input_rank",
@@ -56,39 +58,88 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
     return out
 
 
-def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
-    """Check 0: x_p = 0 with filter and controller at rest is an equilibrium.
+_RESIDUAL_NAMES = {"plant": "x_p'", "actuator": "x_g'", "decoder": "x_f'", "controller": "x_c'"}
 
-    A residual is accepted only at rounding level of the computation that produced it:
-    |r_i| <= equilibrium_rounding * n * eps * (1 + m_i), m_i the magnitudes of the terms
-    summed in row i (:func:`equilibrium_rounding_scale`), n the size of the loop.  A
-    real constant force is never accepted because the offsets are large: with u_0 = 1e8
-    and psi(0) = -1e8 + 0.05 the limit is about 1e-5, far below the residual 0.05.
-    """
-    res = {k: float(np.max(np.abs(v))) if v.size else 0.0 for k, v in low.residuals.items()}
+
+def equilibrium_limits(low: LoweredLoop, tol: Tolerances) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per block of X (plant, actuator, decoder, controller), per row: the rounding-level
+    limit tol.equilibrium_rounding * n * eps * (1 + m_i) and the offset limit
+    tol.equilibrium_offset_rel * (1 + m_i), m_i the magnitudes of the terms summed in row
+    i (:func:`equilibrium_rounding_scale`), n the size of the loop."""
     scale = equilibrium_rounding_scale(low)
     n = sum(v.size for v in low.residuals.values())
     eps = np.finfo(float).eps
-    ratio, limits = {}, {}
+    rounding = {k: tol.equilibrium_rounding * n * eps * (1.0 + scale[k]) for k in low.residuals}
+    offset = {k: tol.equilibrium_offset_rel * (1.0 + scale[k]) for k in low.residuals}
+    return rounding, offset
+
+
+def equilibrium_offset(low: LoweredLoop, tol: Tolerances) -> np.ndarray | None:
+    """The constant force at the target that every bound carries as a disturbance
+    (THEORY 3.0), in the coordinates X = (x_p, x_g, x_f, x_c): componentwise
+    |r_i| + its rounding-level limit (the exact residual of the spec's numbers lies
+    within that of the computed one).  None when every residual is at rounding level
+    (no offset: the target is an equilibrium to the accuracy of its computation), or
+    when one is above the offset limit (the equilibrium check fails: no bound is
+    computed)."""
+    rounding, offset = equilibrium_limits(low, tol)
+    if all(np.all(np.abs(r) <= rounding[k]) for k, r in low.residuals.items()):
+        return None
+    if not all(np.all(np.abs(r) <= offset[k]) for k, r in low.residuals.items()):
+        return None
+    order = ("plant", "actuator", "decoder", "controller")  # the blocks of X
+    return np.concatenate([np.abs(low.residuals[k]) + rounding[k] for k in order if k in low.residuals])
+
+
+def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
+    """Check 0: x_p = 0 with filter and controller at rest is an equilibrium.
+
+    A residual r_i at rounding level of the computation that produced it,
+    |r_i| <= equilibrium_rounding * n * eps * (1 + m_i) (m_i the magnitudes of the terms
+    summed in row i, :func:`equilibrium_rounding_scale`; n the size of the loop), is no
+    force.  A residual above it but at most equilibrium_offset_rel * (1 + m_i) is the
+    rounding of set points computed in double precision (a u0 from a solver, typically
+    1e-12): it is accepted as a constant disturbance of size |r_i| plus its rounding
+    limit, which every bound carries (:func:`equilibrium_offset`, THEORY 3.0): sound
+    whatever its size.  A larger residual is a genuine constant force (most likely a
+    wrong offset in the spec) and fails: with u_0 = 1e8 and psi(0) = -1e8 + 0.05 the
+    offset limit is about 0.01, below the residual 0.05.
+    """
+    res = {k: float(np.max(np.abs(v))) if v.size else 0.0 for k, v in low.residuals.items()}
+    scale = equilibrium_rounding_scale(low)
+    rounding, offset = equilibrium_limits(low, tol)
+    ratio, ratio_rounding, limits, offset_limits = {}, {}, {}, {}
     for k, r in low.residuals.items():
-        lim = tol.equilibrium_rounding * n * eps * (1.0 + scale[k])
-        limits[k] = float(np.max(lim)) if lim.size else 0.0
-        ratio[k] = float(np.max(np.abs(r) / lim)) if r.size else 0.0
+        limits[k] = float(np.max(rounding[k])) if r.size else 0.0
+        offset_limits[k] = float(np.max(offset[k])) if r.size else 0.0
+        ratio[k] = float(np.max(np.abs(r) / offset[k])) if r.size else 0.0
+        ratio_rounding[k] = float(np.max(np.abs(r) / rounding[k])) if r.size else 0.0
     bad = max(ratio, key=lambda k: ratio[k])
     ok = ratio[bad] <= 1.0
-    limit = limits[bad]
-    names = {"plant": "x_p'", "actuator": "x_g'", "decoder": "x_f'", "controller": "x_c'"}
-    keys = [k for k in names if k in res]
-    detail = ("residuals " + ", ".join(f"|{names[k]}| = {res[k]:.2e}" for k in keys) + " at x_p = 0 (rounding-level "
-              "limits " + ", ".join(f"{limits[k]:.1e}" for k in keys) + "); u* = "
-              + ", ".join(f"{u:.6g}" for u in low.u_eq))
+    forced = equilibrium_offset(low, tol)
+    # margin: below rounding level, how far (1 - worst |r| / its rounding limit); else how
+    # far below the offset limit (negative: a genuine force)
+    worst = max(ratio_rounding.values(), default=0.0)
+    margin = 1.0 - worst if worst <= 1.0 else 1.0 - ratio[bad]
+    keys = [k for k in _RESIDUAL_NAMES if k in res]
+    found = ", ".join(f"|{_RESIDUAL_NAMES[k]}| = {res[k]:.2e}" for k in keys) + " at x_p = 0"
+    rounding_txt = "rounding-level limits " + ", ".join(f"{limits[k]:.1e}" for k in keys)
+    u_txt = "; u* = " + ", ".join(f"{u:.6g}" for u in low.u_eq)
+    data = dict(residuals=res, limits=limits, offset_limits=offset_limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq,
+                x_c_eq=low.x_c_eq, disturbance=None if forced is None else forced)
     if not ok:
-        detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above "
-                  f"rounding level ({limit:.1e} for terms of size up to {float(np.max(scale[bad])):.3g}): a "
-                  "constant force acts at the target; check the offsets y0/u0/psi(0). " + detail)
-    return _result("equilibrium", status="pass" if ok else "fail",
-        margin=float(1.0 - ratio[bad]), detail=detail,
-        data=dict(residuals=res, limits=limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq))
+        detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above the offset "
+                  f"limit {offset_limits[bad]:.1e} of computed set points (terms of size up to "
+                  f"{float(np.max(scale[bad])):.3g}): a constant force acts at the target; check the offsets "
+                  f"y0/u0/psi(0). Residuals {found} ({rounding_txt}){u_txt}")
+    elif forced is None:
+        detail = f"residuals {found} ({rounding_txt}){u_txt}"
+    else:
+        detail = (f"residuals {found}: above rounding level ({rounding_txt}) but within the offset limits "
+                  + ", ".join(f"{offset_limits[k]:.1e}" for k in keys)
+                  + f" of set points computed in double precision: every bound carries them as a constant "
+                    f"disturbance (|r| <= {float(np.linalg.norm(forced)):.2e}, THEORY 3.0){u_txt}")
+    return _result("equilibrium", status="pass" if ok else "fail", margin=float(margin), detail=detail, data=data)
 
 
 def _link(low: LoweredLoop, link: str) -> tuple[str, str, np.ndarray, np.ndarray, np.ndarray]:

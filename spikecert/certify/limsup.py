@@ -469,13 +469,15 @@ class Refined:
 
 def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: Encoder, pos: np.ndarray, neg: np.ndarray,
            noise: tuple[ChannelSignal, ...], limsup: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray] | None],
-           other_rows: np.ndarray, tol: Tolerances) -> Refined | None:
+           other_rows: np.ndarray, tol: Tolerances, y_other: np.ndarray | float = 0.0) -> Refined | None:
     """The fixed point of THEORY 4.2 for one case.
 
     ``pos, neg``: the route's E-box parts for its rows; ``other_rows``: their noise and
     disturbance limsup parts; ``limsup(r)`` closes the route's rows r (spike + other
     parts) into (limsup bound of the x_p rows, limsup |z|) or None (no closure).
-    Returns None when neither refinement lowers any bound.
+    ``y_other``: a further limsup part of the y rows (the response to the target's
+    constant offset, THEORY 3.0; it adds nothing to limsup |C_p x_p'|, which it leaves
+    as t -> inf).  Returns None when neither refinement lowers any bound.
     """
     lo, hi = encoder.error_box()
     th = encoder.thresholds
@@ -513,7 +515,7 @@ def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: Encoder, pos: np.ndarr
         if closed is None:
             return None
         rows_lim, zeta = closed
-        rho = s_y + ok.y_noise + ok.y_dist + (ok.y_q @ zeta if ok.y_q.size else 0.0)
+        rho = s_y + ok.y_noise + ok.y_dist + y_other + (ok.y_q @ zeta if ok.y_q.size else 0.0)
         deriv = deriv_spike + ok.d_noise + ok.d_dist + (ok.d_q @ zeta if ok.d_q.size else 0.0)
         now = np.concatenate([rows_lim, rho])
         if last is not None and np.all(np.abs(last - now) <= CONVERGED_REL * np.abs(last)):
@@ -545,7 +547,7 @@ def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: Encoder, pos: np.ndarr
     closed = limsup(s_r + other_rows)
     if closed is None:  # pragma: no cover - the refined rows are below rows that closed
         return None
-    rho = s_y + ok.y_noise + ok.y_dist + (ok.y_q @ closed[1] if ok.y_q.size else 0.0)
+    rho = s_y + ok.y_noise + ok.y_dist + y_other + (ok.y_q @ closed[1] if ok.y_q.size else 0.0)
     return Refined(spike_rows=s_r, spike_y=s_y, offset_channels=tuple(sorted(offset_ch)),
                    rate_channels=tuple(sorted(rate_ch)), m=m, period=period, y_sup=y_sup, derivative=deriv,
                    y_deviation=rho, rounds=rounds)

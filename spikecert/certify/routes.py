@@ -31,6 +31,7 @@ from ..linalg import spectral_abscissa
 from ..model import ClosedLoop, LoweredLoop
 from ..tolerances import Tolerances
 from .bounds import box_response, seed_constants, spike_error_bound
+from .checks import equilibrium_offset
 from .conditions import channels
 from .context import CheckContext
 from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds, shifted_lyapunov
@@ -74,16 +75,28 @@ class OutputEnvelope:
     neg: np.ndarray
     noise: np.ndarray
     dist: np.ndarray
+    offset: np.ndarray | float = 0.0
 
     def reach(self, r0: float, encoder) -> np.ndarray:
         """sup_t |C_p,i x_p(t)| for |X0| <= r0: x_p(t) = C_xp exp(At) X0 + the zero-state
-        response to e, w, d, whose y rows are bounded for all t by the E-box and the
-        sup-over-t responses."""
+        response to e, w, d (and the target's constant offset, THEORY 3.0), whose y rows
+        are bounded for all t by the E-box and the sup-over-t responses."""
         lo, hi = (np.zeros(self.pos.shape[1]),) * 2 if encoder is None else encoder.error_box()
-        return self.peak * r0 + box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist
+        return self.peak * r0 + box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist + self.offset
 
 
-def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances) -> OutputEnvelope | None:
+def offset_response(A: np.ndarray, offset: np.ndarray | None, R: np.ndarray, tol: Tolerances) -> np.ndarray:
+    """sup_t of each row of R X(t) for X' = A X + r, X(0) = 0, r a constant with
+    |r_i| <= offset_i (the target's equilibrium offset, THEORY 3.0): at most
+    sum_i int_0^inf |(R exp(As))_ki| ds offset_i, the peak-to-peak gains of the columns
+    of the identity; zeros without an offset."""
+    if offset is None:
+        return np.zeros(R.shape[0])
+    return peak_bound(A, np.eye(A.shape[0]), R, tol=tol) @ offset
+
+
+def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances,
+                    offset: np.ndarray | None = None) -> OutputEnvelope | None:
     """:class:`OutputEnvelope` of an LTI loop (None when a semigroup bound of a row
     cannot be found; the dwell time then uses the envelope on |x_p|)."""
     blk = low.linear_blocks()
@@ -102,7 +115,8 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances) -> OutputEnv
         pos, neg = pos + np.maximum(D, 0), neg + np.maximum(-D, 0)
     n_all = response_bounds(A, B_w, Cy, list(noise), tol=tol)[1]
     d_all = response_bounds(A, B_d, Cy, list(dist), tol=tol)[1] if B_d.size and np.any(B_d) else np.zeros(len(Cy))
-    return OutputEnvelope(peak=np.array(peaks), pos=pos, neg=neg, noise=n_all, dist=d_all)
+    return OutputEnvelope(peak=np.array(peaks), pos=pos, neg=neg, noise=n_all, dist=d_all,
+                          offset=offset_response(A, offset, Cy, tol))
 
 
 @dataclass(frozen=True)
@@ -119,13 +133,15 @@ class EncodedKernels:
     dist: np.ndarray
     direct: np.ndarray
     offset: np.ndarray
+    forced: np.ndarray | float = 0.0  # the response to the target's constant offset (THEORY 3.0)
 
     def reach(self, encoder) -> np.ndarray:
         lo, hi = encoder.error_box()
-        return box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist + self.direct
+        return box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist + self.direct + self.forced
 
 
-def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> EncodedKernels:
+def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances,
+                    offset: np.ndarray | None = None) -> EncodedKernels:
     """:class:`EncodedKernels` of an LTI loop."""
     blk = low.linear_blocks()
     A, B_w, B_d, B_e = blk["A"], blk["B_w"], blk["B_d"], blk["B_e"]
@@ -138,7 +154,8 @@ def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> EncodedKe
     w_sup = np.array([c.sup for c in noise])
     N = np.vstack([lk.noise for lk in low.links])
     return EncodedKernels(pos=pos, neg=neg, noise=n_lim, dist=d_lim, direct=np.abs(N) @ w_sup,
-                          offset=np.concatenate([lk.offset for lk in low.links]))
+                          offset=np.concatenate([lk.offset for lk in low.links]),
+                          forced=offset_response(A, offset, S, tol))
 
 
 @dataclass(frozen=True)
@@ -172,6 +189,11 @@ class Analysis:
     limsup, limsup_note
         The integrals of the periodic-offset and rate-limited refinements of the ultimate
         bound (:mod:`.limsup`, THEORY 4.2), or None and why they do not apply.
+    offset, offset_rows, offset_y
+        The target's constant offset, a disturbance every bound carries
+        (:func:`.checks.equilibrium_offset`, THEORY 3.0; None at rounding level), and the
+        sup over t of its response on the E-box route's rows (x_p; z) and on the rows of
+        y (C_p x_p, for the limsup refinements).
     outputs
         LTI loops: the per-output envelope of the dwell time from t = 0
         (:class:`OutputEnvelope`), when the spec has initial conditions.
@@ -195,6 +217,9 @@ class Analysis:
     limsup_note: str = ""
     outputs: OutputEnvelope | None = None
     encoded: EncodedKernels | None = None
+    offset: np.ndarray | None = None
+    offset_rows: np.ndarray | None = None
+    offset_y: np.ndarray | None = None
 
     @property
     def lti(self) -> bool:
@@ -280,6 +305,9 @@ def analyse(ctx: CheckContext) -> Analysis:
     # One norm per vector, exactly as the simulator computes |X0| (a row-wise norm can differ by an ulp).
     r0 = float(max(np.linalg.norm(x) for x in x0s)) if x0s is not None else None
     peak = _peak_kernels(low, ctx.noise, ctx.dist, tol)
+    offset = equilibrium_offset(low, tol)
+    offset_rows = None if offset is None else offset_response(peak.A, offset, _sector_rows(low)[0], tol)
+    offset_y = None if offset is None or not low.v1 else offset_response(peak.A, offset, low.C_p @ peak.C, tol)
     if low.v1:
         limsup, limsup_note = limsup_kernels(low, *_sector_rows(low), ctx.noise, ctx.dist, tol)
     else:
@@ -287,10 +315,11 @@ def analyse(ctx: CheckContext) -> Analysis:
                                      "sensor link alone (this loop has a spiking actuator link, an actuator filter "
                                      "or no sensor filter): the E-box bound is used as it is")
     an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
-                  local_regions=ctx.local_regions, peak=peak, limsup=limsup, limsup_note=limsup_note)
+                  local_regions=ctx.local_regions, peak=peak, limsup=limsup, limsup_note=limsup_note,
+                  offset=offset, offset_rows=offset_rows, offset_y=offset_y)
     if an.lti:
-        outputs = output_envelope(low, ctx.noise, ctx.dist, tol) if r0 is not None else None
-        encoded = None if low.v1 else encoded_kernels(low, ctx.noise, ctx.dist, tol)
+        outputs = output_envelope(low, ctx.noise, ctx.dist, tol, offset) if r0 is not None else None
+        encoded = None if low.v1 else encoded_kernels(low, ctx.noise, ctx.dist, tol, offset)
         return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol), outputs=outputs,
                        encoded=encoded)
     blk = low.linear_blocks()
@@ -365,11 +394,14 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     else:
         lo, hi = loop.spike_encoder.error_box()
         spike = box_response(pk.pos, pk.neg, lo, hi)
-    other_lim = pk.n_lim + pk.d_lim
+    forced = np.zeros(pk.pos.shape[0]) if an.offset_rows is None else an.offset_rows  # THEORY 3.0
+    other_lim = pk.n_lim + pk.d_lim + forced
     r_lim = spike + other_lim
-    r_all = spike + pk.n_all + pk.d_all
+    r_all = spike + pk.n_all + pk.d_all + forced
     tight = dict(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p],
                  x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_sup=pk.d_all[:n_p])
+    if an.offset_rows is not None:
+        tight["x_p_equilibrium_offset_sup"] = forced[:n_p]
     lti = pk.Pq.shape[1] == 0
     closure = _no_closure(n_p) if lti else _closure(pk)
     if not lti and closure(r_lim) is None:
@@ -452,7 +484,8 @@ def _refined(an: Analysis, loop: ClosedLoop | None, closure, other_lim: np.ndarr
         return None
     pk = an.peak
     return refine(an.limsup, y0=an.low.y0, encoder=loop.spike_encoder, pos=pk.pos, neg=pk.neg, noise=an.noise,
-                  limsup=closure, other_rows=other_lim, tol=an.tol)
+                  limsup=closure, other_rows=other_lim, tol=an.tol,
+                  y_other=0.0 if an.offset_y is None else an.offset_y)
 
 
 def _refinement_method(route: RouteBound) -> str:
@@ -523,6 +556,10 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     # when the actuator link adds a group (any weights give a sound bound, evaluated with
     # the true S_g; they steer which solution is found).
     w_obj = w_all if low.v1 or not w_all.size else np.maximum(w_all, LMI_WEIGHT_FLOOR * w_all.max())
+    if an.offset is not None:  # the target's constant offset: one more term of every bound (THEORY 3.0)
+        S_all.append(np.linalg.norm(an.offset))
+        S_lim.append(np.linalg.norm(an.offset))
+        w_all = np.array(S_all) ** 2
     tight = dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
                  filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all)
     if low.actuator_spiking:
@@ -530,6 +567,10 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     search = an.v_search if an.v_search is not None else search_decay_rate(
         problem, 2 * -spectral_abscissa(problem.A), weights=w_obj)
     transient = an.v_transient if an.v_search is not None else None
+    solved = search  # as solved, for the further solutions it seeds (transient_solutions)
+    if an.offset is not None:
+        search = _offset_search(search, tol)
+        transient = None if transient is None else tuple(_offset_solution(t, tol) for t in transient)
     if not search.verified:
         why = search.failure_message()
         if an.local_regions:
@@ -549,7 +590,9 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                               failure=invariance["detail"], voids_case=True)
     ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
     if transient is None:
-        transient = transient_solutions(problem, search, w_obj)
+        transient = transient_solutions(problem, solved, w_obj)
+        if an.offset is not None:
+            transient = tuple(_offset_solution(t, tol) for t in transient)
     direct = None
     if not low.v1:  # the encoded rows of every spiking link; u_c also reads v through D_c
         rows = np.vstack([lk.rows for lk in low.links])
@@ -568,6 +611,25 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                       details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
                                    lmi=s.message, solves=len(search.tried), region_invariance=invariance,
                                    lmi_ultimate_bound=ult, transient_solutions=len(transient)))
+
+
+def _offset_solution(sol: LMISolution, tol: Tolerances) -> LMISolution:
+    """A verified solution of the bound LMI, for the loop with the target's constant offset
+    r (THEORY 3.0): with eta = tol.equilibrium_offset_rate, 2 X'P r <= eta lambda V +
+    r'P r / (eta lambda) and r'P r <= lambda_max(P) |r|^2, so V' <= -(1 - eta) lambda V +
+    sum_g mu_g |v_g|^2 + mu_r |r|^2 with mu_r = lambda_max(P) / (eta lambda): the same P at
+    the rate (1 - eta) lambda, with one more input group (weighted by |offset|^2).
+    Unverified solutions are returned as they are."""
+    if not sol.verified or sol.mu is None or sol.p_max is None:
+        return sol
+    eta = tol.equilibrium_offset_rate
+    return replace(sol, lam=(1 - eta) * sol.lam, mu=np.append(sol.mu, sol.p_max / (eta * sol.lam)))
+
+
+def _offset_search(search: LMISearch, tol: Tolerances) -> LMISearch:
+    """:func:`_offset_solution` of every solution of ``search``."""
+    best = None if search.best is None else _offset_solution(search.best, tol)
+    return replace(search, best=best, tried=tuple(_offset_solution(t, tol) for t in search.tried))
 
 
 _METHOD = {
@@ -1034,7 +1096,9 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
     rel = ana.tol.invariance_rel  # strict containment (covers rounding in the quadratic forms)
     candidates = [t for t in search.tried if t.verified]
     best = _best_invariance(candidates, funcs, s_sq, ana.x0s, rel)
-    if best is not None and best[0] >= 1:
+    # (with the target's constant offset the solutions carry one more input group than the
+    # LMI: no re-solve for room then, THEORY 3.0)
+    if best is not None and best[0] >= 1 and ana.offset is None:
         # The solutions chosen for tight bounds do not show it: solve the same dissipation
         # LMI for the largest room instead, at the decay rates the search verified.
         rooms = [min(off - lo, hi - off) * (1 - rel) for _, _, off, (lo, hi) in funcs]

@@ -3,6 +3,8 @@ invariant zeros, the PBH helper and the pole-placement design."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -56,17 +58,29 @@ def test_equilibrium_pass_for_consistent_offsets(make_loop):
     assert res.margin == pytest.approx(1.0)
 
 
-# The limit here is 64 * 2 * eps * 5 = 1.42e-13: a residual of 1e-9 is a real constant force.
-@pytest.mark.parametrize("du, status", [(0.0, "pass"), (1e-14, "pass"), (1.3e-13, "pass"), (1.6e-13, "fail"),
-                                         (1e-9, "fail"), (1e-7, "fail"), (0.5, "fail")])
-def test_equilibrium_near_tolerance(make_loop, du, status):
+# The rounding-level limit here is 64 * 2 * eps * 5 = 1.42e-13; above it, up to the offset
+# limit 1e-10 * 5 = 5e-10, the residual is the rounding of a computed set point, carried by
+# every bound as a constant disturbance (issue 24, defect 11); a residual of 1e-9 is a real
+# constant force.
+@pytest.mark.parametrize("du, status, carried", [
+    (0.0, "pass", False), (1e-14, "pass", False), (1.3e-13, "pass", False), (1.6e-13, "pass", True),
+    (7.8e-13, "pass", True), (4.9e-10, "pass", True), (1e-9, "fail", False), (1e-7, "fail", False),
+    (1e-6, "fail", False), (0.5, "fail", False)])
+def test_equilibrium_near_tolerance(make_loop, du, status, carried):
     low = make_loop([[-1.0]], [[1.0]], [[1.0]], [[-10.0]], [[10.0]], [[1.0]], D_c=[[-1.0]], u0=[2.0 + du],
                     y0=[2.0]).lower()
     res = check_equilibrium(low, TOL)
     assert res.status == status
     assert res.data["residuals"]["plant"] == pytest.approx(du, abs=1e-15)
+    assert (res.data["disturbance"] is not None) == carried
+    if carried:  # |r| plus its rounding-level limit, per state of X = (x_p, x_f)
+        limit = TOL.equilibrium_rounding * 2 * np.finfo(float).eps * 5.0
+        np.testing.assert_allclose(res.data["disturbance"], [abs(low.residuals["plant"][0]) + limit,
+                                                             res.data["limits"]["decoder"]], rtol=1e-12)
+        assert "every bound carries them as a constant disturbance" in res.detail and 0 < res.margin < 1
     if status == "fail":
         assert "the plant derivative is" in res.detail and res.margin < 0
+        assert re.search(r"above the offset limit 5\.\de-10 of computed set points", res.detail)
 
 
 def test_equilibrium_fails_for_wrong_u0(make_loop):

@@ -16,8 +16,8 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from spikecert.certify import certify, kernels, lmi, nonlinear
-from spikecert.certify.checks import invariant_zeros
+from spikecert.certify import certify, kernels, lmi, nonlinear, routes
+from spikecert.certify.checks import check_equilibrium, invariant_zeros
 from spikecert.certify.lmi import LMIProblem, search_decay_rate, search_description, solver_attempts
 from spikecert.certify.nonlinear import verify_lipschitz
 from spikecert.certify.signals import analyse_signal
@@ -212,6 +212,17 @@ def test_signal_refutation_samples_are_a_setting():
     assert "refuted" not in analyse_signal(signal, "noise", tol=Tolerances(signal_refute_samples=1))[0].note
 
 
+def _offset_check(tol: Tolerances):
+    """The equilibrium check of x' = -x + u, u = -y_hat + u0 with u0 off by 1e-12."""
+    loop = ClosedLoop(plant=Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[2.0]),
+                      encoder=Encoder(thresholds=[[0.01, 0.01]]),
+                      decoder=Decoder(A=[[-10.0]], B=[[10.0]], C=[[1.0]]),
+                      controller=LTIController(A=np.zeros((0, 0)), B=np.zeros((0, 1)), C=np.zeros((1, 0)), D=[[-1.0]],
+                                               u0=[2.0 + 1e-12]),
+                      noise=Signal.zero(1), disturbance=Signal.zero(0), name="offset")
+    return check_equilibrium(loop.lower(), tol)
+
+
 def _non_normal() -> np.ndarray:
     return np.array([[-1.0, 30.0], [0.0, -2.0]])
 
@@ -244,6 +255,13 @@ CHANGES: list[tuple[dict[str, Any], Callable[[Tolerances], object]]] = [
     (dict(exact_negligible_rel=1e-3),
      lambda tol: kernels.l1_parts(_non_normal(), np.eye(2), np.eye(2), tol=tol)[1].sum()),
     (dict(quad_step=1e-2), lambda tol: kernels.l1_spectral(_non_normal(), np.eye(2), np.eye(2), tol=tol)),
+    # the equilibrium offset (issue 24, defect 11): where a residual stops being rounding,
+    # where it stops being accepted, and the LMI rate it costs
+    (dict(equilibrium_rounding=1e6), lambda tol: str(_offset_check(tol).data["disturbance"])),
+    (dict(equilibrium_offset_rel=1e-14), lambda tol: _offset_check(tol).status),
+    (dict(equilibrium_offset_rate=1e-3),
+     lambda tol: routes._offset_solution(lmi.LMISolution(lam=1.0, verified=True, solver_status="optimal", message="",
+                                                         mu=np.ones(1), p_max=2.0), tol).lam),
     # structural checks and design
     (dict(zero_finite_max=1.0),
      lambda tol: invariant_zeros(-np.diag([1.0, 2.0]), np.ones((2, 1)), np.ones((1, 2)), tol=tol).size),  # -1.5
