@@ -154,3 +154,18 @@ def test_baseline_and_validate_items(pytester, monkeypatch):
     result = pytester.runpytest("designs", "--spikecert-baseline", "bl", "-k", "baseline", "-rs")
     result.assert_outcomes(skipped=1, deselected=len(CHECK_IDS))
     result.stdout.fnmatch_lines(["*SKIPPED*no baseline*"])
+
+
+@pytest.mark.slow
+def test_vacuous_bounds_fail_their_item_unless_allowed(pytester):
+    """Issue 24, 7b: the high-gain observer loop is certified with vacuous bounds: its
+    bound_quality item fails, and passes (with a warning) under --spikecert-allow-vacuous."""
+    from pathlib import Path
+
+    spec = Path(__file__).parents[1] / "certify" / "specs" / "high_gain_observer.toml"
+    shutil.copy(spec, pytester.path / "observer.spikecert.toml")
+    result = pytester.runpytest("-k", "bound_quality")
+    result.assert_outcomes(failed=1, deselected=len(CHECK_IDS) - 1)
+    result.stdout.fnmatch_lines(["*bound_quality: VACUOUS*", "*--spikecert-allow-vacuous accepts vacuous bounds*"])
+    allowed = pytester.runpytest("-k", "bound_quality", "--spikecert-allow-vacuous")
+    allowed.assert_outcomes(passed=1, deselected=len(CHECK_IDS) - 1, warnings=1)

@@ -608,3 +608,15 @@ def test_near_marginal_loop_never_beats_its_certificate():
                       disturbance=Signal.zero(0), name="near-marginal")
     ics = [[0.0, 0.0]] + [[s1 * 0.1, s2 * 0.1] for s1 in (-1, 1) for s2 in (-1, 1)]  # X0 = 0 tests b
     _validate(loop, ics, 0.0, 0.0, "near-marginal (defect 11)", horizon=30.0)
+
+
+@pytest.mark.slow
+def test_high_gain_observer_spec_never_beats_its_tighter_certificate():
+    """Issue 24, defect 7a: the semigroup bound of this loop went from 2.4e39 to 5.9e6
+    (the peak of |C_xp exp(At)| is 4.3e5): the tighter envelope and dwell time still hold
+    from the spec's initial condition and from the opposite one."""
+    from pathlib import Path
+
+    study = load_spec(Path(__file__).parents[1] / "certify" / "specs" / "high_gain_observer.toml")
+    _validate(study.loops[0], [[0.1, 0.0], [-0.1, 0.0]], 0.0, 0.0, "high-gain observer (issue 24, 7a)",
+              horizon=6.0)
