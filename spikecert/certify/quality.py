@@ -107,30 +107,27 @@ def _criteria(tol: Tolerances) -> dict[str, float]:
 def _judge(fig: dict[str, float | None], r0: float | None, tol: Tolerances) -> tuple[list[str], list[str], float]:
     """(the figure keys beyond their criterion, their words, the smallest margin in
     orders of magnitude: log10(limit / value), positive = within the criterion)."""
+    ult = fig["ultimate"]
+    # (flag, value, limit, upper: the value must stay below the limit (else above), words)
+    criteria = (
+        ("envelope_gain", fig["envelope_gain"], tol.vacuous_envelope_gain, True,
+         lambda v: f"envelope constant min_k c_k = {v:.3g} > {tol.vacuous_envelope_gain:g}"),
+        ("ultimate", fig["ultimate_ratio"], tol.vacuous_ultimate_ratio, True,
+         lambda v: f"ultimate bound {ult:.3g} = {v:.3g} x |X0|max {r0:.3g} > {tol.vacuous_ultimate_ratio:g} x"),
+        ("max_spike_rate", fig["max_spike_rate"], tol.vacuous_spike_rate, True,
+         lambda v: f"max spike rate {v:.3g}/s > {tol.vacuous_spike_rate:g}/s"),
+        ("dwell_time_from_t0", fig["dwell_time_from_t0"], tol.vacuous_dwell_time, False,
+         lambda v: f"dwell time from t = 0 {v:.3g} s < {tol.vacuous_dwell_time:g} s"),
+    )
     keys, words, margins = [], [], []
-    gain, ratio, rate, dwell = (fig["envelope_gain"], fig["ultimate_ratio"], fig["max_spike_rate"],
-                                fig["dwell_time_from_t0"])
-    if gain is not None and gain > 0:
-        margins.append(math.log10(tol.vacuous_envelope_gain / gain))
-        if gain > tol.vacuous_envelope_gain:
-            keys.append("envelope_gain")
-            words.append(f"envelope constant min_k c_k = {gain:.3g} > {tol.vacuous_envelope_gain:g}")
-    if ratio is not None and ratio > 0:
-        margins.append(math.log10(tol.vacuous_ultimate_ratio / ratio))
-        if ratio > tol.vacuous_ultimate_ratio:
-            keys.append("ultimate")
-            words.append(f"ultimate bound {fig['ultimate']:.3g} = {ratio:.3g} x |X0|max {r0:.3g} "
-                         f"> {tol.vacuous_ultimate_ratio:g} x")
-    if rate is not None and rate > 0:
-        margins.append(math.log10(tol.vacuous_spike_rate / rate))
-        if rate > tol.vacuous_spike_rate:
-            keys.append("max_spike_rate")
-            words.append(f"max spike rate {rate:.3g}/s > {tol.vacuous_spike_rate:g}/s")
-    if dwell is not None and dwell > 0:
-        margins.append(math.log10(dwell / tol.vacuous_dwell_time))
-        if dwell < tol.vacuous_dwell_time:
-            keys.append("dwell_time_from_t0")
-            words.append(f"dwell time from t = 0 {dwell:.3g} s < {tol.vacuous_dwell_time:g} s")
+    for key, value, limit, upper, say in criteria:
+        if value is None or not value > 0:
+            continue
+        margin = math.log10(limit / value) if upper else math.log10(value / limit)
+        margins.append(margin)
+        if margin < 0:
+            keys.append(key)
+            words.append(say(value))
     return keys, words, min(margins) if margins else math.inf
 
 
