@@ -31,8 +31,16 @@ class Tolerances:
         A matrix M is rank deficient when sigma_min(M) <= rank_rel * max(1, ||M||) (1e-8);
         also the rank test confirming an invariant zero of a tall system.
     equilibrium_rounding
-        Equilibrium residuals must be at rounding level: <= equilibrium_rounding * n * eps
-        * (1 + sum of the magnitudes of the terms of that row), n the loop's size (64).
+        An equilibrium residual at rounding level, <= equilibrium_rounding * n * eps
+        * (1 + sum of the magnitudes of the terms of that row), n the loop's size, is no
+        force (64).
+    equilibrium_offset_rel
+        A residual above that but <= equilibrium_offset_rel * (1 + the same magnitudes) is
+        the rounding of set points computed in double precision: accepted, and carried by
+        every bound as a constant disturbance; a larger one fails the check (1e-10).
+    equilibrium_offset_rate
+        ... carried by the ISS LMI's solutions at the decay rate (1 - this) lambda, the
+        offset r adding lambda_max(P) |r|^2 / (this lambda) to the dissipation (1e-6).
     ratio_rel
         Amplitude/threshold ratios are equal when they agree to this relative tolerance (1e-12).
     lmi_margin
@@ -141,6 +149,12 @@ class Tolerances:
     semigroup_block, semigroup_candidates
         Powers are propagated semigroup_block at a time; about semigroup_candidates
         (c, sigma) candidates are kept per block (256, 16).
+    semigroup_fine_points, semigroup_local_points
+        When the step is capped (mu_2(A) h > semigroup_step_lognorm, a strongly
+        non-normal A), the rows C exp(A s) are also evaluated at up to
+        semigroup_fine_points points in all (sub-steps of each grid interval), and
+        sup_{0 <= s <= h'} ||exp(A s)|| over one sub-step h' is bounded on a grid of at
+        most semigroup_local_points points (THEORY 4.3) (262144, 4096).
     kernel_stiff_ratio
         A kernel with ||A|| / alpha above this is split on its spectrum (2000).
     kernel_max_steps
@@ -183,6 +197,27 @@ class Tolerances:
         exact_negligible_rel * its width * the kernel's scale, the peak on the first block
         or exact_negligible_floor * ||C|| ||B|| (1e-10, 1e-3).
 
+    Bound quality (the ``bound_quality`` check, THEORY 4.4): a sound bound is marked
+    vacuous when it is far beyond anything a user could act on.
+
+    vacuous_envelope_gain
+        The envelope family's smallest transient constant min_k c_k (|x_p(t)| <=
+        c_k exp(-sigma_k t)|X0| + b_k) above this (1e6).
+    vacuous_ultimate_ratio
+        The ultimate bound above this multiple of the largest initial deviation
+        |X0|max of the spec (1e3).
+    vacuous_spike_rate
+        A certified maximum spike rate per neuron above this, in spikes per second (1e6).
+    vacuous_dwell_time
+        A certified dwell time from t = 0 below this, in seconds (1e-9).
+    vacuous_loose_ratio
+        Naming the cause: an envelope constant above this multiple of the largest
+        ||C_xp exp(At)|| measured on a grid is the bound method's loss, not the loop's
+        own transient (10).
+    quality_peak_points, quality_peak_span
+        That grid: quality_peak_points times over [0, quality_peak_span / alpha]
+        (2000, 20).
+
     Signals and nonlinearities.
 
     signal_refute_horizon, signal_refute_samples
@@ -200,6 +235,8 @@ class Tolerances:
     eig_real: float = 1e-9
     rank_rel: float = 1e-8
     equilibrium_rounding: float = 64.0
+    equilibrium_offset_rel: float = 1e-10
+    equilibrium_offset_rate: float = 1e-6
     ratio_rel: float = 1e-12
     lmi_margin: float = 1e-6
     lmi_verify: float = 1e-12
@@ -247,6 +284,8 @@ class Tolerances:
     semigroup_step_lognorm: float = 0.05
     semigroup_block: int = 256
     semigroup_candidates: int = 16
+    semigroup_fine_points: int = 262_144
+    semigroup_local_points: int = 4096
     kernel_stiff_ratio: float = 2000.0
     kernel_max_steps: int = 20_000_000
     kernel_horizon: float = 40.0
@@ -266,6 +305,14 @@ class Tolerances:
     exact_max_depth: int = 40
     exact_negligible_rel: float = 1e-10
     exact_negligible_floor: float = 1e-3
+    # bound quality
+    vacuous_envelope_gain: float = 1e6
+    vacuous_ultimate_ratio: float = 1e3
+    vacuous_spike_rate: float = 1e6
+    vacuous_dwell_time: float = 1e-9
+    vacuous_loose_ratio: float = 10.0
+    quality_peak_points: int = 2000
+    quality_peak_span: float = 20.0
     # signals and nonlinearities
     signal_refute_horizon: float = 100.0
     signal_refute_samples: int = 2001

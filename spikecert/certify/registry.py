@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import checks as structural
-from . import conditions
+from . import conditions, quality
 from .result import CheckResult, Status
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -97,8 +97,11 @@ CHECKS: tuple[CheckDef, ...] = (
     CheckDef(
         "equilibrium", "Target is an equilibrium", "THEORY 3.0",
         "with x_p = 0, filter and controller at their steady states and u = u_0, every derivative is zero "
-        "(residuals at rounding level of their computation)",
-        "x_p = 0 with filter and controller at rest is an equilibrium (residuals at rounding level)",
+        "(residuals at rounding level of their computation; up to equilibrium_offset_rel of the terms' magnitudes, "
+        "the rounding of computed set points, accepted as a constant disturbance that every bound carries)",
+        "x_p = 0 with filter and controller at rest is an equilibrium (residuals at rounding level; those of set "
+        "points computed in double precision, up to 1e-10 relative, are carried by every bound as a constant "
+        "disturbance)",
         "The target is not a resting point of the closed loop: with the plant at the target and the filter and "
         "controller at their steady states, something still moves. Check the set-point constants (x*, u*) and "
         "the output offset y0.",
@@ -205,10 +208,10 @@ CHECKS: tuple[CheckDef, ...] = (
         "zeno_dwell_time", "Zeno-free with a dwell time", "THEORY 3.9",
         "with alpha = Delta no Zeno behaviour; the inter-spike time of neuron (i,l) is at least Delta_il / "
         "sup|y_i| (sup from the predicted ultimate bound)",
-        "alpha = Delta rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails when the bound on "
-        "y is not finite)",
-        "No lower bound on the time between spikes could be established (Zeno behaviour, infinitely many spikes "
-        "in finite time, is not excluded).",
+        "alpha = Delta rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails only when alpha = "
+        "Delta or a Hurwitz decoder fails; warns, naming the case, when a bound on y was not computed or overflows)",
+        "Zeno behaviour (infinitely many spikes in finite time) is not excluded: the spike amplitudes do not match "
+        "the thresholds, or a decoder filter is not stable.",
         conditions.check_zeno, after_bounds=True),
     CheckDef(
         "bounds", "Quantitative bounds", "THEORY 4",
@@ -220,6 +223,18 @@ CHECKS: tuple[CheckDef, ...] = (
         "The loop is stable, but no quantitative bound could be certified for some case (no envelope, or a bound "
         "that is not finite): there is nothing to size thresholds with or to check a simulation against.",
         conditions.check_bounds, after_bounds=True, quantitative=True),
+    CheckDef(
+        "bound_quality", "Bounds are not vacuous", "THEORY 4.4",
+        "every computed bound is within the vacuity criteria (tolerances vacuous_*): the envelope family's "
+        "smallest constant, the ultimate bound over the largest initial deviation, the spike rate and the dwell "
+        "time from t = 0; a bound beyond them is sound but vacuous (warn, with the cause and what to try)",
+        "a sound bound far beyond anything usable (envelope constant > 1e6, ultimate bound > 1e3 times the largest "
+        "initial deviation, spike rate > 1e6/s, dwell time < 1e-9 s) is marked **vacuous** (warn) with its cause; "
+        "`check` fails it unless `--allow-vacuous`",
+        "A certified bound is sound but vacuous: far beyond anything a user could act on (an envelope constant of "
+        "millions, a dwell time of nanoseconds). The detail names the cause (often the conditioning of the "
+        "loop) and what to try.",
+        quality.check_bound_quality, after_bounds=True),
 )
 
 def _actuator(fn: Callable[..., CheckResult]) -> Callable[[CheckContext], CheckResult]:
