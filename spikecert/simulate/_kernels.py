@@ -26,7 +26,11 @@ integrator.
 
 Everything is preallocated by the caller (:mod:`spikecert.simulate.simulator`); the
 kernel returns a status code instead of raising, and can be resumed after a
-``STATUS_BUFFER_FULL`` once the caller has grown the spike/event buffers.
+``STATUS_BUFFER_FULL`` once the caller has grown the spike/event buffers, and after a
+``STATUS_YIELD``: a call makes at most ``max_steps`` accepted steps, so that the caller
+regains control at a bounded interval (to handle a signal, or to stop when told to).
+Every quantity a step reads is in the caller's arrays, so a trajectory run in many calls
+is the trajectory run in one, bit for bit.
 """
 
 from __future__ import annotations
@@ -231,6 +235,7 @@ STATUS_BUFFER_FULL = 1
 STATUS_ZENO = 2
 STATUS_NONFINITE = 3
 STATUS_STEP_UNDERFLOW = 4
+STATUS_YIELD = 5  # ``max_steps`` accepted steps made in this call: call again to go on
 
 DFS_CAP = 96  # bisection stack of the root isolation (depth <= 94 halvings)
 
@@ -985,8 +990,8 @@ def _move_to(t: float, t_end: float, t_new: float, h: float, s: FloatArray, Q: F
 
 @_jit
 def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelState, wk: KernelWork,
-               out: KernelOutput) -> int:
-    """Advance one trajectory to ``cf.t_end``; resumable.
+               out: KernelOutput, max_steps: int) -> int:
+    """Advance one trajectory to ``cf.t_end``, by at most ``max_steps`` accepted steps; resumable.
 
     Each pass of the loop: one accepted Dormand-Prince step (:func:`_accepted_step`),
     its dense output (:func:`_dense_matrix`), in spiking mode the crossing scan
@@ -1006,11 +1011,14 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         Scratch space (row 0 of ``wk.K`` carries s'(t) between calls).
     out : KernelOutput
         Spike, event and record buffers, filled in place.
+    max_steps : int
+        Accepted steps this call may make before it returns ``STATUS_YIELD``.
 
     Returns
     -------
     int
         ``STATUS_DONE``, ``STATUS_BUFFER_FULL`` (grow ``out`` and call again),
+        ``STATUS_YIELD`` (``max_steps`` steps made: call again),
         ``STATUS_ZENO`` (neuron ``2 i + l`` in ``sv.ist[J_FAIL]``),
         ``STATUS_NONFINITE`` or ``STATUS_STEP_UNDERFLOW`` (time in ``sv.st[S_T]``).
     """
@@ -1023,7 +1031,10 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
     st = sv.st
     ist = sv.ist
     t = st[S_T]
+    steps = 0
     while t < t_final:
+        if steps >= max_steps:
+            return STATUS_YIELD
         if cf.spiking and _buffers_full(cf, sv, out):
             return STATUS_BUFFER_FULL
         if ist[J_NEED_F]:
@@ -1036,6 +1047,7 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         if status != STATUS_DONE:
             return status
         ist[J_STEPS] += 1
+        steps += 1
         t_new = t_final if last else t + h
         h_next = h * _grow_factor(err, rejected)
         _dense_matrix(wk.K, wk.Q)

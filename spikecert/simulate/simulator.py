@@ -208,14 +208,32 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+#: A kernel call returns to Python after about this much wall time (s; the budget of
+#: accepted steps per call adapts to it, :func:`_next_budget`): the interval at which a
+#: signal is handled and a worker thread told to stop does so.
+YIELD_SECONDS = 0.05
+#: The step budget of a trajectory's first kernel call, and the largest.
+YIELD_FIRST_STEPS = 64
+YIELD_MAX_STEPS = 1 << 20
+
+
+class _Halted(Exception):
+    """A worker thread's trajectory was abandoned: its batch was told to stop."""
+
+
 def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
-             store_spikes: bool = True, record_state: bool = False,
+             store_spikes: bool = True, record_state: bool = False, stop: threading.Event | None = None,
              ) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
     """Run the kernel on one initial condition; returns (status, settings, sv, out).
     Without ``store_spikes`` the spike times are not kept (counts and the smallest
     inter-spike time per neuron are, in ``sv``): memory independent of the number of
     spikes.  With ``record_state`` the decimated record holds the whole smooth state
-    X, else x_p only."""
+    X, else x_p only.
+
+    The kernel is called in slices of about :data:`YIELD_SECONDS`
+    (``STATUS_YIELD``), which changes nothing in the arithmetic; between two, a
+    pending signal is handled (in the main thread: SIGINT's KeyboardInterrupt, the
+    CLI's SIGTERM SystemExit) and, once ``stop`` is set, :class:`_Halted` is raised."""
     asm = setup.asm
     x0_norm = 0.0
     if setup.envelope is not None:
@@ -244,8 +262,17 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
         env_terms=setup.env_terms,
     )
     wk = _work(asm, int(setup.options.piece_capacity))
+    budget = YIELD_FIRST_STEPS
     while True:
-        status = K.run_kernel(asm.ode, asm.encoder, cf, sv, wk, out)
+        t_call = time.perf_counter()
+        status = K.run_kernel(asm.ode, asm.encoder, cf, sv, wk, out, budget)
+        if status == K.STATUS_YIELD:
+            # Back in Python: a signal's handler runs here (main thread), and a worker
+            # thread stops here when its batch is told to.
+            if stop is not None and stop.is_set():
+                raise _Halted
+            budget = _next_budget(budget, time.perf_counter() - t_call)
+            continue
         if status != K.STATUS_BUFFER_FULL:
             break
         full = sv.counts.max() >= out.spikes.shape[2]
@@ -253,6 +280,17 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
                      2 * event_cap if event_cap and sv.ist[K.J_NEV] >= event_cap else event_cap)
         spike_cap, event_cap = out.spikes.shape[2], out.ev_t.shape[0]
     return status, cf, sv, out
+
+
+def _next_budget(budget: int, seconds: float) -> int:
+    """The step budget of the next kernel call, from the last call's ``seconds``: doubled
+    while a call takes less than half of :data:`YIELD_SECONDS`, halved while it takes
+    more than twice that, within [1, :data:`YIELD_MAX_STEPS`]."""
+    if seconds < YIELD_SECONDS / 2:
+        return min(2 * budget, YIELD_MAX_STEPS)
+    if seconds > 2 * YIELD_SECONDS:
+        return max(budget // 2, 1)
+    return budget
 
 
 def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv: K.KernelState,
@@ -478,9 +516,9 @@ def simulate_batch(
     stops: dict[int, str] = {}
     lock = threading.Lock()
 
-    def run(k: int) -> None:
+    def run(k: int, stop: threading.Event) -> None:
         n_rec = int(n_record) if k in keep_set else 2
-        status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
+        status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set, stop=stop)
         stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
         summary.record(k, cf, sv)
         if stopped is not None:
@@ -538,14 +576,28 @@ class _Summaries:
             self.t_worst[k] = sv.st[K.S_MARGIN_T]
 
 
-def _run_parallel(run: Callable[[int], None], n: int, workers: int,
+#: How long the calling thread waits at a time for its worker threads (s): it never
+#: blocks without a timeout, so that a signal reaches it at once on every platform.
+WAIT_SECONDS = 0.1
+
+
+def _run_parallel(run: Callable[[int, threading.Event], None], n: int, workers: int,
                   progress: Callable[[int, int], None] | None) -> None:
-    """``run(k)`` for k = 0..n-1 on up to ``workers`` threads (the kernels release the
-    GIL); ``progress(done, n)`` after each.  The first failure (by index) is re-raised
-    here after every thread has stopped; no new index starts once one failed."""
+    """``run(k, stop)`` for k = 0..n-1 on up to ``workers`` threads (the kernels release
+    the GIL); ``progress(done, n)`` after each.  The first failure (by index) is re-raised
+    here after every thread has stopped; no new index starts once one failed (the running
+    ones finish: every index below the failed one has started, so the failure re-raised
+    is the first of the batch whatever the number of threads).
+
+    When this thread leaves early (a signal's exception: KeyboardInterrupt, the CLI's
+    SystemExit on SIGTERM; a failure of ``progress``), ``stop`` is set: each running
+    ``run`` abandons its trajectory at its next kernel slice (:func:`_run_raw`), and the
+    threads are joined before the exception goes on, so that no worker outlives the batch.
+    """
     lock = threading.Lock()
     next_index = iter(range(n))
-    halt = threading.Event()
+    halt = threading.Event()  # no new index starts
+    stop = threading.Event()  # the running ones are abandoned
     finished: queue.SimpleQueue[int | None] = queue.SimpleQueue()
     errors: list[tuple[int, BaseException]] = []
 
@@ -556,7 +608,9 @@ def _run_parallel(run: Callable[[int], None], n: int, workers: int,
             if k is None:
                 return
             try:
-                run(k)
+                run(k, stop)
+            except _Halted:
+                return
             except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
                 with lock:
                     errors.append((k, exc))
@@ -565,19 +619,30 @@ def _run_parallel(run: Callable[[int], None], n: int, workers: int,
                 return
             finished.put(k)
 
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(workers, n))]
+    threads = [threading.Thread(target=worker, daemon=True, name=f"spikecert-simulate-{i}")
+               for i in range(min(workers, n))]
     for th in threads:
         th.start()
     try:
-        for done in range(1, n + 1):
-            if finished.get() is None:
+        done = 0
+        while done < n:
+            try:
+                k = finished.get(timeout=WAIT_SECONDS)
+            except queue.Empty:
+                continue
+            if k is None:
                 break
+            done += 1
             if progress is not None:
                 progress(done, n)
+    except BaseException:
+        stop.set()
+        raise
     finally:
         halt.set()
         for th in threads:
-            th.join()
+            while th.is_alive():
+                th.join(WAIT_SECONDS)
     if errors:
         raise min(errors, key=lambda e: e[0])[1]
 
