@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import importlib
 import os
 import signal
@@ -158,7 +159,24 @@ def _sigterm_exits() -> Iterator[None]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (see ``EXIT_*``: 0 ok, 1 not certified / unsound,
-    2 bad input, 3 simulation stopped, 4 internal error)."""
+    2 bad input, 3 simulation stopped, 4 internal error; 130 on SIGINT, 143 on SIGTERM).
+
+    Without ``argv`` (the ``spikecert`` program, ``python -m spikecert``: the process
+    ends when this returns), every object is frozen out of the garbage collector on the
+    way out (:func:`gc.freeze`): the interpreter's teardown otherwise walks the millions
+    of objects of numba, llvmlite, scipy and cvxpy, which took 3.8-4.7 s after a short
+    ``simulate`` on a loaded 2-core machine (0.3 s frozen), longer than the 2 s a
+    SIGTERM has to end the program in.  Files are closed by their owners before that
+    (the outputs are written and closed, or removed, by :mod:`spikecert.export`).
+    """
+    try:
+        return _main(argv)
+    finally:
+        if argv is None:
+            gc.freeze()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = _parser()
     try:
         args = parser.parse_args(argv)
