@@ -230,6 +230,23 @@ def test_floating_point_warnings_are_not_shown_to_the_user(monkeypatch):
     assert [w.category for w in seen] == [UserWarning]
 
 
+def test_the_program_leaves_its_objects_to_the_operating_system(monkeypatch):
+    """main() as the program (no argv) freezes every object out of the garbage collector on
+    the way out: the interpreter's teardown, collecting numba's and scipy's objects, took
+    4 s after a short simulate on a loaded machine, longer than a SIGTERM may take
+    (issue 24.4).  Called from Python (argv given), nothing is frozen."""
+    import gc
+
+    monkeypatch.setattr("spikecert.cli.simulate.run", lambda args: 0)
+    gc.unfreeze()
+    try:
+        assert cli_main.main(["simulate", "spec.toml"]) == 0 and gc.get_freeze_count() == 0
+        monkeypatch.setattr(sys, "argv", ["spikecert", "simulate", "spec.toml"])
+        assert cli_main.main() == 0 and gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+
+
 # --------------------------------------------------------------------------- python -m spikecert, the script
 
 
