@@ -28,9 +28,10 @@ from ..errors import SimulationError, SpecError
 from ..model import ClosedLoop, LoweredLoop
 from . import _kernels as K
 from ._assemble import Assembled, assemble
+from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
-__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "MEMORY_BUDGET_BYTES"]
+__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "largest_step", "MEMORY_BUDGET_BYTES"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,12 @@ class SimulationOptions:
     piece_capacity
         Sign-constant pieces stored per channel per step (a step is cut short when
         more would be needed).
+    max_work
+        A run whose estimated work exceeds this many integrator steps is refused
+        before it starts (:func:`~spikecert.simulate.cases.check_work`; ``inf``: no
+        limit).  The estimate: the horizon over the loop's largest step per trajectory,
+        plus a step per spike at the certified rates where the caller knows them
+        (:func:`~spikecert.simulate.run_study`, ``run_case``, falsify).
     """
 
     rtol: float = 1e-9
@@ -73,6 +80,7 @@ class SimulationOptions:
     max_spike_rate: float = 1e6
     zeno_burst: float = 10.0
     piece_capacity: int = 2048
+    max_work: float = DEFAULT_MAX_WORK
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol", "max_step", "grid_dt", "signal_dt", "max_spike_rate"):
@@ -86,6 +94,9 @@ class SimulationOptions:
             raise SpecError("must be >= 1", path="simulation.zeno_burst", found=self.zeno_burst)
         if int(self.piece_capacity) < 16:
             raise SpecError("must be >= 16", path="simulation.piece_capacity", found=self.piece_capacity)
+        if not (isinstance(self.max_work, (int, float)) and self.max_work > 0):
+            raise SpecError("must be a positive number (inf: no limit)", path="simulation.max_work",
+                            found=self.max_work)
 
 
 _STATUS_TEXT = {
@@ -158,8 +169,7 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
             raise SpecError("is not an envelope", path="envelope", found=envelope,
                             expected="(c, sigma, b), finite, with c >= 0 and b >= 0") from None
     lowered = loop.lower()
-    asm = assemble(lowered, continuous=continuous, max_step=options.max_step,
-                   signal_dt=options.signal_dt, piece_capacity=int(options.piece_capacity))
+    asm = _assembled(lowered, continuous, options)
     env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(
         t_end=horizon, rtol=options.rtol, atol=options.atol, h_max=asm.h_max,
@@ -171,6 +181,27 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
     terms = np.zeros((0, 3)) if envelope is None else np.array(envelope.terms, float).reshape(-1, 3)
     return _Setup(lowered=lowered, asm=asm, settings=settings, horizon=horizon, window=window,
                   grid_dt=grid_dt, envelope=envelope, options=options, env_terms=terms)
+
+
+def _assembled(lowered: LoweredLoop, continuous: bool, options: SimulationOptions) -> Assembled:
+    return assemble(lowered, continuous=continuous, max_step=options.max_step, signal_dt=options.signal_dt,
+                    piece_capacity=int(options.piece_capacity))
+
+
+def largest_step(loop: ClosedLoop, continuous: bool, options: SimulationOptions) -> float:
+    """The largest integrator step of ``loop`` (s): ``options.max_step``, or less where a
+    signal needs it (:class:`~spikecert.simulate._assemble.Assembled`); for the work
+    estimate of a run (:func:`~spikecert.simulate.cases.estimate_work`)."""
+    return _assembled(loop.lower(), continuous, options).h_max
+
+
+def _check_work(setup: _Setup, n_trajectories: int, case: str | None) -> None:
+    """Refuse a batch (or one trajectory) whose steps alone exceed the work limit: the
+    horizon over the largest step, for each trajectory (the callers that know the
+    certified spike rates check them as well, before)."""
+    work = estimate_work(None, horizon=setup.horizon, max_step=setup.asm.h_max, trajectories=n_trajectories)
+    check_work(work, setup.options.max_work, (f"{case}: " if case else "")
+               + f"horizon {short_number(setup.horizon, 6)} s x {n_trajectories} trajectories")
 
 
 def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
@@ -487,7 +518,8 @@ def simulate_batch(
     ------
     SpecError
         For malformed inputs (shapes, horizon, window, envelope, options), and a batch
-        whose results would exceed the memory limit (checked before starting).
+        whose results would exceed the memory limit or whose steps the work limit
+        (``options.max_work``; both checked before starting).
     SimulationError
         When a trajectory trips the Zeno guard (``on_zeno="raise"``) or becomes
         non-finite.
@@ -510,6 +542,7 @@ def simulate_batch(
     n_ic = len(ics)
     kept_idx = _keep_indices(keep, n_ic)
     _check_memory(n_ic, len(kept_idx), int(n_record), d)
+    _check_work(setup, n_ic, case)
     keep_set = set(kept_idx)
     summary = _Summaries.empty(setup, n_ic)
     kept: dict[int, Trajectory] = {}
@@ -681,6 +714,7 @@ def simulate_one(
         raise SpecError("must be >= 2", path="n_record", found=n_record)
     if on_zeno not in ("raise", "record"):
         raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
+    _check_work(setup, 1, case)
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
                     _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), case=case,
                     on_zeno=on_zeno, record_state=bool(record_state))

@@ -35,13 +35,13 @@ from ..cases import Case, MissingBoundError
 from ..certify import BoundEntry, Certificate
 from ..certify.result import jsonable
 from ..errors import SpecError
-from ..model import ClosedLoop, Study, window_for
-from .cases import certified_dwell_time, guard_rate
+from ..model import ClosedLoop, SimulationSettings, Study, window_for
+from .cases import WorkEstimate, certified_dwell_time, check_work, estimate_work, guard_rate, short_number
 from .results import BatchResult, Trajectory
-from .simulator import SimulationOptions, simulate_batch, simulate_one
+from .simulator import SimulationOptions, largest_step, simulate_batch, simulate_one
 
 __all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "simulate", "check_certificate_covers",
-           "MAX_RASTER_SPIKES", "MissingBoundError",
+           "check_study_work", "MAX_RASTER_SPIKES", "MissingBoundError",
            "ValidationStatus"]
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
@@ -265,13 +265,18 @@ def run_case(case: Case, bound: BoundEntry, ics: np.ndarray, x_f0: np.ndarray, x
     ``simulate`` and ``check --validate``.
 
     The Zeno guard never trips below a rate the certificate allows; beyond it, a
-    certified case records the stop (a dwell violation) instead of aborting.
+    certified case records the stop (a dwell violation) instead of aborting.  A run whose
+    work, estimated from the certified spike rates, exceeds ``options.max_work`` is
+    refused before it starts (:func:`~spikecert.simulate.cases.check_work`).
 
     Returns
     -------
     (RunSummary, options used, on_zeno policy)
         The options and policy, for a figure run of the same case.
     """
+    check_work(estimate_work(bound, horizon=horizon, max_step=largest_step(case.loop, case.continuous, options),
+                             trajectories=len(ics)),
+               options.max_work, f"{case.label}: horizon {short_number(horizon, 6)} s x {len(ics)} trajectories")
     dwell = None if case.continuous else certified_dwell_time(bound)
     opts = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound)) if dwell is not None \
         else options
@@ -328,7 +333,8 @@ def run_study(
     ------
     SpecError
         When the spec has no [simulation] table, or the results would not fit the memory
-        limit (checked before starting).
+        limit, or the work estimated from the certified spike rates exceeds
+        ``options.max_work`` (both checked before starting).
     MissingBoundError
         When a case (a threshold or the baseline) has no bound entry in the certificate.
     SimulationError
@@ -336,20 +342,11 @@ def run_study(
         certified dwell time).
     """
     t0 = time.perf_counter()
-    sim = study.simulation
-    if sim is None:
-        raise SpecError("is missing", path="simulation", file=study.source,
-                        expected="a [simulation] table (horizon, window, grid) to simulate")
-    T = sim.horizon if horizon is None else float(horizon)
-    window = window_for(sim.window, sim.horizon, T)
-    ics = sim.initial_conditions
-    if max_ics is not None and len(ics) > max_ics:
-        ics = ics[np.linspace(0, len(ics) - 1, max_ics).round().astype(int)]
-    cases = [c for c in study.with_thresholds(deltas).cases if continuous or not c.continuous]
     options = options or SimulationOptions()
-    # Every case's bound first: a case the certificate has no bound for is an error, before
-    # any simulation (never "sound" without an envelope).
-    bounds = [certificate.bound(case) for case in cases]
+    plan = _plan(study, certificate, deltas=deltas, continuous=continuous, horizon=horizon, max_ics=max_ics)
+    _check_plan_work(plan, options)
+    sim, T, window, ics = plan.simulation, plan.horizon, plan.window, plan.initial_conditions
+    cases, bounds = plan.cases, plan.bounds
     x_fig = sim.figure_initial_condition if sim.figure_initial_condition is not None else ics[0]
     runs, figure = [], []
     for case, bound in zip(cases, bounds):
@@ -363,6 +360,67 @@ def run_study(
     return StudyRun(name=study.name, certificate=certificate, runs=tuple(runs), figure=tuple(figure),
                     wall_time_s=time.perf_counter() - t0, command=" ".join(shlex.quote(a) for a in sys.argv),
                     horizon=T, window=window, options=asdict(options), study=study, initial_conditions=ics)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What :func:`run_study` will run: the horizon and window, the initial conditions,
+    the cases and their bounds."""
+
+    simulation: SimulationSettings
+    horizon: float
+    window: tuple[float, float]
+    initial_conditions: np.ndarray
+    cases: list[Case]
+    bounds: list[BoundEntry]
+
+
+def _plan(study: Study, certificate: Certificate, *, deltas: list[float] | None, continuous: bool,
+          horizon: float | None, max_ics: int | None) -> _Plan:
+    sim = study.simulation
+    if sim is None:
+        raise SpecError("is missing", path="simulation", file=study.source,
+                        expected="a [simulation] table (horizon, window, grid) to simulate")
+    T = sim.horizon if horizon is None else float(horizon)
+    ics = sim.initial_conditions
+    if max_ics is not None and len(ics) > max_ics:
+        ics = ics[np.linspace(0, len(ics) - 1, max_ics).round().astype(int)]
+    cases = [c for c in study.with_thresholds(deltas).cases if continuous or not c.continuous]
+    # Every case's bound first: a case the certificate has no bound for is an error, before
+    # any simulation (never "sound" without an envelope).
+    bounds = [certificate.bound(case) for case in cases]
+    return _Plan(simulation=sim, horizon=T, window=window_for(sim.window, sim.horizon, T), initial_conditions=ics,
+                 cases=cases, bounds=bounds)
+
+
+def _check_plan_work(plan: _Plan, options: SimulationOptions) -> WorkEstimate:
+    """The whole run's work (each case's initial conditions and its figure run), refused
+    above ``options.max_work`` (:func:`~spikecert.simulate.cases.check_work`)."""
+    T, n_ics = plan.horizon, len(plan.initial_conditions)
+    work = sum((estimate_work(bound, horizon=T, max_step=largest_step(case.loop, case.continuous, options),
+                              trajectories=n_ics + 1) for case, bound in zip(plan.cases, plan.bounds)),
+               WorkEstimate())
+    check_work(work, options.max_work, f"horizon {short_number(T, 6)} s x {work.trajectories} trajectories: "
+               f"{n_ics} initial conditions and a figure run, x {len(plan.cases)} cases")
+    return work
+
+
+def check_study_work(study: Study, certificate: Certificate, *, deltas: list[float] | None = None,
+                     continuous: bool = True, horizon: float | None = None, max_ics: int | None = None,
+                     options: SimulationOptions | None = None) -> WorkEstimate:
+    """The work :func:`run_study` with these arguments will do, estimated from the
+    certified spike rates (:func:`~spikecert.simulate.cases.estimate_work`); what
+    :func:`run_study` checks first, for a caller that wants to refuse the run before
+    other work (the CLI: before it compiles the kernels).
+
+    Raises
+    ------
+    SpecError
+        As :func:`run_study` before it simulates: no [simulation] table, a case without a
+        bound, a work estimate above ``options.max_work``.
+    """
+    plan = _plan(study, certificate, deltas=deltas, continuous=continuous, horizon=horizon, max_ics=max_ics)
+    return _check_plan_work(plan, options or SimulationOptions())
 
 
 def simulate(
