@@ -16,7 +16,8 @@ from ..export import check_output as check_output
 from ..export import write_atomic as write_atomic
 from ..export import write_output as write_output
 
-__all__ = ["STDIO", "SPEC_HELP", "check_deltas", "check_output", "check_run_options", "check_stdio", "human_stream",
+__all__ = ["STDIO", "SPEC_HELP", "DEFAULT_MAX_WORK", "add_max_work_option", "max_work", "check_deltas",
+           "check_output", "check_run_options", "check_stdio", "human_stream",
            "read_input", "write_atomic", "write_json", "write_output", "write_text", "progress_reporter",
            "show_progress", "read_falsification", "load_json", "input_name", "read_document", "certificate_for",
            "store_certificate", "add_certificate_options", "warm_kernels"]
@@ -29,6 +30,33 @@ STDIO = "-"
 SPEC_HELP = "spec file, TOML or JSON ('-' = stdin, read as JSON when it begins with '{', else as TOML)"
 
 
+# The default of spikecert.simulate.cases.DEFAULT_MAX_WORK, repeated here so that building
+# the parser imports no numerical package (tests/cli/test_simulate_cli.py checks they agree).
+DEFAULT_MAX_WORK = 1e9
+
+
+def add_max_work_option(p, what: str = "a run") -> None:
+    """``--max-work N`` of the commands that simulate (``None`` when not given:
+    :func:`max_work` gives the default)."""
+    p.add_argument("--max-work", type=float, default=None, metavar="N",
+                   help=f"refuse, before it starts, {what} estimated above N integrator steps (default "
+                        f"{DEFAULT_MAX_WORK:g}; 'inf': no limit). The estimate, printed when it refuses: the "
+                        "horizon over the loop's largest step, plus a step per spike at the certified rates, "
+                        "summed over the trajectories")
+
+
+def max_work(args) -> float:
+    """The ``--max-work`` limit of ``args`` (its default when not given), checked: a
+    positive number."""
+    value = getattr(args, "max_work", None)
+    if value is None:
+        return DEFAULT_MAX_WORK
+    if not value > 0:
+        raise SpecError("must be a positive number", path="--max-work", found=value,
+                        expected="a number of integrator steps such as 1e10, or inf for no limit")
+    return float(value)
+
+
 def check_deltas(deltas: list[float] | None) -> None:
     """``--delta`` values must be finite and positive."""
     if deltas is not None and any(not math.isfinite(d) or d <= 0 for d in deltas):
@@ -38,8 +66,9 @@ def check_deltas(deltas: list[float] | None) -> None:
 
 def check_run_options(args) -> None:
     """The simulation options shared by ``simulate`` and ``report``: --delta,
-    --workers, --horizon, --max-ics."""
+    --workers, --horizon, --max-ics, --max-work."""
     check_deltas(args.delta)
+    max_work(args)
     if args.workers is not None and args.workers < 1:
         raise SpecError("must be >= 1", path="--workers", found=args.workers)
     if args.horizon is not None and not args.horizon > 0:

@@ -14,12 +14,14 @@ from ._common import (
     SPEC_HELP,
     STDIO,
     add_certificate_options,
+    add_max_work_option,
     certificate_for,
     check_output,
     check_run_options,
     check_stdio,
     human_stream,
     input_name,
+    max_work,
     progress_reporter,
     read_document,
     read_falsification,
@@ -54,6 +56,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=float, metavar="T", help="override the spec's horizon (a quick look)")
     p.add_argument("--max-ics", type=int, metavar="N",
                    help="simulate at most N initial conditions, evenly subsampled (a quick look; the report says so)")
+    add_max_work_option(p, "a simulation")
     p.add_argument("--attained", metavar="FALSIFY.json",
                    help="show what a falsify run of this spec attained: each bound as [attained, certified] "
                         "('-' = stdin)")
@@ -67,7 +70,7 @@ def _validate_args(args: argparse.Namespace) -> None:
     check_run_options(args)
     if args.from_sweep is not None:
         for flag, value in (("--from-json", args.from_json), ("--delta", args.delta), ("--workers", args.workers),
-                            ("--horizon", args.horizon), ("--max-ics", args.max_ics),
+                            ("--horizon", args.horizon), ("--max-ics", args.max_ics), ("--max-work", args.max_work),
                             ("--attained", args.attained), ("--no-simulate", args.no_simulate or None)):
             if value is not None:
                 raise SpecError("cannot be combined with --from-sweep", path=flag,
@@ -78,7 +81,8 @@ def _validate_args(args: argparse.Namespace) -> None:
         if len(args.from_json) > 2:
             raise SpecError("takes CERT.json and optionally SIM.json", path="--from-json", found=args.from_json)
         for flag, value in (("--delta", args.delta), ("--workers", args.workers), ("--horizon", args.horizon),
-                            ("--max-ics", args.max_ics), ("--certificate", args.certificate)):
+                            ("--max-ics", args.max_ics), ("--max-work", args.max_work),
+                            ("--certificate", args.certificate)):
             if value is not None:
                 raise SpecError("cannot be combined with --from-json", path=flag,
                                 expected="the settings of the saved JSON (re-run certify/simulate to change them)")
@@ -108,6 +112,8 @@ def _command(args: argparse.Namespace) -> str:
         parts += ["--horizon", repr(args.horizon)]
     if args.max_ics is not None:
         parts += ["--max-ics", str(args.max_ics)]
+    if args.max_work is not None:
+        parts += ["--max-work", repr(args.max_work)]
     if args.certificate:
         parts += ["--certificate", args.certificate]
     parts += [flag for flag, on in (("--no-simulate", args.no_simulate), ("--no-cache", args.no_cache),
@@ -119,7 +125,7 @@ def _simulate(study, cert, args: argparse.Namespace):
     """Run the study; a simulation that stops (Zeno guard, non-finite state) is reported
     in the page instead of aborting it (a loop that fails its certificate may diverge)."""
     from ..errors import SimulationError
-    from ..simulate import run_study
+    from ..simulate import SimulationOptions, run_study
 
     n_ics = len(study.simulation.initial_conditions)
     if args.max_ics is not None:
@@ -127,8 +133,9 @@ def _simulate(study, cert, args: argparse.Namespace):
     n_cases = len(study.cases)
     try:
         with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
-            return run_study(study, cert, continuous=True, workers=args.workers,
-                             progress=advance, horizon=args.horizon, max_ics=args.max_ics), None
+            return run_study(study, cert, continuous=True, workers=args.workers, progress=advance,
+                             horizon=args.horizon, max_ics=args.max_ics,
+                             options=SimulationOptions(max_work=max_work(args))), None
     except SimulationError as exc:
         if not args.quiet:
             print(f"spikecert report: simulation stopped: {exc}", file=sys.stderr)
@@ -214,6 +221,12 @@ def run(args: argparse.Namespace) -> int:
             cert = attach(cert, falsification, args.attained)
         study_run, sim_error = None, None
         if not args.no_simulate:
+            from ..simulate import SimulationOptions
+            from ..simulate.study import check_study_work
+
+            # An absurd run is refused now, before the kernels compile (run_study checks it again).
+            check_study_work(study, cert, horizon=args.horizon, max_ics=args.max_ics,
+                             options=SimulationOptions(max_work=max_work(args)))
             warm_kernels(args.quiet, "report")  # compiles, announced, when the kernels' cache is cold
             study_run, sim_error = _simulate(study, cert, args)
         data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)

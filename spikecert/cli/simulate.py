@@ -17,10 +17,12 @@ from . import EXIT_FAIL, EXIT_OK
 from ._common import (
     SPEC_HELP,
     add_certificate_options,
+    add_max_work_option,
     certificate_for,
     check_output,
     check_run_options,
     check_stdio,
+    max_work,
     progress_reporter,
     read_falsification,
     warm_kernels,
@@ -51,6 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
     p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon")
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
+    add_max_work_option(p, "a simulation")
     p.add_argument("--replay", metavar="FALSIFY.json",
                    help="instead of the spec's initial conditions, run every witness of a falsification "
                         "(spikecert falsify --json) again and measure its claim against the certificate ('-' = stdin)")
@@ -73,7 +76,8 @@ def validate_args(args: argparse.Namespace) -> None:
 
 def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
     """Load, certify (or reuse a certificate: :func:`certificate_for`) and simulate."""
-    from ..simulate import run_study
+    from ..simulate import SimulationOptions, run_study
+    from ..simulate.study import check_study_work
     from ..spec import load_spec
 
     validate_args(args)
@@ -86,10 +90,15 @@ def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
         n_ics = min(n_ics, args.max_ics)
     n_cases = len(study.cases) - (0 if args.continuous else 1)
     cert = certificate_for(study, args, command="spikecert simulate")
+    options = SimulationOptions(max_work=max_work(args))
+    # An absurd run is refused now, before the kernels compile (run_study checks it again).
+    check_study_work(study, cert, continuous=args.continuous, horizon=args.horizon, max_ics=args.max_ics,
+                     options=options)
     warm_kernels(args.quiet, "simulate")  # compiles, announced, when the kernels' cache is cold
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
         result = run_study(study, cert, continuous=args.continuous, workers=args.workers,
-                           progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs)
+                           progress=advance, horizon=args.horizon, max_ics=args.max_ics, record_arcs=record_arcs,
+                           options=options)
     return study, cert, result
 
 
@@ -99,6 +108,7 @@ def replay_witnesses(args: argparse.Namespace) -> int:
     from ..certify.result import jsonable
     from ..falsify import replay
     from ..falsify.document import REPLAY_FORMAT, REPLAY_VERSION
+    from ..simulate import SimulationOptions
     from ..spec import load_spec
 
     validate_args(args)
@@ -112,7 +122,7 @@ def replay_witnesses(args: argparse.Namespace) -> int:
         study = study.with_thresholds(args.delta)
     with progress_reporter(args.quiet, "certifying") as (_adv, describe):
         cert = certify(study, progress=describe)
-    replayed = replay(study, cert, doc)
+    replayed = replay(study, cert, doc, options=SimulationOptions(max_work=max_work(args)))
     write_json(args.json, jsonable(dict(
         format=REPLAY_FORMAT, version=REPLAY_VERSION, falsification=args.replay,
         claims=[dict(case=r.case, claim=r.claim, stored=r.stored, replayed=r.replayed, certified=r.certified,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import signal
 from pathlib import Path
 
 import pytest
@@ -188,3 +189,108 @@ def test_the_announcement_follows_the_progress_conventions(cold_kernels, monkeyp
     monkeypatch.setattr(jit, "is_warm", lambda: True)  # warm: nothing said, nothing compiled
     warm_kernels(False, "simulate")
     assert capsys.readouterr().err == "" and len(cold_kernels) == 2
+
+
+# ------------------------------------------------- absurd runs, SIGTERM and SIGINT (issue 24.4)
+
+@pytest.fixture(scope="module")
+def cart_certificate(tmp_path_factory):
+    """The cart-pendulum example's certificate (``certify --json``), for ``--certificate``."""
+    path = tmp_path_factory.mktemp("certificate") / "cart.json"
+    assert main(["certify", str(CART_SPEC), "--json", str(path), "--quiet"]) in (EXIT_OK, EXIT_FAIL)
+    return path
+
+
+def test_an_absurd_horizon_is_refused_with_its_estimate_before_the_kernels_compile(cart_certificate, monkeypatch,
+                                                                                   capsys, tmp_path):
+    """Before the fix, --horizon 1e12 simulated for ever."""
+    import spikecert.cli.simulate as command
+
+    monkeypatch.setattr(command, "warm_kernels", lambda *a: pytest.fail("the kernels were warmed"))
+    monkeypatch.setattr(simulator.K, "run_kernel", lambda *a: pytest.fail("the kernel ran"))
+    target = tmp_path / "sim.json"
+    code = main(["simulate", str(CART_SPEC), "--horizon", "1e12", "--certificate", str(cart_certificate),
+                 "--json", str(target)])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT
+    assert err.startswith("spikecert simulate: error: --max-work: the run is too long to start: about 1.2e16 "
+                          "integrator steps and 8.6e15 spikes (horizon 1e12 s x 40 trajectories: 9 initial "
+                          "conditions and a figure run, x 4 cases; "), err
+    assert "expected at most 1e9 steps: shorten the run (--horizon, --max-ics) or raise the limit (--max-work N" \
+        in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_max_work_sets_the_limit(cart_certificate, capsys):
+    run = ["simulate", str(CART_SPEC), "--horizon", "0.5", "--max-ics", "1", "--certificate", str(cart_certificate),
+           "--quiet"]
+    assert main(run + ["--max-work", "1000"]) == EXIT_INPUT
+    assert re.search(r"about 1\.[0-9]e3 integrator steps .*\(horizon 0\.5 s x 8 trajectories: 1 initial conditions "
+                     r"and a figure run, x 4 cases; .*expected at most 1e3 steps", capsys.readouterr().err)
+    assert main(run) == EXIT_OK  # the default limit
+    assert main(run + ["--max-work", "inf"]) == EXIT_OK
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "nan"])
+def test_max_work_must_be_a_positive_number(value, capsys):
+    assert main(["simulate", str(CART_SPEC), "--max-work", value]) == EXIT_INPUT
+    assert "spikecert simulate: error: --max-work: must be a positive number" in capsys.readouterr().err
+
+
+def test_the_cli_default_limit_is_the_library_one():
+    from spikecert.cli._common import DEFAULT_MAX_WORK
+    from spikecert.simulate.cases import DEFAULT_MAX_WORK as LIBRARY
+
+    assert DEFAULT_MAX_WORK == LIBRARY
+
+
+# The program as `spikecert` runs it (main() without argv), SIGINT restored to Python's
+# handler (a job started in the background by a shell inherits it ignored), announcing on
+# stderr when its batch of trajectories starts.
+LAUNCHER = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)
+import spikecert.simulate.simulator as simulator
+run_parallel = simulator._run_parallel
+def announced(*args, **kwargs):
+    print("LAUNCHER: simulating", file=sys.stderr, flush=True)
+    return run_parallel(*args, **kwargs)
+simulator._run_parallel = announced
+from spikecert.cli import main
+sys.argv[0] = "spikecert"
+sys.exit(main())
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_ends_a_long_simulation_within_2_s_leaving_nothing(cart_certificate, tmp_path, signum, code):
+    """Before the fix, SIGTERM left `simulate --horizon 1e12` running (its threads never
+    came back from the kernel, which the main thread joined)."""
+    import subprocess
+    import sys
+    import time
+
+    from spikecert.simulate import warmup
+
+    warmup()  # the kernels in their on-disk cache: the program loads them in a moment
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.Popen(
+        [sys.executable, "-c", LAUNCHER, "simulate", str(CART_SPEC), "--certificate", str(cart_certificate),
+         "--horizon", "1e6", "--max-work", "inf", "--workers", "2", "--json", str(out / "sim.json")],
+        stderr=subprocess.PIPE, text=True, cwd=out)
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()
+        assert line.startswith("LAUNCHER: simulating"), line + proc.stderr.read()
+        time.sleep(1.0)  # both threads deep in a trajectory of 1e6 s (hours)
+        assert proc.poll() is None
+        sent = time.monotonic()
+        proc.send_signal(signum)
+        assert proc.wait(timeout=30) == code
+        assert time.monotonic() - sent < 2.0
+    finally:
+        proc.kill()
+        proc.wait()
+    assert list(out.iterdir()) == []  # no output, no temporary file

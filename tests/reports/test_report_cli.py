@@ -86,6 +86,12 @@ def test_no_simulate_writes_a_certificate_only_report(tmp_path, failing_spec, ca
     (["--delta", "-1"], "--delta: must be finite and positive"),
     (["--workers", "0"], "--workers: must be >= 1"),
     (["--from-json", "a", "b", "c"], "--from-json: takes CERT.json"),
+    (["--max-work", "0"], "--max-work: must be a positive number"),
+    (["--from-json", "BAD", "--max-work", "1e9"], "--max-work: cannot be combined with --from-json"),
+    # certified, then refused before any simulation (issue 24.4)
+    (["--horizon", "1e12"], "--max-work: the run is too long to start: about 3e14 integrator steps and 3.6e13 "
+                            "spikes (horizon 1e12 s x 18 trajectories: 5 initial conditions and a figure run, x 3 "
+                            "cases;"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, tiny_spec, capsys, extra, message):
     out = tmp_path / "r.html"
