@@ -140,6 +140,7 @@ def check_spec(
     run_validation: bool = False,
     validate_horizon: float = DEFAULT_VALIDATE_HORIZON,
     validate_initial: int = DEFAULT_VALIDATE_INITIAL,
+    validate_max_work: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> SpecOutcome:
     """Load, certify and (optionally) compare and validate one spec; never raises for it.
@@ -155,8 +156,9 @@ def check_spec(
         Allowed relative worsening of a baseline figure.
     run_validation
         Also run :func:`~spikecert.ci.validation.validate`.
-    validate_horizon, validate_initial
-        Its horizon and number of initial conditions per threshold.
+    validate_horizon, validate_initial, validate_max_work
+        Its horizon, number of initial conditions per threshold and work limit (None:
+        the default of ``SimulationOptions.max_work``).
     progress
         Called with a short description before each long step.
 
@@ -185,7 +187,8 @@ def check_spec(
         validation = None
         if run_validation:
             say(f"{name}: validating by simulation")
-            validation = validate(study, cert, n_initial=validate_initial, horizon=validate_horizon)
+            validation = validate(study, cert, n_initial=validate_initial, horizon=validate_horizon,
+                                  max_work=validate_max_work)
     except SpikecertError as exc:
         return SpecOutcome(path=path, name=name, status="error", certificate=cert, error=str(exc),
                            error_type=type(exc).__name__, wall_time_s=time.perf_counter() - t0,
@@ -278,7 +281,7 @@ def check_specs(
         which spec is awaited).
     **options
         Passed to :func:`check_spec` (``baseline_dir``, ``max_regression``,
-        ``run_validation``, ``validate_horizon``, ``validate_initial``).
+        ``run_validation``, ``validate_horizon``, ``validate_initial``, ``validate_max_work``).
 
     Returns
     -------

@@ -124,7 +124,7 @@ def _entry(run: RunSummary, horizon: float) -> ThresholdValidation:
 
 
 def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDATE_INITIAL,
-             horizon: float = DEFAULT_VALIDATE_HORIZON) -> Validation:
+             horizon: float = DEFAULT_VALIDATE_HORIZON, max_work: float | None = None) -> Validation:
     """Simulate a few initial conditions per threshold and test the certified envelopes.
 
     Parameters
@@ -137,10 +137,18 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
         Initial conditions per threshold (spread over the spec's list, sorted by |x_p0|).
     horizon
         Simulated time; the spec's horizon when that is shorter.
+    max_work
+        The work limit (``SimulationOptions.max_work``; None: its default): a validation
+        estimated above it, from the certified spike rates, is refused before it starts.
 
     Returns
     -------
     Validation
+
+    Raises
+    ------
+    SpecError
+        For a validation whose estimated work exceeds ``max_work``.
 
     Notes
     -----
@@ -149,13 +157,17 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     """
     from ..cases import MissingBoundError
     from ..simulate import SimulationOptions
+    from ..simulate.cases import WorkEstimate, check_work, estimate_work, short_number
+    from ..simulate.simulator import largest_step
     from ..simulate.study import run_case
 
     t0 = time.perf_counter()
+    options = SimulationOptions() if max_work is None else SimulationOptions(max_work=max_work)
     if study.simulation is not None:
         horizon = min(horizon, float(study.simulation.horizon))
     ics, x_f0, x_c0 = _pick_initial(study, max(1, int(n_initial)))
-    entries = []
+    entries: list[ThresholdValidation | None] = []  # in the order of the cases; None: to simulate
+    runs = []
     for case in study.cases:
         try:
             bound = cert.bound(case)
@@ -165,16 +177,25 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
         if bound.envelope is None:
             entries.append(ThresholdValidation(case.label, "skip", 0, 0, None, "no finite envelope certified"))
             continue
+        runs.append((len(entries), case, bound))
+        entries.append(None)
+    work = sum((estimate_work(bound, horizon=horizon, max_step=largest_step(case.loop, case.continuous, options),
+                              trajectories=len(ics)) for _, case, bound in runs), WorkEstimate())
+    check_work(work, options.max_work, f"--validate: horizon {short_number(horizon, 6)} s x {work.trajectories} "
+               f"trajectories: {len(ics)} initial conditions x {len(runs)} cases",
+               shorten="--validate-horizon, --validate-initial")
+    for k, case, bound in runs:
         try:
             run, _, _ = run_case(case, bound, ics, x_f0, x_c0, horizon, (0.0, horizon),
-                                 options=SimulationOptions(), n_record=2)
+                                 options=options, n_record=2)
         except SimulationError as exc:
-            entries.append(ThresholdValidation(case.label, "fail", len(ics), 0, None, f"simulation stopped: {exc}"))
+            entries[k] = ThresholdValidation(case.label, "fail", len(ics), 0, None, f"simulation stopped: {exc}")
             continue
-        entries.append(_entry(run, horizon))
-    statuses = {e.status for e in entries}
+        entries[k] = _entry(run, horizon)
+    done = [e for e in entries if e is not None]
+    statuses = {e.status for e in done}
     # A case that could not be simulated against an envelope leaves the spec unvalidated:
     # "pass" only when every case was checked against its envelope.
-    overall: VStatus = "fail" if "fail" in statuses else ("skip" if "skip" in statuses or not entries else "pass")
-    return Validation(status=overall, horizon=float(horizon), entries=tuple(entries),
+    overall: VStatus = "fail" if "fail" in statuses else ("skip" if "skip" in statuses or not done else "pass")
+    return Validation(status=overall, horizon=float(horizon), entries=tuple(done),
                       wall_time_s=time.perf_counter() - t0)

@@ -19,9 +19,11 @@ from pathlib import Path
 from ..errors import SpecError
 from ._common import (
     STDIO,
+    add_max_work_option,
     check_output,
     check_stdio,
     human_stream,
+    max_work,
     progress_reporter,
     write_atomic,
     write_json,
@@ -52,6 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "or the spec's if shorter)")
     p.add_argument("--validate-initial", type=int, default=DEFAULT_VALIDATE_INITIAL, metavar="N",
                    help=f"initial conditions per threshold for --validate (default {DEFAULT_VALIDATE_INITIAL})")
+    add_max_work_option(p, "a --validate run")
     p.add_argument("--baseline", metavar="DIR",
                    help="compare each certificate with its baseline in DIR (a missing file is a note); a "
                         "directory: '-' is not accepted, nor a spec from stdin")
@@ -78,6 +81,9 @@ def _preflight(args: argparse.Namespace) -> None:
         raise SpecError("must be positive", path="--validate-horizon", found=args.validate_horizon)
     if args.validate_initial < 1:
         raise SpecError("must be >= 1", path="--validate-initial", found=args.validate_initial)
+    if args.max_work is not None and not args.validate:
+        raise SpecError("applies to --validate only", path="--max-work", expected="--validate --max-work N")
+    max_work(args)
     if args.jobs < 1:
         raise SpecError("must be >= 1", path="--jobs", found=args.jobs, expected="a number of processes")
     check_stdio(("SPEC_OR_DIR", args.specs), stream="stdin")
@@ -146,7 +152,8 @@ def run(args: argparse.Namespace) -> int:
         stream = (sys.stdout if to_stdout else sys.stderr) if on_terminal else out
         for outcome in check_specs(specs, jobs=args.jobs, progress=describe, baseline_dir=args.baseline,
                                    max_regression=args.max_regression, run_validation=args.validate,
-                                   validate_horizon=args.validate_horizon, validate_initial=args.validate_initial):
+                                   validate_horizon=args.validate_horizon, validate_initial=args.validate_initial,
+                                   validate_max_work=max_work(args)):
             outcomes.append(outcome)
             advance()
             if not args.quiet or outcome.status != "pass":

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, check_deltas, check_output, progress_reporter, write_json
+from ._common import SPEC_HELP, add_max_work_option, check_deltas, check_output, max_work, progress_reporter, write_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..falsify import Falsification
@@ -51,6 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="skip the continuous baseline")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
     p.add_argument("--json", metavar="PATH", help="write the falsification JSON to PATH ('-' = stdout)")
+    add_max_work_option(p, "a search")
     p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
     p.set_defaults(run=run)
 
@@ -81,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_deltas(args.delta)
     check_output(args.json, "--json")
+    limit = max_work(args)
     if args.budget < 1:
         raise SpecError("must be >= 1", path="--budget", found=args.budget)
     if args.workers is not None and args.workers < 1:
@@ -98,13 +100,14 @@ def run(args: argparse.Namespace) -> int:
               + "): there is no claim to falsify", file=sys.stderr)
         return EXIT_FAIL
     from ..falsify.core import applicable_claims
+    from ..simulate import SimulationOptions
 
     total = args.budget * sum(len(applicable_claims(c, cert.bound(c))) for c in study.cases
                               if args.continuous or not c.continuous)
     with progress_reporter(args.quiet, "falsifying", total=total) as (advance, describe):
         result = falsify(study, cert, budget=args.budget, seed=args.seed, horizon=args.horizon,
                          t_after=args.envelope_after, box=box, continuous=args.continuous, workers=args.workers,
-                         progress=advance, describe=describe)
+                         options=SimulationOptions(max_work=limit), progress=advance, describe=describe)
     write_json(args.json, result.to_dict())
     if not args.quiet and args.json != "-":
         render(result)

@@ -16,7 +16,15 @@ from typing import Any
 
 from ..errors import SpecError
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, check_output, check_stdio, human_stream, progress_reporter
+from ._common import (
+    SPEC_HELP,
+    add_max_work_option,
+    check_output,
+    check_stdio,
+    human_stream,
+    max_work,
+    progress_reporter,
+)
 
 __all__ = ["add_parser", "run", "render", "MAX_TABLE_ROWS"]
 
@@ -35,6 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--simulate", action="store_true", help="also simulate every point against its certificate")
     p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon (with --simulate)")
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
+    add_max_work_option(p, "a sweep (with --simulate)")
     p.add_argument("--ics-per-task", type=int, default=None, metavar="N",
                    help="split a point's initial conditions into tasks of N (default: one task per point)")
     p.add_argument("--out", metavar="PATH", help="write the table: .parquet, .csv, or '-' (CSV to stdout)")
@@ -56,6 +65,9 @@ def _check(args: argparse.Namespace) -> None:
             raise SpecError("must be >= 1", path="--" + option.replace("_", "-"), found=value)
     if args.horizon is not None and not (math.isfinite(args.horizon) and args.horizon > 0):
         raise SpecError("must be positive", path="--horizon", found=args.horizon)
+    if args.max_work is not None and not args.simulate:
+        raise SpecError("applies to --simulate only", path="--max-work", expected="--simulate --max-work N")
+    max_work(args)
     if args.dask_scheduler and args.dask_local:
         raise SpecError("is given with --dask-local", path="--dask-scheduler", expected="one of the two")
     if (args.dask_scheduler or args.dask_local) and args.jobs is not None:
@@ -103,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
     _check(args)
     p = plan(args.spec, args.grid, simulate=args.simulate, horizon=args.horizon, max_ics=args.max_ics,
-             ics_per_task=args.ics_per_task)
+             ics_per_task=args.ics_per_task, max_work=max_work(args))
     with ExitStack() as stack:
         executor = _dask_executor(args, stack)
         with progress_reporter(args.quiet, f"sweeping {len(p.points)} points", total=len(p.tasks)) as (advance, _d):

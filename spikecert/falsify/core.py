@@ -24,7 +24,8 @@ from ..certify import BoundEntry, Certificate
 from ..errors import SpecError
 from ..model import Study
 from ..simulate import SimulationOptions
-from ..simulate.cases import certified_dwell_time
+from ..simulate.cases import WorkEstimate, certified_dwell_time, check_work, estimate_work, short_number
+from ..simulate.simulator import largest_step
 from .document import CaseFalsification, ClaimResult, Falsification, Witness
 from .search import CLAIMS, Evaluator, Measure, search_claim
 from .space import Candidate, SearchSpace
@@ -190,7 +191,9 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     Raises
     ------
     SpecError
-        For a spec without [simulation], a bad budget, horizon or box.
+        For a spec without [simulation], a bad budget, horizon or box, and a search whose
+        work, estimated from the certified spike rates, exceeds ``options.max_work``
+        (checked before it starts).
     MissingBoundError
         For a case the certificate has no bound for.
     """
@@ -215,6 +218,7 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     rng = np.random.default_rng(seed)
     cases = [c for c in study.cases if continuous or not c.continuous]
     bounds = [certificate.bound(c) for c in cases]
+    _check_work(cases, bounds, budget, T, long_T, options)
     out = []
     for case, bound in zip(cases, bounds):
         tc = time.perf_counter()
@@ -236,6 +240,26 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
                          command=" ".join(shlex.quote(a) for a in sys.argv), seed=seed, budget=budget, horizon=T,
                          long_horizon=long_T, window=window, t_after=t_after, space=space.describe(),
                          cases=tuple(out), wall_time_s=time.perf_counter() - t0)
+
+
+def _check_work(cases: list[Case], bounds: list[BoundEntry], budget: int, horizon: float, long_horizon: float,
+                options: SimulationOptions) -> None:
+    """Refuse, before the search, a falsification whose work, estimated from the
+    certified spike rates, exceeds ``options.max_work``: ``budget`` simulations per claim
+    over ``horizon`` and the :data:`LONG_RERUNS` of the ultimate bound over
+    ``long_horizon``, per case (:func:`~spikecert.simulate.cases.check_work`)."""
+    work, searched, reruns = WorkEstimate(), 0, 0
+    for case, bound in zip(cases, bounds):
+        step = largest_step(case.loop, case.continuous, options)
+        claims = applicable_claims(case, bound)
+        work += estimate_work(bound, horizon=horizon, max_step=step, trajectories=budget * len(claims))
+        searched += budget * len(claims)
+        if "ultimate_bound" in claims:
+            work += estimate_work(bound, horizon=long_horizon, max_step=step, trajectories=LONG_RERUNS)
+            reruns += LONG_RERUNS
+    check_work(work, options.max_work, f"{searched} searched trajectories over {short_number(horizon, 6)} s and "
+               f"{reruns} long reruns over {short_number(long_horizon, 6)} s, {len(cases)} cases",
+               shorten="--horizon, --budget")
 
 
 @dataclass(frozen=True)

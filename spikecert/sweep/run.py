@@ -62,6 +62,7 @@ class Task:
     simulate: bool
     horizon: float | None
     max_ics: int | None
+    max_work: float | None = None  # SimulationOptions.max_work (None: its default)
     chunk: int = 0
     ic_range: tuple[int, int] | None = None
 
@@ -213,7 +214,6 @@ def _simulate(task: Task, study: Any, cert: Any) -> list[CaseChunk]:
     import numpy as np
 
     from ..model import DEFAULT_WINDOW_START
-    from ..simulate import SimulationOptions
     from ..simulate.cases import certified_dwell_time
     from ..simulate.study import run_case
 
@@ -227,7 +227,7 @@ def _simulate(task: Task, study: Any, cert: Any) -> list[CaseChunk]:
     for case in study.cases:
         bound = cert.bound(case)
         run, _opts, _on_zeno = run_case(case, bound, ics, sim.x_f0, sim.x_c0, T, window,
-                                        options=SimulationOptions(), workers=1)
+                                        options=_options(task.max_work), workers=1)
         b = run.batch
         dwell = certified_dwell_time(bound) if not case.continuous else None
         out.append(CaseChunk(
@@ -243,6 +243,34 @@ def _simulate(task: Task, study: Any, cert: Any) -> list[CaseChunk]:
     return out
 
 
+def _options(max_work: float | None) -> Any:
+    """The SimulationOptions of a sweep's simulations: the defaults, with ``max_work`` when given."""
+    from ..simulate import SimulationOptions
+
+    return SimulationOptions() if max_work is None else SimulationOptions(max_work=max_work)
+
+
+def _check_work(study: Any, tasks: Sequence[Task], n_points: int, horizon: float | None,
+                max_work: float | None) -> None:
+    """Refuse, before any task runs, a sweep whose simulations' steps alone exceed the
+    work limit: every point's initial conditions, for the spec's baseline and one
+    threshold at least, over the horizon at the largest step of the spec's loop (a
+    point's certified spike rates are known once it is certified: each task checks its
+    own run with them, :func:`~spikecert.simulate.study.run_case`)."""
+    from ..simulate.cases import WorkEstimate, check_work, estimate_work, short_number
+    from ..simulate.simulator import largest_step
+
+    options = _options(max_work)
+    T = float(study.simulation.horizon if horizon is None else horizon)
+    trajectories = sum(t.ic_range[1] - t.ic_range[0] for t in tasks if t.ic_range is not None)
+    kinds = study.cases[:2]  # the baseline and the first threshold
+    work = sum((estimate_work(None, horizon=T, max_step=largest_step(c.loop, c.continuous, options),
+                              trajectories=trajectories) for c in kinds), WorkEstimate())
+    check_work(work, options.max_work, f"horizon {short_number(T, 6)} s x {work.trajectories} trajectories: "
+               f"the initial conditions of {n_points} points, x {len(kinds)} cases at least",
+               shorten="--horizon, --max-ics, fewer points")
+
+
 @dataclass(frozen=True)
 class SweepPlan:
     """The tasks of a sweep and what the table's metadata records."""
@@ -254,10 +282,12 @@ class SweepPlan:
 
 
 def plan(source: Any, grid: Mapping[str, Any] | Iterable[str] | Sequence[Axis], *, simulate: bool = False,
-         horizon: float | None = None, max_ics: int | None = None, ics_per_task: int | None = None) -> SweepPlan:
+         horizon: float | None = None, max_ics: int | None = None, ics_per_task: int | None = None,
+         max_work: float | None = None) -> SweepPlan:
     """The tasks of a sweep of ``source`` (a spec file's path, a Study or a ClosedLoop)
     over ``grid``; the spec is read and checked here (a bad spec or grid is a
-    :class:`SpecError` before anything runs)."""
+    :class:`SpecError` before anything runs), and so is the work of the simulations
+    against ``max_work`` (``SimulationOptions.max_work``; None: its default)."""
     from ..certify.core import as_study
     from ..spec.loader import read_spec_data, spec_name_hint, spec_source
 
@@ -291,7 +321,8 @@ def plan(source: Any, grid: Mapping[str, Any] | Iterable[str] | Sequence[Axis], 
     for k, values in enumerate(grid_points):
         base = Task(point=k, values=tuple(values.items()), axes=axes, data=data,
                     study=study if data is None else None, spiking=spiking, name_hint=name_hint,
-                    source=where, sha256=sha, simulate=simulate, horizon=horizon, max_ics=max_ics)
+                    source=where, sha256=sha, simulate=simulate, horizon=horizon, max_ics=max_ics,
+                    max_work=max_work)
         if not simulate:
             tasks.append(base)
             continue
@@ -299,6 +330,8 @@ def plan(source: Any, grid: Mapping[str, Any] | Iterable[str] | Sequence[Axis], 
         size = n if ics_per_task is None else int(ics_per_task)
         for c, start in enumerate(range(0, max(n, 1), max(size, 1))):
             tasks.append(Task(**{**base.__dict__, "chunk": c, "ic_range": (start, min(start + size, n))}))
+    if simulate:
+        _check_work(study, tasks, len(grid_points), horizon, max_work)
     meta = metadata_of(where, sha, axes, simulate)
     return SweepPlan(axes=axes, points=tuple(grid_points), tasks=tuple(tasks), metadata=meta)
 

@@ -11,6 +11,7 @@ from ci_support import PASSING
 
 from spikecert.certify import certify
 from spikecert.ci.validation import validate
+from spikecert.errors import SpecError
 from spikecert.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,6 +55,15 @@ def test_violated_envelope_fails(study_and_cert):
 def test_horizon_is_capped_by_the_spec(study_and_cert):
     study, cert = study_and_cert
     assert validate(study, cert, n_initial=1, horizon=60.0).horizon == study.simulation.horizon
+
+
+def test_a_validation_above_the_work_limit_is_refused_before_it_starts(study_and_cert):
+    study, cert = study_and_cert
+    with pytest.raises(SpecError, match=r"^--max-work: the run is too long to start: about [0-9.e]+ integrator steps "
+                                        r"and [0-9.e]+ spikes \(--validate: horizon 2 s x 9 trajectories: 3 initial "
+                                        r"conditions x 3 cases; .*shorten the run \(--validate-horizon, "
+                                        r"--validate-initial\)"):
+        validate(study, cert, max_work=10)
 
 
 def test_missing_envelope_is_skipped(study_and_cert):

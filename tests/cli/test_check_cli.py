@@ -122,6 +122,11 @@ def test_help_documents_exit_4(cli):
                                   "(found inf); expected a relative allowance such as 0.1 (= 10 %)"),
     (["--max-regression", "nan"], "spikecert check: error: --max-regression: must be a finite number >= 0 "
                                   "(found nan); expected a relative allowance such as 0.1 (= 10 %)"),
+    (["--max-work", "1e9"], "spikecert check: error: --max-work: applies to --validate only; expected --validate "
+                            "--max-work N"),
+    (["--validate", "--max-work", "-1"], "spikecert check: error: --max-work: must be a positive number (found "
+                                         "-1.0); expected a number of integrator steps such as 1e10, or inf for no "
+                                         "limit"),
 ])
 def test_bad_option_values_exit_2_before_anything_is_written(cli, specs, tmp_path, monkeypatch, options, message):
     monkeypatch.setattr(runner, "certify", lambda *a, **k: pytest.fail("certified despite a bad option"))

@@ -110,6 +110,7 @@ def test_a_falsification_of_another_spec_is_refused(falsified, tmp_path):
     (["--horizon", "-1"], "--horizon"),
     (["--envelope-after", "-1"], "--envelope-after"),
     (["--workers", "0"], "--workers"),
+    (["--max-work", "0"], "--max-work: must be a positive number"),
 ])
 def test_bad_options_exit_2_and_name_the_option(argv, message, tmp_path):
     out = tmp_path / "f.json"

@@ -22,6 +22,10 @@ SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.tom
     (["--grid", "wf=1", "--out", "x.json"], r"--out: has an unknown suffix"),
     (["--grid", "wf=1", "--jobs", "0"], r"--jobs: must be >= 1"),
     (["--grid", "wf=1", "--dask-local", "2", "--dask-scheduler", "tcp://x:1"], r"--dask-scheduler: is given"),
+    (["--grid", "wf=1", "--max-work", "1e9"], r"--max-work: applies to --simulate only"),
+    (["--grid", "wf=1", "--simulate", "--max-work", "0"], r"--max-work: must be a positive number"),
+    (["--grid", "wf=1,2", "--simulate", "--horizon", "1e12"], r"--max-work: the run is too long to start: about "
+                                                            r"[0-9.]+e1[0-9] integrator steps \(horizon 1e12 s"),
 ])
 def test_bad_input_is_exit_2_naming_the_option(cli, args, match, tmp_path, monkeypatch):
     import re

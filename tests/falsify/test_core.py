@@ -109,6 +109,18 @@ def test_bad_settings_are_refused(cart):
         falsify(no_sim, cert)
 
 
+def test_an_absurd_search_is_refused_before_it_starts(cart, monkeypatch):
+    """Issue 24.4: budget x claims trajectories over the horizon, the long reruns over 3 times it."""
+    import spikecert.simulate.simulator as simulator
+
+    study, cert = cart
+    monkeypatch.setattr(simulator.K, "run_kernel", lambda *a: pytest.fail("the kernel ran"))
+    with pytest.raises(SpecError, match=r"^--max-work: the run is too long to start: about [0-9.]+e1[0-9] integrator "
+                                        r"steps and [0-9.]+e1[0-9] spikes \(300 searched trajectories over 1e12 s and "
+                                        r"16 long reruns over 3e12 s, 2 cases; .*\(--horizon, --budget\)"):
+        falsify(study, cert, horizon=1e12)
+
+
 def test_a_case_the_certificate_lacks_is_an_error(cart):
     study, cert = cart
     with pytest.raises(MissingBoundError):

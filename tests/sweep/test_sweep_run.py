@@ -71,6 +71,16 @@ def test_the_tasks_of_a_simulating_sweep():
         plan(SMALL, ["delta=0.01"], simulate=True, ics_per_task=0)
 
 
+def test_a_sweep_whose_simulations_are_absurd_is_refused_before_any_task_runs():
+    """Issue 24.4: the steps alone (each point's spike rates are known once it is certified)."""
+    with pytest.raises(SpecError, match=r"^--max-work: the run is too long to start: about [0-9.]+e1[0-9] integrator "
+                                        r"steps \(horizon 1e12 s x 8 trajectories: the initial conditions of 2 "
+                                        r"points, x 2 cases at least; a step per largest step of the loop\)"):
+        plan(SMALL, ["delta=0.01,0.02", "ics=2"], simulate=True, horizon=1e12)
+    assert len(plan(SMALL, ["delta=0.01,0.02", "ics=2"], simulate=True, horizon=1e12, max_work=math.inf).tasks) == 2
+    plan(SMALL, ["delta=0.01,0.02"], horizon=1e12)  # nothing simulated: nothing to refuse
+
+
 @pytest.mark.slow
 def test_a_dask_cluster_gives_the_local_table_bit_for_bit():
     """A real LocalCluster of 2 worker processes, each initial condition its own task,
