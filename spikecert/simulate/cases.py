@@ -68,7 +68,7 @@ def certified_rates(bound: BoundEntry | None) -> np.ndarray | None:
             rates = None
     dwell = certified_dwell_time(bound)
     if dwell is not None:
-        from_dwell = np.broadcast_to(1.0 / dwell, dwell.shape)
+        from_dwell = 1.0 / dwell  # 0 for a neuron that cannot fire (dwell time inf)
         rates = from_dwell if rates is None or rates.shape != dwell.shape else \
             np.where(np.isfinite(rates) & (rates >= 0), rates, from_dwell)
     if rates is None or rates.size == 0 or not np.all(np.isfinite(rates) & (rates >= 0)):
