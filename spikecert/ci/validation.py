@@ -157,9 +157,8 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     """
     from ..cases import MissingBoundError
     from ..simulate import SimulationOptions
-    from ..simulate.cases import WorkEstimate, check_work, estimate_work, short_number
-    from ..simulate.simulator import largest_step
-    from ..simulate.study import run_case
+    from ..simulate.cases import WorkEstimate, check_work, short_number
+    from ..simulate.study import case_work, run_case
 
     t0 = time.perf_counter()
     options = SimulationOptions() if max_work is None else SimulationOptions(max_work=max_work)
@@ -179,8 +178,8 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
             continue
         runs.append((len(entries), case, bound))
         entries.append(None)
-    work = sum((estimate_work(bound, horizon=horizon, max_step=largest_step(case.loop, case.continuous, options),
-                              trajectories=len(ics)) for _, case, bound in runs), WorkEstimate())
+    work = sum((case_work(case, bound, horizon=horizon, trajectories=len(ics), options=options)
+                for _, case, bound in runs), WorkEstimate())
     check_work(work, options.max_work, f"--validate: horizon {short_number(horizon, 6)} s x {work.trajectories} "
                f"trajectories: {len(ics)} initial conditions x {len(runs)} cases",
                shorten="--validate-horizon, --validate-initial")

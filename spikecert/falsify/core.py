@@ -24,8 +24,8 @@ from ..certify import BoundEntry, Certificate
 from ..errors import SpecError
 from ..model import Study
 from ..simulate import SimulationOptions
-from ..simulate.cases import WorkEstimate, certified_dwell_time, check_work, estimate_work, short_number
-from ..simulate.simulator import largest_step
+from ..simulate.cases import WorkEstimate, certified_dwell_time, check_work, short_number
+from ..simulate.study import case_work
 from .document import CaseFalsification, ClaimResult, Falsification, Witness
 from .search import CLAIMS, Evaluator, Measure, search_claim
 from .space import Candidate, SearchSpace
@@ -250,12 +250,11 @@ def _check_work(cases: list[Case], bounds: list[BoundEntry], budget: int, horizo
     ``long_horizon``, per case (:func:`~spikecert.simulate.cases.check_work`)."""
     work, searched, reruns = WorkEstimate(), 0, 0
     for case, bound in zip(cases, bounds):
-        step = largest_step(case.loop, case.continuous, options)
         claims = applicable_claims(case, bound)
-        work += estimate_work(bound, horizon=horizon, max_step=step, trajectories=budget * len(claims))
+        work += case_work(case, bound, horizon=horizon, trajectories=budget * len(claims), options=options)
         searched += budget * len(claims)
         if "ultimate_bound" in claims:
-            work += estimate_work(bound, horizon=long_horizon, max_step=step, trajectories=LONG_RERUNS)
+            work += case_work(case, bound, horizon=long_horizon, trajectories=LONG_RERUNS, options=options)
             reruns += LONG_RERUNS
     check_work(work, options.max_work, f"{searched} searched trajectories over {short_number(horizon, 6)} s and "
                f"{reruns} long reruns over {short_number(long_horizon, 6)} s, {len(cases)} cases",

@@ -41,7 +41,7 @@ from .results import BatchResult, Trajectory
 from .simulator import SimulationOptions, largest_step, simulate_batch, simulate_one
 
 __all__ = ["RunSummary", "StudyRun", "run_case", "run_study", "simulate", "check_certificate_covers",
-           "check_study_work", "MAX_RASTER_SPIKES", "MissingBoundError",
+           "case_work", "check_study_work", "MAX_RASTER_SPIKES", "MissingBoundError",
            "ValidationStatus"]
 
 #: The simulation JSON document: its name and version (bumped on any incompatible change).
@@ -257,6 +257,15 @@ class StudyRun:
         ))
 
 
+def case_work(case: Case, bound: BoundEntry | None, *, horizon: float, trajectories: int,
+              options: SimulationOptions) -> WorkEstimate:
+    """The work of ``trajectories`` runs of ``case`` over ``horizon`` at the certified spike
+    rates of ``bound`` (None: the steps alone), at the largest step of its loop
+    (:func:`~spikecert.simulate.cases.estimate_work`)."""
+    return estimate_work(bound, horizon=horizon, max_step=largest_step(case.loop, case.continuous, options),
+                         trajectories=trajectories)
+
+
 def run_case(case: Case, bound: BoundEntry, ics: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, horizon: float,
              window: tuple[float, float], *, options: SimulationOptions, workers: int | None = None,
              progress: Callable[[int], None] | None = None, n_record: int = 2000,
@@ -274,8 +283,7 @@ def run_case(case: Case, bound: BoundEntry, ics: np.ndarray, x_f0: np.ndarray, x
     (RunSummary, options used, on_zeno policy)
         The options and policy, for a figure run of the same case.
     """
-    check_work(estimate_work(bound, horizon=horizon, max_step=largest_step(case.loop, case.continuous, options),
-                             trajectories=len(ics)),
+    check_work(case_work(case, bound, horizon=horizon, trajectories=len(ics), options=options),
                options.max_work, f"{case.label}: horizon {short_number(horizon, 6)} s x {len(ics)} trajectories")
     dwell = None if case.continuous else certified_dwell_time(bound)
     opts = replace(options, max_spike_rate=guard_rate(options.max_spike_rate, bound)) if dwell is not None \
@@ -397,9 +405,8 @@ def _check_plan_work(plan: _Plan, options: SimulationOptions) -> WorkEstimate:
     """The whole run's work (each case's initial conditions and its figure run), refused
     above ``options.max_work`` (:func:`~spikecert.simulate.cases.check_work`)."""
     T, n_ics = plan.horizon, len(plan.initial_conditions)
-    work = sum((estimate_work(bound, horizon=T, max_step=largest_step(case.loop, case.continuous, options),
-                              trajectories=n_ics + 1) for case, bound in zip(plan.cases, plan.bounds)),
-               WorkEstimate())
+    work = sum((case_work(case, bound, horizon=T, trajectories=n_ics + 1, options=options)
+                for case, bound in zip(plan.cases, plan.bounds)), WorkEstimate())
     check_work(work, options.max_work, f"horizon {short_number(T, 6)} s x {work.trajectories} trajectories: "
                f"{n_ics} initial conditions and a figure run, x {len(plan.cases)} cases")
     return work

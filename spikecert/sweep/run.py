@@ -257,15 +257,15 @@ def _check_work(study: Any, tasks: Sequence[Task], n_points: int, horizon: float
     threshold at least, over the horizon at the largest step of the spec's loop (a
     point's certified spike rates are known once it is certified: each task checks its
     own run with them, :func:`~spikecert.simulate.study.run_case`)."""
-    from ..simulate.cases import WorkEstimate, check_work, estimate_work, short_number
-    from ..simulate.simulator import largest_step
+    from ..simulate.cases import WorkEstimate, check_work, short_number
+    from ..simulate.study import case_work
 
     options = _options(max_work)
     T = float(study.simulation.horizon if horizon is None else horizon)
     trajectories = sum(t.ic_range[1] - t.ic_range[0] for t in tasks if t.ic_range is not None)
     kinds = study.cases[:2]  # the baseline and the first threshold
-    work = sum((estimate_work(None, horizon=T, max_step=largest_step(c.loop, c.continuous, options),
-                              trajectories=trajectories) for c in kinds), WorkEstimate())
+    work = sum((case_work(c, None, horizon=T, trajectories=trajectories, options=options) for c in kinds),
+               WorkEstimate())
     check_work(work, options.max_work, f"horizon {short_number(T, 6)} s x {work.trajectories} trajectories: "
                f"the initial conditions of {n_points} points, x {len(kinds)} cases at least",
                shorten="--horizon, --max-ics, fewer points")
