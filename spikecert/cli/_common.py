@@ -40,7 +40,8 @@ def add_max_work_option(p, what: str = "a run") -> None:
     :func:`max_work` gives the default)."""
     p.add_argument("--max-work", type=float, default=None, metavar="N",
                    help=f"refuse, before it starts, {what} estimated above N integrator steps (default "
-                        f"{DEFAULT_MAX_WORK:g}; 'inf': no limit). The estimate, printed when it refuses: the "
+                        f"{DEFAULT_MAX_WORK:.0e}".replace("e+0", "e") + "; 'inf': no limit). The estimate, printed "
+                        "when it refuses: the "
                         "horizon over the loop's largest step, plus a step per spike at the certified rates, "
                         "summed over the trajectories")
 
