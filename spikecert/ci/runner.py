@@ -142,6 +142,7 @@ def check_spec(
     validate_horizon: float = DEFAULT_VALIDATE_HORIZON,
     validate_initial: int = DEFAULT_VALIDATE_INITIAL,
     allow_vacuous: bool = False,
+    validate_max_work: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> SpecOutcome:
     """Load, certify and (optionally) compare and validate one spec; never raises for it.
@@ -157,8 +158,9 @@ def check_spec(
         Allowed relative worsening of a baseline figure.
     run_validation
         Also run :func:`~spikecert.ci.validation.validate`.
-    validate_horizon, validate_initial
-        Its horizon and number of initial conditions per threshold.
+    validate_horizon, validate_initial, validate_max_work
+        Its horizon, number of initial conditions per threshold and work limit (None:
+        the default of ``SimulationOptions.max_work``).
     allow_vacuous
         Pass a certificate whose bounds are vacuous (the ``bound_quality`` check warns,
         THEORY 4.4); by default it fails.
@@ -190,7 +192,8 @@ def check_spec(
         validation = None
         if run_validation:
             say(f"{name}: validating by simulation")
-            validation = validate(study, cert, n_initial=validate_initial, horizon=validate_horizon)
+            validation = validate(study, cert, n_initial=validate_initial, horizon=validate_horizon,
+                                  max_work=validate_max_work)
     except SpikecertError as exc:
         return SpecOutcome(path=path, name=name, status="error", certificate=cert, error=str(exc),
                            error_type=type(exc).__name__, wall_time_s=time.perf_counter() - t0,
@@ -293,7 +296,7 @@ def check_specs(
         which spec is awaited).
     **options
         Passed to :func:`check_spec` (``baseline_dir``, ``max_regression``,
-        ``run_validation``, ``validate_horizon``, ``validate_initial``, ``allow_vacuous``).
+        ``run_validation``, ``validate_horizon``, ``validate_initial``, ``validate_max_work``, ``allow_vacuous``).
 
     Returns
     -------

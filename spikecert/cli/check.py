@@ -22,12 +22,14 @@ from .. import __version__
 from ..errors import SpecError
 from ._common import (
     STDIO,
+    add_max_work_option,
     banner,
     check_output,
     check_output_directory,
     check_stdio,
     human_stream,
     make_directories,
+    max_work,
     progress_reporter,
     refuse_options,
     write_atomic,
@@ -62,6 +64,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--validate-initial", type=int, default=None, metavar="N",
                    help=f"initial conditions per threshold for --validate (default {DEFAULT_VALIDATE_INITIAL}); "
                         "only with --validate")
+    add_max_work_option(p, "a --validate run")
     p.add_argument("--baseline", metavar="DIR",
                    help="compare each certificate with its baseline in DIR (a missing file is a note); a "
                         "directory: '-' is not accepted, nor a spec from stdin")
@@ -99,6 +102,9 @@ def _preflight(args: argparse.Namespace) -> None:
     if not args.validate:
         refuse_options([("--validate-horizon", args.validate_horizon), ("--validate-initial", args.validate_initial)],
                        "applies only with --validate", "--validate to simulate, or neither option")
+    if args.max_work is not None and not args.validate:
+        raise SpecError("applies to --validate only", path="--max-work", expected="--validate --max-work N")
+    max_work(args)
     if args.jobs < 1:
         raise SpecError("must be >= 1", path="--jobs", found=args.jobs, expected="a number of processes")
     check_stdio(("SPEC_OR_DIR", args.specs), stream="stdin")
@@ -176,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
                                    run_validation=args.validate,
                                    validate_horizon=_given(args.validate_horizon, DEFAULT_VALIDATE_HORIZON),
                                    validate_initial=_given(args.validate_initial, DEFAULT_VALIDATE_INITIAL),
-                                   allow_vacuous=args.allow_vacuous):
+                                   allow_vacuous=args.allow_vacuous, validate_max_work=max_work(args)):
             outcomes.append(outcome)
             advance()
             if not args.quiet or outcome.status != "pass":

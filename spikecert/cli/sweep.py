@@ -17,7 +17,17 @@ from typing import Any
 from ..errors import SpecError
 from ..sweep.cluster import DEFAULT_TIMEOUT  # the standard library only: the parser imports no Dask
 from . import EXIT_FAIL, EXIT_OK
-from ._common import SPEC_HELP, banner, check_output, check_stdio, human_stream, progress_reporter, refuse_options
+from ._common import (
+    SPEC_HELP,
+    add_max_work_option,
+    banner,
+    check_output,
+    check_stdio,
+    human_stream,
+    max_work,
+    progress_reporter,
+    refuse_options,
+)
 
 __all__ = ["add_parser", "run", "render", "MAX_TABLE_ROWS"]
 
@@ -38,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="override the spec's horizon (only with --simulate)")
     p.add_argument("--max-ics", type=int, default=None, metavar="N",
                    help="simulate at most N initial conditions (only with --simulate)")
+    add_max_work_option(p, "a sweep (only with --simulate)")
     p.add_argument("--ics-per-task", type=int, default=None, metavar="N",
                    help="split a point's initial conditions into tasks of N (default: one task per point; only "
                         "with --simulate)")
@@ -66,8 +77,10 @@ def _check(args: argparse.Namespace) -> None:
         raise SpecError("must be positive", path="--horizon", found=args.horizon)
     if not args.simulate:  # certifying a point does not read them
         refuse_options([("--horizon", args.horizon), ("--max-ics", args.max_ics),
-                        ("--ics-per-task", args.ics_per_task)],
-                       "applies only with --simulate", "--simulate, or none of --horizon, --max-ics, --ics-per-task")
+                        ("--ics-per-task", args.ics_per_task), ("--max-work", args.max_work)],
+                       "applies only with --simulate",
+                       "--simulate, or none of --horizon, --max-ics, --ics-per-task, --max-work")
+    max_work(args)
     dask = args.dask_scheduler is not None or args.dask_local is not None
     if dask and args.jobs is not None:
         raise SpecError("is given with a Dask cluster", path="--jobs", expected="--jobs for local runs only")
@@ -125,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
 
     _check(args)
     p = plan(args.spec, args.grid, simulate=args.simulate, horizon=args.horizon, max_ics=args.max_ics,
-             ics_per_task=args.ics_per_task)
+             ics_per_task=args.ics_per_task, max_work=max_work(args))
     with ExitStack() as stack:
         executor, watchdog = _dask_executor(args, stack)
         with progress_reporter(args.quiet, f"sweeping {len(p.points)} points", total=len(p.tasks)) as (advance, _d):

@@ -28,9 +28,10 @@ from ..errors import SimulationError, SpecError
 from ..model import ClosedLoop, LoweredLoop
 from . import _kernels as K
 from ._assemble import Assembled, assemble
+from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
-__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "MEMORY_BUDGET_BYTES"]
+__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "largest_step", "MEMORY_BUDGET_BYTES"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,12 @@ class SimulationOptions:
     piece_capacity
         Sign-constant pieces stored per channel per step (a step is cut short when
         more would be needed).
+    max_work
+        A run whose estimated work exceeds this many integrator steps is refused
+        before it starts (:func:`~spikecert.simulate.cases.check_work`; ``inf``: no
+        limit).  The estimate: the horizon over the loop's largest step per trajectory,
+        plus a step per spike at the certified rates where the caller knows them
+        (:func:`~spikecert.simulate.run_study`, ``run_case``, falsify).
     """
 
     rtol: float = 1e-9
@@ -73,6 +80,7 @@ class SimulationOptions:
     max_spike_rate: float = 1e6
     zeno_burst: float = 10.0
     piece_capacity: int = 2048
+    max_work: float = DEFAULT_MAX_WORK
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol", "max_step", "grid_dt", "signal_dt", "max_spike_rate"):
@@ -86,6 +94,9 @@ class SimulationOptions:
             raise SpecError("must be >= 1", path="simulation.zeno_burst", found=self.zeno_burst)
         if int(self.piece_capacity) < 16:
             raise SpecError("must be >= 16", path="simulation.piece_capacity", found=self.piece_capacity)
+        if not (isinstance(self.max_work, (int, float)) and self.max_work > 0):
+            raise SpecError("must be a positive number (inf: no limit)", path="simulation.max_work",
+                            found=self.max_work)
 
 
 _STATUS_TEXT = {
@@ -158,8 +169,7 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
             raise SpecError("is not an envelope", path="envelope", found=envelope,
                             expected="(c, sigma, b), finite, with c >= 0 and b >= 0") from None
     lowered = loop.lower()
-    asm = assemble(lowered, continuous=continuous, max_step=options.max_step,
-                   signal_dt=options.signal_dt, piece_capacity=int(options.piece_capacity))
+    asm = _assembled(lowered, continuous, options)
     env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(
         t_end=horizon, rtol=options.rtol, atol=options.atol, h_max=asm.h_max,
@@ -171,6 +181,27 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
     terms = np.zeros((0, 3)) if envelope is None else np.array(envelope.terms, float).reshape(-1, 3)
     return _Setup(lowered=lowered, asm=asm, settings=settings, horizon=horizon, window=window,
                   grid_dt=grid_dt, envelope=envelope, options=options, env_terms=terms)
+
+
+def _assembled(lowered: LoweredLoop, continuous: bool, options: SimulationOptions) -> Assembled:
+    return assemble(lowered, continuous=continuous, max_step=options.max_step, signal_dt=options.signal_dt,
+                    piece_capacity=int(options.piece_capacity))
+
+
+def largest_step(loop: ClosedLoop, continuous: bool, options: SimulationOptions) -> float:
+    """The largest integrator step of ``loop`` (s): ``options.max_step``, or less where a
+    signal needs it (:class:`~spikecert.simulate._assemble.Assembled`); for the work
+    estimate of a run (:func:`~spikecert.simulate.cases.estimate_work`)."""
+    return _assembled(loop.lower(), continuous, options).h_max
+
+
+def _check_work(setup: _Setup, n_trajectories: int, case: str | None) -> None:
+    """Refuse a batch (or one trajectory) whose steps alone exceed the work limit: the
+    horizon over the largest step, for each trajectory (the callers that know the
+    certified spike rates check them as well, before)."""
+    work = estimate_work(None, horizon=setup.horizon, max_step=setup.asm.h_max, trajectories=n_trajectories)
+    check_work(work, setup.options.max_work, (f"{case}: " if case else "")
+               + f"horizon {short_number(setup.horizon, 6)} s x {n_trajectories} trajectories")
 
 
 def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
@@ -208,15 +239,34 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+#: A kernel call returns to Python after about this much wall time (s; the budget of
+#: accepted steps per call adapts to it, :func:`_next_budget`): the interval at which a
+#: signal is handled and a worker thread told to stop does so.
+YIELD_SECONDS = 0.05
+#: The step budget of a trajectory's first kernel call, and the largest.
+YIELD_FIRST_STEPS = 64
+YIELD_MAX_STEPS = 1 << 20
+
+
+class _Halted(Exception):
+    """A worker thread's trajectory was abandoned: its batch was told to stop."""
+
+
 def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray, n_record: int,
              store_spikes: bool = True, record_state: bool = False, x_g0: np.ndarray | None = None,
-             xi0: np.ndarray | None = None) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
+             xi0: np.ndarray | None = None, stop: threading.Event | None = None,
+             ) -> tuple[int, K.KernelSettings, K.KernelState, K.KernelOutput]:
     """Run the kernel on one initial condition; returns (status, settings, sv, out).
     Without ``store_spikes`` the spike times are not kept (counts and the smallest
     inter-spike time per neuron are, in ``sv``): memory independent of the number of
     spikes.  With ``record_state`` the decimated record holds the whole smooth state
     X, else x_p only.  ``x_g0`` (default: at rest) and ``xi0`` (default: the encoder's)
-    complete the initial hybrid state."""
+    complete the initial hybrid state.
+
+    The kernel is called in slices of about :data:`YIELD_SECONDS`
+    (``STATUS_YIELD``), which changes nothing in the arithmetic; between two, a
+    pending signal is handled (in the main thread: SIGINT's KeyboardInterrupt, the
+    CLI's SIGTERM SystemExit) and, once ``stop`` is set, :class:`_Halted` is raised."""
     asm = setup.asm
     x0_norm = 0.0
     if setup.envelope is not None:
@@ -245,8 +295,17 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
         env_terms=setup.env_terms,
     )
     wk = _work(asm, int(setup.options.piece_capacity))
+    budget = YIELD_FIRST_STEPS
     while True:
-        status = K.run_kernel(asm.ode, asm.encoder, cf, sv, wk, out)
+        t_call = time.perf_counter()
+        status = K.run_kernel(asm.ode, asm.encoder, cf, sv, wk, out, budget)
+        if status == K.STATUS_YIELD:
+            # Back in Python: a signal's handler runs here (main thread), and a worker
+            # thread stops here when its batch is told to.
+            if stop is not None and stop.is_set():
+                raise _Halted
+            budget = _next_budget(budget, time.perf_counter() - t_call)
+            continue
         if status != K.STATUS_BUFFER_FULL:
             break
         full = sv.counts.max() >= out.spikes.shape[2]
@@ -254,6 +313,17 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
                      2 * event_cap if event_cap and sv.ist[K.J_NEV] >= event_cap else event_cap)
         spike_cap, event_cap = out.spikes.shape[2], out.ev_t.shape[0]
     return status, cf, sv, out
+
+
+def _next_budget(budget: int, seconds: float) -> int:
+    """The step budget of the next kernel call, from the last call's ``seconds``: doubled
+    while a call takes less than half of :data:`YIELD_SECONDS`, halved while it takes
+    more than twice that, within [1, :data:`YIELD_MAX_STEPS`]."""
+    if seconds < YIELD_SECONDS / 2:
+        return min(2 * budget, YIELD_MAX_STEPS)
+    if seconds > 2 * YIELD_SECONDS:
+        return max(budget // 2, 1)
+    return budget
 
 
 def _stop_message(setup: _Setup, status: int, index: int, x_p0: np.ndarray, sv: K.KernelState,
@@ -452,7 +522,8 @@ def simulate_batch(
     ------
     SpecError
         For malformed inputs (shapes, horizon, window, envelope, options), and a batch
-        whose results would exceed the memory limit (checked before starting).
+        whose results would exceed the memory limit or whose steps the work limit
+        (``options.max_work``; both checked before starting).
     SimulationError
         When a trajectory trips the Zeno guard (``on_zeno="raise"``) or becomes
         non-finite.
@@ -475,15 +546,16 @@ def simulate_batch(
     n_ic = len(ics)
     kept_idx = _keep_indices(keep, n_ic)
     _check_memory(n_ic, len(kept_idx), int(n_record), d)
+    _check_work(setup, n_ic, case)
     keep_set = set(kept_idx)
     summary = _Summaries.empty(setup, n_ic)
     kept: dict[int, Trajectory] = {}
     stops: dict[int, str] = {}
     lock = threading.Lock()
 
-    def run(k: int) -> None:
+    def run(k: int, stop: threading.Event) -> None:
         n_rec = int(n_record) if k in keep_set else 2
-        status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set)
+        status, cf, sv, out = _run_raw(setup, ics[k], x_f0, x_c0, n_rec, store_spikes=k in keep_set, stop=stop)
         stopped = _check_stop(setup, status, k, ics[k], sv, case, on_zeno)
         summary.record(k, cf, sv)
         if stopped is not None:
@@ -541,14 +613,28 @@ class _Summaries:
             self.t_worst[k] = sv.st[K.S_MARGIN_T]
 
 
-def _run_parallel(run: Callable[[int], None], n: int, workers: int,
+#: How long the calling thread waits at a time for its worker threads (s): it never
+#: blocks without a timeout, so that a signal reaches it at once on every platform.
+WAIT_SECONDS = 0.1
+
+
+def _run_parallel(run: Callable[[int, threading.Event], None], n: int, workers: int,
                   progress: Callable[[int, int], None] | None) -> None:
-    """``run(k)`` for k = 0..n-1 on up to ``workers`` threads (the kernels release the
-    GIL); ``progress(done, n)`` after each.  The first failure (by index) is re-raised
-    here after every thread has stopped; no new index starts once one failed."""
+    """``run(k, stop)`` for k = 0..n-1 on up to ``workers`` threads (the kernels release
+    the GIL); ``progress(done, n)`` after each.  The first failure (by index) is re-raised
+    here after every thread has stopped; no new index starts once one failed (the running
+    ones finish: every index below the failed one has started, so the failure re-raised
+    is the first of the batch whatever the number of threads).
+
+    When this thread leaves early (a signal's exception: KeyboardInterrupt, the CLI's
+    SystemExit on SIGTERM; a failure of ``progress``), ``stop`` is set: each running
+    ``run`` abandons its trajectory at its next kernel slice (:func:`_run_raw`), and the
+    threads are joined before the exception goes on, so that no worker outlives the batch.
+    """
     lock = threading.Lock()
     next_index = iter(range(n))
-    halt = threading.Event()
+    halt = threading.Event()  # no new index starts
+    stop = threading.Event()  # the running ones are abandoned
     finished: queue.SimpleQueue[int | None] = queue.SimpleQueue()
     errors: list[tuple[int, BaseException]] = []
 
@@ -559,7 +645,9 @@ def _run_parallel(run: Callable[[int], None], n: int, workers: int,
             if k is None:
                 return
             try:
-                run(k)
+                run(k, stop)
+            except _Halted:
+                return
             except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
                 with lock:
                     errors.append((k, exc))
@@ -568,19 +656,30 @@ def _run_parallel(run: Callable[[int], None], n: int, workers: int,
                 return
             finished.put(k)
 
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(workers, n))]
+    threads = [threading.Thread(target=worker, daemon=True, name=f"spikecert-simulate-{i}")
+               for i in range(min(workers, n))]
     for th in threads:
         th.start()
     try:
-        for done in range(1, n + 1):
-            if finished.get() is None:
+        done = 0
+        while done < n:
+            try:
+                k = finished.get(timeout=WAIT_SECONDS)
+            except queue.Empty:
+                continue
+            if k is None:
                 break
+            done += 1
             if progress is not None:
                 progress(done, n)
+    except BaseException:
+        stop.set()
+        raise
     finally:
         halt.set()
         for th in threads:
-            th.join()
+            while th.is_alive():
+                th.join(WAIT_SECONDS)
     if errors:
         raise min(errors, key=lambda e: e[0])[1]
 
@@ -627,6 +726,7 @@ def simulate_one(
     if on_zeno not in ("raise", "record"):
         raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
     n_g = setup.lowered.A_g.shape[0]
+    _check_work(setup, 1, case)
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
                     _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), case=case,
                     on_zeno=on_zeno, record_state=bool(record_state),

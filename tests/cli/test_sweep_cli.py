@@ -30,6 +30,10 @@ SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.tom
     (["--grid", "wf=1", "--horizon", "1"], r"--horizon: applies only with --simulate"),
     (["--grid", "wf=1", "--max-ics", "1"], r"--max-ics: applies only with --simulate"),
     (["--grid", "wf=1", "--ics-per-task", "1"], r"--ics-per-task: applies only with --simulate"),
+    (["--grid", "wf=1", "--max-work", "1e9"], r"--max-work: applies only with --simulate"),
+    (["--grid", "wf=1", "--simulate", "--max-work", "0"], r"--max-work: must be a positive number"),
+    (["--grid", "wf=1,2", "--simulate", "--horizon", "1e12"], r"--max-work: the run is too long to start: about "
+                                                            r"[0-9.]+e1[0-9] integrator steps \(horizon 1e12 s"),
 ])
 def test_bad_input_is_exit_2_naming_the_option(cli, args, match, tmp_path, monkeypatch):
     import re
