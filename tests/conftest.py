@@ -90,7 +90,7 @@ lipschitz = [{lipschitz}]
 {region}
 
 [encoder]
-threshold = 0.01
+amplitude_ratio = 1
 
 [decoder]
 A = "-10*eye(2)"
