@@ -105,7 +105,7 @@ def simulate_spec(args: argparse.Namespace, *, record_arcs: bool = False):
     cert = certificate_for(study, args, command="spikecert simulate")
     options = SimulationOptions(max_work=max_work(args))
     # An absurd run is refused now, before the kernels compile (run_study checks it again).
-    check_study_work(study, cert, continuous=args.continuous, horizon=args.horizon, max_ics=args.max_ics,
+    check_study_work(study, cert, continuous=continuous, horizon=args.horizon, max_ics=args.max_ics,
                      options=options)
     warm_kernels(args.quiet, "simulate")  # compiles, announced, when the kernels' cache is cold
     with progress_reporter(args.quiet, "simulating", total=n_ics * n_cases) as (advance, _describe):
