@@ -36,7 +36,7 @@ demo: $(DEMO_STAMP)
 	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
 test: $(TEST_STAMP)
-	$(BIN)/ruff check spikecert tests benchmarks docs/api
+	$(BIN)/ruff check spikecert tests benchmarks tools docs/api
 	$(BIN)/mypy
 	$(MAKE) docs
 	$(BIN)/python -m pytest -q

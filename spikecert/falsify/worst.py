@@ -128,6 +128,9 @@ def peak_directions(A: np.ndarray, C: np.ndarray, times: np.ndarray, weight: np.
 SEED_TIMES = 200
 #: Envelope seeds: this many distinct times (each with both signs).
 ENVELOPE_SEED_TIMES = 3
+#: Floor of the envelope where its inverse weighs the peak search (an envelope is positive;
+#: the floor only keeps a division finite).
+ENVELOPE_FLOOR = 1e-300
 
 
 def peak_seeds(space: SearchSpace, loop: ClosedLoop, claim: str, envelope: Envelope | None, t_after: float,
@@ -147,7 +150,7 @@ def peak_seeds(space: SearchSpace, loop: ClosedLoop, claim: str, envelope: Envel
         if envelope is None:
             return []
         ts = np.linspace(t_after, horizon, SEED_TIMES)
-        dirs = peak_directions(A, C_xp, ts, 1.0 / np.maximum(envelope.at(ts, space.radius), 1e-300),
+        dirs = peak_directions(A, C_xp, ts, 1.0 / np.maximum(envelope.at(ts, space.radius), ENVELOPE_FLOOR),
                                ENVELOPE_SEED_TIMES)
     else:
         rows = low.C_p @ C_xp if low.v1 else np.vstack([lk.rows for lk in low.links])

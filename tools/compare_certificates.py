@@ -3,7 +3,7 @@
 Certify every spec with each version first, writing one JSON per spec into a directory
 (``spikecert certify SPEC --no-cache --quiet --json DIR/NAME.json``), then::
 
-    .venv/bin/python benchmarks/compare_certificates.py BEFORE_DIR AFTER_DIR
+    .venv/bin/python tools/compare_certificates.py BEFORE_DIR AFTER_DIR
 
 For every certificate present in both directories (matched by file name), and every
 case of it, the figures a user reads are compared: the verdict, the ultimate bound,
