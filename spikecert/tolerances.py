@@ -39,8 +39,9 @@ class Tolerances:
         the rounding of set points computed in double precision: accepted, and carried by
         every bound as a constant disturbance; a larger one fails the check (1e-10).
     equilibrium_offset_rate
-        ... carried by the ISS LMI's solutions at the decay rate (1 - this) lambda, the
-        offset r adding lambda_max(P) |r|^2 / (this lambda) to the dissipation (1e-6).
+        ... carried by the ISS LMI's solutions at the decay rate (1 - eta) lambda, the
+        offset r adding lambda_max(P) |r|^2 / (eta lambda) to the dissipation, eta the
+        share that minimises the settled level but at most this (1e-6).
     ratio_rel
         Amplitude/threshold ratios are equal when they agree to this relative tolerance (1e-12).
     lmi_margin

@@ -61,30 +61,31 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
 _RESIDUAL_NAMES = {"plant": "x_p'", "actuator": "x_g'", "decoder": "x_f'", "controller": "x_c'"}
 
 
-def equilibrium_limits(low: LoweredLoop, tol: Tolerances) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Per block of X (plant, actuator, decoder, controller), per row: the rounding-level
+def equilibrium_limits(low: LoweredLoop, tol: Tolerances) -> tuple[dict[str, np.ndarray], ...]:
+    """Per block of X (plant, actuator, decoder, controller), per row: the magnitudes m_i
+    of the terms summed in row i (:func:`equilibrium_rounding_scale`), the rounding-level
     limit tol.equilibrium_rounding * n * eps * (1 + m_i) and the offset limit
-    tol.equilibrium_offset_rel * (1 + m_i), m_i the magnitudes of the terms summed in row
-    i (:func:`equilibrium_rounding_scale`), n the size of the loop."""
+    tol.equilibrium_offset_rel * (1 + m_i), n the size of the loop:
+    ``(scale, rounding, offset)``."""
     scale = equilibrium_rounding_scale(low)
     n = sum(v.size for v in low.residuals.values())
     eps = np.finfo(float).eps
     rounding = {k: tol.equilibrium_rounding * n * eps * (1.0 + scale[k]) for k in low.residuals}
     offset = {k: tol.equilibrium_offset_rel * (1.0 + scale[k]) for k in low.residuals}
-    return rounding, offset
+    return scale, rounding, offset
 
 
-def equilibrium_offset(low: LoweredLoop, tol: Tolerances) -> np.ndarray | None:
+def equilibrium_offset(low: LoweredLoop, tol: Tolerances,
+                       limits: tuple[dict[str, np.ndarray], ...] | None = None) -> np.ndarray | None:
     """The constant force at the target that every bound carries as a disturbance
     (THEORY 3.0), in the coordinates X = (x_p, x_g, x_f, x_c): componentwise
-    |r_i| + its rounding-level limit (the exact residual of the spec's numbers lies
-    within that of the computed one).  None when every residual is at rounding level
-    (no offset: the target is an equilibrium to the accuracy of its computation), or
-    when one is above the offset limit (the equilibrium check fails: no bound is
-    computed)."""
-    rounding, offset = equilibrium_limits(low, tol)
-    if all(np.all(np.abs(r) <= rounding[k]) for k, r in low.residuals.items()):
-        return None
+    |r_i| + its rounding-level limit.  The exact residual of the spec's numbers lies
+    within that of the computed one, so it is carried even when the computed residual
+    is 0 (x' = -0.2 x + u, u = -0.1 y_hat + 100 and y0 = 1000 compute 0, whose exact
+    residual is -5.55e-15).  None when a residual is above the offset limit (the
+    equilibrium check fails: no bound is computed).  ``limits``: those of
+    :func:`equilibrium_limits`, when already computed."""
+    _, rounding, offset = equilibrium_limits(low, tol) if limits is None else limits
     if not all(np.all(np.abs(r) <= offset[k]) for k, r in low.residuals.items()):
         return None
     order = ("plant", "actuator", "decoder", "controller")  # the blocks of X
@@ -94,20 +95,22 @@ def equilibrium_offset(low: LoweredLoop, tol: Tolerances) -> np.ndarray | None:
 def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     """Check 0: x_p = 0 with filter and controller at rest is an equilibrium.
 
-    A residual r_i at rounding level of the computation that produced it,
-    |r_i| <= equilibrium_rounding * n * eps * (1 + m_i) (m_i the magnitudes of the terms
-    summed in row i, :func:`equilibrium_rounding_scale`; n the size of the loop), is no
-    force.  A residual above it but at most equilibrium_offset_rel * (1 + m_i) is the
-    rounding of set points computed in double precision (a u0 from a solver, typically
-    1e-12): it is accepted as a constant disturbance of size |r_i| plus its rounding
-    limit, which every bound carries (:func:`equilibrium_offset`, THEORY 3.0): sound
-    whatever its size.  A larger residual is a genuine constant force (most likely a
-    wrong offset in the spec) and fails: with u_0 = 1e8 and psi(0) = -1e8 + 0.05 the
-    offset limit is about 0.01, below the residual 0.05.
+    A residual r_i is compared with the magnitudes m_i of the terms summed in row i
+    (:func:`equilibrium_rounding_scale`).  At rounding level of the computation that
+    produced it, |r_i| <= equilibrium_rounding * n * eps * (1 + m_i) (n the size of the
+    loop), the exact residual can still be non-zero (up to that limit); up to
+    equilibrium_offset_rel * (1 + m_i) it is the rounding of set points computed in
+    double precision (a u0 from a solver, typically 1e-12).  Either way every bound
+    carries a constant disturbance of size |r_i| plus its rounding limit
+    (:func:`equilibrium_offset`, THEORY 3.0): sound whatever its size.  A larger
+    residual is a genuine constant force (most likely a wrong offset in the spec) and
+    fails: with u_0 = 1e8 and psi(0) = -1e8 + 0.05 the offset limit is about 0.01, below
+    the residual 0.05.  ``data["disturbance"]`` is the carried offset (None when the
+    check fails), which :func:`.routes.analyse` reads.
     """
     res = {k: float(np.max(np.abs(v))) if v.size else 0.0 for k, v in low.residuals.items()}
-    scale = equilibrium_rounding_scale(low)
-    rounding, offset = equilibrium_limits(low, tol)
+    limits_all = equilibrium_limits(low, tol)
+    scale, rounding, offset = limits_all
     ratio, ratio_rounding, limits, offset_limits = {}, {}, {}, {}
     for k, r in low.residuals.items():
         limits[k] = float(np.max(rounding[k])) if r.size else 0.0
@@ -116,7 +119,7 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
         ratio_rounding[k] = float(np.max(np.abs(r) / rounding[k])) if r.size else 0.0
     bad = max(ratio, key=lambda k: ratio[k])
     ok = ratio[bad] <= 1.0
-    forced = equilibrium_offset(low, tol)
+    forced = equilibrium_offset(low, tol, limits_all) if ok else None
     # margin: below rounding level, how far (1 - worst |r| / its rounding limit); else how
     # far below the offset limit (negative: a genuine force)
     worst = max(ratio_rounding.values(), default=0.0)
@@ -126,19 +129,22 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     rounding_txt = "rounding-level limits " + ", ".join(f"{limits[k]:.1e}" for k in keys)
     u_txt = "; u* = " + ", ".join(f"{u:.6g}" for u in low.u_eq)
     data = dict(residuals=res, limits=limits, offset_limits=offset_limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq,
-                x_c_eq=low.x_c_eq, disturbance=None if forced is None else forced)
+                x_c_eq=low.x_c_eq, disturbance=forced)
     if not ok:
         detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above the offset "
                   f"limit {offset_limits[bad]:.1e} of computed set points (terms of size up to "
                   f"{float(np.max(scale[bad])):.3g}): a constant force acts at the target; check the offsets "
                   f"y0/u0/psi(0). Residuals {found} ({rounding_txt}){u_txt}")
-    elif forced is None:
-        detail = f"residuals {found} ({rounding_txt}){u_txt}"
     else:
-        detail = (f"residuals {found}: above rounding level ({rounding_txt}) but within the offset limits "
-                  + ", ".join(f"{offset_limits[k]:.1e}" for k in keys)
-                  + f" of set points computed in double precision: every bound carries them as a constant "
-                    f"disturbance (|r| <= {float(np.linalg.norm(forced)):.2e}, THEORY 3.0){u_txt}")
+        assert forced is not None  # every residual is within its offset limit
+        carried = (f"every bound carries |r| + its rounding limit as a constant disturbance (|r| <= "
+                   f"{float(np.linalg.norm(forced)):.2e}, THEORY 3.0)")
+        if worst <= 1.0:
+            detail = f"residuals {found}, at rounding level ({rounding_txt}): {carried}{u_txt}"
+        else:
+            detail = (f"residuals {found}: above rounding level ({rounding_txt}) but within the offset limits "
+                      + ", ".join(f"{offset_limits[k]:.1e}" for k in keys)
+                      + f" of set points computed in double precision: {carried}{u_txt}")
     return _result("equilibrium", status="pass" if ok else "fail", margin=float(margin), detail=detail, data=data)
 
 

@@ -97,11 +97,11 @@ CHECKS: tuple[CheckDef, ...] = (
     CheckDef(
         "equilibrium", "Target is an equilibrium", "THEORY 3.0",
         "with x_p = 0, filter and controller at their steady states and u = u_0, every derivative is zero "
-        "(residuals at rounding level of their computation; up to equilibrium_offset_rel of the terms' magnitudes, "
-        "the rounding of computed set points, accepted as a constant disturbance that every bound carries)",
-        "x_p = 0 with filter and controller at rest is an equilibrium (residuals at rounding level; those of set "
-        "points computed in double precision, up to 1e-10 relative, are carried by every bound as a constant "
-        "disturbance)",
+        "up to equilibrium_offset_rel of the terms' magnitudes (the rounding of computed set points); every "
+        "residual, with its rounding limit, is a constant disturbance that every bound carries",
+        "x_p = 0 with filter and controller at rest is an equilibrium up to the rounding of set points computed "
+        "in double precision (1e-10 relative); every residual, with its rounding limit, is carried by every bound "
+        "as a constant disturbance",
         "The target is not a resting point of the closed loop: with the plant at the target and the filter and "
         "controller at their steady states, something still moves. Check the set-point constants (x*, u*) and "
         "the output offset y0.",

@@ -191,9 +191,11 @@ class Analysis:
         bound (:mod:`.limsup`, THEORY 4.2), or None and why they do not apply.
     offset, offset_rows, offset_y
         The target's constant offset, a disturbance every bound carries
-        (:func:`.checks.equilibrium_offset`, THEORY 3.0; None at rounding level), and the
-        sup over t of its response on the E-box route's rows (x_p; z) and on the rows of
-        y (C_p x_p, for the limsup refinements).
+        (:func:`.checks.equilibrium_offset`, THEORY 3.0: |r| plus its rounding limit,
+        also where the computed residual is 0), and the sup over t of its response on the
+        E-box route's rows (x_p; z) and on the rows of y (C_p x_p, for the limsup
+        refinements).  None only for a context without an equilibrium result whose
+        residual is above the offset limit (no bound is computed then).
     outputs
         LTI loops: the per-output envelope of the dwell time from t = 0
         (:class:`OutputEnvelope`), when the spec has initial conditions.
@@ -305,7 +307,8 @@ def analyse(ctx: CheckContext) -> Analysis:
     # One norm per vector, exactly as the simulator computes |X0| (a row-wise norm can differ by an ulp).
     r0 = float(max(np.linalg.norm(x) for x in x0s)) if x0s is not None else None
     peak = _peak_kernels(low, ctx.noise, ctx.dist, tol)
-    offset = equilibrium_offset(low, tol)
+    eq = ctx.results.get("equilibrium")  # its check computed the carried offset once
+    offset = equilibrium_offset(low, tol) if eq is None else eq.data.get("disturbance")
     offset_rows = None if offset is None else offset_response(peak.A, offset, _sector_rows(low)[0], tol)
     offset_y = None if offset is None or not low.v1 else offset_response(peak.A, offset, low.C_p @ peak.C, tol)
     if low.v1:
@@ -556,6 +559,11 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     # when the actuator link adds a group (any weights give a sound bound, evaluated with
     # the true S_g; they steer which solution is found).
     w_obj = w_all if low.v1 or not w_all.size else np.maximum(w_all, LMI_WEIGHT_FLOOR * w_all.max())
+    w_groups = w_all  # the groups of the LMI, without the offset
+
+    def with_offset(sol: LMISolution) -> LMISolution:
+        return _offset_solution(sol, float(np.linalg.norm(an.offset)) ** 2, w_groups, tol)
+
     if an.offset is not None:  # the target's constant offset: one more term of every bound (THEORY 3.0)
         S_all.append(np.linalg.norm(an.offset))
         S_lim.append(np.linalg.norm(an.offset))
@@ -569,8 +577,9 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     transient = an.v_transient if an.v_search is not None else None
     solved = search  # as solved, for the further solutions it seeds (transient_solutions)
     if an.offset is not None:
-        search = _offset_search(search, tol)
-        transient = None if transient is None else tuple(_offset_solution(t, tol) for t in transient)
+        search = replace(search, best=None if search.best is None else with_offset(search.best),
+                         tried=tuple(with_offset(t) for t in search.tried))
+        transient = None if transient is None else tuple(with_offset(t) for t in transient)
     if not search.verified:
         why = search.failure_message()
         if an.local_regions:
@@ -584,7 +593,7 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     assert s is not None  # a verified search has a best solution
     invariance = None
     if an.local_regions:
-        invariance = _region_invariance(an, search, w_all)
+        invariance = _region_invariance(an, search, w_all, None if an.offset is None else with_offset)
         if not invariance["proven"]:
             return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=invariance),
                               failure=invariance["detail"], voids_case=True)
@@ -592,7 +601,7 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     if transient is None:
         transient = transient_solutions(problem, solved, w_obj)
         if an.offset is not None:
-            transient = tuple(_offset_solution(t, tol) for t in transient)
+            transient = tuple(with_offset(t) for t in transient)
     direct = None
     if not low.v1:  # the encoded rows of every spiking link; u_c also reads v through D_c
         rows = np.vstack([lk.rows for lk in low.links])
@@ -613,23 +622,30 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                                    lmi_ultimate_bound=ult, transient_solutions=len(transient)))
 
 
-def _offset_solution(sol: LMISolution, tol: Tolerances) -> LMISolution:
+def _offset_solution(sol: LMISolution, r_sq: float, w_groups: np.ndarray, tol: Tolerances) -> LMISolution:
     """A verified solution of the bound LMI, for the loop with the target's constant offset
-    r (THEORY 3.0): with eta = tol.equilibrium_offset_rate, 2 X'P r <= eta lambda V +
-    r'P r / (eta lambda) and r'P r <= lambda_max(P) |r|^2, so V' <= -(1 - eta) lambda V +
-    sum_g mu_g |v_g|^2 + mu_r |r|^2 with mu_r = lambda_max(P) / (eta lambda): the same P at
-    the rate (1 - eta) lambda, with one more input group (weighted by |offset|^2).
+    r, |r|^2 <= ``r_sq`` (THEORY 3.0), without a new solve.
+
+    Along the loop, V' <= -lambda V + sum_g mu_g |v_g|^2 + 2 X'P r, and by Young's
+    inequality 2 X'P r <= eta lambda V + r'P r / (eta lambda) with
+    r'P r <= lambda_max(P) |r|^2 for any eta in (0, 1), so
+    V' <= -(1 - eta) lambda V + sum_g mu_g |v_g|^2 + mu_r |r|^2,
+    mu_r = lambda_max(P) / (eta lambda): the same P at the rate (1 - eta) lambda, with one
+    more input group.  Its settled level (Sigma + a / eta) / ((1 - eta) lambda), with
+    Sigma = sum_g mu_g S_g^2 (``w_groups`` = S_g^2) and a = lambda_max(P) |r|^2 / lambda,
+    is smallest at eta* = a / (a + sqrt(a^2 + a Sigma)) (about sqrt(a / Sigma) when
+    a << Sigma); eta is eta* but at most tol.equilibrium_offset_rate, so the offset never
+    costs more than that share of the decay rate (where Sigma is 0 or tiny, eta* tends to
+    1/2, which would halve the envelope's decay to shave a bound of rounding size).
     Unverified solutions are returned as they are."""
     if not sol.verified or sol.mu is None or sol.p_max is None:
         return sol
-    eta = tol.equilibrium_offset_rate
+    if not r_sq > 0:
+        return replace(sol, mu=np.append(sol.mu, 0.0))
+    a = sol.p_max * r_sq / sol.lam
+    sigma = float(np.dot(sol.mu, w_groups)) if sol.mu.size else 0.0
+    eta = min(a / (a + math.sqrt(a * a + a * sigma)), tol.equilibrium_offset_rate)
     return replace(sol, lam=(1 - eta) * sol.lam, mu=np.append(sol.mu, sol.p_max / (eta * sol.lam)))
-
-
-def _offset_search(search: LMISearch, tol: Tolerances) -> LMISearch:
-    """:func:`_offset_solution` of every solution of ``search``."""
-    best = None if search.best is None else _offset_solution(search.best, tol)
-    return replace(search, best=best, tried=tuple(_offset_solution(t, tol) for t in search.tried))
 
 
 _METHOD = {
@@ -1074,7 +1090,7 @@ def _region_functionals(ana: Analysis) -> list[tuple[str, np.ndarray, float, tup
     return out
 
 
-def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> dict:
+def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray, with_offset=None) -> dict:
     """Prove that trajectories from the certified initial set never leave the regions.
 
     For a verified solution (P, lambda, mu) of the bound LMI, along any solution that
@@ -1090,15 +1106,17 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
     conditions are checked against it.  Among the verified solutions of the search,
     the one with the most room is used; when none has room enough, the same
     dissipation LMI is solved for room instead (:meth:`LMIProblem.invariance`) at up to
-    six decay rates the search verified.
+    six decay rates the search verified.  With the target's constant offset (THEORY 3.0)
+    the search's solutions carry it as one more input group (``with_offset``, the
+    transformation of :func:`_offset_solution`): the room is solved for with the LMI's
+    own groups, and each solution found gets the same transformation before it is
+    judged with every group, the offset included.
     """
     funcs = _region_functionals(ana)
     rel = ana.tol.invariance_rel  # strict containment (covers rounding in the quadratic forms)
     candidates = [t for t in search.tried if t.verified]
     best = _best_invariance(candidates, funcs, s_sq, ana.x0s, rel)
-    # (with the target's constant offset the solutions carry one more input group than the
-    # LMI: no re-solve for room then, THEORY 3.0)
-    if best is not None and best[0] >= 1 and ana.offset is None:
+    if best is not None and best[0] >= 1:
         # The solutions chosen for tight bounds do not show it: solve the same dissipation
         # LMI for the largest room instead, at the decay rates the search verified.
         rooms = [min(off - lo, hi - off) * (1 - rel) for _, _, off, (lo, hi) in funcs]
@@ -1108,7 +1126,10 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray) -> di
             lams = sorted({float(t.lam) for t in candidates})
             n_picks = min(ana.tol.invariance_solves, len(lams))
             picks = [lams[int(k)] for k in np.unique(np.linspace(0, len(lams) - 1, n_picks).round())]
-            extra = [problem.invariance(lam, s_sq, ana.x0s, [f[1] for f in funcs], rooms) for lam in picks]
+            groups = s_sq[:len(problem.Bs)]  # without the offset's group, which the LMI does not have
+            extra = [problem.invariance(lam, groups, ana.x0s, [f[1] for f in funcs], rooms) for lam in picks]
+            if with_offset is not None:
+                extra = [with_offset(e) for e in extra]
             found = _best_invariance([e for e in extra if e.verified], funcs, s_sq, ana.x0s, rel)
             if found is not None and found[0] < best[0]:
                 best = found

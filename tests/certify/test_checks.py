@@ -59,11 +59,12 @@ def test_equilibrium_pass_for_consistent_offsets(make_loop):
 
 
 # The rounding-level limit here is 64 * 2 * eps * 5 = 1.42e-13; above it, up to the offset
-# limit 1e-10 * 5 = 5e-10, the residual is the rounding of a computed set point, carried by
-# every bound as a constant disturbance (issue 24, defect 11); a residual of 1e-9 is a real
-# constant force.
+# limit 1e-10 * 5 = 5e-10, the residual is the rounding of a computed set point.  Either way
+# every bound carries |r| + the rounding limit as a constant disturbance (issue 24, defect
+# 11; at rounding level too, since the exact residual may differ from the computed one by
+# up to the limit: fix24.1); a residual of 1e-9 is a real constant force.
 @pytest.mark.parametrize("du, status, carried", [
-    (0.0, "pass", False), (1e-14, "pass", False), (1.3e-13, "pass", False), (1.6e-13, "pass", True),
+    (0.0, "pass", True), (1e-14, "pass", True), (1.3e-13, "pass", True), (1.6e-13, "pass", True),
     (7.8e-13, "pass", True), (4.9e-10, "pass", True), (1e-9, "fail", False), (1e-7, "fail", False),
     (1e-6, "fail", False), (0.5, "fail", False)])
 def test_equilibrium_near_tolerance(make_loop, du, status, carried):
@@ -77,7 +78,8 @@ def test_equilibrium_near_tolerance(make_loop, du, status, carried):
         limit = TOL.equilibrium_rounding * 2 * np.finfo(float).eps * 5.0
         np.testing.assert_allclose(res.data["disturbance"], [abs(low.residuals["plant"][0]) + limit,
                                                              res.data["limits"]["decoder"]], rtol=1e-12)
-        assert "every bound carries them as a constant disturbance" in res.detail and 0 < res.margin < 1
+        assert "every bound carries |r| + its rounding limit as a constant disturbance" in res.detail
+        assert ("at rounding level" in res.detail) == (abs(low.residuals["plant"][0]) <= limit)
     if status == "fail":
         assert "the plant derivative is" in res.detail and res.margin < 0
         assert re.search(r"above the offset limit 5\.\de-10 of computed set points", res.detail)

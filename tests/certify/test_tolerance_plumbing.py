@@ -261,7 +261,7 @@ CHANGES: list[tuple[dict[str, Any], Callable[[Tolerances], object]]] = [
     (dict(equilibrium_offset_rel=1e-14), lambda tol: _offset_check(tol).status),
     (dict(equilibrium_offset_rate=1e-3),
      lambda tol: routes._offset_solution(lmi.LMISolution(lam=1.0, verified=True, solver_status="optimal", message="",
-                                                         mu=np.ones(1), p_max=2.0), tol).lam),
+                                                         mu=np.ones(1), p_max=2.0), 1.0, np.zeros(1), tol).lam),
     # structural checks and design
     (dict(zero_finite_max=1.0),
      lambda tol: invariant_zeros(-np.diag([1.0, 2.0]), np.ones((2, 1)), np.ones((1, 2)), tol=tol).size),  # -1.5
