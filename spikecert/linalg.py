@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["PBHMode", "augmented_pair", "invariant_zeros", "pbh_modes", "pencil_normal_rank_deficient", "series_pair",
-           "spectral_abscissa"]
+           "spectral_abscissa", "vector_norm"]
 
 
 @dataclass(frozen=True)
@@ -23,6 +24,21 @@ class PBHMode:
     @property
     def deficient(self) -> bool:
         return self.sigma_min <= self.threshold
+
+
+def vector_norm(v) -> float:
+    """The Euclidean norm |v| without overflow in the squares: s |v / s|, s = max_i |v_i|
+    (np.linalg.norm squares the entries, so a vector whose entries are finite but above
+    1.3e154 gets the norm inf).  inf only when |v| itself is beyond the largest float (or
+    an entry is inf), nan for a nan entry."""
+    v = np.abs(np.asarray(v, dtype=float)).ravel()
+    if v.size == 0:
+        return 0.0
+    s = float(np.max(v))
+    if not (math.isfinite(s) and s > 0):
+        return float(np.nan) if np.any(np.isnan(v)) else s
+    with np.errstate(over="ignore"):
+        return float(s * np.linalg.norm(v / s))
 
 
 def spectral_abscissa(A: np.ndarray) -> float:

@@ -218,6 +218,9 @@ class Tolerances:
     quality_peak_points, quality_peak_span
         That grid: quality_peak_points times over [0, quality_peak_span / alpha]
         (2000, 20).
+    quality_conditioning
+        Naming the cause: the closed loop is called ill-conditioned (its eigenvector
+        condition number is named) above this (1e3).
 
     Signals and nonlinearities.
 
@@ -314,6 +317,7 @@ class Tolerances:
     vacuous_loose_ratio: float = 10.0
     quality_peak_points: int = 2000
     quality_peak_span: float = 20.0
+    quality_conditioning: float = 1e3
     # signals and nonlinearities
     signal_refute_horizon: float = 100.0
     signal_refute_samples: int = 2001

@@ -315,11 +315,16 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
         return _result("zeno_dwell_time", status="fail",
                        detail="alpha^u = Delta^u (or A_g Hurwitz) fails on the actuator link: Zeno-freeness is not "
                               "implied")
+    unproven = _zeno_unproven(ctx)
+    if unproven is not None:  # a warning: the check it rests on has failed already, and says why
+        return _result("zeno_dwell_time", status="warn",
+                       detail=f"alpha = Delta holds, but Zeno-freeness is not established: {unproven}")
     spiking = [b for b in bounds if not b.continuous]
     rows = [b for b in spiking if b.min_interspike_time is not None]
-    # alpha = Delta with A_f Hurwitz and Sigma_cont ISS excludes Zeno behaviour whatever the
-    # numbers (THEORY 2, the seed's theorem): a case without a dwell time is a missing
-    # figure (the bounds check fails on it), never a Zeno verdict.
+    # alpha = Delta with A_f Hurwitz and Sigma_cont ISS (trajectories in the region of a
+    # local Lipschitz constant) excludes Zeno behaviour whatever the numbers (THEORY 2, the
+    # seed's theorem): a case without a dwell time is a missing figure (the bounds check
+    # fails on it), never a Zeno verdict.
     missing = [f"{b.label}: dwell time not computed ({_why_no_dwell(b)})" for b in spiking
                if b.min_interspike_time is None]
     if not rows:
@@ -341,6 +346,23 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
     return _result("zeno_dwell_time", status="warn" if missing else "pass",
                    margin=worst if math.isfinite(worst) else None,
                    detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts + missing))
+
+
+def _zeno_unproven(ctx: CheckContext) -> str | None:
+    """What the theorem behind "no Zeno behaviour" (THEORY 2 and 3.9) still lacks once
+    alpha = Delta and the decoders are Hurwitz, in words; None when it is established.
+    It needs Sigma_cont ISS (``iss_lmi``) and, for a Lipschitz constant proven on a
+    region only, trajectories that stay in the region (``region_invariance``): without
+    them a solution may escape in finite time (psi = z^2), and its spikes then
+    accumulate (int |y| / Delta diverges)."""
+    iss = ctx.status("iss_lmi")
+    if iss != "pass":
+        return (f"iss_lmi {'fails' if iss == 'fail' else 'did not pass'} (the theorem needs Sigma_cont ISS): a "
+                "solution may escape in finite time, and its spikes then accumulate")
+    if ctx.local_regions and ctx.status("region_invariance") != "pass":
+        return ("the Lipschitz bound is proven on a region only and region_invariance does not pass: a solution "
+                "that leaves the region may escape in finite time, and its spikes then accumulate")
+    return None
 
 
 def _why_no_dwell(b) -> str:

@@ -206,12 +206,16 @@ CHECKS: tuple[CheckDef, ...] = (
         conditions.check_region_invariance, after_bounds=True),
     CheckDef(
         "zeno_dwell_time", "Zeno-free with a dwell time", "THEORY 3.9",
-        "with alpha = Delta no Zeno behaviour; the inter-spike time of neuron (i,l) is at least Delta_il / "
-        "sup|y_i| (sup from the predicted ultimate bound)",
-        "alpha = Delta rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails only when alpha = "
-        "Delta or a Hurwitz decoder fails; warns, naming the case, when a bound on y was not computed or overflows)",
+        "with alpha = Delta, a Hurwitz decoder and Sigma_cont ISS (trajectories in the region of a local Lipschitz "
+        "constant) no Zeno behaviour; the inter-spike time of neuron (i,l) is at least Delta_il / sup|y_i| (sup "
+        "from the predicted ultimate bound)",
+        "alpha = Delta with ISS rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails only when "
+        "alpha = Delta or a Hurwitz decoder fails; warns that Zeno-freeness is not established when ISS (iss_lmi) "
+        "or, for a Lipschitz constant proven on a region only, region invariance fails, and, naming the case, "
+        "when a bound on y was not computed or overflows)",
         "Zeno behaviour (infinitely many spikes in finite time) is not excluded: the spike amplitudes do not match "
-        "the thresholds, or a decoder filter is not stable.",
+        "the thresholds, a decoder filter is not stable, or the loop is not proven ISS (or not proven to stay where "
+        "its nonlinearity bound holds), so a solution may escape in finite time.",
         conditions.check_zeno, after_bounds=True),
     CheckDef(
         "bounds", "Quantitative bounds", "THEORY 4",
@@ -226,14 +230,15 @@ CHECKS: tuple[CheckDef, ...] = (
     CheckDef(
         "bound_quality", "Bounds are not vacuous", "THEORY 4.4",
         "every computed bound is within the vacuity criteria (tolerances vacuous_*): the envelope family's "
-        "smallest constant, the ultimate bound over the largest initial deviation, the spike rate and the dwell "
-        "time from t = 0; a bound beyond them is sound but vacuous (warn, with the cause and what to try)",
-        "a sound bound far beyond anything usable (envelope constant > 1e6, ultimate bound > 1e3 times the largest "
-        "initial deviation, spike rate > 1e6/s, dwell time < 1e-9 s) is marked **vacuous** (warn) with its cause; "
-        "`check` fails it unless `--allow-vacuous`",
+        "smallest constant, the ultimate bound over the larger of the largest initial deviation and what the noise "
+        "alone makes the loop attain, the spike rate and the dwell time from t = 0; a bound beyond them is sound "
+        "but vacuous (warn, with the cause and what to try); the detail says what was judged",
+        "a sound bound far beyond anything usable (envelope constant > 1e6, ultimate bound > 1e3 times the larger "
+        "of the largest initial deviation and the noise's own scale, spike rate > 1e6/s, dwell time < 1e-9 s) is "
+        "marked **vacuous** (warn) with its cause; `check` fails it unless `--allow-vacuous`",
         "A certified bound is sound but vacuous: far beyond anything a user could act on (an envelope constant of "
-        "millions, a dwell time of nanoseconds). The detail names the cause (often the conditioning of the "
-        "loop) and what to try.",
+        "millions, a dwell time of nanoseconds). The detail names the cause from the computed numbers (an output "
+        "offset, the conditioning of the loop, the thresholds, the noise) and what to try.",
         quality.check_bound_quality, after_bounds=True),
 )
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..cases import Case, Envelope
 from ..errors import NumericalError
-from ..linalg import spectral_abscissa
+from ..linalg import spectral_abscissa, vector_norm
 from ..model import ClosedLoop, LoweredLoop
 from ..tolerances import Tolerances
 from .bounds import box_response, seed_constants, spike_error_bound
@@ -402,7 +402,8 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     r_lim = spike + other_lim
     r_all = spike + pk.n_all + pk.d_all + forced
     tight = dict(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p],
-                 x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_sup=pk.d_all[:n_p])
+                 x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_limsup=pk.d_lim[:n_p],
+                 x_p_disturbance_sup=pk.d_all[:n_p])
     if an.offset_rows is not None:
         tight["x_p_equilibrium_offset_sup"] = forced[:n_p]
     lti = pk.Pq.shape[1] == 0
@@ -425,11 +426,11 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     assert closed is not None  # the refined rows are below the E-box rows, which close
     x_lim, zeta = closed
     tight["x_p_componentwise_limsup"] = x_lim
-    ultimate = float(np.linalg.norm(x_lim))
+    ultimate = vector_norm(x_lim)  # scaled: a finite componentwise bound of 1e307 has a finite norm
     if lti:
         fam = an.lti_family if an.lti_family is not None else lti_envelope_family(pk.A, pk.C, an.t_ref, an.tol)
         (c, sigma), further = fam
-        b = float(np.linalg.norm(r_all))
+        b = vector_norm(r_all)
         route = "exact LTI E-box bound" + ("" if refined is None else _refined_words(refined))
         if an.outputs is not None and an.r0 is not None and loop is not None:
             tight["y_reach_all"] = an.outputs.reach(an.r0, loop.spike_encoder)
@@ -561,17 +562,19 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     w_obj = w_all if low.v1 or not w_all.size else np.maximum(w_all, LMI_WEIGHT_FLOOR * w_all.max())
     w_groups = w_all  # the groups of the LMI, without the offset
 
+    r_sq = 0.0 if an.offset is None else float(np.linalg.norm(an.offset)) ** 2
+
     def with_offset(sol: LMISolution) -> LMISolution:
-        return _offset_solution(sol, float(np.linalg.norm(an.offset)) ** 2, w_groups, tol)
+        return _offset_solution(sol, r_sq, w_groups, tol)
 
     if an.offset is not None:  # the target's constant offset: one more term of every bound (THEORY 3.0)
         S_all.append(np.linalg.norm(an.offset))
         S_lim.append(np.linalg.norm(an.offset))
         w_all = np.array(S_all) ** 2
-    tight = dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
+    tight = dict(y_hat_e_bound=spike, y_hat_e_norm=vector_norm(spike),
                  filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all)
     if low.actuator_spiking:
-        tight.update(u_hat_e_bound=spike_u, u_hat_e_norm=float(np.linalg.norm(spike_u)))
+        tight.update(u_hat_e_bound=spike_u, u_hat_e_norm=vector_norm(spike_u))
     search = an.v_search if an.v_search is not None else search_decay_rate(
         problem, 2 * -spectral_abscissa(problem.A), weights=w_obj)
     transient = an.v_transient if an.v_search is not None else None
@@ -701,10 +704,10 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
         details["reason"] = "; ".join(failures)
     if loop is not None and "y_hat_e_bound" not in tight and loop.encoder is not None:
         spike = spike_error_bound(low, loop.encoder, tol=tol)
-        tight.update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
+        tight.update(y_hat_e_bound=spike, y_hat_e_norm=vector_norm(spike))
     if loop is not None and loop.actuator is not None and loop.actuator.encoder is not None:
         spike = spike_error_bound(low, loop.actuator.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
-        tight.update(u_hat_e_bound=spike, u_hat_e_norm=float(np.linalg.norm(spike)))
+        tight.update(u_hat_e_bound=spike, u_hat_e_norm=vector_norm(spike))
     isi, rate, isi_all = _dwell(an, loop, entry)
     _drop_non_finite(entry, details, _threshold_overflow(an, loop))
     env = entry["envelope"]
@@ -771,12 +774,16 @@ def _threshold_overflow(an: Analysis, loop: ClosedLoop | None) -> str | None:
     scale = float(np.max(th))
     lo, hi = loop.spike_encoder.error_box()
     pk = an.peak
-    unit = float(np.linalg.norm(box_response(pk.pos, pk.neg, lo / scale, hi / scale)[:pk.n_p]))
+    rows = box_response(pk.pos, pk.neg, lo / scale, hi / scale)[:pk.n_p]
+    unit = vector_norm(rows)
     if not (math.isfinite(scale) and math.isfinite(unit)) or math.isfinite(unit * scale):
         return None
+    largest = float(np.max(rows)) * scale
+    per_component = (f" (each component is finite, up to {largest:.4g}: only their norm overflows)"
+                     if math.isfinite(largest) else "")
     return (f"the thresholds overflow floating point: the spike-error part of the bound on |x_p| is {unit:.4g} x "
-            f"Delta, beyond the largest float ({np.finfo(float).max:.4g}) at Delta = {scale:.4g} (a neuron fires only "
-            f"once its potential has charged Delta); smaller thresholds give finite bounds")
+            f"Delta, beyond the largest float ({np.finfo(float).max:.4g}) at Delta = {scale:.4g}{per_component} (a "
+            f"neuron fires only once its potential has charged Delta); smaller thresholds give finite bounds")
 
 
 def _drop_non_finite(entry: dict, details: dict, cause: str | None = None) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -103,13 +104,146 @@ def test_a_dwell_time_below_a_nanosecond_is_vacuous(high_gain):
 
 
 def test_case_figures_read_the_family_and_ignore_what_is_missing():
-    env = Envelope(3660.0, 0.5, 0.1, terms=((14.0, 0.1, 0.2), (20.0, 1.0, 0.3)))
+    env = Envelope(3660.0, 0.5, 0.1, terms=((14.0, 0.1, 0.2), (20.0, 1.0, 0.3), (1.0, 1.0, 5.0)))
     b = BoundEntry(threshold=Threshold.of(0.01, 1), ultimate_bound_xp=0.1, envelope=env,
-                   max_spike_rate=[[10.0, float("inf")]], dwell_time_from_t0=[[0.5, float("inf")]])
+                   max_spike_rate=[[10.0, 0.0]], dwell_time_from_t0=[[0.5, float("inf")]])
     fig = case_figures(b, 0.2)
-    assert fig == dict(envelope_gain=14.0, ultimate=0.1, ultimate_ratio=pytest.approx(0.5), max_spike_rate=10.0,
-                       dwell_time_from_t0=0.5)
+    # (1, 1, 5): a term whose offset is 50 x the family's does not make the transient usable
+    assert fig == dict(envelope_gain=14.0, ultimate=0.1, ultimate_scale=0.2, ultimate_ratio=pytest.approx(0.5),
+                       max_spike_rate=10.0, dwell_time_from_t0=0.5)
     assert case_figures(b, None)["ultimate_ratio"] is None  # no initial conditions: no scale for the ultimate bound
+    assert case_figures(b, None, 0.05)["ultimate_ratio"] == pytest.approx(2.0)  # the noise's own scale
+    assert case_figures(b, 0.2, 0.5)["ultimate_scale"] == 0.5
+
+
+def test_a_dwell_time_that_underflowed_to_zero_is_judged_vacuous(high_gain):
+    """fix24.3: a dwell time of 0 (rate inf) was dropped as not finite and escaped judgement."""
+    study, cert = high_gain
+    b = dataclasses.replace(cert.bounds[1], dwell_time_from_t0=[[0.0, 0.0]], max_spike_rate=[[math.inf, math.inf]])
+    fig = case_figures(b, 1.0)
+    assert fig["dwell_time_from_t0"] == 0.0 and fig["max_spike_rate"] == math.inf
+    res = check_bound_quality(_context(study, [b]))
+    assert res.status == "warn"
+    found = res.data["cases"][0]["vacuous"]
+    assert "dwell_time_from_t0" in found and "max_spike_rate" in found
+    assert "dwell time from t = 0 0 s < 1e-09 s" in res.detail and "max spike rate inf/s" in res.detail
+
+
+OFFSET = """
+version = 1
+name = "well-conditioned loop with a large output offset"
+[plant]
+A = [[-0.2]]
+B = [[1]]
+C = [[1]]
+y0 = [1e8]
+[encoder]
+amplitude_ratio = 1
+initial_potential = 0
+[decoder]
+A = [[-10]]
+B = [[10]]
+C = [[1]]
+[controller]
+type = "lti"
+D = [[-0.1]]
+u0 = [1e7]
+[analysis]
+thresholds = [0.01]
+[simulation]
+horizon = 10
+window = [9, 10]
+initial_conditions = [[0.1]]
+x_f0 = 1e8
+"""
+
+
+def test_a_fast_rate_set_by_the_output_offset_names_the_offset(tmp_path):
+    """fix24.3: a scalar, well-conditioned loop with y0 = 1e8 and Delta = 0.01 fires at
+    1e10/s because of its offset (the bound is tight): the cause was "the conditioning of
+    the loop (eigenvector condition number 2.5)" and the advice "slower observer poles"."""
+    path = tmp_path / "offset.toml"
+    path.write_text(OFFSET)
+    q = certify(load_spec(path)).check("bound_quality")
+    assert q.status == "warn" and set(q.data["cases"][-1]["vacuous"]) == {"max_spike_rate", "dwell_time_from_t0"}
+    assert "of which the output offset y_0 pushes 1e+08" in q.detail
+    assert "the figure is the loop's own, not a loss of the bound" in q.detail
+    assert "conditioning" not in q.detail and "eigenvector condition number" not in q.detail
+    assert "slower observer poles" not in q.detail and "balance the realization" not in q.detail
+    assert "larger thresholds on the neurons of that channel" in q.detail
+
+
+SLOW = (Path(__file__).parent.parent / "falsify" / "data" / "slow_sinusoid.toml")
+
+
+def test_an_exact_noise_limited_bound_is_not_vacuous_however_small_x0():
+    """fix24.3: |X0|max = 1e-9 (w = sin t): the exact noise-limited ultimate bound 0.0962
+    was "far beyond anything usable" (> 1e3 |X0|max) and check failed it.  It is compared
+    with what the noise alone makes the loop attain (0.0962) instead."""
+    study = load_spec(SLOW)
+    cert = certify(study)
+    q = cert.check("bound_quality")
+    assert q.status == "pass" and q.data["vacuous"] is False
+    assert q.data["noise_scale"] == pytest.approx(cert.bounds[0].ultimate_bound_xp, rel=1e-6)
+    assert q.data["initial_deviation_max"] == pytest.approx(1e-9)
+    assert "1000 x max(|X0|max, noise scale) = 1000 x 0.0962" in q.detail
+    # the same bound against |X0|max alone would be vacuous
+    res = check_bound_quality(dataclasses.replace(_context(study, cert.bounds), bounds=tuple(
+        dataclasses.replace(b, tight={}) for b in cert.bounds)))
+    assert res.status == "warn" and "ultimate bound 0.0962 > 1000 x 1e-09" in res.detail
+
+
+OVERFLOW = """
+version = 1
+name = "unstable plant, observer controller (tests/certify/test_verdicts.py)"
+[plant]
+A = [[0, 1], [2, 0]]
+B = [[0], [1]]
+C = [[1, 0]]
+[encoder]
+amplitude_ratio = 1
+initial_potential = 0
+[decoder]
+A = [[-1]]
+B = [[1]]
+C = [[1]]
+[controller]
+type = "observer"
+state_poles = [-1, -2, -3]
+observer_poles = [-10, -11, -12]
+[analysis]
+thresholds = [0.01, 1e308]
+[simulation]
+horizon = 10
+window = [9, 10]
+initial_conditions = [[0.1, 0]]
+"""
+
+
+def test_the_pass_text_says_what_was_judged_and_what_was_not(tmp_path):
+    """fix24.3: a case whose bounds overflowed (Delta = 1e308 on a two-state loop: no
+    ultimate bound, no envelope, no dwell time) is not judged, and the pass text says so
+    instead of "every envelope constant <= ...", which claimed it for every case."""
+    path = tmp_path / "overflow.toml"
+    path.write_text(OVERFLOW)
+    q = certify(load_spec(path)).check("bound_quality")
+    assert q.status == "pass"
+    assert "every envelope constant" not in q.detail
+    assert "envelope constant <= 1e+06 (continuous, Delta = 0.01)" in q.detail
+    assert ("not judged (not computed): envelope constant of Delta = 1e+308, ultimate bound of Delta = 1e+308, "
+            "spike rate of Delta = 1e+308, dwell time from t = 0 of Delta = 1e+308") in q.detail
+    assert q.data["not_judged"]["envelope_gain"] == ["Delta = 1e+308"]
+
+
+def test_no_cause_reads_nan_without_a_baseline(high_gain):
+    """fix24.3: "noise and disturbance: the continuous baseline's ultimate bound is already
+    nan" when the study had no baseline case."""
+    study, cert = high_gain
+    spiking = [b for b in cert.bounds if not b.continuous]
+    res = check_bound_quality(_context(study, spiking))
+    assert res.status == "warn" and "ultimate" in res.data["cases"][0]["vacuous"]
+    assert "nan" not in res.detail
+    assert "no continuous baseline was computed to tell them apart" in res.detail
 
 
 def test_conditioning_of_a_normal_loop(make_loop):

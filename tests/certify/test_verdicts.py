@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from spikecert.certify import certify
@@ -80,4 +81,118 @@ def test_the_table_prints_no_number_for_what_overflowed(overflowing, capsys):
     assert cells[8:] == ["overflow", "overflow"]  # |y_hat_e| tight and seed
     assert "nan" not in row and "inf" not in row
     quality = overflowing.check("bound_quality")
-    assert "not judged (no bound computed): Delta = 1e+308" in quality.detail
+    assert "not judged (not computed): envelope constant of Delta = 1e+308" in quality.detail
+
+
+ESCAPE = """
+version = 1
+name = "psi = z^2, Lipschitz only on [-1, 1]"
+[plant]
+A = [[0, 1], [-1, -1]]
+B = [[0], [1]]
+C = "eye(2)"
+[plant.nonlinearity]
+G = [[0], [1]]
+H = [[1, 0]]
+phi = ["z**2"]
+lipschitz = [2]
+region = [[-1, 1]]
+[encoder]
+amplitude_ratio = 1
+[decoder]
+A = "-10*eye(2)"
+B = "10*eye(2)"
+C = "eye(2)"
+[controller]
+type = "lti"
+D = [[-1, -1]]
+[analysis]
+thresholds = [0.01, 5]
+[simulation]
+horizon = 6
+window = [5, 6]
+initial_conditions = [[0.1, 0]]
+"""
+
+
+def test_no_zeno_behaviour_is_said_only_where_iss_is_proven(tmp_path):
+    """fix24.4: psi = z^2 is Lipschitz only on [-1, 1] and iss_lmi fails; solutions from
+    outside escape in finite time and their spikes accumulate (int |y| / Delta diverges:
+    Zeno).  zeno_dwell_time said "alpha = Delta holds: no Zeno behaviour"; it must say
+    what is not established."""
+    path = tmp_path / "escape.toml"
+    path.write_text(ESCAPE)
+    cert = certify(load_spec(path))
+    assert cert.check("iss_lmi").status == "fail"
+    zeno = cert.check("zeno_dwell_time")
+    assert zeno.status == "warn"  # not a pass: iss_lmi's failure already fails the certificate
+    assert "no Zeno behaviour" not in zeno.detail
+    assert zeno.detail.startswith("alpha = Delta holds, but Zeno-freeness is not established: iss_lmi fails")
+
+
+SCALAR = """
+version = 1
+name = "slow scalar loop, a threshold of 1e308"
+[plant]
+A = [[-0.2]]
+B = [[1]]
+C = [[1]]
+[encoder]
+amplitude_ratio = 1
+initial_potential = 0
+[decoder]
+A = [[-10]]
+B = [[10]]
+C = [[1]]
+[controller]
+type = "lti"
+D = [[-0.1]]
+[noise]
+signals = ["sin(t)"]
+[analysis]
+thresholds = [1e308]
+[simulation]
+horizon = 10
+window = [9, 10]
+initial_conditions = [[0.1]]
+"""
+
+
+def test_a_finite_componentwise_bound_keeps_a_finite_norm(tmp_path):
+    """fix24.4: n_p = 1 and Delta = 1e308: the componentwise bound is a finite 1.81e307,
+    but np.linalg.norm squares it and overflowed, so the certificate said "the ultimate
+    bound is not finite (inf)".  The scaled norm keeps it (and the bound is vacuous)."""
+    path = tmp_path / "scalar.toml"
+    path.write_text(SCALAR)
+    cert = certify(load_spec(path))
+    b = cert.bound(1e308)
+    assert b.ultimate_bound_xp == pytest.approx(b.tight["x_p_componentwise_limsup"][0], rel=1e-15)
+    assert 1.8e307 < b.ultimate_bound_xp < 1.82e307 and math.isfinite(b.envelope.b)
+    assert cert.check("bounds").status == "pass"
+    assert cert.check("bound_quality").status == "warn"  # sound, but vacuous
+    assert "not finite" not in " ".join(c.detail for c in cert.checks)
+
+
+def test_the_overflow_message_names_a_norm_that_overflows_alone():
+    """A norm can overflow while every component is finite (two components of 1e308):
+    the overflow message says so."""
+    from spikecert.certify.routes import _threshold_overflow
+
+    class _Loop:  # the part of a ClosedLoop _threshold_overflow reads
+        class spike_encoder:
+            thresholds = np.full((1, 2), 1e308)
+
+            @staticmethod
+            def error_box():
+                return np.array([-1e308]), np.array([1e308])
+
+    class _Peak:
+        n_p = 2
+        pos = np.array([[0.7], [0.7]])
+        neg = np.array([[0.7], [0.7]])
+
+    class _An:
+        peak = _Peak
+
+    why = _threshold_overflow(_An, _Loop)  # type: ignore[arg-type]
+    assert why is not None and "each component is finite, up to 1.4e+308: only their norm overflows" in why

@@ -52,15 +52,16 @@ def both_links_run():
 
 @pytest.fixture(scope="session")
 def no_bounds_run():
-    """The cart-pendulum at a per-neuron threshold and at Delta = 1e300: stable, but the
-    bound of 1e300 overflows (verdict stable_no_bounds, "inf" in the output, the case
-    unvalidated in simulation)."""
+    """The cart-pendulum at a per-neuron threshold and at Delta = 1e308: stable, but the
+    bound overflows (verdict stable_no_bounds, "inf" in the output, the case unvalidated
+    in simulation).  (At 1e300 the bound is a finite 1e302 since fix24.4: only the norm's
+    squares overflowed.)"""
     from spikecert.certify import certify
     from spikecert.simulate import run_study
     from spikecert.spec import load_spec_data
 
     data = tomllib.loads(CART.read_text(encoding="utf-8"))
-    data["analysis"]["thresholds"] = [[[1e-3, 1e-3], [2e-3, 2e-3]], 1e300]
+    data["analysis"]["thresholds"] = [[[1e-3, 1e-3], [2e-3, 2e-3]], 1e308]
     study = load_spec_data(data, name_hint="cart_no_bounds")
     cert = certify(study)
     assert cert.verdict == "stable_no_bounds", cert.verdict

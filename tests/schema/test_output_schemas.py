@@ -71,8 +71,8 @@ def test_non_finite_numbers_and_per_neuron_thresholds_validate(no_bounds_run, va
     cert, sim = no_bounds_run
     assert "inf" in set(_strings(cert["bounds"])) and "inf" in set(_strings(sim["runs"]))
     per_neuron = [[1e-3, 1e-3], [2e-3, 2e-3]]
-    assert [b["delta"] for b in cert["bounds"]] == [None, per_neuron, 1e300]
-    assert [r["delta"] for r in sim["runs"]] == [None, per_neuron, 1e300]
+    assert [b["delta"] for b in cert["bounds"]] == [None, per_neuron, 1e308]
+    assert [r["delta"] for r in sim["runs"]] == [None, per_neuron, 1e308]
     assert errors(validators["certificate"], cert) == [] and errors(validators["simulation"], sim) == []
 
 

@@ -146,3 +146,21 @@ def test_threshold_reached_exactly_at_the_horizon():
     tr = simulate_one(loop, [0.0], horizon=1.0, window=(0.0, 1.0), n_record=2)
     np.testing.assert_allclose(tr.spike_times[0][0], [0.25, 0.5, 0.75, 1.0], rtol=0, atol=1e-14)
     assert tr.xi_final[0, 0] <= 1e-14
+
+
+def test_the_first_spike_after_t0_is_not_an_inter_spike_interval():
+    """THEORY 1 (fix24.6): the dwell time bounds the intervals t_{j+1} - t_j, j >= 1,
+    between spikes; a first spike at t_1 near 0 (xi(0) near Delta) is no interval.
+    With y = 1 and Delta = 0.5 from xi(0) = Delta - 1e-9 the first spike comes at 1e-9 s
+    and the next ones every 0.5 s: both the kernel's running minimum (simulate_batch,
+    what ``simulate`` checks) and the recorded spike times measure 0.5 s."""
+    from spikecert.simulate import simulate_batch
+
+    loop = open_loop([1.0], threshold=0.5, initial_potential=[[0.5 - 1e-9, 0.0]])
+    tr = simulate_one(loop, [0.0], horizon=2.2, window=(2.0, 2.2), options=TIGHT)
+    first = np.asarray(tr.spike_times[0][0])
+    assert first[0] == pytest.approx(1e-9, rel=1e-3) and first.size == 5
+    assert tr.min_interspike[0, 0] == pytest.approx(0.5, rel=1e-9)
+    batch = simulate_batch(loop, [[0.0]], horizon=2.2, window=(2.0, 2.2), options=TIGHT, workers=1)
+    assert batch.min_interspike_measured[0, 0] == pytest.approx(0.5, rel=1e-9)
+    assert batch.min_interspike_measured[0, 1] == math.inf  # the negative neuron never fires
