@@ -97,13 +97,14 @@ class Attained:
     ``dwell_time``: the smallest measured inter-spike time of the neuron closest to its
     certified dwell time, with that certified value (the truth lies in [certified, this]).
     None where the run measured nothing.  ``source``: the falsification document.
-    ``ultimate_allowance``: how far ``ultimate_bound`` may exceed what it is compared
-    with and be no counterexample (the simulator's accuracy, and in a settled window the
-    transient the certified envelope still allowed at its start).
-    ``ultimate_settled``: whether that window was settled (the envelope's remaining
-    transient at most 10% of the bound); when it was not, the window lies inside the
-    transient, cannot test the limsup, and ``ultimate_bound`` is compared with
-    ``ultimate_window_envelope``, the certified envelope over the window (THEORY 8).
+    ``ultimate_allowance``: how far ``ultimate_bound`` may exceed the certified envelope
+    over its window, ``ultimate_window_envelope``, and be no counterexample (the
+    simulator's accuracy; a limsup is refuted only beyond that finite-time statement,
+    THEORY 8).  ``ultimate_settled``: whether that window was settled (the envelope's
+    remaining transient at most 10% of the bound): then ``ultimate_bound`` is shown
+    against the ultimate bound, and a value above it is a warning (above the limsup bound
+    in a finite window); when it was not, the window lies inside the transient, cannot
+    test the limsup, and ``ultimate_bound`` is shown against the envelope over the window.
     """
 
     ultimate_bound: float | None

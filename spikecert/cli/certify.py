@@ -125,8 +125,10 @@ def render(cert: Certificate, file=None) -> None:
              + "); ultimate = bound on limsup |x_p|")
     if attained:
         title += ("; [attained, certified]: the worst case falsify found, and the bound (dwell time: "
-                  "[certified, attained]); envelope reached: largest |x_p(t)| / envelope(t) found; (transient): "
-                  "measured in a run too short for the transient its envelope allows to have decayed; not settled: "
+                  "[certified, attained]); envelope reached: largest |x_p(t)| / envelope(t) found; (above the "
+                  "limsup bound in a finite window): a settled window's max above the ultimate bound but within the "
+                  "envelope over the window, a warning, not a counterexample (a limsup cannot be refuted by a finite "
+                  "run; a longer falsify --horizon tells a late transient from a violation); not settled: "
                   "falsify's window lies inside the envelope's transient, so it cannot test the limsup and its "
                   "window max is checked against the envelope over the window instead")
     bt = Table(title=escape(title))
@@ -151,8 +153,8 @@ def render(cert: Certificate, file=None) -> None:
                                  f"{_num(a.ultimate_window_envelope)} there)")
                 else:
                     ult = escape(f"[{_num(a.ultimate_bound)}, {ult}]")
-                    if a.ultimate_bound > b.ultimate_bound_xp:  # within the allowance, else the command fails
-                        ult += " (transient)"
+                    if a.ultimate_bound > b.ultimate_bound_xp + a.ultimate_allowance:  # a warning (THEORY 8)
+                        ult += " (above the limsup bound in a finite window)"
             if a is not None and a.dwell_time is not None and a.dwell_certified is not None:
                 isi0_text = escape(f"[{_num(a.dwell_certified)}, {_num(a.dwell_time)}]")
             reached = [_num(None if a is None else a.envelope_ratio)]

@@ -45,8 +45,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "declared only by a bound -- for the trajectories that come closest to the "
                                    "certified ultimate bound, envelope and dwell time; print [attained, certified]. "
                                    "An ultimate bound measured in a window still inside the envelope's transient is "
-                                   "marked 'not settled' and compared with the envelope over the window. A witness "
-                                   "beyond a certified value is a soundness bug.")
+                                   "marked 'not settled' and compared with the envelope over the window; a settled "
+                                   "window max above the ultimate bound is a warning (a limsup cannot be refuted by "
+                                   "a finite run: confirm with a longer --horizon). A witness beyond a certified "
+                                   "finite-time value (the envelope, the envelope over the ultimate bound's window, "
+                                   "the dwell time) is a soundness bug (exit 1).")
     p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to falsify (all neurons equal); repeatable; default: the spec's")
@@ -127,11 +130,20 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet and args.json != "-":
         print(banner("falsify", args.spec))
         render(result)
+    for case, claim in result.above_limsup:
+        w = claim.witness
+        window = "" if w is None else f" over the window [{w.window[0]:g}, {w.window[1]:g}]"
+        print(f"spikecert falsify: warning: {case.label}: ultimate_bound: above the limsup bound in a finite window: "
+              f"the window max {claim.attained:.6g}{window} is above the certified limsup bound "
+              f"{claim.certified:.6g}, within the envelope over the window {_num(claim.window_envelope)} (what is "
+              f"certified at those times): not a counterexample; confirm with a longer --horizon (a transient "
+              f"decays, a violation persists)", file=sys.stderr)
     for case, claim in result.beaten:
         w = claim.witness
         where = "" if w is None else f" from x_p(0) = {w.x_p0.tolist()} (the full initial state is in the JSON)"
+        what = ("the certified envelope over its window" if claim.claim == "ultimate_bound" else "the certified")
         print(f"spikecert falsify: SOUNDNESS BUG: {case.label}: {claim.claim} attained {claim.attained:.6g} beyond "
-              f"the certified {claim.reference:.6g}{where} (replay: spikecert simulate {args.spec} --replay "
+              f"{what} {claim.refuted_against:.6g}{where} (replay: spikecert simulate {args.spec} --replay "
               f"{args.json or 'FALSIFY.json'}); please report it with the spec", file=sys.stderr)
     return EXIT_FAIL if result.beaten else EXIT_OK
 
@@ -151,7 +163,7 @@ def render(result: Falsification, file=None) -> None:
                         f"horizon {result.horizon:g} s, long runs {result.long_horizon:g} s)")
     for col in ("case", "claim", escape("interval"), "gap", "witness x_p(0)", "|X0|", "at", "simulations"):
         table.add_column(col, justify="right" if col not in ("case", "claim", "at") else "left", overflow="fold")
-    unsettled = False
+    unsettled = above = False
     for case in result.cases:
         for cl in case.claims:
             w = cl.witness
@@ -165,25 +177,37 @@ def render(result: Falsification, file=None) -> None:
             if not cl.settled and cl.attained is not None:
                 unsettled = True
                 at += f"; not settled: window inside the transient (limsup <= {_num(cl.certified)} not tested)"
+            elif cl.above_limsup and not cl.beaten:
+                above = True
+                at += (f"; above the limsup bound in a finite window (the envelope over the window allows "
+                       f"{_num(cl.window_envelope)})")
             pair = "-" if iv is None else escape(f"[{_num(iv[0])}, {_num(iv[1])}]")
             x0 = cl.details.get("x0_norm")
             table.add_row(escape(case.label), cl.claim, pair,
-                          "-" if gap is None else (f"[bold red]{gap:.3g}[/]" if cl.beaten else f"{gap:.3g}"),
+                          "-" if gap is None else (f"[bold red]{gap:.3g}[/]" if cl.beaten else
+                                                   f"[yellow]{gap:.3g}[/]" if cl.above_limsup else f"{gap:.3g}"),
                           "-" if w is None else escape("[" + ", ".join(f"{v:.3g}" for v in w.x_p0) + "]"),
                           "-" if x0 is None else f"{x0:.3g}", escape(at), str(case.evaluations))
     console.print(table)
     console.print(escape("interval: where the true worst case lies, [attained, certified] for the ultimate bound and "
                          "the envelope (|x_p| at the worst time found), [certified, attained] for the dwell time; "
                          "gap: the factor between the two (1 = tight; a witness refutes the certificate only beyond "
-                         "the simulator's accuracy and, for the ultimate bound, beyond the transient the envelope "
-                         "still allows when it was measured); |X0|: the witness's initial deviation of the full "
-                         "state (x_p, x_g, x_f, x_c), whose whole initial state (potentials included) is in the JSON."))
+                         "the simulator's accuracy and, for the ultimate bound, only beyond the envelope over its "
+                         "window, the finite-time statement the certificate makes there: a limsup cannot be refuted "
+                         "by a finite run); |X0|: the witness's initial deviation of the full state (x_p, x_g, x_f, "
+                         "x_c), whose whole initial state (potentials included) is in the JSON."))
     if unsettled:
         console.print(escape("not settled: window inside the transient. The ultimate bound bounds limsup |x_p|, "
                              "but its window lies inside the transient the certified envelope allows "
                              f"(envelope(t0, |X0|) - b above {SETTLED_TRANSIENT:.0%} of the bound): there the "
                              "certificate bounds |x_p| by the envelope over the window, and the interval is "
                              "[attained, envelope over the window]. A longer --horizon settles it."))
+    if above:
+        console.print(escape("above the limsup bound in a finite window: a settled window's max is above the "
+                             "certified ultimate bound (a bound on limsup |x_p|) but within the envelope over the "
+                             "window, what the certificate states for those times: a late transient (e.g. the "
+                             "noise response's own) or a violation of the limsup: no finite run proves either. "
+                             "A longer --horizon tells them apart: a transient decays, a violation persists."))
     if result.beaten:
         console.print(f"[bold red]COUNTEREXAMPLE[/]: {len(result.beaten)} certified claim(s) beaten "
                       f"({result.wall_time_s:.1f} s)")

@@ -49,8 +49,10 @@ LATE_WINDOW_STARTS = 41
 #: bit on the machine that made it; another platform's libm may differ in the last digits),
 #: and a certified value read from a falsification must match the certificate's as closely.
 REPRODUCED_REL = 1e-9
-#: Relative accuracy of a measured |x_p| (Dormand-Prince rtol 1e-9 accumulated over a run;
-#: the value tests/simulate/test_soundness.py compares bounds with).
+#: Relative accuracy allowed a measured |x_p| (Dormand-Prince rtol 1e-9 accumulated over a
+#: run; the value tests/simulate/test_soundness.py compares bounds with).  A heuristic tied
+#: to the integrator's tolerances, not a proven bound on the integration error: on a
+#: non-normal loop the global error can exceed it by the transient's amplification (THEORY 8).
 SIMULATION_REL = 1e-7
 #: Samples of the measuring window on which the envelope over it is taken (its maximum:
 #: the value at the window's start, the family being nonincreasing).
@@ -69,9 +71,11 @@ def transient_allowance(bound: BoundEntry, x0_norm: float, t0: float) -> float:
 
 
 def accuracy(options: SimulationOptions, value: float | None) -> float:
-    """How far a measured |x_p| may be off the true one: the simulator's atol plus
-    :data:`SIMULATION_REL` of the value compared with (a bound the loop attains exactly,
-    such as the peak-to-peak gain against a kernel-sign witness, is met to ~1e-9)."""
+    """How far a measured |x_p| is allowed to be off the true one before it refutes a
+    bound: the simulator's atol plus :data:`SIMULATION_REL` of the value compared with (a
+    bound the loop attains exactly, such as the peak-to-peak gain against a kernel-sign
+    witness, is met to ~1e-9).  An estimate tied to the integrator's tolerances, not a
+    bound on its error (THEORY 8)."""
     return options.atol + SIMULATION_REL * abs(value or 0.0)
 
 
@@ -107,14 +111,17 @@ def _witness(ev: Evaluator, cand: Candidate, horizon: float, window: tuple[float
 def ultimate_result(bound: BoundEntry, attained: float, x0_norm: float, window: tuple[float, float],
                     options: SimulationOptions, witness: Witness | None, details: dict | None = None) -> ClaimResult:
     """The ultimate bound's claim for a window max ``attained`` over ``window`` from an
-    initial state of norm ``x0_norm``: settled or not, and what it is compared with
+    initial state of norm ``x0_norm``: settled or not, what it is reported against, and
+    what would refute it, the envelope over the window
     (:class:`~spikecert.falsify.document.ClaimResult`)."""
     ult, env = bound.ultimate_bound_xp, bound.envelope
     window_env = None if env is None else \
         float(np.max(env.at(np.linspace(window[0], window[1], WINDOW_ENVELOPE_SAMPLES), x0_norm)))
     transient = transient_allowance(bound, x0_norm, window[0])
     settled = env is not None and ult is not None and transient <= SETTLED_TRANSIENT * ult
-    allowance = transient + accuracy(options, ult) if settled else accuracy(options, window_env)
+    # Refuted only beyond the envelope over the window (THEORY 8): the allowance is the
+    # simulator's accuracy at that value.
+    allowance = accuracy(options, window_env if window_env is not None else ult)
     return ClaimResult("ultimate_bound", attained=attained, certified=ult, witness=witness, allowance=allowance,
                        settled=settled, window_envelope=window_env,
                        details=dict(details or {}, x0_norm=x0_norm, transient=transient))
@@ -145,8 +152,7 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
             results.append(ultimate_result(bound, float(tr.window_max_norm), ev.x0_norm(c), long_window, ev.options,
                                            _witness(ev, c, long_horizon, long_window),
                                            dict(search_window_max=m.window_max, reruns=len(seen))))
-        # A settled window tests the limsup; among the rest, the one closest to its reference.
-        return max(results, key=lambda r: (r.settled, (r.attained or 0.0) / r.reference if r.reference else 0.0))
+        return worst_rerun(results)
     if claim == "envelope":
         if m.env_attained is None:
             return ClaimResult("envelope", attained=None, certified=None, witness=None,
@@ -162,6 +168,15 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
     return ClaimResult("dwell_time", attained=m.dwell_attained, certified=m.dwell_certified,
                        witness=_witness(ev, cand, ev.horizon, ev.window, neuron=m.dwell_neuron),
                        details=dict(neuron=list(m.dwell_neuron or ()), x0_norm=m.x0_norm))
+
+
+def worst_rerun(results: list[ClaimResult]) -> ClaimResult:
+    """The ultimate bound's result among its long reruns: a real violation (beyond the
+    envelope over its window) first, settled or not, so that none is ever discarded;
+    then a settled window (it tests the limsup), and among those the one closest to
+    what it is reported against."""
+    return max(results, key=lambda r: (r.beaten, r.settled,
+                                       (r.attained or 0.0) / r.reference if r.reference else 0.0))
 
 
 def _late_window(bound: BoundEntry, x0_norm: float, horizon: float, long_horizon: float,

@@ -36,9 +36,11 @@ SETTLED_TRANSIENT = 0.1
 
 #: What each claim's two numbers are, for tables and the report.
 CLAIM_TEXT = {
-    "ultimate_bound": "limsup |x_p|: window max late in a long run <= certified ultimate bound when the window is "
-                      "settled (the transient the envelope still allows there is at most 10% of the bound); in a "
-                      "window inside the transient, <= the envelope over the window (envelope(t0, |X0|))",
+    "ultimate_bound": "limsup |x_p|: window max late in a long run against the certified ultimate bound when the "
+                      "window is settled (the transient the envelope still allows there is at most 10% of the bound: "
+                      "above it is a warning, a finite window cannot refute a limsup); refuted only beyond the "
+                      "finite-time certified statement, the envelope over the window (envelope(t0, |X0|)), which a "
+                      "window inside the transient is compared with",
     "envelope": "|x_p(t)| <= envelope(t) (the certified family's minimum over its terms "
                 "c_k exp(-sigma_k t)|X0| + b_k): |x_p(t*)| against the envelope at t*, the worst time",
     "dwell_time": "inter-spike time >= certified dwell time from t = 0: the smallest measured against it",
@@ -100,24 +102,32 @@ class ClaimResult:
     [attained, certified]; for ``dwell_time`` in [certified, attained].
 
     The ultimate bound bounds limsup |x_p|; it is measured over a finite window [t0, t1]
-    of a long run, where what is certified is the envelope over the window,
-    ``window_envelope`` = envelope(t0, |X0|) (the family is nonincreasing in t).  The
-    window is ``settled`` when the transient the envelope still allows there,
-    envelope(t0, |X0|) - b, is at most :data:`SETTLED_TRANSIENT` of the ultimate bound:
-    the attained value is then compared with the ultimate bound (``reference`` =
-    ``certified``), with that transient in the ``allowance`` (a transient the certificate
-    itself permits is not a counterexample).  A window inside the transient (or without
-    a certified envelope) cannot test a limsup: its attained value is compared with the
-    envelope over the window instead (``reference`` = ``window_envelope``; None without an
+    of a long run.  A limsup is never refuted by a finite run: the only certified
+    finite-time statement there is the envelope over the window, ``window_envelope`` =
+    envelope(t0, |X0|) (the family is nonincreasing in t; it covers the noise response's
+    own transient too, which the ultimate bound, an exact steady-state amplitude for a
+    known sinusoid, does not).  So the claim is ``beaten`` (a soundness bug) only when the
+    window max exceeds ``window_envelope`` by more than ``allowance``.  The window is
+    ``settled`` when the transient the envelope still allows there, envelope(t0, |X0|) -
+    b, is at most :data:`SETTLED_TRANSIENT` of the ultimate bound: the attained value is
+    then reported against the ultimate bound (``reference`` = ``certified``, the interval
+    [attained, certified]), and a value above it is ``above_limsup``: a warning (above
+    the limsup bound in a finite window; a longer horizon tells a late transient from a
+    violation), never a proven bug.  A window inside the transient (or without a
+    certified envelope) cannot test a limsup: its attained value is reported against the
+    envelope over the window (``reference`` = ``window_envelope``; None without an
     envelope: nothing to compare).  The envelope and the dwell time hold at every t:
     always settled.
 
     ``gap`` is the factor between ``attained`` and ``reference`` (>= 1 when the witness
     stays within it); ``beaten`` says the witness refutes the certificate (a soundness
-    bug): it goes beyond ``reference`` by more than ``allowance``.  Apart from the
-    transient above, the allowance is the simulator's accuracy (its atol plus 1e-7 of the
-    value, :func:`spikecert.falsify.core.accuracy`); the dwell time has none (spike times
-    are located to rounding, and ``simulate`` compares them exactly too)."""
+    bug): it goes beyond ``refuted_against`` (the window envelope for the ultimate bound,
+    ``reference`` otherwise) by more than ``allowance``.  The allowance is the
+    simulator's accuracy as the tool estimates it (its atol plus 1e-7 of the value,
+    :func:`spikecert.falsify.core.accuracy`: a heuristic tied to the integrator's
+    tolerances, not a proven bound on the integration error, THEORY 8); the dwell time has
+    none (spike times are located to rounding, and ``simulate`` compares them exactly
+    too)."""
 
     claim: ClaimName
     attained: float | None
@@ -135,6 +145,23 @@ class ClaimResult:
         return self.certified if self.settled else self.window_envelope
 
     @property
+    def refuted_against(self) -> float | None:
+        """What ``attained`` must exceed (by more than ``allowance``) to refute the
+        certificate: for the ultimate bound the envelope over the window, the only
+        finite-time certified statement (a limsup cannot be refuted by a finite run);
+        ``reference`` for the other claims."""
+        return self.window_envelope if self.claim == "ultimate_bound" else self.reference
+
+    @property
+    def above_limsup(self) -> bool:
+        """A settled ultimate bound's window max above the certified limsup bound (beyond
+        the allowance): a warning, not a refutation (a finite window can show a late
+        transient, e.g. the noise response's own); confirm with a longer horizon."""
+        a, u = self.attained, self.certified
+        return (self.claim == "ultimate_bound" and self.settled and a is not None and u is not None
+                and a > u + self.allowance)
+
+    @property
     def gap(self) -> float | None:
         a, c = self.attained, self.reference
         if a is None or c is None:
@@ -146,7 +173,7 @@ class ClaimResult:
 
     @property
     def beaten(self) -> bool:
-        a, c = self.attained, self.reference
+        a, c = self.attained, self.refuted_against
         if a is None or c is None:
             return False
         return a < c if self.claim == "dwell_time" else a > c + self.allowance
@@ -164,6 +191,7 @@ class ClaimResult:
         return jsonable(dict(claim=self.claim, attained=self.attained, certified=self.certified,
                              settled=self.settled, window_envelope=self.window_envelope, compared_with=self.reference,
                              gap=self.gap, allowance=self.allowance, beaten=self.beaten,
+                             above_limsup=self.above_limsup,
                              witness=None if self.witness is None else self.witness.to_dict(), details=self.details))
 
     @classmethod
@@ -237,6 +265,12 @@ class Falsification:
     def beaten(self) -> list[tuple[CaseFalsification, ClaimResult]]:
         """Every (case, claim) a witness refutes."""
         return [(c, cl) for c in self.cases for cl in c.claims if cl.beaten]
+
+    @property
+    def above_limsup(self) -> list[tuple[CaseFalsification, ClaimResult]]:
+        """Every (case, ultimate bound) whose settled window max is above the certified
+        limsup bound without refuting it (:attr:`ClaimResult.above_limsup`): warnings."""
+        return [(c, cl) for c in self.cases for cl in c.claims if cl.above_limsup and not cl.beaten]
 
     @property
     def status(self) -> str:

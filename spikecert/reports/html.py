@@ -375,15 +375,22 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
         gap_ult = ult / a.ultimate_bound if ult is not None and a.ultimate_bound else None
         gap_dwell = a.dwell_time / a.dwell_certified if a.dwell_time is not None and a.dwell_certified else None
         ultimate = Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]")
+        window_env = a.ultimate_window_envelope
         if not a.ultimate_settled:
             ultimate += Markup(" <small>not settled: window inside the transient, against the envelope over the "
                                "window (limsup bound ") + fmt(b.ultimate_bound_xp) + Markup(" not tested)</small>")
+        elif ult is not None and a.ultimate_bound is not None and a.ultimate_bound > ult + a.ultimate_allowance:
+            ultimate += (Markup(" <small>above the limsup bound in a finite window, within the envelope over "
+                                "the window ") + fmt(window_env)
+                         + Markup(": a warning, not a counterexample (a longer falsify --horizon tells a late "
+                                  "transient from a violation)</small>"))
         rows.append(dict(
             label=b.label, baseline=b.continuous, style=None,
             ultimate=ultimate,
             gap_ultimate=fmt(gap_ult, 3),
-            beaten_ultimate=ult is not None and a.ultimate_bound is not None
-            and a.ultimate_bound > ult + a.ultimate_allowance,
+            # refuted only beyond the envelope over the window, a finite-time statement (THEORY 8)
+            beaten_ultimate=window_env is not None and a.ultimate_bound is not None
+            and a.ultimate_bound > window_env + a.ultimate_allowance,
             envelope=fmt(a.envelope_ratio, 3), gap_envelope=fmt(1 / a.envelope_ratio if a.envelope_ratio else None, 3),
             beaten_envelope=a.envelope_ratio is not None and a.envelope_ratio > 1,
             dwell="—" if a.dwell_time is None else Markup("[") + fmt(a.dwell_certified) + Markup(", ")

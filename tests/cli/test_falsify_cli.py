@@ -143,7 +143,8 @@ def test_a_spec_that_is_not_certified_has_nothing_to_falsify():
 def test_a_certificate_made_wrong_on_purpose_is_caught(claim, monkeypatch, tmp_path):
     """The branch that says "no counterexample" must be able to say the opposite: each claim
     of the certificate is tightened far below what the loop does, and falsify must find it,
-    exit 1 and call it a soundness bug."""
+    exit 1 and call it a soundness bug; the ultimate bound alone (a limsup) is reported as
+    above the limsup bound in a finite window, a warning (fix24.5)."""
     real = spikecert.certify.certify
 
     def wrong(study, *args, **kwargs):
@@ -166,6 +167,21 @@ def test_a_certificate_made_wrong_on_purpose_is_caught(claim, monkeypatch, tmp_p
     # transient to fall below a tenth of the (wrong) ultimate bound.
     longer = ["--horizon", "5"] if claim == "ultimate_bound" else []
     code, out, err = run("falsify", str(CART), *QUICK, *longer, "--no-continuous", "--json", str(path))
+    if claim == "ultimate_bound":
+        # A limsup cannot be refuted by a finite run (fix24.5): the window max far above the
+        # wrong ultimate bound, within the envelope over the window (not tightened), is a
+        # warning with its figures and the advice, never a proven bug.
+        assert code == 0, err
+        assert "SOUNDNESS BUG" not in err and "COUNTEREXAMPLE" not in out.replace("NO COUNTEREXAMPLE", "")
+        assert "warning: Delta = 0.01: ultimate_bound: above the limsup bound in a finite window" in err
+        assert "confirm with a longer --horizon" in err
+        doc = json.loads(path.read_text())
+        ult = doc["cases"][0]["claims"][0]
+        assert doc["status"] == "no_counterexample" and ult["claim"] == "ultimate_bound"
+        assert ult["settled"] and ult["above_limsup"] and not ult["beaten"]
+        assert ult["certified"] < ult["attained"] <= ult["window_envelope"]
+        assert "above the limsup bound in a finite window" in " ".join(out.split())
+        return
     assert code == 1
     assert "SOUNDNESS BUG" in err and claim in err
     assert "COUNTEREXAMPLE" in out

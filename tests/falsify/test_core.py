@@ -247,3 +247,23 @@ def test_the_worst_envelope_case_needs_a_decoder_state_and_its_witness_replays_b
     again = Falsification.from_dict(json.loads(json.dumps(full.to_dict())))
     out = replay(study, cert, again)
     assert len(out) == 3 and all(r.stored == r.replayed and not r.result.beaten for r in out)
+
+
+def test_a_limsup_above_its_bound_in_a_finite_window_is_a_warning_not_a_bug():
+    """fix24.5 (tests/falsify/data/slow_sinusoid.toml): the continuous baseline's ultimate
+    bound is exactly the steady-state amplitude |T(j)| = 0.0962 of w = sin t; over the long
+    run's late window [10, 30] the noise response's own transient lifts the window max to
+    0.0971, within the envelope over the window (0.333).  It was "SOUNDNESS BUG" (exit 1)."""
+    from pathlib import Path
+
+    from spikecert.certify import certify
+    from spikecert.spec import load_spec
+
+    study = load_spec(Path(__file__).parent / "data" / "slow_sinusoid.toml")
+    cert = certify(study)
+    doc = falsify(study, cert, budget=5, workers=2, seed=0)
+    assert not doc.beaten and doc.status == "no_counterexample"
+    ult = doc.cases[0].claim("ultimate_bound")
+    assert ult.certified == pytest.approx(0.0962072, rel=1e-6) and ult.settled
+    assert ult.certified < ult.attained <= ult.window_envelope and ult.above_limsup
+    assert (doc.cases[0], ult) in doc.above_limsup

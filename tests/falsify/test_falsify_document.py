@@ -21,13 +21,11 @@ def _witness() -> Witness:
 
 
 @pytest.mark.parametrize("claim, attained, certified, allowance, gap, beaten", [
-    ("ultimate_bound", 0.5, 1.0, 0.0, 2.0, False),
-    ("ultimate_bound", 1.0, 1.0, 0.0, 1.0, False),
-    ("ultimate_bound", 1.1, 1.0, 0.0, 1 / 1.1, True),
-    ("ultimate_bound", 1.1, 1.0, 0.2, 1 / 1.1, False),  # within the transient the envelope allows
     ("envelope", 2.0, 1.0, 1e-11, 0.5, True),
+    ("envelope", 1.0, 1.0, 1e-11, 1.0, False),
     ("dwell_time", 2.0, 1.0, 0.0, 2.0, False),  # measured gaps longer than certified: fine
     ("dwell_time", 0.5, 1.0, 0.0, 0.5, True),
+    ("ultimate_bound", 0.5, 1.0, 0.0, 2.0, False),
     ("ultimate_bound", 0.0, 1.0, 0.0, math.inf, False),
 ])
 def test_gap_and_beaten(claim, attained, certified, allowance, gap, beaten):
@@ -35,6 +33,43 @@ def test_gap_and_beaten(claim, attained, certified, allowance, gap, beaten):
     assert r.gap == pytest.approx(gap) and r.beaten is beaten
     lo, hi = r.interval
     assert (lo, hi) == ((certified, attained) if claim == "dwell_time" else (attained, certified))
+
+
+@pytest.mark.parametrize("attained, window_envelope, beaten, above", [
+    (0.5, 0.333, True, True),  # beyond the envelope over the window: a finite-time statement refuted
+    (0.0970734, 0.333, False, True),  # tests/falsify/data/slow_sinusoid.toml: above the limsup bound only
+    (0.0962072, 0.333, False, False),  # at the limsup bound (0.0962072 + the allowance)
+    (0.05, 0.333, False, False),
+    (0.5, None, False, True),  # no envelope: nothing finite-time to refute
+])
+def test_a_settled_window_refutes_only_the_envelope_over_it(attained, window_envelope, beaten, above):
+    """fix24.5: a limsup claim is never refuted by a finite run; the window max is a
+    soundness bug only beyond the envelope over the window (plus the accuracy), and
+    above the limsup bound it is a warning (above_limsup)."""
+    r = ClaimResult("ultimate_bound", attained=attained, certified=0.0962072, witness=None, allowance=1e-9,
+                    settled=True, window_envelope=window_envelope)
+    assert r.beaten is beaten and r.above_limsup is above
+    assert r.refuted_against == window_envelope and r.reference == 0.0962072  # the interval stays [attained, U]
+    assert r.interval == (attained, 0.0962072)
+    d = r.to_dict()
+    assert d["beaten"] is beaten and d["above_limsup"] is above
+    back = ClaimResult.from_dict(d, "c")
+    assert back.beaten is beaten and back.above_limsup is above
+
+
+def test_a_real_violation_among_the_reruns_is_never_discarded():
+    """fix24.5: the reruns' result preferred any settled window, so an unsettled rerun that
+    beats its window envelope (a real violation) was dropped for a settled one."""
+    from spikecert.falsify.core import worst_rerun
+
+    settled = ClaimResult("ultimate_bound", attained=0.09, certified=0.1, witness=None, allowance=1e-9, settled=True,
+                          window_envelope=0.3)
+    violation = ClaimResult("ultimate_bound", attained=2.0, certified=0.1, witness=None, allowance=1e-9,
+                            settled=False, window_envelope=1.0)
+    quiet = ClaimResult("ultimate_bound", attained=0.5, certified=0.1, witness=None, allowance=1e-9, settled=False,
+                        window_envelope=1.0)
+    assert worst_rerun([settled, violation, quiet]) is violation and violation.beaten
+    assert worst_rerun([quiet, settled]) is settled  # without a violation a settled window tests the limsup
 
 
 @pytest.mark.parametrize("attained, window_envelope, allowance, gap, beaten", [
