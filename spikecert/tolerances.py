@@ -72,7 +72,8 @@ class Tolerances:
         envelope constant c (1e-10).
     inflate_accumulated
         Quantities accumulated over many operations: norms of propagated matrix powers
-        (semigroup bound), sums over the pieces of a spectral split and its coupling
+        (semigroup bound; there an allowance, not a proven bound on the product error,
+        THEORY 4.3), sums over the pieces of a spectral split and its coupling
         correction, the closed-form series of a lightly damped pair (1e-9).
     inflate_split
         Computed 2-norms of the residual and of the couplings of a spectral split, whose

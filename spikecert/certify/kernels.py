@@ -110,9 +110,14 @@ def _lyapunov_bounds(A: np.ndarray, alpha: float, tol: Tolerances) -> list[ExpBo
     return out
 
 
-def local_growth(A: np.ndarray, width: float, *, tol: Tolerances = DEFAULT_TOLERANCES,
-                 mu: float | None = None) -> float:
-    """A rigorous bound on sup_{0 <= s <= width} ||exp(A s)|| (THEORY 4.3).
+def _lognorm(A: np.ndarray) -> float:
+    """max(0, mu_2(A)), the nonnegative part of the logarithmic 2-norm (the largest
+    eigenvalue of (A + A') / 2): ||exp(As)|| <= exp(mu s) for s >= 0."""
+    return max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0) if A.size else 0.0
+
+
+def local_growth(A: np.ndarray, width: float, *, tol: Tolerances = DEFAULT_TOLERANCES) -> float:
+    """A bound on sup_{0 <= s <= width} ||exp(A s)||, rigorous in exact arithmetic (THEORY 4.3).
 
     The smallest of three bounds: exp(mu width), mu = max(0, mu_2(A)) the logarithmic
     norm; kappa_D exp(mu_D width) for the exactly (power-of-two) balanced D^-1 A D
@@ -122,14 +127,17 @@ def local_growth(A: np.ndarray, width: float, *, tol: Tolerances = DEFAULT_TOLER
     of step w = width / m: s = j w + r with j < m and r in [0, w] gives
     exp(As) = exp(A w)^j exp(A r), so ||exp(As)|| <= max_{j < m} ||exp(A w)^j|| times
     the smaller of the first two bounds at w.  The grid norms are inflated by
-    tol.inflate_accumulated for the rounding of the products.  A strongly non-normal A
+    tol.inflate_accumulated, an allowance for the rounding of expm and of the products,
+    not a proven bound on it (THEORY 4.3, *Rounding*).  mu is computed here from A,
+    never taken from the caller.  A strongly non-normal A
     has mu_2(A) far above its decay rates (an observer with gains 1e4: mu_2 = 3.9e4
     while every eigenvalue is in [-12, -1]), and exp(mu width) loses what the grid keeps
     (exp(78) = 5e33 against a grid bound of 175 on [0, 0.002]).
     """
     A = np.asarray(A, dtype=float)
-    if mu is None:
-        mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0) if A.size else 0.0
+    # Computed here, never taken from the caller: the bound and its memo entry depend on
+    # A and width alone.
+    mu = _lognorm(A)
     plain = math.exp(mu * width) if mu * width < _EXP_MAX else math.inf
     if not mu * width > tol.semigroup_step_lognorm:
         return plain  # one step of the logarithmic norm is already tight
@@ -189,8 +197,10 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     <= (m_k / q) exp(-(ln(1/q) / tau) t).  Every k with q < 1 gives a candidate
     (c, sigma) = (m_k / q, ln(1/q) / tau).  No Lyapunov equation is solved, so the bound
     does not degrade with non-normality (it is the true transient peak, up to G and
-    rounding); the norms are inflated by tol.inflate_accumulated relative for rounding
-    in the products.  The powers are formed tol.semigroup_block at a time and about
+    rounding); the norms are inflated by tol.inflate_accumulated relative, an allowance
+    for the rounding of expm and of the products, not a proven bound on it (THEORY 4.3,
+    *Rounding*: the product error scales with the transient peak, not with ||Phi_k||).
+    The powers are formed tol.semigroup_block at a time and about
     tol.semigroup_candidates candidates are kept per block.
 
     ``rates``: further candidates at prescribed decay rates sigma > 0, tight at later
@@ -200,8 +210,8 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     c = sup_{r in [0, tau)} ||C exp(Ar)|| exp(sigma r) <= max_{k' < k} b_k' exp(sigma s_{k'+1})
     (on [s_k', s_k' + h], exp(sigma r) <= exp(sigma s_{k'+1})).  For each sigma the
     first grid point tau = s_k > 0 with q exp(sigma tau) <= 1 is used (c grows with
-    tau); the product is inflated once more by tol.inflate_accumulated for the rounding
-    of exp and of the products.  With sigma = ln(1/q) / tau this c is at most the
+    tau); the product is inflated once more by tol.inflate_accumulated (the same
+    allowance).  With sigma = ln(1/q) / tau this c is at most the
     m_k / q above: the bound weighs ||C exp(Ar)|| at each r by its own exp(sigma r)
     instead of the worst one.  A rate for which no grid point qualifies gives no
     candidate.  The rate candidates follow the others in the list.
@@ -212,7 +222,7 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     n = A.shape[0]
     C = np.eye(n) if C is None else np.asarray(C, float)
     alpha = _alpha(A, "semigroup bound") if alpha is None else alpha
-    mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0)
+    mu = _lognorm(A)
     T = tol.semigroup_horizon / alpha
     coarse = T / tol.semigroup_min_points
     h = coarse if mu == 0 else max(min(tol.semigroup_step_lognorm / mu, coarse), T / tol.semigroup_max_points)
@@ -222,7 +232,7 @@ def semigroup_bounds(A: np.ndarray, C: np.ndarray | None = None, *, alpha: float
     if mu * h > tol.semigroup_step_lognorm:  # a capped step: C exp(As) between the grid points too
         sub = int(max(1, min(math.ceil(mu * h / tol.semigroup_step_lognorm), tol.semigroup_fine_points // n_points)))
     inflate = 1 + tol.inflate_accumulated
-    spread = local_growth(A, h / sub, tol=tol, mu=mu)
+    spread = local_growth(A, h / sub, tol=tol)
     if not math.isfinite(spread):  # exp would overflow: the bound would be useless anyway
         return []
     growth = spread * inflate

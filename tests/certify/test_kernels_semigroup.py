@@ -72,6 +72,21 @@ def test_local_growth_is_the_log_norm_bound_where_that_is_tight():
     assert local_growth(-np.diag([1.0, 2.0]), 5.0) == 1.0  # mu_2 < 0: ||exp(As)|| <= 1
 
 
+def test_local_growth_takes_no_log_norm_from_its_caller():
+    """fix24.2: local_growth trusted a caller's ``mu``, unchecked and outside its memo key:
+    mu = 0 made it return 1.0 for [[-1, 1e4], [0, -1]] on [0, 1e-3] (truth 10.09), and
+    inside kernels.reuse() a wrong value (mu = 100: 1.105) was returned again to every later caller."""
+    from spikecert.certify.kernels import reuse
+
+    A, width = _jordan(1.0, 1e4), 1e-3
+    truth = float(np.max(_jordan_norm(np.linspace(0.0, width, 20001), 1.0, 1e4)))
+    with pytest.raises(TypeError):
+        local_growth(A, width, mu=0.0)  # type: ignore[call-arg]
+    with reuse():
+        assert local_growth(A, width) >= truth
+        assert local_growth(A, width) == local_growth(A.copy(), width) >= truth
+
+
 def test_semigroup_bound_of_a_stiff_jordan_block_keeps_the_true_peak():
     """[[-1, 1e4], [0, -1]]: sup_t ||exp(At)|| = 3679 (at t ~ 1), and for each rate sigma
     the least constant is sup_t ||exp(At)|| exp(sigma t).  The grid step is capped
