@@ -39,8 +39,9 @@ class Tolerances:
         the rounding of set points computed in double precision: accepted, and carried by
         every bound as a constant disturbance; a larger one fails the check (1e-10).
     equilibrium_offset_rate
-        ... carried by the ISS LMI's solutions at the decay rate (1 - this) lambda, the
-        offset r adding lambda_max(P) |r|^2 / (this lambda) to the dissipation (1e-6).
+        ... carried by the ISS LMI's solutions at the decay rate (1 - eta) lambda, the
+        offset r adding lambda_max(P) |r|^2 / (eta lambda) to the dissipation, eta the
+        share that minimises the settled level but at most this (1e-6).
     ratio_rel
         Amplitude/threshold ratios are equal when they agree to this relative tolerance (1e-12).
     lmi_margin
@@ -71,7 +72,8 @@ class Tolerances:
         envelope constant c (1e-10).
     inflate_accumulated
         Quantities accumulated over many operations: norms of propagated matrix powers
-        (semigroup bound), sums over the pieces of a spectral split and its coupling
+        (semigroup bound; there an allowance, not a proven bound on the product error,
+        THEORY 4.3), sums over the pieces of a spectral split and its coupling
         correction, the closed-form series of a lightly damped pair (1e-9).
     inflate_split
         Computed 2-norms of the residual and of the couplings of a spectral split, whose
@@ -217,6 +219,9 @@ class Tolerances:
     quality_peak_points, quality_peak_span
         That grid: quality_peak_points times over [0, quality_peak_span / alpha]
         (2000, 20).
+    quality_conditioning
+        Naming the cause: the closed loop is called ill-conditioned (its eigenvector
+        condition number is named) above this (1e3).
 
     Signals and nonlinearities.
 
@@ -313,6 +318,7 @@ class Tolerances:
     vacuous_loose_ratio: float = 10.0
     quality_peak_points: int = 2000
     quality_peak_span: float = 20.0
+    quality_conditioning: float = 1e3
     # signals and nonlinearities
     signal_refute_horizon: float = 100.0
     signal_refute_samples: int = 2001
