@@ -238,16 +238,27 @@ def test_bounded_noise_still_passes(tmp_path):
 
 
 def test_overflowing_threshold_is_not_a_pass(cli, cart_spec):
-    res = cli("certify", cart_spec, "--delta", "1e300")
+    # The spike-error part of the cart-pole's bound is 468 x Delta: at 1e307 it overflows.
+    res = cli("certify", cart_spec, "--delta", "1e307")
     assert res.code == 1
     assert "STABLE, NO QUANTITATIVE BOUND" in res.out
-    cert = certify(load_spec(cart_spec), deltas=[1e300])
+    cert = certify(load_spec(cart_spec), deltas=[1e307])
     assert cert.certified and not cert.bounds_certified and cert.verdict == "stable_no_bounds"
     assert "not finite" in cert.check("bounds").detail
     assert all(b.envelope is None for b in cert.bounds if b.delta is not None)  # never an infinite envelope
     # simulate agrees with certify on what an infinite bound means (it used to exit 2)
-    sim = cli("simulate", cart_spec, "--delta", "1e300", "--max-ics", "2", "--horizon", "1")
+    sim = cli("simulate", cart_spec, "--delta", "1e307", "--max-ics", "2", "--horizon", "1")
     assert sim.code == 1 and "UNVALIDATED" in sim.out and "not finite" in sim.err
+
+
+def test_a_huge_but_finite_threshold_is_certified_vacuous(cart_spec):
+    # At 1e300 every figure is finite (the ultimate bound's norm is scaled: a finite
+    # componentwise bound keeps a finite norm), so the certificate holds and is vacuous.
+    cert = certify(load_spec(cart_spec), deltas=[1e300])
+    (bound,) = [b for b in cert.bounds if b.delta is not None]
+    assert cert.bounds_certified and 1e302 < bound.ultimate_bound_xp < 1e304
+    quality = cert.check("bound_quality")
+    assert quality.status == "warn" and "VACUOUS" in quality.detail
 
 
 # --------------------------------------------------------------------------- defects 4 and 12: bound LMI fails
