@@ -571,7 +571,8 @@ def test_noise_free_baseline_with_offset_is_sound():
                                                 initial_conditions=np.array([[0.0], [1.0]]),
                                                 x_f0=np.zeros(1), x_c0=np.zeros(0)))
     cert = certify(study)
-    assert cert.certified and cert.bounds[0].envelope.b == 0.0
+    # b is the equilibrium residual's proven rounding limit alone (no noise): tiny, not 0
+    assert cert.certified and 0.0 < cert.bounds[0].envelope.b < 1e-12
     run = run_study(study, cert, workers=1)
     assert run.sound, [r.violations for r in run.runs]
 
