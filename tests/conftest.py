@@ -1,13 +1,82 @@
 """Shared fixtures: example paths, the loaded reference study, a CLI runner, and a
-builder for small closed loops from the Python API."""
+builder for small closed loops from the Python API; and the suite's machinery: its tiers
+(tests/tiers.py), the hypothesis profiles, the certificate memo (tests/memo.py) and the
+kernels compiled before pytest-xdist starts its workers (CONTRIBUTING.md, "Test tiers")."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
+from memo import MEMO_ENV
+from tiers import TIERS, WARM_AT_START, everything, examples, skip_outside_the_tier
+
+# --------------------------------------------------------------------------- the suite's machinery
+
+# The fast tier's hypothesis profile runs fewer examples than hypothesis's default (100);
+# tests with their own ``@settings(max_examples=N)`` ask :func:`tiers.examples` for N.
+settings.register_profile("all")
+settings.register_profile("fast", max_examples=examples(100))
+settings.load_profile("all" if everything() else "fast")
+
+_MEMO = pytest.StashKey[str]()
+_WARMUP = pytest.StashKey[str]()
+
+
+def _is_worker(config: pytest.Config) -> bool:
+    return hasattr(config, "workerinput")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    for name, text in TIERS.items():
+        config.addinivalue_line("markers", f"{name}: {text} (outside the fast tier; see tests/tiers.py)")
+    if not config.pluginmanager.has_plugin("pytester"):  # tests/test_tiers.py, tests/ci (see its conftest)
+        config.pluginmanager.import_plugin("pytester")
+    if _is_worker(config):
+        from spikecert._jit import is_warm
+
+        config.stash[WARM_AT_START] = is_warm()
+        return
+    # The controller (or the only process): the session's certificate memo, inherited by
+    # the xdist workers it starts after this hook.
+    config.stash[_MEMO] = os.environ[MEMO_ENV] = tempfile.mkdtemp(prefix="spikecert-test-memo-")
+    if getattr(config.option, "numprocesses", None) and not config.option.collectonly:
+        # Compile the numba kernels once, here, before the workers start: they load them
+        # from the on-disk cache instead of compiling them twice at once on 2 cores.
+        from spikecert.simulate import warmup
+
+        t0 = time.perf_counter()
+        warmup()
+        config.stash[_WARMUP] = f"; kernels ready in {time.perf_counter() - t0:.1f} s before the workers started"
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    memo = config.stash.get(_MEMO, None)
+    if memo is not None:
+        shutil.rmtree(memo, ignore_errors=True)
+        os.environ.pop(MEMO_ENV, None)
+
+
+def pytest_terminal_summary(terminalreporter, config: pytest.Config) -> None:
+    if _is_worker(config):
+        return
+    tier = "the whole suite" if everything() else "the fast tier (SPIKECERT_TEST_ALL=1 runs everything)"
+    terminalreporter.write_line(f"spikecert: {tier}, hypothesis profile {settings.get_current_profile_name()!r}"
+                                + config.stash.get(_WARMUP, ""))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    skip_outside_the_tier(items)
+
+
+# --------------------------------------------------------------------------- shared fixtures
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -186,7 +255,8 @@ class Timeout(Exception):
 @pytest.fixture
 def time_limit():
     """``with time_limit(seconds): ...`` raises :class:`Timeout` instead of hanging
-    (SIGALRM; main thread only).  Used where a known bug makes a computation hang."""
+    (SIGALRM; main thread only).  Used where a known bug makes a computation hang.
+    pytest-timeout's own alarm is re-armed afterwards, with the time it had left."""
     import contextlib
     import signal
 
@@ -196,12 +266,15 @@ def time_limit():
             raise Timeout(f"still running after {seconds:g} s")
 
         old = signal.signal(signal.SIGALRM, handler)
-        signal.setitimer(signal.ITIMER_REAL, seconds)
+        outer, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+        t0 = time.monotonic()
         try:
             yield
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
+            if outer:
+                signal.setitimer(signal.ITIMER_REAL, max(outer - (time.monotonic() - t0), 1e-3))
 
     return limit
 

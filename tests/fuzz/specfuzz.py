@@ -21,6 +21,7 @@ import math
 import os
 import re
 import signal
+import time
 import tomllib
 import traceback
 from dataclasses import dataclass, field
@@ -326,12 +327,15 @@ def time_limit(seconds: float | None):
         raise Timeout(f"still running after {seconds:g} s")
 
     old = signal.signal(signal.SIGALRM, handler)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    outer, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+    t0 = time.monotonic()
     try:
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+        if outer:  # pytest-timeout's alarm, re-armed with the time it had left
+            signal.setitimer(signal.ITIMER_REAL, max(outer - (time.monotonic() - t0), 1e-3))
 
 
 @dataclass
