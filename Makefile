@@ -1,6 +1,9 @@
-# make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff), types (mypy),
-# the API reference (make docs), then the whole test suite.
-# Both create/refresh the local virtual environment .venv first, each with what it needs: the demo
+# make demo: certify, simulate and report the bundled paper example.  make test: lint (ruff) and the
+# fast tier of the test suite (every check, route, link configuration, command, exit code and output
+# format once; minutes).  make test-all, what CI runs (.ci/run): lint, types (mypy), the API reference
+# (make docs), then the whole suite (SPIKECERT_TEST_ALL=1: campaigns, end-to-end, notebook, browser,
+# slow tests; CONTRIBUTING.md, "Test tiers").  Both test targets run pytest on PYTEST_WORKERS processes.
+# All of them create/refresh the local virtual environment .venv first, each with what it needs: the demo
 # spikecert alone (pip install -e .), the tests also the test, docs, data, notebook and sweep extras
 # (-e '.[test]'); make venv is the latter, the development environment.
 PYTHON ?= python3
@@ -9,7 +12,7 @@ BIN := $(VENV)/bin
 DEMO_STAMP := $(VENV)/.installed-demo
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test docs venv clean bench sync-docs
+.PHONY: demo test test-all docs venv clean bench sync-docs
 
 venv: $(TEST_STAMP)
 
@@ -35,11 +38,21 @@ demo: $(DEMO_STAMP)
 	$(BIN)/spikecert report $(DEMO_SPEC) -o $(DEMO)/report.html --from-json $(DEMO)/certificate.json $(DEMO)/simulation.json
 	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
+# pytest-xdist: one process per core of the reference machine (2); loadgroup keeps the tests of an
+# xdist_group together (none need it today: every test gets its own files, see tests/conftest.py).
+PYTEST_WORKERS ?= 2
+PYTEST := $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+LINT := $(BIN)/ruff check spikecert tests benchmarks tools docs/api
+
 test: $(TEST_STAMP)
-	$(BIN)/ruff check spikecert tests benchmarks tools docs/api
+	$(LINT)
+	$(PYTEST)
+
+test-all: $(TEST_STAMP)
+	$(LINT)
 	$(BIN)/mypy
 	$(MAKE) docs
-	$(BIN)/python -m pytest -q
+	SPIKECERT_TEST_ALL=1 $(PYTEST)
 
 # The API reference (docs/api, Sphinx + numpydoc) in build/docs/index.html.  Every warning is an
 # error, unresolved cross-references included (-n); -E rebuilds from scratch, because Sphinx does

@@ -1,7 +1,8 @@
-"""The Makefile's two commands for a newcomer (README): ``make demo`` installs spikecert
-alone, ``make test`` the test, docs, data, notebook and sweep extras too, then runs ruff,
-mypy, the API reference and pytest (issue 24).  Read from make's dry run (``-n -B``: every
-recipe printed, none run) with the virtual environment at a scratch path."""
+"""The Makefile's commands for a newcomer (README): ``make demo`` installs spikecert alone,
+``make test`` the test, docs, data, notebook and sweep extras too, then runs ruff and the
+fast tier of the suite; ``make test-all`` (what .ci/run runs) ruff, mypy, the API reference
+and the whole suite (issues 24, 25).  Read from make's dry run (``-n -B``: every recipe
+printed, none run) with the virtual environment at a scratch path."""
 
 from __future__ import annotations
 
@@ -33,13 +34,33 @@ def test_demo_installs_spikecert_alone_then_certifies_simulates_and_reports(tmp_
     assert commands == ["certify", "simulate", "report"]
 
 
-def test_test_installs_the_test_extras_and_runs_lint_types_docs_and_the_suite(tmp_path):
+def tools(lines: list[str], venv: Path) -> list[str]:
+    """The programs of ``venv`` a recipe runs (an environment assignment before one aside)."""
+    words = [ln.split() for ln in lines if " -m pip " not in ln]
+    words = [w[1:] if w and "=" in w[0] and not w[0].startswith("/") else w for w in words]
+    return [w[0].rsplit("/", 1)[-1] for w in words if w and w[0].startswith(f"{venv}/bin/")]
+
+
+def test_test_installs_the_test_extras_and_runs_lint_and_the_fast_tier_on_2_processes(tmp_path):
     venv = tmp_path / "venv"
     lines = dry_run("test", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
-    tools = [ln.split()[0].rsplit("/", 1)[-1] for ln in lines if ln.startswith(f"{venv}/bin/")
-             and " -m pip " not in ln]
-    assert tools == ["ruff", "mypy", "sphinx-build", "python"] and lines[-1] == f"{venv}/bin/python -m pytest -q"
+    assert tools(lines, venv) == ["ruff", "python"]
+    assert lines[-1] == f"{venv}/bin/python -m pytest -q -n 2 --dist loadgroup"
+
+
+def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
+    venv = tmp_path / "venv"
+    lines = dry_run("test-all", venv)
+    assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
+    assert tools(lines, venv) == ["ruff", "mypy", "sphinx-build", "python"]
+    assert lines[-1] == f"SPIKECERT_TEST_ALL=1 {venv}/bin/python -m pytest -q -n 2 --dist loadgroup"
+
+
+def test_ci_runs_the_whole_suite():
+    commands = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+                if ln.strip().startswith("make ")]
+    assert commands == ["make test-all"]
 
 
 def test_make_venv_is_the_test_environment(tmp_path):
