@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from memo import certified
 
 from spikecert.cases import Envelope, Threshold
-from spikecert.certify import certify
 from spikecert.certify.context import CheckContext
 from spikecert.certify.core import check_context
 from spikecert.certify.quality import case_figures, check_bound_quality, conditioning
@@ -27,7 +27,7 @@ HIGH_GAIN = Path(__file__).parent / "specs" / "high_gain_observer.toml"
 def high_gain():
     """The high-gain observer loop of issue 24 (tests/certify/specs): its study and certificate."""
     study = load_spec(HIGH_GAIN)
-    return study, certify(study)
+    return study, certified(study)
 
 
 def _context(study, bounds) -> CheckContext:
@@ -122,12 +122,12 @@ def test_conditioning_of_a_normal_loop(make_loop):
 
 @pytest.mark.parametrize("spec", ["cart_pendulum.toml", "cart_pendulum_actuator.toml", "cart_pendulum_both.toml"])
 def test_the_bundled_lti_examples_are_not_vacuous(examples_dir, spec):
-    q = certify(examples_dir / spec).check("bound_quality")
+    q = certified(examples_dir / spec).check("bound_quality")
     assert q.status == "pass" and q.data["vacuous"] is False and q.margin > 0.5  # within the criteria, 3x at least
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("spec", ["single_link_manipulator.toml", "single_link_manipulator_actuator.toml"])
 def test_the_bundled_nonlinear_examples_are_not_vacuous(examples_dir, spec):
-    q = certify(examples_dir / spec).check("bound_quality")
+    q = certified(examples_dir / spec).check("bound_quality")
     assert q.status == "pass" and q.data["vacuous"] is False and np.isfinite(q.margin)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from ci_support import PASSING
+from memo import certified
 
 from spikecert.certify import certify
 from spikecert.ci.validation import validate
@@ -20,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def study_and_cert():
     study = load_spec(PASSING)
-    return study, certify(study)
+    return study, certified(study)
 
 
 def _shrunk(cert, factor):

@@ -6,8 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from memo import certified
 
-from spikecert.certify import certify
 from spikecert.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -18,10 +18,10 @@ BOUNDED = Path(__file__).resolve().parent / "data" / "bounded_noise.toml"
 @pytest.fixture(scope="session")
 def cart():
     study = load_spec(CART).with_thresholds([0.01])
-    return study, certify(study)
+    return study, certified(study)
 
 
 @pytest.fixture(scope="session")
 def bounded():
     study = load_spec(BOUNDED).with_thresholds([0.01])
-    return study, certify(study)
+    return study, certified(study)

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from memo import certified
 from report_support import PAPER, ROOT, synthetic_study_run  # noqa: F401
 
 from spikecert.certify import certify
@@ -27,7 +28,7 @@ def paper_study():
 
 @pytest.fixture(scope="session")
 def paper_cert(paper_study):
-    return certify(paper_study)
+    return certified(paper_study)
 
 
 FAILING_SPEC = """\

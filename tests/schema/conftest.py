@@ -24,12 +24,13 @@ def validators() -> dict[str, Draft202012Validator]:
 @pytest.fixture(scope="session")
 def cart_run():
     """examples/cart_pendulum.toml certified (verdict certified) and simulated briefly."""
-    from spikecert.certify import certify
+    from memo import certified
+
     from spikecert.simulate import run_study
     from spikecert.spec import load_spec
 
     study = load_spec(CART)
-    cert = certify(study)
+    cert = certified(study)
     assert cert.verdict == "certified", cert.verdict
     run = run_study(study, cert, **SHORT)
     return strict_json(cert.to_dict()), strict_json(run.to_dict())
@@ -39,12 +40,13 @@ def cart_run():
 def both_links_run():
     """examples/cart_pendulum_both.toml (sensor and actuator links spiking, THEORY
     section 7) certified and simulated briefly: per-link cases, links, n_g."""
-    from spikecert.certify import certify
+    from memo import certified
+
     from spikecert.simulate import run_study
     from spikecert.spec import load_spec
 
     study = load_spec(CART.parent / "cart_pendulum_both.toml")
-    cert = certify(study)
+    cert = certified(study)
     assert cert.verdict == "certified", cert.verdict
     run = run_study(study, cert, **SHORT)
     return strict_json(cert.to_dict()), strict_json(run.to_dict())
@@ -93,12 +95,13 @@ def not_certified_run(tmp_path_factory):
 def falsified():
     """examples/cart_pendulum.toml at Delta = 0.01 falsified briefly by the library, and its
     certificate with the attained values attached: (falsification, certificate)."""
-    from spikecert.certify import certify
+    from memo import certified
+
     from spikecert.falsify import attach, falsify
     from spikecert.spec import load_spec
 
     study = load_spec(CART).with_thresholds([0.01])
-    cert = certify(study)
+    cert = certified(study)
     doc = falsify(study, cert, **FALSIFY_QUICK)
     return strict_json(doc.to_dict()), strict_json(attach(cert, doc, "f.json").to_dict())
 

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from memo import certified
 
 from spikecert.cases import Threshold
-from spikecert.certify import certify
 from spikecert.errors import SpecError
 from spikecert.simulate import MissingBoundError, SimulationOptions, run_study, simulate_batch
 from spikecert.spec import load_spec
@@ -22,7 +22,7 @@ CART = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
 @pytest.fixture(scope="module")
 def cart():
     study = load_spec(CART)
-    return study, certify(study)
+    return study, certified(study)
 
 
 def test_cart_short_run_is_sound_and_dwell_time_holds(cart):

@@ -9,10 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from memo import certified
 
 import spikecert.simulate.simulator as S
 from spikecert.cases import Threshold
-from spikecert.certify import BoundEntry, certify
+from spikecert.certify import BoundEntry
 from spikecert.errors import SpecError
 from spikecert.simulate import SimulationOptions, run_study, simulate_batch, simulate_one
 from spikecert.simulate.cases import (
@@ -40,7 +41,7 @@ def _bound(max_spike_rate=None, dwell=None) -> BoundEntry:
 @pytest.fixture(scope="module")
 def cart():
     study = load_spec(CART)
-    return study, certify(study)
+    return study, certified(study)
 
 
 def test_the_certified_rates_are_the_steady_ones_else_one_over_the_dwell_time():
