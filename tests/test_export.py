@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from memo import certified
 from scipy.io import loadmat
 
-from spikecert.certify import certify
 from spikecert.errors import SpecError
 from spikecert.export import (
     MAT_NAME_MAX,
@@ -47,7 +47,7 @@ def _empty(value) -> bool:
 @pytest.fixture(scope="module")
 def cart():
     study = load_spec(CART)
-    cert = certify(study)
+    cert = certified(study)
     return study, cert, run_study(study, cert, max_ics=3, horizon=0.5, workers=1, record_arcs=True)
 
 
@@ -259,19 +259,27 @@ def test_a_symbolic_link_stays_a_link_and_its_target_is_written(tmp_path):
     assert target.read_text() == "new" and os.listdir(target.parent) == ["cert.json"]
 
 
-def test_a_dangling_link_makes_its_target_only_in_an_existing_directory(tmp_path):
-    link = tmp_path / "link.json"
+@pytest.fixture
+def short_tmp_path(tmp_path_factory) -> Path:
+    """A scratch directory of a short path: an error message cuts a found value after 80
+    characters (spikecert.errors), and tmp_path, named after the test, is longer under
+    pytest-xdist (one more directory, popen-gwN)."""
+    return tmp_path_factory.mktemp("t")
+
+
+def test_a_dangling_link_makes_its_target_only_in_an_existing_directory(short_tmp_path):
+    link = short_tmp_path / "link.json"
     link.symlink_to("made.json")
     write_atomic(link, "x")
-    assert link.is_symlink() and (tmp_path / "made.json").read_text() == "x"
-    bad = tmp_path / "bad.json"
-    bad.symlink_to(tmp_path / "missing" / "t.json")
+    assert link.is_symlink() and (short_tmp_path / "made.json").read_text() == "x"
+    bad = short_tmp_path / "bad.json"
+    bad.symlink_to(short_tmp_path / "missing" / "t.json")
     message = r"is a symbolic link to .*missing/t\.json, in a directory that does not exist"
     with pytest.raises(SpecError, match=rf"^--json: {message} \(found '{bad}'\)"):
         check_output(bad, "--json")
     with pytest.raises(SpecError, match=rf"^{bad}: {message}"):
         write_atomic(bad, "x")
-    assert bad.is_symlink() and not (tmp_path / "missing").exists()
+    assert bad.is_symlink() and not (short_tmp_path / "missing").exists()
 
 
 def test_a_replaced_file_keeps_its_mode_and_a_new_one_gets_the_umask(tmp_path):
@@ -320,16 +328,16 @@ def test_a_socket_is_refused(tmp_path, monkeypatch):
     ("{tmp}", r"is a directory"),
     ("{tmp}/missing/x.json", r"is in a directory that does not exist"),
 ])
-def test_an_unwritable_output_is_refused_naming_the_option_and_the_reason(tmp_path, target, message):
+def test_an_unwritable_output_is_refused_naming_the_option_and_the_reason(short_tmp_path, target, message):
     if target.startswith("/proc") and not Path("/proc/version").is_file():
         pytest.skip("no /proc (not Linux)")
-    (tmp_path / "file.txt").write_text("a file, not a directory")
-    target = target.replace("{tmp}", str(tmp_path))
+    (short_tmp_path / "file.txt").write_text("a file, not a directory")
+    target = target.replace("{tmp}", str(short_tmp_path))
     with pytest.raises(SpecError, match=rf"^--json: {message}.* \(found '{target}'\)"):
         check_output(target, "--json")
     with pytest.raises(SpecError, match=rf"^{target}: "):
         write_atomic(target, "x")
-    assert sorted(os.listdir(tmp_path)) == ["file.txt"]
+    assert sorted(os.listdir(short_tmp_path)) == ["file.txt"]
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a 0500 directory and a 0400 file (the /proc cases "
