@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tiers import examples
 
 from spikecert.certify.kernels import l1_parts
 
@@ -18,7 +19,7 @@ def test_scalar_exponential_is_never_below_its_integral(a):
     assert pos[0, 0] <= -1.0 / a * (1 + 1e-8)  # and tight
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(st.lists(st.floats(0.05, 20.0), min_size=2, max_size=3, unique=True),
        st.lists(st.floats(-5.0, 5.0).filter(lambda c: abs(c) > 1e-3), min_size=3, max_size=3))
 def test_sum_of_decaying_modes_is_bounded_above(rates, weights):

@@ -17,6 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
+from tiers import examples
 
 from spikecert.certify import certify
 from spikecert.certify.limsup import (
@@ -45,7 +46,7 @@ SIM_REL = 1e-7
 # --------------------------------------------------------------------------- the pieces
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(st.lists(st.floats(0, 10), min_size=1, max_size=9), st.integers(1, 4))
 def test_spaced_sum_is_the_best_sum_over_spaced_points(values, gap):
     f = np.array(values)[:, None]

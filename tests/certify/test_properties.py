@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tiers import examples
 
 from spikecert.certify.checks import check_pbh, invariant_zeros
 from spikecert.certify.kernels import l1_parts
@@ -74,7 +75,7 @@ def _reach_columns(rng, A_u: np.ndarray, m: int) -> np.ndarray:
     return B
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=examples(60), **SETTINGS)
 @given(seed=seeds, n_u=st.integers(0, 3), n_s=st.integers(0, 3), m=st.integers(1, 2))
 def test_random_stabilizable_and_detectable_systems_pass(seed, n_u, n_s, m):
     if n_u + n_s == 0:
@@ -95,7 +96,7 @@ def test_random_stabilizable_and_detectable_systems_pass(seed, n_u, n_s, m):
     assert n_tested == (n_u - (1 if n_u >= 2 and A_u[0, 1] != 0 else 0))  # a conjugate pair is tested once
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=examples(60), **SETTINGS)
 @given(seed=seeds, n_rest=st.integers(1, 4), lam=st.floats(0.0, 3.0), p=st.integers(1, 3))
 def test_unobservable_unstable_mode_fails_detectability(seed, n_rest, lam, p):
     """A = blockdiag(lam, A_rest), C = (0, C_rest), then a random well-conditioned similarity."""
@@ -114,7 +115,7 @@ def test_unobservable_unstable_mode_fails_detectability(seed, n_rest, lam, p):
     assert stab.status == "fail"
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=examples(40), **SETTINGS)
 @given(seed=seeds, z1=st.floats(-5, 5), z2=st.floats(-5, 5))
 def test_zeros_are_invariant_under_similarity(seed, z1, z2):
     rng = np.random.default_rng(seed)
@@ -132,7 +133,7 @@ def test_zeros_are_invariant_under_similarity(seed, z1, z2):
     np.testing.assert_allclose(z, expected, rtol=1e-6, atol=1e-6)
 
 
-@settings(max_examples=12, **SETTINGS)
+@settings(max_examples=examples(12), **SETTINGS)
 @given(seed=seeds, n=st.integers(1, 3))
 def test_l1_parts_signed_integral_and_soundness(seed, n):
     """pos - neg = int K = C (-A)^-1 B exactly; pos, neg >= 0; pos + neg >= |int K|."""
@@ -147,7 +148,7 @@ def test_l1_parts_signed_integral_and_soundness(seed, n):
     assert np.all(pos + neg >= np.abs(signed) - 1e-12)
 
 
-@settings(max_examples=15, **SETTINGS)
+@settings(max_examples=examples(15), **SETTINGS)
 @given(seed=seeds, n=st.integers(1, 3))
 def test_lmi_bound_dominates_every_steady_state_sinusoid(seed, n):
     """A sound bound on limsup |x| for |v| <= 1 is at least sigma_max(G(jw)) at every w."""
@@ -164,7 +165,7 @@ def test_lmi_bound_dominates_every_steady_state_sinusoid(seed, n):
     assert search.best.max_eig <= -search.best.slack
 
 
-@settings(max_examples=8, **SETTINGS)
+@settings(max_examples=examples(8), **SETTINGS)
 @given(seed=seeds)
 def test_certify_rejects_a_random_undetectable_plant(seed, make_loop):
     """End to end: an unobservable unstable plant mode fails plant_detectable (and no

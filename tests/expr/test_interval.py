@@ -8,6 +8,7 @@ import pytest
 from expr_strategies import NAMES, expressions
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tiers import examples
 
 from spikecert.errors import SpecError
 from spikecert.expr import Expr, interval_sup_abs, parse_expr
@@ -17,7 +18,7 @@ boxes = st.fixed_dictionaries(
 ).map(lambda box: {name: (lo, lo + width) for name, (lo, width) in box.items()})
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=examples(400), deadline=None)
 @given(expressions, boxes, st.lists(st.floats(0, 1), min_size=1, max_size=8))
 def test_interval_encloses_point_values(
     expr: Expr, box: dict[str, tuple[float, float]], fractions: list[float]
@@ -32,7 +33,7 @@ def test_interval_encloses_point_values(
             assert lo <= value <= hi, (expr.to_source(), env, value)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(expressions, st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=5))
 def test_interval_encloses_on_unbounded_boxes(expr: Expr, xs: list[float]) -> None:
     box = {"x": (-math.inf, math.inf), "y": (0.0, math.inf)}

@@ -7,6 +7,7 @@ import math
 import pytest
 from expr_strategies import expressions, points, same_float
 from hypothesis import given, settings
+from tiers import examples
 
 from spikecert.errors import SpecError
 from spikecert.expr import BinOp, Const, Expr, Var, parse_expr
@@ -121,7 +122,7 @@ def test_to_source_is_readable(text: str, source: str) -> None:
     assert parse_expr(text).to_source() == source
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(expressions, points)
 def test_source_round_trip(expr: Expr, env: dict[str, float]) -> None:
     again = parse_expr(expr.to_source())

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tiers import examples
 
 from spikecert import __version__
 from spikecert.cli import main
@@ -137,7 +138,7 @@ def table_rows(page: str, table_id: str) -> tuple[list[str], list[list[str]]]:
 finite_or_not = st.sampled_from([0.0, 1.0, 2.0, 3.0, math.inf, math.nan]) | st.floats(0, 10)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(st.lists(st.tuples(finite_or_not, finite_or_not), max_size=40))
 def test_pareto_front_is_the_brute_force_front(points):
     bound = [p[0] for p in points]
