@@ -118,7 +118,7 @@ def installed(tmp_path_factory) -> Path:
     return tmp / "venv" / "bin"
 
 
-@pytest.mark.slow
+@pytest.mark.e2e
 def test_every_readme_command_runs_from_an_installed_wheel_outside_the_repository(installed, tmp_path):
     """The issue's "Done when": in an empty directory, with only the wheel installed, each
     command of the README exits 0 and prints what the README shows; the examples it copies

@@ -13,6 +13,8 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+pytestmark = pytest.mark.e2e  # the notebook in a fresh kernel
+
 NOTEBOOK = Path(__file__).resolve().parent.parent / "docs" / "tutorial" / "tutorial.ipynb"
 MAX_LINES = 10  # the "in at most ten lines"
 

@@ -253,6 +253,7 @@ def test_overflowing_threshold_is_not_a_pass(cli, cart_spec):
 # --------------------------------------------------------------------------- defects 4 and 12: bound LMI fails
 
 
+@pytest.mark.slow
 def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(request, reference_study, cli,
                                                                              reference_spec):
     good = certify(reference_study, deltas=[0.1])

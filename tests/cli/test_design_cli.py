@@ -205,7 +205,7 @@ def test_a_design_whose_certificate_misses_the_target_is_a_bug_not_a_design(cli,
     assert not (tmp_path / "x.toml").exists()
 
 
-@pytest.mark.slow
+@pytest.mark.e2e
 @pytest.mark.parametrize("name, budget", [("cart_pendulum_design.toml", "4"),
                                           ("single_link_manipulator_design.toml", "1")])
 def test_the_bundled_design_examples_end_to_end(cli, tmp_path, name, budget):

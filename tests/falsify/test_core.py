@@ -83,6 +83,7 @@ def test_the_dwell_witness_agrees_with_the_scipy_reference(cart, cart_falsified)
     assert np.allclose(tr.state_final, ref.state_final, atol=1e-6)
 
 
+@pytest.mark.slow  # tests/schema/conftest.py, falsified_bounded: the same briefly, in the fast tier
 def test_bounded_channels_get_worst_case_signals(bounded):
     """On a loop whose noise and disturbance are known only by bounds, the baseline's
     ultimate bound (the peak-to-peak gain times the bounds) is nearly attained by the

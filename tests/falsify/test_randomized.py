@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tiers import seeds
 
 from spikecert.certify import certify
 from spikecert.falsify import falsify, replay
@@ -31,7 +32,7 @@ def test_the_generator_is_deterministic_and_draws_both_kinds_of_channel():
     assert kinds == {"bounded", "known", "zero"}
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", seeds(SEEDS, fast=(0, 2)))
 def test_no_counterexample_on_a_random_certified_loop(seed):
     study, desc = random_study(seed)
     cert = certify(study)
@@ -44,6 +45,7 @@ def test_no_counterexample_on_a_random_certified_loop(seed):
                 assert claim.gap >= 1 - 1e-6, (desc, case.label, claim.claim)
 
 
+@pytest.mark.slow
 def test_a_bounded_channel_witness_replays_and_agrees_with_the_reference():
     seed = next(s for s in range(40) if SearchSpace.of(random_study(s)[0]).channels)
     study, desc = random_study(seed)

@@ -17,13 +17,14 @@ import pytest
 import specfuzz
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tiers import examples
 
 SEEDS = specfuzz.corpus()
 SMALL = [s for s in SEEDS if s.small]
 
 
 def fuzz(max_examples: int) -> settings:
-    return settings(max_examples=max_examples, deadline=None, derandomize=True, database=None,
+    return settings(max_examples=examples(max_examples), deadline=None, derandomize=True, database=None,
                     print_blob=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
@@ -89,7 +90,7 @@ def test_certify_fuzz_quick(workdir, seed, rnd, delta):
     _certify_one(workdir, seed, rnd, delta)
 
 
-@pytest.mark.slow
+@pytest.mark.campaign
 @fuzz(200)
 @given(seed=st.sampled_from(SMALL), rnd=st.randoms(use_true_random=False),
        delta=st.sampled_from([None, 0.01, 0.1, 1.0, 1e-6]))

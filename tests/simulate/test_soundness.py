@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tiers import seeds
 from worst_ratios import WorstRatios
 
 from spikecert.cases import Envelope, Threshold
@@ -305,8 +306,7 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
 # --------------------------------------------------------------------------- 1. random LTI loops
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("case", range(N_RANDOM))
+@pytest.mark.parametrize("case", seeds(range(N_RANDOM), fast=(0, 1)))
 def test_random_lti_loop_never_beats_its_certificate(case):
     loop, ics, x_f0, x_c0, desc = _random_case(case)
     _validate(loop, ics, x_f0, x_c0, desc)

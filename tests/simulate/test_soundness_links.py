@@ -23,6 +23,7 @@ import os
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from tiers import seeds
 from worst_ratios import WorstRatios
 
 from spikecert.certify import certify
@@ -185,13 +186,13 @@ def validate(loop: ClosedLoop, ics: np.ndarray, label: str) -> None:
                         _note("inter-spike time from t = 0", isi0[i, lo] / gap, label)
 
 
-@pytest.mark.parametrize("case", range(N_RANDOM))
+@pytest.mark.parametrize("case", seeds(range(N_RANDOM), fast=(0, 1)))
 def test_random_actuator_loop_never_beats_its_certificate(case):
     loop, ics, desc = random_loop(case, both=False)
     validate(loop, ics, desc)
 
 
-@pytest.mark.parametrize("case", range(N_RANDOM))
+@pytest.mark.parametrize("case", seeds(range(N_RANDOM), fast=(0, 2)))
 def test_random_loop_with_both_links_never_beats_its_certificate(case):
     loop, ics, desc = random_loop(case, both=True)
     validate(loop, ics, desc)
