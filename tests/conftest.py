@@ -34,7 +34,17 @@ def _is_worker(config: pytest.Config) -> bool:
     return hasattr(config, "workerinput")
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--audit", action="store_true",
+                     help="print what the run covered: checks passing and failing, bound methods, link "
+                          "configurations, exit codes, outputs (tests/audit.py)")
+
+
 def pytest_configure(config: pytest.Config) -> None:
+    if config.getoption("audit"):
+        import audit
+
+        config.pluginmanager.register(audit, "spikecert-audit")
     for name, text in TIERS.items():
         config.addinivalue_line("markers", f"{name}: {text} (outside the fast tier; see tests/tiers.py)")
     if not config.pluginmanager.has_plugin("pytester"):  # tests/test_tiers.py, tests/ci (see its conftest)
@@ -250,6 +260,16 @@ def make_loop():
 
 class Timeout(Exception):
     """Raised by :func:`time_limit` when the guarded block runs too long."""
+
+
+@pytest.fixture
+def short_tmp_path(tmp_path_factory) -> Path:
+    """A scratch directory of a short path (the session's base directory and a letter).
+
+    An error message cuts a found value after 80 characters (spikecert.errors), so a test
+    that compares one with a path of its tmp_path depends on that path's length: named
+    after the test, and one directory longer under pytest-xdist (popen-gwN)."""
+    return tmp_path_factory.mktemp("t")
 
 
 @pytest.fixture

@@ -259,14 +259,6 @@ def test_a_symbolic_link_stays_a_link_and_its_target_is_written(tmp_path):
     assert target.read_text() == "new" and os.listdir(target.parent) == ["cert.json"]
 
 
-@pytest.fixture
-def short_tmp_path(tmp_path_factory) -> Path:
-    """A scratch directory of a short path: an error message cuts a found value after 80
-    characters (spikecert.errors), and tmp_path, named after the test, is longer under
-    pytest-xdist (one more directory, popen-gwN)."""
-    return tmp_path_factory.mktemp("t")
-
-
 def test_a_dangling_link_makes_its_target_only_in_an_existing_directory(short_tmp_path):
     link = short_tmp_path / "link.json"
     link.symlink_to("made.json")

@@ -145,8 +145,8 @@ def test_non_numeric_option_values_are_usage_errors(cli, specs, option):
     assert f"argument {option}: invalid" in res.err and "'abc'" in res.err
 
 
-def test_write_baseline_onto_a_file_exits_2(cli, specs, tmp_path):
-    target = write(tmp_path / "baseline", "a file, not a directory")
+def test_write_baseline_onto_a_file_exits_2(cli, specs, short_tmp_path):
+    target = write(short_tmp_path / "baseline", "a file, not a directory")
     res = cli("check", specs["failing"], "--write-baseline", target)
     assert res.code == 2
     assert res.err == f"spikecert check: error: --write-baseline: exists and is not a directory (found '{target}')\n"

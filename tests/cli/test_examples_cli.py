@@ -66,13 +66,13 @@ def test_other_files_in_dir_are_left_alone(cli, tmp_path):
     (lambda tmp: "-", "DIR: is not a directory (found '-'); expected a directory to copy the examples into "
                       "(standard output takes no folder)"),
 ])
-def test_a_bad_dir_is_exit_2_with_one_line_and_nothing_written(cli, tmp_path, make, message):
-    (tmp_path / "file.toml").write_text("x")
-    target = make(tmp_path)
+def test_a_bad_dir_is_exit_2_with_one_line_and_nothing_written(cli, short_tmp_path, make, message):
+    (short_tmp_path / "file.toml").write_text("x")
+    target = make(short_tmp_path)
     res = cli("examples", target)
     assert res.code == 2 and res.out == ""
     assert res.err == f"spikecert examples: error: {message.format(dir=target)}\n"
-    assert written(tmp_path) == ["file.toml"]
+    assert written(short_tmp_path) == ["file.toml"]
 
 
 def test_a_write_that_fails_midway_removes_what_this_run_wrote(cli, tmp_path, monkeypatch):
