@@ -206,6 +206,7 @@ def test_a_design_whose_certificate_misses_the_target_is_a_bug_not_a_design(cli,
 
 
 @pytest.mark.e2e
+@pytest.mark.timeout(900)  # the manipulator's design took 124 s of a loaded machine (pytest-timeout: 300)
 @pytest.mark.parametrize("name, budget", [("cart_pendulum_design.toml", "4"),
                                           ("single_link_manipulator_design.toml", "1")])
 def test_the_bundled_design_examples_end_to_end(cli, tmp_path, name, budget):
