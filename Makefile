@@ -38,10 +38,10 @@ demo: $(DEMO_STAMP)
 	$(BIN)/spikecert report $(DEMO_SPEC) -o $(DEMO)/report.html --from-json $(DEMO)/certificate.json $(DEMO)/simulation.json
 	@echo "report: $(CURDIR)/$(DEMO)/report.html"
 
-# pytest-xdist: one process per core of the reference machine (2); loadgroup keeps the tests of an
-# xdist_group together (none need it today: every test gets its own files, see tests/conftest.py).
+# pytest-xdist: one process per core of the reference machine (2); loadfile sends each test file to
+# one worker, so that a module's fixtures (scope="module": a design, a certificate) are made once.
 PYTEST_WORKERS ?= 2
-PYTEST := $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+PYTEST := $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 LINT := $(BIN)/ruff check spikecert tests benchmarks tools docs/api
 
 test: $(TEST_STAMP)

@@ -46,7 +46,7 @@ def test_test_installs_the_test_extras_and_runs_lint_and_the_fast_tier_on_2_proc
     lines = dry_run("test", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
     assert tools(lines, venv) == ["ruff", "python"]
-    assert lines[-1] == f"{venv}/bin/python -m pytest -q -n 2 --dist loadgroup"
+    assert lines[-1] == f"{venv}/bin/python -m pytest -q -n 2 --dist loadfile"
 
 
 def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
@@ -54,7 +54,7 @@ def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
     lines = dry_run("test-all", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
     assert tools(lines, venv) == ["ruff", "mypy", "sphinx-build", "python"]
-    assert lines[-1] == f"SPIKECERT_TEST_ALL=1 {venv}/bin/python -m pytest -q -n 2 --dist loadgroup"
+    assert lines[-1] == f"SPIKECERT_TEST_ALL=1 {venv}/bin/python -m pytest -q -n 2 --dist loadfile"
 
 
 def test_ci_runs_the_whole_suite():

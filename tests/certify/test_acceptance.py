@@ -8,6 +8,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from memo import certified
 
 from spikecert.certify import certify
 from spikecert.simulate.simulator import simulate_one
@@ -293,7 +294,7 @@ def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, refere
 
 
 def test_certificate_json_carries_both_fields(reference_study):
-    d = certify(reference_study, deltas=[0.01]).to_dict()
+    d = certified(reference_study, deltas=[0.01]).to_dict()
     assert d["certified"] is True and d["bounds_certified"] is True and d["verdict"] == "certified"
 
 

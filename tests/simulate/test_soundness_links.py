@@ -223,7 +223,7 @@ def _agree(loop: ClosedLoop, x_p0: np.ndarray, horizon: float) -> int:
 
 
 @pytest.mark.parametrize("both", [False, True], ids=["actuator", "both"])
-@pytest.mark.parametrize("case", range(3))
+@pytest.mark.parametrize("case", seeds(range(3), fast=(0, 2)))  # case 1 with both links: 24 s of scipy
 def test_simulator_agrees_with_the_scipy_reference(case, both):
     loop, ics, _ = random_loop(case, both=both)
     assert _agree(loop, ics[2], 1.5) > 0
