@@ -4,7 +4,8 @@ A pytest plugin that watches every :func:`spikecert.certify.certify` and every
 :func:`spikecert.cli.main` called in the test processes (not in subprocesses) and prints
 at the end of the run
 
-- each check id of the registry that never passed, and each that never failed;
+- each check id of the registry that never passed, and each that never failed (or
+  warned: bound_quality's failing side);
 - the bound methods (routes and refinements) of the bound entries made;
 - the link configurations certified (which links spike; linear or not);
 - each (command, exit code) of ``spikecert.cli.EXIT_CODES`` never returned;
@@ -29,8 +30,9 @@ _KEY = "spikecert_audit"
 
 
 def _record_certificate(cert) -> None:
-    for check in cert.checks:
-        _SEEN["check"].add(f"{check.id} {check.status}")
+    for check in cert.checks:  # warn is bound_quality's failing side (sound but vacuous)
+        if check.status != "skip":
+            _SEEN["check"].add(f"{check.id} {'pass' if check.status == 'pass' else 'fail'}")
     for b in cert.bounds:
         if b.threshold is not None:
             _SEEN["method"].add(b.method or "(none)")
@@ -89,15 +91,15 @@ def pytest_testnodedown(node, error) -> None:
 def pytest_terminal_summary(terminalreporter) -> None:
     if hasattr(terminalreporter.config, "workerinput"):
         return
-    from spikecert.certify.registry import CHECKS
+    from spikecert.certify.registry import ALL_CHECK_IDS
     from spikecert.cli import EXIT_CODES
 
     write = terminalreporter.write_line
     write("audit: what this run covered (tests/audit.py)")
-    ids = sorted({c.id for c in CHECKS} | {s.split()[0] for s in _SEEN["check"]})
-    for status in ("pass", "fail"):
+    ids = sorted(ALL_CHECK_IDS)  # those of the registry (a test may register one of its own)
+    for status, words in (("pass", "passing"), ("fail", "failing (or warning)")):
         missing = [i for i in ids if f"{i} {status}" not in _SEEN["check"]]
-        write(f"  checks never {status}ing: {missing or 'none'}")
+        write(f"  checks of the registry never {words}: {missing or 'none'}")
     write(f"  bound methods: {sorted(_SEEN['method'])}")
     write(f"  link configurations: {sorted(_SEEN['links'])}")
     missing = [f"{cmd} {code}" for cmd, codes in EXIT_CODES.items() if cmd for code in codes
