@@ -193,6 +193,30 @@ def test_what_a_command_raises_becomes_its_exit_code(cli, monkeypatch, exc, code
     assert (res.code, res.err, res.out) == (code, err, "")
 
 
+# The arguments each command parses before its run (a file that does not exist: run never
+# reads it here).
+_ARGS = {"certify": ["spec.toml"], "simulate": ["spec.toml"], "falsify": ["spec.toml"],
+         "design": ["spec.toml", "--out", "d.toml"], "report": ["spec.toml", "-o", "r.html"], "check": ["spec.toml"],
+         "sweep": ["spec.toml"], "examples": ["dir"]}
+_STOPPED_AND_BUGS = [(command, code) for command, codes in cli_main.EXIT_CODES.items() if command
+                     for code in codes if code in (cli_main.EXIT_STOPPED, cli_main.EXIT_INTERNAL)]
+
+
+@pytest.mark.parametrize(("command", "code"), _STOPPED_AND_BUGS, ids=[f"{c}-{k}" for c, k in _STOPPED_AND_BUGS])
+def test_every_command_returns_its_stopped_and_internal_error_codes(cli, monkeypatch, command, code):
+    """Each command's exit 3 (a simulation stopped) and 4 (a bug) of EXIT_CODES, in the fast
+    tier (CONTRIBUTING.md, "Test tiers"): the other codes are returned by the commands'
+    own tests."""
+    assert set(_ARGS) == {c for c in cli_main.EXIT_CODES if c}
+    exc = SimulationError("non-finite state at t = 1") if code == cli_main.EXIT_STOPPED else ZeroDivisionError("x")
+    monkeypatch.setattr(f"spikecert.cli.{command}.run", _raise(exc))
+    monkeypatch.delenv("SPIKECERT_TRACEBACK", raising=False)
+    res = cli(command, *_ARGS[command])
+    assert res.code == code and res.out == ""
+    words = "simulation stopped: non-finite state" if code == cli_main.EXIT_STOPPED else "internal error"
+    assert res.err.startswith(f"spikecert {command}: {words}") and res.err.count("\n") == 1, res.err
+
+
 def test_a_bug_is_one_line_exit_4_and_a_traceback_only_on_request(cli, monkeypatch):
     monkeypatch.setattr("spikecert.cli.certify.run", _raise(ZeroDivisionError("division by zero")))
     monkeypatch.delenv("SPIKECERT_TRACEBACK", raising=False)
