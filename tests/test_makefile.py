@@ -6,6 +6,7 @@ printed, none run) with the virtual environment at a scratch path."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -18,7 +19,10 @@ pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="make is no
 
 
 def dry_run(target: str, venv: Path) -> list[str]:
-    out = subprocess.run(["make", "--no-print-directory", "-n", "-B", target, f"VENV={venv}"], cwd=ROOT,
+    """The recipes of ``make target``, with none of the variables of a make running this
+    suite (``make test-all PYTEST_WORKERS=1`` passes its own to every make below it)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
+    out = subprocess.run(["make", "--no-print-directory", "-n", "-B", target, f"VENV={venv}"], cwd=ROOT, env=env,
                          capture_output=True, text=True, check=True, timeout=60).stdout
     return out.splitlines()
 
