@@ -60,11 +60,27 @@ def pytest_configure(config: pytest.Config) -> None:
     if getattr(config.option, "numprocesses", None) and not config.option.collectonly:
         # Compile the numba kernels once, here, before the workers start: they load them
         # from the on-disk cache instead of compiling them twice at once on 2 cores.
-        from spikecert.simulate import warmup
-
         t0 = time.perf_counter()
-        warmup()
+        _compile_kernels()
         config.stash[_WARMUP] = f"; kernels ready in {time.perf_counter() - t0:.1f} s before the workers started"
+
+
+def _compile_kernels() -> None:
+    """:func:`spikecert.simulate.warmup`, then the kernel variant it leaves out: the
+    encoder's expression interpreter, for a noise formula that is no sum of sinusoids (the
+    falsify witnesses drive loops with such signals).  It is the longest to compile (132 s
+    on the loaded 2-core machine, cold; in a worker, under a fixture, before this)."""
+    from spikecert.expr import parse_expr
+    from spikecert.model import ClosedLoop, Decoder, Encoder, LTIController, Plant, Signal
+    from spikecert.simulate import simulate_one, warmup
+
+    warmup()
+    loop = ClosedLoop(
+        plant=Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[1.0]), encoder=Encoder(thresholds=[[0.5, 0.5]]),
+        decoder=Decoder(A=[[-1.0]], B=[[1.0]], C=[[1.0]]),
+        controller=LTIController(A=np.zeros((0, 0)), B=np.zeros((0, 1)), C=np.zeros((1, 0)), D=[[-0.1]]),
+        noise=Signal(expressions=(parse_expr("0.1*t/(1 + t)"),), bounds=(None,)), disturbance=Signal.zero(0))
+    simulate_one(loop, [0.0], horizon=0.5, window=(0.0, 0.5), n_record=2)
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
