@@ -7,7 +7,7 @@ at the end of the run
 - each check id of the registry that never passed, and each that never failed (or
   warned: bound_quality's failing side);
 - the bound methods (routes and refinements) of the bound entries made;
-- the link configurations certified (which links spike; linear or not);
+- the link configurations certified (which links spike; the loop's route: LTI or not);
 - each (command, exit code) of ``spikecert.cli.EXIT_CODES`` never returned;
 - the output options used per command (``--json``, ``--mat``, ``--junit``, the
   suffixes of ``-o``/``--out`` files, ...).
@@ -37,8 +37,8 @@ def _record_certificate(cert) -> None:
         if b.threshold is not None:
             _SEEN["method"].add(b.method or "(none)")
     links = [lk.get("name") for lk in (cert.info.get("links") or [{"name": "sensor"}])]
-    nonlinear = "nonlinear" if "LMI" in str(cert.info.get("route", "")) else "LTI"
-    _SEEN["links"].add(f"{'+'.join(links)} {nonlinear}")
+    # the loop's route: "LTI (E-box)" for an LTI loop, "ISS LMI (S-procedure)" for a nonlinear one
+    _SEEN["links"].add(f"{'+'.join(links)}: {cert.info.get('route', '?')}")
 
 
 def _record_command(argv, code) -> None:
