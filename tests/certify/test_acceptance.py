@@ -8,6 +8,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from memo import certified
 
 from spikecert.certify import certify
 from spikecert.simulate.simulator import simulate_one
@@ -264,6 +265,7 @@ def test_a_huge_but_finite_threshold_is_certified_vacuous(cart_spec):
 # --------------------------------------------------------------------------- defects 4 and 12: bound LMI fails
 
 
+@pytest.mark.slow
 def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(request, reference_study, cli,
                                                                              reference_spec):
     good = certify(reference_study, deltas=[0.1])
@@ -303,7 +305,7 @@ def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, refere
 
 
 def test_certificate_json_carries_both_fields(reference_study):
-    d = certify(reference_study, deltas=[0.01]).to_dict()
+    d = certified(reference_study, deltas=[0.01]).to_dict()
     assert d["certified"] is True and d["bounds_certified"] is True and d["verdict"] == "certified"
 
 

@@ -23,6 +23,7 @@ import os
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from tiers import seeds
 from worst_ratios import WorstRatios
 
 from spikecert.certify import certify
@@ -185,13 +186,13 @@ def validate(loop: ClosedLoop, ics: np.ndarray, label: str) -> None:
                         _note("inter-spike time from t = 0", isi0[i, lo] / gap, label)
 
 
-@pytest.mark.parametrize("case", range(N_RANDOM))
+@pytest.mark.parametrize("case", seeds(range(N_RANDOM), fast=(0, 1)))
 def test_random_actuator_loop_never_beats_its_certificate(case):
     loop, ics, desc = random_loop(case, both=False)
     validate(loop, ics, desc)
 
 
-@pytest.mark.parametrize("case", range(N_RANDOM))
+@pytest.mark.parametrize("case", seeds(range(N_RANDOM), fast=(0, 2)))
 def test_random_loop_with_both_links_never_beats_its_certificate(case):
     loop, ics, desc = random_loop(case, both=True)
     validate(loop, ics, desc)
@@ -222,7 +223,7 @@ def _agree(loop: ClosedLoop, x_p0: np.ndarray, horizon: float) -> int:
 
 
 @pytest.mark.parametrize("both", [False, True], ids=["actuator", "both"])
-@pytest.mark.parametrize("case", range(3))
+@pytest.mark.parametrize("case", seeds(range(3), fast=(0, 2)))  # case 1 with both links: 24 s of scipy
 def test_simulator_agrees_with_the_scipy_reference(case, both):
     loop, ics, _ = random_loop(case, both=both)
     assert _agree(loop, ics[2], 1.5) > 0
