@@ -14,6 +14,7 @@ import pytest
 from memo import certified
 
 from spikecert.cases import Envelope, Threshold
+from spikecert.certify import certify
 from spikecert.certify.context import CheckContext
 from spikecert.certify.core import check_context
 from spikecert.certify.quality import case_figures, check_bound_quality, conditioning
