@@ -323,15 +323,20 @@ def _judged_text(judged: dict[str, list[str]], unjudged: dict[str, list[str]], t
                   max_spike_rate=f"<= {tol.vacuous_spike_rate:g}/s",
                   dwell_time_from_t0=f">= {tol.vacuous_dwell_time:g} s")
     parts = []
-    for key, word, _, _ in _FIGURES:
+    for key, word, _, for_baseline in _FIGURES:
         if judged.get(key):
-            parts.append(f"{word} {limits[key]} ({_cases(judged[key])})")
+            where = _cases(judged[key]) if unjudged.get(key) else ("every case" if for_baseline else "every threshold")
+            parts.append(f"{word} {limits[key]} ({where})")
     missing = [f"{word} of {_cases(unjudged[key])}" for key, word, _, _ in _FIGURES if unjudged.get(key)]
     return "; ".join(parts) + ("" if not missing else "; not judged (not computed): " + ", ".join(missing))
 
 
 def _cases(labels: list[str]) -> str:
     return ", ".join(labels)
+
+
+def _all_judged(unjudged: dict[str, list[str]]) -> bool:
+    return not any(unjudged.values())
 
 
 def check_bound_quality(ctx: CheckContext) -> CheckResult:
@@ -384,7 +389,8 @@ def check_bound_quality(ctx: CheckContext) -> CheckResult:
         what += " (no initial conditions and no noise: the ultimate bound has no scale and is not judged)"
     if not flagged:
         return declared_result("bound_quality", status="pass", margin=margin, data=data,
-                               detail=f"no vacuous bound among those judged: {what}; margin in orders of magnitude")
+                               detail=(f"no vacuous bound{'' if _all_judged(unjudged_by) else ' among those judged'}: "
+                                       f"{what}; margin in orders of magnitude"))
     causes, tries = _causes(ctx, flagged, worst_gain, cond, baseline_ult, worst_ult, tol)
     data.update(findings=parts, causes=causes, what_to_try=tries)
     return declared_result(

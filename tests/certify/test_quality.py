@@ -259,6 +259,9 @@ def test_conditioning_of_a_normal_loop(make_loop):
 def test_the_bundled_lti_examples_are_not_vacuous(examples_dir, spec):
     q = certified(examples_dir / spec).check("bound_quality")
     assert q.status == "pass" and q.data["vacuous"] is False and q.margin > 0.5  # within the criteria, 3x at least
+    # every case judged: said once, not case by case
+    assert q.detail.startswith("no vacuous bound: envelope constant <= 1e+06 (every case); ultimate bound <= ")
+    assert "spike rate <= 1e+06/s (every threshold)" in q.detail and "Delta =" not in q.detail
 
 
 @pytest.mark.slow
