@@ -37,8 +37,8 @@ from .model import (
     ObserverController,
     Plant,
     Signal,
-    _realize,
 )
+from .model.parts import _realize
 
 if TYPE_CHECKING:  # pragma: no cover
     import control

@@ -41,6 +41,11 @@ CROSS_CUTTING = {
     "schema": "the JSON Schemas of docs/schema/ against every spec, example and output",
 }
 
+# Folders of tests/ that hold documents the tests read, and no tests.
+DATA_FOLDERS = {
+    "data": "the golden certificates and simulations that tests/test_golden.py compares with (issue 25)",
+}
+
 
 
 def package_parts(package: Path) -> dict[str, bool]:
@@ -61,7 +66,7 @@ def orphan_test_folders(package: Path, tests: Path, cross_cutting) -> list[str]:
     """Folders of ``tests`` named after no part of ``package`` (and not cross-cutting)."""
     parts = package_parts(package)
     folders = [p.name for p in tests.iterdir() if p.is_dir() and not p.name.startswith(("_", "."))]
-    return sorted(f for f in folders if f not in parts and f not in cross_cutting)
+    return sorted(f for f in folders if f not in parts and f not in cross_cutting and f not in DATA_FOLDERS)
 
 
 # --------------------------------------------------------------------------- the rule, on the real tree
@@ -81,9 +86,9 @@ def test_every_test_folder_mirrors_a_part_of_the_package():
 def test_the_walk_finds_the_package():
     """Not vacuous: the walk sees the parts STYLE.md names, subpackages as subpackages."""
     parts = package_parts(PACKAGE)
-    for name in ("certify", "ci", "cli", "reports", "simulate", "spec"):
+    for name in ("certify", "ci", "cli", "model", "reports", "simulate", "spec"):
         assert parts.get(name) is True, name
-    for name in ("model", "design", "linalg", "errors", "tolerances", "_matrix", "__main__"):
+    for name in ("design", "linalg", "errors", "tolerances", "_matrix", "__main__"):
         assert parts.get(name) is False, name
 
 
@@ -95,6 +100,13 @@ def test_each_entry_of_tested_elsewhere_is_real_and_tested_there(name):
     target = ROOT / path
     assert target.is_file(), f"{name}: {path} does not exist"
     assert needle in target.read_text(encoding="utf-8"), f"{path} does not test {name} ({needle!r} not found)"
+
+
+def test_data_folders_hold_documents_and_no_tests():
+    for name in DATA_FOLDERS:
+        assert (TESTS / name).is_dir() and any((TESTS / name).rglob("*.json")), f"tests/{name} holds no documents"
+        assert not any((TESTS / name).rglob("test_*.py")), f"tests/{name} holds tests: a data folder holds none"
+        assert name not in package_parts(PACKAGE), f"tests/{name} is named after a part of spikecert/"
 
 
 def test_cross_cutting_folders_exist_and_are_not_package_parts():

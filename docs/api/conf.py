@@ -56,7 +56,7 @@ nitpick_ignore_regex = [
     ("py:.*", r"spikecert\.(linalg|expr|falsify|certify\.(kernels|registry|routes))(\..*)?"),
     ("py:.*", r"spikecert\.simulate\.(_assemble|cases)\..*"),
     ("py:.*", r"\.?(registry|routes)\..*"),
-    ("py:.*", r"(spikecert\.model\.)?(LoweredLoop|_PlantOptions|absorbed_gain)(\..*)?"),
+    ("py:.*", r"(spikecert\.model\.(\w+\.)?)?(LoweredLoop|_PlantOptions|absorbed_gain)(\..*)?"),
 ]
 
 

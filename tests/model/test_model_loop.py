@@ -1,4 +1,4 @@
-"""ClosedLoop and LoweredLoop (spikecert/model.py): the consistency checks between the parts,
+"""ClosedLoop and LoweredLoop (spikecert/model/loop.py, lowering.py): the consistency checks between the parts,
 ``with_threshold``, and the lowered numeric form of THEORY section 1 (equilibrium, linear
 blocks of Sigma_cont, sector channels, augmented pair) on small loops computed by hand."""
 
