@@ -149,8 +149,8 @@ class Threshold:
         return u if u is not None else [list(row) for row in self.key]
 
     def channel_names(self, names: Mapping[str, Sequence[str]] | None = None) -> list[str]:
-        """A name per encoded channel: ``y1, y2, ...`` for the sensor link's (plant outputs),
-        ``u1, ...`` for the actuator link's (controller outputs); ``y`` when the rows are
+        """A name per encoded channel: ``y1, y2, ...`` for a link encoding the plant outputs,
+        ``u1, ...`` for one encoding the controller outputs (the plant's inputs); ``y`` when the rows are
         not named by link.  ``names`` (``outputs`` / ``inputs`` lists, as
         :meth:`~spikecert.model.Plant.names` and a certificate's ``info.names`` give them)
         replaces the defaults where it has a name for the channel."""
@@ -158,8 +158,10 @@ class Threshold:
             (("sensor", len(self.key)),)
         given = names or {}
         out = []
-        for name, n in links:
-            kind, prefix = ("inputs", "u") if name == "actuator" else ("outputs", "y")
+        from .model.links import ROLES  # the model imports this module
+
+        for name, n in links:  # named after the signal the link encodes: y (plant outputs), u_c (inputs)
+            kind, prefix = ("inputs", "u") if name in ROLES and ROLES[name].source == "uc" else ("outputs", "y")
             listed = list(given.get(kind) or ())
             out += [listed[i] if i < len(listed) else f"{prefix}{i + 1}" for i in range(n)]
         return out

@@ -298,7 +298,7 @@ def controller_to_control(loop: ClosedLoop) -> "control.StateSpace":
     u_c = C_c x_c + D_c y_hat (an :class:`ObserverController` written out; its constant
     terms c_0, u_0 and a copied nonlinearity are not part of the LTI system)."""
     low = loop.lower()
-    n_c, n_yhat = low.A_c.shape[0], low.C_f.shape[0]
+    n_c, n_yhat = low.A_c.shape[0], low.D_c.shape[1]
     return _ss(low.A_c, low.B_c, low.C_c, low.D_c, states=[f"x_c{i + 1}" for i in range(n_c)],
                inputs=[f"y_hat{i + 1}" for i in range(n_yhat)], outputs=loop.plant.names()["inputs"])
 
@@ -348,14 +348,14 @@ def linear_loop(loop: ClosedLoop, *, spike_error: bool) -> LinearLoop:
     blocks = low.linear_blocks()
     names = loop.plant.names()
     dims = low.dims
-    states = names["states"] + [f"{block}{i + 1}" for block, n in (("x_g", low.A_g.shape[0]), ("x_f", dims["n_f"]),
-                                                                     ("x_c", dims["n_c"])) for i in range(n)]
+    parts = [(f"x_{lk.role.symbol}", lk.n_x) for lk in low.state_order()] + [("x_c", dims["n_c"])]
+    states = names["states"] + [f"{block}{i + 1}" for block, n in parts for i in range(n)]
     inputs = [f"w[{y}]" for y in names["outputs"]] + [f"d{i + 1}" for i in range(dims["n_d"])]
     columns = [blocks["B_w"], blocks["B_d"]]
     if spike_error:
         labels = []
-        for link in low.links:
-            chans = names["outputs"] if link.name == "sensor" else names["inputs"]
+        for link in low.spiking:  # named by the signal each encodes: y (plant outputs), u_c (its inputs)
+            chans = names["outputs"] if link.role.source == "y" else names["inputs"]
             labels += [f"e[{c}]" for c in chans]
         inputs = labels + inputs
         columns = [-blocks["B_e"], *columns]

@@ -38,27 +38,24 @@ def _decoder_kernels(A: bytes, B: bytes, C: bytes, n_f: int, n_y: int, n_yhat: i
     return spectral, pos, neg
 
 
-Filter = tuple[np.ndarray, np.ndarray, np.ndarray]
-
-
-def _kernels(low: LoweredLoop, tol: Tolerances, filt: Filter | None = None):
-    A, B, C = (np.ascontiguousarray(M, dtype=float) for M in (filt or (low.A_f, low.B_f, low.C_f)))
+def _kernels(low: LoweredLoop, tol: Tolerances, link: str):
+    A, B, C = (np.ascontiguousarray(M, dtype=float) for M in low.link(link).filter)
     return _decoder_kernels(A.tobytes(), B.tobytes(), C.tobytes(), A.shape[0], B.shape[1], C.shape[0], tol)
 
 
 def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
-                   filt: Filter | None = None) -> dict:
+                   link: str = "sensor") -> dict:
     """THEORY section 2, seed constants.
 
     gamma_z = ||B_f|| + int_0^inf ||A_f exp(A_f s) B_f|| ds;
     c_z >= sup_t ||exp(A_f t) B_f + B_f|| via ||exp(A_f t)|| <= kappa;
     |x_fe(t)| <= (2 gamma_z sqrt(n_y) + c_z)|alpha|, gamma_s = 2 (c_z + 2 gamma_z sqrt(n_y)).
-    ``filt`` = (A, B, C) of another link's filter (the actuator's A_g, B_g, C_g, THEORY
-    section 7); default the sensor decoder.
+    The filter is that of the link named ``link`` (another link's, e.g. the actuator's
+    A_g, B_g, C_g: THEORY section 7); default the sensor decoder.
     """
-    A, B, C = filt or (low.A_f, low.B_f, low.C_f)
+    A, B, C = low.link(link).filter
     n_y = B.shape[1]
-    integral = _kernels(low, tol, filt)[0]
+    integral = _kernels(low, tol, link)[0]
     bn = float(np.linalg.norm(B, 2))
     gamma_z = bn + integral
     kappa = exp_bound(A, tol=tol).kappa
@@ -70,17 +67,17 @@ def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFA
 
 
 def spike_error_bound(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
-                      filt: Filter | None = None) -> np.ndarray:
+                      link: str = "sensor") -> np.ndarray:
     """Componentwise sup_t |y_hat_e,i(t)| (THEORY section 2, tight bound).
 
     y_hat_e(t) = C_f B_f E(t) + int_0^t C_f A_f exp(A_f s) B_f E(t - s) ds, with
     E(t) in the box of :meth:`Encoder.error_box` (threshold units; the encoder gain
-    is in the lowered B_f).
+    is in the lowered B_f); the filter of the link named ``link`` (default the sensor's).
     """
     lo, hi = encoder.error_box()
-    _, pos, neg = _kernels(low, tol, filt)
+    _, pos, neg = _kernels(low, tol, link)
     # The direct term is the kernel's atom at s = 0: E(t) is one of the E(t - s), so
     # it joins the same linear functional (maximising it separately is sound but loose).
-    _, B, C = filt or (low.A_f, low.B_f, low.C_f)
+    _, B, C = low.link(link).filter
     D = C @ B
     return box_response(pos + np.maximum(D, 0), neg + np.maximum(-D, 0), lo, hi)

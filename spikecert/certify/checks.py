@@ -40,25 +40,30 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
     residual of an exact equilibrium computed in float64 is at most a small multiple
     of eps times this."""
     a = np.abs
-    yhat = low.C_f @ low.x_f_eq
-    yhat_mag = a(low.C_f) @ a(low.x_f_eq) + a(low.D_f) @ a(low.y0) if low.D_f.size else a(yhat)
+    sensor, actuator = low.link_into("yhat"), low.link_into("u")
+
+    def through(lk, source_mag: np.ndarray) -> np.ndarray:  # |C| |x_eq| + |D| |source| of a link's output
+        return a(lk.filter[2]) @ a(lk.x_eq) + a(lk.direct) @ source_mag
+
+    yhat_mag = through(sensor, a(low.y0))
     uc_mag = a(low.C_c) @ a(low.x_c_eq) + a(low.D_c) @ yhat_mag + a(low.u0)
     ctrl = a(low.A_c) @ a(low.x_c_eq) + a(low.B_c) @ yhat_mag + a(low.c0)
     nl = low.nonlinearity
     if low.G_c is not None and nl is not None:  # a controller copy of the nonlinearity
         ctrl = ctrl + a(low.G_c) @ (a(nl.phi_values(low.H_c @ low.x_c_eq)) + a(nl.phi0()))
-    u_mag = a(low.C_g) @ a(low.x_g_eq) if low.A_g.shape[0] else uc_mag
-    out = {
-        "plant": a(low.B_p) @ u_mag + a(low.loop.plant.psi0()),
-        "decoder": a(low.A_f) @ a(low.x_f_eq) + a(low.B_f) @ a(low.y0),
-        "controller": ctrl,
-    }
-    if low.A_g.shape[0]:
-        out["actuator"] = a(low.A_g) @ a(low.x_g_eq) + a(low.B_g) @ uc_mag
-    return out
+    source_mag = {"y": a(low.y0), "uc": uc_mag}
+    out = {"plant": a(low.B_p) @ through(actuator, uc_mag) + a(low.loop.plant.psi0()), "controller": ctrl}
+    for lk in low.links:
+        if lk.role.residual in low.residuals:
+            A, B, _ = lk.filter
+            out[lk.role.residual] = a(A) @ a(lk.x_eq) + a(B) @ source_mag[lk.role.source]
+    return {k: out[k] for k in low.residuals}
 
 
-_RESIDUAL_NAMES = {"plant": "x_p'", "actuator": "x_g'", "decoder": "x_f'", "controller": "x_c'"}
+def _residual_names(low: LoweredLoop) -> dict[str, str]:
+    """The residuals' names in X order: x_p', each link's filter x_f', ..., x_c'."""
+    return {"plant": "x_p'", **{lk.role.residual: f"x_{lk.role.symbol}'" for lk in low.state_order()},
+            "controller": "x_c'"}
 
 
 def equilibrium_limits(low: LoweredLoop, tol: Tolerances) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -87,7 +92,7 @@ def equilibrium_offset(low: LoweredLoop, tol: Tolerances) -> np.ndarray | None:
         return None
     if not all(np.all(np.abs(r) <= offset[k]) for k, r in low.residuals.items()):
         return None
-    order = ("plant", "actuator", "decoder", "controller")  # the blocks of X
+    order = _residual_names(low)  # the blocks of X
     return np.concatenate([np.abs(low.residuals[k]) + rounding[k] for k in order if k in low.residuals])
 
 
@@ -121,11 +126,13 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
     # far below the offset limit (negative: a genuine force)
     worst = max(ratio_rounding.values(), default=0.0)
     margin = 1.0 - worst if worst <= 1.0 else 1.0 - ratio[bad]
-    keys = [k for k in _RESIDUAL_NAMES if k in res]
-    found = ", ".join(f"|{_RESIDUAL_NAMES[k]}| = {res[k]:.2e}" for k in keys) + " at x_p = 0"
+    names = _residual_names(low)
+    keys = [k for k in names if k in res]
+    found = ", ".join(f"|{names[k]}| = {res[k]:.2e}" for k in keys) + " at x_p = 0"
     rounding_txt = "rounding-level limits " + ", ".join(f"{limits[k]:.1e}" for k in keys)
     u_txt = "; u* = " + ", ".join(f"{u:.6g}" for u in low.u_eq)
-    data = dict(residuals=res, limits=limits, offset_limits=offset_limits, u_eq=low.u_eq, x_f_eq=low.x_f_eq,
+    data = dict(residuals=res, limits=limits, offset_limits=offset_limits, u_eq=low.u_eq,
+                **{f"x_{lk.role.symbol}_eq": lk.x_eq for lk in low.links if lk.role.listed_empty},
                 x_c_eq=low.x_c_eq, disturbance=None if forced is None else forced)
     if not ok:
         detail = (f"the target is not an equilibrium: the {bad} derivative is {res[bad]:.3g} there, above the offset "
@@ -143,27 +150,28 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
 
 
 def _link(low: LoweredLoop, link: str) -> tuple[str, str, np.ndarray, np.ndarray, np.ndarray]:
-    """(id prefix, matrix suffix, A, B, C) of a link's decoder filter: the sensor's
-    (A_f, B_f, C_f; ids as in version 1) or the actuator's (A_g, B_g, C_g; ids
-    ``actuator.*``, THEORY section 7)."""
-    if link == "sensor":
-        return "", "f", low.A_f, low.B_f, low.C_f
-    return "actuator.", "g", low.A_g, low.B_g, low.C_g
+    """(id prefix, matrix suffix, A, B, C) of a link's decoder filter: ids as in version 1
+    for the link named sensor, ``<name>.*`` for the others (THEORY section 7); the
+    matrices named by the link's role (A_f, B_f, C_f for the sensor's)."""
+    lk = low.link(link)
+    return ("" if link == "sensor" else f"{link}."), lk.role.symbol, *lk.filter
 
 
-def _sensor_continuous(low: LoweredLoop, check_id: str) -> CheckResult | None:
-    """A sensor-link check of a loop whose sensor link does not spike: skipped."""
-    if low.sensor_spiking:
+def _continuous(low: LoweredLoop, link: str, check_id: str) -> CheckResult | None:
+    """A link's check when the link does not spike: skipped (the sensor link's checks are
+    in every certificate; the other links' only when they spike), naming the spiking
+    links' lines."""
+    if low.link(link).spiking:
         return None
+    others = ", ".join(f"the {lk.name} link's checks are the {lk.name}.* lines" for lk in low.spiking)
     return _result(check_id, status="skip", margin=None,
-                   detail="the sensor link is continuous: no spike decoder on it (the actuator link's checks are "
-                          "the actuator.* lines)")
+                   detail=f"the {link} link is continuous: no spike decoder on it ({others})")
 
 
 def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
-    """Check 1: A_f Hurwitz (A_g for the actuator link)."""
+    """Check 1: A_f Hurwitz (the filter of the link named ``link``)."""
     prefix, x, A, _, _ = _link(low, link)
-    skipped = _sensor_continuous(low, "decoder_hurwitz") if link == "sensor" else None
+    skipped = _continuous(low, link, prefix + "decoder_hurwitz")
     if skipped is not None:
         return skipped
     eig = np.linalg.eigvals(A)
@@ -178,12 +186,11 @@ def check_decoder_hurwitz(low: LoweredLoop, tol: Tolerances, link: str = "sensor
 def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
     """Check 2: alpha = Delta, or an equal ratio per channel (a gain kappa)."""
     prefix, x, _, _, _ = _link(low, link)
-    skipped = _sensor_continuous(low, "amplitude_threshold") if link == "sensor" else None
+    skipped = _continuous(low, link, prefix + "amplitude_threshold")
     if skipped is not None:
         return skipped
-    act = low.loop.actuator
-    enc = low.loop.encoder if link == "sensor" else (None if act is None else act.encoder)
-    assert enc is not None  # the actuator checks run only for a spiking actuator link
+    enc = low.link(link).encoder
+    assert enc is not None  # a spiking link
     ratios = enc.ratios
     spread = np.abs(ratios[:, 0] - ratios[:, 1]) / np.max(ratios, axis=1)
     worst = float(np.max(spread))
@@ -205,9 +212,9 @@ def check_amplitude_threshold(low: LoweredLoop, tol: Tolerances, link: str = "se
 
 
 def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
-    """Check 3: B_f full column rank (B_g for the actuator link)."""
+    """Check 3: B_f full column rank (the filter of the link named ``link``)."""
     prefix, x, _, B, _ = _link(low, link)
-    skipped = _sensor_continuous(low, "decoder_input_rank") if link == "sensor" else None
+    skipped = _continuous(low, link, prefix + "decoder_input_rank")
     if skipped is not None:
         return skipped
     s = np.linalg.svd(B, compute_uv=False)
@@ -221,10 +228,10 @@ def check_decoder_input_rank(low: LoweredLoop, tol: Tolerances, link: str = "sen
 
 
 def check_decoder_zeros(low: LoweredLoop, tol: Tolerances, link: str = "sensor") -> CheckResult:
-    """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0 ((A_g, B_g, C_g) for
-    the actuator link)."""
+    """Check 4: no invariant zero of (A_f, B_f, C_f) with Re >= 0 (the filter of the link
+    named ``link``)."""
     prefix, x, A, B, C = _link(low, link)
-    skipped = _sensor_continuous(low, "decoder_zeros") if link == "sensor" else None
+    skipped = _continuous(low, link, prefix + "decoder_zeros")
     if skipped is not None:
         return skipped
     n, m = B.shape

@@ -60,22 +60,30 @@ def check_plant_detectable(ctx: CheckContext) -> CheckResult:
 
 
 def _series_words(low: LoweredLoop) -> str:
-    """What the augmented pair is, for a loop not of the version-1 structure (THEORY 7)."""
-    parts = (["actuator filter"] if low.A_g.shape[0] else []) + ["plant"] + (["sensor filter"] if low.A_f.shape[0]
-                                                                              else [])
+    """What the augmented pair is, for a loop not of the seed's structure (THEORY 7): the
+    series connection of the filters with the plant, in state order."""
+    parts = []
+    for lk in low.state_order():
+        if lk.role.destination == "yhat":
+            parts.append("plant")
+        if lk.n_x:
+            parts.append(f"{lk.name} filter")
     return "series pair " + " -> ".join(parts) + " (THEORY 7): "
+
+
+def _augmented(ctx: CheckContext, res: CheckResult) -> CheckResult:
+    """The seed's augmented pair is plant + decoder (THEORY 3.6); any other is named."""
+    return res if ctx.low.seed_structure else replace(res, detail=_series_words(ctx.low) + res.detail)
 
 
 def check_augmented_stabilizable(ctx: CheckContext) -> CheckResult:
     A, B, _ = ctx.low.augmented_pair()
-    res = _pbh(ctx, "augmented_stabilizable", A, B, dual=False)
-    return res if ctx.low.v1 else replace(res, detail=_series_words(ctx.low) + res.detail)
+    return _augmented(ctx, _pbh(ctx, "augmented_stabilizable", A, B, dual=False))
 
 
 def check_augmented_detectable(ctx: CheckContext) -> CheckResult:
     A, _, C = ctx.low.augmented_pair()
-    res = _pbh(ctx, "augmented_detectable", A, C, dual=True)
-    return res if ctx.low.v1 else replace(res, detail=_series_words(ctx.low) + res.detail)
+    return _augmented(ctx, _pbh(ctx, "augmented_detectable", A, C, dual=True))
 
 
 def check_small_gain(ctx: CheckContext) -> CheckResult:
@@ -164,9 +172,8 @@ def check_iss(ctx: CheckContext) -> CheckResult:
     blk = low.linear_blocks()
     A = blk["A"]
     alpha = -spectral_abscissa(A)
-    spikes = [("y_hat_e", -blk["B_v"])] if low.sensor_spiking else []
-    if low.actuator_spiking:
-        spikes.append(("u_hat_e", -blk["B_vu"]))
+    # each spiking link's decoded spike error, a perturbation of its destination signal
+    spikes = [(lk.role.error, -low.perturbation(lk.role.destination)) for lk in low.spiking]
     groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), *spikes) if B.size and np.any(B)]
     if low.nonlinearity is None:
         if alpha <= tol.eig_real:
@@ -214,24 +221,25 @@ def check_iss(ctx: CheckContext) -> CheckResult:
 
 def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResult:
     """Check 8 (seed Prop. 3 / Lemma 2): 2 theta_x gamma_w < 1."""
-    n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
-    if not low.v1:
+    if not low.seed_structure:
         return _result("small_gain", status="skip", margin=None,
                        detail="does not apply (seed Prop. 3 is stated for a spiking sensor link alone, and this loop "
                               "has a spiking actuator link, an actuator filter or no sensor filter); ISS rests on "
                               "iss_lmi")
+    A_f, B_f, C_f = low.link_into("yhat").filter
+    n_p, n_f = low.A_p.shape[0], A_f.shape[0]
     reasons = []
     if np.any(low.y0 != 0):
         reasons.append("y has an offset y_0 != 0")
     if n_f != low.C_p.shape[0]:
         reasons.append(f"n_f = {n_f} != n_y = {low.C_p.shape[0]}")
-    elif not np.allclose(low.C_f, np.eye(n_f), rtol=0, atol=tol.structure_atol):
+    elif not np.allclose(C_f, np.eye(n_f), rtol=0, atol=tol.structure_atol):
         reasons.append("C_f != I")
-    elif not np.allclose(low.B_f, -low.A_f, rtol=tol.structure_rtol, atol=tol.structure_atol):
+    elif not np.allclose(B_f, -A_f, rtol=tol.structure_rtol, atol=tol.structure_atol):
         reasons.append("B_f != -A_f")
     if np.any(low.D_c != 0):
         reasons.append("the controller has a direct term D_c")
-    if spectral_abscissa(low.A_f) >= -tol.eig_real:
+    if spectral_abscissa(A_f) >= -tol.eig_real:
         reasons.append("A_f is not Hurwitz (decoder_hurwitz fails)")
     if reasons:
         return _result("small_gain", status="skip", margin=None,
@@ -257,7 +265,7 @@ def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResu
     lip = 0.0 if nl is None else float(np.linalg.norm(low.C_p @ nl.G, 2)
                                        * np.linalg.norm(nl.lipschitz[:, None] * nl.H, 2))
     drive = float(np.linalg.norm(low.C_p @ np.hstack([low.A_p, low.B_p @ low.C_c]), 2)) + lip
-    theta = l1_spectral(low.A_f, np.eye(n_f), np.eye(n_f), tol=tol) * drive
+    theta = l1_spectral(A_f, np.eye(n_f), np.eye(n_f), tol=tol) * drive
     product = 2 * theta * gamma
     data = dict(gamma_w=gamma, theta_x=theta, product=product)
     if product < 1:
@@ -311,10 +319,14 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
     if ctx.status("amplitude_threshold") == "fail" or ctx.status("decoder_hurwitz") == "fail":
         return _result("zeno_dwell_time", status="fail",
                        detail="alpha = Delta (or A_f Hurwitz) fails: Zeno-freeness is not implied")
-    if ctx.status("actuator.amplitude_threshold") == "fail" or ctx.status("actuator.decoder_hurwitz") == "fail":
-        return _result("zeno_dwell_time", status="fail",
-                       detail="alpha^u = Delta^u (or A_g Hurwitz) fails on the actuator link: Zeno-freeness is not "
-                              "implied")
+    for lk in ctx.low.spiking:
+        if lk.name == "sensor":
+            continue
+        r, s = lk.role.superscript, lk.role.symbol
+        if ctx.status(f"{lk.name}.amplitude_threshold") == "fail" or ctx.status(f"{lk.name}.decoder_hurwitz") == "fail":
+            return _result("zeno_dwell_time", status="fail",
+                           detail=f"alpha{r} = Delta{r} (or A_{s} Hurwitz) fails on the {lk.name} link: Zeno-freeness "
+                                  "is not implied")
     spiking = [b for b in bounds if not b.continuous]
     rows = [b for b in spiking if b.min_interspike_time is not None]
     # alpha = Delta with A_f Hurwitz and Sigma_cont ISS excludes Zeno behaviour whatever the

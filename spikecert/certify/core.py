@@ -79,7 +79,7 @@ def certify(
         initial_conditions=initial_conditions, horizon=horizon, window=window, x_f0=x_f0, x_c0=x_c0)
     ctx = check_context(study, tol)
     low = ctx.low
-    declared = checks_for(low.actuator_spiking, CHECKS)
+    declared = checks_for(low, CHECKS)
     with reuse():  # the checks and the routes ask for some of the same kernel bounds
         for check in declared:
             if check.after_bounds and ctx.bounds is None:
@@ -98,13 +98,22 @@ def certify(
         solver=search_description(tol),
         versions=_versions(), spec_sha256=study.sha256, spec_path=study.source,
         wall_time_s=time.perf_counter() - t0,
-        info=dict(dims=low.dims, route="LTI (E-box)" if low.nonlinearity is None else "ISS LMI (S-procedure)",
-                  initial_deviation_max=_r0(ctx), x_f_eq=low.x_f_eq, x_c_eq=low.x_c_eq, u_eq=low.u_eq,
-                  controller_design=getattr(low.loop.controller, "design", {}),
-                  **({} if low.v1 else dict(links=[dict(name=n, channels=k) for n, k in low.loop.link_sizes]))
-                  | (dict(x_g_eq=low.x_g_eq) if low.A_g.shape[0] else {})
-                  | (dict(names=low.loop.plant.names()) if low.loop.plant.named else {})),
+        info=_info(ctx),
     )
+
+
+def _info(ctx: CheckContext) -> dict:
+    """The certificate's ``info``: dimensions, route, the target (x_f_eq, x_c_eq, u_eq and
+    each other filter's x_eq), the controller's design, the spiking links (a loop not of
+    the seed's structure, THEORY 7) and the plant's names."""
+    low = ctx.low
+    targets = {f"x_{lk.role.symbol}_eq": lk.x_eq for lk in low.links if lk.role.listed_empty}
+    others = {f"x_{lk.role.symbol}_eq": lk.x_eq for lk in low.state_order() if not lk.role.listed_empty and lk.n_x}
+    links = {} if low.seed_structure else dict(links=[dict(name=n, channels=k) for n, k in low.loop.link_sizes])
+    return dict(dims=low.dims, route="LTI (E-box)" if low.nonlinearity is None else "ISS LMI (S-procedure)",
+                initial_deviation_max=_r0(ctx), **targets, x_c_eq=low.x_c_eq, u_eq=low.u_eq,
+                controller_design=getattr(low.loop.controller, "design", {}), **links) | others | (
+        dict(names=low.loop.plant.names()) if low.loop.plant.named else {})
 
 
 def as_study(source: Study | ClosedLoop | str | os.PathLike) -> Study:
@@ -144,7 +153,7 @@ def assumption_checks(study: Study, tol: Tolerances = DEFAULT_TOLERANCES,
     whether bounds mean anything."""
     say = progress or (lambda _msg: None)
     ctx = check_context(study, tol)
-    for check in checks_for(ctx.low.actuator_spiking, CHECKS):
+    for check in checks_for(ctx.low, CHECKS):
         if check.after_bounds:
             continue
         say(check.title)

@@ -26,6 +26,7 @@ from . import conditions, quality
 from .result import CheckResult, Status
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..model import LoweredLoop
     from .context import CheckContext
 
 __all__ = ["CheckDef", "CHECKS", "ACTUATOR_CHECKS", "CHECK_IDS", "ALL_CHECK_IDS", "QUANTITATIVE_CHECKS", "checks_for",
@@ -283,11 +284,11 @@ QUANTITATIVE_CHECKS: frozenset[str] = frozenset(c.id for c in CHECKS if c.quanti
 _BY_ID = {c.id: c for c in CHECKS + ACTUATOR_CHECKS}
 
 
-def checks_for(actuator_spiking: bool, base: tuple[CheckDef, ...] = CHECKS) -> tuple[CheckDef, ...]:
+def checks_for(low: LoweredLoop, base: tuple[CheckDef, ...] = CHECKS) -> tuple[CheckDef, ...]:
     """The checks of a loop, in order: ``base`` (:data:`CHECKS`), with
     :data:`ACTUATOR_CHECKS` after the sensor link's decoder checks when the actuator
     link spikes."""
-    if not actuator_spiking:
+    if not low.link("actuator").spiking:
         return base
     ids = [c.id for c in base]
     at = ids.index("decoder_zeros") + 1 if "decoder_zeros" in ids else len(base)

@@ -29,6 +29,7 @@ from ..cases import Case, Envelope
 from ..errors import NumericalError
 from ..linalg import spectral_abscissa
 from ..model import ClosedLoop, LoweredLoop
+from ..model.lowering import LoweredLink
 from ..tolerances import Tolerances
 from .bounds import box_response, seed_constants, spike_error_bound
 from .checks import equilibrium_offset
@@ -101,7 +102,7 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances,
     cannot be found; the dwell time then uses the envelope on |x_p|)."""
     blk = low.linear_blocks()
     A, B_w, B_d, B_e = blk["A"], blk["B_w"], blk["B_d"], blk["B_e"]
-    Cy = low.C_p @ blk["C_xp"] if low.v1 else np.vstack([lk.rows for lk in low.links])
+    Cy = np.vstack([lk.rows for lk in low.spiking])
     alpha = -spectral_abscissa(A)
     peaks = []
     for row in Cy:
@@ -110,9 +111,8 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances,
             return None
         peaks.append(min(c for c, _ in cands))
     pos, neg = l1_parts(A, B_e, Cy @ A, tol=tol)
-    if not low.v1:  # a row that reads a filter state sees the spike error directly (atom at s = 0)
-        D = Cy @ B_e
-        pos, neg = pos + np.maximum(D, 0), neg + np.maximum(-D, 0)
+    D = Cy @ B_e  # a row that reads a filter state sees the spike error directly (atom at s = 0)
+    pos, neg = pos + np.maximum(D, 0), neg + np.maximum(-D, 0)
     n_all = response_bounds(A, B_w, Cy, list(noise), tol=tol)[1]
     d_all = response_bounds(A, B_d, Cy, list(dist), tol=tol)[1] if B_d.size and np.any(B_d) else np.zeros(len(Cy))
     return OutputEnvelope(peak=np.array(peaks), pos=pos, neg=neg, noise=n_all, dist=d_all,
@@ -145,16 +145,16 @@ def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances,
     """:class:`EncodedKernels` of an LTI loop."""
     blk = low.linear_blocks()
     A, B_w, B_d, B_e = blk["A"], blk["B_w"], blk["B_d"], blk["B_e"]
-    S = np.vstack([lk.rows for lk in low.links])
+    S = np.vstack([lk.rows for lk in low.spiking])
     pos, neg = l1_parts(A, B_e, S @ A, tol=tol)
     D = S @ B_e
     pos, neg = pos + np.maximum(D, 0), neg + np.maximum(-D, 0)
     n_lim = response_bounds(A, B_w, S, list(noise), tol=tol)[0]
     d_lim = response_bounds(A, B_d, S, list(dist), tol=tol)[0] if B_d.size and np.any(B_d) else np.zeros(len(S))
     w_sup = np.array([c.sup for c in noise])
-    N = np.vstack([lk.noise for lk in low.links])
+    N = np.vstack([lk.noise for lk in low.spiking])
     return EncodedKernels(pos=pos, neg=neg, noise=n_lim, dist=d_lim, direct=np.abs(N) @ w_sup,
-                          offset=np.concatenate([lk.offset for lk in low.links]),
+                          offset=np.concatenate([lk.offset for lk in low.spiking]),
                           forced=offset_response(A, offset, S, tol))
 
 
@@ -246,10 +246,11 @@ class RouteBound:
 
 
 def _bound_groups(low: LoweredLoop) -> list[tuple[str, np.ndarray]]:
-    """Input groups of the prefiltered realization, named: ``v`` = C_f x_fw - y_hat_e
-    (filtered noise minus the sensor spike error, both at the controller's y_hat input;
-    the noise itself when the controller reads y), ``vu`` = -u_hat_e (the actuator spike
-    error at the plant input, when that link spikes) and ``d``.
+    """Input groups of the prefiltered realization, named by the signal they perturb:
+    ``v`` = C_f x_fw - y_hat_e at the controller input (the filtered noise minus the spike
+    error of the link into it, if it spikes; the noise itself when the controller reads
+    y), ``v<signal>`` the spike error of each other spiking link at its destination
+    (``vu`` = -u_hat_e at the plant input) and ``d``.
 
     One group for v is as tight as separate groups for its two parts: inputs that
     enter through the same matrix combine as 1/mu = 1/mu_1 + 1/mu_2, and
@@ -257,8 +258,8 @@ def _bound_groups(low: LoweredLoop) -> list[tuple[str, np.ndarray]]:
     """
     blk = low.linear_blocks()
     out = [("v", blk["B_v"])]
-    if low.actuator_spiking:
-        out.append(("vu", blk["B_vu"]))
+    out += [(f"v{lk.role.destination}", low.perturbation(lk.role.destination)) for lk in low.spiking
+            if lk.role.destination != "yhat"]
     if blk["B_d"].size and np.any(blk["B_d"]):
         out.append(("d", blk["B_d"]))
     return out
@@ -307,8 +308,9 @@ def analyse(ctx: CheckContext) -> Analysis:
     peak = _peak_kernels(low, ctx.noise, ctx.dist, tol)
     offset = equilibrium_offset(low, tol)
     offset_rows = None if offset is None else offset_response(peak.A, offset, _sector_rows(low)[0], tol)
-    offset_y = None if offset is None or not low.v1 else offset_response(peak.A, offset, low.C_p @ peak.C, tol)
-    if low.v1:
+    seed = low.seed_structure  # the refinements of THEORY 4.2 are stated for it
+    offset_y = None if offset is None or not seed else offset_response(peak.A, offset, low.C_p @ peak.C, tol)
+    if seed:
         limsup, limsup_note = limsup_kernels(low, *_sector_rows(low), ctx.noise, ctx.dist, tol)
     else:
         limsup, limsup_note = None, ("the periodic-offset and rate-limited refinements are implemented for a spiking "
@@ -319,13 +321,16 @@ def analyse(ctx: CheckContext) -> Analysis:
                   offset=offset, offset_rows=offset_rows, offset_y=offset_y)
     if an.lti:
         outputs = output_envelope(low, ctx.noise, ctx.dist, tol, offset) if r0 is not None else None
-        encoded = None if low.v1 else encoded_kernels(low, ctx.noise, ctx.dist, tol, offset)
+        # THEORY 7: the dwell time of a loop not of the seed's structure also bounds each
+        # encoded row by its own E-box bound (the seed's rests on the bound on x_p)
+        encoded = None if seed else encoded_kernels(low, ctx.noise, ctx.dist, tol, offset)
         return replace(an, lti_family=lti_envelope_family(peak.A, peak.C, an.t_ref, tol), outputs=outputs,
                        encoded=encoded)
     blk = low.linear_blocks()
     problem = LMIProblem(blk["A"], channels(low), _bound_inputs(low), blk["C_xp"], tol=tol)
-    if low.A_f.shape[0] or low.D_f.size == 0:
-        filtered = response_bounds(low.A_f, low.B_f, low.C_f, list(ctx.noise), tol=tol)
+    into = low.link_into("yhat")
+    if into.n_x:
+        filtered = response_bounds(*into.filter, list(ctx.noise), tol=tol)
     else:  # the controller reads y: the noise itself is at its input
         w_sup = np.array([c.sup for c in ctx.noise])
         filtered = (w_sup, w_sup)
@@ -531,39 +536,43 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     ultimate bound and envelope from the verified solutions of the decay-rate search."""
     low, tol, problem = an.low, an.tol, an.lmi_problem
     assert problem is not None and an.filtered_noise is not None  # nonlinear loops only (analyse)
-    n_yhat = low.C_f.shape[0]
-    spike = np.zeros(n_yhat) if loop is None or loop.encoder is None else spike_error_bound(low, loop.encoder,
-                                                                                             tol=tol)
-    act = None if loop is None else loop.actuator
-    spike_u = np.zeros(low.B_p.shape[1])
-    if act is not None and act.encoder is not None:
-        spike_u = spike_error_bound(low, act.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
+    # each link's decoded spike error, bounded at its destination (zero for the baseline)
+    spikes = {lk.role.destination: np.zeros(lk.filter[2].shape[0]) for lk in low.links}
+    for lk in low.spiking:
+        enc = None if loop is None else loop.link(lk.name).encoder
+        if enc is not None:
+            spikes[lk.role.destination] = spike_error_bound(low, enc, tol=tol, link=lk.name)
+    spike = spikes["yhat"]
     d_sup = np.array([c.sup for c in an.dist])
     nf_lim, nf_all = an.filtered_noise
     S_all, S_lim = [], []
     for name, _ in _bound_groups(low):
-        if name == "v":
+        if name == "v":  # the controller input: the filtered noise and its link's spike error
             S_all.append(np.linalg.norm(spike + nf_all))
             S_lim.append(np.linalg.norm(spike + nf_lim))
-        elif name == "vu":
-            S_all.append(np.linalg.norm(spike_u))
-            S_lim.append(np.linalg.norm(spike_u))
-        else:
+        elif name == "d":
             S_all.append(np.linalg.norm(d_sup))
             S_lim.append(np.linalg.norm(d_sup))
+        else:  # another link's destination: its spike error alone
+            S_all.append(np.linalg.norm(spikes[name[1:]]))
+            S_lim.append(np.linalg.norm(spikes[name[1:]]))
     w_all = np.array(S_all) ** 2
     # The search's objective weights: S_g^2, each at least LMI_WEIGHT_FLOOR of the largest
-    # when the actuator link adds a group (any weights give a sound bound, evaluated with
-    # the true S_g; they steer which solution is found).
-    w_obj = w_all if low.v1 or not w_all.size else np.maximum(w_all, LMI_WEIGHT_FLOOR * w_all.max())
+    # for a loop not of the seed's structure (any weights give a sound bound, evaluated
+    # with the true S_g; they steer which solution is found).
+    seed = low.seed_structure
+    w_obj = w_all if seed or not w_all.size else np.maximum(w_all, LMI_WEIGHT_FLOOR * w_all.max())
     if an.offset is not None:  # the target's constant offset: one more term of every bound (THEORY 3.0)
         S_all.append(np.linalg.norm(an.offset))
         S_lim.append(np.linalg.norm(an.offset))
         w_all = np.array(S_all) ** 2
-    tight = dict(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)),
-                 filtered_noise_limsup=nf_lim, filtered_noise_sup=nf_all)
-    if low.actuator_spiking:
-        tight.update(u_hat_e_bound=spike_u, u_hat_e_norm=float(np.linalg.norm(spike_u)))
+    error = low.link_into("yhat").role.error
+    tight = {f"{error}_bound": spike, f"{error}_norm": float(np.linalg.norm(spike)),
+             "filtered_noise_limsup": nf_lim, "filtered_noise_sup": nf_all}
+    for lk in low.spiking:
+        if lk.role.destination != "yhat":
+            tight.update({f"{lk.role.error}_bound": spikes[lk.role.destination],
+                          f"{lk.role.error}_norm": float(np.linalg.norm(spikes[lk.role.destination]))})
     search = an.v_search if an.v_search is not None else search_decay_rate(
         problem, 2 * -spectral_abscissa(problem.A), weights=w_obj)
     transient = an.v_transient if an.v_search is not None else None
@@ -594,16 +603,14 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         if an.offset is not None:
             transient = tuple(_offset_solution(t, tol) for t in transient)
     direct = None
-    if not low.v1:  # the encoded rows of every spiking link; u_c also reads v through D_c
-        rows = np.vstack([lk.rows for lk in low.links])
-        direct = np.concatenate([np.zeros(lk.n) if lk.name == "sensor" else np.abs(low.D_c) @ (spike + nf_all)
-                                 for lk in low.links])
+    rows = np.vstack([lk.rows for lk in low.spiking])  # the encoded rows of every spiking link
+    if not seed:  # THEORY 7: each encoded row bounded by the LMI; a row that reads y_hat sees v directly
+        direct = np.concatenate([_direct_v(low, lk, spike + nf_all) for lk in low.spiking])
         settle_lim = s.bound_sq(np.array(S_lim) ** 2) / s.output_gain if s.output_gain else math.inf
         tight["s_reach_lim"] = np.sqrt(problem.row_gains(s, rows) * settle_lim) + np.concatenate(
-            [np.zeros(lk.n) if lk.name == "sensor" else np.abs(low.D_c) @ (spike + nf_lim) for lk in low.links])
+            [_direct_v(low, lk, spike + nf_lim) for lk in low.spiking])
     if an.r0 is not None:
-        tight["y_reach_all"] = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an,
-                                                 rows=None if low.v1 else np.vstack([lk.rows for lk in low.links]))
+        tight["y_reach_all"] = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an, rows=rows)
         if direct is not None:
             tight["y_reach_all"] = tight["y_reach_all"] + direct
     return RouteBound("lmi", ultimate=ult, per_component=None,
@@ -611,6 +618,13 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                       details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
                                    lmi=s.message, solves=len(search.tried), region_invariance=invariance,
                                    lmi_ultimate_bound=ult, transient_solutions=len(transient)))
+
+
+def _direct_v(low: LoweredLoop, lk: LoweredLink, v: np.ndarray) -> np.ndarray:
+    """What a bound ``v`` on the perturbation at the controller input adds to a link's
+    source s without dynamics: |D_c| v for the controller output u_c = C_c x_c + D_c y_hat,
+    nothing for the plant output."""
+    return np.abs(low.D_c) @ v if lk.role.source == "uc" else np.zeros(lk.n)
 
 
 def _offset_solution(sol: LMISolution, tol: Tolerances) -> LMISolution:
@@ -683,12 +697,11 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
     if enveloped is None and failures:
         details["reason"] = "; ".join(failures)
-    if loop is not None and "y_hat_e_bound" not in tight and loop.encoder is not None:
-        spike = spike_error_bound(low, loop.encoder, tol=tol)
-        tight.update(y_hat_e_bound=spike, y_hat_e_norm=float(np.linalg.norm(spike)))
-    if loop is not None and loop.actuator is not None and loop.actuator.encoder is not None:
-        spike = spike_error_bound(low, loop.actuator.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
-        tight.update(u_hat_e_bound=spike, u_hat_e_norm=float(np.linalg.norm(spike)))
+    for lk in () if loop is None else loop.spiking:  # every spiking link's decoded spike error
+        assert lk.encoder is not None  # a spiking link
+        spike = spike_error_bound(low, lk.encoder, tol=tol, link=lk.name)
+        error = lk.the_role.error
+        tight.update({f"{error}_bound": spike, f"{error}_norm": float(np.linalg.norm(spike))})
     isi, rate, isi_all = _dwell(an, loop, entry)
     _drop_non_finite(entry, details, _threshold_overflow(an, loop))
     env = entry["envelope"]
@@ -965,7 +978,7 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     w_sup = np.array([c.sup for c in ana.noise])
     rows = np.linalg.norm(low.C_p, axis=1)
     th = loop.spike_encoder.thresholds
-    offset = low.y0 if low.v1 else np.concatenate([lk.offset for lk in low.links])
+    offset = np.concatenate([lk.offset for lk in low.spiking])
 
     def isi_for(reach: np.ndarray) -> np.ndarray | None:
         """Delta_il / sup y_i^+- per neuron; None when a bound on y is not finite (it
@@ -985,32 +998,24 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
             reach = np.minimum(reach, np.asarray(entry["y_deviation"]) + w_sup)
         return reach
 
-    direct_lim = w_sup if low.v1 else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.links])
-    if low.v1:
-        reach = sensor_reach()
-    else:
-        # Each link's signal: the sensor's from the bound on x_p, and (LTI) every row's
-        # own E-box bound; an actuator signal has no bound without the latter.
-        parts = []
-        for lk in low.links:
-            parts.append(sensor_reach() if lk.name == "sensor" else np.full(lk.n, math.inf))
-        reach = np.concatenate(parts)
-        if ana.encoded is not None:
-            reach = np.minimum(reach, ana.encoded.reach(loop.spike_encoder))
-        if entry.get("s_reach_lim") is not None:  # the LMI's bound on each encoded row
-            reach = np.minimum(reach, np.asarray(entry["s_reach_lim"], float) + direct_lim)
+    direct = np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.spiking])  # the noise without dynamics
+    # Each link's signal: one of the plant outputs from the bound on x_p; and, for a loop of
+    # section 7 (not of the seed's structure), every encoded row's own bound (LTI: E-box,
+    # else the LMI's): a controller output has no bound without the latter.
+    reach = np.concatenate([sensor_reach() if lk.role.source == "y" else np.full(lk.n, math.inf)
+                            for lk in low.spiking])
+    if ana.encoded is not None:
+        reach = np.minimum(reach, ana.encoded.reach(loop.spike_encoder))
+    if entry.get("s_reach_lim") is not None:  # the LMI's bound on each encoded row
+        reach = np.minimum(reach, np.asarray(entry["s_reach_lim"], float) + direct)
     isi = isi_for(reach)
     isi_all: list | None = None
     env = entry.get("envelope")
     if env is not None and r0 is not None:
-        if low.v1:
-            reach_all = rows * _family_sup(env, r0)
-        else:
-            reach_all = np.concatenate([rows * _family_sup(env, r0) if lk.name == "sensor" else
-                                        np.full(lk.n, math.inf) for lk in low.links])
+        reach_all = np.concatenate([rows * _family_sup(env, r0) if lk.role.source == "y" else
+                                    np.full(lk.n, math.inf) for lk in low.spiking])
         if entry.get("y_reach_all") is not None:  # each output's own envelope, where smaller
             reach_all = np.minimum(reach_all, np.asarray(entry["y_reach_all"], float))
-        direct = w_sup if low.v1 else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.links])
         all_t = isi_for(reach_all + direct)
         isi_all = None if all_t is None else all_t.tolist()
     if isi is None:
@@ -1019,16 +1024,14 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
 
 
 def _seeds(low: LoweredLoop, loop: ClosedLoop, tol: Tolerances) -> dict:
-    """THEORY section 2's seed constants of each spiking link: the sensor link's under
-    their own names (as in version 1), the actuator link's (filter A_g, B_g, C_g) with
-    the prefix ``actuator_`` (its ``actuator_y_hat_e_bound`` bounds u_hat_e)."""
+    """THEORY section 2's seed constants of each spiking link: the link named sensor's
+    under their own names (as in version 1), another link's with the prefix ``<name>_``
+    (the actuator's ``actuator_y_hat_e_bound`` bounds u_hat_e, from A_g, B_g, C_g)."""
     out: dict = {}
-    if loop.encoder is not None:
-        out = seed_constants(low, loop.encoder, tol=tol)
-    act = loop.actuator
-    if act is not None and act.encoder is not None:
-        seed = seed_constants(low, act.encoder, tol=tol, filt=(low.A_g, low.B_g, low.C_g))
-        out.update({f"actuator_{k}": v for k, v in seed.items()})
+    for lk in loop.spiking:
+        assert lk.encoder is not None  # a spiking link
+        prefix = "" if lk.name == "sensor" else f"{lk.name}_"
+        out.update({prefix + k: v for k, v in seed_constants(low, lk.encoder, tol=tol, link=lk.name).items()})
     return out
 
 

@@ -150,7 +150,7 @@ def peak_seeds(space: SearchSpace, loop: ClosedLoop, claim: str, envelope: Envel
         dirs = peak_directions(A, C_xp, ts, 1.0 / np.maximum(envelope.at(ts, space.radius), 1e-300),
                                ENVELOPE_SEED_TIMES)
     else:
-        rows = low.C_p @ C_xp if low.v1 else np.vstack([lk.rows for lk in low.links])
+        rows = np.vstack([lk.rows for lk in low.spiking])
         ts = np.linspace(0.0, horizon, SEED_TIMES)
         dirs = [d for r in rows for d in peak_directions(A, r[None, :], ts)]
     seeds = [space.encode(space.radius * d) for d in dirs]

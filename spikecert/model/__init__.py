@@ -22,12 +22,18 @@ One module per concept: ``parts`` (plant, nonlinearity, decoder, controllers),
 """
 
 from .fingerprint import loop_fingerprint as loop_fingerprint
+from .links import ACTUATOR as ACTUATOR
 from .links import LINKS as LINKS
+from .links import ROLES as ROLES
+from .links import SENSOR as SENSOR
 from .links import ActuatorLink as ActuatorLink
 from .links import Encoder as Encoder
+from .links import Link as Link
+from .links import Role as Role
 from .links import absorbed_gain as absorbed_gain
 from .links import stacked_encoder as stacked_encoder
 from .loop import ClosedLoop as ClosedLoop
+from .lowering import LoweredLink as LoweredLink
 from .lowering import LoweredLoop as LoweredLoop
 from .lowering import SpikingLink as SpikingLink
 from .parts import REALIZATION_ATOL as REALIZATION_ATOL
@@ -54,7 +60,11 @@ __all__ = [
     "ObserverController",
     "Signal",
     "ActuatorLink",
+    "Link",
+    "Role",
+    "ROLES",
     "ClosedLoop",
+    "LoweredLink",
     "SpikingLink",
     "LoweredLoop",
     "SimulationSettings",

@@ -34,10 +34,11 @@ def loop_fingerprint(loop: ClosedLoop) -> str:
             h.update(f"seq{len(value)}".encode())
             for item in value:
                 feed(item)
-        elif hasattr(value, "__dataclass_fields__"):
+        elif hasattr(value, "__dataclass_fields__"):  # what it is, not where it was declared
             h.update(type(value).__name__.encode())
-            for name in value.__dataclass_fields__:
-                feed(getattr(value, name))
+            for name, f in value.__dataclass_fields__.items():
+                if f.compare:
+                    feed(getattr(value, name))
         else:
             h.update(f"{type(value).__name__}:{value!r}".encode())
 

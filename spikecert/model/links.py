@@ -1,9 +1,17 @@
-"""The spiking links: the integrate-and-fire encoder, the actuator link, and the neurons
-of every spiking link stacked (THEORY sections 1 and 7)."""
+"""The links of the loop (THEORY sections 1 and 7): a :class:`Link` carries one signal of the
+loop to another through an encoder (spikes; None: continuously) and a decoder filter
+(None: directly), in the :class:`Role` it declares.
+
+A role is a declaration, not a code path: what the link encodes (``source``, a signal of
+the loop: ``y`` the plant outputs, ``uc`` the controller outputs), where its decoded
+signal goes (``destination``: ``yhat`` the controller input, ``u`` the plant input), and
+the names documents give its parts.  :data:`ROLES` lists them, in the order the links of a
+loop are listed and their neurons stacked (the sensor's first).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -13,7 +21,53 @@ from ..errors import SpecError
 from ._checks import _type_found
 from .parts import Decoder
 
-__all__ = ["Encoder", "ActuatorLink", "LINKS", "absorbed_gain", "stacked_encoder"]
+__all__ = ["Role", "ROLES", "SENSOR", "ACTUATOR", "Link", "Encoder", "ActuatorLink", "LINKS", "absorbed_gain",
+           "stacked_encoder"]
+
+
+@dataclass(frozen=True)
+class Role:
+    """What a link carries and what documents call its parts.
+
+    Attributes
+    ----------
+    name
+        The role's name, and the name of the link that has it in a spec (``links.<name>``).
+    source, destination
+        The signal of the loop the link encodes, and the signal its decoded output
+        becomes: ``y`` (plant outputs), ``yhat`` (controller input), ``uc`` (controller
+        outputs), ``u`` (plant input).
+    symbol
+        The letter of its filter in documents: A_f, x_f, n_f for ``f``.
+    error
+        The name of its decoded spike error (``y_hat_e``: the sensor's, at y_hat).
+    superscript
+        Marks its neurons' alpha and Delta in check texts (``^u``: alpha^u).
+    residual
+        The name of its filter's residual in the equilibrium check.
+    listed_empty
+        Whether documents list its filter's size when it has none (the sensor's n_f,
+        listed since version 1).
+    """
+
+    name: str
+    source: str
+    destination: str
+    symbol: str
+    error: str
+    superscript: str = ""
+    residual: str = ""
+    listed_empty: bool = False
+
+
+SENSOR = Role("sensor", source="y", destination="yhat", symbol="f", error="y_hat_e", residual="decoder",
+              listed_empty=True)
+ACTUATOR = Role("actuator", source="uc", destination="u", symbol="g", error="u_hat_e", superscript="^u",
+                residual="actuator")
+#: Every role, by name, in the order a loop lists its links (and stacks their neurons).
+ROLES: dict[str, Role] = {r.name: r for r in (SENSOR, ACTUATOR)}
+#: The names of the links, in the order their neurons are stacked (THEORY section 7).
+LINKS = tuple(ROLES)
 
 
 def absorbed_gain(ratios: np.ndarray) -> np.ndarray:
@@ -125,8 +179,69 @@ class Encoder:
 
 
 @dataclass(frozen=True)
+class Link:
+    """One link of the loop: ``encoder`` (None: the source signal is fed continuously),
+    ``decoder`` (None: the destination signal is the source itself; only for a continuous
+    link, spikes need a filter to decode them) in its ``role`` (default: the role named
+    ``name``, :data:`ROLES`).
+
+    ``path`` is where the link is declared, for error messages (default ``links.<name>``;
+    ``""`` for a sensor link given as ``ClosedLoop(encoder=..., decoder=...)``); it is not
+    part of what the link is (not compared, not in a fingerprint).
+    """
+
+    name: str
+    encoder: Encoder | None = None
+    decoder: Decoder | None = None
+    role: Role | None = None
+    path: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.role is None:
+            if self.name not in ROLES:
+                raise SpecError("is not a role of a link", path="links", found=self.name,
+                                expected=f"a link named after its role ({', '.join(ROLES)}), or role=Role(...)")
+            object.__setattr__(self, "role", ROLES[self.name])
+        if self.path is None:
+            object.__setattr__(self, "path", f"links.{self.name}")
+        if self.encoder is not None and not isinstance(self.encoder, Encoder):
+            raise SpecError(_type_found(self.encoder), path=self.where("encoder"),
+                            expected="a spikecert.model.Encoder, or None for a continuous link")
+        if self.decoder is not None and not isinstance(self.decoder, Decoder):
+            s = self.the_role.symbol
+            raise SpecError(_type_found(self.decoder), path=self.where("decoder"),
+                            expected=f"a spikecert.model.Decoder (A_{s}, B_{s}, C_{s}), or None for a direct feed")
+        if self.encoder is not None and self.decoder is None:
+            s = self.the_role.symbol
+            raise SpecError("is spiking but has no decoder", path=self.where("decoder"),
+                            expected=f"the filter (A_{s}, B_{s}, C_{s}) that decodes the spikes of the {self.name} "
+                                     "link")
+
+    @property
+    def the_role(self) -> Role:
+        """The link's role (never None once built)."""
+        assert self.role is not None  # set in __post_init__
+        return self.role
+
+    def where(self, part: str) -> str:
+        """The path of one of its parts in errors: ``links.actuator.decoder``."""
+        return f"{self.path}.{part}" if self.path else part
+
+    @property
+    def spiking(self) -> bool:
+        return self.encoder is not None
+
+    @property
+    def direct(self) -> bool:
+        """No encoder and no filter: the destination is the source signal itself."""
+        return self.encoder is None and self.decoder is None
+
+
+@dataclass(frozen=True)
 class ActuatorLink:
-    """The controller-to-actuator link (THEORY section 7).
+    """The controller-to-plant link of a :class:`ClosedLoop` built with
+    ``actuator=ActuatorLink(...)`` (THEORY section 7): a :class:`Link` in the role
+    :data:`ACTUATOR`, as the loop's keyword takes it.
 
     ``encoder`` turns the controller output u_c into spikes (2 n_u neurons); ``None``
     feeds u_c continuously.  ``decoder`` is the actuator filter
@@ -138,28 +253,20 @@ class ActuatorLink:
     decoder: Decoder | None = None
 
     def __post_init__(self) -> None:
-        if self.encoder is not None and not isinstance(self.encoder, Encoder):
-            raise SpecError(_type_found(self.encoder), path="links.actuator.encoder",
-                            expected="a spikecert.model.Encoder, or None for a continuous link")
-        if self.decoder is not None and not isinstance(self.decoder, Decoder):
-            raise SpecError(_type_found(self.decoder), path="links.actuator.decoder",
-                            expected="a spikecert.model.Decoder (A_g, B_g, C_g), or None for a direct feed")
-        if self.encoder is not None and self.decoder is None:
-            raise SpecError("is spiking but has no decoder", path="links.actuator.decoder",
-                            expected="the actuator filter (A_g, B_g, C_g) that decodes the spikes")
+        self.link()  # the link's own checks, at the place the spec gives it
+
+    def link(self) -> Link:
+        """The link it declares."""
+        return Link(ACTUATOR.name, encoder=self.encoder, decoder=self.decoder, role=ACTUATOR)
 
     @property
     def spiking(self) -> bool:
         return self.encoder is not None
 
 
-#: The names of the links, in the order their neurons are stacked (THEORY section 7).
-LINKS = ("sensor", "actuator")
-
-
 def stacked_encoder(encoders: "tuple[Encoder, ...]") -> Encoder:
     """One encoder whose rows are the rows of ``encoders`` in order (the neurons of every
-    spiking link: sensor channels first, then actuator channels)."""
+    spiking link, in the order of the loop's links: sensor channels first)."""
     if len(encoders) == 1:
         return encoders[0]
     return Encoder(thresholds=np.vstack([e.thresholds for e in encoders]),

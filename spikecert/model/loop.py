@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import SpecError
 from ._checks import _convert_hint, _type_found
-from .links import ActuatorLink, Encoder, stacked_encoder
+from .links import ROLES, ActuatorLink, Encoder, Link, stacked_encoder
 from .lowering import LoweredLoop
 from .parts import Decoder, LTIController, ObserverController, Plant
 from .signals import NO_SIGNAL, Signal
@@ -18,95 +18,176 @@ from .signals import NO_SIGNAL, Signal
 if TYPE_CHECKING:  # pragma: no cover
     from ..control_io import LinearLoop
 
-__all__ = ["ClosedLoop"]
+__all__ = ["ClosedLoop", "SIGNALS"]
+
+#: The signals of the loop a link carries: what one channel of it is, and the name of
+#: its size (THEORY section 1).
+SIGNALS: dict[str, tuple[str, str]] = {
+    "y": ("plant output", "n_y"),
+    "yhat": ("controller input", "n_yhat"),
+    "uc": ("controller output", "n_u"),
+    "u": ("plant input", "n_u"),
+}
 
 
-@dataclass(frozen=True)
+class _Unset:
+    """A compatibility keyword of :class:`ClosedLoop` that was not given."""
+
+    def __repr__(self) -> str:
+        return "<not given>"
+
+
+_UNSET: Any = _Unset()
+
+
+@dataclass(frozen=True, init=False)
 class ClosedLoop:
     """Plant, links, controller and the exogenous signals.
 
-    The sensor link is ``encoder`` (None: y reaches the decoder or the controller
-    continuously) and ``decoder`` (None: the controller reads y directly; only for a
-    continuous sensor link).  The actuator link is ``actuator`` (None: u = u_c).  At
-    least one link spikes.  Neurons are stacked sensor first, then actuator
-    (:attr:`spike_encoder`); a case's thresholds are the stacked ones.
+    ``links`` holds one :class:`~spikecert.model.links.Link` per role of
+    :data:`~spikecert.model.links.ROLES`, in that order (a role not given is a direct
+    link: its destination is its source signal).  At least one link spikes.  Neurons
+    are stacked in the order of the links, sensor first (:attr:`spike_encoder`); a
+    case's thresholds are the stacked ones.
+
+    The keywords of version 0.2 build the same links: ``encoder`` and ``decoder`` the
+    sensor link (``encoder`` None: y reaches the decoder or the controller continuously;
+    ``decoder`` None: the controller reads y directly, only for a continuous link),
+    ``actuator`` the actuator link (an :class:`ActuatorLink`; None: u = u_c).  Given
+    beside ``links`` (as :func:`dataclasses.replace` does), they replace those parts of
+    it.  ``encoder``, ``decoder`` and ``actuator`` are also read-only views of the links.
     """
 
     plant: Plant
-    encoder: Encoder | None
-    decoder: Decoder | None
     controller: LTIController | ObserverController
-    noise: Signal = NO_SIGNAL
-    disturbance: Signal = NO_SIGNAL
-    name: str = "closed loop"
-    actuator: ActuatorLink | None = None
+    links: tuple[Link, ...]
+    noise: Signal
+    disturbance: Signal
+    name: str
 
-    def __post_init__(self) -> None:
-        self._fill_defaults()
-        self._check_part_types()
-        p, f, a = self.plant, self.decoder, self.actuator
-        if self.encoder is None and (a is None or not a.spiking):
+    def __init__(self, plant: Plant, encoder: Encoder | None = _UNSET, decoder: Decoder | None = _UNSET,
+                 controller: LTIController | ObserverController | None = None, noise: Signal | None = NO_SIGNAL,
+                 disturbance: Signal | None = NO_SIGNAL, name: str = "closed loop",
+                 actuator: ActuatorLink | None = _UNSET, *, links: tuple[Link, ...] | None = None) -> None:
+        sets = object.__setattr__  # construction: every field is set once, here
+        sets(self, "plant", plant)
+        sets(self, "controller", controller)
+        sets(self, "name", name)
+        for key, value, n in (("noise", noise, "n_y"), ("disturbance", disturbance, "n_d")):
+            if (value is None or value is NO_SIGNAL) and isinstance(plant, Plant):
+                value = Signal.zero(getattr(plant, n))
+            sets(self, key, value)
+        self._check_part_types(encoder=encoder, decoder=decoder, actuator=actuator, links=links)
+        sets(self, "links", self._links(links, encoder, decoder, actuator))
+        self._check_sizes()
+
+    def _links(self, links: tuple[Link, ...] | None, encoder: Any, decoder: Any, actuator: Any) -> tuple[Link, ...]:
+        """One link per role, in the order of ROLES: ``links``, with the compatibility
+        keywords put in, broadcast encoders sized to their link's source."""
+        by_name = {lk.name: lk for lk in links or ()}
+        if len(by_name) != len(links or ()):
+            raise SpecError("names a link twice", path="links", found=[lk.name for lk in links or ()],
+                            expected="one link per role")
+        sensor = by_name.get("sensor")
+        if encoder is not _UNSET or decoder is not _UNSET or sensor is None:
+            old = sensor if sensor is not None else Link("sensor")
+            by_name["sensor"] = Link("sensor", encoder=old.encoder if encoder is _UNSET else encoder,
+                                     decoder=old.decoder if decoder is _UNSET else decoder, role=old.role,
+                                     path="" if sensor is None or encoder is not _UNSET or decoder is not _UNSET
+                                     else old.path)
+        if actuator is not _UNSET:
+            by_name["actuator"] = Link("actuator") if actuator is None else actuator.link()
+        for name in ROLES:
+            by_name.setdefault(name, Link(name))
+        extra = sorted(set(by_name) - set(ROLES))
+        if extra:
+            raise SpecError(f"names {extra}", path="links", expected=f"links named after their roles: {list(ROLES)}")
+        out = []
+        for name in ROLES:
+            lk = by_name[name]
+            if lk.encoder is not None and lk.encoder.broadcast and isinstance(self.plant, Plant):
+                lk = Link(lk.name, encoder=lk.encoder.for_channels(self.signal_size(lk.the_role.source)),
+                          decoder=lk.decoder, role=lk.role, path=lk.path)
+            out.append(lk)
+        return tuple(out)
+
+    def _check_part_types(self, **given: Any) -> None:
+        """Each part must be the model's own type: anything else would fail later as an
+        AttributeError far from the mistake."""
+        parts: tuple[tuple[str, type | tuple[type, ...], str], ...] = (
+            ("plant", Plant, "a spikecert.model.Plant"),
+            ("encoder", (Encoder, type(None), _Unset), "a spikecert.model.Encoder"),
+            ("decoder", (Decoder, type(None), _Unset), "a spikecert.model.Decoder"),
+            ("controller", (LTIController, ObserverController),
+             "a spikecert.model.LTIController or ObserverController (or design_observer_controller(...))"),
+            ("noise", Signal, "a spikecert.model.Signal (Signal.zero(n_y) for none)"),
+            ("disturbance", Signal, "a spikecert.model.Signal (Signal.zero(n_d) for none)"),
+            ("actuator", (ActuatorLink, type(None), _Unset), "a spikecert.model.ActuatorLink (None: u = u_c)"),
+            ("links", (tuple, list, type(None)), "a tuple of spikecert.model.Link"),
+        )
+        for key, kind, expected in parts:
+            value = given[key] if key in given else getattr(self, key)
+            if isinstance(value, kind):
+                continue
+            raise SpecError(_type_found(value), path=key, expected=expected + _convert_hint(key, value))
+        for k, lk in enumerate(given["links"] or ()):
+            if not isinstance(lk, Link):
+                raise SpecError(_type_found(lk), path=f"links[{k}]", expected="a spikecert.model.Link")
+        if not isinstance(self.name, str):
+            raise SpecError(_type_found(self.name), path="name", expected="a string")
+
+    def signal_size(self, signal: str) -> int:
+        """The number of channels of a signal of the loop (:data:`SIGNALS`)."""
+        p = self.plant
+        if signal == "yhat":
+            into = next((lk for lk in getattr(self, "links", ()) if lk.the_role.destination == "yhat"), None)
+            return p.n_y if into is None or into.decoder is None else into.decoder.C.shape[0]
+        return {"y": p.n_y, "uc": p.n_u, "u": p.n_u}[signal]
+
+    def _check_sizes(self) -> None:
+        p = self.plant
+        if not any(lk.spiking for lk in self.links):
             raise SpecError("has no spiking link", path="links",
-                            expected="a spiking sensor link (encoder + decoder), a spiking actuator link, or both: "
-                                     "spikecert certifies loops with spikes in them")
-        if self.encoder is not None:
-            if f is None:
-                raise SpecError("is spiking but has no decoder", path="decoder",
-                                expected="the sensor decoder filter (A_f, B_f, C_f) that decodes the spikes")
-            if self.encoder.n_y != p.n_y:
-                raise SpecError(f"describes {self.encoder.n_y} channels", path="encoder",
-                                expected=f"one pair of neurons per plant output (n_y = {p.n_y})")
-        if f is not None and f.B.shape[1] != p.n_y:
-            raise SpecError(f"has {f.B.shape[1]} columns", path="decoder.B",
-                            expected=f"n_y = {p.n_y} columns (one per encoded channel)")
-        if a is not None:
-            if a.encoder is not None and a.encoder.n_y != p.n_u:
-                raise SpecError(f"describes {a.encoder.n_y} channels", path="links.actuator.encoder",
-                                expected=f"one pair of neurons per controller output (n_u = {p.n_u})")
-            g = a.decoder
-            if g is not None and g.B.shape[1] != p.n_u:
-                raise SpecError(f"has {g.B.shape[1]} columns", path="links.actuator.decoder.B",
-                                expected=f"n_u = {p.n_u} columns (one per controller output)")
-            if g is not None and g.C.shape[0] != p.n_u:
-                raise SpecError(f"has {g.C.shape[0]} rows", path="links.actuator.decoder.C",
-                                expected=f"n_u = {p.n_u} rows (the plant inputs)")
+                            expected="a spiking link (" + " or ".join(lk.name for lk in self.links)
+                                     + "; encoder + decoder), or several: spikecert certifies loops with spikes in "
+                                       "them")
+        for lk in self.links:
+            word, size = SIGNALS[lk.the_role.source]
+            n = self.signal_size(lk.the_role.source)
+            if lk.encoder is not None and lk.encoder.n_y != n:
+                raise SpecError(f"describes {lk.encoder.n_y} channels", path=lk.where("encoder"),
+                                expected=f"one pair of neurons per {word} ({size} = {n})")
+            f = lk.decoder
+            if f is not None and f.B.shape[1] != n:
+                raise SpecError(f"has {f.B.shape[1]} columns", path=lk.where("decoder.B"),
+                                expected=f"{size} = {n} columns (one per encoded channel)")
+            dest_word, dest_size = SIGNALS[lk.the_role.destination]
+            if f is not None and lk.the_role.destination != "yhat" and f.C.shape[0] != self.signal_size(
+                    lk.the_role.destination):
+                m = self.signal_size(lk.the_role.destination)
+                raise SpecError(f"has {f.C.shape[0]} rows", path=lk.where("decoder.C"),
+                                expected=f"{dest_size} = {m} rows (the {dest_word}s)")
         if self.noise.n != p.n_y:
             raise SpecError(f"has {self.noise.n} channels", path="noise", expected=f"n_y = {p.n_y}")
         if self.disturbance.n != p.n_d:
             raise SpecError(f"has {self.disturbance.n} channels", path="disturbance",
                             expected=f"n_d = {p.n_d} (columns of plant.F)")
         c = self.controller
-        n_yhat = p.n_y if f is None else f.C.shape[0]
-        n_f = 0 if f is None else f.n_f
-        n_g = 0 if a is None or a.decoder is None else a.decoder.n_f
+        n_yhat = self.signal_size("yhat")
         if isinstance(c, LTIController):
             if c.D.shape != (p.n_u, n_yhat):
                 raise SpecError(f"is {c.D.shape[0]}x{c.D.shape[1]}", path="controller.D",
                                 expected=f"n_u x n_yhat = {p.n_u}x{n_yhat}")
         else:
-            n_aug = p.n_p + n_g + n_f
+            filters = [lk for lk in self.state_order() if lk.decoder is not None or lk.the_role.listed_empty]
+            n_aug = p.n_p + sum(0 if lk.decoder is None else lk.decoder.n_f for lk in filters)
             if c.K.shape != (p.n_u, n_aug):
-                parts = "n_p + n_g + n_f" if n_g else "n_p + n_f"
+                parts = " + ".join(["n_p"] + [f"n_{lk.the_role.symbol}" for lk in filters])
                 raise SpecError(f"is {c.K.shape[0]}x{c.K.shape[1]}", path="controller.K",
                                 expected=f"n_u x ({parts}) = {p.n_u}x{n_aug}")
             if c.L.shape[1] != n_yhat:
                 raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
                                 expected=f"n_yhat = {n_yhat}")
-
-    def _fill_defaults(self) -> None:
-        """No noise / no disturbance when not given (or None); broadcast encoders sized to
-        their link (:meth:`Encoder.for_channels`)."""
-        p = self.plant
-        if not isinstance(p, Plant):
-            return  # _check_part_types says what is wrong
-        for key, n in (("noise", p.n_y), ("disturbance", p.n_d)):
-            if getattr(self, key) is None or getattr(self, key) is NO_SIGNAL:
-                object.__setattr__(self, key, Signal.zero(n))
-        if isinstance(self.encoder, Encoder):
-            object.__setattr__(self, "encoder", self.encoder.for_channels(p.n_y))
-        a = self.actuator
-        if isinstance(a, ActuatorLink) and isinstance(a.encoder, Encoder) and a.encoder.broadcast:
-            object.__setattr__(self, "actuator", replace(a, encoder=a.encoder.for_channels(p.n_u)))
 
     @classmethod
     def from_control(cls, plant: object, decoder: object, controller: object, *,
@@ -131,46 +212,55 @@ class ClosedLoop:
 
         return linear_loop(self, spike_error=True)
 
-    def _check_part_types(self) -> None:
-        """Each part must be the model's own type: anything else would fail later as an
-        AttributeError far from the mistake."""
-        parts: tuple[tuple[str, type | tuple[type, ...], str], ...] = (
-            ("plant", Plant, "a spikecert.model.Plant"),
-            ("encoder", (Encoder, type(None)), "a spikecert.model.Encoder"),
-            ("decoder", (Decoder, type(None)), "a spikecert.model.Decoder"),
-            ("controller", (LTIController, ObserverController),
-             "a spikecert.model.LTIController or ObserverController (or design_observer_controller(...))"),
-            ("noise", Signal, "a spikecert.model.Signal (Signal.zero(n_y) for none)"),
-            ("disturbance", Signal, "a spikecert.model.Signal (Signal.zero(n_d) for none)"),
-            ("actuator", (ActuatorLink, type(None)), "a spikecert.model.ActuatorLink (None: u = u_c)"),
-        )
-        for key, kind, expected in parts:
-            value = getattr(self, key)
-            if isinstance(value, kind):
-                continue
-            raise SpecError(_type_found(value), path=key, expected=expected + _convert_hint(key, value))
-        if not isinstance(self.name, str):
-            raise SpecError(_type_found(self.name), path="name", expected="a string")
+    # ----------------------------------------------------------------------- the links
+
+    def link(self, name: str) -> Link:
+        """The link named ``name`` (KeyError for another name)."""
+        for lk in self.links:
+            if lk.name == name:
+                return lk
+        raise KeyError(name)
+
+    def link_into(self, destination: str) -> Link:
+        """The link whose decoded signal is ``destination`` (``yhat``, ``u``)."""
+        return next(lk for lk in self.links if lk.the_role.destination == destination)
+
+    def state_order(self) -> tuple[Link, ...]:
+        """The links in the order of their filter states in X = (x_p, filters, x_c): the
+        series connection plant-input filter -> plant -> controller-input filter (THEORY
+        section 7: X = (x_p, x_g, x_f, x_c))."""
+        return tuple(self.link_into(dest) for dest in ("u", "yhat"))
 
     @property
-    def spiking_links(self) -> tuple[tuple[str, Encoder], ...]:
-        """(name, encoder) of every spiking link, sensor first."""
-        out: list[tuple[str, Encoder]] = []
-        if self.encoder is not None:
-            out.append(("sensor", self.encoder))
-        if self.actuator is not None and self.actuator.encoder is not None:
-            out.append(("actuator", self.actuator.encoder))
-        return tuple(out)
+    def spiking(self) -> tuple[Link, ...]:
+        """Every spiking link, in stacking order (sensor first)."""
+        return tuple(lk for lk in self.links if lk.spiking)
+
+    @property
+    def encoder(self) -> Encoder | None:
+        """The sensor link's encoder (the keyword of version 0.2)."""
+        return self.link("sensor").encoder
+
+    @property
+    def decoder(self) -> Decoder | None:
+        """The sensor link's decoder (the keyword of version 0.2)."""
+        return self.link("sensor").decoder
+
+    @property
+    def actuator(self) -> ActuatorLink | None:
+        """The actuator link as the keyword of version 0.2 takes it (None: u = u_c)."""
+        lk = self.link("actuator")
+        return None if lk.direct else ActuatorLink(encoder=lk.encoder, decoder=lk.decoder)
 
     @property
     def link_sizes(self) -> tuple[tuple[str, int], ...]:
         """(name, number of encoded channels) of every spiking link, in stacking order."""
-        return tuple((name, enc.n_y) for name, enc in self.spiking_links)
+        return tuple((lk.name, lk.encoder.n_y) for lk in self.spiking if lk.encoder is not None)
 
     @property
     def spike_encoder(self) -> Encoder:
         """Every neuron of every spiking link as one encoder (sensor channels first)."""
-        return stacked_encoder(tuple(enc for _, enc in self.spiking_links))
+        return stacked_encoder(tuple(lk.encoder for lk in self.spiking if lk.encoder is not None))
 
     def with_threshold(self, delta: "float | ArrayLike") -> "ClosedLoop":
         """The same loop with the thresholds set to ``delta`` (a number for every neuron of
@@ -178,17 +268,20 @@ class ClosedLoop:
         the amplitude ratios and the initial potentials as fractions of the threshold."""
         stacked = self.spike_encoder
         th_all = np.broadcast_to(np.asarray(delta, dtype=float), stacked.thresholds.shape).copy()
-        new: dict[str, Encoder] = {}
+        links = []
         row = 0
-        for name, enc in self.spiking_links:
-            th = th_all[row:row + enc.n_y]
-            row += enc.n_y
-            new[name] = Encoder(thresholds=th, amplitudes=th * enc.ratios,
-                                initial_potential=th * enc.initial_potential / enc.thresholds)
-        actuator = self.actuator
-        if actuator is not None and "actuator" in new:
-            actuator = ActuatorLink(encoder=new["actuator"], decoder=actuator.decoder)
-        return replace(self, encoder=new.get("sensor"), actuator=actuator)
+        for lk in self.links:
+            enc = lk.encoder
+            if enc is not None:
+                th = th_all[row:row + enc.n_y]
+                row += enc.n_y
+                enc = Encoder(thresholds=th, amplitudes=th * enc.ratios,
+                              initial_potential=th * enc.initial_potential / enc.thresholds,
+                              name=lk.where("encoder"))
+                lk = Link(lk.name, encoder=enc, decoder=lk.decoder, role=lk.role, path=lk.path)
+            links.append(lk)
+        return ClosedLoop(plant=self.plant, controller=self.controller, noise=self.noise,
+                          disturbance=self.disturbance, name=self.name, links=tuple(links))
 
     def lower(self) -> "LoweredLoop":
         """The numeric closed loop: generic controller form, gain-absorbed decoders,

@@ -127,7 +127,8 @@ class Study:
             return self
         base = self.simulation
         low = self.loops[0].lower()
-        n_p, n_f, n_c = low.A_p.shape[0], low.A_f.shape[0], low.A_c.shape[0]
+        dims = low.dims
+        n_p, n_f, n_c = dims["n_p"], dims["n_f"], dims["n_c"]
         T = float(horizon) if horizon is not None else base.horizon if base is not None else DEFAULT_HORIZON
         if not (math.isfinite(T) and T > 0):
             raise SpecError("must be finite and positive", path="horizon", found=horizon)

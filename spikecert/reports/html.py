@@ -198,12 +198,12 @@ def spec_summary(study: Study) -> dict[str, Any]:
                 s["figure_x0_norm"] = float(np.linalg.norm(dev))
         out["simulation"] = s
     if low is not None:
-        mats = {}
-        for key in ("A_p", "B_p", "F_p", "C_p", "y0", "A_g", "B_g", "C_g", "A_f", "B_f", "C_f", "A_c", "B_c", "C_c",
-                    "D_c", "u0", "c0"):
-            val = getattr(low, key, None)
-            if val is not None and np.size(val):
-                mats[key] = np.asarray(val, dtype=float).tolist()
+        named: dict[str, Any] = {key: getattr(low, key) for key in ("A_p", "B_p", "F_p", "C_p", "y0")}
+        for lk in low.state_order():  # each link's filter, gain absorbed, by its role's symbol: A_g, B_g, C_g, ...
+            named.update(zip((f"{m}_{lk.role.symbol}" for m in "ABC"), lk.filter))
+        named.update({key: getattr(low, key) for key in ("A_c", "B_c", "C_c", "D_c", "u0", "c0")})
+        mats = {key: np.asarray(val, dtype=float).tolist() for key, val in named.items()
+                if val is not None and np.size(val)}
         nl = low.nonlinearity
         if nl is not None:
             mats["psi"] = ("psi(x) = psi_0 + G (phi(H x) - phi(0)), phi = "
@@ -321,7 +321,7 @@ def _checks(cert: Certificate) -> list[dict[str, Any]]:
 
 def _links_of(cert: Certificate) -> tuple[tuple[str, int], ...]:
     """The spiking links of the certified loop, (name, channels) in stacking order; empty
-    for a loop of the version-1 structure (a spiking sensor link alone: nothing to name)."""
+    for a loop of the seed's structure (a spiking sensor link alone: nothing to name)."""
     return tuple((str(lk["name"]), int(lk["channels"])) for lk in cert.info.get("links") or ())
 
 

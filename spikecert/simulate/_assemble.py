@@ -142,14 +142,13 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     lw = lowered
     form = lowered.baseline_form()
     M, kvec, B_w = form["M"].copy(), form["k"].copy(), form["B_w"].copy()
-    links = lowered.links
+    links = lowered.spiking
     if not continuous:  # each spiking link's filter gets spikes instead of its signal
         for lk in links:
-            block = sl["f"] if lk.name == "sensor" else sl["g"]
-            M[block, :] = 0.0
-            M[block, block] = lk.filter[0]
-            kvec[block] = 0.0
-            B_w[block] = 0.0
+            M[lk.block, :] = 0.0
+            M[lk.block, lk.block] = lk.filter[0]
+            kvec[lk.block] = 0.0
+            B_w[lk.block] = 0.0
     n_y = sum(lk.n for lk in links)  # encoded channels (stacked over the spiking links)
 
     programs: list[tuple[np.ndarray, np.ndarray]] = []

@@ -4,9 +4,10 @@ It exists to validate the compiled simulator (tests) and to time it (benchmarks)
 it is written to be obviously correct rather than fast: the membrane potentials are
 ODE states (xi_i1' = max(0, y_i), xi_i2' = max(0, -y_i)), every neuron has a
 terminal event xi - Delta (direction +1), and after each event the integration is
-restarted with the jumps (x_f+ = x_f + B_f Gamma at the sensor link's spikes, x_g+ = x_g +
-B_g Gamma at the actuator link's) and the resets (THEORY sections 1 and 7).  The loop's
-equations are written out here, not taken from the lowered form the simulator uses.
+restarted with the jumps (each spiking link's filter x+ = x + B Gamma at its spikes:
+x_f+ = x_f + B_f Gamma at the sensor link's) and the resets (THEORY sections 1 and 7).
+The loop's equations are written out here, not taken from the lowered form the simulator
+uses (only the controller's generic form is).
 Signals and nonlinearities are evaluated with :meth:`Expr.evaluate`, not with the
 compiled programs.  Each restart starts below every threshold, and each potential is
 nondecreasing, so the first crossing of a restart is the only one scipy must find.
@@ -28,8 +29,8 @@ __all__ = ["ReferenceResult", "reference_simulate"]
 
 @dataclass(frozen=True)
 class ReferenceResult:
-    """Spike times ``spike_times[i][l]`` per neuron (stacked: sensor channels, then
-    actuator channels), final (x_p, x_g, x_f, x_c) and xi."""
+    """Spike times ``spike_times[i][l]`` per neuron (stacked in the order of the links:
+    sensor channels first), final (x_p, x_g, x_f, x_c) and xi."""
 
     spike_times: tuple[tuple[np.ndarray, np.ndarray], ...]
     state_final: np.ndarray
@@ -70,48 +71,59 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
     lw = loop.lower()
     nl = loop.plant.nonlinearity
     d = lw.dims
-    n_p, n_f, n_c = d["n_p"], d["n_f"], d["n_c"]
-    n_g = lw.A_g.shape[0]
-    enc = loop.spike_encoder  # every spiking link's neurons: sensor channels, then actuator channels
+    n_p, n_c = d["n_p"], d["n_c"]
+    enc = loop.spike_encoder  # every spiking link's neurons, in the order of the links (sensor channels first)
     n_y = enc.n_y
     thr = np.asarray(enc.thresholds, float).ravel()  # neuron k = 2 i + l
     amp = np.asarray(enc.amplitudes, float)
-    sensor_spiking = loop.encoder is not None
-    act = loop.actuator
-    actuator_spiking = act is not None and act.encoder is not None
-    n_ys = loop.encoder.n_y if loop.encoder is not None else 0
-    B_raw_f = np.asarray(loop.decoder.B, float) if loop.decoder is not None else np.zeros((0, 0))
-    B_raw_g = np.asarray(act.decoder.B, float) if act is not None and act.decoder is not None else np.zeros((0, 0))
-    direct = loop.decoder is None  # the controller reads y
+    sensor, actuator = loop.link_into("yhat"), loop.link_into("u")
+    # The filters' places in z = (x_p, x_g, x_f, x_c, xi): the plant input's, then the controller input's.
+    place, at = {}, n_p
+    for lk in (actuator, sensor):
+        n = 0 if lk.decoder is None else lk.decoder.n_f
+        place[lk.name] = slice(at, at + n)
+        at += n
+    i_c = at
+    off = i_c + n_c
     # The controller's copy G_c (phi(H_c x_c) - phi(0)) of the plant nonlinearity, if it has one.
     ctrl_copy = None
     if lw.G_c is not None and lw.H_c is not None and nl is not None:
         ctrl_copy = (lw.G_c, lw.H_c, nl, nl.phi0())
-    i_g, i_f, i_c = n_p, n_p + n_g, n_p + n_g + n_f
-    off = i_c + n_c
+
+    def decoded(lk, x: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """A link's destination: its filter's output, or its source itself."""
+        return s if lk.decoder is None else lk.decoder.C @ x
+
+    def flow(lk, x: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """A link's filter: fed its source continuously, or only its spikes (the jumps)."""
+        if lk.decoder is None:
+            return np.zeros(0)
+        return lk.decoder.A @ x if lk.spiking else lk.decoder.A @ x + lk.decoder.B @ s
 
     def rhs(t: float, z: np.ndarray) -> np.ndarray:
-        xp, xg, xf, xc = z[:i_g], z[i_g:i_f], z[i_f:i_c], z[i_c:off]
+        xp, xc = z[:n_p], z[i_c:off]
+        xs, xa = z[place[sensor.name]], z[place[actuator.name]]
         y = lw.C_p @ xp + lw.y0 + loop.noise.values(t)
-        yhat = y if direct else lw.C_f @ xf
+        yhat = decoded(sensor, xs, y)
         uc = lw.C_c @ xc + lw.D_c @ yhat + lw.u0
-        u = lw.C_g @ xg if n_g else uc
+        u = decoded(actuator, xa, uc)
         psi = loop.plant.psi0() if nl is None else nl(xp)
         dxp = lw.A_p @ xp + lw.B_p @ u + lw.F_p @ loop.disturbance.values(t) + psi
-        dxg = lw.A_g @ xg if actuator_spiking else lw.A_g @ xg + lw.B_g @ uc
-        dxf = lw.A_f @ xf if sensor_spiking else lw.A_f @ xf + lw.B_f @ y
         dxc = lw.A_c @ xc + lw.B_c @ yhat + lw.c0
         if ctrl_copy is not None:
             G_c, H_c, phi, phi0 = ctrl_copy
             dxc = dxc + G_c @ (phi.phi_values(H_c @ xc) - phi0)
-        s = np.concatenate([y if sensor_spiking else np.zeros(0), uc if actuator_spiking else np.zeros(0)])
+        signals = {"y": y, "uc": uc}
+        s = np.concatenate([signals[lk.the_role.source] for lk in loop.spiking])
         dxi = np.column_stack([np.maximum(0.0, s), np.maximum(0.0, -s)]).ravel()
-        return np.concatenate([dxp, dxg, dxf, dxc, dxi])
+        return np.concatenate([dxp, flow(actuator, xa, uc), flow(sensor, xs, y), dxc, dxi])
 
     events = [_ThresholdEvent(off + k, thr[k]) for k in range(2 * n_y)]
-    z = np.concatenate([np.asarray(x_p0, float), np.zeros(n_g), np.broadcast_to(np.asarray(x_f0, float), n_f),
-                        np.broadcast_to(np.asarray(x_c0, float), n_c),
-                        np.asarray(enc.initial_potential, float).ravel()])
+    z = np.zeros(off + 2 * n_y)
+    z[:n_p] = np.asarray(x_p0, float)
+    z[place[sensor.name]] = np.broadcast_to(np.asarray(x_f0, float), z[place[sensor.name]].shape)
+    z[i_c:off] = np.broadcast_to(np.asarray(x_c0, float), n_c)
+    z[off:] = np.asarray(enc.initial_potential, float).ravel()
     spikes: list[list[float]] = [[] for _ in range(2 * n_y)]
 
     def fire(t: float, z: np.ndarray) -> np.ndarray:
@@ -122,10 +134,11 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
             z[off + k] = max(z[off + k] - thr[k], 0.0)
             gamma[i] += amp[i, 0] if lo == 0 else -amp[i, 1]
             spikes[k].append(t)
-        if sensor_spiking:
-            z[i_f:i_c] += B_raw_f @ gamma[:n_ys]
-        if actuator_spiking:
-            z[i_g:i_f] += B_raw_g @ gamma[n_ys:]
+        row = 0
+        for lk in loop.spiking:  # each link's filter jumps by its raw B Gamma
+            assert lk.encoder is not None and lk.decoder is not None  # a spiking link
+            z[place[lk.name]] += lk.decoder.B @ gamma[row:row + lk.encoder.n_y]
+            row += lk.encoder.n_y
         return z
 
     t = 0.0

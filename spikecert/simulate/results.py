@@ -63,7 +63,7 @@ class SpikeEvents:
         The smooth state X = (x_p, x_g, x_f, x_c) just before and just after each jump
         (n_events x n), as the simulator held it: ``x_plus = x_minus + J Gamma`` with J
         the links' jump matrix (the columns ``raw_entry`` of
-        :attr:`~spikecert.model.LoweredLoop.links`) and Gamma the signed amplitudes of
+        :attr:`~spikecert.model.LoweredLoop.spiking`) and Gamma the signed amplitudes of
         the neurons that fired.
     """
 

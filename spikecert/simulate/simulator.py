@@ -725,7 +725,7 @@ def simulate_one(
         raise SpecError("must be >= 2", path="n_record", found=n_record)
     if on_zeno not in ("raise", "record"):
         raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
-    n_g = setup.lowered.A_g.shape[0]
+    n_g = setup.lowered.dims.get("n_g", 0)
     _check_work(setup, 1, case)
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
                     _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), case=case,

@@ -28,10 +28,10 @@ from ..expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
 from ..model import (
     DEFAULT_HORIZON,
     DEFAULT_WINDOW_START,
-    ActuatorLink,
     ClosedLoop,
     Decoder,
     Encoder,
+    Link,
     LTIController,
     Nonlinearity,
     ObserverController,
@@ -201,14 +201,16 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
                              sensor.kappa(), actuator=actuator.decoder, kappa_u=actuator.kappa())
     name = str(data.get("name", name_hint))
     loops = []
+    # Both versions become links here: version 1's [encoder] and [decoder] are the sensor
+    # link (errors keep naming those tables), with a direct link to the plant input.
+    sensor_path = "" if version == 1 else "links.sensor"
     for raw, path in zip(deltas_raw, where):
         per_link = _case_thresholds(ctx, raw, path, spiking, int(version))
-        act = None
-        if actuator.decoder is not None or actuator.spiking:
-            act = ActuatorLink(encoder=actuator.encoder(per_link.get("actuator")), decoder=actuator.decoder)
-        loops.append(ClosedLoop(plant=plant, encoder=sensor.encoder(per_link.get("sensor")), decoder=sensor.decoder,
-                                controller=controller, noise=noise, disturbance=disturbance, name=name,
-                                actuator=act))
+        links = (Link("sensor", encoder=sensor.encoder(per_link.get("sensor")), decoder=sensor.decoder,
+                      path=sensor_path),
+                 Link("actuator", encoder=actuator.encoder(per_link.get("actuator")), decoder=actuator.decoder))
+        loops.append(ClosedLoop(plant=plant, controller=controller, noise=noise, disturbance=disturbance, name=name,
+                                links=links))
     decoder = sensor.decoder
     simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
     resolved = dict(parameters=dict(ctx.params))

@@ -1,8 +1,8 @@
 """The axes of a sweep: ``NAME=VALUES`` parsed safely, checked against the spec.
 
 An axis is a named parameter of the spec's ``[parameters]`` table, the thresholds of
-the spiking links (``delta``: every neuron of every link; ``delta.sensor``,
-``delta.actuator``: one link of a loop where both spike) or ``ics`` (the first N
+the spiking links (``delta``: every neuron of every link; ``delta.<link>``, e.g.
+``delta.sensor``: one link of a loop where several spike) or ``ics`` (the first N
 initial conditions, evenly subsampled like ``--max-ics``).  VALUES is a list
 ``0.1,0.2,0.5``, ``linspace(a, b, n)`` or ``logspace(a, b, n)`` (a and b exponents, as
 :func:`numpy.logspace`); every number is read by the spec's expression parser
@@ -19,13 +19,14 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from ..errors import SpecError
+from ..model import LINKS as MODEL_LINKS
 
 __all__ = ["Axis", "AxisKind", "DELTA", "ICS", "LINKS", "RESERVED_COLUMNS", "parse_axis", "parse_values",
            "axes_from_grid", "check_axes", "points"]
 
 #: The axis of every threshold, of one link's thresholds (``delta.sensor``), of the initial conditions.
 DELTA = "delta"
-LINKS = ("sensor", "actuator")
+LINKS = MODEL_LINKS
 ICS = "ics"
 #: Columns of the sweep table an axis may not be named after (``delta`` is an axis and the column).
 RESERVED_COLUMNS = frozenset({"point", "case", "continuous", "verdict", "certified", "bounds_certified",
@@ -45,7 +46,7 @@ _SPACE = re.compile(r"^\s*(linspace|logspace)\s*\((.*)\)\s*$", re.DOTALL)
 class Axis:
     """One axis of a sweep: its name (the column of the table), kind and values.
 
-    ``link`` is the spiking link of a ``delta.sensor`` / ``delta.actuator`` axis (None
+    ``link`` is the spiking link of a ``delta.<link>`` axis (None
     for ``delta``: every link).
     """
 
@@ -137,7 +138,8 @@ def _axis(name: str, values: tuple[float, ...], text: str) -> Axis:
     elif name.startswith(DELTA + "."):
         link = name.split(".", 1)[1]
         if link not in LINKS:
-            raise _bad(text, f"names the link {link!r}", expected="delta, delta.sensor or delta.actuator")
+            raise _bad(text, f"names the link {link!r}",
+                       expected="delta, " + " or ".join(f"delta.{name}" for name in LINKS))
         kind = "delta"
     elif name == ICS:
         kind, link = "ics", None
@@ -148,8 +150,8 @@ def _axis(name: str, values: tuple[float, ...], text: str) -> Axis:
     elif name.isidentifier():
         kind, link = "parameter", None
     else:
-        raise _bad(text, f"names {name!r}", expected="a parameter of the spec, delta, delta.sensor, "
-                                                     "delta.actuator or ics")
+        raise _bad(text, f"names {name!r}", expected="a parameter of the spec, delta, "
+                                                     + ", ".join(f"delta.{n}" for n in LINKS) + " or ics")
     if kind == "delta" and any(v <= 0 for v in values):
         raise _bad(text, "has a threshold <= 0", expected="positive thresholds")
     if name in RESERVED_COLUMNS:
@@ -191,7 +193,7 @@ def axes_from_grid(grid: Mapping[str, Any] | Iterable[str]) -> list[Axis]:
         raise SpecError(f"names the axis {twice[0]!r} twice", path=OPTION, expected="one axis per name")
     if DELTA in names and any(a.kind == "delta" and a.link for a in axes):
         raise SpecError("has both delta and a per-link delta axis", path=OPTION,
-                        expected="either delta (every link) or delta.sensor / delta.actuator")
+                        expected="either delta (every link) or " + " / ".join(f"delta.{n}" for n in LINKS))
     return axes
 
 
@@ -221,7 +223,7 @@ def check_axes(axes: Sequence[Axis], data: Mapping[str, Any] | None, spiking: Se
                                 "[parameters]", path=OPTION, expected="a spec file, or the axes delta and ics")
             raise SpecError(f"names {axis.name!r}, not a parameter of the spec", path=OPTION, found=axis.name,
                             expected="one of the spec's [parameters]: " + (", ".join(names) or "(none)")
-                                     + "; or delta, delta.sensor, delta.actuator, ics")
+                                     + "; or delta, " + ", ".join(f"delta.{n}" for n in LINKS) + ", ics")
         if axis.kind == "delta" and axis.link is not None:
             if axis.link not in spiking:
                 raise SpecError(f"names the {axis.link} link, which does not spike", path=OPTION,

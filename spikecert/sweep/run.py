@@ -163,11 +163,7 @@ def _load(task: Task) -> Any:
 
 
 def _spiking(study: Any) -> list[str]:
-    loop = study.loops[0]
-    names = ["sensor"] if loop.encoder is not None else []
-    if loop.actuator is not None and loop.actuator.encoder is not None:
-        names.append("actuator")
-    return names
+    return [lk.name for lk in study.loops[0].spiking]
 
 
 def _ics(study: Any, n: int | None) -> Any:

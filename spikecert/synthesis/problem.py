@@ -229,12 +229,11 @@ def read_problem(data: Mapping[str, Any], study: Study) -> DesignProblem:
         With the place in the ``[design]`` table and what was expected.
     """
     t = data.get("design")
-    loop0 = study.loops[0]
-    if loop0.encoder is None or loop0.decoder is None or loop0.actuator is not None:
+    if not study.loops[0].lower().seed_structure:
         raise SpecError("is given for a loop with a spiking actuator link, an actuator filter or no sensor filter",
                         path="design",
-                        expected="a loop with a spiking sensor link alone (the version-1 structure): spikecert design "
-                                 "does not design actuator links yet")
+                        expected="a loop with a spiking sensor link alone (the seed's structure, THEORY 1-6): "
+                                 "spikecert design does not design actuator links yet")
     if t is None:
         raise SpecError("is missing", path="design",
                         expected="a [design] table with a [design.target] (see docs/design.md)")

@@ -154,10 +154,10 @@ def test_local_lipschitz_certified_set_is_stated_and_holds_from_its_worst_state(
         Pinv_l = np.linalg.solve(P, row)
         X0 = 0.999 * np.sqrt(c / (row @ Pinv_l)) * Pinv_l
         assert X0 @ P @ X0 < c and X0[0] == pytest.approx(0.999, rel=1e-6)  # the region's edge
-        n_p, n_f = low.A_p.shape[0], low.A_f.shape[0]
+        n_p, n_f = low.A_p.shape[0], low.link("sensor").n_x
         env = b.envelope
         tr = simulate_one(study.loops[0] if b.delta is None else study.loops[0].with_threshold(b.delta),
-                          X0[:n_p], X0[n_p:n_p + n_f] + low.x_f_eq, X0[n_p + n_f:] + low.x_c_eq, 20.0,
+                          X0[:n_p], X0[n_p:n_p + n_f] + low.link("sensor").x_eq, X0[n_p + n_f:] + low.x_c_eq, 20.0,
                           (19.0, 20.0), continuous=b.delta is None, envelope=env,
                           n_record=4001, record_events=False)
         assert np.max(np.abs(tr.x_p[:, 0])) <= 1.0  # stays in the region where L holds

@@ -50,7 +50,7 @@ def test_equilibrium_pass_for_consistent_offsets(make_loop):
                     y0=[2.0]).lower()
     res = check_equilibrium(low, TOL)
     assert res.status == "pass"
-    np.testing.assert_allclose(low.x_f_eq, [2.0], rtol=1e-14)
+    np.testing.assert_allclose(low.link("sensor").x_eq, [2.0], rtol=1e-14)
     np.testing.assert_allclose(low.u_eq, [0.0], atol=1e-14)
     # Rounding-level limit: 64 * n * eps * (1 + |D_c||y_hat*| + |u0|) with n = 2 states.
     limit = TOL.equilibrium_rounding * 2 * np.finfo(float).eps * (1 + 2.0 + 2.0)
@@ -98,7 +98,7 @@ def test_reference_equilibrium(reference_study):
     np.testing.assert_allclose(low.u_eq, [-0.1], rtol=1e-12)
     x1s = 1.5 * np.pi
     # B_f = A_f (THEORY 6): the decoder has DC gain -1, so x_f* = -A_f^-1 B_f y0 = -x*.
-    np.testing.assert_allclose(low.x_f_eq, [-x1s, 0, -(x1s - 0.1), 0], rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(low.link("sensor").x_eq, [-x1s, 0, -(x1s - 0.1), 0], rtol=1e-14, atol=1e-15)
     assert max(res.data["residuals"].values()) < 1e-13
 
 
@@ -155,8 +155,8 @@ def test_amplitude_threshold(make_loop, ratios, status):
 
 def test_equal_ratio_gain_is_absorbed_into_b_f(make_loop):
     low = scalar(make_loop, threshold=0.01, amplitudes=[[0.02, 0.02]])
-    np.testing.assert_allclose(low.B_f, [[20.0]], rtol=1e-14)
-    np.testing.assert_allclose(low.kappa, [2.0], rtol=1e-14)
+    np.testing.assert_allclose(low.link("sensor").filter[1], [[20.0]], rtol=1e-14)
+    np.testing.assert_allclose(low.link("sensor").kappa, [2.0], rtol=1e-14)
 
 
 # --------------------------------------------------------------------------- 3 B_f rank

@@ -96,7 +96,7 @@ def test_adding_a_check_is_one_declaration(cart_spec):
     """A new declaration is run, reported in order and decides the verdict, with no other
     change: here a check that fails when the decoder is faster than 5 rad/s."""
     def slow_decoder(ctx):
-        fast = float(max(abs(ctx.low.A_f.diagonal())))
+        fast = float(max(abs(ctx.low.link("sensor").filter[0].diagonal())))
         d = definition_of_new
         return d.result("fail" if fast > 5 else "pass", f"fastest decoder pole {fast:g} rad/s", margin=5 - fast)
 

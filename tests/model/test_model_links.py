@@ -71,10 +71,10 @@ def test_the_lowered_loop_is_the_loop_written_out():
                      [20.0 * -1.0, 0.0, -20.0, 20.0 * -1.0],
                      [1.0, 0.0, 0.0, -2.0]])
     np.testing.assert_array_equal(A, want)
-    (lk,) = low.links
+    (lk,) = low.spiking
     assert lk.name == "actuator" and lk.rows.tolist() == [[-1.0, 0.0, 0.0, -1.0]]
     assert low.spike_entry().ravel().tolist() == [0.0, 0.0, 20.0, 0.0]
-    assert not low.v1 and low.actuator_spiking and not low.sensor_spiking
+    assert not low.seed_structure and low.link("actuator").spiking and not low.link("sensor").spiking
 
 
 def test_the_series_pair_is_section_7s():
@@ -109,7 +109,7 @@ def test_the_target_is_an_equilibrium_through_the_actuator_filter():
     low = ClosedLoop(plant=plant, encoder=None, decoder=None, controller=ctrl, noise=Signal.zero(1),
                      disturbance=Signal.zero(0), actuator=ActuatorLink(Encoder([[0.1, 0.1]]), g)).lower()
     np.testing.assert_allclose(low.u_eq, [0.7], rtol=1e-12)
-    np.testing.assert_allclose(low.x_g_eq, [0.7], rtol=1e-12)
+    np.testing.assert_allclose(low.link("actuator").x_eq, [0.7], rtol=1e-12)
     np.testing.assert_allclose(low.uc_eq, [0.35], rtol=1e-12)
     for name, r in low.residuals.items():
         assert not r.size or np.max(np.abs(r)) < 1e-12, name

@@ -174,9 +174,9 @@ def test_lower_lti_equilibrium_by_hand():
     x_c_eq = -A_c^-1 B_c y_hat_eq = 3/2; u_eq = 1.5 * 1.5 - 0.5 * 1 + 0.25 = 2;
     plant residual B_p u_eq + psi0 = 2 (this loop has no offset cancelling u_eq)."""
     low = lti_loop().lower()
-    np.testing.assert_allclose(low.kappa, [2.0], rtol=1e-15)
-    np.testing.assert_allclose(low.B_f, [[8.0]], rtol=1e-15)  # B_f diag(kappa)
-    np.testing.assert_allclose(low.x_f_eq, [1.0], rtol=1e-14)
+    np.testing.assert_allclose(low.link("sensor").kappa, [2.0], rtol=1e-15)
+    np.testing.assert_allclose(low.link("sensor").filter[1], [[8.0]], rtol=1e-15)  # B_f diag(kappa)
+    np.testing.assert_allclose(low.link("sensor").x_eq, [1.0], rtol=1e-14)
     np.testing.assert_allclose(low.x_c_eq, [1.5], rtol=1e-14)
     np.testing.assert_allclose(low.u_eq, [2.0], rtol=1e-14)
     np.testing.assert_allclose(low.residuals["plant"], [2.0], rtol=1e-14)
@@ -213,7 +213,7 @@ def test_lower_two_channel_decoder_equilibrium_by_hand():
         noise=Signal.zero(2), disturbance=Signal.zero(0),
     )
     low = loop.lower()
-    np.testing.assert_allclose(low.x_f_eq, [1.5, 1.0], rtol=1e-14)
+    np.testing.assert_allclose(low.link("sensor").x_eq, [1.5, 1.0], rtol=1e-14)
     np.testing.assert_allclose(low.residuals["decoder"], [0.0, 0.0], atol=1e-14)
 
 
@@ -221,7 +221,7 @@ def test_lower_reports_a_decoder_without_rest_point_as_a_residual():
     """A singular A_f (an integrator) with y0 != 0 has no steady state: lower() does not raise,
     the decoder residual B_f y0 = 4 * 2 * 0.5 = 4 says so (certify's equilibrium check reads it)."""
     low = lti_loop(decoder=Decoder(A=[[0.0]], B=[[4.0]], C=[[1.0]])).lower()
-    np.testing.assert_allclose(low.x_f_eq, [0.0], atol=1e-15)
+    np.testing.assert_allclose(low.link("sensor").x_eq, [0.0], atol=1e-15)
     np.testing.assert_allclose(low.residuals["decoder"], [4.0], rtol=1e-15)
 
 
@@ -234,8 +234,9 @@ def test_lower_absorbs_the_gain_per_channel():
         noise=Signal.zero(2), disturbance=Signal.zero(0),
     )
     low = loop.lower()
-    np.testing.assert_allclose(low.kappa, [3.0, 0.5], rtol=1e-14)
-    np.testing.assert_allclose(low.B_f, [[3.0, 1.0], [9.0, 2.0]], rtol=1e-14)  # column j times kappa_j
+    np.testing.assert_allclose(low.link("sensor").kappa, [3.0, 0.5], rtol=1e-14)
+    B_f = low.link("sensor").filter[1]  # column j times kappa_j
+    np.testing.assert_allclose(B_f, [[3.0, 1.0], [9.0, 2.0]], rtol=1e-14)
     np.testing.assert_array_equal(loop.decoder.B, [[1.0, 2.0], [3.0, 4.0]])  # the model keeps the given B_f
 
 
@@ -254,7 +255,7 @@ def test_lower_observer_by_hand(parse):
     np.testing.assert_allclose(low.C_c, [[-3.0, 0.5]], rtol=1e-15)
     np.testing.assert_array_equal(low.D_c, [[0.0]])
     np.testing.assert_allclose(low.c0, [-0.25, 2.0], rtol=1e-15)
-    np.testing.assert_allclose(low.x_f_eq, [0.5], rtol=1e-15)
+    np.testing.assert_allclose(low.link("sensor").x_eq, [0.5], rtol=1e-15)
     np.testing.assert_allclose(low.x_c_eq, [0.0, 0.5], rtol=1e-15)
     np.testing.assert_allclose(low.u_eq, [0.75], rtol=1e-15)
     for part in ("plant", "decoder", "controller"):
@@ -302,7 +303,7 @@ def test_linear_blocks_match_a_python_control_interconnection():
     loop = lti_loop()
     low = loop.lower()
     plant = control.ss([[1.0]], [[1.0]], [[1.0]], [[0.0]])
-    decoder = control.ss([[-4.0]], low.B_f, [[1.0]], [[0.0]])
+    decoder = control.ss([[-4.0]], low.link("sensor").filter[1], [[1.0]], [[0.0]])
     ctrl = control.ss([[-2.0]], [[3.0]], [[1.5]], [[-0.5]])
     closed = control.feedback(plant, ctrl * decoder, sign=+1)
     want = np.sort_complex(np.linalg.eigvals(closed.A))

@@ -1,6 +1,7 @@
-"""The parts of the loop as data (spikecert/model/parts.py, links.py, signals.py): Plant, Nonlinearity, Encoder, Decoder,
-the two controllers and Signal.  Every bad input is a SpecError whose message names the
-place (``plant.B``) and what was expected; the Encoder's error box is THEORY section 2."""
+"""The parts of the loop as data (spikecert/model/parts.py, links.py, signals.py): Plant,
+Nonlinearity, Encoder, Decoder, the two controllers and Signal.  Every bad input is a
+SpecError whose message names the place (``plant.B``) and what was expected; the
+Encoder's error box is THEORY section 2."""
 
 from __future__ import annotations
 

@@ -71,7 +71,7 @@ def test_one_jump_per_distinct_spike_instant(closed):
 def test_each_jump_is_the_jump_map_applied_to_the_spikes_at_that_instant(closed):
     loop, tr, arc = closed
     lowered = loop.lower()
-    J = np.hstack([lk.raw_entry for lk in lowered.links])
+    J = np.hstack([lk.raw_entry for lk in lowered.spiking])
     for k in arc.jump_indices():
         step = arc.x[k + 1] - arc.x[k]
         expected = J @ _gamma(loop, tr, arc.t[k])
@@ -89,7 +89,7 @@ def test_jumps_move_only_the_decoders_of_the_links(closed):
     for name in ("x_g", "x_f"):
         decoders[arc.blocks[name]] = True
     assert moved.any() and not np.any(moved & ~decoders)
-    if lowered.actuator_spiking:
+    if lowered.link("actuator").spiking:
         assert moved[arc.blocks["x_g"]].any()
 
 

@@ -87,14 +87,15 @@ def test_continuous_baseline_matches_solve_ivp():
     loop = manipulator_loop(0.1)
     lw = loop.lower()
     nl = loop.plant.nonlinearity
+    A_f, B_f, C_f = lw.link("sensor").filter
 
     def rhs(t, z):
         xp, xf, xc = z[:4], z[4:8], z[8:]
-        yhat = lw.C_f @ xf
+        yhat = C_f @ xf
         y = lw.C_p @ xp + lw.y0 + loop.noise.values(t)
         u = lw.C_c @ xc + lw.D_c @ yhat + lw.u0
         dxc = lw.A_c @ xc + lw.B_c @ yhat + lw.c0 + lw.G_c @ (nl.phi_values(lw.H_c @ xc) - nl.phi0())
-        return np.concatenate([lw.A_p @ xp + lw.B_p @ u + nl(xp), lw.A_f @ xf + lw.B_f @ y, dxc])
+        return np.concatenate([lw.A_p @ xp + lw.B_p @ u + nl(xp), A_f @ xf + B_f @ y, dxc])
 
     T = 0.3
     ref = solve_ivp(rhs, (0, T), np.concatenate([X0, np.zeros(12)]), method="DOP853", rtol=1e-12, atol=1e-13)

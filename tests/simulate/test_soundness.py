@@ -95,7 +95,7 @@ def _at_equilibrium(loop: ClosedLoop) -> ClosedLoop:
     low = loop.lower()
     c = loop.controller
     if isinstance(c, LTIController):
-        u0 = c.u0 - (c.C @ low.x_c_eq + c.D @ (low.C_f @ low.x_f_eq))
+        u0 = c.u0 - (c.C @ low.x_c_eq + c.D @ (low.link("sensor").filter[2] @ low.link("sensor").x_eq))
         ctrl = LTIController(A=c.A, B=c.B, C=c.C, D=c.D, u0=u0)
     else:
         ctrl = ObserverController(K=c.K, L=c.L, u0=c.u0 - c.K @ low.x_c_eq,
@@ -253,7 +253,7 @@ def _validate(loop: ClosedLoop, ics, x_f0, x_c0, label: str, *, horizon: float |
         # test_noise_free_baseline_with_offset_is_sound).
         assert batch.envelope_violations == 0, (
             f"{label} ({what}): envelope {env} violated, worst margin {batch.worst_margin:.3g}")
-        round_off = 1e-14 * (1 + X0.max() + np.linalg.norm(low.x_f_eq) + np.linalg.norm(low.x_c_eq))
+        round_off = 1e-14 * (1 + X0.max() + np.linalg.norm(low.link("sensor").x_eq) + np.linalg.norm(low.x_c_eq))
         assert batch.worst_margin >= -round_off, (
             f"{label} ({what}): envelope {env} exceeded by {-batch.worst_margin:.3g}")
         # The family (the kernel checks all its terms): an LTI family shares b, every term
@@ -434,7 +434,8 @@ def test_spike_error_filter_output_within_tight_bound(name):
     ts = np.array([s[0] for s in spikes])
     gamma = np.array([s[1] for s in spikes])
     grid = np.unique(np.concatenate([np.linspace(0.0, T, 20001), ts]))
-    x_fn = _nominal_filter(grid, a_f, float(low.B_f[0, 0]), y0, x_p0, lam, loop.noise.expressions[0].sinusoids("t"))
+    b_f = float(low.link("sensor").filter[1][0, 0])
+    x_fn = _nominal_filter(grid, a_f, b_f, y0, x_p0, lam, loop.noise.expressions[0].sinusoids("t"))
     worst = 0.0
     for include_jump in (False, True):  # just before and just after each spike
         fired = (ts[None, :] <= grid[:, None]) if include_jump else (ts[None, :] < grid[:, None])

@@ -36,9 +36,11 @@ def _load(tmp_path: Path, data: dict, name: str = "spec.json"):
 
 
 def _arrays(low) -> dict[str, np.ndarray]:
-    names = ("A_p", "B_p", "C_p", "y0", "A_f", "B_f", "C_f", "A_c", "B_c", "C_c", "D_c", "u0", "c0", "kappa",
-             "x_f_eq", "x_c_eq", "u_eq")
+    names = ("A_p", "B_p", "C_p", "y0", "A_c", "B_c", "C_c", "D_c", "u0", "c0", "x_c_eq", "u_eq")
     out = {k: np.asarray(getattr(low, k)) for k in names}
+    sensor = low.link("sensor")
+    out.update(A_f=sensor.filter[0], B_f=sensor.filter[1], C_f=sensor.filter[2], kappa=sensor.kappa,
+               x_f_eq=sensor.x_eq)
     out.update({f"block_{k}": v for k, v in low.linear_blocks().items()})
     return out
 
@@ -49,7 +51,7 @@ def test_every_version_1_example_is_a_spec_of_the_old_structure():
         study = load_spec(path)
         for loop in study.loops:
             assert loop.encoder is not None and loop.decoder is not None and loop.actuator is None
-            assert loop.lower().v1 and loop.link_sizes == (("sensor", loop.plant.n_y),)
+            assert loop.lower().seed_structure and loop.link_sizes == (("sensor", loop.plant.n_y),)
 
 
 @pytest.mark.parametrize("path", V1_EXAMPLES, ids=[p.stem for p in V1_EXAMPLES])
@@ -159,4 +161,4 @@ def test_a_continuous_sensor_link_may_keep_its_filter(tmp_path):
     data["simulation"]["x_f0"] = 0
     study = _load(tmp_path, data)
     low = study.loops[0].lower()
-    assert low.dims["n_f"] == 2 and low.dims["n_c"] == 7 and not low.sensor_spiking
+    assert low.dims["n_f"] == 2 and low.dims["n_c"] == 7 and not low.link("sensor").spiking
