@@ -28,7 +28,7 @@ from .result import CheckResult, Status
 if TYPE_CHECKING:  # pragma: no cover
     from .registry import CheckDef
 
-__all__ = ["check_amplitude_threshold", "check_plant_stabilizable", "check_plant_detectable",
+__all__ = ["check_plant_stabilizable", "check_plant_detectable",
            "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
            "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds", "channels"]
 
@@ -40,11 +40,6 @@ def definition(check_id: str) -> CheckDef:
     from .registry import definition as _definition  # the registry imports this module
 
     return _definition(check_id)
-
-
-def check_amplitude_threshold(ctx: CheckContext) -> CheckResult:
-    """Check 2 for every threshold of the study: the worst case is reported."""
-    return worst([structural.check_amplitude_threshold(low, ctx.tol) for low in ctx.lowered])
 
 
 def _pbh(ctx: CheckContext, check_id: str, A: np.ndarray, M: np.ndarray, dual: bool) -> CheckResult:

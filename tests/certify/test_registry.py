@@ -108,3 +108,25 @@ def test_adding_a_check_is_one_declaration(cart_spec):
     assert cert.checks[-1].id == "decoder_slow" and cert.checks[-1].status == "fail"
     assert cert.checks[-1].condition == "THEORY 3.1: every eigenvalue of A_f has |Re| <= 5"
     assert cert.verdict == "not_certified"  # an assumption that fails is not a quantitative check
+
+
+def test_the_per_link_checks_come_from_one_template():
+    """The sensor's decoder checks (ids of version 1) and the actuator's (``actuator.*``) are
+    one template instantiated per link; a link of another role gets ``<name>.*`` ids and its
+    role's matrix names, with nothing else to write (issue 25)."""
+    from spikecert.certify.registry import link_checks
+    from spikecert.model import Role
+
+    def texts(defs):
+        return [(c.id, c.title, c.theory, c.condition, c.summary, c.plain) for c in defs]
+
+    ids = ("decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "decoder_zeros")
+    assert texts(link_checks("sensor")) == texts(definition(i) for i in ids)
+    assert texts(link_checks("actuator")) == texts(definition(f"actuator.{i}") for i in ids)
+    relay = link_checks("relay", Role("relay", source="y", destination="yhat", symbol="r", error="r_hat_e",
+                                      superscript="^r"))
+    assert [c.id for c in relay] == [f"relay.{i}" for i in ids]
+    assert [c.title for c in relay] == ["Relay filter A_r is Hurwitz", "Relay spike amplitude equals threshold",
+                                        "B_r has full column rank", "Relay filter has no zeros in the closed RHP"]
+    assert relay[1].condition == "alpha^r = Delta^r per neuron, or alpha^r/Delta^r equal for both neurons of a channel"
+    assert relay[0].theory == "THEORY 7 / 3.1" and "relay link" in relay[0].plain
