@@ -76,10 +76,12 @@ class CheckContext:
 
     @property
     def can_bound(self) -> bool:
-        """Bounds mean something only when every assumption holds (a failed small-gain
-        test is fine: ISS rests on iss_lmi) and iss_lmi passed."""
-        return self.status("iss_lmi") == "pass" and all(c.status != "fail" for c in self.results.values()
-                                                         if c.id != "small_gain")
+        """Bounds mean something only when every check they rest on holds, as each check
+        declares (:attr:`~spikecert.certify.registry.CheckDef.gates_bounds`: iss_lmi
+        passed, and no check failed but the small-gain test, ISS resting on iss_lmi)."""
+        from .registry import bounds_allowed  # the registry imports the checks, which read the context
+
+        return bounds_allowed(self.results)
 
     @property
     def local_regions(self) -> dict[int, tuple[float, float]]:

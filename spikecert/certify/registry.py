@@ -16,10 +16,10 @@ while they are stale).
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from ..model.links import ROLES, Role
 from . import checks as structural
@@ -31,7 +31,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .context import CheckContext
 
 __all__ = ["CheckDef", "CHECKS", "ACTUATOR_CHECKS", "CHECK_IDS", "ALL_CHECK_IDS", "QUANTITATIVE_CHECKS", "checks_for",
-           "definition", "markdown_table", "sync_docs"]
+           "bounds_allowed", "definition", "markdown_table", "sync_docs"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,11 @@ class CheckDef:
     quantitative
         A failure leaves the loop certified (stable) but without quantitative bounds
         (verdict ``stable_no_bounds``); any other failing check means not certified.
+    gates_bounds
+        What the per-case bounds need of it (:attr:`CheckContext.can_bound`): "not_fail"
+        (the default: a failure withholds them), "pass" (they rest on it: ``iss_lmi``) or
+        "none" (they do not rest on it: a failed small-gain test is fine, ISS rests on
+        iss_lmi).
     """
 
     id: str
@@ -70,6 +75,7 @@ class CheckDef:
     run: Callable[[CheckContext], CheckResult]
     after_bounds: bool = False
     quantitative: bool = False
+    gates_bounds: Literal["not_fail", "pass", "none"] = "not_fail"
 
     @property
     def stated_condition(self) -> str:
@@ -280,7 +286,7 @@ CHECKS: tuple[CheckDef, ...] = (
         "Hurwitz + exact peak-to-peak gains",
         "No proof was found that the continuous part of the loop is input-to-state stable: the Lyapunov "
         "inequality (LMI) has no verified solution, so no bound on x_p holds.",
-        conditions.check_iss),
+        conditions.check_iss, gates_bounds="pass"),
     CheckDef(
         "small_gain", "Small-gain test", "THEORY 3.8",
         "for y = C_p x_p + w, n_f = n_y, C_f = I, B_f = -A_f: plant+controller ISS w.r.t. the measurement with "
@@ -288,7 +294,7 @@ CHECKS: tuple[CheckDef, ...] = (
         "2 theta_x gamma_w < 1",
         "seed Prop. 3 / Lemma 2 test 2 theta_x gamma_w < 1 where it applies (skip with the reason otherwise)",
         "The small-gain test fails: the loop gain through the filter mismatch is at least 1.",
-        conditions.check_small_gain),
+        conditions.check_small_gain, gates_bounds="none"),
     CheckDef(
         "region_invariance", "Trajectories stay where the nonlinearity bound holds", "THEORY 4",
         "a Lipschitz constant proven on a region only is used only for trajectories proven to stay in it: a "
@@ -369,6 +375,17 @@ def markdown_table() -> str:
     rows = ["| id | THEORY | condition |", "|---|---|---|"]
     rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS + ACTUATOR_CHECKS]
     return "\n".join(rows) + "\n"
+
+
+def bounds_allowed(results: Mapping[str, CheckResult]) -> bool:
+    """Whether the per-case bounds mean something after the checks ``results`` (id ->
+    result): every check declared ``gates_bounds="pass"`` passed, and no check failed
+    that gates them (:attr:`CheckDef.gates_bounds`; a check of a link's template gates them)."""
+    if not all(results.get(c.id) is not None and results[c.id].status == "pass" for c in CHECKS
+               if c.gates_bounds == "pass"):
+        return False
+    return all(r.status != "fail" or (_BY_ID[i].gates_bounds == "none" if i in _BY_ID else False)
+               for i, r in results.items())
 
 
 def definition(check_id: str) -> CheckDef:

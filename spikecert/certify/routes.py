@@ -12,6 +12,7 @@ thresholds (an immutable :class:`Analysis`).  Each *route* is a function
   the exponential envelope and, for a Lipschitz constant proven on a region only, the
   proof that trajectories stay in it.
 
+:data:`ROUTES` is their table (each declares what it needs and why it refuses a loop);
 :func:`bound_case` runs the routes that apply and takes the best sound one: the smallest
 ultimate bound, the envelope of the route that has one, and the dwell time from both.
 A route that finds the region assumption unproven voids every route of the case.
@@ -20,6 +21,7 @@ A route that finds the region assumption unproven voids every route of the case.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -41,8 +43,8 @@ from .lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
 
-__all__ = ["Analysis", "PeakKernels", "RouteBound", "analyse", "ebox_route", "lmi_route", "bound_case",
-           "bound_cases", "lti_envelope", "lti_envelope_family", "transient_solutions"]
+__all__ = ["Analysis", "PeakKernels", "RouteBound", "Route", "ROUTES", "analyse", "ebox_route", "lmi_route",
+           "bound_case", "bound_cases", "lti_envelope", "lti_envelope_family", "transient_solutions"]
 
 
 @dataclass(frozen=True)
@@ -660,6 +662,30 @@ def _no_bound(case: Case, reason: str, *, seed: dict, tight: dict, details: dict
                       tight=tight, details=dict(details or {}, reason=reason))
 
 
+@dataclass(frozen=True)
+class Route:
+    """One bound route of :data:`ROUTES` (like scipy's ``METHODS``): ``run`` gives its
+    :class:`RouteBound` for a case's loop (None: the continuous baseline); ``needs`` says
+    in words what it needs of the loop, and ``refuses`` why it does not apply to an
+    analysed loop (None when it applies)."""
+
+    name: str
+    needs: str
+    refuses: Callable[[Analysis], str | None]
+    run: Callable[[Analysis, ClosedLoop | None], RouteBound]
+
+
+#: The bound routes, in the order :func:`bound_case` runs them (the E-box route's tight
+#: constants win where both have one; the LMI wins ties of the ultimate bound).
+ROUTES: dict[str, Route] = {
+    "ebox": Route("ebox", "any loop: the exact E-box bound of an LTI loop; with sector terms, a small-gain "
+                  "closure over them (THEORY 4)", lambda an: None, ebox_route),
+    "lmi": Route("lmi", "a nonlinear loop (sector or incremental terms, THEORY 4); an LTI loop has the exact "
+                 "E-box route", lambda an: "the loop is LTI: the exact E-box route applies" if an.lti else None,
+                 lmi_route),
+}
+
+
 def bound_case(an: Analysis, case: Case) -> BoundEntry:
     """The bounds of one case: every route that applies, the best sound one taken.
 
@@ -670,7 +696,7 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     loop = None if case.continuous else case.loop
     low, tol = an.low, an.tol
     seed = {} if loop is None else _seeds(low, loop, tol)
-    routes = [ebox_route(an, loop)] + ([] if an.lti else [lmi_route(an, loop)])
+    routes = [r.run(an, loop) for r in ROUTES.values() if r.refuses(an) is None]
     tight: dict = {}
     for r in reversed(routes):  # the E-box route's constants win where both have one
         tight.update(r.tight)

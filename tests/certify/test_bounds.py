@@ -263,3 +263,19 @@ def test_analyse_signal_sinusoids_and_declared_bounds():
     assert "refuted" in ch.note
     (ch,) = analyse_signal(Signal(expressions=(None,), bounds=(0.25,)), "noise")
     assert ch.sup == 0.25 and ch.sinusoids is None and ch.source == "declared"
+
+
+def test_the_bound_routes_are_one_table_each_saying_why_it_refuses():
+    """ROUTES lists the routes bound_case runs (issue 25): the E-box route for every loop,
+    the LMI route for nonlinear loops only, refusing an LTI loop with its reason."""
+    from types import SimpleNamespace
+
+    from spikecert.certify.routes import ROUTES, ebox_route, lmi_route
+
+    assert list(ROUTES) == ["ebox", "lmi"]
+    assert (ROUTES["ebox"].run, ROUTES["lmi"].run) == (ebox_route, lmi_route)
+    lti, nonlinear = SimpleNamespace(lti=True), SimpleNamespace(lti=False)
+    assert ROUTES["ebox"].refuses(lti) is None and ROUTES["ebox"].refuses(nonlinear) is None
+    assert ROUTES["lmi"].refuses(lti) == "the loop is LTI: the exact E-box route applies"
+    assert ROUTES["lmi"].refuses(nonlinear) is None
+    assert all(r.needs for r in ROUTES.values())

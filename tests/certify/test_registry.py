@@ -130,3 +130,23 @@ def test_the_per_link_checks_come_from_one_template():
                                         "B_r has full column rank", "Relay filter has no zeros in the closed RHP"]
     assert relay[1].condition == "alpha^r = Delta^r per neuron, or alpha^r/Delta^r equal for both neurons of a channel"
     assert relay[0].theory == "THEORY 7 / 3.1" and "relay link" in relay[0].plain
+
+
+def test_what_the_bounds_rest_on_is_declared_by_each_check():
+    """CheckContext.can_bound reads each check's ``gates_bounds`` instead of ids written in it."""
+    from spikecert.certify.registry import bounds_allowed
+    from spikecert.certify.result import CheckResult
+
+    assert {c.id: c.gates_bounds for c in CHECKS if c.gates_bounds != "not_fail"} == {"iss_lmi": "pass",
+                                                                                        "small_gain": "none"}
+
+    def results(**status):
+        return {i: CheckResult(id=i, title=i, status=s, margin=None, detail="", condition="")
+                for i, s in status.items()}
+
+    assert bounds_allowed(results(equilibrium="pass", iss_lmi="pass", small_gain="fail"))
+    assert not bounds_allowed(results(equilibrium="pass", iss_lmi="skip"))  # iss_lmi must pass
+    assert not bounds_allowed(results(equilibrium="fail", iss_lmi="pass"))
+    assert not bounds_allowed(results(**{"actuator.decoder_zeros": "fail", "iss_lmi": "pass"}))
+    assert not bounds_allowed(results(**{"relay.decoder_zeros": "fail", "iss_lmi": "pass"}))  # a new link's too
+    assert bounds_allowed(results(iss_lmi="pass", bound_quality="warn"))
