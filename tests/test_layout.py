@@ -160,3 +160,24 @@ def test_test_module_names_are_unique():
     of the same name in different folders stop the whole run at collection."""
     names = [p.name for p in TESTS.rglob("test_*.py")]
     assert len(names) == len(set(names)), sorted({n for n in names if names.count(n) > 1})
+
+
+def test_a_frozen_dataclass_is_set_only_while_it_is_built():
+    """STYLE "frozen means frozen": object.__setattr__ only inside __init__ / __post_init__
+    (normalising what the constructor was given), never on a built object (issue 25: the
+    loader, sweep and design patched Study.source and Study.sha256 after the fact)."""
+    import ast
+
+    outside = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr == "__setattr__" and \
+                    isinstance(node.value, ast.Name) and node.value.id == "object":
+                up = parents.get(node)
+                while up is not None and not isinstance(up, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    up = parents.get(up)
+                if up is None or up.name not in ("__init__", "__post_init__"):
+                    outside.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert outside == []

@@ -156,6 +156,7 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
     threshold it occurred at, with the simulator's message.
     """
     from ..cases import MissingBoundError
+    from ..model import metric_window
     from ..simulate import SimulationOptions
     from ..simulate.cases import WorkEstimate, check_work, short_number
     from ..simulate.study import case_work, run_case
@@ -185,7 +186,7 @@ def validate(study: Study, cert: Certificate, *, n_initial: int = DEFAULT_VALIDA
                shorten="--validate-horizon, --validate-initial")
     for k, case, bound in runs:
         try:
-            run, _, _ = run_case(case, bound, ics, x_f0, x_c0, horizon, (0.0, horizon),
+            run, _, _ = run_case(case, bound, ics, x_f0, x_c0, horizon, metric_window(study.simulation, horizon),
                                  options=options, n_record=2)
         except SimulationError as exc:
             entries[k] = ThresholdValidation(case.label, "fail", len(ics), 0, None, f"simulation stopped: {exc}")

@@ -54,8 +54,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"simulations per claim and case (default {DEFAULT_BUDGET})")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="optimiser seed (default 0)")
     p.add_argument("--horizon", type=float, default=None, metavar="T",
-                   help="search horizon (default: the spec's); the ultimate bound's witnesses run "
-                        f"{LONG_HORIZON_FACTOR:g} times longer")
+                   help="search horizon (default: the spec's), measured over the window simulate --horizon "
+                        "measures (a window at the end of the spec's run moves with it); the ultimate bound's "
+                        f"witnesses run {LONG_HORIZON_FACTOR:g} times longer")
     p.add_argument("--envelope-after", type=float, default=ENVELOPE_AFTER, metavar="T",
                    help=f"measure the envelope ratio for t >= T (default {ENVELOPE_AFTER:g} s)")
     p.add_argument("--box", metavar="LO:HI,...",

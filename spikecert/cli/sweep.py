@@ -45,7 +45,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "VALUES a list 0.1,0.2,0.5, linspace(a, b, n) or logspace(a, b, n)")
     p.add_argument("--simulate", action="store_true", help="also simulate every point against its certificate")
     p.add_argument("--horizon", type=float, default=None,
-                   help="override the spec's horizon (only with --simulate)")
+                   help="override the spec's horizon (only with --simulate); the metric window is the one "
+                        "simulate --horizon measures")
     p.add_argument("--max-ics", type=int, default=None, metavar="N",
                    help="simulate at most N initial conditions (only with --simulate)")
     add_max_work_option(p, "a sweep (only with --simulate)")

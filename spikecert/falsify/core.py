@@ -22,7 +22,7 @@ import numpy as np
 from ..cases import Case
 from ..certify import BoundEntry, Certificate
 from ..errors import SpecError
-from ..model import Study
+from ..model import Study, metric_window
 from ..simulate import SimulationOptions
 from ..simulate.cases import WorkEstimate, certified_dwell_time, check_work, short_number
 from ..simulate.study import case_work
@@ -203,9 +203,10 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     seed
         Seeds the optimiser: the same seed gives the same document.
     horizon, long_factor
-        The search simulates [0, horizon] (default: the spec's) with the spec's window
-        moved to its end; the ultimate bound's best candidates run over
-        ``long_factor * horizon``.
+        The search simulates [0, horizon] (default: the spec's) and measures the window
+        ``simulate --horizon`` would (:func:`spikecert.model.metric_window`: a window
+        that ends with the spec's run moves with it); the ultimate bound's best
+        candidates run over ``long_factor * horizon``, measured over a window as long.
     t_after
         The envelope ratio is measured for t >= t_after.
     box
@@ -234,8 +235,8 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
     if not (math.isfinite(t_after) and 0 <= t_after <= T):
         raise SpecError("is not inside the search horizon", path="--envelope-after", found=t_after,
                         expected=f"0 <= T <= the horizon {T:g} s (the envelope ratio is measured for t >= T)")
-    w = min(sim.window[1] - sim.window[0], T)
-    window = (T - w, T)
+    window = metric_window(sim, T)  # the window simulate --horizon T measures
+    w = window[1] - window[0]
     long_T = long_factor * T
     options = options or SimulationOptions()
     rng = np.random.default_rng(seed)

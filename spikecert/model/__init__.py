@@ -49,6 +49,7 @@ from .study import DEFAULT_HORIZON as DEFAULT_HORIZON
 from .study import DEFAULT_WINDOW_START as DEFAULT_WINDOW_START
 from .study import SimulationSettings as SimulationSettings
 from .study import Study as Study
+from .study import metric_window as metric_window
 from .study import window_for as window_for
 
 __all__ = [
@@ -71,4 +72,5 @@ __all__ = [
     "Study",
     "loop_fingerprint",
     "window_for",
+    "metric_window",
 ]

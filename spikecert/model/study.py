@@ -15,7 +15,7 @@ from ..errors import SpecError
 from .fingerprint import loop_fingerprint
 from .loop import ClosedLoop
 
-__all__ = ["DEFAULT_HORIZON", "DEFAULT_WINDOW_START", "window_for", "SimulationSettings", "Study"]
+__all__ = ["DEFAULT_HORIZON", "DEFAULT_WINDOW_START", "window_for", "metric_window", "SimulationSettings", "Study"]
 
 
 #: A spec's [simulation] table without ``horizon`` runs this long (s) ...
@@ -38,6 +38,18 @@ def window_for(window: tuple[float, float], horizon: float, new_horizon: float) 
     if w1 == float(horizon):
         return (w0 / float(horizon) * T, T)
     return (w0, w1) if w1 <= T else (DEFAULT_WINDOW_START * T, T)
+
+
+def metric_window(simulation: "SimulationSettings | None", horizon: float) -> tuple[float, float]:
+    """The metric window of a run of ``horizon`` seconds of a study whose settings are
+    ``simulation``: :func:`window_for` the spec's window, or the last tenth of the run
+    without a [simulation] table.  The one rule of every command that runs a study over
+    another horizon (``simulate --horizon``, ``sweep``, ``falsify``, ``check --validate``,
+    ``report``)."""
+    T = float(horizon)
+    if simulation is None:
+        return (DEFAULT_WINDOW_START * T, T)
+    return window_for(simulation.window, simulation.horizon, T)
 
 
 @dataclass(frozen=True)
@@ -138,10 +150,8 @@ class Study:
                 raise SpecError("is not inside [0, horizon]", path="window", found=win.tolist(),
                                 expected=f"[t0, t1] with 0 <= t0 < t1 <= {T:g}")
             w = (float(win[0]), float(win[1]))
-        elif base is not None:
-            w = window_for(base.window, base.horizon, T)
         else:
-            w = (DEFAULT_WINDOW_START * T, T)
+            w = metric_window(base, T)
         fig = None if base is None else base.figure_initial_condition
         if initial_conditions is not None:
             ics = as_matrix(np.atleast_2d(np.asarray(initial_conditions, dtype=float)), shape=(None, n_p),

@@ -83,12 +83,10 @@ def load_spec(path: str | Path) -> Study:
     data, raw = read_spec_data(path)
     source = spec_source(path)
     try:
-        study = load_spec_data(data, name_hint=spec_name_hint(path))
+        return load_spec_data(data, name_hint=spec_name_hint(path), source=source,
+                              sha256=hashlib.sha256(raw).hexdigest())
     except SpecError as exc:
         raise exc.with_context(file=source) from None
-    object.__setattr__(study, "source", source)
-    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
-    return study
 
 
 def _read_stdin() -> bytes:
@@ -147,8 +145,10 @@ def read_spec_data(path: str | Path) -> tuple[Mapping[str, Any], bytes]:
     return data, raw
 
 
-def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study:
-    """Build a :class:`Study` from an already parsed spec mapping."""
+def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: str | None = None,
+                   sha256: str | None = None) -> Study:
+    """Build a :class:`Study` from an already parsed spec mapping; ``source`` and
+    ``sha256`` name the file it was read from (:attr:`Study.source`, :attr:`Study.sha256`)."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
     check_spec_keys(data)  # every table, once, before anything is built
@@ -214,7 +214,8 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
     decoder = sensor.decoder
     simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
     resolved = dict(parameters=dict(ctx.params))
-    study = Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved)
+    study = Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved, source=source,
+                  sha256=sha256)
     if "design" in data:  # only `spikecert design` uses it, but no value of a spec goes unchecked
         from ..synthesis.problem import read_problem
 

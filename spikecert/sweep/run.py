@@ -152,14 +152,12 @@ def _load(task: Task) -> Any:
         return study
     from ..spec import load_spec_data
 
+    digest = hashlib.sha256((task.sha256 or "").encode() + json.dumps(sorted(values.items())).encode())
     try:
-        study = load_spec_data(point_data(task.data, task.axes, values, task.spiking), name_hint=task.name_hint)
+        return load_spec_data(point_data(task.data, task.axes, values, task.spiking), name_hint=task.name_hint,
+                              source=task.source, sha256=digest.hexdigest())
     except SpecError as exc:
         raise exc.with_context(file=task.source) if task.source else exc from None
-    digest = hashlib.sha256((task.sha256 or "").encode() + json.dumps(sorted(values.items())).encode())
-    object.__setattr__(study, "source", task.source)
-    object.__setattr__(study, "sha256", digest.hexdigest())
-    return study
 
 
 def _spiking(study: Any) -> list[str]:
@@ -223,13 +221,13 @@ def _run(task: Task) -> TaskResult:
 def _simulate(task: Task, study: Any, cert: Any) -> list[CaseChunk]:
     import numpy as np
 
-    from ..model import DEFAULT_WINDOW_START
+    from ..model import metric_window
     from ..simulate.cases import certified_dwell_time
     from ..simulate.study import run_case
 
     sim = study.simulation
     T = sim.horizon if task.horizon is None else float(task.horizon)
-    window = sim.window if sim.window[1] <= T else (DEFAULT_WINDOW_START * T, T)
+    window = metric_window(sim, T)  # the window simulate --horizon T measures
     assert task.ic_range is not None
     start, stop = task.ic_range
     ics = _ics(study, _max_ics(task))[start:stop]

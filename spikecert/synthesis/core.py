@@ -318,12 +318,11 @@ def design(spec: str | Path, *, budget: int | None = None, seed: int = 0, simula
     if not own_thresholds:  # choosing them is the point: load the loop at a placeholder
         data = {**data, "analysis": {**dict(data.get("analysis") or {}), "thresholds": [PLACEHOLDER_THRESHOLD]}}
     try:
-        study = load_spec_data(data, name_hint=spec_name_hint(spec))
+        study = load_spec_data(data, name_hint=spec_name_hint(spec), source=source,
+                               sha256=hashlib.sha256(raw).hexdigest())
         problem = read_problem(data, study).with_budget(budget)
     except SpecError as exc:
         raise exc.with_context(file=source) from None
-    object.__setattr__(study, "source", source)
-    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
     timings: dict[str, float] = {}
 
     def lap(key: str, since: float) -> float:
