@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..model import Encoder, LoweredLoop
+from ..model import AbstractEncoder, LoweredLoop
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .kernels import exp_bound, l1_parts, l1_spectral
 
@@ -43,7 +43,7 @@ def _kernels(low: LoweredLoop, tol: Tolerances, link: str):
     return _decoder_kernels(A.tobytes(), B.tobytes(), C.tobytes(), A.shape[0], B.shape[1], C.shape[0], tol)
 
 
-def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
+def seed_constants(low: LoweredLoop, encoder: AbstractEncoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
                    link: str = "sensor") -> dict:
     """THEORY section 2, seed constants.
 
@@ -66,7 +66,7 @@ def seed_constants(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFA
                 x_fe_bound=xfe, y_hat_e_bound=float(np.linalg.norm(C, 2)) * xfe, alpha_norm=alpha)
 
 
-def spike_error_bound(low: LoweredLoop, encoder: Encoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
+def spike_error_bound(low: LoweredLoop, encoder: AbstractEncoder, *, tol: Tolerances = DEFAULT_TOLERANCES,
                       link: str = "sensor") -> np.ndarray:
     """Componentwise sup_t |y_hat_e,i(t)| (THEORY section 2, tight bound).
 

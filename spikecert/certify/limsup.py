@@ -34,7 +34,7 @@ from scipy.linalg import expm
 
 from ..errors import NumericalError
 from ..linalg import spectral_abscissa
-from ..model import Encoder, LoweredLoop
+from ..model import AbstractEncoder, LoweredLoop
 from ..tolerances import Tolerances
 from .bounds import box_response
 from .kernels import exp_bound, l1_parts, peak_bound
@@ -467,7 +467,7 @@ class Refined:
     rounds: int
 
 
-def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: Encoder, pos: np.ndarray, neg: np.ndarray,
+def refine(ok: LimsupKernels, *, y0: np.ndarray, encoder: AbstractEncoder, pos: np.ndarray, neg: np.ndarray,
            noise: tuple[ChannelSignal, ...], limsup: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray] | None],
            other_rows: np.ndarray, tol: Tolerances, y_other: np.ndarray | float = 0.0) -> Refined | None:
     """The fixed point of THEORY 4.2 for one case.

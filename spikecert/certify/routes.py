@@ -1003,7 +1003,7 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     low, r0 = ana.low, ana.r0
     w_sup = np.array([c.sup for c in ana.noise])
     rows = np.linalg.norm(low.C_p, axis=1)
-    th = loop.spike_encoder.thresholds
+    encoder = loop.spike_encoder
     offset = np.concatenate([lk.offset for lk in low.spiking])
 
     def isi_for(reach: np.ndarray) -> np.ndarray | None:
@@ -1011,10 +1011,7 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
         overflowed: no dwell time was computed; inf stays for a neuron that never fires)."""
         if not np.all(np.isfinite(reach)):
             return None
-        pos = np.maximum(0.0, offset + reach)
-        neg = np.maximum(0.0, -offset + reach)
-        with np.errstate(divide="ignore"):
-            return np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
+        return encoder.dwell_time(np.maximum(0.0, offset + reach), np.maximum(0.0, -offset + reach))
 
     def sensor_reach() -> np.ndarray:
         reach = rows * entry["ult"] + w_sup

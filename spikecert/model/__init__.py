@@ -16,11 +16,17 @@ which returns the numeric form (:class:`LoweredLoop`) that both ``certify`` and
 with psi(x) = psi_0 + G (phi(H x) - phi(0)), phi acting componentwise.
 
 One module per concept: ``parts`` (plant, nonlinearity, decoder, controllers),
-``signals``, ``links``, ``loop`` (:class:`ClosedLoop`), ``lowering``
+``signals``, ``encoders`` (the encoder contract and :data:`ENCODERS`), ``channels``
+(:data:`CHANNELS`), ``links``, ``loop`` (:class:`ClosedLoop`), ``lowering``
 (:class:`LoweredLoop`), ``study`` (:class:`Study`, the window rule) and
 ``fingerprint``; every public name is importable from ``spikecert.model``.
 """
 
+from .channels import CHANNELS as CHANNELS
+from .channels import IdealChannel as IdealChannel
+from .encoders import ENCODERS as ENCODERS
+from .encoders import AbstractEncoder as AbstractEncoder
+from .encoders import IntegrateAndFire as IntegrateAndFire
 from .fingerprint import loop_fingerprint as loop_fingerprint
 from .links import ACTUATOR as ACTUATOR
 from .links import LINKS as LINKS
@@ -62,6 +68,11 @@ __all__ = [
     "Signal",
     "ActuatorLink",
     "Link",
+    "AbstractEncoder",
+    "IntegrateAndFire",
+    "ENCODERS",
+    "IdealChannel",
+    "CHANNELS",
     "Role",
     "ROLES",
     "ClosedLoop",

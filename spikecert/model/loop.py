@@ -10,7 +10,8 @@ from numpy.typing import ArrayLike
 
 from ..errors import SpecError
 from ._checks import _convert_hint, _type_found
-from .links import ROLES, ActuatorLink, Encoder, Link, stacked_encoder
+from .encoders import AbstractEncoder
+from .links import ROLES, ActuatorLink, Link, stacked_encoder
 from .lowering import LoweredLoop
 from .parts import Decoder, LTIController, ObserverController, Plant
 from .signals import NO_SIGNAL, Signal
@@ -65,7 +66,7 @@ class ClosedLoop:
     disturbance: Signal
     name: str
 
-    def __init__(self, plant: Plant, encoder: Encoder | None = _UNSET, decoder: Decoder | None = _UNSET,
+    def __init__(self, plant: Plant, encoder: AbstractEncoder | None = _UNSET, decoder: Decoder | None = _UNSET,
                  controller: LTIController | ObserverController | None = None, noise: Signal | None = NO_SIGNAL,
                  disturbance: Signal | None = NO_SIGNAL, name: str = "closed loop",
                  actuator: ActuatorLink | None = _UNSET, *, links: tuple[Link, ...] | None = None) -> None:
@@ -116,7 +117,7 @@ class ClosedLoop:
         AttributeError far from the mistake."""
         parts: tuple[tuple[str, type | tuple[type, ...], str], ...] = (
             ("plant", Plant, "a spikecert.model.Plant"),
-            ("encoder", (Encoder, type(None), _Unset), "a spikecert.model.Encoder"),
+            ("encoder", (AbstractEncoder, type(None), _Unset), "a spikecert.model.Encoder"),
             ("decoder", (Decoder, type(None), _Unset), "a spikecert.model.Decoder"),
             ("controller", (LTIController, ObserverController),
              "a spikecert.model.LTIController or ObserverController (or design_observer_controller(...))"),
@@ -237,7 +238,7 @@ class ClosedLoop:
         return tuple(lk for lk in self.links if lk.spiking)
 
     @property
-    def encoder(self) -> Encoder | None:
+    def encoder(self) -> AbstractEncoder | None:
         """The sensor link's encoder (the keyword of version 0.2)."""
         return self.link("sensor").encoder
 
@@ -258,7 +259,7 @@ class ClosedLoop:
         return tuple((lk.name, lk.encoder.n_y) for lk in self.spiking if lk.encoder is not None)
 
     @property
-    def spike_encoder(self) -> Encoder:
+    def spike_encoder(self) -> AbstractEncoder:
         """Every neuron of every spiking link as one encoder (sensor channels first)."""
         return stacked_encoder(tuple(lk.encoder for lk in self.spiking if lk.encoder is not None))
 
@@ -275,10 +276,8 @@ class ClosedLoop:
             if enc is not None:
                 th = th_all[row:row + enc.n_y]
                 row += enc.n_y
-                enc = Encoder(thresholds=th, amplitudes=th * enc.ratios,
-                              initial_potential=th * enc.initial_potential / enc.thresholds,
-                              name=lk.where("encoder"))
-                lk = Link(lk.name, encoder=enc, decoder=lk.decoder, role=lk.role, path=lk.path)
+                enc = enc.with_thresholds(th, name=lk.where("encoder"))
+                lk = Link(lk.name, encoder=enc, decoder=lk.decoder, role=lk.role, channel=lk.channel, path=lk.path)
             links.append(lk)
         return ClosedLoop(plant=self.plant, controller=self.controller, noise=self.noise,
                           disturbance=self.disturbance, name=self.name, links=tuple(links))

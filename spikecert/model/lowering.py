@@ -17,7 +17,8 @@ import numpy as np
 
 from .._matrix import frozen
 from ..linalg import series_pair
-from .links import Encoder, Link, Role
+from .encoders import AbstractEncoder
+from .links import Link, Role
 from .parts import LTIController, Nonlinearity, ObserverController
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -46,7 +47,7 @@ class LoweredLink:
 
     name: str
     role: Role
-    encoder: Encoder | None
+    encoder: AbstractEncoder | None
     channels: slice | None
     filter: tuple[np.ndarray, np.ndarray, np.ndarray]
     direct: np.ndarray
@@ -208,7 +209,7 @@ class LoweredLoop:
         return np.concatenate([np.zeros(self.A_p.shape[0]), *(lk.x_eq for lk in self.state_order()), self.x_c_eq])
 
     @property
-    def spike_encoder(self) -> Encoder:
+    def spike_encoder(self) -> AbstractEncoder:
         return self.loop.spike_encoder
 
     @classmethod

@@ -31,7 +31,14 @@ from ._assemble import Assembled, assemble
 from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
-__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "largest_step", "MEMORY_BUDGET_BYTES"]
+__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "largest_step", "MEMORY_BUDGET_BYTES",
+           "KERNEL_ENCODERS"]
+
+#: The compiled scan/fire pair of each encoder kind the kernel runs, by its
+#: ``kernel_code`` (:mod:`spikecert.model.encoders`, contract item 5): integrate-and-fire,
+#: code 0, is the only one.  An encoder kind whose code is not here certifies but is
+#: refused by the simulator, naming its kind.
+KERNEL_ENCODERS: dict[int, tuple[Callable, Callable]] = {0: (K._scan_channel, K._fire)}
 
 
 @dataclass(frozen=True)
@@ -155,6 +162,17 @@ class _Setup:
     env_terms: np.ndarray  # the envelope's further terms, k x 3 (c, sigma, b); 0 x 3 for one term
 
 
+def _check_kernel_encoders(loop: ClosedLoop) -> None:
+    """Refuses a loop with an encoder whose kind has no compiled pair (:data:`KERNEL_ENCODERS`)."""
+    for lk in loop.spiking:
+        enc = lk.encoder
+        if enc is not None and enc.kernel_code not in KERNEL_ENCODERS:
+            raise SpecError(f"is of kind {enc.kind!r}, which the simulator has no compiled scan/fire pair for",
+                            path=lk.where("encoder"),
+                            expected="an encoder kind of spikecert.simulate.simulator.KERNEL_ENCODERS "
+                                     "(integrate-and-fire); a certificate of it does not need one")
+
+
 def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], continuous: bool,
            envelope: Envelope | tuple[float, float, float] | None, options: SimulationOptions,
            record_events: bool) -> _Setup:
@@ -169,6 +187,8 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
             raise SpecError("is not an envelope", path="envelope", found=envelope,
                             expected="(c, sigma, b), finite, with c >= 0 and b >= 0") from None
     lowered = loop.lower()
+    if not continuous:
+        _check_kernel_encoders(loop)
     asm = _assembled(lowered, continuous, options)
     env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(

@@ -30,7 +30,6 @@ from ..model import (
     DEFAULT_WINDOW_START,
     ClosedLoop,
     Decoder,
-    Encoder,
     Link,
     LTIController,
     Nonlinearity,
@@ -41,6 +40,7 @@ from ..model import (
     Study,
     absorbed_gain,
 )
+from ..model.encoders import DEFAULT_ENCODER, AbstractEncoder, IntegrateAndFire, encoder_kind
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
 __all__ = ["load_spec", "load_spec_data", "read_spec_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
@@ -234,6 +234,7 @@ class _Link:
     xi_frac: np.ndarray | None
     decoder: Decoder | None
     default: np.ndarray | None
+    kind: type[AbstractEncoder] = IntegrateAndFire
 
     @property
     def spiking(self) -> bool:
@@ -242,18 +243,19 @@ class _Link:
     def kappa(self) -> np.ndarray | None:
         return None if self.ratio is None else absorbed_gain(self.ratio)
 
-    def encoder(self, th: np.ndarray | None) -> Encoder | None:
+    def encoder(self, th: np.ndarray | None) -> AbstractEncoder | None:
         if self.ratio is None or self.xi_frac is None:
             return None
         th = self.default if th is None else th
         assert th is not None  # the loader asks for a threshold where none is given
-        return Encoder(thresholds=th, amplitudes=th * self.ratio, initial_potential=th * self.xi_frac)
+        return self.kind.from_spec(th, self.ratio, self.xi_frac)
 
 
 def _encoder_table(ctx: _Context, enc_t: Mapping[str, Any], n: int, prefix: str,
                    decoder: Decoder) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(amplitude ratios, initial potentials as fractions, default threshold) of an
-    encoder table, checked, with the gain it puts into ``decoder``."""
+    encoder table, checked, with the gain it puts into ``decoder`` (its ``kind``:
+    :func:`_encoder_kind`)."""
     ratio = _neuron_array(ctx, enc_t.get("amplitude_ratio", 1.0), n, f"{prefix}.amplitude_ratio")
     xi_frac = _neuron_array(ctx, enc_t.get("initial_potential", 0.0), n, f"{prefix}.initial_potential")
     if np.any(ratio <= 0):
@@ -280,9 +282,14 @@ def _encoder_table(ctx: _Context, enc_t: Mapping[str, Any], n: int, prefix: str,
 def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
     """A version-1 spec's [encoder] and [decoder]: a spiking sensor link."""
     decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
-    ratio, xi_frac, default = _encoder_table(ctx, _table(data, "encoder", required=True), plant.n_y, "encoder",
-                                             decoder)
-    return _Link("sensor", ratio, xi_frac, decoder, default)
+    table = _table(data, "encoder", required=True)
+    ratio, xi_frac, default = _encoder_table(ctx, table, plant.n_y, "encoder", decoder)
+    return _Link("sensor", ratio, xi_frac, decoder, default, _encoder_kind(table, "encoder"))
+
+
+def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder]:
+    """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire)."""
+    return encoder_kind(table.get("kind", DEFAULT_ENCODER), path=f"{prefix}.kind")
 
 
 def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link:
@@ -305,9 +312,9 @@ def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link
     if decoder is None:
         raise SpecError("is missing", path=f"{prefix}.decoder",
                         expected=f"the filter (A, B, C) that decodes the spikes of the {name} link")
-    ratio, xi_frac, default = _encoder_table(ctx, _table(t, "encoder", prefix=prefix), n, f"{prefix}.encoder",
-                                             decoder)
-    return _Link(name, ratio, xi_frac, decoder, default)
+    table = _table(t, "encoder", prefix=prefix)
+    ratio, xi_frac, default = _encoder_table(ctx, table, n, f"{prefix}.encoder", decoder)
+    return _Link(name, ratio, xi_frac, decoder, default, _encoder_kind(table, f"{prefix}.encoder"))
 
 
 def _refuse_two_threshold_places(data: Mapping[str, Any], spiking: list[_Link], version: int) -> None:

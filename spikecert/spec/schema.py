@@ -13,25 +13,29 @@ from difflib import get_close_matches
 from typing import Any
 
 from ..errors import SpecError
+from ..model.encoders import ENCODERS
 
 __all__ = ["FREE_TABLES", "KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_spec_keys"]
 
 SUPPORTED_VERSIONS = frozenset({1, 2})
+
+#: The keys of an encoder table: its ``kind`` and every kind's own (ENCODERS, spec_keys).
+ENCODER_KEYS: frozenset[str] = frozenset({"kind"}).union(*(e.spec_keys for e in ENCODERS.values()))
 
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",
                    "controller", "noise", "disturbance", "analysis", "simulation", "design"}),
     "plant": frozenset({"A", "B", "C", "F", "y0", "states", "inputs", "outputs", "nonlinearity"}),
     "plant.nonlinearity": frozenset({"offset", "G", "H", "phi", "lipschitz", "region"}),
-    "encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
+    "encoder": ENCODER_KEYS,
     "decoder": frozenset({"A", "B", "C"}),
     # version 2: each link continuous or spiking, with its encoder and decoder (THEORY section 7)
     "links": frozenset({"sensor", "actuator"}),
     "links.sensor": frozenset({"kind", "encoder", "decoder"}),
-    "links.sensor.encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
+    "links.sensor.encoder": ENCODER_KEYS,
     "links.sensor.decoder": frozenset({"A", "B", "C"}),
     "links.actuator": frozenset({"kind", "encoder", "decoder"}),
-    "links.actuator.encoder": frozenset({"threshold", "amplitude_ratio", "initial_potential"}),
+    "links.actuator.encoder": ENCODER_KEYS,
     "links.actuator.decoder": frozenset({"A", "B", "C"}),
     "controller": frozenset({"type", "A", "B", "C", "D", "u0", "state_poles", "observer_poles",
                              "copy_nonlinearity"}),

@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import SpecError
-from ..model import ClosedLoop, Decoder, Encoder, Study
+from ..model import AbstractEncoder, ClosedLoop, Decoder, Study
 from ..spec.loader import SpecNumbers
 
 __all__ = ["Target", "ThresholdFreedom", "StructureFreedom", "DesignProblem", "read_problem",
@@ -214,7 +214,7 @@ def sensor_decoder(loop: ClosedLoop) -> Decoder:
     return loop.decoder
 
 
-def sensor_encoder(loop: ClosedLoop) -> Encoder:
+def sensor_encoder(loop: ClosedLoop) -> AbstractEncoder:
     """The sensor encoder of a loop ``spikecert design`` works on."""
     assert loop.encoder is not None  # read_problem refuses a loop without one
     return loop.encoder

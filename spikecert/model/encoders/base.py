@@ -1,0 +1,100 @@
+"""The contract of an encoder (THEORY sections 1-3 and 7), written as scipy's
+``OdeSolver`` writes a solver's: what certify, simulate and the loader ask of one.
+
+An encoder turns one link's source signal (n channels) into spikes.  An encoder kind
+must implement:
+
+1. **The set its integrated error lives in**: :meth:`AbstractEncoder.error_box`, the box
+   [lo, hi] that E_i(t) = int_0^t (s_i - s_spikes,i) stays in for all t >= 0, in threshold
+   units (the E-box of THEORY 2; every bound of certify is a linear functional of it).
+2. **Its dwell time given a bound on its input**: :meth:`AbstractEncoder.dwell_time`,
+   the least time between two spikes of each neuron when the input it integrates is
+   bounded (THEORY 3.9; the certificate's min_interspike_time and dwell_time_from_t0).
+3. **Its conditions, as certificate lines**: :attr:`AbstractEncoder.conditions`, the
+   ids of the checks of :func:`spikecert.certify.registry.link_checks` that hold it to
+   its box (integrate-and-fire: ``amplitude_threshold``, alpha = Delta; a regional
+   condition is one more id there).
+4. **The parameters it reads from a spec**: :attr:`AbstractEncoder.spec_keys` (name ->
+   what it is, for the spec schema's hints and the loader's unknown-key errors) and
+   :meth:`AbstractEncoder.from_spec`, the encoder of a link at given thresholds.
+5. **The compiled scan/fire pair the simulator calls**: :attr:`AbstractEncoder.kernel_code`,
+   the integer the simulator's kernel dispatches on
+   (:data:`spikecert.simulate.simulator.KERNEL_ENCODERS` names the pair of each code); an
+   encoder without a pair of its own certifies but does not simulate.
+
+and hold, per neuron (n x 2: the positive neuron of each channel, then the negative):
+``thresholds``, ``amplitudes``, ``initial_potential``, with ``gain`` (the kappa a decoder
+absorbs, :func:`absorbed_gain`), ``ratios`` and ``n_y``.  A new kind is one module that
+subclasses :class:`AbstractEncoder` (or :class:`~spikecert.model.encoders.iaf.IntegrateAndFire`)
+and one line of :data:`spikecert.model.encoders.ENCODERS`.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+__all__ = ["AbstractEncoder", "absorbed_gain"]
+
+
+def absorbed_gain(ratios: np.ndarray) -> np.ndarray:
+    """kappa_i, the gain of channel i's encoder that the decoder absorbs (B_f diag(kappa),
+    THEORY section 1): the mean of the channel's two amplitude/threshold ratios, exact when
+    they are equal (check amplitude_threshold).  The one place kappa is computed."""
+    return np.asarray(ratios, dtype=float).mean(axis=1)
+
+
+class AbstractEncoder:
+    """The base of every encoder kind: the contract of the module docstring."""
+
+    #: Its name in :data:`~spikecert.model.encoders.ENCODERS` and in a spec (``encoder.kind``).
+    kind: ClassVar[str]
+    #: The kernel's code of its scan/fire pair (item 5).
+    kernel_code: ClassVar[int]
+    #: The keys of its spec table, each with what it is (item 4).
+    spec_keys: ClassVar[dict[str, str]]
+    #: The ids of its conditions in a link's checks (item 3).
+    conditions: ClassVar[tuple[str, ...]] = ("amplitude_threshold",)
+
+    thresholds: np.ndarray
+    amplitudes: np.ndarray
+    initial_potential: np.ndarray
+    broadcast: bool
+
+    def error_box(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - the contract
+        """Item 1: the box [lo, hi] of the integrated error, per channel."""
+        raise NotImplementedError
+
+    def dwell_time(self, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
+        """Item 2: each neuron's least time between spikes, its input bounded by ``pos``
+        (the positive neurons', per channel) and ``neg``."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray,
+                  initial_fraction: np.ndarray) -> "AbstractEncoder":  # pragma: no cover - the contract
+        """Item 4: the encoder of a spec's table at ``thresholds``."""
+        raise NotImplementedError
+
+    def with_thresholds(self, thresholds: np.ndarray, *, name: str = "encoder") -> "AbstractEncoder":
+        """The same encoder at other thresholds."""  # pragma: no cover - the contract
+        raise NotImplementedError
+
+    def for_channels(self, n: int) -> "AbstractEncoder":  # pragma: no cover - the contract
+        """A broadcast encoder with one pair of neurons per channel of ``n``."""
+        raise NotImplementedError
+
+    @property
+    def n_y(self) -> int:
+        return self.thresholds.shape[0]
+
+    @property
+    def ratios(self) -> np.ndarray:
+        """alpha / Delta per neuron."""
+        return self.amplitudes / self.thresholds
+
+    @property
+    def gain(self) -> np.ndarray:
+        """kappa per channel: the gain the decoder absorbs (:func:`absorbed_gain`)."""
+        return absorbed_gain(self.ratios)

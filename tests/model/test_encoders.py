@@ -1,0 +1,95 @@
+"""Encoders behind a contract and a registry (spikecert/model/encoders, issue 25): a new
+encoder kind is one class and one line of ENCODERS (plus, for a compiled scan/fire pair of
+its own, one line of KERNEL_ENCODERS).  The kinds registered here, from the test, certify
+and simulate through the registry like the integrate-and-fire encoder they derive from."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spikecert.certify import certify
+from spikecert.errors import SpecError
+from spikecert.model import ENCODERS, AbstractEncoder, Encoder, IntegrateAndFire, Link
+from spikecert.model.channels import CHANNELS, IDEAL, AbstractChannel
+from spikecert.simulate import simulate_one
+from spikecert.simulate.simulator import KERNEL_ENCODERS
+from spikecert.spec import load_spec
+
+SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.toml"
+
+
+class CopiedIntegrateAndFire(IntegrateAndFire):
+    """A new kind that is the integrate-and-fire encoder under another name, run by its
+    compiled pair: what the registry has to carry for a kind."""
+
+    kind = "iaf-copy"
+
+
+class Uncompiled(IntegrateAndFire):
+    """A kind without a compiled scan/fire pair: it certifies, the simulator refuses it."""
+
+    kind = "uncompiled"
+    kernel_code = 99
+
+
+def _spec(tmp_path: Path, kind: str) -> Path:
+    text = SMALL.read_text(encoding="utf-8").replace("[encoder]\n", f'[encoder]\nkind = "{kind}"\n', 1)
+    path = tmp_path / f"{kind}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_the_registry_and_the_contract():
+    assert ENCODERS == {"iaf": IntegrateAndFire} and Encoder is IntegrateAndFire
+    assert issubclass(IntegrateAndFire, AbstractEncoder) and IntegrateAndFire.kind == "iaf"
+    assert IntegrateAndFire.kernel_code in KERNEL_ENCODERS
+    assert set(IntegrateAndFire.spec_keys) == {"threshold", "amplitude_ratio", "initial_potential"}
+    assert CHANNELS == {"ideal": type(IDEAL)} and IDEAL.ideal and Link("sensor").channel is IDEAL
+    enc = IntegrateAndFire(thresholds=[[0.1, 0.2]], initial_potential=[[0.05, 0.0]])
+    lo, hi = enc.error_box()
+    np.testing.assert_allclose([lo[0], hi[0]], [-0.05 - 0.2, 0.05], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(enc.dwell_time(np.array([2.0]), np.array([0.0])), [[0.05, np.inf]])
+
+
+def test_a_kind_registered_from_a_test_certifies_and_simulates_through_the_registry(tmp_path, monkeypatch):
+    monkeypatch.setitem(ENCODERS, "iaf-copy", CopiedIntegrateAndFire)
+    study = load_spec(_spec(tmp_path, "iaf-copy"))
+    assert type(study.loops[0].encoder) is CopiedIntegrateAndFire
+    reference = load_spec(SMALL)
+    cert, ref = certify(study), certify(reference)
+    assert cert.verdict == ref.verdict == "certified"
+    assert [b.ultimate_bound_xp for b in cert.bounds] == [b.ultimate_bound_xp for b in ref.bounds]
+    assert [b.min_interspike_time for b in cert.bounds] == [b.min_interspike_time for b in ref.bounds]
+    copied = simulate_one(study.loops[0], [0.3, 0.0], horizon=1.0, window=(0.9, 1.0))
+    plain = simulate_one(reference.loops[0], [0.3, 0.0], horizon=1.0, window=(0.9, 1.0))
+    assert copied.n_spikes == plain.n_spikes > 0
+    np.testing.assert_array_equal(copied.x_p, plain.x_p)
+
+
+def test_a_kind_without_a_compiled_pair_certifies_and_is_refused_by_the_simulator(tmp_path, monkeypatch):
+    monkeypatch.setitem(ENCODERS, "uncompiled", Uncompiled)
+    study = load_spec(_spec(tmp_path, "uncompiled"))
+    assert certify(study).verdict == "certified"
+    with pytest.raises(SpecError, match=r"encoder.*'uncompiled'.*no compiled scan/fire pair"):
+        simulate_one(study.loops[0], [0.3, 0.0], horizon=1.0, window=(0.9, 1.0))
+
+
+def test_an_unknown_kind_names_the_place_and_the_kinds(tmp_path):
+    with pytest.raises(SpecError, match=r'encoder\.kind.*"iaf"'):
+        load_spec(_spec(tmp_path, "leaky"))
+
+
+def test_a_channel_that_is_not_ideal_is_refused_until_it_is_implemented():
+    class Lossy(AbstractChannel):
+        kind = "lossy"
+        kernel_code = 1
+
+        @property
+        def ideal(self) -> bool:
+            return False
+
+    with pytest.raises(SpecError, match=r"links\.sensor\.channel.*'lossy'"):
+        Link("sensor", channel=Lossy())
