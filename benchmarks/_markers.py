@@ -31,7 +31,7 @@ BLOCKS: dict[str, tuple[str, str]] = {
     "bench_falsify": ("benchmarks/FALSIFY.md", "benchmarks/bench_falsify.py"),
     "falsify_soundness": ("benchmarks/FALSIFY_SOUNDNESS.md", "benchmarks/falsify_soundness.py"),
     "bench_design": ("benchmarks/DESIGN.md", "benchmarks/bench_design.py"),
-    "compare_certificates": ("benchmarks/RESULTS.md", "benchmarks/compare_certificates.py"),
+    "compare_certificates": ("benchmarks/RESULTS.md", "tools/compare_certificates.py"),
 }
 
 

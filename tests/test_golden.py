@@ -1,5 +1,5 @@
 """Every bundled example's certificate and simulation is the one stored before the link
-redesign (issue 25): the comparison of benchmarks/compare_certificates.py (its docstring
+redesign (issue 25): the comparison of tools/compare_certificates.py (its docstring
 lists what is compared and the two fields that are not), one test per spec.
 
 The goldens are the code's own output at the commit that stored them
@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tools"))
 
-import compare_certificates as golden  # noqa: E402  (benchmarks/ is not a package)
+import compare_certificates as golden  # noqa: E402  (tools/ is not a package)
 
 #: Specs whose certificate takes more than ~3 s (nonlinear LMI routes): the slow tier.
 SLOW = {"examples/single_link_manipulator.toml", "examples/single_link_manipulator_actuator.toml",
@@ -32,7 +32,7 @@ def _param(spec: str):
 @pytest.mark.parametrize("spec", [_param(s) for s in golden.spec_paths()])
 def test_the_certificate_is_the_golden_one(spec):
     path = golden.golden_path("certificates", spec)
-    assert path.is_file(), f"{spec} has no golden certificate: run benchmarks/compare_certificates.py --update"
+    assert path.is_file(), f"{spec} has no golden certificate: run tools/compare_certificates.py --update"
     stored = json.loads(path.read_text(encoding="utf-8"))
     diffs = list(golden.diff_documents(stored, golden.certificate_document(spec)))
     assert not diffs, f"{spec}: " + "; ".join(f"{p}: {d}" for p, d in diffs[:10])

@@ -3,9 +3,9 @@ directories of certificates with each other (issue 24, 7a).
 
 Golden mode (no positional arguments), from the repository root::
 
-    .venv/bin/python benchmarks/compare_certificates.py            # compare, print, exit 1 on a difference
-    .venv/bin/python benchmarks/compare_certificates.py --write    # also the block of benchmarks/RESULTS.md
-    .venv/bin/python benchmarks/compare_certificates.py --update   # store the goldens anew (tests/data/golden)
+    .venv/bin/python tools/compare_certificates.py            # compare, print, exit 1 on a difference
+    .venv/bin/python tools/compare_certificates.py --write    # also the block of benchmarks/RESULTS.md
+    .venv/bin/python tools/compare_certificates.py --update   # store the goldens anew (tests/data/golden)
 
 Every spec of :data:`SPEC_PATTERNS` (the bundled examples, the failing and broken ones,
 the tests' own specs) is certified with the default tolerances and its certificate JSON
@@ -49,7 +49,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # the RESULTS.md blocks (_markers)
 
 from _markers import Report, write_block  # noqa: E402
 
@@ -214,7 +214,7 @@ def run_golden(update: bool, only: list[str] | None, out: Report) -> bool:
     if only:
         specs = [s for s in specs if any(o in s for o in only)]
     ok = True
-    out("## Golden certificates and simulations (benchmarks/compare_certificates.py)\n")
+    out("## Golden certificates and simulations (tools/compare_certificates.py)\n")
     out(f"Certified numbers to {CERT_RTOL:g} relative, simulations (first {SIM_ICS} initial conditions, "
         f"{SIM_HORIZON:g} s, every case) to {SIM_RTOL:g}; documents in tests/data/golden.\n")
     out("| spec | verdict | numbers compared | largest relative difference | simulation (largest difference) |")
