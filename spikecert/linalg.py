@@ -77,7 +77,7 @@ def augmented_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_f: np.nd
     """(A_cont, B_cont, C_cont) of THEORY section 3, check 6: the plant in series with the
     decoder filter, A_cont = [[A_p, 0], [B_f C_p, A_f]], B_cont = [B_p; 0],
     C_cont = [0, C_f] (B_f with the encoder gain kappa absorbed, where there is one).
-    :func:`series_pair` without an actuator filter."""
+    :func:`series_pair` without an plant-input filter."""
     n_u = B_p.shape[1]
     return series_pair(A_p, B_p, C_p, np.zeros((0, 0)), np.zeros((0, n_u)), np.zeros((n_u, 0)), A_f, B_f, C_f)
 
@@ -85,7 +85,7 @@ def augmented_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_f: np.nd
 def series_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_g: np.ndarray, B_g: np.ndarray,
                 C_g: np.ndarray, A_f: np.ndarray, B_f: np.ndarray,
                 C_f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A_cont, B_cont, C_cont) of the series connection actuator filter -> plant -> sensor
+    """(A_cont, B_cont, C_cont) of the series connection plant-input filter -> plant -> sensor
     filter (THEORY sections 3.6 and 7), state (x_p, x_g, x_f):
 
         A_cont = [[A_p, B_p C_g, 0], [0, A_g, 0], [B_f C_p, 0, A_f]]
@@ -93,7 +93,7 @@ def series_pair(A_p: np.ndarray, B_p: np.ndarray, C_p: np.ndarray, A_g: np.ndarr
 
     A link without a filter passes its signal straight through (D_g = I when n_g = 0;
     D_f = I when n_f = 0 and C_f is the n_y x 0 placeholder of a controller that reads
-    y); with a filter D = 0.  Without an actuator filter this is the
+    y); with a filter D = 0.  Without an plant-input filter this is the
     augmented pair [[A_p, 0], [B_f C_p, A_f]], [B_p; 0], [0, C_f] of section 3; without a
     sensor filter it is section 7's [[A_p, B_p C_g], [0, A_g]], [0; B_g], [C_p, 0].
     The one implementation: the observer design, the lowered loop and certify use it."""

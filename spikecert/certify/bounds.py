@@ -50,7 +50,7 @@ def seed_constants(low: LoweredLoop, encoder: AbstractEncoder, *, tol: Tolerance
     gamma_z = ||B_f|| + int_0^inf ||A_f exp(A_f s) B_f|| ds;
     c_z >= sup_t ||exp(A_f t) B_f + B_f|| via ||exp(A_f t)|| <= kappa;
     |x_fe(t)| <= (2 gamma_z sqrt(n_y) + c_z)|alpha|, gamma_s = 2 (c_z + 2 gamma_z sqrt(n_y)).
-    The filter is that of the link named ``link`` (another link's, e.g. the actuator's
+    The filter is that of the link named ``link`` (another link's, e.g. the plant input's
     A_g, B_g, C_g: THEORY section 7); default the sensor decoder.
     """
     A, B, C = low.link(link).filter

@@ -40,7 +40,7 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
     residual of an exact equilibrium computed in float64 is at most a small multiple
     of eps times this."""
     a = np.abs
-    sensor, actuator = low.link_into("yhat"), low.link_into("u")
+    sensor, to_u = low.link_into("yhat"), low.link_into("u")
 
     def through(lk, source_mag: np.ndarray) -> np.ndarray:  # |C| |x_eq| + |D| |source| of a link's output
         return a(lk.filter[2]) @ a(lk.x_eq) + a(lk.direct) @ source_mag
@@ -52,7 +52,7 @@ def equilibrium_rounding_scale(low: LoweredLoop) -> dict[str, np.ndarray]:
     if low.G_c is not None and nl is not None:  # a controller copy of the nonlinearity
         ctrl = ctrl + a(low.G_c) @ (a(nl.phi_values(low.H_c @ low.x_c_eq)) + a(nl.phi0()))
     source_mag = {"y": a(low.y0), "uc": uc_mag}
-    out = {"plant": a(low.B_p) @ through(actuator, uc_mag) + a(low.loop.plant.psi0()), "controller": ctrl}
+    out = {"plant": a(low.B_p) @ through(to_u, uc_mag) + a(low.loop.plant.psi0()), "controller": ctrl}
     for lk in low.links:
         if lk.role.residual in low.residuals:
             A, B, _ = lk.filter
@@ -67,7 +67,7 @@ def _residual_names(low: LoweredLoop) -> dict[str, str]:
 
 
 def equilibrium_limits(low: LoweredLoop, tol: Tolerances) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Per block of X (plant, actuator, decoder, controller), per row: the rounding-level
+    """Per block of X (plant, each link's filter, controller), per row: the rounding-level
     limit tol.equilibrium_rounding * n * eps * (1 + m_i) and the offset limit
     tol.equilibrium_offset_rel * (1 + m_i), m_i the magnitudes of the terms summed in row
     i (:func:`equilibrium_rounding_scale`), n the size of the loop."""

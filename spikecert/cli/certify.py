@@ -106,6 +106,8 @@ def render(cert: Certificate, file=None) -> None:
     from rich.markup import escape
     from rich.table import Table
 
+    from ..model.links import ROLES
+
     console = Console(file=file or sys.stdout, width=150)
     style = {"pass": "green", "fail": "bold red", "warn": "yellow", "skip": "dim"}
     table = Table(title=f"spikecert certificate: {cert.name}", show_lines=False)
@@ -116,7 +118,9 @@ def render(cert: Certificate, file=None) -> None:
     console.print(table)
     attained = any(b.attained is not None for b in cert.bounds)
     state = "(x_p, x_g, x_f, x_c)" if cert.info.get("dims", {}).get("n_g") else "(x_p, x_f, x_c)"
-    actuator = any("u_hat_e_norm" in b.tight for b in cert.bounds)
+    # every other spiking link's decoded spike error, by its role's name for it (u_hat_e)
+    others = [r for r in ROLES.values()
+              if r.name != "sensor" and any(f"{r.error}_norm" in b.tight for b in cert.bounds)]
     title = ("Bounds per threshold: |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t (X0: deviation of "
              f"{state} from the target; c, sigma, b: the family's primary term, the tightest at the "
              "metric window"
@@ -132,7 +136,7 @@ def render(cert: Certificate, file=None) -> None:
     bt = Table(title=escape(title))
     cols = ["Delta", "ultimate |x_p|", "c", "sigma", "b"] + (["envelope reached"] if attained else []) + \
         ["min ISI steady state [s]", "max rate per neuron [1/s]", "min ISI from t=0 [s]", "|y_hat_e| tight",
-         "|y_hat_e| seed"] + (["|u_hat_e| tight", "|u_hat_e| seed"] if actuator else [])
+         "|y_hat_e| seed"] + [f"|{r.error}| {kind}" for r in others for kind in ("tight", "seed")]
     for col in cols:
         bt.add_column(col, justify="right")
     for b in cert.bounds:
@@ -160,8 +164,8 @@ def render(cert: Certificate, file=None) -> None:
                    env_c, env_sigma, env_b, *reached, _num(isi),
                    _num(1 / isi if isi else None), isi0_text, _bound_num(tight),
                    _bound_num(b.seed.get("y_hat_e_bound")),
-                   *([_bound_num(b.tight.get("u_hat_e_norm")), _bound_num(b.seed.get("actuator_y_hat_e_bound"))]
-                     if actuator else []))
+                   *(_bound_num(v) for r in others
+                     for v in (b.tight.get(f"{r.error}_norm"), b.seed.get(f"{r.name}_y_hat_e_bound"))))
     console.print(bt)
     colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]
     failed = ", ".join(c.id for c in cert.failed())

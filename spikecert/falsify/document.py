@@ -260,8 +260,9 @@ class Falsification:
                             expected=f'a JSON object with "format": "{FALSIFY_FORMAT}" (spikecert falsify --json)')
         if data.get("version") == 1:
             raise SpecError("has version 1 (spikecert 0.2): its witnesses lack the full initial state (the "
-                            "potentials, the actuator filter) and its ultimate bounds do not say whether their window "
-                            "settled", path=source, expected=f"version {FALSIFY_VERSION}: run spikecert falsify again")
+                            "potentials, the plant-input filter) and its ultimate bounds do not say whether their "
+                            "window settled", path=source,
+                            expected=f"version {FALSIFY_VERSION}: run spikecert falsify again")
         if data.get("version") != FALSIFY_VERSION:
             raise SpecError(f"has version {data.get('version')!r}", path=source,
                             expected=f"version {FALSIFY_VERSION} (written by this spikecert's falsify)")

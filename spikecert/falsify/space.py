@@ -7,7 +7,7 @@ A certified bound of one case holds for
   of its invariant set), the dwell time from t = 0 for |X0| up to the largest of the
   spec's initial conditions, R (THEORY 3.9).  The falsifier searches the ball |X0| <= R
   (a direction, searched on the unit cube and normalised, and a radius in [0, R]): the
-  decoder, actuator-filter and controller states are searched with the plant's.  With
+  decoder, plant-input filter and controller states are searched with the plant's.  With
   ``--box`` it searches x_p(0) in that box instead, the rest of the state the spec's;
 - every membrane potential xi(0) in [0, Delta] per neuron: the certificate's E-box is
   computed from the declared xi(0), but each kernel it is taken against has total
@@ -70,7 +70,7 @@ class Candidate:
     """One point of the search: an initial hybrid state and, per bounded channel, the
     expression text of the signal it is driven by (None: the channel stays zero).
 
-    ``x_g0``, ``x_f0``, ``x_c0`` and ``xi0`` None: the spec's (the actuator filter at rest,
+    ``x_g0``, ``x_f0``, ``x_c0`` and ``xi0`` None: the spec's (the plant-input filter at rest,
     the encoder's potentials); the evaluator completes them (:meth:`SearchSpace.complete`).
     ``z``: the point of the optimiser's box it was decoded from (None for a seed built
     otherwise)."""

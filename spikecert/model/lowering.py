@@ -216,9 +216,9 @@ class LoweredLoop:
     def build(cls, loop: ClosedLoop) -> "LoweredLoop":
         p, c = loop.plant, loop.controller
         n_p, n_u = p.n_p, p.n_u
-        sensor, actuator = loop.link_into("yhat"), loop.link_into("u")
+        sensor, to_u = loop.link_into("yhat"), loop.link_into("u")  # into the controller, into the plant
         A_f, B_f, C_f, D_f, kappa = _filter_of(sensor, loop.signal_size(sensor.the_role.source))
-        A_g, B_g, C_g, D_g, kappa_u = _filter_of(actuator, loop.signal_size(actuator.the_role.source))
+        A_g, B_g, C_g, D_g, kappa_u = _filter_of(to_u, loop.signal_size(to_u.the_role.source))
         f = sensor.decoder
         n_f, n_g = A_f.shape[0], A_g.shape[0]
         y_off = D_f @ p.y0  # the offset of y_hat that does not come through a filter
@@ -270,15 +270,15 @@ class LoweredLoop:
         residuals = {"plant": p.B @ u_eq + p.psi0()}
         # each filter's: A x_eq + B (its source at the target: y0, u_c*); a role that documents
         # list when empty first (the sensor's, as in version 1), then the controller's, then the others'
-        filters = ((sensor, A_f, B_f, x_f_eq, p.y0), (actuator, A_g, B_g, x_g_eq, uc_eq))
+        filters = ((sensor, A_f, B_f, x_f_eq, p.y0), (to_u, A_g, B_g, x_g_eq, uc_eq))
         residuals.update({lk.the_role.residual: A @ x_eq + B @ s_eq for lk, A, B, x_eq, s_eq in filters
                           if lk.the_role.listed_empty})
         residuals["controller"] = r_c
         residuals.update({lk.the_role.residual: A @ x_eq + B @ s_eq for lk, A, B, x_eq, s_eq in filters
                           if not lk.the_role.listed_empty and A.shape[0]})
         # The filters' blocks of X, in state order: the plant input's, then the controller input's.
-        blocks = {actuator.name: slice(n_p, n_p + n_g), sensor.name: slice(n_p + n_g, n_p + n_g + n_f)}
-        parts = {sensor.name: (A_f, B_f, C_f, D_f, kappa, x_f_eq), actuator.name: (A_g, B_g, C_g, D_g, kappa_u, x_g_eq)}
+        blocks = {to_u.name: slice(n_p, n_p + n_g), sensor.name: slice(n_p + n_g, n_p + n_g + n_f)}
+        parts = {sensor.name: (A_f, B_f, C_f, D_f, kappa, x_f_eq), to_u.name: (A_g, B_g, C_g, D_g, kappa_u, x_g_eq)}
         empty = np.zeros((0, 0))
         drafts = []
         for lk in loop.links:
@@ -404,7 +404,7 @@ class LoweredLoop:
         (the spike errors of every spiking link, stacked: X' = ... - B_e e), ``B_v`` (a
         perturbation v added to y_hat at the controller: y_hat = C_f x_fn + v; the
         sensor spike error is v = -y_hat_e and the filtered noise v = C_f x_fw),
-        ``B_vu`` (a perturbation added to the plant input u: the actuator spike error
+        ``B_vu`` (a perturbation added to the plant input u: the spike error of the link into it
         is -u_hat_e), ``C_xp`` (selects x_p).
         """
         form = self.baseline_form()

@@ -139,7 +139,7 @@ def decimate_minmax(t: np.ndarray, y: np.ndarray, n_points: int = MAX_PLOT_POINT
 def _spike_rows(rec: FigureRecord, signal_names: Mapping[str, Sequence[str]] | None = None,
                 ) -> list[tuple[str, int, np.ndarray, int]]:
     """Raster rows ``(label, sign, times, total count)``: neuron (i,1) then (i,2) per channel,
-    named by link (``y1 +`` a sensor neuron, ``u1 −`` an actuator neuron), or by the
+    named by link (``y1 +`` a sensor neuron, ``u1 −`` a neuron of the plant-input link), or by the
     plant's output / input names (``signal_names``, a certificate's ``info.names``)."""
     names = rec.threshold.channel_names(signal_names) if rec.threshold is not None else []
     rows = []

@@ -1,11 +1,11 @@
 """Turn a :class:`~spikecert.model.LoweredLoop` into the arrays of the kernel.
 
 The smooth state is s = (x_p, x_g, x_f, x_c) (THEORY sections 1 and 7, the generic
-lowered form of :meth:`~spikecert.model.LoweredLoop.baseline_form`): plant, actuator
-filter, sensor filter, controller.  In the continuous baseline every link feeds its
+lowered form of :meth:`~spikecert.model.LoweredLoop.baseline_form`): plant, the
+plant-input filter, the controller-input filter, controller.  In the continuous baseline every link feeds its
 filter continuously; in spiking mode the filter of each spiking link flows with its own
 A only and jumps by B_raw Gamma at that link's spikes, and the encoder watches every
-spiking link's signal (the sensor's y = C_p x_p + y0 + w, the actuator's
+spiking link's signal (the sensor's y = C_p x_p + y0 + w, the plant-input link's
 u_c = C_c x_c + D_c y_hat + u0), stacked sensor channels first, so spikes of both
 links interleave and crossings of both at one instant are one jump.  The jumps use the
 raw decoder inputs and the true amplitudes, while the baseline uses the lowered ones

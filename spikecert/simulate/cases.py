@@ -80,7 +80,7 @@ def certified_rates(bound: BoundEntry | None) -> np.ndarray | None:
 #: with, unless raised (``SimulationOptions.max_work``, ``--max-work``): hours of
 #: simulation (a step of the bundled examples takes 5-35 us on one core).  Their
 #: ``simulate`` runs estimate 1.3e5 (cart-pendulum) to 3.9e7 (the reference example's
-#: actuator variant); ``--horizon 1e12`` estimates 1e16 and more.
+#: variant with a spiking plant-input link); ``--horizon 1e12`` estimates 1e16 and more.
 DEFAULT_MAX_WORK = 1e9
 
 

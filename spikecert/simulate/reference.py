@@ -76,10 +76,10 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
     n_y = enc.n_y
     thr = np.asarray(enc.thresholds, float).ravel()  # neuron k = 2 i + l
     amp = np.asarray(enc.amplitudes, float)
-    sensor, actuator = loop.link_into("yhat"), loop.link_into("u")
+    sensor, to_u = loop.link_into("yhat"), loop.link_into("u")
     # The filters' places in z = (x_p, x_g, x_f, x_c, xi): the plant input's, then the controller input's.
     place, at = {}, n_p
-    for lk in (actuator, sensor):
+    for lk in (to_u, sensor):
         n = 0 if lk.decoder is None else lk.decoder.n_f
         place[lk.name] = slice(at, at + n)
         at += n
@@ -102,11 +102,11 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
 
     def rhs(t: float, z: np.ndarray) -> np.ndarray:
         xp, xc = z[:n_p], z[i_c:off]
-        xs, xa = z[place[sensor.name]], z[place[actuator.name]]
+        xs, xa = z[place[sensor.name]], z[place[to_u.name]]
         y = lw.C_p @ xp + lw.y0 + loop.noise.values(t)
         yhat = decoded(sensor, xs, y)
         uc = lw.C_c @ xc + lw.D_c @ yhat + lw.u0
-        u = decoded(actuator, xa, uc)
+        u = decoded(to_u, xa, uc)
         psi = loop.plant.psi0() if nl is None else nl(xp)
         dxp = lw.A_p @ xp + lw.B_p @ u + lw.F_p @ loop.disturbance.values(t) + psi
         dxc = lw.A_c @ xc + lw.B_c @ yhat + lw.c0
@@ -116,7 +116,7 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
         signals = {"y": y, "uc": uc}
         s = np.concatenate([signals[lk.the_role.source] for lk in loop.spiking])
         dxi = np.column_stack([np.maximum(0.0, s), np.maximum(0.0, -s)]).ravel()
-        return np.concatenate([dxp, flow(actuator, xa, uc), flow(sensor, xs, y), dxc, dxi])
+        return np.concatenate([dxp, flow(to_u, xa, uc), flow(sensor, xs, y), dxc, dxi])
 
     events = [_ThresholdEvent(off + k, thr[k]) for k in range(2 * n_y)]
     z = np.zeros(off + 2 * n_y)

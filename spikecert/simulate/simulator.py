@@ -726,7 +726,7 @@ def simulate_one(
     """One trajectory with a dense record for figures (see :func:`simulate_batch`; a
     recorded Zeno stop is in ``Trajectory.stopped``).
 
-    ``x_g0`` (the actuator filter's state, default at rest) and ``xi0`` (the membrane
+    ``x_g0`` (the plant-input filter's state, default at rest) and ``xi0`` (the membrane
     potentials, n x 2 for the stacked neurons of every spiking link, each in [0, its
     threshold]; default the encoder's) complete the initial hybrid state: with them any
     state the certificate covers can be simulated (``spikecert falsify``).
