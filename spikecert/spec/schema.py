@@ -13,14 +13,15 @@ from difflib import get_close_matches
 from typing import Any
 
 from ..errors import SpecError
-from ..model.encoders import ENCODERS
 
 __all__ = ["FREE_TABLES", "KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_spec_keys"]
 
 SUPPORTED_VERSIONS = frozenset({1, 2})
 
-#: The keys of an encoder table: its ``kind`` and every kind's own (ENCODERS, spec_keys).
-ENCODER_KEYS: frozenset[str] = frozenset({"kind"}).union(*(e.spec_keys for e in ENCODERS.values()))
+#: The keys of an encoder table: its ``kind`` and every kind's own (the ``spec_keys`` of
+#: spikecert.model.encoders.ENCODERS; written out so that reading the spec's keys imports no
+#: numpy, tests/spec/test_schema.py holds them equal).
+ENCODER_KEYS: frozenset[str] = frozenset({"kind", "threshold", "amplitude_ratio", "initial_potential"})
 
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",

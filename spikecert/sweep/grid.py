@@ -19,15 +19,22 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from ..errors import SpecError
-from ..model import LINKS as MODEL_LINKS
 
-__all__ = ["Axis", "AxisKind", "DELTA", "ICS", "LINKS", "RESERVED_COLUMNS", "parse_axis", "parse_values",
+__all__ = ["Axis", "AxisKind", "DELTA", "ICS", "RESERVED_COLUMNS", "parse_axis", "parse_values",
            "axes_from_grid", "check_axes", "points"]
 
 #: The axis of every threshold, of one link's thresholds (``delta.sensor``), of the initial conditions.
 DELTA = "delta"
-LINKS = MODEL_LINKS
 ICS = "ics"
+
+
+def _links() -> tuple[str, ...]:
+    """The names of the links (their roles', spikecert.model.LINKS), read when an axis is:
+    the model imports numpy, which the CLI's --help must not."""
+    from ..model import LINKS
+
+    return LINKS
+
 #: Columns of the sweep table an axis may not be named after (``delta`` is an axis and the column).
 RESERVED_COLUMNS = frozenset({"point", "case", "continuous", "verdict", "certified", "bounds_certified",
                               "failed_checks", "ultimate_bound", "envelope_c", "envelope_sigma", "envelope_b",
@@ -137,9 +144,9 @@ def _axis(name: str, values: tuple[float, ...], text: str) -> Axis:
         link = None
     elif name.startswith(DELTA + "."):
         link = name.split(".", 1)[1]
-        if link not in LINKS:
+        if link not in _links():
             raise _bad(text, f"names the link {link!r}",
-                       expected="delta, " + " or ".join(f"delta.{name}" for name in LINKS))
+                       expected="delta, " + " or ".join(f"delta.{name}" for name in _links()))
         kind = "delta"
     elif name == ICS:
         kind, link = "ics", None
@@ -151,7 +158,7 @@ def _axis(name: str, values: tuple[float, ...], text: str) -> Axis:
         kind, link = "parameter", None
     else:
         raise _bad(text, f"names {name!r}", expected="a parameter of the spec, delta, "
-                                                     + ", ".join(f"delta.{n}" for n in LINKS) + " or ics")
+                                                     + ", ".join(f"delta.{n}" for n in _links()) + " or ics")
     if kind == "delta" and any(v <= 0 for v in values):
         raise _bad(text, "has a threshold <= 0", expected="positive thresholds")
     if name in RESERVED_COLUMNS:
@@ -193,7 +200,7 @@ def axes_from_grid(grid: Mapping[str, Any] | Iterable[str]) -> list[Axis]:
         raise SpecError(f"names the axis {twice[0]!r} twice", path=OPTION, expected="one axis per name")
     if DELTA in names and any(a.kind == "delta" and a.link for a in axes):
         raise SpecError("has both delta and a per-link delta axis", path=OPTION,
-                        expected="either delta (every link) or " + " / ".join(f"delta.{n}" for n in LINKS))
+                        expected="either delta (every link) or " + " / ".join(f"delta.{n}" for n in _links()))
     return axes
 
 
@@ -223,7 +230,7 @@ def check_axes(axes: Sequence[Axis], data: Mapping[str, Any] | None, spiking: Se
                                 "[parameters]", path=OPTION, expected="a spec file, or the axes delta and ics")
             raise SpecError(f"names {axis.name!r}, not a parameter of the spec", path=OPTION, found=axis.name,
                             expected="one of the spec's [parameters]: " + (", ".join(names) or "(none)")
-                                     + "; or delta, " + ", ".join(f"delta.{n}" for n in LINKS) + ", ics")
+                                     + "; or delta, " + ", ".join(f"delta.{n}" for n in _links()) + ", ics")
         if axis.kind == "delta" and axis.link is not None:
             if axis.link not in spiking:
                 raise SpecError(f"names the {axis.link} link, which does not spike", path=OPTION,

@@ -150,3 +150,12 @@ def test_broken_examples_fail_for_their_reason_not_for_keys(spec):
     with pytest.raises(SpecError) as info:
         load_spec(spec)
     assert "is not a known key" not in str(info.value)
+
+
+def test_the_encoder_tables_keys_are_the_registered_kinds_keys():
+    """An encoder table takes ``kind`` and the keys of every kind of ENCODERS (issue 25)."""
+    from spikecert.model.encoders import ENCODERS
+    from spikecert.spec.schema import ENCODER_KEYS, KEYS
+
+    assert ENCODER_KEYS == frozenset({"kind"}).union(*(e.spec_keys for e in ENCODERS.values()))
+    assert KEYS["encoder"] == KEYS["links.sensor.encoder"] == KEYS["links.actuator.encoder"] == ENCODER_KEYS
