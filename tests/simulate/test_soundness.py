@@ -434,8 +434,8 @@ def test_spike_error_filter_output_within_tight_bound(name):
     ts = np.array([s[0] for s in spikes])
     gamma = np.array([s[1] for s in spikes])
     grid = np.unique(np.concatenate([np.linspace(0.0, T, 20001), ts]))
-    b_f = float(low.link("sensor").filter[1][0, 0])
-    x_fn = _nominal_filter(grid, a_f, b_f, y0, x_p0, lam, loop.noise.expressions[0].sinusoids("t"))
+    b_f_kappa = float(low.link("sensor").filter[1][0, 0])  # the lowered B_f: the gain kappa absorbed
+    x_fn = _nominal_filter(grid, a_f, b_f_kappa, y0, x_p0, lam, loop.noise.expressions[0].sinusoids("t"))
     worst = 0.0
     for include_jump in (False, True):  # just before and just after each spike
         fired = (ts[None, :] <= grid[:, None]) if include_jump else (ts[None, :] < grid[:, None])
