@@ -31,7 +31,14 @@ from ._assemble import Assembled, assemble
 from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
-__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "largest_step", "MEMORY_BUDGET_BYTES"]
+__all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "largest_step", "MEMORY_BUDGET_BYTES",
+           "KERNEL_ENCODERS"]
+
+#: The compiled scan/fire pair of each encoder kind the kernel runs, by its
+#: ``kernel_code`` (:mod:`spikecert.model.encoders`, contract item 5): integrate-and-fire,
+#: code 0, is the only one.  An encoder kind whose code is not here certifies but is
+#: refused by the simulator, naming its kind.
+KERNEL_ENCODERS: dict[int, tuple[Callable, Callable]] = {0: (K._scan_channel, K._fire)}
 
 
 @dataclass(frozen=True)
@@ -155,6 +162,17 @@ class _Setup:
     env_terms: np.ndarray  # the envelope's further terms, k x 3 (c, sigma, b); 0 x 3 for one term
 
 
+def _check_kernel_encoders(loop: ClosedLoop) -> None:
+    """Refuses a loop with an encoder whose kind has no compiled pair (:data:`KERNEL_ENCODERS`)."""
+    for lk in loop.spiking:
+        enc = lk.encoder
+        if enc is not None and enc.kernel_code not in KERNEL_ENCODERS:
+            raise SpecError(f"is of kind {enc.kind!r}, which the simulator has no compiled scan/fire pair for",
+                            path=lk.where("encoder"),
+                            expected="an encoder kind of spikecert.simulate.simulator.KERNEL_ENCODERS "
+                                     "(integrate-and-fire); a certificate of it does not need one")
+
+
 def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], continuous: bool,
            envelope: Envelope | tuple[float, float, float] | None, options: SimulationOptions,
            record_events: bool) -> _Setup:
@@ -169,6 +187,8 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
             raise SpecError("is not an envelope", path="envelope", found=envelope,
                             expected="(c, sigma, b), finite, with c >= 0 and b >= 0") from None
     lowered = loop.lower()
+    if not continuous:
+        _check_kernel_encoders(loop)
     asm = _assembled(lowered, continuous, options)
     env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(
@@ -706,7 +726,7 @@ def simulate_one(
     """One trajectory with a dense record for figures (see :func:`simulate_batch`; a
     recorded Zeno stop is in ``Trajectory.stopped``).
 
-    ``x_g0`` (the actuator filter's state, default at rest) and ``xi0`` (the membrane
+    ``x_g0`` (the plant-input filter's state, default at rest) and ``xi0`` (the membrane
     potentials, n x 2 for the stacked neurons of every spiking link, each in [0, its
     threshold]; default the encoder's) complete the initial hybrid state: with them any
     state the certificate covers can be simulated (``spikecert falsify``).
@@ -725,7 +745,7 @@ def simulate_one(
         raise SpecError("must be >= 2", path="n_record", found=n_record)
     if on_zeno not in ("raise", "record"):
         raise SpecError("must be 'raise' or 'record'", path="on_zeno", found=on_zeno)
-    n_g = setup.lowered.A_g.shape[0]
+    n_g = setup.lowered.dims.get("n_g", 0)
     _check_work(setup, 1, case)
     return _run_one(setup, 0, x_p0[0], _check_state(x_f0, d["n_f"], "x_f0"),
                     _check_state(x_c0, d["n_c"], "x_c0"), int(n_record), case=case,
