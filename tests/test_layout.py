@@ -41,6 +41,11 @@ CROSS_CUTTING = {
     "schema": "the JSON Schemas of docs/schema/ against every spec, example and output",
 }
 
+# Folders of tests/ that hold documents the tests read, and no tests.
+DATA_FOLDERS = {
+    "data": "the golden certificates and simulations that tests/test_golden.py compares with (issue 25)",
+}
+
 
 
 def package_parts(package: Path) -> dict[str, bool]:
@@ -61,7 +66,7 @@ def orphan_test_folders(package: Path, tests: Path, cross_cutting) -> list[str]:
     """Folders of ``tests`` named after no part of ``package`` (and not cross-cutting)."""
     parts = package_parts(package)
     folders = [p.name for p in tests.iterdir() if p.is_dir() and not p.name.startswith(("_", "."))]
-    return sorted(f for f in folders if f not in parts and f not in cross_cutting)
+    return sorted(f for f in folders if f not in parts and f not in cross_cutting and f not in DATA_FOLDERS)
 
 
 # --------------------------------------------------------------------------- the rule, on the real tree
@@ -81,9 +86,9 @@ def test_every_test_folder_mirrors_a_part_of_the_package():
 def test_the_walk_finds_the_package():
     """Not vacuous: the walk sees the parts STYLE.md names, subpackages as subpackages."""
     parts = package_parts(PACKAGE)
-    for name in ("certify", "ci", "cli", "reports", "simulate", "spec"):
+    for name in ("certify", "ci", "cli", "model", "reports", "simulate", "spec"):
         assert parts.get(name) is True, name
-    for name in ("model", "design", "linalg", "errors", "tolerances", "_matrix", "__main__"):
+    for name in ("design", "linalg", "errors", "tolerances", "_matrix", "__main__"):
         assert parts.get(name) is False, name
 
 
@@ -95,6 +100,13 @@ def test_each_entry_of_tested_elsewhere_is_real_and_tested_there(name):
     target = ROOT / path
     assert target.is_file(), f"{name}: {path} does not exist"
     assert needle in target.read_text(encoding="utf-8"), f"{path} does not test {name} ({needle!r} not found)"
+
+
+def test_data_folders_hold_documents_and_no_tests():
+    for name in DATA_FOLDERS:
+        assert (TESTS / name).is_dir() and any((TESTS / name).rglob("*.json")), f"tests/{name} holds no documents"
+        assert not any((TESTS / name).rglob("test_*.py")), f"tests/{name} holds tests: a data folder holds none"
+        assert name not in package_parts(PACKAGE), f"tests/{name} is named after a part of spikecert/"
 
 
 def test_cross_cutting_folders_exist_and_are_not_package_parts():
@@ -148,3 +160,24 @@ def test_test_module_names_are_unique():
     of the same name in different folders stop the whole run at collection."""
     names = [p.name for p in TESTS.rglob("test_*.py")]
     assert len(names) == len(set(names)), sorted({n for n in names if names.count(n) > 1})
+
+
+def test_a_frozen_dataclass_is_set_only_while_it_is_built():
+    """STYLE "frozen means frozen": object.__setattr__ only inside __init__ / __post_init__
+    (normalising what the constructor was given), never on a built object (issue 25: the
+    loader, sweep and design patched Study.source and Study.sha256 after the fact)."""
+    import ast
+
+    outside = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr == "__setattr__" and \
+                    isinstance(node.value, ast.Name) and node.value.id == "object":
+                up = parents.get(node)
+                while up is not None and not isinstance(up, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    up = parents.get(up)
+                if up is None or up.name not in ("__init__", "__post_init__"):
+                    outside.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert outside == []

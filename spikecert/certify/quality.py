@@ -228,8 +228,9 @@ def _drive(ctx: CheckContext, b: BoundEntry, key: str) -> _Drive | None:
         total = float(th[i, l] / v[i, l] if key == "dwell_time_from_t0" else v[i, l] * th[i, l])
     low = ctx.low
     w_sup = np.array([c.sup for c in ctx.noise])
-    offsets = low.y0 if low.v1 else np.concatenate([lk.offset for lk in low.links])
-    direct = w_sup if low.v1 else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.links])
+    seed = low.seed_structure  # the sensor link alone spikes: its offset is y0, its noise w
+    offsets = low.y0 if seed else np.concatenate([lk.offset for lk in low.spiking])
+    direct = w_sup if seed else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.spiking])
     push = float(offsets[i]) if l == 0 else -float(offsets[i])
     return _Drive(channel=i, neuron=l, total=total, offset=max(push, 0.0), noise=float(direct[i]))
 

@@ -28,10 +28,9 @@ from ..expr import CONSTANTS, FUNCTIONS, Expr, parse_expr
 from ..model import (
     DEFAULT_HORIZON,
     DEFAULT_WINDOW_START,
-    ActuatorLink,
     ClosedLoop,
     Decoder,
-    Encoder,
+    Link,
     LTIController,
     Nonlinearity,
     ObserverController,
@@ -41,6 +40,7 @@ from ..model import (
     Study,
     absorbed_gain,
 )
+from ..model.encoders import DEFAULT_ENCODER, AbstractEncoder, IntegrateAndFire, encoder_kind
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
 __all__ = ["load_spec", "load_spec_data", "read_spec_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
@@ -83,12 +83,10 @@ def load_spec(path: str | Path) -> Study:
     data, raw = read_spec_data(path)
     source = spec_source(path)
     try:
-        study = load_spec_data(data, name_hint=spec_name_hint(path))
+        return load_spec_data(data, name_hint=spec_name_hint(path), source=source,
+                              sha256=hashlib.sha256(raw).hexdigest())
     except SpecError as exc:
         raise exc.with_context(file=source) from None
-    object.__setattr__(study, "source", source)
-    object.__setattr__(study, "sha256", hashlib.sha256(raw).hexdigest())
-    return study
 
 
 def _read_stdin() -> bytes:
@@ -147,8 +145,10 @@ def read_spec_data(path: str | Path) -> tuple[Mapping[str, Any], bytes]:
     return data, raw
 
 
-def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study:
-    """Build a :class:`Study` from an already parsed spec mapping."""
+def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: str | None = None,
+                   sha256: str | None = None) -> Study:
+    """Build a :class:`Study` from an already parsed spec mapping; ``source`` and
+    ``sha256`` name the file it was read from (:attr:`Study.source`, :attr:`Study.sha256`)."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
     check_spec_keys(data)  # every table, once, before anything is built
@@ -201,18 +201,21 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec") -> Study
                              sensor.kappa(), actuator=actuator.decoder, kappa_u=actuator.kappa())
     name = str(data.get("name", name_hint))
     loops = []
+    # Both versions become links here: version 1's [encoder] and [decoder] are the sensor
+    # link (errors keep naming those tables), with a direct link to the plant input.
+    sensor_path = "" if version == 1 else "links.sensor"
     for raw, path in zip(deltas_raw, where):
         per_link = _case_thresholds(ctx, raw, path, spiking, int(version))
-        act = None
-        if actuator.decoder is not None or actuator.spiking:
-            act = ActuatorLink(encoder=actuator.encoder(per_link.get("actuator")), decoder=actuator.decoder)
-        loops.append(ClosedLoop(plant=plant, encoder=sensor.encoder(per_link.get("sensor")), decoder=sensor.decoder,
-                                controller=controller, noise=noise, disturbance=disturbance, name=name,
-                                actuator=act))
+        links = (Link("sensor", encoder=sensor.encoder(per_link.get("sensor")), decoder=sensor.decoder,
+                      path=sensor_path),
+                 Link("actuator", encoder=actuator.encoder(per_link.get("actuator")), decoder=actuator.decoder))
+        loops.append(ClosedLoop(plant=plant, controller=controller, noise=noise, disturbance=disturbance, name=name,
+                                links=links))
     decoder = sensor.decoder
     simulation = _simulation(ctx, _table(data, "simulation"), plant, decoder, loops[0])
     resolved = dict(parameters=dict(ctx.params))
-    study = Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved)
+    study = Study(name=name, loops=tuple(loops), simulation=simulation, resolved=resolved, source=source,
+                  sha256=sha256)
     if "design" in data:  # only `spikecert design` uses it, but no value of a spec goes unchecked
         from ..synthesis.problem import read_problem
 
@@ -231,6 +234,7 @@ class _Link:
     xi_frac: np.ndarray | None
     decoder: Decoder | None
     default: np.ndarray | None
+    kind: type[AbstractEncoder] = IntegrateAndFire
 
     @property
     def spiking(self) -> bool:
@@ -239,18 +243,19 @@ class _Link:
     def kappa(self) -> np.ndarray | None:
         return None if self.ratio is None else absorbed_gain(self.ratio)
 
-    def encoder(self, th: np.ndarray | None) -> Encoder | None:
+    def encoder(self, th: np.ndarray | None) -> AbstractEncoder | None:
         if self.ratio is None or self.xi_frac is None:
             return None
         th = self.default if th is None else th
         assert th is not None  # the loader asks for a threshold where none is given
-        return Encoder(thresholds=th, amplitudes=th * self.ratio, initial_potential=th * self.xi_frac)
+        return self.kind.from_spec(th, self.ratio, self.xi_frac)
 
 
 def _encoder_table(ctx: _Context, enc_t: Mapping[str, Any], n: int, prefix: str,
                    decoder: Decoder) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(amplitude ratios, initial potentials as fractions, default threshold) of an
-    encoder table, checked, with the gain it puts into ``decoder``."""
+    encoder table, checked, with the gain it puts into ``decoder`` (its ``kind``:
+    :func:`_encoder_kind`)."""
     ratio = _neuron_array(ctx, enc_t.get("amplitude_ratio", 1.0), n, f"{prefix}.amplitude_ratio")
     xi_frac = _neuron_array(ctx, enc_t.get("initial_potential", 0.0), n, f"{prefix}.initial_potential")
     if np.any(ratio <= 0):
@@ -277,9 +282,14 @@ def _encoder_table(ctx: _Context, enc_t: Mapping[str, Any], n: int, prefix: str,
 def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
     """A version-1 spec's [encoder] and [decoder]: a spiking sensor link."""
     decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
-    ratio, xi_frac, default = _encoder_table(ctx, _table(data, "encoder", required=True), plant.n_y, "encoder",
-                                             decoder)
-    return _Link("sensor", ratio, xi_frac, decoder, default)
+    table = _table(data, "encoder", required=True)
+    ratio, xi_frac, default = _encoder_table(ctx, table, plant.n_y, "encoder", decoder)
+    return _Link("sensor", ratio, xi_frac, decoder, default, _encoder_kind(table, "encoder"))
+
+
+def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder]:
+    """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire)."""
+    return encoder_kind(table.get("kind", DEFAULT_ENCODER), path=f"{prefix}.kind")
 
 
 def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link:
@@ -302,9 +312,9 @@ def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link
     if decoder is None:
         raise SpecError("is missing", path=f"{prefix}.decoder",
                         expected=f"the filter (A, B, C) that decodes the spikes of the {name} link")
-    ratio, xi_frac, default = _encoder_table(ctx, _table(t, "encoder", prefix=prefix), n, f"{prefix}.encoder",
-                                             decoder)
-    return _Link(name, ratio, xi_frac, decoder, default)
+    table = _table(t, "encoder", prefix=prefix)
+    ratio, xi_frac, default = _encoder_table(ctx, table, n, f"{prefix}.encoder", decoder)
+    return _Link(name, ratio, xi_frac, decoder, default, _encoder_kind(table, f"{prefix}.encoder"))
 
 
 def _refuse_two_threshold_places(data: Mapping[str, Any], spiking: list[_Link], version: int) -> None:
