@@ -49,6 +49,7 @@ autodoc_preserve_defaults = True
 # of this reference (the API they serve is).
 nitpick_ignore_regex = [
     ("py:.*", r"(numpy|np|control|scipy|collections\.abc|typing|pathlib|os|concurrent\.futures|contextlib)\..*"),
+    ("py:.*", r"dataclasses\..*"),
     ("py:class", r"(ArrayLike|NDArray|Any|Callable|Mapping|Sequence|Iterable|Literal|Path)"),
     # internal: numeric kernels, linear algebra, the check registry and bound routes,
     # the safe-expression AST, the simulator's assembly and Zeno guard, the falsifier,

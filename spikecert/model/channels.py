@@ -1,6 +1,6 @@
 """What happens to a link's spikes between its encoder and its decoder, on the receiving
 side (THEORY section 9 for the channels beyond the ideal one): the contract of a channel
-kind and the registry of kinds, like :data:`spikecert.model.encoders.ENCODERS`.
+kind and the registry of kinds, like :data:`spikecert.model.ENCODERS`.
 
 A channel kind must implement:
 

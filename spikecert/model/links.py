@@ -77,8 +77,8 @@ Encoder = IntegrateAndFire
 @dataclass(frozen=True)
 class Link:
     """One link of the loop: ``encoder`` (None: the source signal is fed continuously; an
-    :class:`~spikecert.model.encoders.AbstractEncoder`), ``channel`` (what the spikes meet
-    on their way, :data:`~spikecert.model.channels.CHANNELS`; default the ideal one),
+    :class:`~spikecert.model.AbstractEncoder`), ``channel`` (what the spikes meet
+    on their way, :data:`~spikecert.model.CHANNELS`; default the ideal one),
     ``decoder`` (None: the destination signal is the source itself; only for a continuous
     link, spikes need a filter to decode them) in its ``role`` (default: the role named
     ``name``, :data:`ROLES`).
@@ -108,7 +108,7 @@ class Link:
                             expected="a spikecert.model.Encoder, or None for a continuous link")
         if not isinstance(self.channel, AbstractChannel):
             raise SpecError(_type_found(self.channel), path=self.where("channel"),
-                            expected="a channel of spikecert.model.channels.CHANNELS")
+                            expected="a channel of spikecert.model.CHANNELS")
         if not self.channel.ideal:  # certify and simulate know the terms of the ideal channel only
             raise SpecError(f"is of kind {self.channel.kind!r}, which certify and simulate do not implement yet",
                             path=self.where("channel"), expected='the ideal channel ("ideal")')

@@ -46,7 +46,7 @@ class ClosedLoop:
     """Plant, links, controller and the exogenous signals.
 
     ``links`` holds one :class:`~spikecert.model.links.Link` per role of
-    :data:`~spikecert.model.links.ROLES`, in that order (a role not given is a direct
+    :data:`~spikecert.model.ROLES`, in that order (a role not given is a direct
     link: its destination is its source signal).  At least one link spikes.  Neurons
     are stacked in the order of the links, sensor first (:attr:`spike_encoder`); a
     case's thresholds are the stacked ones.
@@ -138,7 +138,7 @@ class ClosedLoop:
             raise SpecError(_type_found(self.name), path="name", expected="a string")
 
     def signal_size(self, signal: str) -> int:
-        """The number of channels of a signal of the loop (:data:`SIGNALS`)."""
+        """The number of channels of a signal of the loop (``SIGNALS``)."""
         p = self.plant
         if signal == "yhat":
             into = next((lk for lk in getattr(self, "links", ()) if lk.the_role.destination == "yhat"), None)

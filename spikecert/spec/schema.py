@@ -19,7 +19,7 @@ __all__ = ["FREE_TABLES", "KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_spe
 SUPPORTED_VERSIONS = frozenset({1, 2})
 
 #: The keys of an encoder table: its ``kind`` and every kind's own (the ``spec_keys`` of
-#: spikecert.model.encoders.ENCODERS; written out so that reading the spec's keys imports no
+#: spikecert.model.ENCODERS; written out so that reading the spec's keys imports no
 #: numpy, tests/spec/test_schema.py holds them equal).
 ENCODER_KEYS: frozenset[str] = frozenset({"kind", "threshold", "amplitude_ratio", "initial_potential"})
 

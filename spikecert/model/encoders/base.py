@@ -26,7 +26,7 @@ and hold, per neuron (n x 2: the positive neuron of each channel, then the negat
 ``thresholds``, ``amplitudes``, ``initial_potential``, with ``gain`` (the kappa a decoder
 absorbs, :func:`absorbed_gain`), ``ratios`` and ``n_y``.  A new kind is one module that
 subclasses :class:`AbstractEncoder` (or :class:`~spikecert.model.encoders.iaf.IntegrateAndFire`)
-and one line of :data:`spikecert.model.encoders.ENCODERS`.
+and one line of :data:`spikecert.model.ENCODERS`.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def absorbed_gain(ratios: np.ndarray) -> np.ndarray:
 class AbstractEncoder:
     """The base of every encoder kind: the contract of the module docstring."""
 
-    #: Its name in :data:`~spikecert.model.encoders.ENCODERS` and in a spec (``encoder.kind``).
+    #: Its name in :data:`~spikecert.model.ENCODERS` and in a spec (``encoder.kind``).
     kind: ClassVar[str]
     #: The kernel's code of its scan/fire pair (item 5).
     kernel_code: ClassVar[int]

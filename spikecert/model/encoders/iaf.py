@@ -20,7 +20,7 @@ __all__ = ["IntegrateAndFire"]
 @dataclass(frozen=True, init=False)
 class IntegrateAndFire(AbstractEncoder):
     """Two integrate-and-fire neurons per output channel (THEORY section 1): the encoder
-    kind ``"iaf"`` of :data:`~spikecert.model.encoders.ENCODERS`, and the only one of 0.2.
+    kind ``"iaf"`` of :data:`~spikecert.model.ENCODERS`, and the only one of 0.2.
 
     Arrays are n_y x 2: column 0 is the positive neuron (i,1), column 1 the
     negative neuron (i,2).  ``initial_potential`` is in absolute units, in [0, Delta].
