@@ -359,12 +359,16 @@ def check_bound_quality(ctx: CheckContext) -> CheckResult:
     flagged: dict[str, list[BoundEntry]] = {}
     judged_by: dict[str, list[str]] = {}
     unjudged_by: dict[str, list[str]] = {}
+    unscaled: list[str] = []  # ultimate bounds computed, with nothing to judge them against
     worst_gain = worst_ult = None
     for b, fig in figs:
         for key, _, _, for_baseline in _FIGURES:
             if b.continuous and not for_baseline:
                 continue
             value = fig["ultimate_ratio"] if key == "ultimate" else fig[key]
+            if value is None and key == "ultimate" and fig["ultimate"] is not None:
+                unscaled.append(b.label)
+                continue
             (judged_by if value is not None else unjudged_by).setdefault(key, []).append(b.label)
     for b, fig in judged:
         found, words, case_margin = _judge(fig, tol)
@@ -386,12 +390,14 @@ def check_bound_quality(ctx: CheckContext) -> CheckResult:
                 not_judged={k: v for k, v in unjudged_by.items()})
     margin = worst if math.isfinite(worst) else None
     what = _judged_text(judged_by, unjudged_by, tol, scale, r0)
-    if r0 is None and scale is None:
-        what += " (no initial conditions and no noise: the ultimate bound has no scale and is not judged)"
+    if unscaled:
+        data["not_judged_no_scale"] = {"ultimate": unscaled}
+        what += (f"; ultimate bound of {_cases(unscaled)} not judged (computed, but no initial conditions and no "
+                 "noise or disturbance give it a scale)")
     if not flagged:
+        among = "" if _all_judged(unjudged_by) and not unscaled else " among those judged"
         return declared_result("bound_quality", status="pass", margin=margin, data=data,
-                               detail=(f"no vacuous bound{'' if _all_judged(unjudged_by) else ' among those judged'}: "
-                                       f"{what}; margin in orders of magnitude"))
+                               detail=f"no vacuous bound{among}: {what}; margin in orders of magnitude")
     causes, tries = _causes(ctx, flagged, worst_gain, cond, baseline_ult, worst_ult, tol)
     data.update(findings=parts, causes=causes, what_to_try=tries)
     return declared_result(

@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         render(cert)
     for case, claim in beaten:
         print(f"spikecert certify: {args.attained}: a witness beats the certified {claim.claim} of {case.label} "
-              f"({claim.attained:.6g} against {claim.reference:.6g}): a soundness bug, please report it",
+              f"({claim.attained:.6g} against {claim.refuted_against:.6g}): a soundness bug, please report it",
               file=sys.stderr)
     return EXIT_OK if cert.passed and not beaten else EXIT_FAIL
 
@@ -157,7 +157,10 @@ def render(cert: Certificate, file=None) -> None:
                                  f"{_num(a.ultimate_window_envelope)} there)")
                 else:
                     ult = escape(f"[{_num(a.ultimate_bound)}, {ult}]")
-                    if a.ultimate_bound > b.ultimate_bound_xp + a.ultimate_allowance:  # a warning (THEORY 8)
+                    window_env = a.ultimate_window_envelope
+                    if window_env is not None and a.ultimate_bound > window_env + a.ultimate_allowance:
+                        ult += escape(f" (beyond the envelope over the window {_num(window_env)}: beaten)")
+                    elif a.ultimate_bound > b.ultimate_bound_xp + a.ultimate_allowance:  # a warning (THEORY 8)
                         ult += " (above the limsup bound in a finite window)"
             if a is not None and a.dwell_time is not None and a.dwell_certified is not None:
                 isi0_text = escape(f"[{_num(a.dwell_certified)}, {_num(a.dwell_time)}]")

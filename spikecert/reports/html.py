@@ -376,7 +376,13 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
         gap_dwell = a.dwell_time / a.dwell_certified if a.dwell_time is not None and a.dwell_certified else None
         ultimate = Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]")
         window_env = a.ultimate_window_envelope
-        if not a.ultimate_settled:
+        # refuted only beyond the envelope over the window, a finite-time statement (THEORY 8)
+        beaten = window_env is not None and a.ultimate_bound is not None \
+            and a.ultimate_bound > window_env + a.ultimate_allowance
+        if beaten:
+            ultimate += (Markup(" <small>beyond the envelope over the window ") + fmt(window_env)
+                         + Markup(": a counterexample (a soundness bug)</small>"))
+        elif not a.ultimate_settled:
             ultimate += Markup(" <small>not settled: window inside the transient, against the envelope over the "
                                "window (limsup bound ") + fmt(b.ultimate_bound_xp) + Markup(" not tested)</small>")
         elif ult is not None and a.ultimate_bound is not None and a.ultimate_bound > ult + a.ultimate_allowance:
@@ -388,9 +394,7 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
             label=b.label, baseline=b.continuous, style=None,
             ultimate=ultimate,
             gap_ultimate=fmt(gap_ult, 3),
-            # refuted only beyond the envelope over the window, a finite-time statement (THEORY 8)
-            beaten_ultimate=window_env is not None and a.ultimate_bound is not None
-            and a.ultimate_bound > window_env + a.ultimate_allowance,
+            beaten_ultimate=beaten,
             envelope=fmt(a.envelope_ratio, 3), gap_envelope=fmt(1 / a.envelope_ratio if a.envelope_ratio else None, 3),
             beaten_envelope=a.envelope_ratio is not None and a.envelope_ratio > 1,
             dwell="—" if a.dwell_time is None else Markup("[") + fmt(a.dwell_certified) + Markup(", ")

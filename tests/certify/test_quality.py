@@ -269,3 +269,22 @@ def test_the_bundled_lti_examples_are_not_vacuous(examples_dir, spec):
 def test_the_bundled_nonlinear_examples_are_not_vacuous(examples_dir, spec):
     q = certified(examples_dir / spec).check("bound_quality")
     assert q.status == "pass" and q.data["vacuous"] is False and np.isfinite(q.margin)
+
+
+def test_an_ultimate_bound_without_a_scale_is_not_called_not_computed(tmp_path):
+    """Review: with no noise, no disturbance and no initial conditions the ultimate bounds
+    are computed but have nothing to be judged against; the text said "not judged (not
+    computed)" of them."""
+    spec = (Path(__file__).parents[1] / "ci" / "data" / "first_order.toml").read_text()
+    noise = '[noise]\nsignals = ["noise_amp*sin(2*pi*5*t)"]\n'
+    assert noise in spec and "\n[simulation]" in spec
+    path = tmp_path / "no_scale.toml"
+    path.write_text(spec.replace(noise, "").split("\n[simulation]")[0])
+    cert = certify(load_spec(path))
+    q = cert.check("bound_quality")
+    assert all(b.ultimate_bound_xp is not None for b in cert.bounds)
+    assert q.status == "pass" and "among those judged" in q.detail
+    assert "ultimate bound of continuous" not in q.detail.split("not judged (not computed)")[-1].split(";")[0]
+    assert ("ultimate bound of continuous, Delta = 0.01, Delta = 0.1 not judged (computed, but no initial "
+            "conditions and no noise or disturbance give it a scale)") in q.detail
+    assert q.data["not_judged_no_scale"] == {"ultimate": ["continuous", "Delta = 0.01", "Delta = 0.1"]}

@@ -268,3 +268,36 @@ def test_a_limsup_above_its_bound_in_a_finite_window_is_a_warning_not_a_bug():
     assert ult.certified == pytest.approx(0.0962072, rel=1e-6) and ult.settled
     assert ult.certified < ult.attained <= ult.window_envelope and ult.above_limsup
     assert (doc.cases[0], ult) in doc.above_limsup
+
+
+def test_a_limsup_beaten_beyond_its_window_envelope_is_called_beaten_everywhere():
+    """Review of fix24.5: a certificate made wrong on purpose (the baseline's limsup 0.03
+    and envelope offset 0.05, both below the true steady state 0.0962) is beaten beyond
+    the envelope over the window; the report and the ``certify --attained`` table said
+    "within the envelope over the window ... a warning, not a counterexample" (they
+    checked the limsup bound only), and certify's message named the limsup (0.03) as what
+    was beaten instead of the envelope over the window."""
+    import io
+    from pathlib import Path
+
+    from spikecert.cases import Envelope
+    from spikecert.certify import certify
+    from spikecert.cli.certify import render
+    from spikecert.reports.html import _two_sided
+    from spikecert.spec import load_spec
+
+    study = load_spec(Path(__file__).parent / "data" / "slow_sinusoid.toml")
+    cert = certify(study)
+    base = cert.bounds[0]
+    wrong = replace(base, ultimate_bound_xp=0.03, envelope=Envelope(base.envelope.c, base.envelope.sigma, 0.05))
+    cert = replace(cert, bounds=(wrong,) + cert.bounds[1:])
+    doc = falsify(study, cert, budget=5, workers=1, seed=0, continuous=True)
+    ult = doc.cases[0].claim("ultimate_bound")
+    assert ult.settled and ult.beaten and ult.refuted_against == pytest.approx(0.05, rel=1e-6)
+    attached = attach(cert, doc, "f.json")
+    row = _two_sided(attached)[0]
+    assert row["beaten_ultimate"] and "a counterexample (a soundness bug)" in row["ultimate"]
+    assert "not a counterexample" not in row["ultimate"]
+    out = io.StringIO()
+    render(attached, file=out)
+    assert "beyond the envelope over the window 0.05: beaten" in " ".join(out.getvalue().replace("│", " ").split())
