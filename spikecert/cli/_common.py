@@ -328,3 +328,9 @@ def add_certificate_options(p) -> None:
     p.add_argument("--no-cache", action="store_true",
                    help="certify again even when the certificate cache has this spec's certificate, "
                         "and do not store it (not with --certificate)")
+
+
+def bracket(lower: str, upper: str, crossed: bool) -> str:
+    """A falsify interval as text: ``[lower, upper]``, or ``lower > upper`` when the
+    witness went beyond what it is compared with (then it brackets nothing)."""
+    return f"{lower} > {upper}" if crossed else f"[{lower}, {upper}]"

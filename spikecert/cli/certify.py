@@ -15,6 +15,7 @@ from . import EXIT_FAIL, EXIT_OK
 from ._common import (
     SPEC_HELP,
     banner,
+    bracket,
     check_deltas,
     check_output,
     check_stdio,
@@ -156,14 +157,15 @@ def render(cert: Certificate, file=None) -> None:
                     ult = escape(f"{ult} (not settled: window inside the transient; {_num(a.ultimate_bound)} <= "
                                  f"{_num(a.ultimate_window_envelope)} there)")
                 else:
-                    ult = escape(f"[{_num(a.ultimate_bound)}, {ult}]")
+                    ult = escape(bracket(_num(a.ultimate_bound), ult, a.ultimate_bound > b.ultimate_bound_xp))
                     window_env = a.ultimate_window_envelope
                     if window_env is not None and a.ultimate_bound > window_env + a.ultimate_allowance:
                         ult += escape(f" (beyond the envelope over the window {_num(window_env)}: beaten)")
                     elif a.ultimate_bound > b.ultimate_bound_xp + a.ultimate_allowance:  # a warning (THEORY 8)
                         ult += " (above the limsup bound in a finite window)"
             if a is not None and a.dwell_time is not None and a.dwell_certified is not None:
-                isi0_text = escape(f"[{_num(a.dwell_certified)}, {_num(a.dwell_time)}]")
+                crossed = a.dwell_certified > a.dwell_time
+                isi0_text = escape(bracket(_num(a.dwell_certified), _num(a.dwell_time), crossed))
             reached = [_num(None if a is None else a.envelope_ratio)]
         bt.add_row(escape("continuous" if b.threshold is None else b.threshold.text()), ult,
                    env_c, env_sigma, env_b, *reached, _num(isi),

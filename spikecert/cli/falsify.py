@@ -16,6 +16,7 @@ from ._common import (
     SPEC_HELP,
     add_max_work_option,
     banner,
+    bracket,
     check_deltas,
     check_output,
     max_work,
@@ -182,7 +183,7 @@ def render(result: Falsification, file=None) -> None:
                 above = True
                 at += (f"; above the limsup bound in a finite window (the envelope over the window allows "
                        f"{_num(cl.window_envelope)})")
-            pair = "-" if iv is None else escape(f"[{_num(iv[0])}, {_num(iv[1])}]")
+            pair = "-" if iv is None else escape(bracket(_num(iv[0]), _num(iv[1]), iv[0] > iv[1]))
             x0 = cl.details.get("x0_norm")
             table.add_row(escape(case.label), cl.claim, pair,
                           "-" if gap is None else (f"[bold red]{gap:.3g}[/]" if cl.beaten else
@@ -192,6 +193,7 @@ def render(result: Falsification, file=None) -> None:
     console.print(table)
     console.print(escape("interval: where the true worst case lies, [attained, certified] for the ultimate bound and "
                          "the envelope (|x_p| at the worst time found), [certified, attained] for the dwell time; "
+                         "'a > b' in its place when the witness went beyond what it is compared with; "
                          "gap: the factor between the two (1 = tight; a witness refutes the certificate only beyond "
                          "the simulator's accuracy and, for the ultimate bound, only beyond the envelope over its "
                          "window, the finite-time statement the certificate makes there: a limsup cannot be refuted "

@@ -374,7 +374,10 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
         ult = a.ultimate_reference(b.ultimate_bound_xp)
         gap_ult = ult / a.ultimate_bound if ult is not None and a.ultimate_bound else None
         gap_dwell = a.dwell_time / a.dwell_certified if a.dwell_time is not None and a.dwell_certified else None
-        ultimate = Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]")
+        if ult is not None and a.ultimate_bound is not None and a.ultimate_bound > ult:  # brackets nothing
+            ultimate = fmt(a.ultimate_bound) + Markup(" &gt; ") + fmt(ult)
+        else:
+            ultimate = Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]")
         window_env = a.ultimate_window_envelope
         # refuted only beyond the envelope over the window, a finite-time statement (THEORY 8)
         beaten = window_env is not None and a.ultimate_bound is not None \

@@ -181,6 +181,10 @@ def test_a_certificate_made_wrong_on_purpose_is_caught(claim, monkeypatch, tmp_p
         assert ult["settled"] and ult["above_limsup"] and not ult["beaten"]
         assert ult["certified"] < ult["attained"] <= ult["window_envelope"]
         assert "above the limsup bound in a finite window" in " ".join(out.split())
+        # the pair brackets nothing: shown as 'attained > certified', not as an interval
+        flat = " ".join(out.replace("│", " ").split())
+        assert f"{ult['attained']:.4g} > {ult['certified']:.4g}" in flat, flat
+        assert f"[{ult['attained']:.4g}, {ult['certified']:.4g}]" not in flat
         return
     assert code == 1
     assert "SOUNDNESS BUG" in err and claim in err

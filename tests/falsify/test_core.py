@@ -298,6 +298,7 @@ def test_a_limsup_beaten_beyond_its_window_envelope_is_called_beaten_everywhere(
     row = _two_sided(attached)[0]
     assert row["beaten_ultimate"] and "a counterexample (a soundness bug)" in row["ultimate"]
     assert "not a counterexample" not in row["ultimate"]
+    assert str(row["ultimate"]).startswith("0.09707 &gt; 0.03")  # brackets nothing: not shown as an interval
     out = io.StringIO()
     render(attached, file=out)
     assert "beyond the envelope over the window 0.05: beaten" in " ".join(out.getvalue().replace("│", " ").split())
