@@ -228,15 +228,15 @@ def _drive(ctx: CheckContext, b: BoundEntry, key: str) -> _Drive | None:
         total = float(th[i, l] / v[i, l] if key == "dwell_time_from_t0" else v[i, l] * th[i, l])
     low = ctx.low
     w_sup = np.array([c.sup for c in ctx.noise])
-    seed = low.seed_structure  # the sensor link alone spikes: its offset is y0, its noise w
-    offsets = low.y0 if seed else np.concatenate([lk.offset for lk in low.spiking])
-    direct = w_sup if seed else np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.spiking])
+    offsets = np.concatenate([lk.offset for lk in low.spiking])
+    direct = np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.spiking])
     push = float(offsets[i]) if l == 0 else -float(offsets[i])
     return _Drive(channel=i, neuron=l, total=total, offset=max(push, 0.0), noise=float(direct[i]))
 
 
 def _causes(ctx: CheckContext, flagged: dict[str, list[BoundEntry]], gain: float | None, cond: Conditioning,
-            baseline_ult: float | None, worst_ult: float | None, tol: Tolerances) -> tuple[list[str], list[str]]:
+            baseline_ult: float | None, worst_ult: float | None, r0: float | None,
+            tol: Tolerances) -> tuple[list[str], list[str]]:
     """The causes in words (each from a computed number) and what to try."""
     causes, tries = [], []
 
@@ -288,9 +288,8 @@ def _causes(ctx: CheckContext, flagged: dict[str, list[BoundEntry]], gain: float
             elif main == "noise":
                 causes.append(f"{where}, of which the noise sup |w_{d.channel + 1}| is {d.noise:.3g}")
                 tries.append(TRY_NOISE)
-            elif key == "dwell_time_from_t0" and b.envelope is not None and ctx.study.initial_deviation_max():
-                r0 = float(ctx.study.initial_deviation_max() or 0.0)
-                e0 = float(b.envelope.at(0.0, r0))
+            elif key == "dwell_time_from_t0" and b.envelope is not None and r0:
+                e0 = float(b.envelope.at(0.0, float(r0)))
                 constant = envelope_gain(b.envelope, tol) or b.envelope.c
                 if e0 - b.envelope.b >= b.envelope.b:  # the transient the envelope allows at t = 0 dominates
                     lead = (f"{where}, of which the envelope's transient at t = 0 is {e0 - b.envelope.b:.3g} x "
@@ -398,7 +397,7 @@ def check_bound_quality(ctx: CheckContext) -> CheckResult:
         among = "" if _all_judged(unjudged_by) and not unscaled else " among those judged"
         return declared_result("bound_quality", status="pass", margin=margin, data=data,
                                detail=f"no vacuous bound{among}: {what}; margin in orders of magnitude")
-    causes, tries = _causes(ctx, flagged, worst_gain, cond, baseline_ult, worst_ult, tol)
+    causes, tries = _causes(ctx, flagged, worst_gain, cond, baseline_ult, worst_ult, r0, tol)
     data.update(findings=parts, causes=causes, what_to_try=tries)
     return declared_result(
         "bound_quality", status="warn", margin=margin, data=data,

@@ -121,6 +121,22 @@ class Attained:
         settled window, else the envelope over the window."""
         return certified if self.ultimate_settled else self.ultimate_window_envelope
 
+    @property
+    def ultimate_beaten(self) -> bool:
+        """``ultimate_bound`` beyond the envelope over its window by more than the
+        allowance: a counterexample (the rule of
+        :attr:`spikecert.falsify.document.ClaimResult.beaten`)."""
+        a, env = self.ultimate_bound, self.ultimate_window_envelope
+        return a is not None and env is not None and a > env + self.ultimate_allowance
+
+    def ultimate_above_limsup(self, certified: float | None) -> bool:
+        """A settled window's ``ultimate_bound`` above the certified limsup bound
+        ``certified`` by more than the allowance: a warning, not a refutation (the rule of
+        :attr:`spikecert.falsify.document.ClaimResult.above_limsup`)."""
+        a = self.ultimate_bound
+        return self.ultimate_settled and a is not None and certified is not None \
+            and a > certified + self.ultimate_allowance
+
     def to_dict(self) -> dict:
         return jsonable(dict(ultimate_bound=self.ultimate_bound, envelope_ratio=self.envelope_ratio,
                              dwell_time=self.dwell_time, dwell_certified=self.dwell_certified, source=self.source,

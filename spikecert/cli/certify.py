@@ -158,10 +158,10 @@ def render(cert: Certificate, file=None) -> None:
                                  f"{_num(a.ultimate_window_envelope)} there)")
                 else:
                     ult = escape(bracket(_num(a.ultimate_bound), ult, a.ultimate_bound > b.ultimate_bound_xp))
-                    window_env = a.ultimate_window_envelope
-                    if window_env is not None and a.ultimate_bound > window_env + a.ultimate_allowance:
-                        ult += escape(f" (beyond the envelope over the window {_num(window_env)}: beaten)")
-                    elif a.ultimate_bound > b.ultimate_bound_xp + a.ultimate_allowance:  # a warning (THEORY 8)
+                    if a.ultimate_beaten:
+                        ult += escape(f" (beyond the envelope over the window {_num(a.ultimate_window_envelope)}: "
+                                      "beaten)")
+                    elif a.ultimate_above_limsup(b.ultimate_bound_xp):  # a warning (THEORY 8)
                         ult += " (above the limsup bound in a finite window)"
             if a is not None and a.dwell_time is not None and a.dwell_certified is not None:
                 crossed = a.dwell_certified > a.dwell_time

@@ -380,15 +380,14 @@ def _two_sided(cert: Certificate) -> list[dict[str, Any]]:
             ultimate = Markup("[") + fmt(a.ultimate_bound) + Markup(", ") + fmt(ult) + Markup("]")
         window_env = a.ultimate_window_envelope
         # refuted only beyond the envelope over the window, a finite-time statement (THEORY 8)
-        beaten = window_env is not None and a.ultimate_bound is not None \
-            and a.ultimate_bound > window_env + a.ultimate_allowance
+        beaten = a.ultimate_beaten
         if beaten:
             ultimate += (Markup(" <small>beyond the envelope over the window ") + fmt(window_env)
                          + Markup(": a counterexample (a soundness bug)</small>"))
         elif not a.ultimate_settled:
             ultimate += Markup(" <small>not settled: window inside the transient, against the envelope over the "
                                "window (limsup bound ") + fmt(b.ultimate_bound_xp) + Markup(" not tested)</small>")
-        elif ult is not None and a.ultimate_bound is not None and a.ultimate_bound > ult + a.ultimate_allowance:
+        elif a.ultimate_above_limsup(b.ultimate_bound_xp):
             ultimate += (Markup(" <small>above the limsup bound in a finite window, within the envelope over "
                                 "the window ") + fmt(window_env)
                          + Markup(": a warning, not a counterexample (a longer falsify --horizon tells a late "

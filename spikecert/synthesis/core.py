@@ -213,6 +213,7 @@ class Design:
             ref = dict(pt.to_dict(), label=case_label(th),
                        measured=_m(self.measured.get("reference")))
         bound = self.certificate.bounds[1] if len(self.certificate.bounds) > 1 else None
+        tradeoff = self.tradeoff
         return jsonable(dict(
             format=DESIGN_FORMAT, version=DESIGN_VERSION, spikecert=__version__, name=self.name, spec=self.spec_path,
             spec_sha256=self.spec_sha256, target=p.target.to_dict(), target_text=p.target.text(),
@@ -233,7 +234,7 @@ class Design:
                         measured=_m(self.measured.get("chosen"))),
             front=[f.to_dict() for f in self.front],
             saving=dict(certified=self.saving_certified, measured=self.saving_measured),
-            tradeoff=None if self.tradeoff is None else self.tradeoff.to_dict(),
+            tradeoff=None if tradeoff is None else tradeoff.to_dict(),
             certificate=dict(certified=self.certificate.certified,
                              bounds_certified=self.certificate.bounds_certified,
                              ultimate_bound=None if bound is None else bound.ultimate_bound_xp,
