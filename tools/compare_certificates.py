@@ -22,7 +22,10 @@ error message.  The comparison (:func:`diff_documents`) walks the whole document
   zero stays a zero.
 
 Left out, and only these: the top-level ``wall_time_s`` (a timing) and ``versions`` (the
-packages of the machine).  Simulations (:data:`SIMULATED`: the bundled examples): every
+packages of the machine); and the ``witnesses`` block of certificate version 3 (issue 29:
+what ``spikecert verify`` re-checks, the LMI solutions; version 3 is version 2 and that
+block, so a version 3 document is compared as version 2 without it, :data:`WITNESS_VERSIONS`).
+Simulations (:data:`SIMULATED`: the bundled examples): every
 case, the baseline included, from the spec's first :data:`SIM_ICS` initial conditions,
 over :data:`SIM_HORIZON` s (window its last tenth), the batch summaries compared: spike
 counts and the trajectory's end time equal, and the final smooth state, the window max
@@ -69,6 +72,9 @@ SIM_ICS = 2
 SIM_HORIZON = 1.0
 #: Top-level fields of a certificate that are not compared (a timing, the machine's packages).
 UNCOMPARED = ("wall_time_s", "versions")
+#: Certificate versions that only add the ``witnesses`` block, and the version compared
+#: in their place (the goldens were stored before witnesses existed).
+WITNESS_VERSIONS = {3: 2}
 
 
 def spec_paths(patterns: tuple[str, ...] = SPEC_PATTERNS) -> list[str]:
@@ -95,7 +101,15 @@ def certificate_document(spec: str) -> dict:
         return {"error": str(exc)}
     finally:
         os.chdir(cwd)
-    return {k: v for k, v in doc.items() if k not in UNCOMPARED}
+    return without_witnesses({k: v for k, v in doc.items() if k not in UNCOMPARED})
+
+
+def without_witnesses(doc: dict) -> dict:
+    """A certificate document of a version of :data:`WITNESS_VERSIONS` as the version it
+    extends: without its ``witnesses`` block (other documents unchanged)."""
+    if doc.get("version") not in WITNESS_VERSIONS:
+        return doc
+    return {k: v for k, v in doc.items() if k != "witnesses"} | {"version": WITNESS_VERSIONS[doc["version"]]}
 
 
 def simulation_document(spec: str) -> dict:

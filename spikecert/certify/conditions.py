@@ -161,15 +161,23 @@ def channels(low: LoweredLoop) -> list[tuple[np.ndarray, np.ndarray, float]]:
     return [(c["G"], c["H"], c["L"]) for c in low.nonlinear_channels()]
 
 
+def iss_groups(low: LoweredLoop) -> list[tuple[str, np.ndarray]]:
+    """The input groups of check 7 (d, w, each spiking link's decoded spike error at its
+    destination), those that enter the loop, with their names: the gains' keys."""
+    blk = low.linear_blocks()
+    spikes = [(lk.role.error, -low.perturbation(lk.role.destination)) for lk in low.spiking]
+    return [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), *spikes) if B.size and np.any(B)]
+
+
 def check_iss(ctx: CheckContext) -> CheckResult:
-    """Check 7: Sigma_cont ISS w.r.t. (d, w, y_hat_e), with explicit linear gains."""
+    """Check 7: Sigma_cont ISS w.r.t. (d, w, y_hat_e), with explicit linear gains.  A
+    verified LMI solution is the result's witness (P, tau, mu, the decay rate and the
+    solve's exact diagonal scaling: ``spikecert verify``)."""
     low, tol = ctx.low, ctx.tol
     blk = low.linear_blocks()
     A = blk["A"]
     alpha = -spectral_abscissa(A)
-    # each spiking link's decoded spike error, a perturbation of its destination signal
-    spikes = [(lk.role.error, -low.perturbation(lk.role.destination)) for lk in low.spiking]
-    groups = [(name, B) for name, B in (("d", blk["B_d"]), ("w", blk["B_w"]), *spikes) if B.size and np.any(B)]
+    groups = iss_groups(low)
     if low.nonlinearity is None:
         if alpha <= tol.eig_real:
             return _result("iss_lmi", status="fail", margin=float(alpha),
@@ -209,9 +217,11 @@ def check_iss(ctx: CheckContext) -> CheckResult:
               f"({best.message}); linear ISS gains on |x_p|: "
               + ", ".join(f"gamma_{k} = {v:.4g}" for k, v in gains.items())
               + f"; tau = {np.array2string(tau, precision=4)}; solves tried: {len(search.tried)}")
-    return _result("iss_lmi", status="pass", margin=float(best.lam), detail=detail,
-                       data=dict(decay_rate=best.lam, gains=gains, tau=tau, max_eig=best.max_eig,
-                                 slack=best.slack, hurwitz_margin=alpha, solves=len(search.tried)))
+    res = _result("iss_lmi", status="pass", margin=float(best.lam), detail=detail,
+                  data=dict(decay_rate=best.lam, gains=gains, tau=tau, max_eig=best.max_eig,
+                            slack=best.slack, hurwitz_margin=alpha, solves=len(search.tried)))
+    return replace(res, witness=dict(kind="iss_lmi", decay_rate=best.lam, P=best.P, tau=tau, mu=mu,
+                                     scale=problem.scale, groups=[name for name, _ in groups]))
 
 
 def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResult:

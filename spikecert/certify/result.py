@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 from ..cases import Case, CaseKey, Envelope, MissingBoundError, Threshold, case_key, case_label
 
-__all__ = ["NON_FINITE_TEXT", "from_jsonable",
+__all__ = ["NON_FINITE_TEXT", "from_jsonable", "CERTIFICATE_READ_VERSIONS",
            "CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult",
            "BoundEntry", "Certificate", "jsonable"]
 
@@ -67,6 +67,10 @@ class CheckResult:
         The condition implemented, with its THEORY reference.
     data
         Extra numbers (eigenvalues, zeros, gains, ...), JSON-serialisable.
+    witness
+        What re-derives the result without search (``spikecert verify``, THEORY "The
+        checker"), e.g. the LMI solution of ``iss_lmi``; written to the certificate's
+        ``witnesses`` block, not to the check's entry.  Empty where the check has none.
     """
 
     id: str
@@ -76,14 +80,16 @@ class CheckResult:
     detail: str
     condition: str
     data: dict = field(default_factory=dict)
+    witness: dict = field(default_factory=dict, compare=False, repr=False)
 
     def to_dict(self) -> dict:
-        return jsonable(asdict(self))
+        return jsonable({k: v for k, v in asdict(self).items() if k != "witness"})
 
     @classmethod
-    def from_dict(cls, data: dict) -> CheckResult:
+    def from_dict(cls, data: dict, witness: dict | None = None) -> CheckResult:
         return cls(id=data["id"], title=data["title"], status=data["status"], margin=from_jsonable(data.get("margin")),
-                   detail=data.get("detail", ""), condition=data.get("condition", ""), data=data.get("data") or {})
+                   detail=data.get("detail", ""), condition=data.get("condition", ""), data=data.get("data") or {},
+                   witness=witness or {})
 
 
 @dataclass(frozen=True)
@@ -265,8 +271,11 @@ def from_jsonable(value: Any) -> Any:
 
 
 #: The certificate JSON document: its name and version (bumped on any incompatible change).
+#: Version 3 adds the ``witnesses`` block (``spikecert verify``); version 2 documents are
+#: still read (:data:`CERTIFICATE_READ_VERSIONS`), without witnesses.
 CERTIFICATE_FORMAT = "spikecert.certificate"
-CERTIFICATE_VERSION = 2
+CERTIFICATE_VERSION = 3
+CERTIFICATE_READ_VERSIONS = (2, 3)
 
 Verdict = Literal["certified", "stable_no_bounds", "not_certified"]
 
@@ -404,6 +413,7 @@ class Certificate:
             "spec_path": self.spec_path,
             "wall_time_s": self.wall_time_s,
             "info": self.info,
+            "witnesses": {c.id: c.witness for c in self.checks if c.witness},
         })
 
     @classmethod
@@ -413,16 +423,17 @@ class Certificate:
         Raises
         ------
         ValueError
-            When ``data`` is not a certificate document of this version (``format`` and
-            ``version`` say what it is).
+            When ``data`` is not a certificate document of a version read here (``format``
+            and ``version`` say what it is; :data:`CERTIFICATE_READ_VERSIONS`).
         """
         fmt, ver = data.get("format"), data.get("version")
-        if fmt != CERTIFICATE_FORMAT or ver != CERTIFICATE_VERSION:
+        if fmt != CERTIFICATE_FORMAT or ver not in CERTIFICATE_READ_VERSIONS:
             raise ValueError(f"is a {fmt!r} document version {ver!r}, not {CERTIFICATE_FORMAT!r} "
                              f"version {CERTIFICATE_VERSION}")
+        witnesses = data.get("witnesses") or {}
         return cls(name=data["name"], certified=bool(data["certified"]),
                    bounds_certified=bool(data.get("bounds_certified", False)),
-                   checks=tuple(CheckResult.from_dict(c) for c in data["checks"]),
+                   checks=tuple(CheckResult.from_dict(c, witnesses.get(c["id"])) for c in data["checks"]),
                    bounds=tuple(BoundEntry.from_dict(b) for b in data["bounds"]),
                    tolerances=data.get("tolerances") or {}, solver=data.get("solver") or {},
                    versions=data.get("versions") or {}, spec_sha256=data.get("spec_sha256"),
