@@ -208,6 +208,16 @@ x_c0 = 0
 """
 
 
+@pytest.fixture(scope="session")
+def small_pendulum_spec(tmp_path_factory) -> Path:
+    """:data:`SMALL_PENDULUM` with the one threshold 0.01, written once per session (a
+    nonlinear loop whose ISS LMI certifies in about a second)."""
+    path = tmp_path_factory.mktemp("pendulum") / "pendulum.toml"
+    path.write_text(SMALL_PENDULUM.format(thresholds="[0.01]", region="", phi="0.5*(z - sin(z))", lipschitz=1,
+                                          ics="[[0.3, 0], [-0.2, 0.1]]"), encoding="utf-8")
+    return path
+
+
 @pytest.fixture
 def small_pendulum(tmp_path):
     """Writes :data:`SMALL_PENDULUM` with the given parts to a spec file and returns its path."""

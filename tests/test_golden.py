@@ -70,3 +70,14 @@ def test_the_comparison_finds_a_changed_number_a_changed_string_and_a_missing_ke
     counted = json.loads(json.dumps(doc))
     counted["bounds"][0]["n"] = 4
     assert [p for p, _ in golden.diff_documents(doc, counted)] == ["/bounds[0]/n"]
+
+
+def test_a_version_3_certificate_is_compared_as_version_2_without_its_witnesses():
+    """Issue 29: version 3 only adds the witnesses block; the goldens (version 2) pin the rest."""
+    v3 = {"format": "spikecert.certificate", "version": 3, "checks": [], "witnesses": {"iss_lmi": {"P": [[1.0]]}}}
+    assert golden.without_witnesses(v3) == {"format": "spikecert.certificate", "version": 2, "checks": []}
+    v2 = {"format": "spikecert.certificate", "version": 2, "checks": []}
+    assert golden.without_witnesses(v2) == v2
+    assert list(golden.diff_documents(v2, golden.without_witnesses(v3))) == []
+    changed = v3 | {"checks": [{"id": "x"}]}
+    assert [p for p, _ in golden.diff_documents(v2, golden.without_witnesses(changed))] == ["/checks"]

@@ -424,7 +424,7 @@ class Certificate:
         ------
         ValueError
             When ``data`` is not a certificate document of a version read here (``format``
-            and ``version`` say what it is; :data:`CERTIFICATE_READ_VERSIONS`).
+            and ``version`` say what it is; versions 2 and 3 are read).
         """
         fmt, ver = data.get("format"), data.get("version")
         if fmt != CERTIFICATE_FORMAT or ver not in CERTIFICATE_READ_VERSIONS:

@@ -14,13 +14,8 @@ from spikecert.certify.result import CERTIFICATE_VERSION, Certificate
 
 
 @pytest.fixture(scope="module")
-def pendulum_cert(tmp_path_factory):
-    from conftest import SMALL_PENDULUM
-
-    path = tmp_path_factory.mktemp("witness") / "pendulum.toml"
-    path.write_text(SMALL_PENDULUM.format(thresholds="[0.01]", region="", phi="0.5*(z - sin(z))", lipschitz=1,
-                                          ics="[[0.3, 0], [-0.2, 0.1]]"), encoding="utf-8")
-    return certify(path)
+def pendulum_cert(small_pendulum_spec):
+    return certify(small_pendulum_spec)
 
 
 def test_iss_lmi_carries_its_solution_in_the_witnesses_block(pendulum_cert):
