@@ -13,7 +13,9 @@ stays cheap for the pytest plugin and the CLI's ``--help``)::
 can be called (:mod:`spikecert._callable`); their functions are also
 ``spikecert.certify.certify`` and ``spikecert.simulate.simulate``.  So is
 ``spikecert.sweep(spec, {"delta": [...]})`` (:func:`spikecert.sweep.sweep`: a table,
-one row per grid point and case).  Also exported:
+one row per grid point and case), and ``spikecert.verify(spec, "cert.json")``
+(:func:`spikecert.verify.verify`: re-check a stored certificate from its witnesses,
+calling no solver).  Also exported:
 ``load_spec``, ``run_study``, ``simulate_batch``, ``simulate_one``, the model classes
 (``ClosedLoop``, ``Plant``, ``Encoder``, ``Decoder``, ``LTIController``, ``Signal``, ...)
 and the verified LTI utilities of :mod:`spikecert.lti` (``peak_to_peak_gain``,
@@ -28,7 +30,7 @@ from typing import Any
 __version__ = "0.3.0"
 
 #: The stages that are also verbs: ``spikecert.certify(loop)`` calls the subpackage.
-_CALLABLE_SUBPACKAGES = ("certify", "simulate", "sweep")
+_CALLABLE_SUBPACKAGES = ("certify", "simulate", "sweep", "verify")
 
 _EXPORTS = {
     "report": "spikecert.reports",

@@ -37,7 +37,7 @@ def test_each_export_is_the_object_of_its_home_module(name):
 
 
 def test_dir_lists_exactly_the_public_names():
-    assert dir(spikecert) == sorted(["__version__", "certify", "simulate", "sweep", *spikecert._EXPORTS])
+    assert dir(spikecert) == sorted(["__version__", "certify", "simulate", "sweep", "verify", *spikecert._EXPORTS])
 
 
 def test_the_stages_are_subpackages_that_can_be_called(monkeypatch):
@@ -48,20 +48,23 @@ def test_the_stages_are_subpackages_that_can_be_called(monkeypatch):
     import spikecert.certify
     import spikecert.simulate
     import spikecert.sweep
+    import spikecert.verify
 
-    for name in ("certify", "simulate", "sweep"):
+    for name in ("certify", "simulate", "sweep", "verify"):
         module = getattr(spikecert, name)
         assert isinstance(module, types.ModuleType) and callable(module)
         assert module is importlib.import_module(f"spikecert.{name}")
     seen = []
-    for name in ("certify", "simulate", "sweep"):
+    for name in ("certify", "simulate", "sweep", "verify"):
         monkeypatch.setattr(getattr(spikecert, name), name, lambda *a, _n=name, **k: seen.append((_n, a, k)) or _n)
     assert spikecert.certify("spec.toml", deltas=[0.1]) == "certify"
     assert spikecert.simulate("spec.toml", None, horizon=2.0) == "simulate"
     assert spikecert.sweep("spec.toml", {"delta": [0.1]}, jobs=1) == "sweep"
+    assert spikecert.verify("spec.toml", "cert.json") == "verify"
     assert seen == [("certify", ("spec.toml",), dict(deltas=[0.1])),
                     ("simulate", ("spec.toml", None), dict(horizon=2.0)),
-                    ("sweep", ("spec.toml", {"delta": [0.1]}), dict(jobs=1))]
+                    ("sweep", ("spec.toml", {"delta": [0.1]}), dict(jobs=1)),
+                    ("verify", ("spec.toml", "cert.json"), {})]
 
 
 def test_import_is_lazy():

@@ -33,7 +33,7 @@ EXIT_STOPPED = 3  # the simulation stopped (Zeno guard, non-finite state): the l
 EXIT_INTERNAL = 4  # an internal error (a bug in spikecert): one line, and a request for a bug report
 
 # One module per command, each with add_parser(subparsers) setting ``run``.
-COMMANDS = ("certify", "simulate", "falsify", "design", "report", "check", "sweep", "examples")
+COMMANDS = ("certify", "verify", "simulate", "falsify", "design", "report", "check", "sweep", "examples")
 
 _INPUT = "bad input or usage (one line naming the file and the place in it; nothing half-written)"
 _INTERNAL = "internal error, a bug in spikecert (one line asking for a bug report)"
@@ -56,6 +56,13 @@ EXIT_CODES: dict[str | None, dict[int, str]] = {
         EXIT_OK: "certified with quantitative bounds",
         EXIT_FAIL: "not certified, or certified stable without a quantitative bound",
         EXIT_INPUT: _INPUT,
+        EXIT_INTERNAL: _INTERNAL,
+    },
+    "verify": {
+        EXIT_OK: "every claim of the certificate was verified from its witnesses",
+        EXIT_FAIL: "some claim failed to verify, or has no checker yet (each is named)",
+        EXIT_INPUT: "bad input or usage (one line naming the file and the place in it), also a certificate of "
+                    "another spec, of version 2 (no witnesses), without the loop's checks or with a missing witness",
         EXIT_INTERNAL: _INTERNAL,
     },
     "simulate": {

@@ -25,7 +25,7 @@ def _zeros(r: int, c: int) -> Enclosure:
 
 def dissipation_matrix(A, Gs: Sequence, Hs: Sequence, Ls: Sequence, Bs: Sequence, P, tau, mu,
                        lam: float) -> Enclosure:
-    """An enclosure of the S-procedure matrix of THEORY 4 (:meth:`spikecert.certify.lmi.LMIProblem.matrix`)
+    """An enclosure of the S-procedure matrix of THEORY 4 (``spikecert.certify.lmi.LMIProblem.matrix``)
 
         [ A'P + PA + lam P + sum_j tau_j L_j^2 H_j'H_j   P G_j    P B_g  ]
         [ G_j'P                                          -tau_j   0      ]

@@ -195,7 +195,8 @@ def test_what_a_command_raises_becomes_its_exit_code(cli, monkeypatch, exc, code
 
 # The arguments each command parses before its run (a file that does not exist: run never
 # reads it here).
-_ARGS = {"certify": ["spec.toml"], "simulate": ["spec.toml"], "falsify": ["spec.toml"],
+_ARGS = {"certify": ["spec.toml"], "verify": ["spec.toml", "cert.json"], "simulate": ["spec.toml"],
+         "falsify": ["spec.toml"],
          "design": ["spec.toml", "--out", "d.toml"], "report": ["spec.toml", "-o", "r.html"], "check": ["spec.toml"],
          "sweep": ["spec.toml"], "examples": ["dir"]}
 _STOPPED_AND_BUGS = [(command, code) for command, codes in cli_main.EXIT_CODES.items() if command

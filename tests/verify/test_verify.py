@@ -1,0 +1,136 @@
+"""spikecert.verify on real certificates: what it verifies, and the tamper tests of issue
+29 (a lowered gain, a nudged P, a changed decay rate, a changed spec, a dropped witness,
+an old version): each refused, naming the claim or the place."""
+
+from __future__ import annotations
+
+import copy
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from memo import certified
+
+from spikecert.errors import SpecError
+from spikecert.verify import ClaimCheck, Verification, verify
+
+VERIFIED_CHECKS = {"decoder_hurwitz", "decoder_input_rank", "iss_lmi"}
+
+
+@pytest.fixture(scope="module")
+def pendulum(small_pendulum_spec):
+    """A small nonlinear loop (its ISS LMI has a witness): its spec path and certificate JSON."""
+    return small_pendulum_spec, certified(small_pendulum_spec).to_dict()
+
+
+def _status(v: Verification) -> dict[str, str]:
+    return {c.claim: c.status for c in v.claims}
+
+
+def test_the_reference_example_verifies_its_lmi_and_decoder_claims_and_no_more(reference_spec):
+    cert = certified(reference_spec)
+    v = verify(reference_spec, cert.to_dict())
+    status = _status(v)
+    assert {k for k, s in status.items() if s == "verified"} == VERIFIED_CHECKS
+    assert "failed" not in status.values()
+    assert not v.passed  # the other checks and every bound have no checker yet, and say so
+    assert status["bounds[Delta = 0.01].ultimate_bound_xp"] == "unchecked"
+    lines = {c.claim: c.detail for c in v.claims}
+    assert lines["equilibrium"] == "not verified: no checker for equilibrium yet"
+    iss = next(c for c in v.claims if c.claim == "iss_lmi")
+    assert iss.verified == cert.check("iss_lmi").data["decay_rate"] and "gamma_w <= 12.1692" in iss.detail
+    assert v.to_dict()["counts"] == {"verified": 3, "failed": 0, "unchecked": len(v.claims) - 3}
+
+
+def test_passed_needs_every_claim_verified():
+    ok = ClaimCheck("a", "verified", "")
+    assert Verification("x", None, (ok, ok), 0.0).passed
+    assert not Verification("x", None, (ok, ClaimCheck("b", "unchecked", "")), 0.0).passed
+    assert not Verification("x", None, (ok, ClaimCheck("b", "failed", "")), 0.0).passed
+    assert not Verification("x", None, (), 0.0).passed  # nothing checked is not verified
+
+
+def _iss(doc: dict) -> dict:
+    return next(c for c in doc["checks"] if c["id"] == "iss_lmi")
+
+
+def test_the_untampered_pendulum_lmi_verifies(pendulum):
+    path, doc = pendulum
+    assert _status(verify(path, doc))["iss_lmi"] == "verified"
+
+
+@pytest.mark.parametrize("tamper, says", [
+    ("gain", "gains are below what the witness proves"),
+    ("P", "could not be proven"),
+    ("decay_rate", "is not the witness's"),
+    ("multiplier", "could not be proven"),
+])
+def test_a_tampered_claim_or_witness_fails_naming_the_claim(pendulum, tamper, says):
+    path, doc = pendulum
+    doc = copy.deepcopy(doc)
+    iss, w = _iss(doc), doc["witnesses"]["iss_lmi"]
+    if tamper == "gain":  # a certified bound lowered by one part in 1e6
+        name = w["groups"][0]
+        iss["data"]["gains"][name] *= 1 - 1e-6
+    elif tamper == "P":  # one entry nudged, symmetrically (an asymmetric P is refused outright)
+        P = np.array(w["P"])
+        k = int(np.argmax(np.abs(P[0, 1:]))) + 1
+        for i, j in ((0, k), (k, 0)):
+            P[i, j] *= 1 + 1e-2
+        w["P"] = P.tolist()
+    elif tamper == "decay_rate":
+        iss["data"]["decay_rate"] *= 1 + 1e-6
+        iss["margin"] = iss["data"]["decay_rate"]
+    else:  # the S-procedure multiplier of the sector term cut to a tenth
+        w["tau"] = [t / 10 for t in w["tau"]]
+    v = verify(path, doc)
+    bad = [c for c in v.claims if c.status == "failed"]
+    assert [c.claim for c in bad] == ["iss_lmi"] and says in bad[0].detail
+    assert not v.passed
+
+
+def test_a_dropped_or_malformed_witness_is_bad_input_naming_it(pendulum):
+    path, doc = pendulum
+    dropped = copy.deepcopy(doc)
+    del dropped["witnesses"]["iss_lmi"]
+    with pytest.raises(SpecError, match=r"witnesses\.iss_lmi: is missing"):
+        verify(path, dropped, name="cert.json")
+    short = copy.deepcopy(doc)
+    short["witnesses"]["iss_lmi"]["P"] = short["witnesses"]["iss_lmi"]["P"][:-1]
+    with pytest.raises(SpecError, match=r"witnesses\.iss_lmi: does not fit the loop"):
+        verify(path, short)
+    words = copy.deepcopy(doc)
+    words["witnesses"]["iss_lmi"]["mu"] = ["a"]
+    with pytest.raises(SpecError, match=r"witnesses\.iss_lmi\.mu: is not an array of numbers"):
+        verify(path, words)
+
+
+def test_another_spec_an_old_version_or_a_missing_check_is_bad_input(pendulum, tmp_path):
+    path, doc = pendulum
+    changed = tmp_path / "changed.toml"  # one number of the spec changed
+    changed.write_text(path.read_text(encoding="utf-8").replace("[[0, 1], [-1, -1]]", "[[0, 1], [-1, -1.0001]]"),
+                       encoding="utf-8")
+    assert changed.read_text(encoding="utf-8") != path.read_text(encoding="utf-8")
+    with pytest.raises(SpecError, match="cert.json: spec_sha256: was written for another spec"):
+        verify(changed, doc, name="cert.json")
+    old = {k: v for k, v in doc.items() if k != "witnesses"} | {"version": 2}
+    with pytest.raises(SpecError, match="version 2 .it has no witnesses: certify again"):
+        verify(path, old)
+    fewer = copy.deepcopy(doc)
+    fewer["checks"] = [c for c in fewer["checks"] if c["id"] != "plant_detectable"]
+    with pytest.raises(SpecError, match=r"checks: does not have the loop's checks \(missing \['plant_detectable'\]"):
+        verify(path, fewer)
+
+
+def test_verify_imports_no_solver(pendulum, tmp_path):
+    path, doc = pendulum
+    cert = tmp_path / "cert.json"
+    cert.write_text(json.dumps(doc), encoding="utf-8")
+    code = ("import sys, spikecert.verify as v; r = v.verify(sys.argv[1], sys.argv[2]); "
+            "print(sorted(c.claim for c in r.claims if c.status == 'verified')); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('cvxpy', 'clarabel', 'scs')))")
+    out = subprocess.run([sys.executable, "-c", code, str(path), str(cert)], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out == [repr(sorted(VERIFIED_CHECKS)), "[]"]
