@@ -149,14 +149,22 @@ def check_iss_lmi(low, res, tol: dict, link: str) -> ClaimCheck:
                                            f"the witness's {lam!r}", certified=printed, verified=lam, rule="margin")
     if not power_of_two(d):
         return ClaimCheck(claim, "failed", "the witness's scaling is not a power of two per state (not exact)")
-    dinv = 1.0 / d
-    As = dinv[:, None] * A * d[None, :]  # exact: powers of two
-    Ps = d[:, None] * P * d[None, :]
-    Gs = [dinv * np.asarray(g, float) for g, _, _ in chans]
-    Hs = [np.asarray(h, float) * d for _, h, _ in chans]
+    with np.errstate(all="ignore"):  # an overflow or underflow is caught below
+        dinv = 1.0 / d
+        As = dinv[:, None] * A * d[None, :]  # exact: powers of two
+        Ps = d[:, None] * P * d[None, :]
+        Gs = [dinv * np.asarray(g, float) for g, _, _ in chans]
+        Hs = [np.asarray(h, float) * d for _, h, _ in chans]
+        Bs = [dinv[:, None] * B for _, B in groups]
+        Cs = C * d[None, :]
+        back = [(d[:, None] * As * dinv[None, :], A), (dinv[:, None] * Ps * dinv[None, :], P),
+                (Cs * dinv[None, :], C)]
+        back += [(d * g, np.asarray(g0, float)) for g, (g0, _, _) in zip(Gs, chans)]
+        back += [(h * dinv, np.asarray(h0, float)) for h, (_, h0, _) in zip(Hs, chans)]
+        back += [(d[:, None] * b, b0) for b, (_, b0) in zip(Bs, groups)]
     Ls = [float(L) for _, _, L in chans]
-    Bs = [dinv[:, None] * B for _, B in groups]
-    Cs = C * d[None, :]
+    if not all(np.array_equal(x, y) for x, y in back):  # an underflow or overflow lost bits: not exact
+        return ClaimCheck(claim, "failed", "the witness's scaling does not map the loop's matrices exactly")
     if not lmi_holds(As, Gs, Hs, Ls, Bs, Ps, tau, mu, lam):
         return ClaimCheck(claim, "failed", f"the dissipation LMI at the witness (lambda = {lam:.6g}) could not be "
                                            "proven: P > 0 and the S-procedure matrix < 0 (Rump's test on its "

@@ -66,6 +66,8 @@ def test_the_untampered_pendulum_lmi_verifies(pendulum):
     ("P", "could not be proven"),
     ("decay_rate", "is not the witness's"),
     ("multiplier", "could not be proven"),
+    ("scale", "is not a power of two"),
+    ("huge scale", "does not map the loop's matrices exactly"),
 ])
 def test_a_tampered_claim_or_witness_fails_naming_the_claim(pendulum, tamper, says):
     path, doc = pendulum
@@ -83,8 +85,12 @@ def test_a_tampered_claim_or_witness_fails_naming_the_claim(pendulum, tamper, sa
     elif tamper == "decay_rate":
         iss["data"]["decay_rate"] *= 1 + 1e-6
         iss["margin"] = iss["data"]["decay_rate"]
-    else:  # the S-procedure multiplier of the sector term cut to a tenth
+    elif tamper == "multiplier":  # the S-procedure multiplier of the sector term cut to a tenth
         w["tau"] = [t / 10 for t in w["tau"]]
+    elif tamper == "scale":  # not an exact scaling
+        w["scale"] = [3.0 * x for x in w["scale"]]
+    else:  # exact, but D P D overflows: the LMI would be proven for another matrix
+        w["scale"] = [2.0 ** 600 * x for x in w["scale"]]
     v = verify(path, doc)
     bad = [c for c in v.claims if c.status == "failed"]
     assert [c.claim for c in bad] == ["iss_lmi"] and says in bad[0].detail
