@@ -77,6 +77,17 @@ def _round_down(x: float) -> float:
     return float(np.nextafter(x * (1.0 - 4 * U), 0.0)) if x > 0 else 0.0
 
 
+def _proven_rate(A, m: float | None, floor: float) -> float | None:
+    """The largest of m (1 - 1e-6), m / 2 and 2 ``floor`` above ``floor`` that
+    :func:`.lyapunov.decay_rate_holds` proves for A (m: the printed margin), or None."""
+    if m is None or not m > floor:
+        return None
+    for rate in (m * (1 - 1e-6), m / 2, 2 * floor):
+        if rate > floor and decay_rate_holds(A, rate):
+            return rate
+    return None
+
+
 def check_decoder_hurwitz(low, res, tol: dict, link: str) -> ClaimCheck:
     """Check 1: the filter's A is Hurwitz, proven by a Lyapunov witness computed here
     (:func:`.lyapunov.decay_rate_holds`) at the largest of a few rates below the printed margin."""
@@ -89,12 +100,12 @@ def check_decoder_hurwitz(low, res, tol: dict, link: str) -> ClaimCheck:
     if m is None or not m > floor:
         return ClaimCheck(claim, "failed", f"the certificate's margin {m!r} does not pass the condition (> {floor})",
                           certified=m)
-    for rate in (m * (1 - 1e-6), m / 2, 2 * floor):
-        if rate > floor and decay_rate_holds(A, rate):
-            return ClaimCheck(claim, "verified",
-                              f"A Hurwitz: every eigenvalue has Re < -{rate:.6g} (proven, Lyapunov witness); "
-                              f"the certificate's margin {m:.6g} is the float spectral abscissa",
-                              certified=m, verified=rate)
+    rate = _proven_rate(A, m, floor)
+    if rate is not None:
+        return ClaimCheck(claim, "verified",
+                          f"A Hurwitz: every eigenvalue has Re < -{rate:.6g} (proven, Lyapunov witness); "
+                          f"the certificate's margin {m:.6g} is the float spectral abscissa",
+                          certified=m, verified=rate)
     return ClaimCheck(claim, "failed", f"no decay rate above {floor} could be proven for A (margin printed {m:.6g})",
                       certified=m)
 
@@ -121,9 +132,15 @@ def check_iss_lmi(low, res, tol: dict, link: str) -> ClaimCheck:
     claim = res.id
     if res.status != "pass":
         return _not_passed(claim, res.status)
-    if low.nonlinearity is None:
-        return ClaimCheck(claim, "unchecked", "not verified: no checker for iss_lmi of an LTI loop (the "
-                                              "peak-to-peak gains) yet")
+    if low.nonlinearity is None:  # LTI: Hurwitz is provable here; the peak-to-peak gains are not yet
+        A, m = low.linear_blocks()["A"], res.margin
+        rate = _proven_rate(A, m, float(tol.get("eig_real", 0.0)))
+        if rate is None:
+            return ClaimCheck(claim, "failed", f"the closed loop could not be proven Hurwitz (margin printed {m!r})",
+                              certified=m)
+        return ClaimCheck(claim, "unchecked", f"closed loop Hurwitz proven (every Re eig < -{rate:.6g}); not "
+                                              "verified: no checker for the LTI loop's peak-to-peak gains yet",
+                          certified=m, verified=rate)
     w = res.witness
     if not w:
         raise SpecError("is missing", path=f"witnesses.{claim}",

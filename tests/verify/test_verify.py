@@ -140,3 +140,28 @@ def test_verify_imports_no_solver(pendulum, tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(path), str(cert)], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     assert out == [repr(sorted(VERIFIED_CHECKS)), "[]"]
+
+
+def test_a_lowered_bound_is_never_called_verified(pendulum):
+    """A certified bound lowered by one part in 1e6: the bounds have no checker yet, so it is
+    reported as not verified (the certificate is refused, exit 1), never as verified."""
+    path, doc = pendulum
+    doc = copy.deepcopy(doc)
+    entry = next(b for b in doc["bounds"] if b["case"] == "Delta = 0.01")
+    entry["ultimate_bound_xp"] *= 1 - 1e-6
+    v = verify(path, doc)
+    claim = next(c for c in v.claims if c.claim == "bounds[Delta = 0.01].ultimate_bound_xp")
+    assert claim.status == "unchecked" and "no checker for bounds[Delta = 0.01].ultimate_bound_xp yet" in claim.detail
+    assert not v.passed
+
+
+def test_an_lti_loops_iss_lmi_is_proven_hurwitz_but_its_gains_are_unchecked():
+    from pathlib import Path
+
+    spec = Path(__file__).resolve().parents[1] / "certify" / "specs" / "resonant_weak_feedback.toml"
+    v = verify(spec, certified(spec).to_dict())
+    iss = next(c for c in v.claims if c.claim == "iss_lmi")
+    assert iss.status == "unchecked" and "closed loop Hurwitz proven" in iss.detail
+    assert "no checker for the LTI loop's peak-to-peak gains yet" in iss.detail
+    assert 0 < iss.verified <= iss.certified  # the proven rate, below the printed spectral abscissa
+    assert {c.claim for c in v.claims if c.status == "verified"} == {"decoder_hurwitz", "decoder_input_rank"}
