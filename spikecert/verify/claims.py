@@ -110,6 +110,22 @@ def check_decoder_hurwitz(low, res, tol: dict, link: str) -> ClaimCheck:
                       certified=m)
 
 
+def check_amplitude_threshold(low, res, tol: dict, link: str) -> ClaimCheck:
+    """Check 2: alpha = Delta, compared exactly on the encoder rebuilt from the spec (the
+    loop certify checks; every case keeps its ratios)."""
+    claim = res.id
+    if res.status != "pass":
+        return _not_passed(claim, res.status)
+    enc = low.link(link).encoder
+    if enc is None:
+        return ClaimCheck(claim, "failed", "the link has no encoder in the loop rebuilt from the spec")
+    alpha, delta = np.asarray(enc.amplitudes, float), np.asarray(enc.thresholds, float)
+    if np.array_equal(alpha, delta):
+        return ClaimCheck(claim, "verified", f"alpha = Delta exactly for each of the {alpha.size} neurons")
+    return ClaimCheck(claim, "unchecked", "not verified: alpha = Delta within the ratio tolerance but not exactly; "
+                                          "no checker for inexact amplitude ratios yet")
+
+
 def check_decoder_input_rank(low, res, tol: dict, link: str) -> ClaimCheck:
     """Check 3: B full column rank, proven by B'B positive definite."""
     claim = res.id
@@ -209,6 +225,7 @@ def check_iss_lmi(low, res, tol: dict, link: str) -> ClaimCheck:
 #: ``decoder_hurwitz`` of the link named ``actuator``).
 CHECKERS: dict[str, Callable[..., ClaimCheck]] = {
     "decoder_hurwitz": check_decoder_hurwitz,
+    "amplitude_threshold": check_amplitude_threshold,
     "decoder_input_rank": check_decoder_input_rank,
     "iss_lmi": check_iss_lmi,
 }

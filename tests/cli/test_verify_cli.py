@@ -30,7 +30,7 @@ def test_a_certificate_with_unchecked_claims_is_exit_1_and_says_which(cli, pendu
     assert any(line.startswith("verified") and " iss_lmi " in line for line in lines)
     assert any(line.startswith("unchecked") and "not verified: no checker for equilibrium yet" in line
                for line in lines)
-    assert lines[-1].startswith("NOT VERIFIED   (3 verified, 0 failed, ")
+    assert lines[-1].startswith("NOT VERIFIED   (4 verified, 0 failed, ")
     doc = json.loads(out.read_text(encoding="utf-8"))
     assert (doc["format"], doc["version"], doc["passed"]) == ("spikecert.verification", 1, False)
     assert {c["claim"]: c["status"] for c in doc["claims"]}["iss_lmi"] == "verified"
@@ -39,7 +39,7 @@ def test_a_certificate_with_unchecked_claims_is_exit_1_and_says_which(cli, pendu
 def test_json_to_stdout_carries_the_document_alone(cli, pendulum):
     spec, cert, _ = pendulum
     res = cli("verify", spec, cert, "--json", "-")
-    assert res.code == 1 and json.loads(res.out)["counts"]["verified"] == 3
+    assert res.code == 1 and json.loads(res.out)["counts"]["verified"] == 4
     assert "NOT VERIFIED" in res.err
 
 

@@ -16,7 +16,7 @@ from memo import certified
 from spikecert.errors import SpecError
 from spikecert.verify import ClaimCheck, Verification, verify
 
-VERIFIED_CHECKS = {"decoder_hurwitz", "decoder_input_rank", "iss_lmi"}
+VERIFIED_CHECKS = {"decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "iss_lmi"}
 
 
 @pytest.fixture(scope="module")
@@ -38,10 +38,11 @@ def test_the_reference_example_verifies_its_lmi_and_decoder_claims_and_no_more(r
     assert not v.passed  # the other checks and every bound have no checker yet, and say so
     assert status["bounds[Delta = 0.01].ultimate_bound_xp"] == "unchecked"
     lines = {c.claim: c.detail for c in v.claims}
+    assert lines["amplitude_threshold"] == "alpha = Delta exactly for each of the 8 neurons"
     assert lines["equilibrium"] == "not verified: no checker for equilibrium yet"
     iss = next(c for c in v.claims if c.claim == "iss_lmi")
     assert iss.verified == cert.check("iss_lmi").data["decay_rate"] and "gamma_w <= 12.1692" in iss.detail
-    assert v.to_dict()["counts"] == {"verified": 3, "failed": 0, "unchecked": len(v.claims) - 3}
+    assert v.to_dict()["counts"] == {"verified": 4, "failed": 0, "unchecked": len(v.claims) - 4}
 
 
 def test_passed_needs_every_claim_verified():
@@ -164,4 +165,23 @@ def test_an_lti_loops_iss_lmi_is_proven_hurwitz_but_its_gains_are_unchecked():
     assert iss.status == "unchecked" and "closed loop Hurwitz proven" in iss.detail
     assert "no checker for the LTI loop's peak-to-peak gains yet" in iss.detail
     assert 0 < iss.verified <= iss.certified  # the proven rate, below the printed spectral abscissa
-    assert {c.claim for c in v.claims if c.status == "verified"} == {"decoder_hurwitz", "decoder_input_rank"}
+    assert {c.claim for c in v.claims if c.status == "verified"} == {"decoder_hurwitz", "amplitude_threshold",
+                                                                      "decoder_input_rank"}
+
+
+def test_alpha_equal_to_delta_within_the_tolerance_but_not_exactly_is_not_verified(small_pendulum_spec, tmp_path):
+    """certify passes amplitude_threshold within ratio_rel (1e-12); the checker verifies
+    only exact equality and says why it does not verify the rest."""
+    from spikecert.certify.result import CheckResult
+    from spikecert.spec import load_spec
+    from spikecert.verify.claims import check_amplitude_threshold
+
+    res = CheckResult("amplitude_threshold", "t", "pass", 1e-12, "", "")
+    low = load_spec(small_pendulum_spec).loops[0].lower()
+    assert check_amplitude_threshold(low, res, {}, "sensor").status == "verified"
+    near = tmp_path / "near.toml"
+    near.write_text(small_pendulum_spec.read_text(encoding="utf-8").replace(
+        "amplitude_ratio = 1", "amplitude_ratio = 1.0000000000001"), encoding="utf-8")
+    low = load_spec(near).loops[0].lower()
+    out = check_amplitude_threshold(low, res, {}, "sensor")
+    assert out.status == "unchecked" and "not exactly" in out.detail
