@@ -48,6 +48,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"{_WORD[c.status]:<12} {c.claim:<{width}}  {c.detail}", file=out)
         n = result.counts()
         verdict = "VERIFIED" if result.passed else "NOT VERIFIED"
-        print(f"{verdict}   ({n['verified']} verified, {n['failed']} failed, {n['unchecked']} without a checker "
-              f"yet, of {len(result.claims)} claims; {result.wall_time_s:.2f} s)", file=out)
+        print(f"{verdict}   ({n['verified']} verified, {n['failed']} failed, {n['unchecked']} unchecked: no checker "
+              f"yet or nothing claimed; of {len(result.claims)} claims; {result.wall_time_s:.2f} s)", file=out)
     return EXIT_OK if result.passed else EXIT_FAIL
