@@ -23,6 +23,7 @@ from .context import CheckContext, declared_result
 from .kernels import l1_spectral, peak_bound
 from .lmi import LMIProblem, search_decay_rate
 from .nonlinear import verify_lipschitz
+from .records import RegionInvariance
 from .result import CheckResult, Status
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -293,19 +294,21 @@ def check_region_invariance(ctx: CheckContext) -> CheckResult:
                                   "relies on the region")
     parts, advice, ok, room = [], [], True, np.inf
     for b in bounds:
-        inv = b.details.get("region_invariance") or dict(proven=False, detail=b.details.get("reason", "not proven"))
-        ok = ok and bool(inv["proven"])
-        if inv.get("level"):
-            room = min(room, 1 - max(inv["ultimate_level"], inv["initial_level_max"]) / inv["level"])
-        parts.append((b.label, inv["detail"]))
-        if inv.get("advice"):
-            advice.append((b.label, inv["advice"]))
+        inv = b.details.region_invariance or RegionInvariance(proven=False, detail=b.details.reason or "not proven")
+        ok = ok and inv.proven
+        if inv.level:
+            assert inv.ultimate_level is not None and inv.initial_level_max is not None  # found with the level
+            room = min(room, 1 - max(inv.ultimate_level, inv.initial_level_max) / inv.level)
+        parts.append((b.label, inv.detail))
+        if inv.advice:
+            advice.append((b.label, inv.advice))
     return _result("region_invariance", status="pass" if ok else "fail",
                        margin=float(room) if np.isfinite(room) else None,
                        detail=cases_text(parts) + "".join(f". What to try for {', '.join(labels)}: {text}"
                                                          for labels, text in by_case(advice)),
-                       data=dict(cases=[{k: v for k, v in (b.details.get("region_invariance") or {}).items()
-                                         if k != "P"} for b in bounds]))
+                       data=dict(cases=[{} if b.details.region_invariance is None else
+                                        {k: v for k, v in b.details.region_invariance.to_dict().items() if k != "P"}
+                                        for b in bounds]))
 
 
 def check_zeno(ctx: CheckContext) -> CheckResult:
@@ -374,7 +377,7 @@ def _zeno_unproven(ctx: CheckContext) -> str | None:
 
 def _why_no_dwell(b) -> str:
     """Why a case has no dwell time, in words: the overflow or the bound's reason."""
-    if b.details.get("overflow"):
+    if b.details.overflow:
         return "the bound on y overflows floating point at these thresholds: see the bounds check"
     return "no bound on y: see the bounds check"
 
@@ -409,7 +412,7 @@ def check_bounds(ctx: CheckContext) -> CheckResult:
             else:
                 worst = min(worst, float(np.min(isi)))
         if missing:
-            reason = b.details.get("reason")
+            reason = b.details.reason
             problems.append((name, ", ".join(missing) + (f" ({reason})" if reason else "")))
     if problems:
         return _result("bounds", status="fail", margin=None,

@@ -104,11 +104,10 @@ def noise_scale(bounds) -> float | None:
     sinusoids; the peak-to-peak gain against a sign signal for channels known by a bound),
     so it is a lower estimate of the worst limsup |x_p|; None when no case has it."""
     for b in bounds:
-        n = b.tight.get("x_p_noise_limsup")
-        if n is None:
+        ebox = b.tight.ebox
+        if ebox is None:
             continue
-        d = b.tight.get("x_p_disturbance_limsup")
-        total = np.asarray(n, float) + (0.0 if d is None else np.asarray(d, float))
+        total = np.asarray(ebox.x_p_noise_limsup, float) + np.asarray(ebox.x_p_disturbance_limsup, float)
         return float(np.max(total)) if total.size else 0.0
     return None
 

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 from ..cases import Case, CaseKey, Envelope, MissingBoundError, Threshold, case_key, case_label
+from .records import BoundDetails, Tight
 
 __all__ = ["NON_FINITE_TEXT", "from_jsonable",
            "CERTIFICATE_FORMAT", "CERTIFICATE_VERSION", "Status", "Verdict", "VERDICT_TEXT", "CheckResult",
@@ -163,8 +164,8 @@ class BoundEntry:
     threshold
         The case's thresholds; None for the continuous baseline.
     ultimate_bound_xp
-        limsup |x_p(t)| <= this, or None when no sound bound was found (``details``
-        ``reason`` says why).
+        limsup |x_p(t)| <= this, or None when no sound bound was found
+        (``details.reason`` says why).
     envelope
         |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t >= 0 (a primary term
         and optional further ones, :class:`~spikecert.cases.Envelope`), or None.
@@ -173,9 +174,15 @@ class BoundEntry:
     dwell_time_from_t0
         Per neuron, the minimum inter-spike time valid from t = 0 for the spec's
         initial conditions (THEORY 3.9); None when there is none.
-    seed, tight, method, details
-        The seed's constants, the tight constants used, the route in words, and the
-        route's numbers.
+    seed
+        The seed's constants.
+    tight
+        The tight constants used (:class:`~spikecert.certify.records.Tight`).
+    method
+        The route in words.
+    details
+        The routes' numbers, and why a bound is missing
+        (:class:`~spikecert.certify.records.BoundDetails`).
     attained
         What a falsify run attained (:class:`Attained`), when one was attached
         (``spikecert certify --attained``).
@@ -188,9 +195,9 @@ class BoundEntry:
     max_spike_rate: list | None = None
     dwell_time_from_t0: list | None = None
     seed: dict = field(default_factory=dict)
-    tight: dict = field(default_factory=dict)
+    tight: Tight = field(default_factory=Tight)
     method: str = ""
-    details: dict = field(default_factory=dict)
+    details: BoundDetails = field(default_factory=BoundDetails)
     attained: Attained | None = None
 
     @property
@@ -223,15 +230,17 @@ class BoundEntry:
             "max_spike_rate": self.max_spike_rate,
             "dwell_time_from_t0": self.dwell_time_from_t0,
             "seed": self.seed,
-            "tight": self.tight,
+            "tight": self.tight.to_dict(),
             "method": self.method,
-            "details": self.details,
+            "details": self.details.to_dict(),
         } | ({} if self.attained is None else {"attained": self.attained.to_dict()}))
 
     @classmethod
     def from_dict(cls, data: dict) -> BoundEntry:
         """The entry of a certificate JSON document (:meth:`to_dict`'s inverse for every
-        typed field; free-form dicts are kept as read)."""
+        typed field; ``seed`` is kept as read, ``tight`` and ``details`` become their
+        records, :meth:`Tight.from_dict <spikecert.certify.records.Tight.from_dict>` and
+        :meth:`BoundDetails.from_dict <spikecert.certify.records.BoundDetails.from_dict>`)."""
         env = data.get("envelope")
         return cls(threshold=Threshold.from_json_fields(data),
                    ultimate_bound_xp=from_jsonable(data.get("ultimate_bound_xp")),
@@ -239,8 +248,8 @@ class BoundEntry:
                    min_interspike_time=from_jsonable(data.get("min_interspike_time")),
                    max_spike_rate=from_jsonable(data.get("max_spike_rate")),
                    dwell_time_from_t0=from_jsonable(data.get("dwell_time_from_t0")),
-                   seed=data.get("seed") or {}, tight=data.get("tight") or {}, method=data.get("method", ""),
-                   details=data.get("details") or {},
+                   seed=data.get("seed") or {}, tight=Tight.from_dict(data.get("tight") or {}),
+                   method=data.get("method", ""), details=BoundDetails.from_dict(data.get("details") or {}),
                    attained=None if data.get("attained") is None else Attained.from_dict(data["attained"]))
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -40,6 +40,19 @@ from .context import CheckContext
 from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds, shifted_lyapunov
 from .limsup import LimsupKernels, Refined, limsup_kernels, refine
 from .lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
+from .records import (
+    BoundDetails,
+    EboxDetails,
+    EboxTight,
+    FamilySummary,
+    LimsupRefinement,
+    LmiDetails,
+    LmiTight,
+    RegionInvariance,
+    RouteSummary,
+    SpikeError,
+    Tight,
+)
 from .result import BoundEntry
 from .signals import ChannelSignal, response_bounds
 
@@ -237,14 +250,18 @@ class RouteBound:
     ``ultimate`` (limsup |x_p|) and ``envelope`` are None where the route gives none
     (``failure`` says why); ``voids_case``: the route proved that no route's bound holds
     (e.g. trajectories may leave the region where the Lipschitz constant is proven).
+    ``tight`` and ``details``: the route's records (:class:`~spikecert.certify.records.EboxTight`
+    and :class:`~spikecert.certify.records.EboxDetails` for the E-box route,
+    :class:`~spikecert.certify.records.LmiTight` and :class:`~spikecert.certify.records.LmiDetails`
+    for the LMI route).
     """
 
     route: str
     ultimate: float | None
     per_component: np.ndarray | None
     envelope: dict | None
-    tight: dict
-    details: dict = field(default_factory=dict)
+    tight: EboxTight | LmiTight
+    details: EboxDetails | LmiDetails
     failure: str | None = None
     voids_case: bool = False
 
@@ -408,31 +425,28 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     other_lim = pk.n_lim + pk.d_lim + forced
     r_lim = spike + other_lim
     r_all = spike + pk.n_all + pk.d_all + forced
-    tight = dict(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p],
-                 x_p_noise_sup=pk.n_all[:n_p], x_p_disturbance_limsup=pk.d_lim[:n_p],
-                 x_p_disturbance_sup=pk.d_all[:n_p])
-    if an.offset_rows is not None:
-        tight["x_p_equilibrium_offset_sup"] = forced[:n_p]
+    tight = EboxTight(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p], x_p_noise_sup=pk.n_all[:n_p],
+                      x_p_disturbance_limsup=pk.d_lim[:n_p], x_p_disturbance_sup=pk.d_all[:n_p],
+                      x_p_equilibrium_offset_sup=None if an.offset_rows is None else forced[:n_p])
     lti = pk.Pq.shape[1] == 0
     closure = _no_closure(n_p) if lti else _closure(pk)
     if not lti and closure(r_lim) is None:
         why = _closure_failure(pk)
-        return RouteBound("ebox", None, None, None, tight, details=dict(peak_route=why), failure=why)
+        return RouteBound("ebox", None, None, None, tight, details=EboxDetails(peak_route=why), failure=why)
     refined = _refined(an, loop, closure, other_lim)
-    details: dict = {}
+    refinement = None
     if refined is not None:
         ebox_lim = closure(r_lim)
         assert ebox_lim is not None  # checked above
-        details["limsup_refinement"] = _refinement_summary(refined, float(np.linalg.norm(ebox_lim[0][:n_p])))
+        refinement = _refinement_summary(refined, float(np.linalg.norm(ebox_lim[0][:n_p])))
         r_lim = refined.spike_rows + other_lim
-        tight["x_p_spike_part_refined"] = refined.spike_rows[:n_p]
-        tight["y_deviation_limsup"] = refined.y_deviation
+        tight = replace(tight, x_p_spike_part_refined=refined.spike_rows[:n_p], y_deviation_limsup=refined.y_deviation)
     elif an.limsup_note and loop is not None:
-        details["limsup_refinement"] = dict(applied=False, reason=an.limsup_note)
+        refinement = LimsupRefinement(applied=False, reason=an.limsup_note)
     closed = closure(r_lim)
     assert closed is not None  # the refined rows are below the E-box rows, which close
     x_lim, zeta = closed
-    tight["x_p_componentwise_limsup"] = x_lim
+    tight = replace(tight, x_p_componentwise_limsup=x_lim)
     ultimate = vector_norm(x_lim)  # scaled: a finite componentwise bound of 1e307 has a finite norm
     if lti:
         fam = an.lti_family if an.lti_family is not None else lti_envelope_family(pk.A, pk.C, an.t_ref, an.tol)
@@ -440,18 +454,18 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         b = vector_norm(r_all)
         route = "exact LTI E-box bound" + ("" if refined is None else _refined_words(refined))
         if an.outputs is not None and an.r0 is not None and loop is not None:
-            tight["y_reach_all"] = an.outputs.reach(an.r0, loop.spike_encoder)
+            tight = replace(tight, y_reach_all=an.outputs.reach(an.r0, loop.spike_encoder))
         return RouteBound("ebox", ultimate=ultimate, per_component=x_lim,
                           envelope=dict(c=c, sigma=sigma, b=b, terms=[(ck, sk, b) for ck, sk in further]),
-                          tight=tight, details=dict(details, peak_route=route))
-    tight["sector_terms_limsup"] = zeta
+                          tight=tight, details=EboxDetails(peak_route=route, limsup_refinement=refinement))
+    tight = replace(tight, sector_terms_limsup=zeta)
     M = pk.Pq[n_p:]
     rho = float(np.max(np.abs(np.linalg.eigvals(M))))
     summary = f"E-box route with small-gain closure over {M.shape[0]} sector term(s), spectral radius {rho:.4g}"
     if refined is not None:
         summary += _refined_words(refined)
     return RouteBound("ebox", ultimate=ultimate, per_component=x_lim, envelope=None,
-                      tight=tight, details=dict(details, peak_route=summary))
+                      tight=tight, details=EboxDetails(peak_route=summary, limsup_refinement=refinement))
 
 
 def _no_closure(n_p: int):
@@ -501,24 +515,26 @@ def _refined(an: Analysis, loop: ClosedLoop | None, closure, other_lim: np.ndarr
 
 def _refinement_method(route: RouteBound) -> str:
     """The method's note on the limsup refinements the winning route used (THEORY 4.2)."""
-    ref = route.details.get("limsup_refinement") or {}
-    if not ref.get("applied"):
+    ref = route.details.limsup_refinement if isinstance(route.details, EboxDetails) else None
+    if ref is None or not ref.applied:
         return ""
     parts = []
-    if ref.get("offset_channels"):
-        parts.append("periodic offset " + ", ".join(f"y_{i}" for i in ref["offset_channels"]))
-    if ref.get("rate_channels"):
-        parts.append("rate-limited " + ", ".join(f"y_{i}" for i in ref["rate_channels"]))
+    if ref.offset_channels:
+        parts.append("periodic offset " + ", ".join(f"y_{i}" for i in ref.offset_channels))
+    if ref.rate_channels:
+        parts.append("rate-limited " + ", ".join(f"y_{i}" for i in ref.rate_channels))
     return "; ultimate bound refined (" + "; ".join(parts) + ")"
 
 
-def _refinement_summary(ref: Refined, ebox_ultimate: float) -> dict:
+def _refinement_summary(ref: Refined, ebox_ultimate: float) -> LimsupRefinement:
     off, rate = list(ref.offset_channels), list(ref.rate_channels)
-    return dict(applied=True, offset_channels=[i + 1 for i in off],
-                lower_bound_abs_y=[float(ref.m[i]) for i in off], period_bound=[float(ref.period[i]) for i in off],
-                derivative_bound=[float(ref.derivative[i]) for i in off], rate_channels=[i + 1 for i in rate],
-                limsup_abs_y_bound=[float(ref.y_sup[i]) for i in rate], rounds=ref.rounds,
-                ebox_ultimate_bound=ebox_ultimate)
+    return LimsupRefinement(applied=True, offset_channels=tuple(i + 1 for i in off),
+                            lower_bound_abs_y=tuple(float(ref.m[i]) for i in off),
+                            period_bound=tuple(float(ref.period[i]) for i in off),
+                            derivative_bound=tuple(float(ref.derivative[i]) for i in off),
+                            rate_channels=tuple(i + 1 for i in rate),
+                            limsup_abs_y_bound=tuple(float(ref.y_sup[i]) for i in rate), rounds=ref.rounds,
+                            ebox_ultimate_bound=ebox_ultimate)
 
 
 def _refined_words(ref: Refined) -> str:
@@ -580,12 +596,11 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         S_lim.append(np.linalg.norm(an.offset))
         w_all = np.array(S_all) ** 2
     error = low.link_into("yhat").role.error
-    tight = {f"{error}_bound": spike, f"{error}_norm": vector_norm(spike),
-             "filtered_noise_limsup": nf_lim, "filtered_noise_sup": nf_all}
-    for lk in low.spiking:
-        if lk.role.destination != "yhat":
-            tight.update({f"{lk.role.error}_bound": spikes[lk.role.destination],
-                          f"{lk.role.error}_norm": vector_norm(spikes[lk.role.destination])})
+    tight = LmiTight(controller_input=SpikeError(error, spike, vector_norm(spike)), filtered_noise_limsup=nf_lim,
+                     filtered_noise_sup=nf_all,
+                     others=tuple(SpikeError(lk.role.error, spikes[lk.role.destination],
+                                             vector_norm(spikes[lk.role.destination]))
+                                  for lk in low.spiking if lk.role.destination != "yhat"))
     search = an.v_search if an.v_search is not None else search_decay_rate(
         problem, 2 * -spectral_abscissa(problem.A), weights=w_obj)
     transient = an.v_transient if an.v_search is not None else None
@@ -599,18 +614,18 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         if an.local_regions:
             detail = ("the Lipschitz bound holds on a region only, and without a verified "
                       f"bound LMI ({why}) nothing proves that trajectories stay in it")
-            return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=dict(
+            return RouteBound("lmi", None, None, None, tight, details=LmiDetails(region_invariance=RegionInvariance(
                 proven=False, detail=detail)), failure=detail, voids_case=True)
-        return RouteBound("lmi", None, None, None, tight,
+        return RouteBound("lmi", None, None, None, tight, details=LmiDetails(),
                           failure=f"ISS-LMI route: the bound LMI has no verified solution ({why})")
     s = search.best
     assert s is not None  # a verified search has a best solution
     invariance = None
     if an.local_regions:
         invariance = _region_invariance(an, search, w_all, None if an.offset is None else with_offset)
-        if not invariance["proven"]:
-            return RouteBound("lmi", None, None, None, tight, details=dict(region_invariance=invariance),
-                              failure=invariance["detail"], voids_case=True)
+        if not invariance.proven:
+            return RouteBound("lmi", None, None, None, tight, details=LmiDetails(region_invariance=invariance),
+                              failure=invariance.detail, voids_case=True)
     ult = float(np.sqrt(s.bound_sq(np.array(S_lim) ** 2)))
     if transient is None:
         transient = transient_solutions(problem, solved, w_obj)
@@ -621,17 +636,16 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     if not seed:  # THEORY 7: each encoded row bounded by the LMI; a row that reads y_hat sees v directly
         direct = np.concatenate([_direct_v(low, lk, spike + nf_all) for lk in low.spiking])
         settle_lim = s.bound_sq(np.array(S_lim) ** 2) / s.output_gain if s.output_gain else math.inf
-        tight["s_reach_lim"] = np.sqrt(problem.row_gains(s, rows) * settle_lim) + np.concatenate(
-            [_direct_v(low, lk, spike + nf_lim) for lk in low.spiking])
+        tight = replace(tight, s_reach_lim=np.sqrt(problem.row_gains(s, rows) * settle_lim) + np.concatenate(
+            [_direct_v(low, lk, spike + nf_lim) for lk in low.spiking]))
     if an.r0 is not None:
-        tight["y_reach_all"] = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an, rows=rows)
-        if direct is not None:
-            tight["y_reach_all"] = tight["y_reach_all"] + direct
+        reach = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an, rows=rows)
+        tight = replace(tight, y_reach_all=reach if direct is None else reach + direct)
     return RouteBound("lmi", ultimate=ult, per_component=None,
                       envelope=_tightest_envelope(search, w_all, an, transient), tight=tight,
-                      details=dict(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
-                                   lmi=s.message, solves=len(search.tried), region_invariance=invariance,
-                                   lmi_ultimate_bound=ult, transient_solutions=len(transient)))
+                      details=LmiDetails(decay_rate=s.lam, mu=s.mu, output_gain=s.output_gain, p_max=s.p_max,
+                                         lmi=s.message, solves=len(search.tried), region_invariance=invariance,
+                                         lmi_ultimate_bound=ult, transient_solutions=len(transient)))
 
 
 def _direct_v(low: LoweredLoop, lk: LoweredLink, v: np.ndarray) -> np.ndarray:
@@ -676,9 +690,11 @@ _METHOD = {
 }
 
 
-def _no_bound(case: Case, reason: str, *, seed: dict, tight: dict, details: dict | None = None) -> BoundEntry:
+def _no_bound(case: Case, reason: str, *, seed: dict, tight: Tight | None = None,
+              details: BoundDetails | None = None) -> BoundEntry:
     return BoundEntry(threshold=case.threshold, ultimate_bound_xp=None, envelope=None, method="none", seed=seed,
-                      tight=tight, details=dict(details or {}, reason=reason))
+                      tight=Tight() if tight is None else tight,
+                      details=replace(details or BoundDetails(), reason=reason))
 
 
 @dataclass(frozen=True)
@@ -710,20 +726,20 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
 
     Two sound routes for nonlinear loops (E-box with small-gain closure, ISS LMI): the
     smaller ultimate bound is reported, the envelope comes from the LMI; LTI loops use
-    the exact E-box route.  ``details["routes"]`` lists what each route found.
+    the exact E-box route.  ``details.routes`` lists what each route found.
     """
     loop = None if case.continuous else case.loop
     low, tol = an.low, an.tol
     seed = {} if loop is None else _seeds(low, loop, tol)
     routes = [r.run(an, loop) for r in ROUTES.values() if r.refuses(an) is None]
-    tight: dict = {}
-    for r in reversed(routes):  # the E-box route's constants win where both have one
-        tight.update(r.tight)
-    details: dict = {}
-    for r in routes:
-        details.update(r.details)
-    details["routes"] = [dict(route=r.route, ultimate_bound_xp=r.ultimate, has_envelope=r.envelope is not None,
-                              failure=r.failure) for r in routes]
+    ebox_tight = next((r.tight for r in routes if isinstance(r.tight, EboxTight)), None)
+    lmi_tight = next((r.tight for r in routes if isinstance(r.tight, LmiTight)), None)
+    tight = Tight(ebox=ebox_tight, lmi=lmi_tight)
+    details = BoundDetails(ebox=next((r.details for r in routes if isinstance(r.details, EboxDetails)), None),
+                           lmi=next((r.details for r in routes if isinstance(r.details, LmiDetails)), None),
+                           routes=tuple(RouteSummary(route=r.route, ultimate_bound_xp=r.ultimate,
+                                                     has_envelope=r.envelope is not None, failure=r.failure)
+                                        for r in routes))
     void = next((r for r in routes if r.voids_case), None)
     if void is not None:
         return _no_bound(case, void.failure or "the region assumption is not proven", seed=seed, tight=tight,
@@ -736,23 +752,25 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     enveloped = next((r for r in routes if r.envelope is not None), None)
     entry: dict[str, Any] = dict(ult=best.ultimate, per_component=best.per_component,
                                  envelope=None if enveloped is None else enveloped.envelope,
-                                 y_deviation=best.tight.get("y_deviation_limsup"),
-                                 s_reach_lim=tight.get("s_reach_lim"),
-                                 y_reach_all=None if enveloped is None else enveloped.tight.get("y_reach_all"))
+                                 y_deviation=best.tight.y_deviation_limsup if isinstance(best.tight, EboxTight)
+                                 else None,
+                                 s_reach_lim=None if lmi_tight is None else lmi_tight.s_reach_lim,
+                                 y_reach_all=None if enveloped is None else enveloped.tight.y_reach_all)
     failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
     if enveloped is None and failures:
-        details["reason"] = "; ".join(failures)
+        details = replace(details, reason="; ".join(failures))
+    spike_errors = []
     for lk in () if loop is None else loop.spiking:  # every spiking link's decoded spike error
         assert lk.encoder is not None  # a spiking link
         spike = spike_error_bound(low, lk.encoder, tol=tol, link=lk.name)
-        error = lk.the_role.error
-        tight.update({f"{error}_bound": spike, f"{error}_norm": vector_norm(spike)})
+        spike_errors.append(SpikeError(lk.the_role.error, spike, vector_norm(spike)))
+    tight = replace(tight, spike_errors=tuple(spike_errors))
     isi, rate, isi_all = _dwell(an, loop, entry)
-    _drop_non_finite(entry, details, _threshold_overflow(an, loop))
+    details = _drop_non_finite(entry, details, _threshold_overflow(an, loop))
     env = entry["envelope"]
     envelope = None if env is None else Envelope(env["c"], env["sigma"], env["b"], terms=tuple(env.get("terms", ())))
     if envelope is not None:
-        details["envelope_family"] = _family_summary(envelope, an)
+        details = replace(details, envelope_family=_family_summary(envelope, an))
     return BoundEntry(threshold=case.threshold, ultimate_bound_xp=entry["ult"], envelope=envelope,
                       min_interspike_time=isi, max_spike_rate=rate, dwell_time_from_t0=isi_all, seed=seed,
                       tight=tight, method=_METHOD[(best.route, None if enveloped is None else enveloped.route)]
@@ -760,19 +778,19 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
                       details=details)
 
 
-#: Times (s) at which details["envelope_family"] gives the family's and the primary
+#: Times (s) at which details.envelope_family gives the family's and the primary
 #: term's value (besides t_ref).
 FAMILY_REPORT_TIMES = (0.0, 1.0, 3.0, 9.0)
 
 
-def _family_summary(env: Envelope, an: Analysis) -> dict:
+def _family_summary(env: Envelope, an: Analysis) -> FamilySummary:
     """The family's value and the primary term's at a few times for the largest initial
     deviation |X0|max (1 without initial conditions), and the number of terms."""
     r0 = an.r0 if an.r0 is not None else 1.0
-    times = sorted(set(FAMILY_REPORT_TIMES) | {an.t_ref})
-    return dict(terms=len(env.family), x0_norm=r0, times=times,
-                family=[float(env.at(t, r0)) for t in times],
-                primary=[float(Envelope(*env.as_tuple()).at(t, r0)) for t in times])
+    times = tuple(sorted(set(FAMILY_REPORT_TIMES) | {an.t_ref}))
+    return FamilySummary(terms=len(env.family), x0_norm=r0, times=times,
+                         family=tuple(float(env.at(t, r0)) for t in times),
+                         primary=tuple(float(Envelope(*env.as_tuple()).at(t, r0)) for t in times))
 
 
 def bound_cases(ctx: CheckContext, cases: tuple[Case, ...]) -> tuple[BoundEntry, ...]:
@@ -782,20 +800,19 @@ def bound_cases(ctx: CheckContext, cases: tuple[Case, ...]) -> tuple[BoundEntry,
         # Bounds mean something only when every assumption holds (e.g. a target that is
         # not an equilibrium makes any bound about it meaningless).
         reason = "not computed: failed check(s) " + ", ".join(ctx.failed)
-        return tuple(_no_bound(c, reason, seed={}, tight={}) for c in cases)
+        return tuple(_no_bound(c, reason, seed={}) for c in cases)
     try:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # non-finite results are caught
             an = analyse(ctx)
     except NumericalError as exc:
-        return tuple(_no_bound(c, f"the bound could not be computed soundly: {exc}", seed={}, tight={})
-                     for c in cases)
+        return tuple(_no_bound(c, f"the bound could not be computed soundly: {exc}", seed={}) for c in cases)
     out = []
     for case in cases:
         try:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 out.append(bound_case(an, case))
         except NumericalError as exc:  # no sound number: no bound, with the reason and what to try
-            out.append(_no_bound(case, f"the bound could not be computed soundly: {exc}", seed={}, tight={}))
+            out.append(_no_bound(case, f"the bound could not be computed soundly: {exc}", seed={}))
     return tuple(out)
 
 
@@ -825,11 +842,11 @@ def _threshold_overflow(an: Analysis, loop: ClosedLoop | None) -> str | None:
             f"neuron fires only once its potential has charged Delta); smaller thresholds give finite bounds")
 
 
-def _drop_non_finite(entry: dict, details: dict, cause: str | None = None) -> None:
+def _drop_non_finite(entry: dict, details: BoundDetails, cause: str | None = None) -> BoundDetails:
     """A bound that overflowed is no bound: the ultimate bound or envelope becomes None,
     with the reason (the ``bounds`` check then fails and names it; nothing downstream is
-    handed an infinite envelope).  ``cause``: why, when it is known (thresholds that
-    overflow, :func:`_threshold_overflow`)."""
+    handed an infinite envelope): ``details`` with that reason.  ``cause``: why, when it
+    is known (thresholds that overflow, :func:`_threshold_overflow`)."""
     why = []
     ult = entry.get("ult")
     if ult is not None and not math.isfinite(ult):
@@ -841,12 +858,12 @@ def _drop_non_finite(entry: dict, details: dict, cause: str | None = None) -> No
         entry["envelope"] = None
     elif env is not None:  # a further term that overflowed is dropped (the family holds without it)
         env["terms"] = [t for t in env.get("terms", ()) if all(math.isfinite(float(v)) for v in t)]
-    if why:
-        old = details.get("reason")
-        details["reason"] = "; ".join(why + ([old] if old else [])) + (
-            f": {cause}" if cause else ": the thresholds or signals are too large for a finite bound in floating point")
-        if cause:
-            details["overflow"] = cause
+    if not why:
+        return details
+    old = details.reason
+    reason = "; ".join(why + ([old] if old else [])) + (
+        f": {cause}" if cause else ": the thresholds or signals are too large for a finite bound in floating point")
+    return replace(details, reason=reason, overflow=cause or details.overflow)
 
 
 def _tightest_envelope(search: LMISearch, w_all: np.ndarray, ana: Analysis,
@@ -1123,7 +1140,7 @@ def _region_functionals(ana: Analysis) -> list[tuple[str, np.ndarray, float, tup
     return out
 
 
-def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray, with_offset=None) -> dict:
+def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray, with_offset=None) -> RegionInvariance:
     """Prove that trajectories from the certified initial set never leave the regions.
 
     For a verified solution (P, lambda, mu) of the bound LMI, along any solution that
@@ -1167,37 +1184,41 @@ def _region_invariance(ana: Analysis, search: LMISearch, s_sq: np.ndarray, with_
             if found is not None and found[0] < best[0]:
                 best = found
     if best is None:
-        return dict(proven=False, detail="no verified bound LMI solution to prove region invariance with")
+        return RegionInvariance(proven=False, detail="no verified bound LMI solution to prove region invariance with")
     ratio, sol, c_max, b_v, v0, limiting, P = best
     radius = float(np.sqrt(c_max / np.linalg.eigvalsh(P)[-1])) if c_max > 0 else 0.0
     regions = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, _, _, (lo, hi) in funcs)
     info = dict(level=c_max, ultimate_level=b_v, initial_level_max=v0, limiting=limiting,
                 initial_ball_radius=radius, decay_rate=sol.lam, P=P, regions=regions)
     if c_max <= 0:
-        return dict(info, proven=False,
-                    detail=f"the region of {limiting} does not contain the target value: the sector bound "
-                           "cannot hold near the target")
+        return RegionInvariance(
+            **info, proven=False,
+            detail=f"the region of {limiting} does not contain the target value: the sector bound "
+                   "cannot hold near the target")
     if b_v >= c_max:
-        return dict(info, proven=False,
-                    detail=(f"the ultimate set of the Lyapunov function (V <= {b_v:.4g}) leaves the region "
-                            f"where the Lipschitz bound is proven ({limiting}: largest level inside {c_max:.4g}): "
-                            "the bounds would rely on a constant that does not hold there"),
-                    advice="declare a larger region (with its constant) or reduce the thresholds and noise")
+        return RegionInvariance(
+            **info, proven=False,
+            detail=(f"the ultimate set of the Lyapunov function (V <= {b_v:.4g}) leaves the region "
+                    f"where the Lipschitz bound is proven ({limiting}: largest level inside {c_max:.4g}): "
+                    "the bounds would rely on a constant that does not hold there"),
+            advice="declare a larger region (with its constant) or reduce the thresholds and noise")
     if v0 >= c_max and ana.x0s is not None:  # v0 = 0 without initial conditions
         x0s = ana.x0s
         k = int(np.argmax(np.einsum("ki,ij,kj->k", x0s, P, x0s)))
-        return dict(info, proven=False,
-                    detail=(f"initial condition #{k} (deviation |X0| = {np.linalg.norm(x0s[k]):.4g}) lies "
-                            f"outside the certified initial set X0'P X0 < {c_max:.4g} (its V(0) = {v0:.4g}): from "
-                            f"there the trajectory may leave the region ({limiting}) where the Lipschitz bound "
-                            "holds"),
-                    advice="shrink the initial-condition grid, or declare a larger region")
-    return dict(info, proven=True,
-                detail=(f"V = X'PX (lambda = {sol.lam:.4g}) keeps every trajectory from the certified initial set "
-                        f"X0'P X0 < {c_max:.4g} (it contains the ball |X0| < {radius:.4g}"
-                        + ("" if ana.x0s is None else f" and all {len(ana.x0s)} initial conditions of the spec, "
-                           f"max V(0) = {v0:.4g}")
-                        + f") inside {regions}; the ultimate set V <= {b_v:.4g} is inside too"))
+        return RegionInvariance(
+            **info, proven=False,
+            detail=(f"initial condition #{k} (deviation |X0| = {np.linalg.norm(x0s[k]):.4g}) lies "
+                    f"outside the certified initial set X0'P X0 < {c_max:.4g} (its V(0) = {v0:.4g}): from "
+                    f"there the trajectory may leave the region ({limiting}) where the Lipschitz bound "
+                    "holds"),
+            advice="shrink the initial-condition grid, or declare a larger region")
+    return RegionInvariance(
+        **info, proven=True,
+        detail=(f"V = X'PX (lambda = {sol.lam:.4g}) keeps every trajectory from the certified initial set "
+                f"X0'P X0 < {c_max:.4g} (it contains the ball |X0| < {radius:.4g}"
+                + ("" if ana.x0s is None else f" and all {len(ana.x0s)} initial conditions of the spec, "
+                   f"max V(0) = {v0:.4g}")
+                + f") inside {regions}; the ultimate set V <= {b_v:.4g} is inside too"))
 
 
 def _best_invariance(solutions, funcs, s_sq: np.ndarray, x0s: np.ndarray | None, rel: float):

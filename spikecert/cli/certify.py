@@ -121,7 +121,7 @@ def render(cert: Certificate, file=None) -> None:
     state = "(x_p, x_g, x_f, x_c)" if cert.info.get("dims", {}).get("n_g") else "(x_p, x_f, x_c)"
     # every other spiking link's decoded spike error, by its role's name for it (u_hat_e)
     others = [r for r in ROLES.values()
-              if r.name != "sensor" and any(f"{r.error}_norm" in b.tight for b in cert.bounds)]
+              if r.name != "sensor" and any(b.tight.spike_error(r.error) is not None for b in cert.bounds)]
     title = ("Bounds per threshold: |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t (X0: deviation of "
              f"{state} from the target; c, sigma, b: the family's primary term, the tightest at the "
              "metric window"
@@ -145,7 +145,7 @@ def render(cert: Certificate, file=None) -> None:
     for b in cert.bounds:
         env = b.envelope
         isi = min(min(r) for r in b.min_interspike_time) if b.min_interspike_time else None
-        tight = b.tight.get("y_hat_e_norm")
+        tight = b.tight.spike_norm("y_hat_e")
         isi0 = min(min(r) for r in b.dwell_time_from_t0) if b.dwell_time_from_t0 else None
         env_c, env_sigma, env_b = ("-",) * 3 if env is None else (_num(env.c), _num(env.sigma), _num(env.b))
         a = b.attained
@@ -172,7 +172,7 @@ def render(cert: Certificate, file=None) -> None:
                    _num(1 / isi if isi else None), isi0_text, _bound_num(tight),
                    _bound_num(b.seed.get("y_hat_e_bound")),
                    *(_bound_num(v) for r in others
-                     for v in (b.tight.get(f"{r.error}_norm"), b.seed.get(f"{r.name}_y_hat_e_bound"))))
+                     for v in (b.tight.spike_norm(r.error), b.seed.get(f"{r.name}_y_hat_e_bound"))))
     console.print(bt)
     colour = {"certified": "bold green", "stable_no_bounds": "bold yellow", "not_certified": "bold red"}[cert.verdict]
     failed = ", ".join(c.id for c in cert.failed())

@@ -153,13 +153,12 @@ class Evaluator:
     def covered(self, cand: Candidate) -> bool:
         """Whether the certificate covers ``cand``'s initial state: always, unless its
         bounds hold only on a proven invariant region, whose certified initial set is
-        {X0 : X0' P X0 < level} (``details['region_invariance']``, THEORY 4)."""
-        inv = self.bound.details.get("region_invariance") or {}
-        P, level = inv.get("P"), inv.get("level")
-        if P is None or level is None:
+        {X0 : X0' P X0 < level} (``details.region_invariance``, THEORY 4)."""
+        inv = self.bound.details.region_invariance
+        if inv is None or inv.P is None or inv.level is None:
             return True
         X0 = self.space.deviation(cand)
-        return float(X0 @ np.asarray(P, float) @ X0) < float(level)
+        return float(X0 @ inv.P @ X0) < float(inv.level)
 
     def measure(self, cand: Candidate, tr: Trajectory) -> Measure:
         return measure(tr, self.bound, self.x0_norm(cand), t_after=self.t_after, radius=self.space.radius)

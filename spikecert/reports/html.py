@@ -331,10 +331,10 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
         env = b.envelope
         isi, rate = b.min_interspike_time, b.max_spike_rate
         seed_y = _num(b.seed.get("y_hat_e_bound"))
-        xp_spike = b.tight.get("x_p_spike_part")
+        xp_spike = None if b.tight.ebox is None else b.tight.ebox.x_p_spike_part.tolist()
         xp_spike = float(np.linalg.norm([_num(v) or 0.0 for v in _flatten(xp_spike)])) if xp_spike is not None else None
-        tight_y = _num(b.tight.get("y_hat_e_norm"))
-        seed_u, tight_u = _num(b.seed.get("actuator_y_hat_e_bound")), _num(b.tight.get("u_hat_e_norm"))
+        tight_y = _num(b.tight.spike_norm("y_hat_e"))
+        seed_u, tight_u = _num(b.seed.get("actuator_y_hat_e_bound")), _num(b.tight.spike_norm("u_hat_e"))
         neurons = []
         names = b.threshold.channel_names(cert.info.get("names")) if b.threshold is not None else []
         if isinstance(isi, list):
@@ -355,8 +355,8 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
             ratio=fmt(seed_y / tight_y) if seed_y and tight_y else "—",
             gamma_z=fmt(b.seed.get("gamma_z")), c_z=fmt(b.seed.get("c_z")), gamma_s=fmt(b.seed.get("gamma_s")),
             alpha_norm=fmt(b.seed.get("alpha_norm")), method=b.method,
-            reason=b.details.get("reason", ""), neurons=neurons,
-            tight_parts=[(k, fmt(v)) for k, v in b.tight.items()],
+            reason=b.details.reason or "", neurons=neurons,
+            tight_parts=[(k, fmt(v)) for k, v in b.tight.to_dict().items()],
             style=styles.get(b.key)))
     return rows
 
@@ -548,7 +548,7 @@ def _context(data: ReportData) -> dict[str, Any]:
         bounds=_bounds(cert, styles), two_sided=two_sided, falsification=_falsification(two_sided),
         validation=validation,
         family_terms=sum(1 for b in cert.bounds if b.envelope is not None and b.envelope.terms),
-        actuator_link=any("u_hat_e_norm" in b.tight for b in cert.bounds),
+        actuator_link=any(b.tight.spike_error("u_hat_e") is not None for b in cert.bounds),
         links=", ".join(f"{name} ({n} channel{'s' if n > 1 else ''}, {2 * n} neurons)"
                         for name, n in _links_of(cert)),
         versions=dict(cert.versions), sha=sha,

@@ -127,12 +127,12 @@ class RunSummary:
     @property
     def reason(self) -> str | None:
         """Why the case is not validated (None when it is): no envelope, no dwell time."""
-        details = {} if self.bound is None else self.bound.details
+        reason = None if self.bound is None else self.bound.details.reason
         if self.bound is None or self.bound.envelope is None:
-            why = details.get("reason") or "the certificate has no envelope for this case"
+            why = reason or "the certificate has no envelope for this case"
             return f"no certified envelope ({why})"
         if not self.batch.continuous and self.dwell_bound is None:
-            why = details.get("reason") or "the certificate has no dwell time valid from t = 0"
+            why = reason or "the certificate has no dwell time valid from t = 0"
             return f"no certified dwell time ({why})"
         return None
 

@@ -127,7 +127,7 @@ class Evaluator:
             try:
                 entry = routes.bound_case(self.analysis, case)
             except NumericalError as exc:
-                entry = routes._no_bound(case, f"the bound could not be computed soundly: {exc}", seed={}, tight={})
+                entry = routes._no_bound(case, f"the bound could not be computed soundly: {exc}", seed={})
         self.evaluations += 1
         rate = None
         if entry.max_spike_rate is not None and entry.ultimate_bound_xp is not None:
@@ -151,15 +151,16 @@ class Evaluator:
         pairs: list[tuple[np.ndarray, np.ndarray]] = []
         if target.ultimate_bound is not None:
             pairs.append((np.array([ult]), np.array([target.ultimate_bound])))
-        x_lim = entry.tight.get("x_p_componentwise_limsup")
+        ebox = entry.tight.ebox
+        x_lim = None if ebox is None else ebox.x_p_componentwise_limsup
         if target.components is not None:
             if x_lim is None:
                 return None
             pairs.append((np.asarray(x_lim, float), target.components))
         if target.outputs is not None:
             ys = [np.abs(self.analysis.low.C_p) @ np.asarray(x_lim, float)] if x_lim is not None else []
-            if entry.tight.get("y_deviation_limsup") is not None:
-                ys.append(np.asarray(entry.tight["y_deviation_limsup"], float))
+            if ebox is not None and ebox.y_deviation_limsup is not None:
+                ys.append(np.asarray(ebox.y_deviation_limsup, float))
             if not ys:
                 return None
             pairs.append((np.min(ys, axis=0), target.outputs))

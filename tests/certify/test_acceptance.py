@@ -145,11 +145,11 @@ def test_local_lipschitz_certified_set_is_stated_and_holds_from_its_worst_state(
     assert check.status == "pass" and 0 < check.margin < 1
     low = study.loops[0].lower()
     for b in cert.bounds:
-        inv = b.details["region_invariance"]
-        assert inv["proven"] and inv["ultimate_level"] < inv["level"] and inv["initial_level_max"] < inv["level"]
+        inv = b.details.region_invariance
+        assert inv.proven and inv.ultimate_level < inv.level and inv.initial_level_max < inv.level
         # Worst state of the certified set for the region: the point of {X'PX = c} where
         # z = x_p1 is largest (just inside it).
-        P, c = np.asarray(inv["P"]), inv["level"]
+        P, c = inv.P, inv.level
         row = np.zeros(P.shape[0])
         row[0] = 1.0
         Pinv_l = np.linalg.solve(P, row)

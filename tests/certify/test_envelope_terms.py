@@ -143,14 +143,14 @@ def test_certificate_carries_the_family_and_its_dwell_time(cart):
         assert (env.c, env.sigma) == (c0, s0)
         assert {bk for _, _, bk in env.family} == {env.b}
         assert all(s > 0 for _, s, _ in env.family)
-        fam = b.details["envelope_family"]
-        assert fam["terms"] == len(env.family) and fam["x0_norm"] == r0
-        np.testing.assert_array_equal(fam["family"], [float(env.at(t, r0)) for t in fam["times"]])
-        assert fam["family"][0] - env.b < 0.01 * (fam["primary"][0] - env.b)  # the transient part at t = 0
+        fam = b.details.envelope_family
+        assert fam.terms == len(env.family) and fam.x0_norm == r0
+        np.testing.assert_array_equal(fam.family, [float(env.at(t, r0)) for t in fam.times])
+        assert fam.family[0] - env.b < 0.01 * (fam.primary[0] - env.b)  # the transient part at t = 0
         if b.continuous:
             continue
         th = np.asarray(b.threshold.array)
-        reach = np.minimum(rows * float(env.at(0.0, r0)), np.asarray(b.tight["y_reach_all"]))
+        reach = np.minimum(rows * float(env.at(0.0, r0)), b.tight.y_reach_all)
         assert np.all(reach < rows * float(env.at(0.0, r0)))  # the outputs' envelopes are tighter here
         sup_y = reach + w_sup
         want = np.stack([th[:, 0] / np.maximum(0, low.y0 + sup_y), th[:, 1] / np.maximum(0, -low.y0 + sup_y)], 1)

@@ -86,7 +86,7 @@ def test_a_solver_tolerance_offset_is_accepted_and_carried_by_every_bound(make_l
     assert base1.envelope.b >= np.linalg.norm(x_star)
     for b0, b1 in zip(c0.bounds[1:], c1.bounds[1:]):
         assert b1.ultimate_bound_xp >= b0.ultimate_bound_xp and b1.envelope.b >= b0.envelope.b
-        assert "x_p_equilibrium_offset_sup" in b1.tight
+        assert b1.tight.ebox.x_p_equilibrium_offset_sup is not None
 
 
 def test_a_genuine_offset_is_refused(make_loop):
@@ -201,5 +201,5 @@ def test_region_invariance_is_solved_for_room_with_the_offset_too(tmp_path):
         check = cert.check("region_invariance")
         assert check.status == "pass" and cert.passed, (u0, check.detail)
         for b in cert.bounds:
-            inv = b.details["region_invariance"]
-            assert inv["proven"] and inv["initial_level_max"] < inv["level"] and inv["ultimate_level"] < inv["level"]
+            inv = b.details.region_invariance
+            assert inv.proven and inv.initial_level_max < inv.level and inv.ultimate_level < inv.level

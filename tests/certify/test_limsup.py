@@ -223,10 +223,10 @@ def _late_max(loop: ClosedLoop, bound, T: float = 80.0) -> float:
 def test_offset_channel_refinement_is_tighter_and_holds():
     loop = _offset_loop("0.05*sin(7*t) + 0.03*cos(23*t)")
     b = certify(loop).bounds[1]
-    ref = b.details["limsup_refinement"]
-    assert ref["applied"] and ref["offset_channels"] == [1]
-    assert b.ultimate_bound_xp < ref["ebox_ultimate_bound"] / 3
-    assert "periodic-offset refinement on y_1" in b.details["peak_route"]
+    ref = b.details.limsup_refinement
+    assert ref.applied and ref.offset_channels == (1,)
+    assert b.ultimate_bound_xp < ref.ebox_ultimate_bound / 3
+    assert "periodic-offset refinement on y_1" in b.details.ebox.peak_route
     late = _late_max(loop, b)
     assert late <= b.ultimate_bound_xp * (1 + SIM_REL)
 
@@ -236,9 +236,10 @@ def test_offset_refinement_stays_off_when_the_sign_is_not_proven():
     # |y0| - limsup|C x_p| - sup|w| > 0 fails just barely and the E-box stands.
     loop = _offset_loop("0.8*sin(7*t)")
     b = certify(loop).bounds[1]
-    ref = b.details.get("limsup_refinement", {})
-    assert not ref.get("offset_channels")
-    assert b.ultimate_bound_xp == pytest.approx(ref.get("ebox_ultimate_bound", b.ultimate_bound_xp), rel=1e-12)
+    ref = b.details.limsup_refinement
+    assert ref is None or not ref.offset_channels
+    ebox_bound = None if ref is None else ref.ebox_ultimate_bound
+    assert b.ultimate_bound_xp == pytest.approx(ebox_bound or b.ultimate_bound_xp, rel=1e-12)
     assert _late_max(loop, b) <= b.ultimate_bound_xp * (1 + SIM_REL)
 
 
@@ -249,14 +250,14 @@ def test_offset_refinement_just_inside_its_condition_holds():
     for _ in range(12):
         mid = (lo + hi) / 2
         b = certify(_offset_loop(f"{mid:.6f}*sin(7*t)")).bounds[1]
-        if b.details.get("limsup_refinement", {}).get("offset_channels"):
+        if b.details.limsup_refinement is not None and b.details.limsup_refinement.offset_channels:
             lo = mid
         else:
             hi = mid
     loop = _offset_loop(f"{lo:.6f}*sin(7*t)")
     b = certify(loop).bounds[1]
-    ref = b.details["limsup_refinement"]
-    assert ref["offset_channels"] == [1] and 0 < ref["lower_bound_abs_y"][0] < 0.05
+    ref = b.details.limsup_refinement
+    assert ref.offset_channels == (1,) and 0 < ref.lower_bound_abs_y[0] < 0.05
     assert _late_max(loop, b) <= b.ultimate_bound_xp * (1 + SIM_REL)
 
 
@@ -265,9 +266,9 @@ def test_rate_limited_refinement_on_a_resonant_loop_is_tighter_and_holds():
     study = load_spec(SPECS / "resonant_weak_feedback.toml")
     cert = certify(study)
     b = cert.bounds[1]
-    ref = b.details["limsup_refinement"]
-    assert ref["rate_channels"] == [1] and not ref["offset_channels"]
-    assert b.ultimate_bound_xp < ref["ebox_ultimate_bound"] / 1.5
+    ref = b.details.limsup_refinement
+    assert ref.rate_channels == (1,) and not ref.offset_channels
+    assert b.ultimate_bound_xp < ref.ebox_ultimate_bound / 1.5
     loop = study.spiking_cases[0].loop
     sim = study.simulation
     batch = simulate_batch(loop, sim.initial_conditions, sim.x_f0, sim.x_c0, 600.0, (300.0, 600.0),
@@ -281,9 +282,9 @@ def test_rate_limited_refinement_on_a_resonant_loop_is_tighter_and_holds():
 def test_reference_example_uses_the_offset_refinement(reference_spec):
     cert = certify(load_spec(reference_spec), deltas=[0.01])
     b = cert.bounds[1]
-    ref = b.details["limsup_refinement"]
-    assert ref["offset_channels"] == [1, 3]
-    assert b.ultimate_bound_xp < ref["ebox_ultimate_bound"] / 2
+    ref = b.details.limsup_refinement
+    assert ref.offset_channels == (1, 3)
+    assert b.ultimate_bound_xp < ref.ebox_ultimate_bound / 2
     # the steady-state dwell time follows the tighter bound on y
     assert b.min_interspike_time[1][0] > 0.3  # 0.176 s from the E-box bound
 
@@ -313,7 +314,7 @@ def test_output_envelope_bounds_every_output_of_the_cart_pole(examples_dir):
     for case, b in zip(study.spiking_cases, cert.bounds[1:]):
         batch = simulate_batch(case.loop, sim.initial_conditions, sim.x_f0, sim.x_c0, 10.0, (9.0, 10.0),
                                envelope=b.envelope, workers=2, n_record=4001)
-        reach = np.asarray(b.tight["y_reach_all"])
+        reach = b.tight.y_reach_all
         for tr in batch.trajectories:
             y_dev = np.abs(tr.x_p @ low.C_p.T).max(axis=0)
             assert np.all(y_dev <= reach * (1 + SIM_REL))

@@ -18,6 +18,7 @@ from spikecert.certify import certify
 from spikecert.certify.context import CheckContext
 from spikecert.certify.core import check_context
 from spikecert.certify.quality import case_figures, check_bound_quality, conditioning
+from spikecert.certify.records import Tight
 from spikecert.certify.result import BoundEntry
 from spikecert.spec import load_spec
 from spikecert.tolerances import DEFAULT_TOLERANCES as TOL
@@ -190,7 +191,7 @@ def test_an_exact_noise_limited_bound_is_not_vacuous_however_small_x0():
     assert "1000 x max(|X0|max, noise scale) = 1000 x 0.0962" in q.detail
     # the same bound against |X0|max alone would be vacuous
     res = check_bound_quality(dataclasses.replace(_context(study, cert.bounds), bounds=tuple(
-        dataclasses.replace(b, tight={}) for b in cert.bounds)))
+        dataclasses.replace(b, tight=Tight()) for b in cert.bounds)))
     assert res.status == "warn" and "ultimate bound 0.0962 > 1000 x 1e-09" in res.detail
 
 

@@ -66,7 +66,7 @@ def test_no_dwell_time_or_rate_is_made_up_from_an_overflowed_bound(overflowing):
     b = overflowing.bound(1e308)
     assert b.ultimate_bound_xp is None and b.envelope is None
     assert b.min_interspike_time is None and b.max_spike_rate is None and b.dwell_time_from_t0 is None
-    assert "overflow" in b.details
+    assert b.details.overflow and "the thresholds overflow floating point" in b.details.overflow
     ok = overflowing.bound(0.01)
     assert all(math.isfinite(v) and v > 0 for row in ok.min_interspike_time for v in row)
 
@@ -166,7 +166,7 @@ def test_a_finite_componentwise_bound_keeps_a_finite_norm(tmp_path):
     path.write_text(SCALAR)
     cert = certify(load_spec(path))
     b = cert.bound(1e308)
-    assert b.ultimate_bound_xp == pytest.approx(b.tight["x_p_componentwise_limsup"][0], rel=1e-15)
+    assert b.ultimate_bound_xp == pytest.approx(b.tight.ebox.x_p_componentwise_limsup[0], rel=1e-15)
     assert 1.8e307 < b.ultimate_bound_xp < 1.82e307 and math.isfinite(b.envelope.b)
     assert cert.check("bounds").status == "pass"
     assert cert.check("bound_quality").status == "warn"  # sound, but vacuous

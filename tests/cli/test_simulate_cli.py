@@ -88,7 +88,7 @@ def test_a_case_the_certificate_has_no_bound_for_exits_2(specs, monkeypatch, cap
 def test_no_envelope_is_unvalidated_never_sound(specs, monkeypatch, capsys, tmp_path):
     reason = "the bounds LMI failed (Clarabel: solver failed)"
     _tamper(monkeypatch, lambda c: _bounds(c, lambda b: dataclasses.replace(
-        b, envelope=None, details=dict(b.details, reason=reason))))
+        b, envelope=None, details=dataclasses.replace(b.details, reason=reason))))
     target = tmp_path / "sim.json"
     code = main(["simulate", str(specs["per_neuron"]), "--max-ics", "1", "--horizon", "0.2",
                  "--json", str(target)])

@@ -134,7 +134,7 @@ def test_bounds_table_has_seed_and_tight_per_threshold(paper_html, paper_cert):
     assert "|ŷ_e| seed" in part and "|ŷ_e| tight" in part
     labels = re.findall(r'<td class="label">(?:<span class="swatch"[^>]*></span>)?([^<]*)</td>', part)
     assert labels == [b.label for b in paper_cert.bounds] == ["continuous", "Delta = 0.01", "Delta = 0.1", "Delta = 1"]
-    tight = paper_cert.bounds[1].tight["y_hat_e_norm"]
+    tight = paper_cert.bounds[1].tight.spike_norm("y_hat_e")
     seed = paper_cert.bounds[1].seed["y_hat_e_bound"]
     assert f"{tight:.4g}" in part and f"{seed:.4g}" in part
 

@@ -446,10 +446,11 @@ def test_spike_error_filter_output_within_tight_bound(name):
 
 
 def test_certificate_reports_the_tight_y_hat_e_bound():
-    """The certificate's tight['y_hat_e_bound'] is the bound tested above."""
+    """The certificate's tight y_hat_e bound is the bound tested above."""
     loop = _hand_loop(**EDGE_CASES["amplitude ratio kappa = 2.5"])
     cert = certify(loop)
-    np.testing.assert_array_equal(cert.bounds[1].tight["y_hat_e_bound"], spike_error_bound(loop.lower(), loop.encoder))
+    np.testing.assert_array_equal(cert.bounds[1].tight.spike_error("y_hat_e").bound,
+                                  spike_error_bound(loop.lower(), loop.encoder))
 
 
 # --------------------------------------------------------------------------- 2. reference example

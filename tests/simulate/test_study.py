@@ -86,8 +86,8 @@ def test_bounds_are_found_by_the_exact_thresholds_of_the_case(cart):
 def test_a_case_without_envelope_is_unvalidated_with_its_reason(cart):
     study, cert = cart
     reason = "bounds LMI: Clarabel failed"
-    bounds = tuple(b if b.delta != 1e-3 else dataclasses.replace(b, envelope=None, details=dict(b.details,
-                                                                                                reason=reason))
+    bounds = tuple(b if b.delta != 1e-3 else dataclasses.replace(b, envelope=None, details=dataclasses.replace(
+                       b.details, reason=reason))
                    for b in cert.bounds)
     run = run_study(study, dataclasses.replace(cert, bounds=bounds), deltas=[1e-3, 1e-2], max_ics=2, horizon=0.2,
                     workers=1)
