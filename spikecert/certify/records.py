@@ -1,5 +1,5 @@
 """Typed records of a bound entry: the tight constants (``tight``) and the route's numbers
-(``details``) of :class:`~spikecert.certify.result.BoundEntry` (issue 25).
+(``details``) of :class:`~spikecert.certify.BoundEntry` (issue 25).
 
 One record per kind, built where it is computed (:mod:`spikecert.certify.routes`) and read
 by attribute (like python-control's ``TimeResponseData``):
@@ -60,12 +60,12 @@ def _kept(pairs: Mapping[str, Any]) -> dict:
 @dataclass(frozen=True)
 class SpikeError:
     """A spiking link's decoded spike error, bounded componentwise at its destination
-    (THEORY 2, :func:`~spikecert.certify.bounds.spike_error_bound`).
+    (THEORY 2, ``spikecert.certify.bounds.spike_error_bound``).
 
     Attributes
     ----------
     error
-        The role's name of the error (:attr:`spikecert.model.Role.error`:
+        The role's name of the error (``error`` of :class:`spikecert.model.Role`:
         ``y_hat_e`` for the sensor link, ``u_hat_e`` for the actuator link); the keys
         of the document are ``<error>_bound`` and ``<error>_norm``.
     bound
@@ -174,6 +174,7 @@ class LmiTight:
 
     @property
     def spike_errors(self) -> tuple[SpikeError, ...]:
+        """The controller input's spike error, then the others."""
         return (self.controller_input, *self.others)
 
     def to_dict(self) -> dict:
@@ -186,7 +187,7 @@ class LmiTight:
     def from_dict(cls, data: Mapping[str, Any]) -> LmiTight:
         """The LMI's part of a ``tight`` table (which has ``filtered_noise_limsup``): the
         spike error of the role whose destination is the controller input
-        (:data:`spikecert.model.ROLES`) is :attr:`controller_input` (the first one where
+        (:data:`spikecert.model.ROLES`) is ``controller_input`` (the first one where
         none is), the others follow in the table's order."""
         errors = SpikeError.all_in(data)
         into = {r.error for r in ROLES.values() if r.destination == "yhat"}  # the controller input's
@@ -200,8 +201,8 @@ class LmiTight:
 
 @dataclass(frozen=True)
 class Tight:
-    """The tight constants of one case (:attr:`BoundEntry.tight
-    <spikecert.certify.result.BoundEntry.tight>`): what each route used and every spiking
+    """The tight constants of one case (``tight`` of :class:`~spikecert.certify.BoundEntry`):
+    what each route used and every spiking
     link's spike error.  Empty (every field None) where no route ran.
 
     Attributes
@@ -214,7 +215,9 @@ class Tight:
     spike_errors
         Every spiking link's spike error (:class:`SpikeError`), in the loop's order;
         empty for the baseline.  In a document read back, those of a loop the LMI route
-        ran for are in :attr:`LmiTight.spike_errors` (the same numbers, written once).
+        ran for are in :attr:`LmiTight.spike_errors
+        <spikecert.certify.records.LmiTight.spike_errors>` (the same numbers, written
+        once).
 
     Notes
     -----
@@ -525,8 +528,8 @@ class FamilySummary:
 
 @dataclass(frozen=True)
 class BoundDetails:
-    """The numbers of the routes of one case (:attr:`BoundEntry.details
-    <spikecert.certify.result.BoundEntry.details>`), and why it has no bound.
+    """The numbers of the routes of one case (``details`` of
+    :class:`~spikecert.certify.BoundEntry`), and why it has no bound.
 
     Attributes
     ----------
