@@ -762,8 +762,12 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     spike_errors = []
     for lk in () if loop is None else loop.spiking:  # every spiking link's decoded spike error
         assert lk.encoder is not None  # a spiking link
-        spike = spike_error_bound(low, lk.encoder, tol=tol, link=lk.name)
-        spike_errors.append(SpikeError(lk.the_role.error, spike, vector_norm(spike)))
+        error = lk.the_role.error  # bounded once: the LMI route, where it ran, did it from the same encoder
+        known = None if lmi_tight is None else next((e for e in lmi_tight.spike_errors if e.error == error), None)
+        if known is None:
+            spike = spike_error_bound(low, lk.encoder, tol=tol, link=lk.name)
+            known = SpikeError(error, spike, vector_norm(spike))
+        spike_errors.append(known)
     tight = replace(tight, spike_errors=tuple(spike_errors))
     isi, rate, isi_all = _dwell(an, loop, entry)
     details = _drop_non_finite(entry, details, _threshold_overflow(an, loop))
