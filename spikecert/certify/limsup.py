@@ -37,7 +37,7 @@ from ..linalg import spectral_abscissa
 from ..model import AbstractEncoder, LoweredLoop
 from ..tolerances import Tolerances
 from .bounds import box_response
-from .kernels import exp_bound, l1_parts, peak_bound
+from .kernels import _lognorm, exp_bound, l1_parts, peak_bound
 from .signals import ChannelSignal, response_bounds
 
 __all__ = ["Firing", "LazySpaced", "LimsupKernels", "Refined", "SpacedKernel", "limsup_kernels", "refine",
@@ -260,7 +260,7 @@ def spaced_kernel(A: np.ndarray, B: np.ndarray, rows: np.ndarray, tol: Tolerance
     unit = max(per_cell, _BLOCK)  # whole cells and whole blocks: X ends at Phi_{n_fine}
     n_fine = int(math.ceil(n_fine / unit)) * unit
     n = A.shape[0]
-    mu = max(float(np.linalg.eigvalsh((A + A.T) / 2)[-1]), 0.0)
+    mu = _lognorm(A)
     inflate = 1 + tol.inflate_accumulated
     E = expm(A * h)
     powers = np.empty((_BLOCK, n, n))

@@ -81,6 +81,27 @@ def _kernel_system(seed: int):
     return A, rng.normal(size=(n, 2)), rng.normal(size=(3, n))
 
 
+def test_spaced_kernel_takes_its_growth_rate_from_the_one_lognorm_helper(monkeypatch):
+    """mu = max(0, mu_2(A)) comes from kernels._lognorm (no copy of it in limsup): called
+    once, and the kernel's numbers bit for bit those of the formula it replaced."""
+    from spikecert.certify import kernels, limsup
+
+    A, B, R = _kernel_system(0)
+    seen: list[np.ndarray] = []
+
+    def counted(M):
+        seen.append(M)
+        return kernels._lognorm(M)
+
+    monkeypatch.setattr(limsup, "_lognorm", counted)
+    got = spaced_kernel(A, B, R, DEFAULT_TOLERANCES)
+    assert len(seen) == 1 and seen[0] is A
+    monkeypatch.setattr(limsup, "_lognorm", lambda M: max(float(np.linalg.eigvalsh((M + M.T) / 2)[-1]), 0.0))
+    want = spaced_kernel(A, B, R, DEFAULT_TOLERANCES)
+    for name in ("width", "cells", "tail", "rate", "k1"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_spaced_kernel_cells_bound_every_sample_of_the_kernel(seed):
     A, B, R = _kernel_system(seed)
