@@ -91,24 +91,34 @@ def kernel_sign_candidates(loop: ClosedLoop, channels: tuple[BoundedChannel, ...
     return out
 
 
-def _propagated(A: np.ndarray, C: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """C exp(A t_k) for evenly spaced ``times`` (k x rows x n)."""
+def _propagators(A: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """exp(A t_0) and the step exp(A (t_1 - t_0)) of evenly spaced ``times``."""
     step = expm(A * (times[1] - times[0])) if len(times) > 1 else np.eye(len(A))
+    return expm(A * times[0]), step
+
+
+def _propagated(A: np.ndarray, C: np.ndarray, times: np.ndarray,
+                propagators: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """C exp(A t_k) for evenly spaced ``times`` (k x rows x n); ``propagators``:
+    :func:`_propagators` of (A, times), when the caller has them."""
+    start, step = _propagators(A, times) if propagators is None else propagators
     out = np.empty((len(times),) + C.shape)
-    out[0] = C @ expm(A * times[0])
+    out[0] = C @ start
     for k in range(1, len(times)):
         out[k] = out[k - 1] @ step
     return out
 
 
 def peak_directions(A: np.ndarray, C: np.ndarray, times: np.ndarray, weight: np.ndarray | None = None,
-                    count: int = 1) -> list[np.ndarray]:
+                    count: int = 1, *, propagators: tuple[np.ndarray, np.ndarray] | None = None) -> list[np.ndarray]:
     """Unit initial states X0 of x' = A x that maximise |C x(t)| at the ``count`` times of
     ``times`` where sigma_max(C exp(A t)) * weight(t) is largest (largest first): the
     leading right singular vectors there, both signs.  For the envelope claim (C = C_xp,
     weight 1 / envelope(t, R)) and the dwell time (C a row of y: its peak over t) these are
-    the linear part's worst initial states, the seeds of the search."""
-    M = _propagated(A, C, times)
+    the linear part's worst initial states, the seeds of the search.  ``propagators``:
+    exp(A t_0) and exp(A (t_1 - t_0)) (:func:`_propagators`), for a caller that asks
+    for several C."""
+    M = _propagated(A, C, times, propagators)
     svals = np.array([np.linalg.norm(m, 2) for m in M])
     score = svals * (1.0 if weight is None else weight)
     out: list[np.ndarray] = []
@@ -155,6 +165,7 @@ def peak_seeds(space: SearchSpace, loop: ClosedLoop, claim: str, envelope: Envel
     else:
         rows = np.vstack([lk.rows for lk in low.spiking])
         ts = np.linspace(0.0, horizon, SEED_TIMES)
-        dirs = [d for r in rows for d in peak_directions(A, r[None, :], ts)]
+        exps = _propagators(A, ts)  # once for every row
+        dirs = [d for r in rows for d in peak_directions(A, r[None, :], ts, propagators=exps)]
     seeds = [space.encode(space.radius * d) for d in dirs]
     return [z for z in seeds if z is not None]

@@ -9,8 +9,9 @@ from scipy.integrate import quad
 from scipy.linalg import expm
 
 from spikecert.expr import parse_expr
+from spikecert.falsify import worst
 from spikecert.falsify.space import Candidate, SearchSpace
-from spikecert.falsify.worst import _switches, kernel_sign_candidates, sign_pattern_text
+from spikecert.falsify.worst import _switches, kernel_sign_candidates, peak_directions, peak_seeds, sign_pattern_text
 from spikecert.simulate import simulate_one
 
 
@@ -52,3 +53,29 @@ def test_the_kernel_sign_witness_attains_the_peak_to_peak_gain(bounded, horizon)
     tr = simulate_one(neg.loop(loop, space.channels), neg.x_p0, 0.0, 0.0, horizon, (0.0, horizon),
                       continuous=True, n_record=3)
     assert float(tr.state_final[0]) == pytest.approx(-x_T, rel=1e-6)
+
+
+def test_the_dwell_time_seeds_compute_the_exponentials_once_for_every_row(cart, monkeypatch):
+    """peak_seeds forms exp(A t_0) and exp(A dt) once, not per encoded row; the seeds are
+    bit for bit those of each row's own peak_directions."""
+    study, _ = cart
+    loop = study.spiking_cases[0].loop
+    space = SearchSpace.of(study)
+    low = loop.lower()
+    A = low.linear_blocks()["A"]
+    rows = np.vstack([lk.rows for lk in low.spiking])
+    assert rows.shape[0] >= 2
+    ts = np.linspace(0.0, 5.0, worst.SEED_TIMES)
+    want = [space.encode(space.radius * d) for r in rows for d in peak_directions(A, r[None, :], ts)]
+    calls = []
+
+    def counted(M):
+        calls.append(M)
+        return expm(M)
+
+    monkeypatch.setattr(worst, "expm", counted)
+    got = peak_seeds(space, loop, "dwell_time", None, 0.0, 5.0)
+    assert len(calls) == 2  # exp(A t_0) and the step, for all the rows
+    assert len(got) == len(want) == 2 * rows.shape[0]
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
