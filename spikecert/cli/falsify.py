@@ -184,7 +184,7 @@ def render(result: Falsification, file=None) -> None:
                 at += (f"; above the limsup bound in a finite window (the envelope over the window allows "
                        f"{_num(cl.window_envelope)})")
             pair = "-" if iv is None else escape(bracket(_num(iv[0]), _num(iv[1]), iv[0] > iv[1]))
-            x0 = cl.details.get("x0_norm")
+            x0 = cl.x0_norm
             table.add_row(escape(case.label), cl.claim, pair,
                           "-" if gap is None else (f"[bold red]{gap:.3g}[/]" if cl.beaten else
                                                    f"[yellow]{gap:.3g}[/]" if cl.above_limsup else f"{gap:.3g}"),

@@ -26,7 +26,17 @@ from ..model import Study, metric_window
 from ..simulate import SimulationOptions
 from ..simulate.cases import WorkEstimate, certified_dwell_time, check_work, short_number
 from ..simulate.study import case_work
-from .document import SETTLED_TRANSIENT, CaseFalsification, ClaimResult, Falsification, Witness
+from .document import (
+    SETTLED_TRANSIENT,
+    CaseFalsification,
+    ClaimResult,
+    DwellDetails,
+    EnvelopeDetails,
+    Falsification,
+    NotMeasured,
+    UltimateDetails,
+    Witness,
+)
 from .search import CLAIMS, Evaluator, Measure, search_claim
 from .space import Candidate, SearchSpace
 from .worst import kernel_sign_candidates, peak_seeds
@@ -109,11 +119,13 @@ def _witness(ev: Evaluator, cand: Candidate, horizon: float, window: tuple[float
 
 
 def ultimate_result(bound: BoundEntry, attained: float, x0_norm: float, window: tuple[float, float],
-                    options: SimulationOptions, witness: Witness | None, details: dict | None = None) -> ClaimResult:
+                    options: SimulationOptions, witness: Witness | None,
+                    search: tuple[float, int] | None = None) -> ClaimResult:
     """The ultimate bound's claim for a window max ``attained`` over ``window`` from an
     initial state of norm ``x0_norm``: settled or not, what it is reported against, and
     what would refute it, the envelope over the window
-    (:class:`~spikecert.falsify.document.ClaimResult`)."""
+    (:class:`~spikecert.falsify.document.ClaimResult`).  ``search``: the search's window
+    max and the number of reruns, for a long rerun of the search's candidates."""
     ult, env = bound.ultimate_bound_xp, bound.envelope
     window_env = None if env is None else \
         float(np.max(env.at(np.linspace(window[0], window[1], WINDOW_ENVELOPE_SAMPLES), x0_norm)))
@@ -124,7 +136,9 @@ def ultimate_result(bound: BoundEntry, attained: float, x0_norm: float, window: 
     allowance = accuracy(options, window_env if window_env is not None else ult)
     return ClaimResult("ultimate_bound", attained=attained, certified=ult, witness=witness, allowance=allowance,
                        settled=settled, window_envelope=window_env,
-                       details=dict(details or {}, x0_norm=x0_norm, transient=transient))
+                       details=UltimateDetails(x0_norm=x0_norm, transient=transient,
+                                               search_window_max=None if search is None else search[0],
+                                               reruns=None if search is None else search[1]))
 
 
 def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) -> ClaimResult:
@@ -132,7 +146,7 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
     best = ev.best(claim)
     if best is None:
         return ClaimResult(claim, attained=None, certified=None, witness=None,  # type: ignore[arg-type]
-                           details=dict(reason="no candidate in the certified initial set"))
+                           details=NotMeasured("no candidate in the certified initial set"))
     cand, m = best
     if claim == "ultimate_bound":
         ranked = sorted((cm for cm in ev.archive if not cm[1].outside), key=lambda cm: -cm[1].window_max)
@@ -151,23 +165,27 @@ def _claim(ev: Evaluator, claim: str, long_horizon: float, window_len: float) ->
             tr = ev.simulate(c, long_horizon, long_window)
             results.append(ultimate_result(bound, float(tr.window_max_norm), ev.x0_norm(c), long_window, ev.options,
                                            _witness(ev, c, long_horizon, long_window),
-                                           dict(search_window_max=m.window_max, reruns=len(seen))))
+                                           search=(m.window_max, len(seen))))
         return worst_rerun(results)
     if claim == "envelope":
         if m.env_attained is None:
             return ClaimResult("envelope", attained=None, certified=None, witness=None,
-                               details=dict(reason=f"no recorded instant after t = {ev.t_after:g} s"))
+                               details=NotMeasured(f"no recorded instant after t = {ev.t_after:g} s"))
         return ClaimResult("envelope", attained=m.env_attained, certified=m.env_certified,
                            witness=_witness(ev, cand, ev.horizon, ev.window, t=m.env_t),
                            allowance=accuracy(ev.options, m.env_certified),
-                           details=dict(ratio=m.env_ratio, x0_norm=m.x0_norm,
-                                        envelope=None if bound.envelope is None else bound.envelope.to_dict()))
+                           details=_envelope_details(bound, m))
     if m.dwell_attained is None:
         return ClaimResult("dwell_time", attained=None, certified=None, witness=None,
-                           details=dict(reason="no neuron fired twice in any candidate within the dwell radius"))
+                           details=NotMeasured("no neuron fired twice in any candidate within the dwell radius"))
     return ClaimResult("dwell_time", attained=m.dwell_attained, certified=m.dwell_certified,
                        witness=_witness(ev, cand, ev.horizon, ev.window, neuron=m.dwell_neuron),
-                       details=dict(neuron=list(m.dwell_neuron or ()), x0_norm=m.x0_norm))
+                       details=DwellDetails(neuron=tuple(m.dwell_neuron or ()), x0_norm=m.x0_norm))
+
+
+def _envelope_details(bound: BoundEntry, m: Measure) -> EnvelopeDetails:
+    return EnvelopeDetails(ratio=m.env_ratio, x0_norm=m.x0_norm,
+                           envelope=None if bound.envelope is None else bound.envelope.to_dict())
 
 
 def worst_rerun(results: list[ClaimResult]) -> ClaimResult:
@@ -274,7 +292,7 @@ def falsify(study: Study, certificate: Certificate, *, budget: int = DEFAULT_BUD
             search_claim(ev, claim, budget, rng, peak_seeds(space, case.loop, claim, bound.envelope, t_after, T))
         results = [_claim(ev, claim, long_T, w) if claim in claims else
                    ClaimResult(claim, attained=None, certified=None, witness=None,  # type: ignore[arg-type]
-                               details=dict(reason=_applicable(claim, case, bound)))
+                               details=NotMeasured(str(_applicable(claim, case, bound))))  # not None: not applicable
                    for claim in CLAIMS]
         out.append(CaseFalsification(threshold=case.threshold, claims=tuple(results), evaluations=len(ev.archive),
                                      wall_time_s=time.perf_counter() - tc))
@@ -355,7 +373,9 @@ def replay(study: Study, certificate: Certificate, document: Falsification, *,
             else:
                 value, cert = {"envelope": (m.env_attained, m.env_certified),
                                "dwell_time": (m.dwell_attained, m.dwell_certified)}[res.claim]
-                now = ClaimResult(res.claim, attained=value, certified=cert, witness=w,
+                details = (_envelope_details(bound, m) if res.claim == "envelope" else
+                           DwellDetails(neuron=tuple(m.dwell_neuron or ()), x0_norm=m.x0_norm))
+                now = ClaimResult(res.claim, attained=value, certified=cert, witness=w, details=details,
                                   allowance=accuracy(options, cert) if res.claim == "envelope" else 0.0)
             out.append(ReplayedClaim(case=cf.label, claim=res.claim, stored=res.attained, replayed=now.attained,
                                      certified=now.reference, result=now))

@@ -18,6 +18,7 @@ from ..certify.result import from_jsonable, jsonable
 from ..errors import SpecError
 
 __all__ = ["FALSIFY_FORMAT", "FALSIFY_VERSION", "REPLAY_FORMAT", "REPLAY_VERSION", "SETTLED_TRANSIENT", "ClaimResult",
+           "ClaimDetails", "NotMeasured", "UltimateDetails", "EnvelopeDetails", "DwellDetails", "claim_details",
            "CaseFalsification", "Falsification", "Witness"]
 
 FALSIFY_FORMAT = "spikecert.falsification"
@@ -95,6 +96,84 @@ class Witness:
 
 
 @dataclass(frozen=True)
+class NotMeasured:
+    """The details of a claim that measured nothing: ``reason`` says why (the claim does
+    not apply, no candidate in the certified initial set, no neuron fired twice, ...)."""
+
+    reason: str
+
+    def to_dict(self) -> dict:
+        return dict(reason=self.reason)
+
+
+@dataclass(frozen=True)
+class UltimateDetails:
+    """The details of an ultimate bound's claim: the witness's initial deviation
+    ``x0_norm`` and the transient the envelope still allows at the window's start
+    (``transient``, :func:`spikecert.falsify.core.transient_allowance`); for a long rerun
+    of the search's candidates, the search's own window max ``search_window_max`` and the
+    number of ``reruns`` (None otherwise, and not written)."""
+
+    x0_norm: float
+    transient: float
+    search_window_max: float | None = None
+    reruns: int | None = None
+
+    def to_dict(self) -> dict:
+        search = {} if self.reruns is None else dict(search_window_max=self.search_window_max, reruns=self.reruns)
+        return jsonable(search | dict(x0_norm=self.x0_norm, transient=self.transient))
+
+
+@dataclass(frozen=True)
+class EnvelopeDetails:
+    """The details of an envelope claim: the largest |x_p(t)| / envelope(t) found
+    (``ratio``), the witness's initial deviation ``x0_norm`` and the certified envelope
+    (its document, :meth:`spikecert.cases.Envelope.to_dict`; None without one)."""
+
+    ratio: float | None
+    x0_norm: float | None
+    envelope: dict | None
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(ratio=self.ratio, x0_norm=self.x0_norm, envelope=self.envelope))
+
+
+@dataclass(frozen=True)
+class DwellDetails:
+    """The details of a dwell-time claim: the neuron (channel, sign) of the smallest
+    inter-spike time, 1-based as printed, and the witness's initial deviation."""
+
+    neuron: tuple[int, ...]
+    x0_norm: float | None
+
+    def to_dict(self) -> dict:
+        return jsonable(dict(neuron=list(self.neuron), x0_norm=self.x0_norm))
+
+
+#: A claim's details, one record per claim (or :class:`NotMeasured`).
+ClaimDetails = NotMeasured | UltimateDetails | EnvelopeDetails | DwellDetails
+
+
+def claim_details(claim: str, data: dict) -> ClaimDetails | None:
+    """The record of a claim's ``details`` table: None for an empty one,
+    :class:`NotMeasured` where it has a ``reason``, else the claim's own record; keys it
+    does not know are not kept."""
+    if not data:
+        return None
+    if "reason" in data:
+        return NotMeasured(str(data["reason"]))
+    if claim == "ultimate_bound":
+        return UltimateDetails(x0_norm=from_jsonable(data.get("x0_norm")),
+                               transient=from_jsonable(data.get("transient")),
+                               search_window_max=from_jsonable(data.get("search_window_max")),
+                               reruns=data.get("reruns"))
+    if claim == "envelope":
+        return EnvelopeDetails(ratio=from_jsonable(data.get("ratio")), x0_norm=from_jsonable(data.get("x0_norm")),
+                               envelope=data.get("envelope"))
+    return DwellDetails(neuron=tuple(data.get("neuron") or ()), x0_norm=from_jsonable(data.get("x0_norm")))
+
+
+@dataclass(frozen=True)
 class ClaimResult:
     """One claim of one case: ``attained`` by the witness and ``certified``.
 
@@ -127,13 +206,17 @@ class ClaimResult:
     :func:`spikecert.falsify.core.accuracy`: a heuristic tied to the integrator's
     tolerances, not a proven bound on the integration error, THEORY 8); the dwell time has
     none (spike times are located to rounding, and ``simulate`` compares them exactly
-    too)."""
+    too).
+
+    ``details``: the claim's own numbers (:class:`UltimateDetails`, :class:`EnvelopeDetails`,
+    :class:`DwellDetails`), or why nothing was measured (:class:`NotMeasured`); None where
+    none were recorded (a result built by hand), written as an empty table."""
 
     claim: ClaimName
     attained: float | None
     certified: float | None
     witness: Witness | None
-    details: dict = field(default_factory=dict)
+    details: ClaimDetails | None = None
     allowance: float = 0.0
     settled: bool = True
     window_envelope: float | None = None
@@ -172,6 +255,11 @@ class ClaimResult:
         return num / den
 
     @property
+    def x0_norm(self) -> float | None:
+        """The witness's initial deviation |X0| (None where nothing was measured)."""
+        return None if self.details is None or isinstance(self.details, NotMeasured) else self.details.x0_norm
+
+    @property
     def beaten(self) -> bool:
         a, c = self.attained, self.refuted_against
         if a is None or c is None:
@@ -192,7 +280,8 @@ class ClaimResult:
                              settled=self.settled, window_envelope=self.window_envelope, compared_with=self.reference,
                              gap=self.gap, allowance=self.allowance, beaten=self.beaten,
                              above_limsup=self.above_limsup,
-                             witness=None if self.witness is None else self.witness.to_dict(), details=self.details))
+                             witness=None if self.witness is None else self.witness.to_dict(),
+                             details={} if self.details is None else self.details.to_dict()))
 
     @classmethod
     def from_dict(cls, data: dict, where: str) -> ClaimResult:
@@ -203,7 +292,8 @@ class ClaimResult:
         return cls(claim=data["claim"], attained=from_jsonable(data.get("attained")),
                    certified=from_jsonable(data.get("certified")),
                    witness=None if w is None else Witness.from_dict(w, f"{where}.witness"),
-                   details=data.get("details") or {}, allowance=float(from_jsonable(data.get("allowance", 0.0))),
+                   details=claim_details(data["claim"], data.get("details") or {}),
+                   allowance=float(from_jsonable(data.get("allowance", 0.0))),
                    settled=bool(data.get("settled", True)),
                    window_envelope=from_jsonable(data.get("window_envelope")))
 

@@ -47,7 +47,7 @@ def test_every_claim_is_bracketed_by_the_certificate(cart, cart_falsified):
     ult, env, dwell = spiking.claims
     assert ult.certified == bound.ultimate_bound_xp and 0 < ult.attained <= ult.certified
     assert env.attained <= env.certified and env.witness.t >= doc.t_after
-    assert env.certified == pytest.approx(bound.envelope.at(env.witness.t, env.details["x0_norm"]), rel=1e-12)
+    assert env.certified == pytest.approx(bound.envelope.at(env.witness.t, env.details.x0_norm), rel=1e-12)
     assert dwell.certified <= dwell.attained and dwell.gap >= 1
     assert ult.witness.horizon == doc.long_horizon == 3 * doc.horizon
     assert spiking.evaluations >= 3  # every claim searched
@@ -201,9 +201,9 @@ def test_a_window_inside_the_envelope_transient_is_marked_not_settled(cart):
     assert ult.certified == bound.ultimate_bound_xp and ult.attained > 100 * ult.certified
     assert ult.settled is False
     t0, t1 = ult.witness.window
-    x0 = ult.details["x0_norm"]
+    x0 = ult.details.x0_norm
     assert ult.window_envelope == pytest.approx(float(bound.envelope.at(t0, x0)), rel=1e-12)
-    assert ult.details["transient"] > 0.1 * ult.certified
+    assert ult.details.transient > 0.1 * ult.certified
     assert ult.reference == ult.window_envelope and ult.interval == (ult.attained, ult.window_envelope)
     assert ult.attained <= ult.window_envelope and ult.gap >= 1
     stored = Falsification.from_dict(doc.to_dict()).cases[0].claim("ultimate_bound")
@@ -211,7 +211,7 @@ def test_a_window_inside_the_envelope_transient_is_marked_not_settled(cart):
     # ...and the same run three times longer settles, compared with the limsup bound again.
     settled = falsify(study, cert, budget=2, horizon=6.0, t_after=0.5, workers=2, seed=0, continuous=False)
     ult = settled.cases[0].claim("ultimate_bound")
-    assert ult.settled is True and ult.reference == ult.certified and ult.details["transient"] <= 0.1 * ult.certified
+    assert ult.settled is True and ult.reference == ult.certified and ult.details.transient <= 0.1 * ult.certified
 
 
 def _driven_by_its_decoder():

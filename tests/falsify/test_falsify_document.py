@@ -10,7 +10,17 @@ import pytest
 
 from spikecert.cases import Threshold
 from spikecert.errors import SpecError
-from spikecert.falsify.document import FALSIFY_FORMAT, FALSIFY_VERSION, ClaimResult, Falsification, Witness
+from spikecert.falsify.document import (
+    FALSIFY_FORMAT,
+    FALSIFY_VERSION,
+    ClaimResult,
+    DwellDetails,
+    EnvelopeDetails,
+    Falsification,
+    NotMeasured,
+    UltimateDetails,
+    Witness,
+)
 
 
 def _witness() -> Witness:
@@ -93,6 +103,26 @@ def test_an_unsettled_window_is_compared_with_the_envelope_over_it(attained, win
 def test_a_claim_without_values_is_never_beaten():
     r = ClaimResult("dwell_time", attained=None, certified=None, witness=None)
     assert r.gap is None and r.interval is None and not r.beaten
+
+
+@pytest.mark.parametrize("claim, details, table", [
+    ("ultimate_bound", UltimateDetails(x0_norm=0.7, transient=0.01, search_window_max=0.2, reruns=4),
+     {"search_window_max": 0.2, "reruns": 4, "x0_norm": 0.7, "transient": 0.01}),
+    ("ultimate_bound", UltimateDetails(x0_norm=0.7, transient=float("inf")), {"x0_norm": 0.7, "transient": "inf"}),
+    ("envelope", EnvelopeDetails(ratio=0.5, x0_norm=None, envelope={"c": 2.0, "sigma": 1.0, "b": 0.1}),
+     {"ratio": 0.5, "x0_norm": None, "envelope": {"c": 2.0, "sigma": 1.0, "b": 0.1}}),
+    ("dwell_time", DwellDetails(neuron=(2, 1), x0_norm=0.3), {"neuron": [2, 1], "x0_norm": 0.3}),
+    ("dwell_time", NotMeasured("the continuous baseline does not spike"),
+     {"reason": "the continuous baseline does not spike"}),
+    ("envelope", None, {}),
+])
+def test_a_claims_details_are_a_record_written_as_its_table_and_read_back(claim, details, table):
+    r = ClaimResult(claim, attained=None, certified=None, witness=None, details=details)
+    written = r.to_dict()["details"]
+    assert written == table and list(written) == list(table)  # the keys in the order of the free-form dict
+    back = ClaimResult.from_dict(r.to_dict(), "c")
+    assert back.details == details and back.to_dict() == r.to_dict()
+    assert back.x0_norm == (None if details is None or isinstance(details, NotMeasured) else details.x0_norm)
 
 
 def test_witness_round_trips():
