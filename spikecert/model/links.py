@@ -171,9 +171,12 @@ class ActuatorLink:
 
 def stacked_encoder(encoders: "tuple[AbstractEncoder, ...]") -> AbstractEncoder:
     """One encoder whose rows are the rows of ``encoders`` in order (the neurons of every
-    spiking link, in the order of the loop's links: sensor channels first)."""
+    spiking link, in the order of the loop's links: sensor channels first), of their one
+    kind (:class:`~spikecert.model.ClosedLoop` refuses links of two kinds)."""
     if len(encoders) == 1:
         return encoders[0]
-    return Encoder(thresholds=np.vstack([e.thresholds for e in encoders]),
-                   amplitudes=np.vstack([e.amplitudes for e in encoders]),
-                   initial_potential=np.vstack([e.initial_potential for e in encoders]))
+    kind = type(encoders[0])
+    assert all(type(e) is kind for e in encoders), "a loop's spiking links share one encoder kind"
+    return kind(thresholds=np.vstack([e.thresholds for e in encoders]),  # type: ignore[call-arg]
+                amplitudes=np.vstack([e.amplitudes for e in encoders]),
+                initial_potential=np.vstack([e.initial_potential for e in encoders]))

@@ -81,6 +81,7 @@ class ClosedLoop:
         self._check_part_types(encoder=encoder, decoder=decoder, actuator=actuator, links=links)
         sets(self, "links", self._links(links, encoder, decoder, actuator))
         self._check_sizes()
+        self._check_one_encoder_kind()
 
     def _links(self, links: tuple[Link, ...] | None, encoder: Any, decoder: Any, actuator: Any) -> tuple[Link, ...]:
         """One link per role, in the order of ROLES: ``links``, with the compatibility
@@ -189,6 +190,19 @@ class ClosedLoop:
             if c.L.shape[1] != n_yhat:
                 raise SpecError(f"has {c.L.shape[1]} columns", path="controller.L",
                                 expected=f"n_yhat = {n_yhat}")
+
+    def _check_one_encoder_kind(self) -> None:
+        """The spiking links of a loop share one encoder kind: their neurons are one stacked
+        encoder (:attr:`spike_encoder`), which certify bounds and the simulator's kernel
+        runs with one compiled scan/fire pair (:mod:`spikecert.model.encoders.base`)."""
+        spiking = [lk for lk in self.links if lk.encoder is not None]
+        first = spiking[0]
+        for lk in spiking[1:]:
+            if type(lk.encoder) is not type(first.encoder):
+                raise SpecError(f"has an encoder of kind {lk.encoder.kind!r} and the {first.name} link one of kind "
+                                f"{first.encoder.kind!r}", path=lk.where("encoder"),
+                                expected="one encoder kind for every spiking link of a loop (their neurons are "
+                                         "one stacked encoder, certified and simulated as one)")
 
     @classmethod
     def from_control(cls, plant: object, decoder: object, controller: object, *,

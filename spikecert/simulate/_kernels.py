@@ -35,12 +35,14 @@ is the trajectory run in one, bit for bit.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
 from numba import types
+from numba.core.datamodel import models, register_default
 from numba.extending import overload
 from numpy.typing import NDArray
 
@@ -58,6 +60,8 @@ __all__ = [
     "KernelState",
     "KernelWork",
     "KernelOutput",
+    "KernelFunction",
+    "EncoderPair",
     "run_kernel",
 ]
 
@@ -306,6 +310,97 @@ def _jit(fn: _F) -> Dispatcher[_F]:
 def _inline(fn: _F) -> Dispatcher[_F]:
     """``njit`` with the kernel options, inlined into its callers at the numba IR level."""
     return njit(**_INLINE)(fn)
+
+
+# ---------------------------------------------------------------------------------------
+# The encoder's compiled pair, passed to the kernel as function arguments.
+#
+# numba compiles a jitted function once per type of each argument, and a jitted function
+# passed as an argument has the type ``types.Dispatcher(f)``: the kernel is specialized on
+# it and calls it directly, as it calls its own helpers (no function pointer, no cost).
+# But numba compares that type by the identity of ``f`` and names it by its address, so a
+# ``cache=True`` kernel taking it misses its on-disk cache in every new process and adds
+# one more entry each time (numba/numba#6251's fix caches it, it does not find it again).
+# :class:`KernelFunction` gives ``f`` a type named and compared by what it is (its module,
+# name and bytecode), which is the same in every process: the cached specialization is
+# found again, and a changed pair (other bytecode) compiles anew.
+
+
+class _KernelFunctionType(types.Dispatcher):
+    """``types.Dispatcher`` keyed by a name stable across processes (see above)."""
+
+    def __init__(self, dispatcher: Dispatcher, name: str) -> None:
+        self._store_object(dispatcher)
+        super(types.Dispatcher, self).__init__(name)  # skip the address in Dispatcher's name
+
+    @property
+    def key(self) -> str:
+        return self.name
+
+    def __eq__(self, other: object) -> bool:
+        return type(self) is type(other) and self.key == other.key  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+
+register_default(_KernelFunctionType)(models.OpaqueModel)  # what types.Dispatcher is in numba
+
+
+def _bytecode_digest(fn: Callable[..., object]) -> str:
+    """A digest of a function's bytecode, constants and names (the same in every process)."""
+    code = fn.__code__  # type: ignore[attr-defined]
+    return hashlib.sha256(code.co_code + repr((code.co_consts, code.co_names)).encode()).hexdigest()[:16]
+
+
+class KernelFunction:
+    """A jitted function the kernel takes as an argument (an encoder's scan or fire).
+
+    numba types it as its dispatcher, under a name made of its module, name and a
+    digest of its bytecode, so that the kernel's specialization for it is cached on
+    disk once and found again by every later process.  The digest covers the
+    function's own code only: a helper it calls from another module that changes
+    without it is not seen (as numba's cache does not see a changed callee).
+    """
+
+    __slots__ = ("dispatcher", "_numba_type_")
+
+    def __init__(self, dispatcher: Dispatcher) -> None:
+        py_func = dispatcher.py_func
+        self.dispatcher = dispatcher
+        self._numba_type_ = _KernelFunctionType(
+            dispatcher, f"kernel_function({py_func.__module__}.{py_func.__qualname__}, "
+                        f"{_bytecode_digest(py_func)})")
+
+    def __repr__(self) -> str:
+        return f"KernelFunction({self._numba_type_.name})"
+
+
+class EncoderPair(NamedTuple):
+    """The compiled scan/fire pair of an encoder kind (contract item 5 of
+    :mod:`spikecert.model.encoders.base`), the kernel's arguments that run the encoder.
+
+    ``scan(c, ta, tb, t0, h, xi, enc, wk) -> float`` scans channel ``c`` over [ta, tb]
+    of the step [t0, t0 + h] (the output quartics in ``wk.cy``, the potentials ``xi``
+    not changed): it records the earliest threshold crossing in ``wk.t_cross[c]``
+    (inf for none) with its neuron in ``wk.l_cross[c]`` (0, 1 or 2 = both) and the
+    channel's sign-constant pieces in ``wk.pa``/``pb``/``pj``/``ps``/``npc`` (which
+    :func:`_advance_channel` integrates), and returns the end of the scanned part.
+
+    ``fire(t, t_best, merge_tol, cf, enc, sv, wk, out) -> int`` fires, at t, the
+    neurons whose crossing ``wk.t_cross`` is within merge_tol of t_best: resets,
+    counts, records and the jump s += J Gamma, and returns ``STATUS_DONE`` or
+    ``STATUS_ZENO``.  :func:`_scan_channel` and :func:`_fire` are integrate-and-fire's.
+    """
+
+    scan: KernelFunction
+    fire: KernelFunction
+
+    @classmethod
+    def of(cls, scan: Dispatcher, fire: Dispatcher) -> EncoderPair:
+        """The pair of two jitted functions (``numba.njit``, ``cache=True`` for a pair
+        whose kernel should be cached)."""
+        return cls(KernelFunction(scan), KernelFunction(fire))
 
 
 # ---------------------------------------------------------------------------------------
@@ -772,9 +867,10 @@ def _output_quartics(enc: EncoderModel, s: FloatArray, Q: FloatArray, h: float, 
 
 
 @_inline
-def _scan_step(t0: float, t1: float, h: float, merge_tol: float, xi: FloatArray, enc: EncoderModel,
-               wk: KernelWork) -> tuple[float, float]:
-    """The earliest threshold crossing of all neurons in the step [t0, t1].
+def _scan_step(scan: KernelFunction, t0: float, t1: float, h: float, merge_tol: float, xi: FloatArray,
+               enc: EncoderModel, wk: KernelWork) -> tuple[float, float]:
+    """The earliest threshold crossing of all neurons in the step [t0, t1], each channel
+    scanned by the encoder's ``scan`` (:class:`EncoderPair`).
 
     Requires the output quartics in ``wk.cy`` (:func:`_output_quartics`).  Scans the
     channels in order; once a crossing at t_best is known, later channels are scanned
@@ -790,7 +886,7 @@ def _scan_step(t0: float, t1: float, h: float, merge_tol: float, xi: FloatArray,
     t_best = np.inf
     for c in range(enc.C_y.shape[0]):
         upper = min(lim, t_best + merge_tol)
-        reached = _scan_channel(c, t0, upper, t0, h, xi, enc, wk)
+        reached = scan(c, t0, upper, t0, h, xi, enc, wk)
         if wk.t_cross[c] < np.inf:
             t_best = min(t_best, wk.t_cross[c])
         elif reached < upper:
@@ -928,9 +1024,11 @@ def _buffers_full(cf: KernelSettings, sv: KernelState, out: KernelOutput) -> boo
 
 
 @_jit
-def _start(cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWork, out: KernelOutput) -> int:
-    """The instant t = 0: metrics, first record, and the firing of every potential
-    initialised at its threshold (both neurons of a channel at once if both are)."""
+def _start(fire: KernelFunction, cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWork,
+           out: KernelOutput) -> int:
+    """The instant t = 0: metrics, first record, and the firing (by the encoder's ``fire``)
+    of every potential initialised at its threshold (both neurons of a channel at once if
+    both are)."""
     n_p = cf.n_p
     _observe(0.0, _state_norm(sv.s, n_p), cf, sv.st, out.env_terms)
     sv.ist[J_GRID] = 1
@@ -954,7 +1052,7 @@ def _start(cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWor
             wk.t_cross[c] = 0.0
             wk.l_cross[c] = 2 if (f0 and f1) else (0 if f0 else 1)
     if any_fire:
-        return _fire(0.0, 0.0, 0.0, cf, enc, sv, wk, out)
+        return fire(0.0, 0.0, 0.0, cf, enc, sv, wk, out)
     return STATUS_DONE
 
 
@@ -989,8 +1087,8 @@ def _move_to(t: float, t_end: float, t_new: float, h: float, s: FloatArray, Q: F
 # The trajectory kernel.
 
 @_jit
-def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelState, wk: KernelWork,
-               out: KernelOutput, max_steps: int) -> int:
+def run_kernel(ode: OdeModel, enc: EncoderModel, pair: EncoderPair, cf: KernelSettings, sv: KernelState,
+               wk: KernelWork, out: KernelOutput, max_steps: int) -> int:
     """Advance one trajectory to ``cf.t_end``, by at most ``max_steps`` accepted steps; resumable.
 
     Each pass of the loop: one accepted Dormand-Prince step (:func:`_accepted_step`),
@@ -998,12 +1096,15 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
     (:func:`_scan_step`) that may cut the step at the earliest crossing and the
     potentials advanced to the cut (:func:`_advance_channel`), the metrics on the
     step (:func:`_observe_segment`), the state moved to the cut (:func:`_move_to`)
-    and the jump (:func:`_fire`).
+    and the jump (the pair's fire; integrate-and-fire's: :func:`_fire`).
 
     Parameters
     ----------
     ode : OdeModel
     enc : EncoderModel
+    pair : EncoderPair
+        The encoder kind's compiled scan/fire pair; the kernel is specialized on it
+        (compiled, and cached, once per pair).
     cf : KernelSettings
     sv : KernelState
         Updated in place; a later call continues from it.
@@ -1023,7 +1124,7 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         ``STATUS_NONFINITE`` or ``STATUS_STEP_UNDERFLOW`` (time in ``sv.st[S_T]``).
     """
     if sv.ist[J_STARTED] == 0:
-        status = _start(cf, enc, sv, wk, out)
+        status = _start(pair.fire, cf, enc, sv, wk, out)
         if status != STATUS_DONE:
             return status
     t_final = cf.t_end
@@ -1056,7 +1157,7 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         t_best = np.inf
         if cf.spiking:
             _output_quartics(enc, s, wk.Q, h, wk.cy)
-            t_best, lim = _scan_step(t, t_new, h, cf.merge_tol, sv.xi, enc, wk)
+            t_best, lim = _scan_step(pair.scan, t, t_new, h, cf.merge_tol, sv.xi, enc, wk)
             fired = t_best <= lim
             t_end = t_best if fired else lim
             for c in range(enc.C_y.shape[0]):
@@ -1073,7 +1174,11 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         st[S_T] = t
         st[S_H] = h_next
         if fired:
-            status = _fire(t, t_best, cf.merge_tol, cf, enc, sv, wk, out)
+            status = pair.fire(t, t_best, cf.merge_tol, cf, enc, sv, wk, out)
             if status != STATUS_DONE:
                 return status
     return STATUS_DONE
+
+
+#: Integrate-and-fire's pair (:data:`spikecert.simulate.simulator.KERNEL_ENCODERS` code 0).
+IAF_PAIR = EncoderPair.of(_scan_channel, _fire)

@@ -35,10 +35,12 @@ __all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "lar
            "KERNEL_ENCODERS"]
 
 #: The compiled scan/fire pair of each encoder kind the kernel runs, by its
-#: ``kernel_code`` (:mod:`spikecert.model.encoders`, contract item 5): integrate-and-fire,
-#: code 0, is the only one.  An encoder kind whose code is not here certifies but is
-#: refused by the simulator, naming its kind.
-KERNEL_ENCODERS: dict[int, tuple[Callable, Callable]] = {0: (K._scan_channel, K._fire)}
+#: ``kernel_code`` (:mod:`spikecert.model.encoders`, contract item 5): integrate-and-fire's
+#: is code 0.  The kernel takes the pair of the loop's encoder as an argument
+#: (:class:`~spikecert.simulate._kernels.EncoderPair`), so a new kind simulates by one
+#: entry here, ``KERNEL_ENCODERS[code] = EncoderPair.of(scan, fire)``.  An encoder kind
+#: whose code is not here certifies but is refused by the simulator, naming its kind.
+KERNEL_ENCODERS: dict[int, K.EncoderPair] = {0: K.IAF_PAIR}
 
 
 @dataclass(frozen=True)
@@ -160,10 +162,16 @@ class _Setup:
     envelope: Envelope | None
     options: SimulationOptions
     env_terms: np.ndarray  # the envelope's further terms, k x 3 (c, sigma, b); 0 x 3 for one term
+    pair: K.EncoderPair  # the encoder's compiled scan/fire pair (KERNEL_ENCODERS)
 
 
-def _check_kernel_encoders(loop: ClosedLoop) -> None:
-    """Refuses a loop with an encoder whose kind has no compiled pair (:data:`KERNEL_ENCODERS`)."""
+def _kernel_pair(loop: ClosedLoop, continuous: bool) -> K.EncoderPair:
+    """The compiled scan/fire pair of the loop's encoder kind (:data:`KERNEL_ENCODERS`;
+    integrate-and-fire's for the continuous baseline, which calls neither).  Refuses an
+    encoder kind without one, naming its link; the links of a loop share one kind
+    (:attr:`spikecert.model.ClosedLoop.spike_encoder` refuses two)."""
+    if continuous:
+        return KERNEL_ENCODERS[0]
     for lk in loop.spiking:
         enc = lk.encoder
         if enc is not None and enc.kernel_code not in KERNEL_ENCODERS:
@@ -171,6 +179,7 @@ def _check_kernel_encoders(loop: ClosedLoop) -> None:
                             path=lk.where("encoder"),
                             expected="an encoder kind of spikecert.simulate.simulator.KERNEL_ENCODERS "
                                      "(integrate-and-fire); a certificate of it does not need one")
+    return KERNEL_ENCODERS[loop.spike_encoder.kernel_code]
 
 
 def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], continuous: bool,
@@ -187,8 +196,7 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
             raise SpecError("is not an envelope", path="envelope", found=envelope,
                             expected="(c, sigma, b), finite, with c >= 0 and b >= 0") from None
     lowered = loop.lower()
-    if not continuous:
-        _check_kernel_encoders(loop)
+    pair = _kernel_pair(loop, continuous)
     asm = _assembled(lowered, continuous, options)
     env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(
@@ -200,7 +208,7 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
     grid_dt = horizon / math.ceil(horizon / options.grid_dt)
     terms = np.zeros((0, 3)) if envelope is None else np.array(envelope.terms, float).reshape(-1, 3)
     return _Setup(lowered=lowered, asm=asm, settings=settings, horizon=horizon, window=window,
-                  grid_dt=grid_dt, envelope=envelope, options=options, env_terms=terms)
+                  grid_dt=grid_dt, envelope=envelope, options=options, env_terms=terms, pair=pair)
 
 
 def _assembled(lowered: LoweredLoop, continuous: bool, options: SimulationOptions) -> Assembled:
@@ -318,7 +326,7 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     budget = YIELD_FIRST_STEPS
     while True:
         t_call = time.perf_counter()
-        status = K.run_kernel(asm.ode, asm.encoder, cf, sv, wk, out, budget)
+        status = K.run_kernel(asm.ode, asm.encoder, setup.pair, cf, sv, wk, out, budget)
         if status == K.STATUS_YIELD:
             # Back in Python: a signal's handler runs here (main thread), and a worker
             # thread stops here when its batch is told to.

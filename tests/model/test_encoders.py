@@ -19,6 +19,7 @@ from spikecert.simulate.simulator import KERNEL_ENCODERS
 from spikecert.spec import load_spec
 
 SMALL = Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.toml"
+BOTH = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum_both.toml"
 
 
 class CopiedIntegrateAndFire(IntegrateAndFire):
@@ -93,3 +94,51 @@ def test_a_channel_that_is_not_ideal_is_refused_until_it_is_implemented():
 
     with pytest.raises(SpecError, match=r"links\.sensor\.channel.*'lossy'"):
         Link("sensor", channel=Lossy())
+
+
+def test_the_simulator_hands_the_kernel_the_pair_registered_under_the_encoders_code(monkeypatch):
+    """The dispatch is the registry's: whatever pair KERNEL_ENCODERS holds under the loop's
+    code is the one the kernel is called with (the continuous baseline: integrate-and-fire's)."""
+    import spikecert.simulate.simulator as S
+
+    seen = []
+
+    class Called(Exception):
+        pass
+
+    def spy(ode, enc, pair, *rest):
+        seen.append(pair)
+        raise Called
+
+    monkeypatch.setattr(S.K, "run_kernel", spy)
+    monkeypatch.setitem(ENCODERS, "iaf-copy", CopiedIntegrateAndFire)
+    mine = S.K.EncoderPair.of(S.K._scan_channel, S.K._fire)
+    monkeypatch.setitem(KERNEL_ENCODERS, 0, mine)
+    loop = load_spec(SMALL).loops[0]
+    for continuous in (False, True):
+        with pytest.raises(Called):
+            simulate_one(loop, [0.3, 0.0], horizon=1.0, window=(0.9, 1.0), continuous=continuous)
+    assert seen[0] is mine and seen[1] is mine
+
+
+def test_the_spiking_links_of_a_loop_share_one_kind_which_their_stacked_encoder_keeps():
+    """One kind per loop (the encoder contract): links of two kinds are refused naming both,
+    and the neurons of links of one kind stack into an encoder of that kind (its box and
+    dwell time certify, its pair simulates), not into integrate-and-fire."""
+    from dataclasses import replace
+
+    loop = load_spec(BOTH).loops[0]
+    sensor, actuator = loop.spiking
+    copy = {lk.name: replace(lk, encoder=CopiedIntegrateAndFire(thresholds=lk.encoder.thresholds,
+                                                                  amplitudes=lk.encoder.amplitudes,
+                                                                  initial_potential=lk.encoder.initial_potential))
+            for lk in (sensor, actuator)}
+    with pytest.raises(SpecError, match=r"links\.actuator\.encoder: has an encoder of kind 'iaf-copy' and the "
+                                        r"sensor link one of kind 'iaf'.*one encoder kind"):
+        replace(loop, links=(sensor, copy["actuator"]))
+    both = replace(loop, links=(copy["sensor"], copy["actuator"]))
+    stacked = both.spike_encoder
+    assert type(stacked) is CopiedIntegrateAndFire
+    np.testing.assert_array_equal(stacked.thresholds, loop.spike_encoder.thresholds)
+    np.testing.assert_array_equal(stacked.amplitudes, loop.spike_encoder.amplitudes)
+    np.testing.assert_array_equal(stacked.initial_potential, loop.spike_encoder.initial_potential)

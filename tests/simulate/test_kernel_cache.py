@@ -122,3 +122,55 @@ def test_the_user_cache_is_used_by_a_fresh_interpreter(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert Path(res.stdout.strip()).is_relative_to(tmp_path / "cache" / "spikecert" / "numba")
+
+
+_FIRST_CLASS = '''
+import sys
+import numba
+from spikecert.simulate._kernels import KernelFunction
+
+@numba.njit(cache=True)
+def twice(x):
+    return 2.0 * x
+
+@numba.njit(cache=True)
+def apply(fn, x):
+    return fn(x) + 1.0
+
+arg = KernelFunction(twice) if sys.argv[1] == "wrapped" else twice
+assert apply(arg, 3.0) == 7.0
+print(sum(apply.stats.cache_hits.values()), sum(apply.stats.cache_misses.values()))
+'''
+
+
+@pytest.mark.slow  # four fresh interpreters importing numba and the kernels: 15-30 s on 2 loaded cores
+def test_a_kernel_taking_a_kernel_function_loads_from_the_cache_in_a_second_process(tmp_path):
+    """The encoder's pair is a function argument of the kernel (issue 25): wrapped in a
+    KernelFunction, the kernel's specialization for it is cached by the first process and
+    loaded by the next, not compiled again (a bare dispatcher argument misses every time:
+    numba names and compares its type by the function's address)."""
+    (tmp_path / "first_class.py").write_text(_FIRST_CLASS, encoding="utf-8")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]))
+
+    def run(kind: str) -> tuple[int, int]:
+        res = subprocess.run([sys.executable, str(tmp_path / "first_class.py"), kind], env=env, cwd=tmp_path,
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        hits, misses = res.stdout.split()
+        return int(hits), int(misses)
+
+    assert run("wrapped") == (0, 1)  # compiled, and saved
+    assert run("wrapped") == (1, 0)  # loaded
+    assert run("bare") == (0, 1)
+    assert run("bare") == (0, 1)  # compiled again: what the wrapper avoids
+
+
+def test_the_kernel_function_type_is_named_by_what_the_function_is():
+    from spikecert.simulate import _kernels as K
+
+    a, b = K.KernelFunction(K._fire), K.KernelFunction(K._fire)
+    assert a._numba_type_ == b._numba_type_ and hash(a._numba_type_) == hash(b._numba_type_)
+    assert "0x" not in a._numba_type_.name and "spikecert.simulate._kernels._fire" in a._numba_type_.name
+    assert K.KernelFunction(K._scan_channel)._numba_type_ != a._numba_type_
+    assert simulator.KERNEL_ENCODERS[0] is K.IAF_PAIR

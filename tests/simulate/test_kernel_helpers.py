@@ -135,7 +135,7 @@ def test_scan_finds_the_earliest_crossing_of_all_channels():
     wk.cy[:] = 0.0
     wk.cy[0, 0], wk.cy[1, 0] = 1.0, 2.0
     xi = np.zeros((2, 2))
-    t_best, lim = K._scan_step(0.0, 0.1, 0.1, 1e-12, xi, enc, wk)
+    t_best, lim = K._scan_step(K.IAF_PAIR.scan, 0.0, 0.1, 0.1, 1e-12, xi, enc, wk)
     assert lim == 0.1 and math.isclose(t_best, 0.005, rel_tol=1e-14)
     assert wk.t_cross[1] == t_best and wk.l_cross[1] == 0
     assert wk.t_cross[0] > t_best + 1e-12  # 0.01, or not searched beyond t_best + merge_tol
@@ -149,7 +149,7 @@ def test_scan_locates_a_crossing_on_a_monotone_potential():
     enc, wk = encoder([0.0], threshold=delta)
     wk.cy[:] = 0.0
     wk.cy[0, 2] = -1.0
-    t_best, lim = K._scan_step(0.0, h, h, 1e-12, np.zeros((1, 2)), enc, wk)
+    t_best, lim = K._scan_step(K.IAF_PAIR.scan, 0.0, h, h, 1e-12, np.zeros((1, 2)), enc, wk)
     assert wk.l_cross[0] == 1
     assert math.isclose(t_best, h * (3.0 * delta / h) ** (1.0 / 3.0), rel_tol=1e-14)
 
@@ -158,7 +158,7 @@ def test_scan_no_crossing_returns_inf():
     enc, wk = encoder([0.1, -0.1])
     wk.cy[:] = 0.0
     wk.cy[0, 0], wk.cy[1, 0] = 0.1, -0.1
-    t_best, lim = K._scan_step(0.0, 0.05, 0.05, 1e-12, np.zeros((2, 2)), enc, wk)
+    t_best, lim = K._scan_step(K.IAF_PAIR.scan, 0.0, 0.05, 0.05, 1e-12, np.zeros((2, 2)), enc, wk)
     assert t_best == math.inf and lim == 0.05
 
 

@@ -3,7 +3,8 @@ scipy's ``METHODS``: ``ENCODERS[kind]`` is the class a spec's ``encoder.kind`` n
 
 A new encoder kind is one module here (a subclass of :class:`AbstractEncoder`) and one
 line of :data:`ENCODERS`; a kind with a compiled scan/fire pair of its own adds it to
-:data:`spikecert.simulate.simulator.KERNEL_ENCODERS` under its ``kernel_code``.
+:data:`spikecert.simulate.simulator.KERNEL_ENCODERS` under its ``kernel_code``, which is
+all the simulator needs to run it (:mod:`.base`, item 5).
 """
 
 from __future__ import annotations

@@ -18,15 +18,28 @@ must implement:
    what it is, for the spec schema's hints and the loader's unknown-key errors) and
    :meth:`AbstractEncoder.from_spec`, the encoder of a link at given thresholds.
 5. **The compiled scan/fire pair the simulator calls**: :attr:`AbstractEncoder.kernel_code`,
-   the integer the simulator's kernel dispatches on
-   (:data:`spikecert.simulate.simulator.KERNEL_ENCODERS` names the pair of each code); an
-   encoder without a pair of its own certifies but does not simulate.
+   the key of its pair in :data:`spikecert.simulate.simulator.KERNEL_ENCODERS`
+   (``KERNEL_ENCODERS[code] = EncoderPair.of(scan, fire)``: two jitted functions with the
+   signatures of ``spikecert.simulate._kernels.EncoderPair``).  The simulator passes
+   the loop's pair to its kernel as function arguments, and the kernel is compiled (and
+   cached on disk) once per pair: registering the pair is all a kind needs to simulate.
+   A kind may reuse integrate-and-fire's scan or fire.  An encoder without a pair of its
+   own certifies but does not simulate (the simulator refuses it, naming its link).
 
 and hold, per neuron (n x 2: the positive neuron of each channel, then the negative):
 ``thresholds``, ``amplitudes``, ``initial_potential``, with ``gain`` (the kappa a decoder
-absorbs, :func:`absorbed_gain`), ``ratios`` and ``n_y``.  A new kind is one module that
-subclasses :class:`AbstractEncoder` (or :class:`~spikecert.model.encoders.iaf.IntegrateAndFire`)
-and one line of :data:`spikecert.model.ENCODERS`.
+absorbs, :func:`absorbed_gain`), ``ratios`` and ``n_y``; its constructor takes those three
+arrays as keywords.  A new kind is one module that subclasses :class:`AbstractEncoder` (or
+:class:`~spikecert.model.encoders.iaf.IntegrateAndFire`) and one line of
+:data:`spikecert.model.ENCODERS` (tests/model/test_encoder_kind.py registers one from a test).
+
+**One kind per loop.**  The spiking links of a loop share one encoder kind:
+:class:`~spikecert.model.ClosedLoop` refuses links of two kinds, naming both links.  Their
+neurons are one stacked encoder (:attr:`spikecert.model.ClosedLoop.spike_encoder`, built
+with the kind's constructor from the links' rows), whose box and dwell time certify
+bounds and whose one pair the kernel runs.  A loop mixing kinds would need a combined
+kind (one class whose box, dwell time and pair handle both, e.g. dispatching on a
+per-channel code inside the pair); none exists yet.
 """
 
 from __future__ import annotations
