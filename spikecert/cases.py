@@ -119,7 +119,7 @@ class Threshold:
         list ``[[0.001, 0.002], [0.01, 0.01]]``.  The only place a threshold becomes text;
         exact (shortest round-trip digits), so two thresholds have the same text only when
         they are equal.  With two spiking links and unequal values, each link's part
-        is named: ``sensor 0.001, actuator 0.1``."""
+        is named by its link: ``sensor 0.001, <other link> 0.1``."""
         u = self.uniform
         if u is not None:
             return _number_text(u)

@@ -157,10 +157,10 @@ def check_equilibrium(low: LoweredLoop, tol: Tolerances) -> CheckResult:
 
 def _link(low: LoweredLoop, link: str) -> tuple[str, str, np.ndarray, np.ndarray, np.ndarray]:
     """(id prefix, matrix suffix, A, B, C) of a link's decoder filter: ids as in version 1
-    for the link named sensor, ``<name>.*`` for the others (THEORY section 7); the
-    matrices named by the link's role (A_f, B_f, C_f for the sensor's)."""
+    for a link of an unprefixed role (the sensor's), ``<name>.*`` for the others (THEORY
+    section 7); the matrices named by the link's role (A_f, B_f, C_f for the sensor's)."""
     lk = low.link(link)
-    return ("" if link == "sensor" else f"{link}."), lk.role.symbol, *lk.filter
+    return lk.role.prefix(link), lk.role.symbol, *lk.filter
 
 
 def _continuous(low: LoweredLoop, link: str, check_id: str) -> CheckResult | None:

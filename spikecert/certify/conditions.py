@@ -17,6 +17,7 @@ from ..cases import by_case, cases_text
 from ..errors import NumericalError
 from ..linalg import spectral_abscissa
 from ..model import LoweredLoop
+from ..model.links import BEYOND_SEED
 from ..tolerances import Tolerances
 from . import checks as structural
 from .context import CheckContext, declared_result
@@ -219,8 +220,7 @@ def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResu
     if not low.seed_structure:
         return _result("small_gain", status="skip", margin=None,
                        detail="does not apply (seed Prop. 3 is stated for a spiking sensor link alone, and this loop "
-                              "has a spiking actuator link, an actuator filter or no sensor filter); ISS rests on "
-                              "iss_lmi")
+                              f"has {BEYOND_SEED}); ISS rests on iss_lmi")
     A_f, B_f, C_f = low.link_into("yhat").filter
     n_p, n_f = low.A_p.shape[0], A_f.shape[0]
     reasons = []
@@ -315,7 +315,7 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
         return _result("zeno_dwell_time", status="fail",
                        detail="alpha = Delta (or A_f Hurwitz) fails: Zeno-freeness is not implied")
     for lk in ctx.low.spiking:
-        if lk.name == "sensor":
+        if lk.role.unprefixed:  # the sensor's: its checks are the two above
             continue
         r, s = lk.role.superscript, lk.role.symbol
         if ctx.status(f"{lk.name}.amplitude_threshold") == "fail" or ctx.status(f"{lk.name}.decoder_hurwitz") == "fail":

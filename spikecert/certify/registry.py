@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from ..model.links import ROLES, Role
+from ..model.links import ROLES, SENSOR, LinkWords, Role
 from . import checks as structural
 from . import conditions, quality
 from .result import CheckResult, Status
@@ -30,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..model import LoweredLoop
     from .context import CheckContext
 
-__all__ = ["CheckDef", "CHECKS", "ACTUATOR_CHECKS", "CHECK_IDS", "ALL_CHECK_IDS", "QUANTITATIVE_CHECKS", "checks_for",
+__all__ = ["CheckDef", "CHECKS", "LINK_CHECKS", "CHECK_IDS", "ALL_CHECK_IDS", "QUANTITATIVE_CHECKS", "checks_for",
            "bounds_allowed", "definition", "markdown_table", "sync_docs"]
 
 
@@ -101,87 +101,20 @@ def _structural(fn: Callable[..., CheckResult]) -> Callable[[CheckContext], Chec
     return lambda ctx: fn(ctx.low, ctx.tol)
 
 
-@dataclass(frozen=True)
-class LinkWords:
-    """How the checks of one link's filter (:func:`link_checks`) name the link in their
-    titles, conditions and texts.  ``{name}`` and ``{Name}`` in a field are the link's
-    name; :data:`LINK_WORDS` gives the sensor's and the actuator's, and a link of another
-    role gets the defaults.
-
-    Attributes
-    ----------
-    prefix
-        Of its check ids: "" for the sensor (the ids of version 1), else ``<name>.``.
-    filter
-        What titles call its filter ("Decoder": "Decoder A_f is Hurwitz").
-    spike
-        What titles call its spikes ("Spike amplitude equals threshold").
-    section
-        Before the THEORY item ("7 / ": THEORY 7 / 3.1).
-    tail
-        Ends the summaries of docs/cli.md's table.
-    gain
-        The encoder gain in the amplitude summary.
-    zeros_note
-        Ends the zeros condition.
-    plain
-        The plain texts of its four checks (Hurwitz, amplitude, rank, zeros).
-    """
-
-    prefix: str = "{name}."
-    filter: str = "{Name} filter"
-    spike: str = "{Name} spike"
-    section: str = "7 / "
-    tail: str = ", spiking {name} link"
-    gain: str = "gain"
-    zeros_note: str = ""
-    plain: tuple[str, str, str, str] = (
-        "The {name} link's spike decoder filter is not stable (A_{s} has an eigenvalue with non-negative real part), "
-        "so the error introduced by spiking its signal is not forgotten and can grow without bound.",
-        "The {name} link's spike amplitudes do not match its thresholds (alpha = Delta, or one common ratio per "
-        "channel). With mismatched ratios the encoder is not a gain and the bounds do not apply.",
-        "The {name} filter's input matrix B_{s} loses rank: some channel of the {name} link never reaches its "
-        "filter state.",
-        "The {name} filter has a zero in the closed right half plane, so some signals are blocked or "
-        "inverted-unstably on their way through the {name} link.",
-    )
+def _placed(low: LoweredLoop, role: Role) -> str:
+    """The name of the loop's link in the place of ``role`` (the link into its destination:
+    a role declared under another name in the sensor's place has the sensor's checks)."""
+    return low.link_into(role.destination).name
 
 
-#: The words of the checks of the sensor link (those of version 1) and the actuator link.
-LINK_WORDS: dict[str, LinkWords] = {
-    "sensor": LinkWords(
-        prefix="", filter="Decoder", spike="Spike", section="", tail="", gain="gain kappa",
-        zeros_note=" (no invariant zeros in the closed right half-plane)",
-        plain=("The spike decoder filter is not stable (A_f has an eigenvalue with non-negative real part), so the "
-               "error introduced by spiking is not forgotten and can grow without bound.",
-               "The spike amplitudes do not match the thresholds (alpha = Delta, or one common ratio per channel). "
-               "With mismatched ratios the encoder is not a gain and the bounds do not apply.",
-               "The decoder input matrix B_f loses rank: some measured channel never reaches the filter state, so "
-               "the controller cannot see it.",
-               "The decoder filter has a zero in the closed right half plane, so some signals are blocked or "
-               "inverted-unstably on their way to the controller.")),
-    "actuator": LinkWords(
-        filter="Actuator filter", spike="Actuator spike",
-        plain=("The actuator's spike decoder filter is not stable (A_g has an eigenvalue with non-negative real "
-               "part), so the error introduced by spiking the control signal is not forgotten and can grow without "
-               "bound.",
-               "The actuator link's spike amplitudes do not match its thresholds (alpha = Delta, or one common "
-               "ratio per channel). With mismatched ratios the encoder is not a gain and the bounds do not apply.",
-               "The actuator filter's input matrix B_g loses rank: some control channel never reaches the "
-               "actuator.",
-               "The actuator filter has a zero in the closed right half plane, so some control signals are "
-               "blocked or inverted-unstably on their way to the plant.")),
-}
-
-
-def _on_link(fn: Callable[..., CheckResult], link: str) -> Callable[[CheckContext], CheckResult]:
+def _on_link(fn: Callable[..., CheckResult], role: Role) -> Callable[[CheckContext], CheckResult]:
     """A structural check of one link's filter, on the loop's first threshold."""
-    return lambda ctx: fn(ctx.low, ctx.tol, link=link)
+    return lambda ctx: fn(ctx.low, ctx.tol, link=_placed(ctx.low, role))
 
 
-def _amplitude_on(link: str) -> Callable[[CheckContext], CheckResult]:
+def _amplitude_on(role: Role) -> Callable[[CheckContext], CheckResult]:
     """Check 2 of one link for every threshold of the study: the worst case is reported."""
-    return lambda ctx: conditions.worst([structural.check_amplitude_threshold(low, ctx.tol, link=link)
+    return lambda ctx: conditions.worst([structural.check_amplitude_threshold(low, ctx.tol, link=_placed(low, role))
                                          for low in ctx.lowered])
 
 
@@ -189,11 +122,13 @@ def link_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
     """The checks of a spiking link's encoder and filter (THEORY 3.1-3.4; section 7 for a
     link other than the sensor), one template for every link: decoder Hurwitz, amplitude =
     threshold, input rank, no zeros in the closed RHP.  The ids are ``decoder_hurwitz``, ...
-    for the link named sensor (as in version 1) and ``<name>.decoder_hurwitz``, ... for the
-    others; ``role`` (default: the role named ``link``) names its filter (A_f, A_g, ...) and
-    its neurons (alpha^u)."""
+    for a link of an unprefixed role (the sensor's, as in version 1) and
+    ``<name>.decoder_hurwitz``, ... for the others; ``role`` (default: the role named
+    ``link``) names its filter (A_f, A_g, ...), its neurons (alpha^u) and its words
+    (:class:`~spikecert.model.links.LinkWords`), and places it: the checks run on the
+    loop's link into the role's destination."""
     role = role or ROLES[link]
-    w = LINK_WORDS.get(link, LinkWords())
+    w: LinkWords = role.words
 
     def say(text: str) -> str:
         return text.format(name=link, Name=link.capitalize(), s=role.symbol, r=role.superscript)
@@ -204,21 +139,21 @@ def link_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
         CheckDef(
             i + "decoder_hurwitz", f"{say(w.filter)} A_{s} is Hurwitz", theory + "3.1",
             f"every eigenvalue of A_{s} has Re < 0", f"A_{s} Hurwitz (margin -max Re eig){tail}", say(w.plain[0]),
-            _on_link(structural.check_decoder_hurwitz, link)),
+            _on_link(structural.check_decoder_hurwitz, role)),
         CheckDef(
             i + "amplitude_threshold", f"{say(w.spike)} amplitude equals threshold", theory + "3.2",
             f"alpha{r} = Delta{r} per neuron, or alpha{r}/Delta{r} equal for both neurons of a channel",
             f"alpha{r} = Delta{r}, or equal ratio per channel ({w.gain} absorbed into B_{s}), for every threshold",
-            say(w.plain[1]), _amplitude_on(link)),
+            say(w.plain[1]), _amplitude_on(role)),
         CheckDef(
             i + "decoder_input_rank", f"B_{s} has full column rank", theory + "3.3", f"B_{s} full column rank",
             f"B_{s} full column rank (smallest singular value){tail}", say(w.plain[2]),
-            _on_link(structural.check_decoder_input_rank, link)),
+            _on_link(structural.check_decoder_input_rank, role)),
         CheckDef(
             i + "decoder_zeros", f"{say(w.filter)} has no zeros in the closed RHP", theory + "3.4",
             f"[[A_{s} - lambda I, B_{s}], [C_{s}, 0]] has full column rank for all Re(lambda) >= 0{w.zeros_note}",
             f"no invariant zero of (A_{s}, B_{s}, C_{s}) with Re >= 0 (zeros listed){tail}", say(w.plain[3]),
-            _on_link(structural.check_decoder_zeros, link)),
+            _on_link(structural.check_decoder_zeros, role)),
     )
 
 
@@ -235,7 +170,7 @@ CHECKS: tuple[CheckDef, ...] = (
         "controller at their steady states, something still moves. Check the set-point constants (x*, u*) and "
         "the output offset y0.",
         _structural(structural.check_equilibrium)),
-    *link_checks("sensor"),  # decoder_hurwitz, amplitude_threshold, decoder_input_rank, decoder_zeros
+    *link_checks(SENSOR.name, SENSOR),  # decoder_hurwitz, amplitude_threshold, decoder_input_rank, decoder_zeros
     CheckDef(
         "plant_stabilizable", "(A_p, B_p) stabilizable", "THEORY 3.5",
         "rank [A_p - lambda I, B_p] = n_p for every eigenvalue with Re >= 0",
@@ -345,22 +280,26 @@ CHECKS: tuple[CheckDef, ...] = (
         quality.check_bound_quality, after_bounds=True),
 )
 
-#: The checks of a spiking actuator link (THEORY section 7), run after the sensor
-#: link's decoder checks when the loop has one; ids name the link.
-ACTUATOR_CHECKS: tuple[CheckDef, ...] = link_checks("actuator")
+#: The checks of each declared role's link (:data:`~spikecert.model.ROLES`) whose ids name
+#: it (THEORY section 7; not the sensor's, which are in :data:`CHECKS`), by link name: run
+#: after the sensor link's decoder checks when the loop's link spikes.
+_DECLARED: dict[str, tuple[CheckDef, ...]] = {name: link_checks(name, role) for name, role in ROLES.items()
+                                              if not role.unprefixed}
+#: Every check of :data:`_DECLARED`, in the order of the roles.
+LINK_CHECKS: tuple[CheckDef, ...] = tuple(c for checks in _DECLARED.values() for c in checks)
 
 CHECK_IDS: tuple[str, ...] = tuple(c.id for c in CHECKS)
-#: Every check id a certificate may hold: :data:`CHECK_IDS` and the actuator link's.
-ALL_CHECK_IDS: tuple[str, ...] = CHECK_IDS + tuple(c.id for c in ACTUATOR_CHECKS)
+#: Every check id a certificate may hold: :data:`CHECK_IDS` and :data:`LINK_CHECKS`'.
+ALL_CHECK_IDS: tuple[str, ...] = CHECK_IDS + tuple(c.id for c in LINK_CHECKS)
 QUANTITATIVE_CHECKS: frozenset[str] = frozenset(c.id for c in CHECKS if c.quantitative)
-_BY_ID = {c.id: c for c in CHECKS + ACTUATOR_CHECKS}
+_BY_ID = {c.id: c for c in CHECKS + LINK_CHECKS}
 
 
 def checks_for(low: LoweredLoop, base: tuple[CheckDef, ...] = CHECKS) -> tuple[CheckDef, ...]:
     """The checks of a loop, in order: ``base`` (:data:`CHECKS`, which holds the sensor
     link's), with the checks of every other spiking link (:func:`link_checks`, in the
     loop's order) after the sensor link's decoder checks."""
-    others = tuple(c for lk in low.spiking if lk.name != "sensor" for c in _link_checks(lk.name, lk.role))
+    others = tuple(c for lk in low.spiking if not lk.role.unprefixed for c in _link_checks(lk.name, lk.role))
     if not others:
         return base
     ids = [c.id for c in base]
@@ -369,16 +308,17 @@ def checks_for(low: LoweredLoop, base: tuple[CheckDef, ...] = CHECKS) -> tuple[C
 
 
 def _link_checks(link: str, role: Role) -> tuple[CheckDef, ...]:
-    """The declared checks of a link (:data:`ACTUATOR_CHECKS` for the actuator's), else
-    its template's."""
-    return ACTUATOR_CHECKS if link == "actuator" and role == ROLES["actuator"] else link_checks(link, role)
+    """The declared checks of a link (:data:`LINK_CHECKS`: a link named after its declared
+    role, in that role), else its template's."""
+    declared = _DECLARED.get(link)
+    return declared if declared is not None and ROLES[link] == role else link_checks(link, role)
 
 
 def markdown_table() -> str:
     """The table of checks of docs/cli.md (``id``, reference, what is checked), one row per
     declaration; ``tests/certify/test_registry.py`` holds docs/cli.md to it."""
     rows = ["| id | THEORY | condition |", "|---|---|---|"]
-    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS + ACTUATOR_CHECKS]
+    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS + LINK_CHECKS]
     return "\n".join(rows) + "\n"
 
 

@@ -31,6 +31,7 @@ from ..cases import Case, Envelope
 from ..errors import NumericalError
 from ..linalg import spectral_abscissa, vector_norm
 from ..model import ClosedLoop, LoweredLoop
+from ..model.links import BEYOND_SEED
 from ..model.lowering import LoweredLink
 from ..tolerances import Tolerances
 from .bounds import box_response, seed_constants, spike_error_bound
@@ -123,7 +124,8 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances,
 
 @dataclass(frozen=True)
 class EncodedKernels:
-    """LTI loops with a spiking actuator link or no sensor filter: the E-box bounds of
+    """LTI loops outside the seed's structure (a spiking link into the plant, or no sensor
+    filter): the E-box bounds of
     every encoded signal s = S X + N w about its value at the target (the rows of all
     spiking links, stacked), for the dwell time once the transient has decayed:
     limsup |s_i - s_i*| <= box(pos, neg) + noise + dist + direct, ``direct`` = |N| sup|w|
@@ -319,8 +321,8 @@ def analyse(ctx: CheckContext) -> Analysis:
         limsup, limsup_note = limsup_kernels(low, *_sector_rows(low), ctx.noise, ctx.dist, tol)
     else:
         limsup, limsup_note = None, ("the periodic-offset and rate-limited refinements are implemented for a spiking "
-                                     "sensor link alone (this loop has a spiking actuator link, an actuator filter "
-                                     "or no sensor filter): the E-box bound is used as it is")
+                                     f"sensor link alone (this loop has {BEYOND_SEED}): the E-box bound is used as it "
+                                     "is")
     an = Analysis(low=low, noise=ctx.noise, dist=ctx.dist, tol=tol, t_ref=ctx.t_ref, r0=r0, x0s=x0s,
                   local_regions=ctx.local_regions, peak=peak, limsup=limsup, limsup_note=limsup_note,
                   offset=offset, offset_rows=offset_rows, offset_y=offset_y)
@@ -531,9 +533,9 @@ def _refined_words(ref: Refined) -> str:
 
 
 #: Smallest objective weight of an LMI input group relative to the largest, for loops
-#: with a spiking actuator link (:func:`lmi_route`): a group weighted near zero lets its
+#: whose link into the plant spikes (:func:`lmi_route`): a group weighted near zero lets its
 #: mu grow without bound, and Clarabel then ends "optimal_inaccurate" at every decay rate
-#: (on the manipulator with a spiking actuator link at weights (0.03, 1); 0.1 solves).
+#: (on the manipulator with that link spiking, at weights (0.03, 1); 0.1 solves).
 LMI_WEIGHT_FLOOR = 0.1
 
 
@@ -1070,13 +1072,13 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
 
 
 def _seeds(low: LoweredLoop, loop: ClosedLoop, tol: Tolerances) -> dict:
-    """THEORY section 2's seed constants of each spiking link: the link named sensor's
-    under their own names (as in version 1), another link's with the prefix ``<name>_``
-    (the actuator's ``actuator_y_hat_e_bound`` bounds u_hat_e, from A_g, B_g, C_g)."""
+    """THEORY section 2's seed constants of each spiking link: an unprefixed role's (the
+    sensor's) under their own names (as in version 1), another link's with the prefix
+    ``<name>_`` (its ``<name>_y_hat_e_bound`` bounds its decoded spike error, from its filter)."""
     out: dict = {}
     for lk in loop.spiking:
         assert lk.encoder is not None  # a spiking link
-        prefix = "" if lk.name == "sensor" else f"{lk.name}_"
+        prefix = lk.the_role.prefix(lk.name, "_")
         out.update({prefix + k: v for k, v in seed_constants(low, lk.encoder, tol=tol, link=lk.name).items()})
     return out
 

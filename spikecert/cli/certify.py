@@ -121,7 +121,7 @@ def render(cert: Certificate, file=None) -> None:
     state = "(x_p, x_g, x_f, x_c)" if cert.info.get("dims", {}).get("n_g") else "(x_p, x_f, x_c)"
     # every other spiking link's decoded spike error, by its role's name for it (u_hat_e)
     others = [r for r in ROLES.values()
-              if r.name != "sensor" and any(f"{r.error}_norm" in b.tight for b in cert.bounds)]
+              if not r.unprefixed and any(f"{r.error}_norm" in b.tight for b in cert.bounds)]
     title = ("Bounds per threshold: |x_p(t)| <= min_k c_k exp(-sigma_k t)|X0| + b_k for all t (X0: deviation of "
              f"{state} from the target; c, sigma, b: the family's primary term, the tightest at the "
              "metric window"

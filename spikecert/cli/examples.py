@@ -27,7 +27,8 @@ FOLDERS = {
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("examples", help="copy the bundled example specs into a directory",
                        description="Copy the example specs that ship with spikecert (the reference example of "
-                                   "THEORY section 6, the cart-pole, their actuator and design variants, "
+                                   "THEORY section 6, the cart-pole, their variants with more spiking links and their "
+                                   "design variants, "
                                    "failing/ and broken/) into DIR, keeping their folders, and print what was "
                                    "written. DIR is created when it does not exist; files already there are "
                                    "not replaced unless --force.")

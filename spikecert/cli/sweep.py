@@ -41,7 +41,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("spec", help=SPEC_HELP.split(" ('-'")[0] + " (a file: each point is read from it)")
     p.add_argument("--grid", action="append", metavar="NAME=VALUES", default=[],
                    help="an axis (repeatable): NAME a parameter of the spec's [parameters], delta (every "
-                        "threshold), delta.sensor, delta.actuator, or ics (the first N initial conditions); "
+                        "threshold), delta.LINK (one link's, LINK a link of the spec: delta.sensor, ...), or ics "
+                        "(the first N initial conditions); "
                         "VALUES a list 0.1,0.2,0.5, linspace(a, b, n) or logspace(a, b, n)")
     p.add_argument("--simulate", action="store_true", help="also simulate every point against its certificate")
     p.add_argument("--horizon", type=float, default=None,

@@ -21,8 +21,54 @@ from .channels import IDEAL, AbstractChannel
 from .encoders import AbstractEncoder, IntegrateAndFire, absorbed_gain
 from .parts import Decoder
 
-__all__ = ["Role", "ROLES", "SENSOR", "ACTUATOR", "Link", "Encoder", "ActuatorLink", "LINKS", "absorbed_gain",
-           "stacked_encoder"]
+__all__ = ["LinkWords", "Role", "ROLES", "SENSOR", "ACTUATOR", "Link", "Encoder", "ActuatorLink", "LINKS",
+           "BEYOND_SEED", "absorbed_gain", "stacked_encoder"]
+
+
+@dataclass(frozen=True)
+class LinkWords:
+    """How the checks of one link's filter (:func:`spikecert.certify.registry.link_checks`)
+    name the link in their titles, conditions and texts: part of its :class:`Role`.
+    ``{name}`` and ``{Name}`` in a field are the link's name; a role declared without
+    words gets the defaults.
+
+    Attributes
+    ----------
+    prefix
+        Of its check ids: "" for the sensor (the ids of version 1), else ``<name>.``.
+    filter
+        What titles call its filter ("Decoder": "Decoder A_f is Hurwitz").
+    spike
+        What titles call its spikes ("Spike amplitude equals threshold").
+    section
+        Before the THEORY item ("7 / ": THEORY 7 / 3.1).
+    tail
+        Ends the summaries of docs/cli.md's table.
+    gain
+        The encoder gain in the amplitude summary.
+    zeros_note
+        Ends the zeros condition.
+    plain
+        The plain texts of its four checks (Hurwitz, amplitude, rank, zeros).
+    """
+
+    prefix: str = "{name}."
+    filter: str = "{Name} filter"
+    spike: str = "{Name} spike"
+    section: str = "7 / "
+    tail: str = ", spiking {name} link"
+    gain: str = "gain"
+    zeros_note: str = ""
+    plain: tuple[str, str, str, str] = (
+        "The {name} link's spike decoder filter is not stable (A_{s} has an eigenvalue with non-negative real part), "
+        "so the error introduced by spiking its signal is not forgotten and can grow without bound.",
+        "The {name} link's spike amplitudes do not match its thresholds (alpha = Delta, or one common ratio per "
+        "channel). With mismatched ratios the encoder is not a gain and the bounds do not apply.",
+        "The {name} filter's input matrix B_{s} loses rank: some channel of the {name} link never reaches its "
+        "filter state.",
+        "The {name} filter has a zero in the closed right half plane, so some signals are blocked or "
+        "inverted-unstably on their way through the {name} link.",
+    )
 
 
 @dataclass(frozen=True)
@@ -48,6 +94,9 @@ class Role:
     listed_empty
         Whether documents list its filter's size when it has none (the sensor's n_f,
         listed since version 1).
+    words
+        How its checks name it (:class:`LinkWords`); their ``prefix`` "" makes its check
+        ids, seed constants and bound keys those of version 1 (:attr:`unprefixed`).
     """
 
     name: str
@@ -58,12 +107,48 @@ class Role:
     superscript: str = ""
     residual: str = ""
     listed_empty: bool = False
+    words: LinkWords = LinkWords()
+
+    @property
+    def unprefixed(self) -> bool:
+        """Whether a link of this role keeps the names of version 1 (the sensor's): check
+        ids without ``<name>.``, seed constants without ``<name>_``."""
+        return self.words.prefix == ""
+
+    def prefix(self, link: str, sep: str = ".") -> str:
+        """What the names of a link ``link`` of this role start with: "" when
+        :attr:`unprefixed`, else ``<link><sep>``."""
+        return "" if self.unprefixed else f"{link}{sep}"
 
 
 SENSOR = Role("sensor", source="y", destination="yhat", symbol="f", error="y_hat_e", residual="decoder",
-              listed_empty=True)
+              listed_empty=True, words=LinkWords(
+                  prefix="", filter="Decoder", spike="Spike", section="", tail="", gain="gain kappa",
+                  zeros_note=" (no invariant zeros in the closed right half-plane)",
+                  plain=("The spike decoder filter is not stable (A_f has an eigenvalue with non-negative real part), "
+                         "so the error introduced by spiking is not forgotten and can grow without bound.",
+                         "The spike amplitudes do not match the thresholds (alpha = Delta, or one common ratio per "
+                         "channel). With mismatched ratios the encoder is not a gain and the bounds do not apply.",
+                         "The decoder input matrix B_f loses rank: some measured channel never reaches the filter "
+                         "state, so the controller cannot see it.",
+                         "The decoder filter has a zero in the closed right half plane, so some signals are blocked "
+                         "or inverted-unstably on their way to the controller.")))
 ACTUATOR = Role("actuator", source="uc", destination="u", symbol="g", error="u_hat_e", superscript="^u",
-                residual="actuator")
+                residual="actuator", words=LinkWords(
+                    filter="Actuator filter", spike="Actuator spike",
+                    plain=("The actuator's spike decoder filter is not stable (A_g has an eigenvalue with non-negative "
+                           "real part), so the error introduced by spiking the control signal is not forgotten and "
+                           "can grow without bound.",
+                           "The actuator link's spike amplitudes do not match its thresholds (alpha = Delta, or one "
+                           "common ratio per channel). With mismatched ratios the encoder is not a gain and the "
+                           "bounds do not apply.",
+                           "The actuator filter's input matrix B_g loses rank: some control channel never reaches "
+                           "the actuator.",
+                           "The actuator filter has a zero in the closed right half plane, so some control signals "
+                           "are blocked or inverted-unstably on their way to the plant.")))
+#: What a loop outside the seed's structure (THEORY 1-6: the sensor link spiking alone, no
+#: other filter; :attr:`spikecert.model.LoweredLoop.seed_structure`) has, in messages.
+BEYOND_SEED = f"a spiking {ACTUATOR.name} link, an {ACTUATOR.name} filter or no {SENSOR.name} filter"
 #: Every role, by name, in the order a loop lists its links (and stacks their neurons).
 ROLES: dict[str, Role] = {r.name: r for r in (SENSOR, ACTUATOR)}
 #: The names of the links, in the order their neurons are stacked (THEORY section 7).

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 from ..errors import SpecError
 from ._checks import _convert_hint, _type_found
 from .encoders import AbstractEncoder
-from .links import ROLES, ActuatorLink, Link, stacked_encoder
+from .links import ACTUATOR, ROLES, SENSOR, ActuatorLink, Link, stacked_encoder
 from .lowering import LoweredLoop
 from .parts import Decoder, LTIController, ObserverController, Plant
 from .signals import NO_SIGNAL, Signal
@@ -84,29 +84,41 @@ class ClosedLoop:
         self._check_one_encoder_kind()
 
     def _links(self, links: tuple[Link, ...] | None, encoder: Any, decoder: Any, actuator: Any) -> tuple[Link, ...]:
-        """One link per role, in the order of ROLES: ``links``, with the compatibility
-        keywords put in, broadcast encoders sized to their link's source."""
-        by_name = {lk.name: lk for lk in links or ()}
-        if len(by_name) != len(links or ()):
-            raise SpecError("names a link twice", path="links", found=[lk.name for lk in links or ()],
+        """One link in the place of each role of ROLES, in that order: ``links``, with the
+        compatibility keywords put in, broadcast encoders sized to their link's source.
+
+        A link sits where its role's signals say (``source`` -> ``destination``): a role
+        declared under another name with a declared role's signals takes that role's place
+        (``Role("feedback", source="y", destination="yhat", ...)`` the sensor's)."""
+        given = tuple(links or ())
+        if len({lk.name for lk in given}) != len(given):
+            raise SpecError("names a link twice", path="links", found=[lk.name for lk in given],
                             expected="one link per role")
-        sensor = by_name.get("sensor")
+        places = {(r.source, r.destination): name for name, r in ROLES.items()}
+        placed: dict[str, Link] = {}
+        for lk in given:
+            place = places.get((lk.the_role.source, lk.the_role.destination))
+            if place is None:
+                raise SpecError(f"names {[lk.name]}", path="links",
+                                expected=f"links named after their roles: {list(ROLES)} (or in the place of one: "
+                                         f"the same source and destination signals)")
+            if place in placed:
+                raise SpecError(f"places {placed[place].name!r} and {lk.name!r} in one place", path="links",
+                                expected=f"one link from {lk.the_role.source} to {lk.the_role.destination}")
+            placed[place] = lk
+        into_controller, into_plant = (places[(r.source, r.destination)] for r in (SENSOR, ACTUATOR))
+        sensor = placed.get(into_controller)
         if encoder is not _UNSET or decoder is not _UNSET or sensor is None:
-            old = sensor if sensor is not None else Link("sensor")
-            by_name["sensor"] = Link("sensor", encoder=old.encoder if encoder is _UNSET else encoder,
-                                     decoder=old.decoder if decoder is _UNSET else decoder, role=old.role,
-                                     path="" if sensor is None or encoder is not _UNSET or decoder is not _UNSET
-                                     else old.path)
+            old = sensor if sensor is not None else Link(into_controller)
+            placed[into_controller] = Link(old.name, encoder=old.encoder if encoder is _UNSET else encoder,
+                                           decoder=old.decoder if decoder is _UNSET else decoder, role=old.role,
+                                           path="" if sensor is None or encoder is not _UNSET or decoder is not _UNSET
+                                           else old.path)
         if actuator is not _UNSET:
-            by_name["actuator"] = Link("actuator") if actuator is None else actuator.link()
-        for name in ROLES:
-            by_name.setdefault(name, Link(name))
-        extra = sorted(set(by_name) - set(ROLES))
-        if extra:
-            raise SpecError(f"names {extra}", path="links", expected=f"links named after their roles: {list(ROLES)}")
+            placed[into_plant] = Link(into_plant) if actuator is None else actuator.link()
         out = []
-        for name in ROLES:
-            lk = by_name[name]
+        for place in ROLES:
+            lk = placed.get(place) or Link(place)
             if lk.encoder is not None and lk.encoder.broadcast and isinstance(self.plant, Plant):
                 lk = Link(lk.name, encoder=lk.encoder.for_channels(self.signal_size(lk.the_role.source)),
                           decoder=lk.decoder, role=lk.role, path=lk.path)
@@ -254,17 +266,17 @@ class ClosedLoop:
     @property
     def encoder(self) -> AbstractEncoder | None:
         """The sensor link's encoder (the keyword of version 0.2)."""
-        return self.link("sensor").encoder
+        return self.link_into(SENSOR.destination).encoder
 
     @property
     def decoder(self) -> Decoder | None:
         """The sensor link's decoder (the keyword of version 0.2)."""
-        return self.link("sensor").decoder
+        return self.link_into(SENSOR.destination).decoder
 
     @property
     def actuator(self) -> ActuatorLink | None:
         """The actuator link as the keyword of version 0.2 takes it (None: u = u_c)."""
-        lk = self.link("actuator")
+        lk = self.link_into(ACTUATOR.destination)
         return None if lk.direct else ActuatorLink(encoder=lk.encoder, decoder=lk.decoder)
 
     @property

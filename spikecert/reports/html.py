@@ -29,8 +29,9 @@ import numpy as np
 from .. import __version__
 from ..cases import CaseKey
 from ..certify import Certificate
-from ..certify.registry import ACTUATOR_CHECKS, CHECKS
+from ..certify.registry import CHECKS, LINK_CHECKS
 from ..errors import SpecError
+from ..model.links import ROLES
 from ..simulate.document import SimulationDocument
 from ..simulate.study import LOOSE_CONSERVATISM
 from . import plots as P
@@ -49,7 +50,9 @@ STATUS_ORDER = {"fail": 0, "warn": 1}
 
 #: What a failed check means, in plain words (shown above the technical detail): from
 #: each check's declaration.
-PLAIN_REASONS = {c.id: c.plain for c in CHECKS + ACTUATOR_CHECKS}
+PLAIN_REASONS = {c.id: c.plain for c in CHECKS + LINK_CHECKS}
+#: The declared role of the link into the plant: the bounds table's columns of its spike error.
+_INTO_PLANT = next(r for r in ROLES.values() if r.destination == "u")
 
 #: The run's horizon is the spec's when they agree to this relative accuracy (else the
 #: page says the run was shortened).
@@ -334,7 +337,8 @@ def _bounds(cert: Certificate, styles: Mapping[CaseKey, P.SeriesStyle]) -> list[
         xp_spike = b.tight.get("x_p_spike_part")
         xp_spike = float(np.linalg.norm([_num(v) or 0.0 for v in _flatten(xp_spike)])) if xp_spike is not None else None
         tight_y = _num(b.tight.get("y_hat_e_norm"))
-        seed_u, tight_u = _num(b.seed.get("actuator_y_hat_e_bound")), _num(b.tight.get("u_hat_e_norm"))
+        seed_u = _num(b.seed.get(_INTO_PLANT.prefix(_INTO_PLANT.name, "_") + "y_hat_e_bound"))
+        tight_u = _num(b.tight.get(f"{_INTO_PLANT.error}_norm"))
         neurons = []
         names = b.threshold.channel_names(cert.info.get("names")) if b.threshold is not None else []
         if isinstance(isi, list):
@@ -548,7 +552,7 @@ def _context(data: ReportData) -> dict[str, Any]:
         bounds=_bounds(cert, styles), two_sided=two_sided, falsification=_falsification(two_sided),
         validation=validation,
         family_terms=sum(1 for b in cert.bounds if b.envelope is not None and b.envelope.terms),
-        actuator_link=any("u_hat_e_norm" in b.tight for b in cert.bounds),
+        plant_link=_INTO_PLANT if any(f"{_INTO_PLANT.error}_norm" in b.tight for b in cert.bounds) else None,
         links=", ".join(f"{name} ({n} channel{'s' if n > 1 else ''}, {2 * n} neurons)"
                         for name, n in _links_of(cert)),
         versions=dict(cert.versions), sha=sha,

@@ -81,7 +81,7 @@ def point_data(data: Mapping[str, Any], axes: Sequence[Axis], values: Mapping[st
     """The parsed spec of one point: each parameter axis's value in ``[parameters]``,
     the threshold axes in ``analysis.thresholds`` (and no ``encoder.threshold`` left, which
     would be a second place): one entry, a number, for ``delta``;
-    for per-link axes of a loop where both links spike, ``{sensor = ..., actuator = ...}``
+    for per-link axes of a loop where both links spike, ``{<link> = ..., ...}`` per link name
     with the other link's threshold taken from each of the spec's entries in turn (one
     case per distinct entry), else from its ``encoder.threshold``.
 
@@ -402,8 +402,8 @@ def sweep(spec: Any, grid: Mapping[str, Any] | Iterable[str], *, simulate: bool 
     grid
         ``{name: values}``, values a sequence of numbers or a VALUES text
         (``"linspace(5, 20, 4)"``), or ``NAME=VALUES`` texts as ``--grid`` takes.  Names:
-        a parameter of the spec's ``[parameters]``, ``delta``, ``delta.sensor``,
-        ``delta.actuator``, ``ics`` (:mod:`spikecert.sweep.grid`).  Points are the
+        a parameter of the spec's ``[parameters]``, ``delta``, ``delta.<link>`` for each
+        link (:data:`spikecert.model.LINKS`), ``ics`` (:mod:`spikecert.sweep.grid`).  Points are the
         cartesian product, the first axis slowest.
     simulate
         Also simulate every point against its certificate (the table's simulation

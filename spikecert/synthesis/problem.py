@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import SpecError
 from ..model import AbstractEncoder, ClosedLoop, Decoder, Study
+from ..model.links import BEYOND_SEED
 from ..spec.loader import SpecNumbers
 
 __all__ = ["Target", "ThresholdFreedom", "StructureFreedom", "DesignProblem", "read_problem",
@@ -230,10 +231,10 @@ def read_problem(data: Mapping[str, Any], study: Study) -> DesignProblem:
     """
     t = data.get("design")
     if not study.loops[0].lower().seed_structure:
-        raise SpecError("is given for a loop with a spiking actuator link, an actuator filter or no sensor filter",
-                        path="design",
+        into_plant = study.loops[0].link_into("u").name
+        raise SpecError(f"is given for a loop with {BEYOND_SEED}", path="design",
                         expected="a loop with a spiking sensor link alone (the seed's structure, THEORY 1-6): "
-                                 "spikecert design does not design actuator links yet")
+                                 f"spikecert design does not design {into_plant} links yet")
     if t is None:
         raise SpecError("is missing", path="design",
                         expected="a [design] table with a [design.target] (see docs/design.md)")

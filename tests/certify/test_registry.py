@@ -11,9 +11,9 @@ import pytest
 import spikecert.certify.core as core
 from spikecert.certify import CHECK_IDS, certify
 from spikecert.certify.registry import (
-    ACTUATOR_CHECKS,
     ALL_CHECK_IDS,
     CHECKS,
+    LINK_CHECKS,
     QUANTITATIVE_CHECKS,
     CheckDef,
     definition,
@@ -30,14 +30,14 @@ def test_ids_are_unique_and_derived_from_the_declarations():
     assert CHECK_IDS == tuple(c.id for c in CHECKS)
     assert len(set(CHECK_IDS)) == len(CHECK_IDS)
     assert QUANTITATIVE_CHECKS == {"bounds"}
-    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS + ACTUATOR_CHECKS}
-    assert set(ALL_CHECK_IDS) == set(CHECK_IDS) | {c.id for c in ACTUATOR_CHECKS}
-    assert all(c.id.startswith("actuator.") for c in ACTUATOR_CHECKS)
+    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS + LINK_CHECKS}
+    assert set(ALL_CHECK_IDS) == set(CHECK_IDS) | {c.id for c in LINK_CHECKS}
+    assert all(c.id.startswith("actuator.") for c in LINK_CHECKS)
 
 
 def test_every_declaration_is_complete_and_cites_a_theory_section():
     theory = (ROOT / "docs" / "THEORY.md").read_text(encoding="utf-8")
-    for c in CHECKS + ACTUATOR_CHECKS:
+    for c in CHECKS + LINK_CHECKS:
         assert c.title and c.condition and c.summary and len(c.plain) > 40, c.id
         assert re.fullmatch(r"THEORY \d(\.\d)?( / \d(\.\d)?)?", c.theory), c.theory
         for ref in re.findall(r"\d(?:\.\d)?", c.theory.removeprefix("THEORY ")):

@@ -113,3 +113,80 @@ def test_the_target_is_an_equilibrium_through_the_actuator_filter():
     np.testing.assert_allclose(low.uc_eq, [0.35], rtol=1e-12)
     for name, r in low.residuals.items():
         assert not r.size or np.max(np.abs(r)) < 1e-12, name
+
+
+def _same_numbers(mine, theirs, renamed: dict[str, str]) -> None:
+    """Two certificates with the same verdict, checks (ids up to the links' names), statuses,
+    margins and bounds."""
+    def rename(text: str) -> str:
+        for new, old in renamed.items():
+            text = text.replace(f"{new}.", f"{old}.")
+        return text
+
+    assert mine.verdict == theirs.verdict == "certified"
+    assert [(rename(c.id), c.status, c.margin) for c in mine.checks] == \
+        [(c.id, c.status, c.margin) for c in theirs.checks]
+    assert len(mine.bounds) == len(theirs.bounds) > 1
+    for a, b in zip(mine.bounds, theirs.bounds):
+        assert (a.ultimate_bound_xp, a.envelope, a.min_interspike_time, a.max_spike_rate, a.dwell_time_from_t0) == \
+            (b.ultimate_bound_xp, b.envelope, b.min_interspike_time, b.max_spike_rate, b.dwell_time_from_t0)
+        assert a.ultimate_bound_xp is not None and a.min_interspike_time is not None or a.continuous
+
+
+def test_a_role_declared_under_another_name_takes_the_sensors_place_and_certifies_as_it():
+    """A new link role is a declaration (issue 25): a role named "feedback" with the
+    sensor's signals (y -> yhat) and words sits in the sensor's place, and its loop
+    certifies with the sensor loop's numbers, check ids included (the words say "" for
+    their prefix)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from spikecert.certify import certify
+    from spikecert.model import SENSOR, Link, Role
+    from spikecert.spec import load_spec
+
+    feedback = Role("feedback", source="y", destination="yhat", symbol="f", error="y_hat_e", residual="decoder",
+                    listed_empty=True, words=SENSOR.words)
+    assert feedback != SENSOR
+    small = load_spec(Path(__file__).resolve().parents[1] / "sweep" / "data" / "small_loop.toml").loops[0]
+    sensor = small.link("sensor")
+    moved = replace(small, links=(Link("feedback", encoder=sensor.encoder, decoder=sensor.decoder, role=feedback),))
+    assert [lk.name for lk in moved.links] == ["feedback", "actuator"] and moved.encoder is sensor.encoder
+    assert moved.lower().link_into("yhat").name == "feedback"
+    kw = dict(initial_conditions=[[0.3, 0.0]])
+    _same_numbers(certify(moved, **kw), certify(small, **kw), {})
+
+
+@pytest.mark.xfail(strict=True, raises=KeyError, reason="a link's check ids outside the sensor's are <name>.*, and "
+                   "the registry knows those of the declared roles only (certify.registry.definition; docs/cli.md's "
+                   "table and the certificate schema's ids likewise): a role under a new name there needs them")
+def test_a_role_declared_under_another_name_takes_the_plant_inputs_place_and_certifies_as_it():
+    """The same in the other place (u_c -> u): a role named "drive" with the signals of the
+    link into the plant; its checks are named after it (drive.decoder_hurwitz, ...), their
+    numbers are the actuator link's.  Not yet: see the mark."""
+    from spikecert.certify import certify
+    from spikecert.model import Link, Role
+
+    drive = Role("drive", source="uc", destination="u", symbol="g", error="u_hat_e", superscript="^u",
+                 residual="actuator")
+    theirs = loop()
+    spiking = theirs.link("actuator")
+    mine = ClosedLoop(plant=PLANT, controller=LTI, noise=Signal.zero(1), disturbance=Signal.zero(0),
+                      links=(Link("drive", encoder=spiking.encoder, decoder=spiking.decoder, role=drive),))
+    assert [lk.name for lk in mine.links] == ["sensor", "drive"] and mine.actuator == theirs.actuator
+    kw = dict(deltas=[0.1], initial_conditions=[[0.1, 0.0]])
+    mine_cert = certify(mine, **kw)
+    assert "drive.decoder_hurwitz" in [c.id for c in mine_cert.checks]
+    _same_numbers(mine_cert, certify(theirs, **kw), {"drive": "actuator"})
+
+
+def test_two_links_in_one_place_are_refused():
+    from spikecert.model import SENSOR, Link, Role
+
+    feedback = Role("feedback", source="y", destination="yhat", symbol="f", error="y_hat_e", words=SENSOR.words)
+    with pytest.raises(SpecError, match=r"links: places 'sensor' and 'feedback' in one place.*one link from y to yhat"):
+        loop(links=(Link("sensor", encoder=Encoder([[0.1, 0.1]]), decoder=F),
+                    Link("feedback", encoder=Encoder([[0.1, 0.1]]), decoder=F, role=feedback)))
+    elsewhere = Role("elsewhere", source="y", destination="u", symbol="e", error="e_hat_e")
+    with pytest.raises(SpecError, match=r"links: names \['elsewhere'\].*in the place of one"):
+        loop(links=(Link("elsewhere", encoder=Encoder([[0.1, 0.1]]), decoder=F, role=elsewhere),))
