@@ -28,7 +28,7 @@ __all__ = ["LinkWords", "Role", "ROLES", "SENSOR", "ACTUATOR", "Link", "Encoder"
 @dataclass(frozen=True)
 class LinkWords:
     """How the checks of one link's filter (:func:`spikecert.certify.registry.link_checks`)
-    name the link in their titles, conditions and texts: part of its :class:`Role`.
+    name the link in their titles, conditions and texts: part of its :class:`~spikecert.model.Role`.
     ``{name}`` and ``{Name}`` in a field are the link's name; a role declared without
     words gets the defaults.
 
@@ -95,8 +95,9 @@ class Role:
         Whether documents list its filter's size when it has none (the sensor's n_f,
         listed since version 1).
     words
-        How its checks name it (:class:`LinkWords`); their ``prefix`` "" makes its check
-        ids, seed constants and bound keys those of version 1 (:attr:`unprefixed`).
+        How its checks name it (:class:`~spikecert.model.links.LinkWords`); their
+        ``prefix`` "" makes its check ids, seed constants and bound keys those of version 1
+        (:attr:`~spikecert.model.Role.unprefixed`).
     """
 
     name: str

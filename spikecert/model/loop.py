@@ -207,12 +207,12 @@ class ClosedLoop:
         """The spiking links of a loop share one encoder kind: their neurons are one stacked
         encoder (:attr:`spike_encoder`), which certify bounds and the simulator's kernel
         runs with one compiled scan/fire pair (:mod:`spikecert.model.encoders.base`)."""
-        spiking = [lk for lk in self.links if lk.encoder is not None]
-        first = spiking[0]
-        for lk in spiking[1:]:
-            if type(lk.encoder) is not type(first.encoder):
-                raise SpecError(f"has an encoder of kind {lk.encoder.kind!r} and the {first.name} link one of kind "
-                                f"{first.encoder.kind!r}", path=lk.where("encoder"),
+        spiking = [(lk, lk.encoder) for lk in self.links if lk.encoder is not None]
+        first, kind = spiking[0]
+        for lk, enc in spiking[1:]:
+            if type(enc) is not type(kind):
+                raise SpecError(f"has an encoder of kind {enc.kind!r} and the {first.name} link one of kind "
+                                f"{kind.kind!r}", path=lk.where("encoder"),
                                 expected="one encoder kind for every spiking link of a loop (their neurons are "
                                          "one stacked encoder, certified and simulated as one)")
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple, TypeAlias, TypeVar
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
 from numba import types
@@ -330,15 +330,15 @@ class _KernelFunctionType(types.Dispatcher):
     """``types.Dispatcher`` keyed by a name stable across processes (see above)."""
 
     def __init__(self, dispatcher: Dispatcher, name: str) -> None:
-        self._store_object(dispatcher)
+        self._store_object(dispatcher)  # type: ignore[attr-defined]
         super(types.Dispatcher, self).__init__(name)  # skip the address in Dispatcher's name
 
     @property
-    def key(self) -> str:
+    def key(self) -> str:  # type: ignore[override]
         return self.name
 
     def __eq__(self, other: object) -> bool:
-        return type(self) is type(other) and self.key == other.key  # type: ignore[attr-defined]
+        return type(self) is type(other) and self.key == other.key
 
     def __hash__(self) -> int:
         return hash(self.key)
@@ -349,7 +349,7 @@ register_default(_KernelFunctionType)(models.OpaqueModel)  # what types.Dispatch
 
 def _bytecode_digest(fn: Callable[..., object]) -> str:
     """A digest of a function's bytecode, constants and names (the same in every process)."""
-    code = fn.__code__  # type: ignore[attr-defined]
+    code = fn.__code__
     return hashlib.sha256(code.co_code + repr((code.co_consts, code.co_names)).encode()).hexdigest()[:16]
 
 
@@ -371,6 +371,10 @@ class KernelFunction:
         self._numba_type_ = _KernelFunctionType(
             dispatcher, f"kernel_function({py_func.__module__}.{py_func.__qualname__}, "
                         f"{_bytecode_digest(py_func)})")
+
+    def __call__(self, *args: Any) -> Any:
+        """The function itself, called from Python (as the kernel calls it)."""
+        return self.dispatcher(*args)
 
     def __repr__(self) -> str:
         return f"KernelFunction({self._numba_type_.name})"
