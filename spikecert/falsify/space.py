@@ -43,6 +43,9 @@ BANG_SHARPNESS = 40.0
 
 #: omega_max = this factor times the largest |eigenvalue| of the continuous closed loop.
 OMEGA_RANGE_FACTOR = 2.0
+#: The blocks of X = (x_p, x_g, x_f, x_c), by their keys in LoweredLoop.slices(): the plant,
+#: the filter into the plant (A_g), the filter into the controller (A_f), the controller.
+_BLOCKS = ("p", "g", "f", "c")
 
 
 def bang_bang_text(bound: float, omega: float, phase: float) -> str:
@@ -126,8 +129,9 @@ class SearchSpace:
     ----------
     x_eq
         The target X_eq = (0, x_g_eq, x_f_eq, x_c_eq) of the case's loop.
-    sizes
-        (n_p, n_g, n_f, n_c): the blocks of X.
+    blocks
+        The blocks of X in the lowered loop's layout
+        (:meth:`~spikecert.model.LoweredLoop.slices`: ``p``, ``g``, ``f``, ``c``).
     x_f0, x_c0
         The spec's decoder and controller initial states.
     radius
@@ -151,7 +155,7 @@ class SearchSpace:
     """
 
     x_eq: np.ndarray
-    sizes: tuple[int, int, int, int]
+    blocks: dict[str, slice]
     x_f0: np.ndarray
     x_c0: np.ndarray
     radius: float
@@ -180,9 +184,6 @@ class SearchSpace:
         low = loop.lower()
         spec_states = np.array([low.deviation(x, sim.x_f0, sim.x_c0) for x in x0s])
         radius = float(np.max(np.linalg.norm(spec_states, axis=1)))
-        sl = low.slices()
-        sizes = (sl["p"].stop - sl["p"].start, sl["g"].stop - sl["g"].start, sl["f"].stop - sl["f"].start,
-                 sl["c"].stop - sl["c"].start)
         declared = None
         if box is None:
             source = (f"every full initial state (x_p, x_g, x_f, x_c) with |X0| <= {radius:.6g} (the spec's largest "
@@ -200,9 +201,14 @@ class SearchSpace:
             enc = loop.spike_encoder
             thresholds = np.array(enc.thresholds, float)
             xi_frac0 = np.array(enc.initial_potential, float) / thresholds
-        return cls(x_eq=np.array(low.x_eq, float), sizes=sizes, x_f0=np.asarray(sim.x_f0, float),
+        return cls(x_eq=np.array(low.x_eq, float), blocks=low.slices(), x_f0=np.asarray(sim.x_f0, float),
                    x_c0=np.asarray(sim.x_c0, float), radius=radius, thresholds=thresholds, xi_frac0=xi_frac0,
                    channels=bounded_channels(loop), box=declared, spec_states=spec_states, source=source)
+
+    @property
+    def sizes(self) -> tuple[int, int, int, int]:
+        """(n_p, n_g, n_f, n_c): the sizes of the blocks of X."""
+        return tuple(b.stop - b.start for b in (self.blocks[k] for k in _BLOCKS))
 
     @property
     def n(self) -> int:
@@ -252,8 +258,8 @@ class SearchSpace:
 
     def split(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(x_p, x_g, x_f, x_c) of an absolute state X."""
-        n_p, n_g, n_f, _ = self.sizes
-        return X[:n_p], X[n_p:n_p + n_g], X[n_p + n_g:n_p + n_g + n_f], X[n_p + n_g + n_f:]
+        x_p, x_g, x_f, x_c = (X[self.blocks[k]] for k in _BLOCKS)
+        return x_p, x_g, x_f, x_c
 
     def state(self, deviation: np.ndarray, xi_frac: np.ndarray | None = None,
               signals: tuple[str | None, ...] = (), z: np.ndarray | None = None) -> Candidate:
@@ -335,7 +341,10 @@ class SearchSpace:
     def deviation(self, cand: Candidate) -> np.ndarray:
         """X0 = (x_p, x_g, x_f, x_c)(0) - X_eq of ``cand``."""
         c = self.complete(cand)
-        return np.concatenate([c.x_p0, c.x_g0, c.x_f0, c.x_c0]) - self.x_eq
+        X = np.empty(self.n)
+        for k, part in zip(_BLOCKS, (c.x_p0, c.x_g0, c.x_f0, c.x_c0)):
+            X[self.blocks[k]] = part
+        return X - self.x_eq
 
     def describe(self) -> dict:
         """The space in the falsification document's words (JSON-ready)."""
