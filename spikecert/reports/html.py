@@ -552,7 +552,8 @@ def _context(data: ReportData) -> dict[str, Any]:
         bounds=_bounds(cert, styles), two_sided=two_sided, falsification=_falsification(two_sided),
         validation=validation,
         family_terms=sum(1 for b in cert.bounds if b.envelope is not None and b.envelope.terms),
-        plant_link=_INTO_PLANT if any(b.tight.spike_error(_INTO_PLANT.error) is not None for b in cert.bounds) else None,
+        plant_link=(_INTO_PLANT if any(b.tight.spike_error(_INTO_PLANT.error) is not None for b in cert.bounds)
+                    else None),
         links=", ".join(f"{name} ({n} channel{'s' if n > 1 else ''}, {2 * n} neurons)"
                         for name, n in _links_of(cert)),
         versions=dict(cert.versions), sha=sha,
