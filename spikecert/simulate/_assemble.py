@@ -13,6 +13,17 @@ raw decoder inputs and the true amplitudes, while the baseline uses the lowered 
 sinusoids (:meth:`~spikecert.expr.Expr.sinusoids`, evaluated in closed form, with
 exact antiderivatives for the membrane potentials) and any other formula, compiled by
 :meth:`~spikecert.expr.Expr.to_program` and run by the packed interpreter.
+
+A sinusoid a cos(omega t + phase) of the exogenous signals that enters the ODE through
+column e of E_ext is split off the state in closed form (:func:`_split_sinusoids`): its
+periodic response s_p(t) = Re(X exp(i (omega t + phase))), X = a (i omega I - M)^{-1} e,
+solves s_p' = M s_p + e a cos(omega t + phase), so z = s - s_p obeys the same ODE
+without that input, with the nonlinearity evaluated at z + s_p, and needs no step that
+resolves omega.  The encoder reads C_y s_p as more sinusoids of its noise, every
+observation of the state adds s_p, and a jump, which changes s by J Gamma, changes z by
+it.  Only a sinusoid with omega > 0 and (i omega I - M) well conditioned
+(:data:`SPLIT_MAX_COND`) is split; any other signal stays in E_ext v(t) with its step
+limit.
 """
 
 from __future__ import annotations
@@ -26,12 +37,18 @@ import numpy as np
 
 from ..expr.interpreter import pack_programs, run_packed
 from ..model import LoweredLoop
-from ._kernels import EncoderModel, FloatArray, IntArray, OdeModel, Programs
+from ._kernels import EncoderModel, FloatArray, IntArray, OdeModel, Programs, Waves
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..expr import Expr
 
-__all__ = ["Assembled", "assemble"]
+__all__ = ["Assembled", "assemble", "SPLIT_MAX_COND"]
+
+#: A sinusoid of frequency omega is split off in closed form only when the 2-norm
+#: condition number of (i omega I - M) is at most this (else it stays in the ODE, with
+#: its step limit): the response X = a (i omega I - M)^{-1} e is then accurate to about
+#: this times the machine epsilon, relative.
+SPLIT_MAX_COND = 1e8
 
 
 @dataclass(frozen=True)
@@ -48,11 +65,15 @@ class Assembled:
         n_y is the number of encoded channels (every spiking link's, stacked).
     h_max
         Largest integrator step: ``max_step``, and in the ODE right-hand side every
-        sinusoid of frequency f resolved by h <= 1/(8 f) and every other formula by
-        h <= 2 ``signal_dt``; in spiking mode with a non-sinusoidal noise formula also
-        h <= ``piece_capacity / 4`` ``signal_dt`` (so one step's pieces fit).
+        sinusoid of frequency f that is not split off resolved by h <= 1/(8 f) and every
+        other formula by h <= 2 ``signal_dt``; in spiking mode with a non-sinusoidal
+        noise formula also h <= ``piece_capacity / 4`` ``signal_dt`` (so one step's
+        pieces fit).
     stack_size
         Interpreter stack length.
+    n_split, n_kept
+        The exogenous sinusoids of the ODE split off in closed form (the kernel
+        integrates z = s - s_p(t)), and those that stay in its right-hand side.
     """
 
     ode: OdeModel
@@ -64,11 +85,24 @@ class Assembled:
     h_max: float
     stack_size: int
     n_g: int = 0
+    n_split: int = 0
+    n_kept: int = 0
 
     @property
     def n(self) -> int:
         """The size of s = (x_p, x_g, x_f, x_c)."""
         return self.n_p + self.n_g + self.n_f + self.n_c
+
+    def particular(self, t: np.ndarray | float) -> np.ndarray:
+        """The split-off periodic response s_p(t), shape t.shape + (n,) (zeros when no
+        sinusoid is split off): the state is s(t) = z(t) + s_p(t)."""
+        t = np.asarray(t, float)
+        sp = self.ode.sp
+        out = np.zeros(t.shape + (self.n,))
+        for i in range(self.n):
+            for q in range(sp.ptr[i], sp.ptr[i + 1]):
+                out[..., i] += sp.a[q] * np.cos(sp.w[q] * t + sp.ph[q])
+        return out
 
 
 class _SignalTable(NamedTuple):
@@ -120,8 +154,105 @@ def _signal_table(exprs: Iterable[Expr | None], programs: list[tuple[np.ndarray,
                         np.array(phase, float), np.array(gen, np.int64), np.array(leaf, float), h_limit)
 
 
+class _Split(NamedTuple):
+    """The exogenous sinusoids split off the ODE (:func:`_split_sinusoids`): the ODE's
+    table without them, and each split one as (omega, phase, X) with s_p its
+    Re(X exp(i (omega t + phase)))."""
+
+    kept: _SignalTable
+    waves: list[tuple[float, float, np.ndarray]]
+
+
+def _split_sinusoids(M: FloatArray, E_ext: FloatArray, table: _SignalTable, signal_dt: float) -> _Split:
+    """Split every sinusoid of the ODE's exogenous signals that has a closed-form periodic
+    response off the table: omega > 0 and cond(i omega I - M) <= :data:`SPLIT_MAX_COND`.
+
+    The kept table has the same channels (the programs of non-sinusoidal formulas stay)
+    and the step limit of what is left in it (1/(8 f) per kept sinusoid, 2 ``signal_dt``
+    per program)."""
+    n = M.shape[0]
+    ptr, amp, omega, phase = [0], [], [], []
+    waves: list[tuple[float, float, np.ndarray]] = []
+    h_limit = math.inf
+    for k in range(len(table.gen)):
+        if table.gen[k] >= 0:
+            h_limit = min(h_limit, 2.0 * signal_dt)
+        for q in range(table.ptr[k], table.ptr[k + 1]):
+            a, w, p = float(table.amplitude[q]), float(table.omega[q]), float(table.phase[q])
+            if w > 0.0:
+                shifted = 1j * w * np.eye(n) - M
+                if np.linalg.cond(shifted) <= SPLIT_MAX_COND:
+                    waves.append((w, p, a * np.linalg.solve(shifted, E_ext[:, k].astype(complex))))
+                    continue
+            amp.append(a)
+            omega.append(w)
+            phase.append(p)
+            f = w / (2.0 * math.pi)
+            if f > 0:
+                h_limit = min(h_limit, 1.0 / (8.0 * f))
+        ptr.append(len(amp))
+    kept = table._replace(ptr=np.array(ptr, np.int64), amplitude=np.array(amp, float),
+                          omega=np.array(omega, float), phase=np.array(phase, float), h_limit=h_limit)
+    return _Split(kept, waves)
+
+
+def _response_table(rows: FloatArray, waves: list[tuple[float, float, np.ndarray]]) -> Waves:
+    """The sinusoid table of rows @ s_p(t), one channel per
+    row: each split wave contributes |r X| cos(omega t + phase + arg(r X)) (none where
+    r X = 0)."""
+    ptr, amp, omega, phase = [0], [], [], []
+    for r in rows:
+        for w, p, X in waves:
+            c = complex(r @ X)
+            if c != 0:
+                amp.append(abs(c))
+                omega.append(w)
+                phase.append(p + math.atan2(c.imag, c.real))
+        ptr.append(len(amp))
+    return Waves(np.array(ptr, np.int64), np.array(amp, float), np.array(omega, float), np.array(phase, float))
+
+
+def _with_waves(table: _SignalTable, extra: Waves) -> _SignalTable:
+    """A signal table with the sinusoids of ``extra`` (same channels) appended to each channel."""
+    e_ptr, e_a, e_w, e_ph = extra
+    ptr, amp, omega, phase = [0], [], [], []
+    for c in range(len(table.gen)):
+        for src_ptr, a, w, ph in ((table.ptr, table.amplitude, table.omega, table.phase), (e_ptr, e_a, e_w, e_ph)):
+            for q in range(src_ptr[c], src_ptr[c + 1]):
+                amp.append(a[q])
+                omega.append(w[q])
+                phase.append(ph[q])
+        ptr.append(len(amp))
+    leaf = table.leaf.copy()
+    for c in range(len(table.gen)):
+        f_max = max((w / (2.0 * math.pi) for w in omega[ptr[c]:ptr[c + 1]]), default=0.0)
+        if f_max > 0:
+            leaf[c] = min(leaf[c], 1.0 / (32.0 * f_max))
+    return table._replace(ptr=np.array(ptr, np.int64), amplitude=np.array(amp, float),
+                          omega=np.array(omega, float), phase=np.array(phase, float), leaf=leaf)
+
+
+def _unresolved_limit(waves: list[tuple[float, float, np.ndarray]], H_nl: FloatArray, E_nl: FloatArray,
+                      lipschitz: FloatArray, atol: float) -> float:
+    """The largest step at which each split sinusoid's forcing through the nonlinearity
+    adds at most ``atol`` to a step, or is resolved.
+
+    The nonlinearity sees the split sinusoid q (frequency f) at amplitude |H_j X_q| in
+    row j, so it forces z' by at most F_q = max_i sum_j |E_nl[i, j]| L_j |H_j X_q|; a step
+    h that does not resolve it (h > 1/(8 f)) may misrepresent it by up to h F_q, which
+    the error estimate need not see.  The limit is max(1/(8 f), atol / F_q) for each
+    (no limit where F_q = 0: a linear loop, or a sinusoid that does not reach phi)."""
+    limit = math.inf
+    gain = np.abs(E_nl) * lipschitz[None, :]  # n x rows
+    for w, _, X in waves:
+        forcing = float(np.max(gain @ np.abs(H_nl @ X), initial=0.0))
+        if forcing > 0:
+            limit = min(limit, max(1.0 / (8.0 * (w / (2.0 * math.pi))), atol / forcing))
+    return limit
+
+
 def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_dt: float,
-             piece_capacity: int) -> Assembled:
+             piece_capacity: int, atol: float) -> Assembled:
     """Kernel arrays for the spiking loop (``continuous=False``) or its baseline.
 
     Parameters
@@ -130,8 +261,10 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
         ``loop.lower()``.
     continuous
         Feed y to the decoder continuously (THEORY section 1, continuous baseline).
-    max_step, signal_dt, piece_capacity
-        See :class:`~spikecert.simulate.simulator.SimulationOptions`.
+    max_step, signal_dt, piece_capacity, atol
+        See :class:`~spikecert.simulate.simulator.SimulationOptions` (``atol`` bounds what
+        a split sinusoid's forcing through the nonlinearity may add to a step:
+        :func:`_unresolved_limit`).
     """
     loop = lowered.loop
     d = lowered.dims
@@ -156,6 +289,7 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     rows: list[FloatArray] = []
     cols: list[FloatArray] = []
     progs: list[int] = []
+    lips: list[float] = []  # the Lipschitz constant of each row's phi
     if nl is not None:
         for j in range(nl.m):
             k = len(programs)
@@ -165,12 +299,14 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
             rows.append(h_row)
             cols.append(g_col)
             progs.append(k)
+            lips.append(float(nl.lipschitz[j]))
             if lw.G_c is not None and lw.H_c is not None:
                 h_row, g_col = np.zeros(n), np.zeros(n)
                 h_row[C], g_col[C] = lw.H_c[j], lw.G_c[:, j]
                 rows.append(h_row)
                 cols.append(g_col)
                 progs.append(k)
+                lips.append(float(nl.lipschitz[j]))
     H_nl = np.array(rows, float).reshape(len(rows), n)
     E_nl = np.array(cols, float).reshape(len(cols), n).T.copy()
 
@@ -180,20 +316,23 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
         ext_exprs += list(loop.noise.expressions)
         ext_blocks.append(B_w)
     E_ext = np.hstack(ext_blocks) if ext_exprs else np.zeros((n, 0))
-    ext = _signal_table(ext_exprs, programs, signal_dt)
+    split = _split_sinusoids(M, E_ext, _signal_table(ext_exprs, programs, signal_dt), signal_dt)
+    ext = split.kept
     enc_noise = [] if continuous else [_combined(loop.noise.expressions, row) for lk in links for row in lk.noise]
     noise = _signal_table(enc_noise, programs, signal_dt)
     if continuous:  # the encoder is unused: empty tables of the right length
         noise = noise._replace(ptr=np.zeros(n_y + 1, np.int64), gen=np.full(n_y, -1, np.int64),
                                leaf=np.full(n_y, math.inf), h_limit=math.inf)
 
-    h_max = min(max_step, ext.h_limit)
+    h_max = min(max_step, ext.h_limit, _unresolved_limit(split.waves, H_nl, E_nl, np.array(lips, float), atol))
     if not continuous and np.any(noise.gen >= 0):
         h_max = min(h_max, piece_capacity / 4 * signal_dt)
 
     # The encoded signals s = C_y X + y0 + noise, and the spike jumps with the raw
     # decoder inputs: the spikes carry the true amplitudes.
     C_y = np.vstack([lk.rows for lk in links]).reshape(n_y, n)
+    if not continuous and split.waves:  # the encoder sees y = C_y (z + s_p) + y0 + w
+        noise = _with_waves(noise, _response_table(C_y, split.waves))
     y_const = np.concatenate([lk.constant for lk in links])
     J = np.hstack([lk.raw_entry for lk in links]).reshape(n, n_y)
     enc = lowered.spike_encoder
@@ -207,6 +346,7 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
         E_ext=np.ascontiguousarray(E_ext, float),
         ext_ptr=ext.ptr, ext_a=ext.amplitude, ext_w=ext.omega, ext_ph=ext.phase, ext_gen=ext.gen,
         code_all=code_all, code_off=code_off, consts_all=consts_all, const_off=const_off,
+        sp=_response_table(np.eye(n), split.waves), hp=_response_table(H_nl, split.waves),
     )
     generic_noise = bool(np.any(noise.gen >= 0))
     encoder = EncoderModel(
@@ -219,7 +359,8 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
         if generic_noise else None,
     )
     return Assembled(ode=ode, encoder=encoder, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
-                     stack_size=max(depth, 1), n_g=n - n_p - n_f - n_c)
+                     stack_size=max(depth, 1), n_g=n - n_p - n_f - n_c, n_split=len(split.waves),
+                     n_kept=len(ext.amplitude))
 
 
 def _combined(exprs: tuple[Expr | None, ...], row: np.ndarray) -> Expr | None:

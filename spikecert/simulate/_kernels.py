@@ -51,6 +51,7 @@ if TYPE_CHECKING:  # pragma: no cover - numba's Dispatcher is not subscriptable 
     from numba.core.dispatcher import Dispatcher
 
 __all__ = [
+    "Waves",
     "OdeModel",
     "EncoderModel",
     "Programs",
@@ -68,10 +69,26 @@ IntArray: TypeAlias = NDArray[np.int64]
 # Data layout (named tuples of arrays; the kernel mutates the arrays in place).
 
 
+class Waves(NamedTuple):
+    """Rows of sums of sinusoids: row i is sum_q a[q] cos(w[q] t + ph[q]) over q in
+    [ptr[i], ptr[i + 1])."""
+
+    ptr: IntArray
+    a: FloatArray
+    w: FloatArray
+    ph: FloatArray
+
+
 class OdeModel(NamedTuple):
     """The smooth right-hand side.  A signal table (``*_ptr`` CSR over channels, then
     amplitude, omega, phase) holds every sum of sinusoids; ``*_gen[i] >= 0`` names the
-    packed program of a channel that is not one."""
+    packed program of a channel that is not one.
+
+    The kernel's state is z = s - s_p(t), where s_p is the closed-form periodic response
+    of the linear part to the exogenous sinusoids split off the ODE
+    (:func:`spikecert.simulate._assemble.assemble`; s_p = 0 and z = s when none is):
+    ``sp`` is the table of s_p(t) per component of s, ``hp`` that of H_nl s_p(t) per
+    nonlinearity, so that phi and every observation of the state see z + s_p(t)."""
 
     M: FloatArray               # linear part and constant term of s'
     kvec: FloatArray
@@ -89,6 +106,8 @@ class OdeModel(NamedTuple):
     code_off: IntArray
     consts_all: FloatArray
     const_off: IntArray
+    sp: Waves                   # s_p(t), one row per component of s
+    hp: Waves                   # H_nl s_p(t), one row per nonlinearity
 
 
 class Programs(NamedTuple):
@@ -312,8 +331,17 @@ def _inline(fn: _F) -> Dispatcher[_F]:
 # The smooth right-hand side and one Dormand-Prince step.
 
 @_inline
+def _waves(table: Waves, i: int, t: float) -> float:
+    """Row i of a sinusoid table at t (0.0 for an empty row)."""
+    v = 0.0
+    for q in range(table.ptr[i], table.ptr[i + 1]):
+        v += table.a[q] * math.cos(table.w[q] * t + table.ph[q])
+    return v
+
+
+@_inline
 def _rhs(ode: OdeModel, te: float, x: FloatArray, wk: KernelWork, row: int) -> None:
-    """wk.K[row] = M x + k + E_nl (phi(H_nl x) - phi0) + E_ext v(te).
+    """wk.K[row] = M x + k + E_nl (phi(H_nl (x + s_p(te))) - phi0) + E_ext v(te).
 
     Uses ``wk.vbuf``, ``wk.stack`` (interpreter) and ``wk.ext_buf`` (v(te)) as scratch.
     """
@@ -331,7 +359,7 @@ def _rhs(ode: OdeModel, te: float, x: FloatArray, wk: KernelWork, row: int) -> N
         z = 0.0
         for q in range(n):
             z += H_nl[j, q] * x[q]
-        wk.vbuf[0] = z
+        wk.vbuf[0] = z + _waves(ode.hp, j, te)
         val = run_packed(ode.phi_prog[j], ode.code_all, ode.code_off, ode.consts_all, ode.const_off,
                          wk.vbuf, wk.stack) - ode.phi0[j]
         for i in range(n):
@@ -505,6 +533,34 @@ def _state_norm(s: FloatArray, m: int) -> float:
     acc = 0.0
     for i in range(m):
         acc += s[i] * s[i]
+    return math.sqrt(acc)
+
+
+@_inline
+def _exact_dense_norm(sp: Waves, t: float, s_old: FloatArray, Q: FloatArray, h: float, theta: float,
+                      m: int) -> float:
+    """Norm of the first m components of s(t) = z(t) + s_p(t), z(t) the dense output at
+    theta; :func:`_dense_norm`, bit for bit, when no response is split off."""
+    if sp.ptr[m] == 0:
+        return _dense_norm(s_old, Q, h, theta, m)
+    acc = 0.0
+    for i in range(m):
+        v = s_old[i] + h * theta * (Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
+        v += _waves(sp, i, t)
+        acc += v * v
+    return math.sqrt(acc)
+
+
+@_inline
+def _exact_state_norm(sp: Waves, t: float, z: FloatArray, m: int) -> float:
+    """Norm of the first m components of s(t) = z + s_p(t) (:func:`_state_norm` when no
+    response is split off)."""
+    if sp.ptr[m] == 0:
+        return _state_norm(z, m)
+    acc = 0.0
+    for i in range(m):
+        v = z[i] + _waves(sp, i, t)
+        acc += v * v
     return math.sqrt(acc)
 
 
@@ -827,9 +883,10 @@ def _observe(t: float, norm: float, cf: KernelSettings, st: FloatArray, terms: F
 
 
 @_jit
-def _observe_segment(ta: float, tb: float, s_old: FloatArray, t0: float, h: float, cf: KernelSettings,
-                     sv: KernelState, Q: FloatArray, out: KernelOutput) -> None:
-    """Metric grid points, extra instants and record times in (ta, tb] (dense output)."""
+def _observe_segment(sp: Waves, ta: float, tb: float, s_old: FloatArray, t0: float, h: float,
+                     cf: KernelSettings, sv: KernelState, Q: FloatArray, out: KernelOutput) -> None:
+    """Metric grid points, extra instants and record times in (ta, tb] (dense output of
+    z, plus the split-off response s_p: the state s itself)."""
     n_p = cf.n_p
     st = sv.st
     dt = out.grid_dt[0]
@@ -837,14 +894,14 @@ def _observe_segment(ta: float, tb: float, s_old: FloatArray, t0: float, h: floa
     while k * dt <= tb:
         tg = k * dt
         if tg > ta:
-            _observe(tg, _dense_norm(s_old, Q, h, (tg - t0) / h, n_p), cf, st, out.env_terms)
+            _observe(tg, _exact_dense_norm(sp, tg, s_old, Q, h, (tg - t0) / h, n_p), cf, st, out.env_terms)
         k += 1
     sv.ist[J_GRID] = k
     k = sv.ist[J_EXTRA]
     while k < out.extra_t.shape[0] and out.extra_t[k] <= tb:
         te = out.extra_t[k]
         if te > ta:
-            _observe(te, _dense_norm(s_old, Q, h, (te - t0) / h, n_p), cf, st, out.env_terms)
+            _observe(te, _exact_dense_norm(sp, te, s_old, Q, h, (te - t0) / h, n_p), cf, st, out.env_terms)
         k += 1
     sv.ist[J_EXTRA] = k
     k = sv.ist[J_REC]
@@ -852,7 +909,8 @@ def _observe_segment(ta: float, tb: float, s_old: FloatArray, t0: float, h: floa
         theta = (out.rec_t[k] - t0) / h
         for i in range(out.rec_x.shape[1]):
             out.rec_x[k, i] = s_old[i] + h * theta * (
-                Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3])))
+                Q[i, 0] + theta * (Q[i, 1] + theta * (Q[i, 2] + theta * Q[i, 3]))) \
+                + _waves(sp, i, out.rec_t[k])
         k += 1
     sv.ist[J_REC] = k
 
@@ -928,17 +986,18 @@ def _buffers_full(cf: KernelSettings, sv: KernelState, out: KernelOutput) -> boo
 
 
 @_jit
-def _start(cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWork, out: KernelOutput) -> int:
+def _start(sp: Waves, cf: KernelSettings, enc: EncoderModel, sv: KernelState, wk: KernelWork,
+           out: KernelOutput) -> int:
     """The instant t = 0: metrics, first record, and the firing of every potential
     initialised at its threshold (both neurons of a channel at once if both are)."""
     n_p = cf.n_p
-    _observe(0.0, _state_norm(sv.s, n_p), cf, sv.st, out.env_terms)
+    _observe(0.0, _exact_state_norm(sp, 0.0, sv.s, n_p), cf, sv.st, out.env_terms)
     sv.ist[J_GRID] = 1
     while sv.ist[J_EXTRA] < out.extra_t.shape[0] and out.extra_t[sv.ist[J_EXTRA]] <= 0.0:
         sv.ist[J_EXTRA] += 1
     while sv.ist[J_REC] < out.rec_t.shape[0] and out.rec_t[sv.ist[J_REC]] <= 0.0:
         for i in range(out.rec_x.shape[1]):
-            out.rec_x[sv.ist[J_REC], i] = sv.s[i]
+            out.rec_x[sv.ist[J_REC], i] = sv.s[i] + _waves(sp, i, 0.0)
         sv.ist[J_REC] += 1
     sv.ist[J_STARTED] = 1
     sv.ist[J_NEED_F] = 1
@@ -1023,7 +1082,7 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
         ``STATUS_NONFINITE`` or ``STATUS_STEP_UNDERFLOW`` (time in ``sv.st[S_T]``).
     """
     if sv.ist[J_STARTED] == 0:
-        status = _start(cf, enc, sv, wk, out)
+        status = _start(ode.sp, cf, enc, sv, wk, out)
         if status != STATUS_DONE:
             return status
     t_final = cf.t_end
@@ -1061,14 +1120,14 @@ def run_kernel(ode: OdeModel, enc: EncoderModel, cf: KernelSettings, sv: KernelS
             t_end = t_best if fired else lim
             for c in range(enc.C_y.shape[0]):
                 _advance_channel(c, t, t_end, t, h, sv.xi, sv.I, enc, wk)
-        _observe_segment(t, t_end, s, t, h, cf, sv, wk.Q, out)
+        _observe_segment(ode.sp, t, t_end, s, t, h, cf, sv, wk.Q, out)
         need_f, finite = _move_to(t, t_end, t_new, h, s, wk.Q, wk)
         if need_f:
             ist[J_NEED_F] = 1
         if not finite:
             st[S_T] = t_end
             return STATUS_NONFINITE
-        _observe(t_end, _state_norm(s, cf.n_p), cf, st, out.env_terms)
+        _observe(t_end, _exact_state_norm(ode.sp, t_end, s, cf.n_p), cf, st, out.env_terms)
         t = t_end
         st[S_T] = t
         st[S_H] = h_next

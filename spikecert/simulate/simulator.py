@@ -205,7 +205,7 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
 
 def _assembled(lowered: LoweredLoop, continuous: bool, options: SimulationOptions) -> Assembled:
     return assemble(lowered, continuous=continuous, max_step=options.max_step, signal_dt=options.signal_dt,
-                    piece_capacity=int(options.piece_capacity))
+                    piece_capacity=int(options.piece_capacity), atol=options.atol)
 
 
 def largest_step(loop: ClosedLoop, continuous: bool, options: SimulationOptions) -> float:
@@ -295,7 +295,7 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
     n_y = asm.n_y
     s0 = setup.lowered.initial_state(x_p0, x_f0, x_c0, x_g0)
     sv = K.KernelState(
-        s=s0.copy(),
+        s=s0 - asm.particular(0.0) if asm.n_split else s0.copy(),  # the kernel integrates z = s - s_p(t)
         xi=np.array(setup.lowered.spike_encoder.initial_potential if xi0 is None else xi0, float),
         counts=np.zeros((n_y, 2), np.int64), I=np.zeros(n_y),
         st=np.zeros(K.N_ST), ist=np.zeros(K.N_IST, np.int64), isi=np.zeros((n_y, 2, 2)),
@@ -332,6 +332,10 @@ def _run_raw(setup: _Setup, x_p0: np.ndarray, x_f0: np.ndarray, x_c0: np.ndarray
         out = _grown(out, 2 * spike_cap if full else spike_cap,
                      2 * event_cap if event_cap and sv.ist[K.J_NEV] >= event_cap else event_cap)
         spike_cap, event_cap = out.spikes.shape[2], out.ev_t.shape[0]
+    if asm.n_split:  # back from z to the state s = z + s_p(t) (a jump does not change s_p)
+        sv.s[:] += asm.particular(sv.st[K.S_T])
+        n_e = int(sv.ist[K.J_NEV])
+        out.ev_x[:n_e] += asm.particular(out.ev_t[:n_e])[:, None, :]
     return status, cf, sv, out
 
 

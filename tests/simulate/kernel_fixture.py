@@ -91,6 +91,20 @@ def fingerprint() -> np.ndarray:
 
 
 def compute() -> dict[str, np.ndarray]:
+    """The runs on the path the fixture recorded: with no sinusoid split off the ODE
+    (``SPLIT_MAX_COND`` below 1; the split path of issue 28 is held to this one by
+    ``test_split.py``)."""
+    from spikecert.simulate import _assemble
+
+    kept = _assemble.SPLIT_MAX_COND
+    _assemble.SPLIT_MAX_COND = 0.5
+    try:
+        return _compute()
+    finally:
+        _assemble.SPLIT_MAX_COND = kept
+
+
+def _compute() -> dict[str, np.ndarray]:
     sys.path.insert(0, str(HERE))
     from simloops import open_loop
 

@@ -27,7 +27,9 @@ def linear(M):
                      phi0=empty_f, phi_prog=empty_i, E_ext=np.zeros((n, 0)), ext_ptr=np.zeros(1, np.int64),
                      ext_a=empty_f, ext_w=empty_f, ext_ph=empty_f, ext_gen=empty_i,
                      code_all=empty_i, code_off=np.zeros(1, np.int64), consts_all=empty_f,
-                     const_off=np.zeros(1, np.int64))
+                     const_off=np.zeros(1, np.int64),
+                     sp=K.Waves(np.zeros(n + 1, np.int64), empty_f, empty_f, empty_f),
+                     hp=K.Waves(np.zeros(1, np.int64), empty_f, empty_f, empty_f))
     wk = K.KernelWork(K=np.zeros((7, n)), s_new=np.zeros(n), s_tmp=np.zeros(n), ext_buf=np.zeros(0),
                       vbuf=np.zeros(1), stack=np.zeros(1), Q=np.zeros((n, 4)), cy=np.zeros((0, 5)),
                       pa=np.zeros((0, 1)), pb=np.zeros((0, 1)), pj=np.zeros((0, 1)),
@@ -124,7 +126,7 @@ def encoder(y, threshold=0.01):
     """The encoder and work arrays of n_y channels; the caller sets the quartics."""
     n_y = len(y)
     loop = open_loop(y, noise=(None,) * n_y, threshold=threshold, A_f=-np.eye(n_y), B_f=np.eye(n_y))
-    asm = assemble(loop.lower(), continuous=False, max_step=0.1, signal_dt=2e-4, piece_capacity=64)
+    asm = assemble(loop.lower(), continuous=False, max_step=0.1, signal_dt=2e-4, piece_capacity=64, atol=1e-11)
     return asm.encoder, _work(asm, 64)
 
 
