@@ -17,7 +17,12 @@ It measures, on ``examples/single_link_manipulator.toml``:
    subset (1 worker), and the extrapolation of the scipy time to the spiking part of
    the workload: subset time x (100 / 2) x (10 / horizon);
 4. convergence: rtol/atol tightened 10x changes the mean spike rate (< 0.1 %) and the
-   mean window norm (< 1 %).
+   mean window norm (< 1 %);
+5. the machine's yardstick (issue 28): an independent fixed-step classical RK4
+   (:func:`rk4_run`, numba, step 1/(8 f) = 2.5e-4 s for the 500 Hz noise, the membrane
+   potentials integrated with the state, spikes fired at step ends) on 4 initial
+   conditions of each case, in the same run: the workload's CPU over the RK4's (target
+   <= 1.5), and the baseline against its own run without noise (target <= 2).
 
 The machine is shared: the load average is printed before and after, and CPU time is
 reported next to wall time so a loaded run can be read.
@@ -26,6 +31,7 @@ reported next to wall time so a loaded run can be read.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import os
 import platform
@@ -43,7 +49,8 @@ sys.path.insert(0, str(ROOT))
 
 from _markers import write_block  # noqa: E402
 
-from spikecert.simulate import SimulationOptions, simulate_batch, simulate_one, warmup  # noqa: E402
+from spikecert.model import Signal  # noqa: E402
+from spikecert.simulate import SimulationOptions, _assemble, simulate_batch, simulate_one, warmup  # noqa: E402
 from spikecert.simulate.reference import reference_simulate  # noqa: E402
 from spikecert.spec import load_spec  # noqa: E402
 
@@ -70,6 +77,106 @@ def cold_compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+@numba.njit(cache=False, nogil=True)
+def _rk4_rhs(s, t, M, kvec, E_nl, H_nl, phi_a, phi_b, phi0, E_ext, e_ptr, e_a, e_w, e_ph, C_y, y0, w_ptr, w_a, w_w,
+             w_ph, spiking, out):
+    """d/dt of (s, xi): the loop's ODE (phi_j(z) = phi_a_j sin(z + phi_b_j), the
+    manipulator's) and, in spiking mode, xi' = (max(0, y), max(0, -y)) per channel."""
+    n = s.shape[0] - 2 * C_y.shape[0]
+    for i in range(n):
+        acc = kvec[i]
+        for j in range(n):
+            acc += M[i, j] * s[j]
+        out[i] = acc
+    for j in range(H_nl.shape[0]):
+        z = 0.0
+        for q in range(n):
+            z += H_nl[j, q] * s[q]
+        val = phi_a[j] * np.sin(z + phi_b[j]) - phi0[j]
+        for i in range(n):
+            out[i] += E_nl[i, j] * val
+    for k in range(E_ext.shape[1]):
+        v = 0.0
+        for q in range(e_ptr[k], e_ptr[k + 1]):
+            v += e_a[q] * np.cos(e_w[q] * t + e_ph[q])
+        for i in range(n):
+            out[i] += E_ext[i, k] * v
+    if spiking:
+        for c in range(C_y.shape[0]):
+            y = y0[c]
+            for i in range(n):
+                y += C_y[c, i] * s[i]
+            for q in range(w_ptr[c], w_ptr[c + 1]):
+                y += w_a[q] * np.cos(w_w[q] * t + w_ph[q])
+            out[n + 2 * c] = max(0.0, y)
+            out[n + 2 * c + 1] = max(0.0, -y)
+
+
+@numba.njit(cache=False, nogil=True)
+def _rk4(s, h, n_steps, M, kvec, E_nl, H_nl, phi_a, phi_b, phi0, E_ext, e_ptr, e_a, e_w, e_ph, C_y, y0, w_ptr, w_a,
+         w_w, w_ph, thr, amp, J, spiking):
+    """n_steps classical RK4 steps of (s, xi) from t = 0; spikes fired at step ends."""
+    m = s.shape[0]
+    n = m - 2 * C_y.shape[0]
+    k1, k2, k3, k4, tmp = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m)
+    spikes = 0
+    args = (M, kvec, E_nl, H_nl, phi_a, phi_b, phi0, E_ext, e_ptr, e_a, e_w, e_ph, C_y, y0, w_ptr, w_a, w_w, w_ph,
+            spiking)
+    for step in range(n_steps):
+        t = step * h
+        _rk4_rhs(s, t, *args, k1)
+        for i in range(m):
+            tmp[i] = s[i] + 0.5 * h * k1[i]
+        _rk4_rhs(tmp, t + 0.5 * h, *args, k2)
+        for i in range(m):
+            tmp[i] = s[i] + 0.5 * h * k2[i]
+        _rk4_rhs(tmp, t + 0.5 * h, *args, k3)
+        for i in range(m):
+            tmp[i] = s[i] + h * k3[i]
+        _rk4_rhs(tmp, t + h, *args, k4)
+        for i in range(m):
+            s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if spiking:
+            for c in range(C_y.shape[0]):
+                for lo in range(2):
+                    while s[n + 2 * c + lo] >= thr[c, lo]:
+                        s[n + 2 * c + lo] -= thr[c, lo]
+                        g = amp[c, 0] if lo == 0 else -amp[c, 1]
+                        for i in range(n):
+                            s[i] += J[i, c] * g
+                        spikes += 1
+    return spikes
+
+
+def rk4_run(loop, continuous: bool, x_p0, x_f0, x_c0, horizon: float, h: float) -> int:
+    """The yardstick: one trajectory of ``loop`` by fixed-step RK4 of step ``h``, from
+    the loop's matrices with nothing split off; returns its spike count."""
+    kept = _assemble.SPLIT_MAX_COND
+    _assemble.SPLIT_MAX_COND = 0.5  # the whole ODE, noise included, as written
+    try:
+        asm = _assemble.assemble(loop.lower(), continuous=continuous, max_step=0.1, signal_dt=2e-4,
+                                 piece_capacity=64, atol=1e-11)
+    finally:
+        _assemble.SPLIT_MAX_COND = kept
+    ode, enc = asm.ode, asm.encoder
+    assert not np.any(ode.ext_gen >= 0) and not np.any(enc.w_gen >= 0), "sums of sinusoids only"
+    nl = loop.plant.nonlinearity  # phi_j(z) = -a sin(z + x1s), read back from phi at two points
+    phi_a = np.zeros(ode.H_nl.shape[0])
+    phi_b = np.zeros(ode.H_nl.shape[0])
+    for r, k in enumerate(ode.phi_prog):
+        f = nl.phi[0 if nl.m == 1 else k]
+        v0, v1 = f.evaluate({"z": 0.0}), f.evaluate({"z": np.pi / 2})
+        phi_a[r] = np.hypot(v0, v1)
+        phi_b[r] = np.arctan2(v0, v1)
+    s0 = loop.lower().initial_state(x_p0, x_f0, x_c0, None)
+    n_y = 0 if continuous else asm.n_y
+    s = np.concatenate([s0, np.zeros(2 * n_y)])
+    C_y = enc.C_y if not continuous else np.zeros((0, s0.shape[0]))
+    return _rk4(s, h, int(round(horizon / h)), ode.M, ode.kvec, ode.E_nl, ode.H_nl, phi_a, phi_b, ode.phi0, ode.E_ext,
+                ode.ext_ptr, ode.ext_a, ode.ext_w, ode.ext_ph, C_y, enc.y0, enc.w_ptr, enc.w_a, enc.w_w, enc.w_ph,
+                enc.thr, enc.amp, enc.J, not continuous)
+
+
 def run_workload(study, options: SimulationOptions, workers: int):
     """Every threshold and the baseline; returns rows and total wall/CPU seconds."""
     sim = study.simulation
@@ -84,8 +191,64 @@ def run_workload(study, options: SimulationOptions, workers: int):
         wall += res.wall_time_s
         cpu += c
         rows.append(dict(name=name, rate=res.mean_spike_rate, mean=res.mean_window_max_norm,
-                         worst=res.worst_window_max_norm, wall=res.wall_time_s, cpu=c))
+                         worst=res.worst_window_max_norm, wall=res.wall_time_s, cpu=c,
+                         steps=float(np.mean([t.n_steps for t in res.kept]))))
     return rows, wall, cpu
+
+
+def yardstick(study, options: SimulationOptions, workload_cpu: float, rows: list[dict], out) -> None:
+    """Section 5: the fixed-step RK4 on 4 initial conditions of each case, and the baseline
+    without its noise, against the workload just measured."""
+    sim = study.simulation
+    picks = [0, 37, 55, 73]
+    h = 1.0 / (8 * 500)
+    cases = [(c.label, c.loop, c.continuous) for c in study.spiking_cases + study.cases[:1]]
+    rk4_run(cases[-1][1], True, sim.initial_conditions[0], sim.x_f0, sim.x_c0, 0.01, h)  # compile
+    rk4_run(cases[0][1], False, sim.initial_conditions[0], sim.x_f0, sim.x_c0, 0.01, h)
+    c0 = time.process_time()
+    spikes = {name: sum(rk4_run(loop, cont, sim.initial_conditions[k], sim.x_f0, sim.x_c0, sim.horizon, h)
+                        for k in picks) for name, loop, cont in cases}
+    rk4_cpu = time.process_time() - c0
+    base = study.cases[0]
+    quiet = dataclasses.replace(base.loop, noise=Signal.zero(len(base.loop.noise.expressions)))
+    c0 = time.process_time()
+    res = simulate_batch(quiet, sim.initial_conditions, sim.x_f0, sim.x_c0, sim.horizon, sim.window,
+                         continuous=True, workers=2, options=options)
+    quiet_cpu = time.process_time() - c0
+    base_cpu = next(r["cpu"] for r in rows if r["name"] == base.label)
+    kept = _assemble.SPLIT_MAX_COND
+    _assemble.SPLIT_MAX_COND = 0.5  # before issue 28: the noise stays in the ODE, steps <= 1/(8 f)
+    try:
+        c0 = time.process_time()
+        before = simulate_batch(base.loop, sim.initial_conditions, sim.x_f0, sim.x_c0, sim.horizon, sim.window,
+                                continuous=True, workers=2, options=options)
+        before_cpu = time.process_time() - c0
+    finally:
+        _assemble.SPLIT_MAX_COND = kept
+    before_steps = np.mean([t.n_steps for t in before.kept])
+    spiking_cpu = workload_cpu - base_cpu
+    out("### The machine's yardstick: fixed-step RK4 (issue 28)")
+    out()
+    out(f"Classical RK4, step {h:g} s (1/(8 f), 500 Hz), numba, one thread, ICs #{', #'.join(map(str, picks))} of "
+        f"every case, horizon {sim.horizon:g} s, the potentials integrated with the state and spikes fired at "
+        "step ends (not exact: a yardstick of cost, not of accuracy).")
+    out()
+    out("| | CPU (s) | target |")
+    out("|---|---:|---:|")
+    out(f"| baseline before issue 28 (noise in the ODE, {before_steps:.0f} steps per IC) | {before_cpu:.2f} | |")
+    out(f"| the workload before issue 28 (the spiking cases are unchanged: nothing to split) "
+        f"| {spiking_cpu + before_cpu:.2f} | |")
+    out(f"| RK4, 4 ICs x {len(cases)} cases | {rk4_cpu:.2f} | |")
+    out(f"| spikecert, the workload (100 ICs x {len(cases)} cases) | {workload_cpu:.2f} | |")
+    out(f"| ratio before issue 28 / RK4 | {(spiking_cpu + before_cpu) / rk4_cpu:.2f} | |")
+    out(f"| **ratio workload / RK4** | **{workload_cpu / rk4_cpu:.2f}** | <= 1.5 |")
+    out(f"| baseline with its noise (100 ICs) | {base_cpu:.2f} | |")
+    out(f"| baseline without noise (100 ICs, {np.mean([t.n_steps for t in res.kept]):.0f} steps per IC) "
+        f"| {quiet_cpu:.2f} | |")
+    out(f"| **ratio baseline / no noise** | **{base_cpu / quiet_cpu:.2f}** | <= 2 |")
+    out()
+    out("RK4 spike counts (4 ICs): " + ", ".join(f"{name}: {n}" for name, n in spikes.items()))
+    out()
 
 
 def main() -> None:
@@ -128,15 +291,18 @@ def main() -> None:
         f"grid_dt = {options.grid_dt:g} (500 Hz noise: exact in the encoder; baseline steps <= 1/(8 f))")
     out()
     rows, wall, cpu = run_workload(study, options, args.workers)
-    out("| case | mean spike rate (1/s) | mean window max norm | worst window max norm | wall (s) | CPU (s) |")
-    out("|---|---:|---:|---:|---:|---:|")
+    out("| case | mean spike rate (1/s) | mean window max norm | worst window max norm | steps per IC | wall (s) "
+        "| CPU (s) |")
+    out("|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        out(f"| {r['name']} | {r['rate']:.2f} | {r['mean']:.5f} | {r['worst']:.5f} | {r['wall']:.2f} "
-            f"| {r['cpu']:.2f} |")
+        out(f"| {r['name']} | {r['rate']:.2f} | {r['mean']:.5f} | {r['worst']:.5f} | {r['steps']:.0f} "
+            f"| {r['wall']:.2f} | {r['cpu']:.2f} |")
     out()
     out(f"**Whole workload: {wall:.2f} s wall, {cpu:.2f} s CPU** (target <= 10 s wall on 2 cores; "
         f"CPU / {args.workers} = {cpu / args.workers:.2f} s is the wall time of an unloaded machine)")
     out()
+
+    yardstick(study, options, cpu, rows, out)
 
     out("### scipy solve_ivp reference (DOP853, rtol = atol = 1e-12, restarted terminal events)")
     out()

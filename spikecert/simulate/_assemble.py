@@ -74,6 +74,10 @@ class Assembled:
     n_split, n_kept
         The exogenous sinusoids of the ODE split off in closed form (the kernel
         integrates z = s - s_p(t)), and those that stay in its right-hand side.
+    observe_dt
+        The largest spacing of the metric grid that keeps the window max and the
+        envelope margin sampled as densely as the steps the split removed: 1/(8 f) for
+        each split sinusoid whose amplitude in x_p exceeds ``atol`` (inf for none).
     """
 
     ode: OdeModel
@@ -87,6 +91,7 @@ class Assembled:
     n_g: int = 0
     n_split: int = 0
     n_kept: int = 0
+    observe_dt: float = math.inf
 
     @property
     def n(self) -> int:
@@ -360,7 +365,9 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
     )
     return Assembled(ode=ode, encoder=encoder, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
                      stack_size=max(depth, 1), n_g=n - n_p - n_f - n_c, n_split=len(split.waves),
-                     n_kept=len(ext.amplitude))
+                     n_kept=len(ext.amplitude),
+                     observe_dt=min((1.0 / (8.0 * (w / (2.0 * math.pi))) for w, _, X in split.waves
+                                     if np.max(np.abs(X[:n_p]), initial=0.0) > atol), default=math.inf))
 
 
 def _combined(exprs: tuple[Expr | None, ...], row: np.ndarray) -> Expr | None:

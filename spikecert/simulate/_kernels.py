@@ -5,6 +5,11 @@ One kernel, :func:`run_kernel`, advances one trajectory of the closed loop
     s' = M s + k + E_nl (phi(H_nl s) - phi(0)) + E_ext v(t),    s = (x_p, x_f, x_c)
 
 with an adaptive Dormand-Prince 5(4) integrator and Shampine's quartic dense output.
+The exogenous sinusoids that have a closed-form periodic response s_p(t) are split off
+(:mod:`spikecert.simulate._assemble`): the kernel then advances z = s - s_p(t), whose
+ODE has no such input, phi is evaluated at H_nl (z + s_p(t)), the encoder's noise table
+carries C_y s_p, and every norm and record adds s_p(t) (``OdeModel.sp``, ``hp``); a
+jump changes z and s alike.
 In spiking mode the encoder lives outside the integrator: over every accepted step the
 outputs y_i(t) = C_y,i s(t) + y0_i + w_i(t) are known in closed form (a quartic of the
 dense output plus the known noise), so the membrane potentials
@@ -142,7 +147,8 @@ class EncoderModel(NamedTuple):
 
 
 class KernelState(NamedTuple):
-    """Resumable state: smooth state, membrane potentials (n_y x 2), spike counts,
+    """Resumable state: smooth state (z = s - s_p(t) while the kernel runs; the caller
+    adds s_p back, :func:`spikecert.simulate.simulator._run_raw`), membrane potentials (n_y x 2), spike counts,
     int_0^t y_i, the float/int scalars indexed by ``S_*``/``J_*``, and per neuron
     (n_y x 2 x 2) the last spike time and the smallest inter-spike time so far (inf)."""
 

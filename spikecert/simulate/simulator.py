@@ -54,7 +54,9 @@ class SimulationOptions:
         for the limits the signals add.
     grid_dt
         Spacing bound of the dense-output grid on which the window max and the
-        envelope margin are evaluated (in addition to step ends and spikes).
+        envelope margin are evaluated (in addition to step ends and spikes); finer
+        where a sinusoid split off the state would have limited the step
+        (``Assembled.observe_dt``, :class:`~spikecert.simulate._assemble.Assembled`).
     signal_dt
         Resolution of a noise/disturbance formula that is not a sum of sinusoids
         (sums of sinusoids are handled exactly): longest piece sampled for sign
@@ -197,7 +199,8 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
         merge_tol=options.merge_tol, max_rate=options.max_spike_rate, zeno_burst=options.zeno_burst,
         spiking=not continuous, envelope=envelope is not None, events=record_events and not continuous,
         store_spikes=True, n_p=asm.n_p)
-    grid_dt = horizon / math.ceil(horizon / options.grid_dt)
+    # The metric grid: options.grid_dt, and as dense as the steps a split sinusoid no longer limits.
+    grid_dt = horizon / math.ceil(horizon / min(options.grid_dt, asm.observe_dt))
     terms = np.zeros((0, 3)) if envelope is None else np.array(envelope.terms, float).reshape(-1, 3)
     return _Setup(lowered=lowered, asm=asm, settings=settings, horizon=horizon, window=window,
                   grid_dt=grid_dt, envelope=envelope, options=options, env_terms=terms)

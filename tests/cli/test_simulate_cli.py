@@ -285,7 +285,7 @@ def test_an_absurd_horizon_is_refused_with_its_estimate_before_the_kernels_compi
                  "--json", str(target)])
     err = capsys.readouterr().err
     assert code == EXIT_INPUT
-    assert err.startswith("spikecert simulate: error: --max-work: the run is too long to start: about 1.2e16 "
+    assert err.startswith("spikecert simulate: error: --max-work: the run is too long to start: about 9e15 "
                           "integrator steps and 8.6e15 spikes (horizon 1e12 s x 40 trajectories: 9 initial "
                           "conditions and a figure run, x 4 cases; "), err
     assert "expected at most 1e9 steps: shorten the run (--horizon, --max-ics) or raise the limit (--max-work N" \
@@ -296,9 +296,9 @@ def test_an_absurd_horizon_is_refused_with_its_estimate_before_the_kernels_compi
 def test_max_work_sets_the_limit(cart_certificate, capsys):
     run = ["simulate", str(CART_SPEC), "--horizon", "0.5", "--max-ics", "1", "--certificate", str(cart_certificate),
            "--quiet"]
-    assert main(run + ["--max-work", "1000"]) == EXIT_INPUT
-    assert re.search(r"about 1\.[0-9]e3 integrator steps .*\(horizon 0\.5 s x 8 trajectories: 1 initial conditions "
-                     r"and a figure run, x 4 cases; .*expected at most 1e3 steps", capsys.readouterr().err)
+    assert main(run + ["--max-work", "500"]) == EXIT_INPUT
+    assert re.search(r"about 9e2 integrator steps .*\(horizon 0\.5 s x 8 trajectories: 1 initial conditions "
+                     r"and a figure run, x 4 cases; .*expected at most 500 steps", capsys.readouterr().err)
     assert main(run) == EXIT_OK  # the default limit
     assert main(run + ["--max-work", "inf"]) == EXIT_OK
 

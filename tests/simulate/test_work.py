@@ -96,7 +96,7 @@ def test_an_absurd_horizon_is_refused_before_the_kernel_runs(cart, monkeypatch):
         simulate_batch(loop, study.simulation.initial_conditions, horizon=1e12, window=(0.0, 1e12),
                        case="Delta = 0.001")
     t0 = time.perf_counter()
-    with pytest.raises(SpecError, match=r"about 1\.2e16 integrator steps and 8\.6e15 spikes \(horizon 1e12 s x 40 "
+    with pytest.raises(SpecError, match=r"about 9e15 integrator steps and 8\.6e15 spikes \(horizon 1e12 s x 40 "
                                         r"trajectories: 9 initial conditions and a figure run, x 4 cases;"):
         run_study(study, cert, horizon=1e12)
     assert time.perf_counter() - t0 < 5
@@ -108,11 +108,17 @@ def test_a_bundled_example_is_far_below_the_default_limit_and_near_its_true_step
     work = check_study_work(study, cert)
     assert work.trajectories == 4 * (len(sim.initial_conditions) + 1)
     assert 1e4 < work.steps < DEFAULT_MAX_WORK / 1000
-    # One trajectory of each case against its own estimate: within a factor 2 (an estimate, not a bound).
+    # One trajectory of each case against its own estimate: within a factor 2 (an estimate, not a
+    # bound) where spikes or a signal set the steps.  The baseline's noise is split off in closed
+    # form (issue 28) and limits no step: its 377 error-controlled steps are above the horizon over
+    # max_step (100), which the estimate counts; below 4x of it.
     opts = SimulationOptions()
     for case in study.cases:
         tr = simulate_one(case.loop, sim.figure_initial_condition, sim.x_f0, sim.x_c0, sim.horizon, sim.window,
                           continuous=case.continuous, n_record=2, record_events=False)
         one = estimate_work(cert.bound(case), horizon=sim.horizon,
                             max_step=largest_step(case.loop, case.continuous, opts), trajectories=1)
-        assert 0.5 < one.steps / tr.n_steps < 2, (case.label, one.steps, tr.n_steps)
+        if case.continuous:
+            assert one.steps == sim.horizon / opts.max_step and 1 < tr.n_steps / one.steps < 4, tr.n_steps
+        else:
+            assert 0.5 < one.steps / tr.n_steps < 2, (case.label, one.steps, tr.n_steps)
