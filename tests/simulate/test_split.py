@@ -60,16 +60,22 @@ def test_the_reference_baselines_noise_no_longer_caps_the_step(monkeypatch):
     assert largest_step(loop, True, options) == pytest.approx(1.5128613990478118e-3, rel=1e-9)
     ics = manipulator_ics(3)[[0, 4, 7]]
     split, today = _both_paths(monkeypatch, lambda: simulate_batch(loop, ics, horizon=2.0, window=(1.8, 2.0),
-                                                                    continuous=True, workers=1))
+                                                                    continuous=True, workers=1,
+                                                                    envelope=(1.0, 0.5, 0.05)))
     steps = [t.n_steps for t in split.kept]
     assert max(steps) < 0.2 * min(t.n_steps for t in today.kept)
     for a, b in zip(split.final_states, today.final_states):
         _close(a, b)
     for a, b in zip(split.kept, today.kept):  # the records are of s, not of z
         _close(a.x_p, b.x_p)
-    # The window max is sampled at other instants (grid and step ends): equal to the
-    # sampling of the 20 Hz ripple on the metric grid, not to the states' tolerance.
-    np.testing.assert_allclose(split.window_max_norms, today.window_max_norms, rtol=1e-4)
+    # The window max and the envelope margin are sampled at other instants (a grid as
+    # dense as today's steps, Assembled.observe_dt): equal to the sampling of the 20 Hz
+    # ripple (1.7e-3 in x_4), not to the states' tolerance; a margin or max of z alone,
+    # without s_p, would be off by about that ripple.
+    assert _assembled(loop.lower(), True, options).observe_dt == pytest.approx(2.5e-4, rel=1e-12)
+    np.testing.assert_allclose(split.window_max_norms, today.window_max_norms, rtol=1e-5)
+    np.testing.assert_allclose(split.envelope_margins, today.envelope_margins, rtol=0, atol=2e-5)
+    assert np.all(split.envelope_margins > 0)
 
 
 def test_a_sinusoid_that_forces_the_nonlinearity_keeps_its_step_limit():
