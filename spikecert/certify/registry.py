@@ -293,6 +293,10 @@ CHECK_IDS: tuple[str, ...] = tuple(c.id for c in CHECKS)
 ALL_CHECK_IDS: tuple[str, ...] = CHECK_IDS + tuple(c.id for c in LINK_CHECKS)
 QUANTITATIVE_CHECKS: frozenset[str] = frozenset(c.id for c in CHECKS if c.quantitative)
 _BY_ID = {c.id: c for c in CHECKS + LINK_CHECKS}
+#: The checks of links whose role is declared outside :data:`~spikecert.model.ROLES`, by id,
+#: as :func:`checks_for` made them from the template (a role is a declaration: its checks
+#: need no line here).
+_TEMPLATED: dict[str, CheckDef] = {}
 
 
 def checks_for(low: LoweredLoop, base: tuple[CheckDef, ...] = CHECKS) -> tuple[CheckDef, ...]:
@@ -311,7 +315,11 @@ def _link_checks(link: str, role: Role) -> tuple[CheckDef, ...]:
     """The declared checks of a link (:data:`LINK_CHECKS`: a link named after its declared
     role, in that role), else its template's."""
     declared = _DECLARED.get(link)
-    return declared if declared is not None and ROLES[link] == role else link_checks(link, role)
+    if declared is not None and ROLES[link] == role:
+        return declared
+    made = link_checks(link, role)
+    _TEMPLATED.update((c.id, c) for c in made if c.id not in _BY_ID)
+    return made
 
 
 def markdown_table() -> str:
@@ -329,13 +337,19 @@ def bounds_allowed(results: Mapping[str, CheckResult]) -> bool:
     if not all(results.get(c.id) is not None and results[c.id].status == "pass" for c in CHECKS
                if c.gates_bounds == "pass"):
         return False
-    return all(r.status != "fail" or (_BY_ID[i].gates_bounds == "none" if i in _BY_ID else False)
+    known = _BY_ID | _TEMPLATED
+    return all(r.status != "fail" or (known[i].gates_bounds == "none" if i in known else False)
                for i, r in results.items())
 
 
 def definition(check_id: str) -> CheckDef:
-    """The declaration of a check by id (KeyError for an unknown id)."""
-    return _BY_ID[check_id]
+    """The declaration of a check by id (KeyError for an unknown id): one of
+    :data:`CHECKS`, :data:`LINK_CHECKS`, or of a link in a role declared elsewhere that a
+    loop's :func:`checks_for` has met."""
+    found = _BY_ID.get(check_id) or _TEMPLATED.get(check_id)
+    if found is None:
+        raise KeyError(check_id)
+    return found
 
 
 def sync_docs(root: Path, *, write: bool = False) -> list[str]:

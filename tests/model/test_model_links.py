@@ -157,13 +157,10 @@ def test_a_role_declared_under_another_name_takes_the_sensors_place_and_certifie
     _same_numbers(certify(moved, **kw), certify(small, **kw), {})
 
 
-@pytest.mark.xfail(strict=True, raises=KeyError, reason="a link's check ids outside the sensor's are <name>.*, and "
-                   "the registry knows those of the declared roles only (certify.registry.definition; docs/cli.md's "
-                   "table and the certificate schema's ids likewise): a role under a new name there needs them")
 def test_a_role_declared_under_another_name_takes_the_plant_inputs_place_and_certifies_as_it():
     """The same in the other place (u_c -> u): a role named "drive" with the signals of the
     link into the plant; its checks are named after it (drive.decoder_hurwitz, ...), their
-    numbers are the actuator link's.  Not yet: see the mark."""
+    numbers are the actuator link's."""
     from spikecert.certify import certify
     from spikecert.model import Link, Role
 
