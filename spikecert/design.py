@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import place_poles
 
 from .errors import DesignError
 from .linalg import augmented_pair as linalg_augmented_pair
@@ -27,6 +26,15 @@ from .model import Decoder, ObserverController, Plant
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 __all__ = ["augmented_pair", "place", "place_observer", "design_observer_controller", "GAIN_RATIO_MAX"]
+
+
+def place_poles(A: np.ndarray, B: np.ndarray, poles: np.ndarray, *, method: str):
+    """:func:`scipy.signal.place_poles`, imported when a placement runs: scipy.signal
+    (and the scipy.stats it loads) would cost about 0.6 s of every command that reads a
+    spec, through the loader's [controller] design (issue 28)."""
+    from scipy.signal import place_poles as scipy_place_poles
+
+    return scipy_place_poles(A, B, poles, method=method)
 
 GAIN_RATIO_MAX = DEFAULT_TOLERANCES.gain_ratio_max
 """Largest accepted ||B K|| / (||A|| + max|pole|) of a placement with the default

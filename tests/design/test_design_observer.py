@@ -5,6 +5,9 @@ the poles of the designed loop, and every refusal with its message."""
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import control
@@ -276,3 +279,17 @@ def test_design_refuses_an_overflowing_augmented_pair():
     decoder = Decoder(A=[[-1.0]], B=[[1e10]], C=[[1.0]])
     with pytest.raises(DesignError, match=r"^the augmented matrices A_cont = .* overflow float64; rescale"):
         design_observer_controller(plant, decoder, [-1], [-2, -3])
+
+
+def test_scipy_signal_is_loaded_only_by_a_placement():
+    """scipy.signal (and the scipy.stats it loads, about 0.6 s) is imported when poles are
+    placed, not by reading or certifying a spec whose controller is given by its matrices
+    (issue 28)."""
+    code = ("import sys; from spikecert.certify import certify; "
+            "certify('tests/certify/specs/resonant_weak_feedback.toml'); "
+            "print(sorted(m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules)); "
+            "import numpy as np; from spikecert.design import place; place(np.zeros((1, 1)), np.ones((1, 1)), [-1.0],"
+            " what='x'); print(sorted(m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules))")
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root).stdout
+    assert out.split("\n")[:2] == ["[]", "['scipy.signal', 'scipy.stats']"]
