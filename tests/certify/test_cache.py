@@ -123,3 +123,23 @@ def test_horizon_moves_the_window_at_the_end_of_the_run(spec, tmp_path):
     assert main(["simulate", str(spec), "--max-ics", "1", "--horizon", "20", "--no-continuous", "--quiet",
                  "--json", str(out)]) == EXIT_OK
     assert json.loads(out.read_text())["window"] == [18.0, 20.0]  # the spec's [9, 10] of 10 s
+
+
+def test_simulate_delta_finds_the_certificate_of_the_same_thresholds(tmp_path, monkeypatch, capsys):
+    """The key holds the run's thresholds (issue 28): ``simulate --delta D`` reuses the
+    certificate of ``certify --delta D``; the spec's certificate of all its thresholds is
+    another document (checks and verdict over every threshold) and is not used for D."""
+    spec = tmp_path / "cart.toml"
+    spec.write_text(re.sub(r"(?m)^thresholds = .*$", "thresholds = [0.1, 0.2]", CART.read_text(encoding="utf-8")),
+                    encoding="utf-8")
+    assert main(["certify", str(spec), "--quiet"]) == EXIT_OK
+    assert main(["certify", str(spec), "--delta", "0.2", "--quiet"]) == EXIT_OK
+    assert len(list(cache.cache_dir().glob("*.json"))) == 2
+    assert cache.cache_path(load_spec(spec).with_thresholds([0.2])).is_file()
+    _no_certify(monkeypatch)
+    capsys.readouterr()
+    assert main(["simulate", str(spec), "--delta", "0.2", "--max-ics", "1", "--horizon", "0.5",
+                 "--json", str(tmp_path / "run.json")]) == EXIT_OK
+    assert "reused from the cache" in capsys.readouterr().err
+    with pytest.raises(pytest.fail.Exception, match="certified again"):  # [continuous, 0.1] was never certified
+        main(["simulate", str(spec), "--delta", "0.1", *RUN])
