@@ -26,6 +26,7 @@ BLOCKS: dict[str, tuple[str, str]] = {
     "bench_simulate": ("benchmarks/RESULTS.md", "benchmarks/bench_simulate.py"),
     "bench_scaling": ("benchmarks/RESULTS.md", "benchmarks/bench_scaling.py"),
     "bench_cli": ("benchmarks/RESULTS.md", "benchmarks/bench_cli.py"),
+    "bench_certify": ("benchmarks/RESULTS.md", "benchmarks/bench_certify.py"),
     "bench_first_run": ("benchmarks/RESULTS.md", "benchmarks/bench_first_run.py"),
     "fuzz_spec": ("benchmarks/RESULTS.md", "benchmarks/fuzz_spec.py"),
     "bench_falsify": ("benchmarks/FALSIFY.md", "benchmarks/bench_falsify.py"),
