@@ -91,7 +91,8 @@ def chain_spec(n: int) -> str:
     last = ["0"] * (m - 1) + ["1"]
     col = lambda v: "[" + ", ".join(f"[{x}]" for x in v) + "]"  # noqa: E731
     grid = ", ".join(["{ start = -0.5, stop = 0.5, num = 2, endpoint = true }"] + ["0"] * (m - 1))
-    return f"""# A stable cascade of {m} plant states, 2 measured outputs, a Lipschitz nonlinearity (benchmarks/bench_certify.py)
+    return f"""# A stable cascade of {m} plant states, 2 measured outputs, a Lipschitz nonlinearity
+# (benchmarks/bench_certify.py)
 version = 1
 name = "chain of {n} closed-loop states"
 
@@ -188,8 +189,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             rows[n] = r
             verdict = "" if r["certified"] else " (not certified)"
-            out(f"| chain, n = {n}{verdict} | {r['cpu']:.2f} | {r['wall']:.2f} | {r['solves']} | {r['solve_cpu']:.2f} | "
-                f"{r['spec_import']:.2f} | {tgt} | {load()} |")
+            out(f"| chain, n = {n}{verdict} | {r['cpu']:.2f} | {r['wall']:.2f} | {r['solves']} | "
+                f"{r['solve_cpu']:.2f} | {r['spec_import']:.2f} | {tgt} | {load()} |")
     sizes = sorted(rows)
     if len(sizes) > 1:
         out()
