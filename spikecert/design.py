@@ -36,6 +36,7 @@ def place_poles(A: np.ndarray, B: np.ndarray, poles: np.ndarray, *, method: str)
 
     return scipy_place_poles(A, B, poles, method=method)
 
+
 GAIN_RATIO_MAX = DEFAULT_TOLERANCES.gain_ratio_max
 """Largest accepted ||B K|| / (||A|| + max|pole|) of a placement with the default
 tolerances (``Tolerances.gain_ratio_max``): above it the pair is nearly uncontrollable
