@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import itertools
 import json
 import math
 import sys
@@ -752,8 +753,8 @@ def _simulation(ctx: _Context, t: Mapping[str, Any], plant: Plant, decoder: Deco
         if total > MAX_INITIAL_CONDITIONS:
             raise SpecError(f"has {total} initial conditions", path="simulation.grid",
                             expected=f"at most {MAX_INITIAL_CONDITIONS} (the product of the axis sizes)")
-        mesh = np.meshgrid(*axes, indexing="ij")
-        ics = np.stack([m.ravel() for m in mesh], axis=1)
+        # the product of the axes, the last varying fastest (np.meshgrid stops at 32 axes)
+        ics = np.array(list(itertools.product(*axes)), dtype=float).reshape(total, n_p)
     elif "initial_conditions" in t:
         ics = ctx.matrix(t["initial_conditions"], "simulation.initial_conditions")
         if ics.shape[1] != n_p:

@@ -726,6 +726,19 @@ def test_grid_mixes_ranges_lists_and_scalars():
     assert {tuple(r) for r in ics} == {(a, b) for a in (-1.0, 0.0, 1.0) for b in (0.5, 0.7)}
 
 
+def test_grid_of_a_plant_with_more_states_than_numpy_has_dimensions():
+    """A grid over 40 plant states (numpy's meshgrid stops at 32 axes: a RuntimeError
+    traceback before issue 28) is the product of its axes, the last varying fastest."""
+    n = 40
+    data = base()
+    data["plant"] = {"A": (-np.eye(n)).tolist(), "B": np.eye(n, 1).tolist(), "C": np.eye(1, n).tolist()}
+    data["simulation"] = {"grid": [[-0.5, 0.5]] + [0] * (n - 2) + [[1, 2, 3]]}
+    ics = load_spec_data(data).simulation.initial_conditions
+    assert ics.shape == (6, n)
+    assert ics[:, 0].tolist() == [-0.5] * 3 + [0.5] * 3 and ics[:, -1].tolist() == [1, 2, 3] * 2
+    assert not ics[:, 1:-1].any()
+
+
 @pytest.mark.parametrize("sim, path, match", [
     ({"grid": [0, 0]}, "simulation.grid", "is not one entry per plant state"),
     ({"grid": [{"start": 0, "stop": 1, "num": 0}]}, "simulation.grid[0].num", r"is not a whole number"),
