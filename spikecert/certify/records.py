@@ -66,7 +66,7 @@ class SpikeError:
     ----------
     error
         The role's name of the error (``error`` of :class:`spikecert.model.Role`:
-        ``y_hat_e`` for the sensor link, ``u_hat_e`` for the actuator link); the keys
+        ``y_hat_e`` for the sensor link, ``u_hat_e`` for the link into the plant); the keys
         of the document are ``<error>_bound`` and ``<error>_norm``.
     bound
         sup_t |e_i(t)| per component (zero for the continuous baseline).

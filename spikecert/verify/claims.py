@@ -221,8 +221,8 @@ def check_iss_lmi(low, res, tol: dict, link: str) -> ClaimCheck:
                       f"{said} proven", certified=lam, verified=lam, rule="margin")
 
 
-#: The checkers, by the check id without a link prefix (``actuator.decoder_hurwitz`` is
-#: ``decoder_hurwitz`` of the link named ``actuator``).
+#: The checkers, by the check id without a link prefix (``<link>.decoder_hurwitz`` is
+#: ``decoder_hurwitz`` of the link named ``<link>``).
 CHECKERS: dict[str, Callable[..., ClaimCheck]] = {
     "decoder_hurwitz": check_decoder_hurwitz,
     "amplitude_threshold": check_amplitude_threshold,
