@@ -181,3 +181,25 @@ def test_a_frozen_dataclass_is_set_only_while_it_is_built():
                 if up is None or up.name not in ("__init__", "__post_init__"):
                     outside.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert outside == []
+
+
+# The places the link redesign (issue 25) left the word and the model in: where the
+# word "actuator" may be spelled (the role's declaration, the loader and the public
+# keywords of the python-control entry and of design), and the model's files' size.
+ACTUATOR_WORD_FILES = {
+    "spikecert/__init__.py", "spikecert/control_io.py", "spikecert/design.py", "spikecert/model/__init__.py",
+    "spikecert/model/links.py", "spikecert/model/loop.py", "spikecert/spec/loader.py", "spikecert/spec/schema.py",
+}
+
+
+def test_the_word_actuator_is_spelled_only_where_the_role_is_declared_or_loaded():
+    spelled = {str(p.relative_to(ROOT)) for p in sorted(PACKAGE.rglob("*"))
+               if p.suffix in (".py", ".j2") and "actuator" in p.read_text(encoding="utf-8").lower()}
+    assert spelled <= ACTUATOR_WORD_FILES, sorted(spelled - ACTUATOR_WORD_FILES)
+    assert len(ACTUATOR_WORD_FILES) <= 8
+
+
+def test_the_model_is_split_along_what_it_holds():
+    assert not (PACKAGE / "model.py").exists()
+    sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines()) for p in (PACKAGE / "model").rglob("*.py")}
+    assert max(sizes.values()) <= 600, sizes
