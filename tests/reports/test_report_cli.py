@@ -89,7 +89,7 @@ def test_no_simulate_writes_a_certificate_only_report(tmp_path, failing_spec, ca
     (["--max-work", "0"], "--max-work: must be a positive number"),
     (["--from-json", "BAD", "--max-work", "1e9"], "--max-work: cannot be combined with --from-json"),
     # certified, then refused before any simulation (issue 24.4)
-    (["--horizon", "1e12"], "--max-work: the run is too long to start: about 3e14 integrator steps and 3.6e13 "
+    (["--horizon", "1e12"], "--max-work: the run is too long to start: about 2.2e14 integrator steps and 3.6e13 "
                             "spikes (horizon 1e12 s x 18 trajectories: 5 initial conditions and a figure run, x 3 "
                             "cases;"),
 ])
