@@ -19,6 +19,7 @@ from ._common import (
     check_deltas,
     check_output,
     check_stdio,
+    human_stream,
     progress_reporter,
     read_falsification,
     store_certificate,
@@ -46,6 +47,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "[attained, certified] (and written to the JSON); a beaten bound fails ('-' = stdin)")
     p.add_argument("--no-cache", action="store_true",
                    help="do not keep the certificate in the cache that simulate and report reuse")
+    p.add_argument("--verify", action="store_true",
+                   help="re-check the certificate with `spikecert verify`'s checker before printing the verdict "
+                        "and add the line 'rigorously verified: k of n claims' (a claim without a checker yet is "
+                        "not counted); exit 1 also when the checker refutes a claim")
     p.add_argument("--quiet", action="store_true", help="no progress, no table (exit code only)")
     p.set_defaults(run=run)
 
@@ -71,6 +76,11 @@ def run(args: argparse.Namespace) -> int:
 
         cert = attach(cert, doc, args.attained)
         beaten = doc.beaten
+    verification = None
+    if args.verify:
+        from ..verify import verify
+
+        verification = verify(study, cert, name="the certificate just computed")
     write_json(args.json, cert.to_dict())
     if args.mat is not None:
         from ..export import certificate_to_mat
@@ -79,11 +89,23 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet and "-" not in (args.json, args.mat):
         print(banner("certify", args.spec))
         render(cert)
+    if verification is not None and not args.quiet:
+        _print_verification(verification, human_stream(args.json, args.mat))
     for case, claim in beaten:
         print(f"spikecert certify: {args.attained}: a witness beats the certified {claim.claim} of {case.label} "
               f"({claim.attained:.6g} against {claim.refuted_against:.6g}): a soundness bug, please report it",
               file=sys.stderr)
-    return EXIT_OK if cert.passed and not beaten else EXIT_FAIL
+    refuted = verification is not None and verification.counts()["failed"] > 0
+    return EXIT_OK if cert.passed and not beaten and not refuted else EXIT_FAIL
+
+
+def _print_verification(verification, out) -> None:
+    """``rigorously verified: k of n claims`` and the claims the checker refuted, each
+    with why (``spikecert verify`` prints every claim)."""
+    print(verification.summary_line() + f" ({verification.wall_time_s:.2f} s; spikecert verify lists each)", file=out)
+    for c in verification.claims:
+        if c.status == "failed":
+            print(f"REFUTED by the checker: {c.claim}: {c.detail}", file=out)
 
 
 def _num(x) -> str:

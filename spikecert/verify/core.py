@@ -47,6 +47,23 @@ class Verification:
             out[c.status] += 1
         return out
 
+    def not_verified(self) -> list[str]:
+        """The claims that failed or have no checker yet, in order."""
+        return [c.claim for c in self.claims if c.status != "verified"]
+
+    def summary_line(self) -> str:
+        """``rigorously verified: k of n claims`` (what ``certify --verify`` prints)."""
+        return f"rigorously verified: {self.counts()['verified']} of {len(self.claims)} claims"
+
+    def verdict_text(self) -> str:
+        """``rigorously verified`` when every claim was, else ``k of n claims rigorously
+        verified; not verified: a, b`` (the report's line): never the words for a claim
+        that was not proven."""
+        if self.passed:
+            return "rigorously verified"
+        return (f"{self.counts()['verified']} of {len(self.claims)} claims rigorously verified; "
+                f"not verified: {', '.join(self.not_verified())}")
+
     def to_dict(self) -> dict[str, Any]:
         from ..certify.result import jsonable
 
@@ -74,9 +91,10 @@ def _document(certificate: Any, name: str) -> dict:
     return data
 
 
-def verify(spec: str | os.PathLike, certificate: Any, *, name: str | None = None) -> Verification:
+def verify(spec: Any, certificate: Any, *, name: str | None = None) -> Verification:
     """Re-check every claim of ``certificate`` (a path, its parsed JSON or a
-    :class:`~spikecert.certify.result.Certificate`) for the spec at ``spec``; ``name``
+    :class:`~spikecert.certify.result.Certificate`) for the spec at ``spec`` (a path, or
+    the :class:`~spikecert.model.study.Study` already loaded from it); ``name``
     is how errors name the certificate (default: its path).
 
     Raises
@@ -88,6 +106,7 @@ def verify(spec: str | os.PathLike, certificate: Any, *, name: str | None = None
     """
     from ..certify.registry import CHECKS, checks_for
     from ..certify.result import CERTIFICATE_FORMAT, CERTIFICATE_VERSION, Certificate
+    from ..model.study import Study
     from ..spec import load_spec
 
     t0 = time.perf_counter()
@@ -103,7 +122,7 @@ def verify(spec: str | os.PathLike, certificate: Any, *, name: str | None = None
         cert = Certificate.from_dict(data)
     except (KeyError, TypeError, ValueError) as exc:
         raise SpecError(f"is not a certificate document ({exc})", file=name) from None
-    study = load_spec(os.fspath(spec))
+    study = spec if isinstance(spec, Study) else load_spec(os.fspath(spec))
     if cert.spec_sha256 != study.sha256:
         raise SpecError(f"was written for another spec (sha256 {str(cert.spec_sha256)[:12]}, this spec "
                         f"{str(study.sha256)[:12]})", file=name, path="spec_sha256",

@@ -4,6 +4,7 @@ codes (0 only when every claim was verified; 1 a failed or unchecked claim; 2 ba
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from memo import certified
@@ -82,3 +83,49 @@ def test_exit_0_only_when_every_claim_is_verified(cli, pendulum, monkeypatch):
     monkeypatch.setattr("spikecert.verify.verify", lambda *a, **k: done)
     res = cli("verify", spec, cert)
     assert res.code == 0 and res.out.splitlines()[-1].startswith("VERIFIED   (1 verified, 0 failed")
+
+
+# ---------------------------------------------------------------- certify --verify
+
+
+def test_certify_verify_counts_the_rigorously_verified_claims_after_the_verdict(cli, small_pendulum_spec):
+    res = cli("certify", small_pendulum_spec, "--verify", "--no-cache")
+    assert res.code == 0
+    lines = res.out.splitlines()
+    verdict = next(k for k, line in enumerate(lines) if line.startswith("CERTIFIED"))
+    said = [line for line in lines if line.startswith("rigorously verified")]
+    assert len(said) == 1 and lines.index(said[0]) > verdict
+    assert re.match(r"rigorously verified: 4 of \d+ claims \(", said[0])
+    assert "REFUTED" not in res.out
+
+
+def test_certify_without_verify_never_says_rigorously_verified(cli, small_pendulum_spec):
+    res = cli("certify", small_pendulum_spec, "--no-cache")
+    assert res.code == 0 and "rigorously" not in res.out
+
+
+def test_certify_verify_with_json_to_stdout_prints_the_line_on_stderr(cli, small_pendulum_spec):
+    res = cli("certify", small_pendulum_spec, "--verify", "--no-cache", "--json", "-")
+    assert json.loads(res.out)["format"] == "spikecert.certificate"
+    assert re.search(r"^rigorously verified: 4 of \d+ claims", res.err, re.M)
+
+
+def test_certify_verify_exits_1_and_names_a_claim_the_checker_refutes(cli, small_pendulum_spec, monkeypatch):
+    import spikecert.verify.claims as claims
+
+    refute = lambda low, res, tol, link: ClaimCheck(res.id, "failed", "B'B could not be proven positive definite")  # noqa: E731
+    monkeypatch.setitem(claims.CHECKERS, "decoder_input_rank", refute)
+    res = cli("certify", small_pendulum_spec, "--verify", "--no-cache")
+    assert res.code == 1
+    assert "REFUTED by the checker: decoder_input_rank: B'B could not be proven positive definite" in res.out
+    assert re.search(r"^rigorously verified: 3 of \d+ claims", res.out, re.M)
+
+
+def test_verification_texts_never_call_an_unproven_claim_verified():
+    ok, no = ClaimCheck("a", "verified", ""), ClaimCheck("b", "unchecked", "")
+    bad = ClaimCheck("c", "failed", "")
+    assert Verification("x", None, (ok, ok), 0.0).verdict_text() == "rigorously verified"
+    partial = Verification("x", None, (ok, no, bad), 0.0)
+    assert partial.summary_line() == "rigorously verified: 1 of 3 claims"
+    assert partial.verdict_text() == "1 of 3 claims rigorously verified; not verified: b, c"
+    assert Verification("x", None, (), 0.0).verdict_text().startswith("0 of 0 claims")
