@@ -12,7 +12,9 @@ GitLab, GitHub test-report actions and Azure Pipelines:
   ``<system-out>`` carries the warning; every test case's ``<system-out>`` gives the
   condition, margin and detail;
 * with a baseline, a ``baseline`` test case (failure on a regression, the diff in its
-  text); with ``--validate``, a ``simulation_envelope`` test case;
+  text); with ``--validate``, a ``simulation_envelope`` test case; with ``--verify DIR``,
+  a ``verify:<claim>`` test case per claim of the stored certificate, a failure unless the
+  checker verified it;
 * a spec that could not be checked -> a test suite with one ``load`` test case
   carrying an ``<error>``.
 """
@@ -108,6 +110,11 @@ def _spec_suite(root: ET.Element, outcome: SpecOutcome, timestamp: str, hostname
         cases.append(("simulation_envelope", kind, v.detail,
                       f"short simulation over {v.horizon:g} s\n" + "\n".join(
                           f"{e.delta}: {e.status}: {e.detail}" for e in v.entries)))
+    if outcome.verification is not None:  # check --verify: one test case per claim, a failure unless verified
+        for claim in outcome.verification.claims:
+            kind = "pass" if claim.status == "verified" else "failure"
+            text = f"rigorous re-check of {claim.claim}\n{claim.status}: {claim.detail}"
+            cases.append((f"verify:{claim.claim}", kind, claim.detail, text))
     if outcome.status == "error":  # certified, then an error (baseline file, validation input)
         cases.append(("load", "error", outcome.error or "", outcome.error or ""))
     counts["tests"] = len(cases)
@@ -131,7 +138,8 @@ def _spec_suite(root: ET.Element, outcome: SpecOutcome, timestamp: str, hostname
             _text_el(case, "system-out", "WARNING: " + text)
         elif kind != "error":
             _text_el(case, "system-out", text)
-    summary = "; ".join(outcome.reasons) or "certified"
+    summary = "; ".join(outcome.reasons) or (
+        "certified; every claim rigorously verified" if outcome.verification is not None else "certified")
     _text_el(suite, "system-out", f"{outcome.status.upper()} {outcome.name} ({outcome.path.as_posix()}): {summary}")
     return counts
 

@@ -1,4 +1,5 @@
-"""Certify many specs for a CI gate: discovery, one outcome per spec, the exit code.
+"""Certify many specs for a CI gate (or, with ``verify_dir``, re-check their stored
+certificates without certifying again): discovery, one outcome per spec, the exit code.
 
 Exit codes (:func:`exit_code`), in order of precedence:
 
@@ -6,7 +7,7 @@ Exit codes (:func:`exit_code`), in order of precedence:
 * 2: some spec could not be checked (bad input: unreadable or invalid spec, or an
   error while certifying), whatever the other specs did;
 * 1: every spec was checked, and some spec is not certified, regressed against its
-  baseline, or failed ``--validate``;
+  baseline, failed ``--validate``, or (``--verify DIR``) has a claim not verified;
 * 0: every spec is certified (and, where asked, has no regression and validates).
 """
 
@@ -17,17 +18,22 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from .._warnings import quiet_float_warnings
 from ..certify import Certificate, certify
 from ..errors import SpecError, SpikecertError
 from ..spec import load_spec
 from ..spec.loader import STDIN, STDIN_NAME
-from .baseline import DEFAULT_MAX_REGRESSION, BaselineComparison, baseline_file, compare, read_baseline
+from .baseline import DEFAULT_MAX_REGRESSION, BaselineComparison, baseline_file, baseline_key, compare, read_baseline
 from .validation import DEFAULT_VALIDATE_HORIZON, DEFAULT_VALIDATE_INITIAL, Validation, validate
 
-__all__ = ["Outcome", "SpecOutcome", "discover_specs", "check_spec", "check_specs", "exit_code", "summarize"]
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model.study import Study
+    from ..verify import Verification
+
+__all__ = ["Outcome", "SpecOutcome", "discover_specs", "certificate_file", "check_spec", "check_specs", "exit_code",
+           "summarize"]
 
 Outcome = Literal["pass", "fail", "error"]
 
@@ -43,10 +49,13 @@ class SpecOutcome:
     name
         The spec's ``name`` (the file name when it could not be loaded).
     status
-        ``pass``: certified (no regression, validated where asked); ``fail``: checked and
-        not certified, regressed or not validated; ``error``: could not be checked.
+        ``pass``: certified (no regression, validated where asked; with ``verify_dir``:
+        every claim of the stored certificate rigorously verified); ``fail``: checked and
+        not certified, regressed, not validated or not verified; ``error``: could not be
+        checked.
     certificate
-        The certificate, unless ``status`` is ``error`` before certifying.
+        The certificate (computed, or stored with ``verify_dir``), unless ``status`` is
+        ``error`` before it was had.
     error, error_type
         For ``error``: the message, and the exception class (``SpecError``, ...;
         an exception that is not a :class:`~spikecert.errors.SpikecertError` is a bug
@@ -55,6 +64,8 @@ class SpecOutcome:
         Against the baseline, when one was asked for.
     validation
         The short simulations, with ``--validate``.
+    verification
+        The checker's outcome for the stored certificate, with ``--verify DIR``.
     wall_time_s
         Time spent on this spec.
     """
@@ -67,6 +78,7 @@ class SpecOutcome:
     error_type: str | None = None
     comparison: BaselineComparison | None = None
     validation: Validation | None = None
+    verification: Verification | None = None
     wall_time_s: float = 0.0
     reasons: tuple[str, ...] = field(default_factory=tuple)
     internal: bool = False  # the error is a bug in spikecert, not in the input (exit 4)
@@ -87,6 +99,7 @@ class SpecOutcome:
             "wall_time_s": self.wall_time_s,
             "baseline": None if self.comparison is None else self.comparison.to_dict(),
             "validation": None if self.validation is None else self.validation.to_dict(),
+            "verification": None if self.verification is None else self.verification.to_dict(),
             "certificate": None if self.certificate is None else self.certificate.to_dict(),
         }
 
@@ -133,9 +146,44 @@ def discover_specs(paths: Iterable[str | Path]) -> list[Path]:
     return found
 
 
+def certificate_file(directory: str | Path, spec_path: str | Path) -> Path:
+    """The stored certificate of ``spec_path`` inside ``directory`` (``check --verify
+    DIR``): the spec's baseline key (:func:`~spikecert.ci.baseline.baseline_key`) with
+    ``.cert.json`` for its suffix, ``designs/arm.toml`` -> ``DIR/designs/arm.cert.json``."""
+    return Path(directory) / baseline_key(spec_path).with_suffix(".cert.json")
+
+
+def _stored(study: Study, path: Path, verify_dir: str | Path) -> tuple[Certificate, Verification]:
+    """The certificate stored for ``path`` below ``verify_dir`` and the checker's outcome
+    for it; a missing file, another spec's or a certificate without witnesses is a
+    SpecError naming the file."""
+    from ..verify import verify
+    from ..verify.core import certificate_document
+
+    target = certificate_file(verify_dir, path)
+    if not target.is_file():
+        raise SpecError("is missing", file=target.as_posix(),
+                        expected=f"the certificate of {path.as_posix()} (spikecert certify {path.as_posix()} "
+                                 f"--json {target.as_posix()})")
+    data = certificate_document(target, target.as_posix())
+    verification = verify(study, data, name=target.as_posix())
+    return Certificate.from_dict(data), verification
+
+
+def _not_verified(verification: Verification) -> str:
+    """Why a stored certificate does not pass ``--verify``: its refuted claims, and how
+    many have no checker yet."""
+    refuted = [c.claim for c in verification.claims if c.status == "failed"]
+    n_unchecked = verification.counts()["unchecked"]
+    parts = ([f"refuted by the checker: {', '.join(refuted)}"] if refuted else []) + (
+        [f"{n_unchecked} claim(s) not verified (no checker yet or nothing claimed)"] if n_unchecked else [])
+    return "not verified: " + "; ".join(parts) + f" ({verification.summary_line()})"
+
+
 def check_spec(
     path: str | Path,
     *,
+    verify_dir: str | Path | None = None,
     baseline_dir: str | Path | None = None,
     max_regression: float = DEFAULT_MAX_REGRESSION,
     run_validation: bool = False,
@@ -151,6 +199,11 @@ def check_spec(
     ----------
     path
         The spec file.
+    verify_dir
+        Do not certify: read the spec's stored certificate, :func:`certificate_file`
+        below this directory, and re-check it with :func:`spikecert.verify.verify`
+        (a missing file, a certificate of another spec or without witnesses is an
+        ``error``; a claim not verified fails the spec).
     baseline_dir
         Compare with the baseline saved below this directory
         (:func:`~spikecert.ci.baseline.baseline_file`); a missing file is a note.
@@ -176,12 +229,16 @@ def check_spec(
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
     name = STDIN_NAME if str(path) == STDIN else path.name
-    cert = None
+    cert, verification = None, None
     try:
         say(f"{path}: loading")
         study = load_spec(path)
         name = study.name
-        cert = certify(study, progress=lambda msg: say(f"{name}: {msg}"))
+        if verify_dir is not None:
+            say(f"{name}: verifying its stored certificate")
+            cert, verification = _stored(study, path, verify_dir)
+        else:
+            cert = certify(study, progress=lambda msg: say(f"{name}: {msg}"))
         comparison = None
         if baseline_dir is not None:
             target = baseline_file(baseline_dir, path)
@@ -214,6 +271,8 @@ def check_spec(
             or data.get("problems") or ["see the bounds check"]  # a certificate of 0.2 has no "by_case"
         more = f" and {len(groups) - 1} more" if len(groups) > 1 else ""
         reasons.append(f"stable, but no quantitative bound: {groups[0]}{more}")
+    if verification is not None and not verification.passed:
+        reasons.append(_not_verified(verification))
     vacuous = False
     if cert.passed and not allow_vacuous:
         quality = next((c for c in cert.checks if c.id == "bound_quality"), None)
@@ -232,7 +291,8 @@ def check_spec(
         reasons.append("not validated: " + ", ".join(f"{e.delta} ({e.detail})" for e in validation.entries
                                                      if e.status == "skip"))
     return SpecOutcome(path=path, name=name, status="fail" if reasons else "pass", certificate=cert,
-                       comparison=comparison, validation=validation, wall_time_s=time.perf_counter() - t0,
+                       comparison=comparison, validation=validation, verification=verification,
+                       wall_time_s=time.perf_counter() - t0,
                        reasons=tuple(reasons), vacuous=vacuous)
 
 
@@ -295,7 +355,7 @@ def check_specs(
         Called with a short description before each long step (with ``jobs > 1``: only
         which spec is awaited).
     **options
-        Passed to :func:`check_spec` (``baseline_dir``, ``max_regression``,
+        Passed to :func:`check_spec` (``verify_dir``, ``baseline_dir``, ``max_regression``,
         ``run_validation``, ``validate_horizon``, ``validate_initial``, ``validate_max_work``, ``allow_vacuous``).
 
     Returns

@@ -49,13 +49,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "check", help="certify many specs for CI: one line per spec, JUnit XML, baselines",
         description="Certify every spec (directories are searched recursively for *.toml, hidden "
-                    "directories skipped).")
+                    "directories skipped), or with --verify DIR re-check each spec's stored certificate instead.")
     p.add_argument("specs", nargs="+", metavar="SPEC_OR_DIR",
                    help="spec files and/or directories; one '-' at most ('-' = stdin, read as JSON when it "
                         "begins with '{', else as TOML)")
     p.add_argument("--junit", metavar="PATH",
                    help="write JUnit XML (one testsuite per spec, one testcase per check) ('-' = stdout)")
     p.add_argument("--json", metavar="PATH", help="write a JSON report with every certificate ('-' = stdout)")
+    p.add_argument("--verify", metavar="DIR",
+                   help="do not certify: re-check each spec's stored certificate DIR/<spec path>.cert.json "
+                        "(designs/arm.toml -> DIR/designs/arm.cert.json, written by `spikecert certify SPEC --json`) "
+                        "with `spikecert verify`'s checker; a missing certificate, another spec's or one without "
+                        "witnesses is an error (exit 2); a claim not rigorously verified fails the spec (exit 1) and "
+                        "is a <failure> in the JUnit XML")
     p.add_argument("--validate", action="store_true",
                    help="also simulate a few initial conditions per threshold; fail on any envelope violation")
     p.add_argument("--validate-horizon", type=float, default=None, metavar="T",
@@ -109,6 +115,14 @@ def _preflight(args: argparse.Namespace) -> None:
         raise SpecError("must be >= 1", path="--jobs", found=args.jobs, expected="a number of processes")
     check_stdio(("SPEC_OR_DIR", args.specs), stream="stdin")
     check_stdio(("--junit", args.junit), ("--json", args.json))
+    if args.verify is not None:
+        if args.verify == STDIO or STDIO in args.specs:
+            raise SpecError("takes a directory, and specs as files (their paths name their certificates)",
+                            path="--verify", found=args.verify if args.verify == STDIO else "a spec from stdin",
+                            expected="--verify DIR with spec files")
+        if not Path(args.verify).is_dir():
+            raise SpecError("is not a directory", path="--verify", found=args.verify,
+                            expected="the directory of the stored certificates (DIR/<spec path>.cert.json)")
     for option, directory in (("--baseline", args.baseline), ("--write-baseline", args.write_baseline)):
         if directory == STDIO:
             raise SpecError("takes a directory, not standard output or input", path=option, found=directory,
@@ -177,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
     width = 30  # names are known only after loading: a fixed column
     with progress_reporter(args.quiet, "checking", total=len(specs)) as (advance, describe):
         stream = (sys.stdout if to_stdout else sys.stderr) if on_terminal else out
-        for outcome in check_specs(specs, jobs=args.jobs, progress=describe, baseline_dir=args.baseline,
+        for outcome in check_specs(specs, jobs=args.jobs, progress=describe, verify_dir=args.verify,
+                                   baseline_dir=args.baseline,
                                    max_regression=_given(args.max_regression, DEFAULT_MAX_REGRESSION),
                                    run_validation=args.validate,
                                    validate_horizon=_given(args.validate_horizon, DEFAULT_VALIDATE_HORIZON),

@@ -17,7 +17,7 @@ from typing import Any
 from ..errors import SpecError
 from .claims import CHECKERS, ClaimCheck, unchecked
 
-__all__ = ["Verification", "verify", "VERIFICATION_FORMAT", "VERIFICATION_VERSION"]
+__all__ = ["Verification", "verify", "certificate_document", "VERIFICATION_FORMAT", "VERIFICATION_VERSION"]
 
 #: The document ``spikecert verify --json`` writes.
 VERIFICATION_FORMAT = "spikecert.verification"
@@ -72,7 +72,7 @@ class Verification:
                              claims=[c.to_dict() for c in self.claims], wall_time_s=self.wall_time_s))
 
 
-def _document(certificate: Any, name: str) -> dict:
+def certificate_document(certificate: Any, name: str) -> dict:
     """The certificate as its JSON document (a path, a parsed document or a Certificate)."""
     from ..certify.result import Certificate
 
@@ -112,7 +112,7 @@ def verify(spec: Any, certificate: Any, *, name: str | None = None) -> Verificat
     t0 = time.perf_counter()
     if name is None:
         name = os.fspath(certificate) if isinstance(certificate, (str, os.PathLike)) else "certificate"
-    data = _document(certificate, name)
+    data = certificate_document(certificate, name)
     fmt, ver = data.get("format"), data.get("version")
     if fmt != CERTIFICATE_FORMAT or ver != CERTIFICATE_VERSION:
         hint = " (it has no witnesses: certify again)" if fmt == CERTIFICATE_FORMAT and ver == 2 else ""
