@@ -66,6 +66,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="certify only (no plots, no validation); not with --workers, --horizon, --max-ics, nor a "
                         "SIM.json in --from-json")
     add_certificate_options(p)
+    p.add_argument("--verify", action="store_true",
+                   help="re-check the certificate with `spikecert verify`'s checker; the page says 'rigorously "
+                        "verified' only when every claim was, else 'k of n claims rigorously verified; not verified: "
+                        "...'; exit 1 also when the checker refutes a claim; not with --from-sweep")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(run=run)
 
@@ -77,7 +81,8 @@ def _validate_args(args: argparse.Namespace) -> None:
                         ("--horizon", args.horizon), ("--max-ics", args.max_ics), ("--max-work", args.max_work),
                         ("--attained", args.attained),
                         ("--no-simulate", args.no_simulate), ("--certificate", args.certificate),
-                        ("--no-cache", args.no_cache)], "cannot be combined with --from-sweep",
+                        ("--no-cache", args.no_cache), ("--verify", args.verify)],
+                       "cannot be combined with --from-sweep",
                        "the settings of the sweep (re-run `spikecert sweep` to change them)")
     elif args.spec is None:
         raise SpecError("is required", path="SPEC", expected="a spec file ('-' = stdin), or --from-sweep TABLE")
@@ -127,7 +132,7 @@ def _command(args: argparse.Namespace) -> str:
     if args.certificate:
         parts += ["--certificate", args.certificate]
     parts += [flag for flag, on in (("--no-simulate", args.no_simulate), ("--no-cache", args.no_cache),
-                                    ("--quiet", args.quiet)) if on]
+                                    ("--verify", args.verify), ("--quiet", args.quiet)) if on]
     return shlex.join(parts)
 
 
@@ -219,7 +224,8 @@ def run(args: argparse.Namespace) -> int:
 
             cert = attach(cert, falsification, args.attained)
         data = ReportData.from_documents(cert, sim, study=study, command=command,
-                                         sources=dict(kind="json", **sources))
+                                         sources=dict(kind="json", **sources),
+                                         verification=_verified(study, cert, args))
     else:
         if not args.no_simulate and study.simulation is None:
             raise SpecError("is missing", path="simulation", file=study.source,
@@ -239,7 +245,8 @@ def run(args: argparse.Namespace) -> int:
                              options=SimulationOptions(max_work=max_work(args)))
             warm_kernels(args.quiet, "report")  # compiles, announced, when the kernels' cache is cold
             study_run, sim_error = _simulate(study, cert, args)
-        data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error)
+        data = ReportData.from_results(cert, study_run, study=study, command=command, simulation_error=sim_error,
+                                       verification=_verified(study, cert, args))
     text = render_report(data)
     write_text(args.output, text)
     if not args.quiet:  # on stderr when the page goes to stdout
@@ -250,6 +257,8 @@ def run(args: argparse.Namespace) -> int:
             verdict += {"sound": ", sound", "unvalidated": ", NOT validated (no envelope for some case)"}.get(
                 status, ", UNSOUND (envelope violated)")
         where = "standard output" if args.output == STDIO else args.output
+        if data.verification is not None:
+            verdict += "; " + data.verification.summary_line()
         print(f"spikecert report: {verdict}; wrote {where} ({len(text.encode('utf-8')) / 1024:.0f} kB, "
               f"{time.perf_counter() - t_start:.1f} s)", file=human_stream(args.output))
         if data.certificate.no_bound_reason is not None:
@@ -258,5 +267,15 @@ def run(args: argparse.Namespace) -> int:
     for case, claim in beaten:
         print(f"spikecert report: {args.attained}: a witness beats the certified {claim.claim} of {case.label}: "
               "a soundness bug, please report it", file=sys.stderr)
-    return 0 if data.ok and not beaten else 1
+    refuted = data.verification is not None and data.verification.counts()["failed"] > 0
+    return 0 if data.ok and not beaten and not refuted else 1
+
+
+def _verified(study, cert, args: argparse.Namespace):
+    """With ``--verify``: the checker's outcome for the certificate the page shows."""
+    if not args.verify:
+        return None
+    from ..verify import verify
+
+    return verify(study, cert, name=args.from_json[0] if args.from_json else "the certificate")
 

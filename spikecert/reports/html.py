@@ -41,6 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from ..model import Study
     from ..simulate import StudyRun
+    from ..verify import Verification
 
 __all__ = ["ReportData", "spec_summary", "render_report", "fmt", "PLAIN_REASONS", "STATUS_ORDER"]
 
@@ -84,6 +85,10 @@ class ReportData:
         Where the data came from (``kind``: ``computed`` or ``json``, and the JSON file paths).
     simulation_error
         Why the simulation stopped, when it did (the page says so instead of plots).
+    verification
+        The checker's outcome for the certificate (:func:`spikecert.verify.verify`,
+        ``report --verify``), or ``None``: the page then says nothing about a rigorous
+        re-check.
     """
 
     certificate: Certificate
@@ -94,18 +99,20 @@ class ReportData:
     timings: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict)
     simulation_error: str | None = None
+    verification: Verification | None = None
 
     @classmethod
     def from_results(cls, certificate: Certificate, study_run: StudyRun | None = None, *,
                      study: Study | None = None, command: str = "", timings: dict | None = None,
-                     simulation_error: str | None = None) -> ReportData:
+                     simulation_error: str | None = None, verification: Verification | None = None) -> ReportData:
         """Build from live results: a ``Certificate`` and optionally a ``StudyRun``, each
         turned into its JSON document (``to_dict()``) and read back (``from_dict()``),
         exactly as :meth:`from_json` reads saved files."""
         cert = Certificate.from_dict(certificate.to_dict())
         sim = None if study_run is None else SimulationDocument.from_dict(study_run.to_dict())
         return cls.from_documents(cert, sim, study=study, command=command, timings=timings,
-                                  sources=dict(kind="computed"), simulation_error=simulation_error)
+                                  sources=dict(kind="computed"), simulation_error=simulation_error,
+                                  verification=verification)
 
     @classmethod
     def from_json(cls, certificate: dict, simulation: dict | None = None, *, study: Study | None = None,
@@ -126,7 +133,8 @@ class ReportData:
     @classmethod
     def from_documents(cls, certificate: Certificate, simulation: SimulationDocument | None = None, *,
                        study: Study | None = None, command: str = "", timings: dict | None = None,
-                       sources: dict | None = None, simulation_error: str | None = None) -> ReportData:
+                       sources: dict | None = None, simulation_error: str | None = None,
+                       verification: Verification | None = None) -> ReportData:
         """Build from documents already read (:meth:`Certificate.from_dict`,
         :meth:`SimulationDocument.from_dict`): the one constructor the others go through."""
         t = dict(timings or {})
@@ -136,7 +144,8 @@ class ReportData:
         created = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
         return cls(certificate=certificate, simulation=simulation,
                    spec=spec_summary(study) if study is not None else {}, command=command, created=created,
-                   timings=t, sources=dict(sources or {}), simulation_error=simulation_error)
+                   timings=t, sources=dict(sources or {}), simulation_error=simulation_error,
+                   verification=verification)
 
     # ------------------------------------------------------------------ verdict
 
@@ -555,6 +564,8 @@ def _context(data: ReportData) -> dict[str, Any]:
         sha_mismatch=bool(spec.get("sha256") and cert.spec_sha256 and spec["sha256"] != cert.spec_sha256),
         name=cert.name or spec.get("name") or "spec", verdict=verdict, verdict_class=verdict_class,
         verdict_sub=sub, version=__version__,
+        rigor=None if data.verification is None else dict(passed=data.verification.passed,
+                                                          text=data.verification.verdict_text()),
         bound_summary=[(b.label, fmt(b.ultimate_bound_xp)) for b in cert.bounds if b.ultimate_bound_xp is not None],
         timings=tim_rows, sim_options=None if sim is None else sim.options,
         matrices=[(k, _matrix_text(v)) for k, v in (spec.get("matrices") or {}).items()],
