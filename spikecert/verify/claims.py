@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import SpecError
 from .lyapunov import decay_rate_holds, full_column_rank, lmi_holds, output_gain_holds
-from .rigorous import U, power_of_two
+from .rigorous import Enclosure, U, exact, power_of_two, up
 
 __all__ = ["ClaimStatus", "ClaimCheck", "CHECKERS", "unchecked"]
 
@@ -221,9 +221,106 @@ def check_iss_lmi(low, res, tol: dict, link: str) -> ClaimCheck:
                       f"{said} proven", certified=lam, verified=lam, rule="margin")
 
 
+def _column(v) -> Enclosure:
+    """A float vector taken as exact, as a column."""
+    return exact(np.asarray(v, float).reshape(-1, 1))
+
+
+def residual_enclosures(low) -> dict[str, Enclosure] | None:
+    """Enclosures (columns) of the exact residuals of the loop's equations at its float
+    target X_eq = (0, x_g_eq, x_f_eq, x_c_eq), by the blocks of ``low.residuals``: the
+    loop's matrices and the target taken as exact, every signal between them (y_hat,
+    u_c, u at the target) enclosed rather than rounded.  None where it contains a term
+    this checker has no enclosure for (a controller copy of the nonlinearity evaluated
+    away from 0)."""
+    sensor, to_u = low.link_into("yhat"), low.link_into("u")
+    A_f, B_f, C_f = sensor.filter
+    y0 = _column(low.y0)
+    yhat = exact(C_f) @ _column(sensor.x_eq)
+    if low.loop.link_into("yhat").decoder is None:  # as the lowering: the offset D_f y0 only without a decoder
+        yhat = yhat + exact(sensor.direct) @ y0
+    uc = exact(low.C_c) @ _column(low.x_c_eq) + exact(low.D_c) @ yhat + _column(low.u0)
+    A_g, B_g, C_g = to_u.filter
+    u = exact(C_g) @ _column(to_u.x_eq) + exact(to_u.direct) @ uc if A_g.shape[0] else uc
+    ctrl = exact(low.A_c) @ _column(low.x_c_eq) + exact(low.B_c) @ yhat + _column(low.c0)
+    if low.G_c is not None and low.H_c is not None:
+        # G_c (phi(H_c x_c_eq) - phi(0)) is exactly 0 when every product in H_c x_c_eq has a zero factor
+        if np.any((low.H_c != 0).astype(int) @ (np.asarray(low.x_c_eq) != 0).astype(int)):
+            return None
+    out = {"plant": exact(low.B_p) @ u + _column(low.loop.plant.psi0()), "controller": ctrl}
+    source = {"y": y0, "uc": uc}
+    for lk in low.links:
+        if lk.role.residual in low.residuals:
+            A, B, _ = lk.filter
+            out[lk.role.residual] = exact(A) @ _column(lk.x_eq) + exact(B) @ source[lk.role.source]
+    return {k: out[k] for k in low.residuals}
+
+
+def check_equilibrium(low, res, tol: dict, link: str) -> ClaimCheck:
+    """Check 0: the constant disturbance every bound carries (``data["disturbance"]``,
+    THEORY 3.0) is at least the exact residual of the loop's equations at its target,
+    componentwise: proven from enclosures of the residuals (:func:`residual_enclosures`)
+    at the target the certificate names (its u*, x_c*, which must be the rebuilt loop's)."""
+    from ..certify.checks import _residual_names
+
+    claim = res.id
+    if res.status != "pass":
+        return _not_passed(claim, res.status)
+    data = res.data
+    for key, mine in (("u_eq", low.u_eq), ("x_c_eq", low.x_c_eq)):
+        theirs = data.get(key)
+        if theirs is None or not np.array_equal(np.asarray(theirs, float).ravel(), np.asarray(mine, float).ravel()):
+            return ClaimCheck(claim, "failed", f"the certificate's {key} is not the target of the loop rebuilt from "
+                                               "the spec")
+    enc = residual_enclosures(low)
+    if enc is None:
+        return ClaimCheck(claim, "unchecked", "not verified: no checker yet for the residual of a controller copy "
+                                              "of the nonlinearity away from 0")
+    limits = equilibrium_rounding_limits(low, tol)
+    for k, e in enc.items():  # the rebuilt loop's float residual is the same sum (a guard on the formulas above)
+        r = np.asarray(low.residuals[k], float).reshape(-1, 1)
+        if r.shape != e.shape or not np.all(np.abs(r - e.mid) <= e.rad + limits[k].reshape(-1, 1)):
+            return ClaimCheck(claim, "unchecked", f"not verified: the {k} residual recomputed here is not the "
+                                                  "lowered loop's (no checker for this loop's equations yet)")
+    order = [k for k in _residual_names(low) if k in enc]
+    bound = np.concatenate([up(np.abs(enc[k].mid) + enc[k].rad).ravel() for k in order]) if order else np.zeros(0)
+    d = data.get("disturbance")
+    try:
+        d = np.asarray(d, float).ravel()
+    except (TypeError, ValueError):
+        d = None
+    if d is None or d.shape != bound.shape or not np.all(np.isfinite(d)):
+        return ClaimCheck(claim, "failed", f"the certificate's disturbance {data.get('disturbance')!r} is not a "
+                                           f"vector of {bound.size} numbers")
+    worst = float(np.max(bound)) if bound.size else 0.0
+    if not np.all(bound <= d):
+        i = int(np.argmax(bound - d))
+        return ClaimCheck(claim, "failed", f"the carried disturbance {d[i]:.6g} (entry {i}) is below the exact "
+                                           f"residual's enclosure {bound[i]:.6g}", certified=float(d[i]),
+                          verified=float(bound[i]), rule="bound")
+    largest = float(np.max(d, initial=0.0))
+    return ClaimCheck(claim, "verified", f"every exact residual at the target is within the carried disturbance: "
+                                         f"|r_i| <= {worst:.3g} (enclosed) <= d_i (largest {largest:.3g})",
+                      certified=largest, verified=worst, rule="bound")
+
+
+def equilibrium_rounding_limits(low, tol: dict) -> dict[str, np.ndarray]:
+    """The rounding-level limits of check 0 per residual row (for the guard above)."""
+    from ..certify.checks import equilibrium_limits
+    from ..tolerances import Tolerances
+
+    known = {k: v for k, v in tol.items() if k in Tolerances.__dataclass_fields__}
+    try:
+        tolerances = Tolerances(**known)
+    except (TypeError, ValueError):  # a guard only: the defaults will do
+        tolerances = Tolerances()
+    return equilibrium_limits(low, tolerances)[1]
+
+
 #: The checkers, by the check id without a link prefix (``actuator.decoder_hurwitz`` is
 #: ``decoder_hurwitz`` of the link named ``actuator``).
 CHECKERS: dict[str, Callable[..., ClaimCheck]] = {
+    "equilibrium": check_equilibrium,
     "decoder_hurwitz": check_decoder_hurwitz,
     "amplitude_threshold": check_amplitude_threshold,
     "decoder_input_rank": check_decoder_input_rank,

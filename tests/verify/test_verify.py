@@ -16,7 +16,7 @@ from memo import certified
 from spikecert.errors import SpecError
 from spikecert.verify import ClaimCheck, Verification, verify
 
-VERIFIED_CHECKS = {"decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "iss_lmi"}
+VERIFIED_CHECKS = {"equilibrium", "decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "iss_lmi"}
 
 
 @pytest.fixture(scope="module")
@@ -39,10 +39,10 @@ def test_the_reference_example_verifies_its_lmi_and_decoder_claims_and_no_more(r
     assert status["bounds[Delta = 0.01].ultimate_bound_xp"] == "unchecked"
     lines = {c.claim: c.detail for c in v.claims}
     assert lines["amplitude_threshold"] == "alpha = Delta exactly for each of the 8 neurons"
-    assert lines["equilibrium"] == "not verified: no checker for equilibrium yet"
+    assert lines["small_gain"] == "not verified: no checker for small_gain yet"
     iss = next(c for c in v.claims if c.claim == "iss_lmi")
     assert iss.verified == cert.check("iss_lmi").data["decay_rate"] and "gamma_w <= 12.1692" in iss.detail
-    assert v.to_dict()["counts"] == {"verified": 4, "failed": 0, "unchecked": len(v.claims) - 4}
+    assert v.to_dict()["counts"] == {"verified": 5, "failed": 0, "unchecked": len(v.claims) - 5}
 
 
 def test_passed_needs_every_claim_verified():
@@ -165,8 +165,8 @@ def test_an_lti_loops_iss_lmi_is_proven_hurwitz_but_its_gains_are_unchecked():
     assert iss.status == "unchecked" and "closed loop Hurwitz proven" in iss.detail
     assert "no checker for the LTI loop's peak-to-peak gains yet" in iss.detail
     assert 0 < iss.verified <= iss.certified  # the proven rate, below the printed spectral abscissa
-    assert {c.claim for c in v.claims if c.status == "verified"} == {"decoder_hurwitz", "amplitude_threshold",
-                                                                      "decoder_input_rank"}
+    assert {c.claim for c in v.claims if c.status == "verified"} == {"equilibrium", "decoder_hurwitz",
+                                                                      "amplitude_threshold", "decoder_input_rank"}
 
 
 def test_alpha_equal_to_delta_within_the_tolerance_but_not_exactly_is_not_verified(small_pendulum_spec, tmp_path):
