@@ -17,7 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import SpecError
-from .lyapunov import decay_rate_holds, full_column_rank, lmi_holds, output_gain_holds
+from .lyapunov import decay_rate_holds, full_column_rank, lmi_holds, output_gain_holds, stabilizable
 from .rigorous import Enclosure, U, exact, power_of_two, up
 
 __all__ = ["ClaimStatus", "ClaimCheck", "CHECKERS", "unchecked"]
@@ -317,6 +317,35 @@ def equilibrium_rounding_limits(low, tol: dict) -> dict[str, np.ndarray]:
     return equilibrium_limits(low, tolerances)[1]
 
 
+def _pbh_checker(which: str, dual: bool) -> Callable[..., ClaimCheck]:
+    """Checks 5 and 6: the PBH rank test's property (stabilizable, or detectable: the dual)
+    of the plant's or the augmented pair, proven by a stabilizing gain (or output
+    injection) whose closed loop has a Lyapunov witness (:func:`.lyapunov.stabilizable`)."""
+
+    def check(low, res, tol: dict, link: str) -> ClaimCheck:
+        claim = res.id
+        if res.status != "pass":
+            return _not_passed(claim, res.status)
+        if which == "plant":
+            A, M, name = low.A_p, (low.C_p if dual else low.B_p), "(A_p, C_p)" if dual else "(A_p, B_p)"
+        else:
+            A, B, C = low.augmented_pair()
+            M, name = (C, "the augmented (A, C)") if dual else (B, "the augmented (A, B)")
+        A, M = np.asarray(A, float), np.atleast_2d(np.asarray(M, float))
+        what = "detectable" if dual else "stabilizable"
+        ok = stabilizable(A.T, M.T) if dual else stabilizable(A, M)
+        if ok:
+            how = "A + LC" if dual else "A + BK"
+            return ClaimCheck(claim, "verified", f"{name} {what}: {how} proven Hurwitz for a gain computed here "
+                                                 f"(Lyapunov witness); the certificate's margin {res.margin:.6g} is "
+                                                 "the float PBH margin", certified=res.margin)
+        return ClaimCheck(claim, "failed", f"{name} could not be proven {what} (no gain with a proven Lyapunov "
+                                           "witness)", certified=res.margin)
+
+    check.__name__ = f"check_{which}_{'detectable' if dual else 'stabilizable'}"
+    return check
+
+
 #: The checkers, by the check id without a link prefix (``actuator.decoder_hurwitz`` is
 #: ``decoder_hurwitz`` of the link named ``actuator``).
 CHECKERS: dict[str, Callable[..., ClaimCheck]] = {
@@ -325,4 +354,8 @@ CHECKERS: dict[str, Callable[..., ClaimCheck]] = {
     "amplitude_threshold": check_amplitude_threshold,
     "decoder_input_rank": check_decoder_input_rank,
     "iss_lmi": check_iss_lmi,
+    "plant_stabilizable": _pbh_checker("plant", dual=False),
+    "plant_detectable": _pbh_checker("plant", dual=True),
+    "augmented_stabilizable": _pbh_checker("augmented", dual=False),
+    "augmented_detectable": _pbh_checker("augmented", dual=True),
 }

@@ -12,11 +12,12 @@ import warnings
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
+from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from .rigorous import Enclosure, block, exact, is_negative_definite, is_positive_definite
 
-__all__ = ["dissipation_matrix", "lmi_holds", "decay_rate_holds", "output_gain_holds", "full_column_rank"]
+__all__ = ["dissipation_matrix", "lmi_holds", "decay_rate_holds", "output_gain_holds", "full_column_rank",
+           "stabilizable"]
 
 
 def _zeros(r: int, c: int) -> Enclosure:
@@ -100,3 +101,43 @@ def full_column_rank(B) -> bool:
         return False
     Be = exact(B)
     return is_negative_definite(-(Be.T @ Be))
+
+
+def _lyapunov_proves_hurwitz(M: Enclosure) -> bool:
+    """Whether every matrix of the enclosure ``M`` is proven Hurwitz: P > 0 from the
+    Lyapunov equation of its midpoint (scipy, not trusted) and M'P + PM < 0 proven for the
+    whole enclosure."""
+    n = M.shape[0]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            P = solve_continuous_lyapunov(M.mid.T, -np.eye(n))
+    except (ValueError, np.linalg.LinAlgError):
+        return False
+    P = (P + P.T) / 2
+    if not np.all(np.isfinite(P)) or not is_positive_definite(P):
+        return False
+    MtP = M.T @ exact(P)
+    return is_negative_definite(MtP + MtP.T)
+
+
+def stabilizable(A, B) -> bool:
+    """Whether (A, B) is proven stabilizable: a gain K (from the Riccati equation with
+    Q = I, R = I, or K = 0; scipy, not trusted) for which A + BK, enclosed, is proven
+    Hurwitz.  Detectability of (A, C) is stabilizability of (A', C')."""
+    A, B = np.asarray(A, float), np.atleast_2d(np.asarray(B, float))
+    n = A.shape[0]
+    if n == 0:
+        return True
+    gains = [np.zeros((B.shape[1], n))]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            X = solve_continuous_are(A, B, np.eye(n), np.eye(B.shape[1]))
+        gains.append(-B.T @ X)
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    for K in gains:
+        if np.all(np.isfinite(K)) and _lyapunov_proves_hurwitz(exact(A) + exact(B) @ exact(K)):
+            return True
+    return False

@@ -58,7 +58,7 @@ def test_unchecked_claims_fail_the_spec_and_their_junit_cases(cli, stored, tmp_p
     assert res.code == 1
     line = next(x for x in res.out.splitlines() if x.startswith("FAIL"))
     n = len(core.verify(spec, doc).claims)
-    assert "not verified: " in line and f"(rigorously verified: 5 of {n} claims)" in line
+    assert "not verified: " in line and f"(rigorously verified: 9 of {n} claims)" in line
     assert "refuted" not in line
     cases = _cases(junit.read_text(encoding="utf-8"))
     assert cases["verify:iss_lmi"] == "pass" and cases["verify:small_gain"] == "failure"

@@ -31,7 +31,7 @@ def test_a_certificate_with_unchecked_claims_is_exit_1_and_says_which(cli, pendu
     assert any(line.startswith("verified") and " iss_lmi " in line for line in lines)
     assert any(line.startswith("unchecked") and "not verified: no checker for small_gain yet" in line
                for line in lines)
-    assert lines[-1].startswith("NOT VERIFIED   (5 verified, 0 failed, ")
+    assert lines[-1].startswith("NOT VERIFIED   (9 verified, 0 failed, ")
     doc = json.loads(out.read_text(encoding="utf-8"))
     assert (doc["format"], doc["version"], doc["passed"]) == ("spikecert.verification", 1, False)
     assert {c["claim"]: c["status"] for c in doc["claims"]}["iss_lmi"] == "verified"
@@ -40,7 +40,7 @@ def test_a_certificate_with_unchecked_claims_is_exit_1_and_says_which(cli, pendu
 def test_json_to_stdout_carries_the_document_alone(cli, pendulum):
     spec, cert, _ = pendulum
     res = cli("verify", spec, cert, "--json", "-")
-    assert res.code == 1 and json.loads(res.out)["counts"]["verified"] == 5
+    assert res.code == 1 and json.loads(res.out)["counts"]["verified"] == 9
     assert "NOT VERIFIED" in res.err
 
 
@@ -95,7 +95,7 @@ def test_certify_verify_counts_the_rigorously_verified_claims_after_the_verdict(
     verdict = next(k for k, line in enumerate(lines) if line.startswith("CERTIFIED"))
     said = [line for line in lines if line.startswith("rigorously verified")]
     assert len(said) == 1 and lines.index(said[0]) > verdict
-    assert re.match(r"rigorously verified: 5 of \d+ claims \(", said[0])
+    assert re.match(r"rigorously verified: 9 of \d+ claims \(", said[0])
     assert "REFUTED" not in res.out
 
 
@@ -107,7 +107,7 @@ def test_certify_without_verify_never_says_rigorously_verified(cli, small_pendul
 def test_certify_verify_with_json_to_stdout_prints_the_line_on_stderr(cli, small_pendulum_spec):
     res = cli("certify", small_pendulum_spec, "--verify", "--no-cache", "--json", "-")
     assert json.loads(res.out)["format"] == "spikecert.certificate"
-    assert re.search(r"^rigorously verified: 5 of \d+ claims", res.err, re.M)
+    assert re.search(r"^rigorously verified: 9 of \d+ claims", res.err, re.M)
 
 
 def test_certify_verify_exits_1_and_names_a_claim_the_checker_refutes(cli, small_pendulum_spec, monkeypatch):
@@ -118,7 +118,7 @@ def test_certify_verify_exits_1_and_names_a_claim_the_checker_refutes(cli, small
     res = cli("certify", small_pendulum_spec, "--verify", "--no-cache")
     assert res.code == 1
     assert "REFUTED by the checker: decoder_input_rank: B'B could not be proven positive definite" in res.out
-    assert re.search(r"^rigorously verified: 4 of \d+ claims", res.out, re.M)
+    assert re.search(r"^rigorously verified: 8 of \d+ claims", res.out, re.M)
 
 
 def test_verification_texts_never_call_an_unproven_claim_verified():

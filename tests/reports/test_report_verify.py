@@ -25,10 +25,10 @@ def test_a_partly_verified_certificate_is_never_called_rigorously_verified(cli, 
     res = cli("report", small_pendulum_spec, "-o", out, "--no-simulate", "--verify", "--no-cache")
     assert res.code == 0, res.err
     kind, text = _rigor(out)
-    n = int(re.match(r"5 of (\d+) claims rigorously verified; not verified: ", text).group(1))
+    n = int(re.match(r"9 of (\d+) claims rigorously verified; not verified: ", text).group(1))
     assert kind == "bad" and "small_gain" in text.split("not verified: ")[1]
     assert not text.startswith("rigorously verified")
-    assert f"rigorously verified: 5 of {n} claims" in res.out
+    assert f"rigorously verified: 9 of {n} claims" in res.out
 
 
 def test_without_verify_the_page_says_nothing_of_a_rigorous_check(cli, small_pendulum_spec, tmp_path):
@@ -51,7 +51,7 @@ def test_a_refuted_claim_is_named_and_exits_1(cli, small_pendulum_spec, tmp_path
     out = tmp_path / "r.html"
     assert cli("report", small_pendulum_spec, "-o", out, "--no-simulate", "--verify", "--no-cache").code == 1
     kind, text = _rigor(out)
-    assert kind == "bad" and text.startswith("4 of ") and "decoder_input_rank" in text
+    assert kind == "bad" and text.startswith("8 of ") and "decoder_input_rank" in text
 
 
 def test_from_json_verifies_the_saved_certificate(cli, small_pendulum_spec, tmp_path):

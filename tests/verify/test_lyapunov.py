@@ -4,6 +4,7 @@ holds just inside its exact boundary and is refused on and beyond it."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from spikecert.certify.lmi import LMIProblem
 from spikecert.verify.lyapunov import (
@@ -12,6 +13,7 @@ from spikecert.verify.lyapunov import (
     full_column_rank,
     lmi_holds,
     output_gain_holds,
+    stabilizable,
 )
 
 
@@ -68,3 +70,22 @@ def test_the_enclosure_agrees_with_certifys_lmi_matrix():
     enc = dissipation_matrix(problem.As, problem.Gs, problem.Hs, problem.Ls, problem.Bs,
                              d[:, None] * P * d[None, :], tau, mu, 0.7).symmetric()
     assert np.all(np.abs(enc.mid - ref) <= enc.rad + 1e-15 * np.abs(ref))
+
+
+# ---------------------------------------------------------------- stabilizable (checks 5 and 6)
+
+
+@pytest.mark.parametrize("A, B, expected", [
+    ([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], True),  # a double integrator: controllable
+    ([[-1.0, 0.0], [0.0, 1.0]], [[0.0], [1.0]], True),  # the uncontrollable mode is stable
+    ([[1.0, 0.0], [0.0, -1.0]], [[0.0], [1.0]], False),  # an unstable mode B cannot reach
+    ([[0.0, 0.0], [0.0, -1.0]], [[0.0], [1.0]], False),  # an uncontrollable mode at 0: not stabilizable
+    ([[-1.0]], [[0.0]], True),  # Hurwitz: K = 0
+])
+def test_stabilizable_is_proven_only_for_stabilizable_pairs(A, B, expected):
+    assert stabilizable(np.array(A), np.array(B)) is expected
+
+
+def test_an_uncontrollable_mode_within_rounding_of_the_axis_is_not_proven():
+    A = np.diag([2.0 ** -60, -1.0])  # unstable by 2^-60, out of B's reach
+    assert not stabilizable(A, np.array([[0.0], [1.0]]))

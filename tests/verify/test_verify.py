@@ -16,7 +16,9 @@ from memo import certified
 from spikecert.errors import SpecError
 from spikecert.verify import ClaimCheck, Verification, verify
 
-VERIFIED_CHECKS = {"equilibrium", "decoder_hurwitz", "amplitude_threshold", "decoder_input_rank", "iss_lmi"}
+VERIFIED_CHECKS = {"equilibrium", "decoder_hurwitz", "plant_stabilizable", "plant_detectable",
+                   "augmented_stabilizable", "augmented_detectable", "amplitude_threshold", "decoder_input_rank",
+                   "iss_lmi"}
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +44,7 @@ def test_the_reference_example_verifies_its_lmi_and_decoder_claims_and_no_more(r
     assert lines["small_gain"] == "not verified: no checker for small_gain yet"
     iss = next(c for c in v.claims if c.claim == "iss_lmi")
     assert iss.verified == cert.check("iss_lmi").data["decay_rate"] and "gamma_w <= 12.1692" in iss.detail
-    assert v.to_dict()["counts"] == {"verified": 5, "failed": 0, "unchecked": len(v.claims) - 5}
+    assert v.to_dict()["counts"] == {"verified": 9, "failed": 0, "unchecked": len(v.claims) - 9}
 
 
 def test_passed_needs_every_claim_verified():
@@ -165,8 +167,7 @@ def test_an_lti_loops_iss_lmi_is_proven_hurwitz_but_its_gains_are_unchecked():
     assert iss.status == "unchecked" and "closed loop Hurwitz proven" in iss.detail
     assert "no checker for the LTI loop's peak-to-peak gains yet" in iss.detail
     assert 0 < iss.verified <= iss.certified  # the proven rate, below the printed spectral abscissa
-    assert {c.claim for c in v.claims if c.status == "verified"} == {"equilibrium", "decoder_hurwitz",
-                                                                      "amplitude_threshold", "decoder_input_rank"}
+    assert {c.claim for c in v.claims if c.status == "verified"} == VERIFIED_CHECKS - {"iss_lmi"}
 
 
 def test_alpha_equal_to_delta_within_the_tolerance_but_not_exactly_is_not_verified(small_pendulum_spec, tmp_path):
