@@ -17,7 +17,7 @@ from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 from .rigorous import Enclosure, block, exact, is_negative_definite, is_positive_definite
 
 __all__ = ["dissipation_matrix", "lmi_holds", "decay_rate_holds", "output_gain_holds", "full_column_rank",
-           "stabilizable"]
+           "stabilizable", "decay_witness"]
 
 
 def _zeros(r: int, c: int) -> Enclosure:
@@ -67,21 +67,26 @@ def decay_rate_holds(A, rate: float) -> bool:
     trusted) and A'P + PA + 2 rate P < 0 with P > 0 is proven; then
     ||exp(At)|| <= sqrt(cond P) exp(-rate t)."""
     A = np.asarray(A, float)
+    return A.shape[0] == 0 or decay_witness(A, rate) is not None
+
+
+def decay_witness(A, rate: float) -> np.ndarray | None:
+    """The P of :func:`decay_rate_holds` when it proves the rate (x'Px decays at 2 rate),
+    else None."""
+    A = np.asarray(A, float)
     n = A.shape[0]
-    if n == 0:
-        return True
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a near-singular equation: its P is checked like any other
             P = solve_continuous_lyapunov((A + rate * np.eye(n)).T, -np.eye(n))
     except (ValueError, np.linalg.LinAlgError):
-        return False
+        return None
     P = (P + P.T) / 2
     if not np.all(np.isfinite(P)) or not is_positive_definite(P):
-        return False
+        return None
     Ae, Pe = exact(A), exact(P)
     AtP = Ae.T @ Pe
-    return is_negative_definite(AtP + AtP.T + Pe.scale(2.0 * float(rate)))
+    return P if is_negative_definite(AtP + AtP.T + Pe.scale(2.0 * float(rate))) else None
 
 
 def output_gain_holds(P, C, g: float) -> bool:
