@@ -12,11 +12,12 @@ import warnings
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
+from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from .rigorous import Enclosure, block, exact, is_negative_definite, is_positive_definite
 
-__all__ = ["dissipation_matrix", "lmi_holds", "decay_rate_holds", "output_gain_holds", "full_column_rank"]
+__all__ = ["dissipation_matrix", "lmi_holds", "decay_rate_holds", "output_gain_holds", "full_column_rank",
+           "stabilizable", "decay_witness"]
 
 
 def _zeros(r: int, c: int) -> Enclosure:
@@ -66,21 +67,26 @@ def decay_rate_holds(A, rate: float) -> bool:
     trusted) and A'P + PA + 2 rate P < 0 with P > 0 is proven; then
     ||exp(At)|| <= sqrt(cond P) exp(-rate t)."""
     A = np.asarray(A, float)
+    return A.shape[0] == 0 or decay_witness(A, rate) is not None
+
+
+def decay_witness(A, rate: float) -> np.ndarray | None:
+    """The P of :func:`decay_rate_holds` when it proves the rate (x'Px decays at 2 rate),
+    else None."""
+    A = np.asarray(A, float)
     n = A.shape[0]
-    if n == 0:
-        return True
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a near-singular equation: its P is checked like any other
             P = solve_continuous_lyapunov((A + rate * np.eye(n)).T, -np.eye(n))
     except (ValueError, np.linalg.LinAlgError):
-        return False
+        return None
     P = (P + P.T) / 2
     if not np.all(np.isfinite(P)) or not is_positive_definite(P):
-        return False
+        return None
     Ae, Pe = exact(A), exact(P)
     AtP = Ae.T @ Pe
-    return is_negative_definite(AtP + AtP.T + Pe.scale(2.0 * float(rate)))
+    return P if is_negative_definite(AtP + AtP.T + Pe.scale(2.0 * float(rate))) else None
 
 
 def output_gain_holds(P, C, g: float) -> bool:
@@ -100,3 +106,43 @@ def full_column_rank(B) -> bool:
         return False
     Be = exact(B)
     return is_negative_definite(-(Be.T @ Be))
+
+
+def _lyapunov_proves_hurwitz(M: Enclosure) -> bool:
+    """Whether every matrix of the enclosure ``M`` is proven Hurwitz: P > 0 from the
+    Lyapunov equation of its midpoint (scipy, not trusted) and M'P + PM < 0 proven for the
+    whole enclosure."""
+    n = M.shape[0]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            P = solve_continuous_lyapunov(M.mid.T, -np.eye(n))
+    except (ValueError, np.linalg.LinAlgError):
+        return False
+    P = (P + P.T) / 2
+    if not np.all(np.isfinite(P)) or not is_positive_definite(P):
+        return False
+    MtP = M.T @ exact(P)
+    return is_negative_definite(MtP + MtP.T)
+
+
+def stabilizable(A, B) -> bool:
+    """Whether (A, B) is proven stabilizable: a gain K (from the Riccati equation with
+    Q = I, R = I, or K = 0; scipy, not trusted) for which A + BK, enclosed, is proven
+    Hurwitz.  Detectability of (A, C) is stabilizability of (A', C')."""
+    A, B = np.asarray(A, float), np.atleast_2d(np.asarray(B, float))
+    n = A.shape[0]
+    if n == 0:
+        return True
+    gains = [np.zeros((B.shape[1], n))]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            X = solve_continuous_are(A, B, np.eye(n), np.eye(B.shape[1]))
+        gains.append(-B.T @ X)
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    for K in gains:
+        if np.all(np.isfinite(K)) and _lyapunov_proves_hurwitz(exact(A) + exact(B) @ exact(K)):
+            return True
+    return False
