@@ -55,6 +55,9 @@ def _exp_enclosure(A: np.ndarray, h: float) -> Enclosure:
 #: PIECES (M + 2) 2 u = 1.0e-12 relative.
 PIECES = 256
 REL = 1e-10
+#: A positive floor under a norm that divides (a zero matrix) and under the total the tail is
+#: compared with: any positive value keeps every inequality it enters conservative.
+FLOOR = 1e-300
 _a = np.arange(PIECES)[:, None] / PIECES
 _b = (np.arange(PIECES)[:, None] + 1) / PIECES
 _m = np.arange(DEGREE + 1)[None, :]
@@ -102,7 +105,7 @@ def kernel_l1_upper(A, B, C, *, rate: float | None = None, rel_tail: float = 1e-
     if not c > 0:
         return None
     p_norm = float(up(np.sqrt(np.sum(P * P)) * (1 + gamma(n * n + 1))))  # ||P||_2 <= ||P||_F
-    h = THETA / max(_inf_norm_up(A), 1e-300)
+    h = THETA / max(_inf_norm_up(A), FLOOR)
     E = _exp_enclosure(A, h)
     # Taylor coefficients of exp(A tau) B in s = tau / h: Q_m = (A h)^m B / m!, stacked
     Ah = exact(A).scale(h)
@@ -130,7 +133,7 @@ def kernel_l1_upper(A, B, C, *, rate: float | None = None, rel_tail: float = 1e-
             dual = up(up(np.sqrt(np.sum(mid * mid, axis=1) * (1 + gamma(n + 1))) * (1 + 2 * U)) / sqrt_c + eps)
             tail = up(dual[:, None] * np.sqrt(b_norm2 * p_norm) / rate * (1 + 8 * U))
             tail = np.broadcast_to(tail, (n_out, n_in))
-            if np.all(tail <= rel_tail * np.maximum(total, 1e-300)):
+            if np.all(tail <= rel_tail * np.maximum(total, FLOOR)):
                 return up(total + tail)
             if k == max_steps:
                 return None
