@@ -32,7 +32,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["check_plant_stabilizable", "check_plant_detectable",
            "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
-           "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds", "channels"]
+           "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds",
+           "check_refractory_never_binds", "channels"]
 
 
 _result = declared_result
@@ -434,3 +435,54 @@ def check_bounds(ctx: CheckContext) -> CheckResult:
                       by_case=[dict(cases=list(labels), problem=text) for labels, text in by_case(problems)]))
     return _result("bounds", status="pass", margin=None,
                        detail=f"finite ultimate bound, envelope and dwell time for every case ({len(bounds)})")
+
+
+def check_refractory_never_binds(ctx: CheckContext, link: str, check_id: str) -> CheckResult:
+    """THEORY 9.1.2: a postpone refractory window never binds when tau_r Y_il <= Delta_il for
+    every neuron of ``link``, Y_il the certificate's all-time bound of the neuron's input
+    (the same Y as the dwell time from t = 0: Delta_il / Y_il is ``dwell_time_from_t0``),
+    for every threshold case; the trajectory is then the ideal one and every bound holds.
+
+    The margin is min over neurons and cases of Delta_il / (tau_r Y_il) - 1 (>= 0 passes).
+    A case without an all-time bound (no initial conditions, or no bounds at all) fails:
+    nothing says the window does not bind.  Skip for tau_r = 0 (the ideal neuron)."""
+    lk = next(lk for lk in ctx.low.spiking if lk.name == link)
+    tau = np.asarray(getattr(lk.encoder, "refractory", np.zeros((lk.n, 2))), dtype=float)
+    if not np.any(tau > 0):
+        return _result(check_id, status="skip", detail=f"the {link} link has no refractory period (tau_r = 0)")
+    tau_txt = f"tau_r = {float(tau.max()):.4g} s"
+    spiking = [b for b in (ctx.bounds or ()) if not b.continuous]
+    missing = [b.label for b in spiking if b.dwell_time_from_t0 is None]
+    if not spiking or missing:
+        why = ("no bounds were computed (a check they rest on failed)" if not spiking else
+               f"no all-time bound of the encoder input for {', '.join(missing)} (it needs the spec's initial "
+               "conditions, [simulation] initial_conditions, and an envelope)")
+        return _result(check_id, status="fail", detail=f"{tau_txt}: the window may bind: {why}; the route for a "
+                       "binding postpone window (THEORY 9.1.3) is not implemented yet")
+    names = ("^+", "^-")
+    worst_ratio, worst_at, largest = math.inf, "", math.inf
+    cases = []
+    for b in spiking:
+        dwell = np.asarray(b.dwell_time_from_t0, dtype=float)[lk.channels]  # Delta_il / Y_il per neuron
+        active = tau > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(active, dwell / np.where(active, tau, 1.0), np.inf)
+        i, l = np.unravel_index(int(np.argmin(ratio)), ratio.shape)
+        largest = min(largest, float(np.min(dwell[active])))
+        cases.append(dict(case=b.label, ratio=[[_finite(v) for v in row] for row in ratio.tolist()],
+                          largest_tau_r=_finite(float(np.min(dwell[active])))))
+        if ratio[i, l] < worst_ratio:
+            worst_ratio, worst_at = float(ratio[i, l]), f"{b.label}, neuron ({i + 1},{l + 1}) (s_{i + 1}{names[l]})"
+    ok = worst_ratio >= 1.0
+    detail = (f"{tau_txt}: worst Delta / (tau_r Y) = {worst_ratio:.4g} at {worst_at}; the largest tau_r that passes "
+              f"is {largest:.4g} s")
+    detail += ("; the window never binds: the trajectory is the ideal one (every bound holds unchanged)" if ok else
+               "; the window may bind, and the route for a binding postpone window (THEORY 9.1.3) is not implemented "
+               "yet")
+    return _result(check_id, status="pass" if ok else "fail", margin=worst_ratio - 1.0 if math.isfinite(worst_ratio)
+                   else None, detail=detail, data=dict(tau_r=tau.tolist(), largest_tau_r=_finite(largest), cases=cases))
+
+
+def _finite(value: float) -> float | None:
+    """A number for the JSON, None for inf (a neuron whose input bound is 0 never fires)."""
+    return value if math.isfinite(value) else None

@@ -30,7 +30,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..model import LoweredLoop
     from .context import CheckContext
 
-__all__ = ["CheckDef", "CHECKS", "LINK_CHECKS", "CHECK_IDS", "ALL_CHECK_IDS", "QUANTITATIVE_CHECKS", "checks_for",
+__all__ = ["CheckDef", "CHECKS", "LINK_CHECKS", "ENCODER_CHECKS", "encoder_checks", "CHECK_IDS", "ALL_CHECK_IDS",
+           "QUANTITATIVE_CHECKS", "checks_for",
            "bounds_allowed", "definition", "markdown_table", "sync_docs"]
 
 
@@ -154,6 +155,34 @@ def link_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
             f"[[A_{s} - lambda I, B_{s}], [C_{s}, 0]] has full column rank for all Re(lambda) >= 0{w.zeros_note}",
             f"no invariant zero of (A_{s}, B_{s}, C_{s}) with Re >= 0 (zeros listed){tail}", say(w.plain[3]),
             _on_link(structural.check_decoder_zeros, role)),
+    )
+
+
+def encoder_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
+    """The regional conditions of a link's encoder kind (THEORY 9), one template for every
+    link like :func:`link_checks`: a link has those its encoder lists in
+    :attr:`~spikecert.model.encoders.AbstractEncoder.conditions` (:func:`checks_for`).  They
+    judge the bounds (``after_bounds``): a failure means not certified.  The one so far is
+    ``refractory_never_binds`` (``<name>.refractory_never_binds`` for a prefixed role)."""
+    role = role or ROLES[link]
+    w: LinkWords = role.words
+    tail = w.tail.format(name=link)
+    rid = role.prefix(link) + "refractory_never_binds"
+    return (
+        CheckDef(
+            rid, "Refractory window never binds", "THEORY 9.1",
+            "9.1.2, postpone semantics: tau_r Y_il <= Delta_il for every neuron and threshold, Y_il the certificate's "
+            "all-time bound of the neuron's input (s^+ or s^-, from t = 0 over the spec's initial conditions); the "
+            "trajectory is "
+            "then the ideal one, so every bound holds unchanged (margin min Delta / (tau_r Y) - 1); skip for tau_r = 0",
+            f"refractory encoder (postpone): tau_r Y <= Delta per neuron, Y the all-time input bound (margin "
+            f"min Delta / (tau_r Y) - 1, the worst neuron and the largest tau_r that passes){tail}",
+            "The refractory period may delay a spike (the neuron's window may bind): the loop is then not the ideal "
+            "one the bounds are for, and the route that bounds a binding window is not implemented yet. Shorten the "
+            "refractory period (the detail gives the largest that passes), raise the threshold, or shrink the initial "
+            "set.",
+            lambda ctx: conditions.check_refractory_never_binds(ctx, _placed(ctx.low, role), rid),
+            after_bounds=True),
     )
 
 
@@ -287,12 +316,18 @@ _DECLARED: dict[str, tuple[CheckDef, ...]] = {name: link_checks(name, role) for 
                                               if not role.unprefixed}
 #: Every check of :data:`_DECLARED`, in the order of the roles.
 LINK_CHECKS: tuple[CheckDef, ...] = tuple(c for checks in _DECLARED.values() for c in checks)
+#: The encoder conditions of each declared role's link (:func:`encoder_checks`), by link name:
+#: a loop has those its links' encoders list.
+_ENCODER_DECLARED: dict[str, tuple[CheckDef, ...]] = {name: encoder_checks(name, role) for name, role in ROLES.items()}
+#: Every check of :data:`_ENCODER_DECLARED`, in the order of the roles.
+ENCODER_CHECKS: tuple[CheckDef, ...] = tuple(c for checks in _ENCODER_DECLARED.values() for c in checks)
 
 CHECK_IDS: tuple[str, ...] = tuple(c.id for c in CHECKS)
-#: Every check id a certificate may hold: :data:`CHECK_IDS` and :data:`LINK_CHECKS`'.
-ALL_CHECK_IDS: tuple[str, ...] = CHECK_IDS + tuple(c.id for c in LINK_CHECKS)
+#: Every check id a certificate may hold: :data:`CHECK_IDS`, :data:`LINK_CHECKS`' and
+#: :data:`ENCODER_CHECKS`'.
+ALL_CHECK_IDS: tuple[str, ...] = CHECK_IDS + tuple(c.id for c in LINK_CHECKS + ENCODER_CHECKS)
 QUANTITATIVE_CHECKS: frozenset[str] = frozenset(c.id for c in CHECKS if c.quantitative)
-_BY_ID = {c.id: c for c in CHECKS + LINK_CHECKS}
+_BY_ID = {c.id: c for c in CHECKS + LINK_CHECKS + ENCODER_CHECKS}
 #: The checks of links whose role is declared outside :data:`~spikecert.model.ROLES`, by id,
 #: as :func:`checks_for` made them from the template (a role is a declaration: its checks
 #: need no line here).
@@ -304,11 +339,28 @@ def checks_for(low: LoweredLoop, base: tuple[CheckDef, ...] = CHECKS) -> tuple[C
     link's), with the checks of every other spiking link (:func:`link_checks`, in the
     loop's order) after the sensor link's decoder checks."""
     others = tuple(c for lk in low.spiking if not lk.role.unprefixed for c in _link_checks(lk.name, lk.role))
+    regional = tuple(c for lk in low.spiking for c in _encoder_checks(lk.name, lk.role)
+                     if lk.encoder is not None and c.id.removeprefix(lk.role.prefix(lk.name)) in lk.encoder.conditions)
+    if regional:  # judged on the bounds, before anything that reads them (zeno_dwell_time, bounds)
+        ids = [c.id for c in base]
+        at = ids.index("region_invariance") + 1 if "region_invariance" in ids else len(base)
+        base = base[:at] + regional + base[at:]
     if not others:
         return base
     ids = [c.id for c in base]
     at = ids.index("decoder_zeros") + 1 if "decoder_zeros" in ids else len(base)
     return base[:at] + others + base[at:]
+
+
+def _encoder_checks(link: str, role: Role) -> tuple[CheckDef, ...]:
+    """The encoder conditions of a link (:data:`ENCODER_CHECKS` for a link named after its
+    declared role, in that role), else its template's (:func:`_link_checks`)."""
+    declared = _ENCODER_DECLARED.get(link)
+    if declared is not None and ROLES[link] == role:
+        return declared
+    made = encoder_checks(link, role)
+    _TEMPLATED.update((c.id, c) for c in made if c.id not in _BY_ID)
+    return made
 
 
 def _link_checks(link: str, role: Role) -> tuple[CheckDef, ...]:
@@ -326,7 +378,8 @@ def markdown_table() -> str:
     """The table of checks of docs/cli.md (``id``, reference, what is checked), one row per
     declaration; ``tests/certify/test_registry.py`` holds docs/cli.md to it."""
     rows = ["| id | THEORY | condition |", "|---|---|---|"]
-    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |" for c in CHECKS + LINK_CHECKS]
+    rows += [f"| `{c.id}` | {c.theory.removeprefix('THEORY ')} | {c.summary} |"
+             for c in CHECKS + LINK_CHECKS + ENCODER_CHECKS]
     return "\n".join(rows) + "\n"
 
 

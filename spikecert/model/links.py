@@ -13,8 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..errors import SpecError
 from ._checks import _type_found
 from .channels import IDEAL, AbstractChannel
@@ -263,6 +261,4 @@ def stacked_encoder(encoders: "tuple[AbstractEncoder, ...]") -> AbstractEncoder:
         return encoders[0]
     kind = type(encoders[0])
     assert all(type(e) is kind for e in encoders), "a loop's spiking links share one encoder kind"
-    return kind(thresholds=np.vstack([e.thresholds for e in encoders]),  # type: ignore[call-arg]
-                amplitudes=np.vstack([e.amplitudes for e in encoders]),
-                initial_potential=np.vstack([e.initial_potential for e in encoders]))
+    return kind.stack(encoders)

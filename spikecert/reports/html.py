@@ -29,7 +29,7 @@ import numpy as np
 from .. import __version__
 from ..cases import CaseKey
 from ..certify import Certificate
-from ..certify.registry import CHECKS, LINK_CHECKS
+from ..certify.registry import CHECKS, ENCODER_CHECKS, LINK_CHECKS
 from ..errors import SpecError
 from ..model.links import ROLES
 from ..simulate.document import SimulationDocument
@@ -50,7 +50,7 @@ STATUS_ORDER = {"fail": 0, "warn": 1}
 
 #: What a failed check means, in plain words (shown above the technical detail): from
 #: each check's declaration.
-PLAIN_REASONS = {c.id: c.plain for c in CHECKS + LINK_CHECKS}
+PLAIN_REASONS = {c.id: c.plain for c in CHECKS + LINK_CHECKS + ENCODER_CHECKS}
 #: The declared role of the link into the plant: the bounds table's columns of its spike error.
 _INTO_PLANT = next(r for r in ROLES.values() if r.destination == "u")
 

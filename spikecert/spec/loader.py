@@ -16,7 +16,7 @@ import sys
 import tomllib
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from keyword import iskeyword
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,13 @@ from ..model import (
     Study,
     absorbed_gain,
 )
-from ..model.encoders import DEFAULT_ENCODER, AbstractEncoder, IntegrateAndFire, encoder_kind
+from ..model.encoders import (
+    DEFAULT_ENCODER,
+    AbstractEncoder,
+    IntegrateAndFire,
+    RefractoryIntegrateAndFire,
+    encoder_kind,
+)
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
 __all__ = ["load_spec", "load_spec_data", "read_spec_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
@@ -236,6 +242,7 @@ class _Link:
     decoder: Decoder | None
     default: np.ndarray | None
     kind: type[AbstractEncoder] = IntegrateAndFire
+    params: Mapping[str, Any] = field(default_factory=dict)  # the kind's own (AbstractEncoder.read_params)
 
     @property
     def spiking(self) -> bool:
@@ -249,7 +256,7 @@ class _Link:
             return None
         th = self.default if th is None else th
         assert th is not None  # the loader asks for a threshold where none is given
-        return self.kind.from_spec(th, self.ratio, self.xi_frac)
+        return self.kind.from_spec(th, self.ratio, self.xi_frac, **self.params)
 
 
 def _encoder_table(ctx: _Context, enc_t: Mapping[str, Any], n: int, prefix: str,
@@ -285,12 +292,18 @@ def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
     decoder = _decoder(ctx, _table(data, "decoder", required=True), plant)
     table = _table(data, "encoder", required=True)
     ratio, xi_frac, default = _encoder_table(ctx, table, plant.n_y, "encoder", decoder)
-    return _Link("sensor", ratio, xi_frac, decoder, default, _encoder_kind(table, "encoder"))
+    kind = _encoder_kind(table, "encoder")
+    return _Link("sensor", ratio, xi_frac, decoder, default, kind, kind.read_params(table, "encoder"))
 
 
 def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder]:
-    """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire)."""
-    return encoder_kind(table.get("kind", DEFAULT_ENCODER), path=f"{prefix}.kind")
+    """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire).
+    Integrate-and-fire with ``refractory`` (or ``refractory_mode``) is the refractory kind
+    (THEORY 9.1: a refractory period is a parameter of the integrate-and-fire neuron)."""
+    name = table.get("kind", DEFAULT_ENCODER)
+    if name == "iaf" and ("refractory" in table or "refractory_mode" in table):
+        name = RefractoryIntegrateAndFire.kind
+    return encoder_kind(name, path=f"{prefix}.kind")
 
 
 def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link:
@@ -315,7 +328,8 @@ def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link
                         expected=f"the filter (A, B, C) that decodes the spikes of the {name} link")
     table = _table(t, "encoder", prefix=prefix)
     ratio, xi_frac, default = _encoder_table(ctx, table, n, f"{prefix}.encoder", decoder)
-    return _Link(name, ratio, xi_frac, decoder, default, _encoder_kind(table, f"{prefix}.encoder"))
+    kind = _encoder_kind(table, f"{prefix}.encoder")
+    return _Link(name, ratio, xi_frac, decoder, default, kind, kind.read_params(table, f"{prefix}.encoder"))
 
 
 def _refuse_two_threshold_places(data: Mapping[str, Any], spiking: list[_Link], version: int) -> None:

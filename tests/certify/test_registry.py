@@ -13,6 +13,7 @@ from spikecert.certify import CHECK_IDS, certify
 from spikecert.certify.registry import (
     ALL_CHECK_IDS,
     CHECKS,
+    ENCODER_CHECKS,
     LINK_CHECKS,
     QUANTITATIVE_CHECKS,
     CheckDef,
@@ -30,14 +31,18 @@ def test_ids_are_unique_and_derived_from_the_declarations():
     assert CHECK_IDS == tuple(c.id for c in CHECKS)
     assert len(set(CHECK_IDS)) == len(CHECK_IDS)
     assert QUANTITATIVE_CHECKS == {"bounds"}
-    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS + LINK_CHECKS}
-    assert set(ALL_CHECK_IDS) == set(CHECK_IDS) | {c.id for c in LINK_CHECKS}
+    assert PLAIN_REASONS == {c.id: c.plain for c in CHECKS + LINK_CHECKS + ENCODER_CHECKS}
+    assert set(ALL_CHECK_IDS) == set(CHECK_IDS) | {c.id for c in LINK_CHECKS + ENCODER_CHECKS}
+    assert len(set(ALL_CHECK_IDS)) == len(ALL_CHECK_IDS)
     assert all(c.id.startswith("actuator.") for c in LINK_CHECKS)
+    # the encoder conditions: one per link, the sensor's unprefixed, judged on the bounds
+    assert [c.id for c in ENCODER_CHECKS] == ["refractory_never_binds", "actuator.refractory_never_binds"]
+    assert all(c.after_bounds and c.gates_bounds == "not_fail" and not c.quantitative for c in ENCODER_CHECKS)
 
 
 def test_every_declaration_is_complete_and_cites_a_theory_section():
     theory = (ROOT / "docs" / "THEORY.md").read_text(encoding="utf-8")
-    for c in CHECKS + LINK_CHECKS:
+    for c in CHECKS + LINK_CHECKS + ENCODER_CHECKS:
         assert c.title and c.condition and c.summary and len(c.plain) > 40, c.id
         assert re.fullmatch(r"THEORY \d(\.\d)?( / \d(\.\d)?)?", c.theory), c.theory
         for ref in re.findall(r"\d(?:\.\d)?", c.theory.removeprefix("THEORY ")):

@@ -14,6 +14,7 @@ from spikecert.certify import certify
 from spikecert.errors import SpecError
 from spikecert.model import ENCODERS, AbstractEncoder, Encoder, IntegrateAndFire, Link
 from spikecert.model.channels import CHANNELS, IDEAL, AbstractChannel
+from spikecert.model.encoders import RefractoryIntegrateAndFire
 from spikecert.simulate import simulate_one
 from spikecert.simulate.simulator import KERNEL_ENCODERS
 from spikecert.spec import load_spec
@@ -44,7 +45,8 @@ def _spec(tmp_path: Path, kind: str) -> Path:
 
 
 def test_the_registry_and_the_contract():
-    assert ENCODERS == {"iaf": IntegrateAndFire} and Encoder is IntegrateAndFire
+    assert ENCODERS == {"iaf": IntegrateAndFire, "iaf-refractory": RefractoryIntegrateAndFire}
+    assert Encoder is IntegrateAndFire and issubclass(RefractoryIntegrateAndFire, IntegrateAndFire)
     assert issubclass(IntegrateAndFire, AbstractEncoder) and IntegrateAndFire.kind == "iaf"
     assert IntegrateAndFire.kernel_code in KERNEL_ENCODERS
     assert set(IntegrateAndFire.spec_keys) == {"threshold", "amplitude_ratio", "initial_potential"}
@@ -53,6 +55,26 @@ def test_the_registry_and_the_contract():
     lo, hi = enc.error_box()
     np.testing.assert_allclose([lo[0], hi[0]], [-0.05 - 0.2, 0.05], rtol=0, atol=1e-15)
     np.testing.assert_array_equal(enc.dwell_time(np.array([2.0]), np.array([0.0])), [[0.05, np.inf]])
+
+
+def test_the_refractory_kind_has_the_ideal_box_and_dwell_time_and_stacks_its_periods():
+    """THEORY 9.1.2: where the window never binds the trajectory is the ideal one, so the box
+    and the dwell time are integrate-and-fire's; its rows stack with their own periods."""
+    kw = dict(thresholds=[[0.1, 0.2]], initial_potential=[[0.05, 0.0]])
+    ref, ideal = RefractoryIntegrateAndFire(**kw, refractory=1e-3), IntegrateAndFire(**kw)
+    for mine, theirs in zip(ref.error_box(), ideal.error_box()):
+        np.testing.assert_array_equal(mine, theirs)
+    np.testing.assert_array_equal(ref.dwell_time(np.array([2.0]), np.array([0.0])), [[0.05, np.inf]])
+    other = RefractoryIntegrateAndFire(thresholds=[[0.3, 0.3]], refractory=[[0.0, 2e-3]])
+    stacked = RefractoryIntegrateAndFire.stack((ref, other))
+    np.testing.assert_array_equal(stacked.refractory, [[1e-3, 1e-3], [0.0, 2e-3]])
+    np.testing.assert_array_equal(stacked.thresholds, [[0.1, 0.2], [0.3, 0.3]])
+    np.testing.assert_array_equal(RefractoryIntegrateAndFire(0.1, refractory=1e-3).for_channels(3).refractory,
+                                  np.full((3, 2), 1e-3))
+    with pytest.raises(SpecError, match="finite number >= 0"):
+        RefractoryIntegrateAndFire(0.1, refractory=-1.0)
+    with pytest.raises(SpecError, match="not a supported refractory semantics"):
+        RefractoryIntegrateAndFire(0.1, refractory=1e-3, mode="clamp")
 
 
 def test_a_kind_registered_from_a_test_certifies_and_simulates_through_the_registry(tmp_path, monkeypatch):

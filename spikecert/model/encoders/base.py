@@ -15,8 +15,10 @@ must implement:
    its box (integrate-and-fire: ``amplitude_threshold``, alpha = Delta; a regional
    condition is one more id there).
 4. **The parameters it reads from a spec**: :attr:`AbstractEncoder.spec_keys` (name ->
-   what it is, for the spec schema's hints and the loader's unknown-key errors) and
-   :meth:`AbstractEncoder.from_spec`, the encoder of a link at given thresholds.
+   what it is, for the spec schema's hints and the loader's unknown-key errors),
+   :meth:`AbstractEncoder.read_params` (the kind's own parameters of a table, checked:
+   none for integrate-and-fire) and :meth:`AbstractEncoder.from_spec`, the encoder of a
+   link at given thresholds.
 5. **The compiled scan/fire pair the simulator calls**: :attr:`AbstractEncoder.kernel_code`,
    the key of its pair in :data:`spikecert.simulate.simulator.KERNEL_ENCODERS`
    (``KERNEL_ENCODERS[code] = EncoderPair.of(scan, fire)``: two jitted functions with the
@@ -44,7 +46,8 @@ per-channel code inside the pair); none exists yet.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -86,9 +89,24 @@ class AbstractEncoder:
 
     @classmethod
     def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray,
-                  initial_fraction: np.ndarray) -> "AbstractEncoder":  # pragma: no cover - the contract
-        """Item 4: the encoder of a spec's table at ``thresholds``."""
+                  initial_fraction: np.ndarray, **params: Any) -> "AbstractEncoder":  # pragma: no cover
+        """Item 4: the encoder of a spec's table at ``thresholds`` (``params``: :meth:`read_params`)."""
         raise NotImplementedError
+
+    @classmethod
+    def read_params(cls, table: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+        """Item 4: the keyword arguments of :meth:`from_spec` that a spec's encoder table at
+        ``prefix`` gives beyond thresholds, ratios and initial potentials, checked
+        (SpecError naming ``prefix.<key>``); none by default."""
+        return {}
+
+    @classmethod
+    def stack(cls, encoders: "tuple[AbstractEncoder, ...]") -> "AbstractEncoder":
+        """One encoder whose rows are those of ``encoders`` (all of this kind), in order
+        (:func:`spikecert.model.stacked_encoder`)."""
+        return cls(thresholds=np.vstack([e.thresholds for e in encoders]),  # type: ignore[call-arg]
+                   amplitudes=np.vstack([e.amplitudes for e in encoders]),
+                   initial_potential=np.vstack([e.initial_potential for e in encoders]))
 
     def with_thresholds(self, thresholds: np.ndarray, *, name: str = "encoder") -> "AbstractEncoder":
         """The same encoder at other thresholds."""  # pragma: no cover - the contract

@@ -5,7 +5,7 @@ The first implementation of the contract of :mod:`spikecert.model.encoders`."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -122,11 +122,13 @@ class IntegrateAndFire(AbstractEncoder):
             return np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
 
     @classmethod
-    def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray, initial_fraction: np.ndarray) -> "IntegrateAndFire":
+    def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray, initial_fraction: np.ndarray,
+                  **params: Any) -> "IntegrateAndFire":
         """The encoder of a spec's encoder table at ``thresholds``: amplitudes ``ratio``
-        times the thresholds, initial potentials ``initial_fraction`` of them."""
+        times the thresholds, initial potentials ``initial_fraction`` of them (``params``:
+        a subclass's :meth:`read_params`)."""
         return cls(thresholds=thresholds, amplitudes=thresholds * ratio,
-                   initial_potential=thresholds * initial_fraction)
+                   initial_potential=thresholds * initial_fraction, **params)
 
     def with_thresholds(self, thresholds: np.ndarray, *, name: str = "encoder") -> "IntegrateAndFire":
         """The same encoder at other thresholds: the amplitude ratios and initial
