@@ -148,6 +148,7 @@ class EncoderModel(NamedTuple):
     amp: FloatArray
     J: FloatArray
     progs: Programs | None      # Programs for non-sinusoidal noise, or None
+    refractory: FloatArray      # tau_r per neuron (n_y x 2; zeros for an encoder without; the postpone pair reads it)
 
 
 class KernelState(NamedTuple):
@@ -170,7 +171,9 @@ class KernelWork(NamedTuple):
     matrix Q (n x 4), output quartics (n_y x 5), per-channel sign-constant pieces (start,
     end, integral, sign; n_y x P), their count, crossing time and neuron per channel
     (0, 1, or 2 = both), the bisection stack, Gamma, the running piece integrals of a
-    channel scan."""
+    channel scan; a pair's own per-neuron state kept across the steps and calls of one
+    trajectory (``held``: the end of each neuron's refractory window) and its scratch
+    potentials (``xi_scan``)."""
 
     K: FloatArray
     s_new: FloatArray
@@ -190,6 +193,8 @@ class KernelWork(NamedTuple):
     dfs: FloatArray
     gamma: FloatArray
     acc: FloatArray
+    held: FloatArray            # per neuron (n_y x 2) the end of its refractory window (-inf: none), a pair's own
+    xi_scan: FloatArray         # the potentials a pair's scan hands integrate-and-fire's (n_y x 2)
 
 
 class KernelOutput(NamedTuple):

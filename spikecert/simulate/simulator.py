@@ -28,6 +28,7 @@ from ..errors import SimulationError, SpecError
 from ..model import ClosedLoop, LoweredLoop
 from . import _kernels as K
 from ._assemble import Assembled, assemble
+from ._refractory import POSTPONE_PAIR
 from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
@@ -36,11 +37,12 @@ __all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "lar
 
 #: The compiled scan/fire pair of each encoder kind the kernel runs, by its
 #: ``kernel_code`` (:mod:`spikecert.model.encoders`, contract item 5): integrate-and-fire's
-#: is code 0.  The kernel takes the pair of the loop's encoder as an argument
+#: is code 0, the refractory integrate-and-fire's (postpone, :mod:`._refractory`) code 1.
+#: The kernel takes the pair of the loop's encoder as an argument
 #: (:class:`~spikecert.simulate._kernels.EncoderPair`), so a new kind simulates by one
 #: entry here, ``KERNEL_ENCODERS[code] = EncoderPair.of(scan, fire)``.  An encoder kind
 #: whose code is not here certifies but is refused by the simulator, naming its kind.
-KERNEL_ENCODERS: dict[int, K.EncoderPair] = {0: K.IAF_PAIR}
+KERNEL_ENCODERS: dict[int, K.EncoderPair] = {0: K.IAF_PAIR, 1: POSTPONE_PAIR}
 
 
 @dataclass(frozen=True)
@@ -246,6 +248,7 @@ def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
         pj=np.zeros((n_y, piece_capacity)), ps=np.zeros((n_y, piece_capacity), np.int64),
         npc=np.zeros(n_y, np.int64), t_cross=np.full(n_y, np.inf), l_cross=np.zeros(n_y, np.int64),
         dfs=np.zeros((K.DFS_CAP, 2)), gamma=np.zeros(n_y), acc=np.zeros(2),
+        held=np.full((n_y, 2), -np.inf), xi_scan=np.zeros((n_y, 2)),
     )
 
 
