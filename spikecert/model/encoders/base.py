@@ -103,7 +103,7 @@ class AbstractEncoder:
     @classmethod
     def stack(cls, encoders: "tuple[AbstractEncoder, ...]") -> "AbstractEncoder":
         """One encoder whose rows are those of ``encoders`` (all of this kind), in order
-        (:func:`spikecert.model.stacked_encoder`)."""
+        (``spikecert.model.stacked_encoder``)."""
         return cls(thresholds=np.vstack([e.thresholds for e in encoders]),  # type: ignore[call-arg]
                    amplitudes=np.vstack([e.amplitudes for e in encoders]),
                    initial_potential=np.vstack([e.initial_potential for e in encoders]))

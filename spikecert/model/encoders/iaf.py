@@ -126,7 +126,7 @@ class IntegrateAndFire(AbstractEncoder):
                   **params: Any) -> "IntegrateAndFire":
         """The encoder of a spec's encoder table at ``thresholds``: amplitudes ``ratio``
         times the thresholds, initial potentials ``initial_fraction`` of them (``params``:
-        a subclass's :meth:`read_params`)."""
+        a subclass's ``read_params``)."""
         return cls(thresholds=thresholds, amplitudes=thresholds * ratio,
                    initial_potential=thresholds * initial_fraction, **params)
 

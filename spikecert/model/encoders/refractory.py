@@ -89,7 +89,7 @@ class RefractoryIntegrateAndFire(IntegrateAndFire):
     @classmethod
     def stack(cls, encoders: "tuple[AbstractEncoder, ...]") -> "RefractoryIntegrateAndFire":
         """One encoder of the rows of ``encoders``, all of this kind and semantics
-        (:func:`~spikecert.model.stacked_encoder`)."""
+        (``spikecert.model.stacked_encoder``)."""
         mine = [e for e in encoders if isinstance(e, RefractoryIntegrateAndFire)]
         assert len(mine) == len(encoders) and len({e.mode for e in mine}) == 1, "one kind, one semantics"
         return cls(thresholds=np.vstack([e.thresholds for e in mine]),
