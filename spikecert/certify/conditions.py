@@ -340,6 +340,12 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
     if unproven is not None:  # a warning: the check it rests on has failed already, and says why
         return _result("zeno_dwell_time", status="warn",
                        detail=f"alpha = Delta holds, but Zeno-freeness is not established: {unproven}")
+    binds = [r.id for r in ctx.results.values() if r.id.endswith(NEVER_BINDS) and r.status == "fail"]
+    if binds:  # the dwell times are the ideal trajectory's (THEORY 9.1.2), which a binding window leaves
+        return _result("zeno_dwell_time", status="warn",
+                       detail=f"alpha = Delta holds (and a refractory neuron fires at most once per refractory "
+                              f"period), but {binds[0]} fails: a window may bind, so the trajectory is not the ideal "
+                              "one and its dwell times Delta / Y are not proven")
     spiking = [b for b in bounds if not b.continuous]
     rows = [b for b in spiking if b.min_interspike_time is not None]
     # alpha = Delta with A_f Hurwitz and Sigma_cont ISS (trajectories in the region of a
@@ -435,6 +441,10 @@ def check_bounds(ctx: CheckContext) -> CheckResult:
                       by_case=[dict(cases=list(labels), problem=text) for labels, text in by_case(problems)]))
     return _result("bounds", status="pass", margin=None,
                        detail=f"finite ultimate bound, envelope and dwell time for every case ({len(bounds)})")
+
+
+#: The id (after its link's prefix) of the check of THEORY 9.1.2.
+NEVER_BINDS = "refractory_never_binds"
 
 
 def check_refractory_never_binds(ctx: CheckContext, link: str, check_id: str) -> CheckResult:

@@ -278,8 +278,8 @@ CHECKS: tuple[CheckDef, ...] = (
         "from the predicted ultimate bound)",
         "alpha = Delta with ISS rules out Zeno; minimum inter-spike time Delta / sup y per neuron (fails only when "
         "alpha = Delta or a Hurwitz decoder fails; warns that Zeno-freeness is not established when ISS (iss_lmi) "
-        "or, for a Lipschitz constant proven on a region only, region invariance fails, and, naming the case, "
-        "when a bound on y was not computed or overflows)",
+        "or, for a Lipschitz constant proven on a region only, region invariance fails, or a refractory window may "
+        "bind (refractory_never_binds fails), and, naming the case, when a bound on y was not computed or overflows)",
         "Zeno behaviour (infinitely many spikes in finite time) is not excluded: the spike amplitudes do not match "
         "the thresholds, a decoder filter is not stable, or the loop is not proven ISS (or not proven to stay where "
         "its nonlinearity bound holds), so a solution may escape in finite time.",

@@ -62,6 +62,10 @@ def test_a_long_window_fails_and_the_loop_is_not_certified(tmp_path):
     assert res.status == "fail" and res.margin == pytest.approx(res.data["largest_tau_r"] / 0.1 - 1, rel=1e-12)
     assert not cert.certified
     assert [c.id for c in cert.checks if c.status == "fail"] == ["refractory_never_binds"]
+    # the dwell times are the ideal trajectory's: not claimed when the window may bind
+    zeno = _check(cert, "zeno_dwell_time")
+    assert zeno.status == "warn" and "refractory_never_binds fails" in zeno.detail and "not proven" in zeno.detail
+    assert _check(certify(load_spec(_spec(tmp_path, "0.01"))), "zeno_dwell_time").status == "pass"
 
 
 def test_without_a_simulation_table_there_is_no_all_time_bound_and_the_check_fails(tmp_path):
