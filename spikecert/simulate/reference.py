@@ -73,6 +73,9 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
     d = lw.dims
     n_p, n_c = d["n_p"], d["n_c"]
     enc = loop.spike_encoder  # every spiking link's neurons, in the order of the links (sensor channels first)
+    if np.any(np.asarray(getattr(enc, "refractory", 0.0)) > 0):  # not the ideal encoder: never simulate it as one
+        raise SimulationError("the reference simulator has no refractory windows (THEORY 9.1) yet; the compiled "
+                              "simulator (spikecert.simulate.simulate_one) has them")
     n_y = enc.n_y
     thr = np.asarray(enc.thresholds, float).ravel()  # neuron k = 2 i + l
     amp = np.asarray(enc.amplitudes, float)

@@ -87,3 +87,13 @@ def test_where_the_check_fails_the_window_binds_and_the_judge_agrees(tmp_path, m
         np.array([x0, 0.0]), HORIZON)
     np.testing.assert_array_equal(run.spike_counts, judged["counts"][0])
     np.testing.assert_allclose(run.x_p[-1], judged["Z"][:1], rtol=1e-6, atol=1e-9)
+
+
+def test_the_reference_simulator_refuses_a_refractory_encoder_rather_than_simulate_it_as_ideal(tmp_path):
+    from spikecert.errors import SimulationError
+    from spikecert.simulate.reference import reference_simulate
+
+    with pytest.raises(SimulationError, match="no refractory windows"):
+        reference_simulate(_loop(tmp_path, 0.01).loops[0], [1.0], [0.0], [], 0.1)
+    ideal = reference_simulate(_loop(tmp_path, 0.0).loops[0], [1.0], [0.0], [], 0.1)  # tau_r = 0 is the ideal one
+    assert ideal is not None
