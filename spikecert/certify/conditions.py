@@ -472,18 +472,19 @@ def check_refractory_never_binds(ctx: CheckContext, link: str, check_id: str) ->
     names = ("^+", "^-")
     worst_ratio, worst_at, largest = math.inf, "", math.inf
     cases = []
+    ok = True
     for b in spiking:
         dwell = np.asarray(b.dwell_time_from_t0, dtype=float)[lk.channels]  # Delta_il / Y_il per neuron
         active = tau > 0
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(active, dwell / np.where(active, tau, 1.0), np.inf)
         i, l = np.unravel_index(int(np.argmin(ratio)), ratio.shape)
+        ok = ok and bool(np.all(dwell[active] >= tau[active]))  # compared, not divided: no rounding to 1
         largest = min(largest, float(np.min(dwell[active])))
         cases.append(dict(case=b.label, ratio=[[_finite(v) for v in row] for row in ratio.tolist()],
                           largest_tau_r=_finite(float(np.min(dwell[active])))))
         if ratio[i, l] < worst_ratio:
             worst_ratio, worst_at = float(ratio[i, l]), f"{b.label}, neuron ({i + 1},{l + 1}) (s_{i + 1}{names[l]})"
-    ok = worst_ratio >= 1.0
     detail = (f"{tau_txt}: worst Delta / (tau_r Y) = {worst_ratio:.4g} at {worst_at}; the largest tau_r that passes "
               f"is {largest:.4g} s")
     detail += ("; the window never binds: the trajectory is the ideal one (every bound holds unchanged)" if ok else

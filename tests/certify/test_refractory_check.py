@@ -54,6 +54,9 @@ def test_the_check_passes_at_the_largest_tau_r_and_fails_just_above(tmp_path):
     assert res.status == "fail" and res.margin < 0
     assert not above.certified and not above.bounds_certified
     assert "may bind" in res.detail and "not implemented" in res.detail
+    # one ulp above fails (the check compares dwell >= tau_r; it does not round a ratio)
+    ulp = certify(load_spec(_spec(tmp_path, repr(float(np.nextafter(largest, np.inf))))))
+    assert _check(ulp).status == "fail" and not ulp.certified
 
 
 def test_a_long_window_fails_and_the_loop_is_not_certified(tmp_path):
