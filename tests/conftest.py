@@ -242,6 +242,33 @@ def failing_bound_lmi(monkeypatch):
     monkeypatch.setattr(routes, "search_decay_rate", search)
 
 
+@pytest.fixture
+def memo_certify(request, monkeypatch):
+    """``spikecert.certify.certify``, as the commands and the CI runner call it, through
+    :func:`memo.certified` for the test: for tests of what a command does around a
+    certificate (options, outputs, exit codes, caches), which certify the same spec as
+    others in the session.  The first call of a key certifies for real; the others get a
+    copy of its certificate.  Not with :func:`failing_bound_lmi` (it patches what certify
+    calls, which the memo's key does not know): then certify is left alone.  A test that
+    patches certify itself afterwards (``monkeypatch.setattr``) replaces this one."""
+    from memo import certified
+
+    import spikecert.certify as package
+    import spikecert.ci.runner as runner
+    from spikecert.tolerances import DEFAULT_TOLERANCES
+
+    if "failing_bound_lmi" in request.fixturenames:
+        return
+    real = package.certify
+
+    def certify(spec, *, deltas=None, tol=DEFAULT_TOLERANCES, progress=None, **simulation):
+        # progress: the commands' rich progress bar, shown only on a terminal (never here)
+        return certified(spec, deltas=deltas, tol=tol, certify=real, **simulation)
+
+    monkeypatch.setattr(package, "certify", certify)
+    monkeypatch.setattr(runner, "certify", certify)
+
+
 #: The message of :func:`failing_bound_lmi`'s solver (cvxpy's, for Clarabel).
 SOLVER_FAILED = "Solver 'CLARABEL' failed. Try another solver"
 
@@ -346,10 +373,12 @@ def pendulum():
 def pendulum_results():
     """(loop, certificate, StudyRun) of the pendulum at thresholds 0.01 and 0.03, horizon 5,
     through the Python API."""
+    from memo import certified
+
     import spikecert
 
-    loop = pendulum_loop()
-    cert = spikecert.certify(loop, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
+    loop = pendulum_loop()  # certified once per session (tests/memo.py): two test files share it
+    cert = certified(loop, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
     run = spikecert.simulate(loop, cert, deltas=[0.01, 0.03], initial_conditions=PENDULUM_ICS, horizon=5.0)
     return loop, cert, run
 

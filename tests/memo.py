@@ -21,6 +21,7 @@ import fcntl
 import hashlib
 import os
 import pickle
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -31,14 +32,17 @@ MEMO_ENV = "SPIKECERT_TEST_MEMO"
 
 
 def certified(spec: Any, *, deltas: list[float] | None = None, tol: Tolerances = DEFAULT_TOLERANCES,
-              **simulation: Any):
+              certify: Callable[..., Any] | None = None, **simulation: Any):
     """``certify(spec, deltas=deltas, tol=tol, **simulation)``, computed once per session.
 
     ``spec`` is what certify takes (a spec file's path, a Study, a ClosedLoop);
     ``simulation`` the simulation settings certify takes (initial_conditions, horizon,
-    window, x_f0, x_c0).  Without a memo directory, or for a study without a sha256, it
-    certifies every time."""
-    from spikecert.certify import certify
+    window, x_f0, x_c0); ``certify`` the function that certifies (default
+    :func:`spikecert.certify.certify`, looked up at the call: the ``memo_certify`` fixture
+    of tests/conftest.py replaces that one by this function and hands the real one here).
+    Without a memo directory, or for a study without a sha256, it certifies every time."""
+    if certify is None:
+        from spikecert.certify import certify
     from spikecert.certify.cache import cache_key
     from spikecert.certify.core import as_study
 

@@ -285,27 +285,29 @@ def test_failed_bound_lmi_is_stable_without_bounds_and_keeps_the_ebox_bound(requ
     assert "STABLE, NO QUANTITATIVE BOUND" in res.out and "CERTIFIED " not in res.out.replace("NOT CERTIFIED", "")
 
 
-def test_report_of_a_certificate_without_envelope_claims_no_agreement(failing_bound_lmi, reference_study):
+def test_report_of_a_certificate_without_envelope_claims_no_agreement(failing_bound_lmi, small_pendulum):
     from spikecert.reports import ReportData, render_report
 
-    cert = certify(reference_study, deltas=[0.1])
-    data = ReportData.from_results(cert, None, study=reference_study, command="test")
+    study = load_spec(small_pendulum(thresholds="[0.1]"))  # nonlinear, certified in about a second
+    cert = certify(study)
+    data = ReportData.from_results(cert, None, study=study, command="test")
     html = render_report(data)
     assert "STABLE, NO QUANTITATIVE BOUND" in html
     assert "agrees" not in html and not data.ok
 
 
-def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, reference_spec):
+def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, small_pendulum):
     from spikecert.ci.runner import check_spec
 
-    outcome = check_spec(reference_spec, run_validation=True, validate_initial=1, validate_horizon=0.2)
+    outcome = check_spec(small_pendulum(thresholds="[0.1]"), run_validation=True, validate_initial=1,
+                         validate_horizon=0.2)
     assert outcome.status == "fail"
     assert outcome.validation is not None and outcome.validation.status == "skip"
     assert any("no quantitative bound" in r for r in outcome.reasons)
 
 
 def test_certificate_json_carries_both_fields(reference_study):
-    d = certified(reference_study, deltas=[0.01]).to_dict()
+    d = certified(reference_study).to_dict()  # its cases, Delta = 0.01 among them: the session's memo
     assert d["certified"] is True and d["bounds_certified"] is True and d["verdict"] == "certified"
 
 

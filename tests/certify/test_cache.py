@@ -16,6 +16,10 @@ from spikecert.certify import cache
 from spikecert.cli import EXIT_INPUT, EXIT_OK, main
 from spikecert.spec import load_spec
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 CART = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
 RUN = ["--max-ics", "2", "--horizon", "0.5", "--quiet"]
 

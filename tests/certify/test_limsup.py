@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from memo import certified
 from scipy.linalg import expm
 from tiers import examples
 
@@ -279,8 +280,9 @@ def test_rate_limited_refinement_on_a_resonant_loop_is_tighter_and_holds():
 
 
 def test_reference_example_uses_the_offset_refinement(reference_spec):
-    cert = certify(load_spec(reference_spec), deltas=[0.01])
+    cert = certified(load_spec(reference_spec))  # the session's memo: Delta = 0.01 is its first spiking case
     b = cert.bounds[1]
+    assert b.delta == 0.01
     ref = b.details["limsup_refinement"]
     assert ref["offset_channels"] == [1, 3]
     assert b.ultimate_bound_xp < ref["ebox_ultimate_bound"] / 2

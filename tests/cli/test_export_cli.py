@@ -17,6 +17,10 @@ from scipy.io import loadmat
 
 from spikecert.cli import EXIT_INPUT, EXIT_OK, main
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 CART_SPEC = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
 SHORT = ["--horizon", "0.5", "--max-ics", "2", "--workers", "1", "--quiet"]
 

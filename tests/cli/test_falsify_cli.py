@@ -18,6 +18,10 @@ from spikecert import __version__
 from spikecert.cli import falsify as falsify_cli
 from spikecert.cli import main
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 CART = EXAMPLES / "cart_pendulum.toml"
 FAILING = EXAMPLES / "failing" / "decoder_hurwitz.toml"

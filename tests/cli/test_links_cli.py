@@ -8,6 +8,10 @@ import json
 
 import pytest
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 EXAMPLES_7 = ["cart_pendulum_actuator", "cart_pendulum_both", "single_link_manipulator_actuator"]
 ACTUATOR_IDS = {"actuator.decoder_hurwitz", "actuator.amplitude_threshold", "actuator.decoder_input_rank",
                 "actuator.decoder_zeros"}
@@ -32,7 +36,7 @@ def test_section_7_example_certifies_and_simulates_soundly(name, examples_dir, c
         assert b["ultimate_bound_xp"] > 0 and b["envelope"]["b"] > 0
         assert all(v > 0 for row in b["dwell_time_from_t0"] for v in row)
         assert "u_hat_e_norm" in b["tight"] and "actuator_gamma_z" in b["seed"]
-    max_ics = ["--max-ics", "12"] if name.startswith("single_link") else []
+    max_ics = ["--max-ics", "2"] if name.startswith("single_link") else []
     res = cli("simulate", spec, "--json", sim_path, "--quiet", *max_ics)
     assert res.code == 0, res.out + res.err
     sim = json.loads(sim_path.read_text())

@@ -16,6 +16,10 @@ import spikecert.simulate.simulator as simulator
 from spikecert import __version__
 from spikecert.cli import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_STOPPED, main
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 CART_SPEC = Path(__file__).resolve().parents[2] / "examples" / "cart_pendulum.toml"
 PER_NEURON = "[[0.001, 0.002], [0.001, 0.0015]]"
 

@@ -17,6 +17,10 @@ import pytest
 
 from spikecert.cli import _parser
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = ROOT / "tests" / "ci" / "data" / "first_order.toml"  # the quickest spec to certify
 DESIGN_SPEC = ROOT / "tests" / "synthesis" / "specs" / "first_order_design.toml"

@@ -12,6 +12,10 @@ from spikecert.certify.result import CERTIFICATE_VERSION
 from spikecert.cli import main
 from spikecert.simulate.study import SIMULATION_VERSION
 
+# The commands' certify computed once per session and key (tests/conftest.py, memo_certify): these
+# tests are about what the command does around the certificate.
+pytestmark = pytest.mark.usefixtures("memo_certify")
+
 
 def run_cli(capsys, *args) -> tuple[int, str, str]:
     capsys.readouterr()

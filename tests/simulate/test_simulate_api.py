@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from memo import certified
 
 import spikecert
 from spikecert.cases import MissingBoundError
@@ -68,9 +69,8 @@ def test_a_spec_file_goes_through_the_same_path(examples_dir):
     assert run.runs[0].batch.n_initial_conditions == 2 and run.study.source == str(spec)
 
 
-def test_a_report_refuses_a_simulation_of_another_certificate(pendulum_results, pendulum):
+def test_a_report_refuses_a_simulation_of_another_certificate(pendulum_results, cart_spec):
     _loop, cert, run = pendulum_results
-    build, ics = pendulum
-    other = spikecert.certify(build(0.02), initial_conditions=ics)
+    other = certified(cart_spec)  # another spec's certificate, made once per session (tests/memo.py)
     with pytest.raises(SpecError, match="simulation: was validated against another certificate"):
         spikecert.report(other, run)
