@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from memo import certified
 
 from spikecert.cases import (
     CONTINUOUS,
@@ -18,7 +19,6 @@ from spikecert.cases import (
     case_label,
     cases_text,
 )
-from spikecert.certify import certify
 from spikecert.certify.result import Certificate
 from spikecert.errors import SpecError
 from spikecert.spec import load_spec
@@ -147,7 +147,7 @@ def test_a_threshold_listed_twice_is_refused(tmp_path, cart_spec):
 
 def test_certificate_bounds_are_keyed_by_case_and_survive_json(cart_spec):
     study = load_spec(cart_spec)
-    cert = certify(study)
+    cert = certified(study)  # the session's memo (tests/memo.py)
     assert [b.key for b in cert.bounds] == [c.key for c in study.cases]
     for case in study.cases:
         assert cert.bound(case).label == case.label

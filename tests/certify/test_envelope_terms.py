@@ -10,10 +10,11 @@ import math
 
 import numpy as np
 import pytest
+from memo import certified
 from scipy.linalg import expm
 
 from spikecert.cases import Envelope
-from spikecert.certify import certify, routes
+from spikecert.certify import routes
 from spikecert.certify.kernels import semigroup_bounds
 from spikecert.certify.lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from spikecert.certify.result import Certificate
@@ -129,7 +130,7 @@ def test_certificate_carries_the_family_and_its_dwell_time(cart):
     every sigma_k > 0) or each output's own envelope where smaller (tight["y_reach_all"]),
     far above the primary term's."""
     study, A, C = cart
-    cert = certify(study)
+    cert = certified(study)  # the session's memo (tests/memo.py)
     assert cert.passed
     back = Certificate.from_dict(cert.to_dict())
     r0 = cert.info["initial_deviation_max"]

@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 import pytest
+from memo import certified
 
 import spikecert.certify.core as core
 from spikecert.certify import CHECK_IDS, certify
@@ -70,7 +71,7 @@ def test_sync_docs_finds_and_fixes_a_stale_table(tmp_path):
 
 
 def test_a_certificate_names_and_states_each_check_as_declared(cart_spec):
-    cert = certify(load_spec(cart_spec))
+    cert = certified(load_spec(cart_spec))  # the session's memo (tests/memo.py)
     assert tuple(c.id for c in cert.checks) == CHECK_IDS
     for c in cert.checks:
         d = definition(c.id)

@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from memo import certified
 
 from spikecert.cases import MissingBoundError
 from spikecert.errors import SpecError
@@ -257,11 +258,10 @@ def test_a_limsup_above_its_bound_in_a_finite_window_is_a_warning_not_a_bug():
     0.0971, within the envelope over the window (0.333).  It was "SOUNDNESS BUG" (exit 1)."""
     from pathlib import Path
 
-    from spikecert.certify import certify
     from spikecert.spec import load_spec
 
     study = load_spec(Path(__file__).parent / "data" / "slow_sinusoid.toml")
-    cert = certify(study)
+    cert = certified(study)  # the session's memo (tests/memo.py): two tests certify it
     doc = falsify(study, cert, budget=5, workers=2, seed=0)
     assert not doc.beaten and doc.status == "no_counterexample"
     ult = doc.cases[0].claim("ultimate_bound")
@@ -281,13 +281,12 @@ def test_a_limsup_beaten_beyond_its_window_envelope_is_called_beaten_everywhere(
     from pathlib import Path
 
     from spikecert.cases import Envelope
-    from spikecert.certify import certify
     from spikecert.cli.certify import render
     from spikecert.reports.html import _two_sided
     from spikecert.spec import load_spec
 
     study = load_spec(Path(__file__).parent / "data" / "slow_sinusoid.toml")
-    cert = certify(study)
+    cert = certified(study)  # the session's memo (tests/memo.py): two tests certify it
     base = cert.bounds[0]
     wrong = replace(base, ultimate_bound_xp=0.03, envelope=Envelope(base.envelope.c, base.envelope.sigma, 0.05))
     cert = replace(cert, bounds=(wrong,) + cert.bounds[1:])
