@@ -102,6 +102,31 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     skip_outside_the_tier(items)
 
 
+# Each test's CPU seconds, in the JUnit XML (--junitxml) as its property cpu_s: on the shared
+# machine the wall durations (--durations) measure the load as much as the test.
+_CPU_AT_SETUP = pytest.StashKey[float]()
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its children that ended (a pool's, a subprocess's)."""
+    import resource
+
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    item.stash[_CPU_AT_SETUP] = _cpu_seconds()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    if call.when == "teardown" and _CPU_AT_SETUP in item.stash:  # before the report reads the properties
+        item.user_properties.append(("cpu_s", round(_cpu_seconds() - item.stash[_CPU_AT_SETUP], 3)))
+    yield
+
+
 # --------------------------------------------------------------------------- shared fixtures
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -6,6 +6,7 @@ fast tier is audited to cover (tests/README.md)."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import signal
 import sys
 import threading
@@ -125,6 +126,41 @@ def test_the_memo_certifies_once_and_hands_out_equal_copies(monkeypatch, tmp_pat
     assert [got[0].to_dict()[k] for k in ("checks", "bounds")] == [fresh[k] for k in ("checks", "bounds")]
     memo.certified(spec, deltas=[0.02])  # another case is another certificate
     assert len(calls) == 2
+
+
+def test_memo_certify_certifies_what_a_command_asks_once_per_key(request, monkeypatch, tmp_path, cli):
+    """tests/conftest.py, memo_certify: a command run twice on one spec certifies once; another
+    case (--delta) is another key, certified again, and its certificate is not the first one."""
+    import spikecert.certify
+
+    monkeypatch.setenv(memo.MEMO_ENV, str(tmp_path))
+    real, calls = spikecert.certify.certify, []
+
+    def counting(*args, **kwargs):
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(spikecert.certify, "certify", counting)
+    request.getfixturevalue("memo_certify")  # after the counter: it certifies through it
+    spec = ROOT / "tests" / "ci" / "data" / "first_order.toml"
+    docs = []
+    for argv in ([], [], ["--delta", "0.02"]):
+        assert cli("certify", spec, *argv, "--no-cache", "--quiet", "--json", tmp_path / "c.json").code == 0
+        docs.append(json.loads((tmp_path / "c.json").read_text(encoding="utf-8")))
+    assert len(calls) == 2
+    assert docs[0]["bounds"] == docs[1]["bounds"] != docs[2]["bounds"]
+
+
+def test_memo_certify_stands_aside_for_a_patched_bound_lmi(failing_bound_lmi, request, small_pendulum, cli):
+    """failing_bound_lmi patches what certify calls, which the memo's key does not know: with it,
+    memo_certify leaves certify alone (the verdict is the patched solver's, not a memoized one)."""
+    import spikecert.certify
+
+    before = spikecert.certify.certify
+    request.getfixturevalue("memo_certify")
+    assert spikecert.certify.certify is before
+    res = cli("certify", small_pendulum(thresholds="[0.1]"), "--no-cache")
+    assert res.code == 1 and "STABLE, NO QUANTITATIVE BOUND" in res.out
 
 
 # --------------------------------------------------------------------------- kernels and time limits
