@@ -403,11 +403,12 @@ def test_an_option_of_a_mode_not_asked_for_is_refused(cli, specs, monkeypatch, e
 HIGH_GAIN = Path(__file__).parents[1] / "certify" / "specs" / "high_gain_observer.toml"
 
 
-def test_a_vacuous_certificate_fails_unless_allowed(cli, tmp_path, cached_certify):
+def test_a_vacuous_certificate_fails_unless_allowed(cli, tmp_path, memo_certify):
     """The high-gain observer loop is certified (sound) with an envelope constant of 5.9e6:
     check exits 1 with the reason, JUnit marks bound_quality a failure; --allow-vacuous
-    passes it (the warning still named)."""
-    spec = shutil.copy(HIGH_GAIN, tmp_path / "high_gain.toml")
+    passes it (the warning still named).  (Its certificate is the session's memo: that of
+    tests/certify/test_quality.py.)"""
+    spec = HIGH_GAIN
     junit = tmp_path / "j.xml"
     res = cli("check", spec, "--junit", junit)
     assert res.code == 1

@@ -103,6 +103,14 @@ def tables(tmp_path):
             or tmp_path / "results.csv", df, meta)
 
 
+@pytest.fixture(scope="module")
+def parquet_page(tmp_path_factory) -> str:
+    """The page of the Parquet table of :func:`tables`, rendered once for the tests that only read it."""
+    df, meta = sweep_frame()
+    return render_sweep_report(*read_sweep_table(write_parquet(df, meta, tmp_path_factory.mktemp("sweep")
+                                                               / "results.parquet")))
+
+
 def brute_front(bound, rate) -> np.ndarray:
     b, r = np.asarray(bound, float), np.asarray(rate, float)
     out = np.zeros(b.size, bool)
@@ -227,8 +235,8 @@ def test_parquet_without_pyarrow_says_what_to_install(tables, monkeypatch):
 # --------------------------------------------------------------------------- the page
 
 
-def test_page_is_one_self_contained_document_with_its_plots(tables):
-    page = render_sweep_report(*read_sweep_table(tables[0]))
+def test_page_is_one_self_contained_document_with_its_plots(parquet_page):
+    page = parquet_page
     assert page.count("<!DOCTYPE html>") == 1 and page.rstrip().endswith("</html>") and page.count("<html") == 1
     assert page.count("<svg ") == 3  # trade-off, two heat maps (bound, rate)
     assert 'id="plot-tradeoff"' in page and 'id="heatmaps"' in page
@@ -247,9 +255,9 @@ def test_the_heat_maps_are_only_for_a_2d_grid(tmp_path):
     assert "Coloured by delta (only Δ is swept)" in page
 
 
-def test_the_pareto_table_is_the_brute_force_front(tables):
-    parquet, _, df, _ = tables
-    page = render_sweep_report(*read_sweep_table(parquet))
+def test_the_pareto_table_is_the_brute_force_front(tables, parquet_page):
+    _, _, df, _ = tables
+    page = parquet_page
     header, rows = table_rows(page, "pareto-table")
     assert header[:3] == ["point", "omega_f", "delta"]
     listed = [int(r[0]) for r in rows]
@@ -271,9 +279,9 @@ def test_failed_points_are_listed_with_their_error(tables):
     assert "a CSV table carries no metadata" in page
 
 
-def test_the_rows_table_shows_the_numbers_of_the_table(tables):
+def test_the_rows_table_shows_the_numbers_of_the_table(tables, parquet_page):
     parquet, _, df, _ = tables
-    page = render_sweep_report(*read_sweep_table(parquet))
+    page = parquet_page
     header, rows = table_rows(page, "rows-table")
     assert len(rows) == len(df) and "Every row of the table, 24." in page
     col = {h: k for k, h in enumerate(header)}
@@ -404,11 +412,10 @@ def test_the_page_of_a_real_sweep(tmp_path, suffix):
 # --------------------------------------------------------------------------- banner and heat-map labels (issue 24)
 
 
-def test_the_page_opens_with_a_verdict_banner_counting_points(tables):
+def test_the_page_opens_with_a_verdict_banner_counting_points(parquet_page):
     """10 of the 12 points certified, one not certified, one failed to run: said first, in
     the banner, per point (a point is certified when all its cases are)."""
-    parquet, _csv, _df, _meta = tables
-    page = render_sweep_report(*read_sweep_table(parquet))
+    page = parquet_page
     banner = page[page.index('<div class="banner'):]
     banner = " ".join(banner[:banner.index("</div>")].split())
     assert banner.startswith('<div class="banner bad" role="status" id="verdict">')
