@@ -296,11 +296,13 @@ def test_report_of_a_certificate_without_envelope_claims_no_agreement(failing_bo
     assert "agrees" not in html and not data.ok
 
 
-def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, small_pendulum):
+def test_check_validate_without_envelope_is_not_a_pass(failing_bound_lmi, reference_spec):
+    """On the reference example: the fast tier's only bounds of the peak-to-peak route without
+    an envelope refined by the periodic offsets (of y_1; of y_1 and y_3) are certified here
+    (pytest --audit)."""
     from spikecert.ci.runner import check_spec
 
-    outcome = check_spec(small_pendulum(thresholds="[0.1]"), run_validation=True, validate_initial=1,
-                         validate_horizon=0.2)
+    outcome = check_spec(reference_spec, run_validation=True, validate_initial=1, validate_horizon=0.2)
     assert outcome.status == "fail"
     assert outcome.validation is not None and outcome.validation.status == "skip"
     assert any("no quantitative bound" in r for r in outcome.reasons)
