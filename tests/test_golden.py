@@ -21,7 +21,8 @@ import compare_certificates as golden  # noqa: E402  (tools/ is not a package)
 
 #: Specs whose certificate takes more than ~3 s (nonlinear LMI routes): the slow tier.
 SLOW = {"examples/single_link_manipulator.toml", "examples/single_link_manipulator_actuator.toml",
-        "examples/single_link_manipulator_design.toml", "examples/cart_pendulum.toml",
+        "examples/single_link_manipulator_design.toml", "examples/single_link_manipulator_refractory.toml",
+        "examples/cart_pendulum.toml",
         "tests/certify/specs/high_gain_observer.toml"}
 
 
