@@ -66,15 +66,40 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def _compile_kernels() -> None:
-    """:func:`spikecert.simulate.warmup`, then the kernel variant it leaves out: the
-    encoder's expression interpreter, for a noise formula that is no sum of sinusoids (the
-    falsify witnesses drive loops with such signals).  It is the longest to compile (132 s
-    on the loaded 2-core machine, cold; in a worker, under a fixture, before this)."""
+    """:func:`spikecert.simulate.warmup`, and beside it, in a second process on the other
+    core, the kernel variant it leaves out (:func:`_compile_interpreter_variant`): the two
+    are independent specializations, compiled at once instead of one after the other (each
+    about 30 s cold on the idle 2-core machine).  The second process writes the numba cache
+    the workers load; when it fails, the variant is compiled here."""
+    import subprocess
+    import sys
+
+    from spikecert.simulate import warmup
+
+    here = str(Path(__file__).resolve().parent)
+    other = subprocess.Popen([sys.executable, "-c", "import conftest; conftest._compile_interpreter_variant()"],
+                             cwd=here, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                                 [here, *filter(None, [os.environ.get("PYTHONPATH")])])},
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        warmup()
+    finally:
+        _, err = other.communicate()
+    if other.returncode != 0:
+        sys.stderr.write(f"spikecert tests: the second compile process failed ({err.decode()[-500:]}); "
+                         "compiling its kernel variant here\n")
+        _compile_interpreter_variant()
+
+
+def _compile_interpreter_variant() -> None:
+    """The kernel variant :func:`spikecert.simulate.warmup` leaves out: the encoder's
+    expression interpreter, for a noise formula that is no sum of sinusoids (the falsify
+    witnesses drive loops with such signals).  It is the longest to compile (132 s on the
+    loaded 2-core machine, cold; in a worker, under a fixture, before this)."""
     from spikecert.expr import parse_expr
     from spikecert.model import ClosedLoop, Decoder, Encoder, LTIController, Plant, Signal
-    from spikecert.simulate import simulate_one, warmup
+    from spikecert.simulate import simulate_one
 
-    warmup()
     loop = ClosedLoop(
         plant=Plant(A=[[-1.0]], B=[[1.0]], C=[[1.0]], y0=[1.0]), encoder=Encoder(thresholds=[[0.5, 0.5]]),
         decoder=Decoder(A=[[-1.0]], B=[[1.0]], C=[[1.0]]),
