@@ -354,22 +354,24 @@ def checks_for(low: LoweredLoop, base: tuple[CheckDef, ...] = CHECKS) -> tuple[C
 
 def _encoder_checks(link: str, role: Role) -> tuple[CheckDef, ...]:
     """The encoder conditions of a link (:data:`ENCODER_CHECKS` for a link named after its
-    declared role, in that role), else its template's (:func:`_link_checks`)."""
-    declared = _ENCODER_DECLARED.get(link)
-    if declared is not None and ROLES[link] == role:
-        return declared
-    made = encoder_checks(link, role)
-    _TEMPLATED.update((c.id, c) for c in made if c.id not in _BY_ID)
-    return made
+    declared role, in that role), else its template's (:func:`encoder_checks`)."""
+    return _declared_or_made(link, role, _ENCODER_DECLARED, encoder_checks)
 
 
 def _link_checks(link: str, role: Role) -> tuple[CheckDef, ...]:
     """The declared checks of a link (:data:`LINK_CHECKS`: a link named after its declared
-    role, in that role), else its template's."""
-    declared = _DECLARED.get(link)
-    if declared is not None and ROLES[link] == role:
-        return declared
-    made = link_checks(link, role)
+    role, in that role), else its template's (:func:`link_checks`)."""
+    return _declared_or_made(link, role, _DECLARED, link_checks)
+
+
+def _declared_or_made(link: str, role: Role, declared: Mapping[str, tuple[CheckDef, ...]],
+                      template: Callable[[str, Role], tuple[CheckDef, ...]]) -> tuple[CheckDef, ...]:
+    """``declared[link]`` when ``link`` is a declared role's name in that role, else the
+    checks ``template`` makes for it, which :func:`definition` then finds (_TEMPLATED)."""
+    found = declared.get(link)
+    if found is not None and ROLES[link] == role:
+        return found
+    made = template(link, role)
     _TEMPLATED.update((c.id, c) for c in made if c.id not in _BY_ID)
     return made
 
