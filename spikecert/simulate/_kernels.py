@@ -875,27 +875,34 @@ def _scan_channel(c: int, ta: float, tb: float, t0: float, h: float, xi: FloatAr
         b = wk.dfs[sp, 1]
         m = 0.5 * (a + b)
         ym = _y(c, m, t0, h, enc, cy)
+        # the interval's sign-constant pieces: [a, r) with sign s1 and, when r < b, [r, b) with s2
+        r = b
+        s2 = 0
+        pieces = 1
         if abs(ym) > _y_variation(c, m, 0.5 * (b - a), t0, h, enc, cy):
-            if _add_piece(c, a, b, _sign(ym), t0, h, xi, enc, wk):
-                return wk.t_cross[c]
-            continue
-        if b - a > leaf and sp + 2 <= DFS_CAP and a < m < b:
+            s1 = _sign(ym)
+        elif b - a > leaf and sp + 2 <= DFS_CAP and a < m < b:
             wk.dfs[sp, 0] = m
             wk.dfs[sp, 1] = b
             wk.dfs[sp + 1, 0] = a
             wk.dfs[sp + 1, 1] = m
             sp += 2
             continue
-        ya = _y(c, a, t0, h, enc, cy)
-        yb = _y(c, b, t0, h, enc, cy)
-        if (ya > 0.0 and yb < 0.0) or (ya < 0.0 and yb > 0.0):
-            r = _root(c, a, b, ya, yb, t0, h, enc, cy)
-            if _add_piece(c, a, r, _sign(ya), t0, h, xi, enc, wk):
+        else:
+            ya = _y(c, a, t0, h, enc, cy)
+            yb = _y(c, b, t0, h, enc, cy)
+            if (ya > 0.0 and yb < 0.0) or (ya < 0.0 and yb > 0.0):
+                r = _root(c, a, b, ya, yb, t0, h, enc, cy)
+                s1 = _sign(ya)
+                s2 = _sign(yb)
+                pieces = 2
+            else:  # no end-point sign change on a leaf: sign of its integral
+                s1 = _sign(_y_integral(c, a, b, t0, h, enc, cy))
+        # one call site of the inlined _add_piece for both pieces: each inlined copy costs
+        # seconds of compile time (four copies took 20 s of the kernel's 40 s cold)
+        for k in range(pieces):
+            if _add_piece(c, a if k == 0 else r, r if k == 0 else b, s1 if k == 0 else s2, t0, h, xi, enc, wk):
                 return wk.t_cross[c]
-            if _add_piece(c, r, b, _sign(yb), t0, h, xi, enc, wk):
-                return wk.t_cross[c]
-        elif _add_piece(c, a, b, _sign(_y_integral(c, a, b, t0, h, enc, cy)), t0, h, xi, enc, wk):
-            return wk.t_cross[c]  # no end-point sign change on a leaf: sign of its integral
     return tb
 
 
