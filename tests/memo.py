@@ -7,7 +7,8 @@ pickle of the certificate in the session's memo directory (``SPIKECERT_TEST_MEMO
 by the controller in tests/conftest.py and shared by its workers), under the key of the
 project's certificate cache (:func:`spikecert.certify.cache.cache_key`: the spec's sha256,
 its cases and thresholds, the simulation settings certify reads, the tolerances, the
-versions) and the spec's path; a lock makes two workers that ask at once certify once.
+versions) and the spec file's absolute path (the certificate's ``spec_path`` is then the
+path as the caller named it); a lock makes two workers that ask at once certify once.
 Every caller gets its own copy (a fresh unpickle: nothing one test changes is seen by
 another), equal to what certify returns, numpy arrays included.
 
@@ -17,6 +18,7 @@ that patches what certify calls certifies with :func:`spikecert.certify.certify`
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import hashlib
 import os
@@ -51,7 +53,7 @@ def certified(spec: Any, *, deltas: list[float] | None = None, tol: Tolerances =
     key = cache_key(study, tol) if where else None
     if key is None:
         return certify(study, tol=tol)
-    name = hashlib.sha256(f"{key} {study.source}".encode()).hexdigest()
+    name = hashlib.sha256(f"{key} {_resolved(study.source)}".encode()).hexdigest()
     path = Path(where) / f"{name}.pickle"
     with open(path.with_suffix(".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
@@ -60,4 +62,12 @@ def certified(spec: Any, *, deltas: list[float] | None = None, tol: Tolerances =
             partial = path.with_suffix(f".{os.getpid()}.part")
             partial.write_bytes(pickle.dumps(cert))
             os.replace(partial, path)
-    return pickle.loads(path.read_bytes())
+    cert = pickle.loads(path.read_bytes())
+    # the one field of a certificate the spec's path reaches: the path as this caller gave it
+    return cert if cert.spec_path == study.source else dataclasses.replace(cert, spec_path=study.source)
+
+
+def _resolved(source: str | None) -> str | None:
+    """The spec file's absolute path: one file named relative to the current directory and
+    absolute shares its certificate."""
+    return None if source is None else str(Path(source).resolve())

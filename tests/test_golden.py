@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
 
 import compare_certificates as golden  # noqa: E402  (tools/ is not a package)
+from memo import certified  # noqa: E402
 
 #: Specs whose certificate takes more than ~3 s (nonlinear LMI routes): the slow tier.
 SLOW = {"examples/single_link_manipulator.toml", "examples/single_link_manipulator_actuator.toml",
@@ -35,7 +36,8 @@ def test_the_certificate_is_the_golden_one(spec):
     path = golden.golden_path("certificates", spec)
     assert path.is_file(), f"{spec} has no golden certificate: run tools/compare_certificates.py --update"
     stored = json.loads(path.read_text(encoding="utf-8"))
-    diffs = list(golden.diff_documents(stored, golden.certificate_document(spec)))
+    # the session's memo: the same spec certified by another test (by its absolute path) is not certified again
+    diffs = list(golden.diff_documents(stored, golden.certificate_document(spec, certify=certified)))
     assert not diffs, f"{spec}: " + "; ".join(f"{p}: {d}" for p, d in diffs[:10])
 
 

@@ -128,6 +128,21 @@ def test_the_memo_certifies_once_and_hands_out_equal_copies(monkeypatch, tmp_pat
     assert len(calls) == 2
 
 
+def test_one_spec_named_relative_and_absolute_is_certified_once_each_with_its_own_path(monkeypatch, tmp_path):
+    import spikecert.certify
+
+    monkeypatch.setenv(memo.MEMO_ENV, str(tmp_path))
+    real, calls = spikecert.certify.certify, []
+    monkeypatch.setattr(spikecert.certify, "certify", lambda *a, **k: calls.append(a) or real(*a, **k))
+    monkeypatch.chdir(ROOT)
+    relative = "tests/ci/data/first_order.toml"
+    absolute = memo.certified(str(ROOT / relative))
+    named = memo.certified(relative)
+    assert len(calls) == 1
+    assert (absolute.spec_path, named.spec_path) == (str(ROOT / relative), relative)
+    assert named.to_dict() == {**absolute.to_dict(), "spec_path": relative}
+
+
 def test_memo_certify_certifies_what_a_command_asks_once_per_key(request, monkeypatch, tmp_path, cli):
     """tests/conftest.py, memo_certify: a command run twice on one spec certifies once; another
     case (--delta) is another key, certified again, and its certificate is not the first one."""

@@ -46,7 +46,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -87,11 +87,15 @@ def golden_path(kind: str, spec: str) -> Path:
     return GOLDEN / kind / (spec.replace("/", ".") + ".json")
 
 
-def certificate_document(spec: str) -> dict:
+def certificate_document(spec: str, certify: Callable[[str], Any] | None = None) -> dict:
     """The certificate of ``spec`` as compared: its JSON document without
-    :data:`UNCOMPARED`, or ``{"error": message}`` for a spec that does not load."""
-    from spikecert.certify import certify
+    :data:`UNCOMPARED`, or ``{"error": message}`` for a spec that does not load.
+    ``certify``: what certifies the spec (default :func:`spikecert.certify.certify`; the
+    tests pass their session memo of it)."""
     from spikecert.errors import SpecError
+
+    if certify is None:
+        from spikecert.certify import certify
 
     cwd = os.getcwd()
     os.chdir(ROOT)  # spec_path and the error messages name the spec as given, relative to the root
