@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["check_plant_stabilizable", "check_plant_detectable",
            "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
            "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds",
-           "check_refractory_never_binds", "channels"]
+           "check_refractory_never_binds", "channels",
+           "check_leak_silence"]
 
 
 _result = declared_result
@@ -492,6 +493,53 @@ def check_refractory_never_binds(ctx: CheckContext, link: str, check_id: str) ->
                "yet")
     return _result(check_id, status="pass" if ok else "fail", margin=worst_ratio - 1.0 if math.isfinite(worst_ratio)
                    else None, detail=detail, data=dict(tau_r=tau.tolist(), largest_tau_r=_finite(largest), cases=cases))
+
+
+def check_leak_silence(ctx: CheckContext, link: str, check_id: str) -> CheckResult:
+    """THEORY 9.2, silence zone: a leaky neuron (i,l) never fires while its input stays at or
+    below a_il Delta_il, so the certificate prints those thresholds, and a channel whose two
+    neurons' certified steady input bounds Y_il (the Y behind ``min_interspike_time``: the
+    leak's dwell time (1/a) ln(Y / (Y - a Delta)) is inf exactly when Y <= a Delta) are both
+    at or below them is proven silent once the transient has decayed: it sends no spike,
+    its decoder reads nothing, and the feedback through it is cut (the bounds hold, the
+    link carries nothing): fail.  Pass otherwise (no channel is proven silent; a neuron may
+    still be silent on a trajectory).  The margin is min over channels and cases of
+    max_l Y_il / (a_il Delta_il) - 1.  Skip without a leak, or without steady bounds."""
+    lk = next(lk for lk in ctx.low.spiking if lk.name == link)
+    a = np.asarray(getattr(lk.encoder, "leak", np.zeros((lk.n, 2))), dtype=float)
+    if not np.any(a > 0):
+        return _result(check_id, status="skip", detail=f"the {link} link has no leak (a = 0)")
+    th = np.asarray(lk.encoder.thresholds, dtype=float) if lk.encoder is not None else np.ones_like(a)
+    silence = a * th
+    words = "; ".join(f"s_{i + 1}^{'+-'[l]} {silence[i, l]:.4g}" for i in range(lk.n) for l in range(2))
+    spiking = [b for b in (ctx.bounds or ()) if not b.continuous and b.min_interspike_time is not None]
+    if not spiking:
+        return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {words}; no steady bound of the "
+                       "encoder input was computed to judge them with", data=dict(silence=silence.tolist()))
+    worst, worst_at, cases, silent_at = math.inf, "", [], ""
+    for b in spiking:
+        isi = np.asarray(b.min_interspike_time, dtype=float)[lk.channels]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            Y = np.where(a > 0, silence / -np.expm1(-a * isi), np.inf)  # inverts the leak's dwell time
+            ratio = np.where(np.isinf(isi), 0.0, np.where(a > 0, Y / np.where(a > 0, silence, 1.0), np.inf))
+        best = ratio.max(axis=1)  # a channel transmits if one of its neurons may fire
+        i = int(np.argmin(best))
+        cases.append(dict(case=b.label, input_bound=[[_finite(v) for v in row] for row in Y.tolist()],
+                          silent=np.isinf(isi).tolist()))
+        if best[i] < worst:
+            worst, worst_at = float(best[i]), f"{b.label}, channel {i + 1}"
+        dead = np.nonzero(np.all(np.isinf(isi), axis=1))[0]  # the verdict: inf dwell times, not a rounded ratio
+        if dead.size and not silent_at:
+            silent_at = f"{b.label}, channel {int(dead[0]) + 1}"
+    ok = not silent_at
+    if not ok:
+        worst_at = silent_at
+    detail = (f"inputs at or below a Delta are never transmitted: {words}; worst max_l Y / (a Delta) = {worst:.4g} at "
+              f"{worst_at}")
+    detail += ("" if ok else ": both neurons' certified steady inputs are at or below their silence thresholds, so "
+               "the channel sends no spike once the transient has decayed (the feedback through it is cut)")
+    return _result(check_id, status="pass" if ok else "fail", margin=worst - 1.0 if math.isfinite(worst) else None,
+                   detail=detail, data=dict(leak=a.tolist(), silence=silence.tolist(), cases=cases))
 
 
 def _finite(value: float) -> float | None:

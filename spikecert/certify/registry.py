@@ -162,12 +162,14 @@ def encoder_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
     """The regional conditions of a link's encoder kind (THEORY 9), one template for every
     link like :func:`link_checks`: a link has those its encoder lists in
     :attr:`~spikecert.model.encoders.AbstractEncoder.conditions` (:func:`checks_for`).  They
-    judge the bounds (``after_bounds``): a failure means not certified.  The one so far is
-    ``refractory_never_binds`` (``<name>.refractory_never_binds`` for a prefixed role)."""
+    judge the bounds (``after_bounds``): a failure means not certified.  They are
+    ``refractory_never_binds`` (``<name>.refractory_never_binds`` for a prefixed role) and
+    ``leak_silence`` (THEORY 9.2)."""
     role = role or ROLES[link]
     w: LinkWords = role.words
     tail = w.tail.format(name=link)
     rid = role.prefix(link) + "refractory_never_binds"
+    lid = role.prefix(link) + "leak_silence"
     return (
         CheckDef(
             rid, "Refractory window never binds", "THEORY 9.1",
@@ -182,6 +184,19 @@ def encoder_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
             "refractory period (the detail gives the largest that passes), raise the threshold, or shrink the initial "
             "set.",
             lambda ctx: conditions.check_refractory_never_binds(ctx, _placed(ctx.low, role), rid),
+            after_bounds=True),
+        CheckDef(
+            lid, "Leaky neurons transmit", "THEORY 9.2",
+            "9.2, silence zone: a neuron never fires while its input is at or below a_il Delta_il; fails when both "
+            "neurons of a channel have certified steady input bounds Y_il <= a_il Delta_il (the channel is proven "
+            "silent once the transient has decayed; margin min over channels of max_l Y / (a Delta) - 1); skip for "
+            "a = 0",
+            f"leaky encoder: the silence thresholds a Delta per neuron, and no channel whose certified steady inputs "
+            f"are all below them (margin max_l Y / (a Delta) - 1){tail}",
+            "The leak swallows the whole certified range of a channel's signal: its neurons never fire once the "
+            "transient has decayed, so the link transmits nothing there. Lower the leak or the threshold (a Delta "
+            "is the smallest input that is transmitted).",
+            lambda ctx: conditions.check_leak_silence(ctx, _placed(ctx.low, role), lid),
             after_bounds=True),
     )
 

@@ -34,7 +34,7 @@ from ..model import ClosedLoop, LoweredLoop
 from ..model.links import BEYOND_SEED
 from ..model.lowering import LoweredLink
 from ..tolerances import Tolerances
-from .bounds import box_response, seed_constants, spike_error_bound
+from .bounds import box_response, error_response, seed_constants, spike_error_bound, spike_error_bounds
 from .checks import equilibrium_offset
 from .conditions import channels
 from .context import CheckContext
@@ -78,6 +78,25 @@ class PeakKernels:
     d_lim: np.ndarray
     d_all: np.ndarray
     Pq: np.ndarray
+    B_e: np.ndarray | None = None
+    R: np.ndarray | None = None
+    tol: Tolerances | None = None
+
+    def spike(self, encoder) -> tuple[np.ndarray, np.ndarray]:
+        """The link's part of the rows R = (x_p; z) against the encoder's functional:
+        (limsup, all-time) (:func:`.bounds.error_response`; one number for the ideal E-box)."""
+        return _response(encoder, self.pos, self.neg, self.A, self.B_e, self.R, self.tol)
+
+
+def _response(encoder, pos, neg, A, B_e, R, tol) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`.bounds.error_response` of ``encoder``'s functional on rows R (the kernels'
+    matrices are needed only by a functional that is not the ideal E-box)."""
+    fn = encoder.error_functional()
+    if fn.ideal:
+        r = box_response(pos, neg, fn.lo, fn.hi)
+        return r, r
+    assert A is not None and B_e is not None and R is not None and tol is not None
+    return error_response(fn, pos, neg, A=A, B=B_e, R=R, tol=tol)
 
 
 @dataclass(frozen=True)
@@ -93,13 +112,18 @@ class OutputEnvelope:
     noise: np.ndarray
     dist: np.ndarray
     offset: np.ndarray | float = 0.0
+    kernel: tuple[np.ndarray, np.ndarray, np.ndarray, Tolerances] | None = None  # (A, B_e, rows, tol)
 
     def reach(self, r0: float, encoder) -> np.ndarray:
         """sup_t |C_p,i x_p(t)| for |X0| <= r0: x_p(t) = C_xp exp(At) X0 + the zero-state
         response to e, w, d (and the target's constant offset, THEORY 3.0), whose y rows
-        are bounded for all t by the E-box and the sup-over-t responses."""
-        lo, hi = (np.zeros(self.pos.shape[1]),) * 2 if encoder is None else encoder.error_box()
-        return self.peak * r0 + box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist + self.offset
+        are bounded for all t by the E-box (the encoder's functional, all-time: THEORY 9.2)
+        and the sup-over-t responses."""
+        if encoder is None:
+            spike = box_response(self.pos, self.neg, *(np.zeros(self.pos.shape[1]),) * 2)
+        else:
+            spike = _response(encoder, self.pos, self.neg, *(self.kernel or (None,) * 4))[1]
+        return self.peak * r0 + spike + self.noise + self.dist + self.offset
 
 
 def offset_response(A: np.ndarray, offset: np.ndarray | None, R: np.ndarray, tol: Tolerances) -> np.ndarray:
@@ -132,7 +156,7 @@ def output_envelope(low: LoweredLoop, noise, dist, tol: Tolerances,
     n_all = response_bounds(A, B_w, Cy, list(noise), tol=tol)[1]
     d_all = response_bounds(A, B_d, Cy, list(dist), tol=tol)[1] if B_d.size and np.any(B_d) else np.zeros(len(Cy))
     return OutputEnvelope(peak=np.array(peaks), pos=pos, neg=neg, noise=n_all, dist=d_all,
-                          offset=offset_response(A, offset, Cy, tol))
+                          offset=offset_response(A, offset, Cy, tol), kernel=(A, B_e, Cy, tol))
 
 
 @dataclass(frozen=True)
@@ -151,10 +175,12 @@ class EncodedKernels:
     direct: np.ndarray
     offset: np.ndarray
     forced: np.ndarray | float = 0.0  # the response to the target's constant offset (THEORY 3.0)
+    kernel: tuple[np.ndarray, np.ndarray, np.ndarray, Tolerances] | None = None  # (A, B_e, rows, tol)
 
     def reach(self, encoder) -> np.ndarray:
-        lo, hi = encoder.error_box()
-        return box_response(self.pos, self.neg, lo, hi) + self.noise + self.dist + self.direct + self.forced
+        """limsup |s_i - s_i*| (the encoder's functional in the limsup: THEORY 9.2)."""
+        spike = _response(encoder, self.pos, self.neg, *(self.kernel or (None,) * 4))[0]
+        return spike + self.noise + self.dist + self.direct + self.forced
 
 
 def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances,
@@ -172,7 +198,7 @@ def encoded_kernels(low: LoweredLoop, noise, dist, tol: Tolerances,
     N = np.vstack([lk.noise for lk in low.spiking])
     return EncodedKernels(pos=pos, neg=neg, noise=n_lim, dist=d_lim, direct=np.abs(N) @ w_sup,
                           offset=np.concatenate([lk.offset for lk in low.spiking]),
-                          forced=offset_response(A, offset, S, tol))
+                          forced=offset_response(A, offset, S, tol), kernel=(A, B_e, S, tol))
 
 
 @dataclass(frozen=True)
@@ -318,7 +344,7 @@ def _peak_kernels(low: LoweredLoop, noise, dist, tol: Tolerances) -> PeakKernels
         d_lim = d_all = np.zeros(R.shape[0])
     Pq = peak_bound(A, Gq, R, tol=tol) * Lq[None, :] if chans else np.zeros((R.shape[0], 0))
     return PeakKernels(A=A, C=C, n_p=C.shape[0], pos=pos, neg=neg, n_lim=n_lim, n_all=n_all, d_lim=d_lim,
-                       d_all=d_all, Pq=Pq)
+                       d_all=d_all, Pq=Pq, B_e=blk["B_e"], R=R, tol=tol)
 
 
 def analyse(ctx: CheckContext) -> Analysis:
@@ -419,14 +445,13 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     pk = an.peak
     n_p = pk.n_p
     if loop is None:
-        spike = np.zeros(pk.pos.shape[0])
-    else:
-        lo, hi = loop.spike_encoder.error_box()
-        spike = box_response(pk.pos, pk.neg, lo, hi)
+        spike = spike_all = np.zeros(pk.pos.shape[0])
+    else:  # the encoder's functional: the E-box, or a leaky encoder's (THEORY 9.2; + sup|K| |Xi(0)| from t = 0)
+        spike, spike_all = pk.spike(loop.spike_encoder)
     forced = np.zeros(pk.pos.shape[0]) if an.offset_rows is None else an.offset_rows  # THEORY 3.0
     other_lim = pk.n_lim + pk.d_lim + forced
     r_lim = spike + other_lim
-    r_all = spike + pk.n_all + pk.d_all + forced
+    r_all = spike_all + pk.n_all + pk.d_all + forced
     tight = EboxTight(x_p_spike_part=spike[:n_p], x_p_noise_limsup=pk.n_lim[:n_p], x_p_noise_sup=pk.n_all[:n_p],
                       x_p_disturbance_limsup=pk.d_lim[:n_p], x_p_disturbance_sup=pk.d_all[:n_p],
                       x_p_equilibrium_offset_sup=None if an.offset_rows is None else forced[:n_p])
@@ -435,9 +460,12 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     if not lti and closure(r_lim) is None:
         why = _closure_failure(pk)
         return RouteBound("ebox", None, None, None, tight, details=EboxDetails(peak_route=why), failure=why)
-    refined = _refined(an, loop, closure, other_lim)
+    leaky = loop is not None and not loop.spike_encoder.error_functional().ideal
+    refined = None if leaky else _refined(an, loop, closure, other_lim)
     refinement = None
-    if refined is not None:
+    if leaky:
+        refinement = LimsupRefinement(applied=False, reason=LEAK_REFINEMENT_REFUSED)
+    elif refined is not None:
         ebox_lim = closure(r_lim)
         assert ebox_lim is not None  # checked above
         refinement = _refinement_summary(refined, float(np.linalg.norm(ebox_lim[0][:n_p])))
@@ -468,6 +496,13 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         summary += _refined_words(refined)
     return RouteBound("ebox", ultimate=ultimate, per_component=x_lim, envelope=None,
                       tight=tight, details=EboxDetails(peak_route=summary, limsup_refinement=refinement))
+
+
+#: Why the limsup refinements of THEORY 4.2 are not applied to a leaky encoder (9.2, 9.8).
+LEAK_REFINEMENT_REFUSED = ("leaky encoder: the sawtooth refinement assumes linear charging and a kernel integrating "
+                           "to zero (THEORY 9.2); the one-sided box and the rate-limited refinement with the leak's "
+                           "dwell time are not implemented yet: the bound of H + a K against the potentials' box is "
+                           "used as it is")
 
 
 def _no_closure(n_p: int):
@@ -562,24 +597,26 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
     assert problem is not None and an.filtered_noise is not None  # nonlinear loops only (analyse)
     # each link's decoded spike error, bounded at its destination (zero for the baseline)
     spikes = {lk.role.destination: np.zeros(lk.filter[2].shape[0]) for lk in low.links}
+    spikes_lim = dict(spikes)  # limsup: a leaky encoder's sup|K| |Xi(0)| term vanishes (THEORY 9.2)
     for lk in low.spiking:
         enc = None if loop is None else loop.link(lk.name).encoder
         if enc is not None:
-            spikes[lk.role.destination] = spike_error_bound(low, enc, tol=tol, link=lk.name)
-    spike = spikes["yhat"]
+            spikes_lim[lk.role.destination], spikes[lk.role.destination] = spike_error_bounds(low, enc, tol=tol,
+                                                                                              link=lk.name)
+    spike, spike_lim = spikes["yhat"], spikes_lim["yhat"]
     d_sup = np.array([c.sup for c in an.dist])
     nf_lim, nf_all = an.filtered_noise
     S_all, S_lim = [], []
     for name, _ in _bound_groups(low):
         if name == "v":  # the controller input: the filtered noise and its link's spike error
             S_all.append(np.linalg.norm(spike + nf_all))
-            S_lim.append(np.linalg.norm(spike + nf_lim))
+            S_lim.append(np.linalg.norm(spike_lim + nf_lim))
         elif name == "d":
             S_all.append(np.linalg.norm(d_sup))
             S_lim.append(np.linalg.norm(d_sup))
         else:  # another link's destination: its spike error alone
             S_all.append(np.linalg.norm(spikes[name[1:]]))
-            S_lim.append(np.linalg.norm(spikes[name[1:]]))
+            S_lim.append(np.linalg.norm(spikes_lim[name[1:]]))
     w_all = np.array(S_all) ** 2
     # The search's objective weights: S_g^2, each at least LMI_WEIGHT_FLOOR of the largest
     # for a loop not of the seed's structure (any weights give a sound bound, evaluated
@@ -639,7 +676,7 @@ def lmi_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         direct = np.concatenate([_direct_v(low, lk, spike + nf_all) for lk in low.spiking])
         settle_lim = s.bound_sq(np.array(S_lim) ** 2) / s.output_gain if s.output_gain else math.inf
         tight = replace(tight, s_reach_lim=np.sqrt(problem.row_gains(s, rows) * settle_lim) + np.concatenate(
-            [_direct_v(low, lk, spike + nf_lim) for lk in low.spiking]))
+            [_direct_v(low, lk, spike_lim + nf_lim) for lk in low.spiking]))
     if an.r0 is not None:
         reach = _lmi_output_reach(problem, (*search.tried, *transient), w_all, an, rows=rows)
         tight = replace(tight, y_reach_all=reach if direct is None else reach + direct)

@@ -76,6 +76,9 @@ def reference_simulate(loop: ClosedLoop, x_p0: ArrayLike, x_f0: ArrayLike, x_c0:
     if np.any(np.asarray(getattr(enc, "refractory", 0.0)) > 0):  # not the ideal encoder: never simulate it as one
         raise SimulationError("the reference simulator has no refractory windows (THEORY 9.1) yet; the compiled "
                               "simulator (spikecert.simulate.simulate_one) has them")
+    if np.any(np.asarray(getattr(enc, "leak", 0.0)) > 0):  # THEORY 9.2: never simulate a leaky neuron as the ideal one
+        raise SimulationError("the reference simulator has no leaky potentials (THEORY 9.2) yet: a leaky encoder "
+                              "(leak > 0) is not simulated")
     n_y = enc.n_y
     thr = np.asarray(enc.thresholds, float).ravel()  # neuron k = 2 i + l
     amp = np.asarray(enc.amplitudes, float)

@@ -45,6 +45,7 @@ from ..model.encoders import (
     DEFAULT_ENCODER,
     AbstractEncoder,
     IntegrateAndFire,
+    LeakyIntegrateAndFire,
     RefractoryIntegrateAndFire,
     encoder_kind,
 )
@@ -299,11 +300,24 @@ def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
 def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder]:
     """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire).
     Integrate-and-fire with ``refractory`` (or ``refractory_mode``) is the refractory kind
-    (THEORY 9.1: a refractory period is a parameter of the integrate-and-fire neuron)."""
+    (THEORY 9.1: a refractory period is a parameter of the integrate-and-fire neuron); with
+    ``leak`` it is the leaky kind (THEORY 9.2), which refuses ``refractory`` beside it."""
     name = table.get("kind", DEFAULT_ENCODER)
-    if name == "iaf" and ("refractory" in table or "refractory_mode" in table):
+    both = [k for k in ("refractory", "refractory_mode") if k in table]
+    if both and ("leak" in table or name == LeakyIntegrateAndFire.kind):
+        raise SpecError("is not supported yet together with leak (a leaky refractory neuron is not certified: "
+                        "THEORY 9.2 and 9.1 are proved apart)", path=f"{prefix}.{both[0]}", found=table[both[0]],
+                        expected="leak alone, or refractory without leak")
+    if name == "iaf" and "leak" in table:
+        name = LeakyIntegrateAndFire.kind
+    elif name == "iaf" and ("refractory" in table or "refractory_mode" in table):
         name = RefractoryIntegrateAndFire.kind
-    return encoder_kind(name, path=f"{prefix}.kind")
+    kind = encoder_kind(name, path=f"{prefix}.kind")
+    foreign = [k for k in table if k != "kind" and k not in kind.spec_keys]
+    if foreign:  # another kind's key (e.g. leak beside kind = "iaf-refractory") would be ignored without a word
+        raise SpecError(f'is not a key of the encoder kind "{kind.kind}"', path=f"{prefix}.{foreign[0]}",
+                        found=table[foreign[0]], expected=", ".join(sorted(kind.spec_keys)))
+    return kind
 
 
 def _link(ctx: _Context, t: Mapping[str, Any], plant: Plant, name: str) -> _Link:

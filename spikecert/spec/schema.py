@@ -22,7 +22,8 @@ SUPPORTED_VERSIONS = frozenset({1, 2})
 #: spikecert.model.ENCODERS; written out so that reading the spec's keys imports no
 #: numpy, tests/spec/test_schema.py holds them equal).
 ENCODER_KEYS: frozenset[str] = frozenset({"kind", "threshold", "amplitude_ratio", "initial_potential", "refractory",
-                                          "refractory_mode"})
+                                          "refractory_mode",
+                                          "leak"})
 
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",

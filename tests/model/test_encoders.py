@@ -14,7 +14,7 @@ from spikecert.certify import certify
 from spikecert.errors import SpecError
 from spikecert.model import ENCODERS, AbstractEncoder, Encoder, IntegrateAndFire, Link
 from spikecert.model.channels import CHANNELS, IDEAL, AbstractChannel
-from spikecert.model.encoders import RefractoryIntegrateAndFire
+from spikecert.model.encoders import LeakyIntegrateAndFire, RefractoryIntegrateAndFire
 from spikecert.simulate import simulate_one
 from spikecert.simulate.simulator import KERNEL_ENCODERS
 from spikecert.spec import load_spec
@@ -45,7 +45,8 @@ def _spec(tmp_path: Path, kind: str) -> Path:
 
 
 def test_the_registry_and_the_contract():
-    assert ENCODERS == {"iaf": IntegrateAndFire, "iaf-refractory": RefractoryIntegrateAndFire}
+    assert ENCODERS == {"iaf": IntegrateAndFire, "iaf-refractory": RefractoryIntegrateAndFire,
+                        "lif": LeakyIntegrateAndFire}
     assert Encoder is IntegrateAndFire and issubclass(RefractoryIntegrateAndFire, IntegrateAndFire)
     assert issubclass(IntegrateAndFire, AbstractEncoder) and IntegrateAndFire.kind == "iaf"
     assert IntegrateAndFire.kernel_code in KERNEL_ENCODERS

@@ -11,16 +11,20 @@ from __future__ import annotations
 
 from ...errors import SpecError
 from .base import AbstractEncoder as AbstractEncoder
+from .base import ErrorFunctional as ErrorFunctional
 from .base import absorbed_gain as absorbed_gain
 from .iaf import IntegrateAndFire as IntegrateAndFire
+from .leaky import LeakyIntegrateAndFire as LeakyIntegrateAndFire
 from .refractory import RefractoryIntegrateAndFire as RefractoryIntegrateAndFire
 
 __all__ = ["AbstractEncoder", "IntegrateAndFire", "RefractoryIntegrateAndFire", "ENCODERS", "DEFAULT_ENCODER",
-           "encoder_kind", "absorbed_gain"]
+           "encoder_kind", "absorbed_gain",
+           "ErrorFunctional", "LeakyIntegrateAndFire"]
 
 #: The encoder kinds, by the name a spec gives (``encoder.kind``).
 ENCODERS: dict[str, type[AbstractEncoder]] = {"iaf": IntegrateAndFire,
-                                              "iaf-refractory": RefractoryIntegrateAndFire}
+                                              "iaf-refractory": RefractoryIntegrateAndFire,
+                                              "lif": LeakyIntegrateAndFire}
 #: The kind of an encoder table without ``kind``.
 DEFAULT_ENCODER = "iaf"
 

@@ -6,7 +6,10 @@ must implement:
 
 1. **The set its integrated error lives in**: :meth:`AbstractEncoder.error_box`, the box
    [lo, hi] that E_i(t) = int_0^t (s_i - s_spikes,i) stays in for all t >= 0, in threshold
-   units (the E-box of THEORY 2; every bound of certify is a linear functional of it).
+   units (the E-box of THEORY 2; every bound of certify is a linear functional of it), and
+   :meth:`AbstractEncoder.error_functional`, the functional certify bounds a link's part
+   of a row with (:class:`ErrorFunctional`: the E-box against the kernel's derivative H
+   by default; a leaky encoder's potentials' box against H + a K, THEORY 9.2).
 2. **Its dwell time given a bound on its input**: :meth:`AbstractEncoder.dwell_time`,
    the least time between two spikes of each neuron when the input it integrates is
    bounded (THEORY 3.9; the certificate's min_interspike_time and dwell_time_from_t0).
@@ -47,11 +50,12 @@ per-channel code inside the pair); none exists yet.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["AbstractEncoder", "absorbed_gain"]
+__all__ = ["AbstractEncoder", "ErrorFunctional", "absorbed_gain"]
 
 
 def absorbed_gain(ratios: np.ndarray) -> np.ndarray:
@@ -59,6 +63,31 @@ def absorbed_gain(ratios: np.ndarray) -> np.ndarray:
     THEORY section 1): the mean of the channel's two amplitude/threshold ratios, exact when
     they are equal (check amplitude_threshold).  The one place kappa is computed."""
     return np.asarray(ratios, dtype=float).mean(axis=1)
+
+
+@dataclass(frozen=True)
+class ErrorFunctional:
+    """Which kernel functional and which box bound a link's part of a row (THEORY 9.0, 9.2).
+
+    For a row r with kernel K(u) = r exp(A u) B_e (atom K(0), H = K'), the link's part is
+    -sum_i R_ri(t).  ``leak`` None: R = K(0) E(t) + int H E(t - u) du with E in the box
+    [``lo``, ``hi``] (the ideal E-box, :func:`spikecert.certify.bounds.box_response`).
+    ``leak`` (n_y x 2, a_il per neuron): the box is the potentials' range Xi in
+    [-Delta_i2, Delta_i1] = [``lo``, ``hi``], the kernel of neuron l is H + a_il K (atom
+    K(0)), and |R| <= max(up, down) (up = Delta_1 pos_1 + Delta_2 neg_2, down =
+    Delta_1 neg_1 + Delta_2 pos_2) for all t, plus sup_t |K| ``initial`` in a bound from
+    t = 0 (``initial`` = |Xi_i(0)|, 0 in the limsup: K(t) -> 0).
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    leak: np.ndarray | None = None
+    initial: np.ndarray | None = None
+
+    @property
+    def ideal(self) -> bool:
+        """The E-box functional of THEORY 2 (no leak)."""
+        return self.leak is None
 
 
 class AbstractEncoder:
@@ -81,6 +110,12 @@ class AbstractEncoder:
     def error_box(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - the contract
         """Item 1: the box [lo, hi] of the integrated error, per channel."""
         raise NotImplementedError
+
+    def error_functional(self) -> ErrorFunctional:
+        """Item 1: the functional certify bounds the link's part of a row with: by default
+        the E-box of :meth:`error_box` against the kernel's derivative (THEORY 2)."""
+        lo, hi = self.error_box()
+        return ErrorFunctional(lo, hi)
 
     def dwell_time(self, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
         """Item 2: each neuron's least time between spikes, its input bounded by ``pos``
