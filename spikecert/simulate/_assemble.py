@@ -363,6 +363,7 @@ def assemble(lowered: LoweredLoop, *, continuous: bool, max_step: float, signal_
         progs=Programs(code_all, code_off, consts_all, const_off, np.zeros(1), stack.copy())
         if generic_noise else None,
         refractory=np.array(getattr(enc, "refractory", np.zeros_like(enc.thresholds)), float),
+        leak=np.array(getattr(enc, "leak", np.zeros_like(enc.thresholds)), float),
     )
     return Assembled(ode=ode, encoder=encoder, n_p=n_p, n_f=n_f, n_c=n_c, n_y=n_y, h_max=float(h_max),
                      stack_size=max(depth, 1), n_g=n - n_p - n_f - n_c, n_split=len(split.waves),

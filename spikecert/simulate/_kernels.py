@@ -149,6 +149,7 @@ class EncoderModel(NamedTuple):
     J: FloatArray
     progs: Programs | None      # Programs for non-sinusoidal noise, or None
     refractory: FloatArray      # tau_r per neuron (n_y x 2; zeros for an encoder without; the postpone pair reads it)
+    leak: FloatArray            # a per neuron (n_y x 2; zeros for an encoder without): xi' = -a xi + y^+- (THEORY 9.2)
 
 
 class KernelState(NamedTuple):
@@ -899,12 +900,66 @@ def _scan_channel(c: int, ta: float, tb: float, t0: float, h: float, xi: FloatAr
     return tb
 
 
+#: The leaky potentials' weighted integrals (:func:`_y_weighted`): Gauss-Legendre on
+#: sub-intervals where the leak's exponent and each sinusoid's phase change by at most
+#: this much (the 8-point rule's error is then below 1e-13 of the integral).
+LEAK_GL_SPAN = 0.5
+
+
+@_inline
+def _y_weighted(c: int, a: float, b: float, T: float, rate: float, t0: float, h: float, enc: EncoderModel,
+                cy: FloatArray) -> float:
+    """int_a^b exp(-rate (T - u)) y_c(u) du (THEORY 9.2: the leaky potential's input),
+    composite 8-point Gauss-Legendre on sub-intervals of at most LEAK_GL_SPAN in rate u and
+    in the phase of each sinusoid of channel c; the plain integral at rate 0."""
+    if rate == 0.0:
+        return _y_integral(c, a, b, t0, h, enc, cy)
+    width = b - a
+    if width <= 0.0:
+        return 0.0
+    fast = rate
+    for k in range(enc.w_ptr[c], enc.w_ptr[c + 1]):
+        fast = max(fast, abs(enc.w_w[k]))
+    n_sub = max(1, int(math.ceil(fast * width / LEAK_GL_SPAN)))
+    sub = width / n_sub
+    acc = 0.0
+    for j in range(n_sub):
+        lo = a + j * sub
+        part = 0.0
+        for k in range(8):
+            u = lo + GL_X[k] * sub
+            part += GL_W[k] * math.exp(-rate * (T - u)) * _y(c, u, t0, h, enc, cy)
+        acc += part * sub
+    return acc
+
+
+@_inline
+def _leaky_potential(c: int, lo: int, xi_a: float, ta: float, t: float, t0: float, h: float, enc: EncoderModel,
+                     wk: KernelWork) -> float:
+    """Neuron (c, lo)'s leaky potential at t in [ta, end of the stored pieces] from xi_a at
+    ta: xi_a exp(-a (t - ta)) + int_ta^t exp(-a (t - u)) y^+- (u) du over the stored
+    sign-constant pieces of its sign (THEORY 9.2)."""
+    rate = enc.leak[c, lo]
+    v = xi_a * math.exp(-rate * (t - ta))
+    want = 1 if lo == 0 else -1
+    for p in range(wk.npc[c]):
+        pa = wk.pa[c, p]
+        if pa >= t:
+            break
+        if wk.ps[c, p] != want:
+            continue
+        v += want * _y_weighted(c, pa, min(wk.pb[c, p], t), t, rate, t0, h, enc, wk.cy)
+    return v
+
+
 @_jit
 def _advance_channel(c: int, ta: float, t_end: float, t0: float, h: float, xi: FloatArray, I: FloatArray,
                      enc: EncoderModel, wk: KernelWork) -> None:
-    """Add the integrals of the stored pieces over [ta, t_end] to xi[c] and I[c]."""
+    """Add the integrals of the stored pieces over [ta, t_end] to xi[c] and I[c]; a leaky
+    channel's potentials follow xi' = -a xi + y^+- instead (:func:`_leaky_potential`)."""
     cy = wk.cy
     generic = enc.w_gen[c] >= 0
+    leaky = enc.leak[c, 0] > 0.0 or enc.leak[c, 1] > 0.0
     for p in range(wk.npc[c]):
         a = wk.pa[c, p]
         if a >= t_end:
@@ -913,11 +968,17 @@ def _advance_channel(c: int, ta: float, t_end: float, t0: float, h: float, xi: F
         if sg == 0:
             continue
         J = wk.pj[c, p] if wk.pb[c, p] <= t_end else sg * _y_integral(c, a, t_end, t0, h, enc, cy)
-        xi[c, 0 if sg > 0 else 1] += J
+        if not leaky:
+            xi[c, 0 if sg > 0 else 1] += J
         if generic:
             I[c] += sg * J
     if not generic:  # the running integral in one piece, independent of the split
         I[c] += _y_integral(c, ta, t_end, t0, h, enc, cy)
+    if leaky:
+        x0 = _leaky_potential(c, 0, xi[c, 0], ta, t_end, t0, h, enc, wk)
+        x1 = _leaky_potential(c, 1, xi[c, 1], ta, t_end, t0, h, enc, wk)
+        xi[c, 0] = x0
+        xi[c, 1] = x1
 
 
 @_inline

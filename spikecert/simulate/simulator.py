@@ -28,6 +28,7 @@ from ..errors import SimulationError, SpecError
 from ..model import ClosedLoop, LoweredLoop
 from . import _kernels as K
 from ._assemble import Assembled, assemble
+from ._leaky import LEAKY_PAIR
 from ._refractory import POSTPONE_PAIR
 from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
@@ -43,6 +44,7 @@ __all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "lar
 #: entry here, ``KERNEL_ENCODERS[code] = EncoderPair.of(scan, fire)``.  An encoder kind
 #: whose code is not here certifies but is refused by the simulator, naming its kind.
 KERNEL_ENCODERS: dict[int, K.EncoderPair] = {0: K.IAF_PAIR, 1: POSTPONE_PAIR}
+KERNEL_ENCODERS[3] = LEAKY_PAIR  # the leaky integrate-and-fire's (THEORY 9.2, :mod:`._leaky`)
 
 
 @dataclass(frozen=True)
@@ -202,6 +204,11 @@ def _setup(loop: ClosedLoop, horizon: float, window: tuple[float, float], contin
     lowered = loop.lower()
     pair = _kernel_pair(loop, continuous)
     asm = _assembled(lowered, continuous, options)
+    leaky = np.any(asm.encoder.leak > 0, axis=1)
+    if not continuous and np.any(leaky & (asm.encoder.w_gen >= 0)):  # the first-root isolation needs sup |y|
+        raise SimulationError("a leaky encoder (THEORY 9.2) is simulated only where its channels' noise is zero or "
+                              "a sum of sinusoids (the first crossing of a leaky potential is isolated with a bound "
+                              "of the input's variation, which a generic formula does not give)")
     env_c, env_sigma, env_b = (0.0, 0.0, 0.0) if envelope is None else envelope.as_tuple()
     settings = K.KernelSettings.make(
         t_end=horizon, rtol=options.rtol, atol=options.atol, h_max=asm.h_max,
