@@ -23,7 +23,8 @@ import compare_certificates as golden  # noqa: E402  (tools/ is not a package)
 SLOW = {"examples/single_link_manipulator.toml", "examples/single_link_manipulator_actuator.toml",
         "examples/single_link_manipulator_design.toml", "examples/single_link_manipulator_refractory.toml",
         "examples/cart_pendulum.toml",
-        "tests/certify/specs/high_gain_observer.toml"}
+        "tests/certify/specs/high_gain_observer.toml",
+        "examples/single_link_manipulator_leaky.toml"}
 
 
 def _param(spec: str):

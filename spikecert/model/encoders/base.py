@@ -71,7 +71,7 @@ class ErrorFunctional:
 
     For a row r with kernel K(u) = r exp(A u) B_e (atom K(0), H = K'), the link's part is
     -sum_i R_ri(t).  ``leak`` None: R = K(0) E(t) + int H E(t - u) du with E in the box
-    [``lo``, ``hi``] (the ideal E-box, :func:`spikecert.certify.bounds.box_response`).
+    [``lo``, ``hi``] (the ideal E-box, ``spikecert.certify.bounds.box_response``).
     ``leak`` (n_y x 2, a_il per neuron): the box is the potentials' range Xi in
     [-Delta_i2, Delta_i1] = [``lo``, ``hi``], the kernel of neuron l is H + a_il K (atom
     K(0)), and |R| <= max(up, down) (up = Delta_1 pos_1 + Delta_2 neg_2, down =
