@@ -369,8 +369,14 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
         worst = min(worst, m)
         t0 = b.dwell_time_from_t0
         t0_txt = f", from t = 0: {float(np.min(t0)):.3g} s" if t0 else ""
-        parts.append(f"{b.label}: min inter-spike time once the transient has decayed {m:.4g} s "
-                     f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
+        if t0 and not math.isfinite(float(np.min(t0))):
+            t0_txt = ", from t = 0: no neuron fires"
+        if math.isfinite(m):
+            parts.append(f"{b.label}: min inter-spike time once the transient has decayed {m:.4g} s "
+                         f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
+        else:  # every certified input at or below what its neuron transmits (0, or a leak's a Delta)
+            parts.append(f"{b.label}: no neuron fires once the transient has decayed (each one's certified input "
+                         f"stays at or below its silence threshold: 0, or a leaky neuron's a Delta){t0_txt}")
     return _result("zeno_dwell_time", status="warn" if missing else "pass",
                    margin=worst if math.isfinite(worst) else None,
                    detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts + missing))

@@ -182,6 +182,8 @@ def test_leak_silence_fails_where_the_channel_is_proven_silent(tmp_path):
     entry = _entry(cert)
     assert entry.ultimate_bound_xp < 10.0 * DELTA
     assert np.isinf(np.asarray(entry.min_interspike_time)).all()
+    zeno = _check(cert, "zeno_dwell_time")  # said in words, not "inf s (max rate 0/s)"
+    assert "no neuron fires once the transient has decayed" in zeno.detail and "inf" not in zeno.detail
 
 
 def test_leak_silence_skips_without_a_leak(tmp_path):
