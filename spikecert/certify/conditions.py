@@ -515,22 +515,30 @@ def check_leak_silence(ctx: CheckContext, link: str, check_id: str) -> CheckResu
     a = np.asarray(getattr(lk.encoder, "leak", np.zeros((lk.n, 2))), dtype=float)
     if not np.any(a > 0):
         return _result(check_id, status="skip", detail=f"the {link} link has no leak (a = 0)")
-    th = np.asarray(lk.encoder.thresholds, dtype=float) if lk.encoder is not None else np.ones_like(a)
-    silence = a * th
-    words = "; ".join(f"s_{i + 1}^{'+-'[l]} {silence[i, l]:.4g}" for i in range(lk.n) for l in range(2))
+
+    def words(silence: np.ndarray) -> str:
+        return "; ".join(f"s_{i + 1}^{'+-'[l]} {silence[i, l]:.4g}" for i in range(lk.n) for l in range(2))
+
     spiking = [b for b in (ctx.bounds or ()) if not b.continuous and b.min_interspike_time is not None]
+    encoders = {c.key: c.loop.link(link).encoder for c in ctx.study.cases if not c.continuous}
+    spiking = [b for b in spiking if encoders.get(b.key) is not None]
     if not spiking:
-        return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {words}; no steady bound of the "
-                       "encoder input was computed to judge them with", data=dict(silence=silence.tolist()))
-    worst, worst_at, cases, silent_at = math.inf, "", [], ""
+        assert lk.encoder is not None  # a spiking link
+        return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {words(a * lk.encoder.thresholds)}; "
+                       "no steady bound of the encoder input was computed to judge them with")
+    worst, worst_at, cases, silent_at, texts = math.inf, "", [], "", []
     for b in spiking:
+        enc = encoders[b.key]  # this case's thresholds
+        silence = a * np.asarray(enc.thresholds, dtype=float)
         isi = np.asarray(b.min_interspike_time, dtype=float)[lk.channels]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            Y = np.where(a > 0, silence / -np.expm1(-a * isi), np.inf)  # inverts the leak's dwell time
+            Y = np.where(a > 0, enc.input_bound(isi), np.inf)  # inverts the leak's dwell time
             ratio = np.where(np.isinf(isi), 0.0, np.where(a > 0, Y / np.where(a > 0, silence, 1.0), np.inf))
         best = ratio.max(axis=1)  # a channel transmits if one of its neurons may fire
         i = int(np.argmin(best))
-        cases.append(dict(case=b.label, input_bound=[[_finite(v) for v in row] for row in Y.tolist()],
+        texts.append(f"{b.label}: {words(silence)}")
+        cases.append(dict(case=b.label, silence=silence.tolist(), input_bound=[[_finite(v) for v in row]
+                                                                               for row in Y.tolist()],
                           silent=np.isinf(isi).tolist()))
         if best[i] < worst:
             worst, worst_at = float(best[i]), f"{b.label}, channel {i + 1}"
@@ -540,12 +548,12 @@ def check_leak_silence(ctx: CheckContext, link: str, check_id: str) -> CheckResu
     ok = not silent_at
     if not ok:
         worst_at = silent_at
-    detail = (f"inputs at or below a Delta are never transmitted: {words}; worst max_l Y / (a Delta) = {worst:.4g} at "
-              f"{worst_at}")
+    detail = (f"inputs at or below a Delta are never transmitted ({'; '.join(texts)}); worst max_l Y / (a Delta) = "
+              f"{worst:.4g} at {worst_at}")
     detail += ("" if ok else ": both neurons' certified steady inputs are at or below their silence thresholds, so "
                "the channel sends no spike once the transient has decayed (the feedback through it is cut)")
     return _result(check_id, status="pass" if ok else "fail", margin=worst - 1.0 if math.isfinite(worst) else None,
-                   detail=detail, data=dict(leak=a.tolist(), silence=silence.tolist(), cases=cases))
+                   detail=detail, data=dict(leak=a.tolist(), cases=cases))
 
 
 def _finite(value: float) -> float | None:

@@ -159,6 +159,10 @@ def test_the_leak_dwell_time():
     # Y <= a Delta: never fires again (inf), at the silence threshold itself too
     assert np.isinf(enc.dwell_time(np.array([0.2]), np.array([0.0]))).all()
     assert math.isfinite(enc.dwell_time(np.array([0.2 * (1 + 1e-12)]), np.array([1.0]))[0, 0])
+    # input_bound inverts it (bound_quality and leak_silence read the Y behind a dwell time)
+    Y2 = np.array([0.7])
+    np.testing.assert_allclose(enc.input_bound(enc.dwell_time(Y2, Y2)), [[0.7, 0.7]], rtol=1e-12)
+    np.testing.assert_allclose(enc.input_bound(np.array([[np.inf, np.inf]])), [[0.2, 0.0]])
 
 
 def test_leak_silence_prints_the_thresholds_and_passes_on_loop_t(tmp_path):
@@ -169,7 +173,25 @@ def test_leak_silence_prints_the_thresholds_and_passes_on_loop_t(tmp_path):
     # Y / (a Delta) - 1 with Y the steady input bound, here the ultimate bound on |x|
     assert res.margin == pytest.approx(entry.ultimate_bound_xp / (2.0 * DELTA) - 1, rel=1e-9)
     assert "s_1^+ 0.1; s_1^- 0.1" in res.detail
-    np.testing.assert_allclose(res.data["silence"], [[0.1, 0.1]])
+    np.testing.assert_allclose(res.data["cases"][0]["silence"], [[0.1, 0.1]])
+
+
+def test_leak_silence_reads_each_case_at_its_own_thresholds(tmp_path):
+    """Two threshold cases: a Delta and the Y behind each case's dwell time at that case's
+    Delta (on loop T the steady input bound is the ultimate bound on |x|)."""
+    path = _spec(tmp_path, 2.0)
+    path.write_text(path.read_text(encoding="utf-8").replace("thresholds = [0.05]", "thresholds = [0.05, 0.1]"),
+                    encoding="utf-8")
+    cert = certify(load_spec(path))
+    res = _check(cert)
+    entries = [b for b in cert.bounds if not b.continuous]
+    assert res.status == "pass" and len(res.data["cases"]) == 2
+    for entry, case, delta in zip(entries, res.data["cases"], (0.05, 0.1)):
+        np.testing.assert_allclose(case["silence"], [[2.0 * delta] * 2], rtol=1e-15)
+        np.testing.assert_allclose(case["input_bound"], [[entry.ultimate_bound_xp] * 2], rtol=1e-9)
+    assert "s_1^+ 0.2" in res.detail
+    worst = min(b.ultimate_bound_xp / (2.0 * d) for b, d in zip(entries, (0.05, 0.1)))
+    assert res.margin == pytest.approx(worst - 1, rel=1e-9)
 
 
 def test_leak_silence_fails_where_the_channel_is_proven_silent(tmp_path):

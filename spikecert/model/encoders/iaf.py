@@ -121,6 +121,12 @@ class IntegrateAndFire(AbstractEncoder):
         with np.errstate(divide="ignore"):
             return np.stack([th[:, 0] / pos, th[:, 1] / neg], axis=1)
 
+    def input_bound(self, dwell: np.ndarray) -> np.ndarray:
+        """The input bound Y per neuron whose dwell time (:meth:`dwell_time`) is ``dwell``
+        (n_y x 2): Delta / dwell, its inverse (0 for a neuron that never fires)."""
+        with np.errstate(divide="ignore"):
+            return self.thresholds / np.asarray(dwell, dtype=float)
+
     @classmethod
     def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray, initial_fraction: np.ndarray,
                   **params: Any) -> "IntegrateAndFire":

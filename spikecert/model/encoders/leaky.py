@@ -83,6 +83,16 @@ class LeakyIntegrateAndFire(IntegrateAndFire):
             leaky = np.where(x < 1, -np.log1p(-np.minimum(x, 1.0)) / np.where(a > 0, a, 1.0), np.inf)
         return np.where(a > 0, leaky, ideal)
 
+    def input_bound(self, dwell: np.ndarray) -> np.ndarray:
+        """The input bound Y per neuron whose leak dwell time is ``dwell``: a Delta /
+        (1 - exp(-a dwell)) (Delta / dwell at a = 0); a Delta for a neuron that never fires
+        (dwell inf: its input is at most that)."""
+        d = np.asarray(dwell, dtype=float)
+        a, th = self.leak, self.thresholds
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            leaky = a * th / -np.expm1(-a * np.where(a > 0, d, 1.0))
+        return np.where(a > 0, leaky, IntegrateAndFire.input_bound(self, d))
+
     def for_channels(self, n: int) -> "LeakyIntegrateAndFire":
         if not self.broadcast:
             return self
