@@ -520,12 +520,14 @@ def check_leak_silence(ctx: CheckContext, link: str, check_id: str) -> CheckResu
         return "; ".join(f"s_{i + 1}^{'+-'[l]} {silence[i, l]:.4g}" for i in range(lk.n) for l in range(2))
 
     spiking = [b for b in (ctx.bounds or ()) if not b.continuous and b.min_interspike_time is not None]
-    encoders = {c.key: c.loop.link(link).encoder for c in ctx.study.cases if not c.continuous}
-    spiking = [b for b in spiking if encoders.get(b.key) is not None]
+    encoders = {c.key: enc for c in ctx.study.cases if not c.continuous
+                for enc in (c.loop.link(link).encoder,) if enc is not None}
+    spiking = [b for b in spiking if b.key in encoders]
     if not spiking:
         assert lk.encoder is not None  # a spiking link
-        return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {words(a * lk.encoder.thresholds)}; "
-                       "no steady bound of the encoder input was computed to judge them with")
+        first = words(a * lk.encoder.thresholds)
+        return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {first}; no steady bound of "
+                       "the encoder input was computed to judge them with")
     worst, worst_at, cases, silent_at, texts = math.inf, "", [], "", []
     for b in spiking:
         enc = encoders[b.key]  # this case's thresholds

@@ -229,7 +229,7 @@ def _drive(ctx: CheckContext, b: BoundEntry, key: str) -> _Drive | None:
             total = float(th[i, l] / v[i, l] if key == "dwell_time_from_t0" else v[i, l] * th[i, l])
         else:  # the Y behind the encoder's own dwell-time formula (a leak's is not Delta / Y)
             dwell = v if key == "dwell_time_from_t0" else 1.0 / v
-            total = float(getattr(enc, "input_bound")(dwell)[i, l])
+            total = float(enc.input_bound(dwell)[i, l])
     low = ctx.low
     w_sup = np.array([c.sup for c in ctx.noise])
     offsets = np.concatenate([lk.offset for lk in low.spiking])

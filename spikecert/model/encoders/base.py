@@ -12,7 +12,9 @@ must implement:
    by default; a leaky encoder's potentials' box against H + a K, THEORY 9.2).
 2. **Its dwell time given a bound on its input**: :meth:`AbstractEncoder.dwell_time`,
    the least time between two spikes of each neuron when the input it integrates is
-   bounded (THEORY 3.9; the certificate's min_interspike_time and dwell_time_from_t0).
+   bounded (THEORY 3.9; the certificate's min_interspike_time and dwell_time_from_t0), and
+   its inverse :meth:`AbstractEncoder.input_bound` (the checks that read the bound behind
+   a dwell time).
 3. **Its conditions, as certificate lines**: :attr:`AbstractEncoder.conditions`, the
    ids of the checks of :func:`spikecert.certify.registry.link_checks` that hold it to
    its box (integrate-and-fire: ``amplitude_threshold``, alpha = Delta; a regional
@@ -120,6 +122,10 @@ class AbstractEncoder:
     def dwell_time(self, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
         """Item 2: each neuron's least time between spikes, its input bounded by ``pos``
         (the positive neurons', per channel) and ``neg``."""
+        raise NotImplementedError
+
+    def input_bound(self, dwell: np.ndarray) -> np.ndarray:  # pragma: no cover - the contract
+        """Item 2's inverse: the input bound per neuron whose dwell time is ``dwell``."""
         raise NotImplementedError
 
     @classmethod
