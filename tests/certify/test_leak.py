@@ -250,3 +250,32 @@ def test_the_judge_beats_no_bound_from_the_worst_states(tmp_path, monkeypatch, l
                 assert least_isi >= dwell
         assert worst_late <= entry.ultimate_bound_xp
     assert worst_all > 0.5 and worst_late > 0.25  # the runs reached their bounds' scale
+
+
+REGION = ROOT / "tests" / "falsify" / "data" / "local_region.toml"
+
+
+def test_the_lmi_route_takes_the_leaky_decoder_error_limsup_and_all_time_apart(tmp_path):
+    """A nonlinear loop (the pendulum with a local Lipschitz region: the ISS-LMI route, its
+    envelope and its region invariance): the controller input's y_hat_e bound is the leaky
+    decoder functional (filter 10 / (s + 10), Delta = 0.01: (10 + 10 - a) Delta, 0.18 at a = 2,
+    against the ideal 2 * 10 Delta), plus sup|K| |Xi(0)| = 10 * 0.9 Delta only in the
+    all-time bounds: the LMI's ultimate bound does not move with xi(0), its envelope's b does."""
+    def cert_of(keys: str):
+        path = tmp_path / "region.toml"
+        path.write_text(REGION.read_text(encoding="utf-8").replace("amplitude_ratio = 1\n", keys, 1), encoding="utf-8")
+        cert = certify(load_spec(path))
+        assert cert.certified
+        return _entry(cert)
+
+    ideal = cert_of("amplitude_ratio = 1\n")
+    zero = cert_of("amplitude_ratio = 1\nleak = 2.0\n")
+    high = cert_of("amplitude_ratio = 1\nleak = 2.0\ninitial_potential = [[0.9, 0], [0.9, 0]]\n")
+    np.testing.assert_allclose(ideal.tight.lmi.controller_input.bound, [0.2, 0.2], rtol=1e-6)
+    np.testing.assert_allclose(zero.tight.lmi.controller_input.bound, [0.18, 0.18], rtol=1e-6)
+    np.testing.assert_allclose(high.tight.lmi.controller_input.bound, [0.18 + 0.09, 0.18 + 0.09], rtol=1e-6)
+    lmi = {name: next(r.ultimate_bound_xp for r in e.details.routes if r.route == "lmi")
+           for name, e in (("zero", zero), ("high", high))}
+    assert lmi["high"] == pytest.approx(lmi["zero"], rel=1e-9)
+    assert high.envelope.b > zero.envelope.b * 1.2
+    assert high.ultimate_bound_xp == zero.ultimate_bound_xp  # the E-box route's limsup: Xi(0) plays no part
