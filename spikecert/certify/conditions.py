@@ -525,13 +525,15 @@ def check_leak_silence(ctx: CheckContext, link: str, check_id: str) -> CheckResu
     spiking = [b for b in spiking if b.key in encoders]
     if not spiking:
         assert lk.encoder is not None  # a spiking link
-        first = words(a * lk.encoder.thresholds)
+        with np.errstate(over="ignore"):
+            first = words(a * lk.encoder.thresholds)
         return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {first}; no steady bound of "
                        "the encoder input was computed to judge them with")
     worst, worst_at, cases, silent_at, texts = math.inf, "", [], "", []
     for b in spiking:
         enc = encoders[b.key]  # this case's thresholds
-        silence = a * np.asarray(enc.thresholds, dtype=float)
+        with np.errstate(over="ignore"):
+            silence = a * np.asarray(enc.thresholds, dtype=float)
         isi = np.asarray(b.min_interspike_time, dtype=float)[lk.channels]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             Y = np.where(a > 0, enc.input_bound(isi), np.inf)  # inverts the leak's dwell time

@@ -871,9 +871,12 @@ def _threshold_overflow(an: Analysis, loop: ClosedLoop | None) -> str | None:
         return None
     th = loop.spike_encoder.thresholds
     scale = float(np.max(th))
-    lo, hi = loop.spike_encoder.error_box()
     pk = an.peak
-    rows = box_response(pk.pos, pk.neg, lo / scale, hi / scale)[:pk.n_p]
+    if loop.spike_encoder.error_functional().ideal:
+        lo, hi = loop.spike_encoder.error_box()
+        rows = box_response(pk.pos, pk.neg, lo / scale, hi / scale)[:pk.n_p]
+    else:  # the encoder's own functional at the thresholds over s (linear in them: THEORY 9.2's box and Xi(0))
+        rows = pk.spike(loop.spike_encoder.with_thresholds(th / scale))[0][:pk.n_p]
     unit = vector_norm(rows)
     if not (math.isfinite(scale) and math.isfinite(unit)) or math.isfinite(unit * scale):
         return None

@@ -279,3 +279,14 @@ def test_the_lmi_route_takes_the_leaky_decoder_error_limsup_and_all_time_apart(t
     assert lmi["high"] == pytest.approx(lmi["zero"], rel=1e-9)
     assert high.envelope.b > zero.envelope.b * 1.2
     assert high.ultimate_bound_xp == zero.ultimate_bound_xp  # the E-box route's limsup: Xi(0) plays no part
+
+
+def test_thresholds_that_overflow_are_explained_with_the_leaky_functional(tmp_path):
+    """Delta = 1e308: no finite bound; the reason gives the spike part per unit Delta of the
+    leaky functional (|H + 2 K|_1 = 5.367 on loop T, rigorous), not the E-box's |K'|_1 = 6.596."""
+    path = _spec(tmp_path, 2.0)
+    path.write_text(path.read_text(encoding="utf-8").replace("thresholds = [0.05]", "thresholds = [1e308]"),
+                    encoding="utf-8")
+    entry = _entry(certify(load_spec(path)))
+    assert entry.ultimate_bound_xp is None
+    assert "5.367 x Delta" in entry.details.reason
