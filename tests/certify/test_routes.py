@@ -25,13 +25,16 @@ def test_each_spike_error_is_bounded_once_per_case_and_the_certificate_is_the_sa
     path = str(ROOT / spec)
     want = certified(path)  # without the counter
     calls: list[str | None] = []
-    real = routes.spike_error_bound
 
-    def counted(*args, **kwargs):
-        calls.append(kwargs.get("link"))
-        return real(*args, **kwargs)
+    def counting(real):
+        def counted(*args, **kwargs):
+            calls.append(kwargs.get("link"))
+            return real(*args, **kwargs)
+        return counted
 
-    monkeypatch.setattr(routes, "spike_error_bound", counted)
+    # bound_case's (all-time) and the LMI route's (limsup and all-time, THEORY 9.2) together
+    monkeypatch.setattr(routes, "spike_error_bound", counting(routes.spike_error_bound))
+    monkeypatch.setattr(routes, "spike_error_bounds", counting(routes.spike_error_bounds))
     got = certify(path)
     thresholds = sum(1 for b in got.bounds if not b.continuous)
     assert thresholds >= 1 and len(calls) == per_case * thresholds
