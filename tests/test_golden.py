@@ -24,7 +24,8 @@ from memo import certified  # noqa: E402
 SLOW = {"examples/single_link_manipulator.toml", "examples/single_link_manipulator_actuator.toml",
         "examples/single_link_manipulator_design.toml", "examples/single_link_manipulator_refractory.toml",
         "examples/cart_pendulum.toml",
-        "tests/certify/specs/high_gain_observer.toml"}
+        "tests/certify/specs/high_gain_observer.toml",
+        "examples/single_link_manipulator_leaky.toml"}
 
 
 def _param(spec: str):

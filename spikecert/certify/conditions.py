@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["check_plant_stabilizable", "check_plant_detectable",
            "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
            "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds",
-           "check_refractory_never_binds", "channels"]
+           "check_refractory_never_binds", "channels",
+           "check_leak_silence"]
 
 
 _result = declared_result
@@ -368,8 +369,14 @@ def check_zeno(ctx: CheckContext) -> CheckResult:
         worst = min(worst, m)
         t0 = b.dwell_time_from_t0
         t0_txt = f", from t = 0: {float(np.min(t0)):.3g} s" if t0 else ""
-        parts.append(f"{b.label}: min inter-spike time once the transient has decayed {m:.4g} s "
-                     f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
+        if t0 and not math.isfinite(float(np.min(t0))):
+            t0_txt = ", from t = 0: no neuron fires"
+        if math.isfinite(m):
+            parts.append(f"{b.label}: min inter-spike time once the transient has decayed {m:.4g} s "
+                         f"(max rate {1 / m:.4g}/s per neuron){t0_txt}")
+        else:  # every certified input at or below what its neuron transmits (0, or a leak's a Delta)
+            parts.append(f"{b.label}: no neuron fires once the transient has decayed (each one's certified input "
+                         f"stays at or below its silence threshold: 0, or a leaky neuron's a Delta){t0_txt}")
     return _result("zeno_dwell_time", status="warn" if missing else "pass",
                    margin=worst if math.isfinite(worst) else None,
                    detail="alpha = Delta: no Zeno behaviour; " + "; ".join(parts + missing))
@@ -492,6 +499,65 @@ def check_refractory_never_binds(ctx: CheckContext, link: str, check_id: str) ->
                "yet")
     return _result(check_id, status="pass" if ok else "fail", margin=worst_ratio - 1.0 if math.isfinite(worst_ratio)
                    else None, detail=detail, data=dict(tau_r=tau.tolist(), largest_tau_r=_finite(largest), cases=cases))
+
+
+def check_leak_silence(ctx: CheckContext, link: str, check_id: str) -> CheckResult:
+    """THEORY 9.2, silence zone: a leaky neuron (i,l) never fires while its input stays at or
+    below a_il Delta_il, so the certificate prints those thresholds, and a channel whose two
+    neurons' certified steady input bounds Y_il (the Y behind ``min_interspike_time``: the
+    leak's dwell time (1/a) ln(Y / (Y - a Delta)) is inf exactly when Y <= a Delta) are both
+    at or below them is proven silent once the transient has decayed: it sends no spike,
+    its decoder reads nothing, and the feedback through it is cut (the bounds hold, the
+    link carries nothing): fail.  Pass otherwise (no channel is proven silent; a neuron may
+    still be silent on a trajectory).  The margin is min over channels and cases of
+    max_l Y_il / (a_il Delta_il) - 1.  Skip without a leak, or without steady bounds."""
+    lk = next(lk for lk in ctx.low.spiking if lk.name == link)
+    a = np.asarray(getattr(lk.encoder, "leak", np.zeros((lk.n, 2))), dtype=float)
+    if not np.any(a > 0):
+        return _result(check_id, status="skip", detail=f"the {link} link has no leak (a = 0)")
+
+    def words(silence: np.ndarray) -> str:
+        return "; ".join(f"s_{i + 1}^{'+-'[l]} {silence[i, l]:.4g}" for i in range(lk.n) for l in range(2))
+
+    spiking = [b for b in (ctx.bounds or ()) if not b.continuous and b.min_interspike_time is not None]
+    encoders = {c.key: enc for c in ctx.study.cases if not c.continuous
+                for enc in (c.loop.link(link).encoder,) if enc is not None}
+    spiking = [b for b in spiking if b.key in encoders]
+    if not spiking:
+        assert lk.encoder is not None  # a spiking link
+        with np.errstate(over="ignore"):
+            first = words(a * lk.encoder.thresholds)
+        return _result(check_id, status="skip", detail=f"silence thresholds a Delta: {first}; no steady bound of "
+                       "the encoder input was computed to judge them with")
+    worst, worst_at, cases, silent_at, texts = math.inf, "", [], "", []
+    for b in spiking:
+        enc = encoders[b.key]  # this case's thresholds
+        with np.errstate(over="ignore"):
+            silence = a * np.asarray(enc.thresholds, dtype=float)
+        isi = np.asarray(b.min_interspike_time, dtype=float)[lk.channels]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            Y = np.where(a > 0, enc.input_bound(isi), np.inf)  # inverts the leak's dwell time
+            ratio = np.where(np.isinf(isi), 0.0, np.where(a > 0, Y / np.where(a > 0, silence, 1.0), np.inf))
+        best = ratio.max(axis=1)  # a channel transmits if one of its neurons may fire
+        i = int(np.argmin(best))
+        texts.append(f"{b.label}: {words(silence)}")
+        cases.append(dict(case=b.label, silence=silence.tolist(), input_bound=[[_finite(v) for v in row]
+                                                                               for row in Y.tolist()],
+                          silent=np.isinf(isi).tolist()))
+        if best[i] < worst:
+            worst, worst_at = float(best[i]), f"{b.label}, channel {i + 1}"
+        dead = np.nonzero(np.all(np.isinf(isi), axis=1))[0]  # the verdict: inf dwell times, not a rounded ratio
+        if dead.size and not silent_at:
+            silent_at = f"{b.label}, channel {int(dead[0]) + 1}"
+    ok = not silent_at
+    if not ok:
+        worst_at = silent_at
+    detail = (f"inputs at or below a Delta are never transmitted ({'; '.join(texts)}); worst max_l Y / (a Delta) = "
+              f"{worst:.4g} at {worst_at}")
+    detail += ("" if ok else ": both neurons' certified steady inputs are at or below their silence thresholds, so "
+               "the channel sends no spike once the transient has decayed (the feedback through it is cut)")
+    return _result(check_id, status="pass" if ok else "fail", margin=worst - 1.0 if math.isfinite(worst) else None,
+                   detail=detail, data=dict(leak=a.tolist(), cases=cases))
 
 
 def _finite(value: float) -> float | None:
