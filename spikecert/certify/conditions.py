@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,7 +33,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["check_plant_stabilizable", "check_plant_detectable",
            "check_augmented_stabilizable", "check_augmented_detectable", "check_lipschitz", "check_signals",
            "check_iss", "check_small_gain", "check_region_invariance", "check_zeno", "check_bounds",
-           "check_refractory_never_binds", "channels"]
+           "check_refractory_never_binds", "check_refractory_clamp_closes", "channels"]
 
 
 _result = declared_result
@@ -492,6 +492,69 @@ def check_refractory_never_binds(ctx: CheckContext, link: str, check_id: str) ->
                "yet")
     return _result(check_id, status="pass" if ok else "fail", margin=worst_ratio - 1.0 if math.isfinite(worst_ratio)
                    else None, detail=detail, data=dict(tau_r=tau.tolist(), largest_tau_r=_finite(largest), cases=cases))
+
+
+#: The id (after its link's prefix) of the check of THEORY 9.1.4.
+CLAMP_CLOSES = "refractory_clamp_closes"
+
+
+def check_refractory_clamp_closes(ctx: CheckContext, link: str, check_id: str) -> CheckResult:
+    """THEORY 9.1.4: the clamp's lost charge is bounded when the all-time fixed point of
+    Lemma 9.0.2 closes strictly from the spec's initial set, for every threshold case
+    (the E-box route's :class:`~spikecert.certify.records.LostCharge`); the bounds hold
+    only then.  The margin is, at the worst case, the certified initial radius (the
+    largest |X0| whose fixed point closes, bisected) over the spec's, minus 1 (the fixed
+    point's own min (Y - Phi(Y)) / Y > 0 without a radius); the detail gives per case
+    the rounds, the all-time and limsup bounds of the encoded rows and the certified
+    initial radius against the spec's, and the lost
+    fraction |s_0| tau_r / (Delta + |s_0| tau_r) of each channel with an offset.  A case
+    without a fixed point (no bounds, no initial conditions, a loop that is not LTI)
+    fails with the reason."""
+    lk = next(lk for lk in ctx.low.spiking if lk.name == link)
+    tau = np.asarray(getattr(lk.encoder, "refractory", np.zeros((lk.n, 2))), dtype=float)
+    tau_txt = f"tau_r = {float(tau.max(initial=0.0)):.4g} s"
+    spiking = [b for b in (ctx.bounds or ()) if not b.continuous]
+    if not spiking:
+        return _result(check_id, status="fail", detail=f"{tau_txt}: the lost charge was not bounded: no bounds were "
+                       "computed (a check they rest on failed)")
+    cases: list[dict[str, Any]] = []
+    margins: list[float] = []
+    failed: list[str] = []
+    for b in spiking:
+        ebox = b.details.ebox
+        lost = None if ebox is None else ebox.lost_charge
+        if lost is None or not lost.closed:
+            why = "the E-box route did not run" if lost is None else lost.status
+            failed.append(f"{b.label}: {why}" + ("" if lost is None or not lost.rounds else
+                                                 f" after {lost.rounds} rounds"))
+            cases.append(dict(case=b.label, status="not run" if lost is None else lost.status))
+            continue
+        assert lost.margin is not None and lost.y_all is not None and lost.y_limsup is not None
+        r0, radius = lost.initial_radius, lost.certified_radius
+        margins.append(radius / r0 - 1.0 if radius is not None and r0 else lost.margin)
+        cases.append(dict(case=b.label, status=lost.status, rounds=lost.rounds, margin=lost.margin,
+                          y_all=lost.y_all.tolist(), y_limsup=lost.y_limsup.tolist(),
+                          initial_radius=lost.initial_radius, certified_radius=lost.certified_radius))
+    offsets = np.asarray(lk.offset, dtype=float)
+    fractions = []
+    for i, s0 in enumerate(offsets):  # THEORY 9.1.4: the gain lost on a channel that fires steadily at its offset
+        if s0 != 0.0:
+            l = 0 if s0 > 0 else 1
+            d, t = float(lk.encoder.thresholds[i, l]), float(tau[i, l])  # type: ignore[union-attr]
+            fractions.append((i + 1, abs(s0) * t / (d + abs(s0) * t)))
+    frac_txt = "" if not fractions else "; lost fraction at the offset " + ", ".join(
+        f"s_{i}: {f:.3g}" for i, f in fractions)
+    data = dict(tau_r=tau.tolist(), cases=cases, lost_fraction={str(i): f for i, f in fractions})
+    if failed:
+        return _result(check_id, status="fail", detail=f"{tau_txt}: the lost-charge fixed point does not close "
+                       f"(THEORY 9.1.4; no bound): {'; '.join(failed)}{frac_txt}", data=data)
+    worst = cases[int(np.argmin(margins))]
+    certified = "not computed" if worst["certified_radius"] is None else f"{worst['certified_radius']:.4g}"
+    detail = (f"{tau_txt}: the lost-charge fixed point closes for every case ({len(cases)}; at worst "
+              f"{worst['case']}: {worst['rounds']} rounds, all-time |s| <= {max(worst['y_all']):.4g}, limsup "
+              f"{max(worst['y_limsup']):.4g}, certified initial radius {certified} against the spec's "
+              f"{worst['initial_radius']:.4g}){frac_txt}")
+    return _result(check_id, status="pass", margin=min(margins), detail=detail, data=data)
 
 
 def _finite(value: float) -> float | None:

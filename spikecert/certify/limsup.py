@@ -42,7 +42,7 @@ from .signals import ChannelSignal, response_bounds
 
 __all__ = ["Firing", "LazySpaced", "LimsupKernels", "Refined", "SpacedKernel", "limsup_kernels", "refine",
            "sawtooth_bound", "moment_bound", "oscillation_bound", "period_mean_bound", "spaced_kernel", "spaced_sum",
-           "spaced_sum_blocks", "MAX_ITERATIONS", "CONVERGED_REL"]
+           "spaced_sum_blocks", "window_integrals", "window_sums", "MAX_ITERATIONS", "CONVERGED_REL"]
 
 #: The fixed point stops after MAX_ITERATIONS rounds or when no bound moved by more than
 #: CONVERGED_REL (relative).  Both only decide when to stop: every iterate is sound.
@@ -190,6 +190,43 @@ def spaced_sum(f: np.ndarray, gap: int) -> np.ndarray:
     return _compiled_spaced_sum()(np.ascontiguousarray(f, dtype=float), max(int(gap), 1))
 
 
+def window_integrals(sk: SpacedKernel, width: float) -> np.ndarray:
+    """Upper bounds on int_{[a, a + width) cap [0, T)} |K| for a window starting in cell j
+    (a in [j w, (j + 1) w), j = -m .. n_cells - 1, m = ceil(width / w); row j + m of the
+    result), per row and channel, from the cell maxima M (cells before 0 and from T on
+    are empty; THEORY 9.1.4): w (M_(j+1) + ... + M_(j+m-1) + max(M_j, M_(j+m))).
+
+    The window meets cells j .. j + m; those between are covered at most fully, and its
+    overlaps x with cell j and the rest with cell j + m add up to at most w (with
+    width = (m - 1) w + q, 0 < q <= w: x + (q - x)^+ <= w)."""
+    n_cells, n_rows, n_y = sk.cells.shape
+    m = max(int(math.ceil(width / sk.width)), 1)
+    padded = np.concatenate([np.zeros((m, n_rows, n_y)), sk.cells, np.zeros((m, n_rows, n_y))])
+    first, last = padded[: n_cells + m], padded[m: n_cells + 2 * m]
+    total = np.maximum(first, last)
+    if m > 1:
+        inner = np.lib.stride_tricks.sliding_window_view(padded[1: n_cells + 2 * m - 1], m - 1, axis=0)
+        total = total + inner[: n_cells + m].sum(axis=-1)
+    return sk.width * total * (1 + 4 * (m + 1) * np.finfo(float).eps)  # the sums' rounding
+
+
+def window_sums(sk: SpacedKernel, f: np.ndarray, width: float, spacing: float, channel: int) -> np.ndarray:
+    """Sigma(K; width, spacing) of THEORY 9.1.4 per row, for the kernels of ``channel``:
+    an upper bound on the sum over windows [a_k, a_k + width) (a_1 >= -width,
+    a_(k+1) - a_k >= spacing) of int_{window cap [0, inf)} |K|, from
+    ``f = window_integrals(sk, width)``.
+
+    Window starts ``spacing`` apart lie in cells at least floor(spacing / w) apart
+    (:func:`spaced_sum` over f); the windows are disjoint (spacing >= width), so their
+    parts beyond T = n_cells w add up to at most int_T^inf |K| <= tail / rate.  inf where
+    the spacing is below one cell or below the width (the caller's other bound then
+    holds: disjoint windows never sum above int |K|)."""
+    if not (spacing >= sk.width and spacing >= width):
+        return np.full(f.shape[1], math.inf)
+    gap = f.shape[0] + 1 if not math.isfinite(spacing) else min(int(spacing // sk.width), f.shape[0] + 1)
+    return spaced_sum(f[:, :, channel], gap) + sk.tail[:, channel] / sk.rate
+
+
 def spaced_sum_blocks(f: np.ndarray, gap: int) -> np.ndarray:
     """:func:`spaced_sum` in numpy, ``gap`` indices at a time, with the same numbers.
 
@@ -239,8 +276,12 @@ def _quadratic_max(k0: np.ndarray, k1: np.ndarray, k2: np.ndarray, h: float) -> 
     return np.where(inside, np.maximum(out, vertex), out)
 
 
-def spaced_kernel(A: np.ndarray, B: np.ndarray, rows: np.ndarray, tol: Tolerances) -> SpacedKernel:
+def spaced_kernel(A: np.ndarray, B: np.ndarray, rows: np.ndarray, tol: Tolerances,
+                  step: float | None = None) -> SpacedKernel:
     """Rigorous cell maxima of K(u) = rows exp(A u) B on [0, T) and a tail bound.
+
+    ``step``: the fine grid step at most (the clamp's window sums ask for a fraction of
+    the refractory period); the default follows ||A||.
 
     On the fine grid s_k = k h, Phi_k = exp(A h)^k, K^(j)(s_k) = R Phi_k A^j B exactly
     (A commutes with exp(A u)), and for s in [0, h] Taylor's theorem gives
@@ -254,7 +295,8 @@ def spaced_kernel(A: np.ndarray, B: np.ndarray, rows: np.ndarray, tol: Tolerance
     """
     alpha = -spectral_abscissa(A)
     T = SPACED_HORIZON / alpha
-    h = max(SPACED_STEP / max(float(np.linalg.norm(A, 2)), tol.norm_floor), T / SPACED_MAX_STEPS)
+    h = SPACED_STEP / max(float(np.linalg.norm(A, 2)), tol.norm_floor)
+    h = max(h if step is None else min(h, step), T / SPACED_MAX_STEPS)
     n_fine = int(math.ceil(T / h))
     per_cell = 1 << max(0, math.ceil(math.log2(max(n_fine / SPACED_CELLS, 1.0))))  # a power of two
     unit = max(per_cell, _BLOCK)  # whole cells and whole blocks: X ends at Phi_{n_fine}

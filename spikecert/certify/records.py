@@ -28,8 +28,8 @@ import numpy as np
 
 from ..model.links import ROLES
 
-__all__ = ["SpikeError", "EboxTight", "LmiTight", "Tight", "LimsupRefinement", "EboxDetails", "RegionInvariance",
-           "LmiDetails", "RouteSummary", "FamilySummary", "BoundDetails"]
+__all__ = ["SpikeError", "EboxTight", "LmiTight", "Tight", "LimsupRefinement", "LostCharge", "EboxDetails",
+           "RegionInvariance", "LmiDetails", "RouteSummary", "FamilySummary", "BoundDetails"]
 
 
 def _json(value: Any) -> Any:
@@ -322,6 +322,61 @@ class LimsupRefinement:
 
 
 @dataclass(frozen=True)
+class LostCharge:
+    """The clamped refractory encoder's lost charge in one case (THEORY 9.1.4,
+    :func:`spikecert.certify.linkterms.clamp_terms`).
+
+    Attributes
+    ----------
+    status
+        The all-time fixed point's status: "closed", "diverged", "not converged", "not
+        strict" (:class:`~spikecert.certify.linkterms.FixedPoint`), or why it was not
+        computed.
+    rounds
+        Its rounds.
+    margin
+        min (Y - Phi(Y)) / Y of its verification (> 0 closes); None when not verified.
+    initial_radius
+        The initial set's radius |X0|max it was closed for.
+    certified_radius
+        The largest radius whose fixed point closes (bisection); None when not computed.
+    y_all, y_limsup
+        Per encoded row: the all-time bound on |S X| (the closed fixed point) and the
+        limsup bound iterated down from it; None without a closure.
+    x_p_all, x_p_limsup
+        The lost charge's part of the all-time and limsup bounds per component of x_p.
+    """
+
+    status: str
+    rounds: int = 0
+    margin: float | None = None
+    initial_radius: float | None = None
+    certified_radius: float | None = None
+    y_all: np.ndarray | None = None
+    y_limsup: np.ndarray | None = None
+    x_p_all: np.ndarray | None = None
+    x_p_limsup: np.ndarray | None = None
+
+    KEYS = ("status", "rounds", "margin", "initial_radius", "certified_radius", "y_all", "y_limsup", "x_p_all",
+            "x_p_limsup")
+
+    @property
+    def closed(self) -> bool:
+        return self.status == "closed"
+
+    def to_dict(self) -> dict:
+        return _json(_kept({k: getattr(self, k) for k in self.KEYS}))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> LostCharge:
+        def num(key: str) -> float | None:
+            return None if data.get(key) is None else float(_read(data[key]))
+        return cls(status=str(data["status"]), rounds=int(data.get("rounds", 0)), margin=num("margin"),
+                   initial_radius=num("initial_radius"), certified_radius=num("certified_radius"),
+                   **{k: _array(data.get(k)) for k in ("y_all", "y_limsup", "x_p_all", "x_p_limsup")})
+
+
+@dataclass(frozen=True)
 class EboxDetails:
     """The E-box route's numbers of one case.
 
@@ -331,20 +386,27 @@ class EboxDetails:
         The route in words (the refinements used), or why its small-gain closure failed.
     limsup_refinement
         The refinements (:class:`LimsupRefinement`); None where none was tried.
+    lost_charge
+        A clamped refractory encoder's lost charge (:class:`LostCharge`); None for
+        every other encoder.
     """
 
     peak_route: str
     limsup_refinement: LimsupRefinement | None = None
+    lost_charge: LostCharge | None = None
 
     def to_dict(self) -> dict:
         return ({} if self.limsup_refinement is None else {"limsup_refinement": self.limsup_refinement.to_dict()}) \
+            | ({} if self.lost_charge is None else {"lost_charge": self.lost_charge.to_dict()}) \
             | {"peak_route": self.peak_route}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> EboxDetails:
         ref = data.get("limsup_refinement")
+        lost = data.get("lost_charge")
         return cls(peak_route=str(data["peak_route"]),
-                   limsup_refinement=None if ref is None else LimsupRefinement.from_dict(ref))
+                   limsup_refinement=None if ref is None else LimsupRefinement.from_dict(ref),
+                   lost_charge=None if lost is None else LostCharge.from_dict(lost))
 
 
 @dataclass(frozen=True)

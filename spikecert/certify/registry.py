@@ -162,12 +162,14 @@ def encoder_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
     """The regional conditions of a link's encoder kind (THEORY 9), one template for every
     link like :func:`link_checks`: a link has those its encoder lists in
     :attr:`~spikecert.model.encoders.AbstractEncoder.conditions` (:func:`checks_for`).  They
-    judge the bounds (``after_bounds``): a failure means not certified.  The one so far is
-    ``refractory_never_binds`` (``<name>.refractory_never_binds`` for a prefixed role)."""
+    judge the bounds (``after_bounds``): a failure means not certified.  They are
+    ``refractory_never_binds`` (postpone) and ``refractory_clamp_closes`` (clamp),
+    ``<name>.<id>`` for a prefixed role."""
     role = role or ROLES[link]
     w: LinkWords = role.words
     tail = w.tail.format(name=link)
     rid = role.prefix(link) + "refractory_never_binds"
+    cid = role.prefix(link) + "refractory_clamp_closes"
     return (
         CheckDef(
             rid, "Refractory window never binds", "THEORY 9.1",
@@ -182,6 +184,20 @@ def encoder_checks(link: str, role: Role | None = None) -> tuple[CheckDef, ...]:
             "refractory period (the detail gives the largest that passes), raise the threshold, or shrink the initial "
             "set.",
             lambda ctx: conditions.check_refractory_never_binds(ctx, _placed(ctx.low, role), rid),
+            after_bounds=True),
+        CheckDef(
+            cid, "Clamp's lost charge closes", "THEORY 9.1",
+            "9.1.4, clamp semantics: the all-time bound Y of the encoded rows is the fixed point of Lemma 9.0.2, "
+            "Y = (ideal reach from the spec's initial set) + (the lost charge's window sums at Y), iterated from the "
+            "ideal reach and verified strictly (Phi(Y) < Y); the bounds add the lost charge (margin: the certified "
+            "initial radius, the largest |X0| that closes, over the spec's, minus 1)",
+            f"refractory encoder (clamp): the lost charge's fixed point closes strictly from the initial set (margin "
+            f"certified initial radius / the spec's - 1; the rounds, the all-time and limsup Y){tail}",
+            "The clamped refractory period loses the charge that arrives in its windows, and the bound on that loss "
+            "grows with the bound on the signal faster than the signal's bound can absorb: the fixed point does not "
+            "close, so no bound holds. Shorten the refractory period, raise the threshold, shrink the initial set "
+            "(the detail gives the largest that closes), or use the postpone semantics, which loses nothing.",
+            lambda ctx: conditions.check_refractory_clamp_closes(ctx, _placed(ctx.low, role), cid),
             after_bounds=True),
     )
 

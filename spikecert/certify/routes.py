@@ -31,6 +31,7 @@ from ..cases import Case, Envelope
 from ..errors import NumericalError
 from ..linalg import spectral_abscissa, vector_norm
 from ..model import ClosedLoop, LoweredLoop
+from ..model.encoders import ClampedIntegrateAndFire
 from ..model.links import BEYOND_SEED
 from ..model.lowering import LoweredLink
 from ..tolerances import Tolerances
@@ -40,6 +41,7 @@ from .conditions import channels
 from .context import CheckContext
 from .kernels import exp_bound, l1_parts, peak_bound, semigroup_bounds, shifted_lyapunov
 from .limsup import LimsupKernels, Refined, limsup_kernels, refine
+from .linkterms import ClampTerms, clamp_kernels, clamp_terms
 from .lmi import LMIProblem, LMISearch, LMISolution, search_decay_rate
 from .records import (
     BoundDetails,
@@ -49,6 +51,7 @@ from .records import (
     LimsupRefinement,
     LmiDetails,
     LmiTight,
+    LostCharge,
     RegionInvariance,
     RouteSummary,
     SpikeError,
@@ -431,6 +434,8 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
                       x_p_disturbance_limsup=pk.d_lim[:n_p], x_p_disturbance_sup=pk.d_all[:n_p],
                       x_p_equilibrium_offset_sup=None if an.offset_rows is None else forced[:n_p])
     lti = pk.Pq.shape[1] == 0
+    if loop is not None and isinstance(loop.spike_encoder, ClampedIntegrateAndFire):
+        return _clamp_ebox(an, loop, tight, spike, r_lim, r_all)
     closure = _no_closure(n_p) if lti else _closure(pk)
     if not lti and closure(r_lim) is None:
         why = _closure_failure(pk)
@@ -468,6 +473,89 @@ def ebox_route(an: Analysis, loop: ClosedLoop | None) -> RouteBound:
         summary += _refined_words(refined)
     return RouteBound("ebox", ultimate=ultimate, per_component=x_lim, envelope=None,
                       tight=tight, details=EboxDetails(peak_route=summary, limsup_refinement=refinement))
+
+
+#: Why the limsup refinements of THEORY 4.2 are refused for a clamped encoder (THEORY 9.8).
+CLAMP_NO_REFINEMENT = ("the clamp holds the potential at 0 for tau_r, so the period does not charge linearly, and "
+                       "the lost charge is a first-order bias: the limsup refinements (THEORY 4.2) are not applied")
+
+
+def _clamp_ebox(an: Analysis, loop: ClosedLoop, tight: EboxTight, spike: np.ndarray, r_lim: np.ndarray,
+                r_all: np.ndarray) -> RouteBound:
+    """The E-box route of an LTI loop whose encoder clamps (THEORY 9.1.4): the ideal box
+    plus the lost charge, whose all-time bound on the encoded rows is the fixed point of
+    Lemma 9.0.2 from the initial set (:func:`.linkterms.clamp_terms`); no fixed point
+    closed is no bound.  The envelope's decay is the ideal one, its offset b the ideal
+    all-time bound plus the lost charge's at the closed fixed point; the limsup bound adds
+    the lost charge at the limsup iterate; the refinements of THEORY 4.2 are refused."""
+    pk, n_p = an.peak, an.peak.n_p
+    enc = loop.spike_encoder
+    assert isinstance(enc, ClampedIntegrateAndFire)
+
+    def refused(why: str, lost: LostCharge) -> RouteBound:
+        return RouteBound("ebox", None, None, None, tight, details=EboxDetails(peak_route=why, lost_charge=lost),
+                          failure=why)
+
+    if pk.Pq.shape[1] != 0:
+        why = ("the clamp's lost charge is certified for LTI loops only (THEORY 9.1.4; with sector terms its closure "
+               "is not implemented)")
+        return refused(why, LostCharge(status="not computed: the loop is not LTI"))
+    if an.outputs is None or an.r0 is None:
+        why = ("the clamp's lost charge is bounded by a fixed point from the initial set (THEORY 9.1.4), which needs "
+               "the spec's initial conditions ([simulation] initial_conditions)")
+        return refused(why, LostCharge(status="not computed: no initial conditions"))
+    terms = _clamp_terms(an, loop)
+    lost = _lost_charge(terms)
+    if not terms.closure.closed:
+        why = (f"the clamp's lost-charge fixed point does not close from |X0| <= {an.r0:.4g} ({terms.closure.status} "
+               f"after {terms.closure.rounds} rounds, THEORY 9.1.4): no bound")
+        return refused(why, lost)
+    assert terms.y_all is not None and terms.x_p_all is not None and terms.x_p_limsup is not None
+    x_lim = r_lim[:n_p] + terms.x_p_limsup
+    x_all = r_all[:n_p] + terms.x_p_all
+    (c, sigma), further = an.lti_family if an.lti_family is not None else \
+        lti_envelope_family(pk.A, pk.C, an.t_ref, an.tol)
+    b = vector_norm(x_all)
+    tight = replace(tight, x_p_componentwise_limsup=x_lim, y_reach_all=terms.y_all)
+    route = (f"exact LTI E-box bound with the clamp's lost charge (THEORY 9.1.4: fixed point closed in "
+             f"{terms.closure.rounds} rounds from |X0| <= {an.r0:.4g}, certified initial radius "
+             f"{_radius_words(terms.radius)})")
+    return RouteBound("ebox", ultimate=vector_norm(x_lim), per_component=x_lim,
+                      envelope=dict(c=c, sigma=sigma, b=b, terms=[(ck, sk, b) for ck, sk in further]),
+                      tight=tight, details=EboxDetails(peak_route=route, lost_charge=lost,
+                                                       limsup_refinement=LimsupRefinement(
+                                                           applied=False, reason=CLAMP_NO_REFINEMENT)))
+
+
+def _radius_words(radius: float | None) -> str:
+    return "not computed" if radius is None else f"{radius:.4g}"
+
+
+def _clamp_terms(an: Analysis, loop: ClosedLoop) -> ClampTerms:
+    """The clamp's lost charge of a case (:func:`.linkterms.clamp_terms`) on the encoded
+    rows S and the rows of x_p, from the ideal all-time reach of the encoded rows
+    (:class:`OutputEnvelope`) and their ideal limsup forcing (:class:`EncodedKernels`)."""
+    low, tol = an.low, an.tol
+    enc = loop.spike_encoder
+    assert isinstance(enc, ClampedIntegrateAndFire) and an.outputs is not None and an.r0 is not None
+    blk = low.linear_blocks()
+    S = np.vstack([lk.rows for lk in low.spiking])
+    ck = clamp_kernels(blk["A"], blk["B_e"], S, an.peak.C, enc.refractory, tol)
+    encoded = an.encoded if an.encoded is not None else encoded_kernels(low, an.noise, an.dist, tol, an.offset)
+    w_sup = np.array([c.sup for c in an.noise])
+    direct = np.concatenate([np.abs(lk.noise) @ w_sup for lk in low.spiking])
+    rest_all = an.outputs.reach(0.0, enc)
+    rest_lim = encoded.reach(enc) - encoded.direct
+    offset = np.concatenate([lk.offset for lk in low.spiking])
+    return clamp_terms(ck, refractory=enc.refractory, thresholds=enc.thresholds, offset=offset, direct=direct,
+                       peak=an.outputs.peak, rest_all=rest_all, rest_lim=rest_lim, r0=an.r0, tol=tol)
+
+
+def _lost_charge(terms: ClampTerms) -> LostCharge:
+    fp = terms.closure
+    return LostCharge(status=fp.status, rounds=fp.rounds, margin=fp.margin if math.isfinite(fp.margin) else None,
+                      initial_radius=terms.r0, certified_radius=terms.radius, y_all=terms.y_all,
+                      y_limsup=terms.y_limsup, x_p_all=terms.x_p_all, x_p_limsup=terms.x_p_limsup)
 
 
 def _no_closure(n_p: int):
@@ -718,9 +806,19 @@ ROUTES: dict[str, Route] = {
     "ebox": Route("ebox", "any loop: the exact E-box bound of an LTI loop; with sector terms, a small-gain "
                   "closure over them (THEORY 4)", lambda an: None, ebox_route),
     "lmi": Route("lmi", "a nonlinear loop (sector or incremental terms, THEORY 4); an LTI loop has the exact "
-                 "E-box route", lambda an: "the loop is LTI: the exact E-box route applies" if an.lti else None,
+                 "E-box route; not a clamped refractory encoder (its lost charge is not in the LMI's inputs)",
+                 lambda an: "the loop is LTI: the exact E-box route applies" if an.lti else _clamp_refusal(an),
                  lmi_route),
 }
+
+
+def _clamp_refusal(an: Analysis) -> str | None:
+    """Why the LMI route refuses a loop with a clamped refractory encoder (THEORY 9.8: its
+    lost charge would enter S_v with its window sums, which is not implemented), else None."""
+    if any(isinstance(lk.encoder, ClampedIntegrateAndFire) for lk in an.low.spiking):
+        return ("a clamped refractory encoder loses charge in its windows (THEORY 9.1.4), which the LMI's input "
+                "bound does not contain (not implemented): refused rather than give the ideal bound")
+    return None
 
 
 def bound_case(an: Analysis, case: Case) -> BoundEntry:
@@ -732,7 +830,8 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
     """
     loop = None if case.continuous else case.loop
     low, tol = an.low, an.tol
-    seed = {} if loop is None else _seeds(low, loop, tol)
+    # THEORY section 2's seed constants are the ideal encoder's: not a clamp's, whose error has its lost charge too
+    seed = {} if loop is None or isinstance(loop.spike_encoder, ClampedIntegrateAndFire) else _seeds(low, loop, tol)
     routes = [r.run(an, loop) for r in ROUTES.values() if r.refuses(an) is None]
     ebox_tight = next((r.tight for r in routes if isinstance(r.tight, EboxTight)), None)
     lmi_tight = next((r.tight for r in routes if isinstance(r.tight, LmiTight)), None)
@@ -758,11 +857,15 @@ def bound_case(an: Analysis, case: Case) -> BoundEntry:
                                  else None,
                                  s_reach_lim=None if lmi_tight is None else lmi_tight.s_reach_lim,
                                  y_reach_all=None if enveloped is None else enveloped.tight.y_reach_all)
+    lost = best.details.lost_charge if isinstance(best.details, EboxDetails) else None
+    if lost is not None and lost.y_limsup is not None:  # a clamp: its own bound on each encoded row
+        entry.update(s_reach_lim=lost.y_limsup, lost_charge=True)
     failures = [r.failure for r in routes if r.failure and r.envelope is None and not r.voids_case]
     if enveloped is None and failures:
         details = replace(details, reason="; ".join(failures))
     spike_errors = []
-    for lk in () if loop is None else loop.spiking:  # every spiking link's decoded spike error
+    # every spiking link's decoded spike error (the ideal box's: not a clamp's, whose error has its lost charge too)
+    for lk in () if loop is None or lost is not None else loop.spiking:
         assert lk.encoder is not None  # a spiking link
         error = lk.the_role.error  # bounded once: the LMI route, where it ran, did it from the same encoder
         known = None if lmi_tight is None else next((e for e in lmi_tight.spike_errors if e.error == error), None)
@@ -1073,7 +1176,7 @@ def _dwell(ana: Analysis, loop: ClosedLoop | None, entry: dict):
     # else the LMI's): a controller output has no bound without the latter.
     reach = np.concatenate([sensor_reach() if lk.role.source == "y" else np.full(lk.n, math.inf)
                             for lk in low.spiking])
-    if ana.encoded is not None:
+    if ana.encoded is not None and not entry.get("lost_charge"):  # the ideal box's: not a clamp's
         reach = np.minimum(reach, ana.encoded.reach(loop.spike_encoder))
     if entry.get("s_reach_lim") is not None:  # the LMI's bound on each encoded row
         reach = np.minimum(reach, np.asarray(entry["s_reach_lim"], float) + direct)

@@ -172,8 +172,9 @@ class KernelWork(NamedTuple):
     end, integral, sign; n_y x P), their count, crossing time and neuron per channel
     (0, 1, or 2 = both), the bisection stack, Gamma, the running piece integrals of a
     channel scan; a pair's own per-neuron state kept across the steps and calls of one
-    trajectory (``held``: the end of each neuron's refractory window) and its scratch
-    potentials (``xi_scan``)."""
+    trajectory (``held``: the end of each neuron's refractory window; ``clamped``: 1.0
+    where a neuron's potential is held, which :func:`_advance_channel` then leaves as it
+    is) and its scratch potentials (``xi_scan``)."""
 
     K: FloatArray
     s_new: FloatArray
@@ -195,6 +196,7 @@ class KernelWork(NamedTuple):
     acc: FloatArray
     held: FloatArray            # per neuron (n_y x 2) the end of its refractory window (-inf: none), a pair's own
     xi_scan: FloatArray         # the potentials a pair's scan hands integrate-and-fire's (n_y x 2)
+    clamped: FloatArray         # per neuron (n_y x 2) 1.0 while its potential is held (clamp pair), else 0.0
 
 
 class KernelOutput(NamedTuple):
@@ -902,7 +904,8 @@ def _scan_channel(c: int, ta: float, tb: float, t0: float, h: float, xi: FloatAr
 @_jit
 def _advance_channel(c: int, ta: float, t_end: float, t0: float, h: float, xi: FloatArray, I: FloatArray,
                      enc: EncoderModel, wk: KernelWork) -> None:
-    """Add the integrals of the stored pieces over [ta, t_end] to xi[c] and I[c]."""
+    """Add the integrals of the stored pieces over [ta, t_end] to xi[c] and I[c]; a
+    neuron whose potential is held (``wk.clamped``, the clamp pair's window) keeps it."""
     cy = wk.cy
     generic = enc.w_gen[c] >= 0
     for p in range(wk.npc[c]):
@@ -913,7 +916,9 @@ def _advance_channel(c: int, ta: float, t_end: float, t0: float, h: float, xi: F
         if sg == 0:
             continue
         J = wk.pj[c, p] if wk.pb[c, p] <= t_end else sg * _y_integral(c, a, t_end, t0, h, enc, cy)
-        xi[c, 0 if sg > 0 else 1] += J
+        lo = 0 if sg > 0 else 1
+        if wk.clamped[c, lo] == 0.0:
+            xi[c, lo] += J
         if generic:
             I[c] += sg * J
     if not generic:  # the running integral in one piece, independent of the split

@@ -28,7 +28,7 @@ from ..errors import SimulationError, SpecError
 from ..model import ClosedLoop, LoweredLoop
 from . import _kernels as K
 from ._assemble import Assembled, assemble
-from ._refractory import POSTPONE_PAIR
+from ._refractory import CLAMP_PAIR, POSTPONE_PAIR
 from .cases import DEFAULT_MAX_WORK, check_work, estimate_work, short_number
 from .results import BatchResult, Envelope, EnvelopeCheck, SpikeEvents, Trajectory
 
@@ -43,6 +43,7 @@ __all__ = ["SimulationOptions", "simulate_batch", "simulate_one", "warmup", "lar
 #: entry here, ``KERNEL_ENCODERS[code] = EncoderPair.of(scan, fire)``.  An encoder kind
 #: whose code is not here certifies but is refused by the simulator, naming its kind.
 KERNEL_ENCODERS: dict[int, K.EncoderPair] = {0: K.IAF_PAIR, 1: POSTPONE_PAIR}
+KERNEL_ENCODERS[2] = CLAMP_PAIR  # the refractory integrate-and-fire, clamp semantics (THEORY 9.1.4)
 
 
 @dataclass(frozen=True)
@@ -248,7 +249,7 @@ def _work(asm: Assembled, piece_capacity: int) -> K.KernelWork:
         pj=np.zeros((n_y, piece_capacity)), ps=np.zeros((n_y, piece_capacity), np.int64),
         npc=np.zeros(n_y, np.int64), t_cross=np.full(n_y, np.inf), l_cross=np.zeros(n_y, np.int64),
         dfs=np.zeros((K.DFS_CAP, 2)), gamma=np.zeros(n_y), acc=np.zeros(2),
-        held=np.full((n_y, 2), -np.inf), xi_scan=np.zeros((n_y, 2)),
+        held=np.full((n_y, 2), -np.inf), xi_scan=np.zeros((n_y, 2)), clamped=np.zeros((n_y, 2)),
     )
 
 

@@ -44,6 +44,7 @@ from ..model import (
 from ..model.encoders import (
     DEFAULT_ENCODER,
     AbstractEncoder,
+    ClampedIntegrateAndFire,
     IntegrateAndFire,
     RefractoryIntegrateAndFire,
     encoder_kind,
@@ -299,10 +300,13 @@ def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
 def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder]:
     """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire).
     Integrate-and-fire with ``refractory`` (or ``refractory_mode``) is the refractory kind
-    (THEORY 9.1: a refractory period is a parameter of the integrate-and-fire neuron)."""
+    of its mode, postpone or clamp (THEORY 9.1: a refractory period is a parameter of the
+    integrate-and-fire neuron)."""
     name = table.get("kind", DEFAULT_ENCODER)
     if name == "iaf" and ("refractory" in table or "refractory_mode" in table):
         name = RefractoryIntegrateAndFire.kind
+        if table.get("refractory_mode") == ClampedIntegrateAndFire.semantics:
+            name = ClampedIntegrateAndFire.kind
     return encoder_kind(name, path=f"{prefix}.kind")
 
 

@@ -37,7 +37,8 @@ def test_ids_are_unique_and_derived_from_the_declarations():
     assert len(set(ALL_CHECK_IDS)) == len(ALL_CHECK_IDS)
     assert all(c.id.startswith("actuator.") for c in LINK_CHECKS)
     # the encoder conditions: one per link, the sensor's unprefixed, judged on the bounds
-    assert [c.id for c in ENCODER_CHECKS] == ["refractory_never_binds", "actuator.refractory_never_binds"]
+    assert [c.id for c in ENCODER_CHECKS] == ["refractory_never_binds", "refractory_clamp_closes",
+                                             "actuator.refractory_never_binds", "actuator.refractory_clamp_closes"]
     assert all(c.after_bounds and c.gates_bounds == "not_fail" and not c.quantitative for c in ENCODER_CHECKS)
 
 

@@ -14,7 +14,7 @@ from spikecert.certify import certify
 from spikecert.errors import SpecError
 from spikecert.model import ENCODERS, AbstractEncoder, Encoder, IntegrateAndFire, Link
 from spikecert.model.channels import CHANNELS, IDEAL, AbstractChannel
-from spikecert.model.encoders import RefractoryIntegrateAndFire
+from spikecert.model.encoders import ClampedIntegrateAndFire, RefractoryIntegrateAndFire
 from spikecert.simulate import simulate_one
 from spikecert.simulate.simulator import KERNEL_ENCODERS
 from spikecert.spec import load_spec
@@ -45,7 +45,8 @@ def _spec(tmp_path: Path, kind: str) -> Path:
 
 
 def test_the_registry_and_the_contract():
-    assert ENCODERS == {"iaf": IntegrateAndFire, "iaf-refractory": RefractoryIntegrateAndFire}
+    assert ENCODERS == {"iaf": IntegrateAndFire, "iaf-refractory": RefractoryIntegrateAndFire,
+                        "iaf-clamp": ClampedIntegrateAndFire}
     assert Encoder is IntegrateAndFire and issubclass(RefractoryIntegrateAndFire, IntegrateAndFire)
     assert issubclass(IntegrateAndFire, AbstractEncoder) and IntegrateAndFire.kind == "iaf"
     assert IntegrateAndFire.kernel_code in KERNEL_ENCODERS
@@ -73,8 +74,14 @@ def test_the_refractory_kind_has_the_ideal_box_and_dwell_time_and_stacks_its_per
                                   np.full((3, 2), 1e-3))
     with pytest.raises(SpecError, match="finite number >= 0"):
         RefractoryIntegrateAndFire(0.1, refractory=-1.0)
-    with pytest.raises(SpecError, match="not a supported refractory semantics"):
+    with pytest.raises(SpecError, match="not the semantics of the kind 'iaf-refractory'"):
         RefractoryIntegrateAndFire(0.1, refractory=1e-3, mode="clamp")
+    clamp = ClampedIntegrateAndFire(0.1, refractory=1e-3).for_channels(2)
+    assert clamp.mode == "clamp" and type(clamp) is ClampedIntegrateAndFire
+    np.testing.assert_array_equal(clamp.error_box()[1], IntegrateAndFire(0.1).for_channels(2).error_box()[1])
+    np.testing.assert_allclose(clamp.dwell_time(np.array([1.0, 2.0]), np.array([4.0, 0.0])),
+                               [[0.101, 0.026], [0.051, np.inf]])
+    assert type(ClampedIntegrateAndFire.stack((clamp, clamp))) is ClampedIntegrateAndFire
 
 
 def test_a_kind_registered_from_a_test_certifies_and_simulates_through_the_registry(tmp_path, monkeypatch):

@@ -35,7 +35,8 @@ def linear(M):
                       pa=np.zeros((0, 1)), pb=np.zeros((0, 1)), pj=np.zeros((0, 1)),
                       ps=np.zeros((0, 1), np.int64), npc=np.zeros(0, np.int64), t_cross=np.zeros(0),
                       l_cross=np.zeros(0, np.int64), dfs=np.zeros((K.DFS_CAP, 2)), gamma=np.zeros(0),
-                      acc=np.zeros(2), held=np.zeros((0, 2)), xi_scan=np.zeros((0, 2)))
+                      acc=np.zeros(2), held=np.zeros((0, 2)), xi_scan=np.zeros((0, 2)),
+                      clamped=np.zeros((0, 2)))
     return ode, wk
 
 

@@ -1,6 +1,6 @@
 """The refractory keys of an encoder table (THEORY 9.1): ``refractory`` (s, default 0) and
-``refractory_mode`` ("postpone"; required when refractory > 0; "clamp" refused, not
-supported yet), read into the refractory integrate-and-fire kind."""
+``refractory_mode`` ("postpone" or "clamp"; required when refractory > 0), read into the
+refractory integrate-and-fire kind of the mode."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from spikecert.errors import SpecError
-from spikecert.model.encoders import IntegrateAndFire, RefractoryIntegrateAndFire
+from spikecert.model.encoders import ClampedIntegrateAndFire, IntegrateAndFire, RefractoryIntegrateAndFire
 from spikecert.spec import load_spec
 
 LOOP_T = Path(__file__).resolve().parents[1] / "certify" / "specs" / "refractory_loop_t.toml"
@@ -45,7 +45,10 @@ def test_the_explicit_kind_and_a_zero_period_read_too(tmp_path):
 
 @pytest.mark.parametrize("keys, path, words", [
     ("refractory = 0.01\n", "encoder.refractory_mode", "is missing"),
-    ('refractory = 0.01\nrefractory_mode = "clamp"\n', "encoder.refractory_mode", "not supported yet"),
+    ('kind = "iaf-refractory"\nrefractory = 0.01\nrefractory_mode = "clamp"\n', "encoder.refractory_mode",
+     "not the semantics of the kind 'iaf-refractory'"),
+    ('kind = "iaf-clamp"\nrefractory = 0.01\nrefractory_mode = "postpone"\n', "encoder.refractory_mode",
+     "not the semantics of the kind 'iaf-clamp'"),
     ('refractory = 0.01\nrefractory_mode = "postpon"\n', "encoder.refractory_mode", "not a known refractory"),
     ('refractory = -0.01\nrefractory_mode = "postpone"\n', "encoder.refractory", "seconds >= 0"),
     ('refractory = "1 ms"\nrefractory_mode = "postpone"\n', "encoder.refractory", "seconds >= 0"),
@@ -60,11 +63,11 @@ def test_bad_refractory_keys_are_refused_naming_file_and_key(tmp_path, keys, pat
     assert "loop.toml" in str(err.value) and path in str(err.value)
 
 
-def test_clamp_is_refused_by_the_cli_with_exit_2_and_one_line(tmp_path, cli):
-    res = cli("certify", _spec(tmp_path, 'refractory = 0.001\nrefractory_mode = "clamp"\n'))
-    assert res.code == 2 and res.out == ""
-    assert "encoder.refractory_mode" in res.err and "not supported yet" in res.err and "THEORY 9.1.4" in res.err
-    assert "Traceback" not in res.err
+def test_clamp_makes_the_clamp_kind(tmp_path):
+    enc = load_spec(_spec(tmp_path, 'refractory = 0.001\nrefractory_mode = "clamp"\n')).loops[0].encoder
+    assert type(enc) is ClampedIntegrateAndFire and enc.kind == "iaf-clamp" and enc.mode == "clamp"
+    assert enc.kernel_code == 2 and "refractory_clamp_closes" in enc.conditions
+    assert type(enc.with_thresholds(np.full((1, 2), 0.2))) is ClampedIntegrateAndFire
 
 
 BOTH = """

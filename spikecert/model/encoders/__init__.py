@@ -13,14 +13,17 @@ from ...errors import SpecError
 from .base import AbstractEncoder as AbstractEncoder
 from .base import absorbed_gain as absorbed_gain
 from .iaf import IntegrateAndFire as IntegrateAndFire
+from .refractory import ClampedIntegrateAndFire as ClampedIntegrateAndFire
 from .refractory import RefractoryIntegrateAndFire as RefractoryIntegrateAndFire
 
-__all__ = ["AbstractEncoder", "IntegrateAndFire", "RefractoryIntegrateAndFire", "ENCODERS", "DEFAULT_ENCODER",
+__all__ = ["AbstractEncoder", "IntegrateAndFire", "RefractoryIntegrateAndFire", "ClampedIntegrateAndFire",
+           "ENCODERS", "DEFAULT_ENCODER",
            "encoder_kind", "absorbed_gain"]
 
 #: The encoder kinds, by the name a spec gives (``encoder.kind``).
 ENCODERS: dict[str, type[AbstractEncoder]] = {"iaf": IntegrateAndFire,
                                               "iaf-refractory": RefractoryIntegrateAndFire}
+ENCODERS["iaf-clamp"] = ClampedIntegrateAndFire
 #: The kind of an encoder table without ``kind``.
 DEFAULT_ENCODER = "iaf"
 

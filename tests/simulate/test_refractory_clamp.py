@@ -1,0 +1,83 @@
+"""The clamp refractory encoder simulated exactly (THEORY 9.1.1, 9.1.4, 9.9): the compiled
+pair of spikecert.simulate._refractory, on THEORY 9's loop T at tau_r = 5 and 10 ms (the
+rows of 9.11), and 50 ms.
+
+After a spike the potential is held at 0 for tau_r and the charge arriving then is lost,
+so the run is not the ideal one (from x(0) = +-1 the final states differ by 0.05 or more);
+the independent judge of theory/sec9 (which shares no code with spikecert) counts the same
+spikes and ends in the same state.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spikecert.simulate import simulate_one
+from spikecert.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[2]
+LOOP_T = ROOT / "tests" / "certify" / "specs" / "refractory_loop_t.toml"
+KEYS = 'refractory = 0.01\nrefractory_mode = "postpone"\n'
+HORIZON = 3.0
+
+
+def _loop(tmp_path: Path, tau: float | None, mode: str = "clamp"):
+    text = LOOP_T.read_text(encoding="utf-8")
+    text = text.replace(KEYS, "" if tau is None else f'refractory = {tau!r}\nrefractory_mode = "{mode}"\n', 1)
+    path = tmp_path / f"t_{tau}_{mode}.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_spec(path).loops[0]
+
+
+def _run(loop, x0):
+    return simulate_one(loop, [x0], horizon=HORIZON, window=(HORIZON - 1, HORIZON))
+
+
+def _judge(monkeypatch, tau, x0):
+    monkeypatch.syspath_prepend(str(ROOT / "theory" / "sec9"))
+    monkeypatch.delitem(sys.modules, "judge", raising=False)
+    from judge import Link, Sim
+
+    A = np.array([[1.0, -4.0], [0.0, -20.0]])
+    link = Link(S=np.array([[1.0, 0.0]]), s0=np.zeros(1), J=np.array([[0.0], [20.0]]), th=np.full((1, 2), 0.05),
+                refractory=tau, mode="clamp")
+    return Sim(A, [link], dist=[(np.array([1.0, 0.0]), 0.5, 3.0, -math.pi / 2)], n_p=1).run(
+        np.array([x0, 0.0]), HORIZON)
+
+
+def test_a_clamp_spec_is_the_clamp_kind_with_its_pair(tmp_path):
+    from spikecert.model.encoders import ClampedIntegrateAndFire
+    from spikecert.simulate._refractory import CLAMP_PAIR
+    from spikecert.simulate.simulator import KERNEL_ENCODERS
+
+    enc = _loop(tmp_path, 0.005).spike_encoder
+    assert type(enc) is ClampedIntegrateAndFire and enc.mode == "clamp"
+    assert KERNEL_ENCODERS[enc.kernel_code] is CLAMP_PAIR
+    np.testing.assert_allclose(enc.dwell_time(np.array([2.0]), np.array([0.5])), [[0.005 + 0.025, 0.005 + 0.1]])
+
+
+@pytest.mark.slow  # compiles the kernel once more, specialized on the clamp pair (tens of seconds)
+@pytest.mark.parametrize("tau", [0.005, 0.01, 0.05])
+@pytest.mark.parametrize("x0", [1.0, -1.0])
+def test_the_clamp_run_is_the_judges(tmp_path, monkeypatch, tau, x0):
+    run = _run(_loop(tmp_path, tau), x0)
+    judged = _judge(monkeypatch, tau, x0)
+    np.testing.assert_array_equal(run.spike_counts, judged["counts"][0])
+    np.testing.assert_allclose(run.x_p[-1], judged["Z"][:1], rtol=1e-6, atol=1e-9)
+    ideal = _run(_loop(tmp_path, None), x0)
+    assert abs(run.x_p[-1][0] - ideal.x_p[-1][0]) > 0.005  # the lost charge changed the trajectory
+    for l in range(2):  # a neuron's spikes: at least tau_r apart (held at 0, then charged to Delta)
+        assert np.all(np.diff(run.spike_times[0][l]) > tau)
+
+
+def test_the_reference_simulator_refuses_a_clamp_encoder_rather_than_simulate_it_as_ideal(tmp_path):
+    from spikecert.errors import SimulationError
+    from spikecert.simulate.reference import reference_simulate
+
+    with pytest.raises(SimulationError, match="no refractory windows"):
+        reference_simulate(_loop(tmp_path, 0.005), [1.0], [0.0], [], 0.1)
