@@ -24,6 +24,8 @@ SLOW = {"examples/single_link_manipulator.toml", "examples/single_link_manipulat
         "examples/single_link_manipulator_design.toml", "examples/single_link_manipulator_refractory.toml",
         "examples/cart_pendulum.toml",
         "tests/certify/specs/high_gain_observer.toml"}
+#: Specs whose simulation compiles a kernel of its own (the clamp pair's, tens of seconds cold).
+SLOW |= {"examples/refractory_clamp_loop_t.toml"}
 
 
 def _param(spec: str):

@@ -546,8 +546,9 @@ def check_refractory_clamp_closes(ctx: CheckContext, link: str, check_id: str) -
         f"s_{i}: {f:.3g}" for i, f in fractions)
     data = dict(tau_r=tau.tolist(), cases=cases, lost_fraction={str(i): f for i, f in fractions})
     if failed:
-        return _result(check_id, status="fail", detail=f"{tau_txt}: the lost-charge fixed point does not close "
-                       f"(THEORY 9.1.4; no bound): {'; '.join(failed)}{frac_txt}", data=data)
+        return _result(check_id, status="fail", detail=f"{tau_txt}: the lost charge has no bound (THEORY 9.1.4: its "
+                       f"fixed point must close, and no bound holds without it): {'; '.join(failed)}{frac_txt}",
+                       data=data)
     worst = cases[int(np.argmin(margins))]
     certified = "not computed" if worst["certified_radius"] is None else f"{worst['certified_radius']:.4g}"
     detail = (f"{tau_txt}: the lost-charge fixed point closes for every case ({len(cases)}; at worst "

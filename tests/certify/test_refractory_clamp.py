@@ -96,7 +96,7 @@ def test_theory_9_11_loop_t_clamped_certifies_with_its_fixed_point(tmp_path, tau
 def test_the_fixed_point_fails_at_20_ms_with_the_computed_reason(tmp_path):
     cert = _certify(tmp_path, 0.02, 0.01)
     res = _check(cert)
-    assert res.status == "fail" and "diverged after" in res.detail and "THEORY 9.1.4" in res.detail
+    assert res.status == "fail" and "diverged after" in res.detail and "has no bound" in res.detail
     assert not cert.certified and not cert.bounds_certified
     entry = _entry(cert)
     assert entry.ultimate_bound_xp is None and entry.envelope is None

@@ -81,3 +81,34 @@ def test_the_reference_simulator_refuses_a_clamp_encoder_rather_than_simulate_it
 
     with pytest.raises(SimulationError, match="no refractory windows"):
         reference_simulate(_loop(tmp_path, 0.005), [1.0], [0.0], [], 0.1)
+
+
+@pytest.mark.slow  # the clamp pair's compiled kernel (tens of seconds when cold), 4 runs of 10 s
+@pytest.mark.parametrize("x0", [0.6, -0.6])
+@pytest.mark.parametrize("xi_frac", [0.0, 0.99])
+def test_a_certified_clamp_loop_from_the_edge_of_its_initial_set_beats_no_bound(tmp_path, x0, xi_frac):
+    """Loop T at tau_r = 5 ms, certified for |x(0)| <= 0.6 (its certified radius is 0.63):
+    from x(0) on the edge, potentials at 0 or near their thresholds (the spec's, which the
+    box accounts for), the run stays below the all-time bound on |x| and the envelope, its
+    late maximum below the ultimate bound, its inter-spike times above tau_r + Delta / Y."""
+    from spikecert.certify import certify
+
+    text = LOOP_T.read_text(encoding="utf-8").replace(
+        KEYS, f'refractory = 0.005\nrefractory_mode = "clamp"\ninitial_potential = {xi_frac!r}\n', 1)
+    text = text.replace("initial_conditions = [[1], [-1], [0.5], [-0.5]]", "initial_conditions = [[0.6], [-0.6]]")
+    path = tmp_path / "edge.toml"
+    path.write_text(text, encoding="utf-8")
+    study = load_spec(path)
+    cert = certify(study)
+    assert cert.certified, [(c.id, c.detail) for c in cert.checks if c.status == "fail"]
+    (entry,) = [b for b in cert.bounds if not b.continuous]
+    lost = entry.details.ebox.lost_charge
+    horizon = 10.0
+    run = simulate_one(study.loops[0], [x0], horizon=horizon, window=(8.0, horizon), envelope=entry.envelope)
+    assert run.n_spikes > 0
+    assert np.abs(run.x_p).max() <= lost.y_all[0]  # S = C_xp = x: the all-time fixed point bounds x itself
+    assert run.envelope.min_margin >= 0
+    assert run.window_max_norm <= entry.ultimate_bound_xp
+    for l in range(2):
+        gaps = np.diff(run.spike_times[0][l])
+        assert gaps.size == 0 or gaps.min() >= np.asarray(entry.dwell_time_from_t0)[0, l]
