@@ -206,3 +206,35 @@ def test_window_sums_refuse_overlapping_windows():
     sk = spaced_kernel(A_T, B_E, np.array([[1.0, 0.0]]), Tolerances(), step=1e-4)
     f = window_integrals(sk, 0.01)
     assert np.isinf(window_sums(sk, f, 0.01, 0.005, 0)).all()
+
+
+def test_theory_9_11_offset_loop_o_loses_its_fraction_and_certifies(tmp_path):
+    """Loop O (T with y = x + 1, u = -4 (x_f - 1)) at 5 ms, |x(0)| <= 0.2 with the filter at
+    rest: only the positive neuron fires (Y^- = 0), the lost fraction 1 * 5e-3 / (0.05 +
+    5e-3) = 9.09 % is printed; the judge's 1.293 / 0.861 (9.11) against the certificate's
+    1.302 / 0.851 (fine-grid against rigorous cells)."""
+    text = LOOP_T.read_text(encoding="utf-8").replace(KEYS, 'refractory = 0.005\nrefractory_mode = "clamp"\n', 1)
+    text = text.replace("C = [[1]]\n", "C = [[1]]\ny0 = [1]\n", 1).replace("D = [[-4]]\n", "D = [[-4]]\nu0 = [4]\n", 1)
+    text = text.replace(ICS, "initial_conditions = [[0.2], [-0.2]]\nx_f0 = 1", 1)
+    cert = certify(load_spec(_write(tmp_path, text)))
+    assert cert.certified
+    res = _check(cert)
+    assert res.data["lost_fraction"] == {"1": pytest.approx(0.005 / 0.055, rel=1e-12)}
+    assert "lost fraction at the offset s_1: 0.0909" in res.detail
+    lost = _entry(cert).details.ebox.lost_charge
+    assert lost.initial_radius == pytest.approx(0.2, rel=1e-12)
+    np.testing.assert_allclose(lost.y_all, [1.3018], rtol=2e-4)
+    np.testing.assert_allclose(lost.y_limsup, [0.8506], rtol=2e-4)
+    assert np.isfinite(_entry(cert).dwell_time_from_t0[0][1]) and _entry(cert).dwell_time_from_t0[0][1] > 0.1
+
+
+def test_a_zero_refractory_period_in_clamp_mode_is_the_ideal_certificate(tmp_path):
+    clamp = _certify(tmp_path, 0.0, 0.32)
+    text = LOOP_T.read_text(encoding="utf-8").replace(KEYS, "", 1).replace(ICS, "initial_conditions = [[0.32], "
+                                                                                "[-0.32]]", 1)
+    ideal = certify(load_spec(_write(tmp_path, text)))
+    assert clamp.certified and _check(clamp).status == "pass"
+    # no window, no lost charge: the ideal E-box numbers (the ideal's ultimate bound may be refined, THEORY 4.2)
+    assert _entry(clamp).envelope.b == pytest.approx(_entry(ideal).envelope.b, rel=1e-12)
+    assert _entry(clamp).ultimate_bound_xp >= _entry(ideal).ultimate_bound_xp
+    np.testing.assert_allclose(_entry(clamp).details.ebox.lost_charge.x_p_all, [0.0])

@@ -112,3 +112,30 @@ def test_a_certified_clamp_loop_from_the_edge_of_its_initial_set_beats_no_bound(
     for l in range(2):
         gaps = np.diff(run.spike_times[0][l])
         assert gaps.size == 0 or gaps.min() >= np.asarray(entry.dwell_time_from_t0)[0, l]
+
+
+@pytest.mark.slow  # the clamp pair's compiled kernel, 2 runs of 10 s
+@pytest.mark.parametrize("x0", [0.5, -0.5])
+def test_a_certified_offset_clamp_loop_from_the_edge_beats_no_bound(tmp_path, x0):
+    """Loop O (y = x + 1: the positive neuron fires steadily and loses 9 % of the charge) at
+    5 ms, certified for |x(0)| <= 0.5 with the filter at rest (radius 0.50): the run from the
+    edge stays in its envelope and below the ultimate bound late, its spikes tau_r + Delta / Y
+    apart at least."""
+    from spikecert.certify import certify
+
+    text = LOOP_T.read_text(encoding="utf-8").replace(KEYS, 'refractory = 0.005\nrefractory_mode = "clamp"\n', 1)
+    text = text.replace("C = [[1]]\n", "C = [[1]]\ny0 = [1]\n", 1).replace("D = [[-4]]\n", "D = [[-4]]\nu0 = [4]\n", 1)
+    text = text.replace("initial_conditions = [[1], [-1], [0.5], [-0.5]]",
+                        "initial_conditions = [[0.5], [-0.5]]\nx_f0 = 1")
+    path = tmp_path / "offset.toml"
+    path.write_text(text, encoding="utf-8")
+    study = load_spec(path)
+    cert = certify(study)
+    assert cert.certified
+    (entry,) = [b for b in cert.bounds if not b.continuous]
+    run = simulate_one(study.loops[0], [x0], x_f0=[1.0], horizon=10.0, window=(8.0, 10.0), envelope=entry.envelope)
+    assert run.n_spikes > 0 and run.envelope.min_margin >= 0
+    assert np.abs(run.x_p).max() <= entry.details.ebox.lost_charge.y_all[0]
+    assert run.window_max_norm <= entry.ultimate_bound_xp
+    gaps = np.diff(run.spike_times[0][0])
+    assert gaps.min() >= np.asarray(entry.dwell_time_from_t0)[0, 0]
