@@ -54,7 +54,7 @@ nitpick_ignore_regex = [
     # internal: numeric kernels, linear algebra, the check registry and bound routes,
     # the safe-expression AST, the simulator's assembly and Zeno guard, the falsifier,
     # the lowered (numeric) loop
-    ("py:.*", r"spikecert\.(linalg|expr|falsify|certify\.(kernels|registry|routes))(\..*)?"),
+    ("py:.*", r"spikecert\.(linalg|expr|falsify|certify\.(kernels|limsup|registry|routes))(\..*)?"),
     ("py:.*", r"spikecert\.simulate\.(_assemble|cases)\..*"),
     ("py:.*", r"\.?(registry|routes)\..*"),
     ("py:.*", r"(spikecert\.model\.(\w+\.)?)?(LoweredLoop|_PlantOptions|absorbed_gain)(\..*)?"),

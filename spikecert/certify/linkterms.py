@@ -90,7 +90,7 @@ def close_fixed_point(Phi: Callable[[np.ndarray], np.ndarray], Y0: np.ndarray, e
 class ClampKernels:
     """The threshold-independent part of the clamp's lost charge for one loop: the
     kernels K(u) = R exp(A u) B_e of the rows R = (S; C_xp) (the encoded rows first,
-    ``n_s`` of them), their cells (:func:`~.limsup.spaced_kernel`, cells of at most
+    ``n_s`` of them), their cells (``limsup.spaced_kernel``, cells of at most
     tau_r / CLAMP_CELLS_PER_WINDOW) and the window integrals per distinct tau_r."""
 
     n_s: int
