@@ -21,7 +21,7 @@ from .limsup import SpacedKernel, spaced_kernel, window_integrals, window_sums
 
 __all__ = ["FixedPoint", "close_fixed_point", "ClampKernels", "clamp_kernels", "ClampTerms", "clamp_terms",
            "FIXED_POINT_EPS_REL", "FIXED_POINT_MAX_ROUNDS", "FIXED_POINT_GROWTH", "CLAMP_CELLS_PER_WINDOW",
-           "LIMSUP_ROUNDS", "RADIUS_STEPS"]
+           "LIMSUP_ROUNDS", "RADIUS_STEPS", "RADIUS_MAX_ROUNDS"]
 
 #: Lemma 9.0.2's eps, relative to the largest starting value (and at least 1e-300).
 FIXED_POINT_EPS_REL = 1e-7
@@ -33,8 +33,11 @@ FIXED_POINT_GROWTH = 1e6
 CLAMP_CELLS_PER_WINDOW = 32
 #: Rounds of the limsup iteration down from the all-time bound (each iterate is sound).
 LIMSUP_ROUNDS = 400
-#: Bisection steps of the certified initial radius (the largest r0 whose fixed point closes).
+#: Bisection steps of the certified initial radius (the largest r0 whose fixed point closes),
+#: and the rounds each of its fixed points may take (one that takes more counts as not
+#: closing: the radius stays a radius that closes, only perhaps a smaller one).
 RADIUS_STEPS = 14
+RADIUS_MAX_ROUNDS = 500
 
 
 @dataclass(frozen=True)
@@ -59,12 +62,14 @@ class FixedPoint:
         return self.status == "closed"
 
 
-def close_fixed_point(Phi: Callable[[np.ndarray], np.ndarray], Y0: np.ndarray, eps: float) -> FixedPoint:
+def close_fixed_point(Phi: Callable[[np.ndarray], np.ndarray], Y0: np.ndarray, eps: float,
+                      max_rounds: int = FIXED_POINT_MAX_ROUNDS) -> FixedPoint:
     """Lemma 9.0.2's recipe: iterate Y <- Phi(Y) + eps from ``Y0`` (the model-free reach,
     below Phi(Y0)) until no component moves by more than eps / 1000, then verify
     Phi(Y) < Y - eps / 2 componentwise.  ``Phi`` must be monotone (componentwise
     nondecreasing) and causal in the sense of the lemma: then a verified Y makes Phi(Y)
-    an all-time bound.  No closure is a status, never a bound."""
+    an all-time bound (``max_rounds``: the rounds before "not converged").  No closure is
+    a status, never a bound."""
     Y = np.asarray(Y0, dtype=float).copy()
     limit = FIXED_POINT_GROWTH * max(float(np.max(Y, initial=0.0)), eps)
     rounds = 0
@@ -77,7 +82,7 @@ def close_fixed_point(Phi: Callable[[np.ndarray], np.ndarray], Y0: np.ndarray, e
         Y = nxt
         if moved <= eps / 1000:
             break
-        if rounds >= FIXED_POINT_MAX_ROUNDS:
+        if rounds >= max_rounds:
             return FixedPoint("not converged", rounds, Y, None, -math.inf)
     P = Phi(Y)
     margin = float(np.min((Y - P) / Y, initial=math.inf))
@@ -167,10 +172,10 @@ def clamp_terms(ck: ClampKernels, *, refractory: np.ndarray, thresholds: np.ndar
     lost = _lost(ck, np.asarray(refractory, float), np.asarray(thresholds, float), np.asarray(offset, float),
                  np.asarray(direct, float), 1 + tol.inflate_accumulated)
 
-    def closure_at(r: float) -> FixedPoint:
+    def closure_at(r: float, max_rounds: int = FIXED_POINT_MAX_ROUNDS) -> FixedPoint:
         base = peak * r + rest_all
         eps = FIXED_POINT_EPS_REL * max(float(np.max(base, initial=0.0)), 1e-300)
-        return close_fixed_point(lambda Y: base + lost(Y)[:n_s], base, eps)
+        return close_fixed_point(lambda Y: base + lost(Y)[:n_s], base, eps, max_rounds)
 
     fp = closure_at(r0)
     if not fp.closed:
@@ -189,20 +194,20 @@ def clamp_terms(ck: ClampKernels, *, refractory: np.ndarray, thresholds: np.ndar
                       x_p_limsup=lost(y_lim)[n_s:], radius=_radius(closure_at, r0) if radius else None)
 
 
-def _radius(closure_at: Callable[[float], FixedPoint], r0: float) -> float:
+def _radius(closure_at: Callable[[float, int], FixedPoint], r0: float) -> float:
     """The largest r0 (to RADIUS_STEPS bisection steps) whose fixed point closes, given
     that ``r0`` closes: doubled until it fails (at most 30 times), then bisected."""
     lo = r0
     hi = max(2.0 * r0, 1e-6)
     for _ in range(30):
-        if not closure_at(hi).closed:
+        if not closure_at(hi, RADIUS_MAX_ROUNDS).closed:
             break
         lo, hi = hi, 2.0 * hi
     else:
         return lo
     for _ in range(RADIUS_STEPS):
         mid = 0.5 * (lo + hi)
-        if closure_at(mid).closed:
+        if closure_at(mid, RADIUS_MAX_ROUNDS).closed:
             lo = mid
         else:
             hi = mid
