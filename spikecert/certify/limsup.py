@@ -277,11 +277,12 @@ def _quadratic_max(k0: np.ndarray, k1: np.ndarray, k2: np.ndarray, h: float) -> 
 
 
 def spaced_kernel(A: np.ndarray, B: np.ndarray, rows: np.ndarray, tol: Tolerances,
-                  step: float | None = None) -> SpacedKernel:
+                  step: float | None = None, max_cells: int = SPACED_CELLS) -> SpacedKernel:
     """Rigorous cell maxima of K(u) = rows exp(A u) B on [0, T) and a tail bound.
 
-    ``step``: the fine grid step at most (the clamp's window sums ask for a fraction of
-    the refractory period); the default follows ||A||.
+    ``step``: the fine grid step at most, and ``max_cells`` the cells at most (the clamp's
+    window sums ask for cells a fraction of the refractory period wide); the defaults
+    follow ||A|` and SPACED_CELLS.
 
     On the fine grid s_k = k h, Phi_k = exp(A h)^k, K^(j)(s_k) = R Phi_k A^j B exactly
     (A commutes with exp(A u)), and for s in [0, h] Taylor's theorem gives
@@ -298,7 +299,7 @@ def spaced_kernel(A: np.ndarray, B: np.ndarray, rows: np.ndarray, tol: Tolerance
     h = SPACED_STEP / max(float(np.linalg.norm(A, 2)), tol.norm_floor)
     h = max(h if step is None else min(h, step), T / SPACED_MAX_STEPS)
     n_fine = int(math.ceil(T / h))
-    per_cell = 1 << max(0, math.ceil(math.log2(max(n_fine / SPACED_CELLS, 1.0))))  # a power of two
+    per_cell = 1 << max(0, math.ceil(math.log2(max(n_fine / max_cells, 1.0))))  # a power of two
     unit = max(per_cell, _BLOCK)  # whole cells and whole blocks: X ends at Phi_{n_fine}
     n_fine = int(math.ceil(n_fine / unit)) * unit
     n = A.shape[0]

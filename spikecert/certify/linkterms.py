@@ -21,7 +21,7 @@ from .limsup import SpacedKernel, spaced_kernel, window_integrals, window_sums
 
 __all__ = ["FixedPoint", "close_fixed_point", "ClampKernels", "clamp_kernels", "ClampTerms", "clamp_terms",
            "FIXED_POINT_EPS_REL", "FIXED_POINT_MAX_ROUNDS", "FIXED_POINT_GROWTH", "CLAMP_CELLS_PER_WINDOW",
-           "LIMSUP_ROUNDS", "RADIUS_STEPS", "RADIUS_MAX_ROUNDS"]
+           "CLAMP_MAX_CELLS", "LIMSUP_ROUNDS", "RADIUS_STEPS", "RADIUS_MAX_ROUNDS"]
 
 #: Lemma 9.0.2's eps, relative to the largest starting value (and at least 1e-300).
 FIXED_POINT_EPS_REL = 1e-7
@@ -29,8 +29,11 @@ FIXED_POINT_EPS_REL = 1e-7
 FIXED_POINT_MAX_ROUNDS = 5000
 #: An iterate beyond this multiple of the starting value is divergence: no closure.
 FIXED_POINT_GROWTH = 1e6
-#: The clamp's window sums use cells of at most tau_r / CLAMP_CELLS_PER_WINDOW.
+#: The clamp's window sums use cells of at most tau_r / CLAMP_CELLS_PER_WINDOW, and at
+#: most CLAMP_MAX_CELLS of them (with the fine grid's SPACED_MAX_STEPS, what bounds them
+#: below for a short tau_r on a slow loop: then a window is a few cells wide).
 CLAMP_CELLS_PER_WINDOW = 32
+CLAMP_MAX_CELLS = 1 << 17
 #: Rounds of the limsup iteration down from the all-time bound (each iterate is sound).
 LIMSUP_ROUNDS = 400
 #: Bisection steps of the certified initial radius (the largest r0 whose fixed point closes),
@@ -109,7 +112,7 @@ def clamp_kernels(A: np.ndarray, B_e: np.ndarray, S: np.ndarray, C_xp: np.ndarra
     ``refractory`` (n_s x 2, s)."""
     taus = sorted({float(t) for t in np.asarray(refractory, float).ravel() if t > 0})
     step = None if not taus else taus[0] / CLAMP_CELLS_PER_WINDOW
-    sk = spaced_kernel(A, B_e, np.vstack([S, C_xp]), tol, step=step)
+    sk = spaced_kernel(A, B_e, np.vstack([S, C_xp]), tol, step=step, max_cells=CLAMP_MAX_CELLS)
     return ClampKernels(n_s=S.shape[0], sk=sk, windows={t: window_integrals(sk, t) for t in taus})
 
 

@@ -6,9 +6,9 @@ iterated down from it, the check refractory_clamp_closes gating the bounds.
 On THEORY 9's loop T (both neurons counted) the judge's figures of 9.11 are 1.133 / 0.539
 (5 ms, r0 0.32) and 1.253 / 0.694 (10 ms, r0 0.076), from fine-grid L1 norms and the exact
 sup_t ||exp(At)|| of the initial set's peak term; the certificate's rigorous cells and its
-semigroup bound of the peak term (1.066 against the exact 1.008) give 1.165 / 0.537 and
+semigroup bound of the peak term (1.066 against the exact 1.008) give 1.163 / 0.537 and
 1.231 / 0.690 (brute-force window sums on a 1e-5 grid are below the certificate's, test
-below), with certified initial radii 0.628 and 0.078 (the judge's 0.637 and 0.076).
+below), with certified initial radii 0.629 and 0.078 (the judge's 0.637 and 0.076).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def _entry(cert):
 
 
 @pytest.mark.parametrize("tau, r0, y_all, y_lim, radius", [
-    (0.005, 0.32, 1.1646, 0.5371, 0.6276),
+    (0.005, 0.32, 1.1628, 0.5367, 0.6287),
     (0.01, 0.076, 1.2307, 0.6899, 0.0781),
 ])
 def test_theory_9_11_loop_t_clamped_certifies_with_its_fixed_point(tmp_path, tau, r0, y_all, y_lim, radius):
@@ -212,7 +212,7 @@ def test_theory_9_11_offset_loop_o_loses_its_fraction_and_certifies(tmp_path):
     """Loop O (T with y = x + 1, u = -4 (x_f - 1)) at 5 ms, |x(0)| <= 0.2 with the filter at
     rest: only the positive neuron fires (Y^- = 0), the lost fraction 1 * 5e-3 / (0.05 +
     5e-3) = 9.09 % is printed; the judge's 1.293 / 0.861 (9.11) against the certificate's
-    1.302 / 0.851 (fine-grid against rigorous cells)."""
+    1.296 / 0.850 (fine-grid against rigorous cells)."""
     text = LOOP_T.read_text(encoding="utf-8").replace(KEYS, 'refractory = 0.005\nrefractory_mode = "clamp"\n', 1)
     text = text.replace("C = [[1]]\n", "C = [[1]]\ny0 = [1]\n", 1).replace("D = [[-4]]\n", "D = [[-4]]\nu0 = [4]\n", 1)
     text = text.replace(ICS, "initial_conditions = [[0.2], [-0.2]]\nx_f0 = 1", 1)
@@ -223,8 +223,8 @@ def test_theory_9_11_offset_loop_o_loses_its_fraction_and_certifies(tmp_path):
     assert "lost fraction at the offset s_1: 0.0909" in res.detail
     lost = _entry(cert).details.ebox.lost_charge
     assert lost.initial_radius == pytest.approx(0.2, rel=1e-12)
-    np.testing.assert_allclose(lost.y_all, [1.3018], rtol=2e-4)
-    np.testing.assert_allclose(lost.y_limsup, [0.8506], rtol=2e-4)
+    np.testing.assert_allclose(lost.y_all, [1.2961], rtol=2e-4)
+    np.testing.assert_allclose(lost.y_limsup, [0.8503], rtol=2e-4)
     assert np.isfinite(_entry(cert).dwell_time_from_t0[0][1]) and _entry(cert).dwell_time_from_t0[0][1] > 0.1
 
 
