@@ -274,7 +274,7 @@ def test_the_bound_routes_are_one_table_each_saying_why_it_refuses():
 
     assert list(ROUTES) == ["ebox", "lmi"]
     assert (ROUTES["ebox"].run, ROUTES["lmi"].run) == (ebox_route, lmi_route)
-    lti, nonlinear = SimpleNamespace(lti=True), SimpleNamespace(lti=False)
+    lti, nonlinear = SimpleNamespace(lti=True), SimpleNamespace(lti=False, low=SimpleNamespace(spiking=()))
     assert ROUTES["ebox"].refuses(lti) is None and ROUTES["ebox"].refuses(nonlinear) is None
     assert ROUTES["lmi"].refuses(lti) == "the loop is LTI: the exact E-box route applies"
     assert ROUTES["lmi"].refuses(nonlinear) is None
