@@ -8,7 +8,10 @@ On THEORY 9's loop T (both neurons counted) the judge's figures of 9.11 are 1.13
 sup_t ||exp(At)|| of the initial set's peak term; the certificate's rigorous cells and its
 semigroup bound of the peak term (1.066 against the exact 1.008) give 1.163 / 0.537 and
 1.231 / 0.690 (brute-force window sums on a 1e-5 grid are below the certificate's, test
-below), with certified initial radii 0.629 and 0.078 (the judge's 0.637 and 0.076).
+below), with certified initial radii 0.629 and 0.078 (the judge's 0.637 and 0.076).  With
+the exact peak term the certificate's all-time bounds would be 1.125 and 1.167: the rest of
+the gap is the judge's grid sums, about 1 % above the certificate's rigorous ones (its
+limsup figures, without a peak term, are 0.539 / 0.694 against 0.537 / 0.690).
 """
 
 from __future__ import annotations
