@@ -44,6 +44,7 @@ from ..model import (
 from ..model.encoders import (
     DEFAULT_ENCODER,
     AbstractEncoder,
+    ClampedIntegrateAndFire,
     IntegrateAndFire,
     LeakyIntegrateAndFire,
     RefractoryIntegrateAndFire,
@@ -300,8 +301,9 @@ def _link_v1(ctx: _Context, data: Mapping[str, Any], plant: Plant) -> _Link:
 def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder]:
     """The encoder class an encoder table's ``kind`` names (ENCODERS; default integrate-and-fire).
     Integrate-and-fire with ``refractory`` (or ``refractory_mode``) is the refractory kind
-    (THEORY 9.1: a refractory period is a parameter of the integrate-and-fire neuron); with
-    ``leak`` it is the leaky kind (THEORY 9.2), which refuses ``refractory`` beside it."""
+    of its mode, postpone or clamp (THEORY 9.1: a refractory period is a parameter of the
+    integrate-and-fire neuron); with ``leak`` it is the leaky kind (THEORY 9.2), which
+    refuses ``refractory`` beside it."""
     name = table.get("kind", DEFAULT_ENCODER)
     both = [k for k in ("refractory", "refractory_mode") if k in table]
     if both and ("leak" in table or name == LeakyIntegrateAndFire.kind):
@@ -312,6 +314,8 @@ def _encoder_kind(table: Mapping[str, Any], prefix: str) -> type[AbstractEncoder
         name = LeakyIntegrateAndFire.kind
     elif name == "iaf" and ("refractory" in table or "refractory_mode" in table):
         name = RefractoryIntegrateAndFire.kind
+        if table.get("refractory_mode") == ClampedIntegrateAndFire.semantics:
+            name = ClampedIntegrateAndFire.kind
     kind = encoder_kind(name, path=f"{prefix}.kind")
     foreign = [k for k in table if k != "kind" and k not in kind.spec_keys]
     if foreign:  # another kind's key (e.g. leak beside kind = "iaf-refractory") would be ignored without a word

@@ -15,9 +15,11 @@ from .base import ErrorFunctional as ErrorFunctional
 from .base import absorbed_gain as absorbed_gain
 from .iaf import IntegrateAndFire as IntegrateAndFire
 from .leaky import LeakyIntegrateAndFire as LeakyIntegrateAndFire
+from .refractory import ClampedIntegrateAndFire as ClampedIntegrateAndFire
 from .refractory import RefractoryIntegrateAndFire as RefractoryIntegrateAndFire
 
-__all__ = ["AbstractEncoder", "IntegrateAndFire", "RefractoryIntegrateAndFire", "ENCODERS", "DEFAULT_ENCODER",
+__all__ = ["AbstractEncoder", "IntegrateAndFire", "RefractoryIntegrateAndFire", "ClampedIntegrateAndFire",
+           "ENCODERS", "DEFAULT_ENCODER",
            "encoder_kind", "absorbed_gain",
            "ErrorFunctional", "LeakyIntegrateAndFire"]
 
@@ -25,6 +27,7 @@ __all__ = ["AbstractEncoder", "IntegrateAndFire", "RefractoryIntegrateAndFire", 
 ENCODERS: dict[str, type[AbstractEncoder]] = {"iaf": IntegrateAndFire,
                                               "iaf-refractory": RefractoryIntegrateAndFire,
                                               "lif": LeakyIntegrateAndFire}
+ENCODERS["iaf-clamp"] = ClampedIntegrateAndFire
 #: The kind of an encoder table without ``kind``.
 DEFAULT_ENCODER = "iaf"
 
