@@ -23,8 +23,14 @@ __all__ = ["FixedPoint", "close_fixed_point", "ClampKernels", "clamp_kernels", "
            "FIXED_POINT_EPS_REL", "FIXED_POINT_MAX_ROUNDS", "FIXED_POINT_GROWTH", "CLAMP_CELLS_PER_WINDOW",
            "CLAMP_MAX_CELLS", "LIMSUP_ROUNDS", "RADIUS_STEPS", "RADIUS_MAX_ROUNDS"]
 
-#: Lemma 9.0.2's eps, relative to the largest starting value (and at least 1e-300).
+#: Lemma 9.0.2's eps, relative to the largest starting value (and at least EPS_FLOOR).
 FIXED_POINT_EPS_REL = 1e-7
+#: The least eps of Lemma 9.0.2 (a zero starting value still gets a positive eps).
+EPS_FLOOR = 1e-300
+#: The limsup iteration stops when no component fell by more than this relative amount.
+LIMSUP_STALL_REL = 1e-12
+#: The certified initial radius's first upper trial when r0 is 0 (then doubled).
+RADIUS_FIRST_TRIAL = 1e-6
 #: Rounds of Y <- Phi(Y) + eps at most; a fixed point not reached by then is no closure.
 FIXED_POINT_MAX_ROUNDS = 5000
 #: An iterate beyond this multiple of the starting value is divergence: no closure.
@@ -177,7 +183,7 @@ def clamp_terms(ck: ClampKernels, *, refractory: np.ndarray, thresholds: np.ndar
 
     def closure_at(r: float, max_rounds: int = FIXED_POINT_MAX_ROUNDS) -> FixedPoint:
         base = peak * r + rest_all
-        eps = FIXED_POINT_EPS_REL * max(float(np.max(base, initial=0.0)), 1e-300)
+        eps = FIXED_POINT_EPS_REL * max(float(np.max(base, initial=0.0)), EPS_FLOOR)
         return close_fixed_point(lambda Y: base + lost(Y)[:n_s], base, eps, max_rounds)
 
     fp = closure_at(r0)
@@ -189,7 +195,7 @@ def clamp_terms(ck: ClampKernels, *, refractory: np.ndarray, thresholds: np.ndar
     y_lim = np.minimum(y_all, rest_lim + extra_all[:n_s])
     for _ in range(LIMSUP_ROUNDS):
         nxt = np.minimum(y_lim, rest_lim + lost(y_lim)[:n_s])
-        done = bool(np.all(nxt >= y_lim * (1 - 1e-12)))
+        done = bool(np.all(nxt >= y_lim * (1 - LIMSUP_STALL_REL)))
         y_lim = nxt
         if done:
             break
@@ -201,7 +207,7 @@ def _radius(closure_at: Callable[[float, int], FixedPoint], r0: float) -> float:
     """The largest r0 (to RADIUS_STEPS bisection steps) whose fixed point closes, given
     that ``r0`` closes: doubled until it fails (at most 30 times), then bisected."""
     lo = r0
-    hi = max(2.0 * r0, 1e-6)
+    hi = max(2.0 * r0, RADIUS_FIRST_TRIAL)
     for _ in range(30):
         if not closure_at(hi, RADIUS_MAX_ROUNDS).closed:
             break
