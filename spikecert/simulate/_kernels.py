@@ -942,7 +942,7 @@ def _y_weighted(c: int, a: float, b: float, T: float, rate: float, t0: float, h:
     return acc
 
 
-@_inline
+@_jit  # a compiled call: inlined twice it cost every kernel's compile, and only leaky channels call it
 def _leaky_potential(c: int, lo: int, xi_a: float, ta: float, t: float, t0: float, h: float, enc: EncoderModel,
                      wk: KernelWork) -> float:
     """Neuron (c, lo)'s leaky potential at t in [ta, end of the stored pieces] from xi_a at
