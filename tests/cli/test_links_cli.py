@@ -12,7 +12,11 @@ import pytest
 # tests are about what the command does around the certificate.
 pytestmark = pytest.mark.usefixtures("memo_certify")
 
-EXAMPLES_7 = ["cart_pendulum_actuator", "cart_pendulum_both", "single_link_manipulator_actuator"]
+# The manipulator's actuator link certifies through the nonlinear LMI route (about 9 s, the only
+# fast-tier test that needed it: its golden is in the slow tier too); the cart-pendulum's two
+# prove the same command path in the fast tier.
+EXAMPLES_7 = ["cart_pendulum_actuator", "cart_pendulum_both",
+              pytest.param("single_link_manipulator_actuator", marks=pytest.mark.slow)]
 ACTUATOR_IDS = {"actuator.decoder_hurwitz", "actuator.amplitude_threshold", "actuator.decoder_input_rank",
                 "actuator.decoder_zeros"}
 

@@ -389,7 +389,7 @@ def test_a_grid_without_delta_gets_one_heat_map_per_spiking_case(tmp_path):
     assert "coloured by omega_f" in page and page.count("<svg ") == 5
 
 
-@pytest.mark.parametrize("suffix", [".parquet", ".csv"])
+@pytest.mark.parametrize("suffix", [".parquet", pytest.param(".csv", marks=pytest.mark.slow)])  # CSV: same sweep
 def test_the_page_of_a_real_sweep(tmp_path, suffix):
     """`spikecert sweep` -> `report --from-sweep`: the table the sweep writes, in both formats,
     is read back with its metadata and its 2-D grid drawn as heat maps."""
