@@ -57,14 +57,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..certify import certify
-    from ..spec import load_spec
+    from ..spec.loader import read_spec_data, study_from_data
+    from ..spec.network import is_network_spec
 
     check_deltas(args.delta)
     check_output(args.json, "--json")
     check_output(args.mat, "--mat")
     check_stdio(("SPEC", args.spec), ("--attained", args.attained), stream="stdin")
     check_stdio(("--json", args.json), ("--mat", args.mat))
-    study = load_spec(args.spec)
+    data, raw = read_spec_data(args.spec)
+    if is_network_spec(data):
+        from ._network import certify_network_spec
+
+        return certify_network_spec(args, data)
+    study = study_from_data(data, raw, args.spec)
     doc = None if args.attained is None else read_falsification(args.attained, study)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):
         cert = certify(study, deltas=args.delta, progress=describe)

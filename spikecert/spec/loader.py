@@ -50,7 +50,7 @@ from ..model.encoders import (
 )
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
-__all__ = ["load_spec", "load_spec_data", "read_spec_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
+__all__ = ["load_spec", "load_spec_data", "read_spec_data", "study_from_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
            "STDIN_NAME", "SpecNumbers"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
@@ -88,6 +88,12 @@ def load_spec(path: str | Path) -> Study:
         For any problem with the file, located in the file and the spec.
     """
     data, raw = read_spec_data(path)
+    return study_from_data(data, raw, path)
+
+
+def study_from_data(data: Mapping[str, Any], raw: bytes, path: str | Path) -> Study:
+    """:func:`load_spec` on a spec already read by :func:`read_spec_data` (``spikecert
+    certify`` reads a spec once and tells a network spec from a loop's by its data)."""
     source = spec_source(path)
     try:
         return load_spec_data(data, name_hint=spec_name_hint(path), source=source,
@@ -165,6 +171,10 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: 
     if isinstance(version, bool) or not isinstance(version, (int, float)) or version not in SUPPORTED_VERSIONS:
         raise SpecError("is not a supported spec version", path="version", found=version,
                         expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
+    if "network" in data:  # spikecert.spec.network reads it; a Study is one loop
+        raise SpecError("is a network spec: only `spikecert certify` supports networks yet", path="network",
+                        expected="a single-loop spec for this command (simulate, falsify, design, sweep, report "
+                                 "and check of a network are not supported yet)")
     ctx = _Context.of(data)
     plant = _plant(ctx, _table(data, "plant", required=True))
     if version == 1:

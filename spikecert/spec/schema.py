@@ -26,7 +26,7 @@ ENCODER_KEYS: frozenset[str] = frozenset({"kind", "threshold", "amplitude_ratio"
 
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",
-                   "controller", "noise", "disturbance", "analysis", "simulation", "design"}),
+                   "controller", "noise", "disturbance", "analysis", "simulation", "design", "network"}),
     "plant": frozenset({"A", "B", "C", "F", "y0", "states", "inputs", "outputs", "nonlinearity"}),
     "plant.nonlinearity": frozenset({"offset", "G", "H", "phi", "lipschitz", "region"}),
     "encoder": ENCODER_KEYS,
@@ -39,6 +39,17 @@ KEYS: dict[str, frozenset[str]] = {
     "links.actuator": frozenset({"kind", "encoder", "decoder"}),
     "links.actuator.encoder": ENCODER_KEYS,
     "links.actuator.decoder": frozenset({"A", "B", "C"}),
+    # version 2: a network of agents and spiking links (THEORY section 10; spikecert/spec/network.py)
+    "network": frozenset({"agents", "links"}),
+    "network.agents[]": frozenset({"name", "count", "A", "B", "C", "F", "x0", "per_agent", "controller",
+                                   "disturbance", "noise"}),
+    "network.agents[].controller": frozenset({"A", "B", "C", "D"}),
+    "network.agents[].disturbance": frozenset({"signals", "bounds"}),
+    "network.agents[].noise": frozenset({"bounds"}),
+    "network.links[]": frozenset({"topology", "agents", "edges", "center", "bidirectional", "signal", "encoder",
+                                  "decoder"}),
+    "network.links[].encoder": ENCODER_KEYS,
+    "network.links[].decoder": frozenset({"A", "B", "C"}),
     "controller": frozenset({"type", "A", "B", "C", "D", "u0", "state_poles", "observer_poles",
                              "copy_nonlinearity"}),
     "noise": frozenset({"signals", "bounds"}),

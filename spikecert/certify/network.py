@@ -1,0 +1,377 @@
+"""The compositional certificate of a network (THEORY 10.2, Theorem 10.1, Lemma 10.3).
+
+Per agent (per distinct local system: a repeated template is computed once), with the
+agent's incoming links open and every integral a verified upper bound
+(:func:`~spikecert.certify.kernels.l1_parts`):
+
+* gamma: the L1 norm from each received signal (the kernels of every channel carrying
+  it summed first) to each of the agent's signal and performance rows;
+* eta+-: the positive and negative parts of the measure of -r exp(A_k u) J_lc (density
+  r A_k exp(A_k u) (-J_lc), atom -r J_lc) for every received channel (l, c): the
+  error-box gains;
+* nu: the disturbance's response (:func:`~spikecert.certify.signals.response_bounds`;
+  its all-time and limsup forms) plus, on a signal row, its measurement noise bound;
+* theta: sup_t |r exp(A_k t) X_k(0)| <= c_r |X_k(0)| (:func:`semigroup_bounds`).
+
+Gamma (signals x signals, scipy.sparse) ties them: Y = (I - Gamma)^-1 (theta + b + nu)
+bounds every encoded signal for all t when rho(Gamma) < 1, verified by Lemma 10.3's
+test on a super-solution y in upward-rounded arithmetic (:func:`verified_fixed_point`).
+Cost: one kernel computation per distinct agent, then sparse sweeps linear in links.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import NumericalError
+from ..model.network import AgentBlock, Network
+from ..tolerances import DEFAULT_TOLERANCES, Tolerances
+from .bounds import box_response
+from .kernels import exp_bound, l1_parts, reuse, semigroup_bounds
+from .signals import analyse_signal, response_bounds
+from ..model.signals import Signal
+
+__all__ = ["AgentGains", "FixedPoint", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
+           "collatz_wielandt", "exogenous_bounds", "perron_vector", "verified_fixed_point"]
+
+_U = 2.0 ** -53  # unit roundoff of float64 (round to nearest)
+_ETA = 2.0 ** -1074  # the smallest subnormal
+
+
+def _up(x: np.ndarray | float) -> np.ndarray:
+    """An upper bound of the exact result of the one rounded operation that gave x >= 0."""
+    return np.nextafter(np.asarray(x, float) * (1 + 4 * _U) + _ETA, np.inf)
+
+
+def _down(x: np.ndarray) -> np.ndarray:
+    """A lower bound of the exact result of the one rounded operation that gave x >= 0."""
+    return np.maximum(np.nextafter(np.asarray(x, float) * (1 - 4 * _U) - _ETA, -np.inf), 0.0)
+
+
+def _matvec(G: sp.csr_matrix, y: np.ndarray, direction: str) -> np.ndarray:
+    """Gamma y for Gamma, y >= 0, rounded up (or down): a row of n nonzeros is a sum of n
+    products, within gamma_{n+1} = (n+1) u / (1 - (n+1) u) of the float result (Higham 3.5)."""
+    z = G @ y
+    n = np.diff(G.indptr).astype(float) + 1
+    g = n * _U / (1 - n * _U)
+    return _up(z * (1 + g)) if direction == "up" else _down(z * (1 - g))
+
+
+@dataclass(frozen=True)
+class AgentGains:
+    """One local system's verified kernel gains (rows: the agent's signal rows, then its
+    performance rows; columns of ``gamma`` the received signals, of ``eta_*`` the
+    received channels), and ``c0`` per row: sup_t ||r exp(A_k t)||."""
+
+    gamma: np.ndarray
+    eta_pos: np.ndarray
+    eta_neg: np.ndarray
+    c0: np.ndarray
+
+
+def agent_gains(block: AgentBlock, groups: np.ndarray, *, tol: Tolerances = DEFAULT_TOLERANCES) -> AgentGains:
+    """The kernel gains of one agent (module docstring); ``groups[c]``: the received
+    signal that channel c carries (channels carrying one signal have their kernels summed
+    before the norm, THEORY 10.2)."""
+    A, J = block.A, block.J
+    R = np.vstack([block.S, block.P])
+    n_g = int(groups.max()) + 1 if groups.size else 0
+    incidence = np.zeros((J.shape[1], n_g))
+    incidence[np.arange(J.shape[1]), groups] = 1.0
+    pos, neg = l1_parts(A, J @ incidence, R, tol=tol)
+    eta_pos, eta_neg = l1_parts(A, -J, R @ A, tol=tol)
+    atom = R @ -J
+    c0 = np.empty(R.shape[0])
+    for i, r in enumerate(R):
+        cands = semigroup_bounds(A, r[None, :], tol=tol)
+        c0[i] = min((c for c, _ in cands), default=exp_bound(A, tol=tol).kappa * float(np.linalg.norm(r)))
+    return AgentGains(gamma=pos + neg, eta_pos=eta_pos + np.maximum(atom, 0), eta_neg=eta_neg + np.maximum(-atom, 0),
+                      c0=c0)
+
+
+def exogenous_bounds(block: AgentBlock, disturbance: Signal, noise: np.ndarray, *,
+                     tol: Tolerances = DEFAULT_TOLERANCES) -> tuple[np.ndarray, np.ndarray]:
+    """nu per row (signal rows, then performance rows), all time and limsup: the
+    disturbance's response (:func:`response_bounds`) plus, on a signal row, its
+    measurement noise bound (no dynamics: it enters the encoder directly)."""
+    R = np.vstack([block.S, block.P])
+    channels = analyse_signal(disturbance, "disturbance", tol=tol)
+    nu_lim, nu = response_bounds(block.A, block.F, R, channels, tol=tol)
+    direct = np.concatenate([noise, np.zeros(block.P.shape[0])])
+    return nu + direct, nu_lim + direct
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    """Lemma 10.3: ``y`` with (Gamma^ y)_s < y_s and (Gamma^ y + beta^)_s <= y_s, rounded up,
+    when ``verified``; ``ratio`` = max_s (Gamma^ y)_s / y_s (< 1 proves rho < 1)."""
+
+    y: np.ndarray
+    verified: bool
+    ratio: float
+    sweeps: int
+
+
+def verified_fixed_point(G: sp.csr_matrix, beta: np.ndarray) -> FixedPoint:
+    """A super-solution y of y >= Gamma y + beta, checked in upward-rounded arithmetic
+    (THEORY Lemma 10.3): a sparse direct solve of (I - Gamma) y = beta + delta (delta a
+    small positive floor that makes every entry of y - Gamma y positive), then the test."""
+    n = G.shape[0]
+    floor = 1e-9 * max(float(beta.max(initial=0.0)), 1e-12)
+    rhs = beta + floor
+    try:
+        with np.errstate(all="ignore"):
+            y = spla.spsolve(sp.identity(n, format="csc") - G.tocsc(), rhs) if n > 1 else \
+                rhs / (1 - G.toarray().ravel())
+    except (RuntimeError, ValueError):  # a singular I - Gamma: rho(Gamma) = 1 exactly
+        y = np.full(n, np.nan)
+    y = np.atleast_1d(np.asarray(y, float))
+    if not np.all(np.isfinite(y)) or np.any(y <= 0):
+        return FixedPoint(y=y, verified=False, ratio=math.inf, sweeps=0)
+    # one sweep of the monotone iteration y <- Gamma y + beta + delta pushes rounding from the solve upward
+    y = np.maximum(y, _up(_matvec(G, y, "up") + rhs))
+    gy = _matvec(G, y, "up")
+    ok = bool(np.all(gy < y) and np.all(_up(gy + beta) <= y))
+    return FixedPoint(y=y, verified=ok, ratio=float(np.max(gy / y)), sweeps=1)
+
+
+def perron_vector(G: sp.csr_matrix, iterations: int = 400) -> np.ndarray:
+    """An approximate Perron vector of Gamma >= 0: the iteration v <- v + Gamma v
+    (I + Gamma has Gamma's Perron vector and no periodicity: a ring's cyclic Gamma too)."""
+    v = np.ones(G.shape[0])
+    for _ in range(iterations):
+        v = v + G @ v
+        v = np.maximum(v / v.max(), 1e-300)
+    return v
+
+
+def collatz_wielandt(G: sp.csr_matrix, v: np.ndarray) -> tuple[float, float]:
+    """[min_s (Gamma v)_s / v_s, max_s (Gamma v)_s / v_s] for v > 0, in directed rounding:
+    rho(Gamma) lies in it (Collatz-Wielandt; the lower end holds for every Gamma >= 0)."""
+    if G.shape[0] == 0:
+        return 0.0, 0.0
+    return float(np.min(_matvec(G, v, "down") / _up(v))), float(np.max(_matvec(G, v, "up") / _down(v)))
+
+
+@dataclass(frozen=True)
+class NetworkCheck:
+    """One check line: id, status (pass / fail), margin, detail, THEORY reference."""
+
+    id: str
+    status: str
+    margin: float | None
+    detail: str
+    reference: str
+
+
+@dataclass(frozen=True)
+class NetworkCertificate:
+    """The compositional certificate of a network (THEORY 10.2, 10.10).
+
+    ``checks``: every agent's A_k Hurwitz and ``network_small_gain``; the bounds (None
+    unless every check passed): ``signal_bound`` Y and ``signal_limsup`` Y^lim per signal
+    (``signals``: (agent, row) pairs), ``state_bound`` / ``state_limsup`` per agent and
+    plant state, ``dwell_time`` / ``dwell_time_limsup`` per link (its channels x 2 neurons).
+    """
+
+    name: str
+    checks: tuple[NetworkCheck, ...]
+    signals: tuple[tuple[int, int], ...]
+    n_agents: int
+    n_links: int
+    n_templates: int
+    gamma_nnz: int
+    rho_bracket: tuple[float, float]
+    signal_bound: np.ndarray | None
+    signal_limsup: np.ndarray | None
+    state_bound: tuple[np.ndarray, ...] | None
+    state_limsup: tuple[np.ndarray, ...] | None
+    dwell_time: tuple[np.ndarray, ...] | None
+    dwell_time_limsup: tuple[np.ndarray, ...] | None
+    wall_time_s: float
+
+    @property
+    def passed(self) -> bool:
+        return all(c.status == "pass" for c in self.checks)
+
+    def to_dict(self) -> dict:
+        """The certificate as a JSON document (``spikecert.network-certificate`` v1)."""
+        def arrays(xs):  # an infinite dwell time (a neuron that never fires) is null in JSON
+            return None if xs is None else [_finite(x) for x in xs]
+
+        return {
+            "format": "spikecert.network-certificate", "version": 1, "name": self.name,
+            "route": "compositional", "passed": self.passed,
+            "checks": [dict(id=c.id, status=c.status, margin=c.margin, detail=c.detail, reference=c.reference)
+                       for c in self.checks],
+            "network": dict(agents=self.n_agents, links=self.n_links, templates=self.n_templates,
+                            signals=[list(s) for s in self.signals], gamma_nonzeros=self.gamma_nnz,
+                            rho_bracket=list(self.rho_bracket)),
+            "bounds": None if self.signal_bound is None else dict(
+                signal=_finite(self.signal_bound), signal_limsup=_finite(self.signal_limsup),
+                state=arrays(self.state_bound), state_limsup=arrays(self.state_limsup),
+                dwell_time=arrays(self.dwell_time), dwell_time_limsup=arrays(self.dwell_time_limsup)),
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+def _finite(x: np.ndarray) -> list:
+    """``x`` as nested lists, a non-finite entry as None (JSON has no inf)."""
+    return [_finite(v) if np.ndim(v) else (float(v) if np.isfinite(v) else None) for v in np.asarray(x)]
+
+
+def _groups(net: Network, k: int, index: dict[tuple[int, int], int]) -> tuple[np.ndarray, list[int]]:
+    """For agent k's received channels: the local group of each (channels carrying one
+    signal share it) and the global signal of each group."""
+    order: dict[int, int] = {}
+    groups = []
+    for i in net.incoming(k):
+        lk = net.links[i]
+        for r in lk.rows:
+            s = index[(lk.sender, r)]
+            groups.append(order.setdefault(s, len(order)))
+    return np.array(groups, dtype=int), list(order)
+
+
+def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> NetworkCertificate:
+    """The compositional certificate of ``net`` (THEORY Theorem 10.1, Lemma 10.3).
+
+    Raises
+    ------
+    NumericalError
+        A kernel integral cannot be computed (a stiff agent the kernel code refuses).
+    """
+    t0 = time.perf_counter()
+    signals = tuple(sorted({(lk.sender, r) for lk in net.links for r in lk.rows}))
+    index = {s: i for i, s in enumerate(signals)}
+    N = net.n_agents
+    kernels: dict[bytes, AgentGains | None] = {}  # per distinct local system (a template); None: not Hurwitz
+    margins: dict[bytes, float] = {}  # its decay margin -max Re eig A_k
+    exo: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    agents = []  # per agent: (gains or None, groups' global signals, nu, nu_lim, theta, lo, hi)
+    with reuse():
+        for k in range(N):
+            block = net.block(k)
+            groups, glob = _groups(net, k, index)
+            key = block.key() + groups.tobytes()
+            if key not in kernels:
+                margins[key] = margin = -float(np.max(np.linalg.eigvals(block.A).real))
+                try:
+                    kernels[key] = agent_gains(block, groups, tol=tol) if margin > 0 else None
+                except NumericalError as exc:
+                    raise NumericalError(f"agent {k} ({net.agents[k].name}): {exc}") from None
+            g = kernels[key]
+            a = net.agents[k]
+            lo, hi = _boxes(net, k)
+            if g is None:
+                agents.append((None, glob, None, None, None, lo, hi))
+                continue
+            ekey = key + a.noise_bounds.tobytes() + repr(a.disturbance).encode()
+            if ekey not in exo:
+                exo[ekey] = exogenous_bounds(block, a.disturbance, a.noise_bounds, tol=tol)
+            nu, nu_lim = exo[ekey]
+            theta = g.c0 * float(np.linalg.norm(net.initial_state(k)))
+            agents.append((g, glob, nu, nu_lim, theta, lo, hi))
+    templates = len(kernels)
+    bad = [k for k in range(N) if agents[k][0] is None]
+    worst = min(margins.values())
+    checks = [NetworkCheck(
+        id="agent_hurwitz", status="fail" if bad else "pass", margin=worst,
+        detail=(f"A_k not Hurwitz for agents {bad[:5]}{'...' if len(bad) > 5 else ''}" if bad else
+                f"every A_k Hurwitz ({templates} distinct local systems)") + f": least decay margin {worst:.4g}",
+        reference="THEORY 10.2 (every A_k Hurwitz)")]
+    n_sig = len(signals)
+    rows_i: list[int] = []
+    cols_i: list[int] = []
+    vals: list[float] = []
+    beta = np.zeros(n_sig)
+    beta_lim = np.zeros(n_sig)
+    for k, (g, glob, nu, nu_lim, theta, lo, hi) in enumerate(agents):
+        if g is None:
+            continue
+        b = box_response(g.eta_pos, g.eta_neg, lo, hi)
+        b_lim = (g.eta_pos + g.eta_neg) @ ((hi - lo) / 2)
+        for r in range(net.agents[k].n_s):
+            s = index.get((k, r))
+            if s is None:
+                continue
+            beta[s] = theta[r] + b[r] + nu[r]
+            beta_lim[s] = b_lim[r] + nu_lim[r]
+            for gi, s2 in enumerate(glob):
+                if g.gamma[r, gi] > 0:
+                    rows_i.append(s)
+                    cols_i.append(s2)
+                    vals.append(float(g.gamma[r, gi]))
+    G = sp.csr_matrix((vals, (rows_i, cols_i)), shape=(n_sig, n_sig))
+    G.sum_duplicates()
+    v = perron_vector(G)
+    rho_lo, rho_hi = collatz_wielandt(G, v)
+    fp = fp_lim = None
+    reference = "THEORY 10.2, Theorem 10.1 and Lemma 10.3"
+    if bad:
+        checks.append(NetworkCheck(id="network_small_gain", status="fail", margin=None,
+                                   detail="not computed: an agent's A_k is not Hurwitz (agent_hurwitz)",
+                                   reference=reference))
+    else:
+        fp = verified_fixed_point(G, beta)
+        fp_lim = verified_fixed_point(G, beta_lim)
+        ok = fp.verified and fp_lim.verified
+        detail = (f"rho(Gamma) in [{rho_lo:.6g}, {rho_hi:.6g}] (Collatz-Wielandt); Gamma {n_sig}x{n_sig}, "
+                  f"{G.nnz} nonzeros, {templates} templates; ")
+        if ok:
+            ratio = max(fp.ratio, fp_lim.ratio)
+            margin: float = 1 - ratio
+            detail += f"verified super-solution: max (Gamma y)/y = {ratio:.6g} < 1"
+        elif rho_lo >= 1:
+            margin = 1 - rho_lo
+            top = np.argsort(-v, kind="stable")[:3]
+            detail += (f"rho >= {rho_lo:.6g} >= 1: no small-gain certificate (largest Perron entries: "
+                       + ", ".join(f"agent {signals[i][0]} row {signals[i][1]}" for i in top) + ")")
+        else:
+            margin = 0.0
+            detail += "no verified super-solution y >= Gamma y + beta: rho(Gamma) < 1 not proven"
+        checks.append(NetworkCheck(id="network_small_gain", status="pass" if ok else "fail", margin=margin,
+                                   detail=detail, reference=reference))
+    passed = all(c.status == "pass" for c in checks)
+    state = state_lim = dwell = dwell_lim = None
+    if passed:
+        assert fp is not None and fp_lim is not None
+        state, state_lim = [], []
+        for k, (g, glob, nu, nu_lim, theta, lo, hi) in enumerate(agents):
+            rows = slice(net.agents[k].n_s, None)
+            b = box_response(g.eta_pos[rows], g.eta_neg[rows], lo, hi)
+            b_lim = (g.eta_pos[rows] + g.eta_neg[rows]) @ ((hi - lo) / 2)
+            state.append(_up(_up(_up(g.gamma[rows] @ fp.y[glob]) + b) + nu[rows] + theta[rows]))
+            state_lim.append(_up(_up(g.gamma[rows] @ fp_lim.y[glob]) + b_lim + nu_lim[rows]))
+        dwell = tuple(_dwell(lk, fp.y, index) for lk in net.links)
+        dwell_lim = tuple(_dwell(lk, fp_lim.y, index) for lk in net.links)
+    return NetworkCertificate(
+        name=net.name, checks=tuple(checks), signals=signals, n_agents=N, n_links=len(net.links),
+        n_templates=templates, gamma_nnz=int(G.nnz), rho_bracket=(rho_lo, rho_hi),
+        signal_bound=fp.y if passed and fp is not None else None,
+        signal_limsup=fp_lim.y if passed and fp_lim is not None else None,
+        state_bound=None if state is None else tuple(state),
+        state_limsup=None if state_lim is None else tuple(state_lim),
+        dwell_time=dwell, dwell_time_limsup=dwell_lim, wall_time_s=time.perf_counter() - t0)
+
+
+def _boxes(net: Network, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The error boxes [lo, hi] of agent k's received channels (links in incoming order)."""
+    parts = [net.links[i].encoder.error_box() for i in net.incoming(k)]
+    if not parts:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def _dwell(lk, Y: np.ndarray, index: dict[tuple[int, int], int]) -> np.ndarray:
+    """Each neuron's least time between spikes: Delta / Y of its signal (the target is
+    0, so s* = 0; THEORY Theorem 10.1, third bullet), rounded down."""
+    y = np.array([Y[index[(lk.sender, r)]] for r in lk.rows])
+    return np.maximum(np.nextafter(lk.encoder.dwell_time(y, y) * (1 - 4 * _U), 0.0), 0.0)
+

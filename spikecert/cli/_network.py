@@ -1,0 +1,78 @@
+"""``spikecert certify`` of a network spec: the compositional certificate (THEORY 10.2, 10.10).
+
+The other commands refuse a network spec (the loader's error, exit 2), and so do the
+options of ``certify`` that are about a single loop's certificate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+
+from . import EXIT_FAIL, EXIT_OK
+from ._common import banner, human_stream, refuse_options, write_json
+
+__all__ = ["certify_network_spec", "render_network"]
+
+
+def certify_network_spec(args: argparse.Namespace, data: Any) -> int:
+    """Certify the network spec ``data`` (read from ``args.spec``), print and write it."""
+    from ..certify.network import certify_network
+    from ..spec.network import network_from_data
+
+    refuse_options([("--delta", args.delta), ("--mat", args.mat), ("--attained", args.attained),
+                    ("--verify", args.verify)],
+                   "is not supported for networks yet",
+                   "spikecert certify NETWORK.toml [--json PATH] [--quiet] (the thresholds are each link group's "
+                   "encoder.threshold)")
+    net = network_from_data(data, args.spec)
+    cert = certify_network(net)
+    write_json(args.json, cert.to_dict())
+    if not args.quiet and args.json != "-":
+        out = human_stream(args.json)
+        print(banner("certify", args.spec), file=out)
+        render_network(cert, out)
+    return EXIT_OK if cert.passed else EXIT_FAIL
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:.4g}"
+
+
+def render_network(cert, file=None) -> None:
+    """Print the network certificate: its checks, then per agent its bounds (the
+    largest few agents when there are many) and the least dwell times."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout, width=150)
+    style = {"pass": "green", "fail": "bold red"}
+    table = Table(title=f"spikecert network certificate (compositional, THEORY 10.2): {cert.name}")
+    for col in ("check", "status", "margin", "detail"):
+        table.add_column(col, overflow="fold")
+    for c in cert.checks:
+        table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
+    console.print(table)
+    if cert.state_bound is not None:
+        peak = np.array([float(b.max(initial=0.0)) for b in cert.state_bound])
+        order = np.argsort(-peak, kind="stable")[:10]
+        bt = Table(title=f"Bounds on each plant state, the {len(order)} largest of {cert.n_agents} agents "
+                         "(all t >= 0 from the spec's X(0) and potentials; limsup)")
+        for col in ("agent", "sup |x_p| (all t)", "limsup |x_p|"):
+            bt.add_column(col, justify="right")
+        for k in order:
+            bt.add_row(str(k), " ".join(_num(float(v)) for v in cert.state_bound[k]),
+                       " ".join(_num(float(v)) for v in cert.state_limsup[k]))
+        console.print(bt)
+        d0 = min(float(d.min()) for d in cert.dwell_time)
+        dl = min(float(d.min()) for d in cert.dwell_time_limsup)
+        console.print(f"least dwell time over every link's neurons: {d0:.4g} s from t = 0, {dl:.4g} s in the limsup "
+                      f"(signal bounds: max {float(cert.signal_bound.max()):.4g}, limsup "
+                      f"{float(cert.signal_limsup.max()):.4g})", markup=False)
+        console.print(f"[bold green]CERTIFIED (compositional)[/]   ({cert.wall_time_s:.2f} s)")
+    else:
+        failed = ", ".join(c.id for c in cert.checks if c.status != "pass")
+        console.print(f"[bold red]NOT CERTIFIED[/]  failed: {failed}: no bounds   ({cert.wall_time_s:.2f} s)")
