@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import settings
 from memo import MEMO_ENV
+from specfiles import single_loop
 from tiers import TIERS, WARM_AT_START, everything, examples, skip_outside_the_tier
 
 # --------------------------------------------------------------------------- the suite's machinery
@@ -158,7 +159,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 REFERENCE_SPEC = EXAMPLES / "single_link_manipulator.toml"
 CART_SPEC = EXAMPLES / "cart_pendulum.toml"
-FAILING_SPECS = sorted((EXAMPLES / "failing").glob("*.toml"))
+FAILING_SPECS = single_loop((EXAMPLES / "failing").glob("*.toml"))
 BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
 
 

@@ -78,8 +78,22 @@ WITNESS_VERSIONS = {3: 2}
 
 
 def spec_paths(patterns: tuple[str, ...] = SPEC_PATTERNS) -> list[str]:
-    """The specs of ``patterns``, as paths relative to the repository root, sorted."""
-    return sorted({p.relative_to(ROOT).as_posix() for pat in patterns for p in ROOT.glob(pat)})
+    """The specs of ``patterns``, as paths relative to the repository root, sorted (the
+    network specs, which only certify reads yet, not among the simulated ones)."""
+    found = {p.relative_to(ROOT).as_posix() for pat in patterns for p in ROOT.glob(pat)}
+    if patterns == SIMULATED:
+        found = {s for s in found if not is_network_spec(s)}
+    return sorted(found)
+
+
+def is_network_spec(spec: str) -> bool:
+    """Whether the spec file ``spec`` (relative to the root) is a network spec (THEORY 10)."""
+    import tomllib
+
+    try:
+        return "network" in tomllib.loads((ROOT / spec).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
 
 
 def golden_path(kind: str, spec: str) -> Path:
@@ -96,7 +110,13 @@ def certificate_document(spec: str) -> dict:
     cwd = os.getcwd()
     os.chdir(ROOT)  # spec_path and the error messages name the spec as given, relative to the root
     try:
-        doc = certify(spec).to_dict()
+        if is_network_spec(spec):  # the compositional certificate of THEORY 10.2
+            from spikecert.certify.network import certify_network
+            from spikecert.spec.network import load_network_spec
+
+            doc = certify_network(load_network_spec(spec)).to_dict()
+        else:
+            doc = certify(spec).to_dict()
     except SpecError as exc:
         return {"error": str(exc)}
     finally:

@@ -31,11 +31,11 @@ import scipy.sparse.linalg as spla
 
 from ..errors import NumericalError
 from ..model.network import AgentBlock, Network
+from ..model.signals import Signal
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .bounds import box_response
 from .kernels import exp_bound, l1_parts, reuse, semigroup_bounds
 from .signals import analyse_signal, response_bounds
-from ..model.signals import Signal
 
 __all__ = ["AgentGains", "FixedPoint", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
            "collatz_wielandt", "exogenous_bounds", "perron_vector", "verified_fixed_point"]
@@ -207,7 +207,7 @@ class NetworkCertificate:
 
         return {
             "format": "spikecert.network-certificate", "version": 1, "name": self.name,
-            "route": "compositional", "passed": self.passed,
+            "route": "compositional", "verdict": "certified" if self.passed else "not_certified",
             "checks": [dict(id=c.id, status=c.status, margin=c.margin, detail=c.detail, reference=c.reference)
                        for c in self.checks],
             "network": dict(agents=self.n_agents, links=self.n_links, templates=self.n_templates,

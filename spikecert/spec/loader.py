@@ -50,8 +50,8 @@ from ..model.encoders import (
 )
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
-__all__ = ["load_spec", "load_spec_data", "read_spec_data", "study_from_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
-           "STDIN_NAME", "SpecNumbers"]
+__all__ = ["load_spec", "load_spec_data", "read_spec_data", "study_from_data", "is_stdin", "spec_source",
+           "spec_name_hint", "STDIN", "STDIN_NAME", "SpecNumbers"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
 MAX_INITIAL_CONDITIONS = 100_000
@@ -164,6 +164,10 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: 
     ``sha256`` name the file it was read from (:attr:`Study.source`, :attr:`Study.sha256`)."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
+    if "network" in data:  # spikecert.spec.network reads it; a Study is one loop
+        raise SpecError("is a network spec: only `spikecert certify` supports networks yet", path="network",
+                        expected="a single-loop spec for this command (simulate, falsify, design, sweep, report "
+                                 "and check of a network are not supported yet)")
     check_spec_keys(data)  # every table, once, before anything is built
     version = data.get("version")
     if version is None:
@@ -171,10 +175,6 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: 
     if isinstance(version, bool) or not isinstance(version, (int, float)) or version not in SUPPORTED_VERSIONS:
         raise SpecError("is not a supported spec version", path="version", found=version,
                         expected=f"one of {sorted(SUPPORTED_VERSIONS)}")
-    if "network" in data:  # spikecert.spec.network reads it; a Study is one loop
-        raise SpecError("is a network spec: only `spikecert certify` supports networks yet", path="network",
-                        expected="a single-loop spec for this command (simulate, falsify, design, sweep, report "
-                                 "and check of a network are not supported yet)")
     ctx = _Context.of(data)
     plant = _plant(ctx, _table(data, "plant", required=True))
     if version == 1:

@@ -37,7 +37,7 @@ from ..errors import SpecError
 from ..model.encoders import IntegrateAndFire
 from ..model.network import TOPOLOGIES, Agent, Network, NetworkLink, topology_edges
 from .loader import _Context, _neuron_array, _required, _signal, _table, read_spec_data, spec_name_hint, spec_source
-from .schema import check_spec_keys
+from .schema import check_network_keys
 
 __all__ = ["is_network_spec", "load_network_data", "load_network_spec", "network_from_data"]
 
@@ -69,15 +69,16 @@ def network_from_data(data: Mapping[str, Any], path: str) -> Network:
     """:func:`load_network_spec` on a spec already read by :func:`read_spec_data`."""
     source = spec_source(path)
     try:
-        check_spec_keys(data)
         return load_network_data(data, name_hint=spec_name_hint(path))
     except SpecError as exc:
         raise exc.with_context(file=source) from None
 
 
 def load_network_data(data: Mapping[str, Any], *, name_hint: str = "network") -> Network:
-    """Build the :class:`Network` of a parsed network spec (keys already checked by
-    :func:`~spikecert.spec.schema.check_spec_keys`)."""
+    """Build the :class:`Network` of a parsed network spec (its keys checked against
+    :data:`~spikecert.spec.schema.NETWORK_KEYS` first)."""
+    if not isinstance(data, Mapping):
+        raise SpecError("top level is not a table", expected="a table of sections")
     if data.get("version") != 2:
         raise SpecError("is not 2", path="version", found=data.get("version"),
                         expected="version = 2 for a [network] spec")
@@ -86,6 +87,7 @@ def load_network_data(data: Mapping[str, Any], *, name_hint: str = "network") ->
             raise SpecError("is a single-loop table", path=key,
                             expected="a network spec describes each agent in [[network.agents]] and each link "
                                      "group in [[network.links]]")
+    check_network_keys(data)
     ctx = _Context.of(data)
     if "k" in ctx.params:
         raise SpecError("is reserved in a network spec", path="parameters.k",
@@ -214,10 +216,6 @@ def _link_group(ctx: _Context, t: Mapping[str, Any], where: str, agents: list[Ag
                         expected="the sender's rows of C that the link encodes, e.g. [0]")
     m = len(rows)
     enc_t = _table(t, "encoder", required=True, prefix=where)
-    for key in enc_t:
-        if key not in ("threshold", "initial_potential"):
-            raise SpecError("is not supported on a network link yet", path=f"{where}.encoder.{key}",
-                            expected="threshold and initial_potential (integrate-and-fire, amplitude = threshold)")
     th = _neuron_array(ctx, _required(enc_t, "threshold", f"{where}.encoder"), m, f"{where}.encoder.threshold")
     xi = _neuron_array(ctx, enc_t.get("initial_potential", 0.0), m, f"{where}.encoder.initial_potential")
     if np.any(xi < 0) or np.any(xi > 1):

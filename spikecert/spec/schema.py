@@ -14,7 +14,8 @@ from typing import Any
 
 from ..errors import SpecError
 
-__all__ = ["FREE_TABLES", "KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_spec_keys"]
+__all__ = ["FREE_TABLES", "KEYS", "NETWORK_KEYS", "SUPPORTED_VERSIONS", "check_keys", "check_network_keys",
+           "check_spec_keys"]
 
 SUPPORTED_VERSIONS = frozenset({1, 2})
 
@@ -26,7 +27,7 @@ ENCODER_KEYS: frozenset[str] = frozenset({"kind", "threshold", "amplitude_ratio"
 
 KEYS: dict[str, frozenset[str]] = {
     "": frozenset({"version", "name", "description", "parameters", "plant", "encoder", "decoder", "links",
-                   "controller", "noise", "disturbance", "analysis", "simulation", "design", "network"}),
+                   "controller", "noise", "disturbance", "analysis", "simulation", "design"}),
     "plant": frozenset({"A", "B", "C", "F", "y0", "states", "inputs", "outputs", "nonlinearity"}),
     "plant.nonlinearity": frozenset({"offset", "G", "H", "phi", "lipschitz", "region"}),
     "encoder": ENCODER_KEYS,
@@ -39,17 +40,6 @@ KEYS: dict[str, frozenset[str]] = {
     "links.actuator": frozenset({"kind", "encoder", "decoder"}),
     "links.actuator.encoder": ENCODER_KEYS,
     "links.actuator.decoder": frozenset({"A", "B", "C"}),
-    # version 2: a network of agents and spiking links (THEORY section 10; spikecert/spec/network.py)
-    "network": frozenset({"agents", "links"}),
-    "network.agents[]": frozenset({"name", "count", "A", "B", "C", "F", "x0", "per_agent", "controller",
-                                   "disturbance", "noise"}),
-    "network.agents[].controller": frozenset({"A", "B", "C", "D"}),
-    "network.agents[].disturbance": frozenset({"signals", "bounds"}),
-    "network.agents[].noise": frozenset({"bounds"}),
-    "network.links[]": frozenset({"topology", "agents", "edges", "center", "bidirectional", "signal", "encoder",
-                                  "decoder"}),
-    "network.links[].encoder": ENCODER_KEYS,
-    "network.links[].decoder": frozenset({"A", "B", "C"}),
     "controller": frozenset({"type", "A", "B", "C", "D", "u0", "state_poles", "observer_poles",
                              "copy_nonlinearity"}),
     "noise": frozenset({"signals", "bounds"}),
@@ -68,13 +58,30 @@ KEYS: dict[str, frozenset[str]] = {
     "design.controller": frozenset({"state_pole_scale", "observer_pole_scale"}),
 }
 
+#: The keys of a network spec (version 2, THEORY section 10; spikecert/spec/network.py): a
+#: document of its own beside the single loop's :data:`KEYS` (no JSON Schema yet).
+NETWORK_KEYS: dict[str, frozenset[str]] = {
+    "": frozenset({"version", "name", "description", "parameters", "network"}),
+    "network": frozenset({"agents", "links"}),
+    "network.agents[]": frozenset({"name", "count", "A", "B", "C", "F", "x0", "per_agent", "controller",
+                                   "disturbance", "noise"}),
+    "network.agents[].controller": frozenset({"A", "B", "C", "D"}),
+    "network.agents[].disturbance": frozenset({"signals", "bounds"}),
+    "network.agents[].noise": frozenset({"bounds"}),
+    "network.links[]": frozenset({"topology", "agents", "edges", "center", "bidirectional", "signal", "encoder",
+                                  "decoder"}),
+    "network.links[].encoder": frozenset({"threshold", "initial_potential"}),
+    "network.links[].decoder": frozenset({"A", "B", "C"}),
+}
+
 # Tables whose keys are the user's names (checked where they are read, not here).
 FREE_TABLES = frozenset({"parameters"})
 
 
-def check_keys(table: Mapping[str, Any], section: str, *, label: str | None = None) -> None:
-    """Raise :class:`SpecError` for a key of ``table`` not allowed in ``section``."""
-    allowed = KEYS[section]
+def check_keys(table: Mapping[str, Any], section: str, *, label: str | None = None,
+               keys: Mapping[str, frozenset[str]] = KEYS) -> None:
+    """Raise :class:`SpecError` for a key of ``table`` not allowed in ``section`` (of ``keys``)."""
+    allowed = keys[section]
     for key in table:
         if key not in allowed:
             where = label or section
@@ -93,17 +100,22 @@ def check_spec_keys(data: Mapping[str, Any]) -> None:
     Values of the wrong type (a number where a table belongs, ...) are left to the
     readers of the loader, which know what is expected there.
     """
-    _walk(data, "", "")
+    _walk(data, "", "", KEYS)
 
 
-def _walk(table: Mapping[str, Any], section: str, path: str) -> None:
-    check_keys(table, section, label=path)
+def check_network_keys(data: Mapping[str, Any]) -> None:
+    """:func:`check_spec_keys` for a network spec (:data:`NETWORK_KEYS`)."""
+    _walk(data, "", "", NETWORK_KEYS)
+
+
+def _walk(table: Mapping[str, Any], section: str, path: str, keys: Mapping[str, frozenset[str]]) -> None:
+    check_keys(table, section, label=path, keys=keys)
     for key, value in table.items():
         sub = f"{section}.{key}" if section else str(key)
         where = f"{path}.{key}" if path else str(key)
-        if isinstance(value, Mapping) and sub in KEYS:
-            _walk(value, sub, where)
-        elif isinstance(value, list) and f"{sub}[]" in KEYS:
+        if isinstance(value, Mapping) and sub in keys:
+            _walk(value, sub, where, keys)
+        elif isinstance(value, list) and f"{sub}[]" in keys:
             for i, item in enumerate(value):
                 if isinstance(item, Mapping):
-                    _walk(item, f"{sub}[]", f"{where}[{i}]")
+                    _walk(item, f"{sub}[]", f"{where}[{i}]", keys)

@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 
 import pytest
+from specfiles import single_loop
 
 from spikecert import __version__
 from spikecert.certify import CHECK_IDS
@@ -19,7 +20,7 @@ from spikecert.cli import main
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 REFERENCE_SPEC = EXAMPLES / "single_link_manipulator.toml"
 CART_SPEC = EXAMPLES / "cart_pendulum.toml"
-FAILING_SPECS = sorted((EXAMPLES / "failing").glob("*.toml"))
+FAILING_SPECS = single_loop((EXAMPLES / "failing").glob("*.toml"))
 BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
 
 _FAILS = re.compile(r"^#\s*fails:\s*([\w.]+)\s*$")

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from specfiles import single_loop
+
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 CORPUS_DIR = Path(__file__).resolve().parent / "corpus"
@@ -63,7 +65,9 @@ class Seed:
 
 def corpus() -> list[Seed]:
     """The bundled examples (examples/, failing/, broken/) and tests/fuzz/corpus/."""
-    files = sorted(EXAMPLES.glob("*.toml")) + sorted(EXAMPLES.glob("*/*.toml")) + sorted(CORPUS_DIR.glob("*.toml"))
+    # the network specs (certify only, spikecert/spec/network.py) are fuzzed by tests/spec/test_spec_network.py
+    files = single_loop(EXAMPLES.glob("*.toml")) + single_loop(EXAMPLES.glob("*/*.toml")) \
+        + sorted(CORPUS_DIR.glob("*.toml"))
     seeds = []
     for f in files:
         text = f.read_text(encoding="utf-8")

@@ -17,6 +17,7 @@ import pytest
 import specfuzz
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from specfiles import single_loop
 from tiers import examples
 
 SEEDS = specfuzz.corpus()
@@ -45,7 +46,8 @@ def explain(o: specfuzz.Outcome, text: str) -> str:
 
 def test_corpus_has_every_bundled_example_and_the_small_seeds():
     names = {s.name for s in SEEDS}
-    examples = {p.stem for p in specfuzz.EXAMPLES.glob("*.toml")} | {p.stem for p in specfuzz.EXAMPLES.glob("*/*.toml")}
+    examples = {p.stem for p in single_loop(specfuzz.EXAMPLES.glob("*.toml"))} | \
+        {p.stem for p in single_loop(specfuzz.EXAMPLES.glob("*/*.toml"))}
     assert examples <= names
     assert specfuzz.SMALL - {s.name for s in SMALL} <= {s.name for s in SEEDS if s.xfail}
     assert len(SMALL) >= 10

@@ -13,13 +13,14 @@ import dataclasses
 
 import pytest
 from schema_support import ROOT, errors, fields, load_schema, mutants, optional_deletion, shrunk, strict_json
+from specfiles import single_loop
 
 from spikecert import __version__
 from spikecert.certify import CHECK_IDS, certify
 from spikecert.certify.registry import ALL_CHECK_IDS
 from spikecert.spec import load_spec
 
-FAILING = sorted((ROOT / "examples" / "failing").glob("*.toml"))
+FAILING = single_loop((ROOT / "examples" / "failing").glob("*.toml"))
 
 # Dicts whose keys are free-form (the schemas check their type only).
 FREE_FORM = frozenset({"data", "details", "controller_design", "seed", "tight"})

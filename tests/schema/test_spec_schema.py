@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pytest
 from schema_support import ROOT, errors, load_schema
+from specfiles import single_loop
 
 from spikecert.errors import SpecError
 from spikecert.spec import load_spec
@@ -35,7 +36,8 @@ BOTH_LINKS = EXAMPLES / "cart_pendulum_both.toml"  # version 2, both links spiki
 
 # Every spec file the suite reads: the examples users copy, the failing examples (valid
 # format, failing certification) and the specs of the tests' own data directories.
-SPEC_FILES = sorted(
+# The network specs (THEORY 10) are a document of their own, without a JSON Schema yet.
+SPEC_FILES = single_loop(
     set(EXAMPLES.glob("*.toml")) | set(EXAMPLES.glob("failing/*.toml"))
     | set((ROOT / "tests").glob("**/specs/*.toml")) | set((ROOT / "tests").glob("**/data/*.toml"))
     | set((ROOT / "tests").glob("fuzz/corpus/*.toml"))

@@ -12,6 +12,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from specfiles import single_loop
 
 from spikecert.cli import main
 from spikecert.errors import SpecError
@@ -21,7 +22,7 @@ from spikecert.spec.schema import FREE_TABLES, KEYS
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 REFERENCE_SPEC = EXAMPLES / "single_link_manipulator.toml"
 CART_SPEC = EXAMPLES / "cart_pendulum.toml"
-FAILING_SPECS = sorted((EXAMPLES / "failing").glob("*.toml"))
+FAILING_SPECS = single_loop((EXAMPLES / "failing").glob("*.toml"))
 BROKEN_SPECS = sorted((EXAMPLES / "broken").glob("*.toml"))
 
 

@@ -9,12 +9,13 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from specfiles import single_loop
 from tiers import examples
 
 from spikecert.spec.writer import dumps
 
 ROOT = Path(__file__).resolve().parents[2]
-SPECS = sorted(p for p in (ROOT / "examples").rglob("*.toml")) + sorted((ROOT / "tests").rglob("specs/*.toml"))
+SPECS = single_loop((ROOT / "examples").rglob("*.toml")) + sorted((ROOT / "tests").rglob("specs/*.toml"))
 
 
 @pytest.mark.parametrize("path", SPECS, ids=lambda p: str(p.relative_to(ROOT)))
