@@ -373,5 +373,6 @@ def _dwell(lk, Y: np.ndarray, index: dict[tuple[int, int], int]) -> np.ndarray:
     """Each neuron's least time between spikes: Delta / Y of its signal (the target is
     0, so s* = 0; THEORY Theorem 10.1, third bullet), rounded down."""
     y = np.array([Y[index[(lk.sender, r)]] for r in lk.rows])
-    return np.maximum(np.nextafter(lk.encoder.dwell_time(y, y) * (1 - 4 * _U), 0.0), 0.0)
+    d = lk.encoder.dwell_time(y, y)  # inf where the bound is 0: the neuron never fires
+    return np.where(np.isinf(d), d, np.maximum(np.nextafter(d * (1 - 4 * _U), 0.0), 0.0))
 

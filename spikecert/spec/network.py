@@ -184,7 +184,7 @@ def _agent(ctx: _Context, t: Mapping[str, Any], where: str, name: str, k: int, c
 
 def _link_group(ctx: _Context, t: Mapping[str, Any], where: str, agents: list[Agent]) -> list[NetworkLink]:
     kind = _required(t, "topology", where)
-    if kind not in TOPOLOGIES:
+    if not isinstance(kind, str) or kind not in TOPOLOGIES:
         raise SpecError("is not a known topology", path=f"{where}.topology", found=kind,
                         expected=f"one of {sorted(TOPOLOGIES)}")
     N = len(agents)

@@ -1,0 +1,171 @@
+"""The compositional certificate of a network (spikecert/certify/network.py, THEORY 10.2):
+the ring's figures of THEORY 10.4 against the independent scripts of theory/sec10, the
+failing rings (rho(Gamma) >= 1, THEORY 10.7), Lemma 10.3's verified fixed point, and the
+reuse of a repeated template."""
+
+from __future__ import annotations
+
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import spikecert.certify.network as network
+from spikecert.certify.network import certify_network, collatz_wielandt, perron_vector, verified_fixed_point
+from spikecert.model.encoders import IntegrateAndFire
+from spikecert.model.network import Agent, Network, NetworkLink, topology_edges
+from spikecert.spec.network import load_network_data, load_network_spec
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = ROOT / "examples"
+SEC10 = ROOT / "theory" / "sec10"
+
+
+def ring_spec(N: int = 6, coupling: float = 1.5) -> Network:
+    data = tomllib.loads((EXAMPLES / "ring_6.toml").read_text(encoding="utf-8"))
+    data["network"]["agents"][0]["count"] = N
+    data["parameters"]["coupling"] = coupling
+    return load_network_data(data)
+
+
+@pytest.fixture(scope="module")
+def ring6():
+    return certify_network(load_network_spec(EXAMPLES / "ring_6.toml"))
+
+
+def test_the_ring_of_theory_10_4(ring6):
+    """THEORY 10.4: rho = 3/7; compositional 0.3314 (L1 noise, from t = 0), 0.3116 (limsup,
+    exact local amplitude); the dwell time Delta / Y = 0.151 s."""
+    c = ring6
+    assert c.passed and [ch.id for ch in c.checks] == ["agent_hurwitz", "network_small_gain"]
+    lo, hi = c.rho_bracket  # brackets rho of the verified upper bound Gamma^ >= Gamma
+    assert 3 / 7 <= lo <= hi <= 3 / 7 * (1 + 1e-8)
+    assert c.checks[1].margin == pytest.approx(4 / 7, rel=1e-6)
+    assert c.n_templates == 1 and c.gamma_nnz == 6
+    for k in range(6):
+        assert c.state_bound[k][0] == pytest.approx(0.3314, abs=1e-4)
+        assert c.state_limsup[k][0] == pytest.approx(0.3116, abs=1e-4)
+    np.testing.assert_allclose(c.signal_bound, 0.3313684, rtol=1e-6)
+    assert min(float(d.min()) for d in c.dwell_time) == pytest.approx(0.151, abs=5e-4)
+
+
+def test_the_ring_gains_are_the_rigorous_ones_of_theory_10_4():
+    """gamma = 3/7, eta = 2 max g = 2.0727817 (spikecert's l1_parts, THEORY 10.4)."""
+    net = ring_spec()
+    g = network.agent_gains(net.block(0), np.array([0]))
+    assert g.gamma[0, 0] == pytest.approx(0.42857143, rel=1e-7)
+    assert g.eta_pos[0, 0] + g.eta_neg[0, 0] == pytest.approx(2.0727817, rel=1e-6)
+
+
+def test_the_ring_against_the_independent_scripts_of_theory_sec10(monkeypatch):
+    """theory/sec10/net.py's compositional bound (its own kernels: modal grids) on the same
+    ring, with the noise as a sup bound (the L1 route): the same Y to 4 digits."""
+    monkeypatch.syspath_prepend(str(SEC10))
+    import net as judge
+
+    ag = judge.Agent(A=np.array([[-3.5, 1.5], [0.0, -20.0]]), ports=[np.array([0.0, 20.0])],
+                     signals=[np.array([1.0, 0.0])], Bw=np.array([[1.0], [0.0]]), perf=np.array([[1.0, 0.0]]))
+    links = [judge.Link(src=j, sig=0, dst=k, port=0) for j, k in topology_edges("ring", range(6))]
+    ref = judge.compositional(judge.Network([ag] * 6, links, W=np.full(6, 0.3)), npts=40001)
+    ours = certify_network(ring_spec())
+    assert ref["rho"] == pytest.approx(3 / 7, rel=1e-4)
+    np.testing.assert_allclose(np.concatenate(ours.state_bound), ref["perf"], rtol=2e-4)
+    sys.modules.pop("net", None)
+
+
+def test_a_hundred_agents_cost_one_template(monkeypatch):
+    """The ring's bound does not depend on N (Gamma = (3/7) P, THEORY 10.4), and the agents'
+    kernels are computed once for a repeated template."""
+    calls = []
+    real = network.agent_gains
+    monkeypatch.setattr(network, "agent_gains", lambda *a, **k: calls.append(1) or real(*a, **k))
+    c = certify_network(ring_spec(100))
+    assert len(calls) == 1 and c.n_templates == 1 and c.gamma_nnz == 100
+    assert max(float(b.max()) for b in c.state_bound) == pytest.approx(0.3314, abs=1e-4)
+
+
+@pytest.mark.parametrize("coupling", [3.535, 3.5, 3.5 * (1 + 1e-12)])
+def test_a_ring_at_or_above_rho_1_does_not_certify(coupling):
+    """THEORY 10.7: coupling 3.535 gives rho = 1.01 (A unstable); at exactly 3.5, rho = 1:
+    neither certifies, the margin is <= 0, and no bound is printed."""
+    c = certify_network(ring_spec(coupling=coupling))
+    check = {ch.id: ch for ch in c.checks}["network_small_gain"]
+    assert check.status == "fail" and check.margin <= 0
+    assert c.rho_bracket[1] >= 1
+    assert c.state_bound is None and c.dwell_time is None and not c.passed
+    assert c.to_dict()["verdict"] == "not_certified" and c.to_dict()["bounds"] is None
+
+
+def test_the_failing_example_fails_exactly_network_small_gain():
+    spec = EXAMPLES / "failing" / "ring_6_rho_ge_1.toml"
+    assert spec.read_text(encoding="utf-8").startswith("# fails: network_small_gain\n")
+    c = certify_network(load_network_spec(spec))
+    assert [ch.id for ch in c.checks if ch.status == "fail"] == ["network_small_gain"]
+    assert c.checks[1].margin == pytest.approx(-0.01, abs=1e-6)
+    assert "rho >= 1.01" in c.checks[1].detail
+
+
+def test_an_unstable_agent_fails_agent_hurwitz_and_nothing_is_bounded():
+    net = ring_spec()
+    bad = net.agents[2]
+    agents = list(net.agents)
+    agents[2] = Agent(name=bad.name, A=[[0.1]], B=bad.B, C=bad.C, F=bad.F, controller=bad.controller,
+                      disturbance=bad.disturbance, noise_bounds=bad.noise_bounds, x0=bad.x0)
+    c = certify_network(Network(name="n", agents=tuple(agents), links=net.links))
+    checks = {ch.id: ch for ch in c.checks}
+    assert checks["agent_hurwitz"].status == "fail" and checks["agent_hurwitz"].margin == pytest.approx(-0.1)
+    assert checks["network_small_gain"].status == "fail" and "not computed" in checks["network_small_gain"].detail
+    assert c.state_bound is None
+
+
+def test_lemma_10_3_verifies_a_super_solution_and_refuses_rho_1():
+    G = sp.csr_matrix(np.array([[0.0, 0.5], [0.4, 0.0]]))
+    beta = np.array([1.0, 2.0])
+    fp = verified_fixed_point(G, beta)
+    exact = np.linalg.solve(np.eye(2) - G.toarray(), beta)
+    assert fp.verified and np.all(fp.y >= exact) and np.allclose(fp.y, exact, rtol=1e-8)
+    assert fp.ratio < 1
+    # a cyclic Gamma at rho = 1: I - Gamma is singular, nothing is verified
+    assert not verified_fixed_point(sp.csr_matrix(np.array([[0.0, 1.0], [1.0, 0.0]])), beta).verified
+    # a nilpotent Gamma (a platoon): no Perron vector needed, y still verified
+    assert verified_fixed_point(sp.csr_matrix(np.array([[0.0, 0.0], [7.0, 0.0]])), beta).verified
+
+
+def test_the_collatz_wielandt_bracket_holds_rho():
+    rng = np.random.default_rng(27)
+    for _ in range(20):
+        M = rng.uniform(0, 1, (6, 6)) * (rng.uniform(size=(6, 6)) < 0.4)
+        G = sp.csr_matrix(M)
+        lo, hi = collatz_wielandt(G, perron_vector(G))
+        rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+        assert lo <= rho * (1 + 1e-12) and rho <= hi * (1 + 1e-12)
+
+
+def test_a_path_is_certified_with_a_nilpotent_gamma():
+    """A chain (a platoon): Gamma nilpotent, rho = 0; the leader receives nothing."""
+    net = ring_spec()
+    links = tuple(NetworkLink(sender=j, receiver=k, rows=(0,), encoder=IntegrateAndFire(0.05),
+                              decoder=([[-20.0]], [[20.0]], [[1.0]])) for j, k in topology_edges("path", range(6)))
+    c = certify_network(Network(name="path", agents=net.agents, links=links))
+    assert c.passed and c.rho_bracket[0] <= 1e-12
+    # the leader's bound is its own noise response alone: 0.3 / 3.5 (no link reaches it)
+    assert c.state_bound[0][0] == pytest.approx(0.3 / 3.5, rel=1e-3)
+    assert c.state_bound[5][0] > c.state_bound[1][0] > c.state_bound[0][0]
+
+
+def test_the_document_is_json_and_carries_every_bound(ring6):
+    import json
+
+    doc = json.loads(json.dumps(ring6.to_dict(), allow_nan=False))
+    assert doc["format"] == "spikecert.network-certificate" and doc["verdict"] == "certified"
+    assert len(doc["bounds"]["state"]) == 6 and doc["network"]["signals"][0] == [0, 0]
+
+
+def test_a_neuron_that_never_fires_has_an_infinite_dwell_time_written_as_null():
+    assert network._finite(np.array([[0.15, np.inf]])) == [[0.15, None]]
+    lk = NetworkLink(sender=0, receiver=1, rows=(0,), encoder=IntegrateAndFire(0.05),
+                     decoder=([[-20.0]], [[20.0]], [[1.0]]))
+    assert np.isinf(network._dwell(lk, np.array([0.0]), {(0, 0): 0})).all()
