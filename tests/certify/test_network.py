@@ -73,7 +73,7 @@ def test_the_ring_against_the_independent_scripts_of_theory_sec10(monkeypatch):
     ours = certify_network(ring_spec())
     assert ref["rho"] == pytest.approx(3 / 7, rel=1e-4)
     np.testing.assert_allclose(np.concatenate(ours.state_bound), ref["perf"], rtol=2e-4)
-    sys.modules.pop("net", None)
+    monkeypatch.delitem(sys.modules, "net", raising=False)
 
 
 def test_a_hundred_agents_cost_one_template(monkeypatch):
