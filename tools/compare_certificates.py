@@ -115,6 +115,7 @@ def certificate_document(spec: str) -> dict:
             from spikecert.spec.network import load_network_spec
 
             doc = certify_network(load_network_spec(spec)).to_dict()
+            doc.pop("spikecert")  # the version that wrote it, as the certificate's "versions"
         else:
             doc = certify(spec).to_dict()
     except SpecError as exc:

@@ -34,11 +34,15 @@ from ..model.network import AgentBlock, Network
 from ..model.signals import Signal
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .bounds import box_response
+from .result import jsonable
 from .kernels import exp_bound, l1_parts, reuse, semigroup_bounds
 from .signals import analyse_signal, response_bounds
 
-__all__ = ["AgentGains", "FixedPoint", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
+__all__ = ["NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains", "FixedPoint", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
            "collatz_wielandt", "exogenous_bounds", "perron_vector", "verified_fixed_point"]
+
+NETWORK_CERTIFICATE_FORMAT = "spikecert.network-certificate"
+NETWORK_CERTIFICATE_VERSION = 1
 
 _U = 2.0 ** -53  # unit roundoff of float64 (round to nearest)
 _ETA = 2.0 ** -1074  # the smallest subnormal
@@ -201,29 +205,27 @@ class NetworkCertificate:
         return all(c.status == "pass" for c in self.checks)
 
     def to_dict(self) -> dict:
-        """The certificate as a JSON document (``spikecert.network-certificate`` v1)."""
-        def arrays(xs):  # an infinite dwell time (a neuron that never fires) is null in JSON
-            return None if xs is None else [_finite(x) for x in xs]
+        """The certificate as a JSON document (``spikecert.network-certificate`` v1,
+        docs/schema/network-certificate.schema.json; a non-finite float, the dwell time of a
+        neuron that never fires, is the string ``"inf"``)."""
+        from .. import __version__
 
-        return {
-            "format": "spikecert.network-certificate", "version": 1, "name": self.name,
-            "route": "compositional", "verdict": "certified" if self.passed else "not_certified",
+        bounds = None
+        if self.signal_bound is not None:
+            bounds = dict(signal=self.signal_bound, signal_limsup=self.signal_limsup, state=self.state_bound,
+                          state_limsup=self.state_limsup, dwell_time=self.dwell_time,
+                          dwell_time_limsup=self.dwell_time_limsup)
+        return jsonable({
+            "format": NETWORK_CERTIFICATE_FORMAT, "version": NETWORK_CERTIFICATE_VERSION, "spikecert": __version__,
+            "name": self.name, "route": "compositional", "verdict": "certified" if self.passed else "not_certified",
             "checks": [dict(id=c.id, status=c.status, margin=c.margin, detail=c.detail, reference=c.reference)
                        for c in self.checks],
             "network": dict(agents=self.n_agents, links=self.n_links, templates=self.n_templates,
                             signals=[list(s) for s in self.signals], gamma_nonzeros=self.gamma_nnz,
                             rho_bracket=list(self.rho_bracket)),
-            "bounds": None if self.signal_bound is None else dict(
-                signal=_finite(self.signal_bound), signal_limsup=_finite(self.signal_limsup),
-                state=arrays(self.state_bound), state_limsup=arrays(self.state_limsup),
-                dwell_time=arrays(self.dwell_time), dwell_time_limsup=arrays(self.dwell_time_limsup)),
+            "bounds": bounds,
             "wall_time_s": self.wall_time_s,
-        }
-
-
-def _finite(x: np.ndarray) -> list:
-    """``x`` as nested lists, a non-finite entry as None (JSON has no inf)."""
-    return [_finite(v) if np.ndim(v) else (float(v) if np.isfinite(v) else None) for v in np.asarray(x)]
+        })
 
 
 def _groups(net: Network, k: int, index: dict[tuple[int, int], int]) -> tuple[np.ndarray, list[int]]:

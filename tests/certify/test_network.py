@@ -164,8 +164,9 @@ def test_the_document_is_json_and_carries_every_bound(ring6):
     assert len(doc["bounds"]["state"]) == 6 and doc["network"]["signals"][0] == [0, 0]
 
 
-def test_a_neuron_that_never_fires_has_an_infinite_dwell_time_written_as_null():
-    assert network._finite(np.array([[0.15, np.inf]])) == [[0.15, None]]
+def test_a_neuron_that_never_fires_has_an_infinite_dwell_time_written_as_inf():
     lk = NetworkLink(sender=0, receiver=1, rows=(0,), encoder=IntegrateAndFire(0.05),
                      decoder=([[-20.0]], [[20.0]], [[1.0]]))
-    assert np.isinf(network._dwell(lk, np.array([0.0]), {(0, 0): 0})).all()
+    d = network._dwell(lk, np.array([0.0]), {(0, 0): 0})
+    assert np.isinf(d).all()
+    assert network.jsonable([d]) == [[["inf", "inf"]]]

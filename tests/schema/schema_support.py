@@ -12,8 +12,9 @@ from jsonschema import Draft202012Validator
 ROOT = Path(__file__).resolve().parents[2]
 SCHEMA_DIR = ROOT / "docs" / "schema"
 SCHEMA_FILES = {name: SCHEMA_DIR / f"{name}.schema.json"
-                for name in ("spec", "certificate", "simulation", "falsification", "replay", "design")}
-OUTPUT_SCHEMAS = ("certificate", "simulation", "falsification", "replay", "design")
+                for name in ("spec", "certificate", "simulation", "falsification", "replay", "design",
+                             "network-certificate")}
+OUTPUT_SCHEMAS = ("certificate", "simulation", "falsification", "replay", "design", "network-certificate")
 CART = ROOT / "examples" / "cart_pendulum.toml"
 SMALL_GAIN = ROOT / "examples" / "failing" / "small_gain.toml"  # not certified; certifies in ~0.1 s
 SHORT = dict(horizon=0.5, max_ics=2, workers=1)  # a simulation of a few seconds
