@@ -34,12 +34,13 @@ from ..model.network import AgentBlock, Network
 from ..model.signals import Signal
 from ..tolerances import DEFAULT_TOLERANCES, Tolerances
 from .bounds import box_response
-from .result import jsonable
 from .kernels import exp_bound, l1_parts, reuse, semigroup_bounds
+from .result import jsonable
 from .signals import analyse_signal, response_bounds
 
-__all__ = ["NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains", "FixedPoint", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
-           "collatz_wielandt", "exogenous_bounds", "perron_vector", "verified_fixed_point"]
+__all__ = ["NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains", "FixedPoint",
+           "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network", "collatz_wielandt",
+           "exogenous_bounds", "perron_vector", "verified_fixed_point"]
 
 NETWORK_CERTIFICATE_FORMAT = "spikecert.network-certificate"
 NETWORK_CERTIFICATE_VERSION = 1

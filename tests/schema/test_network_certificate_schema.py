@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 from jsonschema import Draft202012Validator
-from schema_support import ROOT, errors, load_schema, mutants, strict_json
+from schema_support import ROOT, errors, load_schema, mutants, optional_deletion, strict_json
 
 from spikecert.certify.network import NETWORK_CERTIFICATE_FORMAT, NETWORK_CERTIFICATE_VERSION, certify_network
 from spikecert.spec.network import load_network_spec
@@ -35,6 +35,6 @@ def test_live_documents_validate(validator, document):
 
 def test_every_missing_renamed_or_unknown_field_is_refused(validator, document):
     for what, mutant in mutants(document, frozenset(), hows=("delete", "rename", "add")):
-        if what.startswith(("delete bounds/", "rename bounds/", "add bounds/")) and document["bounds"] is None:
+        if optional_deletion(what):  # the version of spikecert: optional, as in every output document
             continue
         assert errors(validator, mutant), f"{what} validates"
