@@ -2,16 +2,16 @@
 
 Per agent (per distinct local system: a repeated template is computed once), with the
 agent's incoming links open and every integral a verified upper bound
-(:func:`~spikecert.certify.kernels.l1_parts`):
+(``kernels.l1_parts``):
 
 * gamma: the L1 norm from each received signal (the kernels of every channel carrying
   it summed first) to each of the agent's signal and performance rows;
 * eta+-: the positive and negative parts of the measure of -r exp(A_k u) J_lc (density
   r A_k exp(A_k u) (-J_lc), atom -r J_lc) for every received channel (l, c): the
   error-box gains;
-* nu: the disturbance's response (:func:`~spikecert.certify.signals.response_bounds`;
+* nu: the disturbance's response (``signals.response_bounds``;
   its all-time and limsup forms) plus, on a signal row, its measurement noise bound;
-* theta: sup_t |r exp(A_k t) X_k(0)| <= c_r |X_k(0)| (:func:`semigroup_bounds`).
+* theta: sup_t |r exp(A_k t) X_k(0)| <= c_r |X_k(0)| (``kernels.semigroup_bounds``).
 
 Gamma (signals x signals, scipy.sparse) ties them: Y = (I - Gamma)^-1 (theta + b + nu)
 bounds every encoded signal for all t when rho(Gamma) < 1, verified by Lemma 10.3's
@@ -103,7 +103,7 @@ def agent_gains(block: AgentBlock, groups: np.ndarray, *, tol: Tolerances = DEFA
 def exogenous_bounds(block: AgentBlock, disturbance: Signal, noise: np.ndarray, *,
                      tol: Tolerances = DEFAULT_TOLERANCES) -> tuple[np.ndarray, np.ndarray]:
     """nu per row (signal rows, then performance rows), all time and limsup: the
-    disturbance's response (:func:`response_bounds`) plus, on a signal row, its
+    disturbance's response (``signals.response_bounds``) plus, on a signal row, its
     measurement noise bound (no dynamics: it enters the encoder directly)."""
     R = np.vstack([block.S, block.P])
     channels = analyse_signal(disturbance, "disturbance", tol=tol)
@@ -229,6 +229,21 @@ class NetworkCertificate:
         })
 
 
+@dataclass(frozen=True)
+class _Terms:
+    """One agent's share of the certificate: its template's gains, the global index of
+    each signal it receives, its exogenous terms nu (all time, limsup), its transients
+    theta and the boxes [lo, hi] of its received channels."""
+
+    gains: AgentGains
+    glob: list[int]
+    nu: np.ndarray
+    nu_lim: np.ndarray
+    theta: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+
 def _groups(net: Network, k: int, index: dict[tuple[int, int], int]) -> tuple[np.ndarray, list[int]]:
     """For agent k's received channels: the local group of each (channels carrying one
     signal share it) and the global signal of each group."""
@@ -257,7 +272,7 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
     kernels: dict[bytes, AgentGains | None] = {}  # per distinct local system (a template); None: not Hurwitz
     margins: dict[bytes, float] = {}  # its decay margin -max Re eig A_k
     exo: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-    agents = []  # per agent: (gains or None, groups' global signals, nu, nu_lim, theta, lo, hi)
+    agents: list[_Terms | None] = []  # per agent (None: its A_k is not Hurwitz)
     with reuse():
         for k in range(N):
             block = net.block(k)
@@ -268,21 +283,21 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
                 try:
                     kernels[key] = agent_gains(block, groups, tol=tol) if margin > 0 else None
                 except NumericalError as exc:
-                    raise NumericalError(f"agent {k} ({net.agents[k].name}): {exc}") from None
+                    raise NumericalError(f"agent {k} ({net.agents[k].name}): {exc}", stage="network certificate") \
+                        from None
             g = kernels[key]
             a = net.agents[k]
-            lo, hi = _boxes(net, k)
             if g is None:
-                agents.append((None, glob, None, None, None, lo, hi))
+                agents.append(None)
                 continue
             ekey = key + a.noise_bounds.tobytes() + repr(a.disturbance).encode()
             if ekey not in exo:
                 exo[ekey] = exogenous_bounds(block, a.disturbance, a.noise_bounds, tol=tol)
             nu, nu_lim = exo[ekey]
-            theta = g.c0 * float(np.linalg.norm(net.initial_state(k)))
-            agents.append((g, glob, nu, nu_lim, theta, lo, hi))
+            lo, hi = _boxes(net, k)
+            agents.append(_Terms(g, glob, nu, nu_lim, g.c0 * float(np.linalg.norm(net.initial_state(k))), lo, hi))
     templates = len(kernels)
-    bad = [k for k in range(N) if agents[k][0] is None]
+    bad = [k for k in range(N) if agents[k] is None]
     worst = min(margins.values())
     checks = [NetworkCheck(
         id="agent_hurwitz", status="fail" if bad else "pass", margin=worst,
@@ -295,17 +310,18 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
     vals: list[float] = []
     beta = np.zeros(n_sig)
     beta_lim = np.zeros(n_sig)
-    for k, (g, glob, nu, nu_lim, theta, lo, hi) in enumerate(agents):
-        if g is None:
+    for k, terms in enumerate(agents):
+        if terms is None:
             continue
-        b = box_response(g.eta_pos, g.eta_neg, lo, hi)
-        b_lim = (g.eta_pos + g.eta_neg) @ ((hi - lo) / 2)
+        g, glob = terms.gains, terms.glob
+        b = box_response(g.eta_pos, g.eta_neg, terms.lo, terms.hi)
+        b_lim = (g.eta_pos + g.eta_neg) @ ((terms.hi - terms.lo) / 2)
         for r in range(net.agents[k].n_s):
             s = index.get((k, r))
             if s is None:
                 continue
-            beta[s] = theta[r] + b[r] + nu[r]
-            beta_lim[s] = b_lim[r] + nu_lim[r]
+            beta[s] = terms.theta[r] + b[r] + terms.nu[r]
+            beta_lim[s] = b_lim[r] + terms.nu_lim[r]
             for gi, s2 in enumerate(glob):
                 if g.gamma[r, gi] > 0:
                     rows_i.append(s)
@@ -329,7 +345,7 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
                   f"{G.nnz} nonzeros, {templates} templates; ")
         if ok:
             ratio = max(fp.ratio, fp_lim.ratio)
-            margin: float = 1 - ratio
+            margin = 1 - ratio
             detail += f"verified super-solution: max (Gamma y)/y = {ratio:.6g} < 1"
         elif rho_lo >= 1:
             margin = 1 - rho_lo
@@ -342,16 +358,21 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
         checks.append(NetworkCheck(id="network_small_gain", status="pass" if ok else "fail", margin=margin,
                                    detail=detail, reference=reference))
     passed = all(c.status == "pass" for c in checks)
-    state = state_lim = dwell = dwell_lim = None
+    state: list[np.ndarray] | None = None
+    state_lim: list[np.ndarray] | None = None
+    dwell: tuple[np.ndarray, ...] | None = None
+    dwell_lim: tuple[np.ndarray, ...] | None = None
     if passed:
         assert fp is not None and fp_lim is not None
         state, state_lim = [], []
-        for k, (g, glob, nu, nu_lim, theta, lo, hi) in enumerate(agents):
+        for k, terms in enumerate(agents):
+            assert terms is not None  # agent_hurwitz passed
+            g, glob, lo, hi = terms.gains, terms.glob, terms.lo, terms.hi
             rows = slice(net.agents[k].n_s, None)
             b = box_response(g.eta_pos[rows], g.eta_neg[rows], lo, hi)
             b_lim = (g.eta_pos[rows] + g.eta_neg[rows]) @ ((hi - lo) / 2)
-            state.append(_up(_up(_up(g.gamma[rows] @ fp.y[glob]) + b) + nu[rows] + theta[rows]))
-            state_lim.append(_up(_up(g.gamma[rows] @ fp_lim.y[glob]) + b_lim + nu_lim[rows]))
+            state.append(_up(_up(_up(g.gamma[rows] @ fp.y[glob]) + b) + terms.nu[rows] + terms.theta[rows]))
+            state_lim.append(_up(_up(g.gamma[rows] @ fp_lim.y[glob]) + b_lim + terms.nu_lim[rows]))
         dwell = tuple(_dwell(lk, fp.y, index) for lk in net.links)
         dwell_lim = tuple(_dwell(lk, fp_lim.y, index) for lk in net.links)
     return NetworkCertificate(

@@ -34,7 +34,10 @@ __all__ = ["add_parser", "run", "render"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("certify", help="check every assumption and compute the bounds",
-                       description="Certify a spec: checks of THEORY section 3 and bounds per threshold.")
+                       description="Certify a spec: checks of THEORY section 3 and bounds per threshold. A "
+                                   "network spec ([network], THEORY section 10) is certified compositionally "
+                                   "(THEORY 10.2: agent_hurwitz, network_small_gain, per-agent bounds and dwell "
+                                   "times; --json only among the outputs).")
     p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")

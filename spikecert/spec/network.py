@@ -76,7 +76,7 @@ def network_from_data(data: Mapping[str, Any], path: str) -> Network:
 
 def load_network_data(data: Mapping[str, Any], *, name_hint: str = "network") -> Network:
     """Build the :class:`Network` of a parsed network spec (its keys checked against
-    :data:`~spikecert.spec.schema.NETWORK_KEYS` first)."""
+    ``spikecert.spec.schema.NETWORK_KEYS`` first)."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
     if data.get("version") != 2:
@@ -189,7 +189,7 @@ def _link_group(ctx: _Context, t: Mapping[str, Any], where: str, agents: list[Ag
                         expected=f"one of {sorted(TOPOLOGIES)}")
     N = len(agents)
     members = _indices(t.get("agents", list(range(N))), f"{where}.agents", N)
-    edges = None
+    edges: list[tuple[int, int]] | None = None
     if "edges" in t:
         if kind != "edges":
             raise SpecError(f'is given for topology = "{kind}"', path=f"{where}.edges",
@@ -197,7 +197,10 @@ def _link_group(ctx: _Context, t: Mapping[str, Any], where: str, agents: list[Ag
         raw = t["edges"]
         if not isinstance(raw, list) or not all(isinstance(e, list) and len(e) == 2 for e in raw):
             raise SpecError("is not a list of [sender, receiver] pairs", path=f"{where}.edges", found=raw)
-        edges = [tuple(_indices(e, f"{where}.edges[{i}]", N)) for i, e in enumerate(raw)]
+        edges = []
+        for i, e in enumerate(raw):
+            j, k = _indices(e, f"{where}.edges[{i}]", N)
+            edges.append((j, k))
     center = t.get("center")
     if center is not None:
         if kind != "star":
