@@ -33,6 +33,7 @@ BLOCKS: dict[str, tuple[str, str]] = {
     "falsify_soundness": ("benchmarks/FALSIFY_SOUNDNESS.md", "benchmarks/falsify_soundness.py"),
     "bench_design": ("benchmarks/DESIGN.md", "benchmarks/bench_design.py"),
     "compare_certificates": ("benchmarks/RESULTS.md", "tools/compare_certificates.py"),
+    "bench_network": ("benchmarks/NETWORK.md", "benchmarks/bench_network.py"),
 }
 
 
