@@ -38,12 +38,15 @@ from .kernels import exp_bound, l1_parts, reuse, semigroup_bounds
 from .result import jsonable
 from .signals import analyse_signal, response_bounds
 
-__all__ = ["NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains", "FixedPoint",
-           "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network", "collatz_wielandt",
+__all__ = ["MONOLITHIC_MAX_STATES", "NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains",
+           "FixedPoint", "MonolithicBounds", "NetworkCertificate", "NetworkCheck", "monolithic_bounds", "agent_gains", "certify_network", "collatz_wielandt",
            "exogenous_bounds", "perron_vector", "verified_fixed_point"]
 
 NETWORK_CERTIFICATE_FORMAT = "spikecert.network-certificate"
 NETWORK_CERTIFICATE_VERSION = 1
+#: The monolithic bounds run beside the compositional ones up to this many stacked states
+#: (their kernels are integrals of the whole network's matrix: THEORY 10.3, *Cost*).
+MONOLITHIC_MAX_STATES = 64
 
 _U = 2.0 ** -53  # unit roundoff of float64 (round to nearest)
 _ETA = 2.0 ** -1074  # the smallest subnormal
@@ -200,6 +203,7 @@ class NetworkCertificate:
     dwell_time: tuple[np.ndarray, ...] | None
     dwell_time_limsup: tuple[np.ndarray, ...] | None
     wall_time_s: float
+    monolithic: "MonolithicBounds | None" = None
 
     @property
     def passed(self) -> bool:
@@ -225,6 +229,7 @@ class NetworkCertificate:
                             signals=[list(s) for s in self.signals], gamma_nonzeros=self.gamma_nnz,
                             rho_bracket=list(self.rho_bracket)),
             "bounds": bounds,
+            "monolithic": None if self.monolithic is None else self.monolithic.to_dict(),
             "wall_time_s": self.wall_time_s,
         })
 
@@ -257,8 +262,12 @@ def _groups(net: Network, k: int, index: dict[tuple[int, int], int]) -> tuple[np
     return np.array(groups, dtype=int), list(order)
 
 
-def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> NetworkCertificate:
-    """The compositional certificate of ``net`` (THEORY Theorem 10.1, Lemma 10.3).
+def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES,
+                    monolithic: bool | None = None) -> NetworkCertificate:
+    """The compositional certificate of ``net`` (THEORY Theorem 10.1, Lemma 10.3), and
+    beside it the monolithic bounds (:func:`monolithic_bounds`, THEORY 10.1) when
+    ``monolithic`` is True, or when it is None and the stacked network has at most
+    :data:`MONOLITHIC_MAX_STATES` states.
 
     Raises
     ------
@@ -375,6 +384,9 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
             state_lim.append(_up(_up(g.gamma[rows] @ fp_lim.y[glob]) + b_lim + terms.nu_lim[rows]))
         dwell = tuple(_dwell(lk, fp.y, index) for lk in net.links)
         dwell_lim = tuple(_dwell(lk, fp_lim.y, index) for lk in net.links)
+    if monolithic is None:
+        monolithic = int(net.offsets()[-1]) <= MONOLITHIC_MAX_STATES
+    mono = monolithic_bounds(net, tol=tol) if monolithic else None
     return NetworkCertificate(
         name=net.name, checks=tuple(checks), signals=signals, n_agents=N, n_links=len(net.links),
         n_templates=templates, gamma_nnz=int(G.nnz), rho_bracket=(rho_lo, rho_hi),
@@ -382,7 +394,68 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> Ne
         signal_limsup=fp_lim.y if passed and fp_lim is not None else None,
         state_bound=None if state is None else tuple(state),
         state_limsup=None if state_lim is None else tuple(state_lim),
-        dwell_time=dwell, dwell_time_limsup=dwell_lim, wall_time_s=time.perf_counter() - t0)
+        dwell_time=dwell, dwell_time_limsup=dwell_lim, wall_time_s=time.perf_counter() - t0,
+        monolithic=mono)
+
+
+@dataclass(frozen=True)
+class MonolithicBounds:
+    """The network as one loop (THEORY 10.1): ``hurwitz_margin`` = -max Re eig A of the
+    stacked matrix; when it is > 0, per agent and plant state the E-box bound for all
+    t >= 0 from the spec's X(0) and potentials (M1) and the limsup bound (M2)."""
+
+    hurwitz_margin: float
+    state_bound: tuple[np.ndarray, ...] | None
+    state_limsup: tuple[np.ndarray, ...] | None
+
+    def to_dict(self) -> dict:
+        return dict(hurwitz_margin=self.hurwitz_margin, state=self.state_bound, state_limsup=self.state_limsup)
+
+
+def monolithic_bounds(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> MonolithicBounds:
+    """The monolithic E-box bounds of THEORY 10.1 on every plant state, with the same
+    verified kernels (``kernels.l1_parts`` on the stacked matrix, the atom of each
+    channel's decoder entry), the noise by ``signals.response_bounds`` (a sinusoid's
+    amplitude summed per channel: spikecert's per-channel sum, THEORY 10.4) and the
+    transient by ``kernels.semigroup_bounds``.  Its cost grows like the stacked
+    dimension to the fourth power or more: for small networks."""
+    A, J, _ = net.stacked()
+    margin = -float(np.max(np.linalg.eigvals(A).real))
+    if not margin > 0:
+        return MonolithicBounds(hurwitz_margin=margin, state_bound=None, state_limsup=None)
+    off = net.offsets()
+    n = A.shape[0]
+    rows, F_cols, channels = [], [], []
+    for k in range(net.n_agents):
+        a, b = net.agents[k], net.block(k)
+        for i in range(a.n_p):
+            r = np.zeros(n)
+            r[off[k] + i] = 1.0
+            rows.append(r)
+        F = np.zeros((n, b.F.shape[1]))
+        F[off[k]:off[k + 1]] = b.F
+        F_cols.append(F)
+        channels += analyse_signal(a.disturbance, f"{a.name}.disturbance", tol=tol)
+    R = np.array(rows)
+    pos, neg = l1_parts(A, -J, R @ A, tol=tol)
+    atom = R @ -J
+    pos, neg = pos + np.maximum(atom, 0), neg + np.maximum(-atom, 0)
+    parts = [lk.encoder.error_box() for lk in net.links]
+    lo, hi = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    noise_lim, noise = response_bounds(A, np.hstack(F_cols), R, channels, tol=tol)
+    X0 = np.concatenate([net.initial_state(k) for k in range(net.n_agents)])
+    x0 = float(np.linalg.norm(X0))
+    theta = np.zeros(R.shape[0])
+    if x0 > 0:
+        for i, r in enumerate(R):
+            cands = semigroup_bounds(A, r[None, :], tol=tol)
+            theta[i] = min((c for c, _ in cands), default=exp_bound(A, tol=tol).kappa) * x0
+    sup = _up(_up(box_response(pos, neg, lo, hi) + noise) + theta)
+    lim = _up((pos + neg) @ ((hi - lo) / 2) + noise_lim)
+    cuts = np.cumsum([0] + [a.n_p for a in net.agents])
+    return MonolithicBounds(hurwitz_margin=margin,
+                            state_bound=tuple(sup[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
+                            state_limsup=tuple(lim[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)))
 
 
 def _boxes(net: Network, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -56,23 +56,47 @@ def render_network(cert, file=None) -> None:
     for c in cert.checks:
         table.add_row(c.id, f"[{style[c.status]}]{c.status}[/]", _num(c.margin), c.detail)
     console.print(table)
+    mono = cert.monolithic
     if cert.state_bound is not None:
         peak = np.array([float(b.max(initial=0.0)) for b in cert.state_bound])
         order = np.argsort(-peak, kind="stable")[:10]
+        side = mono is not None and mono.state_bound is not None
         bt = Table(title=f"Bounds on each plant state, the {len(order)} largest of {cert.n_agents} agents "
-                         "(all t >= 0 from the spec's X(0) and potentials; limsup)")
-        for col in ("agent", "sup |x_p| (all t)", "limsup |x_p|"):
+                         "(all t >= 0 from the spec's X(0) and potentials; limsup)"
+                         + ("; monolithic: the network as one loop (THEORY 10.1)" if side else ""))
+        cols = ["agent", "sup |x_p| (all t)", "limsup |x_p|"]
+        if side:
+            cols += ["monolithic sup", "monolithic limsup", "compositional / monolithic (limsup)"]
+        for col in cols:
             bt.add_column(col, justify="right")
         for k in order:
-            bt.add_row(str(k), " ".join(_num(float(v)) for v in cert.state_bound[k]),
-                       " ".join(_num(float(v)) for v in cert.state_limsup[k]))
+            row = [str(k), _vec(cert.state_bound[k]), _vec(cert.state_limsup[k])]
+            if side:
+                row += [_vec(mono.state_bound[k]), _vec(mono.state_limsup[k]),
+                        _vec(cert.state_limsup[k] / mono.state_limsup[k])]
+            bt.add_row(*row)
         console.print(bt)
         d0 = min(float(d.min()) for d in cert.dwell_time)
         dl = min(float(d.min()) for d in cert.dwell_time_limsup)
         console.print(f"least dwell time over every link's neurons: {d0:.4g} s from t = 0, {dl:.4g} s in the limsup "
                       f"(signal bounds: max {float(cert.signal_bound.max()):.4g}, limsup "
                       f"{float(cert.signal_limsup.max()):.4g})", markup=False)
+    if mono is not None:
+        what = (f"A Hurwitz, margin {mono.hurwitz_margin:.4g}" if mono.state_bound is not None else
+                f"A not Hurwitz (margin {mono.hurwitz_margin:.4g}): no monolithic bound")
+        console.print(f"monolithic route (the network as one loop, THEORY 10.1): {what}", markup=False)
+        if mono.state_bound is not None and cert.state_bound is None:
+            worst = max(range(cert.n_agents), key=lambda k: float(mono.state_limsup[k].max()))
+            console.print(f"  monolithic bounds (the compositional certificate failed): largest at agent {worst}: "
+                          f"sup {_vec(mono.state_bound[worst])}, limsup {_vec(mono.state_limsup[worst])} "
+                          "(all agents in the JSON)", markup=False)
+    if cert.state_bound is not None:
         console.print(f"[bold green]CERTIFIED (compositional)[/]   ({cert.wall_time_s:.2f} s)")
     else:
         failed = ", ".join(c.id for c in cert.checks if c.status != "pass")
-        console.print(f"[bold red]NOT CERTIFIED[/]  failed: {failed}: no bounds   ({cert.wall_time_s:.2f} s)")
+        console.print(f"[bold red]NOT CERTIFIED (compositional)[/]  failed: {failed}: no compositional bounds   "
+                      f"({cert.wall_time_s:.2f} s)")
+
+
+def _vec(v) -> str:
+    return " ".join(_num(float(x)) for x in np.atleast_1d(v))

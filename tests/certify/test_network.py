@@ -170,3 +170,36 @@ def test_a_neuron_that_never_fires_has_an_infinite_dwell_time_written_as_inf():
     d = network._dwell(lk, np.array([0.0]), {(0, 0): 0})
     assert np.isinf(d).all()
     assert network.jsonable([d]) == [[["inf", "inf"]]]
+
+
+def test_the_monolithic_bounds_of_the_ring_of_theory_10_4(ring6):
+    """THEORY 10.4: monolithic 0.2876 from t = 0 (L1 noise), 0.2553 in the limsup with the
+    per-channel amplitude sum (spikecert's response_bounds); A's decay margin 1.8473."""
+    m = ring6.monolithic
+    assert m.hurwitz_margin == pytest.approx(1.8473, abs=1e-4)
+    for k in range(6):
+        assert m.state_bound[k][0] == pytest.approx(0.2876, abs=1e-4)
+        assert m.state_limsup[k][0] == pytest.approx(0.2553, abs=1e-4)
+        assert m.state_limsup[k][0] <= ring6.state_limsup[k][0]
+
+
+def test_the_signed_ring_of_theory_10_7_is_monolithic_only():
+    """THEORY 10.7: a ring of 3 with the coupling -4.2 has rho(Gamma) = 1.2 (the compositional
+    certificate refuses) but A is Hurwitz (margin 0.750): monolithic limsup 1.583, its spike
+    part 1.153."""
+    data = tomllib.loads((EXAMPLES / "ring_6.toml").read_text(encoding="utf-8"))
+    data["network"]["agents"][0]["count"] = 3
+    data["parameters"]["coupling"] = -4.2
+    c = certify_network(load_network_data(data))
+    assert not c.passed and c.state_bound is None
+    assert c.checks[1].margin == pytest.approx(-0.2, abs=1e-6)
+    m = c.monolithic
+    assert m.hurwitz_margin == pytest.approx(0.750, abs=1e-3)
+    assert m.state_bound[0][0] == pytest.approx(1.583, abs=1e-3)
+    del data["network"]["agents"][0]["disturbance"]
+    assert certify_network(load_network_data(data)).monolithic.state_limsup[0][0] == pytest.approx(1.153, abs=1e-3)
+
+
+def test_the_monolithic_route_stays_out_of_large_networks():
+    assert certify_network(ring_spec(100)).monolithic is None  # 200 stacked states > MONOLITHIC_MAX_STATES
+    assert certify_network(ring_spec(6), monolithic=False).monolithic is None

@@ -4,6 +4,7 @@ theory/sec10/sim.py (exact between events, its own crossing location), from the
 certificate's initial state and potentials, with the worst noise for the positive
 kernels (constant +W) and random sign patterns of amplitude W; no simulated state
 beats its all-time bound and no neuron fires faster than its certified dwell time.
+The monolithic bounds (THEORY 10.1) are held to the same runs, and to Theorem 10.4 (b).
 A random network built just above rho(Gamma) = 1 never certifies."""
 
 from __future__ import annotations
@@ -97,13 +98,14 @@ def test_no_simulated_state_beats_the_compositional_bound(seed, monkeypatch):
     cert = certify_network(net)
     assert cert.passed
     bound = np.concatenate(cert.state_bound)
+    mono = np.concatenate(cert.monolithic.state_bound)  # THEORY 10.1, the network as one loop
     dwell = np.concatenate(cert.dwell_time)
     jn = judge_network(net, judge_net)
     x0 = np.concatenate([net.initial_state(k) for k in range(net.n_agents)])
     xi0 = np.array([lk.encoder.initial_potential[0] for lk in net.links])
     rng = np.random.default_rng(100 + seed)
     T = 8.0
-    worst, worst_dwell = 0.0, 0.0
+    worst, worst_mono, worst_dwell = 0.0, 0.0, 0.0
     for trial in range(3):
         if trial == 0:  # constant +W: the worst noise for positive kernels
             switch = [([0.0], [1.0]) for _ in range(net.n_agents)]
@@ -114,10 +116,12 @@ def test_no_simulated_state_beats_the_compositional_bound(seed, monkeypatch):
                 switch.append((np.concatenate([[0.0], ts]), rng.choice([-1.0, 1.0], ts.size + 1)))
         run = judge_sim.Sim(jn, noise="bang", switch=switch, h=2e-3).run(x0, T, xi0=xi0)
         worst = max(worst, float(np.max(run["peak_all"] / bound)))
+        worst_mono = max(worst_mono, float(np.max(run["peak_all"] / mono)))
         fired = np.isfinite(run["isi"])
         if fired.any():
             worst_dwell = max(worst_dwell, float(np.max(dwell[fired] / run["isi"][fired])))
     assert 0 < worst <= 1, f"seed {seed}: a simulated state reached {worst:.4f} of its bound"
+    assert 0 < worst_mono <= 1, f"seed {seed}: a simulated state reached {worst_mono:.4f} of its monolithic bound"
     assert worst_dwell <= 1, f"seed {seed}: a neuron fired at {worst_dwell:.4f} of its certified dwell time"
     for name in ("net", "sim"):  # the judge's module names are generic: do not leave them to other tests
         monkeypatch.delitem(sys.modules, name, raising=False)
@@ -129,3 +133,16 @@ def test_a_random_network_just_above_rho_1_does_not_certify(seed):
     cert = certify_network(net)
     assert not cert.passed and cert.state_bound is None
     assert cert.rho_bracket[1] >= 1
+
+
+@pytest.mark.parametrize("seed", seeds(range(8), fast=(0, 1)))
+def test_the_monolithic_bound_is_never_above_the_compositional_one(seed):
+    """THEORY Theorem 10.4 (b): with the same information (E in its boxes, the noise through
+    L1 norms), the monolithic bound is at most the compositional one, in the limsup and for
+    the forced part (X(0) = 0) from t = 0."""
+    cert = certify_network(scaled(seed, 0.7, x0_scale=0.0))
+    assert cert.passed and cert.monolithic is not None
+    for form in ("state_bound", "state_limsup"):
+        comp = np.concatenate(getattr(cert, form))
+        mono = np.concatenate(getattr(cert.monolithic, form))
+        assert np.all(mono <= comp * (1 + 1e-9)), (form, mono / comp)

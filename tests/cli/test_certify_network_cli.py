@@ -20,6 +20,8 @@ def test_the_ring_certifies(cli):
     assert "network_small_gain" in r.out and "rho(Gamma) in [0.428571, 0.428571]" in r.out
     assert "0.3314" in r.out and "0.3116" in r.out and "CERTIFIED (compositional)" in r.out
     assert "0.1509 s from t = 0" in r.out
+    assert "monolithic route (the network as one loop, THEORY 10.1): A Hurwitz, margin 1.847" in r.out
+    assert "0.2876" in r.out and "0.2552" in r.out  # the monolithic bounds beside (THEORY 10.4)
 
 
 def test_the_json_document(cli, tmp_path):
@@ -40,6 +42,7 @@ def test_the_failing_twin_exits_1_with_its_margin_and_no_bounds(cli):
     r = cli("certify", FAILING)
     assert r.code == 1
     assert "NOT CERTIFIED" in r.out and "network_small_gain" in r.out and "-0.01" in r.out
+    assert "A not Hurwitz (margin -0.02975): no monolithic bound" in r.out  # THEORY 10.7: eigenvalue +0.0297
     assert "Bounds" not in r.out
 
 
