@@ -39,8 +39,8 @@ from .result import jsonable
 from .signals import analyse_signal, response_bounds
 
 __all__ = ["MONOLITHIC_MAX_STATES", "NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains",
-           "FixedPoint", "MonolithicBounds", "NetworkCertificate", "NetworkCheck", "monolithic_bounds", "agent_gains", "certify_network", "collatz_wielandt",
-           "exogenous_bounds", "perron_vector", "verified_fixed_point"]
+           "FixedPoint", "MonolithicBounds", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
+           "collatz_wielandt", "exogenous_bounds", "monolithic_bounds", "perron_vector", "verified_fixed_point"]
 
 NETWORK_CERTIFICATE_FORMAT = "spikecert.network-certificate"
 NETWORK_CERTIFICATE_VERSION = 1
