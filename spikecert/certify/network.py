@@ -267,7 +267,7 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES,
     """The compositional certificate of ``net`` (THEORY Theorem 10.1, Lemma 10.3), and
     beside it the monolithic bounds (:func:`monolithic_bounds`, THEORY 10.1) when
     ``monolithic`` is True, or when it is None and the stacked network has at most
-    :data:`MONOLITHIC_MAX_STATES` states.
+    ``MONOLITHIC_MAX_STATES`` (64) states.
 
     Raises
     ------
