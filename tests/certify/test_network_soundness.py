@@ -67,7 +67,7 @@ def random_network(seed: int, coupling: float = 1.0, *, x0_scale: float = 1.0) -
 def scaled(seed: int, rho: float, **kw) -> Network:
     """The network of ``seed`` with its coupling scaled so that rho(Gamma) is about ``rho``
     (Gamma is linear in the coupling)."""
-    first = certify_network(random_network(seed, **kw))
+    first = certify_network(random_network(seed, **kw), monolithic=False)
     return random_network(seed, coupling=rho / first.rho_bracket[1], **kw)
 
 
@@ -130,7 +130,7 @@ def test_no_simulated_state_beats_the_compositional_bound(seed, monkeypatch):
 @pytest.mark.parametrize("seed", seeds(range(8), fast=(0, 1, 2)))
 def test_a_random_network_just_above_rho_1_does_not_certify(seed):
     net = scaled(seed, 1.0 + 1e-9)
-    cert = certify_network(net)
+    cert = certify_network(net, monolithic=False)
     assert not cert.passed and cert.state_bound is None
     assert cert.rho_bracket[1] >= 1
 
