@@ -23,15 +23,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.linalg as sla
 
 from .._matrix import as_matrix, as_vector
 from ..errors import SpecError
 from .encoders import IntegrateAndFire
 from .signals import Signal
 
-__all__ = ["TOPOLOGIES", "Agent", "AgentBlock", "Network", "NetworkLink", "topology_edges"]
+if TYPE_CHECKING:  # pragma: no cover
+    from .loop import ClosedLoop
+
+__all__ = ["TOPOLOGIES", "Agent", "AgentBlock", "Network", "NetworkLink", "NetworkLoop", "as_closed_loop",
+           "topology_edges"]
 
 #: The graph shorthands of a link group, and what each means for agents 0 .. n-1 of the group.
 TOPOLOGIES = {
@@ -302,3 +308,97 @@ class Network:
             S[c:c + m, off[lk.sender]:off[lk.sender + 1]] = blocks[lk.sender].S[list(lk.rows)]
             c += m
         return A + J @ S, J, S
+
+    def as_closed_loop(self) -> "NetworkLoop":
+        """The network as one :class:`~spikecert.model.ClosedLoop`, with its block
+        structure (:func:`as_closed_loop`), for small N."""
+        return as_closed_loop(self)
+
+
+@dataclass(frozen=True, eq=False)
+class NetworkLoop:
+    """The network as one :class:`~spikecert.model.ClosedLoop` (THEORY 10.1), and where
+    each agent and link sits in it.
+
+    ``plant[k]``: agent k's plant states in x_p (and its disturbance channels in d:
+    ``disturbance[k]``); ``channels[i]``: link i's encoded channels in y (its neurons'
+    rows of the stacked encoder, its decoder's columns); ``states``: the network's
+    stacked state (:meth:`Network.stacked`) in the loop's order X = (x_p, x_f, x_c):
+    X_loop = X_net[states].
+    """
+
+    loop: "ClosedLoop"
+    plant: tuple[slice, ...]
+    disturbance: tuple[slice, ...]
+    channels: tuple[slice, ...]
+    states: np.ndarray
+
+
+def _slices(sizes: Sequence[int]) -> tuple[slice, ...]:
+    cuts = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    return tuple(slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]))
+
+
+def as_closed_loop(net: Network) -> NetworkLoop:
+    """The network as one closed loop of the kind spikecert certifies and simulates
+    (THEORY 10.1): plant blkdiag(A_k, B_k, F_k) with output y the rows every link encodes
+    (links in order; a row two links encode is two outputs), one spiking sensor link of
+    every link's neurons, decoder blkdiag(A_d, B_d, C_d), controller blkdiag(A_c, C_c)
+    with the routing v_k = sum_{l into k} yhat_l in its B and D.
+
+    Each channel's noise bound is its sender row's, per channel: where two links encode
+    one row, the loop's noise is two independent channels (a looser set of signals than
+    the network's one noise per row; the bounds stay sound)."""
+    from .links import Link, stacked_encoder
+    from .loop import ClosedLoop
+    from .parts import Decoder, LTIController, Plant
+
+    agents, links = net.agents, net.links
+    C = np.vstack([agents[lk.sender].C[list(lk.rows)] @ _placer(net, lk.sender) for lk in links])
+    plant = Plant(A=sla.block_diag(*(a.A for a in agents)), B=sla.block_diag(*(a.B for a in agents)), C=C,
+                  F=sla.block_diag(*(a.F for a in agents)))
+    dec = [lk.decoder for lk in links]
+    decoder = Decoder(sla.block_diag(*(d[0] for d in dec)), sla.block_diag(*(d[1] for d in dec)),
+                      sla.block_diag(*(d[2] for d in dec)), name=f"{net.name}.decoders")
+    v_at = _slices([a.n_v for a in agents])
+    yhat_at = _slices([d[2].shape[0] for d in dec])
+    route = np.zeros((sum(a.n_v for a in agents), sum(d[2].shape[0] for d in dec)))
+    for i, lk in enumerate(links):
+        route[v_at[lk.receiver], yhat_at[i]] = np.eye(agents[lk.receiver].n_v)
+    Bc = sla.block_diag(*(a.controller[1] for a in agents)) @ route
+    controller = LTIController(A=sla.block_diag(*(a.controller[0] for a in agents)), B=Bc,
+                               C=sla.block_diag(*(a.controller[2] for a in agents)),
+                               D=sla.block_diag(*(a.controller[3] for a in agents)) @ route)
+    noise = Signal(expressions=(None,) * C.shape[0],
+                   bounds=tuple(float(agents[lk.sender].noise_bounds[r]) for lk in links for r in lk.rows))
+    dist = [a.disturbance for a in agents]
+    disturbance = Signal(expressions=sum((d.expressions for d in dist), ()), bounds=sum((d.bounds for d in dist), ()))
+    encoder = stacked_encoder(tuple(lk.encoder for lk in links))
+    loop = ClosedLoop(plant=plant, controller=controller, noise=noise, disturbance=disturbance, name=net.name,
+                      links=(Link("sensor", encoder=encoder, decoder=decoder, path="network.links"),))
+    # the network's X_k = (x_p, x_c, z of each incoming link) -> the loop's (x_p, z of each link, x_c)
+    off = net.offsets()
+    p_idx, c_idx = [], []
+    z_idx: list[list[int]] = [[] for _ in links]
+    for k, a in enumerate(agents):
+        at = int(off[k])
+        p_idx += range(at, at + a.n_p)
+        c_idx += range(at + a.n_p, at + a.n_p + a.n_c)
+        at += a.n_p + a.n_c
+        for i in net.incoming(k):
+            n_z = links[i].decoder[0].shape[0]
+            z_idx[i] = list(range(at, at + n_z))
+            at += n_z
+    states = np.array(p_idx + [j for z in z_idx for j in z] + c_idx, dtype=int)
+    return NetworkLoop(loop=loop, plant=_slices([a.n_p for a in agents]),
+                       disturbance=_slices([a.F.shape[1] for a in agents]),
+                       channels=_slices([len(lk.rows) for lk in links]), states=states)
+
+
+def _placer(net: Network, k: int) -> np.ndarray:
+    """The n_p(k) x (sum of every agent's n_p) matrix that picks agent k's plant state."""
+    sizes = [a.n_p for a in net.agents]
+    at = sum(sizes[:k])
+    out = np.zeros((sizes[k], sum(sizes)))
+    out[:, at:at + sizes[k]] = np.eye(sizes[k])
+    return out

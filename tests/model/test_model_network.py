@@ -87,3 +87,48 @@ def test_block_and_stacked_match_the_ring_of_theory_10_4():
     assert A[2 * 1 + 1, 2 * 0] == 20.0  # agent 1's decoder reads agent 0's x
     # the ring is stable: rho(Gamma) = 3/7 < 1 (THEORY 10.4), A Hurwitz (Theorem 10.4 (a))
     assert np.max(np.linalg.eigvals(A).real) < 0
+
+
+def dynamic_agent(k: int, n_v: int) -> Agent:
+    """A 2-state agent with a 1-state controller reading n_v inputs, two signal rows."""
+    return Agent(name=f"d{k}", A=[[-2.0, 1.0], [0.0, -3.0]], B=[[0.0], [1.0]], C=[[1.0, 0.0], [0.5, 1.0]],
+                 F=[[1.0], [0.0]], controller=([[-1.0]], [[1.0 + k] * n_v], [[0.7]], [[0.2 * (k + 1)] * n_v]),
+                 disturbance=Signal.zero(1), noise_bounds=[0.01, 0.02], x0=[0.1 * (k + 1), -0.2])
+
+
+def mixed_network() -> Network:
+    """Static and dynamic controllers, a two-row link, agent 0 receiving two links."""
+    agents = (agent(0, n_v=1), dynamic_agent(1, 1), dynamic_agent(2, 2))
+    links = (NetworkLink(sender=1, receiver=0, rows=(0, 1), encoder=IntegrateAndFire(0.05),
+                         decoder=([[-20.0, 0.0], [0.0, -10.0]], [[20.0, 0.0], [0.0, 10.0]], [[1.0, 0.5]])),
+             link(0, 2, C=((1.0,), (0.0,))), link(1, 2, rows=(1,), C=((0.0,), (1.0,))), link(2, 1))
+    return Network(name="mixed", agents=agents, links=links)
+
+
+@pytest.mark.parametrize("make", [lambda: Network(name="ring", agents=tuple(agent(k) for k in range(4)),
+                                                  links=tuple(link(j, k) for j, k in topology_edges("ring", range(4)))),
+                                  mixed_network], ids=["ring", "mixed"])
+def test_the_network_as_one_closed_loop_lowers_to_the_stacked_matrix(make):
+    """as_closed_loop (THEORY 10.1): the lowered loop's A, spike entry and encoded rows
+    are the stacked network's, up to the state permutation it reports."""
+    net = make()
+    nl = net.as_closed_loop()
+    A, J, S = net.stacked()
+    P = nl.states
+    assert sorted(P) == list(range(A.shape[0]))
+    low = nl.loop.lower()
+    blocks = low.linear_blocks()
+    np.testing.assert_allclose(blocks["A"], A[np.ix_(P, P)], atol=1e-14)
+    np.testing.assert_allclose(blocks["B_e"], J[P], atol=1e-14)  # X' = ... - B_e e, the network's -J e
+    n_p = sum(a.n_p for a in net.agents)
+    np.testing.assert_array_equal(nl.loop.plant.C, S[:, P][:, :n_p])
+
+
+def test_the_closed_loop_keeps_where_each_agent_and_link_sits():
+    net = mixed_network()
+    nl = net.as_closed_loop()
+    assert [nl.channels[i].stop - nl.channels[i].start for i in range(len(net.links))] == [2, 1, 1, 1]
+    # the block structure: agent k's plant states, link i's neurons
+    assert nl.loop.plant.A[nl.plant[1], nl.plant[1]].tolist() == net.agents[1].A.tolist()
+    np.testing.assert_array_equal(nl.loop.spike_encoder.thresholds[nl.channels[0]], [[0.05, 0.05]] * 2)
+    np.testing.assert_array_equal(nl.loop.noise.bounds, [0.01, 0.02, 0.0, 0.02, 0.01])
