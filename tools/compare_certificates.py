@@ -24,7 +24,8 @@ error message.  The comparison (:func:`diff_documents`) walks the whole document
 Left out, and only these: the top-level ``wall_time_s`` (a timing) and ``versions`` (the
 packages of the machine); and the ``witnesses`` block of certificate version 3 (issue 29:
 what ``spikecert verify`` re-checks, the LMI solutions; version 3 is version 2 and that
-block, so a version 3 document is compared as version 2 without it, :data:`WITNESS_VERSIONS`).
+block, so a version 3 document is compared as version 2 without it, :data:`WITNESS_VERSIONS`);
+the same three of the single-loop certificate a network document embeds (``monolithic.certificate``).
 Simulations (:data:`SIMULATED`: the bundled examples): every
 case, the baseline included, from the spec's first :data:`SIM_ICS` initial conditions,
 over :data:`SIM_HORIZON` s (window its last tenth), the batch summaries compared: spike
@@ -116,6 +117,10 @@ def certificate_document(spec: str) -> dict:
 
             doc = certify_network(load_network_spec(spec)).to_dict()
             doc.pop("spikecert")  # the version that wrote it, as the certificate's "versions"
+            loop = (doc.get("monolithic") or {}).get("certificate")
+            if loop is not None:  # the stacked loop's single-loop certificate, compared as one
+                doc["monolithic"]["certificate"] = without_witnesses(
+                    {k: v for k, v in loop.items() if k not in UNCOMPARED})
         else:
             doc = certify(spec).to_dict()
     except SpecError as exc:

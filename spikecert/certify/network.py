@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -38,9 +39,13 @@ from .kernels import exp_bound, l1_parts, reuse, semigroup_bounds
 from .result import jsonable
 from .signals import analyse_signal, response_bounds
 
+if TYPE_CHECKING:  # pragma: no cover
+    from .result import Certificate
+
 __all__ = ["MONOLITHIC_MAX_STATES", "NETWORK_CERTIFICATE_FORMAT", "NETWORK_CERTIFICATE_VERSION", "AgentGains",
            "FixedPoint", "MonolithicBounds", "NetworkCertificate", "NetworkCheck", "agent_gains", "certify_network",
-           "collatz_wielandt", "exogenous_bounds", "monolithic_bounds", "perron_vector", "verified_fixed_point"]
+           "collatz_wielandt", "exogenous_bounds", "loop_certificate",
+           "monolithic_bounds", "monolithic_route", "perron_vector", "verified_fixed_point"]
 
 NETWORK_CERTIFICATE_FORMAT = "spikecert.network-certificate"
 NETWORK_CERTIFICATE_VERSION = 1
@@ -209,6 +214,22 @@ class NetworkCertificate:
     def passed(self) -> bool:
         return all(c.status == "pass" for c in self.checks)
 
+    def comparison(self) -> dict | None:
+        """Per agent, compositional / monolithic (the largest ratio over its plant states)
+        of the all-time bounds and of the limsup bounds (the least monolithic one:
+        :attr:`MonolithicBounds.limsup`), and which is tighter in the limsup (ratio > 1:
+        the monolithic); None unless both routes gave bounds."""
+        mono = self.monolithic
+        if mono is None or self.state_bound is None or self.state_limsup is None or mono.state_bound is None:
+            return None
+        limsup = mono.limsup
+        assert limsup is not None  # given with state_bound
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sup = [float(np.max(c / m)) for c, m in zip(self.state_bound, mono.state_bound)]
+            lim = [float(np.max(c / m)) for c, m in zip(self.state_limsup, limsup)]
+        return dict(state_ratio=sup, limsup_ratio=lim,
+                    tighter=["monolithic" if r > 1 else "compositional" if r < 1 else "equal" for r in lim])
+
     def to_dict(self) -> dict:
         """The certificate as a JSON document (``spikecert.network-certificate`` v1,
         docs/schema/network-certificate.schema.json; a non-finite float, the dwell time of a
@@ -230,6 +251,7 @@ class NetworkCertificate:
                             rho_bracket=list(self.rho_bracket)),
             "bounds": bounds,
             "monolithic": None if self.monolithic is None else self.monolithic.to_dict(),
+            "comparison": self.comparison(),
             "wall_time_s": self.wall_time_s,
         })
 
@@ -265,7 +287,7 @@ def _groups(net: Network, k: int, index: dict[tuple[int, int], int]) -> tuple[np
 def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES,
                     monolithic: bool | None = None) -> NetworkCertificate:
     """The compositional certificate of ``net`` (THEORY Theorem 10.1, Lemma 10.3), and
-    beside it the monolithic bounds (:func:`monolithic_bounds`, THEORY 10.1) when
+    beside it the monolithic route (:func:`monolithic_route`, THEORY 10.1) when
     ``monolithic`` is True, or when it is None and the stacked network has at most
     ``MONOLITHIC_MAX_STATES`` (64) states.
 
@@ -386,7 +408,7 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES,
         dwell_lim = tuple(_dwell(lk, fp_lim.y, index) for lk in net.links)
     if monolithic is None:
         monolithic = int(net.offsets()[-1]) <= MONOLITHIC_MAX_STATES
-    mono = monolithic_bounds(net, tol=tol) if monolithic else None
+    mono = monolithic_route(net, tol=tol) if monolithic else None
     return NetworkCertificate(
         name=net.name, checks=tuple(checks), signals=signals, n_agents=N, n_links=len(net.links),
         n_templates=templates, gamma_nnz=int(G.nnz), rho_bracket=(rho_lo, rho_hi),
@@ -402,14 +424,56 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES,
 class MonolithicBounds:
     """The network as one loop (THEORY 10.1): ``hurwitz_margin`` = -max Re eig A of the
     stacked matrix; when it is > 0, per agent and plant state the E-box bound for all
-    t >= 0 from the spec's X(0) and potentials (M1) and the limsup bound (M2)."""
+    t >= 0 from the spec's X(0) and potentials (M1) and the limsup bound (M2).
+
+    ``certificate`` is the single-loop certificate of the stacked loop
+    (:meth:`~spikecert.model.network.Network.as_closed_loop`: every check and every
+    bound route of a loop, from the spec's X(0)); when it certified the spiking case,
+    ``loop_limsup`` is its componentwise ultimate bound per agent and ``loop_dwell_time``
+    its dwell time from t = 0 per link (channels x 2; None where it has none)."""
 
     hurwitz_margin: float
     state_bound: tuple[np.ndarray, ...] | None
     state_limsup: tuple[np.ndarray, ...] | None
+    certificate: "Certificate | None" = None
+    loop_limsup: tuple[np.ndarray, ...] | None = None
+    loop_dwell_time: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def limsup(self) -> tuple[np.ndarray, ...] | None:
+        """The least of the two monolithic limsup bounds per plant state (both sound)."""
+        if self.loop_limsup is None:
+            return self.state_limsup
+        if self.state_limsup is None:
+            return self.loop_limsup
+        return tuple(np.minimum(a, b) for a, b in zip(self.state_limsup, self.loop_limsup))
 
     def to_dict(self) -> dict:
-        return dict(hurwitz_margin=self.hurwitz_margin, state=self.state_bound, state_limsup=self.state_limsup)
+        cert = None if self.certificate is None else self.certificate.to_dict()
+        return dict(hurwitz_margin=self.hurwitz_margin, state=self.state_bound, state_limsup=self.state_limsup,
+                    loop_state_limsup=self.loop_limsup, loop_dwell_time=self.loop_dwell_time, certificate=cert)
+
+
+def loop_certificate(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES
+                     ) -> tuple["Certificate", tuple[np.ndarray, ...] | None, tuple[np.ndarray, ...] | None]:
+    """The single-loop certificate of the network as one loop (``spikecert.certify`` of
+    :meth:`~spikecert.model.network.Network.as_closed_loop`, from the agents' x0), and,
+    when it certified the spiking case, its componentwise ultimate bound per agent and
+    its dwell time from t = 0 per link."""
+    from .core import certify
+
+    nl = net.as_closed_loop()
+    x0 = np.concatenate([a.x0 for a in net.agents])
+    cert = certify(nl.loop, tol=tol, initial_conditions=[x0])
+    entry = next((e for e in cert.bounds if e.threshold is not None), None)
+    if not cert.certified or entry is None:
+        return cert, None, None
+    tight = entry.tight.ebox if entry.tight is not None else None
+    lim = None if tight is None else tight.x_p_componentwise_limsup
+    limsup = None if lim is None else tuple(np.asarray(lim, float)[sl] for sl in nl.plant)
+    dwell = entry.dwell_time_from_t0
+    dwells = None if dwell is None else tuple(np.asarray(dwell, float)[sl] for sl in nl.channels)
+    return cert, limsup, dwells
 
 
 def monolithic_bounds(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> MonolithicBounds:
@@ -456,6 +520,15 @@ def monolithic_bounds(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> 
     return MonolithicBounds(hurwitz_margin=margin,
                             state_bound=tuple(sup[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
                             state_limsup=tuple(lim[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)))
+
+
+def monolithic_route(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> MonolithicBounds:
+    """The monolithic route: :func:`monolithic_bounds` on the stacked matrix and beside
+    them the full single-loop certificate of the stacked loop (:func:`loop_certificate`)."""
+    from dataclasses import replace
+
+    cert, limsup, dwell = loop_certificate(net, tol=tol)
+    return replace(monolithic_bounds(net, tol=tol), certificate=cert, loop_limsup=limsup, loop_dwell_time=dwell)
 
 
 def _boxes(net: Network, k: int) -> tuple[np.ndarray, np.ndarray]:

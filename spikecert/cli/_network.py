@@ -72,8 +72,7 @@ def render_network(cert, file=None) -> None:
         for k in order:
             row = [str(k), _vec(cert.state_bound[k]), _vec(cert.state_limsup[k])]
             if side:
-                row += [_vec(mono.state_bound[k]), _vec(mono.state_limsup[k]),
-                        _vec(cert.state_limsup[k] / mono.state_limsup[k])]
+                row += [_vec(mono.state_bound[k]), _vec(mono.limsup[k]), _vec(cert.state_limsup[k] / mono.limsup[k])]
             bt.add_row(*row)
         console.print(bt)
         d0 = min(float(d.min()) for d in cert.dwell_time)
@@ -85,6 +84,8 @@ def render_network(cert, file=None) -> None:
         what = (f"A Hurwitz, margin {mono.hurwitz_margin:.4g}" if mono.state_bound is not None else
                 f"A not Hurwitz (margin {mono.hurwitz_margin:.4g}): no monolithic bound")
         console.print(f"monolithic route (the network as one loop, THEORY 10.1): {what}", markup=False)
+        if mono.certificate is not None:
+            _render_loop_certificate(mono, console)
         if mono.state_bound is not None and cert.state_bound is None:
             worst = max(range(cert.n_agents), key=lambda k: float(mono.state_limsup[k].max()))
             console.print(f"  monolithic bounds (the compositional certificate failed): largest at agent {worst}: "
@@ -96,6 +97,19 @@ def render_network(cert, file=None) -> None:
         failed = ", ".join(c.id for c in cert.checks if c.status != "pass")
         console.print(f"[bold red]NOT CERTIFIED (compositional)[/]  failed: {failed}: no compositional bounds   "
                       f"({cert.wall_time_s:.2f} s)")
+
+
+def _render_loop_certificate(mono, console) -> None:
+    """The single-loop certificate of the stacked loop: its verdict, the checks it
+    failed, its least dwell time from t = 0 (the limsup is in the table above)."""
+    lc = mono.certificate
+    failed = [c.id for c in lc.failed()]
+    line = f"  the stacked loop's single-loop certificate (every check and bound route): {lc.verdict_text}"
+    if failed:
+        line += " (failed: " + ", ".join(failed) + ")"
+    if mono.loop_dwell_time is not None:
+        line += f"; least dwell time from t = 0: {min(float(d.min()) for d in mono.loop_dwell_time):.4g} s"
+    console.print(line, markup=False)
 
 
 def _vec(v) -> str:

@@ -203,3 +203,47 @@ def test_the_signed_ring_of_theory_10_7_is_monolithic_only():
 def test_the_monolithic_route_stays_out_of_large_networks():
     assert certify_network(ring_spec(100)).monolithic is None  # 200 stacked states > MONOLITHIC_MAX_STATES
     assert certify_network(ring_spec(6), monolithic=False).monolithic is None
+
+
+def test_the_ring_as_one_closed_loop_certifies_with_every_check(ring6):
+    """The stacked loop (Network.as_closed_loop) through spikecert.certify: every check of a
+    loop passes, its componentwise ultimate bound is THEORY 10.4's monolithic 0.2553 (the same
+    E-box; no limsup refinement applies: no output offset, no sign-changing kernel), and its
+    dwell time from t = 0 (0.1738 s) is longer than the compositional 0.1509 s."""
+    m = ring6.monolithic
+    assert m.certificate.certified and m.certificate.verdict == "certified"
+    assert {c.status for c in m.certificate.checks} <= {"pass", "skip"}
+    for k in range(6):
+        assert m.loop_limsup[k][0] == pytest.approx(m.state_limsup[k][0], rel=1e-9)
+        assert m.loop_limsup[k][0] == pytest.approx(0.2553, abs=1e-4)
+        np.testing.assert_allclose(m.loop_dwell_time[k], [[0.17383, 0.17383]], atol=1e-5)
+        assert m.loop_dwell_time[k].min() > ring6.dwell_time[k].max()
+    cmp = ring6.comparison()
+    assert cmp["tighter"] == ["monolithic"] * 6
+    np.testing.assert_allclose(cmp["limsup_ratio"], 0.31160487 / 0.25524831, rtol=1e-6)
+    np.testing.assert_allclose(cmp["state_ratio"], 0.33136840 / 0.28763120, rtol=1e-6)
+    doc = ring6.to_dict()
+    assert doc["monolithic"]["certificate"]["verdict"] == "certified"
+    assert doc["comparison"]["tighter"][0] == "monolithic"
+
+
+def test_the_loop_certificate_of_the_signed_ring_certifies_where_the_compositional_refuses():
+    """THEORY 10.7's signed ring (rho(Gamma) = 1.2): the single-loop certificate of the stacked
+    loop certifies it (limsup 1.3355 per agent, the monolithic E-box's), no comparison is made."""
+    data = tomllib.loads((EXAMPLES / "ring_6.toml").read_text(encoding="utf-8"))
+    data["network"]["agents"][0]["count"] = 3
+    data["parameters"]["coupling"] = -4.2
+    c = certify_network(load_network_data(data))
+    assert not c.passed and c.comparison() is None
+    m = c.monolithic
+    assert m.certificate.certified
+    assert [float(x[0]) for x in m.loop_limsup] == pytest.approx([1.3355] * 3, abs=1e-4)
+    assert float(m.loop_dwell_time[0].min()) == pytest.approx(0.03159, abs=1e-5)
+
+
+def test_the_loop_certificate_of_an_unstable_stacked_ring_fails_and_bounds_nothing():
+    c = certify_network(load_network_spec(EXAMPLES / "failing" / "ring_6_rho_ge_1.toml"))
+    m = c.monolithic
+    assert not m.certificate.certified and [x.id for x in m.certificate.failed()] == ["iss_lmi"]
+    assert m.loop_limsup is None and m.loop_dwell_time is None and m.limsup is None
+    assert c.to_dict()["monolithic"]["certificate"]["verdict"] == "not_certified"

@@ -40,6 +40,17 @@ def load_schema(name: str) -> dict:
     return json.loads(SCHEMA_FILES[name].read_text(encoding="utf-8"))
 
 
+def validator_for(name: str) -> Draft202012Validator:
+    """The validator of schema ``name``, its references to the other schema files
+    (``"$ref": "certificate.schema.json"``) resolved to them."""
+    from referencing import Registry, Resource
+
+    registry = Registry().with_resources(
+        (path.name, Resource.from_contents(json.loads(path.read_text(encoding="utf-8"))))
+        for path in SCHEMA_FILES.values())
+    return Draft202012Validator(load_schema(name), registry=registry)
+
+
 def strict_json(doc: dict) -> dict:
     """``doc`` as the CLI writes it (spikecert.cli._common.write_json) and a reader parses it."""
     return json.loads(json.dumps(doc, allow_nan=False))

@@ -4,8 +4,7 @@
 from __future__ import annotations
 
 import pytest
-from jsonschema import Draft202012Validator
-from schema_support import ROOT, errors, load_schema, mutants, optional_deletion, strict_json
+from schema_support import ROOT, errors, load_schema, mutants, optional_deletion, strict_json, validator_for
 
 from spikecert.certify.network import NETWORK_CERTIFICATE_FORMAT, NETWORK_CERTIFICATE_VERSION, certify_network
 from spikecert.spec.network import load_network_spec
@@ -15,7 +14,7 @@ SPECS = [ROOT / "examples" / "ring_6.toml", ROOT / "examples" / "failing" / "rin
 
 @pytest.fixture(scope="module")
 def validator():
-    return Draft202012Validator(load_schema("network-certificate"))
+    return validator_for("network-certificate")
 
 
 @pytest.fixture(scope="module", params=SPECS, ids=[p.stem for p in SPECS])
@@ -33,8 +32,17 @@ def test_live_documents_validate(validator, document):
     assert errors(validator, document) == []
 
 
+def test_the_embedded_loop_certificate_is_held_to_the_certificate_schema(validator):
+    doc = strict_json(certify_network(load_network_spec(SPECS[0])).to_dict())
+    assert doc["monolithic"]["certificate"]["format"] == "spikecert.certificate"
+    doc["monolithic"]["certificate"]["verdict"] = "stable_no_bounds"  # inconsistent with certified = true
+    assert errors(validator, doc)
+
+
 def test_every_missing_renamed_or_unknown_field_is_refused(validator, document):
-    for what, mutant in mutants(document, frozenset(), hows=("delete", "rename", "add")):
+    # the embedded single-loop certificate is validated whole (its schema file's $ref), and its
+    # fields mutated by test_output_schemas.py
+    for what, mutant in mutants(document, frozenset({"certificate"}), hows=("delete", "rename", "add")):
         if optional_deletion(what):  # the version of spikecert: optional, as in every output document
             continue
         assert errors(validator, mutant), f"{what} validates"
