@@ -1,7 +1,9 @@
-"""``spikecert certify`` of a network spec: the compositional certificate (THEORY 10.2, 10.10).
+"""``spikecert certify`` and ``spikecert simulate`` of a network spec: the compositional
+certificate (THEORY 10.2, 10.10) with the monolithic route beside it for small networks,
+and the network simulated as one loop against both.
 
 The other commands refuse a network spec (the loader's error, exit 2), and so do the
-options of ``certify`` that are about a single loop's certificate.
+options of ``certify`` and ``simulate`` that are about a single loop.
 """
 
 from __future__ import annotations
@@ -15,7 +17,10 @@ import numpy as np
 from . import EXIT_FAIL, EXIT_OK
 from ._common import banner, human_stream, refuse_options, write_json
 
-__all__ = ["certify_network_spec", "render_network"]
+__all__ = ["certify_network_spec", "render_network", "render_network_run", "simulate_network_spec"]
+
+#: The horizon of ``simulate`` on a network spec without --horizon (seconds).
+NETWORK_HORIZON = 10.0
 
 
 def certify_network_spec(args: argparse.Namespace, data: Any) -> int:
@@ -36,6 +41,91 @@ def certify_network_spec(args: argparse.Namespace, data: Any) -> int:
         print(banner("certify", args.spec), file=out)
         render_network(cert, out)
     return EXIT_OK if cert.passed else EXIT_FAIL
+
+
+def simulate_network_spec(args: argparse.Namespace, data: Any) -> int:
+    """Certify the network spec ``data`` and simulate it as one loop (spikecert.simulate.network);
+    exit 1 when a certified all-time bound is beaten, or when no certificate gave bounds."""
+    from ..certify.network import certify_network
+    from ..simulate import SimulationOptions
+    from ..simulate.network import simulate_network
+    from ..spec.network import network_from_data
+    from ._common import check_output, max_work, warm_kernels
+
+    refuse_options([("--delta", args.delta), ("--mat", args.mat), ("--replay", args.replay),
+                    ("--max-ics", args.max_ics), ("--workers", args.workers), ("--certificate", args.certificate),
+                    ("--continuous" if args.continuous else "--no-continuous", args.continuous is not None)],
+                   "is not supported for networks yet",
+                   "spikecert simulate NETWORK.toml [--horizon T] [--json PATH] [--quiet] (one run from the "
+                   "agents' x0 and the links' initial potentials)")
+    check_output(args.json, "--json")
+    net = network_from_data(data, args.spec)
+    cert = certify_network(net)
+    warm_kernels(args.quiet, "simulate")
+    horizon = NETWORK_HORIZON if args.horizon is None else args.horizon
+    run = simulate_network(net, cert, horizon=horizon, options=SimulationOptions(max_work=max_work(args)))
+    write_json(args.json, run.to_dict())
+    if not args.quiet and args.json != "-":
+        out = human_stream(args.json)
+        print(banner("simulate", args.spec), file=out)
+        render_network_run(run, out)
+    for v in run.violations:
+        where = f"agent {v.where} state {v.index[0]}" if v.what == "state" else f"link {v.where} neuron {v.index}"
+        print(f"spikecert simulate: {v.route} {v.what.replace('_', ' ')} bound beaten: {where}: measured "
+              f"{v.measured:.6g} against {v.bound:.6g}", file=sys.stderr)
+    if not run.bounded:
+        print("spikecert simulate: the network is certified by neither route: there is no bound to validate",
+              file=sys.stderr)
+    return EXIT_OK if run.sound else EXIT_FAIL
+
+
+def render_network_run(run, file=None) -> None:
+    """Print a network run: per agent the measured sups against the bounds (the agents
+    nearest their compositional bound first, ten at most), per link the spikes and the
+    least inter-spike time against the dwell times, and the verdict."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout, width=150)
+    c, m = run.certificate, run.certificate.monolithic
+    mono = m is not None and m.state_bound is not None
+    n = len(run.state_sup)
+    ref = c.state_bound if c.state_bound is not None else (m.state_bound if mono else None)
+    score = [float(np.max(run.state_sup[k] / ref[k])) if ref is not None else float(run.state_sup[k].max())
+             for k in range(n)]
+    order = np.argsort(-np.array(score), kind="stable")[:10]
+    t = Table(title=f"Measured |x_p| per agent over [0, {run.horizon:g}] s and the late window "
+                    f"[{run.window[0]:g}, {run.window[1]:g}] s, the {len(order)} nearest their bound of {n} agents")
+    cols = ["agent", "sup |x_p|", "bound (compositional)", "late sup", "limsup bound (compositional)"]
+    if mono:
+        cols += ["bound (monolithic)", "limsup bound (monolithic)"]
+    for col in cols:
+        t.add_column(col, justify="right")
+    for k in order:
+        row = [str(k), _vec(run.state_sup[k]), "-" if c.state_bound is None else _vec(c.state_bound[k]),
+               _vec(run.state_late[k]), "-" if c.state_limsup is None else _vec(c.state_limsup[k])]
+        if mono:
+            row += [_vec(m.state_bound[k]), _vec(m.limsup[k])]
+        t.add_row(*row)
+    console.print(t)
+    total = int(sum(int(s.sum()) for s in run.spikes))
+    gap = min(float(g.min()) for g in run.min_interspike)
+    line = f"{total} spikes on {len(run.spikes)} links; least inter-spike time {gap:.4g} s"
+    dwell = [(f"{route} dwell time from t = 0", d) for route, d in
+             (("compositional", c.dwell_time), ("the loop certificate's", None if m is None else m.loop_dwell_time))
+             if d is not None]
+    if dwell:
+        line += " (" + ", ".join(f"{what}: {min(float(x.min()) for x in d):.4g} s" for what, d in dwell) + ")"
+    console.print(line + f"; simulator CPU {run.cpu_s:.2f} s, {run.n_steps} steps", markup=False, soft_wrap=True)
+    if run.stopped is not None:
+        console.print(f"stopped early: {run.stopped}", markup=False)
+    if not run.bounded:
+        console.print("[bold red]NO BOUNDS[/]  certified by neither route: nothing to validate")
+    elif run.sound:
+        console.print("[bold green]SOUND[/]  no certified all-time bound beaten (state sup and dwell time from t = 0, "
+                      "both routes)")
+    else:
+        console.print(f"[bold red]UNSOUND[/]  {len(run.violations)} certified bound(s) beaten")
 
 
 def _num(x: float | None) -> str:

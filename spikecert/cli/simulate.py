@@ -164,6 +164,15 @@ def replay_witnesses(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..spec.loader import read_spec_data
+    from ..spec.network import is_network_spec
+
+    if args.spec != "-":  # a network spec is told by its data (standard input: single loops only)
+        data, _raw = read_spec_data(args.spec)
+        if is_network_spec(data):
+            from ._network import simulate_network_spec
+
+            return simulate_network_spec(args, data)
     if getattr(args, "replay", None):
         return replay_witnesses(args)
     _study, _cert, result = simulate_spec(args, record_arcs=args.mat is not None)

@@ -165,9 +165,9 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: 
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
     if "network" in data:  # spikecert.spec.network reads it; a Study is one loop
-        raise SpecError("is a network spec: only `spikecert certify` supports networks yet", path="network",
-                        expected="a single-loop spec for this command (simulate, falsify, design, sweep, report "
-                                 "and check of a network are not supported yet)")
+        raise SpecError("is a network spec: only `spikecert certify` and `spikecert simulate` support networks yet",
+                        path="network", expected="a single-loop spec for this command (falsify, design, sweep, "
+                                                 "report and check of a network are not supported yet)")
     check_spec_keys(data)  # every table, once, before anything is built
     version = data.get("version")
     if version is None:

@@ -54,13 +54,13 @@ def test_single_loop_options_are_refused(cli, option, tmp_path, monkeypatch):
     assert not (tmp_path / "x.mat").exists()
 
 
-@pytest.mark.parametrize("command", ["simulate", "falsify", "report", "check", "design", "sweep"])
+@pytest.mark.parametrize("command", ["falsify", "report", "check", "design", "sweep"])
 def test_the_other_commands_refuse_a_network_spec(cli, command, tmp_path):
     extra = {"report": ["--out", tmp_path / "r.html"], "design": ["--out", tmp_path / "d.toml"]}
     r = cli(command, RING, *extra.get(command, []))
     assert r.code == 2
     said = r.out if command == "check" else r.err  # check reports each spec's error in its table
-    assert "network: is a network spec: only `spikecert certify` supports networks yet" in said
+    assert "network: is a network spec: only `spikecert certify` and `spikecert simulate` support networks yet" in said
     if command != "check":
         assert len(r.err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())  # nothing half-written
