@@ -13,8 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 SCHEMA_DIR = ROOT / "docs" / "schema"
 SCHEMA_FILES = {name: SCHEMA_DIR / f"{name}.schema.json"
                 for name in ("spec", "certificate", "simulation", "falsification", "replay", "design",
-                             "network-certificate")}
-OUTPUT_SCHEMAS = ("certificate", "simulation", "falsification", "replay", "design", "network-certificate")
+                             "network-certificate", "network-simulation")}
+OUTPUT_SCHEMAS = ("certificate", "simulation", "falsification", "replay", "design", "network-certificate",
+                  "network-simulation")
 CART = ROOT / "examples" / "cart_pendulum.toml"
 SMALL_GAIN = ROOT / "examples" / "failing" / "small_gain.toml"  # not certified; certifies in ~0.1 s
 SHORT = dict(horizon=0.5, max_ics=2, workers=1)  # a simulation of a few seconds
