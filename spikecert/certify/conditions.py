@@ -240,7 +240,7 @@ def _small_gain(low: LoweredLoop, tol: Tolerances, *, iss_ok: bool) -> CheckResu
         reasons.append("y has an offset y_0 != 0")
     if n_f != low.C_p.shape[0]:
         reasons.append(f"n_f = {n_f} != n_y = {low.C_p.shape[0]}")
-    elif not np.allclose(C_f, np.eye(n_f), rtol=0, atol=tol.structure_atol):
+    elif C_f.shape != (n_f, n_f) or not np.allclose(C_f, np.eye(n_f), rtol=0, atol=tol.structure_atol):
         reasons.append("C_f != I")
     elif not np.allclose(B_f, -A_f, rtol=tol.structure_rtol, atol=tol.structure_atol):
         reasons.append("B_f != -A_f")

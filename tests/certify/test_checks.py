@@ -493,6 +493,19 @@ def test_unstable_decoder_with_small_gain_structure_fails_cleanly(make_loop):
     assert "A_f is not Hurwitz" in cert.check("small_gain").detail
 
 
+def test_a_decoder_with_more_outputs_than_states_skips_small_gain(make_loop):
+    """n_f = n_y but C_f is 2 x 1 (y_hat has two entries: the network's stacked loop when
+    an agent receives two links): small_gain skips (C_f != I) instead of crashing while
+    comparing C_f with the identity (regression, issue 27)."""
+    from spikecert.certify import certify
+
+    loop = make_loop([[-1.0]], [[1.0]], [[1.0]], [[-10.0]], [[10.0]], [[1.0], [1.0]], D_c=[[0.0, 0.0]],
+                     A_c=[[-1.0]], B_c=[[1.0, 1.0]], C_c=[[-0.2]])
+    cert = certify(loop)
+    assert cert.check("small_gain").status == "skip"
+    assert "C_f != I" in cert.check("small_gain").detail
+
+
 # --------------------------------------------------------------------------- declared signal bounds
 
 
