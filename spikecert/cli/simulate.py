@@ -42,7 +42,10 @@ __all__ = ["add_parser", "run", "render"]
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate the hybrid loop and validate the certified bounds",
                        description="Simulate every threshold (and the continuous baseline) from the spec's "
-                                   "initial conditions; check each trajectory against the certified envelope.")
+                                   "initial conditions; check each trajectory against the certified envelope. A "
+                                   "network spec ([network], THEORY section 10) is simulated as one loop from its "
+                                   "agents' x0 over --horizon (default 10 s) against its compositional and monolithic "
+                                   "bounds and dwell times (docs/cli.md).")
     p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to simulate (all neurons equal); repeatable; default: the spec's")
@@ -57,7 +60,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "'simulation' (the JSON's fields, per-initial-condition arrays in runs(k).per_ic, each "
                         "figure run as a hybrid arc t, j, x in figure(k).arc) and struct 'certificate'")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default: all cores)")
-    p.add_argument("--horizon", type=float, default=None, help="override the spec's horizon")
+    p.add_argument("--horizon", type=float, default=None,
+                   help="override the spec's horizon (a network spec: the horizon, default 10 s)")
     p.add_argument("--max-ics", type=int, default=None, metavar="N", help="use at most N initial conditions")
     add_max_work_option(p, "a simulation")
     p.add_argument("--replay", metavar="FALSIFY.json",

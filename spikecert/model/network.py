@@ -378,7 +378,8 @@ def as_closed_loop(net: Network) -> NetworkLoop:
                       links=(Link("sensor", encoder=encoder, decoder=decoder, path="network.links"),))
     # the network's X_k = (x_p, x_c, z of each incoming link) -> the loop's (x_p, z of each link, x_c)
     off = net.offsets()
-    p_idx, c_idx = [], []
+    p_idx: list[int] = []
+    c_idx: list[int] = []
     z_idx: list[list[int]] = [[] for _ in links]
     for k, a in enumerate(agents):
         at = int(off[k])
@@ -389,7 +390,7 @@ def as_closed_loop(net: Network) -> NetworkLoop:
             n_z = links[i].decoder[0].shape[0]
             z_idx[i] = list(range(at, at + n_z))
             at += n_z
-    states = np.array(p_idx + [j for z in z_idx for j in z] + c_idx, dtype=int)
+    states = np.array(p_idx + [j for z in z_idx for j in z] + c_idx, dtype=np.intp)
     return NetworkLoop(loop=loop, plant=_slices([a.n_p for a in agents]),
                        disturbance=_slices([a.F.shape[1] for a in agents]),
                        channels=_slices([len(lk.rows) for lk in links]), states=states)

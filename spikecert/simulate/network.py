@@ -156,9 +156,9 @@ def _violations(cert: NetworkCertificate, sup: tuple[np.ndarray, ...], gaps: tup
     dwells = [("compositional", cert.dwell_time), ("loop certificate", None if m is None else m.loop_dwell_time)]
     for route, bounds in states:
         for k, b in enumerate(bounds or ()):
-            for i in np.flatnonzero(sup[k] > b):
-                yield Violation("state", route, k, (int(i),), float(sup[k][i]), float(b[i]))
+            for s in np.flatnonzero(sup[k] > b):
+                yield Violation("state", route, k, (int(s),), float(sup[k][s]), float(b[s]))
     for route, bounds in dwells:
         for i, d in enumerate(bounds or ()):
-            for c, s in zip(*np.nonzero(gaps[i] < d)):
-                yield Violation("dwell_time", route, i, (int(c), int(s)), float(gaps[i][c, s]), float(d[c, s]))
+            for c, n in zip(*np.nonzero(gaps[i] < d)):
+                yield Violation("dwell_time", route, i, (int(c), int(n)), float(gaps[i][c, n]), float(d[c, n]))
