@@ -122,8 +122,9 @@ def render_network_run(run, file=None) -> None:
     if not run.bounded:
         console.print("[bold red]NO BOUNDS[/]  certified by neither route: nothing to validate")
     elif run.sound:
-        console.print("[bold green]SOUND[/]  no certified all-time bound beaten (state sup and dwell time from t = 0, "
-                      "both routes)")
+        routes = [r for r, given in (("compositional", c.state_bound is not None), ("monolithic", mono)) if given]
+        console.print("[bold green]SOUND[/]  no certified all-time bound beaten (state sup and dwell time from t = 0; "
+                      + " and ".join(routes) + ")")
     else:
         console.print(f"[bold red]UNSOUND[/]  {len(run.violations)} certified bound(s) beaten")
 

@@ -19,7 +19,7 @@ FAILING = ROOT / "examples" / "failing" / "ring_6_rho_ge_1.toml"
 def test_the_ring_simulates_sound(cli):
     r = cli("simulate", RING, "--horizon", "5")
     assert r.code == 0, r.err
-    assert "SOUND" in r.out and "UNSOUND" not in r.out
+    assert "SOUND" in r.out and "UNSOUND" not in r.out and "compositional and monolithic)" in r.out
     assert "over [0, 5] s and the late window [4.5, 5] s" in r.out
     assert "0.3314" in r.out and "0.2876" in r.out  # the compositional and monolithic bounds beside
     assert "compositional dwell time from t = 0: 0.1509 s" in r.out
@@ -64,3 +64,10 @@ def test_single_loop_options_are_refused(cli, option, tmp_path, monkeypatch):
     r = cli("simulate", RING, *option)
     assert r.code == 2 and f"{option[0]}: is not supported for networks yet" in r.err
     assert not list(tmp_path.iterdir())
+
+
+def test_a_large_network_is_validated_against_the_compositional_route_only(cli, tmp_path):
+    """ring_100: 200 stacked states, above the monolithic route's limit: the verdict names
+    the one route it was held to."""
+    r = cli("simulate", ROOT / "examples" / "ring_100.toml", "--horizon", "1")
+    assert r.code == 0 and "SOUND" in r.out and "t = 0; compositional)" in r.out and "monolithic" not in r.out
