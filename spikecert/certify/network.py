@@ -430,7 +430,11 @@ class MonolithicBounds:
     (:meth:`~spikecert.model.network.Network.as_closed_loop`: every check and every
     bound route of a loop, from the spec's X(0)); when it certified the spiking case,
     ``loop_limsup`` is its componentwise ultimate bound per agent and ``loop_dwell_time``
-    its dwell time from t = 0 per link (channels x 2; None where it has none)."""
+    its dwell time from t = 0 per link (channels x 2; None where it has none).
+    ``link_share[k]`` (n_p x links) is each link's share of the spike part of
+    ``state_limsup[k]`` (THEORY 10.11: the columns of the peak kernels times the half widths
+    of its channels' boxes, summed per link; a row sums to the spike part): which link's
+    thresholds to shrink first for agent k."""
 
     hurwitz_margin: float
     state_bound: tuple[np.ndarray, ...] | None
@@ -438,6 +442,7 @@ class MonolithicBounds:
     certificate: "Certificate | None" = None
     loop_limsup: tuple[np.ndarray, ...] | None = None
     loop_dwell_time: tuple[np.ndarray, ...] | None = None
+    link_share: tuple[np.ndarray, ...] | None = None
 
     @property
     def limsup(self) -> tuple[np.ndarray, ...] | None:
@@ -451,7 +456,8 @@ class MonolithicBounds:
     def to_dict(self) -> dict:
         cert = None if self.certificate is None else self.certificate.to_dict()
         return dict(hurwitz_margin=self.hurwitz_margin, state=self.state_bound, state_limsup=self.state_limsup,
-                    loop_state_limsup=self.loop_limsup, loop_dwell_time=self.loop_dwell_time, certificate=cert)
+                    loop_state_limsup=self.loop_limsup, loop_dwell_time=self.loop_dwell_time,
+                    link_share=self.link_share, certificate=cert)
 
 
 def loop_certificate(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES
@@ -517,9 +523,14 @@ def monolithic_bounds(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> 
     sup = _up(_up(box_response(pos, neg, lo, hi) + noise) + theta)
     lim = _up((pos + neg) @ ((hi - lo) / 2) + noise_lim)
     cuts = np.cumsum([0] + [a.n_p for a in net.agents])
+    # each link's share of the limsup's spike part (THEORY 10.11): its channels' columns times their half widths
+    at = np.cumsum([0] + [len(lk.rows) for lk in net.links])
+    weighted = (pos + neg) * ((hi - lo) / 2)
+    share = np.stack([weighted[:, at[i]:at[i + 1]].sum(axis=1) for i in range(len(net.links))], axis=1)
     return MonolithicBounds(hurwitz_margin=margin,
                             state_bound=tuple(sup[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
-                            state_limsup=tuple(lim[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)))
+                            state_limsup=tuple(lim[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
+                            link_share=tuple(share[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)))
 
 
 def monolithic_route(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> MonolithicBounds:

@@ -175,6 +175,8 @@ def render_network(cert, file=None) -> None:
         what = (f"A Hurwitz, margin {mono.hurwitz_margin:.4g}" if mono.state_bound is not None else
                 f"A not Hurwitz (margin {mono.hurwitz_margin:.4g}): no monolithic bound")
         console.print(f"monolithic route (the network as one loop, THEORY 10.1): {what}", markup=False)
+        if mono.link_share is not None and mono.state_limsup is not None:
+            _render_link_share(mono, console)
         if mono.certificate is not None:
             _render_loop_certificate(mono, console)
         if mono.state_bound is not None and cert.state_bound is None:
@@ -188,6 +190,19 @@ def render_network(cert, file=None) -> None:
         failed = ", ".join(c.id for c in cert.checks if c.status != "pass")
         console.print(f"[bold red]NOT CERTIFIED (compositional)[/]  failed: {failed}: no compositional bounds   "
                       f"({cert.wall_time_s:.2f} s)")
+
+
+def _render_link_share(mono, console) -> None:
+    """For the agent with the largest monolithic limsup: the three links with the largest
+    share of its spike part (THEORY 10.11: whose thresholds to shrink first)."""
+    k = max(range(len(mono.state_limsup)), key=lambda a: float(mono.state_limsup[a].max()))
+    i = int(np.argmax(mono.state_limsup[k]))
+    share = mono.link_share[k][i]
+    top = np.argsort(-share, kind="stable")[:3]
+    console.print(f"  largest monolithic limsup at agent {k} (state {i}): {float(mono.state_limsup[k][i]):.4g}, of "
+                  f"which spikes {float(share.sum()):.4g}; the links' shares: "
+                  + ", ".join(f"link {int(j)} {float(share[j]):.4g}" for j in top) + " (every share in the JSON)",
+                  markup=False, soft_wrap=True)
 
 
 def _render_loop_certificate(mono, console) -> None:

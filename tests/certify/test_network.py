@@ -247,3 +247,18 @@ def test_the_loop_certificate_of_an_unstable_stacked_ring_fails_and_bounds_nothi
     assert not m.certificate.certified and [x.id for x in m.certificate.failed()] == ["iss_lmi"]
     assert m.loop_limsup is None and m.loop_dwell_time is None and m.limsup is None
     assert c.to_dict()["monolithic"]["certificate"]["verdict"] == "not_certified"
+
+
+def test_each_links_share_of_the_ring_bound(ring6):
+    """THEORY 10.11: per agent, the links' shares of the monolithic limsup's spike part sum to
+    it (0.1376 of 0.2553; the rest is the disturbance's 0.1176); on the ring agent k's largest
+    share is its own incoming link (k-1 -> k), the others decay by the loop gain upstream."""
+    m = ring6.monolithic
+    for k in range(6):
+        share = m.link_share[k][0]
+        assert share.shape == (6,)
+        assert share.sum() == pytest.approx(0.13763, abs=1e-5)
+        assert share.sum() + 0.11762 == pytest.approx(float(m.state_limsup[k][0]), abs=1e-5)
+        own = (k - 1) % 6  # the ring's link l is l -> l + 1
+        assert int(np.argmax(share)) == own and share[own] == pytest.approx(0.1036, abs=1e-4)
+        assert share[(own - 1) % 6] == pytest.approx(0.0228, abs=1e-4)

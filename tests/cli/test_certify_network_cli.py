@@ -22,6 +22,8 @@ def test_the_ring_certifies(cli):
     assert "0.1509 s from t = 0" in r.out
     assert "monolithic route (the network as one loop, THEORY 10.1): A Hurwitz, margin 1.847" in r.out
     assert "0.2876" in r.out and "0.2552" in r.out  # the monolithic bounds beside (THEORY 10.4)
+    assert "of which spikes 0.1376; the links' shares: link 4 0.1036, link 3 0.02279" in r.out  # THEORY 10.11
+    assert "single-loop certificate (every check and bound route): CERTIFIED" in r.out
 
 
 def test_the_json_document(cli, tmp_path):
