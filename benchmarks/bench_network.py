@@ -61,7 +61,7 @@ def measure(N: int, distinct: bool, repeats: int = 3) -> tuple[float, float, obj
         t0 = time.process_time()
         net = load_network_data(ring(N, distinct))
         t1 = time.process_time()
-        cert = certify_network(net)
+        cert = certify_network(net, monolithic=False)  # the compositional route alone (the monolithic: THEORY 10.3)
         t2 = time.process_time()
         best_load, best_cert = min(best_load, t1 - t0), min(best_cert, t2 - t1)
     return best_load, best_cert, cert
