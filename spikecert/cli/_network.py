@@ -76,6 +76,8 @@ def simulate_network_spec(args: argparse.Namespace, data: Any) -> int:
     if not run.bounded:
         print("spikecert simulate: the network is certified by neither route: there is no bound to validate",
               file=sys.stderr)
+    elif run.stopped is not None:
+        print(f"spikecert simulate: the run stopped early: {run.stopped}", file=sys.stderr)
     return EXIT_OK if run.sound else EXIT_FAIL
 
 
@@ -125,8 +127,11 @@ def render_network_run(run, file=None) -> None:
         routes = [r for r, given in (("compositional", c.state_bound is not None), ("monolithic", mono)) if given]
         console.print("[bold green]SOUND[/]  no certified all-time bound beaten (state sup and dwell time from t = 0; "
                       + " and ".join(routes) + ")")
-    else:
+    elif run.violations:
         console.print(f"[bold red]UNSOUND[/]  {len(run.violations)} certified bound(s) beaten")
+    else:
+        console.print("[bold red]UNSOUND[/]  the run stopped before the horizon: a certified network never trips the "
+                      "Zeno guard")
 
 
 def _num(x: float | None) -> str:

@@ -15,8 +15,9 @@ held to no bound (a limsup bound is for t -> infinity) and printed beside the li
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from ..certify.network import NetworkCertificate
 from ..certify.result import jsonable
 from ..errors import SpecError
 from ..model.network import Network
+from .cases import ZENO_GUARD_SAFETY
 from .simulator import SimulationOptions, simulate_one
 
 __all__ = ["NETWORK_SIMULATION_FORMAT", "NETWORK_SIMULATION_VERSION", "NetworkRun", "Violation",
@@ -122,6 +124,13 @@ def simulate_network(net: Network, cert: NetworkCertificate, *, horizon: float =
     if not (np.isfinite(horizon) and horizon > 0):
         raise SpecError("is not a positive number of seconds", path="--horizon", found=horizon)
     options = SimulationOptions() if options is None else options
+    # the Zeno guard above ZENO_GUARD_SAFETY times the fastest certified rate (cases.guard_rate's rule):
+    # a run the certificates hold never trips it, so a stop is a beaten dwell time
+    m = cert.monolithic
+    dwells = [d for ds in (cert.dwell_time, None if m is None else m.loop_dwell_time) for d in ds or ()]
+    least = min((float(d.min()) for d in dwells), default=math.inf)
+    if 0 < least < math.inf:
+        options = replace(options, max_spike_rate=max(options.max_spike_rate, ZENO_GUARD_SAFETY / least))
     window = network_window(horizon)
     nl = net.as_closed_loop()
     x0 = np.concatenate([a.x0 for a in net.agents])

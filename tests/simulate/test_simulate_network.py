@@ -90,3 +90,21 @@ def test_a_bad_horizon_is_refused(ring, horizon):
     net, cert, _run = ring
     with pytest.raises(SpecError, match="--horizon: is not a positive number of seconds"):
         simulate_network(net, cert, horizon=horizon)
+
+
+def test_the_zeno_guard_sits_above_every_certified_rate(ring, monkeypatch):
+    """A run the certificates hold never trips the guard: its rate is raised to
+    ZENO_GUARD_SAFETY / the least dwell time when that is higher than the options' rate."""
+    import spikecert.simulate.network as module
+    from spikecert.simulate import SimulationOptions
+    from spikecert.simulate.cases import ZENO_GUARD_SAFETY
+
+    net, cert, _run = ring
+    seen = []
+    real = module.simulate_one
+    monkeypatch.setattr(module, "simulate_one", lambda *a, **kw: seen.append(kw["options"]) or real(*a, **kw))
+    simulate_network(net, cert, horizon=0.5, options=SimulationOptions(max_spike_rate=1.0))
+    least = min(float(d.min()) for d in cert.dwell_time + cert.monolithic.loop_dwell_time)
+    assert seen[0].max_spike_rate == pytest.approx(ZENO_GUARD_SAFETY / least)  # 4 / 0.1509
+    simulate_network(net, cert, horizon=0.5)
+    assert seen[1].max_spike_rate == SimulationOptions().max_spike_rate  # 1e6 is above it already
