@@ -190,7 +190,10 @@ class NetworkCertificate:
     ``checks``: every agent's A_k Hurwitz and ``network_small_gain``; the bounds (None
     unless every check passed): ``signal_bound`` Y and ``signal_limsup`` Y^lim per signal
     (``signals``: (agent, row) pairs), ``state_bound`` / ``state_limsup`` per agent and
-    plant state, ``dwell_time`` / ``dwell_time_limsup`` per link (its channels x 2 neurons).
+    plant state, ``dwell_time`` / ``dwell_time_limsup`` per link (its channels x 2 neurons),
+    ``disagreement`` / ``disagreement_limsup`` per agent and plant state the bound on
+    |x_p,k - x_p,mean| that follows from the state bounds (THEORY 10.6 (b); None unless
+    every agent has as many plant states and N >= 2).
     """
 
     name: str
@@ -209,6 +212,8 @@ class NetworkCertificate:
     dwell_time_limsup: tuple[np.ndarray, ...] | None
     wall_time_s: float
     monolithic: "MonolithicBounds | None" = None
+    disagreement: tuple[np.ndarray, ...] | None = None
+    disagreement_limsup: tuple[np.ndarray, ...] | None = None
 
     @property
     def passed(self) -> bool:
@@ -240,7 +245,8 @@ class NetworkCertificate:
         if self.signal_bound is not None:
             bounds = dict(signal=self.signal_bound, signal_limsup=self.signal_limsup, state=self.state_bound,
                           state_limsup=self.state_limsup, dwell_time=self.dwell_time,
-                          dwell_time_limsup=self.dwell_time_limsup)
+                          dwell_time_limsup=self.dwell_time_limsup, disagreement=self.disagreement,
+                          disagreement_limsup=self.disagreement_limsup)
         return jsonable({
             "format": NETWORK_CERTIFICATE_FORMAT, "version": NETWORK_CERTIFICATE_VERSION, "spikecert": __version__,
             "name": self.name, "route": "compositional", "verdict": "certified" if self.passed else "not_certified",
@@ -417,7 +423,20 @@ def certify_network(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES,
         state_bound=None if state is None else tuple(state),
         state_limsup=None if state_lim is None else tuple(state_lim),
         dwell_time=dwell, dwell_time_limsup=dwell_lim, wall_time_s=time.perf_counter() - t0,
-        monolithic=mono)
+        monolithic=mono, disagreement=_disagreement(net, state), disagreement_limsup=_disagreement(net, state_lim))
+
+
+def _disagreement(net: Network, bounds: list[np.ndarray] | None) -> tuple[np.ndarray, ...] | None:
+    """THEORY 10.6 (b): |x_k - x_mean| <= (1 - 1/N) X_k + (1/N) sum_{j != k} X_j per plant
+    state, from the per-agent bounds X (rounded up); None without bounds, for one agent, or
+    when the agents have different numbers of plant states."""
+    if bounds is None or net.n_agents < 2 or len({a.n_p for a in net.agents}) != 1:
+        return None
+    N = net.n_agents
+    X = np.array(bounds)  # N x n_p, >= 0
+    total = _up(X.sum(axis=0) * (1 + N * _U / (1 - N * _U)))  # a sum of N terms (Higham 3.5)
+    own = _up(1.0 - _down(np.array(1.0 / N)))  # >= 1 - 1/N
+    return tuple(_up(_up(X[k] * own) + _up(_up(total - X[k]) / N)) for k in range(N))
 
 
 @dataclass(frozen=True)
@@ -434,7 +453,10 @@ class MonolithicBounds:
     ``link_share[k]`` (n_p x links) is each link's share of the spike part of
     ``state_limsup[k]`` (THEORY 10.11: the columns of the peak kernels times the half widths
     of its channels' boxes, summed per link; a row sums to the spike part): which link's
-    thresholds to shrink first for agent k."""
+    thresholds to shrink first for agent k.  ``disagreement[k]`` / ``disagreement_limsup[k]``
+    bound |x_p,k - x_p,mean| per plant state for all t and in the limsup (THEORY 10.6 (a):
+    the rows (Pi_N (x) I) of the plant states through the same E-box; None unless every
+    agent has the same number of plant states, N >= 2)."""
 
     hurwitz_margin: float
     state_bound: tuple[np.ndarray, ...] | None
@@ -443,6 +465,8 @@ class MonolithicBounds:
     loop_limsup: tuple[np.ndarray, ...] | None = None
     loop_dwell_time: tuple[np.ndarray, ...] | None = None
     link_share: tuple[np.ndarray, ...] | None = None
+    disagreement: tuple[np.ndarray, ...] | None = None
+    disagreement_limsup: tuple[np.ndarray, ...] | None = None
 
     @property
     def limsup(self) -> tuple[np.ndarray, ...] | None:
@@ -457,7 +481,8 @@ class MonolithicBounds:
         cert = None if self.certificate is None else self.certificate.to_dict()
         return dict(hurwitz_margin=self.hurwitz_margin, state=self.state_bound, state_limsup=self.state_limsup,
                     loop_state_limsup=self.loop_limsup, loop_dwell_time=self.loop_dwell_time,
-                    link_share=self.link_share, certificate=cert)
+                    link_share=self.link_share, disagreement=self.disagreement,
+                    disagreement_limsup=self.disagreement_limsup, certificate=cert)
 
 
 def loop_certificate(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES
@@ -507,14 +532,39 @@ def monolithic_bounds(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> 
         F_cols.append(F)
         channels += analyse_signal(a.disturbance, f"{a.name}.disturbance", tol=tol)
     R = np.array(rows)
+    parts = [lk.encoder.error_box() for lk in net.links]
+    lo, hi = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    F = np.hstack(F_cols)
+    X0 = np.concatenate([net.initial_state(k) for k in range(net.n_agents)])
+    sup, lim, pos, neg = _ebox_rows(A, J, F, R, channels, lo, hi, float(np.linalg.norm(X0)), tol)
+    cuts = np.cumsum([0] + [a.n_p for a in net.agents])
+    # each link's share of the limsup's spike part (THEORY 10.11): its channels' columns times their half widths
+    at = np.cumsum([0] + [len(lk.rows) for lk in net.links])
+    weighted = (pos + neg) * ((hi - lo) / 2)
+    share = np.stack([weighted[:, at[i]:at[i + 1]].sum(axis=1) for i in range(len(net.links))], axis=1)
+    dis = dis_lim = None
+    sizes = {a.n_p for a in net.agents}
+    if net.n_agents > 1 and len(sizes) == 1:  # THEORY 10.6 (a): the rows of x_k - x_mean, state by state
+        N, n_p = net.n_agents, sizes.pop()
+        R_dis = np.kron(np.eye(N) - np.full((N, N), 1.0 / N), np.eye(n_p)) @ R
+        d_sup, d_lim, _, _ = _ebox_rows(A, J, F, R_dis, channels, lo, hi, float(np.linalg.norm(X0)), tol)
+        dis = tuple(d_sup[cuts[k]:cuts[k + 1]] for k in range(N))
+        dis_lim = tuple(d_lim[cuts[k]:cuts[k + 1]] for k in range(N))
+    return MonolithicBounds(hurwitz_margin=margin,
+                            state_bound=tuple(sup[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
+                            state_limsup=tuple(lim[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
+                            link_share=tuple(share[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
+                            disagreement=dis, disagreement_limsup=dis_lim)
+
+
+def _ebox_rows(A: np.ndarray, J: np.ndarray, F: np.ndarray, R: np.ndarray, channels: list, lo: np.ndarray,
+               hi: np.ndarray, x0: float, tol: Tolerances) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """THEORY 10.1's (M1) and (M2) on the rows R of the stacked state: the E-box bound for
+    all t from |X(0)| = ``x0`` and its limsup, and the peak kernels' parts (pos, neg)."""
     pos, neg = l1_parts(A, -J, R @ A, tol=tol)
     atom = R @ -J
     pos, neg = pos + np.maximum(atom, 0), neg + np.maximum(-atom, 0)
-    parts = [lk.encoder.error_box() for lk in net.links]
-    lo, hi = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-    noise_lim, noise = response_bounds(A, np.hstack(F_cols), R, channels, tol=tol)
-    X0 = np.concatenate([net.initial_state(k) for k in range(net.n_agents)])
-    x0 = float(np.linalg.norm(X0))
+    noise_lim, noise = response_bounds(A, F, R, channels, tol=tol)
     theta = np.zeros(R.shape[0])
     if x0 > 0:
         for i, r in enumerate(R):
@@ -522,15 +572,7 @@ def monolithic_bounds(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> 
             theta[i] = min((c for c, _ in cands), default=exp_bound(A, tol=tol).kappa) * x0
     sup = _up(_up(box_response(pos, neg, lo, hi) + noise) + theta)
     lim = _up((pos + neg) @ ((hi - lo) / 2) + noise_lim)
-    cuts = np.cumsum([0] + [a.n_p for a in net.agents])
-    # each link's share of the limsup's spike part (THEORY 10.11): its channels' columns times their half widths
-    at = np.cumsum([0] + [len(lk.rows) for lk in net.links])
-    weighted = (pos + neg) * ((hi - lo) / 2)
-    share = np.stack([weighted[:, at[i]:at[i + 1]].sum(axis=1) for i in range(len(net.links))], axis=1)
-    return MonolithicBounds(hurwitz_margin=margin,
-                            state_bound=tuple(sup[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
-                            state_limsup=tuple(lim[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)),
-                            link_share=tuple(share[cuts[k]:cuts[k + 1]] for k in range(net.n_agents)))
+    return sup, lim, pos, neg
 
 
 def monolithic_route(net: Network, *, tol: Tolerances = DEFAULT_TOLERANCES) -> MonolithicBounds:

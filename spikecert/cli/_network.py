@@ -173,6 +173,13 @@ def render_network(cert, file=None) -> None:
         console.print(bt)
         d0 = min(float(d.min()) for d in cert.dwell_time)
         dl = min(float(d.min()) for d in cert.dwell_time_limsup)
+        if cert.disagreement is not None:
+            line = (f"disagreement |x_p,k - x_p,mean| (THEORY 10.6): compositional {_vec(_largest(cert.disagreement))} "
+                    f"(limsup {_vec(_largest(cert.disagreement_limsup))})")
+            if mono is not None and mono.disagreement is not None:
+                line += (f", monolithic {_vec(_largest(mono.disagreement))} (limsup "
+                         f"{_vec(_largest(mono.disagreement_limsup))})")
+            console.print(line + ", the largest over the agents", markup=False, soft_wrap=True)
         console.print(f"least dwell time over every link's neurons: {d0:.4g} s from t = 0, {dl:.4g} s in the limsup "
                       f"(signal bounds: max {float(cert.signal_bound.max()):.4g}, limsup "
                       f"{float(cert.signal_limsup.max()):.4g})", markup=False)
@@ -221,6 +228,11 @@ def _render_loop_certificate(mono, console) -> None:
     if mono.loop_dwell_time is not None:
         line += f"; least dwell time from t = 0: {min(float(d.min()) for d in mono.loop_dwell_time):.4g} s"
     console.print(line, markup=False)
+
+
+def _largest(per_agent) -> np.ndarray:
+    """The largest over the agents, per plant state."""
+    return np.max(np.array([np.asarray(v, float) for v in per_agent]), axis=0)
 
 
 def _vec(v) -> str:

@@ -262,3 +262,34 @@ def test_each_links_share_of_the_ring_bound(ring6):
         own = (k - 1) % 6  # the ring's link l is l -> l + 1
         assert int(np.argmax(share)) == own and share[own] == pytest.approx(0.1036, abs=1e-4)
         assert share[(own - 1) % 6] == pytest.approx(0.0228, abs=1e-4)
+
+
+def test_the_disagreement_bounds_of_the_ring_of_theory_10_6(ring6):
+    """THEORY 10.6: the disagreement |x_k - x_mean| on the ring of 6. (a) monolithic: the
+    E-box on the rows (Pi_N (x) I): 0.3539 with the L1 noise, spike part 0.1881 (below);
+    (b) compositional, from the state bounds: (1 - 1/N) X + (5/6) X = 0.552 (1.67 X)."""
+    for k in range(6):
+        assert ring6.disagreement[k][0] == pytest.approx(0.552, abs=1e-3)
+        assert ring6.disagreement[k][0] >= 5 / 3 * ring6.state_bound[k][0]  # rounded up, never down
+        assert ring6.monolithic.disagreement[k][0] == pytest.approx(0.3539, abs=1e-4)
+        assert ring6.monolithic.disagreement_limsup[k][0] <= ring6.disagreement_limsup[k][0]
+    data = tomllib.loads((EXAMPLES / "ring_6.toml").read_text(encoding="utf-8"))
+    del data["network"]["agents"][0]["disturbance"]
+    m = network.monolithic_bounds(load_network_data(data))
+    assert m.disagreement_limsup[0][0] == pytest.approx(0.1881, abs=1e-4)  # the spike part alone
+
+
+def test_no_disagreement_bound_between_agents_of_different_sizes():
+    from spikecert.model import Signal
+
+    def agent(n):
+        return Agent(name=f"a{n}", A=-np.eye(n) * 3, B=np.eye(n)[:, :1], C=np.eye(n)[:1], F=np.zeros((n, 0)),
+                     controller=(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[0.5]]),
+                     disturbance=Signal.zero(0), noise_bounds=[0.0], x0=np.zeros(n))
+
+    link = dict(encoder=IntegrateAndFire(0.05), decoder=([[-20.0]], [[20.0]], [[1.0]]), rows=(0,))
+    net = Network(name="mixed", agents=(agent(1), agent(2)),
+                  links=(NetworkLink(sender=0, receiver=1, **link), NetworkLink(sender=1, receiver=0, **link)))
+    c = certify_network(net)
+    assert c.passed and c.disagreement is None and c.monolithic.disagreement is None
+    assert c.to_dict()["bounds"]["disagreement"] is None
