@@ -70,7 +70,7 @@ def simulate_network_spec(args: argparse.Namespace, data: Any) -> int:
         print(banner("simulate", args.spec), file=out)
         render_network_run(run, out)
     for v in run.violations:
-        where = f"agent {v.where} state {v.index[0]}" if v.what == "state" else f"link {v.where} neuron {v.index}"
+        where = f"agent {v.where} state {v.index[0]}" if v.what != "dwell_time" else f"link {v.where} neuron {v.index}"
         print(f"spikecert simulate: {v.route} {v.what.replace('_', ' ')} bound beaten: {where}: measured "
               f"{v.measured:.6g} against {v.bound:.6g}", file=sys.stderr)
     if not run.bounded:
@@ -119,14 +119,20 @@ def render_network_run(run, file=None) -> None:
     if dwell:
         line += " (" + ", ".join(f"{what}: {min(float(x.min()) for x in d):.4g} s" for what, d in dwell) + ")"
     console.print(line + f"; simulator CPU {run.cpu_s:.2f} s, {run.n_steps} steps", markup=False, soft_wrap=True)
+    if run.disagreement is not None:
+        bounds = [(route, b) for route, b in (("compositional", c.disagreement),
+                                              ("monolithic", None if m is None else m.disagreement)) if b is not None]
+        console.print(f"disagreement |x_p,k - x_p,mean| measured {_vec(_largest(run.disagreement))}"
+                      + "".join(f", {route} bound {_vec(_largest(b))}" for route, b in bounds)
+                      + " (the largest over the agents)", markup=False, soft_wrap=True)
     if run.stopped is not None:
         console.print(f"stopped early: {run.stopped}", markup=False)
     if not run.bounded:
         console.print("[bold red]NO BOUNDS[/]  certified by neither route: nothing to validate")
     elif run.sound:
         routes = [r for r, given in (("compositional", c.state_bound is not None), ("monolithic", mono)) if given]
-        console.print("[bold green]SOUND[/]  no certified all-time bound beaten (state sup and dwell time from t = 0; "
-                      + " and ".join(routes) + ")")
+        console.print("[bold green]SOUND[/]  no certified all-time bound beaten (state sup, disagreement and "
+                      "dwell time from t = 0; " + " and ".join(routes) + ")")
     elif run.violations:
         console.print(f"[bold red]UNSOUND[/]  {len(run.violations)} certified bound(s) beaten")
     else:

@@ -7,9 +7,10 @@ and the monolithic certificates.
 
 The measured figures: per agent and plant state the sup of |x_p,i| over [0, T] and over
 the late window (the record, uniform in time, and the state just before and after every
-spike: a lower estimate of the true sup, never above it); per link the spike count and
+spike: a lower estimate of the true sup, never above it), and of |x_p,k - x_p,mean| when
+the agents have as many plant states (THEORY 10.6); per link the spike count and
 each neuron's least inter-spike time.  ``sound`` is whether no all-time bound (state sup
-from t = 0, dwell time from t = 0) of either certificate is beaten; the late window is
+and disagreement from t = 0, dwell time from t = 0) of either certificate is beaten; the late window is
 held to no bound (a limsup bound is for t -> infinity) and printed beside the limsup.
 """
 
@@ -42,9 +43,10 @@ def network_window(horizon: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class Violation:
-    """A measured figure that beats a certified all-time bound: ``what`` ("state" or
-    "dwell_time"), ``route`` (compositional / monolithic / loop certificate), the agent (state)
-    or link (dwell time), the index inside it, the measured figure and the bound."""
+    """A measured figure that beats a certified all-time bound: ``what`` ("state",
+    "disagreement" or "dwell_time"), ``route`` (compositional / monolithic / loop
+    certificate), the agent (state, disagreement) or link (dwell time), the index inside
+    it, the measured figure and the bound."""
 
     what: str
     route: str
@@ -58,8 +60,9 @@ class Violation:
 class NetworkRun:
     """One simulated run of a network and its measured figures (module docstring):
     ``state_sup[k]`` / ``state_late[k]`` per agent and plant state, ``spikes[i]`` and
-    ``min_interspike[i]`` (channels x 2) per link, ``violations`` of the certified
-    all-time bounds (empty: ``sound``)."""
+    ``min_interspike[i]`` (channels x 2) per link, ``disagreement[k]`` the measured sup of
+    |x_p,k - x_p,mean| (agents with as many plant states, else None), ``violations`` of the
+    certified all-time bounds (empty: ``sound``)."""
 
     name: str
     horizon: float
@@ -73,6 +76,7 @@ class NetworkRun:
     n_steps: int
     cpu_s: float
     stopped: str | None = None
+    disagreement: tuple[np.ndarray, ...] | None = None
 
     @property
     def bounded(self) -> bool:
@@ -95,6 +99,10 @@ class NetworkRun:
             "name": self.name, "verdict": "sound" if self.sound else "unsound" if self.bounded else "no_bounds",
             "horizon": self.horizon, "window": list(self.window), "stopped": self.stopped,
             "agents": [dict(sup=self.state_sup[k], late_sup=self.state_late[k],
+                            disagreement=None if self.disagreement is None else self.disagreement[k],
+                            disagreement_bound=None if c.disagreement is None else c.disagreement[k],
+                            monolithic_disagreement_bound=None if m is None or m.disagreement is None
+                            else m.disagreement[k],
                             bound=None if c.state_bound is None else c.state_bound[k],
                             limsup=None if c.state_limsup is None else c.state_limsup[k],
                             monolithic_bound=None if m is None or m.state_bound is None else m.state_bound[k],
@@ -139,14 +147,19 @@ def simulate_network(net: Network, cert: NetworkCertificate, *, horizon: float =
                         record_events=True, on_zeno="record", case=net.name)
     cpu = time.process_time() - t0
     n_p = x0.shape[0]
-    x = np.abs(traj.x_p)
-    late = x[traj.times >= window[0]]
+    signed = traj.x_p
+    times = traj.times
     if traj.events is not None and traj.events.t.size:
-        ev = np.abs(np.vstack([traj.events.x_minus[:, :n_p], traj.events.x_plus[:, :n_p]]))
-        x = np.vstack([x, ev])
-        in_window = np.concatenate([traj.events.t, traj.events.t]) >= window[0]
-        late = np.vstack([late, ev[in_window]])
-    sup, late_sup = x.max(axis=0), late.max(axis=0, initial=0.0)
+        signed = np.vstack([signed, traj.events.x_minus[:, :n_p], traj.events.x_plus[:, :n_p]])
+        times = np.concatenate([times, traj.events.t, traj.events.t])
+    x = np.abs(signed)
+    sup, late_sup = x.max(axis=0), x[times >= window[0]].max(axis=0, initial=0.0)
+    disagreement = None
+    sizes = {a.n_p for a in net.agents}
+    if net.n_agents > 1 and len(sizes) == 1:  # |x_k - x_mean| per plant state (THEORY 10.6)
+        per = signed.reshape(signed.shape[0], net.n_agents, -1)
+        d = np.abs(per - per.mean(axis=1, keepdims=True)).max(axis=0)
+        disagreement = tuple(d[k] for k in range(net.n_agents))
     gaps = traj.min_interspike
     state_sup = tuple(sup[sl] for sl in nl.plant)
     state_late = tuple(late_sup[sl] for sl in nl.plant)
@@ -154,13 +167,20 @@ def simulate_network(net: Network, cert: NetworkCertificate, *, horizon: float =
     min_gap = tuple(gaps[sl] for sl in nl.channels)
     return NetworkRun(name=net.name, horizon=float(horizon), window=window, state_sup=state_sup,
                       state_late=state_late, spikes=spikes, min_interspike=min_gap,
-                      violations=tuple(_violations(cert, state_sup, min_gap)), certificate=cert,
-                      n_steps=traj.n_steps, cpu_s=cpu, stopped=traj.stopped)
+                      violations=tuple(_violations(cert, state_sup, min_gap, disagreement)), certificate=cert,
+                      n_steps=traj.n_steps, cpu_s=cpu, stopped=traj.stopped, disagreement=disagreement)
 
 
-def _violations(cert: NetworkCertificate, sup: tuple[np.ndarray, ...], gaps: tuple[np.ndarray, ...]):
+def _violations(cert: NetworkCertificate, sup: tuple[np.ndarray, ...], gaps: tuple[np.ndarray, ...],
+                disagreement: tuple[np.ndarray, ...] | None):
     """Every measured figure that beats an all-time bound of either route."""
     m = cert.monolithic
+    if disagreement is not None:
+        for route, bounds in (("compositional", cert.disagreement), ("monolithic", None if m is None else
+                                                                    m.disagreement)):
+            for k, b in enumerate(bounds or ()):
+                for s in np.flatnonzero(disagreement[k] > b):
+                    yield Violation("disagreement", route, k, (int(s),), float(disagreement[k][s]), float(b[s]))
     states = [("compositional", cert.state_bound), ("monolithic", None if m is None else m.state_bound)]
     dwells = [("compositional", cert.dwell_time), ("loop certificate", None if m is None else m.loop_dwell_time)]
     for route, bounds in states:

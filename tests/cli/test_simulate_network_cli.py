@@ -20,6 +20,7 @@ def test_the_ring_simulates_sound(cli):
     r = cli("simulate", RING, "--horizon", "5")
     assert r.code == 0, r.err
     assert "SOUND" in r.out and "UNSOUND" not in r.out and "compositional and monolithic)" in r.out
+    assert "disagreement |x_p,k - x_p,mean| measured" in r.out and "monolithic bound 0.3539" in r.out
     assert "over [0, 5] s and the late window [4.5, 5] s" in r.out
     assert "0.3314" in r.out and "0.2876" in r.out  # the compositional and monolithic bounds beside
     assert "compositional dwell time from t = 0: 0.1509 s" in r.out

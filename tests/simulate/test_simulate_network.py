@@ -108,3 +108,15 @@ def test_the_zeno_guard_sits_above_every_certified_rate(ring, monkeypatch):
     assert seen[0].max_spike_rate == pytest.approx(ZENO_GUARD_SAFETY / least)  # 4 / 0.1509
     simulate_network(net, cert, horizon=0.5)
     assert seen[1].max_spike_rate == SimulationOptions().max_spike_rate  # 1e6 is above it already
+
+
+def test_the_disagreement_is_measured_and_held_to_both_bounds(ring):
+    """|x_k - x_mean| measured on the run (THEORY 10.6): below the monolithic 0.3539 and the
+    compositional 0.552; a disagreement bound below it is caught."""
+    net, cert, run = ring
+    for k in range(6):
+        d = float(run.disagreement[k][0])
+        assert 0 < d < float(cert.monolithic.disagreement[k][0]) < float(cert.disagreement[k][0])
+    low = tuple(0.5 * d for d in run.disagreement)
+    r = simulate_network(net, dataclasses.replace(cert, disagreement=low), horizon=10.0)
+    assert {(v.what, v.route) for v in r.violations} == {("disagreement", "compositional")} and not r.sound
