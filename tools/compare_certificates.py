@@ -24,7 +24,8 @@ error message.  The comparison (:func:`diff_documents`) walks the whole document
 Left out, and only these: the top-level ``wall_time_s`` (a timing) and ``versions`` (the
 packages of the machine); and the ``witnesses`` block of certificate version 3 (issue 29:
 what ``spikecert verify`` re-checks, the LMI solutions; version 3 is version 2 and that
-block, so a version 3 document is compared as version 2 without it, :data:`WITNESS_VERSIONS`).
+block, so a version 3 document is compared as version 2 without it, :data:`WITNESS_VERSIONS`);
+the same three of the single-loop certificate a network document embeds (``monolithic.certificate``).
 Simulations (:data:`SIMULATED`: the bundled examples): every
 case, the baseline included, from the spec's first :data:`SIM_ICS` initial conditions,
 over :data:`SIM_HORIZON` s (window its last tenth), the batch summaries compared: spike
@@ -78,8 +79,22 @@ WITNESS_VERSIONS = {3: 2}
 
 
 def spec_paths(patterns: tuple[str, ...] = SPEC_PATTERNS) -> list[str]:
-    """The specs of ``patterns``, as paths relative to the repository root, sorted."""
-    return sorted({p.relative_to(ROOT).as_posix() for pat in patterns for p in ROOT.glob(pat)})
+    """The specs of ``patterns``, as paths relative to the repository root, sorted (the
+    network specs, which only certify reads yet, not among the simulated ones)."""
+    found = {p.relative_to(ROOT).as_posix() for pat in patterns for p in ROOT.glob(pat)}
+    if patterns == SIMULATED:
+        found = {s for s in found if not is_network_spec(s)}
+    return sorted(found)
+
+
+def is_network_spec(spec: str) -> bool:
+    """Whether the spec file ``spec`` (relative to the root) is a network spec (THEORY 10)."""
+    import tomllib
+
+    try:
+        return "network" in tomllib.loads((ROOT / spec).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
 
 
 def golden_path(kind: str, spec: str) -> Path:
@@ -100,7 +115,18 @@ def certificate_document(spec: str, certify: Callable[[str], Any] | None = None)
     cwd = os.getcwd()
     os.chdir(ROOT)  # spec_path and the error messages name the spec as given, relative to the root
     try:
-        doc = certify(spec).to_dict()
+        if is_network_spec(spec):  # the compositional certificate of THEORY 10.2
+            from spikecert.certify.network import certify_network
+            from spikecert.spec.network import load_network_spec
+
+            doc = certify_network(load_network_spec(spec)).to_dict()
+            doc.pop("spikecert")  # the version that wrote it, as the certificate's "versions"
+            loop = (doc.get("monolithic") or {}).get("certificate")
+            if loop is not None:  # the stacked loop's single-loop certificate, compared as one
+                doc["monolithic"]["certificate"] = without_witnesses(
+                    {k: v for k, v in loop.items() if k not in UNCOMPARED})
+        else:
+            doc = certify(spec).to_dict()
     except SpecError as exc:
         return {"error": str(exc)}
     finally:

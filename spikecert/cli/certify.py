@@ -34,7 +34,10 @@ __all__ = ["add_parser", "run", "render"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("certify", help="check every assumption and compute the bounds",
-                       description="Certify a spec: checks of THEORY section 3 and bounds per threshold.")
+                       description="Certify a spec: checks of THEORY section 3 and bounds per threshold. A "
+                                   "network spec ([network], THEORY section 10) is certified compositionally "
+                                   "(THEORY 10.2: agent_hurwitz, network_small_gain, per-agent bounds and dwell "
+                                   "times; --json only among the outputs).")
     p.add_argument("spec", help=SPEC_HELP)
     p.add_argument("--delta", type=float, action="append", metavar="D",
                    help="threshold to analyse (all neurons equal); repeatable; default: the spec's")
@@ -57,14 +60,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..certify import certify
-    from ..spec import load_spec
+    from ..spec.loader import read_spec_data, study_from_data
+    from ..spec.network import is_network_spec
 
     check_deltas(args.delta)
     check_output(args.json, "--json")
     check_output(args.mat, "--mat")
     check_stdio(("SPEC", args.spec), ("--attained", args.attained), stream="stdin")
     check_stdio(("--json", args.json), ("--mat", args.mat))
-    study = load_spec(args.spec)
+    data, raw = read_spec_data(args.spec)
+    if is_network_spec(data):
+        from ._network import certify_network_spec
+
+        return certify_network_spec(args, data)
+    study = study_from_data(data, raw, args.spec)
     doc = None if args.attained is None else read_falsification(args.attained, study)
     with progress_reporter(args.quiet, "certifying") as (_advance, describe):
         cert = certify(study, deltas=args.delta, progress=describe)

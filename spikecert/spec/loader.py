@@ -52,8 +52,8 @@ from ..model.encoders import (
 )
 from .schema import SUPPORTED_VERSIONS, check_spec_keys
 
-__all__ = ["load_spec", "load_spec_data", "read_spec_data", "is_stdin", "spec_source", "spec_name_hint", "STDIN",
-           "STDIN_NAME", "SpecNumbers"]
+__all__ = ["load_spec", "load_spec_data", "read_spec_data", "study_from_data", "is_stdin", "spec_source",
+           "spec_name_hint", "STDIN", "STDIN_NAME", "SpecNumbers"]
 
 MATRIX_FUNCTIONS = ("eye", "zeros", "ones", "diag")
 MAX_INITIAL_CONDITIONS = 100_000
@@ -90,6 +90,12 @@ def load_spec(path: str | Path) -> Study:
         For any problem with the file, located in the file and the spec.
     """
     data, raw = read_spec_data(path)
+    return study_from_data(data, raw, path)
+
+
+def study_from_data(data: Mapping[str, Any], raw: bytes, path: str | Path) -> Study:
+    """:func:`load_spec` on a spec already read by :func:`read_spec_data` (``spikecert
+    certify`` reads a spec once and tells a network spec from a loop's by its data)."""
     source = spec_source(path)
     try:
         return load_spec_data(data, name_hint=spec_name_hint(path), source=source,
@@ -160,6 +166,10 @@ def load_spec_data(data: Mapping[str, Any], *, name_hint: str = "spec", source: 
     ``sha256`` name the file it was read from (:attr:`Study.source`, :attr:`Study.sha256`)."""
     if not isinstance(data, Mapping):
         raise SpecError("top level is not a table", expected="a table of sections")
+    if "network" in data:  # spikecert.spec.network reads it; a Study is one loop
+        raise SpecError("is a network spec: only `spikecert certify` and `spikecert simulate` support networks yet",
+                        path="network", expected="a single-loop spec for this command (falsify, design, sweep, "
+                                                 "report and check of a network are not supported yet)")
     check_spec_keys(data)  # every table, once, before anything is built
     version = data.get("version")
     if version is None:

@@ -12,8 +12,10 @@ from jsonschema import Draft202012Validator
 ROOT = Path(__file__).resolve().parents[2]
 SCHEMA_DIR = ROOT / "docs" / "schema"
 SCHEMA_FILES = {name: SCHEMA_DIR / f"{name}.schema.json"
-                for name in ("spec", "certificate", "simulation", "falsification", "replay", "design")}
-OUTPUT_SCHEMAS = ("certificate", "simulation", "falsification", "replay", "design")
+                for name in ("spec", "certificate", "simulation", "falsification", "replay", "design",
+                             "network-certificate", "network-simulation")}
+OUTPUT_SCHEMAS = ("certificate", "simulation", "falsification", "replay", "design", "network-certificate",
+                  "network-simulation")
 CART = ROOT / "examples" / "cart_pendulum.toml"
 SMALL_GAIN = ROOT / "examples" / "failing" / "small_gain.toml"  # not certified; certifies in ~0.1 s
 SHORT = dict(horizon=0.5, max_ics=2, workers=1)  # a simulation of a few seconds
@@ -37,6 +39,17 @@ def optional_deletion(what: str) -> bool:
 
 def load_schema(name: str) -> dict:
     return json.loads(SCHEMA_FILES[name].read_text(encoding="utf-8"))
+
+
+def validator_for(name: str) -> Draft202012Validator:
+    """The validator of schema ``name``, its references to the other schema files
+    (``"$ref": "certificate.schema.json"``) resolved to them."""
+    from referencing import Registry, Resource
+
+    registry = Registry().with_resources(
+        (path.name, Resource.from_contents(json.loads(path.read_text(encoding="utf-8"))))
+        for path in SCHEMA_FILES.values())
+    return Draft202012Validator(load_schema(name), registry=registry)
 
 
 def strict_json(doc: dict) -> dict:
