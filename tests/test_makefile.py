@@ -6,6 +6,7 @@ printed, none run) with the virtual environment at a scratch path."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import shutil
 import subprocess
@@ -39,9 +40,9 @@ def test_demo_installs_spikecert_alone_then_certifies_simulates_and_reports(tmp_
 
 
 def tools(lines: list[str], venv: Path) -> list[str]:
-    """The programs of ``venv`` a recipe runs (an environment assignment before one aside)."""
+    """The programs of ``venv`` a recipe runs (the environment assignments before one aside)."""
     words = [ln.split() for ln in lines if " -m pip " not in ln]
-    words = [w[1:] if w and "=" in w[0] and not w[0].startswith("/") else w for w in words]
+    words = [list(itertools.dropwhile(lambda w: "=" in w and not w.startswith("/"), w)) for w in words]
     return [w[0].rsplit("/", 1)[-1] for w in words if w and w[0].startswith(f"{venv}/bin/")]
 
 
@@ -50,7 +51,7 @@ def test_test_installs_the_test_extras_and_runs_lint_and_the_fast_tier_on_2_proc
     lines = dry_run("test", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
     assert tools(lines, venv) == ["ruff", "python"]
-    assert lines[-1] == f"{venv}/bin/python -m pytest -q -n 2 --dist loadfile"
+    assert lines[-1] == f"PYTHONDONTWRITEBYTECODE= {venv}/bin/python -m pytest -q -n 2 --dist loadfile"
 
 
 def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
@@ -58,7 +59,8 @@ def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
     lines = dry_run("test-all", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
     assert tools(lines, venv) == ["ruff", "mypy", "sphinx-build", "python"]
-    assert lines[-1] == f"SPIKECERT_TEST_ALL=1 {venv}/bin/python -m pytest -q -n 2 --dist loadfile"
+    assert lines[-1] == (f"SPIKECERT_TEST_ALL=1 PYTHONDONTWRITEBYTECODE= {venv}/bin/python -m pytest -q -n 2 "
+                         "--dist loadfile")
 
 
 def test_ci_runs_the_whole_suite():
