@@ -41,10 +41,12 @@ demo: $(DEMO_STAMP)
 # pytest-xdist: one process per core of the reference machine (2); loadfile sends each test file to
 # one worker, so that a module's fixtures (scope="module": a design, a certificate) are made once.
 PYTEST_WORKERS ?= 2
-# Python may write its bytecode caches (__pycache__, ignored by git) even where the machine's
-# environment forbids it (PYTHONDONTWRITEBYTECODE=1 here): otherwise each of the two workers rewrites
-# and compiles every test module, and every command a test starts compiles spikecert again.
-PYTEST := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
+# Each worker's BLAS on one thread (OMP_NUM_THREADS=1: OpenBLAS would start one thread per core in
+# every worker, 4 busy threads on 2 cores, about twice the CPU for the same tests). Python may write its
+# bytecode caches (__pycache__, ignored by git) even where the machine's environment forbids it
+# (PYTHONDONTWRITEBYTECODE=1 here): otherwise each worker rewrites and compiles every test module,
+# and every command a test starts compiles spikecert again.
+PYTEST := OMP_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 LINT := $(BIN)/ruff check spikecert tests benchmarks tools docs/api
 
 test: $(TEST_STAMP)

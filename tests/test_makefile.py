@@ -46,12 +46,16 @@ def tools(lines: list[str], venv: Path) -> list[str]:
     return [w[0].rsplit("/", 1)[-1] for w in words if w and w[0].startswith(f"{venv}/bin/")]
 
 
+#: What both test targets set before pytest: BLAS on one thread per worker, bytecode caches allowed.
+ENV = "OMP_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE="
+
+
 def test_test_installs_the_test_extras_and_runs_lint_and_the_fast_tier_on_2_processes(tmp_path):
     venv = tmp_path / "venv"
     lines = dry_run("test", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
     assert tools(lines, venv) == ["ruff", "python"]
-    assert lines[-1] == f"PYTHONDONTWRITEBYTECODE= {venv}/bin/python -m pytest -q -n 2 --dist loadfile"
+    assert lines[-1] == f"{ENV} {venv}/bin/python -m pytest -q -n 2 --dist loadfile"
 
 
 def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
@@ -59,8 +63,7 @@ def test_test_all_runs_lint_types_docs_and_the_whole_suite(tmp_path):
     lines = dry_run("test-all", venv)
     assert set(installs(lines)) == {f"{venv}/bin/python -m pip install --quiet -e '.[test]'"}
     assert tools(lines, venv) == ["ruff", "mypy", "sphinx-build", "python"]
-    assert lines[-1] == (f"SPIKECERT_TEST_ALL=1 PYTHONDONTWRITEBYTECODE= {venv}/bin/python -m pytest -q -n 2 "
-                         "--dist loadfile")
+    assert lines[-1] == f"SPIKECERT_TEST_ALL=1 {ENV} {venv}/bin/python -m pytest -q -n 2 --dist loadfile"
 
 
 def test_ci_runs_the_whole_suite():

@@ -131,12 +131,20 @@ class FixedPoint:
     sweeps: int
 
 
+#: The positive floor delta of :func:`verified_fixed_point`, relative to max beta (and at
+#: least FIXED_POINT_FLOOR_MIN): it makes every entry of y - Gamma y positive.
+FIXED_POINT_FLOOR_REL = 1e-9
+FIXED_POINT_FLOOR_MIN = 1e-12
+#: The least entry of :func:`perron_vector`'s iterate (no entry of a Perron vector is 0).
+PERRON_FLOOR = 1e-300
+
+
 def verified_fixed_point(G: sp.csr_matrix, beta: np.ndarray) -> FixedPoint:
     """A super-solution y of y >= Gamma y + beta, checked in upward-rounded arithmetic
     (THEORY Lemma 10.3): a sparse direct solve of (I - Gamma) y = beta + delta (delta a
     small positive floor that makes every entry of y - Gamma y positive), then the test."""
     n = G.shape[0]
-    floor = 1e-9 * max(float(beta.max(initial=0.0)), 1e-12)
+    floor = FIXED_POINT_FLOOR_REL * max(float(beta.max(initial=0.0)), FIXED_POINT_FLOOR_MIN)
     rhs = beta + floor
     try:
         with np.errstate(all="ignore"):
@@ -160,7 +168,7 @@ def perron_vector(G: sp.csr_matrix, iterations: int = 400) -> np.ndarray:
     v = np.ones(G.shape[0])
     for _ in range(iterations):
         v = v + G @ v
-        v = np.maximum(v / v.max(), 1e-300)
+        v = np.maximum(v / v.max(), PERRON_FLOOR)
     return v
 
 

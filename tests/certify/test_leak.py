@@ -219,7 +219,8 @@ def test_the_seed_bounds_that_rest_on_the_e_box_are_left_out(tmp_path):
     assert "gamma_z" in entry.seed
 
 
-@pytest.mark.parametrize("leak", [2.0, 10.0, 40.0])
+@pytest.mark.parametrize("leak", [2.0, pytest.param(10.0, marks=pytest.mark.slow),
+                                  pytest.param(40.0, marks=pytest.mark.slow)])  # the bounds of all three: above
 def test_the_judge_beats_no_bound_from_the_worst_states(tmp_path, monkeypatch, leak):
     """Loop T simulated by the independent judge (theory/sec9/judge.py: exact flows, the
     leak in the potentials) from x(0) = +-0.5 and the potential xi(0) the spec allows

@@ -88,7 +88,7 @@ def judge_network(net: Network, judge):
     return judge.Network(agents, [lk for _, lk in links], W=np.full(net.n_agents, W), sins=None)
 
 
-@pytest.mark.parametrize("seed", seeds(range(8), fast=(0, 1)))
+@pytest.mark.parametrize("seed", seeds(range(8), fast=(1,)))
 def test_no_simulated_state_beats_the_compositional_bound(seed, monkeypatch):
     monkeypatch.syspath_prepend(str(SEC10))
     import net as judge_net
@@ -135,7 +135,7 @@ def test_a_random_network_just_above_rho_1_does_not_certify(seed):
     assert cert.rho_bracket[1] >= 1
 
 
-@pytest.mark.parametrize("seed", seeds(range(8), fast=(0, 1)))
+@pytest.mark.parametrize("seed", seeds(range(8), fast=(1,)))
 def test_the_monolithic_bound_is_never_above_the_compositional_one(seed):
     """THEORY Theorem 10.4 (b): with the same information (E in its boxes, the noise through
     L1 norms), the monolithic bound is at most the compositional one, in the limsup and for

@@ -160,7 +160,9 @@ def test_a_tight_table_sorted_by_key_still_finds_the_controller_inputs_spike_err
 
 def _golden_certificates() -> list[Path]:
     """The stored goldens that are certificates (not the error of a spec that does not load)."""
-    return [p for p in sorted(GOLDEN.glob("*.json")) if "error" not in json.loads(p.read_text(encoding="utf-8"))]
+    docs = {p: json.loads(p.read_text(encoding="utf-8")) for p in sorted(GOLDEN.glob("*.json"))}
+    # a network's document is another format (spikecert.network-certificate), read by its own tests
+    return [p for p, doc in docs.items() if "error" not in doc and doc.get("format") == "spikecert.certificate"]
 
 
 def test_the_goldens_hold_certificates_of_every_shape():

@@ -177,8 +177,9 @@ def test_close_fixed_point_closes_a_contraction_and_refuses_the_rest():
     assert not flat.closed
 
 
-@pytest.mark.parametrize("tau", [0.005, 0.01])
-@pytest.mark.parametrize("Y", [0.3, 1.16])
+@pytest.mark.parametrize("tau, Y", [(0.005, 1.16), pytest.param(0.01, 1.16, marks=pytest.mark.slow),
+                                    pytest.param(0.005, 0.3, marks=pytest.mark.slow),
+                                    pytest.param(0.01, 0.3, marks=pytest.mark.slow)])
 def test_window_sums_bound_the_brute_force_sums_from_above_and_closely(tau, Y):
     """Sigma(K; tau, tau + Delta / Y) of loop T's kernel: a dynamic program over window
     starts on a 1e-5 grid (a lower estimate of the supremum up to the grid) is below the

@@ -186,6 +186,12 @@ def test_the_overflow_message_names_a_norm_that_overflows_alone():
             def error_box():
                 return np.array([-1e308]), np.array([1e308])
 
+            @staticmethod
+            def error_functional():  # the ideal encoder's: its E-box
+                from spikecert.model.encoders import ErrorFunctional
+
+                return ErrorFunctional(np.array([-1e308]), np.array([1e308]))
+
     class _Peak:
         n_p = 2
         pos = np.array([[0.7], [0.7]])

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tiers import seeds
 
 from spikecert.certify.network import certify_network
 from spikecert.model import Signal
@@ -88,8 +87,10 @@ def worst_ratios(seed: int, sinusoid: bool, horizon: float = 6.0) -> dict[str, f
     return out
 
 
-@pytest.mark.parametrize("sinusoid", [False, True], ids=["constant", "sinusoid"])
-@pytest.mark.parametrize("seed", seeds(range(12), fast=(1, 2)))
+@pytest.mark.parametrize("seed, sinusoid", [
+    pytest.param(seed, sinusoid, id=f"{seed}-{'sinusoid' if sinusoid else 'constant'}",
+                 marks=[] if (seed, sinusoid) == (1, False) else [pytest.mark.campaign])
+    for sinusoid in (False, True) for seed in range(12)])  # the fast tier: one network, constant disturbance
 def test_neither_bound_is_beaten_by_the_compiled_simulator(seed, sinusoid):
     r = worst_ratios(seed, sinusoid)
     assert r["violations"] == 0
