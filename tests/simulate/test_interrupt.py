@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import _thread
 import faulthandler
+import signal
 import threading
 import time
 from collections.abc import Iterator
@@ -99,6 +100,9 @@ def _interrupted_after(seconds: float) -> Iterator[list[float]]:
         _thread.interrupt_main()
 
     timer = threading.Timer(seconds, interrupt)
+    # Python's own SIGINT handler for the test: interrupt_main() does nothing where SIGINT is
+    # ignored, as in a process started from a background job without job control (nohup ... &)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     faulthandler.dump_traceback_later(HANG_S, exit=True)
     timer.start()
     try:
@@ -106,6 +110,7 @@ def _interrupted_after(seconds: float) -> Iterator[list[float]]:
     finally:
         timer.cancel()
         faulthandler.cancel_dump_traceback_later()
+        signal.signal(signal.SIGINT, previous)
 
 
 def _simulating_threads() -> list[threading.Thread]:
