@@ -123,13 +123,6 @@ class LeakyIntegrateAndFire(IntegrateAndFire):
                             expected="the leak rate a in 1/s, e.g. 2.0")
         return {"leak": float(a)}
 
-    @classmethod
-    def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray, initial_fraction: np.ndarray,
-                  **params: Any) -> "LeakyIntegrateAndFire":
-        """The encoder of a spec's table at ``thresholds`` (``params``: :meth:`read_params`)."""
-        return cls(thresholds=thresholds, amplitudes=thresholds * ratio,
-                   initial_potential=thresholds * initial_fraction, **params)
-
     def with_thresholds(self, thresholds: np.ndarray, *, name: str = "encoder") -> "LeakyIntegrateAndFire":
         """The same encoder at other thresholds (the leaks unchanged)."""
         return type(self)(thresholds=thresholds, amplitudes=thresholds * self.ratios,

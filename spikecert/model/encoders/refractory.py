@@ -125,13 +125,6 @@ class RefractoryIntegrateAndFire(IntegrateAndFire):
                             expected=" or ".join(f'"{m}"' for m in REFRACTORY_MODES))
         return {"refractory": float(tau), "mode": mode}
 
-    @classmethod
-    def from_spec(cls, thresholds: np.ndarray, ratio: np.ndarray, initial_fraction: np.ndarray,
-                  **params: Any) -> "RefractoryIntegrateAndFire":
-        """The encoder of a spec's table at ``thresholds`` (``params``: :meth:`read_params`)."""
-        return cls(thresholds=thresholds, amplitudes=thresholds * ratio,
-                   initial_potential=thresholds * initial_fraction, **params)
-
     def with_thresholds(self, thresholds: np.ndarray, *, name: str = "encoder") -> "RefractoryIntegrateAndFire":
         """The same encoder at other thresholds (the refractory periods unchanged)."""
         return type(self)(thresholds=thresholds, amplitudes=thresholds * self.ratios,
